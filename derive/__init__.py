@@ -1,0 +1,19 @@
+"""derive: a robot arm's DH table → closed-form kinematics, LaTeX and fast NumPy code."""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from derive.kinematics import Kinematics, derive_kinematics  # noqa: E402
+from derive.render import generate  # noqa: E402
+from derive.robot import Robot, RobotFileError, load_robot  # noqa: E402
+
+__all__ = [
+    "Kinematics",
+    "Robot",
+    "RobotFileError",
+    "__version__",
+    "derive_kinematics",
+    "generate",
+    "load_robot",
+]

@@ -1,0 +1,194 @@
+"""SymPy derivation: link transforms A_i, frames H_0^i and the 6×DOF geometric Jacobian.
+
+Conventions (Spong, *Robot Modeling and Control*, ch. 3–4):
+- standard DH: A_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i); joint i moves about/along z_{i-1};
+- modified DH (Craig): A_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i) Tz(d_i), with row i holding
+  a_{i-1} and α_{i-1}; joint i moves about/along z_i, the axis of its own frame.
+H_0^i = base · A_1 ⋯ A_i, with the tool transform applied after the last row. The Jacobian
+is expressed in the base frame at the origin o_n of the last frame (the tool point when a
+tool is given), rows [v; ω]: a revolute column is [z × (o_n − o); z], a prismatic column
+is [z; 0], with z and o the joint's axis and frame origin.
+
+Expressions are tidied link by link: each H_0^i entry is expanded and products of sines and
+cosines are folded into sines and cosines of angle sums (SymPy's ``TR10i``), so a SCARA's
+H_0^2 reads cos(φ + θ), not cos φ cos θ − sin φ sin θ. No whole-matrix ``simplify``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+from sympy.simplify.fu import TR10i
+
+from derive.robot import Convention, Joint, JointType, Placement, Robot
+
+FLOAT_DIGITS = 17  # enough for every double to round-trip
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Closed-form kinematics of a robot; matrices are SymPy, in the joint symbols ``q``.
+
+    Attributes:
+        robot: the validated robot these results belong to.
+        q: one real symbol per moving joint, in table order.
+        link_transforms: A_1 … A_N, one 4×4 per table row (frame i-1 → frame i).
+        frames: H_0^0 … H_0^N without the tool (H_0^0 is the base transform), 4×4 each.
+        transforms: H_0^1 … H_0^N, one 4×4 per table row, the tool applied to the last.
+        joint_axes: per moving joint, (z, o): its axis direction and a point on it, base frame.
+        jacobian: 6×DOF, rows [v; ω], base frame, reference point o_n = origin of the last
+            transform; units: length unit per rad (or 1 for prismatic columns).
+    """
+
+    robot: Robot
+    q: tuple[sp.Symbol, ...]
+    link_transforms: tuple[sp.Matrix, ...]
+    frames: tuple[sp.Matrix, ...]
+    transforms: tuple[sp.Matrix, ...]
+    joint_axes: tuple[tuple[sp.Matrix, sp.Matrix], ...]
+    jacobian: sp.Matrix
+
+    @property
+    def parameter_values(self) -> dict[sp.Symbol, sp.Expr]:
+        """Default value of every parameter symbol, as written in the robot file."""
+        return {parameter.symbol: parameter.value for parameter in self.robot.parameters}
+
+
+def derive_kinematics(robot: Robot) -> Kinematics:
+    """Derive A_i, H_0^i and J for ``robot``; see the module docstring for conventions.
+
+    Example:
+        >>> from derive.robot import load_robot
+        >>> kin = derive_kinematics(load_robot("denso_hsr"))
+        >>> kin.transforms[1][0, 0]
+        cos(phi + theta)
+    """
+    symbols = {joint.name: sp.Symbol(joint.name, real=True) for joint in robot.moving_joints}
+    link_transforms = tuple(_link_transform(joint, symbols, robot.convention) for joint in robot.joints)
+    # The chain is simplified in base-frame-free coordinates (base = identity): the constant
+    # base transform creates no angle sums, so it is applied once at the end, untidied.
+    local_frames = [sp.eye(4)]
+    for link in link_transforms:
+        local_frames.append(_tidy(local_frames[-1] * link))
+    local_last = local_frames[-1]
+    if robot.tool is not None:
+        local_last = _tidy(local_last * placement_matrix(robot.tool))
+    axis_frame_offset = 0 if robot.convention is Convention.STANDARD else 1
+    local_axes = [
+        (local_frames[position + axis_frame_offset][:3, 2], local_frames[position + axis_frame_offset][:3, 3])
+        for position, joint in enumerate(robot.joints)
+        if joint.is_moving
+    ]
+    columns = [
+        _jacobian_column(joint.type, axis, origin, local_last[:3, 3])
+        for joint, (axis, origin) in zip(robot.moving_joints, local_axes, strict=True)
+    ]
+    local_jacobian = sp.Matrix.hstack(*columns)
+
+    base = placement_matrix(robot.base)
+
+    def in_base(matrix: sp.Matrix) -> sp.Matrix:
+        return matrix if robot.base is None else base * matrix
+
+    frames = tuple(in_base(frame) for frame in local_frames)
+    transforms = [in_base(frame) for frame in local_frames[1:]]
+    transforms[-1] = in_base(local_last)
+    rotation = base[:3, :3]
+    joint_axes = tuple(
+        (axis, origin) if robot.base is None else (rotation * axis, rotation * origin + base[:3, 3])
+        for axis, origin in local_axes
+    )
+    jacobian = local_jacobian
+    if robot.base is not None:
+        jacobian = sp.Matrix.vstack(rotation * local_jacobian[:3, :], rotation * local_jacobian[3:, :])
+    return Kinematics(
+        robot=robot,
+        q=tuple(symbols[joint.name] for joint in robot.moving_joints),
+        link_transforms=link_transforms,
+        frames=frames,
+        transforms=tuple(transforms),
+        joint_axes=joint_axes,
+        jacobian=jacobian,
+    )
+
+
+def placement_matrix(placement: Placement | None) -> sp.Matrix:
+    """4×4 of ``Trans(xyz) · Rz(yaw) · Ry(pitch) · Rx(roll)``; identity for None."""
+    if placement is None:
+        return sp.eye(4)
+    roll, pitch, yaw = placement.rpy
+    rotation = _rot_z(yaw)[:3, :3] * _rot_y(pitch)[:3, :3] * _rot_x(roll)[:3, :3]
+    matrix = sp.eye(4)
+    matrix[:3, :3] = rotation
+    matrix[:3, 3] = sp.Matrix(placement.xyz)
+    return matrix
+
+
+def dh_row(joint: Joint, symbols: dict[str, sp.Symbol]) -> tuple[sp.Expr, sp.Expr, sp.Expr, sp.Expr]:
+    """(θ, d, a, α) of a row with its joint variable inserted: radians and length unit."""
+    theta, d = joint.theta, joint.d
+    if joint.type is JointType.REVOLUTE:
+        theta = symbols[joint.name] + joint.offset
+    elif joint.type is JointType.PRISMATIC:
+        d = symbols[joint.name] + joint.offset
+    assert theta is not None and d is not None
+    return theta, d, joint.a, joint.alpha
+
+
+def _link_transform(joint: Joint, symbols: dict[str, sp.Symbol], convention: Convention) -> sp.Matrix:
+    theta, d, a, alpha = dh_row(joint, symbols)
+    if convention is Convention.STANDARD:
+        return _rot_z(theta) * _trans(0, 0, d) * _trans(a, 0, 0) * _rot_x(alpha)
+    return _rot_x(alpha) * _trans(a, 0, 0) * _rot_z(theta) * _trans(0, 0, d)
+
+
+def _jacobian_column(
+    joint_type: JointType, axis: sp.Matrix, origin: sp.Matrix, reference_point: sp.Matrix
+) -> sp.Matrix:
+    if joint_type is JointType.REVOLUTE:
+        linear = axis.cross(reference_point - origin).applyfunc(_tidy_entry)
+        return sp.Matrix.vstack(linear, axis)
+    return sp.Matrix.vstack(axis, sp.zeros(3, 1))
+
+
+def _tidy(matrix: sp.Matrix) -> sp.Matrix:
+    return matrix.applyfunc(_tidy_entry)
+
+
+def _tidy_entry(expression: sp.Expr) -> sp.Expr:
+    return TR10i(sp.expand(expression))
+
+
+def _cos_sin(angle: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+    """cos and sin of an angle; a constant one is exact only when its square is rational.
+
+    ``cos(pi/2)`` stays 0 and ``cos(pi/4)`` stays sqrt(2)/2, while ``cos(pi/18)`` or the
+    nested radicals of ``cos(5*pi/24)`` become 17-digit floats: carrying them symbolically
+    would only slow the simplification down and hide the numbers.
+    """
+    pair = (sp.cos(angle), sp.sin(angle))
+    if angle.free_symbols:
+        return pair
+    return tuple(value if (value**2).is_Rational else value.evalf(FLOAT_DIGITS) for value in pair)
+
+
+def _trans(x: sp.Expr, y: sp.Expr, z: sp.Expr) -> sp.Matrix:
+    matrix = sp.eye(4)
+    matrix[:3, 3] = sp.Matrix([x, y, z])
+    return matrix
+
+
+def _rot_x(angle: sp.Expr) -> sp.Matrix:
+    c, s = _cos_sin(angle)
+    return sp.Matrix([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1]])
+
+
+def _rot_y(angle: sp.Expr) -> sp.Matrix:
+    c, s = _cos_sin(angle)
+    return sp.Matrix([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1]])
+
+
+def _rot_z(angle: sp.Expr) -> sp.Matrix:
+    c, s = _cos_sin(angle)
+    return sp.Matrix([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])

@@ -1,0 +1,481 @@
+"""Robot files (TOML) → validated, frozen ``Robot`` records; the only reader of user input.
+
+A robot file is untrusted: every field is type-checked, every name validated as an
+identifier that is safe in generated Python, CasADi and LaTeX, every expression parsed by
+:mod:`derive.expression`, and every error names the file, the joint, the field and what was
+expected. Angles are converted to radians here (exactly: degrees × π/180); lengths stay in
+the file's unit.
+"""
+
+from __future__ import annotations
+
+import builtins
+import hashlib
+import keyword
+import math
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import Enum
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import sympy as sp
+
+from derive.expression import (
+    RESERVED_NAMES,
+    ExpressionError,
+    number_from_toml,
+    parse_expression,
+)
+
+MAX_FILE_BYTES = 1 << 20
+MAX_JOINTS = 64
+ROBOT_NAME = re.compile(r"[a-z][a-z0-9_]*\Z")
+IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+# Names the generated modules use themselves (arguments, imports, module constants).
+GENERATED_NAMES = frozenset(
+    {"q", "qd", "params", "np", "numpy", "casadi", "ca", "math", "out", "typing"}
+)
+GREEK_LETTERS = (
+    "alpha beta gamma delta epsilon varepsilon zeta eta theta vartheta iota kappa lambda mu "
+    "nu xi pi varpi rho varrho sigma varsigma tau upsilon phi varphi chi psi omega "
+    "Gamma Delta Theta Lambda Xi Pi Sigma Upsilon Phi Psi Omega"
+).split()
+LATEX_SYMBOL = re.compile(
+    r"(?:[A-Za-z]|\\(?:" + "|".join(GREEK_LETTERS) + r"))"
+    r"'{0,3}"
+    r"(?:_(?:[A-Za-z0-9]|\{[A-Za-z0-9]{1,8}\}))?\Z"
+)
+
+
+class Convention(Enum):
+    """Denavit–Hartenberg convention of a table."""
+
+    STANDARD = "standard"  # distal (Spong): A_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)
+    MODIFIED = "modified"  # proximal (Craig): A_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i) Tz(d_i)
+
+
+class JointType(Enum):
+    """Kind of a DH row: which field, if any, is the joint variable."""
+
+    REVOLUTE = "revolute"  # θ = q + offset
+    PRISMATIC = "prismatic"  # d = q + offset
+    FIXED = "fixed"  # no variable
+
+
+class AngleUnit(Enum):
+    """Unit of every constant angle written in a robot file."""
+
+    DEG = "deg"
+    RAD = "rad"
+
+
+class RobotFileError(ValueError):
+    """A robot file is missing, unreadable or invalid; the message says where and why."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A named constant: a symbol in LaTeX, its value baked into numeric code."""
+
+    name: str
+    symbol: sp.Symbol
+    value: sp.Expr  # exact number, in the unit of the fields that use it
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One DH row. Angles in radians, lengths in the file's unit, all exact SymPy values.
+
+    ``theta`` is None for a revolute row and ``d`` is None for a prismatic row: that field is
+    the joint variable plus ``offset``. Expressions may contain parameter symbols.
+    """
+
+    index: int  # 1-based row number in the table
+    name: str
+    latex: str
+    type: JointType
+    theta: sp.Expr | None
+    d: sp.Expr | None
+    a: sp.Expr
+    alpha: sp.Expr
+    offset: sp.Expr
+    limits: tuple[float, float] | None  # radians (revolute) or length unit (prismatic)
+
+    @property
+    def is_moving(self) -> bool:
+        return self.type is not JointType.FIXED
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A constant rigid transform ``Trans(xyz) · Rz(yaw) · Ry(pitch) · Rx(roll)`` (URDF order)."""
+
+    xyz: tuple[sp.Expr, sp.Expr, sp.Expr]  # length unit
+    rpy: tuple[sp.Expr, sp.Expr, sp.Expr]  # radians
+
+
+@dataclass(frozen=True)
+class Source:
+    """Where a robot came from: a display path (never absolute for built-ins) and its hash."""
+
+    path: str
+    sha256: str
+    builtin: bool
+
+    @property
+    def command_argument(self) -> str:
+        """How to name this robot on the command line."""
+        return Path(self.path).stem if self.builtin else self.path
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A validated serial arm: DH rows in table order plus optional base and tool."""
+
+    name: str
+    title: str
+    convention: Convention
+    angle_unit: AngleUnit
+    length_unit: str
+    parameters: tuple[Parameter, ...]
+    joints: tuple[Joint, ...]
+    base: Placement | None
+    tool: Placement | None
+    source: Source
+
+    @property
+    def moving_joints(self) -> tuple[Joint, ...]:
+        return tuple(joint for joint in self.joints if joint.is_moving)
+
+    @property
+    def dof(self) -> int:
+        return len(self.moving_joints)
+
+
+def builtin_robot_names() -> tuple[str, ...]:
+    """Names of the robot files shipped in ``derive/robots/``, sorted."""
+    folder = resources.files("derive") / "robots"
+    return tuple(
+        sorted(entry.name[:-5] for entry in folder.iterdir() if entry.name.endswith(".toml"))
+    )
+
+
+def load_robot(name_or_path: str | Path) -> Robot:
+    """Load a built-in robot by name (``"denso_hsr"``) or a robot file by path.
+
+    Raises:
+        RobotFileError: the file is missing, too large, not TOML or not a valid robot.
+    """
+    text = str(name_or_path)
+    if isinstance(name_or_path, str) and ROBOT_NAME.match(text):
+        if text in builtin_robot_names():
+            resource = resources.files("derive") / "robots" / f"{text}.toml"
+            return parse_robot(resource.read_bytes(), f"derive/robots/{text}.toml", builtin=True)
+        if not Path(text).exists():
+            raise RobotFileError(
+                f"{text}: no built-in robot and no file of that name; built-in robots: "
+                + ", ".join(builtin_robot_names())
+            )
+    path = Path(name_or_path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise RobotFileError(
+                f"{path}: expected a robot file of at most {MAX_FILE_BYTES} bytes, got {size}"
+            )
+        data = path.read_bytes()
+    except OSError as error:
+        raise RobotFileError(f"{path}: cannot read the robot file ({error.strerror})") from None
+    return parse_robot(data, str(path), builtin=False)
+
+
+def parse_robot(data: bytes, path: str, *, builtin: bool = False) -> Robot:
+    """Validate the bytes of a robot file; ``path`` is only used in messages and headers."""
+    if len(data) > MAX_FILE_BYTES:
+        raise RobotFileError(
+            f"{path}: expected a robot file of at most {MAX_FILE_BYTES} bytes, got {len(data)}"
+        )
+    try:
+        document = tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise RobotFileError(f"{path}: expected UTF-8 text") from None
+    except tomllib.TOMLDecodeError as error:
+        raise RobotFileError(f"{path}: not valid TOML ({error})") from None
+    source = Source(path=path, sha256=hashlib.sha256(data).hexdigest(), builtin=builtin)
+    return _RobotReader(document, source).read()
+
+
+_TOP_LEVEL_FIELDS = (
+    "name title convention angle_unit length_unit parameters joints base tool".split()
+)
+_JOINT_FIELDS = "name latex type theta d a alpha offset limits".split()
+_PLACEMENT_FIELDS = ("xyz", "rpy")
+
+
+class _RobotReader:
+    """Reads one parsed TOML document; every ``_fail`` names the file and the place."""
+
+    def __init__(self, document: dict[str, Any], source: Source) -> None:
+        self.document = document
+        self.source = source
+        self.names: dict[str, str] = {}  # name -> where it was defined
+        self.symbols: dict[str, sp.Symbol] = {}
+        self.defaults: dict[sp.Symbol, sp.Expr] = {}
+        self.angle_unit = AngleUnit.DEG
+
+    def _fail(self, where: str, message: str) -> RobotFileError:
+        place = f"{self.source.path}: {where}: " if where else f"{self.source.path}: "
+        return RobotFileError(place + message)
+
+    def read(self) -> Robot:
+        document = self.document
+        self._reject_unknown(document, _TOP_LEVEL_FIELDS, "")
+        name = self._robot_name(document.get("name"))
+        title = self._text(document.get("title", name), "field 'title'")
+        convention = self._choice(document.get("convention", "standard"), Convention, "field 'convention'")
+        self.angle_unit = self._choice(document.get("angle_unit", "deg"), AngleUnit, "field 'angle_unit'")
+        length_unit = self._text(document.get("length_unit", "m"), "field 'length_unit'")
+        if not re.fullmatch(r"[A-Za-z]{1,8}", length_unit):
+            raise self._fail("field 'length_unit'", f"expected a unit such as mm or m, got {length_unit!r}")
+        parameters = self._parameters(document.get("parameters", {}))
+        joints = self._joints(document.get("joints"))
+        base = self._placement(document.get("base"), "base")
+        tool = self._placement(document.get("tool"), "tool")
+        return Robot(
+            name=name,
+            title=title,
+            convention=convention,
+            angle_unit=self.angle_unit,
+            length_unit=length_unit,
+            parameters=parameters,
+            joints=joints,
+            base=base,
+            tool=tool,
+            source=self.source,
+        )
+
+    # -- fields ------------------------------------------------------------------------
+
+    def _reject_unknown(self, table: Mapping[str, Any], allowed: Any, where: str) -> None:
+        for key in table:
+            if key not in allowed:
+                raise self._fail(
+                    where,
+                    f"unknown field {key!r}; expected one of: " + ", ".join(allowed),
+                )
+
+    def _robot_name(self, value: Any) -> str:
+        if value is None:
+            raise self._fail("field 'name'", "missing; expected a robot name matching [a-z][a-z0-9_]*")
+        if not isinstance(value, str) or not ROBOT_NAME.match(value) or len(value) > 64:
+            raise self._fail(
+                "field 'name'",
+                f"expected a robot name matching [a-z][a-z0-9_]* (at most 64 characters), "
+                f"got {_show(value)}",
+            )
+        if keyword.iskeyword(value) or value in {"generated", "derive"}:
+            raise self._fail("field 'name'", f"expected a name usable as a Python package, got {value!r}")
+        return value
+
+    def _text(self, value: Any, where: str) -> str:
+        if not isinstance(value, str):
+            raise self._fail(where, f"expected a string, got {_show(value)}")
+        if len(value) > 200 or any(ord(char) < 32 or ord(char) == 127 for char in value):
+            raise self._fail(where, "expected one line of at most 200 printable characters")
+        return value
+
+    def _choice(self, value: Any, enum: type[Enum], where: str) -> Any:
+        options = [member.value for member in enum]  # type: ignore[attr-defined]
+        if not isinstance(value, str) or value not in options:
+            raise self._fail(
+                where,
+                "expected one of " + ", ".join(repr(o) for o in options) + f", got {_show(value)}",
+            )
+        return enum(value)
+
+    def _identifier(self, value: Any, where: str, kind: str) -> str:
+        if not isinstance(value, str):
+            raise self._fail(where, f"expected a {kind} name (a string), got {_show(value)}")
+        problem = None
+        if not IDENTIFIER.match(value) or len(value) > 32:
+            problem = "an ASCII identifier of at most 32 characters: a letter, then letters, digits or _"
+        elif keyword.iskeyword(value) or keyword.issoftkeyword(value):
+            problem = "a name that is not a Python keyword"
+        elif hasattr(builtins, value):
+            problem = "a name that is not a Python builtin"
+        elif value in RESERVED_NAMES or value in GENERATED_NAMES:
+            problem = "a name not used by derive itself (" + ", ".join(
+                sorted(RESERVED_NAMES | GENERATED_NAMES)) + ")"
+        if problem:
+            raise self._fail(where, f"expected {problem}, got {value!r}")
+        if value in self.names:
+            raise self._fail(where, f"expected a unique name, {value!r} is already {self.names[value]}")
+        return value
+
+    def _parameters(self, table: Any) -> tuple[Parameter, ...]:
+        if not isinstance(table, dict):
+            raise self._fail("[parameters]", f"expected a table of name = value, got {_show(table)}")
+        parameters = []
+        for name, raw in table.items():
+            where = f"parameter {name!r}"
+            self._identifier(name, where, "parameter")
+            value = self._constant(raw, where)
+            value = value.xreplace(self.defaults)
+            symbol = sp.Symbol(name, real=True)
+            self.names[name] = "a parameter"
+            self.symbols[name] = symbol
+            self.defaults[symbol] = value
+            parameters.append(Parameter(name=name, symbol=symbol, value=value))
+        return tuple(parameters)
+
+    def _joints(self, rows: Any) -> tuple[Joint, ...]:
+        if rows is None:
+            raise self._fail("[[joints]]", "missing; expected at least one [[joints]] table")
+        if not isinstance(rows, list) or not all(isinstance(row, dict) for row in rows):
+            raise self._fail("[[joints]]", "expected an array of tables ([[joints]])")
+        if not rows:
+            raise self._fail("[[joints]]", "expected at least one joint, got none")
+        if len(rows) > MAX_JOINTS:
+            raise self._fail("[[joints]]", f"expected at most {MAX_JOINTS} joints, got {len(rows)}")
+        joints = tuple(self._joint(index, row) for index, row in enumerate(rows, start=1))
+        if not any(joint.is_moving for joint in joints):
+            raise self._fail("[[joints]]", "expected at least one revolute or prismatic joint")
+        return joints
+
+    def _joint(self, index: int, row: dict[str, Any]) -> Joint:
+        raw_name = row.get("name")
+        label = f"joint {index}" + (f" ({raw_name})" if isinstance(raw_name, str) else "")
+        self._reject_unknown(row, _JOINT_FIELDS, label)
+        if raw_name is None:
+            raise self._fail(f"{label}: field 'name'", "missing; expected a joint name")
+        name = self._identifier(raw_name, f"{label}: field 'name'", "joint")
+        if "type" not in row:
+            raise self._fail(f"{label}: field 'type'", "missing; expected 'revolute', 'prismatic' or 'fixed'")
+        joint_type = self._choice(row["type"], JointType, f"{label}: field 'type'")
+        variable_field = {JointType.REVOLUTE: "theta", JointType.PRISMATIC: "d"}.get(joint_type)
+        fields: dict[str, sp.Expr | None] = {}
+        for field in ("theta", "d", "a", "alpha"):
+            where = f"{label}: field '{field}'"
+            if field == variable_field:
+                if field in row:
+                    raise self._fail(
+                        where,
+                        f"a {joint_type.value} joint's {field} is its variable; "
+                        f"remove '{field}' (use 'offset' for a constant shift)",
+                    )
+                fields[field] = None
+            elif field not in row:
+                raise self._fail(where, "missing; expected a number or constant expression")
+            else:
+                fields[field] = self._field_value(row[field], where, is_angle=field in ("theta", "alpha"))
+        offset = sp.Integer(0)
+        if "offset" in row:
+            if joint_type is JointType.FIXED:
+                raise self._fail(f"{label}: field 'offset'", "a fixed joint has no variable to offset")
+            offset = self._field_value(
+                row["offset"], f"{label}: field 'offset'", is_angle=joint_type is JointType.REVOLUTE
+            )
+        limits = self._limits(row.get("limits"), f"{label}: field 'limits'", joint_type)
+        latex = self._latex(row.get("latex"), name, f"{label}: field 'latex'")
+        self.names[name] = f"joint {index}"
+        return Joint(
+            index=index,
+            name=name,
+            latex=latex,
+            type=joint_type,
+            theta=fields["theta"],
+            d=fields["d"],
+            a=fields["a"],  # type: ignore[arg-type]
+            alpha=fields["alpha"],  # type: ignore[arg-type]
+            offset=offset,
+            limits=limits,
+        )
+
+    def _constant(self, raw: Any, where: str) -> sp.Expr:
+        try:
+            if isinstance(raw, str):
+                value = parse_expression(
+                    raw, self.symbols, allow_pi=self.angle_unit is AngleUnit.RAD
+                )
+            else:
+                value = number_from_toml(raw)
+        except ExpressionError as error:
+            raise self._fail(where, str(error)) from None
+        numeric = value.xreplace(self.defaults)
+        try:
+            number = complex(sp.N(numeric, 20))
+        except (TypeError, ValueError, OverflowError):
+            number = complex(math.nan)
+        if not (number.imag == 0 and math.isfinite(number.real)) or abs(number.real) > 1e12:
+            raise self._fail(where, f"expected a finite real value of magnitude at most 1e12, got {_show(raw)}")
+        return value
+
+    def _field_value(self, raw: Any, where: str, *, is_angle: bool) -> sp.Expr:
+        value = self._constant(raw, where)
+        if is_angle and self.angle_unit is AngleUnit.DEG:
+            value = value * sp.pi / 180
+        return value
+
+    def _limits(self, raw: Any, where: str, joint_type: JointType) -> tuple[float, float] | None:
+        if raw is None:
+            return None
+        if joint_type is JointType.FIXED:
+            raise self._fail(where, "a fixed joint has no limits")
+        if not isinstance(raw, list) or len(raw) != 2:
+            raise self._fail(where, f"expected [low, high], got {_show(raw)}")
+        low, high = (
+            float(self._field_value(value, where, is_angle=joint_type is JointType.REVOLUTE).xreplace(self.defaults))
+            for value in raw
+        )
+        if not low < high:
+            raise self._fail(where, f"expected low < high, got {_show(raw)}")
+        return (low, high)
+
+    def _latex(self, raw: Any, name: str, where: str) -> str:
+        if raw is None:
+            return default_latex(name)
+        if not isinstance(raw, str) or not LATEX_SYMBOL.match(raw):
+            raise self._fail(
+                where,
+                "expected one symbol: a letter or Greek-letter command, optionally with a prime "
+                f"and a subscript (e.g. \\phi, d_1, \\theta_{{2}}), got {_show(raw)}",
+            )
+        return raw
+
+    def _placement(self, table: Any, field: str) -> Placement | None:
+        if table is None:
+            return None
+        where = f"[{field}]"
+        if not isinstance(table, dict):
+            raise self._fail(where, f"expected a table with xyz and rpy, got {_show(table)}")
+        self._reject_unknown(table, _PLACEMENT_FIELDS, where)
+
+        def triple(key: str, is_angle: bool) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
+            raw = table.get(key, [0, 0, 0])
+            if not isinstance(raw, list) or len(raw) != 3:
+                raise self._fail(f"{where}: field '{key}'", f"expected [x, y, z], got {_show(raw)}")
+            x, y, z = (self._field_value(value, f"{where}: field '{key}'", is_angle=is_angle) for value in raw)
+            return (x, y, z)
+
+        return Placement(xyz=triple("xyz", False), rpy=triple("rpy", True))
+
+
+def default_latex(name: str) -> str:
+    """LaTeX symbol for a name: ``phi`` → ``\\phi``, ``d1`` → ``d_{1}``, ``theta_2`` → ``\\theta_{2}``."""
+    match = re.fullmatch(r"([A-Za-z]+?)_?(\d*)", name)
+    if match is None:
+        return r"\mathrm{" + name.replace("_", r"\_") + "}"
+    stem, digits = match.groups()
+    head = "\\" + stem if stem in GREEK_LETTERS else stem
+    if len(stem) > 1 and stem not in GREEK_LETTERS:
+        head = r"\mathrm{" + stem + "}"
+    return head + (f"_{{{digits}}}" if digits else "")
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."

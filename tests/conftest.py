@@ -1,0 +1,36 @@
+"""Shared fixtures: the seed's reference numbers, the committed generated modules, oracles."""
+
+from __future__ import annotations
+
+import importlib
+import json
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+DATA = Path(__file__).resolve().parent / "data"
+# The seed's printed step-15 numbers, copied from ../shared/reference/seed_step15.json.
+SEED_STEP15 = DATA / "seed_step15.json"
+
+
+def committed_module(robot: str, target: str = "numpy") -> ModuleType:
+    """Import ``generated/<robot>/kinematics_<target>.py`` exactly as committed."""
+    return importlib.import_module(f"generated.{robot}.kinematics_{target}")
+
+
+@pytest.fixture(scope="session")
+def seed_step15() -> dict:
+    return json.loads(SEED_STEP15.read_text())
+
+
+@pytest.fixture(scope="session")
+def hsr() -> ModuleType:
+    return committed_module("denso_hsr")
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261213)
