@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import sympy as sp
 
+from derive.codegen import TARGETS, default_targets
 from derive.robot import AngleUnit, Joint, JointType, Robot, RobotFileError, load_robot
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -22,9 +23,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     parser = _parser()
     arguments = parser.parse_args(argv)
+    from derive.render import UsageError
+
     try:
         return arguments.run(arguments)
-    except RobotFileError as error:
+    except (RobotFileError, UsageError) as error:
         print(f"derive: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as error:
@@ -49,6 +52,9 @@ def _parser() -> argparse.ArgumentParser:
                           help="output folder (default: generated)")
     generate.add_argument("--check", action="store_true",
                           help="write nothing; print a diff and exit 1 when DIR is stale")
+    generate.add_argument("--targets", type=_target_list, default=None, metavar="T[,T...]",
+                          help="targets to write (default: " + ", ".join(default_targets())
+                          + "; all: " + ", ".join(TARGETS) + ")")
     generate.set_defaults(run=_run_generate)
 
     show = commands.add_parser("show", help="print a robot's DH table, joints and frames")
@@ -57,13 +63,23 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _target_list(text: str) -> list[str]:
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in TARGETS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(
+            f"unknown target {(unknown or [text])[0]!r}; expected one of: " + ", ".join(TARGETS))
+    return names
+
+
 def _run_generate(arguments: argparse.Namespace) -> int:
     from derive.render import check, generate
 
     robots = arguments.robots or None
+    targets = arguments.targets
     report = print if not arguments.check else (lambda line: print(line, file=sys.stderr))
     if arguments.check:
-        problems = check(robots, arguments.out, report=report)
+        problems = check(robots, arguments.out, targets=targets, report=report)
         for problem in problems:
             print(problem)
         if problems:
@@ -72,7 +88,7 @@ def _run_generate(arguments: argparse.Namespace) -> int:
             return EXIT_FAILED
         print(f"{arguments.out} is up to date")
         return EXIT_OK
-    written = generate(robots, arguments.out, report=report)
+    written = generate(robots, arguments.out, targets=targets, report=report)
     print(f"wrote {len(written)} files into {arguments.out}:")
     for path in written:
         print(f"  {path}")
