@@ -7,14 +7,11 @@ or usage. Errors are one line on stderr, never a traceback.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from collections.abc import Sequence
 
-import sympy as sp
-
 from derive.codegen import TARGETS, default_targets
-from derive.robot import AngleUnit, Joint, JointType, Robot, RobotFileError, load_robot
+from derive.robot import RobotFileError, describe_robot, load_robot
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -57,6 +54,18 @@ def _parser() -> argparse.ArgumentParser:
                           + "; all: " + ", ".join(TARGETS) + ")")
     generate.set_defaults(run=_run_generate)
 
+    study = commands.add_parser(
+        "study", help="the seed study: sweep, step-15 matrices, twists, plots, animation",
+        description="Reproduce the seed report's study for a robot: print its step-15 "
+        "matrices, write twists.csv, figures and animation.gif into DIR.",
+    )
+    study.add_argument("robot", nargs="?", default="denso_hsr", metavar="ROBOT",
+                       help="built-in robot name or robot file (default: denso_hsr)")
+    study.add_argument("--out", default=None, metavar="DIR", help="output folder (default: out/<robot>)")
+    study.add_argument("--reproduce-seed", action="store_true",
+                       help="also compute the report's own twists (trapveltraj N = 102, J at theta = 0)")
+    study.set_defaults(run=_run_study)
+
     show = commands.add_parser("show", help="print a robot's DH table, joints and frames")
     show.add_argument("robot", metavar="ROBOT", help="built-in robot name or robot file")
     show.set_defaults(run=_run_show)
@@ -95,62 +104,14 @@ def _run_generate(arguments: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _run_show(arguments: argparse.Namespace) -> int:
-    print(describe_robot(load_robot(arguments.robot)))
+def _run_study(arguments: argparse.Namespace) -> int:
+    from derive.study import run_study
+
+    run_study(arguments.robot, arguments.out, reproduce_seed=arguments.reproduce_seed,
+              report=lambda line: print(line, flush=True))
     return EXIT_OK
 
 
-def describe_robot(robot: Robot) -> str:
-    """A readable summary like the MATLAB toolbox's ``showdetails``: table, joints, frames."""
-    unit = robot.angle_unit.value
-    length = robot.length_unit
-    headers = ["Idx", "Joint", "Type", f"theta [{unit}]", f"d [{length}]", f"a [{length}]",
-               f"alpha [{unit}]", "Limits"]
-    rows = [[str(joint.index), joint.name, joint.type.value, *_dh_text(robot, joint),
-             _limits_text(robot, joint)] for joint in robot.joints]
-    widths = [max(len(row[column]) for row in [headers, *rows]) for column in range(len(headers))]
-
-    def line(cells: list[str]) -> str:
-        return "  ".join(cell.ljust(width) for cell, width in zip(cells, widths, strict=True)).rstrip()
-
-    moving = ", ".join(f"{joint.name} ({joint.type.value})" for joint in robot.moving_joints)
-    parts = [
-        f"Robot: {robot.name} ({robot.title})",
-        f"Source: {robot.source.path} (sha256 {robot.source.sha256[:12]}...)",
-        f"Convention: {robot.convention.value} DH; angles in {unit}, lengths in {length}; "
-        f"{len(robot.joints)} rows, {robot.dof} DOF",
-        "",
-        line(headers),
-        line(["-" * width for width in widths]),
-        *(line(row) for row in rows),
-        "",
-        f"Joint variables q: {moving}",
-        f"Parameters: " + (", ".join(f"{p.name} = {p.value}" for p in robot.parameters) or "none"),
-        f"Frames: 0 (base{', with [base] transform' if robot.base else ''}) -> "
-        + " -> ".join(str(joint.index) for joint in robot.joints)
-        + (" -> tool" if robot.tool else ""),
-        f"Jacobian: 6x{robot.dof}, rows [v; omega], base frame, at the origin of the "
-        + ("tool frame" if robot.tool else f"frame {len(robot.joints)}"),
-    ]
-    return "\n".join(parts)
-
-
-def _dh_text(robot: Robot, joint: Joint) -> list[str]:
-    def angle(value: sp.Expr) -> sp.Expr:
-        return value * 180 / sp.pi if robot.angle_unit is AngleUnit.DEG else value
-
-    def variable(value: sp.Expr) -> str:
-        return joint.name if value == 0 else f"{joint.name} + {value}"
-
-    theta = variable(angle(joint.offset)) if joint.type is JointType.REVOLUTE else str(angle(joint.theta))
-    d = variable(joint.offset) if joint.type is JointType.PRISMATIC else str(joint.d)
-    return [theta, d, str(joint.a), str(angle(joint.alpha))]
-
-
-def _limits_text(robot: Robot, joint: Joint) -> str:
-    if joint.limits is None:
-        return "-"
-    low, high = joint.limits
-    if joint.type is JointType.REVOLUTE and robot.angle_unit is AngleUnit.DEG:
-        low, high = math.degrees(low), math.degrees(high)
-    return f"[{low:g}, {high:g}]"
+def _run_show(arguments: argparse.Namespace) -> int:
+    print(describe_robot(load_robot(arguments.robot)))
+    return EXIT_OK

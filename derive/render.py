@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 
 import jinja2
 import sympy
@@ -83,6 +84,19 @@ def render_robot(
         for filename, text in TARGETS[name].render(kin, routines, environment).items():
             files[f"{robot.name}/{filename}"] = text
     return RenderedRobot(robot=robot, files=files, seconds=time.perf_counter() - started)
+
+
+def import_generated(robot: Robot, target: str = "numpy") -> ModuleType:
+    """Render one target of ``robot`` in memory and import it as a module (nothing is written).
+
+    The module is exactly what ``derive generate`` would write for ``robot``; its name is
+    ``derive_generated.<robot>.<file stem>``.
+    """
+    (filename,) = [artifact.filename for artifact in TARGETS[target].artifacts]
+    text = render_robot(robot, targets=[target]).files[f"{robot.name}/{filename}"]
+    module = ModuleType(f"derive_generated.{robot.name}.{Path(filename).stem}")
+    exec(compile(text, f"<derive: {robot.name}/{filename}>", "exec"), module.__dict__)
+    return module
 
 
 def render_tree(rendered: Sequence[RenderedRobot], out_dir: Path) -> dict[str, str]:

@@ -464,6 +464,62 @@ class _RobotReader:
         return Placement(xyz=triple("xyz", False), rpy=triple("rpy", True))
 
 
+def describe_robot(robot: Robot) -> str:
+    """A readable summary like the MATLAB toolbox's ``showdetails``: table, joints, frames."""
+    unit = robot.angle_unit.value
+    length = robot.length_unit
+    headers = ["Idx", "Joint", "Type", f"theta [{unit}]", f"d [{length}]", f"a [{length}]",
+               f"alpha [{unit}]", "Limits"]
+    rows = [[str(joint.index), joint.name, joint.type.value, *_dh_text(robot, joint),
+             _limits_text(robot, joint)] for joint in robot.joints]
+    widths = [max(len(row[column]) for row in [headers, *rows]) for column in range(len(headers))]
+
+    def line(cells: list[str]) -> str:
+        return "  ".join(cell.ljust(width) for cell, width in zip(cells, widths, strict=True)).rstrip()
+
+    moving = ", ".join(f"{joint.name} ({joint.type.value})" for joint in robot.moving_joints)
+    parts = [
+        f"Robot: {robot.name} ({robot.title})",
+        f"Source: {robot.source.path} (sha256 {robot.source.sha256[:12]}...)",
+        f"Convention: {robot.convention.value} DH; angles in {unit}, lengths in {length}; "
+        f"{len(robot.joints)} rows, {robot.dof} DOF",
+        "",
+        line(headers),
+        line(["-" * width for width in widths]),
+        *(line(row) for row in rows),
+        "",
+        f"Joint variables q: {moving}",
+        f"Parameters: " + (", ".join(f"{p.name} = {p.value}" for p in robot.parameters) or "none"),
+        f"Frames: 0 (base{', with [base] transform' if robot.base else ''}) -> "
+        + " -> ".join(str(joint.index) for joint in robot.joints)
+        + (" -> tool" if robot.tool else ""),
+        f"Jacobian: 6x{robot.dof}, rows [v; omega], base frame, at the origin of the "
+        + ("tool frame" if robot.tool else f"frame {len(robot.joints)}"),
+    ]
+    return "\n".join(parts)
+
+
+def _dh_text(robot: Robot, joint: Joint) -> list[str]:
+    def angle(value: sp.Expr) -> sp.Expr:
+        return value * 180 / sp.pi if robot.angle_unit is AngleUnit.DEG else value
+
+    def variable(value: sp.Expr) -> str:
+        return joint.name if value == 0 else f"{joint.name} + {value}"
+
+    theta = variable(angle(joint.offset)) if joint.type is JointType.REVOLUTE else str(angle(joint.theta))
+    d = variable(joint.offset) if joint.type is JointType.PRISMATIC else str(joint.d)
+    return [theta, d, str(joint.a), str(angle(joint.alpha))]
+
+
+def _limits_text(robot: Robot, joint: Joint) -> str:
+    if joint.limits is None:
+        return "-"
+    low, high = joint.limits
+    if joint.type is JointType.REVOLUTE and robot.angle_unit is AngleUnit.DEG:
+        low, high = math.degrees(low), math.degrees(high)
+    return f"[{low:g}, {high:g}]"
+
+
 def default_latex(name: str) -> str:
     """LaTeX symbol for a name: ``phi`` → ``\\phi``, ``d1`` → ``d_{1}``, ``theta_2`` → ``\\theta_{2}``."""
     match = re.fullmatch(r"([A-Za-z]+?)_?(\d*)", name)

@@ -500,16 +500,21 @@ def joint_sweep(t: ArrayLike, profiles: Sequence[Sinusoid | float]) -> JointSwee
     return JointSweep(t=times, q=q, qd=qd, qdd=qdd)
 
 
-def seed_sweep() -> JointSweep:
-    """The seed report's Denso HSR sweep (section VI-1), 101 samples of 4 joints.
+SEED_PROFILES = (Sinusoid(-math.pi / 4, 1.0), Sinusoid(math.pi / 2, 2.0))
+"""The seed's joint functions of time: phi = -π/4·sin 2πt and theta = π/2·sin 4πt."""
+
+
+def seed_sweep(dof: int = 4) -> JointSweep:
+    """The seed report's Denso HSR sweep (section VI-1), 101 samples.
 
     Joints ``(phi, theta, d1, psi) = (-π/4·sin 2πt, π/2·sin 4πt, 0, 0)`` on
     ``t = 0:0.01:1`` s (MATLAB's ``range = 0:0.01:1.0``). The seed's trapezoid waypoints are
     the phi and theta columns transposed: ``trapveltraj(seed_sweep().q[:, :2].T, 501)``.
+    For another arm, ``dof`` joints: the first two move like phi and theta, the rest stay 0.
 
     Returns:
-        A ``JointSweep`` with ``t`` of shape (101,) and ``q``, ``qd``, ``qdd`` of shape (101, 4)
-        (rad, rad/s, rad/s² for phi, theta, psi; length unit for d1).
+        A ``JointSweep`` with ``t`` of shape (101,) and ``q``, ``qd``, ``qdd`` of shape
+        (101, dof) (rad, rad/s, rad/s² for revolute joints; length unit for prismatic ones).
 
     Example:
         Step 15 of the seed (t = 0.14 s):
@@ -517,8 +522,7 @@ def seed_sweep() -> JointSweep:
         >>> float(seed_sweep().q[14, 0])
         -0.6051596857495171
     """
-    return joint_sweep(
-        sample_times(0.0, 1.0, 0.01),
-        (Sinusoid(-math.pi / 4, 1.0), Sinusoid(math.pi / 2, 2.0), 0.0, 0.0),
-    )
-
+    if isinstance(dof, bool) or not isinstance(dof, int) or dof < 1:
+        raise TrajectoryError(f"dof: expected a positive integer, got {dof!r}")
+    profiles = (*SEED_PROFILES, *(0.0,) * max(0, dof - len(SEED_PROFILES)))
+    return joint_sweep(sample_times(0.0, 1.0, 0.01), profiles[:dof])
