@@ -8,10 +8,12 @@ versions go into ``MANIFEST.json`` only.
 
 from __future__ import annotations
 
+import ctypes
 import difflib
 import hashlib
 import json
 import os
+import shutil
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -149,8 +151,9 @@ def generate(
         The paths written, sorted.
     """
     out = Path(out_dir)
-    files = render_tree(_render_all(robots, targets, report), out)
-    return write_tree(files, out)
+    rendered = _render_all(robots, targets, report)
+    files = render_tree(rendered, out)
+    return write_tree(files, out, replaced=[item.robot.name for item in rendered])
 
 
 def check(
@@ -194,22 +197,65 @@ def check(
     return problems
 
 
-def write_tree(files: dict[str, str], out_dir: Path) -> list[Path]:
-    """Write ``files`` under ``out_dir``, each replaced atomically; returns the paths."""
-    written = []
-    for relative, text in sorted(files.items()):
-        path = out_dir / relative
-        path.parent.mkdir(parents=True, exist_ok=True)
-        descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(descriptor, "w", encoding="utf-8", newline="\n") as handle:
-                handle.write(text)
-            os.replace(temporary, path)
-        except BaseException:
-            Path(temporary).unlink(missing_ok=True)
-            raise
-        written.append(path)
-    return written
+def write_tree(files: dict[str, str], out_dir: Path, replaced: Iterable[str] = ()) -> list[Path]:
+    """Replace ``out_dir`` by a tree holding ``files``, all at once or not at all.
+
+    The new tree is built in a staging folder beside ``out_dir`` (a copy of the current tree
+    with the ``replaced`` robot folders emptied, then ``files`` written), and swapped in with
+    one atomic exchange, so an error or a killed process leaves the old tree or the new one,
+    never a mix. A non-empty ``out_dir`` without a ``MANIFEST.json`` is not derive's and is
+    refused rather than replaced.
+
+    Returns:
+        The paths of ``files`` under ``out_dir``, sorted.
+    """
+    out = Path(out_dir).absolute()
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out_dir}: expected an output folder, found a file")
+    existing = out.is_dir()
+    if existing and any(out.iterdir()) and not (out / MANIFEST).is_file():
+        raise UsageError(
+            f"{out_dir}: the folder is not empty and has no {MANIFEST}, so it is not a derive "
+            "output folder; choose an empty or new folder"
+        )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
+    try:
+        if existing:
+            shutil.copytree(out, staging, dirs_exist_ok=True, symlinks=True,
+                            ignore=shutil.ignore_patterns("__pycache__"))
+            for name in replaced:
+                shutil.rmtree(staging / name, ignore_errors=True)
+        for relative, text in sorted(files.items()):
+            path = staging / relative
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text, encoding="utf-8", newline="\n")
+        if existing:
+            _swap_folders(staging, out)
+        else:
+            os.rename(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)  # after a swap it holds the old tree
+    return [Path(out_dir) / relative for relative in sorted(files)]
+
+
+def _swap_folders(new: Path, old: Path) -> None:
+    """Exchange two folders atomically (Linux ``renameat2(RENAME_EXCHANGE)``).
+
+    Where the system call is missing, fall back to two renames; only a crash between them
+    can then leave ``old`` absent (its previous content stays in a ``.staging-`` folder).
+    """
+    libc = ctypes.CDLL(None, use_errno=True)
+    renameat2 = getattr(libc, "renameat2", None)
+    at_current_folder, rename_exchange = -100, 2
+    if renameat2 is not None and renameat2(
+        at_current_folder, os.fsencode(new), at_current_folder, os.fsencode(old), rename_exchange
+    ) == 0:
+        return
+    backup = new.with_name(new.name + "-old")
+    os.rename(old, backup)
+    os.rename(new, old)
+    os.rename(backup, new)
 
 
 def _render_all(

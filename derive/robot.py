@@ -35,9 +35,12 @@ MAX_FILE_BYTES = 1 << 20
 MAX_JOINTS = 64
 ROBOT_NAME = re.compile(r"[a-z][a-z0-9_]*\Z")
 IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
-# Names the generated modules use themselves (arguments, imports, module constants).
+# Names the generated modules use themselves: arguments, imports, module constants,
+# functions and output arrays (joint names become local variables beside them).
 GENERATED_NAMES = frozenset(
-    {"q", "qd", "params", "np", "numpy", "casadi", "ca", "math", "out", "typing"}
+    "q qd params np numpy casadi ca math out typing annotations ArrayLike SX MX DM Function "
+    "DOF JOINT_NAMES JOINT_TYPES LENGTH_UNIT transforms forward jacobian twist "
+    "J xi T_0_i T_0_n".split()
 )
 GREEK_LETTERS = (
     "alpha beta gamma delta epsilon varepsilon zeta eta theta vartheta iota kappa lambda mu "
@@ -205,6 +208,8 @@ def parse_robot(data: bytes, path: str, *, builtin: bool = False) -> Robot:
         raise RobotFileError(f"{path}: expected UTF-8 text") from None
     except tomllib.TOMLDecodeError as error:
         raise RobotFileError(f"{path}: not valid TOML ({error})") from None
+    except RecursionError:
+        raise RobotFileError(f"{path}: not valid TOML (nested too deeply)") from None
     source = Source(path=path, sha256=hashlib.sha256(data).hexdigest(), builtin=builtin)
     return _RobotReader(document, source).read()
 
@@ -348,7 +353,8 @@ class _RobotReader:
 
     def _joint(self, index: int, row: dict[str, Any]) -> Joint:
         raw_name = row.get("name")
-        label = f"joint {index}" + (f" ({raw_name})" if isinstance(raw_name, str) else "")
+        shown = isinstance(raw_name, str) and IDENTIFIER.match(raw_name) and len(raw_name) <= 32
+        label = f"joint {index}" + (f" ({raw_name})" if shown else "")
         self._reject_unknown(row, _JOINT_FIELDS, label)
         if raw_name is None:
             raise self._fail(f"{label}: field 'name'", "missing; expected a joint name")
