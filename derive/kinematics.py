@@ -24,6 +24,7 @@ from sympy.simplify.fu import TR10i
 from derive.robot import Convention, Joint, JointType, Placement, Robot
 
 FLOAT_DIGITS = 17  # enough for every double to round-trip
+TIDY_MAX_TERMS = 24  # sums longer than this are not folded (see _tidy_entry)
 
 
 @dataclass(frozen=True)
@@ -157,7 +158,16 @@ def _tidy(matrix: sp.Matrix) -> sp.Matrix:
 
 
 def _tidy_entry(expression: sp.Expr) -> sp.Expr:
-    return TR10i(sp.expand(expression))
+    """Fold products of sines and cosines into angle sums, where that is cheap.
+
+    ``TR10i`` compares the terms of a sum pairwise, so a sum of more than
+    ``TIDY_MAX_TERMS`` terms (an arm without parallel axes, where folding gains little) is
+    left in its compact factored form instead of being expanded.
+    """
+    expanded = sp.expand(expression)
+    if len(sp.Add.make_args(expanded)) > TIDY_MAX_TERMS:
+        return expression
+    return TR10i(expanded)
 
 
 def _cos_sin(angle: sp.Expr) -> tuple[sp.Expr, sp.Expr]:

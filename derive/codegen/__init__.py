@@ -6,7 +6,9 @@ Adding a target touches nothing else:
 2. write the layout in ``templates/<target>/<artifact>.<ext>.jinja`` (no math in it);
 3. register a :class:`Target` in ``TARGETS`` below and add ``tests/test_<target>_target.py``.
 A target whose files do not come from a template (e.g. compiled code) subclasses
-:class:`Target` and overrides :meth:`Target.render`.
+:class:`Target` and overrides :meth:`Target.render`; so does one whose templates need other
+jinja2 delimiters (LaTeX: see :class:`LatexTarget`, which renders through
+``environment.overlay(**LATEX_SYNTAX)``).
 """
 
 from __future__ import annotations
@@ -17,6 +19,9 @@ from typing import Any
 
 import jinja2
 
+from derive.codegen.casadi_c_target import casadi_c_files
+from derive.codegen.casadi_target import casadi_context
+from derive.codegen.latex_target import LATEX_SYNTAX, latex_context
 from derive.codegen.numpy_target import numpy_context
 from derive.codegen.routine import PreparedRoutine
 from derive.kinematics import Kinematics
@@ -73,12 +78,68 @@ def header(robot: Robot, template: str, comment: str) -> str:
     return "\n".join(f"{comment} {line}" for line in lines)
 
 
+class CasadiCTarget(Target):
+    """C from CasADi's code generator: its artifact is the CasADi module the C is built from.
+
+    The module is rendered from its template, executed, and its Functions written as C by
+    :func:`derive.codegen.casadi_c_target.casadi_c_files`; only the C files are returned.
+    """
+
+    def render(
+        self,
+        kin: Kinematics,
+        routines: tuple[PreparedRoutine, ...],
+        environment: jinja2.Environment,
+    ) -> dict[str, str]:
+        """File name → text: ``kinematics_casadi.c`` and ``kinematics_casadi.h``."""
+        (module_text,) = super().render(kin, routines, environment).values()
+        banner = header(kin.robot, f"{self.artifacts[0].template} and casadi.CodeGenerator", "//")
+        banner += f"\n// (this C is written only on request: --targets {self.name})"
+        names = [prepared.routine.name for prepared in routines]
+        return casadi_c_files(module_text, names, kin.robot.name, banner)
+
+
+class LatexTarget(Target):
+    """LaTeX files: their templates use ``<< >>``, ``<% %>`` and ``<# #>`` (LaTeX keeps ``{}``)."""
+
+    def render(
+        self,
+        kin: Kinematics,
+        routines: tuple[PreparedRoutine, ...],
+        environment: jinja2.Environment,
+    ) -> dict[str, str]:
+        """File name → text, rendered by an overlay of ``environment`` with ``LATEX_SYNTAX``."""
+        return super().render(kin, routines, environment.overlay(**LATEX_SYNTAX))
+
+
 TARGETS: dict[str, Target] = {
     "numpy": Target(
         name="numpy",
         artifacts=(Artifact("numpy/kinematics_numpy.py.jinja", "kinematics_numpy.py"),),
         comment="#",
         context=numpy_context,
+    ),
+    "casadi": Target(
+        name="casadi",
+        artifacts=(Artifact("casadi/kinematics_casadi.py.jinja", "kinematics_casadi.py"),),
+        comment="#",
+        context=casadi_context,
+    ),
+    "casadi-c": CasadiCTarget(
+        name="casadi-c",
+        artifacts=(Artifact("casadi/kinematics_casadi.py.jinja", "kinematics_casadi.py"),),
+        comment="#",
+        context=casadi_context,
+        default=False,
+    ),
+    "latex": LatexTarget(
+        name="latex",
+        artifacts=(
+            Artifact("latex/derivation.tex.jinja", "derivation.tex"),
+            Artifact("latex/equations.tex.jinja", "equations.tex"),
+        ),
+        comment="%",
+        context=latex_context,
     ),
 }
 

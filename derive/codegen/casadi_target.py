@@ -1,0 +1,192 @@
+"""CasADi target: a SymPy printer and the view model for ``templates/casadi/``.
+
+The printer turns every expression into CasADi source text (``casadi.sin``, ``casadi.sqrt``,
+…); the template only lays the text out. Each routine becomes a private builder that
+declares ``casadi.SX`` inputs, assigns the CSE intermediates as SX expressions (so shared
+subexpressions stay shared in the graph), writes each non-zero entry into a structurally
+sparse output matrix and returns a ``casadi.Function`` with named inputs and outputs.
+Output matrices use ``_``-prefixed local names, which no joint name can take.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import sympy as sp
+from sympy.printing.codeprinter import CodePrinter
+from sympy.printing.pycode import PythonCodePrinter, _print_known_const, _print_known_func
+
+from derive.codegen.numpy_target import python_text
+from derive.codegen.routine import Output, PreparedRoutine
+from derive.kinematics import Kinematics
+
+_CASADI_FUNCTIONS = {
+    "Abs": "fabs",
+    "acos": "acos",
+    "acosh": "acosh",
+    "asin": "asin",
+    "asinh": "asinh",
+    "atan": "atan",
+    "atan2": "atan2",
+    "atanh": "atanh",
+    "ceiling": "ceil",
+    "cos": "cos",
+    "cosh": "cosh",
+    "erf": "erf",
+    "exp": "exp",
+    "expm1": "expm1",
+    "floor": "floor",
+    "hypot": "hypot",
+    "log": "log",
+    "log10": "log10",
+    "log1p": "log1p",
+    "sign": "sign",
+    "sin": "sin",
+    "sinh": "sinh",
+    "tan": "tan",
+    "tanh": "tanh",
+}
+_CASADI_CONSTANTS = {"Pi": "pi", "Infinity": "inf"}
+
+
+class CasadiPrinter(PythonCodePrinter):
+    """SymPy → CasADi Python source: ``casadi.<function>`` calls, floats as round-trip literals.
+
+    The printed text is valid for ``casadi.SX``, ``casadi.MX`` and ``casadi.DM`` operands
+    alike. Expressions CasADi cannot represent the same way (``Piecewise``, ``Mod``) raise
+    instead of printing Python that would silently branch on a symbol.
+    """
+
+    _module = "casadi"
+    _kf = {name: f"casadi.{function}" for name, function in _CASADI_FUNCTIONS.items()}
+    _kc = {name: f"casadi.{constant}" for name, constant in _CASADI_CONSTANTS.items()}
+
+    def __init__(self) -> None:
+        super().__init__({"fully_qualified_modules": True, "inline": True})
+
+    def _print_Float(self, expr: sp.Float) -> str:
+        return repr(float(expr))
+
+    def _print_Integer(self, expr: sp.Integer) -> str:
+        return repr(float(expr))
+
+    def _print_Rational(self, expr: sp.Rational) -> str:
+        return repr(float(expr))
+
+    def _print_Exp1(self, expr: sp.Expr) -> str:
+        return repr(math.e)
+
+    def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:
+        return self._hprint_Pow(expr, rational=rational, sqrt="casadi.sqrt")
+
+    def _print_Min(self, expr: sp.Min) -> str:
+        return self._expand_fold_binary_op("casadi.fmin", expr.args)
+
+    def _print_Max(self, expr: sp.Max) -> str:
+        return self._expand_fold_binary_op("casadi.fmax", expr.args)
+
+    _print_Mod = CodePrinter._print_not_supported
+    _print_Piecewise = CodePrinter._print_not_supported
+
+
+for _name in CasadiPrinter._kf:
+    setattr(CasadiPrinter, f"_print_{_name}", _print_known_func)
+for _name in CasadiPrinter._kc:
+    setattr(CasadiPrinter, f"_print_{_name}", _print_known_const)
+
+
+def casadi_context(kin: Kinematics, routines: tuple[PreparedRoutine, ...]) -> dict[str, Any]:
+    """Everything ``templates/casadi/kinematics_casadi.py.jinja`` renders, as strings."""
+    printer = CasadiPrinter()
+    robot = kin.robot
+    return {
+        "title": python_text(robot.title),
+        "convention": robot.convention.value,
+        "length_unit": robot.length_unit,
+        "dof": robot.dof,
+        "joint_names": repr(tuple(joint.name for joint in robot.moving_joints)),
+        "joint_types": repr(tuple(joint.type.value for joint in robot.moving_joints)),
+        "frame_count": len(robot.joints),
+        "routines": [_routine_view(prepared, printer, robot.dof) for prepared in routines],
+    }
+
+
+def _routine_view(prepared: PreparedRoutine, printer: CasadiPrinter, dof: int) -> dict[str, Any]:
+    routine = prepared.routine
+    used = prepared.used_symbols
+    output_docs = []
+    outputs = []
+    for output in prepared.outputs:
+        matrices = _matrices(output)
+        first, last = matrices[0], matrices[-1]
+        names = first.name if first is last else f"{first.name} … {last.name}, each"
+        output_docs.append(f"{names}: {_shape_text(first.shape)}, {output.description}")
+        outputs.extend(matrices)
+    results = ", ".join(matrix.name for matrix in outputs)
+    if len(outputs) > 1:
+        results = f"({outputs[0].name}, …, {outputs[-1].name})"
+    arguments = ", ".join(argument.name for argument in routine.arguments)
+    return {
+        "name": routine.name,
+        "signature": f"{routine.name}({arguments}) -> {results}",
+        "summary": routine.summary,
+        "arguments": [
+            {
+                "name": argument.name,
+                "description": argument.description,
+                "declaration": f'{argument.name} = casadi.SX.sym("{argument.name}", {dof})',
+            }
+            for argument in routine.arguments
+        ],
+        "unpack": [
+            f"{printer.doprint(symbol)} = {argument.name}[{position}]"
+            for argument in routine.arguments
+            for position, symbol in enumerate(argument.symbols)
+            if symbol in used
+        ],
+        "intermediates": [
+            f"{printer.doprint(symbol)} = {printer.doprint(expression)}"
+            for symbol, expression in prepared.intermediates
+        ],
+        "output_docs": output_docs,
+        "outputs": [_output_view(output, printer) for output in outputs],
+    }
+
+
+def _matrices(output: Output) -> list[Output]:
+    """``output`` as CasADi matrices: a stack (N, r, c) named ``T_0_i`` becomes T_0_1 … T_0_N."""
+    if len(output.shape) < 3:
+        return [output]
+    count, rows, columns = output.shape
+    size = rows * columns
+    stem = output.name.removesuffix("i")
+    return [
+        Output(f"{stem}{k + 1}", (rows, columns), output.entries[k * size : (k + 1) * size],
+               output.description)
+        for k in range(count)
+    ]
+
+
+def _shape_text(shape: tuple[int, ...]) -> str:
+    rows, columns = (*shape, 1)[:2]
+    return f"{rows}x{columns}"
+
+
+def _output_view(output: Output, printer: CasadiPrinter) -> dict[str, Any]:
+    rows, columns = (*output.shape, 1)[:2]
+    variable = f"_{output.name}"
+    assignments = []
+    for flat_index, entry in enumerate(output.entries):
+        if entry == 0:
+            continue
+        row, column = divmod(flat_index, columns)
+        index = str(flat_index) if columns == 1 else f"{row}, {column}"
+        assignments.append(f"{variable}[{index}] = {printer.doprint(entry)}")
+    return {
+        "name": output.name,
+        "variable": variable,
+        "shape_text": _shape_text(output.shape),
+        "declaration": f"{variable} = casadi.SX({rows}, {columns})",
+        "assignments": assignments,
+    }

@@ -1,0 +1,765 @@
+"""LaTeX target: a SymPy printer, page layout of matrices, the view model of ``templates/latex/``.
+
+The write-up is symbolic: it prints ``Kinematics`` directly (parameters as symbols, no CSE),
+so the prepared numeric routines are not used. Every string the templates need is made here;
+the templates only lay out the document.
+
+Notation. Each matrix is printed in two forms, and each template picks one:
+- ``plain``: ``\\cos\\theta_{1}``, ``\\sin(\\phi + \\theta)``;
+- ``shorthand``: the textbook abbreviations ``c_{1} = \\cos\\theta_{1}``,
+  ``s_{23} = \\sin(\\theta_{2} + \\theta_{3})`` (``c_{\\phi\\theta-\\psi}`` when the joint symbols
+  carry no common numbered stem), listed in a legend; angles that are not a sum or
+  difference of joint variables (e.g. with an offset) stay in the plain form.
+``derivation.tex`` uses ``forms.shorthand`` with its legend and ``equations.tex`` uses
+``forms.plain``, so its fragments need no legend; change the ``set form`` line of a template
+to switch.
+
+Numbers: a rational with a terminating decimal expansion (a length written as 0.4318 is
+the exact 2159/5000) is printed as that exact decimal; constants with roots or π keep
+SymPy's fractions (``\\frac{\\sqrt{3}}{2}``, ``\\frac{\\pi}{6}``); floats (cosines of angles
+such as 37.5°) are merged per term and rounded to ``FLOAT_DIGITS`` significant digits. The
+write-up folds ``sin²x + cos²x`` (left by the Jacobian's cross products) where that
+shortens an entry; the values are those of ``Kinematics``.
+
+Layout: pdflatex is not needed to generate, so widths are estimated (:func:`latex_width`)
+for a 345 pt text width (article class, 10 pt). A matrix that fits is one display; otherwise
+a transform is written as its columns ``x_i, y_i, z_i, o_i`` and the Jacobian column by
+column, and an entry too wide for a line is broken between terms (pages may break between
+entries: ``\\displaybreak[0]``). Every matrix carries one
+``\\label``, ``derive:<robot>:A_<i>``, ``derive:<robot>:H_0_<i>`` (``H_0_t`` for the tool
+frame, ``H_0_0`` for the base) or ``derive:<robot>:J``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import unicodedata
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import sympy as sp
+from sympy.printing.latex import LatexPrinter
+from sympy.printing.precedence import PRECEDENCE
+from sympy.simplify.fu import TR10i
+
+from derive.codegen.routine import PreparedRoutine
+from derive.kinematics import FLOAT_DIGITS as FLOAT_PRECISION
+from derive.kinematics import Kinematics, placement_matrix
+from derive.robot import (
+    LATEX_SYMBOL,
+    AngleUnit,
+    Convention,
+    Joint,
+    JointType,
+    Robot,
+    default_latex,
+)
+
+FLOAT_DIGITS = 6
+# jinja2 syntax of the LaTeX templates: LaTeX's braces, % and # stay literal.
+LATEX_SYNTAX = {
+    "block_start_string": "<%",
+    "block_end_string": "%>",
+    "variable_start_string": "<<",
+    "variable_end_string": ">>",
+    "comment_start_string": "<#",
+    "comment_end_string": "#>",
+}
+# Widths in em (10 pt): the article's 345 pt text width, less room for an equation number
+# (numbered displays) or a margin for the estimate (unnumbered lines).
+TEXT_WIDTH = 34.5
+DISPLAY_WIDTH = TEXT_WIDTH - 4.5
+LINE_WIDTH = TEXT_WIDTH - 3.5
+
+# -- text ------------------------------------------------------------------------------
+
+_TEXT_ESCAPES = {
+    "\\": r"\textbackslash{}",
+    "{": r"\{",
+    "}": r"\}",
+    "$": r"\$",
+    "&": r"\&",
+    "#": r"\#",
+    "^": r"\textasciicircum{}",
+    "_": r"\_",
+    "%": r"\%",
+    "~": r"\textasciitilde{}",
+    "<": r"\textless{}",
+    ">": r"\textgreater{}",
+    "|": r"\textbar{}",
+    '"': "''",  # OT1, the default encoding, has no straight double quote
+}
+_ACCENTS = {"\u0300": "`", "\u0301": "'", "\u0302": "^", "\u0303": "~", "\u0308": '"',
+            "\u030a": "r", "\u0327": "c", "\u030c": "v"}
+_PUNCTUATION = {"\u2013": "--", "\u2014": "---", "\u00b0": r"\ensuremath{^\circ}",
+                "\u00d7": r"\ensuremath{\times}", "\u2018": "`", "\u2019": "'",
+                "\u201c": "``", "\u201d": "''", "\u00a0": "~"}
+
+
+def latex_text(text: str) -> str:
+    """Text safe in a LaTeX document: specials escaped, accents as commands, others as ``?``.
+
+    The result contains no control sequence other than the fixed escapes above, so no
+    input can reach ``\\input``, ``\\write18``, ``\\def`` or a catcode change.
+
+    Example:
+        >>> latex_text(r"50% \\input{x} a_b")
+        '50\\\\% \\\\textbackslash{}input\\\\{x\\\\} a\\\\_b'
+    """
+    pieces = []
+    for char in text:
+        if char in _TEXT_ESCAPES:
+            pieces.append(_TEXT_ESCAPES[char])
+        elif " " <= char <= "~":
+            pieces.append(char)
+        elif char in _PUNCTUATION:
+            pieces.append(_PUNCTUATION[char])
+        else:
+            base, *marks = unicodedata.normalize("NFD", char)
+            if "A" <= base <= "z" and base.isalpha() and len(marks) == 1 and marks[0] in _ACCENTS:
+                pieces.append("\\" + _ACCENTS[marks[0]] + "{" + base + "}")
+            else:
+                pieces.append("?")
+    return "".join(pieces)
+
+
+# -- printer ---------------------------------------------------------------------------
+
+
+class LatexKinematicsPrinter(LatexPrinter):
+    """SymPy's LaTeX printer with the robot's symbols, readable numbers and trig notation.
+
+    Args:
+        symbol_names: LaTeX of each symbol (joint variables and parameters).
+        joint_order: the joint symbols in table order; sums of them print in that order.
+        shorthand: subscript of each trig argument printed as ``c_{…}``/``s_{…}``; empty
+            for the plain ``\\cos``/``\\sin`` form.
+    """
+
+    def __init__(
+        self,
+        symbol_names: Mapping[sp.Symbol, str],
+        joint_order: Sequence[sp.Symbol],
+        shorthand: Mapping[sp.Expr, str] | None = None,
+    ) -> None:
+        super().__init__({"symbol_names": dict(symbol_names)})
+        self.joint_order = {symbol: position for position, symbol in enumerate(joint_order)}
+        self.shorthand = dict(shorthand or {})
+
+    # numbers
+
+    def _print_Float(self, expr: sp.Float) -> str:
+        text = f"{float(expr):.{FLOAT_DIGITS}g}"
+        if "e" in text:
+            mantissa, exponent = text.split("e")
+            return rf"{mantissa} \cdot 10^{{{int(exponent)}}}"
+        return "0" if text == "-0" else text
+
+    def _print_Rational(self, expr: sp.Rational) -> str:
+        decimal = exact_decimal(expr)
+        return decimal if decimal is not None else super()._print_Rational(expr)
+
+    def _print_Mul(self, expr: sp.Mul) -> str:
+        """Products as ``constant factor factor``: the constant first (``0.4318``,
+        ``\\frac{\\sqrt{2}}{2}``), then symbols, then sines and cosines in joint order;
+        SymPy's form for constants alone (``\\frac{3 \\pi}{2}``) and for quotients."""
+        constant, variable = expr.as_independent(*expr.free_symbols, as_Add=False)
+        factors = sp.Mul.make_args(variable)
+        if not expr.free_symbols or any(
+            factor.is_Pow and factor.exp.is_negative for factor in factors
+        ):
+            return super()._print_Mul(expr)
+        if expr.could_extract_minus_sign():  # as _print_Add decides, so signs never double
+            return "- " + self.parenthesize(-expr, PRECEDENCE["Mul"], strict=True)
+        text = "" if constant == 1 else self.parenthesize(constant, PRECEDENCE["Mul"], strict=True)
+        for factor in sorted(factors, key=self._factor_key):
+            factor_text = self.parenthesize(factor, PRECEDENCE["Mul"], strict=True)
+            separator = r" \cdot " if text and factor_text[:1].isdigit() else " "
+            text += (separator if text else "") + factor_text
+        return text
+
+    def _factor_key(self, factor: sp.Expr) -> tuple[int, int, int, Any]:
+        base = factor.base if factor.is_Pow else factor
+        if isinstance(base, sp.cos | sp.sin):
+            return (1, self._joint_position(base.args[0]), isinstance(base, sp.sin),
+                    sp.default_sort_key(factor))
+        return (0, 0, 0, sp.default_sort_key(factor))
+
+    # trigonometry
+
+    def _print_cos(self, expr: sp.cos, exp: str | None = None) -> str:
+        return self._trig("c", r"\cos", expr.args[0], exp)
+
+    def _print_sin(self, expr: sp.sin, exp: str | None = None) -> str:
+        return self._trig("s", r"\sin", expr.args[0], exp)
+
+    def _trig(self, letter: str, command: str, angle: sp.Expr, exp: str | None) -> str:
+        power = f"^{{{exp}}}" if exp is not None else ""
+        if angle in self.shorthand:
+            return f"{letter}_{{{self.shorthand[angle]}}}{power}"
+        if angle.is_Symbol:
+            return f"{command}{power} {self._print(angle)}"
+        inner = self.angle_text(angle).replace(r"\frac", r"\tfrac")
+        return f"{command}{power}({inner})"
+
+    def angle_text(self, angle: sp.Expr) -> str:
+        """An angle with its joint variables first, in table order, then the constants."""
+        terms = sorted(
+            sp.Add.make_args(angle),
+            key=lambda term: (self._joint_position(term), sp.default_sort_key(term)),
+        )
+        text = ""
+        for position, term in enumerate(terms):
+            if position and term.could_extract_minus_sign():
+                text += " - " + self._print(-term)
+            else:
+                text += (" + " if position else "") + self._print(term)
+        return text
+
+    def _joint_position(self, term: sp.Expr) -> int:
+        symbols = [self.joint_order[s] for s in term.free_symbols if s in self.joint_order]
+        return min(symbols) if symbols else len(self.joint_order)
+
+    # breaking
+
+    def pieces(self, expr: sp.Expr, width: float) -> list[str]:
+        """LaTeX of ``expr`` cut where a line may break: before a term of a sum and, in a
+        product wider than ``width`` (em), inside and between its sums in ``\\bigl( … \\bigr)``."""
+        text = self._print(expr)
+        if latex_width(text) <= width:
+            return [text]
+        if expr.is_Add:
+            result: list[str] = []
+            for position, term in enumerate(self._as_ordered_terms(expr)):
+                sign = ""
+                if position:
+                    sign = " + "
+                    if term.could_extract_minus_sign():
+                        sign, term = " - ", -term
+                part = self.pieces(term, width)
+                result += [sign + part[0], *part[1:]]
+            return result
+        sums = [factor for factor in expr.args if factor.is_Add] if expr.is_Mul else []
+        if not sums:
+            return [text]
+        others = sp.Mul(*(factor for factor in expr.args if not factor.is_Add))
+        head = {1: "", -1: "- "}.get(others)
+        if head is None:
+            head = self.parenthesize(others, PRECEDENCE["Mul"], strict=True) + " "
+        result = []
+        for factor in sums:
+            part = self.pieces(factor, width - 1.0)
+            part[0] = r"\bigl(" + part[0]
+            part[-1] += r"\bigr)"
+            result += part
+        result[0] = head + result[0]
+        return result
+
+
+def exact_decimal(number: sp.Rational) -> str | None:
+    """``2159/5000`` → ``"0.4318"``; None unless the expansion ends within 12 places."""
+    numerator, denominator = int(number.p), int(number.q)
+    rest, twos, fives = denominator, 0, 0
+    while rest % 2 == 0:
+        rest, twos = rest // 2, twos + 1
+    while rest % 5 == 0:
+        rest, fives = rest // 5, fives + 1
+    places = max(twos, fives)
+    if rest != 1 or places > 12:
+        return None
+    digits = str(abs(numerator) * 10**places // denominator).rjust(places + 1, "0")
+    whole, fraction = digits[: len(digits) - places], digits[len(digits) - places :]
+    return ("-" if numerator < 0 else "") + whole + ("." + fraction if fraction else "")
+
+
+# -- widths ----------------------------------------------------------------------------
+
+_TOKEN = re.compile(r"\\[A-Za-z]+|\\.|[{}_^]|\s+|.")
+_COMMAND_WIDTH = {
+    "cos": 1.45, "sin": 1.3, "pi": 0.6, "cdot": 0.78, "times": 1.22, "quad": 1.0,
+    "qquad": 2.0, "cdots": 1.4, "ldots": 1.4, "left": 0.0, "right": 0.0, "bigl": 0.1,
+    "bigr": 0.1, ",": 0.17, ";": 0.28, "!": -0.17, "mathrm": 0.0, "prime": 0.3,
+}
+_CHAR_WIDTH = {"+": 1.22, "-": 1.22, "=": 1.34, ",": 0.45, ".": 0.28, "(": 0.39, ")": 0.39,
+               "[": 0.28, "]": 0.28, "'": 0.3, "&": 0.0}
+
+
+def latex_width(text: str) -> float:
+    """Estimated width in em of inline math ``text`` in 10 pt Computer Modern (generous)."""
+    width, _ = _measure(_TOKEN.findall(text), 0, 1.0)
+    return width
+
+
+def _measure(tokens: list[str], position: int, scale: float) -> tuple[float, int]:
+    """Width of tokens from ``position`` up to the closing brace of this group."""
+    width = 0.0
+    while position < len(tokens):
+        token = tokens[position]
+        position += 1
+        if token == "}":
+            break
+        if token == "{":
+            part, position = _measure(tokens, position, scale)
+        elif token in ("_", "^"):
+            part, position = _argument(tokens, position, scale * 0.7)
+        elif token in (r"\frac", r"\tfrac"):
+            top, position = _argument(tokens, position, scale)
+            bottom, position = _argument(tokens, position, scale)
+            part = max(top, bottom) + 0.24 * scale
+        elif token == r"\sqrt":
+            part, position = _argument(tokens, position, scale)
+            part += 0.85 * scale
+        elif token.startswith("\\"):
+            part = _COMMAND_WIDTH.get(token[1:], 0.6) * scale
+        elif token.isspace():
+            part = 0.0
+        elif token.isdigit():
+            part = 0.5 * scale
+        else:
+            part = _CHAR_WIDTH.get(token, 0.55) * scale
+        width += part
+    return width, position
+
+
+def _argument(tokens: list[str], position: int, scale: float) -> tuple[float, int]:
+    """Width of one macro argument: a braced group or a single token."""
+    if position < len(tokens) and tokens[position] == "{":
+        return _measure(tokens, position + 1, scale)
+    return _measure(tokens[position : position + 1], 0, scale)[0], position + 1
+
+
+# -- layout ----------------------------------------------------------------------------
+
+
+def _display(environment: str, body: str) -> dict[str, str]:
+    return {"environment": environment, "body": body}
+
+
+def _bmatrix(rows: Sequence[Sequence[str]]) -> str:
+    return r"\begin{bmatrix} " + r" \\ ".join(" & ".join(row) for row in rows) + r" \end{bmatrix}"
+
+
+def _bmatrix_width(rows: Sequence[Sequence[str]]) -> float:
+    columns = range(len(rows[0]))
+    return sum(max(latex_width(row[c]) for row in rows) for c in columns) + len(rows[0]) - 1 + 1.0
+
+
+class Layout:
+    """Typesets named matrices as displays that fit the page; one printer, one form."""
+
+    def __init__(self, printer: LatexKinematicsPrinter) -> None:
+        self.printer = printer
+
+    def entries(self, matrix: sp.Matrix) -> list[list[str]]:
+        return [[self.printer.doprint(matrix[r, c]) for c in range(matrix.cols)]
+                for r in range(matrix.rows)]
+
+    def matrix(
+        self,
+        name: str,
+        matrix: sp.Matrix,
+        label: str,
+        columns: Sequence[str] = (),
+        constant_rows: int = 0,
+    ) -> list[dict[str, str]]:
+        """Displays of ``name = matrix``; the first is numbered and carries ``label``.
+
+        Args:
+            name: LaTeX of the matrix's symbol.
+            matrix: the SymPy matrix.
+            label: its ``\\label``.
+            columns: LaTeX names of its columns; when the whole matrix is too wide it is
+                written as a row of these names, then column by column.
+            constant_rows: trailing rows that stay in that first display ([0 0 0 1]).
+        """
+        rows = self.entries(matrix)
+        if latex_width(name) + 1.34 + _bmatrix_width(rows) <= DISPLAY_WIDTH:
+            return [_display("equation", f"{name} = {_bmatrix(rows)}\n\\label{{{label}}}")]
+        if not columns:
+            return self._entry_displays(_entries(name, matrix, range(matrix.cols)), label)
+        top = matrix.rows - constant_rows
+        skeleton = [list(columns), *rows[top:]]
+        displays = [_display("equation", f"{name} = {_bmatrix(skeleton)}\n\\label{{{label}}}")]
+        # Entries of a too wide column are named after the matrix when it is one letter (J_{21}).
+        owner = name if re.fullmatch(r"[A-Za-z]", name) else None
+        named = [
+            (column_name, matrix[:top, column],
+             _entries(owner, matrix[:top, :], [column]) if owner else None)
+            for column, column_name in enumerate(columns)
+        ]
+        return displays + self.vectors(named)
+
+    def vectors(
+        self, named: Sequence[tuple[str, sp.Matrix, list[tuple[str, sp.Expr]] | None]]
+    ) -> list[dict[str, str]]:
+        """Column vectors ``name = v``, packed side by side; a too wide one entry by entry.
+
+        Each item is (name, vector, named entries or None for ``(name)_{r}``).
+        """
+        displays: list[dict[str, str]] = []
+        texts: list[tuple[str, float]] = []
+        for name, vector, entries in named:
+            rows = self.entries(vector)
+            width = latex_width(name) + 1.34 + _bmatrix_width(rows)
+            if width <= LINE_WIDTH:
+                texts.append((f"{name} = {_bmatrix(rows)}", width))
+                continue
+            displays += _gather(texts)
+            texts = []
+            displays += self._entry_displays(entries or _entries(name, vector, [0]))
+        return displays + _gather(texts)
+
+    def _entry_displays(
+        self, entries: Sequence[tuple[str, sp.Expr]], label: str | None = None
+    ) -> list[dict[str, str]]:
+        """Equations ``name = entry``, broken between terms; with a ``label``, numbered once."""
+        rows = [self._broken(name, expr) for name, expr in entries]
+        if label is not None:
+            rows = [[line + (f" \\label{{{label}}}" if (n, i) == (0, 0) else " \\notag")
+                     for i, line in enumerate(lines)] for n, lines in enumerate(rows)]
+        body = " \\displaybreak[0] \\\\\n".join(" \\\\\n".join(lines) for lines in rows)
+        return [_display("align*" if label is None else "align", body)]
+
+    def _broken(self, left: str, expr: sp.Expr) -> list[str]:
+        """Rows ``left &= …`` then ``&\\quad {}+ …``, each within ``LINE_WIDTH``."""
+        first = LINE_WIDTH - latex_width(left) - 1.34
+        later = first - 1.0
+        lines: list[list[str]] = [[]]
+        used = 0.0
+        for piece in self.printer.pieces(expr, later):
+            width = latex_width(piece)
+            if lines[-1] and used + width > (first if len(lines) == 1 else later):
+                lines.append([])
+                used = 0.0
+                piece = "{}" + piece.lstrip()
+            lines[-1].append(piece)
+            used += width
+        return [f"{left} &= {''.join(lines[0])}",
+                *(f"&\\quad {''.join(line)}" for line in lines[1:])]
+
+
+def _entries(name: str, matrix: sp.Matrix, columns: Iterable[int]) -> list[tuple[str, sp.Expr]]:
+    """(LaTeX name, entry) of some columns: ``J_{21}``, ``(o_{3})_{2}``, ``(H_{0}^{2})_{21}``."""
+    comma = "," if max(matrix.shape) > 9 else ""
+    result = []
+    for column in columns:
+        for row in range(matrix.rows):
+            index = f"{row + 1}" if matrix.cols == 1 else f"{row + 1}{comma}{column + 1}"
+            owner = name if re.fullmatch(r"[A-Za-z]", name) else rf"\bigl({name}\bigr)"
+            result.append((f"{owner}_{{{index}}}", matrix[row, column]))
+    return result
+
+
+def _gather(texts: Sequence[tuple[str, float]]) -> list[dict[str, str]]:
+    """One ``gather*`` of (text, width) items, separated by ``\\quad``, as many per row as fit."""
+    if not texts:
+        return []
+    lines: list[list[str]] = [[]]
+    used = 0.0
+    for text, width in texts:
+        if lines[-1] and used + 2.0 + width > LINE_WIDTH:
+            lines.append([])
+            used = 0.0
+        used += width + (2.0 if lines[-1] else 0.0)
+        lines[-1].append(text)
+    body = " \\displaybreak[0] \\\\\n".join(",\\quad ".join(line) for line in lines)
+    return [_display("gather*", body)]
+
+
+# -- shorthand -------------------------------------------------------------------------
+
+
+def shorthand_subscripts(robot: Robot, symbols: Sequence[sp.Symbol],
+                         angles: Iterable[sp.Expr]) -> dict[sp.Expr, str]:
+    """Subscript of each angle that is a sum or difference of revolute joint variables.
+
+    ``θ_2 + θ_3`` → ``23`` when every revolute joint's symbol is one stem with a number
+    (``\\theta_{1}`` … ``\\theta_{6}``), else the symbols themselves: ``φ + θ − ψ`` →
+    ``\\phi\\theta-\\psi``. Positive terms come first, each group in table order.
+    """
+    revolute = [(joint, symbol) for joint, symbol in zip(robot.moving_joints, symbols, strict=True)
+                if joint.type is JointType.REVOLUTE]
+    numbered = [re.fullmatch(r"(.+?)_\{?(\d+)\}?", joint.latex) for joint, _ in revolute]
+    if numbered and all(numbered) and len({m.group(1) for m in numbered if m}) == 1:
+        digits = [m.group(2) for m in numbered if m]
+        separator = "," if any(len(d) > 1 for d in digits) else ""
+        index = dict(zip((s for _, s in revolute), digits, strict=True))
+    else:
+        separator = ""
+        index = {symbol: joint.latex for joint, symbol in revolute}
+    order = list(index)
+    result = {}
+    for angle in angles:
+        terms = angle.as_coefficients_dict()
+        if 1 not in terms.values() or not all(
+            symbol in index and coefficient in (1, -1) for symbol, coefficient in terms.items()
+        ):
+            continue
+        plus = separator.join(index[s] for s in order if terms.get(s) == 1)
+        minus = "".join("-" + index[s] for s in order if terms.get(s) == -1)
+        result[angle] = plus + minus
+    return result
+
+
+def _trig_angles(matrices: Iterable[sp.Matrix], symbols: Sequence[sp.Symbol]) -> list[sp.Expr]:
+    """Every argument of a sine or cosine, by number of terms, then joints in table order."""
+    angles = {function.args[0] for matrix in matrices for entry in matrix
+              for function in entry.atoms(sp.sin, sp.cos)}
+
+    def key(angle: sp.Expr) -> tuple[int, list[int], Any]:
+        used = [position for position, symbol in enumerate(symbols) if symbol in angle.free_symbols]
+        return (len(sp.Add.make_args(angle)), used, sp.default_sort_key(angle))
+
+    return sorted(angles, key=key)
+
+
+# -- context ---------------------------------------------------------------------------
+
+
+def latex_context(kin: Kinematics, routines: tuple[PreparedRoutine, ...]) -> dict[str, Any]:
+    """Everything ``templates/latex/*.tex.jinja`` render, as strings (``routines`` unused).
+
+    Raises:
+        ValueError: a joint's ``latex`` is neither one symbol nor the default for its name
+            (possible only for a ``Robot`` built without the loader).
+    """
+    del routines
+    robot = kin.robot
+    for joint in robot.joints:
+        if not (LATEX_SYMBOL.match(joint.latex) or joint.latex == default_latex(joint.name)):
+            raise ValueError(
+                f"joint {joint.index} ({joint.name}): latex {joint.latex!r} is not one symbol")
+    symbol_names = {
+        symbol: joint.latex for symbol, joint in zip(kin.q, robot.moving_joints, strict=True)}
+    symbol_names.update({p.symbol: default_latex(p.name) for p in robot.parameters})
+    kin = dataclasses.replace(
+        kin,
+        link_transforms=tuple(_tidy(matrix) for matrix in kin.link_transforms),
+        frames=tuple(_tidy(matrix) for matrix in kin.frames),
+        transforms=tuple(_tidy(matrix) for matrix in kin.transforms),
+        joint_axes=tuple((_tidy(z), _tidy(o)) for z, o in kin.joint_axes),
+        jacobian=_tidy(kin.jacobian),
+    )
+    plain = LatexKinematicsPrinter(symbol_names, kin.q)
+    standard = robot.convention is Convention.STANDARD
+    last = "t" if robot.tool is not None else str(len(robot.joints))
+    matrices = [*kin.link_transforms, *kin.transforms, kin.jacobian,
+                *(m for axis in kin.joint_axes for m in axis)]
+    subscripts = shorthand_subscripts(robot, kin.q, _trig_angles(matrices, kin.q))
+    short = LatexKinematicsPrinter(symbol_names, kin.q, subscripts)
+    legend = [
+        rf"c_{{{sub}}} &= \cos{_argument_text(plain, angle)}, &\qquad "
+        rf"s_{{{sub}}} &= \sin{_argument_text(plain, angle)}"
+        for angle, sub in subscripts.items()
+    ]
+    return {
+        "title": latex_text(robot.title),
+        "robot_name": latex_text(robot.name),
+        "source": latex_text(robot.source.path).replace("/", r"/\allowbreak{}"),
+        "convention": robot.convention.value,
+        "standard": standard,
+        "rows": len(robot.joints),
+        "dof": robot.dof,
+        "last_frame": last,
+        "length_unit": latex_text(robot.length_unit),
+        "angle_unit": "degrees" if robot.angle_unit is AngleUnit.DEG else "radians",
+        "has_tool": robot.tool is not None,
+        "has_base": robot.base is not None,
+        "table": _dh_table(robot, plain, kin.q),
+        "parameters": [
+            f"{default_latex(p.name)} = {plain.doprint(p.value)}" for p in robot.parameters],
+        "joint_symbols": ", ".join(joint.latex for joint in robot.moving_joints),
+        "joint_names": ", ".join(rf"\texttt{{{latex_text(j.name)}}}" for j in robot.moving_joints),
+        "generic_link": _generic_link(robot.convention),
+        "has_floats": any(entry.atoms(sp.Float) for m in matrices for entry in m),
+        "float_digits": FLOAT_DIGITS,
+        "legend": legend,
+        "forms": {
+            "plain": _form(kin, plain, last),
+            "shorthand": _form(kin, short, last),
+        },
+    }
+
+
+def _argument_text(printer: LatexKinematicsPrinter, angle: sp.Expr) -> str:
+    return f" {printer.doprint(angle)}" if angle.is_Symbol else f"({printer.angle_text(angle)})"
+
+
+def _tidy(matrix: sp.Matrix) -> sp.Matrix:
+    return matrix.applyfunc(lambda entry: fold_squares(merge_floats(entry)))
+
+
+def merge_floats(expr: sp.Expr) -> sp.Expr:
+    """An entry holding floats, expanded with each term's constant evaluated to one float.
+
+    A base or tool rotation by 37.5° leaves ``(0.0868 - 0.168 \\sqrt{3}) (l_1 + …)``; the
+    write-up prints ``-0.204874 l_{1} + …``. Entries without floats stay exact and as they are.
+    """
+    if not expr.has(sp.Float):
+        return expr
+    terms = []
+    for term in sp.Add.make_args(sp.expand(expr)):
+        constant, rest = term.as_independent(*term.free_symbols, as_Add=False)
+        terms.append(constant.evalf(FLOAT_PRECISION) * rest)
+    return sp.Add(*terms)
+
+
+def fold_squares(expr: sp.Expr) -> sp.Expr:
+    """``sin²x`` → ``1 − cos²x`` when that shortens ``expr``, sums of angles refolded.
+
+    The Jacobian's cross products leave ``s_1^2 x + c_1^2 x``; the write-up prints ``x``.
+    """
+    squares = {power: 1 - sp.cos(power.base.args[0]) ** 2 for power in expr.atoms(sp.Pow)
+               if power.exp == 2 and isinstance(power.base, sp.sin)}
+    if not squares:
+        return expr
+    folded = TR10i(sp.expand(expr.xreplace(squares)))
+    return folded if sp.count_ops(folded) < sp.count_ops(expr) else expr
+
+
+def _form(kin: Kinematics, printer: LatexKinematicsPrinter, last: str) -> dict[str, Any]:
+    """All matrices of the write-up in one notation, laid out for the page."""
+    robot = kin.robot
+    layout = Layout(printer)
+    prefix = f"derive:{robot.name}:"
+    rows = len(robot.joints)
+    frame_names = [str(i) for i in range(1, rows)] + [last]
+
+    def homogeneous(name: str, frame: str, matrix: sp.Matrix, label: str) -> list[dict[str, str]]:
+        columns = [f"{axis}_{{{frame}}}" for axis in "xyzo"]
+        return layout.matrix(name, matrix, label, columns, constant_rows=1)
+
+    links = [
+        {"index": i, "name": f"A_{{{i}}}", "label": f"{prefix}A_{i}",
+         "displays": layout.matrix(f"A_{{{i}}}", matrix, f"{prefix}A_{i}")}
+        for i, matrix in enumerate(kin.link_transforms, start=1)
+    ]
+    frames = [
+        {"frame": frame, "name": f"H_{{0}}^{{{frame}}}", "label": f"{prefix}H_0_{frame}",
+         "displays": homogeneous(f"H_{{0}}^{{{frame}}}", frame, matrix, f"{prefix}H_0_{frame}")}
+        for frame, matrix in zip(frame_names, kin.transforms, strict=True)
+    ]
+    base = tool = None
+    if robot.base is not None:
+        base = {"name": "H_{0}^{0}", "label": f"{prefix}H_0_0",
+                "displays": homogeneous("H_{0}^{0}", "0", kin.frames[0], f"{prefix}H_0_0")}
+    if robot.tool is not None:
+        tool = {"name": r"T_{\mathrm{tool}}", "label": f"{prefix}T_tool",
+                "displays": layout.matrix(r"T_{\mathrm{tool}}", placement_matrix(robot.tool),
+                                          f"{prefix}T_tool")}
+    offset = 1 if robot.convention is Convention.STANDARD else 0
+    columns = []
+    for k, (joint, (axis, origin)) in enumerate(
+        zip(robot.moving_joints, kin.joint_axes, strict=True), start=1
+    ):
+        frame = str(joint.index - offset)
+        columns.append({
+            "index": k,
+            "joint": joint.latex,
+            "type": joint.type.value,
+            "rule": _column_rule(joint, frame, last),
+            "axes": layout.vectors(
+                [(f"z_{{{frame}}}", axis, None), (f"o_{{{frame}}}", origin, None)]),
+        })
+    jacobian = {"label": f"{prefix}J", "displays": layout.matrix(
+        "J", kin.jacobian, f"{prefix}J", [f"J_{{{k}}}" for k in range(1, robot.dof + 1)])}
+    return {"links": links, "frames": frames, "base": base, "tool": tool, "columns": columns,
+            "jacobian": jacobian, "reference_point": f"o_{{{last}}}"}
+
+
+def _column_rule(joint: Joint, frame: str, last: str) -> str:
+    z, o = f"z_{{{frame}}}", f"o_{{{frame}}}"
+    if joint.type is JointType.REVOLUTE:
+        return rf"\begin{{bmatrix}} {z} \times (o_{{{last}}} - {o}) \\ {z} \end{{bmatrix}}"
+    return rf"\begin{{bmatrix}} {z} \\ 0 \end{{bmatrix}}"
+
+
+def _dh_table(
+    robot: Robot, printer: LatexKinematicsPrinter, symbols: Sequence[sp.Symbol]
+) -> dict[str, Any]:
+    """Header and rows of the DH table, angles in the file's unit, variables as symbols."""
+    degrees = robot.angle_unit is AngleUnit.DEG
+    angle_unit = "deg" if degrees else "rad"
+    unit = latex_text(robot.length_unit)
+    variable = dict(zip((j.name for j in robot.moving_joints), symbols, strict=True))
+
+    def angle(value: sp.Expr) -> sp.Expr:
+        return value * 180 / sp.pi if degrees else value
+
+    def cell(value: sp.Expr) -> str:
+        return f"${printer.doprint(value)}$"
+
+    if robot.convention is Convention.STANDARD:
+        names = [r"$\theta_i$", "$d_i$", "$a_i$", r"$\alpha_i$"]
+    else:
+        names = [r"$\alpha_{i-1}$", "$a_{i-1}$", r"$\theta_i$", "$d_i$"]
+    units = {r"$\theta_i$": angle_unit, "$d_i$": unit, "$a_i$": unit, r"$\alpha_i$": angle_unit,
+             r"$\alpha_{i-1}$": angle_unit, "$a_{i-1}$": unit}
+    has_limits = any(joint.limits for joint in robot.joints)
+    header = ["$i$", "joint", "type", *names]
+    unit_row = ["", "", "", *(f"({units[name]})" for name in names)]
+    if has_limits:
+        header.append("limits")
+        unit_row.append(f"({angle_unit}, {unit})")
+    rows = []
+    for joint in robot.joints:
+        q = variable.get(joint.name)
+        theta = q + angle(joint.offset) if joint.type is JointType.REVOLUTE else angle(joint.theta)
+        d = q + joint.offset if joint.type is JointType.PRISMATIC else joint.d
+        alpha = cell(angle(joint.alpha))
+        values = {r"$\theta_i$": cell(theta), "$d_i$": cell(d), "$a_i$": cell(joint.a),
+                  r"$\alpha_i$": alpha, r"$\alpha_{i-1}$": alpha, "$a_{i-1}$": cell(joint.a)}
+        row = [str(joint.index), rf"\texttt{{{latex_text(joint.name)}}}", joint.type.value,
+               *(values[name] for name in names)]
+        if has_limits:
+            row.append(_limits_cell(joint, printer, degrees))
+        rows.append(row)
+    return {"columns": "rll" + "c" * (len(header) - 3), "header": " & ".join(header),
+            "units": " & ".join(unit_row), "rows": [" & ".join(row) for row in rows]}
+
+
+def _limits_cell(joint: Joint, printer: LatexKinematicsPrinter, degrees: bool) -> str:
+    """``[low, high]`` in the file's unit; radian limits that are ``k·π/n`` (n ≤ 12) print so."""
+    if joint.limits is None:
+        return "--"
+    revolute = joint.type is JointType.REVOLUTE
+    values = []
+    for value in joint.limits:
+        if revolute and degrees:
+            values.append(sp.Float(value * 180 / float(sp.pi)))
+            continue
+        turns = sp.Rational(value / float(sp.pi)).limit_denominator(12)
+        exact = revolute and turns != 0 and abs(float(turns * sp.pi) - value) < 1e-12
+        values.append(turns * sp.pi if exact else sp.Float(value))
+    low, high = (printer.doprint(value) for value in values)
+    return f"$[{low}, {high}]$"
+
+
+def _generic_link(convention: Convention) -> str:
+    """The convention's A_i in symbols, e.g. Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i), multiplied out."""
+    # Symbol names only fix the factor order (θ before α); the LaTeX comes from ``names``.
+    theta, d, a, alpha = sp.symbols("g1 g2 g3 g4", real=True)
+    if convention is Convention.STANDARD:
+        matrix = _rz(theta) * _translation(0, 0, d) * _translation(a, 0, 0) * _rx(alpha)
+        names = {theta: r"\theta_{i}", d: "d_{i}", a: "a_{i}", alpha: r"\alpha_{i}"}
+    else:
+        matrix = _rx(alpha) * _translation(a, 0, 0) * _rz(theta) * _translation(0, 0, d)
+        names = {theta: r"\theta_{i}", d: "d_{i}", a: "a_{i-1}", alpha: r"\alpha_{i-1}"}
+    return _bmatrix(Layout(LatexKinematicsPrinter(names, (theta, d, a, alpha))).entries(matrix))
+
+
+def _translation(x: sp.Expr, y: sp.Expr, z: sp.Expr) -> sp.Matrix:
+    matrix = sp.eye(4)
+    matrix[:3, 3] = sp.Matrix([x, y, z])
+    return matrix
+
+
+def _rz(angle: sp.Expr) -> sp.Matrix:
+    c, s = sp.cos(angle), sp.sin(angle)
+    return sp.Matrix([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
+
+
+def _rx(angle: sp.Expr) -> sp.Matrix:
+    c, s = sp.cos(angle), sp.sin(angle)
+    return sp.Matrix([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1]])
