@@ -209,25 +209,26 @@ def test_a_write_failing_midway_leaves_the_previous_tree_untouched(tmp_path, mon
 
 
 def test_a_killed_run_leaves_the_old_tree_or_the_new_one(tmp_path):
-    fresh = tmp_path / "fresh"
-    assert main(["generate", "--out", str(fresh)]) == 0
-    new = tree(fresh)
+    command = [sys.executable, "-m", "derive", "generate", "denso_hsr", "--out"]
+    finished = old_tree(tmp_path / "finished")
+    subprocess.run([*command, str(finished)], check=True, capture_output=True, timeout=300)
+    new = tree(finished)
     seen = set()
-    for attempt, delay in enumerate(np.linspace(0.3, 2.5, 12)):
+    for attempt, delay in enumerate(np.linspace(0.2, 1.6, 12)):  # a run takes about 1 s
         trial = tmp_path / f"trial{attempt}"
         trial.mkdir()
         out = old_tree(trial)
         old = tree(out)
-        process = subprocess.Popen([sys.executable, "-m", "derive", "generate", "--out", str(out)],
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                   start_new_session=True)
+        assert old != new
+        process = subprocess.Popen([*command, str(out)], stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.DEVNULL, start_new_session=True)
         time.sleep(delay)
         os.killpg(process.pid, signal.SIGKILL)
         process.wait()
         result = tree(out)
         assert result in (old, new), f"killed after {delay:.2f} s: a mix of old and new files"
         seen.add("new" if result == new else "old")
-    assert seen, "no trial ran"
+    print(f"killed runs left: {sorted(seen)}")
 
 
 def test_a_foreign_folder_is_refused_not_replaced(tmp_path, capsys):
