@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import importlib
 import json
 from pathlib import Path
@@ -19,6 +20,17 @@ SEED_STEP15 = DATA / "seed_step15.json"
 def committed_module(robot: str, target: str = "numpy") -> ModuleType:
     """Import ``generated/<robot>/kinematics_<target>.py`` exactly as committed."""
     return importlib.import_module(f"generated.{robot}.kinematics_{target}")
+
+
+def imported_modules(path: Path) -> set[str]:
+    """Top-level names of every module a Python file imports."""
+    imported = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            imported |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            imported.add((node.module or "").split(".")[0])
+    return imported
 
 
 @pytest.fixture(scope="session")

@@ -4,7 +4,6 @@ robots' CasADi modules against their NumPy modules."""
 
 from __future__ import annotations
 
-import ast
 import math
 import subprocess
 import sys
@@ -17,7 +16,7 @@ import sympy as sp
 
 import derive
 from derive.codegen.casadi_target import CasadiPrinter
-from tests.conftest import REPO, committed_module
+from tests.conftest import REPO, committed_module, imported_modules
 from tests.test_kinematics import TEST_ROBOTS, import_file
 from tests.test_numpy_target import POSITION_TOL, assert_close_to_printed, random_configurations
 
@@ -126,14 +125,9 @@ def test_twist_is_the_jacobian_times_the_joint_rates(cas, rng):
 
 
 def test_generated_module_imports_only_casadi():
-    source = (REPO / "generated" / "denso_hsr" / "kinematics_casadi.py").read_text()
-    imported = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            imported |= {alias.name.split(".")[0] for alias in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            imported.add((node.module or "").split(".")[0])
-    assert imported == {"casadi", "__future__"}
+    path = REPO / "generated" / "denso_hsr" / "kinematics_casadi.py"
+    source = path.read_text()
+    assert imported_modules(path) == {"casadi", "__future__"}
     assert source.startswith("# DO NOT EDIT")
 
 

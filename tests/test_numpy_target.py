@@ -3,13 +3,12 @@ and finite differences."""
 
 from __future__ import annotations
 
-import ast
 
 import numpy as np
 import pytest
 
 from derive.robot import load_robot
-from tests.conftest import REPO
+from tests.conftest import REPO, imported_modules
 from tests.oracles import toolbox_robot
 
 SEED_T = 0.14  # step 15 of t = 0:0.01:1 (MATLAB is 1-based)
@@ -146,12 +145,7 @@ def test_module_constants(hsr):
 
 
 def test_generated_module_imports_only_numpy():
-    source = (REPO / "generated" / "denso_hsr" / "kinematics_numpy.py").read_text()
-    imported = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            imported |= {alias.name.split(".")[0] for alias in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            imported.add((node.module or "").split(".")[0])
-    assert imported == {"numpy", "__future__"}
+    path = REPO / "generated" / "denso_hsr" / "kinematics_numpy.py"
+    source = path.read_text()
+    assert imported_modules(path) == {"numpy", "__future__"}
     assert source.startswith("# DO NOT EDIT")
