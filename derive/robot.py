@@ -495,7 +495,7 @@ def describe_robot(robot: Robot) -> str:
         *(line(row) for row in rows),
         "",
         f"Joint variables q: {moving}",
-        f"Parameters: " + (", ".join(f"{p.name} = {p.value}" for p in robot.parameters) or "none"),
+        "Parameters: " + (", ".join(f"{p.name} = {_value_text(p.value)}" for p in robot.parameters) or "none"),
         f"Frames: 0 (base{', with [base] transform' if robot.base else ''}) -> "
         + " -> ".join(str(joint.index) for joint in robot.joints)
         + (" -> tool" if robot.tool else ""),
@@ -510,11 +510,18 @@ def _dh_text(robot: Robot, joint: Joint) -> list[str]:
         return value * 180 / sp.pi if robot.angle_unit is AngleUnit.DEG else value
 
     def variable(value: sp.Expr) -> str:
-        return joint.name if value == 0 else f"{joint.name} + {value}"
+        return joint.name if value == 0 else f"{joint.name} + {_value_text(value)}"
 
-    theta = variable(angle(joint.offset)) if joint.type is JointType.REVOLUTE else str(angle(joint.theta))
-    d = variable(joint.offset) if joint.type is JointType.PRISMATIC else str(joint.d)
-    return [theta, d, str(joint.a), str(angle(joint.alpha))]
+    theta = variable(angle(joint.offset)) if joint.type is JointType.REVOLUTE else _value_text(angle(joint.theta))
+    d = variable(joint.offset) if joint.type is JointType.PRISMATIC else _value_text(joint.d)
+    return [theta, d, _value_text(joint.a), _value_text(angle(joint.alpha))]
+
+
+def _value_text(value: sp.Expr) -> str:
+    """A number as a short decimal (0.4318, not 2159/5000); an expression with its symbols."""
+    if value.is_number:
+        return f"{float(value):.10g}"
+    return sp.sstr(value.evalf(10)).replace(".000000000", "")
 
 
 def _limits_text(robot: Robot, joint: Joint) -> str:
