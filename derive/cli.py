@@ -1,4 +1,4 @@
-"""The ``derive`` command: ``generate``, ``show`` (and the study, when installed).
+"""The ``derive`` command: ``generate``, ``show``, ``export-urdf``, ``verify`` (and the study).
 
 Exit codes: 0 success, 1 the work failed (e.g. ``--check`` found stale files), 2 bad input
 or usage. Errors are one line on stderr, never a traceback.
@@ -69,6 +69,31 @@ def _parser() -> argparse.ArgumentParser:
     show = commands.add_parser("show", help="print a robot's DH table, joints and frames")
     show.add_argument("robot", metavar="ROBOT", help="built-in robot name or robot file")
     show.set_defaults(run=_run_show)
+
+    export_urdf = commands.add_parser(
+        "export-urdf", help="write a robot's URDF (links at the DH frames, metres)",
+        description="Write the robot as URDF: links at the DH frames (link_i, tool_link), "
+        "joints from the table, limits from the file, lengths converted to metres.",
+    )
+    export_urdf.add_argument("robot", metavar="ROBOT", help="built-in robot name or robot file")
+    export_urdf.add_argument("-o", "--output", default=None, metavar="FILE",
+                             help="write FILE atomically (default: standard output)")
+    export_urdf.set_defaults(run=_run_export_urdf)
+
+    verify = commands.add_parser(
+        "verify",
+        help="compare the symbolic result, generated modules, finite differences and oracles",
+        description="Evaluate the robot at K random configurations within its limits along "
+        "independent paths (SymPy, the NumPy and CasADi modules, finite differences, and "
+        "roboticstoolbox-python and Pinocchio where installed); print the largest "
+        "disagreement per pair and exit 1 when any exceeds its tolerance.",
+    )
+    verify.add_argument("robot", metavar="ROBOT", help="built-in robot name or robot file")
+    verify.add_argument("--samples", type=_positive_int, default=100, metavar="K",
+                        help="number of random configurations (default: 100)")
+    verify.add_argument("--seed", type=int, default=0, metavar="S",
+                        help="seed of the random configurations (default: 0)")
+    verify.set_defaults(run=_run_verify)
     return parser
 
 
@@ -115,3 +140,39 @@ def _run_study(arguments: argparse.Namespace) -> int:
 def _run_show(arguments: argparse.Namespace) -> int:
     print(describe_robot(load_robot(arguments.robot)))
     return EXIT_OK
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _run_export_urdf(arguments: argparse.Namespace) -> int:
+    from derive.urdf import UrdfError, urdf_from_robot
+
+    try:
+        text = urdf_from_robot(load_robot(arguments.robot))
+    except UrdfError as error:
+        print(f"derive: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if arguments.output is None:
+        sys.stdout.write(text)
+    else:
+        from derive.render import write_file
+
+        write_file(arguments.output, text)
+        print(f"wrote {arguments.output}")
+    return EXIT_OK
+
+
+def _run_verify(arguments: argparse.Namespace) -> int:
+    from derive.verify import verify
+
+    result = verify(load_robot(arguments.robot), arguments.samples, arguments.seed)
+    print(result.table())
+    return EXIT_OK if result.ok else EXIT_FAILED

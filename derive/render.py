@@ -247,6 +247,32 @@ def write_tree(files: dict[str, str], out_dir: Path, replaced: Iterable[str] = (
     return [Path(out_dir) / relative for relative in sorted(files)]
 
 
+def write_file(path: str | Path, text: str) -> Path:
+    """Write one UTF-8 text file atomically: a temporary file beside it, then ``os.replace``.
+
+    A failure or a killed process leaves the old file or the new one, never a part; the new
+    file gets the permissions a plain ``open`` would give it.
+    """
+    target = Path(path)
+    folder = target.absolute().parent
+    if target.is_dir():
+        raise UsageError(f"{path}: expected a file name, found a folder")
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{path}: the folder {folder} does not exist")
+    handle, temporary = tempfile.mkstemp(dir=folder, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8", newline="\n") as stream:
+            stream.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)
+        os.replace(temporary, target)
+    except BaseException:
+        os.unlink(temporary)
+        raise
+    return target
+
+
 def _swap_folders(new: Path, old: Path) -> None:
     """Exchange two folders atomically (Linux ``renameat2(RENAME_EXCHANGE)``).
 

@@ -1,0 +1,218 @@
+"""URDF export: Pinocchio loads the URDF of every built-in and test robot, and its forward
+kinematics and frame Jacobians agree with the NumPy modules; joint types, limits, units,
+names and escaping; ``derive export-urdf``."""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio
+import pytest
+
+from derive.cli import main
+from derive.render import import_generated
+from derive.robot import JointType, Robot, builtin_robot_names, load_robot, parse_robot
+from derive.urdf import UNLIMITED_STROKE, UrdfError, urdf_from_robot
+from tests.conftest import committed_module
+from tests.test_kinematics import TEST_ROBOTS
+from tests.test_library import configurations
+
+RTOL = 1e-9
+METRES = {"mm": 1e-3, "m": 1.0}
+
+
+def pinocchio_model(robot: Robot) -> pinocchio.Model:
+    return pinocchio.buildModelFromXML(urdf_from_robot(robot))
+
+
+def pinocchio_configuration(model: pinocchio.Model, robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Pinocchio's q for derive's q: integrate the tangent vector (rad, metres) from neutral,
+    which also fills the (cos θ, sin θ) pair of each continuous joint."""
+    velocity = np.zeros(model.nv)
+    for joint, value in zip(robot.moving_joints, q, strict=True):
+        scale = METRES[robot.length_unit] if joint.type is JointType.PRISMATIC else 1.0
+        velocity[model.joints[model.getJointId(joint.name)].idx_v] = value * scale
+    return pinocchio.integrate(model, pinocchio.neutral(model), velocity)
+
+
+def in_metres(robot: Robot, transforms: np.ndarray, jacobian: np.ndarray):
+    """derive's (N, 4, 4) transforms and (6, DOF) Jacobian converted to metres (per rad/metre)."""
+    metres = METRES[robot.length_unit]
+    transforms = np.array(transforms)
+    transforms[..., :3, 3] *= metres
+    jacobian = np.array(jacobian)
+    revolute = [joint.type is JointType.REVOLUTE for joint in robot.moving_joints]
+    prismatic = [not value for value in revolute]
+    jacobian[:3, revolute] *= metres
+    jacobian[3:, prismatic] /= metres
+    return transforms, jacobian
+
+
+def numpy_module(robot: Robot):
+    builtin = robot.source.builtin
+    return committed_module(robot.name) if builtin else import_generated(robot, "numpy")
+
+
+ROBOTS = [*builtin_robot_names(), *(str(path) for path in TEST_ROBOTS)]
+
+
+@pytest.mark.parametrize("name", ROBOTS, ids=lambda name: Path(name).stem)
+def test_pinocchio_agrees_with_the_numpy_module(name):
+    robot = load_robot(name)
+    assert_pinocchio_agrees(robot, numpy_module(robot))
+
+
+def assert_pinocchio_agrees(robot: Robot, module) -> None:
+    """Pinocchio's link_i and tool_link poses and tool_link Jacobian equal the module's."""
+    model = pinocchio_model(robot)
+    data = model.createData()
+    assert model.nv == robot.dof
+    body = pinocchio.FrameType.BODY  # links; a joint of the file may have a link's name
+    frames = [model.getFrameId(f"link_{joint.index}", body) for joint in robot.joints]
+    tool = model.getFrameId("tool_link", body)
+    moving = [model.joints[model.getJointId(joint.name)].idx_v for joint in robot.moving_joints]
+    for q in configurations(robot, 25, np.random.default_rng(3)):
+        expected_transforms, expected_jacobian = in_metres(
+            robot, module.transforms(q), module.jacobian(q))
+        size = max(1.0 * METRES[robot.length_unit], np.abs(expected_transforms[:, :3, 3]).max())
+        configuration = pinocchio_configuration(model, robot, q)
+        pinocchio.framesForwardKinematics(model, data, configuration)
+        poses = np.array([data.oMf[frame].homogeneous for frame in [*frames[:-1], tool]])
+        for pose, expected in zip(poses, expected_transforms, strict=True):
+            np.testing.assert_allclose(pose[:3, :3], expected[:3, :3], rtol=0, atol=RTOL)
+            np.testing.assert_allclose(pose[:3, 3], expected[:3, 3], rtol=0, atol=RTOL * size)
+        if robot.tool is None:  # then the last DH frame is the tool frame
+            np.testing.assert_allclose(data.oMf[frames[-1]].homogeneous, poses[-1],
+                                       rtol=0, atol=RTOL * size)
+        jacobian = pinocchio.computeFrameJacobian(
+            model, data, configuration, tool, pinocchio.ReferenceFrame.LOCAL_WORLD_ALIGNED,
+        )[:, moving]
+        np.testing.assert_allclose(jacobian[:3], expected_jacobian[:3], rtol=0, atol=RTOL * size)
+        np.testing.assert_allclose(jacobian[3:], expected_jacobian[3:], rtol=0, atol=RTOL)
+
+
+def test_joint_types_and_limits():
+    stanford = pinocchio_model(load_robot("stanford_arm"))
+    assert [joint.shortname() for joint in stanford.joints[1:]] == [
+        "JointModelRZ", "JointModelRZ", "JointModelPZ", "JointModelRZ", "JointModelRZ",
+        "JointModelRZ"]
+    degrees = np.radians([170, 170, 0, 170, 90, 170])  # the file's limits; joint 3 in metres
+    np.testing.assert_allclose(stanford.lowerPositionLimit, -degrees + [0, 0, 0.3048, 0, 0, 0],
+                               rtol=1e-15)
+    np.testing.assert_allclose(stanford.upperPositionLimit, degrees + [0, 0, 1.27, 0, 0, 0],
+                               rtol=1e-15)
+    hsr = pinocchio_model(load_robot("denso_hsr"))  # no limits: continuous joints, nq = 2 each
+    assert [joint.shortname() for joint in hsr.joints[1:]] == [
+        "JointModelRUBZ", "JointModelRUBZ", "JointModelPZ", "JointModelRUBZ"]
+    assert (hsr.nq, hsr.nv) == (7, 4)
+    stroke = hsr.lowerPositionLimit[4], hsr.upperPositionLimit[4]  # d1: q index 4
+    assert stroke == (-UNLIMITED_STROKE, UNLIMITED_STROKE)
+
+
+SMALL = """
+name = "small"
+title = {title}
+length_unit = "{unit}"
+[[joints]]
+name = "{first}"
+type = "revolute"
+d = 100
+a = 250
+alpha = 90
+limits = [-90, 90]
+[[joints]]
+name = "{second}"
+type = "prismatic"
+theta = 0
+a = 0
+alpha = 0
+limits = [-20, 200]
+[tool]
+xyz = [0, 0, 50]
+"""
+
+
+def small_robot(unit: str = "mm", title: str = '"Small"', first: str = "shoulder",
+                second: str = "slide") -> Robot:
+    text = SMALL.format(unit=unit, title=title, first=first, second=second)
+    return parse_robot(text.encode(), "small.toml")
+
+
+@pytest.mark.parametrize(("unit", "metres"), [("mm", 0.001), ("cm", 0.01), ("m", 1.0)])
+def test_lengths_are_converted_to_metres(unit, metres):
+    root = ET.fromstring(urdf_from_robot(small_robot(unit)))
+    joints = {joint.get("name"): joint for joint in root.iter("joint")}
+    xyz = [float(value) for value in joints["shoulder_dh"].find("origin").get("xyz").split()]
+    np.testing.assert_allclose(xyz, [250 * metres, 0, 100 * metres], rtol=1e-15)
+    rpy = [float(value) for value in joints["shoulder_dh"].find("origin").get("rpy").split()]
+    np.testing.assert_allclose(rpy, [math.pi / 2, 0, 0], rtol=1e-15)
+    limit = joints["slide"].find("limit")
+    assert float(limit.get("lower")) == pytest.approx(-20 * metres, rel=1e-15)
+    assert float(limit.get("upper")) == pytest.approx(200 * metres, rel=1e-15)
+    upper = float(joints["shoulder"].find("limit").get("upper"))
+    assert upper == pytest.approx(math.pi / 2, rel=1e-15)
+    tool = [float(value) for value in joints["tool_joint"].find("origin").get("xyz").split()]
+    np.testing.assert_allclose(tool, [0, 0, 50 * metres], rtol=1e-15)
+
+
+def test_unknown_length_units_are_refused(capsys, tmp_path):
+    robot = small_robot("in")
+    with pytest.raises(UrdfError, match=r"small\.toml: field 'length_unit'.*mm, cm, m; got 'in'"):
+        urdf_from_robot(robot)
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL.format(unit="in", title='"Small"', first="shoulder", second="slide"))
+    assert main(["export-urdf", str(path)]) == 2
+    assert "length_unit" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("first", "second", "joints", "links"), [
+    ("tool_joint", "tool_joint_dh", {"tool_joint_dh_", "tool_joint_"}, {"tool_joint_link"}),
+    ("tool", "base", {"tool_dh", "base_dh", "tool_joint"}, {"tool_link_", "base_link_"}),
+    ("link_2", "link_1", {"link_2_dh", "link_1_dh"}, {"link_2_link", "link_1_link"}),
+])
+def test_names_that_clash_with_derives_own_are_made_unique(first, second, joints, links):
+    robot = small_robot(first=first, second=second)
+    root = ET.fromstring(urdf_from_robot(robot))
+    joint_names = [joint.get("name") for joint in root.iter("joint")]
+    link_names = [link.get("name") for link in root.iter("link")]
+    assert len(joint_names) == len(set(joint_names)) and len(link_names) == len(set(link_names))
+    assert {first, second, "base_joint"} | joints <= set(joint_names)
+    assert {"base_link", "link_0", "link_1", "link_2", "tool_link"} | links <= set(link_names)
+    assert_pinocchio_agrees(robot, import_generated(robot, "numpy"))
+
+
+TITLES = ['"a -- b --> <c> & \\"d\\" -"', '"<!-- ]]> &amp;"', '"Ω \\uFFFF"']
+
+
+@pytest.mark.parametrize("title", TITLES)
+def test_the_title_is_escaped(title):
+    text = urdf_from_robot(small_robot(title=title))
+    root = ET.fromstring(text)  # well-formed XML
+    assert [child.tag for child in root][:2] == ["link", "link"]  # the comment hid nothing
+    comment = text.split("<!--", 1)[1].split("-->", 1)[0]
+    assert "--" not in comment and not comment.endswith("-")
+    assert pinocchio.buildModelFromXML(text).nv == 2
+
+
+def test_export_urdf_command(tmp_path, capsys):
+    expected = urdf_from_robot(load_robot("panda"))
+    assert main(["export-urdf", "panda"]) == 0
+    assert capsys.readouterr().out == expected
+    target = tmp_path / "panda.urdf"
+    target.write_text("old")
+    assert main(["export-urdf", "panda", "-o", str(target)]) == 0
+    assert target.read_text() == expected
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["panda.urdf"]  # no temporary left
+    assert main(["export-urdf", "panda", "-o", str(tmp_path)]) == 2
+    assert main(["export-urdf", "panda", "-o", str(tmp_path / "missing" / "x.urdf")]) == 1
+    assert main(["export-urdf", "no_such_robot"]) == 2
+
+
+def test_output_is_deterministic():
+    robot = load_robot("ur5")
+    assert urdf_from_robot(robot) == urdf_from_robot(load_robot("ur5"))
+    head = '<?xml version="1.0" encoding="utf-8"?>\n<robot name="ur5">'
+    assert urdf_from_robot(robot).startswith(head)
