@@ -111,7 +111,7 @@ def trapveltraj(
     integral = isinstance(num_samples, numbers.Integral) and not isinstance(num_samples, bool)
     if not integral or num_samples < 2:
         raise TrajectoryError(f"num_samples: expected an integer >= 2, got {num_samples!r}")
-    values = dict(zip(_OPTION_NAMES, (end_time, accel_time, peak_velocity, acceleration)))
+    values = dict(zip(_OPTION_NAMES, (end_time, accel_time, peak_velocity, acceleration), strict=True))
     given = {
         name: _as_option(name, value, n, p - 1)
         for name, value in values.items()
@@ -496,7 +496,7 @@ def joint_sweep(t: ArrayLike, profiles: Sequence[Sinusoid | float]) -> JointSwee
                 f"profiles[{index}]: expected a Sinusoid or a finite number (a held joint), "
                 f"got {profile!r}"
             )
-    q, qd, qdd = (np.stack(parts, axis=1) for parts in zip(*columns))
+    q, qd, qdd = (np.stack(parts, axis=1) for parts in zip(*columns, strict=True))
     return JointSweep(t=times, q=q, qd=qd, qdd=qdd)
 
 
