@@ -11,7 +11,11 @@ is [z; 0], with z and o the joint's axis and frame origin.
 
 Expressions are tidied link by link: each H_0^i entry is expanded and products of sines and
 cosines are folded into sines and cosines of angle sums (SymPy's ``TR10i``), so a SCARA's
-H_0^2 reads cos(φ + θ), not cos φ cos θ − sin φ sin θ. No whole-matrix ``simplify``.
+H_0^2 reads cos(φ + θ), not cos φ cos θ − sin φ sin θ; the folded form is kept only where it
+has no more operations than the product it came from (where no axes are parallel, nothing
+folds and the product is shorter). The Jacobian's cross products also fold sin²x + cos²x.
+Every step is bounded so that long chains stay fast (see :func:`_tidy_entry`): no
+whole-matrix ``simplify``.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from derive.robot import Convention, Joint, JointType, Placement, Robot
 
 FLOAT_DIGITS = 17  # enough for every double to round-trip
 TIDY_MAX_TERMS = 24  # sums longer than this are not folded (see _tidy_entry)
+EXPAND_MAX_TERMS = 256  # entries whose expansion may exceed this many terms are not expanded
 
 
 @dataclass(frozen=True)
@@ -148,7 +153,8 @@ def _jacobian_column(
     joint_type: JointType, axis: sp.Matrix, origin: sp.Matrix, reference_point: sp.Matrix
 ) -> sp.Matrix:
     if joint_type is JointType.REVOLUTE:
-        linear = axis.cross(reference_point - origin).applyfunc(_tidy_entry)
+        linear = axis.cross(reference_point - origin).applyfunc(
+            lambda entry: _fold_squares(_tidy_entry(entry)))
         return sp.Matrix.vstack(linear, axis)
     return sp.Matrix.vstack(axis, sp.zeros(3, 1))
 
@@ -158,16 +164,101 @@ def _tidy(matrix: sp.Matrix) -> sp.Matrix:
 
 
 def _tidy_entry(expression: sp.Expr) -> sp.Expr:
-    """Fold products of sines and cosines into angle sums, where that is cheap.
+    """Fold products of sines and cosines into angle sums, where that is cheap and pays.
 
     ``TR10i`` compares the terms of a sum pairwise, so a sum of more than
     ``TIDY_MAX_TERMS`` terms (an arm without parallel axes, where folding gains little) is
-    left in its compact factored form instead of being expanded.
+    left in its compact factored form instead of being expanded. Expanding itself grows
+    exponentially with the chain length, so an entry whose expansion could exceed
+    ``EXPAND_MAX_TERMS`` terms (a cheap upper bound, :func:`expanded_terms_bound`) is not
+    even expanded: a generic 12-joint chain stays a nested product that CSE keeps linear.
+    The folded sum replaces the entry only if it has no more operations
+    (:func:`operation_count`).
     """
+    if expanded_terms_bound(expression, EXPAND_MAX_TERMS) > EXPAND_MAX_TERMS:
+        return expression
     expanded = sp.expand(expression)
     if len(sp.Add.make_args(expanded)) > TIDY_MAX_TERMS:
         return expression
-    return TR10i(expanded)
+    folded = TR10i(expanded)
+    return folded if operation_count(folded) <= operation_count(expression) else expression
+
+
+def _fold_squares(expression: sp.Expr) -> sp.Expr:
+    """``sin²x`` → ``1 − cos²x`` where that shortens ``expression``, angle sums refolded.
+
+    The cross products of the Jacobian leave ``sin²x · a + cos²x · a``; this makes it ``a``.
+    """
+    if expanded_terms_bound(expression, EXPAND_MAX_TERMS) > EXPAND_MAX_TERMS:
+        return expression
+    squares = {power: 1 - sp.cos(power.base.args[0]) ** 2 for power in expression.atoms(sp.Pow)
+               if power.exp == 2 and isinstance(power.base, sp.sin)}
+    if not squares:
+        return expression
+    expanded = sp.expand(expression.xreplace(squares))
+    folded = TR10i(expanded) if len(sp.Add.make_args(expanded)) <= TIDY_MAX_TERMS else expanded
+    return folded if operation_count(folded) < operation_count(expression) else expression
+
+
+def expanded_terms_bound(expression: sp.Expr, cap: int) -> int:
+    """Upper bound on the number of terms of ``sp.expand(expression)``, saturated above ``cap``.
+
+    Sums add their terms' bounds, products multiply them and positive integer powers raise
+    them; any other node counts as one term. Shared subtrees are visited once.
+
+    Example:
+        >>> x, y = sp.symbols("x y")
+        >>> expanded_terms_bound((x + y) * (x - y + 1), 100)
+        6
+    """
+    bounds: dict[sp.Expr, int] = {}
+
+    def bound(node: sp.Expr) -> int:
+        if node in bounds:
+            return bounds[node]
+        if node.is_Add:
+            result = min(cap + 1, sum(bound(arg) for arg in node.args))
+        elif node.is_Mul:
+            result = 1
+            for arg in node.args:
+                result = min(cap + 1, result * bound(arg))
+        elif node.is_Pow and node.exp.is_Integer and node.exp > 0:
+            result = min(cap + 1, bound(node.base) ** min(int(node.exp), 64))
+        else:
+            result = 1
+        bounds[node] = result
+        return result
+
+    return bound(expression)
+
+
+def operation_count(expression: sp.Expr, memo: dict[sp.Expr, int] | None = None) -> int:
+    """Arithmetic operations and function calls of ``expression`` written out as a tree.
+
+    A sum or product of k arguments counts k − 1, a power or function call 1, symbols and
+    numbers 0; shared subtrees count every time they occur (as in printed text) but are
+    measured once, so this is cheap even where the tree is exponentially larger than its
+    graph. Pass one ``memo`` to measure many expressions that share subtrees.
+
+    Example:
+        >>> x, y = sp.symbols("x y")
+        >>> operation_count(sp.cos(x) * y + 2 * x)
+        4
+    """
+    memo = {} if memo is None else memo
+
+    def count(node: sp.Expr) -> int:
+        if node in memo:
+            return memo[node]
+        if not node.args:
+            result = 0
+        else:
+            own = len(node.args) - 1 if node.is_Add or node.is_Mul else 1
+            result = own + sum(count(arg) for arg in node.args)
+        memo[node] = result
+        return result
+
+    return count(expression)
 
 
 def _cos_sin(angle: sp.Expr) -> tuple[sp.Expr, sp.Expr]:

@@ -144,8 +144,8 @@ def test_module_constants(hsr):
     assert hsr.JOINT_TYPES == ("revolute", "revolute", "prismatic", "revolute")
 
 
-def test_generated_module_imports_only_numpy():
+def test_generated_module_imports_only_numpy_and_the_standard_math_module():
     path = REPO / "generated" / "denso_hsr" / "kinematics_numpy.py"
     source = path.read_text()
-    assert imported_modules(path) == {"numpy", "__future__"}
+    assert imported_modules(path) == {"numpy", "math", "__future__"}
     assert source.startswith("# DO NOT EDIT")

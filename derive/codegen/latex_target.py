@@ -28,6 +28,12 @@ column, and an entry too wide for a line is broken between terms (pages may brea
 entries: ``\\displaybreak[0]``). Every matrix carries one
 ``\\label``, ``derive:<robot>:A_<i>``, ``derive:<robot>:H_0_<i>`` (``H_0_t`` for the tool
 frame, ``H_0_0`` for the base) or ``derive:<robot>:J``.
+
+Long chains: the closed form of an arm without parallel axes grows exponentially with its
+length, so a frame, axis or Jacobian with an entry of more than ``MAX_OPERATIONS``
+operations (:func:`derive.kinematics.operation_count`) is written by its definition
+(``H_{0}^{7} = H_{0}^{6} A_{7}``, ``J = [J_1 ⋯ J_n]``) with a note of its size, not
+written out; the generated code evaluates it.
 """
 
 from __future__ import annotations
@@ -44,8 +50,15 @@ from sympy.printing.precedence import PRECEDENCE
 from sympy.simplify.fu import TR10i
 
 from derive.codegen.routine import PreparedRoutine
+from derive.kinematics import (
+    EXPAND_MAX_TERMS,
+    TIDY_MAX_TERMS,
+    Kinematics,
+    expanded_terms_bound,
+    operation_count,
+    placement_matrix,
+)
 from derive.kinematics import FLOAT_DIGITS as FLOAT_PRECISION
-from derive.kinematics import Kinematics, placement_matrix
 from derive.robot import (
     LATEX_SYMBOL,
     AngleUnit,
@@ -57,6 +70,7 @@ from derive.robot import (
 )
 
 FLOAT_DIGITS = 6
+MAX_OPERATIONS = 600  # a matrix with a longer entry is written by its definition
 # jinja2 syntax of the LaTeX templates: LaTeX's braces, % and # stay literal.
 LATEX_SYNTAX = {
     "block_start_string": "<%",
@@ -345,11 +359,26 @@ def _bmatrix_width(rows: Sequence[Sequence[str]]) -> float:
     return sum(max(latex_width(row[c]) for row in rows) for c in columns) + len(rows[0]) - 1 + 1.0
 
 
+class OperationBudget:
+    """Which matrices the write-up writes out: every entry within ``MAX_OPERATIONS``."""
+
+    def __init__(self) -> None:
+        self.memo: dict[sp.Expr, int] = {}
+
+    def largest(self, matrix: sp.Matrix) -> int:
+        """Operation count of the longest entry of ``matrix``."""
+        return max(operation_count(entry, self.memo) for entry in matrix)
+
+    def fits(self, matrix: sp.Matrix) -> bool:
+        return self.largest(matrix) <= MAX_OPERATIONS
+
+
 class Layout:
     """Typesets named matrices as displays that fit the page; one printer, one form."""
 
-    def __init__(self, printer: LatexKinematicsPrinter) -> None:
+    def __init__(self, printer: LatexKinematicsPrinter, budget: OperationBudget) -> None:
         self.printer = printer
+        self.budget = budget
 
     def entries(self, matrix: sp.Matrix) -> list[list[str]]:
         return [[self.printer.doprint(matrix[r, c]) for c in range(matrix.cols)]
@@ -362,6 +391,7 @@ class Layout:
         label: str,
         columns: Sequence[str] = (),
         constant_rows: int = 0,
+        definition: str | None = None,
     ) -> list[dict[str, str]]:
         """Displays of ``name = matrix``; the first is numbered and carries ``label``.
 
@@ -372,7 +402,12 @@ class Layout:
             columns: LaTeX names of its columns; when the whole matrix is too wide it is
                 written as a row of these names, then column by column.
             constant_rows: trailing rows that stay in that first display ([0 0 0 1]).
+            definition: LaTeX of the matrix in terms of others (``H_{0}^{2} A_{3}``),
+                displayed instead when an entry is longer than ``MAX_OPERATIONS``.
         """
+        if definition is not None and not self.budget.fits(matrix):
+            return [_display("equation", f"{name} = {definition}\\quad "
+                             f"{_too_long(self.budget.largest(matrix))}\n\\label{{{label}}}")]
         rows = self.entries(matrix)
         if latex_width(name) + 1.34 + _bmatrix_width(rows) <= DISPLAY_WIDTH:
             return [_display("equation", f"{name} = {_bmatrix(rows)}\n\\label{{{label}}}")]
@@ -391,14 +426,22 @@ class Layout:
         return displays + self.vectors(named)
 
     def vectors(
-        self, named: Sequence[tuple[str, sp.Matrix, list[tuple[str, sp.Expr]] | None]]
+        self,
+        named: Sequence[tuple[str, sp.Matrix, list[tuple[str, sp.Expr]] | None]],
+        definition: str | None = None,
     ) -> list[dict[str, str]]:
         """Column vectors ``name = v``, packed side by side; a too wide one entry by entry.
 
-        Each item is (name, vector, named entries or None for ``(name)_{r}``).
+        Each item is (name, vector, named entries or None for ``(name)_{r}``). With a
+        ``definition`` (LaTeX saying where the vectors come from), vectors with an entry
+        longer than ``MAX_OPERATIONS`` are not written out: one line names them.
         """
         displays: list[dict[str, str]] = []
         texts: list[tuple[str, float]] = []
+        long = [name for name, vector, _ in named if not self.budget.fits(vector)]
+        if definition is not None and long:
+            displays.append(_display("gather*", ",\\ ".join(long) + f":\\ {definition}"))
+            named = [item for item in named if self.budget.fits(item[1])]
         for name, vector, entries in named:
             rows = self.entries(vector)
             width = latex_width(name) + 1.34 + _bmatrix_width(rows)
@@ -437,6 +480,10 @@ class Layout:
             used += width
         return [f"{left} &= {''.join(lines[0])}",
                 *(f"&\\quad {''.join(line)}" for line in lines[1:])]
+
+
+def _too_long(operations: int) -> str:
+    return rf"\text{{(not written out: {operations} operations)}}"
 
 
 def _entries(name: str, matrix: sp.Matrix, columns: Iterable[int]) -> list[tuple[str, sp.Expr]]:
@@ -533,19 +580,25 @@ def latex_context(kin: Kinematics, routines: tuple[PreparedRoutine, ...]) -> dic
     symbol_names = {
         symbol: joint.latex for symbol, joint in zip(kin.q, robot.moving_joints, strict=True)}
     symbol_names.update({p.symbol: default_latex(p.name) for p in robot.parameters})
+    budget = OperationBudget()
+
+    def tidy(matrix: sp.Matrix) -> sp.Matrix:
+        return _tidy(matrix) if budget.fits(matrix) else matrix
+
     kin = dataclasses.replace(
         kin,
-        link_transforms=tuple(_tidy(matrix) for matrix in kin.link_transforms),
-        frames=tuple(_tidy(matrix) for matrix in kin.frames),
-        transforms=tuple(_tidy(matrix) for matrix in kin.transforms),
-        joint_axes=tuple((_tidy(z), _tidy(o)) for z, o in kin.joint_axes),
-        jacobian=_tidy(kin.jacobian),
+        link_transforms=tuple(tidy(matrix) for matrix in kin.link_transforms),
+        frames=tuple(tidy(matrix) for matrix in kin.frames),
+        transforms=tuple(tidy(matrix) for matrix in kin.transforms),
+        joint_axes=tuple((tidy(z), tidy(o)) for z, o in kin.joint_axes),
+        jacobian=tidy(kin.jacobian),
     )
     plain = LatexKinematicsPrinter(symbol_names, kin.q)
     standard = robot.convention is Convention.STANDARD
     last = "t" if robot.tool is not None else str(len(robot.joints))
-    matrices = [*kin.link_transforms, *kin.transforms, kin.jacobian,
-                *(m for axis in kin.joint_axes for m in axis)]
+    matrices = [matrix for matrix in (
+        *kin.link_transforms, *kin.transforms, kin.jacobian,
+        *(m for axis in kin.joint_axes for m in axis)) if budget.fits(matrix)]
     subscripts = shorthand_subscripts(robot, kin.q, _trig_angles(matrices, kin.q))
     short = LatexKinematicsPrinter(symbol_names, kin.q, subscripts)
     legend = [
@@ -576,8 +629,8 @@ def latex_context(kin: Kinematics, routines: tuple[PreparedRoutine, ...]) -> dic
         "float_digits": FLOAT_DIGITS,
         "legend": legend,
         "forms": {
-            "plain": _form(kin, plain, last),
-            "shorthand": _form(kin, short, last),
+            "plain": _form(kin, Layout(plain, budget), last),
+            "shorthand": _form(kin, Layout(short, budget), last),
         },
     }
 
@@ -594,9 +647,10 @@ def merge_floats(expr: sp.Expr) -> sp.Expr:
     """An entry holding floats, expanded with each term's constant evaluated to one float.
 
     A base or tool rotation by 37.5° leaves ``(0.0868 - 0.168 \\sqrt{3}) (l_1 + …)``; the
-    write-up prints ``-0.204874 l_{1} + …``. Entries without floats stay exact and as they are.
+    write-up prints ``-0.204874 l_{1} + …``. Entries without floats stay exact and as they are,
+    and so do entries whose expansion could exceed ``EXPAND_MAX_TERMS`` terms.
     """
-    if not expr.has(sp.Float):
+    if not expr.has(sp.Float) or expanded_terms_bound(expr, EXPAND_MAX_TERMS) > EXPAND_MAX_TERMS:
         return expr
     terms = []
     for term in sp.Add.make_args(sp.expand(expr)):
@@ -614,21 +668,31 @@ def fold_squares(expr: sp.Expr) -> sp.Expr:
                if power.exp == 2 and isinstance(power.base, sp.sin)}
     if not squares:
         return expr
-    folded = TR10i(sp.expand(expr.xreplace(squares)))
+    if expanded_terms_bound(expr, EXPAND_MAX_TERMS) > EXPAND_MAX_TERMS:
+        return expr
+    expanded = sp.expand(expr.xreplace(squares))
+    folded = TR10i(expanded) if len(sp.Add.make_args(expanded)) <= TIDY_MAX_TERMS else expanded
     return folded if sp.count_ops(folded) < sp.count_ops(expr) else expr
 
 
-def _form(kin: Kinematics, printer: LatexKinematicsPrinter, last: str) -> dict[str, Any]:
+def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:
     """All matrices of the write-up in one notation, laid out for the page."""
     robot = kin.robot
-    layout = Layout(printer)
     prefix = f"derive:{robot.name}:"
     rows = len(robot.joints)
     frame_names = [str(i) for i in range(1, rows)] + [last]
 
-    def homogeneous(name: str, frame: str, matrix: sp.Matrix, label: str) -> list[dict[str, str]]:
+    def homogeneous(
+        name: str, frame: str, matrix: sp.Matrix, label: str, definition: str | None = None
+    ) -> list[dict[str, str]]:
         columns = [f"{axis}_{{{frame}}}" for axis in "xyzo"]
-        return layout.matrix(name, matrix, label, columns, constant_rows=1)
+        return layout.matrix(name, matrix, label, columns, constant_rows=1, definition=definition)
+
+    def frame_definition(row: int) -> str:
+        """H_0^row as a product: ``H_{0}^{row-1} A_{row}``, the tool applied to the last row."""
+        before = f"H_{{0}}^{{{row - 1}}} " if row > 1 or robot.base is not None else ""
+        tool = r" T_{\mathrm{tool}}" if row == rows and robot.tool is not None else ""
+        return f"{before}A_{{{row}}}{tool}"
 
     links = [
         {"index": i, "name": f"A_{{{i}}}", "label": f"{prefix}A_{i}",
@@ -637,8 +701,10 @@ def _form(kin: Kinematics, printer: LatexKinematicsPrinter, last: str) -> dict[s
     ]
     frames = [
         {"frame": frame, "name": f"H_{{0}}^{{{frame}}}", "label": f"{prefix}H_0_{frame}",
-         "displays": homogeneous(f"H_{{0}}^{{{frame}}}", frame, matrix, f"{prefix}H_0_{frame}")}
-        for frame, matrix in zip(frame_names, kin.transforms, strict=True)
+         "displays": homogeneous(f"H_{{0}}^{{{frame}}}", frame, matrix, f"{prefix}H_0_{frame}",
+                                 frame_definition(row))}
+        for row, (frame, matrix) in enumerate(zip(frame_names, kin.transforms, strict=True),
+                                              start=1)
     ]
     base = tool = None
     if robot.base is not None:
@@ -660,10 +726,12 @@ def _form(kin: Kinematics, printer: LatexKinematicsPrinter, last: str) -> dict[s
             "type": joint.type.value,
             "rule": _column_rule(joint, frame, last),
             "axes": layout.vectors(
-                [(f"z_{{{frame}}}", axis, None), (f"o_{{{frame}}}", origin, None)]),
+                [(f"z_{{{frame}}}", axis, None), (f"o_{{{frame}}}", origin, None)],
+                rf"\text{{columns 3 and 4 of }} H_{{0}}^{{{frame}}}"),
         })
     jacobian = {"label": f"{prefix}J", "displays": layout.matrix(
-        "J", kin.jacobian, f"{prefix}J", [f"J_{{{k}}}" for k in range(1, robot.dof + 1)])}
+        "J", kin.jacobian, f"{prefix}J", [f"J_{{{k}}}" for k in range(1, robot.dof + 1)],
+        definition=rf"\begin{{bmatrix}} J_{{1}} & \cdots & J_{{{robot.dof}}} \end{{bmatrix}}")}
     return {"links": links, "frames": frames, "base": base, "tool": tool, "columns": columns,
             "jacobian": jacobian, "reference_point": f"o_{{{last}}}"}
 
@@ -746,7 +814,7 @@ def _generic_link(convention: Convention) -> str:
     else:
         matrix = _rx(alpha) * _translation(a, 0, 0) * _rz(theta) * _translation(0, 0, d)
         names = {theta: r"\theta_{i}", d: "d_{i}", a: "a_{i-1}", alpha: r"\alpha_{i-1}"}
-    return _bmatrix(Layout(LatexKinematicsPrinter(names, (theta, d, a, alpha))).entries(matrix))
+    return _bmatrix(Layout(LatexKinematicsPrinter(names, (theta, d, a, alpha)), OperationBudget()).entries(matrix))
 
 
 def _translation(x: sp.Expr, y: sp.Expr, z: sp.Expr) -> sp.Matrix:

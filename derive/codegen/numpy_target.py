@@ -1,8 +1,14 @@
-"""NumPy target: a SymPy printer and the view model for ``templates/numpy/``.
+"""NumPy target: two SymPy printers and the view model for ``templates/numpy/``.
 
-The printer turns every expression into NumPy source text; the template only lays the
-text out. Generated functions take ``q`` of shape (DOF,) or (..., DOF), broadcast over the
-leading axes and write each non-zero entry into a zero-initialised output array.
+The printers turn every expression into source text; the template only lays the text out.
+Each generated function has two bodies from the same prepared routine:
+- a scalar one for a single configuration (1-D input, no ``out``): Python floats and the
+  ``math`` module, the result written into one small zero array;
+- a block one for batches: NumPy over consecutive blocks of configurations (so the
+  temporaries stay in the CPU cache), writing into a fresh or caller-supplied ``out``
+  array whose constant entries (zeros included) are copied from one template per block.
+Both print the same expressions in the same order, so they perform the same IEEE
+operations; sin and cos come from the platform's libm in both.
 """
 
 from __future__ import annotations
@@ -11,6 +17,7 @@ from typing import Any
 
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
+from sympy.printing.pycode import PythonCodePrinter
 
 from derive.codegen.routine import PreparedRoutine
 from derive.kinematics import Kinematics
@@ -37,6 +44,28 @@ class NumpyKinematicsPrinter(NumPyPrinter):
         return super()._print_Pow(expr, rational=rational)
 
 
+class MathKinematicsPrinter(PythonCodePrinter):
+    """Python printer for the scalar path: ``math`` functions, floats as in the NumPy printer."""
+
+    def __init__(self) -> None:
+        super().__init__({"fully_qualified_modules": True, "inline": True})
+
+    _print_Float = NumpyKinematicsPrinter._print_Float
+    _print_Integer = NumpyKinematicsPrinter._print_Integer
+    _print_Rational = NumpyKinematicsPrinter._print_Rational
+
+    def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:
+        if expr.exp == -1:
+            return f"1.0/{self.parenthesize(expr.base, 1000)}"
+        return super()._print_Pow(expr, rational=rational)
+
+
+# Configurations per block: the block's output stays within about this many bytes, so the
+# output and the temporaries of one block stay in the CPU cache.
+BLOCK_BYTES = 1 << 20
+BLOCK_RANGE = (256, 4096)
+
+
 def python_text(text: str) -> str:
     """Text safe inside a generated docstring or comment: no backslashes, quotes or newlines."""
     return "".join(char if char.isprintable() and char not in '\\"' else "?" for char in text)
@@ -44,7 +73,7 @@ def python_text(text: str) -> str:
 
 def numpy_context(kin: Kinematics, routines: tuple[PreparedRoutine, ...]) -> dict[str, Any]:
     """Everything ``templates/numpy/kinematics_numpy.py.jinja`` renders, as strings."""
-    printer = NumpyKinematicsPrinter()
+    printers = (NumpyKinematicsPrinter(), MathKinematicsPrinter())
     robot = kin.robot
     return {
         "title": python_text(robot.title),
@@ -55,30 +84,44 @@ def numpy_context(kin: Kinematics, routines: tuple[PreparedRoutine, ...]) -> dic
         "joint_names": repr(tuple(joint.name for joint in robot.moving_joints)),
         "joint_types": repr(tuple(joint.type.value for joint in robot.moving_joints)),
         "frame_count": len(robot.joints),
-        "routines": [_routine_view(prepared, printer) for prepared in routines],
+        "routines": [_routine_view(prepared, *printers) for prepared in routines],
     }
 
 
-def _routine_view(prepared: PreparedRoutine, printer: NumpyKinematicsPrinter) -> dict[str, Any]:
+def block_size(entries: int) -> int:
+    """Configurations per block for an output of ``entries`` float64 values per configuration."""
+    size = BLOCK_RANGE[1]
+    while size > BLOCK_RANGE[0] and size * entries * 8 > BLOCK_BYTES:
+        size //= 2
+    return size
+
+
+def _routine_view(
+    prepared: PreparedRoutine, printer: NumpyKinematicsPrinter, scalar: MathKinematicsPrinter
+) -> dict[str, Any]:
     routine = prepared.routine
     used = prepared.used_symbols
-    unpack = [
-        f"{printer.doprint(symbol)} = {argument.name}[..., {position}]"
+    (output,) = prepared.outputs
+    inputs = [
+        (printer.doprint(symbol), argument.name, position)
         for argument in routine.arguments
         for position, symbol in enumerate(argument.symbols)
         if symbol in used
     ]
-    (output,) = prepared.outputs
-    assignments = []
+    scalar_assignments, block_assignments, constants = [], [], []
     for flat_index, entry in enumerate(output.entries):
-        if entry == 0:
-            continue
         index = ", ".join(str(i) for i in _unravel(flat_index, output.shape))
-        assignments.append(f"{output.name}[..., {index}] = {printer.doprint(entry)}")
-    batch = "numpy.broadcast_shapes(" + ", ".join(
-        f"{argument.name}.shape[:-1]" for argument in routine.arguments) + ")"
-    if len(routine.arguments) == 1:
-        batch = f"{routine.arguments[0].name}.shape[:-1]"
+        if entry.is_number:
+            constants.append(printer.doprint(entry))
+            continue
+        constants.append("0.0")
+        scalar_assignments.append(f"_{output.name}[{index}] = {scalar.doprint(entry)}")
+        block_assignments.append(f"{output.name}[:, {index}] = {printer.doprint(entry)}")
+    row = output.shape[-1]
+    names = [argument.name for argument in routine.arguments]
+    batch = f"{names[0]}.shape[:-1]"
+    if len(names) > 1:
+        batch = "numpy.broadcast_shapes(" + ", ".join(f"{n}.shape[:-1]" for n in names) + ")"
     return {
         "name": routine.name,
         "summary": routine.summary,
@@ -91,12 +134,27 @@ def _routine_view(prepared: PreparedRoutine, printer: NumpyKinematicsPrinter) ->
         "output_shape_text": "(..., " + ", ".join(str(n) for n in output.shape) + ")",
         "output_description": output.description,
         "batch_shape": batch,
-        "unpack": unpack,
-        "intermediates": [
+        "one_dimensional": " and ".join(f"{n}.ndim == 1" for n in names),
+        "scalar_arguments": ", ".join(f"{n}.tolist()" for n in names),
+        "scalar_unpack": [f"{symbol} = {name}[{position}]" for symbol, name, position in inputs],
+        "scalar_intermediates": [
+            f"{scalar.doprint(symbol)} = {scalar.doprint(expression)}"
+            for symbol, expression in prepared.intermediates
+        ],
+        "scalar_assignments": scalar_assignments,
+        "block_unpack": [f"{symbol} = {name}[:, {position}]" for symbol, name, position in inputs],
+        "block_intermediates": [
             f"{printer.doprint(symbol)} = {printer.doprint(expression)}"
             for symbol, expression in prepared.intermediates
         ],
-        "assignments": assignments,
+        "block_assignments": block_assignments,
+        "block_size": block_size(len(output.entries)),
+        "constant_name": f"_{routine.name.upper()}_CONSTANTS",
+        "constant_rows": [
+            ", ".join(constants[start : start + row]) + ","
+            for start in range(0, len(constants), row)
+        ],
+        "entries_name": f"_{output.name}",
     }
 
 

@@ -6,6 +6,12 @@ words of its docstring. :func:`prepare` turns its expressions into the form ever
 printer needs: parameters replaced by their default values, numbers as floats, and common
 subexpressions extracted by SymPy's ``cse`` with canonical ordering and numbered symbols
 ``_t0, _t1, …`` so the generated text is byte-stable under any ``PYTHONHASHSEED``.
+
+Canonical ordering sorts the arguments of every sum and product by the size of their trees,
+which is exponential in the chain length for an arm without parallel axes (its entries are
+nested products). A routine with an entry of more than ``CANONICAL_MAX_OPERATIONS``
+operations is therefore reduced in the arguments' stored order: SymPy keeps them sorted by
+a structural comparison (``Basic.compare``), so the text stays byte-stable.
 """
 
 from __future__ import annotations
@@ -15,7 +21,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from derive.kinematics import FLOAT_DIGITS, Kinematics
+from derive.kinematics import FLOAT_DIGITS, Kinematics, operation_count
+
+CANONICAL_MAX_OPERATIONS = 2000
 
 
 @dataclass(frozen=True)
@@ -82,7 +90,11 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
         f"joint velocities, rad/s or {robot.length_unit}/s",
     )
     jacobian_entries = tuple(kin.jacobian)
-    twist_entries = tuple(kin.jacobian * sp.Matrix(qd.symbols))
+    # J q̇ row by row: a Matrix product would first convert every entry to a polynomial domain.
+    twist_entries = tuple(
+        sp.Add(*(kin.jacobian[row, k] * rate for k, rate in enumerate(qd.symbols)))
+        for row in range(6)
+    )
     return (
         Routine(
             name="transforms",
@@ -131,13 +143,18 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
 
 def prepare(routine: Routine, parameter_values: Mapping[sp.Symbol, sp.Expr]) -> PreparedRoutine:
     """Substitute parameter defaults, evaluate constants to floats and extract common terms."""
-    entries: list[sp.Expr] = []
-    for output in routine.outputs:
-        for entry in output.entries:
-            numeric = sp.sympify(entry).xreplace(dict(parameter_values))
-            entries.append(numeric.evalf(FLOAT_DIGITS) if not numeric.is_Integer else numeric)
+    values = dict(parameter_values)
+    memo: dict[sp.Expr, sp.Expr] = {}
+    entries = [
+        _numeric(sp.sympify(entry).xreplace(values), memo)
+        for output in routine.outputs
+        for entry in output.entries
+    ]
+    sizes: dict[sp.Expr, int] = {}
+    largest = max((operation_count(entry, sizes) for entry in entries), default=0)
     intermediates, reduced = sp.cse(
-        entries, symbols=sp.numbered_symbols("_t", real=True), order="canonical"
+        entries, symbols=sp.numbered_symbols("_t", real=True),
+        order="canonical" if largest <= CANONICAL_MAX_OPERATIONS else "none",
     )
     outputs = []
     position = 0
@@ -149,3 +166,36 @@ def prepare(routine: Routine, parameter_values: Mapping[sp.Symbol, sp.Expr]) -> 
         )
         position += size
     return PreparedRoutine(routine=routine, intermediates=tuple(intermediates), outputs=tuple(outputs))
+
+
+def _numeric(expression: sp.Expr, memo: dict[sp.Expr, tuple[sp.Expr, bool]]) -> sp.Expr:
+    """``expression`` with every constant subexpression evaluated to a float (integers kept).
+
+    The same numbers as ``evalf``, but each shared subtree is converted once: an arm without
+    parallel axes keeps its entries as nested products whose trees are exponentially larger
+    than their graphs, and ``evalf`` (like ``free_symbols``) would walk every path.
+    """
+    result, constant = _numeric_node(expression, memo)
+    if constant and not expression.is_Integer:
+        return expression.evalf(FLOAT_DIGITS)
+    return result
+
+
+def _numeric_node(
+    expression: sp.Expr, memo: dict[sp.Expr, tuple[sp.Expr, bool]]
+) -> tuple[sp.Expr, bool]:
+    """(converted expression, whether it is constant); constants are converted by the caller."""
+    if expression in memo:
+        return memo[expression]
+    if not expression.args:
+        entry = (expression, not expression.is_Symbol)
+    else:
+        converted = [_numeric_node(arg, memo) for arg in expression.args]
+        if all(constant for _, constant in converted):
+            entry = (expression, True)
+        else:
+            args = (value if not constant or value.is_Integer else value.evalf(FLOAT_DIGITS)
+                    for value, constant in converted)
+            entry = (expression.func(*args), False)
+    memo[expression] = entry
+    return entry

@@ -9,9 +9,15 @@ JOINT_NAMES order and broadcasts over the leading axes. Angles are radians, leng
 m. Frames follow the DH table: frame 0 is the base, frame i sits at the end
 of row i; the Jacobian's rows are [v; omega] in the base frame, at the origin of the last
 frame (MATLAB's geometricJacobian orders them [omega; v]).
+
+A single configuration (1-D input) is evaluated with Python floats and ``math``; a batch
+with NumPy, block by block, into a fresh array or into ``out``: a C-contiguous float64
+array of the result's shape (e.g. reused between calls), which is then returned.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy
 from numpy.typing import ArrayLike
@@ -20,37 +26,331 @@ DOF = 7
 JOINT_NAMES = ('q1', 'q2', 'q3', 'q4', 'q5', 'q6', 'q7')
 JOINT_TYPES = ('revolute', 'revolute', 'revolute', 'revolute', 'revolute', 'revolute', 'revolute')
 LENGTH_UNIT = "m"
+_FLOAT64 = numpy.dtype(numpy.float64)
+
+# Constant entries of transforms, zeros included: the start of every result.
+_TRANSFORMS_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 1.0, 0.333,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.333,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+)).reshape(8, 4, 4)
+_TRANSFORMS_CONSTANTS.flags.writeable = False
+
+# Constant entries of forward, zeros included: the start of every result.
+_FORWARD_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+)).reshape(4, 4)
+_FORWARD_CONSTANTS.flags.writeable = False
+
+# Constant entries of jacobian, zeros included: the start of every result.
+_JACOBIAN_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape(6, 7)
+_JACOBIAN_CONSTANTS.flags.writeable = False
+
+# Constant entries of twist, zeros included: the start of every result.
+_TWIST_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape(6,)
+_TWIST_CONSTANTS.flags.writeable = False
 
 
 def _joint_array(name: str, value: ArrayLike) -> numpy.ndarray:
     """``value`` as a float64 array of shape (..., DOF), or a clear error."""
     array = numpy.asarray(value)
-    if array.dtype.kind not in "iuf":
-        raise TypeError(f"{name} must be a real numeric array, got dtype {array.dtype}")
+    if array.dtype is not _FLOAT64:
+        if array.dtype.kind not in "iuf":
+            raise TypeError(f"{name} must be a real numeric array, got dtype {array.dtype}")
+        array = array.astype(_FLOAT64)
     if array.ndim == 0 or array.shape[-1] != DOF:
         raise ValueError(f"{name} must have shape ({DOF},) or (..., {DOF}), got {array.shape}")
-    return array.astype(numpy.float64, copy=False)
+    return array
 
 
-def transforms(q: ArrayLike) -> numpy.ndarray:
+def _output(out: numpy.ndarray | None, shape: tuple[int, ...]) -> numpy.ndarray:
+    """A fresh array of ``shape``, or ``out`` once checked to be a writeable place for it."""
+    if out is None:
+        return numpy.empty(shape)
+    if not isinstance(out, numpy.ndarray) or out.dtype != _FLOAT64:
+        kind = f"dtype {out.dtype}" if isinstance(out, numpy.ndarray) else type(out).__name__
+        raise TypeError(f"out must be a float64 numpy.ndarray, got {kind}")
+    if out.shape != shape:
+        raise ValueError(f"out must have shape {shape}, got {out.shape}")
+    if not (out.flags.c_contiguous and out.flags.writeable):
+        raise ValueError("out must be C-contiguous and writeable")
+    return out
+
+
+def _flatten(
+    out: numpy.ndarray, batch: tuple[int, ...], *arguments: numpy.ndarray
+) -> list[numpy.ndarray]:
+    """``out`` as (count, ...) and each argument broadcast to ``batch`` as (count, DOF)."""
+    return [
+        out.reshape(-1, *out.shape[len(batch):]),
+        *(numpy.broadcast_to(argument, (*batch, DOF)).reshape(-1, DOF) for argument in arguments),
+    ]
+
+
+def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Every frame H_0^i, i = 1..N, in the base frame (tool applied to the last).
 
     Args:
         q: shape (7,) or (..., 7), joint positions, rad (revolute) or m (prismatic).
+        out: optional C-contiguous float64 array of shape (..., 8, 4, 4) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 8, 4, 4): homogeneous transforms base ← frame i, lengths in m.
+        Array of shape (..., 8, 4, 4): homogeneous transforms base ← frame i, lengths in m;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
-    q1 = q[..., 0]
-    q2 = q[..., 1]
-    q3 = q[..., 2]
-    q4 = q[..., 3]
-    q5 = q[..., 4]
-    q6 = q[..., 5]
-    q7 = q[..., 6]
+    if out is None and q.ndim == 1:
+        return _transforms_one(q.tolist())
+    batch = q.shape[:-1]
+    out = _output(out, batch + (8, 4, 4))
+    flat_out, flat_q = _flatten(out, batch, q)
+    for start in range(0, len(flat_out), 1024):
+        stop = start + 1024
+        _transforms_block(flat_out[start:stop], flat_q[start:stop])
+    return out
 
-    # Intermediate terms (151)
+
+def _transforms_one(q: list[float]) -> numpy.ndarray:
+    """transforms of one configuration, in Python floats: shape (8, 4, 4)."""
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    q6 = q[5]
+    q7 = q[6]
+
+    # Intermediate terms (86)
+    _t0 = math.cos(q1)
+    _t1 = math.sin(q1)
+    _t2 = -_t1
+    _t3 = math.cos(q2)
+    _t4 = _t0*_t3
+    _t5 = math.sin(q2)
+    _t6 = _t0*_t5
+    _t7 = _t1*_t3
+    _t8 = _t1*_t5
+    _t9 = math.sin(q3)
+    _t10 = _t1*_t9
+    _t11 = math.cos(q3)
+    _t12 = _t0*_t11*_t3 - _t10
+    _t13 = _t1*_t11 + _t4*_t9
+    _t14 = 0.316*_t6
+    _t15 = _t0*_t9
+    _t16 = _t11*_t7
+    _t17 = _t15 + _t16
+    _t18 = -_t0*_t11 + _t7*_t9
+    _t19 = 0.316*_t8
+    _t20 = _t11*_t5
+    _t21 = _t5*_t9
+    _t22 = 0.316*_t3 + 0.333
+    _t23 = math.sin(q4)
+    _t24 = _t23*_t6
+    _t25 = math.cos(q4)
+    _t26 = _t12*_t25
+    _t27 = _t24 + _t26
+    _t28 = _t12*_t23
+    _t29 = _t0*_t25*_t5 - _t28
+    _t30 = 0.0825*_t10
+    _t31 = 0.0825*_t11*_t4 + _t14 - _t30
+    _t32 = _t23*_t8
+    _t33 = _t17*_t25
+    _t34 = _t32 + _t33
+    _t35 = _t17*_t23
+    _t36 = _t1*_t25*_t5 - _t35
+    _t37 = 0.0825*_t15 + 0.0825*_t16 + _t19
+    _t38 = _t20*_t25
+    _t39 = _t23*_t3 - _t38
+    _t40 = _t25*_t3
+    _t41 = _t20*_t23
+    _t42 = _t40 + _t41
+    _t43 = -0.0825*_t20 + _t22
+    _t44 = math.sin(q5)
+    _t45 = math.cos(q5)
+    _t46 = -_t13*_t44 + _t27*_t45
+    _t47 = _t13*_t45 + _t27*_t44
+    _t48 = 0.0825*_t24
+    _t49 = 0.384*_t28
+    _t50 = 0.0825*_t26
+    _t51 = 0.0825*_t0*_t11*_t3 + 0.384*_t0*_t25*_t5 + 0.316*_t0*_t5 - _t30 - _t48 - _t49 - _t50
+    _t52 = -_t18*_t44 + _t34*_t45
+    _t53 = _t18*_t45 + _t34*_t44
+    _t54 = 0.384*_t25*_t8 - 0.0825*_t32 - 0.0825*_t33 - 0.384*_t35 + _t37
+    _t55 = _t21*_t44 + _t39*_t45
+    _t56 = _t39*_t44 - _t45*_t5*_t9
+    _t57 = -0.0825*_t23*_t3 + 0.0825*_t38 + 0.384*_t40 + 0.384*_t41 + _t43
+    _t58 = math.sin(q6)
+    _t59 = _t29*_t58
+    _t60 = math.cos(q6)
+    _t61 = _t46*_t60
+    _t62 = _t59 + _t61
+    _t63 = _t46*_t58
+    _t64 = -_t29*_t60 + _t63
+    _t65 = _t36*_t58
+    _t66 = _t52*_t60
+    _t67 = _t65 + _t66
+    _t68 = _t52*_t58
+    _t69 = -_t36*_t60 + _t68
+    _t70 = _t42*_t58
+    _t71 = _t55*_t60
+    _t72 = _t70 + _t71
+    _t73 = _t55*_t58
+    _t74 = -_t42*_t60 + _t73
+    _t75 = math.sin(q7)
+    _t76 = math.cos(q7)
+    _t77 = _t47*_t75 + _t62*_t76
+    _t78 = _t47*_t76 - _t62*_t75
+    _t79 = 0.384*_t25*_t6 + _t31 - _t48 - _t49 - _t50 + 0.088*_t59 + 0.088*_t61
+    _t80 = _t53*_t75 + _t67*_t76
+    _t81 = _t53*_t76 - _t67*_t75
+    _t82 = _t54 + 0.088*_t65 + 0.088*_t66
+    _t83 = _t56*_t75 + _t72*_t76
+    _t84 = _t56*_t76 - _t72*_t75
+    _t85 = _t57 + 0.088*_t70 + 0.088*_t71
+
+    # Output terms (84 variable of 8x4x4; the rest from _TRANSFORMS_CONSTANTS)
+    T_0_i = _TRANSFORMS_CONSTANTS.copy()
+    _T_0_i = T_0_i.data  # a memoryview: cheaper item assignment than NumPy's
+    _T_0_i[0, 0, 0] = _t0
+    _T_0_i[0, 0, 1] = _t2
+    _T_0_i[0, 1, 0] = _t1
+    _T_0_i[0, 1, 1] = _t0
+    _T_0_i[1, 0, 0] = _t4
+    _T_0_i[1, 0, 1] = -_t6
+    _T_0_i[1, 0, 2] = _t2
+    _T_0_i[1, 1, 0] = _t7
+    _T_0_i[1, 1, 1] = -_t8
+    _T_0_i[1, 1, 2] = _t0
+    _T_0_i[1, 2, 0] = -_t5
+    _T_0_i[1, 2, 1] = -_t3
+    _T_0_i[2, 0, 0] = _t12
+    _T_0_i[2, 0, 1] = -_t13
+    _T_0_i[2, 0, 2] = _t6
+    _T_0_i[2, 0, 3] = _t14
+    _T_0_i[2, 1, 0] = _t17
+    _T_0_i[2, 1, 1] = -_t18
+    _T_0_i[2, 1, 2] = _t8
+    _T_0_i[2, 1, 3] = _t19
+    _T_0_i[2, 2, 0] = -_t20
+    _T_0_i[2, 2, 1] = _t21
+    _T_0_i[2, 2, 2] = _t3
+    _T_0_i[2, 2, 3] = _t22
+    _T_0_i[3, 0, 0] = _t27
+    _T_0_i[3, 0, 1] = _t29
+    _T_0_i[3, 0, 2] = _t13
+    _T_0_i[3, 0, 3] = _t31
+    _T_0_i[3, 1, 0] = _t34
+    _T_0_i[3, 1, 1] = _t36
+    _T_0_i[3, 1, 2] = _t18
+    _T_0_i[3, 1, 3] = _t37
+    _T_0_i[3, 2, 0] = _t39
+    _T_0_i[3, 2, 1] = _t42
+    _T_0_i[3, 2, 2] = -_t21
+    _T_0_i[3, 2, 3] = _t43
+    _T_0_i[4, 0, 0] = _t46
+    _T_0_i[4, 0, 1] = -_t47
+    _T_0_i[4, 0, 2] = _t29
+    _T_0_i[4, 0, 3] = _t51
+    _T_0_i[4, 1, 0] = _t52
+    _T_0_i[4, 1, 1] = -_t53
+    _T_0_i[4, 1, 2] = _t36
+    _T_0_i[4, 1, 3] = _t54
+    _T_0_i[4, 2, 0] = _t55
+    _T_0_i[4, 2, 1] = -_t56
+    _T_0_i[4, 2, 2] = _t42
+    _T_0_i[4, 2, 3] = _t57
+    _T_0_i[5, 0, 0] = _t62
+    _T_0_i[5, 0, 1] = -_t64
+    _T_0_i[5, 0, 2] = _t47
+    _T_0_i[5, 0, 3] = _t51
+    _T_0_i[5, 1, 0] = _t67
+    _T_0_i[5, 1, 1] = -_t69
+    _T_0_i[5, 1, 2] = _t53
+    _T_0_i[5, 1, 3] = _t54
+    _T_0_i[5, 2, 0] = _t72
+    _T_0_i[5, 2, 1] = -_t74
+    _T_0_i[5, 2, 2] = _t56
+    _T_0_i[5, 2, 3] = _t57
+    _T_0_i[6, 0, 0] = _t77
+    _T_0_i[6, 0, 1] = _t78
+    _T_0_i[6, 0, 2] = _t64
+    _T_0_i[6, 0, 3] = _t79
+    _T_0_i[6, 1, 0] = _t80
+    _T_0_i[6, 1, 1] = _t81
+    _T_0_i[6, 1, 2] = _t69
+    _T_0_i[6, 1, 3] = _t82
+    _T_0_i[6, 2, 0] = _t83
+    _T_0_i[6, 2, 1] = _t84
+    _T_0_i[6, 2, 2] = _t74
+    _T_0_i[6, 2, 3] = _t85
+    _T_0_i[7, 0, 0] = _t77
+    _T_0_i[7, 0, 1] = _t78
+    _T_0_i[7, 0, 2] = _t64
+    _T_0_i[7, 0, 3] = -0.107*_t29*_t60 + 0.107*_t63 + _t79
+    _T_0_i[7, 1, 0] = _t80
+    _T_0_i[7, 1, 1] = _t81
+    _T_0_i[7, 1, 2] = _t69
+    _T_0_i[7, 1, 3] = -0.107*_t36*_t60 + 0.107*_t68 + _t82
+    _T_0_i[7, 2, 0] = _t83
+    _T_0_i[7, 2, 1] = _t84
+    _T_0_i[7, 2, 2] = _t74
+    _T_0_i[7, 2, 3] = -0.107*_t42*_t60 + 0.107*_t73 + _t85
+    return T_0_i
+
+
+def _transforms_block(T_0_i: numpy.ndarray, q: numpy.ndarray) -> None:
+    """Write transforms of configurations (n, 7) into T_0_i (n, 8, 4, 4)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    q3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    q6 = q[:, 5]
+    q7 = q[:, 6]
+
+    # Intermediate terms (86)
     _t0 = numpy.cos(q1)
     _t1 = numpy.sin(q1)
     _t2 = -_t1
@@ -63,797 +363,872 @@ def transforms(q: ArrayLike) -> numpy.ndarray:
     _t9 = numpy.sin(q3)
     _t10 = _t1*_t9
     _t11 = numpy.cos(q3)
-    _t12 = _t1*_t11
-    _t13 = _t4*_t9
-    _t14 = _t12 + _t13
-    _t15 = 0.316*_t6
-    _t16 = _t0*_t9
-    _t17 = _t11*_t7
-    _t18 = _t7*_t9
-    _t19 = -_t0*_t11 + _t18
-    _t20 = 0.316*_t8
-    _t21 = _t11*_t5
-    _t22 = _t5*_t9
-    _t23 = 0.316*_t3 + 0.333
-    _t24 = numpy.sin(q4)
-    _t25 = _t24*_t6
-    _t26 = numpy.cos(q4)
-    _t27 = _t10*_t26
-    _t28 = _t11*_t4
-    _t29 = _t26*_t28
-    _t30 = _t10*_t24
-    _t31 = _t26*_t6
-    _t32 = _t24*_t28
-    _t33 = _t30 + _t31 - _t32
-    _t34 = 0.0825*_t10
-    _t35 = _t15 + 0.0825*_t28 - _t34
-    _t36 = _t24*_t8
-    _t37 = _t16*_t26
-    _t38 = _t17*_t26
-    _t39 = _t16*_t24
-    _t40 = _t17*_t24
-    _t41 = _t1*_t26*_t5 - _t39 - _t40
-    _t42 = 0.0825*_t16 + 0.0825*_t17 + _t20
-    _t43 = _t21*_t26
-    _t44 = _t26*_t3
-    _t45 = _t21*_t24
-    _t46 = _t44 + _t45
-    _t47 = -0.0825*_t21 + _t23
-    _t48 = numpy.sin(q5)
-    _t49 = _t12*_t48
-    _t50 = numpy.cos(q5)
-    _t51 = _t27*_t50
-    _t52 = _t13*_t48
-    _t53 = _t12*_t50
-    _t54 = _t25*_t48
-    _t55 = _t13*_t50
-    _t56 = _t29*_t48
-    _t57 = -_t1*_t26*_t48*_t9 + _t53 + _t54 + _t55 + _t56
-    _t58 = 0.0825*_t25
-    _t59 = 0.0825*_t29
-    _t60 = 0.384*_t32
-    _t61 = 0.0825*_t27 + 0.384*_t30 + 0.384*_t31 + _t35 - _t58 - _t59 - _t60
-    _t62 = _t0*_t11
-    _t63 = _t48*_t62
-    _t64 = _t36*_t50
-    _t65 = _t37*_t50
-    _t66 = _t18*_t48
-    _t67 = _t38*_t50
-    _t68 = _t36*_t48
-    _t69 = _t18*_t50
-    _t70 = _t37*_t48
-    _t71 = _t38*_t48
-    _t72 = -_t0*_t11*_t50 + _t68 + _t69 + _t70 + _t71
-    _t73 = 0.0825*_t36
-    _t74 = 0.384*_t39
-    _t75 = 0.0825*_t37
-    _t76 = 0.384*_t40
-    _t77 = 0.0825*_t38
-    _t78 = 0.0825*_t0*_t9 + 0.0825*_t1*_t11*_t3 + 0.384*_t1*_t26*_t5 + 0.316*_t1*_t5 - _t73 - _t74 - _t75 - _t76 - _t77
-    _t79 = _t22*_t48
-    _t80 = _t24*_t3
-    _t81 = _t50*_t80
-    _t82 = _t43*_t50
-    _t83 = _t22*_t50
-    _t84 = _t48*_t80
-    _t85 = _t43*_t48
-    _t86 = _t83 - _t84 + _t85
-    _t87 = 0.0825*_t43 + 0.384*_t44 + 0.384*_t45 + _t47 - 0.0825*_t80
-    _t88 = numpy.sin(q6)
-    _t89 = _t30*_t88
-    _t90 = _t31*_t88
-    _t91 = numpy.cos(q6)
-    _t92 = _t49*_t91
-    _t93 = _t25*_t50
-    _t94 = _t91*_t93
-    _t95 = _t51*_t91
-    _t96 = _t52*_t91
-    _t97 = _t32*_t88
-    _t98 = _t29*_t50
-    _t99 = _t91*_t98
-    _t100 = _t30*_t91
-    _t101 = _t49*_t88
-    _t102 = _t31*_t91
-    _t103 = _t51*_t88
-    _t104 = _t52*_t88
-    _t105 = _t100 + _t101 + _t102 + _t103 + _t104 - _t32*_t91 - _t88*_t93 - _t88*_t98
-    _t106 = _t26*_t8
-    _t107 = _t106*_t88
-    _t108 = _t63*_t91
-    _t109 = _t39*_t88
-    _t110 = _t64*_t91
-    _t111 = _t65*_t91
-    _t112 = _t66*_t91
-    _t113 = _t40*_t88
-    _t114 = _t67*_t91
-    _t115 = _t39*_t91
-    _t116 = _t63*_t88
-    _t117 = _t64*_t88
-    _t118 = _t40*_t91
-    _t119 = _t65*_t88
-    _t120 = _t67*_t88
-    _t121 = -_t1*_t26*_t5*_t91 - _t1*_t3*_t48*_t88*_t9 + _t115 + _t116 + _t117 + _t118 + _t119 + _t120
-    _t122 = _t44*_t88
-    _t123 = _t79*_t91
-    _t124 = _t45*_t88
-    _t125 = _t81*_t91
-    _t126 = _t82*_t91
-    _t127 = _t44*_t91
-    _t128 = _t45*_t91
-    _t129 = _t79*_t88
-    _t130 = _t81*_t88
-    _t131 = _t82*_t88
-    _t132 = _t127 + _t128 - _t129 - _t130 + _t131
-    _t133 = numpy.sin(q7)
-    _t134 = numpy.cos(q7)
-    _t135 = _t27*_t48
-    _t136 = -_t133*_t135 + _t133*_t53 + _t133*_t54 + _t133*_t55 + _t133*_t56 + _t134*_t89 + _t134*_t90 - _t134*_t92 + _t134*_t94 - _t134*_t95 - _t134*_t96 - _t134*_t97 + _t134*_t99
-    _t137 = -_t133*_t89 - _t133*_t90 + _t133*_t92 - _t133*_t94 + _t133*_t95 + _t133*_t96 + _t133*_t97 - _t133*_t99 - _t134*_t135 + _t134*_t53 + _t134*_t54 + _t134*_t55 + _t134*_t56
-    _t138 = -_t105
-    _t139 = 0.088*_t92
-    _t140 = 0.088*_t97
-    _t141 = 0.088*_t96
-    _t142 = 0.088*_t95
-    _t143 = _t50*_t62
-    _t144 = _t107*_t134 + _t108*_t134 - _t109*_t134 + _t110*_t134 + _t111*_t134 - _t112*_t134 - _t113*_t134 + _t114*_t134 - _t133*_t143 + _t133*_t68 + _t133*_t69 + _t133*_t70 + _t133*_t71
-    _t145 = -_t107*_t133 - _t108*_t133 + _t109*_t133 - _t110*_t133 - _t111*_t133 + _t112*_t133 + _t113*_t133 - _t114*_t133 - _t134*_t143 + _t134*_t68 + _t134*_t69 + _t134*_t70 + _t134*_t71
-    _t146 = 0.384*_t106 + 0.088*_t107 + 0.088*_t108 - 0.088*_t109 + 0.088*_t110 + 0.088*_t111 - 0.088*_t112 - 0.088*_t113 + 0.088*_t114 + _t42 - _t73 - _t74 - _t75 - _t76 - _t77
-    _t147 = _t122*_t134 + _t123*_t134 + _t124*_t134 + _t125*_t134 - _t126*_t134 - _t133*_t83 + _t133*_t84 - _t133*_t85
-    _t148 = _t11*_t133*_t26*_t5*_t50*_t91 - _t122*_t133 - _t123*_t133 - _t124*_t133 - _t125*_t133 + _t134*_t24*_t3*_t48 - _t134*_t83 - _t134*_t85
-    _t149 = -_t132
-    _t150 = 0.088*_t122 + 0.088*_t123 + 0.088*_t124 + 0.088*_t125 - 0.088*_t126 + _t87
+    _t12 = _t0*_t11*_t3 - _t10
+    _t13 = _t1*_t11 + _t4*_t9
+    _t14 = 0.316*_t6
+    _t15 = _t0*_t9
+    _t16 = _t11*_t7
+    _t17 = _t15 + _t16
+    _t18 = -_t0*_t11 + _t7*_t9
+    _t19 = 0.316*_t8
+    _t20 = _t11*_t5
+    _t21 = _t5*_t9
+    _t22 = 0.316*_t3 + 0.333
+    _t23 = numpy.sin(q4)
+    _t24 = _t23*_t6
+    _t25 = numpy.cos(q4)
+    _t26 = _t12*_t25
+    _t27 = _t24 + _t26
+    _t28 = _t12*_t23
+    _t29 = _t0*_t25*_t5 - _t28
+    _t30 = 0.0825*_t10
+    _t31 = 0.0825*_t11*_t4 + _t14 - _t30
+    _t32 = _t23*_t8
+    _t33 = _t17*_t25
+    _t34 = _t32 + _t33
+    _t35 = _t17*_t23
+    _t36 = _t1*_t25*_t5 - _t35
+    _t37 = 0.0825*_t15 + 0.0825*_t16 + _t19
+    _t38 = _t20*_t25
+    _t39 = _t23*_t3 - _t38
+    _t40 = _t25*_t3
+    _t41 = _t20*_t23
+    _t42 = _t40 + _t41
+    _t43 = -0.0825*_t20 + _t22
+    _t44 = numpy.sin(q5)
+    _t45 = numpy.cos(q5)
+    _t46 = -_t13*_t44 + _t27*_t45
+    _t47 = _t13*_t45 + _t27*_t44
+    _t48 = 0.0825*_t24
+    _t49 = 0.384*_t28
+    _t50 = 0.0825*_t26
+    _t51 = 0.0825*_t0*_t11*_t3 + 0.384*_t0*_t25*_t5 + 0.316*_t0*_t5 - _t30 - _t48 - _t49 - _t50
+    _t52 = -_t18*_t44 + _t34*_t45
+    _t53 = _t18*_t45 + _t34*_t44
+    _t54 = 0.384*_t25*_t8 - 0.0825*_t32 - 0.0825*_t33 - 0.384*_t35 + _t37
+    _t55 = _t21*_t44 + _t39*_t45
+    _t56 = _t39*_t44 - _t45*_t5*_t9
+    _t57 = -0.0825*_t23*_t3 + 0.0825*_t38 + 0.384*_t40 + 0.384*_t41 + _t43
+    _t58 = numpy.sin(q6)
+    _t59 = _t29*_t58
+    _t60 = numpy.cos(q6)
+    _t61 = _t46*_t60
+    _t62 = _t59 + _t61
+    _t63 = _t46*_t58
+    _t64 = -_t29*_t60 + _t63
+    _t65 = _t36*_t58
+    _t66 = _t52*_t60
+    _t67 = _t65 + _t66
+    _t68 = _t52*_t58
+    _t69 = -_t36*_t60 + _t68
+    _t70 = _t42*_t58
+    _t71 = _t55*_t60
+    _t72 = _t70 + _t71
+    _t73 = _t55*_t58
+    _t74 = -_t42*_t60 + _t73
+    _t75 = numpy.sin(q7)
+    _t76 = numpy.cos(q7)
+    _t77 = _t47*_t75 + _t62*_t76
+    _t78 = _t47*_t76 - _t62*_t75
+    _t79 = 0.384*_t25*_t6 + _t31 - _t48 - _t49 - _t50 + 0.088*_t59 + 0.088*_t61
+    _t80 = _t53*_t75 + _t67*_t76
+    _t81 = _t53*_t76 - _t67*_t75
+    _t82 = _t54 + 0.088*_t65 + 0.088*_t66
+    _t83 = _t56*_t75 + _t72*_t76
+    _t84 = _t56*_t76 - _t72*_t75
+    _t85 = _t57 + 0.088*_t70 + 0.088*_t71
 
-    # Output terms (95 non-zero of 8x4x4)
-    T_0_i = numpy.zeros(q.shape[:-1] + (8, 4, 4))
-    T_0_i[..., 0, 0, 0] = _t0
-    T_0_i[..., 0, 0, 1] = _t2
-    T_0_i[..., 0, 1, 0] = _t1
-    T_0_i[..., 0, 1, 1] = _t0
-    T_0_i[..., 0, 2, 2] = 1.0
-    T_0_i[..., 0, 2, 3] = 0.333
-    T_0_i[..., 0, 3, 3] = 1.0
-    T_0_i[..., 1, 0, 0] = _t4
-    T_0_i[..., 1, 0, 1] = -_t6
-    T_0_i[..., 1, 0, 2] = _t2
-    T_0_i[..., 1, 1, 0] = _t7
-    T_0_i[..., 1, 1, 1] = -_t8
-    T_0_i[..., 1, 1, 2] = _t0
-    T_0_i[..., 1, 2, 0] = -_t5
-    T_0_i[..., 1, 2, 1] = -_t3
-    T_0_i[..., 1, 2, 3] = 0.333
-    T_0_i[..., 1, 3, 3] = 1.0
-    T_0_i[..., 2, 0, 0] = _t0*_t11*_t3 - _t10
-    T_0_i[..., 2, 0, 1] = -_t14
-    T_0_i[..., 2, 0, 2] = _t6
-    T_0_i[..., 2, 0, 3] = _t15
-    T_0_i[..., 2, 1, 0] = _t16 + _t17
-    T_0_i[..., 2, 1, 1] = -_t19
-    T_0_i[..., 2, 1, 2] = _t8
-    T_0_i[..., 2, 1, 3] = _t20
-    T_0_i[..., 2, 2, 0] = -_t21
-    T_0_i[..., 2, 2, 1] = _t22
-    T_0_i[..., 2, 2, 2] = _t3
-    T_0_i[..., 2, 2, 3] = _t23
-    T_0_i[..., 2, 3, 3] = 1.0
-    T_0_i[..., 3, 0, 0] = _t25 - _t27 + _t29
-    T_0_i[..., 3, 0, 1] = _t33
-    T_0_i[..., 3, 0, 2] = _t14
-    T_0_i[..., 3, 0, 3] = _t35
-    T_0_i[..., 3, 1, 0] = _t36 + _t37 + _t38
-    T_0_i[..., 3, 1, 1] = _t41
-    T_0_i[..., 3, 1, 2] = _t19
-    T_0_i[..., 3, 1, 3] = _t42
-    T_0_i[..., 3, 2, 0] = _t24*_t3 - _t43
-    T_0_i[..., 3, 2, 1] = _t46
-    T_0_i[..., 3, 2, 2] = -_t22
-    T_0_i[..., 3, 2, 3] = _t47
-    T_0_i[..., 3, 3, 3] = 1.0
-    T_0_i[..., 4, 0, 0] = _t0*_t11*_t26*_t3*_t50 + _t0*_t24*_t5*_t50 - _t49 - _t51 - _t52
-    T_0_i[..., 4, 0, 1] = -_t57
-    T_0_i[..., 4, 0, 2] = _t33
-    T_0_i[..., 4, 0, 3] = _t61
-    T_0_i[..., 4, 1, 0] = _t63 + _t64 + _t65 - _t66 + _t67
-    T_0_i[..., 4, 1, 1] = -_t72
-    T_0_i[..., 4, 1, 2] = _t41
-    T_0_i[..., 4, 1, 3] = _t78
-    T_0_i[..., 4, 2, 0] = _t79 + _t81 - _t82
-    T_0_i[..., 4, 2, 1] = _t86
-    T_0_i[..., 4, 2, 2] = _t46
-    T_0_i[..., 4, 2, 3] = _t87
-    T_0_i[..., 4, 3, 3] = 1.0
-    T_0_i[..., 5, 0, 0] = _t89 + _t90 - _t92 + _t94 - _t95 - _t96 - _t97 + _t99
-    T_0_i[..., 5, 0, 1] = _t105
-    T_0_i[..., 5, 0, 2] = _t57
-    T_0_i[..., 5, 0, 3] = _t61
-    T_0_i[..., 5, 1, 0] = _t107 + _t108 - _t109 + _t110 + _t111 - _t112 - _t113 + _t114
-    T_0_i[..., 5, 1, 1] = -_t121
-    T_0_i[..., 5, 1, 2] = _t72
-    T_0_i[..., 5, 1, 3] = _t78
-    T_0_i[..., 5, 2, 0] = _t122 + _t123 + _t124 + _t125 - _t126
-    T_0_i[..., 5, 2, 1] = _t132
-    T_0_i[..., 5, 2, 2] = -_t86
-    T_0_i[..., 5, 2, 3] = _t87
-    T_0_i[..., 5, 3, 3] = 1.0
-    T_0_i[..., 6, 0, 0] = _t136
-    T_0_i[..., 6, 0, 1] = _t137
-    T_0_i[..., 6, 0, 2] = _t138
-    T_0_i[..., 6, 0, 3] = -_t139 - _t140 - _t141 - _t142 + _t61 + 0.088*_t89 + 0.088*_t90 + 0.088*_t94 + 0.088*_t99
-    T_0_i[..., 6, 1, 0] = _t144
-    T_0_i[..., 6, 1, 1] = _t145
-    T_0_i[..., 6, 1, 2] = _t121
-    T_0_i[..., 6, 1, 3] = _t146
-    T_0_i[..., 6, 2, 0] = _t147
-    T_0_i[..., 6, 2, 1] = _t148
-    T_0_i[..., 6, 2, 2] = _t149
-    T_0_i[..., 6, 2, 3] = _t150
-    T_0_i[..., 6, 3, 3] = 1.0
-    T_0_i[..., 7, 0, 0] = _t136
-    T_0_i[..., 7, 0, 1] = _t137
-    T_0_i[..., 7, 0, 2] = _t138
-    T_0_i[..., 7, 0, 3] = 0.107*_t0*_t11*_t24*_t3*_t91 + 0.107*_t0*_t11*_t26*_t3*_t50*_t88 + 0.088*_t0*_t11*_t26*_t3*_t50*_t91 + 0.0825*_t0*_t11*_t3 + 0.107*_t0*_t24*_t5*_t50*_t88 + 0.088*_t0*_t24*_t5*_t50*_t91 + 0.088*_t0*_t26*_t5*_t88 + 0.384*_t0*_t26*_t5 + 0.316*_t0*_t5 + 0.088*_t1*_t24*_t88*_t9 + 0.384*_t1*_t24*_t9 + 0.0825*_t1*_t26*_t9 - 0.107*_t100 - 0.107*_t101 - 0.107*_t102 - 0.107*_t103 - 0.107*_t104 - _t139 - _t140 - _t141 - _t142 - _t34 - _t58 - _t59 - _t60
-    T_0_i[..., 7, 1, 0] = _t144
-    T_0_i[..., 7, 1, 1] = _t145
-    T_0_i[..., 7, 1, 2] = _t121
-    T_0_i[..., 7, 1, 3] = -0.107*_t106*_t91 + 0.107*_t115 + 0.107*_t116 + 0.107*_t117 + 0.107*_t118 + 0.107*_t119 + 0.107*_t120 + _t146 - 0.107*_t66*_t88
-    T_0_i[..., 7, 2, 0] = _t147
-    T_0_i[..., 7, 2, 1] = _t148
-    T_0_i[..., 7, 2, 2] = _t149
-    T_0_i[..., 7, 2, 3] = -0.107*_t127 - 0.107*_t128 + 0.107*_t129 + 0.107*_t130 - 0.107*_t131 + _t150
-    T_0_i[..., 7, 3, 3] = 1.0
-    return T_0_i
+    # Output terms (84 variable of 8x4x4; the rest from _TRANSFORMS_CONSTANTS)
+    T_0_i[...] = _TRANSFORMS_CONSTANTS
+    T_0_i[:, 0, 0, 0] = _t0
+    T_0_i[:, 0, 0, 1] = _t2
+    T_0_i[:, 0, 1, 0] = _t1
+    T_0_i[:, 0, 1, 1] = _t0
+    T_0_i[:, 1, 0, 0] = _t4
+    T_0_i[:, 1, 0, 1] = -_t6
+    T_0_i[:, 1, 0, 2] = _t2
+    T_0_i[:, 1, 1, 0] = _t7
+    T_0_i[:, 1, 1, 1] = -_t8
+    T_0_i[:, 1, 1, 2] = _t0
+    T_0_i[:, 1, 2, 0] = -_t5
+    T_0_i[:, 1, 2, 1] = -_t3
+    T_0_i[:, 2, 0, 0] = _t12
+    T_0_i[:, 2, 0, 1] = -_t13
+    T_0_i[:, 2, 0, 2] = _t6
+    T_0_i[:, 2, 0, 3] = _t14
+    T_0_i[:, 2, 1, 0] = _t17
+    T_0_i[:, 2, 1, 1] = -_t18
+    T_0_i[:, 2, 1, 2] = _t8
+    T_0_i[:, 2, 1, 3] = _t19
+    T_0_i[:, 2, 2, 0] = -_t20
+    T_0_i[:, 2, 2, 1] = _t21
+    T_0_i[:, 2, 2, 2] = _t3
+    T_0_i[:, 2, 2, 3] = _t22
+    T_0_i[:, 3, 0, 0] = _t27
+    T_0_i[:, 3, 0, 1] = _t29
+    T_0_i[:, 3, 0, 2] = _t13
+    T_0_i[:, 3, 0, 3] = _t31
+    T_0_i[:, 3, 1, 0] = _t34
+    T_0_i[:, 3, 1, 1] = _t36
+    T_0_i[:, 3, 1, 2] = _t18
+    T_0_i[:, 3, 1, 3] = _t37
+    T_0_i[:, 3, 2, 0] = _t39
+    T_0_i[:, 3, 2, 1] = _t42
+    T_0_i[:, 3, 2, 2] = -_t21
+    T_0_i[:, 3, 2, 3] = _t43
+    T_0_i[:, 4, 0, 0] = _t46
+    T_0_i[:, 4, 0, 1] = -_t47
+    T_0_i[:, 4, 0, 2] = _t29
+    T_0_i[:, 4, 0, 3] = _t51
+    T_0_i[:, 4, 1, 0] = _t52
+    T_0_i[:, 4, 1, 1] = -_t53
+    T_0_i[:, 4, 1, 2] = _t36
+    T_0_i[:, 4, 1, 3] = _t54
+    T_0_i[:, 4, 2, 0] = _t55
+    T_0_i[:, 4, 2, 1] = -_t56
+    T_0_i[:, 4, 2, 2] = _t42
+    T_0_i[:, 4, 2, 3] = _t57
+    T_0_i[:, 5, 0, 0] = _t62
+    T_0_i[:, 5, 0, 1] = -_t64
+    T_0_i[:, 5, 0, 2] = _t47
+    T_0_i[:, 5, 0, 3] = _t51
+    T_0_i[:, 5, 1, 0] = _t67
+    T_0_i[:, 5, 1, 1] = -_t69
+    T_0_i[:, 5, 1, 2] = _t53
+    T_0_i[:, 5, 1, 3] = _t54
+    T_0_i[:, 5, 2, 0] = _t72
+    T_0_i[:, 5, 2, 1] = -_t74
+    T_0_i[:, 5, 2, 2] = _t56
+    T_0_i[:, 5, 2, 3] = _t57
+    T_0_i[:, 6, 0, 0] = _t77
+    T_0_i[:, 6, 0, 1] = _t78
+    T_0_i[:, 6, 0, 2] = _t64
+    T_0_i[:, 6, 0, 3] = _t79
+    T_0_i[:, 6, 1, 0] = _t80
+    T_0_i[:, 6, 1, 1] = _t81
+    T_0_i[:, 6, 1, 2] = _t69
+    T_0_i[:, 6, 1, 3] = _t82
+    T_0_i[:, 6, 2, 0] = _t83
+    T_0_i[:, 6, 2, 1] = _t84
+    T_0_i[:, 6, 2, 2] = _t74
+    T_0_i[:, 6, 2, 3] = _t85
+    T_0_i[:, 7, 0, 0] = _t77
+    T_0_i[:, 7, 0, 1] = _t78
+    T_0_i[:, 7, 0, 2] = _t64
+    T_0_i[:, 7, 0, 3] = -0.107*_t29*_t60 + 0.107*_t63 + _t79
+    T_0_i[:, 7, 1, 0] = _t80
+    T_0_i[:, 7, 1, 1] = _t81
+    T_0_i[:, 7, 1, 2] = _t69
+    T_0_i[:, 7, 1, 3] = -0.107*_t36*_t60 + 0.107*_t68 + _t82
+    T_0_i[:, 7, 2, 0] = _t83
+    T_0_i[:, 7, 2, 1] = _t84
+    T_0_i[:, 7, 2, 2] = _t74
+    T_0_i[:, 7, 2, 3] = -0.107*_t42*_t60 + 0.107*_t73 + _t85
 
 
-def forward(q: ArrayLike) -> numpy.ndarray:
+def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Forward kinematics H_0^N: the last frame (the tool, if any) in the base frame.
 
     Args:
         q: shape (7,) or (..., 7), joint positions, rad (revolute) or m (prismatic).
+        out: optional C-contiguous float64 array of shape (..., 4, 4) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m.
+        Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
-    q1 = q[..., 0]
-    q2 = q[..., 1]
-    q3 = q[..., 2]
-    q4 = q[..., 3]
-    q5 = q[..., 4]
-    q6 = q[..., 5]
-    q7 = q[..., 6]
+    if out is None and q.ndim == 1:
+        return _forward_one(q.tolist())
+    batch = q.shape[:-1]
+    out = _output(out, batch + (4, 4))
+    flat_out, flat_q = _flatten(out, batch, q)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _forward_block(flat_out[start:stop], flat_q[start:stop])
+    return out
 
-    # Intermediate terms (98)
-    _t0 = numpy.sin(q1)
-    _t1 = numpy.cos(q3)
-    _t2 = _t0*_t1
-    _t3 = numpy.cos(q5)
-    _t4 = numpy.sin(q7)
-    _t5 = _t3*_t4
-    _t6 = _t2*_t5
-    _t7 = numpy.cos(q7)
-    _t8 = numpy.sin(q6)
-    _t9 = _t7*_t8
-    _t10 = numpy.sin(q3)
-    _t11 = numpy.sin(q4)
-    _t12 = _t10*_t11
-    _t13 = _t0*_t12
-    _t14 = numpy.sin(q5)
-    _t15 = _t14*_t4
-    _t16 = numpy.cos(q1)
-    _t17 = numpy.sin(q2)
-    _t18 = _t11*_t17
-    _t19 = _t16*_t18
-    _t20 = numpy.cos(q4)
-    _t21 = _t17*_t20
-    _t22 = _t16*_t21
-    _t23 = numpy.cos(q2)
-    _t24 = _t10*_t16
-    _t25 = _t23*_t24
-    _t26 = _t15*_t20
-    _t27 = _t0*_t10
-    _t28 = _t14*_t7
-    _t29 = numpy.cos(q6)
-    _t30 = _t2*_t29
-    _t31 = _t3*_t7
-    _t32 = _t16*_t29
-    _t33 = _t18*_t32
-    _t34 = _t20*_t23
-    _t35 = _t1*_t16
-    _t36 = _t34*_t35
-    _t37 = _t20*_t31
-    _t38 = _t0*_t29
-    _t39 = _t10*_t38
-    _t40 = _t10*_t32
-    _t41 = _t23*_t40
-    _t42 = _t11*_t23
-    _t43 = _t35*_t42
-    _t44 = _t29*_t34
-    _t45 = _t31*_t35
-    _t46 = _t2*_t31
-    _t47 = _t4*_t8
-    _t48 = _t20*_t27
-    _t49 = _t20*_t39
-    _t50 = _t35*_t5
-    _t51 = _t12*_t38
-    _t52 = _t14*_t8
-    _t53 = _t2*_t52
-    _t54 = _t21*_t32
-    _t55 = _t3*_t8
-    _t56 = _t48*_t55
-    _t57 = _t25*_t52
-    _t58 = 0.0825*_t10
-    _t59 = 0.0825*_t17
-    _t60 = _t11*_t59
-    _t61 = 0.088*_t14
-    _t62 = 0.384*_t42
-    _t63 = 0.0825*_t34
-    _t64 = 0.088*_t3
-    _t65 = 0.088*_t8
-    _t66 = _t0*_t18
-    _t67 = _t0*_t21
-    _t68 = _t23*_t27
-    _t69 = _t1*_t32
-    _t70 = _t12*_t16
-    _t71 = _t18*_t38
-    _t72 = _t2*_t34
-    _t73 = _t23*_t39
-    _t74 = _t2*_t42
-    _t75 = _t20*_t24
-    _t76 = _t20*_t40
-    _t77 = _t12*_t32
-    _t78 = _t35*_t52
-    _t79 = _t21*_t38
-    _t80 = _t55*_t66
-    _t81 = _t30*_t42
-    _t82 = _t55*_t75
-    _t83 = _t52*_t68
-    _t84 = _t34*_t8
-    _t85 = _t2*_t3*_t84
-    _t86 = _t16*_t58
-    _t87 = 0.0825*_t23
-    _t88 = _t10*_t17
-    _t89 = _t29*_t88
-    _t90 = _t1*_t18
-    _t91 = _t29*_t42
-    _t92 = _t1*_t21
-    _t93 = _t1*_t29
-    _t94 = _t21*_t93
-    _t95 = _t18*_t93
-    _t96 = _t55*_t92
-    _t97 = _t1*_t59
 
-    # Output terms (13 non-zero of 4x4)
-    T_0_n = numpy.zeros(q.shape[:-1] + (4, 4))
-    T_0_n[..., 0, 0] = _t13*_t9 + _t15*_t19 + _t15*_t36 + _t22*_t9 + _t25*_t5 - _t26*_t27 - _t28*_t30 - _t28*_t41 + _t31*_t33 - _t37*_t39 - _t43*_t9 + _t44*_t45 + _t6
-    T_0_n[..., 0, 1] = -_t13*_t47 + _t15*_t30 + _t15*_t41 + _t19*_t28 - _t22*_t47 + _t25*_t31 + _t28*_t36 - _t28*_t48 - _t33*_t5 + _t43*_t47 - _t44*_t50 + _t46 + _t49*_t5
-    T_0_n[..., 0, 2] = _t1*_t11*_t16*_t23*_t29 + _t1*_t16*_t20*_t23*_t3*_t8 + _t11*_t16*_t17*_t3*_t8 - _t51 - _t53 - _t54 - _t56 - _t57
-    T_0_n[..., 0, 3] = 0.088*_t0*_t10*_t11*_t8 + 0.384*_t0*_t10*_t11 + 0.0825*_t0*_t10*_t20 - _t0*_t58 + 0.107*_t1*_t11*_t16*_t23*_t29 + 0.088*_t1*_t16*_t20*_t23*_t29*_t3 + 0.107*_t1*_t16*_t20*_t23*_t3*_t8 + 0.0825*_t1*_t16*_t23 + 0.088*_t11*_t16*_t17*_t29*_t3 + 0.107*_t11*_t16*_t17*_t3*_t8 + 0.088*_t16*_t17*_t20*_t8 + 0.384*_t16*_t17*_t20 + 0.316*_t16*_t17 - _t16*_t60 - _t30*_t61 - _t35*_t62 - _t35*_t63 - _t41*_t61 - _t43*_t65 - _t49*_t64 - 0.107*_t51 - 0.107*_t53 - 0.107*_t54 - 0.107*_t56 - 0.107*_t57
-    T_0_n[..., 1, 0] = _t15*_t66 + _t15*_t72 + _t24*_t26 + _t28*_t69 - _t28*_t73 + _t31*_t71 + _t37*_t40 + _t44*_t46 + _t5*_t68 - _t50 + _t67*_t9 - _t70*_t9 - _t74*_t9
-    T_0_n[..., 1, 1] = -_t15*_t69 + _t15*_t73 + _t28*_t66 + _t28*_t72 + _t28*_t75 + _t31*_t68 - _t44*_t6 - _t45 - _t47*_t67 + _t47*_t70 + _t47*_t74 - _t5*_t71 - _t5*_t76
-    T_0_n[..., 1, 2] = _t77 + _t78 - _t79 + _t80 + _t81 + _t82 - _t83 + _t85
-    T_0_n[..., 1, 3] = 0.316*_t0*_t17 + 0.384*_t0*_t21 - _t0*_t60 - 0.384*_t12*_t16 + _t2*_t44*_t64 - _t2*_t62 - _t2*_t63 + _t2*_t87 - _t20*_t86 + _t61*_t69 - _t61*_t73 + _t64*_t71 + _t64*_t76 + _t65*_t67 - _t65*_t70 - _t65*_t74 + 0.107*_t77 + 0.107*_t78 - 0.107*_t79 + 0.107*_t80 + 0.107*_t81 + 0.107*_t82 - 0.107*_t83 + 0.107*_t85 + _t86
-    T_0_n[..., 2, 0] = _t15*_t42 - _t15*_t92 + _t28*_t89 + _t31*_t91 - _t31*_t94 - _t5*_t88 + _t7*_t84 + _t9*_t90
-    T_0_n[..., 2, 1] = _t1*_t17*_t20*_t29*_t3*_t4 + _t11*_t14*_t23*_t7 - _t15*_t89 - _t28*_t92 - _t31*_t88 - _t4*_t84 - _t47*_t90 - _t5*_t91
-    T_0_n[..., 2, 2] = _t10*_t14*_t17*_t8 + _t11*_t23*_t3*_t8 - _t44 - _t95 - _t96
-    T_0_n[..., 2, 3] = -_t11*_t87 + _t20*_t97 + 0.316*_t23 + 0.384*_t34 + 0.107*_t42*_t55 - 0.107*_t44 + 0.107*_t52*_t88 + _t61*_t89 + _t64*_t91 - _t64*_t94 + _t65*_t90 + 0.088*_t84 + 0.384*_t90 - 0.107*_t95 - 0.107*_t96 - _t97 + 0.333
-    T_0_n[..., 3, 3] = 1.0
+def _forward_one(q: list[float]) -> numpy.ndarray:
+    """forward of one configuration, in Python floats: shape (4, 4)."""
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    q6 = q[5]
+    q7 = q[6]
+
+    # Intermediate terms (63)
+    _t0 = math.sin(q7)
+    _t1 = math.cos(q5)
+    _t2 = math.sin(q1)
+    _t3 = math.cos(q3)
+    _t4 = _t2*_t3
+    _t5 = math.cos(q2)
+    _t6 = math.sin(q3)
+    _t7 = math.cos(q1)
+    _t8 = _t6*_t7
+    _t9 = _t4 + _t5*_t8
+    _t10 = math.sin(q5)
+    _t11 = math.sin(q4)
+    _t12 = math.sin(q2)
+    _t13 = _t12*_t7
+    _t14 = _t11*_t13
+    _t15 = math.cos(q4)
+    _t16 = _t2*_t6
+    _t17 = -_t16 + _t3*_t5*_t7
+    _t18 = _t15*_t17
+    _t19 = _t14 + _t18
+    _t20 = _t1*_t9 + _t10*_t19
+    _t21 = math.cos(q7)
+    _t22 = math.sin(q6)
+    _t23 = _t11*_t17
+    _t24 = _t12*_t15*_t7 - _t23
+    _t25 = _t22*_t24
+    _t26 = math.cos(q6)
+    _t27 = _t1*_t19 - _t10*_t9
+    _t28 = _t26*_t27
+    _t29 = _t25 + _t28
+    _t30 = _t24*_t26
+    _t31 = _t22*_t27
+    _t32 = _t3*_t7
+    _t33 = _t16*_t5 - _t32
+    _t34 = _t12*_t2
+    _t35 = _t11*_t34
+    _t36 = _t4*_t5
+    _t37 = _t36 + _t8
+    _t38 = _t15*_t37
+    _t39 = _t35 + _t38
+    _t40 = _t1*_t33 + _t10*_t39
+    _t41 = _t11*_t37
+    _t42 = _t12*_t15*_t2 - _t41
+    _t43 = _t22*_t42
+    _t44 = _t1*_t39 - _t10*_t33
+    _t45 = _t26*_t44
+    _t46 = _t43 + _t45
+    _t47 = _t26*_t42
+    _t48 = _t22*_t44
+    _t49 = _t12*_t6
+    _t50 = _t12*_t3
+    _t51 = _t15*_t50
+    _t52 = _t11*_t5 - _t51
+    _t53 = -_t1*_t49 + _t10*_t52
+    _t54 = _t15*_t5
+    _t55 = _t11*_t50
+    _t56 = _t54 + _t55
+    _t57 = _t22*_t56
+    _t58 = _t1*_t52 + _t10*_t49
+    _t59 = _t26*_t58
+    _t60 = _t57 + _t59
+    _t61 = _t26*_t56
+    _t62 = _t22*_t58
+
+    # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
+    T_0_n = _FORWARD_CONSTANTS.copy()
+    _T_0_n = T_0_n.data  # a memoryview: cheaper item assignment than NumPy's
+    _T_0_n[0, 0] = _t0*_t20 + _t21*_t29
+    _T_0_n[0, 1] = -_t0*_t29 + _t20*_t21
+    _T_0_n[0, 2] = -_t30 + _t31
+    _T_0_n[0, 3] = 0.384*_t13*_t15 + 0.316*_t13 - 0.0825*_t14 - 0.0825*_t16 - 0.0825*_t18 - 0.384*_t23 + 0.088*_t25 + 0.088*_t28 - 0.107*_t30 + 0.107*_t31 + 0.0825*_t32*_t5
+    _T_0_n[1, 0] = _t0*_t40 + _t21*_t46
+    _T_0_n[1, 1] = -_t0*_t46 + _t21*_t40
+    _T_0_n[1, 2] = -_t47 + _t48
+    _T_0_n[1, 3] = 0.384*_t15*_t34 + 0.316*_t34 - 0.0825*_t35 + 0.0825*_t36 - 0.0825*_t38 - 0.384*_t41 + 0.088*_t43 + 0.088*_t45 - 0.107*_t47 + 0.107*_t48 + 0.0825*_t8
+    _T_0_n[2, 0] = _t0*_t53 + _t21*_t60
+    _T_0_n[2, 1] = -_t0*_t60 + _t21*_t53
+    _T_0_n[2, 2] = -_t61 + _t62
+    _T_0_n[2, 3] = -0.0825*_t11*_t5 + 0.316*_t5 - 0.0825*_t50 + 0.0825*_t51 + 0.384*_t54 + 0.384*_t55 + 0.088*_t57 + 0.088*_t59 - 0.107*_t61 + 0.107*_t62 + 0.333
     return T_0_n
 
 
-def jacobian(q: ArrayLike) -> numpy.ndarray:
+def _forward_block(T_0_n: numpy.ndarray, q: numpy.ndarray) -> None:
+    """Write forward of configurations (n, 7) into T_0_n (n, 4, 4)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    q3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    q6 = q[:, 5]
+    q7 = q[:, 6]
+
+    # Intermediate terms (63)
+    _t0 = numpy.sin(q7)
+    _t1 = numpy.cos(q5)
+    _t2 = numpy.sin(q1)
+    _t3 = numpy.cos(q3)
+    _t4 = _t2*_t3
+    _t5 = numpy.cos(q2)
+    _t6 = numpy.sin(q3)
+    _t7 = numpy.cos(q1)
+    _t8 = _t6*_t7
+    _t9 = _t4 + _t5*_t8
+    _t10 = numpy.sin(q5)
+    _t11 = numpy.sin(q4)
+    _t12 = numpy.sin(q2)
+    _t13 = _t12*_t7
+    _t14 = _t11*_t13
+    _t15 = numpy.cos(q4)
+    _t16 = _t2*_t6
+    _t17 = -_t16 + _t3*_t5*_t7
+    _t18 = _t15*_t17
+    _t19 = _t14 + _t18
+    _t20 = _t1*_t9 + _t10*_t19
+    _t21 = numpy.cos(q7)
+    _t22 = numpy.sin(q6)
+    _t23 = _t11*_t17
+    _t24 = _t12*_t15*_t7 - _t23
+    _t25 = _t22*_t24
+    _t26 = numpy.cos(q6)
+    _t27 = _t1*_t19 - _t10*_t9
+    _t28 = _t26*_t27
+    _t29 = _t25 + _t28
+    _t30 = _t24*_t26
+    _t31 = _t22*_t27
+    _t32 = _t3*_t7
+    _t33 = _t16*_t5 - _t32
+    _t34 = _t12*_t2
+    _t35 = _t11*_t34
+    _t36 = _t4*_t5
+    _t37 = _t36 + _t8
+    _t38 = _t15*_t37
+    _t39 = _t35 + _t38
+    _t40 = _t1*_t33 + _t10*_t39
+    _t41 = _t11*_t37
+    _t42 = _t12*_t15*_t2 - _t41
+    _t43 = _t22*_t42
+    _t44 = _t1*_t39 - _t10*_t33
+    _t45 = _t26*_t44
+    _t46 = _t43 + _t45
+    _t47 = _t26*_t42
+    _t48 = _t22*_t44
+    _t49 = _t12*_t6
+    _t50 = _t12*_t3
+    _t51 = _t15*_t50
+    _t52 = _t11*_t5 - _t51
+    _t53 = -_t1*_t49 + _t10*_t52
+    _t54 = _t15*_t5
+    _t55 = _t11*_t50
+    _t56 = _t54 + _t55
+    _t57 = _t22*_t56
+    _t58 = _t1*_t52 + _t10*_t49
+    _t59 = _t26*_t58
+    _t60 = _t57 + _t59
+    _t61 = _t26*_t56
+    _t62 = _t22*_t58
+
+    # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
+    T_0_n[...] = _FORWARD_CONSTANTS
+    T_0_n[:, 0, 0] = _t0*_t20 + _t21*_t29
+    T_0_n[:, 0, 1] = -_t0*_t29 + _t20*_t21
+    T_0_n[:, 0, 2] = -_t30 + _t31
+    T_0_n[:, 0, 3] = 0.384*_t13*_t15 + 0.316*_t13 - 0.0825*_t14 - 0.0825*_t16 - 0.0825*_t18 - 0.384*_t23 + 0.088*_t25 + 0.088*_t28 - 0.107*_t30 + 0.107*_t31 + 0.0825*_t32*_t5
+    T_0_n[:, 1, 0] = _t0*_t40 + _t21*_t46
+    T_0_n[:, 1, 1] = -_t0*_t46 + _t21*_t40
+    T_0_n[:, 1, 2] = -_t47 + _t48
+    T_0_n[:, 1, 3] = 0.384*_t15*_t34 + 0.316*_t34 - 0.0825*_t35 + 0.0825*_t36 - 0.0825*_t38 - 0.384*_t41 + 0.088*_t43 + 0.088*_t45 - 0.107*_t47 + 0.107*_t48 + 0.0825*_t8
+    T_0_n[:, 2, 0] = _t0*_t53 + _t21*_t60
+    T_0_n[:, 2, 1] = -_t0*_t60 + _t21*_t53
+    T_0_n[:, 2, 2] = -_t61 + _t62
+    T_0_n[:, 2, 3] = -0.0825*_t11*_t5 + 0.316*_t5 - 0.0825*_t50 + 0.0825*_t51 + 0.384*_t54 + 0.384*_t55 + 0.088*_t57 + 0.088*_t59 - 0.107*_t61 + 0.107*_t62 + 0.333
+
+
+def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Geometric Jacobian, rows [v; ω], base frame, reference point o_n (origin of the last frame).
 
     Args:
         q: shape (7,) or (..., 7), joint positions, rad (revolute) or m (prismatic).
+        out: optional C-contiguous float64 array of shape (..., 6, 7) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 6, 7): rows [v; ω], v in m/s and ω in rad/s per unit joint rate.
+        Array of shape (..., 6, 7): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
-    q1 = q[..., 0]
-    q2 = q[..., 1]
-    q3 = q[..., 2]
-    q4 = q[..., 3]
-    q5 = q[..., 4]
-    q6 = q[..., 5]
+    if out is None and q.ndim == 1:
+        return _jacobian_one(q.tolist())
+    batch = q.shape[:-1]
+    out = _output(out, batch + (6, 7))
+    flat_out, flat_q = _flatten(out, batch, q)
+    for start in range(0, len(flat_out), 2048):
+        stop = start + 2048
+        _jacobian_block(flat_out[start:stop], flat_q[start:stop])
+    return out
 
-    # Intermediate terms (162)
-    _t0 = numpy.sin(q1)
-    _t1 = numpy.sin(q2)
+
+def _jacobian_one(q: list[float]) -> numpy.ndarray:
+    """jacobian of one configuration, in Python floats: shape (6, 7)."""
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    q6 = q[5]
+
+    # Intermediate terms (72)
+    _t0 = math.sin(q1)
+    _t1 = math.sin(q2)
     _t2 = _t0*_t1
-    _t3 = numpy.cos(q1)
-    _t4 = numpy.sin(q3)
-    _t5 = 0.0825*_t4
-    _t6 = _t3*_t5
-    _t7 = numpy.cos(q3)
+    _t3 = math.sin(q3)
+    _t4 = math.cos(q1)
+    _t5 = _t3*_t4
+    _t6 = math.cos(q2)
+    _t7 = math.cos(q3)
     _t8 = _t0*_t7
-    _t9 = numpy.cos(q2)
-    _t10 = numpy.cos(q4)
-    _t11 = _t10*_t2
-    _t12 = numpy.sin(q4)
-    _t13 = _t12*_t2
-    _t14 = _t12*_t4
-    _t15 = _t14*_t3
-    _t16 = _t10*_t9
-    _t17 = _t16*_t8
-    _t18 = _t12*_t9
-    _t19 = _t18*_t8
-    _t20 = numpy.sin(q6)
-    _t21 = 0.088*_t20
-    _t22 = numpy.cos(q6)
-    _t23 = _t11*_t22
-    _t24 = _t15*_t22
-    _t25 = _t3*_t7
-    _t26 = numpy.sin(q5)
-    _t27 = _t20*_t26
-    _t28 = _t25*_t27
-    _t29 = 0.107*_t28
-    _t30 = 0.088*_t22
-    _t31 = _t25*_t26
-    _t32 = numpy.cos(q5)
-    _t33 = _t20*_t32
-    _t34 = _t13*_t33
-    _t35 = _t30*_t32
-    _t36 = _t4*_t9
-    _t37 = _t0*_t36
-    _t38 = _t27*_t37
-    _t39 = _t26*_t30
-    _t40 = _t19*_t22
-    _t41 = _t10*_t33
-    _t42 = _t4*_t41
-    _t43 = _t3*_t42
-    _t44 = _t10*_t35
-    _t45 = _t4*_t44
-    _t46 = _t32*_t8
-    _t47 = _t16*_t20*_t46
-    _t48 = _t16*_t22
-    _t49 = 0.088*_t48
-    _t50 = _t11*_t21 + _t13*_t35 - _t15*_t21 - _t19*_t21 - 0.107*_t23 + 0.107*_t24 + _t29 + _t3*_t45 + _t30*_t31 + 0.107*_t34 - _t37*_t39 - 0.107*_t38 + 0.107*_t40 + 0.107*_t43 + _t46*_t49 + 0.107*_t47
-    _t51 = -_t10*_t6 + 0.384*_t11 - 0.0825*_t13 - 0.384*_t15 - 0.0825*_t17 - 0.384*_t19 + _t50
-    _t52 = _t51 + _t6 + 0.0825*_t8*_t9
-    _t53 = 0.316*_t2 + _t52
-    _t54 = 0.316*_t9
-    _t55 = 0.0825*_t1
-    _t56 = _t25*_t55
-    _t57 = 0.0825*_t18
-    _t58 = 0.384*_t16
-    _t59 = 0.384*_t12
-    _t60 = _t1*_t59
-    _t61 = _t16*_t21
-    _t62 = 0.107*_t48
-    _t63 = _t1*_t3
-    _t64 = _t4*_t63
-    _t65 = 0.107*_t27
-    _t66 = _t1*_t12
-    _t67 = _t25*_t66
-    _t68 = 0.107*_t22
-    _t69 = _t18*_t32
-    _t70 = 0.107*_t20*_t69
-    _t71 = _t30*_t69
-    _t72 = _t25*_t32
-    _t73 = _t1*_t10
-    _t74 = 0.107*_t20
-    _t75 = _t73*_t74
-    _t76 = _t1*_t7
-    _t77 = 0.0825*_t76
-    _t78 = _t12*_t76
-    _t79 = _t1*_t4
-    _t80 = _t22*_t78
-    _t81 = _t41*_t76
-    _t82 = _t21*_t78 + 0.107*_t27*_t79 + _t39*_t79 - _t44*_t76 + _t61 - _t62 + _t70 + _t71 - 0.107*_t80 - 0.107*_t81
-    _t83 = _t10*_t77 - _t57 + _t58 + 0.384*_t78 + _t82
-    _t84 = -_t77 + _t83
-    _t85 = -_t25 + _t37
-    _t86 = _t1**2.0
-    _t87 = _t9**2.0
-    _t88 = _t4**2.0
-    _t89 = _t12*_t63
-    _t90 = _t26*_t89
-    _t91 = _t74*_t90
-    _t92 = _t30*_t90
-    _t93 = _t7**2.0
-    _t94 = _t3*_t36
-    _t95 = _t32*_t94
-    _t96 = _t12**2.0
-    _t97 = _t74*_t96
-    _t98 = _t30*_t96
-    _t99 = _t10**2.0
-    _t100 = _t74*_t99
-    _t101 = _t30*_t99
-    _t102 = _t46*_t86
-    _t103 = _t46*_t87
-    _t104 = _t103*_t74
-    _t105 = _t13*_t26
-    _t106 = _t32*_t37
-    _t107 = _t10*_t26
-    _t108 = _t107*_t4
-    _t109 = _t108*_t3
-    _t110 = _t105 + _t106 + _t109 + _t17*_t26 - _t72
-    _t111 = _t32*_t79
-    _t112 = _t107*_t76
-    _t113 = -_t111 - _t112 + _t12*_t26*_t9
-    _t114 = _t18*_t25
-    _t115 = _t0*_t14
-    _t116 = _t115*_t22
-    _t117 = _t27*_t8
-    _t118 = 0.107*_t117
-    _t119 = _t10*_t63
-    _t120 = _t119*_t22
-    _t121 = _t0*_t42
-    _t122 = _t27*_t94
-    _t123 = -0.088*_t0*_t12*_t20*_t4 + _t0*_t45 - 0.088*_t1*_t10*_t20*_t3 - 0.107*_t1*_t12*_t20*_t3*_t32 - 0.088*_t1*_t12*_t22*_t3*_t32 - 0.107*_t10*_t20*_t3*_t32*_t7*_t9 - 0.088*_t10*_t22*_t3*_t32*_t7*_t9 + _t114*_t21 + 0.107*_t116 + _t118 - 0.107*_t12*_t22*_t3*_t7*_t9 + 0.107*_t120 + 0.107*_t121 + 0.107*_t122 + _t39*_t8 + _t39*_t94
-    _t124 = -0.0825*_t0*_t10*_t4 - 0.384*_t0*_t12*_t4 - 0.384*_t1*_t10*_t3 + 0.384*_t114 + _t123 + 0.0825*_t16*_t25 + 0.0825*_t89
-    _t125 = _t0*_t5 + _t124 - 0.0825*_t3*_t7*_t9
-    _t126 = 0.316*_t1*_t3 - _t125
-    _t127 = _t55*_t8
-    _t128 = _t2*_t4
-    _t129 = _t66*_t8
-    _t130 = _t8 + _t94
-    _t131 = -_t124
-    _t132 = _t105*_t74
-    _t133 = _t105*_t30
-    _t134 = _t109*_t74
-    _t135 = _t109*_t30
-    _t136 = -_t0*_t108 + _t16*_t31 + _t46 + _t90 + _t95
-    _t137 = -_t123
-    _t138 = _t0**2.0
-    _t139 = 0.0825*_t79
-    _t140 = _t138*_t139
-    _t141 = _t3**2.0
-    _t142 = _t139*_t141
-    _t143 = _t59*_t79
-    _t144 = _t12*_t79
-    _t145 = _t144*_t21
-    _t146 = _t144*_t68
-    _t147 = _t65*_t76
-    _t148 = _t39*_t76
-    _t149 = _t10*_t111
-    _t150 = _t138*_t149
-    _t151 = _t141*_t74
-    _t152 = _t141*_t30
-    _t153 = _t112*_t138
-    _t154 = _t111*_t138
-    _t155 = _t18*_t26
-    _t156 = _t155*_t88
-    _t157 = _t138*_t74
-    _t158 = _t138*_t30
-    _t159 = _t155*_t93
-    _t160 = _t111*_t141
-    _t161 = _t152*_t155
+    _t9 = _t6*_t8
+    _t10 = math.cos(q4)
+    _t11 = _t5 + _t9
+    _t12 = _t10*_t11
+    _t13 = math.sin(q4)
+    _t14 = _t11*_t13
+    _t15 = _t13*_t2
+    _t16 = _t0*_t1*_t10 - _t14
+    _t17 = math.sin(q6)
+    _t18 = 0.088*_t17
+    _t19 = math.cos(q6)
+    _t20 = _t16*_t19
+    _t21 = math.sin(q5)
+    _t22 = _t4*_t7
+    _t23 = _t0*_t3
+    _t24 = -_t22 + _t23*_t6
+    _t25 = math.cos(q5)
+    _t26 = _t12 + _t15
+    _t27 = -_t21*_t24 + _t25*_t26
+    _t28 = _t17*_t27
+    _t29 = 0.088*_t19
+    _t30 = _t16*_t18 - 0.107*_t20 + _t27*_t29 + 0.107*_t28
+    _t31 = 0.384*_t10*_t2 - 0.0825*_t12 - 0.384*_t14 - 0.0825*_t15 + _t30
+    _t32 = _t31 + 0.0825*_t5 + 0.0825*_t9
+    _t33 = 0.316*_t2 + _t32
+    _t34 = _t1*_t7
+    _t35 = _t10*_t6
+    _t36 = _t10*_t34
+    _t37 = _t13*_t34
+    _t38 = _t35 + _t37
+    _t39 = _t19*_t38
+    _t40 = _t1*_t3
+    _t41 = _t13*_t6 - _t36
+    _t42 = _t21*_t40 + _t25*_t41
+    _t43 = _t17*_t42
+    _t44 = _t18*_t38 + _t29*_t42 - 0.107*_t39 + 0.107*_t43
+    _t45 = -0.0825*_t13*_t6 + 0.384*_t35 + 0.0825*_t36 + 0.384*_t37 + _t44
+    _t46 = -0.0825*_t34 + _t45
+    _t47 = _t46 + 0.316*_t6
+    _t48 = _t21*_t26 + _t24*_t25
+    _t49 = _t25*_t40
+    _t50 = _t21*_t41 - _t49
+    _t51 = _t1*_t4
+    _t52 = -_t23 + _t4*_t6*_t7
+    _t53 = _t10*_t52
+    _t54 = _t13*_t52
+    _t55 = _t13*_t51
+    _t56 = _t1*_t10*_t4 - _t54
+    _t57 = _t19*_t56
+    _t58 = _t5*_t6 + _t8
+    _t59 = _t53 + _t55
+    _t60 = -_t21*_t58 + _t25*_t59
+    _t61 = _t17*_t60
+    _t62 = _t18*_t56 + _t29*_t60 - 0.107*_t57 + 0.107*_t61
+    _t63 = 0.384*_t10*_t51 - 0.0825*_t53 - 0.384*_t54 - 0.0825*_t55 + _t62
+    _t64 = 0.0825*_t22*_t6 - 0.0825*_t23 + _t63
+    _t65 = 0.316*_t51 + _t64
+    _t66 = _t21*_t59 + _t25*_t58
+    _t67 = 0.0825*_t40
+    _t68 = _t13*_t40
+    _t69 = _t21*_t34
+    _t70 = 0.107*_t17
+    _t71 = _t10*_t49
 
-    # Output terms (35 non-zero of 6x7)
-    J = numpy.zeros(q.shape[:-1] + (6, 7))
-    J[..., 0, 0] = -_t53
-    J[..., 0, 1] = _t10*_t56 + _t21*_t67 + _t25*_t60 + _t3*_t54 - _t3*_t57 + _t3*_t58 + _t3*_t61 - _t3*_t62 + _t3*_t70 + _t3*_t71 - _t30*_t72*_t73 + _t39*_t64 - _t56 + _t64*_t65 - _t67*_t68 - _t72*_t75
-    J[..., 0, 2] = _t2*_t84 - _t52*_t9
-    J[..., 0, 3] = _t51*_t79 + _t83*_t85
-    J[..., 0, 4] = 0.107*_t0*_t10*_t20*_t26*_t4*_t86 + 0.107*_t0*_t10*_t20*_t26*_t4*_t87 + 0.088*_t0*_t10*_t22*_t26*_t4*_t86 + 0.088*_t0*_t10*_t22*_t26*_t4*_t87 - _t100*_t102 - _t100*_t95 - _t101*_t102 - _t101*_t103 - _t101*_t95 - _t102*_t97 - _t102*_t98 - _t103*_t98 - _t104*_t96 - _t104*_t99 - _t16*_t29 - _t31*_t49 - _t88*_t91 - _t88*_t92 - _t91*_t93 - _t92*_t93 - _t95*_t97 - _t95*_t98
-    J[..., 0, 5] = _t110*_t82 - _t113*_t50
-    J[..., 1, 0] = _t126
-    J[..., 1, 1] = _t0*_t54 - _t0*_t57 + _t0*_t58 + _t0*_t61 - _t0*_t62 + _t0*_t70 + _t0*_t71 + _t10*_t127 - _t127 + _t128*_t39 + _t128*_t65 + _t129*_t21 - _t129*_t68 - _t30*_t46*_t73 - _t46*_t75 + _t60*_t8
-    J[..., 1, 2] = -_t125*_t9 - _t63*_t84
-    J[..., 1, 3] = -_t130*_t83 - _t131*_t79
-    J[..., 1, 4] = -_t100*_t106 - _t101*_t106 - _t106*_t97 - _t106*_t98 - _t118*_t16 - _t132*_t88 - _t132*_t93 - _t133*_t88 - _t133*_t93 - _t134*_t86 - _t134*_t87 - _t135*_t86 - _t135*_t87 + 0.107*_t20*_t3*_t32*_t7*_t86*_t96 + 0.107*_t20*_t3*_t32*_t7*_t86*_t99 + 0.107*_t20*_t3*_t32*_t7*_t87*_t96 + 0.107*_t20*_t3*_t32*_t7*_t87*_t99 + 0.088*_t22*_t3*_t32*_t7*_t86*_t96 + 0.088*_t22*_t3*_t32*_t7*_t86*_t99 + 0.088*_t22*_t3*_t32*_t7*_t87*_t96 + 0.088*_t22*_t3*_t32*_t7*_t87*_t99 - _t26*_t49*_t8
-    J[..., 1, 5] = _t113*_t137 - _t136*_t82
-    J[..., 2, 1] = -_t0*_t53 - _t126*_t3
-    J[..., 2, 2] = -_t10*_t140 - _t10*_t142 - _t138*_t143 - _t138*_t145 + _t138*_t146 + _t138*_t147 + _t138*_t148 + _t140 - _t141*_t143 - _t141*_t145 + _t141*_t146 + _t141*_t147 + _t141*_t148 + _t142 + _t149*_t151 + _t149*_t152 + _t150*_t30 + _t150*_t74
-    J[..., 2, 3] = _t130*_t51 - _t131*_t85
-    J[..., 2, 4] = _t100*_t154 + _t100*_t160 + _t101*_t154 + _t101*_t160 + _t112*_t151 + _t112*_t152 - _t151*_t156 - _t151*_t159 + _t153*_t30 + _t153*_t74 + _t154*_t97 + _t154*_t98 - _t156*_t157 - _t156*_t158 - _t157*_t159 - _t158*_t159 + _t160*_t97 + _t160*_t98 - _t161*_t88 - _t161*_t93
-    J[..., 2, 5] = -_t110*_t137 + _t136*_t50
-    J[..., 3, 1] = -_t0
-    J[..., 3, 2] = _t63
-    J[..., 3, 3] = _t130
-    J[..., 3, 4] = -_t114 + _t115 + _t119
-    J[..., 3, 5] = _t136
-    J[..., 3, 6] = _t1*_t12*_t20*_t3*_t32 + _t10*_t20*_t3*_t32*_t7*_t9 - _t116 - _t117 + _t12*_t22*_t3*_t7*_t9 - _t120 - _t121 - _t122
-    J[..., 4, 1] = _t3
-    J[..., 4, 2] = _t2
-    J[..., 4, 3] = _t85
-    J[..., 4, 4] = _t0*_t1*_t10 - _t15 - _t19
-    J[..., 4, 5] = _t110
-    J[..., 4, 6] = -_t23 + _t24 + _t28 + _t34 - _t38 + _t40 + _t43 + _t47
-    J[..., 5, 0] = 1.0
-    J[..., 5, 2] = _t9
-    J[..., 5, 3] = -_t79
-    J[..., 5, 4] = _t16 + _t78
-    J[..., 5, 5] = _t113
-    J[..., 5, 6] = _t1*_t20*_t26*_t4 + _t12*_t20*_t32*_t9 - _t48 - _t80 - _t81
+    # Output terms (34 variable of 6x7; the rest from _JACOBIAN_CONSTANTS)
+    J = _JACOBIAN_CONSTANTS.copy()
+    _J = J.data  # a memoryview: cheaper item assignment than NumPy's
+    _J[0, 0] = -_t33
+    _J[0, 1] = _t4*_t47
+    _J[0, 2] = _t2*_t46 - _t32*_t6
+    _J[0, 3] = _t24*_t45 + _t31*_t40
+    _J[0, 4] = _t16*_t44 - _t30*_t38
+    _J[0, 5] = -_t30*_t50 + _t44*_t48
+    _J[1, 0] = _t65
+    _J[1, 1] = _t0*_t47
+    _J[1, 2] = -_t46*_t51 + _t6*_t64
+    _J[1, 3] = -_t40*_t63 - _t45*_t58
+    _J[1, 4] = _t38*_t62 - _t44*_t56
+    _J[1, 5] = -_t44*_t66 + _t50*_t62
+    _J[2, 1] = -_t0*_t33 - _t4*_t65
+    _J[2, 2] = -_t10*_t67 - _t18*_t68 + 0.107*_t19*_t68 + _t29*_t69 + _t29*_t71 + _t67 - 0.384*_t68 + _t69*_t70 + _t70*_t71
+    _J[2, 3] = -_t24*_t63 + _t31*_t58
+    _J[2, 4] = -_t16*_t62 + _t30*_t56
+    _J[2, 5] = _t30*_t66 - _t48*_t62
+    _J[3, 1] = -_t0
+    _J[3, 2] = _t51
+    _J[3, 3] = _t58
+    _J[3, 4] = _t56
+    _J[3, 5] = _t66
+    _J[3, 6] = -_t57 + _t61
+    _J[4, 1] = _t4
+    _J[4, 2] = _t2
+    _J[4, 3] = _t24
+    _J[4, 4] = _t16
+    _J[4, 5] = _t48
+    _J[4, 6] = -_t20 + _t28
+    _J[5, 2] = _t6
+    _J[5, 3] = -_t40
+    _J[5, 4] = _t38
+    _J[5, 5] = _t50
+    _J[5, 6] = -_t39 + _t43
     return J
 
 
-def twist(q: ArrayLike, qd: ArrayLike) -> numpy.ndarray:
+def _jacobian_block(J: numpy.ndarray, q: numpy.ndarray) -> None:
+    """Write jacobian of configurations (n, 7) into J (n, 6, 7)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    q3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    q6 = q[:, 5]
+
+    # Intermediate terms (72)
+    _t0 = numpy.sin(q1)
+    _t1 = numpy.sin(q2)
+    _t2 = _t0*_t1
+    _t3 = numpy.sin(q3)
+    _t4 = numpy.cos(q1)
+    _t5 = _t3*_t4
+    _t6 = numpy.cos(q2)
+    _t7 = numpy.cos(q3)
+    _t8 = _t0*_t7
+    _t9 = _t6*_t8
+    _t10 = numpy.cos(q4)
+    _t11 = _t5 + _t9
+    _t12 = _t10*_t11
+    _t13 = numpy.sin(q4)
+    _t14 = _t11*_t13
+    _t15 = _t13*_t2
+    _t16 = _t0*_t1*_t10 - _t14
+    _t17 = numpy.sin(q6)
+    _t18 = 0.088*_t17
+    _t19 = numpy.cos(q6)
+    _t20 = _t16*_t19
+    _t21 = numpy.sin(q5)
+    _t22 = _t4*_t7
+    _t23 = _t0*_t3
+    _t24 = -_t22 + _t23*_t6
+    _t25 = numpy.cos(q5)
+    _t26 = _t12 + _t15
+    _t27 = -_t21*_t24 + _t25*_t26
+    _t28 = _t17*_t27
+    _t29 = 0.088*_t19
+    _t30 = _t16*_t18 - 0.107*_t20 + _t27*_t29 + 0.107*_t28
+    _t31 = 0.384*_t10*_t2 - 0.0825*_t12 - 0.384*_t14 - 0.0825*_t15 + _t30
+    _t32 = _t31 + 0.0825*_t5 + 0.0825*_t9
+    _t33 = 0.316*_t2 + _t32
+    _t34 = _t1*_t7
+    _t35 = _t10*_t6
+    _t36 = _t10*_t34
+    _t37 = _t13*_t34
+    _t38 = _t35 + _t37
+    _t39 = _t19*_t38
+    _t40 = _t1*_t3
+    _t41 = _t13*_t6 - _t36
+    _t42 = _t21*_t40 + _t25*_t41
+    _t43 = _t17*_t42
+    _t44 = _t18*_t38 + _t29*_t42 - 0.107*_t39 + 0.107*_t43
+    _t45 = -0.0825*_t13*_t6 + 0.384*_t35 + 0.0825*_t36 + 0.384*_t37 + _t44
+    _t46 = -0.0825*_t34 + _t45
+    _t47 = _t46 + 0.316*_t6
+    _t48 = _t21*_t26 + _t24*_t25
+    _t49 = _t25*_t40
+    _t50 = _t21*_t41 - _t49
+    _t51 = _t1*_t4
+    _t52 = -_t23 + _t4*_t6*_t7
+    _t53 = _t10*_t52
+    _t54 = _t13*_t52
+    _t55 = _t13*_t51
+    _t56 = _t1*_t10*_t4 - _t54
+    _t57 = _t19*_t56
+    _t58 = _t5*_t6 + _t8
+    _t59 = _t53 + _t55
+    _t60 = -_t21*_t58 + _t25*_t59
+    _t61 = _t17*_t60
+    _t62 = _t18*_t56 + _t29*_t60 - 0.107*_t57 + 0.107*_t61
+    _t63 = 0.384*_t10*_t51 - 0.0825*_t53 - 0.384*_t54 - 0.0825*_t55 + _t62
+    _t64 = 0.0825*_t22*_t6 - 0.0825*_t23 + _t63
+    _t65 = 0.316*_t51 + _t64
+    _t66 = _t21*_t59 + _t25*_t58
+    _t67 = 0.0825*_t40
+    _t68 = _t13*_t40
+    _t69 = _t21*_t34
+    _t70 = 0.107*_t17
+    _t71 = _t10*_t49
+
+    # Output terms (34 variable of 6x7; the rest from _JACOBIAN_CONSTANTS)
+    J[...] = _JACOBIAN_CONSTANTS
+    J[:, 0, 0] = -_t33
+    J[:, 0, 1] = _t4*_t47
+    J[:, 0, 2] = _t2*_t46 - _t32*_t6
+    J[:, 0, 3] = _t24*_t45 + _t31*_t40
+    J[:, 0, 4] = _t16*_t44 - _t30*_t38
+    J[:, 0, 5] = -_t30*_t50 + _t44*_t48
+    J[:, 1, 0] = _t65
+    J[:, 1, 1] = _t0*_t47
+    J[:, 1, 2] = -_t46*_t51 + _t6*_t64
+    J[:, 1, 3] = -_t40*_t63 - _t45*_t58
+    J[:, 1, 4] = _t38*_t62 - _t44*_t56
+    J[:, 1, 5] = -_t44*_t66 + _t50*_t62
+    J[:, 2, 1] = -_t0*_t33 - _t4*_t65
+    J[:, 2, 2] = -_t10*_t67 - _t18*_t68 + 0.107*_t19*_t68 + _t29*_t69 + _t29*_t71 + _t67 - 0.384*_t68 + _t69*_t70 + _t70*_t71
+    J[:, 2, 3] = -_t24*_t63 + _t31*_t58
+    J[:, 2, 4] = -_t16*_t62 + _t30*_t56
+    J[:, 2, 5] = _t30*_t66 - _t48*_t62
+    J[:, 3, 1] = -_t0
+    J[:, 3, 2] = _t51
+    J[:, 3, 3] = _t58
+    J[:, 3, 4] = _t56
+    J[:, 3, 5] = _t66
+    J[:, 3, 6] = -_t57 + _t61
+    J[:, 4, 1] = _t4
+    J[:, 4, 2] = _t2
+    J[:, 4, 3] = _t24
+    J[:, 4, 4] = _t16
+    J[:, 4, 5] = _t48
+    J[:, 4, 6] = -_t20 + _t28
+    J[:, 5, 2] = _t6
+    J[:, 5, 3] = -_t40
+    J[:, 5, 4] = _t38
+    J[:, 5, 5] = _t50
+    J[:, 5, 6] = -_t39 + _t43
+
+
+def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Twist ξ = J(q) q̇ of the last frame: [v; ω] in the base frame at o_n.
 
     Args:
         q: shape (7,) or (..., 7), joint positions, rad (revolute) or m (prismatic).
         qd: shape (7,) or (..., 7), joint velocities, rad/s or m/s.
+        out: optional C-contiguous float64 array of shape (..., 6) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s.
+        Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
     qd = _joint_array("qd", qd)
-    q1 = q[..., 0]
-    q2 = q[..., 1]
-    q3 = q[..., 2]
-    q4 = q[..., 3]
-    q5 = q[..., 4]
-    q6 = q[..., 5]
-    _qd_q1 = qd[..., 0]
-    _qd_q2 = qd[..., 1]
-    _qd_q3 = qd[..., 2]
-    _qd_q4 = qd[..., 3]
-    _qd_q5 = qd[..., 4]
-    _qd_q6 = qd[..., 5]
-    _qd_q7 = qd[..., 6]
+    if out is None and q.ndim == 1 and qd.ndim == 1:
+        return _twist_one(q.tolist(), qd.tolist())
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    out = _output(out, batch + (6,))
+    flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _twist_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
+    return out
 
-    # Intermediate terms (160)
-    _t0 = numpy.cos(q2)
-    _t1 = numpy.cos(q1)
-    _t2 = numpy.cos(q3)
+
+def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
+    """twist of one configuration, in Python floats: shape (6,)."""
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    q6 = q[5]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_q3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+    _qd_q6 = qd[5]
+    _qd_q7 = qd[6]
+
+    # Intermediate terms (74)
+    _t0 = math.cos(q2)
+    _t1 = math.cos(q3)
+    _t2 = math.sin(q2)
     _t3 = _t1*_t2
-    _t4 = numpy.sin(q2)
-    _t5 = 0.0825*_t4
-    _t6 = _t3*_t5
-    _t7 = numpy.sin(q4)
-    _t8 = _t0*_t7
-    _t9 = 0.0825*_t8
-    _t10 = numpy.cos(q4)
-    _t11 = _t0*_t10
-    _t12 = 0.384*_t11
-    _t13 = 0.384*_t7
-    _t14 = _t13*_t4
-    _t15 = numpy.sin(q6)
-    _t16 = 0.088*_t15
-    _t17 = _t11*_t16
-    _t18 = numpy.cos(q6)
-    _t19 = _t11*_t18
-    _t20 = 0.107*_t19
-    _t21 = numpy.sin(q3)
-    _t22 = _t21*_t4
-    _t23 = numpy.sin(q5)
-    _t24 = _t15*_t23
-    _t25 = 0.107*_t22*_t24
-    _t26 = 0.088*_t18
-    _t27 = _t23*_t26
-    _t28 = _t22*_t27
-    _t29 = _t4*_t7
-    _t30 = _t29*_t3
-    _t31 = 0.107*_t18
-    _t32 = numpy.cos(q5)
-    _t33 = _t32*_t8
-    _t34 = 0.107*_t15*_t33
-    _t35 = _t26*_t33
-    _t36 = _t3*_t32
-    _t37 = _t10*_t4
-    _t38 = 0.107*_t15
-    _t39 = _t37*_t38
-    _t40 = numpy.sin(q1)
-    _t41 = _t4*_t40
-    _t42 = 0.0825*_t21
-    _t43 = _t1*_t42
-    _t44 = _t2*_t40
-    _t45 = _t10*_t41
-    _t46 = _t41*_t7
-    _t47 = _t1*_t21
-    _t48 = _t47*_t7
-    _t49 = _t11*_t44
-    _t50 = _t44*_t8
-    _t51 = _t18*_t45
-    _t52 = _t18*_t48
-    _t53 = _t24*_t3
-    _t54 = 0.107*_t53
-    _t55 = _t23*_t3
-    _t56 = _t15*_t32
-    _t57 = _t46*_t56
-    _t58 = _t26*_t32
-    _t59 = _t0*_t40
-    _t60 = _t21*_t59
-    _t61 = _t24*_t60
-    _t62 = _t18*_t50
-    _t63 = _t10*_t56
-    _t64 = _t47*_t63
-    _t65 = _t10*_t58
-    _t66 = _t32*_t44
-    _t67 = _t11*_t15*_t66
-    _t68 = 0.088*_t19
-    _t69 = _t16*_t45 - _t16*_t48 - _t16*_t50 + _t26*_t55 - _t27*_t60 + _t46*_t58 + _t47*_t65 - 0.107*_t51 + 0.107*_t52 + _t54 + 0.107*_t57 - 0.107*_t61 + 0.107*_t62 + 0.107*_t64 + _t66*_t68 + 0.107*_t67
-    _t70 = -_t10*_t43 + 0.384*_t45 - 0.0825*_t46 - 0.384*_t48 - 0.0825*_t49 - 0.384*_t50 + _t69
-    _t71 = 0.0825*_t0*_t44 + _t43 + _t70
-    _t72 = 0.316*_t41 + _t71
-    _t73 = _t23*_t46
-    _t74 = _t32*_t60
-    _t75 = _t10*_t23
-    _t76 = _t47*_t75
-    _t77 = _t23*_t49 - _t36 + _t73 + _t74 + _t76
-    _t78 = _t2*_t4
-    _t79 = _t7*_t78
-    _t80 = _t18*_t79
-    _t81 = _t63*_t78
-    _t82 = _t16*_t79 + _t17 - _t20 + _t25 + _t28 + _t34 + _t35 - _t65*_t78 - 0.107*_t80 - 0.107*_t81
-    _t83 = _t22*_t32
-    _t84 = _t75*_t78
-    _t85 = _t0*_t23*_t7 - _t83 - _t84
-    _t86 = _t4**2.0
-    _t87 = _t0**2.0
-    _t88 = _t21**2.0
-    _t89 = _t1*_t4
-    _t90 = _t7*_t89
-    _t91 = _t23*_t90
-    _t92 = _t38*_t91
-    _t93 = _t26*_t91
-    _t94 = _t2**2.0
-    _t95 = _t0*_t47
-    _t96 = _t32*_t95
-    _t97 = _t7**2.0
-    _t98 = _t38*_t97
-    _t99 = _t26*_t97
-    _t100 = _t10**2.0
-    _t101 = _t100*_t38
-    _t102 = _t100*_t26
-    _t103 = _t66*_t86
-    _t104 = _t66*_t87
-    _t105 = _t104*_t38
-    _t106 = -_t3 + _t60
-    _t107 = 0.0825*_t78
-    _t108 = _t10*_t107 + _t12 + 0.384*_t79 + _t82 - _t9
-    _t109 = -_t107 + _t108
-    _t110 = _t44*_t5
-    _t111 = _t21*_t41
-    _t112 = 0.107*_t24
-    _t113 = _t29*_t44
-    _t114 = _t3*_t8
-    _t115 = _t21*_t40
-    _t116 = _t115*_t7
-    _t117 = _t116*_t18
-    _t118 = _t24*_t44
-    _t119 = 0.107*_t118
-    _t120 = _t10*_t89
-    _t121 = _t120*_t18
-    _t122 = _t115*_t63
-    _t123 = _t24*_t95
-    _t124 = -0.107*_t0*_t1*_t10*_t15*_t2*_t32 - 0.088*_t0*_t1*_t10*_t18*_t2*_t32 - 0.107*_t0*_t1*_t18*_t2*_t7 - 0.088*_t1*_t10*_t15*_t4 - 0.107*_t1*_t15*_t32*_t4*_t7 - 0.088*_t1*_t18*_t32*_t4*_t7 + _t114*_t16 + _t115*_t65 + 0.107*_t117 + _t119 + 0.107*_t121 + 0.107*_t122 + 0.107*_t123 - 0.088*_t15*_t21*_t40*_t7 + _t27*_t44 + _t27*_t95
-    _t125 = -0.384*_t1*_t10*_t4 - 0.0825*_t10*_t21*_t40 + 0.0825*_t11*_t3 + 0.384*_t114 + _t124 - 0.384*_t21*_t40*_t7 + 0.0825*_t90
-    _t126 = -0.0825*_t0*_t1*_t2 + _t125 + _t40*_t42
-    _t127 = 0.316*_t1*_t4 - _t126
-    _t128 = _t11*_t55 - _t115*_t75 + _t66 + _t91 + _t96
-    _t129 = -_t124
-    _t130 = _t38*_t73
-    _t131 = _t26*_t73
-    _t132 = _t38*_t76
-    _t133 = _t26*_t76
-    _t134 = _t44 + _t95
-    _t135 = -_t125
-    _t136 = _t40**2.0
-    _t137 = _t4*_t42
-    _t138 = _t136*_t137
-    _t139 = _t1**2.0
-    _t140 = _t137*_t139
-    _t141 = _t13*_t22
-    _t142 = _t22*_t7
-    _t143 = _t142*_t16
-    _t144 = _t142*_t31
-    _t145 = _t112*_t78
-    _t146 = _t27*_t78
-    _t147 = _t10*_t83
-    _t148 = _t136*_t147
-    _t149 = _t139*_t38
-    _t150 = _t139*_t26
-    _t151 = _t136*_t84
-    _t152 = _t136*_t83
-    _t153 = _t23*_t8
-    _t154 = _t153*_t88
-    _t155 = _t136*_t38
-    _t156 = _t136*_t26
-    _t157 = _t153*_t94
-    _t158 = _t139*_t83
-    _t159 = _t150*_t153
+    _t4 = math.cos(q4)
+    _t5 = _t0*_t4
+    _t6 = math.sin(q4)
+    _t7 = _t3*_t4
+    _t8 = _t3*_t6
+    _t9 = _t5 + _t8
+    _t10 = math.sin(q6)
+    _t11 = 0.088*_t10
+    _t12 = math.cos(q6)
+    _t13 = _t12*_t9
+    _t14 = math.sin(q5)
+    _t15 = math.sin(q3)
+    _t16 = _t15*_t2
+    _t17 = math.cos(q5)
+    _t18 = _t0*_t6 - _t7
+    _t19 = _t14*_t16 + _t17*_t18
+    _t20 = _t10*_t19
+    _t21 = 0.088*_t12
+    _t22 = _t11*_t9 - 0.107*_t13 + _t19*_t21 + 0.107*_t20
+    _t23 = -0.0825*_t0*_t6 + _t22 + 0.384*_t5 + 0.0825*_t7 + 0.384*_t8
+    _t24 = _t23 - 0.0825*_t3
+    _t25 = 0.316*_t0 + _t24
+    _t26 = math.cos(q1)
+    _t27 = _qd_q2*_t26
+    _t28 = math.sin(q1)
+    _t29 = _t2*_t28
+    _t30 = _t15*_t26
+    _t31 = _t1*_t28
+    _t32 = _t0*_t31
+    _t33 = _t30 + _t32
+    _t34 = _t33*_t4
+    _t35 = _t33*_t6
+    _t36 = _t29*_t6
+    _t37 = _t2*_t28*_t4 - _t35
+    _t38 = _t12*_t37
+    _t39 = _t1*_t26
+    _t40 = _t15*_t28
+    _t41 = _t0*_t40 - _t39
+    _t42 = _t34 + _t36
+    _t43 = -_t14*_t41 + _t17*_t42
+    _t44 = _t10*_t43
+    _t45 = _t11*_t37 + _t21*_t43 - 0.107*_t38 + 0.107*_t44
+    _t46 = 0.384*_t29*_t4 - 0.0825*_t34 - 0.384*_t35 - 0.0825*_t36 + _t45
+    _t47 = 0.0825*_t30 + 0.0825*_t32 + _t46
+    _t48 = 0.316*_t29 + _t47
+    _t49 = _t14*_t42 + _t17*_t41
+    _t50 = _t16*_t17
+    _t51 = _t14*_t18 - _t50
+    _t52 = _qd_q2*_t28
+    _t53 = _t2*_t26
+    _t54 = _t0*_t1*_t26 - _t40
+    _t55 = _t4*_t54
+    _t56 = _t54*_t6
+    _t57 = _t53*_t6
+    _t58 = _t2*_t26*_t4 - _t56
+    _t59 = _t12*_t58
+    _t60 = _t0*_t30 + _t31
+    _t61 = _t55 + _t57
+    _t62 = -_t14*_t60 + _t17*_t61
+    _t63 = _t10*_t62
+    _t64 = _t11*_t58 + _t21*_t62 - 0.107*_t59 + 0.107*_t63
+    _t65 = 0.384*_t4*_t53 - 0.0825*_t55 - 0.384*_t56 - 0.0825*_t57 + _t64
+    _t66 = 0.0825*_t0*_t39 - 0.0825*_t40 + _t65
+    _t67 = 0.316*_t53 + _t66
+    _t68 = _t14*_t61 + _t17*_t60
+    _t69 = 0.0825*_t16
+    _t70 = _t16*_t6
+    _t71 = _t14*_t3
+    _t72 = 0.107*_t10
+    _t73 = _t4*_t50
 
-    # Output terms (6 non-zero of 6)
-    xi = numpy.zeros(numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1]) + (6,))
-    xi[..., 0] = -_qd_q1*_t72 + _qd_q2*(0.316*_t0*_t1 + _t1*_t12 + _t1*_t17 - _t1*_t20 + _t1*_t25 + _t1*_t28 + _t1*_t34 + _t1*_t35 - _t1*_t9 + _t10*_t6 + _t14*_t3 + _t16*_t30 - _t26*_t36*_t37 - _t30*_t31 - _t36*_t39 - _t6) + _qd_q3*(-_t0*_t71 + _t109*_t41) + _qd_q4*(_t106*_t108 + _t22*_t70) + _qd_q5*(0.107*_t10*_t15*_t21*_t23*_t40*_t86 + 0.107*_t10*_t15*_t21*_t23*_t40*_t87 + 0.088*_t10*_t18*_t21*_t23*_t40*_t86 + 0.088*_t10*_t18*_t21*_t23*_t40*_t87 - _t100*_t105 - _t101*_t103 - _t101*_t96 - _t102*_t103 - _t102*_t104 - _t102*_t96 - _t103*_t98 - _t103*_t99 - _t104*_t99 - _t105*_t97 - _t11*_t54 - _t55*_t68 - _t88*_t92 - _t88*_t93 - _t92*_t94 - _t93*_t94 - _t96*_t98 - _t96*_t99) + _qd_q6*(-_t69*_t85 + _t77*_t82)
-    xi[..., 1] = _qd_q1*_t127 + _qd_q2*(_t10*_t110 - _t110 + _t111*_t112 + _t111*_t27 + _t113*_t16 - _t113*_t31 + _t12*_t40 + _t14*_t44 + _t17*_t40 - _t20*_t40 - _t26*_t37*_t66 + _t34*_t40 + _t35*_t40 - _t39*_t66 - _t40*_t9 + 0.316*_t59) + _qd_q3*(-_t0*_t126 - _t109*_t89) + _qd_q4*(-_t108*_t134 - _t135*_t22) + _qd_q5*(0.107*_t1*_t100*_t15*_t2*_t32*_t86 + 0.107*_t1*_t100*_t15*_t2*_t32*_t87 + 0.088*_t1*_t100*_t18*_t2*_t32*_t86 + 0.088*_t1*_t100*_t18*_t2*_t32*_t87 + 0.107*_t1*_t15*_t2*_t32*_t86*_t97 + 0.107*_t1*_t15*_t2*_t32*_t87*_t97 + 0.088*_t1*_t18*_t2*_t32*_t86*_t97 + 0.088*_t1*_t18*_t2*_t32*_t87*_t97 - _t101*_t74 - _t102*_t74 - _t11*_t119 - _t130*_t88 - _t130*_t94 - _t131*_t88 - _t131*_t94 - _t132*_t86 - _t132*_t87 - _t133*_t86 - _t133*_t87 - _t23*_t44*_t68 - _t74*_t98 - _t74*_t99) + _qd_q6*(-_t128*_t82 + _t129*_t85)
-    xi[..., 2] = _qd_q2*(-_t1*_t127 - _t40*_t72) + _qd_q3*(-_t10*_t138 - _t10*_t140 - _t136*_t141 - _t136*_t143 + _t136*_t144 + _t136*_t145 + _t136*_t146 + _t138 - _t139*_t141 - _t139*_t143 + _t139*_t144 + _t139*_t145 + _t139*_t146 + _t140 + _t147*_t149 + _t147*_t150 + _t148*_t26 + _t148*_t38) + _qd_q4*(-_t106*_t135 + _t134*_t70) + _qd_q5*(_t101*_t152 + _t101*_t158 + _t102*_t152 + _t102*_t158 - _t149*_t154 - _t149*_t157 + _t149*_t84 + _t150*_t84 + _t151*_t26 + _t151*_t38 + _t152*_t98 + _t152*_t99 - _t154*_t155 - _t154*_t156 - _t155*_t157 - _t156*_t157 + _t158*_t98 + _t158*_t99 - _t159*_t88 - _t159*_t94) + _qd_q6*(_t128*_t69 - _t129*_t77)
-    xi[..., 3] = -_qd_q2*_t40 + _qd_q3*_t89 + _qd_q4*_t134 + _qd_q5*(-_t114 + _t116 + _t120) + _qd_q6*_t128 + _qd_q7*(_t0*_t1*_t10*_t15*_t2*_t32 + _t0*_t1*_t18*_t2*_t7 + _t1*_t15*_t32*_t4*_t7 - _t117 - _t118 - _t121 - _t122 - _t123)
-    xi[..., 4] = _qd_q2*_t1 + _qd_q3*_t41 + _qd_q4*_t106 + _qd_q5*(_t10*_t4*_t40 - _t48 - _t50) + _qd_q6*_t77 + _qd_q7*(-_t51 + _t52 + _t53 + _t57 - _t61 + _t62 + _t64 + _t67)
-    xi[..., 5] = _qd_q1 + _qd_q3*_t0 - _qd_q4*_t22 + _qd_q5*(_t11 + _t79) + _qd_q6*_t85 + _qd_q7*(_t0*_t15*_t32*_t7 + _t15*_t21*_t23*_t4 - _t19 - _t80 - _t81)
+    # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
+    xi = _TWIST_CONSTANTS.copy()
+    _xi = xi.data  # a memoryview: cheaper item assignment than NumPy's
+    _xi[0] = -_qd_q1*_t48 + _qd_q3*(-_t0*_t47 + _t24*_t29) + _qd_q4*(_t16*_t46 + _t23*_t41) + _qd_q5*(_t22*_t37 - _t45*_t9) + _qd_q6*(_t22*_t49 - _t45*_t51) + _t25*_t27
+    _xi[1] = _qd_q1*_t67 + _qd_q3*(_t0*_t66 - _t24*_t53) + _qd_q4*(-_t16*_t65 - _t23*_t60) + _qd_q5*(-_t22*_t58 + _t64*_t9) + _qd_q6*(-_t22*_t68 + _t51*_t64) + _t25*_t52
+    _xi[2] = _qd_q2*(-_t26*_t67 - _t28*_t48) + _qd_q3*(-_t11*_t70 + 0.107*_t12*_t70 + _t21*_t71 + _t21*_t73 - _t4*_t69 + _t69 - 0.384*_t70 + _t71*_t72 + _t72*_t73) + _qd_q4*(-_t41*_t65 + _t46*_t60) + _qd_q5*(-_t37*_t64 + _t45*_t58) + _qd_q6*(_t45*_t68 - _t49*_t64)
+    _xi[3] = _qd_q3*_t53 + _qd_q4*_t60 + _qd_q5*_t58 + _qd_q6*_t68 + _qd_q7*(-_t59 + _t63) - _t52
+    _xi[4] = _qd_q3*_t29 + _qd_q4*_t41 + _qd_q5*_t37 + _qd_q6*_t49 + _qd_q7*(-_t38 + _t44) + _t27
+    _xi[5] = _qd_q1 + _qd_q3*_t0 - _qd_q4*_t16 + _qd_q5*_t9 + _qd_q6*_t51 + _qd_q7*(-_t13 + _t20)
     return xi
+
+
+def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
+    """Write twist of configurations (n, 7) into xi (n, 6)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    q3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    q6 = q[:, 5]
+    _qd_q1 = qd[:, 0]
+    _qd_q2 = qd[:, 1]
+    _qd_q3 = qd[:, 2]
+    _qd_q4 = qd[:, 3]
+    _qd_q5 = qd[:, 4]
+    _qd_q6 = qd[:, 5]
+    _qd_q7 = qd[:, 6]
+
+    # Intermediate terms (74)
+    _t0 = numpy.cos(q2)
+    _t1 = numpy.cos(q3)
+    _t2 = numpy.sin(q2)
+    _t3 = _t1*_t2
+    _t4 = numpy.cos(q4)
+    _t5 = _t0*_t4
+    _t6 = numpy.sin(q4)
+    _t7 = _t3*_t4
+    _t8 = _t3*_t6
+    _t9 = _t5 + _t8
+    _t10 = numpy.sin(q6)
+    _t11 = 0.088*_t10
+    _t12 = numpy.cos(q6)
+    _t13 = _t12*_t9
+    _t14 = numpy.sin(q5)
+    _t15 = numpy.sin(q3)
+    _t16 = _t15*_t2
+    _t17 = numpy.cos(q5)
+    _t18 = _t0*_t6 - _t7
+    _t19 = _t14*_t16 + _t17*_t18
+    _t20 = _t10*_t19
+    _t21 = 0.088*_t12
+    _t22 = _t11*_t9 - 0.107*_t13 + _t19*_t21 + 0.107*_t20
+    _t23 = -0.0825*_t0*_t6 + _t22 + 0.384*_t5 + 0.0825*_t7 + 0.384*_t8
+    _t24 = _t23 - 0.0825*_t3
+    _t25 = 0.316*_t0 + _t24
+    _t26 = numpy.cos(q1)
+    _t27 = _qd_q2*_t26
+    _t28 = numpy.sin(q1)
+    _t29 = _t2*_t28
+    _t30 = _t15*_t26
+    _t31 = _t1*_t28
+    _t32 = _t0*_t31
+    _t33 = _t30 + _t32
+    _t34 = _t33*_t4
+    _t35 = _t33*_t6
+    _t36 = _t29*_t6
+    _t37 = _t2*_t28*_t4 - _t35
+    _t38 = _t12*_t37
+    _t39 = _t1*_t26
+    _t40 = _t15*_t28
+    _t41 = _t0*_t40 - _t39
+    _t42 = _t34 + _t36
+    _t43 = -_t14*_t41 + _t17*_t42
+    _t44 = _t10*_t43
+    _t45 = _t11*_t37 + _t21*_t43 - 0.107*_t38 + 0.107*_t44
+    _t46 = 0.384*_t29*_t4 - 0.0825*_t34 - 0.384*_t35 - 0.0825*_t36 + _t45
+    _t47 = 0.0825*_t30 + 0.0825*_t32 + _t46
+    _t48 = 0.316*_t29 + _t47
+    _t49 = _t14*_t42 + _t17*_t41
+    _t50 = _t16*_t17
+    _t51 = _t14*_t18 - _t50
+    _t52 = _qd_q2*_t28
+    _t53 = _t2*_t26
+    _t54 = _t0*_t1*_t26 - _t40
+    _t55 = _t4*_t54
+    _t56 = _t54*_t6
+    _t57 = _t53*_t6
+    _t58 = _t2*_t26*_t4 - _t56
+    _t59 = _t12*_t58
+    _t60 = _t0*_t30 + _t31
+    _t61 = _t55 + _t57
+    _t62 = -_t14*_t60 + _t17*_t61
+    _t63 = _t10*_t62
+    _t64 = _t11*_t58 + _t21*_t62 - 0.107*_t59 + 0.107*_t63
+    _t65 = 0.384*_t4*_t53 - 0.0825*_t55 - 0.384*_t56 - 0.0825*_t57 + _t64
+    _t66 = 0.0825*_t0*_t39 - 0.0825*_t40 + _t65
+    _t67 = 0.316*_t53 + _t66
+    _t68 = _t14*_t61 + _t17*_t60
+    _t69 = 0.0825*_t16
+    _t70 = _t16*_t6
+    _t71 = _t14*_t3
+    _t72 = 0.107*_t10
+    _t73 = _t4*_t50
+
+    # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
+    xi[...] = _TWIST_CONSTANTS
+    xi[:, 0] = -_qd_q1*_t48 + _qd_q3*(-_t0*_t47 + _t24*_t29) + _qd_q4*(_t16*_t46 + _t23*_t41) + _qd_q5*(_t22*_t37 - _t45*_t9) + _qd_q6*(_t22*_t49 - _t45*_t51) + _t25*_t27
+    xi[:, 1] = _qd_q1*_t67 + _qd_q3*(_t0*_t66 - _t24*_t53) + _qd_q4*(-_t16*_t65 - _t23*_t60) + _qd_q5*(-_t22*_t58 + _t64*_t9) + _qd_q6*(-_t22*_t68 + _t51*_t64) + _t25*_t52
+    xi[:, 2] = _qd_q2*(-_t26*_t67 - _t28*_t48) + _qd_q3*(-_t11*_t70 + 0.107*_t12*_t70 + _t21*_t71 + _t21*_t73 - _t4*_t69 + _t69 - 0.384*_t70 + _t71*_t72 + _t72*_t73) + _qd_q4*(-_t41*_t65 + _t46*_t60) + _qd_q5*(-_t37*_t64 + _t45*_t58) + _qd_q6*(_t45*_t68 - _t49*_t64)
+    xi[:, 3] = _qd_q3*_t53 + _qd_q4*_t60 + _qd_q5*_t58 + _qd_q6*_t68 + _qd_q7*(-_t59 + _t63) - _t52
+    xi[:, 4] = _qd_q3*_t29 + _qd_q4*_t41 + _qd_q5*_t37 + _qd_q6*_t49 + _qd_q7*(-_t38 + _t44) + _t27
+    xi[:, 5] = _qd_q1 + _qd_q3*_t0 - _qd_q4*_t16 + _qd_q5*_t9 + _qd_q6*_t51 + _qd_q7*(-_t13 + _t20)

@@ -9,9 +9,15 @@ JOINT_NAMES order and broadcasts over the leading axes. Angles are radians, leng
 m. Frames follow the DH table: frame 0 is the base, frame i sits at the end
 of row i; the Jacobian's rows are [v; omega] in the base frame, at the origin of the last
 frame (MATLAB's geometricJacobian orders them [omega; v]).
+
+A single configuration (1-D input) is evaluated with Python floats and ``math``; a batch
+with NumPy, block by block, into a fresh array or into ``out``: a C-contiguous float64
+array of the result's shape (e.g. reused between calls), which is then returned.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy
 from numpy.typing import ArrayLike
@@ -20,36 +26,258 @@ DOF = 6
 JOINT_NAMES = ('q1', 'q2', 'q3', 'q4', 'q5', 'q6')
 JOINT_TYPES = ('revolute', 'revolute', 'revolute', 'revolute', 'revolute', 'revolute')
 LENGTH_UNIT = "m"
+_FLOAT64 = numpy.dtype(numpy.float64)
+
+# Constant entries of transforms, zeros included: the start of every result.
+_TRANSFORMS_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 1.0, 0.0, 0.6718,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+)).reshape(6, 4, 4)
+_TRANSFORMS_CONSTANTS.flags.writeable = False
+
+# Constant entries of forward, zeros included: the start of every result.
+_FORWARD_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+)).reshape(4, 4)
+_FORWARD_CONSTANTS.flags.writeable = False
+
+# Constant entries of jacobian, zeros included: the start of every result.
+_JACOBIAN_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    1.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape(6, 6)
+_JACOBIAN_CONSTANTS.flags.writeable = False
+
+# Constant entries of twist, zeros included: the start of every result.
+_TWIST_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape(6,)
+_TWIST_CONSTANTS.flags.writeable = False
 
 
 def _joint_array(name: str, value: ArrayLike) -> numpy.ndarray:
     """``value`` as a float64 array of shape (..., DOF), or a clear error."""
     array = numpy.asarray(value)
-    if array.dtype.kind not in "iuf":
-        raise TypeError(f"{name} must be a real numeric array, got dtype {array.dtype}")
+    if array.dtype is not _FLOAT64:
+        if array.dtype.kind not in "iuf":
+            raise TypeError(f"{name} must be a real numeric array, got dtype {array.dtype}")
+        array = array.astype(_FLOAT64)
     if array.ndim == 0 or array.shape[-1] != DOF:
         raise ValueError(f"{name} must have shape ({DOF},) or (..., {DOF}), got {array.shape}")
-    return array.astype(numpy.float64, copy=False)
+    return array
 
 
-def transforms(q: ArrayLike) -> numpy.ndarray:
+def _output(out: numpy.ndarray | None, shape: tuple[int, ...]) -> numpy.ndarray:
+    """A fresh array of ``shape``, or ``out`` once checked to be a writeable place for it."""
+    if out is None:
+        return numpy.empty(shape)
+    if not isinstance(out, numpy.ndarray) or out.dtype != _FLOAT64:
+        kind = f"dtype {out.dtype}" if isinstance(out, numpy.ndarray) else type(out).__name__
+        raise TypeError(f"out must be a float64 numpy.ndarray, got {kind}")
+    if out.shape != shape:
+        raise ValueError(f"out must have shape {shape}, got {out.shape}")
+    if not (out.flags.c_contiguous and out.flags.writeable):
+        raise ValueError("out must be C-contiguous and writeable")
+    return out
+
+
+def _flatten(
+    out: numpy.ndarray, batch: tuple[int, ...], *arguments: numpy.ndarray
+) -> list[numpy.ndarray]:
+    """``out`` as (count, ...) and each argument broadcast to ``batch`` as (count, DOF)."""
+    return [
+        out.reshape(-1, *out.shape[len(batch):]),
+        *(numpy.broadcast_to(argument, (*batch, DOF)).reshape(-1, DOF) for argument in arguments),
+    ]
+
+
+def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Every frame H_0^i, i = 1..N, in the base frame (tool applied to the last).
 
     Args:
         q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
+        out: optional C-contiguous float64 array of shape (..., 6, 4, 4) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 6, 4, 4): homogeneous transforms base ← frame i, lengths in m.
+        Array of shape (..., 6, 4, 4): homogeneous transforms base ← frame i, lengths in m;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
-    q1 = q[..., 0]
-    q2 = q[..., 1]
-    q3 = q[..., 2]
-    q4 = q[..., 3]
-    q5 = q[..., 4]
-    q6 = q[..., 5]
+    if out is None and q.ndim == 1:
+        return _transforms_one(q.tolist())
+    batch = q.shape[:-1]
+    out = _output(out, batch + (6, 4, 4))
+    flat_out, flat_q = _flatten(out, batch, q)
+    for start in range(0, len(flat_out), 1024):
+        stop = start + 1024
+        _transforms_block(flat_out[start:stop], flat_q[start:stop])
+    return out
 
-    # Intermediate terms (53)
+
+def _transforms_one(q: list[float]) -> numpy.ndarray:
+    """transforms of one configuration, in Python floats: shape (6, 4, 4)."""
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    q6 = q[5]
+
+    # Intermediate terms (45)
+    _t0 = math.cos(q1)
+    _t1 = math.sin(q1)
+    _t2 = -_t0
+    _t3 = math.cos(q2)
+    _t4 = _t0*_t3
+    _t5 = math.sin(q2)
+    _t6 = 0.4318*_t4
+    _t7 = _t1*_t3
+    _t8 = 0.4318*_t7
+    _t9 = 0.4318*_t5 + 0.6718
+    _t10 = q2 + q3
+    _t11 = math.cos(_t10)
+    _t12 = _t0*_t11
+    _t13 = math.sin(_t10)
+    _t14 = _t0*_t13
+    _t15 = -_t14
+    _t16 = 0.15005*_t1 + 0.0203*_t12 + _t6
+    _t17 = _t1*_t11
+    _t18 = _t1*_t13
+    _t19 = -_t18
+    _t20 = 0.15005*_t0
+    _t21 = 0.0203*_t13 + _t9
+    _t22 = math.sin(q4)
+    _t23 = math.cos(q4)
+    _t24 = _t0*_t11*_t23 - _t1*_t22
+    _t25 = _t1*_t23 + _t12*_t22
+    _t26 = -0.4318*_t14 + _t16
+    _t27 = _t0*_t22 + _t17*_t23
+    _t28 = -_t0*_t23 + _t17*_t22
+    _t29 = 0.0203*_t1*_t11 + 0.4318*_t1*_t3 - 0.4318*_t18 - _t20
+    _t30 = _t13*_t23
+    _t31 = _t13*_t22
+    _t32 = 0.4318*_t11 + _t21
+    _t33 = math.sin(q5)
+    _t34 = math.cos(q5)
+    _t35 = -_t14*_t33 + _t24*_t34
+    _t36 = -_t25
+    _t37 = -_t14*_t34 - _t24*_t33
+    _t38 = -_t18*_t33 + _t27*_t34
+    _t39 = -_t28
+    _t40 = -_t18*_t34 - _t27*_t33
+    _t41 = _t11*_t33 + _t30*_t34
+    _t42 = _t11*_t34 - _t30*_t33
+    _t43 = math.sin(q6)
+    _t44 = math.cos(q6)
+
+    # Output terms (62 variable of 6x4x4; the rest from _TRANSFORMS_CONSTANTS)
+    T_0_i = _TRANSFORMS_CONSTANTS.copy()
+    _T_0_i = T_0_i.data  # a memoryview: cheaper item assignment than NumPy's
+    _T_0_i[0, 0, 0] = _t0
+    _T_0_i[0, 0, 2] = _t1
+    _T_0_i[0, 1, 0] = _t1
+    _T_0_i[0, 1, 2] = _t2
+    _T_0_i[1, 0, 0] = _t4
+    _T_0_i[1, 0, 1] = -_t0*_t5
+    _T_0_i[1, 0, 2] = _t1
+    _T_0_i[1, 0, 3] = _t6
+    _T_0_i[1, 1, 0] = _t7
+    _T_0_i[1, 1, 1] = -_t1*_t5
+    _T_0_i[1, 1, 2] = _t2
+    _T_0_i[1, 1, 3] = _t8
+    _T_0_i[1, 2, 0] = _t5
+    _T_0_i[1, 2, 1] = _t3
+    _T_0_i[1, 2, 3] = _t9
+    _T_0_i[2, 0, 0] = _t12
+    _T_0_i[2, 0, 1] = -_t1
+    _T_0_i[2, 0, 2] = _t15
+    _T_0_i[2, 0, 3] = _t16
+    _T_0_i[2, 1, 0] = _t17
+    _T_0_i[2, 1, 1] = _t0
+    _T_0_i[2, 1, 2] = _t19
+    _T_0_i[2, 1, 3] = 0.0203*_t17 - _t20 + _t8
+    _T_0_i[2, 2, 0] = _t13
+    _T_0_i[2, 2, 2] = _t11
+    _T_0_i[2, 2, 3] = _t21
+    _T_0_i[3, 0, 0] = _t24
+    _T_0_i[3, 0, 1] = _t15
+    _T_0_i[3, 0, 2] = _t25
+    _T_0_i[3, 0, 3] = _t26
+    _T_0_i[3, 1, 0] = _t27
+    _T_0_i[3, 1, 1] = _t19
+    _T_0_i[3, 1, 2] = _t28
+    _T_0_i[3, 1, 3] = _t29
+    _T_0_i[3, 2, 0] = _t30
+    _T_0_i[3, 2, 1] = _t11
+    _T_0_i[3, 2, 2] = _t31
+    _T_0_i[3, 2, 3] = _t32
+    _T_0_i[4, 0, 0] = _t35
+    _T_0_i[4, 0, 1] = _t36
+    _T_0_i[4, 0, 2] = _t37
+    _T_0_i[4, 0, 3] = _t26
+    _T_0_i[4, 1, 0] = _t38
+    _T_0_i[4, 1, 1] = _t39
+    _T_0_i[4, 1, 2] = _t40
+    _T_0_i[4, 1, 3] = _t29
+    _T_0_i[4, 2, 0] = _t41
+    _T_0_i[4, 2, 1] = -_t31
+    _T_0_i[4, 2, 2] = _t42
+    _T_0_i[4, 2, 3] = _t32
+    _T_0_i[5, 0, 0] = _t35*_t44 + _t36*_t43
+    _T_0_i[5, 0, 1] = -_t35*_t43 + _t36*_t44
+    _T_0_i[5, 0, 2] = _t37
+    _T_0_i[5, 0, 3] = _t26
+    _T_0_i[5, 1, 0] = _t38*_t44 + _t39*_t43
+    _T_0_i[5, 1, 1] = -_t38*_t43 + _t39*_t44
+    _T_0_i[5, 1, 2] = _t40
+    _T_0_i[5, 1, 3] = _t29
+    _T_0_i[5, 2, 0] = -_t31*_t43 + _t41*_t44
+    _T_0_i[5, 2, 1] = -_t31*_t44 - _t41*_t43
+    _T_0_i[5, 2, 2] = _t42
+    _T_0_i[5, 2, 3] = _t32
+    return T_0_i
+
+
+def _transforms_block(T_0_i: numpy.ndarray, q: numpy.ndarray) -> None:
+    """Write transforms of configurations (n, 6) into T_0_i (n, 6, 4, 4)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    q3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    q6 = q[:, 5]
+
+    # Intermediate terms (45)
     _t0 = numpy.cos(q1)
     _t1 = numpy.sin(q1)
     _t2 = -_t0
@@ -73,312 +301,484 @@ def transforms(q: ArrayLike) -> numpy.ndarray:
     _t20 = 0.15005*_t0
     _t21 = 0.0203*_t13 + _t9
     _t22 = numpy.sin(q4)
-    _t23 = _t1*_t22
-    _t24 = numpy.cos(q4)
-    _t25 = _t1*_t24
-    _t26 = _t12*_t22
-    _t27 = _t25 + _t26
-    _t28 = -0.4318*_t14 + _t16
-    _t29 = _t0*_t22
-    _t30 = _t17*_t24
-    _t31 = _t0*_t24
-    _t32 = _t17*_t22
-    _t33 = -_t31 + _t32
-    _t34 = 0.0203*_t1*_t11 + 0.4318*_t1*_t3 - 0.4318*_t18 - _t20
-    _t35 = _t13*_t24
-    _t36 = _t13*_t22
-    _t37 = 0.4318*_t11 + _t21
-    _t38 = numpy.cos(q5)
-    _t39 = _t23*_t38
-    _t40 = numpy.sin(q5)
-    _t41 = _t14*_t40
-    _t42 = _t12*_t24
-    _t43 = _t1*_t22*_t40 - _t14*_t38 - _t40*_t42
-    _t44 = _t29*_t38
-    _t45 = _t18*_t40
-    _t46 = _t30*_t38
-    _t47 = -_t18*_t38 - _t29*_t40 - _t30*_t40
-    _t48 = _t11*_t40
-    _t49 = _t35*_t38
-    _t50 = _t11*_t38 - _t35*_t40
-    _t51 = numpy.sin(q6)
-    _t52 = numpy.cos(q6)
+    _t23 = numpy.cos(q4)
+    _t24 = _t0*_t11*_t23 - _t1*_t22
+    _t25 = _t1*_t23 + _t12*_t22
+    _t26 = -0.4318*_t14 + _t16
+    _t27 = _t0*_t22 + _t17*_t23
+    _t28 = -_t0*_t23 + _t17*_t22
+    _t29 = 0.0203*_t1*_t11 + 0.4318*_t1*_t3 - 0.4318*_t18 - _t20
+    _t30 = _t13*_t23
+    _t31 = _t13*_t22
+    _t32 = 0.4318*_t11 + _t21
+    _t33 = numpy.sin(q5)
+    _t34 = numpy.cos(q5)
+    _t35 = -_t14*_t33 + _t24*_t34
+    _t36 = -_t25
+    _t37 = -_t14*_t34 - _t24*_t33
+    _t38 = -_t18*_t33 + _t27*_t34
+    _t39 = -_t28
+    _t40 = -_t18*_t34 - _t27*_t33
+    _t41 = _t11*_t33 + _t30*_t34
+    _t42 = _t11*_t34 - _t30*_t33
+    _t43 = numpy.sin(q6)
+    _t44 = numpy.cos(q6)
 
-    # Output terms (70 non-zero of 6x4x4)
-    T_0_i = numpy.zeros(q.shape[:-1] + (6, 4, 4))
-    T_0_i[..., 0, 0, 0] = _t0
-    T_0_i[..., 0, 0, 2] = _t1
-    T_0_i[..., 0, 1, 0] = _t1
-    T_0_i[..., 0, 1, 2] = _t2
-    T_0_i[..., 0, 2, 1] = 1.0
-    T_0_i[..., 0, 2, 3] = 0.6718
-    T_0_i[..., 0, 3, 3] = 1.0
-    T_0_i[..., 1, 0, 0] = _t4
-    T_0_i[..., 1, 0, 1] = -_t0*_t5
-    T_0_i[..., 1, 0, 2] = _t1
-    T_0_i[..., 1, 0, 3] = _t6
-    T_0_i[..., 1, 1, 0] = _t7
-    T_0_i[..., 1, 1, 1] = -_t1*_t5
-    T_0_i[..., 1, 1, 2] = _t2
-    T_0_i[..., 1, 1, 3] = _t8
-    T_0_i[..., 1, 2, 0] = _t5
-    T_0_i[..., 1, 2, 1] = _t3
-    T_0_i[..., 1, 2, 3] = _t9
-    T_0_i[..., 1, 3, 3] = 1.0
-    T_0_i[..., 2, 0, 0] = _t12
-    T_0_i[..., 2, 0, 1] = -_t1
-    T_0_i[..., 2, 0, 2] = _t15
-    T_0_i[..., 2, 0, 3] = _t16
-    T_0_i[..., 2, 1, 0] = _t17
-    T_0_i[..., 2, 1, 1] = _t0
-    T_0_i[..., 2, 1, 2] = _t19
-    T_0_i[..., 2, 1, 3] = 0.0203*_t17 - _t20 + _t8
-    T_0_i[..., 2, 2, 0] = _t13
-    T_0_i[..., 2, 2, 2] = _t11
-    T_0_i[..., 2, 2, 3] = _t21
-    T_0_i[..., 2, 3, 3] = 1.0
-    T_0_i[..., 3, 0, 0] = _t0*_t11*_t24 - _t23
-    T_0_i[..., 3, 0, 1] = _t15
-    T_0_i[..., 3, 0, 2] = _t27
-    T_0_i[..., 3, 0, 3] = _t28
-    T_0_i[..., 3, 1, 0] = _t29 + _t30
-    T_0_i[..., 3, 1, 1] = _t19
-    T_0_i[..., 3, 1, 2] = _t33
-    T_0_i[..., 3, 1, 3] = _t34
-    T_0_i[..., 3, 2, 0] = _t35
-    T_0_i[..., 3, 2, 1] = _t11
-    T_0_i[..., 3, 2, 2] = _t36
-    T_0_i[..., 3, 2, 3] = _t37
-    T_0_i[..., 3, 3, 3] = 1.0
-    T_0_i[..., 4, 0, 0] = _t0*_t11*_t24*_t38 - _t39 - _t41
-    T_0_i[..., 4, 0, 1] = -_t27
-    T_0_i[..., 4, 0, 2] = _t43
-    T_0_i[..., 4, 0, 3] = _t28
-    T_0_i[..., 4, 1, 0] = _t44 - _t45 + _t46
-    T_0_i[..., 4, 1, 1] = -_t33
-    T_0_i[..., 4, 1, 2] = _t47
-    T_0_i[..., 4, 1, 3] = _t34
-    T_0_i[..., 4, 2, 0] = _t48 + _t49
-    T_0_i[..., 4, 2, 1] = -_t36
-    T_0_i[..., 4, 2, 2] = _t50
-    T_0_i[..., 4, 2, 3] = _t37
-    T_0_i[..., 4, 3, 3] = 1.0
-    T_0_i[..., 5, 0, 0] = _t0*_t11*_t24*_t38*_t52 - _t25*_t51 - _t26*_t51 - _t39*_t52 - _t41*_t52
-    T_0_i[..., 5, 0, 1] = _t0*_t13*_t40*_t51 + _t1*_t22*_t38*_t51 - _t25*_t52 - _t26*_t52 - _t38*_t42*_t51
-    T_0_i[..., 5, 0, 2] = _t43
-    T_0_i[..., 5, 0, 3] = _t28
-    T_0_i[..., 5, 1, 0] = _t31*_t51 - _t32*_t51 + _t44*_t52 - _t45*_t52 + _t46*_t52
-    T_0_i[..., 5, 1, 1] = _t0*_t24*_t52 + _t1*_t13*_t40*_t51 - _t32*_t52 - _t44*_t51 - _t46*_t51
-    T_0_i[..., 5, 1, 2] = _t47
-    T_0_i[..., 5, 1, 3] = _t34
-    T_0_i[..., 5, 2, 0] = -_t36*_t51 + _t48*_t52 + _t49*_t52
-    T_0_i[..., 5, 2, 1] = -_t36*_t52 - _t48*_t51 - _t49*_t51
-    T_0_i[..., 5, 2, 2] = _t50
-    T_0_i[..., 5, 2, 3] = _t37
-    T_0_i[..., 5, 3, 3] = 1.0
-    return T_0_i
+    # Output terms (62 variable of 6x4x4; the rest from _TRANSFORMS_CONSTANTS)
+    T_0_i[...] = _TRANSFORMS_CONSTANTS
+    T_0_i[:, 0, 0, 0] = _t0
+    T_0_i[:, 0, 0, 2] = _t1
+    T_0_i[:, 0, 1, 0] = _t1
+    T_0_i[:, 0, 1, 2] = _t2
+    T_0_i[:, 1, 0, 0] = _t4
+    T_0_i[:, 1, 0, 1] = -_t0*_t5
+    T_0_i[:, 1, 0, 2] = _t1
+    T_0_i[:, 1, 0, 3] = _t6
+    T_0_i[:, 1, 1, 0] = _t7
+    T_0_i[:, 1, 1, 1] = -_t1*_t5
+    T_0_i[:, 1, 1, 2] = _t2
+    T_0_i[:, 1, 1, 3] = _t8
+    T_0_i[:, 1, 2, 0] = _t5
+    T_0_i[:, 1, 2, 1] = _t3
+    T_0_i[:, 1, 2, 3] = _t9
+    T_0_i[:, 2, 0, 0] = _t12
+    T_0_i[:, 2, 0, 1] = -_t1
+    T_0_i[:, 2, 0, 2] = _t15
+    T_0_i[:, 2, 0, 3] = _t16
+    T_0_i[:, 2, 1, 0] = _t17
+    T_0_i[:, 2, 1, 1] = _t0
+    T_0_i[:, 2, 1, 2] = _t19
+    T_0_i[:, 2, 1, 3] = 0.0203*_t17 - _t20 + _t8
+    T_0_i[:, 2, 2, 0] = _t13
+    T_0_i[:, 2, 2, 2] = _t11
+    T_0_i[:, 2, 2, 3] = _t21
+    T_0_i[:, 3, 0, 0] = _t24
+    T_0_i[:, 3, 0, 1] = _t15
+    T_0_i[:, 3, 0, 2] = _t25
+    T_0_i[:, 3, 0, 3] = _t26
+    T_0_i[:, 3, 1, 0] = _t27
+    T_0_i[:, 3, 1, 1] = _t19
+    T_0_i[:, 3, 1, 2] = _t28
+    T_0_i[:, 3, 1, 3] = _t29
+    T_0_i[:, 3, 2, 0] = _t30
+    T_0_i[:, 3, 2, 1] = _t11
+    T_0_i[:, 3, 2, 2] = _t31
+    T_0_i[:, 3, 2, 3] = _t32
+    T_0_i[:, 4, 0, 0] = _t35
+    T_0_i[:, 4, 0, 1] = _t36
+    T_0_i[:, 4, 0, 2] = _t37
+    T_0_i[:, 4, 0, 3] = _t26
+    T_0_i[:, 4, 1, 0] = _t38
+    T_0_i[:, 4, 1, 1] = _t39
+    T_0_i[:, 4, 1, 2] = _t40
+    T_0_i[:, 4, 1, 3] = _t29
+    T_0_i[:, 4, 2, 0] = _t41
+    T_0_i[:, 4, 2, 1] = -_t31
+    T_0_i[:, 4, 2, 2] = _t42
+    T_0_i[:, 4, 2, 3] = _t32
+    T_0_i[:, 5, 0, 0] = _t35*_t44 + _t36*_t43
+    T_0_i[:, 5, 0, 1] = -_t35*_t43 + _t36*_t44
+    T_0_i[:, 5, 0, 2] = _t37
+    T_0_i[:, 5, 0, 3] = _t26
+    T_0_i[:, 5, 1, 0] = _t38*_t44 + _t39*_t43
+    T_0_i[:, 5, 1, 1] = -_t38*_t43 + _t39*_t44
+    T_0_i[:, 5, 1, 2] = _t40
+    T_0_i[:, 5, 1, 3] = _t29
+    T_0_i[:, 5, 2, 0] = -_t31*_t43 + _t41*_t44
+    T_0_i[:, 5, 2, 1] = -_t31*_t44 - _t41*_t43
+    T_0_i[:, 5, 2, 2] = _t42
+    T_0_i[:, 5, 2, 3] = _t32
 
 
-def forward(q: ArrayLike) -> numpy.ndarray:
+def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Forward kinematics H_0^N: the last frame (the tool, if any) in the base frame.
 
     Args:
         q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
+        out: optional C-contiguous float64 array of shape (..., 4, 4) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m.
+        Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
-    q1 = q[..., 0]
-    q2 = q[..., 1]
-    q3 = q[..., 2]
-    q4 = q[..., 3]
-    q5 = q[..., 4]
-    q6 = q[..., 5]
+    if out is None and q.ndim == 1:
+        return _forward_one(q.tolist())
+    batch = q.shape[:-1]
+    out = _output(out, batch + (4, 4))
+    flat_out, flat_q = _flatten(out, batch, q)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _forward_block(flat_out[start:stop], flat_q[start:stop])
+    return out
 
-    # Intermediate terms (29)
+
+def _forward_one(q: list[float]) -> numpy.ndarray:
+    """forward of one configuration, in Python floats: shape (4, 4)."""
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    q6 = q[5]
+
+    # Intermediate terms (26)
+    _t0 = math.sin(q6)
+    _t1 = math.sin(q1)
+    _t2 = math.cos(q4)
+    _t3 = _t1*_t2
+    _t4 = q2 + q3
+    _t5 = math.cos(_t4)
+    _t6 = math.sin(q4)
+    _t7 = math.cos(q1)
+    _t8 = _t6*_t7
+    _t9 = -_t3 - _t5*_t8
+    _t10 = math.cos(q6)
+    _t11 = math.sin(q5)
+    _t12 = math.sin(_t4)
+    _t13 = _t12*_t7
+    _t14 = math.cos(q5)
+    _t15 = _t1*_t6
+    _t16 = -_t15 + _t2*_t5*_t7
+    _t17 = -_t11*_t13 + _t14*_t16
+    _t18 = math.cos(q2)
+    _t19 = -_t15*_t5 + _t2*_t7
+    _t20 = _t1*_t12
+    _t21 = _t3*_t5 + _t8
+    _t22 = -_t11*_t20 + _t14*_t21
+    _t23 = _t12*_t6
+    _t24 = _t12*_t2
+    _t25 = _t11*_t5 + _t14*_t24
+
+    # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
+    T_0_n = _FORWARD_CONSTANTS.copy()
+    _T_0_n = T_0_n.data  # a memoryview: cheaper item assignment than NumPy's
+    _T_0_n[0, 0] = _t0*_t9 + _t10*_t17
+    _T_0_n[0, 1] = -_t0*_t17 + _t10*_t9
+    _T_0_n[0, 2] = -_t11*_t16 - _t13*_t14
+    _T_0_n[0, 3] = 0.15005*_t1 - 0.4318*_t13 + 0.4318*_t18*_t7 + 0.0203*_t5*_t7
+    _T_0_n[1, 0] = _t0*_t19 + _t10*_t22
+    _T_0_n[1, 1] = -_t0*_t22 + _t10*_t19
+    _T_0_n[1, 2] = -_t11*_t21 - _t14*_t20
+    _T_0_n[1, 3] = 0.4318*_t1*_t18 + 0.0203*_t1*_t5 - 0.4318*_t20 - 0.15005*_t7
+    _T_0_n[2, 0] = -_t0*_t23 + _t10*_t25
+    _T_0_n[2, 1] = -_t0*_t25 - _t10*_t23
+    _T_0_n[2, 2] = -_t11*_t24 + _t14*_t5
+    _T_0_n[2, 3] = 0.0203*_t12 + 0.4318*_t5 + 0.4318*math.sin(q2) + 0.6718
+    return T_0_n
+
+
+def _forward_block(T_0_n: numpy.ndarray, q: numpy.ndarray) -> None:
+    """Write forward of configurations (n, 6) into T_0_n (n, 4, 4)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    q3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    q6 = q[:, 5]
+
+    # Intermediate terms (26)
     _t0 = numpy.sin(q6)
     _t1 = numpy.sin(q1)
     _t2 = numpy.cos(q4)
     _t3 = _t1*_t2
-    _t4 = _t0*_t3
-    _t5 = numpy.cos(q5)
-    _t6 = numpy.cos(q6)
-    _t7 = numpy.sin(q4)
+    _t4 = q2 + q3
+    _t5 = numpy.cos(_t4)
+    _t6 = numpy.sin(q4)
+    _t7 = numpy.cos(q1)
     _t8 = _t6*_t7
-    _t9 = _t0*_t7
-    _t10 = numpy.cos(q1)
-    _t11 = q2 + q3
-    _t12 = numpy.cos(_t11)
-    _t13 = _t10*_t12
-    _t14 = numpy.sin(q5)
-    _t15 = numpy.sin(_t11)
-    _t16 = _t10*_t15
-    _t17 = _t3*_t6
-    _t18 = _t12*_t5
-    _t19 = _t10*_t2
-    _t20 = _t0*_t19
-    _t21 = _t12*_t14
-    _t22 = numpy.cos(q2)
-    _t23 = _t10*_t5
-    _t24 = _t1*_t12
-    _t25 = _t1*_t15
-    _t26 = _t15*_t7
-    _t27 = _t15*_t2
-    _t28 = _t27*_t5
+    _t9 = -_t3 - _t5*_t8
+    _t10 = numpy.cos(q6)
+    _t11 = numpy.sin(q5)
+    _t12 = numpy.sin(_t4)
+    _t13 = _t12*_t7
+    _t14 = numpy.cos(q5)
+    _t15 = _t1*_t6
+    _t16 = -_t15 + _t2*_t5*_t7
+    _t17 = -_t11*_t13 + _t14*_t16
+    _t18 = numpy.cos(q2)
+    _t19 = -_t15*_t5 + _t2*_t7
+    _t20 = _t1*_t12
+    _t21 = _t3*_t5 + _t8
+    _t22 = -_t11*_t20 + _t14*_t21
+    _t23 = _t12*_t6
+    _t24 = _t12*_t2
+    _t25 = _t11*_t5 + _t14*_t24
 
-    # Output terms (13 non-zero of 4x4)
-    T_0_n = numpy.zeros(q.shape[:-1] + (4, 4))
-    T_0_n[..., 0, 0] = -_t1*_t5*_t8 + _t10*_t12*_t2*_t5*_t6 - _t13*_t9 - _t14*_t16*_t6 - _t4
-    T_0_n[..., 0, 1] = _t0*_t1*_t5*_t7 + _t0*_t10*_t14*_t15 - _t13*_t8 - _t17 - _t18*_t20
-    T_0_n[..., 0, 2] = _t1*_t14*_t7 - _t16*_t5 - _t19*_t21
-    T_0_n[..., 0, 3] = 0.15005*_t1 + 0.0203*_t10*_t12 + 0.4318*_t10*_t22 - 0.4318*_t16
-    T_0_n[..., 1, 0] = -_t14*_t25*_t6 + _t17*_t18 + _t20 + _t23*_t8 - _t24*_t9
-    T_0_n[..., 1, 1] = _t0*_t1*_t14*_t15 + _t10*_t2*_t6 - _t18*_t4 - _t23*_t9 - _t24*_t8
-    T_0_n[..., 1, 2] = -_t10*_t14*_t7 - _t21*_t3 - _t25*_t5
-    T_0_n[..., 1, 3] = 0.0203*_t1*_t12 + 0.4318*_t1*_t22 - 0.15005*_t10 - 0.4318*_t25
-    T_0_n[..., 2, 0] = -_t0*_t26 + _t21*_t6 + _t28*_t6
-    T_0_n[..., 2, 1] = -_t0*_t21 - _t0*_t28 - _t26*_t6
-    T_0_n[..., 2, 2] = _t12*_t5 - _t14*_t27
-    T_0_n[..., 2, 3] = 0.4318*_t12 + 0.0203*_t15 + 0.4318*numpy.sin(q2) + 0.6718
-    T_0_n[..., 3, 3] = 1.0
-    return T_0_n
+    # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
+    T_0_n[...] = _FORWARD_CONSTANTS
+    T_0_n[:, 0, 0] = _t0*_t9 + _t10*_t17
+    T_0_n[:, 0, 1] = -_t0*_t17 + _t10*_t9
+    T_0_n[:, 0, 2] = -_t11*_t16 - _t13*_t14
+    T_0_n[:, 0, 3] = 0.15005*_t1 - 0.4318*_t13 + 0.4318*_t18*_t7 + 0.0203*_t5*_t7
+    T_0_n[:, 1, 0] = _t0*_t19 + _t10*_t22
+    T_0_n[:, 1, 1] = -_t0*_t22 + _t10*_t19
+    T_0_n[:, 1, 2] = -_t11*_t21 - _t14*_t20
+    T_0_n[:, 1, 3] = 0.4318*_t1*_t18 + 0.0203*_t1*_t5 - 0.4318*_t20 - 0.15005*_t7
+    T_0_n[:, 2, 0] = -_t0*_t23 + _t10*_t25
+    T_0_n[:, 2, 1] = -_t0*_t25 - _t10*_t23
+    T_0_n[:, 2, 2] = -_t11*_t24 + _t14*_t5
+    T_0_n[:, 2, 3] = 0.0203*_t12 + 0.4318*_t5 + 0.4318*numpy.sin(q2) + 0.6718
 
 
-def jacobian(q: ArrayLike) -> numpy.ndarray:
+def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Geometric Jacobian, rows [v; ω], base frame, reference point o_n (origin of the last frame).
 
     Args:
         q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
+        out: optional C-contiguous float64 array of shape (..., 6, 6) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 6, 6): rows [v; ω], v in m/s and ω in rad/s per unit joint rate.
+        Array of shape (..., 6, 6): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
-    q1 = q[..., 0]
-    q2 = q[..., 1]
-    q3 = q[..., 2]
-    q4 = q[..., 3]
-    q5 = q[..., 4]
+    if out is None and q.ndim == 1:
+        return _jacobian_one(q.tolist())
+    batch = q.shape[:-1]
+    out = _output(out, batch + (6, 6))
+    flat_out, flat_q = _flatten(out, batch, q)
+    for start in range(0, len(flat_out), 2048):
+        stop = start + 2048
+        _jacobian_block(flat_out[start:stop], flat_q[start:stop])
+    return out
 
-    # Intermediate terms (28)
+
+def _jacobian_one(q: list[float]) -> numpy.ndarray:
+    """jacobian of one configuration, in Python floats: shape (6, 6)."""
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+
+    # Intermediate terms (20)
+    _t0 = math.cos(q1)
+    _t1 = math.sin(q1)
+    _t2 = 0.4318*math.cos(q2)
+    _t3 = q2 + q3
+    _t4 = math.sin(_t3)
+    _t5 = 0.4318*_t4
+    _t6 = math.cos(_t3)
+    _t7 = 0.0203*_t6
+    _t8 = 0.0203*_t4 + 0.4318*_t6
+    _t9 = _t8 + 0.4318*math.sin(q2)
+    _t10 = _t0*_t4
+    _t11 = math.cos(q4)
+    _t12 = _t1*_t11
+    _t13 = math.sin(q4)
+    _t14 = _t0*_t13
+    _t15 = math.cos(q5)
+    _t16 = math.sin(q5)
+    _t17 = _t1*_t13
+    _t18 = -_t0
+    _t19 = _t1*_t4
+
+    # Output terms (21 variable of 6x6; the rest from _JACOBIAN_CONSTANTS)
+    J = _JACOBIAN_CONSTANTS.copy()
+    _J = J.data  # a memoryview: cheaper item assignment than NumPy's
+    _J[0, 0] = 0.15005*_t0 - _t1*_t2 + _t1*_t5 - _t1*_t7
+    _J[0, 1] = -_t0*_t9
+    _J[0, 2] = -_t0*_t8
+    _J[1, 0] = _t0*_t2 - _t0*_t5 + _t0*_t7 + 0.15005*_t1
+    _J[1, 1] = -_t1*_t9
+    _J[1, 2] = -_t1*_t8
+    _J[2, 1] = _t2 - _t5 + _t7
+    _J[2, 2] = -_t5 + 0.0203*_t6
+    _J[3, 1] = _t1
+    _J[3, 2] = _t1
+    _J[3, 3] = -_t10
+    _J[3, 4] = _t12 + _t14*_t6
+    _J[3, 5] = -_t10*_t15 - _t16*(_t0*_t11*_t6 - _t17)
+    _J[4, 1] = _t18
+    _J[4, 2] = _t18
+    _J[4, 3] = -_t19
+    _J[4, 4] = -_t0*_t11 + _t17*_t6
+    _J[4, 5] = -_t15*_t19 - _t16*(_t12*_t6 + _t14)
+    _J[5, 3] = _t6
+    _J[5, 4] = _t13*_t4
+    _J[5, 5] = -_t11*_t16*_t4 + _t15*_t6
+    return J
+
+
+def _jacobian_block(J: numpy.ndarray, q: numpy.ndarray) -> None:
+    """Write jacobian of configurations (n, 6) into J (n, 6, 6)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    q3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+
+    # Intermediate terms (20)
     _t0 = numpy.cos(q1)
     _t1 = numpy.sin(q1)
     _t2 = 0.4318*numpy.cos(q2)
     _t3 = q2 + q3
     _t4 = numpy.sin(_t3)
-    _t5 = _t1*_t4
+    _t5 = 0.4318*_t4
     _t6 = numpy.cos(_t3)
     _t7 = 0.0203*_t6
-    _t8 = numpy.sin(q2)
-    _t9 = 0.4318*_t0
+    _t8 = 0.0203*_t4 + 0.4318*_t6
+    _t9 = _t8 + 0.4318*numpy.sin(q2)
     _t10 = _t0*_t4
-    _t11 = 0.0203*_t10 + _t6*_t9
-    _t12 = 0.4318*_t1
-    _t13 = _t12*_t6 + 0.0203*_t5
-    _t14 = _t1**2.0
-    _t15 = _t0**2.0
-    _t16 = 0.4318*_t4
-    _t17 = _t14*_t16
-    _t18 = _t15*_t16
-    _t19 = numpy.cos(q4)
-    _t20 = _t1*_t19
-    _t21 = numpy.sin(q4)
-    _t22 = _t21*_t6
-    _t23 = numpy.sin(q5)
-    _t24 = numpy.cos(q5)
-    _t25 = _t0*_t19
-    _t26 = _t23*_t6
-    _t27 = -_t0
+    _t11 = numpy.cos(q4)
+    _t12 = _t1*_t11
+    _t13 = numpy.sin(q4)
+    _t14 = _t0*_t13
+    _t15 = numpy.cos(q5)
+    _t16 = numpy.sin(q5)
+    _t17 = _t1*_t13
+    _t18 = -_t0
+    _t19 = _t1*_t4
 
-    # Output terms (22 non-zero of 6x6)
-    J = numpy.zeros(q.shape[:-1] + (6, 6))
-    J[..., 0, 0] = 0.15005*_t0 - _t1*_t2 - _t1*_t7 + 0.4318*_t5
-    J[..., 0, 1] = -_t11 - _t8*_t9
-    J[..., 0, 2] = -_t11
-    J[..., 1, 0] = _t0*_t2 + _t0*_t7 + 0.15005*_t1 - 0.4318*_t10
-    J[..., 1, 1] = -_t12*_t8 - _t13
-    J[..., 1, 2] = -_t13
-    J[..., 2, 1] = _t14*_t2 + _t14*_t7 + _t15*_t2 + _t15*_t7 - _t17 - _t18
-    J[..., 2, 2] = 0.0203*_t14*_t6 + 0.0203*_t15*_t6 - _t17 - _t18
-    J[..., 3, 1] = _t1
-    J[..., 3, 2] = _t1
-    J[..., 3, 3] = -_t10
-    J[..., 3, 4] = _t0*_t22 + _t20
-    J[..., 3, 5] = _t1*_t21*_t23 - _t10*_t24 - _t25*_t26
-    J[..., 4, 1] = _t27
-    J[..., 4, 2] = _t27
-    J[..., 4, 3] = -_t5
-    J[..., 4, 4] = _t1*_t22 - _t25
-    J[..., 4, 5] = -_t0*_t21*_t23 - _t20*_t26 - _t24*_t5
-    J[..., 5, 0] = 1.0
-    J[..., 5, 3] = _t6
-    J[..., 5, 4] = _t21*_t4
-    J[..., 5, 5] = -_t19*_t23*_t4 + _t24*_t6
-    return J
+    # Output terms (21 variable of 6x6; the rest from _JACOBIAN_CONSTANTS)
+    J[...] = _JACOBIAN_CONSTANTS
+    J[:, 0, 0] = 0.15005*_t0 - _t1*_t2 + _t1*_t5 - _t1*_t7
+    J[:, 0, 1] = -_t0*_t9
+    J[:, 0, 2] = -_t0*_t8
+    J[:, 1, 0] = _t0*_t2 - _t0*_t5 + _t0*_t7 + 0.15005*_t1
+    J[:, 1, 1] = -_t1*_t9
+    J[:, 1, 2] = -_t1*_t8
+    J[:, 2, 1] = _t2 - _t5 + _t7
+    J[:, 2, 2] = -_t5 + 0.0203*_t6
+    J[:, 3, 1] = _t1
+    J[:, 3, 2] = _t1
+    J[:, 3, 3] = -_t10
+    J[:, 3, 4] = _t12 + _t14*_t6
+    J[:, 3, 5] = -_t10*_t15 - _t16*(_t0*_t11*_t6 - _t17)
+    J[:, 4, 1] = _t18
+    J[:, 4, 2] = _t18
+    J[:, 4, 3] = -_t19
+    J[:, 4, 4] = -_t0*_t11 + _t17*_t6
+    J[:, 4, 5] = -_t15*_t19 - _t16*(_t12*_t6 + _t14)
+    J[:, 5, 3] = _t6
+    J[:, 5, 4] = _t13*_t4
+    J[:, 5, 5] = -_t11*_t16*_t4 + _t15*_t6
 
 
-def twist(q: ArrayLike, qd: ArrayLike) -> numpy.ndarray:
+def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Twist ξ = J(q) q̇ of the last frame: [v; ω] in the base frame at o_n.
 
     Args:
         q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
         qd: shape (6,) or (..., 6), joint velocities, rad/s or m/s.
+        out: optional C-contiguous float64 array of shape (..., 6) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s.
+        Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
     qd = _joint_array("qd", qd)
-    q1 = q[..., 0]
-    q2 = q[..., 1]
-    q3 = q[..., 2]
-    q4 = q[..., 3]
-    q5 = q[..., 4]
-    _qd_q1 = qd[..., 0]
-    _qd_q2 = qd[..., 1]
-    _qd_q3 = qd[..., 2]
-    _qd_q4 = qd[..., 3]
-    _qd_q5 = qd[..., 4]
-    _qd_q6 = qd[..., 5]
+    if out is None and q.ndim == 1 and qd.ndim == 1:
+        return _twist_one(q.tolist(), qd.tolist())
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    out = _output(out, batch + (6,))
+    flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _twist_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
+    return out
 
-    # Intermediate terms (29)
-    _t0 = numpy.cos(q1)
-    _t1 = q2 + q3
-    _t2 = numpy.sin(_t1)
-    _t3 = 0.0203*_t2
-    _t4 = numpy.cos(_t1)
-    _t5 = 0.4318*_t0
-    _t6 = _t0*_t3 + _t4*_t5
-    _t7 = numpy.sin(q2)
-    _t8 = numpy.cos(q2)
-    _t9 = numpy.sin(q1)
-    _t10 = 0.4318*_t9
-    _t11 = 0.0203*_t4
-    _t12 = _t10*_t4 + _t3*_t9
-    _t13 = _t9**2.0
-    _t14 = 0.4318*_t2
-    _t15 = _t13*_t14
-    _t16 = _t0**2.0
-    _t17 = _t14*_t16
-    _t18 = 0.4318*_t8
-    _t19 = _t0*_t2
-    _t20 = numpy.cos(q4)
-    _t21 = _t20*_t9
-    _t22 = numpy.sin(q4)
-    _t23 = _t22*_t4
-    _t24 = numpy.sin(q5)
-    _t25 = numpy.cos(q5)
-    _t26 = _t0*_t20
-    _t27 = _t24*_t4
-    _t28 = _t2*_t9
 
-    # Output terms (6 non-zero of 6)
-    xi = numpy.zeros(numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1]) + (6,))
-    xi[..., 0] = _qd_q1*(0.15005*_t0 + _t10*_t2 - _t10*_t8 - _t11*_t9) + _qd_q2*(-_t5*_t7 - _t6) - _qd_q3*_t6
-    xi[..., 1] = _qd_q1*(_t0*_t11 - _t2*_t5 + _t5*_t8 + 0.15005*_t9) + _qd_q2*(-_t10*_t7 - _t12) - _qd_q3*_t12
-    xi[..., 2] = _qd_q2*(_t11*_t13 + _t11*_t16 + _t13*_t18 - _t15 + _t16*_t18 - _t17) + _qd_q3*(0.0203*_t13*_t4 - _t15 + 0.0203*_t16*_t4 - _t17)
-    xi[..., 3] = _qd_q2*_t9 + _qd_q3*_t9 - _qd_q4*_t19 + _qd_q5*(_t0*_t23 + _t21) + _qd_q6*(-_t19*_t25 + _t22*_t24*_t9 - _t26*_t27)
-    xi[..., 4] = -_qd_q2*_t0 - _qd_q3*_t0 - _qd_q4*_t28 + _qd_q5*(_t23*_t9 - _t26) + _qd_q6*(-_t0*_t22*_t24 - _t21*_t27 - _t25*_t28)
-    xi[..., 5] = _qd_q1 + _qd_q4*_t4 + _qd_q5*_t2*_t22 + _qd_q6*(-_t2*_t20*_t24 + _t25*_t4)
+def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
+    """twist of one configuration, in Python floats: shape (6,)."""
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_q3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+    _qd_q6 = qd[5]
+
+    # Intermediate terms (23)
+    _t0 = q2 + q3
+    _t1 = math.sin(_t0)
+    _t2 = math.cos(_t0)
+    _t3 = 0.0203*_t1 + 0.4318*_t2
+    _t4 = math.cos(q1)
+    _t5 = _qd_q3*_t4
+    _t6 = _t3 + 0.4318*math.sin(q2)
+    _t7 = _qd_q2*_t4
+    _t8 = math.sin(q1)
+    _t9 = 0.4318*math.cos(q2)
+    _t10 = 0.4318*_t1
+    _t11 = 0.0203*_t2
+    _t12 = _qd_q3*_t8
+    _t13 = _qd_q2*_t8
+    _t14 = _t1*_t4
+    _t15 = math.cos(q4)
+    _t16 = _t15*_t8
+    _t17 = math.sin(q4)
+    _t18 = _t17*_t4
+    _t19 = math.cos(q5)
+    _t20 = math.sin(q5)
+    _t21 = _t17*_t8
+    _t22 = _t1*_t8
+
+    # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
+    xi = _TWIST_CONSTANTS.copy()
+    _xi = xi.data  # a memoryview: cheaper item assignment than NumPy's
+    _xi[0] = _qd_q1*(_t10*_t8 - _t11*_t8 + 0.15005*_t4 - _t8*_t9) - _t3*_t5 - _t6*_t7
+    _xi[1] = _qd_q1*(-_t10*_t4 + _t11*_t4 + _t4*_t9 + 0.15005*_t8) - _t12*_t3 - _t13*_t6
+    _xi[2] = _qd_q2*(-_t10 + _t11 + _t9) + _qd_q3*(-_t10 + 0.0203*_t2)
+    _xi[3] = -_qd_q4*_t14 + _qd_q5*(_t16 + _t18*_t2) + _qd_q6*(-_t14*_t19 - _t20*(_t15*_t2*_t4 - _t21)) + _t12 + _t13
+    _xi[4] = -_qd_q4*_t22 + _qd_q5*(-_t15*_t4 + _t2*_t21) + _qd_q6*(-_t19*_t22 - _t20*(_t16*_t2 + _t18)) - _t5 - _t7
+    _xi[5] = _qd_q1 + _qd_q4*_t2 + _qd_q5*_t1*_t17 + _qd_q6*(-_t1*_t15*_t20 + _t19*_t2)
     return xi
+
+
+def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
+    """Write twist of configurations (n, 6) into xi (n, 6)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    q3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    _qd_q1 = qd[:, 0]
+    _qd_q2 = qd[:, 1]
+    _qd_q3 = qd[:, 2]
+    _qd_q4 = qd[:, 3]
+    _qd_q5 = qd[:, 4]
+    _qd_q6 = qd[:, 5]
+
+    # Intermediate terms (23)
+    _t0 = q2 + q3
+    _t1 = numpy.sin(_t0)
+    _t2 = numpy.cos(_t0)
+    _t3 = 0.0203*_t1 + 0.4318*_t2
+    _t4 = numpy.cos(q1)
+    _t5 = _qd_q3*_t4
+    _t6 = _t3 + 0.4318*numpy.sin(q2)
+    _t7 = _qd_q2*_t4
+    _t8 = numpy.sin(q1)
+    _t9 = 0.4318*numpy.cos(q2)
+    _t10 = 0.4318*_t1
+    _t11 = 0.0203*_t2
+    _t12 = _qd_q3*_t8
+    _t13 = _qd_q2*_t8
+    _t14 = _t1*_t4
+    _t15 = numpy.cos(q4)
+    _t16 = _t15*_t8
+    _t17 = numpy.sin(q4)
+    _t18 = _t17*_t4
+    _t19 = numpy.cos(q5)
+    _t20 = numpy.sin(q5)
+    _t21 = _t17*_t8
+    _t22 = _t1*_t8
+
+    # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
+    xi[...] = _TWIST_CONSTANTS
+    xi[:, 0] = _qd_q1*(_t10*_t8 - _t11*_t8 + 0.15005*_t4 - _t8*_t9) - _t3*_t5 - _t6*_t7
+    xi[:, 1] = _qd_q1*(-_t10*_t4 + _t11*_t4 + _t4*_t9 + 0.15005*_t8) - _t12*_t3 - _t13*_t6
+    xi[:, 2] = _qd_q2*(-_t10 + _t11 + _t9) + _qd_q3*(-_t10 + 0.0203*_t2)
+    xi[:, 3] = -_qd_q4*_t14 + _qd_q5*(_t16 + _t18*_t2) + _qd_q6*(-_t14*_t19 - _t20*(_t15*_t2*_t4 - _t21)) + _t12 + _t13
+    xi[:, 4] = -_qd_q4*_t22 + _qd_q5*(-_t15*_t4 + _t2*_t21) + _qd_q6*(-_t19*_t22 - _t20*(_t16*_t2 + _t18)) - _t5 - _t7
+    xi[:, 5] = _qd_q1 + _qd_q4*_t2 + _qd_q5*_t1*_t17 + _qd_q6*(-_t1*_t15*_t20 + _t19*_t2)

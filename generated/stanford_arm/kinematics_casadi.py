@@ -50,7 +50,7 @@ def _build_transforms() -> casadi.Function:
     q5 = q[4]
     q6 = q[5]
 
-    # Intermediate terms (42)
+    # Intermediate terms (34)
     _t0 = casadi.cos(q1)
     _t1 = casadi.sin(q1)
     _t2 = -_t1
@@ -65,34 +65,26 @@ def _build_transforms() -> casadi.Function:
     _t11 = 0.1337*_t0 + _t8*d3
     _t12 = _t3*d3 + 0.412
     _t13 = casadi.cos(q4)
-    _t14 = _t1*_t13
-    _t15 = casadi.sin(q4)
-    _t16 = _t15*_t4
-    _t17 = _t1*_t15
-    _t18 = _t0*_t13*_t3 - _t17
-    _t19 = _t0*_t13
-    _t20 = _t15*_t7
-    _t21 = _t0*_t15
-    _t22 = _t13*_t7
-    _t23 = _t21 + _t22
-    _t24 = _t15*_t5
-    _t25 = _t13*_t5
-    _t26 = -_t25
-    _t27 = casadi.cos(q5)
-    _t28 = _t14*_t27
-    _t29 = casadi.sin(q5)
-    _t30 = _t29*_t6
-    _t31 = _t16*_t27
-    _t32 = _t14*_t29 + _t16*_t29 + _t27*_t6
-    _t33 = _t29*_t8
-    _t34 = _t19*_t27
-    _t35 = -_t19*_t29 + _t20*_t29 + _t27*_t8
-    _t36 = _t29*_t3
-    _t37 = _t24*_t27
-    _t38 = -_t24*_t29 + _t27*_t3
-    _t39 = casadi.sin(q6)
-    _t40 = casadi.cos(q6)
-    _t41 = _t20*_t27
+    _t14 = casadi.sin(q4)
+    _t15 = _t1*_t13 + _t14*_t4
+    _t16 = _t0*_t13*_t3 - _t1*_t14
+    _t17 = -_t0*_t13 + _t14*_t7
+    _t18 = _t0*_t14 + _t13*_t7
+    _t19 = _t14*_t5
+    _t20 = _t13*_t5
+    _t21 = -_t20
+    _t22 = casadi.sin(q5)
+    _t23 = casadi.cos(q5)
+    _t24 = _t15*_t23 - _t22*_t6
+    _t25 = _t15*_t22 + _t23*_t6
+    _t26 = _t17*_t23 - _t22*_t8
+    _t27 = _t17*_t22 + _t23*_t8
+    _t28 = _t22*_t3
+    _t29 = _t19*_t23
+    _t30 = -_t28 - _t29
+    _t31 = -_t19*_t22 + _t23*_t3
+    _t32 = casadi.sin(q6)
+    _t33 = casadi.cos(q6)
 
     # Output terms: T_0_1 (7 non-zero of 4x4)
     _T_0_1 = casadi.SX(4, 4)
@@ -136,49 +128,49 @@ def _build_transforms() -> casadi.Function:
 
     # Output terms: T_0_4 (13 non-zero of 4x4)
     _T_0_4 = casadi.SX(4, 4)
-    _T_0_4[0, 0] = _t14 + _t16
+    _T_0_4[0, 0] = _t15
     _T_0_4[0, 1] = -_t6
-    _T_0_4[0, 2] = _t18
+    _T_0_4[0, 2] = _t16
     _T_0_4[0, 3] = _t10
-    _T_0_4[1, 0] = -_t19 + _t20
+    _T_0_4[1, 0] = _t17
     _T_0_4[1, 1] = -_t8
-    _T_0_4[1, 2] = _t23
+    _T_0_4[1, 2] = _t18
     _T_0_4[1, 3] = _t11
-    _T_0_4[2, 0] = -_t24
+    _T_0_4[2, 0] = -_t19
     _T_0_4[2, 1] = -_t3
-    _T_0_4[2, 2] = _t26
+    _T_0_4[2, 2] = _t21
     _T_0_4[2, 3] = _t12
     _T_0_4[3, 3] = 1.0
 
     # Output terms: T_0_5 (13 non-zero of 4x4)
     _T_0_5 = casadi.SX(4, 4)
-    _T_0_5[0, 0] = _t28 - _t30 + _t31
-    _T_0_5[0, 1] = _t18
-    _T_0_5[0, 2] = _t32
+    _T_0_5[0, 0] = _t24
+    _T_0_5[0, 1] = _t16
+    _T_0_5[0, 2] = _t25
     _T_0_5[0, 3] = _t10
-    _T_0_5[1, 0] = _t1*_t15*_t27*_t3 - _t33 - _t34
-    _T_0_5[1, 1] = _t23
-    _T_0_5[1, 2] = _t35
+    _T_0_5[1, 0] = _t26
+    _T_0_5[1, 1] = _t18
+    _T_0_5[1, 2] = _t27
     _T_0_5[1, 3] = _t11
-    _T_0_5[2, 0] = -_t36 - _t37
-    _T_0_5[2, 1] = _t26
-    _T_0_5[2, 2] = _t38
+    _T_0_5[2, 0] = _t30
+    _T_0_5[2, 1] = _t21
+    _T_0_5[2, 2] = _t31
     _T_0_5[2, 3] = _t12
     _T_0_5[3, 3] = 1.0
 
     # Output terms: T_0_6 (13 non-zero of 4x4)
     _T_0_6 = casadi.SX(4, 4)
-    _T_0_6[0, 0] = _t13*_t39*_t4 - _t17*_t39 + _t28*_t40 - _t30*_t40 + _t31*_t40
-    _T_0_6[0, 1] = _t0*_t13*_t3*_t40 + _t0*_t29*_t39*_t5 - _t17*_t40 - _t28*_t39 - _t31*_t39
-    _T_0_6[0, 2] = _t32
+    _T_0_6[0, 0] = _t16*_t32 + _t24*_t33
+    _T_0_6[0, 1] = _t16*_t33 - _t24*_t32
+    _T_0_6[0, 2] = _t25
     _T_0_6[0, 3] = _t10
-    _T_0_6[1, 0] = _t21*_t39 + _t22*_t39 - _t33*_t40 - _t34*_t40 + _t40*_t41
-    _T_0_6[1, 1] = _t21*_t40 + _t22*_t40 + _t33*_t39 + _t34*_t39 - _t39*_t41
-    _T_0_6[1, 2] = _t35
+    _T_0_6[1, 0] = _t18*_t32 + _t26*_t33
+    _T_0_6[1, 1] = _t18*_t33 - _t26*_t32
+    _T_0_6[1, 2] = _t27
     _T_0_6[1, 3] = _t11
-    _T_0_6[2, 0] = -_t25*_t39 - _t36*_t40 - _t37*_t40
-    _T_0_6[2, 1] = -_t25*_t40 + _t36*_t39 + _t37*_t39
-    _T_0_6[2, 2] = _t38
+    _T_0_6[2, 0] = -_t20*_t32 + _t30*_t33
+    _T_0_6[2, 1] = -_t20*_t33 + _t28*_t32 + _t29*_t32
+    _T_0_6[2, 2] = _t31
     _T_0_6[2, 3] = _t12
     _T_0_6[3, 3] = 1.0
     return casadi.Function(
@@ -209,52 +201,47 @@ def _build_forward() -> casadi.Function:
     q5 = q[4]
     q6 = q[5]
 
-    # Intermediate terms (30)
+    # Intermediate terms (25)
     _t0 = casadi.sin(q6)
     _t1 = casadi.sin(q1)
     _t2 = casadi.sin(q4)
     _t3 = _t1*_t2
-    _t4 = _t0*_t3
-    _t5 = casadi.cos(q6)
+    _t4 = casadi.cos(q1)
+    _t5 = casadi.cos(q2)
     _t6 = casadi.cos(q4)
-    _t7 = _t5*_t6
-    _t8 = casadi.cos(q5)
-    _t9 = _t1*_t8
-    _t10 = _t0*_t6
-    _t11 = casadi.cos(q1)
-    _t12 = casadi.cos(q2)
-    _t13 = casadi.sin(q5)
-    _t14 = casadi.sin(q2)
-    _t15 = _t11*_t14
-    _t16 = _t12*_t8
-    _t17 = _t11*_t2
-    _t18 = _t17*_t5
-    _t19 = _t3*_t5
-    _t20 = _t0*_t17
-    _t21 = _t13*_t6
-    _t22 = _t12*_t13
-    _t23 = _t1*_t12
-    _t24 = _t1*_t14
-    _t25 = _t13*_t24
-    _t26 = _t11*_t8
-    _t27 = _t14*_t6
-    _t28 = _t14*_t2
-    _t29 = _t28*_t8
+    _t7 = -_t3 + _t4*_t5*_t6
+    _t8 = casadi.cos(q6)
+    _t9 = casadi.sin(q5)
+    _t10 = casadi.sin(q2)
+    _t11 = _t10*_t4
+    _t12 = casadi.cos(q5)
+    _t13 = _t1*_t6
+    _t14 = _t2*_t4
+    _t15 = _t13 + _t14*_t5
+    _t16 = -_t11*_t9 + _t12*_t15
+    _t17 = _t13*_t5 + _t14
+    _t18 = _t1*_t10
+    _t19 = _t3*_t5 - _t4*_t6
+    _t20 = _t12*_t19 - _t18*_t9
+    _t21 = _t10*_t6
+    _t22 = _t5*_t9
+    _t23 = _t10*_t2
+    _t24 = _t12*_t23
 
     # Output terms: T_0_n (13 non-zero of 4x4)
     _T_0_n = casadi.SX(4, 4)
-    _T_0_n[0, 0] = _t10*_t11*_t12 - _t13*_t15*_t5 + _t16*_t18 - _t4 + _t7*_t9
-    _T_0_n[0, 1] = _t0*_t11*_t13*_t14 - _t10*_t9 + _t11*_t12*_t5*_t6 - _t16*_t20 - _t19
-    _T_0_n[0, 2] = _t1*_t21 + _t15*_t8 + _t17*_t22
-    _T_0_n[0, 3] = -0.1337*_t1 + _t15*d3
-    _T_0_n[1, 0] = _t10*_t23 + _t16*_t19 + _t20 - _t25*_t5 - _t26*_t7
-    _T_0_n[1, 1] = _t0*_t25 + _t10*_t26 - _t16*_t4 + _t18 + _t23*_t7
-    _T_0_n[1, 2] = -_t11*_t21 + _t22*_t3 + _t24*_t8
-    _T_0_n[1, 3] = 0.1337*_t11 + _t24*d3
-    _T_0_n[2, 0] = -_t0*_t27 - _t22*_t5 - _t29*_t5
-    _T_0_n[2, 1] = _t0*_t22 + _t0*_t29 - _t27*_t5
-    _T_0_n[2, 2] = _t12*_t8 - _t13*_t28
-    _T_0_n[2, 3] = _t12*d3 + 0.412
+    _T_0_n[0, 0] = _t0*_t7 + _t16*_t8
+    _T_0_n[0, 1] = -_t0*_t16 + _t7*_t8
+    _T_0_n[0, 2] = _t11*_t12 + _t15*_t9
+    _T_0_n[0, 3] = -0.1337*_t1 + _t11*d3
+    _T_0_n[1, 0] = _t0*_t17 + _t20*_t8
+    _T_0_n[1, 1] = -_t0*_t20 + _t17*_t8
+    _T_0_n[1, 2] = _t12*_t18 + _t19*_t9
+    _T_0_n[1, 3] = _t18*d3 + 0.1337*_t4
+    _T_0_n[2, 0] = -_t0*_t21 + _t8*(-_t22 - _t24)
+    _T_0_n[2, 1] = _t0*_t22 + _t0*_t24 - _t21*_t8
+    _T_0_n[2, 2] = _t12*_t5 - _t23*_t9
+    _T_0_n[2, 3] = _t5*d3 + 0.412
     _T_0_n[3, 3] = 1.0
     return casadi.Function(
         "forward",
@@ -283,7 +270,7 @@ def _build_jacobian() -> casadi.Function:
     q4 = q[3]
     q5 = q[4]
 
-    # Intermediate terms (16)
+    # Intermediate terms (14)
     _t0 = casadi.cos(q1)
     _t1 = casadi.sin(q1)
     _t2 = casadi.sin(q2)
@@ -291,15 +278,13 @@ def _build_jacobian() -> casadi.Function:
     _t4 = casadi.cos(q2)
     _t5 = _t4*d3
     _t6 = _t0*_t2
-    _t7 = _t2*d3
-    _t8 = casadi.sin(q4)
-    _t9 = _t1*_t8
-    _t10 = casadi.cos(q4)
+    _t7 = casadi.sin(q4)
+    _t8 = _t1*_t7
+    _t9 = casadi.cos(q4)
+    _t10 = casadi.cos(q5)
     _t11 = casadi.sin(q5)
-    _t12 = _t10*_t11
-    _t13 = casadi.cos(q5)
-    _t14 = _t0*_t8
-    _t15 = _t11*_t4
+    _t12 = _t1*_t9
+    _t13 = _t0*_t7
 
     # Output terms: J (20 non-zero of 6x6)
     _J = casadi.SX(6, 6)
@@ -309,20 +294,20 @@ def _build_jacobian() -> casadi.Function:
     _J[1, 0] = -0.1337*_t1 + _t6*d3
     _J[1, 1] = _t1*_t5
     _J[1, 2] = _t3
-    _J[2, 1] = -_t0**2.0*_t7 - _t1**2.0*_t7
+    _J[2, 1] = -_t2*d3
     _J[2, 2] = _t4
     _J[3, 1] = -_t1
     _J[3, 3] = _t6
-    _J[3, 4] = _t0*_t10*_t4 - _t9
-    _J[3, 5] = _t1*_t12 + _t13*_t6 + _t14*_t15
+    _J[3, 4] = _t0*_t4*_t9 - _t8
+    _J[3, 5] = _t10*_t6 + _t11*(_t12 + _t13*_t4)
     _J[4, 1] = _t0
     _J[4, 3] = _t3
-    _J[4, 4] = _t1*_t10*_t4 + _t14
-    _J[4, 5] = -_t0*_t12 + _t13*_t3 + _t15*_t9
+    _J[4, 4] = _t12*_t4 + _t13
+    _J[4, 5] = _t10*_t3 + _t11*(-_t0*_t9 + _t4*_t8)
     _J[5, 0] = 1.0
     _J[5, 3] = _t4
-    _J[5, 4] = -_t10*_t2
-    _J[5, 5] = -_t11*_t2*_t8 + _t13*_t4
+    _J[5, 4] = -_t2*_t9
+    _J[5, 5] = _t10*_t4 - _t11*_t2*_t7
     return casadi.Function(
         "jacobian",
         [q],
@@ -358,7 +343,7 @@ def _build_twist() -> casadi.Function:
     _qd_q5 = qd[4]
     _qd_q6 = qd[5]
 
-    # Intermediate terms (19)
+    # Intermediate terms (18)
     _t0 = casadi.cos(q1)
     _t1 = casadi.sin(q2)
     _t2 = _qd_d3*_t1
@@ -372,21 +357,20 @@ def _build_twist() -> casadi.Function:
     _t10 = casadi.sin(q4)
     _t11 = _t10*_t6
     _t12 = casadi.cos(q4)
-    _t13 = casadi.sin(q5)
-    _t14 = _t12*_t13
-    _t15 = casadi.cos(q5)
+    _t13 = casadi.cos(q5)
+    _t14 = casadi.sin(q5)
+    _t15 = _t12*_t6
     _t16 = _t0*_t10
-    _t17 = _t13*_t4
-    _t18 = _t1*_t6
+    _t17 = _t1*_t6
 
     # Output terms: xi (6 non-zero of 6x1)
     _xi = casadi.SX(6, 1)
     _xi[0] = _qd_q1*(-0.1337*_t0 - _t6*_t7) + _t0*_t2 + _t3*_t5
     _xi[1] = _qd_q1*(_t0*_t7 - 0.1337*_t6) + _t2*_t6 + _t5*_t8
-    _xi[2] = _qd_d3*_t4 + _qd_q2*(-_t0**2.0*_t7 - _t6**2.0*_t7)
-    _xi[3] = _qd_q4*_t9 + _qd_q5*(_t0*_t12*_t4 - _t11) + _qd_q6*(_t14*_t6 + _t15*_t9 + _t16*_t17) - _t8
-    _xi[4] = _qd_q4*_t18 + _qd_q5*(_t12*_t4*_t6 + _t16) + _qd_q6*(-_t0*_t14 + _t11*_t17 + _t15*_t18) + _t3
-    _xi[5] = _qd_q1 + _qd_q4*_t4 - _qd_q5*_t1*_t12 + _qd_q6*(-_t1*_t10*_t13 + _t15*_t4)
+    _xi[2] = _qd_d3*_t4 - _qd_q2*_t7
+    _xi[3] = _qd_q4*_t9 + _qd_q5*(_t0*_t12*_t4 - _t11) + _qd_q6*(_t13*_t9 + _t14*(_t15 + _t16*_t4)) - _t8
+    _xi[4] = _qd_q4*_t17 + _qd_q5*(_t15*_t4 + _t16) + _qd_q6*(_t13*_t17 + _t14*(-_t0*_t12 + _t11*_t4)) + _t3
+    _xi[5] = _qd_q1 + _qd_q4*_t4 - _qd_q5*_t1*_t12 + _qd_q6*(-_t1*_t10*_t14 + _t13*_t4)
     return casadi.Function(
         "twist",
         [q, qd],

@@ -9,9 +9,15 @@ JOINT_NAMES order and broadcasts over the leading axes. Angles are radians, leng
 m. Frames follow the DH table: frame 0 is the base, frame i sits at the end
 of row i; the Jacobian's rows are [v; omega] in the base frame, at the origin of the last
 frame (MATLAB's geometricJacobian orders them [omega; v]).
+
+A single configuration (1-D input) is evaluated with Python floats and ``math``; a batch
+with NumPy, block by block, into a fresh array or into ``out``: a C-contiguous float64
+array of the result's shape (e.g. reused between calls), which is then returned.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy
 from numpy.typing import ArrayLike
@@ -20,36 +26,246 @@ DOF = 6
 JOINT_NAMES = ('q1', 'q2', 'd3', 'q4', 'q5', 'q6')
 JOINT_TYPES = ('revolute', 'revolute', 'prismatic', 'revolute', 'revolute', 'revolute')
 LENGTH_UNIT = "m"
+_FLOAT64 = numpy.dtype(numpy.float64)
+
+# Constant entries of transforms, zeros included: the start of every result.
+_TRANSFORMS_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, -1.0, 0.0, 0.412,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.412,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+)).reshape(6, 4, 4)
+_TRANSFORMS_CONSTANTS.flags.writeable = False
+
+# Constant entries of forward, zeros included: the start of every result.
+_FORWARD_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+)).reshape(4, 4)
+_FORWARD_CONSTANTS.flags.writeable = False
+
+# Constant entries of jacobian, zeros included: the start of every result.
+_JACOBIAN_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    1.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape(6, 6)
+_JACOBIAN_CONSTANTS.flags.writeable = False
+
+# Constant entries of twist, zeros included: the start of every result.
+_TWIST_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape(6,)
+_TWIST_CONSTANTS.flags.writeable = False
 
 
 def _joint_array(name: str, value: ArrayLike) -> numpy.ndarray:
     """``value`` as a float64 array of shape (..., DOF), or a clear error."""
     array = numpy.asarray(value)
-    if array.dtype.kind not in "iuf":
-        raise TypeError(f"{name} must be a real numeric array, got dtype {array.dtype}")
+    if array.dtype is not _FLOAT64:
+        if array.dtype.kind not in "iuf":
+            raise TypeError(f"{name} must be a real numeric array, got dtype {array.dtype}")
+        array = array.astype(_FLOAT64)
     if array.ndim == 0 or array.shape[-1] != DOF:
         raise ValueError(f"{name} must have shape ({DOF},) or (..., {DOF}), got {array.shape}")
-    return array.astype(numpy.float64, copy=False)
+    return array
 
 
-def transforms(q: ArrayLike) -> numpy.ndarray:
+def _output(out: numpy.ndarray | None, shape: tuple[int, ...]) -> numpy.ndarray:
+    """A fresh array of ``shape``, or ``out`` once checked to be a writeable place for it."""
+    if out is None:
+        return numpy.empty(shape)
+    if not isinstance(out, numpy.ndarray) or out.dtype != _FLOAT64:
+        kind = f"dtype {out.dtype}" if isinstance(out, numpy.ndarray) else type(out).__name__
+        raise TypeError(f"out must be a float64 numpy.ndarray, got {kind}")
+    if out.shape != shape:
+        raise ValueError(f"out must have shape {shape}, got {out.shape}")
+    if not (out.flags.c_contiguous and out.flags.writeable):
+        raise ValueError("out must be C-contiguous and writeable")
+    return out
+
+
+def _flatten(
+    out: numpy.ndarray, batch: tuple[int, ...], *arguments: numpy.ndarray
+) -> list[numpy.ndarray]:
+    """``out`` as (count, ...) and each argument broadcast to ``batch`` as (count, DOF)."""
+    return [
+        out.reshape(-1, *out.shape[len(batch):]),
+        *(numpy.broadcast_to(argument, (*batch, DOF)).reshape(-1, DOF) for argument in arguments),
+    ]
+
+
+def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Every frame H_0^i, i = 1..N, in the base frame (tool applied to the last).
 
     Args:
         q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
+        out: optional C-contiguous float64 array of shape (..., 6, 4, 4) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 6, 4, 4): homogeneous transforms base ← frame i, lengths in m.
+        Array of shape (..., 6, 4, 4): homogeneous transforms base ← frame i, lengths in m;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
-    q1 = q[..., 0]
-    q2 = q[..., 1]
-    d3 = q[..., 2]
-    q4 = q[..., 3]
-    q5 = q[..., 4]
-    q6 = q[..., 5]
+    if out is None and q.ndim == 1:
+        return _transforms_one(q.tolist())
+    batch = q.shape[:-1]
+    out = _output(out, batch + (6, 4, 4))
+    flat_out, flat_q = _flatten(out, batch, q)
+    for start in range(0, len(flat_out), 1024):
+        stop = start + 1024
+        _transforms_block(flat_out[start:stop], flat_q[start:stop])
+    return out
 
-    # Intermediate terms (42)
+
+def _transforms_one(q: list[float]) -> numpy.ndarray:
+    """transforms of one configuration, in Python floats: shape (6, 4, 4)."""
+    q1 = q[0]
+    q2 = q[1]
+    d3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    q6 = q[5]
+
+    # Intermediate terms (34)
+    _t0 = math.cos(q1)
+    _t1 = math.sin(q1)
+    _t2 = -_t1
+    _t3 = math.cos(q2)
+    _t4 = _t0*_t3
+    _t5 = math.sin(q2)
+    _t6 = _t0*_t5
+    _t7 = _t1*_t3
+    _t8 = _t1*_t5
+    _t9 = -_t5
+    _t10 = -0.1337*_t1 + _t6*d3
+    _t11 = 0.1337*_t0 + _t8*d3
+    _t12 = _t3*d3 + 0.412
+    _t13 = math.cos(q4)
+    _t14 = math.sin(q4)
+    _t15 = _t1*_t13 + _t14*_t4
+    _t16 = _t0*_t13*_t3 - _t1*_t14
+    _t17 = -_t0*_t13 + _t14*_t7
+    _t18 = _t0*_t14 + _t13*_t7
+    _t19 = _t14*_t5
+    _t20 = _t13*_t5
+    _t21 = -_t20
+    _t22 = math.sin(q5)
+    _t23 = math.cos(q5)
+    _t24 = _t15*_t23 - _t22*_t6
+    _t25 = _t15*_t22 + _t23*_t6
+    _t26 = _t17*_t23 - _t22*_t8
+    _t27 = _t17*_t22 + _t23*_t8
+    _t28 = _t22*_t3
+    _t29 = _t19*_t23
+    _t30 = -_t28 - _t29
+    _t31 = -_t19*_t22 + _t23*_t3
+    _t32 = math.sin(q6)
+    _t33 = math.cos(q6)
+
+    # Output terms (61 variable of 6x4x4; the rest from _TRANSFORMS_CONSTANTS)
+    T_0_i = _TRANSFORMS_CONSTANTS.copy()
+    _T_0_i = T_0_i.data  # a memoryview: cheaper item assignment than NumPy's
+    _T_0_i[0, 0, 0] = _t0
+    _T_0_i[0, 0, 2] = _t2
+    _T_0_i[0, 1, 0] = _t1
+    _T_0_i[0, 1, 2] = _t0
+    _T_0_i[1, 0, 0] = _t4
+    _T_0_i[1, 0, 1] = _t2
+    _T_0_i[1, 0, 2] = _t6
+    _T_0_i[1, 0, 3] = -0.154*_t1
+    _T_0_i[1, 1, 0] = _t7
+    _T_0_i[1, 1, 1] = _t0
+    _T_0_i[1, 1, 2] = _t8
+    _T_0_i[1, 1, 3] = 0.154*_t0
+    _T_0_i[1, 2, 0] = _t9
+    _T_0_i[1, 2, 2] = _t3
+    _T_0_i[2, 0, 0] = _t1
+    _T_0_i[2, 0, 1] = _t4
+    _T_0_i[2, 0, 2] = _t6
+    _T_0_i[2, 0, 3] = _t10
+    _T_0_i[2, 1, 0] = -_t0
+    _T_0_i[2, 1, 1] = _t7
+    _T_0_i[2, 1, 2] = _t8
+    _T_0_i[2, 1, 3] = _t11
+    _T_0_i[2, 2, 1] = _t9
+    _T_0_i[2, 2, 2] = _t3
+    _T_0_i[2, 2, 3] = _t12
+    _T_0_i[3, 0, 0] = _t15
+    _T_0_i[3, 0, 1] = -_t6
+    _T_0_i[3, 0, 2] = _t16
+    _T_0_i[3, 0, 3] = _t10
+    _T_0_i[3, 1, 0] = _t17
+    _T_0_i[3, 1, 1] = -_t8
+    _T_0_i[3, 1, 2] = _t18
+    _T_0_i[3, 1, 3] = _t11
+    _T_0_i[3, 2, 0] = -_t19
+    _T_0_i[3, 2, 1] = -_t3
+    _T_0_i[3, 2, 2] = _t21
+    _T_0_i[3, 2, 3] = _t12
+    _T_0_i[4, 0, 0] = _t24
+    _T_0_i[4, 0, 1] = _t16
+    _T_0_i[4, 0, 2] = _t25
+    _T_0_i[4, 0, 3] = _t10
+    _T_0_i[4, 1, 0] = _t26
+    _T_0_i[4, 1, 1] = _t18
+    _T_0_i[4, 1, 2] = _t27
+    _T_0_i[4, 1, 3] = _t11
+    _T_0_i[4, 2, 0] = _t30
+    _T_0_i[4, 2, 1] = _t21
+    _T_0_i[4, 2, 2] = _t31
+    _T_0_i[4, 2, 3] = _t12
+    _T_0_i[5, 0, 0] = _t16*_t32 + _t24*_t33
+    _T_0_i[5, 0, 1] = _t16*_t33 - _t24*_t32
+    _T_0_i[5, 0, 2] = _t25
+    _T_0_i[5, 0, 3] = _t10
+    _T_0_i[5, 1, 0] = _t18*_t32 + _t26*_t33
+    _T_0_i[5, 1, 1] = _t18*_t33 - _t26*_t32
+    _T_0_i[5, 1, 2] = _t27
+    _T_0_i[5, 1, 3] = _t11
+    _T_0_i[5, 2, 0] = -_t20*_t32 + _t30*_t33
+    _T_0_i[5, 2, 1] = -_t20*_t33 + _t28*_t32 + _t29*_t32
+    _T_0_i[5, 2, 2] = _t31
+    _T_0_i[5, 2, 3] = _t12
+    return T_0_i
+
+
+def _transforms_block(T_0_i: numpy.ndarray, q: numpy.ndarray) -> None:
+    """Write transforms of configurations (n, 6) into T_0_i (n, 6, 4, 4)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    d3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    q6 = q[:, 5]
+
+    # Intermediate terms (34)
     _t0 = numpy.cos(q1)
     _t1 = numpy.sin(q1)
     _t2 = -_t1
@@ -64,194 +280,304 @@ def transforms(q: ArrayLike) -> numpy.ndarray:
     _t11 = 0.1337*_t0 + _t8*d3
     _t12 = _t3*d3 + 0.412
     _t13 = numpy.cos(q4)
-    _t14 = _t1*_t13
-    _t15 = numpy.sin(q4)
-    _t16 = _t15*_t4
-    _t17 = _t1*_t15
-    _t18 = _t0*_t13*_t3 - _t17
-    _t19 = _t0*_t13
-    _t20 = _t15*_t7
-    _t21 = _t0*_t15
-    _t22 = _t13*_t7
-    _t23 = _t21 + _t22
-    _t24 = _t15*_t5
-    _t25 = _t13*_t5
-    _t26 = -_t25
-    _t27 = numpy.cos(q5)
-    _t28 = _t14*_t27
-    _t29 = numpy.sin(q5)
-    _t30 = _t29*_t6
-    _t31 = _t16*_t27
-    _t32 = _t14*_t29 + _t16*_t29 + _t27*_t6
-    _t33 = _t29*_t8
-    _t34 = _t19*_t27
-    _t35 = -_t19*_t29 + _t20*_t29 + _t27*_t8
-    _t36 = _t29*_t3
-    _t37 = _t24*_t27
-    _t38 = -_t24*_t29 + _t27*_t3
-    _t39 = numpy.sin(q6)
-    _t40 = numpy.cos(q6)
-    _t41 = _t20*_t27
+    _t14 = numpy.sin(q4)
+    _t15 = _t1*_t13 + _t14*_t4
+    _t16 = _t0*_t13*_t3 - _t1*_t14
+    _t17 = -_t0*_t13 + _t14*_t7
+    _t18 = _t0*_t14 + _t13*_t7
+    _t19 = _t14*_t5
+    _t20 = _t13*_t5
+    _t21 = -_t20
+    _t22 = numpy.sin(q5)
+    _t23 = numpy.cos(q5)
+    _t24 = _t15*_t23 - _t22*_t6
+    _t25 = _t15*_t22 + _t23*_t6
+    _t26 = _t17*_t23 - _t22*_t8
+    _t27 = _t17*_t22 + _t23*_t8
+    _t28 = _t22*_t3
+    _t29 = _t19*_t23
+    _t30 = -_t28 - _t29
+    _t31 = -_t19*_t22 + _t23*_t3
+    _t32 = numpy.sin(q6)
+    _t33 = numpy.cos(q6)
 
-    # Output terms (70 non-zero of 6x4x4)
-    T_0_i = numpy.zeros(q.shape[:-1] + (6, 4, 4))
-    T_0_i[..., 0, 0, 0] = _t0
-    T_0_i[..., 0, 0, 2] = _t2
-    T_0_i[..., 0, 1, 0] = _t1
-    T_0_i[..., 0, 1, 2] = _t0
-    T_0_i[..., 0, 2, 1] = -1.0
-    T_0_i[..., 0, 2, 3] = 0.412
-    T_0_i[..., 0, 3, 3] = 1.0
-    T_0_i[..., 1, 0, 0] = _t4
-    T_0_i[..., 1, 0, 1] = _t2
-    T_0_i[..., 1, 0, 2] = _t6
-    T_0_i[..., 1, 0, 3] = -0.154*_t1
-    T_0_i[..., 1, 1, 0] = _t7
-    T_0_i[..., 1, 1, 1] = _t0
-    T_0_i[..., 1, 1, 2] = _t8
-    T_0_i[..., 1, 1, 3] = 0.154*_t0
-    T_0_i[..., 1, 2, 0] = _t9
-    T_0_i[..., 1, 2, 2] = _t3
-    T_0_i[..., 1, 2, 3] = 0.412
-    T_0_i[..., 1, 3, 3] = 1.0
-    T_0_i[..., 2, 0, 0] = _t1
-    T_0_i[..., 2, 0, 1] = _t4
-    T_0_i[..., 2, 0, 2] = _t6
-    T_0_i[..., 2, 0, 3] = _t10
-    T_0_i[..., 2, 1, 0] = -_t0
-    T_0_i[..., 2, 1, 1] = _t7
-    T_0_i[..., 2, 1, 2] = _t8
-    T_0_i[..., 2, 1, 3] = _t11
-    T_0_i[..., 2, 2, 1] = _t9
-    T_0_i[..., 2, 2, 2] = _t3
-    T_0_i[..., 2, 2, 3] = _t12
-    T_0_i[..., 2, 3, 3] = 1.0
-    T_0_i[..., 3, 0, 0] = _t14 + _t16
-    T_0_i[..., 3, 0, 1] = -_t6
-    T_0_i[..., 3, 0, 2] = _t18
-    T_0_i[..., 3, 0, 3] = _t10
-    T_0_i[..., 3, 1, 0] = -_t19 + _t20
-    T_0_i[..., 3, 1, 1] = -_t8
-    T_0_i[..., 3, 1, 2] = _t23
-    T_0_i[..., 3, 1, 3] = _t11
-    T_0_i[..., 3, 2, 0] = -_t24
-    T_0_i[..., 3, 2, 1] = -_t3
-    T_0_i[..., 3, 2, 2] = _t26
-    T_0_i[..., 3, 2, 3] = _t12
-    T_0_i[..., 3, 3, 3] = 1.0
-    T_0_i[..., 4, 0, 0] = _t28 - _t30 + _t31
-    T_0_i[..., 4, 0, 1] = _t18
-    T_0_i[..., 4, 0, 2] = _t32
-    T_0_i[..., 4, 0, 3] = _t10
-    T_0_i[..., 4, 1, 0] = _t1*_t15*_t27*_t3 - _t33 - _t34
-    T_0_i[..., 4, 1, 1] = _t23
-    T_0_i[..., 4, 1, 2] = _t35
-    T_0_i[..., 4, 1, 3] = _t11
-    T_0_i[..., 4, 2, 0] = -_t36 - _t37
-    T_0_i[..., 4, 2, 1] = _t26
-    T_0_i[..., 4, 2, 2] = _t38
-    T_0_i[..., 4, 2, 3] = _t12
-    T_0_i[..., 4, 3, 3] = 1.0
-    T_0_i[..., 5, 0, 0] = _t13*_t39*_t4 - _t17*_t39 + _t28*_t40 - _t30*_t40 + _t31*_t40
-    T_0_i[..., 5, 0, 1] = _t0*_t13*_t3*_t40 + _t0*_t29*_t39*_t5 - _t17*_t40 - _t28*_t39 - _t31*_t39
-    T_0_i[..., 5, 0, 2] = _t32
-    T_0_i[..., 5, 0, 3] = _t10
-    T_0_i[..., 5, 1, 0] = _t21*_t39 + _t22*_t39 - _t33*_t40 - _t34*_t40 + _t40*_t41
-    T_0_i[..., 5, 1, 1] = _t21*_t40 + _t22*_t40 + _t33*_t39 + _t34*_t39 - _t39*_t41
-    T_0_i[..., 5, 1, 2] = _t35
-    T_0_i[..., 5, 1, 3] = _t11
-    T_0_i[..., 5, 2, 0] = -_t25*_t39 - _t36*_t40 - _t37*_t40
-    T_0_i[..., 5, 2, 1] = -_t25*_t40 + _t36*_t39 + _t37*_t39
-    T_0_i[..., 5, 2, 2] = _t38
-    T_0_i[..., 5, 2, 3] = _t12
-    T_0_i[..., 5, 3, 3] = 1.0
-    return T_0_i
+    # Output terms (61 variable of 6x4x4; the rest from _TRANSFORMS_CONSTANTS)
+    T_0_i[...] = _TRANSFORMS_CONSTANTS
+    T_0_i[:, 0, 0, 0] = _t0
+    T_0_i[:, 0, 0, 2] = _t2
+    T_0_i[:, 0, 1, 0] = _t1
+    T_0_i[:, 0, 1, 2] = _t0
+    T_0_i[:, 1, 0, 0] = _t4
+    T_0_i[:, 1, 0, 1] = _t2
+    T_0_i[:, 1, 0, 2] = _t6
+    T_0_i[:, 1, 0, 3] = -0.154*_t1
+    T_0_i[:, 1, 1, 0] = _t7
+    T_0_i[:, 1, 1, 1] = _t0
+    T_0_i[:, 1, 1, 2] = _t8
+    T_0_i[:, 1, 1, 3] = 0.154*_t0
+    T_0_i[:, 1, 2, 0] = _t9
+    T_0_i[:, 1, 2, 2] = _t3
+    T_0_i[:, 2, 0, 0] = _t1
+    T_0_i[:, 2, 0, 1] = _t4
+    T_0_i[:, 2, 0, 2] = _t6
+    T_0_i[:, 2, 0, 3] = _t10
+    T_0_i[:, 2, 1, 0] = -_t0
+    T_0_i[:, 2, 1, 1] = _t7
+    T_0_i[:, 2, 1, 2] = _t8
+    T_0_i[:, 2, 1, 3] = _t11
+    T_0_i[:, 2, 2, 1] = _t9
+    T_0_i[:, 2, 2, 2] = _t3
+    T_0_i[:, 2, 2, 3] = _t12
+    T_0_i[:, 3, 0, 0] = _t15
+    T_0_i[:, 3, 0, 1] = -_t6
+    T_0_i[:, 3, 0, 2] = _t16
+    T_0_i[:, 3, 0, 3] = _t10
+    T_0_i[:, 3, 1, 0] = _t17
+    T_0_i[:, 3, 1, 1] = -_t8
+    T_0_i[:, 3, 1, 2] = _t18
+    T_0_i[:, 3, 1, 3] = _t11
+    T_0_i[:, 3, 2, 0] = -_t19
+    T_0_i[:, 3, 2, 1] = -_t3
+    T_0_i[:, 3, 2, 2] = _t21
+    T_0_i[:, 3, 2, 3] = _t12
+    T_0_i[:, 4, 0, 0] = _t24
+    T_0_i[:, 4, 0, 1] = _t16
+    T_0_i[:, 4, 0, 2] = _t25
+    T_0_i[:, 4, 0, 3] = _t10
+    T_0_i[:, 4, 1, 0] = _t26
+    T_0_i[:, 4, 1, 1] = _t18
+    T_0_i[:, 4, 1, 2] = _t27
+    T_0_i[:, 4, 1, 3] = _t11
+    T_0_i[:, 4, 2, 0] = _t30
+    T_0_i[:, 4, 2, 1] = _t21
+    T_0_i[:, 4, 2, 2] = _t31
+    T_0_i[:, 4, 2, 3] = _t12
+    T_0_i[:, 5, 0, 0] = _t16*_t32 + _t24*_t33
+    T_0_i[:, 5, 0, 1] = _t16*_t33 - _t24*_t32
+    T_0_i[:, 5, 0, 2] = _t25
+    T_0_i[:, 5, 0, 3] = _t10
+    T_0_i[:, 5, 1, 0] = _t18*_t32 + _t26*_t33
+    T_0_i[:, 5, 1, 1] = _t18*_t33 - _t26*_t32
+    T_0_i[:, 5, 1, 2] = _t27
+    T_0_i[:, 5, 1, 3] = _t11
+    T_0_i[:, 5, 2, 0] = -_t20*_t32 + _t30*_t33
+    T_0_i[:, 5, 2, 1] = -_t20*_t33 + _t28*_t32 + _t29*_t32
+    T_0_i[:, 5, 2, 2] = _t31
+    T_0_i[:, 5, 2, 3] = _t12
 
 
-def forward(q: ArrayLike) -> numpy.ndarray:
+def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Forward kinematics H_0^N: the last frame (the tool, if any) in the base frame.
 
     Args:
         q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
+        out: optional C-contiguous float64 array of shape (..., 4, 4) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m.
+        Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
-    q1 = q[..., 0]
-    q2 = q[..., 1]
-    d3 = q[..., 2]
-    q4 = q[..., 3]
-    q5 = q[..., 4]
-    q6 = q[..., 5]
+    if out is None and q.ndim == 1:
+        return _forward_one(q.tolist())
+    batch = q.shape[:-1]
+    out = _output(out, batch + (4, 4))
+    flat_out, flat_q = _flatten(out, batch, q)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _forward_block(flat_out[start:stop], flat_q[start:stop])
+    return out
 
-    # Intermediate terms (30)
+
+def _forward_one(q: list[float]) -> numpy.ndarray:
+    """forward of one configuration, in Python floats: shape (4, 4)."""
+    q1 = q[0]
+    q2 = q[1]
+    d3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    q6 = q[5]
+
+    # Intermediate terms (25)
+    _t0 = math.sin(q6)
+    _t1 = math.sin(q1)
+    _t2 = math.sin(q4)
+    _t3 = _t1*_t2
+    _t4 = math.cos(q1)
+    _t5 = math.cos(q2)
+    _t6 = math.cos(q4)
+    _t7 = -_t3 + _t4*_t5*_t6
+    _t8 = math.cos(q6)
+    _t9 = math.sin(q5)
+    _t10 = math.sin(q2)
+    _t11 = _t10*_t4
+    _t12 = math.cos(q5)
+    _t13 = _t1*_t6
+    _t14 = _t2*_t4
+    _t15 = _t13 + _t14*_t5
+    _t16 = -_t11*_t9 + _t12*_t15
+    _t17 = _t13*_t5 + _t14
+    _t18 = _t1*_t10
+    _t19 = _t3*_t5 - _t4*_t6
+    _t20 = _t12*_t19 - _t18*_t9
+    _t21 = _t10*_t6
+    _t22 = _t5*_t9
+    _t23 = _t10*_t2
+    _t24 = _t12*_t23
+
+    # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
+    T_0_n = _FORWARD_CONSTANTS.copy()
+    _T_0_n = T_0_n.data  # a memoryview: cheaper item assignment than NumPy's
+    _T_0_n[0, 0] = _t0*_t7 + _t16*_t8
+    _T_0_n[0, 1] = -_t0*_t16 + _t7*_t8
+    _T_0_n[0, 2] = _t11*_t12 + _t15*_t9
+    _T_0_n[0, 3] = -0.1337*_t1 + _t11*d3
+    _T_0_n[1, 0] = _t0*_t17 + _t20*_t8
+    _T_0_n[1, 1] = -_t0*_t20 + _t17*_t8
+    _T_0_n[1, 2] = _t12*_t18 + _t19*_t9
+    _T_0_n[1, 3] = _t18*d3 + 0.1337*_t4
+    _T_0_n[2, 0] = -_t0*_t21 + _t8*(-_t22 - _t24)
+    _T_0_n[2, 1] = _t0*_t22 + _t0*_t24 - _t21*_t8
+    _T_0_n[2, 2] = _t12*_t5 - _t23*_t9
+    _T_0_n[2, 3] = _t5*d3 + 0.412
+    return T_0_n
+
+
+def _forward_block(T_0_n: numpy.ndarray, q: numpy.ndarray) -> None:
+    """Write forward of configurations (n, 6) into T_0_n (n, 4, 4)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    d3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    q6 = q[:, 5]
+
+    # Intermediate terms (25)
     _t0 = numpy.sin(q6)
     _t1 = numpy.sin(q1)
     _t2 = numpy.sin(q4)
     _t3 = _t1*_t2
-    _t4 = _t0*_t3
-    _t5 = numpy.cos(q6)
+    _t4 = numpy.cos(q1)
+    _t5 = numpy.cos(q2)
     _t6 = numpy.cos(q4)
-    _t7 = _t5*_t6
-    _t8 = numpy.cos(q5)
-    _t9 = _t1*_t8
-    _t10 = _t0*_t6
-    _t11 = numpy.cos(q1)
-    _t12 = numpy.cos(q2)
-    _t13 = numpy.sin(q5)
-    _t14 = numpy.sin(q2)
-    _t15 = _t11*_t14
-    _t16 = _t12*_t8
-    _t17 = _t11*_t2
-    _t18 = _t17*_t5
-    _t19 = _t3*_t5
-    _t20 = _t0*_t17
-    _t21 = _t13*_t6
-    _t22 = _t12*_t13
-    _t23 = _t1*_t12
-    _t24 = _t1*_t14
-    _t25 = _t13*_t24
-    _t26 = _t11*_t8
-    _t27 = _t14*_t6
-    _t28 = _t14*_t2
-    _t29 = _t28*_t8
+    _t7 = -_t3 + _t4*_t5*_t6
+    _t8 = numpy.cos(q6)
+    _t9 = numpy.sin(q5)
+    _t10 = numpy.sin(q2)
+    _t11 = _t10*_t4
+    _t12 = numpy.cos(q5)
+    _t13 = _t1*_t6
+    _t14 = _t2*_t4
+    _t15 = _t13 + _t14*_t5
+    _t16 = -_t11*_t9 + _t12*_t15
+    _t17 = _t13*_t5 + _t14
+    _t18 = _t1*_t10
+    _t19 = _t3*_t5 - _t4*_t6
+    _t20 = _t12*_t19 - _t18*_t9
+    _t21 = _t10*_t6
+    _t22 = _t5*_t9
+    _t23 = _t10*_t2
+    _t24 = _t12*_t23
 
-    # Output terms (13 non-zero of 4x4)
-    T_0_n = numpy.zeros(q.shape[:-1] + (4, 4))
-    T_0_n[..., 0, 0] = _t10*_t11*_t12 - _t13*_t15*_t5 + _t16*_t18 - _t4 + _t7*_t9
-    T_0_n[..., 0, 1] = _t0*_t11*_t13*_t14 - _t10*_t9 + _t11*_t12*_t5*_t6 - _t16*_t20 - _t19
-    T_0_n[..., 0, 2] = _t1*_t21 + _t15*_t8 + _t17*_t22
-    T_0_n[..., 0, 3] = -0.1337*_t1 + _t15*d3
-    T_0_n[..., 1, 0] = _t10*_t23 + _t16*_t19 + _t20 - _t25*_t5 - _t26*_t7
-    T_0_n[..., 1, 1] = _t0*_t25 + _t10*_t26 - _t16*_t4 + _t18 + _t23*_t7
-    T_0_n[..., 1, 2] = -_t11*_t21 + _t22*_t3 + _t24*_t8
-    T_0_n[..., 1, 3] = 0.1337*_t11 + _t24*d3
-    T_0_n[..., 2, 0] = -_t0*_t27 - _t22*_t5 - _t29*_t5
-    T_0_n[..., 2, 1] = _t0*_t22 + _t0*_t29 - _t27*_t5
-    T_0_n[..., 2, 2] = _t12*_t8 - _t13*_t28
-    T_0_n[..., 2, 3] = _t12*d3 + 0.412
-    T_0_n[..., 3, 3] = 1.0
-    return T_0_n
+    # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
+    T_0_n[...] = _FORWARD_CONSTANTS
+    T_0_n[:, 0, 0] = _t0*_t7 + _t16*_t8
+    T_0_n[:, 0, 1] = -_t0*_t16 + _t7*_t8
+    T_0_n[:, 0, 2] = _t11*_t12 + _t15*_t9
+    T_0_n[:, 0, 3] = -0.1337*_t1 + _t11*d3
+    T_0_n[:, 1, 0] = _t0*_t17 + _t20*_t8
+    T_0_n[:, 1, 1] = -_t0*_t20 + _t17*_t8
+    T_0_n[:, 1, 2] = _t12*_t18 + _t19*_t9
+    T_0_n[:, 1, 3] = _t18*d3 + 0.1337*_t4
+    T_0_n[:, 2, 0] = -_t0*_t21 + _t8*(-_t22 - _t24)
+    T_0_n[:, 2, 1] = _t0*_t22 + _t0*_t24 - _t21*_t8
+    T_0_n[:, 2, 2] = _t12*_t5 - _t23*_t9
+    T_0_n[:, 2, 3] = _t5*d3 + 0.412
 
 
-def jacobian(q: ArrayLike) -> numpy.ndarray:
+def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Geometric Jacobian, rows [v; ω], base frame, reference point o_n (origin of the last frame).
 
     Args:
         q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
+        out: optional C-contiguous float64 array of shape (..., 6, 6) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 6, 6): rows [v; ω], v in m/s and ω in rad/s per unit joint rate.
+        Array of shape (..., 6, 6): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
-    q1 = q[..., 0]
-    q2 = q[..., 1]
-    d3 = q[..., 2]
-    q4 = q[..., 3]
-    q5 = q[..., 4]
+    if out is None and q.ndim == 1:
+        return _jacobian_one(q.tolist())
+    batch = q.shape[:-1]
+    out = _output(out, batch + (6, 6))
+    flat_out, flat_q = _flatten(out, batch, q)
+    for start in range(0, len(flat_out), 2048):
+        stop = start + 2048
+        _jacobian_block(flat_out[start:stop], flat_q[start:stop])
+    return out
 
-    # Intermediate terms (16)
+
+def _jacobian_one(q: list[float]) -> numpy.ndarray:
+    """jacobian of one configuration, in Python floats: shape (6, 6)."""
+    q1 = q[0]
+    q2 = q[1]
+    d3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+
+    # Intermediate terms (14)
+    _t0 = math.cos(q1)
+    _t1 = math.sin(q1)
+    _t2 = math.sin(q2)
+    _t3 = _t1*_t2
+    _t4 = math.cos(q2)
+    _t5 = _t4*d3
+    _t6 = _t0*_t2
+    _t7 = math.sin(q4)
+    _t8 = _t1*_t7
+    _t9 = math.cos(q4)
+    _t10 = math.cos(q5)
+    _t11 = math.sin(q5)
+    _t12 = _t1*_t9
+    _t13 = _t0*_t7
+
+    # Output terms (19 variable of 6x6; the rest from _JACOBIAN_CONSTANTS)
+    J = _JACOBIAN_CONSTANTS.copy()
+    _J = J.data  # a memoryview: cheaper item assignment than NumPy's
+    _J[0, 0] = -0.1337*_t0 - _t3*d3
+    _J[0, 1] = _t0*_t5
+    _J[0, 2] = _t6
+    _J[1, 0] = -0.1337*_t1 + _t6*d3
+    _J[1, 1] = _t1*_t5
+    _J[1, 2] = _t3
+    _J[2, 1] = -_t2*d3
+    _J[2, 2] = _t4
+    _J[3, 1] = -_t1
+    _J[3, 3] = _t6
+    _J[3, 4] = _t0*_t4*_t9 - _t8
+    _J[3, 5] = _t10*_t6 + _t11*(_t12 + _t13*_t4)
+    _J[4, 1] = _t0
+    _J[4, 3] = _t3
+    _J[4, 4] = _t12*_t4 + _t13
+    _J[4, 5] = _t10*_t3 + _t11*(-_t0*_t9 + _t4*_t8)
+    _J[5, 3] = _t4
+    _J[5, 4] = -_t2*_t9
+    _J[5, 5] = _t10*_t4 - _t11*_t2*_t7
+    return J
+
+
+def _jacobian_block(J: numpy.ndarray, q: numpy.ndarray) -> None:
+    """Write jacobian of configurations (n, 6) into J (n, 6, 6)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    d3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+
+    # Intermediate terms (14)
     _t0 = numpy.cos(q1)
     _t1 = numpy.sin(q1)
     _t2 = numpy.sin(q2)
@@ -259,66 +585,124 @@ def jacobian(q: ArrayLike) -> numpy.ndarray:
     _t4 = numpy.cos(q2)
     _t5 = _t4*d3
     _t6 = _t0*_t2
-    _t7 = _t2*d3
-    _t8 = numpy.sin(q4)
-    _t9 = _t1*_t8
-    _t10 = numpy.cos(q4)
+    _t7 = numpy.sin(q4)
+    _t8 = _t1*_t7
+    _t9 = numpy.cos(q4)
+    _t10 = numpy.cos(q5)
     _t11 = numpy.sin(q5)
-    _t12 = _t10*_t11
-    _t13 = numpy.cos(q5)
-    _t14 = _t0*_t8
-    _t15 = _t11*_t4
+    _t12 = _t1*_t9
+    _t13 = _t0*_t7
 
-    # Output terms (20 non-zero of 6x6)
-    J = numpy.zeros(q.shape[:-1] + (6, 6))
-    J[..., 0, 0] = -0.1337*_t0 - _t3*d3
-    J[..., 0, 1] = _t0*_t5
-    J[..., 0, 2] = _t6
-    J[..., 1, 0] = -0.1337*_t1 + _t6*d3
-    J[..., 1, 1] = _t1*_t5
-    J[..., 1, 2] = _t3
-    J[..., 2, 1] = -_t0**2.0*_t7 - _t1**2.0*_t7
-    J[..., 2, 2] = _t4
-    J[..., 3, 1] = -_t1
-    J[..., 3, 3] = _t6
-    J[..., 3, 4] = _t0*_t10*_t4 - _t9
-    J[..., 3, 5] = _t1*_t12 + _t13*_t6 + _t14*_t15
-    J[..., 4, 1] = _t0
-    J[..., 4, 3] = _t3
-    J[..., 4, 4] = _t1*_t10*_t4 + _t14
-    J[..., 4, 5] = -_t0*_t12 + _t13*_t3 + _t15*_t9
-    J[..., 5, 0] = 1.0
-    J[..., 5, 3] = _t4
-    J[..., 5, 4] = -_t10*_t2
-    J[..., 5, 5] = -_t11*_t2*_t8 + _t13*_t4
-    return J
+    # Output terms (19 variable of 6x6; the rest from _JACOBIAN_CONSTANTS)
+    J[...] = _JACOBIAN_CONSTANTS
+    J[:, 0, 0] = -0.1337*_t0 - _t3*d3
+    J[:, 0, 1] = _t0*_t5
+    J[:, 0, 2] = _t6
+    J[:, 1, 0] = -0.1337*_t1 + _t6*d3
+    J[:, 1, 1] = _t1*_t5
+    J[:, 1, 2] = _t3
+    J[:, 2, 1] = -_t2*d3
+    J[:, 2, 2] = _t4
+    J[:, 3, 1] = -_t1
+    J[:, 3, 3] = _t6
+    J[:, 3, 4] = _t0*_t4*_t9 - _t8
+    J[:, 3, 5] = _t10*_t6 + _t11*(_t12 + _t13*_t4)
+    J[:, 4, 1] = _t0
+    J[:, 4, 3] = _t3
+    J[:, 4, 4] = _t12*_t4 + _t13
+    J[:, 4, 5] = _t10*_t3 + _t11*(-_t0*_t9 + _t4*_t8)
+    J[:, 5, 3] = _t4
+    J[:, 5, 4] = -_t2*_t9
+    J[:, 5, 5] = _t10*_t4 - _t11*_t2*_t7
 
 
-def twist(q: ArrayLike, qd: ArrayLike) -> numpy.ndarray:
+def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Twist ξ = J(q) q̇ of the last frame: [v; ω] in the base frame at o_n.
 
     Args:
         q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
         qd: shape (6,) or (..., 6), joint velocities, rad/s or m/s.
+        out: optional C-contiguous float64 array of shape (..., 6) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s.
+        Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
     qd = _joint_array("qd", qd)
-    q1 = q[..., 0]
-    q2 = q[..., 1]
-    d3 = q[..., 2]
-    q4 = q[..., 3]
-    q5 = q[..., 4]
-    _qd_q1 = qd[..., 0]
-    _qd_q2 = qd[..., 1]
-    _qd_d3 = qd[..., 2]
-    _qd_q4 = qd[..., 3]
-    _qd_q5 = qd[..., 4]
-    _qd_q6 = qd[..., 5]
+    if out is None and q.ndim == 1 and qd.ndim == 1:
+        return _twist_one(q.tolist(), qd.tolist())
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    out = _output(out, batch + (6,))
+    flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _twist_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
+    return out
 
-    # Intermediate terms (19)
+
+def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
+    """twist of one configuration, in Python floats: shape (6,)."""
+    q1 = q[0]
+    q2 = q[1]
+    d3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_d3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+    _qd_q6 = qd[5]
+
+    # Intermediate terms (18)
+    _t0 = math.cos(q1)
+    _t1 = math.sin(q2)
+    _t2 = _qd_d3*_t1
+    _t3 = _qd_q2*_t0
+    _t4 = math.cos(q2)
+    _t5 = _t4*d3
+    _t6 = math.sin(q1)
+    _t7 = _t1*d3
+    _t8 = _qd_q2*_t6
+    _t9 = _t0*_t1
+    _t10 = math.sin(q4)
+    _t11 = _t10*_t6
+    _t12 = math.cos(q4)
+    _t13 = math.cos(q5)
+    _t14 = math.sin(q5)
+    _t15 = _t12*_t6
+    _t16 = _t0*_t10
+    _t17 = _t1*_t6
+
+    # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
+    xi = _TWIST_CONSTANTS.copy()
+    _xi = xi.data  # a memoryview: cheaper item assignment than NumPy's
+    _xi[0] = _qd_q1*(-0.1337*_t0 - _t6*_t7) + _t0*_t2 + _t3*_t5
+    _xi[1] = _qd_q1*(_t0*_t7 - 0.1337*_t6) + _t2*_t6 + _t5*_t8
+    _xi[2] = _qd_d3*_t4 - _qd_q2*_t7
+    _xi[3] = _qd_q4*_t9 + _qd_q5*(_t0*_t12*_t4 - _t11) + _qd_q6*(_t13*_t9 + _t14*(_t15 + _t16*_t4)) - _t8
+    _xi[4] = _qd_q4*_t17 + _qd_q5*(_t15*_t4 + _t16) + _qd_q6*(_t13*_t17 + _t14*(-_t0*_t12 + _t11*_t4)) + _t3
+    _xi[5] = _qd_q1 + _qd_q4*_t4 - _qd_q5*_t1*_t12 + _qd_q6*(-_t1*_t10*_t14 + _t13*_t4)
+    return xi
+
+
+def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
+    """Write twist of configurations (n, 6) into xi (n, 6)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    d3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    _qd_q1 = qd[:, 0]
+    _qd_q2 = qd[:, 1]
+    _qd_d3 = qd[:, 2]
+    _qd_q4 = qd[:, 3]
+    _qd_q5 = qd[:, 4]
+    _qd_q6 = qd[:, 5]
+
+    # Intermediate terms (18)
     _t0 = numpy.cos(q1)
     _t1 = numpy.sin(q2)
     _t2 = _qd_d3*_t1
@@ -332,19 +716,17 @@ def twist(q: ArrayLike, qd: ArrayLike) -> numpy.ndarray:
     _t10 = numpy.sin(q4)
     _t11 = _t10*_t6
     _t12 = numpy.cos(q4)
-    _t13 = numpy.sin(q5)
-    _t14 = _t12*_t13
-    _t15 = numpy.cos(q5)
+    _t13 = numpy.cos(q5)
+    _t14 = numpy.sin(q5)
+    _t15 = _t12*_t6
     _t16 = _t0*_t10
-    _t17 = _t13*_t4
-    _t18 = _t1*_t6
+    _t17 = _t1*_t6
 
-    # Output terms (6 non-zero of 6)
-    xi = numpy.zeros(numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1]) + (6,))
-    xi[..., 0] = _qd_q1*(-0.1337*_t0 - _t6*_t7) + _t0*_t2 + _t3*_t5
-    xi[..., 1] = _qd_q1*(_t0*_t7 - 0.1337*_t6) + _t2*_t6 + _t5*_t8
-    xi[..., 2] = _qd_d3*_t4 + _qd_q2*(-_t0**2.0*_t7 - _t6**2.0*_t7)
-    xi[..., 3] = _qd_q4*_t9 + _qd_q5*(_t0*_t12*_t4 - _t11) + _qd_q6*(_t14*_t6 + _t15*_t9 + _t16*_t17) - _t8
-    xi[..., 4] = _qd_q4*_t18 + _qd_q5*(_t12*_t4*_t6 + _t16) + _qd_q6*(-_t0*_t14 + _t11*_t17 + _t15*_t18) + _t3
-    xi[..., 5] = _qd_q1 + _qd_q4*_t4 - _qd_q5*_t1*_t12 + _qd_q6*(-_t1*_t10*_t13 + _t15*_t4)
-    return xi
+    # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
+    xi[...] = _TWIST_CONSTANTS
+    xi[:, 0] = _qd_q1*(-0.1337*_t0 - _t6*_t7) + _t0*_t2 + _t3*_t5
+    xi[:, 1] = _qd_q1*(_t0*_t7 - 0.1337*_t6) + _t2*_t6 + _t5*_t8
+    xi[:, 2] = _qd_d3*_t4 - _qd_q2*_t7
+    xi[:, 3] = _qd_q4*_t9 + _qd_q5*(_t0*_t12*_t4 - _t11) + _qd_q6*(_t13*_t9 + _t14*(_t15 + _t16*_t4)) - _t8
+    xi[:, 4] = _qd_q4*_t17 + _qd_q5*(_t15*_t4 + _t16) + _qd_q6*(_t13*_t17 + _t14*(-_t0*_t12 + _t11*_t4)) + _t3
+    xi[:, 5] = _qd_q1 + _qd_q4*_t4 - _qd_q5*_t1*_t12 + _qd_q6*(-_t1*_t10*_t14 + _t13*_t4)

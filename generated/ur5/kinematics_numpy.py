@@ -9,9 +9,15 @@ JOINT_NAMES order and broadcasts over the leading axes. Angles are radians, leng
 m. Frames follow the DH table: frame 0 is the base, frame i sits at the end
 of row i; the Jacobian's rows are [v; omega] in the base frame, at the origin of the last
 frame (MATLAB's geometricJacobian orders them [omega; v]).
+
+A single configuration (1-D input) is evaluated with Python floats and ``math``; a batch
+with NumPy, block by block, into a fresh array or into ``out``: a C-contiguous float64
+array of the result's shape (e.g. reused between calls), which is then returned.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy
 from numpy.typing import ArrayLike
@@ -20,36 +26,259 @@ DOF = 6
 JOINT_NAMES = ('shoulder_pan', 'shoulder_lift', 'elbow', 'wrist_1', 'wrist_2', 'wrist_3')
 JOINT_TYPES = ('revolute', 'revolute', 'revolute', 'revolute', 'revolute', 'revolute')
 LENGTH_UNIT = "m"
+_FLOAT64 = numpy.dtype(numpy.float64)
+
+# Constant entries of transforms, zeros included: the start of every result.
+_TRANSFORMS_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 1.0, 0.0, 0.089159,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+)).reshape(6, 4, 4)
+_TRANSFORMS_CONSTANTS.flags.writeable = False
+
+# Constant entries of forward, zeros included: the start of every result.
+_FORWARD_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+)).reshape(4, 4)
+_FORWARD_CONSTANTS.flags.writeable = False
+
+# Constant entries of jacobian, zeros included: the start of every result.
+_JACOBIAN_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    1.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape(6, 6)
+_JACOBIAN_CONSTANTS.flags.writeable = False
+
+# Constant entries of twist, zeros included: the start of every result.
+_TWIST_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape(6,)
+_TWIST_CONSTANTS.flags.writeable = False
 
 
 def _joint_array(name: str, value: ArrayLike) -> numpy.ndarray:
     """``value`` as a float64 array of shape (..., DOF), or a clear error."""
     array = numpy.asarray(value)
-    if array.dtype.kind not in "iuf":
-        raise TypeError(f"{name} must be a real numeric array, got dtype {array.dtype}")
+    if array.dtype is not _FLOAT64:
+        if array.dtype.kind not in "iuf":
+            raise TypeError(f"{name} must be a real numeric array, got dtype {array.dtype}")
+        array = array.astype(_FLOAT64)
     if array.ndim == 0 or array.shape[-1] != DOF:
         raise ValueError(f"{name} must have shape ({DOF},) or (..., {DOF}), got {array.shape}")
-    return array.astype(numpy.float64, copy=False)
+    return array
 
 
-def transforms(q: ArrayLike) -> numpy.ndarray:
+def _output(out: numpy.ndarray | None, shape: tuple[int, ...]) -> numpy.ndarray:
+    """A fresh array of ``shape``, or ``out`` once checked to be a writeable place for it."""
+    if out is None:
+        return numpy.empty(shape)
+    if not isinstance(out, numpy.ndarray) or out.dtype != _FLOAT64:
+        kind = f"dtype {out.dtype}" if isinstance(out, numpy.ndarray) else type(out).__name__
+        raise TypeError(f"out must be a float64 numpy.ndarray, got {kind}")
+    if out.shape != shape:
+        raise ValueError(f"out must have shape {shape}, got {out.shape}")
+    if not (out.flags.c_contiguous and out.flags.writeable):
+        raise ValueError("out must be C-contiguous and writeable")
+    return out
+
+
+def _flatten(
+    out: numpy.ndarray, batch: tuple[int, ...], *arguments: numpy.ndarray
+) -> list[numpy.ndarray]:
+    """``out`` as (count, ...) and each argument broadcast to ``batch`` as (count, DOF)."""
+    return [
+        out.reshape(-1, *out.shape[len(batch):]),
+        *(numpy.broadcast_to(argument, (*batch, DOF)).reshape(-1, DOF) for argument in arguments),
+    ]
+
+
+def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Every frame H_0^i, i = 1..N, in the base frame (tool applied to the last).
 
     Args:
         q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
+        out: optional C-contiguous float64 array of shape (..., 6, 4, 4) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 6, 4, 4): homogeneous transforms base ← frame i, lengths in m.
+        Array of shape (..., 6, 4, 4): homogeneous transforms base ← frame i, lengths in m;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
-    shoulder_pan = q[..., 0]
-    shoulder_lift = q[..., 1]
-    elbow = q[..., 2]
-    wrist_1 = q[..., 3]
-    wrist_2 = q[..., 4]
-    wrist_3 = q[..., 5]
+    if out is None and q.ndim == 1:
+        return _transforms_one(q.tolist())
+    batch = q.shape[:-1]
+    out = _output(out, batch + (6, 4, 4))
+    flat_out, flat_q = _flatten(out, batch, q)
+    for start in range(0, len(flat_out), 1024):
+        stop = start + 1024
+        _transforms_block(flat_out[start:stop], flat_q[start:stop])
+    return out
 
-    # Intermediate terms (49)
+
+def _transforms_one(q: list[float]) -> numpy.ndarray:
+    """transforms of one configuration, in Python floats: shape (6, 4, 4)."""
+    shoulder_pan = q[0]
+    shoulder_lift = q[1]
+    elbow = q[2]
+    wrist_1 = q[3]
+    wrist_2 = q[4]
+    wrist_3 = q[5]
+
+    # Intermediate terms (47)
+    _t0 = math.cos(shoulder_pan)
+    _t1 = math.sin(shoulder_pan)
+    _t2 = -_t0
+    _t3 = math.cos(shoulder_lift)
+    _t4 = _t0*_t3
+    _t5 = math.sin(shoulder_lift)
+    _t6 = 0.425*_t4
+    _t7 = -_t6
+    _t8 = _t1*_t3
+    _t9 = 0.425*_t8
+    _t10 = 0.425*_t5 - 0.089159
+    _t11 = elbow + shoulder_lift
+    _t12 = math.cos(_t11)
+    _t13 = _t0*_t12
+    _t14 = math.sin(_t11)
+    _t15 = 0.39225*_t13
+    _t16 = _t15 + _t6
+    _t17 = _t1*_t12
+    _t18 = 0.39225*_t17 + _t9
+    _t19 = _t10 + 0.39225*_t14
+    _t20 = -_t19
+    _t21 = _t11 + wrist_1
+    _t22 = math.cos(_t21)
+    _t23 = _t0*_t22
+    _t24 = math.sin(_t21)
+    _t25 = _t0*_t24
+    _t26 = _t1*_t22
+    _t27 = _t1*_t24
+    _t28 = 0.10915*_t0 + _t18
+    _t29 = math.sin(wrist_2)
+    _t30 = math.cos(wrist_2)
+    _t31 = _t1*_t29 + _t23*_t30
+    _t32 = _t1*_t30
+    _t33 = _t23*_t29
+    _t34 = _t32 - _t33
+    _t35 = 0.10915*_t1 - _t15 + 0.09465*_t25 + _t7
+    _t36 = -_t0*_t29 + _t26*_t30
+    _t37 = _t0*_t30
+    _t38 = _t26*_t29
+    _t39 = -_t37 - _t38
+    _t40 = -0.09465*_t1*_t24 + _t28
+    _t41 = _t24*_t30
+    _t42 = _t24*_t29
+    _t43 = -_t42
+    _t44 = _t19 + 0.09465*_t22
+    _t45 = math.sin(wrist_3)
+    _t46 = math.cos(wrist_3)
+
+    # Output terms (61 variable of 6x4x4; the rest from _TRANSFORMS_CONSTANTS)
+    T_0_i = _TRANSFORMS_CONSTANTS.copy()
+    _T_0_i = T_0_i.data  # a memoryview: cheaper item assignment than NumPy's
+    _T_0_i[0, 0, 0] = _t0
+    _T_0_i[0, 0, 2] = _t1
+    _T_0_i[0, 1, 0] = _t1
+    _T_0_i[0, 1, 2] = _t2
+    _T_0_i[1, 0, 0] = _t4
+    _T_0_i[1, 0, 1] = -_t0*_t5
+    _T_0_i[1, 0, 2] = _t1
+    _T_0_i[1, 0, 3] = _t7
+    _T_0_i[1, 1, 0] = _t8
+    _T_0_i[1, 1, 1] = -_t1*_t5
+    _T_0_i[1, 1, 2] = _t2
+    _T_0_i[1, 1, 3] = -_t9
+    _T_0_i[1, 2, 0] = _t5
+    _T_0_i[1, 2, 1] = _t3
+    _T_0_i[1, 2, 3] = -_t10
+    _T_0_i[2, 0, 0] = _t13
+    _T_0_i[2, 0, 1] = -_t0*_t14
+    _T_0_i[2, 0, 2] = _t1
+    _T_0_i[2, 0, 3] = -_t16
+    _T_0_i[2, 1, 0] = _t17
+    _T_0_i[2, 1, 1] = -_t1*_t14
+    _T_0_i[2, 1, 2] = _t2
+    _T_0_i[2, 1, 3] = -_t18
+    _T_0_i[2, 2, 0] = _t14
+    _T_0_i[2, 2, 1] = _t12
+    _T_0_i[2, 2, 3] = _t20
+    _T_0_i[3, 0, 0] = _t23
+    _T_0_i[3, 0, 1] = _t1
+    _T_0_i[3, 0, 2] = _t25
+    _T_0_i[3, 0, 3] = 0.10915*_t1 - _t16
+    _T_0_i[3, 1, 0] = _t26
+    _T_0_i[3, 1, 1] = _t2
+    _T_0_i[3, 1, 2] = _t27
+    _T_0_i[3, 1, 3] = -_t28
+    _T_0_i[3, 2, 0] = _t24
+    _T_0_i[3, 2, 2] = -_t22
+    _T_0_i[3, 2, 3] = _t20
+    _T_0_i[4, 0, 0] = _t31
+    _T_0_i[4, 0, 1] = -_t25
+    _T_0_i[4, 0, 2] = _t34
+    _T_0_i[4, 0, 3] = _t35
+    _T_0_i[4, 1, 0] = _t36
+    _T_0_i[4, 1, 1] = -_t27
+    _T_0_i[4, 1, 2] = _t39
+    _T_0_i[4, 1, 3] = -_t40
+    _T_0_i[4, 2, 0] = _t41
+    _T_0_i[4, 2, 1] = _t22
+    _T_0_i[4, 2, 2] = _t43
+    _T_0_i[4, 2, 3] = -_t44
+    _T_0_i[5, 0, 0] = -_t25*_t45 + _t31*_t46
+    _T_0_i[5, 0, 1] = -_t25*_t46 - _t31*_t45
+    _T_0_i[5, 0, 2] = _t34
+    _T_0_i[5, 0, 3] = 0.0823*_t32 - 0.0823*_t33 + _t35
+    _T_0_i[5, 1, 0] = -_t27*_t45 + _t36*_t46
+    _T_0_i[5, 1, 1] = -_t27*_t46 - _t36*_t45
+    _T_0_i[5, 1, 2] = _t39
+    _T_0_i[5, 1, 3] = -0.0823*_t37 - 0.0823*_t38 - _t40
+    _T_0_i[5, 2, 0] = _t22*_t45 + _t41*_t46
+    _T_0_i[5, 2, 1] = _t22*_t46 - _t41*_t45
+    _T_0_i[5, 2, 2] = _t43
+    _T_0_i[5, 2, 3] = -0.0823*_t42 - _t44
+    return T_0_i
+
+
+def _transforms_block(T_0_i: numpy.ndarray, q: numpy.ndarray) -> None:
+    """Write transforms of configurations (n, 6) into T_0_i (n, 6, 4, 4)."""
+    shoulder_pan = q[:, 0]
+    shoulder_lift = q[:, 1]
+    elbow = q[:, 2]
+    wrist_1 = q[:, 3]
+    wrist_2 = q[:, 4]
+    wrist_3 = q[:, 5]
+
+    # Intermediate terms (47)
     _t0 = numpy.cos(shoulder_pan)
     _t1 = numpy.sin(shoulder_pan)
     _t2 = -_t0
@@ -80,177 +309,319 @@ def transforms(q: ArrayLike) -> numpy.ndarray:
     _t27 = _t1*_t24
     _t28 = 0.10915*_t0 + _t18
     _t29 = numpy.sin(wrist_2)
-    _t30 = _t1*_t29
-    _t31 = numpy.cos(wrist_2)
-    _t32 = _t23*_t31
-    _t33 = _t1*_t31
-    _t34 = _t23*_t29
-    _t35 = _t33 - _t34
-    _t36 = 0.10915*_t1 - _t15 + 0.09465*_t25 + _t7
-    _t37 = _t0*_t29
-    _t38 = _t26*_t31
-    _t39 = _t0*_t31
-    _t40 = _t26*_t29
-    _t41 = -_t39 - _t40
-    _t42 = -0.09465*_t1*_t24 + _t28
-    _t43 = _t24*_t31
-    _t44 = _t24*_t29
-    _t45 = -_t44
-    _t46 = _t19 + 0.09465*_t22
-    _t47 = numpy.cos(wrist_3)
-    _t48 = numpy.sin(wrist_3)
+    _t30 = numpy.cos(wrist_2)
+    _t31 = _t1*_t29 + _t23*_t30
+    _t32 = _t1*_t30
+    _t33 = _t23*_t29
+    _t34 = _t32 - _t33
+    _t35 = 0.10915*_t1 - _t15 + 0.09465*_t25 + _t7
+    _t36 = -_t0*_t29 + _t26*_t30
+    _t37 = _t0*_t30
+    _t38 = _t26*_t29
+    _t39 = -_t37 - _t38
+    _t40 = -0.09465*_t1*_t24 + _t28
+    _t41 = _t24*_t30
+    _t42 = _t24*_t29
+    _t43 = -_t42
+    _t44 = _t19 + 0.09465*_t22
+    _t45 = numpy.sin(wrist_3)
+    _t46 = numpy.cos(wrist_3)
 
-    # Output terms (69 non-zero of 6x4x4)
-    T_0_i = numpy.zeros(q.shape[:-1] + (6, 4, 4))
-    T_0_i[..., 0, 0, 0] = _t0
-    T_0_i[..., 0, 0, 2] = _t1
-    T_0_i[..., 0, 1, 0] = _t1
-    T_0_i[..., 0, 1, 2] = _t2
-    T_0_i[..., 0, 2, 1] = 1.0
-    T_0_i[..., 0, 2, 3] = 0.089159
-    T_0_i[..., 0, 3, 3] = 1.0
-    T_0_i[..., 1, 0, 0] = _t4
-    T_0_i[..., 1, 0, 1] = -_t0*_t5
-    T_0_i[..., 1, 0, 2] = _t1
-    T_0_i[..., 1, 0, 3] = _t7
-    T_0_i[..., 1, 1, 0] = _t8
-    T_0_i[..., 1, 1, 1] = -_t1*_t5
-    T_0_i[..., 1, 1, 2] = _t2
-    T_0_i[..., 1, 1, 3] = -_t9
-    T_0_i[..., 1, 2, 0] = _t5
-    T_0_i[..., 1, 2, 1] = _t3
-    T_0_i[..., 1, 2, 3] = -_t10
-    T_0_i[..., 1, 3, 3] = 1.0
-    T_0_i[..., 2, 0, 0] = _t13
-    T_0_i[..., 2, 0, 1] = -_t0*_t14
-    T_0_i[..., 2, 0, 2] = _t1
-    T_0_i[..., 2, 0, 3] = -_t16
-    T_0_i[..., 2, 1, 0] = _t17
-    T_0_i[..., 2, 1, 1] = -_t1*_t14
-    T_0_i[..., 2, 1, 2] = _t2
-    T_0_i[..., 2, 1, 3] = -_t18
-    T_0_i[..., 2, 2, 0] = _t14
-    T_0_i[..., 2, 2, 1] = _t12
-    T_0_i[..., 2, 2, 3] = _t20
-    T_0_i[..., 2, 3, 3] = 1.0
-    T_0_i[..., 3, 0, 0] = _t23
-    T_0_i[..., 3, 0, 1] = _t1
-    T_0_i[..., 3, 0, 2] = _t25
-    T_0_i[..., 3, 0, 3] = 0.10915*_t1 - _t16
-    T_0_i[..., 3, 1, 0] = _t26
-    T_0_i[..., 3, 1, 1] = _t2
-    T_0_i[..., 3, 1, 2] = _t27
-    T_0_i[..., 3, 1, 3] = -_t28
-    T_0_i[..., 3, 2, 0] = _t24
-    T_0_i[..., 3, 2, 2] = -_t22
-    T_0_i[..., 3, 2, 3] = _t20
-    T_0_i[..., 3, 3, 3] = 1.0
-    T_0_i[..., 4, 0, 0] = _t30 + _t32
-    T_0_i[..., 4, 0, 1] = -_t25
-    T_0_i[..., 4, 0, 2] = _t35
-    T_0_i[..., 4, 0, 3] = _t36
-    T_0_i[..., 4, 1, 0] = -_t37 + _t38
-    T_0_i[..., 4, 1, 1] = -_t27
-    T_0_i[..., 4, 1, 2] = _t41
-    T_0_i[..., 4, 1, 3] = -_t42
-    T_0_i[..., 4, 2, 0] = _t43
-    T_0_i[..., 4, 2, 1] = _t22
-    T_0_i[..., 4, 2, 2] = _t45
-    T_0_i[..., 4, 2, 3] = -_t46
-    T_0_i[..., 4, 3, 3] = 1.0
-    T_0_i[..., 5, 0, 0] = -_t25*_t48 + _t30*_t47 + _t32*_t47
-    T_0_i[..., 5, 0, 1] = -_t25*_t47 - _t30*_t48 - _t32*_t48
-    T_0_i[..., 5, 0, 2] = _t35
-    T_0_i[..., 5, 0, 3] = 0.0823*_t33 - 0.0823*_t34 + _t36
-    T_0_i[..., 5, 1, 0] = _t1*_t22*_t31*_t47 - _t27*_t48 - _t37*_t47
-    T_0_i[..., 5, 1, 1] = _t0*_t29*_t48 - _t27*_t47 - _t38*_t48
-    T_0_i[..., 5, 1, 2] = _t41
-    T_0_i[..., 5, 1, 3] = -0.0823*_t39 - 0.0823*_t40 - _t42
-    T_0_i[..., 5, 2, 0] = _t22*_t48 + _t43*_t47
-    T_0_i[..., 5, 2, 1] = _t22*_t47 - _t43*_t48
-    T_0_i[..., 5, 2, 2] = _t45
-    T_0_i[..., 5, 2, 3] = -0.0823*_t44 - _t46
-    T_0_i[..., 5, 3, 3] = 1.0
-    return T_0_i
+    # Output terms (61 variable of 6x4x4; the rest from _TRANSFORMS_CONSTANTS)
+    T_0_i[...] = _TRANSFORMS_CONSTANTS
+    T_0_i[:, 0, 0, 0] = _t0
+    T_0_i[:, 0, 0, 2] = _t1
+    T_0_i[:, 0, 1, 0] = _t1
+    T_0_i[:, 0, 1, 2] = _t2
+    T_0_i[:, 1, 0, 0] = _t4
+    T_0_i[:, 1, 0, 1] = -_t0*_t5
+    T_0_i[:, 1, 0, 2] = _t1
+    T_0_i[:, 1, 0, 3] = _t7
+    T_0_i[:, 1, 1, 0] = _t8
+    T_0_i[:, 1, 1, 1] = -_t1*_t5
+    T_0_i[:, 1, 1, 2] = _t2
+    T_0_i[:, 1, 1, 3] = -_t9
+    T_0_i[:, 1, 2, 0] = _t5
+    T_0_i[:, 1, 2, 1] = _t3
+    T_0_i[:, 1, 2, 3] = -_t10
+    T_0_i[:, 2, 0, 0] = _t13
+    T_0_i[:, 2, 0, 1] = -_t0*_t14
+    T_0_i[:, 2, 0, 2] = _t1
+    T_0_i[:, 2, 0, 3] = -_t16
+    T_0_i[:, 2, 1, 0] = _t17
+    T_0_i[:, 2, 1, 1] = -_t1*_t14
+    T_0_i[:, 2, 1, 2] = _t2
+    T_0_i[:, 2, 1, 3] = -_t18
+    T_0_i[:, 2, 2, 0] = _t14
+    T_0_i[:, 2, 2, 1] = _t12
+    T_0_i[:, 2, 2, 3] = _t20
+    T_0_i[:, 3, 0, 0] = _t23
+    T_0_i[:, 3, 0, 1] = _t1
+    T_0_i[:, 3, 0, 2] = _t25
+    T_0_i[:, 3, 0, 3] = 0.10915*_t1 - _t16
+    T_0_i[:, 3, 1, 0] = _t26
+    T_0_i[:, 3, 1, 1] = _t2
+    T_0_i[:, 3, 1, 2] = _t27
+    T_0_i[:, 3, 1, 3] = -_t28
+    T_0_i[:, 3, 2, 0] = _t24
+    T_0_i[:, 3, 2, 2] = -_t22
+    T_0_i[:, 3, 2, 3] = _t20
+    T_0_i[:, 4, 0, 0] = _t31
+    T_0_i[:, 4, 0, 1] = -_t25
+    T_0_i[:, 4, 0, 2] = _t34
+    T_0_i[:, 4, 0, 3] = _t35
+    T_0_i[:, 4, 1, 0] = _t36
+    T_0_i[:, 4, 1, 1] = -_t27
+    T_0_i[:, 4, 1, 2] = _t39
+    T_0_i[:, 4, 1, 3] = -_t40
+    T_0_i[:, 4, 2, 0] = _t41
+    T_0_i[:, 4, 2, 1] = _t22
+    T_0_i[:, 4, 2, 2] = _t43
+    T_0_i[:, 4, 2, 3] = -_t44
+    T_0_i[:, 5, 0, 0] = -_t25*_t45 + _t31*_t46
+    T_0_i[:, 5, 0, 1] = -_t25*_t46 - _t31*_t45
+    T_0_i[:, 5, 0, 2] = _t34
+    T_0_i[:, 5, 0, 3] = 0.0823*_t32 - 0.0823*_t33 + _t35
+    T_0_i[:, 5, 1, 0] = -_t27*_t45 + _t36*_t46
+    T_0_i[:, 5, 1, 1] = -_t27*_t46 - _t36*_t45
+    T_0_i[:, 5, 1, 2] = _t39
+    T_0_i[:, 5, 1, 3] = -0.0823*_t37 - 0.0823*_t38 - _t40
+    T_0_i[:, 5, 2, 0] = _t22*_t45 + _t41*_t46
+    T_0_i[:, 5, 2, 1] = _t22*_t46 - _t41*_t45
+    T_0_i[:, 5, 2, 2] = _t43
+    T_0_i[:, 5, 2, 3] = -0.0823*_t42 - _t44
 
 
-def forward(q: ArrayLike) -> numpy.ndarray:
+def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Forward kinematics H_0^N: the last frame (the tool, if any) in the base frame.
 
     Args:
         q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
+        out: optional C-contiguous float64 array of shape (..., 4, 4) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m.
+        Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
-    shoulder_pan = q[..., 0]
-    shoulder_lift = q[..., 1]
-    elbow = q[..., 2]
-    wrist_1 = q[..., 3]
-    wrist_2 = q[..., 4]
-    wrist_3 = q[..., 5]
+    if out is None and q.ndim == 1:
+        return _forward_one(q.tolist())
+    batch = q.shape[:-1]
+    out = _output(out, batch + (4, 4))
+    flat_out, flat_q = _flatten(out, batch, q)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _forward_block(flat_out[start:stop], flat_q[start:stop])
+    return out
 
-    # Intermediate terms (23)
-    _t0 = numpy.cos(wrist_3)
-    _t1 = numpy.sin(shoulder_pan)
-    _t2 = numpy.sin(wrist_2)
-    _t3 = _t1*_t2
-    _t4 = numpy.sin(wrist_3)
-    _t5 = numpy.cos(shoulder_pan)
-    _t6 = elbow + shoulder_lift
-    _t7 = _t6 + wrist_1
-    _t8 = numpy.sin(_t7)
-    _t9 = _t5*_t8
-    _t10 = numpy.cos(wrist_2)
-    _t11 = _t10*_t5
-    _t12 = numpy.cos(_t7)
-    _t13 = _t12*_t4
-    _t14 = _t1*_t10
-    _t15 = _t2*_t5
-    _t16 = _t12*_t15
-    _t17 = 0.425*numpy.cos(shoulder_lift)
-    _t18 = 0.39225*numpy.cos(_t6)
-    _t19 = _t1*_t8
-    _t20 = _t12*_t3
-    _t21 = _t10*_t8
-    _t22 = _t2*_t8
 
-    # Output terms (13 non-zero of 4x4)
-    T_0_n = numpy.zeros(q.shape[:-1] + (4, 4))
-    T_0_n[..., 0, 0] = _t0*_t11*_t12 + _t0*_t3 - _t4*_t9
-    T_0_n[..., 0, 1] = -_t0*_t9 - _t11*_t13 - _t3*_t4
-    T_0_n[..., 0, 2] = _t14 - _t16
-    T_0_n[..., 0, 3] = 0.10915*_t1 + 0.0823*_t14 - 0.0823*_t16 - _t17*_t5 - _t18*_t5 + 0.09465*_t9
-    T_0_n[..., 1, 0] = _t0*_t1*_t10*_t12 - _t0*_t15 - _t19*_t4
-    T_0_n[..., 1, 1] = -_t0*_t19 - _t13*_t14 + _t2*_t4*_t5
-    T_0_n[..., 1, 2] = -_t11 - _t20
-    T_0_n[..., 1, 3] = -_t1*_t17 - _t1*_t18 + 0.09465*_t1*_t8 - 0.0823*_t11 - 0.0823*_t20 - 0.10915*_t5
-    T_0_n[..., 2, 0] = _t0*_t21 + _t13
-    T_0_n[..., 2, 1] = _t0*_t12 - _t21*_t4
-    T_0_n[..., 2, 2] = -_t22
-    T_0_n[..., 2, 3] = -0.09465*_t12 - 0.0823*_t22 - 0.39225*numpy.sin(_t6) - 0.425*numpy.sin(shoulder_lift) + 0.089159
-    T_0_n[..., 3, 3] = 1.0
+def _forward_one(q: list[float]) -> numpy.ndarray:
+    """forward of one configuration, in Python floats: shape (4, 4)."""
+    shoulder_pan = q[0]
+    shoulder_lift = q[1]
+    elbow = q[2]
+    wrist_1 = q[3]
+    wrist_2 = q[4]
+    wrist_3 = q[5]
+
+    # Intermediate terms (24)
+    _t0 = math.sin(wrist_3)
+    _t1 = math.cos(shoulder_pan)
+    _t2 = elbow + shoulder_lift
+    _t3 = _t2 + wrist_1
+    _t4 = math.sin(_t3)
+    _t5 = _t1*_t4
+    _t6 = math.cos(wrist_3)
+    _t7 = math.sin(shoulder_pan)
+    _t8 = math.sin(wrist_2)
+    _t9 = _t7*_t8
+    _t10 = math.cos(_t3)
+    _t11 = math.cos(wrist_2)
+    _t12 = _t1*_t11
+    _t13 = _t10*_t12 + _t9
+    _t14 = _t11*_t7
+    _t15 = _t1*_t8
+    _t16 = _t10*_t15
+    _t17 = 0.425*math.cos(shoulder_lift)
+    _t18 = 0.39225*math.cos(_t2)
+    _t19 = _t4*_t7
+    _t20 = _t10*_t14 - _t15
+    _t21 = _t10*_t9
+    _t22 = _t11*_t4
+    _t23 = _t4*_t8
+
+    # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
+    T_0_n = _FORWARD_CONSTANTS.copy()
+    _T_0_n = T_0_n.data  # a memoryview: cheaper item assignment than NumPy's
+    _T_0_n[0, 0] = -_t0*_t5 + _t13*_t6
+    _T_0_n[0, 1] = -_t0*_t13 - _t5*_t6
+    _T_0_n[0, 2] = _t14 - _t16
+    _T_0_n[0, 3] = -_t1*_t17 - _t1*_t18 + 0.0823*_t14 - 0.0823*_t16 + 0.09465*_t5 + 0.10915*_t7
+    _T_0_n[1, 0] = -_t0*_t19 + _t20*_t6
+    _T_0_n[1, 1] = -_t0*_t20 - _t19*_t6
+    _T_0_n[1, 2] = -_t12 - _t21
+    _T_0_n[1, 3] = -0.10915*_t1 - 0.0823*_t12 - _t17*_t7 - _t18*_t7 - 0.0823*_t21 + 0.09465*_t4*_t7
+    _T_0_n[2, 0] = _t0*_t10 + _t22*_t6
+    _T_0_n[2, 1] = -_t0*_t22 + _t10*_t6
+    _T_0_n[2, 2] = -_t23
+    _T_0_n[2, 3] = -0.09465*_t10 - 0.0823*_t23 - 0.39225*math.sin(_t2) - 0.425*math.sin(shoulder_lift) + 0.089159
     return T_0_n
 
 
-def jacobian(q: ArrayLike) -> numpy.ndarray:
+def _forward_block(T_0_n: numpy.ndarray, q: numpy.ndarray) -> None:
+    """Write forward of configurations (n, 6) into T_0_n (n, 4, 4)."""
+    shoulder_pan = q[:, 0]
+    shoulder_lift = q[:, 1]
+    elbow = q[:, 2]
+    wrist_1 = q[:, 3]
+    wrist_2 = q[:, 4]
+    wrist_3 = q[:, 5]
+
+    # Intermediate terms (24)
+    _t0 = numpy.sin(wrist_3)
+    _t1 = numpy.cos(shoulder_pan)
+    _t2 = elbow + shoulder_lift
+    _t3 = _t2 + wrist_1
+    _t4 = numpy.sin(_t3)
+    _t5 = _t1*_t4
+    _t6 = numpy.cos(wrist_3)
+    _t7 = numpy.sin(shoulder_pan)
+    _t8 = numpy.sin(wrist_2)
+    _t9 = _t7*_t8
+    _t10 = numpy.cos(_t3)
+    _t11 = numpy.cos(wrist_2)
+    _t12 = _t1*_t11
+    _t13 = _t10*_t12 + _t9
+    _t14 = _t11*_t7
+    _t15 = _t1*_t8
+    _t16 = _t10*_t15
+    _t17 = 0.425*numpy.cos(shoulder_lift)
+    _t18 = 0.39225*numpy.cos(_t2)
+    _t19 = _t4*_t7
+    _t20 = _t10*_t14 - _t15
+    _t21 = _t10*_t9
+    _t22 = _t11*_t4
+    _t23 = _t4*_t8
+
+    # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
+    T_0_n[...] = _FORWARD_CONSTANTS
+    T_0_n[:, 0, 0] = -_t0*_t5 + _t13*_t6
+    T_0_n[:, 0, 1] = -_t0*_t13 - _t5*_t6
+    T_0_n[:, 0, 2] = _t14 - _t16
+    T_0_n[:, 0, 3] = -_t1*_t17 - _t1*_t18 + 0.0823*_t14 - 0.0823*_t16 + 0.09465*_t5 + 0.10915*_t7
+    T_0_n[:, 1, 0] = -_t0*_t19 + _t20*_t6
+    T_0_n[:, 1, 1] = -_t0*_t20 - _t19*_t6
+    T_0_n[:, 1, 2] = -_t12 - _t21
+    T_0_n[:, 1, 3] = -0.10915*_t1 - 0.0823*_t12 - _t17*_t7 - _t18*_t7 - 0.0823*_t21 + 0.09465*_t4*_t7
+    T_0_n[:, 2, 0] = _t0*_t10 + _t22*_t6
+    T_0_n[:, 2, 1] = -_t0*_t22 + _t10*_t6
+    T_0_n[:, 2, 2] = -_t23
+    T_0_n[:, 2, 3] = -0.09465*_t10 - 0.0823*_t23 - 0.39225*numpy.sin(_t2) - 0.425*numpy.sin(shoulder_lift) + 0.089159
+
+
+def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Geometric Jacobian, rows [v; ω], base frame, reference point o_n (origin of the last frame).
 
     Args:
         q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
+        out: optional C-contiguous float64 array of shape (..., 6, 6) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 6, 6): rows [v; ω], v in m/s and ω in rad/s per unit joint rate.
+        Array of shape (..., 6, 6): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
-    shoulder_pan = q[..., 0]
-    shoulder_lift = q[..., 1]
-    elbow = q[..., 2]
-    wrist_1 = q[..., 3]
-    wrist_2 = q[..., 4]
+    if out is None and q.ndim == 1:
+        return _jacobian_one(q.tolist())
+    batch = q.shape[:-1]
+    out = _output(out, batch + (6, 6))
+    flat_out, flat_q = _flatten(out, batch, q)
+    for start in range(0, len(flat_out), 2048):
+        stop = start + 2048
+        _jacobian_block(flat_out[start:stop], flat_q[start:stop])
+    return out
 
-    # Intermediate terms (38)
+
+def _jacobian_one(q: list[float]) -> numpy.ndarray:
+    """jacobian of one configuration, in Python floats: shape (6, 6)."""
+    shoulder_pan = q[0]
+    shoulder_lift = q[1]
+    elbow = q[2]
+    wrist_1 = q[3]
+    wrist_2 = q[4]
+
+    # Intermediate terms (27)
+    _t0 = math.cos(shoulder_pan)
+    _t1 = math.sin(shoulder_pan)
+    _t2 = 0.425*math.cos(shoulder_lift)
+    _t3 = math.cos(wrist_2)
+    _t4 = _t0*_t3
+    _t5 = 0.0823*_t4
+    _t6 = elbow + shoulder_lift
+    _t7 = 0.39225*math.cos(_t6)
+    _t8 = _t6 + wrist_1
+    _t9 = math.sin(_t8)
+    _t10 = 0.09465*_t9
+    _t11 = math.cos(_t8)
+    _t12 = math.sin(wrist_2)
+    _t13 = 0.0823*_t12
+    _t14 = _t1*_t13
+    _t15 = _t12*_t9
+    _t16 = 0.09465*_t11 + 0.0823*_t15
+    _t17 = _t16 + 0.39225*math.sin(_t6)
+    _t18 = -_t17 - 0.425*math.sin(shoulder_lift)
+    _t19 = -_t17
+    _t20 = -_t16
+    _t21 = _t1*_t3
+    _t22 = 0.0823*_t21
+    _t23 = _t11*_t13 - 0.09465*_t9
+    _t24 = _t23 + _t7
+    _t25 = _t11*_t12
+    _t26 = -_t0
+
+    # Output terms (26 variable of 6x6; the rest from _JACOBIAN_CONSTANTS)
+    J = _JACOBIAN_CONSTANTS.copy()
+    _J = J.data  # a memoryview: cheaper item assignment than NumPy's
+    _J[0, 0] = 0.10915*_t0 - _t1*_t10 + _t1*_t2 + _t1*_t7 + _t11*_t14 + _t5
+    _J[0, 1] = -_t0*_t18
+    _J[0, 2] = -_t0*_t19
+    _J[0, 3] = -_t0*_t20
+    _J[0, 4] = -_t11*_t5 - _t14
+    _J[1, 0] = _t0*_t10 - _t0*_t11*_t13 - _t0*_t2 - _t0*_t7 + 0.10915*_t1 + _t22
+    _J[1, 1] = -_t1*_t18
+    _J[1, 2] = -_t1*_t19
+    _J[1, 3] = -_t1*_t20
+    _J[1, 4] = 0.0823*_t0*_t12 - _t11*_t22
+    _J[2, 1] = -_t2 - _t24
+    _J[2, 2] = -_t24
+    _J[2, 3] = -_t23
+    _J[2, 4] = -0.0823*_t3*_t9
+    _J[3, 1] = _t1
+    _J[3, 2] = _t1
+    _J[3, 3] = _t1
+    _J[3, 4] = _t0*_t9
+    _J[3, 5] = -_t0*_t25 + _t21
+    _J[4, 1] = _t26
+    _J[4, 2] = _t26
+    _J[4, 3] = _t26
+    _J[4, 4] = _t1*_t9
+    _J[4, 5] = -_t1*_t25 - _t4
+    _J[5, 4] = -_t11
+    _J[5, 5] = -_t15
+    return J
+
+
+def _jacobian_block(J: numpy.ndarray, q: numpy.ndarray) -> None:
+    """Write jacobian of configurations (n, 6) into J (n, 6, 6)."""
+    shoulder_pan = q[:, 0]
+    shoulder_lift = q[:, 1]
+    elbow = q[:, 2]
+    wrist_1 = q[:, 3]
+    wrist_2 = q[:, 4]
+
+    # Intermediate terms (27)
     _t0 = numpy.cos(shoulder_pan)
     _t1 = numpy.sin(shoulder_pan)
     _t2 = 0.425*numpy.cos(shoulder_lift)
@@ -261,137 +632,193 @@ def jacobian(q: ArrayLike) -> numpy.ndarray:
     _t7 = 0.39225*numpy.cos(_t6)
     _t8 = _t6 + wrist_1
     _t9 = numpy.sin(_t8)
-    _t10 = _t1*_t9
-    _t11 = numpy.sin(wrist_2)
-    _t12 = numpy.cos(_t8)
-    _t13 = _t11*_t12
+    _t10 = 0.09465*_t9
+    _t11 = numpy.cos(_t8)
+    _t12 = numpy.sin(wrist_2)
+    _t13 = 0.0823*_t12
     _t14 = _t1*_t13
-    _t15 = 0.425*numpy.sin(shoulder_lift)
-    _t16 = 0.39225*numpy.sin(_t6)
-    _t17 = 0.09465*_t12
-    _t18 = _t0*_t9
-    _t19 = 0.0823*_t11
-    _t20 = _t0*_t17 + _t18*_t19
-    _t21 = _t0*_t16 + _t20
-    _t22 = _t9**2.0
-    _t23 = _t1*_t19
-    _t24 = _t12**2.0
-    _t25 = _t1*_t3
-    _t26 = 0.0823*_t25
-    _t27 = _t0*_t13
-    _t28 = _t1*_t17 + _t10*_t19
-    _t29 = _t1*_t16 + _t28
-    _t30 = _t0*_t19
-    _t31 = _t0**2.0
-    _t32 = _t1**2.0
-    _t33 = 0.0823*_t13
-    _t34 = _t31*_t33 - 0.09465*_t31*_t9 + _t32*_t33 - 0.09465*_t32*_t9
-    _t35 = _t31*_t7 + _t32*_t7 + _t34
-    _t36 = 0.0823*_t3*_t9
-    _t37 = -_t0
+    _t15 = _t12*_t9
+    _t16 = 0.09465*_t11 + 0.0823*_t15
+    _t17 = _t16 + 0.39225*numpy.sin(_t6)
+    _t18 = -_t17 - 0.425*numpy.sin(shoulder_lift)
+    _t19 = -_t17
+    _t20 = -_t16
+    _t21 = _t1*_t3
+    _t22 = 0.0823*_t21
+    _t23 = _t11*_t13 - 0.09465*_t9
+    _t24 = _t23 + _t7
+    _t25 = _t11*_t12
+    _t26 = -_t0
 
-    # Output terms (27 non-zero of 6x6)
-    J = numpy.zeros(q.shape[:-1] + (6, 6))
-    J[..., 0, 0] = 0.10915*_t0 + _t1*_t2 + _t1*_t7 - 0.09465*_t10 + 0.0823*_t14 + _t5
-    J[..., 0, 1] = _t0*_t15 + _t21
-    J[..., 0, 2] = _t21
-    J[..., 0, 3] = _t20
-    J[..., 0, 4] = -_t12*_t5 - _t22*_t23 - _t23*_t24
-    J[..., 1, 0] = -_t0*_t2 - _t0*_t7 + 0.10915*_t1 + 0.09465*_t18 + _t26 - 0.0823*_t27
-    J[..., 1, 1] = _t1*_t15 + _t29
-    J[..., 1, 2] = _t29
-    J[..., 1, 3] = _t28
-    J[..., 1, 4] = -_t12*_t26 + _t22*_t30 + _t24*_t30
-    J[..., 2, 1] = -_t2*_t31 - _t2*_t32 - _t35
-    J[..., 2, 2] = -_t35
-    J[..., 2, 3] = -_t34
-    J[..., 2, 4] = -_t31*_t36 - _t32*_t36
-    J[..., 3, 1] = _t1
-    J[..., 3, 2] = _t1
-    J[..., 3, 3] = _t1
-    J[..., 3, 4] = _t18
-    J[..., 3, 5] = _t25 - _t27
-    J[..., 4, 1] = _t37
-    J[..., 4, 2] = _t37
-    J[..., 4, 3] = _t37
-    J[..., 4, 4] = _t10
-    J[..., 4, 5] = -_t14 - _t4
-    J[..., 5, 0] = 1.0
-    J[..., 5, 4] = -_t12
-    J[..., 5, 5] = -_t11*_t9
-    return J
+    # Output terms (26 variable of 6x6; the rest from _JACOBIAN_CONSTANTS)
+    J[...] = _JACOBIAN_CONSTANTS
+    J[:, 0, 0] = 0.10915*_t0 - _t1*_t10 + _t1*_t2 + _t1*_t7 + _t11*_t14 + _t5
+    J[:, 0, 1] = -_t0*_t18
+    J[:, 0, 2] = -_t0*_t19
+    J[:, 0, 3] = -_t0*_t20
+    J[:, 0, 4] = -_t11*_t5 - _t14
+    J[:, 1, 0] = _t0*_t10 - _t0*_t11*_t13 - _t0*_t2 - _t0*_t7 + 0.10915*_t1 + _t22
+    J[:, 1, 1] = -_t1*_t18
+    J[:, 1, 2] = -_t1*_t19
+    J[:, 1, 3] = -_t1*_t20
+    J[:, 1, 4] = 0.0823*_t0*_t12 - _t11*_t22
+    J[:, 2, 1] = -_t2 - _t24
+    J[:, 2, 2] = -_t24
+    J[:, 2, 3] = -_t23
+    J[:, 2, 4] = -0.0823*_t3*_t9
+    J[:, 3, 1] = _t1
+    J[:, 3, 2] = _t1
+    J[:, 3, 3] = _t1
+    J[:, 3, 4] = _t0*_t9
+    J[:, 3, 5] = -_t0*_t25 + _t21
+    J[:, 4, 1] = _t26
+    J[:, 4, 2] = _t26
+    J[:, 4, 3] = _t26
+    J[:, 4, 4] = _t1*_t9
+    J[:, 4, 5] = -_t1*_t25 - _t4
+    J[:, 5, 4] = -_t11
+    J[:, 5, 5] = -_t15
 
 
-def twist(q: ArrayLike, qd: ArrayLike) -> numpy.ndarray:
+def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Twist ξ = J(q) q̇ of the last frame: [v; ω] in the base frame at o_n.
 
     Args:
         q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
         qd: shape (6,) or (..., 6), joint velocities, rad/s or m/s.
+        out: optional C-contiguous float64 array of shape (..., 6) to
+            write the result into (the leading axes are those of the input).
 
     Returns:
-        Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s.
+        Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
+        ``out`` itself when given.
     """
     q = _joint_array("q", q)
     qd = _joint_array("qd", qd)
-    shoulder_pan = q[..., 0]
-    shoulder_lift = q[..., 1]
-    elbow = q[..., 2]
-    wrist_1 = q[..., 3]
-    wrist_2 = q[..., 4]
-    _qd_shoulder_pan = qd[..., 0]
-    _qd_shoulder_lift = qd[..., 1]
-    _qd_elbow = qd[..., 2]
-    _qd_wrist_1 = qd[..., 3]
-    _qd_wrist_2 = qd[..., 4]
-    _qd_wrist_3 = qd[..., 5]
+    if out is None and q.ndim == 1 and qd.ndim == 1:
+        return _twist_one(q.tolist(), qd.tolist())
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    out = _output(out, batch + (6,))
+    flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _twist_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
+    return out
 
-    # Intermediate terms (38)
-    _t0 = numpy.cos(shoulder_pan)
-    _t1 = elbow + shoulder_lift
-    _t2 = _t1 + wrist_1
-    _t3 = numpy.cos(_t2)
-    _t4 = 0.09465*_t3
-    _t5 = numpy.sin(_t2)
-    _t6 = numpy.sin(wrist_2)
-    _t7 = _t5*_t6
-    _t8 = 0.0823*_t7
-    _t9 = _t0*_t4 + _t0*_t8
-    _t10 = 0.39225*numpy.sin(_t1)
-    _t11 = _t0*_t10 + _t9
-    _t12 = 0.425*numpy.sin(shoulder_lift)
-    _t13 = numpy.cos(wrist_2)
-    _t14 = _t0*_t13
-    _t15 = 0.0823*_t14
-    _t16 = _t5**2.0
-    _t17 = numpy.sin(shoulder_pan)
-    _t18 = 0.0823*_t6
-    _t19 = _t17*_t18
-    _t20 = _t3**2.0
-    _t21 = 0.425*numpy.cos(shoulder_lift)
-    _t22 = 0.39225*numpy.cos(_t1)
-    _t23 = 0.09465*_t5
-    _t24 = _t3*_t6
-    _t25 = _t17*_t24
-    _t26 = _t17*_t4 + _t17*_t8
-    _t27 = _t10*_t17 + _t26
-    _t28 = _t13*_t17
-    _t29 = 0.0823*_t28
-    _t30 = _t0*_t18
-    _t31 = _t0*_t24
-    _t32 = _t17**2.0
-    _t33 = 0.0823*_t13*_t5
-    _t34 = _t0**2.0
-    _t35 = 0.0823*_t24
-    _t36 = _t32*_t35 - 0.09465*_t32*_t5 + _t34*_t35 - 0.09465*_t34*_t5
-    _t37 = _t22*_t32 + _t22*_t34 + _t36
 
-    # Output terms (6 non-zero of 6)
-    xi = numpy.zeros(numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1]) + (6,))
-    xi[..., 0] = _qd_elbow*_t11 + _qd_shoulder_lift*(_t0*_t12 + _t11) + _qd_shoulder_pan*(0.10915*_t0 + _t15 + _t17*_t21 + _t17*_t22 - _t17*_t23 + 0.0823*_t25) + _qd_wrist_1*_t9 + _qd_wrist_2*(-_t15*_t3 - _t16*_t19 - _t19*_t20)
-    xi[..., 1] = _qd_elbow*_t27 + _qd_shoulder_lift*(_t12*_t17 + _t27) + _qd_shoulder_pan*(-_t0*_t21 - _t0*_t22 + _t0*_t23 + 0.10915*_t17 + _t29 - 0.0823*_t31) + _qd_wrist_1*_t26 + _qd_wrist_2*(_t16*_t30 + _t20*_t30 - _t29*_t3)
-    xi[..., 2] = -_qd_elbow*_t37 + _qd_shoulder_lift*(-_t21*_t32 - _t21*_t34 - _t37) - _qd_wrist_1*_t36 + _qd_wrist_2*(-_t32*_t33 - _t33*_t34)
-    xi[..., 3] = _qd_elbow*_t17 + _qd_shoulder_lift*_t17 + _qd_wrist_1*_t17 + _qd_wrist_2*_t0*_t5 + _qd_wrist_3*(_t28 - _t31)
-    xi[..., 4] = -_qd_elbow*_t0 - _qd_shoulder_lift*_t0 - _qd_wrist_1*_t0 + _qd_wrist_2*_t17*_t5 + _qd_wrist_3*(-_t14 - _t25)
-    xi[..., 5] = _qd_shoulder_pan - _qd_wrist_2*_t3 - _qd_wrist_3*_t7
+def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
+    """twist of one configuration, in Python floats: shape (6,)."""
+    shoulder_pan = q[0]
+    shoulder_lift = q[1]
+    elbow = q[2]
+    wrist_1 = q[3]
+    wrist_2 = q[4]
+    _qd_shoulder_pan = qd[0]
+    _qd_shoulder_lift = qd[1]
+    _qd_elbow = qd[2]
+    _qd_wrist_1 = qd[3]
+    _qd_wrist_2 = qd[4]
+    _qd_wrist_3 = qd[5]
+
+    # Intermediate terms (32)
+    _t0 = math.sin(shoulder_pan)
+    _t1 = math.sin(wrist_2)
+    _t2 = 0.0823*_t1
+    _t3 = _t0*_t2
+    _t4 = elbow + shoulder_lift
+    _t5 = _t4 + wrist_1
+    _t6 = math.cos(_t5)
+    _t7 = math.cos(shoulder_pan)
+    _t8 = math.cos(wrist_2)
+    _t9 = _t7*_t8
+    _t10 = 0.0823*_t9
+    _t11 = math.sin(_t5)
+    _t12 = _t11*_t2 + 0.09465*_t6
+    _t13 = -_t12
+    _t14 = _qd_wrist_1*_t7
+    _t15 = _t12 + 0.39225*math.sin(_t4)
+    _t16 = -_t15
+    _t17 = _qd_elbow*_t7
+    _t18 = -_t15 - 0.425*math.sin(shoulder_lift)
+    _t19 = _qd_shoulder_lift*_t7
+    _t20 = 0.425*math.cos(shoulder_lift)
+    _t21 = 0.39225*math.cos(_t4)
+    _t22 = 0.09465*_t11
+    _t23 = _t0*_t8
+    _t24 = 0.0823*_t23
+    _t25 = _qd_wrist_1*_t0
+    _t26 = _qd_elbow*_t0
+    _t27 = _qd_shoulder_lift*_t0
+    _t28 = _qd_wrist_2*_t11
+    _t29 = -0.09465*_t11 + _t2*_t6
+    _t30 = _t21 + _t29
+    _t31 = _t1*_t6
+
+    # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
+    xi = _TWIST_CONSTANTS.copy()
+    _xi = xi.data  # a memoryview: cheaper item assignment than NumPy's
+    _xi[0] = _qd_shoulder_pan*(_t0*_t20 + _t0*_t21 - _t0*_t22 + _t10 + _t3*_t6 + 0.10915*_t7) + _qd_wrist_2*(-_t10*_t6 - _t3) - _t13*_t14 - _t16*_t17 - _t18*_t19
+    _xi[1] = _qd_shoulder_pan*(0.10915*_t0 - _t2*_t6*_t7 - _t20*_t7 - _t21*_t7 + _t22*_t7 + _t24) + _qd_wrist_2*(0.0823*_t1*_t7 - _t24*_t6) - _t13*_t25 - _t16*_t26 - _t18*_t27
+    _xi[2] = -_qd_elbow*_t30 + _qd_shoulder_lift*(-_t20 - _t30) - _qd_wrist_1*_t29 - 0.0823*_t28*_t8
+    _xi[3] = _qd_wrist_3*(_t23 - _t31*_t7) + _t25 + _t26 + _t27 + _t28*_t7
+    _xi[4] = _qd_wrist_2*_t0*_t11 + _qd_wrist_3*(-_t0*_t31 - _t9) - _t14 - _t17 - _t19
+    _xi[5] = _qd_shoulder_pan - _qd_wrist_2*_t6 - _qd_wrist_3*_t1*_t11
     return xi
+
+
+def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
+    """Write twist of configurations (n, 6) into xi (n, 6)."""
+    shoulder_pan = q[:, 0]
+    shoulder_lift = q[:, 1]
+    elbow = q[:, 2]
+    wrist_1 = q[:, 3]
+    wrist_2 = q[:, 4]
+    _qd_shoulder_pan = qd[:, 0]
+    _qd_shoulder_lift = qd[:, 1]
+    _qd_elbow = qd[:, 2]
+    _qd_wrist_1 = qd[:, 3]
+    _qd_wrist_2 = qd[:, 4]
+    _qd_wrist_3 = qd[:, 5]
+
+    # Intermediate terms (32)
+    _t0 = numpy.sin(shoulder_pan)
+    _t1 = numpy.sin(wrist_2)
+    _t2 = 0.0823*_t1
+    _t3 = _t0*_t2
+    _t4 = elbow + shoulder_lift
+    _t5 = _t4 + wrist_1
+    _t6 = numpy.cos(_t5)
+    _t7 = numpy.cos(shoulder_pan)
+    _t8 = numpy.cos(wrist_2)
+    _t9 = _t7*_t8
+    _t10 = 0.0823*_t9
+    _t11 = numpy.sin(_t5)
+    _t12 = _t11*_t2 + 0.09465*_t6
+    _t13 = -_t12
+    _t14 = _qd_wrist_1*_t7
+    _t15 = _t12 + 0.39225*numpy.sin(_t4)
+    _t16 = -_t15
+    _t17 = _qd_elbow*_t7
+    _t18 = -_t15 - 0.425*numpy.sin(shoulder_lift)
+    _t19 = _qd_shoulder_lift*_t7
+    _t20 = 0.425*numpy.cos(shoulder_lift)
+    _t21 = 0.39225*numpy.cos(_t4)
+    _t22 = 0.09465*_t11
+    _t23 = _t0*_t8
+    _t24 = 0.0823*_t23
+    _t25 = _qd_wrist_1*_t0
+    _t26 = _qd_elbow*_t0
+    _t27 = _qd_shoulder_lift*_t0
+    _t28 = _qd_wrist_2*_t11
+    _t29 = -0.09465*_t11 + _t2*_t6
+    _t30 = _t21 + _t29
+    _t31 = _t1*_t6
+
+    # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
+    xi[...] = _TWIST_CONSTANTS
+    xi[:, 0] = _qd_shoulder_pan*(_t0*_t20 + _t0*_t21 - _t0*_t22 + _t10 + _t3*_t6 + 0.10915*_t7) + _qd_wrist_2*(-_t10*_t6 - _t3) - _t13*_t14 - _t16*_t17 - _t18*_t19
+    xi[:, 1] = _qd_shoulder_pan*(0.10915*_t0 - _t2*_t6*_t7 - _t20*_t7 - _t21*_t7 + _t22*_t7 + _t24) + _qd_wrist_2*(0.0823*_t1*_t7 - _t24*_t6) - _t13*_t25 - _t16*_t26 - _t18*_t27
+    xi[:, 2] = -_qd_elbow*_t30 + _qd_shoulder_lift*(-_t20 - _t30) - _qd_wrist_1*_t29 - 0.0823*_t28*_t8
+    xi[:, 3] = _qd_wrist_3*(_t23 - _t31*_t7) + _t25 + _t26 + _t27 + _t28*_t7
+    xi[:, 4] = _qd_wrist_2*_t0*_t11 + _qd_wrist_3*(-_t0*_t31 - _t9) - _t14 - _t17 - _t19
+    xi[:, 5] = _qd_shoulder_pan - _qd_wrist_2*_t6 - _qd_wrist_3*_t1*_t11

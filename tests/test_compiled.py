@@ -1,0 +1,150 @@
+"""``derive.compiled.compiled_functions``: the NumPy module's API on compiled C, cached by
+content. Its single calls, its batches (every mapped size and the single-call remainder) and
+``out=`` agree with the committed NumPy modules; the cache is reused, keyed by the robot
+file's content, and placed by ``DERIVE_CACHE_DIR`` / ``XDG_CACHE_HOME``. Skipped only where
+no C compiler exists, never when CI=true."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import derive.compiled
+from derive.compiled import MAP_SIZES, cache_folder, compiled_functions
+from tests.conftest import committed_module
+
+HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
+pytestmark = pytest.mark.skipif(
+    not HAVE_COMPILER and os.environ.get("CI") != "true",
+    reason="no C compiler (cc or gcc) on PATH",
+)
+ROBOTS = ["denso_hsr", "puma560", "panda"]
+# Every mapped size once or more, then a remainder of single calls.
+COUNT = MAP_SIZES[0] + 2 * MAP_SIZES[-1] + 5
+
+
+def assert_agrees(actual: np.ndarray, expected: np.ndarray) -> None:
+    """Relative 1e-12 with an absolute floor (C and NumPy may round differently, e.g. FMA)."""
+    assert actual.shape == expected.shape and actual.dtype == np.float64
+    scale = 1 + np.abs(expected).max()
+    np.testing.assert_allclose(actual, expected, rtol=1e-12, atol=1e-12 * scale)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("derive-cache")
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def pair(request, cache):
+    return compiled_functions(request.param, cache), committed_module(request.param)
+
+
+def configurations(dof: int, count: int, seed: int = 3) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-2, 2, size=(count, dof))
+
+
+@pytest.mark.parametrize("name", ["transforms", "forward", "jacobian"])
+def test_single_and_batched_calls_equal_the_numpy_module(pair, name):
+    compiled, module = pair
+    q = configurations(module.DOF, COUNT)
+    expected = getattr(module, name)(q)
+    assert_agrees(getattr(compiled, name)(q), expected)
+    for k in (0, 1, COUNT - 1):
+        assert_agrees(getattr(compiled, name)(q[k]), expected[k])
+    assert_agrees(getattr(compiled, name)(q[:7].reshape(7, 1, -1)), expected[:7, None])
+
+
+def test_twist_broadcasts_like_the_numpy_module(pair):
+    compiled, module = pair
+    q = configurations(module.DOF, COUNT)
+    qd = configurations(module.DOF, COUNT, seed=4)
+    assert_agrees(compiled.twist(q, qd), module.twist(q, qd))
+    assert_agrees(compiled.twist(q[0], qd), module.twist(q[0], qd))
+    assert_agrees(compiled.twist(q[5], qd[5]), module.twist(q[5], qd[5]))
+
+
+def test_out_is_filled_and_returned(pair):
+    compiled, module = pair
+    q = configurations(module.DOF, COUNT)
+    out = np.full((COUNT, 6, module.DOF), np.nan)
+    assert compiled.jacobian(q, out=out) is out
+    assert_agrees(out, module.jacobian(q))
+    single = np.full((4, 4), np.nan)
+    assert compiled.forward(q[2], out=single) is single
+    assert_agrees(single, module.forward(q[2]))
+
+
+def test_results_are_fresh_arrays(pair):
+    compiled, module = pair
+    first = compiled.jacobian(np.zeros(module.DOF))
+    second = compiled.jacobian(np.full(module.DOF, 0.5))
+    assert_agrees(first, module.jacobian(np.zeros(module.DOF)))
+    assert not np.shares_memory(first, second)
+
+
+def test_input_and_out_errors_are_clear(cache):
+    compiled = compiled_functions("denso_hsr", cache)
+    with pytest.raises(ValueError, match=r"q must have shape \(4,\) or \(\.\.\., 4\), got \(3,\)"):
+        compiled.jacobian(np.zeros(3))
+    with pytest.raises(TypeError, match="real numeric"):
+        compiled.forward(np.array(["a"] * 4))
+    with pytest.raises(ValueError, match=r"out must have shape \(5, 6, 4\)"):
+        compiled.jacobian(np.zeros((5, 4)), out=np.empty((5, 4, 6)))
+    with pytest.raises(TypeError, match="float64"):
+        compiled.jacobian(np.zeros((5, 4)), out=np.empty((5, 6, 4), dtype=np.float32))
+    with pytest.raises(ValueError, match="C-contiguous"):
+        compiled.jacobian(np.zeros((5, 4)), out=np.empty((10, 6, 4))[::2])
+
+
+def test_a_cached_library_is_loaded_without_deriving_or_compiling(cache, monkeypatch):
+    library = compiled_functions("denso_hsr", cache).library
+    stamp = library.stat().st_mtime_ns
+
+    def refuse(*arguments):
+        raise AssertionError("compiled again")
+
+    monkeypatch.setattr(derive.compiled, "_compile", refuse)
+    monkeypatch.setattr(derive.compiled, "compiled_source", refuse)
+    again = compiled_functions("denso_hsr", cache)
+    assert again.library == library and library.stat().st_mtime_ns == stamp
+    assert_agrees(again.forward(np.zeros(4)), committed_module("denso_hsr").forward(np.zeros(4)))
+
+
+def test_the_cache_key_follows_the_robot_files_content(cache, tmp_path):
+    original = compiled_functions("denso_hsr", cache).library
+    copy = tmp_path / "denso_hsr.toml"
+    source = Path(derive.__file__).parent / "robots" / "denso_hsr.toml"
+    copy.write_bytes(source.read_bytes())
+    assert compiled_functions(copy, cache).library == original, "same bytes, same library"
+    copy.write_bytes(source.read_bytes().replace(b"a = 275", b"a = 276"))
+    changed = compiled_functions(copy, cache)
+    assert changed.library != original
+    assert changed.forward(np.zeros(4))[0, 3] == pytest.approx(205 + 276)
+
+
+def test_cache_folder_follows_the_environment(monkeypatch, tmp_path):
+    monkeypatch.setenv("DERIVE_CACHE_DIR", str(tmp_path / "explicit"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache_folder() == tmp_path / "explicit"
+    monkeypatch.delenv("DERIVE_CACHE_DIR")
+    assert cache_folder() == tmp_path / "xdg" / "derive"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert cache_folder() == tmp_path / "home" / ".cache" / "derive"
+
+
+def test_importing_compiles_nothing(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-c", ("import derive.compiled, pathlib, os; "
+                                "print(list(pathlib.Path(os.environ['DERIVE_CACHE_DIR']).glob('*')))")],
+        env={**os.environ, "DERIVE_CACHE_DIR": str(tmp_path)}, capture_output=True, text=True,
+        check=True,
+    )
+    assert result.stdout.strip() == "[]"
