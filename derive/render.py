@@ -26,7 +26,7 @@ import sympy
 
 from derive import __version__
 from derive.codegen import TARGETS, default_targets, header
-from derive.codegen.routine import kinematics_routines, prepare
+from derive.codegen.routine import prepared_routines
 from derive.kinematics import derive_kinematics
 from derive.robot import Robot, RobotFileError, builtin_robot_names, load_robot
 
@@ -75,7 +75,7 @@ def render_robot(
     started = time.perf_counter()
     environment = environment or template_environment()
     kin = derive_kinematics(robot)
-    routines = tuple(prepare(routine, kin.parameter_values) for routine in kinematics_routines(kin))
+    routines = prepared_routines(kin)
     files = {
         f"{robot.name}/__init__.py": environment.get_template(PACKAGE_TEMPLATE).render(
             header=header(robot, PACKAGE_TEMPLATE, "#"),

@@ -39,7 +39,9 @@ IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 # functions and output arrays (joint names become local variables beside them).
 GENERATED_NAMES = frozenset(
     "q qd params np numpy casadi ca math out typing annotations ArrayLike SX MX DM Function "
-    "DOF JOINT_NAMES JOINT_TYPES LENGTH_UNIT transforms forward jacobian twist "
+    "DOF JOINT_NAMES JOINT_TYPES LENGTH_UNIT PARAMETER_NAMES PARAMETER_DEFAULTS "
+    "transforms forward jacobian twist transforms_parametric forward_parametric "
+    "jacobian_parametric twist_parametric "
     "J xi T_0_i T_0_n".split()
 )
 GREEK_LETTERS = (

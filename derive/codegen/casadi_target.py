@@ -17,7 +17,7 @@ import sympy as sp
 from sympy.printing.codeprinter import CodePrinter
 from sympy.printing.pycode import PythonCodePrinter, _print_known_const, _print_known_func
 
-from derive.codegen.numpy_target import python_text
+from derive.codegen.numpy_target import parameter_constants, python_text
 from derive.codegen.routine import Output, PreparedRoutine
 from derive.kinematics import Kinematics
 
@@ -108,11 +108,12 @@ def casadi_context(kin: Kinematics, routines: tuple[PreparedRoutine, ...]) -> di
         "joint_names": repr(tuple(joint.name for joint in robot.moving_joints)),
         "joint_types": repr(tuple(joint.type.value for joint in robot.moving_joints)),
         "frame_count": len(robot.joints),
-        "routines": [_routine_view(prepared, printer, robot.dof) for prepared in routines],
+        **parameter_constants(robot),
+        "routines": [_routine_view(prepared, printer) for prepared in routines],
     }
 
 
-def _routine_view(prepared: PreparedRoutine, printer: CasadiPrinter, dof: int) -> dict[str, Any]:
+def _routine_view(prepared: PreparedRoutine, printer: CasadiPrinter) -> dict[str, Any]:
     routine = prepared.routine
     used = prepared.used_symbols
     output_docs = []
@@ -135,7 +136,9 @@ def _routine_view(prepared: PreparedRoutine, printer: CasadiPrinter, dof: int) -
             {
                 "name": argument.name,
                 "description": argument.description,
-                "declaration": f'{argument.name} = casadi.SX.sym("{argument.name}", {dof})',
+                "size": len(argument.symbols),
+                "declaration": f'{argument.name} = casadi.SX.sym("{argument.name}", '
+                               f'{len(argument.symbols)})',
             }
             for argument in routine.arguments
         ],

@@ -21,6 +21,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from derive.codegen.routine import PreparedRoutine
 from derive.kinematics import Kinematics
+from derive.robot import Robot
 
 
 class NumpyKinematicsPrinter(NumPyPrinter):
@@ -84,7 +85,16 @@ def numpy_context(kin: Kinematics, routines: tuple[PreparedRoutine, ...]) -> dic
         "joint_names": repr(tuple(joint.name for joint in robot.moving_joints)),
         "joint_types": repr(tuple(joint.type.value for joint in robot.moving_joints)),
         "frame_count": len(robot.joints),
+        **parameter_constants(robot),
         "routines": [_routine_view(prepared, *printers) for prepared in routines],
+    }
+
+
+def parameter_constants(robot: Robot) -> dict[str, str]:
+    """``PARAMETER_NAMES`` and ``PARAMETER_DEFAULTS`` (the file's values, as floats) as text."""
+    return {
+        "parameter_names": repr(tuple(parameter.name for parameter in robot.parameters)),
+        "parameter_defaults": repr(tuple(float(parameter.value) for parameter in robot.parameters)),
     }
 
 
@@ -126,7 +136,8 @@ def _routine_view(
         "name": routine.name,
         "summary": routine.summary,
         "arguments": [
-            {"name": argument.name, "description": argument.description}
+            {"name": argument.name, "description": argument.description,
+             "size": len(argument.symbols)}
             for argument in routine.arguments
         ],
         "output_name": output.name,

@@ -6,6 +6,8 @@ words of its docstring. :func:`prepare` turns its expressions into the form ever
 printer needs: parameters replaced by their default values, numbers as floats, and common
 subexpressions extracted by SymPy's ``cse`` with canonical ordering and numbered symbols
 ``_t0, _t1, …`` so the generated text is byte-stable under any ``PYTHONHASHSEED``.
+A robot with ``[parameters]`` also gets ``<name>_parametric`` routines that keep the
+parameters as symbols and take their values as one more argument, ``params``.
 
 Canonical ordering sorts the arguments of every sum and product by the size of their trees,
 which is exponential in the chain length for an arm without parallel axes (its entries are
@@ -16,6 +18,7 @@ a structural comparison (``Basic.compare``), so the text stays byte-stable.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -138,6 +141,38 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
                        f"[vx, vy, vz] in {robot.length_unit}/s, then [ωx, ωy, ωz] in rad/s"),
             ),
         ),
+    )
+
+
+def parametric_routines(kin: Kinematics) -> tuple[Routine, ...]:
+    """``<name>_parametric`` for each routine: the robot's parameters as one more input.
+
+    Only for a robot with ``[parameters]`` (empty otherwise). The extra argument ``params``
+    holds the parameter values in the robot file's order and units; the ordinary routines
+    bake the file's values in.
+    """
+    parameters = kin.robot.parameters
+    if not parameters:
+        return ()
+    params = Argument(
+        "params",
+        tuple(parameter.symbol for parameter in parameters),
+        "parameter values (" + ", ".join(parameter.name for parameter in parameters)
+        + ") in the robot file's units",
+    )
+    return tuple(
+        dataclasses.replace(routine, name=f"{routine.name}_parametric",
+                            summary=f"{routine.summary} Parameters from ``params``.",
+                            arguments=(*routine.arguments, params))
+        for routine in kinematics_routines(kin)
+    )
+
+
+def prepared_routines(kin: Kinematics) -> tuple[PreparedRoutine, ...]:
+    """Every routine a generated module holds, prepared: the ordinary then the parametric."""
+    return (
+        *(prepare(routine, kin.parameter_values) for routine in kinematics_routines(kin)),
+        *(prepare(routine, {}) for routine in parametric_routines(kin)),
     )
 
 

@@ -29,6 +29,8 @@ DOF = 4
 JOINT_NAMES = ('phi', 'theta', 'd1', 'psi')
 JOINT_TYPES = ('revolute', 'revolute', 'prismatic', 'revolute')
 LENGTH_UNIT = "mm"
+PARAMETER_NAMES = ()
+PARAMETER_DEFAULTS = ()
 
 
 def _build_transforms() -> casadi.Function:

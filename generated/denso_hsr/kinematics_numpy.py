@@ -26,6 +26,8 @@ DOF = 4
 JOINT_NAMES = ('phi', 'theta', 'd1', 'psi')
 JOINT_TYPES = ('revolute', 'revolute', 'prismatic', 'revolute')
 LENGTH_UNIT = "mm"
+PARAMETER_NAMES = ()
+PARAMETER_DEFAULTS = ()
 _FLOAT64 = numpy.dtype(numpy.float64)
 
 # Constant entries of transforms, zeros included: the start of every result.
@@ -76,15 +78,15 @@ _TWIST_CONSTANTS = numpy.array((
 _TWIST_CONSTANTS.flags.writeable = False
 
 
-def _joint_array(name: str, value: ArrayLike) -> numpy.ndarray:
-    """``value`` as a float64 array of shape (..., DOF), or a clear error."""
+def _input_array(name: str, value: ArrayLike, size: int) -> numpy.ndarray:
+    """``value`` as a float64 array of shape (..., size), or a clear error."""
     array = numpy.asarray(value)
     if array.dtype is not _FLOAT64:
         if array.dtype.kind not in "iuf":
             raise TypeError(f"{name} must be a real numeric array, got dtype {array.dtype}")
         array = array.astype(_FLOAT64)
-    if array.ndim == 0 or array.shape[-1] != DOF:
-        raise ValueError(f"{name} must have shape ({DOF},) or (..., {DOF}), got {array.shape}")
+    if array.ndim == 0 or array.shape[-1] != size:
+        raise ValueError(f"{name} must have shape ({size},) or (..., {size}), got {array.shape}")
     return array
 
 
@@ -105,10 +107,11 @@ def _output(out: numpy.ndarray | None, shape: tuple[int, ...]) -> numpy.ndarray:
 def _flatten(
     out: numpy.ndarray, batch: tuple[int, ...], *arguments: numpy.ndarray
 ) -> list[numpy.ndarray]:
-    """``out`` as (count, ...) and each argument broadcast to ``batch`` as (count, DOF)."""
+    """``out`` as (count, ...) and each argument broadcast to ``batch`` as (count, size)."""
     return [
         out.reshape(-1, *out.shape[len(batch):]),
-        *(numpy.broadcast_to(argument, (*batch, DOF)).reshape(-1, DOF) for argument in arguments),
+        *(numpy.broadcast_to(argument, (*batch, argument.shape[-1])).reshape(-1, argument.shape[-1])
+          for argument in arguments),
     ]
 
 
@@ -124,7 +127,7 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4, 4): homogeneous transforms base ← frame i, lengths in mm;
         ``out`` itself when given.
     """
-    q = _joint_array("q", q)
+    q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
         return _transforms_one(q.tolist())
     batch = q.shape[:-1]
@@ -192,7 +195,7 @@ def _transforms_one(q: list[float]) -> numpy.ndarray:
 
 
 def _transforms_block(T_0_i: numpy.ndarray, q: numpy.ndarray) -> None:
-    """Write transforms of configurations (n, 4) into T_0_i (n, 4, 4, 4)."""
+    """Write transforms of n configurations into T_0_i (n, 4, 4, 4)."""
     phi = q[:, 0]
     theta = q[:, 1]
     d1 = q[:, 2]
@@ -256,7 +259,7 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in mm;
         ``out`` itself when given.
     """
-    q = _joint_array("q", q)
+    q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
         return _forward_one(q.tolist())
     batch = q.shape[:-1]
@@ -295,7 +298,7 @@ def _forward_one(q: list[float]) -> numpy.ndarray:
 
 
 def _forward_block(T_0_n: numpy.ndarray, q: numpy.ndarray) -> None:
-    """Write forward of configurations (n, 4) into T_0_n (n, 4, 4)."""
+    """Write forward of n configurations into T_0_n (n, 4, 4)."""
     phi = q[:, 0]
     theta = q[:, 1]
     d1 = q[:, 2]
@@ -330,7 +333,7 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 4): rows [v; ω], v in mm/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
-    q = _joint_array("q", q)
+    q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
         return _jacobian_one(q.tolist())
     batch = q.shape[:-1]
@@ -363,7 +366,7 @@ def _jacobian_one(q: list[float]) -> numpy.ndarray:
 
 
 def _jacobian_block(J: numpy.ndarray, q: numpy.ndarray) -> None:
-    """Write jacobian of configurations (n, 4) into J (n, 6, 4)."""
+    """Write jacobian of n configurations into J (n, 6, 4)."""
     phi = q[:, 0]
     theta = q[:, 1]
 
@@ -393,8 +396,8 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in mm/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
-    q = _joint_array("q", q)
-    qd = _joint_array("qd", qd)
+    q = _input_array("q", q, 4)
+    qd = _input_array("qd", qd, 4)
     if out is None and q.ndim == 1 and qd.ndim == 1:
         return _twist_one(q.tolist(), qd.tolist())
     batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
@@ -431,7 +434,7 @@ def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
 
 
 def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
-    """Write twist of configurations (n, 4) into xi (n, 6)."""
+    """Write twist of n configurations into xi (n, 6)."""
     phi = q[:, 0]
     theta = q[:, 1]
     _qd_phi = qd[:, 0]

@@ -29,6 +29,8 @@ DOF = 7
 JOINT_NAMES = ('q1', 'q2', 'q3', 'q4', 'q5', 'q6', 'q7')
 JOINT_TYPES = ('revolute', 'revolute', 'revolute', 'revolute', 'revolute', 'revolute', 'revolute')
 LENGTH_UNIT = "m"
+PARAMETER_NAMES = ()
+PARAMETER_DEFAULTS = ()
 
 
 def _build_transforms() -> casadi.Function:

@@ -19,6 +19,11 @@ the base, frame i sits at the end of row i; the Jacobian's rows are [v; omega] i
 frame, at the origin of the last frame (MATLAB's geometricJacobian orders them [omega; v]).
 Identically zero entries are structural zeros; ``numpy.asarray(result)`` or
 ``result.full()`` gives a dense array.
+
+The robot file's parameters ('a1', 'a2') are baked in with their values
+PARAMETER_DEFAULTS; ``<function>_parametric`` (e.g. ``forward_parametric``) takes them as
+one more input, ``params`` (Px1, PARAMETER_NAMES order, the file's units), so a design
+study can make link lengths decision variables.
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ DOF = 2
 JOINT_NAMES = ('theta1', 'theta2')
 JOINT_TYPES = ('revolute', 'revolute')
 LENGTH_UNIT = "m"
+PARAMETER_NAMES = ('a1', 'a2')
+PARAMETER_DEFAULTS = (1.0, 1.0)
 
 
 def _build_transforms() -> casadi.Function:
@@ -197,7 +204,195 @@ def _build_twist() -> casadi.Function:
     )
 
 
+def _build_transforms_parametric() -> casadi.Function:
+    """Build the Function ``transforms_parametric(q, params) -> (T_0_1, …, T_0_2)``.
+
+    Every frame H_0^i, i = 1..N, in the base frame (tool applied to the last). Parameters from ``params``.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        params: 2x1, parameter values (a1, a2) in the robot file's units.
+
+    Outputs:
+        T_0_1 … T_0_2, each: 4x4, homogeneous transforms base ← frame i, lengths in m.
+    """
+    q = casadi.SX.sym("q", 2)
+    params = casadi.SX.sym("params", 2)
+    theta1 = q[0]
+    theta2 = q[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (7)
+    _t0 = casadi.cos(theta1)
+    _t1 = casadi.sin(theta1)
+    _t2 = _t0*a1
+    _t3 = _t1*a1
+    _t4 = theta1 + theta2
+    _t5 = casadi.cos(_t4)
+    _t6 = casadi.sin(_t4)
+
+    # Output terms: T_0_1 (8 non-zero of 4x4)
+    _T_0_1 = casadi.SX(4, 4)
+    _T_0_1[0, 0] = _t0
+    _T_0_1[0, 1] = -_t1
+    _T_0_1[0, 3] = _t2
+    _T_0_1[1, 0] = _t1
+    _T_0_1[1, 1] = _t0
+    _T_0_1[1, 3] = _t3
+    _T_0_1[2, 2] = 1.0
+    _T_0_1[3, 3] = 1.0
+
+    # Output terms: T_0_2 (8 non-zero of 4x4)
+    _T_0_2 = casadi.SX(4, 4)
+    _T_0_2[0, 0] = _t5
+    _T_0_2[0, 1] = -_t6
+    _T_0_2[0, 3] = _t2 + _t5*a2
+    _T_0_2[1, 0] = _t6
+    _T_0_2[1, 1] = _t5
+    _T_0_2[1, 3] = _t3 + _t6*a2
+    _T_0_2[2, 2] = 1.0
+    _T_0_2[3, 3] = 1.0
+    return casadi.Function(
+        "transforms_parametric",
+        [q, params],
+        [_T_0_1, _T_0_2],
+        ["q", "params"],
+        ["T_0_1", "T_0_2"],
+    )
+
+
+def _build_forward_parametric() -> casadi.Function:
+    """Build the Function ``forward_parametric(q, params) -> T_0_n``.
+
+    Forward kinematics H_0^N: the last frame (the tool, if any) in the base frame. Parameters from ``params``.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        params: 2x1, parameter values (a1, a2) in the robot file's units.
+
+    Outputs:
+        T_0_n: 4x4, homogeneous transform base ← last frame, lengths in m.
+    """
+    q = casadi.SX.sym("q", 2)
+    params = casadi.SX.sym("params", 2)
+    theta1 = q[0]
+    theta2 = q[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (3)
+    _t0 = theta1 + theta2
+    _t1 = casadi.cos(_t0)
+    _t2 = casadi.sin(_t0)
+
+    # Output terms: T_0_n (8 non-zero of 4x4)
+    _T_0_n = casadi.SX(4, 4)
+    _T_0_n[0, 0] = _t1
+    _T_0_n[0, 1] = -_t2
+    _T_0_n[0, 3] = _t1*a2 + a1*casadi.cos(theta1)
+    _T_0_n[1, 0] = _t2
+    _T_0_n[1, 1] = _t1
+    _T_0_n[1, 3] = _t2*a2 + a1*casadi.sin(theta1)
+    _T_0_n[2, 2] = 1.0
+    _T_0_n[3, 3] = 1.0
+    return casadi.Function(
+        "forward_parametric",
+        [q, params],
+        [_T_0_n],
+        ["q", "params"],
+        ["T_0_n"],
+    )
+
+
+def _build_jacobian_parametric() -> casadi.Function:
+    """Build the Function ``jacobian_parametric(q, params) -> J``.
+
+    Geometric Jacobian, rows [v; ω], base frame, reference point o_n (origin of the last frame). Parameters from ``params``.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        params: 2x1, parameter values (a1, a2) in the robot file's units.
+
+    Outputs:
+        J: 6x2, rows [v; ω], v in m/s and ω in rad/s per unit joint rate.
+    """
+    q = casadi.SX.sym("q", 2)
+    params = casadi.SX.sym("params", 2)
+    theta1 = q[0]
+    theta2 = q[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (3)
+    _t0 = theta1 + theta2
+    _t1 = a2*casadi.sin(_t0)
+    _t2 = a2*casadi.cos(_t0)
+
+    # Output terms: J (6 non-zero of 6x2)
+    _J = casadi.SX(6, 2)
+    _J[0, 0] = -_t1 - a1*casadi.sin(theta1)
+    _J[0, 1] = -_t1
+    _J[1, 0] = _t2 + a1*casadi.cos(theta1)
+    _J[1, 1] = _t2
+    _J[5, 0] = 1.0
+    _J[5, 1] = 1.0
+    return casadi.Function(
+        "jacobian_parametric",
+        [q, params],
+        [_J],
+        ["q", "params"],
+        ["J"],
+    )
+
+
+def _build_twist_parametric() -> casadi.Function:
+    """Build the Function ``twist_parametric(q, qd, params) -> xi``.
+
+    Twist ξ = J(q) q̇ of the last frame: [v; ω] in the base frame at o_n. Parameters from ``params``.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        params: 2x1, parameter values (a1, a2) in the robot file's units.
+
+    Outputs:
+        xi: 6x1, [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s.
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    params = casadi.SX.sym("params", 2)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (3)
+    _t0 = theta1 + theta2
+    _t1 = a2*casadi.sin(_t0)
+    _t2 = a2*casadi.cos(_t0)
+
+    # Output terms: xi (3 non-zero of 6x1)
+    _xi = casadi.SX(6, 1)
+    _xi[0] = _qd_theta1*(-_t1 - a1*casadi.sin(theta1)) - _qd_theta2*_t1
+    _xi[1] = _qd_theta1*(_t2 + a1*casadi.cos(theta1)) + _qd_theta2*_t2
+    _xi[5] = _qd_theta1 + _qd_theta2
+    return casadi.Function(
+        "twist_parametric",
+        [q, qd, params],
+        [_xi],
+        ["q", "qd", "params"],
+        ["xi"],
+    )
+
+
 transforms = _build_transforms()
 forward = _build_forward()
 jacobian = _build_jacobian()
 twist = _build_twist()
+transforms_parametric = _build_transforms_parametric()
+forward_parametric = _build_forward_parametric()
+jacobian_parametric = _build_jacobian_parametric()
+twist_parametric = _build_twist_parametric()

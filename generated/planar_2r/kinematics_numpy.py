@@ -10,6 +10,10 @@ m. Frames follow the DH table: frame 0 is the base, frame i sits at the end
 of row i; the Jacobian's rows are [v; omega] in the base frame, at the origin of the last
 frame (MATLAB's geometricJacobian orders them [omega; v]).
 
+The robot file's parameters ('a1', 'a2') are baked in with their values
+PARAMETER_DEFAULTS; ``<function>_parametric(..., params)`` takes other values instead
+(shape (P,) or (..., P) in PARAMETER_NAMES order and the file's units, broadcast with q).
+
 A single configuration (1-D input) is evaluated with Python floats and ``math``; a batch
 with NumPy, block by block, into a fresh array or into ``out``: a C-contiguous float64
 array of the result's shape (e.g. reused between calls), which is then returned.
@@ -26,6 +30,8 @@ DOF = 2
 JOINT_NAMES = ('theta1', 'theta2')
 JOINT_TYPES = ('revolute', 'revolute')
 LENGTH_UNIT = "m"
+PARAMETER_NAMES = ('a1', 'a2')
+PARAMETER_DEFAULTS = (1.0, 1.0)
 _FLOAT64 = numpy.dtype(numpy.float64)
 
 # Constant entries of transforms, zeros included: the start of every result.
@@ -67,16 +73,55 @@ _TWIST_CONSTANTS = numpy.array((
 )).reshape(6,)
 _TWIST_CONSTANTS.flags.writeable = False
 
+# Constant entries of transforms_parametric, zeros included: the start of every result.
+_TRANSFORMS_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 1.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 1.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+)).reshape(2, 4, 4)
+_TRANSFORMS_PARAMETRIC_CONSTANTS.flags.writeable = False
 
-def _joint_array(name: str, value: ArrayLike) -> numpy.ndarray:
-    """``value`` as a float64 array of shape (..., DOF), or a clear error."""
+# Constant entries of forward_parametric, zeros included: the start of every result.
+_FORWARD_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 1.0, 0.0,
+    0.0, 0.0, 0.0, 1.0,
+)).reshape(4, 4)
+_FORWARD_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of jacobian_parametric, zeros included: the start of every result.
+_JACOBIAN_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+    1.0, 1.0,
+)).reshape(6, 2)
+_JACOBIAN_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of twist_parametric, zeros included: the start of every result.
+_TWIST_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape(6,)
+_TWIST_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+
+def _input_array(name: str, value: ArrayLike, size: int) -> numpy.ndarray:
+    """``value`` as a float64 array of shape (..., size), or a clear error."""
     array = numpy.asarray(value)
     if array.dtype is not _FLOAT64:
         if array.dtype.kind not in "iuf":
             raise TypeError(f"{name} must be a real numeric array, got dtype {array.dtype}")
         array = array.astype(_FLOAT64)
-    if array.ndim == 0 or array.shape[-1] != DOF:
-        raise ValueError(f"{name} must have shape ({DOF},) or (..., {DOF}), got {array.shape}")
+    if array.ndim == 0 or array.shape[-1] != size:
+        raise ValueError(f"{name} must have shape ({size},) or (..., {size}), got {array.shape}")
     return array
 
 
@@ -97,10 +142,11 @@ def _output(out: numpy.ndarray | None, shape: tuple[int, ...]) -> numpy.ndarray:
 def _flatten(
     out: numpy.ndarray, batch: tuple[int, ...], *arguments: numpy.ndarray
 ) -> list[numpy.ndarray]:
-    """``out`` as (count, ...) and each argument broadcast to ``batch`` as (count, DOF)."""
+    """``out`` as (count, ...) and each argument broadcast to ``batch`` as (count, size)."""
     return [
         out.reshape(-1, *out.shape[len(batch):]),
-        *(numpy.broadcast_to(argument, (*batch, DOF)).reshape(-1, DOF) for argument in arguments),
+        *(numpy.broadcast_to(argument, (*batch, argument.shape[-1])).reshape(-1, argument.shape[-1])
+          for argument in arguments),
     ]
 
 
@@ -116,7 +162,7 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 2, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
-    q = _joint_array("q", q)
+    q = _input_array("q", q, 2)
     if out is None and q.ndim == 1:
         return _transforms_one(q.tolist())
     batch = q.shape[:-1]
@@ -159,7 +205,7 @@ def _transforms_one(q: list[float]) -> numpy.ndarray:
 
 
 def _transforms_block(T_0_i: numpy.ndarray, q: numpy.ndarray) -> None:
-    """Write transforms of configurations (n, 2) into T_0_i (n, 2, 4, 4)."""
+    """Write transforms of n configurations into T_0_i (n, 2, 4, 4)."""
     theta1 = q[:, 0]
     theta2 = q[:, 1]
 
@@ -198,7 +244,7 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
-    q = _joint_array("q", q)
+    q = _input_array("q", q, 2)
     if out is None and q.ndim == 1:
         return _forward_one(q.tolist())
     batch = q.shape[:-1]
@@ -233,7 +279,7 @@ def _forward_one(q: list[float]) -> numpy.ndarray:
 
 
 def _forward_block(T_0_n: numpy.ndarray, q: numpy.ndarray) -> None:
-    """Write forward of configurations (n, 2) into T_0_n (n, 4, 4)."""
+    """Write forward of n configurations into T_0_n (n, 4, 4)."""
     theta1 = q[:, 0]
     theta2 = q[:, 1]
 
@@ -264,7 +310,7 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 2): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
-    q = _joint_array("q", q)
+    q = _input_array("q", q, 2)
     if out is None and q.ndim == 1:
         return _jacobian_one(q.tolist())
     batch = q.shape[:-1]
@@ -297,7 +343,7 @@ def _jacobian_one(q: list[float]) -> numpy.ndarray:
 
 
 def _jacobian_block(J: numpy.ndarray, q: numpy.ndarray) -> None:
-    """Write jacobian of configurations (n, 2) into J (n, 6, 2)."""
+    """Write jacobian of n configurations into J (n, 6, 2)."""
     theta1 = q[:, 0]
     theta2 = q[:, 1]
 
@@ -327,8 +373,8 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
-    q = _joint_array("q", q)
-    qd = _joint_array("qd", qd)
+    q = _input_array("q", q, 2)
+    qd = _input_array("qd", qd, 2)
     if out is None and q.ndim == 1 and qd.ndim == 1:
         return _twist_one(q.tolist(), qd.tolist())
     batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
@@ -362,7 +408,7 @@ def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
 
 
 def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
-    """Write twist of configurations (n, 2) into xi (n, 6)."""
+    """Write twist of n configurations into xi (n, 6)."""
     theta1 = q[:, 0]
     theta2 = q[:, 1]
     _qd_theta1 = qd[:, 0]
@@ -377,4 +423,308 @@ def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None
     xi[...] = _TWIST_CONSTANTS
     xi[:, 0] = _qd_theta1*(-_t1 - numpy.sin(theta1)) - _qd_theta2*_t1
     xi[:, 1] = _qd_theta1*(_t2 + numpy.cos(theta1)) + _qd_theta2*_t2
+    xi[:, 5] = _qd_theta1 + _qd_theta2
+
+
+def transforms_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Every frame H_0^i, i = 1..N, in the base frame (tool applied to the last). Parameters from ``params``.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        params: shape (2,) or (..., 2), parameter values (a1, a2) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 2, 4, 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2, 4, 4): homogeneous transforms base ← frame i, lengths in m;
+        ``out`` itself when given.
+    """
+    q = _input_array("q", q, 2)
+    params = _input_array("params", params, 2)
+    if out is None and q.ndim == 1 and params.ndim == 1:
+        return _transforms_parametric_one(q.tolist(), params.tolist())
+    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (2, 4, 4))
+    flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _transforms_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
+    return out
+
+
+def _transforms_parametric_one(q: list[float], params: list[float]) -> numpy.ndarray:
+    """transforms_parametric of one configuration, in Python floats: shape (2, 4, 4)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (7)
+    _t0 = math.cos(theta1)
+    _t1 = math.sin(theta1)
+    _t2 = _t0*a1
+    _t3 = _t1*a1
+    _t4 = theta1 + theta2
+    _t5 = math.cos(_t4)
+    _t6 = math.sin(_t4)
+
+    # Output terms (12 variable of 2x4x4; the rest from _TRANSFORMS_PARAMETRIC_CONSTANTS)
+    T_0_i = _TRANSFORMS_PARAMETRIC_CONSTANTS.copy()
+    _T_0_i = T_0_i.data  # a memoryview: cheaper item assignment than NumPy's
+    _T_0_i[0, 0, 0] = _t0
+    _T_0_i[0, 0, 1] = -_t1
+    _T_0_i[0, 0, 3] = _t2
+    _T_0_i[0, 1, 0] = _t1
+    _T_0_i[0, 1, 1] = _t0
+    _T_0_i[0, 1, 3] = _t3
+    _T_0_i[1, 0, 0] = _t5
+    _T_0_i[1, 0, 1] = -_t6
+    _T_0_i[1, 0, 3] = _t2 + _t5*a2
+    _T_0_i[1, 1, 0] = _t6
+    _T_0_i[1, 1, 1] = _t5
+    _T_0_i[1, 1, 3] = _t3 + _t6*a2
+    return T_0_i
+
+
+def _transforms_parametric_block(T_0_i: numpy.ndarray, q: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write transforms_parametric of n configurations into T_0_i (n, 2, 4, 4)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (7)
+    _t0 = numpy.cos(theta1)
+    _t1 = numpy.sin(theta1)
+    _t2 = _t0*a1
+    _t3 = _t1*a1
+    _t4 = theta1 + theta2
+    _t5 = numpy.cos(_t4)
+    _t6 = numpy.sin(_t4)
+
+    # Output terms (12 variable of 2x4x4; the rest from _TRANSFORMS_PARAMETRIC_CONSTANTS)
+    T_0_i[...] = _TRANSFORMS_PARAMETRIC_CONSTANTS
+    T_0_i[:, 0, 0, 0] = _t0
+    T_0_i[:, 0, 0, 1] = -_t1
+    T_0_i[:, 0, 0, 3] = _t2
+    T_0_i[:, 0, 1, 0] = _t1
+    T_0_i[:, 0, 1, 1] = _t0
+    T_0_i[:, 0, 1, 3] = _t3
+    T_0_i[:, 1, 0, 0] = _t5
+    T_0_i[:, 1, 0, 1] = -_t6
+    T_0_i[:, 1, 0, 3] = _t2 + _t5*a2
+    T_0_i[:, 1, 1, 0] = _t6
+    T_0_i[:, 1, 1, 1] = _t5
+    T_0_i[:, 1, 1, 3] = _t3 + _t6*a2
+
+
+def forward_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Forward kinematics H_0^N: the last frame (the tool, if any) in the base frame. Parameters from ``params``.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        params: shape (2,) or (..., 2), parameter values (a1, a2) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 4, 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
+        ``out`` itself when given.
+    """
+    q = _input_array("q", q, 2)
+    params = _input_array("params", params, 2)
+    if out is None and q.ndim == 1 and params.ndim == 1:
+        return _forward_parametric_one(q.tolist(), params.tolist())
+    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (4, 4))
+    flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _forward_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
+    return out
+
+
+def _forward_parametric_one(q: list[float], params: list[float]) -> numpy.ndarray:
+    """forward_parametric of one configuration, in Python floats: shape (4, 4)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (3)
+    _t0 = theta1 + theta2
+    _t1 = math.cos(_t0)
+    _t2 = math.sin(_t0)
+
+    # Output terms (6 variable of 4x4; the rest from _FORWARD_PARAMETRIC_CONSTANTS)
+    T_0_n = _FORWARD_PARAMETRIC_CONSTANTS.copy()
+    _T_0_n = T_0_n.data  # a memoryview: cheaper item assignment than NumPy's
+    _T_0_n[0, 0] = _t1
+    _T_0_n[0, 1] = -_t2
+    _T_0_n[0, 3] = _t1*a2 + a1*math.cos(theta1)
+    _T_0_n[1, 0] = _t2
+    _T_0_n[1, 1] = _t1
+    _T_0_n[1, 3] = _t2*a2 + a1*math.sin(theta1)
+    return T_0_n
+
+
+def _forward_parametric_block(T_0_n: numpy.ndarray, q: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write forward_parametric of n configurations into T_0_n (n, 4, 4)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (3)
+    _t0 = theta1 + theta2
+    _t1 = numpy.cos(_t0)
+    _t2 = numpy.sin(_t0)
+
+    # Output terms (6 variable of 4x4; the rest from _FORWARD_PARAMETRIC_CONSTANTS)
+    T_0_n[...] = _FORWARD_PARAMETRIC_CONSTANTS
+    T_0_n[:, 0, 0] = _t1
+    T_0_n[:, 0, 1] = -_t2
+    T_0_n[:, 0, 3] = _t1*a2 + a1*numpy.cos(theta1)
+    T_0_n[:, 1, 0] = _t2
+    T_0_n[:, 1, 1] = _t1
+    T_0_n[:, 1, 3] = _t2*a2 + a1*numpy.sin(theta1)
+
+
+def jacobian_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Geometric Jacobian, rows [v; ω], base frame, reference point o_n (origin of the last frame). Parameters from ``params``.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        params: shape (2,) or (..., 2), parameter values (a1, a2) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 6, 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6, 2): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
+        ``out`` itself when given.
+    """
+    q = _input_array("q", q, 2)
+    params = _input_array("params", params, 2)
+    if out is None and q.ndim == 1 and params.ndim == 1:
+        return _jacobian_parametric_one(q.tolist(), params.tolist())
+    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (6, 2))
+    flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _jacobian_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
+    return out
+
+
+def _jacobian_parametric_one(q: list[float], params: list[float]) -> numpy.ndarray:
+    """jacobian_parametric of one configuration, in Python floats: shape (6, 2)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (3)
+    _t0 = theta1 + theta2
+    _t1 = a2*math.sin(_t0)
+    _t2 = a2*math.cos(_t0)
+
+    # Output terms (4 variable of 6x2; the rest from _JACOBIAN_PARAMETRIC_CONSTANTS)
+    J = _JACOBIAN_PARAMETRIC_CONSTANTS.copy()
+    _J = J.data  # a memoryview: cheaper item assignment than NumPy's
+    _J[0, 0] = -_t1 - a1*math.sin(theta1)
+    _J[0, 1] = -_t1
+    _J[1, 0] = _t2 + a1*math.cos(theta1)
+    _J[1, 1] = _t2
+    return J
+
+
+def _jacobian_parametric_block(J: numpy.ndarray, q: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write jacobian_parametric of n configurations into J (n, 6, 2)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (3)
+    _t0 = theta1 + theta2
+    _t1 = a2*numpy.sin(_t0)
+    _t2 = a2*numpy.cos(_t0)
+
+    # Output terms (4 variable of 6x2; the rest from _JACOBIAN_PARAMETRIC_CONSTANTS)
+    J[...] = _JACOBIAN_PARAMETRIC_CONSTANTS
+    J[:, 0, 0] = -_t1 - a1*numpy.sin(theta1)
+    J[:, 0, 1] = -_t1
+    J[:, 1, 0] = _t2 + a1*numpy.cos(theta1)
+    J[:, 1, 1] = _t2
+
+
+def twist_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Twist ξ = J(q) q̇ of the last frame: [v; ω] in the base frame at o_n. Parameters from ``params``.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        params: shape (2,) or (..., 2), parameter values (a1, a2) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 6) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
+        ``out`` itself when given.
+    """
+    q = _input_array("q", q, 2)
+    qd = _input_array("qd", qd, 2)
+    params = _input_array("params", params, 2)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and params.ndim == 1:
+        return _twist_parametric_one(q.tolist(), qd.tolist(), params.tolist())
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (6,))
+    flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _twist_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
+    return out
+
+
+def _twist_parametric_one(q: list[float], qd: list[float], params: list[float]) -> numpy.ndarray:
+    """twist_parametric of one configuration, in Python floats: shape (6,)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (3)
+    _t0 = theta1 + theta2
+    _t1 = a2*math.sin(_t0)
+    _t2 = a2*math.cos(_t0)
+
+    # Output terms (3 variable of 6; the rest from _TWIST_PARAMETRIC_CONSTANTS)
+    xi = _TWIST_PARAMETRIC_CONSTANTS.copy()
+    _xi = xi.data  # a memoryview: cheaper item assignment than NumPy's
+    _xi[0] = _qd_theta1*(-_t1 - a1*math.sin(theta1)) - _qd_theta2*_t1
+    _xi[1] = _qd_theta1*(_t2 + a1*math.cos(theta1)) + _qd_theta2*_t2
+    _xi[5] = _qd_theta1 + _qd_theta2
+    return xi
+
+
+def _twist_parametric_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write twist_parametric of n configurations into xi (n, 6)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (3)
+    _t0 = theta1 + theta2
+    _t1 = a2*numpy.sin(_t0)
+    _t2 = a2*numpy.cos(_t0)
+
+    # Output terms (3 variable of 6; the rest from _TWIST_PARAMETRIC_CONSTANTS)
+    xi[...] = _TWIST_PARAMETRIC_CONSTANTS
+    xi[:, 0] = _qd_theta1*(-_t1 - a1*numpy.sin(theta1)) - _qd_theta2*_t1
+    xi[:, 1] = _qd_theta1*(_t2 + a1*numpy.cos(theta1)) + _qd_theta2*_t2
     xi[:, 5] = _qd_theta1 + _qd_theta2

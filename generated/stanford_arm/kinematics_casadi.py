@@ -29,6 +29,8 @@ DOF = 6
 JOINT_NAMES = ('q1', 'q2', 'd3', 'q4', 'q5', 'q6')
 JOINT_TYPES = ('revolute', 'revolute', 'prismatic', 'revolute', 'revolute', 'revolute')
 LENGTH_UNIT = "m"
+PARAMETER_NAMES = ()
+PARAMETER_DEFAULTS = ()
 
 
 def _build_transforms() -> casadi.Function:

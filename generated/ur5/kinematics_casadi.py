@@ -29,6 +29,8 @@ DOF = 6
 JOINT_NAMES = ('shoulder_pan', 'shoulder_lift', 'elbow', 'wrist_1', 'wrist_2', 'wrist_3')
 JOINT_TYPES = ('revolute', 'revolute', 'revolute', 'revolute', 'revolute', 'revolute')
 LENGTH_UNIT = "m"
+PARAMETER_NAMES = ()
+PARAMETER_DEFAULTS = ()
 
 
 def _build_transforms() -> casadi.Function:
