@@ -125,7 +125,7 @@ def _routine_view(
             constants.append(printer.doprint(entry))
             continue
         constants.append("0.0")
-        scalar_assignments.append(f"_{output.name}[{index}] = {scalar.doprint(entry)}")
+        scalar_assignments.append(f"_{output.name}[{flat_index}] = {scalar.doprint(entry)}")
         block_assignments.append(f"{output.name}[:, {index}] = {printer.doprint(entry)}")
     row = output.shape[-1]
     names = [argument.name for argument in routine.arguments]
@@ -146,6 +146,10 @@ def _routine_view(
         "output_description": output.description,
         "batch_shape": batch,
         "one_dimensional": " and ".join(f"{n}.ndim == 1" for n in names),
+        "exact_single": " and ".join(
+            f"type({argument.name}) is numpy.ndarray and {argument.name}.dtype is _FLOAT64 "
+            f"and {argument.name}.shape == ({len(argument.symbols)},)"
+            for argument in routine.arguments),
         "scalar_arguments": ", ".join(f"{n}.tolist()" for n in names),
         "scalar_unpack": [f"{symbol} = {name}[{position}]" for symbol, name, position in inputs],
         "scalar_intermediates": [

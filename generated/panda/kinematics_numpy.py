@@ -143,6 +143,8 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 8, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,):
+        return _transforms_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 7)
     if out is None and q.ndim == 1:
         return _transforms_one(q.tolist())
@@ -255,91 +257,91 @@ def _transforms_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (84 variable of 8x4x4; the rest from _TRANSFORMS_CONSTANTS)
     T_0_i = _TRANSFORMS_CONSTANTS.copy()
-    _T_0_i = T_0_i.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_i[0, 0, 0] = _t0
-    _T_0_i[0, 0, 1] = _t2
-    _T_0_i[0, 1, 0] = _t1
-    _T_0_i[0, 1, 1] = _t0
-    _T_0_i[1, 0, 0] = _t4
-    _T_0_i[1, 0, 1] = -_t6
-    _T_0_i[1, 0, 2] = _t2
-    _T_0_i[1, 1, 0] = _t7
-    _T_0_i[1, 1, 1] = -_t8
-    _T_0_i[1, 1, 2] = _t0
-    _T_0_i[1, 2, 0] = -_t5
-    _T_0_i[1, 2, 1] = -_t3
-    _T_0_i[2, 0, 0] = _t12
-    _T_0_i[2, 0, 1] = -_t13
-    _T_0_i[2, 0, 2] = _t6
-    _T_0_i[2, 0, 3] = _t14
-    _T_0_i[2, 1, 0] = _t17
-    _T_0_i[2, 1, 1] = -_t18
-    _T_0_i[2, 1, 2] = _t8
-    _T_0_i[2, 1, 3] = _t19
-    _T_0_i[2, 2, 0] = -_t20
-    _T_0_i[2, 2, 1] = _t21
-    _T_0_i[2, 2, 2] = _t3
-    _T_0_i[2, 2, 3] = _t22
-    _T_0_i[3, 0, 0] = _t27
-    _T_0_i[3, 0, 1] = _t29
-    _T_0_i[3, 0, 2] = _t13
-    _T_0_i[3, 0, 3] = _t31
-    _T_0_i[3, 1, 0] = _t34
-    _T_0_i[3, 1, 1] = _t36
-    _T_0_i[3, 1, 2] = _t18
-    _T_0_i[3, 1, 3] = _t37
-    _T_0_i[3, 2, 0] = _t39
-    _T_0_i[3, 2, 1] = _t42
-    _T_0_i[3, 2, 2] = -_t21
-    _T_0_i[3, 2, 3] = _t43
-    _T_0_i[4, 0, 0] = _t46
-    _T_0_i[4, 0, 1] = -_t47
-    _T_0_i[4, 0, 2] = _t29
-    _T_0_i[4, 0, 3] = _t51
-    _T_0_i[4, 1, 0] = _t52
-    _T_0_i[4, 1, 1] = -_t53
-    _T_0_i[4, 1, 2] = _t36
-    _T_0_i[4, 1, 3] = _t54
-    _T_0_i[4, 2, 0] = _t55
-    _T_0_i[4, 2, 1] = -_t56
-    _T_0_i[4, 2, 2] = _t42
-    _T_0_i[4, 2, 3] = _t57
-    _T_0_i[5, 0, 0] = _t62
-    _T_0_i[5, 0, 1] = -_t64
-    _T_0_i[5, 0, 2] = _t47
-    _T_0_i[5, 0, 3] = _t51
-    _T_0_i[5, 1, 0] = _t67
-    _T_0_i[5, 1, 1] = -_t69
-    _T_0_i[5, 1, 2] = _t53
-    _T_0_i[5, 1, 3] = _t54
-    _T_0_i[5, 2, 0] = _t72
-    _T_0_i[5, 2, 1] = -_t74
-    _T_0_i[5, 2, 2] = _t56
-    _T_0_i[5, 2, 3] = _t57
-    _T_0_i[6, 0, 0] = _t77
-    _T_0_i[6, 0, 1] = _t78
-    _T_0_i[6, 0, 2] = _t64
-    _T_0_i[6, 0, 3] = _t79
-    _T_0_i[6, 1, 0] = _t80
-    _T_0_i[6, 1, 1] = _t81
-    _T_0_i[6, 1, 2] = _t69
-    _T_0_i[6, 1, 3] = _t82
-    _T_0_i[6, 2, 0] = _t83
-    _T_0_i[6, 2, 1] = _t84
-    _T_0_i[6, 2, 2] = _t74
-    _T_0_i[6, 2, 3] = _t85
-    _T_0_i[7, 0, 0] = _t77
-    _T_0_i[7, 0, 1] = _t78
-    _T_0_i[7, 0, 2] = _t64
-    _T_0_i[7, 0, 3] = -0.107*_t29*_t60 + 0.107*_t63 + _t79
-    _T_0_i[7, 1, 0] = _t80
-    _T_0_i[7, 1, 1] = _t81
-    _T_0_i[7, 1, 2] = _t69
-    _T_0_i[7, 1, 3] = -0.107*_t36*_t60 + 0.107*_t68 + _t82
-    _T_0_i[7, 2, 0] = _t83
-    _T_0_i[7, 2, 1] = _t84
-    _T_0_i[7, 2, 2] = _t74
-    _T_0_i[7, 2, 3] = -0.107*_t42*_t60 + 0.107*_t73 + _t85
+    _T_0_i = T_0_i.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_i[0] = _t0
+    _T_0_i[1] = _t2
+    _T_0_i[4] = _t1
+    _T_0_i[5] = _t0
+    _T_0_i[16] = _t4
+    _T_0_i[17] = -_t6
+    _T_0_i[18] = _t2
+    _T_0_i[20] = _t7
+    _T_0_i[21] = -_t8
+    _T_0_i[22] = _t0
+    _T_0_i[24] = -_t5
+    _T_0_i[25] = -_t3
+    _T_0_i[32] = _t12
+    _T_0_i[33] = -_t13
+    _T_0_i[34] = _t6
+    _T_0_i[35] = _t14
+    _T_0_i[36] = _t17
+    _T_0_i[37] = -_t18
+    _T_0_i[38] = _t8
+    _T_0_i[39] = _t19
+    _T_0_i[40] = -_t20
+    _T_0_i[41] = _t21
+    _T_0_i[42] = _t3
+    _T_0_i[43] = _t22
+    _T_0_i[48] = _t27
+    _T_0_i[49] = _t29
+    _T_0_i[50] = _t13
+    _T_0_i[51] = _t31
+    _T_0_i[52] = _t34
+    _T_0_i[53] = _t36
+    _T_0_i[54] = _t18
+    _T_0_i[55] = _t37
+    _T_0_i[56] = _t39
+    _T_0_i[57] = _t42
+    _T_0_i[58] = -_t21
+    _T_0_i[59] = _t43
+    _T_0_i[64] = _t46
+    _T_0_i[65] = -_t47
+    _T_0_i[66] = _t29
+    _T_0_i[67] = _t51
+    _T_0_i[68] = _t52
+    _T_0_i[69] = -_t53
+    _T_0_i[70] = _t36
+    _T_0_i[71] = _t54
+    _T_0_i[72] = _t55
+    _T_0_i[73] = -_t56
+    _T_0_i[74] = _t42
+    _T_0_i[75] = _t57
+    _T_0_i[80] = _t62
+    _T_0_i[81] = -_t64
+    _T_0_i[82] = _t47
+    _T_0_i[83] = _t51
+    _T_0_i[84] = _t67
+    _T_0_i[85] = -_t69
+    _T_0_i[86] = _t53
+    _T_0_i[87] = _t54
+    _T_0_i[88] = _t72
+    _T_0_i[89] = -_t74
+    _T_0_i[90] = _t56
+    _T_0_i[91] = _t57
+    _T_0_i[96] = _t77
+    _T_0_i[97] = _t78
+    _T_0_i[98] = _t64
+    _T_0_i[99] = _t79
+    _T_0_i[100] = _t80
+    _T_0_i[101] = _t81
+    _T_0_i[102] = _t69
+    _T_0_i[103] = _t82
+    _T_0_i[104] = _t83
+    _T_0_i[105] = _t84
+    _T_0_i[106] = _t74
+    _T_0_i[107] = _t85
+    _T_0_i[112] = _t77
+    _T_0_i[113] = _t78
+    _T_0_i[114] = _t64
+    _T_0_i[115] = -0.107*_t29*_t60 + 0.107*_t63 + _t79
+    _T_0_i[116] = _t80
+    _T_0_i[117] = _t81
+    _T_0_i[118] = _t69
+    _T_0_i[119] = -0.107*_t36*_t60 + 0.107*_t68 + _t82
+    _T_0_i[120] = _t83
+    _T_0_i[121] = _t84
+    _T_0_i[122] = _t74
+    _T_0_i[123] = -0.107*_t42*_t60 + 0.107*_t73 + _t85
     return T_0_i
 
 
@@ -541,6 +543,8 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,):
+        return _forward_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 7)
     if out is None and q.ndim == 1:
         return _forward_one(q.tolist())
@@ -630,19 +634,19 @@ def _forward_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
     T_0_n = _FORWARD_CONSTANTS.copy()
-    _T_0_n = T_0_n.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_n[0, 0] = _t0*_t20 + _t21*_t29
-    _T_0_n[0, 1] = -_t0*_t29 + _t20*_t21
-    _T_0_n[0, 2] = -_t30 + _t31
-    _T_0_n[0, 3] = 0.384*_t13*_t15 + 0.316*_t13 - 0.0825*_t14 - 0.0825*_t16 - 0.0825*_t18 - 0.384*_t23 + 0.088*_t25 + 0.088*_t28 - 0.107*_t30 + 0.107*_t31 + 0.0825*_t32*_t5
-    _T_0_n[1, 0] = _t0*_t40 + _t21*_t46
-    _T_0_n[1, 1] = -_t0*_t46 + _t21*_t40
-    _T_0_n[1, 2] = -_t47 + _t48
-    _T_0_n[1, 3] = 0.384*_t15*_t34 + 0.316*_t34 - 0.0825*_t35 + 0.0825*_t36 - 0.0825*_t38 - 0.384*_t41 + 0.088*_t43 + 0.088*_t45 - 0.107*_t47 + 0.107*_t48 + 0.0825*_t8
-    _T_0_n[2, 0] = _t0*_t53 + _t21*_t60
-    _T_0_n[2, 1] = -_t0*_t60 + _t21*_t53
-    _T_0_n[2, 2] = -_t61 + _t62
-    _T_0_n[2, 3] = -0.0825*_t11*_t5 + 0.316*_t5 - 0.0825*_t50 + 0.0825*_t51 + 0.384*_t54 + 0.384*_t55 + 0.088*_t57 + 0.088*_t59 - 0.107*_t61 + 0.107*_t62 + 0.333
+    _T_0_n = T_0_n.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_n[0] = _t0*_t20 + _t21*_t29
+    _T_0_n[1] = -_t0*_t29 + _t20*_t21
+    _T_0_n[2] = -_t30 + _t31
+    _T_0_n[3] = 0.384*_t13*_t15 + 0.316*_t13 - 0.0825*_t14 - 0.0825*_t16 - 0.0825*_t18 - 0.384*_t23 + 0.088*_t25 + 0.088*_t28 - 0.107*_t30 + 0.107*_t31 + 0.0825*_t32*_t5
+    _T_0_n[4] = _t0*_t40 + _t21*_t46
+    _T_0_n[5] = -_t0*_t46 + _t21*_t40
+    _T_0_n[6] = -_t47 + _t48
+    _T_0_n[7] = 0.384*_t15*_t34 + 0.316*_t34 - 0.0825*_t35 + 0.0825*_t36 - 0.0825*_t38 - 0.384*_t41 + 0.088*_t43 + 0.088*_t45 - 0.107*_t47 + 0.107*_t48 + 0.0825*_t8
+    _T_0_n[8] = _t0*_t53 + _t21*_t60
+    _T_0_n[9] = -_t0*_t60 + _t21*_t53
+    _T_0_n[10] = -_t61 + _t62
+    _T_0_n[11] = -0.0825*_t11*_t5 + 0.316*_t5 - 0.0825*_t50 + 0.0825*_t51 + 0.384*_t54 + 0.384*_t55 + 0.088*_t57 + 0.088*_t59 - 0.107*_t61 + 0.107*_t62 + 0.333
     return T_0_n
 
 
@@ -749,6 +753,8 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 7): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,):
+        return _jacobian_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 7)
     if out is None and q.ndim == 1:
         return _jacobian_one(q.tolist())
@@ -846,41 +852,41 @@ def _jacobian_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (34 variable of 6x7; the rest from _JACOBIAN_CONSTANTS)
     J = _JACOBIAN_CONSTANTS.copy()
-    _J = J.data  # a memoryview: cheaper item assignment than NumPy's
-    _J[0, 0] = -_t33
-    _J[0, 1] = _t4*_t47
-    _J[0, 2] = _t2*_t46 - _t32*_t6
-    _J[0, 3] = _t24*_t45 + _t31*_t40
-    _J[0, 4] = _t16*_t44 - _t30*_t38
-    _J[0, 5] = -_t30*_t50 + _t44*_t48
-    _J[1, 0] = _t65
-    _J[1, 1] = _t0*_t47
-    _J[1, 2] = -_t46*_t51 + _t6*_t64
-    _J[1, 3] = -_t40*_t63 - _t45*_t58
-    _J[1, 4] = _t38*_t62 - _t44*_t56
-    _J[1, 5] = -_t44*_t66 + _t50*_t62
-    _J[2, 1] = -_t0*_t33 - _t4*_t65
-    _J[2, 2] = -_t10*_t67 - _t18*_t68 + 0.107*_t19*_t68 + _t29*_t69 + _t29*_t71 + _t67 - 0.384*_t68 + _t69*_t70 + _t70*_t71
-    _J[2, 3] = -_t24*_t63 + _t31*_t58
-    _J[2, 4] = -_t16*_t62 + _t30*_t56
-    _J[2, 5] = _t30*_t66 - _t48*_t62
-    _J[3, 1] = -_t0
-    _J[3, 2] = _t51
-    _J[3, 3] = _t58
-    _J[3, 4] = _t56
-    _J[3, 5] = _t66
-    _J[3, 6] = -_t57 + _t61
-    _J[4, 1] = _t4
-    _J[4, 2] = _t2
-    _J[4, 3] = _t24
-    _J[4, 4] = _t16
-    _J[4, 5] = _t48
-    _J[4, 6] = -_t20 + _t28
-    _J[5, 2] = _t6
-    _J[5, 3] = -_t40
-    _J[5, 4] = _t38
-    _J[5, 5] = _t50
-    _J[5, 6] = -_t39 + _t43
+    _J = J.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _J[0] = -_t33
+    _J[1] = _t4*_t47
+    _J[2] = _t2*_t46 - _t32*_t6
+    _J[3] = _t24*_t45 + _t31*_t40
+    _J[4] = _t16*_t44 - _t30*_t38
+    _J[5] = -_t30*_t50 + _t44*_t48
+    _J[7] = _t65
+    _J[8] = _t0*_t47
+    _J[9] = -_t46*_t51 + _t6*_t64
+    _J[10] = -_t40*_t63 - _t45*_t58
+    _J[11] = _t38*_t62 - _t44*_t56
+    _J[12] = -_t44*_t66 + _t50*_t62
+    _J[15] = -_t0*_t33 - _t4*_t65
+    _J[16] = -_t10*_t67 - _t18*_t68 + 0.107*_t19*_t68 + _t29*_t69 + _t29*_t71 + _t67 - 0.384*_t68 + _t69*_t70 + _t70*_t71
+    _J[17] = -_t24*_t63 + _t31*_t58
+    _J[18] = -_t16*_t62 + _t30*_t56
+    _J[19] = _t30*_t66 - _t48*_t62
+    _J[22] = -_t0
+    _J[23] = _t51
+    _J[24] = _t58
+    _J[25] = _t56
+    _J[26] = _t66
+    _J[27] = -_t57 + _t61
+    _J[29] = _t4
+    _J[30] = _t2
+    _J[31] = _t24
+    _J[32] = _t16
+    _J[33] = _t48
+    _J[34] = -_t20 + _t28
+    _J[37] = _t6
+    _J[38] = -_t40
+    _J[39] = _t38
+    _J[40] = _t50
+    _J[41] = -_t39 + _t43
     return J
 
 
@@ -1018,6 +1024,8 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (7,):
+        return _twist_one(q.tolist(), qd.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 7)
     qd = _input_array("qd", qd, 7)
     if out is None and q.ndim == 1 and qd.ndim == 1:
@@ -1125,7 +1133,7 @@ def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
 
     # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
     xi = _TWIST_CONSTANTS.copy()
-    _xi = xi.data  # a memoryview: cheaper item assignment than NumPy's
+    _xi = xi.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
     _xi[0] = -_qd_q1*_t48 + _qd_q3*(-_t0*_t47 + _t24*_t29) + _qd_q4*(_t16*_t46 + _t23*_t41) + _qd_q5*(_t22*_t37 - _t45*_t9) + _qd_q6*(_t22*_t49 - _t45*_t51) + _t25*_t27
     _xi[1] = _qd_q1*_t67 + _qd_q3*(_t0*_t66 - _t24*_t53) + _qd_q4*(-_t16*_t65 - _t23*_t60) + _qd_q5*(-_t22*_t58 + _t64*_t9) + _qd_q6*(-_t22*_t68 + _t51*_t64) + _t25*_t52
     _xi[2] = _qd_q2*(-_t26*_t67 - _t28*_t48) + _qd_q3*(-_t11*_t70 + 0.107*_t12*_t70 + _t21*_t71 + _t21*_t73 - _t4*_t69 + _t69 - 0.384*_t70 + _t71*_t72 + _t72*_t73) + _qd_q4*(-_t41*_t65 + _t46*_t60) + _qd_q5*(-_t37*_t64 + _t45*_t58) + _qd_q6*(_t45*_t68 - _t49*_t64)

@@ -162,6 +162,8 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 2, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,):
+        return _transforms_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 2)
     if out is None and q.ndim == 1:
         return _transforms_one(q.tolist())
@@ -188,19 +190,19 @@ def _transforms_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (12 variable of 2x4x4; the rest from _TRANSFORMS_CONSTANTS)
     T_0_i = _TRANSFORMS_CONSTANTS.copy()
-    _T_0_i = T_0_i.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_i[0, 0, 0] = _t0
-    _T_0_i[0, 0, 1] = -_t1
-    _T_0_i[0, 0, 3] = _t0
-    _T_0_i[0, 1, 0] = _t1
-    _T_0_i[0, 1, 1] = _t0
-    _T_0_i[0, 1, 3] = _t1
-    _T_0_i[1, 0, 0] = _t3
-    _T_0_i[1, 0, 1] = -_t4
-    _T_0_i[1, 0, 3] = _t0 + _t3
-    _T_0_i[1, 1, 0] = _t4
-    _T_0_i[1, 1, 1] = _t3
-    _T_0_i[1, 1, 3] = _t1 + _t4
+    _T_0_i = T_0_i.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_i[0] = _t0
+    _T_0_i[1] = -_t1
+    _T_0_i[3] = _t0
+    _T_0_i[4] = _t1
+    _T_0_i[5] = _t0
+    _T_0_i[7] = _t1
+    _T_0_i[16] = _t3
+    _T_0_i[17] = -_t4
+    _T_0_i[19] = _t0 + _t3
+    _T_0_i[20] = _t4
+    _T_0_i[21] = _t3
+    _T_0_i[23] = _t1 + _t4
     return T_0_i
 
 
@@ -244,6 +246,8 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,):
+        return _forward_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 2)
     if out is None and q.ndim == 1:
         return _forward_one(q.tolist())
@@ -268,13 +272,13 @@ def _forward_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (6 variable of 4x4; the rest from _FORWARD_CONSTANTS)
     T_0_n = _FORWARD_CONSTANTS.copy()
-    _T_0_n = T_0_n.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_n[0, 0] = _t1
-    _T_0_n[0, 1] = -_t2
-    _T_0_n[0, 3] = _t1 + math.cos(theta1)
-    _T_0_n[1, 0] = _t2
-    _T_0_n[1, 1] = _t1
-    _T_0_n[1, 3] = _t2 + math.sin(theta1)
+    _T_0_n = T_0_n.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_n[0] = _t1
+    _T_0_n[1] = -_t2
+    _T_0_n[3] = _t1 + math.cos(theta1)
+    _T_0_n[4] = _t2
+    _T_0_n[5] = _t1
+    _T_0_n[7] = _t2 + math.sin(theta1)
     return T_0_n
 
 
@@ -310,6 +314,8 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 2): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,):
+        return _jacobian_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 2)
     if out is None and q.ndim == 1:
         return _jacobian_one(q.tolist())
@@ -334,11 +340,11 @@ def _jacobian_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (4 variable of 6x2; the rest from _JACOBIAN_CONSTANTS)
     J = _JACOBIAN_CONSTANTS.copy()
-    _J = J.data  # a memoryview: cheaper item assignment than NumPy's
-    _J[0, 0] = -_t1 - math.sin(theta1)
-    _J[0, 1] = -_t1
-    _J[1, 0] = _t2 + math.cos(theta1)
-    _J[1, 1] = _t2
+    _J = J.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _J[0] = -_t1 - math.sin(theta1)
+    _J[1] = -_t1
+    _J[2] = _t2 + math.cos(theta1)
+    _J[3] = _t2
     return J
 
 
@@ -373,6 +379,8 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,):
+        return _twist_one(q.tolist(), qd.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 2)
     qd = _input_array("qd", qd, 2)
     if out is None and q.ndim == 1 and qd.ndim == 1:
@@ -400,7 +408,7 @@ def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
 
     # Output terms (3 variable of 6; the rest from _TWIST_CONSTANTS)
     xi = _TWIST_CONSTANTS.copy()
-    _xi = xi.data  # a memoryview: cheaper item assignment than NumPy's
+    _xi = xi.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
     _xi[0] = _qd_theta1*(-_t1 - math.sin(theta1)) - _qd_theta2*_t1
     _xi[1] = _qd_theta1*(_t2 + math.cos(theta1)) + _qd_theta2*_t2
     _xi[5] = _qd_theta1 + _qd_theta2
@@ -439,6 +447,8 @@ def transforms_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | 
         Array of shape (..., 2, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (2,):
+        return _transforms_parametric_one(q.tolist(), params.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 2)
     params = _input_array("params", params, 2)
     if out is None and q.ndim == 1 and params.ndim == 1:
@@ -470,19 +480,19 @@ def _transforms_parametric_one(q: list[float], params: list[float]) -> numpy.nda
 
     # Output terms (12 variable of 2x4x4; the rest from _TRANSFORMS_PARAMETRIC_CONSTANTS)
     T_0_i = _TRANSFORMS_PARAMETRIC_CONSTANTS.copy()
-    _T_0_i = T_0_i.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_i[0, 0, 0] = _t0
-    _T_0_i[0, 0, 1] = -_t1
-    _T_0_i[0, 0, 3] = _t2
-    _T_0_i[0, 1, 0] = _t1
-    _T_0_i[0, 1, 1] = _t0
-    _T_0_i[0, 1, 3] = _t3
-    _T_0_i[1, 0, 0] = _t5
-    _T_0_i[1, 0, 1] = -_t6
-    _T_0_i[1, 0, 3] = _t2 + _t5*a2
-    _T_0_i[1, 1, 0] = _t6
-    _T_0_i[1, 1, 1] = _t5
-    _T_0_i[1, 1, 3] = _t3 + _t6*a2
+    _T_0_i = T_0_i.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_i[0] = _t0
+    _T_0_i[1] = -_t1
+    _T_0_i[3] = _t2
+    _T_0_i[4] = _t1
+    _T_0_i[5] = _t0
+    _T_0_i[7] = _t3
+    _T_0_i[16] = _t5
+    _T_0_i[17] = -_t6
+    _T_0_i[19] = _t2 + _t5*a2
+    _T_0_i[20] = _t6
+    _T_0_i[21] = _t5
+    _T_0_i[23] = _t3 + _t6*a2
     return T_0_i
 
 
@@ -531,6 +541,8 @@ def forward_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | Non
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (2,):
+        return _forward_parametric_one(q.tolist(), params.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 2)
     params = _input_array("params", params, 2)
     if out is None and q.ndim == 1 and params.ndim == 1:
@@ -558,13 +570,13 @@ def _forward_parametric_one(q: list[float], params: list[float]) -> numpy.ndarra
 
     # Output terms (6 variable of 4x4; the rest from _FORWARD_PARAMETRIC_CONSTANTS)
     T_0_n = _FORWARD_PARAMETRIC_CONSTANTS.copy()
-    _T_0_n = T_0_n.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_n[0, 0] = _t1
-    _T_0_n[0, 1] = -_t2
-    _T_0_n[0, 3] = _t1*a2 + a1*math.cos(theta1)
-    _T_0_n[1, 0] = _t2
-    _T_0_n[1, 1] = _t1
-    _T_0_n[1, 3] = _t2*a2 + a1*math.sin(theta1)
+    _T_0_n = T_0_n.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_n[0] = _t1
+    _T_0_n[1] = -_t2
+    _T_0_n[3] = _t1*a2 + a1*math.cos(theta1)
+    _T_0_n[4] = _t2
+    _T_0_n[5] = _t1
+    _T_0_n[7] = _t2*a2 + a1*math.sin(theta1)
     return T_0_n
 
 
@@ -603,6 +615,8 @@ def jacobian_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | No
         Array of shape (..., 6, 2): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (2,):
+        return _jacobian_parametric_one(q.tolist(), params.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 2)
     params = _input_array("params", params, 2)
     if out is None and q.ndim == 1 and params.ndim == 1:
@@ -630,11 +644,11 @@ def _jacobian_parametric_one(q: list[float], params: list[float]) -> numpy.ndarr
 
     # Output terms (4 variable of 6x2; the rest from _JACOBIAN_PARAMETRIC_CONSTANTS)
     J = _JACOBIAN_PARAMETRIC_CONSTANTS.copy()
-    _J = J.data  # a memoryview: cheaper item assignment than NumPy's
-    _J[0, 0] = -_t1 - a1*math.sin(theta1)
-    _J[0, 1] = -_t1
-    _J[1, 0] = _t2 + a1*math.cos(theta1)
-    _J[1, 1] = _t2
+    _J = J.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _J[0] = -_t1 - a1*math.sin(theta1)
+    _J[1] = -_t1
+    _J[2] = _t2 + a1*math.cos(theta1)
+    _J[3] = _t2
     return J
 
 
@@ -672,6 +686,8 @@ def twist_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (2,):
+        return _twist_parametric_one(q.tolist(), qd.tolist(), params.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 2)
     qd = _input_array("qd", qd, 2)
     params = _input_array("params", params, 2)
@@ -702,7 +718,7 @@ def _twist_parametric_one(q: list[float], qd: list[float], params: list[float]) 
 
     # Output terms (3 variable of 6; the rest from _TWIST_PARAMETRIC_CONSTANTS)
     xi = _TWIST_PARAMETRIC_CONSTANTS.copy()
-    _xi = xi.data  # a memoryview: cheaper item assignment than NumPy's
+    _xi = xi.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
     _xi[0] = _qd_theta1*(-_t1 - a1*math.sin(theta1)) - _qd_theta2*_t1
     _xi[1] = _qd_theta1*(_t2 + a1*math.cos(theta1)) + _qd_theta2*_t2
     _xi[5] = _qd_theta1 + _qd_theta2

@@ -178,6 +178,8 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,):
+        return _transforms_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
         return _transforms_one(q.tolist())
@@ -214,33 +216,33 @@ def _transforms_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (26 variable of 4x4x4; the rest from _TRANSFORMS_CONSTANTS)
     T_0_i = _TRANSFORMS_CONSTANTS.copy()
-    _T_0_i = T_0_i.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_i[0, 0, 0] = _t0
-    _T_0_i[0, 0, 1] = -_t1
-    _T_0_i[0, 0, 3] = _t2
-    _T_0_i[0, 1, 0] = _t1
-    _T_0_i[0, 1, 1] = _t0
-    _T_0_i[0, 1, 3] = _t3
-    _T_0_i[1, 0, 0] = _t5
-    _T_0_i[1, 0, 1] = _t6
-    _T_0_i[1, 0, 3] = _t7
-    _T_0_i[1, 1, 0] = _t6
-    _T_0_i[1, 1, 1] = _t8
-    _T_0_i[1, 1, 3] = _t9
-    _T_0_i[2, 0, 0] = _t5
-    _T_0_i[2, 0, 1] = _t6
-    _T_0_i[2, 0, 3] = _t7
-    _T_0_i[2, 1, 0] = _t6
-    _T_0_i[2, 1, 1] = _t8
-    _T_0_i[2, 1, 3] = _t9
-    _T_0_i[2, 2, 3] = -d3
-    _T_0_i[3, 0, 0] = _t11
-    _T_0_i[3, 0, 1] = _t12
-    _T_0_i[3, 0, 3] = _t7
-    _T_0_i[3, 1, 0] = _t12
-    _T_0_i[3, 1, 1] = -_t11
-    _T_0_i[3, 1, 3] = _t9
-    _T_0_i[3, 2, 3] = -d3 - 0.1
+    _T_0_i = T_0_i.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_i[0] = _t0
+    _T_0_i[1] = -_t1
+    _T_0_i[3] = _t2
+    _T_0_i[4] = _t1
+    _T_0_i[5] = _t0
+    _T_0_i[7] = _t3
+    _T_0_i[16] = _t5
+    _T_0_i[17] = _t6
+    _T_0_i[19] = _t7
+    _T_0_i[20] = _t6
+    _T_0_i[21] = _t8
+    _T_0_i[23] = _t9
+    _T_0_i[32] = _t5
+    _T_0_i[33] = _t6
+    _T_0_i[35] = _t7
+    _T_0_i[36] = _t6
+    _T_0_i[37] = _t8
+    _T_0_i[39] = _t9
+    _T_0_i[43] = -d3
+    _T_0_i[48] = _t11
+    _T_0_i[49] = _t12
+    _T_0_i[51] = _t7
+    _T_0_i[52] = _t12
+    _T_0_i[53] = -_t11
+    _T_0_i[55] = _t9
+    _T_0_i[59] = -d3 - 0.1
     return T_0_i
 
 
@@ -308,6 +310,8 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,):
+        return _forward_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
         return _forward_one(q.tolist())
@@ -335,14 +339,14 @@ def _forward_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (7 variable of 4x4; the rest from _FORWARD_CONSTANTS)
     T_0_n = _FORWARD_CONSTANTS.copy()
-    _T_0_n = T_0_n.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_n[0, 0] = _t2
-    _T_0_n[0, 1] = _t3
-    _T_0_n[0, 3] = 0.3*math.cos(_t0) + 0.4*math.cos(theta1)
-    _T_0_n[1, 0] = _t3
-    _T_0_n[1, 1] = -_t2
-    _T_0_n[1, 3] = 0.3*math.sin(_t0) + 0.4*math.sin(theta1)
-    _T_0_n[2, 3] = -d3 - 0.1
+    _T_0_n = T_0_n.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_n[0] = _t2
+    _T_0_n[1] = _t3
+    _T_0_n[3] = 0.3*math.cos(_t0) + 0.4*math.cos(theta1)
+    _T_0_n[4] = _t3
+    _T_0_n[5] = -_t2
+    _T_0_n[7] = 0.3*math.sin(_t0) + 0.4*math.sin(theta1)
+    _T_0_n[11] = -d3 - 0.1
     return T_0_n
 
 
@@ -382,6 +386,8 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 4): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,):
+        return _jacobian_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
         return _jacobian_one(q.tolist())
@@ -406,11 +412,11 @@ def _jacobian_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (4 variable of 6x4; the rest from _JACOBIAN_CONSTANTS)
     J = _JACOBIAN_CONSTANTS.copy()
-    _J = J.data  # a memoryview: cheaper item assignment than NumPy's
-    _J[0, 0] = -_t1 - 0.4*math.sin(theta1)
-    _J[0, 1] = -_t1
-    _J[1, 0] = _t2 + 0.4*math.cos(theta1)
-    _J[1, 1] = _t2
+    _J = J.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _J[0] = -_t1 - 0.4*math.sin(theta1)
+    _J[1] = -_t1
+    _J[4] = _t2 + 0.4*math.cos(theta1)
+    _J[5] = _t2
     return J
 
 
@@ -445,6 +451,8 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,):
+        return _twist_one(q.tolist(), qd.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 4)
     qd = _input_array("qd", qd, 4)
     if out is None and q.ndim == 1 and qd.ndim == 1:
@@ -474,7 +482,7 @@ def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
 
     # Output terms (4 variable of 6; the rest from _TWIST_CONSTANTS)
     xi = _TWIST_CONSTANTS.copy()
-    _xi = xi.data  # a memoryview: cheaper item assignment than NumPy's
+    _xi = xi.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
     _xi[0] = _qd_theta1*(-_t1 - 0.4*math.sin(theta1)) - _qd_theta2*_t1
     _xi[1] = _qd_theta1*(_t2 + 0.4*math.cos(theta1)) + _qd_theta2*_t2
     _xi[2] = -_qd_d3
@@ -517,6 +525,8 @@ def transforms_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | 
         Array of shape (..., 4, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,):
+        return _transforms_parametric_one(q.tolist(), params.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 4)
     params = _input_array("params", params, 3)
     if out is None and q.ndim == 1 and params.ndim == 1:
@@ -557,33 +567,33 @@ def _transforms_parametric_one(q: list[float], params: list[float]) -> numpy.nda
 
     # Output terms (26 variable of 4x4x4; the rest from _TRANSFORMS_PARAMETRIC_CONSTANTS)
     T_0_i = _TRANSFORMS_PARAMETRIC_CONSTANTS.copy()
-    _T_0_i = T_0_i.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_i[0, 0, 0] = _t0
-    _T_0_i[0, 0, 1] = -_t1
-    _T_0_i[0, 0, 3] = _t2
-    _T_0_i[0, 1, 0] = _t1
-    _T_0_i[0, 1, 1] = _t0
-    _T_0_i[0, 1, 3] = _t3
-    _T_0_i[1, 0, 0] = _t5
-    _T_0_i[1, 0, 1] = _t6
-    _T_0_i[1, 0, 3] = _t7
-    _T_0_i[1, 1, 0] = _t6
-    _T_0_i[1, 1, 1] = _t8
-    _T_0_i[1, 1, 3] = _t9
-    _T_0_i[2, 0, 0] = _t5
-    _T_0_i[2, 0, 1] = _t6
-    _T_0_i[2, 0, 3] = _t7
-    _T_0_i[2, 1, 0] = _t6
-    _T_0_i[2, 1, 1] = _t8
-    _T_0_i[2, 1, 3] = _t9
-    _T_0_i[2, 2, 3] = -d3
-    _T_0_i[3, 0, 0] = _t11
-    _T_0_i[3, 0, 1] = _t12
-    _T_0_i[3, 0, 3] = _t7
-    _T_0_i[3, 1, 0] = _t12
-    _T_0_i[3, 1, 1] = -_t11
-    _T_0_i[3, 1, 3] = _t9
-    _T_0_i[3, 2, 3] = -d3 - d4
+    _T_0_i = T_0_i.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_i[0] = _t0
+    _T_0_i[1] = -_t1
+    _T_0_i[3] = _t2
+    _T_0_i[4] = _t1
+    _T_0_i[5] = _t0
+    _T_0_i[7] = _t3
+    _T_0_i[16] = _t5
+    _T_0_i[17] = _t6
+    _T_0_i[19] = _t7
+    _T_0_i[20] = _t6
+    _T_0_i[21] = _t8
+    _T_0_i[23] = _t9
+    _T_0_i[32] = _t5
+    _T_0_i[33] = _t6
+    _T_0_i[35] = _t7
+    _T_0_i[36] = _t6
+    _T_0_i[37] = _t8
+    _T_0_i[39] = _t9
+    _T_0_i[43] = -d3
+    _T_0_i[48] = _t11
+    _T_0_i[49] = _t12
+    _T_0_i[51] = _t7
+    _T_0_i[52] = _t12
+    _T_0_i[53] = -_t11
+    _T_0_i[55] = _t9
+    _T_0_i[59] = -d3 - d4
     return T_0_i
 
 
@@ -655,6 +665,8 @@ def forward_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | Non
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,):
+        return _forward_parametric_one(q.tolist(), params.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 4)
     params = _input_array("params", params, 3)
     if out is None and q.ndim == 1 and params.ndim == 1:
@@ -686,14 +698,14 @@ def _forward_parametric_one(q: list[float], params: list[float]) -> numpy.ndarra
 
     # Output terms (7 variable of 4x4; the rest from _FORWARD_PARAMETRIC_CONSTANTS)
     T_0_n = _FORWARD_PARAMETRIC_CONSTANTS.copy()
-    _T_0_n = T_0_n.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_n[0, 0] = _t2
-    _T_0_n[0, 1] = _t3
-    _T_0_n[0, 3] = a1*math.cos(theta1) + a2*math.cos(_t0)
-    _T_0_n[1, 0] = _t3
-    _T_0_n[1, 1] = -_t2
-    _T_0_n[1, 3] = a1*math.sin(theta1) + a2*math.sin(_t0)
-    _T_0_n[2, 3] = -d3 - d4
+    _T_0_n = T_0_n.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_n[0] = _t2
+    _T_0_n[1] = _t3
+    _T_0_n[3] = a1*math.cos(theta1) + a2*math.cos(_t0)
+    _T_0_n[4] = _t3
+    _T_0_n[5] = -_t2
+    _T_0_n[7] = a1*math.sin(theta1) + a2*math.sin(_t0)
+    _T_0_n[11] = -d3 - d4
     return T_0_n
 
 
@@ -737,6 +749,8 @@ def jacobian_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | No
         Array of shape (..., 6, 4): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,):
+        return _jacobian_parametric_one(q.tolist(), params.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 4)
     params = _input_array("params", params, 3)
     if out is None and q.ndim == 1 and params.ndim == 1:
@@ -764,11 +778,11 @@ def _jacobian_parametric_one(q: list[float], params: list[float]) -> numpy.ndarr
 
     # Output terms (4 variable of 6x4; the rest from _JACOBIAN_PARAMETRIC_CONSTANTS)
     J = _JACOBIAN_PARAMETRIC_CONSTANTS.copy()
-    _J = J.data  # a memoryview: cheaper item assignment than NumPy's
-    _J[0, 0] = -_t1 - a1*math.sin(theta1)
-    _J[0, 1] = -_t1
-    _J[1, 0] = _t2 + a1*math.cos(theta1)
-    _J[1, 1] = _t2
+    _J = J.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _J[0] = -_t1 - a1*math.sin(theta1)
+    _J[1] = -_t1
+    _J[4] = _t2 + a1*math.cos(theta1)
+    _J[5] = _t2
     return J
 
 
@@ -806,6 +820,8 @@ def twist_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,):
+        return _twist_parametric_one(q.tolist(), qd.tolist(), params.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 4)
     qd = _input_array("qd", qd, 4)
     params = _input_array("params", params, 3)
@@ -838,7 +854,7 @@ def _twist_parametric_one(q: list[float], qd: list[float], params: list[float]) 
 
     # Output terms (4 variable of 6; the rest from _TWIST_PARAMETRIC_CONSTANTS)
     xi = _TWIST_PARAMETRIC_CONSTANTS.copy()
-    _xi = xi.data  # a memoryview: cheaper item assignment than NumPy's
+    _xi = xi.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
     _xi[0] = _qd_theta1*(-_t1 - a1*math.sin(theta1)) - _qd_theta2*_t1
     _xi[1] = _qd_theta1*(_t2 + a1*math.cos(theta1)) + _qd_theta2*_t2
     _xi[2] = -_qd_d3

@@ -135,6 +135,8 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,):
+        return _transforms_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 6)
     if out is None and q.ndim == 1:
         return _transforms_one(q.tolist())
@@ -194,68 +196,68 @@ def _transforms_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (61 variable of 6x4x4; the rest from _TRANSFORMS_CONSTANTS)
     T_0_i = _TRANSFORMS_CONSTANTS.copy()
-    _T_0_i = T_0_i.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_i[0, 0, 0] = _t0
-    _T_0_i[0, 0, 2] = _t2
-    _T_0_i[0, 1, 0] = _t1
-    _T_0_i[0, 1, 2] = _t0
-    _T_0_i[1, 0, 0] = _t4
-    _T_0_i[1, 0, 1] = _t2
-    _T_0_i[1, 0, 2] = _t6
-    _T_0_i[1, 0, 3] = -0.154*_t1
-    _T_0_i[1, 1, 0] = _t7
-    _T_0_i[1, 1, 1] = _t0
-    _T_0_i[1, 1, 2] = _t8
-    _T_0_i[1, 1, 3] = 0.154*_t0
-    _T_0_i[1, 2, 0] = _t9
-    _T_0_i[1, 2, 2] = _t3
-    _T_0_i[2, 0, 0] = _t1
-    _T_0_i[2, 0, 1] = _t4
-    _T_0_i[2, 0, 2] = _t6
-    _T_0_i[2, 0, 3] = _t10
-    _T_0_i[2, 1, 0] = -_t0
-    _T_0_i[2, 1, 1] = _t7
-    _T_0_i[2, 1, 2] = _t8
-    _T_0_i[2, 1, 3] = _t11
-    _T_0_i[2, 2, 1] = _t9
-    _T_0_i[2, 2, 2] = _t3
-    _T_0_i[2, 2, 3] = _t12
-    _T_0_i[3, 0, 0] = _t15
-    _T_0_i[3, 0, 1] = -_t6
-    _T_0_i[3, 0, 2] = _t16
-    _T_0_i[3, 0, 3] = _t10
-    _T_0_i[3, 1, 0] = _t17
-    _T_0_i[3, 1, 1] = -_t8
-    _T_0_i[3, 1, 2] = _t18
-    _T_0_i[3, 1, 3] = _t11
-    _T_0_i[3, 2, 0] = -_t19
-    _T_0_i[3, 2, 1] = -_t3
-    _T_0_i[3, 2, 2] = _t21
-    _T_0_i[3, 2, 3] = _t12
-    _T_0_i[4, 0, 0] = _t24
-    _T_0_i[4, 0, 1] = _t16
-    _T_0_i[4, 0, 2] = _t25
-    _T_0_i[4, 0, 3] = _t10
-    _T_0_i[4, 1, 0] = _t26
-    _T_0_i[4, 1, 1] = _t18
-    _T_0_i[4, 1, 2] = _t27
-    _T_0_i[4, 1, 3] = _t11
-    _T_0_i[4, 2, 0] = _t30
-    _T_0_i[4, 2, 1] = _t21
-    _T_0_i[4, 2, 2] = _t31
-    _T_0_i[4, 2, 3] = _t12
-    _T_0_i[5, 0, 0] = _t16*_t32 + _t24*_t33
-    _T_0_i[5, 0, 1] = _t16*_t33 - _t24*_t32
-    _T_0_i[5, 0, 2] = _t25
-    _T_0_i[5, 0, 3] = _t10
-    _T_0_i[5, 1, 0] = _t18*_t32 + _t26*_t33
-    _T_0_i[5, 1, 1] = _t18*_t33 - _t26*_t32
-    _T_0_i[5, 1, 2] = _t27
-    _T_0_i[5, 1, 3] = _t11
-    _T_0_i[5, 2, 0] = -_t20*_t32 + _t30*_t33
-    _T_0_i[5, 2, 1] = -_t20*_t33 + _t28*_t32 + _t29*_t32
-    _T_0_i[5, 2, 2] = _t31
-    _T_0_i[5, 2, 3] = _t12
+    _T_0_i = T_0_i.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_i[0] = _t0
+    _T_0_i[2] = _t2
+    _T_0_i[4] = _t1
+    _T_0_i[6] = _t0
+    _T_0_i[16] = _t4
+    _T_0_i[17] = _t2
+    _T_0_i[18] = _t6
+    _T_0_i[19] = -0.154*_t1
+    _T_0_i[20] = _t7
+    _T_0_i[21] = _t0
+    _T_0_i[22] = _t8
+    _T_0_i[23] = 0.154*_t0
+    _T_0_i[24] = _t9
+    _T_0_i[26] = _t3
+    _T_0_i[32] = _t1
+    _T_0_i[33] = _t4
+    _T_0_i[34] = _t6
+    _T_0_i[35] = _t10
+    _T_0_i[36] = -_t0
+    _T_0_i[37] = _t7
+    _T_0_i[38] = _t8
+    _T_0_i[39] = _t11
+    _T_0_i[41] = _t9
+    _T_0_i[42] = _t3
+    _T_0_i[43] = _t12
+    _T_0_i[48] = _t15
+    _T_0_i[49] = -_t6
+    _T_0_i[50] = _t16
+    _T_0_i[51] = _t10
+    _T_0_i[52] = _t17
+    _T_0_i[53] = -_t8
+    _T_0_i[54] = _t18
+    _T_0_i[55] = _t11
+    _T_0_i[56] = -_t19
+    _T_0_i[57] = -_t3
+    _T_0_i[58] = _t21
+    _T_0_i[59] = _t12
+    _T_0_i[64] = _t24
+    _T_0_i[65] = _t16
+    _T_0_i[66] = _t25
+    _T_0_i[67] = _t10
+    _T_0_i[68] = _t26
+    _T_0_i[69] = _t18
+    _T_0_i[70] = _t27
+    _T_0_i[71] = _t11
+    _T_0_i[72] = _t30
+    _T_0_i[73] = _t21
+    _T_0_i[74] = _t31
+    _T_0_i[75] = _t12
+    _T_0_i[80] = _t16*_t32 + _t24*_t33
+    _T_0_i[81] = _t16*_t33 - _t24*_t32
+    _T_0_i[82] = _t25
+    _T_0_i[83] = _t10
+    _T_0_i[84] = _t18*_t32 + _t26*_t33
+    _T_0_i[85] = _t18*_t33 - _t26*_t32
+    _T_0_i[86] = _t27
+    _T_0_i[87] = _t11
+    _T_0_i[88] = -_t20*_t32 + _t30*_t33
+    _T_0_i[89] = -_t20*_t33 + _t28*_t32 + _t29*_t32
+    _T_0_i[90] = _t31
+    _T_0_i[91] = _t12
     return T_0_i
 
 
@@ -381,6 +383,8 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,):
+        return _forward_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 6)
     if out is None and q.ndim == 1:
         return _forward_one(q.tolist())
@@ -431,19 +435,19 @@ def _forward_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
     T_0_n = _FORWARD_CONSTANTS.copy()
-    _T_0_n = T_0_n.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_n[0, 0] = _t0*_t7 + _t16*_t8
-    _T_0_n[0, 1] = -_t0*_t16 + _t7*_t8
-    _T_0_n[0, 2] = _t11*_t12 + _t15*_t9
-    _T_0_n[0, 3] = -0.1337*_t1 + _t11*d3
-    _T_0_n[1, 0] = _t0*_t17 + _t20*_t8
-    _T_0_n[1, 1] = -_t0*_t20 + _t17*_t8
-    _T_0_n[1, 2] = _t12*_t18 + _t19*_t9
-    _T_0_n[1, 3] = _t18*d3 + 0.1337*_t4
-    _T_0_n[2, 0] = -_t0*_t21 + _t8*(-_t22 - _t24)
-    _T_0_n[2, 1] = _t0*_t22 + _t0*_t24 - _t21*_t8
-    _T_0_n[2, 2] = _t12*_t5 - _t23*_t9
-    _T_0_n[2, 3] = _t5*d3 + 0.412
+    _T_0_n = T_0_n.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_n[0] = _t0*_t7 + _t16*_t8
+    _T_0_n[1] = -_t0*_t16 + _t7*_t8
+    _T_0_n[2] = _t11*_t12 + _t15*_t9
+    _T_0_n[3] = -0.1337*_t1 + _t11*d3
+    _T_0_n[4] = _t0*_t17 + _t20*_t8
+    _T_0_n[5] = -_t0*_t20 + _t17*_t8
+    _T_0_n[6] = _t12*_t18 + _t19*_t9
+    _T_0_n[7] = _t18*d3 + 0.1337*_t4
+    _T_0_n[8] = -_t0*_t21 + _t8*(-_t22 - _t24)
+    _T_0_n[9] = _t0*_t22 + _t0*_t24 - _t21*_t8
+    _T_0_n[10] = _t12*_t5 - _t23*_t9
+    _T_0_n[11] = _t5*d3 + 0.412
     return T_0_n
 
 
@@ -511,6 +515,8 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 6): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,):
+        return _jacobian_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 6)
     if out is None and q.ndim == 1:
         return _jacobian_one(q.tolist())
@@ -549,26 +555,26 @@ def _jacobian_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (19 variable of 6x6; the rest from _JACOBIAN_CONSTANTS)
     J = _JACOBIAN_CONSTANTS.copy()
-    _J = J.data  # a memoryview: cheaper item assignment than NumPy's
-    _J[0, 0] = -0.1337*_t0 - _t3*d3
-    _J[0, 1] = _t0*_t5
-    _J[0, 2] = _t6
-    _J[1, 0] = -0.1337*_t1 + _t6*d3
-    _J[1, 1] = _t1*_t5
-    _J[1, 2] = _t3
-    _J[2, 1] = -_t2*d3
-    _J[2, 2] = _t4
-    _J[3, 1] = -_t1
-    _J[3, 3] = _t6
-    _J[3, 4] = _t0*_t4*_t9 - _t8
-    _J[3, 5] = _t10*_t6 + _t11*(_t12 + _t13*_t4)
-    _J[4, 1] = _t0
-    _J[4, 3] = _t3
-    _J[4, 4] = _t12*_t4 + _t13
-    _J[4, 5] = _t10*_t3 + _t11*(-_t0*_t9 + _t4*_t8)
-    _J[5, 3] = _t4
-    _J[5, 4] = -_t2*_t9
-    _J[5, 5] = _t10*_t4 - _t11*_t2*_t7
+    _J = J.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _J[0] = -0.1337*_t0 - _t3*d3
+    _J[1] = _t0*_t5
+    _J[2] = _t6
+    _J[6] = -0.1337*_t1 + _t6*d3
+    _J[7] = _t1*_t5
+    _J[8] = _t3
+    _J[13] = -_t2*d3
+    _J[14] = _t4
+    _J[19] = -_t1
+    _J[21] = _t6
+    _J[22] = _t0*_t4*_t9 - _t8
+    _J[23] = _t10*_t6 + _t11*(_t12 + _t13*_t4)
+    _J[25] = _t0
+    _J[27] = _t3
+    _J[28] = _t12*_t4 + _t13
+    _J[29] = _t10*_t3 + _t11*(-_t0*_t9 + _t4*_t8)
+    _J[33] = _t4
+    _J[34] = -_t2*_t9
+    _J[35] = _t10*_t4 - _t11*_t2*_t7
     return J
 
 
@@ -632,6 +638,8 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (6,):
+        return _twist_one(q.tolist(), qd.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 6)
     qd = _input_array("qd", qd, 6)
     if out is None and q.ndim == 1 and qd.ndim == 1:
@@ -681,7 +689,7 @@ def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
 
     # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
     xi = _TWIST_CONSTANTS.copy()
-    _xi = xi.data  # a memoryview: cheaper item assignment than NumPy's
+    _xi = xi.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
     _xi[0] = _qd_q1*(-0.1337*_t0 - _t6*_t7) + _t0*_t2 + _t3*_t5
     _xi[1] = _qd_q1*(_t0*_t7 - 0.1337*_t6) + _t2*_t6 + _t5*_t8
     _xi[2] = _qd_d3*_t4 - _qd_q2*_t7

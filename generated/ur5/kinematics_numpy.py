@@ -135,6 +135,8 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,):
+        return _transforms_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 6)
     if out is None and q.ndim == 1:
         return _transforms_one(q.tolist())
@@ -207,68 +209,68 @@ def _transforms_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (61 variable of 6x4x4; the rest from _TRANSFORMS_CONSTANTS)
     T_0_i = _TRANSFORMS_CONSTANTS.copy()
-    _T_0_i = T_0_i.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_i[0, 0, 0] = _t0
-    _T_0_i[0, 0, 2] = _t1
-    _T_0_i[0, 1, 0] = _t1
-    _T_0_i[0, 1, 2] = _t2
-    _T_0_i[1, 0, 0] = _t4
-    _T_0_i[1, 0, 1] = -_t0*_t5
-    _T_0_i[1, 0, 2] = _t1
-    _T_0_i[1, 0, 3] = _t7
-    _T_0_i[1, 1, 0] = _t8
-    _T_0_i[1, 1, 1] = -_t1*_t5
-    _T_0_i[1, 1, 2] = _t2
-    _T_0_i[1, 1, 3] = -_t9
-    _T_0_i[1, 2, 0] = _t5
-    _T_0_i[1, 2, 1] = _t3
-    _T_0_i[1, 2, 3] = -_t10
-    _T_0_i[2, 0, 0] = _t13
-    _T_0_i[2, 0, 1] = -_t0*_t14
-    _T_0_i[2, 0, 2] = _t1
-    _T_0_i[2, 0, 3] = -_t16
-    _T_0_i[2, 1, 0] = _t17
-    _T_0_i[2, 1, 1] = -_t1*_t14
-    _T_0_i[2, 1, 2] = _t2
-    _T_0_i[2, 1, 3] = -_t18
-    _T_0_i[2, 2, 0] = _t14
-    _T_0_i[2, 2, 1] = _t12
-    _T_0_i[2, 2, 3] = _t20
-    _T_0_i[3, 0, 0] = _t23
-    _T_0_i[3, 0, 1] = _t1
-    _T_0_i[3, 0, 2] = _t25
-    _T_0_i[3, 0, 3] = 0.10915*_t1 - _t16
-    _T_0_i[3, 1, 0] = _t26
-    _T_0_i[3, 1, 1] = _t2
-    _T_0_i[3, 1, 2] = _t27
-    _T_0_i[3, 1, 3] = -_t28
-    _T_0_i[3, 2, 0] = _t24
-    _T_0_i[3, 2, 2] = -_t22
-    _T_0_i[3, 2, 3] = _t20
-    _T_0_i[4, 0, 0] = _t31
-    _T_0_i[4, 0, 1] = -_t25
-    _T_0_i[4, 0, 2] = _t34
-    _T_0_i[4, 0, 3] = _t35
-    _T_0_i[4, 1, 0] = _t36
-    _T_0_i[4, 1, 1] = -_t27
-    _T_0_i[4, 1, 2] = _t39
-    _T_0_i[4, 1, 3] = -_t40
-    _T_0_i[4, 2, 0] = _t41
-    _T_0_i[4, 2, 1] = _t22
-    _T_0_i[4, 2, 2] = _t43
-    _T_0_i[4, 2, 3] = -_t44
-    _T_0_i[5, 0, 0] = -_t25*_t45 + _t31*_t46
-    _T_0_i[5, 0, 1] = -_t25*_t46 - _t31*_t45
-    _T_0_i[5, 0, 2] = _t34
-    _T_0_i[5, 0, 3] = 0.0823*_t32 - 0.0823*_t33 + _t35
-    _T_0_i[5, 1, 0] = -_t27*_t45 + _t36*_t46
-    _T_0_i[5, 1, 1] = -_t27*_t46 - _t36*_t45
-    _T_0_i[5, 1, 2] = _t39
-    _T_0_i[5, 1, 3] = -0.0823*_t37 - 0.0823*_t38 - _t40
-    _T_0_i[5, 2, 0] = _t22*_t45 + _t41*_t46
-    _T_0_i[5, 2, 1] = _t22*_t46 - _t41*_t45
-    _T_0_i[5, 2, 2] = _t43
-    _T_0_i[5, 2, 3] = -0.0823*_t42 - _t44
+    _T_0_i = T_0_i.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_i[0] = _t0
+    _T_0_i[2] = _t1
+    _T_0_i[4] = _t1
+    _T_0_i[6] = _t2
+    _T_0_i[16] = _t4
+    _T_0_i[17] = -_t0*_t5
+    _T_0_i[18] = _t1
+    _T_0_i[19] = _t7
+    _T_0_i[20] = _t8
+    _T_0_i[21] = -_t1*_t5
+    _T_0_i[22] = _t2
+    _T_0_i[23] = -_t9
+    _T_0_i[24] = _t5
+    _T_0_i[25] = _t3
+    _T_0_i[27] = -_t10
+    _T_0_i[32] = _t13
+    _T_0_i[33] = -_t0*_t14
+    _T_0_i[34] = _t1
+    _T_0_i[35] = -_t16
+    _T_0_i[36] = _t17
+    _T_0_i[37] = -_t1*_t14
+    _T_0_i[38] = _t2
+    _T_0_i[39] = -_t18
+    _T_0_i[40] = _t14
+    _T_0_i[41] = _t12
+    _T_0_i[43] = _t20
+    _T_0_i[48] = _t23
+    _T_0_i[49] = _t1
+    _T_0_i[50] = _t25
+    _T_0_i[51] = 0.10915*_t1 - _t16
+    _T_0_i[52] = _t26
+    _T_0_i[53] = _t2
+    _T_0_i[54] = _t27
+    _T_0_i[55] = -_t28
+    _T_0_i[56] = _t24
+    _T_0_i[58] = -_t22
+    _T_0_i[59] = _t20
+    _T_0_i[64] = _t31
+    _T_0_i[65] = -_t25
+    _T_0_i[66] = _t34
+    _T_0_i[67] = _t35
+    _T_0_i[68] = _t36
+    _T_0_i[69] = -_t27
+    _T_0_i[70] = _t39
+    _T_0_i[71] = -_t40
+    _T_0_i[72] = _t41
+    _T_0_i[73] = _t22
+    _T_0_i[74] = _t43
+    _T_0_i[75] = -_t44
+    _T_0_i[80] = -_t25*_t45 + _t31*_t46
+    _T_0_i[81] = -_t25*_t46 - _t31*_t45
+    _T_0_i[82] = _t34
+    _T_0_i[83] = 0.0823*_t32 - 0.0823*_t33 + _t35
+    _T_0_i[84] = -_t27*_t45 + _t36*_t46
+    _T_0_i[85] = -_t27*_t46 - _t36*_t45
+    _T_0_i[86] = _t39
+    _T_0_i[87] = -0.0823*_t37 - 0.0823*_t38 - _t40
+    _T_0_i[88] = _t22*_t45 + _t41*_t46
+    _T_0_i[89] = _t22*_t46 - _t41*_t45
+    _T_0_i[90] = _t43
+    _T_0_i[91] = -0.0823*_t42 - _t44
     return T_0_i
 
 
@@ -407,6 +409,8 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,):
+        return _forward_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 6)
     if out is None and q.ndim == 1:
         return _forward_one(q.tolist())
@@ -456,19 +460,19 @@ def _forward_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
     T_0_n = _FORWARD_CONSTANTS.copy()
-    _T_0_n = T_0_n.data  # a memoryview: cheaper item assignment than NumPy's
-    _T_0_n[0, 0] = -_t0*_t5 + _t13*_t6
-    _T_0_n[0, 1] = -_t0*_t13 - _t5*_t6
-    _T_0_n[0, 2] = _t14 - _t16
-    _T_0_n[0, 3] = -_t1*_t17 - _t1*_t18 + 0.0823*_t14 - 0.0823*_t16 + 0.09465*_t5 + 0.10915*_t7
-    _T_0_n[1, 0] = -_t0*_t19 + _t20*_t6
-    _T_0_n[1, 1] = -_t0*_t20 - _t19*_t6
-    _T_0_n[1, 2] = -_t12 - _t21
-    _T_0_n[1, 3] = -0.10915*_t1 - 0.0823*_t12 - _t17*_t7 - _t18*_t7 - 0.0823*_t21 + 0.09465*_t4*_t7
-    _T_0_n[2, 0] = _t0*_t10 + _t22*_t6
-    _T_0_n[2, 1] = -_t0*_t22 + _t10*_t6
-    _T_0_n[2, 2] = -_t23
-    _T_0_n[2, 3] = -0.09465*_t10 - 0.0823*_t23 - 0.39225*math.sin(_t2) - 0.425*math.sin(shoulder_lift) + 0.089159
+    _T_0_n = T_0_n.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _T_0_n[0] = -_t0*_t5 + _t13*_t6
+    _T_0_n[1] = -_t0*_t13 - _t5*_t6
+    _T_0_n[2] = _t14 - _t16
+    _T_0_n[3] = -_t1*_t17 - _t1*_t18 + 0.0823*_t14 - 0.0823*_t16 + 0.09465*_t5 + 0.10915*_t7
+    _T_0_n[4] = -_t0*_t19 + _t20*_t6
+    _T_0_n[5] = -_t0*_t20 - _t19*_t6
+    _T_0_n[6] = -_t12 - _t21
+    _T_0_n[7] = -0.10915*_t1 - 0.0823*_t12 - _t17*_t7 - _t18*_t7 - 0.0823*_t21 + 0.09465*_t4*_t7
+    _T_0_n[8] = _t0*_t10 + _t22*_t6
+    _T_0_n[9] = -_t0*_t22 + _t10*_t6
+    _T_0_n[10] = -_t23
+    _T_0_n[11] = -0.09465*_t10 - 0.0823*_t23 - 0.39225*math.sin(_t2) - 0.425*math.sin(shoulder_lift) + 0.089159
     return T_0_n
 
 
@@ -535,6 +539,8 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 6): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,):
+        return _jacobian_one(q.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 6)
     if out is None and q.ndim == 1:
         return _jacobian_one(q.tolist())
@@ -586,33 +592,33 @@ def _jacobian_one(q: list[float]) -> numpy.ndarray:
 
     # Output terms (26 variable of 6x6; the rest from _JACOBIAN_CONSTANTS)
     J = _JACOBIAN_CONSTANTS.copy()
-    _J = J.data  # a memoryview: cheaper item assignment than NumPy's
-    _J[0, 0] = 0.10915*_t0 - _t1*_t10 + _t1*_t2 + _t1*_t7 + _t11*_t14 + _t5
-    _J[0, 1] = -_t0*_t18
-    _J[0, 2] = -_t0*_t19
-    _J[0, 3] = -_t0*_t20
-    _J[0, 4] = -_t11*_t5 - _t14
-    _J[1, 0] = _t0*_t10 - _t0*_t11*_t13 - _t0*_t2 - _t0*_t7 + 0.10915*_t1 + _t22
-    _J[1, 1] = -_t1*_t18
-    _J[1, 2] = -_t1*_t19
-    _J[1, 3] = -_t1*_t20
-    _J[1, 4] = 0.0823*_t0*_t12 - _t11*_t22
-    _J[2, 1] = -_t2 - _t24
-    _J[2, 2] = -_t24
-    _J[2, 3] = -_t23
-    _J[2, 4] = -0.0823*_t3*_t9
-    _J[3, 1] = _t1
-    _J[3, 2] = _t1
-    _J[3, 3] = _t1
-    _J[3, 4] = _t0*_t9
-    _J[3, 5] = -_t0*_t25 + _t21
-    _J[4, 1] = _t26
-    _J[4, 2] = _t26
-    _J[4, 3] = _t26
-    _J[4, 4] = _t1*_t9
-    _J[4, 5] = -_t1*_t25 - _t4
-    _J[5, 4] = -_t11
-    _J[5, 5] = -_t15
+    _J = J.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _J[0] = 0.10915*_t0 - _t1*_t10 + _t1*_t2 + _t1*_t7 + _t11*_t14 + _t5
+    _J[1] = -_t0*_t18
+    _J[2] = -_t0*_t19
+    _J[3] = -_t0*_t20
+    _J[4] = -_t11*_t5 - _t14
+    _J[6] = _t0*_t10 - _t0*_t11*_t13 - _t0*_t2 - _t0*_t7 + 0.10915*_t1 + _t22
+    _J[7] = -_t1*_t18
+    _J[8] = -_t1*_t19
+    _J[9] = -_t1*_t20
+    _J[10] = 0.0823*_t0*_t12 - _t11*_t22
+    _J[13] = -_t2 - _t24
+    _J[14] = -_t24
+    _J[15] = -_t23
+    _J[16] = -0.0823*_t3*_t9
+    _J[19] = _t1
+    _J[20] = _t1
+    _J[21] = _t1
+    _J[22] = _t0*_t9
+    _J[23] = -_t0*_t25 + _t21
+    _J[25] = _t26
+    _J[26] = _t26
+    _J[27] = _t26
+    _J[28] = _t1*_t9
+    _J[29] = -_t1*_t25 - _t4
+    _J[34] = -_t11
+    _J[35] = -_t15
     return J
 
 
@@ -696,6 +702,8 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
+    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (6,):
+        return _twist_one(q.tolist(), qd.tolist())  # the common single call, unchecked
     q = _input_array("q", q, 6)
     qd = _input_array("qd", qd, 6)
     if out is None and q.ndim == 1 and qd.ndim == 1:
@@ -759,7 +767,7 @@ def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
 
     # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
     xi = _TWIST_CONSTANTS.copy()
-    _xi = xi.data  # a memoryview: cheaper item assignment than NumPy's
+    _xi = xi.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
     _xi[0] = _qd_shoulder_pan*(_t0*_t20 + _t0*_t21 - _t0*_t22 + _t10 + _t3*_t6 + 0.10915*_t7) + _qd_wrist_2*(-_t10*_t6 - _t3) - _t13*_t14 - _t16*_t17 - _t18*_t19
     _xi[1] = _qd_shoulder_pan*(0.10915*_t0 - _t2*_t6*_t7 - _t20*_t7 - _t21*_t7 + _t22*_t7 + _t24) + _qd_wrist_2*(0.0823*_t1*_t7 - _t24*_t6) - _t13*_t25 - _t16*_t26 - _t18*_t27
     _xi[2] = -_qd_elbow*_t30 + _qd_shoulder_lift*(-_t20 - _t30) - _qd_wrist_1*_t29 - 0.0823*_t28*_t8
