@@ -623,10 +623,15 @@ def main(argv: list[str] | None = None) -> int:
                      f"{row['numpy_bytes'] / 1e3:.0f} kB", f"{row['casadi_bytes'] / 1e3:.0f} kB",
                      f"{row['latex_bytes'] / 1e3:.0f} kB", str(row["omitted"])]
                     for row in chains])
+    last, before = chains[-1], chains[-2]
     lines += ["", f"Growth (least squares in log–log, chains of 4 joints and more): derivation "
               f"wall time ∝ n^{time_growth:.1f}, Jacobian operations ∝ n^{ops_growth:.1f}, NumPy "
-              f"module size ∝ n^{size_growth:.1f}: polynomial, where the closed forms written out "
-              "grow exponentially (each row multiplies every entry's terms by about three)."]
+              f"module size ∝ n^{size_growth:.1f}. The generated code grows polynomially (CSE "
+              "keeps the nested products shared), where the closed forms written out grow "
+              "exponentially (each row multiplies every entry's terms by about three). The "
+              f"derivation time grows fastest at the long end — from {before['joints']} to "
+              f"{last['joints']} joints ×{last['wall'] / before['wall']:.1f} — because SymPy's "
+              "constructors still walk parts of those trees in full."]
 
     lines += ["", f"## {TARGETS_MD}", ""]
     lines += table(["target", "measured", "met"], targets(

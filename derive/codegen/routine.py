@@ -23,6 +23,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import sympy as sp
+from sympy.simplify.cse_main import tree_cse
 
 from derive.kinematics import FLOAT_DIGITS, Kinematics, operation_count
 
@@ -187,10 +188,14 @@ def prepare(routine: Routine, parameter_values: Mapping[sp.Symbol, sp.Expr]) -> 
     ]
     sizes: dict[sp.Expr, int] = {}
     largest = max((operation_count(entry, sizes) for entry in entries), default=0)
-    intermediates, reduced = sp.cse(
-        entries, symbols=sp.numbered_symbols("_t", real=True),
-        order="canonical" if largest <= CANONICAL_MAX_OPERATIONS else "none",
-    )
+    symbols = sp.numbered_symbols("_t", real=True)
+    if largest <= CANONICAL_MAX_OPERATIONS:
+        intermediates, reduced = sp.cse(entries, symbols=symbols, order="canonical")
+    else:
+        # sp.cse would first run opt_cse, whose sign and argument matching sort every
+        # subtree: exponential on these nested products. tree_cse alone shares every
+        # repeated subtree, which is what keeps them linear.
+        intermediates, reduced = tree_cse(entries, symbols, {}, "none", ())
     outputs = []
     position = 0
     for output in routine.outputs:
