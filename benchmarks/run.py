@@ -66,44 +66,52 @@ TARGETS_MD = "Targets of issue 8"
 class Settings:
     """How long to measure: seconds per repeat, repeats, batch sizes, chain lengths."""
 
-    repeat_seconds: float = 0.02
-    repeats: int = 7
+    repeat_seconds: float = 0.01
+    repeats: int = 15
     batches: tuple[int, ...] = BATCHES
     chains: tuple[int, ...] = CHAINS
     derivation_runs: int = 3
 
 
-QUICK = Settings(repeat_seconds=0.01, repeats=5, batches=BATCHES[:2], chains=CHAINS[:4],
+QUICK = Settings(repeat_seconds=0.005, repeats=7, batches=BATCHES[:2], chains=CHAINS[:4],
                  derivation_runs=1)
 
 
 # -- timing ----------------------------------------------------------------------------------
 
 
-def per_call(function: Callable[[], Any], settings: Settings) -> float:
-    """Median seconds per call: repeats of as many calls as fill ``repeat_seconds``."""
-    function()
-    number, elapsed = 1, 0.0
-    while True:
-        started = time.perf_counter()
-        for _ in range(number):
-            function()
-        elapsed = time.perf_counter() - started
-        if elapsed >= settings.repeat_seconds / 4 or number >= 1 << 20:
-            break
-        number *= 4
-    number = max(1, round(number * settings.repeat_seconds / max(elapsed, 1e-9)))
-    samples = []
-    gc.disable()
-    try:
-        for _ in range(settings.repeats):
+def per_call(functions: dict[Any, Callable[[], Any]], settings: Settings) -> dict[Any, float]:
+    """Median seconds per call of each function, measured in interleaved rounds.
+
+    Each round takes one sample of every function (as many calls as fill ``repeat_seconds``),
+    so a burst of load on a shared machine hits all of them alike and same-run ratios hold.
+    """
+    numbers = {}
+    for key, function in functions.items():
+        function()
+        number = 1
+        while True:
             started = time.perf_counter()
             for _ in range(number):
                 function()
-            samples.append((time.perf_counter() - started) / number)
+            elapsed = time.perf_counter() - started
+            if elapsed >= settings.repeat_seconds / 4 or number >= 1 << 20:
+                break
+            number *= 4
+        numbers[key] = max(1, round(number * settings.repeat_seconds / max(elapsed, 1e-9)))
+    samples: dict[Any, list[float]] = {key: [] for key in functions}
+    gc.disable()
+    try:
+        for _ in range(settings.repeats):
+            for key, function in functions.items():
+                number = numbers[key]
+                started = time.perf_counter()
+                for _ in range(number):
+                    function()
+                samples[key].append((time.perf_counter() - started) / number)
     finally:
         gc.enable()
-    return statistics.median(samples)
+    return {key: statistics.median(values) for key, values in samples.items()}
 
 
 def batch_time(function: Callable[[], Any], count: int, settings: Settings) -> float:
@@ -496,14 +504,13 @@ def main(argv: list[str] | None = None) -> int:
             check_implementations(robot, items, rng.uniform(-1, 1, size=(5, robot.dof)))
             q = rng.uniform(-1, 1, size=robot.dof)
             say(f"{name}: single calls")
-            for item in items:
-                converted = item.convert(q)
-                for kind in ("forward", "jacobian"):
-                    function = getattr(item, kind)
-                    if function is None:
-                        continue
-                    single[kind].setdefault(item.name, {})[name] = per_call(
-                        lambda f=function, q=converted: f(q), settings)
+            calls = {
+                (item.name, kind): (lambda f=getattr(item, kind), q=item.convert(q): f(q))
+                for item in items for kind in ("forward", "jacobian")
+                if getattr(item, kind) is not None
+            }
+            for (implementation, kind), value in per_call(calls, settings).items():
+                single[kind].setdefault(implementation, {})[name] = value
             say(f"{name}: batched Jacobians")
             batched[name] = {item.name: {} for item in items if item.batch or item.name in FIXED_SIZES}
             for item in items:

@@ -13,7 +13,9 @@ Canonical ordering sorts the arguments of every sum and product by the size of t
 which is exponential in the chain length for an arm without parallel axes (its entries are
 nested products). A routine with an entry of more than ``CANONICAL_MAX_OPERATIONS``
 operations is therefore reduced in the arguments' stored order: SymPy keeps them sorted by
-a structural comparison (``Basic.compare``), so the text stays byte-stable.
+a structural comparison (``Basic.compare``), so the text stays byte-stable. Beyond
+``OPT_CSE_MAX_OPERATIONS`` (a 12-joint arm without parallel axes) only repeated subtrees are
+shared: SymPy's extra optimisation pass costs time in proportion to the written-out size.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from sympy.simplify.cse_main import tree_cse
 from derive.kinematics import FLOAT_DIGITS, Kinematics, operation_count
 
 CANONICAL_MAX_OPERATIONS = 2000
+OPT_CSE_MAX_OPERATIONS = 300_000
 
 
 @dataclass(frozen=True)
@@ -191,10 +194,12 @@ def prepare(routine: Routine, parameter_values: Mapping[sp.Symbol, sp.Expr]) -> 
     symbols = sp.numbered_symbols("_t", real=True)
     if largest <= CANONICAL_MAX_OPERATIONS:
         intermediates, reduced = sp.cse(entries, symbols=symbols, order="canonical")
+    elif largest <= OPT_CSE_MAX_OPERATIONS:
+        intermediates, reduced = sp.cse(entries, symbols=symbols, order="none")
     else:
-        # sp.cse would first run opt_cse, whose sign and argument matching sort every
-        # subtree: exponential on these nested products. tree_cse alone shares every
-        # repeated subtree, which is what keeps them linear.
+        # sp.cse first runs opt_cse, whose sign and argument matching walks every tree in
+        # full: its time grows with the written-out size. tree_cse alone still shares every
+        # repeated subtree (the part that keeps nested products linear), with fewer savings.
         intermediates, reduced = tree_cse(entries, symbols, {}, "none", ())
     outputs = []
     position = 0
