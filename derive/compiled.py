@@ -28,6 +28,7 @@ Example:
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 import shutil
@@ -274,7 +275,9 @@ class CompiledRoutine:
 
 
 class CompiledKinematics:
-    """The generated NumPy module's API on compiled C; see :func:`compiled_functions`.
+    """The four functions of the generated NumPy module on compiled C (no ``*_parametric``
+    twins: parameters are baked in); see :func:`compiled_functions`. Not thread-safe: the
+    routines reuse their buffers, so use one object per thread.
 
     Attributes:
         robot: the robot.
@@ -329,9 +332,11 @@ def compiled_functions(
 
 
 def _cache_key(robot: Robot, compiler: str) -> str:
-    """sha256 of everything the library depends on: robot file, derive, versions, compiler."""
+    """sha256 of everything the library depends on: the robot (its file and its fields, so an
+    edited ``Robot`` gets its own library), derive, versions, compiler."""
     key = hashlib.sha256()
-    for part in (robot.source.sha256, derive.__version__, sympy.__version__, casadi.__version__,
+    fields = [getattr(robot, field.name) for field in dataclasses.fields(robot) if field.name != "source"]
+    for part in (robot.source.sha256, repr(fields), derive.__version__, sympy.__version__, casadi.__version__,
                  compiler, *FLAGS, *map(str, MAP_SIZES)):
         key.update(part.encode() + b"\0")
     for path in _derive_files():

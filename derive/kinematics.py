@@ -154,7 +154,7 @@ def _jacobian_column(
 ) -> sp.Matrix:
     if joint_type is JointType.REVOLUTE:
         linear = axis.cross(reference_point - origin).applyfunc(
-            lambda entry: _fold_squares(_tidy_entry(entry)))
+            lambda entry: fold_squares(_tidy_entry(entry)))
         return sp.Matrix.vstack(linear, axis)
     return sp.Matrix.vstack(axis, sp.zeros(3, 1))
 
@@ -184,7 +184,7 @@ def _tidy_entry(expression: sp.Expr) -> sp.Expr:
     return folded if operation_count(folded) <= operation_count(expression) else expression
 
 
-def _fold_squares(expression: sp.Expr) -> sp.Expr:
+def fold_squares(expression: sp.Expr) -> sp.Expr:
     """``sin²x`` → ``1 − cos²x`` where that shortens ``expression``, angle sums refolded.
 
     The cross products of the Jacobian leave ``sin²x · a + cos²x · a``; this makes it ``a``.

@@ -6,6 +6,7 @@ no C compiler exists, never when CI=true."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import subprocess
@@ -14,10 +15,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sympy as sp
 
 import derive.compiled
 from derive.compiled import MAP_SIZES, cache_folder, compiled_functions
+from derive.robot import load_robot
 from tests.conftest import committed_module
+from tests.oracles import ToolboxOracle
 
 HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
 pytestmark = pytest.mark.skipif(
@@ -48,6 +52,19 @@ def pair(request, cache):
 
 def configurations(dof: int, count: int, seed: int = 3) -> np.ndarray:
     return np.random.default_rng(seed).uniform(-2, 2, size=(count, dof))
+
+
+def test_compiled_results_match_the_toolbox(pair):
+    compiled, module = pair
+    robot = load_robot(module.__name__.split(".")[1])
+    oracle = ToolboxOracle(robot)
+    q = configurations(module.DOF, 10, seed=5)
+    transforms, jacobians = compiled.transforms(q), compiled.jacobian(q)
+    for value, frames, jacobian in zip(q, transforms, jacobians, strict=True):
+        expected = oracle.transforms(value)
+        scale = 1 + np.abs(expected).max()
+        np.testing.assert_allclose(frames, expected, rtol=0, atol=1e-9 * scale)
+        np.testing.assert_allclose(jacobian, oracle.jacobian(value), rtol=0, atol=1e-9 * scale)
 
 
 @pytest.mark.parametrize("name", ["transforms", "forward", "jacobian"])
@@ -127,6 +144,16 @@ def test_the_cache_key_follows_the_robot_files_content(cache, tmp_path):
     changed = compiled_functions(copy, cache)
     assert changed.library != original
     assert changed.forward(np.zeros(4))[0, 3] == pytest.approx(205 + 276)
+
+
+def test_an_edited_robot_gets_its_own_library(cache):
+    robot = load_robot("denso_hsr")
+    first, *rest = robot.joints
+    edited = dataclasses.replace(robot, joints=(dataclasses.replace(first, a=sp.Integer(300)), *rest))
+    assert edited.source == robot.source
+    compiled = compiled_functions(edited, cache)
+    assert compiled.library != compiled_functions(robot, cache).library
+    assert compiled.forward(np.zeros(4))[0, 3] == pytest.approx(300 + 275)
 
 
 def test_cache_folder_follows_the_environment(monkeypatch, tmp_path):

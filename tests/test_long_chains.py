@@ -13,8 +13,10 @@ import pytest
 import sympy as sp
 
 import derive
+import derive.codegen.routine as routine
 from derive.kinematics import expanded_terms_bound, operation_count
 from derive.oracles import full_configuration, moving_columns, toolbox_robot
+from derive.render import import_generated
 from derive.robot import load_robot
 from tests.test_generate import run_derive, tree
 from tests.test_kinematics import import_file
@@ -112,3 +114,20 @@ def test_long_chain_output_is_identical_under_another_hash_seed(chain_file, gene
                         hash_seed="4242")
     assert result.returncode == 0, result.stderr
     assert tree(chain_file.parent / "other") == tree(generated)
+
+
+def test_subtree_sharing_alone_gives_the_same_numbers(chain_file, generated, rng, monkeypatch):
+    """Entries beyond ``OPT_CSE_MAX_OPERATIONS`` skip SymPy's opt_cse pass: same numbers."""
+    monkeypatch.setattr(routine, "CANONICAL_MAX_OPERATIONS", 0)
+    monkeypatch.setattr(routine, "OPT_CSE_MAX_OPERATIONS", 0)
+    robot = load_robot(chain_file)
+    shared_only = import_generated(robot, "numpy")
+    committed = import_file(generated / "long_chain" / "kinematics_numpy.py", "_long_numpy_2")
+    oracle, columns = toolbox_robot(robot), moving_columns(robot)
+    q = rng.uniform(-np.pi, np.pi, size=(10, robot.dof))
+    np.testing.assert_allclose(shared_only.jacobian(q), committed.jacobian(q), atol=1e-12)
+    for value in q:
+        expected = oracle.jacob0(full_configuration(robot, value))[:, columns]
+        np.testing.assert_allclose(shared_only.jacobian(value), expected, atol=1e-12)
+        np.testing.assert_allclose(shared_only.forward(value),
+                                   oracle.fkine(full_configuration(robot, value)).A, atol=1e-12)

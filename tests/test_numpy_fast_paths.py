@@ -1,25 +1,34 @@
 """The generated NumPy modules' fast paths: the scalar path (1-D input, Python floats and
-``math``), the block-by-block batched path and ``out=`` give the same bits, for several
-committed robots; they agree with the SymPy derivation; a wrong ``out`` is a clear error.
+``math``), the block-by-block batched path and ``out=`` agree, for several committed robots;
+they agree with roboticstoolbox-python; a wrong ``out`` is a clear error.
 
 The scalar and batched paths print the same expressions in the same order, so they perform
-the same IEEE operations; sin and cos come from the platform's libm in both (NumPy's float64
-sin/cos call it), which is why the comparisons below are exact.
+the same IEEE operations; sin and cos come from libm in both wherever NumPy's float64 sin
+and cos call it (they do on this project's machines, where the results are bit-identical).
+The comparisons allow a few units in the last place, for NumPy builds with their own SIMD
+sin and cos. ``out=`` and the block path compute the same thing and are compared exactly.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-import sympy as sp
 
-from derive.kinematics import derive_kinematics
 from derive.robot import load_robot
 from tests.conftest import committed_module
+from tests.oracles import ToolboxOracle
 
 ROBOTS = ["denso_hsr", "puma560", "ur5", "panda", "stanford_arm"]
 SINGLE = ["transforms", "forward", "jacobian"]
 COUNT = 5000  # more than one block for every block size, with a partial last block
+
+
+def assert_same_rounding(actual: np.ndarray, expected: np.ndarray) -> None:
+    """Equal up to a few units in the last place of the result's scale."""
+    assert actual.shape == expected.shape
+    scale = 1 + np.abs(expected).max()
+    np.testing.assert_allclose(actual, expected, rtol=4 * np.finfo(float).eps,
+                               atol=16 * np.finfo(float).eps * scale)
 
 
 def shape_of(module, name: str) -> tuple[int, ...]:
@@ -48,7 +57,7 @@ def test_scalar_path_equals_the_batched_path(module, rng, name):
     for k in range(len(q)):
         single = function(q[k])
         assert single.shape == shape_of(module, name) and single.dtype == np.float64
-        np.testing.assert_array_equal(single, batched[k])
+        assert_same_rounding(single, batched[k])
 
 
 def test_scalar_twist_equals_the_batched_twist(module, rng):
@@ -56,7 +65,7 @@ def test_scalar_twist_equals_the_batched_twist(module, rng):
     qd = rng.normal(size=q.shape)
     batched = module.twist(q, qd)
     for k in range(len(q)):
-        np.testing.assert_array_equal(module.twist(q[k], qd[k]), batched[k])
+        assert_same_rounding(module.twist(q[k], qd[k]), batched[k])
 
 
 @pytest.mark.parametrize("name", SINGLE)
@@ -76,7 +85,7 @@ def test_out_twist_broadcasts_one_configuration_against_many_rates(module, rng):
     qd = rng.normal(size=(COUNT, module.DOF))
     out = np.empty((COUNT, 6))
     assert module.twist(q, qd, out=out) is out
-    np.testing.assert_array_equal(out, np.stack([module.twist(q, rate) for rate in qd]))
+    assert_same_rounding(out, np.stack([module.twist(q, rate) for rate in qd]))
 
 
 @pytest.mark.parametrize("name", SINGLE)
@@ -86,7 +95,7 @@ def test_out_with_leading_axes_and_with_one_configuration(module, rng, name):
     out = np.empty((2, 3, *shape_of(module, name)))
     np.testing.assert_array_equal(function(q, out=out), function(q.reshape(6, -1)).reshape(out.shape))
     single = np.empty(shape_of(module, name))
-    np.testing.assert_array_equal(function(q[1, 2], out=single), function(q[1, 2]))
+    assert_same_rounding(function(q[1, 2], out=single), function(q[1, 2]))
 
 
 def test_integer_and_strided_input_take_the_same_paths(module, rng):
@@ -103,20 +112,27 @@ def test_an_empty_batch_gives_an_empty_result(module):
     assert module.transforms(np.zeros((2, 0, module.DOF))).shape == (2, 0, *shape_of(module, "transforms"))
 
 
-def test_fast_paths_agree_with_the_sympy_derivation(module, rng):
+def test_fast_paths_agree_with_the_toolbox(module, rng):
     robot = load_robot(module.__name__.split(".")[1])
-    kin = derive_kinematics(robot)
-    values = kin.parameter_values
-    forward = sp.lambdify([kin.q], kin.transforms[-1].xreplace(values), "numpy")
-    jacobian = sp.lambdify([kin.q], kin.jacobian.xreplace(values), "numpy")
+    oracle = ToolboxOracle(robot)
     q = configurations(module, rng, 20)
     for value, fast_forward, fast_jacobian in zip(q, module.forward(q), module.jacobian(q),
                                                   strict=True):
-        expected_forward, expected_jacobian = forward(value), jacobian(value)
+        expected_forward, expected_jacobian = oracle.transforms(value)[-1], oracle.jacobian(value)
         scale = 1 + np.abs(expected_forward).max()
-        np.testing.assert_allclose(module.forward(value), expected_forward, rtol=0, atol=1e-12 * scale)
-        np.testing.assert_allclose(fast_forward, expected_forward, rtol=0, atol=1e-12 * scale)
-        np.testing.assert_allclose(fast_jacobian, expected_jacobian, rtol=0, atol=1e-12 * scale)
+        for forward, jacobian in ((module.forward(value), module.jacobian(value)),
+                                  (fast_forward, fast_jacobian)):
+            np.testing.assert_allclose(forward, expected_forward, rtol=0, atol=1e-9 * scale)
+            np.testing.assert_allclose(jacobian, expected_jacobian, rtol=0, atol=1e-9 * scale)
+
+
+def test_a_domain_error_of_math_falls_back_to_numpy(module):
+    q = np.zeros(module.DOF)
+    q[0] = np.inf  # math.sin(inf) raises; numpy.sin(inf) is nan
+    with np.errstate(invalid="ignore"):
+        single, batched = module.jacobian(q), module.jacobian(q[np.newaxis])
+    np.testing.assert_array_equal(single, batched[0])
+    assert np.isnan(single).any()
 
 
 def test_constant_templates_are_read_only(hsr):

@@ -91,6 +91,12 @@ def test_parametric_functions_match_the_toolbox_model_of_the_values_passed(name)
             (forward,) = casadi_call(symbolic.forward_parametric, q, params)
             (jacobian,) = casadi_call(symbolic.jacobian_parametric, q, params)
             assert_matches(robot, transforms, forward, jacobian, *expected)
+            qd = rng.uniform(-1, 1, robot.dof)
+            twist = expected[1] @ qd  # ξ = J q̇ with the toolbox's J
+            scale = 1 + np.abs(twist).max()
+            for actual in (numeric.twist_parametric(q, qd, params),
+                           casadi_call(symbolic.twist_parametric, q, qd, params)[0].ravel()):
+                np.testing.assert_allclose(actual, twist, rtol=0, atol=1e-9 * scale)
 
 
 def test_planar_2r_link_lengths_vary_across_a_batch():

@@ -47,14 +47,13 @@ from typing import Any
 import sympy as sp
 from sympy.printing.latex import LatexPrinter
 from sympy.printing.precedence import PRECEDENCE
-from sympy.simplify.fu import TR10i
 
 from derive.codegen.routine import PreparedRoutine
 from derive.kinematics import (
     EXPAND_MAX_TERMS,
-    TIDY_MAX_TERMS,
     Kinematics,
     expanded_terms_bound,
+    fold_squares,
     operation_count,
     placement_matrix,
 )
@@ -657,22 +656,6 @@ def merge_floats(expr: sp.Expr) -> sp.Expr:
         constant, rest = term.as_independent(*term.free_symbols, as_Add=False)
         terms.append(constant.evalf(FLOAT_PRECISION) * rest)
     return sp.Add(*terms)
-
-
-def fold_squares(expr: sp.Expr) -> sp.Expr:
-    """``sin²x`` → ``1 − cos²x`` when that shortens ``expr``, sums of angles refolded.
-
-    The Jacobian's cross products leave ``s_1^2 x + c_1^2 x``; the write-up prints ``x``.
-    """
-    squares = {power: 1 - sp.cos(power.base.args[0]) ** 2 for power in expr.atoms(sp.Pow)
-               if power.exp == 2 and isinstance(power.base, sp.sin)}
-    if not squares:
-        return expr
-    if expanded_terms_bound(expr, EXPAND_MAX_TERMS) > EXPAND_MAX_TERMS:
-        return expr
-    expanded = sp.expand(expr.xreplace(squares))
-    folded = TR10i(expanded) if len(sp.Add.make_args(expanded)) <= TIDY_MAX_TERMS else expanded
-    return folded if sp.count_ops(folded) < sp.count_ops(expr) else expr
 
 
 def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:

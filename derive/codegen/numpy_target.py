@@ -3,12 +3,15 @@
 The printers turn every expression into source text; the template only lays the text out.
 Each generated function has two bodies from the same prepared routine:
 - a scalar one for a single configuration (1-D input, no ``out``): Python floats and the
-  ``math`` module, the result written into one small zero array;
+  ``math`` module, the result written into a copy of the routine's constant entries (where
+  ``math`` refuses an input NumPy maps to nan or inf, such as sin(inf), the call falls back
+  to the block one);
 - a block one for batches: NumPy over consecutive blocks of configurations (so the
   temporaries stay in the CPU cache), writing into a fresh or caller-supplied ``out``
   array whose constant entries (zeros included) are copied from one template per block.
 Both print the same expressions in the same order, so they perform the same IEEE
-operations; sin and cos come from the platform's libm in both.
+operations (small integer powers are written as products for that reason); sin and cos
+come from the platform's libm in both where NumPy's float64 sin and cos call it.
 """
 
 from __future__ import annotations
@@ -40,9 +43,18 @@ class NumpyKinematicsPrinter(NumPyPrinter):
         return repr(float(expr))
 
     def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:
-        if expr.exp == -1:
-            return f"1.0/{self.parenthesize(expr.base, 1000)}"
-        return super()._print_Pow(expr, rational=rational)
+        return _power_text(self, expr) or super()._print_Pow(expr, rational=rational)
+
+
+def _power_text(printer: PythonCodePrinter, expr: sp.Pow) -> str | None:
+    """``1.0/x`` and ``(x*x)``, ``(x*x*x)``, ``(x*x*x*x)``: the same IEEE operations on both
+    paths (``x**2.0`` is NumPy's multiplication but libm's ``pow`` for a Python float)."""
+    base = printer.parenthesize(expr.base, 1000)
+    if expr.exp == -1:
+        return f"1.0/{base}"
+    if expr.exp.is_Integer and 2 <= expr.exp <= 4:
+        return "(" + "*".join([base] * int(expr.exp)) + ")"
+    return None
 
 
 class MathKinematicsPrinter(PythonCodePrinter):
@@ -56,9 +68,7 @@ class MathKinematicsPrinter(PythonCodePrinter):
     _print_Rational = NumpyKinematicsPrinter._print_Rational
 
     def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:
-        if expr.exp == -1:
-            return f"1.0/{self.parenthesize(expr.base, 1000)}"
-        return super()._print_Pow(expr, rational=rational)
+        return _power_text(self, expr) or super()._print_Pow(expr, rational=rational)
 
 
 # Configurations per block: the block's output stays within about this many bytes, so the

@@ -153,7 +153,8 @@ def parametric_routines(kin: Kinematics) -> tuple[Routine, ...]:
 
     Only for a robot with ``[parameters]`` (empty otherwise). The extra argument ``params``
     holds the parameter values in the robot file's order and units; the ordinary routines
-    bake the file's values in.
+    bake the file's values in. Each parameter is an independent input: one whose default is
+    written in terms of another (``l2 = "l1 / 2"``) does not follow it.
     """
     parameters = kin.robot.parameters
     if not parameters:
@@ -183,7 +184,7 @@ def prepared_routines(kin: Kinematics) -> tuple[PreparedRoutine, ...]:
 def prepare(routine: Routine, parameter_values: Mapping[sp.Symbol, sp.Expr]) -> PreparedRoutine:
     """Substitute parameter defaults, evaluate constants to floats and extract common terms."""
     values = dict(parameter_values)
-    memo: dict[sp.Expr, sp.Expr] = {}
+    memo: dict[sp.Expr, tuple[sp.Expr, bool]] = {}
     entries = [
         _numeric(sp.sympify(entry).xreplace(values), memo)
         for output in routine.outputs
@@ -216,9 +217,11 @@ def prepare(routine: Routine, parameter_values: Mapping[sp.Symbol, sp.Expr]) -> 
 def _numeric(expression: sp.Expr, memo: dict[sp.Expr, tuple[sp.Expr, bool]]) -> sp.Expr:
     """``expression`` with every constant subexpression evaluated to a float (integers kept).
 
-    The same numbers as ``evalf``, but each shared subtree is converted once: an arm without
-    parallel axes keeps its entries as nested products whose trees are exponentially larger
-    than their graphs, and ``evalf`` (like ``free_symbols``) would walk every path.
+    Like ``evalf``, but each maximal constant subtree becomes one float (``evalf`` would leave
+    ``cos(x + pi/7)`` with an exact ``pi/7``, this gives ``cos(x + 0.4487…)``), and each shared
+    subtree is converted once: an arm without parallel axes keeps its entries as nested
+    products whose trees are exponentially larger than their graphs, and ``evalf`` (like
+    ``free_symbols``) would walk every path.
     """
     result, constant = _numeric_node(expression, memo)
     if constant and not expression.is_Integer:

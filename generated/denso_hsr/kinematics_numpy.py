@@ -127,11 +127,13 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4, 4): homogeneous transforms base ← frame i, lengths in mm;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,):
-        return _transforms_one(q.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 4)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
-        return _transforms_one(q.tolist())
+        try:
+            return _transforms_one(q.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = q.shape[:-1]
     out = _output(out, batch + (4, 4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
@@ -261,11 +263,13 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in mm;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,):
-        return _forward_one(q.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 4)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
-        return _forward_one(q.tolist())
+        try:
+            return _forward_one(q.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = q.shape[:-1]
     out = _output(out, batch + (4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
@@ -337,11 +341,13 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 4): rows [v; ω], v in mm/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,):
-        return _jacobian_one(q.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 4)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
-        return _jacobian_one(q.tolist())
+        try:
+            return _jacobian_one(q.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = q.shape[:-1]
     out = _output(out, batch + (6, 4))
     flat_out, flat_q = _flatten(out, batch, q)
@@ -402,12 +408,14 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in mm/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,):
-        return _twist_one(q.tolist(), qd.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 4)
-    qd = _input_array("qd", qd, 4)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
     if out is None and q.ndim == 1 and qd.ndim == 1:
-        return _twist_one(q.tolist(), qd.tolist())
+        try:
+            return _twist_one(q.tolist(), qd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)

@@ -12,7 +12,8 @@ frame (MATLAB's geometricJacobian orders them [omega; v]).
 
 The robot file's parameters ('a1', 'a2') are baked in with their values
 PARAMETER_DEFAULTS; ``<function>_parametric(..., params)`` takes other values instead
-(shape (P,) or (..., P) in PARAMETER_NAMES order and the file's units, broadcast with q).
+(shape (P,) or (..., P) in PARAMETER_NAMES order and the file's units, broadcast with q;
+each parameter is an independent input, even one whose default is written with another).
 
 A single configuration (1-D input) is evaluated with Python floats and ``math``; a batch
 with NumPy, block by block, into a fresh array or into ``out``: a C-contiguous float64
@@ -162,11 +163,13 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 2, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,):
-        return _transforms_one(q.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 2)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 2)
     if out is None and q.ndim == 1:
-        return _transforms_one(q.tolist())
+        try:
+            return _transforms_one(q.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = q.shape[:-1]
     out = _output(out, batch + (2, 4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
@@ -246,11 +249,13 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,):
-        return _forward_one(q.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 2)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 2)
     if out is None and q.ndim == 1:
-        return _forward_one(q.tolist())
+        try:
+            return _forward_one(q.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = q.shape[:-1]
     out = _output(out, batch + (4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
@@ -314,11 +319,13 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 2): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,):
-        return _jacobian_one(q.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 2)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 2)
     if out is None and q.ndim == 1:
-        return _jacobian_one(q.tolist())
+        try:
+            return _jacobian_one(q.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = q.shape[:-1]
     out = _output(out, batch + (6, 2))
     flat_out, flat_q = _flatten(out, batch, q)
@@ -379,12 +386,14 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,):
-        return _twist_one(q.tolist(), qd.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 2)
-    qd = _input_array("qd", qd, 2)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
     if out is None and q.ndim == 1 and qd.ndim == 1:
-        return _twist_one(q.tolist(), qd.tolist())
+        try:
+            return _twist_one(q.tolist(), qd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
@@ -447,12 +456,14 @@ def transforms_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | 
         Array of shape (..., 2, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (2,):
-        return _transforms_parametric_one(q.tolist(), params.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 2)
-    params = _input_array("params", params, 2)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (2,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 2)
+        params = _input_array("params", params, 2)
     if out is None and q.ndim == 1 and params.ndim == 1:
-        return _transforms_parametric_one(q.tolist(), params.tolist())
+        try:
+            return _transforms_parametric_one(q.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (2, 4, 4))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
@@ -541,12 +552,14 @@ def forward_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | Non
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (2,):
-        return _forward_parametric_one(q.tolist(), params.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 2)
-    params = _input_array("params", params, 2)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (2,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 2)
+        params = _input_array("params", params, 2)
     if out is None and q.ndim == 1 and params.ndim == 1:
-        return _forward_parametric_one(q.tolist(), params.tolist())
+        try:
+            return _forward_parametric_one(q.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (4, 4))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
@@ -615,12 +628,14 @@ def jacobian_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | No
         Array of shape (..., 6, 2): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (2,):
-        return _jacobian_parametric_one(q.tolist(), params.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 2)
-    params = _input_array("params", params, 2)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (2,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 2)
+        params = _input_array("params", params, 2)
     if out is None and q.ndim == 1 and params.ndim == 1:
-        return _jacobian_parametric_one(q.tolist(), params.tolist())
+        try:
+            return _jacobian_parametric_one(q.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (6, 2))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
@@ -686,13 +701,15 @@ def twist_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (2,):
-        return _twist_parametric_one(q.tolist(), qd.tolist(), params.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 2)
-    qd = _input_array("qd", qd, 2)
-    params = _input_array("params", params, 2)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (2,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        params = _input_array("params", params, 2)
     if out is None and q.ndim == 1 and qd.ndim == 1 and params.ndim == 1:
-        return _twist_parametric_one(q.tolist(), qd.tolist(), params.tolist())
+        try:
+            return _twist_parametric_one(q.tolist(), qd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)

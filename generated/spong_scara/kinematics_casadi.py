@@ -22,8 +22,8 @@ Identically zero entries are structural zeros; ``numpy.asarray(result)`` or
 
 The robot file's parameters ('a1', 'a2', 'd4') are baked in with their values
 PARAMETER_DEFAULTS; ``<function>_parametric`` (e.g. ``forward_parametric``) takes them as
-one more input, ``params`` (Px1, PARAMETER_NAMES order, the file's units), so a design
-study can make link lengths decision variables.
+one more input, ``params`` (Px1, PARAMETER_NAMES order, the file's units; each one
+independent), so a design study can make link lengths decision variables.
 """
 
 from __future__ import annotations

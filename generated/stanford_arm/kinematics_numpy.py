@@ -135,11 +135,13 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,):
-        return _transforms_one(q.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 6)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 6)
     if out is None and q.ndim == 1:
-        return _transforms_one(q.tolist())
+        try:
+            return _transforms_one(q.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = q.shape[:-1]
     out = _output(out, batch + (6, 4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
@@ -383,11 +385,13 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,):
-        return _forward_one(q.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 6)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 6)
     if out is None and q.ndim == 1:
-        return _forward_one(q.tolist())
+        try:
+            return _forward_one(q.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = q.shape[:-1]
     out = _output(out, batch + (4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
@@ -515,11 +519,13 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 6): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,):
-        return _jacobian_one(q.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 6)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 6)
     if out is None and q.ndim == 1:
-        return _jacobian_one(q.tolist())
+        try:
+            return _jacobian_one(q.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = q.shape[:-1]
     out = _output(out, batch + (6, 6))
     flat_out, flat_q = _flatten(out, batch, q)
@@ -638,12 +644,14 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
-    if out is None and type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (6,):
-        return _twist_one(q.tolist(), qd.tolist())  # the common single call, unchecked
-    q = _input_array("q", q, 6)
-    qd = _input_array("qd", qd, 6)
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (6,)):  # the common single call needs no conversion
+        q = _input_array("q", q, 6)
+        qd = _input_array("qd", qd, 6)
     if out is None and q.ndim == 1 and qd.ndim == 1:
-        return _twist_one(q.tolist(), qd.tolist())
+        try:
+            return _twist_one(q.tolist(), qd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
     batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
