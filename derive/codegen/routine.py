@@ -194,7 +194,7 @@ def prepare(routine: Routine, parameter_values: Mapping[sp.Symbol, sp.Expr]) -> 
     largest = max((operation_count(entry, sizes) for entry in entries), default=0)
     symbols = sp.numbered_symbols("_t", real=True)
     if largest <= CANONICAL_MAX_OPERATIONS:
-        intermediates, reduced = sp.cse(entries, symbols=symbols, order="canonical")
+        intermediates, reduced = _shortest_cse(entries, routine.arguments)
     elif largest <= OPT_CSE_MAX_OPERATIONS:
         intermediates, reduced = sp.cse(entries, symbols=symbols, order="none")
     else:
@@ -212,6 +212,52 @@ def prepare(routine: Routine, parameter_values: Mapping[sp.Symbol, sp.Expr]) -> 
         )
         position += size
     return PreparedRoutine(routine=routine, intermediates=tuple(intermediates), outputs=tuple(outputs))
+
+
+def _shortest_cse(
+    entries: list[sp.Expr], arguments: tuple[Argument, ...]
+) -> tuple[list[tuple[sp.Symbol, sp.Expr]], list[sp.Expr]]:
+    """Canonical CSE of ``entries`` as they are or with every sum collected in the sines and
+    cosines of the arguments' symbols (sin q1, cos q1, sin q2, …), whichever has fewer
+    operations; the first on a tie.
+
+    Collecting writes ``s1·a − s1·b + c1·d`` as ``s1·(a − b) + c1·d``, which lets CSE share
+    ``a − b`` with the entries that hold it alone (the Puma 560's Jacobian: 76 → 65
+    operations); where the factored sums share less (the Panda) the entries stay as they are.
+    """
+    factors = [function(symbol) for argument in arguments for symbol in argument.symbols
+               for function in (sp.sin, sp.cos)]
+    collected = [_collected(entry, factors) for entry in entries]
+    candidates = [sp.cse(candidate, symbols=sp.numbered_symbols("_t", real=True), order="canonical")
+                  for candidate in (entries, collected)]
+    return min(candidates, key=_cse_operations)
+
+
+def _collected(entry: sp.Expr, factors: list[sp.Expr]) -> sp.Expr:
+    """A sum's terms grouped by the first of ``factors`` each has as a factor: ``f·(a + b)``.
+
+    One level only (the grouped sums are not collected again), in milliseconds where
+    ``sp.collect`` takes seconds on a 7-joint arm's entries.
+    """
+    if not entry.is_Add:
+        return entry
+    groups: dict[sp.Expr, list[sp.Expr]] = {}
+    rest = []
+    for term in entry.args:
+        arguments = sp.Mul.make_args(term)
+        factor = next((f for f in factors if f in arguments), None)
+        if factor is None:
+            rest.append(term)
+        else:
+            groups.setdefault(factor, []).append(
+                sp.Mul(*(argument for argument in arguments if argument != factor)))
+    return sp.Add(*(factor * sp.Add(*terms) for factor, terms in groups.items()), *rest)
+
+
+def _cse_operations(result: tuple[list[tuple[sp.Symbol, sp.Expr]], list[sp.Expr]]) -> int:
+    intermediates, reduced = result
+    return sum(sp.count_ops(expression) for _, expression in intermediates) + sum(
+        sp.count_ops(expression) for expression in reduced)
 
 
 def _numeric(expression: sp.Expr, memo: dict[sp.Expr, tuple[sp.Expr, bool]]) -> sp.Expr:

@@ -345,34 +345,31 @@ def _build_twist() -> casadi.Function:
     _qd_q5 = qd[4]
     _qd_q6 = qd[5]
 
-    # Intermediate terms (18)
+    # Intermediate terms (15)
     _t0 = casadi.cos(q1)
     _t1 = casadi.sin(q2)
-    _t2 = _qd_d3*_t1
-    _t3 = _qd_q2*_t0
-    _t4 = casadi.cos(q2)
-    _t5 = _t4*d3
-    _t6 = casadi.sin(q1)
-    _t7 = _t1*d3
-    _t8 = _qd_q2*_t6
-    _t9 = _t0*_t1
-    _t10 = casadi.sin(q4)
-    _t11 = _t10*_t6
-    _t12 = casadi.cos(q4)
-    _t13 = casadi.cos(q5)
-    _t14 = casadi.sin(q5)
-    _t15 = _t12*_t6
-    _t16 = _t0*_t10
-    _t17 = _t1*_t6
+    _t2 = casadi.cos(q2)
+    _t3 = _qd_d3*_t1 + _qd_q2*_t2*d3
+    _t4 = casadi.sin(q1)
+    _t5 = _t1*d3
+    _t6 = _t0*_t1
+    _t7 = casadi.sin(q4)
+    _t8 = _t4*_t7
+    _t9 = casadi.cos(q4)
+    _t10 = casadi.cos(q5)
+    _t11 = casadi.sin(q5)
+    _t12 = _t4*_t9
+    _t13 = _t0*_t7
+    _t14 = _t1*_t4
 
     # Output terms: xi (6 non-zero of 6x1)
     _xi = casadi.SX(6, 1)
-    _xi[0] = _qd_q1*(-0.1337*_t0 - _t6*_t7) + _t0*_t2 + _t3*_t5
-    _xi[1] = _qd_q1*(_t0*_t7 - 0.1337*_t6) + _t2*_t6 + _t5*_t8
-    _xi[2] = _qd_d3*_t4 - _qd_q2*_t7
-    _xi[3] = _qd_q4*_t9 + _qd_q5*(_t0*_t12*_t4 - _t11) + _qd_q6*(_t13*_t9 + _t14*(_t15 + _t16*_t4)) - _t8
-    _xi[4] = _qd_q4*_t17 + _qd_q5*(_t15*_t4 + _t16) + _qd_q6*(_t13*_t17 + _t14*(-_t0*_t12 + _t11*_t4)) + _t3
-    _xi[5] = _qd_q1 + _qd_q4*_t4 - _qd_q5*_t1*_t12 + _qd_q6*(-_t1*_t10*_t14 + _t13*_t4)
+    _xi[0] = _qd_q1*(-0.1337*_t0 - _t4*_t5) + _t0*_t3
+    _xi[1] = _qd_q1*(_t0*_t5 - 0.1337*_t4) + _t3*_t4
+    _xi[2] = _qd_d3*_t2 - _qd_q2*_t5
+    _xi[3] = -_qd_q2*_t4 + _qd_q4*_t6 + _qd_q5*(_t0*_t2*_t9 - _t8) + _qd_q6*(_t10*_t6 + _t11*(_t12 + _t13*_t2))
+    _xi[4] = _qd_q2*_t0 + _qd_q4*_t14 + _qd_q5*(_t12*_t2 + _t13) + _qd_q6*(_t10*_t14 + _t11*(-_t0*_t9 + _t2*_t8))
+    _xi[5] = _qd_q1 + _qd_q4*_t2 - _qd_q5*_t1*_t9 + _qd_q6*(-_t1*_t11*_t7 + _t10*_t2)
     return casadi.Function(
         "twist",
         [q, qd],

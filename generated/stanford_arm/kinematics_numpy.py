@@ -675,35 +675,32 @@ def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
     _qd_q5 = qd[4]
     _qd_q6 = qd[5]
 
-    # Intermediate terms (18)
+    # Intermediate terms (15)
     _t0 = math.cos(q1)
     _t1 = math.sin(q2)
-    _t2 = _qd_d3*_t1
-    _t3 = _qd_q2*_t0
-    _t4 = math.cos(q2)
-    _t5 = _t4*d3
-    _t6 = math.sin(q1)
-    _t7 = _t1*d3
-    _t8 = _qd_q2*_t6
-    _t9 = _t0*_t1
-    _t10 = math.sin(q4)
-    _t11 = _t10*_t6
-    _t12 = math.cos(q4)
-    _t13 = math.cos(q5)
-    _t14 = math.sin(q5)
-    _t15 = _t12*_t6
-    _t16 = _t0*_t10
-    _t17 = _t1*_t6
+    _t2 = math.cos(q2)
+    _t3 = _qd_d3*_t1 + _qd_q2*_t2*d3
+    _t4 = math.sin(q1)
+    _t5 = _t1*d3
+    _t6 = _t0*_t1
+    _t7 = math.sin(q4)
+    _t8 = _t4*_t7
+    _t9 = math.cos(q4)
+    _t10 = math.cos(q5)
+    _t11 = math.sin(q5)
+    _t12 = _t4*_t9
+    _t13 = _t0*_t7
+    _t14 = _t1*_t4
 
     # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
     xi = _TWIST_CONSTANTS.copy()
     _xi = xi.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _xi[0] = _qd_q1*(-0.1337*_t0 - _t6*_t7) + _t0*_t2 + _t3*_t5
-    _xi[1] = _qd_q1*(_t0*_t7 - 0.1337*_t6) + _t2*_t6 + _t5*_t8
-    _xi[2] = _qd_d3*_t4 - _qd_q2*_t7
-    _xi[3] = _qd_q4*_t9 + _qd_q5*(_t0*_t12*_t4 - _t11) + _qd_q6*(_t13*_t9 + _t14*(_t15 + _t16*_t4)) - _t8
-    _xi[4] = _qd_q4*_t17 + _qd_q5*(_t15*_t4 + _t16) + _qd_q6*(_t13*_t17 + _t14*(-_t0*_t12 + _t11*_t4)) + _t3
-    _xi[5] = _qd_q1 + _qd_q4*_t4 - _qd_q5*_t1*_t12 + _qd_q6*(-_t1*_t10*_t14 + _t13*_t4)
+    _xi[0] = _qd_q1*(-0.1337*_t0 - _t4*_t5) + _t0*_t3
+    _xi[1] = _qd_q1*(_t0*_t5 - 0.1337*_t4) + _t3*_t4
+    _xi[2] = _qd_d3*_t2 - _qd_q2*_t5
+    _xi[3] = -_qd_q2*_t4 + _qd_q4*_t6 + _qd_q5*(_t0*_t2*_t9 - _t8) + _qd_q6*(_t10*_t6 + _t11*(_t12 + _t13*_t2))
+    _xi[4] = _qd_q2*_t0 + _qd_q4*_t14 + _qd_q5*(_t12*_t2 + _t13) + _qd_q6*(_t10*_t14 + _t11*(-_t0*_t9 + _t2*_t8))
+    _xi[5] = _qd_q1 + _qd_q4*_t2 - _qd_q5*_t1*_t9 + _qd_q6*(-_t1*_t11*_t7 + _t10*_t2)
     return xi
 
 
@@ -721,31 +718,28 @@ def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None
     _qd_q5 = qd[:, 4]
     _qd_q6 = qd[:, 5]
 
-    # Intermediate terms (18)
+    # Intermediate terms (15)
     _t0 = numpy.cos(q1)
     _t1 = numpy.sin(q2)
-    _t2 = _qd_d3*_t1
-    _t3 = _qd_q2*_t0
-    _t4 = numpy.cos(q2)
-    _t5 = _t4*d3
-    _t6 = numpy.sin(q1)
-    _t7 = _t1*d3
-    _t8 = _qd_q2*_t6
-    _t9 = _t0*_t1
-    _t10 = numpy.sin(q4)
-    _t11 = _t10*_t6
-    _t12 = numpy.cos(q4)
-    _t13 = numpy.cos(q5)
-    _t14 = numpy.sin(q5)
-    _t15 = _t12*_t6
-    _t16 = _t0*_t10
-    _t17 = _t1*_t6
+    _t2 = numpy.cos(q2)
+    _t3 = _qd_d3*_t1 + _qd_q2*_t2*d3
+    _t4 = numpy.sin(q1)
+    _t5 = _t1*d3
+    _t6 = _t0*_t1
+    _t7 = numpy.sin(q4)
+    _t8 = _t4*_t7
+    _t9 = numpy.cos(q4)
+    _t10 = numpy.cos(q5)
+    _t11 = numpy.sin(q5)
+    _t12 = _t4*_t9
+    _t13 = _t0*_t7
+    _t14 = _t1*_t4
 
     # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
     xi[...] = _TWIST_CONSTANTS
-    xi[:, 0] = _qd_q1*(-0.1337*_t0 - _t6*_t7) + _t0*_t2 + _t3*_t5
-    xi[:, 1] = _qd_q1*(_t0*_t7 - 0.1337*_t6) + _t2*_t6 + _t5*_t8
-    xi[:, 2] = _qd_d3*_t4 - _qd_q2*_t7
-    xi[:, 3] = _qd_q4*_t9 + _qd_q5*(_t0*_t12*_t4 - _t11) + _qd_q6*(_t13*_t9 + _t14*(_t15 + _t16*_t4)) - _t8
-    xi[:, 4] = _qd_q4*_t17 + _qd_q5*(_t15*_t4 + _t16) + _qd_q6*(_t13*_t17 + _t14*(-_t0*_t12 + _t11*_t4)) + _t3
-    xi[:, 5] = _qd_q1 + _qd_q4*_t4 - _qd_q5*_t1*_t12 + _qd_q6*(-_t1*_t10*_t14 + _t13*_t4)
+    xi[:, 0] = _qd_q1*(-0.1337*_t0 - _t4*_t5) + _t0*_t3
+    xi[:, 1] = _qd_q1*(_t0*_t5 - 0.1337*_t4) + _t3*_t4
+    xi[:, 2] = _qd_d3*_t2 - _qd_q2*_t5
+    xi[:, 3] = -_qd_q2*_t4 + _qd_q4*_t6 + _qd_q5*(_t0*_t2*_t9 - _t8) + _qd_q6*(_t10*_t6 + _t11*(_t12 + _t13*_t2))
+    xi[:, 4] = _qd_q2*_t0 + _qd_q4*_t14 + _qd_q5*(_t12*_t2 + _t13) + _qd_q6*(_t10*_t14 + _t11*(-_t0*_t9 + _t2*_t8))
+    xi[:, 5] = _qd_q1 + _qd_q4*_t2 - _qd_q5*_t1*_t9 + _qd_q6*(-_t1*_t11*_t7 + _t10*_t2)

@@ -215,46 +215,44 @@ def _build_forward() -> casadi.Function:
     wrist_2 = q[4]
     wrist_3 = q[5]
 
-    # Intermediate terms (24)
+    # Intermediate terms (22)
     _t0 = casadi.sin(wrist_3)
-    _t1 = casadi.cos(shoulder_pan)
-    _t2 = elbow + shoulder_lift
-    _t3 = _t2 + wrist_1
-    _t4 = casadi.sin(_t3)
-    _t5 = _t1*_t4
+    _t1 = elbow + shoulder_lift
+    _t2 = _t1 + wrist_1
+    _t3 = casadi.sin(_t2)
+    _t4 = casadi.cos(shoulder_pan)
+    _t5 = _t3*_t4
     _t6 = casadi.cos(wrist_3)
     _t7 = casadi.sin(shoulder_pan)
     _t8 = casadi.sin(wrist_2)
     _t9 = _t7*_t8
-    _t10 = casadi.cos(_t3)
+    _t10 = casadi.cos(_t2)
     _t11 = casadi.cos(wrist_2)
-    _t12 = _t1*_t11
+    _t12 = _t11*_t4
     _t13 = _t10*_t12 + _t9
     _t14 = _t11*_t7
-    _t15 = _t1*_t8
-    _t16 = _t10*_t15
-    _t17 = 0.425*casadi.cos(shoulder_lift)
-    _t18 = 0.39225*casadi.cos(_t2)
-    _t19 = _t4*_t7
-    _t20 = _t10*_t14 - _t15
-    _t21 = _t10*_t9
-    _t22 = _t11*_t4
-    _t23 = _t4*_t8
+    _t15 = _t4*_t8
+    _t16 = 0.0823*_t11 + 0.10915
+    _t17 = -0.0823*_t10*_t8 + 0.09465*_t3 - 0.39225*casadi.cos(_t1) - 0.425*casadi.cos(shoulder_lift)
+    _t18 = _t3*_t7
+    _t19 = _t10*_t14 - _t15
+    _t20 = _t11*_t3
+    _t21 = _t3*_t8
 
     # Output terms: T_0_n (13 non-zero of 4x4)
     _T_0_n = casadi.SX(4, 4)
     _T_0_n[0, 0] = -_t0*_t5 + _t13*_t6
     _T_0_n[0, 1] = -_t0*_t13 - _t5*_t6
-    _T_0_n[0, 2] = _t14 - _t16
-    _T_0_n[0, 3] = -_t1*_t17 - _t1*_t18 + 0.0823*_t14 - 0.0823*_t16 + 0.09465*_t5 + 0.10915*_t7
-    _T_0_n[1, 0] = -_t0*_t19 + _t20*_t6
-    _T_0_n[1, 1] = -_t0*_t20 - _t19*_t6
-    _T_0_n[1, 2] = -_t12 - _t21
-    _T_0_n[1, 3] = -0.10915*_t1 - 0.0823*_t12 - _t17*_t7 - _t18*_t7 - 0.0823*_t21 + 0.09465*_t4*_t7
-    _T_0_n[2, 0] = _t0*_t10 + _t22*_t6
-    _T_0_n[2, 1] = -_t0*_t22 + _t10*_t6
-    _T_0_n[2, 2] = -_t23
-    _T_0_n[2, 3] = -0.09465*_t10 - 0.0823*_t23 - 0.39225*casadi.sin(_t2) - 0.425*casadi.sin(shoulder_lift) + 0.089159
+    _T_0_n[0, 2] = -_t10*_t15 + _t14
+    _T_0_n[0, 3] = _t16*_t7 + _t17*_t4
+    _T_0_n[1, 0] = -_t0*_t18 + _t19*_t6
+    _T_0_n[1, 1] = -_t0*_t19 - _t18*_t6
+    _T_0_n[1, 2] = -_t10*_t9 - _t12
+    _T_0_n[1, 3] = -_t16*_t4 + _t17*_t7
+    _T_0_n[2, 0] = _t0*_t10 + _t20*_t6
+    _T_0_n[2, 1] = -_t0*_t20 + _t10*_t6
+    _T_0_n[2, 2] = -_t21
+    _T_0_n[2, 3] = -0.09465*_t10 - 0.0823*_t21 - 0.39225*casadi.sin(_t1) - 0.425*casadi.sin(shoulder_lift) + 0.089159
     _T_0_n[3, 3] = 1.0
     return casadi.Function(
         "forward",
@@ -283,64 +281,61 @@ def _build_jacobian() -> casadi.Function:
     wrist_1 = q[3]
     wrist_2 = q[4]
 
-    # Intermediate terms (27)
+    # Intermediate terms (24)
     _t0 = casadi.cos(shoulder_pan)
-    _t1 = casadi.sin(shoulder_pan)
-    _t2 = 0.425*casadi.cos(shoulder_lift)
-    _t3 = casadi.cos(wrist_2)
-    _t4 = _t0*_t3
-    _t5 = 0.0823*_t4
-    _t6 = elbow + shoulder_lift
-    _t7 = 0.39225*casadi.cos(_t6)
-    _t8 = _t6 + wrist_1
-    _t9 = casadi.sin(_t8)
-    _t10 = 0.09465*_t9
-    _t11 = casadi.cos(_t8)
-    _t12 = casadi.sin(wrist_2)
-    _t13 = 0.0823*_t12
-    _t14 = _t1*_t13
-    _t15 = _t12*_t9
-    _t16 = 0.09465*_t11 + 0.0823*_t15
-    _t17 = _t16 + 0.39225*casadi.sin(_t6)
-    _t18 = -_t17 - 0.425*casadi.sin(shoulder_lift)
-    _t19 = -_t17
-    _t20 = -_t16
-    _t21 = _t1*_t3
-    _t22 = 0.0823*_t21
-    _t23 = _t11*_t13 - 0.09465*_t9
-    _t24 = _t23 + _t7
-    _t25 = _t11*_t12
-    _t26 = -_t0
+    _t1 = casadi.cos(wrist_2)
+    _t2 = 0.0823*_t1
+    _t3 = _t2 + 0.10915
+    _t4 = casadi.sin(shoulder_pan)
+    _t5 = elbow + shoulder_lift
+    _t6 = _t5 + wrist_1
+    _t7 = casadi.sin(_t6)
+    _t8 = casadi.cos(_t6)
+    _t9 = casadi.sin(wrist_2)
+    _t10 = 0.0823*_t9
+    _t11 = _t10*_t8 - 0.09465*_t7
+    _t12 = _t11 + 0.39225*casadi.cos(_t5)
+    _t13 = _t12 + 0.425*casadi.cos(shoulder_lift)
+    _t14 = _t7*_t9
+    _t15 = 0.0823*_t14 + 0.09465*_t8
+    _t16 = _t15 + 0.39225*casadi.sin(_t5)
+    _t17 = -_t16 - 0.425*casadi.sin(shoulder_lift)
+    _t18 = -_t16
+    _t19 = -_t15
+    _t20 = _t2*_t8
+    _t21 = -_t13
+    _t22 = _t8*_t9
+    _t23 = -_t0
 
     # Output terms: J (27 non-zero of 6x6)
     _J = casadi.SX(6, 6)
-    _J[0, 0] = 0.10915*_t0 - _t1*_t10 + _t1*_t2 + _t1*_t7 + _t11*_t14 + _t5
-    _J[0, 1] = -_t0*_t18
-    _J[0, 2] = -_t0*_t19
-    _J[0, 3] = -_t0*_t20
-    _J[0, 4] = -_t11*_t5 - _t14
-    _J[1, 0] = _t0*_t10 - _t0*_t11*_t13 - _t0*_t2 - _t0*_t7 + 0.10915*_t1 + _t22
-    _J[1, 1] = -_t1*_t18
-    _J[1, 2] = -_t1*_t19
-    _J[1, 3] = -_t1*_t20
-    _J[1, 4] = 0.0823*_t0*_t12 - _t11*_t22
-    _J[2, 1] = -_t2 - _t24
-    _J[2, 2] = -_t24
-    _J[2, 3] = -_t23
-    _J[2, 4] = -0.0823*_t3*_t9
-    _J[3, 1] = _t1
-    _J[3, 2] = _t1
-    _J[3, 3] = _t1
-    _J[3, 4] = _t0*_t9
-    _J[3, 5] = -_t0*_t25 + _t21
-    _J[4, 1] = _t26
-    _J[4, 2] = _t26
-    _J[4, 3] = _t26
-    _J[4, 4] = _t1*_t9
-    _J[4, 5] = -_t1*_t25 - _t4
+    _J[0, 0] = _t0*_t3 + _t13*_t4
+    _J[0, 1] = -_t0*_t17
+    _J[0, 2] = -_t0*_t18
+    _J[0, 3] = -_t0*_t19
+    _J[0, 4] = -_t0*_t20 - _t10*_t4
+    _J[1, 0] = _t0*_t21 + _t3*_t4
+    _J[1, 1] = -_t17*_t4
+    _J[1, 2] = -_t18*_t4
+    _J[1, 3] = -_t19*_t4
+    _J[1, 4] = 0.0823*_t0*_t9 - _t20*_t4
+    _J[2, 1] = _t21
+    _J[2, 2] = -_t12
+    _J[2, 3] = -_t11
+    _J[2, 4] = -_t2*_t7
+    _J[3, 1] = _t4
+    _J[3, 2] = _t4
+    _J[3, 3] = _t4
+    _J[3, 4] = _t0*_t7
+    _J[3, 5] = -_t0*_t22 + _t1*_t4
+    _J[4, 1] = _t23
+    _J[4, 2] = _t23
+    _J[4, 3] = _t23
+    _J[4, 4] = _t4*_t7
+    _J[4, 5] = -_t0*_t1 - _t22*_t4
     _J[5, 0] = 1.0
-    _J[5, 4] = -_t11
-    _J[5, 5] = -_t15
+    _J[5, 4] = -_t8
+    _J[5, 5] = -_t14
     return casadi.Function(
         "jacobian",
         [q],
@@ -376,7 +371,7 @@ def _build_twist() -> casadi.Function:
     _qd_wrist_2 = qd[4]
     _qd_wrist_3 = qd[5]
 
-    # Intermediate terms (32)
+    # Intermediate terms (25)
     _t0 = casadi.sin(shoulder_pan)
     _t1 = casadi.sin(wrist_2)
     _t2 = 0.0823*_t1
@@ -388,36 +383,29 @@ def _build_twist() -> casadi.Function:
     _t8 = casadi.cos(wrist_2)
     _t9 = _t7*_t8
     _t10 = 0.0823*_t9
-    _t11 = casadi.sin(_t5)
-    _t12 = _t11*_t2 + 0.09465*_t6
-    _t13 = -_t12
-    _t14 = _qd_wrist_1*_t7
-    _t15 = _t12 + 0.39225*casadi.sin(_t4)
-    _t16 = -_t15
-    _t17 = _qd_elbow*_t7
-    _t18 = -_t15 - 0.425*casadi.sin(shoulder_lift)
-    _t19 = _qd_shoulder_lift*_t7
-    _t20 = 0.425*casadi.cos(shoulder_lift)
-    _t21 = 0.39225*casadi.cos(_t4)
-    _t22 = 0.09465*_t11
-    _t23 = _t0*_t8
-    _t24 = 0.0823*_t23
-    _t25 = _qd_wrist_1*_t0
-    _t26 = _qd_elbow*_t0
-    _t27 = _qd_shoulder_lift*_t0
-    _t28 = _qd_wrist_2*_t11
-    _t29 = -0.09465*_t11 + _t2*_t6
-    _t30 = _t21 + _t29
-    _t31 = _t1*_t6
+    _t11 = 0.425*casadi.cos(shoulder_lift)
+    _t12 = 0.39225*casadi.cos(_t4)
+    _t13 = casadi.sin(_t5)
+    _t14 = 0.09465*_t13
+    _t15 = _t13*_t2 + 0.09465*_t6
+    _t16 = _t15 + 0.39225*casadi.sin(_t4)
+    _t17 = _qd_elbow*_t16 - _qd_shoulder_lift*(-_t16 - 0.425*casadi.sin(shoulder_lift)) + _qd_wrist_1*_t15
+    _t18 = _t0*_t8
+    _t19 = 0.0823*_t18
+    _t20 = _qd_wrist_2*_t13
+    _t21 = -0.09465*_t13 + _t2*_t6
+    _t22 = _t12 + _t21
+    _t23 = _qd_elbow + _qd_shoulder_lift + _qd_wrist_1
+    _t24 = _t1*_t6
 
     # Output terms: xi (6 non-zero of 6x1)
     _xi = casadi.SX(6, 1)
-    _xi[0] = _qd_shoulder_pan*(_t0*_t20 + _t0*_t21 - _t0*_t22 + _t10 + _t3*_t6 + 0.10915*_t7) + _qd_wrist_2*(-_t10*_t6 - _t3) - _t13*_t14 - _t16*_t17 - _t18*_t19
-    _xi[1] = _qd_shoulder_pan*(0.10915*_t0 - _t2*_t6*_t7 - _t20*_t7 - _t21*_t7 + _t22*_t7 + _t24) + _qd_wrist_2*(0.0823*_t1*_t7 - _t24*_t6) - _t13*_t25 - _t16*_t26 - _t18*_t27
-    _xi[2] = -_qd_elbow*_t30 + _qd_shoulder_lift*(-_t20 - _t30) - _qd_wrist_1*_t29 - 0.0823*_t28*_t8
-    _xi[3] = _qd_wrist_3*(_t23 - _t31*_t7) + _t25 + _t26 + _t27 + _t28*_t7
-    _xi[4] = _qd_wrist_2*_t0*_t11 + _qd_wrist_3*(-_t0*_t31 - _t9) - _t14 - _t17 - _t19
-    _xi[5] = _qd_shoulder_pan - _qd_wrist_2*_t6 - _qd_wrist_3*_t1*_t11
+    _xi[0] = _qd_shoulder_pan*(_t0*_t11 + _t0*_t12 - _t0*_t14 + _t10 + _t3*_t6 + 0.10915*_t7) + _qd_wrist_2*(-_t10*_t6 - _t3) + _t17*_t7
+    _xi[1] = _qd_shoulder_pan*(0.10915*_t0 - _t11*_t7 - _t12*_t7 + _t14*_t7 + _t19 - _t2*_t6*_t7) + _qd_wrist_2*(0.0823*_t1*_t7 - _t19*_t6) + _t0*_t17
+    _xi[2] = -_qd_elbow*_t22 + _qd_shoulder_lift*(-_t11 - _t22) - _qd_wrist_1*_t21 - 0.0823*_t20*_t8
+    _xi[3] = _qd_wrist_3*(_t18 - _t24*_t7) + _t0*_t23 + _t20*_t7
+    _xi[4] = _qd_wrist_3*(-_t0*_t24 - _t9) + _t0*_t20 - _t23*_t7
+    _xi[5] = _qd_shoulder_pan - _qd_wrist_2*_t6 - _qd_wrist_3*_t1*_t13
     return casadi.Function(
         "twist",
         [q, qd],

@@ -436,47 +436,45 @@ def _forward_one(q: list[float]) -> numpy.ndarray:
     wrist_2 = q[4]
     wrist_3 = q[5]
 
-    # Intermediate terms (24)
+    # Intermediate terms (22)
     _t0 = math.sin(wrist_3)
-    _t1 = math.cos(shoulder_pan)
-    _t2 = elbow + shoulder_lift
-    _t3 = _t2 + wrist_1
-    _t4 = math.sin(_t3)
-    _t5 = _t1*_t4
+    _t1 = elbow + shoulder_lift
+    _t2 = _t1 + wrist_1
+    _t3 = math.sin(_t2)
+    _t4 = math.cos(shoulder_pan)
+    _t5 = _t3*_t4
     _t6 = math.cos(wrist_3)
     _t7 = math.sin(shoulder_pan)
     _t8 = math.sin(wrist_2)
     _t9 = _t7*_t8
-    _t10 = math.cos(_t3)
+    _t10 = math.cos(_t2)
     _t11 = math.cos(wrist_2)
-    _t12 = _t1*_t11
+    _t12 = _t11*_t4
     _t13 = _t10*_t12 + _t9
     _t14 = _t11*_t7
-    _t15 = _t1*_t8
-    _t16 = _t10*_t15
-    _t17 = 0.425*math.cos(shoulder_lift)
-    _t18 = 0.39225*math.cos(_t2)
-    _t19 = _t4*_t7
-    _t20 = _t10*_t14 - _t15
-    _t21 = _t10*_t9
-    _t22 = _t11*_t4
-    _t23 = _t4*_t8
+    _t15 = _t4*_t8
+    _t16 = 0.0823*_t11 + 0.10915
+    _t17 = -0.0823*_t10*_t8 + 0.09465*_t3 - 0.39225*math.cos(_t1) - 0.425*math.cos(shoulder_lift)
+    _t18 = _t3*_t7
+    _t19 = _t10*_t14 - _t15
+    _t20 = _t11*_t3
+    _t21 = _t3*_t8
 
     # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
     T_0_n = _FORWARD_CONSTANTS.copy()
     _T_0_n = T_0_n.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
     _T_0_n[0] = -_t0*_t5 + _t13*_t6
     _T_0_n[1] = -_t0*_t13 - _t5*_t6
-    _T_0_n[2] = _t14 - _t16
-    _T_0_n[3] = -_t1*_t17 - _t1*_t18 + 0.0823*_t14 - 0.0823*_t16 + 0.09465*_t5 + 0.10915*_t7
-    _T_0_n[4] = -_t0*_t19 + _t20*_t6
-    _T_0_n[5] = -_t0*_t20 - _t19*_t6
-    _T_0_n[6] = -_t12 - _t21
-    _T_0_n[7] = -0.10915*_t1 - 0.0823*_t12 - _t17*_t7 - _t18*_t7 - 0.0823*_t21 + 0.09465*_t4*_t7
-    _T_0_n[8] = _t0*_t10 + _t22*_t6
-    _T_0_n[9] = -_t0*_t22 + _t10*_t6
-    _T_0_n[10] = -_t23
-    _T_0_n[11] = -0.09465*_t10 - 0.0823*_t23 - 0.39225*math.sin(_t2) - 0.425*math.sin(shoulder_lift) + 0.089159
+    _T_0_n[2] = -_t10*_t15 + _t14
+    _T_0_n[3] = _t16*_t7 + _t17*_t4
+    _T_0_n[4] = -_t0*_t18 + _t19*_t6
+    _T_0_n[5] = -_t0*_t19 - _t18*_t6
+    _T_0_n[6] = -_t10*_t9 - _t12
+    _T_0_n[7] = -_t16*_t4 + _t17*_t7
+    _T_0_n[8] = _t0*_t10 + _t20*_t6
+    _T_0_n[9] = -_t0*_t20 + _t10*_t6
+    _T_0_n[10] = -_t21
+    _T_0_n[11] = -0.09465*_t10 - 0.0823*_t21 - 0.39225*math.sin(_t1) - 0.425*math.sin(shoulder_lift) + 0.089159
     return T_0_n
 
 
@@ -489,46 +487,44 @@ def _forward_block(T_0_n: numpy.ndarray, q: numpy.ndarray) -> None:
     wrist_2 = q[:, 4]
     wrist_3 = q[:, 5]
 
-    # Intermediate terms (24)
+    # Intermediate terms (22)
     _t0 = numpy.sin(wrist_3)
-    _t1 = numpy.cos(shoulder_pan)
-    _t2 = elbow + shoulder_lift
-    _t3 = _t2 + wrist_1
-    _t4 = numpy.sin(_t3)
-    _t5 = _t1*_t4
+    _t1 = elbow + shoulder_lift
+    _t2 = _t1 + wrist_1
+    _t3 = numpy.sin(_t2)
+    _t4 = numpy.cos(shoulder_pan)
+    _t5 = _t3*_t4
     _t6 = numpy.cos(wrist_3)
     _t7 = numpy.sin(shoulder_pan)
     _t8 = numpy.sin(wrist_2)
     _t9 = _t7*_t8
-    _t10 = numpy.cos(_t3)
+    _t10 = numpy.cos(_t2)
     _t11 = numpy.cos(wrist_2)
-    _t12 = _t1*_t11
+    _t12 = _t11*_t4
     _t13 = _t10*_t12 + _t9
     _t14 = _t11*_t7
-    _t15 = _t1*_t8
-    _t16 = _t10*_t15
-    _t17 = 0.425*numpy.cos(shoulder_lift)
-    _t18 = 0.39225*numpy.cos(_t2)
-    _t19 = _t4*_t7
-    _t20 = _t10*_t14 - _t15
-    _t21 = _t10*_t9
-    _t22 = _t11*_t4
-    _t23 = _t4*_t8
+    _t15 = _t4*_t8
+    _t16 = 0.0823*_t11 + 0.10915
+    _t17 = -0.0823*_t10*_t8 + 0.09465*_t3 - 0.39225*numpy.cos(_t1) - 0.425*numpy.cos(shoulder_lift)
+    _t18 = _t3*_t7
+    _t19 = _t10*_t14 - _t15
+    _t20 = _t11*_t3
+    _t21 = _t3*_t8
 
     # Output terms (12 variable of 4x4; the rest from _FORWARD_CONSTANTS)
     T_0_n[...] = _FORWARD_CONSTANTS
     T_0_n[:, 0, 0] = -_t0*_t5 + _t13*_t6
     T_0_n[:, 0, 1] = -_t0*_t13 - _t5*_t6
-    T_0_n[:, 0, 2] = _t14 - _t16
-    T_0_n[:, 0, 3] = -_t1*_t17 - _t1*_t18 + 0.0823*_t14 - 0.0823*_t16 + 0.09465*_t5 + 0.10915*_t7
-    T_0_n[:, 1, 0] = -_t0*_t19 + _t20*_t6
-    T_0_n[:, 1, 1] = -_t0*_t20 - _t19*_t6
-    T_0_n[:, 1, 2] = -_t12 - _t21
-    T_0_n[:, 1, 3] = -0.10915*_t1 - 0.0823*_t12 - _t17*_t7 - _t18*_t7 - 0.0823*_t21 + 0.09465*_t4*_t7
-    T_0_n[:, 2, 0] = _t0*_t10 + _t22*_t6
-    T_0_n[:, 2, 1] = -_t0*_t22 + _t10*_t6
-    T_0_n[:, 2, 2] = -_t23
-    T_0_n[:, 2, 3] = -0.09465*_t10 - 0.0823*_t23 - 0.39225*numpy.sin(_t2) - 0.425*numpy.sin(shoulder_lift) + 0.089159
+    T_0_n[:, 0, 2] = -_t10*_t15 + _t14
+    T_0_n[:, 0, 3] = _t16*_t7 + _t17*_t4
+    T_0_n[:, 1, 0] = -_t0*_t18 + _t19*_t6
+    T_0_n[:, 1, 1] = -_t0*_t19 - _t18*_t6
+    T_0_n[:, 1, 2] = -_t10*_t9 - _t12
+    T_0_n[:, 1, 3] = -_t16*_t4 + _t17*_t7
+    T_0_n[:, 2, 0] = _t0*_t10 + _t20*_t6
+    T_0_n[:, 2, 1] = -_t0*_t20 + _t10*_t6
+    T_0_n[:, 2, 2] = -_t21
+    T_0_n[:, 2, 3] = -0.09465*_t10 - 0.0823*_t21 - 0.39225*numpy.sin(_t1) - 0.425*numpy.sin(shoulder_lift) + 0.089159
 
 
 def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -567,64 +563,61 @@ def _jacobian_one(q: list[float]) -> numpy.ndarray:
     wrist_1 = q[3]
     wrist_2 = q[4]
 
-    # Intermediate terms (27)
+    # Intermediate terms (24)
     _t0 = math.cos(shoulder_pan)
-    _t1 = math.sin(shoulder_pan)
-    _t2 = 0.425*math.cos(shoulder_lift)
-    _t3 = math.cos(wrist_2)
-    _t4 = _t0*_t3
-    _t5 = 0.0823*_t4
-    _t6 = elbow + shoulder_lift
-    _t7 = 0.39225*math.cos(_t6)
-    _t8 = _t6 + wrist_1
-    _t9 = math.sin(_t8)
-    _t10 = 0.09465*_t9
-    _t11 = math.cos(_t8)
-    _t12 = math.sin(wrist_2)
-    _t13 = 0.0823*_t12
-    _t14 = _t1*_t13
-    _t15 = _t12*_t9
-    _t16 = 0.09465*_t11 + 0.0823*_t15
-    _t17 = _t16 + 0.39225*math.sin(_t6)
-    _t18 = -_t17 - 0.425*math.sin(shoulder_lift)
-    _t19 = -_t17
-    _t20 = -_t16
-    _t21 = _t1*_t3
-    _t22 = 0.0823*_t21
-    _t23 = _t11*_t13 - 0.09465*_t9
-    _t24 = _t23 + _t7
-    _t25 = _t11*_t12
-    _t26 = -_t0
+    _t1 = math.cos(wrist_2)
+    _t2 = 0.0823*_t1
+    _t3 = _t2 + 0.10915
+    _t4 = math.sin(shoulder_pan)
+    _t5 = elbow + shoulder_lift
+    _t6 = _t5 + wrist_1
+    _t7 = math.sin(_t6)
+    _t8 = math.cos(_t6)
+    _t9 = math.sin(wrist_2)
+    _t10 = 0.0823*_t9
+    _t11 = _t10*_t8 - 0.09465*_t7
+    _t12 = _t11 + 0.39225*math.cos(_t5)
+    _t13 = _t12 + 0.425*math.cos(shoulder_lift)
+    _t14 = _t7*_t9
+    _t15 = 0.0823*_t14 + 0.09465*_t8
+    _t16 = _t15 + 0.39225*math.sin(_t5)
+    _t17 = -_t16 - 0.425*math.sin(shoulder_lift)
+    _t18 = -_t16
+    _t19 = -_t15
+    _t20 = _t2*_t8
+    _t21 = -_t13
+    _t22 = _t8*_t9
+    _t23 = -_t0
 
     # Output terms (26 variable of 6x6; the rest from _JACOBIAN_CONSTANTS)
     J = _JACOBIAN_CONSTANTS.copy()
     _J = J.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _J[0] = 0.10915*_t0 - _t1*_t10 + _t1*_t2 + _t1*_t7 + _t11*_t14 + _t5
-    _J[1] = -_t0*_t18
-    _J[2] = -_t0*_t19
-    _J[3] = -_t0*_t20
-    _J[4] = -_t11*_t5 - _t14
-    _J[6] = _t0*_t10 - _t0*_t11*_t13 - _t0*_t2 - _t0*_t7 + 0.10915*_t1 + _t22
-    _J[7] = -_t1*_t18
-    _J[8] = -_t1*_t19
-    _J[9] = -_t1*_t20
-    _J[10] = 0.0823*_t0*_t12 - _t11*_t22
-    _J[13] = -_t2 - _t24
-    _J[14] = -_t24
-    _J[15] = -_t23
-    _J[16] = -0.0823*_t3*_t9
-    _J[19] = _t1
-    _J[20] = _t1
-    _J[21] = _t1
-    _J[22] = _t0*_t9
-    _J[23] = -_t0*_t25 + _t21
-    _J[25] = _t26
-    _J[26] = _t26
-    _J[27] = _t26
-    _J[28] = _t1*_t9
-    _J[29] = -_t1*_t25 - _t4
-    _J[34] = -_t11
-    _J[35] = -_t15
+    _J[0] = _t0*_t3 + _t13*_t4
+    _J[1] = -_t0*_t17
+    _J[2] = -_t0*_t18
+    _J[3] = -_t0*_t19
+    _J[4] = -_t0*_t20 - _t10*_t4
+    _J[6] = _t0*_t21 + _t3*_t4
+    _J[7] = -_t17*_t4
+    _J[8] = -_t18*_t4
+    _J[9] = -_t19*_t4
+    _J[10] = 0.0823*_t0*_t9 - _t20*_t4
+    _J[13] = _t21
+    _J[14] = -_t12
+    _J[15] = -_t11
+    _J[16] = -_t2*_t7
+    _J[19] = _t4
+    _J[20] = _t4
+    _J[21] = _t4
+    _J[22] = _t0*_t7
+    _J[23] = -_t0*_t22 + _t1*_t4
+    _J[25] = _t23
+    _J[26] = _t23
+    _J[27] = _t23
+    _J[28] = _t4*_t7
+    _J[29] = -_t0*_t1 - _t22*_t4
+    _J[34] = -_t8
+    _J[35] = -_t14
     return J
 
 
@@ -636,63 +629,60 @@ def _jacobian_block(J: numpy.ndarray, q: numpy.ndarray) -> None:
     wrist_1 = q[:, 3]
     wrist_2 = q[:, 4]
 
-    # Intermediate terms (27)
+    # Intermediate terms (24)
     _t0 = numpy.cos(shoulder_pan)
-    _t1 = numpy.sin(shoulder_pan)
-    _t2 = 0.425*numpy.cos(shoulder_lift)
-    _t3 = numpy.cos(wrist_2)
-    _t4 = _t0*_t3
-    _t5 = 0.0823*_t4
-    _t6 = elbow + shoulder_lift
-    _t7 = 0.39225*numpy.cos(_t6)
-    _t8 = _t6 + wrist_1
-    _t9 = numpy.sin(_t8)
-    _t10 = 0.09465*_t9
-    _t11 = numpy.cos(_t8)
-    _t12 = numpy.sin(wrist_2)
-    _t13 = 0.0823*_t12
-    _t14 = _t1*_t13
-    _t15 = _t12*_t9
-    _t16 = 0.09465*_t11 + 0.0823*_t15
-    _t17 = _t16 + 0.39225*numpy.sin(_t6)
-    _t18 = -_t17 - 0.425*numpy.sin(shoulder_lift)
-    _t19 = -_t17
-    _t20 = -_t16
-    _t21 = _t1*_t3
-    _t22 = 0.0823*_t21
-    _t23 = _t11*_t13 - 0.09465*_t9
-    _t24 = _t23 + _t7
-    _t25 = _t11*_t12
-    _t26 = -_t0
+    _t1 = numpy.cos(wrist_2)
+    _t2 = 0.0823*_t1
+    _t3 = _t2 + 0.10915
+    _t4 = numpy.sin(shoulder_pan)
+    _t5 = elbow + shoulder_lift
+    _t6 = _t5 + wrist_1
+    _t7 = numpy.sin(_t6)
+    _t8 = numpy.cos(_t6)
+    _t9 = numpy.sin(wrist_2)
+    _t10 = 0.0823*_t9
+    _t11 = _t10*_t8 - 0.09465*_t7
+    _t12 = _t11 + 0.39225*numpy.cos(_t5)
+    _t13 = _t12 + 0.425*numpy.cos(shoulder_lift)
+    _t14 = _t7*_t9
+    _t15 = 0.0823*_t14 + 0.09465*_t8
+    _t16 = _t15 + 0.39225*numpy.sin(_t5)
+    _t17 = -_t16 - 0.425*numpy.sin(shoulder_lift)
+    _t18 = -_t16
+    _t19 = -_t15
+    _t20 = _t2*_t8
+    _t21 = -_t13
+    _t22 = _t8*_t9
+    _t23 = -_t0
 
     # Output terms (26 variable of 6x6; the rest from _JACOBIAN_CONSTANTS)
     J[...] = _JACOBIAN_CONSTANTS
-    J[:, 0, 0] = 0.10915*_t0 - _t1*_t10 + _t1*_t2 + _t1*_t7 + _t11*_t14 + _t5
-    J[:, 0, 1] = -_t0*_t18
-    J[:, 0, 2] = -_t0*_t19
-    J[:, 0, 3] = -_t0*_t20
-    J[:, 0, 4] = -_t11*_t5 - _t14
-    J[:, 1, 0] = _t0*_t10 - _t0*_t11*_t13 - _t0*_t2 - _t0*_t7 + 0.10915*_t1 + _t22
-    J[:, 1, 1] = -_t1*_t18
-    J[:, 1, 2] = -_t1*_t19
-    J[:, 1, 3] = -_t1*_t20
-    J[:, 1, 4] = 0.0823*_t0*_t12 - _t11*_t22
-    J[:, 2, 1] = -_t2 - _t24
-    J[:, 2, 2] = -_t24
-    J[:, 2, 3] = -_t23
-    J[:, 2, 4] = -0.0823*_t3*_t9
-    J[:, 3, 1] = _t1
-    J[:, 3, 2] = _t1
-    J[:, 3, 3] = _t1
-    J[:, 3, 4] = _t0*_t9
-    J[:, 3, 5] = -_t0*_t25 + _t21
-    J[:, 4, 1] = _t26
-    J[:, 4, 2] = _t26
-    J[:, 4, 3] = _t26
-    J[:, 4, 4] = _t1*_t9
-    J[:, 4, 5] = -_t1*_t25 - _t4
-    J[:, 5, 4] = -_t11
-    J[:, 5, 5] = -_t15
+    J[:, 0, 0] = _t0*_t3 + _t13*_t4
+    J[:, 0, 1] = -_t0*_t17
+    J[:, 0, 2] = -_t0*_t18
+    J[:, 0, 3] = -_t0*_t19
+    J[:, 0, 4] = -_t0*_t20 - _t10*_t4
+    J[:, 1, 0] = _t0*_t21 + _t3*_t4
+    J[:, 1, 1] = -_t17*_t4
+    J[:, 1, 2] = -_t18*_t4
+    J[:, 1, 3] = -_t19*_t4
+    J[:, 1, 4] = 0.0823*_t0*_t9 - _t20*_t4
+    J[:, 2, 1] = _t21
+    J[:, 2, 2] = -_t12
+    J[:, 2, 3] = -_t11
+    J[:, 2, 4] = -_t2*_t7
+    J[:, 3, 1] = _t4
+    J[:, 3, 2] = _t4
+    J[:, 3, 3] = _t4
+    J[:, 3, 4] = _t0*_t7
+    J[:, 3, 5] = -_t0*_t22 + _t1*_t4
+    J[:, 4, 1] = _t23
+    J[:, 4, 2] = _t23
+    J[:, 4, 3] = _t23
+    J[:, 4, 4] = _t4*_t7
+    J[:, 4, 5] = -_t0*_t1 - _t22*_t4
+    J[:, 5, 4] = -_t8
+    J[:, 5, 5] = -_t14
 
 
 def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -739,7 +729,7 @@ def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
     _qd_wrist_2 = qd[4]
     _qd_wrist_3 = qd[5]
 
-    # Intermediate terms (32)
+    # Intermediate terms (25)
     _t0 = math.sin(shoulder_pan)
     _t1 = math.sin(wrist_2)
     _t2 = 0.0823*_t1
@@ -751,37 +741,30 @@ def _twist_one(q: list[float], qd: list[float]) -> numpy.ndarray:
     _t8 = math.cos(wrist_2)
     _t9 = _t7*_t8
     _t10 = 0.0823*_t9
-    _t11 = math.sin(_t5)
-    _t12 = _t11*_t2 + 0.09465*_t6
-    _t13 = -_t12
-    _t14 = _qd_wrist_1*_t7
-    _t15 = _t12 + 0.39225*math.sin(_t4)
-    _t16 = -_t15
-    _t17 = _qd_elbow*_t7
-    _t18 = -_t15 - 0.425*math.sin(shoulder_lift)
-    _t19 = _qd_shoulder_lift*_t7
-    _t20 = 0.425*math.cos(shoulder_lift)
-    _t21 = 0.39225*math.cos(_t4)
-    _t22 = 0.09465*_t11
-    _t23 = _t0*_t8
-    _t24 = 0.0823*_t23
-    _t25 = _qd_wrist_1*_t0
-    _t26 = _qd_elbow*_t0
-    _t27 = _qd_shoulder_lift*_t0
-    _t28 = _qd_wrist_2*_t11
-    _t29 = -0.09465*_t11 + _t2*_t6
-    _t30 = _t21 + _t29
-    _t31 = _t1*_t6
+    _t11 = 0.425*math.cos(shoulder_lift)
+    _t12 = 0.39225*math.cos(_t4)
+    _t13 = math.sin(_t5)
+    _t14 = 0.09465*_t13
+    _t15 = _t13*_t2 + 0.09465*_t6
+    _t16 = _t15 + 0.39225*math.sin(_t4)
+    _t17 = _qd_elbow*_t16 - _qd_shoulder_lift*(-_t16 - 0.425*math.sin(shoulder_lift)) + _qd_wrist_1*_t15
+    _t18 = _t0*_t8
+    _t19 = 0.0823*_t18
+    _t20 = _qd_wrist_2*_t13
+    _t21 = -0.09465*_t13 + _t2*_t6
+    _t22 = _t12 + _t21
+    _t23 = _qd_elbow + _qd_shoulder_lift + _qd_wrist_1
+    _t24 = _t1*_t6
 
     # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
     xi = _TWIST_CONSTANTS.copy()
     _xi = xi.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _xi[0] = _qd_shoulder_pan*(_t0*_t20 + _t0*_t21 - _t0*_t22 + _t10 + _t3*_t6 + 0.10915*_t7) + _qd_wrist_2*(-_t10*_t6 - _t3) - _t13*_t14 - _t16*_t17 - _t18*_t19
-    _xi[1] = _qd_shoulder_pan*(0.10915*_t0 - _t2*_t6*_t7 - _t20*_t7 - _t21*_t7 + _t22*_t7 + _t24) + _qd_wrist_2*(0.0823*_t1*_t7 - _t24*_t6) - _t13*_t25 - _t16*_t26 - _t18*_t27
-    _xi[2] = -_qd_elbow*_t30 + _qd_shoulder_lift*(-_t20 - _t30) - _qd_wrist_1*_t29 - 0.0823*_t28*_t8
-    _xi[3] = _qd_wrist_3*(_t23 - _t31*_t7) + _t25 + _t26 + _t27 + _t28*_t7
-    _xi[4] = _qd_wrist_2*_t0*_t11 + _qd_wrist_3*(-_t0*_t31 - _t9) - _t14 - _t17 - _t19
-    _xi[5] = _qd_shoulder_pan - _qd_wrist_2*_t6 - _qd_wrist_3*_t1*_t11
+    _xi[0] = _qd_shoulder_pan*(_t0*_t11 + _t0*_t12 - _t0*_t14 + _t10 + _t3*_t6 + 0.10915*_t7) + _qd_wrist_2*(-_t10*_t6 - _t3) + _t17*_t7
+    _xi[1] = _qd_shoulder_pan*(0.10915*_t0 - _t11*_t7 - _t12*_t7 + _t14*_t7 + _t19 - _t2*_t6*_t7) + _qd_wrist_2*(0.0823*_t1*_t7 - _t19*_t6) + _t0*_t17
+    _xi[2] = -_qd_elbow*_t22 + _qd_shoulder_lift*(-_t11 - _t22) - _qd_wrist_1*_t21 - 0.0823*_t20*_t8
+    _xi[3] = _qd_wrist_3*(_t18 - _t24*_t7) + _t0*_t23 + _t20*_t7
+    _xi[4] = _qd_wrist_3*(-_t0*_t24 - _t9) + _t0*_t20 - _t23*_t7
+    _xi[5] = _qd_shoulder_pan - _qd_wrist_2*_t6 - _qd_wrist_3*_t1*_t13
     return xi
 
 
@@ -799,7 +782,7 @@ def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None
     _qd_wrist_2 = qd[:, 4]
     _qd_wrist_3 = qd[:, 5]
 
-    # Intermediate terms (32)
+    # Intermediate terms (25)
     _t0 = numpy.sin(shoulder_pan)
     _t1 = numpy.sin(wrist_2)
     _t2 = 0.0823*_t1
@@ -811,33 +794,26 @@ def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None
     _t8 = numpy.cos(wrist_2)
     _t9 = _t7*_t8
     _t10 = 0.0823*_t9
-    _t11 = numpy.sin(_t5)
-    _t12 = _t11*_t2 + 0.09465*_t6
-    _t13 = -_t12
-    _t14 = _qd_wrist_1*_t7
-    _t15 = _t12 + 0.39225*numpy.sin(_t4)
-    _t16 = -_t15
-    _t17 = _qd_elbow*_t7
-    _t18 = -_t15 - 0.425*numpy.sin(shoulder_lift)
-    _t19 = _qd_shoulder_lift*_t7
-    _t20 = 0.425*numpy.cos(shoulder_lift)
-    _t21 = 0.39225*numpy.cos(_t4)
-    _t22 = 0.09465*_t11
-    _t23 = _t0*_t8
-    _t24 = 0.0823*_t23
-    _t25 = _qd_wrist_1*_t0
-    _t26 = _qd_elbow*_t0
-    _t27 = _qd_shoulder_lift*_t0
-    _t28 = _qd_wrist_2*_t11
-    _t29 = -0.09465*_t11 + _t2*_t6
-    _t30 = _t21 + _t29
-    _t31 = _t1*_t6
+    _t11 = 0.425*numpy.cos(shoulder_lift)
+    _t12 = 0.39225*numpy.cos(_t4)
+    _t13 = numpy.sin(_t5)
+    _t14 = 0.09465*_t13
+    _t15 = _t13*_t2 + 0.09465*_t6
+    _t16 = _t15 + 0.39225*numpy.sin(_t4)
+    _t17 = _qd_elbow*_t16 - _qd_shoulder_lift*(-_t16 - 0.425*numpy.sin(shoulder_lift)) + _qd_wrist_1*_t15
+    _t18 = _t0*_t8
+    _t19 = 0.0823*_t18
+    _t20 = _qd_wrist_2*_t13
+    _t21 = -0.09465*_t13 + _t2*_t6
+    _t22 = _t12 + _t21
+    _t23 = _qd_elbow + _qd_shoulder_lift + _qd_wrist_1
+    _t24 = _t1*_t6
 
     # Output terms (6 variable of 6; the rest from _TWIST_CONSTANTS)
     xi[...] = _TWIST_CONSTANTS
-    xi[:, 0] = _qd_shoulder_pan*(_t0*_t20 + _t0*_t21 - _t0*_t22 + _t10 + _t3*_t6 + 0.10915*_t7) + _qd_wrist_2*(-_t10*_t6 - _t3) - _t13*_t14 - _t16*_t17 - _t18*_t19
-    xi[:, 1] = _qd_shoulder_pan*(0.10915*_t0 - _t2*_t6*_t7 - _t20*_t7 - _t21*_t7 + _t22*_t7 + _t24) + _qd_wrist_2*(0.0823*_t1*_t7 - _t24*_t6) - _t13*_t25 - _t16*_t26 - _t18*_t27
-    xi[:, 2] = -_qd_elbow*_t30 + _qd_shoulder_lift*(-_t20 - _t30) - _qd_wrist_1*_t29 - 0.0823*_t28*_t8
-    xi[:, 3] = _qd_wrist_3*(_t23 - _t31*_t7) + _t25 + _t26 + _t27 + _t28*_t7
-    xi[:, 4] = _qd_wrist_2*_t0*_t11 + _qd_wrist_3*(-_t0*_t31 - _t9) - _t14 - _t17 - _t19
-    xi[:, 5] = _qd_shoulder_pan - _qd_wrist_2*_t6 - _qd_wrist_3*_t1*_t11
+    xi[:, 0] = _qd_shoulder_pan*(_t0*_t11 + _t0*_t12 - _t0*_t14 + _t10 + _t3*_t6 + 0.10915*_t7) + _qd_wrist_2*(-_t10*_t6 - _t3) + _t17*_t7
+    xi[:, 1] = _qd_shoulder_pan*(0.10915*_t0 - _t11*_t7 - _t12*_t7 + _t14*_t7 + _t19 - _t2*_t6*_t7) + _qd_wrist_2*(0.0823*_t1*_t7 - _t19*_t6) + _t0*_t17
+    xi[:, 2] = -_qd_elbow*_t22 + _qd_shoulder_lift*(-_t11 - _t22) - _qd_wrist_1*_t21 - 0.0823*_t20*_t8
+    xi[:, 3] = _qd_wrist_3*(_t18 - _t24*_t7) + _t0*_t23 + _t20*_t7
+    xi[:, 4] = _qd_wrist_3*(-_t0*_t24 - _t9) + _t0*_t20 - _t23*_t7
+    xi[:, 5] = _qd_shoulder_pan - _qd_wrist_2*_t6 - _qd_wrist_3*_t1*_t13
