@@ -156,10 +156,10 @@ def _routine_view(
         "output_description": output.description,
         "batch_shape": batch,
         "one_dimensional": " and ".join(f"{n}.ndim == 1" for n in names),
-        "exact_single": " and ".join(
+        "exact_single": [
             f"type({argument.name}) is numpy.ndarray and {argument.name}.dtype is _FLOAT64 "
             f"and {argument.name}.shape == ({len(argument.symbols)},)"
-            for argument in routine.arguments),
+            for argument in routine.arguments],
         "scalar_arguments": ", ".join(f"{n}.tolist()" for n in names),
         "scalar_unpack": [f"{symbol} = {name}[{position}]" for symbol, name, position in inputs],
         "scalar_intermediates": [

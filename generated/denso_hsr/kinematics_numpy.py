@@ -127,7 +127,8 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4, 4): homogeneous transforms base ← frame i, lengths in mm;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):
         q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
         try:
@@ -263,7 +264,8 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in mm;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):
         q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
         try:
@@ -341,7 +343,8 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 4): rows [v; ω], v in mm/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):
         q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
         try:
@@ -408,7 +411,11 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in mm/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+    ):
         q = _input_array("q", q, 4)
         qd = _input_array("qd", qd, 4)
     if out is None and q.ndim == 1 and qd.ndim == 1:

@@ -143,7 +143,8 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 8, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,)):
         q = _input_array("q", q, 7)
     if out is None and q.ndim == 1:
         try:
@@ -545,7 +546,8 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,)):
         q = _input_array("q", q, 7)
     if out is None and q.ndim == 1:
         try:
@@ -757,7 +759,8 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 7): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,)):
         q = _input_array("q", q, 7)
     if out is None and q.ndim == 1:
         try:
@@ -1030,7 +1033,11 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (7,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (7,)
+    ):
         q = _input_array("q", q, 7)
         qd = _input_array("qd", qd, 7)
     if out is None and q.ndim == 1 and qd.ndim == 1:

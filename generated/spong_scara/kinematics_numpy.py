@@ -179,7 +179,8 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):
         q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
         try:
@@ -313,7 +314,8 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):
         q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
         try:
@@ -391,7 +393,8 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 4): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)):
         q = _input_array("q", q, 4)
     if out is None and q.ndim == 1:
         try:
@@ -458,7 +461,11 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+    ):
         q = _input_array("q", q, 4)
         qd = _input_array("qd", qd, 4)
     if out is None and q.ndim == 1 and qd.ndim == 1:
@@ -534,7 +541,11 @@ def transforms_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | 
         Array of shape (..., 4, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)
+    ):
         q = _input_array("q", q, 4)
         params = _input_array("params", params, 3)
     if out is None and q.ndim == 1 and params.ndim == 1:
@@ -676,7 +687,11 @@ def forward_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | Non
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)
+    ):
         q = _input_array("q", q, 4)
         params = _input_array("params", params, 3)
     if out is None and q.ndim == 1 and params.ndim == 1:
@@ -762,7 +777,11 @@ def jacobian_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | No
         Array of shape (..., 6, 4): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)
+    ):
         q = _input_array("q", q, 4)
         params = _input_array("params", params, 3)
     if out is None and q.ndim == 1 and params.ndim == 1:
@@ -835,7 +854,12 @@ def twist_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,) and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)
+    ):
         q = _input_array("q", q, 4)
         qd = _input_array("qd", qd, 4)
         params = _input_array("params", params, 3)

@@ -135,7 +135,8 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 4, 4): homogeneous transforms base ← frame i, lengths in m;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,)):
         q = _input_array("q", q, 6)
     if out is None and q.ndim == 1:
         try:
@@ -385,7 +386,8 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 4, 4): homogeneous transform base ← last frame, lengths in m;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,)):
         q = _input_array("q", q, 6)
     if out is None and q.ndim == 1:
         try:
@@ -519,7 +521,8 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
         Array of shape (..., 6, 6): rows [v; ω], v in m/s and ω in rad/s per unit joint rate;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,)):
         q = _input_array("q", q, 6)
     if out is None and q.ndim == 1:
         try:
@@ -644,7 +647,11 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
         Array of shape (..., 6): [vx, vy, vz] in m/s, then [ωx, ωy, ωz] in rad/s;
         ``out`` itself when given.
     """
-    if not (type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,) and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (6,)):  # the common single call needs no conversion
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (6,)
+    ):
         q = _input_array("q", q, 6)
         qd = _input_array("qd", qd, 6)
     if out is None and q.ndim == 1 and qd.ndim == 1:
