@@ -505,7 +505,8 @@ def main(argv: list[str] | None = None) -> int:
             q = rng.uniform(-1, 1, size=robot.dof)
             say(f"{name}: single calls")
             calls = {
-                (item.name, kind): (lambda f=getattr(item, kind), q=item.convert(q): f(q))
+                # Defaults bind this item's function and converted input now, not at call time.
+                (item.name, kind): (lambda f=getattr(item, kind), value=item.convert(q): f(value))
                 for item in items for kind in ("forward", "jacobian")
                 if getattr(item, kind) is not None
             }
