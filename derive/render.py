@@ -347,14 +347,14 @@ def validated_manifest(document: Any) -> dict[str, Any]:
 
 
 def write_tree(
-    files: Mapping[str, str],
+    files: Mapping[str, str | bytes],
     out: Path,
     shown: Path,
     *,
     owned: Collection[str],
     removed: Iterable[str] = (),
 ) -> None:
-    """Replace the folder ``out`` by a tree holding ``files``, all at once or not at all.
+    """Replace the folder ``out`` by a tree holding ``files`` (text or bytes), all at once or not at all.
 
     The new tree is built in a staging folder beside ``out`` (a copy of the current tree,
     the ``removed`` files deleted, then ``files`` written) and swapped in with one atomic
@@ -381,7 +381,10 @@ def write_tree(
                 _remove_file(staging, relative)
             for relative, text in sorted(files.items()):
                 path = _cleared_path(staging, relative, shown, owned=relative in owned)
-                path.write_text(text, encoding="utf-8", newline="\n")
+                if isinstance(text, bytes):  # e.g. derive workspace's .npz and .png files
+                    path.write_bytes(text)
+                else:
+                    path.write_text(text, encoding="utf-8", newline="\n")
                 _remove_bytecode(path)
         except OSError as error:
             raise _as_seen_by_user(error, staging, shown) from None

@@ -1,0 +1,113 @@
+"""Figures of a workspace map: reachability slices, a 3-D view, the manipulability histogram.
+
+Each figure is rendered to PNG bytes in memory, so :func:`derive.workspace.write_workspace`
+writes the whole folder at once.
+"""
+
+from __future__ import annotations
+
+import io
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from derive.workspace import WorkspaceMap  # noqa: E402
+
+FIGURE_DPI = 110
+MAX_VOXELS_SHOWN = 20_000  # the 3-D view shows at most this many voxels (every k-th hit voxel)
+AXES = "xyz"
+
+
+def figures(result: WorkspaceMap) -> dict[str, bytes]:
+    """File name → PNG bytes: reachability_xy.png, reachability_xz.png, workspace_3d.png,
+    manipulability_histogram.png."""
+    return {
+        "reachability_xy.png": _png(plot_slice(result, normal=2)),
+        "reachability_xz.png": _png(plot_slice(result, normal=1)),
+        "workspace_3d.png": _png(plot_voxels(result)),
+        "manipulability_histogram.png": _png(plot_histogram(result)),
+    }
+
+
+def slice_layer(result: WorkspaceMap, normal: int) -> int:
+    """Index along axis ``normal`` of the layer shown: the one through the base frame's origin
+    when the map has it and it holds hit voxels, else the layer with the most hit voxels."""
+    through_origin = int(np.floor(-result.origin[normal] / result.voxel + 1e-9))
+    hits = np.count_nonzero(result.counts, axis=tuple(a for a in range(3) if a != normal))
+    if 0 <= through_origin < hits.size and hits[through_origin]:
+        return through_origin
+    return int(np.argmax(hits))
+
+
+def plot_slice(result: WorkspaceMap, normal: int) -> plt.Figure:
+    """The reachability index on one layer of voxels perpendicular to axis ``normal`` (1: y, 2: z)."""
+    layer = slice_layer(result, normal)
+    index = np.take(result.reachability_index, layer, axis=normal)
+    counts = np.take(result.counts, layer, axis=normal)
+    across, up = [a for a in range(3) if a != normal]
+    low = result.origin
+    high = result.origin + np.array(result.counts.shape) * result.voxel
+    figure, axes = plt.subplots(figsize=(6.4, 5.4))
+    image = axes.imshow(np.ma.masked_where(counts == 0, index).T, origin="lower", cmap="viridis",
+                        vmin=0, vmax=1, interpolation="nearest",
+                        extent=(low[across], high[across], low[up], high[up]))
+    figure.colorbar(image, ax=axes, label="reachability index (share of orientation cells reached)")
+    unit = result.length_unit
+    axes.set_xlabel(f"{AXES[across]} [{unit}]")
+    axes.set_ylabel(f"{AXES[up]} [{unit}]")
+    start = low[normal] + layer * result.voxel
+    axes.set_title(f"{result.robot}: {AXES[normal]} in [{start:.4g}, {start + result.voxel:.4g}) {unit}, "
+                   f"N = {result.sampling.samples:.3g}", parse_math=False)
+    axes.set_aspect("equal")
+    return figure
+
+
+def plot_voxels(result: WorkspaceMap) -> plt.Figure:
+    """Hit voxels' centres in 3-D, coloured by reachability index."""
+    hit = np.argwhere(result.counts > 0)
+    hit = hit[:: max(1, -(-len(hit) // MAX_VOXELS_SHOWN))]
+    centres = result.origin + (hit + 0.5) * result.voxel
+    figure = plt.figure(figsize=(7, 6))
+    axes = figure.add_subplot(projection="3d")
+    points = axes.scatter(*centres.T, c=result.reachability_index[tuple(hit.T)], cmap="viridis",
+                          vmin=0, vmax=1, s=2, alpha=0.5)
+    figure.colorbar(points, ax=axes, shrink=0.7, label="reachability index")
+    unit = result.length_unit
+    for name, setter in zip(AXES, (axes.set_xlabel, axes.set_ylabel, axes.set_zlabel), strict=True):
+        setter(f"{name} [{unit}]")
+    spans = np.maximum(np.ptp(centres, axis=0), result.voxel)
+    axes.set_box_aspect(spans)
+    axes.set_title(f"{result.robot}: hit voxels (edge {result.voxel:.3g} {unit}), "
+                   f"volume ≈ {result.volume:.4g} {unit}³", parse_math=False)
+    return figure
+
+
+def plot_histogram(result: WorkspaceMap) -> plt.Figure:
+    """Samples per manipulability bin (log-spaced bins; the samples below the first edge noted)."""
+    edges, counts = result.histogram_edges, result.histogram
+    inner = counts[1:-1]
+    used = np.flatnonzero(inner)
+    figure, axes = plt.subplots(figsize=(7, 4.5))
+    if used.size:
+        first, last = used[0], used[-1] + 1
+        axes.stairs(inner[first:last], edges[first:last + 1], fill=True, alpha=0.8)
+        axes.set_xscale("log")
+    rows = "J" if result.sampling.low.size >= 6 else "Jv"
+    axes.set_xlabel(f"manipulability: product of the singular values of {rows} (log-spaced bins)")
+    axes.set_ylabel("samples per bin")
+    axes.set_title(f"{result.robot}: manipulability of N = {result.sampling.samples:.3g} samples; "
+                   f"{counts[0]} below {edges[0]:.0e}, {counts[-1]} above {edges[-1]:.0e}",
+                   parse_math=False)
+    axes.grid(True, alpha=0.3)
+    return figure
+
+
+def _png(figure: plt.Figure) -> bytes:
+    buffer = io.BytesIO()
+    figure.tight_layout()
+    figure.savefig(buffer, format="png", dpi=FIGURE_DPI)
+    plt.close(figure)
+    return buffer.getvalue()
