@@ -114,7 +114,83 @@ def _parser() -> argparse.ArgumentParser:
                         help="seed of the random configurations, an integer >= 0 (default: 0)")
     _chain_options(verify)
     verify.set_defaults(run=_run_verify)
+    _workspace_command(commands)
     return parser
+
+
+def _workspace_command(commands: argparse._SubParsersAction) -> None:
+    """``derive workspace``: sampled reachability and manipulability maps on Dask."""
+    workspace = commands.add_parser(
+        "workspace", help="sample the workspace: reachability and manipulability maps (Dask)",
+        description="Sample N joint configurations uniformly within the limits, evaluate the "
+        "generated NumPy module in Dask blocks and write DIR/<robot>/workspace.npz (voxel counts, "
+        "reachability index, manipulability statistics, bounding box, volume) and figures. "
+        "Needs the scale extra: pip install 'derive[scale]'.",
+    )
+    workspace.add_argument("robot", metavar="ROBOT", help="built-in robot name or robot file")
+    workspace.add_argument("--samples", type=_sample_count, default=1_000_000, metavar="N",
+                           help="joint configurations, e.g. 1000000 or 1e8 (default: 1e6)")
+    workspace.add_argument("--voxel", type=_positive_float, default=None, metavar="SIZE",
+                           help="voxel edge in the file's length unit (default: 1/40 of the "
+                           "workspace's largest extent, from a pilot sample)")
+    workspace.add_argument("--out", "-o", default="out/workspace", metavar="DIR",
+                           help="output folder, owned by derive (default: out/workspace)")
+    workspace.add_argument("--seed", type=_non_negative_int, default=0, metavar="S",
+                           help="block b draws from numpy.random.default_rng([S, b]) (default: 0)")
+    workspace.add_argument("--block", type=_positive_int, default=None, metavar="B",
+                           help="samples per Dask block (default: 131072); the maps are bit for "
+                           "bit the same for the same seed and block on any scheduler")
+    where = workspace.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="a dask.distributed scheduler (tcp://host:8786), or 'threads' "
+                       "or 'synchronous' (default: threads)")
+    where.add_argument("--workers", type=_positive_int, default=0, metavar="W",
+                       help="start a LocalCluster of W single-threaded worker processes")
+    _chain_options(workspace)
+    workspace.set_defaults(run=_run_workspace)
+
+
+def _sample_count(text: str) -> int:
+    """A positive integer, also written as 1e8."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0
+    if not (value.is_integer() and 1 <= value <= 1e15):
+        raise argparse.ArgumentTypeError(f"expected a positive whole number such as 1000000 or 1e8, got {text!r}")
+    return int(value)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return value
+
+
+def _run_workspace(arguments: argparse.Namespace) -> int:
+    from derive.workspace import DEFAULT_BLOCK, check_output_folder, workspace_map, write_workspace
+
+    robot = _robot(arguments, arguments.robot)
+    check_output_folder(arguments.out)
+    result = workspace_map(
+        robot, arguments.samples, voxel=arguments.voxel, seed=arguments.seed,
+        block=arguments.block or DEFAULT_BLOCK, scheduler=arguments.scheduler,
+        workers=arguments.workers, progress=True, report=lambda line: print(line, flush=True))
+    low, high = result.bounding_box
+    unit = result.length_unit
+    print(f"{result.robot}: {result.sampling.samples} samples, voxel {result.voxel:g} {unit}, "
+          f"grid {'x'.join(map(str, result.counts.shape))} from {result.origin.tolist()}")
+    print(f"bounding box {low.tolist()} .. {high.tolist()} {unit}; volume of hit voxels "
+          f"{result.volume:.6g} {unit}^3")
+    written = write_workspace(result, robot, arguments.out)
+    print(f"wrote {len(written)} files into {arguments.out}:")
+    for path in written:
+        print(f"  {path}")
+    return EXIT_OK
 
 
 def _chain_options(command: argparse.ArgumentParser) -> None:
