@@ -231,18 +231,18 @@ def orientation_cells(approach: np.ndarray, bands: int, sectors: int) -> np.ndar
     return band * sectors + sector
 
 
-def evaluate_block(q: np.ndarray, module: ModuleType, sampling: Sampling) -> np.ndarray:
+def evaluate_block(q: np.ndarray, forward: Callable, jacobian: Callable, sampling: Sampling) -> np.ndarray:
     """Joint samples (K, DOF) → (K, 5) float64: tool position x, y, z, orientation cell, manipulability.
 
-    ``module.forward`` and ``module.jacobian`` run on EVALUATION_BATCH rows at a time.
+    ``forward`` and ``jacobian`` (the generated module's) run on EVALUATION_BATCH rows at a time.
     """
     features = np.empty((q.shape[0], 5))
     for start in range(0, q.shape[0], EVALUATION_BATCH):
         rows = slice(start, start + EVALUATION_BATCH)
-        pose = module.forward(q[rows])
+        pose = forward(q[rows])
         features[rows, :3] = pose[:, :3, 3]
         features[rows, 3] = orientation_cells(pose[:, :3, 2], sampling.bands, sampling.sectors)
-        features[rows, 4] = manipulability(module.jacobian(q[rows]))
+        features[rows, 4] = manipulability(jacobian(q[rows]))
     return features
 
 
@@ -343,8 +343,10 @@ def workspace_graph(module: ModuleType, sampling: Sampling, split_every: int = 8
     dof = sampling.low.size
     q = da.map_blocks(partial(sample_block, sampling), chunks=(sampling.block_sizes, (dof,)),
                       dtype=np.float64, meta=np.empty((0, dof)), name=f"samples-{_token(sampling)}")
-    features = q.map_blocks(evaluate_block, module=module, sampling=sampling, chunks=(q.chunks[0], (5,)),
-                            dtype=np.float64, meta=np.empty((0, 5)))
+    # The two functions travel to the workers, not the whole module (its dynamics are ten times larger).
+    features = q.map_blocks(evaluate_block, forward=module.forward, jacobian=module.jacobian,
+                            sampling=sampling, chunks=(q.chunks[0], (5,)), dtype=np.float64,
+                            meta=np.empty((0, 5)))
     return da.reduction(features, partial(_chunk, sampling=sampling), _combine, combine=_combine,
                         axis=(0, 1), keepdims=False, concatenate=False, dtype=object,
                         split_every=split_every, meta=np.empty((), dtype=object), name="voxels")
