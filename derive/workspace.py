@@ -21,6 +21,7 @@ of those cells that at least one of its samples reached, in [0, 1].
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import json
@@ -35,8 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from derive import __version__
-from derive import render
+from derive import __version__, render
 from derive.render import UsageError, import_generated
 from derive.robot import Robot, RobotFileError, load_robot
 
@@ -427,12 +427,14 @@ def _compute(graph: Any, scheduler: str | None, workers: int, progress: bool,
             return graph.compute(scheduler=scheduler)
         with ProgressBar():
             return graph.compute(scheduler=scheduler)
+    if scheduler is not None and ":" not in scheduler:
+        raise WorkspaceError(f"scheduler {scheduler!r}: expected 'threads', 'synchronous' or the "
+                             "address of a dask.distributed scheduler, such as tcp://host:8786")
     try:
-        from distributed import Client, LocalCluster, progress as progress_bar
+        from distributed import Client, LocalCluster
+        from distributed import progress as progress_bar
     except ImportError:
         raise WorkspaceError("a cluster needs dask.distributed: pip install 'derive[scale]'") from None
-    import contextlib
-
     with contextlib.ExitStack() as stack:
         if scheduler is None:
             cluster = stack.enter_context(LocalCluster(

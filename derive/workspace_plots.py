@@ -70,6 +70,7 @@ def plot_voxels(result: WorkspaceMap) -> plt.Figure:
     frame) where that leaves voxels, to show the inside."""
     hit = np.argwhere(result.counts > 0)
     cut = hit[result.origin[1] + (hit[:, 1] + 0.5) * result.voxel <= 0]
+    shown = "hit voxels, y ≤ 0" if len(cut) else "hit voxels"
     hit = cut if len(cut) else hit
     hit = hit[:: max(1, -(-len(hit) // MAX_VOXELS_SHOWN))]
     centres = result.origin + (hit + 0.5) * result.voxel
@@ -83,7 +84,7 @@ def plot_voxels(result: WorkspaceMap) -> plt.Figure:
         setter(f"{name} [{unit}]")
     spans = np.maximum(np.ptp(centres, axis=0), result.voxel)
     axes.set_box_aspect(spans)
-    axes.set_title(f"{result.robot}: hit voxels, y ≤ 0 (edge {result.voxel:.3g} {unit}), "
+    axes.set_title(f"{result.robot}: {shown} (edge {result.voxel:.3g} {unit}), "
                    f"volume ≈ {result.volume:.4g} {unit}³", parse_math=False)
     return figure
 

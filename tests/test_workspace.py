@@ -222,3 +222,16 @@ def test_a_prismatic_joint_without_limits_is_refused(tmp_path, capsys):
     error = capsys.readouterr().err
     assert "joint 2 (reach)" in error and "'limits'" in error and "prismatic" in error
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(("options", "expected"), [
+    (["--voxel", "1e-7"], "a voxel index passes"),
+    (["--voxel", "1e-4"], "more than 16777216"),
+    (["--scheduler", "processes"], "expected 'threads', 'synchronous' or the address"),
+])
+def test_impossible_requests_are_one_line_errors(tmp_path, capsys, options, expected):
+    out = tmp_path / "out"
+    assert main(["workspace", "planar_2r", "--samples", "1000", "--out", str(out), *options]) == 2
+    error = capsys.readouterr().err
+    assert expected in error and error.count("\n") == 1
+    assert not out.exists()
