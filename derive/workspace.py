@@ -268,29 +268,30 @@ def key_indices(keys: np.ndarray) -> np.ndarray:
 
 
 def summarise_block(features: np.ndarray, sampling: Sampling) -> VoxelSummary:
-    """One block's (K, 5) features → its sparse :class:`VoxelSummary`."""
+    """One block's (K, 5) features, K ≥ 1 (no block is empty) → its sparse :class:`VoxelSummary`."""
     keys = voxel_keys(features[:, :3], sampling.voxel)
     order = np.argsort(keys, kind="stable")
     keys, features = keys[order], features[order]
-    unique, starts = np.unique(keys, return_index=True)
+    starts = _group_starts(keys)
+    unique, counts = keys[starts], np.diff(np.append(starts, keys.size))
     w = features[:, 4]
     words = -(-sampling.orientation_cells // 64)
     cells = features[:, 3].astype(np.int64)
     orientations = np.zeros((unique.size, words), dtype=np.uint64)
-    voxel_of = np.repeat(np.arange(unique.size), np.diff(np.append(starts, keys.size)))
+    voxel_of = np.repeat(np.arange(unique.size), counts)
     np.bitwise_or.at(orientations, (voxel_of, cells // 64), np.uint64(1) << (cells % 64).astype(np.uint64))
     positions = features[:, :3]
     return VoxelSummary(
         keys=unique,
-        counts=np.diff(np.append(starts, keys.size)).astype(np.int64),
-        manipulability_sum=np.add.reduceat(w, starts) if w.size else np.zeros(0),
-        manipulability_min=np.minimum.reduceat(w, starts) if w.size else np.zeros(0),
-        manipulability_max=np.maximum.reduceat(w, starts) if w.size else np.zeros(0),
+        counts=counts.astype(np.int64),
+        manipulability_sum=np.add.reduceat(w, starts),
+        manipulability_min=np.minimum.reduceat(w, starts),
+        manipulability_max=np.maximum.reduceat(w, starts),
         orientations=orientations,
         histogram=np.bincount(np.searchsorted(HISTOGRAM_EDGES, w, side="right"),
                               minlength=HISTOGRAM_EDGES.size + 1).astype(np.int64),
-        low=positions.min(axis=0) if w.size else np.full(3, np.inf),
-        high=positions.max(axis=0) if w.size else np.full(3, -np.inf),
+        low=positions.min(axis=0),
+        high=positions.max(axis=0),
     )
 
 
@@ -298,7 +299,8 @@ def merge_summaries(parts: Sequence[VoxelSummary]) -> VoxelSummary:
     """Merge summaries in the order given (sums add in that order, so the result is fixed)."""
     keys = np.concatenate([part.keys for part in parts])
     order = np.argsort(keys, kind="stable")  # stable: a voxel's rows stay in part order
-    unique, starts = np.unique(keys[order], return_index=True)
+    starts = _group_starts(keys[order])
+    unique = keys[order][starts]
 
     def joined(field: str) -> np.ndarray:
         return np.concatenate([getattr(part, field) for part in parts])[order]
@@ -314,6 +316,11 @@ def merge_summaries(parts: Sequence[VoxelSummary]) -> VoxelSummary:
         low=np.min([part.low for part in parts], axis=0),
         high=np.max([part.high for part in parts], axis=0),
     )
+
+
+def _group_starts(sorted_keys: np.ndarray) -> np.ndarray:
+    """Indices where a new key begins in a sorted (K,) array (K ≥ 1)."""
+    return np.flatnonzero(np.concatenate([[True], sorted_keys[1:] != sorted_keys[:-1]]))
 
 
 def _chunk(features: np.ndarray, axis: Any, keepdims: bool, sampling: Sampling,
