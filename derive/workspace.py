@@ -345,8 +345,10 @@ def workspace_graph(module: ModuleType, sampling: Sampling, split_every: int = 8
     (N, 5) → ``reduction`` (per block :func:`summarise_block`, then :func:`merge_summaries`
     over at most ``split_every`` parts at a time, in block order).
     """
-    import dask.array as da
-
+    try:
+        import dask.array as da
+    except ImportError:
+        raise WorkspaceError("derive workspace needs Dask: pip install 'derive[scale]'") from None
     dof = sampling.low.size
     q = da.map_blocks(partial(sample_block, sampling), chunks=(sampling.block_sizes, (dof,)),
                       dtype=np.float64, meta=np.empty((0, dof)), name=f"samples-{_token(sampling)}")
