@@ -235,3 +235,21 @@ def test_impossible_requests_are_one_line_errors(tmp_path, capsys, options, expe
     error = capsys.readouterr().err
     assert expected in error and error.count("\n") == 1
     assert not out.exists()
+
+
+def test_robots_share_an_output_folder_and_the_users_files_survive(tmp_path, two_link, capsys):
+    out = tmp_path / "maps"
+    common = ["--samples", "5000", "--voxel", "0.2", "--out", str(out), "--scheduler", "synchronous"]
+    assert main(["workspace", "planar_2r", *common]) == 0
+    (out / "planar_2r" / "my_notes.txt").write_text("mine")
+    robot, _ = two_link
+    assert main(["workspace", robot.source.path, *common]) == 0
+    assert main(["workspace", "planar_2r", *common, "--seed", "1"]) == 0
+    manifest = json.loads((out / "MANIFEST.json").read_text())
+    assert sorted(manifest["robots"]) == ["planar_2r", "two_link"]
+    assert (out / "planar_2r" / "my_notes.txt").read_text() == "mine"
+    for name in ("planar_2r", "two_link"):
+        with np.load(out / name / "workspace.npz") as maps:
+            assert maps["counts"].sum() == 5000 and str(maps["robot"]) == name
+            assert int(maps["seed"]) == (1 if name == "planar_2r" else 0)
+    capsys.readouterr()
