@@ -10,13 +10,14 @@ Run from the repository root (the issue's sizes, 1e7 and 1e8 samples of the Puma
 Every run computes the same maps (same seed and blocks); the script checks that the voxel
 counts agree before it prints a row. Throughput = samples / wall time of the whole map
 (sampling, ``forward``, ``jacobian``, manipulability, reduction); a cluster's start-up is not
-included (it is printed apart). Ratios are to the NumPy loop of the same size (> 1: faster).
+included (it is printed apart, with the workers' first import of derive). Ratios are to the NumPy loop of the same size (> 1: faster).
 A benchmark, not a test: nothing here asserts a time.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import platform
 import sys
@@ -60,7 +61,7 @@ def main() -> None:
     parser.add_argument("--samples", type=float, nargs="+", default=[1e7, 1e8])
     parser.add_argument("--block", type=int, default=DEFAULT_BLOCK)
     arguments = parser.parse_args()
-    from distributed import LocalCluster
+    from distributed import Client, LocalCluster
 
     robot = load_robot(arguments.robot)
     module = import_generated(robot)
@@ -86,6 +87,8 @@ def main() -> None:
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                        dashboard_address=":0")
                 scheduler = cluster.scheduler_address
+                with Client(cluster) as client:  # start-up includes importing derive on the workers
+                    client.run(importlib.import_module, "derive.workspace")
                 label += f" (start {time.perf_counter() - begun:.1f} s)"
             try:
                 started = time.perf_counter()
