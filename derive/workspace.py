@@ -41,7 +41,7 @@ from derive.render import UsageError, import_generated
 from derive.robot import Robot, RobotFileError, load_robot
 
 DEFAULT_SAMPLES = 1_000_000
-DEFAULT_BLOCK = 1 << 17  # samples per Dask block: ~0.1 s of work per task for a 6-DOF arm
+DEFAULT_BLOCK = 1 << 17  # samples per Dask block: ~0.2 s of work per task for a 6-DOF arm
 EVALUATION_BATCH = 4096  # samples evaluated at once inside a block: the intermediates stay in cache
 DEFAULT_BANDS, DEFAULT_SECTORS = 8, 16  # 128 equal-area orientation cells
 PILOT_SAMPLES = 4096  # configurations that choose the default voxel size
