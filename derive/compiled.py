@@ -66,7 +66,7 @@ COMPILER_NAMES = ("cc", "gcc")
 FLAGS = ("-O2", "-shared", "-fPIC")
 CACHE_ENVIRONMENT = "DERIVE_CACHE_DIR"
 MAP_SIZES = (1024, 32)  # configurations per call of the mapped Functions, largest first
-ROUTINES = ("transforms", "forward", "jacobian", "twist")
+ROUTINES = ("transforms", "forward", "jacobian", "twist", "jacobian_dot", "tool_acceleration")
 DYNAMICS_ROUTINES = ("inverse_dynamics", "mass_matrix", "coriolis", "gravity", "friction",
                      "forward_dynamics", "kinetic_energy", "potential_energy")
 LIBRARY_SUFFIX = ".dylib" if sys.platform == "darwin" else ".so"
@@ -383,7 +383,8 @@ class CompiledKinematics:
         self.robot, self.library, self.DOF = robot, library, robot.dof
         dof = robot.dof
         shapes = {"transforms": (len(robot.joints), 4, 4), "forward": (4, 4),
-                  "jacobian": (6, dof), "twist": (6,), "inverse_dynamics": (dof,),
+                  "jacobian": (6, dof), "twist": (6,), "jacobian_dot": (6, dof),
+                  "tool_acceleration": (6,), "inverse_dynamics": (dof,),
                   "mass_matrix": (dof, dof), "coriolis": (dof, dof), "gravity": (dof,),
                   "friction": (dof,), "forward_dynamics": (dof,), "kinetic_energy": (),
                   "potential_energy": ()}

@@ -6,6 +6,11 @@ own code generator, so the C computes exactly what the Python module computes. T
 are ``kinematics_casadi.c`` and its header ``kinematics_casadi.h``; every Function keeps its
 name as the exported C symbol (``forward``, ``forward_n_in``, …, as ``casadi.external``
 expects) and CasADi's internal symbols carry the prefix ``<robot>_kinematics_``.
+Beside each Function ``f`` the C holds its forward and reverse sensitivities ``fwd1_f`` and
+``adj1_f`` and the forward sensitivity of the reverse one, ``fwd1_adj1_f`` — the symbols
+``casadi.external`` looks for — so a loaded Function is differentiable to second order with
+exact derivatives (an ``Opti`` problem with IPOPT's exact Hessian) instead of failing with
+"Derivatives cannot be calculated".
 Compile and load them with :mod:`derive.compiled`.
 """
 
@@ -41,7 +46,7 @@ def casadi_c_files(
         f"{C_STEM}.c", {"with_header": True, "prefix": f"{robot_name}_kinematics"}
     )
     for name in function_names:
-        generator.add(namespace[name])
+        add_with_derivatives(generator, namespace[name])
     with tempfile.TemporaryDirectory(prefix="derive-casadi-c-") as folder:
         generator.generate(f"{folder}/")
         return {
@@ -49,3 +54,17 @@ def casadi_c_files(
             + (Path(folder) / f"{C_STEM}{suffix}").read_text(encoding="utf-8")
             for suffix in (".c", ".h")
         }
+
+
+def add_with_derivatives(generator: casadi.CodeGenerator, function: casadi.Function) -> None:
+    """Add ``function`` and the derivatives ``casadi.external`` needs for second order.
+
+    ``fwd1_<name>`` (one forward direction), ``adj1_<name>`` (one adjoint direction) and
+    ``fwd1_adj1_<name>`` (forward over reverse): CasADi builds Jacobians, gradients and
+    Hessians of an external Function from these (several directions by repeated calls).
+    Forward over reverse keeps the C a few times the size of the Function's own, where the
+    Jacobian of the Jacobian would be about twenty times (6 MB for the Puma 560's dynamics).
+    """
+    reverse = function.reverse(1)
+    for member in (function, function.forward(1), reverse, reverse.forward(1)):
+        generator.add(member)

@@ -29,6 +29,7 @@ from sympy.simplify.cse_main import tree_cse
 
 from derive import budget
 from derive.dynamics import Dynamics, DynamicsError, Quantity, is_trivial, rate_symbols
+from derive.jacobian_dot import jacobian_dot
 from derive.kinematics import FLOAT_DIGITS, Kinematics, operation_count, substitute
 from derive.robot import Robot
 
@@ -96,7 +97,8 @@ class PreparedRoutine:
 
 
 def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
-    """The routines of the generated-module API: transforms, forward, jacobian, twist."""
+    """The routines of the generated-module API: transforms, forward, jacobian, twist,
+    jacobian_dot (J̇) and tool_acceleration (J q̈ + J̇ q̇)."""
     robot = kin.robot
     n_rows, dof = len(robot.joints), robot.dof
     q = Argument("q", kin.q, f"joint positions, rad (revolute) or {robot.length_unit} (prismatic)")
@@ -109,6 +111,14 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
     # J q̇ row by row: a Matrix product would first convert every entry to a polynomial domain.
     twist_entries = tuple(
         sp.Add(*(kin.jacobian[row, k] * rate for k, rate in enumerate(qd.symbols)))
+        for row in range(6)
+    )
+    qdd = Argument("qdd", rate_symbols(kin, "qdd"),
+                   f"joint accelerations, rad/s² or {robot.length_unit}/s²")
+    rate = jacobian_dot(kin, qd.symbols)
+    acceleration_entries = tuple(
+        sp.Add(*(kin.jacobian[row, k] * qdd.symbols[k] + rate[row, k] * qd.symbols[k]
+                 for k in range(dof)))
         for row in range(6)
     )
     return (
@@ -152,6 +162,27 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
             outputs=(
                 Output("xi", (6,), twist_entries,
                        f"[vx, vy, vz] in {robot.length_unit}/s, then [ωx, ωy, ωz] in rad/s"),
+            ),
+        ),
+        Routine(
+            name="jacobian_dot",
+            summary="Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, "
+            "reference point o_n.",
+            arguments=(q, qd),
+            outputs=(
+                Output("Jd", (6, dof), tuple(rate),
+                       f"rows [v; ω], v in {robot.length_unit}/s and ω in rad/s per unit "
+                       "joint rate, per second"),
+            ),
+        ),
+        Routine(
+            name="tool_acceleration",
+            summary="Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base "
+            "frame at o_n (a the second derivative of o_n, α of the orientation's ω).",
+            arguments=(q, qd, qdd),
+            outputs=(
+                Output("xid", (6,), acceleration_entries,
+                       f"[ax, ay, az] in {robot.length_unit}/s², then [αx, αy, αz] in rad/s²"),
             ),
         ),
     )

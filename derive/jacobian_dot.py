@@ -1,0 +1,43 @@
+"""J̇ = dJ/dt along a motion (q, q̇): the rate of the geometric Jacobian, column by column.
+
+Built from the same axes and points as the Jacobian (``Kinematics.joint_axes``, the tool
+point o_n and J's linear rows), not by differentiating J's entries, so its size grows as
+DOF² products of the frames' closed forms rather than with the written-out entries.
+Joint i's axis z_i (through the point o_i) is carried by the bodies before it, so it turns
+with their angular velocity ω_<i = Σ_{k<i, revolute} z_k q̇_k:
+
+    ż_i = ω_<i × z_i
+    revolute:  J̇_i = [ż_i × r_i + z_i × (ω_<i × r_i + Σ_{k≥i} J_v,k q̇_k);  ż_i],  r_i = o_n − o_i
+    prismatic: J̇_i = [ż_i; 0]
+
+(ṗ − ȯ_i = ω_<i × r_i + Σ_{k≥i} J_v,k q̇_k: the part of the tool point's velocity the
+joints before i give is the rigid motion of the point o_i's body). Rows [v; ω], base frame,
+reference point o_n, like J; units: length unit/s per rad (or 1/s for prismatic columns).
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from derive.kinematics import Kinematics
+from derive.robot import JointType
+
+
+def jacobian_dot(kin: Kinematics, qd: tuple[sp.Symbol, ...]) -> sp.Matrix:
+    """6×DOF SymPy matrix J̇(q, q̇), rows [v; ω], in ``kin.q`` and the rate symbols ``qd``."""
+    tool_point = kin.transforms[-1][:3, 3]
+    linear = kin.jacobian[:3, :]
+    joints = kin.robot.moving_joints
+    columns = []
+    turning = sp.zeros(3, 1)  # ω_<i, the angular velocity of the body carrying axis i
+    for i, (joint, (axis, point)) in enumerate(zip(joints, kin.joint_axes, strict=True)):
+        axis_rate = turning.cross(axis)
+        if joint.type is JointType.REVOLUTE:
+            arm = tool_point - point
+            later = sum((linear[:, k] * qd[k] for k in range(i, len(joints))), sp.zeros(3, 1))
+            relative = turning.cross(arm) + later
+            columns.append(sp.Matrix.vstack(axis_rate.cross(arm) + axis.cross(relative), axis_rate))
+            turning = turning + axis * qd[i]
+        else:
+            columns.append(sp.Matrix.vstack(axis_rate, sp.zeros(3, 1)))
+    return sp.Matrix.hstack(*columns)
