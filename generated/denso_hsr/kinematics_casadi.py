@@ -255,6 +255,96 @@ def _build_twist() -> casadi.Function:
     )
 
 
+def _build_jacobian_dot() -> casadi.Function:
+    """Build the Function ``jacobian_dot(q, qd) -> Jd``.
+
+    Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n.
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or mm (prismatic).
+        qd: 4x1, joint velocities, rad/s or mm/s.
+
+    Outputs:
+        Jd: 6x4, rows [v; ω], v in mm/s and ω in rad/s per unit joint rate, per second.
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    phi = q[0]
+    theta = q[1]
+    _qd_phi = qd[0]
+    _qd_theta = qd[1]
+
+    # Intermediate terms (5)
+    _t0 = phi + theta
+    _t1 = 275.0*casadi.cos(_t0)
+    _t2 = _qd_theta*_t1
+    _t3 = 275.0*casadi.sin(_t0)
+    _t4 = _qd_theta*_t3
+
+    # Output terms: Jd (4 non-zero of 6x4)
+    _Jd = casadi.SX(6, 4)
+    _Jd[0, 0] = -_qd_phi*(_t1 + 205.0*casadi.cos(phi)) - _t2
+    _Jd[0, 1] = -_qd_phi*_t1 - _t2
+    _Jd[1, 0] = _qd_phi*(-_t3 - 205.0*casadi.sin(phi)) - _t4
+    _Jd[1, 1] = -_qd_phi*_t3 - _t4
+    return casadi.Function(
+        "jacobian_dot",
+        [q, qd],
+        [_Jd],
+        ["q", "qd"],
+        ["Jd"],
+    )
+
+
+def _build_tool_acceleration() -> casadi.Function:
+    """Build the Function ``tool_acceleration(q, qd, qdd) -> xid``.
+
+    Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω).
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or mm (prismatic).
+        qd: 4x1, joint velocities, rad/s or mm/s.
+        qdd: 4x1, joint accelerations, rad/s² or mm/s².
+
+    Outputs:
+        xid: 6x1, [ax, ay, az] in mm/s², then [αx, αy, αz] in rad/s².
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    phi = q[0]
+    theta = q[1]
+    _qd_phi = qd[0]
+    _qd_theta = qd[1]
+    _qdd_phi = qdd[0]
+    _qdd_theta = qdd[1]
+    _qdd_d1 = qdd[2]
+    _qdd_psi = qdd[3]
+
+    # Intermediate terms (7)
+    _t0 = phi + theta
+    _t1 = 275.0*casadi.sin(_t0)
+    _t2 = -_t1 - 205.0*casadi.sin(phi)
+    _t3 = 275.0*casadi.cos(_t0)
+    _t4 = _qd_theta*_t3
+    _t5 = _t3 + 205.0*casadi.cos(phi)
+    _t6 = _qd_theta*_t1
+
+    # Output terms: xid (4 non-zero of 6x1)
+    _xid = casadi.SX(6, 1)
+    _xid[0] = _qd_phi*(-_qd_phi*_t5 - _t4) + _qd_theta*(-_qd_phi*_t3 - _t4) + _qdd_phi*_t2 - _qdd_theta*_t1
+    _xid[1] = _qd_phi*(_qd_phi*_t2 - _t6) + _qd_theta*(-_qd_phi*_t1 - _t6) + _qdd_phi*_t5 + _qdd_theta*_t3
+    _xid[2] = -_qdd_d1
+    _xid[5] = _qdd_phi - _qdd_psi + _qdd_theta
+    return casadi.Function(
+        "tool_acceleration",
+        [q, qd, qdd],
+        [_xid],
+        ["q", "qd", "qdd"],
+        ["xid"],
+    )
+
+
 def _build_inverse_dynamics() -> casadi.Function:
     """Build the Function ``inverse_dynamics(q, qd, qdd) -> tau``.
 
@@ -631,6 +721,8 @@ transforms = _build_transforms()
 forward = _build_forward()
 jacobian = _build_jacobian()
 twist = _build_twist()
+jacobian_dot = _build_jacobian_dot()
+tool_acceleration = _build_tool_acceleration()
 inverse_dynamics = _build_inverse_dynamics()
 mass_matrix = _build_mass_matrix()
 coriolis = _build_coriolis()

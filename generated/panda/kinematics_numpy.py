@@ -107,6 +107,23 @@ _TWIST_CONSTANTS = numpy.array((
 )).reshape((6,))
 _TWIST_CONSTANTS.flags.writeable = False
 
+# Constant entries of jacobian_dot, zeros included: the start of every result.
+_JACOBIAN_DOT_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((6, 7))
+_JACOBIAN_DOT_CONSTANTS.flags.writeable = False
+
+# Constant entries of tool_acceleration, zeros included: the start of every result.
+_TOOL_ACCELERATION_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((6,))
+_TOOL_ACCELERATION_CONSTANTS.flags.writeable = False
+
 # Constant entries of inverse_dynamics, zeros included: the start of every result.
 _INVERSE_DYNAMICS_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -1342,6 +1359,861 @@ def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None
     xi[:, 3] = _qd_q3*_t53 + _qd_q4*_t60 + _qd_q5*_t58 + _qd_q6*_t68 + _qd_q7*(-_t59 + _t63) - _t52
     xi[:, 4] = _qd_q3*_t29 + _qd_q4*_t41 + _qd_q5*_t37 + _qd_q6*_t49 + _qd_q7*(-_t38 + _t44) + _t27
     xi[:, 5] = _qd_q1 + _qd_q3*_t0 - _qd_q4*_t16 + _qd_q5*_t9 + _qd_q6*_t51 + _qd_q7*(-_t13 + _t20)
+
+
+def jacobian_dot(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n.
+
+    Args:
+        q: shape (7,) or (..., 7), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (7,) or (..., 7), joint velocities, rad/s or m/s.
+        out: optional C-contiguous float64 array of shape (..., 6, 7) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6, 7): rows [v; ω], v in m/s and ω in rad/s per unit joint rate, per second;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (7,)
+    ):
+        q = _input_array("q", q, 7)
+        qd = _input_array("qd", qd, 7)
+    if out is None and q.ndim == 1 and qd.ndim == 1:
+        try:
+            return _jacobian_dot_one(q.tolist(), qd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    out = _output(out, batch + (6, 7))
+    flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    for start in range(0, len(flat_out), 2048):
+        stop = start + 2048
+        _jacobian_dot_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
+    return out
+
+
+def _jacobian_dot_one(q: list[float], qd: list[float]) -> numpy.ndarray:
+    """jacobian_dot of one configuration, in Python floats: shape (6, 7)."""
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    q6 = q[5]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_q3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+    _qd_q6 = qd[5]
+
+    # Intermediate terms (141)
+    _t0 = math.cos(q1)
+    _t1 = math.sin(q2)
+    _t2 = _t0*_t1
+    _t3 = math.sin(q1)
+    _t4 = math.sin(q3)
+    _t5 = _t3*_t4
+    _t6 = math.cos(q2)
+    _t7 = math.cos(q3)
+    _t8 = _t0*_t7
+    _t9 = _t0*_t6*_t7 - _t5
+    _t10 = math.cos(q4)
+    _t11 = _t10*_t9
+    _t12 = math.sin(q4)
+    _t13 = _t12*_t9
+    _t14 = _t12*_t2
+    _t15 = _t11 + _t14
+    _t16 = math.cos(q5)
+    _t17 = _t3*_t7
+    _t18 = _t0*_t4
+    _t19 = _t17 + _t18*_t6
+    _t20 = math.sin(q5)
+    _t21 = _t15*_t16 - _t19*_t20
+    _t22 = math.cos(q6)
+    _t23 = 0.088*_t22
+    _t24 = _t0*_t1*_t10 - _t13
+    _t25 = math.sin(q6)
+    _t26 = 0.088*_t25
+    _t27 = _t21*_t25
+    _t28 = _t22*_t24
+    _t29 = 0.107*_t27 - 0.107*_t28
+    _t30 = _t21*_t23 + _t24*_t26 + _t29
+    _t31 = 0.384*_t10*_t2 - 0.0825*_t11 - 0.384*_t13 - 0.0825*_t14 + _t30
+    _t32 = _t31 - 0.0825*_t5 + 0.0825*_t6*_t8
+    _t33 = 0.316*_t2 + _t32
+    _t34 = _t1*_t7
+    _t35 = _t10*_t6
+    _t36 = _t10*_t34
+    _t37 = _t12*_t34
+    _t38 = _t12*_t6 - _t36
+    _t39 = _t1*_t4
+    _t40 = _t16*_t38 + _t20*_t39
+    _t41 = _t35 + _t37
+    _t42 = _t25*_t40
+    _t43 = _t22*_t41
+    _t44 = 0.107*_t42 - 0.107*_t43
+    _t45 = _t23*_t40 + _t26*_t41 + _t44
+    _t46 = -0.0825*_t12*_t6 + 0.384*_t35 + 0.0825*_t36 + 0.384*_t37 + _t45
+    _t47 = -0.0825*_t34 + _t46
+    _t48 = _t47 + 0.316*_t6
+    _t49 = _qd_q2*_t3
+    _t50 = _t15*_t20 + _t16*_t19
+    _t51 = _t16*_t39
+    _t52 = _t20*_t38 - _t51
+    _t53 = _qd_q6*(_t30*_t52 - _t45*_t50)
+    _t54 = _qd_q5*(-_t24*_t45 + _t30*_t41) + _t53
+    _t55 = _qd_q4*(-_t19*_t46 - _t31*_t39) + _t54
+    _t56 = _qd_q3*(-_t2*_t47 + _t32*_t6) + _t55
+    _t57 = _qd_q1*_t33 + _t48*_t49 + _t56
+    _t58 = _t1*_t3
+    _t59 = _t17*_t6
+    _t60 = _t18 + _t59
+    _t61 = _t10*_t60
+    _t62 = _t12*_t60
+    _t63 = _t12*_t58
+    _t64 = _t61 + _t63
+    _t65 = _t5*_t6 - _t8
+    _t66 = _t16*_t64 - _t20*_t65
+    _t67 = _t1*_t10*_t3 - _t62
+    _t68 = _t25*_t66
+    _t69 = _t22*_t67
+    _t70 = 0.107*_t68 - 0.107*_t69
+    _t71 = _t23*_t66 + _t26*_t67 + _t70
+    _t72 = 0.384*_t10*_t58 - 0.0825*_t61 - 0.384*_t62 - 0.0825*_t63 + _t71
+    _t73 = 0.0825*_t18 + 0.0825*_t59 + _t72
+    _t74 = 0.316*_t58 + _t73
+    _t75 = 0.0825*_t39
+    _t76 = _t12*_t39
+    _t77 = _t20*_t34
+    _t78 = 0.107*_t25
+    _t79 = _t10*_t51
+    _t80 = _t16*_t65 + _t20*_t64
+    _t81 = _qd_q6*(-_t30*_t80 + _t50*_t71)
+    _t82 = _qd_q5*(_t24*_t71 - _t30*_t67) + _t81
+    _t83 = _qd_q4*(_t19*_t72 - _t31*_t65) + _t82
+    _t84 = _qd_q3*(-_t10*_t75 + 0.107*_t22*_t76 + _t23*_t77 + _t23*_t79 - _t26*_t76 + _t75 - 0.384*_t76 + _t77*_t78 + _t78*_t79) + _t83
+    _t85 = _qd_q2*(-_t0*_t33 - _t3*_t74) + _t84
+    _t86 = _qd_q1*_t3
+    _t87 = _qd_q1*_t0
+    _t88 = _t1*_t87 + _t49*_t6
+    _t89 = _qd_q2*_t1
+    _t90 = -((_t0)*(_t0))*_t89 - ((_t3)*(_t3))*_t89
+    _t91 = _qd_q1*_t32 + _t47*_t49 + _t56
+    _t92 = _qd_q2*_t0
+    _t93 = -_t32*_t92 - _t49*_t73 + _t84
+    _t94 = _qd_q1 + _qd_q3*_t6
+    _t95 = _qd_q3*_t0*_t1 - _t49
+    _t96 = _t19*_t94 + _t39*_t95
+    _t97 = _qd_q3*_t58 + _t92
+    _t98 = -_t31*_t97 + _t72*_t95 + _t83
+    _t99 = -_t19*_t97 + _t65*_t95
+    _t100 = _t31*_t94 - _t46*_t95 + _t55
+    _t101 = -_qd_q4*_t39 + _t94
+    _t102 = _qd_q3*_t2 + _qd_q4*_t19 - _t49
+    _t103 = _t101*_t24 - _t102*_t41
+    _t104 = _qd_q4*_t65 + _t97
+    _t105 = _t102*_t71 - _t104*_t30 + _t82
+    _t106 = _t102*_t67 - _t104*_t24
+    _t107 = _t101*_t30 - _t102*_t45 + _t54
+    _t108 = _qd_q5*_t41 + _t101
+    _t109 = _qd_q5*_t24 + _t102
+    _t110 = _t108*_t50 - _t109*_t52
+    _t111 = _qd_q5*_t67 + _t104
+    _t112 = _t109*_t71 - _t111*_t30 + _t81
+    _t113 = _t109*_t80 - _t111*_t50
+    _t114 = _t108*_t30 - _t109*_t45 + _t53
+    _t115 = _t27 - _t28
+    _t116 = _qd_q6*_t80 + _t111
+    _t117 = _t68 - _t69
+    _t118 = _qd_q6*_t50 + _t109
+    _t119 = -_t115*_t116 + _t117*_t118
+    _t120 = _t42 - _t43
+    _t121 = _qd_q6*_t52 + _t108
+    _t122 = -_t118*_t44 + _t121*_t29
+    _t123 = _t115*_t121 - _t118*_t120
+    _t124 = -_t116*_t29 + _t118*_t70
+    _t125 = _qd_q6*(_t45*_t80 - _t52*_t71)
+    _t126 = _qd_q5*(-_t41*_t71 + _t45*_t67) + _t125
+    _t127 = _qd_q4*(_t39*_t72 + _t46*_t65) + _t126
+    _t128 = _qd_q3*(_t47*_t58 - _t6*_t73) + _t127
+    _t129 = _t128 + _t48*_t92
+    _t130 = _qd_q2*_t0*_t6 - _t1*_t86
+    _t131 = -_qd_q1*_t73 + _t128 + _t47*_t92
+    _t132 = -_t39*_t97 - _t65*_t94
+    _t133 = _t127 + _t46*_t97 - _t72*_t94
+    _t134 = -_t101*_t71 + _t104*_t45 + _t126
+    _t135 = -_t101*_t67 + _t104*_t41
+    _t136 = -_t108*_t71 + _t111*_t45 + _t125
+    _t137 = -_t108*_t80 + _t111*_t52
+    _t138 = _t116*_t120 - _t117*_t121
+    _t139 = _t116*_t44 - _t121*_t70
+    _t140 = _qd_q1*_t74
+
+    # Output terms (37 variable of 6x7; the rest from _JACOBIAN_DOT_CONSTANTS)
+    Jd = _JACOBIAN_DOT_CONSTANTS.copy()
+    _Jd = Jd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _Jd[0] = -_t57
+    _Jd[1] = _t0*_t85 - _t48*_t86
+    _Jd[2] = _t47*_t88 + _t58*_t93 - _t6*_t91 - _t73*_t90
+    _Jd[3] = _t100*_t39 + _t46*_t96 + _t65*_t98 - _t72*_t99
+    _Jd[4] = _t103*_t45 + _t105*_t67 - _t106*_t71 - _t107*_t41
+    _Jd[5] = _t110*_t45 + _t112*_t80 - _t113*_t71 - _t114*_t52
+    _Jd[6] = _t117*_t124 - _t119*_t70 - _t120*_t122 + _t123*_t44
+    _Jd[7] = -_qd_q1*_t74 + _t129
+    _Jd[8] = _t3*_t85 + _t48*_t87
+    _Jd[9] = -_t130*_t47 + _t131*_t6 - _t2*_t93 + _t32*_t90
+    _Jd[10] = -_t132*_t46 - _t133*_t39 - _t19*_t98 + _t31*_t99
+    _Jd[11] = -_t105*_t24 + _t106*_t30 + _t134*_t41 - _t135*_t45
+    _Jd[12] = -_t112*_t50 + _t113*_t30 + _t136*_t52 - _t137*_t45
+    _Jd[13] = -_t115*_t124 + _t119*_t29 + _t120*_t139 - _t138*_t44
+    _Jd[15] = _qd_q1*_t3*_t33 - _t0*_t140 - _t0*(_t129 - _t140) - _t3*_t57
+    _Jd[16] = _t130*_t73 - _t131*_t58 + _t2*_t91 - _t32*_t88
+    _Jd[17] = _t100*_t19 + _t132*_t72 - _t133*_t65 - _t31*_t96
+    _Jd[18] = -_t103*_t30 + _t107*_t24 - _t134*_t67 + _t135*_t71
+    _Jd[19] = -_t110*_t30 + _t114*_t50 - _t136*_t80 + _t137*_t71
+    _Jd[20] = _t115*_t122 - _t117*_t139 - _t123*_t29 + _t138*_t70
+    _Jd[22] = -_t87
+    _Jd[23] = _t130
+    _Jd[24] = _t132
+    _Jd[25] = _t135
+    _Jd[26] = _t137
+    _Jd[27] = _t138
+    _Jd[29] = -_t86
+    _Jd[30] = _t88
+    _Jd[31] = _t96
+    _Jd[32] = _t103
+    _Jd[33] = _t110
+    _Jd[34] = _t123
+    _Jd[37] = _t90
+    _Jd[38] = _t99
+    _Jd[39] = _t106
+    _Jd[40] = _t113
+    _Jd[41] = _t119
+    return Jd
+
+
+def _jacobian_dot_block(Jd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
+    """Write jacobian_dot of n configurations into Jd (n, 6, 7)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    q3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    q6 = q[:, 5]
+    _qd_q1 = qd[:, 0]
+    _qd_q2 = qd[:, 1]
+    _qd_q3 = qd[:, 2]
+    _qd_q4 = qd[:, 3]
+    _qd_q5 = qd[:, 4]
+    _qd_q6 = qd[:, 5]
+
+    # Intermediate terms (141)
+    _t0 = numpy.cos(q1)
+    _t1 = numpy.sin(q2)
+    _t2 = _t0*_t1
+    _t3 = numpy.sin(q1)
+    _t4 = numpy.sin(q3)
+    _t5 = _t3*_t4
+    _t6 = numpy.cos(q2)
+    _t7 = numpy.cos(q3)
+    _t8 = _t0*_t7
+    _t9 = _t0*_t6*_t7 - _t5
+    _t10 = numpy.cos(q4)
+    _t11 = _t10*_t9
+    _t12 = numpy.sin(q4)
+    _t13 = _t12*_t9
+    _t14 = _t12*_t2
+    _t15 = _t11 + _t14
+    _t16 = numpy.cos(q5)
+    _t17 = _t3*_t7
+    _t18 = _t0*_t4
+    _t19 = _t17 + _t18*_t6
+    _t20 = numpy.sin(q5)
+    _t21 = _t15*_t16 - _t19*_t20
+    _t22 = numpy.cos(q6)
+    _t23 = 0.088*_t22
+    _t24 = _t0*_t1*_t10 - _t13
+    _t25 = numpy.sin(q6)
+    _t26 = 0.088*_t25
+    _t27 = _t21*_t25
+    _t28 = _t22*_t24
+    _t29 = 0.107*_t27 - 0.107*_t28
+    _t30 = _t21*_t23 + _t24*_t26 + _t29
+    _t31 = 0.384*_t10*_t2 - 0.0825*_t11 - 0.384*_t13 - 0.0825*_t14 + _t30
+    _t32 = _t31 - 0.0825*_t5 + 0.0825*_t6*_t8
+    _t33 = 0.316*_t2 + _t32
+    _t34 = _t1*_t7
+    _t35 = _t10*_t6
+    _t36 = _t10*_t34
+    _t37 = _t12*_t34
+    _t38 = _t12*_t6 - _t36
+    _t39 = _t1*_t4
+    _t40 = _t16*_t38 + _t20*_t39
+    _t41 = _t35 + _t37
+    _t42 = _t25*_t40
+    _t43 = _t22*_t41
+    _t44 = 0.107*_t42 - 0.107*_t43
+    _t45 = _t23*_t40 + _t26*_t41 + _t44
+    _t46 = -0.0825*_t12*_t6 + 0.384*_t35 + 0.0825*_t36 + 0.384*_t37 + _t45
+    _t47 = -0.0825*_t34 + _t46
+    _t48 = _t47 + 0.316*_t6
+    _t49 = _qd_q2*_t3
+    _t50 = _t15*_t20 + _t16*_t19
+    _t51 = _t16*_t39
+    _t52 = _t20*_t38 - _t51
+    _t53 = _qd_q6*(_t30*_t52 - _t45*_t50)
+    _t54 = _qd_q5*(-_t24*_t45 + _t30*_t41) + _t53
+    _t55 = _qd_q4*(-_t19*_t46 - _t31*_t39) + _t54
+    _t56 = _qd_q3*(-_t2*_t47 + _t32*_t6) + _t55
+    _t57 = _qd_q1*_t33 + _t48*_t49 + _t56
+    _t58 = _t1*_t3
+    _t59 = _t17*_t6
+    _t60 = _t18 + _t59
+    _t61 = _t10*_t60
+    _t62 = _t12*_t60
+    _t63 = _t12*_t58
+    _t64 = _t61 + _t63
+    _t65 = _t5*_t6 - _t8
+    _t66 = _t16*_t64 - _t20*_t65
+    _t67 = _t1*_t10*_t3 - _t62
+    _t68 = _t25*_t66
+    _t69 = _t22*_t67
+    _t70 = 0.107*_t68 - 0.107*_t69
+    _t71 = _t23*_t66 + _t26*_t67 + _t70
+    _t72 = 0.384*_t10*_t58 - 0.0825*_t61 - 0.384*_t62 - 0.0825*_t63 + _t71
+    _t73 = 0.0825*_t18 + 0.0825*_t59 + _t72
+    _t74 = 0.316*_t58 + _t73
+    _t75 = 0.0825*_t39
+    _t76 = _t12*_t39
+    _t77 = _t20*_t34
+    _t78 = 0.107*_t25
+    _t79 = _t10*_t51
+    _t80 = _t16*_t65 + _t20*_t64
+    _t81 = _qd_q6*(-_t30*_t80 + _t50*_t71)
+    _t82 = _qd_q5*(_t24*_t71 - _t30*_t67) + _t81
+    _t83 = _qd_q4*(_t19*_t72 - _t31*_t65) + _t82
+    _t84 = _qd_q3*(-_t10*_t75 + 0.107*_t22*_t76 + _t23*_t77 + _t23*_t79 - _t26*_t76 + _t75 - 0.384*_t76 + _t77*_t78 + _t78*_t79) + _t83
+    _t85 = _qd_q2*(-_t0*_t33 - _t3*_t74) + _t84
+    _t86 = _qd_q1*_t3
+    _t87 = _qd_q1*_t0
+    _t88 = _t1*_t87 + _t49*_t6
+    _t89 = _qd_q2*_t1
+    _t90 = -((_t0)*(_t0))*_t89 - ((_t3)*(_t3))*_t89
+    _t91 = _qd_q1*_t32 + _t47*_t49 + _t56
+    _t92 = _qd_q2*_t0
+    _t93 = -_t32*_t92 - _t49*_t73 + _t84
+    _t94 = _qd_q1 + _qd_q3*_t6
+    _t95 = _qd_q3*_t0*_t1 - _t49
+    _t96 = _t19*_t94 + _t39*_t95
+    _t97 = _qd_q3*_t58 + _t92
+    _t98 = -_t31*_t97 + _t72*_t95 + _t83
+    _t99 = -_t19*_t97 + _t65*_t95
+    _t100 = _t31*_t94 - _t46*_t95 + _t55
+    _t101 = -_qd_q4*_t39 + _t94
+    _t102 = _qd_q3*_t2 + _qd_q4*_t19 - _t49
+    _t103 = _t101*_t24 - _t102*_t41
+    _t104 = _qd_q4*_t65 + _t97
+    _t105 = _t102*_t71 - _t104*_t30 + _t82
+    _t106 = _t102*_t67 - _t104*_t24
+    _t107 = _t101*_t30 - _t102*_t45 + _t54
+    _t108 = _qd_q5*_t41 + _t101
+    _t109 = _qd_q5*_t24 + _t102
+    _t110 = _t108*_t50 - _t109*_t52
+    _t111 = _qd_q5*_t67 + _t104
+    _t112 = _t109*_t71 - _t111*_t30 + _t81
+    _t113 = _t109*_t80 - _t111*_t50
+    _t114 = _t108*_t30 - _t109*_t45 + _t53
+    _t115 = _t27 - _t28
+    _t116 = _qd_q6*_t80 + _t111
+    _t117 = _t68 - _t69
+    _t118 = _qd_q6*_t50 + _t109
+    _t119 = -_t115*_t116 + _t117*_t118
+    _t120 = _t42 - _t43
+    _t121 = _qd_q6*_t52 + _t108
+    _t122 = -_t118*_t44 + _t121*_t29
+    _t123 = _t115*_t121 - _t118*_t120
+    _t124 = -_t116*_t29 + _t118*_t70
+    _t125 = _qd_q6*(_t45*_t80 - _t52*_t71)
+    _t126 = _qd_q5*(-_t41*_t71 + _t45*_t67) + _t125
+    _t127 = _qd_q4*(_t39*_t72 + _t46*_t65) + _t126
+    _t128 = _qd_q3*(_t47*_t58 - _t6*_t73) + _t127
+    _t129 = _t128 + _t48*_t92
+    _t130 = _qd_q2*_t0*_t6 - _t1*_t86
+    _t131 = -_qd_q1*_t73 + _t128 + _t47*_t92
+    _t132 = -_t39*_t97 - _t65*_t94
+    _t133 = _t127 + _t46*_t97 - _t72*_t94
+    _t134 = -_t101*_t71 + _t104*_t45 + _t126
+    _t135 = -_t101*_t67 + _t104*_t41
+    _t136 = -_t108*_t71 + _t111*_t45 + _t125
+    _t137 = -_t108*_t80 + _t111*_t52
+    _t138 = _t116*_t120 - _t117*_t121
+    _t139 = _t116*_t44 - _t121*_t70
+    _t140 = _qd_q1*_t74
+
+    # Output terms (37 variable of 6x7; the rest from _JACOBIAN_DOT_CONSTANTS)
+    Jd[...] = _JACOBIAN_DOT_CONSTANTS
+    Jd[:, 0, 0] = -_t57
+    Jd[:, 0, 1] = _t0*_t85 - _t48*_t86
+    Jd[:, 0, 2] = _t47*_t88 + _t58*_t93 - _t6*_t91 - _t73*_t90
+    Jd[:, 0, 3] = _t100*_t39 + _t46*_t96 + _t65*_t98 - _t72*_t99
+    Jd[:, 0, 4] = _t103*_t45 + _t105*_t67 - _t106*_t71 - _t107*_t41
+    Jd[:, 0, 5] = _t110*_t45 + _t112*_t80 - _t113*_t71 - _t114*_t52
+    Jd[:, 0, 6] = _t117*_t124 - _t119*_t70 - _t120*_t122 + _t123*_t44
+    Jd[:, 1, 0] = -_qd_q1*_t74 + _t129
+    Jd[:, 1, 1] = _t3*_t85 + _t48*_t87
+    Jd[:, 1, 2] = -_t130*_t47 + _t131*_t6 - _t2*_t93 + _t32*_t90
+    Jd[:, 1, 3] = -_t132*_t46 - _t133*_t39 - _t19*_t98 + _t31*_t99
+    Jd[:, 1, 4] = -_t105*_t24 + _t106*_t30 + _t134*_t41 - _t135*_t45
+    Jd[:, 1, 5] = -_t112*_t50 + _t113*_t30 + _t136*_t52 - _t137*_t45
+    Jd[:, 1, 6] = -_t115*_t124 + _t119*_t29 + _t120*_t139 - _t138*_t44
+    Jd[:, 2, 1] = _qd_q1*_t3*_t33 - _t0*_t140 - _t0*(_t129 - _t140) - _t3*_t57
+    Jd[:, 2, 2] = _t130*_t73 - _t131*_t58 + _t2*_t91 - _t32*_t88
+    Jd[:, 2, 3] = _t100*_t19 + _t132*_t72 - _t133*_t65 - _t31*_t96
+    Jd[:, 2, 4] = -_t103*_t30 + _t107*_t24 - _t134*_t67 + _t135*_t71
+    Jd[:, 2, 5] = -_t110*_t30 + _t114*_t50 - _t136*_t80 + _t137*_t71
+    Jd[:, 2, 6] = _t115*_t122 - _t117*_t139 - _t123*_t29 + _t138*_t70
+    Jd[:, 3, 1] = -_t87
+    Jd[:, 3, 2] = _t130
+    Jd[:, 3, 3] = _t132
+    Jd[:, 3, 4] = _t135
+    Jd[:, 3, 5] = _t137
+    Jd[:, 3, 6] = _t138
+    Jd[:, 4, 1] = -_t86
+    Jd[:, 4, 2] = _t88
+    Jd[:, 4, 3] = _t96
+    Jd[:, 4, 4] = _t103
+    Jd[:, 4, 5] = _t110
+    Jd[:, 4, 6] = _t123
+    Jd[:, 5, 2] = _t90
+    Jd[:, 5, 3] = _t99
+    Jd[:, 5, 4] = _t106
+    Jd[:, 5, 5] = _t113
+    Jd[:, 5, 6] = _t119
+
+
+def tool_acceleration(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω).
+
+    Args:
+        q: shape (7,) or (..., 7), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (7,) or (..., 7), joint velocities, rad/s or m/s.
+        qdd: shape (7,) or (..., 7), joint accelerations, rad/s² or m/s².
+        out: optional C-contiguous float64 array of shape (..., 6) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6): [ax, ay, az] in m/s², then [αx, αy, αz] in rad/s²;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (7,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (7,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (7,)
+    ):
+        q = _input_array("q", q, 7)
+        qd = _input_array("qd", qd, 7)
+        qdd = _input_array("qdd", qdd, 7)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return _tool_acceleration_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (6,))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _tool_acceleration_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def _tool_acceleration_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """tool_acceleration of one configuration, in Python floats: shape (6,)."""
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    q6 = q[5]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_q3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+    _qd_q6 = qd[5]
+    _qd_q7 = qd[6]
+    _qdd_q1 = qdd[0]
+    _qdd_q2 = qdd[1]
+    _qdd_q3 = qdd[2]
+    _qdd_q4 = qdd[3]
+    _qdd_q5 = qdd[4]
+    _qdd_q6 = qdd[5]
+    _qdd_q7 = qdd[6]
+
+    # Intermediate terms (156)
+    _t0 = math.cos(q1)
+    _t1 = math.sin(q2)
+    _t2 = _t0*_t1
+    _t3 = math.sin(q1)
+    _t4 = math.sin(q3)
+    _t5 = _t3*_t4
+    _t6 = math.cos(q2)
+    _t7 = math.cos(q3)
+    _t8 = _t0*_t7
+    _t9 = _t0*_t6*_t7 - _t5
+    _t10 = math.cos(q4)
+    _t11 = _t10*_t9
+    _t12 = math.sin(q4)
+    _t13 = _t12*_t9
+    _t14 = _t12*_t2
+    _t15 = _t11 + _t14
+    _t16 = math.cos(q5)
+    _t17 = _t3*_t7
+    _t18 = _t0*_t4
+    _t19 = _t17 + _t18*_t6
+    _t20 = math.sin(q5)
+    _t21 = _t15*_t16 - _t19*_t20
+    _t22 = math.cos(q6)
+    _t23 = 0.088*_t22
+    _t24 = _t0*_t1*_t10 - _t13
+    _t25 = math.sin(q6)
+    _t26 = 0.088*_t25
+    _t27 = _t21*_t25
+    _t28 = _t22*_t24
+    _t29 = 0.107*_t27 - 0.107*_t28
+    _t30 = _t21*_t23 + _t24*_t26 + _t29
+    _t31 = 0.384*_t10*_t2 - 0.0825*_t11 - 0.384*_t13 - 0.0825*_t14 + _t30
+    _t32 = _t31 - 0.0825*_t5 + 0.0825*_t6*_t8
+    _t33 = 0.316*_t2 + _t32
+    _t34 = _t1*_t7
+    _t35 = _t10*_t6
+    _t36 = _t10*_t34
+    _t37 = _t12*_t34
+    _t38 = _t12*_t6 - _t36
+    _t39 = _t1*_t4
+    _t40 = _t16*_t38 + _t20*_t39
+    _t41 = _t35 + _t37
+    _t42 = _t25*_t40
+    _t43 = _t22*_t41
+    _t44 = 0.107*_t42 - 0.107*_t43
+    _t45 = _t23*_t40 + _t26*_t41 + _t44
+    _t46 = -0.0825*_t12*_t6 + 0.384*_t35 + 0.0825*_t36 + 0.384*_t37 + _t45
+    _t47 = -0.0825*_t34 + _t46
+    _t48 = _t47 + 0.316*_t6
+    _t49 = _qd_q2*_t3
+    _t50 = -_t2*_t47 + _t32*_t6
+    _t51 = -_t19*_t46 - _t31*_t39
+    _t52 = _t15*_t20 + _t16*_t19
+    _t53 = _t16*_t39
+    _t54 = _t20*_t38 - _t53
+    _t55 = _t30*_t54 - _t45*_t52
+    _t56 = _qd_q6*_t55
+    _t57 = -_t24*_t45 + _t30*_t41
+    _t58 = _qd_q5*_t57 + _t56
+    _t59 = _qd_q4*_t51 + _t58
+    _t60 = _qd_q3*_t50 + _t59
+    _t61 = _qd_q1*_t33 + _t48*_t49 + _t60
+    _t62 = _t1*_t3
+    _t63 = _t17*_t6
+    _t64 = _t18 + _t63
+    _t65 = _t10*_t64
+    _t66 = _t12*_t64
+    _t67 = _t12*_t62
+    _t68 = _t65 + _t67
+    _t69 = _t5*_t6 - _t8
+    _t70 = _t16*_t68 - _t20*_t69
+    _t71 = _t1*_t10*_t3 - _t66
+    _t72 = _t25*_t70
+    _t73 = _t22*_t71
+    _t74 = 0.107*_t72 - 0.107*_t73
+    _t75 = _t23*_t70 + _t26*_t71 + _t74
+    _t76 = 0.384*_t10*_t62 - 0.0825*_t65 - 0.384*_t66 - 0.0825*_t67 + _t75
+    _t77 = 0.0825*_t18 + 0.0825*_t63 + _t76
+    _t78 = 0.316*_t62 + _t77
+    _t79 = -_t0*_t33 - _t3*_t78
+    _t80 = 0.0825*_t39
+    _t81 = _t12*_t39
+    _t82 = _t20*_t34
+    _t83 = 0.107*_t25
+    _t84 = _t10*_t53
+    _t85 = -_t10*_t80 + 0.107*_t22*_t81 + _t23*_t82 + _t23*_t84 - _t26*_t81 + _t80 - 0.384*_t81 + _t82*_t83 + _t83*_t84
+    _t86 = _t19*_t76 - _t31*_t69
+    _t87 = _t16*_t69 + _t20*_t68
+    _t88 = -_t30*_t87 + _t52*_t75
+    _t89 = _qd_q6*_t88
+    _t90 = _t24*_t75 - _t30*_t71
+    _t91 = _qd_q5*_t90 + _t89
+    _t92 = _qd_q4*_t86 + _t91
+    _t93 = _qd_q3*_t85 + _t92
+    _t94 = _qd_q2*_t79 + _t93
+    _t95 = _qd_q1*_t48
+    _t96 = _qd_q1*_t2 + _t49*_t6
+    _t97 = _qd_q2*_t1
+    _t98 = -((_t0)*(_t0))*_t97 - ((_t3)*(_t3))*_t97
+    _t99 = _qd_q1*_t32 + _t47*_t49 + _t60
+    _t100 = _qd_q2*_t0
+    _t101 = -_t100*_t32 - _t49*_t77 + _t93
+    _t102 = _qd_q1 + _qd_q3*_t6
+    _t103 = _qd_q3*_t0*_t1 - _t49
+    _t104 = _t102*_t19 + _t103*_t39
+    _t105 = _qd_q3*_t62 + _t100
+    _t106 = _t103*_t76 - _t105*_t31 + _t92
+    _t107 = _t103*_t69 - _t105*_t19
+    _t108 = _t102*_t31 - _t103*_t46 + _t59
+    _t109 = -_qd_q4*_t39 + _t102
+    _t110 = _qd_q3*_t2 + _qd_q4*_t19 - _t49
+    _t111 = _t109*_t24 - _t110*_t41
+    _t112 = _qd_q4*_t69 + _t105
+    _t113 = _t110*_t75 - _t112*_t30 + _t91
+    _t114 = _t110*_t71 - _t112*_t24
+    _t115 = _t109*_t30 - _t110*_t45 + _t58
+    _t116 = _qd_q5*_t41 + _t109
+    _t117 = _qd_q5*_t24 + _t110
+    _t118 = _t116*_t52 - _t117*_t54
+    _t119 = _qd_q5*_t71 + _t112
+    _t120 = _t117*_t75 - _t119*_t30 + _t89
+    _t121 = _t117*_t87 - _t119*_t52
+    _t122 = _t116*_t30 - _t117*_t45 + _t56
+    _t123 = _t27 - _t28
+    _t124 = _qd_q6*_t87 + _t119
+    _t125 = _t72 - _t73
+    _t126 = _qd_q6*_t52 + _t117
+    _t127 = -_t123*_t124 + _t125*_t126
+    _t128 = _t42 - _t43
+    _t129 = _qd_q6*_t54 + _t116
+    _t130 = -_t126*_t44 + _t129*_t29
+    _t131 = _t123*_t129 - _t126*_t128
+    _t132 = -_t124*_t29 + _t126*_t74
+    _t133 = -_t78
+    _t134 = _t47*_t62 - _t6*_t77
+    _t135 = _t39*_t76 + _t46*_t69
+    _t136 = -_t41*_t75 + _t45*_t71
+    _t137 = _t45*_t87 - _t54*_t75
+    _t138 = _qdd_q2*_t0
+    _t139 = _qd_q6*_t137
+    _t140 = _qd_q5*_t136 + _t139
+    _t141 = _qd_q4*_t135 + _t140
+    _t142 = _qd_q3*_t134 + _t141
+    _t143 = _t100*_t48 + _t142
+    _t144 = -_qd_q1*_t62 + _qd_q2*_t0*_t6
+    _t145 = -_qd_q1*_t77 + _t100*_t47 + _t142
+    _t146 = -_t102*_t69 - _t105*_t39
+    _t147 = -_t102*_t76 + _t105*_t46 + _t141
+    _t148 = -_t109*_t75 + _t112*_t45 + _t140
+    _t149 = -_t109*_t71 + _t112*_t41
+    _t150 = -_t116*_t75 + _t119*_t45 + _t139
+    _t151 = -_t116*_t87 + _t119*_t54
+    _t152 = _t124*_t128 - _t125*_t129
+    _t153 = _t124*_t44 - _t129*_t74
+    _t154 = _qdd_q2*_t3
+    _t155 = _qd_q1*_t78
+
+    # Output terms (6 variable of 6; the rest from _TOOL_ACCELERATION_CONSTANTS)
+    xid = _TOOL_ACCELERATION_CONSTANTS.copy()
+    _xid = xid.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _xid[0] = -_qd_q1*_t61 + _qd_q2*(_t0*_t94 - _t3*_t95) + _qd_q3*(_t101*_t62 + _t47*_t96 - _t6*_t99 - _t77*_t98) + _qd_q4*(_t104*_t46 + _t106*_t69 - _t107*_t76 + _t108*_t39) + _qd_q5*(_t111*_t45 + _t113*_t71 - _t114*_t75 - _t115*_t41) + _qd_q6*(_t118*_t45 + _t120*_t87 - _t121*_t75 - _t122*_t54) + _qd_q7*(_t125*_t132 - _t127*_t74 - _t128*_t130 + _t131*_t44) + _qdd_q1*_t133 + _qdd_q3*_t134 + _qdd_q4*_t135 + _qdd_q5*_t136 + _qdd_q6*_t137 + _t138*_t48
+    _xid[1] = _qd_q1*(_qd_q1*_t133 + _t143) + _qd_q2*(_t0*_t95 + _t3*_t94) + _qd_q3*(-_t101*_t2 - _t144*_t47 + _t145*_t6 + _t32*_t98) + _qd_q4*(-_t106*_t19 + _t107*_t31 - _t146*_t46 - _t147*_t39) + _qd_q5*(-_t113*_t24 + _t114*_t30 + _t148*_t41 - _t149*_t45) + _qd_q6*(-_t120*_t52 + _t121*_t30 + _t150*_t54 - _t151*_t45) + _qd_q7*(-_t123*_t132 + _t127*_t29 + _t128*_t153 - _t152*_t44) + _qdd_q1*_t33 + _qdd_q3*_t50 + _qdd_q4*_t51 + _qdd_q5*_t57 + _qdd_q6*_t55 + _t154*_t48
+    _xid[2] = _qd_q2*(_qd_q1*_t3*_t33 - _t0*_t155 - _t0*(_t143 - _t155) - _t3*_t61) + _qd_q3*(_t144*_t77 - _t145*_t62 + _t2*_t99 - _t32*_t96) + _qd_q4*(-_t104*_t31 + _t108*_t19 + _t146*_t76 - _t147*_t69) + _qd_q5*(-_t111*_t30 + _t115*_t24 - _t148*_t71 + _t149*_t75) + _qd_q6*(-_t118*_t30 + _t122*_t52 - _t150*_t87 + _t151*_t75) + _qd_q7*(_t123*_t130 - _t125*_t153 - _t131*_t29 + _t152*_t74) + _qdd_q2*_t79 + _qdd_q3*_t85 + _qdd_q4*_t86 + _qdd_q5*_t90 + _qdd_q6*_t88
+    _xid[3] = -_qd_q1*_t100 + _qd_q3*_t144 + _qd_q4*_t146 + _qd_q5*_t149 + _qd_q6*_t151 + _qd_q7*_t152 + _qdd_q3*_t2 + _qdd_q4*_t19 + _qdd_q5*_t24 + _qdd_q6*_t52 + _qdd_q7*_t123 - _t154
+    _xid[4] = -_qd_q1*_t49 + _qd_q3*_t96 + _qd_q4*_t104 + _qd_q5*_t111 + _qd_q6*_t118 + _qd_q7*_t131 + _qdd_q3*_t62 + _qdd_q4*_t69 + _qdd_q5*_t71 + _qdd_q6*_t87 + _qdd_q7*_t125 + _t138
+    _xid[5] = _qd_q3*_t98 + _qd_q4*_t107 + _qd_q5*_t114 + _qd_q6*_t121 + _qd_q7*_t127 + _qdd_q1 + _qdd_q3*_t6 - _qdd_q4*_t39 + _qdd_q5*_t41 + _qdd_q6*_t54 + _qdd_q7*_t128
+    return xid
+
+
+def _tool_acceleration_block(xid: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write tool_acceleration of n configurations into xid (n, 6)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    q3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    q6 = q[:, 5]
+    _qd_q1 = qd[:, 0]
+    _qd_q2 = qd[:, 1]
+    _qd_q3 = qd[:, 2]
+    _qd_q4 = qd[:, 3]
+    _qd_q5 = qd[:, 4]
+    _qd_q6 = qd[:, 5]
+    _qd_q7 = qd[:, 6]
+    _qdd_q1 = qdd[:, 0]
+    _qdd_q2 = qdd[:, 1]
+    _qdd_q3 = qdd[:, 2]
+    _qdd_q4 = qdd[:, 3]
+    _qdd_q5 = qdd[:, 4]
+    _qdd_q6 = qdd[:, 5]
+    _qdd_q7 = qdd[:, 6]
+
+    # Intermediate terms (156)
+    _t0 = numpy.cos(q1)
+    _t1 = numpy.sin(q2)
+    _t2 = _t0*_t1
+    _t3 = numpy.sin(q1)
+    _t4 = numpy.sin(q3)
+    _t5 = _t3*_t4
+    _t6 = numpy.cos(q2)
+    _t7 = numpy.cos(q3)
+    _t8 = _t0*_t7
+    _t9 = _t0*_t6*_t7 - _t5
+    _t10 = numpy.cos(q4)
+    _t11 = _t10*_t9
+    _t12 = numpy.sin(q4)
+    _t13 = _t12*_t9
+    _t14 = _t12*_t2
+    _t15 = _t11 + _t14
+    _t16 = numpy.cos(q5)
+    _t17 = _t3*_t7
+    _t18 = _t0*_t4
+    _t19 = _t17 + _t18*_t6
+    _t20 = numpy.sin(q5)
+    _t21 = _t15*_t16 - _t19*_t20
+    _t22 = numpy.cos(q6)
+    _t23 = 0.088*_t22
+    _t24 = _t0*_t1*_t10 - _t13
+    _t25 = numpy.sin(q6)
+    _t26 = 0.088*_t25
+    _t27 = _t21*_t25
+    _t28 = _t22*_t24
+    _t29 = 0.107*_t27 - 0.107*_t28
+    _t30 = _t21*_t23 + _t24*_t26 + _t29
+    _t31 = 0.384*_t10*_t2 - 0.0825*_t11 - 0.384*_t13 - 0.0825*_t14 + _t30
+    _t32 = _t31 - 0.0825*_t5 + 0.0825*_t6*_t8
+    _t33 = 0.316*_t2 + _t32
+    _t34 = _t1*_t7
+    _t35 = _t10*_t6
+    _t36 = _t10*_t34
+    _t37 = _t12*_t34
+    _t38 = _t12*_t6 - _t36
+    _t39 = _t1*_t4
+    _t40 = _t16*_t38 + _t20*_t39
+    _t41 = _t35 + _t37
+    _t42 = _t25*_t40
+    _t43 = _t22*_t41
+    _t44 = 0.107*_t42 - 0.107*_t43
+    _t45 = _t23*_t40 + _t26*_t41 + _t44
+    _t46 = -0.0825*_t12*_t6 + 0.384*_t35 + 0.0825*_t36 + 0.384*_t37 + _t45
+    _t47 = -0.0825*_t34 + _t46
+    _t48 = _t47 + 0.316*_t6
+    _t49 = _qd_q2*_t3
+    _t50 = -_t2*_t47 + _t32*_t6
+    _t51 = -_t19*_t46 - _t31*_t39
+    _t52 = _t15*_t20 + _t16*_t19
+    _t53 = _t16*_t39
+    _t54 = _t20*_t38 - _t53
+    _t55 = _t30*_t54 - _t45*_t52
+    _t56 = _qd_q6*_t55
+    _t57 = -_t24*_t45 + _t30*_t41
+    _t58 = _qd_q5*_t57 + _t56
+    _t59 = _qd_q4*_t51 + _t58
+    _t60 = _qd_q3*_t50 + _t59
+    _t61 = _qd_q1*_t33 + _t48*_t49 + _t60
+    _t62 = _t1*_t3
+    _t63 = _t17*_t6
+    _t64 = _t18 + _t63
+    _t65 = _t10*_t64
+    _t66 = _t12*_t64
+    _t67 = _t12*_t62
+    _t68 = _t65 + _t67
+    _t69 = _t5*_t6 - _t8
+    _t70 = _t16*_t68 - _t20*_t69
+    _t71 = _t1*_t10*_t3 - _t66
+    _t72 = _t25*_t70
+    _t73 = _t22*_t71
+    _t74 = 0.107*_t72 - 0.107*_t73
+    _t75 = _t23*_t70 + _t26*_t71 + _t74
+    _t76 = 0.384*_t10*_t62 - 0.0825*_t65 - 0.384*_t66 - 0.0825*_t67 + _t75
+    _t77 = 0.0825*_t18 + 0.0825*_t63 + _t76
+    _t78 = 0.316*_t62 + _t77
+    _t79 = -_t0*_t33 - _t3*_t78
+    _t80 = 0.0825*_t39
+    _t81 = _t12*_t39
+    _t82 = _t20*_t34
+    _t83 = 0.107*_t25
+    _t84 = _t10*_t53
+    _t85 = -_t10*_t80 + 0.107*_t22*_t81 + _t23*_t82 + _t23*_t84 - _t26*_t81 + _t80 - 0.384*_t81 + _t82*_t83 + _t83*_t84
+    _t86 = _t19*_t76 - _t31*_t69
+    _t87 = _t16*_t69 + _t20*_t68
+    _t88 = -_t30*_t87 + _t52*_t75
+    _t89 = _qd_q6*_t88
+    _t90 = _t24*_t75 - _t30*_t71
+    _t91 = _qd_q5*_t90 + _t89
+    _t92 = _qd_q4*_t86 + _t91
+    _t93 = _qd_q3*_t85 + _t92
+    _t94 = _qd_q2*_t79 + _t93
+    _t95 = _qd_q1*_t48
+    _t96 = _qd_q1*_t2 + _t49*_t6
+    _t97 = _qd_q2*_t1
+    _t98 = -((_t0)*(_t0))*_t97 - ((_t3)*(_t3))*_t97
+    _t99 = _qd_q1*_t32 + _t47*_t49 + _t60
+    _t100 = _qd_q2*_t0
+    _t101 = -_t100*_t32 - _t49*_t77 + _t93
+    _t102 = _qd_q1 + _qd_q3*_t6
+    _t103 = _qd_q3*_t0*_t1 - _t49
+    _t104 = _t102*_t19 + _t103*_t39
+    _t105 = _qd_q3*_t62 + _t100
+    _t106 = _t103*_t76 - _t105*_t31 + _t92
+    _t107 = _t103*_t69 - _t105*_t19
+    _t108 = _t102*_t31 - _t103*_t46 + _t59
+    _t109 = -_qd_q4*_t39 + _t102
+    _t110 = _qd_q3*_t2 + _qd_q4*_t19 - _t49
+    _t111 = _t109*_t24 - _t110*_t41
+    _t112 = _qd_q4*_t69 + _t105
+    _t113 = _t110*_t75 - _t112*_t30 + _t91
+    _t114 = _t110*_t71 - _t112*_t24
+    _t115 = _t109*_t30 - _t110*_t45 + _t58
+    _t116 = _qd_q5*_t41 + _t109
+    _t117 = _qd_q5*_t24 + _t110
+    _t118 = _t116*_t52 - _t117*_t54
+    _t119 = _qd_q5*_t71 + _t112
+    _t120 = _t117*_t75 - _t119*_t30 + _t89
+    _t121 = _t117*_t87 - _t119*_t52
+    _t122 = _t116*_t30 - _t117*_t45 + _t56
+    _t123 = _t27 - _t28
+    _t124 = _qd_q6*_t87 + _t119
+    _t125 = _t72 - _t73
+    _t126 = _qd_q6*_t52 + _t117
+    _t127 = -_t123*_t124 + _t125*_t126
+    _t128 = _t42 - _t43
+    _t129 = _qd_q6*_t54 + _t116
+    _t130 = -_t126*_t44 + _t129*_t29
+    _t131 = _t123*_t129 - _t126*_t128
+    _t132 = -_t124*_t29 + _t126*_t74
+    _t133 = -_t78
+    _t134 = _t47*_t62 - _t6*_t77
+    _t135 = _t39*_t76 + _t46*_t69
+    _t136 = -_t41*_t75 + _t45*_t71
+    _t137 = _t45*_t87 - _t54*_t75
+    _t138 = _qdd_q2*_t0
+    _t139 = _qd_q6*_t137
+    _t140 = _qd_q5*_t136 + _t139
+    _t141 = _qd_q4*_t135 + _t140
+    _t142 = _qd_q3*_t134 + _t141
+    _t143 = _t100*_t48 + _t142
+    _t144 = -_qd_q1*_t62 + _qd_q2*_t0*_t6
+    _t145 = -_qd_q1*_t77 + _t100*_t47 + _t142
+    _t146 = -_t102*_t69 - _t105*_t39
+    _t147 = -_t102*_t76 + _t105*_t46 + _t141
+    _t148 = -_t109*_t75 + _t112*_t45 + _t140
+    _t149 = -_t109*_t71 + _t112*_t41
+    _t150 = -_t116*_t75 + _t119*_t45 + _t139
+    _t151 = -_t116*_t87 + _t119*_t54
+    _t152 = _t124*_t128 - _t125*_t129
+    _t153 = _t124*_t44 - _t129*_t74
+    _t154 = _qdd_q2*_t3
+    _t155 = _qd_q1*_t78
+
+    # Output terms (6 variable of 6; the rest from _TOOL_ACCELERATION_CONSTANTS)
+    xid[...] = _TOOL_ACCELERATION_CONSTANTS
+    xid[:, 0] = -_qd_q1*_t61 + _qd_q2*(_t0*_t94 - _t3*_t95) + _qd_q3*(_t101*_t62 + _t47*_t96 - _t6*_t99 - _t77*_t98) + _qd_q4*(_t104*_t46 + _t106*_t69 - _t107*_t76 + _t108*_t39) + _qd_q5*(_t111*_t45 + _t113*_t71 - _t114*_t75 - _t115*_t41) + _qd_q6*(_t118*_t45 + _t120*_t87 - _t121*_t75 - _t122*_t54) + _qd_q7*(_t125*_t132 - _t127*_t74 - _t128*_t130 + _t131*_t44) + _qdd_q1*_t133 + _qdd_q3*_t134 + _qdd_q4*_t135 + _qdd_q5*_t136 + _qdd_q6*_t137 + _t138*_t48
+    xid[:, 1] = _qd_q1*(_qd_q1*_t133 + _t143) + _qd_q2*(_t0*_t95 + _t3*_t94) + _qd_q3*(-_t101*_t2 - _t144*_t47 + _t145*_t6 + _t32*_t98) + _qd_q4*(-_t106*_t19 + _t107*_t31 - _t146*_t46 - _t147*_t39) + _qd_q5*(-_t113*_t24 + _t114*_t30 + _t148*_t41 - _t149*_t45) + _qd_q6*(-_t120*_t52 + _t121*_t30 + _t150*_t54 - _t151*_t45) + _qd_q7*(-_t123*_t132 + _t127*_t29 + _t128*_t153 - _t152*_t44) + _qdd_q1*_t33 + _qdd_q3*_t50 + _qdd_q4*_t51 + _qdd_q5*_t57 + _qdd_q6*_t55 + _t154*_t48
+    xid[:, 2] = _qd_q2*(_qd_q1*_t3*_t33 - _t0*_t155 - _t0*(_t143 - _t155) - _t3*_t61) + _qd_q3*(_t144*_t77 - _t145*_t62 + _t2*_t99 - _t32*_t96) + _qd_q4*(-_t104*_t31 + _t108*_t19 + _t146*_t76 - _t147*_t69) + _qd_q5*(-_t111*_t30 + _t115*_t24 - _t148*_t71 + _t149*_t75) + _qd_q6*(-_t118*_t30 + _t122*_t52 - _t150*_t87 + _t151*_t75) + _qd_q7*(_t123*_t130 - _t125*_t153 - _t131*_t29 + _t152*_t74) + _qdd_q2*_t79 + _qdd_q3*_t85 + _qdd_q4*_t86 + _qdd_q5*_t90 + _qdd_q6*_t88
+    xid[:, 3] = -_qd_q1*_t100 + _qd_q3*_t144 + _qd_q4*_t146 + _qd_q5*_t149 + _qd_q6*_t151 + _qd_q7*_t152 + _qdd_q3*_t2 + _qdd_q4*_t19 + _qdd_q5*_t24 + _qdd_q6*_t52 + _qdd_q7*_t123 - _t154
+    xid[:, 4] = -_qd_q1*_t49 + _qd_q3*_t96 + _qd_q4*_t104 + _qd_q5*_t111 + _qd_q6*_t118 + _qd_q7*_t131 + _qdd_q3*_t62 + _qdd_q4*_t69 + _qdd_q5*_t71 + _qdd_q6*_t87 + _qdd_q7*_t125 + _t138
+    xid[:, 5] = _qd_q3*_t98 + _qd_q4*_t107 + _qd_q5*_t114 + _qd_q6*_t121 + _qd_q7*_t127 + _qdd_q1 + _qdd_q3*_t6 - _qdd_q4*_t39 + _qdd_q5*_t41 + _qdd_q6*_t54 + _qdd_q7*_t128
 
 
 def inverse_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:

@@ -214,6 +214,93 @@ def _build_twist() -> casadi.Function:
     )
 
 
+def _build_jacobian_dot() -> casadi.Function:
+    """Build the Function ``jacobian_dot(q, qd) -> Jd``.
+
+    Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+
+    Outputs:
+        Jd: 6x2, rows [v; ω], v in m/s and ω in rad/s per unit joint rate, per second.
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+
+    # Intermediate terms (5)
+    _t0 = theta1 + theta2
+    _t1 = casadi.cos(_t0)
+    _t2 = _qd_theta2*_t1
+    _t3 = casadi.sin(_t0)
+    _t4 = _qd_theta2*_t3
+
+    # Output terms: Jd (4 non-zero of 6x2)
+    _Jd = casadi.SX(6, 2)
+    _Jd[0, 0] = -_qd_theta1*(_t1 + casadi.cos(theta1)) - _t2
+    _Jd[0, 1] = -_qd_theta1*_t1 - _t2
+    _Jd[1, 0] = _qd_theta1*(-_t3 - casadi.sin(theta1)) - _t4
+    _Jd[1, 1] = -_qd_theta1*_t3 - _t4
+    return casadi.Function(
+        "jacobian_dot",
+        [q, qd],
+        [_Jd],
+        ["q", "qd"],
+        ["Jd"],
+    )
+
+
+def _build_tool_acceleration() -> casadi.Function:
+    """Build the Function ``tool_acceleration(q, qd, qdd) -> xid``.
+
+    Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω).
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        qdd: 2x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        xid: 6x1, [ax, ay, az] in m/s², then [αx, αy, αz] in rad/s².
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    qdd = casadi.SX.sym("qdd", 2)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (7)
+    _t0 = theta1 + theta2
+    _t1 = casadi.sin(_t0)
+    _t2 = -_t1 - casadi.sin(theta1)
+    _t3 = casadi.cos(_t0)
+    _t4 = _qd_theta2*_t3
+    _t5 = _t3 + casadi.cos(theta1)
+    _t6 = _qd_theta2*_t1
+
+    # Output terms: xid (3 non-zero of 6x1)
+    _xid = casadi.SX(6, 1)
+    _xid[0] = _qd_theta1*(-_qd_theta1*_t5 - _t4) + _qd_theta2*(-_qd_theta1*_t3 - _t4) + _qdd_theta1*_t2 - _qdd_theta2*_t1
+    _xid[1] = _qd_theta1*(_qd_theta1*_t2 - _t6) + _qd_theta2*(-_qd_theta1*_t1 - _t6) + _qdd_theta1*_t5 + _qdd_theta2*_t3
+    _xid[5] = _qdd_theta1 + _qdd_theta2
+    return casadi.Function(
+        "tool_acceleration",
+        [q, qd, qdd],
+        [_xid],
+        ["q", "qd", "qdd"],
+        ["xid"],
+    )
+
+
 def _build_inverse_dynamics() -> casadi.Function:
     """Build the Function ``inverse_dynamics(q, qd, qdd) -> tau``.
 
@@ -728,6 +815,101 @@ def _build_twist_parametric() -> casadi.Function:
     )
 
 
+def _build_jacobian_dot_parametric() -> casadi.Function:
+    """Build the Function ``jacobian_dot_parametric(q, qd, params) -> Jd``.
+
+    Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n. Parameters from ``params``.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        params: 8x1, parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+
+    Outputs:
+        Jd: 6x2, rows [v; ω], v in m/s and ω in rad/s per unit joint rate, per second.
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    params = casadi.SX.sym("params", 8)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (5)
+    _t0 = theta1 + theta2
+    _t1 = a2*casadi.cos(_t0)
+    _t2 = _qd_theta2*_t1
+    _t3 = a2*casadi.sin(_t0)
+    _t4 = _qd_theta2*_t3
+
+    # Output terms: Jd (4 non-zero of 6x2)
+    _Jd = casadi.SX(6, 2)
+    _Jd[0, 0] = -_qd_theta1*(_t1 + a1*casadi.cos(theta1)) - _t2
+    _Jd[0, 1] = -_qd_theta1*_t1 - _t2
+    _Jd[1, 0] = _qd_theta1*(-_t3 - a1*casadi.sin(theta1)) - _t4
+    _Jd[1, 1] = -_qd_theta1*_t3 - _t4
+    return casadi.Function(
+        "jacobian_dot_parametric",
+        [q, qd, params],
+        [_Jd],
+        ["q", "qd", "params"],
+        ["Jd"],
+    )
+
+
+def _build_tool_acceleration_parametric() -> casadi.Function:
+    """Build the Function ``tool_acceleration_parametric(q, qd, qdd, params) -> xid``.
+
+    Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω). Parameters from ``params``.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        qdd: 2x1, joint accelerations, rad/s² or m/s².
+        params: 8x1, parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+
+    Outputs:
+        xid: 6x1, [ax, ay, az] in m/s², then [αx, αy, αz] in rad/s².
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    qdd = casadi.SX.sym("qdd", 2)
+    params = casadi.SX.sym("params", 8)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (7)
+    _t0 = theta1 + theta2
+    _t1 = a2*casadi.sin(_t0)
+    _t2 = -_t1 - a1*casadi.sin(theta1)
+    _t3 = a2*casadi.cos(_t0)
+    _t4 = _qd_theta2*_t3
+    _t5 = _t3 + a1*casadi.cos(theta1)
+    _t6 = _qd_theta2*_t1
+
+    # Output terms: xid (3 non-zero of 6x1)
+    _xid = casadi.SX(6, 1)
+    _xid[0] = _qd_theta1*(-_qd_theta1*_t5 - _t4) + _qd_theta2*(-_qd_theta1*_t3 - _t4) + _qdd_theta1*_t2 - _qdd_theta2*_t1
+    _xid[1] = _qd_theta1*(_qd_theta1*_t2 - _t6) + _qd_theta2*(-_qd_theta1*_t1 - _t6) + _qdd_theta1*_t5 + _qdd_theta2*_t3
+    _xid[5] = _qdd_theta1 + _qdd_theta2
+    return casadi.Function(
+        "tool_acceleration_parametric",
+        [q, qd, qdd, params],
+        [_xid],
+        ["q", "qd", "qdd", "params"],
+        ["xid"],
+    )
+
+
 def _build_inverse_dynamics_parametric() -> casadi.Function:
     """Build the Function ``inverse_dynamics_parametric(q, qd, qdd, params) -> tau``.
 
@@ -1180,6 +1362,8 @@ transforms = _build_transforms()
 forward = _build_forward()
 jacobian = _build_jacobian()
 twist = _build_twist()
+jacobian_dot = _build_jacobian_dot()
+tool_acceleration = _build_tool_acceleration()
 inverse_dynamics = _build_inverse_dynamics()
 mass_matrix = _build_mass_matrix()
 coriolis = _build_coriolis()
@@ -1192,6 +1376,8 @@ transforms_parametric = _build_transforms_parametric()
 forward_parametric = _build_forward_parametric()
 jacobian_parametric = _build_jacobian_parametric()
 twist_parametric = _build_twist_parametric()
+jacobian_dot_parametric = _build_jacobian_dot_parametric()
+tool_acceleration_parametric = _build_tool_acceleration_parametric()
 inverse_dynamics_parametric = _build_inverse_dynamics_parametric()
 mass_matrix_parametric = _build_mass_matrix_parametric()
 coriolis_parametric = _build_coriolis_parametric()

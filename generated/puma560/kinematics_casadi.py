@@ -416,6 +416,248 @@ def _build_twist() -> casadi.Function:
     )
 
 
+def _build_jacobian_dot() -> casadi.Function:
+    """Build the Function ``jacobian_dot(q, qd) -> Jd``.
+
+    Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n.
+
+    Inputs:
+        q: 6x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 6x1, joint velocities, rad/s or m/s.
+
+    Outputs:
+        Jd: 6x6, rows [v; ω], v in m/s and ω in rad/s per unit joint rate, per second.
+    """
+    q = casadi.SX.sym("q", 6)
+    qd = casadi.SX.sym("qd", 6)
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_q3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+
+    # Intermediate terms (57)
+    _t0 = casadi.cos(q1)
+    _t1 = 0.4318*casadi.cos(q2)
+    _t2 = casadi.sin(q1)
+    _t3 = q2 + q3
+    _t4 = casadi.sin(_t3)
+    _t5 = 0.4318*_t4
+    _t6 = casadi.cos(_t3)
+    _t7 = 0.0203*_t6
+    _t8 = -_t0*_t5 + _t0*_t7 + 0.15005*_t2
+    _t9 = 0.4318*_t6
+    _t10 = 0.0203*_t4 + _t9
+    _t11 = _qd_q3*_t10
+    _t12 = _t10 + 0.4318*casadi.sin(q2)
+    _t13 = _qd_q2*_t12
+    _t14 = _t11 + _t13
+    _t15 = _qd_q1*_t2
+    _t16 = _qd_q3*(-_t5 + 0.0203*_t6)
+    _t17 = -_qd_q2*(_t1 - _t5 + _t7) - _t16
+    _t18 = _t2*_t5
+    _t19 = 0.15005*_t0 + _t18 - _t2*_t7
+    _t20 = _qd_q2*_t2
+    _t21 = _qd_q2*_t0
+    _t22 = -_t16 + _t19*_t20 - _t21*_t8
+    _t23 = _qd_q1*_t0
+    _t24 = _qd_q3*_t2 + _t20
+    _t25 = -_t23*_t5 - _t24*_t9
+    _t26 = -_t23*_t4 - _t24*_t6
+    _t27 = _t2*_t4
+    _t28 = _qd_q3*_t0 + _t21
+    _t29 = -_t28
+    _t30 = _t0*_t29*_t4 - _t24*_t27
+    _t31 = _t30*_t5 - _t4*(0.4318*_t0*_t29*_t4 - _t18*_t24)
+    _t32 = _t15*_t4 + _t29*_t6
+    _t33 = _t15*_t5 + _t29*_t9
+    _t34 = _t11*_t2
+    _t35 = _t0*_t11
+    _t36 = _qd_q1 + _qd_q4*_t6
+    _t37 = casadi.cos(q4)
+    _t38 = casadi.sin(q4)
+    _t39 = _t2*_t38
+    _t40 = -_t0*_t37 + _t39*_t6
+    _t41 = _qd_q4*_t27 + _t28
+    _t42 = -_t41
+    _t43 = _t38*_t4
+    _t44 = _qd_q5*_t43 + _t36
+    _t45 = casadi.cos(q5)
+    _t46 = casadi.sin(q5)
+    _t47 = _t0*_t38
+    _t48 = _t2*_t37
+    _t49 = -_t27*_t45 - _t46*(_t47 + _t48*_t6)
+    _t50 = -_t37*_t4*_t46 + _t45*_t6
+    _t51 = _qd_q5*_t40 - _t41
+    _t52 = _t47*_t6 + _t48
+    _t53 = _t0*_t4
+    _t54 = -_qd_q4*_t53 + _t24
+    _t55 = -_t45*_t53 - _t46*(_t0*_t37*_t6 - _t39)
+    _t56 = _qd_q5*_t52 + _t54
+
+    # Output terms: Jd (24 non-zero of 6x6)
+    _Jd = casadi.SX(6, 6)
+    _Jd[0, 0] = -_qd_q1*(_t0*_t1 + _t8) + _t14*_t2
+    _Jd[0, 1] = _t0*_t17 + _t12*_t15
+    _Jd[0, 2] = _t0*_t22 + _t10*_t15
+    _Jd[0, 3] = _t2*_t31 - _t25*_t6 + _t26*_t9
+    _Jd[1, 0] = _qd_q1*(-_t1*_t2 + _t19) - _t0*_t14
+    _Jd[1, 1] = -_t12*_t23 + _t17*_t2
+    _Jd[1, 2] = -_t10*_t23 + _t2*_t22
+    _Jd[1, 3] = -_t0*_t31 - _t32*_t9 + _t33*_t6
+    _Jd[2, 1] = _t0*(-_t0*_t13 - _t35) + _t2*(-_t13*_t2 - _t34)
+    _Jd[2, 2] = _t0*(-_t10*_t21 - _t35) + _t2*(-_t10*_t20 - _t34)
+    _Jd[2, 3] = _t0*(-_t25*_t4 + _t26*_t5) + _t2*(-_t32*_t5 + _t33*_t4)
+    _Jd[3, 1] = _t23
+    _Jd[3, 2] = _t23
+    _Jd[3, 3] = _t32
+    _Jd[3, 4] = -_t36*_t40 + _t38*_t4*_t42
+    _Jd[3, 5] = -_t44*_t49 + _t50*_t51
+    _Jd[4, 1] = _t15
+    _Jd[4, 2] = _t15
+    _Jd[4, 3] = _t26
+    _Jd[4, 4] = _t36*_t52 - _t43*_t54
+    _Jd[4, 5] = _t44*_t55 - _t50*_t56
+    _Jd[5, 3] = _t30
+    _Jd[5, 4] = _t40*_t54 - _t42*_t52
+    _Jd[5, 5] = _t49*_t56 - _t51*_t55
+    return casadi.Function(
+        "jacobian_dot",
+        [q, qd],
+        [_Jd],
+        ["q", "qd"],
+        ["Jd"],
+    )
+
+
+def _build_tool_acceleration() -> casadi.Function:
+    """Build the Function ``tool_acceleration(q, qd, qdd) -> xid``.
+
+    Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω).
+
+    Inputs:
+        q: 6x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 6x1, joint velocities, rad/s or m/s.
+        qdd: 6x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        xid: 6x1, [ax, ay, az] in m/s², then [αx, αy, αz] in rad/s².
+    """
+    q = casadi.SX.sym("q", 6)
+    qd = casadi.SX.sym("qd", 6)
+    qdd = casadi.SX.sym("qdd", 6)
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_q3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+    _qd_q6 = qd[5]
+    _qdd_q1 = qdd[0]
+    _qdd_q2 = qdd[1]
+    _qdd_q3 = qdd[2]
+    _qdd_q4 = qdd[3]
+    _qdd_q5 = qdd[4]
+    _qdd_q6 = qdd[5]
+
+    # Intermediate terms (70)
+    _t0 = casadi.sin(q1)
+    _t1 = 0.4318*casadi.cos(q2)
+    _t2 = casadi.cos(q1)
+    _t3 = q2 + q3
+    _t4 = casadi.sin(_t3)
+    _t5 = 0.4318*_t4
+    _t6 = _t0*_t5
+    _t7 = casadi.cos(_t3)
+    _t8 = 0.0203*_t7
+    _t9 = -_t0*_t8 + 0.15005*_t2 + _t6
+    _t10 = -_t0*_t1 + _t9
+    _t11 = 0.4318*_t7
+    _t12 = _t11 + 0.0203*_t4
+    _t13 = _t12 + 0.4318*casadi.sin(q2)
+    _t14 = -_qdd_q2*_t13 - _qdd_q3*_t12
+    _t15 = _qd_q1*_t0
+    _t16 = -_t5 + 0.0203*_t7
+    _t17 = _qd_q3*_t16
+    _t18 = _t1 - _t5 + _t8
+    _t19 = _qd_q2*_t18 + _t17
+    _t20 = _qd_q3*_t0
+    _t21 = _t12*_t20
+    _t22 = _qd_q2*_t0
+    _t23 = _t2*_t5
+    _t24 = 0.15005*_t0 + _t2*_t8 - _t23
+    _t25 = _t1*_t2 + _t24
+    _t26 = _qd_q1*_t25
+    _t27 = _t13*_t22 + _t21 - _t26
+    _t28 = -_t9
+    _t29 = _qd_q2*_t2
+    _t30 = _t17 + _t22*_t28 + _t24*_t29
+    _t31 = _t20 + _t22
+    _t32 = -_qd_q1*_t23 - _t11*_t31
+    _t33 = _t2*_t4
+    _t34 = -_qd_q1*_t33 - _t31*_t7
+    _t35 = _t0*_t4
+    _t36 = _qd_q3*_t2
+    _t37 = _t29 + _t36
+    _t38 = -_t37
+    _t39 = _t2*_t38*_t4 - _t31*_t35
+    _t40 = 0.4318*_t2*_t38*_t4 - _t31*_t6
+    _t41 = _qd_q1*_t2
+    _t42 = _t12*_t36
+    _t43 = _t13*_t29 + _t42
+    _t44 = _t15*_t4 + _t38*_t7
+    _t45 = _t11*_t38 + _t15*_t5
+    _t46 = _qd_q1*_t28
+    _t47 = -_qd_q1*_t10
+    _t48 = _qdd_q2 + _qdd_q3
+    _t49 = casadi.cos(q4)
+    _t50 = _t0*_t49
+    _t51 = casadi.sin(q4)
+    _t52 = _t2*_t51
+    _t53 = _t50 + _t52*_t7
+    _t54 = _qd_q1*_qd_q2 + _qd_q1*_qd_q3 - _qdd_q4*_t4
+    _t55 = casadi.cos(q5)
+    _t56 = casadi.sin(q5)
+    _t57 = _t0*_t51
+    _t58 = -_t33*_t55 - _t56*(_t2*_t49*_t7 - _t57)
+    _t59 = _qd_q1 + _qd_q4*_t7
+    _t60 = -_t2*_t49 + _t57*_t7
+    _t61 = _qd_q4*_t35 + _t37
+    _t62 = -_t61
+    _t63 = _t4*_t51
+    _t64 = _qd_q5*_t63 + _t59
+    _t65 = -_t35*_t55 - _t56*(_t50*_t7 + _t52)
+    _t66 = -_t4*_t49*_t56 + _t55*_t7
+    _t67 = _qd_q5*_t60 - _t61
+    _t68 = -_qd_q4*_t33 + _t31
+    _t69 = _qd_q5*_t53 + _t68
+
+    # Output terms: xid (6 non-zero of 6x1)
+    _xid = casadi.SX(6, 1)
+    _xid[0] = _qd_q1*_t27 + _qd_q2*(_t13*_t15 - _t19*_t2) + _qd_q3*(_t12*_t15 - _t2*_t30) + _qd_q4*(_t11*_t34 - _t32*_t7 - _t35*_t40 + _t39*_t6) + _qdd_q1*_t10 + _t14*_t2
+    _xid[1] = _qd_q1*(_qd_q1*_t10 - _t43) + _qd_q2*(-_t0*_t19 - _t13*_t41) + _qd_q3*(-_t0*_t30 - _t12*_t41) + _qd_q4*(-_t11*_t44 - _t23*_t39 + _t33*_t40 + _t45*_t7) + _qdd_q1*_t25 + _t0*_t14
+    _xid[2] = _qd_q2*(-_t0*_t26 - _t0*_t27 + _t2*_t47 + _t2*(-_t43 - _t47)) + _qd_q3*(-_qd_q1*_t0*_t24 + _t0*(_qd_q1*_t24 - _t12*_t22 - _t21) + _t2*_t46 + _t2*(-_t12*_t29 - _t42 - _t46)) + _qd_q4*(_t23*_t34 - _t32*_t33 + _t35*_t45 - _t44*_t6) + _qdd_q2*_t18 + _qdd_q3*_t16
+    _xid[3] = _qd_q4*_t44 + _qd_q5*(_t4*_t51*_t62 - _t59*_t60) + _qd_q6*(-_t64*_t65 + _t66*_t67) + _qdd_q5*_t53 + _qdd_q6*_t58 + _t0*_t48 + _t2*_t54
+    _xid[4] = _qd_q4*_t34 + _qd_q5*(_t53*_t59 - _t63*_t68) + _qd_q6*(_t58*_t64 - _t66*_t69) + _qdd_q5*_t60 + _qdd_q6*_t65 + _t0*_t54 - _t2*_t48
+    _xid[5] = _qd_q4*_t39 + _qd_q5*(-_t53*_t62 + _t60*_t68) + _qd_q6*(-_t58*_t67 + _t65*_t69) + _qdd_q1 + _qdd_q4*_t7 + _qdd_q5*_t63 + _qdd_q6*_t66
+    return casadi.Function(
+        "tool_acceleration",
+        [q, qd, qdd],
+        [_xid],
+        ["q", "qd", "qdd"],
+        ["xid"],
+    )
+
+
 def _build_inverse_dynamics() -> casadi.Function:
     """Build the Function ``inverse_dynamics(q, qd, qdd) -> tau``.
 
@@ -1641,6 +1883,8 @@ transforms = _build_transforms()
 forward = _build_forward()
 jacobian = _build_jacobian()
 twist = _build_twist()
+jacobian_dot = _build_jacobian_dot()
+tool_acceleration = _build_tool_acceleration()
 inverse_dynamics = _build_inverse_dynamics()
 mass_matrix = _build_mass_matrix()
 coriolis = _build_coriolis()

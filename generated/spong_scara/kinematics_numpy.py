@@ -96,6 +96,23 @@ _TWIST_CONSTANTS = numpy.array((
 )).reshape((6,))
 _TWIST_CONSTANTS.flags.writeable = False
 
+# Constant entries of jacobian_dot, zeros included: the start of every result.
+_JACOBIAN_DOT_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((6, 4))
+_JACOBIAN_DOT_CONSTANTS.flags.writeable = False
+
+# Constant entries of tool_acceleration, zeros included: the start of every result.
+_TOOL_ACCELERATION_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((6,))
+_TOOL_ACCELERATION_CONSTANTS.flags.writeable = False
+
 # Constant entries of inverse_dynamics, zeros included: the start of every result.
 _INVERSE_DYNAMICS_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0,
@@ -196,6 +213,23 @@ _TWIST_PARAMETRIC_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
 )).reshape((6,))
 _TWIST_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of jacobian_dot_parametric, zeros included: the start of every result.
+_JACOBIAN_DOT_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((6, 4))
+_JACOBIAN_DOT_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of tool_acceleration_parametric, zeros included: the start of every result.
+_TOOL_ACCELERATION_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((6,))
+_TOOL_ACCELERATION_PARAMETRIC_CONSTANTS.flags.writeable = False
 
 # Constant entries of inverse_dynamics_parametric, zeros included: the start of every result.
 _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS = numpy.array((
@@ -658,6 +692,181 @@ def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None
     xi[:, 1] = _qd_theta1*(_t2 + 0.4*numpy.cos(theta1)) + _qd_theta2*_t2
     xi[:, 2] = -_qd_d3
     xi[:, 5] = _qd_theta1 + _qd_theta2 - _qd_theta4
+
+
+def jacobian_dot(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n.
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        out: optional C-contiguous float64 array of shape (..., 6, 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6, 4): rows [v; ω], v in m/s and ω in rad/s per unit joint rate, per second;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+    if out is None and q.ndim == 1 and qd.ndim == 1:
+        try:
+            return _jacobian_dot_one(q.tolist(), qd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    out = _output(out, batch + (6, 4))
+    flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _jacobian_dot_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
+    return out
+
+
+def _jacobian_dot_one(q: list[float], qd: list[float]) -> numpy.ndarray:
+    """jacobian_dot of one configuration, in Python floats: shape (6, 4)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+
+    # Intermediate terms (5)
+    _t0 = theta1 + theta2
+    _t1 = 0.3*math.cos(_t0)
+    _t2 = _qd_theta2*_t1
+    _t3 = 0.3*math.sin(_t0)
+    _t4 = _qd_theta2*_t3
+
+    # Output terms (4 variable of 6x4; the rest from _JACOBIAN_DOT_CONSTANTS)
+    Jd = _JACOBIAN_DOT_CONSTANTS.copy()
+    _Jd = Jd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _Jd[0] = -_qd_theta1*(_t1 + 0.4*math.cos(theta1)) - _t2
+    _Jd[1] = -_qd_theta1*_t1 - _t2
+    _Jd[4] = _qd_theta1*(-_t3 - 0.4*math.sin(theta1)) - _t4
+    _Jd[5] = -_qd_theta1*_t3 - _t4
+    return Jd
+
+
+def _jacobian_dot_block(Jd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
+    """Write jacobian_dot of n configurations into Jd (n, 6, 4)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+
+    # Intermediate terms (5)
+    _t0 = theta1 + theta2
+    _t1 = 0.3*numpy.cos(_t0)
+    _t2 = _qd_theta2*_t1
+    _t3 = 0.3*numpy.sin(_t0)
+    _t4 = _qd_theta2*_t3
+
+    # Output terms (4 variable of 6x4; the rest from _JACOBIAN_DOT_CONSTANTS)
+    Jd[...] = _JACOBIAN_DOT_CONSTANTS
+    Jd[:, 0, 0] = -_qd_theta1*(_t1 + 0.4*numpy.cos(theta1)) - _t2
+    Jd[:, 0, 1] = -_qd_theta1*_t1 - _t2
+    Jd[:, 1, 0] = _qd_theta1*(-_t3 - 0.4*numpy.sin(theta1)) - _t4
+    Jd[:, 1, 1] = -_qd_theta1*_t3 - _t4
+
+
+def tool_acceleration(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω).
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or m/s².
+        out: optional C-contiguous float64 array of shape (..., 6) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6): [ax, ay, az] in m/s², then [αx, αy, αz] in rad/s²;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return _tool_acceleration_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (6,))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _tool_acceleration_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def _tool_acceleration_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """tool_acceleration of one configuration, in Python floats: shape (6,)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+
+    # Intermediate terms (7)
+    _t0 = theta1 + theta2
+    _t1 = 0.3*math.sin(_t0)
+    _t2 = -_t1 - 0.4*math.sin(theta1)
+    _t3 = 0.3*math.cos(_t0)
+    _t4 = _qd_theta2*_t3
+    _t5 = _t3 + 0.4*math.cos(theta1)
+    _t6 = _qd_theta2*_t1
+
+    # Output terms (4 variable of 6; the rest from _TOOL_ACCELERATION_CONSTANTS)
+    xid = _TOOL_ACCELERATION_CONSTANTS.copy()
+    _xid = xid.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _xid[0] = _qd_theta1*(-_qd_theta1*_t5 - _t4) + _qd_theta2*(-_qd_theta1*_t3 - _t4) + _qdd_theta1*_t2 - _qdd_theta2*_t1
+    _xid[1] = _qd_theta1*(_qd_theta1*_t2 - _t6) + _qd_theta2*(-_qd_theta1*_t1 - _t6) + _qdd_theta1*_t5 + _qdd_theta2*_t3
+    _xid[2] = -_qdd_d3
+    _xid[5] = _qdd_theta1 + _qdd_theta2 - _qdd_theta4
+    return xid
+
+
+def _tool_acceleration_block(xid: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write tool_acceleration of n configurations into xid (n, 6)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    _qdd_d3 = qdd[:, 2]
+    _qdd_theta4 = qdd[:, 3]
+
+    # Intermediate terms (7)
+    _t0 = theta1 + theta2
+    _t1 = 0.3*numpy.sin(_t0)
+    _t2 = -_t1 - 0.4*numpy.sin(theta1)
+    _t3 = 0.3*numpy.cos(_t0)
+    _t4 = _qd_theta2*_t3
+    _t5 = _t3 + 0.4*numpy.cos(theta1)
+    _t6 = _qd_theta2*_t1
+
+    # Output terms (4 variable of 6; the rest from _TOOL_ACCELERATION_CONSTANTS)
+    xid[...] = _TOOL_ACCELERATION_CONSTANTS
+    xid[:, 0] = _qd_theta1*(-_qd_theta1*_t5 - _t4) + _qd_theta2*(-_qd_theta1*_t3 - _t4) + _qdd_theta1*_t2 - _qdd_theta2*_t1
+    xid[:, 1] = _qd_theta1*(_qd_theta1*_t2 - _t6) + _qd_theta2*(-_qd_theta1*_t1 - _t6) + _qdd_theta1*_t5 + _qdd_theta2*_t3
+    xid[:, 2] = -_qdd_d3
+    xid[:, 5] = _qdd_theta1 + _qdd_theta2 - _qdd_theta4
 
 
 def inverse_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1763,6 +1972,195 @@ def _twist_parametric_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarr
     xi[:, 1] = _qd_theta1*(_t2 + a1*numpy.cos(theta1)) + _qd_theta2*_t2
     xi[:, 2] = -_qd_d3
     xi[:, 5] = _qd_theta1 + _qd_theta2 - _qd_theta4
+
+
+def jacobian_dot_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n. Parameters from ``params``.
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        params: shape (3,) or (..., 3), parameter values (a1, a2, d4) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 6, 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6, 4): rows [v; ω], v in m/s and ω in rad/s per unit joint rate, per second;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        params = _input_array("params", params, 3)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and params.ndim == 1:
+        try:
+            return _jacobian_dot_parametric_one(q.tolist(), qd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (6, 4))
+    flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _jacobian_dot_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
+    return out
+
+
+def _jacobian_dot_parametric_one(q: list[float], qd: list[float], params: list[float]) -> numpy.ndarray:
+    """jacobian_dot_parametric of one configuration, in Python floats: shape (6, 4)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (5)
+    _t0 = theta1 + theta2
+    _t1 = a2*math.cos(_t0)
+    _t2 = _qd_theta2*_t1
+    _t3 = a2*math.sin(_t0)
+    _t4 = _qd_theta2*_t3
+
+    # Output terms (4 variable of 6x4; the rest from _JACOBIAN_DOT_PARAMETRIC_CONSTANTS)
+    Jd = _JACOBIAN_DOT_PARAMETRIC_CONSTANTS.copy()
+    _Jd = Jd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _Jd[0] = -_qd_theta1*(_t1 + a1*math.cos(theta1)) - _t2
+    _Jd[1] = -_qd_theta1*_t1 - _t2
+    _Jd[4] = _qd_theta1*(-_t3 - a1*math.sin(theta1)) - _t4
+    _Jd[5] = -_qd_theta1*_t3 - _t4
+    return Jd
+
+
+def _jacobian_dot_parametric_block(Jd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write jacobian_dot_parametric of n configurations into Jd (n, 6, 4)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (5)
+    _t0 = theta1 + theta2
+    _t1 = a2*numpy.cos(_t0)
+    _t2 = _qd_theta2*_t1
+    _t3 = a2*numpy.sin(_t0)
+    _t4 = _qd_theta2*_t3
+
+    # Output terms (4 variable of 6x4; the rest from _JACOBIAN_DOT_PARAMETRIC_CONSTANTS)
+    Jd[...] = _JACOBIAN_DOT_PARAMETRIC_CONSTANTS
+    Jd[:, 0, 0] = -_qd_theta1*(_t1 + a1*numpy.cos(theta1)) - _t2
+    Jd[:, 0, 1] = -_qd_theta1*_t1 - _t2
+    Jd[:, 1, 0] = _qd_theta1*(-_t3 - a1*numpy.sin(theta1)) - _t4
+    Jd[:, 1, 1] = -_qd_theta1*_t3 - _t4
+
+
+def tool_acceleration_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω). Parameters from ``params``.
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or m/s².
+        params: shape (3,) or (..., 3), parameter values (a1, a2, d4) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 6) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6): [ax, ay, az] in m/s², then [αx, αy, αz] in rad/s²;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+        params = _input_array("params", params, 3)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and params.ndim == 1:
+        try:
+            return _tool_acceleration_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (6,))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _tool_acceleration_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
+    return out
+
+
+def _tool_acceleration_parametric_one(q: list[float], qd: list[float], qdd: list[float], params: list[float]) -> numpy.ndarray:
+    """tool_acceleration_parametric of one configuration, in Python floats: shape (6,)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (7)
+    _t0 = theta1 + theta2
+    _t1 = a2*math.sin(_t0)
+    _t2 = -_t1 - a1*math.sin(theta1)
+    _t3 = a2*math.cos(_t0)
+    _t4 = _qd_theta2*_t3
+    _t5 = _t3 + a1*math.cos(theta1)
+    _t6 = _qd_theta2*_t1
+
+    # Output terms (4 variable of 6; the rest from _TOOL_ACCELERATION_PARAMETRIC_CONSTANTS)
+    xid = _TOOL_ACCELERATION_PARAMETRIC_CONSTANTS.copy()
+    _xid = xid.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _xid[0] = _qd_theta1*(-_qd_theta1*_t5 - _t4) + _qd_theta2*(-_qd_theta1*_t3 - _t4) + _qdd_theta1*_t2 - _qdd_theta2*_t1
+    _xid[1] = _qd_theta1*(_qd_theta1*_t2 - _t6) + _qd_theta2*(-_qd_theta1*_t1 - _t6) + _qdd_theta1*_t5 + _qdd_theta2*_t3
+    _xid[2] = -_qdd_d3
+    _xid[5] = _qdd_theta1 + _qdd_theta2 - _qdd_theta4
+    return xid
+
+
+def _tool_acceleration_parametric_block(xid: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write tool_acceleration_parametric of n configurations into xid (n, 6)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    _qdd_d3 = qdd[:, 2]
+    _qdd_theta4 = qdd[:, 3]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (7)
+    _t0 = theta1 + theta2
+    _t1 = a2*numpy.sin(_t0)
+    _t2 = -_t1 - a1*numpy.sin(theta1)
+    _t3 = a2*numpy.cos(_t0)
+    _t4 = _qd_theta2*_t3
+    _t5 = _t3 + a1*numpy.cos(theta1)
+    _t6 = _qd_theta2*_t1
+
+    # Output terms (4 variable of 6; the rest from _TOOL_ACCELERATION_PARAMETRIC_CONSTANTS)
+    xid[...] = _TOOL_ACCELERATION_PARAMETRIC_CONSTANTS
+    xid[:, 0] = _qd_theta1*(-_qd_theta1*_t5 - _t4) + _qd_theta2*(-_qd_theta1*_t3 - _t4) + _qdd_theta1*_t2 - _qdd_theta2*_t1
+    xid[:, 1] = _qd_theta1*(_qd_theta1*_t2 - _t6) + _qd_theta2*(-_qd_theta1*_t1 - _t6) + _qdd_theta1*_t5 + _qdd_theta2*_t3
+    xid[:, 2] = -_qdd_d3
+    xid[:, 5] = _qdd_theta1 + _qdd_theta2 - _qdd_theta4
 
 
 def inverse_dynamics_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:

@@ -389,6 +389,202 @@ def _build_twist() -> casadi.Function:
     )
 
 
+def _build_jacobian_dot() -> casadi.Function:
+    """Build the Function ``jacobian_dot(q, qd) -> Jd``.
+
+    Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n.
+
+    Inputs:
+        q: 6x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 6x1, joint velocities, rad/s or m/s.
+
+    Outputs:
+        Jd: 6x6, rows [v; ω], v in m/s and ω in rad/s per unit joint rate, per second.
+    """
+    q = casadi.SX.sym("q", 6)
+    qd = casadi.SX.sym("qd", 6)
+    q1 = q[0]
+    q2 = q[1]
+    d3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_d3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+
+    # Intermediate terms (43)
+    _t0 = casadi.sin(q1)
+    _t1 = casadi.sin(q2)
+    _t2 = _qd_d3*_t1
+    _t3 = casadi.cos(q2)
+    _t4 = _qd_q2*_t0
+    _t5 = _t3*_t4
+    _t6 = casadi.cos(q1)
+    _t7 = _t1*d3
+    _t8 = -0.1337*_t0 + _t6*_t7
+    _t9 = _qd_q1*_t8 + _t0*_t2 + _t5*d3
+    _t10 = _qd_q1*_t0
+    _t11 = _t3*d3
+    _t12 = _qd_d3*_t3 - _qd_q2*_t7
+    _t13 = _qd_q2*_t3*_t6 - _t1*_t10
+    _t14 = _t0*_t7 + 0.1337*_t6
+    _t15 = _qd_q2*_t6
+    _t16 = _t15*_t3*d3 + _t2*_t6
+    _t17 = _qd_q1*_t6
+    _t18 = _t1*_t17 + _t5
+    _t19 = _qd_q1*_t14
+    _t20 = _qd_q2*_t1
+    _t21 = -_t0**2.0*_t20 - _t20*_t6**2.0
+    _t22 = _t0*_t1
+    _t23 = _qd_q4*_t22 + _t15
+    _t24 = casadi.cos(q4)
+    _t25 = _t1*_t24
+    _t26 = _qd_q1 + _qd_q4*_t3
+    _t27 = casadi.sin(q4)
+    _t28 = _t27*_t6
+    _t29 = _t0*_t24
+    _t30 = _t28 + _t29*_t3
+    _t31 = -_qd_q5*_t25 + _t26
+    _t32 = casadi.cos(q5)
+    _t33 = casadi.sin(q5)
+    _t34 = _t0*_t27
+    _t35 = _t22*_t32 + _t33*(-_t24*_t6 + _t3*_t34)
+    _t36 = -_t1*_t27*_t33 + _t3*_t32
+    _t37 = _qd_q5*_t30 + _t23
+    _t38 = _qd_q4*_t1*_t6 - _t4
+    _t39 = _t24*_t3*_t6 - _t34
+    _t40 = _t1*_t6
+    _t41 = _t32*_t40 + _t33*(_t28*_t3 + _t29)
+    _t42 = _qd_q4*_t40 + _qd_q5*_t39 - _t4
+
+    # Output terms: Jd (19 non-zero of 6x6)
+    _Jd = casadi.SX(6, 6)
+    _Jd[0, 0] = -_t9
+    _Jd[0, 1] = -_t10*_t11 + _t12*_t6
+    _Jd[0, 2] = _t13
+    _Jd[1, 0] = -_qd_q1*_t14 + _t16
+    _Jd[1, 1] = _t0*_t12 + _t11*_t17
+    _Jd[1, 2] = _t18
+    _Jd[2, 1] = _qd_q1*_t0*_t8 - _t0*_t9 - _t19*_t6 - _t6*(_t16 - _t19)
+    _Jd[2, 2] = _t21
+    _Jd[3, 1] = -_t17
+    _Jd[3, 3] = _t13
+    _Jd[3, 4] = -_t23*_t25 - _t26*_t30
+    _Jd[3, 5] = -_t31*_t35 + _t36*_t37
+    _Jd[4, 1] = -_t10
+    _Jd[4, 3] = _t18
+    _Jd[4, 4] = _t25*_t38 + _t26*_t39
+    _Jd[4, 5] = _t31*_t41 - _t36*_t42
+    _Jd[5, 3] = _t21
+    _Jd[5, 4] = -_t23*_t39 + _t30*_t38
+    _Jd[5, 5] = _t35*_t42 - _t37*_t41
+    return casadi.Function(
+        "jacobian_dot",
+        [q, qd],
+        [_Jd],
+        ["q", "qd"],
+        ["Jd"],
+    )
+
+
+def _build_tool_acceleration() -> casadi.Function:
+    """Build the Function ``tool_acceleration(q, qd, qdd) -> xid``.
+
+    Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω).
+
+    Inputs:
+        q: 6x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 6x1, joint velocities, rad/s or m/s.
+        qdd: 6x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        xid: 6x1, [ax, ay, az] in m/s², then [αx, αy, αz] in rad/s².
+    """
+    q = casadi.SX.sym("q", 6)
+    qd = casadi.SX.sym("qd", 6)
+    qdd = casadi.SX.sym("qdd", 6)
+    q1 = q[0]
+    q2 = q[1]
+    d3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_d3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+    _qd_q6 = qd[5]
+    _qdd_q1 = qdd[0]
+    _qdd_q2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_q4 = qdd[3]
+    _qdd_q5 = qdd[4]
+    _qdd_q6 = qdd[5]
+
+    # Intermediate terms (43)
+    _t0 = casadi.cos(q1)
+    _t1 = casadi.sin(q2)
+    _t2 = casadi.cos(q2)
+    _t3 = _t2*d3
+    _t4 = _qdd_d3*_t1 + _qdd_q2*_t3
+    _t5 = casadi.sin(q1)
+    _t6 = _t1*_t5
+    _t7 = 0.1337*_t0 + _t6*d3
+    _t8 = -_t7
+    _t9 = -_qd_q1*_t6 + _qd_q2*_t0*_t2
+    _t10 = _qd_q1*_t3
+    _t11 = _t1*d3
+    _t12 = _qd_d3*_t2 - _qd_q2*_t11
+    _t13 = _qd_q2*_t5
+    _t14 = _t0*_t11 - 0.1337*_t5
+    _t15 = _qd_d3*_t6 + _qd_q1*_t14 + _t13*_t3
+    _t16 = _t0*_t1
+    _t17 = _qd_q1*_t16 + _t13*_t2
+    _t18 = _qd_q2*_t0
+    _t19 = _qd_d3*_t16 + _t18*_t2*d3
+    _t20 = _qd_q2*_t1
+    _t21 = -_t0**2.0*_t20 - _t20*_t5**2.0
+    _t22 = _qd_q1*_t7
+    _t23 = -_qd_q1*_qd_q2 + _qdd_q4*_t1
+    _t24 = casadi.sin(q4)
+    _t25 = _t24*_t5
+    _t26 = casadi.cos(q4)
+    _t27 = _t0*_t2*_t26 - _t25
+    _t28 = casadi.cos(q5)
+    _t29 = casadi.sin(q5)
+    _t30 = _t26*_t5
+    _t31 = _t0*_t24
+    _t32 = _t16*_t28 + _t29*(_t2*_t31 + _t30)
+    _t33 = _qd_q4*_t6 + _t18
+    _t34 = _t1*_t26
+    _t35 = _qd_q1 + _qd_q4*_t2
+    _t36 = _t2*_t30 + _t31
+    _t37 = -_qd_q5*_t34 + _t35
+    _t38 = _t28*_t6 + _t29*(-_t0*_t26 + _t2*_t25)
+    _t39 = -_t1*_t24*_t29 + _t2*_t28
+    _t40 = _qd_q5*_t36 + _t33
+    _t41 = _qd_q4*_t0*_t1 - _t13
+    _t42 = _qd_q4*_t16 + _qd_q5*_t27 - _t13
+
+    # Output terms: xid (6 non-zero of 6x1)
+    _xid = casadi.SX(6, 1)
+    _xid[0] = _qd_d3*_t9 - _qd_q1*_t15 + _qd_q2*(_t0*_t12 - _t10*_t5) + _qdd_q1*_t8 + _t0*_t4
+    _xid[1] = _qd_d3*_t17 + _qd_q1*(_qd_q1*_t8 + _t19) + _qd_q2*(_t0*_t10 + _t12*_t5) + _qdd_q1*_t14 + _t4*_t5
+    _xid[2] = _qd_d3*_t21 + _qd_q2*(_qd_q1*_t14*_t5 - _t0*_t22 - _t0*(_t19 - _t22) - _t15*_t5) + _qdd_d3*_t2 - _qdd_q2*_t11
+    _xid[3] = _qd_q4*_t9 + _qd_q5*(-_t33*_t34 - _t35*_t36) + _qd_q6*(-_t37*_t38 + _t39*_t40) - _qdd_q2*_t5 + _qdd_q5*_t27 + _qdd_q6*_t32 + _t0*_t23
+    _xid[4] = _qd_q4*_t17 + _qd_q5*(_t27*_t35 + _t34*_t41) + _qd_q6*(_t32*_t37 - _t39*_t42) + _qdd_q2*_t0 + _qdd_q5*_t36 + _qdd_q6*_t38 + _t23*_t5
+    _xid[5] = _qd_q4*_t21 + _qd_q5*(-_t27*_t33 + _t36*_t41) + _qd_q6*(-_t32*_t40 + _t38*_t42) + _qdd_q1 + _qdd_q4*_t2 - _qdd_q5*_t34 + _qdd_q6*_t39
+    return casadi.Function(
+        "tool_acceleration",
+        [q, qd, qdd],
+        [_xid],
+        ["q", "qd", "qdd"],
+        ["xid"],
+    )
+
+
 def _build_inverse_dynamics() -> casadi.Function:
     """Build the Function ``inverse_dynamics(q, qd, qdd) -> tau``.
 
@@ -1308,6 +1504,8 @@ transforms = _build_transforms()
 forward = _build_forward()
 jacobian = _build_jacobian()
 twist = _build_twist()
+jacobian_dot = _build_jacobian_dot()
+tool_acceleration = _build_tool_acceleration()
 inverse_dynamics = _build_inverse_dynamics()
 mass_matrix = _build_mass_matrix()
 coriolis = _build_coriolis()

@@ -99,6 +99,23 @@ _TWIST_CONSTANTS = numpy.array((
 )).reshape((6,))
 _TWIST_CONSTANTS.flags.writeable = False
 
+# Constant entries of jacobian_dot, zeros included: the start of every result.
+_JACOBIAN_DOT_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((6, 6))
+_JACOBIAN_DOT_CONSTANTS.flags.writeable = False
+
+# Constant entries of tool_acceleration, zeros included: the start of every result.
+_TOOL_ACCELERATION_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((6,))
+_TOOL_ACCELERATION_CONSTANTS.flags.writeable = False
+
 # Constant entries of inverse_dynamics, zeros included: the start of every result.
 _INVERSE_DYNAMICS_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -832,6 +849,393 @@ def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None
     xi[:, 3] = -_qd_q2*_t4 + _qd_q4*_t6 + _qd_q5*(_t0*_t2*_t9 - _t8) + _qd_q6*(_t10*_t6 + _t11*(_t12 + _t13*_t2))
     xi[:, 4] = _qd_q2*_t0 + _qd_q4*_t14 + _qd_q5*(_t12*_t2 + _t13) + _qd_q6*(_t10*_t14 + _t11*(-_t0*_t9 + _t2*_t8))
     xi[:, 5] = _qd_q1 + _qd_q4*_t2 - _qd_q5*_t1*_t9 + _qd_q6*(-_t1*_t11*_t7 + _t10*_t2)
+
+
+def jacobian_dot(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n.
+
+    Args:
+        q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (6,) or (..., 6), joint velocities, rad/s or m/s.
+        out: optional C-contiguous float64 array of shape (..., 6, 6) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6, 6): rows [v; ω], v in m/s and ω in rad/s per unit joint rate, per second;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (6,)
+    ):
+        q = _input_array("q", q, 6)
+        qd = _input_array("qd", qd, 6)
+    if out is None and q.ndim == 1 and qd.ndim == 1:
+        try:
+            return _jacobian_dot_one(q.tolist(), qd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    out = _output(out, batch + (6, 6))
+    flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    for start in range(0, len(flat_out), 2048):
+        stop = start + 2048
+        _jacobian_dot_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
+    return out
+
+
+def _jacobian_dot_one(q: list[float], qd: list[float]) -> numpy.ndarray:
+    """jacobian_dot of one configuration, in Python floats: shape (6, 6)."""
+    q1 = q[0]
+    q2 = q[1]
+    d3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_d3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+
+    # Intermediate terms (43)
+    _t0 = math.sin(q1)
+    _t1 = math.sin(q2)
+    _t2 = _qd_d3*_t1
+    _t3 = math.cos(q2)
+    _t4 = _qd_q2*_t0
+    _t5 = _t3*_t4
+    _t6 = math.cos(q1)
+    _t7 = _t1*d3
+    _t8 = -0.1337*_t0 + _t6*_t7
+    _t9 = _qd_q1*_t8 + _t0*_t2 + _t5*d3
+    _t10 = _qd_q1*_t0
+    _t11 = _t3*d3
+    _t12 = _qd_d3*_t3 - _qd_q2*_t7
+    _t13 = _qd_q2*_t3*_t6 - _t1*_t10
+    _t14 = _t0*_t7 + 0.1337*_t6
+    _t15 = _qd_q2*_t6
+    _t16 = _t15*_t3*d3 + _t2*_t6
+    _t17 = _qd_q1*_t6
+    _t18 = _t1*_t17 + _t5
+    _t19 = _qd_q1*_t14
+    _t20 = _qd_q2*_t1
+    _t21 = -((_t0)*(_t0))*_t20 - _t20*((_t6)*(_t6))
+    _t22 = _t0*_t1
+    _t23 = _qd_q4*_t22 + _t15
+    _t24 = math.cos(q4)
+    _t25 = _t1*_t24
+    _t26 = _qd_q1 + _qd_q4*_t3
+    _t27 = math.sin(q4)
+    _t28 = _t27*_t6
+    _t29 = _t0*_t24
+    _t30 = _t28 + _t29*_t3
+    _t31 = -_qd_q5*_t25 + _t26
+    _t32 = math.cos(q5)
+    _t33 = math.sin(q5)
+    _t34 = _t0*_t27
+    _t35 = _t22*_t32 + _t33*(-_t24*_t6 + _t3*_t34)
+    _t36 = -_t1*_t27*_t33 + _t3*_t32
+    _t37 = _qd_q5*_t30 + _t23
+    _t38 = _qd_q4*_t1*_t6 - _t4
+    _t39 = _t24*_t3*_t6 - _t34
+    _t40 = _t1*_t6
+    _t41 = _t32*_t40 + _t33*(_t28*_t3 + _t29)
+    _t42 = _qd_q4*_t40 + _qd_q5*_t39 - _t4
+
+    # Output terms (19 variable of 6x6; the rest from _JACOBIAN_DOT_CONSTANTS)
+    Jd = _JACOBIAN_DOT_CONSTANTS.copy()
+    _Jd = Jd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _Jd[0] = -_t9
+    _Jd[1] = -_t10*_t11 + _t12*_t6
+    _Jd[2] = _t13
+    _Jd[6] = -_qd_q1*_t14 + _t16
+    _Jd[7] = _t0*_t12 + _t11*_t17
+    _Jd[8] = _t18
+    _Jd[13] = _qd_q1*_t0*_t8 - _t0*_t9 - _t19*_t6 - _t6*(_t16 - _t19)
+    _Jd[14] = _t21
+    _Jd[19] = -_t17
+    _Jd[21] = _t13
+    _Jd[22] = -_t23*_t25 - _t26*_t30
+    _Jd[23] = -_t31*_t35 + _t36*_t37
+    _Jd[25] = -_t10
+    _Jd[27] = _t18
+    _Jd[28] = _t25*_t38 + _t26*_t39
+    _Jd[29] = _t31*_t41 - _t36*_t42
+    _Jd[33] = _t21
+    _Jd[34] = -_t23*_t39 + _t30*_t38
+    _Jd[35] = _t35*_t42 - _t37*_t41
+    return Jd
+
+
+def _jacobian_dot_block(Jd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
+    """Write jacobian_dot of n configurations into Jd (n, 6, 6)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    d3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    _qd_q1 = qd[:, 0]
+    _qd_q2 = qd[:, 1]
+    _qd_d3 = qd[:, 2]
+    _qd_q4 = qd[:, 3]
+    _qd_q5 = qd[:, 4]
+
+    # Intermediate terms (43)
+    _t0 = numpy.sin(q1)
+    _t1 = numpy.sin(q2)
+    _t2 = _qd_d3*_t1
+    _t3 = numpy.cos(q2)
+    _t4 = _qd_q2*_t0
+    _t5 = _t3*_t4
+    _t6 = numpy.cos(q1)
+    _t7 = _t1*d3
+    _t8 = -0.1337*_t0 + _t6*_t7
+    _t9 = _qd_q1*_t8 + _t0*_t2 + _t5*d3
+    _t10 = _qd_q1*_t0
+    _t11 = _t3*d3
+    _t12 = _qd_d3*_t3 - _qd_q2*_t7
+    _t13 = _qd_q2*_t3*_t6 - _t1*_t10
+    _t14 = _t0*_t7 + 0.1337*_t6
+    _t15 = _qd_q2*_t6
+    _t16 = _t15*_t3*d3 + _t2*_t6
+    _t17 = _qd_q1*_t6
+    _t18 = _t1*_t17 + _t5
+    _t19 = _qd_q1*_t14
+    _t20 = _qd_q2*_t1
+    _t21 = -((_t0)*(_t0))*_t20 - _t20*((_t6)*(_t6))
+    _t22 = _t0*_t1
+    _t23 = _qd_q4*_t22 + _t15
+    _t24 = numpy.cos(q4)
+    _t25 = _t1*_t24
+    _t26 = _qd_q1 + _qd_q4*_t3
+    _t27 = numpy.sin(q4)
+    _t28 = _t27*_t6
+    _t29 = _t0*_t24
+    _t30 = _t28 + _t29*_t3
+    _t31 = -_qd_q5*_t25 + _t26
+    _t32 = numpy.cos(q5)
+    _t33 = numpy.sin(q5)
+    _t34 = _t0*_t27
+    _t35 = _t22*_t32 + _t33*(-_t24*_t6 + _t3*_t34)
+    _t36 = -_t1*_t27*_t33 + _t3*_t32
+    _t37 = _qd_q5*_t30 + _t23
+    _t38 = _qd_q4*_t1*_t6 - _t4
+    _t39 = _t24*_t3*_t6 - _t34
+    _t40 = _t1*_t6
+    _t41 = _t32*_t40 + _t33*(_t28*_t3 + _t29)
+    _t42 = _qd_q4*_t40 + _qd_q5*_t39 - _t4
+
+    # Output terms (19 variable of 6x6; the rest from _JACOBIAN_DOT_CONSTANTS)
+    Jd[...] = _JACOBIAN_DOT_CONSTANTS
+    Jd[:, 0, 0] = -_t9
+    Jd[:, 0, 1] = -_t10*_t11 + _t12*_t6
+    Jd[:, 0, 2] = _t13
+    Jd[:, 1, 0] = -_qd_q1*_t14 + _t16
+    Jd[:, 1, 1] = _t0*_t12 + _t11*_t17
+    Jd[:, 1, 2] = _t18
+    Jd[:, 2, 1] = _qd_q1*_t0*_t8 - _t0*_t9 - _t19*_t6 - _t6*(_t16 - _t19)
+    Jd[:, 2, 2] = _t21
+    Jd[:, 3, 1] = -_t17
+    Jd[:, 3, 3] = _t13
+    Jd[:, 3, 4] = -_t23*_t25 - _t26*_t30
+    Jd[:, 3, 5] = -_t31*_t35 + _t36*_t37
+    Jd[:, 4, 1] = -_t10
+    Jd[:, 4, 3] = _t18
+    Jd[:, 4, 4] = _t25*_t38 + _t26*_t39
+    Jd[:, 4, 5] = _t31*_t41 - _t36*_t42
+    Jd[:, 5, 3] = _t21
+    Jd[:, 5, 4] = -_t23*_t39 + _t30*_t38
+    Jd[:, 5, 5] = _t35*_t42 - _t37*_t41
+
+
+def tool_acceleration(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω).
+
+    Args:
+        q: shape (6,) or (..., 6), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (6,) or (..., 6), joint velocities, rad/s or m/s.
+        qdd: shape (6,) or (..., 6), joint accelerations, rad/s² or m/s².
+        out: optional C-contiguous float64 array of shape (..., 6) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6): [ax, ay, az] in m/s², then [αx, αy, αz] in rad/s²;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (6,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (6,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (6,)
+    ):
+        q = _input_array("q", q, 6)
+        qd = _input_array("qd", qd, 6)
+        qdd = _input_array("qdd", qdd, 6)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return _tool_acceleration_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (6,))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _tool_acceleration_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def _tool_acceleration_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """tool_acceleration of one configuration, in Python floats: shape (6,)."""
+    q1 = q[0]
+    q2 = q[1]
+    d3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_d3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+    _qd_q6 = qd[5]
+    _qdd_q1 = qdd[0]
+    _qdd_q2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_q4 = qdd[3]
+    _qdd_q5 = qdd[4]
+    _qdd_q6 = qdd[5]
+
+    # Intermediate terms (43)
+    _t0 = math.cos(q1)
+    _t1 = math.sin(q2)
+    _t2 = math.cos(q2)
+    _t3 = _t2*d3
+    _t4 = _qdd_d3*_t1 + _qdd_q2*_t3
+    _t5 = math.sin(q1)
+    _t6 = _t1*_t5
+    _t7 = 0.1337*_t0 + _t6*d3
+    _t8 = -_t7
+    _t9 = -_qd_q1*_t6 + _qd_q2*_t0*_t2
+    _t10 = _qd_q1*_t3
+    _t11 = _t1*d3
+    _t12 = _qd_d3*_t2 - _qd_q2*_t11
+    _t13 = _qd_q2*_t5
+    _t14 = _t0*_t11 - 0.1337*_t5
+    _t15 = _qd_d3*_t6 + _qd_q1*_t14 + _t13*_t3
+    _t16 = _t0*_t1
+    _t17 = _qd_q1*_t16 + _t13*_t2
+    _t18 = _qd_q2*_t0
+    _t19 = _qd_d3*_t16 + _t18*_t2*d3
+    _t20 = _qd_q2*_t1
+    _t21 = -((_t0)*(_t0))*_t20 - _t20*((_t5)*(_t5))
+    _t22 = _qd_q1*_t7
+    _t23 = -_qd_q1*_qd_q2 + _qdd_q4*_t1
+    _t24 = math.sin(q4)
+    _t25 = _t24*_t5
+    _t26 = math.cos(q4)
+    _t27 = _t0*_t2*_t26 - _t25
+    _t28 = math.cos(q5)
+    _t29 = math.sin(q5)
+    _t30 = _t26*_t5
+    _t31 = _t0*_t24
+    _t32 = _t16*_t28 + _t29*(_t2*_t31 + _t30)
+    _t33 = _qd_q4*_t6 + _t18
+    _t34 = _t1*_t26
+    _t35 = _qd_q1 + _qd_q4*_t2
+    _t36 = _t2*_t30 + _t31
+    _t37 = -_qd_q5*_t34 + _t35
+    _t38 = _t28*_t6 + _t29*(-_t0*_t26 + _t2*_t25)
+    _t39 = -_t1*_t24*_t29 + _t2*_t28
+    _t40 = _qd_q5*_t36 + _t33
+    _t41 = _qd_q4*_t0*_t1 - _t13
+    _t42 = _qd_q4*_t16 + _qd_q5*_t27 - _t13
+
+    # Output terms (6 variable of 6; the rest from _TOOL_ACCELERATION_CONSTANTS)
+    xid = _TOOL_ACCELERATION_CONSTANTS.copy()
+    _xid = xid.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _xid[0] = _qd_d3*_t9 - _qd_q1*_t15 + _qd_q2*(_t0*_t12 - _t10*_t5) + _qdd_q1*_t8 + _t0*_t4
+    _xid[1] = _qd_d3*_t17 + _qd_q1*(_qd_q1*_t8 + _t19) + _qd_q2*(_t0*_t10 + _t12*_t5) + _qdd_q1*_t14 + _t4*_t5
+    _xid[2] = _qd_d3*_t21 + _qd_q2*(_qd_q1*_t14*_t5 - _t0*_t22 - _t0*(_t19 - _t22) - _t15*_t5) + _qdd_d3*_t2 - _qdd_q2*_t11
+    _xid[3] = _qd_q4*_t9 + _qd_q5*(-_t33*_t34 - _t35*_t36) + _qd_q6*(-_t37*_t38 + _t39*_t40) - _qdd_q2*_t5 + _qdd_q5*_t27 + _qdd_q6*_t32 + _t0*_t23
+    _xid[4] = _qd_q4*_t17 + _qd_q5*(_t27*_t35 + _t34*_t41) + _qd_q6*(_t32*_t37 - _t39*_t42) + _qdd_q2*_t0 + _qdd_q5*_t36 + _qdd_q6*_t38 + _t23*_t5
+    _xid[5] = _qd_q4*_t21 + _qd_q5*(-_t27*_t33 + _t36*_t41) + _qd_q6*(-_t32*_t40 + _t38*_t42) + _qdd_q1 + _qdd_q4*_t2 - _qdd_q5*_t34 + _qdd_q6*_t39
+    return xid
+
+
+def _tool_acceleration_block(xid: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write tool_acceleration of n configurations into xid (n, 6)."""
+    q1 = q[:, 0]
+    q2 = q[:, 1]
+    d3 = q[:, 2]
+    q4 = q[:, 3]
+    q5 = q[:, 4]
+    _qd_q1 = qd[:, 0]
+    _qd_q2 = qd[:, 1]
+    _qd_d3 = qd[:, 2]
+    _qd_q4 = qd[:, 3]
+    _qd_q5 = qd[:, 4]
+    _qd_q6 = qd[:, 5]
+    _qdd_q1 = qdd[:, 0]
+    _qdd_q2 = qdd[:, 1]
+    _qdd_d3 = qdd[:, 2]
+    _qdd_q4 = qdd[:, 3]
+    _qdd_q5 = qdd[:, 4]
+    _qdd_q6 = qdd[:, 5]
+
+    # Intermediate terms (43)
+    _t0 = numpy.cos(q1)
+    _t1 = numpy.sin(q2)
+    _t2 = numpy.cos(q2)
+    _t3 = _t2*d3
+    _t4 = _qdd_d3*_t1 + _qdd_q2*_t3
+    _t5 = numpy.sin(q1)
+    _t6 = _t1*_t5
+    _t7 = 0.1337*_t0 + _t6*d3
+    _t8 = -_t7
+    _t9 = -_qd_q1*_t6 + _qd_q2*_t0*_t2
+    _t10 = _qd_q1*_t3
+    _t11 = _t1*d3
+    _t12 = _qd_d3*_t2 - _qd_q2*_t11
+    _t13 = _qd_q2*_t5
+    _t14 = _t0*_t11 - 0.1337*_t5
+    _t15 = _qd_d3*_t6 + _qd_q1*_t14 + _t13*_t3
+    _t16 = _t0*_t1
+    _t17 = _qd_q1*_t16 + _t13*_t2
+    _t18 = _qd_q2*_t0
+    _t19 = _qd_d3*_t16 + _t18*_t2*d3
+    _t20 = _qd_q2*_t1
+    _t21 = -((_t0)*(_t0))*_t20 - _t20*((_t5)*(_t5))
+    _t22 = _qd_q1*_t7
+    _t23 = -_qd_q1*_qd_q2 + _qdd_q4*_t1
+    _t24 = numpy.sin(q4)
+    _t25 = _t24*_t5
+    _t26 = numpy.cos(q4)
+    _t27 = _t0*_t2*_t26 - _t25
+    _t28 = numpy.cos(q5)
+    _t29 = numpy.sin(q5)
+    _t30 = _t26*_t5
+    _t31 = _t0*_t24
+    _t32 = _t16*_t28 + _t29*(_t2*_t31 + _t30)
+    _t33 = _qd_q4*_t6 + _t18
+    _t34 = _t1*_t26
+    _t35 = _qd_q1 + _qd_q4*_t2
+    _t36 = _t2*_t30 + _t31
+    _t37 = -_qd_q5*_t34 + _t35
+    _t38 = _t28*_t6 + _t29*(-_t0*_t26 + _t2*_t25)
+    _t39 = -_t1*_t24*_t29 + _t2*_t28
+    _t40 = _qd_q5*_t36 + _t33
+    _t41 = _qd_q4*_t0*_t1 - _t13
+    _t42 = _qd_q4*_t16 + _qd_q5*_t27 - _t13
+
+    # Output terms (6 variable of 6; the rest from _TOOL_ACCELERATION_CONSTANTS)
+    xid[...] = _TOOL_ACCELERATION_CONSTANTS
+    xid[:, 0] = _qd_d3*_t9 - _qd_q1*_t15 + _qd_q2*(_t0*_t12 - _t10*_t5) + _qdd_q1*_t8 + _t0*_t4
+    xid[:, 1] = _qd_d3*_t17 + _qd_q1*(_qd_q1*_t8 + _t19) + _qd_q2*(_t0*_t10 + _t12*_t5) + _qdd_q1*_t14 + _t4*_t5
+    xid[:, 2] = _qd_d3*_t21 + _qd_q2*(_qd_q1*_t14*_t5 - _t0*_t22 - _t0*(_t19 - _t22) - _t15*_t5) + _qdd_d3*_t2 - _qdd_q2*_t11
+    xid[:, 3] = _qd_q4*_t9 + _qd_q5*(-_t33*_t34 - _t35*_t36) + _qd_q6*(-_t37*_t38 + _t39*_t40) - _qdd_q2*_t5 + _qdd_q5*_t27 + _qdd_q6*_t32 + _t0*_t23
+    xid[:, 4] = _qd_q4*_t17 + _qd_q5*(_t27*_t35 + _t34*_t41) + _qd_q6*(_t32*_t37 - _t39*_t42) + _qdd_q2*_t0 + _qdd_q5*_t36 + _qdd_q6*_t38 + _t23*_t5
+    xid[:, 5] = _qd_q4*_t21 + _qd_q5*(-_t27*_t33 + _t36*_t41) + _qd_q6*(-_t32*_t40 + _t38*_t42) + _qdd_q1 + _qdd_q4*_t2 - _qdd_q5*_t34 + _qdd_q6*_t39
 
 
 def inverse_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:

@@ -425,6 +425,316 @@ def _build_twist() -> casadi.Function:
     )
 
 
+def _build_jacobian_dot() -> casadi.Function:
+    """Build the Function ``jacobian_dot(q, qd) -> Jd``.
+
+    Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n.
+
+    Inputs:
+        q: 6x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 6x1, joint velocities, rad/s or m/s.
+
+    Outputs:
+        Jd: 6x6, rows [v; ω], v in m/s and ω in rad/s per unit joint rate, per second.
+    """
+    q = casadi.SX.sym("q", 6)
+    qd = casadi.SX.sym("qd", 6)
+    shoulder_pan = q[0]
+    shoulder_lift = q[1]
+    elbow = q[2]
+    wrist_1 = q[3]
+    wrist_2 = q[4]
+    _qd_shoulder_pan = qd[0]
+    _qd_shoulder_lift = qd[1]
+    _qd_elbow = qd[2]
+    _qd_wrist_1 = qd[3]
+    _qd_wrist_2 = qd[4]
+
+    # Intermediate terms (86)
+    _t0 = casadi.sin(wrist_2)
+    _t1 = casadi.cos(shoulder_pan)
+    _t2 = elbow + shoulder_lift
+    _t3 = _t2 + wrist_1
+    _t4 = casadi.cos(_t3)
+    _t5 = casadi.sin(shoulder_pan)
+    _t6 = casadi.cos(wrist_2)
+    _t7 = _t5*_t6
+    _t8 = 0.0823*_t7
+    _t9 = _qd_wrist_2*(0.0823*_t0*_t1 - _t4*_t8)
+    _t10 = 0.425*casadi.cos(shoulder_lift)
+    _t11 = 0.39225*casadi.cos(_t2)
+    _t12 = casadi.sin(_t3)
+    _t13 = 0.09465*_t12
+    _t14 = 0.0823*_t0
+    _t15 = -_t1*_t14*_t4 + _t8
+    _t16 = _t1*_t13 + _t15
+    _t17 = _t16 + 0.10915*_t5
+    _t18 = -_t1*_t11 + _t17
+    _t19 = _t12*_t14
+    _t20 = _t19 + 0.09465*_t4
+    _t21 = -_t20
+    _t22 = _qd_wrist_1*_t21
+    _t23 = _t20 + 0.39225*casadi.sin(_t2)
+    _t24 = -_t23
+    _t25 = _qd_elbow*_t24
+    _t26 = -_t23 - 0.425*casadi.sin(shoulder_lift)
+    _t27 = _qd_shoulder_lift*_t26
+    _t28 = _t22 + _t25 + _t27
+    _t29 = _qd_shoulder_pan*_t5
+    _t30 = _t14*_t4
+    _t31 = -0.09465*_t12 + _t30
+    _t32 = _t11 + _t31
+    _t33 = 0.0823*_t12
+    _t34 = _qd_wrist_2*_t33*_t6
+    _t35 = -_qd_wrist_1*_t31 - _t34
+    _t36 = -_qd_elbow*_t32 + _t35
+    _t37 = -_qd_shoulder_lift*(-_t10 - _t32) - _t36
+    _t38 = _qd_shoulder_lift*_t1
+    _t39 = _t1*_t6
+    _t40 = 0.0823*_t39
+    _t41 = _t30*_t5 + _t40
+    _t42 = -_t13*_t5 + _t41
+    _t43 = 0.10915*_t1 + _t42
+    _t44 = _t11*_t5 + _t43
+    _t45 = _qd_shoulder_lift*_t5
+    _t46 = -_t18*_t38 - _t36 + _t44*_t45
+    _t47 = _qd_elbow*_t5 + _t45
+    _t48 = _qd_elbow*_t1 + _t38
+    _t49 = -_t48
+    _t50 = -_t1*_t47 - _t49*_t5
+    _t51 = -_t43
+    _t52 = _t17*_t49 - _t35 - _t47*_t51
+    _t53 = _qd_shoulder_pan*_t1
+    _t54 = _qd_wrist_1*_t5 + _t47
+    _t55 = _t12*_t53 + _t4*_t54
+    _t56 = -_t42
+    _t57 = _t12*_t5
+    _t58 = _qd_wrist_1*_t1 + _t48
+    _t59 = -_t58
+    _t60 = _t1*_t12
+    _t61 = _t54*_t57 - _t59*_t60
+    _t62 = _qd_shoulder_pan*_t16 - _t21*_t54 + _t9
+    _t63 = -_t16*_t59 - _t34 + _t54*_t56
+    _t64 = _t0*_t4
+    _t65 = -_t39 - _t5*_t64
+    _t66 = -_t41
+    _t67 = _qd_wrist_2*_t60 + _t54
+    _t68 = _qd_wrist_2*_t12*_t5 - _t58
+    _t69 = -_t15*_t68 + _t66*_t67
+    _t70 = -_t1*_t64 + _t7
+    _t71 = _t65*_t67 - _t68*_t70
+    _t72 = _qd_shoulder_pan - _qd_wrist_2*_t4
+    _t73 = _t15*_t72 + _t19*_t67
+    _t74 = _t0*_t12
+    _t75 = _t67*_t74 + _t70*_t72
+    _t76 = -_t14*_t5 - _t4*_t40
+    _t77 = _qd_wrist_2*_t76
+    _t78 = -_t12*_t29 - _t4*_t59
+    _t79 = -_qd_shoulder_pan*_t56 + _t21*_t59 + _t77
+    _t80 = -_t19*_t68 - _t66*_t72
+    _t81 = -_t65*_t72 - _t68*_t74
+    _t82 = _t22*_t5 - _t9
+    _t83 = _t25*_t5 + _t82
+    _t84 = _t1*_t22
+    _t85 = -_qd_wrist_2*_t76 + _t1*_t25 + _t84
+
+    # Output terms: Jd (30 non-zero of 6x6)
+    _Jd = casadi.SX(6, 6)
+    _Jd[0, 0] = -_qd_shoulder_pan*(-_t1*_t10 + _t18) + _t28*_t5 - _t9
+    _Jd[0, 1] = _t1*_t37 + _t26*_t29
+    _Jd[0, 2] = _t1*_t46 + _t24*_t29
+    _Jd[0, 3] = _t1*_t52 + _t21*_t29 - _t50*_t51
+    _Jd[0, 4] = _t21*_t55 + _t4*_t62 - _t56*_t61 + _t57*_t63
+    _Jd[0, 5] = _t0*(_t12*_t73 - _t33*_t75) + _t65*_t69 - _t66*_t71
+    _Jd[1, 0] = _qd_shoulder_pan*(_t10*_t5 + _t44) - _t1*_t28 + _t77
+    _Jd[1, 1] = -_t26*_t53 + _t37*_t5
+    _Jd[1, 2] = -_t24*_t53 + _t46*_t5
+    _Jd[1, 3] = _t17*_t50 - _t21*_t53 + _t5*_t52
+    _Jd[1, 4] = _t16*_t61 - _t21*_t78 - _t4*_t79 - _t60*_t63
+    _Jd[1, 5] = _t0*(-_t12*_t80 + _t33*_t81) + _t15*_t71 - _t69*_t70
+    _Jd[2, 1] = _t1*(-_t1*_t27 - _t85) + _t5*(-_t27*_t5 - _t83)
+    _Jd[2, 2] = _t1*(-_t24*_t38 - _t85) + _t5*(-_t24*_t45 - _t83)
+    _Jd[2, 3] = _t1*(_t21*_t49 + _t77 - _t84) + _t5*(-_t21*_t47 - _t82)
+    _Jd[2, 4] = -_t16*_t55 + _t56*_t78 - _t57*_t79 + _t60*_t62
+    _Jd[2, 5] = -_t15*_t75 - _t65*_t80 + _t66*_t81 + _t70*_t73
+    _Jd[3, 1] = _t53
+    _Jd[3, 2] = _t53
+    _Jd[3, 3] = _t53
+    _Jd[3, 4] = _t78
+    _Jd[3, 5] = _t81
+    _Jd[4, 1] = _t29
+    _Jd[4, 2] = _t29
+    _Jd[4, 3] = _t29
+    _Jd[4, 4] = _t55
+    _Jd[4, 5] = _t75
+    _Jd[5, 3] = -_t1*_t47 + _t48*_t5
+    _Jd[5, 4] = _t61
+    _Jd[5, 5] = _t71
+    return casadi.Function(
+        "jacobian_dot",
+        [q, qd],
+        [_Jd],
+        ["q", "qd"],
+        ["Jd"],
+    )
+
+
+def _build_tool_acceleration() -> casadi.Function:
+    """Build the Function ``tool_acceleration(q, qd, qdd) -> xid``.
+
+    Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω).
+
+    Inputs:
+        q: 6x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 6x1, joint velocities, rad/s or m/s.
+        qdd: 6x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        xid: 6x1, [ax, ay, az] in m/s², then [αx, αy, αz] in rad/s².
+    """
+    q = casadi.SX.sym("q", 6)
+    qd = casadi.SX.sym("qd", 6)
+    qdd = casadi.SX.sym("qdd", 6)
+    shoulder_pan = q[0]
+    shoulder_lift = q[1]
+    elbow = q[2]
+    wrist_1 = q[3]
+    wrist_2 = q[4]
+    _qd_shoulder_pan = qd[0]
+    _qd_shoulder_lift = qd[1]
+    _qd_elbow = qd[2]
+    _qd_wrist_1 = qd[3]
+    _qd_wrist_2 = qd[4]
+    _qd_wrist_3 = qd[5]
+    _qdd_shoulder_pan = qdd[0]
+    _qdd_shoulder_lift = qdd[1]
+    _qdd_elbow = qdd[2]
+    _qdd_wrist_1 = qdd[3]
+    _qdd_wrist_2 = qdd[4]
+    _qdd_wrist_3 = qdd[5]
+
+    # Intermediate terms (103)
+    _t0 = casadi.sin(shoulder_pan)
+    _t1 = casadi.sin(wrist_2)
+    _t2 = 0.0823*_t1
+    _t3 = elbow + shoulder_lift
+    _t4 = _t3 + wrist_1
+    _t5 = casadi.cos(_t4)
+    _t6 = casadi.cos(shoulder_pan)
+    _t7 = casadi.cos(wrist_2)
+    _t8 = _t6*_t7
+    _t9 = 0.0823*_t8
+    _t10 = -_t0*_t2 - _t5*_t9
+    _t11 = 0.425*casadi.cos(shoulder_lift)
+    _t12 = 0.39225*casadi.cos(_t3)
+    _t13 = casadi.sin(_t4)
+    _t14 = 0.09465*_t13
+    _t15 = _t2*_t5
+    _t16 = _t0*_t15 + _t9
+    _t17 = -_t0*_t14 + _t16
+    _t18 = _t17 + 0.10915*_t6
+    _t19 = _t0*_t12 + _t18
+    _t20 = _t0*_t11 + _t19
+    _t21 = _t13*_t2
+    _t22 = _t21 + 0.09465*_t5
+    _t23 = -_t22
+    _t24 = _t22 + 0.39225*casadi.sin(_t3)
+    _t25 = -_t24
+    _t26 = -_t24 - 0.425*casadi.sin(shoulder_lift)
+    _t27 = -_qdd_elbow*_t25 - _qdd_shoulder_lift*_t26 - _qdd_wrist_1*_t23
+    _t28 = _qd_shoulder_pan*_t0
+    _t29 = -0.09465*_t13 + _t15
+    _t30 = _t12 + _t29
+    _t31 = -_t11 - _t30
+    _t32 = -_t30
+    _t33 = -_t29
+    _t34 = 0.0823*_t7
+    _t35 = _qd_wrist_2*_t13*_t34
+    _t36 = _qd_wrist_1*_t33 - _t35
+    _t37 = _qd_elbow*_t32 + _t36
+    _t38 = _qd_shoulder_lift*_t31 + _t37
+    _t39 = _t0*_t7
+    _t40 = 0.0823*_t39
+    _t41 = -_t15*_t6 + _t40
+    _t42 = _t14*_t6 + _t41
+    _t43 = 0.10915*_t0 + _t42
+    _t44 = -_t12*_t6 + _t43
+    _t45 = -_t11*_t6 + _t44
+    _t46 = _qd_shoulder_pan*_t45
+    _t47 = _qd_shoulder_lift*_t0
+    _t48 = 0.0823*_t1*_t6 - _t40*_t5
+    _t49 = _qd_wrist_2*_t48
+    _t50 = _qd_elbow*_t0
+    _t51 = _qd_wrist_1*_t0
+    _t52 = _t23*_t51
+    _t53 = _t25*_t50 - _t49 + _t52
+    _t54 = _t26*_t47 - _t46 + _t53
+    _t55 = _qd_shoulder_lift*_t6
+    _t56 = -_t19
+    _t57 = _t37 + _t44*_t55 + _t47*_t56
+    _t58 = _t47 + _t50
+    _t59 = _qd_elbow*_t6
+    _t60 = _t55 + _t59
+    _t61 = -_t60
+    _t62 = -_t0*_t61 - _t58*_t6
+    _t63 = -_t18
+    _t64 = _t36 - _t43*_t61 + _t58*_t63
+    _t65 = _t13*_t6
+    _t66 = _t51 + _t58
+    _t67 = _qd_shoulder_pan*_t65 + _t5*_t66
+    _t68 = -_t17
+    _t69 = _t0*_t13
+    _t70 = _qd_wrist_1*_t6
+    _t71 = _t60 + _t70
+    _t72 = -_t71
+    _t73 = -_t65*_t72 + _t66*_t69
+    _t74 = _qd_shoulder_pan*_t42 - _t23*_t66 + _t49
+    _t75 = -_t35 - _t42*_t72 + _t66*_t68
+    _t76 = _qd_shoulder_pan - _qd_wrist_2*_t5
+    _t77 = _qd_wrist_2*_t65 + _t66
+    _t78 = _t21*_t77 + _t41*_t76
+    _t79 = _t1*_t13
+    _t80 = _t1*_t5
+    _t81 = _t39 - _t6*_t80
+    _t82 = _t76*_t81 + _t77*_t79
+    _t83 = -_t0*_t80 - _t8
+    _t84 = -_t16
+    _t85 = _qd_wrist_2*_t0*_t13 - _t71
+    _t86 = -_t41*_t85 + _t77*_t84
+    _t87 = _t77*_t83 - _t81*_t85
+    _t88 = _qd_shoulder_pan*_t6
+    _t89 = -_qd_wrist_2*_t10 + _t23*_t70
+    _t90 = _t25*_t59 + _t89
+    _t91 = _t26*_t55 + _t90
+    _t92 = -_t13*_t28 - _t5*_t72
+    _t93 = -_qd_shoulder_pan*_t68 + _qd_wrist_2*_t10 + _t23*_t72
+    _t94 = -_t21*_t85 - _t76*_t84
+    _t95 = -_t76*_t83 - _t79*_t85
+    _t96 = _qdd_wrist_2*_t13
+    _t97 = _qd_shoulder_pan*_t63
+    _t98 = _qd_shoulder_pan*_t43
+    _t99 = _qd_shoulder_pan*_t56
+    _t100 = -_qd_shoulder_pan*_t20
+    _t101 = _qdd_elbow + _qdd_shoulder_lift + _qdd_wrist_1
+    _t102 = _qd_elbow*_qd_shoulder_pan + _qd_shoulder_lift*_qd_shoulder_pan + _qd_shoulder_pan*_qd_wrist_1 + _t96
+
+    # Output terms: xid (6 non-zero of 6x1)
+    _xid = casadi.SX(6, 1)
+    _xid[0] = _qd_elbow*(_t25*_t28 - _t57*_t6) + _qd_shoulder_lift*(_t26*_t28 - _t38*_t6) + _qd_shoulder_pan*_t54 + _qd_wrist_1*(_qd_shoulder_pan*_t0*_t23 - _t6*_t64 - _t62*_t63) + _qd_wrist_2*(_t23*_t67 + _t5*_t74 - _t68*_t73 + _t69*_t75) + _qd_wrist_3*(-_t21*_t82 + _t78*_t79 + _t83*_t86 - _t84*_t87) + _qdd_shoulder_pan*_t20 + _qdd_wrist_2*_t10 + _t27*_t6
+    _xid[1] = _qd_elbow*(-_t0*_t57 - _t25*_t88) + _qd_shoulder_lift*(-_t0*_t38 - _t26*_t88) + _qd_shoulder_pan*(_qd_shoulder_pan*_t20 - _t91) + _qd_wrist_1*(-_t0*_t64 - _t23*_t88 + _t43*_t62) + _qd_wrist_2*(-_t23*_t92 + _t42*_t73 - _t5*_t93 - _t65*_t75) + _qd_wrist_3*(_t21*_t95 + _t41*_t87 - _t79*_t94 - _t81*_t86) + _qdd_shoulder_pan*_t45 + _qdd_wrist_2*_t48 + _t0*_t27
+    _xid[2] = _qd_elbow*(-_qd_shoulder_pan*_t0*_t44 + _t0*(_qd_shoulder_pan*_t44 - _t25*_t47 - _t53) + _t6*_t99 + _t6*(-_t25*_t55 - _t90 - _t99)) + _qd_shoulder_lift*(-_t0*_t46 - _t0*_t54 + _t100*_t6 + _t6*(-_t100 - _t91)) + _qd_wrist_1*(-_t0*_t98 + _t0*(-_t23*_t58 + _t49 - _t52 + _t98) + _t6*_t97 + _t6*(_t23*_t61 - _t89 - _t97)) + _qd_wrist_2*(-_t42*_t67 + _t65*_t74 + _t68*_t92 - _t69*_t93) + _qd_wrist_3*(-_t41*_t82 + _t78*_t81 - _t83*_t94 + _t84*_t95) + _qdd_elbow*_t32 + _qdd_shoulder_lift*_t31 + _qdd_wrist_1*_t33 - _t34*_t96
+    _xid[3] = _qd_wrist_2*_t92 + _qd_wrist_3*_t95 + _qdd_wrist_3*_t81 + _t0*_t101 + _t102*_t6
+    _xid[4] = _qd_wrist_2*_t67 + _qd_wrist_3*_t82 + _qdd_wrist_3*_t83 + _t0*_t102 - _t101*_t6
+    _xid[5] = _qd_wrist_1*_t62 + _qd_wrist_2*_t73 + _qd_wrist_3*_t87 + _qdd_shoulder_pan - _qdd_wrist_2*_t5 - _qdd_wrist_3*_t79
+    return casadi.Function(
+        "tool_acceleration",
+        [q, qd, qdd],
+        [_xid],
+        ["q", "qd", "qdd"],
+        ["xid"],
+    )
+
+
 def _build_inverse_dynamics() -> casadi.Function:
     """Build the Function ``inverse_dynamics(q, qd, qdd) -> tau``.
 
@@ -1677,6 +1987,8 @@ transforms = _build_transforms()
 forward = _build_forward()
 jacobian = _build_jacobian()
 twist = _build_twist()
+jacobian_dot = _build_jacobian_dot()
+tool_acceleration = _build_tool_acceleration()
 inverse_dynamics = _build_inverse_dynamics()
 mass_matrix = _build_mass_matrix()
 coriolis = _build_coriolis()
