@@ -30,10 +30,11 @@ def hsr_library(tmp_path_factory):
 
 def solve_position_ik(forward: casadi.Function, target: np.ndarray, start: np.ndarray,
                       low: list, high: list) -> tuple[np.ndarray, int]:
-    """The joint vector within [low, high] that puts the tool at ``target``, from ``start``."""
+    """The joint vector within [low, high] that puts the HSR's tool at ``target``, from
+    ``start`` (the tool roll psi, which moves no point, kept at its start)."""
     opti = casadi.Opti()
     q = opti.variable(len(start))
-    opti.minimize(casadi.sumsqr(forward(q)[:3, 3] - target) + 1e-6 * casadi.sumsqr(q - start))
+    opti.minimize(casadi.sumsqr(forward(q)[:3, 3] - target) + casadi.sumsqr(q[3] - start[3]))
     opti.subject_to(opti.bounded(low, q, high))
     opti.set_initial(q, start)
     opti.solver("ipopt", IPOPT_EXACT)
