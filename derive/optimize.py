@@ -1,9 +1,11 @@
 """CasADi optimization studies on a robot's generated functions: inverse kinematics,
 velocity-limited time scaling of a joint path, and torque-limited point-to-point motion.
 
-Each builds ``casadi.Opti`` problems from the robot's generated CasADi module (``forward``,
-``jacobian``, ``inverse_dynamics``) and solves them with IPOPT; results are checked against
-the generated NumPy module before they are returned. Angles are radians, lengths are the
+Inverse kinematics and the motions build ``casadi.Opti`` problems from the robot's generated
+CasADi module (``forward``, ``inverse_dynamics``) and solve them with IPOPT, expanded to SX
+(:data:`SOLVER_OPTIONS`); the time scaling needs no solver (its segments are independent)
+and uses the NumPy module's ``jacobian`` and ``tool_acceleration``. Results are checked
+against the generated NumPy module before they are returned. Angles are radians, lengths are the
 robot file's unit, torques and forces SI (N·m, N).
 """
 
@@ -22,6 +24,10 @@ from derive.render import import_generated
 from derive.robot import Robot, load_robot
 
 IPOPT_QUIET = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
+SOLVER_OPTIONS = {**IPOPT_QUIET, "expand": True}
+"""Options of every Opti solver derive sets up: quiet, and ``expand`` so the MX graph of the
+generated SX Functions is evaluated as one SX graph (8–24× cheaper per call; always safe,
+since every generated Function is SX)."""
 
 
 class OptimizationError(RuntimeError):
@@ -137,7 +143,7 @@ def inverse_kinematics(
             opti.subject_to(q[j] >= low[j])
         if np.isfinite(high[j]):
             opti.subject_to(q[j] <= high[j])
-    opti.solver("ipopt", IPOPT_QUIET, {"tol": 1e-16, "acceptable_tol": 1e-14, "max_iter": 300})
+    opti.solver("ipopt", SOLVER_OPTIONS, {"tol": 1e-16, "acceptable_tol": 1e-14, "max_iter": 300})
 
     rng = np.random.default_rng(12345)
     starts = [_initial_guess(q0, low, high, robot.dof)]
@@ -231,14 +237,17 @@ class TimeScaling:
         durations: (K-1,) seconds per segment between consecutive waypoints.
         times: (K,) seconds, cumulative, starting at 0.
         joint_velocities: (K-1, DOF), constant on each segment (rad/s or length unit/s).
-        tool_speeds: (K-1, 3) tool-point speed (length unit/s) at the start, middle and end
-            of each segment.
+        tool_speeds: (K-1, C) tool-point speed (length unit/s) at the C checkpoints of each
+            segment, evenly spaced from its start to its end.
+        tool_speed_bounds: (K-1,) length unit/s, the bound on the tool-point speed anywhere
+            on each segment that the durations keep within ``tool_speed_limit``.
     """
 
     durations: np.ndarray
     times: np.ndarray
     joint_velocities: np.ndarray
     tool_speeds: np.ndarray
+    tool_speed_bounds: np.ndarray
 
 
 def time_scaling(
@@ -247,22 +256,32 @@ def time_scaling(
     *,
     tool_speed_limit: float,
     joint_velocity_limits: ArrayLike,
+    checkpoints: int = 17,
 ) -> TimeScaling:
     """Shortest segment durations along a joint path under tool-speed and joint-rate limits.
 
-    The path is piecewise linear in joint space through ``waypoints``; on segment k the
-    joint velocity is constant, (q_{k+1} − q_k)/h_k, and the tool-point speed
-    ‖J_v(q) q̇‖ (linear rows of the Jacobian) is limited at the segment's start, middle and
-    end. An ``Opti`` problem minimises Σ h_k subject to every limit (IPOPT).
+    The path is piecewise linear in joint space through ``waypoints``; on segment k,
+    q(s) = q_k + s Δq_k for s in [0, 1] is run at the constant joint velocity Δq_k / h_k, so
+    the tool-point speed is f_k(s) / h_k with f_k(s) = ‖J_v(q(s)) Δq_k‖ (linear rows of the
+    Jacobian). Between checkpoints the speed is bounded, not just sampled: |f_k'(s)| is at
+    most ‖p''(s)‖, the path's tool acceleration J̇_v(q, Δq) Δq (``tool_acceleration`` with
+    q̈ = 0), so within half a spacing δ/2 of a checkpoint f_k exceeds its value there by at
+    most δ/2 · max‖p''‖. The bound takes the largest ‖p''‖ at the checkpoints doubled (so it
+    holds unless ‖p''‖ more than doubles within one spacing; refine ``checkpoints`` for
+    paths that turn sharply within a segment). Each duration is then the smallest one that
+    meets every limit: h_k = max(max_j |Δq_kj| / rate_j, F_k / tool_speed_limit), F_k the
+    bound, which is the optimum of Σ h_k since the segments do not interact.
 
     Args:
         robot: a Robot, built-in name or robot-file path.
         waypoints: (K, DOF) joint positions, K ≥ 2 (e.g. ``seed_sweep().q``).
         tool_speed_limit: largest tool-point speed, length unit/s.
         joint_velocity_limits: (DOF,) or scalar, largest |q̇_j| (rad/s or length unit/s).
+        checkpoints: C ≥ 2 evaluation points per segment, its ends included.
 
     Returns:
-        The :class:`TimeScaling`; every limit holds and on each segment at least one is active.
+        The :class:`TimeScaling`; every limit holds everywhere on the path and on each
+        segment one of them (a joint rate, or the tool-speed bound) is active.
     """
     modules = modules_for(robot)
     robot = modules.robot
@@ -272,36 +291,25 @@ def time_scaling(
     rates = np.broadcast_to(np.asarray(joint_velocity_limits, dtype=float), (robot.dof,))
     if not (np.all(rates > 0) and tool_speed_limit > 0):
         raise ValueError("tool_speed_limit and joint_velocity_limits must be positive")
+    if checkpoints < 2:
+        raise ValueError(f"checkpoints must be at least 2 (the segment's ends), got {checkpoints}")
     steps = np.diff(path, axis=0)
-    moving = np.abs(steps).max(axis=1) > 0
-    if not moving.all():
+    if not (np.abs(steps).max(axis=1) > 0).all():
         raise ValueError("waypoints must not repeat: segments without motion have no shortest time")
-    checkpoints = np.stack([path[:-1], (path[:-1] + path[1:]) / 2, path[1:]], axis=1)  # (K-1, 3, DOF)
-
-    opti = casadi.Opti()
-    durations = opti.variable(steps.shape[0])
-    opti.minimize(casadi.sum1(durations))
-    for k, step in enumerate(steps):
-        for j in np.flatnonzero(step):
-            opti.subject_to(abs(step[j]) <= rates[j] * durations[k])
-        for point in checkpoints[k]:
-            tool_step = np.asarray(modules.casadi.jacobian(point))[:3] @ step
-            opti.subject_to(float(np.linalg.norm(tool_step)) <= tool_speed_limit * durations[k])
-    opti.set_initial(durations, 2 * np.max(np.abs(steps) / rates, axis=1))
-    # No relaxation of the inequalities: the returned timing must satisfy every limit.
-    opti.solver("ipopt", IPOPT_QUIET, {"tol": 1e-12, "bound_relax_factor": 0.0, "max_iter": 500})
-    try:
-        solution = opti.solve()
-    except RuntimeError as error:
-        raise OptimizationError(f"{robot.name}: time scaling failed: {error}") from None
-    h = np.asarray(solution.value(durations), dtype=float).reshape(-1)
-    joint_velocities = steps / h[:, None]
-    tool_speeds = np.linalg.norm(
-        np.einsum("kpij,kj->kpi", modules.numpy.jacobian(checkpoints)[..., :3, :], joint_velocities), axis=-1
-    )
+    fractions = np.linspace(0.0, 1.0, checkpoints)
+    points = path[:-1, None, :] + fractions[None, :, None] * steps[:, None, :]  # (K-1, C, DOF)
+    directions = np.broadcast_to(steps[:, None, :], points.shape)
+    path_speeds = np.linalg.norm(                                             # f_k(s), (K-1, C)
+        np.einsum("kcij,kcj->kci", modules.numpy.jacobian(points)[..., :3, :], directions), axis=-1)
+    path_accelerations = np.linalg.norm(                                      # ‖p''‖, (K-1, C)
+        modules.numpy.tool_acceleration(points, directions, np.zeros_like(points))[..., :3], axis=-1)
+    spacing = 1.0 / (checkpoints - 1)
+    bounds = path_speeds.max(axis=1) + spacing / 2 * 2 * path_accelerations.max(axis=1)
+    durations = np.maximum(np.max(np.abs(steps) / rates, axis=1), bounds / tool_speed_limit)
     return TimeScaling(
-        durations=h, times=np.concatenate([[0.0], np.cumsum(h)]),
-        joint_velocities=joint_velocities, tool_speeds=tool_speeds,
+        durations=durations, times=np.concatenate([[0.0], np.cumsum(durations)]),
+        joint_velocities=steps / durations[:, None], tool_speeds=path_speeds / durations[:, None],
+        tool_speed_bounds=bounds / durations,
     )
 
 
@@ -558,7 +566,7 @@ class _Collocation:
             opti.minimize(h * casadi.dot(casadi.sum1(tau**2).T, weights))
         for variable, value in zip((q, qd, qdd), guess[1:4], strict=True):
             opti.set_initial(variable, value)
-        opti.solver("ipopt", {**IPOPT_QUIET, "expand": True, "detect_simple_bounds": True},
+        opti.solver("ipopt", {**SOLVER_OPTIONS, "detect_simple_bounds": True},
                     {"tol": 1e-9, "constr_viol_tol": 1e-9, "bound_relax_factor": 0.0,
                      "max_iter": 1000})
         try:

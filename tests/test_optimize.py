@@ -85,44 +85,53 @@ def seed_timing():
     return path, limits, time_scaling("denso_hsr", path, **limits)
 
 
-def closed_form_durations(path: np.ndarray, tool_speed_limit: float, joint_velocity_limits) -> np.ndarray:
-    """Each segment's shortest duration: its slowest-to-satisfy limit, from the NumPy module."""
+def dense_tool_speeds(path: np.ndarray, durations: np.ndarray, samples: int = 2001) -> np.ndarray:
+    """Tool-point speed at ``samples`` points of every segment, from the NumPy module's J."""
     hsr = modules_for("denso_hsr").numpy
     steps = np.diff(path, axis=0)
-    joint_bound = np.max(np.abs(steps) / joint_velocity_limits, axis=1)
-    tool_bounds = [
-        np.linalg.norm(np.einsum("kij,kj->ki", hsr.jacobian(points)[:, :3], steps), axis=1) / tool_speed_limit
-        for points in (path[:-1], (path[:-1] + path[1:]) / 2, path[1:])
-    ]
-    return np.max([joint_bound, *tool_bounds], axis=0)
+    fractions = np.linspace(0, 1, samples)
+    points = path[:-1, None, :] + fractions[None, :, None] * steps[:, None, :]
+    rates = np.broadcast_to((steps / durations[:, None])[:, None, :], points.shape)
+    return np.linalg.norm(np.einsum("kcij,kcj->kci", hsr.jacobian(points)[..., :3, :], rates), axis=-1)
 
 
-def test_time_scaling_equals_the_closed_form_optimum(seed_timing):
+def test_time_scaling_keeps_the_tool_speed_limit_between_checkpoints_densely(seed_timing):
     path, limits, timing = seed_timing
-    np.testing.assert_allclose(timing.durations, closed_form_durations(path, **limits), rtol=1e-8)
+    dense = dense_tool_speeds(path, timing.durations)
+    assert dense.max() <= limits["tool_speed_limit"] * (1 + 1e-12)
+    assert np.all(dense.max(axis=1) <= timing.tool_speed_bounds * (1 + 1e-12))
+
+
+def test_a_segment_whose_speed_peaks_between_three_checkpoints_is_timed_safely():
+    path = np.array([[0.68, 0.77, 10.0, 0.0], [-1.35, -1.9, 60.0, 0.0]])  # one long segment
+    at_one_second = dense_tool_speeds(path, np.ones(1))[0]
+    # Timed by its start, middle and end only (the old check), it runs 3% over the limit.
+    three_point = at_one_second[[0, 1000, 2000]].max() / 800.0
+    assert dense_tool_speeds(path, np.array([three_point])).max() > 800.0 * 1.02
+    for checkpoints in (3, 17):
+        timing = time_scaling("denso_hsr", path, tool_speed_limit=800.0, joint_velocity_limits=50.0,
+                              checkpoints=checkpoints)
+        assert dense_tool_speeds(path, timing.durations).max() <= 800.0 * (1 + 1e-12)
+
+
+def test_time_scaling_with_few_checkpoints_still_bounds_the_speed(seed_timing):
+    path, limits, _ = seed_timing
+    coarse = time_scaling("denso_hsr", path, checkpoints=3, **limits)
+    assert dense_tool_speeds(path, coarse.durations).max() <= limits["tool_speed_limit"] * (1 + 1e-12)
+
+
+def test_time_scaling_is_tight_each_segment_has_an_active_limit(seed_timing):
+    path, limits, timing = seed_timing
+    joint_usage = np.abs(timing.joint_velocities) / limits["joint_velocity_limits"]
+    tool_usage = timing.tool_speed_bounds / limits["tool_speed_limit"]
+    usage = np.concatenate([joint_usage, tool_usage[:, None]], axis=1)  # 1 = at the limit
+    assert usage.max() <= 1 + 1e-12
+    np.testing.assert_allclose(usage.max(axis=1), 1, atol=1e-12)
+    assert (tool_usage > 1 - 1e-9).any() and (joint_usage.max(axis=1) > 1 - 1e-9).any()
+    # The bound is close to the true peak: within 5% of the densely sampled speed.
+    dense_peak = dense_tool_speeds(path, timing.durations).max(axis=1)
+    assert np.all(timing.tool_speed_bounds <= dense_peak * 1.05)
     assert timing.times[0] == 0 and timing.times[-1] == pytest.approx(timing.durations.sum())
-
-
-def limit_usage(path: np.ndarray, durations: np.ndarray, limits: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Recomputed from scratch: (joint rate / limit (K-1, DOF), tool speed / limit (K-1, 3))."""
-    hsr = modules_for("denso_hsr").numpy
-    rates = np.diff(path, axis=0) / durations[:, None]
-    speeds = [np.linalg.norm(np.einsum("kij,kj->ki", hsr.jacobian(points)[:, :3], rates), axis=1)
-              for points in (path[:-1], (path[:-1] + path[1:]) / 2, path[1:])]
-    return (np.abs(rates) / limits["joint_velocity_limits"],
-            np.stack(speeds, axis=1) / limits["tool_speed_limit"])
-
-
-def test_time_scaling_meets_every_limit_with_one_active_and_no_slack(seed_timing):
-    path, limits, timing = seed_timing
-    joint_usage, tool_usage = limit_usage(path, timing.durations, limits)
-    np.testing.assert_allclose(tool_usage * limits["tool_speed_limit"], timing.tool_speeds, rtol=1e-12)
-    usage = np.concatenate([joint_usage, tool_usage], axis=1)  # 1 = at the limit
-    assert usage.max() <= 1 + 1e-9
-    assert np.all(np.abs(usage.max(axis=1) - 1) <= 1e-6), "each segment must have an active limit"
-    assert (tool_usage.max(axis=1) > 1 - 1e-6).any() and (joint_usage.max(axis=1) > 1 - 1e-6).any()
-    faster_joint, faster_tool = limit_usage(path, timing.durations / 1.01, limits)
-    assert max(faster_joint.max(), faster_tool.max()) > 1 + 1e-3
 
 
 def test_time_scaling_refuses_repeated_waypoints():
