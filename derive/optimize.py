@@ -58,10 +58,25 @@ def _modules(robot: Robot) -> GeneratedModules:
     return GeneratedModules(robot, import_generated(robot, "numpy"), import_generated(robot, "casadi"))
 
 
-def joint_bounds(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high), each (DOF,): the file's limits; ±inf where a joint has none."""
-    low = np.array([j.limits[0] if j.limits else -np.inf for j in robot.moving_joints])
-    high = np.array([j.limits[1] if j.limits else np.inf for j in robot.moving_joints])
+def joint_bounds(robot: Robot | str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """The joint-position limits as two arrays for ``Opti`` bounds or ``numpy.clip``.
+
+    Args:
+        robot: a Robot, built-in name or robot-file path.
+
+    Returns:
+        (low, high), each (DOF,) float64 in JOINT_NAMES order: the generated module's
+        ``JOINT_LIMITS`` (rad for revolute joints, the length unit for prismatic ones);
+        -inf / +inf for a joint without limits.
+
+    Example:
+        >>> low, high = joint_bounds("puma560")
+        >>> bool(np.isclose(high[0], np.radians(160)))
+        True
+    """
+    limits = modules_for(robot).numpy.JOINT_LIMITS
+    low = np.array([-np.inf if pair is None else pair[0] for pair in limits], dtype=float)
+    high = np.array([np.inf if pair is None else pair[1] for pair in limits], dtype=float)
     return low, high
 
 
@@ -255,7 +270,7 @@ def time_scaling(
     waypoints: ArrayLike,
     *,
     tool_speed_limit: float,
-    joint_velocity_limits: ArrayLike,
+    joint_velocity_limits: ArrayLike | None = None,
     checkpoints: int = 17,
 ) -> TimeScaling:
     """Shortest segment durations along a joint path under tool-speed and joint-rate limits.
@@ -276,7 +291,8 @@ def time_scaling(
         robot: a Robot, built-in name or robot-file path.
         waypoints: (K, DOF) joint positions, K ≥ 2 (e.g. ``seed_sweep().q``).
         tool_speed_limit: largest tool-point speed, length unit/s.
-        joint_velocity_limits: (DOF,) or scalar, largest |q̇_j| (rad/s or length unit/s).
+        joint_velocity_limits: (DOF,) or scalar, largest |q̇_j| (rad/s or length unit/s);
+            default: the module's ``VELOCITY_LIMITS`` (none where a joint has none).
         checkpoints: C ≥ 2 evaluation points per segment, its ends included.
 
     Returns:
@@ -288,9 +304,10 @@ def time_scaling(
     path = np.asarray(waypoints, dtype=float)
     if path.ndim != 2 or path.shape[1] != robot.dof or path.shape[0] < 2 or not np.isfinite(path).all():
         raise ValueError(f"waypoints must be a finite (K, {robot.dof}) array with K >= 2, got {path.shape}")
-    rates = np.broadcast_to(np.asarray(joint_velocity_limits, dtype=float), (robot.dof,))
-    if not (np.all(rates > 0) and tool_speed_limit > 0):
-        raise ValueError("tool_speed_limit and joint_velocity_limits must be positive")
+    if not tool_speed_limit > 0:
+        raise ValueError(f"tool_speed_limit must be positive, got {tool_speed_limit}")
+    rates = _limits("joint_velocity_limits", joint_velocity_limits,
+                    modules.numpy.VELOCITY_LIMITS, robot.dof)
     if checkpoints < 2:
         raise ValueError(f"checkpoints must be at least 2 (the segment's ends), got {checkpoints}")
     steps = np.diff(path, axis=0)
