@@ -27,7 +27,14 @@ array of the result's shape (e.g. reused between calls), which is then returned.
 may overlap an input (be a view of it or it of ``out``): such an input is copied before
 anything is written, so the result is the one without the overlap. ``out`` cannot be a
 numpy.matrix or a masked array, and masked input arrays are refused (their mask would be
-ignored).
+ignored). A column of shape (2, 1), such as a ``casadi.DM`` from the CasADi module,
+counts as one configuration.
+
+Pose residuals for your own solvers, the same as the CasADi module's:
+``position_error(pose, target)`` (..., 3), ``orientation_error(rotation, target)`` (..., 3),
+the rotation vector (SO(3) logarithm) of R R_targetᵀ in the base frame, and
+``yaw_error(rotation, target)`` (...), the angle about the base z axis for a SCARA or a
+planar arm.
 """
 
 from __future__ import annotations
@@ -268,6 +275,8 @@ def _input_array(name: str, value: ArrayLike, size: int) -> numpy.ndarray:
         raise TypeError(f"{name} is a masked array, whose mask would be ignored; pass "
                         f"{name}.filled(numpy.nan) or numpy.asarray({name}) to say what the masked entries are")
     array = numpy.asarray(value)
+    if array.shape == (size, 1) and size > 1:
+        array = array[:, 0]  # a column, such as a casadi.DM: one configuration
     if array.dtype is not _FLOAT64:
         if array.dtype.kind not in "iuf":
             raise TypeError(f"{name} must be a real numeric array, got dtype {array.dtype}")
@@ -2805,3 +2814,79 @@ def _potential_energy_parametric_block(E_pot: numpy.ndarray, q: numpy.ndarray, p
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS
     E_pot[:, ] = -_t1*m1 - _t2*m1*(-a1 + lc1) - m2*(_t4 + _t5)*(-a2 + lc2) - m2*(_t1 + _t4*a2 + _t5*a2)
+
+
+
+def position_error(pose: ArrayLike, target: ArrayLike) -> numpy.ndarray:
+    """Position residual p − p_target, shape (..., 3), in the length unit.
+
+    Args:
+        pose, target: homogeneous transforms (..., 4, 4) (e.g. ``forward(q)``) or positions
+            (..., 3), broadcast together.
+    """
+    return _position(pose) - _position(target)
+
+
+def orientation_error(rotation: ArrayLike, target: ArrayLike) -> numpy.ndarray:
+    """Rotation vector e (..., 3), rad, base frame, with R = exp([e]x) R_target, |e| <= pi.
+
+    The SO(3) logarithm of R R_targetᵀ: its direction is the axis, its norm the angle of
+    the rotation that takes the target orientation to R. Exact near 0 (a series) and near
+    pi (from the symmetric part); at exactly pi either of the two opposite vectors.
+
+    Args:
+        rotation, target: rotation matrices (..., 3, 3) or homogeneous transforms
+            (..., 4, 4), broadcast together.
+
+    Example: ``orientation_error(forward(q), forward(q0))`` is 0 where q and q0 give the
+    same orientation.
+    """
+    relative = _rotation(rotation) @ numpy.swapaxes(_rotation(target), -1, -2)
+    sine_axis = 0.5 * numpy.stack([relative[..., 2, 1] - relative[..., 1, 2],
+                                   relative[..., 0, 2] - relative[..., 2, 0],
+                                   relative[..., 1, 0] - relative[..., 0, 1]], axis=-1)
+    cosine = numpy.clip(0.5 * (numpy.trace(relative, axis1=-2, axis2=-1) - 1.0), -1.0, 1.0)
+    sine = numpy.linalg.norm(sine_axis, axis=-1)
+    angle = numpy.arctan2(sine, cosine)
+    gap = 1.0 - cosine
+    series = 1.0 + gap / 3.0 + 2.0 * gap * gap / 15.0  # angle / sin(angle), near 0
+    ratio = numpy.where(sine < 1e-5, series, angle / numpy.where(sine < 1e-5, 1.0, sine))
+    small_angles = ratio[..., None] * sine_axis
+    # Beyond pi/2: the axis from the symmetric part, (R + Rᵀ)/2 − cos I = (1 − cos) a aᵀ.
+    outer = 0.5 * (relative + numpy.swapaxes(relative, -1, -2)) - cosine[..., None, None] * numpy.eye(3)
+    column = numpy.argmax(numpy.diagonal(outer, axis1=-2, axis2=-1), axis=-1)
+    picked = numpy.take_along_axis(outer, column[..., None, None], axis=-1)[..., 0]
+    axis = picked / numpy.linalg.norm(picked, axis=-1, keepdims=True)
+    axis = numpy.where(numpy.sum(axis * sine_axis, axis=-1, keepdims=True) < 0, -axis, axis)
+    return numpy.where((cosine < 0)[..., None], angle[..., None] * axis, small_angles)
+
+
+def yaw_error(rotation: ArrayLike, target: ArrayLike) -> numpy.ndarray:
+    """Angle (...) in rad, in (−pi, pi], of the rotation about the base z axis from the target
+    orientation to R: the orientation residual of a SCARA or a planar arm, whose rotations
+    are all about z (for others it is the z part of the relative rotation's angle).
+
+    Args:
+        rotation, target: rotation matrices (..., 3, 3) or transforms (..., 4, 4).
+    """
+    relative = _rotation(rotation) @ numpy.swapaxes(_rotation(target), -1, -2)
+    return numpy.arctan2(relative[..., 1, 0] - relative[..., 0, 1],
+                         relative[..., 0, 0] + relative[..., 1, 1])
+
+
+def _position(value: ArrayLike) -> numpy.ndarray:
+    array = numpy.asarray(value, dtype=float)
+    if array.shape[-2:] == (4, 4):
+        return array[..., :3, 3]
+    if array.shape == (3, 1):
+        return array[:, 0]
+    if array.ndim == 0 or array.shape[-1] != 3:
+        raise ValueError(f"expected a transform (..., 4, 4) or a position (..., 3), got {array.shape}")
+    return array
+
+
+def _rotation(value: ArrayLike) -> numpy.ndarray:
+    array = numpy.asarray(value, dtype=float)
+    if array.ndim < 2 or array.shape[-2:] not in ((3, 3), (4, 4)):
+        raise ValueError(f"expected a rotation (..., 3, 3) or a transform (..., 4, 4), got {array.shape}")
+    return array[..., :3, :3]

@@ -25,11 +25,22 @@ the base, frame i sits at the end of row i; the Jacobian's rows are [v; omega] i
 frame, at the origin of the last frame (MATLAB's geometricJacobian orders them [omega; v]).
 Identically zero entries are structural zeros; ``numpy.asarray(result)`` or
 ``result.full()`` gives a dense array.
+
+- ``jacobian_dot``: (q, qd) -> Jd, 6x6, the rate of J (rows [v; omega]);
+  ``tool_acceleration``: (q, qd, qdd) -> xid, 6x1, J qdd + Jd qd.
+
+Batches: a Function takes one configuration as a column; ``evaluate_batch(function, q,
+...)`` takes (K, 6) arrays like the NumPy module and returns its shapes ((K, 4, 4),
+(K, 6, 6), ...), through ``function.map(K)``. Pose residuals for ``Opti``
+problems (SX, MX or DM): ``position_error(pose, target)`` 3x1, ``orientation_error(rotation,
+target)`` 3x1, the rotation vector (SO(3) logarithm) of R R_targetᵀ, and
+``yaw_error(rotation, target)``, the angle about the base z axis for a SCARA or planar arm.
 """
 
 from __future__ import annotations
 
 import casadi
+import numpy
 
 DOF = 6
 JOINT_NAMES = ('q1', 'q2', 'q3', 'q4', 'q5', 'q6')
@@ -1893,3 +1904,104 @@ friction = _build_friction()
 forward_dynamics = _build_forward_dynamics()
 kinetic_energy = _build_kinetic_energy()
 potential_energy = _build_potential_energy()
+
+
+def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray | tuple[numpy.ndarray, ...]:
+    """``function`` at K configurations given as rows, with the NumPy module's shapes.
+
+    Args:
+        function: one of this module's Functions (e.g. ``jacobian``).
+        arrays: one per input, each (K, size) or (size,) (the same for every row).
+
+    Returns:
+        Per output an array (K, rows, columns), (K, rows) for a column and (K,) for a
+        scalar; ``transforms`` gives one array (K, N, 4, 4) like the NumPy module's.
+    """
+    if len(arrays) != function.n_in():
+        raise TypeError(f"{function.name()} takes {function.n_in()} arrays ({', '.join(function.name_in())}), "
+                        f"got {len(arrays)}")
+    rows = [numpy.atleast_2d(numpy.asarray(array, dtype=float)) for array in arrays]
+    count = max(len(array) for array in rows)
+    for index, array in enumerate(rows):
+        if array.shape[1] != function.size1_in(index) or len(array) not in (1, count):
+            raise ValueError(f"{function.name_in(index)} must have shape (K, {function.size1_in(index)}) "
+                             f"or ({function.size1_in(index)},), got {numpy.shape(arrays[index])}")
+    mapped = function.map(count)
+    results = mapped(*(numpy.broadcast_to(array, (count, array.shape[1])).T for array in rows))
+    results = results if isinstance(results, tuple) else (results,)
+    shaped = []
+    for index, result in enumerate(results):
+        height, width = function.size_out(index)
+        block = numpy.asarray(casadi.densify(result)).reshape(height, count, width).transpose(1, 0, 2)
+        shaped.append(block[:, :, 0] if width == 1 and height > 1 else block[:, 0, 0] if width == 1 else block)
+    if function.name() == "transforms":
+        return numpy.stack(shaped, axis=1)
+    return shaped[0] if len(shaped) == 1 else tuple(shaped)
+
+
+def position_error(pose: object, target: object) -> object:
+    """Position residual p − p_target, 3x1, in the length unit.
+
+    Args:
+        pose, target: 4x4 transforms (e.g. ``forward(q)``) or 3x1 positions; SX, MX, DM or
+            numbers.
+    """
+    return _position(pose) - _position(target)
+
+
+def orientation_error(rotation: object, target: object) -> object:
+    """Rotation vector e, 3x1, rad, base frame, with R = exp([e]x) R_target.
+
+    The SO(3) logarithm of R R_targetᵀ, smooth (with exact derivatives) for every angle
+    below pi, its series used near 0 so the residual and its derivatives stay finite at
+    the solution; at exactly pi the logarithm is not unique (use the NumPy module's to
+    evaluate one there).
+
+    Args:
+        rotation, target: 3x3 rotations or 4x4 transforms; SX, MX, DM or numbers.
+    """
+    relative = casadi.mtimes(_rotation(rotation), _rotation(target).T)
+    sine_axis = 0.5 * casadi.vertcat(relative[2, 1] - relative[1, 2], relative[0, 2] - relative[2, 0],
+                                     relative[1, 0] - relative[0, 1])
+    cosine = 0.5 * (relative[0, 0] + relative[1, 1] + relative[2, 2] - 1.0)
+    squared = casadi.sumsqr(sine_axis)
+    near_zero = casadi.logic_and(squared < 1e-10, cosine > 0)
+    # The square root only sees a value it can differentiate (both branches are evaluated).
+    sine = casadi.sqrt(casadi.if_else(near_zero, 1.0, squared))
+    gap = 1.0 - cosine
+    ratio = casadi.if_else(near_zero, 1.0 + gap / 3.0 + 2.0 * gap * gap / 15.0,
+                           casadi.atan2(sine, cosine) / sine)
+    return ratio * sine_axis
+
+
+def yaw_error(rotation: object, target: object) -> object:
+    """Angle in rad, in (−pi, pi], of the rotation about the base z axis from the target
+    orientation to R: the orientation residual of a SCARA or a planar arm.
+
+    Args:
+        rotation, target: 3x3 rotations or 4x4 transforms; SX, MX, DM or numbers.
+    """
+    relative = casadi.mtimes(_rotation(rotation), _rotation(target).T)
+    return casadi.atan2(relative[1, 0] - relative[0, 1], relative[0, 0] + relative[1, 1])
+
+
+def _matrix(value: object) -> object:
+    if isinstance(value, casadi.SX | casadi.MX | casadi.DM):
+        return value
+    return casadi.DM(numpy.asarray(value, dtype=float))
+
+
+def _position(value: object) -> object:
+    matrix = _matrix(value)
+    if matrix.shape == (4, 4):
+        return matrix[:3, 3]
+    if matrix.shape in ((3, 1), (1, 3)):
+        return casadi.vec(matrix)
+    raise ValueError(f"expected a 4x4 transform or a position of 3, got {matrix.shape}")
+
+
+def _rotation(value: object) -> object:
+    matrix = _matrix(value)
+    if matrix.shape not in ((3, 3), (4, 4)):
+        raise ValueError(f"expected a 3x3 rotation or a 4x4 transform, got {matrix.shape}")
+    return matrix[:3, :3]
