@@ -12,7 +12,14 @@ import sys
 from collections.abc import Sequence
 
 from derive.codegen import TARGETS, default_targets
-from derive.robot import Robot, RobotFileError, describe_robot, load_robot
+from derive.robot import (
+    Robot,
+    RobotFileError,
+    builtin_robot_names,
+    describe_robot,
+    load_robot,
+    with_length_parameters,
+)
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
@@ -64,6 +71,9 @@ def _parser() -> argparse.ArgumentParser:
     generate.add_argument("--targets", type=_target_list, default=None, metavar="T[,T...]",
                           help="targets to write (default: " + ", ".join(default_targets())
                           + "; all: " + ", ".join(TARGETS) + ")")
+    generate.add_argument("--parametric", action="store_true",
+                          help="turn every non-zero constant DH length into a parameter (a2, d4, "
+                               "...), an input of the _parametric functions")
     _chain_options(generate)
     generate.set_defaults(run=_run_generate)
 
@@ -145,6 +155,9 @@ def _run_generate(arguments: argparse.Namespace) -> int:
     robots = [_robot(arguments, name) for name in arguments.robots] or None
     if robots is None and (arguments.base or arguments.tip):
         raise RobotFileError("--base and --tip choose the chain of a URDF given as ROBOT")
+    if arguments.parametric:
+        robots = [with_length_parameters(robot)
+                  for robot in robots or map(load_robot, builtin_robot_names())]
     targets = arguments.targets
     report = print if not arguments.check else (lambda line: print(line, file=sys.stderr))
     if arguments.check:

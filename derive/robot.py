@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import builtins
 import codecs
+import dataclasses
 import hashlib
 import keyword
 import math
@@ -50,7 +51,9 @@ GENERATED_NAMES = frozenset(
     "J xi T_0_i T_0_n "
     "qdd tau SI_SCALE JOINT_LIMITS VELOCITY_LIMITS EFFORT_LIMITS "
     "inverse_dynamics mass_matrix coriolis gravity friction forward_dynamics kinetic_energy "
-    "potential_energy M C g tau_f E_kin E_pot".split()
+    "potential_energy M C g tau_f E_kin E_pot "
+    "jacobian_dot tool_acceleration jacobian_dot_parametric tool_acceleration_parametric Jd xid "
+    "evaluate_batch position_error orientation_error yaw_error".split()
 )
 GREEK_LETTERS = (
     "alpha beta gamma delta epsilon varepsilon zeta eta theta vartheta iota kappa lambda mu "
@@ -198,8 +201,8 @@ class Source:
 
     @property
     def command_argument(self) -> str:
-        """How to name this robot on the command line."""
-        return Path(self.path).stem if self.builtin else self.path + self.selection
+        """How to name this robot on the command line (with its options, e.g. --parametric)."""
+        return (Path(self.path).stem if self.builtin else self.path) + self.selection
 
 
 @dataclass(frozen=True)
@@ -981,6 +984,55 @@ def _limits_text(robot: Robot, joint: Joint) -> str:
     if joint.type is JointType.REVOLUTE and robot.angle_unit is AngleUnit.DEG:
         low, high = math.degrees(low), math.degrees(high)
     return f"[{low:g}, {high:g}]"
+
+
+def with_length_parameters(robot: Robot) -> Robot:
+    """``robot`` with every non-zero constant DH length (a_i, and d_i of a revolute or fixed
+    row) turned into a parameter of that value, so it becomes an input of the
+    ``_parametric`` functions (``derive generate ROBOT --parametric``).
+
+    The parameters are named after the field and the row, ``a2``, ``d4`` (``a2_dh`` when a
+    joint, a parameter or a generated name, or its LaTeX symbol, is taken), and follow the
+    file's own parameters. Zero lengths stay zero (the closed forms keep their shape), as do
+    lengths the file already writes with parameters, angles and the base and tool.
+
+    A robot without such a length (its lengths all parameters already) is returned as it is.
+
+    Raises:
+        RobotFileError: the robot is not a DH table (a joint-form file or a URDF).
+    """
+    path = robot.source.path
+    if not robot.convention.is_dh:
+        raise RobotFileError(f"{path}: --parametric turns DH lengths (a, d) into parameters; "
+                             "this chain is in the joint form (origins and axes), expected a DH table")
+    taken = {joint.name for joint in robot.joints} | {p.name for p in robot.parameters}
+    taken |= RESERVED_NAMES | GENERATED_NAMES
+    symbols = {_same_symbol_key(default_latex(p.name)) for p in robot.parameters}
+    symbols |= {_same_symbol_key(joint.latex) for joint in robot.moving_joints}
+    parameters, joints = list(robot.parameters), []
+    for joint in robot.joints:
+        changes = {}
+        for field_name in ("a", "d"):
+            value = getattr(joint, field_name)
+            if value is None or value.free_symbols or value == 0:
+                continue  # the joint variable, a length written with parameters, or zero
+            name = next((candidate for candidate in (f"{field_name}{joint.index}", f"{field_name}{joint.index}_dh")
+                         if candidate not in taken
+                         and _same_symbol_key(default_latex(candidate)) not in symbols), None)
+            if name is None:
+                raise RobotFileError(f"{path}: joint {joint.index} ({joint.name}): field {field_name!r}: "
+                                     f"--parametric needs the name {field_name}{joint.index} or "
+                                     f"{field_name}{joint.index}_dh, both are taken")
+            taken.add(name)
+            symbols.add(_same_symbol_key(default_latex(name)))
+            parameter = Parameter(name, sp.Symbol(name, real=True), value)
+            parameters.append(parameter)
+            changes[field_name] = parameter.symbol
+        joints.append(dataclasses.replace(joint, **changes) if changes else joint)
+    if len(parameters) == len(robot.parameters):
+        return robot
+    source = dataclasses.replace(robot.source, selection=robot.source.selection + " --parametric")
+    return dataclasses.replace(robot, parameters=tuple(parameters), joints=tuple(joints), source=source)
 
 
 def default_latex(name: str) -> str:

@@ -124,10 +124,11 @@ def test_twist_is_the_jacobian_times_the_joint_rates(cas, rng):
         assert_agrees(twist, product.full())
 
 
-def test_generated_module_imports_only_casadi():
+def test_generated_module_imports_only_casadi_and_numpy():
+    """numpy (which casadi itself needs) for evaluate_batch's arrays; never derive or sympy."""
     path = REPO / "generated" / "denso_hsr" / "kinematics_casadi.py"
     source = path.read_text()
-    assert imported_modules(path) == {"casadi", "__future__"}
+    assert imported_modules(path) == {"casadi", "numpy", "__future__"}
     assert source.startswith("# DO NOT EDIT")
 
 
@@ -135,8 +136,9 @@ def test_module_namespace_holds_only_the_api(cas):
     public = {name for name in vars(cas) if not name.startswith("_")}
     assert public == {"DOF", "JOINT_NAMES", "JOINT_TYPES", "LENGTH_UNIT", "PARAMETER_NAMES",
                       "PARAMETER_DEFAULTS", "SI_SCALE", "JOINT_LIMITS", "VELOCITY_LIMITS",
-                      "EFFORT_LIMITS", "annotations", "casadi", "transforms", "forward",
-                      "jacobian", "twist", "inverse_dynamics", "mass_matrix", "coriolis",
+                      "EFFORT_LIMITS", "annotations", "casadi", "numpy", "transforms", "forward",
+                      "jacobian", "twist", "jacobian_dot", "tool_acceleration", "evaluate_batch",
+                      "position_error", "orientation_error", "yaw_error", "inverse_dynamics", "mass_matrix", "coriolis",
                       "gravity", "friction", "forward_dynamics", "kinetic_energy",
                       "potential_energy"}
 

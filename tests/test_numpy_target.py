@@ -122,7 +122,7 @@ def test_batched_calls_equal_the_loop_of_single_calls(hsr, rng, name):
         np.testing.assert_array_equal(batched[index], function(q[index]))
 
 
-@pytest.mark.parametrize("shape", [(), (3,), (5,), (2, 3), (4, 1)])
+@pytest.mark.parametrize("shape", [(), (3,), (5,), (2, 3), (4, 2), (1, 4, 1)])
 def test_wrong_last_axis_raises_value_error_naming_the_dof(hsr, shape):
     for function in (hsr.transforms, hsr.forward, hsr.jacobian):
         with pytest.raises(ValueError, match=r"\(4,\) or \(\.\.\., 4\)"):
