@@ -182,8 +182,11 @@ def compiled_source(robot: Robot) -> str:
     configuration with a dense output laid out as the NumPy module's result in C order
     (a transform's rows one after the other), and ``map<n>_name`` evaluates n
     configurations given as consecutive rows of an (n, DOF) array, for each n in
-    ``MAP_SIZES``, into an (n, ...) array.
+    ``MAP_SIZES``, into an (n, ...) array. ``casadi_<name>`` is the module's Function itself
+    (same inputs, outputs and sparsity) with its derivatives, for ``Opti`` problems
+    (:meth:`CompiledKinematics.casadi_function`).
     """
+    from derive.codegen.casadi_c_target import add_with_derivatives
     from derive.render import import_generated
 
     module = import_generated(robot, "casadi")
@@ -198,9 +201,17 @@ def compiled_source(robot: Robot) -> str:
         generator.add(single)
         for size in MAP_SIZES:
             generator.add(single.map(size, "serial"))  # named map<size>_<name>
+        add_with_derivatives(generator, _renamed(function, f"casadi_{name}"))
     with tempfile.TemporaryDirectory(prefix="derive-compiled-") as folder:
         generator.generate(f"{folder}/")
         return (Path(folder) / "kinematics_compiled.c").read_text(encoding="utf-8")
+
+
+def _renamed(function: casadi.Function, name: str) -> casadi.Function:
+    """The SX Function ``function`` under another name (the C symbol), same inputs and outputs."""
+    inputs = [casadi.SX.sym(input_name, function.sparsity_in(index))
+              for index, input_name in enumerate(function.name_in())]
+    return casadi.Function(name, inputs, function.call(inputs), function.name_in(), function.name_out())
 
 
 class CompiledRoutine:
@@ -390,8 +401,19 @@ class CompiledKinematics:
                   "potential_energy": ()}
         self.routines = {name: CompiledRoutine(loadable or library, name, dof, shapes[name])
                          for name in routine_names(robot)}
+        self._casadi_functions = {name: casadi.external(f"casadi_{name}", str(loadable or library))
+                                  for name in routine_names(robot)}
         for name, routine in self.routines.items():
             setattr(self, name, routine.entry_point())
+
+    def casadi_function(self, name: str) -> casadi.Function:
+        """The compiled ``name`` (e.g. ``"forward"``) as a ``casadi.Function`` with the CasADi
+        module's inputs, outputs and sparsity, differentiable to second order with exact
+        derivatives (its forward, reverse and forward-over-reverse C), for ``Opti``."""
+        if name not in self._casadi_functions:
+            raise KeyError(f"{self.robot.name} has no compiled {name!r}; expected one of "
+                           + ", ".join(self._casadi_functions))
+        return self._casadi_functions[name]
 
 
 def compiled_functions(

@@ -71,9 +71,9 @@ def test_compiled_second_derivatives_equal_those_of_the_sx_function(hsr_library,
     hessians = []
     for function in (sx, compiled):
         outputs = function.call(inputs)
-        scalar = sum(casadi.sum1(casadi.sum2(w * o)) for w, o in zip(weights, outputs, strict=True))
+        scalar = sum(casadi.sum1(casadi.sum2(casadi.DM(w) * o)) for w, o in zip(weights, outputs, strict=True))
         hessian, gradient = casadi.hessian(scalar, stacked)
-        hessians.append(casadi.Function("h", [stacked], [hessian, gradient])(point))
+        hessians.append([np.asarray(value) for value in casadi.Function("h", [stacked], [hessian, gradient])(point)])
     (expected_h, expected_g), (actual_h, actual_g) = hessians
     scale = max(1.0, float(np.max(np.abs(expected_h))))
     np.testing.assert_allclose(np.asarray(actual_h), np.asarray(expected_h), atol=1e-10 * scale)
@@ -101,3 +101,24 @@ def test_compiled_puma_ik_with_orientation_equals_the_sx_solution(tmp_path_facto
         solutions.append(opti.solve().value(q))
     np.testing.assert_allclose(solutions[1], solutions[0], atol=1e-8)
     np.testing.assert_allclose(np.asarray(sx.forward(solutions[1])), goal, atol=1e-8)
+
+
+@requires_compiler
+def test_compiled_functions_give_differentiable_casadi_functions(tmp_path):
+    """``compiled_functions(...).casadi_function`` (from the cache, the loader's temporary
+    link long gone) solves the same IK with exact Hessians as the SX Function."""
+    from derive.compiled import compiled_functions
+
+    sx = committed_module("denso_hsr", "casadi")
+    compiled_functions("denso_hsr", cache_dir=tmp_path)  # builds the library
+    compiled = compiled_functions("denso_hsr", cache_dir=tmp_path).casadi_function("forward")
+    assert compiled.name_in() == sx.forward.name_in() and compiled.sparsity_out(0) == sx.forward.sparsity_out(0)
+    target = np.asarray(sx.forward([-0.7, 1.1, 30.0, 0.0]))[:3, 3]
+    low, high = [-2.2, -2.5, 0.0, -6.2], [2.2, 2.5, 150.0, 6.2]
+    start = np.array([0.1, 0.2, 10.0, 0.0])
+    expected, _ = solve_position_ik(sx.forward, target, start, low, high)
+    actual, iterations = solve_position_ik(compiled, target, start, low, high)
+    assert iterations > 2
+    np.testing.assert_allclose(actual, expected, rtol=0, atol=1e-8)
+    with pytest.raises(KeyError, match="expected one of"):
+        compiled_functions("denso_hsr", cache_dir=tmp_path).casadi_function("nonsense")
