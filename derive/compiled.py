@@ -182,11 +182,8 @@ def compiled_source(robot: Robot) -> str:
     configuration with a dense output laid out as the NumPy module's result in C order
     (a transform's rows one after the other), and ``map<n>_name`` evaluates n
     configurations given as consecutive rows of an (n, DOF) array, for each n in
-    ``MAP_SIZES``, into an (n, ...) array. ``casadi_<name>`` is the module's Function itself
-    (same inputs, outputs and sparsity) with its derivatives, for ``Opti`` problems
-    (:meth:`CompiledKinematics.casadi_function`).
+    ``MAP_SIZES``, into an (n, ...) array.
     """
-    from derive.codegen.casadi_c_target import add_with_derivatives
     from derive.render import import_generated
 
     module = import_generated(robot, "casadi")
@@ -201,10 +198,25 @@ def compiled_source(robot: Robot) -> str:
         generator.add(single)
         for size in MAP_SIZES:
             generator.add(single.map(size, "serial"))  # named map<size>_<name>
-        add_with_derivatives(generator, _renamed(function, f"casadi_{name}"))
     with tempfile.TemporaryDirectory(prefix="derive-compiled-") as folder:
         generator.generate(f"{folder}/")
         return (Path(folder) / "kinematics_compiled.c").read_text(encoding="utf-8")
+
+
+def differentiable_source(robot: Robot) -> str:
+    """C source of the CasADi module's Functions, each as ``casadi_<name>`` (same inputs,
+    outputs and sparsity) with the derivatives ``casadi.external`` needs for exact first and
+    second derivatives (:func:`derive.codegen.casadi_c_target.add_with_derivatives`)."""
+    from derive.codegen.casadi_c_target import add_with_derivatives
+    from derive.render import import_generated
+
+    module = import_generated(robot, "casadi")
+    generator = casadi.CodeGenerator("differentiable.c", {"prefix": f"{robot.name}_differentiable"})
+    for name in routine_names(robot):
+        add_with_derivatives(generator, _renamed(getattr(module, name), f"casadi_{name}"))
+    with tempfile.TemporaryDirectory(prefix="derive-compiled-") as folder:
+        generator.generate(f"{folder}/")
+        return (Path(folder) / "differentiable.c").read_text(encoding="utf-8")
 
 
 def _renamed(function: casadi.Function, name: str) -> casadi.Function:
@@ -401,15 +413,25 @@ class CompiledKinematics:
                   "potential_energy": ()}
         self.routines = {name: CompiledRoutine(loadable or library, name, dof, shapes[name])
                          for name in routine_names(robot)}
-        self._casadi_functions = {name: casadi.external(f"casadi_{name}", str(loadable or library))
-                                  for name in routine_names(robot)}
+        self._casadi_functions: dict[str, casadi.Function] | None = None
         for name, routine in self.routines.items():
             setattr(self, name, routine.entry_point())
 
     def casadi_function(self, name: str) -> casadi.Function:
         """The compiled ``name`` (e.g. ``"forward"``) as a ``casadi.Function`` with the CasADi
         module's inputs, outputs and sparsity, differentiable to second order with exact
-        derivatives (its forward, reverse and forward-over-reverse C), for ``Opti``."""
+        derivatives (its forward, reverse and forward-over-reverse C), for ``Opti``.
+
+        The first call builds a second library beside :attr:`library` (the derivatives'
+        C is several times larger, so it is compiled only when asked for), cached and
+        checked like the first; later calls and processes load it.
+
+        Raises:
+            KeyError: the robot has no such routine.
+            CompilerError, CacheError: as for :func:`compiled_functions`.
+        """
+        if self._casadi_functions is None:
+            self._casadi_functions = _differentiable_functions(self.robot, self.library)
         if name not in self._casadi_functions:
             raise KeyError(f"{self.robot.name} has no compiled {name!r}; expected one of "
                            + ", ".join(self._casadi_functions))
@@ -453,6 +475,41 @@ def compiled_functions(
     if loaded is None:
         raise CacheError(f"{library} changed while it was being written; try again")
     return loaded
+
+
+def _differentiable_functions(robot: Robot, library: Path) -> dict[str, casadi.Function]:
+    """name → compiled ``casadi_<name>`` of :func:`differentiable_source`, from the library
+    ``<library stem>-casadi`` beside ``library`` (or in the fallback folder), built when
+    missing or stale."""
+    name = f"{library.stem}-casadi{LIBRARY_SUFFIX}"
+    candidates = [folder / name for folder in (library.parent, _FALLBACK.get(library.parent))
+                  if folder is not None]
+    loaded = next(filter(None, (_load_differentiable(robot, path) for path in candidates)), None)
+    if loaded is not None:
+        return loaded
+    target = _writable_folder(library.parent) / name
+    with tempfile.TemporaryDirectory(prefix="derive-compiled-") as work:
+        source = Path(work) / "differentiable.c"
+        source.write_text(differentiable_source(robot), encoding="utf-8")
+        _compile(find_compiler(), source, target, mode=0o700)
+    loaded = _load_differentiable(robot, target)
+    if loaded is None:
+        raise CacheError(f"{target} changed while it was being written; try again")
+    return loaded
+
+
+def _load_differentiable(robot: Robot, library: Path) -> dict[str, casadi.Function] | None:
+    """The ``casadi_<name>`` Functions of ``library`` if it is there and matches its recorded
+    hash; None when it is missing or stale; :class:`CacheError` when it is unsafe."""
+    opened = _open_checked(library)
+    if opened is None:
+        return None
+    descriptor, recorded, actual = opened
+    if recorded != actual:
+        os.close(descriptor)
+        return None
+    with _loadable(library, descriptor) as loadable:
+        return {name: casadi.external(f"casadi_{name}", loadable) for name in routine_names(robot)}
 
 
 def _load_cached(robot: Robot, library: Path) -> CompiledKinematics | None:

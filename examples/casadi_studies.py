@@ -35,6 +35,6 @@ opti.subject_to(position[0] == 300.0)  # ... on the line x = 300 mm
 opti.subject_to(opti.bounded(-np.pi, joints[:2], np.pi))
 opti.subject_to(joints[2:] == 0)
 opti.set_initial(joints, [0.1, 1.0, 0.0, 0.0])
-opti.solver("ipopt", {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"})
+opti.solver("ipopt", {"expand": True, "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"})
 best = opti.solve().value(joints)
 print("most manipulable configuration on x = 300 mm:", np.round(best, 4))
