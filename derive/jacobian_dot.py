@@ -25,19 +25,32 @@ from derive.robot import JointType
 
 def jacobian_dot(kin: Kinematics, qd: tuple[sp.Symbol, ...]) -> sp.Matrix:
     """6×DOF SymPy matrix J̇(q, q̇), rows [v; ω], in ``kin.q`` and the rate symbols ``qd``."""
+    return sp.Matrix.hstack(*_columns(kin, qd))
+
+
+def bias_acceleration(kin: Kinematics, qd: tuple[sp.Symbol, ...]) -> sp.Matrix:
+    """6×1 J̇ q̇: the last frame's acceleration [a; α] at q̈ = 0 (base frame, at o_n), summed
+    from the columns of :func:`jacobian_dot` (the shared sums keep it linear in DOF)."""
+    return sum((column * rate for column, rate in zip(_columns(kin, qd), qd, strict=True)), sp.zeros(6, 1))
+
+
+def _columns(kin: Kinematics, qd: tuple[sp.Symbol, ...]) -> list[sp.Matrix]:
+    """The columns of J̇, each 6×1; ω_<i and Σ_{k≥i} J_v,k q̇_k as running sums."""
     tool_point = kin.transforms[-1][:3, 3]
     linear = kin.jacobian[:3, :]
     joints = kin.robot.moving_joints
+    later = [sp.zeros(3, 1)] * (len(joints) + 1)  # later[i] = Σ_{k≥i} J_v,k q̇_k
+    for i in reversed(range(len(joints))):
+        later[i] = later[i + 1] + linear[:, i] * qd[i]
     columns = []
     turning = sp.zeros(3, 1)  # ω_<i, the angular velocity of the body carrying axis i
     for i, (joint, (axis, point)) in enumerate(zip(joints, kin.joint_axes, strict=True)):
         axis_rate = turning.cross(axis)
         if joint.type is JointType.REVOLUTE:
             arm = tool_point - point
-            later = sum((linear[:, k] * qd[k] for k in range(i, len(joints))), sp.zeros(3, 1))
-            relative = turning.cross(arm) + later
+            relative = turning.cross(arm) + later[i]
             columns.append(sp.Matrix.vstack(axis_rate.cross(arm) + axis.cross(relative), axis_rate))
             turning = turning + axis * qd[i]
         else:
             columns.append(sp.Matrix.vstack(axis_rate, sp.zeros(3, 1)))
-    return sp.Matrix.hstack(*columns)
+    return columns

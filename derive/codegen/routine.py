@@ -29,7 +29,7 @@ from sympy.simplify.cse_main import tree_cse
 
 from derive import budget
 from derive.dynamics import Dynamics, DynamicsError, Quantity, is_trivial, rate_symbols
-from derive.jacobian_dot import jacobian_dot
+from derive.jacobian_dot import bias_acceleration, jacobian_dot
 from derive.kinematics import FLOAT_DIGITS, Kinematics, operation_count, substitute
 from derive.robot import Robot
 
@@ -116,9 +116,9 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
     qdd = Argument("qdd", rate_symbols(kin, "qdd"),
                    f"joint accelerations, rad/s² or {robot.length_unit}/s²")
     rate = jacobian_dot(kin, qd.symbols)
+    bias = bias_acceleration(kin, qd.symbols)
     acceleration_entries = tuple(
-        sp.Add(*(kin.jacobian[row, k] * qdd.symbols[k] + rate[row, k] * qd.symbols[k]
-                 for k in range(dof)))
+        sp.Add(bias[row], *(kin.jacobian[row, k] * qdd.symbols[k] for k in range(dof)))
         for row in range(6)
     )
     return (
