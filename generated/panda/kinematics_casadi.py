@@ -25,11 +25,22 @@ the base, frame i sits at the end of row i; the Jacobian's rows are [v; omega] i
 frame, at the origin of the last frame (MATLAB's geometricJacobian orders them [omega; v]).
 Identically zero entries are structural zeros; ``numpy.asarray(result)`` or
 ``result.full()`` gives a dense array.
+
+- ``jacobian_dot``: (q, qd) -> Jd, 6x7, the rate of J (rows [v; omega]);
+  ``tool_acceleration``: (q, qd, qdd) -> xid, 6x1, J qdd + Jd qd.
+
+Batches: a Function takes one configuration as a column; ``evaluate_batch(function, q,
+...)`` takes (K, 7) arrays like the NumPy module and returns its shapes ((K, 4, 4),
+(K, 6, 7), ...), through ``function.map(K)``. Pose residuals for ``Opti``
+problems (SX, MX or DM): ``position_error(pose, target)`` 3x1, ``orientation_error(rotation,
+target)`` 3x1, the rotation vector (SO(3) logarithm) of R R_targetᵀ, and
+``yaw_error(rotation, target)``, the angle about the base z axis for a SCARA or planar arm.
 """
 
 from __future__ import annotations
 
 import casadi
+import numpy
 
 DOF = 7
 JOINT_NAMES = ('q1', 'q2', 'q3', 'q4', 'q5', 'q6', 'q7')
@@ -644,6 +655,436 @@ def _build_twist() -> casadi.Function:
         [_xi],
         ["q", "qd"],
         ["xi"],
+    )
+
+
+def _build_jacobian_dot() -> casadi.Function:
+    """Build the Function ``jacobian_dot(q, qd) -> Jd``.
+
+    Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n.
+
+    Inputs:
+        q: 7x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 7x1, joint velocities, rad/s or m/s.
+
+    Outputs:
+        Jd: 6x7, rows [v; ω], v in m/s and ω in rad/s per unit joint rate, per second.
+    """
+    q = casadi.SX.sym("q", 7)
+    qd = casadi.SX.sym("qd", 7)
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    q6 = q[5]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_q3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+    _qd_q6 = qd[5]
+
+    # Intermediate terms (141)
+    _t0 = casadi.cos(q1)
+    _t1 = casadi.sin(q2)
+    _t2 = _t0*_t1
+    _t3 = casadi.sin(q1)
+    _t4 = casadi.sin(q3)
+    _t5 = _t3*_t4
+    _t6 = casadi.cos(q2)
+    _t7 = casadi.cos(q3)
+    _t8 = _t0*_t7
+    _t9 = _t0*_t6*_t7 - _t5
+    _t10 = casadi.cos(q4)
+    _t11 = _t10*_t9
+    _t12 = casadi.sin(q4)
+    _t13 = _t12*_t9
+    _t14 = _t12*_t2
+    _t15 = _t11 + _t14
+    _t16 = casadi.cos(q5)
+    _t17 = _t3*_t7
+    _t18 = _t0*_t4
+    _t19 = _t17 + _t18*_t6
+    _t20 = casadi.sin(q5)
+    _t21 = _t15*_t16 - _t19*_t20
+    _t22 = casadi.cos(q6)
+    _t23 = 0.088*_t22
+    _t24 = _t0*_t1*_t10 - _t13
+    _t25 = casadi.sin(q6)
+    _t26 = 0.088*_t25
+    _t27 = _t21*_t25
+    _t28 = _t22*_t24
+    _t29 = 0.107*_t27 - 0.107*_t28
+    _t30 = _t21*_t23 + _t24*_t26 + _t29
+    _t31 = 0.384*_t10*_t2 - 0.0825*_t11 - 0.384*_t13 - 0.0825*_t14 + _t30
+    _t32 = _t31 - 0.0825*_t5 + 0.0825*_t6*_t8
+    _t33 = 0.316*_t2 + _t32
+    _t34 = _t1*_t7
+    _t35 = _t10*_t6
+    _t36 = _t10*_t34
+    _t37 = _t12*_t34
+    _t38 = _t12*_t6 - _t36
+    _t39 = _t1*_t4
+    _t40 = _t16*_t38 + _t20*_t39
+    _t41 = _t35 + _t37
+    _t42 = _t25*_t40
+    _t43 = _t22*_t41
+    _t44 = 0.107*_t42 - 0.107*_t43
+    _t45 = _t23*_t40 + _t26*_t41 + _t44
+    _t46 = -0.0825*_t12*_t6 + 0.384*_t35 + 0.0825*_t36 + 0.384*_t37 + _t45
+    _t47 = -0.0825*_t34 + _t46
+    _t48 = _t47 + 0.316*_t6
+    _t49 = _qd_q2*_t3
+    _t50 = _t15*_t20 + _t16*_t19
+    _t51 = _t16*_t39
+    _t52 = _t20*_t38 - _t51
+    _t53 = _qd_q6*(_t30*_t52 - _t45*_t50)
+    _t54 = _qd_q5*(-_t24*_t45 + _t30*_t41) + _t53
+    _t55 = _qd_q4*(-_t19*_t46 - _t31*_t39) + _t54
+    _t56 = _qd_q3*(-_t2*_t47 + _t32*_t6) + _t55
+    _t57 = _qd_q1*_t33 + _t48*_t49 + _t56
+    _t58 = _t1*_t3
+    _t59 = _t17*_t6
+    _t60 = _t18 + _t59
+    _t61 = _t10*_t60
+    _t62 = _t12*_t60
+    _t63 = _t12*_t58
+    _t64 = _t61 + _t63
+    _t65 = _t5*_t6 - _t8
+    _t66 = _t16*_t64 - _t20*_t65
+    _t67 = _t1*_t10*_t3 - _t62
+    _t68 = _t25*_t66
+    _t69 = _t22*_t67
+    _t70 = 0.107*_t68 - 0.107*_t69
+    _t71 = _t23*_t66 + _t26*_t67 + _t70
+    _t72 = 0.384*_t10*_t58 - 0.0825*_t61 - 0.384*_t62 - 0.0825*_t63 + _t71
+    _t73 = 0.0825*_t18 + 0.0825*_t59 + _t72
+    _t74 = 0.316*_t58 + _t73
+    _t75 = 0.0825*_t39
+    _t76 = _t12*_t39
+    _t77 = _t20*_t34
+    _t78 = 0.107*_t25
+    _t79 = _t10*_t51
+    _t80 = _t16*_t65 + _t20*_t64
+    _t81 = _qd_q6*(-_t30*_t80 + _t50*_t71)
+    _t82 = _qd_q5*(_t24*_t71 - _t30*_t67) + _t81
+    _t83 = _qd_q4*(_t19*_t72 - _t31*_t65) + _t82
+    _t84 = _qd_q3*(-_t10*_t75 + 0.107*_t22*_t76 + _t23*_t77 + _t23*_t79 - _t26*_t76 + _t75 - 0.384*_t76 + _t77*_t78 + _t78*_t79) + _t83
+    _t85 = _qd_q2*(-_t0*_t33 - _t3*_t74) + _t84
+    _t86 = _qd_q1*_t3
+    _t87 = _qd_q1*_t0
+    _t88 = _t1*_t87 + _t49*_t6
+    _t89 = _qd_q2*_t1
+    _t90 = -_t0**2.0*_t89 - _t3**2.0*_t89
+    _t91 = _qd_q1*_t32 + _t47*_t49 + _t56
+    _t92 = _qd_q2*_t0
+    _t93 = -_t32*_t92 - _t49*_t73 + _t84
+    _t94 = _qd_q1 + _qd_q3*_t6
+    _t95 = _qd_q3*_t0*_t1 - _t49
+    _t96 = _t19*_t94 + _t39*_t95
+    _t97 = _qd_q3*_t58 + _t92
+    _t98 = -_t31*_t97 + _t72*_t95 + _t83
+    _t99 = -_t19*_t97 + _t65*_t95
+    _t100 = _t31*_t94 - _t46*_t95 + _t55
+    _t101 = -_qd_q4*_t39 + _t94
+    _t102 = _qd_q3*_t2 + _qd_q4*_t19 - _t49
+    _t103 = _t101*_t24 - _t102*_t41
+    _t104 = _qd_q4*_t65 + _t97
+    _t105 = _t102*_t71 - _t104*_t30 + _t82
+    _t106 = _t102*_t67 - _t104*_t24
+    _t107 = _t101*_t30 - _t102*_t45 + _t54
+    _t108 = _qd_q5*_t41 + _t101
+    _t109 = _qd_q5*_t24 + _t102
+    _t110 = _t108*_t50 - _t109*_t52
+    _t111 = _qd_q5*_t67 + _t104
+    _t112 = _t109*_t71 - _t111*_t30 + _t81
+    _t113 = _t109*_t80 - _t111*_t50
+    _t114 = _t108*_t30 - _t109*_t45 + _t53
+    _t115 = _t27 - _t28
+    _t116 = _qd_q6*_t80 + _t111
+    _t117 = _t68 - _t69
+    _t118 = _qd_q6*_t50 + _t109
+    _t119 = -_t115*_t116 + _t117*_t118
+    _t120 = _t42 - _t43
+    _t121 = _qd_q6*_t52 + _t108
+    _t122 = -_t118*_t44 + _t121*_t29
+    _t123 = _t115*_t121 - _t118*_t120
+    _t124 = -_t116*_t29 + _t118*_t70
+    _t125 = _qd_q6*(_t45*_t80 - _t52*_t71)
+    _t126 = _qd_q5*(-_t41*_t71 + _t45*_t67) + _t125
+    _t127 = _qd_q4*(_t39*_t72 + _t46*_t65) + _t126
+    _t128 = _qd_q3*(_t47*_t58 - _t6*_t73) + _t127
+    _t129 = _t128 + _t48*_t92
+    _t130 = _qd_q2*_t0*_t6 - _t1*_t86
+    _t131 = -_qd_q1*_t73 + _t128 + _t47*_t92
+    _t132 = -_t39*_t97 - _t65*_t94
+    _t133 = _t127 + _t46*_t97 - _t72*_t94
+    _t134 = -_t101*_t71 + _t104*_t45 + _t126
+    _t135 = -_t101*_t67 + _t104*_t41
+    _t136 = -_t108*_t71 + _t111*_t45 + _t125
+    _t137 = -_t108*_t80 + _t111*_t52
+    _t138 = _t116*_t120 - _t117*_t121
+    _t139 = _t116*_t44 - _t121*_t70
+    _t140 = _qd_q1*_t74
+
+    # Output terms: Jd (37 non-zero of 6x7)
+    _Jd = casadi.SX(6, 7)
+    _Jd[0, 0] = -_t57
+    _Jd[0, 1] = _t0*_t85 - _t48*_t86
+    _Jd[0, 2] = _t47*_t88 + _t58*_t93 - _t6*_t91 - _t73*_t90
+    _Jd[0, 3] = _t100*_t39 + _t46*_t96 + _t65*_t98 - _t72*_t99
+    _Jd[0, 4] = _t103*_t45 + _t105*_t67 - _t106*_t71 - _t107*_t41
+    _Jd[0, 5] = _t110*_t45 + _t112*_t80 - _t113*_t71 - _t114*_t52
+    _Jd[0, 6] = _t117*_t124 - _t119*_t70 - _t120*_t122 + _t123*_t44
+    _Jd[1, 0] = -_qd_q1*_t74 + _t129
+    _Jd[1, 1] = _t3*_t85 + _t48*_t87
+    _Jd[1, 2] = -_t130*_t47 + _t131*_t6 - _t2*_t93 + _t32*_t90
+    _Jd[1, 3] = -_t132*_t46 - _t133*_t39 - _t19*_t98 + _t31*_t99
+    _Jd[1, 4] = -_t105*_t24 + _t106*_t30 + _t134*_t41 - _t135*_t45
+    _Jd[1, 5] = -_t112*_t50 + _t113*_t30 + _t136*_t52 - _t137*_t45
+    _Jd[1, 6] = -_t115*_t124 + _t119*_t29 + _t120*_t139 - _t138*_t44
+    _Jd[2, 1] = _qd_q1*_t3*_t33 - _t0*_t140 - _t0*(_t129 - _t140) - _t3*_t57
+    _Jd[2, 2] = _t130*_t73 - _t131*_t58 + _t2*_t91 - _t32*_t88
+    _Jd[2, 3] = _t100*_t19 + _t132*_t72 - _t133*_t65 - _t31*_t96
+    _Jd[2, 4] = -_t103*_t30 + _t107*_t24 - _t134*_t67 + _t135*_t71
+    _Jd[2, 5] = -_t110*_t30 + _t114*_t50 - _t136*_t80 + _t137*_t71
+    _Jd[2, 6] = _t115*_t122 - _t117*_t139 - _t123*_t29 + _t138*_t70
+    _Jd[3, 1] = -_t87
+    _Jd[3, 2] = _t130
+    _Jd[3, 3] = _t132
+    _Jd[3, 4] = _t135
+    _Jd[3, 5] = _t137
+    _Jd[3, 6] = _t138
+    _Jd[4, 1] = -_t86
+    _Jd[4, 2] = _t88
+    _Jd[4, 3] = _t96
+    _Jd[4, 4] = _t103
+    _Jd[4, 5] = _t110
+    _Jd[4, 6] = _t123
+    _Jd[5, 2] = _t90
+    _Jd[5, 3] = _t99
+    _Jd[5, 4] = _t106
+    _Jd[5, 5] = _t113
+    _Jd[5, 6] = _t119
+    return casadi.Function(
+        "jacobian_dot",
+        [q, qd],
+        [_Jd],
+        ["q", "qd"],
+        ["Jd"],
+    )
+
+
+def _build_tool_acceleration() -> casadi.Function:
+    """Build the Function ``tool_acceleration(q, qd, qdd) -> xid``.
+
+    Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω).
+
+    Inputs:
+        q: 7x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 7x1, joint velocities, rad/s or m/s.
+        qdd: 7x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        xid: 6x1, [ax, ay, az] in m/s², then [αx, αy, αz] in rad/s².
+    """
+    q = casadi.SX.sym("q", 7)
+    qd = casadi.SX.sym("qd", 7)
+    qdd = casadi.SX.sym("qdd", 7)
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    q4 = q[3]
+    q5 = q[4]
+    q6 = q[5]
+    _qd_q1 = qd[0]
+    _qd_q2 = qd[1]
+    _qd_q3 = qd[2]
+    _qd_q4 = qd[3]
+    _qd_q5 = qd[4]
+    _qd_q6 = qd[5]
+    _qd_q7 = qd[6]
+    _qdd_q1 = qdd[0]
+    _qdd_q2 = qdd[1]
+    _qdd_q3 = qdd[2]
+    _qdd_q4 = qdd[3]
+    _qdd_q5 = qdd[4]
+    _qdd_q6 = qdd[5]
+    _qdd_q7 = qdd[6]
+
+    # Intermediate terms (156)
+    _t0 = casadi.cos(q1)
+    _t1 = casadi.sin(q2)
+    _t2 = _t0*_t1
+    _t3 = casadi.sin(q1)
+    _t4 = casadi.sin(q3)
+    _t5 = _t3*_t4
+    _t6 = casadi.cos(q2)
+    _t7 = casadi.cos(q3)
+    _t8 = _t0*_t7
+    _t9 = _t0*_t6*_t7 - _t5
+    _t10 = casadi.cos(q4)
+    _t11 = _t10*_t9
+    _t12 = casadi.sin(q4)
+    _t13 = _t12*_t9
+    _t14 = _t12*_t2
+    _t15 = _t11 + _t14
+    _t16 = casadi.cos(q5)
+    _t17 = _t3*_t7
+    _t18 = _t0*_t4
+    _t19 = _t17 + _t18*_t6
+    _t20 = casadi.sin(q5)
+    _t21 = _t15*_t16 - _t19*_t20
+    _t22 = casadi.cos(q6)
+    _t23 = 0.088*_t22
+    _t24 = _t0*_t1*_t10 - _t13
+    _t25 = casadi.sin(q6)
+    _t26 = 0.088*_t25
+    _t27 = _t21*_t25
+    _t28 = _t22*_t24
+    _t29 = 0.107*_t27 - 0.107*_t28
+    _t30 = _t21*_t23 + _t24*_t26 + _t29
+    _t31 = 0.384*_t10*_t2 - 0.0825*_t11 - 0.384*_t13 - 0.0825*_t14 + _t30
+    _t32 = _t31 - 0.0825*_t5 + 0.0825*_t6*_t8
+    _t33 = 0.316*_t2 + _t32
+    _t34 = _t1*_t7
+    _t35 = _t10*_t6
+    _t36 = _t10*_t34
+    _t37 = _t12*_t34
+    _t38 = _t12*_t6 - _t36
+    _t39 = _t1*_t4
+    _t40 = _t16*_t38 + _t20*_t39
+    _t41 = _t35 + _t37
+    _t42 = _t25*_t40
+    _t43 = _t22*_t41
+    _t44 = 0.107*_t42 - 0.107*_t43
+    _t45 = _t23*_t40 + _t26*_t41 + _t44
+    _t46 = -0.0825*_t12*_t6 + 0.384*_t35 + 0.0825*_t36 + 0.384*_t37 + _t45
+    _t47 = -0.0825*_t34 + _t46
+    _t48 = _t47 + 0.316*_t6
+    _t49 = _qd_q2*_t3
+    _t50 = -_t2*_t47 + _t32*_t6
+    _t51 = -_t19*_t46 - _t31*_t39
+    _t52 = _t15*_t20 + _t16*_t19
+    _t53 = _t16*_t39
+    _t54 = _t20*_t38 - _t53
+    _t55 = _t30*_t54 - _t45*_t52
+    _t56 = _qd_q6*_t55
+    _t57 = -_t24*_t45 + _t30*_t41
+    _t58 = _qd_q5*_t57 + _t56
+    _t59 = _qd_q4*_t51 + _t58
+    _t60 = _qd_q3*_t50 + _t59
+    _t61 = _qd_q1*_t33 + _t48*_t49 + _t60
+    _t62 = _t1*_t3
+    _t63 = _t17*_t6
+    _t64 = _t18 + _t63
+    _t65 = _t10*_t64
+    _t66 = _t12*_t64
+    _t67 = _t12*_t62
+    _t68 = _t65 + _t67
+    _t69 = _t5*_t6 - _t8
+    _t70 = _t16*_t68 - _t20*_t69
+    _t71 = _t1*_t10*_t3 - _t66
+    _t72 = _t25*_t70
+    _t73 = _t22*_t71
+    _t74 = 0.107*_t72 - 0.107*_t73
+    _t75 = _t23*_t70 + _t26*_t71 + _t74
+    _t76 = 0.384*_t10*_t62 - 0.0825*_t65 - 0.384*_t66 - 0.0825*_t67 + _t75
+    _t77 = 0.0825*_t18 + 0.0825*_t63 + _t76
+    _t78 = 0.316*_t62 + _t77
+    _t79 = -_t0*_t33 - _t3*_t78
+    _t80 = 0.0825*_t39
+    _t81 = _t12*_t39
+    _t82 = _t20*_t34
+    _t83 = 0.107*_t25
+    _t84 = _t10*_t53
+    _t85 = -_t10*_t80 + 0.107*_t22*_t81 + _t23*_t82 + _t23*_t84 - _t26*_t81 + _t80 - 0.384*_t81 + _t82*_t83 + _t83*_t84
+    _t86 = _t19*_t76 - _t31*_t69
+    _t87 = _t16*_t69 + _t20*_t68
+    _t88 = -_t30*_t87 + _t52*_t75
+    _t89 = _qd_q6*_t88
+    _t90 = _t24*_t75 - _t30*_t71
+    _t91 = _qd_q5*_t90 + _t89
+    _t92 = _qd_q4*_t86 + _t91
+    _t93 = _qd_q3*_t85 + _t92
+    _t94 = _qd_q2*_t79 + _t93
+    _t95 = _qd_q1*_t48
+    _t96 = _qd_q1*_t2 + _t49*_t6
+    _t97 = _qd_q2*_t1
+    _t98 = -_t0**2.0*_t97 - _t3**2.0*_t97
+    _t99 = _qd_q1*_t32 + _t47*_t49 + _t60
+    _t100 = _qd_q2*_t0
+    _t101 = -_t100*_t32 - _t49*_t77 + _t93
+    _t102 = _qd_q1 + _qd_q3*_t6
+    _t103 = _qd_q3*_t0*_t1 - _t49
+    _t104 = _t102*_t19 + _t103*_t39
+    _t105 = _qd_q3*_t62 + _t100
+    _t106 = _t103*_t76 - _t105*_t31 + _t92
+    _t107 = _t103*_t69 - _t105*_t19
+    _t108 = _t102*_t31 - _t103*_t46 + _t59
+    _t109 = -_qd_q4*_t39 + _t102
+    _t110 = _qd_q3*_t2 + _qd_q4*_t19 - _t49
+    _t111 = _t109*_t24 - _t110*_t41
+    _t112 = _qd_q4*_t69 + _t105
+    _t113 = _t110*_t75 - _t112*_t30 + _t91
+    _t114 = _t110*_t71 - _t112*_t24
+    _t115 = _t109*_t30 - _t110*_t45 + _t58
+    _t116 = _qd_q5*_t41 + _t109
+    _t117 = _qd_q5*_t24 + _t110
+    _t118 = _t116*_t52 - _t117*_t54
+    _t119 = _qd_q5*_t71 + _t112
+    _t120 = _t117*_t75 - _t119*_t30 + _t89
+    _t121 = _t117*_t87 - _t119*_t52
+    _t122 = _t116*_t30 - _t117*_t45 + _t56
+    _t123 = _t27 - _t28
+    _t124 = _qd_q6*_t87 + _t119
+    _t125 = _t72 - _t73
+    _t126 = _qd_q6*_t52 + _t117
+    _t127 = -_t123*_t124 + _t125*_t126
+    _t128 = _t42 - _t43
+    _t129 = _qd_q6*_t54 + _t116
+    _t130 = -_t126*_t44 + _t129*_t29
+    _t131 = _t123*_t129 - _t126*_t128
+    _t132 = -_t124*_t29 + _t126*_t74
+    _t133 = -_t78
+    _t134 = _t47*_t62 - _t6*_t77
+    _t135 = _t39*_t76 + _t46*_t69
+    _t136 = -_t41*_t75 + _t45*_t71
+    _t137 = _t45*_t87 - _t54*_t75
+    _t138 = _qdd_q2*_t0
+    _t139 = _qd_q6*_t137
+    _t140 = _qd_q5*_t136 + _t139
+    _t141 = _qd_q4*_t135 + _t140
+    _t142 = _qd_q3*_t134 + _t141
+    _t143 = _t100*_t48 + _t142
+    _t144 = -_qd_q1*_t62 + _qd_q2*_t0*_t6
+    _t145 = -_qd_q1*_t77 + _t100*_t47 + _t142
+    _t146 = -_t102*_t69 - _t105*_t39
+    _t147 = -_t102*_t76 + _t105*_t46 + _t141
+    _t148 = -_t109*_t75 + _t112*_t45 + _t140
+    _t149 = -_t109*_t71 + _t112*_t41
+    _t150 = -_t116*_t75 + _t119*_t45 + _t139
+    _t151 = -_t116*_t87 + _t119*_t54
+    _t152 = _t124*_t128 - _t125*_t129
+    _t153 = _t124*_t44 - _t129*_t74
+    _t154 = _qdd_q2*_t3
+    _t155 = _qd_q1*_t78
+
+    # Output terms: xid (6 non-zero of 6x1)
+    _xid = casadi.SX(6, 1)
+    _xid[0] = -_qd_q1*_t61 + _qd_q2*(_t0*_t94 - _t3*_t95) + _qd_q3*(_t101*_t62 + _t47*_t96 - _t6*_t99 - _t77*_t98) + _qd_q4*(_t104*_t46 + _t106*_t69 - _t107*_t76 + _t108*_t39) + _qd_q5*(_t111*_t45 + _t113*_t71 - _t114*_t75 - _t115*_t41) + _qd_q6*(_t118*_t45 + _t120*_t87 - _t121*_t75 - _t122*_t54) + _qd_q7*(_t125*_t132 - _t127*_t74 - _t128*_t130 + _t131*_t44) + _qdd_q1*_t133 + _qdd_q3*_t134 + _qdd_q4*_t135 + _qdd_q5*_t136 + _qdd_q6*_t137 + _t138*_t48
+    _xid[1] = _qd_q1*(_qd_q1*_t133 + _t143) + _qd_q2*(_t0*_t95 + _t3*_t94) + _qd_q3*(-_t101*_t2 - _t144*_t47 + _t145*_t6 + _t32*_t98) + _qd_q4*(-_t106*_t19 + _t107*_t31 - _t146*_t46 - _t147*_t39) + _qd_q5*(-_t113*_t24 + _t114*_t30 + _t148*_t41 - _t149*_t45) + _qd_q6*(-_t120*_t52 + _t121*_t30 + _t150*_t54 - _t151*_t45) + _qd_q7*(-_t123*_t132 + _t127*_t29 + _t128*_t153 - _t152*_t44) + _qdd_q1*_t33 + _qdd_q3*_t50 + _qdd_q4*_t51 + _qdd_q5*_t57 + _qdd_q6*_t55 + _t154*_t48
+    _xid[2] = _qd_q2*(_qd_q1*_t3*_t33 - _t0*_t155 - _t0*(_t143 - _t155) - _t3*_t61) + _qd_q3*(_t144*_t77 - _t145*_t62 + _t2*_t99 - _t32*_t96) + _qd_q4*(-_t104*_t31 + _t108*_t19 + _t146*_t76 - _t147*_t69) + _qd_q5*(-_t111*_t30 + _t115*_t24 - _t148*_t71 + _t149*_t75) + _qd_q6*(-_t118*_t30 + _t122*_t52 - _t150*_t87 + _t151*_t75) + _qd_q7*(_t123*_t130 - _t125*_t153 - _t131*_t29 + _t152*_t74) + _qdd_q2*_t79 + _qdd_q3*_t85 + _qdd_q4*_t86 + _qdd_q5*_t90 + _qdd_q6*_t88
+    _xid[3] = -_qd_q1*_t100 + _qd_q3*_t144 + _qd_q4*_t146 + _qd_q5*_t149 + _qd_q6*_t151 + _qd_q7*_t152 + _qdd_q3*_t2 + _qdd_q4*_t19 + _qdd_q5*_t24 + _qdd_q6*_t52 + _qdd_q7*_t123 - _t154
+    _xid[4] = -_qd_q1*_t49 + _qd_q3*_t96 + _qd_q4*_t104 + _qd_q5*_t111 + _qd_q6*_t118 + _qd_q7*_t131 + _qdd_q3*_t62 + _qdd_q4*_t69 + _qdd_q5*_t71 + _qdd_q6*_t87 + _qdd_q7*_t125 + _t138
+    _xid[5] = _qd_q3*_t98 + _qd_q4*_t107 + _qd_q5*_t114 + _qd_q6*_t121 + _qd_q7*_t127 + _qdd_q1 + _qdd_q3*_t6 - _qdd_q4*_t39 + _qdd_q5*_t41 + _qdd_q6*_t54 + _qdd_q7*_t128
+    return casadi.Function(
+        "tool_acceleration",
+        [q, qd, qdd],
+        [_xid],
+        ["q", "qd", "qdd"],
+        ["xid"],
     )
 
 
@@ -2429,6 +2870,8 @@ transforms = _build_transforms()
 forward = _build_forward()
 jacobian = _build_jacobian()
 twist = _build_twist()
+jacobian_dot = _build_jacobian_dot()
+tool_acceleration = _build_tool_acceleration()
 inverse_dynamics = _build_inverse_dynamics()
 mass_matrix = _build_mass_matrix()
 coriolis = _build_coriolis()
@@ -2437,3 +2880,104 @@ friction = _build_friction()
 forward_dynamics = _build_forward_dynamics()
 kinetic_energy = _build_kinetic_energy()
 potential_energy = _build_potential_energy()
+
+
+def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray | tuple[numpy.ndarray, ...]:
+    """``function`` at K configurations given as rows, with the NumPy module's shapes.
+
+    Args:
+        function: one of this module's Functions (e.g. ``jacobian``).
+        arrays: one per input, each (K, size) or (size,) (the same for every row).
+
+    Returns:
+        Per output an array (K, rows, columns), (K, rows) for a column and (K,) for a
+        scalar; ``transforms`` gives one array (K, N, 4, 4) like the NumPy module's.
+    """
+    if len(arrays) != function.n_in():
+        raise TypeError(f"{function.name()} takes {function.n_in()} arrays ({', '.join(function.name_in())}), "
+                        f"got {len(arrays)}")
+    rows = [numpy.atleast_2d(numpy.asarray(array, dtype=float)) for array in arrays]
+    count = max(len(array) for array in rows)
+    for index, array in enumerate(rows):
+        if array.shape[1] != function.size1_in(index) or len(array) not in (1, count):
+            raise ValueError(f"{function.name_in(index)} must have shape (K, {function.size1_in(index)}) "
+                             f"or ({function.size1_in(index)},), got {numpy.shape(arrays[index])}")
+    mapped = function.map(count)
+    results = mapped(*(numpy.broadcast_to(array, (count, array.shape[1])).T for array in rows))
+    results = results if isinstance(results, tuple) else (results,)
+    shaped = []
+    for index, result in enumerate(results):
+        height, width = function.size_out(index)
+        block = numpy.asarray(casadi.densify(result)).reshape(height, count, width).transpose(1, 0, 2)
+        shaped.append(block[:, :, 0] if width == 1 and height > 1 else block[:, 0, 0] if width == 1 else block)
+    if function.name() == "transforms":
+        return numpy.stack(shaped, axis=1)
+    return shaped[0] if len(shaped) == 1 else tuple(shaped)
+
+
+def position_error(pose: object, target: object) -> object:
+    """Position residual p − p_target, 3x1, in the length unit.
+
+    Args:
+        pose, target: 4x4 transforms (e.g. ``forward(q)``) or 3x1 positions; SX, MX, DM or
+            numbers.
+    """
+    return _position(pose) - _position(target)
+
+
+def orientation_error(rotation: object, target: object) -> object:
+    """Rotation vector e, 3x1, rad, base frame, with R = exp([e]x) R_target.
+
+    The SO(3) logarithm of R R_targetᵀ, smooth (with exact derivatives) for every angle
+    below pi, its series used near 0 so the residual and its derivatives stay finite at
+    the solution; at exactly pi the logarithm is not unique (use the NumPy module's to
+    evaluate one there).
+
+    Args:
+        rotation, target: 3x3 rotations or 4x4 transforms; SX, MX, DM or numbers.
+    """
+    relative = casadi.mtimes(_rotation(rotation), _rotation(target).T)
+    sine_axis = 0.5 * casadi.vertcat(relative[2, 1] - relative[1, 2], relative[0, 2] - relative[2, 0],
+                                     relative[1, 0] - relative[0, 1])
+    cosine = 0.5 * (relative[0, 0] + relative[1, 1] + relative[2, 2] - 1.0)
+    squared = casadi.sumsqr(sine_axis)
+    near_zero = casadi.logic_and(squared < 1e-10, cosine > 0)
+    # The square root only sees a value it can differentiate (both branches are evaluated).
+    sine = casadi.sqrt(casadi.if_else(near_zero, 1.0, squared))
+    gap = 1.0 - cosine
+    ratio = casadi.if_else(near_zero, 1.0 + gap / 3.0 + 2.0 * gap * gap / 15.0,
+                           casadi.atan2(sine, cosine) / sine)
+    return ratio * sine_axis
+
+
+def yaw_error(rotation: object, target: object) -> object:
+    """Angle in rad, in (−pi, pi], of the rotation about the base z axis from the target
+    orientation to R: the orientation residual of a SCARA or a planar arm.
+
+    Args:
+        rotation, target: 3x3 rotations or 4x4 transforms; SX, MX, DM or numbers.
+    """
+    relative = casadi.mtimes(_rotation(rotation), _rotation(target).T)
+    return casadi.atan2(relative[1, 0] - relative[0, 1], relative[0, 0] + relative[1, 1])
+
+
+def _matrix(value: object) -> object:
+    if isinstance(value, casadi.SX | casadi.MX | casadi.DM):
+        return value
+    return casadi.DM(numpy.asarray(value, dtype=float))
+
+
+def _position(value: object) -> object:
+    matrix = _matrix(value)
+    if matrix.shape == (4, 4):
+        return matrix[:3, 3]
+    if matrix.shape in ((3, 1), (1, 3)):
+        return casadi.vec(matrix)
+    raise ValueError(f"expected a 4x4 transform or a position of 3, got {matrix.shape}")
+
+
+def _rotation(value: object) -> object:
+    matrix = _matrix(value)
+    if matrix.shape not in ((3, 3), (4, 4)):
+        raise ValueError(f"expected a 3x3 rotation or a 4x4 transform, got {matrix.shape}")
+    return matrix[:3, :3]

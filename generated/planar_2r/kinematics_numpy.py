@@ -27,7 +27,14 @@ array of the result's shape (e.g. reused between calls), which is then returned.
 may overlap an input (be a view of it or it of ``out``): such an input is copied before
 anything is written, so the result is the one without the overlap. ``out`` cannot be a
 numpy.matrix or a masked array, and masked input arrays are refused (their mask would be
-ignored).
+ignored). A column of shape (2, 1), such as a ``casadi.DM`` from the CasADi module,
+counts as one configuration.
+
+Pose residuals for your own solvers, the same as the CasADi module's:
+``position_error(pose, target)`` (..., 3), ``orientation_error(rotation, target)`` (..., 3),
+the rotation vector (SO(3) logarithm) of R R_targetᵀ in the base frame, and
+``yaw_error(rotation, target)`` (...), the angle about the base z axis for a SCARA or a
+planar arm.
 """
 
 from __future__ import annotations
@@ -87,6 +94,23 @@ _TWIST_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
 )).reshape((6,))
 _TWIST_CONSTANTS.flags.writeable = False
+
+# Constant entries of jacobian_dot, zeros included: the start of every result.
+_JACOBIAN_DOT_CONSTANTS = numpy.array((
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+)).reshape((6, 2))
+_JACOBIAN_DOT_CONSTANTS.flags.writeable = False
+
+# Constant entries of tool_acceleration, zeros included: the start of every result.
+_TOOL_ACCELERATION_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((6,))
+_TOOL_ACCELERATION_CONSTANTS.flags.writeable = False
 
 # Constant entries of inverse_dynamics, zeros included: the start of every result.
 _INVERSE_DYNAMICS_CONSTANTS = numpy.array((
@@ -177,6 +201,23 @@ _TWIST_PARAMETRIC_CONSTANTS = numpy.array((
 )).reshape((6,))
 _TWIST_PARAMETRIC_CONSTANTS.flags.writeable = False
 
+# Constant entries of jacobian_dot_parametric, zeros included: the start of every result.
+_JACOBIAN_DOT_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+)).reshape((6, 2))
+_JACOBIAN_DOT_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of tool_acceleration_parametric, zeros included: the start of every result.
+_TOOL_ACCELERATION_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((6,))
+_TOOL_ACCELERATION_PARAMETRIC_CONSTANTS.flags.writeable = False
+
 # Constant entries of inverse_dynamics_parametric, zeros included: the start of every result.
 _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS = numpy.array((
     0.0, 0.0,
@@ -234,6 +275,8 @@ def _input_array(name: str, value: ArrayLike, size: int) -> numpy.ndarray:
         raise TypeError(f"{name} is a masked array, whose mask would be ignored; pass "
                         f"{name}.filled(numpy.nan) or numpy.asarray({name}) to say what the masked entries are")
     array = numpy.asarray(value)
+    if array.shape == (size, 1) and size > 1:
+        array = array[:, 0]  # a column, such as a casadi.DM: one configuration
     if array.dtype is not _FLOAT64:
         if array.dtype.kind not in "iuf":
             raise TypeError(f"{name} must be a real numeric array, got dtype {array.dtype}")
@@ -572,6 +615,175 @@ def _twist_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None
     xi[:, 0] = _qd_theta1*(-_t1 - numpy.sin(theta1)) - _qd_theta2*_t1
     xi[:, 1] = _qd_theta1*(_t2 + numpy.cos(theta1)) + _qd_theta2*_t2
     xi[:, 5] = _qd_theta1 + _qd_theta2
+
+
+def jacobian_dot(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        out: optional C-contiguous float64 array of shape (..., 6, 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6, 2): rows [v; ω], v in m/s and ω in rad/s per unit joint rate, per second;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+    if out is None and q.ndim == 1 and qd.ndim == 1:
+        try:
+            return _jacobian_dot_one(q.tolist(), qd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    out = _output(out, batch + (6, 2))
+    flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _jacobian_dot_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
+    return out
+
+
+def _jacobian_dot_one(q: list[float], qd: list[float]) -> numpy.ndarray:
+    """jacobian_dot of one configuration, in Python floats: shape (6, 2)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+
+    # Intermediate terms (5)
+    _t0 = theta1 + theta2
+    _t1 = math.cos(_t0)
+    _t2 = _qd_theta2*_t1
+    _t3 = math.sin(_t0)
+    _t4 = _qd_theta2*_t3
+
+    # Output terms (4 variable of 6x2; the rest from _JACOBIAN_DOT_CONSTANTS)
+    Jd = _JACOBIAN_DOT_CONSTANTS.copy()
+    _Jd = Jd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _Jd[0] = -_qd_theta1*(_t1 + math.cos(theta1)) - _t2
+    _Jd[1] = -_qd_theta1*_t1 - _t2
+    _Jd[2] = _qd_theta1*(-_t3 - math.sin(theta1)) - _t4
+    _Jd[3] = -_qd_theta1*_t3 - _t4
+    return Jd
+
+
+def _jacobian_dot_block(Jd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
+    """Write jacobian_dot of n configurations into Jd (n, 6, 2)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+
+    # Intermediate terms (5)
+    _t0 = theta1 + theta2
+    _t1 = numpy.cos(_t0)
+    _t2 = _qd_theta2*_t1
+    _t3 = numpy.sin(_t0)
+    _t4 = _qd_theta2*_t3
+
+    # Output terms (4 variable of 6x2; the rest from _JACOBIAN_DOT_CONSTANTS)
+    Jd[...] = _JACOBIAN_DOT_CONSTANTS
+    Jd[:, 0, 0] = -_qd_theta1*(_t1 + numpy.cos(theta1)) - _t2
+    Jd[:, 0, 1] = -_qd_theta1*_t1 - _t2
+    Jd[:, 1, 0] = _qd_theta1*(-_t3 - numpy.sin(theta1)) - _t4
+    Jd[:, 1, 1] = -_qd_theta1*_t3 - _t4
+
+
+def tool_acceleration(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω).
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        qdd: shape (2,) or (..., 2), joint accelerations, rad/s² or m/s².
+        out: optional C-contiguous float64 array of shape (..., 6) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6): [ax, ay, az] in m/s², then [αx, αy, αz] in rad/s²;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (2,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        qdd = _input_array("qdd", qdd, 2)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return _tool_acceleration_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (6,))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _tool_acceleration_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def _tool_acceleration_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """tool_acceleration of one configuration, in Python floats: shape (6,)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (7)
+    _t0 = theta1 + theta2
+    _t1 = math.sin(_t0)
+    _t2 = -_t1 - math.sin(theta1)
+    _t3 = math.cos(_t0)
+    _t4 = _qd_theta2*_t3
+    _t5 = _t3 + math.cos(theta1)
+    _t6 = _qd_theta2*_t1
+
+    # Output terms (3 variable of 6; the rest from _TOOL_ACCELERATION_CONSTANTS)
+    xid = _TOOL_ACCELERATION_CONSTANTS.copy()
+    _xid = xid.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _xid[0] = _qd_theta1*(-_qd_theta1*_t5 - _t4) + _qd_theta2*(-_qd_theta1*_t3 - _t4) + _qdd_theta1*_t2 - _qdd_theta2*_t1
+    _xid[1] = _qd_theta1*(_qd_theta1*_t2 - _t6) + _qd_theta2*(-_qd_theta1*_t1 - _t6) + _qdd_theta1*_t5 + _qdd_theta2*_t3
+    _xid[5] = _qdd_theta1 + _qdd_theta2
+    return xid
+
+
+def _tool_acceleration_block(xid: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write tool_acceleration of n configurations into xid (n, 6)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+
+    # Intermediate terms (7)
+    _t0 = theta1 + theta2
+    _t1 = numpy.sin(_t0)
+    _t2 = -_t1 - numpy.sin(theta1)
+    _t3 = numpy.cos(_t0)
+    _t4 = _qd_theta2*_t3
+    _t5 = _t3 + numpy.cos(theta1)
+    _t6 = _qd_theta2*_t1
+
+    # Output terms (3 variable of 6; the rest from _TOOL_ACCELERATION_CONSTANTS)
+    xid[...] = _TOOL_ACCELERATION_CONSTANTS
+    xid[:, 0] = _qd_theta1*(-_qd_theta1*_t5 - _t4) + _qd_theta2*(-_qd_theta1*_t3 - _t4) + _qdd_theta1*_t2 - _qdd_theta2*_t1
+    xid[:, 1] = _qd_theta1*(_qd_theta1*_t2 - _t6) + _qd_theta2*(-_qd_theta1*_t1 - _t6) + _qdd_theta1*_t5 + _qdd_theta2*_t3
+    xid[:, 5] = _qdd_theta1 + _qdd_theta2
 
 
 def inverse_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1547,6 +1759,189 @@ def _twist_parametric_block(xi: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarr
     xi[:, 5] = _qd_theta1 + _qd_theta2
 
 
+def jacobian_dot_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Rate of the Jacobian J̇ = dJ/dt at (q, q̇), rows [v; ω], base frame, reference point o_n. Parameters from ``params``.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        params: shape (8,) or (..., 8), parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 6, 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6, 2): rows [v; ω], v in m/s and ω in rad/s per unit joint rate, per second;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (8,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        params = _input_array("params", params, 8)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and params.ndim == 1:
+        try:
+            return _jacobian_dot_parametric_one(q.tolist(), qd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (6, 2))
+    flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _jacobian_dot_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
+    return out
+
+
+def _jacobian_dot_parametric_one(q: list[float], qd: list[float], params: list[float]) -> numpy.ndarray:
+    """jacobian_dot_parametric of one configuration, in Python floats: shape (6, 2)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (5)
+    _t0 = theta1 + theta2
+    _t1 = a2*math.cos(_t0)
+    _t2 = _qd_theta2*_t1
+    _t3 = a2*math.sin(_t0)
+    _t4 = _qd_theta2*_t3
+
+    # Output terms (4 variable of 6x2; the rest from _JACOBIAN_DOT_PARAMETRIC_CONSTANTS)
+    Jd = _JACOBIAN_DOT_PARAMETRIC_CONSTANTS.copy()
+    _Jd = Jd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _Jd[0] = -_qd_theta1*(_t1 + a1*math.cos(theta1)) - _t2
+    _Jd[1] = -_qd_theta1*_t1 - _t2
+    _Jd[2] = _qd_theta1*(-_t3 - a1*math.sin(theta1)) - _t4
+    _Jd[3] = -_qd_theta1*_t3 - _t4
+    return Jd
+
+
+def _jacobian_dot_parametric_block(Jd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write jacobian_dot_parametric of n configurations into Jd (n, 6, 2)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (5)
+    _t0 = theta1 + theta2
+    _t1 = a2*numpy.cos(_t0)
+    _t2 = _qd_theta2*_t1
+    _t3 = a2*numpy.sin(_t0)
+    _t4 = _qd_theta2*_t3
+
+    # Output terms (4 variable of 6x2; the rest from _JACOBIAN_DOT_PARAMETRIC_CONSTANTS)
+    Jd[...] = _JACOBIAN_DOT_PARAMETRIC_CONSTANTS
+    Jd[:, 0, 0] = -_qd_theta1*(_t1 + a1*numpy.cos(theta1)) - _t2
+    Jd[:, 0, 1] = -_qd_theta1*_t1 - _t2
+    Jd[:, 1, 0] = _qd_theta1*(-_t3 - a1*numpy.sin(theta1)) - _t4
+    Jd[:, 1, 1] = -_qd_theta1*_t3 - _t4
+
+
+def tool_acceleration_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Acceleration of the last frame, J(q) q̈ + J̇(q, q̇) q̇: [a; α] in the base frame at o_n (a the second derivative of o_n, α of the orientation's ω). Parameters from ``params``.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        qdd: shape (2,) or (..., 2), joint accelerations, rad/s² or m/s².
+        params: shape (8,) or (..., 8), parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 6) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 6): [ax, ay, az] in m/s², then [αx, αy, αz] in rad/s²;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (2,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (8,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        qdd = _input_array("qdd", qdd, 2)
+        params = _input_array("params", params, 8)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and params.ndim == 1:
+        try:
+            return _tool_acceleration_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (6,))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _tool_acceleration_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
+    return out
+
+
+def _tool_acceleration_parametric_one(q: list[float], qd: list[float], qdd: list[float], params: list[float]) -> numpy.ndarray:
+    """tool_acceleration_parametric of one configuration, in Python floats: shape (6,)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (7)
+    _t0 = theta1 + theta2
+    _t1 = a2*math.sin(_t0)
+    _t2 = -_t1 - a1*math.sin(theta1)
+    _t3 = a2*math.cos(_t0)
+    _t4 = _qd_theta2*_t3
+    _t5 = _t3 + a1*math.cos(theta1)
+    _t6 = _qd_theta2*_t1
+
+    # Output terms (3 variable of 6; the rest from _TOOL_ACCELERATION_PARAMETRIC_CONSTANTS)
+    xid = _TOOL_ACCELERATION_PARAMETRIC_CONSTANTS.copy()
+    _xid = xid.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _xid[0] = _qd_theta1*(-_qd_theta1*_t5 - _t4) + _qd_theta2*(-_qd_theta1*_t3 - _t4) + _qdd_theta1*_t2 - _qdd_theta2*_t1
+    _xid[1] = _qd_theta1*(_qd_theta1*_t2 - _t6) + _qd_theta2*(-_qd_theta1*_t1 - _t6) + _qdd_theta1*_t5 + _qdd_theta2*_t3
+    _xid[5] = _qdd_theta1 + _qdd_theta2
+    return xid
+
+
+def _tool_acceleration_parametric_block(xid: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write tool_acceleration_parametric of n configurations into xid (n, 6)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (7)
+    _t0 = theta1 + theta2
+    _t1 = a2*numpy.sin(_t0)
+    _t2 = -_t1 - a1*numpy.sin(theta1)
+    _t3 = a2*numpy.cos(_t0)
+    _t4 = _qd_theta2*_t3
+    _t5 = _t3 + a1*numpy.cos(theta1)
+    _t6 = _qd_theta2*_t1
+
+    # Output terms (3 variable of 6; the rest from _TOOL_ACCELERATION_PARAMETRIC_CONSTANTS)
+    xid[...] = _TOOL_ACCELERATION_PARAMETRIC_CONSTANTS
+    xid[:, 0] = _qd_theta1*(-_qd_theta1*_t5 - _t4) + _qd_theta2*(-_qd_theta1*_t3 - _t4) + _qdd_theta1*_t2 - _qdd_theta2*_t1
+    xid[:, 1] = _qd_theta1*(_qd_theta1*_t2 - _t6) + _qd_theta2*(-_qd_theta1*_t1 - _t6) + _qdd_theta1*_t5 + _qdd_theta2*_t3
+    xid[:, 5] = _qdd_theta1 + _qdd_theta2
+
+
 def inverse_dynamics_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Inverse dynamics τ = M(q) s∘q̈ + C(q, q̇) s∘q̇ + g(q) + friction(q̇): rigid bodies, motor armature and friction. Parameters from ``params``.
 
@@ -2419,3 +2814,79 @@ def _potential_energy_parametric_block(E_pot: numpy.ndarray, q: numpy.ndarray, p
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS
     E_pot[:, ] = -_t1*m1 - _t2*m1*(-a1 + lc1) - m2*(_t4 + _t5)*(-a2 + lc2) - m2*(_t1 + _t4*a2 + _t5*a2)
+
+
+
+def position_error(pose: ArrayLike, target: ArrayLike) -> numpy.ndarray:
+    """Position residual p − p_target, shape (..., 3), in the length unit.
+
+    Args:
+        pose, target: homogeneous transforms (..., 4, 4) (e.g. ``forward(q)``) or positions
+            (..., 3), broadcast together.
+    """
+    return _position(pose) - _position(target)
+
+
+def orientation_error(rotation: ArrayLike, target: ArrayLike) -> numpy.ndarray:
+    """Rotation vector e (..., 3), rad, base frame, with R = exp([e]x) R_target, |e| <= pi.
+
+    The SO(3) logarithm of R R_targetᵀ: its direction is the axis, its norm the angle of
+    the rotation that takes the target orientation to R. Exact near 0 (a series) and near
+    pi (from the symmetric part); at exactly pi either of the two opposite vectors.
+
+    Args:
+        rotation, target: rotation matrices (..., 3, 3) or homogeneous transforms
+            (..., 4, 4), broadcast together.
+
+    Example: ``orientation_error(forward(q), forward(q0))`` is 0 where q and q0 give the
+    same orientation.
+    """
+    relative = _rotation(rotation) @ numpy.swapaxes(_rotation(target), -1, -2)
+    sine_axis = 0.5 * numpy.stack([relative[..., 2, 1] - relative[..., 1, 2],
+                                   relative[..., 0, 2] - relative[..., 2, 0],
+                                   relative[..., 1, 0] - relative[..., 0, 1]], axis=-1)
+    cosine = numpy.clip(0.5 * (numpy.trace(relative, axis1=-2, axis2=-1) - 1.0), -1.0, 1.0)
+    sine = numpy.linalg.norm(sine_axis, axis=-1)
+    angle = numpy.arctan2(sine, cosine)
+    gap = 1.0 - cosine
+    series = 1.0 + gap / 3.0 + 2.0 * gap * gap / 15.0  # angle / sin(angle), near 0
+    ratio = numpy.where(sine < 1e-5, series, angle / numpy.where(sine < 1e-5, 1.0, sine))
+    small_angles = ratio[..., None] * sine_axis
+    # Beyond pi/2: the axis from the symmetric part, (R + Rᵀ)/2 − cos I = (1 − cos) a aᵀ.
+    outer = 0.5 * (relative + numpy.swapaxes(relative, -1, -2)) - cosine[..., None, None] * numpy.eye(3)
+    column = numpy.argmax(numpy.diagonal(outer, axis1=-2, axis2=-1), axis=-1)
+    picked = numpy.take_along_axis(outer, column[..., None, None], axis=-1)[..., 0]
+    axis = picked / numpy.linalg.norm(picked, axis=-1, keepdims=True)
+    axis = numpy.where(numpy.sum(axis * sine_axis, axis=-1, keepdims=True) < 0, -axis, axis)
+    return numpy.where((cosine < 0)[..., None], angle[..., None] * axis, small_angles)
+
+
+def yaw_error(rotation: ArrayLike, target: ArrayLike) -> numpy.ndarray:
+    """Angle (...) in rad, in (−pi, pi], of the rotation about the base z axis from the target
+    orientation to R: the orientation residual of a SCARA or a planar arm, whose rotations
+    are all about z (for others it is the z part of the relative rotation's angle).
+
+    Args:
+        rotation, target: rotation matrices (..., 3, 3) or transforms (..., 4, 4).
+    """
+    relative = _rotation(rotation) @ numpy.swapaxes(_rotation(target), -1, -2)
+    return numpy.arctan2(relative[..., 1, 0] - relative[..., 0, 1],
+                         relative[..., 0, 0] + relative[..., 1, 1])
+
+
+def _position(value: ArrayLike) -> numpy.ndarray:
+    array = numpy.asarray(value, dtype=float)
+    if array.shape[-2:] == (4, 4):
+        return array[..., :3, 3]
+    if array.shape == (3, 1):
+        return array[:, 0]
+    if array.ndim == 0 or array.shape[-1] != 3:
+        raise ValueError(f"expected a transform (..., 4, 4) or a position (..., 3), got {array.shape}")
+    return array
+
+
+def _rotation(value: ArrayLike) -> numpy.ndarray:
+    array = numpy.asarray(value, dtype=float)
+    if array.ndim < 2 or array.shape[-2:] not in ((3, 3), (4, 4)):
+        raise ValueError(f"expected a rotation (..., 3, 3) or a transform (..., 4, 4), got {array.shape}")
+    return array[..., :3, :3]
