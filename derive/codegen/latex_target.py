@@ -7,7 +7,7 @@ Every string the templates need is made here; the templates only lay out the doc
 Notation. Each matrix is printed in two forms, and each template picks one:
 - ``plain``: ``\\cos\\theta_{1}``, ``\\sin(\\phi + \\theta)``;
 - ``shorthand``: the textbook abbreviations ``c_{1} = \\cos\\theta_{1}``,
-  ``s_{23} = \\sin(\\theta_{2} + \\theta_{3})`` (``c_{\\phi\\theta-\\psi}`` when the joint symbols
+  ``s_{23} = \\sin(\\theta_{2} + \\theta_{3})`` (``c_{\\phi+\\theta-\\psi}`` when the joint symbols
   carry no common numbered stem), listed in a legend; angles that are not a sum or
   difference of joint variables (e.g. with an offset) stay in the plain form.
 ``derivation.tex`` uses ``forms.shorthand`` with its legend and ``equations.tex`` uses
@@ -100,11 +100,84 @@ LATEX_SYNTAX = {
     "comment_start_string": "<#",
     "comment_end_string": "#>",
 }
-# Widths in em (10 pt): the article's 345 pt text width, less room for an equation number
-# (numbered displays) or a margin for the estimate (unnumbered lines).
-TEXT_WIDTH = 34.5
-DISPLAY_WIDTH = TEXT_WIDTH - 4.5
-LINE_WIDTH = TEXT_WIDTH - 3.5
+# Text widths (pt) of the layouts papers use: the article class's text and two-column
+# column (10 pt, a4paper), and IEEEtran's column.
+WIDTH_PRESETS = {"onecolumn": 345.0, "twocolumn": 221.0, "ieee": 252.0}
+DEFAULT_WIDTH = "onecolumn"
+MIN_WIDTH, MAX_WIDTH = 180.0, 540.0  # pt: a 4x4 matrix of short entries; an A4 page
+TWO_COLUMN_MAX_WIDTH = 265.0  # pt: derivation.tex of a narrower width is set in two columns
+TWO_COLUMN_SEPARATION = 12.0  # pt, IEEEtran's \columnsep
+
+
+@dataclasses.dataclass(frozen=True)
+class PageWidth:
+    """The column width the write-up is laid out for, and its widths in em (10 pt).
+
+    ``display`` leaves room for an equation number, ``line`` a margin for the estimate of
+    :func:`latex_width` (unnumbered lines).
+    """
+
+    points: float
+    name: str  # a preset name or the width as given in pt ("300")
+
+    @property
+    def text(self) -> float:
+        return self.points / 10
+
+    @property
+    def display(self) -> float:
+        return self.text - 4.5
+
+    @property
+    def line(self) -> float:
+        return self.text - 3.5
+
+    @property
+    def documentclass_options(self) -> str:
+        """``\documentclass`` options of derivation.tex set at this width."""
+        return "a4paper,twocolumn" if self.points <= TWO_COLUMN_MAX_WIDTH else "a4paper"
+
+    @property
+    def geometry(self) -> str | None:
+        """``geometry`` options that give derivation.tex this column width; None for the
+        article's own (345 pt one column, 221 pt two columns)."""
+        if self.points in (WIDTH_PRESETS["onecolumn"], WIDTH_PRESETS["twocolumn"]):
+            return None
+        if self.points <= TWO_COLUMN_MAX_WIDTH:
+            total = 2 * self.points + TWO_COLUMN_SEPARATION
+            return f"textwidth={total:g}pt,columnsep={TWO_COLUMN_SEPARATION:g}pt"
+        return f"textwidth={self.points:g}pt"
+
+
+def page_width(text: str | float | None = None) -> PageWidth:
+    """The width ``--latex-width`` names: a preset (``onecolumn``, ``twocolumn``, ``ieee``) or
+    a length in pt (``300`` or ``300pt``), from ``MIN_WIDTH`` to ``MAX_WIDTH``.
+
+    Raises:
+        ValueError: anything else (one line saying what was expected).
+
+    Example:
+        >>> page_width("twocolumn").points, page_width("300pt").name
+        (221.0, '300')
+    """
+    if text is None:
+        text = DEFAULT_WIDTH
+    if isinstance(text, str) and text in WIDTH_PRESETS:
+        return PageWidth(WIDTH_PRESETS[text], text)
+    expected = (f"expected {', '.join(WIDTH_PRESETS)} or a width in pt from "
+                f"{MIN_WIDTH:g} to {MAX_WIDTH:g}")
+    number = text.removesuffix("pt") if isinstance(text, str) else text
+    try:
+        points = float(number)
+    except ValueError:
+        raise ValueError(f"LaTeX width {text!r}: {expected}") from None
+    if not MIN_WIDTH <= points <= MAX_WIDTH:  # also refuses nan
+        raise ValueError(f"LaTeX width {text!r}: {expected}")
+    preset = next((name for name, value in WIDTH_PRESETS.items() if value == points), None)
+    return PageWidth(points, preset or f"{points:g}")
+
+# A table column: header, unit row cell, alignment (l, c, r) and one cell per row.
+TableColumn = tuple[str, str, str, list[str]]
 
 # -- text ------------------------------------------------------------------------------
 
@@ -281,16 +354,7 @@ class LatexKinematicsPrinter(LatexPrinter):
         if latex_width(text) <= width:
             return [text]
         if expr.is_Add:
-            result: list[str] = []
-            for position, term in enumerate(self._as_ordered_terms(expr)):
-                sign = ""
-                if position:
-                    sign = " + "
-                    if term.could_extract_minus_sign():
-                        sign, term = " - ", -term
-                part = self.pieces(term, width)
-                result += [sign + part[0], *part[1:]]
-            return result
+            return self._term_pieces(expr, width)
         sums = [factor for factor in expr.args if factor.is_Add] if expr.is_Mul else []
         if not sums:
             return [text]
@@ -302,14 +366,28 @@ class LatexKinematicsPrinter(LatexPrinter):
         if head is None:
             head = self.parenthesize(others, PRECEDENCE["Mul"], strict=True) + " "
         result = []
-        for factor in sums:
-            part = self.pieces(factor, width - 1.0)
+        for factor in sums:  # a sum too wide beside the other factors is cut between terms
+            part = self._term_pieces(factor, width - 1.0)
             part[0] = r"\bigl(" + part[0]
             part[-1] += r"\bigr)"
             result += part
         result[0] = head + result[0]
         if tail != 1:
             result[-1] += " " + self._print(tail)
+        return result
+
+
+    def _term_pieces(self, expr: sp.Add, width: float) -> list[str]:
+        """Pieces of a sum: one or more per term, each after its sign."""
+        result: list[str] = []
+        for position, term in enumerate(self._as_ordered_terms(expr)):
+            sign = ""
+            if position:
+                sign = " + "
+                if term.could_extract_minus_sign():
+                    sign, term = " - ", -term
+            part = self.pieces(term, width)
+            result += [sign + part[0], *part[1:]]
         return result
 
 
@@ -333,7 +411,7 @@ def exact_decimal(number: sp.Rational) -> str | None:
 
 _TOKEN = re.compile(r"\\[A-Za-z]+|\\.|[{}_^]|\s+|.")
 _COMMAND_WIDTH = {
-    "cos": 1.45, "sin": 1.3, "pi": 0.6, "cdot": 0.78, "times": 1.22, "quad": 1.0,
+    "cos": 1.67, "sin": 1.56, "pi": 0.6, "cdot": 0.78, "times": 1.22, "quad": 1.0,
     "qquad": 2.0, "cdots": 1.4, "ldots": 1.4, "left": 0.0, "right": 0.0, "bigl": 0.1,
     "bigr": 0.1, ",": 0.17, ";": 0.28, "!": -0.17, "mathrm": 0.0, "prime": 0.3,
 }
@@ -422,9 +500,11 @@ class OperationBudget:
 class Layout:
     """Typesets named matrices as displays that fit the page; one printer, one form."""
 
-    def __init__(self, printer: LatexKinematicsPrinter, budget: OperationBudget) -> None:
+    def __init__(self, printer: LatexKinematicsPrinter, budget: OperationBudget,
+                 width: PageWidth | None = None) -> None:
         self.printer = printer
         self.budget = budget
+        self.width = width or page_width()
 
     def entries(self, matrix: sp.Matrix) -> list[list[str]]:
         return [[self.printer.doprint(matrix[r, c]) for c in range(matrix.cols)]
@@ -455,7 +535,7 @@ class Layout:
             return [_display("equation", f"{name} = {definition}\\quad "
                              f"{_too_long(self.budget.largest(matrix))}\n\\label{{{label}}}")]
         rows = self.entries(matrix)
-        if latex_width(name) + 1.34 + _bmatrix_width(rows) <= DISPLAY_WIDTH:
+        if latex_width(name) + 1.34 + _bmatrix_width(rows) <= self.width.display:
             return [_display("equation", f"{name} = {_bmatrix(rows)}\n\\label{{{label}}}")]
         if not columns:
             return self._entry_displays(_entries(name, matrix, range(matrix.cols)), label)
@@ -491,13 +571,13 @@ class Layout:
         for name, vector, entries in named:
             rows = self.entries(vector)
             width = latex_width(name) + 1.34 + _bmatrix_width(rows)
-            if width <= LINE_WIDTH:
+            if width <= self.width.line:
                 texts.append((f"{name} = {_bmatrix(rows)}", width))
                 continue
-            displays += _gather(texts)
+            displays += _gather(texts, self.width.line)
             texts = []
             displays += self._entry_displays(entries or _entries(name, vector, [0]))
-        return displays + _gather(texts)
+        return displays + _gather(texts, self.width.line)
 
     def quantity(self, name: str, matrix: sp.Matrix, label: str, *, symmetric: bool = False,
                  budget: OperationBudget) -> dict[str, Any]:
@@ -510,7 +590,7 @@ class Layout:
         """
         if budget.fits(matrix):
             rows = self.entries(matrix)
-            if latex_width(name) + 1.34 + _bmatrix_width(rows) <= DISPLAY_WIDTH:
+            if latex_width(name) + 1.34 + _bmatrix_width(rows) <= self.width.display:
                 return {"listed": False, "displays": [
                     _display("equation", f"{name} = {_bmatrix(rows)}\n\\label{{{label}}}")]}
         cells = [(r, c) for r in range(matrix.rows) for c in range(matrix.cols)
@@ -524,7 +604,7 @@ class Layout:
             (r"\text{zero:}", lambda entry: entry == 0),
             (rf"\text{{not written out (over {budget.limit} operations):}}",
              lambda entry: not budget.entry_fits(entry)))]
-        lines = [line for text, listed in notes if listed for line in _name_lines(text, listed)]
+        lines = [line for text, listed in notes if listed for line in _name_lines(text, listed, self.width.line)]
         displays = self._entry_displays(written, label) if written else []
         if lines and not written:
             first = "\\begin{gathered}\n" + " \\\\\n".join(lines) + "\n\\end{gathered}"
@@ -545,8 +625,8 @@ class Layout:
         return [_display("align*" if label is None else "align", body)]
 
     def _broken(self, left: str, expr: sp.Expr) -> list[str]:
-        """Rows ``left &= …`` then ``&\\quad {}+ …``, each within ``LINE_WIDTH``."""
-        first = LINE_WIDTH - latex_width(left) - 1.34
+        """Rows ``left &= …`` then ``&\\quad {}+ …``, each within the line width."""
+        first = self.width.line - latex_width(left) - 1.34
         later = first - 1.0
         lines: list[list[str]] = [[]]
         used = 0.0
@@ -578,29 +658,30 @@ def _entries(name: str, matrix: sp.Matrix, columns: Iterable[int]) -> list[tuple
     return result
 
 
-def _name_lines(text: str, names: Sequence[str]) -> list[str]:
-    """``text`` then ``names`` separated by commas, broken into lines within ``LINE_WIDTH``."""
+def _name_lines(text: str, names: Sequence[str], width: float) -> list[str]:
+    """``text`` then ``names`` separated by commas, broken into lines within ``width`` (em)."""
     lines = [text]
     for position, entry_name in enumerate(names):
         piece = entry_name + ("," if position < len(names) - 1 else "")
-        if latex_width(lines[-1] + r"\ " + piece) > LINE_WIDTH:
+        if latex_width(lines[-1] + r"\ " + piece) > width:
             lines.append(piece)
         else:
             lines[-1] += r"\ " + piece
     return lines
 
 
-def _gather(texts: Sequence[tuple[str, float]]) -> list[dict[str, str]]:
-    """One ``gather*`` of (text, width) items, separated by ``\\quad``, as many per row as fit."""
+def _gather(texts: Sequence[tuple[str, float]], width: float) -> list[dict[str, str]]:
+    """One ``gather*`` of (text, width) items, separated by ``\\quad``, as many per row as
+    fit in ``width`` (em)."""
     if not texts:
         return []
     lines: list[list[str]] = [[]]
     used = 0.0
-    for text, width in texts:
-        if lines[-1] and used + 2.0 + width > LINE_WIDTH:
+    for text, item_width in texts:
+        if lines[-1] and used + 2.0 + item_width > width:
             lines.append([])
             used = 0.0
-        used += width + (2.0 if lines[-1] else 0.0)
+        used += item_width + (2.0 if lines[-1] else 0.0)
         lines[-1].append(text)
     body = " \\displaybreak[0] \\\\\n".join(",\\quad ".join(line) for line in lines)
     return [_display("gather*", body)]
@@ -615,7 +696,7 @@ def shorthand_subscripts(robot: Robot, symbols: Sequence[sp.Symbol],
 
     ``θ_2 + θ_3`` → ``23`` when every revolute joint's symbol is one stem with a number
     (``\\theta_{1}`` … ``\\theta_{6}``), else the symbols themselves: ``φ + θ − ψ`` →
-    ``\\phi\\theta-\\psi``. Positive terms come first, each group in table order.
+    ``\\phi+\\theta-\\psi``. Positive terms come first, each group in table order.
     """
     revolute = [(joint, symbol) for joint, symbol in zip(robot.moving_joints, symbols, strict=True)
                 if joint.type is JointType.REVOLUTE]
@@ -624,8 +705,8 @@ def shorthand_subscripts(robot: Robot, symbols: Sequence[sp.Symbol],
         digits = [m.group(2) for m in numbered if m]
         separator = "," if any(len(d) > 1 for d in digits) else ""
         index = dict(zip((s for _, s in revolute), digits, strict=True))
-    else:
-        separator = ""
+    else:  # c_{\phi+\theta}: juxtaposed symbols would read as a product
+        separator = "+"
         index = {symbol: joint.latex for joint, symbol in revolute}
     order = list(index)
     result = {}
@@ -822,7 +903,8 @@ def dotted(latex: str, command: str) -> str:
     return rf"{command}{{{letter}}}{primes}{subscript or ''}"
 
 
-def _body_tables(robot: Robot, printer: LatexKinematicsPrinter) -> list[dict[str, Any]]:
+def _body_tables(robot: Robot, printer: LatexKinematicsPrinter,
+                 width: PageWidth) -> list[dict[str, Any]]:
     """Tables of the bodies' masses and centres of mass, inertias and (when any is non-zero)
     products of inertia: as many of these column groups side by side as fit the page."""
     unit = latex_text(robot.length_unit)
@@ -838,7 +920,7 @@ def _body_tables(robot: Robot, printer: LatexKinematicsPrinter) -> list[dict[str
         return "$(" + ", ".join(printer.doprint(_table_value(c)) for c in body.com) + ")$"
 
     inertia_unit = rf"\multicolumn{{3}}{{c}}{{(kg\,{unit}$^2$)}}"
-    groups = [  # (headers, unit row cells, cells per body)
+    groups: list[BodyGroup] = [
         (["$m$", "$c$"], ["(kg)", f"({unit})"],
          [[cell(body.mass), com(body)] for _, _, body in bodies]),
         ([r"$I_{xx}$", r"$I_{yy}$", r"$I_{zz}$"], [inertia_unit],
@@ -847,23 +929,38 @@ def _body_tables(robot: Robot, printer: LatexKinematicsPrinter) -> list[dict[str
     if any(value != 0 for _, _, body in bodies for value in body.inertia[3:]):
         groups.append(([r"$I_{xy}$", r"$I_{xz}$", r"$I_{yz}$"], [inertia_unit],
                        [[cell(value) for value in body.inertia[3:]] for _, _, body in bodies]))
-    first = [[index, name] for index, name, _ in bodies]
-    tables: list[list[tuple[list[str], list[str], list[list[str]]]]] = [[]]
-    for group in groups:
-        if tables[-1] and _table_width(first, [*tables[-1], group]) > TEXT_WIDTH:
-            tables.append([])
-        tables[-1].append(group)
+    named = [[index, name] for index, name, _ in bodies]
+    first, tables = named, _table_groups(named, groups, width)
+    if any(_table_width(first, table) > width.text for table in tables):
+        first = [[index] for index, _, _ in bodies]  # the index alone; the DH table names them
+        tables = _table_groups(first, groups, width)
+    lead = ["$i$", "body"][:len(first[0])]
     return [{
-        "columns": "rl" + "c" * sum(len(headers) for headers, _, _ in table),
-        "header": " & ".join([r"$i$", "body", *(h for headers, _, _ in table for h in headers)]),
-        "units": " & ".join(["", "", *(u for _, units, _ in table for u in units)]),
+        "begin": rf"\begin{{tabular}}{{{'rl'[:len(lead)]}"
+                 + "c" * sum(len(headers) for headers, _, _ in table) + "}",
+        "end": r"\end{tabular}",
+        "header": " & ".join([*lead, *(h for headers, _, _ in table for h in headers)]),
+        "units": " & ".join(["" for _ in lead] + [u for _, units, _ in table for u in units]),
         "rows": [" & ".join([*first[row], *(c for _, _, cells in table for c in cells[row])])
                  for row in range(len(bodies))],
     } for table in tables]
 
 
-def _table_width(first: Sequence[Sequence[str]],
-                 groups: Sequence[tuple[list[str], list[str], list[list[str]]]]) -> float:
+BodyGroup = tuple[list[str], list[str], list[list[str]]]  # headers, unit cells, cells per body
+
+
+def _table_groups(first: Sequence[Sequence[str]], groups: Sequence[BodyGroup],
+                  width: PageWidth) -> list[list[BodyGroup]]:
+    """``groups`` packed into tables after the ``first`` columns, as many as fit ``width``."""
+    tables: list[list[BodyGroup]] = [[]]
+    for group in groups:
+        if tables[-1] and _table_width(first, [*tables[-1], group]) > width.text:
+            tables.append([])
+        tables[-1].append(group)
+    return tables
+
+
+def _table_width(first: Sequence[Sequence[str]], groups: Sequence[BodyGroup]) -> float:
     """Estimated width in em of a table of the ``first`` columns and these column groups."""
     rows = [[*first[row], *(c for _, _, cells in groups for c in cells[row])]
             for row in range(len(first))]
@@ -877,25 +974,28 @@ def _cell_width(cell: str) -> float:
     return latex_width(cell.strip("$")) if cell.startswith("$") else 0.5 * len(cell)
 
 
-def _drive_table(robot: Robot, printer: LatexKinematicsPrinter) -> dict[str, Any] | None:
-    """Jm, G, B, Tc of the joints whose drive adds armature or friction; None if none does."""
+def _drive_table(robot: Robot, printer: LatexKinematicsPrinter,
+                 width: PageWidth) -> list[dict[str, Any]]:
+    """Jm, G, B, Tc of the joints whose drive adds armature or friction (no table if none
+    does): one table, or two when one is wider than ``width``."""
     joints = [joint for joint in robot.moving_joints if not joint.drive.is_trivial]
     if not joints:
-        return None
+        return []
 
-    def cell(value: sp.Expr) -> str:
-        return f"${printer.doprint(_table_value(value))}$"
+    def column(header: str, unit: str, values: Iterable[sp.Expr]) -> TableColumn:
+        return (header, unit, "c", [f"${printer.doprint(_table_value(v))}$" for v in values])
 
-    return {
-        "columns": "rl" + "c" * 5,
-        "header": r"$i$ & joint & $J_{m}$ & $G$ & $B$ & $T_{c}^{+}$ & $T_{c}^{-}$",
-        "units": r" & & (kg\,m$^2$) & & (N\,m\,s/rad) & (N\,m) & (N\,m)",
-        "rows": [" & ".join([str(joint.index), rf"\texttt{{{latex_text(joint.name)}}}",
-                             cell(joint.drive.motor_inertia), cell(joint.drive.gear_ratio),
-                             cell(joint.drive.viscous_friction),
-                             *(cell(value) for value in joint.drive.coulomb_friction)])
-                 for joint in joints],
-    }
+    drives = [joint.drive for joint in joints]
+    index = ("$i$", "", "r", [str(joint.index) for joint in joints])
+    groups = [
+        [("joint", "", "l", [rf"\texttt{{{latex_text(joint.name)}}}" for joint in joints]),
+         column("$J_{m}$", r"(kg\,m$^2$)", (drive.motor_inertia for drive in drives)),
+         column("$G$", "", (drive.gear_ratio for drive in drives))],
+        [column("$B$", r"(N\,m\,s/rad)", (drive.viscous_friction for drive in drives)),
+         column("$T_{c}^{+}$", r"(N\,m)", (drive.coulomb_friction[0] for drive in drives)),
+         column("$T_{c}^{-}$", r"(N\,m)", (drive.coulomb_friction[1] for drive in drives))],
+    ]
+    return [_tabular(columns, width) for columns in _table_parts(index, groups, width)]
 
 
 def _table_value(value: sp.Expr) -> sp.Expr:
@@ -906,7 +1006,8 @@ def _table_value(value: sp.Expr) -> sp.Expr:
 
 
 def _dynamics_context(dyn: Dynamics, matrices: Mapping[str, sp.Matrix],
-                      printer: LatexKinematicsPrinter, budget: OperationBudget) -> dict[str, Any]:
+                      printer: LatexKinematicsPrinter, budget: OperationBudget,
+                      width: PageWidth) -> dict[str, Any]:
     """The equations-of-motion part of the view model that does not depend on the notation."""
     robot = dyn.kin.robot
     drives = [joint.drive for joint in robot.moving_joints]
@@ -914,8 +1015,8 @@ def _dynamics_context(dyn: Dynamics, matrices: Mapping[str, sp.Matrix],
               if scale != 1]
     return {
         "rates": ", ".join(dotted(joint.latex, r"\dot") for joint in robot.moving_joints),
-        "bodies": _body_tables(robot, printer),
-        "drives": _drive_table(robot, printer),
+        "bodies": _body_tables(robot, printer, width),
+        "drives": _drive_table(robot, printer, width),
         "gravity": "(" + ", ".join(printer.doprint(_table_value(g)) for g in robot.gravity) + ")",
         "si_scale": ("(" + ", ".join(printer.doprint(s) for s in dyn.si_scale) + ")"
                      if scaled else None),
@@ -943,15 +1044,18 @@ def _dynamics_form(matrices: Mapping[str, sp.Matrix], layout: Layout, prefix: st
 
 
 def latex_context(
-    kin: Kinematics, routines: tuple[PreparedRoutine, ...], dyn: Dynamics | None = None
+    kin: Kinematics, routines: tuple[PreparedRoutine, ...], dyn: Dynamics | None = None,
+    width: PageWidth | None = None,
 ) -> dict[str, Any]:
-    """Everything ``templates/latex/*.tex.jinja`` render, as strings (``routines`` unused).
+    """Everything ``templates/latex/*.tex.jinja`` render, as strings (``routines`` unused),
+    every display laid out for ``width`` (default: ``onecolumn``, 345 pt).
 
     Raises:
         ValueError: a joint's ``latex`` is neither one symbol nor the default for its name
             (possible only for a ``Robot`` built without the loader).
     """
     del routines
+    width = width or page_width()
     for joint in kin.robot.joints:
         if not (LATEX_SYMBOL.match(joint.latex) or joint.latex == default_latex(joint.name)):
             raise ValueError(
@@ -1001,12 +1105,16 @@ def latex_context(
     names = [latex_text(joint.name) for joint in robot.moving_joints]
     if not robot.convention.is_dh:  # URDF names are long
         names = [breakable(name) for name in names]
-    legend = [
-        rf"c_{{{sub}}} &= \cos{_argument_text(plain, angle)}, &\qquad "
-        rf"s_{{{sub}}} &= \sin{_argument_text(plain, angle)}"
-        for angle, sub in subscripts.items()
-    ]
+    legend = _legend(subscripts, plain, width)
+    table = (_dh_table if robot.convention.is_dh else _joint_table)(robot, plain, kin.q, width)
+    dynamics_context = (_dynamics_context(dyn, dynamics, plain, dynamics_budget, width)
+                        if dyn else None)
+    tables = [*table, *(dynamics_context["drives"] if dynamics_context else ())]
     return {
+        "width": {"points": f"{width.points:g}", "name": width.name,
+                  "options": width.documentclass_options, "geometry": width.geometry},
+        "narrow": width.points < WIDTH_PRESETS["onecolumn"],
+        "uses_tabularx": any("tabularx" in part["begin"] for part in tables),
         "title": latex_text(robot.title),
         "robot_name": latex_text(robot.name),
         "source": latex_text(robot.source.path).replace("/", r"/\allowbreak{}"),
@@ -1020,21 +1128,22 @@ def latex_context(
         "angle_unit": "degrees" if robot.angle_unit is AngleUnit.DEG else "radians",
         "has_tool": robot.tool is not None,
         "has_base": robot.base is not None,
-        "table": (_dh_table if robot.convention.is_dh else _joint_table)(robot, plain, kin.q),
+        "table": table,
         "notes": [latex_text(note) for note in robot.notes],
         "numbered_symbols": renamed,
         "parameters": [
             f"{default_latex(p.name)} = {plain.doprint(p.value)}" for p in robot.parameters],
         "joint_symbols": ", ".join(joint.latex for joint in robot.moving_joints),
         "joint_names": ", ".join(rf"\texttt{{{name}}}" for name in names),
-        "generic_link": _generic_link(robot.convention) if robot.convention.is_dh else None,
+        "generic_link": _generic_link(robot.convention, width) if robot.convention.is_dh else None,
         "has_floats": any(entry.atoms(sp.Float) for m in matrices for entry in m),
         "float_digits": FLOAT_DIGITS,
         "legend": legend,
-        "dynamics": _dynamics_context(dyn, dynamics, plain, dynamics_budget) if dyn else None,
+        "legend_label": f"{prefix}legend",
+        "dynamics": dynamics_context,
         "forms": {
-            name: {**_form(kin, Layout(printer, budget), last),
-                   "dynamics": _dynamics_form(dynamics, Layout(printer, budget), prefix,
+            name: {**_form(kin, Layout(printer, budget, width), last),
+                   "dynamics": _dynamics_form(dynamics, Layout(printer, budget, width), prefix,
                                               dynamics_budget) if dyn else None}
             for name, printer in (("plain", plain), ("shorthand", short))
         },
@@ -1054,6 +1163,21 @@ def numbered_symbols(robot: Robot) -> Robot:
     return dataclasses.replace(robot, joints=tuple(
         dataclasses.replace(joint, latex=next(symbols)) if joint.is_moving else joint
         for joint in robot.joints))
+
+
+def _legend(subscripts: Mapping[sp.Expr, str], plain: LatexKinematicsPrinter,
+            width: PageWidth) -> dict[str, Any] | None:
+    """The shorthand's legend as ``alignat`` rows: ``c_{…} = \\cos …, s_{…} = \\sin …`` side by
+    side when the widest pair fits ``width``, else one per row; None without shorthand."""
+    pairs = [(rf"c_{{{sub}}} &= \cos{_argument_text(plain, angle)}",
+              rf"s_{{{sub}}} &= \sin{_argument_text(plain, angle)}")
+             for angle, sub in subscripts.items()]
+    if not pairs:
+        return None
+    widest = max(latex_width(cosine) + latex_width(sine) for cosine, sine in pairs) + 2.45
+    if widest <= width.line:
+        return {"columns": 2, "rows": [f"{cosine}, &\\qquad {sine}" for cosine, sine in pairs]}
+    return {"columns": 1, "rows": [row for cosine, sine in pairs for row in (f"{cosine},", sine)]}
 
 
 def _argument_text(printer: LatexKinematicsPrinter, angle: sp.Expr) -> str:
@@ -1156,9 +1280,10 @@ def _column_rule(joint: Joint, z: str, frame: str, last: str) -> str:
 
 
 def _dh_table(
-    robot: Robot, printer: LatexKinematicsPrinter, symbols: Sequence[sp.Symbol]
-) -> dict[str, Any]:
-    """Header and rows of the DH table, angles in the file's unit, variables as symbols."""
+    robot: Robot, printer: LatexKinematicsPrinter, symbols: Sequence[sp.Symbol], width: PageWidth
+) -> list[dict[str, Any]]:
+    """The DH table, angles in the file's unit, variables as symbols: one table, or (too wide
+    for ``width``) the joints and the DH parameters as separate tables."""
     degrees = robot.angle_unit is AngleUnit.DEG
     angle_unit = "deg" if degrees else "rad"
     unit = latex_text(robot.length_unit)
@@ -1170,37 +1295,55 @@ def _dh_table(
     def cell(value: sp.Expr) -> str:
         return f"${printer.doprint(value)}$"
 
+    def theta(joint: Joint) -> sp.Expr:
+        if joint.type is JointType.REVOLUTE:
+            return variable[joint.name] + angle(joint.offset)
+        return angle(joint.theta)
+
+    def d(joint: Joint) -> sp.Expr:
+        return variable[joint.name] + joint.offset if joint.type is JointType.PRISMATIC else joint.d
+
+    joints = robot.joints
+    column = {
+        r"$\theta_i$": (f"({angle_unit})", [cell(theta(joint)) for joint in joints]),
+        "$d_i$": (f"({unit})", [cell(d(joint)) for joint in joints]),
+        "$a_i$": (f"({unit})", [cell(joint.a) for joint in joints]),
+        r"$\alpha_i$": (f"({angle_unit})", [cell(angle(joint.alpha)) for joint in joints]),
+    }
     if robot.convention is Convention.STANDARD:
         names = [r"$\theta_i$", "$d_i$", "$a_i$", r"$\alpha_i$"]
+        headers = names
     else:
-        names = [r"$\alpha_{i-1}$", "$a_{i-1}$", r"$\theta_i$", "$d_i$"]
-    units = {r"$\theta_i$": angle_unit, "$d_i$": unit, "$a_i$": unit, r"$\alpha_i$": angle_unit,
-             r"$\alpha_{i-1}$": angle_unit, "$a_{i-1}$": unit}
-    has_limits = any(joint.limits for joint in robot.joints)
-    header = ["$i$", "joint", "type", *names]
-    unit_row = ["", "", "", *(f"({units[name]})" for name in names)]
-    if has_limits:
-        header.append("limits")
-        unit_row.append(f"({angle_unit}, {unit})")
-    rows = []
-    for joint in robot.joints:
-        q = variable.get(joint.name)
-        theta = q + angle(joint.offset) if joint.type is JointType.REVOLUTE else angle(joint.theta)
-        d = q + joint.offset if joint.type is JointType.PRISMATIC else joint.d
-        alpha = cell(angle(joint.alpha))
-        values = {r"$\theta_i$": cell(theta), "$d_i$": cell(d), "$a_i$": cell(joint.a),
-                  r"$\alpha_i$": alpha, r"$\alpha_{i-1}$": alpha, "$a_{i-1}$": cell(joint.a)}
-        row = [str(joint.index), rf"\texttt{{{latex_text(joint.name)}}}", joint.type.value,
-               *(values[name] for name in names)]
-        if has_limits:
-            row.append(_limits_cell(joint, printer, degrees))
-        rows.append(row)
-    return {"columns": "rll" + "c" * (len(header) - 3), "header": " & ".join(header),
-            "units": " & ".join(unit_row), "rows": [" & ".join(row) for row in rows]}
+        names = [r"$\alpha_i$", "$a_i$", r"$\theta_i$", "$d_i$"]
+        headers = [r"$\alpha_{i-1}$", "$a_{i-1}$", r"$\theta_i$", "$d_i$"]
+    index = ("$i$", "", "r", [str(joint.index) for joint in joints])
+    groups = [
+        [("joint", "", "l", [rf"\texttt{{{latex_text(joint.name)}}}" for joint in joints]),
+         ("type", "", "l", [joint.type.value for joint in joints])],
+        [(header, column[name][0], "c", column[name][1])
+         for header, name in zip(headers, names, strict=True)],
+    ]
+    if any(joint.limits for joint in joints):
+        groups.append([("limits", f"({angle_unit}, {unit})", "c",
+                        [_limits_cell(joint, printer, degrees) for joint in joints])])
+    return [_tabular(columns, width) for columns in _table_parts(index, groups, width)]
+
+
+def _table_parts(index: TableColumn, groups: Sequence[Sequence[TableColumn]],
+                 width: PageWidth) -> list[list[TableColumn]]:
+    """The column ``groups`` as one table after the ``index`` column, or, when that is wider
+    than ``width``, as several, each starting with ``index`` and holding as many whole
+    groups as fit."""
+    parts: list[list[TableColumn]] = [[index]]
+    for group in groups:
+        if len(parts[-1]) > 1 and _joint_table_width([*parts[-1], *group]) > width.text:
+            parts.append([index])
+        parts[-1].extend(group)
+    return parts
 
 
 def _joint_table(
-    robot: Robot, printer: LatexKinematicsPrinter, symbols: Sequence[sp.Symbol]
+    robot: Robot, printer: LatexKinematicsPrinter, symbols: Sequence[sp.Symbol], width: PageWidth
 ) -> list[dict[str, Any]]:
     """The joint-form table: type, origin, axis, motion (variable plus offset) and limits of
     each row, angles in the file's unit; as two tables (joints, then origins and axes) when
@@ -1245,25 +1388,25 @@ def _joint_table(
          [triple(joint.axis) if joint.is_moving else "--" for joint in joints]),
     ]
     whole = [index, *described[:2], *placed, *described[2:]]
-    parts = [whole] if _joint_table_width(whole) <= TEXT_WIDTH else [[index, *described],
-                                                                     [index, *placed]]
-    return [_tabular(columns) for columns in parts]
+    parts = ([whole] if _joint_table_width(whole) <= width.text
+             else [[index, *described], [index, *placed]])
+    return [_tabular(columns, width) for columns in parts]
 
 
-def _joint_table_width(columns: Sequence[tuple[str, str, str, list[str]]]) -> float:
+def _joint_table_width(columns: Sequence[TableColumn]) -> float:
     """Estimated width in em (10 pt) of columns set in \\small with 3 pt between them."""
     return sum(0.9 * max(_cell_width(cell) for cell in (header, unit, *cells)) + 0.6
                for header, unit, _, cells in columns)
 
 
-def _tabular(columns: Sequence[tuple[str, str, str, list[str]]]) -> dict[str, Any]:
+def _tabular(columns: Sequence[TableColumn], width: PageWidth) -> dict[str, Any]:
     """A table of (header, unit, alignment, cells) columns; when it is too wide, a
     ``tabularx`` whose joint names take the width the other columns leave, broken after
     their underscores."""
     headers, units, alignments, cells = zip(*columns, strict=True)
     spec = "".join(alignments)
     begin, end = rf"\begin{{tabular}}{{{spec}}}", r"\end{tabular}"
-    if "joint" in headers and _joint_table_width(columns) > TEXT_WIDTH:
+    if "joint" in headers and _joint_table_width(columns) > width.text:
         name = headers.index("joint")
         spec = spec[:name] + r">{\raggedright\arraybackslash}X" + spec[name + 1:]
         begin, end = rf"\begin{{tabularx}}{{\linewidth}}{{{spec}}}", r"\end{tabularx}"
@@ -1294,8 +1437,10 @@ def _limits_cell(joint: Joint, printer: LatexKinematicsPrinter, degrees: bool) -
     return f"$[{low}, {high}]$"
 
 
-def _generic_link(convention: Convention) -> str:
-    """The convention's A_i in symbols, e.g. Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i), multiplied out."""
+def _generic_link(convention: Convention, width: PageWidth) -> dict[str, Any]:
+    """The convention's A_i in symbols, e.g. Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i), multiplied out;
+    in the shorthand ``c_{\\theta_{i}}`` (``shorthand`` true) when the cos/sin form is wider
+    than ``width``."""
     # Symbol names only fix the factor order (θ before α); the LaTeX comes from ``names``.
     theta, d, a, alpha = sp.symbols("g1 g2 g3 g4", real=True)
     if convention is Convention.STANDARD:
@@ -1304,7 +1449,13 @@ def _generic_link(convention: Convention) -> str:
     else:
         matrix = _rx(alpha) * _translation(a, 0, 0) * _rz(theta) * _translation(0, 0, d)
         names = {theta: r"\theta_{i}", d: "d_{i}", a: "a_{i-1}", alpha: r"\alpha_{i-1}"}
-    return _bmatrix(Layout(LatexKinematicsPrinter(names, (theta, d, a, alpha)), OperationBudget()).entries(matrix))
+    order = (theta, d, a, alpha)
+    rows = Layout(LatexKinematicsPrinter(names, order), OperationBudget()).entries(matrix)
+    if latex_width("A_{i}") + 1.34 + _bmatrix_width(rows) <= width.line:
+        return {"body": _bmatrix(rows), "shorthand": False}
+    printer = LatexKinematicsPrinter(names, order, {theta: names[theta], alpha: names[alpha]})
+    return {"body": _bmatrix(Layout(printer, OperationBudget()).entries(matrix)),
+            "shorthand": True}
 
 
 def _translation(x: sp.Expr, y: sp.Expr, z: sp.Expr) -> sp.Matrix:
