@@ -85,7 +85,8 @@ from derive.robot import (
 )
 
 FLOAT_DIGITS = 6
-MAX_OPERATIONS = 600  # a matrix with a longer entry is written by its definition
+MAX_OPERATIONS = 40  # an entry of a frame, axis or Jacobian longer than this is not expanded
+TIDY_MAX_OPERATIONS = 600  # matrices with longer entries are not tidied (they are not printed)
 MAX_DYNAMICS_OPERATIONS = 60  # an entry of M, g or C with more is not written out
 SIMPLIFY_MAX_OPERATIONS = 4000  # closed-form entries of M and C longer than this stay as they are
 GRAVITY_SIMPLIFY_MAX_OPERATIONS = 10000  # for g, whose expansion is cheap (finds a Panda's g_1 = 0)
@@ -262,6 +263,13 @@ class LatexKinematicsPrinter(LatexPrinter):
         self.leading = frozenset(leading)
         self.trailing = {symbol: position for position, symbol in enumerate(trailing)}
 
+    def with_symbols(self, names: Mapping[sp.Symbol, str]) -> LatexKinematicsPrinter:
+        """This printer also naming ``names`` (vectors such as ``x_{6}``), which are written
+        last in products and order the terms of sums as they are listed."""
+        return LatexKinematicsPrinter({**self._settings["symbol_names"], **names},
+                                      list(self.joint_order), self.shorthand, self.leading,
+                                      [*self.trailing, *names])
+
     def _as_ordered_terms(self, expr: sp.Expr, order: str | None = None) -> list[sp.Expr]:
         def key(term: sp.Expr) -> tuple[bool, int]:
             rates = [self.trailing[s] for s in term.free_symbols if s in self.trailing]
@@ -292,7 +300,10 @@ class LatexKinematicsPrinter(LatexPrinter):
             factor.is_Pow and factor.exp.is_negative for factor in factors
         ):
             return super()._print_Mul(expr)
-        if expr.could_extract_minus_sign():  # as _print_Add decides, so signs never double
+        signed = self.sign_normalised(expr)
+        if signed != expr:
+            return self._print(signed)
+        if self.negative(expr):  # as _print_Add decides, so signs never double
             return "- " + self.parenthesize(-expr, PRECEDENCE["Mul"], strict=True)
         text = "" if constant == 1 else self.parenthesize(constant, PRECEDENCE["Mul"], strict=True)
         for factor in sorted(factors, key=self._factor_key):
@@ -300,6 +311,38 @@ class LatexKinematicsPrinter(LatexPrinter):
             separator = r" \cdot " if text and factor_text[:1].isdigit() else " "
             text += (separator if text else "") + factor_text
         return text
+
+    def _print_Add(self, expr: sp.Add, order: str | None = None) -> str:
+        """Sums with a term's minus sign decided by :meth:`negative`."""
+        text = ""
+        for position, term in enumerate(self._as_ordered_terms(expr, order=order)):
+            if position:
+                text += " + "
+                if self.negative(term):
+                    text, term = text[:-3] + " - ", -term
+            term_text = self._print(term)
+            if self._needs_add_brackets(term):
+                term_text = rf"\left({term_text}\right)"
+            text += term_text
+        return text
+
+    @staticmethod
+    def sign_normalised(expr: sp.Expr) -> sp.Expr:
+        """A product with the minus signs of its sums pulled out, the textbook's
+        ``(s_{1} s_{4} - c_{1} c_{23} c_{4}) s_{5}`` for ``-(-s_{1} s_{4} + c_{1} c_{23} c_{4}) s_{5}``;
+        other expressions unchanged."""
+        if not expr.is_Mul:
+            return expr
+        factors = sp.Mul.make_args(expr)
+        flipped = [factor.is_Add and factor.could_extract_minus_sign() for factor in factors]
+        if not any(flipped):
+            return expr
+        sign = -1 if sum(flipped) % 2 else 1
+        return sp.Mul(sign, *(-f if flip else f for f, flip in zip(factors, flipped, strict=True)))
+
+    def negative(self, term: sp.Expr) -> bool:
+        """Whether ``term`` prints with a leading minus (after :meth:`sign_normalised`)."""
+        return self.sign_normalised(term).could_extract_minus_sign()
 
     def _factor_key(self, factor: sp.Expr) -> tuple[int, int, int, Any]:
         base = factor.base if factor.is_Pow else factor
@@ -355,6 +398,10 @@ class LatexKinematicsPrinter(LatexPrinter):
             return [text]
         if expr.is_Add:
             return self._term_pieces(expr, width)
+        expr = self.sign_normalised(expr)
+        if expr.is_Mul and self.negative(expr):
+            part = self.pieces(-expr, width)
+            return ["- " + part[0], *part[1:]]
         sums = [factor for factor in expr.args if factor.is_Add] if expr.is_Mul else []
         if not sums:
             return [text]
@@ -376,7 +423,6 @@ class LatexKinematicsPrinter(LatexPrinter):
             result[-1] += " " + self._print(tail)
         return result
 
-
     def _term_pieces(self, expr: sp.Add, width: float) -> list[str]:
         """Pieces of a sum: one or more per term, each after its sign."""
         result: list[str] = []
@@ -384,7 +430,7 @@ class LatexKinematicsPrinter(LatexPrinter):
             sign = ""
             if position:
                 sign = " + "
-                if term.could_extract_minus_sign():
+                if self.negative(term):
                     sign, term = " - ", -term
             part = self.pieces(term, width)
             result += [sign + part[0], *part[1:]]
@@ -505,6 +551,7 @@ class Layout:
         self.printer = printer
         self.budget = budget
         self.width = width or page_width()
+        self.printed: dict[tuple[sp.Expr, ...], str] = {}  # vectors written out, by value
 
     def entries(self, matrix: sp.Matrix) -> list[list[str]]:
         return [[self.printer.doprint(matrix[r, c]) for c in range(matrix.cols)]
@@ -517,7 +564,6 @@ class Layout:
         label: str,
         columns: Sequence[str] = (),
         constant_rows: int = 0,
-        definition: str | None = None,
     ) -> list[dict[str, str]]:
         """Displays of ``name = matrix``; the first is numbered and carries ``label``.
 
@@ -528,12 +574,7 @@ class Layout:
             columns: LaTeX names of its columns; when the whole matrix is too wide it is
                 written as a row of these names, then column by column.
             constant_rows: trailing rows that stay in that first display ([0 0 0 1]).
-            definition: LaTeX of the matrix in terms of others (``H_{0}^{2} A_{3}``),
-                displayed instead when an entry is longer than ``MAX_OPERATIONS``.
         """
-        if definition is not None and not self.budget.fits(matrix):
-            return [_display("equation", f"{name} = {definition}\\quad "
-                             f"{_too_long(self.budget.largest(matrix))}\n\\label{{{label}}}")]
         rows = self.entries(matrix)
         if latex_width(name) + 1.34 + _bmatrix_width(rows) <= self.width.display:
             return [_display("equation", f"{name} = {_bmatrix(rows)}\n\\label{{{label}}}")]
@@ -556,7 +597,9 @@ class Layout:
         named: Sequence[tuple[str, sp.Matrix, list[tuple[str, sp.Expr]] | None]],
         definition: str | None = None,
     ) -> list[dict[str, str]]:
-        """Column vectors ``name = v``, packed side by side; a too wide one entry by entry.
+        """Column vectors ``name = v``, packed side by side; a too wide one entry by entry; one
+        equal to a vector written out before as ``name = ``that vector's name (``o_{5} = o_{4}``),
+        or not at all when it is that vector.
 
         Each item is (name, vector, named entries or None for ``(name)_{r}``). With a
         ``definition`` (LaTeX saying where the vectors come from), vectors with an entry
@@ -569,6 +612,13 @@ class Layout:
             displays.append(_display("gather*", ",\\ ".join(long) + f":\\ {definition}"))
             named = [item for item in named if self.budget.fits(item[1])]
         for name, vector, entries in named:
+            seen = self.printed.get(tuple(vector))
+            if seen == name:
+                continue  # already written out (a column of H_0^i)
+            if seen is not None:  # written out before under another name: o_{5} = o_{4}
+                texts.append((f"{name} = {seen}", latex_width(name) + 1.34 + latex_width(seen)))
+                continue
+            self.printed[tuple(vector)] = name
             rows = self.entries(vector)
             width = latex_width(name) + 1.34 + _bmatrix_width(rows)
             if width <= self.width.line:
@@ -578,6 +628,63 @@ class Layout:
             texts = []
             displays += self._entry_displays(entries or _entries(name, vector, [0]))
         return displays + _gather(texts, self.width.line)
+
+    def frame_by_columns(self, name: str, frame: str, previous: str, local: sp.Matrix,
+                         label: str, definition: str) -> list[dict[str, str]]:
+        """``H_0^i = H_0^{i-1} A_i`` written by its columns in terms of frame i-1's, for a
+        frame whose expanded entries are longer than the budget: ``x_{i} = c_{i} x_{i-1} +
+        s_{i} y_{i-1}``, …, ``o_{i} = o_{i-1} + a_{i} c_{i} x_{i-1} + …``.
+
+        Args:
+            name: LaTeX of the frame's matrix (``H_{0}^{7}``).
+            frame, previous: names of frame i and frame i-1 (``"7"``, ``"6"``).
+            local: the 4x4 transform from frame i-1 to frame i (A_i, the tool applied).
+            label: the ``\\label`` of the first display.
+            definition: LaTeX of the product (``H_{0}^{6} A_{7}``).
+        """
+        axes = {axis: sp.Symbol(f"derive_vector_{axis}{previous}") for axis in "oxyz"}
+        printer = self.printer.with_symbols(
+            {symbol: f"{axis}_{{{previous}}}" for axis, symbol in axes.items()})
+        basis = [axes["x"], axes["y"], axes["z"]]
+        columns = [sum((local[k, j] * basis[k] for k in range(3)), sp.Integer(0))
+                   for j in range(3)]
+        columns.append(axes["o"] + sum((local[k, 3] * basis[k] for k in range(3)), sp.Integer(0)))
+        skeleton = _bmatrix([[f"{axis}_{{{frame}}}" for axis in "xyzo"], ["0", "0", "0", "1"]])
+        if latex_width(f"{name} = {definition} = {skeleton}") <= self.width.display:
+            first = f"{name} = {definition} = {skeleton}"
+        else:
+            first = f"\\begin{{split}}\n{name} &= {definition} \\\\\n&= {skeleton}\n\\end{{split}}"
+        entries = [(f"{axis}_{{{frame}}}", column) for axis, column in zip("xyzo", columns)]
+        return [_display("equation", f"{first}\n\\label{{{label}}}"),
+                *Layout(printer, self.budget, self.width)._entry_displays(entries)]
+
+    def jacobian(self, matrix: sp.Matrix, label: str) -> list[dict[str, str]]:
+        """Displays of the 6×n Jacobian ``J``, its linear block (rows 1–3) ruled off from its
+        angular block: one matrix when it fits; else ``J = [J_v; J_ω]`` and each block as a
+        matrix or, when too wide, entry by entry (every column of a block the same way); for
+        entries longer than the budget, ``J = [J_1 ⋯ J_n]`` and the column rule."""
+        dof = matrix.cols
+        if not self.budget.fits(matrix):
+            return [_display("equation", rf"J = \begin{{bmatrix}} J_{{1}} & \cdots & "
+                             rf"J_{{{dof}}} \end{{bmatrix}}\quad "
+                             f"{_too_long(self.budget.largest(matrix))}\n\\label{{{label}}}")]
+        rows = self.entries(matrix)
+        ruled = (r"\begin{bmatrix} " + r" \\ ".join(" & ".join(row) for row in rows[:3])
+                 + r" \\ \hline " + r" \\ ".join(" & ".join(row) for row in rows[3:])
+                 + r" \end{bmatrix}")
+        if latex_width("J") + 1.34 + _bmatrix_width(rows) <= self.width.display:
+            return [_display("equation", f"J = {ruled}\n\\label{{{label}}}")]
+        displays = [_display("equation", r"J = \begin{bmatrix} J_{v} \\ \hline J_{\omega} "
+                             f"\\end{{bmatrix}}\n\\label{{{label}}}")]
+        for block, top in ((r"J_{v}", 0), (r"J_{\omega}", 3)):
+            block_rows = rows[top:top + 3]
+            if latex_width(block) + 1.34 + _bmatrix_width(block_rows) <= self.width.line:
+                displays.append(_display("equation*", f"{block} = {_bmatrix(block_rows)}"))
+                continue
+            entries = [(f"J_{{{r + 1}{',' if dof > 9 else ''}{c + 1}}}", matrix[r, c])
+                       for c in range(dof) for r in range(top, top + 3)]
+            displays += self._entry_displays(entries)
+        return displays
 
     def quantity(self, name: str, matrix: sp.Matrix, label: str, *, symmetric: bool = False,
                  budget: OperationBudget) -> dict[str, Any]:
@@ -1069,6 +1176,7 @@ def latex_context(
         symbol: joint.latex for symbol, joint in zip(kin.q, robot.moving_joints, strict=True)}
     symbol_names.update({p.symbol: default_latex(p.name) for p in robot.parameters})
     budget = OperationBudget()
+    tidy_budget = OperationBudget(TIDY_MAX_OPERATIONS)
     dynamics_budget = OperationBudget(MAX_DYNAMICS_OPERATIONS)
     dynamics: dict[str, sp.Matrix] = {}
     if dyn is not None:
@@ -1080,7 +1188,7 @@ def latex_context(
                for matrix in dynamics.values()]
 
     def tidy(matrix: sp.Matrix) -> sp.Matrix:
-        return _tidy(matrix) if budget.fits(matrix) else matrix
+        return _tidy(matrix) if tidy_budget.fits(matrix) else matrix
 
     kin = dataclasses.replace(
         kin,
@@ -1139,6 +1247,7 @@ def latex_context(
         "has_floats": any(entry.atoms(sp.Float) for m in matrices for entry in m),
         "float_digits": FLOAT_DIGITS,
         "legend": legend,
+        "max_operations": MAX_OPERATIONS,
         "legend_label": f"{prefix}legend",
         "dynamics": dynamics_context,
         "forms": {
@@ -1211,11 +1320,9 @@ def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:
     rows = len(robot.joints)
     frame_names = [str(i) for i in range(1, rows)] + [last]
 
-    def homogeneous(
-        name: str, frame: str, matrix: sp.Matrix, label: str, definition: str | None = None
-    ) -> list[dict[str, str]]:
+    def homogeneous(name: str, frame: str, matrix: sp.Matrix, label: str) -> list[dict[str, str]]:
         columns = [f"{axis}_{{{frame}}}" for axis in "xyzo"]
-        return layout.matrix(name, matrix, label, columns, constant_rows=1, definition=definition)
+        return layout.matrix(name, matrix, label, columns, constant_rows=1)
 
     def frame_definition(row: int) -> str:
         """H_0^row as a product: ``H_{0}^{row-1} A_{row}``, the tool applied to the last row."""
@@ -1228,13 +1335,24 @@ def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:
          "displays": layout.matrix(f"A_{{{i}}}", matrix, f"{prefix}A_{i}")}
         for i, matrix in enumerate(kin.link_transforms, start=1)
     ]
-    frames = [
-        {"frame": frame, "name": f"H_{{0}}^{{{frame}}}", "label": f"{prefix}H_0_{frame}",
-         "displays": homogeneous(f"H_{{0}}^{{{frame}}}", frame, matrix, f"{prefix}H_0_{frame}",
-                                 frame_definition(row))}
-        for row, (frame, matrix) in enumerate(zip(frame_names, kin.transforms, strict=True),
-                                              start=1)
-    ]
+    def frame(row: int, frame: str, matrix: sp.Matrix) -> dict[str, Any]:
+        """H_0^frame expanded, or by its columns when its entries exceed the budget."""
+        name, label = f"H_{{0}}^{{{frame}}}", f"{prefix}H_0_{frame}"
+        previous = "0" if row == 1 else frame_names[row - 2]
+        by_columns = not layout.budget.fits(matrix) and (previous != "0" or robot.base is not None)
+        if by_columns:
+            local = kin.link_transforms[row - 1]
+            if row == rows and robot.tool is not None:
+                local = local * placement_matrix(robot.tool)
+            displays = layout.frame_by_columns(name, frame, previous, _tidy(local), label,
+                                               frame_definition(row))
+        else:
+            displays = homogeneous(name, frame, matrix, label)
+        return {"frame": frame, "name": name, "label": label, "displays": displays,
+                "by_columns": by_columns}
+
+    frames = [frame(row, name, matrix) for row, (name, matrix)
+              in enumerate(zip(frame_names, kin.transforms, strict=True), start=1)]
     base = tool = None
     if robot.base is not None:
         base = {"name": "H_{0}^{0}", "label": f"{prefix}H_0_0",
@@ -1245,25 +1363,27 @@ def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:
                                           f"{prefix}T_tool")}
     offset = 1 if robot.convention is Convention.STANDARD else 0
     columns = []
+    vectors = []
     for k, (joint, (axis, origin)) in enumerate(
         zip(robot.moving_joints, kin.joint_axes, strict=True), start=1
     ):
         frame = str(joint.index - offset)
         z = _axis_name(robot.convention, frame)
-        source = (rf"\text{{columns 3 and 4 of }} H_{{0}}^{{{frame}}}" if robot.convention.is_dh
-                  else rf"R_{{0}}^{{{frame}}} u_{{{frame}}} \text{{ and column 4 of }} H_{{0}}^{{{frame}}}")
         columns.append({
             "index": k,
             "joint": joint.latex,
             "type": joint.type.value,
             "rule": _column_rule(joint, z, frame, last),
-            "axes": layout.vectors([(z, axis, None), (f"o_{{{frame}}}", origin, None)], source),
         })
-    jacobian = {"label": f"{prefix}J", "displays": layout.matrix(
-        "J", kin.jacobian, f"{prefix}J", [f"J_{{{k}}}" for k in range(1, robot.dof + 1)],
-        definition=rf"\begin{{bmatrix}} J_{{1}} & \cdots & J_{{{robot.dof}}} \end{{bmatrix}}")}
+        vectors += [(z, axis, None), (f"o_{{{frame}}}", origin, None)]
+    vectors.append((f"o_{{{last}}}", kin.transforms[-1][:3, 3], None))
+    source = (r"\text{columns 3 and 4 of } H_{0}^{i}" if robot.convention.is_dh
+              else r"R_{0}^{i} u_{i} \text{ and column 4 of } H_{0}^{i}")
+    axes = layout.vectors(list({item[0]: item for item in vectors}.values()), source)
+    jacobian = {"label": f"{prefix}J", "displays": layout.jacobian(kin.jacobian, f"{prefix}J")}
+    by_columns = next((item["frame"] for item in frames if item["by_columns"]), None)
     return {"links": links, "frames": frames, "base": base, "tool": tool, "columns": columns,
-            "jacobian": jacobian, "reference_point": f"o_{{{last}}}"}
+            "axes": axes, "by_columns": by_columns, "jacobian": jacobian, "reference_point": f"o_{{{last}}}"}
 
 
 def _axis_name(convention: Convention, frame: str) -> str:
