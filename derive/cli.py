@@ -64,6 +64,10 @@ def _parser() -> argparse.ArgumentParser:
     generate.add_argument("--targets", type=_target_list, default=None, metavar="T[,T...]",
                           help="targets to write (default: " + ", ".join(default_targets())
                           + "; all: " + ", ".join(TARGETS) + ")")
+    generate.add_argument("--latex-width", default=None, metavar="W",
+                          help="column width the LaTeX is laid out for: onecolumn (345 pt), "
+                          "twocolumn (221 pt), ieee (252 pt) or a width in pt (default: the "
+                          "width DIR/MANIFEST.json records, else onecolumn)")
     _chain_options(generate)
     generate.set_defaults(run=_run_generate)
 
@@ -148,7 +152,8 @@ def _run_generate(arguments: argparse.Namespace) -> int:
     targets = arguments.targets
     report = print if not arguments.check else (lambda line: print(line, file=sys.stderr))
     if arguments.check:
-        problems = check(robots, arguments.out, targets=targets, report=report)
+        problems = check(robots, arguments.out, targets=targets, report=report,
+                         latex_width=arguments.latex_width)
         for problem in problems:
             print(problem)
         if problems:
@@ -157,7 +162,8 @@ def _run_generate(arguments: argparse.Namespace) -> int:
             return EXIT_FAILED
         print(f"{arguments.out} is up to date")
         return EXIT_OK
-    written = generate(robots, arguments.out, targets=targets, report=report)
+    written = generate(robots, arguments.out, targets=targets, report=report,
+                       latex_width=arguments.latex_width)
     target = f" (a link to {os.path.realpath(arguments.out)})" if os.path.islink(arguments.out) else ""
     print(f"wrote {len(written)} files into {arguments.out}{target}:")
     for path in written:

@@ -459,9 +459,10 @@ _TOKEN = re.compile(r"\\[A-Za-z]+|\\.|[{}_^]|\s+|.")
 _COMMAND_WIDTH = {
     "cos": 1.67, "sin": 1.56, "pi": 0.6, "cdot": 0.78, "times": 1.22, "quad": 1.0,
     "qquad": 2.0, "cdots": 1.4, "ldots": 1.4, "left": 0.0, "right": 0.0, "bigl": 0.1,
-    "bigr": 0.1, ",": 0.17, ";": 0.28, "!": -0.17, "mathrm": 0.0, "prime": 0.3,
+    "bigr": 0.1, ",": 0.17, ";": 0.28, "!": -0.17, "mathrm": 0.0, "prime": 0.3, " ": 0.34,
+    "dot": 0.0, "ddot": 0.0,
 }
-_CHAR_WIDTH = {"+": 1.22, "-": 1.22, "=": 1.34, ",": 0.45, ".": 0.28, "(": 0.39, ")": 0.39,
+_CHAR_WIDTH = {"M": 0.97, "W": 1.05, "+": 1.22, "-": 1.22, "=": 1.34, ",": 0.45, ".": 0.28, "(": 0.39, ")": 0.39,
                "[": 0.28, "]": 0.28, "'": 0.3, "&": 0.0}
 
 
@@ -497,7 +498,7 @@ def _measure(tokens: list[str], position: int, scale: float) -> tuple[float, int
         elif token.isdigit():
             part = 0.5 * scale
         else:
-            part = _CHAR_WIDTH.get(token, 0.55) * scale
+            part = _CHAR_WIDTH.get(token, 0.8 if token.isupper() else 0.55) * scale
         width += part
     return width, position
 
@@ -665,9 +666,13 @@ class Layout:
         entries longer than the budget, ``J = [J_1 ⋯ J_n]`` and the column rule."""
         dof = matrix.cols
         if not self.budget.fits(matrix):
-            return [_display("equation", rf"J = \begin{{bmatrix}} J_{{1}} & \cdots & "
-                             rf"J_{{{dof}}} \end{{bmatrix}}\quad "
-                             f"{_too_long(self.budget.largest(matrix))}\n\\label{{{label}}}")]
+            definition = rf"J = \begin{{bmatrix}} J_{{1}} & \cdots & J_{{{dof}}} \end{{bmatrix}}"
+            note = _too_long(self.budget.largest(matrix))
+            if latex_width(definition) + 1.0 + latex_width(note) <= self.width.display:
+                body = f"{definition}\\quad {note}"
+            else:
+                body = f"\\begin{{gathered}}\n{definition} \\\\\n{note}\n\\end{{gathered}}"
+            return [_display("equation", f"{body}\n\\label{{{label}}}")]
         rows = self.entries(matrix)
         ruled = (r"\begin{bmatrix} " + r" \\ ".join(" & ".join(row) for row in rows[:3])
                  + r" \\ \hline " + r" \\ ".join(" & ".join(row) for row in rows[3:])
@@ -1026,20 +1031,21 @@ def _body_tables(robot: Robot, printer: LatexKinematicsPrinter,
     def com(body: Body) -> str:
         return "$(" + ", ".join(printer.doprint(_table_value(c)) for c in body.com) + ")$"
 
-    inertia_unit = rf"\multicolumn{{3}}{{c}}{{(kg\,{unit}$^2$)}}"
+    inertia_unit = rf"(kg\,{unit}$^2$)"
     groups: list[BodyGroup] = [
         (["$m$", "$c$"], ["(kg)", f"({unit})"],
          [[cell(body.mass), com(body)] for _, _, body in bodies]),
-        ([r"$I_{xx}$", r"$I_{yy}$", r"$I_{zz}$"], [inertia_unit],
+        ([r"$I_{xx}$", r"$I_{yy}$", r"$I_{zz}$"], [inertia_unit] * 3,
          [[cell(value) for value in body.inertia[:3]] for _, _, body in bodies]),
     ]
     if any(value != 0 for _, _, body in bodies for value in body.inertia[3:]):
-        groups.append(([r"$I_{xy}$", r"$I_{xz}$", r"$I_{yz}$"], [inertia_unit],
+        groups.append(([r"$I_{xy}$", r"$I_{xz}$", r"$I_{yz}$"], [inertia_unit] * 3,
                        [[cell(value) for value in body.inertia[3:]] for _, _, body in bodies]))
     named = [[index, name] for index, name, _ in bodies]
     first, tables = named, _table_groups(named, groups, width)
     if any(_table_width(first, table) > width.text for table in tables):
         first = [[index] for index, _, _ in bodies]  # the index alone; the DH table names them
+        groups = [single for group in groups for single in _split_group(first, group, width)]
         tables = _table_groups(first, groups, width)
     lead = ["$i$", "body"][:len(first[0])]
     return [{
@@ -1047,13 +1053,37 @@ def _body_tables(robot: Robot, printer: LatexKinematicsPrinter,
                  + "c" * sum(len(headers) for headers, _, _ in table) + "}",
         "end": r"\end{tabular}",
         "header": " & ".join([*lead, *(h for headers, _, _ in table for h in headers)]),
-        "units": " & ".join(["" for _ in lead] + [u for _, units, _ in table for u in units]),
+        "units": " & ".join(["" for _ in lead]
+                            + _merged_units([u for _, units, _ in table for u in units])),
         "rows": [" & ".join([*first[row], *(c for _, _, cells in table for c in cells[row])])
                  for row in range(len(bodies))],
     } for table in tables]
 
 
-BodyGroup = tuple[list[str], list[str], list[list[str]]]  # headers, unit cells, cells per body
+BodyGroup = tuple[list[str], list[str], list[list[str]]]  # headers, units, cells per body
+
+
+def _split_group(first: Sequence[Sequence[str]], group: BodyGroup,
+                 width: PageWidth) -> list[BodyGroup]:
+    """``group`` itself, or one group per column when it is wider than ``width`` alone."""
+    if _table_width(first, [group]) <= width.text:
+        return [group]
+    headers, units, cells = group
+    return [([header], [unit], [[row[column]] for row in cells])
+            for column, (header, unit) in enumerate(zip(headers, units, strict=True))]
+
+
+def _merged_units(units: Sequence[str]) -> list[str]:
+    """Unit-row cells, a run of equal units as one ``\\multicolumn``."""
+    cells: list[str] = []
+    run = 0
+    for position, unit in enumerate(units):
+        run += 1
+        if position + 1 < len(units) and units[position + 1] == unit:
+            continue
+        cells.append(unit if run == 1 else rf"\multicolumn{{{run}}}{{c}}{{{unit}}}")
+        run = 0
+    return cells
 
 
 def _table_groups(first: Sequence[Sequence[str]], groups: Sequence[BodyGroup],
