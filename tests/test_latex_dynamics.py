@@ -87,7 +87,7 @@ def test_every_quantity_is_labelled_once(fresh, robot, name):
 
 def test_sections_and_parameters(fresh):
     tex = (fresh / "dyn_scara_mm" / "derivation.tex").read_text()
-    assert r"\title{Kinematics and dynamics of the" in tex
+    assert r"\title{Dynamics test: SCARA in mm with drives and payload: kinematics and dynamics}" in tex
     motion = tex[tex.index(r"\section{Equations of motion}"):]
     for fragment in (r"\subsection{Inertial parameters}", r"(kg\,mm$^2$)", r"$I_{xy}$",
                      r"t & tool & $0.6$ & $(3, 2, 25)$", r"$J_{m}$ & $G$ & $B$",

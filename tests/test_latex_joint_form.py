@@ -31,6 +31,7 @@ from tests.test_latex_target import (
     equations_in,
     input_document,
     labels_of,
+    legend_values,
     pdflatex,  # noqa: F401 (fixture)
 )
 
@@ -275,15 +276,31 @@ def test_the_printed_joint_axes_are_those_of_the_jacobian(written, rng, name):
     axes = sp.lambdify([kin.q], [axis for axis, _ in kin.joint_axes], "numpy")
     printed = {(int(m.group(1)), r): text for (key, r, _), text in equations_in(tex).items()
                if (m := re.fullmatch(r"\{\}\^\{0\}u_\{(\d+)\}", key))}
-    assert {row for row, _ in printed} == set(position)
+    # Axes too long to expand are written R_0^i u_i = u_x x_i + u_y y_i + u_z z_i.
+    combined = dict(re.findall(r"^\{\}\^\{0\}u_\{(\d+)\} &= (.*?)(?: \\\\)?$", tex, re.M))
+    # An axis equal to a vector written before is written {}^{0}u_{3} = {}^{0}u_{2} (or y_{5}).
+    same = [(int(a), b) for a, b in
+            re.findall(r"\{\}\^\{0\}u_\{(\d+)\} = (\{\}\^\{0\}u_\{\d+\}|[xyzo]_\{\d+\})", tex)]
+    assert ({row for row, _ in printed} | {int(row) for row in combined}
+            | {row for row, _ in same}) == set(position)
     q = rng.uniform(-np.pi, np.pi, robot.dof)
     values = {f"q_{{{k}}}": float(q[k - 1]) for k in range(1, robot.dof + 1)}
-    legend = tex[tex.index(r"\begin{alignat*}{2}") + 19:tex.index(r"\end{alignat*}")]
-    for part in (part for row in legend.split(r"\\") for part in row.split(r"&\qquad")):
-        short, plain = (text.strip().rstrip(",") for text in part.split("&="))
-        values[short] = LatexValue(values)(plain)
+    values.update(legend_values(tex, LatexValue(values)))
     evaluate = LatexValue(values)
     expected = axes(q)
     for (row, r), text in printed.items():
         assert evaluate(text) == pytest.approx(float(np.ravel(expected[position[row]])[r]),
                                                abs=1e-9), (row, r)
+    frames = sp.lambdify([kin.q], list(kin.transforms), "numpy")(q)
+    for row, other in same:
+        if other.startswith("{}"):
+            value = np.ravel(expected[position[int(other[9:-1])]])
+        else:
+            value = np.asarray(frames[int(other[3:-1]) - 1])[:3, "xyzo".index(other[0])]
+        np.testing.assert_allclose(np.ravel(expected[position[row]]), value, atol=1e-12)
+    for row, text in combined.items():
+        for r in range(3):
+            columns = {f"{axis}_{{{row}}}": float(frames[int(row) - 1][r, a])
+                       for a, axis in enumerate("xyz")}
+            assert LatexValue({**values, **columns})(text) == pytest.approx(
+                float(np.ravel(expected[position[int(row)]])[r]), abs=1e-9), (row, r)

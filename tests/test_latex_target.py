@@ -147,7 +147,7 @@ def hsr_tex() -> str:
 
 
 def test_sections_come_in_the_required_order(hsr_tex):
-    title = hsr_tex.index(r"\title{Kinematics and dynamics of the Denso HSR048A1 SCARA}")
+    title = hsr_tex.index(r"\title{Denso HSR048A1 SCARA: kinematics and dynamics}")
     sections = [(m.start(), m.group(1)) for m in re.finditer(r"\\section\{([^}]*)\}", hsr_tex)]
     assert [name for _, name in sections] == [
         "Convention", "Denavit--Hartenberg table", "Link transforms",
@@ -209,9 +209,9 @@ def test_craig_table_is_modified_dh_in_radians(fresh):
 def test_hsr_joint_symbols_and_shorthand(hsr_tex):
     equations = (COMMITTED / "denso_hsr" / "equations.tex").read_text()
     assert r"q = (\phi, \theta, d_{1}, \psi)" in hsr_tex
-    assert r"c_{\phi\theta} &= \cos(\phi + \theta)" in hsr_tex
-    assert r"c_{\phi\theta-\psi} &= \cos(\phi + \theta - \psi)" in hsr_tex
-    assert r"205 c_{\phi} + 275 c_{\phi\theta}" in hsr_tex
+    assert r"c_{\phi+\theta} &= \cos(\phi + \theta)" in hsr_tex
+    assert r"c_{\phi+\theta-\psi} &= \cos(\phi + \theta - \psi)" in hsr_tex
+    assert r"205 c_{\phi} + 275 c_{\phi+\theta}" in hsr_tex
     assert r"105 - d_{1}" in hsr_tex
     # equations.tex is in the plain form and needs no legend.
     assert r"205 \cos \phi + 275 \cos(\phi + \theta)" in equations
@@ -338,19 +338,27 @@ class LatexValue:
 BMATRIX = r"(\S+) = \\begin\{bmatrix\}(.*?)\\end\{bmatrix\}"
 
 
+VECTOR = r"[xyzo]_\{\w+\}"
+
+
 def equations_in(tex: str) -> dict[tuple[str, int, int], str]:
-    """Every scalar the displays of ``tex`` state: (matrix name, row, column) → LaTeX."""
+    """Every scalar the displays of ``tex`` state: (matrix name, row, column) → LaTeX; and
+    every column of a frame written in terms of the previous frame's (``x_{5} &= c_{5} x_{4}
+    - s_{5} z_{4}``, ``o_{5} = o_{4}``) as (column name, -1, -1) → LaTeX."""
     stated: dict[tuple[str, int, int], str] = {}
     tex = tex.split(r"\section{Equations of motion}")[0]  # tests/test_latex_dynamics.py
     displays = re.findall(r"\\begin\{(equation|align|gather)\*?\}(.*?)\\end\{\1\*?\}", tex, re.S)
     for _, body in displays:
-        if r"\text{(" in body:
-            continue  # the column rules J_k = [z × (o_n - o); z]: no numbers
-        body = re.sub(r"\\label\{[^}]*\}|\\notag|\\displaybreak\[0\]", "", body)
+        if r"\text{(" in body or r"\begin{split}" in body:
+            continue  # the column rules J_k = [z × (o_n - o); z], H_0^i = H_0^{i-1} A_i = […]
+        body = re.sub(r"\\label\{[^}]*\}|\\notag|\\displaybreak\[0\]|\\hline", "", body)
+        for name, other in re.findall(rf"({VECTOR}) = ({VECTOR})(?=,|\s*(?:\\\\|$))", body):
+            stated[(name, -1, -1)] = other  # o_{5} = o_{4}
         for name, matrix in re.findall(BMATRIX, body, re.S):
             cells = [[cell.strip() for cell in row.split("&")] for row in matrix.split(r"\\")]
-            if all(re.fullmatch(r"[xyzo]_\{\w+\}|J_\{\d+\}", cell) for cell in cells[0]):
-                continue  # [x_i y_i z_i o_i; 0 0 0 1] or [J_1 … J_n]: its columns follow
+            if all(re.fullmatch(r"[xyzo]_\{\w+\}|J_\{(\d+|v|\\omega)\}", cell)
+                   for cell in cells[0]):
+                continue  # [x_i y_i z_i o_i; 0 0 0 1], [J_1 … J_n], [J_v; J_ω]: parts follow
             for r, row in enumerate(cells):
                 for c, cell in enumerate(row):
                     stated[(name, r, c)] = cell
@@ -362,8 +370,12 @@ def equations_in(tex: str) -> dict[tuple[str, int, int], str]:
                     stated[left] += " " + row[len(r"&\quad"):].strip()
             elif "&=" in row:  # rows without are prose formulas (A_i = R_z … , ξ = J q̇)
                 name, text = (part.strip() for part in row.split("&=", 1))
-                if re.fullmatch(r"[MgC]_\{[\d,]+\}", name):  # equations.tex's M, g, C
-                    left = None
+                if re.fullmatch(r"[MgC]_\{[\d,]+\}|\{\}\^\{0\}u_\{\d+\}", name):
+                    left = None  # equations.tex's M, g, C; joint-form axes u_x x_i + … (the
+                    continue     # joint-form tests check those)
+                if re.fullmatch(VECTOR, name):  # a column from the previous frame's
+                    left = (name, -1, -1)
+                    stated[left] = text
                     continue
                 match = (re.fullmatch(r"\\bigl\((.*)\\bigr\)_\{(\d)(\d?)\}", name)
                          or re.fullmatch(r"(J)_\{(\d)(\d)\}", name))
@@ -385,9 +397,22 @@ def expected_values(name: str, transforms: np.ndarray, jacobian: np.ndarray) -> 
         return frames[int(match.group(2))][:3, "xyzo".index(match.group(1))][:, None]
     if name == "J":
         return jacobian
+    if name in ("J_{v}", r"J_{\omega}"):
+        return jacobian[:3] if name == "J_{v}" else jacobian[3:]
     if match := re.fullmatch(r"J_\{(\d+)\}", name):
         return jacobian[:, int(match.group(1)) - 1][:, None]
     return None
+
+
+def legend_values(tex: str, evaluate: LatexValue) -> dict[str, float]:
+    """The value of each abbreviation the legend of ``tex`` defines (``c_{23} &= \\cos(…)``)."""
+    body = re.search(r"\\begin\{alignat\*?\}\{\d\}(.*?)\\end\{alignat", tex, re.S).group(1)
+    body = re.sub(r"\\label\{[^}]*\}|\\notag", "", body)
+    values = {}
+    for part in (part for row in body.split(r"\\") for part in row.split(r"&\qquad")):
+        short, plain = (text.strip().rstrip(",") for text in part.split("&="))
+        values[short] = evaluate(plain)
+    return values
 
 
 def check_against_module(tex: str, module: ModuleType, symbols: dict[str, int],
@@ -395,23 +420,37 @@ def check_against_module(tex: str, module: ModuleType, symbols: dict[str, int],
     """Evaluate every stated entry of ``tex`` at random q; compare with the NumPy module.
 
     Every entry of every A_i, of the top three rows of every H_0^i and of J must be stated,
-    whole or through the columns x_i, y_i, z_i, o_i and J_k.
+    whole or through the columns x_i, y_i, z_i, o_i (also in terms of the previous frame's)
+    and J_k, except the columns of J the document leaves to the column rule.
     """
     stated = equations_in(tex)
     checked = 0
+    # Columns of J longer than the write-up's budget are left to the rule J_k = [z × …; z].
+    rule = re.search(r"\\text\{\((.*?) by the rule above\)\}", tex)
+    by_rule = ({int(k) - 1 for k in re.findall(r"J_\{(\d+)\}", rule.group(1))}
+               if rule and rule.group(1) != "every column" else
+               set(range(module.DOF)) if rule else set())
     for _ in range(3):
         q = rng.uniform(-np.pi, np.pi, module.DOF)
         values = {latex: float(q[index]) for latex, index in symbols.items()}
         if legend:
             evaluate = LatexValue(values)
-            body = tex[tex.index(r"\begin{alignat*}{2}") + 19:tex.index(r"\end{alignat*}")]
-            for part in (part for row in body.split(r"\\") for part in row.split(r"&\qquad")):
-                short, plain = (text.strip().rstrip(",") for text in part.split("&="))
-                values[short] = evaluate(plain)
+            values.update(legend_values(tex, evaluate))
         evaluate = LatexValue(values)
         transforms, jacobian = module.transforms(q), module.jacobian(q)
         covered: set[tuple[str, int, int]] = set()
+        frames = np.concatenate([np.eye(4)[None], transforms])
         for (name, r, c), text in stated.items():
+            if (r, c) == (-1, -1):  # x_{5} = c_{5} x_{4} - …: each component, frames from q
+                frame, column = int(name[3:-1]), "xyzo".index(name[0])
+                for component in range(3):
+                    columns = {f"{axis}_{{{k}}}": float(frames[k][component, a])
+                               for k in range(len(frames)) for a, axis in enumerate("xyzo")}
+                    assert LatexValue({**values, **columns})(text) == pytest.approx(
+                        frames[frame][component, column], abs=1e-9), f"{name}[{component}]"
+                    covered.add((f"H_{{0}}^{{{frame}}}", component, column))
+                checked += 1
+                continue
             expected = expected_values(name, transforms, jacobian)
             if expected is None:
                 continue  # not a matrix of the robot (the convention's A_i, ξ = [v; ω])
@@ -421,13 +460,16 @@ def check_against_module(tex: str, module: ModuleType, symbols: dict[str, int],
                 owner, column = f"H_{{0}}^{{{match.group(2)}}}", "xyzo".index(match.group(1))
             elif match := re.fullmatch(r"J_\{(\d+)\}", name):
                 owner, column = "J", int(match.group(1)) - 1
+            elif name in ("J_{v}", r"J_{\omega}"):
+                owner, r = "J", r + (3 if name != "J_{v}" else 0)
             covered.add((owner, r, column))
             checked += 1
         rows = len(transforms)
         for i in range(1, rows + 1):
             assert {(f"A_{{{i}}}", r, c) for r in range(4) for c in range(4)} <= covered, f"A_{i}"
             assert {(f"H_{{0}}^{{{i}}}", r, c) for r in range(3) for c in range(4)} <= covered, i
-        assert {("J", r, c) for r in range(6) for c in range(module.DOF)} <= covered, "J"
+        assert {("J", r, c) for r in range(6) for c in range(module.DOF)
+                if c not in by_rule} <= covered, "J"
     return checked
 
 

@@ -97,10 +97,11 @@ def test_long_chain_write_up_falls_back_to_definitions_and_compiles(
     generated, pdflatex, tmp_path  # noqa: F811 - the fixture imported above
 ):
     tex = (generated / "long_chain" / "derivation.tex").read_text()
-    assert re.search(r"H_\{0\}\^\{7\} = H_\{0\}\^\{6\} A_\{7\}\\quad "
-                     r"\\text\{\(not written out: \d+ operations\)\}", tex)
+    # Long frames by their columns from the previous frame's: H_0^7 = H_0^6 A_7, x_7 = … x_6 …
+    assert re.search(r"H_\{0\}\^\{7\} &?= H_\{0\}\^\{6\} A_\{7\}", tex)
+    assert re.search(r"^o_\{7\} &= o_\{6\}", tex, re.M)
     assert r"J = \begin{bmatrix} J_{1} & \cdots & J_{7} \end{bmatrix}" in tex
-    assert r"z_{6},\ o_{6}:\ \text{columns 3 and 4 of } H_{0}^{6}" in tex
+    assert r"\text{columns 3 and 4 of } H_{0}^{i}" in tex
     assert r"H_{0}^{2} = \begin{bmatrix}" in tex, "short frames are still written out"
     equations = (generated / "long_chain" / "equations.tex").read_text()
     assert "derive:long_chain:H_0_7" in equations and "derive:long_chain:J" in equations

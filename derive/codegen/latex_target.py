@@ -135,7 +135,7 @@ class PageWidth:
 
     @property
     def documentclass_options(self) -> str:
-        """``\documentclass`` options of derivation.tex set at this width."""
+        """``\\documentclass`` options of derivation.tex set at this width."""
         return "a4paper,twocolumn" if self.points <= TWO_COLUMN_MAX_WIDTH else "a4paper"
 
     @property
@@ -662,17 +662,24 @@ class Layout:
     def jacobian(self, matrix: sp.Matrix, label: str) -> list[dict[str, str]]:
         """Displays of the 6×n Jacobian ``J``, its linear block (rows 1–3) ruled off from its
         angular block: one matrix when it fits; else ``J = [J_v; J_ω]`` and each block as a
-        matrix or, when too wide, entry by entry (every column of a block the same way); for
-        entries longer than the budget, ``J = [J_1 ⋯ J_n]`` and the column rule."""
+        matrix or, when too wide, entry by entry (every column of a block the same way); when
+        an entry is longer than the budget, ``J = [J_1 ⋯ J_n]``, the columns within it
+        written out and the others left to the column rule ``J_k = [z × (o_n − o); z]``."""
         dof = matrix.cols
         if not self.budget.fits(matrix):
             definition = rf"J = \begin{{bmatrix}} J_{{1}} & \cdots & J_{{{dof}}} \end{{bmatrix}}"
-            note = _too_long(self.budget.largest(matrix))
+            named = [(f"J_{{{k + 1}}}", matrix[:, k], _entries("J", matrix, [k]))
+                     for k in range(dof)]
+            long = [name for name, column, _ in named if not self.budget.fits(column)]
+            which = (", ".join(f"${name}$" for name in long) if len(long) < dof
+                     else "every column")
+            note = rf"\text{{({which} by the rule above)}}"
             if latex_width(definition) + 1.0 + latex_width(note) <= self.width.display:
                 body = f"{definition}\\quad {note}"
             else:
                 body = f"\\begin{{gathered}}\n{definition} \\\\\n{note}\n\\end{{gathered}}"
-            return [_display("equation", f"{body}\n\\label{{{label}}}")]
+            short = [item for item in named if self.budget.fits(item[1])]
+            return [_display("equation", f"{body}\n\\label{{{label}}}"), *self.vectors(short)]
         rows = self.entries(matrix)
         ruled = (r"\begin{bmatrix} " + r" \\ ".join(" & ".join(row) for row in rows[:3])
                  + r" \\ \hline " + r" \\ ".join(" & ".join(row) for row in rows[3:])
@@ -752,10 +759,6 @@ class Layout:
             used += width
         return [f"{left} &= {''.join(lines[0])}",
                 *(f"&\\quad {''.join(line)}" for line in lines[1:])]
-
-
-def _too_long(operations: int) -> str:
-    return rf"\text{{(not written out: {operations} operations)}}"
 
 
 def _entries(name: str, matrix: sp.Matrix, columns: Iterable[int]) -> list[tuple[str, sp.Expr]]:
@@ -1394,6 +1397,8 @@ def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:
     offset = 1 if robot.convention is Convention.STANDARD else 0
     columns = []
     vectors = []
+    combined: dict[str, sp.Expr] = {}  # joint-form axes too long to expand: u_x x_i + …
+    frame_axes: dict[sp.Symbol, str] = {}
     for k, (joint, (axis, origin)) in enumerate(
         zip(robot.moving_joints, kin.joint_axes, strict=True), start=1
     ):
@@ -1405,15 +1410,25 @@ def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:
             "type": joint.type.value,
             "rule": _column_rule(joint, z, frame, last),
         })
-        vectors += [(z, axis, None), (f"o_{{{frame}}}", origin, None)]
+        if not robot.convention.is_dh and not layout.budget.fits(axis):
+            basis = [sp.Symbol(f"derive_vector_{name}{frame}") for name in "xyz"]
+            frame_axes.update({symbol: f"{name}_{{{frame}}}" for symbol, name in zip(basis, "xyz")})
+            combined[z] = sum((u * e for u, e in zip(joint.axis, basis)), sp.Integer(0))
+        else:
+            vectors.append((z, axis, None))
+        vectors.append((f"o_{{{frame}}}", origin, None))
     vectors.append((f"o_{{{last}}}", kin.transforms[-1][:3, 3], None))
     source = (r"\text{columns 3 and 4 of } H_{0}^{i}" if robot.convention.is_dh
-              else r"R_{0}^{i} u_{i} \text{ and column 4 of } H_{0}^{i}")
+              else r"\text{column 4 of } H_{0}^{i}")
     axes = layout.vectors(list({item[0]: item for item in vectors}.values()), source)
+    if combined:  # {}^{0}u_{i} = R_0^i u_i = u_x x_i + u_y y_i + u_z z_i
+        printer = layout.printer.with_symbols(frame_axes)
+        axes += Layout(printer, layout.budget, layout.width)._entry_displays(list(combined.items()))
     jacobian = {"label": f"{prefix}J", "displays": layout.jacobian(kin.jacobian, f"{prefix}J")}
     by_columns = next((item["frame"] for item in frames if item["by_columns"]), None)
     return {"links": links, "frames": frames, "base": base, "tool": tool, "columns": columns,
-            "axes": axes, "by_columns": by_columns, "jacobian": jacobian, "reference_point": f"o_{{{last}}}"}
+            "axes": axes, "by_columns": by_columns, "jacobian": jacobian,
+            "reference_point": f"o_{{{last}}}"}
 
 
 def _axis_name(convention: Convention, frame: str) -> str:
