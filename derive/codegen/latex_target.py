@@ -326,23 +326,31 @@ class LatexKinematicsPrinter(LatexPrinter):
             text += term_text
         return text
 
-    @staticmethod
-    def sign_normalised(expr: sp.Expr) -> sp.Expr:
+    def sign_normalised(self, expr: sp.Expr) -> sp.Expr:
         """A product with the minus signs of its sums pulled out, the textbook's
-        ``(s_{1} s_{4} - c_{1} c_{23} c_{4}) s_{5}`` for ``-(-s_{1} s_{4} + c_{1} c_{23} c_{4}) s_{5}``;
-        other expressions unchanged."""
+        ``(s_{1} s_{4} - c_{1} c_{23} c_{4}) s_{5}`` for ``-(-s_{1} s_{4} + c_{1} c_{23} c_{4}) s_{5}``:
+        a sum whose first printed term is negative (and whose negation's is not) is negated,
+        and the product's sign with it; other expressions unchanged."""
         if not expr.is_Mul:
             return expr
         factors = sp.Mul.make_args(expr)
-        flipped = [factor.is_Add and factor.could_extract_minus_sign() for factor in factors]
+        flipped = [factor.is_Add and self._leads_with_minus(factor)
+                   and not self._leads_with_minus(-factor) for factor in factors]
         if not any(flipped):
             return expr
         sign = -1 if sum(flipped) % 2 else 1
         return sp.Mul(sign, *(-f if flip else f for f, flip in zip(factors, flipped, strict=True)))
 
+    def _leads_with_minus(self, expr: sp.Add) -> bool:
+        return self.negative(self._as_ordered_terms(expr)[0])
+
     def negative(self, term: sp.Expr) -> bool:
-        """Whether ``term`` prints with a leading minus (after :meth:`sign_normalised`)."""
-        return self.sign_normalised(term).could_extract_minus_sign()
+        """Whether ``term`` (not a sum) prints with a leading minus, after :meth:`sign_normalised`."""
+        normalised = self.sign_normalised(term)
+        if normalised.is_Mul or normalised.is_Number:
+            coefficient = normalised.as_coeff_Mul()[0]
+            return bool(coefficient.is_extended_negative)
+        return normalised.could_extract_minus_sign()
 
     def _factor_key(self, factor: sp.Expr) -> tuple[int, int, int, Any]:
         base = factor.base if factor.is_Pow else factor
@@ -553,6 +561,7 @@ class Layout:
         self.budget = budget
         self.width = width or page_width()
         self.printed: dict[tuple[sp.Expr, ...], str] = {}  # vectors written out, by value
+        self.stated: set[str] = set()  # names of the vectors written out or equated
 
     def entries(self, matrix: sp.Matrix) -> list[list[str]]:
         return [[self.printer.doprint(matrix[r, c]) for c in range(matrix.cols)]
@@ -613,13 +622,13 @@ class Layout:
             displays.append(_display("gather*", ",\\ ".join(long) + f":\\ {definition}"))
             named = [item for item in named if self.budget.fits(item[1])]
         for name, vector, entries in named:
-            seen = self.printed.get(tuple(vector))
-            if seen == name:
-                continue  # already written out (a column of H_0^i)
-            if seen is not None:  # written out before under another name: o_{5} = o_{4}
+            if name in self.stated:
+                continue  # already written out or equated (a column of H_0^i)
+            self.stated.add(name)
+            seen = self.printed.setdefault(tuple(vector), name)
+            if seen != name:  # written out before under another name: o_{5} = o_{4}
                 texts.append((f"{name} = {seen}", latex_width(name) + 1.34 + latex_width(seen)))
                 continue
-            self.printed[tuple(vector)] = name
             rows = self.entries(vector)
             width = latex_width(name) + 1.34 + _bmatrix_width(rows)
             if width <= self.width.line:
@@ -650,8 +659,9 @@ class Layout:
         columns = [sum((local[k, j] * basis[k] for k in range(3)), sp.Integer(0))
                    for j in range(3)]
         columns.append(axes["o"] + sum((local[k, 3] * basis[k] for k in range(3)), sp.Integer(0)))
-        skeleton = _bmatrix([[f"{axis}_{{{frame}}}" for axis in "xyzo"], ["0", "0", "0", "1"]])
-        if latex_width(f"{name} = {definition} = {skeleton}") <= self.width.display:
+        cells = [[f"{axis}_{{{frame}}}" for axis in "xyzo"], ["0", "0", "0", "1"]]
+        skeleton = _bmatrix(cells)
+        if latex_width(f"{name} = {definition} = ") + _bmatrix_width(cells) <= self.width.display:
             first = f"{name} = {definition} = {skeleton}"
         else:
             first = f"\\begin{{split}}\n{name} &= {definition} \\\\\n&= {skeleton}\n\\end{{split}}"
@@ -667,14 +677,15 @@ class Layout:
         written out and the others left to the column rule ``J_k = [z × (o_n − o); z]``."""
         dof = matrix.cols
         if not self.budget.fits(matrix):
-            definition = rf"J = \begin{{bmatrix}} J_{{1}} & \cdots & J_{{{dof}}} \end{{bmatrix}}"
+            skeleton = [["J_{1}", r"\cdots", f"J_{{{dof}}}"]]
+            definition = f"J = {_bmatrix(skeleton)}"
             named = [(f"J_{{{k + 1}}}", matrix[:, k], _entries("J", matrix, [k]))
                      for k in range(dof)]
             long = [name for name, column, _ in named if not self.budget.fits(column)]
             which = (", ".join(f"${name}$" for name in long) if len(long) < dof
                      else "every column")
             note = rf"\text{{({which} by the rule above)}}"
-            if latex_width(definition) + 1.0 + latex_width(note) <= self.width.display:
+            if 2.5 + _bmatrix_width(skeleton) + 1.0 + latex_width(note) <= self.width.display:
                 body = f"{definition}\\quad {note}"
             else:
                 body = f"\\begin{{gathered}}\n{definition} \\\\\n{note}\n\\end{{gathered}}"

@@ -1,0 +1,238 @@
+"""LaTeX for real papers: ``--latex-width`` (onecolumn, twocolumn, ieee or pt), fragments
+and the write-up that fit it (pdflatex finds no overfull box), the size policy for long
+arms and the textbook notation.
+
+The compile tests need pdflatex (see tests/test_latex_target.py). The sweep over every
+built-in robot at every preset width is ``exhaustive``; the HSR at two columns runs always.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from pathlib import Path
+
+import pytest
+import sympy as sp
+
+import derive
+from derive.cli import main
+from derive.codegen import TARGETS
+from derive.codegen.latex_target import WIDTH_PRESETS, LatexKinematicsPrinter, page_width
+from derive.dynamics import derive_dynamics
+from derive.kinematics import derive_kinematics
+from derive.render import MANIFEST, check, template_environment
+from derive.robot import builtin_robot_names, load_robot
+from tests.test_latex_target import (
+    PUMA,
+    check_against_module,
+    compile_tex,
+    import_file,
+    labels_of,
+    pdflatex,  # noqa: F401 (fixture)
+)
+
+MAX_OVERFULL_PT = 1.0
+OVERFULL = re.compile(r"Overfull \\hbox \((\d+(?:\.\d+)?)pt too wide\)")
+PAGES = re.compile(r"Output written on \S+ \((\d+) pages?")
+# Documents of each preset's column width: the article class in one and two columns, and
+# IEEEtran's 252 pt column (3.5 in; its text 516 pt with 12 pt between the columns).
+PREAMBLES = {
+    "onecolumn": "\\documentclass{article}\n",
+    "twocolumn": "\\documentclass[twocolumn]{article}\n",
+    "ieee": "\\documentclass[twocolumn]{article}\n"
+            "\\usepackage[textwidth=516pt,columnsep=12pt]{geometry}\n",
+}
+
+
+def overfull_widths(log: str) -> list[float]:
+    return [float(width) for width in OVERFULL.findall(log) if float(width) > MAX_OVERFULL_PT]
+
+
+def render_latex(robot_name: str, width: str, kinematics_only: bool = False) -> dict[str, str]:
+    """The LaTeX files of a built-in robot laid out for ``width``, rendered in memory."""
+    robot = load_robot(robot_name)
+    if kinematics_only:
+        robot = dataclasses.replace(robot, payload=None, joints=tuple(
+            dataclasses.replace(joint, body=None) for joint in robot.joints))
+    kin = derive_kinematics(robot)
+    dyn = derive_dynamics(kin) if robot.has_dynamics else None
+    return TARGETS["latex"].render(kin, (), template_environment(), dyn, width=width)
+
+
+def compile_at_width(pdflatex_path: str, files: dict[str, str], width: str,
+                     folder: Path) -> dict[str, tuple[list[float], int]]:
+    """Compile the write-up and both variants of the fragments (the plain ones; the legend
+    and the shorthand ones) in a document of ``width``'s column; per document, the overfull
+    boxes over 1 pt and the page count."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    documents = {"derivation": folder / "derivation.tex"}
+    for variant, inputs in (("plain", ["equations.tex"]),
+                            ("shorthand", ["equations_legend.tex", "equations_shorthand.tex"])):
+        labels = labels_of(files[inputs[-1]])
+        document = folder / f"uses_{variant}.tex"
+        document.write_text(
+            PREAMBLES[width] + "\\usepackage{amsmath}\n\\usepackage{amssymb}\n"
+            "\\begin{document}\n" + f"See \\eqref{{{labels[0]}}}.\n"
+            + "".join(f"\\input{{{name}}}\n" for name in inputs) + "\\end{document}\n")
+        documents[variant] = document
+    results = {}
+    for variant, document in documents.items():
+        log = compile_tex(pdflatex_path, document, runs=2)
+        assert "undefined references" not in log and "multiply defined" not in log, variant
+        results[variant] = (overfull_widths(log), int(PAGES.search(log).group(1)))
+    return results
+
+
+# -- the width option ------------------------------------------------------------------------
+
+
+def test_presets_and_lengths():
+    assert {name: page_width(name).points for name in WIDTH_PRESETS} == {
+        "onecolumn": 345.0, "twocolumn": 221.0, "ieee": 252.0}
+    assert page_width(None) == page_width("onecolumn")
+    assert page_width("300pt").points == 300.0 and page_width("300").name == "300"
+    assert page_width("221") == page_width("twocolumn")  # the preset's name is recorded
+    for bad in ("100", "600pt", "wide", "nan", "12cm"):
+        with pytest.raises(ValueError, match="expected onecolumn, twocolumn, ieee or a width"):
+            page_width(bad)
+
+
+def test_a_bad_width_is_one_line_and_exit_2(tmp_path, capsys):
+    assert main(["generate", "planar_2r", "--out", str(tmp_path / "out"),
+                 "--latex-width", "wide"]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "--latex-width: LaTeX width 'wide': expected" in error
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_width_is_recorded_and_check_stays_exact(tmp_path):
+    out = tmp_path / "generated"
+    derive.generate("planar_2r", out, latex_width="twocolumn")
+    entry = json.loads((out / MANIFEST).read_text())["robots"]["planar_2r"]
+    assert entry["latex_width"] == "twocolumn"
+    for name in ("derivation.tex", "equations.tex", "equations_shorthand.tex",
+                 "equations_legend.tex"):
+        text = (out / "planar_2r" / name).read_text()
+        assert "Regenerate: derive generate planar_2r --latex-width twocolumn" in text, name
+        assert "Laid out for a 221 pt column" in text, name
+    assert r"\documentclass[a4paper,twocolumn]{article}" in (
+        out / "planar_2r" / "derivation.tex").read_text()
+    assert check("planar_2r", out) == []  # the recorded width is used
+    assert check("planar_2r", out, latex_width="twocolumn") == []
+    stale = check("planar_2r", out, latex_width="onecolumn")
+    assert any("derivation.tex" in problem for problem in stale)
+    assert any("MANIFEST.json" in problem for problem in stale)
+
+
+def test_the_default_width_has_no_option_in_the_headers(tmp_path):
+    out = tmp_path / "generated"
+    derive.generate("planar_2r", out)
+    assert json.loads((out / MANIFEST).read_text())["robots"]["planar_2r"][
+        "latex_width"] == "onecolumn"
+    text = (out / "planar_2r" / "derivation.tex").read_text()
+    assert "Regenerate: derive generate planar_2r\n" in text
+    assert r"\documentclass[a4paper]{article}" in text and "geometry" not in text
+
+
+# -- fitting the column ------------------------------------------------------------------------
+
+
+def test_hsr_fits_two_columns(pdflatex, tmp_path):  # noqa: F811
+    results = compile_at_width(pdflatex, render_latex("denso_hsr", "twocolumn"), "twocolumn",
+                               tmp_path)
+    assert {variant: overfull for variant, (overfull, _) in results.items()} == {
+        "derivation": [], "plain": [], "shorthand": []}
+
+
+@pytest.mark.exhaustive
+@pytest.mark.parametrize("width", list(WIDTH_PRESETS))
+@pytest.mark.parametrize("robot", builtin_robot_names())
+def test_every_builtin_fits_every_preset(pdflatex, tmp_path, robot, width):  # noqa: F811
+    results = compile_at_width(pdflatex, render_latex(robot, width), width, tmp_path)
+    assert {variant: overfull for variant, (overfull, _) in results.items()} == {
+        "derivation": [], "plain": [], "shorthand": []}
+
+
+@pytest.mark.exhaustive
+def test_pandas_write_up_is_about_as_long_as_the_pumas(pdflatex, tmp_path):  # noqa: F811
+    pages = {robot: compile_at_width(pdflatex, render_latex(robot, "onecolumn"), "onecolumn",
+                                     tmp_path / robot)["derivation"][1]
+             for robot in ("puma560", "panda")}
+    assert pages["panda"] <= pages["puma560"] + 1, pages
+
+
+# -- the size policy -----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def panda_kinematics() -> dict[str, str]:
+    return render_latex("panda", "onecolumn", kinematics_only=True)
+
+
+def test_long_frames_are_written_by_columns_and_equal_the_module(panda_kinematics, rng):
+    tex = panda_kinematics["derivation.tex"]
+    assert r"H_{0}^{7} = H_{0}^{6} A_{7} = \begin{bmatrix} x_{7} & y_{7} & z_{7} & o_{7}" in tex
+    assert re.search(r"^o_\{8\} &= o_\{7\} \+ 0\.107 z_\{7\}$", tex, re.M)  # the flange
+    assert r"J = \begin{bmatrix} J_{1} & \cdots & J_{7} \end{bmatrix}" in tex
+    assert "every column by the rule above" in tex and r"z_{i} \times (o_{n} - o_{i})" in tex
+    module = import_file(Path(derive.__file__).parent.parent / "generated" / "panda"
+                         / "kinematics_numpy.py", "panda_numpy_for_latex")
+    symbols = {f"q_{{{k}}}": k - 1 for k in range(1, 8)}
+    for name, legend in (("derivation.tex", True), ("equations.tex", False)):
+        assert check_against_module(panda_kinematics[name], module, symbols, legend, rng) > 50
+
+
+# -- notation ----------------------------------------------------------------------------------
+
+
+def test_signs_are_pulled_out_of_products():
+    q1, q3, q4, q5, x = sp.symbols("q1 q3 q4 q5 x")
+    printer = LatexKinematicsPrinter({}, (q1, q3, q4, q5))
+    inner = -sp.sin(q1) * sp.sin(q4) + sp.cos(q1) * sp.cos(q3) * sp.cos(q4)
+    assert printer.doprint(-inner * sp.sin(q5)) == (
+        r"\left(\sin q_{1} \sin q_{4} - \cos q_{1} \cos q_{3} \cos q_{4}\right) \sin q_{5}")
+    assert printer.doprint(x - inner * sp.sin(q5)) == (
+        r"x + \left(\sin q_{1} \sin q_{4} - \cos q_{1} \cos q_{3} \cos q_{4}\right) \sin q_{5}")
+    assert printer.pieces(x - inner * sp.sin(q5), 3) == [
+        "x", r" + \sin q_{5} \bigl(\sin q_{1} \sin q_{4}", r" - \cos q_{1} \cos q_{3} \cos q_{4}\bigr)"]
+
+
+@pytest.fixture(scope="module")
+def puma(tmp_path_factory) -> dict[str, str]:
+    out = tmp_path_factory.mktemp("generated")
+    derive.generate(PUMA, out, targets=["latex"])
+    return {path.name: path.read_text() for path in (out / "puma_like").iterdir()}
+
+
+def test_no_double_negatives(puma):
+    for name, text in puma.items():
+        assert not re.search(r"-\s*(\\left\(|\\bigl\(|\()\s*-", text), name
+
+
+def test_repeated_vectors_are_written_once(puma):
+    tex = puma["derivation.tex"]
+    # The wrist centre: o_4 = o_5 = o_6, written out once.
+    assert "o_{5} = o_{4}" in tex and "o_{6} = o_{4}" in tex
+    assert tex.count("o_{5} = o_{4}") == 1
+    assert r"o_{n} = o_{6}" in tex
+
+
+def test_the_shorthand_fragments_and_their_legend(puma):
+    plain, short = puma["equations.tex"], puma["equations_shorthand.tex"]
+    assert labels_of(plain) == labels_of(short)
+    assert "c_{23}" in short and "c_{" not in plain
+    legend = puma["equations_legend.tex"]
+    assert labels_of(legend) == ["derive:puma_like:legend"]
+    assert r"c_{23} &= \cos(\theta_{2} + \theta_{3})" in legend
+
+
+def test_title_and_hsr_notation():
+    files = render_latex("denso_hsr", "onecolumn")
+    tex = files["derivation.tex"]
+    assert r"\title{Denso HSR048A1 SCARA: kinematics and dynamics}" in tex
+    assert r"c_{\phi+\theta}" in files["equations_legend.tex"]
+    assert r"\\ \hline" in tex.split(r"\section{Geometric Jacobian}")[1]  # [v; ω] ruled off
