@@ -220,6 +220,7 @@ class Robot:
     gravity: tuple[sp.Expr, sp.Expr, sp.Expr] = (sp.Integer(0), sp.Integer(0), sp.Rational(-981, 100))
     # m/s², in the world frame that [base] places the robot in
     notes: tuple[str, ...] = ()  # what the loader changed (a normalised axis, a snapped angle)
+    symbolic_lengths: bool = False  # latex_lengths = "symbols": the write-up prints a_i, d_i
 
     @property
     def has_dynamics(self) -> bool:
@@ -390,8 +391,24 @@ def _same_symbol_key(latex: str) -> str:
     return re.sub(r"_\{(.)\}", r"_\1", latex)
 
 
+def length_symbols(convention: Convention, joints: Sequence[Joint]) -> list[tuple[str, Joint]]:
+    """LaTeX symbols of the non-zero constant DH lengths, for ``latex_lengths = "symbols"``:
+    ``a_{i}`` (``a_{i-1}`` in the modified convention) and ``d_{i}`` of a row with a number
+    there (a prismatic row's d is its variable), each with its row, e.g. ``("a_{2}", joint 2)``."""
+    result = []
+    for joint in joints:
+        a_index = joint.index - 1 if convention is Convention.MODIFIED else joint.index
+        if joint.a is not None and joint.a.is_Number and joint.a != 0:
+            result.append((f"a_{{{a_index}}}", joint))
+        if (joint.type is not JointType.PRISMATIC and joint.d is not None and joint.d.is_Number
+                and joint.d != 0):
+            result.append((f"d_{{{joint.index}}}", joint))
+    return result
+
+
 _TOP_LEVEL_FIELDS = (
-    "name title convention angle_unit length_unit parameters joints base tool dynamics".split()
+    "name title convention angle_unit length_unit latex_lengths parameters joints base tool "
+    "dynamics".split()
 )
 _BODY_FIELDS = ("mass", "com", "inertia")
 _DRIVE_FIELDS = ("motor_inertia", "gear_ratio", "viscous_friction", "coulomb_friction")
@@ -441,6 +458,7 @@ class _RobotReader:
         tool = self._placement(document.get("tool"), "tool", _TOOL_FIELDS)
         payload = self._body(document.get("tool") or {}, "[tool]")
         gravity = self._gravity(document.get("dynamics", {}))
+        symbolic_lengths = self._latex_lengths(document.get("latex_lengths", "numbers"), joints)
         return Robot(
             name=name,
             title=title,
@@ -455,9 +473,31 @@ class _RobotReader:
             payload=payload,
             gravity=gravity,
             notes=tuple(self.notes),
+            symbolic_lengths=symbolic_lengths,
         )
 
     # -- fields ------------------------------------------------------------------------
+
+    def _latex_lengths(self, value: Any, joints: tuple[Joint, ...]) -> bool:
+        """``latex_lengths``: ``"numbers"`` (default) or ``"symbols"``, the write-up's constant
+        DH lengths as the symbols of their table entries (a_{2}, d_{3}); those symbols must
+        not be a joint variable's or a parameter's."""
+        where = "field 'latex_lengths'"
+        if value not in ("numbers", "symbols"):
+            raise self._fail(where, f"expected \"numbers\" or \"symbols\", got {value!r}")
+        if value == "numbers":
+            return False
+        if not self.convention.is_dh:
+            raise self._fail(where, "\"symbols\" names DH lengths; expected a file of the "
+                             "standard or modified convention")
+        taken = {joint.latex: f"the variable of joint {joint.index} ({joint.name})"
+                 for joint in joints if joint.is_moving}
+        taken.update({default_latex(name): f"the parameter {name}" for name in self.symbols})
+        for symbol, _ in length_symbols(self.convention, joints):
+            if symbol in taken:
+                raise self._fail(where, f"the length symbol ${symbol}$ would be {taken[symbol]}; "
+                                 "expected distinct symbols (set that joint's latex)")
+        return True
 
     def _reject_unknown(self, table: Mapping[str, Any], allowed: Any, where: str) -> None:
         for key in table:

@@ -416,7 +416,8 @@ def legend_values(tex: str, evaluate: LatexValue) -> dict[str, float]:
 
 
 def check_against_module(tex: str, module: ModuleType, symbols: dict[str, int],
-                         legend: bool, rng: np.random.Generator) -> int:
+                         legend: bool, rng: np.random.Generator,
+                         constants: dict[str, float] | None = None) -> int:
     """Evaluate every stated entry of ``tex`` at random q; compare with the NumPy module.
 
     Every entry of every A_i, of the top three rows of every H_0^i and of J must be stated,
@@ -433,6 +434,7 @@ def check_against_module(tex: str, module: ModuleType, symbols: dict[str, int],
     for _ in range(3):
         q = rng.uniform(-np.pi, np.pi, module.DOF)
         values = {latex: float(q[index]) for latex, index in symbols.items()}
+        values.update(constants or {})  # symbols of constant lengths (latex_lengths)
         if legend:
             evaluate = LatexValue(values)
             values.update(legend_values(tex, evaluate))

@@ -23,7 +23,7 @@ from derive.codegen.latex_target import WIDTH_PRESETS, LatexKinematicsPrinter, p
 from derive.dynamics import derive_dynamics
 from derive.kinematics import derive_kinematics
 from derive.render import MANIFEST, check, template_environment
-from derive.robot import builtin_robot_names, load_robot
+from derive.robot import RobotFileError, builtin_robot_names, load_robot, parse_robot
 from tests.test_latex_target import (
     PUMA,
     check_against_module,
@@ -236,3 +236,32 @@ def test_title_and_hsr_notation():
     assert r"\title{Denso HSR048A1 SCARA: kinematics and dynamics}" in tex
     assert r"c_{\phi+\theta}" in files["equations_legend.tex"]
     assert r"\\ \hline" in tex.split(r"\section{Geometric Jacobian}")[1]  # [v; ω] ruled off
+
+
+def test_constant_lengths_as_symbols(tmp_path, rng):
+    text = PUMA.read_text().replace('name = "puma_like"', 'name = "puma_like"\nlatex_lengths = "symbols"')
+    robot = parse_robot(text.encode(), str(tmp_path / "puma_symbols.toml"))
+    assert robot.symbolic_lengths
+    kin = derive_kinematics(robot)
+    files = TARGETS["latex"].render(kin, (), template_environment(), None, width="onecolumn")
+    tex = files["derivation.tex"]
+    lengths = {"a_{2}": 0.4318, "d_{3}": 0.15005, "a_{3}": 0.0203, "d_{4}": 0.4318}
+    assert "$a_{2} = 0.4318$, $a_{3} = 0.0203$, $d_{3} = 0.15005$, $d_{4} = 0.4318$" in tex
+    assert "a_{2} c_{1} c_{2}" in tex and "0.4318 c_{1}" not in tex.split(r"\section{Link")[1]
+    assert "$0.4318$" in tex.split(r"\section{Denavit")[1]  # the table keeps the values
+    out = tmp_path / "numeric"
+    derive.generate(PUMA, out, targets=["numpy"])
+    module = import_file(out / "puma_like" / "kinematics_numpy.py", "puma_like_numpy_lengths")
+    symbols = {rf"\theta_{{{i}}}": i - 1 for i in range(1, 7)}
+    checked = check_against_module(tex, module, symbols, True, rng, constants=lengths)
+    assert checked > 100
+
+
+def test_length_symbols_must_not_be_joint_variables():
+    text = (Path(derive.__file__).parent / "robots" / "denso_hsr.toml").read_text()
+    text = text.replace('convention = "standard"', 'convention = "standard"\nlatex_lengths = "symbols"')
+    with pytest.raises(RobotFileError, match=r"field 'latex_lengths': the length symbol \$d_\{1\}\$ "
+                                             r"would be the variable of joint 3 \(d1\)"):
+        parse_robot(text.encode(), "hsr_symbols.toml")
+    with pytest.raises(RobotFileError, match=r"field 'latex_lengths': expected \"numbers\" or"):
+        parse_robot(text.replace('"symbols"', '"short"').encode(), "hsr_symbols.toml")

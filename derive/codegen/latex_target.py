@@ -67,6 +67,7 @@ from derive.kinematics import (
     EXPAND_MAX_TERMS,
     TIDY_MAX_TERMS,
     Kinematics,
+    derive_kinematics,
     expanded_terms_bound,
     fold_squares,
     operation_count,
@@ -82,6 +83,7 @@ from derive.robot import (
     JointType,
     Robot,
     default_latex,
+    length_symbols,
 )
 
 FLOAT_DIGITS = 6
@@ -1216,8 +1218,12 @@ def latex_context(
     if renamed:
         kin = dataclasses.replace(kin, robot=robot)
         dyn = dataclasses.replace(dyn, kin=kin) if dyn is not None else None
+    lengths: dict[sp.Symbol, tuple[str, sp.Expr]] = {}
+    if robot.symbolic_lengths:
+        kin, lengths = _with_length_symbols(kin)
     symbol_names = {
         symbol: joint.latex for symbol, joint in zip(kin.q, robot.moving_joints, strict=True)}
+    symbol_names.update({symbol: name for symbol, (name, _) in lengths.items()})
     symbol_names.update({p.symbol: default_latex(p.name) for p in robot.parameters})
     budget = OperationBudget()
     tidy_budget = OperationBudget(TIDY_MAX_OPERATIONS)
@@ -1283,6 +1289,7 @@ def latex_context(
         "table": table,
         "notes": [latex_text(note) for note in robot.notes],
         "numbered_symbols": renamed,
+        "lengths": [f"{name} = {plain.doprint(value)}" for name, value in lengths.values()],
         "parameters": [
             f"{default_latex(p.name)} = {plain.doprint(p.value)}" for p in robot.parameters],
         "joint_symbols": ", ".join(joint.latex for joint in robot.moving_joints),
@@ -1301,6 +1308,22 @@ def latex_context(
             for name, printer in (("plain", plain), ("shorthand", short))
         },
     }
+
+
+def _with_length_symbols(kin: Kinematics) -> tuple[Kinematics, dict[sp.Symbol, tuple[str, sp.Expr]]]:
+    """The kinematics of ``kin.robot`` with its constant DH lengths as symbols (the robot
+    option ``latex_lengths = "symbols"``), and each symbol's LaTeX and value; the robot
+    record itself keeps the numbers (the DH table prints them)."""
+    robot = kin.robot
+    lengths: dict[sp.Symbol, tuple[str, sp.Expr]] = {}
+    joints = {joint.index: joint for joint in robot.joints}
+    for name, joint in length_symbols(robot.convention, robot.joints):
+        symbol = sp.Symbol(f"derive_length_{name[0]}{joint.index}", real=True)
+        field = name[0]  # "a" or "d"
+        lengths[symbol] = (name, getattr(joint, field))
+        joints[joint.index] = dataclasses.replace(joints[joint.index], **{field: symbol})
+    symbolic = derive_kinematics(dataclasses.replace(robot, joints=tuple(joints.values())))
+    return dataclasses.replace(symbolic, robot=robot), lengths
 
 
 def numbered_symbols(robot: Robot) -> Robot:
