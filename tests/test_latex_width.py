@@ -235,6 +235,8 @@ def test_title_and_hsr_notation():
     tex = files["derivation.tex"]
     assert r"\title{Denso HSR048A1 SCARA: kinematics and dynamics}" in tex
     assert r"c_{\phi+\theta}" in files["equations_legend.tex"]
+    assert (r"Mind the names: $d_{1}$ is the variable of row~3 (\texttt{d1}), not the $d_{i}$ "
+            r"of row~1 ($146$ mm)") in tex
     assert r"\\ \hline" in tex.split(r"\section{Geometric Jacobian}")[1]  # [v; ω] ruled off
 
 

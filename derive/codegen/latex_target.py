@@ -1289,6 +1289,7 @@ def latex_context(
         "table": table,
         "notes": [latex_text(note) for note in robot.notes],
         "numbered_symbols": renamed,
+        "symbol_clashes": _symbol_clashes(robot),
         "lengths": [f"{name} = {plain.doprint(value)}" for name, value in lengths.values()],
         "parameters": [
             f"{default_latex(p.name)} = {plain.doprint(p.value)}" for p in robot.parameters],
@@ -1308,6 +1309,29 @@ def latex_context(
             for name, printer in (("plain", plain), ("shorthand", short))
         },
     }
+
+
+def _symbol_clashes(robot: Robot) -> list[str]:
+    """Sentences for joint variables whose symbol reads as another row's DH parameter (the
+    HSR's prismatic ``d_{1}`` of row 3, where row 1 has a d_i of its own)."""
+    unit = latex_text(robot.length_unit)
+    parameter = {"d": "d_{i}", "a": "a_{i}", r"\theta": r"\theta_{i}", r"\alpha": r"\alpha_{i}"}
+    sentences = []
+    for joint in robot.moving_joints:
+        match = re.fullmatch(r"(d|a|\\theta|\\alpha)_\{?(\d+)\}?", joint.latex)
+        if not robot.convention.is_dh or match is None or int(match.group(2)) == joint.index:
+            continue
+        letter, row = match.group(1), int(match.group(2))
+        if not 1 <= row <= len(robot.joints):
+            continue
+        other = robot.joints[row - 1]
+        value = {"d": other.d, "a": other.a}.get(letter)
+        known = value is not None and value.is_Number
+        row_value = f" (${_table_value(value)}$ {unit})" if known else ""
+        sentences.append(
+            f"${joint.latex}$ is the variable of row~{joint.index} (\\texttt{{{latex_text(joint.name)}}}), "
+            f"not the ${parameter[letter]}$ of row~{row}{row_value}")
+    return sentences
 
 
 def _with_length_symbols(kin: Kinematics) -> tuple[Kinematics, dict[sp.Symbol, tuple[str, sp.Expr]]]:
