@@ -63,15 +63,17 @@ def render_latex(robot_name: str, width: str, kinematics_only: bool = False) -> 
 
 def compile_at_width(pdflatex_path: str, files: dict[str, str], width: str,
                      folder: Path) -> dict[str, tuple[list[float], int]]:
-    """Compile the write-up and both variants of the fragments (the plain ones; the legend
-    and the shorthand ones) in a document of ``width``'s column; per document, the overfull
-    boxes over 1 pt and the page count."""
+    """Compile the write-up and the fragments (the plain ones; the legend and the shorthand
+    ones; all three files in one document, their labels distinct) in a document of
+    ``width``'s column; per document, the overfull boxes over 1 pt and the page count."""
     folder.mkdir(parents=True, exist_ok=True)
     for name, text in files.items():
         (folder / name).write_text(text)
     documents = {"derivation": folder / "derivation.tex"}
     for variant, inputs in (("plain", ["equations.tex"]),
-                            ("shorthand", ["equations_legend.tex", "equations_shorthand.tex"])):
+                            ("shorthand", ["equations_legend.tex", "equations_shorthand.tex"]),
+                            ("both", ["equations.tex", "equations_legend.tex",
+                                      "equations_shorthand.tex"])):
         labels = labels_of(files[inputs[-1]])
         document = folder / f"uses_{variant}.tex"
         document.write_text(
@@ -145,7 +147,7 @@ def test_hsr_fits_two_columns(pdflatex, tmp_path):  # noqa: F811
     results = compile_at_width(pdflatex, render_latex("denso_hsr", "twocolumn"), "twocolumn",
                                tmp_path)
     assert {variant: overfull for variant, (overfull, _) in results.items()} == {
-        "derivation": [], "plain": [], "shorthand": []}
+        "derivation": [], "plain": [], "shorthand": [], "both": []}
 
 
 @pytest.mark.exhaustive
@@ -154,7 +156,7 @@ def test_hsr_fits_two_columns(pdflatex, tmp_path):  # noqa: F811
 def test_every_builtin_fits_every_preset(pdflatex, tmp_path, robot, width):  # noqa: F811
     results = compile_at_width(pdflatex, render_latex(robot, width), width, tmp_path)
     assert {variant: overfull for variant, (overfull, _) in results.items()} == {
-        "derivation": [], "plain": [], "shorthand": []}
+        "derivation": [], "plain": [], "shorthand": [], "both": []}
 
 
 @pytest.mark.exhaustive
@@ -223,7 +225,8 @@ def test_repeated_vectors_are_written_once(puma):
 
 def test_the_shorthand_fragments_and_their_legend(puma):
     plain, short = puma["equations.tex"], puma["equations_shorthand.tex"]
-    assert labels_of(plain) == labels_of(short)
+    assert [label.replace("derive:puma_like:", "derive:puma_like:short:")
+            for label in labels_of(plain)] == labels_of(short)
     assert "c_{23}" in short and "c_{" not in plain
     legend = puma["equations_legend.tex"]
     assert labels_of(legend) == ["derive:puma_like:legend"]

@@ -1301,6 +1301,8 @@ def latex_context(
         "legend": legend,
         "max_operations": MAX_OPERATIONS,
         "legend_label": f"{prefix}legend",
+        "label_prefix": prefix,
+        "short_label_prefix": f"{prefix}short:",
         "dynamics": dynamics_context,
         "forms": {
             name: {**_form(kin, Layout(printer, budget, width), last),
