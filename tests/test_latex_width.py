@@ -178,7 +178,7 @@ def panda_kinematics() -> dict[str, str]:
 def test_long_frames_are_written_by_columns_and_equal_the_module(panda_kinematics, rng):
     tex = panda_kinematics["derivation.tex"]
     assert r"H_{0}^{7} = H_{0}^{6} A_{7} = \begin{bmatrix} x_{7} & y_{7} & z_{7} & o_{7}" in tex
-    assert re.search(r"^o_\{8\} &= o_\{7\} \+ 0\.107 z_\{7\}$", tex, re.M)  # the flange
+    assert re.search(r"^o_\{8\} &= o_\{7\} \+ 0\.107 z_\{7\}$", tex, re.MULTILINE)  # the flange
     assert r"J = \begin{bmatrix} J_{1} & \cdots & J_{7} \end{bmatrix}" in tex
     assert "every column by the rule above" in tex and r"z_{i} \times (o_{n} - o_{i})" in tex
     module = import_file(Path(derive.__file__).parent.parent / "generated" / "panda"

@@ -10,9 +10,12 @@ Notation. Each matrix is printed in two forms, and each template picks one:
   ``s_{23} = \\sin(\\theta_{2} + \\theta_{3})`` (``c_{\\phi+\\theta-\\psi}`` when the joint symbols
   carry no common numbered stem), listed in a legend; angles that are not a sum or
   difference of joint variables (e.g. with an offset) stay in the plain form.
-``derivation.tex`` uses ``forms.shorthand`` with its legend and ``equations.tex`` uses
-``forms.plain``, so its fragments need no legend; change the ``set form`` line of a template
-to switch.
+``derivation.tex`` and ``equations_shorthand.tex`` use ``forms.shorthand`` (the fragments'
+legend is ``equations_legend.tex``, their labels ``derive:<robot>:short:…``) and
+``equations.tex`` uses ``forms.plain``, whose fragments need no legend. Signs are pulled out
+of products (:meth:`LatexKinematicsPrinter.sign_normalised`), a vector equal to one written
+before is written ``o_{5} = o_{4}``, and with the robot option ``latex_lengths = "symbols"``
+constant DH lengths print as ``a_{2}``, ``d_{3}`` (:func:`_with_length_symbols`).
 
 Numbers: a rational with a terminating decimal expansion (a length written as 0.4318 is
 the exact 2159/5000) is printed as that exact decimal; constants with roots or π keep
@@ -21,19 +24,23 @@ such as 37.5°) are merged per term and rounded to ``FLOAT_DIGITS`` significant 
 write-up folds ``sin²x + cos²x`` (left by the Jacobian's cross products) where that
 shortens an entry; the values are those of ``Kinematics``.
 
-Layout: pdflatex is not needed to generate, so widths are estimated (:func:`latex_width`)
-for a 345 pt text width (article class, 10 pt). A matrix that fits is one display; otherwise
-a transform is written as its columns ``x_i, y_i, z_i, o_i`` and the Jacobian column by
-column, and an entry too wide for a line is broken between terms (pages may break between
-entries: ``\\displaybreak[0]``). Every matrix carries one
+Layout: pdflatex is not needed to generate, so widths are estimated (:func:`latex_width`,
+calibrated against pdflatex, erring wide) for the column the user names with
+``--latex-width`` (:class:`PageWidth`: 345 pt by default, 221 pt for the article's two
+columns, 252 pt for IEEE's, or any width in pt). A matrix that fits is one display;
+otherwise a transform is written as its columns ``x_i, y_i, z_i, o_i`` and the Jacobian as
+its blocks ``J_v``, ``J_ω``, each a matrix or entry by entry, an entry too wide for a line is
+broken between terms (pages may break between entries: ``\\displaybreak[0]``), and tables
+are split into parts. Every matrix carries one
 ``\\label``, ``derive:<robot>:A_<i>``, ``derive:<robot>:H_0_<i>`` (``H_0_t`` for the tool
 frame, ``H_0_0`` for the base) or ``derive:<robot>:J``.
 
-Long chains: the closed form of an arm without parallel axes grows exponentially with its
-length, so a frame, axis or Jacobian with an entry of more than ``MAX_OPERATIONS``
-operations (:func:`derive.kinematics.operation_count`) is written by its definition
-(``H_{0}^{7} = H_{0}^{6} A_{7}``, ``J = [J_1 ⋯ J_n]``) with a note of its size, not
-written out; the generated code evaluates it.
+Size: the closed form of an arm without parallel axes grows exponentially with its length,
+so an entry of more than ``MAX_OPERATIONS`` operations
+(:func:`derive.kinematics.operation_count`) is not printed expanded: such a frame is written
+by its columns in terms of the previous frame's (``H_{0}^{7} = H_{0}^{6} A_{7}``,
+``x_{7} = c_{7} x_{6} + s_{7} y_{6}``: :meth:`Layout.frame_by_columns`), a joint-form axis
+as ``u_x x_i + u_y y_i + u_z z_i`` and a column of J by its rule from the printed z and o.
 
 Joint form (``Convention.JOINTS``, URDF): the DH table becomes a table of each row's type,
 motion (variable plus offset), limits, origin and axis u_i (:func:`_joint_table`; two tables
