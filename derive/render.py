@@ -334,7 +334,8 @@ def validated_manifest(document: Any) -> dict[str, Any]:
     """``document`` if it has the shape of derive's manifest, else ValueError saying where not.
 
     The shape: ``{"generator": {name: version}, "robots": {robot: {"source": str,
-    "sha256": hex, "files": {path: hex}, "latex_width"?: str}}}``, robot names as in robot files, every file path
+    "sha256": hex, "files": {path: hex}, "latex_width"?: str}}}`` (the width a preset name or
+    pt), robot names as in robot files, every file path
     a relative POSIX path inside its robot's folder (no ``..``, no leading ``/`` or dot).
     """
     if not isinstance(document, dict) or set(document) != {"generator", "robots"}:

@@ -337,7 +337,8 @@ class LatexKinematicsPrinter(LatexPrinter):
 
     def sign_normalised(self, expr: sp.Expr) -> sp.Expr:
         """A product with the minus signs of its sums pulled out, the textbook's
-        ``(s_{1} s_{4} - c_{1} c_{23} c_{4}) s_{5}`` for ``-(-s_{1} s_{4} + c_{1} c_{23} c_{4}) s_{5}``:
+        ``(s_{1} s_{4} - c_{1} c_{23} c_{4}) s_{5}`` for
+        ``-(-s_{1} s_{4} + c_{1} c_{23} c_{4}) s_{5}``:
         a sum whose first printed term is negative (and whose negation's is not) is negated,
         and the product's sign with it; other expressions unchanged."""
         if not expr.is_Mul:
@@ -354,7 +355,8 @@ class LatexKinematicsPrinter(LatexPrinter):
         return self.negative(self._as_ordered_terms(expr)[0])
 
     def negative(self, term: sp.Expr) -> bool:
-        """Whether ``term`` (not a sum) prints with a leading minus, after :meth:`sign_normalised`."""
+        """Whether ``term`` (not a sum) prints with a leading minus (after
+        :meth:`sign_normalised`)."""
         normalised = self.sign_normalised(term)
         if normalised.is_Mul or normalised.is_Number:
             coefficient = normalised.as_coeff_Mul()[0]
@@ -479,7 +481,8 @@ _COMMAND_WIDTH = {
     "bigr": 0.1, ",": 0.17, ";": 0.28, "!": -0.17, "mathrm": 0.0, "prime": 0.3, " ": 0.34,
     "dot": 0.0, "ddot": 0.0,
 }
-_CHAR_WIDTH = {"M": 0.97, "W": 1.05, "+": 1.22, "-": 1.22, "=": 1.34, ",": 0.45, ".": 0.28, "(": 0.39, ")": 0.39,
+_CHAR_WIDTH = {"M": 0.97, "W": 1.05, "+": 1.22, "-": 1.22, "=": 1.34, ",": 0.45, ".": 0.28,
+               "(": 0.39, ")": 0.39,
                "[": 0.28, "]": 0.28, "'": 0.3, "&": 0.0}
 
 
@@ -674,7 +677,8 @@ class Layout:
             first = f"{name} = {definition} = {skeleton}"
         else:
             first = f"\\begin{{split}}\n{name} &= {definition} \\\\\n&= {skeleton}\n\\end{{split}}"
-        entries = [(f"{axis}_{{{frame}}}", column) for axis, column in zip("xyzo", columns)]
+        entries = [(f"{axis}_{{{frame}}}", column)
+                   for axis, column in zip("xyzo", columns, strict=True)]
         return [_display("equation", f"{first}\n\\label{{{label}}}"),
                 *Layout(printer, self.budget, self.width)._entry_displays(entries)]
 
@@ -743,7 +747,8 @@ class Layout:
             (r"\text{zero:}", lambda entry: entry == 0),
             (rf"\text{{not written out (over {budget.limit} operations):}}",
              lambda entry: not budget.entry_fits(entry)))]
-        lines = [line for text, listed in notes if listed for line in _name_lines(text, listed, self.width.line)]
+        lines = [line for text, listed in notes if listed
+                 for line in _name_lines(text, listed, self.width.line)]
         displays = self._entry_displays(written, label) if written else []
         if lines and not written:
             first = "\\begin{gathered}\n" + " \\\\\n".join(lines) + "\n\\end{gathered}"
@@ -1338,12 +1343,15 @@ def _symbol_clashes(robot: Robot) -> list[str]:
         known = value is not None and value.is_Number
         row_value = f" (${_table_value(value)}$ {unit})" if known else ""
         sentences.append(
-            f"${joint.latex}$ is the variable of row~{joint.index} (\\texttt{{{latex_text(joint.name)}}}), "
-            f"not the ${parameter[letter]}$ of row~{row}{row_value}")
+            f"${joint.latex}$ is the variable of row~{joint.index} "
+            f"(\\texttt{{{latex_text(joint.name)}}}), not the ${parameter[letter]}$ of "
+            f"row~{row}{row_value}")
     return sentences
 
 
-def _with_length_symbols(kin: Kinematics) -> tuple[Kinematics, dict[sp.Symbol, tuple[str, sp.Expr]]]:
+def _with_length_symbols(
+    kin: Kinematics,
+) -> tuple[Kinematics, dict[sp.Symbol, tuple[str, sp.Expr]]]:
     """The kinematics of ``kin.robot`` with its constant DH lengths as symbols (the robot
     option ``latex_lengths = "symbols"``), and each symbol's LaTeX and value; the robot
     record itself keeps the numbers (the DH table prints them)."""
@@ -1479,8 +1487,10 @@ def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:
         })
         if not robot.convention.is_dh and not layout.budget.fits(axis):
             basis = [sp.Symbol(f"derive_vector_{name}{frame}") for name in "xyz"]
-            frame_axes.update({symbol: f"{name}_{{{frame}}}" for symbol, name in zip(basis, "xyz")})
-            combined[z] = sum((u * e for u, e in zip(joint.axis, basis)), sp.Integer(0))
+            frame_axes.update({symbol: f"{name}_{{{frame}}}"
+                               for symbol, name in zip(basis, "xyz", strict=True)})
+            combined[z] = sum((u * e for u, e in zip(joint.axis, basis, strict=True)),
+                              sp.Integer(0))
         else:
             vectors.append((z, axis, None))
         vectors.append((f"o_{{{frame}}}", origin, None))
