@@ -354,6 +354,10 @@ def equations_in(tex: str) -> dict[tuple[str, int, int], str]:
         body = re.sub(r"\\label\{[^}]*\}|\\notag|\\displaybreak\[0\]|\\hline", "", body)
         for name, other in re.findall(rf"({VECTOR}) = ({VECTOR})(?=,|\s*(?:\\\\|$))", body):
             stated[(name, -1, -1)] = other  # o_{5} = o_{4}
+        if body.lstrip().startswith(r"\text{zero:}"):  # J's zero entries, named in one line
+            for row, column in re.findall(r"J_\{(\d),?(\d+)\}", body):
+                stated[("J", int(row) - 1, int(column) - 1)] = "0"
+            continue
         for name, matrix in re.findall(BMATRIX, body, re.S):
             cells = [[cell.strip() for cell in row.split("&")] for row in matrix.split(r"\\")]
             if all(re.fullmatch(r"[xyzo]_\{\w+\}|J_\{(\d+|v|\\omega)\}", cell)

@@ -270,3 +270,18 @@ def test_length_symbols_must_not_be_joint_variables():
         parse_robot(text.encode(), "hsr_symbols.toml")
     with pytest.raises(RobotFileError, match=r"field 'latex_lengths': expected \"numbers\" or"):
         parse_robot(text.replace('"symbols"', '"short"').encode(), "hsr_symbols.toml")
+
+
+def test_two_column_entries_equal_the_module(tmp_path, rng):
+    """At 221 pt the Puma's frames go column by column and J entry by entry, its zero
+    entries named in one line: every value still that of the NumPy module."""
+    out = tmp_path / "generated"
+    derive.generate(PUMA, out, targets=["numpy", "latex"], latex_width="twocolumn")
+    module = import_file(out / "puma_like" / "kinematics_numpy.py", "puma_like_numpy_narrow")
+    symbols = {rf"\theta_{{{i}}}": i - 1 for i in range(1, 7)}
+    tex = (out / "puma_like" / "derivation.tex").read_text()
+    assert r"J = \begin{bmatrix} J_{v} \\ \hline J_{\omega} \end{bmatrix}" in tex
+    assert r"\text{zero:}\ J_{" in tex
+    for name, legend in (("derivation.tex", True), ("equations.tex", False)):
+        tex = (out / "puma_like" / name).read_text()
+        assert check_against_module(tex, module, symbols, legend, rng) > 100, name

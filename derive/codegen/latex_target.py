@@ -685,7 +685,7 @@ class Layout:
     def jacobian(self, matrix: sp.Matrix, label: str) -> list[dict[str, str]]:
         """Displays of the 6×n Jacobian ``J``, its linear block (rows 1–3) ruled off from its
         angular block: one matrix when it fits; else ``J = [J_v; J_ω]`` and each block as a
-        matrix or, when too wide, entry by entry (every column of a block the same way); when
+        matrix or, when too wide, entry by entry (its zero entries named in one line); when
         an entry is longer than the budget, ``J = [J_1 ⋯ J_n]``, the columns within it
         written out and the others left to the column rule ``J_k = [z × (o_n − o); z]``."""
         dof = matrix.cols
@@ -719,7 +719,11 @@ class Layout:
                 continue
             entries = [(f"J_{{{r + 1}{',' if dof > 9 else ''}{c + 1}}}", matrix[r, c])
                        for c in range(dof) for r in range(top, top + 3)]
-            displays += self._entry_displays(entries)
+            displays += self._entry_displays([item for item in entries if item[1] != 0])
+            zeros = [name for name, entry in entries if entry == 0]
+            if zeros:  # one line for the zero entries, as for M and C
+                lines = _name_lines(r"\text{zero:}", zeros, self.width.line)
+                displays.append(_display("gather*", " \\\\\n".join(lines)))
         return displays
 
     def quantity(self, name: str, matrix: sp.Matrix, label: str, *, symmetric: bool = False,
