@@ -74,6 +74,10 @@ def _parser() -> argparse.ArgumentParser:
     generate.add_argument("--parametric", action="store_true",
                           help="turn every non-zero constant DH length into a parameter (a2, d4, "
                                "...), an input of the _parametric functions")
+    generate.add_argument("--latex-width", default=None, metavar="W",
+                          help="column width the LaTeX is laid out for: onecolumn (345 pt), "
+                          "twocolumn (221 pt), ieee (252 pt) or a width in pt (default: the "
+                          "width DIR/MANIFEST.json records, else onecolumn)")
     _chain_options(generate)
     generate.set_defaults(run=_run_generate)
 
@@ -237,7 +241,8 @@ def _run_generate(arguments: argparse.Namespace) -> int:
     targets = arguments.targets
     report = print if not arguments.check else (lambda line: print(line, file=sys.stderr))
     if arguments.check:
-        problems = check(robots, arguments.out, targets=targets, report=report)
+        problems = check(robots, arguments.out, targets=targets, report=report,
+                         latex_width=arguments.latex_width)
         for problem in problems:
             print(problem)
         if problems:
@@ -246,7 +251,8 @@ def _run_generate(arguments: argparse.Namespace) -> int:
             return EXIT_FAILED
         print(f"{arguments.out} is up to date")
         return EXIT_OK
-    written = generate(robots, arguments.out, targets=targets, report=report)
+    written = generate(robots, arguments.out, targets=targets, report=report,
+                       latex_width=arguments.latex_width)
     target = f" (a link to {os.path.realpath(arguments.out)})" if os.path.islink(arguments.out) else ""
     print(f"wrote {len(written)} files into {arguments.out}{target}:")
     for path in written:

@@ -7,12 +7,15 @@ Every string the templates need is made here; the templates only lay out the doc
 Notation. Each matrix is printed in two forms, and each template picks one:
 - ``plain``: ``\\cos\\theta_{1}``, ``\\sin(\\phi + \\theta)``;
 - ``shorthand``: the textbook abbreviations ``c_{1} = \\cos\\theta_{1}``,
-  ``s_{23} = \\sin(\\theta_{2} + \\theta_{3})`` (``c_{\\phi\\theta-\\psi}`` when the joint symbols
+  ``s_{23} = \\sin(\\theta_{2} + \\theta_{3})`` (``c_{\\phi+\\theta-\\psi}`` when the joint symbols
   carry no common numbered stem), listed in a legend; angles that are not a sum or
   difference of joint variables (e.g. with an offset) stay in the plain form.
-``derivation.tex`` uses ``forms.shorthand`` with its legend and ``equations.tex`` uses
-``forms.plain``, so its fragments need no legend; change the ``set form`` line of a template
-to switch.
+``derivation.tex`` and ``equations_shorthand.tex`` use ``forms.shorthand`` (the fragments'
+legend is ``equations_legend.tex``, their labels ``derive:<robot>:short:…``) and
+``equations.tex`` uses ``forms.plain``, whose fragments need no legend. Signs are pulled out
+of products (:meth:`LatexKinematicsPrinter.sign_normalised`), a vector equal to one written
+before is written ``o_{5} = o_{4}``, and with the robot option ``latex_lengths = "symbols"``
+constant DH lengths print as ``a_{2}``, ``d_{3}`` (:func:`_with_length_symbols`).
 
 Numbers: a rational with a terminating decimal expansion (a length written as 0.4318 is
 the exact 2159/5000) is printed as that exact decimal; constants with roots or π keep
@@ -21,19 +24,23 @@ such as 37.5°) are merged per term and rounded to ``FLOAT_DIGITS`` significant 
 write-up folds ``sin²x + cos²x`` (left by the Jacobian's cross products) where that
 shortens an entry; the values are those of ``Kinematics``.
 
-Layout: pdflatex is not needed to generate, so widths are estimated (:func:`latex_width`)
-for a 345 pt text width (article class, 10 pt). A matrix that fits is one display; otherwise
-a transform is written as its columns ``x_i, y_i, z_i, o_i`` and the Jacobian column by
-column, and an entry too wide for a line is broken between terms (pages may break between
-entries: ``\\displaybreak[0]``). Every matrix carries one
+Layout: pdflatex is not needed to generate, so widths are estimated (:func:`latex_width`,
+calibrated against pdflatex, erring wide) for the column the user names with
+``--latex-width`` (:class:`PageWidth`: 345 pt by default, 221 pt for the article's two
+columns, 252 pt for IEEE's, or any width in pt). A matrix that fits is one display;
+otherwise a transform is written as its columns ``x_i, y_i, z_i, o_i`` and the Jacobian as
+its blocks ``J_v``, ``J_ω``, each a matrix or entry by entry, an entry too wide for a line is
+broken between terms (pages may break between entries: ``\\displaybreak[0]``), and tables
+are split into parts. Every matrix carries one
 ``\\label``, ``derive:<robot>:A_<i>``, ``derive:<robot>:H_0_<i>`` (``H_0_t`` for the tool
 frame, ``H_0_0`` for the base) or ``derive:<robot>:J``.
 
-Long chains: the closed form of an arm without parallel axes grows exponentially with its
-length, so a frame, axis or Jacobian with an entry of more than ``MAX_OPERATIONS``
-operations (:func:`derive.kinematics.operation_count`) is written by its definition
-(``H_{0}^{7} = H_{0}^{6} A_{7}``, ``J = [J_1 ⋯ J_n]``) with a note of its size, not
-written out; the generated code evaluates it.
+Size: the closed form of an arm without parallel axes grows exponentially with its length,
+so an entry of more than ``MAX_OPERATIONS`` operations
+(:func:`derive.kinematics.operation_count`) is not printed expanded: such a frame is written
+by its columns in terms of the previous frame's (``H_{0}^{7} = H_{0}^{6} A_{7}``,
+``x_{7} = c_{7} x_{6} + s_{7} y_{6}``: :meth:`Layout.frame_by_columns`), a joint-form axis
+as ``u_x x_i + u_y y_i + u_z z_i`` and a column of J by its rule from the printed z and o.
 
 Joint form (``Convention.JOINTS``, URDF): the DH table becomes a table of each row's type,
 motion (variable plus offset), limits, origin and axis u_i (:func:`_joint_table`; two tables
@@ -67,6 +74,7 @@ from derive.kinematics import (
     EXPAND_MAX_TERMS,
     TIDY_MAX_TERMS,
     Kinematics,
+    derive_kinematics,
     expanded_terms_bound,
     fold_squares,
     operation_count,
@@ -82,10 +90,12 @@ from derive.robot import (
     JointType,
     Robot,
     default_latex,
+    length_symbols,
 )
 
 FLOAT_DIGITS = 6
-MAX_OPERATIONS = 600  # a matrix with a longer entry is written by its definition
+MAX_OPERATIONS = 40  # an entry of a frame, axis or Jacobian longer than this is not expanded
+TIDY_MAX_OPERATIONS = 600  # matrices with longer entries are not tidied (they are not printed)
 MAX_DYNAMICS_OPERATIONS = 60  # an entry of M, g or C with more is not written out
 SIMPLIFY_MAX_OPERATIONS = 4000  # closed-form entries of M and C longer than this stay as they are
 GRAVITY_SIMPLIFY_MAX_OPERATIONS = 10000  # for g, whose expansion is cheap (finds a Panda's g_1 = 0)
@@ -100,11 +110,84 @@ LATEX_SYNTAX = {
     "comment_start_string": "<#",
     "comment_end_string": "#>",
 }
-# Widths in em (10 pt): the article's 345 pt text width, less room for an equation number
-# (numbered displays) or a margin for the estimate (unnumbered lines).
-TEXT_WIDTH = 34.5
-DISPLAY_WIDTH = TEXT_WIDTH - 4.5
-LINE_WIDTH = TEXT_WIDTH - 3.5
+# Text widths (pt) of the layouts papers use: the article class's text and two-column
+# column (10 pt, a4paper), and IEEEtran's column.
+WIDTH_PRESETS = {"onecolumn": 345.0, "twocolumn": 221.0, "ieee": 252.0}
+DEFAULT_WIDTH = "onecolumn"
+MIN_WIDTH, MAX_WIDTH = 180.0, 540.0  # pt: a 4x4 matrix of short entries; an A4 page
+TWO_COLUMN_MAX_WIDTH = 265.0  # pt: derivation.tex of a narrower width is set in two columns
+TWO_COLUMN_SEPARATION = 12.0  # pt, IEEEtran's \columnsep
+
+
+@dataclasses.dataclass(frozen=True)
+class PageWidth:
+    """The column width the write-up is laid out for, and its widths in em (10 pt).
+
+    ``display`` leaves room for an equation number, ``line`` a margin for the estimate of
+    :func:`latex_width` (unnumbered lines).
+    """
+
+    points: float
+    name: str  # a preset name or the width as given in pt ("300")
+
+    @property
+    def text(self) -> float:
+        return self.points / 10
+
+    @property
+    def display(self) -> float:
+        return self.text - 4.5
+
+    @property
+    def line(self) -> float:
+        return self.text - 3.5
+
+    @property
+    def documentclass_options(self) -> str:
+        """``\\documentclass`` options of derivation.tex set at this width."""
+        return "a4paper,twocolumn" if self.points <= TWO_COLUMN_MAX_WIDTH else "a4paper"
+
+    @property
+    def geometry(self) -> str | None:
+        """``geometry`` options that give derivation.tex this column width; None for the
+        article's own (345 pt one column, 221 pt two columns)."""
+        if self.points in (WIDTH_PRESETS["onecolumn"], WIDTH_PRESETS["twocolumn"]):
+            return None
+        if self.points <= TWO_COLUMN_MAX_WIDTH:
+            total = 2 * self.points + TWO_COLUMN_SEPARATION
+            return f"textwidth={total:g}pt,columnsep={TWO_COLUMN_SEPARATION:g}pt"
+        return f"textwidth={self.points:g}pt"
+
+
+def page_width(text: str | float | None = None) -> PageWidth:
+    """The width ``--latex-width`` names: a preset (``onecolumn``, ``twocolumn``, ``ieee``) or
+    a length in pt (``300`` or ``300pt``), from ``MIN_WIDTH`` to ``MAX_WIDTH``.
+
+    Raises:
+        ValueError: anything else (one line saying what was expected).
+
+    Example:
+        >>> page_width("twocolumn").points, page_width("300pt").name
+        (221.0, '300')
+    """
+    if text is None:
+        text = DEFAULT_WIDTH
+    if isinstance(text, str) and text in WIDTH_PRESETS:
+        return PageWidth(WIDTH_PRESETS[text], text)
+    expected = (f"expected {', '.join(WIDTH_PRESETS)} or a width in pt from "
+                f"{MIN_WIDTH:g} to {MAX_WIDTH:g}")
+    number = text.removesuffix("pt") if isinstance(text, str) else text
+    try:
+        points = float(number)
+    except ValueError:
+        raise ValueError(f"LaTeX width {text!r}: {expected}") from None
+    if not MIN_WIDTH <= points <= MAX_WIDTH:  # also refuses nan
+        raise ValueError(f"LaTeX width {text!r}: {expected}")
+    preset = next((name for name, value in WIDTH_PRESETS.items() if value == points), None)
+    return PageWidth(points, preset or f"{points:g}")
+
+# A table column: header, unit row cell, alignment (l, c, r) and one cell per row.
+TableColumn = tuple[str, str, str, list[str]]
 
 # -- text ------------------------------------------------------------------------------
 
@@ -189,6 +272,13 @@ class LatexKinematicsPrinter(LatexPrinter):
         self.leading = frozenset(leading)
         self.trailing = {symbol: position for position, symbol in enumerate(trailing)}
 
+    def with_symbols(self, names: Mapping[sp.Symbol, str]) -> LatexKinematicsPrinter:
+        """This printer also naming ``names`` (vectors such as ``x_{6}``), which are written
+        last in products and order the terms of sums as they are listed."""
+        return LatexKinematicsPrinter({**self._settings["symbol_names"], **names},
+                                      list(self.joint_order), self.shorthand, self.leading,
+                                      [*self.trailing, *names])
+
     def _as_ordered_terms(self, expr: sp.Expr, order: str | None = None) -> list[sp.Expr]:
         def key(term: sp.Expr) -> tuple[bool, int]:
             rates = [self.trailing[s] for s in term.free_symbols if s in self.trailing]
@@ -219,7 +309,10 @@ class LatexKinematicsPrinter(LatexPrinter):
             factor.is_Pow and factor.exp.is_negative for factor in factors
         ):
             return super()._print_Mul(expr)
-        if expr.could_extract_minus_sign():  # as _print_Add decides, so signs never double
+        signed = self.sign_normalised(expr)
+        if signed != expr:
+            return self._print(signed)
+        if self.negative(expr):  # as _print_Add decides, so signs never double
             return "- " + self.parenthesize(-expr, PRECEDENCE["Mul"], strict=True)
         text = "" if constant == 1 else self.parenthesize(constant, PRECEDENCE["Mul"], strict=True)
         for factor in sorted(factors, key=self._factor_key):
@@ -227,6 +320,48 @@ class LatexKinematicsPrinter(LatexPrinter):
             separator = r" \cdot " if text and factor_text[:1].isdigit() else " "
             text += (separator if text else "") + factor_text
         return text
+
+    def _print_Add(self, expr: sp.Add, order: str | None = None) -> str:
+        """Sums with a term's minus sign decided by :meth:`negative`."""
+        text = ""
+        for position, term in enumerate(self._as_ordered_terms(expr, order=order)):
+            if position:
+                text += " + "
+                if self.negative(term):
+                    text, term = text[:-3] + " - ", -term
+            term_text = self._print(term)
+            if self._needs_add_brackets(term):
+                term_text = rf"\left({term_text}\right)"
+            text += term_text
+        return text
+
+    def sign_normalised(self, expr: sp.Expr) -> sp.Expr:
+        """A product with the minus signs of its sums pulled out, the textbook's
+        ``(s_{1} s_{4} - c_{1} c_{23} c_{4}) s_{5}`` for
+        ``-(-s_{1} s_{4} + c_{1} c_{23} c_{4}) s_{5}``:
+        a sum whose first printed term is negative (and whose negation's is not) is negated,
+        and the product's sign with it; other expressions unchanged."""
+        if not expr.is_Mul:
+            return expr
+        factors = sp.Mul.make_args(expr)
+        flipped = [factor.is_Add and self._leads_with_minus(factor)
+                   and not self._leads_with_minus(-factor) for factor in factors]
+        if not any(flipped):
+            return expr
+        sign = -1 if sum(flipped) % 2 else 1
+        return sp.Mul(sign, *(-f if flip else f for f, flip in zip(factors, flipped, strict=True)))
+
+    def _leads_with_minus(self, expr: sp.Add) -> bool:
+        return self.negative(self._as_ordered_terms(expr)[0])
+
+    def negative(self, term: sp.Expr) -> bool:
+        """Whether ``term`` (not a sum) prints with a leading minus (after
+        :meth:`sign_normalised`)."""
+        normalised = self.sign_normalised(term)
+        if normalised.is_Mul or normalised.is_Number:
+            coefficient = normalised.as_coeff_Mul()[0]
+            return bool(coefficient.is_extended_negative)
+        return normalised.could_extract_minus_sign()
 
     def _factor_key(self, factor: sp.Expr) -> tuple[int, int, int, Any]:
         base = factor.base if factor.is_Pow else factor
@@ -281,16 +416,11 @@ class LatexKinematicsPrinter(LatexPrinter):
         if latex_width(text) <= width:
             return [text]
         if expr.is_Add:
-            result: list[str] = []
-            for position, term in enumerate(self._as_ordered_terms(expr)):
-                sign = ""
-                if position:
-                    sign = " + "
-                    if term.could_extract_minus_sign():
-                        sign, term = " - ", -term
-                part = self.pieces(term, width)
-                result += [sign + part[0], *part[1:]]
-            return result
+            return self._term_pieces(expr, width)
+        expr = self.sign_normalised(expr)
+        if expr.is_Mul and self.negative(expr):
+            part = self.pieces(-expr, width)
+            return ["- " + part[0], *part[1:]]
         sums = [factor for factor in expr.args if factor.is_Add] if expr.is_Mul else []
         if not sums:
             return [text]
@@ -302,14 +432,27 @@ class LatexKinematicsPrinter(LatexPrinter):
         if head is None:
             head = self.parenthesize(others, PRECEDENCE["Mul"], strict=True) + " "
         result = []
-        for factor in sums:
-            part = self.pieces(factor, width - 1.0)
+        for factor in sums:  # a sum too wide beside the other factors is cut between terms
+            part = self._term_pieces(factor, width - 1.0)
             part[0] = r"\bigl(" + part[0]
             part[-1] += r"\bigr)"
             result += part
         result[0] = head + result[0]
         if tail != 1:
             result[-1] += " " + self._print(tail)
+        return result
+
+    def _term_pieces(self, expr: sp.Add, width: float) -> list[str]:
+        """Pieces of a sum: one or more per term, each after its sign."""
+        result: list[str] = []
+        for position, term in enumerate(self._as_ordered_terms(expr)):
+            sign = ""
+            if position:
+                sign = " + "
+                if self.negative(term):
+                    sign, term = " - ", -term
+            part = self.pieces(term, width)
+            result += [sign + part[0], *part[1:]]
         return result
 
 
@@ -333,11 +476,13 @@ def exact_decimal(number: sp.Rational) -> str | None:
 
 _TOKEN = re.compile(r"\\[A-Za-z]+|\\.|[{}_^]|\s+|.")
 _COMMAND_WIDTH = {
-    "cos": 1.45, "sin": 1.3, "pi": 0.6, "cdot": 0.78, "times": 1.22, "quad": 1.0,
+    "cos": 1.67, "sin": 1.56, "pi": 0.6, "cdot": 0.78, "times": 1.22, "quad": 1.0,
     "qquad": 2.0, "cdots": 1.4, "ldots": 1.4, "left": 0.0, "right": 0.0, "bigl": 0.1,
-    "bigr": 0.1, ",": 0.17, ";": 0.28, "!": -0.17, "mathrm": 0.0, "prime": 0.3,
+    "bigr": 0.1, ",": 0.17, ";": 0.28, "!": -0.17, "mathrm": 0.0, "prime": 0.3, " ": 0.34,
+    "dot": 0.0, "ddot": 0.0,
 }
-_CHAR_WIDTH = {"+": 1.22, "-": 1.22, "=": 1.34, ",": 0.45, ".": 0.28, "(": 0.39, ")": 0.39,
+_CHAR_WIDTH = {"M": 0.97, "W": 1.05, "+": 1.22, "-": 1.22, "=": 1.34, ",": 0.45, ".": 0.28,
+               "(": 0.39, ")": 0.39,
                "[": 0.28, "]": 0.28, "'": 0.3, "&": 0.0}
 
 
@@ -373,7 +518,7 @@ def _measure(tokens: list[str], position: int, scale: float) -> tuple[float, int
         elif token.isdigit():
             part = 0.5 * scale
         else:
-            part = _CHAR_WIDTH.get(token, 0.55) * scale
+            part = _CHAR_WIDTH.get(token, 0.8 if token.isupper() else 0.55) * scale
         width += part
     return width, position
 
@@ -422,9 +567,13 @@ class OperationBudget:
 class Layout:
     """Typesets named matrices as displays that fit the page; one printer, one form."""
 
-    def __init__(self, printer: LatexKinematicsPrinter, budget: OperationBudget) -> None:
+    def __init__(self, printer: LatexKinematicsPrinter, budget: OperationBudget,
+                 width: PageWidth | None = None) -> None:
         self.printer = printer
         self.budget = budget
+        self.width = width or page_width()
+        self.printed: dict[tuple[sp.Expr, ...], str] = {}  # vectors written out, by value
+        self.stated: set[str] = set()  # names of the vectors written out or equated
 
     def entries(self, matrix: sp.Matrix) -> list[list[str]]:
         return [[self.printer.doprint(matrix[r, c]) for c in range(matrix.cols)]
@@ -437,7 +586,6 @@ class Layout:
         label: str,
         columns: Sequence[str] = (),
         constant_rows: int = 0,
-        definition: str | None = None,
     ) -> list[dict[str, str]]:
         """Displays of ``name = matrix``; the first is numbered and carries ``label``.
 
@@ -448,14 +596,9 @@ class Layout:
             columns: LaTeX names of its columns; when the whole matrix is too wide it is
                 written as a row of these names, then column by column.
             constant_rows: trailing rows that stay in that first display ([0 0 0 1]).
-            definition: LaTeX of the matrix in terms of others (``H_{0}^{2} A_{3}``),
-                displayed instead when an entry is longer than ``MAX_OPERATIONS``.
         """
-        if definition is not None and not self.budget.fits(matrix):
-            return [_display("equation", f"{name} = {definition}\\quad "
-                             f"{_too_long(self.budget.largest(matrix))}\n\\label{{{label}}}")]
         rows = self.entries(matrix)
-        if latex_width(name) + 1.34 + _bmatrix_width(rows) <= DISPLAY_WIDTH:
+        if latex_width(name) + 1.34 + _bmatrix_width(rows) <= self.width.display:
             return [_display("equation", f"{name} = {_bmatrix(rows)}\n\\label{{{label}}}")]
         if not columns:
             return self._entry_displays(_entries(name, matrix, range(matrix.cols)), label)
@@ -476,7 +619,9 @@ class Layout:
         named: Sequence[tuple[str, sp.Matrix, list[tuple[str, sp.Expr]] | None]],
         definition: str | None = None,
     ) -> list[dict[str, str]]:
-        """Column vectors ``name = v``, packed side by side; a too wide one entry by entry.
+        """Column vectors ``name = v``, packed side by side; a too wide one entry by entry; one
+        equal to a vector written out before as ``name = ``that vector's name (``o_{5} = o_{4}``),
+        or not at all when it is that vector.
 
         Each item is (name, vector, named entries or None for ``(name)_{r}``). With a
         ``definition`` (LaTeX saying where the vectors come from), vectors with an entry
@@ -489,15 +634,97 @@ class Layout:
             displays.append(_display("gather*", ",\\ ".join(long) + f":\\ {definition}"))
             named = [item for item in named if self.budget.fits(item[1])]
         for name, vector, entries in named:
+            if name in self.stated:
+                continue  # already written out or equated (a column of H_0^i)
+            self.stated.add(name)
+            seen = self.printed.setdefault(tuple(vector), name)
+            if seen != name:  # written out before under another name: o_{5} = o_{4}
+                texts.append((f"{name} = {seen}", latex_width(name) + 1.34 + latex_width(seen)))
+                continue
             rows = self.entries(vector)
             width = latex_width(name) + 1.34 + _bmatrix_width(rows)
-            if width <= LINE_WIDTH:
+            if width <= self.width.line:
                 texts.append((f"{name} = {_bmatrix(rows)}", width))
                 continue
-            displays += _gather(texts)
+            displays += _gather(texts, self.width.line)
             texts = []
             displays += self._entry_displays(entries or _entries(name, vector, [0]))
-        return displays + _gather(texts)
+        return displays + _gather(texts, self.width.line)
+
+    def frame_by_columns(self, name: str, frame: str, previous: str, local: sp.Matrix,
+                         label: str, definition: str) -> list[dict[str, str]]:
+        """``H_0^i = H_0^{i-1} A_i`` written by its columns in terms of frame i-1's, for a
+        frame whose expanded entries are longer than the budget: ``x_{i} = c_{i} x_{i-1} +
+        s_{i} y_{i-1}``, …, ``o_{i} = o_{i-1} + a_{i} c_{i} x_{i-1} + …``.
+
+        Args:
+            name: LaTeX of the frame's matrix (``H_{0}^{7}``).
+            frame, previous: names of frame i and frame i-1 (``"7"``, ``"6"``).
+            local: the 4x4 transform from frame i-1 to frame i (A_i, the tool applied).
+            label: the ``\\label`` of the first display.
+            definition: LaTeX of the product (``H_{0}^{6} A_{7}``).
+        """
+        axes = {axis: sp.Symbol(f"derive_vector_{axis}{previous}") for axis in "oxyz"}
+        printer = self.printer.with_symbols(
+            {symbol: f"{axis}_{{{previous}}}" for axis, symbol in axes.items()})
+        basis = [axes["x"], axes["y"], axes["z"]]
+        columns = [sum((local[k, j] * basis[k] for k in range(3)), sp.Integer(0))
+                   for j in range(3)]
+        columns.append(axes["o"] + sum((local[k, 3] * basis[k] for k in range(3)), sp.Integer(0)))
+        cells = [[f"{axis}_{{{frame}}}" for axis in "xyzo"], ["0", "0", "0", "1"]]
+        skeleton = _bmatrix(cells)
+        if latex_width(f"{name} = {definition} = ") + _bmatrix_width(cells) <= self.width.display:
+            first = f"{name} = {definition} = {skeleton}"
+        else:
+            first = f"\\begin{{split}}\n{name} &= {definition} \\\\\n&= {skeleton}\n\\end{{split}}"
+        entries = [(f"{axis}_{{{frame}}}", column)
+                   for axis, column in zip("xyzo", columns, strict=True)]
+        return [_display("equation", f"{first}\n\\label{{{label}}}"),
+                *Layout(printer, self.budget, self.width)._entry_displays(entries)]
+
+    def jacobian(self, matrix: sp.Matrix, label: str) -> list[dict[str, str]]:
+        """Displays of the 6×n Jacobian ``J``, its linear block (rows 1–3) ruled off from its
+        angular block: one matrix when it fits; else ``J = [J_v; J_ω]`` and each block as a
+        matrix or, when too wide, entry by entry (its zero entries named in one line); when
+        an entry is longer than the budget, ``J = [J_1 ⋯ J_n]``, the columns within it
+        written out and the others left to the column rule ``J_k = [z × (o_n − o); z]``."""
+        dof = matrix.cols
+        if not self.budget.fits(matrix):
+            skeleton = [["J_{1}", r"\cdots", f"J_{{{dof}}}"]]
+            definition = f"J = {_bmatrix(skeleton)}"
+            named = [(f"J_{{{k + 1}}}", matrix[:, k], _entries("J", matrix, [k]))
+                     for k in range(dof)]
+            long = [name for name, column, _ in named if not self.budget.fits(column)]
+            which = (", ".join(f"${name}$" for name in long) if len(long) < dof
+                     else "every column")
+            note = rf"\text{{({which} by the rule above)}}"
+            if 2.5 + _bmatrix_width(skeleton) + 1.0 + latex_width(note) <= self.width.display:
+                body = f"{definition}\\quad {note}"
+            else:
+                body = f"\\begin{{gathered}}\n{definition} \\\\\n{note}\n\\end{{gathered}}"
+            short = [item for item in named if self.budget.fits(item[1])]
+            return [_display("equation", f"{body}\n\\label{{{label}}}"), *self.vectors(short)]
+        rows = self.entries(matrix)
+        ruled = (r"\begin{bmatrix} " + r" \\ ".join(" & ".join(row) for row in rows[:3])
+                 + r" \\ \hline " + r" \\ ".join(" & ".join(row) for row in rows[3:])
+                 + r" \end{bmatrix}")
+        if latex_width("J") + 1.34 + _bmatrix_width(rows) <= self.width.display:
+            return [_display("equation", f"J = {ruled}\n\\label{{{label}}}")]
+        displays = [_display("equation", r"J = \begin{bmatrix} J_{v} \\ \hline J_{\omega} "
+                             f"\\end{{bmatrix}}\n\\label{{{label}}}")]
+        for block, top in ((r"J_{v}", 0), (r"J_{\omega}", 3)):
+            block_rows = rows[top:top + 3]
+            if latex_width(block) + 1.34 + _bmatrix_width(block_rows) <= self.width.line:
+                displays.append(_display("equation*", f"{block} = {_bmatrix(block_rows)}"))
+                continue
+            entries = [(f"J_{{{r + 1}{',' if dof > 9 else ''}{c + 1}}}", matrix[r, c])
+                       for c in range(dof) for r in range(top, top + 3)]
+            displays += self._entry_displays([item for item in entries if item[1] != 0])
+            zeros = [name for name, entry in entries if entry == 0]
+            if zeros:  # one line for the zero entries, as for M and C
+                lines = _name_lines(r"\text{zero:}", zeros, self.width.line)
+                displays.append(_display("gather*", " \\\\\n".join(lines)))
+        return displays
 
     def quantity(self, name: str, matrix: sp.Matrix, label: str, *, symmetric: bool = False,
                  budget: OperationBudget) -> dict[str, Any]:
@@ -510,7 +737,7 @@ class Layout:
         """
         if budget.fits(matrix):
             rows = self.entries(matrix)
-            if latex_width(name) + 1.34 + _bmatrix_width(rows) <= DISPLAY_WIDTH:
+            if latex_width(name) + 1.34 + _bmatrix_width(rows) <= self.width.display:
                 return {"listed": False, "displays": [
                     _display("equation", f"{name} = {_bmatrix(rows)}\n\\label{{{label}}}")]}
         cells = [(r, c) for r in range(matrix.rows) for c in range(matrix.cols)
@@ -524,7 +751,8 @@ class Layout:
             (r"\text{zero:}", lambda entry: entry == 0),
             (rf"\text{{not written out (over {budget.limit} operations):}}",
              lambda entry: not budget.entry_fits(entry)))]
-        lines = [line for text, listed in notes if listed for line in _name_lines(text, listed)]
+        lines = [line for text, listed in notes if listed
+                 for line in _name_lines(text, listed, self.width.line)]
         displays = self._entry_displays(written, label) if written else []
         if lines and not written:
             first = "\\begin{gathered}\n" + " \\\\\n".join(lines) + "\n\\end{gathered}"
@@ -545,8 +773,8 @@ class Layout:
         return [_display("align*" if label is None else "align", body)]
 
     def _broken(self, left: str, expr: sp.Expr) -> list[str]:
-        """Rows ``left &= …`` then ``&\\quad {}+ …``, each within ``LINE_WIDTH``."""
-        first = LINE_WIDTH - latex_width(left) - 1.34
+        """Rows ``left &= …`` then ``&\\quad {}+ …``, each within the line width."""
+        first = self.width.line - latex_width(left) - 1.34
         later = first - 1.0
         lines: list[list[str]] = [[]]
         used = 0.0
@@ -562,10 +790,6 @@ class Layout:
                 *(f"&\\quad {''.join(line)}" for line in lines[1:])]
 
 
-def _too_long(operations: int) -> str:
-    return rf"\text{{(not written out: {operations} operations)}}"
-
-
 def _entries(name: str, matrix: sp.Matrix, columns: Iterable[int]) -> list[tuple[str, sp.Expr]]:
     """(LaTeX name, entry) of some columns: ``J_{21}``, ``(o_{3})_{2}``, ``(H_{0}^{2})_{21}``."""
     comma = "," if max(matrix.shape) > 9 else ""
@@ -578,29 +802,30 @@ def _entries(name: str, matrix: sp.Matrix, columns: Iterable[int]) -> list[tuple
     return result
 
 
-def _name_lines(text: str, names: Sequence[str]) -> list[str]:
-    """``text`` then ``names`` separated by commas, broken into lines within ``LINE_WIDTH``."""
+def _name_lines(text: str, names: Sequence[str], width: float) -> list[str]:
+    """``text`` then ``names`` separated by commas, broken into lines within ``width`` (em)."""
     lines = [text]
     for position, entry_name in enumerate(names):
         piece = entry_name + ("," if position < len(names) - 1 else "")
-        if latex_width(lines[-1] + r"\ " + piece) > LINE_WIDTH:
+        if latex_width(lines[-1] + r"\ " + piece) > width:
             lines.append(piece)
         else:
             lines[-1] += r"\ " + piece
     return lines
 
 
-def _gather(texts: Sequence[tuple[str, float]]) -> list[dict[str, str]]:
-    """One ``gather*`` of (text, width) items, separated by ``\\quad``, as many per row as fit."""
+def _gather(texts: Sequence[tuple[str, float]], width: float) -> list[dict[str, str]]:
+    """One ``gather*`` of (text, width) items, separated by ``\\quad``, as many per row as
+    fit in ``width`` (em)."""
     if not texts:
         return []
     lines: list[list[str]] = [[]]
     used = 0.0
-    for text, width in texts:
-        if lines[-1] and used + 2.0 + width > LINE_WIDTH:
+    for text, item_width in texts:
+        if lines[-1] and used + 2.0 + item_width > width:
             lines.append([])
             used = 0.0
-        used += width + (2.0 if lines[-1] else 0.0)
+        used += item_width + (2.0 if lines[-1] else 0.0)
         lines[-1].append(text)
     body = " \\displaybreak[0] \\\\\n".join(",\\quad ".join(line) for line in lines)
     return [_display("gather*", body)]
@@ -615,7 +840,7 @@ def shorthand_subscripts(robot: Robot, symbols: Sequence[sp.Symbol],
 
     ``θ_2 + θ_3`` → ``23`` when every revolute joint's symbol is one stem with a number
     (``\\theta_{1}`` … ``\\theta_{6}``), else the symbols themselves: ``φ + θ − ψ`` →
-    ``\\phi\\theta-\\psi``. Positive terms come first, each group in table order.
+    ``\\phi+\\theta-\\psi``. Positive terms come first, each group in table order.
     """
     revolute = [(joint, symbol) for joint, symbol in zip(robot.moving_joints, symbols, strict=True)
                 if joint.type is JointType.REVOLUTE]
@@ -624,8 +849,8 @@ def shorthand_subscripts(robot: Robot, symbols: Sequence[sp.Symbol],
         digits = [m.group(2) for m in numbered if m]
         separator = "," if any(len(d) > 1 for d in digits) else ""
         index = dict(zip((s for _, s in revolute), digits, strict=True))
-    else:
-        separator = ""
+    else:  # c_{\phi+\theta}: juxtaposed symbols would read as a product
+        separator = "+"
         index = {symbol: joint.latex for joint, symbol in revolute}
     order = list(index)
     result = {}
@@ -822,7 +1047,8 @@ def dotted(latex: str, command: str) -> str:
     return rf"{command}{{{letter}}}{primes}{subscript or ''}"
 
 
-def _body_tables(robot: Robot, printer: LatexKinematicsPrinter) -> list[dict[str, Any]]:
+def _body_tables(robot: Robot, printer: LatexKinematicsPrinter,
+                 width: PageWidth) -> list[dict[str, Any]]:
     """Tables of the bodies' masses and centres of mass, inertias and (when any is non-zero)
     products of inertia: as many of these column groups side by side as fit the page."""
     unit = latex_text(robot.length_unit)
@@ -837,33 +1063,73 @@ def _body_tables(robot: Robot, printer: LatexKinematicsPrinter) -> list[dict[str
     def com(body: Body) -> str:
         return "$(" + ", ".join(printer.doprint(_table_value(c)) for c in body.com) + ")$"
 
-    inertia_unit = rf"\multicolumn{{3}}{{c}}{{(kg\,{unit}$^2$)}}"
-    groups = [  # (headers, unit row cells, cells per body)
+    inertia_unit = rf"(kg\,{unit}$^2$)"
+    groups: list[BodyGroup] = [
         (["$m$", "$c$"], ["(kg)", f"({unit})"],
          [[cell(body.mass), com(body)] for _, _, body in bodies]),
-        ([r"$I_{xx}$", r"$I_{yy}$", r"$I_{zz}$"], [inertia_unit],
+        ([r"$I_{xx}$", r"$I_{yy}$", r"$I_{zz}$"], [inertia_unit] * 3,
          [[cell(value) for value in body.inertia[:3]] for _, _, body in bodies]),
     ]
     if any(value != 0 for _, _, body in bodies for value in body.inertia[3:]):
-        groups.append(([r"$I_{xy}$", r"$I_{xz}$", r"$I_{yz}$"], [inertia_unit],
+        groups.append(([r"$I_{xy}$", r"$I_{xz}$", r"$I_{yz}$"], [inertia_unit] * 3,
                        [[cell(value) for value in body.inertia[3:]] for _, _, body in bodies]))
-    first = [[index, name] for index, name, _ in bodies]
-    tables: list[list[tuple[list[str], list[str], list[list[str]]]]] = [[]]
-    for group in groups:
-        if tables[-1] and _table_width(first, [*tables[-1], group]) > TEXT_WIDTH:
-            tables.append([])
-        tables[-1].append(group)
+    named = [[index, name] for index, name, _ in bodies]
+    first, tables = named, _table_groups(named, groups, width)
+    if any(_table_width(first, table) > width.text for table in tables):
+        first = [[index] for index, _, _ in bodies]  # the index alone; the DH table names them
+        groups = [single for group in groups for single in _split_group(first, group, width)]
+        tables = _table_groups(first, groups, width)
+    lead = ["$i$", "body"][:len(first[0])]
     return [{
-        "columns": "rl" + "c" * sum(len(headers) for headers, _, _ in table),
-        "header": " & ".join([r"$i$", "body", *(h for headers, _, _ in table for h in headers)]),
-        "units": " & ".join(["", "", *(u for _, units, _ in table for u in units)]),
+        "begin": rf"\begin{{tabular}}{{{'rl'[:len(lead)]}"
+                 + "c" * sum(len(headers) for headers, _, _ in table) + "}",
+        "end": r"\end{tabular}",
+        "header": " & ".join([*lead, *(h for headers, _, _ in table for h in headers)]),
+        "units": " & ".join(["" for _ in lead]
+                            + _merged_units([u for _, units, _ in table for u in units])),
         "rows": [" & ".join([*first[row], *(c for _, _, cells in table for c in cells[row])])
                  for row in range(len(bodies))],
     } for table in tables]
 
 
-def _table_width(first: Sequence[Sequence[str]],
-                 groups: Sequence[tuple[list[str], list[str], list[list[str]]]]) -> float:
+BodyGroup = tuple[list[str], list[str], list[list[str]]]  # headers, units, cells per body
+
+
+def _split_group(first: Sequence[Sequence[str]], group: BodyGroup,
+                 width: PageWidth) -> list[BodyGroup]:
+    """``group`` itself, or one group per column when it is wider than ``width`` alone."""
+    if _table_width(first, [group]) <= width.text:
+        return [group]
+    headers, units, cells = group
+    return [([header], [unit], [[row[column]] for row in cells])
+            for column, (header, unit) in enumerate(zip(headers, units, strict=True))]
+
+
+def _merged_units(units: Sequence[str]) -> list[str]:
+    """Unit-row cells, a run of equal units as one ``\\multicolumn``."""
+    cells: list[str] = []
+    run = 0
+    for position, unit in enumerate(units):
+        run += 1
+        if position + 1 < len(units) and units[position + 1] == unit:
+            continue
+        cells.append(unit if run == 1 else rf"\multicolumn{{{run}}}{{c}}{{{unit}}}")
+        run = 0
+    return cells
+
+
+def _table_groups(first: Sequence[Sequence[str]], groups: Sequence[BodyGroup],
+                  width: PageWidth) -> list[list[BodyGroup]]:
+    """``groups`` packed into tables after the ``first`` columns, as many as fit ``width``."""
+    tables: list[list[BodyGroup]] = [[]]
+    for group in groups:
+        if tables[-1] and _table_width(first, [*tables[-1], group]) > width.text:
+            tables.append([])
+        tables[-1].append(group)
+    return tables
+
+
+def _table_width(first: Sequence[Sequence[str]], groups: Sequence[BodyGroup]) -> float:
     """Estimated width in em of a table of the ``first`` columns and these column groups."""
     rows = [[*first[row], *(c for _, _, cells in groups for c in cells[row])]
             for row in range(len(first))]
@@ -877,25 +1143,28 @@ def _cell_width(cell: str) -> float:
     return latex_width(cell.strip("$")) if cell.startswith("$") else 0.5 * len(cell)
 
 
-def _drive_table(robot: Robot, printer: LatexKinematicsPrinter) -> dict[str, Any] | None:
-    """Jm, G, B, Tc of the joints whose drive adds armature or friction; None if none does."""
+def _drive_table(robot: Robot, printer: LatexKinematicsPrinter,
+                 width: PageWidth) -> list[dict[str, Any]]:
+    """Jm, G, B, Tc of the joints whose drive adds armature or friction (no table if none
+    does): one table, or two when one is wider than ``width``."""
     joints = [joint for joint in robot.moving_joints if not joint.drive.is_trivial]
     if not joints:
-        return None
+        return []
 
-    def cell(value: sp.Expr) -> str:
-        return f"${printer.doprint(_table_value(value))}$"
+    def column(header: str, unit: str, values: Iterable[sp.Expr]) -> TableColumn:
+        return (header, unit, "c", [f"${printer.doprint(_table_value(v))}$" for v in values])
 
-    return {
-        "columns": "rl" + "c" * 5,
-        "header": r"$i$ & joint & $J_{m}$ & $G$ & $B$ & $T_{c}^{+}$ & $T_{c}^{-}$",
-        "units": r" & & (kg\,m$^2$) & & (N\,m\,s/rad) & (N\,m) & (N\,m)",
-        "rows": [" & ".join([str(joint.index), rf"\texttt{{{latex_text(joint.name)}}}",
-                             cell(joint.drive.motor_inertia), cell(joint.drive.gear_ratio),
-                             cell(joint.drive.viscous_friction),
-                             *(cell(value) for value in joint.drive.coulomb_friction)])
-                 for joint in joints],
-    }
+    drives = [joint.drive for joint in joints]
+    index = ("$i$", "", "r", [str(joint.index) for joint in joints])
+    groups = [
+        [("joint", "", "l", [rf"\texttt{{{latex_text(joint.name)}}}" for joint in joints]),
+         column("$J_{m}$", r"(kg\,m$^2$)", (drive.motor_inertia for drive in drives)),
+         column("$G$", "", (drive.gear_ratio for drive in drives))],
+        [column("$B$", r"(N\,m\,s/rad)", (drive.viscous_friction for drive in drives)),
+         column("$T_{c}^{+}$", r"(N\,m)", (drive.coulomb_friction[0] for drive in drives)),
+         column("$T_{c}^{-}$", r"(N\,m)", (drive.coulomb_friction[1] for drive in drives))],
+    ]
+    return [_tabular(columns, width) for columns in _table_parts(index, groups, width)]
 
 
 def _table_value(value: sp.Expr) -> sp.Expr:
@@ -906,7 +1175,8 @@ def _table_value(value: sp.Expr) -> sp.Expr:
 
 
 def _dynamics_context(dyn: Dynamics, matrices: Mapping[str, sp.Matrix],
-                      printer: LatexKinematicsPrinter, budget: OperationBudget) -> dict[str, Any]:
+                      printer: LatexKinematicsPrinter, budget: OperationBudget,
+                      width: PageWidth) -> dict[str, Any]:
     """The equations-of-motion part of the view model that does not depend on the notation."""
     robot = dyn.kin.robot
     drives = [joint.drive for joint in robot.moving_joints]
@@ -914,8 +1184,8 @@ def _dynamics_context(dyn: Dynamics, matrices: Mapping[str, sp.Matrix],
               if scale != 1]
     return {
         "rates": ", ".join(dotted(joint.latex, r"\dot") for joint in robot.moving_joints),
-        "bodies": _body_tables(robot, printer),
-        "drives": _drive_table(robot, printer),
+        "bodies": _body_tables(robot, printer, width),
+        "drives": _drive_table(robot, printer, width),
         "gravity": "(" + ", ".join(printer.doprint(_table_value(g)) for g in robot.gravity) + ")",
         "si_scale": ("(" + ", ".join(printer.doprint(s) for s in dyn.si_scale) + ")"
                      if scaled else None),
@@ -943,15 +1213,18 @@ def _dynamics_form(matrices: Mapping[str, sp.Matrix], layout: Layout, prefix: st
 
 
 def latex_context(
-    kin: Kinematics, routines: tuple[PreparedRoutine, ...], dyn: Dynamics | None = None
+    kin: Kinematics, routines: tuple[PreparedRoutine, ...], dyn: Dynamics | None = None,
+    width: PageWidth | None = None,
 ) -> dict[str, Any]:
-    """Everything ``templates/latex/*.tex.jinja`` render, as strings (``routines`` unused).
+    """Everything ``templates/latex/*.tex.jinja`` render, as strings (``routines`` unused),
+    every display laid out for ``width`` (default: ``onecolumn``, 345 pt).
 
     Raises:
         ValueError: a joint's ``latex`` is neither one symbol nor the default for its name
             (possible only for a ``Robot`` built without the loader).
     """
     del routines
+    width = width or page_width()
     for joint in kin.robot.joints:
         if not (LATEX_SYMBOL.match(joint.latex) or joint.latex == default_latex(joint.name)):
             raise ValueError(
@@ -961,10 +1234,15 @@ def latex_context(
     if renamed:
         kin = dataclasses.replace(kin, robot=robot)
         dyn = dataclasses.replace(dyn, kin=kin) if dyn is not None else None
+    lengths: dict[sp.Symbol, tuple[str, sp.Expr]] = {}
+    if robot.symbolic_lengths:
+        kin, lengths = _with_length_symbols(kin)
     symbol_names = {
         symbol: joint.latex for symbol, joint in zip(kin.q, robot.moving_joints, strict=True)}
+    symbol_names.update({symbol: name for symbol, (name, _) in lengths.items()})
     symbol_names.update({p.symbol: default_latex(p.name) for p in robot.parameters})
     budget = OperationBudget()
+    tidy_budget = OperationBudget(TIDY_MAX_OPERATIONS)
     dynamics_budget = OperationBudget(MAX_DYNAMICS_OPERATIONS)
     dynamics: dict[str, sp.Matrix] = {}
     if dyn is not None:
@@ -976,7 +1254,7 @@ def latex_context(
                for matrix in dynamics.values()]
 
     def tidy(matrix: sp.Matrix) -> sp.Matrix:
-        return _tidy(matrix) if budget.fits(matrix) else matrix
+        return _tidy(matrix) if tidy_budget.fits(matrix) else matrix
 
     kin = dataclasses.replace(
         kin,
@@ -1001,12 +1279,16 @@ def latex_context(
     names = [latex_text(joint.name) for joint in robot.moving_joints]
     if not robot.convention.is_dh:  # URDF names are long
         names = [breakable(name) for name in names]
-    legend = [
-        rf"c_{{{sub}}} &= \cos{_argument_text(plain, angle)}, &\qquad "
-        rf"s_{{{sub}}} &= \sin{_argument_text(plain, angle)}"
-        for angle, sub in subscripts.items()
-    ]
+    legend = _legend(subscripts, plain, width)
+    table = (_dh_table if robot.convention.is_dh else _joint_table)(robot, plain, kin.q, width)
+    dynamics_context = (_dynamics_context(dyn, dynamics, plain, dynamics_budget, width)
+                        if dyn else None)
+    tables = [*table, *(dynamics_context["drives"] if dynamics_context else ())]
     return {
+        "width": {"points": f"{width.points:g}", "name": width.name,
+                  "options": width.documentclass_options, "geometry": width.geometry},
+        "narrow": width.points < WIDTH_PRESETS["onecolumn"],
+        "uses_tabularx": any("tabularx" in part["begin"] for part in tables),
         "title": latex_text(robot.title),
         "robot_name": latex_text(robot.name),
         "source": latex_text(robot.source.path).replace("/", r"/\allowbreak{}"),
@@ -1020,25 +1302,73 @@ def latex_context(
         "angle_unit": "degrees" if robot.angle_unit is AngleUnit.DEG else "radians",
         "has_tool": robot.tool is not None,
         "has_base": robot.base is not None,
-        "table": (_dh_table if robot.convention.is_dh else _joint_table)(robot, plain, kin.q),
+        "table": table,
         "notes": [latex_text(note) for note in robot.notes],
         "numbered_symbols": renamed,
+        "symbol_clashes": _symbol_clashes(robot),
+        "lengths": [f"{name} = {plain.doprint(value)}" for name, value in lengths.values()],
         "parameters": [
             f"{default_latex(p.name)} = {plain.doprint(p.value)}" for p in robot.parameters],
         "joint_symbols": ", ".join(joint.latex for joint in robot.moving_joints),
         "joint_names": ", ".join(rf"\texttt{{{name}}}" for name in names),
-        "generic_link": _generic_link(robot.convention) if robot.convention.is_dh else None,
+        "generic_link": _generic_link(robot.convention, width) if robot.convention.is_dh else None,
         "has_floats": any(entry.atoms(sp.Float) for m in matrices for entry in m),
         "float_digits": FLOAT_DIGITS,
         "legend": legend,
-        "dynamics": _dynamics_context(dyn, dynamics, plain, dynamics_budget) if dyn else None,
+        "max_operations": MAX_OPERATIONS,
+        "legend_label": f"{prefix}legend",
+        "label_prefix": prefix,
+        "short_label_prefix": f"{prefix}short:",
+        "dynamics": dynamics_context,
         "forms": {
-            name: {**_form(kin, Layout(printer, budget), last),
-                   "dynamics": _dynamics_form(dynamics, Layout(printer, budget), prefix,
+            name: {**_form(kin, Layout(printer, budget, width), last),
+                   "dynamics": _dynamics_form(dynamics, Layout(printer, budget, width), prefix,
                                               dynamics_budget) if dyn else None}
             for name, printer in (("plain", plain), ("shorthand", short))
         },
     }
+
+
+def _symbol_clashes(robot: Robot) -> list[str]:
+    """Sentences for joint variables whose symbol reads as another row's DH parameter (the
+    HSR's prismatic ``d_{1}`` of row 3, where row 1 has a d_i of its own)."""
+    unit = latex_text(robot.length_unit)
+    parameter = {"d": "d_{i}", "a": "a_{i}", r"\theta": r"\theta_{i}", r"\alpha": r"\alpha_{i}"}
+    sentences = []
+    for joint in robot.moving_joints:
+        match = re.fullmatch(r"(d|a|\\theta|\\alpha)_\{?(\d+)\}?", joint.latex)
+        if not robot.convention.is_dh or match is None or int(match.group(2)) == joint.index:
+            continue
+        letter, row = match.group(1), int(match.group(2))
+        if not 1 <= row <= len(robot.joints):
+            continue
+        other = robot.joints[row - 1]
+        value = {"d": other.d, "a": other.a}.get(letter)
+        known = value is not None and value.is_Number
+        row_value = f" (${_table_value(value)}$ {unit})" if known else ""
+        sentences.append(
+            f"${joint.latex}$ is the variable of row~{joint.index} "
+            f"(\\texttt{{{latex_text(joint.name)}}}), not the ${parameter[letter]}$ of "
+            f"row~{row}{row_value}")
+    return sentences
+
+
+def _with_length_symbols(
+    kin: Kinematics,
+) -> tuple[Kinematics, dict[sp.Symbol, tuple[str, sp.Expr]]]:
+    """The kinematics of ``kin.robot`` with its constant DH lengths as symbols (the robot
+    option ``latex_lengths = "symbols"``), and each symbol's LaTeX and value; the robot
+    record itself keeps the numbers (the DH table prints them)."""
+    robot = kin.robot
+    lengths: dict[sp.Symbol, tuple[str, sp.Expr]] = {}
+    joints = {joint.index: joint for joint in robot.joints}
+    for name, joint in length_symbols(robot.convention, robot.joints):
+        symbol = sp.Symbol(f"derive_length_{name[0]}{joint.index}", real=True)
+        field = name[0]  # "a" or "d"
+        lengths[symbol] = (name, getattr(joint, field))
+        joints[joint.index] = dataclasses.replace(joints[joint.index], **{field: symbol})
+    symbolic = derive_kinematics(dataclasses.replace(robot, joints=tuple(joints.values())))
+    return dataclasses.replace(symbolic, robot=robot), lengths
 
 
 def numbered_symbols(robot: Robot) -> Robot:
@@ -1054,6 +1384,21 @@ def numbered_symbols(robot: Robot) -> Robot:
     return dataclasses.replace(robot, joints=tuple(
         dataclasses.replace(joint, latex=next(symbols)) if joint.is_moving else joint
         for joint in robot.joints))
+
+
+def _legend(subscripts: Mapping[sp.Expr, str], plain: LatexKinematicsPrinter,
+            width: PageWidth) -> dict[str, Any] | None:
+    """The shorthand's legend as ``alignat`` rows: ``c_{…} = \\cos …, s_{…} = \\sin …`` side by
+    side when the widest pair fits ``width``, else one per row; None without shorthand."""
+    pairs = [(rf"c_{{{sub}}} &= \cos{_argument_text(plain, angle)}",
+              rf"s_{{{sub}}} &= \sin{_argument_text(plain, angle)}")
+             for angle, sub in subscripts.items()]
+    if not pairs:
+        return None
+    widest = max(latex_width(cosine) + latex_width(sine) for cosine, sine in pairs) + 2.45
+    if widest <= width.line:
+        return {"columns": 2, "rows": [f"{cosine}, &\\qquad {sine}" for cosine, sine in pairs]}
+    return {"columns": 1, "rows": [row for cosine, sine in pairs for row in (f"{cosine},", sine)]}
 
 
 def _argument_text(printer: LatexKinematicsPrinter, angle: sp.Expr) -> str:
@@ -1087,11 +1432,9 @@ def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:
     rows = len(robot.joints)
     frame_names = [str(i) for i in range(1, rows)] + [last]
 
-    def homogeneous(
-        name: str, frame: str, matrix: sp.Matrix, label: str, definition: str | None = None
-    ) -> list[dict[str, str]]:
+    def homogeneous(name: str, frame: str, matrix: sp.Matrix, label: str) -> list[dict[str, str]]:
         columns = [f"{axis}_{{{frame}}}" for axis in "xyzo"]
-        return layout.matrix(name, matrix, label, columns, constant_rows=1, definition=definition)
+        return layout.matrix(name, matrix, label, columns, constant_rows=1)
 
     def frame_definition(row: int) -> str:
         """H_0^row as a product: ``H_{0}^{row-1} A_{row}``, the tool applied to the last row."""
@@ -1104,13 +1447,24 @@ def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:
          "displays": layout.matrix(f"A_{{{i}}}", matrix, f"{prefix}A_{i}")}
         for i, matrix in enumerate(kin.link_transforms, start=1)
     ]
-    frames = [
-        {"frame": frame, "name": f"H_{{0}}^{{{frame}}}", "label": f"{prefix}H_0_{frame}",
-         "displays": homogeneous(f"H_{{0}}^{{{frame}}}", frame, matrix, f"{prefix}H_0_{frame}",
-                                 frame_definition(row))}
-        for row, (frame, matrix) in enumerate(zip(frame_names, kin.transforms, strict=True),
-                                              start=1)
-    ]
+    def frame(row: int, frame: str, matrix: sp.Matrix) -> dict[str, Any]:
+        """H_0^frame expanded, or by its columns when its entries exceed the budget."""
+        name, label = f"H_{{0}}^{{{frame}}}", f"{prefix}H_0_{frame}"
+        previous = "0" if row == 1 else frame_names[row - 2]
+        by_columns = not layout.budget.fits(matrix) and (previous != "0" or robot.base is not None)
+        if by_columns:
+            local = kin.link_transforms[row - 1]
+            if row == rows and robot.tool is not None:
+                local = local * placement_matrix(robot.tool)
+            displays = layout.frame_by_columns(name, frame, previous, _tidy(local), label,
+                                               frame_definition(row))
+        else:
+            displays = homogeneous(name, frame, matrix, label)
+        return {"frame": frame, "name": name, "label": label, "displays": displays,
+                "by_columns": by_columns}
+
+    frames = [frame(row, name, matrix) for row, (name, matrix)
+              in enumerate(zip(frame_names, kin.transforms, strict=True), start=1)]
     base = tool = None
     if robot.base is not None:
         base = {"name": "H_{0}^{0}", "label": f"{prefix}H_0_0",
@@ -1121,25 +1475,41 @@ def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:
                                           f"{prefix}T_tool")}
     offset = 1 if robot.convention is Convention.STANDARD else 0
     columns = []
+    vectors = []
+    combined: dict[str, sp.Expr] = {}  # joint-form axes too long to expand: u_x x_i + …
+    frame_axes: dict[sp.Symbol, str] = {}
     for k, (joint, (axis, origin)) in enumerate(
         zip(robot.moving_joints, kin.joint_axes, strict=True), start=1
     ):
         frame = str(joint.index - offset)
         z = _axis_name(robot.convention, frame)
-        source = (rf"\text{{columns 3 and 4 of }} H_{{0}}^{{{frame}}}" if robot.convention.is_dh
-                  else rf"R_{{0}}^{{{frame}}} u_{{{frame}}} \text{{ and column 4 of }} H_{{0}}^{{{frame}}}")
         columns.append({
             "index": k,
             "joint": joint.latex,
             "type": joint.type.value,
             "rule": _column_rule(joint, z, frame, last),
-            "axes": layout.vectors([(z, axis, None), (f"o_{{{frame}}}", origin, None)], source),
         })
-    jacobian = {"label": f"{prefix}J", "displays": layout.matrix(
-        "J", kin.jacobian, f"{prefix}J", [f"J_{{{k}}}" for k in range(1, robot.dof + 1)],
-        definition=rf"\begin{{bmatrix}} J_{{1}} & \cdots & J_{{{robot.dof}}} \end{{bmatrix}}")}
+        if not robot.convention.is_dh and not layout.budget.fits(axis):
+            basis = [sp.Symbol(f"derive_vector_{name}{frame}") for name in "xyz"]
+            frame_axes.update({symbol: f"{name}_{{{frame}}}"
+                               for symbol, name in zip(basis, "xyz", strict=True)})
+            combined[z] = sum((u * e for u, e in zip(joint.axis, basis, strict=True)),
+                              sp.Integer(0))
+        else:
+            vectors.append((z, axis, None))
+        vectors.append((f"o_{{{frame}}}", origin, None))
+    vectors.append((f"o_{{{last}}}", kin.transforms[-1][:3, 3], None))
+    source = (r"\text{columns 3 and 4 of } H_{0}^{i}" if robot.convention.is_dh
+              else r"\text{column 4 of } H_{0}^{i}")
+    axes = layout.vectors(list({item[0]: item for item in vectors}.values()), source)
+    if combined:  # {}^{0}u_{i} = R_0^i u_i = u_x x_i + u_y y_i + u_z z_i
+        printer = layout.printer.with_symbols(frame_axes)
+        axes += Layout(printer, layout.budget, layout.width)._entry_displays(list(combined.items()))
+    jacobian = {"label": f"{prefix}J", "displays": layout.jacobian(kin.jacobian, f"{prefix}J")}
+    by_columns = next((item["frame"] for item in frames if item["by_columns"]), None)
     return {"links": links, "frames": frames, "base": base, "tool": tool, "columns": columns,
-            "jacobian": jacobian, "reference_point": f"o_{{{last}}}"}
+            "axes": axes, "by_columns": by_columns, "jacobian": jacobian,
+            "reference_point": f"o_{{{last}}}"}
 
 
 def _axis_name(convention: Convention, frame: str) -> str:
@@ -1156,9 +1526,10 @@ def _column_rule(joint: Joint, z: str, frame: str, last: str) -> str:
 
 
 def _dh_table(
-    robot: Robot, printer: LatexKinematicsPrinter, symbols: Sequence[sp.Symbol]
-) -> dict[str, Any]:
-    """Header and rows of the DH table, angles in the file's unit, variables as symbols."""
+    robot: Robot, printer: LatexKinematicsPrinter, symbols: Sequence[sp.Symbol], width: PageWidth
+) -> list[dict[str, Any]]:
+    """The DH table, angles in the file's unit, variables as symbols: one table, or (too wide
+    for ``width``) the joints and the DH parameters as separate tables."""
     degrees = robot.angle_unit is AngleUnit.DEG
     angle_unit = "deg" if degrees else "rad"
     unit = latex_text(robot.length_unit)
@@ -1170,37 +1541,55 @@ def _dh_table(
     def cell(value: sp.Expr) -> str:
         return f"${printer.doprint(value)}$"
 
+    def theta(joint: Joint) -> sp.Expr:
+        if joint.type is JointType.REVOLUTE:
+            return variable[joint.name] + angle(joint.offset)
+        return angle(joint.theta)
+
+    def d(joint: Joint) -> sp.Expr:
+        return variable[joint.name] + joint.offset if joint.type is JointType.PRISMATIC else joint.d
+
+    joints = robot.joints
+    column = {
+        r"$\theta_i$": (f"({angle_unit})", [cell(theta(joint)) for joint in joints]),
+        "$d_i$": (f"({unit})", [cell(d(joint)) for joint in joints]),
+        "$a_i$": (f"({unit})", [cell(joint.a) for joint in joints]),
+        r"$\alpha_i$": (f"({angle_unit})", [cell(angle(joint.alpha)) for joint in joints]),
+    }
     if robot.convention is Convention.STANDARD:
         names = [r"$\theta_i$", "$d_i$", "$a_i$", r"$\alpha_i$"]
+        headers = names
     else:
-        names = [r"$\alpha_{i-1}$", "$a_{i-1}$", r"$\theta_i$", "$d_i$"]
-    units = {r"$\theta_i$": angle_unit, "$d_i$": unit, "$a_i$": unit, r"$\alpha_i$": angle_unit,
-             r"$\alpha_{i-1}$": angle_unit, "$a_{i-1}$": unit}
-    has_limits = any(joint.limits for joint in robot.joints)
-    header = ["$i$", "joint", "type", *names]
-    unit_row = ["", "", "", *(f"({units[name]})" for name in names)]
-    if has_limits:
-        header.append("limits")
-        unit_row.append(f"({angle_unit}, {unit})")
-    rows = []
-    for joint in robot.joints:
-        q = variable.get(joint.name)
-        theta = q + angle(joint.offset) if joint.type is JointType.REVOLUTE else angle(joint.theta)
-        d = q + joint.offset if joint.type is JointType.PRISMATIC else joint.d
-        alpha = cell(angle(joint.alpha))
-        values = {r"$\theta_i$": cell(theta), "$d_i$": cell(d), "$a_i$": cell(joint.a),
-                  r"$\alpha_i$": alpha, r"$\alpha_{i-1}$": alpha, "$a_{i-1}$": cell(joint.a)}
-        row = [str(joint.index), rf"\texttt{{{latex_text(joint.name)}}}", joint.type.value,
-               *(values[name] for name in names)]
-        if has_limits:
-            row.append(_limits_cell(joint, printer, degrees))
-        rows.append(row)
-    return {"columns": "rll" + "c" * (len(header) - 3), "header": " & ".join(header),
-            "units": " & ".join(unit_row), "rows": [" & ".join(row) for row in rows]}
+        names = [r"$\alpha_i$", "$a_i$", r"$\theta_i$", "$d_i$"]
+        headers = [r"$\alpha_{i-1}$", "$a_{i-1}$", r"$\theta_i$", "$d_i$"]
+    index = ("$i$", "", "r", [str(joint.index) for joint in joints])
+    groups = [
+        [("joint", "", "l", [rf"\texttt{{{latex_text(joint.name)}}}" for joint in joints]),
+         ("type", "", "l", [joint.type.value for joint in joints])],
+        [(header, column[name][0], "c", column[name][1])
+         for header, name in zip(headers, names, strict=True)],
+    ]
+    if any(joint.limits for joint in joints):
+        groups.append([("limits", f"({angle_unit}, {unit})", "c",
+                        [_limits_cell(joint, printer, degrees) for joint in joints])])
+    return [_tabular(columns, width) for columns in _table_parts(index, groups, width)]
+
+
+def _table_parts(index: TableColumn, groups: Sequence[Sequence[TableColumn]],
+                 width: PageWidth) -> list[list[TableColumn]]:
+    """The column ``groups`` as one table after the ``index`` column, or, when that is wider
+    than ``width``, as several, each starting with ``index`` and holding as many whole
+    groups as fit."""
+    parts: list[list[TableColumn]] = [[index]]
+    for group in groups:
+        if len(parts[-1]) > 1 and _joint_table_width([*parts[-1], *group]) > width.text:
+            parts.append([index])
+        parts[-1].extend(group)
+    return parts
 
 
 def _joint_table(
-    robot: Robot, printer: LatexKinematicsPrinter, symbols: Sequence[sp.Symbol]
+    robot: Robot, printer: LatexKinematicsPrinter, symbols: Sequence[sp.Symbol], width: PageWidth
 ) -> list[dict[str, Any]]:
     """The joint-form table: type, origin, axis, motion (variable plus offset) and limits of
     each row, angles in the file's unit; as two tables (joints, then origins and axes) when
@@ -1245,25 +1634,25 @@ def _joint_table(
          [triple(joint.axis) if joint.is_moving else "--" for joint in joints]),
     ]
     whole = [index, *described[:2], *placed, *described[2:]]
-    parts = [whole] if _joint_table_width(whole) <= TEXT_WIDTH else [[index, *described],
-                                                                     [index, *placed]]
-    return [_tabular(columns) for columns in parts]
+    parts = ([whole] if _joint_table_width(whole) <= width.text
+             else [[index, *described], [index, *placed]])
+    return [_tabular(columns, width) for columns in parts]
 
 
-def _joint_table_width(columns: Sequence[tuple[str, str, str, list[str]]]) -> float:
+def _joint_table_width(columns: Sequence[TableColumn]) -> float:
     """Estimated width in em (10 pt) of columns set in \\small with 3 pt between them."""
     return sum(0.9 * max(_cell_width(cell) for cell in (header, unit, *cells)) + 0.6
                for header, unit, _, cells in columns)
 
 
-def _tabular(columns: Sequence[tuple[str, str, str, list[str]]]) -> dict[str, Any]:
+def _tabular(columns: Sequence[TableColumn], width: PageWidth) -> dict[str, Any]:
     """A table of (header, unit, alignment, cells) columns; when it is too wide, a
     ``tabularx`` whose joint names take the width the other columns leave, broken after
     their underscores."""
     headers, units, alignments, cells = zip(*columns, strict=True)
     spec = "".join(alignments)
     begin, end = rf"\begin{{tabular}}{{{spec}}}", r"\end{tabular}"
-    if "joint" in headers and _joint_table_width(columns) > TEXT_WIDTH:
+    if "joint" in headers and _joint_table_width(columns) > width.text:
         name = headers.index("joint")
         spec = spec[:name] + r">{\raggedright\arraybackslash}X" + spec[name + 1:]
         begin, end = rf"\begin{{tabularx}}{{\linewidth}}{{{spec}}}", r"\end{tabularx}"
@@ -1294,8 +1683,10 @@ def _limits_cell(joint: Joint, printer: LatexKinematicsPrinter, degrees: bool) -
     return f"$[{low}, {high}]$"
 
 
-def _generic_link(convention: Convention) -> str:
-    """The convention's A_i in symbols, e.g. Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i), multiplied out."""
+def _generic_link(convention: Convention, width: PageWidth) -> dict[str, Any]:
+    """The convention's A_i in symbols, e.g. Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i), multiplied out;
+    in the shorthand ``c_{\\theta_{i}}`` (``shorthand`` true) when the cos/sin form is wider
+    than ``width``."""
     # Symbol names only fix the factor order (θ before α); the LaTeX comes from ``names``.
     theta, d, a, alpha = sp.symbols("g1 g2 g3 g4", real=True)
     if convention is Convention.STANDARD:
@@ -1304,7 +1695,13 @@ def _generic_link(convention: Convention) -> str:
     else:
         matrix = _rx(alpha) * _translation(a, 0, 0) * _rz(theta) * _translation(0, 0, d)
         names = {theta: r"\theta_{i}", d: "d_{i}", a: "a_{i-1}", alpha: r"\alpha_{i-1}"}
-    return _bmatrix(Layout(LatexKinematicsPrinter(names, (theta, d, a, alpha)), OperationBudget()).entries(matrix))
+    order = (theta, d, a, alpha)
+    rows = Layout(LatexKinematicsPrinter(names, order), OperationBudget()).entries(matrix)
+    if latex_width("A_{i}") + 1.34 + _bmatrix_width(rows) <= width.line:
+        return {"body": _bmatrix(rows), "shorthand": False}
+    printer = LatexKinematicsPrinter(names, order, {theta: names[theta], alpha: names[alpha]})
+    return {"body": _bmatrix(Layout(printer, OperationBudget()).entries(matrix)),
+            "shorthand": True}
 
 
 def _translation(x: sp.Expr, y: sp.Expr, z: sp.Expr) -> sp.Matrix:
