@@ -92,11 +92,11 @@ def _derived_kinematics(robot: Robot) -> Kinematics:
     local_frames = [sp.eye(4)]
     for link in link_transforms:
         budget.check(f"H_0^{len(local_frames)}")
-        local_frames.append(_tidy(local_frames[-1] * link))
+        local_frames.append(_tidy(matrix_product(local_frames[-1], link)))
         _check_size(local_frames[-1], f"H_0^{len(local_frames) - 1}")
     local_last = local_frames[-1]
     if robot.tool is not None:
-        local_last = _tidy(local_last * placement_matrix(robot.tool))
+        local_last = _tidy(matrix_product(local_last, placement_matrix(robot.tool)))
         _check_size(local_last, "the tool frame")
     local_axes = [_joint_axis(joint, local_frames[position], local_frames[position + 1], robot.convention)
                   for position, joint in enumerate(robot.joints) if joint.is_moving]
@@ -110,20 +110,22 @@ def _derived_kinematics(robot: Robot) -> Kinematics:
     base = placement_matrix(robot.base)
 
     def in_base(matrix: sp.Matrix) -> sp.Matrix:
-        return matrix if robot.base is None else base * matrix
+        return matrix if robot.base is None else matrix_product(base, matrix)
 
     frames = tuple(in_base(frame) for frame in local_frames)
     transforms = [in_base(frame) for frame in local_frames[1:]]
     transforms[-1] = in_base(local_last)
     rotation = base[:3, :3]
     joint_axes = tuple(
-        (axis, origin) if robot.base is None else (rotation * axis, rotation * origin + base[:3, 3])
+        (axis, origin) if robot.base is None
+        else (matrix_product(rotation, axis), matrix_product(rotation, origin) + base[:3, 3])
         for axis, origin in local_axes
     )
     jacobian = local_jacobian
     if robot.base is not None:
         budget.check("the base transform")
-        jacobian = sp.Matrix.vstack(rotation * local_jacobian[:3, :], rotation * local_jacobian[3:, :])
+        jacobian = sp.Matrix.vstack(matrix_product(rotation, local_jacobian[:3, :]),
+                                    matrix_product(rotation, local_jacobian[3:, :]))
         _check_size(jacobian, "the Jacobian in the base frame")
     return Kinematics(
         robot=robot,
@@ -168,7 +170,7 @@ def _joint_axis(joint: Joint, parent: sp.Matrix, child: sp.Matrix,
     if convention is Convention.MODIFIED:
         return child[:3, 2], child[:3, 3]
     assert joint.axis is not None
-    return child[:3, :3] * sp.Matrix(joint.axis), child[:3, 3]
+    return matrix_product(child[:3, :3], sp.Matrix(joint.axis)), child[:3, 3]
 
 
 def _link_transform(joint: Joint, symbols: dict[str, sp.Symbol], convention: Convention) -> sp.Matrix:
@@ -211,6 +213,37 @@ def _rotation_about(axis: tuple[sp.Expr, sp.Expr, sp.Expr], angle: sp.Expr) -> s
     return c * sp.eye(3) + (1 - c) * u * u.T + s * cross
 
 
+def matrix_product(left: sp.Matrix, right: sp.Matrix) -> sp.Matrix:
+    """``left * right`` for matrices of finite entries, the same expressions without the cost.
+
+    SymPy's product multiplies every nonzero entry by zero to find infinities (``0·oo`` is
+    NaN), and ``0 · entry`` asks the assumption system whether ``entry`` is finite, which on
+    the nested products of a long chain walks the whole tree (a generic 14-joint chain: 30 of
+    its 37 s). The entries here are finite, so products with a zero factor are left out;
+    the remaining ones are summed in the same order, with the same ``Add``.
+    """
+    rows, inner, columns = left.rows, left.cols, right.cols
+    if right.rows != inner:
+        raise ValueError(f"cannot multiply {left.shape} by {right.shape}")
+    left_rows = [[(k, left[i, k]) for k in range(inner) if left[i, k] != 0] for i in range(rows)]
+    right_rows = [[right[k, j] for j in range(columns)] for k in range(inner)]
+    entries = [[sp.Add(*[value * right_rows[k][j] for k, value in row if right_rows[k][j] != 0])
+                for j in range(columns)] for row in left_rows]
+    return sp.Matrix(entries) if rows else sp.zeros(0, columns)
+
+
+def cross_product(left: sp.Matrix, right: sp.Matrix) -> sp.Matrix:
+    """``left.cross(right)`` of two 3×1 matrices of finite entries, without the products
+    with a zero factor (see :func:`matrix_product`); the same expressions."""
+
+    def product(a: sp.Expr, b: sp.Expr) -> sp.Expr:
+        return sp.S.Zero if a == 0 or b == 0 else a * b
+
+    (a0, a1, a2), (b0, b1, b2) = left, right
+    return sp.Matrix([product(a1, b2) - product(a2, b1), product(a2, b0) - product(a0, b2),
+                      product(a0, b1) - product(a1, b0)])
+
+
 def _check_size(matrix: sp.Matrix, what: str) -> None:
     """:func:`derive.budget.check` with the largest written-out entry of ``matrix``."""
     memo: dict[sp.Expr, int] = {}
@@ -222,7 +255,7 @@ def _jacobian_column(
 ) -> sp.Matrix:
     budget.check("the Jacobian")
     if joint_type is JointType.REVOLUTE:
-        linear = axis.cross(reference_point - origin).applyfunc(
+        linear = cross_product(axis, reference_point - origin).applyfunc(
             lambda entry: fold_squares(_tidy_entry(entry)))
         _check_size(linear, "a column of the Jacobian")
         return sp.Matrix.vstack(linear, axis)
