@@ -60,6 +60,7 @@ import sympy
 from numpy.typing import ArrayLike
 
 import derive
+from derive import extension
 from derive.robot import Robot, load_robot
 
 COMPILER_NAMES = ("cc", "gcc")
@@ -381,16 +382,13 @@ class CompiledKinematics:
         """``loadable``: the path to hand to the loader, by default ``library`` (the caller
         has checked it; :func:`compiled_functions` passes the checked open file)."""
         self.robot, self.library, self.DOF = robot, library, robot.dof
-        dof = robot.dof
-        shapes = {"transforms": (len(robot.joints), 4, 4), "forward": (4, 4),
-                  "jacobian": (6, dof), "twist": (6,), "inverse_dynamics": (dof,),
-                  "mass_matrix": (dof, dof), "coriolis": (dof, dof), "gravity": (dof,),
-                  "friction": (dof,), "forward_dynamics": (dof,), "kinetic_energy": (),
-                  "potential_energy": ()}
+        dof, shapes = robot.dof, result_shapes(robot)
         self.routines = {name: CompiledRoutine(loadable or library, name, dof, shapes[name])
                          for name in routine_names(robot)}
         for name, routine in self.routines.items():
             setattr(self, name, routine.entry_point())
+        # The single-call fast path in C, when the library was built as an extension.
+        self.extension = extension.attach(self, loadable or library, robot.name, list(self.routines))
 
 
 def compiled_functions(
@@ -424,12 +422,27 @@ def compiled_functions(
     library = _writable_folder(folder) / name
     with tempfile.TemporaryDirectory(prefix="derive-compiled-") as work:
         source = Path(work) / "kinematics_compiled.c"
-        source.write_text(compiled_source(robot), encoding="utf-8")
-        _compile(compiler, source, library, mode=0o700)
+        flags = extension.compile_flags()
+        text = compiled_source(robot)
+        if flags is not None:
+            head, tail = extension.wrapper_source(robot.name, result_shapes(robot))
+            text = head + text + tail
+        source.write_text(text, encoding="utf-8")
+        _compile(compiler, source, library, mode=0o700, extra_flags=flags or ())
     loaded = _load_cached(robot, library)
     if loaded is None:
         raise CacheError(f"{library} changed while it was being written; try again")
     return loaded
+
+
+def result_shapes(robot: Robot) -> dict[str, tuple[int, ...]]:
+    """Shape of one configuration's result, per compiled routine (as the NumPy module's)."""
+    dof = robot.dof
+    shapes = {"transforms": (len(robot.joints), 4, 4), "forward": (4, 4), "jacobian": (6, dof),
+              "twist": (6,), "inverse_dynamics": (dof,), "mass_matrix": (dof, dof),
+              "coriolis": (dof, dof), "gravity": (dof,), "friction": (dof,),
+              "forward_dynamics": (dof,), "kinetic_energy": (), "potential_energy": ()}
+    return {name: shapes[name] for name in routine_names(robot)}
 
 
 def _load_cached(robot: Robot, library: Path) -> CompiledKinematics | None:
@@ -588,7 +601,7 @@ def _cache_key(robot: Robot) -> str:
     key = hashlib.sha256()
     fields = [getattr(robot, field.name) for field in dataclasses.fields(robot) if field.name != "source"]
     for part in (robot.source.sha256, repr(fields), derive.__version__, sympy.__version__, casadi.__version__,
-                 *FLAGS, *map(str, MAP_SIZES)):
+                 *FLAGS, *map(str, MAP_SIZES), extension.cache_tag()):
         key.update(part.encode() + b"\0")
     for path in _derive_files():
         key.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
@@ -604,7 +617,8 @@ def _derive_files() -> Sequence[Path]:
     return sorted(path for path in files if "__pycache__" not in path.parts)
 
 
-def _compile(compiler: str, source: Path, library: Path, mode: int = 0o755) -> None:
+def _compile(compiler: str, source: Path, library: Path, mode: int = 0o755,
+             extra_flags: Sequence[str] = ()) -> None:
     """Compile ``source`` into ``library`` atomically (a temporary file, then a rename), with
     ``mode``, and record its sha256 beside it (also written atomically)."""
     library.parent.mkdir(parents=True, exist_ok=True)
@@ -613,7 +627,7 @@ def _compile(compiler: str, source: Path, library: Path, mode: int = 0o755) -> N
     os.close(descriptor)
     try:
         result = subprocess.run(
-            [compiler, *FLAGS, "-o", temporary, str(source), "-lm"],
+            [compiler, *FLAGS, *extra_flags, "-o", temporary, str(source), "-lm"],
             capture_output=True, text=True, check=False,
         )
         if result.returncode != 0:

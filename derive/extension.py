@@ -1,0 +1,243 @@
+"""The fastest single call: a small CPython extension around the CasADi-generated C.
+
+:func:`derive.compiled.compiled_functions` compiles the robot's CasADi C into one shared
+library; when the Python and NumPy headers are there (:func:`compile_flags`), that library is
+also a CPython extension module (:func:`wrapper_source` is appended to the C), and
+:func:`attach` puts its functions in place of the Python entry points. Each one is called
+like the NumPy module's function of the same name — ``jacobian(q, out=None)``,
+``twist(q, qd, out=None)``, … — and does in C only the common case: every joint array exactly
+a ``numpy.ndarray`` of native float64, 1-D of length DOF, aligned and C-contiguous, and
+``out`` absent, ``None`` or exactly an ndarray of native float64 of the result's shape,
+C-contiguous, aligned, writeable and not overlapping any input. The result is (*shape)
+float64 (a new array, or ``out``). Every other call (lists, other dtypes, batches, wrong
+shapes, masked arrays, matrices, overlaps, keywords other than ``out``) is passed unchanged
+to the Python entry point, which checks it and raises the same errors as before. The C runs
+under the GIL with one work buffer per function, so the functions may be called from any
+thread.
+
+Without a compiler's view of ``Python.h`` or NumPy's headers, :func:`compile_flags` is None,
+the library is built as before and the Python entry points stay (about 0.5 µs per call
+instead of about 0.15 µs).
+"""
+
+from __future__ import annotations
+
+import importlib.machinery
+import importlib.util
+import sys
+import sysconfig
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+PREFIX = "derive_extension_"  # module name: PREFIX + robot name (a checked identifier)
+
+
+def compile_flags() -> tuple[str, ...] | None:
+    """Extra compiler flags for the extension (the Python and NumPy include folders), or
+    None when either header is missing (then no extension is built)."""
+    python_include = Path(sysconfig.get_paths()["include"])
+    numpy_include = Path(np.get_include())
+    if not (python_include / "Python.h").is_file():
+        return None
+    if not (numpy_include / "numpy" / "arrayobject.h").is_file():
+        return None
+    return (f"-I{python_include}", f"-I{numpy_include}")
+
+
+def cache_tag() -> str:
+    """What the extension's binary depends on besides the C: interpreter and NumPy ABI."""
+    return f"{sys.implementation.cache_tag} numpy {np.__version__} extension {compile_flags() is not None}"
+
+
+def module_name(robot_name: str) -> str:
+    return PREFIX + robot_name
+
+
+def wrapper_source(robot_name: str, shapes: Mapping[str, tuple[int, ...]]) -> tuple[str, str]:
+    """``(head, tail)``: C to put before and after the CasADi source.
+
+    Args:
+        robot_name: the robot's name (``[a-z][a-z0-9_]*``, checked by the loader), which
+            names the module.
+        shapes: per function name, the shape of its result; the CasADi source must define
+            ``name`` (inputs of DOF entries each, the result written densely in C order) and
+            its ``name_work``, ``name_n_in`` and ``name_sparsity_in``.
+    """
+    head = "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n"
+    parts = [_TAIL_HEADER]
+    for index, (name, shape) in enumerate(shapes.items()):
+        dims = ", ".join(str(size) for size in shape) or "0"
+        parts.append(_ROUTINE.format(name=name, index=index, ndim=len(shape),
+                                     dims=dims))
+    table = "\n".join(f'    {{"{name}", (PyCFunction)(void (*)(void))call_{name}, '
+                      f"METH_FASTCALL | METH_KEYWORDS, NULL}},"
+                      for name in shapes)
+    setup = "\n".join(f"    if (setup_{name}() != 0) return NULL;" for name in shapes)
+    parts.append(_MODULE.format(module=module_name(robot_name), count=len(shapes),
+                                table=table, setup=setup))
+    return head, "\n".join(parts)
+
+
+def attach(target: Any, library: str | Path, robot_name: str,
+           names: Sequence[str]) -> ModuleType | None:
+    """Load ``library`` as the extension and set its functions as attributes of ``target``.
+
+    The Python functions ``getattr(target, name)`` become the fallbacks of the C ones.
+    Returns the module, or None when ``library`` holds no extension (built without headers).
+    ``library`` is the path to hand to the loader, already checked by the caller.
+    """
+    name = module_name(robot_name)
+    loader = importlib.machinery.ExtensionFileLoader(name, str(library))
+    spec = importlib.util.spec_from_file_location(name, str(library), loader=loader)
+    assert spec is not None
+    try:
+        module = importlib.util.module_from_spec(spec)
+    except ImportError:  # no PyInit_<name>: a library built without the headers
+        return None
+    fallbacks: list[Callable[..., np.ndarray]] = [getattr(target, routine) for routine in names]
+    module._set_fallbacks(tuple(fallbacks))
+    for routine in names:
+        setattr(target, routine, getattr(module, routine))
+    return module
+
+
+_TAIL_HEADER = r"""
+/* ---- CPython extension: fast single calls (derive/extension.py) ---- */
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+#include <string.h>
+
+static PyObject *fallbacks = NULL;  /* tuple of the Python entry points, by routine index */
+
+/* A joint array the C may read directly: exactly ndarray, native float64, 1-D of dof,
+   aligned and C-contiguous. */
+static int plain_input(PyObject *value, npy_intp dof) {
+    if (!PyArray_CheckExact(value)) return 0;
+    PyArrayObject *array = (PyArrayObject *)value;
+    return PyArray_TYPE(array) == NPY_DOUBLE && PyArray_ISNOTSWAPPED(array)
+        && PyArray_NDIM(array) == 1 && PyArray_DIM(array, 0) == dof
+        && PyArray_ISCARRAY_RO(array);
+}
+
+/* An out the C may write directly: exactly ndarray, native float64, the result's shape,
+   aligned, C-contiguous and writeable. */
+static int plain_output(PyObject *value, int ndim, const npy_intp *dims) {
+    if (!PyArray_CheckExact(value)) return 0;
+    PyArrayObject *array = (PyArrayObject *)value;
+    if (PyArray_TYPE(array) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(array)
+        || PyArray_NDIM(array) != ndim || !PyArray_ISCARRAY(array)) return 0;
+    for (int axis = 0; axis < ndim; ++axis)
+        if (PyArray_DIM(array, axis) != dims[axis]) return 0;
+    return 1;
+}
+
+static int overlaps(PyObject *a, PyObject *b) {
+    const char *a0 = PyArray_BYTES((PyArrayObject *)a), *b0 = PyArray_BYTES((PyArrayObject *)b);
+    const char *a1 = a0 + PyArray_NBYTES((PyArrayObject *)a);
+    const char *b1 = b0 + PyArray_NBYTES((PyArrayObject *)b);
+    return a0 < b1 && b0 < a1;
+}
+
+static PyObject *fall_back(Py_ssize_t index, PyObject *const *args, size_t nargsf,
+                           PyObject *kwnames) {
+    if (fallbacks == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "derive extension: fallbacks not set");
+        return NULL;
+    }
+    return PyObject_Vectorcall(PyTuple_GET_ITEM(fallbacks, index), args, nargsf, kwnames);
+}
+"""
+
+_ROUTINE = r"""
+static const npy_intp dims_{name}[] = {{{dims}}};
+static const casadi_real *arg_{name}[64];
+static casadi_real *res_{name}[64];
+static casadi_int *iw_{name} = NULL;
+static casadi_real *w_{name} = NULL;
+static npy_intp dof_{name} = 0;
+static Py_ssize_t arity_{name} = 0;
+
+static int setup_{name}(void) {{
+    if (w_{name} != NULL) return 0;  /* the library loaded again under another name */
+    casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
+    if ({name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg > 64 || sz_res > 64) {{
+        PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} has unexpected work sizes");
+        return -1;
+    }}
+    iw_{name} = (casadi_int *)PyMem_Calloc((size_t)sz_iw + 1, sizeof(casadi_int));
+    w_{name} = (casadi_real *)PyMem_Calloc((size_t)sz_w + 1, sizeof(casadi_real));
+    if (iw_{name} == NULL || w_{name} == NULL) {{ PyErr_NoMemory(); return -1; }}
+    const casadi_int *sparsity = {name}_sparsity_in(0);
+    dof_{name} = (npy_intp)sparsity[0];
+    arity_{name} = (Py_ssize_t){name}_n_in();
+    return 0;
+}}
+
+static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargsf,
+                             PyObject *kwnames) {{
+    Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
+    PyObject *out = NULL;
+    if (nargs != arity_{name}) return fall_back({index}, args, nargsf, kwnames);
+    if (kwnames != NULL && PyTuple_GET_SIZE(kwnames) > 0) {{
+        if (PyTuple_GET_SIZE(kwnames) != 1
+            || PyUnicode_CompareWithASCIIString(PyTuple_GET_ITEM(kwnames, 0), "out") != 0)
+            return fall_back({index}, args, nargsf, kwnames);
+        out = args[nargs];
+        if (out == Py_None) out = NULL;
+    }}
+    for (Py_ssize_t i = 0; i < nargs; ++i) {{
+        if (!plain_input(args[i], dof_{name})) return fall_back({index}, args, nargsf, kwnames);
+        if (out != NULL && PyArray_CheckExact(out) && overlaps(args[i], out))
+            return fall_back({index}, args, nargsf, kwnames);
+        arg_{name}[i] = (const casadi_real *)PyArray_DATA((PyArrayObject *)args[i]);
+    }}
+    PyObject *result;
+    if (out != NULL) {{
+        if (!plain_output(out, {ndim}, dims_{name})) return fall_back({index}, args, nargsf, kwnames);
+        Py_INCREF(out);
+        result = out;
+    }} else {{
+        result = PyArray_SimpleNew({ndim}, (npy_intp *)dims_{name}, NPY_DOUBLE);
+        if (result == NULL) return NULL;
+    }}
+    res_{name}[0] = (casadi_real *)PyArray_DATA((PyArrayObject *)result);
+    if ({name}(arg_{name}, res_{name}, iw_{name}, w_{name}, 0) != 0) {{
+        Py_DECREF(result);
+        PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} failed");
+        return NULL;
+    }}
+    return result;
+}}
+"""
+
+_MODULE = r"""
+static PyObject *set_fallbacks(PyObject *self, PyObject *value) {{
+    if (!PyTuple_Check(value) || PyTuple_GET_SIZE(value) != {count}) {{
+        PyErr_SetString(PyExc_TypeError, "expected a tuple of {count} callables");
+        return NULL;
+    }}
+    Py_INCREF(value);
+    Py_XSETREF(fallbacks, value);
+    Py_RETURN_NONE;
+}}
+
+static PyMethodDef methods[] = {{
+{table}
+    {{"_set_fallbacks", (PyCFunction)set_fallbacks, METH_O, NULL}},
+    {{NULL, NULL, 0, NULL}}
+}};
+
+static struct PyModuleDef definition = {{
+    PyModuleDef_HEAD_INIT, "{module}", "derive: compiled single calls", -1, methods
+}};
+
+PyMODINIT_FUNC PyInit_{module}(void) {{
+    import_array();
+{setup}
+    return PyModule_Create(&definition);
+}}
+"""

@@ -1,0 +1,117 @@
+"""``derive.extension``: the C single-call path of ``compiled_functions``. Its results against
+roboticstoolbox-python, bit for bit the same as the Python path it falls back to, ``out=``,
+overlaps, odd inputs passed on to the checked path, and the build without headers. Skipped
+only where no C compiler exists, never when CI=true."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+import derive.extension
+from derive.compiled import compiled_functions
+from derive.robot import load_robot
+from tests.oracles import ToolboxOracle
+
+HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
+HAVE_HEADERS = derive.extension.compile_flags() is not None
+pytestmark = pytest.mark.skipif(
+    not (HAVE_COMPILER and HAVE_HEADERS) and os.environ.get("CI") != "true",
+    reason="no C compiler or no Python/NumPy headers",
+)
+SINGLE = ("transforms", "forward", "jacobian", "mass_matrix", "gravity", "potential_energy")
+DOUBLE = ("twist", "coriolis", "friction", "kinetic_energy")
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("derive-cache")
+
+
+@pytest.fixture(scope="module")
+def puma(cache):
+    return compiled_functions("puma560", cache)
+
+
+def arguments(name: str, dof: int, rng: np.random.Generator) -> list[np.ndarray]:
+    count = {"twist": 2, "coriolis": 2, "kinetic_energy": 2, "inverse_dynamics": 3,
+             "forward_dynamics": 3}.get(name, 1)
+    return [rng.uniform(-2, 2, dof) for _ in range(count)]
+
+
+def test_the_single_calls_run_in_the_extension(puma):
+    assert puma.extension is not None
+    for name in puma.routines:
+        assert type(getattr(puma, name)).__name__ == "builtin_function_or_method", name
+
+
+def test_single_calls_match_the_toolbox(puma, rng):
+    oracle = ToolboxOracle(load_robot("puma560"))
+    for _ in range(10):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        np.testing.assert_allclose(puma.jacobian(q), oracle.jacobian(q), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(puma.transforms(q), oracle.transforms(q), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(puma.forward(q), oracle.transforms(q)[-1], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["transforms", "forward", "jacobian", "twist", "inverse_dynamics",
+                                  "mass_matrix", "coriolis", "gravity", "friction",
+                                  "forward_dynamics", "kinetic_energy", "potential_energy"])
+def test_the_c_path_equals_the_checked_path_bit_for_bit(puma, name, rng):
+    function = getattr(puma, name)
+    values = arguments(name, 6, rng)
+    fast = function(*values)
+    through_lists = function(*(value.tolist() for value in values))  # the Python fallback
+    assert fast.dtype == np.float64 and fast.shape == through_lists.shape
+    np.testing.assert_array_equal(fast, through_lists)
+    out = np.full(fast.shape, np.nan)
+    assert function(*values, out=out) is out
+    np.testing.assert_array_equal(out, fast)
+
+
+def test_results_are_fresh_arrays_and_inputs_untouched(puma):
+    q = np.full(6, 0.3)
+    first, second = puma.jacobian(q), puma.jacobian(q)
+    assert not np.shares_memory(first, second)
+    np.testing.assert_array_equal(q, np.full(6, 0.3))
+
+
+def test_odd_inputs_take_the_checked_path(puma, rng):
+    q = rng.uniform(-2, 2, 6)
+    expected = puma.jacobian(q)
+    np.testing.assert_array_equal(puma.jacobian(q.astype(">f8")), expected)  # byte-swapped
+    np.testing.assert_array_equal(puma.jacobian(np.repeat(q, 2)[::2]), expected)  # strided
+    np.testing.assert_array_equal(puma.jacobian(np.arange(6)), puma.jacobian(np.arange(6.0)))
+    np.testing.assert_array_equal(puma.jacobian(q[None])[0], expected)  # a batch of one
+    np.testing.assert_array_equal(puma.jacobian(q=q), expected)  # by keyword
+    with pytest.raises(ValueError, match=r"q must have shape \(6,\) or \(\.\.\., 6\), got \(5,\)"):
+        puma.jacobian(q[:5])
+    with pytest.raises(TypeError, match="masked array"):
+        puma.jacobian(np.ma.masked_array(q))
+    with pytest.raises(TypeError, match="float64"):
+        puma.jacobian(q, out=np.empty((6, 6), dtype=np.float32))
+    with pytest.raises(ValueError, match="C-contiguous"):
+        puma.jacobian(q, out=np.empty((6, 6)).T)
+    with pytest.raises(ValueError, match=r"out must have shape \(6, 6\)"):
+        puma.jacobian(q, out=np.empty((6, 5)))
+
+
+def test_an_out_that_overlaps_the_input_gives_the_plain_result(puma, rng):
+    q = rng.uniform(-2, 2, 6)
+    expected = puma.twist(q, q)
+    shared = np.concatenate([q, np.zeros(6)])
+    assert puma.twist(shared[:6], shared[:6], out=shared[:6]) is not None
+    np.testing.assert_array_equal(shared[:6], expected)
+
+
+def test_without_headers_the_python_path_stays(tmp_path, monkeypatch, rng):
+    monkeypatch.setattr(derive.extension, "compile_flags", lambda: None)
+    plain = compiled_functions("denso_hsr", tmp_path)
+    assert plain.extension is None
+    q = rng.uniform(-2, 2, 4)
+    oracle = ToolboxOracle(load_robot("denso_hsr"))
+    scale = 1 + np.abs(oracle.jacobian(q)).max()
+    np.testing.assert_allclose(plain.jacobian(q), oracle.jacobian(q), rtol=0, atol=1e-12 * scale)
