@@ -56,15 +56,20 @@ from derive.render import import_generated
 from derive.robot import Robot, load_robot
 
 ROBOTS = ("denso_hsr", "puma560", "ur5", "panda")
-TITLES = {"denso_hsr": "HSR", "puma560": "Puma 560", "ur5": "UR5", "panda": "Panda"}
+TITLES = {"denso_hsr": "HSR", "puma560": "Puma 560", "ur5": "UR5", "panda": "Panda",
+          "stanford_arm": "Stanford arm"}
 BATCHES = (10_000, 100_000, 1_000_000)
-CHAINS = (2, 4, 8, 12, 16)
+CHAINS = (2, 4, 8, 12, 16, 24, 32)
 # Slow batches (Python loops of single calls, CasADi's virtual machine) are timed once per
 # robot on this many configurations: their cost per configuration does not depend on N.
 FIXED_SIZES = {"rtb DHRobot": 2_000, "rtb ETS": 20_000, "Pinocchio": 100_000,
                "derive CasADi call": 100_000}
 KINEMATICS_TARGETS_MD = "Targets of issue 8"
 DYNAMICS_TARGETS_MD = "Targets of issue 11"
+PERFORMANCE_TARGETS_MD = "Targets of issue 17"
+REPEAT_CHAIN = 12  # joints of the random chain of the repeat rows (full run only)
+RAW_FLOAT_ROBOTS = ("puma560", "ur5", "stanford_arm")  # degree files
+RAW_FLOAT_FIELD = re.compile(r"^(alpha|theta|offset) = (-?[0-9.]+)$", re.MULTILINE)
 
 DYNAMICS_ROBOTS = ("puma560", "panda")
 DYNAMICS_ROUTINES = ("inverse_dynamics", "mass_matrix", "forward_dynamics")
@@ -205,6 +210,11 @@ def implementations(robot: Robot, kin: Kinematics, compiled: Any) -> list[Implem
 
     result.append(Implementation("derive compiled C", compiled.forward, compiled.jacobian,
                                  compiled.jacobian))
+    # The Python binding around Function.buffer() the extension falls back to (the single
+    # calls' path where no Python headers are installed).
+    result.append(Implementation("derive compiled C, Python binding",
+                                 compiled.routines["forward"].entry_point(),
+                                 compiled.routines["jacobian"].entry_point()))
     result.append(Implementation("derive compiled C out=", None, None, compiled_into))
 
     toolbox = ToolboxOracle(robot)
@@ -501,6 +511,90 @@ def kinematics_only_copy(name: str, folder: Path) -> Path:
     return path
 
 
+# argv: robot files..., then "fresh" or "after" (derive_kinematics of each file first).
+REPEAT_SCRIPT = """
+import sys, tempfile, time
+import derive
+paths, mode = sys.argv[1:-1], sys.argv[-1]
+if mode == "after":
+    for path in paths:
+        derive.derive_kinematics(derive.load_robot(path))
+with tempfile.TemporaryDirectory() as folder:
+    started = time.perf_counter()
+    derive.generate(paths, folder)
+    print(time.perf_counter() - started)
+"""
+
+
+def in_fresh_interpreter(script: str, *arguments: str) -> float:
+    """The number the script prints last, run in a new interpreter from the repository."""
+    result = subprocess.run([sys.executable, "-c", script, *arguments], cwd=REPO,
+                            capture_output=True, text=True, check=True)
+    return float(result.stdout.split()[-1])
+
+
+def repeat_times(settings: Settings, report: Callable[[str], None]) -> dict[str, tuple[float, float]]:
+    """label → (fresh, repeated) seconds: generate after derive_kinematics in one process,
+    and many robots generated in one process against the sum of fresh runs."""
+    rows: dict[str, tuple[float, float]] = {}
+    with tempfile.TemporaryDirectory(prefix="derive-repeat-") as folder:
+        paths = {name: kinematics_only_copy(name, Path(folder)) for name in ROBOTS}
+        if settings is not QUICK:
+            chain = Path(folder) / f"chain_{REPEAT_CHAIN}.toml"
+            chain.write_text(random_chain(REPEAT_CHAIN))
+            paths[f"chain_{REPEAT_CHAIN}"] = chain
+        for name in ("panda", *(key for key in paths if key.startswith("chain"))):
+            fresh = in_fresh_interpreter(REPEAT_SCRIPT, str(paths[name]), "fresh")
+            after = in_fresh_interpreter(REPEAT_SCRIPT, str(paths[name]), "after")
+            label = TITLES.get(name, f"random chain, {REPEAT_CHAIN} joints")
+            rows[label] = (fresh, after)
+            report(f"  {label}: generate {fresh:.2f} s fresh, {after:.2f} s after derive_kinematics")
+        separate = sum(in_fresh_interpreter(REPEAT_SCRIPT, str(paths[name]), "fresh") for name in ROBOTS)
+        together = in_fresh_interpreter(REPEAT_SCRIPT, *(str(paths[name]) for name in ROBOTS), "fresh")
+        rows["HSR, Puma 560, UR5, Panda in one generate"] = (separate, together)
+        report(f"  four robots: {separate:.2f} s in separate runs, {together:.2f} s in one")
+    return rows
+
+
+DERIVE_SCRIPT = """
+import sys, time
+import derive
+robot = derive.load_robot(sys.argv[1])
+started = time.perf_counter()
+derive.derive_kinematics(robot)
+print(time.perf_counter() - started)
+"""
+
+
+def raw_float_copy(path: Path) -> Path:
+    """The degree file ``path`` in radians, every constant angle a raw float (as the toolbox
+    prints ``pi/2``), next to it as ``<stem>_raw.toml``."""
+    text = path.read_text(encoding="utf-8").replace('angle_unit = "deg"', 'angle_unit = "rad"')
+    text = re.sub(r"^limits = .*$", "", text, flags=re.MULTILINE)  # degrees; not needed here
+    text = RAW_FLOAT_FIELD.sub(lambda match: f"{match.group(1)} = {math.radians(float(match.group(2)))!r}", text)
+    copy = path.with_name(f"{path.stem}_raw.toml")
+    copy.write_text(text, encoding="utf-8")
+    return copy
+
+
+def raw_float_times(settings: Settings, report: Callable[[str], None]) -> dict[str, tuple[float, float]]:
+    """robot → (exact, raw-float) seconds of derive_kinematics, each in a fresh interpreter."""
+    rows = {}
+    with tempfile.TemporaryDirectory(prefix="derive-raw-") as folder:
+        for name in RAW_FLOAT_ROBOTS:
+            exact_path = kinematics_only_copy(name, Path(folder))
+            raw_path = raw_float_copy(exact_path)
+            if derive.load_robot(exact_path).angle_unit == derive.load_robot(raw_path).angle_unit:
+                raise SystemExit(f"{name}: the raw-float copy is still in degrees")
+            exact = statistics.median(in_fresh_interpreter(DERIVE_SCRIPT, str(exact_path))
+                                      for _ in range(settings.derivation_runs))
+            raw = statistics.median(in_fresh_interpreter(DERIVE_SCRIPT, str(raw_path))
+                                    for _ in range(settings.derivation_runs))
+            rows[name] = (exact, raw)
+            report(f"  {name}: derive_kinematics {exact:.2f} s exact, {raw:.2f} s raw floats")
+    return rows
+
+
 def operation_counts(kin: Kinematics) -> dict[str, int]:
     """SymPy ``count_ops`` after CSE of the forward and jacobian routines."""
     counts = {}
@@ -575,8 +669,10 @@ def generated_operations(path: Path, routine: str) -> int:
     return sum(isinstance(node, ast.BinOp | ast.UnaryOp | ast.Call) for node in ast.walk(function))
 
 
-def scaling(settings: Settings, report: Callable[[str], None]) -> list[dict[str, Any]]:
-    """Derivation time and generated-code size of random chains, per joint count."""
+def scaling(settings: Settings, report: Callable[[str], None],
+            stopped: dict[int, float]) -> list[dict[str, Any]]:
+    """Derivation time and generated-code size of random chains, per joint count; the
+    chains the derivation budget stops go into ``stopped`` (joints → seconds until then)."""
     rows = []
     with tempfile.TemporaryDirectory(prefix="derive-chains-") as folder:
         for joints in settings.chains:
@@ -593,6 +689,7 @@ def scaling(settings: Settings, report: Callable[[str], None]) -> list[dict[str,
                 # The derivation budget (derive/budget.py) stops chains beyond its bound.
                 report(f"  chain of {joints:2d} joints: stopped by the derivation budget "
                        f"after {wall:.1f} s")
+                stopped[joints] = wall
                 continue
             if result.returncode != 0:
                 raise RuntimeError(f"derive generate {path.name} failed: {result.stderr.strip()}")
@@ -874,8 +971,12 @@ def main(argv: list[str] | None = None) -> int:
             dynamics_single[name], dynamics_batched[name] = dynamics_benchmark(
                 load_robot(name), dynamics_compiled[name], settings, say)
 
+    say("repeat in one process, raw float angles:")
+    repeats = repeat_times(settings, say)
+    raw_floats = raw_float_times(settings, say)
     say("scaling: random chains")
-    chains = scaling(settings, lambda line: say(line))
+    stopped: dict[int, float] = {}
+    chains = scaling(settings, lambda line: say(line), stopped)
     plot_scaling(chains, arguments.plot)
     runtime = time.perf_counter() - started
 
@@ -984,6 +1085,10 @@ def main(argv: list[str] | None = None) -> int:
                      f"{row['numpy_bytes'] / 1e3:.0f} kB", f"{row['casadi_bytes'] / 1e3:.0f} kB",
                      f"{row['latex_bytes'] / 1e3:.0f} kB", str(row["omitted"])]
                     for row in chains])
+    if stopped:
+        lines += ["", "Stopped by the derivation budget (`derive/budget.py`, exit 2 with one line): "
+                  + ", ".join(f"{joints} joints after {wall:.1f} s" for joints, wall in stopped.items())
+                  + "."]
     last, before = chains[-1], chains[-2]
     lines += ["", f"Growth (least squares in log–log, chains of 4 joints and more): derivation "
               f"wall time ∝ n^{time_growth:.1f}, Jacobian operations ∝ n^{ops_growth:.1f}, NumPy "
@@ -998,6 +1103,25 @@ def main(argv: list[str] | None = None) -> int:
               "Generation times of the kinematics-only copies (what issue 8 measured).", ""]
     lines += table(["target", "measured", "met"], kinematics_targets(
         derivation, chains, single, batched, settings))
+    lines += ["", "## Repeat in one process", "",
+              "Seconds of `derive.generate(ROBOT)` in a fresh interpreter, of the same call after "
+              "`derive_kinematics(load_robot(ROBOT))` in that interpreter (the README's usage), "
+              "and of one `derive.generate` of every robot of the row against the sum of fresh "
+              "runs (each in its own subprocess; imports not included).", ""]
+    lines += table(["robot", "fresh", "after derive_kinematics", "ratio"],
+                   [[label, f"{fresh:.2f} s", f"{after:.2f} s", f"{after / fresh:.2f}×"]
+                    for label, (fresh, after) in repeats.items()])
+    lines += ["", "## Raw float angles", "",
+              "`derive_kinematics` in a fresh interpreter (median of "
+              f"{settings.derivation_runs}) of the kinematics-only copy as written (degrees) and "
+              "of the same file in radians written as the toolbox prints them "
+              "(`alpha = 1.5707963267948966`).", ""]
+    lines += table(["robot", "exact angles", "raw floats", "ratio"],
+                   [[TITLES[name], f"{exact:.2f} s", f"{raw:.2f} s", f"{raw / exact:.2f}×"]
+                    for name, (exact, raw) in raw_floats.items()])
+    lines += ["", f"## {PERFORMANCE_TARGETS_MD}", ""]
+    lines += table(["target", "measured", "met"], performance_targets(
+        single, repeats, raw_floats, chains, stopped))
     lines += ["", f"## {DYNAMICS_TARGETS_MD}", ""]
     lines += table(["target", "measured", "met"], dynamics_targets(
         dynamics_derivation, dynamics_single, dynamics_batched))
@@ -1053,6 +1177,33 @@ def kinematics_targets(derivation: dict[str, tuple[float, float]], chains: list[
     row("… at or below Pinocchio (compiled / Pinocchio ≤ 1)", compiled_puma / jac["Pinocchio"]["puma560"], 1, "×", 1)
     row("compiled batched jacobian, HSR ≤ 50 ns (out=, 1e6)", batch("denso_hsr", "derive compiled C out="), 50, "ns", 1e9)
     row("compiled batched jacobian, Puma 560 ≤ 150 ns (out=, 1e6)", batch("puma560", "derive compiled C out="), 150, "ns", 1e9)
+    return rows
+
+
+def performance_targets(single: dict[str, dict[str, dict[str, float]]],
+                        repeats: dict[str, tuple[float, float]],
+                        raw_floats: dict[str, tuple[float, float]],
+                        chains: list[dict[str, Any]], stopped: dict[int, float]) -> list[list[str]]:
+    """Rows (target, measured, met) for issue 17's numeric targets."""
+    rows = []
+    for joints, limit in ((16, 15), (32, 60)):
+        measured = [chain["wall"] for chain in chains if chain["joints"] == joints]
+        if measured:
+            rows.append(target_row(f"derive generate, {joints}-joint random chain ≤ {limit} s",
+                                   measured[0], limit, "s", 1))
+        elif joints in stopped:
+            rows.append([f"derive generate, {joints}-joint random chain ≤ {limit} s",
+                         f"stopped by the budget after {stopped[joints]:.1f} s", "**no**"])
+    for label, (fresh, after) in repeats.items():
+        rows.append(target_row(f"repeat: {label} (repeated / fresh ≤ 1.1)", after / fresh, 1.1, "×", 1))
+    for name, (exact, raw) in raw_floats.items():
+        rows.append(target_row(f"raw floats: {TITLES[name]} (raw / exact ≤ 1.5)", raw / exact, 1.5, "×", 1))
+    for kind in ("jacobian", "forward"):
+        compiled = single[kind]["derive compiled C"]["puma560"]
+        pinocchio_time = single[kind]["Pinocchio"]["puma560"]
+        rows.append(target_row(f"compiled single {kind}, Puma 560 ≤ 0.3 µs", compiled, 0.3, "µs", 1e6))
+        rows.append(target_row(f"… ≥ 2× faster than Pinocchio (compiled / Pinocchio ≤ 0.5)",
+                               compiled / pinocchio_time, 0.5, "×", 1))
     return rows
 
 
