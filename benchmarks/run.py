@@ -1202,7 +1202,7 @@ def performance_targets(single: dict[str, dict[str, dict[str, float]]],
         compiled = single[kind]["derive compiled C"]["puma560"]
         pinocchio_time = single[kind]["Pinocchio"]["puma560"]
         rows.append(target_row(f"compiled single {kind}, Puma 560 ≤ 0.3 µs", compiled, 0.3, "µs", 1e6))
-        rows.append(target_row(f"… ≥ 2× faster than Pinocchio (compiled / Pinocchio ≤ 0.5)",
+        rows.append(target_row("… ≥ 2× faster than Pinocchio (compiled / Pinocchio ≤ 0.5)",
                                compiled / pinocchio_time, 0.5, "×", 1))
     return rows
 
