@@ -11,7 +11,7 @@ import pytest
 import sympy as sp
 
 import derive
-from derive.kinematics import derive_kinematics
+from derive.kinematics import cross_product, derive_kinematics, matrix_product
 from derive.robot import load_robot
 from tests.conftest import DATA
 from tests.oracles import full_configuration, moving_columns, toolbox_robot
@@ -79,3 +79,22 @@ def test_generated_module_matches_the_toolbox(path, generated_test_robots):
         np.testing.assert_allclose(
             module.jacobian(q), oracle.jacob0(full)[:, moving_columns(robot)], rtol=0, atol=1e-9
         )
+
+
+def test_matrix_and_cross_products_build_sympys_expressions():
+    """The zero-skipping products give exactly SymPy's own expressions (same objects' values,
+    structurally equal), so the generated code cannot change through them."""
+    x, y, z = sp.symbols("x y z", real=True)
+    rng = np.random.default_rng(5)
+    atoms = [0, 0, 1, -1, sp.Rational(3, 7), sp.Float(0.3090169943749474, 17), x, sp.cos(y),
+             sp.sin(x + y) * z, x * y - 2]
+    for _ in range(50):
+        left = sp.Matrix(4, 4, [atoms[k] for k in rng.integers(len(atoms), size=16)])
+        right = sp.Matrix(4, 3, [atoms[k] for k in rng.integers(len(atoms), size=12)])
+        product = matrix_product(left, right)
+        assert product.shape == (4, 3)
+        assert list(product) == list(left * right)
+        a, b = left[:3, 0], left[:3, 1]
+        assert list(cross_product(a, b)) == list(a.cross(b))
+    with pytest.raises(ValueError, match="cannot multiply"):
+        matrix_product(sp.eye(3), sp.eye(4))
