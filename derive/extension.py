@@ -11,9 +11,9 @@ a ``numpy.ndarray`` of native float64, 1-D of length DOF, aligned and C-contiguo
 C-contiguous, aligned, writeable and not overlapping any input. The result is (*shape)
 float64 (a new array, or ``out``). Every other call (lists, other dtypes, batches, wrong
 shapes, masked arrays, matrices, overlaps, keywords other than ``out``) is passed unchanged
-to the Python entry point, which checks it and raises the same errors as before. The C runs
-under the GIL with one work buffer per function, so the functions may be called from any
-thread.
+to the Python entry point, which checks it and raises the same errors as before. The C
+holds the GIL while it uses its one work buffer per function; the Python entry points reuse
+their buffers, so the object as a whole stays one per thread, as before.
 
 Without a compiler's view of ``Python.h`` or NumPy's headers, :func:`compile_flags` is None,
 the library is built as before and the Python entry points stay (about 0.5 µs per call
