@@ -526,10 +526,10 @@ with tempfile.TemporaryDirectory() as folder:
 """
 
 
-def in_fresh_interpreter(script: str, *arguments: str) -> float:
+def in_fresh_interpreter(script: str, *arguments: str, timeout: float | None = None) -> float:
     """The number the script prints last, run in a new interpreter from the repository."""
     result = subprocess.run([sys.executable, "-c", script, *arguments], cwd=REPO,
-                            capture_output=True, text=True, check=True)
+                            capture_output=True, text=True, check=True, timeout=timeout)
     return float(result.stdout.split()[-1])
 
 
@@ -661,6 +661,36 @@ def random_chain(joints: int, seed: int = 2026) -> str:
     return "\n".join(lines) + "\n"
 
 
+# argv: a standard-DH robot file. Prints the seconds to multiply its link transforms and
+# sympy.simplify every entry of each H_0^i (link by link): the naive closed form.
+SIMPLIFY_SCRIPT = """
+import sys, time
+import sympy as sp
+import derive
+from derive.kinematics import dh_row
+robot = derive.load_robot(sys.argv[1])
+symbols = {joint.name: sp.Symbol(joint.name, real=True) for joint in robot.moving_joints}
+started = time.perf_counter()
+frame = sp.eye(4)
+for joint in robot.joints:
+    theta, d, a, alpha = dh_row(joint, symbols)
+    ct, st, ca, sa = sp.cos(theta), sp.sin(theta), sp.cos(alpha), sp.sin(alpha)
+    link = sp.Matrix([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
+                      [0, sa, ca, d], [0, 0, 0, 1]])
+    frame = (frame * link).applyfunc(sp.simplify)
+print(time.perf_counter() - started)
+"""
+SIMPLIFY_TIMEOUT = {True: 30.0, False: 120.0}  # seconds per chain, quick run or full
+
+
+def simplify_baseline(path: Path, timeout: float) -> float | None:
+    """Seconds of :data:`SIMPLIFY_SCRIPT` on ``path``, None when it exceeds ``timeout``."""
+    try:
+        return in_fresh_interpreter(SIMPLIFY_SCRIPT, str(path), timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return None
+
+
 def generated_operations(path: Path, routine: str) -> int:
     """Arithmetic operations and calls in the generated NumPy module's ``_<routine>_block``."""
     tree = ast.parse(path.read_text())
@@ -674,10 +704,17 @@ def scaling(settings: Settings, report: Callable[[str], None],
     """Derivation time and generated-code size of random chains, per joint count; the
     chains the derivation budget stops go into ``stopped`` (joints → seconds until then)."""
     rows = []
+    simplify_finishes = True  # until a shorter chain has timed out
     with tempfile.TemporaryDirectory(prefix="derive-chains-") as folder:
         for joints in settings.chains:
             path = Path(folder) / f"chain_{joints}.toml"
             path.write_text(random_chain(joints))
+            simplified = None
+            if simplify_finishes:
+                simplified = simplify_baseline(path, SIMPLIFY_TIMEOUT[settings is QUICK])
+                simplify_finishes = simplified is not None
+                report(f"  chain of {joints:2d} joints: SymPy simplify baseline "
+                       + (f"{simplified:.2f} s" if simplified is not None else "timed out"))
             out = Path(folder) / f"out_{joints}"
             started = time.perf_counter()
             result = subprocess.run(
@@ -703,6 +740,7 @@ def scaling(settings: Settings, report: Callable[[str], None],
                 "forward_ops": generated_operations(files / "kinematics_numpy.py", "forward"),
                 "jacobian_ops": generated_operations(files / "kinematics_numpy.py", "jacobian"),
                 "omitted": (files / "derivation.tex").read_text().count("not written out"),
+                "simplify": simplified,
             }
             rows.append(row)
             report(f"  chain of {joints:2d} joints: {wall:6.2f} s wall, "
@@ -731,7 +769,8 @@ def plot_scaling(rows: list[dict[str, Any]], path: Path) -> None:
     panels = [
         ("Derivation + generation time", "time (s)",
          [("wall, derive generate (incl. start-up)", "wall", "o-"),
-          ("in-process", "inside", "s--")]),
+          ("in-process", "inside", "s--"),
+          ("baseline: SymPy simplify of each H_0^i", "simplify", "x:")]),
         ("Generated NumPy code (after CSE)", "operations per call",
          [("jacobian", "jacobian_ops", "o-"), ("forward", "forward_ops", "s--")]),
         ("Generated file sizes", "size (kB)",
@@ -741,7 +780,9 @@ def plot_scaling(rows: list[dict[str, Any]], path: Path) -> None:
     for axis, (title, label, series) in zip(axes, panels, strict=True):
         for name, key, style in series:
             scale = 1e-3 if key.endswith("bytes") else 1.0
-            axis.plot(joints, [row[key] * scale for row in rows], style, label=name)
+            measured = [(row["joints"], row[key] * scale) for row in rows if row[key] is not None]
+            if measured:
+                axis.plot(*zip(*measured, strict=True), style, label=name)
         axis.set_yscale("log")
         axis.set_xticks(joints)
         axis.set_xlabel("joints in the random chain")
@@ -1077,10 +1118,15 @@ def main(argv: list[str] | None = None) -> int:
               "and nothing folds — the worst case. Operations: arithmetic operations and calls "
               "in the generated NumPy module's block function (after CSE); 'omitted': matrices "
               "the LaTeX write-up gives by their definition (H_0^i = H_0^{i-1} A_i) because an "
-              "entry exceeds its print budget.", "", "![scaling](../docs/scaling.png)", ""]
-    lines += table(["joints", "wall", "in-process", "jacobian ops", "forward ops",
-                    "kinematics_numpy.py", "kinematics_casadi.py", "derivation.tex", "omitted"],
+              "entry exceeds its print budget. SymPy simplify baseline: the link transforms "
+              "multiplied and every entry of each H_0^i `sympy.simplify`-ed, link by link "
+              f"(`SIMPLIFY_SCRIPT`; 'timed out': more than {SIMPLIFY_TIMEOUT[settings is QUICK]:.0f} s, "
+              "after which longer chains are not tried).", "", "![scaling](../docs/scaling.png)", ""]
+    lines += table(["joints", "wall", "in-process", "SymPy simplify baseline", "jacobian ops",
+                    "forward ops", "kinematics_numpy.py", "kinematics_casadi.py", "derivation.tex",
+                    "omitted"],
                    [[str(row["joints"]), f"{row['wall']:.2f} s", f"{row['inside']:.2f} s",
+                     "timed out" if row["simplify"] is None else f"{row['simplify']:.2f} s",
                      str(row["jacobian_ops"]), str(row["forward_ops"]),
                      f"{row['numpy_bytes'] / 1e3:.0f} kB", f"{row['casadi_bytes'] / 1e3:.0f} kB",
                      f"{row['latex_bytes'] / 1e3:.0f} kB", str(row["omitted"])]
