@@ -1,8 +1,10 @@
 """derive against its peers, in one run: derivation time, single calls, batched Jacobians,
-the compiled path, dynamics (inverse dynamics, mass matrix, forward dynamics), and the
-scaling of the derivation with the number of joints.
+the compiled path (its C extension beside its Python binding), dynamics (inverse dynamics,
+mass matrix, forward dynamics), repeated generation in one process, raw-float angle files,
+and the scaling of the derivation with the number of joints (beside a SymPy simplify
+baseline).
 
-Run from the repository root (about 9 minutes on 2 cores; ``--quick``: about 3 minutes, fewer
+Run from the repository root (about 14 minutes on 2 cores; ``--quick``: about 5 minutes, fewer
 repeats, Jacobian batches up to 1e5, chains up to 12 joints):
 
     python benchmarks/run.py [--quick] [--out benchmarks/RESULTS.md] [--plot docs/scaling.png]
@@ -915,7 +917,7 @@ def table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes (~3 min)")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes (~5 min)")
     parser.add_argument("--out", type=Path, default=REPO / "benchmarks" / "RESULTS.md")
     parser.add_argument("--plot", type=Path, default=REPO / "docs" / "scaling.png")
     arguments = parser.parse_args(argv)
