@@ -545,14 +545,18 @@ def repeat_times(settings: Settings, report: Callable[[str], None]) -> dict[str,
             chain = Path(folder) / f"chain_{REPEAT_CHAIN}.toml"
             chain.write_text(random_chain(REPEAT_CHAIN))
             paths[f"chain_{REPEAT_CHAIN}"] = chain
+        def median_of_runs(*arguments: str) -> float:
+            return statistics.median(in_fresh_interpreter(REPEAT_SCRIPT, *arguments)
+                                     for _ in range(settings.derivation_runs))
+
         for name in ("panda", *(key for key in paths if key.startswith("chain"))):
-            fresh = in_fresh_interpreter(REPEAT_SCRIPT, str(paths[name]), "fresh")
-            after = in_fresh_interpreter(REPEAT_SCRIPT, str(paths[name]), "after")
+            fresh = median_of_runs(str(paths[name]), "fresh")
+            after = median_of_runs(str(paths[name]), "after")
             label = TITLES.get(name, f"random chain, {REPEAT_CHAIN} joints")
             rows[label] = (fresh, after)
             report(f"  {label}: generate {fresh:.2f} s fresh, {after:.2f} s after derive_kinematics")
-        separate = sum(in_fresh_interpreter(REPEAT_SCRIPT, str(paths[name]), "fresh") for name in ROBOTS)
-        together = in_fresh_interpreter(REPEAT_SCRIPT, *(str(paths[name]) for name in ROBOTS), "fresh")
+        separate = sum(median_of_runs(str(paths[name]), "fresh") for name in ROBOTS)
+        together = median_of_runs(*(str(paths[name]) for name in ROBOTS), "fresh")
         rows["HSR, Puma 560, UR5, Panda in one generate"] = (separate, together)
         report(f"  four robots: {separate:.2f} s in separate runs, {together:.2f} s in one")
     return rows
@@ -582,6 +586,7 @@ def raw_float_copy(path: Path) -> Path:
 def raw_float_times(settings: Settings, report: Callable[[str], None]) -> dict[str, tuple[float, float]]:
     """robot → (exact, raw-float) seconds of derive_kinematics, each in a fresh interpreter."""
     rows = {}
+    runs = max(3, settings.derivation_runs)  # well under a second each: noisy alone
     with tempfile.TemporaryDirectory(prefix="derive-raw-") as folder:
         for name in RAW_FLOAT_ROBOTS:
             exact_path = kinematics_only_copy(name, Path(folder))
@@ -589,9 +594,9 @@ def raw_float_times(settings: Settings, report: Callable[[str], None]) -> dict[s
             if derive.load_robot(exact_path).angle_unit == derive.load_robot(raw_path).angle_unit:
                 raise SystemExit(f"{name}: the raw-float copy is still in degrees")
             exact = statistics.median(in_fresh_interpreter(DERIVE_SCRIPT, str(exact_path))
-                                      for _ in range(settings.derivation_runs))
+                                      for _ in range(runs))
             raw = statistics.median(in_fresh_interpreter(DERIVE_SCRIPT, str(raw_path))
-                                    for _ in range(settings.derivation_runs))
+                                    for _ in range(runs))
             rows[name] = (exact, raw)
             report(f"  {name}: derive_kinematics {exact:.2f} s exact, {raw:.2f} s raw floats")
     return rows
@@ -1155,13 +1160,14 @@ def main(argv: list[str] | None = None) -> int:
               "Seconds of `derive.generate(ROBOT)` in a fresh interpreter, of the same call after "
               "`derive_kinematics(load_robot(ROBOT))` in that interpreter (the README's usage), "
               "and of one `derive.generate` of every robot of the row against the sum of fresh "
-              "runs (each in its own subprocess; imports not included).", ""]
+              f"runs (each in its own subprocess, median of {settings.derivation_runs}; imports "
+              "not included).", ""]
     lines += table(["robot", "fresh", "after derive_kinematics", "ratio"],
                    [[label, f"{fresh:.2f} s", f"{after:.2f} s", f"{after / fresh:.2f}×"]
                     for label, (fresh, after) in repeats.items()])
     lines += ["", "## Raw float angles", "",
               "`derive_kinematics` in a fresh interpreter (median of "
-              f"{settings.derivation_runs}) of the kinematics-only copy as written (degrees) and "
+              f"{max(3, settings.derivation_runs)}) of the kinematics-only copy as written (degrees) and "
               "of the same file in radians written as the toolbox prints them "
               "(`alpha = 1.5707963267948966`).", ""]
     lines += table(["robot", "exact angles", "raw floats", "ratio"],
