@@ -583,22 +583,28 @@ def raw_float_copy(path: Path) -> Path:
     return copy
 
 
-def raw_float_times(settings: Settings, report: Callable[[str], None]) -> dict[str, tuple[float, float]]:
-    """robot → (exact, raw-float) seconds of derive_kinematics, each in a fresh interpreter."""
+def raw_float_times(settings: Settings,
+                    report: Callable[[str], None]) -> dict[str, tuple[float, float, bool]]:
+    """robot → (exact, raw-float) seconds of derive_kinematics, each in a fresh interpreter,
+    and whether the loader read both files to the same exact DH values."""
     rows = {}
     runs = max(3, settings.derivation_runs)  # well under a second each: noisy alone
     with tempfile.TemporaryDirectory(prefix="derive-raw-") as folder:
         for name in RAW_FLOAT_ROBOTS:
             exact_path = kinematics_only_copy(name, Path(folder))
             raw_path = raw_float_copy(exact_path)
-            if derive.load_robot(exact_path).angle_unit == derive.load_robot(raw_path).angle_unit:
+            exact_robot, raw_robot = derive.load_robot(exact_path), derive.load_robot(raw_path)
+            if exact_robot.angle_unit == raw_robot.angle_unit:
                 raise SystemExit(f"{name}: the raw-float copy is still in degrees")
+            same = all((j.theta, j.d, j.a, j.alpha, j.offset) == (k.theta, k.d, k.a, k.alpha, k.offset)
+                       for j, k in zip(exact_robot.joints, raw_robot.joints, strict=True))
             exact = statistics.median(in_fresh_interpreter(DERIVE_SCRIPT, str(exact_path))
                                       for _ in range(runs))
             raw = statistics.median(in_fresh_interpreter(DERIVE_SCRIPT, str(raw_path))
                                     for _ in range(runs))
-            rows[name] = (exact, raw)
-            report(f"  {name}: derive_kinematics {exact:.2f} s exact, {raw:.2f} s raw floats")
+            rows[name] = (exact, raw, same)
+            report(f"  {name}: derive_kinematics {exact:.2f} s exact, {raw:.2f} s raw floats"
+                   f"{'' if same else ' (other DH values after snapping)'}")
     return rows
 
 
@@ -1170,9 +1176,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{max(3, settings.derivation_runs)}) of the kinematics-only copy as written (degrees) and "
               "of the same file in radians written as the toolbox prints them "
               "(`alpha = 1.5707963267948966`).", ""]
-    lines += table(["robot", "exact angles", "raw floats", "ratio"],
-                   [[TITLES[name], f"{exact:.2f} s", f"{raw:.2f} s", f"{raw / exact:.2f}×"]
-                    for name, (exact, raw) in raw_floats.items()])
+    lines += table(["robot", "exact angles", "raw floats", "ratio", "same DH values after snapping"],
+                   [[TITLES[name], f"{exact:.2f} s", f"{raw:.2f} s", f"{raw / exact:.2f}×",
+                     "yes" if same else "**no**"]
+                    for name, (exact, raw, same) in raw_floats.items()])
     lines += ["", f"## {PERFORMANCE_TARGETS_MD}", ""]
     lines += table(["target", "measured", "met"], performance_targets(
         single, repeats, raw_floats, chains, stopped))
@@ -1236,7 +1243,7 @@ def kinematics_targets(derivation: dict[str, tuple[float, float]], chains: list[
 
 def performance_targets(single: dict[str, dict[str, dict[str, float]]],
                         repeats: dict[str, tuple[float, float]],
-                        raw_floats: dict[str, tuple[float, float]],
+                        raw_floats: dict[str, tuple[float, float, bool]],
                         chains: list[dict[str, Any]], stopped: dict[int, float]) -> list[list[str]]:
     """Rows (target, measured, met) for issue 17's numeric targets."""
     rows = []
@@ -1250,7 +1257,7 @@ def performance_targets(single: dict[str, dict[str, dict[str, float]]],
                          f"stopped by the budget after {stopped[joints]:.1f} s", "**no**"])
     for label, (fresh, after) in repeats.items():
         rows.append(target_row(f"repeat: {label} (repeated / fresh ≤ 1.1)", after / fresh, 1.1, "×", 1))
-    for name, (exact, raw) in raw_floats.items():
+    for name, (exact, raw, _) in raw_floats.items():
         rows.append(target_row(f"raw floats: {TITLES[name]} (raw / exact ≤ 1.5)", raw / exact, 1.5, "×", 1))
     for kind in ("jacobian", "forward"):
         compiled = single[kind]["derive compiled C"]["puma560"]
