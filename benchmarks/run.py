@@ -1,8 +1,10 @@
 """derive against its peers, in one run: derivation time, single calls, batched Jacobians,
-the compiled path, dynamics (inverse dynamics, mass matrix, forward dynamics), and the
-scaling of the derivation with the number of joints.
+the compiled path (its C extension beside its Python binding), dynamics (inverse dynamics,
+mass matrix, forward dynamics), repeated generation in one process, raw-float angle files,
+and the scaling of the derivation with the number of joints (beside a SymPy simplify
+baseline).
 
-Run from the repository root (about 9 minutes on 2 cores; ``--quick``: about 3 minutes, fewer
+Run from the repository root (about 14 minutes on 2 cores; ``--quick``: about 5 minutes, fewer
 repeats, Jacobian batches up to 1e5, chains up to 12 joints):
 
     python benchmarks/run.py [--quick] [--out benchmarks/RESULTS.md] [--plot docs/scaling.png]
@@ -56,15 +58,20 @@ from derive.render import import_generated
 from derive.robot import Robot, load_robot
 
 ROBOTS = ("denso_hsr", "puma560", "ur5", "panda")
-TITLES = {"denso_hsr": "HSR", "puma560": "Puma 560", "ur5": "UR5", "panda": "Panda"}
+TITLES = {"denso_hsr": "HSR", "puma560": "Puma 560", "ur5": "UR5", "panda": "Panda",
+          "stanford_arm": "Stanford arm"}
 BATCHES = (10_000, 100_000, 1_000_000)
-CHAINS = (2, 4, 8, 12, 16)
+CHAINS = (2, 4, 8, 12, 16, 24, 32)
 # Slow batches (Python loops of single calls, CasADi's virtual machine) are timed once per
 # robot on this many configurations: their cost per configuration does not depend on N.
 FIXED_SIZES = {"rtb DHRobot": 2_000, "rtb ETS": 20_000, "Pinocchio": 100_000,
                "derive CasADi call": 100_000}
 KINEMATICS_TARGETS_MD = "Targets of issue 8"
 DYNAMICS_TARGETS_MD = "Targets of issue 11"
+PERFORMANCE_TARGETS_MD = "Targets of issue 17"
+REPEAT_CHAIN = 12  # joints of the random chain of the repeat rows (full run only)
+RAW_FLOAT_ROBOTS = ("puma560", "ur5", "stanford_arm")  # degree files
+RAW_FLOAT_FIELD = re.compile(r"^(alpha|theta|offset) = (-?[0-9.]+)$", re.MULTILINE)
 
 DYNAMICS_ROBOTS = ("puma560", "panda")
 DYNAMICS_ROUTINES = ("inverse_dynamics", "mass_matrix", "forward_dynamics")
@@ -205,6 +212,11 @@ def implementations(robot: Robot, kin: Kinematics, compiled: Any) -> list[Implem
 
     result.append(Implementation("derive compiled C", compiled.forward, compiled.jacobian,
                                  compiled.jacobian))
+    # The Python binding around Function.buffer() the extension falls back to (the single
+    # calls' path where no Python headers are installed).
+    result.append(Implementation("derive compiled C, Python binding",
+                                 compiled.routines["forward"].entry_point(),
+                                 compiled.routines["jacobian"].entry_point()))
     result.append(Implementation("derive compiled C out=", None, None, compiled_into))
 
     toolbox = ToolboxOracle(robot)
@@ -501,6 +513,101 @@ def kinematics_only_copy(name: str, folder: Path) -> Path:
     return path
 
 
+# argv: robot files..., then "fresh" or "after" (derive_kinematics of each file first).
+REPEAT_SCRIPT = """
+import sys, tempfile, time
+import derive
+paths, mode = sys.argv[1:-1], sys.argv[-1]
+if mode == "after":
+    for path in paths:
+        derive.derive_kinematics(derive.load_robot(path))
+with tempfile.TemporaryDirectory() as folder:
+    started = time.perf_counter()
+    derive.generate(paths, folder)
+    print(time.perf_counter() - started)
+"""
+
+
+def in_fresh_interpreter(script: str, *arguments: str, timeout: float | None = None) -> float:
+    """The number the script prints last, run in a new interpreter from the repository."""
+    result = subprocess.run([sys.executable, "-c", script, *arguments], cwd=REPO,
+                            capture_output=True, text=True, check=True, timeout=timeout)
+    return float(result.stdout.split()[-1])
+
+
+def repeat_times(settings: Settings, report: Callable[[str], None]) -> dict[str, tuple[float, float]]:
+    """label → (fresh, repeated) seconds: generate after derive_kinematics in one process,
+    and many robots generated in one process against the sum of fresh runs."""
+    rows: dict[str, tuple[float, float]] = {}
+    with tempfile.TemporaryDirectory(prefix="derive-repeat-") as folder:
+        paths = {name: kinematics_only_copy(name, Path(folder)) for name in ROBOTS}
+        if settings is not QUICK:
+            chain = Path(folder) / f"chain_{REPEAT_CHAIN}.toml"
+            chain.write_text(random_chain(REPEAT_CHAIN))
+            paths[f"chain_{REPEAT_CHAIN}"] = chain
+        def median_of_runs(*arguments: str) -> float:
+            return statistics.median(in_fresh_interpreter(REPEAT_SCRIPT, *arguments)
+                                     for _ in range(settings.derivation_runs))
+
+        for name in ("panda", *(key for key in paths if key.startswith("chain"))):
+            fresh = median_of_runs(str(paths[name]), "fresh")
+            after = median_of_runs(str(paths[name]), "after")
+            label = TITLES.get(name, f"random chain, {REPEAT_CHAIN} joints")
+            rows[label] = (fresh, after)
+            report(f"  {label}: generate {fresh:.2f} s fresh, {after:.2f} s after derive_kinematics")
+        separate = sum(median_of_runs(str(paths[name]), "fresh") for name in ROBOTS)
+        together = median_of_runs(*(str(paths[name]) for name in ROBOTS), "fresh")
+        rows["HSR, Puma 560, UR5, Panda in one generate"] = (separate, together)
+        report(f"  four robots: {separate:.2f} s in separate runs, {together:.2f} s in one")
+    return rows
+
+
+DERIVE_SCRIPT = """
+import sys, time
+import derive
+robot = derive.load_robot(sys.argv[1])
+started = time.perf_counter()
+derive.derive_kinematics(robot)
+print(time.perf_counter() - started)
+"""
+
+
+def raw_float_copy(path: Path) -> Path:
+    """The degree file ``path`` in radians, every constant angle a raw float (as the toolbox
+    prints ``pi/2``), next to it as ``<stem>_raw.toml``."""
+    text = path.read_text(encoding="utf-8").replace('angle_unit = "deg"', 'angle_unit = "rad"')
+    text = re.sub(r"^limits = .*$", "", text, flags=re.MULTILINE)  # degrees; not needed here
+    text = RAW_FLOAT_FIELD.sub(lambda match: f"{match.group(1)} = {math.radians(float(match.group(2)))!r}", text)
+    copy = path.with_name(f"{path.stem}_raw.toml")
+    copy.write_text(text, encoding="utf-8")
+    return copy
+
+
+def raw_float_times(settings: Settings,
+                    report: Callable[[str], None]) -> dict[str, tuple[float, float, bool]]:
+    """robot → (exact, raw-float) seconds of derive_kinematics, each in a fresh interpreter,
+    and whether the loader read both files to the same exact DH values."""
+    rows = {}
+    runs = max(3, settings.derivation_runs)  # well under a second each: noisy alone
+    with tempfile.TemporaryDirectory(prefix="derive-raw-") as folder:
+        for name in RAW_FLOAT_ROBOTS:
+            exact_path = kinematics_only_copy(name, Path(folder))
+            raw_path = raw_float_copy(exact_path)
+            exact_robot, raw_robot = derive.load_robot(exact_path), derive.load_robot(raw_path)
+            if exact_robot.angle_unit == raw_robot.angle_unit:
+                raise SystemExit(f"{name}: the raw-float copy is still in degrees")
+            same = all((j.theta, j.d, j.a, j.alpha, j.offset) == (k.theta, k.d, k.a, k.alpha, k.offset)
+                       for j, k in zip(exact_robot.joints, raw_robot.joints, strict=True))
+            exact = statistics.median(in_fresh_interpreter(DERIVE_SCRIPT, str(exact_path))
+                                      for _ in range(runs))
+            raw = statistics.median(in_fresh_interpreter(DERIVE_SCRIPT, str(raw_path))
+                                    for _ in range(runs))
+            rows[name] = (exact, raw, same)
+            report(f"  {name}: derive_kinematics {exact:.2f} s exact, {raw:.2f} s raw floats"
+                   f"{'' if same else ' (other DH values after snapping)'}")
+    return rows
+
+
 def operation_counts(kin: Kinematics) -> dict[str, int]:
     """SymPy ``count_ops`` after CSE of the forward and jacobian routines."""
     counts = {}
@@ -567,6 +674,36 @@ def random_chain(joints: int, seed: int = 2026) -> str:
     return "\n".join(lines) + "\n"
 
 
+# argv: a standard-DH robot file. Prints the seconds to multiply its link transforms and
+# sympy.simplify every entry of each H_0^i (link by link): the naive closed form.
+SIMPLIFY_SCRIPT = """
+import sys, time
+import sympy as sp
+import derive
+from derive.kinematics import dh_row
+robot = derive.load_robot(sys.argv[1])
+symbols = {joint.name: sp.Symbol(joint.name, real=True) for joint in robot.moving_joints}
+started = time.perf_counter()
+frame = sp.eye(4)
+for joint in robot.joints:
+    theta, d, a, alpha = dh_row(joint, symbols)
+    ct, st, ca, sa = sp.cos(theta), sp.sin(theta), sp.cos(alpha), sp.sin(alpha)
+    link = sp.Matrix([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
+                      [0, sa, ca, d], [0, 0, 0, 1]])
+    frame = (frame * link).applyfunc(sp.simplify)
+print(time.perf_counter() - started)
+"""
+SIMPLIFY_TIMEOUT = {True: 30.0, False: 120.0}  # seconds per chain, quick run or full
+
+
+def simplify_baseline(path: Path, timeout: float) -> float | None:
+    """Seconds of :data:`SIMPLIFY_SCRIPT` on ``path``, None when it exceeds ``timeout``."""
+    try:
+        return in_fresh_interpreter(SIMPLIFY_SCRIPT, str(path), timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return None
+
+
 def generated_operations(path: Path, routine: str) -> int:
     """Arithmetic operations and calls in the generated NumPy module's ``_<routine>_block``."""
     tree = ast.parse(path.read_text())
@@ -575,13 +712,22 @@ def generated_operations(path: Path, routine: str) -> int:
     return sum(isinstance(node, ast.BinOp | ast.UnaryOp | ast.Call) for node in ast.walk(function))
 
 
-def scaling(settings: Settings, report: Callable[[str], None]) -> list[dict[str, Any]]:
-    """Derivation time and generated-code size of random chains, per joint count."""
+def scaling(settings: Settings, report: Callable[[str], None],
+            stopped: dict[int, float]) -> list[dict[str, Any]]:
+    """Derivation time and generated-code size of random chains, per joint count; the
+    chains the derivation budget stops go into ``stopped`` (joints → seconds until then)."""
     rows = []
+    simplify_finishes = True  # until a shorter chain has timed out
     with tempfile.TemporaryDirectory(prefix="derive-chains-") as folder:
         for joints in settings.chains:
             path = Path(folder) / f"chain_{joints}.toml"
             path.write_text(random_chain(joints))
+            simplified = None
+            if simplify_finishes:
+                simplified = simplify_baseline(path, SIMPLIFY_TIMEOUT[settings is QUICK])
+                simplify_finishes = simplified is not None
+                report(f"  chain of {joints:2d} joints: SymPy simplify baseline "
+                       + (f"{simplified:.2f} s" if simplified is not None else "timed out"))
             out = Path(folder) / f"out_{joints}"
             started = time.perf_counter()
             result = subprocess.run(
@@ -593,6 +739,7 @@ def scaling(settings: Settings, report: Callable[[str], None]) -> list[dict[str,
                 # The derivation budget (derive/budget.py) stops chains beyond its bound.
                 report(f"  chain of {joints:2d} joints: stopped by the derivation budget "
                        f"after {wall:.1f} s")
+                stopped[joints] = wall
                 continue
             if result.returncode != 0:
                 raise RuntimeError(f"derive generate {path.name} failed: {result.stderr.strip()}")
@@ -606,6 +753,7 @@ def scaling(settings: Settings, report: Callable[[str], None]) -> list[dict[str,
                 "forward_ops": generated_operations(files / "kinematics_numpy.py", "forward"),
                 "jacobian_ops": generated_operations(files / "kinematics_numpy.py", "jacobian"),
                 "omitted": (files / "derivation.tex").read_text().count("not written out"),
+                "simplify": simplified,
             }
             rows.append(row)
             report(f"  chain of {joints:2d} joints: {wall:6.2f} s wall, "
@@ -634,7 +782,8 @@ def plot_scaling(rows: list[dict[str, Any]], path: Path) -> None:
     panels = [
         ("Derivation + generation time", "time (s)",
          [("wall, derive generate (incl. start-up)", "wall", "o-"),
-          ("in-process", "inside", "s--")]),
+          ("in-process", "inside", "s--"),
+          ("baseline: SymPy simplify of each H_0^i", "simplify", "x:")]),
         ("Generated NumPy code (after CSE)", "operations per call",
          [("jacobian", "jacobian_ops", "o-"), ("forward", "forward_ops", "s--")]),
         ("Generated file sizes", "size (kB)",
@@ -644,7 +793,9 @@ def plot_scaling(rows: list[dict[str, Any]], path: Path) -> None:
     for axis, (title, label, series) in zip(axes, panels, strict=True):
         for name, key, style in series:
             scale = 1e-3 if key.endswith("bytes") else 1.0
-            axis.plot(joints, [row[key] * scale for row in rows], style, label=name)
+            measured = [(row["joints"], row[key] * scale) for row in rows if row[key] is not None]
+            if measured:
+                axis.plot(*zip(*measured, strict=True), style, label=name)
         axis.set_yscale("log")
         axis.set_xticks(joints)
         axis.set_xlabel("joints in the random chain")
@@ -777,7 +928,7 @@ def table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes (~3 min)")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes (~5 min)")
     parser.add_argument("--out", type=Path, default=REPO / "benchmarks" / "RESULTS.md")
     parser.add_argument("--plot", type=Path, default=REPO / "docs" / "scaling.png")
     arguments = parser.parse_args(argv)
@@ -874,8 +1025,12 @@ def main(argv: list[str] | None = None) -> int:
             dynamics_single[name], dynamics_batched[name] = dynamics_benchmark(
                 load_robot(name), dynamics_compiled[name], settings, say)
 
+    say("repeat in one process, raw float angles:")
+    repeats = repeat_times(settings, say)
+    raw_floats = raw_float_times(settings, say)
     say("scaling: random chains")
-    chains = scaling(settings, lambda line: say(line))
+    stopped: dict[int, float] = {}
+    chains = scaling(settings, lambda line: say(line), stopped)
     plot_scaling(chains, arguments.plot)
     runtime = time.perf_counter() - started
 
@@ -976,14 +1131,23 @@ def main(argv: list[str] | None = None) -> int:
               "and nothing folds — the worst case. Operations: arithmetic operations and calls "
               "in the generated NumPy module's block function (after CSE); 'omitted': matrices "
               "the LaTeX write-up gives by their definition (H_0^i = H_0^{i-1} A_i) because an "
-              "entry exceeds its print budget.", "", "![scaling](../docs/scaling.png)", ""]
-    lines += table(["joints", "wall", "in-process", "jacobian ops", "forward ops",
-                    "kinematics_numpy.py", "kinematics_casadi.py", "derivation.tex", "omitted"],
+              "entry exceeds its print budget. SymPy simplify baseline: the link transforms "
+              "multiplied and every entry of each H_0^i `sympy.simplify`-ed, link by link "
+              f"(`SIMPLIFY_SCRIPT`; 'timed out': more than {SIMPLIFY_TIMEOUT[settings is QUICK]:.0f} s, "
+              "after which longer chains are not tried).", "", "![scaling](../docs/scaling.png)", ""]
+    lines += table(["joints", "wall", "in-process", "SymPy simplify baseline", "jacobian ops",
+                    "forward ops", "kinematics_numpy.py", "kinematics_casadi.py", "derivation.tex",
+                    "omitted"],
                    [[str(row["joints"]), f"{row['wall']:.2f} s", f"{row['inside']:.2f} s",
+                     "timed out" if row["simplify"] is None else f"{row['simplify']:.2f} s",
                      str(row["jacobian_ops"]), str(row["forward_ops"]),
                      f"{row['numpy_bytes'] / 1e3:.0f} kB", f"{row['casadi_bytes'] / 1e3:.0f} kB",
                      f"{row['latex_bytes'] / 1e3:.0f} kB", str(row["omitted"])]
                     for row in chains])
+    if stopped:
+        lines += ["", "Stopped by the derivation budget (`derive/budget.py`, exit 2 with one line): "
+                  + ", ".join(f"{joints} joints after {wall:.1f} s" for joints, wall in stopped.items())
+                  + "."]
     last, before = chains[-1], chains[-2]
     lines += ["", f"Growth (least squares in log–log, chains of 4 joints and more): derivation "
               f"wall time ∝ n^{time_growth:.1f}, Jacobian operations ∝ n^{ops_growth:.1f}, NumPy "
@@ -998,6 +1162,27 @@ def main(argv: list[str] | None = None) -> int:
               "Generation times of the kinematics-only copies (what issue 8 measured).", ""]
     lines += table(["target", "measured", "met"], kinematics_targets(
         derivation, chains, single, batched, settings))
+    lines += ["", "## Repeat in one process", "",
+              "Seconds of `derive.generate(ROBOT)` in a fresh interpreter, of the same call after "
+              "`derive_kinematics(load_robot(ROBOT))` in that interpreter (the README's usage), "
+              "and of one `derive.generate` of every robot of the row against the sum of fresh "
+              f"runs (each in its own subprocess, median of {settings.derivation_runs}; imports "
+              "not included).", ""]
+    lines += table(["robot", "fresh", "after derive_kinematics", "ratio"],
+                   [[label, f"{fresh:.2f} s", f"{after:.2f} s", f"{after / fresh:.2f}×"]
+                    for label, (fresh, after) in repeats.items()])
+    lines += ["", "## Raw float angles", "",
+              "`derive_kinematics` in a fresh interpreter (median of "
+              f"{max(3, settings.derivation_runs)}) of the kinematics-only copy as written (degrees) and "
+              "of the same file in radians written as the toolbox prints them "
+              "(`alpha = 1.5707963267948966`).", ""]
+    lines += table(["robot", "exact angles", "raw floats", "ratio", "same DH values after snapping"],
+                   [[TITLES[name], f"{exact:.2f} s", f"{raw:.2f} s", f"{raw / exact:.2f}×",
+                     "yes" if same else "**no**"]
+                    for name, (exact, raw, same) in raw_floats.items()])
+    lines += ["", f"## {PERFORMANCE_TARGETS_MD}", ""]
+    lines += table(["target", "measured", "met"], performance_targets(
+        single, repeats, raw_floats, chains, stopped))
     lines += ["", f"## {DYNAMICS_TARGETS_MD}", ""]
     lines += table(["target", "measured", "met"], dynamics_targets(
         dynamics_derivation, dynamics_single, dynamics_batched))
@@ -1053,6 +1238,33 @@ def kinematics_targets(derivation: dict[str, tuple[float, float]], chains: list[
     row("… at or below Pinocchio (compiled / Pinocchio ≤ 1)", compiled_puma / jac["Pinocchio"]["puma560"], 1, "×", 1)
     row("compiled batched jacobian, HSR ≤ 50 ns (out=, 1e6)", batch("denso_hsr", "derive compiled C out="), 50, "ns", 1e9)
     row("compiled batched jacobian, Puma 560 ≤ 150 ns (out=, 1e6)", batch("puma560", "derive compiled C out="), 150, "ns", 1e9)
+    return rows
+
+
+def performance_targets(single: dict[str, dict[str, dict[str, float]]],
+                        repeats: dict[str, tuple[float, float]],
+                        raw_floats: dict[str, tuple[float, float, bool]],
+                        chains: list[dict[str, Any]], stopped: dict[int, float]) -> list[list[str]]:
+    """Rows (target, measured, met) for issue 17's numeric targets."""
+    rows = []
+    for joints, limit in ((16, 15), (32, 60)):
+        measured = [chain["wall"] for chain in chains if chain["joints"] == joints]
+        if measured:
+            rows.append(target_row(f"derive generate, {joints}-joint random chain ≤ {limit} s",
+                                   measured[0], limit, "s", 1))
+        elif joints in stopped:
+            rows.append([f"derive generate, {joints}-joint random chain ≤ {limit} s",
+                         f"stopped by the budget after {stopped[joints]:.1f} s", "**no**"])
+    for label, (fresh, after) in repeats.items():
+        rows.append(target_row(f"repeat: {label} (repeated / fresh ≤ 1.1)", after / fresh, 1.1, "×", 1))
+    for name, (exact, raw, _) in raw_floats.items():
+        rows.append(target_row(f"raw floats: {TITLES[name]} (raw / exact ≤ 1.5)", raw / exact, 1.5, "×", 1))
+    for kind in ("jacobian", "forward"):
+        compiled = single[kind]["derive compiled C"]["puma560"]
+        pinocchio_time = single[kind]["Pinocchio"]["puma560"]
+        rows.append(target_row(f"compiled single {kind}, Puma 560 ≤ 0.3 µs", compiled, 0.3, "µs", 1e6))
+        rows.append(target_row("… ≥ 2× faster than Pinocchio (compiled / Pinocchio ≤ 0.5)",
+                               compiled / pinocchio_time, 0.5, "×", 1))
     return rows
 
 

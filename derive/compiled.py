@@ -9,9 +9,10 @@ Two ways in:
   ``map``-ped batches of them, and compiles it into the cache folder (:func:`cache_folder`);
   later calls, in any process, load the library at once. The cache key covers the robot
   file's content, the code and templates of derive, the SymPy and CasADi versions, the
-  compiler and its flags. A single configuration goes through ``Function.buffer()`` with
-  preallocated input and output buffers; a batch through the mapped Functions, whose
-  buffers point straight into the caller's arrays.
+  compiler and its flags. A single configuration goes through a small CPython extension
+  built into the same library (:mod:`derive.extension`; without the Python or NumPy headers,
+  through ``Function.buffer()`` with preallocated buffers); a batch through the mapped
+  Functions, whose buffers point straight into the caller's arrays.
 - :func:`compile_casadi_c` and :func:`load_compiled`, for the C that
   ``derive generate ROBOT --targets casadi-c --out DIR`` writes: compile
   ``DIR/<robot>/kinematics_casadi.c`` into a shared library (cached by a hash of the source,
@@ -60,6 +61,7 @@ import sympy
 from numpy.typing import ArrayLike
 
 import derive
+from derive import extension
 from derive.robot import Robot, load_robot
 
 COMPILER_NAMES = ("cc", "gcc")
@@ -404,18 +406,14 @@ class CompiledKinematics:
         """``loadable``: the path to hand to the loader, by default ``library`` (the caller
         has checked it; :func:`compiled_functions` passes the checked open file)."""
         self.robot, self.library, self.DOF = robot, library, robot.dof
-        dof = robot.dof
-        shapes = {"transforms": (len(robot.joints), 4, 4), "forward": (4, 4),
-                  "jacobian": (6, dof), "twist": (6,), "jacobian_dot": (6, dof),
-                  "tool_acceleration": (6,), "inverse_dynamics": (dof,),
-                  "mass_matrix": (dof, dof), "coriolis": (dof, dof), "gravity": (dof,),
-                  "friction": (dof,), "forward_dynamics": (dof,), "kinetic_energy": (),
-                  "potential_energy": ()}
+        dof, shapes = robot.dof, result_shapes(robot)
         self.routines = {name: CompiledRoutine(loadable or library, name, dof, shapes[name])
                          for name in routine_names(robot)}
         self._casadi_functions: dict[str, casadi.Function] | None = None
         for name, routine in self.routines.items():
             setattr(self, name, routine.entry_point())
+        # The single-call fast path in C, when the library was built as an extension.
+        self.extension = extension.attach(self, loadable or library, robot.name, list(self.routines))
 
     def casadi_function(self, name: str) -> casadi.Function:
         """The compiled ``name`` (e.g. ``"forward"``) as a ``casadi.Function`` with the CasADi
@@ -469,8 +467,13 @@ def compiled_functions(
     library = _writable_folder(folder) / name
     with tempfile.TemporaryDirectory(prefix="derive-compiled-") as work:
         source = Path(work) / "kinematics_compiled.c"
-        source.write_text(compiled_source(robot), encoding="utf-8")
-        _compile(compiler, source, library, mode=0o700)
+        flags = extension.compile_flags()
+        text = compiled_source(robot)
+        if flags is not None:
+            head, tail = extension.wrapper_source(robot.name, result_shapes(robot))
+            text = head + text + tail
+        source.write_text(text, encoding="utf-8")
+        _compile(compiler, source, library, mode=0o700, extra_flags=flags or ())
     loaded = _load_cached(robot, library)
     if loaded is None:
         raise CacheError(f"{library} changed while it was being written; try again")
@@ -510,6 +513,17 @@ def _load_differentiable(robot: Robot, library: Path) -> dict[str, casadi.Functi
         return None
     with _loadable(library, descriptor) as loadable:
         return {name: casadi.external(f"casadi_{name}", loadable) for name in routine_names(robot)}
+
+
+def result_shapes(robot: Robot) -> dict[str, tuple[int, ...]]:
+    """Shape of one configuration's result, per compiled routine (as the NumPy module's)."""
+    dof = robot.dof
+    shapes = {"transforms": (len(robot.joints), 4, 4), "forward": (4, 4), "jacobian": (6, dof),
+              "twist": (6,), "jacobian_dot": (6, dof), "tool_acceleration": (6,),
+              "inverse_dynamics": (dof,), "mass_matrix": (dof, dof),
+              "coriolis": (dof, dof), "gravity": (dof,), "friction": (dof,),
+              "forward_dynamics": (dof,), "kinetic_energy": (), "potential_energy": ()}
+    return {name: shapes[name] for name in routine_names(robot)}
 
 
 def _load_cached(robot: Robot, library: Path) -> CompiledKinematics | None:
@@ -668,7 +682,7 @@ def _cache_key(robot: Robot) -> str:
     key = hashlib.sha256()
     fields = [getattr(robot, field.name) for field in dataclasses.fields(robot) if field.name != "source"]
     for part in (robot.source.sha256, repr(fields), derive.__version__, sympy.__version__, casadi.__version__,
-                 *FLAGS, *map(str, MAP_SIZES)):
+                 *FLAGS, *map(str, MAP_SIZES), extension.cache_tag()):
         key.update(part.encode() + b"\0")
     for path in _derive_files():
         key.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
@@ -684,7 +698,8 @@ def _derive_files() -> Sequence[Path]:
     return sorted(path for path in files if "__pycache__" not in path.parts)
 
 
-def _compile(compiler: str, source: Path, library: Path, mode: int = 0o755) -> None:
+def _compile(compiler: str, source: Path, library: Path, mode: int = 0o755,
+             extra_flags: Sequence[str] = ()) -> None:
     """Compile ``source`` into ``library`` atomically (a temporary file, then a rename), with
     ``mode``, and record its sha256 beside it (also written atomically)."""
     library.parent.mkdir(parents=True, exist_ok=True)
@@ -693,7 +708,7 @@ def _compile(compiler: str, source: Path, library: Path, mode: int = 0o755) -> N
     os.close(descriptor)
     try:
         result = subprocess.run(
-            [compiler, *FLAGS, "-o", temporary, str(source), "-lm"],
+            [compiler, *FLAGS, *extra_flags, "-o", temporary, str(source), "-lm"],
             capture_output=True, text=True, check=False,
         )
         if result.returncode != 0:
