@@ -1,4 +1,8 @@
-"""The ``derive`` command: ``generate``, ``show``, ``export-urdf``, ``verify`` (and the study).
+"""The ``derive`` command: ``generate``, ``study``, ``show``, ``list``, ``export-urdf``, ``verify``.
+
+Every command names robots the same way (:func:`derive.robot.load_robot`: a built-in name, a
+robot file or a URDF, with a "did you mean" suggestion), takes ``-o``/``--out`` for where it
+writes, and prints long work's progress on standard error (off with ``--quiet``).
 
 Exit codes: 0 success, 1 the work failed (e.g. ``--check`` found stale files), 2 bad input
 or usage, 130 interrupted (Ctrl-C). Errors are one line on stderr, never a traceback.
@@ -9,10 +13,11 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
+from derive import __version__
 from derive.codegen import TARGETS, default_targets
-from derive.robot import Robot, RobotFileError, describe_robot, load_robot
+from derive.robot import Robot, RobotFileError, builtin_robot_names, describe_robot, load_robot
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
@@ -48,16 +53,28 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="derive",
         description="Closed-form kinematics and code from a robot arm's DH table.",
+        epilog="ROBOT is a built-in robot (" + ", ".join(builtin_robot_names())
+        + "; 'derive list' describes them), a robot file (.toml) or a URDF (.urdf).",
     )
+    parser.add_argument("--version", action="version", version=f"derive {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _generate_arguments(commands)
+    _study_arguments(commands)
+    _show_arguments(commands)
+    _list_arguments(commands)
+    _export_urdf_arguments(commands)
+    _verify_arguments(commands)
+    return parser
 
+
+def _generate_arguments(commands: argparse._SubParsersAction) -> None:
     generate = commands.add_parser(
         "generate", help="derive robots and write their generated modules",
         description="Derive each robot and write its generated files into DIR/<robot>/.",
     )
     generate.add_argument("robots", nargs="*", metavar="ROBOT",
                           help="built-in robot name or robot file (default: every built-in robot)")
-    generate.add_argument("--out", default="generated", metavar="DIR",
+    generate.add_argument("-o", "--out", default="generated", metavar="DIR",
                           help="output folder (default: generated)")
     generate.add_argument("--check", action="store_true",
                           help="write nothing; print a diff and exit 1 when DIR is stale")
@@ -65,8 +82,11 @@ def _parser() -> argparse.ArgumentParser:
                           help="targets to write (default: " + ", ".join(default_targets())
                           + "; all: " + ", ".join(TARGETS) + ")")
     _chain_options(generate)
+    _quiet_option(generate)
     generate.set_defaults(run=_run_generate)
 
+
+def _study_arguments(commands: argparse._SubParsersAction) -> None:
     study = commands.add_parser(
         "study", help="the seed study: sweep, step-15 matrices, twists, plots, animation",
         description="Reproduce the seed report's study for a robot: print its step-15 "
@@ -74,13 +94,22 @@ def _parser() -> argparse.ArgumentParser:
     )
     study.add_argument("robot", nargs="?", default="denso_hsr", metavar="ROBOT",
                        help="built-in robot name or robot file (default: denso_hsr)")
-    study.add_argument("--out", default=None, metavar="DIR", help="output folder (default: out/<robot>)")
+    study.add_argument("-o", "--out", default=None, metavar="DIR",
+                       help="output folder, derive's own: new, empty or an earlier study's "
+                       "(default: out/<robot>)")
     study.add_argument("--reproduce-seed", action="store_true",
                        help="also compute the report's own twists (trapveltraj N = 102, J at theta = 0)")
     _chain_options(study)
+    _quiet_option(study)
     study.set_defaults(run=_run_study)
 
-    show = commands.add_parser("show", help="print a robot's DH table, joints and frames")
+
+def _show_arguments(commands: argparse._SubParsersAction) -> None:
+    show = commands.add_parser(
+        "show", help="print a robot's DH table, joints and frames",
+        description="Print the robot as derive read it (like the toolbox's showdetails): its "
+        "table with units and limits, joint variables, parameters, frames and dynamics.",
+    )
     show.add_argument("robot", metavar="ROBOT", help="built-in robot name or robot file")
     show.add_argument("--dh", action="store_true",
                       help="also print equivalent standard and modified DH tables, with the "
@@ -88,17 +117,31 @@ def _parser() -> argparse.ArgumentParser:
     _chain_options(show)
     show.set_defaults(run=_run_show)
 
+
+def _list_arguments(commands: argparse._SubParsersAction) -> None:
+    listing = commands.add_parser(
+        "list", help="list the built-in robots",
+        description="List the built-in robots: name, degrees of freedom, convention, whether "
+        "the file has inertial data, and title.",
+    )
+    listing.set_defaults(run=_run_list)
+
+
+def _export_urdf_arguments(commands: argparse._SubParsersAction) -> None:
     export_urdf = commands.add_parser(
         "export-urdf", help="write a robot's URDF (links at the DH frames, metres)",
         description="Write the robot as URDF: links at the DH frames (link_i, tool_link), "
-        "joints from the table, limits from the file, lengths converted to metres.",
+        "joints from the table, limits from the file, lengths converted to metres, and "
+        "simple cylinders along the links as visuals.",
     )
     export_urdf.add_argument("robot", metavar="ROBOT", help="built-in robot name or robot file")
-    export_urdf.add_argument("-o", "--output", default=None, metavar="FILE",
+    export_urdf.add_argument("-o", "--out", "--output", dest="out", default=None, metavar="FILE",
                              help="write FILE atomically (default: standard output)")
     _chain_options(export_urdf)
     export_urdf.set_defaults(run=_run_export_urdf)
 
+
+def _verify_arguments(commands: argparse._SubParsersAction) -> None:
     verify = commands.add_parser(
         "verify",
         help="compare the symbolic result, generated modules, finite differences and oracles",
@@ -114,7 +157,19 @@ def _parser() -> argparse.ArgumentParser:
                         help="seed of the random configurations, an integer >= 0 (default: 0)")
     _chain_options(verify)
     verify.set_defaults(run=_run_verify)
-    return parser
+
+
+def _quiet_option(command: argparse.ArgumentParser) -> None:
+    """--quiet: no progress lines (robot and stage) on standard error."""
+    command.add_argument("-q", "--quiet", action="store_true",
+                         help="print no progress (robot and stage) on standard error")
+
+
+def _progress(arguments: argparse.Namespace) -> Callable[[str], None] | None:
+    """The progress printer of a command with --quiet: stderr, flushed, or None when quiet."""
+    if arguments.quiet:
+        return None
+    return lambda line: print(f"{line}...", file=sys.stderr, flush=True)
 
 
 def _chain_options(command: argparse.ArgumentParser) -> None:
@@ -148,7 +203,8 @@ def _run_generate(arguments: argparse.Namespace) -> int:
     targets = arguments.targets
     report = print if not arguments.check else (lambda line: print(line, file=sys.stderr))
     if arguments.check:
-        problems = check(robots, arguments.out, targets=targets, report=report)
+        problems = check(robots, arguments.out, targets=targets, report=report,
+                         progress=_progress(arguments))
         for problem in problems:
             print(problem)
         if problems:
@@ -157,7 +213,8 @@ def _run_generate(arguments: argparse.Namespace) -> int:
             return EXIT_FAILED
         print(f"{arguments.out} is up to date")
         return EXIT_OK
-    written = generate(robots, arguments.out, targets=targets, report=report)
+    written = generate(robots, arguments.out, targets=targets, report=report,
+                       progress=_progress(arguments))
     target = f" (a link to {os.path.realpath(arguments.out)})" if os.path.islink(arguments.out) else ""
     print(f"wrote {len(written)} files into {arguments.out}{target}:")
     for path in written:
@@ -169,7 +226,18 @@ def _run_study(arguments: argparse.Namespace) -> int:
     from derive.study import run_study
 
     run_study(_robot(arguments, arguments.robot), arguments.out, reproduce_seed=arguments.reproduce_seed,
-              report=lambda line: print(line, flush=True))
+              report=lambda line: print(line, flush=True), progress=_progress(arguments))
+    return EXIT_OK
+
+
+def _run_list(arguments: argparse.Namespace) -> int:
+    robots = [load_robot(name) for name in builtin_robot_names()]
+    rows = [["name", "DOF", "convention", "dynamics", "title"]]
+    rows += [[robot.name, str(robot.dof), robot.convention.value,
+              "yes" if robot.has_dynamics else "no", robot.title] for robot in robots]
+    widths = [max(len(row[column]) for row in rows) for column in range(len(rows[0]) - 1)]
+    for row in rows:
+        print("  ".join([*(cell.ljust(width) for cell, width in zip(row, widths)), row[-1]]))
     return EXIT_OK
 
 
@@ -214,13 +282,13 @@ def _run_export_urdf(arguments: argparse.Namespace) -> int:
     except UrdfError as error:
         print(f"derive: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    if arguments.output is None:
+    if arguments.out is None:
         sys.stdout.write(text)
     else:
         from derive.render import write_file
 
-        write_file(arguments.output, text)
-        print(f"wrote {arguments.output}")
+        write_file(arguments.out, text)
+        print(f"wrote {arguments.out}")
     return EXIT_OK
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import builtins
 import codecs
+import difflib
 import hashlib
 import keyword
 import math
@@ -259,16 +260,12 @@ def load_robot(name_or_path: str | Path, *, base: str | None = None,
     if (base is not None or tip is not None) and not is_urdf:
         raise RobotFileError(f"{text}: --base and --tip choose the chain of a URDF (a .urdf "
                              "file); a robot file's table is its chain")
-    if isinstance(name_or_path, str) and ROBOT_NAME.match(text):
-        if text in builtin_robot_names():
-            resource = resources.files("derive") / "robots" / f"{text}.toml"
-            return parse_robot(resource.read_bytes(), f"derive/robots/{text}.toml", builtin=True)
-        if not Path(text).exists():
-            raise RobotFileError(
-                f"{text}: no built-in robot and no file of that name; built-in robots: "
-                + ", ".join(builtin_robot_names())
-            )
+    if isinstance(name_or_path, str) and text in builtin_robot_names():
+        resource = resources.files("derive") / "robots" / f"{text}.toml"
+        return parse_robot(resource.read_bytes(), f"derive/robots/{text}.toml", builtin=True)
     path = Path(name_or_path)
+    if not path.exists() and not path.is_symlink():
+        raise RobotFileError(unknown_robot_message(text))
     try:
         data = read_regular_file(path, MAX_FILE_BYTES)
     except OSError as error:
@@ -280,6 +277,18 @@ def load_robot(name_or_path: str | Path, *, base: str | None = None,
     if is_urdf:
         return parse_urdf(data, str(path), base=base, tip=tip)
     return parse_robot(data, str(path), builtin=False)
+
+
+def unknown_robot_message(text: str) -> str:
+    """One line for a name that is neither a built-in robot nor a file: the closest
+    built-in name (case, spaces and a ``.toml`` suffix ignored), then all of them."""
+    names = builtin_robot_names()
+    shown = text if text == text.strip() and text.isprintable() else repr(text)
+    key = Path(text.strip()).name.lower().removesuffix(".toml")
+    close = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
+    suggestion = f"did you mean {close[0]}? " if close else ""
+    return (f"{shown}: no built-in robot and no file of that name; {suggestion}"
+            "built-in robots: " + ", ".join(names))
 
 
 def parse_urdf(data: bytes, path: str, *, base: str | None = None, tip: str | None = None) -> Robot:
@@ -908,7 +917,7 @@ def describe_robot(robot: Robot) -> str:
         f"Robot: {robot.name} ({robot.title})",
         f"Source: {robot.source.path} (sha256 {robot.source.sha256[:12]}...)",
         f"Convention: {robot.convention.value}{' DH' if robot.convention.is_dh else ' (origin, axis)'}; "
-        f"angles in {unit}, lengths in {length}; {len(robot.joints)} rows, {robot.dof} DOF",
+        f"angles in {unit}, lengths in {length}; {_count(len(robot.joints), 'row')}, {robot.dof} DOF",
         "",
         line(headers),
         line(["-" * width for width in widths]),
@@ -974,13 +983,21 @@ def _value_text(value: sp.Expr) -> str:
     return sp.sstr(value.evalf(10)).replace(".000000000", "")
 
 
+def _count(number: int, noun: str) -> str:
+    return f"{number} {noun}" + ("" if number == 1 else "s")
+
+
 def _limits_text(robot: Robot, joint: Joint) -> str:
+    """``[low, high] unit``: the file's angle unit (revolute) or length unit (prismatic)."""
     if joint.limits is None:
         return "-"
     low, high = joint.limits
-    if joint.type is JointType.REVOLUTE and robot.angle_unit is AngleUnit.DEG:
-        low, high = math.degrees(low), math.degrees(high)
-    return f"[{low:g}, {high:g}]"
+    unit = robot.length_unit
+    if joint.type is JointType.REVOLUTE:
+        unit = robot.angle_unit.value
+        if robot.angle_unit is AngleUnit.DEG:
+            low, high = math.degrees(low), math.degrees(high)
+    return f"[{low:g}, {high:g}] {unit}"
 
 
 def default_latex(name: str) -> str:
