@@ -226,7 +226,8 @@ def _run_study(arguments: argparse.Namespace) -> int:
     from derive.study import run_study
 
     run_study(_robot(arguments, arguments.robot), arguments.out, reproduce_seed=arguments.reproduce_seed,
-              report=lambda line: print(line, flush=True), progress=_progress(arguments))
+              report=lambda line: print(line, flush=True), progress=_progress(arguments),
+              warn=lambda line: print(f"derive: warning: {line}", file=sys.stderr, flush=True))
     return EXIT_OK
 
 

@@ -253,7 +253,9 @@ def generate(
     loaded = _loaded_robots(robots, targets)
     # Refuse a foreign folder or a user's file in the way before the slow part (both are
     # checked again under the lock below).
-    check_destination(out, shown, read_manifest(out, shown), loaded, targets)
+    listed = {path for entry in read_manifest(out, shown).values() for path in entry["files"]}
+    check_destination(out, shown, [path for robot in loaded for path in planned_files(robot, targets)],
+                      owned=listed)
     option = out_option(shown)
     rendered = _render_all(loaded, targets, report, progress, option)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -318,18 +320,14 @@ def planned_files(robot: Robot, targets: Sequence[str] | None = None) -> list[st
     return [f"{robot.name}/{filename}" for filename in names]
 
 
-def check_destination(
-    out: Path, shown: Path, previous: Mapping[str, dict], robots: Sequence[Robot],
-    targets: Sequence[str] | None = None,
-) -> None:
-    """Refuse, before anything is derived, what :func:`write_tree` would refuse after it: a
-    file of the user's where derive will write one (not listed in the ``previous``
-    manifest), a folder where a file goes, or a file where a folder goes.
+def check_destination(out: Path, shown: Path, planned: Iterable[str], owned: Collection[str]) -> None:
+    """Refuse, before the slow work, what :func:`write_tree` would refuse after it: a file
+    that is not ``owned`` (a user's) at one of the ``planned`` paths, a folder where a file
+    goes, or a file where a folder goes.
 
     Symbolic links are not followed (derive replaces them). Raises ``UsageError``.
     """
-    listed = {path for entry in previous.values() for path in entry["files"]}
-    for relative in (path for robot in robots for path in planned_files(robot, targets)):
+    for relative in planned:
         *folders, _ = relative.split("/")
         path = out
         for folder in folders:
@@ -344,7 +342,7 @@ def check_destination(
         if path.is_dir():
             raise UsageError(f"{shown / relative}: expected a file derive writes, found a "
                              "folder; move it away (nothing was derived or changed)")
-        if path.exists() and relative not in listed:
+        if path.exists() and relative not in owned:
             raise UsageError(f"{shown / relative}: the file exists but {MANIFEST} does not "
                              "list it, so derive did not write it; move it away (nothing was "
                              "derived or changed)")
@@ -455,14 +453,15 @@ def validated_manifest(document: Any) -> dict[str, Any]:
 
 
 def write_tree(
-    files: Mapping[str, str],
+    files: Mapping[str, str | bytes],
     out: Path,
     shown: Path,
     *,
     owned: Collection[str],
     removed: Iterable[str] = (),
 ) -> None:
-    """Replace the folder ``out`` by a tree holding ``files``, all at once or not at all.
+    """Replace the folder ``out`` by a tree holding ``files`` (text as UTF-8 with ``\\n``
+    line ends, or bytes), all at once or not at all.
 
     The new tree is built in a staging folder beside ``out`` (a copy of the current tree,
     the ``removed`` files deleted, then ``files`` written) and swapped in with one atomic
@@ -489,7 +488,10 @@ def write_tree(
                 _remove_file(staging, relative)
             for relative, text in sorted(files.items()):
                 path = _cleared_path(staging, relative, shown, owned=relative in owned)
-                path.write_text(text, encoding="utf-8", newline="\n")
+                if isinstance(text, bytes):
+                    path.write_bytes(text)
+                else:
+                    path.write_text(text, encoding="utf-8", newline="\n")
                 _remove_bytecode(path)
         except OSError as error:
             raise _as_seen_by_user(error, staging, shown) from None

@@ -13,6 +13,10 @@ For a robot with inertial data it also gives the joint torques along the sweep,
 from __future__ import annotations
 
 import csv
+import hashlib
+import json
+import re
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,13 +31,32 @@ import sympy as sp  # noqa: E402
 from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
 from derive.kinematics import placement_matrix  # noqa: E402
-from derive.render import import_generated  # noqa: E402
-from derive.robot import Convention, JointType, Robot, describe_robot, load_robot  # noqa: E402
+from derive.render import (  # noqa: E402
+    UsageError,
+    check_destination,
+    import_generated,
+    output_folder,
+    output_lock,
+    write_tree,
+)
+from derive.robot import (  # noqa: E402
+    AngleUnit,
+    Convention,
+    FileKindError,
+    JointType,
+    Robot,
+    describe_robot,
+    load_robot,
+    read_regular_file,
+)
 from derive.trajectory import JointSweep, seed_sweep, trapveltraj  # noqa: E402
 
 SEED_STEP = 15  # the report's `step = 15` (MATLAB, 1-based): t = 0.14 s
 TWIST_HEADER = ("t", "vx", "vy", "vz", "wx", "wy", "wz")
 FIGURE_DPI = 110
+STUDY_MANIFEST = "STUDY.json"
+MAX_STUDY_MANIFEST_BYTES = 1 << 20
+STUDY_FILE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*\Z")  # plain names in the folder
 
 
 @dataclass(frozen=True)
@@ -58,49 +81,162 @@ def run_study(
     *,
     reproduce_seed: bool = False,
     report: Callable[[str], None] = print,
+    progress: Callable[[str], None] | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Run the seed study for a robot and write its figures, CSV files and animation.
 
-    A robot with inertial data also gets ``torques.csv`` and ``torques.png``.
+    A robot with inertial data also gets ``torques.csv`` and ``torques.png``. The output
+    folder is the study's own, as ``derive generate``'s is: it must be new, empty or an
+    earlier study's (its ``STUDY.json`` lists the files the study wrote); everything is
+    produced first and the folder replaced in one atomic swap, files of an earlier run that
+    this one does not produce are removed, and files of the user's are kept (and refused
+    where the study writes).
 
     Args:
         robot_name: built-in robot name, robot-file or URDF path, or a loaded Robot.
         out_dir: output folder (default ``out/<robot>/``).
         reproduce_seed: also write the report's own (mistaken) twists, ``twists_seed.*``.
-        report: receives every line of the printed summary and progress.
+        report: receives every line of the printed summary.
+        progress: receives one line per stage (deriving, each figure, animation frames).
+        warn: receives warnings, e.g. a sweep outside the joint limits (default: ``report``).
 
     Returns:
-        The written files, in the order they were written.
+        The written files (under ``out_dir`` as given), in the order they were produced.
+
+    Raises:
+        UsageError: the folder is not empty and not a study's, or a user's file is in the way.
     """
     robot = robot_name if isinstance(robot_name, Robot) else load_robot(robot_name)
-    out = Path(out_dir) if out_dir is not None else Path("out") / robot.name
+    shown = Path(out_dir) if out_dir is not None else Path("out") / robot.name
+    out = output_folder(shown)
+    names = study_files(robot, reproduce_seed)
+    previous = read_study_manifest(out, shown)
+    check_destination(out, shown, names, owned=previous)
+    say = progress or (lambda line: None)
+    say(f"{robot.name}: deriving and rendering the NumPy module")
     module = import_generated(robot, "numpy")
     sweep = seed_sweep(robot.dof)
     report(describe_robot(robot))
     report("")
     for line in step15_report(robot, module, sweep):
         report(line)
-    out.mkdir(parents=True, exist_ok=True)
-    written: list[Path] = []
-    twists = sweep_twists(module, sweep)
-    written.append(write_twists_csv(twists, out / "twists.csv"))
-    written.append(plot_twists(robot, twists, out / "twists.png"))
-    if robot.has_dynamics:
-        torques = sweep_torques(module, sweep)
-        written.append(write_torques_csv(module.JOINT_NAMES, torques, out / "torques.csv"))
-        written.append(plot_torques(robot, torques, out / "torques.png"))
-    written.append(plot_joint_profiles(robot, sweep, out / "joint_profiles.png"))
-    written.append(plot_endpoint_path(robot, module, sweep, out / "endpoint_path.png"))
-    if reproduce_seed:
-        seed = seed_twists(module, sweep)
-        written.append(write_twists_csv(seed, out / "twists_seed.csv"))
-        written.append(plot_seed_comparison(robot, seed, twists, out / "twists_seed.png"))
-    written.append(animate(robot, module, sweep, out / "animation.gif", report))
+    for line in limit_warnings(robot, sweep):
+        (warn or report)(line)
+    with tempfile.TemporaryDirectory(prefix="derive-study-") as scratch:
+        folder = Path(scratch)
+        twists = sweep_twists(module, sweep)
+        write_twists_csv(twists, folder / "twists.csv")
+        say(f"{robot.name}: plotting twists.png")
+        plot_twists(robot, twists, folder / "twists.png")
+        if robot.has_dynamics:
+            torques = sweep_torques(module, sweep)
+            write_torques_csv(module.JOINT_NAMES, torques, folder / "torques.csv")
+            say(f"{robot.name}: plotting torques.png")
+            plot_torques(robot, torques, folder / "torques.png")
+        say(f"{robot.name}: plotting joint_profiles.png and endpoint_path.png")
+        plot_joint_profiles(robot, sweep, folder / "joint_profiles.png")
+        plot_endpoint_path(robot, module, sweep, folder / "endpoint_path.png")
+        if reproduce_seed:
+            seed = seed_twists(module, sweep)
+            write_twists_csv(seed, folder / "twists_seed.csv")
+            plot_seed_comparison(robot, seed, twists, folder / "twists_seed.png")
+        animate(robot, module, sweep, folder / "animation.gif", say)
+        contents = {name: (folder / name).read_bytes() for name in names}
+    contents[STUDY_MANIFEST] = study_manifest(robot, contents)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with output_lock(out, shown, report=report):
+        previous = read_study_manifest(out, shown)
+        stale = [name for name in previous if name not in contents]
+        write_tree(contents, out, shown, owned={STUDY_MANIFEST, *previous}, removed=stale)
+    written = [shown / name for name in names]
     report("")
-    report(f"wrote {len(written)} files:")
+    report(f"wrote {len(written)} files into {shown}" + (
+        f" (removed {', '.join(sorted(stale))}, which this run does not produce)" if stale else "")
+        + ":")
     for path in written:
         report(f"  {path}")
     return written
+
+
+# -- the study's folder -------------------------------------------------------------------
+
+
+def study_files(robot: Robot, reproduce_seed: bool) -> list[str]:
+    """The names of the files the study writes for ``robot``, in the order they are produced."""
+    names = ["twists.csv", "twists.png"]
+    if robot.has_dynamics:
+        names += ["torques.csv", "torques.png"]
+    names += ["joint_profiles.png", "endpoint_path.png"]
+    if reproduce_seed:
+        names += ["twists_seed.csv", "twists_seed.png"]
+    return [*names, "animation.gif"]
+
+
+def study_manifest(robot: Robot, contents: dict[str, bytes]) -> str:
+    """``STUDY.json``: the robot (name, source, sha256) and the sha256 of every file written."""
+    document = {"study": {"robot": robot.name, "source": robot.source.path,
+                          "sha256": robot.source.sha256,
+                          "files": {name: hashlib.sha256(data).hexdigest()
+                                    for name, data in sorted(contents.items())}}}
+    return json.dumps(document, indent=2, sort_keys=True, ensure_ascii=True) + "\n"
+
+
+def read_study_manifest(out: Path, shown: Path) -> dict[str, str]:
+    """File name → sha256 of the study files in ``out``; empty for a new or empty folder.
+
+    Raises:
+        UsageError: ``out`` is not empty and has no regular ``STUDY.json`` of the shape
+            :func:`study_manifest` writes: it is not a study's folder.
+    """
+    if not out.is_dir() or not any(out.iterdir()):
+        return {}
+    try:
+        data = read_regular_file(out / STUDY_MANIFEST, MAX_STUDY_MANIFEST_BYTES, follow_symlinks=False)
+        if len(data) > MAX_STUDY_MANIFEST_BYTES:
+            raise ValueError(f"larger than {MAX_STUDY_MANIFEST_BYTES} bytes")
+        document = json.loads(data)
+        study = document["study"] if isinstance(document, dict) and set(document) == {"study"} else None
+        files = study.get("files") if isinstance(study, dict) else None
+        if not isinstance(files, dict) or not all(
+                isinstance(name, str) and STUDY_FILE_NAME.match(name) and isinstance(digest, str)
+                for name, digest in files.items()):
+            raise ValueError("expected {\"study\": {..., \"files\": {name: sha256}}} with plain file names")
+        return files
+    except FileNotFoundError:
+        reason = f"it has no {STUDY_MANIFEST}"
+    except (OSError, FileKindError) as error:
+        reason = f"its {STUDY_MANIFEST} cannot be read ({getattr(error, 'strerror', None) or error})"
+    except (ValueError, RecursionError) as error:
+        reason = f"its {STUDY_MANIFEST} is not derive's: {str(error)[:80]}"
+    raise UsageError(f"{shown}: not a derive study folder ({reason}); nothing was changed. "
+                     "Choose an empty or new folder")
+
+
+def limit_warnings(robot: Robot, sweep: JointSweep) -> list[str]:
+    """One line per moving joint whose sweep values leave the file's joint limits.
+
+    The study drives the sweep as the report did, without clipping, so a robot whose limits
+    exclude the sweep (or its resting value 0) is warned about, not silently driven outside.
+    """
+    lines = []
+    for column, joint in enumerate(robot.moving_joints):
+        if joint.limits is None:
+            continue
+        low, high = joint.limits
+        values = sweep.q[:, column]
+        if values.min() >= low and values.max() <= high:
+            continue
+        unit, scale = robot.length_unit, 1.0
+        if joint.type is JointType.REVOLUTE:
+            unit = robot.angle_unit.value
+            scale = 180 / np.pi if robot.angle_unit is AngleUnit.DEG else 1.0
+        span = (f"holds {values[0] * scale + 0.0:.4g}" if np.ptp(values) == 0 else
+                f"runs over [{values.min() * scale:.4g}, {values.max() * scale:.4g}]")
+        lines.append(f"the sweep leaves the limits of joint {joint.index} ({joint.name}): it {span} "
+                     f"{unit}, the limits are [{low * scale:.4g}, {high * scale:.4g}] {unit}; the "
+                     "study drives the sweep as given, outside the limits")
+    return lines
 
 
 # -- numbers -----------------------------------------------------------------------------
@@ -164,7 +300,7 @@ def write_twists_csv(twists: Twists, path: Path) -> Path:
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(TWIST_HEADER)
         for t, xi in zip(twists.t, twists.xi, strict=True):
-            writer.writerow([f"{t:.10g}", *(f"{value:.12g}" for value in xi)])
+            writer.writerow([_csv_number(t, 10), *map(_csv_number, xi)])
     return path
 
 
@@ -179,8 +315,13 @@ def write_torques_csv(joint_names: tuple[str, ...], torques: Torques, path: Path
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(("t", *joint_names))
         for t, tau in zip(torques.t, torques.tau, strict=True):
-            writer.writerow([f"{t:.10g}", *(f"{value:.12g}" for value in tau)])
+            writer.writerow([_csv_number(t, 10), *map(_csv_number, tau)])
     return path
+
+
+def _csv_number(value: float, digits: int = 12) -> str:
+    """``digits`` significant digits; ``0`` for a negative zero (adding 0.0 turns -0.0 into 0.0)."""
+    return f"{float(value) + 0.0:.{digits}g}"
 
 
 def link_points(robot: Robot, frames: np.ndarray) -> np.ndarray:
@@ -228,7 +369,7 @@ def chain_frames(robot: Robot, module: ModuleType, q: np.ndarray) -> tuple[np.nd
 
 def plot_twists(robot: Robot, twists: Twists, path: Path) -> Path:
     """Linear and angular velocity of the tool over t (the seed's Figure 10, done right)."""
-    figure, (linear, angular) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    figure, (linear, angular) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
     _twist_axes(linear, angular, twists, f"{robot.length_unit}/s", "rad/s")
     linear.set_title(f"{robot.title}: tool twist ξ = J(q) q̇ over the sweep", parse_math=False)
     angular.set_xlabel("t [s]")
@@ -255,25 +396,33 @@ def plot_torques(robot: Robot, torques: Torques, path: Path) -> Path:
     return _save(figure, path)
 
 
+COMPONENT_STYLES = ("-", "--", ":")  # x, y, z: lines on top of each other stay distinguishable
+
+
 def _twist_axes(
     linear: plt.Axes, angular: plt.Axes, twists: Twists, linear_unit: str, angular_unit: str,
-    style: str = "-",
 ) -> None:
+    """v (linear) and ω (angular) components, one line style each, a component that is zero
+    over the whole sweep named "≡ 0" in the legend, the legends beside the data."""
+    scale = max(float(np.abs(twists.xi).max()), 1e-300)
     for column, axis in enumerate("xyz"):
-        linear.plot(twists.t, twists.xi[:, column], style, label=f"v{axis}")
-        angular.plot(twists.t, twists.xi[:, 3 + column], style, label=f"ω{axis}")
+        for axes, offset, symbol in ((linear, 0, "v"), (angular, 3, "ω")):
+            values = twists.xi[:, offset + column]
+            zero = bool(np.all(np.abs(values) <= 1e-12 * scale))
+            axes.plot(twists.t, values, COMPONENT_STYLES[column], color=f"C{column}",
+                      linewidth=2.2 if zero else 1.6, label=f"{symbol}{axis} ≡ 0" if zero else f"{symbol}{axis}")
     linear.set_ylabel(f"linear velocity [{linear_unit}]")
     angular.set_ylabel(f"angular velocity [{angular_unit}]")
     for axes in (linear, angular):
         axes.grid(True, alpha=0.3)
-        axes.legend(loc="upper right", ncols=3, fontsize="small")
+        axes.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", handlelength=2.5)
 
 
 def plot_seed_comparison(robot: Robot, seed: Twists, correct: Twists, path: Path) -> Path:
     """The report's Figure 10 as it computed it, beside the correct twists."""
-    figure, axes = plt.subplots(2, 2, figsize=(12, 6.5), sharex=True)
+    figure, axes = plt.subplots(2, 2, figsize=(13, 6.5), sharex=True)
     unit = robot.length_unit
-    _twist_axes(axes[0, 0], axes[1, 0], seed, f"{unit} per segment", "rad per segment", "--")
+    _twist_axes(axes[0, 0], axes[1, 0], seed, f"{unit} per segment", "rad per segment")
     _twist_axes(axes[0, 1], axes[1, 1], correct, f"{unit}/s", "rad/s")
     axes[0, 0].set_title("seed's computation: trapveltraj(W, 102), J at θ = 0")
     axes[0, 1].set_title("correct: J(q(t)) q̇(t), analytic q̇")
@@ -289,66 +438,136 @@ def plot_seed_comparison(robot: Robot, seed: Twists, correct: Twists, path: Path
 
 
 def plot_joint_profiles(robot: Robot, sweep: JointSweep, path: Path) -> Path:
-    """Positions and velocities from ``trapveltraj(W, 501)``, W = the sweep's first two joints."""
-    moving = min(2, sweep.q.shape[1])
-    q, qd, _, t = trapveltraj(sweep.q[:, :moving].T, 501)
-    names = [joint.name for joint in robot.moving_joints][:moving]
-    units = ["rad" if joint.type is JointType.REVOLUTE else robot.length_unit
-             for joint in robot.moving_joints][:moving]
-    figure, (positions, velocities) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    """Positions and velocities from ``trapveltraj(W, 501)``, W = the sweep's first two
+    joints (those of them that move), on trapveltraj's 100 s time base."""
+    moving = [column for column in range(min(2, sweep.q.shape[1])) if np.ptp(sweep.q[:, column]) > 0]
+    q, qd, _, t = trapveltraj(sweep.q[:, moving].T, 501)
+    joints = [robot.moving_joints[column] for column in moving]
+    names = [joint.name for joint in joints]
+    units = ["rad" if joint.type is JointType.REVOLUTE else robot.length_unit for joint in joints]
+    figure, (positions, velocities) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
     for row, (name, unit) in enumerate(zip(names, units, strict=True)):
         positions.plot(t, q[row], label=f"{name} [{unit}]")
         velocities.plot(t, qd[row], label=f"{name} [{unit}/s]")
-    positions.set_title("Joint positions, trapveltraj(W, 501): 101 waypoints, 1 s per segment")
+    positions.set_title("Joint positions, trapveltraj(W, 501): the sweep's 101 samples of the "
+                        "moving joints as waypoints")
     positions.set_ylabel("position [rad]" if set(units) == {"rad"} else "position")
     velocities.set_title("Joint velocities (rest-to-rest trapezoids: zero at every waypoint)")
     velocities.set_ylabel("velocity [rad/s]" if set(units) == {"rad"} else "velocity")
-    velocities.set_xlabel("t [s] (trapveltraj time base)")
+    velocities.set_xlabel("t [s] on trapveltraj's time base: 1 s per segment, so 100 s for "
+                          "the 1 s sweep (its time × 100)")
     for axes in (positions, velocities):
         axes.grid(True, alpha=0.3)
-        axes.legend(loc="upper right")
+        axes.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return _save(figure, path)
+
+
+@dataclass(frozen=True)
+class PathPlane:
+    """The plane a path lies in: ``axes`` (2, 3) orthonormal in-plane directions (base frame),
+    their ``names``, and ``where``, the plane in words (``"z = 105 mm"``)."""
+
+    axes: np.ndarray
+    names: tuple[str, str]
+    where: str
+
+
+def path_plane(points: np.ndarray, unit: str) -> PathPlane | None:
+    """The plane the (N, 3) ``points`` lie in, or None when they do not (or lie on a line).
+
+    A plane normal to a base axis is drawn on the other two axes (x-y for z = constant);
+    any other plane on its principal directions u, v.
+    """
+    centre = points.mean(axis=0)
+    _, singular, directions = np.linalg.svd(points - centre, full_matrices=False)
+    size = max(float(singular[0]), 1e-300)
+    if singular[2] > 1e-9 * size or singular[1] <= 1e-9 * size:
+        return None
+    normal = directions[2]
+    for axis, name in enumerate("xyz"):
+        if abs(abs(normal[axis]) - 1.0) < 1e-9:
+            others = [index for index in range(3) if index != axis]
+            return PathPlane(axes=np.eye(3)[others], names=("xyz"[others[0]], "xyz"[others[1]]),
+                             where=f"{name} = {centre[axis] + 0.0:.4g} {unit}")
+    normal_text = ", ".join(f"{value + 0.0:.3g}" for value in normal)
+    return PathPlane(axes=directions[:2], names=("u", "v"),
+                     where=f"through ({', '.join(f'{value:.4g}' for value in centre)}) {unit}, "
+                     f"normal ({normal_text})")
 
 
 def plot_endpoint_path(robot: Robot, module: ModuleType, sweep: JointSweep, path: Path) -> Path:
-    """The tool point's 3-D path over the sweep (the seed's Figure 8)."""
+    """The tool point's path over the sweep (the seed's Figure 8): drawn in its plane when it
+    is planar (e.g. x-y at the SCARA's constant height), in 3-D otherwise."""
     points = module.forward(sweep.q)[:, :3, 3]
-    figure = plt.figure(figsize=(7, 6))
-    axes = figure.add_subplot(projection="3d")
-    axes.plot(*points.T, ":", linewidth=2.5, label="tool point")
-    axes.scatter(*points[0], color="tab:green", label="t = 0 s")
-    axes.scatter(*points[SEED_STEP - 1], color="tab:red", label=f"step {SEED_STEP} (t = {sweep.t[SEED_STEP - 1]:.2f} s)")
     unit = robot.length_unit
-    axes.set_xlabel(f"x [{unit}]")
-    axes.set_ylabel(f"y [{unit}]")
-    axes.set_zlabel(f"z [{unit}]")
-    axes.set_title(f"{robot.title}: tool point path over the sweep", parse_math=False)
-    spans = np.ptp(points, axis=0)
-    axes.set_box_aspect((spans[0], spans[1], max(spans[2], 0.2 * spans[:2].max())))
-    axes.view_init(elev=70.31, azim=130.82 - 90)  # the seed's view([130.82 70.31]) in MATLAB's azimuth
-    axes.legend(loc="upper left")
+    step = SEED_STEP - 1
+    marks = ((0, "tab:green", "t = 0 s"), (step, "tab:red", f"step {SEED_STEP} (t = {sweep.t[step]:.2f} s)"))
+    plane = path_plane(points, unit)
+    title = f"{robot.title}: tool point path over the sweep"
+    if plane is None:
+        figure = plt.figure(figsize=(8, 6))
+        axes = figure.add_subplot(projection="3d")
+        drawn, names = points, ("x", "y")
+        axes.set_zlabel(f"z [{unit}]")
+        spans = np.ptp(points, axis=0)
+        axes.set_box_aspect((spans[0], spans[1], max(spans[2], 0.2 * spans[:2].max())))
+        axes.view_init(elev=70.31, azim=130.82 - 90)  # the seed's view([130.82 70.31]) in MATLAB's azimuth
+    else:
+        figure, axes = plt.subplots(figsize=(8, 6))
+        drawn, names = points @ plane.axes.T, plane.names
+        axes.set_aspect("equal", adjustable="datalim")
+        axes.grid(True, alpha=0.3)
+        title += f",\nin its plane {plane.where}"
+    axes.plot(*drawn.T, ":", linewidth=2.5, label="tool point")
+    for index, color, label in marks:
+        axes.scatter(*drawn[index], color=color, zorder=3, label=label)
+    axes.set_xlabel(f"{names[0]} [{unit}]")
+    axes.set_ylabel(f"{names[1]} [{unit}]")
+    axes.set_title(title, parse_math=False, fontsize="medium")
+    axes.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="small")
     return _save(figure, path)
+
+
+MIN_FRAME_SECONDS = 0.02  # GIF delays are in 10 ms units, and viewers slow down 10 ms ones
+
+
+def animation_frames(t: np.ndarray) -> tuple[np.ndarray, float]:
+    """The sample indices an animation in real time shows, and its seconds per frame.
+
+    Every ``stride``-th sample (and the last), ``stride`` the fewest samples spanning at
+    least :data:`MIN_FRAME_SECONDS`, so the 1 s sweep sampled every 10 ms plays in 1 s.
+    """
+    step = float(np.median(np.diff(t))) if t.size > 1 else MIN_FRAME_SECONDS
+    stride = max(1, int(np.ceil(MIN_FRAME_SECONDS / step - 1e-9)))
+    indices = np.arange(0, t.size, stride)
+    if indices[-1] != t.size - 1:
+        indices = np.append(indices, t.size - 1)
+    return indices, stride * step
 
 
 def animate(
     robot: Robot, module: ModuleType, sweep: JointSweep, path: Path,
-    report: Callable[[str], None] = print,
+    progress: Callable[[str], None] | None = None,
 ) -> Path:
-    """GIF of the arm through the sweep, one frame per sample, fixed axes (the seed's Figure 7)."""
+    """GIF of the arm through the sweep in real time, fixed axes (the seed's Figure 7).
+
+    Shows the samples :func:`animation_frames` picks (every second one of the seed's sweep,
+    20 ms apart); the tool point's trace runs through every sample.
+    """
     frames, tool_points = chain_frames(robot, module, sweep.q)
     polylines = np.concatenate([link_points(robot, frames), tool_points[:, None, :]], axis=1)
     base = frames[0, 0, :3, 3]
     reach = 1.05 * max(float(np.linalg.norm(polylines[..., :2] - base[:2], axis=-1).max()), 1e-9)
     z_low = min(float(base[2]), float(polylines[..., 2].min()))
     z_high = max(float(polylines[..., 2].max()), z_low + 0.25 * reach) + 0.1 * reach
-    figure = plt.figure(figsize=(7.2, 6.0))
+    figure = plt.figure(figsize=(7.2, 6.4))
     axes = figure.add_subplot(projection="3d")
     axes.set_xlim(base[0] - reach, base[0] + reach)
     axes.set_ylim(base[1] - reach, base[1] + reach)
     axes.set_zlim(z_low, z_high)
-    axes.set_box_aspect((1, 1, max(0.5, (z_high - z_low) / (2 * reach))), zoom=1.15)
+    axes.set_box_aspect((1, 1, max(0.5, (z_high - z_low) / (2 * reach))), zoom=1.05)
     axes.view_init(elev=25, azim=-60)
-    figure.subplots_adjust(left=0.0, right=0.95, bottom=0.02, top=0.95)
+    figure.subplots_adjust(left=0.02, right=0.92, bottom=0.06, top=0.93)
     axes.scatter(*base, marker="s", s=80, color="0.3", label="base")
     unit = robot.length_unit
     axes.set_xlabel(f"x [{unit}]")
@@ -358,18 +577,20 @@ def animate(
     (trace,) = axes.plot([], [], [], ":", color="tab:orange", linewidth=2, label="tool point path")
     axes.legend(loc="upper left", fontsize="small")
     title = axes.set_title("", parse_math=False)  # robot titles are text, not mathtext
-    count = sweep.t.size
+    indices, seconds = animation_frames(sweep.t)
+    count = indices.size
 
-    def draw(index: int) -> tuple:
+    def draw(frame: int) -> tuple:
+        index = indices[frame]
         arm.set_data_3d(*polylines[index].T)
         trace.set_data_3d(*tool_points[: index + 1].T)
-        title.set_text(f"{robot.title}   t = {sweep.t[index]:.2f} s")
-        if index % 10 == 0 or index == count - 1:
-            report(f"animation: frame {index + 1}/{count}")
+        title.set_text(f"{robot.title}   t = {sweep.t[index]:.2f} s (real time)")
+        if progress is not None and (frame % 10 == 0 or frame == count - 1):
+            progress(f"{robot.name}: animation.gif, frame {frame + 1}/{count}")
         return arm, trace, title
 
     animation = FuncAnimation(figure, draw, frames=count, init_func=lambda: (arm, trace, title), blit=False)
-    animation.save(path, writer=PillowWriter(fps=20), dpi=75)
+    animation.save(path, writer=PillowWriter(fps=1 / seconds), dpi=75)
     plt.close(figure)
     return path
 

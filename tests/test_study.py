@@ -1,10 +1,15 @@
 """The seed study: correct twists against finite differences, the seed's own computation
-against the toolbox, joint torques against the toolbox's Puma 560, and ``derive study``
-writing every promised file (torques only for robots with inertial data)."""
+against the toolbox, joint torques against the toolbox's Puma 560, ``derive study`` writing
+every promised file (torques only for robots with inertial data) into a folder it owns
+(foreign folders refused, stale files removed, atomic), no ``-0`` in its CSVs, a warning for
+a sweep outside the joint limits, and its figures (a planar path in its plane, a real-time
+animation)."""
 
 from __future__ import annotations
 
 import csv
+import json
+import re
 
 import numpy as np
 import pytest
@@ -14,7 +19,20 @@ import derive.study
 from derive.cli import main
 from derive.render import import_generated
 from derive.robot import load_robot
-from derive.study import SEED_STEP, run_study, seed_twists, step15_report, sweep_twists
+from derive.render import UsageError
+from derive.study import (
+    SEED_STEP,
+    STUDY_MANIFEST,
+    Twists,
+    animation_frames,
+    limit_warnings,
+    path_plane,
+    run_study,
+    seed_twists,
+    step15_report,
+    sweep_twists,
+    write_twists_csv,
+)
 from derive.trajectory import SEED_PROFILES, seed_sweep, trapveltraj
 from tests.conftest import DATA
 from tests.oracles import toolbox_robot
@@ -79,14 +97,31 @@ def test_study_writes_every_file(study_folder, capsys):
              "twists.csv", "twists_seed.csv", "twists_seed.png"}
     if load_robot("denso_hsr").has_dynamics:
         names |= {"torques.csv", "torques.png"}
-    assert {path.name for path in study_folder.iterdir()} == names
+    assert {path.name for path in study_folder.iterdir()} == names | {STUDY_MANIFEST}
     for name in names:
         assert (study_folder / name).stat().st_size > 0, name
+    listed = json.loads((study_folder / STUDY_MANIFEST).read_text())["study"]["files"]
+    assert set(listed) == names
 
 
-def test_animation_has_one_frame_per_sample(study_folder):
+def test_animation_plays_the_sweep_in_real_time(study_folder):
+    """Every second sample, 20 ms apart: the 1 s sweep (t = 0 … 1 s) lasts 1 s on screen."""
     with Image.open(study_folder / "animation.gif") as gif:
-        assert gif.n_frames == 101
+        durations = []
+        for frame in range(gif.n_frames):
+            gif.seek(frame)
+            durations.append(gif.info["duration"])
+    assert len(durations) == 51
+    assert sum(durations[:-1]) == 1000  # ms from the first frame (t = 0) to the last (t = 1 s)
+
+
+def test_animation_frames_span_at_least_20_ms_and_end_on_the_last_sample():
+    indices, seconds = animation_frames(np.arange(101) / 100)
+    assert seconds == pytest.approx(0.02) and indices.tolist() == list(range(0, 101, 2))
+    indices, seconds = animation_frames(np.arange(12) * 0.03)  # already slower than 20 ms
+    assert seconds == pytest.approx(0.03) and indices.tolist() == list(range(12))
+    indices, _ = animation_frames(np.arange(10) / 100)
+    assert indices.tolist() == [0, 2, 4, 6, 8, 9]
 
 
 @pytest.mark.parametrize("name", ["twists.csv", "twists_seed.csv"])
@@ -133,11 +168,16 @@ def test_hsr_torque_csv_is_the_inverse_dynamics_of_the_sweep(study_folder):
     np.testing.assert_allclose(values[:, 1:], expected, rtol=1e-10, atol=1e-9)
 
 
-def study_without_animation(robot: str, out) -> list:
-    """``run_study`` with the GIF left out (the slowest part, tested on the HSR above)."""
+def fake_animation(robot, module, sweep, path, progress=None):
+    path.write_bytes(b"GIF89a")
+    return path
+
+
+def study_without_animation(robot: str, out, **options) -> list:
+    """``run_study`` with a stand-in for the GIF (the slowest part, tested on the HSR above)."""
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(derive.study, "animate", lambda robot, module, sweep, path, report: path)
-        return run_study(robot, out, report=lambda line: None)
+        patch.setattr(derive.study, "animate", fake_animation)
+        return run_study(robot, out, report=lambda line: None, **options)
 
 
 @pytest.fixture(scope="module")
@@ -173,3 +213,136 @@ def test_robot_without_dynamics_writes_no_torques(tmp_path):
     written = study_without_animation(str(robot), tmp_path)
     assert [path.name for path in written] == [
         "twists.csv", "twists.png", "joint_profiles.png", "endpoint_path.png", "animation.gif"]
+
+
+# -- the study's folder --------------------------------------------------------------------
+
+
+def entries(folder) -> dict[str, bytes]:
+    return {path.name: path.read_bytes() for path in sorted(folder.iterdir())}
+
+
+def refuse_any_work(monkeypatch):
+    """Make deriving fail loudly: a refusal must come before it."""
+    def derive_nothing(*arguments, **options):
+        raise AssertionError("the study derived the robot before checking its folder")
+    monkeypatch.setattr(derive.study, "import_generated", derive_nothing)
+
+
+def test_a_foreign_folder_is_refused_before_any_work(tmp_path, monkeypatch, capsys):
+    (tmp_path / "thesis.txt").write_text("mine")
+    refuse_any_work(monkeypatch)
+    assert main(["study", "planar_2r", "-o", str(tmp_path), "--quiet"]) == 2
+    error = capsys.readouterr().err
+    assert "not a derive study folder" in error and f"it has no {STUDY_MANIFEST}" in error
+    assert entries(tmp_path) == {"thesis.txt": b"mine"}
+
+
+def test_a_malformed_study_manifest_is_refused(tmp_path, monkeypatch):
+    (tmp_path / STUDY_MANIFEST).write_text('{"study": {"files": {"../escape": "x"}}}')
+    refuse_any_work(monkeypatch)
+    with pytest.raises(UsageError, match="not a derive study folder"):
+        run_study("planar_2r", tmp_path, report=lambda line: None)
+
+
+def test_stale_files_go_user_files_stay_and_a_users_file_in_the_way_is_refused(tmp_path, monkeypatch):
+    out = tmp_path / "study"
+    first = study_without_animation("planar_2r", out, reproduce_seed=True)
+    assert {path.name for path in first} >= {"twists_seed.csv", "twists_seed.png"}
+    (out / "notes.txt").write_text("mine")
+    second = study_without_animation("planar_2r", out)
+    names = set(entries(out))
+    assert {path.name for path in second} | {STUDY_MANIFEST, "notes.txt"} == names
+    assert "twists_seed.csv" not in names and "twists_seed.png" not in names
+    assert (out / "notes.txt").read_text() == "mine"
+    listed = json.loads((out / STUDY_MANIFEST).read_text())["study"]["files"]
+    assert set(listed) == {path.name for path in second}
+    # A file of the user's where the study writes (not listed by STUDY.json) is refused first.
+    (out / "twists_seed.csv").write_text("mine too")
+    before = entries(out)
+    refuse_any_work(monkeypatch)
+    with pytest.raises(UsageError, match="twists_seed.csv: the file exists but"):
+        run_study("planar_2r", out, reproduce_seed=True, report=lambda line: None)
+    assert entries(out) == before
+
+
+def test_a_failure_midway_leaves_the_previous_study_untouched(tmp_path, monkeypatch):
+    out = tmp_path / "study"
+    study_without_animation("planar_2r", out)
+    before = entries(out)
+
+    def broken(*arguments):
+        raise RuntimeError("plotting failed")
+    monkeypatch.setattr(derive.study, "plot_endpoint_path", broken)
+    with pytest.raises(RuntimeError):
+        study_without_animation("planar_2r", out, reproduce_seed=True)
+    assert entries(out) == before
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["study"]  # no staging left
+
+
+# -- CSV numbers, joint limits, figures ------------------------------------------------------
+
+
+def test_csv_files_hold_no_negative_zero(tmp_path, study_folder):
+    xi = np.array([[-0.0, 0.0, -0.0, 1.5, -0.0, -2.0]])
+    write_twists_csv(Twists(t=np.array([-0.0]), xi=xi), tmp_path / "twists.csv")
+    assert (tmp_path / "twists.csv").read_text().splitlines()[1] == "0,0,0,0,1.5,0,-2"
+    negative_zero = re.compile(r"-0(\.0*)?(e[-+]?\d+)?\Z")
+    for name in ("twists.csv", "twists_seed.csv", "torques.csv"):
+        with (study_folder / name).open(newline="") as handle:
+            fields = [field for row in csv.reader(handle) for field in row]
+        assert not [field for field in fields if negative_zero.match(field)], name
+
+
+LIMITED_ARM = """\
+name = "limited_arm"
+title = "Two links, the first limited to +-30 deg"
+convention = "standard"
+angle_unit = "deg"
+length_unit = "m"
+
+[[joints]]
+name = "q1"
+type = "revolute"
+d = 0
+a = 0.5
+alpha = 0
+limits = [-30, 30]
+
+[[joints]]
+name = "q2"
+type = "revolute"
+d = 0
+a = 0.4
+alpha = 0
+limits = [-170, 170]
+"""
+
+
+def test_a_sweep_outside_the_joint_limits_is_warned_about(tmp_path, capsys):
+    robot_file = tmp_path / "limited.toml"
+    robot_file.write_text(LIMITED_ARM)  # the sweep's q1 reaches ±45°, its q2 ±90°
+    robot = load_robot(robot_file)
+    (warning,) = limit_warnings(robot, seed_sweep(robot.dof))
+    assert "joint 1" in warning and "[-45, 45] deg" in warning and "[-30, 30] deg" in warning
+    assert limit_warnings(load_robot("denso_hsr"), seed_sweep()) == []
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(derive.study, "animate", fake_animation)
+        assert main(["study", str(robot_file), "-o", str(tmp_path / "out"), "--quiet"]) == 0
+    error = capsys.readouterr().err
+    assert error.count("derive: warning: the sweep leaves the limits of joint 1") == 1
+    assert "..." not in error  # --quiet: no progress lines
+
+
+def test_a_planar_path_is_drawn_in_its_plane():
+    circle = np.stack([np.cos(np.linspace(0, 6, 50)), np.sin(np.linspace(0, 6, 50)),
+                       np.full(50, 105.0)], axis=1)
+    plane = path_plane(circle, "mm")
+    assert plane.names == ("x", "y") and plane.where == "z = 105 mm"
+    assert path_plane(circle[:, [2, 0, 1]], "mm").names == ("y", "z")
+    tilted = circle @ np.array([[1, 0, 0], [0, 0.6, 0.8], [0, -0.8, 0.6]])
+    plane = path_plane(tilted, "mm")
+    assert plane.names == ("u", "v")
+    np.testing.assert_allclose(np.abs(np.cross(*plane.axes)), [0, 0.8, 0.6], atol=1e-9)
+    helix = circle + np.stack([np.zeros(50), np.zeros(50), np.linspace(0, 1, 50)], axis=1)
+    assert path_plane(helix, "mm") is None

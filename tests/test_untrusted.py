@@ -41,7 +41,7 @@ def test_the_corpus_covers_enough_cases():
 def test_bad_file_exits_2_with_one_clear_line_and_writes_nothing(path, tmp_path, capsys):
     CANARY.unlink(missing_ok=True)
     out = tmp_path / "out"
-    assert main(["generate", str(path), "--out", str(out)]) == 2
+    assert main(["generate", str(path), "--out", str(out), "--quiet"]) == 2
     captured = capsys.readouterr()
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1, captured.err
@@ -230,9 +230,9 @@ def test_a_write_failing_midway_leaves_the_previous_tree_untouched(tmp_path, mon
 
 
 def test_a_killed_run_leaves_the_old_tree_or_the_new_one(tmp_path):
-    command = [sys.executable, "-m", "derive", "generate", "denso_hsr", "--out"]
+    command = [sys.executable, "-m", "derive", "generate", "denso_hsr"]  # into ./generated
     finished = old_tree(tmp_path / "finished")
-    subprocess.run([*command, str(finished)], check=True, capture_output=True, timeout=300)
+    subprocess.run(command, cwd=finished.parent, check=True, capture_output=True, timeout=300)
     new = tree(finished)
     seen = set()
     for attempt, delay in enumerate(np.linspace(0.2, 1.6, 12)):  # a run takes about 1 s
@@ -241,7 +241,7 @@ def test_a_killed_run_leaves_the_old_tree_or_the_new_one(tmp_path):
         out = old_tree(trial)
         old = tree(out)
         assert old != new
-        process = subprocess.Popen([*command, str(out)], stdout=subprocess.DEVNULL,
+        process = subprocess.Popen(command, cwd=out.parent, stdout=subprocess.DEVNULL,
                                    stderr=subprocess.DEVNULL, start_new_session=True)
         time.sleep(delay)
         os.killpg(process.pid, signal.SIGKILL)
