@@ -372,3 +372,35 @@ def test_planar_2r_toolbox_dynamics_are_spongs_closed_forms():
         g2 = m2 * lc2 * gravity * np.cos(q1 + q2)
         g1 = (m1 * lc1 + m2 * a1) * gravity * np.cos(q1) + g2
         np.testing.assert_allclose(model.gravload([q1, q2]), [g1, g2], rtol=0, atol=1e-12)
+
+
+# The one DH number of a built-in that is not its toolbox model's, on purpose: the UR5 file
+# keeps Universal Robots' published d1 = 0.089159 m (UR's "DH parameters for calculations of
+# kinematics and dynamics"), the toolbox model has 0.089459 m.
+OWN_VALUES = {("ur5", 1, "d"): 0.089159}
+
+
+@pytest.mark.parametrize("name", TOOLBOX_MODELS)
+def test_every_dh_number_and_frame_is_the_toolbox_models(name):
+    """d, a, alpha and offset (theta of a prismatic row) of every row to 1e-12, and the
+    committed generated module's frames against the model's ``fkine_all`` to 1e-12."""
+    from tests.conftest import committed_module
+
+    robot, source = load_robot(name), toolbox_source(name)
+    for joint, link in zip(robot.joints, source.links, strict=True):
+        fields = {"a": joint.a, "alpha": joint.alpha}
+        fields["theta" if joint.type is JointType.PRISMATIC else "d"] = (
+            joint.theta if joint.type is JointType.PRISMATIC else joint.d)
+        fields["offset"] = joint.offset
+        for field, value in fields.items():
+            theirs = getattr(link, field)
+            own = OWN_VALUES.get((name, joint.index, field))
+            if own is not None:
+                assert numeric(robot, value) == own and abs(theirs - own) > 1e-4, field
+                setattr(link, field, own)  # compare the frames with UR's value
+                continue
+            assert abs(numeric(robot, value) - theirs) <= 1e-12, f"{name} row {joint.index} {field}"
+    module = committed_module(name)
+    for q in configurations(robot, 10, np.random.default_rng(5)):
+        np.testing.assert_allclose(module.transforms(q), np.array(source.fkine_all(q).A[1:]),
+                                   rtol=0, atol=1e-12)

@@ -44,11 +44,12 @@ def test_cli_writes_only_the_c_source_and_header(tmp_path, capsys):
 
 
 def test_c_output_is_identical_under_different_hash_seeds(tmp_path):
-    for seed in ("1", "4242"):
-        result = run_derive("generate", "denso_hsr", "--targets", "casadi-c", "--out", seed,
-                            cwd=tmp_path, hash_seed=seed)
+    for seed in ("1", "4242"):  # the same --out from two folders: the same headers
+        (tmp_path / seed).mkdir()
+        result = run_derive("generate", "denso_hsr", "--targets", "casadi-c", "--out", "build",
+                            cwd=tmp_path / seed, hash_seed=seed)
         assert result.returncode == 0, result.stderr
-    assert tree(tmp_path / "1") == tree(tmp_path / "4242")
+    assert tree(tmp_path / "1" / "build") == tree(tmp_path / "4242" / "build")
 
 
 def test_casadi_c_is_not_a_default_target():
