@@ -466,3 +466,61 @@ def test_a_joint_form_robot_round_trips_through_its_export(tmp_path, joint_form_
         np.testing.assert_allclose(second.forward(q * metres), expected[-1], atol=1e-12)
         # the reloaded prismatic column is per metre, derive's per mm (in_metres: per metre)
         np.testing.assert_allclose(second.jacobian(q * metres), jacobian, atol=1e-12)
+
+
+# -- visuals -------------------------------------------------------------------------------
+
+
+def visual_segments(robot: Robot, q: np.ndarray) -> list[np.ndarray]:
+    """Every link cylinder of the export as its two end points in the world (metres), placed
+    by Pinocchio's forward kinematics of the same URDF at derive's ``q``."""
+    from urdf_parser_py.urdf import URDF
+
+    text = urdf_from_robot(robot)
+    document, model = URDF.from_xml_string(text), pinocchio.buildModelFromXML(text)
+    data = model.createData()
+    pinocchio.framesForwardKinematics(model, data, pinocchio_configuration(model, robot, q))
+    segments = []
+    for link in document.links:
+        for visual in link.visuals:
+            if visual.material.name != "derive_link":
+                continue
+            pose = data.oMf[model.getFrameId(link.name)]
+            local = pinocchio.SE3(pinocchio.rpy.rpyToMatrix(*visual.origin.rpy),
+                                  np.array(visual.origin.xyz))
+            world = pose * local
+            half = world.rotation[:, 2] * visual.geometry.length / 2
+            segments.append(np.stack([world.translation - half, world.translation + half]))
+    return segments
+
+
+@pytest.mark.parametrize("name", ["denso_hsr", "panda", "joint_form"])
+def test_visual_cylinders_run_along_the_arm_as_the_study_draws_it(name):
+    """The cylinders join, in order, the points the study's animation draws: base, then per
+    row the elbow (after d, then a) and the frame origin, then the tool point. Prismatic
+    joints stay at 0: their travel is the joint's motion, not a link's length."""
+    from derive.study import chain_frames, link_points
+
+    robot = joint_form_robot() if name == "joint_form" else load_robot(name)
+    module = numpy_module(robot)
+    metres = METRES[robot.length_unit]
+    prismatic = [joint.type is JointType.PRISMATIC for joint in robot.moving_joints]
+    for q in configurations(robot, 3, np.random.default_rng(9)):
+        q = np.where(prismatic, 0.0, q)
+        frames, tool = chain_frames(robot, module, q)
+        points = np.concatenate([[np.zeros(3)], link_points(robot, frames), [tool]]) * metres
+        expected = [pair for pair in zip(points[:-1], points[1:], strict=True)
+                    if np.linalg.norm(pair[1] - pair[0]) > 1e-9]
+        actual = visual_segments(robot, q)
+        assert len(actual) == len(expected)
+        for segment, (start, end) in zip(actual, expected, strict=True):
+            np.testing.assert_allclose(segment, [start, end], rtol=0, atol=1e-9)
+
+
+def test_every_moving_joint_has_a_marker_along_its_axis():
+    root = ET.fromstring(urdf_from_robot(load_robot("puma560")))
+    markers = [visual for visual in root.iter("visual")
+               if visual.find("material").get("name") == "derive_joint"]
+    assert len(markers) == 6
+    assert {material.get("name") for material in root.findall("material")} == {
+        "derive_link", "derive_joint"}
