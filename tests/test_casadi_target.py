@@ -205,6 +205,7 @@ def generated_test_robots(tmp_path_factory):
     }
 
 
+@pytest.mark.exhaustive  # its fixture derives every test robot; the HSR's modules are compared above
 @pytest.mark.parametrize("name", [path.stem for path in TEST_ROBOTS])
 def test_test_robots_casadi_modules_equal_their_numpy_modules(generated_test_robots, name, rng):
     numpy_module, casadi_module = generated_test_robots[name]

@@ -98,7 +98,8 @@ def random_state(module, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarr
     return q, qd, qdd
 
 
-@pytest.fixture(scope="module", params=SEEDS)
+@pytest.fixture(scope="module", params=[  # seed 5 by default; the others with -m exhaustive
+    seed if seed == 5 else pytest.param(seed, marks=pytest.mark.exhaustive) for seed in SEEDS])
 def random_arm(request):
     return modules(random_robot_text(request.param))
 
@@ -237,7 +238,8 @@ def toolbox_model(robot) -> rtb.DHRobot:
     return rtb.DHRobot(links, gravity=[float(g) for g in robot.gravity])
 
 
-@pytest.mark.parametrize("seed", [0, 1, 4, 5])
+@pytest.mark.parametrize("seed", [seed if seed == 1 else pytest.param(seed, marks=pytest.mark.exhaustive)
+                                  for seed in (0, 1, 4, 5)])
 def test_generated_dynamics_match_the_toolbox(seed):
     text = random_robot_text(seed, base=False, payload=False, fixed=False)
     text = text.replace('length_unit = "mm"', 'length_unit = "m"')  # the toolbox is SI

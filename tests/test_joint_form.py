@@ -79,7 +79,8 @@ def joint_form_rows(rows: list[dict]) -> list[dict]:
     return converted
 
 
-@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("seed", [pytest.param(0, marks=pytest.mark.exhaustive), 1,
+                                  pytest.param(2, marks=pytest.mark.exhaustive)])
 def test_joint_form_reproduces_the_modified_dh_arm(seed):
     rows = random_rows(seed)
     dh = import_generated(parse_robot(robot_text("as_dh", "modified", rows).encode(), "dh.toml"))
@@ -98,6 +99,7 @@ def test_joint_form_reproduces_the_modified_dh_arm(seed):
         np.testing.assert_allclose(joints.coriolis(q, qd), dh.coriolis(q, qd), atol=1e-10 * scale)
 
 
+@pytest.mark.exhaustive
 def test_a_flipped_axis_turns_the_other_way():
     """axis = [0, 0, -1] (the toolbox's flip) is the same joint with q negated."""
     rows = random_rows(5)

@@ -42,7 +42,9 @@ def test_hsr_frames_read_in_sums_of_angles():
     assert list(kin.jacobian[:, 2]) == [0, 0, -1, 0, 0, 0]  # prismatic column [z_2; 0]
 
 
-@pytest.mark.parametrize("name", ["denso_hsr", *[path.stem for path in TEST_ROBOTS]])
+@pytest.mark.parametrize("name", ["denso_hsr", *[path.stem if path.stem not in ("dyn_craig_base", "dyn_joint_form_mm")
+                                                  else pytest.param(path.stem, marks=pytest.mark.exhaustive)
+                                                  for path in TEST_ROBOTS]])
 def test_linear_jacobian_rows_are_the_derivative_of_the_position(name):
     path = name if name == "denso_hsr" else DATA / "robots" / f"{name}.toml"
     kin = derive_kinematics(load_robot(path))
@@ -63,6 +65,7 @@ def generated_test_robots(tmp_path_factory):
     }
 
 
+@pytest.mark.exhaustive  # its fixture derives every test robot; test_urdf checks them against Pinocchio
 @pytest.mark.parametrize("path", [path for path in TEST_ROBOTS if load_robot(path).convention.is_dh],
                          ids=lambda path: path.stem)
 def test_generated_module_matches_the_toolbox(path, generated_test_robots):

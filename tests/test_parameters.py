@@ -50,7 +50,8 @@ def casadi_call(function: casadi.Function, *arguments: np.ndarray) -> list[np.nd
     return [casadi.DM(result).full() for result in function.call(list(arguments))]
 
 
-@pytest.mark.parametrize("name", sorted(WITH_PARAMETERS))
+@pytest.mark.parametrize("name", [name if name != "odd_chain" else pytest.param(name, marks=pytest.mark.exhaustive)
+                                  for name in sorted(WITH_PARAMETERS)])
 def test_parametric_functions_at_the_defaults_equal_the_baked_ones(name):
     numeric, symbolic = modules(name)
     robot = load_robot(WITH_PARAMETERS[name])
@@ -71,7 +72,8 @@ def test_parametric_functions_at_the_defaults_equal_the_baked_ones(name):
             casadi_call(getattr(symbolic, routine), *single), rtol=1e-12, atol=1e-9)
 
 
-@pytest.mark.parametrize("name", sorted(WITH_PARAMETERS))
+@pytest.mark.parametrize("name", [name if name != "odd_chain" else pytest.param(name, marks=pytest.mark.exhaustive)
+                                  for name in sorted(WITH_PARAMETERS)])
 def test_parametric_functions_match_the_toolbox_model_of_the_values_passed(name):
     numeric, symbolic = modules(name)
     rng = np.random.default_rng(11)

@@ -37,7 +37,9 @@ def test_the_corpus_covers_enough_cases():
     assert len(BAD) >= 50
 
 
-@pytest.mark.parametrize("path", BAD, ids=lambda path: path.stem)
+@pytest.mark.parametrize("path", [path if path.stem != "hardening_budget_long_chain" else
+                                  pytest.param(path, marks=pytest.mark.exhaustive) for path in BAD],
+                         ids=lambda path: path.stem)
 def test_bad_file_exits_2_with_one_clear_line_and_writes_nothing(path, tmp_path, capsys):
     CANARY.unlink(missing_ok=True)
     out = tmp_path / "out"
@@ -229,6 +231,7 @@ def test_a_write_failing_midway_leaves_the_previous_tree_untouched(tmp_path, mon
     assert sorted(path.name for path in tmp_path.iterdir()) == ["generated"]
 
 
+@pytest.mark.exhaustive
 def test_a_killed_run_leaves_the_old_tree_or_the_new_one(tmp_path):
     command = [sys.executable, "-m", "derive", "generate", "denso_hsr"]  # into ./generated
     finished = old_tree(tmp_path / "finished")
