@@ -43,6 +43,7 @@ def test_cli_writes_only_the_c_source_and_header(tmp_path, capsys):
     assert "int forward(const casadi_real** arg" in header
 
 
+@pytest.mark.exhaustive
 def test_c_output_is_identical_under_different_hash_seeds(tmp_path):
     for seed in ("1", "4242"):  # the same --out from two folders: the same headers
         (tmp_path / seed).mkdir()
@@ -72,6 +73,7 @@ def libraries(generated, tmp_path_factory):
     }
 
 
+@pytest.mark.exhaustive  # the fixtures derive and compile every test robot; test_compiled covers the built-ins
 @requires_compiler
 def test_compiled_hsr_equals_the_committed_modules(libraries, rng):
     numpy_module = committed_module("denso_hsr")
@@ -95,6 +97,7 @@ def test_compiled_hsr_equals_the_committed_modules(libraries, rng):
 
 
 @requires_compiler
+@pytest.mark.exhaustive
 @pytest.mark.parametrize("name", [path.stem for path in TEST_ROBOTS])
 def test_compiled_test_robots_equal_their_numpy_modules(generated, libraries, name, rng):
     numpy_module = import_file(generated / name / "kinematics_numpy.py", f"{name}_numpy_c")
@@ -110,6 +113,7 @@ def test_compiled_test_robots_equal_their_numpy_modules(generated, libraries, na
         assert_agrees(compiled["twist"](value, rate), numpy_module.twist(value, rate))
 
 
+@pytest.mark.exhaustive
 @requires_compiler
 def test_compiling_the_same_source_again_uses_the_cache(generated, tmp_path):
     source = generated / "denso_hsr" / "kinematics_casadi.c"

@@ -199,7 +199,7 @@ def stated_entries(tex: str, name: str) -> tuple[dict[tuple[int, int], str], set
     return written, zero, long
 
 
-@pytest.mark.parametrize("robot", ["planar_2r", "dyn_scara_mm", "puma560"])
+@pytest.mark.parametrize("robot", ["planar_2r", "dyn_scara_mm", pytest.param("puma560", marks=pytest.mark.exhaustive)])
 def test_printed_entries_equal_the_numpy_module(fresh, rng, robot):
     loaded = load_robot(ROBOTS[robot])
     module = import_generated(loaded)

@@ -110,22 +110,31 @@ def urdf(name: str) -> Robot:
     return load_robot(Path(str(root)) / path, tip=tip)
 
 
+class _Written(dict):
+    """Robot name → (Robot, the folder its derivation.tex and equations.tex are written to),
+    each rendered when first asked for (the Panda's takes long: it runs with -m exhaustive)."""
+
+    def __init__(self, out: Path) -> None:
+        super().__init__()
+        self.out = out
+
+    def __missing__(self, name: str) -> tuple[Robot, Path]:
+        robot = odd_joints() if name == "odd_joints" else urdf(name)
+        folder = self.out / robot.name
+        folder.mkdir()
+        for path, text in render_robot(robot, targets=["latex"]).files.items():
+            (folder / Path(path).name).write_text(text)
+        self[name] = robot, folder
+        return self[name]
+
+
 @pytest.fixture(scope="module")
 def written(tmp_path_factory) -> dict[str, tuple[Robot, Path]]:
     """Each test robot and the folder its derivation.tex and equations.tex are written to."""
-    out = tmp_path_factory.mktemp("joint_form")
-    robots = [odd_joints(), urdf("ur5"), urdf("panda")]
-    result = {}
-    for robot in robots:
-        folder = out / robot.name
-        folder.mkdir()
-        for name, text in render_robot(robot, targets=["latex"]).files.items():
-            (folder / Path(name).name).write_text(text)
-        result[robot.name] = robot, folder
-    return result
+    return _Written(tmp_path_factory.mktemp("joint_form"))
 
 
-ROBOTS = ["odd_joints", "ur5", "panda"]
+ROBOTS = ["odd_joints", "ur5", pytest.param("panda", marks=pytest.mark.exhaustive)]
 
 
 # -- compiling -------------------------------------------------------------------------------

@@ -187,6 +187,7 @@ def puma_study(tmp_path_factory):
     return out, written
 
 
+@pytest.mark.exhaustive  # derives the Puma 560 with its dynamics
 def test_puma_torques_equal_the_toolbox_rne(puma_study):
     """Row by row against roboticstoolbox-python's own Puma560 model (the file copies its data)."""
     rtb = pytest.importorskip("roboticstoolbox")
