@@ -293,7 +293,7 @@ def test_the_budget_error_is_one_line_and_exit_2_from_the_command_line(monkeypat
     monkeypatch.setattr(budget, "MAX_OPERATIONS", 20_000)
     path = tmp_path / "odd.toml"
     path.write_text(chain_text(16, ODD_TWISTS))
-    assert main(["generate", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert main(["generate", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"derive: error: {path}: this chain needs more than")
     assert not (tmp_path / "out").exists()

@@ -110,10 +110,12 @@ def test_long_chain_write_up_falls_back_to_definitions_and_compiles(
 
 
 def test_long_chain_output_is_identical_under_another_hash_seed(chain_file, generated):
-    result = run_derive("generate", chain_file.name, "--out", "other", cwd=chain_file.parent,
-                        hash_seed="4242")
+    other = chain_file.parent / "other"  # the same command from another folder: same headers
+    other.mkdir()
+    (other / chain_file.name).write_bytes(chain_file.read_bytes())
+    result = run_derive("generate", chain_file.name, cwd=other, hash_seed="4242")
     assert result.returncode == 0, result.stderr
-    assert tree(chain_file.parent / "other") == tree(generated)
+    assert tree(other / "generated") == tree(generated)
 
 
 def test_subtree_sharing_alone_gives_the_same_numbers(chain_file, generated, rng, monkeypatch):
