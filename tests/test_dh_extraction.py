@@ -142,7 +142,8 @@ def test_random_joint_form_tables(seed: int) -> None:
             np.testing.assert_allclose(table.forward(q), chain_pose(robot, q), atol=TOLERANCE, rtol=0)
 
 
-@pytest.mark.parametrize("make", [lambda: random_joint_form(11, count=3), special_axes],
+@pytest.mark.parametrize("make", [pytest.param(lambda: random_joint_form(11, count=3),
+                                              marks=pytest.mark.exhaustive), special_axes],
                          ids=["random", "special"])
 def test_joint_form_dh_robots(make) -> None:
     """Both tables written as DH robot files: generated code equal to the original's."""
@@ -163,7 +164,7 @@ def test_special_axes_parameters() -> None:
     assert (rows[4].d, rows[4].a) == (pytest.approx(0.1), pytest.approx(0.2))
 
 
-@pytest.mark.parametrize("name", ["puma560", "panda", "ur5"])
+@pytest.mark.parametrize("name", ["puma560", pytest.param("panda", marks=pytest.mark.exhaustive), "ur5"])
 def test_builtin_dh_robots(name: str) -> None:
     """The table of the other convention through generated code, the same one numerically."""
     robot = load_robot(name)
@@ -176,7 +177,8 @@ def test_builtin_dh_robots(name: str) -> None:
         np.testing.assert_allclose(same.forward(q), original.forward(q), atol=TOLERANCE, rtol=0)
 
 
-@pytest.mark.parametrize("name", sorted(URDFS))
+@pytest.mark.parametrize("name", [name if name != "panda" else pytest.param(name, marks=pytest.mark.exhaustive)
+                                  for name in sorted(URDFS)])
 def test_example_robot_data_urdfs(name: str) -> None:
     path, tip = URDFS[name]
     robot = load_robot(ROBOTS / path, tip=tip)

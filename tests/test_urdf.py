@@ -70,7 +70,9 @@ def numpy_module(robot: Robot):
 ROBOTS = [*builtin_robot_names(), *(str(path) for path in TEST_ROBOTS)]
 
 
-@pytest.mark.parametrize("name", ROBOTS, ids=lambda name: Path(name).stem)
+@pytest.mark.parametrize("name", [name if Path(name).stem not in (
+    "dyn_craig_base", "dyn_fixed_rows", "dyn_joint_form_mm", "odd_chain")
+    else pytest.param(name, marks=pytest.mark.exhaustive) for name in ROBOTS], ids=lambda name: Path(name).stem)
 def test_pinocchio_agrees_with_the_numpy_module(name):
     robot = load_robot(name)
     assert_pinocchio_agrees(robot, numpy_module(robot))
@@ -429,6 +431,7 @@ def test_pinocchio_agrees_with_a_joint_form_robot(joint_form_module):
 UR5 = EXAMPLES / "ur_description" / "urdf" / "ur5_robot.urdf"
 
 
+@pytest.mark.exhaustive
 def test_export_urdf_of_a_urdf_robot_round_trips(tmp_path, capsys):
     """export-urdf of a URDF-loaded UR5, loaded back: the same forward, Jacobian and inverse
     dynamics (two more fixed rows, base_joint and tool_joint, frame for frame the same)."""
@@ -494,7 +497,7 @@ def visual_segments(robot: Robot, q: np.ndarray) -> list[np.ndarray]:
     return segments
 
 
-@pytest.mark.parametrize("name", ["denso_hsr", "panda", "joint_form"])
+@pytest.mark.parametrize("name", ["denso_hsr", "panda", pytest.param("joint_form", marks=pytest.mark.exhaustive)])
 def test_visual_cylinders_run_along_the_arm_as_the_study_draws_it(name):
     """The cylinders join, in order, the points the study's animation draws: base, then per
     row the elbow (after d, then a) and the frame origin, then the tool point. Prismatic

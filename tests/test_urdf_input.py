@@ -219,8 +219,10 @@ class PinocchioArm:
         return np.vstack([rotation @ full[:3], rotation @ full[3:]])
 
 
-@pytest.fixture(scope="module", params=[*SERIAL_ARMS, ("hand_written", None, None, "tcp")],
-                ids=lambda arm: arm[0])
+@pytest.fixture(scope="module", params=[  # a few by default, every arm with -m exhaustive
+    arm if arm[0] in ("ur3", "double_pendulum_continuous", "twodofs", "hand_written")
+    else pytest.param(arm, marks=pytest.mark.exhaustive, id=arm[0])
+    for arm in [*SERIAL_ARMS, ("hand_written", None, None, "tcp")]], ids=lambda arm: arm[0])
 def arm(request, tmp_path_factory):
     """(robot, its NumPy module, Pinocchio's model) of one URDF, derived once per module."""
     name, relative, base, tip = request.param
@@ -388,7 +390,7 @@ def joint_form_text(model) -> str:
             'length_unit = "m"\n' + "".join(rows))
 
 
-@pytest.mark.parametrize("name", ["Jaco", "Mico"])
+@pytest.mark.parametrize("name", [pytest.param("Jaco", marks=pytest.mark.exhaustive), "Mico"])
 def test_flipped_axes_match_the_toolbox(name):
     import roboticstoolbox as rtb
 
@@ -484,6 +486,7 @@ def test_a_large_urdf_is_refused_with_one_line(name, tmp_path, capsys):
     assert_refused(path, fragment, [], tmp_path / "work", capsys)
 
 
+@pytest.mark.exhaustive  # subprocesses; the same refusals in-process are tested above
 def test_the_command_line_refuses_hostile_xml_without_a_traceback(tmp_path):
     paths = [DATA / "bad_urdf" / f"{stem}.urdf"
              for stem in ("billion_laughs", "external_entity", "deep_nesting", "not_well_formed")]
