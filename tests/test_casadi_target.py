@@ -141,22 +141,17 @@ def test_module_namespace_holds_only_the_api(cas):
                       "potential_energy"}
 
 
-def test_import_in_a_fresh_interpreter_is_reported(capsys):
-    """Prints the import time (no timing assertion); the import loads neither derive nor sympy."""
+def test_import_in_a_fresh_interpreter_loads_neither_derive_nor_sympy():
+    """The generated module stands alone (its import time is the benchmark's business)."""
     script = (
-        "import sys, time\n"
-        "started = time.perf_counter()\n"
+        "import sys\n"
         f"import {MODULE}\n"
-        "print(time.perf_counter() - started)\n"
         "print(sorted({'derive', 'sympy', 'jinja2'} & set(sys.modules)))\n"
     )
     result = subprocess.run([sys.executable, "-c", script], cwd=REPO, capture_output=True,
                             text=True, timeout=120, check=False)
     assert result.returncode == 0, result.stderr
-    seconds, leaked = result.stdout.splitlines()
-    assert leaked == "[]"
-    with capsys.disabled():
-        print(f"\n[import time] {MODULE}: {float(seconds) * 1000:.0f} ms (including casadi)")
+    assert result.stdout.strip() == "[]"
 
 
 X = sp.Symbol("x", real=True)

@@ -45,7 +45,8 @@ def cache(tmp_path_factory) -> Path:
     return tmp_path_factory.mktemp("derive-cache")
 
 
-@pytest.fixture(scope="module", params=ROBOTS)
+@pytest.fixture(scope="module", params=[name if name == "denso_hsr" else pytest.param(name, marks=pytest.mark.exhaustive)
+                                        for name in ROBOTS])
 def pair(request, cache):
     return compiled_functions(request.param, cache), committed_module(request.param)
 

@@ -194,6 +194,7 @@ def chains(draw) -> str:
     return "\n".join(lines) + "\n"
 
 
+@pytest.mark.exhaustive  # 20 random chains derived; the committed modules are checked above
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(text=chains(), seed=st.integers(0, 2**32 - 1))
 def test_random_chains_match_the_toolbox_and_finite_differences(text, seed):
