@@ -178,7 +178,7 @@ def _add_visuals(root: ET.Element, elbows: dict[str, str]) -> None:
     for name, rgba in VISUAL_MATERIALS.items():
         ET.SubElement(ET.SubElement(root, "material", name=name), "color", rgba=rgba)
     for joint, xyz in offsets:
-        x, y, z = xyz
+        x, _, z = xyz
         elbow = {"standard": (0.0, 0.0, z), "modified": (x, 0.0, 0.0)}.get(
             elbows.get(joint.get("name"), ""), (0.0, 0.0, 0.0))
         for start, end in (((0.0, 0.0, 0.0), elbow), (elbow, xyz)):

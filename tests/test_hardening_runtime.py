@@ -30,12 +30,13 @@ ROBOTS = ["denso_hsr", "stanford_arm", "planar_2r"]
 HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
 
 
-@pytest.fixture(scope="module", params=ROBOTS)
+@pytest.fixture(scope="module", params=[name if name != "stanford_arm" else
+                                        pytest.param(name, marks=pytest.mark.exhaustive) for name in ROBOTS])
 def numpy_module(request):
     return import_generated(load_robot(request.param), "numpy")
 
 
-@pytest.fixture(scope="module", params=["denso_hsr", "stanford_arm"])
+@pytest.fixture(scope="module", params=["denso_hsr", pytest.param("stanford_arm", marks=pytest.mark.exhaustive)])
 def compiled(request, tmp_path_factory):
     if not HAVE_COMPILER and os.environ.get("CI") != "true":
         pytest.skip("no C compiler (cc or gcc) on PATH")
@@ -306,6 +307,7 @@ def test_the_wall_time_budget_stops_a_derivation(monkeypatch):
         derive_kinematics(robot)
 
 
+@pytest.mark.exhaustive
 def test_the_default_budget_stops_a_long_odd_chain_in_bounded_time():
     """64 joints, odd twists, symbolic lengths: stops at H_0^13 or so, well within a minute
     on a quiet machine (the limit here leaves room for a loaded one)."""
@@ -316,6 +318,7 @@ def test_the_default_budget_stops_a_long_odd_chain_in_bounded_time():
     assert time.perf_counter() - started < 180
 
 
+@pytest.mark.exhaustive
 def test_a_planar_64_joint_arm_is_derived_quickly_and_right():
     robot = parse_robot(chain_text(64, [0], planar=True).encode(), "planar.toml")
     started = time.perf_counter()
@@ -335,6 +338,7 @@ def test_budget_checks_do_nothing_outside_a_derivation():
     assert budget.may_fold(10**6)
 
 
+@pytest.mark.exhaustive
 def test_ctrl_c_stops_a_long_derivation_promptly(tmp_path):
     path = tmp_path / "long.toml"
     path.write_text(chain_text(64, ODD_TWISTS, symbolic=True))

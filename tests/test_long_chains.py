@@ -109,6 +109,7 @@ def test_long_chain_write_up_falls_back_to_definitions_and_compiles(
     assert_no_overfull_boxes(compile_tex(pdflatex, document))
 
 
+@pytest.mark.exhaustive
 def test_long_chain_output_is_identical_under_another_hash_seed(chain_file, generated):
     other = chain_file.parent / "other"  # the same command from another folder: same headers
     other.mkdir()
@@ -118,6 +119,7 @@ def test_long_chain_output_is_identical_under_another_hash_seed(chain_file, gene
     assert tree(other / "generated") == tree(generated)
 
 
+@pytest.mark.exhaustive
 def test_subtree_sharing_alone_gives_the_same_numbers(chain_file, generated, rng, monkeypatch):
     """Entries beyond ``OPT_CSE_MAX_OPERATIONS`` skip SymPy's opt_cse pass: same numbers."""
     monkeypatch.setattr(routine, "CANONICAL_MAX_OPERATIONS", 0)

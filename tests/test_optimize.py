@@ -180,6 +180,7 @@ def test_planar_2r_minimum_effort_meets_an_active_effort_limit():
     check_limit_matters("planar_2r", limited, start, goal, 1.0, 20)
 
 
+@pytest.mark.exhaustive
 def test_puma_minimum_effort_meets_an_active_effort_limit():
     """With Coulomb friction: the directions of motion come from a first pass without it."""
     start, goal = PUMA_MOVE

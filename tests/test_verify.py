@@ -31,7 +31,7 @@ def table_rows(output: str) -> dict[tuple[str, str], str]:
     return rows
 
 
-@pytest.mark.parametrize("name", ["denso_hsr", "panda"])
+@pytest.mark.parametrize("name", ["denso_hsr", pytest.param("panda", marks=pytest.mark.exhaustive)])
 def test_builtin_robots_pass_and_every_pair_is_listed(name, capsys):
     assert main(["verify", name, "--samples", "8"]) == 0
     output = capsys.readouterr().out
@@ -258,6 +258,7 @@ def test_a_urdf_that_changed_since_it_was_loaded_skips_pinocchio(tmp_path):
     assert not any("pinocchio" in c.pair for c in result.comparisons)
 
 
+@pytest.mark.exhaustive
 def test_a_joint_form_robot_file_is_verified_against_its_export():
     from tests.test_urdf import joint_form_robot
 
