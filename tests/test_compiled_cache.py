@@ -128,7 +128,7 @@ def test_a_library_of_another_user_is_refused_and_never_loaded(cache, evil):
     assert target.stat().st_uid == OTHER_UID, "refused, not silently replaced"
 
 
-@pytest.mark.parametrize("mode", [0o720, 0o702, 0o777])
+@pytest.mark.parametrize("mode", [0o720, *(pytest.param(mode, marks=pytest.mark.exhaustive) for mode in (0o702, 0o777))])
 def test_a_library_writable_by_others_is_refused_and_never_loaded(cache, evil, mode):
     evil_library, marker = evil
     marker.unlink(missing_ok=True)
@@ -140,7 +140,7 @@ def test_a_library_writable_by_others_is_refused_and_never_loaded(cache, evil, m
     assert not marker.exists()
 
 
-@pytest.mark.parametrize("record_hash", [True, False])
+@pytest.mark.parametrize("record_hash", [pytest.param(True, marks=pytest.mark.exhaustive), False])
 def test_a_library_whose_hash_does_not_match_is_rebuilt_not_loaded(cache, evil, record_hash):
     evil_library, marker = evil
     marker.unlink(missing_ok=True)
@@ -194,6 +194,7 @@ def test_a_cache_folder_of_another_user_is_refused(cache):
         compiled_functions(ROBOT, cache)
 
 
+@pytest.mark.exhaustive
 def test_a_relative_cache_folder_is_made_absolute_and_no_search_path_is_used(evil, tmp_path):
     """DERIVE_CACHE_DIR=. : the loader gets an absolute path, so neither LD_LIBRARY_PATH nor
     CasADi's own search folders (CASADIPATH) can put another library in its place."""
@@ -255,6 +256,7 @@ def test_an_unwritable_cache_falls_back_to_a_private_temporary_folder(tmp_path, 
         assert compiled_functions(ROBOT).library == compiled.library
 
 
+@pytest.mark.exhaustive
 def test_a_permission_error_on_the_cache_falls_back_too(tmp_path, monkeypatch):
     requested = tmp_path / "locked"
 

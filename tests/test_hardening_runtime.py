@@ -278,6 +278,7 @@ def chain_text(count: int, alphas: list[int], *, symbolic: bool = False, planar:
 ODD_TWISTS = [37, -61, 23, 71, -47, 53, -29, 41, -17, 67, -43, 31, 59, -73, 19, -13]
 
 
+@pytest.mark.exhaustive
 def test_a_chain_beyond_the_operation_budget_stops_with_the_message(monkeypatch):
     monkeypatch.setattr(budget, "MAX_OPERATIONS", 20_000)  # reached at about 9 joints
     robot = parse_robot(chain_text(16, ODD_TWISTS).encode(), "odd.toml")

@@ -140,7 +140,8 @@ ROBOTS = ["odd_joints", "ur5", pytest.param("panda", marks=pytest.mark.exhaustiv
 # -- compiling -------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("name", ["odd_joints", *(pytest.param(name, marks=pytest.mark.exhaustive)
+                                                for name in ("ur5", "panda"))])
 def test_derivation_compiles_without_overfull_boxes(pdflatex, written, tmp_path, name):  # noqa: F811
     tex = tmp_path / "derivation.tex"
     shutil.copy(written[name][1] / "derivation.tex", tex)

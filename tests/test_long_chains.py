@@ -75,6 +75,7 @@ def test_operation_count_counts_the_written_out_tree():
     assert operation_count(sp.cos(x) * y + 2 * x) == sp.count_ops(sp.cos(x) * y + 2 * x)
 
 
+@pytest.mark.exhaustive
 def test_long_chain_modules_agree_with_the_toolbox(chain_file, generated, rng):
     robot = load_robot(chain_file)
     numpy_module = import_file(generated / "long_chain" / "kinematics_numpy.py", "_long_numpy")
@@ -93,6 +94,7 @@ def test_long_chain_modules_agree_with_the_toolbox(chain_file, generated, rng):
         np.testing.assert_allclose(np.asarray(casadi_module.jacobian(value)), expected, atol=1e-12)
 
 
+@pytest.mark.exhaustive
 def test_long_chain_write_up_falls_back_to_definitions_and_compiles(
     generated, pdflatex, tmp_path  # noqa: F811 - the fixture imported above
 ):

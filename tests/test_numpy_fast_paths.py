@@ -44,7 +44,7 @@ def configurations(module, rng: np.random.Generator, count: int) -> np.ndarray:
     return q
 
 
-@pytest.fixture(params=[name if name in ("denso_hsr", "panda") else pytest.param(name, marks=pytest.mark.exhaustive)
+@pytest.fixture(params=[name if name == "denso_hsr" else pytest.param(name, marks=pytest.mark.exhaustive)
                         for name in ROBOTS])
 def module(request):
     return committed_module(request.param)

@@ -217,6 +217,7 @@ def test_time_optimal_motion_uses_the_files_limits():
     assert usage.max() > 1 - 1e-6
 
 
+@pytest.mark.exhaustive
 def test_motion_inputs_are_checked():
     with pytest.raises(ValueError, match="no inertial data"):
         minimum_effort_motion(CRAIG_ARM, np.zeros(4), np.ones(4), 1.0)

@@ -453,6 +453,7 @@ def test_export_urdf_of_a_urdf_robot_round_trips(tmp_path, capsys):
                                    first.inverse_dynamics(q, qd, qdd), rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.exhaustive
 def test_a_joint_form_robot_round_trips_through_its_export(tmp_path, joint_form_module):
     """Offsets folded into origins, mm turned into metres: the same poses and Jacobian (the
     export's rows: base_joint, the robot's, tool_joint; derive applies the tool to its last)."""

@@ -247,6 +247,7 @@ def test_a_urdf_robot_is_verified_against_pinocchio_on_the_original_file(tmp_pat
             "locked at 0; the chain's 1 snapped angle as derive reads them)") in output
 
 
+@pytest.mark.exhaustive
 def test_a_urdf_that_changed_since_it_was_loaded_skips_pinocchio(tmp_path):
     path = tmp_path / "stand_arm.urdf"
     path.write_text(URDF)
