@@ -177,8 +177,7 @@ def test_builtin_dh_robots(name: str) -> None:
         np.testing.assert_allclose(same.forward(q), original.forward(q), atol=TOLERANCE, rtol=0)
 
 
-@pytest.mark.parametrize("name", [name if name != "panda" else pytest.param(name, marks=pytest.mark.exhaustive)
-                                  for name in sorted(URDFS)])
+@pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.exhaustive) for name in sorted(URDFS)])
 def test_example_robot_data_urdfs(name: str) -> None:
     path, tip = URDFS[name]
     robot = load_robot(ROBOTS / path, tip=tip)

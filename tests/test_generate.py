@@ -121,16 +121,16 @@ def test_generate_one_robot_from_an_unrelated_folder(tmp_path):
         (["show", "no_such_robot"], "built-in robots: denso_hsr"),
     ],
 )
-def test_bad_input_exits_2_with_one_line(tmp_path, arguments, fragment):
-    result = run_derive(*arguments, cwd=tmp_path)
-    assert result.returncode == 2
-    assert fragment in result.stderr
-    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+def test_bad_input_exits_2_with_one_line(tmp_path, monkeypatch, capsys, arguments, fragment):
+    monkeypatch.chdir(tmp_path)
+    assert main(arguments) == 2  # an exception escaping main would fail the test here
+    error = capsys.readouterr().err
+    assert fragment in error and len(error.strip().splitlines()) == 1
     assert not (tmp_path / "generated").exists()
 
 
 def test_usage_error_exits_2(tmp_path):
-    assert run_derive("frobnicate", cwd=tmp_path).returncode == 2
+    assert run_derive("frobnicate", cwd=tmp_path).returncode == 2  # argparse, in a real process
 
 
 def test_show_prints_the_dh_table(capsys):

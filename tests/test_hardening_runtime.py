@@ -247,8 +247,9 @@ def test_small_parameter_defaults_stay_exact():
 HOSTILE_FILE = DATA / "bad" / "hardening_power_complex_exponent.toml"
 
 
-@pytest.mark.parametrize("command", [["generate", "--out", "out"], ["show"], ["verify"],
-                                     ["export-urdf", "-o", "arm.urdf"]])
+@pytest.mark.parametrize("command", [["generate", "--out", "out"], *(
+    pytest.param(command, marks=pytest.mark.exhaustive)
+    for command in (["show"], ["verify"], ["export-urdf", "-o", "arm.urdf"]))])
 def test_a_complex_exponent_is_one_clear_line_in_every_command(command, tmp_path):
     arguments = [command[0], str(HOSTILE_FILE), *command[1:]]
     result = subprocess.run([sys.executable, "-m", "derive", *arguments], cwd=tmp_path,

@@ -134,7 +134,7 @@ def written(tmp_path_factory) -> dict[str, tuple[Robot, Path]]:
     return _Written(tmp_path_factory.mktemp("joint_form"))
 
 
-ROBOTS = ["odd_joints", "ur5", pytest.param("panda", marks=pytest.mark.exhaustive)]
+ROBOTS = ["odd_joints", *(pytest.param(name, marks=pytest.mark.exhaustive) for name in ("ur5", "panda"))]
 
 
 # -- compiling -------------------------------------------------------------------------------
@@ -222,12 +222,14 @@ def test_labels_and_notes(written, name):
         assert latex_text(note) in " ".join(derivation.split())
 
 
+@pytest.mark.exhaustive  # renders the UR5 URDF's write-up
 def test_the_notes_name_what_the_loader_changed(written):
     ur5 = written["ur5"][0]
     assert "joint 'shoulder_lift_joint': origin: angle 1.57079632679 snapped to pi/2" in ur5.notes
     assert any("axis [1, 1, 0] normalised" in note for note in written["odd_joints"][0].notes)
 
 
+@pytest.mark.exhaustive  # renders the UR5 URDF's write-up
 def test_long_urdf_names_print_as_numbered_symbols(written):
     robot, folder = written["ur5"]
     tex = (folder / "derivation.tex").read_text()
@@ -265,7 +267,7 @@ def kinematics_module(robot: Robot) -> SimpleNamespace:
                            jacobian=lambda q: np.array(jacobian(q), dtype=float))
 
 
-@pytest.mark.parametrize("name", ["odd_joints", "ur5"])
+@pytest.mark.parametrize("name", ["odd_joints", pytest.param("ur5", marks=pytest.mark.exhaustive)])
 @pytest.mark.parametrize("file", ["derivation.tex", "equations.tex"])
 def test_every_printed_entry_equals_derive_kinematics(written, rng, name, file):
     robot, folder = written[name]
@@ -275,7 +277,7 @@ def test_every_printed_entry_equals_derive_kinematics(written, rng, name, file):
     assert check_against_module(tex, module, symbols, file == "derivation.tex", rng) > 100
 
 
-@pytest.mark.parametrize("name", ["odd_joints", "ur5"])
+@pytest.mark.parametrize("name", ["odd_joints", pytest.param("ur5", marks=pytest.mark.exhaustive)])
 def test_the_printed_joint_axes_are_those_of_the_jacobian(written, rng, name):
     """The axes {}^{0}u_i = R_0^i u_i the Jacobian section prints (not column 3 of H_0^i)."""
     robot, folder = written[name]

@@ -424,6 +424,7 @@ def test_a_joint_form_robot_is_exported_with_its_origins_and_axes():
     assert "link_i is frame i (joint form)" in text.split("-->", 1)[0]
 
 
+@pytest.mark.exhaustive  # test_dynamics_oracles checks a joint-form robot against Pinocchio
 def test_pinocchio_agrees_with_a_joint_form_robot(joint_form_module):
     assert_pinocchio_agrees(joint_form_robot(), joint_form_module)
 

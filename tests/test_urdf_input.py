@@ -220,7 +220,7 @@ class PinocchioArm:
 
 
 @pytest.fixture(scope="module", params=[  # a few by default, every arm with -m exhaustive
-    arm if arm[0] in ("ur3", "double_pendulum_continuous", "twodofs", "hand_written")
+    arm if arm[0] in ("double_pendulum_continuous", "twodofs", "hand_written")
     else pytest.param(arm, marks=pytest.mark.exhaustive, id=arm[0])
     for arm in [*SERIAL_ARMS, ("hand_written", None, None, "tcp")]], ids=lambda arm: arm[0])
 def arm(request, tmp_path_factory):
@@ -390,7 +390,7 @@ def joint_form_text(model) -> str:
             'length_unit = "m"\n' + "".join(rows))
 
 
-@pytest.mark.parametrize("name", [pytest.param("Jaco", marks=pytest.mark.exhaustive), "Mico"])
+@pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.exhaustive) for name in ("Jaco", "Mico")])
 def test_flipped_axes_match_the_toolbox(name):
     import roboticstoolbox as rtb
 
