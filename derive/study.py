@@ -204,6 +204,9 @@ def read_study_manifest(out: Path, shown: Path) -> dict[str, str]:
             raise ValueError("expected {\"study\": {..., \"files\": {name: sha256}}} with plain file names")
         return files
     except FileNotFoundError:
+        earlier = _study_written_before_manifests(out)
+        if earlier is not None:
+            return earlier
         reason = f"it has no {STUDY_MANIFEST}"
     except (OSError, FileKindError) as error:
         reason = f"its {STUDY_MANIFEST} cannot be read ({getattr(error, 'strerror', None) or error})"
@@ -211,6 +214,22 @@ def read_study_manifest(out: Path, shown: Path) -> dict[str, str]:
         reason = f"its {STUDY_MANIFEST} is not derive's: {str(error)[:80]}"
     raise UsageError(f"{shown}: not a derive study folder ({reason}); nothing was changed. "
                      "Choose an empty or new folder")
+
+
+STUDY_FILE_NAMES = frozenset(
+    "twists.csv twists.png torques.csv torques.png joint_profiles.png endpoint_path.png "
+    "twists_seed.csv twists_seed.png animation.gif".split())
+
+
+def _study_written_before_manifests(out: Path) -> dict[str, str] | None:
+    """A folder of an earlier derive's study (before ``STUDY.json``): regular files, each
+    with a name the study writes, and ``twists.csv`` among them; None for anything else."""
+    entries = list(out.iterdir())
+    names = {entry.name for entry in entries}
+    if ("twists.csv" in names and names <= STUDY_FILE_NAMES
+            and all(entry.is_file() and not entry.is_symlink() for entry in entries)):
+        return dict.fromkeys(sorted(names), "")
+    return None
 
 
 def limit_warnings(robot: Robot, sweep: JointSweep) -> list[str]:

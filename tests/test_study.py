@@ -239,6 +239,15 @@ def test_a_foreign_folder_is_refused_before_any_work(tmp_path, monkeypatch, caps
     assert entries(tmp_path) == {"thesis.txt": b"mine"}
 
 
+def test_a_study_folder_of_an_earlier_derive_without_a_manifest_is_taken_over(tmp_path):
+    for name in ("twists.csv", "twists_seed.csv", "animation.gif"):
+        (tmp_path / name).write_text("old")
+    study_without_animation("planar_2r", tmp_path)
+    assert not (tmp_path / "twists_seed.csv").exists()
+    assert (tmp_path / "twists.csv").read_text().startswith("t,vx,vy,vz,wx,wy,wz")
+    assert (tmp_path / STUDY_MANIFEST).is_file()
+
+
 def test_a_malformed_study_manifest_is_refused(tmp_path, monkeypatch):
     (tmp_path / STUDY_MANIFEST).write_text('{"study": {"files": {"../escape": "x"}}}')
     refuse_any_work(monkeypatch)
