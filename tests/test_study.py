@@ -34,7 +34,7 @@ from derive.study import (
     write_twists_csv,
 )
 from derive.trajectory import SEED_PROFILES, seed_sweep, trapveltraj
-from tests.conftest import DATA
+from tests.conftest import DATA, committed_module
 from tests.oracles import toolbox_robot
 
 STEP = 1e-6  # s, central differences in time
@@ -180,6 +180,22 @@ def study_without_animation(robot: str, out, **options) -> list:
         return run_study(robot, out, report=lambda line: None, **options)
 
 
+def folder_study(out, **options) -> list:
+    """The planar 2R's ``run_study`` with its committed module and stand-ins for the figures:
+    what the folder rules see (every file, CSVs real), at a fraction of the time."""
+    def fake_figure(robot, *arguments):
+        arguments[-1].write_bytes(b"PNG")
+        return arguments[-1]
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(derive.study, "import_generated", lambda robot, target: committed_module(robot.name))
+        for name in ("plot_twists", "plot_torques", "plot_joint_profiles", "plot_endpoint_path",
+                     "plot_seed_comparison"):
+            patch.setattr(derive.study, name, fake_figure)
+        patch.setattr(derive.study, "animate", fake_animation)
+        return run_study("planar_2r", out, report=lambda line: None, **options)
+
+
 @pytest.fixture(scope="module")
 def puma_study(tmp_path_factory):
     out = tmp_path_factory.mktemp("puma")
@@ -242,7 +258,7 @@ def test_a_foreign_folder_is_refused_before_any_work(tmp_path, monkeypatch, caps
 def test_a_study_folder_of_an_earlier_derive_without_a_manifest_is_taken_over(tmp_path):
     for name in ("twists.csv", "twists_seed.csv", "animation.gif"):
         (tmp_path / name).write_text("old")
-    study_without_animation("planar_2r", tmp_path)
+    folder_study(tmp_path)
     assert not (tmp_path / "twists_seed.csv").exists()
     assert (tmp_path / "twists.csv").read_text().startswith("t,vx,vy,vz,wx,wy,wz")
     assert (tmp_path / STUDY_MANIFEST).is_file()
@@ -257,10 +273,10 @@ def test_a_malformed_study_manifest_is_refused(tmp_path, monkeypatch):
 
 def test_stale_files_go_user_files_stay_and_a_users_file_in_the_way_is_refused(tmp_path, monkeypatch):
     out = tmp_path / "study"
-    first = study_without_animation("planar_2r", out, reproduce_seed=True)
+    first = folder_study(out, reproduce_seed=True)
     assert {path.name for path in first} >= {"twists_seed.csv", "twists_seed.png"}
     (out / "notes.txt").write_text("mine")
-    second = study_without_animation("planar_2r", out)
+    second = folder_study(out)
     names = set(entries(out))
     assert {path.name for path in second} | {STUDY_MANIFEST, "notes.txt"} == names
     assert "twists_seed.csv" not in names and "twists_seed.png" not in names
@@ -278,14 +294,14 @@ def test_stale_files_go_user_files_stay_and_a_users_file_in_the_way_is_refused(t
 
 def test_a_failure_midway_leaves_the_previous_study_untouched(tmp_path, monkeypatch):
     out = tmp_path / "study"
-    study_without_animation("planar_2r", out)
+    folder_study(out)
     before = entries(out)
 
     def broken(*arguments):
-        raise RuntimeError("plotting failed")
-    monkeypatch.setattr(derive.study, "plot_endpoint_path", broken)
+        raise RuntimeError("failed after the first files were produced")
+    monkeypatch.setattr(derive.study, "seed_twists", broken)
     with pytest.raises(RuntimeError):
-        study_without_animation("planar_2r", out, reproduce_seed=True)
+        folder_study(out, reproduce_seed=True)
     assert entries(out) == before
     assert sorted(path.name for path in tmp_path.iterdir()) == ["study"]  # no staging left
 
