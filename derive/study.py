@@ -530,7 +530,7 @@ def plot_endpoint_path(robot: Robot, module: ModuleType, sweep: JointSweep, path
         axes.set_zlabel(f"z [{unit}]")
         spans = np.ptp(points, axis=0)
         axes.set_box_aspect((spans[0], spans[1], max(spans[2], 0.2 * spans[:2].max())))
-        axes.view_init(elev=70.31, azim=130.82 - 90)  # the seed's view([130.82 70.31]) in MATLAB's azimuth
+        axes.view_init(elev=25, azim=-60)  # the animation's view, so z is not foreshortened
     else:
         figure, axes = plt.subplots(figsize=(8, 6))
         drawn, names = points @ plane.axes.T, plane.names
