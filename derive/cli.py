@@ -238,7 +238,7 @@ def _run_list(arguments: argparse.Namespace) -> int:
               "yes" if robot.has_dynamics else "no", robot.title] for robot in robots]
     widths = [max(len(row[column]) for row in rows) for column in range(len(rows[0]) - 1)]
     for row in rows:
-        print("  ".join([*(cell.ljust(width) for cell, width in zip(row, widths)), row[-1]]))
+        print("  ".join([*(cell.ljust(width) for cell, width in zip(row, widths, strict=False)), row[-1]]))
     return EXIT_OK
 
 
