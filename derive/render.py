@@ -19,6 +19,7 @@ import hashlib
 import json
 import os
 import re
+import shlex
 import shutil
 import tempfile
 import time
@@ -32,7 +33,8 @@ import jinja2
 import sympy
 
 from derive import __version__
-from derive.codegen import TARGETS, default_targets, header
+from derive.codegen import TARGETS, CasadiCTarget, default_targets, header
+from derive.codegen.casadi_c_target import C_STEM
 from derive.codegen.latex_target import page_width
 from derive.codegen.routine import prepared_routines
 from derive import budget
@@ -97,31 +99,76 @@ def render_robot(
     environment: jinja2.Environment | None = None,
     targets: Sequence[str] | None = None,
     latex_width: str | None = None,
+    *,
+    out_option: str = "",
+    progress: Callable[[str], None] | None = None,
 ) -> RenderedRobot:
     """Derive ``robot`` and render the given targets (default: the default ones) into memory,
     all within one derivation budget (:mod:`derive.budget`); the LaTeX laid out for
-    ``latex_width`` (a preset or a width in pt; default ``onecolumn``)."""
+    ``latex_width`` (a preset or a width in pt; default ``onecolumn``).
+
+    ``out_option`` (e.g. ``" --out /tmp/x"``, see :func:`out_option`) is appended to each
+    header's ``Regenerate:`` command, so that the command writes the file where it is going;
+    ``progress`` receives one line per stage (``"panda: deriving dynamics"``).
+    """
     width = page_width(latex_width).name
     started = time.perf_counter()
     environment = environment or template_environment()
+    say = progress or (lambda line: None)
     with budget.derivation(robot):
+        say(f"{robot.name}: deriving kinematics ({robot.dof} DOF)")
         kin = derive_kinematics(robot)
+        if robot.has_dynamics:
+            say(f"{robot.name}: deriving dynamics")
         dyn = derive_dynamics(kin) if robot.has_dynamics else None
+        say(f"{robot.name}: preparing the routines (common subexpressions)")
         routines = prepared_routines(kin, dyn)
         files = {
             f"{robot.name}/__init__.py": environment.get_template(PACKAGE_TEMPLATE).render(
-                header=header(robot, PACKAGE_TEMPLATE, "#"),
+                header=_regenerating(header(robot, PACKAGE_TEMPLATE, "#"), out_option),
                 docstring=f"Generated kinematics of the robot {robot.name}.",
             )
         }
         names = targets or default_targets()
         for name in names:
+            say(f"{robot.name}: rendering {name}")
             options = {"width": width} if name == "latex" else {}
+            regenerate = out_option + ("" if TARGETS[name].default else f" --targets {name}")
             for filename, text in TARGETS[name].render(kin, routines, environment, dyn,
                                                        **options).items():
-                files[f"{robot.name}/{filename}"] = text
+                files[f"{robot.name}/{filename}"] = _regenerating(text, regenerate)
     return RenderedRobot(robot=robot, files=files, seconds=time.perf_counter() - started,
                          latex_width=width if "latex" in names else None)
+
+
+REGENERATE = "Regenerate: derive generate "
+HEADER_LINES = 8  # the header's lines, with room for a target's own note
+
+
+def _regenerating(text: str, options: str) -> str:
+    """``text`` with ``options`` appended to its header's ``Regenerate:`` command line."""
+    if not options:
+        return text
+    lines = text.split("\n")
+    for index, line in enumerate(lines[:HEADER_LINES]):
+        if REGENERATE in line:
+            lines[index] = line + options
+            return "\n".join(lines)
+    raise AssertionError(f"no '{REGENERATE}' line in the header of {lines[0]!r}")
+
+
+def out_option(out_dir: str | Path) -> str:
+    """The ``--out`` option that makes ``derive generate``, run from the current folder,
+    write into ``out_dir`` again: empty for the default ``generated``, a path relative to
+    the current folder when ``out_dir`` is inside it, else the absolute path (shell-quoted).
+    """
+    absolute = Path(os.path.abspath(out_dir))
+    here = Path.cwd()
+    if absolute == here / "generated":
+        return ""
+    shown = absolute.relative_to(here).as_posix() if absolute.is_relative_to(here) else str(absolute)
+    shown = "".join(char if char.isprintable() else "?" for char in shown)
+    return f" --out {shlex.quote(shown)}"
 
 
 def import_generated(robot: Robot, target: str = "numpy") -> ModuleType:
@@ -142,12 +189,13 @@ def render_tree(
     previous: Mapping[str, dict],
     *,
     keep_other_files: bool = False,
+    out_option: str = "",
 ) -> dict[str, str]:
     """All files of an output folder: the robots' files, the package file and the manifest.
 
     Robots listed in the ``previous`` manifest (its ``robots`` table) but not rendered now
     keep their entries; with ``keep_other_files`` (a subset of the targets was rendered) so
-    do the rendered robots' other files.
+    do the rendered robots' other files. ``out_option`` ends the package file's command.
     """
     robots = dict(previous)
     files: dict[str, str] = {}
@@ -165,7 +213,7 @@ def render_tree(
         if width is not None:
             robots[item.robot.name]["latex_width"] = width
     files[PACKAGE_FILE] = (
-        "# DO NOT EDIT: generated by derive; regenerate with: derive generate\n"
+        f"# DO NOT EDIT: generated by derive; regenerate with: derive generate{out_option}\n"
         '"""Kinematics modules generated by derive, one package per robot."""\n'
     )
     files[MANIFEST] = json.dumps(
@@ -187,10 +235,13 @@ def generate(
     targets: Sequence[str] | None = None,
     report: Callable[[str], None] | None = None,
     latex_width: str | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Derive and write every target of ``robots`` (default: every built-in robot).
 
-    Rendering runs first; then, holding the output folder's lock (see :func:`output_lock`),
+    The destination is checked first (a foreign folder, or a file of the user's where derive
+    would write, is refused before anything is derived); rendering runs next; then, holding
+    the output folder's lock (see :func:`output_lock`),
     the manifest is read, the new tree built and swapped in, so concurrent runs into one
     folder take turns and keep each other's robots. Only files the manifest lists (and the
     package ``__init__.py`` and ``MANIFEST.json``) are ever replaced or removed.
@@ -201,10 +252,11 @@ def generate(
         out_dir: output folder; ``<out_dir>/<robot>/`` receives each robot's files. A symbolic
             link to a folder is written through: the files go into its target, the link stays.
         targets: target names (see ``derive.codegen.TARGETS``); default: the default targets.
-        report: called with one progress line per robot (e.g. ``print``).
+        report: called with one summary line per robot (e.g. ``print``).
         latex_width: the column width the LaTeX is laid out for (``onecolumn``,
             ``twocolumn``, ``ieee`` or a width in pt); default: the width ``MANIFEST.json``
             records for the robot, else ``onecolumn``.
+        progress: called with one line per robot and stage (deriving, rendering, writing).
 
     Returns:
         The paths written (under ``out_dir`` as given), sorted.
@@ -215,13 +267,22 @@ def generate(
     """
     shown = Path(out_dir)
     out = output_folder(shown)
-    # Refuse a foreign folder before the slow part (read again below); it records the widths.
+    loaded = _loaded_robots(robots, targets, latex_width)
+    # Refuse a foreign folder or a user's file in the way before the slow part (both are
+    # checked again under the lock below); the manifest also records the LaTeX widths.
     recorded = read_manifest(out, shown)
-    rendered = _render_all(robots, targets, report, latex_width, recorded)
+    listed = {path for entry in recorded.values() for path in entry["files"]}
+    check_destination(out, shown, [path for robot in loaded for path in planned_files(robot, targets)],
+                      owned=listed)
+    option = out_option(shown)
+    rendered = _render_all(loaded, targets, report, progress, option, latex_width, recorded)
     out.parent.mkdir(parents=True, exist_ok=True)
     with output_lock(out, shown, report=report):
+        if progress is not None:
+            progress(f"writing {shown}")
         previous = read_manifest(out, shown)
-        files = render_tree(rendered, previous, keep_other_files=targets is not None)
+        files = render_tree(rendered, previous, keep_other_files=targets is not None,
+                            out_option=option)
         listed = {path for entry in previous.values() for path in entry["files"]}
         # The default targets replace each robot's files (no stale file survives); a chosen
         # subset of targets only adds or overwrites its own files.
@@ -239,6 +300,7 @@ def check(
     targets: Sequence[str] | None = None,
     report: Callable[[str], None] | None = None,
     latex_width: str | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> list[str]:
     """Compare a fresh rendering with ``out_dir`` without writing; returns the differences.
 
@@ -249,18 +311,62 @@ def check(
     """
     shown = Path(out_dir)
     out = output_folder(shown)
+    loaded = _loaded_robots(robots, targets, latex_width)
     # Refuse a foreign folder before the slow part (read again below); it records the widths.
     recorded = read_manifest(out, shown)
-    rendered = _render_all(robots, targets, report, latex_width, recorded)
+    option = out_option(shown)
+    rendered = _render_all(loaded, targets, report, progress, option, latex_width, recorded)
     problems: dict[str, None] = {}  # ordered, without repeats (one link hides several files)
     with output_lock(out, shown, shared=True) if out.parent.is_dir() else contextlib.nullcontext():
         previous = read_manifest(out, shown)
-        expected = render_tree(rendered, previous, keep_other_files=targets is not None)
+        expected = render_tree(rendered, previous, keep_other_files=targets is not None,
+                               out_option=option)
         for path, text in sorted(expected.items()):
             problems.update(dict.fromkeys(_compare_file(out, shown, path, text)))
         for item in rendered if targets is None else ():
             problems.update(dict.fromkeys(_unexpected_files(out, shown, item.robot.name, expected)))
     return list(problems)
+
+
+def planned_files(robot: Robot, targets: Sequence[str] | None = None) -> list[str]:
+    """The paths (relative to the output folder) that rendering ``robot`` will produce,
+    known before anything is derived."""
+    names = [PACKAGE_FILE]
+    for name in targets or default_targets():
+        target = TARGETS[name]
+        if isinstance(target, CasadiCTarget):
+            names += [f"{C_STEM}.c", f"{C_STEM}.h"]
+        else:
+            names += [artifact.filename for artifact in target.artifacts]
+    return [f"{robot.name}/{filename}" for filename in names]
+
+
+def check_destination(out: Path, shown: Path, planned: Iterable[str], owned: Collection[str]) -> None:
+    """Refuse, before the slow work, what :func:`write_tree` would refuse after it: a file
+    that is not ``owned`` (a user's) at one of the ``planned`` paths, a folder where a file
+    goes, or a file where a folder goes.
+
+    Symbolic links are not followed (derive replaces them). Raises ``UsageError``.
+    """
+    for relative in planned:
+        *folders, _ = relative.split("/")
+        path = out
+        for folder in folders:
+            path = path / folder
+            if not path.is_symlink() and path.exists() and not path.is_dir():
+                raise UsageError(f"{shown / path.relative_to(out)}: expected a folder for "
+                                 "derive's files, found a file derive did not write; move it "
+                                 "away (nothing was derived or changed)")
+        path = out / relative
+        if path.is_symlink():
+            continue
+        if path.is_dir():
+            raise UsageError(f"{shown / relative}: expected a file derive writes, found a "
+                             "folder; move it away (nothing was derived or changed)")
+        if path.exists() and relative not in owned:
+            raise UsageError(f"{shown / relative}: the file exists but {MANIFEST} does not "
+                             "list it, so derive did not write it; move it away (nothing was "
+                             "derived or changed)")
 
 
 def output_folder(out_dir: Path) -> Path:
@@ -381,7 +487,8 @@ def write_tree(
     owned: Collection[str],
     removed: Iterable[str] = (),
 ) -> None:
-    """Replace the folder ``out`` by a tree holding ``files`` (text or bytes), all at once or not at all.
+    """Replace the folder ``out`` by a tree holding ``files`` (text as UTF-8 with ``\\n``
+    line ends, or bytes), all at once or not at all.
 
     The new tree is built in a staging folder beside ``out`` (a copy of the current tree,
     the ``removed`` files deleted, then ``files`` written) and swapped in with one atomic
@@ -468,15 +575,13 @@ def _swap_folders(new: Path, old: Path) -> None:
     os.rename(backup, new)
 
 
-def _render_all(
-    robots: str | Path | Iterable[str | Path] | None,
+def _loaded_robots(
+    robots: str | Path | Robot | Iterable[str | Path | Robot] | None,
     targets: Sequence[str] | None,
-    report: Callable[[str], None] | None,
     latex_width: str | None = None,
-    recorded: Mapping[str, dict] | None = None,
-) -> list[RenderedRobot]:
-    """Render every robot in memory, its LaTeX at ``latex_width``, else at the width
-    ``recorded`` (a manifest's ``robots`` table) gives it."""
+) -> list[Robot]:
+    """Every robot loaded and validated (unique names, known targets, a valid LaTeX width)
+    before any is derived."""
     if latex_width is not None:
         try:
             page_width(latex_width)
@@ -503,11 +608,26 @@ def _render_all(
                 f"{seen[robot.name]}; expected unique robot names"
             )
         seen[robot.name] = robot.source.path
+    return loaded
+
+
+def _render_all(
+    loaded: Sequence[Robot],
+    targets: Sequence[str] | None,
+    report: Callable[[str], None] | None,
+    progress: Callable[[str], None] | None,
+    option: str,
+    latex_width: str | None,
+    recorded: Mapping[str, dict],
+) -> list[RenderedRobot]:
+    """Render every robot in memory, its LaTeX at ``latex_width``, else at the width
+    ``recorded`` (a manifest's ``robots`` table) gives it."""
     environment = template_environment()
     rendered = []
     for robot in loaded:
-        width = latex_width or (recorded or {}).get(robot.name, {}).get("latex_width")
-        item = render_robot(robot, environment, targets, width)
+        width = latex_width or recorded.get(robot.name, {}).get("latex_width")
+        item = render_robot(robot, environment, targets, width, out_option=option,
+                            progress=progress)
         if report is not None:
             report(f"{robot.name}: {robot.dof} DOF, derived and rendered in {item.seconds:.2f} s")
         rendered.append(item)

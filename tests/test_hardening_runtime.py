@@ -30,12 +30,13 @@ ROBOTS = ["denso_hsr", "stanford_arm", "planar_2r"]
 HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
 
 
-@pytest.fixture(scope="module", params=ROBOTS)
+@pytest.fixture(scope="module", params=[name if name != "stanford_arm" else
+                                        pytest.param(name, marks=pytest.mark.exhaustive) for name in ROBOTS])
 def numpy_module(request):
     return import_generated(load_robot(request.param), "numpy")
 
 
-@pytest.fixture(scope="module", params=["denso_hsr", "stanford_arm"])
+@pytest.fixture(scope="module", params=["denso_hsr", pytest.param("stanford_arm", marks=pytest.mark.exhaustive)])
 def compiled(request, tmp_path_factory):
     if not HAVE_COMPILER and os.environ.get("CI") != "true":
         pytest.skip("no C compiler (cc or gcc) on PATH")
@@ -246,8 +247,9 @@ def test_small_parameter_defaults_stay_exact():
 HOSTILE_FILE = DATA / "bad" / "hardening_power_complex_exponent.toml"
 
 
-@pytest.mark.parametrize("command", [["generate", "--out", "out"], ["show"], ["verify"],
-                                     ["export-urdf", "-o", "arm.urdf"]])
+@pytest.mark.parametrize("command", [["generate", "--out", "out"], *(
+    pytest.param(command, marks=pytest.mark.exhaustive)
+    for command in (["show"], ["verify"], ["export-urdf", "-o", "arm.urdf"]))])
 def test_a_complex_exponent_is_one_clear_line_in_every_command(command, tmp_path):
     arguments = [command[0], str(HOSTILE_FILE), *command[1:]]
     result = subprocess.run([sys.executable, "-m", "derive", *arguments], cwd=tmp_path,
@@ -277,6 +279,7 @@ def chain_text(count: int, alphas: list[int], *, symbolic: bool = False, planar:
 ODD_TWISTS = [37, -61, 23, 71, -47, 53, -29, 41, -17, 67, -43, 31, 59, -73, 19, -13]
 
 
+@pytest.mark.exhaustive
 def test_a_chain_beyond_the_operation_budget_stops_with_the_message(monkeypatch):
     monkeypatch.setattr(budget, "MAX_OPERATIONS", 20_000)  # reached at about 9 joints
     robot = parse_robot(chain_text(16, ODD_TWISTS).encode(), "odd.toml")
@@ -293,7 +296,7 @@ def test_the_budget_error_is_one_line_and_exit_2_from_the_command_line(monkeypat
     monkeypatch.setattr(budget, "MAX_OPERATIONS", 20_000)
     path = tmp_path / "odd.toml"
     path.write_text(chain_text(16, ODD_TWISTS))
-    assert main(["generate", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert main(["generate", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"derive: error: {path}: this chain needs more than")
     assert not (tmp_path / "out").exists()
@@ -306,6 +309,7 @@ def test_the_wall_time_budget_stops_a_derivation(monkeypatch):
         derive_kinematics(robot)
 
 
+@pytest.mark.exhaustive
 def test_the_default_budget_stops_a_long_odd_chain_in_bounded_time():
     """64 joints, odd twists, symbolic lengths: stops at H_0^13 or so, well within a minute
     on a quiet machine (the limit here leaves room for a loaded one)."""
@@ -316,6 +320,7 @@ def test_the_default_budget_stops_a_long_odd_chain_in_bounded_time():
     assert time.perf_counter() - started < 180
 
 
+@pytest.mark.exhaustive
 def test_a_planar_64_joint_arm_is_derived_quickly_and_right():
     robot = parse_robot(chain_text(64, [0], planar=True).encode(), "planar.toml")
     started = time.perf_counter()
@@ -335,6 +340,7 @@ def test_budget_checks_do_nothing_outside_a_derivation():
     assert budget.may_fold(10**6)
 
 
+@pytest.mark.exhaustive
 def test_ctrl_c_stops_a_long_derivation_promptly(tmp_path):
     path = tmp_path / "long.toml"
     path.write_text(chain_text(64, ODD_TWISTS, symbolic=True))

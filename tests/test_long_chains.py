@@ -75,6 +75,7 @@ def test_operation_count_counts_the_written_out_tree():
     assert operation_count(sp.cos(x) * y + 2 * x) == sp.count_ops(sp.cos(x) * y + 2 * x)
 
 
+@pytest.mark.exhaustive
 def test_long_chain_modules_agree_with_the_toolbox(chain_file, generated, rng):
     robot = load_robot(chain_file)
     numpy_module = import_file(generated / "long_chain" / "kinematics_numpy.py", "_long_numpy")
@@ -93,6 +94,7 @@ def test_long_chain_modules_agree_with_the_toolbox(chain_file, generated, rng):
         np.testing.assert_allclose(np.asarray(casadi_module.jacobian(value)), expected, atol=1e-12)
 
 
+@pytest.mark.exhaustive
 def test_long_chain_write_up_falls_back_to_definitions_and_compiles(
     generated, pdflatex, tmp_path  # noqa: F811 - the fixture imported above
 ):
@@ -110,13 +112,17 @@ def test_long_chain_write_up_falls_back_to_definitions_and_compiles(
     assert_no_overfull_boxes(compile_tex(pdflatex, document))
 
 
+@pytest.mark.exhaustive
 def test_long_chain_output_is_identical_under_another_hash_seed(chain_file, generated):
-    result = run_derive("generate", chain_file.name, "--out", "other", cwd=chain_file.parent,
-                        hash_seed="4242")
+    other = chain_file.parent / "other"  # the same command from another folder: same headers
+    other.mkdir()
+    (other / chain_file.name).write_bytes(chain_file.read_bytes())
+    result = run_derive("generate", chain_file.name, cwd=other, hash_seed="4242")
     assert result.returncode == 0, result.stderr
-    assert tree(chain_file.parent / "other") == tree(generated)
+    assert tree(other / "generated") == tree(generated)
 
 
+@pytest.mark.exhaustive
 def test_subtree_sharing_alone_gives_the_same_numbers(chain_file, generated, rng, monkeypatch):
     """Entries beyond ``OPT_CSE_MAX_OPERATIONS`` skip SymPy's opt_cse pass: same numbers."""
     monkeypatch.setattr(routine, "CANONICAL_MAX_OPERATIONS", 0)

@@ -189,6 +189,7 @@ def test_planar_2r_minimum_effort_meets_an_active_effort_limit():
     check_limit_matters("planar_2r", limited, start, goal, 1.0, 20)
 
 
+@pytest.mark.exhaustive
 def test_puma_minimum_effort_meets_an_active_effort_limit():
     """With Coulomb friction: the directions of motion come from a first pass without it."""
     start, goal = PUMA_MOVE
@@ -225,6 +226,7 @@ def test_time_optimal_motion_uses_the_files_limits():
     assert usage.max() > 1 - 1e-6
 
 
+@pytest.mark.exhaustive
 def test_motion_inputs_are_checked():
     with pytest.raises(ValueError, match="no inertial data"):
         minimum_effort_motion(CRAIG_ARM, np.zeros(4), np.ones(4), 1.0)

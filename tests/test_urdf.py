@@ -70,7 +70,9 @@ def numpy_module(robot: Robot):
 ROBOTS = [*builtin_robot_names(), *(str(path) for path in TEST_ROBOTS)]
 
 
-@pytest.mark.parametrize("name", ROBOTS, ids=lambda name: Path(name).stem)
+@pytest.mark.parametrize("name", [name if Path(name).stem not in (
+    "dyn_craig_base", "dyn_fixed_rows", "dyn_joint_form_mm", "odd_chain")
+    else pytest.param(name, marks=pytest.mark.exhaustive) for name in ROBOTS], ids=lambda name: Path(name).stem)
 def test_pinocchio_agrees_with_the_numpy_module(name):
     robot = load_robot(name)
     assert_pinocchio_agrees(robot, numpy_module(robot))
@@ -422,6 +424,7 @@ def test_a_joint_form_robot_is_exported_with_its_origins_and_axes():
     assert "link_i is frame i (joint form)" in text.split("-->", 1)[0]
 
 
+@pytest.mark.exhaustive  # test_dynamics_oracles checks a joint-form robot against Pinocchio
 def test_pinocchio_agrees_with_a_joint_form_robot(joint_form_module):
     assert_pinocchio_agrees(joint_form_robot(), joint_form_module)
 
@@ -429,6 +432,7 @@ def test_pinocchio_agrees_with_a_joint_form_robot(joint_form_module):
 UR5 = EXAMPLES / "ur_description" / "urdf" / "ur5_robot.urdf"
 
 
+@pytest.mark.exhaustive
 def test_export_urdf_of_a_urdf_robot_round_trips(tmp_path, capsys):
     """export-urdf of a URDF-loaded UR5, loaded back: the same forward, Jacobian and inverse
     dynamics (two more fixed rows, base_joint and tool_joint, frame for frame the same)."""
@@ -450,6 +454,7 @@ def test_export_urdf_of_a_urdf_robot_round_trips(tmp_path, capsys):
                                    first.inverse_dynamics(q, qd, qdd), rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.exhaustive
 def test_a_joint_form_robot_round_trips_through_its_export(tmp_path, joint_form_module):
     """Offsets folded into origins, mm turned into metres: the same poses and Jacobian (the
     export's rows: base_joint, the robot's, tool_joint; derive applies the tool to its last)."""
@@ -466,3 +471,61 @@ def test_a_joint_form_robot_round_trips_through_its_export(tmp_path, joint_form_
         np.testing.assert_allclose(second.forward(q * metres), expected[-1], atol=1e-12)
         # the reloaded prismatic column is per metre, derive's per mm (in_metres: per metre)
         np.testing.assert_allclose(second.jacobian(q * metres), jacobian, atol=1e-12)
+
+
+# -- visuals -------------------------------------------------------------------------------
+
+
+def visual_segments(robot: Robot, q: np.ndarray) -> list[np.ndarray]:
+    """Every link cylinder of the export as its two end points in the world (metres), placed
+    by Pinocchio's forward kinematics of the same URDF at derive's ``q``."""
+    from urdf_parser_py.urdf import URDF
+
+    text = urdf_from_robot(robot)
+    document, model = URDF.from_xml_string(text), pinocchio.buildModelFromXML(text)
+    data = model.createData()
+    pinocchio.framesForwardKinematics(model, data, pinocchio_configuration(model, robot, q))
+    segments = []
+    for link in document.links:
+        for visual in link.visuals:
+            if visual.material.name != "derive_link":
+                continue
+            pose = data.oMf[model.getFrameId(link.name)]
+            local = pinocchio.SE3(pinocchio.rpy.rpyToMatrix(*visual.origin.rpy),
+                                  np.array(visual.origin.xyz))
+            world = pose * local
+            half = world.rotation[:, 2] * visual.geometry.length / 2
+            segments.append(np.stack([world.translation - half, world.translation + half]))
+    return segments
+
+
+@pytest.mark.parametrize("name", ["denso_hsr", "panda", pytest.param("joint_form", marks=pytest.mark.exhaustive)])
+def test_visual_cylinders_run_along_the_arm_as_the_study_draws_it(name):
+    """The cylinders join, in order, the points the study's animation draws: base, then per
+    row the elbow (after d, then a) and the frame origin, then the tool point. Prismatic
+    joints stay at 0: their travel is the joint's motion, not a link's length."""
+    from derive.study import chain_frames, link_points
+
+    robot = joint_form_robot() if name == "joint_form" else load_robot(name)
+    module = numpy_module(robot)
+    metres = METRES[robot.length_unit]
+    prismatic = [joint.type is JointType.PRISMATIC for joint in robot.moving_joints]
+    for q in configurations(robot, 3, np.random.default_rng(9)):
+        q = np.where(prismatic, 0.0, q)
+        frames, tool = chain_frames(robot, module, q)
+        points = np.concatenate([[np.zeros(3)], link_points(robot, frames), [tool]]) * metres
+        expected = [pair for pair in zip(points[:-1], points[1:], strict=True)
+                    if np.linalg.norm(pair[1] - pair[0]) > 1e-9]
+        actual = visual_segments(robot, q)
+        assert len(actual) == len(expected)
+        for segment, (start, end) in zip(actual, expected, strict=True):
+            np.testing.assert_allclose(segment, [start, end], rtol=0, atol=1e-9)
+
+
+def test_every_moving_joint_has_a_marker_along_its_axis():
+    root = ET.fromstring(urdf_from_robot(load_robot("puma560")))
+    markers = [visual for visual in root.iter("visual")
+               if visual.find("material").get("name") == "derive_joint"]
+    assert len(markers) == 6
+    assert {material.get("name") for material in root.findall("material")} == {
+        "derive_link", "derive_joint"}
