@@ -130,7 +130,8 @@ def test_the_width_is_recorded_and_check_stays_exact(tmp_path):
     assert any("MANIFEST.json" in problem for problem in stale)
 
 
-def test_the_default_width_has_no_option_in_the_headers(tmp_path):
+def test_the_default_width_has_no_option_in_the_headers(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # ./generated: the header's command needs no --out either
     out = tmp_path / "generated"
     derive.generate("planar_2r", out)
     assert json.loads((out / MANIFEST).read_text())["robots"]["planar_2r"][

@@ -12,7 +12,7 @@ from derive.optimize import SOLVER_OPTIONS, joint_bounds, modules_for
 
 KNOTS, DURATION, RATE_LIMIT, CLEARANCE = 20, 2.0, 1.0, 0.15
 PUMA_DH = [  # (d, a, alpha) per row, metres and radians: Corke's Puma560, standard DH
-    (0.6718, 0.0, np.pi / 2), (0.0, 0.4318, 0.0), (0.15005, 0.0203, -np.pi / 2),
+    (0.67183, 0.0, np.pi / 2), (0.0, 0.4318, 0.0), (0.15005, 0.0203, -np.pi / 2),
     (0.4318, 0.0, np.pi / 2), (0.0, 0.0, -np.pi / 2), (0.0, 0.0, 0.0)]
 START = np.array([0.0, np.pi / 4, -np.pi, 0.0, np.pi / 4, 0.0])  # the toolbox's qn, rad
 GOAL = np.array([np.pi / 2, np.pi / 3, -2 * np.pi / 3, np.pi / 4, -np.pi / 4, np.pi / 2])
