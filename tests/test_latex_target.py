@@ -132,6 +132,7 @@ def test_equations_input_into_an_amsmath_article(pdflatex, fresh, tmp_path, fold
     if folder == "committed":
         assert labels == [*(f"derive:denso_hsr:A_{i}" for i in range(1, 5)),
                           *(f"derive:denso_hsr:H_0_{i}" for i in range(1, 5)), "derive:denso_hsr:J",
+                          "derive:denso_hsr:Jdot",
                           *(f"derive:denso_hsr:{name}" for name in "MgC")]
     log = compile_tex(pdflatex, input_document(tmp_path, labels), runs=2)
     assert_no_overfull_boxes(log)

@@ -69,7 +69,8 @@ from sympy.printing.precedence import PRECEDENCE
 from sympy.simplify.fu import TR10i
 
 from derive.codegen.routine import PreparedRoutine
-from derive.dynamics import Dynamics, Quantity
+from derive.dynamics import Dynamics, Quantity, rate_symbols
+from derive.jacobian_dot import jacobian_dot
 from derive.kinematics import (
     EXPAND_MAX_TERMS,
     TIDY_MAX_TERMS,
@@ -1264,14 +1265,20 @@ def latex_context(
         joint_axes=tuple((tidy(z), tidy(o)) for z, o in kin.joint_axes),
         jacobian=tidy(kin.jacobian),
     )
+    velocities = dyn.qd if dyn is not None else rate_symbols(kin, "qd")
+    if dyn is None:
+        symbol_names.update({rate: dotted(joint.latex, r"\dot")
+                             for rate, joint in zip(velocities, robot.moving_joints, strict=True)})
+    rate_of_jacobian = tidy(jacobian_dot(kin, velocities))
     masses = mass_symbols(robot)
-    rates = (*dyn.qd, *dyn.qdd) if dyn is not None else ()
+    rates = (*dyn.qd, *dyn.qdd) if dyn is not None else velocities
     plain = LatexKinematicsPrinter(symbol_names, kin.q, leading=masses, trailing=rates)
     standard = robot.convention is Convention.STANDARD
     last = "t" if robot.tool is not None else str(len(robot.joints))
     matrices = [matrix for matrix in (
         *kin.link_transforms, *kin.transforms, kin.jacobian,
-        *(m for axis in kin.joint_axes for m in axis)) if budget.fits(matrix)] + written
+        *(m for axis in kin.joint_axes for m in axis), rate_of_jacobian)
+        if budget.fits(matrix)] + written
     subscripts = shorthand_subscripts(robot, kin.q, _trig_angles(matrices, kin.q))
     short = LatexKinematicsPrinter(symbol_names, kin.q, subscripts, leading=masses,
                                    trailing=rates)
@@ -1321,7 +1328,7 @@ def latex_context(
         "short_label_prefix": f"{prefix}short:",
         "dynamics": dynamics_context,
         "forms": {
-            name: {**_form(kin, Layout(printer, budget, width), last),
+            name: {**_form(kin, Layout(printer, budget, width), last, rate_of_jacobian),
                    "dynamics": _dynamics_form(dynamics, Layout(printer, budget, width), prefix,
                                               dynamics_budget) if dyn else None}
             for name, printer in (("plain", plain), ("shorthand", short))
@@ -1425,8 +1432,10 @@ def merge_floats(expr: sp.Expr) -> sp.Expr:
     return sp.Add(*terms)
 
 
-def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:
-    """All matrices of the write-up in one notation, laid out for the page."""
+def _form(kin: Kinematics, layout: Layout, last: str, rate_of_jacobian: sp.Matrix
+          ) -> dict[str, Any]:
+    """All matrices of the write-up in one notation, laid out for the page; J̇
+    (``rate_of_jacobian``, 6×DOF in q and q̇) only when every entry is within the budget."""
     robot = kin.robot
     prefix = f"derive:{robot.name}:"
     rows = len(robot.joints)
@@ -1506,9 +1515,13 @@ def _form(kin: Kinematics, layout: Layout, last: str) -> dict[str, Any]:
         printer = layout.printer.with_symbols(frame_axes)
         axes += Layout(printer, layout.budget, layout.width)._entry_displays(list(combined.items()))
     jacobian = {"label": f"{prefix}J", "displays": layout.jacobian(kin.jacobian, f"{prefix}J")}
+    rate = None
+    if layout.budget.fits(rate_of_jacobian):
+        rate = {"label": f"{prefix}Jdot", **layout.quantity(
+            r"\dot{J}", rate_of_jacobian, f"{prefix}Jdot", budget=layout.budget)}
     by_columns = next((item["frame"] for item in frames if item["by_columns"]), None)
     return {"links": links, "frames": frames, "base": base, "tool": tool, "columns": columns,
-            "axes": axes, "by_columns": by_columns, "jacobian": jacobian,
+            "axes": axes, "by_columns": by_columns, "jacobian": jacobian, "jacobian_rate": rate,
             "reference_point": f"o_{{{last}}}"}
 
 
