@@ -250,7 +250,8 @@ def _run_workspace(arguments: argparse.Namespace) -> int:
     result = workspace_map(
         robot, arguments.samples, voxel=arguments.voxel, seed=arguments.seed,
         block=arguments.block or DEFAULT_BLOCK, scheduler=arguments.scheduler,
-        workers=arguments.workers, progress=not arguments.quiet, report=lambda line: print(line, flush=True))
+        workers=arguments.workers, progress=not arguments.quiet,
+        report=lambda line: print(line, file=sys.stderr, flush=True))
     low, high = result.bounding_box
     unit = result.length_unit
     print(f"{result.robot}: {result.sampling.samples} samples, voxel {result.voxel:g} {unit}, "

@@ -407,31 +407,33 @@ def output_lock(
         os.close(descriptor)
 
 
-def read_manifest(out: Path, shown: Path) -> dict[str, dict]:
-    """The ``robots`` table of ``out``'s manifest; empty for a new or empty folder.
+def read_manifest(out: Path, shown: Path, manifest: str = MANIFEST) -> dict[str, dict]:
+    """The ``robots`` table of ``out``'s manifest (``manifest``: ``MANIFEST.json`` for
+    ``derive generate``'s folders; other commands name their own, so that no command takes
+    another's folder for its own); empty for a new or empty folder.
 
     Raises:
-        UsageError: ``out`` is not empty and has no regular ``MANIFEST.json`` that parses
+        UsageError: ``out`` is not empty and has no regular ``manifest`` that parses
             and has the shape :func:`validated_manifest` checks: it is not derive's folder.
     """
     if not out.is_dir() or not any(out.iterdir()):
         return {}
     try:
-        data = read_regular_file(out / MANIFEST, MAX_MANIFEST_BYTES, follow_symlinks=False)
+        data = read_regular_file(out / manifest, MAX_MANIFEST_BYTES, follow_symlinks=False)
         if len(data) > MAX_MANIFEST_BYTES:
             raise ValueError(f"larger than {MAX_MANIFEST_BYTES} bytes")
         return validated_manifest(json.loads(data))["robots"]
     except FileNotFoundError:
-        reason = f"it has no {MANIFEST}"
+        reason = f"it has no {manifest}"
     except OSError as error:
-        reason = f"its {MANIFEST} " + ("is a symbolic link" if error.errno == errno.ELOOP
+        reason = f"its {manifest} " + ("is a symbolic link" if error.errno == errno.ELOOP
                                         else f"cannot be read ({error.strerror})")
     except FileKindError as error:
-        reason = f"its {MANIFEST} is {error}"
+        reason = f"its {manifest} is {error}"
     except ValueError as error:
-        reason = f"its {MANIFEST} is not derive's manifest: {_shorter(str(error))}"
+        reason = f"its {manifest} is not derive's manifest: {_shorter(str(error))}"
     except RecursionError:
-        reason = f"its {MANIFEST} is not derive's manifest: nested too deeply"
+        reason = f"its {manifest} is not derive's manifest: nested too deeply"
     raise UsageError(f"{shown}: not a derive output folder ({reason}); nothing was changed. "
                      "Choose an empty or new folder")
 

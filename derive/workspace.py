@@ -26,6 +26,7 @@ import hashlib
 import io
 import json
 import math
+import sys
 import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -51,6 +52,7 @@ MAX_VOXELS = 1 << 24  # dense grid limit (about 0.7 GB of maps)
 INDEX_BITS = 21  # per axis in a voxel key: indices in [-2**20, 2**20)
 HISTOGRAM_EDGES = 10.0 ** np.arange(-12.0, 12.0 + 1e-9, 0.02)  # manipulability, log-spaced
 LOCAL_SCHEDULERS = ("synchronous", "threads")
+WORKSPACE_MANIFEST = "WORKSPACE.json"  # the output folder's manifest (not generate's MANIFEST.json)
 
 
 class WorkspaceError(UsageError):
@@ -434,7 +436,7 @@ def _compute(graph: Any, scheduler: str | None, workers: int, progress: bool,
 
         if not progress:
             return graph.compute(scheduler=scheduler)
-        with ProgressBar():
+        with ProgressBar(out=sys.stderr):  # progress on stderr, results on stdout
             return graph.compute(scheduler=scheduler)
     if scheduler is not None and ":" not in scheduler:
         raise WorkspaceError(f"scheduler {scheduler!r}: expected 'threads', 'synchronous' or the "
@@ -455,7 +457,8 @@ def _compute(graph: Any, scheduler: str | None, workers: int, progress: bool,
             report(f"dashboard: {client.dashboard_link}")
         future = client.compute(graph)
         if progress:
-            progress_bar(future)
+            with contextlib.redirect_stdout(sys.stderr):  # its text bar writes to stdout
+                progress_bar(future)
         return future.result()
 
 
@@ -514,19 +517,20 @@ def write_workspace(result: WorkspaceMap, robot: Robot, out_dir: str | Path) -> 
     """Write ``<out_dir>/<robot>/``: workspace.npz and the figures, replacing that robot's files.
 
     The folder is owned as ``derive generate`` owns its own (:mod:`derive.render`): a
-    ``MANIFEST.json`` lists the files, a foreign folder is refused, and the new tree is
-    swapped in whole, so a failure leaves the previous maps.
+    ``WORKSPACE.json`` lists the files, a foreign folder (also ``derive generate``'s, whose
+    manifest is ``MANIFEST.json``) is refused, and the new tree is swapped in whole, so a
+    failure leaves the previous maps.
     """
     from derive.workspace_plots import figures
 
     shown = Path(out_dir)
     out = render.output_folder(shown)
-    render.read_manifest(out, shown)
+    render.read_manifest(out, shown, WORKSPACE_MANIFEST)
     files = {f"{robot.name}/workspace.npz": npz_bytes(result.arrays()),
              **{f"{robot.name}/{name}": data for name, data in figures(result).items()}}
     out.parent.mkdir(parents=True, exist_ok=True)
     with render.output_lock(out, shown):
-        previous = render.read_manifest(out, shown)
+        previous = render.read_manifest(out, shown, WORKSPACE_MANIFEST)
         robots = {**previous, robot.name: {
             "source": robot.source.path, "sha256": robot.source.sha256,
             "files": {path: hashlib.sha256(data).hexdigest() for path, data in sorted(files.items())},
@@ -534,15 +538,15 @@ def write_workspace(result: WorkspaceMap, robot: Robot, out_dir: str | Path) -> 
         manifest = {"generator": _versions(), "robots": {name: robots[name] for name in sorted(robots)}}
         listed = {path for entry in previous.values() for path in entry["files"]}
         stale = [path for path in previous.get(robot.name, {}).get("files", {}) if path not in files]
-        files[render.MANIFEST] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
-        render.write_tree(files, out, shown, owned={render.MANIFEST, *listed}, removed=stale)
+        files[WORKSPACE_MANIFEST] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
+        render.write_tree(files, out, shown, owned={WORKSPACE_MANIFEST, *listed}, removed=stale)
     return [shown / path for path in sorted(files)]
 
 
 def check_output_folder(out_dir: str | Path) -> None:
     """Refuse, before any work, an output folder that is not derive's (see :func:`write_workspace`)."""
     shown = Path(out_dir)
-    render.read_manifest(render.output_folder(shown), shown)
+    render.read_manifest(render.output_folder(shown), shown, WORKSPACE_MANIFEST)
 
 
 def _versions() -> dict[str, str]:

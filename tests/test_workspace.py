@@ -194,7 +194,7 @@ def test_derive_workspace_writes_the_maps_and_owns_its_folder(tmp_path, capsys):
     out = tmp_path / "maps"
     assert main(["workspace", "planar_2r", "--samples", "2e4", "--voxel", "0.1", "--out", str(out),
                  "--scheduler", "synchronous"]) == 0
-    manifest = json.loads((out / "MANIFEST.json").read_text())
+    manifest = json.loads((out / "WORKSPACE.json").read_text())
     names = sorted(Path(path).name for path in manifest["robots"]["planar_2r"]["files"])
     assert names == ["manipulability_histogram.png", "reachability_xy.png", "reachability_xz.png",
                      "workspace.npz", "workspace_3d.png"]
@@ -215,6 +215,34 @@ def test_derive_workspace_writes_the_maps_and_owns_its_folder(tmp_path, capsys):
     assert sorted(path.name for path in foreign.iterdir()) == ["notes.txt"]
 
 
+def test_workspace_and_generate_refuse_each_others_folders(tmp_path, capsys):
+    """Each command owns its folder by its own manifest: neither takes the other's files for
+    stale ones of its own (derive workspace into generated/ would delete the modules)."""
+    modules = tmp_path / "generated"
+    assert main(["generate", "planar_2r", "--out", str(modules), "--targets", "numpy", "-q"]) == 0
+    before = sorted(path.relative_to(modules) for path in modules.rglob("*"))
+    assert main(["workspace", "planar_2r", "--samples", "100", "--out", str(modules), "-q"]) == 2
+    assert "WORKSPACE.json" in capsys.readouterr().err
+    assert sorted(path.relative_to(modules) for path in modules.rglob("*")) == before
+
+    maps = tmp_path / "maps"
+    assert main(["workspace", "planar_2r", "--samples", "100", "--out", str(maps),
+                 "--scheduler", "synchronous", "-q"]) == 0
+    before = sorted(path.relative_to(maps) for path in maps.rglob("*"))
+    capsys.readouterr()
+    assert main(["generate", "planar_2r", "--out", str(maps), "-q"]) == 2
+    assert "MANIFEST.json" in capsys.readouterr().err
+    assert sorted(path.relative_to(maps) for path in maps.rglob("*")) == before
+
+
+def test_progress_goes_to_stderr_and_the_results_to_stdout(tmp_path, capsys):
+    out = tmp_path / "maps"
+    assert main(["workspace", "planar_2r", "--samples", "1000", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "samples" in captured.out and "%" not in captured.out  # Dask's bar: [####] | 100%
+    assert "100%" in captured.err
+
+
 def test_a_prismatic_joint_without_limits_is_refused(tmp_path, capsys):
     path = tmp_path / "slider.toml"
     path.write_text(TWO_LINK.replace('name = "theta2"\ntype = "revolute"\nd = 0', 'name = "reach"\ntype = "prismatic"\ntheta = 0'))
@@ -231,7 +259,8 @@ def test_a_prismatic_joint_without_limits_is_refused(tmp_path, capsys):
 ])
 def test_impossible_requests_are_one_line_errors(tmp_path, capsys, options, expected):
     out = tmp_path / "out"
-    assert main(["workspace", "planar_2r", "--samples", "1000", "--out", str(out), *options]) == 2
+    assert main(["workspace", "planar_2r", "--samples", "1000", "--out", str(out), "-q",
+                 *options]) == 2
     error = capsys.readouterr().err
     assert expected in error and error.count("\n") == 1
     assert not out.exists()
@@ -245,7 +274,7 @@ def test_robots_share_an_output_folder_and_the_users_files_survive(tmp_path, two
     robot, _ = two_link
     assert main(["workspace", robot.source.path, *common]) == 0
     assert main(["workspace", "planar_2r", *common, "--seed", "1"]) == 0
-    manifest = json.loads((out / "MANIFEST.json").read_text())
+    manifest = json.loads((out / "WORKSPACE.json").read_text())
     assert sorted(manifest["robots"]) == ["planar_2r", "two_link"]
     assert (out / "planar_2r" / "my_notes.txt").read_text() == "mine"
     for name in ("planar_2r", "two_link"):
