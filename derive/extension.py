@@ -12,8 +12,9 @@ C-contiguous, aligned, writeable and not overlapping any input. The result is (*
 float64 (a new array, or ``out``). Every other call (lists, other dtypes, batches, wrong
 shapes, masked arrays, matrices, overlaps, keywords other than ``out``) is passed unchanged
 to the Python entry point, which checks it and raises the same errors as before. The C
-holds the GIL while it uses its one work buffer per function; the Python entry points reuse
-their buffers, so the object as a whole stays one per thread, as before.
+holds the GIL while it uses its one work buffer per function (shared by every object of the
+robot, used by one call at a time); each object's C functions fall back to that object's own
+Python entry points, which reuse their buffers, so an object stays one per thread, as before.
 
 Without a compiler's view of ``Python.h`` or NumPy's headers, :func:`compile_flags` is None,
 the library is built as before and the Python entry points stay (about 0.5 µs per call
@@ -69,13 +70,10 @@ def wrapper_source(robot_name: str, shapes: Mapping[str, tuple[int, ...]]) -> tu
     """
     head = "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n"
     parts = [_TAIL_HEADER]
-    for index, (name, shape) in enumerate(shapes.items()):
+    for name, shape in shapes.items():
         dims = ", ".join(str(size) for size in shape) or "0"
-        parts.append(_ROUTINE.format(name=name, index=index, ndim=len(shape),
-                                     dims=dims))
-    table = "\n".join(f'    {{"{name}", (PyCFunction)(void (*)(void))call_{name}, '
-                      f"METH_FASTCALL | METH_KEYWORDS, NULL}},"
-                      for name in shapes)
+        parts.append(_ROUTINE.format(name=name, ndim=len(shape), dims=dims))
+    table = ", ".join(f"&def_{name}" for name in shapes)
     setup = "\n".join(f"    if (setup_{name}() != 0) return NULL;" for name in shapes)
     parts.append(_MODULE.format(module=module_name(robot_name), count=len(shapes),
                                 table=table, setup=setup))
@@ -98,10 +96,11 @@ def attach(target: Any, library: str | Path, robot_name: str,
         module = importlib.util.module_from_spec(spec)
     except ImportError:  # no PyInit_<name>: a library built without the headers
         return None
-    fallbacks: list[Callable[..., np.ndarray]] = [getattr(target, routine) for routine in names]
-    module._set_fallbacks(tuple(fallbacks))
-    for routine in names:
-        setattr(target, routine, getattr(module, routine))
+    # Each object gets its own C functions, bound to its own Python entry points (the
+    # library's statics are shared by every object of the robot; the fallbacks are not).
+    for index, routine in enumerate(names):
+        fallback: Callable[..., np.ndarray] = getattr(target, routine)
+        setattr(target, routine, module._bind(index, fallback))
     return module
 
 
@@ -110,8 +109,6 @@ _TAIL_HEADER = r"""
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
 #include <string.h>
-
-static PyObject *fallbacks = NULL;  /* tuple of the Python entry points, by routine index */
 
 /* A joint array the C may read directly: exactly ndarray, native float64, 1-D of dof,
    aligned and C-contiguous. */
@@ -142,13 +139,11 @@ static int overlaps(PyObject *a, PyObject *b) {
     return a0 < b1 && b0 < a1;
 }
 
-static PyObject *fall_back(Py_ssize_t index, PyObject *const *args, size_t nargsf,
+/* Every call the C does not take goes to the Python entry point the function is bound to
+   (its self: see _bind), unchanged. */
+static PyObject *fall_back(PyObject *fallback, PyObject *const *args, size_t nargsf,
                            PyObject *kwnames) {
-    if (fallbacks == NULL) {
-        PyErr_SetString(PyExc_RuntimeError, "derive extension: fallbacks not set");
-        return NULL;
-    }
-    return PyObject_Vectorcall(PyTuple_GET_ITEM(fallbacks, index), args, nargsf, kwnames);
+    return PyObject_Vectorcall(fallback, args, nargsf, kwnames);
 }
 """
 
@@ -178,26 +173,31 @@ static int setup_{name}(void) {{
 }}
 
 static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargsf,
+                             PyObject *kwnames);
+static PyMethodDef def_{name} = {{"{name}", (PyCFunction)(void (*)(void))call_{name},
+                                  METH_FASTCALL | METH_KEYWORDS, NULL}};
+
+static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargsf,
                              PyObject *kwnames) {{
     Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
     PyObject *out = NULL;
-    if (nargs != arity_{name}) return fall_back({index}, args, nargsf, kwnames);
+    if (nargs != arity_{name}) return fall_back(self, args, nargsf, kwnames);
     if (kwnames != NULL && PyTuple_GET_SIZE(kwnames) > 0) {{
         if (PyTuple_GET_SIZE(kwnames) != 1
             || PyUnicode_CompareWithASCIIString(PyTuple_GET_ITEM(kwnames, 0), "out") != 0)
-            return fall_back({index}, args, nargsf, kwnames);
+            return fall_back(self, args, nargsf, kwnames);
         out = args[nargs];
         if (out == Py_None) out = NULL;
     }}
     for (Py_ssize_t i = 0; i < nargs; ++i) {{
-        if (!plain_input(args[i], dof_{name})) return fall_back({index}, args, nargsf, kwnames);
+        if (!plain_input(args[i], dof_{name})) return fall_back(self, args, nargsf, kwnames);
         if (out != NULL && PyArray_CheckExact(out) && overlaps(args[i], out))
-            return fall_back({index}, args, nargsf, kwnames);
+            return fall_back(self, args, nargsf, kwnames);
         arg_{name}[i] = (const casadi_real *)PyArray_DATA((PyArrayObject *)args[i]);
     }}
     PyObject *result;
     if (out != NULL) {{
-        if (!plain_output(out, {ndim}, dims_{name})) return fall_back({index}, args, nargsf, kwnames);
+        if (!plain_output(out, {ndim}, dims_{name})) return fall_back(self, args, nargsf, kwnames);
         Py_INCREF(out);
         result = out;
     }} else {{
@@ -215,19 +215,22 @@ static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargs
 """
 
 _MODULE = r"""
-static PyObject *set_fallbacks(PyObject *self, PyObject *value) {{
-    if (!PyTuple_Check(value) || PyTuple_GET_SIZE(value) != {count}) {{
-        PyErr_SetString(PyExc_TypeError, "expected a tuple of {count} callables");
+static PyMethodDef *routine_definitions[] = {{{table}}};
+
+/* _bind(index, fallback): routine ``index``'s C function with ``fallback`` as its self. */
+static PyObject *bind(PyObject *module, PyObject *args) {{
+    Py_ssize_t index;
+    PyObject *fallback;
+    if (!PyArg_ParseTuple(args, "nO", &index, &fallback)) return NULL;
+    if (index < 0 || index >= {count} || !PyCallable_Check(fallback)) {{
+        PyErr_SetString(PyExc_ValueError, "expected a routine index below {count} and a callable");
         return NULL;
     }}
-    Py_INCREF(value);
-    Py_XSETREF(fallbacks, value);
-    Py_RETURN_NONE;
+    return PyCFunction_NewEx(routine_definitions[index], fallback, module);
 }}
 
 static PyMethodDef methods[] = {{
-{table}
-    {{"_set_fallbacks", (PyCFunction)set_fallbacks, METH_O, NULL}},
+    {{"_bind", (PyCFunction)bind, METH_VARARGS, NULL}},
     {{NULL, NULL, 0, NULL}}
 }};
 

@@ -5,6 +5,7 @@ only where no C compiler exists, never when CI=true."""
 
 from __future__ import annotations
 
+import concurrent.futures
 import os
 import shutil
 
@@ -37,8 +38,8 @@ def puma(cache):
 
 
 def arguments(name: str, dof: int, rng: np.random.Generator) -> list[np.ndarray]:
-    count = {"twist": 2, "coriolis": 2, "kinetic_energy": 2, "inverse_dynamics": 3,
-             "forward_dynamics": 3}.get(name, 1)
+    count = {"twist": 2, "coriolis": 2, "kinetic_energy": 2, "jacobian_dot": 2,
+             "inverse_dynamics": 3, "forward_dynamics": 3, "tool_acceleration": 3}.get(name, 1)
     return [rng.uniform(-2, 2, dof) for _ in range(count)]
 
 
@@ -57,7 +58,8 @@ def test_single_calls_match_the_toolbox(puma, rng):
         np.testing.assert_allclose(puma.forward(q), oracle.transforms(q)[-1], rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["transforms", "forward", "jacobian", "twist", "inverse_dynamics",
+@pytest.mark.parametrize("name", ["transforms", "forward", "jacobian", "twist", "jacobian_dot",
+                                  "tool_acceleration", "inverse_dynamics",
                                   "mass_matrix", "coriolis", "gravity", "friction",
                                   "forward_dynamics", "kinetic_energy", "potential_energy"])
 def test_the_c_path_equals_the_checked_path_bit_for_bit(puma, name, rng):
@@ -70,6 +72,29 @@ def test_the_c_path_equals_the_checked_path_bit_for_bit(puma, name, rng):
     out = np.full(fast.shape, np.nan)
     assert function(*values, out=out) is out
     np.testing.assert_array_equal(out, fast)
+
+
+def test_two_objects_of_one_robot_keep_their_own_fallbacks(puma, cache, rng):
+    """The library (and its C statics) is shared by every object of the robot; each object's
+    calls that the C passes on must still reach that object's own checked path, also from two
+    threads at once (one object per thread, as documented)."""
+    other = compiled_functions("puma560", cache)
+    first, second = rng.uniform(-2, 2, 6), rng.uniform(-2, 2, 6)
+    expected_first, expected_second = puma.jacobian(first), other.jacobian(second)
+    assert other.jacobian(second.tolist()) is not puma.jacobian(first.tolist())
+    np.testing.assert_array_equal(puma.jacobian(first.tolist()), expected_first)
+    np.testing.assert_array_equal(other.jacobian(second.tolist()), expected_second)
+
+    def hammer(functions, q, expected) -> int:
+        wrong = 0
+        for _ in range(3000):
+            wrong += not np.array_equal(functions.jacobian(q.tolist()), expected)
+        return wrong
+
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        counts = [pool.submit(hammer, puma, first, expected_first),
+                  pool.submit(hammer, other, second, expected_second)]
+        assert [count.result() for count in counts] == [0, 0]
 
 
 def test_results_are_fresh_arrays_and_inputs_untouched(puma):
