@@ -4,13 +4,15 @@ built by Rodrigues' formula gives back ω (orientation_error) and, about z, the 
 
 from __future__ import annotations
 
+import warnings
+
 import casadi
 import numpy as np
 import pytest
 
 from tests.conftest import committed_module
 
-ANGLES = [0.0, 1e-12, 1e-7, 1e-3, 0.3, 1.0, 2.0, 3.0, np.pi - 1e-4]
+ANGLES = [0.0, 1e-12, 1e-7, 1e-3, 0.3, 1.0, 2.0, 3.0, np.pi - 1e-4, np.pi - 1e-9]
 
 
 def rodrigues(vector: np.ndarray) -> np.ndarray:
@@ -38,17 +40,21 @@ def test_orientation_error_is_the_rotation_vector_of_a_finite_rotation(modules, 
         pose = target.copy()
         pose[:3, :3] = rodrigues(vector) @ target[:3, :3]
         np.testing.assert_allclose(numeric.orientation_error(pose, target), vector, rtol=0, atol=1e-12)
-        tolerance = 1e-12 if angle < 3 else 1e-9  # the sine-based CasADi form loses digits near pi
         np.testing.assert_allclose(np.asarray(symbolic.orientation_error(pose, target)).ravel(), vector,
-                                   rtol=0, atol=tolerance)
+                                   rtol=0, atol=1e-12)
 
 
-def test_numpy_orientation_error_at_a_half_turn_and_in_batches(modules, rng):
-    numeric, _ = modules
+def test_orientation_error_at_a_half_turn_and_numpy_in_batches(modules, rng):
+    numeric, symbolic = modules
     axis = np.array([1.0, 2.0, -2.0]) / 3
-    half_turn = numeric.orientation_error(rodrigues(np.pi * axis), np.eye(3))
-    assert np.linalg.norm(half_turn) == pytest.approx(np.pi, abs=1e-12)
-    np.testing.assert_allclose(np.abs(half_turn @ axis), np.pi, atol=1e-12)
+    for rotation in (rodrigues(np.pi * axis), np.diag([1.0, -1.0, -1.0])):
+        for half_turn in (numeric.orientation_error(rotation, np.eye(3)),
+                          np.asarray(symbolic.orientation_error(rotation, np.eye(3))).ravel()):
+            assert np.linalg.norm(half_turn) == pytest.approx(np.pi, abs=1e-12)
+            np.testing.assert_allclose(rodrigues(half_turn), rotation, atol=1e-12)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the converged residual, warning-free
+        np.testing.assert_array_equal(numeric.orientation_error(np.eye(3), np.eye(3)), np.zeros(3))
     vectors = rng.normal(size=(50, 3))
     vectors *= (rng.uniform(0, np.pi - 1e-3, 50) / np.linalg.norm(vectors, axis=1))[:, None]
     rotations = np.stack([rodrigues(vector) for vector in vectors])

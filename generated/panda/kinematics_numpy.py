@@ -5797,7 +5797,8 @@ def orientation_error(rotation: ArrayLike, target: ArrayLike) -> numpy.ndarray:
     outer = 0.5 * (relative + numpy.swapaxes(relative, -1, -2)) - cosine[..., None, None] * numpy.eye(3)
     column = numpy.argmax(numpy.diagonal(outer, axis1=-2, axis2=-1), axis=-1)
     picked = numpy.take_along_axis(outer, column[..., None, None], axis=-1)[..., 0]
-    axis = picked / numpy.linalg.norm(picked, axis=-1, keepdims=True)
+    length = numpy.linalg.norm(picked, axis=-1, keepdims=True)  # 0 only where cos >= 0 (unused)
+    axis = picked / numpy.where(length > 0, length, 1.0)
     axis = numpy.where(numpy.sum(axis * sine_axis, axis=-1, keepdims=True) < 0, -axis, axis)
     return numpy.where((cosine < 0)[..., None], angle[..., None] * axis, small_angles)
 

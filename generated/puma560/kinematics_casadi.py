@@ -1950,12 +1950,12 @@ def position_error(pose: object, target: object) -> object:
 
 
 def orientation_error(rotation: object, target: object) -> object:
-    """Rotation vector e, 3x1, rad, base frame, with R = exp([e]x) R_target.
+    """Rotation vector e, 3x1, rad, base frame, with R = exp([e]x) R_target, |e| <= pi.
 
-    The SO(3) logarithm of R R_targetᵀ, smooth (with exact derivatives) for every angle
-    below pi, its series used near 0 so the residual and its derivatives stay finite at
-    the solution; at exactly pi the logarithm is not unique (use the NumPy module's to
-    evaluate one there).
+    The SO(3) logarithm of R R_targetᵀ, with exact derivatives: below pi/2 from the
+    antisymmetric part (its series near 0, so the residual and its derivatives stay finite
+    at the solution), beyond from the symmetric part, (R + Rᵀ)/2 − cos I = (1 − cos) a aᵀ,
+    so it stays exact up to and at a half-turn (there either of the two opposite vectors).
 
     Args:
         rotation, target: 3x3 rotations or 4x4 transforms; SX, MX, DM or numbers.
@@ -1966,12 +1966,22 @@ def orientation_error(rotation: object, target: object) -> object:
     cosine = 0.5 * (relative[0, 0] + relative[1, 1] + relative[2, 2] - 1.0)
     squared = casadi.sumsqr(sine_axis)
     near_zero = casadi.logic_and(squared < 1e-10, cosine > 0)
-    # The square root only sees a value it can differentiate (both branches are evaluated).
+    # Square roots and divisions only see values they can differentiate: if_else evaluates
+    # both branches (and their derivatives) and keeps one.
     sine = casadi.sqrt(casadi.if_else(near_zero, 1.0, squared))
     gap = 1.0 - cosine
     ratio = casadi.if_else(near_zero, 1.0 + gap / 3.0 + 2.0 * gap * gap / 15.0,
                            casadi.atan2(sine, cosine) / sine)
-    return ratio * sine_axis
+    beyond = cosine < 0
+    outer = 0.5 * (relative + relative.T) - cosine * casadi.DM.eye(3)
+    diagonal = [outer[0, 0], outer[1, 1], outer[2, 2]]
+    picked = casadi.if_else(
+        casadi.logic_and(diagonal[0] >= diagonal[1], diagonal[0] >= diagonal[2]), outer[:, 0],
+        casadi.if_else(diagonal[1] >= diagonal[2], outer[:, 1], outer[:, 2]))
+    axis = picked / casadi.sqrt(casadi.if_else(beyond, casadi.sumsqr(picked), 1.0))
+    axis = casadi.if_else(casadi.dot(axis, sine_axis) < 0, -axis, axis)
+    angle = casadi.atan2(casadi.sqrt(squared), cosine)
+    return casadi.if_else(beyond, angle * axis, ratio * sine_axis)
 
 
 def yaw_error(rotation: object, target: object) -> object:
