@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from derive.render import import_generated
-from derive.robot import Robot, load_robot
+from derive.robot import JointType, Robot, load_robot
 
 IPOPT_QUIET = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
 SOLVER_OPTIONS = {**IPOPT_QUIET, "expand": True}
@@ -265,6 +265,26 @@ class TimeScaling:
     tool_speed_bounds: np.ndarray
 
 
+def _path_acceleration_bound(robot: Robot, jacobians: np.ndarray, steps: np.ndarray,
+                             reach: float) -> np.ndarray:
+    """(K-1,) upper bound of ‖p''(s)‖ on each segment within ``reach`` (in s) of its
+    checkpoints: w² D + 2 w v (see :func:`time_scaling`); ``jacobians`` (K-1, C, 6, DOF) at
+    the checkpoints, ``steps`` (K-1, DOF) the segments' Δq."""
+    revolute = np.array([joint.type is JointType.REVOLUTE for joint in robot.moving_joints])
+    axis_lengths = np.where(revolute, np.linalg.norm(jacobians[0, 0, 3:], axis=0),
+                            np.linalg.norm(jacobians[0, 0, :3], axis=0))  # ‖u_i‖, constant
+    weights = axis_lengths * np.abs(steps)                                  # (K-1, DOF)
+    turning, sliding = weights[:, revolute].sum(axis=1), weights[:, ~revolute].sum(axis=1)
+    distances = np.zeros(len(steps))
+    if revolute.any():
+        lever = np.linalg.norm(jacobians[..., :3, revolute], axis=-2) / axis_lengths[revolute]
+        distances = lever.max(axis=(1, 2))                                  # D_c, (K-1,)
+    safe = np.where(turning > 0, turning, 1.0)
+    grown = np.where(turning > 0, (distances + sliding / safe) * np.exp(turning * reach) - sliding / safe,
+                     distances + sliding * reach)
+    return turning**2 * grown + 2 * turning * sliding
+
+
 def time_scaling(
     robot: Robot | str | Path,
     waypoints: ArrayLike,
@@ -278,14 +298,20 @@ def time_scaling(
     The path is piecewise linear in joint space through ``waypoints``; on segment k,
     q(s) = q_k + s Δq_k for s in [0, 1] is run at the constant joint velocity Δq_k / h_k, so
     the tool-point speed is f_k(s) / h_k with f_k(s) = ‖J_v(q(s)) Δq_k‖ (linear rows of the
-    Jacobian). Between checkpoints the speed is bounded, not just sampled: |f_k'(s)| is at
-    most ‖p''(s)‖, the path's tool acceleration J̇_v(q, Δq) Δq (``tool_acceleration`` with
-    q̈ = 0), so within half a spacing δ/2 of a checkpoint f_k exceeds its value there by at
-    most δ/2 · max‖p''‖. The bound takes the largest ‖p''‖ at the checkpoints doubled (so it
-    holds unless ‖p''‖ more than doubles within one spacing; refine ``checkpoints`` for
-    paths that turn sharply within a segment). Each duration is then the smallest one that
-    meets every limit: h_k = max(max_j |Δq_kj| / rate_j, F_k / tool_speed_limit), F_k the
-    bound, which is the optimum of Σ h_k since the segments do not interact.
+    Jacobian). Between checkpoints the speed is bounded, not just sampled: within half a
+    spacing δ/2 of a checkpoint f_k exceeds its value there by at most δ/2 · max‖p''‖, and
+    the path's tool acceleration p'' = Σ_ij ∂²p/∂q_i∂q_j Δq_i Δq_j is bounded from the
+    Jacobian alone. With w = Σ_revolute ‖u_i‖|Δq_i| (u_i the axis, J's angular column),
+    v = Σ_prismatic ‖u_i‖|Δq_i| and D the largest distance of the tool point from a revolute
+    axis (‖J_v,i‖ / ‖u_i‖), ‖∂²p/∂q_i∂q_j‖ is at most ‖u_i‖‖u_j‖ D for two revolute joints,
+    ‖u_i‖‖u_j‖ for a revolute and a prismatic one and 0 for two prismatic ones, so
+    ‖p''‖ ≤ w² D + 2 w v. D changes only through the joints after an axis,
+    |D'| ≤ w D + v, so within δ/2 of the checkpoints D ≤ (D_c + v/w) e^{w δ/2} − v/w, D_c
+    the largest at the checkpoints (Grönwall). The bound F_k = max f_k + δ/2 (w² D + 2 w v)
+    therefore holds everywhere on the segment; more ``checkpoints`` make it tighter. Each
+    duration is then the smallest one that meets every limit:
+    h_k = max(max_j |Δq_kj| / rate_j, F_k / tool_speed_limit), which is the optimum of Σ h_k
+    since the segments do not interact.
 
     Args:
         robot: a Robot, built-in name or robot-file path.
@@ -316,12 +342,12 @@ def time_scaling(
     fractions = np.linspace(0.0, 1.0, checkpoints)
     points = path[:-1, None, :] + fractions[None, :, None] * steps[:, None, :]  # (K-1, C, DOF)
     directions = np.broadcast_to(steps[:, None, :], points.shape)
+    jacobians = modules.numpy.jacobian(points)                                # (K-1, C, 6, DOF)
     path_speeds = np.linalg.norm(                                             # f_k(s), (K-1, C)
-        np.einsum("kcij,kcj->kci", modules.numpy.jacobian(points)[..., :3, :], directions), axis=-1)
-    path_accelerations = np.linalg.norm(                                      # ‖p''‖, (K-1, C)
-        modules.numpy.tool_acceleration(points, directions, np.zeros_like(points))[..., :3], axis=-1)
-    spacing = 1.0 / (checkpoints - 1)
-    bounds = path_speeds.max(axis=1) + spacing / 2 * 2 * path_accelerations.max(axis=1)
+        np.einsum("kcij,kcj->kci", jacobians[..., :3, :], directions), axis=-1)
+    half_spacing = 0.5 / (checkpoints - 1)
+    bounds = path_speeds.max(axis=1) + half_spacing * _path_acceleration_bound(
+        robot, jacobians, steps, half_spacing)
     durations = np.maximum(np.max(np.abs(steps) / rates, axis=1), bounds / tool_speed_limit)
     return TimeScaling(
         durations=durations, times=np.concatenate([[0.0], np.cumsum(durations)]),

@@ -344,9 +344,10 @@ def test_budget_checks_do_nothing_outside_a_derivation():
 def test_ctrl_c_stops_a_long_derivation_promptly(tmp_path):
     path = tmp_path / "long.toml"
     path.write_text(chain_text(64, ODD_TWISTS, symbolic=True))
-    # Without the operation budget, this derivation would run for hours.
+    # Without the operation budget, this derivation would run for hours (the written-out
+    # entries double with every joint; 1e12 operations are reached within seconds).
     script = ("import sys, derive.budget as b\n"
-              "b.MAX_OPERATIONS = 10**12\n"
+              "b.MAX_OPERATIONS = 10**300\n"  # no operation limit: only Ctrl-C stops it
               "from derive.cli import main\n"
               "sys.exit(main(sys.argv[1:]))\n")
     process = subprocess.Popen([sys.executable, "-c", script, "generate", str(path), "--out",

@@ -114,6 +114,26 @@ def test_a_segment_whose_speed_peaks_between_three_checkpoints_is_timed_safely()
         assert dense_tool_speeds(path, timing.durations).max() <= 800.0 * (1 + 1e-12)
 
 
+@pytest.mark.parametrize("robot", ["stanford_arm", "puma560"])
+def test_the_speed_bound_holds_densely_on_long_random_segments(robot, rng):
+    """Big random steps (revolute and prismatic joints moving together), few checkpoints:
+    the bound must hold between them, checked at 4001 points per segment."""
+    module = modules_for(robot).numpy
+    path = rng.uniform(-1.5, 1.5, (4, module.DOF))
+    if robot == "stanford_arm":
+        path[:, 2] = rng.uniform(0.1, 0.6, 4)  # d3, m
+    timing = time_scaling(robot, path, tool_speed_limit=1.0, joint_velocity_limits=100.0,
+                          checkpoints=3)
+    steps = np.diff(path, axis=0)
+    fractions = np.linspace(0, 1, 4001)
+    points = path[:-1, None, :] + fractions[None, :, None] * steps[:, None, :]
+    rates = np.broadcast_to((steps / timing.durations[:, None])[:, None, :], points.shape)
+    dense = np.linalg.norm(np.einsum("kcij,kcj->kci", module.jacobian(points)[..., :3, :], rates),
+                           axis=-1)
+    assert np.all(dense.max(axis=1) <= timing.tool_speed_bounds * (1 + 1e-12))
+    assert dense.max() <= 1.0 * (1 + 1e-12)
+
+
 def test_time_scaling_with_few_checkpoints_still_bounds_the_speed(seed_timing):
     path, limits, _ = seed_timing
     coarse = time_scaling("denso_hsr", path, checkpoints=3, **limits)
@@ -122,7 +142,9 @@ def test_time_scaling_with_few_checkpoints_still_bounds_the_speed(seed_timing):
 
 def test_time_scaling_is_tight_each_segment_has_an_active_limit(seed_timing):
     path, limits, timing = seed_timing
-    joint_usage = np.abs(timing.joint_velocities) / limits["joint_velocity_limits"]
+    rates = np.diff(path, axis=0) / timing.durations[:, None]  # recomputed from the durations
+    np.testing.assert_allclose(timing.joint_velocities, rates, rtol=1e-15)
+    joint_usage = np.abs(rates) / limits["joint_velocity_limits"]
     tool_usage = timing.tool_speed_bounds / limits["tool_speed_limit"]
     usage = np.concatenate([joint_usage, tool_usage[:, None]], axis=1)  # 1 = at the limit
     assert usage.max() <= 1 + 1e-12
