@@ -282,6 +282,20 @@ def c_source(tmp_path_factory) -> Path:
     return out / ROBOT / "kinematics_casadi.c"
 
 
+@pytest.fixture(scope="module")
+def c_library(c_source, tmp_path_factory) -> Path:
+    """The C source's library, compiled once by compile_casadi_c, its hash beside it."""
+    return compile_casadi_c(c_source, tmp_path_factory.mktemp("c_build"))
+
+
+@pytest.fixture
+def prebuilt(c_library, tmp_path) -> None:
+    """The compiled library and its hash copied into ``tmp_path``, so that a test's
+    ``compile_casadi_c(c_source, tmp_path)`` finds it there instead of compiling (3 s)."""
+    for path in (c_library, hash_file(c_library)):
+        shutil.copy2(path, tmp_path / path.name)
+
+
 def test_compile_casadi_c_records_the_hash_and_rebuilds_a_tampered_library(c_source, evil, tmp_path):
     evil_library, marker = evil
     marker.unlink(missing_ok=True)
@@ -296,6 +310,7 @@ def test_compile_casadi_c_records_the_hash_and_rebuilds_a_tampered_library(c_sou
     np.testing.assert_allclose(np.array(forward([0.0, 0.0]))[:3, 3], [2.0, 0.0, 0.0])
 
 
+@pytest.mark.usefixtures("prebuilt")
 def test_load_compiled_refuses_a_library_that_does_not_match_its_hash(c_source, evil, tmp_path):
     evil_library, marker = evil
     marker.unlink(missing_ok=True)
@@ -309,6 +324,7 @@ def test_load_compiled_refuses_a_library_that_does_not_match_its_hash(c_source, 
     assert not marker.exists()
 
 
+@pytest.mark.usefixtures("prebuilt")
 def test_load_compiled_takes_a_relative_path_as_absolute(c_source, tmp_path, monkeypatch):
     library = compile_casadi_c(c_source, tmp_path)
     monkeypatch.chdir(tmp_path)
@@ -319,6 +335,7 @@ def test_load_compiled_takes_a_relative_path_as_absolute(c_source, tmp_path, mon
 
 
 @pytest.mark.skipif(not IS_ROOT, reason="giving a file to another user needs root")
+@pytest.mark.usefixtures("prebuilt")
 def test_compile_casadi_c_refuses_a_library_of_another_user(c_source, tmp_path):
     library = compile_casadi_c(c_source, tmp_path)
     os.chown(library, OTHER_UID, -1)
