@@ -194,7 +194,6 @@ def test_a_cache_folder_of_another_user_is_refused(cache):
         compiled_functions(ROBOT, cache)
 
 
-@pytest.mark.exhaustive
 def test_a_relative_cache_folder_is_made_absolute_and_no_search_path_is_used(evil, tmp_path):
     """DERIVE_CACHE_DIR=. : the loader gets an absolute path, so neither LD_LIBRARY_PATH nor
     CasADi's own search folders (CASADIPATH) can put another library in its place."""
