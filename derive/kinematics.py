@@ -37,6 +37,11 @@ TIDY_MAX_TERMS = 24  # sums longer than this are not folded (see _tidy_entry)
 EXPAND_MAX_TERMS = 256  # entries whose expansion may exceed this many terms are not expanded
 # Angle sums of more terms than this are hidden from TR10i while it folds (see _fold).
 FOLD_HIDDEN_ANGLE_TERMS = 8
+# A chain with a frame or Jacobian entry of more operations than this, written out, gets the
+# recursive form (see _recursive_chain): named from its first frame with entries of more
+# than RECURSIVE_FRAME_OPERATIONS.
+RECURSIVE_MIN_OPERATIONS = 10_000
+RECURSIVE_FRAME_OPERATIONS = 400
 
 
 @dataclass(frozen=True)
@@ -52,6 +57,9 @@ class Kinematics:
         joint_axes: per moving joint, (z, o): its axis direction and a point on it, base frame.
         jacobian: 6×DOF, rows [v; ω], base frame, reference point o_n = origin of the last
             transform; units: length unit per rad (or 1 for prismatic columns).
+        definitions: the intermediate symbols of the recursive form, (symbol, expression in
+            ``q`` and earlier symbols) in evaluation order; the matrices above are written
+            in them. Empty for the closed form, where every entry is an expression in ``q``.
     """
 
     robot: Robot
@@ -61,6 +69,7 @@ class Kinematics:
     transforms: tuple[sp.Matrix, ...]
     joint_axes: tuple[tuple[sp.Matrix, sp.Matrix], ...]
     jacobian: sp.Matrix
+    definitions: tuple[tuple[sp.Symbol, sp.Expr], ...] = ()
 
     @property
     def parameter_values(self) -> dict[sp.Symbol, sp.Expr]:
@@ -89,23 +98,11 @@ def _derived_kinematics(robot: Robot) -> Kinematics:
     link_transforms = tuple(_link_transform(joint, symbols, robot.convention) for joint in robot.joints)
     # The chain is simplified in base-frame-free coordinates (base = identity): the constant
     # base transform creates no angle sums, so it is applied once at the end, untidied.
-    local_frames = [sp.eye(4)]
-    for link in link_transforms:
-        budget.check(f"H_0^{len(local_frames)}")
-        local_frames.append(_tidy(matrix_product(local_frames[-1], link)))
-        _check_size(local_frames[-1], f"H_0^{len(local_frames) - 1}")
-    local_last = local_frames[-1]
-    if robot.tool is not None:
-        local_last = _tidy(matrix_product(local_last, placement_matrix(robot.tool)))
-        _check_size(local_last, "the tool frame")
-    local_axes = [_joint_axis(joint, local_frames[position], local_frames[position + 1], robot.convention)
-                  for position, joint in enumerate(robot.joints) if joint.is_moving]
-    columns = [
-        _jacobian_column(joint.type, axis, origin, local_last[:3, 3])
-        for joint, (axis, origin) in zip(robot.moving_joints, local_axes, strict=True)
-    ]
-    local_jacobian = sp.Matrix.hstack(*columns)
-    _check_size(local_jacobian, "the Jacobian")
+    closed_frames = _closed_frames(link_transforms, stop_above=RECURSIVE_MIN_OPERATIONS)
+    chain = _closed_chain(robot, closed_frames) if len(closed_frames) > len(link_transforms) else None
+    if chain is None:
+        chain = _recursive_chain(robot, link_transforms, closed_frames)
+    local_frames, local_last, local_axes, local_jacobian, definitions = chain
 
     base = placement_matrix(robot.base)
 
@@ -135,7 +132,100 @@ def _derived_kinematics(robot: Robot) -> Kinematics:
         transforms=tuple(transforms),
         joint_axes=joint_axes,
         jacobian=jacobian,
+        definitions=tuple(definitions),
     )
+
+
+# The chain in base-frame-free coordinates: frames H^0 … H^N (H^0 = identity), the last
+# frame with the tool, per moving joint (axis, point), the Jacobian, and the definitions of
+# the intermediate symbols the recursive form writes them in (none for the closed form).
+_Chain = tuple[list[sp.Matrix], sp.Matrix, list[tuple[sp.Matrix, sp.Matrix]], sp.Matrix,
+               list[tuple[sp.Symbol, sp.Expr]]]
+
+
+def _closed_chain(robot: Robot, frames: list[sp.Matrix]) -> _Chain | None:
+    """The chain in closed form from all its closed ``frames``, or None when a Jacobian entry
+    has more than ``RECURSIVE_MIN_OPERATIONS`` operations written out."""
+    last = frames[-1]
+    if robot.tool is not None:
+        last = _tidy(matrix_product(last, placement_matrix(robot.tool)))
+        _check_size(last, "the tool frame")
+    axes = _local_axes(robot, frames)
+    jacobian = _jacobian(robot, axes, last[:3, 3])
+    if _largest(jacobian) > RECURSIVE_MIN_OPERATIONS:
+        return None
+    return frames, last, axes, jacobian, []
+
+
+def _closed_frames(links: tuple[sp.Matrix, ...], stop_above: int) -> list[sp.Matrix]:
+    """H^0 = 1, H^1, … multiplied and tidied link by link, up to the first frame with an
+    entry of more than ``stop_above`` operations written out (it is the last one returned)."""
+    frames = [sp.eye(4)]
+    for link in links:
+        budget.check(f"H_0^{len(frames)}")
+        frames.append(_tidy(matrix_product(frames[-1], link)))
+        _check_size(frames[-1], f"H_0^{len(frames) - 1}")
+        if _largest(frames[-1]) > stop_above:
+            break
+    return frames
+
+
+def _recursive_chain(robot: Robot, links: tuple[sp.Matrix, ...], closed: list[sp.Matrix]) -> _Chain:
+    """The recursive form of a chain too long for closed forms: H^i = H^{i-1} A_i with the
+    entries of H^i named (``_H<i>_<row><column>``, the tool frame ``_Ht_…``) from the first
+    frame whose closed-form entries exceed ``RECURSIVE_FRAME_OPERATIONS`` operations (at the
+    latest from the last frame), so every later frame, the tool point o_n and hence every
+    Jacobian column are a few operations in the previous frame's symbols: linear in the
+    number of joints. The frames before keep their closed forms (``closed``: H^0, H^1, …
+    as far as they were multiplied out)."""
+    named_from = next((i for i, frame in enumerate(closed)
+                       if _largest(frame) > RECURSIVE_FRAME_OPERATIONS), len(closed) - 1)
+    definitions: list[tuple[sp.Symbol, sp.Expr]] = []
+    frames = [*closed[:named_from], _named(closed[named_from], str(named_from), definitions)]
+    for link in links[named_from:]:
+        budget.check(f"H_0^{len(frames)}")
+        frames.append(_named(matrix_product(frames[-1], link), str(len(frames)), definitions))
+    last = frames[-1]
+    if robot.tool is not None:
+        last = _named(matrix_product(last, placement_matrix(robot.tool)), "t", definitions)
+    axes = _local_axes(robot, frames)
+    return frames, last, axes, _jacobian(robot, axes, last[:3, 3]), definitions
+
+
+def _named(frame: sp.Matrix, name: str, definitions: list[tuple[sp.Symbol, sp.Expr]]) -> sp.Matrix:
+    """``frame`` (4×4) with each entry of its top three rows that is no number or symbol
+    replaced by the symbol ``_H<name>_<row><column>``, its definition appended (names no
+    robot file can use: they start with ``_``)."""
+    _check_size(frame, f"H_0^{name}")
+    named = frame.copy()
+    for row in range(3):
+        for column in range(4):
+            entry = frame[row, column]
+            if not entry.is_Atom:
+                named[row, column] = sp.Symbol(f"_H{name}_{row}{column}", real=True)
+                definitions.append((named[row, column], entry))
+    return named
+
+
+def _local_axes(robot: Robot, frames: list[sp.Matrix]) -> list[tuple[sp.Matrix, sp.Matrix]]:
+    """Per moving joint, (axis, point) from the frames before and after its row."""
+    return [_joint_axis(joint, frames[position], frames[position + 1], robot.convention)
+            for position, joint in enumerate(robot.joints) if joint.is_moving]
+
+
+def _jacobian(robot: Robot, axes: list[tuple[sp.Matrix, sp.Matrix]], point: sp.Matrix) -> sp.Matrix:
+    """6×DOF, rows [v; ω], at ``point`` (o_n), from each moving joint's axis and point."""
+    columns = [_jacobian_column(joint.type, axis, origin, point)
+               for joint, (axis, origin) in zip(robot.moving_joints, axes, strict=True)]
+    jacobian = sp.Matrix.hstack(*columns)
+    _check_size(jacobian, "the Jacobian")
+    return jacobian
+
+
+def _largest(matrix: sp.Matrix) -> int:
+    """Operations of the longest entry of ``matrix``, written out."""
+    memo: dict[sp.Expr, int] = {}
+    return max((operation_count(entry, memo) for entry in matrix), default=0)
 
 
 def placement_matrix(placement: Placement | None) -> sp.Matrix:
@@ -246,8 +336,7 @@ def cross_product(left: sp.Matrix, right: sp.Matrix) -> sp.Matrix:
 
 def _check_size(matrix: sp.Matrix, what: str) -> None:
     """:func:`derive.budget.check` with the largest written-out entry of ``matrix``."""
-    memo: dict[sp.Expr, int] = {}
-    budget.check(what, max((operation_count(entry, memo) for entry in matrix), default=0))
+    budget.check(what, _largest(matrix))
 
 
 def _jacobian_column(

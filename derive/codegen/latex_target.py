@@ -70,7 +70,7 @@ from sympy.simplify.fu import TR10i
 
 from derive.codegen.routine import PreparedRoutine
 from derive.dynamics import Dynamics, Quantity, rate_symbols
-from derive.jacobian_dot import jacobian_dot
+from derive.jacobian_dot import jacobian_rate
 from derive.kinematics import (
     EXPAND_MAX_TERMS,
     TIDY_MAX_TERMS,
@@ -553,6 +553,11 @@ class OperationBudget:
     def __init__(self, limit: int = MAX_OPERATIONS) -> None:
         self.limit = limit
         self.memo: dict[sp.Expr, int] = {}
+
+    def exclude(self, definitions: Iterable[tuple[sp.Symbol, sp.Expr]]) -> None:
+        """Let no entry fit that holds one of the symbols ``definitions`` define: the
+        intermediates of a long chain's recursive form, whose closed forms are far longer."""
+        self.memo.update((symbol, self.limit + 1) for symbol, _ in definitions)
 
     def largest(self, matrix: sp.Matrix) -> int:
         """Operation count of the longest entry of ``matrix``."""
@@ -1244,6 +1249,8 @@ def latex_context(
     symbol_names.update({p.symbol: default_latex(p.name) for p in robot.parameters})
     budget = OperationBudget()
     tidy_budget = OperationBudget(TIDY_MAX_OPERATIONS)
+    for kinematics_budget in (budget, tidy_budget):
+        kinematics_budget.exclude(kin.definitions)
     dynamics_budget = OperationBudget(MAX_DYNAMICS_OPERATIONS)
     dynamics: dict[str, sp.Matrix] = {}
     if dyn is not None:
@@ -1269,7 +1276,10 @@ def latex_context(
     if dyn is None:
         symbol_names.update({rate: dotted(joint.latex, r"\dot")
                              for rate, joint in zip(velocities, robot.moving_joints, strict=True)})
-    rate_of_jacobian = tidy(jacobian_dot(kin, velocities))
+    rate_form = jacobian_rate(kin, velocities)
+    for kinematics_budget in (budget, tidy_budget):
+        kinematics_budget.exclude(rate_form.definitions)
+    rate_of_jacobian = tidy(rate_form.matrix)
     masses = mass_symbols(robot)
     rates = (*dyn.qd, *dyn.qdd) if dyn is not None else velocities
     plain = LatexKinematicsPrinter(symbol_names, kin.q, leading=masses, trailing=rates)

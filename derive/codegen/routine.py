@@ -29,7 +29,7 @@ from sympy.simplify.cse_main import tree_cse
 
 from derive import budget
 from derive.dynamics import Dynamics, DynamicsError, Quantity, is_trivial, rate_symbols
-from derive.jacobian_dot import bias_acceleration, jacobian_dot
+from derive.jacobian_dot import jacobian_rate
 from derive.kinematics import FLOAT_DIGITS, Kinematics, operation_count, substitute
 from derive.robot import Robot
 
@@ -115,8 +115,10 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
     )
     qdd = Argument("qdd", rate_symbols(kin, "qdd"),
                    f"joint accelerations, rad/s² or {robot.length_unit}/s²")
-    rate = jacobian_dot(kin, qd.symbols)
-    bias = bias_acceleration(kin, qd.symbols)
+    rate = jacobian_rate(kin, qd.symbols)
+    bias = rate.bias
+    # The recursive form of a long chain writes its matrices in intermediate symbols.
+    definitions, rate_definitions = kin.definitions, (*kin.definitions, *rate.definitions)
     acceleration_entries = tuple(
         sp.Add(bias[row], *(kin.jacobian[row, k] * qdd.symbols[k] for k in range(dof)))
         for row in range(6)
@@ -134,6 +136,7 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
                     f"homogeneous transforms base ← frame i, lengths in {robot.length_unit}",
                 ),
             ),
+            definitions=definitions,
         ),
         Routine(
             name="forward",
@@ -143,6 +146,7 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
                 Output("T_0_n", (4, 4), tuple(kin.transforms[-1]),
                        f"homogeneous transform base ← last frame, lengths in {robot.length_unit}"),
             ),
+            definitions=definitions,
         ),
         Routine(
             name="jacobian",
@@ -154,6 +158,7 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
                        f"rows [v; ω], v in {robot.length_unit}/s and ω in rad/s per unit "
                        "joint rate"),
             ),
+            definitions=definitions,
         ),
         Routine(
             name="twist",
@@ -163,6 +168,7 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
                 Output("xi", (6,), twist_entries,
                        f"[vx, vy, vz] in {robot.length_unit}/s, then [ωx, ωy, ωz] in rad/s"),
             ),
+            definitions=definitions,
         ),
         Routine(
             name="jacobian_dot",
@@ -170,10 +176,11 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
             "reference point o_n.",
             arguments=(q, qd),
             outputs=(
-                Output("Jd", (6, dof), tuple(rate),
+                Output("Jd", (6, dof), tuple(rate.matrix),
                        f"rows [v; ω], v in {robot.length_unit}/s and ω in rad/s per unit "
                        "joint rate, per second"),
             ),
+            definitions=rate_definitions,
         ),
         Routine(
             name="tool_acceleration",
@@ -184,6 +191,7 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
                 Output("xid", (6,), acceleration_entries,
                        f"[ax, ay, az] in {robot.length_unit}/s², then [αx, αy, αz] in rad/s²"),
             ),
+            definitions=rate_definitions,
         ),
     )
 
