@@ -637,7 +637,12 @@ class Layout:
         texts: list[tuple[str, float]] = []
         long = [name for name, vector, _ in named if not self.budget.fits(vector)]
         if definition is not None and long:
-            displays.append(_display("gather*", ",\\ ".join(long) + f":\\ {definition}"))
+            lines = _name_lines(f"{long[0]}," if len(long) > 1 else long[0], long[1:],
+                                self.width.line)
+            if latex_width(f"{lines[-1]}:\\ {definition}") > self.width.line:
+                lines.append("")  # the definition on a line of its own
+            lines[-1] += f":\\ {definition}"
+            displays.append(_display("gather*", " \\\\\n".join(lines)))
             named = [item for item in named if self.budget.fits(item[1])]
         for name, vector, entries in named:
             if name in self.stated:
@@ -707,6 +712,12 @@ class Layout:
             if 2.5 + _bmatrix_width(skeleton) + 1.0 + latex_width(note) <= self.width.display:
                 body = f"{definition}\\quad {note}"
             else:
+                if latex_width(note) > self.width.display:  # the names on as many lines as needed
+                    names = [f"${name}$" for name in long]
+                    names[-1] += " by the rule above)"
+                    note = " \\\\\n".join(rf"\text{{{line}}}" for line in _name_lines(
+                        f"({names[0]}" + ("," if len(names) > 1 else ""), names[1:],
+                        self.width.display))
                 body = f"\\begin{{gathered}}\n{definition} \\\\\n{note}\n\\end{{gathered}}"
             short = [item for item in named if self.budget.fits(item[1])]
             return [_display("equation", f"{body}\n\\label{{{label}}}"), *self.vectors(short)]
@@ -1326,7 +1337,7 @@ def latex_context(
         "lengths": [f"{name} = {plain.doprint(value)}" for name, value in lengths.values()],
         "parameters": [
             f"{default_latex(p.name)} = {plain.doprint(p.value)}" for p in robot.parameters],
-        "joint_symbols": ", ".join(joint.latex for joint in robot.moving_joints),
+        "joint_symbols": _symbol_list([joint.latex for joint in robot.moving_joints], width),
         "joint_names": ", ".join(rf"\texttt{{{name}}}" for name in names),
         "generic_link": _generic_link(robot.convention, width) if robot.convention.is_dh else None,
         "has_floats": any(entry.atoms(sp.Float) for m in matrices for entry in m),
@@ -1344,6 +1355,14 @@ def latex_context(
             for name, printer in (("plain", plain), ("shorthand", short))
         },
     }
+
+
+def _symbol_list(symbols: Sequence[str], width: PageWidth) -> str:
+    """``symbols`` separated by commas, for inline math; a list wider than half a line may
+    break after each comma (TeX breaks inline math only after relations and operators)."""
+    if latex_width(", ".join(symbols)) <= width.line / 2:
+        return ", ".join(symbols)
+    return r",\allowbreak ".join(symbols)
 
 
 def _symbol_clashes(robot: Robot) -> list[str]:
