@@ -1,12 +1,14 @@
 """Long chains without parallel axes, where closed forms grow exponentially with the length:
 the bounds that decide what is expanded, the generated modules against roboticstoolbox-python,
-the LaTeX write-up's fallback to definitions, and byte-stable output under other hash seeds.
+the LaTeX write-up's fallback to definitions, byte-stable output under other hash seeds, and
+the recursive form that chains beyond the closed forms' threshold get (16 and 32 joints).
 """
 
 from __future__ import annotations
 
 import contextlib
 import re
+from types import ModuleType
 
 import numpy as np
 import pytest
@@ -14,9 +16,10 @@ import sympy as sp
 
 import derive
 import derive.codegen.routine as routine
+import derive.kinematics as kinematics
 from derive.kinematics import expanded_terms_bound, operation_count
 from derive.oracles import full_configuration, moving_columns, toolbox_robot
-from derive.render import import_generated
+from derive.render import import_generated, render_robot
 from derive.robot import load_robot
 from tests.test_generate import run_derive, tree
 from tests.test_kinematics import import_file
@@ -138,3 +141,157 @@ def test_subtree_sharing_alone_gives_the_same_numbers(chain_file, generated, rng
         np.testing.assert_allclose(shared_only.jacobian(value), expected, atol=1e-12)
         np.testing.assert_allclose(shared_only.forward(value),
                                    oracle.fkine(full_configuration(robot, value)).A, atol=1e-12)
+
+
+# -- the recursive form ------------------------------------------------------------------------
+# Chains whose closed forms would exceed kinematics.RECURSIVE_MIN_OPERATIONS are written as
+# H_0^i = H_0^{i-1} A_i in intermediate symbols; shorter ones keep their closed forms.
+
+
+def random_chain_text(joints: int, seed: int) -> str:
+    """A seeded chain without parallel axes: twists in ±(10°, 80°), one row in four (after
+    the first) prismatic at θ in ±(10°, 80°), lengths 0.05–0.4 m."""
+    rng = np.random.default_rng([seed, joints])
+    lines = [f'name = "random_{joints}"', 'convention = "standard"', 'angle_unit = "deg"',
+             'length_unit = "m"']
+
+    def angle() -> str:
+        return f"{rng.choice((-1, 1)) * rng.uniform(10, 80):.1f}"
+
+    for row in range(joints):
+        prismatic = row > 0 and rng.random() < 0.25
+        lines += ["[[joints]]", f'name = "j{row + 1}"',
+                  f'type = "{"prismatic" if prismatic else "revolute"}"',
+                  f"theta = {angle()}" if prismatic else f"d = {rng.uniform(0.05, 0.4):.3f}",
+                  f"a = {rng.uniform(0.05, 0.4):.3f}", f"alpha = {angle()}"]
+    return "\n".join(lines) + "\n"
+
+
+def generated_modules(robot):
+    """The NumPy and CasADi modules of ``robot``, rendered in memory by one derivation."""
+    files = render_robot(robot, targets=["numpy", "casadi"]).files
+    modules = []
+    for target in ("numpy", "casadi"):
+        module = ModuleType(f"_{robot.name}_{target}")
+        exec(compile(files[f"{robot.name}/kinematics_{target}.py"], module.__name__, "exec"),
+             module.__dict__)
+        modules.append(module)
+    return modules
+
+
+def assert_modules_agree_with_the_toolbox(robot, numpy_module, casadi_module, rng, samples=5):
+    """forward, transforms and jacobian against roboticstoolbox-python's fkine_all / jacob0;
+    jacobian_dot against central differences of the module's jacobian along q̇ and between
+    the two modules."""
+    oracle, columns = toolbox_robot(robot), moving_columns(robot)
+    prismatic = [joint.type.value == "prismatic" for joint in robot.moving_joints]
+    q = rng.uniform(-np.pi, np.pi, size=(samples, robot.dof))
+    q[:, prismatic] = rng.uniform(-0.3, 0.3, size=(samples, sum(prismatic)))
+    qd = rng.uniform(-1, 1, size=(samples, robot.dof))
+    step = 1e-6
+    for value, rate in zip(q, qd, strict=True):
+        full = full_configuration(robot, value)
+        frames = numpy_module.transforms(value)  # the last one with the tool, as fkine
+        np.testing.assert_allclose(frames[:-1], np.array(oracle.fkine_all(full).A[1:-1]),
+                                   atol=1e-12)
+        np.testing.assert_allclose(frames[-1], oracle.fkine(full).A, atol=1e-12)
+        np.testing.assert_allclose(numpy_module.forward(value), oracle.fkine(full).A, atol=1e-12)
+        expected = oracle.jacob0(full)[:, columns]
+        np.testing.assert_allclose(numpy_module.jacobian(value), expected, atol=1e-12)
+        np.testing.assert_allclose(np.asarray(casadi_module.jacobian(value)), expected, atol=1e-12)
+        differences = (numpy_module.jacobian(value + step * rate)
+                       - numpy_module.jacobian(value - step * rate)) / (2 * step)
+        rate_of_jacobian = numpy_module.jacobian_dot(value, rate)
+        np.testing.assert_allclose(rate_of_jacobian, differences, atol=1e-7)
+        np.testing.assert_allclose(np.asarray(casadi_module.jacobian_dot(value, rate)),
+                                   rate_of_jacobian, atol=1e-12)
+    # The batched path computes the same as single calls.
+    np.testing.assert_allclose(numpy_module.jacobian(q), [numpy_module.jacobian(x) for x in q],
+                               atol=1e-15)
+
+
+def test_closed_forms_stay_below_the_threshold(chain_file):
+    for robot in (load_robot("puma560"), load_robot("panda"), load_robot(chain_file)):
+        kin = derive.derive_kinematics(robot)
+        assert kin.definitions == (), robot.name
+        largest = max(operation_count(entry) for entry in (*kin.transforms[-1], *kin.jacobian))
+        assert largest <= kinematics.RECURSIVE_MIN_OPERATIONS
+
+
+def test_a_10_joint_chain_in_the_recursive_form_agrees_with_the_toolbox(tmp_path, rng):
+    """A 10-joint chain is beyond the closed forms' threshold (its Jacobian's entries would
+    have over 10,000 operations): its frames 1–5 keep their closed forms (H_0^5's entries
+    have 260 operations), the later ones are named. Frames, J and J̇ of both modules
+    against the toolbox and finite differences."""
+    path = tmp_path / "random_10.toml"
+    path.write_text(random_chain_text(10, seed=7))
+    robot = load_robot(path)
+    kin = derive.derive_kinematics(robot)
+    named = {symbol.name for symbol, _ in kin.definitions}
+    assert {"_H6_03", "_H10_23"} <= named and not any(name.startswith("_H5") for name in named)
+    assert all(entry.free_symbols <= set(kin.q) for entry in kin.transforms[4])  # closed
+    assert max(operation_count(expression) for _, expression in kin.definitions) <= 3_000
+    assert max(operation_count(entry) for entry in kin.jacobian) < 1_000
+    assert_modules_agree_with_the_toolbox(robot, *generated_modules(robot), rng)
+
+
+def test_a_tool_and_a_base_in_the_recursive_form(tmp_path, monkeypatch, rng):
+    """A 7-joint chain with base and tool placements, the recursive form's thresholds
+    lowered so that it starts at the fourth frame."""
+    monkeypatch.setattr(kinematics, "RECURSIVE_MIN_OPERATIONS", 300)
+    monkeypatch.setattr(kinematics, "RECURSIVE_FRAME_OPERATIONS", 100)
+    path = tmp_path / "random_7.toml"
+    path.write_text(random_chain_text(7, seed=3) + "[base]\nxyz = [0.1, -0.2, 0.3]\n"
+                    "rpy = [10, 20, 30]\n[tool]\nxyz = [0.05, 0.0, 0.12]\nrpy = [0, 90, 0]\n")
+    robot = load_robot(path)
+    kin = derive.derive_kinematics(robot)
+    assert "_Ht_03" in {symbol.name for symbol, _ in kin.definitions}
+    assert_modules_agree_with_the_toolbox(robot, *generated_modules(robot), rng)
+
+
+@pytest.fixture(scope="module", params=[16, 32])
+def random_generated(request, tmp_path_factory):
+    folder = tmp_path_factory.mktemp(f"random_{request.param}")
+    path = folder / f"random_{request.param}.toml"
+    path.write_text(random_chain_text(request.param, seed=2026))
+    with contextlib.chdir(folder):
+        derive.generate(path.name, "generated")
+    return path, folder / "generated"
+
+
+@pytest.mark.exhaustive
+def test_random_16_and_32_joint_chains_agree_with_the_toolbox(random_generated, rng):
+    path, generated = random_generated
+    robot = load_robot(path)
+    assert derive.derive_kinematics(robot).definitions, "the recursive form"
+    folder = generated / robot.name
+    assert_modules_agree_with_the_toolbox(
+        robot, import_file(folder / "kinematics_numpy.py", f"_{robot.name}_numpy"),
+        import_file(folder / "kinematics_casadi.py", f"_{robot.name}_casadi"), rng)
+
+
+@pytest.mark.exhaustive
+def test_random_chain_write_ups_compile_without_overfull_boxes(
+    random_generated, pdflatex, tmp_path  # noqa: F811 - the fixture imported above
+):
+    path, generated = random_generated
+    tex = (generated / path.stem / "derivation.tex").read_text()
+    assert not re.search(r"_H\d|_Ht_|_omega|_later", tex), "no intermediate symbol is printed"
+    last = path.stem.split("_")[1]
+    assert re.search(rf"H_\{{0\}}\^\{{{last}\}} &?= H_\{{0\}}\^\{{{int(last) - 1}\}} A_\{{{last}\}}", tex)
+    document = tmp_path / "derivation.tex"
+    document.write_text(tex)
+    assert_no_overfull_boxes(compile_tex(pdflatex, document))
+
+
+@pytest.mark.exhaustive
+def test_recursive_form_output_is_identical_under_another_hash_seed(random_generated):
+    path, generated = random_generated
+    if path.stem != "random_16":
+        pytest.skip("one chain is enough")
+    other = path.parent / "other"
+    other.mkdir()
+    (other / path.name).write_bytes(path.read_bytes())
+    result = run_derive("generate", path.name, cwd=other, hash_seed="4242")
+    assert result.returncode == 0, result.stderr
+    assert tree(other / "generated") == tree(generated)
