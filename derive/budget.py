@@ -1,16 +1,21 @@
 """The work budget of one robot's derivation: a clear stop instead of a run without end.
 
-A robot file within the documented bounds (64 joints) can still describe a chain whose closed
-forms grow exponentially: where no two joint axes are parallel, the written-out entries of
-H_0^i and J about double with every joint, and SymPy's constructors walk parts of those trees
-in full. Two limits stop such a derivation with one clear line (a :class:`BudgetError`, which
-the command line reports like any bad robot file, exit code 2):
+A robot file within the documented bounds (64 joints) can describe a chain whose closed forms
+grow exponentially: where no two joint axes are parallel, the written-out entries of H_0^i
+and J about double with every joint. :mod:`derive.kinematics` therefore writes such a chain
+in its recursive form (H_0^i = H_0^{i-1} A_i in intermediate symbols) once its closed forms
+pass ``kinematics.RECURSIVE_MIN_OPERATIONS``, far below this budget, so the derivation and
+the generated code stay linear in the number of joints. Two limits remain as the safety net
+and stop a derivation with one clear line (a :class:`BudgetError`, which the command line
+reports like any bad robot file, exit code 2):
 
-- ``MAX_OPERATIONS``: no frame or Jacobian entry may have more operations written out (a
-  deterministic measure, :func:`derive.kinematics.operation_count`, checked link by link, so
-  the same file always succeeds or always stops, and stops as soon as a frame is too large);
-- ``MAX_SECONDS``: the wall time of the whole derivation, checked at the same points, a safety
-  net for what the operation count does not foresee.
+- ``MAX_OPERATIONS``: no frame or Jacobian entry, and no definition of the recursive form,
+  may have more operations written out (a deterministic measure,
+  :func:`derive.kinematics.operation_count`, checked link by link, so the same file always
+  succeeds or always stops, and stops as soon as an entry is too large);
+- ``MAX_SECONDS``: the wall time of the whole derivation, checked at the same points and in
+  the dynamics and code generation, a safety net for what the operation count does not
+  foresee.
 
 A derivation opens its budget with :func:`derivation` (re-entrant: an inner call uses the
 outer budget, so rendering can hold one budget across the derivation, the CSE and the
@@ -56,11 +61,7 @@ class Budget:
             raise BudgetError(
                 f"{self.path}: this chain needs more than {self.max_operations:,} operations "
                 f"({what} has {operations:,} written out), so derive stops rather than run for "
-                "minutes or hours: where consecutive axes are parallel (twists of 0 or 180 "
-                "degrees) the closed forms fold and stay short, elsewhere they grow "
-                "exponentially along the chain (generic twists reach this limit at about 13 "
-                "joints, twists of ±90 degrees at about 25); shorten the chain or derive it in "
-                "parts"
+                "minutes or hours; shorten the chain or derive it in parts"
             )
         elapsed = time.monotonic() - self.started
         if elapsed > self.max_seconds:

@@ -281,19 +281,21 @@ ODD_TWISTS = [37, -61, 23, 71, -47, 53, -29, 41, -17, 67, -43, 31, 59, -73, 19, 
 
 @pytest.mark.exhaustive
 def test_a_chain_beyond_the_operation_budget_stops_with_the_message(monkeypatch):
-    monkeypatch.setattr(budget, "MAX_OPERATIONS", 20_000)  # reached at about 9 joints
+    # Below the recursive form's threshold (10,000), so the closed forms reach it first: at
+    # about 7 joints.
+    monkeypatch.setattr(budget, "MAX_OPERATIONS", 2_000)
     robot = parse_robot(chain_text(16, ODD_TWISTS).encode(), "odd.toml")
     started = time.perf_counter()
     with pytest.raises(BudgetError) as error:
         derive_kinematics(robot)
     assert time.perf_counter() - started < 60
     message = str(error.value)
-    assert message.startswith("odd.toml: this chain needs more than 20,000 operations (H_0^")
+    assert message.startswith("odd.toml: this chain needs more than 2,000 operations (H_0^")
     assert "\n" not in message and isinstance(error.value, RobotFileError)
 
 
 def test_the_budget_error_is_one_line_and_exit_2_from_the_command_line(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(budget, "MAX_OPERATIONS", 20_000)
+    monkeypatch.setattr(budget, "MAX_OPERATIONS", 2_000)
     path = tmp_path / "odd.toml"
     path.write_text(chain_text(16, ODD_TWISTS))
     assert main(["generate", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
@@ -310,14 +312,30 @@ def test_the_wall_time_budget_stops_a_derivation(monkeypatch):
 
 
 @pytest.mark.exhaustive
-def test_the_default_budget_stops_a_long_odd_chain_in_bounded_time():
-    """64 joints, odd twists, symbolic lengths: stops at H_0^13 or so, well within a minute
-    on a quiet machine (the limit here leaves room for a loaded one)."""
+def test_a_64_joint_odd_chain_derives_in_the_recursive_form_in_bounded_time():
+    """64 joints (the file limit), odd twists, symbolic lengths: the closed forms would grow
+    exponentially (this chain was stopped by the operation budget at H_0^13); its recursive
+    form is linear (about 4 s on a quiet machine; the limit leaves room for a loaded one),
+    and its tool point is right."""
     robot = parse_robot(chain_text(64, ODD_TWISTS, symbolic=True).encode(), "long.toml")
     started = time.perf_counter()
-    with pytest.raises(BudgetError, match=r"this chain needs more than 1,000,000 operations"):
-        derive_kinematics(robot)
-    assert time.perf_counter() - started < 180
+    kin = derive_kinematics(robot)
+    assert time.perf_counter() - started < 60
+    assert kin.definitions and max(operation_count(entry) for entry in kin.jacobian) < 10_000
+    q = np.random.default_rng(3).uniform(-1, 1, 64)
+    values = {symbol: value for symbol, value in zip(kin.q, q, strict=True)}
+    values.update({p.symbol: p.value for p in robot.parameters})
+    for symbol, expression in kin.definitions:
+        values[symbol] = sp.Float(expression.xreplace(values))
+    point = np.array([float(entry.xreplace(values)) for entry in kin.transforms[-1][:3, 3]])
+    frame = np.eye(4)  # standard DH, numerically
+    for i, angle in enumerate(q):
+        alpha = np.radians(ODD_TWISTS[i % len(ODD_TWISTS)])
+        a, d = 0.3 + 0.01 * i, 0.1 + 0.01 * i
+        c, s, ca, sa = np.cos(angle), np.sin(angle), np.cos(alpha), np.sin(alpha)
+        frame = frame @ np.array([[c, -s * ca, s * sa, a * c], [s, c * ca, -c * sa, a * s],
+                                  [0, sa, ca, d], [0, 0, 0, 1]])
+    np.testing.assert_allclose(point, frame[:3, 3], atol=1e-9)
 
 
 @pytest.mark.exhaustive
@@ -344,7 +362,7 @@ def test_budget_checks_do_nothing_outside_a_derivation():
 def test_ctrl_c_stops_a_long_derivation_promptly(tmp_path):
     path = tmp_path / "long.toml"
     path.write_text(chain_text(64, ODD_TWISTS, symbolic=True))
-    # Without the operation budget, this derivation would run for hours.
+    # 64 joints in the recursive form: generating takes far longer than the 6 s waited.
     script = ("import sys, derive.budget as b\n"
               "b.MAX_OPERATIONS = 10**12\n"
               "from derive.cli import main\n"

@@ -37,9 +37,7 @@ def test_the_corpus_covers_enough_cases():
     assert len(BAD) >= 50
 
 
-@pytest.mark.parametrize("path", [path if path.stem != "hardening_budget_long_chain" else
-                                  pytest.param(path, marks=pytest.mark.exhaustive) for path in BAD],
-                         ids=lambda path: path.stem)
+@pytest.mark.parametrize("path", BAD, ids=lambda path: path.stem)
 def test_bad_file_exits_2_with_one_clear_line_and_writes_nothing(path, tmp_path, capsys):
     CANARY.unlink(missing_ok=True)
     out = tmp_path / "out"
