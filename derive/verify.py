@@ -249,7 +249,14 @@ def _symbolic_function(robot: Robot, kin: Kinematics) -> PathFunction:
     values = kin.parameter_values
     matrices = (*kin.transforms, kin.jacobian)
     entries = [entry.xreplace(values) for matrix in matrices for entry in matrix]
-    function = sp.lambdify(kin.q, entries, modules="math", cse=True)
+    # A long chain's recursive form: its intermediates are assigned first, in order.
+    definitions = [(symbol, expression.xreplace(values)) for symbol, expression in kin.definitions]
+
+    def shared_terms(expressions: list[sp.Expr]) -> tuple[list, list[sp.Expr]]:
+        replacements, reduced = sp.cse(expressions)
+        return definitions + replacements, reduced
+
+    function = sp.lambdify(kin.q, entries, modules="math", cse=shared_terms)
     count = 16 * len(robot.joints)
 
     def evaluate(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
