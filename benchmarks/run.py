@@ -804,10 +804,14 @@ def plot_scaling(rows: list[dict[str, Any]], path: Path) -> None:
         axis.grid(True, which="both", alpha=0.3)
         axis.legend(fontsize=8)
     axes[0].axhline(60, color="grey", lw=0.8, ls=":")
-    axes[0].annotate("target: 12 joints ≤ 60 s", (joints[0], 60), textcoords="offset points",
+    axes[0].annotate("targets: 12 and 32 joints ≤ 60 s", (joints[0], 60),
+                     textcoords="offset points", xytext=(2, 4), fontsize=8, color="grey")
+    axes[0].axhline(15, color="grey", lw=0.8, ls=":")
+    axes[0].annotate("target: 16 joints ≤ 15 s", (joints[0], 15), textcoords="offset points",
                      xytext=(2, 4), fontsize=8, color="grey")
     figure.suptitle("derive on seeded random chains without parallel axes "
-                    "(numpy, casadi and latex targets)", fontsize=11)
+                    "(numpy, casadi and latex targets; the recursive form from 10 joints on)",
+                    fontsize=11)
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=150)
     plt.close(figure)
