@@ -15,10 +15,17 @@ H_0^2 reads cos(φ + θ), not cos φ cos θ − sin φ sin θ; the folded form i
 has no more operations than the product it came from (where no axes are parallel, nothing
 folds and the product is shorter). The Jacobian's cross products also fold sin²x + cos²x.
 Every step is bounded so that long chains stay fast (see :func:`_tidy_entry`): no
-whole-matrix ``simplify``. The derivation runs inside a :mod:`derive.budget`: a frame or
-Jacobian entry of more than ``budget.MAX_OPERATIONS`` written-out operations (a chain of
-13 or more joints without parallel axes), or more than
-``budget.MAX_SECONDS`` of wall time, stops it with a :class:`derive.budget.BudgetError`.
+whole-matrix ``simplify``.
+
+Where no axes are parallel the closed forms grow exponentially along the chain (H_0^i's
+entries about ×2.6 per joint). A chain with a frame or Jacobian entry of more than
+``RECURSIVE_MIN_OPERATIONS`` written-out operations gets the recursive form instead
+(:func:`_recursive_chain`): H_0^i = H_0^{i-1} A_i with H_0^i's entries named as
+intermediate symbols (``Kinematics.definitions``), so the derivation and the generated code
+are linear in the number of joints; shorter chains keep exactly their closed forms. The
+derivation runs inside a :mod:`derive.budget`: an entry or definition of more than
+``budget.MAX_OPERATIONS`` written-out operations, or more than ``budget.MAX_SECONDS`` of
+wall time, stops it with a :class:`derive.budget.BudgetError`.
 """
 
 from __future__ import annotations
@@ -99,7 +106,9 @@ def _derived_kinematics(robot: Robot) -> Kinematics:
     # The chain is simplified in base-frame-free coordinates (base = identity): the constant
     # base transform creates no angle sums, so it is applied once at the end, untidied.
     closed_frames = _closed_frames(link_transforms, stop_above=RECURSIVE_MIN_OPERATIONS)
-    chain = _closed_chain(robot, closed_frames) if len(closed_frames) > len(link_transforms) else None
+    complete = (len(closed_frames) > len(link_transforms)
+                and _largest(closed_frames[-1]) <= RECURSIVE_MIN_OPERATIONS)
+    chain = _closed_chain(robot, closed_frames) if complete else None
     if chain is None:
         chain = _recursive_chain(robot, link_transforms, closed_frames)
     local_frames, local_last, local_axes, local_jacobian, definitions = chain

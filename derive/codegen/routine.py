@@ -61,8 +61,9 @@ class Routine:
     """One generated function: ordered arguments, outputs and its documentation.
 
     ``definitions`` are intermediate symbols the outputs are written in (symbol, expression
-    in the arguments and earlier symbols), as the dynamics recursions produce them; a
-    routine without them has its outputs in closed form.
+    in the arguments and earlier symbols), as the dynamics recursions and the recursive form
+    of a long chain's kinematics produce them; a routine without them has its outputs in
+    closed form.
     """
 
     name: str
@@ -322,7 +323,8 @@ def prepare(routine: Routine, parameter_values: Mapping[sp.Symbol, sp.Expr]) -> 
 def _prepare_definitions(
     routine: Routine, parameter_values: Mapping[sp.Symbol, sp.Expr]
 ) -> PreparedRoutine:
-    """:func:`prepare` for a routine written in intermediate definitions (the dynamics).
+    """:func:`prepare` for a routine written in intermediate definitions (the dynamics, a long
+    chain's kinematics).
 
     Parameters are substituted and constants evaluated definition by definition; a
     definition that becomes a number or a symbol, or that only one later expression uses, is
