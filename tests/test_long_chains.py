@@ -18,7 +18,7 @@ import derive
 import derive.codegen.routine as routine
 import derive.kinematics as kinematics
 from derive.kinematics import expanded_terms_bound, operation_count
-from derive.oracles import full_configuration, moving_columns, toolbox_robot
+from derive.oracles import full_configuration, moving_columns, toolbox_dynamics, toolbox_robot
 from derive.render import import_generated, render_robot
 from derive.robot import load_robot
 from tests.test_generate import run_derive, tree
@@ -285,13 +285,41 @@ def test_random_chain_write_ups_compile_without_overfull_boxes(
 
 
 @pytest.mark.exhaustive
+@pytest.mark.parametrize("random_generated", [16], indirect=True)
 def test_recursive_form_output_is_identical_under_another_hash_seed(random_generated):
     path, generated = random_generated
-    if path.stem != "random_16":
-        pytest.skip("one chain is enough")
     other = path.parent / "other"
     other.mkdir()
     (other / path.name).write_bytes(path.read_bytes())
     result = run_derive("generate", path.name, cwd=other, hash_seed="4242")
     assert result.returncode == 0, result.stderr
     assert tree(other / "generated") == tree(generated)
+
+
+@pytest.mark.exhaustive
+def test_a_long_chain_with_inertial_data(tmp_path, rng, pdflatex):  # noqa: F811
+    """Dynamics over a chain in the recursive form: inverse dynamics and the mass matrix
+    against the toolbox; the write-up names M, g and C (their closed forms are not built)
+    and compiles."""
+    text = random_chain_text(10, seed=7).replace(
+        'type = "', 'mass = 1.5\ncom = [0.01, -0.02, 0.03]\n'
+        'inertia = { xx = 0.02, yy = 0.03, zz = 0.04 }\ntype = "')
+    (tmp_path / "random_10.toml").write_text(text)
+    with contextlib.chdir(tmp_path):  # a relative path, as the write-up's first paragraph prints it
+        robot = load_robot("random_10.toml")
+        files = render_robot(robot, targets=["numpy", "latex"]).files
+    assert robot.has_dynamics
+    module = ModuleType("_random_10_dynamics")
+    exec(compile(files["random_10/kinematics_numpy.py"], module.__name__, "exec"), module.__dict__)
+    oracle = toolbox_dynamics(robot)
+    for _ in range(3):
+        q, qd, qdd = rng.uniform(-1, 1, (3, robot.dof))
+        np.testing.assert_allclose(module.inverse_dynamics(q, qd, qdd),
+                                   oracle.inverse_dynamics(q, qd, qdd), atol=1e-10)
+        np.testing.assert_allclose(module.mass_matrix(q), oracle.mass_matrix(q), atol=1e-10)
+    tex = files["random_10/derivation.tex"]
+    assert r"\text{not written out (over 60 operations):}\ M_{1,1}" in tex
+    assert not re.search(r"_H\d|_omega|_later|_M_\d|_C_\d|_g_\d", tex)
+    document = tmp_path / "derivation.tex"
+    document.write_text(tex)
+    assert_no_overfull_boxes(compile_tex(pdflatex, document))

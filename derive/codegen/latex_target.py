@@ -920,6 +920,16 @@ def dynamics_matrices(dyn: Dynamics) -> dict[str, sp.Matrix]:
     }
 
 
+def _recursive_dynamics_matrices(dyn: Dynamics) -> dict[str, sp.Matrix]:
+    """M, g and C of ``dyn`` as their entries in the recursion's intermediates, for a chain
+    in the kinematics' recursive form: their closed forms are exponentially long (building
+    them alone would take minutes), so the write-up states the recursion instead."""
+    dof = dyn.kin.robot.dof
+    return {"M": sp.Matrix(dof, dof, dyn.mass_matrix.entries),
+            "g": sp.Matrix(dof, 1, dyn.gravity.entries),
+            "C": sp.Matrix(dof, dof, dyn.coriolis.entries)}
+
+
 def mass_symbols(robot: Robot) -> list[sp.Symbol]:
     """The parameters the bodies' masses are written in (the planar 2R's m_1, m_2), sorted."""
     bodies = [joint.body for joint in robot.joints if joint.body is not None]
@@ -1268,7 +1278,12 @@ def latex_context(
         for rates, command in ((dyn.qd, r"\dot"), (dyn.qdd, r"\ddot")):
             symbol_names.update({rate: dotted(joint.latex, command)
                                  for rate, joint in zip(rates, robot.moving_joints, strict=True)})
-        dynamics = dynamics_matrices(dyn)
+        if kin.definitions:  # a long chain: closed forms far beyond the write-up's bound
+            dynamics = _recursive_dynamics_matrices(dyn)
+            for quantity in (dyn.mass_matrix, dyn.gravity, dyn.coriolis):
+                dynamics_budget.exclude(quantity.definitions)
+        else:
+            dynamics = dynamics_matrices(dyn)
     written = [sp.Matrix([entry for entry in matrix if dynamics_budget.entry_fits(entry)])
                for matrix in dynamics.values()]
 
