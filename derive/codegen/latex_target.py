@@ -70,7 +70,7 @@ from sympy.simplify.fu import TR10i
 
 from derive.codegen.routine import PreparedRoutine
 from derive.dynamics import Dynamics, Quantity, rate_symbols
-from derive.jacobian_dot import jacobian_dot
+from derive.jacobian_dot import jacobian_rate
 from derive.kinematics import (
     EXPAND_MAX_TERMS,
     TIDY_MAX_TERMS,
@@ -554,6 +554,11 @@ class OperationBudget:
         self.limit = limit
         self.memo: dict[sp.Expr, int] = {}
 
+    def exclude(self, definitions: Iterable[tuple[sp.Symbol, sp.Expr]]) -> None:
+        """Let no entry fit that holds one of the symbols ``definitions`` define: the
+        intermediates of a long chain's recursive form, whose closed forms are far longer."""
+        self.memo.update((symbol, self.limit + 1) for symbol, _ in definitions)
+
     def largest(self, matrix: sp.Matrix) -> int:
         """Operation count of the longest entry of ``matrix``."""
         return max(operation_count(entry, self.memo) for entry in matrix)
@@ -632,7 +637,12 @@ class Layout:
         texts: list[tuple[str, float]] = []
         long = [name for name, vector, _ in named if not self.budget.fits(vector)]
         if definition is not None and long:
-            displays.append(_display("gather*", ",\\ ".join(long) + f":\\ {definition}"))
+            lines = _name_lines(f"{long[0]}," if len(long) > 1 else long[0], long[1:],
+                                self.width.line)
+            if latex_width(f"{lines[-1]}:\\ {definition}") > self.width.line:
+                lines.append("")  # the definition on a line of its own
+            lines[-1] += f":\\ {definition}"
+            displays.append(_display("gather*", " \\\\\n".join(lines)))
             named = [item for item in named if self.budget.fits(item[1])]
         for name, vector, entries in named:
             if name in self.stated:
@@ -702,6 +712,12 @@ class Layout:
             if 2.5 + _bmatrix_width(skeleton) + 1.0 + latex_width(note) <= self.width.display:
                 body = f"{definition}\\quad {note}"
             else:
+                if latex_width(note) > self.width.display:  # the names on as many lines as needed
+                    names = [f"${name}$" for name in long]
+                    names[-1] += " by the rule above)"
+                    note = " \\\\\n".join(rf"\text{{{line}}}" for line in _name_lines(
+                        f"({names[0]}" + ("," if len(names) > 1 else ""), names[1:],
+                        self.width.display))
                 body = f"\\begin{{gathered}}\n{definition} \\\\\n{note}\n\\end{{gathered}}"
             short = [item for item in named if self.budget.fits(item[1])]
             return [_display("equation", f"{body}\n\\label{{{label}}}"), *self.vectors(short)]
@@ -902,6 +918,16 @@ def dynamics_matrices(dyn: Dynamics) -> dict[str, sp.Matrix]:
                                              limit=GRAVITY_SIMPLIFY_MAX_OPERATIONS)),
         "C": sp.Matrix(dof, dof, expander.tidy(dyn.coriolis, masses, dyn.qd)),
     }
+
+
+def _recursive_dynamics_matrices(dyn: Dynamics) -> dict[str, sp.Matrix]:
+    """M, g and C of ``dyn`` as their entries in the recursion's intermediates, for a chain
+    in the kinematics' recursive form: their closed forms are exponentially long (building
+    them alone would take minutes), so the write-up states the recursion instead."""
+    dof = dyn.kin.robot.dof
+    return {"M": sp.Matrix(dof, dof, dyn.mass_matrix.entries),
+            "g": sp.Matrix(dof, 1, dyn.gravity.entries),
+            "C": sp.Matrix(dof, dof, dyn.coriolis.entries)}
 
 
 def mass_symbols(robot: Robot) -> list[sp.Symbol]:
@@ -1244,13 +1270,20 @@ def latex_context(
     symbol_names.update({p.symbol: default_latex(p.name) for p in robot.parameters})
     budget = OperationBudget()
     tidy_budget = OperationBudget(TIDY_MAX_OPERATIONS)
+    for kinematics_budget in (budget, tidy_budget):
+        kinematics_budget.exclude(kin.definitions)
     dynamics_budget = OperationBudget(MAX_DYNAMICS_OPERATIONS)
     dynamics: dict[str, sp.Matrix] = {}
     if dyn is not None:
         for rates, command in ((dyn.qd, r"\dot"), (dyn.qdd, r"\ddot")):
             symbol_names.update({rate: dotted(joint.latex, command)
                                  for rate, joint in zip(rates, robot.moving_joints, strict=True)})
-        dynamics = dynamics_matrices(dyn)
+        if kin.definitions:  # a long chain: closed forms far beyond the write-up's bound
+            dynamics = _recursive_dynamics_matrices(dyn)
+            for quantity in (dyn.mass_matrix, dyn.gravity, dyn.coriolis):
+                dynamics_budget.exclude(quantity.definitions)
+        else:
+            dynamics = dynamics_matrices(dyn)
     written = [sp.Matrix([entry for entry in matrix if dynamics_budget.entry_fits(entry)])
                for matrix in dynamics.values()]
 
@@ -1269,7 +1302,10 @@ def latex_context(
     if dyn is None:
         symbol_names.update({rate: dotted(joint.latex, r"\dot")
                              for rate, joint in zip(velocities, robot.moving_joints, strict=True)})
-    rate_of_jacobian = tidy(jacobian_dot(kin, velocities))
+    rate_form = jacobian_rate(kin, velocities)
+    for kinematics_budget in (budget, tidy_budget):
+        kinematics_budget.exclude(rate_form.definitions)
+    rate_of_jacobian = tidy(rate_form.matrix)
     masses = mass_symbols(robot)
     rates = (*dyn.qd, *dyn.qdd) if dyn is not None else velocities
     plain = LatexKinematicsPrinter(symbol_names, kin.q, leading=masses, trailing=rates)
@@ -1316,7 +1352,7 @@ def latex_context(
         "lengths": [f"{name} = {plain.doprint(value)}" for name, value in lengths.values()],
         "parameters": [
             f"{default_latex(p.name)} = {plain.doprint(p.value)}" for p in robot.parameters],
-        "joint_symbols": ", ".join(joint.latex for joint in robot.moving_joints),
+        "joint_symbols": _symbol_list([joint.latex for joint in robot.moving_joints], width),
         "joint_names": ", ".join(rf"\texttt{{{name}}}" for name in names),
         "generic_link": _generic_link(robot.convention, width) if robot.convention.is_dh else None,
         "has_floats": any(entry.atoms(sp.Float) for m in matrices for entry in m),
@@ -1334,6 +1370,14 @@ def latex_context(
             for name, printer in (("plain", plain), ("shorthand", short))
         },
     }
+
+
+def _symbol_list(symbols: Sequence[str], width: PageWidth) -> str:
+    """``symbols`` separated by commas, for inline math; a list wider than half a line may
+    break after each comma (TeX breaks inline math only after relations and operators)."""
+    if latex_width(", ".join(symbols)) <= width.line / 2:
+        return ", ".join(symbols)
+    return r",\allowbreak ".join(symbols)
 
 
 def _symbol_clashes(robot: Robot) -> list[str]:
