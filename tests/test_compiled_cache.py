@@ -32,19 +32,24 @@ from derive.compiled import (
     load_compiled,
 )
 from derive.robot import load_robot
+from tests.conftest import DATA
 
 HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
 pytestmark = pytest.mark.skipif(
     not HAVE_COMPILER and os.environ.get("CI") != "true",
     reason="no C compiler (cc or gcc) on PATH",
 )
-ROBOT = "planar_2r"
+# The cache's checks do not depend on the robot: the smallest library derive builds (two 1 m
+# links, no inertial data) keeps each build under a second.
+ROBOT_FILE = DATA / "robots" / "two_links.toml"
+ROBOT = str(ROBOT_FILE)
+ROBOT_NAME = "two_links"
 IS_ROOT = os.getuid() == 0
 OTHER_UID = 54321
 
 
-def library_name(robot: str = ROBOT) -> str:
-    return f"{robot}-{derive.compiled._cache_key(load_robot(robot))[:24]}{LIBRARY_SUFFIX}"
+def library_name() -> str:
+    return f"{ROBOT_NAME}-{derive.compiled._cache_key(load_robot(ROBOT))[:24]}{LIBRARY_SUFFIX}"
 
 
 def hash_file(library: Path) -> Path:
@@ -278,7 +283,7 @@ def test_a_permission_error_on_the_cache_falls_back_too(tmp_path, monkeypatch):
 def c_source(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("generated")
     derive.generate([ROBOT], out, targets=["casadi-c"])
-    return out / ROBOT / "kinematics_casadi.c"
+    return out / ROBOT_NAME / "kinematics_casadi.c"
 
 
 @pytest.fixture(scope="module")
@@ -290,7 +295,7 @@ def c_library(c_source, tmp_path_factory) -> Path:
 @pytest.fixture
 def prebuilt(c_library, tmp_path) -> None:
     """The compiled library and its hash copied into ``tmp_path``, so that a test's
-    ``compile_casadi_c(c_source, tmp_path)`` finds it there instead of compiling (3 s)."""
+    ``compile_casadi_c(c_source, tmp_path)`` finds it there instead of compiling."""
     for path in (c_library, hash_file(c_library)):
         shutil.copy2(path, tmp_path / path.name)
 

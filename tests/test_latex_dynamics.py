@@ -23,7 +23,7 @@ from derive.dynamics import derive_dynamics
 from derive.kinematics import derive_kinematics
 from derive.render import import_generated
 from derive.robot import default_latex, load_robot
-from tests.conftest import DATA
+from tests.conftest import DATA, REPO
 from tests.test_latex_target import (
     LatexValue,
     assert_no_overfull_boxes,
@@ -50,8 +50,14 @@ def pdflatex() -> str:
 
 @pytest.fixture(scope="module")
 def fresh(tmp_path_factory) -> Path:
+    """The write-ups of ROBOTS: the test robot freshly generated, the built-ins as committed
+    (``derive generate --check`` and tests/test_generate.py hold those equal to a fresh run)."""
     out = tmp_path_factory.mktemp("generated")
-    derive.generate(list(ROBOTS.values()), out, targets=["latex"])
+    derive.generate([SCARA], out, targets=["latex"])
+    for robot, source in ROBOTS.items():
+        if source == robot:
+            shutil.copytree(REPO / "generated" / robot, out / robot,
+                            ignore=shutil.ignore_patterns("*.py", "__pycache__"))
     return out
 
 

@@ -210,6 +210,7 @@ def assert_modules_agree_with_the_toolbox(robot, numpy_module, casadi_module, rn
                                atol=1e-15)
 
 
+@pytest.mark.exhaustive
 def test_closed_forms_stay_below_the_threshold(chain_file):
     for robot in (load_robot("puma560"), load_robot("panda"), load_robot(chain_file)):
         kin = derive.derive_kinematics(robot)
@@ -218,6 +219,7 @@ def test_closed_forms_stay_below_the_threshold(chain_file):
         assert largest <= kinematics.RECURSIVE_MIN_OPERATIONS
 
 
+@pytest.mark.exhaustive
 def test_a_10_joint_chain_in_the_recursive_form_agrees_with_the_toolbox(tmp_path, rng):
     """A 10-joint chain is beyond the closed forms' threshold (its Jacobian's entries would
     have over 10,000 operations): its frames 1–5 keep their closed forms (H_0^5's entries
@@ -236,16 +238,18 @@ def test_a_10_joint_chain_in_the_recursive_form_agrees_with_the_toolbox(tmp_path
 
 
 def test_a_tool_and_a_base_in_the_recursive_form(tmp_path, monkeypatch, rng):
-    """A 7-joint chain with base and tool placements, the recursive form's thresholds
-    lowered so that it starts at the fourth frame."""
-    monkeypatch.setattr(kinematics, "RECURSIVE_MIN_OPERATIONS", 300)
-    monkeypatch.setattr(kinematics, "RECURSIVE_FRAME_OPERATIONS", 100)
-    path = tmp_path / "random_7.toml"
-    path.write_text(random_chain_text(7, seed=3) + "[base]\nxyz = [0.1, -0.2, 0.3]\n"
+    """A 5-joint chain with base and tool placements, the recursive form's thresholds
+    lowered so that it starts at the third frame (the default run's representative of the
+    recursive form; the 10-, 16- and 32-joint chains run with -m exhaustive)."""
+    monkeypatch.setattr(kinematics, "RECURSIVE_MIN_OPERATIONS", 60)
+    monkeypatch.setattr(kinematics, "RECURSIVE_FRAME_OPERATIONS", 30)
+    path = tmp_path / "random_5.toml"
+    path.write_text(random_chain_text(5, seed=3) + "[base]\nxyz = [0.1, -0.2, 0.3]\n"
                     "rpy = [10, 20, 30]\n[tool]\nxyz = [0.05, 0.0, 0.12]\nrpy = [0, 90, 0]\n")
     robot = load_robot(path)
     kin = derive.derive_kinematics(robot)
-    assert "_Ht_03" in {symbol.name for symbol, _ in kin.definitions}
+    named = {symbol.name for symbol, _ in kin.definitions}
+    assert {"_H3_00", "_Ht_03"} <= named and not any(name.startswith("_H2") for name in named)
     assert_modules_agree_with_the_toolbox(robot, *generated_modules(robot), rng)
 
 

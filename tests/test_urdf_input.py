@@ -219,8 +219,10 @@ class PinocchioArm:
         return np.vstack([rotation @ full[:3], rotation @ full[3:]])
 
 
-@pytest.fixture(scope="module", params=[  # a few by default, every arm with -m exhaustive
-    arm if arm[0] in ("double_pendulum_continuous", "twodofs", "hand_written")
+# Two real URDFs by default; every arm, and the hand-written odd one (its oblique axes and
+# unsnapped angles make a 20 s derivation), with -m exhaustive.
+@pytest.fixture(scope="module", params=[
+    arm if arm[0] in ("double_pendulum_continuous", "twodofs")
     else pytest.param(arm, marks=pytest.mark.exhaustive, id=arm[0])
     for arm in [*SERIAL_ARMS, ("hand_written", None, None, "tcp")]], ids=lambda arm: arm[0])
 def arm(request, tmp_path_factory):
