@@ -20,7 +20,7 @@ import casadi
 import numpy as np
 from numpy.typing import ArrayLike
 
-from derive.render import import_generated
+from derive.render import import_targets
 from derive.robot import JointType, Robot, load_robot
 
 IPOPT_QUIET = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
@@ -55,7 +55,8 @@ def modules_for(robot: Robot | str | Path) -> GeneratedModules:
 
 @cache
 def _modules(robot: Robot) -> GeneratedModules:
-    return GeneratedModules(robot, import_generated(robot, "numpy"), import_generated(robot, "casadi"))
+    modules = import_targets(robot, ["numpy", "casadi"])
+    return GeneratedModules(robot, modules["numpy"], modules["casadi"])
 
 
 def joint_bounds(robot: Robot | str | Path) -> tuple[np.ndarray, np.ndarray]:

@@ -177,11 +177,22 @@ def import_generated(robot: Robot, target: str = "numpy") -> ModuleType:
     The module is exactly what ``derive generate`` would write for ``robot``; its name is
     ``derive_generated.<robot>.<file stem>``.
     """
-    (filename,) = [artifact.filename for artifact in TARGETS[target].artifacts]
-    text = render_robot(robot, targets=[target]).files[f"{robot.name}/{filename}"]
-    module = ModuleType(f"derive_generated.{robot.name}.{Path(filename).stem}")
-    exec(compile(text, f"<derive: {robot.name}/{filename}>", "exec"), module.__dict__)
-    return module
+    return import_targets(robot, [target])[target]
+
+
+def import_targets(robot: Robot, targets: Sequence[str]) -> dict[str, ModuleType]:
+    """:func:`import_generated` for several targets from one derivation: target → module."""
+    filenames = {}
+    for target in targets:
+        (filenames[target],) = [artifact.filename for artifact in TARGETS[target].artifacts]
+    files = render_robot(robot, targets=list(targets)).files
+    modules = {}
+    for target, filename in filenames.items():
+        module = ModuleType(f"derive_generated.{robot.name}.{Path(filename).stem}")
+        exec(compile(files[f"{robot.name}/{filename}"], f"<derive: {robot.name}/{filename}>",
+                     "exec"), module.__dict__)
+        modules[target] = module
+    return modules
 
 
 def render_tree(

@@ -28,7 +28,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import sympy as sp  # noqa: E402
-from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
+from PIL import Image  # noqa: E402  (matplotlib's own dependency)
 
 from derive.kinematics import placement_matrix  # noqa: E402
 from derive.render import (  # noqa: E402
@@ -54,6 +54,7 @@ from derive.trajectory import JointSweep, seed_sweep, trapveltraj  # noqa: E402
 SEED_STEP = 15  # the report's `step = 15` (MATLAB, 1-based): t = 0.14 s
 TWIST_HEADER = ("t", "vx", "vy", "vz", "wx", "wy", "wz")
 FIGURE_DPI = 110
+ANIMATION_DPI = 75  # the GIF: 7.2 x 6.4 in, 540 x 480 pixels
 STUDY_MANIFEST = "STUDY.json"
 MAX_STUDY_MANIFEST_BYTES = 1 << 20
 STUDY_FILE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*\Z")  # plain names in the folder
@@ -608,9 +609,18 @@ def animate(
             progress(f"{robot.name}: animation.gif, frame {frame + 1}/{count}")
         return arm, trace, title
 
-    animation = FuncAnimation(figure, draw, frames=count, init_func=lambda: (arm, trace, title), blit=False)
-    animation.save(path, writer=PillowWriter(fps=1 / seconds), dpi=75)
+    # Each frame drawn once on the Agg canvas and kept as an image (matplotlib's PillowWriter
+    # draws every frame twice: once for the animation, once more to grab it).
+    figure.set_dpi(ANIMATION_DPI)
+    images = []
+    for frame in range(count):
+        draw(frame)
+        figure.canvas.draw()
+        images.append(Image.frombuffer("RGBA", figure.canvas.get_width_height(),
+                                       figure.canvas.buffer_rgba(), "raw", "RGBA", 0, 1).copy())
     plt.close(figure)
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
+                   duration=round(1000 * seconds), loop=0)
     return path
 
 

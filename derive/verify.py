@@ -6,7 +6,8 @@ point), and each is compared with the **symbolic** reference: ``derive_kinematic
 matrices with the numbers substituted, evaluated by SymPy's own ``lambdify`` (not derive's
 printers, CSE or templates). The other paths:
 
-- ``numpy``, ``casadi``: the generated modules, rendered in memory (``import_generated``);
+- ``numpy``, ``casadi``: the generated modules, rendered in memory from one derivation
+  (``import_targets``);
 - ``finite differences``: central differences of the symbolic ``forward``, for the linear
   (v) and angular (ω, from Ṙ Rᵀ) rows of the Jacobian;
 - ``roboticstoolbox`` (roboticstoolbox-python's ``DHRobot``; DH robots only, skipped for the
@@ -57,7 +58,7 @@ from derive.oracles import (
     pinocchio_dynamics,
     toolbox_dynamics,
 )
-from derive.render import import_generated
+from derive.render import import_targets
 from derive.robot import JointType, Robot
 from derive.urdf import UrdfError
 
@@ -172,8 +173,8 @@ def verify(robot: Robot, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEE
     q = random_configurations(robot, samples, np.random.default_rng(seed))
     symbolic = _symbolic_function(robot, derive_kinematics(robot))
     reference = _evaluate(symbolic, q)
-    numpy_module = import_generated(robot, "numpy")
-    casadi_module = import_generated(robot, "casadi")
+    modules = import_targets(robot, ["numpy", "casadi"])
+    numpy_module, casadi_module = modules["numpy"], modules["casadi"]
     paths = {
         "numpy": Evaluation(numpy_module.transforms(q), numpy_module.forward(q),
                             numpy_module.jacobian(q)),
