@@ -1043,6 +1043,14 @@ def _limits_text(robot: Robot, joint: Joint) -> str:
     return f"[{low:g}, {high:g}] {unit}"
 
 
+def without_inertial_data(robot: Robot) -> Robot:
+    """``robot`` without its bodies and payload: what needs only the kinematics (``derive
+    workspace``) derives and renders no dynamics."""
+    return dataclasses.replace(
+        robot, payload=None,
+        joints=tuple(dataclasses.replace(joint, body=None) for joint in robot.joints))
+
+
 def with_length_parameters(robot: Robot) -> Robot:
     """``robot`` with every non-zero constant DH length (a_i, and d_i of a revolute or fixed
     row) turned into a parameter of that value, so it becomes an input of the

@@ -39,7 +39,7 @@ import numpy as np
 
 from derive import __version__, render
 from derive.render import UsageError, import_generated
-from derive.robot import Robot, RobotFileError, load_robot
+from derive.robot import Robot, RobotFileError, load_robot, without_inertial_data
 
 DEFAULT_SAMPLES = 1_000_000
 DEFAULT_BLOCK = 1 << 17  # samples per Dask block: ~0.2 s of work per task for a 6-DOF arm
@@ -406,7 +406,7 @@ def workspace_map(
         raise WorkspaceError(f"expected samples >= 1 and block >= 1, got {samples} and {block}")
     if scheduler is not None and workers:
         raise WorkspaceError("expected either a scheduler or a number of local workers, not both")
-    module = module or import_generated(robot, "numpy")
+    module = module or import_generated(without_inertial_data(robot), "numpy")
     low, high = joint_ranges(robot, module)
     voxel = default_voxel(module, low, high, seed) if voxel is None else float(voxel)
     if not (math.isfinite(voxel) and voxel > 0):
