@@ -56,14 +56,12 @@ def test_generation_is_identical_under_different_hash_seeds(tmp_path):
 
 
 def test_one_robot_is_identical_under_other_hash_seeds_and_equals_the_committed_files(tmp_path):
-    """The fast representative of the two exhaustive tests above (every built-in robot)."""
-    for seed in ("1", "4242"):
-        (tmp_path / seed).mkdir()
-        result = run_derive("generate", "denso_hsr", "--quiet", cwd=tmp_path / seed, hash_seed=seed)
-        assert result.returncode == 0, result.stderr
-    fresh = tree(tmp_path / "1" / "generated" / "denso_hsr")
-    assert fresh == tree(tmp_path / "4242" / "generated" / "denso_hsr")
-    assert fresh == tree(COMMITTED / "denso_hsr")
+    """The fast representative of the two exhaustive tests above (every built-in robot): one
+    run under a fixed hash seed equals the committed files, which ``derive generate --check``
+    (CI, under Python's random hash seed) and the in-process tests here also equal."""
+    result = run_derive("generate", "denso_hsr", "--quiet", cwd=tmp_path, hash_seed="4242")
+    assert result.returncode == 0, result.stderr
+    assert tree(tmp_path / "generated" / "denso_hsr") == tree(COMMITTED / "denso_hsr")
 
 
 @pytest.mark.exhaustive

@@ -24,7 +24,7 @@ from derive.expression import parse_expression
 from derive.kinematics import derive_kinematics, operation_count
 from derive.render import import_generated
 from derive.robot import RobotFileError, load_robot, parse_robot
-from tests.conftest import DATA
+from tests.conftest import DATA, committed_module
 
 ROBOTS = ["denso_hsr", "stanford_arm", "planar_2r"]
 HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
@@ -33,7 +33,7 @@ HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
 @pytest.fixture(scope="module", params=[name if name != "stanford_arm" else
                                         pytest.param(name, marks=pytest.mark.exhaustive) for name in ROBOTS])
 def numpy_module(request):
-    return import_generated(load_robot(request.param), "numpy")
+    return committed_module(request.param)
 
 
 @pytest.fixture(scope="module", params=["denso_hsr", pytest.param("stanford_arm", marks=pytest.mark.exhaustive)])
@@ -96,7 +96,7 @@ def test_numpy_out_overlapping_an_input_gives_the_unaliased_numbers(numpy_module
 
 @pytest.mark.parametrize("name", ["transforms", "forward", "jacobian", "twist"])
 def test_compiled_out_overlapping_an_input_gives_the_unaliased_numbers(compiled, name):
-    module = import_generated(compiled.robot, "numpy")
+    module = committed_module(compiled.robot.name)
     check_aliasing(compiled, module, name, count=1024 + 2 * 32 + 5)  # every mapped size
 
 
@@ -295,7 +295,7 @@ def test_a_chain_beyond_the_operation_budget_stops_with_the_message(monkeypatch)
 
 
 def test_the_budget_error_is_one_line_and_exit_2_from_the_command_line(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(budget, "MAX_OPERATIONS", 2_000)
+    monkeypatch.setattr(budget, "MAX_OPERATIONS", 300)  # reached at H_0^5, in about a second
     path = tmp_path / "odd.toml"
     path.write_text(chain_text(16, ODD_TWISTS))
     assert main(["generate", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
