@@ -32,9 +32,11 @@ def cache(tmp_path_factory):
     return tmp_path_factory.mktemp("derive-cache")
 
 
-@pytest.fixture(scope="module")
-def puma(cache):
-    return compiled_functions("puma560", cache)
+# The HSR by default (4 DOF, a prismatic joint, dynamics: a 3 s build); the Puma 560 (the
+# benchmark's arm, 6 DOF) with -m exhaustive.
+@pytest.fixture(scope="module", params=["denso_hsr", pytest.param("puma560", marks=pytest.mark.exhaustive)])
+def arm(request, cache):
+    return compiled_functions(request.param, cache)
 
 
 def arguments(name: str, dof: int, rng: np.random.Generator) -> list[np.ndarray]:
@@ -43,28 +45,29 @@ def arguments(name: str, dof: int, rng: np.random.Generator) -> list[np.ndarray]
     return [rng.uniform(-2, 2, dof) for _ in range(count)]
 
 
-def test_the_single_calls_run_in_the_extension(puma):
-    assert puma.extension is not None
-    for name in puma.routines:
-        assert type(getattr(puma, name)).__name__ == "builtin_function_or_method", name
+def test_the_single_calls_run_in_the_extension(arm):
+    assert arm.extension is not None
+    for name in arm.routines:
+        assert type(getattr(arm, name)).__name__ == "builtin_function_or_method", name
 
 
-def test_single_calls_match_the_toolbox(puma, rng):
-    oracle = ToolboxOracle(load_robot("puma560"))
+def test_single_calls_match_the_toolbox(arm, rng):
+    oracle = ToolboxOracle(arm.robot)
     for _ in range(10):
-        q = rng.uniform(-np.pi, np.pi, 6)
-        np.testing.assert_allclose(puma.jacobian(q), oracle.jacobian(q), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(puma.transforms(q), oracle.transforms(q), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(puma.forward(q), oracle.transforms(q)[-1], rtol=0, atol=1e-12)
+        q = rng.uniform(-np.pi, np.pi, arm.robot.dof)
+        scale = 1 + np.abs(oracle.transforms(q)).max()  # the HSR's lengths are in mm
+        np.testing.assert_allclose(arm.jacobian(q), oracle.jacobian(q), rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(arm.transforms(q), oracle.transforms(q), rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(arm.forward(q), oracle.transforms(q)[-1], rtol=0, atol=1e-12 * scale)
 
 
 @pytest.mark.parametrize("name", ["transforms", "forward", "jacobian", "twist", "jacobian_dot",
                                   "tool_acceleration", "inverse_dynamics",
                                   "mass_matrix", "coriolis", "gravity", "friction",
                                   "forward_dynamics", "kinetic_energy", "potential_energy"])
-def test_the_c_path_equals_the_checked_path_bit_for_bit(puma, name, rng):
-    function = getattr(puma, name)
-    values = arguments(name, 6, rng)
+def test_the_c_path_equals_the_checked_path_bit_for_bit(arm, name, rng):
+    function = getattr(arm, name)
+    values = arguments(name, arm.robot.dof, rng)
     fast = function(*values)
     through_lists = function(*(value.tolist() for value in values))  # the Python fallback
     assert fast.dtype == np.float64 and fast.shape == through_lists.shape
@@ -74,15 +77,15 @@ def test_the_c_path_equals_the_checked_path_bit_for_bit(puma, name, rng):
     np.testing.assert_array_equal(out, fast)
 
 
-def test_two_objects_of_one_robot_keep_their_own_fallbacks(puma, cache, rng):
+def test_two_objects_of_one_robot_keep_their_own_fallbacks(arm, cache, rng):
     """The library (and its C statics) is shared by every object of the robot; each object's
     calls that the C passes on must still reach that object's own checked path, also from two
     threads at once (one object per thread, as documented)."""
-    other = compiled_functions("puma560", cache)
-    first, second = rng.uniform(-2, 2, 6), rng.uniform(-2, 2, 6)
-    expected_first, expected_second = puma.jacobian(first), other.jacobian(second)
-    assert other.jacobian(second.tolist()) is not puma.jacobian(first.tolist())
-    np.testing.assert_array_equal(puma.jacobian(first.tolist()), expected_first)
+    other = compiled_functions(arm.robot, cache)
+    first, second = rng.uniform(-2, 2, arm.robot.dof), rng.uniform(-2, 2, arm.robot.dof)
+    expected_first, expected_second = arm.jacobian(first), other.jacobian(second)
+    assert other.jacobian(second.tolist()) is not arm.jacobian(first.tolist())
+    np.testing.assert_array_equal(arm.jacobian(first.tolist()), expected_first)
     np.testing.assert_array_equal(other.jacobian(second.tolist()), expected_second)
 
     def hammer(functions, q, expected) -> int:
@@ -92,43 +95,48 @@ def test_two_objects_of_one_robot_keep_their_own_fallbacks(puma, cache, rng):
         return wrong
 
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
-        counts = [pool.submit(hammer, puma, first, expected_first),
+        counts = [pool.submit(hammer, arm, first, expected_first),
                   pool.submit(hammer, other, second, expected_second)]
         assert [count.result() for count in counts] == [0, 0]
 
 
-def test_results_are_fresh_arrays_and_inputs_untouched(puma):
-    q = np.full(6, 0.3)
-    first, second = puma.jacobian(q), puma.jacobian(q)
+def test_results_are_fresh_arrays_and_inputs_untouched(arm):
+    dof = arm.robot.dof
+    q = np.full(dof, 0.3)
+    first, second = arm.jacobian(q), arm.jacobian(q)
     assert not np.shares_memory(first, second)
-    np.testing.assert_array_equal(q, np.full(6, 0.3))
+    np.testing.assert_array_equal(q, np.full(dof, 0.3))
 
 
-def test_odd_inputs_take_the_checked_path(puma, rng):
-    q = rng.uniform(-2, 2, 6)
-    expected = puma.jacobian(q)
-    np.testing.assert_array_equal(puma.jacobian(q.astype(">f8")), expected)  # byte-swapped
-    np.testing.assert_array_equal(puma.jacobian(np.repeat(q, 2)[::2]), expected)  # strided
-    np.testing.assert_array_equal(puma.jacobian(np.arange(6)), puma.jacobian(np.arange(6.0)))
-    np.testing.assert_array_equal(puma.jacobian(q[None])[0], expected)  # a batch of one
-    np.testing.assert_array_equal(puma.jacobian(q=q), expected)  # by keyword
-    with pytest.raises(ValueError, match=r"q must have shape \(6,\) or \(\.\.\., 6\), got \(5,\)"):
-        puma.jacobian(q[:5])
+def test_odd_inputs_take_the_checked_path(arm, rng):
+    dof = arm.robot.dof
+    q = rng.uniform(-2, 2, dof)
+    expected = arm.jacobian(q)
+    np.testing.assert_array_equal(arm.jacobian(q.astype(">f8")), expected)  # byte-swapped
+    np.testing.assert_array_equal(arm.jacobian(np.repeat(q, 2)[::2]), expected)  # strided
+    np.testing.assert_array_equal(arm.jacobian(np.arange(dof)),
+                                  arm.jacobian(np.arange(dof, dtype=float)))
+    np.testing.assert_array_equal(arm.jacobian(q[None])[0], expected)  # a batch of one
+    np.testing.assert_array_equal(arm.jacobian(q=q), expected)  # by keyword
+    with pytest.raises(ValueError, match=fr"q must have shape \({dof},\) or \(\.\.\., {dof}\), "
+                                         fr"got \({dof - 1},\)"):
+        arm.jacobian(q[:-1])
     with pytest.raises(TypeError, match="masked array"):
-        puma.jacobian(np.ma.masked_array(q))
+        arm.jacobian(np.ma.masked_array(q))
     with pytest.raises(TypeError, match="float64"):
-        puma.jacobian(q, out=np.empty((6, 6), dtype=np.float32))
+        arm.jacobian(q, out=np.empty((6, dof), dtype=np.float32))
     with pytest.raises(ValueError, match="C-contiguous"):
-        puma.jacobian(q, out=np.empty((6, 6)).T)
-    with pytest.raises(ValueError, match=r"out must have shape \(6, 6\)"):
-        puma.jacobian(q, out=np.empty((6, 5)))
+        arm.jacobian(q, out=np.empty((dof, 6)).T)
+    with pytest.raises(ValueError, match=fr"out must have shape \(6, {dof}\)"):
+        arm.jacobian(q, out=np.empty((6, dof - 1)))
 
 
-def test_an_out_that_overlaps_the_input_gives_the_plain_result(puma, rng):
-    q = rng.uniform(-2, 2, 6)
-    expected = puma.twist(q, q)
+def test_an_out_that_overlaps_the_input_gives_the_plain_result(arm, rng):
+    dof = arm.robot.dof
+    q = rng.uniform(-2, 2, dof)
+    expected = arm.twist(q, q)
     shared = np.concatenate([q, np.zeros(6)])
-    assert puma.twist(shared[:6], shared[:6], out=shared[:6]) is not None
+    assert arm.twist(shared[:dof], shared[:dof], out=shared[:6]) is not None  # out starts at q
     np.testing.assert_array_equal(shared[:6], expected)
 
 

@@ -18,10 +18,13 @@ import pytest
 import derive.render
 from derive.cli import main
 from derive.render import MANIFEST, generate, validated_manifest
-from tests.conftest import REPO
+from tests.conftest import DATA, REPO
 
-ROBOT = "planar_2r"
-NUMPY_FILE = f"{ROBOT}/kinematics_numpy.py"
+# The tree's rules do not depend on the robot: two links without inertial data derive in a
+# fraction of a second.
+ROBOT = str(DATA / "robots" / "two_links.toml")
+NAME = "two_links"
+NUMPY_FILE = f"{NAME}/kinematics_numpy.py"
 
 
 def snapshot(folder: Path) -> dict[str, bytes | str]:
@@ -40,7 +43,7 @@ def snapshot(folder: Path) -> dict[str, bytes | str]:
 
 @pytest.fixture(scope="module")
 def fresh_tree(tmp_path_factory) -> Path:
-    """A derive output folder holding planar_2r, generated once for the module."""
+    """A derive output folder holding the test robot, generated once for the module."""
     out = tmp_path_factory.mktemp("fresh") / "generated"
     generate(ROBOT, out)
     return out
@@ -87,23 +90,23 @@ def test_a_linked_manifest_is_refused_and_its_target_untouched(out, victim, caps
 
 
 def test_a_linked_robot_folder_is_replaced_not_written_through(out, victim):
-    shutil.rmtree(out / ROBOT)
-    (out / ROBOT).symlink_to(victim, target_is_directory=True)
+    shutil.rmtree(out / NAME)
+    (out / NAME).symlink_to(victim, target_is_directory=True)
     generate(ROBOT, out)
     assert snapshot(victim) == {"bashrc": b"export SAFE=1\n"}
-    assert not (out / ROBOT).is_symlink() and (out / NUMPY_FILE).is_file()
+    assert not (out / NAME).is_symlink() and (out / NUMPY_FILE).is_file()
     assert "# stale" not in (out / NUMPY_FILE).read_text()
 
 
 def test_linked_files_are_replaced_not_written_through(out, victim):
     for name in ("kinematics_numpy.py", "__init__.py"):
-        (out / ROBOT / name).unlink()
-        (out / ROBOT / name).symlink_to(victim / "bashrc")
+        (out / NAME / name).unlink()
+        (out / NAME / name).symlink_to(victim / "bashrc")
     (out / "__init__.py").unlink()
     (out / "__init__.py").symlink_to(victim / "bashrc")
     generate(ROBOT, out)
     assert snapshot(victim) == {"bashrc": b"export SAFE=1\n"}
-    for path in (out / NUMPY_FILE, out / ROBOT / "__init__.py", out / "__init__.py"):
+    for path in (out / NUMPY_FILE, out / NAME / "__init__.py", out / "__init__.py"):
         assert not path.is_symlink() and "DO NOT EDIT" in path.read_text()
 
 
@@ -112,8 +115,8 @@ def test_check_reports_links_and_never_prints_their_targets(out, tmp_path, capsy
     secret.write_text("TOKEN=hunter2\n")
     (out / NUMPY_FILE).unlink()
     (out / NUMPY_FILE).symlink_to(secret)
-    (out / ROBOT / "equations.tex").unlink()
-    (out / ROBOT / "equations.tex").symlink_to("/proc/self/environ")
+    (out / NAME / "equations.tex").unlink()
+    (out / NAME / "equations.tex").symlink_to("/proc/self/environ")
     os.environ["DERIVE_TEST_SECRET"] = "environ-secret"
     try:
         assert main(["generate", ROBOT, "--check", "--out", str(out)]) == 1
@@ -123,16 +126,16 @@ def test_check_reports_links_and_never_prints_their_targets(out, tmp_path, capsy
     assert "hunter2" not in captured.out + captured.err
     assert "environ-secret" not in captured.out + captured.err
     assert f"symlink: {out / NUMPY_FILE}" in captured.out.splitlines()
-    assert f"symlink: {out / ROBOT / 'equations.tex'}" in captured.out.splitlines()
+    assert f"symlink: {out / NAME / 'equations.tex'}" in captured.out.splitlines()
 
 
 def test_check_reports_a_linked_robot_folder_once_and_lists_nothing_in_it(out, victim, capsys):
     (victim / "kinematics_numpy.py").write_text("SECRET_IN_FOLDER\n")
-    shutil.rmtree(out / ROBOT)
-    (out / ROBOT).symlink_to(victim, target_is_directory=True)
+    shutil.rmtree(out / NAME)
+    (out / NAME).symlink_to(victim, target_is_directory=True)
     assert main(["generate", ROBOT, "--check", "--out", str(out)]) == 1
     lines = capsys.readouterr().out.splitlines()
-    assert lines.count(f"symlink: {out / ROBOT}") == 1
+    assert lines.count(f"symlink: {out / NAME}") == 1
     assert not any("SECRET_IN_FOLDER" in line or "bashrc" in line for line in lines)
 
 
@@ -164,10 +167,10 @@ FORGED_MANIFESTS = {
 def forged(valid: dict, case: str) -> str:
     """A manifest that is valid JSON but breaks one rule of the schema."""
     document = json.loads(json.dumps(valid))
-    files = document["robots"][ROBOT]["files"]
+    files = document["robots"][NAME]["files"]
     digest = next(iter(files.values()))
     if case == "parent_path":
-        files[f"{ROBOT}/../notes.txt"] = digest
+        files[f"{NAME}/../notes.txt"] = digest
     elif case == "absolute_path":
         files["/etc/passwd"] = digest
     elif case == "other_robots_folder":
@@ -175,7 +178,7 @@ def forged(valid: dict, case: str) -> str:
     elif case == "bad_digest":
         files[NUMPY_FILE] = "0" * 63
     else:
-        document["robots"]["../up"] = document["robots"].pop(ROBOT)
+        document["robots"]["../up"] = document["robots"].pop(NAME)
     return json.dumps(document)
 
 
@@ -183,7 +186,7 @@ def forged(valid: dict, case: str) -> str:
 def test_a_forged_manifest_makes_a_foreign_folder_nothing_is_deleted(out, case, capsys):
     valid = json.loads((out / MANIFEST).read_text())
     (out / MANIFEST).write_text(FORGED_MANIFESTS[case] or forged(valid, case))
-    (out / ROBOT / "notes.txt").write_text("my notes")
+    (out / NAME / "notes.txt").write_text("my notes")
     (out / "mine").mkdir()
     (out / "mine" / "notes.txt").write_text("more notes")
     (out / "__pycache__").mkdir()
@@ -202,15 +205,15 @@ def test_the_validator_accepts_what_derive_writes(out):
 
 
 def test_user_files_and_their_bytecode_survive_regeneration(out):
-    cache = out / ROBOT / "__pycache__"
+    cache = out / NAME / "__pycache__"
     cache.mkdir()
     (cache / "kinematics_numpy.cpython-311.pyc").write_bytes(b"stale derive bytecode")
     (cache / "notes_tool.cpython-311.pyc").write_bytes(b"user bytecode")
-    (out / ROBOT / "notes.txt").write_text("my notes")
+    (out / NAME / "notes.txt").write_text("my notes")
     (out / "mine" / "__pycache__").mkdir(parents=True)
     (out / "mine" / "__pycache__" / "x.cpython-311.pyc").write_bytes(b"user bytecode")
     generate(ROBOT, out)
-    assert (out / ROBOT / "notes.txt").read_text() == "my notes"
+    assert (out / NAME / "notes.txt").read_text() == "my notes"
     assert (cache / "notes_tool.cpython-311.pyc").read_bytes() == b"user bytecode"
     assert (out / "mine" / "__pycache__" / "x.cpython-311.pyc").read_bytes() == b"user bytecode"
     assert not (cache / "kinematics_numpy.cpython-311.pyc").exists()
@@ -219,14 +222,14 @@ def test_user_files_and_their_bytecode_survive_regeneration(out):
 
 def test_only_listed_files_are_removed(out):
     manifest = json.loads((out / MANIFEST).read_text())
-    (out / ROBOT / "old_target.py").write_text("written by derive once")
-    manifest["robots"][ROBOT]["files"][f"{ROBOT}/old_target.py"] = "0" * 64
+    (out / NAME / "old_target.py").write_text("written by derive once")
+    manifest["robots"][NAME]["files"][f"{NAME}/old_target.py"] = "0" * 64
     (out / MANIFEST).write_text(json.dumps(manifest))
-    (out / ROBOT / "unlisted.py").write_text("the user's")
+    (out / NAME / "unlisted.py").write_text("the user's")
     generate(ROBOT, out)
-    assert not (out / ROBOT / "old_target.py").exists()
-    assert (out / ROBOT / "unlisted.py").read_text() == "the user's"
-    assert f"{ROBOT}/old_target.py" not in (out / MANIFEST).read_text()
+    assert not (out / NAME / "old_target.py").exists()
+    assert (out / NAME / "unlisted.py").read_text() == "the user's"
+    assert f"{NAME}/old_target.py" not in (out / MANIFEST).read_text()
 
 
 def test_a_user_file_where_derive_would_write_is_refused(out, capsys):

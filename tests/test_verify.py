@@ -48,17 +48,24 @@ def test_builtin_robots_pass_and_every_pair_is_listed(name, capsys):
     assert f"OK: all {len(expected)} comparisons within tolerance" in output
 
 
+def change_the_modules(monkeypatch, change) -> None:
+    """Make ``derive.verify`` see its generated modules (target → module) after ``change``."""
+    render = derive.verify.import_targets
+
+    def changed(robot, targets):
+        modules = render(robot, targets)
+        change(modules)
+        return modules
+
+    monkeypatch.setattr(derive.verify, "import_targets", changed)
+
+
 def test_a_broken_jacobian_fails(monkeypatch, capsys):
-    render = derive.verify.import_generated
+    def broken(modules):
+        jacobian = modules["numpy"].jacobian
+        modules["numpy"].jacobian = lambda q: jacobian(q) * (1 + 1e-6)
 
-    def broken(robot, target="numpy"):
-        module = render(robot, target)
-        if target == "numpy":
-            jacobian = module.jacobian
-            module.jacobian = lambda q: jacobian(q) * (1 + 1e-6)
-        return module
-
-    monkeypatch.setattr(derive.verify, "import_generated", broken)
+    change_the_modules(monkeypatch, broken)
     assert main(["verify", "planar_2r", "--samples", "5"]) == 1
     output = capsys.readouterr().out
     failed = {key for key, result in table_rows(output).items() if result == "FAIL"}
@@ -144,16 +151,11 @@ def test_a_robot_with_dynamics_lists_every_dynamics_row():
 
 
 def test_a_friction_with_the_toolbox_sign_fails(monkeypatch):
-    render = derive.verify.import_generated
+    def broken(modules):
+        friction = modules["numpy"].friction
+        modules["numpy"].friction = lambda qd: -friction(qd)
 
-    def broken(robot, target="numpy"):
-        module = render(robot, target)
-        if target == "numpy":
-            friction = module.friction
-            module.friction = lambda qd: -friction(qd)
-        return module
-
-    monkeypatch.setattr(derive.verify, "import_generated", broken)
+    change_the_modules(monkeypatch, broken)
     result = derive.verify.verify(dynamics_robot(), samples=4)
     failed = {(c.pair, c.quantity) for c in result.comparisons if not c.ok}
     assert failed == {("numpy vs roboticstoolbox", "friction"),
@@ -162,14 +164,11 @@ def test_a_friction_with_the_toolbox_sign_fails(monkeypatch):
 
 
 def test_modules_without_dynamics_are_noted_and_the_oracles_still_compared(monkeypatch):
-    render = derive.verify.import_generated
+    def kinematics_only(modules):
+        del modules["numpy"].inverse_dynamics
+        del modules["casadi"].inverse_dynamics
 
-    def kinematics_only(robot, target="numpy"):
-        module = render(robot, target)
-        del module.inverse_dynamics
-        return module
-
-    monkeypatch.setattr(derive.verify, "import_generated", kinematics_only)
+    change_the_modules(monkeypatch, kinematics_only)
     result = derive.verify.verify(dynamics_robot(), samples=3)
     output = result.table()
     assert result.ok

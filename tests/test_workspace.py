@@ -166,6 +166,7 @@ def test_maps_are_bit_identical_on_the_synchronous_and_threaded_schedulers(puma)
     assert not np.array_equal(other_seed.counts, synchronous.counts)
 
 
+@pytest.mark.exhaustive  # starts two worker processes; synchronous = threads runs by default
 def test_maps_are_bit_identical_on_a_local_cluster_with_two_workers(puma, two_link):
     from distributed import LocalCluster
 
