@@ -8,7 +8,6 @@ built-in robot at every preset width is ``exhaustive``; the HSR at two columns r
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import re
 from pathlib import Path
@@ -24,6 +23,7 @@ from derive.dynamics import derive_dynamics
 from derive.kinematics import derive_kinematics
 from derive.render import MANIFEST, check, template_environment
 from derive.robot import RobotFileError, builtin_robot_names, load_robot, parse_robot
+from tests.conftest import DATA
 from tests.test_latex_target import (
     PUMA,
     check_against_module,
@@ -50,12 +50,9 @@ def overfull_widths(log: str) -> list[float]:
     return [float(width) for width in OVERFULL.findall(log) if float(width) > MAX_OVERFULL_PT]
 
 
-def render_latex(robot_name: str, width: str, kinematics_only: bool = False) -> dict[str, str]:
+def render_latex(robot_name: str, width: str) -> dict[str, str]:
     """The LaTeX files of a built-in robot laid out for ``width``, rendered in memory."""
     robot = load_robot(robot_name)
-    if kinematics_only:
-        robot = dataclasses.replace(robot, payload=None, joints=tuple(
-            dataclasses.replace(joint, body=None) for joint in robot.joints))
     kin = derive_kinematics(robot)
     dyn = derive_dynamics(kin) if robot.has_dynamics else None
     return TARGETS["latex"].render(kin, (), template_environment(), dyn, width=width)
@@ -111,21 +108,25 @@ def test_a_bad_width_is_one_line_and_exit_2(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+# The recording of the width does not depend on the robot: two links, no inertial data.
+TWO_LINKS = str(DATA / "robots" / "two_links.toml")
+
+
 def test_the_width_is_recorded_and_check_stays_exact(tmp_path):
     out = tmp_path / "generated"
-    derive.generate("planar_2r", out, latex_width="twocolumn")
-    entry = json.loads((out / MANIFEST).read_text())["robots"]["planar_2r"]
+    derive.generate(TWO_LINKS, out, latex_width="twocolumn")
+    entry = json.loads((out / MANIFEST).read_text())["robots"]["two_links"]
     assert entry["latex_width"] == "twocolumn"
     for name in ("derivation.tex", "equations.tex", "equations_shorthand.tex",
                  "equations_legend.tex"):
-        text = (out / "planar_2r" / name).read_text()
-        assert "Regenerate: derive generate planar_2r --latex-width twocolumn" in text, name
+        text = (out / "two_links" / name).read_text()
+        assert f"Regenerate: derive generate {TWO_LINKS} --latex-width twocolumn" in text, name
         assert "Laid out for a 221 pt column" in text, name
     assert r"\documentclass[a4paper,twocolumn]{article}" in (
-        out / "planar_2r" / "derivation.tex").read_text()
-    assert check("planar_2r", out) == []  # the recorded width is used
-    assert check("planar_2r", out, latex_width="twocolumn") == []
-    stale = check("planar_2r", out, latex_width="onecolumn")
+        out / "two_links" / "derivation.tex").read_text()
+    assert check(TWO_LINKS, out) == []  # the recorded width is used
+    assert check(TWO_LINKS, out, latex_width="twocolumn") == []
+    stale = check(TWO_LINKS, out, latex_width="onecolumn")
     assert any("derivation.tex" in problem for problem in stale)
     assert any("MANIFEST.json" in problem for problem in stale)
 
@@ -133,11 +134,11 @@ def test_the_width_is_recorded_and_check_stays_exact(tmp_path):
 def test_the_default_width_has_no_option_in_the_headers(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # ./generated: the header's command needs no --out either
     out = tmp_path / "generated"
-    derive.generate("planar_2r", out)
-    assert json.loads((out / MANIFEST).read_text())["robots"]["planar_2r"][
+    derive.generate(TWO_LINKS, out)
+    assert json.loads((out / MANIFEST).read_text())["robots"]["two_links"][
         "latex_width"] == "onecolumn"
-    text = (out / "planar_2r" / "derivation.tex").read_text()
-    assert "Regenerate: derive generate planar_2r\n" in text
+    text = (out / "two_links" / "derivation.tex").read_text()
+    assert f"Regenerate: derive generate {TWO_LINKS}\n" in text
     assert r"\documentclass[a4paper]{article}" in text and "geometry" not in text
 
 
@@ -173,7 +174,9 @@ def test_pandas_write_up_is_about_as_long_as_the_pumas(pdflatex, tmp_path):  # n
 
 @pytest.fixture(scope="module")
 def panda_kinematics() -> dict[str, str]:
-    return render_latex("panda", "onecolumn", kinematics_only=True)
+    """The Panda's committed write-ups (onecolumn; equal to a fresh run by ``--check``)."""
+    folder = Path(derive.__file__).parent.parent / "generated" / "panda"
+    return {name: (folder / name).read_text() for name in ("derivation.tex", "equations.tex")}
 
 
 def test_long_frames_are_written_by_columns_and_equal_the_module(panda_kinematics, rng):
