@@ -55,9 +55,10 @@ def test_scalar_path_equals_the_batched_path(module, rng, name):
     function = getattr(module, name)
     q = configurations(module, rng, 200)
     batched = function(q)
+    shape = shape_of(module, name)
     for k in range(len(q)):
         single = function(q[k])
-        assert single.shape == shape_of(module, name) and single.dtype == np.float64
+        assert single.shape == shape and single.dtype == np.float64
         assert_same_rounding(single, batched[k])
 
 

@@ -114,7 +114,8 @@ def test_a_segment_whose_speed_peaks_between_three_checkpoints_is_timed_safely()
         assert dense_tool_speeds(path, timing.durations).max() <= 800.0 * (1 + 1e-12)
 
 
-@pytest.mark.parametrize("robot", ["stanford_arm", pytest.param("puma560", marks=pytest.mark.exhaustive)])
+@pytest.mark.exhaustive  # the HSR's dense checks above run by default (its d1 is prismatic)
+@pytest.mark.parametrize("robot", ["stanford_arm", "puma560"])
 def test_the_speed_bound_holds_densely_on_long_random_segments(robot, rng):
     """Big random steps (revolute and prismatic joints moving together), few checkpoints:
     the bound must hold between them, checked at 4001 points per segment."""
