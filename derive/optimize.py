@@ -66,18 +66,20 @@ def joint_bounds(robot: Robot | str | Path) -> tuple[np.ndarray, np.ndarray]:
         robot: a Robot, built-in name or robot-file path.
 
     Returns:
-        (low, high), each (DOF,) float64 in JOINT_NAMES order: the generated module's
-        ``JOINT_LIMITS`` (rad for revolute joints, the length unit for prismatic ones);
-        -inf / +inf for a joint without limits.
+        (low, high), each (DOF,) float64 in JOINT_NAMES order: the robot file's limits, as
+        the generated module's ``JOINT_LIMITS`` holds them (rad for revolute joints, the
+        length unit for prismatic ones); -inf / +inf for a joint without limits. Read from
+        the file: nothing is derived.
 
     Example:
         >>> low, high = joint_bounds("puma560")
         >>> bool(np.isclose(high[0], np.radians(160)))
         True
     """
-    limits = modules_for(robot).numpy.JOINT_LIMITS
-    low = np.array([-np.inf if pair is None else pair[0] for pair in limits], dtype=float)
-    high = np.array([np.inf if pair is None else pair[1] for pair in limits], dtype=float)
+    loaded = robot if isinstance(robot, Robot) else load_robot(robot)
+    limits = [joint.limits for joint in loaded.moving_joints]
+    low = np.array([-np.inf if pair is None else float(pair[0]) for pair in limits], dtype=float)
+    high = np.array([np.inf if pair is None else float(pair[1]) for pair in limits], dtype=float)
     return low, high
 
 

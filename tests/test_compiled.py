@@ -20,7 +20,7 @@ import sympy as sp
 import derive.compiled
 from derive.compiled import MAP_SIZES, cache_folder, compiled_functions
 from derive.robot import load_robot
-from tests.conftest import committed_module
+from tests.conftest import DATA, committed_module
 from tests.oracles import ToolboxOracle
 
 HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
@@ -135,26 +135,31 @@ def test_a_cached_library_is_loaded_without_deriving_or_compiling(cache, monkeyp
     assert_agrees(again.forward(np.zeros(4)), committed_module("denso_hsr").forward(np.zeros(4)))
 
 
+# The cache key's rules do not depend on the robot: two 1 m links without inertial data.
+TWO_LINKS = DATA / "robots" / "two_links.toml"
+
+
 def test_the_cache_key_follows_the_robot_files_content(cache, tmp_path):
-    original = compiled_functions("denso_hsr", cache).library
-    copy = tmp_path / "denso_hsr.toml"
-    source = Path(derive.__file__).parent / "robots" / "denso_hsr.toml"
-    copy.write_bytes(source.read_bytes())
+    original = compiled_functions(TWO_LINKS, cache).library
+    copy = tmp_path / "two_links.toml"
+    copy.write_bytes(TWO_LINKS.read_bytes())
     assert compiled_functions(copy, cache).library == original, "same bytes, same library"
-    copy.write_bytes(source.read_bytes().replace(b"a = 275", b"a = 276"))
+    edited = TWO_LINKS.read_bytes().replace(b"a = 1\n", b"a = 1.5\n", 1)
+    assert edited != TWO_LINKS.read_bytes()
+    copy.write_bytes(edited)
     changed = compiled_functions(copy, cache)
     assert changed.library != original
-    assert changed.forward(np.zeros(4))[0, 3] == pytest.approx(205 + 276)
+    assert changed.forward(np.zeros(2))[0, 3] == pytest.approx(1.5 + 1)
 
 
 def test_an_edited_robot_gets_its_own_library(cache):
-    robot = load_robot("denso_hsr")
+    robot = load_robot(TWO_LINKS)
     first, *rest = robot.joints
-    edited = dataclasses.replace(robot, joints=(dataclasses.replace(first, a=sp.Integer(300)), *rest))
+    edited = dataclasses.replace(robot, joints=(dataclasses.replace(first, a=sp.Integer(3)), *rest))
     assert edited.source == robot.source
     compiled = compiled_functions(edited, cache)
     assert compiled.library != compiled_functions(robot, cache).library
-    assert compiled.forward(np.zeros(4))[0, 3] == pytest.approx(300 + 275)
+    assert compiled.forward(np.zeros(2))[0, 3] == pytest.approx(3 + 1)
 
 
 def test_cache_folder_follows_the_environment(monkeypatch, tmp_path):

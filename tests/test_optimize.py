@@ -19,7 +19,8 @@ from derive.optimize import (
     time_scaling,
 )
 from derive.trajectory import seed_sweep
-from tests.conftest import DATA
+from derive.robot import builtin_robot_names
+from tests.conftest import DATA, committed_module
 
 CRAIG_ARM = DATA / "robots" / "craig_arm.toml"
 
@@ -35,6 +36,17 @@ def random_joints(robot, rng: np.random.Generator) -> np.ndarray:
 
 def rotation_angle(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.arccos(np.clip((np.trace(a @ b.T) - 1) / 2, -1, 1)))
+
+
+@pytest.mark.parametrize("robot_name", builtin_robot_names())
+def test_joint_bounds_are_the_modules_joint_limits(robot_name):
+    module = committed_module(robot_name)
+    low, high = joint_bounds(robot_name)
+    assert low.shape == high.shape == (module.DOF,)
+    for lower, upper, limits in zip(low, high, module.JOINT_LIMITS, strict=True):
+        assert (lower, upper) == ((-np.inf, np.inf) if limits is None else limits)
+    if robot_name == "puma560":
+        assert np.isfinite(low).all() and high[0] == pytest.approx(np.radians(160))
 
 
 @pytest.mark.parametrize("robot_name", ["denso_hsr", str(CRAIG_ARM)])

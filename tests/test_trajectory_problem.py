@@ -8,7 +8,8 @@ from __future__ import annotations
 import casadi
 import numpy as np
 
-from derive.optimize import SOLVER_OPTIONS, joint_bounds, modules_for
+from derive.optimize import SOLVER_OPTIONS, joint_bounds
+from tests.conftest import committed_module
 
 KNOTS, DURATION, RATE_LIMIT, CLEARANCE = 20, 2.0, 1.0, 0.15
 PUMA_DH = [  # (d, a, alpha) per row, metres and radians: Corke's Puma560, standard DH
@@ -33,7 +34,7 @@ def hand_written_tool_point(q: casadi.MX) -> casadi.MX:
 
 def obstacle_centre() -> np.ndarray:
     """Where the straight joint-space path would take the tool half-way, m."""
-    return modules_for("puma560").numpy.forward((START + GOAL) / 2)[:3, 3]
+    return committed_module("puma560").forward((START + GOAL) / 2)[:3, 3]
 
 
 def solve(tool_points) -> np.ndarray:
@@ -60,10 +61,10 @@ def solve(tool_points) -> np.ndarray:
 
 
 def test_trajectory_with_the_generated_functions_equals_the_hand_written_baseline():
-    puma = modules_for("puma560").casadi
+    puma = committed_module("puma560", "casadi")  # as generated: --check keeps them equal
     generated = solve(lambda q: puma.forward.map(KNOTS)(q)[:3, 3::4])
     baseline = solve(lambda q: casadi.horzcat(*(hand_written_tool_point(q[:, k]) for k in range(KNOTS))))
     np.testing.assert_allclose(generated, baseline, atol=1e-7)
     # The obstacle is active: the optimum touches the ball (and the straight path does not).
-    tool = modules_for("puma560").numpy.forward(generated.T)[:, :3, 3]
+    tool = committed_module("puma560").forward(generated.T)[:, :3, 3]
     assert abs(np.linalg.norm(tool - obstacle_centre(), axis=1).min() - CLEARANCE) < 1e-6  # IPOPT's tolerance
