@@ -18,7 +18,7 @@ import derive
 import derive.render
 from derive.cli import main
 from derive.robot import builtin_robot_names, load_robot
-from tests.conftest import REPO
+from tests.conftest import DATA, REPO
 
 COMMITTED = REPO / "generated"
 
@@ -187,21 +187,24 @@ def regenerate_command(path: Path) -> list[str]:
 @pytest.mark.parametrize("out, targets", [
     ("X", []), ("outside", []), ("generated", []), ("build", ["--targets", "casadi-c"])])
 def test_the_headers_command_rewrites_the_same_file(tmp_path, monkeypatch, out, targets):
+    """A robot file given by its path (the built-ins' names: the committed headers, below and
+    in test_generate_one_robot_from_an_unrelated_folder); two links without inertial data."""
     work, elsewhere = tmp_path / "work", tmp_path / "elsewhere"
     work.mkdir()
+    shutil.copy(DATA / "robots" / "two_links.toml", work / "two_links.toml")
     monkeypatch.chdir(work)
     target = elsewhere / "x" if out == "outside" else work / out  # outside: an absolute --out
     option = str(target) if out == "outside" else out
-    assert main(["generate", "planar_2r", "-o", option, "--quiet", *targets]) == 0
+    assert main(["generate", "two_links.toml", "-o", option, "--quiet", *targets]) == 0
     name = "kinematics_casadi.c" if targets else "kinematics_numpy.py"
-    written = (target / "planar_2r" / name).read_bytes()
-    command = regenerate_command(target / "planar_2r" / name)
-    assert command[:3] == ["derive", "generate", "planar_2r"]
+    written = (target / "two_links" / name).read_bytes()
+    command = regenerate_command(target / "two_links" / name)
+    assert command[:3] == ["derive", "generate", "two_links.toml"]
     assert ("--out" in command) == (out != "generated")
     assert ("--targets" in command) == bool(targets)
     shutil.rmtree(target)
     assert main([*command[1:], "--quiet"]) == 0
-    assert (target / "planar_2r" / name).read_bytes() == written
+    assert (target / "two_links" / name).read_bytes() == written
 
 
 def test_the_committed_headers_name_the_default_folder():
