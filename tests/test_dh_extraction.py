@@ -21,7 +21,14 @@ from scipy.spatial.transform import Rotation
 from derive.cli import main
 from derive.dh_extraction import DhExtractionError, DhTable, dh_tables, xyz_rpy
 from derive.render import import_generated
-from derive.robot import Convention, JointType, Robot, load_robot, parse_robot
+from derive.robot import (
+    Convention,
+    JointType,
+    Robot,
+    load_robot,
+    parse_robot,
+    without_inertial_data,
+)
 from tests.conftest import committed_module
 from tests.test_joint_form import toml_value
 
@@ -114,15 +121,10 @@ def dh_robot(robot: Robot, table: DhTable) -> Robot:
     return parse_robot(("\n".join(lines) + "\n").encode(), f"{robot.name}_dh.toml")
 
 
-def kinematics_only(robot: Robot) -> Robot:
-    """``robot`` without inertial data: its generated module has the same kinematics, faster."""
-    return dataclasses.replace(robot, payload=None,
-                               joints=tuple(dataclasses.replace(joint, body=None) for joint in robot.joints))
-
-
 def assert_same_arm(original, table: DhTable, robot: Robot, seed: int = 0) -> None:
     """The DH robot of ``table`` and the ``original`` module agree at random q (and q = 0)."""
-    extracted = import_generated(dh_robot(robot, table), "numpy")
+    # Without inertial data: the same kinematics, derived faster.
+    extracted = import_generated(without_inertial_data(dh_robot(robot, table)), "numpy")
     rng = np.random.default_rng(seed)
     for q in [np.zeros(robot.dof), *rng.uniform(-math.pi, math.pi, (5, robot.dof))]:
         pose = original.forward(q)
@@ -149,7 +151,7 @@ def test_joint_form_dh_robots(make) -> None:
     """Both tables written as DH robot files: generated code equal to the original's."""
     robot = make()
     extraction = dh_tables(robot)
-    original = import_generated(robot, "numpy")
+    original = import_generated(without_inertial_data(robot), "numpy")
     for table in (extraction.standard, extraction.modified):
         assert_same_arm(original, table, robot)
 
@@ -182,7 +184,7 @@ def test_example_robot_data_urdfs(name: str) -> None:
     path, tip = URDFS[name]
     robot = load_robot(ROBOTS / path, tip=tip)
     extraction = dh_tables(robot)
-    original = import_generated(kinematics_only(robot), "numpy")
+    original = import_generated(without_inertial_data(robot), "numpy")
     for table in (extraction.standard, extraction.modified):
         assert_same_arm(original, table, robot)
 

@@ -64,6 +64,7 @@ def assert_close(actual, expected, rtol: float = RTOL) -> None:
     np.testing.assert_allclose(actual, expected, rtol=0, atol=rtol * np.abs(expected).max())
 
 
+@pytest.mark.exhaustive  # by default: tests/test_urdf_input.py (URDFs) and test_joint_form.py
 def test_the_generated_joint_form_dynamics_match_pinocchio():
     """The joint-form test robot (no DH table, so no toolbox) against Pinocchio on its URDF."""
     from derive.render import import_generated

@@ -18,8 +18,8 @@ from derive.optimize import (
     time_optimal_motion,
     time_scaling,
 )
-from derive.trajectory import seed_sweep
 from derive.robot import builtin_robot_names
+from derive.trajectory import seed_sweep
 from tests.conftest import DATA, committed_module
 
 CRAIG_ARM = DATA / "robots" / "craig_arm.toml"

@@ -23,6 +23,7 @@ from derive.robot import (
     load_robot,
     parse_robot,
     parse_urdf,
+    without_inertial_data,
 )
 from derive.urdf import UNLIMITED_STROKE, UrdfError, urdf_from_robot
 from tests.conftest import committed_module
@@ -63,8 +64,11 @@ def in_metres(robot: Robot, transforms: np.ndarray, jacobian: np.ndarray):
 
 
 def numpy_module(robot: Robot):
-    builtin = robot.source.builtin
-    return committed_module(robot.name) if builtin else import_generated(robot, "numpy")
+    """The robot's NumPy module: as committed for a built-in, else rendered in memory from the
+    kinematics alone (frames and Jacobian do not depend on the inertial data)."""
+    if robot.source.builtin:
+        return committed_module(robot.name)
+    return import_generated(without_inertial_data(robot), "numpy")
 
 
 ROBOTS = [*builtin_robot_names(), *(str(path) for path in TEST_ROBOTS)]
