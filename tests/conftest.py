@@ -43,6 +43,13 @@ def hsr() -> ModuleType:
     return committed_module("denso_hsr")
 
 
+@pytest.fixture(scope="session")
+def compiled_cache(tmp_path_factory) -> Path:
+    """One compiled cache for the test process (as a user's is): a robot's library is built
+    by the first test that needs it and loaded, hash-checked, by the others."""
+    return tmp_path_factory.mktemp("derive-cache")
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261213)

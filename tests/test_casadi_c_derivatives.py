@@ -104,7 +104,7 @@ def test_compiled_puma_ik_with_orientation_equals_the_sx_solution(tmp_path_facto
 
 
 @requires_compiler
-def test_compiled_functions_give_differentiable_casadi_functions(tmp_path, monkeypatch):
+def test_compiled_functions_give_differentiable_casadi_functions(compiled_cache, monkeypatch):
     """``compiled_functions(...).casadi_function`` (built once, then loaded from the cache
     with no compiler; the loader's temporary link long gone) solves the same IK with exact
     Hessians as the SX Function."""
@@ -112,9 +112,9 @@ def test_compiled_functions_give_differentiable_casadi_functions(tmp_path, monke
     from derive.compiled import compiled_functions
 
     sx = committed_module("denso_hsr", "casadi")
-    compiled_functions("denso_hsr", cache_dir=tmp_path).casadi_function("forward")  # builds both
+    compiled_functions("denso_hsr", cache_dir=compiled_cache).casadi_function("forward")  # builds both
     monkeypatch.setattr(derive.compiled, "find_compiler", lambda: pytest.fail("rebuilt"))
-    compiled = compiled_functions("denso_hsr", cache_dir=tmp_path).casadi_function("forward")
+    compiled = compiled_functions("denso_hsr", cache_dir=compiled_cache).casadi_function("forward")
     assert compiled.name_in() == sx.forward.name_in() and compiled.sparsity_out(0) == sx.forward.sparsity_out(0)
     target = np.asarray(sx.forward([-0.7, 1.1, 30.0, 0.0]))[:3, 3]
     low, high = [-2.2, -2.5, 0.0, -6.2], [2.2, 2.5, 150.0, 6.2]
@@ -124,4 +124,4 @@ def test_compiled_functions_give_differentiable_casadi_functions(tmp_path, monke
     assert iterations > 2
     np.testing.assert_allclose(actual, expected, rtol=0, atol=1e-8)
     with pytest.raises(KeyError, match="expected one of"):
-        compiled_functions("denso_hsr", cache_dir=tmp_path).casadi_function("nonsense")
+        compiled_functions("denso_hsr", cache_dir=compiled_cache).casadi_function("nonsense")

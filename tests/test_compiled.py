@@ -41,8 +41,8 @@ def assert_agrees(actual: np.ndarray, expected: np.ndarray) -> None:
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory) -> Path:
-    return tmp_path_factory.mktemp("derive-cache")
+def cache(compiled_cache) -> Path:
+    return compiled_cache
 
 
 @pytest.fixture(scope="module", params=[name if name == "denso_hsr" else pytest.param(name, marks=pytest.mark.exhaustive)

@@ -28,8 +28,8 @@ DOUBLE = ("twist", "coriolis", "friction", "kinetic_energy")
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("derive-cache")
+def cache(compiled_cache):
+    return compiled_cache
 
 
 # The HSR by default (4 DOF, a prismatic joint, dynamics: a 3 s build); the Puma 560 (the

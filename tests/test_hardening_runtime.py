@@ -37,12 +37,12 @@ def numpy_module(request):
 
 
 @pytest.fixture(scope="module", params=["denso_hsr", pytest.param("stanford_arm", marks=pytest.mark.exhaustive)])
-def compiled(request, tmp_path_factory):
+def compiled(request, compiled_cache):
     if not HAVE_COMPILER and os.environ.get("CI") != "true":
         pytest.skip("no C compiler (cc or gcc) on PATH")
     from derive.compiled import compiled_functions
 
-    return compiled_functions(request.param, tmp_path_factory.mktemp("cache"))
+    return compiled_functions(request.param, compiled_cache)
 
 
 def output_shape(module, name: str) -> tuple[int, ...]:
