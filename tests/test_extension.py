@@ -15,6 +15,7 @@ import pytest
 import derive.extension
 from derive.compiled import compiled_functions
 from derive.robot import load_robot
+from tests.conftest import DATA
 from tests.oracles import ToolboxOracle
 
 HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
@@ -23,6 +24,7 @@ pytestmark = pytest.mark.skipif(
     not (HAVE_COMPILER and HAVE_HEADERS) and os.environ.get("CI") != "true",
     reason="no C compiler or no Python/NumPy headers",
 )
+TWO_LINKS = DATA / "robots" / "two_links.toml"
 SINGLE = ("transforms", "forward", "jacobian", "mass_matrix", "gravity", "potential_energy")
 DOUBLE = ("twist", "coriolis", "friction", "kinetic_energy")
 
@@ -142,9 +144,9 @@ def test_an_out_that_overlaps_the_input_gives_the_plain_result(arm, rng):
 
 def test_without_headers_the_python_path_stays(tmp_path, monkeypatch, rng):
     monkeypatch.setattr(derive.extension, "compile_flags", lambda: None)
-    plain = compiled_functions("denso_hsr", tmp_path)
+    plain = compiled_functions(TWO_LINKS, tmp_path)  # the smallest library: kinematics only
     assert plain.extension is None
-    q = rng.uniform(-2, 2, 4)
-    oracle = ToolboxOracle(load_robot("denso_hsr"))
+    q = rng.uniform(-2, 2, 2)
+    oracle = ToolboxOracle(load_robot(TWO_LINKS))
     scale = 1 + np.abs(oracle.jacobian(q)).max()
     np.testing.assert_allclose(plain.jacobian(q), oracle.jacobian(q), rtol=0, atol=1e-12 * scale)

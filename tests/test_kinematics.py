@@ -42,7 +42,7 @@ def test_hsr_frames_read_in_sums_of_angles():
     assert list(kin.jacobian[:, 2]) == [0, 0, -1, 0, 0, 0]  # prismatic column [z_2; 0]
 
 
-@pytest.mark.parametrize("name", ["denso_hsr", *[path.stem if path.stem not in ("dyn_craig_base", "dyn_joint_form_mm")
+@pytest.mark.parametrize("name", ["denso_hsr", *[path.stem if path.stem in ("odd_chain", "puma_like")
                                                   else pytest.param(path.stem, marks=pytest.mark.exhaustive)
                                                   for path in TEST_ROBOTS]])
 def test_linear_jacobian_rows_are_the_derivative_of_the_position(name):

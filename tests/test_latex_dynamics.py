@@ -21,13 +21,13 @@ import derive
 from derive.codegen.latex_target import dotted, dynamics_matrices
 from derive.dynamics import derive_dynamics
 from derive.kinematics import derive_kinematics
-from derive.render import import_generated
 from derive.robot import default_latex, load_robot
 from tests.conftest import DATA, REPO
 from tests.test_latex_target import (
     LatexValue,
     assert_no_overfull_boxes,
     compile_tex,
+    import_file,
     input_document,
     labels_of,
 )
@@ -53,11 +53,11 @@ def fresh(tmp_path_factory) -> Path:
     """The write-ups of ROBOTS: the test robot freshly generated, the built-ins as committed
     (``derive generate --check`` and tests/test_generate.py hold those equal to a fresh run)."""
     out = tmp_path_factory.mktemp("generated")
-    derive.generate([SCARA], out, targets=["latex"])
+    derive.generate([SCARA], out, targets=["latex", "numpy"])
     for robot, source in ROBOTS.items():
         if source == robot:
             shutil.copytree(REPO / "generated" / robot, out / robot,
-                            ignore=shutil.ignore_patterns("*.py", "__pycache__"))
+                            ignore=shutil.ignore_patterns("__pycache__"))
     return out
 
 
@@ -208,7 +208,7 @@ def stated_entries(tex: str, name: str) -> tuple[dict[tuple[int, int], str], set
 @pytest.mark.parametrize("robot", ["planar_2r", "dyn_scara_mm", pytest.param("puma560", marks=pytest.mark.exhaustive)])
 def test_printed_entries_equal_the_numpy_module(fresh, rng, robot):
     loaded = load_robot(ROBOTS[robot])
-    module = import_generated(loaded)
+    module = import_file(fresh / robot / "kinematics_numpy.py", f"{robot}_numpy_for_latex")
     tex = (fresh / robot / "equations.tex").read_text()
     joints = [joint.latex for joint in loaded.moving_joints]
     parameters = {default_latex(p.name): float(p.value) for p in loaded.parameters}

@@ -305,10 +305,12 @@ def test_concurrent_runs_take_turns_and_keep_both_robots(tmp_path):
     out = tmp_path / "generated"
     holder = os.open(tmp_path, os.O_RDONLY | os.O_DIRECTORY)
     fcntl.flock(holder, fcntl.LOCK_EX)
+    second = tmp_path / "other_links.toml"  # a second robot, as small as the first
+    second.write_text(Path(ROBOT).read_text().replace('name = "two_links"', 'name = "other_links"'))
     logs, processes = [], []
     try:
-        for robot in ("planar_2r", "spong_scara"):
-            log = tmp_path / f"{robot}.log"
+        for name, robot in ((NAME, ROBOT), ("other_links", str(second))):
+            log = tmp_path / f"{name}.log"
             with log.open("w") as stream:
                 processes.append(subprocess.Popen(
                     [sys.executable, "-m", "derive", "generate", robot, "--out", str(out)],
@@ -322,8 +324,8 @@ def test_concurrent_runs_take_turns_and_keep_both_robots(tmp_path):
         os.close(holder)
     assert [process.wait(timeout=60) for process in processes] == [0, 0]
     manifest = json.loads((out / MANIFEST).read_text())
-    assert sorted(manifest["robots"]) == ["planar_2r", "spong_scara"]
-    assert (out / "planar_2r" / "kinematics_numpy.py").is_file()
-    assert (out / "spong_scara" / "kinematics_numpy.py").is_file()
+    assert sorted(manifest["robots"]) == ["other_links", NAME]
+    assert (out / NAME / "kinematics_numpy.py").is_file()
+    assert (out / "other_links" / "kinematics_numpy.py").is_file()
     assert sorted(path.name for path in tmp_path.iterdir()) == [
-        "generated", "planar_2r.log", "spong_scara.log"]
+        "generated", "other_links.log", "other_links.toml", f"{NAME}.log"]

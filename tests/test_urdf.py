@@ -74,9 +74,14 @@ def numpy_module(robot: Robot):
 ROBOTS = [*builtin_robot_names(), *(str(path) for path in TEST_ROBOTS)]
 
 
-@pytest.mark.parametrize("name", [name if Path(name).stem not in (
-    "dyn_craig_base", "dyn_fixed_rows", "dyn_joint_form_mm", "odd_chain")
-    else pytest.param(name, marks=pytest.mark.exhaustive) for name in ROBOTS], ids=lambda name: Path(name).stem)
+# Every built-in (their committed modules) and three test robots by default (standard and
+# modified DH, mm, a prismatic joint, a tool); every test robot with -m exhaustive.
+DEFAULT_ROBOTS = (*builtin_robot_names(), "craig_arm", "dyn_scara_mm", "dyn_modified_mm")
+
+
+@pytest.mark.parametrize("name", [
+    name if Path(name).stem in DEFAULT_ROBOTS else pytest.param(name, marks=pytest.mark.exhaustive)
+    for name in ROBOTS], ids=lambda name: Path(name).stem)
 def test_pinocchio_agrees_with_the_numpy_module(name):
     robot = load_robot(name)
     assert_pinocchio_agrees(robot, numpy_module(robot))
