@@ -36,7 +36,8 @@ def cache(compiled_cache):
 
 # The HSR by default (4 DOF, a prismatic joint, dynamics: a 3 s build); the Puma 560 (the
 # benchmark's arm, 6 DOF) with -m exhaustive.
-@pytest.fixture(scope="module", params=["denso_hsr", pytest.param("puma560", marks=pytest.mark.exhaustive)])
+@pytest.fixture(scope="module",
+                params=["denso_hsr", pytest.param("puma560", marks=pytest.mark.exhaustive)])
 def arm(request, cache):
     return compiled_functions(request.param, cache)
 
@@ -57,10 +58,10 @@ def test_single_calls_match_the_toolbox(arm, rng):
     oracle = ToolboxOracle(arm.robot)
     for _ in range(10):
         q = rng.uniform(-np.pi, np.pi, arm.robot.dof)
-        scale = 1 + np.abs(oracle.transforms(q)).max()  # the HSR's lengths are in mm
-        np.testing.assert_allclose(arm.jacobian(q), oracle.jacobian(q), rtol=0, atol=1e-12 * scale)
-        np.testing.assert_allclose(arm.transforms(q), oracle.transforms(q), rtol=0, atol=1e-12 * scale)
-        np.testing.assert_allclose(arm.forward(q), oracle.transforms(q)[-1], rtol=0, atol=1e-12 * scale)
+        tolerance = 1e-12 * (1 + np.abs(oracle.transforms(q)).max())  # the HSR's lengths: mm
+        np.testing.assert_allclose(arm.jacobian(q), oracle.jacobian(q), rtol=0, atol=tolerance)
+        np.testing.assert_allclose(arm.transforms(q), oracle.transforms(q), rtol=0, atol=tolerance)
+        np.testing.assert_allclose(arm.forward(q), oracle.transforms(q)[-1], rtol=0, atol=tolerance)
 
 
 @pytest.mark.parametrize("name", ["transforms", "forward", "jacobian", "twist", "jacobian_dot",
