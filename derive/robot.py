@@ -1044,8 +1044,8 @@ def _limits_text(robot: Robot, joint: Joint) -> str:
 
 
 def without_inertial_data(robot: Robot) -> Robot:
-    """``robot`` without its bodies and payload: what needs only the kinematics (``derive
-    workspace``) derives and renders no dynamics."""
+    """``robot`` without its bodies and payload, for what needs only the kinematics (``derive
+    workspace``): its modules have the same frames and Jacobian, and no dynamics is derived."""
     return dataclasses.replace(
         robot, payload=None,
         joints=tuple(dataclasses.replace(joint, body=None) for joint in robot.joints))

@@ -616,8 +616,7 @@ def animate(
     for frame in range(count):
         draw(frame)
         figure.canvas.draw()
-        images.append(Image.frombuffer("RGBA", figure.canvas.get_width_height(),
-                                       figure.canvas.buffer_rgba(), "raw", "RGBA", 0, 1).copy())
+        images.append(Image.fromarray(np.array(figure.canvas.buffer_rgba())))  # (H, W, 4) copied
     plt.close(figure)
     images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
                    duration=round(1000 * seconds), loop=0)
