@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import json
 import re
 import tempfile
@@ -609,14 +610,17 @@ def animate(
             progress(f"{robot.name}: animation.gif, frame {frame + 1}/{count}")
         return arm, trace, title
 
-    # Each frame drawn once on the Agg canvas and kept as an image (matplotlib's PillowWriter
-    # draws every frame twice: once for the animation, once more to grab it).
-    figure.set_dpi(ANIMATION_DPI)
+    # Each frame drawn once, by savefig, and kept as matplotlib's PillowWriter keeps it (which
+    # also draws every frame a second time, for an animation nobody sees): opaque frames as
+    # RGB, which GIF's palette quantises with more colours than RGBA.
+    size = tuple(int(inches * ANIMATION_DPI) for inches in figure.get_size_inches())
     images = []
     for frame in range(count):
         draw(frame)
-        figure.canvas.draw()
-        images.append(Image.fromarray(np.array(figure.canvas.buffer_rgba())))  # (H, W, 4) copied
+        pixels = io.BytesIO()
+        figure.savefig(pixels, format="rgba", dpi=ANIMATION_DPI)
+        image = Image.frombuffer("RGBA", size, pixels.getbuffer(), "raw", "RGBA", 0, 1)
+        images.append(image.convert("RGB") if image.getextrema()[3][0] == 255 else image)
     plt.close(figure)
     images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
                    duration=round(1000 * seconds), loop=0)

@@ -354,7 +354,7 @@ def workspace_graph(module: ModuleType, sampling: Sampling, split_every: int = 8
     dof = sampling.low.size
     q = da.map_blocks(partial(sample_block, sampling), chunks=(sampling.block_sizes, (dof,)),
                       dtype=np.float64, meta=np.empty((0, dof)), name=f"samples-{_token(sampling)}")
-    # The two functions travel to the workers, not the whole module (its dynamics are ten times larger).
+    # The two functions travel to the workers, not the whole module.
     features = q.map_blocks(evaluate_block, forward=module.forward, jacobian=module.jacobian,
                             sampling=sampling, chunks=(q.chunks[0], (5,)), dtype=np.float64,
                             meta=np.empty((0, 5)))

@@ -112,7 +112,7 @@ def test_compiled_functions_give_differentiable_casadi_functions(compiled_cache,
     from derive.compiled import compiled_functions
 
     sx = committed_module("denso_hsr", "casadi")
-    compiled_functions("denso_hsr", cache_dir=compiled_cache).casadi_function("forward")  # builds both
+    compiled_functions("denso_hsr", cache_dir=compiled_cache).casadi_function("forward")  # builds what is missing
     monkeypatch.setattr(derive.compiled, "find_compiler", lambda: pytest.fail("rebuilt"))
     compiled = compiled_functions("denso_hsr", cache_dir=compiled_cache).casadi_function("forward")
     assert compiled.name_in() == sx.forward.name_in() and compiled.sparsity_out(0) == sx.forward.sparsity_out(0)

@@ -64,13 +64,48 @@ def assert_close(actual, expected, rtol: float = RTOL) -> None:
     np.testing.assert_allclose(actual, expected, rtol=0, atol=rtol * np.abs(expected).max())
 
 
-@pytest.mark.exhaustive  # by default: tests/test_urdf_input.py (URDFs) and test_joint_form.py
-def test_the_generated_joint_form_dynamics_match_pinocchio():
-    """The joint-form test robot (no DH table, so no toolbox) against Pinocchio on its URDF."""
+# Axes off every coordinate axis (a prismatic one too), origins turned, full inertia tensors:
+# a small joint-form arm with the general case, for the default run (3-4-5 axes and quarter
+# turns keep its closed forms short; odd angles are dyn_joint_form_mm's, with -m exhaustive).
+TILTED = """name = "tilted"
+convention = "joints"
+angle_unit = "deg"
+length_unit = "m"
+
+[[joints]]
+name = "yaw"
+type = "revolute"
+origin = { xyz = [0, 0, 0.3], rpy = [0, 0, 0] }
+axis = [0, 0.6, 0.8]
+mass = 2.0
+com = [0.05, 0, 0.1]
+inertia = { xx = 0.02, yy = 0.018, zz = 0.01, xy = 0.001, xz = -0.002 }
+
+[[joints]]
+name = "pitch"
+type = "revolute"
+origin = { xyz = [0.25, 0, 0.05], rpy = [90, 0, 0] }
+axis = [0.8, 0, 0.6]
+mass = 1.0
+com = [0.1, 0.01, 0]
+inertia = { xx = 0.002, yy = 0.01, zz = 0.01, yz = 0.0005 }
+
+[[joints]]
+name = "slide"
+type = "prismatic"
+origin = { xyz = [0.3, 0, 0], rpy = [0, 90, 0] }
+axis = [0.6, 0, -0.8]
+limits = [0, 0.2]
+mass = 0.5
+com = [0, 0, -0.05]
+inertia = { xx = 0.001, yy = 0.001, zz = 0.0002 }
+"""
+
+
+def assert_matches_pinocchio(pinocchio: PinocchioOracle) -> None:
+    """τ, M, C, g and q̈ of the robot's generated NumPy module against Pinocchio's."""
     from derive.render import import_generated
 
-    (path,) = [path for path in ROBOTS if path not in DH_ROBOTS]
-    pinocchio = oracle("pinocchio", path)
     module = import_generated(pinocchio.robot, "numpy")
     for q, qd, qdd in states(pinocchio.robot):
         tau = pinocchio.inverse_dynamics(q, qd, qdd)
@@ -79,6 +114,25 @@ def test_the_generated_joint_form_dynamics_match_pinocchio():
         assert_close(module.coriolis(q, qd), pinocchio.coriolis(q, qd))
         assert_close(module.gravity(q), pinocchio.gravity(q))
         assert_close(module.forward_dynamics(q, qd, tau), pinocchio.forward_dynamics(q, qd, tau))
+
+
+def test_tilted_axes_match_pinocchio(tmp_path):
+    """The general joint form (no DH table, so no toolbox): frames, Jacobian and dynamics."""
+    from tests.test_urdf import assert_pinocchio_agrees, numpy_module
+
+    path = tmp_path / "tilted.toml"
+    path.write_text(TILTED)
+    robot = load_robot(path)
+    assert_pinocchio_agrees(robot, numpy_module(robot))
+    assert_matches_pinocchio(pinocchio_dynamics(robot))
+
+
+@pytest.mark.exhaustive
+def test_the_generated_joint_form_dynamics_match_pinocchio():
+    """The joint-form test robot (mm, a rotated base, a flipped axis, a fixed flange with a
+    body, drives, a payload) against Pinocchio on its URDF."""
+    (path,) = [path for path in ROBOTS if path not in DH_ROBOTS]
+    assert_matches_pinocchio(oracle("pinocchio", path))
 
 
 def test_the_test_robots_cover_every_feature():

@@ -55,7 +55,7 @@ def test_generation_is_identical_under_different_hash_seeds(tmp_path):
     assert tree(tmp_path / "1" / "generated") == tree(tmp_path / "4242" / "generated")
 
 
-def test_one_robot_is_identical_under_other_hash_seeds_and_equals_the_committed_files(tmp_path):
+def test_one_robot_under_another_hash_seed_equals_the_committed_files(tmp_path):
     """The fast representative of the two exhaustive tests above (every built-in robot): one
     run under a fixed hash seed equals the committed files, which ``derive generate --check``
     (CI, under Python's random hash seed) and the in-process tests here also equal."""

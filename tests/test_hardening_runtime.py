@@ -295,7 +295,7 @@ def test_a_chain_beyond_the_operation_budget_stops_with_the_message(monkeypatch)
 
 
 def test_the_budget_error_is_one_line_and_exit_2_from_the_command_line(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(budget, "MAX_OPERATIONS", 300)  # reached at H_0^5, in about a second
+    monkeypatch.setattr(budget, "MAX_OPERATIONS", 300)  # passed within a second
     path = tmp_path / "odd.toml"
     path.write_text(chain_text(16, ODD_TWISTS))
     assert main(["generate", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2

@@ -173,14 +173,14 @@ def test_pandas_write_up_is_about_as_long_as_the_pumas(pdflatex, tmp_path):  # n
 
 
 @pytest.fixture(scope="module")
-def panda_kinematics() -> dict[str, str]:
+def panda_write_ups() -> dict[str, str]:
     """The Panda's committed write-ups (onecolumn; equal to a fresh run by ``--check``)."""
     folder = Path(derive.__file__).parent.parent / "generated" / "panda"
     return {name: (folder / name).read_text() for name in ("derivation.tex", "equations.tex")}
 
 
-def test_long_frames_are_written_by_columns_and_equal_the_module(panda_kinematics, rng):
-    tex = panda_kinematics["derivation.tex"]
+def test_long_frames_are_written_by_columns_and_equal_the_module(panda_write_ups, rng):
+    tex = panda_write_ups["derivation.tex"]
     assert r"H_{0}^{7} = H_{0}^{6} A_{7} = \begin{bmatrix} x_{7} & y_{7} & z_{7} & o_{7}" in tex
     assert re.search(r"^o_\{8\} &= o_\{7\} \+ 0\.107 z_\{7\}$", tex, re.MULTILINE)  # the flange
     assert r"J = \begin{bmatrix} J_{1} & \cdots & J_{7} \end{bmatrix}" in tex
@@ -189,7 +189,7 @@ def test_long_frames_are_written_by_columns_and_equal_the_module(panda_kinematic
                          / "kinematics_numpy.py", "panda_numpy_for_latex")
     symbols = {f"q_{{{k}}}": k - 1 for k in range(1, 8)}
     for name, legend in (("derivation.tex", True), ("equations.tex", False)):
-        assert check_against_module(panda_kinematics[name], module, symbols, legend, rng) > 50
+        assert check_against_module(panda_write_ups[name], module, symbols, legend, rng) > 50
 
 
 # -- notation ----------------------------------------------------------------------------------

@@ -210,13 +210,15 @@ def assert_modules_agree_with_the_toolbox(robot, numpy_module, casadi_module, rn
                                atol=1e-15)
 
 
-@pytest.mark.exhaustive
-def test_closed_forms_stay_below_the_threshold(chain_file):
-    for robot in (load_robot("puma560"), load_robot("panda"), load_robot(chain_file)):
-        kin = derive.derive_kinematics(robot)
-        assert kin.definitions == (), robot.name
-        largest = max(operation_count(entry) for entry in (*kin.transforms[-1], *kin.jacobian))
-        assert largest <= kinematics.RECURSIVE_MIN_OPERATIONS
+@pytest.mark.parametrize("name", ["puma560", *(pytest.param(name, marks=pytest.mark.exhaustive)
+                                              for name in ("panda", "long_chain"))])
+def test_closed_forms_stay_below_the_threshold(name, chain_file):
+    """At the real thresholds: 6- and 7-joint arms keep their closed forms."""
+    robot = load_robot(chain_file if name == "long_chain" else name)
+    kin = derive.derive_kinematics(robot)
+    assert kin.definitions == (), robot.name
+    largest = max(operation_count(entry) for entry in (*kin.transforms[-1], *kin.jacobian))
+    assert largest <= kinematics.RECURSIVE_MIN_OPERATIONS
 
 
 @pytest.mark.exhaustive

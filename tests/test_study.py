@@ -107,6 +107,10 @@ def test_study_writes_every_file(study_folder, capsys):
 def test_animation_plays_the_sweep_in_real_time(study_folder):
     """Every second sample, 20 ms apart: the 1 s sweep (t = 0 … 1 s) lasts 1 s on screen."""
     with Image.open(study_folder / "animation.gif") as gif:
+        assert gif.size == (540, 480)  # 7.2 x 6.4 in at 75 dpi
+        first = np.asarray(gif.convert("RGB"))
+        gif.seek(gif.n_frames - 1)
+        assert not np.array_equal(np.asarray(gif.convert("RGB")), first), "the arm moves"
         durations = []
         for frame in range(gif.n_frames):
             gif.seek(frame)

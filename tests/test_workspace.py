@@ -14,7 +14,7 @@ import pytest
 
 from derive.cli import main
 from derive.render import import_generated
-from derive.robot import load_robot
+from derive.robot import load_robot, without_inertial_data
 from derive.workspace import (
     HISTOGRAM_EDGES,
     manipulability,
@@ -166,7 +166,20 @@ def test_maps_are_bit_identical_on_the_synchronous_and_threaded_schedulers(puma)
     assert not np.array_equal(other_seed.counts, synchronous.counts)
 
 
-@pytest.mark.exhaustive  # starts two worker processes; synchronous = threads runs by default
+def test_maps_are_bit_identical_on_an_in_process_cluster(two_link):
+    """The dask.distributed path by default, on a cluster of threads in this process (worker
+    processes, which the functions travel to, with -m exhaustive below)."""
+    from distributed import LocalCluster
+
+    robot, module = two_link
+    options = {"samples": 5_000, "voxel": 0.05, "seed": 3, "block": 1_000, "module": module}
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
+        remote = workspace_map(robot, scheduler=cluster.scheduler_address, **options)
+    assert npz_bytes(workspace_map(robot, scheduler="threads", **options).arrays()) == npz_bytes(
+        remote.arrays())
+
+
+@pytest.mark.exhaustive  # starts two worker processes
 def test_maps_are_bit_identical_on_a_local_cluster_with_two_workers(puma, two_link):
     from distributed import LocalCluster
 
@@ -283,3 +296,15 @@ def test_robots_share_an_output_folder_and_the_users_files_survive(tmp_path, two
             assert maps["counts"].sum() == 5000 and str(maps["robot"]) == name
             assert int(maps["seed"]) == (1 if name == "planar_2r" else 0)
     capsys.readouterr()
+
+
+def test_the_workspace_module_has_the_kinematics_and_no_dynamics():
+    """``without_inertial_data``: the same frames, Jacobian and limits, nothing of the dynamics."""
+    robot = load_robot("denso_hsr")
+    stripped = without_inertial_data(robot)
+    assert robot.has_dynamics and not stripped.has_dynamics
+    module, committed = import_generated(stripped), committed_module("denso_hsr")
+    assert not hasattr(module, "inverse_dynamics") and module.JOINT_LIMITS == committed.JOINT_LIMITS
+    q = np.random.default_rng(4).uniform(-1, 1, (20, robot.dof)) * [3, 3, 100, 3]
+    np.testing.assert_array_equal(module.forward(q), committed.forward(q))
+    np.testing.assert_array_equal(module.jacobian(q), committed.jacobian(q))
