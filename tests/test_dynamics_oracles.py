@@ -11,6 +11,7 @@ import math
 import re
 import tomllib
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from derive.oracles import (
     si_scale,
     toolbox_dynamics,
 )
+from derive.render import import_generated
 from derive.robot import Convention, JointType, Robot, load_robot, parse_robot
 from derive.verify import arm_size, random_configurations
 from tests.conftest import DATA
@@ -102,11 +104,8 @@ inertia = { xx = 0.001, yy = 0.001, zz = 0.0002 }
 """
 
 
-def assert_matches_pinocchio(pinocchio: PinocchioOracle) -> None:
+def assert_matches_pinocchio(pinocchio: PinocchioOracle, module: ModuleType) -> None:
     """τ, M, C, g and q̈ of the robot's generated NumPy module against Pinocchio's."""
-    from derive.render import import_generated
-
-    module = import_generated(pinocchio.robot, "numpy")
     for q, qd, qdd in states(pinocchio.robot):
         tau = pinocchio.inverse_dynamics(q, qd, qdd)
         assert_close(module.inverse_dynamics(q, qd, qdd), tau)
@@ -118,13 +117,14 @@ def assert_matches_pinocchio(pinocchio: PinocchioOracle) -> None:
 
 def test_tilted_axes_match_pinocchio(tmp_path):
     """The general joint form (no DH table, so no toolbox): frames, Jacobian and dynamics."""
-    from tests.test_urdf import assert_pinocchio_agrees, numpy_module
+    from tests.test_urdf import assert_pinocchio_agrees
 
     path = tmp_path / "tilted.toml"
     path.write_text(TILTED)
     robot = load_robot(path)
-    assert_pinocchio_agrees(robot, numpy_module(robot))
-    assert_matches_pinocchio(pinocchio_dynamics(robot))
+    module = import_generated(robot, "numpy")
+    assert_pinocchio_agrees(robot, module)
+    assert_matches_pinocchio(pinocchio_dynamics(robot), module)
 
 
 @pytest.mark.exhaustive
@@ -132,7 +132,8 @@ def test_the_generated_joint_form_dynamics_match_pinocchio():
     """The joint-form test robot (mm, a rotated base, a flipped axis, a fixed flange with a
     body, drives, a payload) against Pinocchio on its URDF."""
     (path,) = [path for path in ROBOTS if path not in DH_ROBOTS]
-    assert_matches_pinocchio(oracle("pinocchio", path))
+    pinocchio = oracle("pinocchio", path)
+    assert_matches_pinocchio(pinocchio, import_generated(pinocchio.robot, "numpy"))
 
 
 def test_the_test_robots_cover_every_feature():
