@@ -363,7 +363,10 @@ def test_ctrl_c_stops_a_long_derivation_promptly(tmp_path):
     path = tmp_path / "long.toml"
     path.write_text(chain_text(64, ODD_TWISTS, symbolic=True))
     # 64 joints in the recursive form: generating takes far longer than the 6 s waited.
-    script = ("import sys, derive.budget as b\n"
+    # Ctrl-C as from a terminal: a run started in the background (``cmd &`` in a script, as
+    # CI may start this suite) inherits SIGINT ignored, and derive rightly keeps it so.
+    script = ("import signal, sys, derive.budget as b\n"
+              "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
               "b.MAX_OPERATIONS = 10**300\n"  # no operation limit: only Ctrl-C stops it
               "from derive.cli import main\n"
               "sys.exit(main(sys.argv[1:]))\n")
