@@ -15,6 +15,8 @@ REPO = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"
 # The seed's printed step-15 numbers, copied from ../shared/reference/seed_step15.json.
 SEED_STEP15 = DATA / "seed_step15.json"
+# Two 1 m links without inertial data: the robot of the tests whose checks do not depend on it.
+TWO_LINKS = DATA / "robots" / "two_links.toml"
 
 
 def committed_module(robot: str, target: str = "numpy") -> ModuleType:

@@ -20,7 +20,7 @@ import sympy as sp
 import derive.compiled
 from derive.compiled import MAP_SIZES, cache_folder, compiled_functions
 from derive.robot import load_robot
-from tests.conftest import DATA, committed_module
+from tests.conftest import TWO_LINKS, committed_module
 from tests.oracles import ToolboxOracle
 
 HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
@@ -133,10 +133,6 @@ def test_a_cached_library_is_loaded_without_deriving_or_compiling(cache, monkeyp
     again = compiled_functions("denso_hsr", cache)
     assert again.library == library and library.stat().st_mtime_ns == stamp
     assert_agrees(again.forward(np.zeros(4)), committed_module("denso_hsr").forward(np.zeros(4)))
-
-
-# The cache key's rules do not depend on the robot: two 1 m links without inertial data.
-TWO_LINKS = DATA / "robots" / "two_links.toml"
 
 
 def test_the_cache_key_follows_the_robot_files_content(cache, tmp_path):

@@ -32,7 +32,7 @@ from derive.compiled import (
     load_compiled,
 )
 from derive.robot import load_robot
-from tests.conftest import DATA
+from tests.conftest import TWO_LINKS
 
 HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
 pytestmark = pytest.mark.skipif(
@@ -41,8 +41,7 @@ pytestmark = pytest.mark.skipif(
 )
 # The cache's checks do not depend on the robot: the smallest library derive builds (two 1 m
 # links, no inertial data) keeps each build under a second.
-ROBOT_FILE = DATA / "robots" / "two_links.toml"
-ROBOT = str(ROBOT_FILE)
+ROBOT = str(TWO_LINKS)
 ROBOT_NAME = "two_links"
 IS_ROOT = os.getuid() == 0
 OTHER_UID = 54321

@@ -15,7 +15,7 @@ import pytest
 import derive.extension
 from derive.compiled import compiled_functions
 from derive.robot import load_robot
-from tests.conftest import DATA
+from tests.conftest import TWO_LINKS
 from tests.oracles import ToolboxOracle
 
 HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
@@ -24,7 +24,6 @@ pytestmark = pytest.mark.skipif(
     not (HAVE_COMPILER and HAVE_HEADERS) and os.environ.get("CI") != "true",
     reason="no C compiler or no Python/NumPy headers",
 )
-TWO_LINKS = DATA / "robots" / "two_links.toml"
 SINGLE = ("transforms", "forward", "jacobian", "mass_matrix", "gravity", "potential_energy")
 DOUBLE = ("twist", "coriolis", "friction", "kinetic_energy")
 

@@ -18,7 +18,7 @@ import derive
 import derive.render
 from derive.cli import main
 from derive.robot import builtin_robot_names, load_robot
-from tests.conftest import DATA, REPO
+from tests.conftest import REPO, TWO_LINKS
 
 COMMITTED = REPO / "generated"
 
@@ -191,7 +191,7 @@ def test_the_headers_command_rewrites_the_same_file(tmp_path, monkeypatch, out, 
     in test_generate_one_robot_from_an_unrelated_folder); two links without inertial data."""
     work, elsewhere = tmp_path / "work", tmp_path / "elsewhere"
     work.mkdir()
-    shutil.copy(DATA / "robots" / "two_links.toml", work / "two_links.toml")
+    shutil.copy(TWO_LINKS, work / "two_links.toml")
     monkeypatch.chdir(work)
     target = elsewhere / "x" if out == "outside" else work / out  # outside: an absolute --out
     option = str(target) if out == "outside" else out

@@ -23,7 +23,7 @@ from derive.dynamics import derive_dynamics
 from derive.kinematics import derive_kinematics
 from derive.render import MANIFEST, check, template_environment
 from derive.robot import RobotFileError, builtin_robot_names, load_robot, parse_robot
-from tests.conftest import DATA
+from tests.conftest import TWO_LINKS
 from tests.test_latex_target import (
     PUMA,
     check_against_module,
@@ -108,11 +108,8 @@ def test_a_bad_width_is_one_line_and_exit_2(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-# The recording of the width does not depend on the robot: two links, no inertial data.
-TWO_LINKS = str(DATA / "robots" / "two_links.toml")
-
-
 def test_the_width_is_recorded_and_check_stays_exact(tmp_path):
+    """On the two-link robot: the recording of the width does not depend on the robot."""
     out = tmp_path / "generated"
     derive.generate(TWO_LINKS, out, latex_width="twocolumn")
     entry = json.loads((out / MANIFEST).read_text())["robots"]["two_links"]

@@ -18,11 +18,11 @@ import pytest
 import derive.render
 from derive.cli import main
 from derive.render import MANIFEST, generate, validated_manifest
-from tests.conftest import DATA, REPO
+from tests.conftest import REPO, TWO_LINKS
 
 # The tree's rules do not depend on the robot: two links without inertial data derive in a
 # fraction of a second.
-ROBOT = str(DATA / "robots" / "two_links.toml")
+ROBOT = str(TWO_LINKS)
 NAME = "two_links"
 NUMPY_FILE = f"{NAME}/kinematics_numpy.py"
 
