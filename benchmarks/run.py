@@ -13,7 +13,7 @@ It prints the tables and writes them as Markdown (with the machine and the date)
 scaling plot. Times are medians over repeats; ratios are to derive's NumPy module measured
 in the same run (> 1: slower than derive's NumPy module). Peers: roboticstoolbox-python
 (``DHRobot`` and its ``ets()``; ``rne``, ``inertia``, ``accel`` for the dynamics), Pinocchio
-(the URDF from ``derive.urdf``; ``rnea``, ``crba``, ``aba``), a SymPy ``lambdify`` baseline
+(the URDF from ``derive.check.urdf_export``; ``rnea``, ``crba``, ``aba``), a SymPy ``lambdify`` baseline
 (``cse=True``) and derive's CasADi module (ordinary call and ``map``). Every peer is built
 from the same robot file and checked against derive's numbers first; a disagreement stops
 the run with a message naming the peer. A benchmark, not a test: nothing here asserts a time.
@@ -50,12 +50,12 @@ sys.path.insert(0, str(REPO))  # the committed generated modules: generated.<rob
 
 import derive
 from derive.codegen.routine import kinematics_routines, prepare
-from derive.compiled import compiled_functions
-from derive.kinematics import Kinematics, derive_kinematics, placement_matrix
-from derive.oracles import (PinocchioOracle, ToolboxOracle, full_configuration,
+from derive.compiled.functions import compiled_functions
+from derive.symbolic.kinematics import Kinematics, derive_kinematics, placement_matrix
+from derive.check.oracles import (PinocchioOracle, ToolboxOracle, full_configuration,
                             pinocchio_dynamics, toolbox_dynamics)
-from derive.render import import_generated
-from derive.robot import Robot, load_robot
+from derive.output.render import import_generated
+from derive.model.robot import Robot, load_robot
 
 ROBOTS = ("denso_hsr", "puma560", "ur5", "panda")
 TITLES = {"denso_hsr": "HSR", "puma560": "Puma 560", "ur5": "UR5", "panda": "Panda",
@@ -680,7 +680,7 @@ SIMPLIFY_SCRIPT = """
 import sys, time
 import sympy as sp
 import derive
-from derive.kinematics import dh_row
+from derive.symbolic.kinematics import dh_row
 robot = derive.load_robot(sys.argv[1])
 symbols = {joint.name: sp.Symbol(joint.name, real=True) for joint in robot.moving_joints}
 started = time.perf_counter()
@@ -736,7 +736,7 @@ def scaling(settings: Settings, report: Callable[[str], None],
             )
             wall = time.perf_counter() - started
             if result.returncode != 0 and "needs more than" in result.stderr:
-                # The derivation budget (derive/budget.py) stops chains beyond its bound.
+                # The derivation budget (derive/symbolic/budget.py) stops chains beyond its bound.
                 report(f"  chain of {joints:2d} joints: stopped by the derivation budget "
                        f"after {wall:.1f} s")
                 stopped[joints] = wall
@@ -889,9 +889,9 @@ def dynamics_markdown(single: dict[str, DynamicsSingle],
     lines += ["", "One state: q, q̇, q̈ uniform in (-1, 1) per joint, τ = derive's inverse "
               "dynamics there; every implementation was first checked against derive's NumPy "
               f"module at 5 such states (to {DYNAMICS_TOLERANCE:g} of the largest entry) — "
-              "Pinocchio and the toolbox through `derive.oracles`, the full τ: rigid bodies, "
+              "Pinocchio and the toolbox through `derive.check.oracles`, the full τ: rigid bodies, "
               "armature G²·Jm and drive friction. derive NumPy: the generated module's scalar "
-              "path (1-D input); derive compiled C: `derive.compiled.compiled_functions(robot)`, "
+              "path (1-D input); derive compiled C: `derive.compiled.functions.compiled_functions(robot)`, "
               "arguments by position. Pinocchio: the oracle's model of the URDF export with "
               "`model.armature` = G²·Jm, timed on its own q, v, a (converted beforehand); URDF "
               "has no drive friction, so `rnea` omits it (the check adds it) and `aba` gets τ "
@@ -1078,10 +1078,10 @@ def main(argv: list[str] | None = None) -> int:
         lines += table(["implementation", *robot_names], rows)
     lines += ["", "derive NumPy: the generated module's scalar path (1-D input: Python floats and "
               "`math`); derive CasADi call: the module's `casadi.Function` with a NumPy array in "
-              "and `.full()` out; derive compiled C: `derive.compiled.compiled_functions(robot)`, "
+              "and `.full()` out; derive compiled C: `derive.compiled.functions.compiled_functions(robot)`, "
               "CasADi-generated C through `Function.buffer()`; rtb ETS: `DHRobot.ets()` "
               "(`eval`, `jacob0`); Pinocchio: `forwardKinematics` + `updateFramePlacement`, "
-              "`computeFrameJacobian(..., LOCAL_WORLD_ALIGNED)` on the URDF of `derive.urdf`; "
+              "`computeFrameJacobian(..., LOCAL_WORLD_ALIGNED)` on the URDF of `derive.check.urdf_export`; "
               "lambdify math: a nested list, no array. The Panda's flange is a fixed row, which "
               "the toolbox models carry as an eighth joint held at 0."]
 
@@ -1110,7 +1110,7 @@ def main(argv: list[str] | None = None) -> int:
               "`numpy.stack`.", ""]
 
     lines += ["## Compiled path: cost of the first call", "",
-              "`derive.compiled.compiled_functions(robot)`: first call with an empty cache "
+              "`derive.compiled.functions.compiled_functions(robot)`: first call with an empty cache "
               "(derive, write the C of the dense and mapped Functions, compile with "
               "`cc -O2`), then a call that finds the library in the cache (keyed by content); "
               "of the kinematics-only copy (whose library the kinematics tables above use) and "
@@ -1149,7 +1149,7 @@ def main(argv: list[str] | None = None) -> int:
                      f"{row['latex_bytes'] / 1e3:.0f} kB", str(row["omitted"])]
                     for row in chains])
     if stopped:
-        lines += ["", "Stopped by the derivation budget (`derive/budget.py`, exit 2 with one line): "
+        lines += ["", "Stopped by the derivation budget (`derive/symbolic/budget.py`, exit 2 with one line): "
                   + ", ".join(f"{joints} joints after {wall:.1f} s" for joints, wall in stopped.items())
                   + "."]
     last, before = chains[-1], chains[-2]

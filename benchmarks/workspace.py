@@ -29,9 +29,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from derive.render import import_generated  # noqa: E402
-from derive.robot import load_robot  # noqa: E402
-from derive.workspace import (  # noqa: E402
+from derive.output.render import import_generated  # noqa: E402
+from derive.model.robot import load_robot  # noqa: E402
+from derive.studies.workspace import (  # noqa: E402
     DEFAULT_BLOCK,
     Sampling,
     default_voxel,
@@ -88,7 +88,7 @@ def main() -> None:
                                        dashboard_address=":0")
                 scheduler = cluster.scheduler_address
                 with Client(cluster) as client:  # start-up includes importing derive on the workers
-                    client.run(importlib.import_module, "derive.workspace")
+                    client.run(importlib.import_module, "derive.studies.workspace")
                 label += f" (start {time.perf_counter() - begun:.1f} s)"
             try:
                 started = time.perf_counter()

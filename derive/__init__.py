@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
-
-from derive.dynamics import Dynamics, derive_dynamics  # noqa: E402
-from derive.kinematics import Kinematics, derive_kinematics  # noqa: E402
-from derive.render import generate  # noqa: E402
-from derive.robot import Robot, RobotFileError, load_robot  # noqa: E402
+from derive._version import __version__
+from derive.model.robot import Robot, RobotFileError, load_robot
+from derive.output.render import generate
+from derive.symbolic.dynamics import Dynamics, derive_dynamics
+from derive.symbolic.kinematics import Kinematics, derive_kinematics
 
 __all__ = [
     "Dynamics",

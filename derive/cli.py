@@ -1,6 +1,6 @@
 """The ``derive`` command: ``generate``, ``study``, ``show``, ``list``, ``export-urdf``, ``verify``.
 
-Every command names robots the same way (:func:`derive.robot.load_robot`: a built-in name, a
+Every command names robots the same way (:func:`derive.model.robot.load_robot`: a built-in name, a
 robot file or a URDF, with a "did you mean" suggestion), takes ``-o``/``--out`` for where it
 writes, and prints long work's progress on standard error (off with ``--quiet``).
 
@@ -15,9 +15,9 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 
-from derive import __version__
+from derive._version import __version__
 from derive.codegen import TARGETS, default_targets
-from derive.robot import (
+from derive.model.robot import (
     Robot,
     RobotFileError,
     builtin_robot_names,
@@ -34,7 +34,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     parser = _parser()
     arguments = parser.parse_args(argv)
-    from derive.render import UsageError
+    from derive.output.render import UsageError
 
     try:
         return arguments.run(arguments)
@@ -243,7 +243,7 @@ def _positive_float(text: str) -> float:
 
 
 def _run_workspace(arguments: argparse.Namespace) -> int:
-    from derive.workspace import DEFAULT_BLOCK, check_output_folder, workspace_map, write_workspace
+    from derive.studies.workspace import DEFAULT_BLOCK, check_output_folder, workspace_map, write_workspace
 
     robot = _robot(arguments, arguments.robot)
     check_output_folder(arguments.out)
@@ -288,7 +288,7 @@ def _target_list(text: str) -> list[str]:
 
 
 def _run_generate(arguments: argparse.Namespace) -> int:
-    from derive.render import check, generate
+    from derive.output.render import check, generate
 
     robots = [_robot(arguments, name) for name in arguments.robots] or None
     if robots is None and (arguments.base or arguments.tip):
@@ -321,7 +321,7 @@ def _run_generate(arguments: argparse.Namespace) -> int:
 
 
 def _run_study(arguments: argparse.Namespace) -> int:
-    from derive.study import run_study
+    from derive.studies.study import run_study
 
     run_study(_robot(arguments, arguments.robot), arguments.out, reproduce_seed=arguments.reproduce_seed,
               report=lambda line: print(line, flush=True), progress=_progress(arguments),
@@ -341,7 +341,7 @@ def _run_list(arguments: argparse.Namespace) -> int:
 
 
 def _run_show(arguments: argparse.Namespace) -> int:
-    from derive.dh_extraction import DhExtractionError, describe_dh, dh_tables
+    from derive.symbolic.dh_extraction import DhExtractionError, describe_dh, dh_tables
 
     robot = _robot(arguments, arguments.robot)
     print(describe_robot(robot))
@@ -374,7 +374,7 @@ def _integer_at_least(text: str, minimum: int, expected: str) -> int:
 
 
 def _run_export_urdf(arguments: argparse.Namespace) -> int:
-    from derive.urdf import UrdfError, urdf_from_robot
+    from derive.check.urdf_export import UrdfError, urdf_from_robot
 
     try:
         text = urdf_from_robot(_robot(arguments, arguments.robot))
@@ -384,7 +384,7 @@ def _run_export_urdf(arguments: argparse.Namespace) -> int:
     if arguments.out is None:
         sys.stdout.write(text)
     else:
-        from derive.render import write_file
+        from derive.output.render import write_file
 
         write_file(arguments.out, text)
         print(f"wrote {arguments.out}")
@@ -392,7 +392,7 @@ def _run_export_urdf(arguments: argparse.Namespace) -> int:
 
 
 def _run_verify(arguments: argparse.Namespace) -> int:
-    from derive.verify import verify
+    from derive.check.verify import verify
 
     result = verify(_robot(arguments, arguments.robot), arguments.samples, arguments.seed)
     print(result.table())

@@ -9,8 +9,8 @@ from __future__ import annotations
 import casadi
 import numpy as np
 
-from derive.optimize import inverse_kinematics, modules_for, time_scaling
-from derive.trajectory import seed_sweep
+from derive.studies.optimize import inverse_kinematics, modules_for, time_scaling
+from derive.studies.trajectory import seed_sweep
 
 hsr = modules_for("denso_hsr")  # .numpy and .casadi: the generated modules, in memory
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from derive.optimize import minimum_effort_motion, modules_for, time_optimal_motion
+from derive.studies.optimize import minimum_effort_motion, modules_for, time_optimal_motion
 
 puma = modules_for("puma560")  # .numpy and .casadi: the generated modules, in memory
 start = np.array([0.0, np.pi / 4, -np.pi, 0.0, np.pi / 4, 0.0])  # the toolbox's qn, rad

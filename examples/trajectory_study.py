@@ -19,7 +19,7 @@ import time
 import casadi
 import numpy as np
 
-from derive.optimize import IPOPT_QUIET, SOLVER_OPTIONS, joint_bounds, modules_for
+from derive.studies.optimize import IPOPT_QUIET, SOLVER_OPTIONS, joint_bounds, modules_for
 
 KNOTS, DURATION = 50, 2.0                      # knots, s
 VELOCITY_LIMIT = 1.0                           # rad/s, every joint (illustrative)

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive.robot import Convention, JointType, Robot, builtin_robot_names, load_robot
+from derive.model.robot import Convention, JointType, Robot, builtin_robot_names, load_robot
 
 rtb = pytest.importorskip("roboticstoolbox")
 

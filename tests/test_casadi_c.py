@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import derive
-import derive.compiled
+import derive.compiled.functions
 from derive.cli import main
 from derive.codegen import default_targets
-from derive.compiled import CompilerError, compile_casadi_c, load_compiled
+from derive.compiled.functions import CompilerError, compile_casadi_c, load_compiled
 from tests.conftest import committed_module
 from tests.test_casadi_target import assert_agrees
 from tests.test_generate import run_derive, tree
@@ -139,7 +139,7 @@ def test_a_compilation_error_names_the_file_and_shows_the_compiler_output(tmp_pa
 
 
 def test_no_compiler_is_a_clear_error(tmp_path, monkeypatch):
-    monkeypatch.setattr(derive.compiled.shutil, "which", lambda name: None)
+    monkeypatch.setattr(derive.compiled.functions.shutil, "which", lambda name: None)
     source = tmp_path / "kinematics_casadi.c"
     source.write_text("")
     with pytest.raises(CompilerError, match="no C compiler found: expected one of cc, gcc"):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import derive
-from derive.compiled import compile_casadi_c, load_compiled
+from derive.compiled.functions import compile_casadi_c, load_compiled
 from tests.conftest import committed_module
 from tests.test_casadi_c import requires_compiler
 
@@ -108,12 +108,12 @@ def test_compiled_functions_give_differentiable_casadi_functions(compiled_cache,
     """``compiled_functions(...).casadi_function`` (built once, then loaded from the cache
     with no compiler; the loader's temporary link long gone) solves the same IK with exact
     Hessians as the SX Function."""
-    import derive.compiled
-    from derive.compiled import compiled_functions
+    import derive.compiled.functions
+    from derive.compiled.functions import compiled_functions
 
     sx = committed_module("denso_hsr", "casadi")
     compiled_functions("denso_hsr", cache_dir=compiled_cache).casadi_function("forward")  # builds what is missing
-    monkeypatch.setattr(derive.compiled, "find_compiler", lambda: pytest.fail("rebuilt"))
+    monkeypatch.setattr(derive.compiled.functions, "find_compiler", lambda: pytest.fail("rebuilt"))
     compiled = compiled_functions("denso_hsr", cache_dir=compiled_cache).casadi_function("forward")
     assert compiled.name_in() == sx.forward.name_in() and compiled.sparsity_out(0) == sx.forward.sparsity_out(0)
     target = np.asarray(sx.forward([-0.7, 1.1, 30.0, 0.0]))[:3, 3]

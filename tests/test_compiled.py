@@ -1,4 +1,4 @@
-"""``derive.compiled.compiled_functions``: the NumPy module's API on compiled C, cached by
+"""``derive.compiled.functions.compiled_functions``: the NumPy module's API on compiled C, cached by
 content. Its single calls, its batches (every mapped size and the single-call remainder) and
 ``out=`` agree with the committed NumPy modules; the cache is reused, keyed by the robot
 file's content, and placed by ``DERIVE_CACHE_DIR`` / ``XDG_CACHE_HOME``. Skipped only where
@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-import derive.compiled
-from derive.compiled import MAP_SIZES, cache_folder, compiled_functions
-from derive.robot import load_robot
+import derive.compiled.functions
+from derive.compiled.functions import MAP_SIZES, cache_folder, compiled_functions
+from derive.model.robot import load_robot
 from tests.conftest import TWO_LINKS, committed_module
 from tests.oracles import ToolboxOracle
 
@@ -128,8 +128,8 @@ def test_a_cached_library_is_loaded_without_deriving_or_compiling(cache, monkeyp
     def refuse(*arguments):
         raise AssertionError("compiled again")
 
-    monkeypatch.setattr(derive.compiled, "_compile", refuse)
-    monkeypatch.setattr(derive.compiled, "compiled_source", refuse)
+    monkeypatch.setattr(derive.compiled.functions, "_compile", refuse)
+    monkeypatch.setattr(derive.compiled.functions, "compiled_source", refuse)
     again = compiled_functions("denso_hsr", cache)
     assert again.library == library and library.stat().st_mtime_ns == stamp
     assert_agrees(again.forward(np.zeros(4)), committed_module("denso_hsr").forward(np.zeros(4)))
@@ -171,7 +171,7 @@ def test_cache_folder_follows_the_environment(monkeypatch, tmp_path):
 
 def test_importing_compiles_nothing(tmp_path):
     result = subprocess.run(
-        [sys.executable, "-c", ("import derive.compiled, pathlib, os; "
+        [sys.executable, "-c", ("import derive.compiled.functions, pathlib, os; "
                                 "print(list(pathlib.Path(os.environ['DERIVE_CACHE_DIR']).glob('*')))")],
         env={**os.environ, "DERIVE_CACHE_DIR": str(tmp_path)}, capture_output=True, text=True,
         check=True,

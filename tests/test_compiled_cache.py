@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import derive.compiled
-from derive.compiled import (
+import derive.compiled.functions
+from derive.compiled.functions import (
     LIBRARY_SUFFIX,
     CacheError,
     CompilerError,
@@ -31,7 +31,7 @@ from derive.compiled import (
     compiled_functions,
     load_compiled,
 )
-from derive.robot import load_robot
+from derive.model.robot import load_robot
 from tests.conftest import TWO_LINKS
 
 HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
@@ -48,7 +48,7 @@ OTHER_UID = 54321
 
 
 def library_name() -> str:
-    return f"{ROBOT_NAME}-{derive.compiled._cache_key(load_robot(ROBOT))[:24]}{LIBRARY_SUFFIX}"
+    return f"{ROBOT_NAME}-{derive.compiled.functions._cache_key(load_robot(ROBOT))[:24]}{LIBRARY_SUFFIX}"
 
 
 def hash_file(library: Path) -> Path:
@@ -206,7 +206,7 @@ def test_a_relative_cache_folder_is_made_absolute_and_no_search_path_is_used(evi
     work = tmp_path / "work"
     work.mkdir(mode=0o700)
     script = (
-        "import numpy, derive.compiled as c\n"
+        "import numpy, derive.compiled.functions as c\n"
         f"k = c.compiled_functions({ROBOT!r})\n"
         "assert k.library.is_absolute(), k.library\n"
         "print(k.library)\n"
@@ -235,7 +235,7 @@ def test_a_relative_cache_folder_is_made_absolute_and_no_search_path_is_used(evi
 
 
 def test_a_cached_library_loads_without_a_compiler(cache, monkeypatch):
-    monkeypatch.setattr(derive.compiled.shutil, "which", lambda name: None)
+    monkeypatch.setattr(derive.compiled.functions.shutil, "which", lambda name: None)
     compiled = compiled_functions(ROBOT, cache)
     np.testing.assert_allclose(compiled.forward(np.zeros(2))[:3, 3], [2.0, 0.0, 0.0])
     hash_file(compiled.library).unlink()  # stale now: it must be built, and cannot be

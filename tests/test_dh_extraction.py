@@ -19,9 +19,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from derive.cli import main
-from derive.dh_extraction import DhExtractionError, DhTable, dh_tables, xyz_rpy
-from derive.render import import_generated
-from derive.robot import (
+from derive.symbolic.dh_extraction import DhExtractionError, DhTable, dh_tables, xyz_rpy
+from derive.output.render import import_generated
+from derive.model.robot import (
     Convention,
     JointType,
     Robot,

@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 import roboticstoolbox as rtb
 
-from derive.render import import_generated, render_robot
-from derive.robot import Robot, load_robot, parse_robot
+from derive.output.render import import_generated, render_robot
+from derive.model.robot import Robot, load_robot, parse_robot
 
 SEEDS = range(6)
 

@@ -16,16 +16,16 @@ from types import ModuleType
 import numpy as np
 import pytest
 
-from derive.oracles import (
+from derive.check.oracles import (
     PinocchioOracle,
     ToolboxDynamics,
     pinocchio_dynamics,
     si_scale,
     toolbox_dynamics,
 )
-from derive.render import import_generated
-from derive.robot import Convention, JointType, Robot, load_robot, parse_robot
-from derive.verify import arm_size, random_configurations
+from derive.output.render import import_generated
+from derive.model.robot import Convention, JointType, Robot, load_robot, parse_robot
+from derive.check.verify import arm_size, random_configurations
 from tests.conftest import DATA
 
 ROBOTS = sorted((DATA / "robots").glob("dyn_*.toml"))
@@ -405,7 +405,7 @@ def test_the_toolbox_c_path_is_kept_where_it_is_right(path):
 
 
 def test_unknown_length_units_have_no_dynamics_oracle():
-    from derive.urdf import UrdfError
+    from derive.check.urdf_export import UrdfError
 
     text = (DATA / "robots" / "dyn_scara_mm.toml").read_text().replace(
         'length_unit = "mm"', 'length_unit = "in"')

@@ -1,4 +1,4 @@
-"""``derive.extension``: the C single-call path of ``compiled_functions``. Its results against
+"""``derive.compiled.extension``: the C single-call path of ``compiled_functions``. Its results against
 roboticstoolbox-python, bit for bit the same as the Python path it falls back to, ``out=``,
 overlaps, odd inputs passed on to the checked path, and the build without headers. Skipped
 only where no C compiler exists, never when CI=true."""
@@ -12,14 +12,14 @@ import shutil
 import numpy as np
 import pytest
 
-import derive.extension
-from derive.compiled import compiled_functions
-from derive.robot import load_robot
+import derive.compiled.extension
+from derive.compiled.functions import compiled_functions
+from derive.model.robot import load_robot
 from tests.conftest import TWO_LINKS
 from tests.oracles import ToolboxOracle
 
 HAVE_COMPILER = bool(shutil.which("cc") or shutil.which("gcc"))
-HAVE_HEADERS = derive.extension.compile_flags() is not None
+HAVE_HEADERS = derive.compiled.extension.compile_flags() is not None
 pytestmark = pytest.mark.skipif(
     not (HAVE_COMPILER and HAVE_HEADERS) and os.environ.get("CI") != "true",
     reason="no C compiler or no Python/NumPy headers",
@@ -143,7 +143,7 @@ def test_an_out_that_overlaps_the_input_gives_the_plain_result(arm, rng):
 
 
 def test_without_headers_the_python_path_stays(tmp_path, monkeypatch, rng):
-    monkeypatch.setattr(derive.extension, "compile_flags", lambda: None)
+    monkeypatch.setattr(derive.compiled.extension, "compile_flags", lambda: None)
     plain = compiled_functions(TWO_LINKS, tmp_path)  # the smallest library: kinematics only
     assert plain.extension is None
     q = rng.uniform(-2, 2, 2)

@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 
 import derive
-import derive.render
+import derive.output.render
 from derive.cli import main
-from derive.robot import builtin_robot_names, load_robot
+from derive.model.robot import builtin_robot_names, load_robot
 from tests.conftest import REPO, TWO_LINKS
 
 COMMITTED = REPO / "generated"
@@ -148,7 +148,7 @@ def test_show_prints_the_dh_table(capsys):
 def refuse_to_derive(monkeypatch):
     def derive_nothing(*arguments, **options):
         raise AssertionError("derived before the destination was checked")
-    monkeypatch.setattr(derive.render, "render_robot", derive_nothing)
+    monkeypatch.setattr(derive.output.render, "render_robot", derive_nothing)
 
 
 def test_a_users_file_where_derive_writes_is_refused_before_deriving(tmp_path, monkeypatch, capsys):

@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive import budget
-from derive.budget import BudgetError
+from derive.symbolic import budget
+from derive.symbolic.budget import BudgetError
 from derive.cli import main
-from derive.expression import parse_expression
-from derive.kinematics import derive_kinematics, operation_count
-from derive.render import import_generated
-from derive.robot import RobotFileError, load_robot, parse_robot
+from derive.model.expression import parse_expression
+from derive.symbolic.kinematics import derive_kinematics, operation_count
+from derive.output.render import import_generated
+from derive.model.robot import RobotFileError, load_robot, parse_robot
 from tests.conftest import DATA, committed_module
 
 ROBOTS = ["denso_hsr", "stanford_arm", "planar_2r"]
@@ -40,7 +40,7 @@ def numpy_module(request):
 def compiled(request, compiled_cache):
     if not HAVE_COMPILER and os.environ.get("CI") != "true":
         pytest.skip("no C compiler (cc or gcc) on PATH")
-    from derive.compiled import compiled_functions
+    from derive.compiled.functions import compiled_functions
 
     return compiled_functions(request.param, compiled_cache)
 
@@ -365,7 +365,7 @@ def test_ctrl_c_stops_a_long_derivation_promptly(tmp_path):
     # 64 joints in the recursive form: generating takes far longer than the 6 s waited.
     # Ctrl-C as from a terminal: a run started in the background (``cmd &`` in a script, as
     # CI may start this suite) inherits SIGINT ignored, and derive rightly keeps it so.
-    script = ("import signal, sys, derive.budget as b\n"
+    script = ("import signal, sys, derive.symbolic.budget as b\n"
               "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
               "b.MAX_OPERATIONS = 10**300\n"  # no operation limit: only Ctrl-C stops it
               "from derive.cli import main\n"

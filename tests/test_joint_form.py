@@ -15,8 +15,8 @@ import numpy as np
 import sympy as sp
 import pytest
 
-from derive.render import import_generated
-from derive.robot import RobotFileError, parse_robot
+from derive.output.render import import_generated
+from derive.model.robot import RobotFileError, parse_robot
 
 DH_FIELDS = ("theta", "d", "a", "alpha")
 

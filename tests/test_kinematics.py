@@ -11,8 +11,8 @@ import pytest
 import sympy as sp
 
 import derive
-from derive.kinematics import cross_product, derive_kinematics, matrix_product
-from derive.robot import load_robot
+from derive.symbolic.kinematics import cross_product, derive_kinematics, matrix_product
+from derive.model.robot import load_robot
 from tests.conftest import DATA
 from tests.oracles import full_configuration, moving_columns, toolbox_robot
 

@@ -19,9 +19,9 @@ import sympy as sp
 
 import derive
 from derive.codegen.latex_target import dotted, dynamics_matrices
-from derive.dynamics import derive_dynamics
-from derive.kinematics import derive_kinematics
-from derive.robot import default_latex, load_robot
+from derive.symbolic.dynamics import derive_dynamics
+from derive.symbolic.kinematics import derive_kinematics
+from derive.model.robot import default_latex, load_robot
 from tests.conftest import DATA, REPO
 from tests.test_latex_target import (
     LatexValue,

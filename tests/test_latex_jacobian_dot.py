@@ -10,7 +10,7 @@ import pytest
 
 from tests.conftest import REPO, committed_module
 from derive.codegen.latex_target import dotted
-from derive.robot import default_latex
+from derive.model.robot import default_latex
 from tests.test_latex_target import HSR_SYMBOLS, LatexValue, equations_in, legend_values
 
 COMMITTED = REPO / "generated"

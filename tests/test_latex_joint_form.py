@@ -20,9 +20,9 @@ import pytest
 import sympy as sp
 
 from derive.codegen.latex_target import breakable, latex_context, latex_text
-from derive.kinematics import derive_kinematics
-from derive.render import render_robot
-from derive.robot import Robot, load_robot, parse_robot
+from derive.symbolic.kinematics import derive_kinematics
+from derive.output.render import render_robot
+from derive.model.robot import Robot, load_robot, parse_robot
 from tests.test_latex_target import (
     LatexValue,
     assert_no_overfull_boxes,

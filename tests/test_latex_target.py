@@ -30,9 +30,9 @@ from derive.codegen.latex_target import (
     latex_context,
     latex_text,
 )
-from derive.kinematics import derive_kinematics
-from derive.render import render_robot
-from derive.robot import RobotFileError, load_robot, parse_robot
+from derive.symbolic.kinematics import derive_kinematics
+from derive.output.render import render_robot
+from derive.model.robot import RobotFileError, load_robot, parse_robot
 from tests.conftest import DATA, REPO
 
 COMMITTED = REPO / "generated"

@@ -19,10 +19,10 @@ import derive
 from derive.cli import main
 from derive.codegen import TARGETS
 from derive.codegen.latex_target import WIDTH_PRESETS, LatexKinematicsPrinter, page_width
-from derive.dynamics import derive_dynamics
-from derive.kinematics import derive_kinematics
-from derive.render import MANIFEST, check, template_environment
-from derive.robot import RobotFileError, builtin_robot_names, load_robot, parse_robot
+from derive.symbolic.dynamics import derive_dynamics
+from derive.symbolic.kinematics import derive_kinematics
+from derive.output.render import MANIFEST, check, template_environment
+from derive.model.robot import RobotFileError, builtin_robot_names, load_robot, parse_robot
 from tests.conftest import TWO_LINKS
 from tests.test_latex_target import (
     PUMA,

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from derive.cli import main
-from derive.oracles import toolbox_robot
-from derive.robot import RobotFileError, load_robot, with_length_parameters
+from derive.check.oracles import toolbox_robot
+from derive.model.robot import RobotFileError, load_robot, with_length_parameters
 from tests.conftest import DATA
 from tests.test_kinematics import import_file
 

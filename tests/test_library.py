@@ -16,8 +16,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from derive.render import import_generated
-from derive.robot import JointType, Robot, builtin_robot_names, load_robot, parse_robot
+from derive.output.render import import_generated
+from derive.model.robot import JointType, Robot, builtin_robot_names, load_robot, parse_robot
 from tests.conftest import committed_module
 from tests.oracles import ToolboxOracle
 

@@ -16,11 +16,11 @@ import sympy as sp
 
 import derive
 import derive.codegen.routine as routine
-import derive.kinematics as kinematics
-from derive.kinematics import expanded_terms_bound, operation_count
-from derive.oracles import full_configuration, moving_columns, toolbox_dynamics, toolbox_robot
-from derive.render import import_generated, render_robot
-from derive.robot import load_robot
+import derive.symbolic.kinematics as kinematics
+from derive.symbolic.kinematics import expanded_terms_bound, operation_count
+from derive.check.oracles import full_configuration, moving_columns, toolbox_dynamics, toolbox_robot
+from derive.output.render import import_generated, render_robot
+from derive.model.robot import load_robot
 from tests.test_generate import run_derive, tree
 from tests.test_kinematics import import_file
 from tests.test_latex_target import assert_no_overfull_boxes, compile_tex, pdflatex  # noqa: F401

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from derive.robot import load_robot
+from derive.model.robot import load_robot
 from tests.conftest import committed_module
 from tests.oracles import ToolboxOracle
 

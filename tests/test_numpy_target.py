@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from derive.robot import load_robot
+from derive.model.robot import load_robot
 from tests.conftest import REPO, imported_modules
 from tests.oracles import toolbox_robot
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from derive.optimize import (
+from derive.studies.optimize import (
     PointToPointMotion,
     UnreachableTargetError,
     controllable_rotation_axes,
@@ -18,8 +18,8 @@ from derive.optimize import (
     time_optimal_motion,
     time_scaling,
 )
-from derive.robot import builtin_robot_names
-from derive.trajectory import seed_sweep
+from derive.model.robot import builtin_robot_names
+from derive.studies.trajectory import seed_sweep
 from tests.conftest import DATA, committed_module
 
 CRAIG_ARM = DATA / "robots" / "craig_arm.toml"

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pytest
 
-import derive.render
+import derive.output.render
 from derive.cli import main
-from derive.render import MANIFEST, generate, validated_manifest
+from derive.output.render import MANIFEST, generate, validated_manifest
 from tests.conftest import REPO, TWO_LINKS
 
 # The tree's rules do not depend on the robot: two links without inertial data derive in a
@@ -283,7 +283,7 @@ def test_an_unwritable_parent_is_reported_without_the_staging_path(tmp_path, mon
     def refused(*arguments, dir, prefix, **keywords):
         raise PermissionError(13, "Permission denied", f"{dir}/{prefix}abc123")
 
-    monkeypatch.setattr(derive.render.tempfile, "mkdtemp", refused)
+    monkeypatch.setattr(derive.output.render.tempfile, "mkdtemp", refused)
     assert main(["generate", ROBOT, "--out", str(tmp_path / "generated")]) == 2
     error = capsys.readouterr().err
     assert f"{tmp_path / 'generated'}: cannot write the output folder" in error

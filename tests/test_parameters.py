@@ -15,8 +15,8 @@ import casadi
 import numpy as np
 import pytest
 
-from derive.render import import_generated
-from derive.robot import Robot, load_robot, parse_robot
+from derive.output.render import import_generated
+from derive.model.robot import Robot, load_robot, parse_robot
 from tests.conftest import REPO, committed_module
 from tests.oracles import ToolboxOracle
 from tests.test_library import assert_matches, configurations

@@ -5,8 +5,8 @@ from __future__ import annotations
 import sympy as sp
 import pytest
 
-from derive.expression import ExpressionError, parse_expression
-from derive.robot import (
+from derive.model.expression import ExpressionError, parse_expression
+from derive.model.robot import (
     Convention,
     JointType,
     RobotFileError,

@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-import derive.study
+import derive.studies.study
 from derive.cli import main
-from derive.render import import_generated
-from derive.robot import load_robot
-from derive.render import UsageError
-from derive.study import (
+from derive.output.render import import_generated
+from derive.model.robot import load_robot
+from derive.output.render import UsageError
+from derive.studies.study import (
     SEED_STEP,
     STUDY_MANIFEST,
     Twists,
@@ -33,7 +33,7 @@ from derive.study import (
     sweep_twists,
     write_twists_csv,
 )
-from derive.trajectory import SEED_PROFILES, seed_sweep, trapveltraj
+from derive.studies.trajectory import SEED_PROFILES, seed_sweep, trapveltraj
 from tests.conftest import DATA, committed_module
 from tests.oracles import toolbox_robot
 
@@ -180,7 +180,7 @@ def fake_animation(robot, module, sweep, path, progress=None):
 def study_without_animation(robot: str, out, **options) -> list:
     """``run_study`` with a stand-in for the GIF (the slowest part, tested on the HSR above)."""
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(derive.study, "animate", fake_animation)
+        patch.setattr(derive.studies.study, "animate", fake_animation)
         return run_study(robot, out, report=lambda line: None, **options)
 
 
@@ -192,11 +192,11 @@ def folder_study(out, **options) -> list:
         return arguments[-1]
 
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(derive.study, "import_generated", lambda robot, target: committed_module(robot.name))
+        patch.setattr(derive.studies.study, "import_generated", lambda robot, target: committed_module(robot.name))
         for name in ("plot_twists", "plot_torques", "plot_joint_profiles", "plot_endpoint_path",
                      "plot_seed_comparison"):
-            patch.setattr(derive.study, name, fake_figure)
-        patch.setattr(derive.study, "animate", fake_animation)
+            patch.setattr(derive.studies.study, name, fake_figure)
+        patch.setattr(derive.studies.study, "animate", fake_animation)
         return run_study("planar_2r", out, report=lambda line: None, **options)
 
 
@@ -247,7 +247,7 @@ def refuse_any_work(monkeypatch):
     """Make deriving fail loudly: a refusal must come before it."""
     def derive_nothing(*arguments, **options):
         raise AssertionError("the study derived the robot before checking its folder")
-    monkeypatch.setattr(derive.study, "import_generated", derive_nothing)
+    monkeypatch.setattr(derive.studies.study, "import_generated", derive_nothing)
 
 
 def test_a_foreign_folder_is_refused_before_any_work(tmp_path, monkeypatch, capsys):
@@ -303,7 +303,7 @@ def test_a_failure_midway_leaves_the_previous_study_untouched(tmp_path, monkeypa
 
     def broken(*arguments):
         raise RuntimeError("failed after the first files were produced")
-    monkeypatch.setattr(derive.study, "seed_twists", broken)
+    monkeypatch.setattr(derive.studies.study, "seed_twists", broken)
     with pytest.raises(RuntimeError):
         folder_study(out, reproduce_seed=True)
     assert entries(out) == before
@@ -357,7 +357,7 @@ def test_a_sweep_outside_the_joint_limits_is_warned_about(tmp_path, capsys):
     assert "joint 1" in warning and "[-45, 45] deg" in warning and "[-30, 30] deg" in warning
     assert limit_warnings(load_robot("denso_hsr"), seed_sweep()) == []
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(derive.study, "animate", fake_animation)
+        patch.setattr(derive.studies.study, "animate", fake_animation)
         assert main(["study", str(robot_file), "-o", str(tmp_path / "out"), "--quiet"]) == 0
     error = capsys.readouterr().err
     assert error.count("derive: warning: the sweep leaves the limits of joint 1") == 1

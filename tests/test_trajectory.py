@@ -1,4 +1,4 @@
-"""derive.trajectory against TRAJECTORY.md's semantics, hand-computed trapezoids and calculus.
+"""derive.studies.trajectory against TRAJECTORY.md's semantics, hand-computed trapezoids and calculus.
 
 Expected numbers come from ../shared/reference/TRAJECTORY.md (an independent implementation
 of the seed's MATLAB ``trapveltraj`` call), from seed_step15.json, or from the trapezoid
@@ -17,8 +17,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-import derive.trajectory as trajectory
-from derive.trajectory import (
+import derive.studies.trajectory as trajectory
+from derive.studies.trajectory import (
     JointSweep,
     Sinusoid,
     TrajectoryError,

@@ -8,7 +8,7 @@ from __future__ import annotations
 import casadi
 import numpy as np
 
-from derive.optimize import SOLVER_OPTIONS, joint_bounds
+from derive.studies.optimize import SOLVER_OPTIONS, joint_bounds
 from tests.conftest import committed_module
 
 KNOTS, DURATION, RATE_LIMIT, CLEARANCE = 20, 2.0, 1.0, 0.15

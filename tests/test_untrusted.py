@@ -17,10 +17,10 @@ import tomllib
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import derive.render
+import derive.output.render
 from derive.cli import main
-from derive.render import generate, import_generated
-from derive.robot import RobotFileError, load_robot, parse_robot
+from derive.output.render import generate, import_generated
+from derive.model.robot import RobotFileError, load_robot, parse_robot
 from tests.conftest import DATA, REPO
 
 BAD = sorted((DATA / "bad").glob("*.toml"))
@@ -196,14 +196,14 @@ def old_tree(tmp_path: Path) -> Path:
 def test_an_emitter_failing_midway_leaves_the_previous_tree_untouched(tmp_path, monkeypatch):
     out = old_tree(tmp_path)
     before = tree(out)
-    original = derive.render.render_robot
+    original = derive.output.render.render_robot
 
     def failing(robot, *arguments, **keywords):
         if robot.name == "craig_arm":
             raise RuntimeError("emitter failed")
         return original(robot, *arguments, **keywords)
 
-    monkeypatch.setattr(derive.render, "render_robot", failing)
+    monkeypatch.setattr(derive.output.render, "render_robot", failing)
     with pytest.raises(RuntimeError, match="emitter failed"):
         generate(["denso_hsr", DATA / "robots" / "craig_arm.toml"], out)
     assert tree(out) == before
@@ -308,8 +308,8 @@ def test_a_bad_verify_seed_is_a_usage_error(seed, capsys):
 
 
 def test_a_title_with_dollar_signs_is_plotted_as_text_not_mathtext(tmp_path):
-    from derive.study import plot_endpoint_path, plot_twists, sweep_twists
-    from derive.trajectory import seed_sweep
+    from derive.studies.study import plot_endpoint_path, plot_twists, sweep_twists
+    from derive.studies.trajectory import seed_sweep
 
     text = (REPO / "derive" / "robots" / "planar_2r.toml").read_text()
     title_line = next(line for line in text.splitlines() if line.startswith("title = "))

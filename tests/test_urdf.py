@@ -15,8 +15,8 @@ import pinocchio
 import pytest
 
 from derive.cli import main
-from derive.render import import_generated
-from derive.robot import (
+from derive.output.render import import_generated
+from derive.model.robot import (
     JointType,
     Robot,
     builtin_robot_names,
@@ -25,7 +25,7 @@ from derive.robot import (
     parse_urdf,
     without_inertial_data,
 )
-from derive.urdf import UNLIMITED_STROKE, UrdfError, urdf_from_robot
+from derive.check.urdf_export import UNLIMITED_STROKE, UrdfError, urdf_from_robot
 from tests.conftest import committed_module
 from tests.test_kinematics import TEST_ROBOTS
 from tests.test_library import configurations
@@ -513,7 +513,7 @@ def test_visual_cylinders_run_along_the_arm_as_the_study_draws_it(name):
     """The cylinders join, in order, the points the study's animation draws: base, then per
     row the elbow (after d, then a) and the frame origin, then the tool point. Prismatic
     joints stay at 0: their travel is the joint's motion, not a link's length."""
-    from derive.study import chain_frames, link_points
+    from derive.studies.study import chain_frames, link_points
 
     robot = joint_form_robot() if name == "joint_form" else load_robot(name)
     module = numpy_module(robot)

@@ -34,8 +34,8 @@ import pinocchio as pin
 import pytest
 
 from derive.cli import main
-from derive.render import render_robot
-from derive.robot import JointType, Robot, load_robot, parse_robot
+from derive.output.render import render_robot
+from derive.model.robot import JointType, Robot, load_robot, parse_robot
 from tests.conftest import DATA
 
 TOLERANCE = 1e-9

@@ -11,10 +11,10 @@ import sys
 import numpy as np
 import pytest
 
-import derive.verify
+import derive.check.verify
 from derive.cli import main
-from derive.robot import load_robot
-from derive.verify import Comparison, arm_size, random_configurations
+from derive.model.robot import load_robot
+from derive.check.verify import Comparison, arm_size, random_configurations
 from tests.test_urdf import small_robot
 
 PAIRS = ["numpy vs symbolic", "casadi vs symbolic", "roboticstoolbox vs symbolic",
@@ -49,15 +49,15 @@ def test_builtin_robots_pass_and_every_pair_is_listed(name, capsys):
 
 
 def change_the_modules(monkeypatch, change) -> None:
-    """Make ``derive.verify`` see its generated modules (target → module) after ``change``."""
-    render = derive.verify.import_targets
+    """Make ``derive.check.verify`` see its generated modules (target → module) after ``change``."""
+    render = derive.check.verify.import_targets
 
     def changed(robot, targets):
         modules = render(robot, targets)
         change(modules)
         return modules
 
-    monkeypatch.setattr(derive.verify, "import_targets", changed)
+    monkeypatch.setattr(derive.check.verify, "import_targets", changed)
 
 
 def test_a_broken_jacobian_fails(monkeypatch, capsys):
@@ -82,7 +82,7 @@ def test_missing_oracles_are_skipped(monkeypatch, capsys):
 
 
 def test_a_length_unit_urdf_cannot_express_skips_pinocchio():
-    result = derive.verify.verify(small_robot("in"), samples=3)
+    result = derive.check.verify.verify(small_robot("in"), samples=3)
     assert result.ok
     (reason,) = result.skipped
     assert reason.startswith("pinocchio (URDF): small.toml: field 'length_unit'")
@@ -142,7 +142,7 @@ def dynamics_rows() -> set[tuple[str, str]]:
 
 
 def test_a_robot_with_dynamics_lists_every_dynamics_row():
-    result = derive.verify.verify(dynamics_robot(), samples=4)
+    result = derive.check.verify.verify(dynamics_robot(), samples=4)
     output = result.table()
     rows = table_rows(output)
     assert dynamics_rows() <= set(rows)
@@ -156,7 +156,7 @@ def test_a_friction_with_the_toolbox_sign_fails(monkeypatch):
         modules["numpy"].friction = lambda qd: -friction(qd)
 
     change_the_modules(monkeypatch, broken)
-    result = derive.verify.verify(dynamics_robot(), samples=4)
+    result = derive.check.verify.verify(dynamics_robot(), samples=4)
     failed = {(c.pair, c.quantity) for c in result.comparisons if not c.ok}
     assert failed == {("numpy vs roboticstoolbox", "friction"),
                       ("numpy vs pinocchio (URDF)", "friction"),
@@ -169,7 +169,7 @@ def test_modules_without_dynamics_are_noted_and_the_oracles_still_compared(monke
         del modules["casadi"].inverse_dynamics
 
     change_the_modules(monkeypatch, kinematics_only)
-    result = derive.verify.verify(dynamics_robot(), samples=3)
+    result = derive.check.verify.verify(dynamics_robot(), samples=3)
     output = result.table()
     assert result.ok
     assert "note: dynamics of the numpy module not checked: it defines no inverse_dynamics" \
@@ -182,14 +182,14 @@ def test_modules_without_dynamics_are_noted_and_the_oracles_still_compared(monke
 
 def test_dynamics_without_pinocchio_compares_the_toolbox(monkeypatch):
     monkeypatch.setitem(sys.modules, "pinocchio", None)
-    result = derive.verify.verify(dynamics_robot(), samples=3)
+    result = derive.check.verify.verify(dynamics_robot(), samples=3)
     pairs = {c.pair for c in result.comparisons}
     assert result.ok and {"numpy vs roboticstoolbox", "casadi vs roboticstoolbox"} <= pairs
     assert not any("pinocchio" in pair for pair in pairs)
 
 
 def test_a_kinematic_robot_has_no_dynamics_rows():
-    result = derive.verify.verify(small_robot("mm"), samples=2)
+    result = derive.check.verify.verify(small_robot("mm"), samples=2)
     assert {c.quantity for c in result.comparisons}.isdisjoint(DYNAMICS_QUANTITIES)
     assert not result.notes
 
@@ -252,7 +252,7 @@ def test_a_urdf_that_changed_since_it_was_loaded_skips_pinocchio(tmp_path):
     path.write_text(URDF)
     robot = load_robot(path, base="mount", tip="hand")
     path.write_text(URDF.replace('"0.25 0 0"', '"0.26 0 0"'))
-    result = derive.verify.verify(robot, samples=2)
+    result = derive.check.verify.verify(robot, samples=2)
     assert result.ok
     assert f"pinocchio (URDF): {path}: the file changed since the robot was loaded" in result.skipped
     assert not any("pinocchio" in c.pair for c in result.comparisons)
@@ -262,7 +262,7 @@ def test_a_urdf_that_changed_since_it_was_loaded_skips_pinocchio(tmp_path):
 def test_a_joint_form_robot_file_is_verified_against_its_export():
     from tests.test_urdf import joint_form_robot
 
-    result = derive.verify.verify(joint_form_robot(), samples=3)
+    result = derive.check.verify.verify(joint_form_robot(), samples=3)
     pairs = {c.pair for c in result.comparisons}
     assert result.ok, result.table()
     assert {"pinocchio (URDF) vs symbolic", "numpy vs pinocchio (URDF)"} <= pairs

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from derive.cli import main
-from derive.render import import_generated
-from derive.robot import load_robot, without_inertial_data
-from derive.workspace import (
+from derive.output.render import import_generated
+from derive.model.robot import load_robot, without_inertial_data
+from derive.studies.workspace import (
     HISTOGRAM_EDGES,
     manipulability,
     npz_bytes,

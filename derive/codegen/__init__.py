@@ -25,9 +25,9 @@ from derive.codegen.casadi_target import casadi_context
 from derive.codegen.latex_target import LATEX_SYNTAX, latex_context, page_width
 from derive.codegen.numpy_target import numpy_context
 from derive.codegen.routine import PreparedRoutine
-from derive.dynamics import Dynamics
-from derive.kinematics import Kinematics
-from derive.robot import Robot
+from derive.symbolic.dynamics import Dynamics
+from derive.symbolic.kinematics import Kinematics
+from derive.model.robot import Robot
 
 
 @dataclass(frozen=True)

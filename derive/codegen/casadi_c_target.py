@@ -11,7 +11,7 @@ Beside each Function ``f`` the C holds its forward and reverse sensitivities ``f
 ``casadi.external`` looks for — so a loaded Function is differentiable to second order with
 exact derivatives (an ``Opti`` problem with IPOPT's exact Hessian) instead of failing with
 "Derivatives cannot be calculated".
-Compile and load them with :mod:`derive.compiled`.
+Compile and load them with :mod:`derive.compiled.functions`.
 """
 
 from __future__ import annotations

@@ -24,8 +24,8 @@ from derive.codegen.numpy_target import (
     python_text,
 )
 from derive.codegen.routine import Output, PreparedRoutine
-from derive.dynamics import Dynamics
-from derive.kinematics import Kinematics
+from derive.symbolic.dynamics import Dynamics
+from derive.symbolic.kinematics import Kinematics
 
 _CASADI_FUNCTIONS = {
     "Abs": "fabs",

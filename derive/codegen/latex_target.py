@@ -37,7 +37,7 @@ frame, ``H_0_0`` for the base) or ``derive:<robot>:J``.
 
 Size: the closed form of an arm without parallel axes grows exponentially with its length,
 so an entry of more than ``MAX_OPERATIONS`` operations
-(:func:`derive.kinematics.operation_count`) is not printed expanded: such a frame is written
+(:func:`derive.symbolic.kinematics.operation_count`) is not printed expanded: such a frame is written
 by its columns in terms of the previous frame's (``H_{0}^{7} = H_{0}^{6} A_{7}``,
 ``x_{7} = c_{7} x_{6} + s_{7} y_{6}``: :meth:`Layout.frame_by_columns`), a joint-form axis
 as ``u_x x_i + u_y y_i + u_z z_i`` and a column of J by its rule from the printed z and o.
@@ -69,9 +69,9 @@ from sympy.printing.precedence import PRECEDENCE
 from sympy.simplify.fu import TR10i
 
 from derive.codegen.routine import PreparedRoutine
-from derive.dynamics import Dynamics, Quantity, rate_symbols
-from derive.jacobian_dot import jacobian_rate
-from derive.kinematics import (
+from derive.symbolic.dynamics import Dynamics, Quantity, rate_symbols
+from derive.symbolic.jacobian_dot import jacobian_rate
+from derive.symbolic.kinematics import (
     EXPAND_MAX_TERMS,
     TIDY_MAX_TERMS,
     Kinematics,
@@ -81,8 +81,8 @@ from derive.kinematics import (
     operation_count,
     placement_matrix,
 )
-from derive.kinematics import FLOAT_DIGITS as FLOAT_PRECISION
-from derive.robot import (
+from derive.symbolic.kinematics import FLOAT_DIGITS as FLOAT_PRECISION
+from derive.model.robot import (
     LATEX_SYMBOL,
     AngleUnit,
     Body,

@@ -23,9 +23,9 @@ from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
 from derive.codegen.routine import PreparedRoutine
-from derive.dynamics import Dynamics
-from derive.kinematics import Kinematics
-from derive.robot import JointType, Robot
+from derive.symbolic.dynamics import Dynamics
+from derive.symbolic.kinematics import Kinematics
+from derive.model.robot import JointType, Robot
 
 
 class NumpyKinematicsPrinter(NumPyPrinter):
@@ -124,7 +124,7 @@ def limit_constants(robot: Robot) -> list[str]:
     JOINT_LIMITS in rad or the length unit, VELOCITY_LIMITS per second, EFFORT_LIMITS in
     N·m or N; SI_SCALE is the factor from file units to SI per joint.
     """
-    from derive.dynamics import METRES_PER_UNIT
+    from derive.symbolic.dynamics import METRES_PER_UNIT
 
     joints = robot.moving_joints
     metres = METRES_PER_UNIT.get(robot.length_unit)

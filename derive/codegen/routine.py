@@ -27,11 +27,11 @@ from dataclasses import dataclass
 import sympy as sp
 from sympy.simplify.cse_main import tree_cse
 
-from derive import budget
-from derive.dynamics import Dynamics, DynamicsError, Quantity, is_trivial, rate_symbols
-from derive.jacobian_dot import jacobian_rate
-from derive.kinematics import FLOAT_DIGITS, Kinematics, operation_count, substitute
-from derive.robot import Robot
+from derive.symbolic import budget
+from derive.symbolic.dynamics import Dynamics, DynamicsError, Quantity, is_trivial, rate_symbols
+from derive.symbolic.jacobian_dot import jacobian_rate
+from derive.symbolic.kinematics import FLOAT_DIGITS, Kinematics, operation_count, substitute
+from derive.model.robot import Robot
 
 CANONICAL_MAX_OPERATIONS = 2000
 OPT_CSE_MAX_OPERATIONS = 300_000

@@ -2,7 +2,7 @@
 
 A robot file within the documented bounds (64 joints) can describe a chain whose closed forms
 grow exponentially: where no two joint axes are parallel, the written-out entries of H_0^i
-and J about double with every joint. :mod:`derive.kinematics` therefore writes such a chain
+and J about double with every joint. :mod:`derive.symbolic.kinematics` therefore writes such a chain
 in its recursive form (H_0^i = H_0^{i-1} A_i in intermediate symbols) once its closed forms
 pass ``kinematics.RECURSIVE_MIN_OPERATIONS``, far below this budget, so the derivation and
 the generated code stay linear in the number of joints. Two limits remain as the safety net
@@ -11,7 +11,7 @@ reports like any bad robot file, exit code 2):
 
 - ``MAX_OPERATIONS``: no frame or Jacobian entry, and no definition of the recursive form,
   may have more operations written out (a deterministic measure,
-  :func:`derive.kinematics.operation_count`, checked link by link, so the same file always
+  :func:`derive.symbolic.kinematics.operation_count`, checked link by link, so the same file always
   succeeds or always stops, and stops as soon as an entry is too large);
 - ``MAX_SECONDS``: the wall time of the whole derivation, checked at the same points and in
   the dynamics and code generation, a safety net for what the operation count does not
@@ -33,7 +33,7 @@ from collections.abc import Iterator
 from contextvars import ContextVar
 from dataclasses import dataclass, field
 
-from derive.robot import Robot, RobotFileError
+from derive.model.robot import Robot, RobotFileError
 
 MAX_OPERATIONS = 1_000_000
 MAX_SECONDS = 300.0

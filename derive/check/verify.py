@@ -12,8 +12,8 @@ printers, CSE or templates). The other paths:
   (v) and angular (ω, from Ṙ Rᵀ) rows of the Jacobian;
 - ``roboticstoolbox`` (roboticstoolbox-python's ``DHRobot``; DH robots only, skipped for the
   joint form) and ``pinocchio`` (the original URDF for a robot loaded from one, its joints
-  off the chain locked at 0, else the URDF export, :mod:`derive.urdf`), each only when
-  installed (see :mod:`derive.oracles`).
+  off the chain locked at 0, else the URDF export, :mod:`derive.check.urdf_export`), each only when
+  installed (see :mod:`derive.check.oracles`).
 
 Disagreements are relative: lengths (translations, linear rows of revolute columns) are
 divided by the arm size L (:func:`arm_size`), everything else is unitless already. The
@@ -27,8 +27,8 @@ Dynamics (a robot whose file has inertial data, once the generated modules defin
 (revolute ±1 rad/s and ±2 rad/s², prismatic ±0.5 m/s and ±1 m/s², in the file's units), the
 NumPy and CasADi modules' ``inverse_dynamics``, ``mass_matrix``, ``coriolis``, ``gravity``,
 ``friction``, ``forward_dynamics`` (at the reference τ) and ``SI_SCALE`` are compared with
-roboticstoolbox-python's and Pinocchio's (:func:`derive.oracles.toolbox_dynamics`,
-:func:`derive.oracles.pinocchio_dynamics`), the two oracles with each other, and each
+roboticstoolbox-python's and Pinocchio's (:func:`derive.check.oracles.toolbox_dynamics`,
+:func:`derive.check.oracles.pinocchio_dynamics`), the two oracles with each other, and each
 module with the identities that need no oracle: M = ∂τ/∂q̈ (τ is affine in q̈, so one step
 per joint is exact), C q̇ + g = τ(q, q̇, 0) − friction(q̇), forward dynamics inverts inverse
 dynamics, Ṁ − 2C skew-symmetric (Ṁ = Σ_k ∂M/∂q_k q̇_k by central differences along q̇ in
@@ -50,17 +50,17 @@ from types import ModuleType
 import numpy as np
 import sympy as sp
 
-from derive.kinematics import Kinematics, derive_kinematics
-from derive.oracles import (
+from derive.symbolic.kinematics import Kinematics, derive_kinematics
+from derive.check.oracles import (
     NotApplicable,
     PinocchioOracle,
     ToolboxOracle,
     pinocchio_dynamics,
     toolbox_dynamics,
 )
-from derive.render import import_targets
-from derive.robot import JointType, Robot
-from derive.urdf import UrdfError
+from derive.output.render import import_targets
+from derive.model.robot import JointType, Robot
+from derive.check.urdf_export import UrdfError
 
 EXACT_TOLERANCE = 1e-9
 FD_TOLERANCE = 1e-6

@@ -20,7 +20,7 @@ principal moments satisfying the triangle inequality), as in a robot file.
 Angles written as decimals (1.5707963, 3.14159) within ``SNAP_TOLERANCE`` rad of a multiple
 of π/12 are snapped to it, so closed forms stay exact (cos(π/2) is 0); every snap that changes
 the written value by more than rounding is reported in the robot's notes. The document then
-goes through the same validation as a TOML file (:class:`derive.robot._RobotReader`).
+goes through the same validation as a TOML file (:class:`derive.model.robot._RobotReader`).
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ import defusedxml.ElementTree as SafeElementTree
 import numpy as np
 from defusedxml import DefusedXmlException
 
-from derive.expression import RESERVED_NAMES
-from derive.robot import GENERATED_NAMES, IDENTIFIER
+from derive.model.expression import RESERVED_NAMES
+from derive.model.robot import GENERATED_NAMES, IDENTIFIER
 
 MAX_DEPTH = 64
 MAX_ELEMENTS = 100_000
@@ -68,7 +68,7 @@ def urdf_document(data: bytes, path: str, *, base: str | None = None,
         base, tip: link names; default the root link and the single leaf.
 
     Returns:
-        (document, notes): a TOML-like dict for :class:`derive.robot._RobotReader` (lengths
+        (document, notes): a TOML-like dict for :class:`derive.model.robot._RobotReader` (lengths
         in m, angles in rad) and the lines describing what was snapped, renamed or merged.
 
     Raises:
@@ -135,7 +135,7 @@ def snapped_text(data: bytes, path: str, chain: UrdfChain) -> str:
 
 def selected_links(selection: str) -> tuple[str | None, str | None]:
     """(base, tip) of a robot's ``Source.selection`` (" --base LINK --tip LINK", either part
-    optional, as :func:`derive.robot.parse_urdf` writes it)."""
+    optional, as :func:`derive.model.robot.parse_urdf` writes it)."""
     match = re.fullmatch(r"(?: --base (?P<base>.+?))?(?: --tip (?P<tip>.+))?", selection)
     if match is None:
         raise ValueError(f"expected ' --base LINK --tip LINK', got {selection!r}")
@@ -440,7 +440,7 @@ def _joint_names(names: list[str], path: str, notes: list[str]) -> list[str]:
 
 def _problem(name: str) -> str:
     """Why ``name`` is not a robot-file joint name (the rules of
-    :meth:`derive.robot._RobotReader._identifier`), or "" when it is one."""
+    :meth:`derive.model.robot._RobotReader._identifier`), or "" when it is one."""
     if not IDENTIFIER.match(name):
         return "not an ASCII identifier"
     if len(name) > MAX_NAME:

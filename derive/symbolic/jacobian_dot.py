@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from derive.kinematics import Kinematics
-from derive.robot import JointType
+from derive.symbolic.kinematics import Kinematics
+from derive.model.robot import JointType
 
 
 @dataclass(frozen=True)

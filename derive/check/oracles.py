@@ -14,9 +14,9 @@ original file, checked to be unchanged (its sha256), with every joint off derive
 locked at 0 (``buildReducedModel``), so its frames are the URDF's own links and its bodies
 include the side branches derive merged into the chain. The origin angles of the chain's
 joints are given to Pinocchio as derive snapped them (1.5707963 as π/2, see
-:mod:`derive.urdf_input`), so that both read the same chain; everything else is as written.
+:mod:`derive.model.urdf_input`), so that both read the same chain; everything else is as written.
 Every other robot (DH or joint form) is read from its export
-(:func:`derive.urdf.urdf_from_robot`).
+(:func:`derive.check.urdf_export.urdf_from_robot`).
 
 Kinematics (:class:`ToolboxOracle`, :class:`PinocchioOracle`) answer in derive's terms:
 transforms H_0^1 … H_0^N (tool applied to the last) and the 6×DOF Jacobian, rows [v; ω],
@@ -37,7 +37,7 @@ the toolbox's ``Link``: for a prismatic joint G is motor radians per metre of th
 
 Both models are built in SI: lengths, centres of mass and prismatic coordinates in metres,
 inertias in kg·m², so a robot file whose length unit is not mm, cm or m has no dynamics
-oracle (:class:`~derive.urdf.UrdfError`). What each tool cannot model, and how it is
+oracle (:class:`~derive.check.urdf_export.UrdfError`). What each tool cannot model, and how it is
 handled here:
 
 - the toolbox's ``DHRobot`` has no fixed rows: they are revolute links held at q = 0 (their
@@ -51,7 +51,7 @@ handled here:
   ``[base]`` is passed as the model's base and ``robot.gravity`` as its gravity;
 - the toolbox's C ``rne`` is wrong when the first joint is prismatic: such robots use the
   toolbox's ``rne_python`` (see :func:`_python_rne_robot`);
-- URDF has no field for armature or drive friction (see :mod:`derive.urdf`): the Pinocchio
+- URDF has no field for armature or drive friction (see :mod:`derive.check.urdf_export`): the Pinocchio
   model gets ``model.armature`` = G²·Jm, which ``rnea``, ``crba`` and ``aba`` include, and
   the friction is computed from the file's B and Tc and added to ``rnea`` (subtracted
   from τ before ``aba``);
@@ -69,8 +69,8 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from derive.robot import MAX_FILE_BYTES, Body, Convention, Joint, JointType, Placement, Robot
-from derive.urdf import TOOL_LINK, link_name, metres_per_unit, urdf_from_robot
+from derive.model.robot import MAX_FILE_BYTES, Body, Convention, Joint, JointType, Placement, Robot
+from derive.check.urdf_export import TOOL_LINK, link_name, metres_per_unit, urdf_from_robot
 
 
 class NotApplicable(Exception):
@@ -204,7 +204,7 @@ class _PinocchioChain:
 
 
 def _exported_chain(robot: Robot) -> _PinocchioChain:
-    """The model of :func:`derive.urdf.urdf_from_robot`: frames ``link_i`` and ``tool_link``."""
+    """The model of :func:`derive.check.urdf_export.urdf_from_robot`: frames ``link_i`` and ``tool_link``."""
     import pinocchio
 
     model = pinocchio.buildModelFromXML(urdf_from_robot(robot))
@@ -225,7 +225,7 @@ def _original_chain(robot: Robot) -> _PinocchioChain:
     """
     import pinocchio
 
-    from derive.urdf_input import selected_links, snapped_text, urdf_chain
+    from derive.model.urdf_input import selected_links, snapped_text, urdf_chain
 
     path = robot.source.path
     with open(path, "rb") as file:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from derive.robot import Convention, Joint, JointType, Placement, Robot
+from derive.model.robot import Convention, Joint, JointType, Placement, Robot
 
 ANGLE_TOLERANCE = 1e-9  # rad: axes closer to parallel than this are parallel
 LENGTH_TOLERANCE = 1e-9  # × the chain's size: shorter distances are zero
@@ -95,7 +95,7 @@ def dh_tables(robot: Robot) -> DhExtraction:
     random configurations before it is returned.
 
     Example:
-        >>> from derive.robot import load_robot
+        >>> from derive.model.robot import load_robot
         >>> row = dh_tables(load_robot("planar_2r")).standard.rows[1]
         >>> round(row.a, 6), row.alpha
         (1.0, 0.0)

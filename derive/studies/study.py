@@ -31,8 +31,8 @@ import numpy as np  # noqa: E402
 import sympy as sp  # noqa: E402
 from PIL import Image  # noqa: E402  (matplotlib's own dependency)
 
-from derive.kinematics import placement_matrix  # noqa: E402
-from derive.render import (  # noqa: E402
+from derive.symbolic.kinematics import placement_matrix  # noqa: E402
+from derive.output.render import (  # noqa: E402
     UsageError,
     check_destination,
     import_generated,
@@ -40,7 +40,7 @@ from derive.render import (  # noqa: E402
     output_lock,
     write_tree,
 )
-from derive.robot import (  # noqa: E402
+from derive.model.robot import (  # noqa: E402
     AngleUnit,
     Convention,
     FileKindError,
@@ -50,7 +50,7 @@ from derive.robot import (  # noqa: E402
     load_robot,
     read_regular_file,
 )
-from derive.trajectory import JointSweep, seed_sweep, trapveltraj  # noqa: E402
+from derive.studies.trajectory import JointSweep, seed_sweep, trapveltraj  # noqa: E402
 
 SEED_STEP = 15  # the report's `step = 15` (MATLAB, 1-based): t = 0.14 s
 TWIST_HEADER = ("t", "vx", "vy", "vz", "wx", "wy", "wz")

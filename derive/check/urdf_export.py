@@ -47,7 +47,7 @@ Not exported, because URDF has no field for them: the drive's reflected motor in
 URDF's ``<dynamics damping friction>`` is a symmetric joint-side model that Pinocchio's
 ``rnea``/``aba`` ignore, so the file's viscous B and asymmetric Coulomb (Tc⁺, Tc⁻), both
 motor-side as in roboticstoolbox-python's ``Link``, are not written as it either;
-:mod:`derive.oracles` adds both to the Pinocchio model separately. The title and source
+:mod:`derive.check.oracles` adds both to the Pinocchio model separately. The title and source
 path go into a comment, sanitised for XML.
 
 Visuals, so that RViz or meshcat show the arm: grey cylinders along every joint origin's
@@ -68,8 +68,8 @@ import xml.etree.ElementTree as ET
 
 import sympy as sp
 
-from derive.kinematics import placement_matrix
-from derive.robot import Body, Convention, Joint, JointType, Placement, Robot
+from derive.symbolic.kinematics import placement_matrix
+from derive.model.robot import Body, Convention, Joint, JointType, Placement, Robot
 
 BASE_LINK, TOOL_LINK = "base_link", "tool_link"
 UNLIMITED_STROKE = 1000.0  # metres: the range of a prismatic joint the file gives no limits
@@ -108,7 +108,7 @@ def urdf_from_robot(robot: Robot) -> str:
     """The URDF document of ``robot`` (see the module docstring for its links and joints).
 
     Example:
-        >>> from derive.robot import load_robot
+        >>> from derive.model.robot import load_robot
         >>> text = urdf_from_robot(load_robot("planar_2r"))
         >>> '<joint name="theta1" type="continuous">' in text
         True

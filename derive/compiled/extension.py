@@ -1,6 +1,6 @@
 """The fastest single call: a small CPython extension around the CasADi-generated C.
 
-:func:`derive.compiled.compiled_functions` compiles the robot's CasADi C into one shared
+:func:`derive.compiled.functions.compiled_functions` compiles the robot's CasADi C into one shared
 library; when the Python and NumPy headers are there (:func:`compile_flags`), that library is
 also a CPython extension module (:func:`wrapper_source` is appended to the C), and
 :func:`attach` puts its functions in place of the Python entry points. Each one is called
@@ -105,7 +105,7 @@ def attach(target: Any, library: str | Path, robot_name: str,
 
 
 _TAIL_HEADER = r"""
-/* ---- CPython extension: fast single calls (derive/extension.py) ---- */
+/* ---- CPython extension: fast single calls (derive/compiled/extension.py) ---- */
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
 #include <string.h>

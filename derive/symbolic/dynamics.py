@@ -1,8 +1,8 @@
 """SymPy rigid-body dynamics over the chain's frames and joint axes: τ, M, C, g, q̈, energies.
 
-The recursions work on what :mod:`derive.kinematics` gives of every row — its link transform
+The recursions work on what :mod:`derive.symbolic.kinematics` gives of every row — its link transform
 A_i (frame i−1 ← frame i) and, for a moving joint, its axis in frame i
-(:func:`~derive.kinematics.joint_axes_in_child_frames`) — never on DH parameters, so any
+(:func:`~derive.symbolic.kinematics.joint_axes_in_child_frames`) — never on DH parameters, so any
 way of writing a serial chain feeds them. Each body's quantities live in its own frame i
 (Featherstone's spatial algebra, written with 3-vectors):
 
@@ -34,9 +34,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from derive import budget
-from derive.kinematics import Kinematics, joint_axes_in_child_frames, placement_matrix
-from derive.robot import Body, Joint, JointType, Robot, RobotFileError
+from derive.symbolic import budget
+from derive.symbolic.kinematics import Kinematics, joint_axes_in_child_frames, placement_matrix
+from derive.model.robot import Body, Joint, JointType, Robot, RobotFileError
 
 Vector = tuple[sp.Expr, sp.Expr, sp.Expr]
 Definition = tuple[sp.Symbol, sp.Expr]
@@ -128,8 +128,8 @@ def derive_dynamics(kin: Kinematics) -> Dynamics:
             scale.
 
     Example:
-        >>> from derive.kinematics import derive_kinematics
-        >>> from derive.robot import load_robot
+        >>> from derive.symbolic.kinematics import derive_kinematics
+        >>> from derive.model.robot import load_robot
         >>> dyn = derive_dynamics(derive_kinematics(load_robot("planar_2r")))  # doctest: +SKIP
         >>> dyn.mass_matrix.shape  # doctest: +SKIP
         (2, 2)

@@ -10,7 +10,7 @@ Two ways in:
   later calls, in any process, load the library at once. The cache key covers the robot
   file's content, the code and templates of derive, the SymPy and CasADi versions, the
   compiler and its flags. A single configuration goes through a small CPython extension
-  built into the same library (:mod:`derive.extension`; without the Python or NumPy headers,
+  built into the same library (:mod:`derive.compiled.extension`; without the Python or NumPy headers,
   through ``Function.buffer()`` with preallocated buffers); a batch through the mapped
   Functions, whose buffers point straight into the caller's arrays.
 - :func:`compile_casadi_c` and :func:`load_compiled`, for the C that
@@ -32,7 +32,7 @@ hash is missing or wrong is rebuilt. When the cache folder cannot be written,
 :func:`compiled_functions` warns and builds in a private temporary folder of the process.
 
 Example:
-    >>> from derive.compiled import compiled_functions
+    >>> from derive.compiled.functions import compiled_functions
     >>> puma = compiled_functions("puma560")  # compiles once, then cached  # doctest: +SKIP
     >>> puma.jacobian([0.1, 0.2, 0.3, 0.4, 0.5, 0.6]).shape  # doctest: +SKIP
     (6, 6)
@@ -61,8 +61,8 @@ import sympy
 from numpy.typing import ArrayLike
 
 import derive
-from derive import extension
-from derive.robot import Robot, load_robot
+from derive.compiled import extension
+from derive.model.robot import Robot, load_robot
 
 COMPILER_NAMES = ("cc", "gcc")
 FLAGS = ("-O2", "-shared", "-fPIC")
@@ -186,7 +186,7 @@ def compiled_source(robot: Robot) -> str:
     configurations given as consecutive rows of an (n, DOF) array, for each n in
     ``MAP_SIZES``, into an (n, ...) array.
     """
-    from derive.render import import_generated
+    from derive.output.render import import_generated
 
     module = import_generated(robot, "casadi")
     generator = casadi.CodeGenerator("kinematics_compiled.c", {"prefix": f"{robot.name}_compiled"})
@@ -210,7 +210,7 @@ def differentiable_source(robot: Robot) -> str:
     outputs and sparsity) with the derivatives ``casadi.external`` needs for exact first and
     second derivatives (:func:`derive.codegen.casadi_c_target.add_with_derivatives`)."""
     from derive.codegen.casadi_c_target import add_with_derivatives
-    from derive.render import import_generated
+    from derive.output.render import import_generated
 
     module = import_generated(robot, "casadi")
     generator = casadi.CodeGenerator("differentiable.c", {"prefix": f"{robot.name}_differentiable"})
@@ -691,9 +691,9 @@ def _cache_key(robot: Robot) -> str:
 
 def _derive_files() -> Sequence[Path]:
     """derive's own Python files and templates, in a fixed order (they shape the C)."""
-    from derive.render import templates_folder
+    from derive.output.render import templates_folder
 
-    package = Path(derive.__file__).resolve().parent
+    package = Path(__file__).resolve().parents[1]
     files = [*package.rglob("*.py"), *templates_folder().rglob("*.jinja")]
     return sorted(path for path in files if "__pycache__" not in path.parts)
 

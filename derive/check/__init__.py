@@ -1,0 +1,1 @@
+"""Checks against independent tools: derive verify, the oracles, URDF export."""

@@ -1,0 +1,1 @@
+"""Stage 1: robot files (TOML, URDF) → the validated, frozen Robot."""

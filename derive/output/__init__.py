@@ -1,0 +1,1 @@
+"""Stage 4: the generated tree: in-memory rendering, manifest, atomic swap, --check."""

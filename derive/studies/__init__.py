@@ -1,0 +1,1 @@
+"""Studies on generated code: trajectories, the seed study, CasADi optimisation, workspace maps."""
