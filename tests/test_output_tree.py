@@ -220,6 +220,25 @@ def test_user_files_and_their_bytecode_survive_regeneration(out):
     assert "# stale" not in (out / NUMPY_FILE).read_text()
 
 
+def test_a_user_file_held_open_keeps_receiving_writes_after_the_swap(out):
+    # `derive generate ... | tee gen/run.log`: tee writes to the file it opened before the swap.
+    with open(out / "run.log", "a", encoding="utf-8") as log:
+        log.write("before\n")
+        log.flush()
+        generate(ROBOT, out)
+        log.write("after\n")
+    assert (out / "run.log").read_text() == "before\nafter\n"
+
+
+def test_derive_files_are_new_files_never_written_through_a_carried_link(out):
+    # The old tree's files reach the staging folder as hard links: derive must replace its
+    # own files there, never write into them, or the old tree would change before the swap.
+    with open(out / NUMPY_FILE, encoding="utf-8") as before:
+        generate(ROBOT, out)
+        assert before.read().endswith("# stale\n")
+    assert "# stale" not in (out / NUMPY_FILE).read_text()
+
+
 def test_only_listed_files_are_removed(out):
     manifest = json.loads((out / MANIFEST).read_text())
     (out / NAME / "old_target.py").write_text("written by derive once")
@@ -283,7 +302,7 @@ def test_an_unwritable_parent_is_reported_without_the_staging_path(tmp_path, mon
     def refused(*arguments, dir, prefix, **keywords):
         raise PermissionError(13, "Permission denied", f"{dir}/{prefix}abc123")
 
-    monkeypatch.setattr(derive.output.render.tempfile, "mkdtemp", refused)
+    monkeypatch.setattr(derive.output.tree.tempfile, "mkdtemp", refused)
     assert main(["generate", ROBOT, "--out", str(tmp_path / "generated")]) == 2
     error = capsys.readouterr().err
     assert f"{tmp_path / 'generated'}: cannot write the output folder" in error
