@@ -18,10 +18,11 @@ import pytest
 import sympy as sp
 
 import derive
-from derive.codegen.latex_target import dotted, dynamics_matrices
+from derive.codegen.latex.dynamics import dynamics_matrices
+from derive.codegen.latex.notation import dotted
+from derive.model.robot import default_latex, load_robot
 from derive.symbolic.dynamics import derive_dynamics
 from derive.symbolic.kinematics import derive_kinematics
-from derive.model.robot import default_latex, load_robot
 from tests.conftest import DATA, REPO
 from tests.test_latex_target import (
     LatexValue,

@@ -8,9 +8,9 @@ import re
 import numpy as np
 import pytest
 
-from tests.conftest import REPO, committed_module
-from derive.codegen.latex_target import dotted
+from derive.codegen.latex.notation import dotted
 from derive.model.robot import default_latex
+from tests.conftest import REPO, committed_module
 from tests.test_latex_target import HSR_SYMBOLS, LatexValue, equations_in, legend_values
 
 COMMITTED = REPO / "generated"
@@ -20,7 +20,7 @@ def stated_rate_entries(tex: str) -> dict[tuple[int, int], str]:
     """(row, column) → LaTeX of every J̇ entry ``tex`` writes out; zeros named in a line."""
     stated = {(r, c): text for (name, r, c), text in equations_in(tex).items()
               if name == r"\dot{J}"}
-    for line in re.findall(r"\\text\{zero:\}(.*?)\\end\{gather\*\}", tex, re.S):
+    for line in re.findall(r"\\text\{zero:\}(.*?)\\end\{gather\*\}", tex, re.DOTALL):
         for row, column in re.findall(r"\\bigl\(\\dot\{J\}\\bigr\)_\{(\d)(\d)\}", line):
             stated[(int(row) - 1, int(column) - 1)] = "0"
     return stated

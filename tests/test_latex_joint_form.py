@@ -19,10 +19,12 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive.codegen.latex_target import breakable, latex_context, latex_text
-from derive.symbolic.kinematics import derive_kinematics
-from derive.output.render import render_robot
+from derive.codegen.latex import latex_context
+from derive.codegen.latex.printer import latex_text
+from derive.codegen.latex.tables import breakable
 from derive.model.robot import Robot, load_robot, parse_robot
+from derive.output.render import render_robot
+from derive.symbolic.kinematics import derive_kinematics
 from tests.test_latex_target import (
     LatexValue,
     assert_no_overfull_boxes,
@@ -289,7 +291,7 @@ def test_the_printed_joint_axes_are_those_of_the_jacobian(written, rng, name):
     printed = {(int(m.group(1)), r): text for (key, r, _), text in equations_in(tex).items()
                if (m := re.fullmatch(r"\{\}\^\{0\}u_\{(\d+)\}", key))}
     # Axes too long to expand are written R_0^i u_i = u_x x_i + u_y y_i + u_z z_i.
-    combined = dict(re.findall(r"^\{\}\^\{0\}u_\{(\d+)\} &= (.*?)(?: \\\\)?$", tex, re.M))
+    combined = dict(re.findall(r"^\{\}\^\{0\}u_\{(\d+)\} &= (.*?)(?: \\\\)?$", tex, re.MULTILINE))
     # An axis equal to a vector written before is written {}^{0}u_{3} = {}^{0}u_{2} (or y_{5}).
     same = [(int(a), b) for a, b in
             re.findall(r"\{\}\^\{0\}u_\{(\d+)\} = (\{\}\^\{0\}u_\{\d+\}|[xyzo]_\{\d+\})", tex)]

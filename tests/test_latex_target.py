@@ -24,15 +24,11 @@ import pytest
 import sympy as sp
 
 import derive
-from derive.codegen.latex_target import (
-    LatexKinematicsPrinter,
-    exact_decimal,
-    latex_context,
-    latex_text,
-)
-from derive.symbolic.kinematics import derive_kinematics
-from derive.output.render import render_robot
+from derive.codegen.latex import latex_context
+from derive.codegen.latex.printer import LatexKinematicsPrinter, exact_decimal, latex_text
 from derive.model.robot import RobotFileError, load_robot, parse_robot
+from derive.output.render import render_robot
+from derive.symbolic.kinematics import derive_kinematics
 from tests.conftest import DATA, REPO
 
 COMMITTED = REPO / "generated"
@@ -348,7 +344,7 @@ def equations_in(tex: str) -> dict[tuple[str, int, int], str]:
     - s_{5} z_{4}``, ``o_{5} = o_{4}``) as (column name, -1, -1) → LaTeX."""
     stated: dict[tuple[str, int, int], str] = {}
     tex = tex.split(r"\section{Equations of motion}")[0]  # tests/test_latex_dynamics.py
-    displays = re.findall(r"\\begin\{(equation|align|gather)\*?\}(.*?)\\end\{\1\*?\}", tex, re.S)
+    displays = re.findall(r"\\begin\{(equation|align|gather)\*?\}(.*?)\\end\{\1\*?\}", tex, re.DOTALL)
     for _, body in displays:
         if r"\text{(" in body or r"\begin{split}" in body:
             continue  # the column rules J_k = [z × (o_n - o); z], H_0^i = H_0^{i-1} A_i = […]
@@ -359,7 +355,7 @@ def equations_in(tex: str) -> dict[tuple[str, int, int], str]:
             for row, column in re.findall(r"J_\{(\d),?(\d+)\}", body):
                 stated[("J", int(row) - 1, int(column) - 1)] = "0"
             continue
-        for name, matrix in re.findall(BMATRIX, body, re.S):
+        for name, matrix in re.findall(BMATRIX, body, re.DOTALL):
             cells = [[cell.strip() for cell in row.split("&")] for row in matrix.split(r"\\")]
             if all(re.fullmatch(r"[xyzo]_\{\w+\}|J_\{(\d+|v|\\omega)\}", cell)
                    for cell in cells[0]):
@@ -367,7 +363,7 @@ def equations_in(tex: str) -> dict[tuple[str, int, int], str]:
             for r, row in enumerate(cells):
                 for c, cell in enumerate(row):
                     stated[(name, r, c)] = cell
-        body = re.sub(BMATRIX + r",?(\\quad)?", "", body, flags=re.S)
+        body = re.sub(BMATRIX + r",?(\\quad)?", "", body, flags=re.DOTALL)
         left = None
         for row in (row.strip() for row in body.split(r"\\")):
             if row.startswith(r"&\quad"):
@@ -411,7 +407,7 @@ def expected_values(name: str, transforms: np.ndarray, jacobian: np.ndarray) -> 
 
 def legend_values(tex: str, evaluate: LatexValue) -> dict[str, float]:
     """The value of each abbreviation the legend of ``tex`` defines (``c_{23} &= \\cos(…)``)."""
-    body = re.search(r"\\begin\{alignat\*?\}\{\d\}(.*?)\\end\{alignat", tex, re.S).group(1)
+    body = re.search(r"\\begin\{alignat\*?\}\{\d\}(.*?)\\end\{alignat", tex, re.DOTALL).group(1)
     body = re.sub(r"\\label\{[^}]*\}|\\notag", "", body)
     values = {}
     for part in (part for row in body.split(r"\\") for part in row.split(r"&\qquad")):

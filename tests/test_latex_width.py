@@ -18,11 +18,14 @@ import sympy as sp
 import derive
 from derive.cli import main
 from derive.codegen import TARGETS
-from derive.codegen.latex_target import WIDTH_PRESETS, LatexKinematicsPrinter, page_width
+from derive.codegen.latex import page_width
+from derive.codegen.latex.layout import pieces
+from derive.codegen.latex.measure import WIDTH_PRESETS
+from derive.codegen.latex.printer import LatexKinematicsPrinter
+from derive.model.robot import RobotFileError, builtin_robot_names, load_robot, parse_robot
+from derive.output.render import MANIFEST, check, template_environment
 from derive.symbolic.dynamics import derive_dynamics
 from derive.symbolic.kinematics import derive_kinematics
-from derive.output.render import MANIFEST, check, template_environment
-from derive.model.robot import RobotFileError, builtin_robot_names, load_robot, parse_robot
 from tests.conftest import TWO_LINKS
 from tests.test_latex_target import (
     PUMA,
@@ -200,7 +203,7 @@ def test_signs_are_pulled_out_of_products():
         r"\left(\sin q_{1} \sin q_{4} - \cos q_{1} \cos q_{3} \cos q_{4}\right) \sin q_{5}")
     assert printer.doprint(x - inner * sp.sin(q5)) == (
         r"x + \left(\sin q_{1} \sin q_{4} - \cos q_{1} \cos q_{3} \cos q_{4}\right) \sin q_{5}")
-    assert printer.pieces(x - inner * sp.sin(q5), 3) == [
+    assert pieces(printer, x - inner * sp.sin(q5), 3) == [
         "x", r" + \sin q_{5} \bigl(\sin q_{1} \sin q_{4}", r" - \cos q_{1} \cos q_{3} \cos q_{4}\bigr)"]
 
 

@@ -22,7 +22,7 @@ import jinja2
 
 from derive.codegen.casadi_c_target import casadi_c_files
 from derive.codegen.casadi_target import casadi_context
-from derive.codegen.latex_target import LATEX_SYNTAX, latex_context, page_width
+from derive.codegen.latex import LATEX_SYNTAX, latex_context, page_width
 from derive.codegen.numpy_target import numpy_context
 from derive.codegen.routine import PreparedRoutine
 from derive.symbolic.dynamics import Dynamics

@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from derive.codegen.latex_target import page_width
+from derive.codegen.latex import page_width
 from derive.model.robot import ROBOT_NAME, FileKindError, read_regular_file
 
 

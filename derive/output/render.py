@@ -27,7 +27,7 @@ import sympy
 from derive._version import __version__
 from derive.codegen import TARGETS, CasadiCTarget, default_targets, header
 from derive.codegen.casadi_c_target import C_STEM
-from derive.codegen.latex_target import page_width
+from derive.codegen.latex import page_width
 from derive.codegen.routine import prepared_routines
 from derive.model.robot import (
     FileKindError,

@@ -1,0 +1,320 @@
+"""Page layout: named matrices as displays that fit the column, entries broken between terms."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import sympy as sp
+from sympy.printing.precedence import PRECEDENCE
+
+from derive.codegen.latex.measure import PageWidth, latex_width, page_width
+from derive.codegen.latex.printer import LatexKinematicsPrinter
+from derive.symbolic.kinematics import operation_count
+
+MAX_OPERATIONS = 40  # an entry of a frame, axis or Jacobian longer than this is not expanded
+EQUALS = 1.34  # em of `` = `` between a name and its value
+
+
+def display(environment: str, body: str) -> dict[str, str]:
+    """One display of the templates: ``\\begin{environment} body \\end{environment}``."""
+    return {"environment": environment, "body": body}
+
+
+def bmatrix(rows: Sequence[Sequence[str]]) -> str:
+    """A ``bmatrix`` of LaTeX cells, rows × columns."""
+    return r"\begin{bmatrix} " + r" \\ ".join(" & ".join(row) for row in rows) + r" \end{bmatrix}"
+
+
+def bmatrix_width(rows: Sequence[Sequence[str]]) -> float:
+    """Estimated width in em of :func:`bmatrix` of ``rows``."""
+    columns = range(len(rows[0]))
+    return sum(max(latex_width(row[c]) for row in rows) for c in columns) + len(rows[0]) - 1 + 1.0
+
+
+def equation_width(name: str, rows: Sequence[Sequence[str]]) -> float:
+    """Estimated width in em of ``name = `` :func:`bmatrix` of ``rows``."""
+    return latex_width(name) + EQUALS + bmatrix_width(rows)
+
+
+def pieces(printer: LatexKinematicsPrinter, expr: sp.Expr, width: float) -> list[str]:
+    """LaTeX of ``expr`` (as ``printer`` writes it) cut where a line may break: before a term
+    of a sum and, in a product wider than ``width`` (em), inside and between its sums in ``\\bigl( … \\bigr)``."""
+    text = printer.doprint(expr)
+    if latex_width(text) <= width:
+        return [text]
+    if expr.is_Add:
+        return _term_pieces(printer, expr, width)
+    expr = printer.sign_normalised(expr)
+    if expr.is_Mul and printer.negative(expr):
+        part = pieces(printer, -expr, width)
+        return ["- " + part[0], *part[1:]]
+    sums = [factor for factor in expr.args if factor.is_Add] if expr.is_Mul else []
+    if not sums:
+        return [text]
+    others = [factor for factor in expr.args if not factor.is_Add]
+    tail = sp.Mul(*(f for f in others
+                   if f.free_symbols and f.free_symbols <= printer.trailing.keys()))
+    others = sp.Mul(*others) / tail
+    head = {1: "", -1: "- "}.get(others)
+    if head is None:
+        head = printer.parenthesize(others, PRECEDENCE["Mul"], strict=True) + " "
+    result = []
+    for factor in sums:  # a sum too wide beside the other factors is cut between terms
+        part = _term_pieces(printer, factor, width - 1.0)
+        part[0] = r"\bigl(" + part[0]
+        part[-1] += r"\bigr)"
+        result += part
+    result[0] = head + result[0]
+    if tail != 1:
+        result[-1] += " " + printer.doprint(tail)
+    return result
+
+
+def _term_pieces(printer: LatexKinematicsPrinter, expr: sp.Add, width: float) -> list[str]:
+    """Pieces of a sum: one or more per term, each after its sign."""
+    result: list[str] = []
+    for position, term in enumerate(printer.ordered_terms(expr)):
+        sign = ""
+        if position:
+            sign = " + "
+            if printer.negative(term):
+                sign, term = " - ", -term
+        part = pieces(printer, term, width)
+        result += [sign + part[0], *part[1:]]
+    return result
+
+
+class OperationBudget:
+    """Which matrices and entries the write-up writes out: those within ``limit`` operations."""
+
+    def __init__(self, limit: int = MAX_OPERATIONS) -> None:
+        self.limit = limit
+        self.memo: dict[sp.Expr, int] = {}
+
+    def exclude(self, definitions: Iterable[tuple[sp.Symbol, sp.Expr]]) -> None:
+        """Let no entry fit that holds one of the symbols ``definitions`` define: the
+        intermediates of a long chain's recursive form, whose closed forms are far longer."""
+        self.memo.update((symbol, self.limit + 1) for symbol, _ in definitions)
+
+    def largest(self, matrix: sp.Matrix) -> int:
+        """Operation count of the longest entry of ``matrix``."""
+        return max(operation_count(entry, self.memo) for entry in matrix)
+
+    def fits(self, matrix: sp.Matrix) -> bool:
+        return self.largest(matrix) <= self.limit
+
+    def entry_fits(self, entry: sp.Expr) -> bool:
+        return operation_count(entry, self.memo) <= self.limit
+
+
+class Layout:
+    """Typesets named matrices as displays that fit the page; one printer, one form.
+
+    A matrix that fits is one display; otherwise it is written by its columns or entry by
+    entry, an entry too wide for a line broken between terms (pages may break between
+    entries: ``\\displaybreak[0]``). The first display of each matrix carries its ``\\label``.
+    """
+
+    def __init__(self, printer: LatexKinematicsPrinter, budget: OperationBudget,
+                 width: PageWidth | None = None) -> None:
+        self.printer = printer
+        self.budget = budget
+        self.width = width or page_width()
+        self.printed: dict[tuple[sp.Expr, ...], str] = {}  # vectors written out, by value
+        self.stated: set[str] = set()  # names of the vectors written out or equated
+
+    def with_symbols(self, names: Mapping[sp.Symbol, str]) -> Layout:
+        """A layout of this budget and width whose printer also names ``names`` (vectors
+        such as ``x_{6}``: :meth:`LatexKinematicsPrinter.with_symbols`)."""
+        return Layout(self.printer.with_symbols(names), self.budget, self.width)
+
+    def entries(self, matrix: sp.Matrix) -> list[list[str]]:
+        """The printed cells of ``matrix``, rows × columns."""
+        return [[self.printer.doprint(matrix[r, c]) for c in range(matrix.cols)]
+                for r in range(matrix.rows)]
+
+    def matrix(
+        self,
+        name: str,
+        matrix: sp.Matrix,
+        label: str,
+        columns: Sequence[str] = (),
+        constant_rows: int = 0,
+    ) -> list[dict[str, str]]:
+        """Displays of ``name = matrix``; the first is numbered and carries ``label``.
+
+        Args:
+            name: LaTeX of the matrix's symbol.
+            matrix: the SymPy matrix.
+            label: its ``\\label``.
+            columns: LaTeX names of its columns; when the whole matrix is too wide it is
+                written as a row of these names, then column by column.
+            constant_rows: trailing rows that stay in that first display ([0 0 0 1]).
+        """
+        rows = self.entries(matrix)
+        if equation_width(name, rows) <= self.width.display:
+            return [display("equation", f"{name} = {bmatrix(rows)}\n\\label{{{label}}}")]
+        if not columns:
+            return self.entry_displays(named_entries(name, matrix, range(matrix.cols)), label)
+        top = matrix.rows - constant_rows
+        skeleton = [list(columns), *rows[top:]]
+        displays = [display("equation", f"{name} = {bmatrix(skeleton)}\n\\label{{{label}}}")]
+        # Entries of a too wide column are named after the matrix when it is one letter (J_{21}).
+        owner = name if re.fullmatch(r"[A-Za-z]", name) else None
+        named = [
+            (column_name, matrix[:top, column],
+             named_entries(owner, matrix[:top, :], [column]) if owner else None)
+            for column, column_name in enumerate(columns)
+        ]
+        return displays + self.vectors(named)
+
+    def vectors(
+        self,
+        named: Sequence[tuple[str, sp.Matrix, list[tuple[str, sp.Expr]] | None]],
+        definition: str | None = None,
+    ) -> list[dict[str, str]]:
+        """Column vectors ``name = v``, packed side by side; a too wide one entry by entry; one
+        equal to a vector written out before as ``name = ``that vector's name (``o_{5} = o_{4}``),
+        or not at all when it is that vector.
+
+        Each item is (name, vector, named entries or None for ``(name)_{r}``). With a
+        ``definition`` (LaTeX saying where the vectors come from), vectors with an entry
+        longer than ``MAX_OPERATIONS`` are not written out: one line names them.
+        """
+        displays: list[dict[str, str]] = []
+        texts: list[tuple[str, float]] = []
+        long = [name for name, vector, _ in named if not self.budget.fits(vector)]
+        if definition is not None and long:
+            lines = name_lines(f"{long[0]}," if len(long) > 1 else long[0], long[1:],
+                                self.width.line)
+            if latex_width(f"{lines[-1]}:\\ {definition}") > self.width.line:
+                lines.append("")  # the definition on a line of its own
+            lines[-1] += f":\\ {definition}"
+            displays.append(display("gather*", " \\\\\n".join(lines)))
+            named = [item for item in named if self.budget.fits(item[1])]
+        for name, vector, entries in named:
+            if name in self.stated:
+                continue  # already written out or equated (a column of H_0^i)
+            self.stated.add(name)
+            seen = self.printed.setdefault(tuple(vector), name)
+            if seen != name:  # written out before under another name: o_{5} = o_{4}
+                texts.append((f"{name} = {seen}", latex_width(name) + EQUALS + latex_width(seen)))
+                continue
+            rows = self.entries(vector)
+            width = equation_width(name, rows)
+            if width <= self.width.line:
+                texts.append((f"{name} = {bmatrix(rows)}", width))
+                continue
+            displays += _gather(texts, self.width.line)
+            texts = []
+            displays += self.entry_displays(entries or named_entries(name, vector, [0]))
+        return displays + _gather(texts, self.width.line)
+
+
+    def quantity(self, name: str, matrix: sp.Matrix, label: str, *, symmetric: bool = False,
+                 budget: OperationBudget) -> dict[str, Any]:
+        """Displays of ``name = matrix`` whose entries are within ``budget``, each written out.
+
+        One display when the whole matrix fits a line; otherwise its non-zero entries (the
+        upper triangle when ``symmetric``) one by one, then a line naming the zero entries
+        and one naming those not written out. The first display is numbered and carries
+        ``label``. Returns the displays and whether the entries are listed one by one.
+        """
+        if budget.fits(matrix):
+            rows = self.entries(matrix)
+            if equation_width(name, rows) <= self.width.display:
+                return {"listed": False, "displays": [
+                    display("equation", f"{name} = {bmatrix(rows)}\n\\label{{{label}}}")]}
+        cells = [(r, c) for r in range(matrix.rows) for c in range(matrix.cols)
+                 if not symmetric or c >= r]
+        positions = ((r, c) for c in range(matrix.cols) for r in range(matrix.rows))
+        names = {position: entry_name for position, (entry_name, _) in
+                 zip(positions, named_entries(name, matrix, range(matrix.cols)), strict=True)}
+        written = [(names[cell], matrix[cell]) for cell in cells
+                   if matrix[cell] != 0 and budget.entry_fits(matrix[cell])]
+        notes = [(text, [names[cell] for cell in cells if test(matrix[cell])]) for text, test in (
+            (r"\text{zero:}", lambda entry: entry == 0),
+            (rf"\text{{not written out (over {budget.limit} operations):}}",
+             lambda entry: not budget.entry_fits(entry)))]
+        lines = [line for text, listed in notes if listed
+                 for line in name_lines(text, listed, self.width.line)]
+        displays = self.entry_displays(written, label) if written else []
+        if lines and not written:
+            first = "\\begin{gathered}\n" + " \\\\\n".join(lines) + "\n\\end{gathered}"
+            displays.append(display("equation", f"{first}\n\\label{{{label}}}"))
+        elif lines:
+            displays.append(display("gather*", " \\\\\n".join(lines)))
+        return {"listed": True, "displays": displays}
+
+    def entry_displays(
+        self, entries: Sequence[tuple[str, sp.Expr]], label: str | None = None
+    ) -> list[dict[str, str]]:
+        """Equations ``name = entry``, broken between terms; with a ``label``, numbered once."""
+        rows = [self._broken(name, expr) for name, expr in entries]
+        if label is not None:
+            rows = [[line + (f" \\label{{{label}}}" if (n, i) == (0, 0) else " \\notag")
+                     for i, line in enumerate(lines)] for n, lines in enumerate(rows)]
+        body = " \\displaybreak[0] \\\\\n".join(" \\\\\n".join(lines) for lines in rows)
+        return [display("align*" if label is None else "align", body)]
+
+    def _broken(self, left: str, expr: sp.Expr) -> list[str]:
+        """Rows ``left &= …`` then ``&\\quad {}+ …``, each within the line width."""
+        first = self.width.line - latex_width(left) - EQUALS
+        later = first - 1.0
+        lines: list[list[str]] = [[]]
+        used = 0.0
+        for piece in pieces(self.printer, expr, later):
+            width = latex_width(piece)
+            if lines[-1] and used + width > (first if len(lines) == 1 else later):
+                lines.append([])
+                used = 0.0
+                piece = "{}" + piece.lstrip()
+            lines[-1].append(piece)
+            used += width
+        return [f"{left} &= {''.join(lines[0])}",
+                *(f"&\\quad {''.join(line)}" for line in lines[1:])]
+
+def named_entries(name: str, matrix: sp.Matrix, columns: Iterable[int]) -> list[tuple[str, sp.Expr]]:
+    """(LaTeX name, entry) of some columns: ``J_{21}``, ``(o_{3})_{2}``, ``(H_{0}^{2})_{21}``."""
+    comma = "," if max(matrix.shape) > 9 else ""
+    result = []
+    for column in columns:
+        for row in range(matrix.rows):
+            index = f"{row + 1}" if matrix.cols == 1 else f"{row + 1}{comma}{column + 1}"
+            owner = name if re.fullmatch(r"[A-Za-z]", name) else rf"\bigl({name}\bigr)"
+            result.append((f"{owner}_{{{index}}}", matrix[row, column]))
+    return result
+
+
+def name_lines(text: str, names: Sequence[str], width: float) -> list[str]:
+    """``text`` then ``names`` separated by commas, broken into lines within ``width`` (em)."""
+    lines = [text]
+    for position, entry_name in enumerate(names):
+        piece = entry_name + ("," if position < len(names) - 1 else "")
+        if latex_width(lines[-1] + r"\ " + piece) > width:
+            lines.append(piece)
+        else:
+            lines[-1] += r"\ " + piece
+    return lines
+
+
+def _gather(texts: Sequence[tuple[str, float]], width: float) -> list[dict[str, str]]:
+    """One ``gather*`` of (text, width) items, separated by ``\\quad``, as many per row as
+    fit in ``width`` (em)."""
+    if not texts:
+        return []
+    lines: list[list[str]] = [[]]
+    used = 0.0
+    for text, item_width in texts:
+        if lines[-1] and used + 2.0 + item_width > width:
+            lines.append([])
+            used = 0.0
+        used += item_width + (2.0 if lines[-1] else 0.0)
+        lines[-1].append(text)
+    body = " \\displaybreak[0] \\\\\n".join(",\\quad ".join(line) for line in lines)
+    return [display("gather*", body)]
+
+
+# -- shorthand -------------------------------------------------------------------------
