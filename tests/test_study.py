@@ -20,14 +20,12 @@ from derive.cli import main
 from derive.output.render import import_generated
 from derive.model.robot import load_robot
 from derive.output.render import UsageError
-from derive.studies.study import (
+from derive.studies.study import STUDY_MANIFEST, run_study
+from derive.studies.study_figures import animation_frames, path_plane
+from derive.studies.study_sweep import (
     SEED_STEP,
-    STUDY_MANIFEST,
     Twists,
-    animation_frames,
     limit_warnings,
-    path_plane,
-    run_study,
     seed_twists,
     step15_report,
     sweep_twists,
@@ -294,6 +292,28 @@ def test_stale_files_go_user_files_stay_and_a_users_file_in_the_way_is_refused(t
     with pytest.raises(UsageError, match="twists_seed.csv: the file exists but"):
         run_study("planar_2r", out, reproduce_seed=True, report=lambda line: None)
     assert entries(out) == before
+
+
+def test_a_users_file_at_a_study_file_name_is_refused_naming_study_json(tmp_path, monkeypatch):
+    """Before the work, and under the lock after it (a file that appeared during the run)."""
+    out = tmp_path / "study"
+    folder_study(out)
+    refusal = f"twists_seed.csv: the file exists but {STUDY_MANIFEST} does not list it"
+    (out / "twists_seed.csv").write_text("mine")
+    with pytest.raises(UsageError, match=refusal) as refused:
+        folder_study(out, reproduce_seed=True)
+    assert "MANIFEST.json" not in str(refused.value)
+    (out / "twists_seed.csv").unlink()
+    before = entries(out)
+    original = derive.studies.study.seed_twists
+
+    def seed_twists_and_a_users_file(*arguments):
+        (out / "twists_seed.csv").write_text("mine, written during the run")
+        return original(*arguments)
+    monkeypatch.setattr(derive.studies.study, "seed_twists", seed_twists_and_a_users_file)
+    with pytest.raises(UsageError, match=refusal):
+        folder_study(out, reproduce_seed=True)
+    assert entries(out) == {**before, "twists_seed.csv": b"mine, written during the run"}
 
 
 def test_a_failure_midway_leaves_the_previous_study_untouched(tmp_path, monkeypatch):
