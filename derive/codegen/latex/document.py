@@ -1,4 +1,4 @@
-"""The write-up's view model: every string ``templates/latex/*.tex.jinja`` render, assembled from the other modules."""
+"""The write-up's view model: every string ``templates/latex/*.tex.jinja`` render, assembled."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The dynamics part of the write-up: M, g and C tidied for print, their displays, the bodies and drives."""
+"""The dynamics part of the write-up: M, g and C tidied for print and laid out; bodies, drives."""
 
 from __future__ import annotations
 
@@ -191,6 +191,7 @@ def _decimal_constants(expr: sp.Expr) -> sp.Expr:
         return _decimal_constants(expr.base) ** expr.exp
     return expr.func(*(_decimal_constants(arg) for arg in expr.args))
 
+
 def dynamics_context(dyn: Dynamics, matrices: Mapping[str, sp.Matrix],
                      printer: LatexKinematicsPrinter, budget: OperationBudget,
                      width: PageWidth) -> dict[str, Any]:
@@ -224,5 +225,3 @@ def dynamics_form(matrices: Mapping[str, sp.Matrix], layout: Layout, prefix: str
                    **layout.quantity(name, matrix, f"{prefix}{name}", symmetric=name == "M",
                                      budget=budget)}
             for name, matrix in matrices.items()}
-
-

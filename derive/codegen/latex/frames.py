@@ -1,4 +1,4 @@
-"""The kinematics part of the write-up: links, frames, joint axes, J and J̇ as displays, the generic link."""
+"""The kinematics part of the write-up: links, frames, axes, J and J̇ laid out; the generic link."""
 
 from __future__ import annotations
 
@@ -54,7 +54,11 @@ def merge_floats(expr: sp.Expr) -> sp.Expr:
 def kinematics_form(kin: Kinematics, layout: Layout, last: str, rate_of_jacobian: sp.Matrix
                     ) -> dict[str, Any]:
     """All matrices of the write-up in one notation, laid out for the page; J̇
-    (``rate_of_jacobian``, 6×DOF in q and q̇) only when every entry is within the budget."""
+    (``rate_of_jacobian``, 6×DOF in q and q̇) only when every entry is within the budget.
+
+    An entry over the budget is not printed expanded: its frame is written by its columns
+    from the previous frame's (:func:`frame_by_columns`), a joint-form axis as
+    ``u_x x_i + u_y y_i + u_z z_i``, a column of J by its rule from the printed z and o."""
     robot = kin.robot
     prefix = f"derive:{robot.name}:"
     rows = len(robot.joints)
@@ -187,6 +191,7 @@ def frame_by_columns(layout: Layout, name: str, frame: str, previous: str, local
                for axis, column in zip("xyzo", columns, strict=True)]
     return [display("equation", f"{first}\n\\label{{{label}}}"),
             *by_previous.entry_displays(entries)]
+
 
 def jacobian_displays(layout: Layout, matrix: sp.Matrix, label: str) -> list[dict[str, str]]:
     """Displays of the 6×n Jacobian ``J``, its linear block (rows 1–3) ruled off from its

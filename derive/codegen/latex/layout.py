@@ -40,7 +40,8 @@ def equation_width(name: str, rows: Sequence[Sequence[str]]) -> float:
 
 def pieces(printer: LatexKinematicsPrinter, expr: sp.Expr, width: float) -> list[str]:
     """LaTeX of ``expr`` (as ``printer`` writes it) cut where a line may break: before a term
-    of a sum and, in a product wider than ``width`` (em), inside and between its sums in ``\\bigl( … \\bigr)``."""
+    of a sum and, in a product wider than ``width`` (em), inside and between its sums in
+    ``\\bigl( … \\bigr)``."""
     text = printer.doprint(expr)
     if latex_width(text) <= width:
         return [text]
@@ -212,7 +213,6 @@ class Layout:
             displays += self.entry_displays(entries or named_entries(name, vector, [0]))
         return displays + _gather(texts, self.width.line)
 
-
     def quantity(self, name: str, matrix: sp.Matrix, label: str, *, symmetric: bool = False,
                  budget: OperationBudget) -> dict[str, Any]:
         """Displays of ``name = matrix`` whose entries are within ``budget``, each written out.
@@ -276,7 +276,9 @@ class Layout:
         return [f"{left} &= {''.join(lines[0])}",
                 *(f"&\\quad {''.join(line)}" for line in lines[1:])]
 
-def named_entries(name: str, matrix: sp.Matrix, columns: Iterable[int]) -> list[tuple[str, sp.Expr]]:
+
+def named_entries(name: str, matrix: sp.Matrix,
+                  columns: Iterable[int]) -> list[tuple[str, sp.Expr]]:
     """(LaTeX name, entry) of some columns: ``J_{21}``, ``(o_{3})_{2}``, ``(H_{0}^{2})_{21}``."""
     comma = "," if max(matrix.shape) > 9 else ""
     result = []
@@ -315,6 +317,3 @@ def _gather(texts: Sequence[tuple[str, float]], width: float) -> list[dict[str, 
         lines[-1].append(text)
     body = " \\displaybreak[0] \\\\\n".join(",\\quad ".join(line) for line in lines)
     return [display("gather*", body)]
-
-
-# -- shorthand -------------------------------------------------------------------------

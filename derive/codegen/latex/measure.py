@@ -1,4 +1,4 @@
-"""Widths: the column the write-up is laid out for (``--latex-width``) and the estimated width of LaTeX math."""
+"""Widths: the column laid out for (``--latex-width``), the estimated width of LaTeX math."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Which LaTeX each symbol gets: joint and length symbols, dotted rates, the c_{23}/s_{23} shorthand and its legend."""
+"""Which LaTeX each symbol gets: joints, lengths, dotted rates, the c_{23} shorthand, its legend."""
 
 from __future__ import annotations
 
@@ -58,7 +58,6 @@ def trig_angles(matrices: Iterable[sp.Matrix], symbols: Sequence[sp.Symbol]) -> 
         return (len(sp.Add.make_args(angle)), used, sp.default_sort_key(angle))
 
     return sorted(angles, key=key)
-
 
 
 def symbol_list(symbols: Sequence[str], width: PageWidth) -> str:
@@ -124,6 +123,7 @@ def numbered_symbols(robot: Robot) -> Robot:
     return dataclasses.replace(robot, joints=tuple(
         dataclasses.replace(joint, latex=next(symbols)) if joint.is_moving else joint
         for joint in robot.joints))
+
 
 def shorthand_legend(subscripts: Mapping[sp.Expr, str], plain: LatexKinematicsPrinter,
                      width: PageWidth) -> dict[str, Any] | None:

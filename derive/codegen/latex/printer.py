@@ -1,4 +1,4 @@
-"""How the write-up prints: SymPy expressions as LaTeX math (numbers, signs, trig notation), text escaped."""
+"""How the write-up prints: SymPy expressions as LaTeX math (numbers, signs, trig), text escaped."""
 
 from __future__ import annotations
 

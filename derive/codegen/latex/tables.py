@@ -1,4 +1,4 @@
-"""The write-up's tables: the DH or joint-form table, bodies and drives, split into parts that fit the column."""
+"""The write-up's tables: DH or joint-form table, bodies, drives; split into parts that fit."""
 
 from __future__ import annotations
 
@@ -122,9 +122,9 @@ def drive_table(robot: Robot, printer: LatexKinematicsPrinter,
         return (header, unit, "c", [f"${printer.doprint(table_value(v))}$" for v in values])
 
     drives = [joint.drive for joint in joints]
-    index = ("$i$", "", "r", [str(joint.index) for joint in joints])
+    index, joint_name = _joint_columns(joints)
     groups = [
-        [("joint", "", "l", [rf"\texttt{{{latex_text(joint.name)}}}" for joint in joints]),
+        [joint_name,
          column("$J_{m}$", r"(kg\,m$^2$)", (drive.motor_inertia for drive in drives)),
          column("$G$", "", (drive.gear_ratio for drive in drives))],
         [column("$B$", r"(N\,m\,s/rad)", (drive.viscous_friction for drive in drives)),
@@ -134,11 +134,18 @@ def drive_table(robot: Robot, printer: LatexKinematicsPrinter,
     return [_tabular(columns, width) for columns in _table_parts(index, groups, width)]
 
 
+def _joint_columns(joints: Sequence[Joint]) -> tuple[TableColumn, TableColumn]:
+    """The index and name columns every joint table starts with."""
+    return (("$i$", "", "r", [str(joint.index) for joint in joints]),
+            ("joint", "", "l", [rf"\texttt{{{latex_text(joint.name)}}}" for joint in joints]))
+
+
 def table_value(value: sp.Expr) -> sp.Expr:
     """A file value for a table: exact, or a float when its decimal expansion does not end."""
     if value.is_Rational and exact_decimal(value) is None:
         return sp.Float(value, FLOAT_PRECISION)
     return value
+
 
 def dh_table(
     robot: Robot, printer: LatexKinematicsPrinter, symbols: Sequence[sp.Symbol], width: PageWidth
@@ -177,9 +184,9 @@ def dh_table(
     else:
         names = [r"$\alpha_i$", "$a_i$", r"$\theta_i$", "$d_i$"]
         headers = [r"$\alpha_{i-1}$", "$a_{i-1}$", r"$\theta_i$", "$d_i$"]
-    index = ("$i$", "", "r", [str(joint.index) for joint in joints])
+    index, joint_name = _joint_columns(joints)
     groups = [
-        [("joint", "", "l", [rf"\texttt{{{latex_text(joint.name)}}}" for joint in joints]),
+        [joint_name,
          ("type", "", "l", [joint.type.value for joint in joints])],
         [(header, column[name][0], "c", column[name][1])
          for header, name in zip(headers, names, strict=True)],
@@ -231,9 +238,9 @@ def joint_table(
         return f"${printer.doprint(variable[joint.name] + table_value(offset))}$"
 
     joints = robot.joints
-    index = ("$i$", "", "r", [str(joint.index) for joint in joints])
+    index, joint_name = _joint_columns(joints)
     described = [
-        ("joint", "", "l", [rf"\texttt{{{latex_text(joint.name)}}}" for joint in joints]),
+        joint_name,
         ("type", "", "l", [joint.type.value for joint in joints]),
         ("motion", f"({angle_unit}, {unit})", "c", [motion(joint) for joint in joints]),
     ]
@@ -296,4 +303,3 @@ def _limits_cell(joint: Joint, printer: LatexKinematicsPrinter, degrees: bool) -
         values.append(turns * sp.pi if exact else sp.Float(value))
     low, high = (printer.doprint(value) for value in values)
     return f"$[{low}, {high}]$"
-
