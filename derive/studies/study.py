@@ -91,8 +91,7 @@ def run_study(
     out = output_folder(shown)
     names = study_files(robot, reproduce_seed)
     previous = read_study_manifest(out, shown)
-    refuse_users_files(out, shown, names, owned=previous)
-    check_destination(out, shown, names, owned=previous)
+    check_destination(out, shown, names, owned=previous, manifest=STUDY_MANIFEST)
     say = progress or (lambda line: None)
     say(f"{robot.name}: deriving and rendering the NumPy module")
     module = import_generated(robot, "numpy")
@@ -127,9 +126,9 @@ def run_study(
     out.parent.mkdir(parents=True, exist_ok=True)
     with output_lock(out, shown, report=report):
         previous = read_study_manifest(out, shown)
-        refuse_users_files(out, shown, names, owned=previous)
         stale = [name for name in previous if name not in contents]
-        write_tree(contents, out, shown, owned={STUDY_MANIFEST, *previous}, removed=stale)
+        write_tree(contents, out, shown, owned={STUDY_MANIFEST, *previous}, removed=stale,
+                   manifest=STUDY_MANIFEST)
     written = [shown / name for name in names]
     report("")
     report(f"wrote {len(written)} files into {shown}" + (
@@ -195,20 +194,6 @@ def read_study_manifest(out: Path, shown: Path) -> dict[str, str]:
         reason = f"its {STUDY_MANIFEST} is not derive's: {str(error)[:80]}"
     raise UsageError(f"{shown}: not a derive study folder ({reason}); nothing was changed. "
                      "Choose an empty or new folder")
-
-
-def refuse_users_files(out: Path, shown: Path, names: list[str], owned: dict[str, str]) -> None:
-    """Refuse a regular file at one of the study's ``names`` that ``STUDY.json`` does not list
-    (``owned``): the user's. Folders and links in the way are :func:`check_destination`'s.
-
-    Raises:
-        UsageError: naming the file and ``STUDY.json``.
-    """
-    for name in names:
-        path = out / name
-        if name not in owned and path.is_file() and not path.is_symlink():
-            raise UsageError(f"{shown / name}: the file exists but {STUDY_MANIFEST} does not list "
-                             "it, so derive did not write it; move it away (nothing was changed)")
 
 
 STUDY_FILE_NAMES = frozenset(
