@@ -88,6 +88,34 @@ def test_twist_broadcasts_like_the_numpy_module(pair):
     assert_agrees(compiled.twist(q[5], qd[5]), module.twist(q[5], qd[5]))
 
 
+def test_a_column_is_one_configuration_as_in_the_numpy_module(pair):
+    """Issue 23: a (DOF, 1) column (a casadi.DM, np.asarray'd) was refused here and taken by
+    the NumPy module; now both give the single configuration's result."""
+    compiled, module = pair
+    q, qd = configurations(module.DOF, 2, seed=6)
+    for name, arguments in (("jacobian", (q[:, None],)), ("forward", (q[:, None],)),
+                            ("twist", (q[:, None], qd)), ("twist", (q, qd[:, None].tolist()))):
+        expected = getattr(module, name)(*arguments)
+        assert expected.shape == getattr(module, name)(*(np.ravel(a) for a in arguments)).shape
+        assert_agrees(getattr(compiled, name)(*arguments), expected)
+    out = np.full((6, module.DOF), np.nan)
+    assert compiled.jacobian(q[:, None], out=out) is out
+    assert_agrees(out, module.jacobian(q))
+
+
+def test_an_empty_batch_gives_the_empty_result_as_the_numpy_module(pair):
+    """Issue 23: K = 0 configurations give a (0, ...) result (and a (3, 0, ...) one), not a
+    CasADi assertion."""
+    compiled, module = pair
+    dof = module.DOF
+    for name, arguments in (("jacobian", (np.zeros((0, dof)),)), ("transforms", (np.zeros((3, 0, dof)),)),
+                            ("twist", (np.zeros((0, dof)), np.zeros(dof)))):
+        expected, actual = getattr(module, name)(*arguments), getattr(compiled, name)(*arguments)
+        assert expected.size == 0 and actual.shape == expected.shape and actual.dtype == np.float64
+    out = np.empty((0, 4, 4))
+    assert compiled.forward(np.zeros((0, dof)), out=out) is out
+
+
 def test_out_is_filled_and_returned(pair):
     compiled, module = pair
     q = configurations(module.DOF, COUNT)
@@ -128,7 +156,7 @@ def test_a_cached_library_is_loaded_without_deriving_or_compiling(cache, monkeyp
     def refuse(*arguments):
         raise AssertionError("compiled again")
 
-    monkeypatch.setattr(derive.compiled.functions, "_compile", refuse)
+    monkeypatch.setattr(derive.compiled.functions, "compile_library", refuse)
     monkeypatch.setattr(derive.compiled.functions, "compiled_source", refuse)
     again = compiled_functions("denso_hsr", cache)
     assert again.library == library and library.stat().st_mtime_ns == stamp

@@ -1,7 +1,7 @@
 """Issue 12, at run time and within the file bounds: ``out`` overlapping an input gives the
 numbers of the call without the overlap (NumPy module and compiled path), ``out=np.matrix``
-and masked arrays are refused with TypeError, hostile expressions are refused in seconds,
-and long chains finish or stop with the budget's message."""
+and masked arrays are refused with TypeError (issue 23: a numpy.matrix input too, in both),
+hostile expressions are refused in seconds, and long chains finish or stop with the budget's message."""
 
 from __future__ import annotations
 
@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive.symbolic import budget
-from derive.symbolic.budget import BudgetError
 from derive.cli import main
 from derive.model.expression import parse_expression
-from derive.symbolic.kinematics import derive_kinematics, operation_count
-from derive.output.render import import_generated
 from derive.model.robot import RobotFileError, load_robot, parse_robot
+from derive.output.render import import_generated
+from derive.symbolic import budget
+from derive.symbolic.budget import BudgetError
+from derive.symbolic.kinematics import derive_kinematics, operation_count
 from tests.conftest import DATA, committed_module
 
 ROBOTS = ["denso_hsr", "stanford_arm", "planar_2r"]
@@ -153,6 +153,32 @@ def test_masked_input_is_refused_not_silently_unmasked(numpy_module, batch):
     with pytest.raises(TypeError, match="qd is a masked array"):
         numpy_module.twist(np.zeros(dof), q)
     assert numpy_module.forward(q.filled(np.nan)).shape == (*batch, 4, 4)
+
+
+def matrix_inputs(dof: int) -> list[np.matrix]:
+    """A row (which np.asarray made a batch of one) and a column (which it made one
+    configuration): both were taken silently before issue 23."""
+    return [np.matrix(np.zeros(dof)), np.matrix(np.zeros(dof)).T]
+
+
+def test_numpy_matrix_input_is_a_one_line_type_error(numpy_module):
+    zeros = np.zeros(numpy_module.DOF)
+    for q in matrix_inputs(numpy_module.DOF):
+        with pytest.raises(TypeError, match=r"^q is a numpy.matrix, .*numpy.asarray\(q\)$"):
+            numpy_module.jacobian(q)
+        with pytest.raises(TypeError, match=r"^qd is a numpy.matrix, .*numpy.asarray\(qd\)$"):
+            numpy_module.twist(zeros, q)
+
+
+def test_compiled_matrix_input_is_the_same_type_error(compiled):
+    module, zeros = committed_module(compiled.robot.name), np.zeros(compiled.DOF)
+    for q in matrix_inputs(compiled.DOF):
+        for name, arguments in (("jacobian", (q,)), ("twist", (zeros, q))):
+            with pytest.raises(TypeError, match="is a numpy.matrix") as error:
+                getattr(compiled, name)(*arguments)
+            with pytest.raises(TypeError) as expected:
+                getattr(module, name)(*arguments)
+            assert str(error.value) == str(expected.value) and "\n" not in str(error.value)
 
 
 def test_compiled_masked_input_is_refused(compiled):

@@ -11,10 +11,15 @@ a ``numpy.ndarray`` of native float64, 1-D of length DOF, aligned and C-contiguo
 C-contiguous, aligned, writeable and not overlapping any input. The result is (*shape)
 float64 (a new array, or ``out``). Every other call (lists, other dtypes, batches, wrong
 shapes, masked arrays, matrices, overlaps, keywords other than ``out``) is passed unchanged
-to the Python entry point, which checks it and raises the same errors as before. The C
-holds the GIL while it uses its one work buffer per function (shared by every object of the
-robot, used by one call at a time); each object's C functions fall back to that object's own
-Python entry points, which reuse their buffers, so an object stays one per thread, as before.
+to the Python entry point, which checks it and raises the same errors as before.
+
+Threads: each call keeps its argument and result pointers on its own stack; the only state
+shared between calls is each function's static work buffer (shared by every object of the
+robot), used only inside the CasADi call, which runs entire with the GIL held and no Python
+code in it, so calls from several threads take turns on it (a free-threaded interpreter
+turns the GIL on for this module, which does not declare itself free of it). The calls
+passed on go to the object's Python entry points, which give every thread buffers of its
+own (:mod:`derive.compiled.routine`): one object may be shared by threads.
 
 Without a compiler's view of ``Python.h`` or NumPy's headers, :func:`compile_flags` is None,
 the library is built as before and the Python entry points stay (about 0.5 µs per call
@@ -149,8 +154,7 @@ static PyObject *fall_back(PyObject *fallback, PyObject *const *args, size_t nar
 
 _ROUTINE = r"""
 static const npy_intp dims_{name}[] = {{{dims}}};
-static const casadi_real *arg_{name}[64];
-static casadi_real *res_{name}[64];
+/* Work of the CasADi call, used only inside it (under the GIL): see the module docstring. */
 static casadi_int *iw_{name} = NULL;
 static casadi_real *w_{name} = NULL;
 static npy_intp dof_{name} = 0;
@@ -181,6 +185,8 @@ static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargs
                              PyObject *kwnames) {{
     Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
     PyObject *out = NULL;
+    const casadi_real *arg[64] = {{NULL}};  /* this call's own: only the work is shared */
+    casadi_real *res[64] = {{NULL}};
     if (nargs != arity_{name}) return fall_back(self, args, nargsf, kwnames);
     if (kwnames != NULL && PyTuple_GET_SIZE(kwnames) > 0) {{
         if (PyTuple_GET_SIZE(kwnames) != 1
@@ -193,7 +199,7 @@ static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargs
         if (!plain_input(args[i], dof_{name})) return fall_back(self, args, nargsf, kwnames);
         if (out != NULL && PyArray_CheckExact(out) && overlaps(args[i], out))
             return fall_back(self, args, nargsf, kwnames);
-        arg_{name}[i] = (const casadi_real *)PyArray_DATA((PyArrayObject *)args[i]);
+        arg[i] = (const casadi_real *)PyArray_DATA((PyArrayObject *)args[i]);
     }}
     PyObject *result;
     if (out != NULL) {{
@@ -204,8 +210,8 @@ static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargs
         result = PyArray_SimpleNew({ndim}, (npy_intp *)dims_{name}, NPY_DOUBLE);
         if (result == NULL) return NULL;
     }}
-    res_{name}[0] = (casadi_real *)PyArray_DATA((PyArrayObject *)result);
-    if ({name}(arg_{name}, res_{name}, iw_{name}, w_{name}, 0) != 0) {{
+    res[0] = (casadi_real *)PyArray_DATA((PyArrayObject *)result);
+    if ({name}(arg, res, iw_{name}, w_{name}, 0) != 0) {{
         Py_DECREF(result);
         PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} failed");
         return NULL;

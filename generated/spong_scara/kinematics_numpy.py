@@ -26,7 +26,7 @@ with NumPy, block by block, into a fresh array or into ``out``: a C-contiguous f
 array of the result's shape (e.g. reused between calls), which is then returned. ``out``
 may overlap an input (be a view of it or it of ``out``): such an input is copied before
 anything is written, so the result is the one without the overlap. ``out`` cannot be a
-numpy.matrix or a masked array, and masked input arrays are refused (their mask would be
+numpy.matrix or a masked array, and neither can an input (a masked array's mask would be
 ignored). A column of shape (4, 1), such as a ``casadi.DM`` from the CasADi module,
 counts as one configuration.
 
@@ -295,9 +295,13 @@ _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS.flags.writeable = False
 
 def _input_array(name: str, value: ArrayLike, size: int) -> numpy.ndarray:
     """``value`` as a float64 array of shape (..., size), or a clear error."""
-    if isinstance(value, numpy.ndarray) and type(value) is not numpy.ndarray and isinstance(value, numpy.ma.MaskedArray):
-        raise TypeError(f"{name} is a masked array, whose mask would be ignored; pass "
-                        f"{name}.filled(numpy.nan) or numpy.asarray({name}) to say what the masked entries are")
+    if isinstance(value, numpy.ndarray) and type(value) is not numpy.ndarray:
+        if isinstance(value, numpy.ma.MaskedArray):
+            raise TypeError(f"{name} is a masked array, whose mask would be ignored; pass "
+                            f"{name}.filled(numpy.nan) or numpy.asarray({name}) to say what the masked entries are")
+        if isinstance(value, numpy.matrix):
+            raise TypeError(f"{name} is a numpy.matrix, which the functions do not take (its rows are 2-D); "
+                            f"pass numpy.asarray({name})")
     array = numpy.asarray(value)
     if array.shape == (size, 1) and size > 1:
         array = array[:, 0]  # a column, such as a casadi.DM: one configuration
