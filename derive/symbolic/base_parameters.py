@@ -247,7 +247,8 @@ class _Evaluator:
         revolute = {q for q, joint in zip(reg.q, reg.kin.robot.moving_joints, strict=True)
                     if joint.type is JointType.REVOLUTE}
         outside = free & revolute
-        self.exact = all(constant.is_Rational for constant in constants) and not outside
+        self.exact = (all(constant.is_Rational for constant in constants) and not outside
+                      and all(p.value.is_Rational for p in reg.kin.robot.parameters))
         self.trigonometric = sp.lambdify([*self.parameters, *reg.q], self.atoms, modules="math")
 
     def numeric(self, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float]) -> np.ndarray:
@@ -313,18 +314,17 @@ def _exact_coefficients(reg: Regressor, evaluator: _Evaluator, kept: Sequence[in
         if sample is None:
             return None
         rows.extend(sample[row * size:(row + 1) * size] for row in range(dof))
-    field = domain.get_field()
-
     def element(value: object) -> object:
         if isinstance(value, (int, Fraction)):
             value = sp.QQ(value.numerator, value.denominator)
-        return field.convert(value)
+        return domain.convert(value)
 
     exact = [[element(value) for value in row] for row in rows]
     nonzero = [column for column in dropped if any(row[column] for row in exact)]
     solution = sp.zeros(len(kept), len(dropped))
     if nonzero:
-        floats = np.array([[_float(value, evaluator.defaults) for value in row] for row in rows])
+        defaults = [sp.QQ(int(p.value.p), int(p.value.q)) for p in reg.kin.robot.parameters]
+        floats = np.array([[_float(value, defaults) for value in row] for row in rows])
         chosen = _independent_columns(floats[:, kept].T, range(len(rows)))
         if len(chosen) < len(kept):
             return None
@@ -332,14 +332,15 @@ def _exact_coefficients(reg: Regressor, evaluator: _Evaluator, kept: Sequence[in
 
         def block(selected: Sequence[int], columns: Sequence[int]) -> DomainMatrix:
             return DomainMatrix([[exact[r][c] for c in columns] for r in selected],
-                                (len(selected), len(columns)), field)
+                                (len(selected), len(columns)), domain)
 
-        relation = block(chosen, kept).lu_solve(block(chosen, nonzero))
-        if others and block(others, kept) * relation != block(others, nonzero):
+        # fraction-free (Bareiss) over QQ or QQ[parameters]: X = numerator / denominator
+        numerator, denominator = block(chosen, kept).solve_den(block(chosen, nonzero))
+        if others and block(others, kept) * numerator != block(others, nonzero) * denominator:
             raise DynamicsError(
                 f"{reg.kin.robot.source.path}: the regressor's column relations found at some "
                 "states fail at others (a regressor bug)")
-        solved = relation.to_Matrix()
+        solved = numerator.to_Matrix() / domain.to_sympy(denominator)
         for j, column in enumerate(nonzero):
             solution[:, dropped.index(column)] = (solved[:, j].applyfunc(sp.factor)
                                                   if evaluator.parameters else solved[:, j])
@@ -367,11 +368,12 @@ def _trigonometric_value(function: sp.Expr, unit: dict[sp.Symbol, tuple[sp.Expr,
     return sp.expand(real if isinstance(function, sp.cos) else imaginary)
 
 
-def _float(value: object, defaults: Sequence[float]) -> float:
-    """A sample entry as a float, parameters at their defaults."""
+def _float(value: object, defaults: Sequence[object]) -> float:
+    """A sample entry as a float, the parameters at their (rational) defaults."""
     if isinstance(value, (int, Fraction)):
         return float(value)
     return float(value(*defaults)) if defaults else float(value)
+
 
 def _columns(quantity: Quantity, columns: Sequence[int]) -> Quantity:
     """The quantity's (DOF, P) entries at ``columns``, with only the definitions they need."""

@@ -44,6 +44,7 @@ definitions grow as DOF² (the regressor's entries themselves do); nothing is ex
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -189,24 +190,34 @@ def derive_regressor(kin: Kinematics) -> Regressor:
 
 def quantity_function(quantity: Quantity, inputs: Sequence[sp.Symbol],
                       values: dict[sp.Symbol, sp.Expr] | None = None) -> Callable[..., np.ndarray]:
-    """A NumPy function of ``inputs`` (each a float) returning the quantity's entries.
+    """A float function of ``inputs`` (each a float) returning the quantity's entries.
 
     ``values`` fixes the remaining symbols (``[parameters]`` at their defaults, e.g.
-    ``kin.parameter_values``). The definitions are evaluated in order (lambdify's ``cse``
-    hook), so the cost is linear in their number. Returns an array of ``quantity.shape``.
+    ``kin.parameter_values``). The definitions are printed as Python statements in order
+    and evaluated with :mod:`math`, so the cost is linear in their number. Returns an array
+    of ``quantity.shape``. For tests and the base-parameter search; generated modules print
+    the quantity themselves.
     """
     values = values or {}
-    definitions = [(symbol, sp.sympify(expression).xreplace(values))
-                   for symbol, expression in quantity.definitions]
-    entries = [sp.sympify(entry).xreplace(values) for entry in quantity.entries]
-    function = sp.lambdify(list(inputs), entries, modules="numpy",
-                           cse=lambda expressions: (definitions, expressions))
+    lines = [f"    {symbol.name} = {sp.sstr(sp.sympify(expression).xreplace(values))}"
+             for symbol, expression in quantity.definitions]
+    entries = ", ".join(sp.sstr(sp.sympify(entry).xreplace(values)) for entry in quantity.entries)
+    source = "def quantity({}):\n{}\n    return [{}]\n".format(
+        ", ".join(symbol.name for symbol in inputs), "\n".join(lines), entries)
+    namespace: dict[str, object] = {"sin": math.sin, "cos": math.cos, "sqrt": math.sqrt,
+                                    "pi": math.pi, "Abs": abs, "sign": _sign}
+    exec(compile(source, "<quantity>", "exec"), namespace)  # noqa: S102 - our own printed code
+    function = namespace["quantity"]
     shape = quantity.shape
 
     def evaluate(*arguments: float) -> np.ndarray:
-        return np.array(function(*arguments), dtype=float).reshape(shape)
+        return np.array(function(*(float(x) for x in arguments)), dtype=float).reshape(shape)
 
     return evaluate
+
+
+def _sign(value: float) -> int:
+    return int(value > 0) - int(value < 0)
 
 
 def regressor_function(reg: Regressor, quantity: Quantity | None = None) -> Callable[..., np.ndarray]:
