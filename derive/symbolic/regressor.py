@@ -16,7 +16,7 @@ This module defines the parameter vector π of a robot with inertial data
   ``[tool]`` payload on the last moving body. Fixed rows before the first moving joint
   ride on the base and do not enter τ: they are not in π.
 - then per moving joint k, its four drive parameters, joint side, as
-  :meth:`derive.symbolic.dynamics._Chain.friction` and the armature apply them: ``Ia`` =
+  :mod:`derive.symbolic.dynamics` applies armature and friction: ``Ia`` =
   G²·Jm (kg·m², kg for a prismatic joint), ``fv`` = G²·B (N·m·s/rad or N·s/m), ``fcp`` =
   |G|·Tc⁺ and ``fcn`` = |G|·Tc⁻ (N·m or N; the Coulomb torque for q̇ > 0 and for q̇ < 0).
 
