@@ -60,10 +60,15 @@ class Target:
         dyn: Dynamics | None = None,
     ) -> dict[str, str]:
         """File name (relative to the robot's folder) → text of every artifact."""
-        context = self.context(kin, routines, dyn)
+        return self.rendered_artifacts(environment, kin.robot, self.context(kin, routines, dyn))
+
+    def rendered_artifacts(self, environment: jinja2.Environment, robot: Robot,
+                           context: dict[str, Any], latex_width: str | None = None
+                           ) -> dict[str, str]:
+        """File name → every artifact's template rendered with ``context`` and its header."""
         return {
             artifact.filename: environment.get_template(artifact.template).render(
-                header=header(kin.robot, artifact.template, self.comment), **context
+                header=header(robot, artifact.template, self.comment, latex_width), **context
             )
             for artifact in self.artifacts
         }
@@ -122,14 +127,9 @@ class LatexTarget(Target):
     ) -> dict[str, str]:
         """File name → text, rendered by an overlay of ``environment`` with ``LATEX_SYNTAX``,
         laid out for ``width`` (``--latex-width``; default ``onecolumn``)."""
-        environment = environment.overlay(**LATEX_SYNTAX)
         context = latex_context(kin, routines, dyn, page_width(width))
-        return {
-            artifact.filename: environment.get_template(artifact.template).render(
-                header=header(kin.robot, artifact.template, self.comment, width), **context
-            )
-            for artifact in self.artifacts
-        }
+        return self.rendered_artifacts(environment.overlay(**LATEX_SYNTAX), kin.robot, context,
+                                       width)
 
 
 TARGETS: dict[str, Target] = {

@@ -18,6 +18,7 @@ from sympy.printing.codeprinter import CodePrinter
 from sympy.printing.pycode import PythonCodePrinter, _print_known_const, _print_known_func
 
 from derive.codegen.numpy_target import (
+    FloatLiterals,
     convention_text,
     limit_constants,
     parameter_constants,
@@ -56,7 +57,7 @@ _CASADI_FUNCTIONS = {
 _CASADI_CONSTANTS = {"Pi": "pi", "Infinity": "inf"}
 
 
-class CasadiPrinter(PythonCodePrinter):
+class CasadiPrinter(FloatLiterals, PythonCodePrinter):
     """SymPy → CasADi Python source: ``casadi.<function>`` calls, floats as round-trip literals.
 
     The printed text is valid for ``casadi.SX``, ``casadi.MX`` and ``casadi.DM`` operands
@@ -67,18 +68,6 @@ class CasadiPrinter(PythonCodePrinter):
     _module = "casadi"
     _kf = {name: f"casadi.{function}" for name, function in _CASADI_FUNCTIONS.items()}
     _kc = {name: f"casadi.{constant}" for name, constant in _CASADI_CONSTANTS.items()}
-
-    def __init__(self) -> None:
-        super().__init__({"fully_qualified_modules": True, "inline": True})
-
-    def _print_Float(self, expr: sp.Float) -> str:
-        return repr(float(expr))
-
-    def _print_Integer(self, expr: sp.Integer) -> str:
-        return repr(float(expr))
-
-    def _print_Rational(self, expr: sp.Rational) -> str:
-        return repr(float(expr))
 
     def _print_Exp1(self, expr: sp.Expr) -> str:
         return repr(math.e)

@@ -28,11 +28,12 @@ from derive.symbolic.kinematics import Kinematics
 from derive.model.robot import JointType, Robot
 
 
-class NumpyKinematicsPrinter(NumPyPrinter):
-    """NumPy printer for kinematics: floats as shortest round-trip literals, plain 1/x."""
+class FloatLiterals:
+    """Printer mixin: fully qualified module names, every number a float's shortest
+    round-trip literal (``2`` prints ``2.0``, ``1/3`` prints ``0.3333333333333333``)."""
 
     def __init__(self) -> None:
-        super().__init__({"fully_qualified_modules": True, "inline": True})
+        super().__init__({"fully_qualified_modules": True, "inline": True})  # type: ignore[call-arg]
 
     def _print_Float(self, expr: sp.Float) -> str:
         return repr(float(expr))
@@ -42,6 +43,10 @@ class NumpyKinematicsPrinter(NumPyPrinter):
 
     def _print_Rational(self, expr: sp.Rational) -> str:
         return repr(float(expr))
+
+
+class NumpyKinematicsPrinter(FloatLiterals, NumPyPrinter):
+    """NumPy printer for kinematics: floats as shortest round-trip literals, plain 1/x."""
 
     def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:
         return _power_text(self, expr) or super()._print_Pow(expr, rational=rational)
