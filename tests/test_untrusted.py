@@ -321,3 +321,17 @@ def test_a_title_with_dollar_signs_is_plotted_as_text_not_mathtext(tmp_path):
     plot_endpoint_path(robot, module, sweep, tmp_path / "endpoint_path.png")
     assert (tmp_path / "twists.png").stat().st_size > 0
     assert (tmp_path / "endpoint_path.png").stat().st_size > 0
+
+
+def test_long_names_are_cut_and_control_characters_escaped_in_messages():
+    """A 10 kB unknown field or parameter name gives a short line; a path with control
+    characters is escaped, never echoed raw to the terminal."""
+    header = 'name = "arm"\nangle_unit = "deg"\n'
+    for text in (header + "x" * 10_000 + " = 1\n", header + "[parameters]\n" + "p" * 10_000 + "_ = 1\n"):
+        with pytest.raises(RobotFileError) as raised:
+            parse_robot(text.encode(), "arm.toml")
+        assert len(str(raised.value)) < 500, str(raised.value)[:200]
+    with pytest.raises(RobotFileError) as raised:
+        parse_robot(b'name = "arm"\n', "arm\x1b[2J\n.toml")
+    message = str(raised.value)
+    assert message.startswith("arm\\x1b[2J\\n.toml: ") and "\x1b" not in message and "\n" not in message

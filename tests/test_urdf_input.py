@@ -505,3 +505,50 @@ def test_the_command_line_refuses_hostile_xml_without_a_traceback(tmp_path):
         assert lines[0].startswith(f"derive: error: {path}: ") and expectation(path)[0] in lines[0]
         assert result.stdout == "" and "Traceback" not in result.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_corpus_covers_names_limits_and_numbers():
+    stems = {path.stem for path in BAD}
+    assert {"control_character_link", "control_character_joint", "control_character_robot",
+            "line_separator_link", "parse_error_control_characters", "limit_nan",
+            "limit_reversed", "limit_negative_velocity", "limit_negative_effort",
+            "python_number_underscore"} <= stems
+
+
+@pytest.mark.parametrize("options, fragment", [
+    (["--base", ""], "--base '': expected a link name (not empty, without control characters)"),
+    (["--tip", ""], "--tip '': expected a link name"),
+    (["--tip", "upper\n__import__('os')"], "--tip \"upper\\n__import__('os')\": expected a link name"),
+    (["--base", "base\u2028"], "--base 'base\\u2028': expected a link name"),
+], ids=["empty_base", "empty_tip", "newline_tip", "line_separator_base"])
+def test_a_base_or_tip_that_is_empty_or_has_control_characters_is_refused(options, fragment,
+                                                                         tmp_path, capsys):
+    path = tmp_path / "arm.urdf"
+    path.write_text(f'<robot name="arm">{ARM}</robot>')
+    assert_refused(path, fragment, options, tmp_path / "work", capsys)
+
+
+def test_long_names_are_cut_in_messages(tmp_path, capsys):
+    """Thirteen roots of 10 kB names and a 10 kB --tip: one short line each, not 112 kB."""
+    names = [f"link{index}_" + "x" * 10_000 for index in range(13)]
+    path = tmp_path / "roots.urdf"
+    path.write_text('<robot name="arm">' + "".join(f'<link name="{name}"/>' for name in names)
+                    + "</robot>")
+    assert_refused(path, "expected one root link, found link0_xxx", [], tmp_path / "work", capsys)
+    arm = tmp_path / "arm.urdf"
+    arm.write_text(f'<robot name="arm">{ARM}</robot>')
+    assert_refused(arm, "is not a link of the URDF", ["--tip", "y" * 10_000], tmp_path / "work",
+                   capsys)
+    for path, options in ((path, []), (arm, ["--tip", "y" * 10_000])):
+        assert main(["show", str(path), *options]) == 2
+        assert len(capsys.readouterr().err) < 1_500
+
+
+def test_limits_equal_or_zero_stay_unlimited(tmp_path):
+    """URDF's defaults (lower = upper = 0, velocity or effort 0) mean no limit, as before."""
+    path = tmp_path / "arm.urdf"
+    path.write_text('<robot name="arm"><link name="base"/><link name="upper"/>'
+                    '<joint name="shoulder" type="revolute"><parent link="base"/>'
+                    '<child link="upper"/><limit effort="0" velocity="1.5"/></joint></robot>')
+    joint = load_robot(path).joints[0]
+    assert (joint.limits, joint.velocity_limit, joint.effort_limit) == (None, 1.5, None)

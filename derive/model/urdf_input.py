@@ -15,23 +15,23 @@ names). Joint names become robot-file names: characters other than letters, digi
 become ``_``, a name is cut to 32 characters, and a Python keyword or builtin, one of derive's
 own names or a name taken already gets a trailing ``_`` (or ``_2``, ``_3``, ...); every rename
 is noted. Each link's mass must be >= 0 and its inertia physical (positive semi-definite, the
-principal moments satisfying the triangle inequality), as in a robot file.
+principal moments satisfying the triangle inequality), as in a robot file. Names with control
+characters, a NaN, reversed or negative limit and numbers that only Python reads ("1_000")
+are refused.
 
-Angles written as decimals (1.5707963, 3.14159) within ``SNAP_TOLERANCE`` rad of a multiple
-of π/12 are snapped to it, so closed forms stay exact (cos(π/2) is 0); every snap that changes
-the written value by more than rounding is reported in the robot's notes. The document then
-goes through the same validation as a TOML file (:class:`derive.model.robot._RobotReader`).
+Angles written as decimals (1.5707963, 3.14159) near a multiple of π/12 are snapped to it
+(:mod:`derive.model.snapping`), so closed forms stay exact (cos(π/2) is 0); every snap that
+changes the written value by more than rounding is reported in the robot's notes. The document then
+goes through the same validation as a TOML file (:func:`derive.model.toml_reader.read_document`).
 """
 
 from __future__ import annotations
 
-import builtins
 import contextlib
 import io
-import keyword
 import math
 import re
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 from xml.etree import ElementTree
@@ -40,18 +40,20 @@ import defusedxml.ElementTree as SafeElementTree
 import numpy as np
 from defusedxml import DefusedXmlException
 
-from derive.model.expression import RESERVED_NAMES
-from derive.model.robot import GENERATED_NAMES, IDENTIFIER
+from derive.model.bodies import inertia_problem
+from derive.model.names import MAX_NAME, name_problem
+from derive.model.snapping import snap, snapped_double
+from derive.model.text import code_point, control_character, escaped, listed, one_line, shown
 
 MAX_DEPTH = 64
 MAX_ELEMENTS = 100_000
-SNAP_TOLERANCE = 1e-6  # rad: decimals this close to a multiple of π/12 are snapped
-SNAP_STEP = 12  # snap to multiples of π/SNAP_STEP
-_EXACT = 1e-12  # a snap smaller than this only undoes the rounding of a double
 _MOVING_TYPES = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
-MAX_NAME = 32  # characters of a robot-file name
-INERTIA_TOLERANCE = 1e-9  # relative slack of the inertia checks, as the robot-file reader's
-SHOWN_NAMES = 12  # names listed in a message before "... (N in all)"
+# The number attributes derive reads, by element; each must be written as a decimal number.
+_NUMBER_ATTRIBUTES = {"origin": ("xyz", "rpy"), "axis": ("xyz",),
+                      "limit": ("lower", "upper", "effort", "velocity"), "mass": ("value",),
+                      "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+_DECIMAL = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:inf|infinity|nan)",
+                      re.ASCII | re.IGNORECASE)
 
 
 class UrdfInputError(ValueError):
@@ -68,12 +70,13 @@ def urdf_document(data: bytes, path: str, *, base: str | None = None,
         base, tip: link names; default the root link and the single leaf.
 
     Returns:
-        (document, notes): a TOML-like dict for :class:`derive.model.robot._RobotReader` (lengths
+        (document, notes): a TOML-like dict for :func:`derive.model.toml_reader.read_document` (lengths
         in m, angles in rad) and the lines describing what was snapped, renamed or merged.
 
     Raises:
         UrdfInputError: with one line saying what is wrong and where.
     """
+    path = escaped(path, None)
     model = _model(data, path)
     chain = _chain(model, path, base, tip)
     notes: list[str] = []
@@ -82,11 +85,12 @@ def urdf_document(data: bytes, path: str, *, base: str | None = None,
     rows = [_row(model, joint, name, after, path, notes)
             for joint, name, after in zip(chain, names, following, strict=True)]
     if not any(row["type"] != "fixed" for row in rows):
-        raise UrdfInputError(f"{path}: the chain {chain[0].parent} -> {chain[-1].child} has no "
-                             "revolute, continuous or prismatic joint")
+        raise UrdfInputError(f"{path}: the chain {escaped(chain[0].parent)} -> "
+                             f"{escaped(chain[-1].child)} has no revolute, continuous or "
+                             "prismatic joint")
     document = {
         "name": _robot_name(model.name),
-        "title": _printable(model.name or "URDF robot")[:200],
+        "title": (model.name or "URDF robot")[:200],
         "convention": "joints",
         "angle_unit": "rad",
         "length_unit": "m",
@@ -110,11 +114,12 @@ class UrdfChain:
 def urdf_chain(data: bytes, path: str, *, base: str | None = None,
                tip: str | None = None) -> UrdfChain:
     """The URDF names of the chain :func:`urdf_document` reads (same checks, same errors)."""
+    path = escaped(path, None)
     chain = _chain(_model(data, path), path, base, tip)
     angles = [float(value) for joint in chain
               if joint.origin is not None and joint.origin.rpy is not None
               for value in joint.origin.rpy]
-    snapped = sum(_snapped_double(angle) != angle for angle in angles)
+    snapped = sum(snapped_double(angle) != angle for angle in angles)
     return UrdfChain(base=chain[0].parent, joints=tuple(joint.name for joint in chain),
                      links=tuple(joint.child for joint in chain), snapped=snapped)
 
@@ -123,13 +128,14 @@ def snapped_text(data: bytes, path: str, chain: UrdfChain) -> str:
     """The URDF as text with the origin angles of the chain's joints written as derive reads
     them (a snapped k·π/12 as its double); everything else as in the file (comments dropped).
     For an oracle that must read the chain exactly as derive does."""
+    path = escaped(path, None)
     root = SafeElementTree.fromstring(_safe_text(data, path))
     names = set(chain.joints)
     for joint in root.findall("joint"):
         origin = joint.find("origin")
         if joint.get("name") in names and origin is not None and origin.get("rpy"):
             angles = [float(value) for value in origin.get("rpy", "").split()]
-            origin.set("rpy", " ".join(repr(_snapped_double(angle)) for angle in angles))
+            origin.set("rpy", " ".join(repr(snapped_double(angle)) for angle in angles))
     return ElementTree.tostring(root, encoding="unicode")
 
 
@@ -150,7 +156,7 @@ def _model(data: bytes, path: str) -> Any:
     try:
         model = _quietly(lambda: URDF.from_xml_string(text))
     except Exception as error:  # the parser raises bare Exceptions and ParseErrors
-        raise UrdfInputError(f"{path}: not a valid URDF ({_one_line(error)})") from None
+        raise UrdfInputError(f"{path}: not a valid URDF ({one_line(error)})") from None
     _tree(model, path)
     return model
 
@@ -168,7 +174,7 @@ def _safe_text(data: bytes, path: str) -> str:
         raise UrdfInputError(f"{path}: refused unsafe XML ({type(error).__name__}: a document "
                              "type declaration, entity or external reference)") from None
     except SafeElementTree.ParseError as error:
-        raise UrdfInputError(f"{path}: not well-formed XML ({error})") from None
+        raise UrdfInputError(f"{path}: not well-formed XML ({one_line(error)})") from None
     count = 0
     stack = [(root, 1)]
     while stack:
@@ -179,17 +185,35 @@ def _safe_text(data: bytes, path: str) -> str:
                                  f"{MAX_ELEMENTS} elements of XML")
         stack.extend((child, depth + 1) for child in element)
     if root.tag != "robot":
-        raise UrdfInputError(f"{path}: expected a <robot> element at the top, got <{root.tag}>")
+        raise UrdfInputError(f"{path}: expected a <robot> element at the top, got "
+                             f"<{escaped(root.tag)}>")
+    _refuse_python_numbers(root, path)
     return text
 
 
+def _refuse_python_numbers(root: Any, path: str) -> None:
+    """Refuse a number attribute that Python's float() reads but is no decimal number
+    ("1_000", "١٢"): urdf_parser_py would take it, the ROS parsers do not."""
+    for element in root:
+        owner = f"{element.tag} {shown(element.get('name', ''))}"
+        for part in element.iter():
+            for attribute in _NUMBER_ATTRIBUTES.get(part.tag, ()):
+                for token in part.get(attribute, "").split():
+                    if not _DECIMAL.fullmatch(token):
+                        raise UrdfInputError(f"{path}: {owner}: <{part.tag}> {attribute}: "
+                                             f"expected decimal numbers, got {shown(token)}")
+
+
 def _tree(model: Any, path: str) -> None:
-    """Refuse links and joints that are not one tree with unique names."""
+    """Refuse links and joints that are not one tree with unique names, and control
+    characters in the robot's, links' and joints' names (they reach headers and messages)."""
+    _refuse_control_characters("robot", model.name or "", path)
     for kind, items in (("link", model.links), ("joint", model.joints)):
         seen: set[str] = set()
         for item in items:
+            _refuse_control_characters(kind, item.name, path)
             if item.name in seen:
-                raise UrdfInputError(f"{path}: expected unique {kind} names, {item.name!r} "
+                raise UrdfInputError(f"{path}: expected unique {kind} names, {shown(item.name)} "
                                      "appears twice")
             seen.add(item.name)
     links = {link.name for link in model.links}
@@ -197,16 +221,16 @@ def _tree(model: Any, path: str) -> None:
     for joint in model.joints:
         for role, link in (("parent", joint.parent), ("child", joint.child)):
             if link not in links:
-                raise UrdfInputError(f"{path}: joint {joint.name!r}: {role} link {link!r} is "
+                raise UrdfInputError(f"{path}: joint {shown(joint.name)}: {role} link {shown(link)} is "
                                      "not a link of the URDF")
         if joint.child in parents:
-            raise UrdfInputError(f"{path}: link {joint.child!r} is the child of two joints "
-                                 f"({parents[joint.child]!r}, {joint.name!r}); expected a tree")
+            raise UrdfInputError(f"{path}: link {shown(joint.child)} is the child of two joints "
+                                 f"({shown(parents[joint.child])}, {shown(joint.name)}); expected a tree")
         parents[joint.child] = joint.name
     roots = sorted(links - set(parents))
     if len(roots) != 1:
         raise UrdfInputError(f"{path}: expected one root link, found "
-                             f"{_listed(roots) if roots else 'none (the joints form a cycle)'}")
+                             f"{listed(roots) if roots else 'none (the joints form a cycle)'}")
     children: dict[str, list[str]] = {}
     for joint in model.joints:
         children.setdefault(joint.parent, []).append(joint.child)
@@ -216,8 +240,15 @@ def _tree(model: Any, path: str) -> None:
         reached.add(link)
         stack.extend(children.get(link, []))
     if reached != links:
-        raise UrdfInputError(f"{path}: links {_listed(sorted(links - reached))} are not "
-                             f"connected to the root link {roots[0]!r} (the joints form a cycle)")
+        raise UrdfInputError(f"{path}: links {listed(sorted(links - reached))} are not "
+                             f"connected to the root link {shown(roots[0])} (the joints form a cycle)")
+
+
+def _refuse_control_characters(kind: str, name: str, path: str) -> None:
+    char = control_character(name)
+    if char is not None:
+        raise UrdfInputError(f"{path}: {kind} {shown(name)}: expected a name without control "
+                             f"characters, got {code_point(char)}")
 
 
 def _chain(model: Any, path: str, base: str | None, tip: str | None) -> list[Any]:
@@ -225,28 +256,32 @@ def _chain(model: Any, path: str, base: str | None, tip: str | None) -> list[Any
     links = {link.name for link in model.links}
     parent_joint = {joint.child: joint for joint in model.joints}
     children = {joint.parent for joint in model.joints}
-    base = base or model.get_root()
+    for name, role in ((base, "--base"), (tip, "--tip")):
+        if name is not None and (not name or control_character(name)):
+            raise UrdfInputError(f"{path}: {role} {shown(name)}: expected a link name (not empty, "
+                                 "without control characters)")
+    base = model.get_root() if base is None else base
     leaves = sorted(links - children)
     for name, role in ((base, "--base"), (tip, "--tip")):
         if name is not None and name not in links:
-            raise UrdfInputError(f"{path}: {role} {name!r} is not a link of the URDF; links: "
-                                 + _listed(sorted(links)))
+            raise UrdfInputError(f"{path}: {role} {shown(name)} is not a link of the URDF; links: "
+                                 + listed(sorted(links)))
     if tip is None:
         if len(leaves) != 1:
             raise UrdfInputError(f"{path}: the URDF has {len(leaves)} leaf links "
-                                 f"({_listed(leaves)}); choose the chain's end with --tip")
+                                 f"({listed(leaves)}); choose the chain's end with --tip")
         tip = leaves[0]
     chain = []
     link = tip
     while link != base:
         if link not in parent_joint:
-            raise UrdfInputError(f"{path}: link {tip!r} is not below link {base!r}")
+            raise UrdfInputError(f"{path}: link {shown(tip)} is not below link {shown(base)}")
         joint = parent_joint[link]
         chain.append(joint)
         link = joint.parent
     chain.reverse()
     if not chain:
-        raise UrdfInputError(f"{path}: --base and --tip name the same link {base!r}")
+        raise UrdfInputError(f"{path}: --base and --tip name the same link {shown(base)}")
     return chain
 
 
@@ -254,12 +289,12 @@ def _row(model: Any, joint: Any, name: str, chain_child: str | None, path: str,
          notes: list[str]) -> dict[str, Any]:
     """One row of the joint form, called ``name``, for a URDF joint and the body of its child
     link (``chain_child``: the link after it on the chain, None for the last row)."""
-    where = f"{path}: joint {joint.name!r}"
+    where = f"{path}: joint {shown(joint.name)}"
     if joint.type not in (*_MOVING_TYPES, "fixed"):
         raise UrdfInputError(f"{where}: a {joint.type} joint cannot be part of a serial chain; "
                              "expected revolute, continuous, prismatic or fixed")
     if joint.mimic is not None:
-        raise UrdfInputError(f"{where}: mimics joint {joint.mimic.joint!r}; mimic joints are not "
+        raise UrdfInputError(f"{where}: mimics joint {shown(joint.mimic.joint)}; mimic joints are not "
                              "supported (end the chain before it with --tip)")
     kind = _MOVING_TYPES.get(joint.type, "fixed")
     xyz, rpy = _origin(joint.origin, f"{where}: origin", notes)
@@ -271,17 +306,34 @@ def _row(model: Any, joint: Any, name: str, chain_child: str | None, path: str,
         if math.hypot(*axis) < 1e-9:
             raise UrdfInputError(f"{where}: axis: expected a non-zero direction, got "
                                  + " ".join(map(repr, axis)))
-        limit = joint.limit
-        if limit is not None:
-            if joint.type != "continuous" and limit.lower is not None and limit.upper is not None \
-                    and float(limit.lower) < float(limit.upper):
-                row["limits"] = [_finite(float(limit.lower), f"{where}: limit"),
-                                 _finite(float(limit.upper), f"{where}: limit")]
-            for key, value in (("velocity_limit", limit.velocity), ("effort_limit", limit.effort)):
-                if value is not None and float(value) > 0:
-                    row[key] = _finite(float(value), f"{where}: limit")
+        if joint.limit is not None:
+            row.update(_limits(joint.limit, joint.type == "continuous", f"{where}: limit"))
     row.update(_body(model, joint.child, chain_child, path, notes))
     return row
+
+
+def _limits(limit: Any, continuous: bool, where: str) -> dict[str, Any]:
+    """The limits, velocity_limit and effort_limit fields of a moving joint's <limit>. Equal
+    lower and upper (both 0 when not written) and a continuous joint's are no position
+    limits; a zero velocity or effort is no limit. NaN, lower > upper and negative velocity or
+    effort are refused."""
+    fields: dict[str, Any] = {}
+    if not continuous and limit.lower is not None and limit.upper is not None:
+        lower, upper = (_finite(float(value), f"{where} {key}")
+                        for key, value in (("lower", limit.lower), ("upper", limit.upper)))
+        if lower > upper:
+            raise UrdfInputError(f"{where}: expected lower <= upper, got lower {lower!r} > "
+                                 f"upper {upper!r}")
+        if lower < upper:
+            fields["limits"] = [lower, upper]
+    for key, field, raw in (("velocity", "velocity_limit", limit.velocity),
+                            ("effort", "effort_limit", limit.effort)):
+        value = None if raw is None else _finite(float(raw), f"{where} {key}")
+        if value is not None and value < 0:
+            raise UrdfInputError(f"{where} {key}: expected a value >= 0, got {value!r}")
+        if value:
+            fields[field] = value
+    return fields
 
 
 def _origin(origin: Any, where: str, notes: list[str]) -> tuple[list[float], list[Any]]:
@@ -292,35 +344,14 @@ def _origin(origin: Any, where: str, notes: list[str]) -> tuple[list[float], lis
             [_snapped(_finite(float(value), where), where, notes) for value in rpy])
 
 
-def _snap(angle: float) -> int | None:
-    """k ≠ 0 when ``angle`` (rad) is within SNAP_TOLERANCE of k·π/12, else None."""
-    steps = round(angle * SNAP_STEP / math.pi)
-    close = abs(angle - steps * math.pi / SNAP_STEP) <= SNAP_TOLERANCE
-    return steps if steps != 0 and close else None
-
-
-def _snapped_double(angle: float) -> float:
-    """``angle`` (rad) as derive reads it, as a double: k·π/12 when it snaps."""
-    steps = _snap(angle)
-    return angle if steps is None else steps * math.pi / SNAP_STEP
-
-
 def _snapped(angle: float, where: str, notes: list[str]) -> float | str:
-    """``angle`` (rad), or the exact multiple k·π/12 it is within SNAP_TOLERANCE of."""
-    steps = _snap(angle)
-    if steps is None:
+    """``angle`` (rad), or the multiple of π/12 it snaps to as text ("pi/2"), noted."""
+    found = snap(angle)
+    if found is None:
         return angle
-    if abs(angle - steps * math.pi / SNAP_STEP) > _EXACT:
-        notes.append(f"{where}: angle {angle!r} snapped to {_pi_text(steps)}")
-    return _pi_text(steps)
-
-
-def _pi_text(steps: int) -> str:
-    """k·π/12 as a reduced expression: "pi/2", "-pi", "5*pi/12"."""
-    divisor = math.gcd(abs(steps), SNAP_STEP)
-    numerator, denominator = steps // divisor, SNAP_STEP // divisor
-    head = {1: "pi", -1: "-pi"}.get(numerator, f"{numerator}*pi")
-    return head if denominator == 1 else f"{head}/{denominator}"
+    if found.noted:
+        notes.append(f"{where}: angle {angle!r} snapped to {found.text}")
+    return found.text
 
 
 def _body(model: Any, link_name: str, chain_child: str | None, where: str,
@@ -333,7 +364,7 @@ def _body(model: Any, link_name: str, chain_child: str | None, where: str,
     stack = [(link_name, np.eye(4))]
     while stack:
         name, pose = stack.pop()
-        part = _inertial(model.link_map[name], f"{where}: link {name!r}")
+        part = _inertial(model.link_map[name], f"{where}: link {shown(name)}")
         if part is not None:
             mass, com, tensor = part
             parts.append((mass, pose[:3, :3] @ com + pose[:3, 3], pose[:3, :3] @ tensor @ pose[:3, :3].T))
@@ -343,7 +374,7 @@ def _body(model: Any, link_name: str, chain_child: str | None, where: str,
             if joint.parent == name and joint.child != chain_child:
                 stack.append((joint.child, pose @ _origin_matrix(joint.origin, where)))
     if merged:
-        notes.append(f"{where}: link {link_name!r} carries the links off the chain below it, "
+        notes.append(f"{where}: link {shown(link_name)} carries the links off the chain below it, "
                      f"merged at their zero position: {', '.join(sorted(merged))}")
     total = sum(mass for mass, _, _ in parts)
     if total == 0:
@@ -370,22 +401,10 @@ def _inertial(link: Any, where: str) -> tuple[float, np.ndarray, np.ndarray] | N
     mass = _finite(float(inertial.mass), f"{where}: mass")
     if mass < 0:
         raise UrdfInputError(f"{where}: mass: expected a mass >= 0 kg, got {mass!r}")
-    _physical(tensor, f"{where}: inertia")
+    problem = inertia_problem(tensor, np.linalg.eigvalsh(tensor))
+    if problem:
+        raise UrdfInputError(f"{where}: inertia: {problem}")
     return mass, pose[:3, 3], pose[:3, :3] @ tensor @ pose[:3, :3].T
-
-
-def _physical(tensor: np.ndarray, where: str) -> None:
-    """Refuse a 3×3 inertia tensor (kg·m²) that is not positive semi-definite or whose
-    principal moments violate the triangle inequality (the robot-file reader's rules)."""
-    slack = INERTIA_TOLERANCE * (float(np.abs(tensor).max()) or 1.0)
-    first, second, third = np.linalg.eigvalsh(tensor)
-    if first < -slack:
-        raise UrdfInputError(f"{where}: expected a positive semi-definite tensor, got "
-                             f"eigenvalues {first:.6g}, {second:.6g}, {third:.6g}")
-    if first + second < third - slack:
-        raise UrdfInputError(f"{where}: expected principal moments that satisfy the triangle "
-                             f"inequality (each at most the sum of the others), got {first:.6g}, "
-                             f"{second:.6g}, {third:.6g}")
 
 
 def _origin_matrix(origin: Any, where: str) -> np.ndarray:
@@ -433,25 +452,15 @@ def _joint_names(names: list[str], path: str, notes: list[str]) -> list[str]:
             stem = cleaned[:MAX_NAME - 1 - len(str(count))].rstrip("_")
             candidate = f"{stem}_{count}"
         if candidate != name:
-            notes.append(f"{path}: joint {name!r} renamed {candidate} ({reason})")
+            notes.append(f"{path}: joint {shown(name)} renamed {candidate} ({reason})")
         result.append(candidate)
     return result
 
 
 def _problem(name: str) -> str:
-    """Why ``name`` is not a robot-file joint name (the rules of
-    :meth:`derive.model.robot._RobotReader._identifier`), or "" when it is one."""
-    if not IDENTIFIER.match(name):
-        return "not an ASCII identifier"
-    if len(name) > MAX_NAME:
-        return f"longer than {MAX_NAME} characters"
-    if keyword.iskeyword(name) or keyword.issoftkeyword(name):
-        return "a Python keyword"
-    if hasattr(builtins, name):
-        return "a Python builtin"
-    if name in RESERVED_NAMES or name in GENERATED_NAMES:
-        return "a name derive's generated code uses"
-    return ""
+    """Why ``name`` is not a robot-file joint name, or "" when it is one."""
+    problem = name_problem(name)
+    return "" if problem is None else problem.reason
 
 
 def _robot_name(name: str | None) -> str:
@@ -459,22 +468,6 @@ def _robot_name(name: str | None) -> str:
     if not cleaned[0].isalpha():
         cleaned = "r" + cleaned
     return cleaned[:64]
-
-
-def _printable(text: str) -> str:
-    return "".join(char if char.isprintable() else "?" for char in text)
-
-
-def _listed(names: Iterable[str]) -> str:
-    """Names for a message: printable, at most SHOWN_NAMES of them."""
-    names = list(names)
-    shown = ", ".join(_printable(name) for name in names[:SHOWN_NAMES])
-    return shown if len(names) <= SHOWN_NAMES else f"{shown}, ... ({len(names)} in all)"
-
-
-def _one_line(error: Exception) -> str:
-    text = " ".join(str(error).split())
-    return text[:200] if text else type(error).__name__
 
 
 def _quietly(build: Callable[[], Any]) -> Any:

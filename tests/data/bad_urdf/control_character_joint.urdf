@@ -1,0 +1,6 @@
+<!-- expect: joint 'shoulder\rx': expected a name without control characters, got U+000D -->
+<robot name="arm">
+  <link name="base"/>
+  <link name="upper"><inertial><mass value="1.0"/><origin xyz="0.1 0 0"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="shoulder&#13;x" type="revolute"><parent link="base"/><child link="upper"/><origin xyz="0 0 0.1" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="10" velocity="2"/></joint>
+</robot>
