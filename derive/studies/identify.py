@@ -14,8 +14,10 @@ The dynamics are linear in the parameters, τ = Y(q, q̇, q̈) π = Y_b(q, q̇, 
 :func:`identify` reads the data (:mod:`derive.studies.identify_data`: the CSV columns, the
 filter), stacks W = Y_b over the samples (rows sample by sample, joint by joint), and
 estimates β by least squares twice: ordinary, whose residual gives each joint's noise σ_j
-(its RMS over K − b/DOF degrees of freedom), then weighted by 1/σ_j, whose covariance
-(WᵀΣ⁻¹W)⁻¹ gives each β_i's standard deviation. Then it finds a physically consistent π close
+(its RMS over K − b/DOF degrees of freedom, at least ``NOISE_FLOOR`` of the joint's RMS
+torque: no torque sensor or rigid-body model is better, and the floor keeps the consistent
+fit well scaled on noise-free data), then weighted by 1/σ_j, whose covariance (WᵀΣ⁻¹W)⁻¹
+gives each β_i's standard deviation. Then it finds a physically consistent π close
 to β̂ and, where the data cannot tell, to the file's π (:mod:`derive.studies.identify_physical`),
 and :func:`identified_robot_text` writes it as the robot file
 (:mod:`derive.studies.identify_file`). :func:`identify_command` is the command.
@@ -40,7 +42,7 @@ from derive.studies.identify_physical import BODY_SIZE, DRIVE_SIZE, consistent_p
 
 DRIVE_PRIOR_TORQUE = 0.01  # a drive's prior scale where the file has none: this share of τ RMS
 DRIVE_PRIOR_SAMPLES = 500  # samples of the full regressor used for those scales
-NOISE_FLOOR = 1e-12  # σ_j at least this × the joint's RMS torque (noise-free data)
+NOISE_FLOOR = 1e-3  # σ_j at least this share of the joint's RMS torque (see identify)
 
 __all__ = ["Identification", "IdentificationDataError", "identified_robot_text", "identify",
            "identify_command", "plot_identification", "report"]
@@ -120,7 +122,7 @@ def identify(model: Any, robot: Robot, data: str | Path, *, cutoff_hz: float | N
     residual = tau - (stacked @ ordinary).reshape(samples, dof)
     torque_rms = np.sqrt(np.mean(tau**2, axis=0))
     noise = np.sqrt(np.sum(residual**2, axis=0) / (samples - count / dof))
-    noise = np.maximum(noise, NOISE_FLOOR * np.maximum(torque_rms, 1.0))
+    noise = np.maximum(noise, NOISE_FLOOR * torque_rms + np.finfo(float).tiny)
     weights = np.tile(1.0 / noise, samples)
     weighted = _triangular_factor(stacked * weights[:, None], tau.ravel() * weights)
     r_factor = weighted[:count, :count]

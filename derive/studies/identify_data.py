@@ -23,7 +23,8 @@ The regressor built from them and the measured τ are then both passed through t
 (:meth:`Measurements.band`, Gautier's parallel filtering): since τ = Y π is linear in π, the
 filtered τ is the filtered Y times the same π, so both sides see the same delay-free band —
 also where the Coulomb friction switches sign, which a filter on τ alone would smear against
-a sharp regressor. The filter's start-up transients are dropped: ``edge_samples`` at each end.
+a sharp regressor. Each filtering pads the ends by ``edge_samples`` (odd extension) and
+drops that many samples at each end afterwards, where the start-up transients are.
 """
 
 from __future__ import annotations
@@ -78,7 +79,7 @@ class Measurements:
         from scipy.signal import filtfilt
 
         b, a = self.filter
-        return filtfilt(b, a, samples, axis=0)[self.edge:len(samples) - self.edge]
+        return filtfilt(b, a, samples, axis=0, padlen=self.edge)[self.edge:len(samples) - self.edge]
 
     @property
     def used(self) -> int:
@@ -171,7 +172,7 @@ def _differentiated(shown: str, t: np.ndarray, q: np.ndarray, tau: np.ndarray,
         raise IdentificationDataError(
             f"{shown}: expected more than {2 * edge + 3 * max(len(a), len(b))} samples to filter "
             f"at {cutoff:g} Hz and drop its edges, got {len(t)}")
-    q_filtered = filtfilt(b, a, q, axis=0)
+    q_filtered = filtfilt(b, a, q, axis=0, padlen=edge)
     qd = np.gradient(q_filtered, step, axis=0)
     qdd = np.gradient(qd, step, axis=0)
     return Measurements(shown, t, q_filtered, qd, qdd, tau, cutoff, (b, a), edge)
