@@ -9,7 +9,6 @@ import pytest
 import sympy as sp
 
 import derive.model
-
 from derive.model.expression import ExpressionError, parse_expression
 from derive.model.robot import (
     Convention,

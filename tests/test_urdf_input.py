@@ -531,15 +531,15 @@ def test_a_base_or_tip_that_is_empty_or_has_control_characters_is_refused(option
 def test_long_names_are_cut_in_messages(tmp_path, capsys):
     """Thirteen roots of 10 kB names and a 10 kB --tip: one short line each, not 112 kB."""
     names = [f"link{index}_" + "x" * 10_000 for index in range(13)]
-    path = tmp_path / "roots.urdf"
-    path.write_text('<robot name="arm">' + "".join(f'<link name="{name}"/>' for name in names)
-                    + "</robot>")
-    assert_refused(path, "expected one root link, found link0_xxx", [], tmp_path / "work", capsys)
+    roots = tmp_path / "roots.urdf"
+    roots.write_text('<robot name="arm">' + "".join(f'<link name="{name}"/>' for name in names)
+                     + "</robot>")
+    assert_refused(roots, "expected one root link, found link0_xxx", [], tmp_path / "work", capsys)
     arm = tmp_path / "arm.urdf"
     arm.write_text(f'<robot name="arm">{ARM}</robot>')
     assert_refused(arm, "is not a link of the URDF", ["--tip", "y" * 10_000], tmp_path / "work",
                    capsys)
-    for path, options in ((path, []), (arm, ["--tip", "y" * 10_000])):
+    for path, options in ((roots, []), (arm, ["--tip", "y" * 10_000])):
         assert main(["show", str(path), *options]) == 2
         assert len(capsys.readouterr().err) < 1_500
 

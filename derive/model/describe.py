@@ -8,6 +8,7 @@ from collections.abc import Sequence
 import sympy as sp
 
 from derive.model.records import AngleUnit, Joint, JointType, Robot
+from derive.model.text import escaped
 
 
 def describe_robot(robot: Robot) -> str:
@@ -32,7 +33,7 @@ def describe_robot(robot: Robot) -> str:
     moving = ", ".join(f"{joint.name} ({joint.type.value})" for joint in robot.moving_joints)
     parts = [
         f"Robot: {robot.name} ({robot.title})",
-        f"Source: {robot.source.path} (sha256 {robot.source.sha256[:12]}...)",
+        f"Source: {escaped(robot.source.path, None)} (sha256 {robot.source.sha256[:12]}...)",
         f"Convention: {robot.convention.value}{' DH' if robot.convention.is_dh else ' (origin, axis)'}; "
         f"angles in {unit}, lengths in {length}; {_count(len(robot.joints), 'row')}, {robot.dof} DOF",
         "",

@@ -40,7 +40,7 @@ from derive.model.records import (
     without_inertial_data,
 )
 from derive.model.snapping import SNAP_STEPS, SNAP_TOLERANCE
-from derive.model.text import escaped, one_line
+from derive.model.text import escaped, one_line, shown
 from derive.model.toml_reader import MAX_JOINTS, read_document, refuse_shared_symbols
 
 __all__ = [
@@ -104,11 +104,11 @@ def unknown_robot_message(text: str) -> str:
     """One line for a name that is neither a built-in robot nor a file: the closest
     built-in name (case, spaces and a ``.toml`` suffix ignored), then all of them."""
     names = builtin_robot_names()
-    shown = text if text == text.strip() and text.isprintable() else repr(text)
+    label = text if text == text.strip() and text.isprintable() else shown(text)
     key = Path(text.strip()).name.lower().removesuffix(".toml")
     close = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
     suggestion = f"did you mean {close[0]}? " if close else ""
-    return (f"{shown}: no built-in robot and no file of that name; {suggestion}"
+    return (f"{label}: no built-in robot and no file of that name; {suggestion}"
             "built-in robots: " + ", ".join(names))
 
 

@@ -291,11 +291,11 @@ def _row(model: Any, joint: Any, name: str, chain_child: str | None, path: str,
     link (``chain_child``: the link after it on the chain, None for the last row)."""
     where = f"{path}: joint {shown(joint.name)}"
     if joint.type not in (*_MOVING_TYPES, "fixed"):
-        raise UrdfInputError(f"{where}: a {joint.type} joint cannot be part of a serial chain; "
+        raise UrdfInputError(f"{where}: a {escaped(joint.type)} joint cannot be part of a serial chain; "
                              "expected revolute, continuous, prismatic or fixed")
     if joint.mimic is not None:
-        raise UrdfInputError(f"{where}: mimics joint {shown(joint.mimic.joint)}; mimic joints are not "
-                             "supported (end the chain before it with --tip)")
+        raise UrdfInputError(f"{where}: mimics joint {shown(joint.mimic.joint)}; mimic joints "
+                             "are not supported (end the chain before it with --tip)")
     kind = _MOVING_TYPES.get(joint.type, "fixed")
     xyz, rpy = _origin(joint.origin, f"{where}: origin", notes)
     row: dict[str, Any] = {"name": name, "type": kind,
