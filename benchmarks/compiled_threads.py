@@ -27,10 +27,11 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
+import casadi
 import numpy as np
 
 from derive.compiled import compiled_functions
-from derive.compiled.routine import ThreadBuffers
+from derive.compiled.routine import MAP_SIZES, ThreadBuffers
 
 CALLS, ROUNDS = 5_000, 40
 
@@ -39,11 +40,13 @@ def single_call_forms(arm) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
     """name → a single-call ``jacobian(q)`` of (DOF,) float64 → (6, DOF), as the entry point
     would be written with each guard."""
     routine = arm.routines["jacobian"]
-    shared = ThreadBuffers(routine._single, routine._maps, routine.dof, routine.shape)
+    single = casadi.external("jacobian", str(arm.library))  # the library the object loaded
+    maps = [(size, casadi.external(f"map{size}_jacobian", str(arm.library))) for size in MAP_SIZES]
+    shared = ThreadBuffers(single, maps, routine.dof, routine.shape)
     local, lock = threading.local(), threading.Lock()
 
     def new_buffers() -> ThreadBuffers:
-        local.buffers = ThreadBuffers(routine._single, routine._maps, routine.dof, routine.shape)
+        local.buffers = ThreadBuffers(single, maps, routine.dof, routine.shape)
         return local.buffers
 
     def unguarded(q: np.ndarray) -> np.ndarray:
