@@ -13,8 +13,13 @@ import numpy as np
 import pytest
 
 from derive.model.robot import load_robot
-from derive.studies.excite import (ExcitationError, excitation_bounds, excite,
-                                   fourier_trajectory, write_excitation_csv)
+from derive.studies.excite import (
+    ExcitationError,
+    excitation_bounds,
+    excite,
+    fourier_trajectory,
+    write_excitation_csv,
+)
 from derive.studies.identify_data import read_measurements
 
 GRAVITY = 9.81
@@ -97,8 +102,7 @@ def test_bounds_errors():
         excitation_bounds(robot, period=5, harmonics=2)
     with pytest.raises(ExcitationError, match="expected positive velocity limits"):
         excitation_bounds(robot, period=5, harmonics=2, velocity_limit=[1, 0])
-    low, high, velocity, acceleration = excitation_bounds(robot, period=5, harmonics=2,
-                                                          velocity_limit=1.5)
+    low, _, _, acceleration = excitation_bounds(robot, period=5, harmonics=2, velocity_limit=1.5)
     np.testing.assert_allclose(acceleration, 1.5 * 2 * np.pi * 2 / 5)
     np.testing.assert_allclose(low, -np.pi)
     with pytest.raises(ExcitationError, match="needs limits"):

@@ -223,8 +223,8 @@ def puma_case(tmp_path_factory):
     out = folder / "identified.toml"
     out.write_text(identified_robot_text(robot, result.pi, "identified in a test"))
     held_out = fourier_trajectory(np.random.default_rng(99), robot, 10.0, 100.0)
-    return dict(robot=robot, truth=truth, oracle=oracle, model=model, result=result, out=out,
-                folder=folder, held_out=held_out)
+    return {"robot": robot, "truth": truth, "oracle": oracle, "model": model, "result": result,
+            "out": out, "held_out": held_out}
 
 
 def test_puma_perturbed_file_recovered_on_held_out_trajectory(puma_case):

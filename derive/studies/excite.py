@@ -147,7 +147,7 @@ def _stacked(base_regressor: Any, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
 def _random_coefficients(rng: np.random.Generator, bounds: tuple[np.ndarray, ...],
                          period: float, harmonics: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A random trajectory centred in the limits, shrunk to meet every bound."""
-    low, high, velocity, acceleration = bounds
+    low, high = bounds[0], bounds[1]
     dof = len(low)
     q0 = (low + high) / 2
     a, b = rng.normal(size=(2, dof, harmonics)) / np.arange(1, harmonics + 1)
@@ -185,6 +185,9 @@ def excite(base_regressor: Any, robot: Robot, *, period: float, harmonics: int,
         rate_hz: output rate; the optimisation uses the same samples when there are at most
             ``CONSTRAINT_SAMPLES_PER_HARMONIC`` × H of them, else that many.
         seed: for the random start and the random comparison trajectories.
+
+    IPOPT starts from the best of the random trajectories; its last iterate is used also when
+    it stops at its iteration limit (the bounds are checked again on the output samples).
 
     Raises:
         ExcitationError: bad bounds or too few samples for b.

@@ -36,8 +36,12 @@ import numpy as np
 
 from derive.model.robot import Robot, RobotFileError, load_robot
 from derive.studies.identify_data import IdentificationDataError, Measurements, read_measurements
-from derive.studies.identify_file import (attached_parameters, check_rewritable,
-                                          identified_robot_text, metres_per_unit)
+from derive.studies.identify_file import (
+    attached_parameters,
+    check_rewritable,
+    identified_robot_text,
+    metres_per_unit,
+)
 from derive.studies.identify_physical import BODY_SIZE, DRIVE_SIZE, consistent_parameters
 
 DRIVE_PRIOR_TORQUE = 0.01  # a drive's prior scale where the file has none: this share of τ RMS
@@ -212,11 +216,11 @@ def report(identification: Identification) -> str:
     torque residuals per joint (of β̂ and of the consistent π) against the torques' RMS."""
     result = identification
     measured = result.measurements
-    lines = [f"{measured.path}: {measured.used} samples"
-             + (f", q differentiated (low-pass {measured.cutoff_hz:g} Hz)" if measured.cutoff_hz
-                else ", q̇ and q̈ from the file"),
-             f"cond(W) = {result.condition_number:.4g}  (W: {measured.used * result.robot.dof}"
-             f" × {len(result.beta)} base regressor)", "",
+    source = (f", q differentiated (low-pass {measured.cutoff_hz:g} Hz)" if measured.cutoff_hz
+              else ", q̇ and q̈ from the file")
+    lines = [f"{measured.path}: {measured.used} samples{source}",
+             (f"cond(W) = {result.condition_number:.4g}  (W: {measured.used * result.robot.dof}"
+              f" × {len(result.beta)} base regressor)"), "",
              f"{'base parameter':<24} {'estimate (SI)':>15} {'std':>8}"]
     for name, value, relative in zip(result.base_names, result.beta,
                                      result.relative_std_percent, strict=True):
@@ -226,9 +230,8 @@ def report(identification: Identification) -> str:
     for joint, rms, fit, consistent in zip(result.robot.moving_joints, result.torque_rms,
                                            result.residual_rms, result.consistent_residual_rms,
                                            strict=True):
-        relative = (lambda value: f" ({100 * value / rms:4.1f}%)") if rms > 0 else (lambda value: "")
-        lines.append(f"{joint.name:<12} {rms:10.4g} {fit:10.4g}{relative(fit)} "
-                     f"{consistent:10.4g}{relative(consistent)}")
+        share = [f" ({100 * value / rms:4.1f}%)" if rms > 0 else "" for value in (fit, consistent)]
+        lines.append(f"{joint.name:<12} {rms:10.4g} {fit:10.4g}{share[0]} {consistent:10.4g}{share[1]}")
     lines.append(f"consistent π: the weighted residual grows by χ² = {result.chi2_increase:.3g}")
     return "\n".join(lines)
 

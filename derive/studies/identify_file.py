@@ -29,14 +29,21 @@ import json
 import math
 import tomllib
 from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import sympy as sp
 
-from derive.model.robot import MAX_FILE_BYTES, Body, Convention, Joint, Placement, Robot
-from derive.model.robot import RobotFileError, read_regular_file
+from derive.model.robot import (
+    MAX_FILE_BYTES,
+    Body,
+    Convention,
+    Joint,
+    Placement,
+    Robot,
+    RobotFileError,
+    read_regular_file,
+)
 from derive.studies.identify_physical import BODY_SIZE, DRIVE_SIZE, INERTIA_ENTRIES, inertia_matrix
 
 METRES_PER_UNIT = {"m": 1.0, "cm": 0.01, "mm": 0.001}

@@ -101,7 +101,7 @@ def log_cholesky(pseudo: np.ndarray) -> np.ndarray:
                      u[0, 1], u[1, 2], u[0, 2], u[0, 3], u[1, 3], u[2, 3]])
 
 
-def _casadi_pseudo_inertia(casadi, theta):  # noqa: ANN001, ANN202 - CasADi symbols
+def _casadi_pseudo_inertia(casadi, theta):
     alpha, d1, d2, d3, s12, s23, s13, t1, t2, t3 = (theta[i] for i in range(10))
     zero = casadi.SX(0)
     upper = casadi.exp(alpha) * casadi.vertcat(
@@ -112,7 +112,7 @@ def _casadi_pseudo_inertia(casadi, theta):  # noqa: ANN001, ANN202 - CasADi symb
     return upper @ upper.T
 
 
-def _casadi_body(casadi, pseudo):  # noqa: ANN001, ANN202 - CasADi symbols
+def _casadi_body(casadi, pseudo):
     sigma = pseudo[:3, :3]
     inertia = casadi.trace(sigma) * casadi.SX.eye(3) - sigma
     return casadi.vertcat(pseudo[3, 3], pseudo[:3, 3],
