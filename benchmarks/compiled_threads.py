@@ -15,7 +15,9 @@ then the entry point as shipped and the C extension's single call (which needs n
 and three threads each evaluating batches of 1e5 configurations, with per-thread buffers
 (they run in parallel: CasADi releases the GIL) and with one lock around shared ones. Prints the
 fastest and the median of interleaved rounds (the fastest is the least disturbed on a
-shared machine); asserts nothing.
+shared machine); asserts nothing. On the 2-core test machine (puma560, 2026-12): shared
+1.07 µs, thread-local 1.17–1.19 µs, lock 1.61 µs, the entry point as shipped 1.46 µs, the
+extension 0.29 µs; batches 152 ms both ways (the machine's two cores were the limit).
 """
 
 from __future__ import annotations
