@@ -5,7 +5,8 @@ robot file or a URDF, with a "did you mean" suggestion), takes ``-o``/``--out`` 
 writes, and prints long work's progress on standard error (off with ``--quiet``).
 
 Exit codes: 0 success, 1 the work failed (e.g. ``--check`` found stale files), 2 bad input
-or usage, 130 interrupted (Ctrl-C). Errors are one line on stderr, never a traceback.
+or usage, 130 interrupted (Ctrl-C). Errors are one line on stderr (non-printable characters
+escaped as Python writes them), never a traceback.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from collections.abc import Callable, Sequence
 
 from derive._version import __version__
 from derive.codegen import TARGETS, default_targets
+from derive.model.text import escaped
 from derive.model.robot import (
     Robot,
     RobotFileError,
@@ -42,10 +44,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("derive: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except (RobotFileError, UsageError) as error:
-        print(f"derive: error: {error}", file=sys.stderr)
+        print(f"derive: error: {escaped(str(error), limit=None)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as error:
-        print(f"derive: error: {_os_error_text(error)}", file=sys.stderr)
+        print(f"derive: error: {escaped(_os_error_text(error), limit=None)}", file=sys.stderr)
         return EXIT_FAILED
 
 
@@ -291,7 +293,7 @@ def _run_generate(arguments: argparse.Namespace) -> int:
     from derive.output.render import check, generate
 
     robots = [_robot(arguments, name) for name in arguments.robots] or None
-    if robots is None and (arguments.base or arguments.tip):
+    if robots is None and (arguments.base is not None or arguments.tip is not None):
         raise RobotFileError("--base and --tip choose the chain of a URDF given as ROBOT")
     if arguments.parametric:
         robots = [with_length_parameters(robot)

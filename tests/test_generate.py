@@ -287,3 +287,54 @@ def test_progress_goes_to_stderr_per_robot_and_stage_and_quiet_turns_it_off(tmp_
     assert "deriving" not in captured.out
     assert main(["generate", "planar_2r", "-o", str(tmp_path / "b"), "--quiet"]) == 0
     assert capsys.readouterr().err == ""
+
+
+SHELL_LINK_NAME = "tip;touch pwned_by_tip"
+SHELL_URDF = f"""<robot name="shell_names">
+  <link name="base"/>
+  <link name="upper"/>
+  <link name="{SHELL_LINK_NAME}"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="upper"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="upper"/><child link="{SHELL_LINK_NAME}"/>
+    <origin xyz="0.5 0 0"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>
+"""
+
+
+@pytest.mark.parametrize("case", ["path", "tip"])
+def test_the_headers_command_is_shell_quoted(tmp_path, monkeypatch, case):
+    """A robot path ``a $(touch pwned); b.toml`` or a tip link ``tip;touch pwned_by_tip`` is
+    written so that pasting the command runs derive with exactly those words, nothing else."""
+    monkeypatch.chdir(tmp_path)
+    if case == "path":
+        robot = "a $(touch pwned); b.toml"
+        shutil.copy(TWO_LINKS, tmp_path / robot)
+        options: list[str] = []
+    else:
+        robot = "shell.urdf"
+        (tmp_path / robot).write_text(SHELL_URDF)
+        options = ["--tip", SHELL_LINK_NAME]
+    assert main(["generate", robot, *options, "-o", "gen", "--quiet"]) == 0
+    folder = next(path for path in (tmp_path / "gen").iterdir() if path.is_dir())
+    for file in sorted(folder.iterdir()):
+        assert regenerate_command(file)[2:] == [robot, *options, "--out", "gen"], file.name
+    (line,) = [line for line in (folder / "kinematics_numpy.py").read_text().splitlines()[:8]
+               if "Regenerate: " in line]
+    pasted = line.split("Regenerate: derive ", 1)[1]
+    subprocess.run(["bash", "-c", f"true {pasted}"], check=True, cwd=tmp_path)
+    assert not list(tmp_path.glob("pwned*"))
+
+
+def test_base_or_tip_without_a_robot_is_refused_even_when_empty(capsys):
+    assert main(["generate", "--base", ""]) == 2
+    assert "--base and --tip choose the chain of a URDF" in capsys.readouterr().err
+
+
+def test_error_messages_escape_control_characters(tmp_path, capsys):
+    out = tmp_path / "gen\x1b[2J\rX"
+    out.write_text("a file, not a folder")
+    assert main(["generate", str(TWO_LINKS), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "\x1b" not in err and "\r" not in err
+    assert "gen\\x1b[2J\\rX: expected an output folder, found a file" in err

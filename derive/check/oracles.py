@@ -225,14 +225,14 @@ def _original_chain(robot: Robot) -> _PinocchioChain:
     """
     import pinocchio
 
-    from derive.model.urdf_input import selected_links, snapped_text, urdf_chain
+    from derive.model.urdf_input import snapped_text, urdf_chain
 
     path = robot.source.path
     with open(path, "rb") as file:
         data = file.read(MAX_FILE_BYTES + 1)
     if hashlib.sha256(data).hexdigest() != robot.source.sha256:
         raise NotApplicable(f"{path}: the file changed since the robot was loaded")
-    base, tip = selected_links(robot.source.selection)
+    base, tip = robot.source.base, robot.source.tip
     chain = urdf_chain(data, path, base=base, tip=tip)
     full = pinocchio.buildModelFromXML(snapped_text(data, path, chain))
     moving = [name for name, joint in zip(chain.joints, robot.joints, strict=True)

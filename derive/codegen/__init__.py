@@ -80,7 +80,7 @@ def header(robot: Robot, template: str, comment: str, latex_width: str | None = 
     width than the default."""
     source = robot.source
     path = "".join(char if char.isprintable() else "?" for char in source.path)
-    command = path + source.selection if not source.builtin else source.command_argument
+    command = source.command_argument
     if latex_width is not None and page_width(latex_width) != page_width():
         command += f" --latex-width {page_width(latex_width).name}"
     lines = (

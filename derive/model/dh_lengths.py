@@ -72,5 +72,5 @@ def with_length_parameters(robot: Robot) -> Robot:
         joints.append(dataclasses.replace(joint, **changes) if changes else joint)
     if len(parameters) == len(robot.parameters):
         return robot
-    source = dataclasses.replace(robot.source, selection=robot.source.selection + " --parametric")
+    source = dataclasses.replace(robot.source, parametric=True)
     return dataclasses.replace(robot, parameters=tuple(parameters), joints=tuple(joints), source=source)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import shlex
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -140,12 +141,26 @@ class Source:
     path: str
     sha256: str
     builtin: bool
-    selection: str = ""  # a URDF's chain: " --base LINK --tip LINK" as given
+    base: str | None = None  # a URDF's chain as chosen by --base and --tip (None: the default)
+    tip: str | None = None
+    parametric: bool = False  # DH lengths made parameters (--parametric)
+
+    @property
+    def command_words(self) -> tuple[str, ...]:
+        """How to name this robot on the command line: the name or path, then its options
+        (``--base``, ``--tip``, ``--parametric``), one word each, unquoted."""
+        words = [Path(self.path).stem if self.builtin else self.path]
+        for option, value in (("--base", self.base), ("--tip", self.tip)):
+            if value is not None:
+                words += [option, value]
+        return (*words, *(["--parametric"] if self.parametric else []))
 
     @property
     def command_argument(self) -> str:
-        """How to name this robot on the command line (with its options, e.g. --parametric)."""
-        return (Path(self.path).stem if self.builtin else self.path) + self.selection
+        """:attr:`command_words` as a shell would need them (``shlex.join``), every
+        non-printable character written ``?`` so that the text stays on one line."""
+        return shlex.join("".join(char if char.isprintable() else "?" for char in word)
+                          for word in self.command_words)
 
 
 @dataclass(frozen=True)

@@ -120,9 +120,8 @@ def parse_urdf(data: bytes, path: str, *, base: str | None = None, tip: str | No
         document, notes = urdf_document(data, path, base=base, tip=tip)
     except UrdfInputError as error:
         raise RobotFileError(str(error)) from None
-    selection = "".join(f" --{role} {name}" for role, name in (("base", base), ("tip", tip)) if name)
     source = Source(path=path, sha256=hashlib.sha256(data).hexdigest(), builtin=False,
-                    selection=selection)
+                    base=base, tip=tip)
     return read_document(document, source, notes)
 
 

@@ -139,15 +139,6 @@ def snapped_text(data: bytes, path: str, chain: UrdfChain) -> str:
     return ElementTree.tostring(root, encoding="unicode")
 
 
-def selected_links(selection: str) -> tuple[str | None, str | None]:
-    """(base, tip) of a robot's ``Source.selection`` (" --base LINK --tip LINK", either part
-    optional, as :func:`derive.model.robot.parse_urdf` writes it)."""
-    match = re.fullmatch(r"(?: --base (?P<base>.+?))?(?: --tip (?P<tip>.+))?", selection)
-    if match is None:
-        raise ValueError(f"expected ' --base LINK --tip LINK', got {selection!r}")
-    return match["base"], match["tip"]
-
-
 def _model(data: bytes, path: str) -> Any:
     """urdf_parser_py's model of a URDF that passed :func:`_safe_text` and :func:`_tree`."""
     text = _safe_text(data, path)
