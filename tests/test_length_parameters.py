@@ -12,7 +12,13 @@ import pytest
 
 from derive.cli import main
 from derive.check.oracles import toolbox_robot
-from derive.model.robot import RobotFileError, load_robot, with_length_parameters
+from derive.model.robot import (
+    RobotFileError,
+    default_latex,
+    dh_lengths,
+    load_robot,
+    with_length_parameters,
+)
 from tests.conftest import DATA
 from tests.test_kinematics import import_file
 
@@ -43,6 +49,20 @@ def test_names_that_are_taken_get_a_suffix_and_the_joint_form_is_refused():
     assert with_length_parameters(spong) is spong
     with pytest.raises(RobotFileError, match="joint form"):
         with_length_parameters(load_robot(DATA / "robots" / "dyn_joint_form_mm.toml"))
+
+
+def test_a_modified_table_names_its_lengths_as_craig_does_in_both_uses():
+    """Craig's row i carries a_{i-1}: the Panda's a on rows 4 and 5 are a3 and a4 (Craig's
+    table of the Panda), for --parametric and the write-up's symbols alike."""
+    panda = load_robot("panda")
+    rows = {joint.index: joint for joint in panda.joints}
+    parametric = with_length_parameters(panda)
+    a_names = [p.name for p in parametric.parameters if p.name.startswith("a")]
+    assert a_names == [f"a{index - 1}" for index in sorted(rows) if rows[index].a != 0]
+    assert a_names[:2] == ["a3", "a4"]
+    lengths = dh_lengths(panda.convention, panda.joints)
+    assert [length.name for length in lengths] == [p.name for p in parametric.parameters]
+    assert [length.latex for length in lengths][:1] == [default_latex(lengths[0].name)]
 
 
 @pytest.fixture(scope="module")

@@ -138,7 +138,7 @@ def test_the_earlier_path_exports_what_other_stages_import():
     for name in ("AngleUnit", "Body", "Convention", "FileKindError", "GENERATED_NAMES", "IDENTIFIER",
                  "Joint", "JointType", "LATEX_SYMBOL", "MAX_FILE_BYTES", "Placement", "ROBOT_NAME",
                  "Robot", "RobotFileError", "builtin_robot_names", "default_latex", "describe_robot",
-                 "length_symbols", "load_robot", "parse_robot", "parse_urdf", "read_regular_file",
+                 "dh_lengths", "load_robot", "parse_robot", "parse_urdf", "read_regular_file",
                  "with_length_parameters", "without_inertial_data"):
         assert hasattr(model_robot, name), name
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import sympy as sp
 
@@ -12,19 +13,35 @@ from derive.model.names import GENERATED_NAMES, default_latex, same_symbol_key
 from derive.model.records import Convention, Joint, JointType, Parameter, Robot, RobotFileError
 
 
-def length_symbols(convention: Convention, joints: Sequence[Joint]) -> list[tuple[str, Joint]]:
-    """LaTeX symbols of the non-zero constant DH lengths, for ``latex_lengths = "symbols"``:
-    ``a_{i}`` (``a_{i-1}`` in the modified convention) and ``d_{i}`` of a row with a number
-    there (a prismatic row's d is its variable), each with its row, e.g. ``("a_{2}", joint 2)``."""
-    result = []
+@dataclass(frozen=True)
+class DhLength:
+    """A constant, non-zero DH length of a row, named as the textbooks name it: ``a{i}`` and
+    ``d{i}`` in the standard convention (Spong), ``a{i-1}`` and ``d{i}`` in the modified one
+    (Craig: row i's a is the distance along x_{i-1}), e.g. ``a2`` (LaTeX ``a_{2}``)."""
+
+    name: str
+    field: str  # "a" or "d"
+    joint: Joint
+
+    @property
+    def latex(self) -> str:
+        return default_latex(self.name)
+
+
+def dh_lengths(convention: Convention, joints: Sequence[Joint]) -> list[DhLength]:
+    """The constant non-zero DH lengths of ``joints`` in table order: each row's a, and its d
+    unless the row is prismatic (d is then its variable). Lengths written with parameters
+    and zero lengths are not among them (the closed forms keep their shape)."""
+    lengths = []
     for joint in joints:
         a_index = joint.index - 1 if convention is Convention.MODIFIED else joint.index
-        if joint.a is not None and joint.a.is_Number and joint.a != 0:
-            result.append((f"a_{{{a_index}}}", joint))
-        if (joint.type is not JointType.PRISMATIC and joint.d is not None and joint.d.is_Number
-                and joint.d != 0):
-            result.append((f"d_{{{joint.index}}}", joint))
-    return result
+        for field_name, index in (("a", a_index), ("d", joint.index)):
+            value = getattr(joint, field_name)
+            if field_name == "d" and joint.type is JointType.PRISMATIC:
+                continue
+            if value is not None and not value.free_symbols and value != 0:
+                lengths.append(DhLength(f"{field_name}{index}", field_name, joint))
+    return lengths
 
 
 def with_length_parameters(robot: Robot) -> Robot:
@@ -32,8 +49,8 @@ def with_length_parameters(robot: Robot) -> Robot:
     row) turned into a parameter of that value, so it becomes an input of the
     ``_parametric`` functions (``derive generate ROBOT --parametric``).
 
-    The parameters are named after the field and the row, ``a2``, ``d4`` (``a2_dh`` when a
-    joint, a parameter or a generated name, or its LaTeX symbol, is taken), and follow the
+    The parameters are named as :class:`DhLength` names them, ``a2``, ``d4`` (``a2_dh`` when
+    a joint, a parameter or a generated name, or its LaTeX symbol, is taken), and follow the
     file's own parameters. Zero lengths stay zero (the closed forms keep their shape), as do
     lengths the file already writes with parameters, angles and the base and tool.
 
@@ -50,26 +67,22 @@ def with_length_parameters(robot: Robot) -> Robot:
     taken |= RESERVED_NAMES | GENERATED_NAMES
     symbols = {same_symbol_key(default_latex(p.name)) for p in robot.parameters}
     symbols |= {same_symbol_key(joint.latex) for joint in robot.moving_joints}
-    parameters, joints = list(robot.parameters), []
-    for joint in robot.joints:
-        changes = {}
-        for field_name in ("a", "d"):
-            value = getattr(joint, field_name)
-            if value is None or value.free_symbols or value == 0:
-                continue  # the joint variable, a length written with parameters, or zero
-            name = next((candidate for candidate in (f"{field_name}{joint.index}", f"{field_name}{joint.index}_dh")
-                         if candidate not in taken
-                         and same_symbol_key(default_latex(candidate)) not in symbols), None)
-            if name is None:
-                raise RobotFileError(f"{path}: joint {joint.index} ({joint.name}): field {field_name!r}: "
-                                     f"--parametric needs the name {field_name}{joint.index} or "
-                                     f"{field_name}{joint.index}_dh, both are taken")
-            taken.add(name)
-            symbols.add(same_symbol_key(default_latex(name)))
-            parameter = Parameter(name, sp.Symbol(name, real=True), value)
-            parameters.append(parameter)
-            changes[field_name] = parameter.symbol
-        joints.append(dataclasses.replace(joint, **changes) if changes else joint)
+    parameters, changes = list(robot.parameters), {}
+    for length in dh_lengths(robot.convention, robot.joints):
+        joint, candidates = length.joint, (length.name, f"{length.name}_dh")
+        name = next((candidate for candidate in candidates if candidate not in taken
+                     and same_symbol_key(default_latex(candidate)) not in symbols), None)
+        if name is None:
+            raise RobotFileError(f"{path}: joint {joint.index} ({joint.name}): field "
+                                 f"{length.field!r}: --parametric needs the name "
+                                 f"{' or '.join(candidates)}, both are taken")
+        taken.add(name)
+        symbols.add(same_symbol_key(default_latex(name)))
+        parameter = Parameter(name, sp.Symbol(name, real=True), getattr(joint, length.field))
+        parameters.append(parameter)
+        changes.setdefault(joint.index, {})[length.field] = parameter.symbol
+    joints = [dataclasses.replace(joint, **changes[joint.index]) if joint.index in changes
+              else joint for joint in robot.joints]
     if len(parameters) == len(robot.parameters):
         return robot
     source = dataclasses.replace(robot.source, parametric=True)

@@ -16,7 +16,7 @@ from importlib import resources
 from pathlib import Path
 
 from derive.model.describe import describe_robot
-from derive.model.dh_lengths import length_symbols, with_length_parameters
+from derive.model.dh_lengths import DhLength, dh_lengths, with_length_parameters
 from derive.model.names import (
     GENERATED_NAMES,
     GREEK_LETTERS,
@@ -47,7 +47,7 @@ __all__ = [
     "GENERATED_NAMES", "GREEK_LETTERS", "IDENTIFIER", "LATEX_SYMBOL", "MAX_FILE_BYTES", "MAX_JOINTS",
     "ROBOT_NAME", "SNAP_STEPS", "SNAP_TOLERANCE", "AngleUnit", "Body", "Convention", "Drive",
     "FileKindError", "Joint", "JointType", "Parameter", "Placement", "Robot", "RobotFileError",
-    "Source", "builtin_robot_names", "default_latex", "describe_robot", "length_symbols",
+    "Source", "builtin_robot_names", "default_latex", "describe_robot", "dh_lengths", "DhLength",
     "load_robot", "parse_robot", "parse_urdf", "read_regular_file", "unknown_robot_message",
     "with_length_parameters", "without_inertial_data",
 ]

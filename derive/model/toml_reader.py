@@ -24,7 +24,7 @@ from derive.model.bodies import (
     read_drive,
     read_gravity,
 )
-from derive.model.dh_lengths import length_symbols
+from derive.model.dh_lengths import dh_lengths
 from derive.model.names import (
     IDENTIFIER,
     LATEX_SYMBOL,
@@ -133,9 +133,10 @@ def _latex_lengths(reader: FieldReader, value: Any, joints: tuple[Joint, ...]) -
     taken = {joint.latex: f"the variable of joint {joint.index} ({joint.name})"
              for joint in joints if joint.is_moving}
     taken.update({default_latex(name): f"the parameter {name}" for name in reader.symbols})
-    for symbol, _ in length_symbols(reader.convention, joints):
-        if symbol in taken:
-            raise reader.fail(where, f"the length symbol ${symbol}$ would be {taken[symbol]}; "
+    for length in dh_lengths(reader.convention, joints):
+        if length.latex in taken:
+            raise reader.fail(where, f"the length symbol ${length.latex}$ would be "
+                              f"{taken[length.latex]}; "
                               "expected distinct symbols (set that joint's latex)")
     return True
 

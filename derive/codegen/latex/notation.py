@@ -12,7 +12,7 @@ import sympy as sp
 from derive.codegen.latex.measure import PageWidth, latex_width
 from derive.codegen.latex.printer import LatexKinematicsPrinter, latex_text
 from derive.codegen.latex.tables import table_value
-from derive.model.robot import JointType, Robot, default_latex, length_symbols
+from derive.model.robot import JointType, Robot, default_latex, dh_lengths
 from derive.symbolic.kinematics import Kinematics, derive_kinematics
 
 
@@ -101,11 +101,11 @@ def with_length_symbols(
     robot = kin.robot
     lengths: dict[sp.Symbol, tuple[str, sp.Expr]] = {}
     joints = {joint.index: joint for joint in robot.joints}
-    for name, joint in length_symbols(robot.convention, robot.joints):
-        symbol = sp.Symbol(f"derive_length_{name[0]}{joint.index}", real=True)
-        field = name[0]  # "a" or "d"
-        lengths[symbol] = (name, getattr(joint, field))
-        joints[joint.index] = dataclasses.replace(joints[joint.index], **{field: symbol})
+    for length in dh_lengths(robot.convention, robot.joints):
+        index, field = length.joint.index, length.field
+        symbol = sp.Symbol(f"derive_length_{field}{index}", real=True)
+        lengths[symbol] = (length.latex, getattr(length.joint, field))
+        joints[index] = dataclasses.replace(joints[index], **{field: symbol})
     symbolic = derive_kinematics(dataclasses.replace(robot, joints=tuple(joints.values())))
     return dataclasses.replace(symbolic, robot=robot), lengths
 
