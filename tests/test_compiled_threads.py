@@ -26,7 +26,7 @@ pytestmark = pytest.mark.skipif(
     not HAVE_COMPILER and os.environ.get("CI") != "true",
     reason="no C compiler (cc or gcc) on PATH",
 )
-THREADS, ROUNDS = 3, 12
+THREADS, ROUNDS = 3, 20
 ARITY = {"twist": 2, "jacobian_dot": 2, "inverse_dynamics": 3}
 NAMES = ("transforms", "forward", "jacobian", "twist", "jacobian_dot", "inverse_dynamics", "mass_matrix")
 BATCH = MAP_SIZES[0] + 2 * MAP_SIZES[-1] + 5  # every mapped size, then single calls
