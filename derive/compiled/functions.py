@@ -10,9 +10,9 @@ Two ways in:
   later calls, in any process, load the library at once. The cache key covers the robot
   file's content, the code and templates of derive, the SymPy and CasADi versions, the
   compiler and its flags. A single configuration goes through a small CPython extension
-  built into the same library (:mod:`derive.compiled.extension`; without the Python or NumPy headers,
-  through ``Function.buffer()`` with preallocated buffers); a batch through the mapped
-  Functions, whose buffers point straight into the caller's arrays.
+  built into the same library (:mod:`derive.compiled.extension`; without the Python or NumPy
+  headers, through ``Function.buffer()`` with buffers of the calling thread's own); a batch
+  through the mapped Functions, whose buffers point straight into the caller's arrays.
 - :func:`compile_casadi_c` and :func:`load_compiled`, for the C that
   ``derive generate ROBOT --targets casadi-c --out DIR`` writes: compile
   ``DIR/<robot>/kinematics_casadi.c`` into a shared library (cached by a hash of the source,
