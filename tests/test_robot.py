@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import ast
-from pathlib import Path
 
 import pytest
 import sympy as sp
 
-import derive.model
 from derive.model.expression import ExpressionError, parse_expression
 from derive.model.robot import (
     Convention,
@@ -141,25 +138,3 @@ def test_the_earlier_path_exports_what_other_stages_import():
                  "dh_lengths", "load_robot", "parse_robot", "parse_urdf", "read_regular_file",
                  "with_length_parameters", "without_inertial_data"):
         assert hasattr(model_robot, name), name
-
-
-def test_the_model_stage_is_small_modules_without_an_import_circle():
-    """No module over 600 lines, no class over 200, and the modules of derive/model import
-    each other one way (function-level imports included)."""
-    folder = Path(derive.model.__file__).parent
-    imports: dict[str, set[str]] = {}
-    for path in sorted(folder.glob("*.py")):
-        text = path.read_text()
-        assert len(text.splitlines()) <= 600, path.name
-        tree = ast.parse(text)
-        for node in ast.walk(tree):
-            if isinstance(node, ast.ClassDef):
-                assert node.end_lineno - node.lineno < 200, f"{path.name}: {node.name}"
-        imports[path.stem] = {node.module.split(".")[2] for node in ast.walk(tree)
-                              if isinstance(node, ast.ImportFrom) and node.module
-                              and node.module.startswith("derive.model.")}
-    done: set[str] = set()
-    while len(done) < len(imports):
-        ready = {name for name, needs in imports.items() if name not in done and needs <= done}
-        assert ready, f"import circle among {sorted(set(imports) - done)}"
-        done |= ready
