@@ -25,23 +25,30 @@ from derive.symbolic.ik_families import Family
 from derive.symbolic.kinematics import Kinematics, derive_kinematics
 
 DATA = Path(__file__).parent / "data" / "robots"
-EXAMPLES = Path(importlib.metadata.distribution("example-robot-data").locate_file(
-    "cmeel.prefix/share/example-robot-data/robots"))
+EXAMPLES = Path(
+    importlib.metadata.distribution("example-robot-data").locate_file(
+        "cmeel.prefix/share/example-robot-data/robots"
+    )
+)
 UR5_URDF = EXAMPLES / "ur_description/urdf/ur5_robot.urdf"
 TOLERANCE = 1e-9
-NO_CLOSED_FORM_6R = ("no closed form: neither the first nor the last three axes meet and no three "
-                     "consecutive axes are parallel (with the next two meeting); "
-                     "use derive.optimize.inverse_kinematics")
+NO_CLOSED_FORM_6R = (
+    "no closed form: neither the first nor the last three axes meet and no three "
+    "consecutive axes are parallel (with the next two meeting); "
+    "use derive.optimize.inverse_kinematics"
+)
 
-# (robot, family, IK_SOLUTIONS, free joint, solved from the tip)
+# (robot, family, IK_SOLUTIONS, free joint, every solution real at a generic pose): the last
+# is False where a branch may be out of reach (a shoulder offset a1 turned the other way, a
+# UR's wrist, an iiwa's given q3); those counts are checked against ik-geo and ur-analytic-ik.
 SOLVED = [
-    ("puma560", Family.SPHERICAL_WRIST, 8, None, False),
-    ("stanford_arm", Family.SPHERICAL_WRIST, 8, None, False),
+    ("puma560", Family.SPHERICAL_WRIST, 8, None, True),
+    ("stanford_arm", Family.SPHERICAL_WRIST, 8, None, True),
     ("ur5", Family.THREE_PARALLEL, 8, None, False),
-    ("denso_hsr", Family.PARALLEL_AXES, 2, None, False),
-    ("spong_scara", Family.PARALLEL_AXES, 2, None, False),
-    ("planar_2r", Family.PARALLEL_AXES, 2, None, False),
-    (str(DATA / "puma_like.toml"), Family.SPHERICAL_WRIST, 8, None, False),
+    ("denso_hsr", Family.PARALLEL_AXES, 2, None, True),
+    ("spong_scara", Family.PARALLEL_AXES, 2, None, True),
+    ("planar_2r", Family.PARALLEL_AXES, 2, None, True),
+    (str(DATA / "puma_like.toml"), Family.SPHERICAL_WRIST, 8, None, True),
     (str(DATA / "kr210_modified.toml"), Family.SPHERICAL_WRIST, 8, None, False),
     (str(DATA / "irb140_dh.toml"), Family.SPHERICAL_WRIST, 8, None, False),
     (str(DATA / "iiwa14_dh.toml"), Family.SPHERICAL_WRIST, 8, "q3", False),
@@ -126,24 +133,28 @@ def check_solutions(name: str, count: int, seed: int = 0) -> list[int]:
     return numbers
 
 
-@pytest.mark.parametrize(("name", "family", "count", "free", "backwards"), SOLVED,
-                         ids=[Path(row[0]).stem for row in SOLVED])
-def test_family_and_solutions(name, family, count, free, backwards):
+@pytest.mark.parametrize(
+    ("name", "family", "count", "free", "all_real"),
+    SOLVED,
+    ids=[Path(row[0]).stem for row in SOLVED],
+)
+def test_family_and_solutions(name, family, count, free, all_real):
     ik = solution(name)
-    assert (ik.family, ik.solutions, ik.free_joint, ik.reversed) == (family, count, free, backwards)
+    assert (ik.family, ik.solutions, ik.free_joint, ik.reversed) == (family, count, free, False)
     assert (ik.free is None) == (free is None)
     assert len(ik.conditions) == len(ik.branches) == ik.solutions
     assert len({signs for signs in ik.branches}) == ik.solutions  # one row per branch choice
     numbers = check_solutions(name, 12)
-    if family is not Family.THREE_PARALLEL and free is None:
-        # Generic poses of these arms have all their solutions real (a UR's wrist or an
-        # iiwa's given q3 can make some of them unreachable: compared with ur-analytic-ik
-        # and ik-geo below).
-        assert set(numbers) == {count} or "kr210" in name or "irb140" in name
+    if all_real:
+        assert set(numbers) == {count}
+    else:
+        assert max(numbers) == count and all(number % 2 == 0 for number in numbers)
 
 
 @pytest.mark.exhaustive
-@pytest.mark.parametrize("name", [row[0] for row in SOLVED], ids=[Path(row[0]).stem for row in SOLVED])
+@pytest.mark.parametrize(
+    "name", [row[0] for row in SOLVED], ids=[Path(row[0]).stem for row in SOLVED]
+)
 def test_solutions_many_poses(name):
     check_solutions(name, 300, seed=1)
 
@@ -153,7 +164,12 @@ def test_panda_with_q6_given_is_solved_from_the_tip():
     """The Panda is no S-R-S arm, but with q6 given axes 5 and 7 meet (both cross axis 6 in
     one plane), and axes 1–3 do: a spherical wrist at the base, read from the tip."""
     ik = solution("panda")
-    assert (ik.family, ik.free_joint, ik.reversed, ik.solutions) == (Family.SPHERICAL_WRIST, "q6", True, 8)
+    assert (ik.family, ik.free_joint, ik.reversed, ik.solutions) == (
+        Family.SPHERICAL_WRIST,
+        "q6",
+        True,
+        8,
+    )
     check_solutions("panda", 6)
 
 
@@ -170,9 +186,15 @@ def test_pieper_arms_match_ik_geo():
         robot = ik_geo.Robot.spherical_two_parallel(axes, offsets)
         for q in random_configurations(name, 10, seed=2):
             pose = forward(name)(q)
-            theirs = np.array([s for s, least_squares in
-                               robot.get_ik((pose[:3, :3] @ home[:3, :3].T).T, pose[:3, 3])
-                               if not least_squares])
+            theirs = np.array(
+                [
+                    s
+                    for s, least_squares in robot.get_ik(
+                        (pose[:3, :3] @ home[:3, :3].T).T, pose[:3, 3]
+                    )
+                    if not least_squares
+                ]
+            )
             ours = real_rows(name, pose, q)
             assert same_sets(name, ours, theirs), (name, q)
 
@@ -194,8 +216,11 @@ def test_iiwa_with_q3_given_matches_ik_geo():
         offsets = np.vstack([points[0], np.diff(points, axis=0), home[:3, 3] - points[-1]])
         robot = ik_geo.Robot.spherical_two_intersecting(axes, offsets)
         pose = forward(name)(q)
-        theirs = [s for s, least_squares in
-                  robot.get_ik((pose[:3, :3] @ home[:3, :3].T).T, pose[:3, 3]) if not least_squares]
+        theirs = [
+            s
+            for s, least_squares in robot.get_ik((pose[:3, :3] @ home[:3, :3].T).T, pose[:3, 3])
+            if not least_squares
+        ]
         theirs = np.insert(np.array(theirs), 2, q[2], axis=1)
         assert same_sets(name, real_rows(name, pose, q), theirs), q
 
@@ -217,22 +242,31 @@ def test_ur5_matches_ur_analytic_ik(name):
 def test_unsupported_arms_give_one_line_reasons(tmp_path):
     generic = tmp_path / "generic6.toml"
     # Axes 1 ∥ 2, 3 ∥ 4, 5 ∥ 6 (cheap to derive), no three parallel, none meeting.
-    rows = "".join(f'[[joints]]\nname = "q{k}"\ntype = "revolute"\nd = {0.1 * k}\na = {0.05 + 0.1 * k}\n'
-                   f"alpha = {90 * (k % 2 == 0)}\n\n" for k in range(1, 7))
-    generic.write_text('name = "generic6"\ntitle = "generic 6R"\nconvention = "standard"\n'
-                       'angle_unit = "deg"\nlength_unit = "m"\n\n' + rows)
+    rows = "".join(
+        f'[[joints]]\nname = "q{k}"\ntype = "revolute"\nd = {0.1 * k}\na = {0.05 + 0.1 * k}\n'
+        f"alpha = {90 * (k % 2 == 0)}\n\n"
+        for k in range(1, 7)
+    )
+    generic.write_text(
+        'name = "generic6"\ntitle = "generic 6R"\nconvention = "standard"\n'
+        'angle_unit = "deg"\nlength_unit = "m"\n\n' + rows
+    )
     result = closed_form_ik(derive_kinematics(load_robot(generic)))
     assert result == NoClosedForm("generic6", NO_CLOSED_FORM_6R)
     four = closed_form_ik(derive_kinematics(load_robot(DATA / "craig_arm.toml")))
     assert isinstance(four, NoClosedForm) and "\n" not in four.reason
-    assert four.reason.startswith("no closed form: a 4-joint arm is solved only when all its axes are parallel")
+    assert four.reason.startswith(
+        "no closed form: a 4-joint arm is solved only when all its axes are parallel"
+    )
 
 
 def test_windows_follow_the_joint_limits():
     """The Puma's q2 ∈ [−45°, 225°] and q3 ∈ [−225°, 45°] leave (−π, π]: their windows are
     centred on the limits; every other joint keeps (−π, π]."""
     ik = solution("puma560")
-    assert ik.windows == pytest.approx((-math.pi, -math.pi / 2, -3 * math.pi / 2, -math.pi, -math.pi, -math.pi))
+    assert ik.windows == pytest.approx(
+        (-math.pi, -math.pi / 2, -3 * math.pi / 2, -math.pi, -math.pi, -math.pi)
+    )
     q = np.radians([30.0, 200.0, -200.0, 10.0, 20.0, 30.0])
     rows = real_rows("puma560", forward("puma560")(q), q)
     assert np.abs(rows - q).max(axis=1).min() < 1e-9  # q itself, not q − 2π
@@ -252,15 +286,29 @@ def test_batched_poses_and_unreachable_ones():
     assert np.isnan(solver("puma560")(far)).all()
 
 
-def test_singular_wrist_still_solved():
-    """q5 = 0 aligns axes 4 and 6: the rows are the degenerate family's, and reach the pose."""
-    q = np.array([0.3, 0.2, -0.4, 0.5, 0.0, -0.2])
-    pose = forward("puma560")(q)
-    rows = solver("puma560")(pose)
+@pytest.mark.parametrize(
+    ("name", "q", "real"),
+    [
+        ("puma560", [0.3, 0.2, -0.4, 0.5, 0.0, -0.2], 8),  # q5 = 0: axes 4 and 6 aligned
+        ("ur5", [0.3, -1.0, 1.2, 0.4, 0.0, 0.5], 8),  # q5 = 0: axes 4 and 6 parallel
+        ("ur5", [0.3, -1.0, 1.2, 0.4, math.pi, 0.5], 8),
+        ("ur5", [0.3, -1.0, 0.0, 0.4, 0.7, 0.5], 6),  # the elbow straight: a double root
+        (str(DATA / "kr210_modified.toml"), [0.2, 0.3, -0.2, 0.5, 0.0, 0.1], 8),
+        ("denso_hsr", [0.3, 0.0, 50.0, 0.2], 2),  # the elbow straight
+    ],
+    ids=["puma_wrist", "ur5_wrist", "ur5_wrist_pi", "ur5_elbow", "kr210_wrist", "scara_elbow"],
+)
+def test_singular_configurations_still_solved(name, q, real):
+    """At a singular configuration the rows are the degenerate family's (atan2(0, 0) = 0 for
+    an undetermined angle, the other one taking up the rest) and reach the pose."""
+    pose = forward(name)(np.array(q))
+    rows = solver(name)(pose)
     rows = rows[~np.isnan(rows).any(axis=1)]
-    assert len(rows) == 8
+    assert len(rows) == real
     for row in rows:
-        assert np.abs(forward("puma560")(row) - pose).max() < 1e-9
+        assert np.abs(forward(name)(row) - pose).max() < TOLERANCE * max(
+            1.0, np.abs(pose[:3, 3]).max()
+        )
 
 
 def test_free_joint_must_be_given():
@@ -288,12 +336,15 @@ def test_record_is_frozen_and_a_straight_line_program():
 
 # --- independent geometry for the ik-geo comparisons -------------------------------------------
 
+
 def axes_at(name: str, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(DOF, 3) axis directions and (DOF, 3) points on them at ``q``, from derive's frames by
     the DH convention (standard: z_{i−1} through o_{i−1}; modified: z_i through o_i)."""
     kin = kinematics(name)
-    frames = [np.array(sp.lambdify(kin.q, frame.xreplace(kin.parameter_values), "numpy")(*q), dtype=float)
-              for frame in kin.frames]
+    frames = [
+        np.array(sp.lambdify(kin.q, frame.xreplace(kin.parameter_values), "numpy")(*q), dtype=float)
+        for frame in kin.frames
+    ]
     rows = [k for k, joint in enumerate(kin.robot.joints) if joint.is_moving]
     standard = kin.robot.convention.value == "standard"
     chosen = [frames[k] if standard else frames[k + 1] for k in rows]
@@ -315,4 +366,5 @@ def same_sets(name: str, ours: np.ndarray, theirs: np.ndarray) -> bool:
         if not any(angle_difference(name, row, other).max() < 1e-6 for other in unique):
             unique.append(row)
     return len(unique) == len(ours) and all(
-        angle_difference(name, ours, row).max(axis=1).min() < 1e-6 for row in unique)
+        angle_difference(name, ours, row).max(axis=1).min() < 1e-6 for row in unique
+    )

@@ -28,6 +28,7 @@ within the limits is returned as that value. Solutions are not filtered by the l
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -39,14 +40,32 @@ from numpy.typing import ArrayLike
 from sympy.printing.numpy import NumPyPrinter
 
 from derive.model.robot import JointType, Robot
-from derive.symbolic.ik_families import Family, Solver, parallel_axes, spherical_wrist, three_parallel
-from derive.symbolic.ik_geometry import Chain, chain_of, numeric, reversed_chain, reversed_target, with_joint_fixed
+from derive.symbolic.ik_families import (
+    Family,
+    Solver,
+    parallel_axes,
+    spherical_wrist,
+    three_parallel,
+)
+from derive.symbolic.ik_geometry import (
+    Chain,
+    chain_of,
+    numeric,
+    reversed_chain,
+    reversed_target,
+    with_joint_fixed,
+)
 from derive.symbolic.ik_program import Program
 from derive.symbolic.kinematics import Kinematics
 
 SUGGESTION = "use derive.optimize.inverse_kinematics"
-FREE_SAMPLES = (0.4, -1.3)  # rad: the fixed joint's values a 7-joint arm's reduced chain is tested at
-POSE = tuple(sp.Symbol(f"_pose_{row}{column}", real=True) for row in range(3) for column in range(4))
+FREE_SAMPLES = (
+    0.4,
+    -1.3,
+)  # rad: the fixed joint's values a 7-joint arm's reduced chain is tested at
+POSE = tuple(
+    sp.Symbol(f"_pose_{row}{column}", real=True) for row in range(3) for column in range(4)
+)
 FREE = sp.Symbol("_free", real=True)
 
 
@@ -101,8 +120,10 @@ class ClosedFormIk:
         """One line for ``derive show``: family, solutions and free joint."""
         free = f", {self.free_joint} given" if self.free_joint else ""
         tip = ", solved from the tip" if self.reversed else ""
-        return (f"closed form: {self.family.value}{tip}{free}; {self.solutions} solutions "
-                f"({self.controls})")
+        return (
+            f"closed form: {self.family.value}{tip}{free}; {self.solutions} solutions "
+            f"({self.controls})"
+        )
 
 
 @dataclass(frozen=True)
@@ -141,17 +162,30 @@ def closed_form_ik(kin: Kinematics) -> ClosedFormIk | NoClosedForm:
         values = list(reversed(branch.values) if backwards else branch.values)
         if free_index is not None:
             values.insert(free_index, FREE)
-        rows.append(tuple(value if window is None else program.wrapped(value, window)
-                          for value, window in zip(values, windows, strict=True)))
+        rows.append(
+            tuple(
+                value if window is None else program.wrapped(value, window)
+                for value, window in zip(values, windows, strict=True)
+            )
+        )
     names = tuple(joint.name for joint in robot.moving_joints)
     return ClosedFormIk(
-        robot=robot.name, family=solver.family, reversed=backwards, joints=names,
-        free_joint=None if free_index is None else names[free_index], controls=solver.controls,
-        pose=POSE, free=None if free_index is None else FREE,
-        definitions=tuple(program.definitions), rows=tuple(rows),
+        robot=robot.name,
+        family=solver.family,
+        reversed=backwards,
+        joints=names,
+        free_joint=None if free_index is None else names[free_index],
+        controls=solver.controls,
+        pose=POSE,
+        free=None if free_index is None else FREE,
+        definitions=tuple(program.definitions),
+        rows=tuple(rows),
         conditions=tuple(branch.conditions for branch in branches),
-        branches=tuple(branch.signs for branch in branches), branch_names=solver.branch_names,
-        windows=windows, seconds=time.perf_counter() - start)
+        branches=tuple(branch.signs for branch in branches),
+        branch_names=solver.branch_names,
+        windows=windows,
+        seconds=time.perf_counter() - start,
+    )
 
 
 def _plan(chain: Chain) -> tuple[Solver, Chain, bool, int | None] | str:
@@ -160,30 +194,46 @@ def _plan(chain: Chain) -> tuple[Solver, Chain, bool, int | None] | str:
     dof = len(chain.lines)
     if dof <= 4:
         solver = parallel_axes(chain, [numeric(chain, {})])
-        return (solver, chain, False, None) if solver else (
-            f"no closed form: a {dof}-joint arm is solved only when all its axes are parallel "
-            f"(SCARA, planar: 2 or 3 revolute joints, at most one prismatic); {SUGGESTION}")
+        return (
+            (solver, chain, False, None)
+            if solver
+            else (
+                f"no closed form: a {dof}-joint arm is solved only when all its axes are parallel "
+                f"(SCARA, planar: 2 or 3 revolute joints, at most one prismatic); {SUGGESTION}"
+            )
+        )
     if dof == 6:
         found = _six(chain, None)
-        return (*found, None) if found else (
-            "no closed form: neither the first nor the last three axes meet and no three "
-            f"consecutive axes are parallel (with the next two meeting); {SUGGESTION}")
+        return (
+            (*found, None)
+            if found
+            else (
+                "no closed form: neither the first nor the last three axes meet and no three "
+                f"consecutive axes are parallel (with the next two meeting); {SUGGESTION}"
+            )
+        )
     if dof == 7:
         for index in sorted(range(7), key=lambda k: (abs(k - 3), k)):
             found = _six(with_joint_fixed(chain, index, FREE), FREE)
             if found:
                 return (*found, index)
-        return ("no closed form: no joint, given, leaves a 6-joint arm whose first or last three "
-                f"axes meet or with three consecutive parallel axes; {SUGGESTION}")
-    return (f"no closed form: {dof} joints (closed forms are derived for 6 and 7 joints and for "
-            f"SCARA and planar arms of up to 4); {SUGGESTION}")
+        return (
+            "no closed form: no joint, given, leaves a 6-joint arm whose first or last three "
+            f"axes meet or with three consecutive parallel axes; {SUGGESTION}"
+        )
+    return (
+        f"no closed form: {dof} joints (closed forms are derived for 6 and 7 joints and for "
+        f"SCARA and planar arms of up to 4); {SUGGESTION}"
+    )
 
 
 def _six(chain: Chain, free: sp.Symbol | None) -> tuple[Solver, Chain, bool] | None:
     """The first family that solves the 6-joint ``chain`` as it is or read from its tip."""
     for backwards in (False, True):
         candidate = reversed_chain(chain) if backwards else chain
-        samples = [numeric(candidate, {} if free is None else {free: value}) for value in FREE_SAMPLES]
+        samples = [
+            numeric(candidate, {} if free is None else {free: value}) for value in FREE_SAMPLES
+        ]
         for family in (spherical_wrist, three_parallel):
             solver = family(candidate, samples)
             if solver is not None:
@@ -200,7 +250,9 @@ def _windows(robot: Robot) -> tuple[float | None, ...]:
             continue
         low, high = joint.limits if joint.limits is not None else (-math.pi, math.pi)
         inside = -math.pi < low and high <= math.pi
-        windows.append(-math.pi if inside or high - low >= 2 * math.pi else (low + high) / 2 - math.pi)
+        windows.append(
+            -math.pi if inside or high - low >= 2 * math.pi else (low + high) / 2 - math.pi
+        )
     return tuple(windows)
 
 
@@ -220,30 +272,60 @@ def numpy_inverse_kinematics(ik: ClosedFormIk) -> Callable[..., np.ndarray]:
     """
     printer = _Printer({"fully_qualified_modules": True, "inline": True})
     lines = ["def program(pose, free):"]
-    lines += [f"    {symbol} = pose[..., {index // 4}, {index % 4}]" for index, symbol in enumerate(ik.pose)]
+    lines += [
+        f"    {symbol} = pose[..., {index // 4}, {index % 4}]"
+        for index, symbol in enumerate(ik.pose)
+    ]
     if ik.free is not None:
         lines.append(f"    {ik.free} = free")
-    lines += [f"    {symbol} = {printer.doprint(expression)}" for symbol, expression in ik.definitions]
-    rows = ", ".join("[" + ", ".join(printer.doprint(entry) for entry in row) + "]" for row in ik.rows)
-    conditions = ", ".join("[" + ", ".join(printer.doprint(entry) for entry in row) + "]"
-                           for row in ik.conditions)
+    lines += [
+        f"    {symbol} = {printer.doprint(expression)}" for symbol, expression in ik.definitions
+    ]
+    rows = ", ".join(
+        "[" + ", ".join(printer.doprint(entry) for entry in row) + "]" for row in ik.rows
+    )
+    conditions = ", ".join(
+        "[" + ", ".join(printer.doprint(entry) for entry in row) + "]" for row in ik.conditions
+    )
     lines.append(f"    return [{rows}], [{conditions}]")
-    namespace: dict[str, object] = {"numpy": np, "functools": __import__("functools")}
-    exec(compile("\n".join(lines), f"<inverse kinematics of {ik.robot}>", "exec"), namespace)
+    namespace: dict[str, object] = {"numpy": np, "functools": functools}
+    source = "\n".join(lines)
+    exec(compile(source, f"<inverse kinematics of {ik.robot}>", "exec"), namespace)  # noqa: S102 - printed here
     program = namespace["program"]
 
     def inverse_kinematics(pose: ArrayLike, free: ArrayLike | None = None) -> np.ndarray:
         pose = np.asarray(pose, dtype=float)
         if (free is None) != (ik.free is None):
-            raise TypeError(f"{ik.robot}: inverse_kinematics takes the value of {ik.free_joint}"
-                            if ik.free is not None else f"{ik.robot}: no joint is given")
+            raise TypeError(
+                f"{ik.robot}: inverse_kinematics takes the value of {ik.free_joint}"
+                if ik.free is not None
+                else f"{ik.robot}: no joint is given"
+            )
         shape = pose.shape[:-2]
         with np.errstate(invalid="ignore"):
-            values, conditions = program(pose, None if free is None else np.asarray(free, dtype=float))
-        solutions = np.stack([np.stack([np.broadcast_to(np.asarray(entry, dtype=float), shape)
-                                        for entry in row], axis=-1) for row in values], axis=-2)
-        real = np.stack([np.all([np.broadcast_to(np.asarray(entry, dtype=float), shape) >= 0
-                                 for entry in row], axis=0) for row in conditions], axis=-1)
+            values, conditions = program(
+                pose, None if free is None else np.asarray(free, dtype=float)
+            )
+        solutions = np.stack(
+            [
+                np.stack(
+                    [np.broadcast_to(np.asarray(entry, dtype=float), shape) for entry in row],
+                    axis=-1,
+                )
+                for row in values
+            ],
+            axis=-2,
+        )
+        real = np.stack(
+            [
+                np.all(
+                    [np.broadcast_to(np.asarray(entry, dtype=float), shape) >= 0 for entry in row],
+                    axis=0,
+                )
+                for row in conditions
+            ],
+            axis=-1,
+        )
         return np.where(real[..., None], solutions, np.nan)
 
     return inverse_kinematics

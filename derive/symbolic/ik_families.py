@@ -30,7 +30,14 @@ import numpy as np
 import sympy as sp
 
 from derive.model.robot import JointType
-from derive.symbolic.ik_geometry import Chain, Line, meeting_point, off_line, parallel, rigid_inverse
+from derive.symbolic.ik_geometry import (
+    Chain,
+    Line,
+    meeting_point,
+    off_line,
+    parallel,
+    rigid_inverse,
+)
 from derive.symbolic.ik_program import Program
 
 # A chain's lines as numbers, (direction, point) per joint: one list per sampled fixed value.
@@ -75,8 +82,11 @@ def spherical_wrist(chain: Chain, samples: Samples) -> Solver | None:
     if len(kinds) != 6 or any(kind is not JointType.REVOLUTE for kind in kinds[3:]):
         return None
     for lines in samples:
-        if (meeting_point(lines[3:], chain.size) is None or parallel(lines[3][0], lines[4][0])
-                or parallel(lines[4][0], lines[5][0])):
+        if (
+            meeting_point(lines[3:], chain.size) is None
+            or parallel(lines[3][0], lines[4][0])
+            or parallel(lines[4][0], lines[5][0])
+        ):
             return None
     if _two_parallel(kinds, samples, chain.size):
         position = _position_two_parallel
@@ -105,12 +115,16 @@ def spherical_wrist(chain: Chain, samples: Samples) -> Solver | None:
                 turn45 = program.vector(program.turn(h4, theta4) * turn5)
                 # θ6 turns h5 (not parallel to h6) to where the wrist must take it.
                 theta6 = program.rotation_angle(h6, h5, turn45.T * wrist * h5)
-                branches.append(Branch((*first, theta4, theta5, theta6), (*conditions, condition),
-                                       (*signs, sign)))
+                branches.append(
+                    Branch(
+                        (*first, theta4, theta5, theta6), (*conditions, condition), (*signs, sign)
+                    )
+                )
         return branches
 
-    return Solver(Family.SPHERICAL_WRIST, ("shoulder", "elbow", "wrist"),
-                  "position and orientation", solve)
+    return Solver(
+        Family.SPHERICAL_WRIST, ("shoulder", "elbow", "wrist"), "position and orientation", solve
+    )
 
 
 def _two_parallel(kinds: list[JointType], samples: Samples, size: float) -> bool:
@@ -120,8 +134,12 @@ def _two_parallel(kinds: list[JointType], samples: Samples, size: float) -> bool
         return False
     for lines in samples:
         centre = meeting_point(lines[3:], size)
-        if (not parallel(lines[1][0], lines[2][0]) or parallel(lines[0][0], lines[1][0])
-                or not off_line(lines[1][1], lines[2], size) or not off_line(centre, lines[2], size)):
+        if (
+            not parallel(lines[1][0], lines[2][0])
+            or parallel(lines[0][0], lines[1][0])
+            or not off_line(lines[1][1], lines[2], size)
+            or not off_line(centre, lines[2], size)
+        ):
             return False
     return True
 
@@ -135,18 +153,22 @@ def _two_intersecting(kinds: list[JointType], samples: Samples, size: float) -> 
         shoulder, centre = meeting_point(lines[:2], size), meeting_point(lines[3:], size)
         if shoulder is None:
             return False
-        if kinds[2] is JointType.REVOLUTE and not (off_line(shoulder, lines[2], size)
-                                                   and off_line(centre, lines[2], size)):
+        if kinds[2] is JointType.REVOLUTE and not (
+            off_line(shoulder, lines[2], size) and off_line(centre, lines[2], size)
+        ):
             return False
     return True
 
 
-Position = Callable[[Program, Sequence[Line], sp.Matrix, sp.Matrix],
-                    list[tuple[tuple[sp.Expr, ...], tuple[sp.Expr, ...], tuple[int, ...]]]]
+Position = Callable[
+    [Program, Sequence[Line], sp.Matrix, sp.Matrix],
+    list[tuple[tuple[sp.Expr, ...], tuple[sp.Expr, ...], tuple[int, ...]]],
+]
 
 
-def _position_two_parallel(program: Program, lines: Sequence[Line], centre: sp.Matrix,
-                           reached: sp.Matrix) -> list[tuple[tuple[sp.Expr, ...], tuple[sp.Expr, ...], tuple[int, ...]]]:
+def _position_two_parallel(
+    program: Program, lines: Sequence[Line], centre: sp.Matrix, reached: sp.Matrix
+) -> list[tuple[tuple[sp.Expr, ...], tuple[sp.Expr, ...], tuple[int, ...]]]:
     """θ1–θ3 placing the wrist centre ``centre`` (at q = 0) at ``reached``; axes 2 ∥ 3.
 
     Rotations about axes 2 and 3 keep heights along h2, so h2ᵀ e_1⁻¹(reached) = h2ᵀ centre
@@ -167,8 +189,9 @@ def _position_two_parallel(program: Program, lines: Sequence[Line], centre: sp.M
     return results
 
 
-def _position_two_intersecting(program: Program, lines: Sequence[Line], centre: sp.Matrix,
-                               reached: sp.Matrix) -> list[tuple[tuple[sp.Expr, ...], tuple[sp.Expr, ...], tuple[int, ...]]]:
+def _position_two_intersecting(
+    program: Program, lines: Sequence[Line], centre: sp.Matrix, reached: sp.Matrix
+) -> list[tuple[tuple[sp.Expr, ...], tuple[sp.Expr, ...], tuple[int, ...]]]:
     """θ1, θ2 and joint 3 placing the wrist centre at ``reached``; axes 1 and 2 meet at s.
 
     e_1 e_2 keep distances to s, so ‖e_3(centre) − s‖ = ‖reached − s‖ fixes joint 3
@@ -205,16 +228,23 @@ def three_parallel(chain: Chain, samples: Samples) -> Solver | None:
     size = chain.size
     for lines in samples:
         (h1, _), (h2, _), (h3, _), (h4, _), (h5, _), (h6, _) = lines
-        if (not (parallel(h2, h3) and parallel(h3, h4)) or parallel(h1, h2) or parallel(h5, h2)
-                or parallel(h5, h6) or meeting_point(lines[4:], size) is None
-                or not off_line(lines[1][1], lines[2], size) or not off_line(lines[3][1], lines[2], size)):
+        if (
+            not (parallel(h2, h3) and parallel(h3, h4))
+            or parallel(h1, h2)
+            or parallel(h5, h2)
+            or parallel(h5, h6)
+            or meeting_point(lines[4:], size) is None
+            or not off_line(lines[1][1], lines[2], size)
+            or not off_line(lines[3][1], lines[2], size)
+        ):
             return None
     signs = [float(np.sign(np.dot(samples[0][1][0], samples[0][k][0]))) for k in (2, 3)]
 
     def solve(program: Program, chain: Chain, target: sp.Matrix) -> list[Branch]:
         lines = chain.lines
         (h1, p1), (h2, p2), (h3, p3), (_, p4), (h5, p5), (h6, p6) = (
-            (line.direction, line.point) for line in lines)
+            (line.direction, line.point) for line in lines
+        )
         motion = program.vector(target * rigid_inverse(chain.home))
         rotation = motion[:3, :3]
         meeting = program.vector(_meeting(lines[4], lines[5]))
@@ -236,17 +266,25 @@ def three_parallel(chain: Chain, samples: Samples) -> Solver | None:
                 back6 = program.vector(p6 + turn6.T * (back5 - p6))
                 local = program.vector(p1 + turn1.T * (_apply(motion, back6) - p1))
                 offset = local - p2
-                third, condition3 = program.distance_angles(h3, p4 - p3, p2 - p3, offset.dot(offset))
+                third, condition3 = program.distance_angles(
+                    h3, p4 - p3, p2 - p3, offset.dot(offset)
+                )
                 for sign3, theta3 in zip(SIGNS, third, strict=True):
                     elbow = program.vector(p3 + program.turn(h3, theta3) * (p4 - p3))
                     theta2 = program.rotation_angle(h2, elbow - p2, offset)
                     theta4 = program.name(signs[1] * (total - theta2 - signs[0] * theta3))
-                    branches.append(Branch((theta1, theta2, theta3, theta4, theta5, theta6),
-                                           (condition1, condition5, condition3),
-                                           (sign1, sign3, sign5)))
+                    branches.append(
+                        Branch(
+                            (theta1, theta2, theta3, theta4, theta5, theta6),
+                            (condition1, condition5, condition3),
+                            (sign1, sign3, sign5),
+                        )
+                    )
         return branches
 
-    return Solver(Family.THREE_PARALLEL, ("shoulder", "elbow", "wrist"), "position and orientation", solve)
+    return Solver(
+        Family.THREE_PARALLEL, ("shoulder", "elbow", "wrist"), "position and orientation", solve
+    )
 
 
 def parallel_axes(chain: Chain, samples: Samples) -> Solver | None:
@@ -254,18 +292,30 @@ def parallel_axes(chain: Chain, samples: Samples) -> Solver | None:
     at most one prismatic), or None."""
     lines = samples[0]
     revolute = [k for k, line in enumerate(chain.lines) if line.type is JointType.REVOLUTE]
-    if (len(lines) > 4 or len(revolute) not in (2, 3) or len(lines) - len(revolute) > 1
-            or not all(parallel(lines[0][0], direction) for direction, _ in lines)):
+    if (
+        len(lines) > 4
+        or len(revolute) not in (2, 3)
+        or len(lines) - len(revolute) > 1
+        or not all(parallel(lines[0][0], direction) for direction, _ in lines)
+    ):
         return None
     first, second = revolute[0], revolute[1]
-    reference = (lines[revolute[2]][1] if len(revolute) == 3
-                 else np.array([float(value) for value in chain.home[:3, 3]]))
-    if not (off_line(reference, lines[second], chain.size) and off_line(lines[first][1], lines[second], chain.size)):
+    reference = (
+        lines[revolute[2]][1]
+        if len(revolute) == 3
+        else np.array([float(value) for value in chain.home[:3, 3]])
+    )
+    if not (
+        off_line(reference, lines[second], chain.size)
+        and off_line(lines[first][1], lines[second], chain.size)
+    ):
         return None
 
     def solve(program: Program, chain: Chain, target: sp.Matrix) -> list[Branch]:
         h = chain.lines[0].direction
-        (h1, p1), (h2, p2) = ((chain.lines[k].direction, chain.lines[k].point) for k in (first, second))
+        (h1, p1), (h2, p2) = (
+            (chain.lines[k].direction, chain.lines[k].point) for k in (first, second)
+        )
         signs = [sp.Integer(round(float(h.dot(chain.lines[k].direction)))) for k in revolute]
         motion = program.vector(target * rigid_inverse(chain.home))
         if len(revolute) == 3:  # a point on the last revolute axis
@@ -276,7 +326,9 @@ def parallel_axes(chain: Chain, samples: Samples) -> Solver | None:
         height = program.name(h.dot(moved - point))  # the prismatic joint's travel along h
         reached = program.vector(moved - h * height)
         offset = reached - p1
-        elbow_angles, condition = program.distance_angles(h2, point - p2, p1 - p2, offset.dot(offset))
+        elbow_angles, condition = program.distance_angles(
+            h2, point - p2, p1 - p2, offset.dot(offset)
+        )
         branches = []
         for sign, theta2 in zip(SIGNS, elbow_angles, strict=True):
             elbow = program.vector(p2 + program.turn(h2, theta2) * (point - p2))
@@ -285,11 +337,15 @@ def parallel_axes(chain: Chain, samples: Samples) -> Solver | None:
             if len(revolute) == 3:
                 across = _perpendicular(h)
                 yaw = program.rotation_angle(h, across, motion[:3, :3] * across)
-                values[revolute[2]] = program.name(signs[2] * (yaw - signs[0] * theta1 - signs[1] * theta2))
+                values[revolute[2]] = program.name(
+                    signs[2] * (yaw - signs[0] * theta1 - signs[1] * theta2)
+                )
             for k, line in enumerate(chain.lines):
                 if line.type is JointType.PRISMATIC:
                     values[k] = program.name(height * h.dot(line.direction))
-            branches.append(Branch(tuple(values[k] for k in range(len(chain.lines))), (condition,), (sign,)))
+            branches.append(
+                Branch(tuple(values[k] for k in range(len(chain.lines))), (condition,), (sign,))
+            )
         return branches
 
     controls = "position and yaw" if len(revolute) == 3 else "position"

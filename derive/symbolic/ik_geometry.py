@@ -66,11 +66,14 @@ def chain_of(kin: Kinematics) -> Chain:
         memo.clear()
 
     def numbers(matrix: sp.Matrix) -> np.ndarray:
-        return np.array([float(substitute(entry, values, memo).evalf()) for entry in matrix],
-                        dtype=float).reshape(matrix.shape)
+        return np.array(
+            [float(substitute(entry, values, memo).evalf()) for entry in matrix], dtype=float
+        ).reshape(matrix.shape)
 
     home = numbers(kin.transforms[-1])
-    axes = [(numbers(direction).ravel(), numbers(point).ravel()) for direction, point in kin.joint_axes]
+    axes = [
+        (numbers(direction).ravel(), numbers(point).ravel()) for direction, point in kin.joint_axes
+    ]
     size = max(1.0, float(np.abs(home[:3, 3]).max()), *(float(np.abs(p).max()) for _, p in axes))
 
     def clean(array: np.ndarray) -> sp.Matrix:
@@ -121,20 +124,28 @@ def with_joint_fixed(chain: Chain, index: int, value: sp.Symbol) -> Chain:
     joint, and so does the home frame; the target stays the same.
     """
     fixed = motion(chain.lines[index], value)
-    moved = [Line(line.name, line.type, fixed[:3, :3] * line.direction,
-                  fixed[:3, :3] * line.point + fixed[:3, 3]) for line in chain.lines[index + 1:]]
+    moved = [
+        Line(
+            line.name,
+            line.type,
+            fixed[:3, :3] * line.direction,
+            fixed[:3, :3] * line.point + fixed[:3, 3],
+        )
+        for line in chain.lines[index + 1 :]
+    ]
     return Chain((*chain.lines[:index], *moved), fixed * chain.home, chain.size)
 
 
 def reversed_chain(chain: Chain) -> Chain:
-    """The chain read from the tip: H(q)⁻¹ M... with home I.
+    """The chain read from the tip, with home I.
 
     G = H M⁻¹ = e_1(q_1) ⋯ e_n(q_n), so G⁻¹ = e_n(−q_n) ⋯ e_1(−q_1): the lines in reverse
     order with their directions negated (a motion by −q about h is one by q about −h) take
     the same joint values to the target G⁻¹ = M H⁻¹ from home I (see :func:`reversed_target`).
     """
-    lines = tuple(Line(line.name, line.type, -line.direction, line.point)
-                  for line in reversed(chain.lines))
+    lines = tuple(
+        Line(line.name, line.type, -line.direction, line.point) for line in reversed(chain.lines)
+    )
     return Chain(lines, sp.eye(4), chain.size)
 
 
@@ -145,6 +156,7 @@ def reversed_target(chain: Chain, target: sp.Matrix) -> sp.Matrix:
 
 def numeric(chain: Chain, values: dict[sp.Symbol, float]) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per line, (direction, point) as float arrays (3,), ``values`` given to fixed joints."""
+
     def array(matrix: sp.Matrix) -> np.ndarray:
         return np.array([float(entry.xreplace(values).evalf()) for entry in matrix])
 
@@ -164,8 +176,12 @@ def meeting_point(lines: list[tuple[np.ndarray, np.ndarray]], size: float) -> np
         return None
     # Least squares: Σ (I − h hᵀ)(x − p) = 0.
     projectors = [np.eye(3) - np.outer(h, h) for h in directions]
-    point = np.linalg.solve(sum(projectors), sum(proj @ p for proj, (_, p) in zip(projectors, lines)))
-    distance = max(float(np.linalg.norm(proj @ (point - p))) for proj, (_, p) in zip(projectors, lines))
+    point = np.linalg.solve(
+        sum(projectors), sum(proj @ p for proj, (_, p) in zip(projectors, lines))
+    )
+    distance = max(
+        float(np.linalg.norm(proj @ (point - p))) for proj, (_, p) in zip(projectors, lines)
+    )
     return point if distance < LENGTH_TOLERANCE * size else None
 
 
@@ -173,4 +189,6 @@ def off_line(point: np.ndarray, line: tuple[np.ndarray, np.ndarray], size: float
     """Whether ``point`` (3,) is off the line (direction, point) by more than the tolerance."""
     direction, on_line = line
     offset = point - on_line
-    return bool(np.linalg.norm(offset - np.dot(offset, direction) * direction) >= LENGTH_TOLERANCE * size)
+    return bool(
+        np.linalg.norm(offset - np.dot(offset, direction) * direction) >= LENGTH_TOLERANCE * size
+    )

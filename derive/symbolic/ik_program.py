@@ -72,11 +72,13 @@ class Program:
         vector), in (−π, π]; the components of ``start`` and ``end`` across the axis decide it,
         and where they vanish (a singular configuration) θ = atan2(0, 0) = 0."""
         along = axis.dot(start) * axis.dot(end)
-        return self.name(sp.atan2(self.name(axis.dot(start.cross(end))),
-                                  self.name(start.dot(end) - along)))
+        return self.name(
+            sp.atan2(self.name(axis.dot(start.cross(end))), self.name(start.dot(end) - along))
+        )
 
-    def cosine_angles(self, h: sp.Matrix, axis: sp.Matrix, p: sp.Matrix,
-                      d: sp.Expr) -> tuple[tuple[sp.Expr, sp.Expr], sp.Expr]:
+    def cosine_angles(
+        self, h: sp.Matrix, axis: sp.Matrix, p: sp.Matrix, d: sp.Expr
+    ) -> tuple[tuple[sp.Expr, sp.Expr], sp.Expr]:
         """Subproblem 4: the two θ with hᵀ rot(``axis``, θ) p = d, and the condition for them
         to be real.
 
@@ -91,12 +93,15 @@ class Program:
         radius = self.name(a * a + b * b)
         root = self.name(sp.sqrt(sp.Max(radius - e * e, 0)))
         condition = (1 + DISCRIMINANT_SLACK) * radius - e * e
-        angles = tuple(self.name(sp.atan2(b * e + sign * a * root, a * e - sign * b * root))
-                       for sign in (1, -1))
+        angles = tuple(
+            self.name(sp.atan2(b * e + sign * a * root, a * e - sign * b * root))
+            for sign in (1, -1)
+        )
         return (angles[0], angles[1]), self.name(condition)
 
-    def distance_angles(self, axis: sp.Matrix, p: sp.Matrix, q: sp.Matrix,
-                        distance_squared: sp.Expr) -> tuple[tuple[sp.Expr, sp.Expr], sp.Expr]:
+    def distance_angles(
+        self, axis: sp.Matrix, p: sp.Matrix, q: sp.Matrix, distance_squared: sp.Expr
+    ) -> tuple[tuple[sp.Expr, sp.Expr], sp.Expr]:
         """Subproblem 3: the two θ with ‖rot(``axis``, θ) p − q‖² = ``distance_squared``,
         and their condition (see :meth:`cosine_angles`)."""
         return self.cosine_angles(q, axis, p, (p.dot(p) + q.dot(q) - distance_squared) / 2)
