@@ -85,7 +85,7 @@ class ClosedFormIk:
         free: the symbol of the free joint's value (rad or length unit), None without one.
         definitions: (symbol, expression) in evaluation order.
         rows: (IK_SOLUTIONS, DOF) expressions; rad for revolute joints, length unit for
-            prismatic ones; a free joint's column is ``free``.
+            prismatic ones; a free joint's column is ``free`` in its window.
         conditions: per row, the expressions that are all ≥ 0 where that row is real.
         branches: per row, the signs (±1) of its choices, named by ``branch_names`` (for the
             chain as solved, from the tip when ``reversed``).
