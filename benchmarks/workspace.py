@@ -38,6 +38,7 @@ from derive.studies.workspace import (  # noqa: E402
     evaluate_block,
     joint_ranges,
     merge_summaries,
+    pilot_configurations,
     summarise_block,
     workspace_map,
 )
@@ -47,9 +48,10 @@ def numpy_loop(module, sampling: Sampling) -> np.ndarray:
     """The same blocks, one after another in this process, merged as they come: the sorted
     voxel counts (to compare with the Dask runs)."""
     merged = None
-    for index, size in enumerate(sampling.block_sizes):
+    for index in range(sampling.blocks):
         generator = np.random.default_rng([sampling.seed, index])
-        q = sampling.low + (sampling.high - sampling.low) * generator.random((size, sampling.low.size))
+        q = sampling.low + (sampling.high - sampling.low) * generator.random((sampling.block_size(index),
+                                                                              sampling.low.size))
         summary = summarise_block(evaluate_block(q, module.forward, module.jacobian, sampling), sampling)
         merged = summary if merged is None else merge_summaries([merged, summary])
     return np.sort(merged.counts)
@@ -66,7 +68,7 @@ def main() -> None:
     robot = load_robot(arguments.robot)
     module = import_generated(robot)
     low, high = joint_ranges(robot, module)
-    voxel = default_voxel(module, low, high, seed=0)
+    voxel = default_voxel(module, pilot_configurations(low, high, seed=0))
     print(f"{robot.title}: voxel {voxel:g} {robot.length_unit}, block {arguments.block} samples; "
           f"{os.cpu_count()} cores, {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}, NumPy {np.__version__}")

@@ -209,15 +209,16 @@ def _workspace_command(commands: argparse._SubParsersAction) -> None:
                            help="output folder, owned by derive (default: out/workspace)")
     workspace.add_argument("--seed", type=_non_negative_int, default=0, metavar="S",
                            help="block b draws from numpy.random.default_rng([S, b]) (default: 0)")
-    workspace.add_argument("--block", type=_positive_int, default=None, metavar="B",
-                           help="samples per Dask block (default: 131072); the maps are bit for "
-                           "bit the same for the same seed and block on any scheduler")
+    workspace.add_argument("--block", type=_sample_count, default=None, metavar="B",
+                           help="samples per Dask block, at most 4194304 (default: 131072); the "
+                           "maps are bit for bit the same for the same seed and block on any scheduler")
     where = workspace.add_mutually_exclusive_group()
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="a dask.distributed scheduler (tcp://host:8786), or 'threads' "
-                       "or 'synchronous' (default: threads)")
+                       help="a dask.distributed scheduler (tcp://host:8786; derive gives up after "
+                       "60 s without an answer), or 'threads' or 'synchronous' (default: threads)")
     where.add_argument("--workers", type=_positive_int, default=0, metavar="W",
-                       help="start a LocalCluster of W single-threaded worker processes")
+                       help="start a LocalCluster of W single-threaded worker processes (at most "
+                       "one per core)")
     _chain_options(workspace)
     _quiet_option(workspace)
     workspace.set_defaults(run=_run_workspace)

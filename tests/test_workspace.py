@@ -1,28 +1,42 @@
 """Workspace maps on Dask: the planar 2R's reachable area against the annulus, per-voxel
 statistics against a direct computation from the 2R's closed form, manipulability against
-roboticstoolbox-python, equal-area orientation cells, and bit-identical maps on the
-synchronous, threaded and LocalCluster schedulers."""
+roboticstoolbox-python, equal-area orientation cells, bit-identical maps on the
+synchronous, threaded and LocalCluster schedulers; and the hostile requests: schedulers that
+never answer or answer HTTP, malformed addresses, runs too large for the task graph or for
+any sane time, too many workers, out-of-range voxel, seed and block."""
 
 from __future__ import annotations
 
+import ast
+import contextlib
 import json
 import math
+import socket
+import socketserver
+import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from derive.cli import main
-from derive.output.render import import_generated
 from derive.model.robot import load_robot, without_inertial_data
+from derive.output.render import import_generated
 from derive.studies.workspace import (
+    CHUNK_BLOCKS,
     HISTOGRAM_EDGES,
+    MAX_BLOCK,
+    Sampling,
+    VoxelSummary,
+    WorkspaceError,
+    dense_map,
     manipulability,
     npz_bytes,
     orientation_cells,
     workspace_map,
 )
-from tests.conftest import committed_module
+from derive.studies.workspace_dask import MIN_GRAPHS_IN_FLIGHT, local_workers, usable_cores
+from tests.conftest import REPO, committed_module
 
 A1, A2 = 1.0, 0.6  # m: an annulus with a hole, r in [0.4, 1.6]
 TWO_LINK = f"""
@@ -156,7 +170,7 @@ def test_orientation_cells_have_equal_areas(rng):
 
 def test_maps_are_bit_identical_on_the_synchronous_and_threaded_schedulers(puma):
     robot, module = puma
-    options = {"samples": 60_000, "voxel": 0.1, "seed": 5, "block": 4_000, "module": module}
+    options = {"samples": 60_000, "voxel": 0.1, "seed": 5, "block": 500, "module": module}  # 2 graphs
     synchronous = workspace_map(robot, scheduler="synchronous", **options)
     threaded = workspace_map(robot, scheduler="threads", **options)
     assert npz_bytes(synchronous.arrays()) == npz_bytes(threaded.arrays())
@@ -172,7 +186,7 @@ def test_maps_are_bit_identical_on_an_in_process_cluster(two_link):
     from distributed import LocalCluster
 
     robot, module = two_link
-    options = {"samples": 5_000, "voxel": 0.05, "seed": 3, "block": 1_000, "module": module}
+    options = {"samples": 5_000, "voxel": 0.05, "seed": 3, "block": 50, "module": module}  # 2 graphs
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
         remote = workspace_map(robot, scheduler=cluster.scheduler_address, **options)
     assert npz_bytes(workspace_map(robot, scheduler="threads", **options).arrays()) == npz_bytes(
@@ -185,7 +199,7 @@ def test_maps_are_bit_identical_on_a_local_cluster_with_two_workers(puma, two_li
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
         for robot, module, voxel in (*puma, 0.1), (*two_link, 0.05):
-            options = {"samples": 40_000, "voxel": voxel, "seed": 2, "block": 5_000, "module": module}
+            options = {"samples": 40_000, "voxel": voxel, "seed": 2, "block": 500, "module": module}
             local = workspace_map(robot, scheduler="threads", **options)
             remote = workspace_map(robot, scheduler=cluster.scheduler_address, **options)
             assert npz_bytes(local.arrays()) == npz_bytes(remote.arrays())
@@ -308,3 +322,220 @@ def test_the_workspace_module_has_the_kinematics_and_no_dynamics():
     q = np.random.default_rng(4).uniform(-1, 1, (20, robot.dof)) * [3, 3, 100, 3]
     np.testing.assert_array_equal(module.forward(q), committed.forward(q))
     np.testing.assert_array_equal(module.jacobian(q), committed.jacobian(q))
+
+
+# -- hostile requests (issue 23) ----------------------------------------------------------------
+
+TASKS_PER_GRAPH = 4 * CHUNK_BLOCKS + 8  # samples, evaluation, summary and merges of one graph
+
+
+class Stop(Exception):
+    """Ends a run the test has seen enough of."""
+
+
+@pytest.fixture
+def silent_server():
+    """tcp://127.0.0.1:port of a server that accepts connections and never answers."""
+    listener = socket.create_server(("127.0.0.1", 0))
+    listener.settimeout(0.1)  # the loop below looks at ``stopped`` ten times a second
+    accepted, stopped = [], threading.Event()
+
+    def accept() -> None:
+        while not stopped.is_set():
+            with contextlib.suppress(TimeoutError):
+                accepted.append(listener.accept()[0])
+
+    thread = threading.Thread(target=accept, daemon=True)
+    thread.start()
+    yield f"tcp://127.0.0.1:{listener.getsockname()[1]}"
+    stopped.set()
+    thread.join()
+    listener.close()
+    for connection in accepted:
+        connection.close()
+
+
+class HttpAnswer(socketserver.BaseRequestHandler):
+    """What a web server such as nginx answers to bytes that are no HTTP request."""
+
+    def handle(self) -> None:
+        self.request.recv(65536)
+        self.request.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Type: text/html\r\n"
+                             b"Content-Length: 0\r\nConnection: close\r\n\r\n")
+
+
+@pytest.fixture
+def http_server():
+    """tcp://127.0.0.1:port of a server that answers HTTP (its "HTTP/1.1" reads as a dask
+    frame count of 3.47e18: a 3-EiB message)."""
+    server = socketserver.ThreadingTCPServer(("127.0.0.1", 0), HttpAnswer)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    yield f"tcp://127.0.0.1:{server.server_address[1]}"
+    server.shutdown()
+    server.server_close()
+    thread.join()
+
+
+def test_a_scheduler_that_never_answers_is_given_up_with_one_line(silent_server):
+    with pytest.raises(WorkspaceError) as refused:
+        workspace_map("planar_2r", 1000, scheduler=silent_server, timeout=1.0)
+    message = str(refused.value)
+    assert silent_server in message and "no answer within 1 s" in message and "\n" not in message
+
+
+def test_an_http_server_as_scheduler_is_one_line_exit_2(http_server, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["workspace", "planar_2r", "--samples", "1000", "--out", str(out), "-q",
+                 "--scheduler", http_server]) == 2
+    error = capsys.readouterr().err
+    assert http_server in error and "does not answer as a dask.distributed scheduler" in error
+    assert error.count("\n") == 1 and not out.exists()
+
+
+@pytest.mark.parametrize("address", ["tcp://", "[::1", "inproc://", "file://", "file:///etc/passwd",
+                                     "tcp://host:0", "tcp://[::g]:8786", "tcp://a b:8786"])
+def test_malformed_scheduler_addresses_are_one_line_exit_2(address, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["workspace", "planar_2r", "--samples", "1000", "--out", str(out), "-q",
+                 "--scheduler", address]) == 2
+    error = capsys.readouterr().err
+    assert "the address of a dask.distributed scheduler" in error and error.count("\n") == 1
+    assert not out.exists()
+
+
+def test_the_task_graph_stays_bounded_for_a_huge_run(two_link):
+    """10**5 blocks run as graphs of CHUNK_BLOCKS blocks, one at a time on a local scheduler:
+    every graph Dask is given has at most TASKS_PER_GRAPH tasks (the run is stopped after three)."""
+    from dask.callbacks import Callback
+
+    robot, module = two_link
+    sizes = []
+
+    def started(graph) -> None:
+        sizes.append(len(graph))
+        if len(sizes) == 3 or len(graph) > TASKS_PER_GRAPH:
+            raise Stop
+
+    with Callback(start=started), pytest.raises(Stop):
+        workspace_map(robot, 10**8, voxel=0.1, block=1000, module=module, scheduler="synchronous")
+    assert len(sizes) == 3 and max(sizes) <= TASKS_PER_GRAPH
+
+
+def test_a_cluster_holds_a_bounded_number_of_tasks_for_a_huge_run(two_link):
+    """On dask.distributed at most MIN_GRAPHS_IN_FLIGHT graphs are submitted at once (one
+    thread): the scheduler's tasks stay below that many graphs' whatever N is."""
+    from distributed import LocalCluster
+
+    robot, module = two_link
+    tasks, lines = [], []
+
+    def report(line: str) -> None:
+        lines.append(line)
+        if "%" in line:
+            tasks.append(len(cluster.scheduler.tasks))
+            if len(tasks) == 3:
+                raise Stop
+
+    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0")
+    with cluster, pytest.raises(Stop):
+        workspace_map(robot, 10**8, voxel=0.1, block=1000, module=module, progress=True,
+                      progress_every=0.0, report=report, scheduler=cluster.scheduler_address)
+    assert len(tasks) == 3 and max(tasks) <= MIN_GRAPHS_IN_FLIGHT * TASKS_PER_GRAPH
+    assert "100,000 blocks of 1,000" in lines[1] and "about" in lines[1]
+
+
+def test_the_run_says_how_long_it_will_take_and_how_far_it_is(two_link):
+    robot, module = two_link
+    lines = []
+    workspace_map(robot, 3 * CHUNK_BLOCKS * 100, voxel=0.1, block=100, module=module, progress=True,
+                  progress_every=0.0, report=lines.append, scheduler="threads")
+    assert lines[0].startswith("workspace: 19,200 samples in 192 blocks of 100 on Dask's threads")
+    assert "about" in lines[0] and "million configurations/s per core" in lines[0]
+    assert [line.split(" (")[0] for line in lines[1:]] == ["workspace: 33%", "workspace: 67%", "workspace: 100%"]
+    assert "left" in lines[1] and lines[-1].startswith("workspace: 100% (19,200 of 19,200 samples) in ")
+
+
+def test_a_run_that_cannot_finish_in_a_sane_time_is_refused_with_the_reason(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["workspace", "puma560", "--samples", "1e15", "--out", str(out)]) == 2
+    error = capsys.readouterr().err
+    assert "1e+15 samples would take about" in error and "years" in error
+    assert "expected at most 30 days" in error and error.count("\n") == 1 and not out.exists()
+
+
+def test_local_workers_are_capped_at_the_cores_saying_so():
+    cores, notes = usable_cores(), []
+    assert local_workers(cores, notes.append) == cores and notes == []
+    assert local_workers(cores + 14, notes.append) == cores
+    assert notes == [(f"--workers {cores + 14}: this machine has {cores} cores; starting {cores} workers "
+                      "(one per core: more only share the cores and cost about 120 MB each)")]
+
+
+@pytest.mark.exhaustive  # starts worker processes
+def test_derive_workspace_with_more_workers_than_cores_starts_one_per_core(tmp_path, capsys):
+    cores = usable_cores()
+    assert main(["workspace", "planar_2r", "--samples", "1e4", "--out", str(tmp_path / "out"),
+                 "--workers", str(cores + 1)]) == 0
+    assert f"starting {cores} workers" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("options", "expected"), [
+    (["--voxel", "1e300"], "voxel size 1e+300: expected a number in (0, 1e+12]"),
+    (["--seed", str(2**63)], f"seed {2**63}: expected an integer in [0, 2**63)"),
+    (["--block", "1e10"], f"block 10000000000: expected 1 to {MAX_BLOCK} samples per block"),
+])
+def test_out_of_range_voxel_seed_and_block_are_one_line_exit_2(tmp_path, capsys, options, expected):
+    out = tmp_path / "out"
+    assert main(["workspace", "planar_2r", "--samples", "1000", "--out", str(out), *options]) == 2
+    error = capsys.readouterr().err
+    assert expected in error and error.count("\n") == 1 and not out.exists()
+
+
+def test_the_largest_seed_is_stored_exactly(two_link):
+    robot, module = two_link
+    result = workspace_map(robot, 100, voxel=0.5, seed=2**63 - 1, module=module, scheduler="synchronous")
+    assert int(result.arrays()["seed"]) == 2**63 - 1
+
+
+def test_the_dense_map_needs_its_grids_and_little_more(two_link):
+    """Making a map of V hit voxels dense costs its five grids (40 bytes a voxel) and at most
+    48 bytes per hit voxel beyond the summary (tracemalloc): 16M voxels stay within 0.7 GB + 48 V."""
+    import tracemalloc
+
+    robot, _ = two_link
+    side, rows = 100, 10**6  # a 100³ grid, every voxel hit
+    indices = np.stack(np.meshgrid(*(np.arange(side),) * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+    keys = (((indices[:, 0] + (1 << 20)) << 42) | ((indices[:, 1] + (1 << 20)) << 21)
+            | (indices[:, 2] + (1 << 20)))
+    ones = np.ones(rows)
+    summary = VoxelSummary(keys=keys, counts=np.ones(rows, dtype=np.int64), manipulability_sum=ones,
+                           manipulability_min=ones, manipulability_max=ones,
+                           orientations=np.full((rows, 2), 5, dtype=np.uint64),
+                           histogram=np.zeros(HISTOGRAM_EDGES.size + 1, dtype=np.int64),
+                           low=np.zeros(3), high=np.ones(3))
+    sampling = Sampling(samples=rows, seed=0, block=rows, voxel=0.1, low=np.zeros(2), high=np.ones(2))
+    tracemalloc.start()
+    try:
+        result = dense_map(robot, sampling, summary)
+        current, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert result.counts.shape == (side,) * 3 and (result.reachability_index == 4 / 128).all()  # 5 = 0b101 in each word
+    grids = 5 * 8 * rows
+    assert grids <= current and peak <= grids + 48 * rows
+
+
+def test_the_workspace_modules_have_no_import_circle_and_stay_small():
+    """Issue 24: the plots, records and Dask modules never import derive.studies.workspace; no
+    workspace module is over 600 lines, no class over 200."""
+    for path in sorted((REPO / "derive" / "studies").glob("workspace*.py")):
+        tree = ast.parse(path.read_text())
+        imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+        imported |= {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
+        if path.name != "workspace.py":
+            assert "derive.studies.workspace" not in imported, path.name
+        assert len(path.read_text().splitlines()) <= 600, path.name
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ClassDef):
+                assert node.end_lineno - node.lineno < 200, (path.name, node.name)

@@ -3,10 +3,14 @@
 Joint configurations are drawn uniformly within the joint limits, block by block in a
 ``dask.array`` (block ``b`` draws from ``numpy.random.default_rng([seed, b])``), evaluated
 with the robot's generated NumPy module (``forward`` and ``jacobian``) inside the blocks, and
-each block is reduced at once to a sparse per-voxel summary; ``dask.array.reduction`` merges
-the summaries in a fixed tree (chunk order), so no step ever holds more than one block of
-samples and the result is bit for bit the same on every scheduler for a given seed and block
-size. Plots live in :mod:`derive.studies.workspace_plots`.
+each block is reduced at once to a sparse per-voxel summary. The blocks run as a sequence of
+small graphs of CHUNK_BLOCKS blocks each (:func:`chunk_graphs`), a few at a time
+(:mod:`derive.studies.workspace_dask`): within a graph ``dask.array.reduction`` merges the
+summaries in a fixed tree, and the graphs' summaries are merged in order as they come. So no
+step holds more than one block of samples, the task graph does not grow with the number of
+samples, and the result is bit for bit the same on every scheduler for a given seed and block
+size. The records live in :mod:`derive.studies.workspace_records`, the plots in
+:mod:`derive.studies.workspace_plots`.
 
 The voxel grid is anchored at the base frame's origin: voxel (i, j, k) is the cube
 [i s, (i+1) s) × [j s, (j+1) s) × [k s, (k+1) s) of the base frame (file length unit, s the
@@ -21,15 +25,13 @@ of those cells that at least one of its samples reached, in [0, 1].
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import io
 import json
 import math
-import sys
+import time
 import zipfile
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Sequence
 from functools import partial
 from pathlib import Path
 from types import ModuleType
@@ -38,140 +40,45 @@ from typing import Any
 import numpy as np
 
 from derive._version import __version__
-
-from derive.output import render
-from derive.output.render import UsageError, import_generated
 from derive.model.robot import Robot, RobotFileError, load_robot, without_inertial_data
+from derive.output import render
+from derive.output.render import import_generated
+from derive.studies.workspace_dask import (
+    LOCAL_SCHEDULERS,
+    PROGRESS_SECONDS,
+    SCHEDULER_TIMEOUT,
+    Progress,
+    Runner,
+    checked_address,
+    duration,
+    runner,
+)
+from derive.studies.workspace_records import (
+    CHUNK_BLOCKS,
+    DEFAULT_BANDS,
+    DEFAULT_SECTORS,
+    HISTOGRAM_EDGES,
+    Sampling,
+    VoxelSummary,
+    WorkspaceError,
+    WorkspaceMap,
+)
 
 DEFAULT_SAMPLES = 1_000_000
 DEFAULT_BLOCK = 1 << 17  # samples per Dask block: ~0.2 s of work per task for a 6-DOF arm
+MAX_BLOCK = 1 << 22  # samples per block: about 0.6 GB while a 6-DOF arm's block is evaluated
 EVALUATION_BATCH = 4096  # samples evaluated at once inside a block: the intermediates stay in cache
-DEFAULT_BANDS, DEFAULT_SECTORS = 8, 16  # 128 equal-area orientation cells
-PILOT_SAMPLES = 4096  # configurations that choose the default voxel size
+PILOT_SAMPLES = 4096  # configurations that choose the default voxel size and time the work
 PILOT_STREAM = 1 << 32  # the pilot's generator: default_rng([seed, PILOT_STREAM]), never a block's
 VOXELS_PER_EXTENT = 40  # default voxel: the pilot's largest extent / 40, two significant digits
-MAX_VOXELS = 1 << 24  # dense grid limit (about 0.7 GB of maps)
+MAX_VOXELS = 1 << 24  # dense grid limit (0.7 GB of maps)
+MAX_VOXEL = 1e12  # largest voxel edge (file length unit): a robot file's lengths are at most 1e12
+SEED_LIMIT = 1 << 63  # seeds in [0, 2**63): workspace.npz stores the seed as int64
 INDEX_BITS = 21  # per axis in a voxel key: indices in [-2**20, 2**20)
-HISTOGRAM_EDGES = 10.0 ** np.arange(-12.0, 12.0 + 1e-9, 0.02)  # manipulability, log-spaced
-LOCAL_SCHEDULERS = ("synchronous", "threads")
+TASK_SECONDS = 1e-3  # Dask's cost per block in the time estimate (about 1 ms per task)
+MAX_RUN_SECONDS = 30 * 86400.0  # a run estimated to take longer is refused
 WORKSPACE_MANIFEST = "WORKSPACE.json"  # the output folder's manifest (not generate's MANIFEST.json)
-
-
-class WorkspaceError(UsageError):
-    """The request cannot be met (a voxel too small or too large, a cluster without distributed, …)."""
-
-
-@dataclass(frozen=True)
-class Sampling:
-    """What is sampled and how: everything that fixes the result bit for bit.
-
-    ``low`` and ``high`` (DOF,) bound each joint (rad or file length unit); ``block`` is the
-    number of samples per Dask block; ``voxel`` the voxel edge (file length unit).
-    """
-
-    samples: int
-    seed: int
-    block: int
-    voxel: float
-    low: np.ndarray
-    high: np.ndarray
-    bands: int = DEFAULT_BANDS
-    sectors: int = DEFAULT_SECTORS
-
-    @property
-    def block_sizes(self) -> tuple[int, ...]:
-        full, rest = divmod(self.samples, self.block)
-        return (self.block,) * full + ((rest,) if rest else ())
-
-    @property
-    def orientation_cells(self) -> int:
-        return self.bands * self.sectors
-
-
-@dataclass(frozen=True)
-class VoxelSummary:
-    """Per-voxel statistics of some samples, sparse: one row per voxel that was hit.
-
-    ``keys`` (V,) sorted voxel keys (see :func:`voxel_keys`), ``counts`` (V,) samples,
-    ``manipulability_sum``/``_min``/``_max`` (V,), ``orientations`` (V, words) bit sets of
-    the orientation cells reached; ``histogram`` (len(HISTOGRAM_EDGES) + 1,) sample counts
-    of manipulability below the first edge, between edges, and above the last;
-    ``low``/``high`` (3,) the positions' bounding box.
-    """
-
-    keys: np.ndarray
-    counts: np.ndarray
-    manipulability_sum: np.ndarray
-    manipulability_min: np.ndarray
-    manipulability_max: np.ndarray
-    orientations: np.ndarray
-    histogram: np.ndarray
-    low: np.ndarray
-    high: np.ndarray
-
-
-@dataclass(frozen=True)
-class WorkspaceMap:
-    """The maps of one run. Arrays indexed [ix, iy, iz] over the base frame's x, y, z.
-
-    ``counts`` (nx, ny, nz) int64 samples per voxel (they sum to ``samples``);
-    ``reachability_index`` (nx, ny, nz) share of orientation cells reached (0 where empty);
-    ``manipulability_mean``/``_min``/``_max`` (nx, ny, nz), NaN where empty; ``origin`` (3,)
-    corner of voxel [0, 0, 0] and ``voxel`` its edge (file length unit); ``bounding_box``
-    (2, 3) the sampled positions' min and max corners; ``volume`` the hit voxels' volume
-    (length unit³); ``histogram`` sample counts of manipulability over ``histogram_edges``
-    (first bin: below the first edge, last: above the last).
-    """
-
-    robot: str
-    length_unit: str
-    sampling: Sampling
-    origin: np.ndarray
-    counts: np.ndarray
-    reachability_index: np.ndarray
-    manipulability_mean: np.ndarray
-    manipulability_min: np.ndarray
-    manipulability_max: np.ndarray
-    bounding_box: np.ndarray
-    histogram: np.ndarray
-
-    @property
-    def voxel(self) -> float:
-        return self.sampling.voxel
-
-    @property
-    def volume(self) -> float:
-        return float(np.count_nonzero(self.counts)) * self.voxel**3
-
-    @property
-    def histogram_edges(self) -> np.ndarray:
-        return HISTOGRAM_EDGES
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """Everything ``workspace.npz`` holds, by name."""
-        s = self.sampling
-        return {
-            "robot": np.array(self.robot),
-            "length_unit": np.array(self.length_unit),
-            "samples": np.array(s.samples, dtype=np.int64),
-            "seed": np.array(s.seed, dtype=np.int64),
-            "block": np.array(s.block, dtype=np.int64),
-            "joint_low": s.low,
-            "joint_high": s.high,
-            "voxel_size": np.array(s.voxel),
-            "origin": self.origin,
-            "counts": self.counts,
-            "reachability_index": self.reachability_index,
-            "orientation_bands": np.array(s.bands, dtype=np.int64),
-            "orientation_sectors": np.array(s.sectors, dtype=np.int64),
-            "manipulability_mean": self.manipulability_mean,
-            "manipulability_min": self.manipulability_min,
-            "manipulability_max": self.manipulability_max,
-            "manipulability_histogram": self.histogram,
-            "manipulability_edges": HISTOGRAM_EDGES,
-            "bounding_box": self.bounding_box,
-            "volume": np.array(self.volume),
-        }
+_BITS_SET = np.array([byte.bit_count() for byte in range(256)], dtype=np.uint8)  # popcount of a byte
 
 
 # -- sampling and evaluation (one block) ---------------------------------------------------
@@ -194,15 +101,15 @@ def joint_ranges(robot: Robot, module: ModuleType) -> tuple[np.ndarray, np.ndarr
     return low, high
 
 
-def sample_block(sampling: Sampling, block_id: tuple[int, int] | None = None,
+def sample_block(sampling: Sampling, first: int, block_id: tuple[int, int] | None = None,
                  block_info: dict | None = None) -> np.ndarray:
-    """Block ``b`` of the joint samples: (block size, DOF), uniform in [low, high).
+    """Block ``b = first + block_id[0]`` of the joint samples: (block size, DOF), uniform in [low, high).
 
     Drawn from ``numpy.random.default_rng([seed, b])`` alone, so a block is the same
     whichever worker draws it, whenever.
     """
     size = block_info[None]["chunk-shape"][0]
-    generator = np.random.default_rng([sampling.seed, block_id[0]])
+    generator = np.random.default_rng([sampling.seed, first + block_id[0]])
     return sampling.low + (sampling.high - sampling.low) * generator.random((size, sampling.low.size))
 
 
@@ -265,10 +172,14 @@ def voxel_keys(positions: np.ndarray, voxel: float) -> np.ndarray:
 
 
 def key_indices(keys: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`voxel_keys`: (V,) keys → (V, 3) int64 voxel indices."""
+    """Inverse of :func:`voxel_keys`: (V,) keys → (V, 3) int64 voxel indices (24 bytes a key)."""
     mask, limit = (1 << INDEX_BITS) - 1, 1 << (INDEX_BITS - 1)
-    return np.stack([(keys >> (2 * INDEX_BITS)) & mask, (keys >> INDEX_BITS) & mask, keys & mask],
-                    axis=1) - limit
+    indices = np.empty((keys.size, 3), dtype=np.int64)
+    for axis in range(3):
+        np.right_shift(keys, (2 - axis) * INDEX_BITS, out=indices[:, axis])
+    indices &= mask
+    indices -= limit
+    return indices
 
 
 def summarise_block(features: np.ndarray, sampling: Sampling) -> VoxelSummary:
@@ -342,20 +253,23 @@ def _flattened(parts: VoxelSummary | list) -> list[VoxelSummary]:
     return [summary for part in parts for summary in _flattened(part)]
 
 
-def workspace_graph(module: ModuleType, sampling: Sampling, split_every: int = 8) -> Any:
-    """The lazy Dask computation: a 0-d object array whose value is the merged VoxelSummary.
+def chunk_graph(module: ModuleType, sampling: Sampling, first: int, count: int,
+                split_every: int = 8) -> Any:
+    """The lazy Dask computation of blocks ``first`` … ``first + count - 1``: a 0-d object
+    array whose value is their merged VoxelSummary.
 
-    Samples (N, DOF) in blocks of ``sampling.block`` rows → ``map_blocks(evaluate_block)``
-    (N, 5) → ``reduction`` (per block :func:`summarise_block`, then :func:`merge_summaries`
-    over at most ``split_every`` parts at a time, in block order).
+    Samples (K, DOF) in blocks of ``sampling.block`` rows → ``map_blocks(evaluate_block)``
+    (K, 5) → ``reduction`` (per block :func:`summarise_block`, then :func:`merge_summaries`
+    over at most ``split_every`` parts at a time, in block order). About four tasks per block.
     """
     try:
         import dask.array as da
     except ImportError:
         raise WorkspaceError("derive workspace needs Dask: pip install 'derive[scale]'") from None
     dof = sampling.low.size
-    q = da.map_blocks(partial(sample_block, sampling), chunks=(sampling.block_sizes, (dof,)),
-                      dtype=np.float64, meta=np.empty((0, dof)), name=f"samples-{_token(sampling)}")
+    sizes = tuple(sampling.block_size(index) for index in range(first, first + count))
+    q = da.map_blocks(partial(sample_block, sampling, first), chunks=(sizes, (dof,)), dtype=np.float64,
+                      meta=np.empty((0, dof)), name=f"samples-{_token(sampling)}-{first}")
     # The two functions travel to the workers, not the whole module.
     features = q.map_blocks(evaluate_block, forward=module.forward, jacobian=module.jacobian,
                             sampling=sampling, chunks=(q.chunks[0], (5,)), dtype=np.float64,
@@ -363,6 +277,13 @@ def workspace_graph(module: ModuleType, sampling: Sampling, split_every: int = 8
     return da.reduction(features, partial(_chunk, sampling=sampling), _combine, combine=_combine,
                         axis=(0, 1), keepdims=False, concatenate=False, dtype=object,
                         split_every=split_every, meta=np.empty((), dtype=object), name="voxels")
+
+
+def chunk_graphs(module: ModuleType, sampling: Sampling) -> Iterator[Any]:
+    """The run as a sequence of :func:`chunk_graph` of CHUNK_BLOCKS blocks each (the last one
+    shorter), built one at a time as they are asked for: no graph of all blocks ever exists."""
+    for first in range(0, sampling.blocks, CHUNK_BLOCKS):
+        yield chunk_graph(module, sampling, first, min(CHUNK_BLOCKS, sampling.blocks - first))
 
 
 def _token(sampling: Sampling) -> str:
@@ -386,98 +307,155 @@ def workspace_map(
     progress: bool = False,
     report: Callable[[str], None] = print,
     module: ModuleType | None = None,
+    timeout: float = SCHEDULER_TIMEOUT,
+    progress_every: float = PROGRESS_SECONDS,
 ) -> WorkspaceMap:
     """Sample ``samples`` configurations of ``robot`` and reduce them to its workspace maps.
+
+    The blocks run as a sequence of graphs of CHUNK_BLOCKS blocks each, a few at a time, and
+    their summaries are merged in block order as they come, so memory does not grow with N.
 
     Args:
         robot: built-in name, robot-file or URDF path, or a loaded Robot.
         samples: number of joint configurations N.
         voxel: voxel edge in the file's length unit (default: see :func:`default_voxel`).
-        seed: block b draws from ``numpy.random.default_rng([seed, b])``.
-        block: samples per Dask block (memory per task ≈ block · (DOF + 5) · 8 bytes).
+        seed: block b draws from ``numpy.random.default_rng([seed, b])``; 0 ≤ seed < 2**63.
+        block: samples per Dask block, 1 … MAX_BLOCK (memory per task ≈ block · (DOF + 5) · 8
+            bytes, twice that while it is sorted).
         scheduler: None or "threads": Dask's threaded scheduler; "synchronous": one thread;
             otherwise the address of a ``dask.distributed`` scheduler (``tcp://host:8786``).
         workers: with no ``scheduler``, > 0 starts a ``LocalCluster`` of that many
-            single-threaded worker processes for the run.
-        progress: show Dask's progress bar (and, on a cluster, print the dashboard link).
-        report: receives the progress lines that are not the bar itself.
+            single-threaded worker processes for the run (at most one per core).
+        progress: print the time estimate, progress lines and, on a cluster, the dashboard link.
+        report: receives those lines, and the note when ``workers`` is capped.
         module: the robot's generated NumPy module, if already imported.
+        timeout: seconds to wait for a scheduler at an address to answer, and for its first
+            worker (SCHEDULER_TIMEOUT).
+        progress_every: seconds between progress lines.
+
+    Raises WorkspaceError (one line) for a request that cannot be met, among them a run
+    estimated to take more than MAX_RUN_SECONDS.
     """
     robot = robot if isinstance(robot, Robot) else load_robot(robot)
-    if samples < 1 or block < 1:
-        raise WorkspaceError(f"expected samples >= 1 and block >= 1, got {samples} and {block}")
-    if scheduler is not None and workers:
-        raise WorkspaceError("expected either a scheduler or a number of local workers, not both")
+    _check_request(samples, block, seed, voxel, scheduler, workers)
     module = module or import_generated(without_inertial_data(robot), "numpy")
     low, high = joint_ranges(robot, module)
-    voxel = default_voxel(module, low, high, seed) if voxel is None else float(voxel)
-    if not (math.isfinite(voxel) and voxel > 0):
-        raise WorkspaceError(f"expected a voxel size > 0, got {voxel!r}")
+    pilot = pilot_configurations(low, high, seed)
+    voxel = default_voxel(module, pilot) if voxel is None else float(voxel)
     sampling = Sampling(samples=samples, seed=seed, block=block, voxel=voxel, low=low, high=high)
-    summary = _compute(workspace_graph(module, sampling), scheduler, workers, progress, report)
-    return _dense_map(robot, sampling, summary)
+    rate = pilot_rate(module, sampling, pilot)
+    lines = Progress(samples, report if progress else None, progress_every)
+    with runner(scheduler, workers, timeout, report, progress) as run:
+        seconds = run_seconds(sampling, rate, run.parallel)
+        where = _where(run)
+        if seconds > MAX_RUN_SECONDS:
+            raise WorkspaceError(
+                f"{samples:.3g} samples would take about {duration(seconds)} {where} (about "
+                f"{rate / 1e6:.2g} million configurations/s per core, timed on {PILOT_SAMPLES} pilot samples, and "
+                f"{TASK_SECONDS * 1e3:g} ms per block of {block}); expected at most "
+                f"{duration(MAX_RUN_SECONDS)}: fewer --samples, or more cores (--scheduler)")
+        lines.start(f"workspace: {samples:,} samples in {sampling.blocks:,} blocks of {block:,} {where}: "
+                    f"about {duration(seconds)} (pilot: {rate / 1e6:.2g} million configurations/s per core)")
+        merged = None
+        for index, summary in enumerate(run.results(chunk_graphs(module, sampling))):
+            merged = summary if merged is None else merge_summaries([merged, summary])
+            lines.advance(min(samples, (index + 1) * CHUNK_BLOCKS * block))
+    return dense_map(robot, sampling, merged)
 
 
-def default_voxel(module: ModuleType, low: np.ndarray, high: np.ndarray, seed: int) -> float:
-    """1/40 of the largest extent of PILOT_SAMPLES tool positions, to two significant digits."""
+def _check_request(samples: int, block: int, seed: int, voxel: float | None, scheduler: str | None,
+                   workers: int) -> None:
+    """Refuse, before any work, what no run can do (one line each)."""
+    if samples < 1:
+        raise WorkspaceError(f"expected samples >= 1, got {samples}")
+    if not 1 <= block <= MAX_BLOCK:
+        raise WorkspaceError(f"block {block}: expected 1 to {MAX_BLOCK} samples per block (a block "
+                             "is held in memory whole, about block · (DOF + 5) · 16 bytes)")
+    if not 0 <= seed < SEED_LIMIT:
+        raise WorkspaceError(f"seed {seed}: expected an integer in [0, 2**63)")
+    if voxel is not None and not (math.isfinite(voxel) and 0 < voxel <= MAX_VOXEL):
+        raise WorkspaceError(f"voxel size {voxel!r}: expected a number in (0, {MAX_VOXEL:g}]")
+    if scheduler is not None and workers:
+        raise WorkspaceError("expected either a scheduler or a number of local workers, not both")
+    if scheduler is not None and scheduler not in LOCAL_SCHEDULERS:
+        checked_address(scheduler)
+    if workers < 0:
+        raise WorkspaceError(f"expected workers >= 0, got {workers}")
+
+
+def _where(run: Runner) -> str:
+    """Where the run's blocks are evaluated, for a message."""
+    if run.scheduler == "threads":
+        return "on Dask's threads (about one core: the generated code holds the GIL)"
+    if run.scheduler == "synchronous":
+        return "in one thread"
+    return f"on {run.parallel} worker thread{'s' * (run.parallel > 1)}"
+
+
+def run_seconds(sampling: Sampling, rate: float, parallel: int) -> float:
+    """Estimated wall time (s) of a run: its samples at ``rate`` configurations/s per core and
+    TASK_SECONDS per block, spread over ``parallel`` cores."""
+    return (sampling.samples / rate + sampling.blocks * TASK_SECONDS) / parallel
+
+
+def pilot_configurations(low: np.ndarray, high: np.ndarray, seed: int) -> np.ndarray:
+    """(PILOT_SAMPLES, DOF) configurations uniform in [low, high), from ``default_rng([seed,
+    PILOT_STREAM])``: no block's stream."""
     generator = np.random.default_rng([seed, PILOT_STREAM])
-    positions = module.forward(low + (high - low) * generator.random((PILOT_SAMPLES, low.size)))[:, :3, 3]
-    extent = float(np.ptp(positions, axis=0).max())
+    return low + (high - low) * generator.random((PILOT_SAMPLES, low.size))
+
+
+def default_voxel(module: ModuleType, pilot: np.ndarray) -> float:
+    """1/40 of the largest extent of the pilot configurations' (P, DOF) tool positions, to two
+    significant digits (file length unit)."""
+    extent = float(np.ptp(module.forward(pilot)[:, :3, 3], axis=0).max())
     if extent == 0.0:
         raise WorkspaceError("the tool point does not move; expected a robot whose joints move it")
     return float(f"{extent / VOXELS_PER_EXTENT:.2g}")
 
 
-def _compute(graph: Any, scheduler: str | None, workers: int, progress: bool,
-             report: Callable[[str], None]) -> VoxelSummary:
-    """Run the graph on the scheduler asked for; returns its value."""
-    if scheduler is None and workers == 0:
-        scheduler = "threads"
-    if scheduler in LOCAL_SCHEDULERS:
-        from dask.diagnostics import ProgressBar
+def pilot_rate(module: ModuleType, sampling: Sampling, pilot: np.ndarray) -> float:
+    """Configurations per second per core of a block's whole work (evaluation and summary),
+    timed on the pilot configurations (P, DOF), the better of two runs.
 
-        if not progress:
-            return graph.compute(scheduler=scheduler)
-        with ProgressBar(out=sys.stderr):  # progress on stderr, results on stdout
-            return graph.compute(scheduler=scheduler)
-    if scheduler is not None and ":" not in scheduler:
-        raise WorkspaceError(f"scheduler {scheduler!r}: expected 'threads', 'synchronous' or the "
-                             "address of a dask.distributed scheduler, such as tcp://host:8786")
-    try:
-        from distributed import Client, LocalCluster
-        from distributed import progress as progress_bar
-    except ImportError:
-        raise WorkspaceError("a cluster needs dask.distributed: pip install 'derive[scale]'") from None
-    with contextlib.ExitStack() as stack:
-        if scheduler is None:
-            cluster = stack.enter_context(LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"))
-            client = stack.enter_context(Client(cluster))
-        else:
-            client = stack.enter_context(Client(scheduler))
-        if progress:
-            report(f"dashboard: {client.dashboard_link}")
-        future = client.compute(graph)
-        if progress:
-            with contextlib.redirect_stdout(sys.stderr):  # its text bar writes to stdout
-                progress_bar(future)
-        return future.result()
+    Refuses, before any sampling, a voxel too small for the pilot's positions (a voxel index
+    beyond ±2**20, or a grid of more than MAX_VOXELS over their bounding box).
+    """
+    best = math.inf
+    for _ in range(2):
+        started = time.perf_counter()
+        summary = summarise_block(evaluate_block(pilot, module.forward, module.jacobian, sampling), sampling)
+        best = min(best, time.perf_counter() - started)
+    _check_grid(key_indices(summary.keys), sampling.voxel)
+    return pilot.shape[0] / max(best, 1e-9)
 
 
-def _dense_map(robot: Robot, sampling: Sampling, summary: VoxelSummary) -> WorkspaceMap:
-    """The merged sparse summary as dense (nx, ny, nz) maps over the hit voxels' bounding box."""
-    indices = key_indices(summary.keys)
+def _check_grid(indices: np.ndarray, voxel: float) -> tuple[np.ndarray, tuple[int, ...]]:
+    """The first voxel (3,) and the shape of the dense grid over hit voxels' (V, 3) indices; refuses
+    more than MAX_VOXELS."""
     first = indices.min(axis=0)
     shape = tuple(int(n) for n in indices.max(axis=0) - first + 1)
     if math.prod(shape) > MAX_VOXELS:
-        raise WorkspaceError(f"the map would have {math.prod(shape)} voxels ({shape}), more than "
-                             f"{MAX_VOXELS}; expected a larger --voxel than {sampling.voxel:g}")
-    at = tuple((indices - first).T)
+        raise WorkspaceError(f"the map would have at least {math.prod(shape)} voxels ({shape}), more "
+                             f"than {MAX_VOXELS}; expected a larger --voxel than {voxel:g}")
+    return first, shape
+
+
+def dense_map(robot: Robot, sampling: Sampling, summary: VoxelSummary) -> WorkspaceMap:
+    """The merged sparse summary (V rows) as dense (nx, ny, nz) maps over the hit voxels'
+    bounding box.
+
+    Memory beyond the summary: the five grids (40 bytes a voxel) and at most 48 bytes per hit
+    voxel while they are filled.
+    """
+    indices = key_indices(summary.keys)
+    first, shape = _check_grid(indices, sampling.voxel)
+    indices -= first
+    at = tuple(indices.T)
     counts = np.zeros(shape, dtype=np.int64)
     counts[at] = summary.counts
-    reached = np.unpackbits(summary.orientations.view(np.uint8), axis=1, bitorder="little")
     index = np.zeros(shape)
-    index[at] = reached[:, : sampling.orientation_cells].sum(axis=1) / sampling.orientation_cells
+    index[at] = _BITS_SET[summary.orientations.view(np.uint8)].sum(axis=1) / sampling.orientation_cells
 
     def statistic(values: np.ndarray) -> np.ndarray:
         grid = np.full(shape, np.nan)
@@ -507,11 +485,10 @@ def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
         for name, array in arrays.items():
-            member = io.BytesIO()
-            np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_DEFLATED
-            archive.writestr(info, member.getvalue())
+            with archive.open(info, "w") as member:  # streamed into the compressor: no copy of the array
+                np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
     return buffer.getvalue()
 
 
@@ -558,7 +535,11 @@ def _versions() -> dict[str, str]:
 
 
 __all__ = [
+    "DEFAULT_BANDS",
+    "DEFAULT_SECTORS",
+    "HISTOGRAM_EDGES",
     "Sampling",
+    "VoxelSummary",
     "WorkspaceError",
     "WorkspaceMap",
     "check_output_folder",

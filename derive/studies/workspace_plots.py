@@ -1,6 +1,6 @@
 """Figures of a workspace map: reachability slices, a 3-D view, the manipulability histogram.
 
-Each figure is rendered to PNG bytes in memory, so :func:`derive.studies.workspace.write_workspace`
+Each figure is rendered to PNG bytes in memory, so ``derive.studies.workspace.write_workspace``
 writes the whole folder at once.
 """
 
@@ -11,10 +11,10 @@ import io
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from derive.studies.workspace import WorkspaceMap  # noqa: E402
+from derive.studies.workspace_records import WorkspaceMap
 
 FIGURE_DPI = 110
 MAX_VOXELS_SHOWN = 20_000  # the 3-D view shows at most this many voxels (every k-th hit voxel)
