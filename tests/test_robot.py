@@ -92,6 +92,21 @@ def test_bad_files_raise_one_clear_error(text, fragment):
     assert "\n" not in message
 
 
+@pytest.mark.parametrize("value", ["pi/2", "1 + 2", "a1 * 2"])
+def test_an_unquoted_expression_gets_the_hint_that_expressions_are_strings(value):
+    text = HEADER.replace("deg", "rad") + GOOD_JOINT.replace("alpha = 90", f"alpha = {value}")
+    with pytest.raises(RobotFileError) as error:
+        parse_robot(text.encode(), "bad.toml")
+    assert str(error.value).startswith("bad.toml: not valid TOML (")
+    assert str(error.value).endswith('; an expression is written as a quoted string, e.g. alpha = "pi/2"')
+
+
+def test_other_toml_errors_get_no_expression_hint():
+    with pytest.raises(RobotFileError) as error:
+        parse_robot(b'name = "arm"\nname = "again"\n', "bad.toml")
+    assert "not valid TOML" in str(error.value) and "quoted string" not in str(error.value)
+
+
 def test_too_many_joints_and_too_large_files_are_refused():
     with pytest.raises(RobotFileError, match="at most 64 joints"):
         parse_robot((HEADER + "".join(GOOD_JOINT.replace("q1", f"q{i}") for i in range(65))).encode(), "big.toml")

@@ -161,6 +161,17 @@ def _file_kind(mode: int) -> str:
     return next((kind for test, kind in kinds.items() if test(mode)), "a special file")
 
 
+# What tomllib says where a field holds an unquoted expression (alpha = pi/2, a = 1 + 2).
+_UNQUOTED_EXPRESSION = ("Invalid value", "Expected newline or end of document after a statement")
+
+
+def _toml_hint(error: tomllib.TOMLDecodeError) -> str:
+    """The reminder that expressions are strings, for the errors an unquoted one gives."""
+    if str(error).startswith(_UNQUOTED_EXPRESSION):
+        return '; an expression is written as a quoted string, e.g. alpha = "pi/2"'
+    return ""
+
+
 def parse_robot(data: bytes, path: str, *, builtin: bool = False) -> Robot:
     """Validate the bytes of a robot file; ``path`` is only used in messages and headers.
 
@@ -182,7 +193,8 @@ def parse_robot(data: bytes, path: str, *, builtin: bool = False) -> Robot:
     except UnicodeDecodeError:
         raise RobotFileError(f"{shown_path}: expected UTF-8 text") from None
     except tomllib.TOMLDecodeError as error:
-        raise RobotFileError(f"{shown_path}: not valid TOML ({one_line(error)})") from None
+        raise RobotFileError(f"{shown_path}: not valid TOML ({one_line(error)}){_toml_hint(error)}"
+                             ) from None
     except RecursionError:
         raise RobotFileError(f"{shown_path}: not valid TOML (nested too deeply)") from None
     source = Source(path=path, sha256=hashlib.sha256(data).hexdigest(), builtin=builtin)
