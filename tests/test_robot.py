@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 
 import pytest
 import sympy as sp
@@ -153,3 +154,21 @@ def test_the_earlier_path_exports_what_other_stages_import():
                  "dh_lengths", "load_robot", "parse_robot", "parse_urdf", "read_regular_file",
                  "with_length_parameters", "without_inertial_data"):
         assert hasattr(model_robot, name), name
+
+
+def test_drive_fields_are_si_and_the_velocity_limit_is_in_file_units():
+    """A mm file: motor inertia and friction are read as written (SI), the velocity limit of
+    a prismatic joint in mm/s, as the README's dynamics fields say."""
+    robot = parse_robot((
+        'name = "slide"\nlength_unit = "mm"\n[[joints]]\nname = "s"\ntype = "prismatic"\n'
+        "theta = 0\na = 0\nalpha = 0\nmass = 1\ncom = [0, 0, 0]\n"
+        "inertia = { xx = 1, yy = 1, zz = 1 }\nmotor_inertia = 2e-4\nviscous_friction = 1e-3\n"
+        "coulomb_friction = [0.4, -0.4]\nvelocity_limit = 250\neffort_limit = 80\n"
+    ).encode(), "slide.toml")
+    (joint,) = robot.joints
+    assert joint.drive.motor_inertia == sp.Rational(2, 10000)
+    assert joint.drive.viscous_friction == sp.Rational(1, 1000)
+    assert joint.velocity_limit == 250 and joint.effort_limit == 80
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    assert "`motor_inertia`, `viscous_friction` and `coulomb_friction` are SI in every\nfile" in readme
+    assert "`velocity_limit` is in\nthe file's units" in readme

@@ -297,6 +297,40 @@ def test_side_branches_and_renames_are_noted():
     assert "joint 'shoulder_lift_joint': origin: angle 1.57079632679 snapped to pi/2" in ur5.notes
 
 
+MIMIC_ON_FIXED = """<robot name="talos_like">
+  <link name="base"/><link name="upper"/><link name="tool">
+    <inertial><mass value="0.5"/><inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/>
+    </inertial></link>
+  <joint name="shoulder" type="continuous"><parent link="base"/><child link="upper"/>
+    <axis xyz="0 0 1"/></joint>
+  <joint name="tool_joint" type="fixed"><parent link="upper"/><child link="tool"/>
+    <origin xyz="0.3 0 0" rpy="0 0 0"/><mimic joint="shoulder" multiplier="1"/></joint>
+</robot>
+"""
+
+
+def test_a_mimic_on_a_fixed_joint_is_ignored_with_a_note(tmp_path, capsys):
+    path = tmp_path / "talos_like.urdf"
+    path.write_text(MIMIC_ON_FIXED)
+    robot = load_robot(path)
+    assert [joint.type for joint in robot.joints] == [JointType.REVOLUTE, JointType.FIXED]
+    assert "joint 'tool_joint': a fixed joint, so its <mimic> of joint 'shoulder' is ignored" \
+        in robot.notes
+    assert main(["show", str(path)]) == 0
+    assert "Note: joint 'tool_joint': a fixed joint, so its <mimic>" in capsys.readouterr().out
+
+
+def test_show_names_the_link_of_each_mass(tmp_path, capsys):
+    path = tmp_path / "talos_like.urdf"
+    path.write_text(MIMIC_ON_FIXED)
+    assert [joint.link for joint in load_robot(path).joints] == ["upper", "tool"]
+    assert main(["show", str(path)]) == 0
+    assert "Dynamics: masses [kg] tool (child of joint tool_joint) 0.5;" in capsys.readouterr().out
+    assert main(["show", "denso_hsr"]) == 0
+    assert "Dynamics: masses [kg] body 1 (phi) 4, body 2 (theta) 3, body 3 (d1) 0.5, " \
+        "body 4 (psi) 0.2;" in capsys.readouterr().out
+
+
 def test_names_derive_cannot_use_are_renamed(tmp_path):
     robot = load_robot(hand_written(tmp_path), tip="tcp")
     assert [joint.name for joint in robot.joints] == [

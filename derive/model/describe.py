@@ -71,12 +71,20 @@ def _dynamics_text(robot: Robot) -> str:
     """One line on the inertial data: each body's mass, the payload and gravity."""
     if not robot.has_dynamics:
         return "Dynamics: none (no mass, com or inertia in the file)"
-    masses = [f"{joint.name} {_value_text(joint.body.mass)}" for joint in robot.joints
+    masses = [f"{_body_name(joint)} {_value_text(joint.body.mass)}" for joint in robot.joints
               if joint.body is not None]
     if robot.payload is not None:
         masses.append(f"payload {_value_text(robot.payload.mass)}")
     gravity = ", ".join(_value_text(value) for value in robot.gravity)
     return f"Dynamics: masses [kg] {', '.join(masses)}; gravity [{gravity}] m/s^2 (world)"
+
+
+def _body_name(joint: Joint) -> str:
+    """Which body a mass is: a URDF's link (and the joint it is the child of), else the row's
+    body (frame i, named by its joint)."""
+    if joint.link is not None:
+        return f"{escaped(joint.link)} (child of joint {joint.name})"
+    return f"body {joint.index} ({joint.name})"
 
 
 def _file_angle(robot: Robot, value: sp.Expr) -> sp.Expr:

@@ -120,6 +120,7 @@ class Joint:
     effort_limit: float | None = None  # N·m (revolute) or N (prismatic)
     origin: Placement | None = None  # joint form only
     axis: tuple[sp.Expr, sp.Expr, sp.Expr] | None = None  # joint form only (z for a fixed row)
+    link: str | None = None  # a URDF's name of the link carrying frame i (the joint's child)
 
     @property
     def is_moving(self) -> bool:

@@ -7,6 +7,7 @@ modules that define it (records, names, the reader, ``derive show``'s descriptio
 from __future__ import annotations
 
 import codecs
+import dataclasses
 import difflib
 import hashlib
 import os
@@ -117,12 +118,14 @@ def parse_urdf(data: bytes, path: str, *, base: str | None = None, tip: str | No
     from derive.model.urdf_input import UrdfInputError, urdf_document
 
     try:
-        document, notes = urdf_document(data, path, base=base, tip=tip)
+        document, notes, links = urdf_document(data, path, base=base, tip=tip)
     except UrdfInputError as error:
         raise RobotFileError(str(error)) from None
     source = Source(path=path, sha256=hashlib.sha256(data).hexdigest(), builtin=False,
                     base=base, tip=tip)
-    return read_document(document, source, notes)
+    robot = read_document(document, source, notes)
+    return dataclasses.replace(robot, joints=tuple(
+        dataclasses.replace(joint, link=link) for joint, link in zip(robot.joints, links, strict=True)))
 
 
 class FileKindError(ValueError):

@@ -9,7 +9,7 @@ only leaf) becomes rows of the joint form (``convention = "joints"``): each URDF
 origin and axis, its limits (position, velocity, effort) and its child link's inertial
 (centre of mass and tensor turned into the link frame). Fixed joints stay fixed rows;
 ``continuous`` is revolute without limits; ``floating``, ``planar`` and ``mimic`` joints are
-refused. Meshes, visuals and collisions are ignored. The links and joints must form one tree
+refused (a ``<mimic>`` on a fixed joint, meaningless, is ignored with a note). Meshes, visuals and collisions are ignored. The links and joints must form one tree
 (one root, each link the child of at most one joint, every link reached from the root, unique
 names). Joint names become robot-file names: characters other than letters, digits and ``_``
 become ``_``, a name is cut to 32 characters, and a Python keyword or builtin, one of derive's
@@ -61,8 +61,9 @@ class UrdfInputError(ValueError):
 
 
 def urdf_document(data: bytes, path: str, *, base: str | None = None,
-                  tip: str | None = None) -> tuple[dict[str, Any], list[str]]:
-    """The joint-form robot document of a URDF's chain from ``base`` to ``tip``, and notes.
+                  tip: str | None = None) -> tuple[dict[str, Any], list[str], list[str]]:
+    """The joint-form robot document of a URDF's chain from ``base`` to ``tip``, notes, and
+    the chain's links (row i's child link, which carries frame i).
 
     Args:
         data: the URDF's bytes (already bounded in size by the caller).
@@ -70,8 +71,9 @@ def urdf_document(data: bytes, path: str, *, base: str | None = None,
         base, tip: link names; default the root link and the single leaf.
 
     Returns:
-        (document, notes): a TOML-like dict for :func:`derive.model.toml_reader.read_document` (lengths
-        in m, angles in rad) and the lines describing what was snapped, renamed or merged.
+        (document, notes, links): a TOML-like dict for
+        :func:`derive.model.toml_reader.read_document` (lengths in m, angles in rad), the lines
+        describing what was snapped, renamed or merged, and the URDF name of each row's link.
 
     Raises:
         UrdfInputError: with one line saying what is wrong and where.
@@ -96,7 +98,8 @@ def urdf_document(data: bytes, path: str, *, base: str | None = None,
         "length_unit": "m",
         "joints": rows,
     }
-    return document, [note.removeprefix(f"{path}: ") for note in notes]
+    return (document, [note.removeprefix(f"{path}: ") for note in notes],
+            [joint.child for joint in chain])
 
 
 @dataclass(frozen=True)
@@ -284,7 +287,10 @@ def _row(model: Any, joint: Any, name: str, chain_child: str | None, path: str,
     if joint.type not in (*_MOVING_TYPES, "fixed"):
         raise UrdfInputError(f"{where}: a {escaped(joint.type)} joint cannot be part of a serial chain; "
                              "expected revolute, continuous, prismatic or fixed")
-    if joint.mimic is not None:
+    if joint.mimic is not None and joint.type == "fixed":
+        notes.append(f"{where}: a fixed joint, so its <mimic> of joint {shown(joint.mimic.joint)} "
+                     "is ignored")
+    elif joint.mimic is not None:
         raise UrdfInputError(f"{where}: mimics joint {shown(joint.mimic.joint)}; mimic joints "
                              "are not supported (end the chain before it with --tip)")
     kind = _MOVING_TYPES.get(joint.type, "fixed")
