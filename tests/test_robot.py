@@ -81,6 +81,8 @@ def test_degrees_become_exact_radians_and_parameters_stay_symbols():
         (HEADER + GOOD_JOINT.replace("a = 2", 'a = "' + "(" * 40 + "1" + ")" * 40 + '"'), "levels of nesting"),
         (HEADER + GOOD_JOINT.replace("a = 2", 'a = "2 ** 100"'), "exponent of magnitude at most 64"),
         (HEADER + GOOD_JOINT.replace("a = 2", "lenght = 2"), "unknown field 'lenght'"),
+        (HEADER + '[dynamics]\nillustrative = "yes"\n' + GOOD_JOINT,
+         "[dynamics]: field 'illustrative': expected true or false, got 'yes'"),
         (HEADER + '[[joints]]\nname = "f"\ntype = "fixed"\ntheta = 0\nd = 0\na = 1\nalpha = 0\n', "at least one revolute or prismatic joint"),
     ],
 )

@@ -21,13 +21,16 @@ from derive.output.render import import_generated
 from derive.model.robot import load_robot
 from derive.output.render import UsageError
 from derive.studies.study import STUDY_MANIFEST, run_study
-from derive.studies.study_figures import animation_frames, path_plane
+import derive.studies.study_figures
+from derive.studies.study_figures import animation_frames, path_plane, plot_torques
 from derive.studies.study_sweep import (
     SEED_STEP,
+    Torques,
     Twists,
     limit_warnings,
     seed_twists,
     step15_report,
+    sweep_torques,
     sweep_twists,
     write_twists_csv,
 )
@@ -375,13 +378,64 @@ def test_a_sweep_outside_the_joint_limits_is_warned_about(tmp_path, capsys):
     robot = load_robot(robot_file)
     (warning,) = limit_warnings(robot, seed_sweep(robot.dof))
     assert "joint 1" in warning and "[-45, 45] deg" in warning and "[-30, 30] deg" in warning
-    assert limit_warnings(load_robot("denso_hsr"), seed_sweep()) == []
+    assert not [line for line in limit_warnings(load_robot("denso_hsr"), seed_sweep())
+                if "leaves the limits" in line]
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(derive.studies.study, "animate", fake_animation)
         assert main(["study", str(robot_file), "-o", str(tmp_path / "out"), "--quiet"]) == 0
     error = capsys.readouterr().err
     assert error.count("derive: warning: the sweep leaves the limits of joint 1") == 1
     assert "..." not in error  # --quiet: no progress lines
+    robot_file.write_text(LIMITED_ARM + "velocity_limit = 1\neffort_limit = 0.5\nmass = 1\n"
+                          "com = [0, 0, 0]\ninertia = { xx = 0.01, yy = 0.01, zz = 0.01 }\n")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(derive.studies.study, "animate", fake_animation)
+        assert main(["study", str(robot_file), "-o", str(tmp_path / "out"), "--quiet"]) == 0
+    error = capsys.readouterr().err
+    assert "derive: warning: the sweep's rate of joint 2 (q2) reaches 19.74 rad/s, 19.7 times " \
+        "its velocity limit 1 rad/s" in error
+    assert "derive: warning: the sweep's torque of joint 2 (q2) reaches " in error
+
+
+def test_the_panda_study_warns_for_every_limit_the_file_has(capsys):
+    """Position (q4 rests at 0, outside its limits), velocity (θ2's rate 2π² ≈ 19.7 rad/s
+    against 2.175) and effort (τ2 about 700 N·m against 87): one line each it exceeds."""
+    robot, sweep = load_robot("panda"), seed_sweep(7)
+    module = committed_module("panda")
+    lines = limit_warnings(robot, sweep, sweep_torques(module, sweep))
+    assert lines[:5] == [
+        "the sweep's rate of joint 1 (q1) reaches 4.935 rad/s, 2.27 times its velocity limit "
+        "2.175 rad/s; the study drives the sweep as given, beyond the limit",
+        "the sweep's torque of joint 1 (q1) reaches 223.3 N·m, 2.57 times its effort limit "
+        "87 N·m; the study drives the sweep as given, beyond the limit",
+        "the sweep's rate of joint 2 (q2) reaches 19.74 rad/s, 9.08 times its velocity limit "
+        "2.175 rad/s; the study drives the sweep as given, beyond the limit",
+        "the sweep's torque of joint 2 (q2) reaches 695.3 N·m, 7.99 times its effort limit "
+        "87 N·m; the study drives the sweep as given, beyond the limit",
+        "the sweep leaves the limits of joint 4 (q4): it holds 0 rad, the limits are "
+        "[-3.072, -0.0698] rad; the study drives the sweep as given, outside the limits",
+    ]
+    assert {line.split(" reaches ")[0].split(" of ")[1] for line in lines[5:]} == {
+        "joint 4 (q4)", "joint 5 (q5)", "joint 6 (q6)"}  # their torques only
+    assert limit_warnings(robot, sweep) == [line for line in lines if "torque" not in line]
+
+
+def test_torques_png_says_where_the_file_calls_its_masses_illustrative(tmp_path, monkeypatch):
+    titles = {}
+
+    def kept_title(figure, path):
+        titles[path.name] = figure.axes[0].get_title()
+        return path
+
+    monkeypatch.setattr(derive.studies.study_figures, "_save", kept_title)
+    for name in ("denso_hsr", "panda"):
+        robot = load_robot(name)
+        torques = Torques(t=np.linspace(0, 1, 5), tau=np.zeros((5, robot.dof)))
+        plot_torques(robot, torques, tmp_path / f"{name}.png")
+    assert load_robot("denso_hsr").illustrative and not load_robot("panda").illustrative
+    assert titles["denso_hsr.png"].endswith(
+        "\nillustrative masses and inertias (the robot file's), not the robot's")
+    assert "illustrative" not in titles["panda.png"]
 
 
 def test_a_planar_path_is_drawn_in_its_plane():

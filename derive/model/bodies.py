@@ -15,7 +15,7 @@ from derive.model.values import FieldReader
 BODY_FIELDS = ("mass", "com", "inertia")
 DRIVE_FIELDS = ("motor_inertia", "gear_ratio", "viscous_friction", "coulomb_friction")
 INERTIA_KEYS = ("xx", "yy", "zz", "xy", "xz", "yz")
-DYNAMICS_FIELDS = ("gravity",)
+DYNAMICS_FIELDS = ("gravity", "illustrative")
 # Relative slack of the physical-validity checks on inertias (rounded published values).
 INERTIA_TOLERANCE = 1e-9
 
@@ -136,6 +136,15 @@ def positive_limit(reader: FieldReader, raw: Any, where: str, joint_type: JointT
     value = reader.numeric_value(reader.constant(raw, where))
     if not value > 0:
         raise reader.fail(where, f"expected a positive limit, got {shown(raw)}")
+    return value
+
+
+def read_illustrative(reader: FieldReader, table: Any) -> bool:
+    """The [dynamics] table's ``illustrative`` (default false): the file's masses, inertias and
+    limits are made up for the example, not the robot's (read after :func:`read_gravity`)."""
+    value = table.get("illustrative", False)
+    if not isinstance(value, bool):
+        raise reader.fail("[dynamics]: field 'illustrative'", f"expected true or false, got {shown(value)}")
     return value
 
 

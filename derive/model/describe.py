@@ -76,7 +76,8 @@ def _dynamics_text(robot: Robot) -> str:
     if robot.payload is not None:
         masses.append(f"payload {_value_text(robot.payload.mass)}")
     gravity = ", ".join(_value_text(value) for value in robot.gravity)
-    return f"Dynamics: masses [kg] {', '.join(masses)}; gravity [{gravity}] m/s^2 (world)"
+    made_up = "; illustrative values, not the robot's" if robot.illustrative else ""
+    return f"Dynamics: masses [kg] {', '.join(masses)}; gravity [{gravity}] m/s^2 (world){made_up}"
 
 
 def _body_name(joint: Joint) -> str:

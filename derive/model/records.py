@@ -183,6 +183,7 @@ class Robot:
     # m/s², in the world frame that [base] places the robot in
     notes: tuple[str, ...] = ()  # what the loader changed (a normalised axis, a snapped angle)
     symbolic_lengths: bool = False  # latex_lengths = "symbols": the write-up prints a_i, d_i
+    illustrative: bool = False  # [dynamics] illustrative = true: masses, inertias, limits made up
 
     @property
     def has_dynamics(self) -> bool:

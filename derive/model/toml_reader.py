@@ -23,6 +23,7 @@ from derive.model.bodies import (
     read_body,
     read_drive,
     read_gravity,
+    read_illustrative,
 )
 from derive.model.dh_lengths import dh_lengths
 from derive.model.names import (
@@ -80,7 +81,8 @@ def read_document(document: dict[str, Any], source: Source, notes: Iterable[str]
         tool=reader.placement(tool, "[tool]", _TOOL_FIELDS), source=source,
         payload=read_body(reader, tool or {}, "[tool]"),
         gravity=read_gravity(reader, document.get("dynamics", {})),
-        symbolic_lengths=_latex_lengths(reader, document.get("latex_lengths", "numbers"), joints),
+        illustrative=read_illustrative(reader, document.get("dynamics", {})),
+        symbolic_lengths=_latex_lengths(reader, document.get("latex_lengths"), joints),
         notes=tuple(reader.notes),
     )
 
@@ -119,10 +121,13 @@ def _robot_name(reader: FieldReader, value: Any) -> str:
 
 
 def _latex_lengths(reader: FieldReader, value: Any, joints: tuple[Joint, ...]) -> bool:
-    """``latex_lengths``: ``"numbers"`` (default) or ``"symbols"``, the write-up's constant
-    DH lengths as the symbols of their table entries (a_{2}, d_{3}); those symbols must
-    not be a joint variable's or a parameter's."""
+    """``latex_lengths``: ``"symbols"`` (the default of a DH file) or ``"numbers"``, the
+    write-up's constant DH lengths as the symbols of their table entries (a_{2}, d_{3});
+    the symbols a file asks for must not be a joint variable's or a parameter's (by
+    default such a length keeps its number in the write-up: the HSR's d_1 of row 1)."""
     where = "field 'latex_lengths'"
+    if value is None:
+        return reader.convention.is_dh
     if value not in ("numbers", "symbols"):
         raise reader.fail(where, f"expected \"numbers\" or \"symbols\", got {shown(value)}")
     if value == "numbers":

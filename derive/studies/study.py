@@ -78,7 +78,8 @@ def run_study(
         reproduce_seed: also write the report's own (mistaken) twists, ``twists_seed.*``.
         report: receives every line of the printed summary.
         progress: receives one line per stage (deriving, each figure, animation frames).
-        warn: receives warnings, e.g. a sweep outside the joint limits (default: ``report``).
+        warn: receives warnings, e.g. a sweep beyond the file's position, velocity or effort
+            limits (default: ``report``).
 
     Returns:
         The written files (under ``out_dir`` as given), in the order they were produced.
@@ -100,7 +101,8 @@ def run_study(
     report("")
     for line in step15_report(robot, module, sweep):
         report(line)
-    for line in limit_warnings(robot, sweep):
+    torques = sweep_torques(module, sweep) if robot.has_dynamics else None
+    for line in limit_warnings(robot, sweep, torques):
         (warn or report)(line)
     with tempfile.TemporaryDirectory(prefix="derive-study-") as scratch:
         folder = Path(scratch)
@@ -108,8 +110,7 @@ def run_study(
         write_twists_csv(twists, folder / "twists.csv")
         say(f"{robot.name}: plotting twists.png")
         plot_twists(robot, twists, folder / "twists.png")
-        if robot.has_dynamics:
-            torques = sweep_torques(module, sweep)
+        if torques is not None:
             write_torques_csv(module.JOINT_NAMES, torques, folder / "torques.csv")
             say(f"{robot.name}: plotting torques.png")
             plot_torques(robot, torques, folder / "torques.png")

@@ -92,6 +92,8 @@ def plot_torques(robot: Robot, torques: Torques, path: Path) -> Path:
                   parse_math=False, bbox={"facecolor": "white", "alpha": 0.8, "linewidth": 0})
         axis.grid(True, alpha=0.3)
     title = f"{robot.title}: joint torques τ = inverse_dynamics(q, q̇, q̈) over the sweep"
+    if robot.illustrative:  # the file's [dynamics] illustrative = true
+        title += "\nillustrative masses and inertias (the robot file's), not the robot's"
     axes[0, 0].set_title(title, parse_math=False)
     axes[-1, 0].set_xlabel("t [s]")
     figure.align_ylabels()

@@ -34,31 +34,54 @@ class Torques:
     tau: np.ndarray
 
 
+def limit_warnings(robot: Robot, sweep: JointSweep, torques: Torques | None = None) -> list[str]:
+    """One line per limit of the file that the sweep exceeds: position (``limits``),
+    velocity (``velocity_limit``) and, given the sweep's ``torques``, effort (``effort_limit``).
 
-def limit_warnings(robot: Robot, sweep: JointSweep) -> list[str]:
-    """One line per moving joint whose sweep values leave the file's joint limits.
-
-    The study drives the sweep as the report did, without clipping, so a robot whose limits
-    exclude the sweep (or its resting value 0) is warned about, not silently driven outside.
+    The study drives the sweep as the report did, without clipping or slowing it, so a robot
+    whose limits exclude the sweep (or its resting value 0), its rates or its torques is
+    warned about, not silently driven outside.
     """
     lines = []
     for column, joint in enumerate(robot.moving_joints):
-        if joint.limits is None:
-            continue
-        low, high = joint.limits
-        values = sweep.q[:, column]
-        if values.min() >= low and values.max() <= high:
-            continue
-        unit, scale = robot.length_unit, 1.0
-        if joint.type is JointType.REVOLUTE:
-            unit = robot.angle_unit.value
-            scale = 180 / np.pi if robot.angle_unit is AngleUnit.DEG else 1.0
-        span = (f"holds {values[0] * scale + 0.0:.4g}" if np.ptp(values) == 0 else
-                f"runs over [{values.min() * scale:.4g}, {values.max() * scale:.4g}]")
-        lines.append(f"the sweep leaves the limits of joint {joint.index} ({joint.name}): it {span} "
-                     f"{unit}, the limits are [{low * scale:.4g}, {high * scale:.4g}] {unit}; the "
-                     "study drives the sweep as given, outside the limits")
+        where = f"joint {joint.index} ({joint.name})"
+        revolute = joint.type is JointType.REVOLUTE
+        if joint.limits is not None:
+            lines += _position_warning(robot, joint.limits, sweep.q[:, column], where, revolute)
+        rate_unit = "rad/s" if revolute else f"{robot.length_unit}/s"
+        if joint.velocity_limit is not None:
+            lines += _rate_warning(f"the sweep's rate of {where}", sweep.qd[:, column],
+                                   joint.velocity_limit, rate_unit, "velocity limit")
+        if joint.effort_limit is not None and torques is not None:
+            lines += _rate_warning(f"the sweep's {'torque' if revolute else 'force'} of {where}",
+                                   torques.tau[:, column], joint.effort_limit,
+                                   "N·m" if revolute else "N", "effort limit")
     return lines
+
+
+def _position_warning(robot: Robot, limits: tuple[float, float], values: np.ndarray, where: str,
+                      revolute: bool) -> list[str]:
+    low, high = limits
+    if values.min() >= low and values.max() <= high:
+        return []
+    unit, scale = robot.length_unit, 1.0
+    if revolute:
+        unit = robot.angle_unit.value
+        scale = 180 / np.pi if robot.angle_unit is AngleUnit.DEG else 1.0
+    span = (f"holds {values[0] * scale + 0.0:.4g}" if np.ptp(values) == 0 else
+            f"runs over [{values.min() * scale:.4g}, {values.max() * scale:.4g}]")
+    return [f"the sweep leaves the limits of {where}: it {span} {unit}, the limits are "
+            f"[{low * scale:.4g}, {high * scale:.4g}] {unit}; the study drives the sweep as "
+            "given, outside the limits"]
+
+
+def _rate_warning(what: str, values: np.ndarray, limit: float, unit: str, kind: str) -> list[str]:
+    """A line when ``values`` exceed ±``limit`` (a velocity or effort limit), else none."""
+    peak = float(np.abs(values).max())
+    if peak <= limit:
+        return []
+    return [f"{what} reaches {peak:.4g} {unit}, {peak / limit:.3g} times its {kind} {limit:.4g} "
+            f"{unit}; the study drives the sweep as given, beyond the limit"]
 
 
 # -- numbers -----------------------------------------------------------------------------
