@@ -350,11 +350,11 @@ def workspace_map(
         where = _where(run)
         if seconds > MAX_RUN_SECONDS:
             raise WorkspaceError(
-                f"{samples:.3g} samples would take about {duration(seconds)} {where} (about "
-                f"{rate / 1e6:.2g} million configurations/s per core, timed on {PILOT_SAMPLES} pilot samples, and "
-                f"{TASK_SECONDS * 1e3:g} ms per block of {block}); expected at most "
+                f"{samples:.3g} samples would take about {duration(seconds)} {where}, at about "
+                f"{rate / 1e6:.2g} million configurations/s per core (timed on {PILOT_SAMPLES} pilot "
+                f"samples) and {TASK_SECONDS * 1e3:g} ms per block of {block}; expected at most "
                 f"{duration(MAX_RUN_SECONDS)}: fewer --samples, or more cores (--scheduler)")
-        lines.start(f"workspace: {samples:,} samples in {sampling.blocks:,} blocks of {block:,} {where}: "
+        lines.start(f"workspace: {samples:,} samples in {sampling.blocks:,} block{'s' * (sampling.blocks > 1)} of {block:,} {where}: "
                     f"about {duration(seconds)} (pilot: {rate / 1e6:.2g} million configurations/s per core)")
         merged = None
         for index, summary in enumerate(run.results(chunk_graphs(module, sampling))):
