@@ -217,8 +217,9 @@ def test_hsr_joint_symbols_and_shorthand(hsr_tex):
 
 def test_puma_shorthand_uses_joint_numbers(fresh):
     tex = (fresh / "puma_like" / "derivation.tex").read_text()
-    assert r"c_{23} &= \cos(\theta_{2} + \theta_{3})" in tex
-    assert r"0.4318 c_{1} c_{2}" in tex
+    assert r"c_{ij} &= \cos(\theta_{i} + \theta_{j})" in tex  # the textbook's rule
+    assert r"c_{1} \left(a_{2} c_{2} + a_{3} c_{23}" in tex  # Craig's factoring, the symbols
+    assert "$a_{2} = 0.4318$" in tex
 
 
 # -- numbers -------------------------------------------------------------------------------
@@ -336,30 +337,48 @@ BMATRIX = r"(\S+) = \\begin\{bmatrix\}(.*?)\\end\{bmatrix\}"
 
 
 VECTOR = r"[xyzo]_\{\w+\}"
+NAMES = r"[xyzo]_\{\w+\}|J_\{(\d+|v|\\omega)\}|[Rp]_\{\d+\}|0|1|\\cdots|(\{\}\^\{0\}u|z)_\{\w+\}"
+
+
+def zero_names(tex: str) -> list[str]:
+    """The entries the text notes ``Zero: $J_{31}$, $J_{32}$.`` name."""
+    return [name for note in re.findall(r"^Zero: (.*)\.$", tex, re.MULTILINE)
+            for name in re.findall(r"\$([^$]*)\$", note)]
 
 
 def equations_in(tex: str) -> dict[tuple[str, int, int], str]:
     """Every scalar the displays of ``tex`` state: (matrix name, row, column) → LaTeX; and
     every column of a frame written in terms of the previous frame's (``x_{5} &= c_{5} x_{4}
-    - s_{5} z_{4}``, ``o_{5} = o_{4}``) as (column name, -1, -1) → LaTeX."""
+    - s_{5} z_{4}``, ``o_{5} = o_{4}``) as (column name, -1, -1) → LaTeX; the columns of J
+    written as an axis (``J_{\\omega} = [z_{0} \\cdots]``, ``J_{v,3} = z_{2}``) as
+    (``J_{\\omega}`` or ``J_{v,k}``, -2, column) → the axis's name."""
     stated: dict[tuple[str, int, int], str] = {}
     tex = tex.split(r"\section{Equations of motion}")[0]  # tests/test_latex_dynamics.py
+    for name in zero_names(tex):  # J's zero entries, named in a line of text
+        if match := re.fullmatch(r"J_\{(\d),?(\d+)\}", name):
+            stated[("J", int(match.group(1)) - 1, int(match.group(2)) - 1)] = "0"
     displays = re.findall(r"\\begin\{(equation|align|gather)\*?\}(.*?)\\end\{\1\*?\}", tex, re.DOTALL)
     for _, body in displays:
         if r"\text{(" in body or r"\begin{split}" in body:
             continue  # the column rules J_k = [z × (o_n - o); z], H_0^i = H_0^{i-1} A_i = […]
-        body = re.sub(r"\\label\{[^}]*\}|\\notag|\\displaybreak\[0\]|\\hline", "", body)
+        body = re.sub(r"\\label\{[^}]*\}|\\notag|\\displaybreak\[0\]|\\hline|\\\\\*", lambda m:
+                      r"\\" if m.group(0) == r"\\*" else "", body)
+        body = re.sub(r"(J_\{v,\d+\}) = (?:(?!\\begin)[^=,])*? = ", r"\1 = ", body)  # J_{v,k} = z × (…) = […]
         for name, other in re.findall(rf"({VECTOR}) = ({VECTOR})(?=,|\s*(?:\\\\|$))", body):
             stated[(name, -1, -1)] = other  # o_{5} = o_{4}
-        if body.lstrip().startswith(r"\text{zero:}"):  # J's zero entries, named in one line
-            for row, column in re.findall(r"J_\{(\d),?(\d+)\}", body):
-                stated[("J", int(row) - 1, int(column) - 1)] = "0"
+        for name, other in re.findall(r"(J_\{v,\d+\}) = (z_\{\w+\}|0)(?=,|\s*(?:\\\\|$))", body):
+            stated[(name, -2, 0)] = other  # a prismatic joint's J_{v,k} = z_{k-1}; zero columns
+        match = re.search(r"J_\{\\omega\} = \\begin\{bmatrix\}(.*?)\\end\{bmatrix\}", body)
+        if match and r"\\" not in match.group(1):
+            for column, cell in enumerate(cell.strip() for cell in match.group(1).split("&")):
+                if cell != r"\cdots":
+                    stated[(r"J_{\omega}", -2, column)] = cell
             continue
         for name, matrix in re.findall(BMATRIX, body, re.DOTALL):
             cells = [[cell.strip() for cell in row.split("&")] for row in matrix.split(r"\\")]
-            if all(re.fullmatch(r"[xyzo]_\{\w+\}|J_\{(\d+|v|\\omega)\}", cell)
-                   for cell in cells[0]):
-                continue  # [x_i y_i z_i o_i; 0 0 0 1], [J_1 … J_n], [J_v; J_ω]: parts follow
+            if all(re.fullmatch(NAMES, cell) for row in cells for cell in row) and any(
+                    not re.fullmatch(r"0|1", cell) for cell in cells[0]):
+                continue  # [x_i y_i z_i o_i; 0 0 0 1], [J_v; J_ω], [R p; 0 1]: parts follow
             for r, row in enumerate(cells):
                 for c, cell in enumerate(row):
                     stated[(name, r, c)] = cell
@@ -392,6 +411,10 @@ def expected_values(name: str, transforms: np.ndarray, jacobian: np.ndarray) -> 
     if match := re.fullmatch(r"A_\{(\d+)\}", name):
         i = int(match.group(1))
         return np.linalg.solve(frames[i - 1], frames[i])
+    if match := re.fullmatch(r"([Rp])_\{(\d+)\}", name):  # A_i = [R_i p_i; 0 1]
+        i = int(match.group(2))
+        link = np.linalg.solve(frames[i - 1], frames[i])
+        return link[:3, :3] if match.group(1) == "R" else link[:3, 3:]
     if match := re.fullmatch(r"H_\{0\}\^\{(\d+)\}", name):
         return frames[int(match.group(1))]
     if match := re.fullmatch(r"([xyzo])_\{(\d+)\}", name):
@@ -402,18 +425,56 @@ def expected_values(name: str, transforms: np.ndarray, jacobian: np.ndarray) -> 
         return jacobian[:3] if name == "J_{v}" else jacobian[3:]
     if match := re.fullmatch(r"J_\{(\d+)\}", name):
         return jacobian[:, int(match.group(1)) - 1][:, None]
+    if match := re.fullmatch(r"J_\{v,(\d+)\}", name):
+        return jacobian[:3, int(match.group(1)) - 1][:, None]
     return None
 
 
+def covered_entry(name: str, r: int, c: int) -> tuple[str, int, int]:
+    """The entry of A_i, H_0^i or J that (name, r, c) states."""
+    if match := re.fullmatch(r"([xyzo])_\{(\d+)\}", name):
+        return f"H_{{0}}^{{{match.group(2)}}}", r, "xyzo".index(match.group(1))
+    if match := re.fullmatch(r"([Rp])_\{(\d+)\}", name):
+        return f"A_{{{match.group(2)}}}", r, c if match.group(1) == "R" else 3
+    if match := re.fullmatch(r"J_\{v?,?(\d+)\}", name):
+        return "J", r, int(match.group(1)) - 1
+    if name in ("J_{v}", r"J_{\omega}"):
+        return "J", r + (3 if name != "J_{v}" else 0), c
+    return name, r, c
+
+
 def legend_values(tex: str, evaluate: LatexValue) -> dict[str, float]:
-    """The value of each abbreviation the legend of ``tex`` defines (``c_{23} &= \\cos(…)``)."""
+    """The value of each abbreviation the legend of ``tex`` defines (``c_{23} &= \\cos(…)``);
+    with the textbook's rules (``c_{ij} &= \\cos(q_{i} + q_{j})``), of each one ``tex`` uses."""
     body = re.search(r"\\begin\{alignat\*?\}\{\d\}(.*?)\\end\{alignat", tex, re.DOTALL).group(1)
     body = re.sub(r"\\label\{[^}]*\}|\\notag", "", body)
     values = {}
     for part in (part for row in body.split(r"\\") for part in row.split(r"&\qquad")):
         short, plain = (text.strip().rstrip(",") for text in part.split("&="))
+        if re.fullmatch(r"[cs]_\{[a-z,\-]+\}", short):
+            continue  # a rule: its instances below
         values[short] = evaluate(plain)
+    if rule := re.search(r"c_\{i\} &= \\cos (.+?)_\{i\}", body):
+        stem = rule.group(1)
+        for letter, sub in set(re.findall(r"\b([cs])_\{([\d,\-]+)\}", tex)):
+            numbers = re.findall(r"-?\d+", sub.replace(",", " ")) if "," in sub else re.findall(
+                r"-?\d", sub)
+            angle = sum(-evaluate(f"{stem}_{{{n[1:]}}}") if n.startswith("-")
+                        else evaluate(f"{stem}_{{{n}}}") for n in numbers)
+            values[f"{letter}_{{{sub}}}"] = math.cos(angle) if letter == "c" else math.sin(angle)
     return values
+
+
+def length_values(tex: str) -> dict[str, float]:
+    """The constant lengths a write-up prints as symbols, as it states them (``$a_{2} =
+    0.4318$`` in derivation.tex, a header comment in the fragments)."""
+    listed = re.search(r"the symbols of their table entries:\n(.*?) \(in", tex, re.DOTALL)
+    if listed:
+        pairs = re.findall(r"\$([^$=]+) = ([-\d.]+)\$", listed.group(1))
+    else:
+        header = re.search(r"written as the symbols\n% (.*)\.", tex)
+        pairs = re.findall(r"([^,=]+?) = ([-\d.]+)", header.group(1)) if header else []
+    return {name.strip(): float(value) for name, value in pairs}
 
 
 def check_against_module(tex: str, module: ModuleType, symbols: dict[str, int],
@@ -422,20 +483,20 @@ def check_against_module(tex: str, module: ModuleType, symbols: dict[str, int],
     """Evaluate every stated entry of ``tex`` at random q; compare with the NumPy module.
 
     Every entry of every A_i, of the top three rows of every H_0^i and of J must be stated,
-    whole or through the columns x_i, y_i, z_i, o_i (also in terms of the previous frame's)
-    and J_k, except the columns of J the document leaves to the column rule.
+    whole or through the columns x_i, y_i, z_i, o_i (also in terms of the previous frame's),
+    the blocks R_i, p_i and J's columns and axes, except the columns of J the document does
+    not write out. The constant lengths' symbols take the values ``tex`` states.
     """
     stated = equations_in(tex)
     checked = 0
-    # Columns of J longer than the write-up's budget are left to the rule J_k = [z × …; z].
-    rule = re.search(r"\\text\{\((.*?) by the rule above\)\}", tex)
-    by_rule = ({int(k) - 1 for k in re.findall(r"J_\{(\d+)\}", rule.group(1))}
-               if rule and rule.group(1) != "every column" else
-               set(range(module.DOF)) if rule else set())
+    # Columns of J longer than the write-up's budget are not written out.
+    long = re.search(r"^(.*): over \d+ operations each, not written out", tex, re.MULTILINE)
+    by_rule = {int(k) - 1 for k in re.findall(r"J_\{v,(\d+)\}", long.group(1))} if long else set()
     for _ in range(3):
         q = rng.uniform(-np.pi, np.pi, module.DOF)
         values = {latex: float(q[index]) for latex, index in symbols.items()}
-        values.update(constants or {})  # symbols of constant lengths (latex_lengths)
+        values.update(length_values(tex))
+        values.update(constants or {})
         if legend:
             evaluate = LatexValue(values)
             values.update(legend_values(tex, evaluate))
@@ -454,25 +515,31 @@ def check_against_module(tex: str, module: ModuleType, symbols: dict[str, int],
                     covered.add((f"H_{{0}}^{{{frame}}}", component, column))
                 checked += 1
                 continue
+            if r == -2:  # a column of J as an axis: J_ω's z_{k-1}, a prismatic J_{v,k}
+                if not (text == "0" or re.fullmatch(r"z_\{\d+\}", text)):
+                    continue  # the joint form's {}^{0}u_i (tests/test_latex_joint_form.py)
+                axis = np.zeros(3) if text == "0" else frames[int(text[3:-1])][:3, 2]
+                column = c if name == r"J_{\omega}" else int(name[5:-1]) - 1
+                top = 3 if name == r"J_{\omega}" else 0
+                assert jacobian[top:top + 3, column] == pytest.approx(axis, abs=1e-9), name
+                covered.update(("J", top + k, column) for k in range(3))
+                checked += 1
+                continue
             expected = expected_values(name, transforms, jacobian)
             if expected is None:
                 continue  # not a matrix of the robot (the convention's A_i, ξ = [v; ω])
             assert evaluate(text) == pytest.approx(expected[r, c], abs=1e-9), f"{name}[{r},{c}]"
-            owner, column = name, c
-            if match := re.fullmatch(r"([xyzo])_\{(\d+)\}", name):
-                owner, column = f"H_{{0}}^{{{match.group(2)}}}", "xyzo".index(match.group(1))
-            elif match := re.fullmatch(r"J_\{(\d+)\}", name):
-                owner, column = "J", int(match.group(1)) - 1
-            elif name in ("J_{v}", r"J_{\omega}"):
-                owner, r = "J", r + (3 if name != "J_{v}" else 0)
-            covered.add((owner, r, column))
+            covered.add(covered_entry(name, r, c))
             checked += 1
         rows = len(transforms)
         for i in range(1, rows + 1):
+            if any(key[0] == f"A_{{{i}}}" and key[1] < 3 for key in covered) and not any(
+                    key[0] == f"A_{{{i}}}" and key[1] == 3 for key in covered):
+                covered.update((f"A_{{{i}}}", 3, c) for c in range(4))  # [R p; 0 1]
             assert {(f"A_{{{i}}}", r, c) for r in range(4) for c in range(4)} <= covered, f"A_{i}"
             assert {(f"H_{{0}}^{{{i}}}", r, c) for r in range(3) for c in range(4)} <= covered, i
         assert {("J", r, c) for r in range(6) for c in range(module.DOF)
-                if c not in by_rule} <= covered, "J"
+                if c not in by_rule or r >= 3} <= covered, "J"
     return checked
 
 

@@ -17,7 +17,12 @@ from derive.codegen.latex.dynamics import (
 )
 from derive.codegen.latex.frames import generic_link, kinematics_form, tidy_matrix
 from derive.codegen.latex.layout import MAX_OPERATIONS, Layout, OperationBudget
-from derive.codegen.latex.measure import WIDTH_PRESETS, PageWidth, page_width
+from derive.codegen.latex.measure import (
+    TWO_COLUMN_MAX_WIDTH,
+    WIDTH_PRESETS,
+    PageWidth,
+    page_width,
+)
 from derive.codegen.latex.notation import (
     dotted,
     numbered_symbols,
@@ -104,7 +109,7 @@ def latex_context(
                for matrix in dynamics.values()]
 
     def tidy(matrix: sp.Matrix) -> sp.Matrix:
-        return tidy_matrix(matrix) if tidy_budget.fits(matrix) else matrix
+        return tidy_matrix(matrix, kin.q) if tidy_budget.fits(matrix) else matrix
 
     kin = dataclasses.replace(
         kin,
@@ -147,6 +152,7 @@ def latex_context(
         "width": {"points": f"{width.points:g}", "name": width.name,
                   "options": width.documentclass_options, "geometry": width.geometry},
         "narrow": width.points < WIDTH_PRESETS["onecolumn"],
+        "one_column": width.points > TWO_COLUMN_MAX_WIDTH,
         "uses_tabularx": any("tabularx" in part["begin"] for part in tables),
         "title": latex_text(robot.title),
         "robot_name": latex_text(robot.name),

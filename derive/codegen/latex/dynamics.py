@@ -8,7 +8,7 @@ from typing import Any
 import sympy as sp
 from sympy.simplify.fu import TR10i
 
-from derive.codegen.latex.layout import Layout, OperationBudget
+from derive.codegen.latex.layout import Layout, OperationBudget, quantity
 from derive.codegen.latex.measure import PageWidth
 from derive.codegen.latex.notation import dotted
 from derive.codegen.latex.printer import LatexKinematicsPrinter
@@ -222,6 +222,6 @@ def dynamics_form(matrices: Mapping[str, sp.Matrix], layout: Layout, prefix: str
                   budget: OperationBudget) -> dict[str, Any]:
     """Displays of M, g and C in one notation, labelled ``<prefix>M``, ``…g``, ``…C``."""
     return {name: {"label": f"{prefix}{name}",
-                   **layout.quantity(name, matrix, f"{prefix}{name}", symmetric=name == "M",
-                                     budget=budget)}
+                   **quantity(layout, name, matrix, f"{prefix}{name}", symmetric=name == "M",
+                              budget=budget)}
             for name, matrix in matrices.items()}

@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import sympy as sp
 
+from derive.codegen.latex.factoring import trig_factored
 from derive.codegen.latex.layout import (
+    EQUALS,
     Layout,
     OperationBudget,
     bmatrix,
     bmatrix_width,
     display,
     equation_width,
-    name_lines,
-    named_entries,
+    gathered,
+    math_list,
+    quantity,
+    text_note,
 )
 from derive.codegen.latex.measure import PageWidth, latex_width
 from derive.codegen.latex.printer import LatexKinematicsPrinter
@@ -29,10 +34,12 @@ from derive.symbolic.kinematics import (
 from derive.symbolic.kinematics import FLOAT_DIGITS as FLOAT_PRECISION
 
 
-def tidy_matrix(matrix: sp.Matrix) -> sp.Matrix:
-    """``matrix`` with its floats merged per term (:func:`merge_floats`) and ``sin² + cos²``
-    folded where that shortens an entry (:func:`fold_squares`)."""
-    return matrix.applyfunc(lambda entry: fold_squares(merge_floats(entry)))
+def tidy_matrix(matrix: sp.Matrix, joint_order: Sequence[sp.Symbol] = ()) -> sp.Matrix:
+    """``matrix`` with its floats merged per term (:func:`merge_floats`), ``sin² + cos²``
+    folded where that shortens an entry (:func:`fold_squares`) and its shared sines and
+    cosines taken out as Craig does (:func:`trig_factored`, joints in ``joint_order``)."""
+    return matrix.applyfunc(
+        lambda entry: trig_factored(fold_squares(merge_floats(entry)), joint_order))
 
 
 def merge_floats(expr: sp.Expr) -> sp.Expr:
@@ -76,7 +83,8 @@ def kinematics_form(kin: Kinematics, layout: Layout, last: str, rate_of_jacobian
 
     links = [
         {"index": i, "name": f"A_{{{i}}}", "label": f"{prefix}A_{i}",
-         "displays": layout.matrix(f"A_{{{i}}}", matrix, f"{prefix}A_{i}")}
+         "displays": layout.matrix(f"A_{{{i}}}", matrix, f"{prefix}A_{i}",
+                                   blocks=(f"R_{{{i}}}", f"p_{{{i}}}"))}
         for i, matrix in enumerate(kin.link_transforms, start=1)
     ]
     def frame(row: int, frame: str, matrix: sp.Matrix) -> dict[str, Any]:
@@ -88,7 +96,7 @@ def kinematics_form(kin: Kinematics, layout: Layout, last: str, rate_of_jacobian
             local = kin.link_transforms[row - 1]
             if row == rows and robot.tool is not None:
                 local = local * placement_matrix(robot.tool)
-            displays = frame_by_columns(layout, name, frame, previous, tidy_matrix(local),
+            displays = frame_by_columns(layout, name, frame, previous, tidy_matrix(local, kin.q),
                                         label, frame_definition(row))
         else:
             displays = homogeneous(name, frame, matrix, label)
@@ -104,17 +112,22 @@ def kinematics_form(kin: Kinematics, layout: Layout, last: str, rate_of_jacobian
     if robot.tool is not None:
         tool = {"name": r"T_{\mathrm{tool}}", "label": f"{prefix}T_tool",
                 "displays": layout.matrix(r"T_{\mathrm{tool}}", placement_matrix(robot.tool),
-                                          f"{prefix}T_tool")}
+                                          f"{prefix}T_tool", blocks=(r"R_{\mathrm{tool}}",
+                                                                     r"p_{\mathrm{tool}}"))}
     offset = 1 if robot.convention is Convention.STANDARD else 0
     columns = []
     vectors = []
     combined: dict[str, sp.Expr] = {}  # joint-form axes too long to expand: u_x x_i + …
     frame_axes: dict[sp.Symbol, str] = {}
+    joint_axis_names: list[str] = []
+    origin_names: list[str] = []
     for k, (joint, (axis, origin)) in enumerate(
         zip(robot.moving_joints, kin.joint_axes, strict=True), start=1
     ):
         frame = str(joint.index - offset)
         z = _axis_name(robot.convention, frame)
+        joint_axis_names.append(z)
+        origin_names.append(f"o_{{{frame}}}")
         columns.append({
             "index": k,
             "joint": joint.latex,
@@ -131,21 +144,53 @@ def kinematics_form(kin: Kinematics, layout: Layout, last: str, rate_of_jacobian
             vectors.append((z, axis, None))
         vectors.append((f"o_{{{frame}}}", origin, None))
     vectors.append((f"o_{{{last}}}", kin.transforms[-1][:3, 3], None))
-    source = (r"\text{columns 3 and 4 of } H_{0}^{i}" if robot.convention.is_dh
-              else r"\text{column 4 of } H_{0}^{i}")
+    source = ("columns 3 and 4 of $H_{0}^{i}$" if robot.convention.is_dh
+              else "column 4 of $H_{0}^{i}$")
     axes = layout.vectors(list({item[0]: item for item in vectors}.values()), source)
     if combined:  # {}^{0}u_{i} = R_0^i u_i = u_x x_i + u_y y_i + u_z z_i
         axes += layout.with_symbols(frame_axes).entry_displays(list(combined.items()))
+    reference = f"o_{{{last}}}"
+    jacobian_axes = [axis if joint.type is JointType.REVOLUTE else None
+                     for joint, axis in zip(robot.moving_joints, joint_axis_names, strict=True)]
+    rules = [rf"{axis} \times ({reference} - {origin})" if joint.type is JointType.REVOLUTE
+             else axis for joint, axis, origin
+             in zip(robot.moving_joints, joint_axis_names, origin_names, strict=True)]
     jacobian = {"label": f"{prefix}J",
-                "displays": jacobian_displays(layout, kin.jacobian, f"{prefix}J")}
+                "displays": jacobian_displays(layout, kin.jacobian, f"{prefix}J",
+                                              jacobian_axes, rules)}
+    jacobian["note"] = (_jacobian_note(robot, layout.printer, reference)
+                        if len(jacobian["displays"]) > 1 else None)
     rate = None
     if layout.budget.fits(rate_of_jacobian):
-        rate = {"label": f"{prefix}Jdot", **layout.quantity(
-            r"\dot{J}", rate_of_jacobian, f"{prefix}Jdot", budget=layout.budget)}
+        rate = {"label": f"{prefix}Jdot", **quantity(
+            layout, r"\dot{J}", rate_of_jacobian, f"{prefix}Jdot", budget=layout.budget)}
     by_columns = next((item["frame"] for item in frames if item["by_columns"]), None)
     return {"links": links, "frames": frames, "base": base, "tool": tool, "columns": columns,
             "axes": axes, "by_columns": by_columns, "jacobian": jacobian, "jacobian_rate": rate,
-            "reference_point": f"o_{{{last}}}"}
+            "reference_point": reference}
+
+
+def _jacobian_note(robot: Any, printer: LatexKinematicsPrinter, reference: str) -> str:
+    """Text for a fragment that writes J in the names of the axes and origins: what they
+    are, and the column rule (``derivation.tex`` states both in its own sections)."""
+    z = "z" if robot.convention.is_dh else "{}^{0}u"
+    rule = (rf"column~$k$ of $J$ is $[{z} \times (o_{{n}} - o);\ {z}]$ for a revolute joint "
+            rf"and $[{z};\ 0]$ for a prismatic one, ${z}$ and $o$ its axis and origin, "
+            rf"$o_{{n}} = {reference}$")
+    if not robot.convention.is_dh:
+        axes = ", ".join(f"$u_{{{joint.index}}} = ("
+                         + ", ".join(printer.doprint(value) for value in joint.axis) + ")$"
+                         for joint in robot.moving_joints)
+        return (r"Here ${}^{0}u_{i} = R_{0}^{i} u_{i}$ is the axis of the joint of row~$i$ in "
+                r"the base frame, $R_{0}^{i}$ the rotation of $H_{0}^{i}$ and $u_{i}$ the axis "
+                f"in frame~$i$ ({axes}), and $o_{{i}}$ is the fourth column of $H_{{0}}^{{i}}$; "
+                + rule + ".")
+    first = (r"$z_{0}$, $o_{0}$ those of $H_{0}^{0}$" if robot.base is not None
+             else r"$z_{0} = (0, 0, 1)$, $o_{0} = 0$")
+    row = ("$z_{i-1}$, $o_{i-1}$" if robot.convention is Convention.STANDARD
+           else "$z_{i}$, $o_{i}$")
+    return (r"Here $z_{i}$ and $o_{i}$ are the third and fourth columns of $H_{0}^{i}$ "
+            f"({first}); {rule} ({row} for the joint of row~$i$).")
 
 
 def _axis_name(convention: Convention, frame: str) -> str:
@@ -193,54 +238,59 @@ def frame_by_columns(layout: Layout, name: str, frame: str, previous: str, local
             *by_previous.entry_displays(entries)]
 
 
-def jacobian_displays(layout: Layout, matrix: sp.Matrix, label: str) -> list[dict[str, str]]:
+def jacobian_displays(layout: Layout, matrix: sp.Matrix, label: str,
+                      axes: Sequence[str | None], rules: Sequence[str]) -> list[dict[str, str]]:
     """Displays of the 6×n Jacobian ``J``, its linear block (rows 1–3) ruled off from its
-    angular block: one matrix when it fits; else ``J = [J_v; J_ω]`` and each block as a
-    matrix or, when too wide, entry by entry (its zero entries named in one line); when
-    an entry is longer than the budget, ``J = [J_1 ⋯ J_n]``, the columns within it
-    written out and the others left to the column rule ``J_k = [z × (o_n − o); z]``."""
+    angular block: one matrix when it fits; else ``J = [J_v; J_ω]`` with
+    ``J_ω = [z_0 ⋯ z_{n-1}]`` in the names of the axes printed above (``axes``, None for a
+    prismatic joint's 0) and ``J_v`` by its columns ``J_{v,k} = z × (o_n − o) = […]``
+    (``rules``), each written out, entry by entry when too wide, or (over the budget)
+    named in a line of text."""
     dof = matrix.cols
-    if not layout.budget.fits(matrix):
-        skeleton = [["J_{1}", r"\cdots", f"J_{{{dof}}}"]]
-        definition = f"J = {bmatrix(skeleton)}"
-        named = [(f"J_{{{k + 1}}}", matrix[:, k], named_entries("J", matrix, [k]))
-                 for k in range(dof)]
-        long = [name for name, column, _ in named if not layout.budget.fits(column)]
-        which = (", ".join(f"${name}$" for name in long) if len(long) < dof
-                 else "every column")
-        note = rf"\text{{({which} by the rule above)}}"
-        if 2.5 + bmatrix_width(skeleton) + 1.0 + latex_width(note) <= layout.width.display:
-            body = f"{definition}\\quad {note}"
-        else:
-            if latex_width(note) > layout.width.display:  # the names on as many lines as needed
-                names = [f"${name}$" for name in long]
-                names[-1] += " by the rule above)"
-                note = " \\\\\n".join(rf"\text{{{line}}}" for line in name_lines(
-                    f"({names[0]}" + ("," if len(names) > 1 else ""), names[1:],
-                    layout.width.display))
-            body = f"\\begin{{gathered}}\n{definition} \\\\\n{note}\n\\end{{gathered}}"
-        short = [item for item in named if layout.budget.fits(item[1])]
-        return [display("equation", f"{body}\n\\label{{{label}}}"), *layout.vectors(short)]
-    rows = layout.entries(matrix)
-    ruled = (r"\begin{bmatrix} " + r" \\ ".join(" & ".join(row) for row in rows[:3])
-             + r" \\ \hline " + r" \\ ".join(" & ".join(row) for row in rows[3:])
-             + r" \end{bmatrix}")
-    if equation_width("J", rows) <= layout.width.display:
-        return [display("equation", f"J = {ruled}\n\\label{{{label}}}")]
+    if layout.budget.fits(matrix):
+        rows = layout.entries(matrix)
+        ruled = (r"\begin{bmatrix} " + r" \\ ".join(" & ".join(row) for row in rows[:3])
+                 + r" \\ \hline " + r" \\ ".join(" & ".join(row) for row in rows[3:])
+                 + r" \end{bmatrix}")
+        if equation_width("J", rows) <= layout.width.display:
+            return [display("equation", f"J = {ruled}\n\\label{{{label}}}")]
     displays = [display("equation", r"J = \begin{bmatrix} J_{v} \\ \hline J_{\omega} "
                          f"\\end{{bmatrix}}\n\\label{{{label}}}")]
-    for block, top in ((r"J_{v}", 0), (r"J_{\omega}", 3)):
-        block_rows = rows[top:top + 3]
-        if equation_width(block, block_rows) <= layout.width.line:
-            displays.append(display("equation*", f"{block} = {bmatrix(block_rows)}"))
+    cells = [axis or "0" for axis in axes]
+    if equation_width(r"J_{\omega}", [cells]) > layout.width.line:
+        cells = [cells[0], r"\cdots", cells[-1]]
+    displays.append(display("equation*", rf"J_{{\omega}} = {bmatrix([cells])}"))
+    texts: list[tuple[str, float]] = []
+    long = []
+    for k in range(dof):
+        name, column, rule = f"J_{{v,{k + 1}}}", matrix[:3, k], rules[k]
+        if axes[k] is None:  # prismatic: the axis itself
+            texts.append((f"{name} = {rule}", latex_width(name) + EQUALS + latex_width(rule)))
             continue
-        entries = [(f"J_{{{r + 1}{',' if dof > 9 else ''}{c + 1}}}", matrix[r, c])
-                   for c in range(dof) for r in range(top, top + 3)]
-        displays += layout.entry_displays([item for item in entries if item[1] != 0])
-        zeros = [name for name, entry in entries if entry == 0]
-        if zeros:  # one line for the zero entries, as for M and C
-            lines = name_lines(r"\text{zero:}", zeros, layout.width.line)
-            displays.append(display("gather*", " \\\\\n".join(lines)))
+        if not layout.budget.fits(column):
+            long.append(name)
+            continue
+        if column.is_zero_matrix:  # the axis passes through o_n (a wrist centre)
+            stated = f"{name} = {rule} = 0"
+            texts.append((stated, latex_width(stated)))
+            continue
+        rows = layout.entries(column)
+        width = equation_width(name, rows)
+        stated = f"{name} = {rule} = "
+        if latex_width(stated) + bmatrix_width(rows) <= layout.width.line:
+            texts.append((stated + bmatrix(rows), latex_width(stated) + bmatrix_width(rows)))
+        elif width <= layout.width.line:
+            texts.append((f"{name} = {bmatrix(rows)}", width))
+        else:
+            displays += gathered(texts, layout.width.line)
+            texts = []
+            displays += layout.scalars(
+                [(f"J_{{{r + 1}{',' if dof > 9 else ''}{k + 1}}}", column[r]) for r in range(3)])
+    displays += gathered(texts, layout.width.line)
+    if long:
+        displays.append(text_note(
+            f"{math_list(long)}: over {layout.budget.limit} operations each, not written out; "
+            r"each is $z \times (o_{n} - o)$ of its joint's axis and origin above."))
     return displays
 
 

@@ -15,6 +15,7 @@ from derive.symbolic.kinematics import operation_count
 
 MAX_OPERATIONS = 40  # an entry of a frame, axis or Jacobian longer than this is not expanded
 EQUALS = 1.34  # em of `` = `` between a name and its value
+BRACKETS = 1.3  # em of a bmatrix's brackets (pdflatex: 13 pt)
 
 
 def display(environment: str, body: str) -> dict[str, str]:
@@ -30,7 +31,8 @@ def bmatrix(rows: Sequence[Sequence[str]]) -> str:
 def bmatrix_width(rows: Sequence[Sequence[str]]) -> float:
     """Estimated width in em of :func:`bmatrix` of ``rows``."""
     columns = range(len(rows[0]))
-    return sum(max(latex_width(row[c]) for row in rows) for c in columns) + len(rows[0]) - 1 + 1.0
+    return (sum(max(latex_width(row[c]) for row in rows) for c in columns) + len(rows[0]) - 1
+            + BRACKETS)
 
 
 def equation_width(name: str, rows: Sequence[Sequence[str]]) -> float:
@@ -113,9 +115,11 @@ class OperationBudget:
 class Layout:
     """Typesets named matrices as displays that fit the page; one printer, one form.
 
-    A matrix that fits is one display; otherwise it is written by its columns or entry by
-    entry, an entry too wide for a line broken between terms (pages may break between
-    entries: ``\\displaybreak[0]``). The first display of each matrix carries its ``\\label``.
+    A matrix that fits is one display; otherwise it is written by its columns or blocks
+    (``[R p; 0 1]``), then entry by entry (zero entries named in a line of text), an entry
+    too wide for a line broken between terms. Pages and columns break only between entries:
+    ``\\*`` within one, ``\\displaybreak[0]`` between two. The first display of each matrix
+    carries its ``\\label``.
     """
 
     def __init__(self, printer: LatexKinematicsPrinter, budget: OperationBudget,
@@ -143,6 +147,7 @@ class Layout:
         label: str,
         columns: Sequence[str] = (),
         constant_rows: int = 0,
+        blocks: tuple[str, str] | None = None,
     ) -> list[dict[str, str]]:
         """Displays of ``name = matrix``; the first is numbered and carries ``label``.
 
@@ -153,12 +158,19 @@ class Layout:
             columns: LaTeX names of its columns; when the whole matrix is too wide it is
                 written as a row of these names, then column by column.
             constant_rows: trailing rows that stay in that first display ([0 0 0 1]).
+            blocks: names of the rotation and translation of a 4×4 transform too wide
+                for the line: ``name = [R p; 0 1]``, then R and p.
         """
         rows = self.entries(matrix)
         if equation_width(name, rows) <= self.width.display:
             return [display("equation", f"{name} = {bmatrix(rows)}\n\\label{{{label}}}")]
+        if blocks is not None:
+            rotation, translation = blocks
+            first = f"{name} = {bmatrix([[rotation, translation], ['0', '1']])}"
+            return [display("equation", f"{first}\n\\label{{{label}}}"),
+                    *self.blocks([(rotation, matrix[:3, :3]), (translation, matrix[:3, 3])])]
         if not columns:
-            return self.entry_displays(named_entries(name, matrix, range(matrix.cols)), label)
+            return self.scalars(named_entries(name, matrix, range(matrix.cols)), label)
         top = matrix.rows - constant_rows
         skeleton = [list(columns), *rows[top:]]
         displays = [display("equation", f"{name} = {bmatrix(skeleton)}\n\\label{{{label}}}")]
@@ -171,6 +183,21 @@ class Layout:
         ]
         return displays + self.vectors(named)
 
+    def blocks(self, named: Sequence[tuple[str, sp.Matrix]]) -> list[dict[str, str]]:
+        """``name = block`` side by side as they fit; a block too wide, entry by entry."""
+        displays: list[dict[str, str]] = []
+        texts: list[tuple[str, float]] = []
+        for name, block in named:
+            rows = self.entries(block)
+            width = equation_width(name, rows)
+            if width <= self.width.line:
+                texts.append((f"{name} = {bmatrix(rows)}", width))
+                continue
+            displays += gathered(texts, self.width.line)
+            texts = []
+            displays += self.scalars(named_entries(name, block, range(block.cols)))
+        return displays + gathered(texts, self.width.line)
+
     def vectors(
         self,
         named: Sequence[tuple[str, sp.Matrix, list[tuple[str, sp.Expr]] | None]],
@@ -181,19 +208,14 @@ class Layout:
         or not at all when it is that vector.
 
         Each item is (name, vector, named entries or None for ``(name)_{r}``). With a
-        ``definition`` (LaTeX saying where the vectors come from), vectors with an entry
-        longer than ``MAX_OPERATIONS`` are not written out: one line names them.
+        ``definition`` (text saying where the vectors come from), vectors with an entry
+        longer than ``MAX_OPERATIONS`` are not written out: a line of text names them.
         """
         displays: list[dict[str, str]] = []
         texts: list[tuple[str, float]] = []
         long = [name for name, vector, _ in named if not self.budget.fits(vector)]
         if definition is not None and long:
-            lines = name_lines(f"{long[0]}," if len(long) > 1 else long[0], long[1:],
-                                self.width.line)
-            if latex_width(f"{lines[-1]}:\\ {definition}") > self.width.line:
-                lines.append("")  # the definition on a line of its own
-            lines[-1] += f":\\ {definition}"
-            displays.append(display("gather*", " \\\\\n".join(lines)))
+            displays.append(text_note(f"{math_list(long)}: {definition}."))
             named = [item for item in named if self.budget.fits(item[1])]
         for name, vector, entries in named:
             if name in self.stated:
@@ -208,64 +230,42 @@ class Layout:
             if width <= self.width.line:
                 texts.append((f"{name} = {bmatrix(rows)}", width))
                 continue
-            displays += _gather(texts, self.width.line)
+            displays += gathered(texts, self.width.line)
             texts = []
-            displays += self.entry_displays(entries or named_entries(name, vector, [0]))
-        return displays + _gather(texts, self.width.line)
+            displays += self.scalars(entries or named_entries(name, vector, [0]))
+        return displays + gathered(texts, self.width.line)
 
-    def quantity(self, name: str, matrix: sp.Matrix, label: str, *, symmetric: bool = False,
-                 budget: OperationBudget) -> dict[str, Any]:
-        """Displays of ``name = matrix`` whose entries are within ``budget``, each written out.
-
-        One display when the whole matrix fits a line; otherwise its non-zero entries (the
-        upper triangle when ``symmetric``) one by one, then a line naming the zero entries
-        and one naming those not written out. The first display is numbered and carries
-        ``label``. Returns the displays and whether the entries are listed one by one.
-        """
-        if budget.fits(matrix):
-            rows = self.entries(matrix)
-            if equation_width(name, rows) <= self.width.display:
-                return {"listed": False, "displays": [
-                    display("equation", f"{name} = {bmatrix(rows)}\n\\label{{{label}}}")]}
-        cells = [(r, c) for r in range(matrix.rows) for c in range(matrix.cols)
-                 if not symmetric or c >= r]
-        positions = ((r, c) for c in range(matrix.cols) for r in range(matrix.rows))
-        names = {position: entry_name for position, (entry_name, _) in
-                 zip(positions, named_entries(name, matrix, range(matrix.cols)), strict=True)}
-        written = [(names[cell], matrix[cell]) for cell in cells
-                   if matrix[cell] != 0 and budget.entry_fits(matrix[cell])]
-        notes = [(text, [names[cell] for cell in cells if test(matrix[cell])]) for text, test in (
-            (r"\text{zero:}", lambda entry: entry == 0),
-            (rf"\text{{not written out (over {budget.limit} operations):}}",
-             lambda entry: not budget.entry_fits(entry)))]
-        lines = [line for text, listed in notes if listed
-                 for line in name_lines(text, listed, self.width.line)]
+    def scalars(self, entries: Sequence[tuple[str, sp.Expr]],
+                label: str | None = None) -> list[dict[str, str]]:
+        """The non-zero ``entries`` as equations (:meth:`entry_displays`), the zero ones
+        named in a line of text."""
+        written = [(name, entry) for name, entry in entries if entry != 0]
+        zeros = [name for name, entry in entries if entry == 0]
         displays = self.entry_displays(written, label) if written else []
-        if lines and not written:
-            first = "\\begin{gathered}\n" + " \\\\\n".join(lines) + "\n\\end{gathered}"
-            displays.append(display("equation", f"{first}\n\\label{{{label}}}"))
-        elif lines:
-            displays.append(display("gather*", " \\\\\n".join(lines)))
-        return {"listed": True, "displays": displays}
+        return displays + ([zero_note(zeros)] if zeros else [])
 
     def entry_displays(
         self, entries: Sequence[tuple[str, sp.Expr]], label: str | None = None
     ) -> list[dict[str, str]]:
-        """Equations ``name = entry``, broken between terms; with a ``label``, numbered once."""
-        rows = [self._broken(name, expr) for name, expr in entries]
+        """Equations ``name = entry``, broken between terms; with a ``label``, numbered once.
+        A column or page may break between two entries, never within one (``\\*``)."""
+        rows = [self._broken(name, expr, label is not None and n == 0)
+                for n, (name, expr) in enumerate(entries)]
         if label is not None:
             rows = [[line + (f" \\label{{{label}}}" if (n, i) == (0, 0) else " \\notag")
                      for i, line in enumerate(lines)] for n, lines in enumerate(rows)]
-        body = " \\displaybreak[0] \\\\\n".join(" \\\\\n".join(lines) for lines in rows)
+        body = " \\displaybreak[0] \\\\\n".join(" \\\\*\n".join(lines) for lines in rows)
         return [display("align*" if label is None else "align", body)]
 
-    def _broken(self, left: str, expr: sp.Expr) -> list[str]:
-        """Rows ``left &= …`` then ``&\\quad {}+ …``, each within the line width."""
-        first = self.width.line - latex_width(left) - EQUALS
-        later = first - 1.0
+    def _broken(self, left: str, expr: sp.Expr, numbered: bool = False) -> list[str]:
+        """Rows ``left &= …`` then ``&\\quad {}+ …``, each within the line width (the first
+        leaving room for its equation number when ``numbered``)."""
+        first = ((self.width.display if numbered else self.width.line)
+                 - latex_width(left) - EQUALS)
+        later = self.width.line - latex_width(left) - EQUALS - 1.0
         lines: list[list[str]] = [[]]
         used = 0.0
-        for piece in pieces(self.printer, expr, later):
+        for piece in pieces(self.printer, expr, min(first, later)):
             width = latex_width(piece)
             if lines[-1] and used + width > (first if len(lines) == 1 else later):
                 lines.append([])
@@ -275,6 +275,68 @@ class Layout:
             used += width
         return [f"{left} &= {''.join(lines[0])}",
                 *(f"&\\quad {''.join(line)}" for line in lines[1:])]
+
+
+def quantity(layout: Layout, name: str, matrix: sp.Matrix, label: str, *,
+             budget: OperationBudget, symmetric: bool = False) -> dict[str, Any]:
+    """Displays of ``name = matrix`` whose entries are within ``budget``, each written out.
+
+    One display when the whole matrix fits a line; otherwise its non-zero entries (the
+    upper triangle when ``symmetric``) one by one, then lines of text naming the zero
+    entries and those not written out. The first display is numbered and carries
+    ``label``; when no entry is written out, that display is the matrix of the entries'
+    names (``g = [0, g_{2}, …]^T``). Returns the displays and whether the entries are
+    listed one by one.
+    """
+    if budget.fits(matrix):
+        rows = layout.entries(matrix)
+        if equation_width(name, rows) <= layout.width.display:
+            return {"listed": False, "displays": [
+                display("equation", f"{name} = {bmatrix(rows)}\n\\label{{{label}}}")]}
+    cells = [(r, c) for r in range(matrix.rows) for c in range(matrix.cols)
+             if not symmetric or c >= r]
+    positions = ((r, c) for c in range(matrix.cols) for r in range(matrix.rows))
+    names = {position: entry_name for position, (entry_name, _) in
+             zip(positions, named_entries(name, matrix, range(matrix.cols)), strict=True)}
+    written = [(names[cell], matrix[cell]) for cell in cells
+               if matrix[cell] != 0 and budget.entry_fits(matrix[cell])]
+    zeros = [names[cell] for cell in cells if matrix[cell] == 0]
+    long = [names[cell] for cell in cells if not budget.entry_fits(matrix[cell])]
+    displays = layout.entry_displays(written, label) if written else [
+        display("equation", f"{name} = {_name_matrix(matrix, names)}\n\\label{{{label}}}")]
+    if zeros:
+        displays.append(zero_note(zeros))
+    if long:
+        displays.append(text_note(f"Not written out (over {budget.limit} operations): "
+                                  f"{math_list(long)}."))
+    return {"listed": True, "displays": displays}
+
+
+def _name_matrix(matrix: sp.Matrix, names: Mapping[tuple[int, int], str]) -> str:
+    """The matrix of entry names, zeros as 0: ``[0 & g_{2} & … ]^T`` for a column, ``[M_{jk}]``
+    for a square matrix."""
+    if matrix.cols == 1:
+        cells = ["0" if matrix[r, 0] == 0 else names[r, 0] for r in range(matrix.rows)]
+        if len(cells) > 4:
+            cells = [*cells[:2], r"\cdots", cells[-1]]
+        return bmatrix([cells]) + r"^{\mathsf{T}}"
+    letter = names[0, 0].split("_")[0]
+    return rf"\bigl[{letter}_{{jk}}\bigr]_{{j,k=1}}^{{{matrix.rows}}}"
+
+
+def text_note(text: str) -> dict[str, str]:
+    """A line of text between the displays (a note, never a numbered equation)."""
+    return display("text", text)
+
+
+def zero_note(names: Sequence[str]) -> dict[str, str]:
+    """Text naming zero entries: ``Zero: $J_{31}$, $J_{32}$.``"""
+    return text_note(f"Zero: {math_list(names)}.")
+
+
+def math_list(names: Sequence[str]) -> str:
+    """``$a$, $b$, $c$``: names as inline math, a line may break after each comma."""
+    return ", ".join(f"${name}$" for name in names)
 
 
 def named_entries(name: str, matrix: sp.Matrix,
@@ -290,19 +352,7 @@ def named_entries(name: str, matrix: sp.Matrix,
     return result
 
 
-def name_lines(text: str, names: Sequence[str], width: float) -> list[str]:
-    """``text`` then ``names`` separated by commas, broken into lines within ``width`` (em)."""
-    lines = [text]
-    for position, entry_name in enumerate(names):
-        piece = entry_name + ("," if position < len(names) - 1 else "")
-        if latex_width(lines[-1] + r"\ " + piece) > width:
-            lines.append(piece)
-        else:
-            lines[-1] += r"\ " + piece
-    return lines
-
-
-def _gather(texts: Sequence[tuple[str, float]], width: float) -> list[dict[str, str]]:
+def gathered(texts: Sequence[tuple[str, float]], width: float) -> list[dict[str, str]]:
     """One ``gather*`` of (text, width) items, separated by ``\\quad``, as many per row as
     fit in ``width`` (em)."""
     if not texts:

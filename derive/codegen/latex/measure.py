@@ -12,14 +12,19 @@ DEFAULT_WIDTH = "onecolumn"
 MIN_WIDTH, MAX_WIDTH = 180.0, 540.0  # pt: a 4x4 matrix of short entries; an A4 page
 TWO_COLUMN_MAX_WIDTH = 265.0  # pt: derivation.tex of a narrower width is set in two columns
 TWO_COLUMN_SEPARATION = 12.0  # pt, IEEEtran's \columnsep
+ESTIMATE_ERROR = 0.04  # relative error of latex_width on long formulas (pdflatex, ±4 %)
+LINE_MARGIN = 0.6  # em: what a line leaves free of the estimate
+TAG_WIDTH = 1.8  # em: an equation number "(12)" (16.7 pt) and amsmath's \mintagsep
 
 
 @dataclasses.dataclass(frozen=True)
 class PageWidth:
     """The column width the write-up is laid out for, and its widths in em (10 pt).
 
-    ``display`` leaves room for an equation number, ``line`` a margin for the estimate of
-    :func:`latex_width` (unnumbered lines).
+    ``line`` is the text less the error of the estimate :func:`latex_width` (within 5 %,
+    measured with pdflatex against every cell and entry of the built-in robots' write-ups),
+    ``display`` a line that also leaves room for an equation number such as ``(12)`` and
+    amsmath's least space before it.
     """
 
     points: float
@@ -31,11 +36,11 @@ class PageWidth:
 
     @property
     def display(self) -> float:
-        return self.text - 4.5
+        return self.line - TAG_WIDTH
 
     @property
     def line(self) -> float:
-        return self.text - 3.5
+        return (1 - ESTIMATE_ERROR) * self.text - LINE_MARGIN
 
     @property
     def documentclass_options(self) -> str:
@@ -83,7 +88,8 @@ def page_width(text: str | float | None = None) -> PageWidth:
 
 
 # pdflatex is not needed to generate, so widths are estimated, calibrated against pdflatex
-# (erring wide): em per token of 10 pt Computer Modern.
+# (\sbox of every cell and entry of the built-ins' write-ups: median 1.02, within 0.95 to
+# 1.06 on formulas wider than 40 pt): em per token of 10 pt Computer Modern.
 _TOKEN = re.compile(r"\\[A-Za-z]+|\\.|[{}_^]|\s+|.")
 _COMMAND_WIDTH = {
     "cos": 1.67, "sin": 1.56, "pi": 0.6, "cdot": 0.78, "times": 1.22, "quad": 1.0,
@@ -96,6 +102,11 @@ _CHAR_WIDTH = {"M": 0.97, "W": 1.05, "+": 1.22, "-": 1.22, "=": 1.34, ",": 0.45,
                "[": 0.28, "]": 0.28, "'": 0.3, "&": 0.0}
 
 
+_UNARY = 0.78  # em of a leading sign: the sign alone
+_BEFORE_UNARY = {None, "(", "[", "=", "&", ",", r"\left", r"\bigl", r"\Bigl", r"\quad", r"\qquad"}
+_SCRIPT_DIGIT = 0.57  # em (of the script size) of a digit in a sub- or superscript (cmr7)
+
+
 def latex_width(text: str) -> float:
     """Estimated width in em of inline math ``text`` in 10 pt Computer Modern (generous)."""
     width, _ = _measure(_TOKEN.findall(text), 0, 1.0)
@@ -105,12 +116,15 @@ def latex_width(text: str) -> float:
 def _measure(tokens: list[str], position: int, scale: float) -> tuple[float, int]:
     """Width of tokens from ``position`` up to the closing brace of this group."""
     width = 0.0
+    previous = None  # the last token of this group that is not a space
     while position < len(tokens):
         token = tokens[position]
         position += 1
         if token == "}":
             break
-        if token == "{":
+        if token in ("+", "-") and previous in _BEFORE_UNARY:
+            part = _UNARY * scale  # TeX sets a sign without the spaces of a binary operator
+        elif token == "{":
             part, position = _measure(tokens, position, scale)
         elif token in ("_", "^"):
             part, position = _argument(tokens, position, scale * 0.7)
@@ -126,10 +140,12 @@ def _measure(tokens: list[str], position: int, scale: float) -> tuple[float, int
         elif token.isspace():
             part = 0.0
         elif token.isdigit():
-            part = 0.5 * scale
+            part = (0.5 if scale == 1.0 else _SCRIPT_DIGIT) * scale
         else:
             part = _CHAR_WIDTH.get(token, 0.8 if token.isupper() else 0.55) * scale
         width += part
+        if not token.isspace():
+            previous = "{}" if token == "{" else token
     return width, position
 
 

@@ -12,6 +12,7 @@ import sympy as sp
 from derive.codegen.latex.measure import PageWidth, latex_width
 from derive.codegen.latex.printer import LatexKinematicsPrinter, latex_text
 from derive.codegen.latex.tables import table_value
+from derive.model.names import same_symbol_key
 from derive.model.robot import JointType, Robot, default_latex, dh_lengths
 from derive.symbolic.kinematics import Kinematics, derive_kinematics
 
@@ -96,12 +97,17 @@ def with_length_symbols(
     kin: Kinematics,
 ) -> tuple[Kinematics, dict[sp.Symbol, tuple[str, sp.Expr]]]:
     """The kinematics of ``kin.robot`` with its constant DH lengths as symbols (the robot
-    option ``latex_lengths = "symbols"``), and each symbol's LaTeX and value; the robot
-    record itself keeps the numbers (the DH table prints them)."""
+    option ``latex_lengths``, ``"symbols"`` by default), and each symbol's LaTeX and value;
+    the robot record itself keeps the numbers (the DH table prints them). A length whose
+    symbol is a joint variable's or a parameter's keeps its number."""
     robot = kin.robot
     lengths: dict[sp.Symbol, tuple[str, sp.Expr]] = {}
     joints = {joint.index: joint for joint in robot.joints}
+    taken = {same_symbol_key(joint.latex) for joint in robot.moving_joints}
+    taken |= {same_symbol_key(default_latex(p.name)) for p in robot.parameters}
     for length in dh_lengths(robot.convention, robot.joints):
+        if same_symbol_key(length.latex) in taken:
+            continue  # the HSR's d_1 of row 1 (its d_1 is joint 3): the number stays
         index, field = length.joint.index, length.field
         symbol = sp.Symbol(f"derive_length_{field}{index}", real=True)
         lengths[symbol] = (length.latex, getattr(length.joint, field))
@@ -128,16 +134,47 @@ def numbered_symbols(robot: Robot) -> Robot:
 def shorthand_legend(subscripts: Mapping[sp.Expr, str], plain: LatexKinematicsPrinter,
                      width: PageWidth) -> dict[str, Any] | None:
     """The shorthand's legend as ``alignat`` rows: ``c_{…} = \\cos …, s_{…} = \\sin …`` side by
-    side when the widest pair fits ``width``, else one per row; None without shorthand."""
-    pairs = [(rf"c_{{{sub}}} &= \cos{_argument_text(plain, angle)}",
-              rf"s_{{{sub}}} &= \sin{_argument_text(plain, angle)}")
-             for angle, sub in subscripts.items()]
-    if not pairs:
+    side when the widest pair fits ``width``, else one per row; one rule per kind of angle
+    (``c_{ij} = \\cos(q_{i} + q_{j})``) when the subscripts are joint numbers; None without
+    shorthand."""
+    if not subscripts:
         return None
+    rules = _generic_rules(subscripts, plain)
+    items = rules if rules is not None else [
+        (sub, _argument_text(plain, angle)) for angle, sub in subscripts.items()]
+    pairs = [(rf"c_{{{sub}}} &= \cos{argument}", rf"s_{{{sub}}} &= \sin{argument}")
+             for sub, argument in items]
     widest = max(latex_width(cosine) + latex_width(sine) for cosine, sine in pairs) + 2.45
     if widest <= width.line:
         return {"columns": 2, "rows": [f"{cosine}, &\\qquad {sine}" for cosine, sine in pairs]}
     return {"columns": 1, "rows": [row for cosine, sine in pairs for row in (f"{cosine},", sine)]}
+
+
+def _generic_rules(subscripts: Mapping[sp.Expr, str], plain: LatexKinematicsPrinter
+                   ) -> list[tuple[str, str]] | None:
+    r"""The legend as the textbooks give it, one rule per kind of angle: ``c_{i} = \cos
+    q_{i}``, ``c_{ij} = \cos(q_{i} + q_{j})``, … (letters for the joint numbers); None
+    unless every subscript is made of joint numbers (``23``, ``2-3``, ``1,10``)."""
+    if not all(re.fullmatch(r"[\d,\-]+", sub) for sub in subscripts.values()):
+        return None
+    rules: dict[tuple[int, int], tuple[str, str]] = {}
+    for angle, sub in subscripts.items():
+        terms = angle.as_coefficients_dict()
+        symbols = sorted(terms, key=lambda symbol: plain.ordered_position(symbol))
+        kind = (sum(1 for s in symbols if terms[s] == 1), sum(1 for s in symbols if terms[s] == -1))
+        if kind in rules:
+            continue
+        letters = dict(zip(symbols, "ijklmnpr", strict=False))
+        argument = _argument_text(plain, angle)
+        for symbol, letter in letters.items():
+            latex = plain.doprint(symbol)
+            stem = re.fullmatch(r"(.+?)_\{?\d+\}?", latex)
+            argument = argument.replace(latex, f"{stem.group(1) if stem else latex}_{{{letter}}}")
+        separator = "," if "," in sub else ""
+        generic = (separator.join(letters[s] for s in symbols if terms[s] == 1)
+                   + "".join("-" + letters[s] for s in symbols if terms[s] == -1))
+        rules[kind] = (generic, argument)
+    return [rules[kind] for kind in sorted(rules, key=lambda kind: (sum(kind), kind[1]))]
 
 
 def _argument_text(printer: LatexKinematicsPrinter, angle: sp.Expr) -> str:

@@ -68,7 +68,8 @@ class LatexKinematicsPrinter(LatexPrinter):
     Numbers: a rational with a terminating decimal expansion (a length written as 0.4318 is
     the exact 2159/5000) prints as that exact decimal; constants with roots or π keep
     SymPy's fractions (``\\frac{\\sqrt{3}}{2}``); floats print with ``FLOAT_DIGITS``
-    significant digits. Signs are pulled out of products (:meth:`sign_normalised`).
+    significant digits. Signs are pulled out of products (:meth:`sign_normalised`), sums
+    come after the sines and cosines they multiply (``c_{1} (a_{2} c_{2} + a_{3} c_{23})``).
 
     Args:
         symbol_names: LaTeX of each symbol (joint variables and parameters).
@@ -76,7 +77,7 @@ class LatexKinematicsPrinter(LatexPrinter):
         shorthand: subscript of each trig argument printed as ``c_{…}``/``s_{…}``; empty
             for the plain ``\\cos``/``\\sin`` form.
         leading: symbols written first in a product (the masses: ``m_{2} a_{1}``); sums
-            start with the terms that hold one.
+            start with the terms that hold one, then those with a factored sum.
         trailing: symbols written last in a product, after its sines and cosines (the joint
             rates: ``a_{1} s_{2} \\dot{\\theta}_{1}``); sums take their terms in this order.
     """
@@ -103,9 +104,10 @@ class LatexKinematicsPrinter(LatexPrinter):
                                       [*self.trailing, *names])
 
     def _as_ordered_terms(self, expr: sp.Expr, order: str | None = None) -> list[sp.Expr]:
-        def key(term: sp.Expr) -> tuple[bool, int]:
+        def key(term: sp.Expr) -> tuple[bool, int, bool]:
             rates = [self.trailing[s] for s in term.free_symbols if s in self.trailing]
-            return (not term.free_symbols & self.leading, min(rates, default=-1))
+            factored = any(factor.is_Add for factor in sp.Mul.make_args(term))
+            return (not term.free_symbols & self.leading, min(rates, default=-1), not factored)
 
         return sorted(super()._as_ordered_terms(expr, order=order), key=key)
 
@@ -191,12 +193,16 @@ class LatexKinematicsPrinter(LatexPrinter):
         return normalised.could_extract_minus_sign()
 
     def _factor_key(self, factor: sp.Expr) -> tuple[int, int, int, Any]:
+        """Constants and symbols first, then sines and cosines in joint order, then sums
+        (Craig's ``c_{1} (a_{2} c_{2} + …)``), then the trailing rates."""
         base = factor.base if factor.is_Pow else factor
         if factor.free_symbols and factor.free_symbols <= self.trailing.keys():
-            return (2, 0, 0, sp.default_sort_key(factor))
+            return (3, 0, 0, sp.default_sort_key(factor))
         if isinstance(base, sp.cos | sp.sin):
             return (1, self._joint_position(base.args[0]), isinstance(base, sp.sin),
                     sp.default_sort_key(factor))
+        if base.is_Add:
+            return (2, 0, 0, sp.default_sort_key(factor))
         return (0, base not in self.leading, 0, sp.default_sort_key(factor))
 
     # trigonometry
@@ -229,6 +235,10 @@ class LatexKinematicsPrinter(LatexPrinter):
             else:
                 text += (" + " if position else "") + self._print(term)
         return text
+
+    def ordered_position(self, term: sp.Expr) -> int:
+        """Where ``term``'s first joint variable comes in the table (after all: none)."""
+        return self._joint_position(term)
 
     def _joint_position(self, term: sp.Expr) -> int:
         symbols = [self.joint_order[s] for s in term.free_symbols if s in self.joint_order]

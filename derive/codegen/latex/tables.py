@@ -172,8 +172,11 @@ def dh_table(
         return variable[joint.name] + joint.offset if joint.type is JointType.PRISMATIC else joint.d
 
     joints = robot.joints
+    # A column of joint variables alone has no unit; a constant angle or offset has one.
+    variables_only = all(theta(joint).is_Symbol for joint in joints)
     column = {
-        r"$\theta_i$": (f"({angle_unit})", [cell(theta(joint)) for joint in joints]),
+        r"$\theta_i$": ("" if variables_only else f"({angle_unit})",
+                         [cell(theta(joint)) for joint in joints]),
         "$d_i$": (f"({unit})", [cell(d(joint)) for joint in joints]),
         "$a_i$": (f"({unit})", [cell(joint.a) for joint in joints]),
         r"$\alpha_i$": (f"({angle_unit})", [cell(angle(joint.alpha)) for joint in joints]),
@@ -192,9 +195,18 @@ def dh_table(
          for header, name in zip(headers, names, strict=True)],
     ]
     if any(joint.limits for joint in joints):
-        groups.append([("limits", f"({angle_unit}, {unit})", "c",
+        groups.append([("limits", _motion_unit(joints, angle_unit, unit), "c",
                         [_limits_cell(joint, printer, degrees) for joint in joints])])
     return [_tabular(columns, width) for columns in _table_parts(index, groups, width)]
+
+
+def _motion_unit(joints: Sequence[Joint], angle_unit: str, length_unit: str) -> str:
+    """The unit of a column of joint motions or limits: the angle's for revolute joints,
+    the length's for prismatic ones, both (``(deg, mm)``) for an arm with both."""
+    types = {joint.type for joint in joints if joint.is_moving}
+    units = [unit for kind, unit in ((JointType.REVOLUTE, angle_unit),
+                                     (JointType.PRISMATIC, length_unit)) if kind in types]
+    return f"({', '.join(units)})"
 
 
 def _table_parts(index: TableColumn, groups: Sequence[Sequence[TableColumn]],
@@ -242,10 +254,10 @@ def joint_table(
     described = [
         joint_name,
         ("type", "", "l", [joint.type.value for joint in joints]),
-        ("motion", f"({angle_unit}, {unit})", "c", [motion(joint) for joint in joints]),
+        ("motion", _motion_unit(joints, angle_unit, unit), "c", [motion(joint) for joint in joints]),
     ]
     if any(joint.limits for joint in joints):
-        described.append(("limits", f"({angle_unit}, {unit})", "c",
+        described.append(("limits", _motion_unit(joints, angle_unit, unit), "c",
                           [_limits_cell(joint, printer, degrees) for joint in joints]))
     placed = [
         ("origin $xyz$", f"({unit})", "c",
