@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from derive._version import __version__
 from derive.codegen import TARGETS, default_targets
@@ -291,12 +293,16 @@ def _target_list(text: str) -> list[str]:
 
 
 def _run_generate(arguments: argparse.Namespace) -> int:
-    from derive.output.render import check, generate
+    from derive.output.render import check, generate, output_folder, read_manifest
+    from derive.output.sources import recorded_robots
 
     robots = [_robot(arguments, name) for name in arguments.robots] or None
     if robots is None and (arguments.base is not None or arguments.tip is not None):
         raise RobotFileError("--base and --tip choose the chain of a URDF given as ROBOT")
     if arguments.parametric:
+        if robots is None:  # the folder's own robots, else every built-in
+            out = Path(arguments.out)
+            robots = recorded_robots(read_manifest(output_folder(out), out), out, _note) or None
         robots = [with_length_parameters(robot)
                   for robot in robots or map(load_robot, builtin_robot_names())]
     targets = arguments.targets
@@ -304,23 +310,42 @@ def _run_generate(arguments: argparse.Namespace) -> int:
     if arguments.check:
         problems = check(robots, arguments.out, targets=targets, report=report,
                          latex_width=arguments.latex_width,
-                         progress=_progress(arguments))
+                         progress=_progress(arguments), note=_note)
         for problem in problems:
             print(problem)
         if problems:
             print(f"derive: {arguments.out} is stale ({len(problems)} files differ); "
-                  "run 'derive generate' to update it", file=sys.stderr)
+                  f"run '{_regenerate_command(arguments)}' to update it", file=sys.stderr)
             return EXIT_FAILED
         print(f"{arguments.out} is up to date")
         return EXIT_OK
     written = generate(robots, arguments.out, targets=targets, report=report,
                        latex_width=arguments.latex_width,
-                       progress=_progress(arguments))
+                       progress=_progress(arguments), note=_note)
     target = f" (a link to {os.path.realpath(arguments.out)})" if os.path.islink(arguments.out) else ""
     print(f"wrote {len(written)} files into {arguments.out}{target}:")
     for path in written:
         print(f"  {path}")
     return EXIT_OK
+
+
+def _note(line: str) -> None:
+    print(f"derive: note: {line}", file=sys.stderr, flush=True)
+
+
+def _regenerate_command(arguments: argparse.Namespace) -> str:
+    """The ``derive generate`` command that rewrites what ``--check`` compared: the same
+    robots (none: the folder's own) and options, into the same ``--out``."""
+    from derive.output.render import out_option
+
+    words = ["derive", "generate", *arguments.robots]
+    for option, value in (("--base", arguments.base), ("--tip", arguments.tip),
+                          ("--targets", ",".join(arguments.targets or ()) or None),
+                          ("--latex-width", arguments.latex_width)):
+        if value is not None:
+            words += [option, value]
+    words += ["--parametric"] if arguments.parametric else []
+    return escaped(shlex.join(words) + out_option(arguments.out), limit=None)
 
 
 def _run_study(arguments: argparse.Namespace) -> int:

@@ -5,6 +5,7 @@ headers' Regenerate command reproduces the file; the CLI's options (``--version`
 
 from __future__ import annotations
 
+import json
 import os
 import shlex
 import shutil
@@ -95,11 +96,19 @@ def test_check_reports_missing_and_unexpected_files(tmp_path, capsys, monkeypatc
     copy = tmp_path / "generated"
     shutil.copytree(COMMITTED, copy)
     (copy / "denso_hsr" / "__init__.py").unlink()
-    (copy / "denso_hsr" / "leftover.py").write_text("")
+    manifest = json.loads((copy / "MANIFEST.json").read_text())
+    manifest["robots"]["denso_hsr"]["files"]["denso_hsr/leftover.py"] = "0" * 64
+    (copy / "MANIFEST.json").write_text(json.dumps(manifest))
+    (copy / "denso_hsr" / "leftover.py").write_text("")  # derive's, no longer written
+    (copy / "denso_hsr" / "notes.txt").write_text("")  # the user's
     monkeypatch.chdir(tmp_path)
     assert main(["generate", "denso_hsr", "--check", "--out", "generated"]) == 1
-    out = capsys.readouterr().out
-    assert "missing:" in out and "unexpected:" in out and "leftover.py" in out
+    captured = capsys.readouterr()
+    assert "missing: generated/denso_hsr/__init__.py" in captured.out
+    assert "unexpected: generated/denso_hsr/leftover.py" in captured.out
+    assert "notes.txt" not in captured.out
+    assert "derive: note: not derive's, so left alone and not compared: " \
+           "generated/denso_hsr/notes.txt\n" in captured.err
 
 
 def test_generate_one_robot_from_an_unrelated_folder(tmp_path):

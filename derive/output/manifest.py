@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from derive.codegen.latex import page_width
-from derive.model.robot import ROBOT_NAME, FileKindError, read_regular_file
+from derive.model.robot import ROBOT_NAME, FileKindError, Source, read_regular_file
+from derive.model.text import control_character
 
 
 class UsageError(ValueError):
@@ -31,6 +32,10 @@ MAX_MANIFEST_BYTES = 16 << 20
 
 
 _SHA256 = re.compile(r"[0-9a-f]{64}\Z")
+
+
+_BUILTIN_KEYS = {"builtin", "parametric"}
+_FILE_KEYS = {"file", "base", "tip", "parametric"}
 
 
 _FILE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*\Z")  # no "..", no hidden names
@@ -71,9 +76,11 @@ def validated_manifest(document: Any) -> dict[str, Any]:
     """``document`` if it has the shape of derive's manifest, else ValueError saying where not.
 
     The shape: ``{"generator": {name: version}, "robots": {robot: {"source": str,
-    "sha256": hex, "files": {path: hex}, "latex_width"?: str}}}`` (the width a preset name or
-    pt), robot names as in robot files, every file path
-    a relative POSIX path inside its robot's folder (no ``..``, no leading ``/`` or dot).
+    "sha256": hex, "files": {path: hex}, "latex_width"?: str, "origin"?: origin}}}`` (the
+    width a preset name or pt; the origin as :func:`validate_origin`
+    checks it, absent in an earlier derive's manifest), robot names as in robot files, every
+    file path a relative POSIX path inside its robot's folder (no ``..``, no leading ``/`` or
+    dot).
     """
     if not isinstance(document, dict) or set(document) != {"generator", "robots"}:
         raise ValueError("expected an object with the keys 'generator' and 'robots'")
@@ -88,10 +95,12 @@ def validated_manifest(document: Any) -> dict[str, Any]:
             raise ValueError("'robots': expected robot names matching [a-z][a-z0-9_]*, "
                              f"got {_shorter(repr(name))}")
         where = f"'robots'.{name}"
-        if not isinstance(entry, dict) or set(entry) - {"latex_width"} != {"source", "sha256",
-                                                                           "files"}:
+        if not isinstance(entry, dict) or set(entry) - {"latex_width", "origin"} != {
+                "source", "sha256", "files"}:
             raise ValueError(f"{where}: expected an object with the keys 'files', 'sha256', "
-                             "'source' and optionally 'latex_width'")
+                             "'source' and optionally 'latex_width' and 'origin'")
+        if "origin" in entry:
+            validate_origin(entry["origin"], where)
         if "latex_width" in entry:
             if not isinstance(entry["latex_width"], str):
                 raise ValueError(f"{where}: 'latex_width': expected a string")
@@ -108,6 +117,30 @@ def validated_manifest(document: Any) -> dict[str, Any]:
             if not _is_sha256(digest):
                 raise ValueError(f"{where}: 'files': expected sha256 digests of 64 hex digits")
     return document
+
+
+def origin_record(source: Source) -> dict[str, Any]:
+    """The manifest's ``origin`` of a robot loaded from ``source``."""
+    if source.builtin:
+        return {"builtin": Path(source.path).stem, "parametric": source.parametric}
+    return {"file": source.path, "base": source.base, "tip": source.tip,
+            "parametric": source.parametric}
+
+
+def validate_origin(origin: Any, where: str) -> None:
+    """ValueError saying what is wrong unless ``origin`` has one of the two shapes."""
+    expected = (f"{where}: 'origin': expected {{'builtin': name, 'parametric': bool}} or "
+                "{'file': path, 'base': link or null, 'tip': link or null, 'parametric': bool}")
+    if (not isinstance(origin, dict) or set(origin) not in (_BUILTIN_KEYS, _FILE_KEYS)
+            or not isinstance(origin["parametric"], bool)):
+        raise ValueError(expected)
+    if "builtin" in origin:
+        if not isinstance(origin["builtin"], str) or not ROBOT_NAME.match(origin["builtin"]):
+            raise ValueError(expected)
+        return
+    texts = [origin["file"], *(origin[key] for key in ("base", "tip") if origin[key] is not None)]
+    if not all(isinstance(text, str) and text and control_character(text) is None for text in texts):
+        raise ValueError(expected)
 
 
 def _shorter(text: str) -> str:

@@ -41,10 +41,12 @@ from derive.output.manifest import (
     MANIFEST,
     PACKAGE_FILE,
     UsageError,
+    origin_record,
     read_manifest,
     sha256_text,
     validated_manifest,
 )
+from derive.output.sources import recorded_robots
 from derive.output.tree import (
     check_destination,
     first_symlink,
@@ -221,6 +223,7 @@ def render_tree(
         kept = before.get("files", {}) if keep_other_files else {}
         digests = {**kept, **{path: sha256_text(text) for path, text in item.files.items()}}
         robots[item.robot.name] = {
+            "origin": origin_record(item.robot.source),
             "source": item.robot.source.path,
             "sha256": item.robot.source.sha256,
             "files": dict(sorted(digests.items())),
@@ -252,8 +255,10 @@ def generate(
     report: Callable[[str], None] | None = None,
     latex_width: str | None = None,
     progress: Callable[[str], None] | None = None,
+    note: Callable[[str], None] | None = None,
 ) -> list[Path]:
-    """Derive and write every target of ``robots`` (default: every built-in robot).
+    """Derive and write every target of ``robots`` (default: the robots ``out_dir``'s manifest
+    lists, from their own sources; every built-in robot for a new or empty folder).
 
     The destination is checked first (a foreign folder, or a file of the user's where derive
     would write, is refused before anything is derived); rendering runs next; then, holding
@@ -264,7 +269,7 @@ def generate(
 
     Args:
         robots: built-in names, robot-file or URDF paths, or loaded Robots; one, several, or
-            None for all built-ins.
+            None for the folder's own (see :func:`derive.output.sources.recorded_robots`).
         out_dir: output folder; ``<out_dir>/<robot>/`` receives each robot's files. A symbolic
             link to a folder is written through: the files go into its target, the link stays.
         targets: target names (see ``derive.codegen.TARGETS``); default: the default targets.
@@ -273,6 +278,8 @@ def generate(
             ``twocolumn``, ``ieee`` or a width in pt); default: the width ``MANIFEST.json``
             records for the robot, else ``onecolumn``.
         progress: called with one line per robot and stage (deriving, rendering, writing).
+        note: called with a line worth saying even without progress (an earlier derive's
+            manifest taken as built-ins).
 
     Returns:
         The paths written (under ``out_dir`` as given), sorted.
@@ -283,10 +290,11 @@ def generate(
     """
     shown = Path(out_dir)
     out = output_folder(shown)
-    loaded = _loaded_robots(robots, targets, latex_width)
     # Refuse a foreign folder or a user's file in the way before the slow part (both are
     # checked again under the lock below); the manifest also records the LaTeX widths.
     recorded = read_manifest(out, shown)
+    loaded = _loaded_robots(robots, targets, latex_width,
+                            lambda: recorded_robots(recorded, shown, note))
     listed = {path for entry in recorded.values() for path in entry["files"]}
     check_destination(out, shown, [path for robot in loaded for path in planned_files(robot, targets)],
                       owned=listed)
@@ -317,19 +325,25 @@ def check(
     report: Callable[[str], None] | None = None,
     latex_width: str | None = None,
     progress: Callable[[str], None] | None = None,
+    note: Callable[[str], None] | None = None,
 ) -> list[str]:
     """Compare a fresh rendering with ``out_dir`` without writing; returns the differences.
 
-    Each difference is a unified diff or a one-line note (``missing:``, ``unexpected:``,
-    ``symlink:``, ``not a regular file:``); an empty list means ``out_dir`` is up to date.
+    ``robots`` as for :func:`generate` (None: the folder's own, from their own sources). Each
+    difference is a unified diff or a one-line note (``missing:``, ``unexpected:`` for a
+    file derive wrote and would now remove, ``symlink:``, ``not a regular file:``); an empty
+    list means ``out_dir`` is up to date. Files in a robot's folder that the manifest does
+    not list are the user's (a compiled write-up's ``.aux``, ``.log``, ``.pdf``): they are
+    no difference, and ``note`` receives one line naming them.
     Nothing is read through a symbolic link: a link in the tree is reported, not followed.
     Without ``latex_width`` each robot's LaTeX is rendered at the width the manifest records.
     """
     shown = Path(out_dir)
     out = output_folder(shown)
-    loaded = _loaded_robots(robots, targets, latex_width)
     # Refuse a foreign folder before the slow part (read again below); it records the widths.
     recorded = read_manifest(out, shown)
+    loaded = _loaded_robots(robots, targets, latex_width,
+                            lambda: recorded_robots(recorded, shown, note))
     option = out_option(shown)
     rendered = _render_all(loaded, targets, report, progress, option, latex_width, recorded)
     problems: dict[str, None] = {}  # ordered, without repeats (one link hides several files)
@@ -339,8 +353,16 @@ def check(
                                out_option=option)
         for path, text in sorted(expected.items()):
             problems.update(dict.fromkeys(_compare_file(out, shown, path, text)))
+        listed = {path for entry in previous.values() for path in entry["files"]}
+        users = []
         for item in rendered if targets is None else ():
-            problems.update(dict.fromkeys(_unexpected_files(out, shown, item.robot.name, expected)))
+            for relative in _unexpected_files(out, item.robot.name, expected):
+                if relative in listed:
+                    problems[f"unexpected: {shown / relative}"] = None
+                else:
+                    users.append(str(shown / relative))
+    if users and note is not None:
+        note(f"not derive's, so left alone and not compared: {', '.join(users)}")
     return list(problems)
 
 
@@ -361,9 +383,11 @@ def _loaded_robots(
     robots: str | Path | Robot | Iterable[str | Path | Robot] | None,
     targets: Sequence[str] | None,
     latex_width: str | None = None,
+    recorded: Callable[[], list[Robot]] = list,
 ) -> list[Robot]:
     """Every robot loaded and validated (unique names, known targets, a valid LaTeX width)
-    before any is derived."""
+    before any is derived; no ``robots``: those ``recorded()`` gives (the output folder's), else
+    every built-in."""
     if latex_width is not None:
         try:
             page_width(latex_width)
@@ -375,7 +399,7 @@ def _loaded_robots(
             f"unknown target {unknown[0]!r}; expected one of: " + ", ".join(TARGETS)
         )
     if robots is None:
-        names: list[str | Path | Robot] = list(builtin_robot_names())
+        names: list[str | Path | Robot] = [*recorded()] or list(builtin_robot_names())
     elif isinstance(robots, str | Path | Robot):
         names = [robots]
     else:
@@ -443,8 +467,9 @@ def _compare_file(out: Path, shown: Path, relative: str, text: str) -> list[str]
     return ["".join(diff)]
 
 
-def _unexpected_files(out: Path, shown: Path, name: str, expected: Mapping[str, str]) -> list[str]:
-    """Files in the robot folder ``name`` that a fresh rendering lacks (``__pycache__`` aside)."""
+def _unexpected_files(out: Path, name: str, expected: Mapping[str, str]) -> list[str]:
+    """Files in the robot folder ``name`` that a fresh rendering lacks (``__pycache__`` aside),
+    relative to ``out``."""
     if first_symlink(out, name) is not None or not (out / name).is_dir():
         return []  # a linked robot folder is reported by _compare_file, never listed
     problems = []
@@ -453,7 +478,7 @@ def _unexpected_files(out: Path, shown: Path, name: str, expected: Mapping[str, 
         for entry in sorted(names):
             relative = (Path(folder) / entry).relative_to(out).as_posix()
             if relative not in expected:
-                problems.append(f"unexpected: {shown / relative}")
+                problems.append(relative)
     return problems
 
 
