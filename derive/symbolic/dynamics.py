@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from derive.symbolic import budget
+from derive.symbolic.inertia_check import singular_mass_message
 from derive.symbolic.kinematics import Kinematics, joint_axes_in_child_frames, placement_matrix
 from derive.model.robot import Body, Joint, JointType, Robot, RobotFileError
 
@@ -124,8 +125,8 @@ def derive_dynamics(kin: Kinematics) -> Dynamics:
     """Derive τ, M, C, g, friction, q̈ and the energies of ``kin.robot`` (see module docstring).
 
     Raises:
-        DynamicsError: the robot file has no inertial data, or its length unit has no SI
-            scale.
+        DynamicsError: no inertial data, a length unit with no SI scale, or a joint that moves
+            no inertia (a singular mass matrix, checked before anything is derived).
 
     Example:
         >>> from derive.symbolic.kinematics import derive_kinematics
@@ -136,10 +137,10 @@ def derive_dynamics(kin: Kinematics) -> Dynamics:
     """
     robot = kin.robot
     if not robot.has_dynamics:
-        raise DynamicsError(
-            f"{robot.source.path}: no inertial data (mass, com, inertia) in any row or in "
-            "[tool]; dynamics needs them"
-        )
+        raise DynamicsError(f"{robot.source.path}: no inertial data (mass, com, inertia) in any "
+                            "row or in [tool]; dynamics needs them")
+    if (singular := singular_mass_message(kin)) is not None:
+        raise DynamicsError(f"{robot.source.path}: {singular}")
     chain = _Chain(kin)
     q, qd, qdd, tau = kin.q, rate_symbols(kin, "qd"), rate_symbols(kin, "qdd"), rate_symbols(kin, "tau")
     si_rates = [scale * rate for scale, rate in zip(chain.si_scale, qd, strict=True)]
