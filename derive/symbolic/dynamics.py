@@ -34,12 +34,21 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from derive.model.robot import Body, Joint, JointType, Robot, RobotFileError
 from derive.symbolic import budget
 from derive.symbolic.inertia_check import singular_mass_message
 from derive.symbolic.kinematics import Kinematics, joint_axes_in_child_frames, placement_matrix
-from derive.model.robot import Body, Joint, JointType, Robot, RobotFileError
+from derive.symbolic.vectors import (
+    Vector,
+    add,
+    cross,
+    dot,
+    matrix_times,
+    matrix_transpose_times,
+    scaled,
+    zero,
+)
 
-Vector = tuple[sp.Expr, sp.Expr, sp.Expr]
 Definition = tuple[sp.Symbol, sp.Expr]
 
 METRES_PER_UNIT = {"m": sp.Integer(1), "cm": sp.Rational(1, 100), "mm": sp.Rational(1, 1000)}
@@ -288,26 +297,26 @@ class _Chain:
         assert link.axis is not None
         u = link.axis
         if link.joint.type is JointType.PRISMATIC:
-            return (_zero(), _scale(u, rate))
+            return (zero(), scaled(u, rate))
         assert link.point is not None
-        return (_scale(u, rate), _scale(_cross(link.point, u), rate))
+        return (scaled(u, rate), scaled(cross(link.point, u), rate))
 
     def _joint_force(self, link: _Link, moment: Vector, force: Vector) -> sp.Expr:
         """Sᵀ·(n, f): the generalised force of a spatial force on the joint (N·m or N)."""
         assert link.axis is not None
         if link.joint.type is JointType.PRISMATIC:
-            return _dot(link.axis, force)
+            return dot(link.axis, force)
         assert link.point is not None
-        return _dot(link.axis, moment) + _dot(_cross(link.point, link.axis), force)
+        return dot(link.axis, moment) + dot(cross(link.point, link.axis), force)
 
     # -- algorithms --------------------------------------------------------------------
 
     def newton_euler(self, recorder: _Recorder, rates: Sequence[sp.Expr],
                      accelerations: Sequence[sp.Expr], *, with_gravity: bool) -> list[sp.Expr]:
         """Recursive Newton–Euler: rigid-body τ for SI rates and accelerations (no drives)."""
-        omega, velocity = _zero(), _zero()
-        alpha = _zero()
-        acceleration = _scale(self.gravity_in_base, -1) if with_gravity else _zero()
+        omega, velocity = zero(), zero()
+        alpha = zero()
+        acceleration = scaled(self.gravity_in_base, -1) if with_gravity else zero()
         forces = []
         for link in self.links:
             budget.check(f"Newton-Euler at {link.joint.name}")
@@ -316,26 +325,26 @@ class _Chain:
             if link.index is not None:
                 joint_omega, joint_velocity = self._motion(link, rates[link.index])
                 joint_alpha, joint_acceleration = self._motion(link, accelerations[link.index])
-                omega = recorder.vector(_add(omega, joint_omega))
-                velocity = recorder.vector(_add(velocity, joint_velocity))
+                omega = recorder.vector(add(omega, joint_omega))
+                velocity = recorder.vector(add(velocity, joint_velocity))
                 # a += S q̈ + v ×ₘ (S q̇)
-                alpha = recorder.vector(_add(alpha, joint_alpha, _cross(omega, joint_omega)))
-                acceleration = recorder.vector(_add(
-                    acceleration, joint_acceleration, _cross(omega, joint_velocity),
-                    _cross(velocity, joint_omega)))
+                alpha = recorder.vector(add(alpha, joint_alpha, cross(omega, joint_omega)))
+                acceleration = recorder.vector(add(
+                    acceleration, joint_acceleration, cross(omega, joint_velocity),
+                    cross(velocity, joint_omega)))
             # f = I a + v ×* (I v)
             moment, force = _inertia_times(link, alpha, acceleration)
             momentum_moment, momentum = _inertia_times(link, omega, velocity)
-            moment = _add(moment, _cross(omega, momentum_moment), _cross(velocity, momentum))
-            force = _add(force, _cross(omega, momentum))
+            moment = add(moment, cross(omega, momentum_moment), cross(velocity, momentum))
+            force = add(force, cross(omega, momentum))
             forces.append((recorder.vector(moment), recorder.vector(force)))
         torques: list[sp.Expr] = [sp.Integer(0)] * len(rates)
-        carried = (_zero(), _zero())
+        carried = (zero(), zero())
         for position in range(len(self.links) - 1, -1, -1):
             link = self.links[position]
             moment, force = forces[position]
-            moment = recorder.vector(_add(moment, carried[0]))
-            force = recorder.vector(_add(force, carried[1]))
+            moment = recorder.vector(add(moment, carried[0]))
+            force = recorder.vector(add(force, carried[1]))
             if link.index is not None:
                 torques[link.index] = recorder.record(self._joint_force(link, moment, force))
             carried = _transform_force(recorder, link, moment, force)
@@ -412,16 +421,16 @@ class _Chain:
 
     def kinetic_energy(self, recorder: _Recorder, rates: Sequence[sp.Expr]) -> sp.Expr:
         """Σ ½ (ω·L + v·p) over the bodies plus ½ G² Jm q̇² per drive, J."""
-        omega, velocity = _zero(), _zero()
+        omega, velocity = zero(), zero()
         terms = []
         for link in self.links:
             omega, velocity = _transform_motion(recorder, link, omega, velocity)
             if link.index is not None:
                 joint_omega, joint_velocity = self._motion(link, rates[link.index])
-                omega = recorder.vector(_add(omega, joint_omega))
-                velocity = recorder.vector(_add(velocity, joint_velocity))
+                omega = recorder.vector(add(omega, joint_omega))
+                velocity = recorder.vector(add(velocity, joint_velocity))
             angular, linear = _inertia_times(link, omega, velocity)
-            terms.append(recorder.record((_dot(omega, angular) + _dot(velocity, linear)) / 2))
+            terms.append(recorder.record((dot(omega, angular) + dot(velocity, linear)) / 2))
         terms.extend(armature * rate**2 / 2 for armature, rate in zip(self.armature, rates, strict=True))
         return recorder.record(sp.Add(*terms))
 
@@ -432,12 +441,12 @@ class _Chain:
         each frame's origin along it (e_i = e_{i−1} + g_{i−1}·p_i), so gᵀc = e_i + g_i·c_i.
         """
         gravity = self.gravity_in_base
-        height = _dot(self.world_gravity, self.base_origin)
+        height = dot(self.world_gravity, self.base_origin)
         terms = []
         for link in self.links:
-            height = recorder.record(height + _dot(gravity, link.origin))
-            gravity = recorder.vector(_matrix_transpose_times(link.rotation, gravity))
-            terms.append(-(link.mass * height + _dot(gravity, link.first_moment)))
+            height = recorder.record(height + dot(gravity, link.origin))
+            gravity = recorder.vector(matrix_transpose_times(link.rotation, gravity))
+            terms.append(-(link.mass * height + dot(gravity, link.first_moment)))
         return recorder.record(sp.Add(*terms))
 
 
@@ -484,53 +493,27 @@ def _differentiate(recorder: _Recorder, definitions: Sequence[Definition],
     return [[recorder.record(derivative(entry)) for entry in row] for row in entries]
 
 
-# -- spatial algebra on 3-vectors ---------------------------------------------------------
 
 
-def _zero() -> Vector:
-    return (sp.Integer(0), sp.Integer(0), sp.Integer(0))
 
 
-def _add(*vectors: Sequence[sp.Expr]) -> Vector:
-    x, y, z = (sp.Add(*components) for components in zip(*vectors, strict=True))
-    return (x, y, z)
 
 
-def _scale(vector: Sequence[sp.Expr], factor: sp.Expr) -> Vector:
-    return (vector[0] * factor, vector[1] * factor, vector[2] * factor)
-
-
-def _dot(a: Sequence[sp.Expr], b: Sequence[sp.Expr]) -> sp.Expr:
-    return sp.Add(*(x * y for x, y in zip(a, b, strict=True)))
-
-
-def _cross(a: Sequence[sp.Expr], b: Sequence[sp.Expr]) -> Vector:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _matrix_times(matrix: sp.Matrix, vector: Sequence[sp.Expr]) -> Vector:
-    x, y, z = (_dot(matrix[row, :], vector) for row in range(3))
-    return (x, y, z)
-
-
-def _matrix_transpose_times(matrix: sp.Matrix, vector: Sequence[sp.Expr]) -> Vector:
-    x, y, z = (_dot(matrix[:, column], vector) for column in range(3))
-    return (x, y, z)
 
 
 def _transform_motion(recorder: _Recorder, link: _Link, omega: Vector, velocity: Vector) -> tuple[Vector, Vector]:
     """A motion (ω, v) of frame i−1 expressed in frame i: (Rᵀω, Rᵀ(v + ω × p))."""
-    rotated_omega = recorder.vector(_matrix_transpose_times(link.rotation, omega))
+    rotated_omega = recorder.vector(matrix_transpose_times(link.rotation, omega))
     rotated_velocity = recorder.vector(
-        _matrix_transpose_times(link.rotation, _add(velocity, _cross(omega, link.origin))))
+        matrix_transpose_times(link.rotation, add(velocity, cross(omega, link.origin))))
     return rotated_omega, rotated_velocity
 
 
 def _transform_force(recorder: _Recorder, link: _Link, moment: Vector, force: Vector) -> tuple[Vector, Vector]:
     """A force (n, f) of frame i expressed in frame i−1: (R n + p × R f, R f)."""
-    rotated_force = recorder.vector(_matrix_times(link.rotation, force))
+    rotated_force = recorder.vector(matrix_times(link.rotation, force))
     rotated_moment = recorder.vector(
-        _add(_matrix_times(link.rotation, moment), _cross(link.origin, rotated_force)))
+        add(matrix_times(link.rotation, moment), cross(link.origin, rotated_force)))
     return rotated_moment, rotated_force
 
 
@@ -542,8 +525,8 @@ def _spatial_inertia_times(inertia: tuple[sp.Expr, Vector, sp.Matrix], omega: Ve
                            velocity: Vector) -> tuple[Vector, Vector]:
     """Momentum of a motion: (I_o ω + h × v, m v − h × ω)."""
     mass, first_moment, rotational = inertia
-    moment = _add(_matrix_times(rotational, omega), _cross(first_moment, velocity))
-    linear = _add(_scale(velocity, mass), _scale(_cross(first_moment, omega), -1))
+    moment = add(matrix_times(rotational, omega), cross(first_moment, velocity))
+    linear = add(scaled(velocity, mass), scaled(cross(first_moment, omega), -1))
     return moment, linear
 
 
@@ -554,18 +537,18 @@ def _transform_inertia(recorder: _Recorder, link: _Link, mass: sp.Expr, first_mo
     h' = R h + m p and I' = R I Rᵀ − [p][Rh] − [Rh][p] − m [p]², with [x] the cross-product
     matrix of x.
     """
-    rotated_moment = recorder.vector(_matrix_times(link.rotation, first_moment))
+    rotated_moment = recorder.vector(matrix_times(link.rotation, first_moment))
     rotated = link.rotation * rotational * link.rotation.T
     origin = sp.Matrix(link.origin)
     p, rh = _skew(origin), _skew(sp.Matrix(rotated_moment))
     inertia = rotated - p * rh - rh * p - mass * p * p
-    moved_moment = _add(rotated_moment, _scale(link.origin, mass))
+    moved_moment = add(rotated_moment, scaled(link.origin, mass))
     return mass, moved_moment, inertia
 
 
 def _sum_inertia(first: tuple[sp.Expr, Vector, sp.Matrix],
                  second: tuple[sp.Expr, Vector, sp.Matrix]) -> tuple[sp.Expr, Vector, sp.Matrix]:
-    return (first[0] + second[0], _add(first[1], second[1]), first[2] + second[2])
+    return (first[0] + second[0], add(first[1], second[1]), first[2] + second[2])
 
 
 def _record_inertia(recorder: _Recorder, inertia: tuple[sp.Expr, Vector, sp.Matrix]) -> tuple[sp.Expr, Vector, sp.Matrix]:
@@ -587,7 +570,7 @@ def _skew(vector: sp.Matrix) -> sp.Matrix:
 def _combined_inertia(bodies: Sequence[tuple[Body, sp.Matrix]], scale: sp.Expr) -> tuple[sp.Expr, Vector, sp.Matrix]:
     """(m, h, I_o) in SI of bodies given in frames placed by 4×4 transforms in frame i."""
     mass: sp.Expr = sp.Integer(0)
-    first_moment: Vector = _zero()
+    first_moment: Vector = zero()
     inertia = sp.zeros(3, 3)
     for body, placement in bodies:
         rotation = placement[:3, :3]
@@ -595,6 +578,6 @@ def _combined_inertia(bodies: Sequence[tuple[Body, sp.Matrix]], scale: sp.Expr) 
         com = com * scale
         about_com = rotation * body.inertia_matrix() * rotation.T * scale**2
         mass += body.mass
-        first_moment = _add(first_moment, _scale(com, body.mass))
+        first_moment = add(first_moment, scaled(com, body.mass))
         inertia += about_com + body.mass * ((com.T * com)[0, 0] * sp.eye(3) - com * com.T)
     return mass, first_moment, inertia.applyfunc(sp.expand)

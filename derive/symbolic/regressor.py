@@ -61,8 +61,17 @@ from derive.symbolic.dynamics import (
     rate_symbols,
 )
 from derive.symbolic.kinematics import Kinematics, joint_axes_in_child_frames, placement_matrix
+from derive.symbolic.vectors import (
+    Vector,
+    add,
+    cross,
+    dot,
+    matrix_times,
+    scaled,
+    unit,
+    zero,
+)
 
-Vector = tuple[sp.Expr, sp.Expr, sp.Expr]
 Definition = tuple[sp.Symbol, sp.Expr]
 
 BODY_PARAMETERS = ("m", "mx", "my", "mz", "XX", "XY", "YY", "XZ", "YZ", "ZZ")
@@ -331,7 +340,7 @@ def _rows(kin: Kinematics, scale: sp.Expr) -> list[_Row]:
                              (u[0], u[1], u[2]), (r[0] * scale, r[1] * scale, r[2] * scale)))
             moving += 1
         else:
-            rows.append(_Row(link[:3, :3], origin, None, False, _zero(), _zero()))
+            rows.append(_Row(link[:3, :3], origin, None, False, zero(), zero()))
     return rows
 
 
@@ -349,7 +358,7 @@ def _derived_regressor(kin: Kinematics, parameters: DynamicParameters) -> Regres
 
     base = placement_matrix(robot.base)
     gravity = base[:3, :3].T * sp.Matrix(robot.gravity)
-    omega, velocity, alpha = _zero(), _zero(), _zero()
+    omega, velocity, alpha = zero(), zero(), zero()
     acceleration: Vector = (-gravity[0], -gravity[1], -gravity[2])
     blocks: dict[int, list[tuple[Vector, Vector]]] = {}  # row → 10 columns of (n, f)
     for position, row in enumerate(rows):
@@ -360,12 +369,12 @@ def _derived_regressor(kin: Kinematics, parameters: DynamicParameters) -> Regres
             continue
         joint_omega, joint_velocity = _joint_motion(row, rates[row.index])
         joint_alpha, joint_acceleration = _joint_motion(row, accelerations[row.index])
-        omega = recorder.vector(_add(omega, joint_omega))
-        velocity = recorder.vector(_add(velocity, joint_velocity))
-        alpha = recorder.vector(_add(alpha, joint_alpha, _cross(omega, joint_omega)))
-        acceleration = recorder.vector(_add(acceleration, joint_acceleration,
-                                            _cross(omega, joint_velocity),
-                                            _cross(velocity, joint_omega)))
+        omega = recorder.vector(add(omega, joint_omega))
+        velocity = recorder.vector(add(velocity, joint_velocity))
+        alpha = recorder.vector(add(alpha, joint_alpha, cross(omega, joint_omega)))
+        acceleration = recorder.vector(add(acceleration, joint_acceleration,
+                                            cross(omega, joint_velocity),
+                                            cross(velocity, joint_omega)))
         blocks[position] = _body_block(recorder, omega, velocity, alpha, acceleration)
 
     body_columns = 10 * dof
@@ -399,74 +408,48 @@ def _derived_regressor(kin: Kinematics, parameters: DynamicParameters) -> Regres
 def _body_block(recorder: _Recorder, omega: Vector, velocity: Vector, alpha: Vector,
                 acceleration: Vector) -> list[tuple[Vector, Vector]]:
     """The spatial force (n, f) at frame i's origin per unit of each of the 10 parameters."""
-    classical = recorder.vector(_add(acceleration, _cross(omega, velocity)))  # ā
-    columns: list[tuple[Vector, Vector]] = [(_zero(), classical)]  # m
+    classical = recorder.vector(add(acceleration, cross(omega, velocity)))  # ā
+    columns: list[tuple[Vector, Vector]] = [(zero(), classical)]  # m
     for axis in range(3):  # h = m c
-        h = _unit(axis)
-        force = _add(_cross(alpha, h), _cross(omega, _cross(omega, h)))
-        columns.append((recorder.vector(_cross(h, classical)), recorder.vector(force)))
+        h = unit(axis)
+        force = add(cross(alpha, h), cross(omega, cross(omega, h)))
+        columns.append((recorder.vector(cross(h, classical)), recorder.vector(force)))
     for row, column in INERTIA_ENTRIES:
         inertia = sp.zeros(3, 3)
         inertia[row, column] = inertia[column, row] = 1
-        moment = _add(_times(inertia, alpha), _cross(omega, _times(inertia, omega)))
-        columns.append((recorder.vector(moment), _zero()))
+        moment = add(matrix_times(inertia, alpha), cross(omega, matrix_times(inertia, omega)))
+        columns.append((recorder.vector(moment), zero()))
     return columns
 
 
 def _joint_motion(row: _Row, rate: sp.Expr) -> tuple[Vector, Vector]:
     """(ω, v) of the joint's own motion at ``rate`` (SI), frame i at its origin."""
     if row.prismatic:
-        return _zero(), _scale(row.axis, rate)
-    return _scale(row.axis, rate), _scale(_cross(row.point, row.axis), rate)
+        return zero(), scaled(row.axis, rate)
+    return scaled(row.axis, rate), scaled(cross(row.point, row.axis), rate)
 
 
 def _joint_force(row: _Row, moment: Vector, force: Vector) -> sp.Expr:
     """Sᵀ·(n, f): the generalised force of a spatial force at frame i's origin."""
     if row.prismatic:
-        return _dot(row.axis, force)
-    return _dot(row.axis, moment) + _dot(_cross(row.point, row.axis), force)
+        return dot(row.axis, force)
+    return dot(row.axis, moment) + dot(cross(row.point, row.axis), force)
 
 
 def _transform_motion(recorder: _Recorder, row: _Row, omega: Vector, velocity: Vector) -> tuple[Vector, Vector]:
     """A motion (ω, v) of frame i−1 in frame i: (Rᵀω, Rᵀ(v + ω × p))."""
     rotation = row.rotation.T
-    return (recorder.vector(_times(rotation, omega)),
-            recorder.vector(_times(rotation, _add(velocity, _cross(omega, row.origin)))))
+    return (recorder.vector(matrix_times(rotation, omega)),
+            recorder.vector(matrix_times(rotation, add(velocity, cross(omega, row.origin)))))
 
 
 def _transform_force(recorder: _Recorder, row: _Row, moment: Vector, force: Vector) -> tuple[Vector, Vector]:
     """A force (n, f) at frame i's origin in frame i−1: (R n + p × R f, R f)."""
-    rotated = recorder.vector(_times(row.rotation, force))
-    return recorder.vector(_add(_times(row.rotation, moment), _cross(row.origin, rotated))), rotated
+    rotated = recorder.vector(matrix_times(row.rotation, force))
+    return recorder.vector(add(matrix_times(row.rotation, moment), cross(row.origin, rotated))), rotated
 
 
-def _zero() -> Vector:
-    return (sp.Integer(0), sp.Integer(0), sp.Integer(0))
 
 
-def _unit(axis: int) -> Vector:
-    x, y, z = (sp.Integer(1 if i == axis else 0) for i in range(3))
-    return (x, y, z)
 
 
-def _add(*vectors: Sequence[sp.Expr]) -> Vector:
-    x, y, z = (sp.Add(*components) for components in zip(*vectors, strict=True))
-    return (x, y, z)
-
-
-def _scale(vector: Sequence[sp.Expr], factor: sp.Expr) -> Vector:
-    return (vector[0] * factor, vector[1] * factor, vector[2] * factor)
-
-
-def _dot(a: Sequence[sp.Expr], b: Sequence[sp.Expr]) -> sp.Expr:
-    return sp.Add(*(x * y for x, y in zip(a, b, strict=True)))
-
-
-def _cross(a: Sequence[sp.Expr], b: Sequence[sp.Expr]) -> Vector:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _times(matrix: sp.Matrix, vector: Sequence[sp.Expr]) -> Vector:
-    x, y, z = (sp.Add(*(matrix[row, column] * vector[column] for column in range(3)))
-               for row in range(3))
-    return (x, y, z)
