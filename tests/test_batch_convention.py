@@ -53,3 +53,14 @@ def test_evaluate_batch_broadcasts_a_single_row_and_checks_shapes(puma, rng):
         symbolic.evaluate_batch(symbolic.twist, q, np.zeros((3, 6)))
     with pytest.raises(TypeError, match="twist takes 2 arrays"):
         symbolic.evaluate_batch(symbolic.twist, q)
+
+
+@pytest.mark.parametrize("name", ["transforms", "jacobian", "twist", "inverse_dynamics",
+                                  "kinetic_energy"])
+def test_evaluate_batch_of_no_rows_gives_the_numpy_shapes(puma, name):
+    numeric, symbolic = puma
+    function = getattr(symbolic, name)
+    arrays = [np.zeros((0, 6)), *(np.zeros(6) for _ in range(function.n_in() - 1))]
+    expected = getattr(numeric, name)(*(np.zeros((0, 6)) for _ in range(function.n_in())))
+    actual = symbolic.evaluate_batch(function, *arrays)
+    assert actual.shape == expected.shape and actual.shape[0] == 0

@@ -140,7 +140,9 @@ def test_module_namespace_holds_only_the_api(cas):
                       "jacobian", "twist", "jacobian_dot", "tool_acceleration", "evaluate_batch",
                       "position_error", "orientation_error", "yaw_error", "inverse_dynamics", "mass_matrix", "coriolis",
                       "gravity", "friction", "forward_dynamics", "kinetic_energy",
-                      "potential_energy"}
+                      "potential_energy", "regressor", "base_regressor", "base_parameters",
+                      "DYNAMIC_PARAMETER_NAMES", "DYNAMIC_PARAMETERS", "BASE_PARAMETER_NAMES",
+                      "BASE_PARAMETERS"}
 
 
 def test_import_in_a_fresh_interpreter_loads_neither_derive_nor_sympy():

@@ -290,6 +290,7 @@ def test_progress_goes_to_stderr_per_robot_and_stage_and_quiet_turns_it_off(tmp_
     captured = capsys.readouterr()
     assert [line for line in captured.err.splitlines() if line.startswith("planar_2r: ")] == [
         "planar_2r: deriving kinematics (2 DOF)...", "planar_2r: deriving dynamics...",
+        "planar_2r: deriving the regressor and the base parameters...",
         "planar_2r: preparing the routines (common subexpressions)...",
         "planar_2r: rendering numpy...", "planar_2r: rendering casadi...",
         "planar_2r: rendering latex..."]

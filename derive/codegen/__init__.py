@@ -2,8 +2,9 @@
 
 Adding a target touches nothing else:
 1. write ``derive/codegen/<target>_target.py`` with a SymPy printer subclass and a
-   ``<target>_context(kin, routines, dyn) -> dict`` that turns prepared routines (and the
-   dynamics, ``None`` for a kinematics-only robot) into strings;
+   ``<target>_context(kin, routines, dyn, ident) -> dict`` that turns prepared routines (and
+   the dynamics and the regressor's :class:`~derive.codegen.identification_routines.Identification`, both
+   ``None`` for a kinematics-only robot) into strings;
 2. write the layout in ``templates/<target>/<artifact>.<ext>.jinja`` (no math in it);
 3. register a :class:`Target` in ``TARGETS`` below and add ``tests/test_<target>_target.py``.
 A target whose files do not come from a template (e.g. compiled code) subclasses
@@ -24,7 +25,8 @@ from derive.codegen.casadi_c_target import casadi_c_files
 from derive.codegen.casadi_target import casadi_context
 from derive.codegen.latex import LATEX_SYNTAX, latex_context, page_width
 from derive.codegen.numpy_target import numpy_context
-from derive.codegen.routine import PreparedRoutine
+from derive.codegen.identification_routines import Identification
+from derive.codegen.spec import PreparedRoutine
 from derive.symbolic.dynamics import Dynamics
 from derive.symbolic.kinematics import Kinematics
 from derive.model.robot import Robot
@@ -49,7 +51,8 @@ class Target:
     name: str
     artifacts: tuple[Artifact, ...]
     comment: str
-    context: Callable[[Kinematics, tuple[PreparedRoutine, ...], Dynamics | None], dict[str, Any]]
+    context: Callable[[Kinematics, tuple[PreparedRoutine, ...], Dynamics | None,
+                       Identification | None], dict[str, Any]]
     default: bool = True
 
     def render(
@@ -58,9 +61,12 @@ class Target:
         routines: tuple[PreparedRoutine, ...],
         environment: jinja2.Environment,
         dyn: Dynamics | None = None,
+        *,
+        ident: Identification | None = None,
     ) -> dict[str, str]:
         """File name (relative to the robot's folder) → text of every artifact."""
-        return self.rendered_artifacts(environment, kin.robot, self.context(kin, routines, dyn))
+        return self.rendered_artifacts(environment, kin.robot,
+                                       self.context(kin, routines, dyn, ident))
 
     def rendered_artifacts(self, environment: jinja2.Environment, robot: Robot,
                            context: dict[str, Any], latex_width: str | None = None
@@ -105,9 +111,11 @@ class CasadiCTarget(Target):
         routines: tuple[PreparedRoutine, ...],
         environment: jinja2.Environment,
         dyn: Dynamics | None = None,
+        *,
+        ident: Identification | None = None,
     ) -> dict[str, str]:
         """File name → text: ``kinematics_casadi.c`` and ``kinematics_casadi.h``."""
-        (module_text,) = super().render(kin, routines, environment, dyn).values()
+        (module_text,) = super().render(kin, routines, environment, dyn, ident=ident).values()
         banner = header(kin.robot, f"{self.artifacts[0].template} and casadi.CodeGenerator", "//")
         banner += f"\n// (this C is written only on request: --targets {self.name})"
         names = [prepared.routine.name for prepared in routines]
@@ -124,9 +132,12 @@ class LatexTarget(Target):
         environment: jinja2.Environment,
         dyn: Dynamics | None = None,
         width: str | None = None,
+        *,
+        ident: Identification | None = None,
     ) -> dict[str, str]:
         """File name → text, rendered by an overlay of ``environment`` with ``LATEX_SYNTAX``,
-        laid out for ``width`` (``--latex-width``; default ``onecolumn``)."""
+        laid out for ``width`` (``--latex-width``; default ``onecolumn``); ``ident`` is not
+        written (yet)."""
         context = latex_context(kin, routines, dyn, page_width(width))
         return self.rendered_artifacts(environment.overlay(**LATEX_SYNTAX), kin.robot, context,
                                        width)

@@ -20,11 +20,13 @@ from sympy.printing.pycode import PythonCodePrinter, _print_known_const, _print_
 from derive.codegen.numpy_target import (
     FloatLiterals,
     convention_text,
+    identification_constants,
     limit_constants,
     parameter_constants,
     python_text,
 )
-from derive.codegen.routine import Output, PreparedRoutine
+from derive.codegen.identification_routines import Identification
+from derive.codegen.spec import Output, PreparedRoutine
 from derive.symbolic.dynamics import Dynamics
 from derive.symbolic.kinematics import Kinematics
 
@@ -92,7 +94,8 @@ for _name in CasadiPrinter._kc:
 
 
 def casadi_context(
-    kin: Kinematics, routines: tuple[PreparedRoutine, ...], dyn: Dynamics | None = None
+    kin: Kinematics, routines: tuple[PreparedRoutine, ...], dyn: Dynamics | None = None,
+    ident: Identification | None = None,
 ) -> dict[str, Any]:
     """Everything ``templates/casadi/kinematics_casadi.py.jinja`` renders, as strings."""
     printer = CasadiPrinter()
@@ -108,6 +111,7 @@ def casadi_context(
         **parameter_constants(robot),
         "limit_constants": limit_constants(robot),
         "has_dynamics": robot.has_dynamics,
+        **identification_constants(kin, ident),
         "routines": [_routine_view(prepared, printer) for prepared in routines],
     }
 

@@ -22,7 +22,8 @@ import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-from derive.codegen.routine import PreparedRoutine
+from derive.codegen.identification_routines import Identification
+from derive.codegen.spec import PreparedRoutine
 from derive.symbolic.dynamics import Dynamics
 from derive.symbolic.kinematics import Kinematics
 from derive.model.robot import JointType, Robot
@@ -89,7 +90,8 @@ def python_text(text: str) -> str:
 
 
 def numpy_context(
-    kin: Kinematics, routines: tuple[PreparedRoutine, ...], dyn: Dynamics | None = None
+    kin: Kinematics, routines: tuple[PreparedRoutine, ...], dyn: Dynamics | None = None,
+    ident: Identification | None = None,
 ) -> dict[str, Any]:
     """Everything ``templates/numpy/kinematics_numpy.py.jinja`` renders, as strings."""
     printers = (NumpyKinematicsPrinter(), MathKinematicsPrinter())
@@ -106,6 +108,7 @@ def numpy_context(
         **parameter_constants(robot),
         "limit_constants": limit_constants(robot),
         "has_dynamics": robot.has_dynamics,
+        **identification_constants(kin, ident),
         "routines": [_routine_view(prepared, *printers) for prepared in routines],
     }
 
@@ -116,6 +119,42 @@ def parameter_constants(robot: Robot) -> dict[str, str]:
         "parameter_names": repr(tuple(parameter.name for parameter in robot.parameters)),
         "parameter_defaults": repr(tuple(float(parameter.value) for parameter in robot.parameters)),
     }
+
+
+def identification_constants(kin: Kinematics, ident: Identification | None) -> dict[str, Any]:
+    """``parameter_counts`` (P, b) and ``identification_constants``: the lines of
+    ``DYNAMIC_PARAMETER_NAMES``, ``DYNAMIC_PARAMETERS``, ``BASE_PARAMETER_NAMES`` and
+    ``BASE_PARAMETERS`` (read-only float64 arrays, SI; ``[parameters]`` at their defaults),
+    or none for a robot without inertial data."""
+    if ident is None:
+        return {"parameter_counts": None, "identification_constants": []}
+    values = kin.parameter_values
+    names, base_names = ident.regressor.parameters.names, ident.base.names
+    lines = [
+        *_wrapped("DYNAMIC_PARAMETER_NAMES = (", [repr(name) for name in names], ")"),
+        *_wrapped("DYNAMIC_PARAMETERS = numpy.array((",
+                  [repr(value) for value in ident.dynamic_parameters(values)], "))"),
+        "DYNAMIC_PARAMETERS.flags.writeable = False",
+        *_wrapped("BASE_PARAMETER_NAMES = (", [repr(name) for name in base_names], ")"),
+        *_wrapped("BASE_PARAMETERS = numpy.array((",
+                  [repr(value) for value in ident.base_parameters(values)], "))"),
+        "BASE_PARAMETERS.flags.writeable = False",
+    ]
+    return {"parameter_counts": (len(names), len(base_names)), "identification_constants": lines}
+
+
+def _wrapped(opening: str, items: list[str], closing: str, width: int = 96) -> list[str]:
+    """``opening`` items ``closing`` as lines of at most ``width`` columns (items indented
+    by four, each followed by a comma)."""
+    lines, line = [opening], "   "
+    for item in items:
+        if len(line) + len(item) + 2 > width:
+            lines.append(line)
+            line = "   "
+        line += f" {item},"
+    lines.append(line)
+    lines.append(closing)
+    return lines
 
 
 def convention_text(robot: Robot) -> str:

@@ -1,8 +1,8 @@
 """What to generate, independent of the target: routines with ordered inputs and shared terms.
 
-A :class:`Routine` is a function specification (SymForce's "spec"): a name, ordered
-arguments (each a vector of symbols), outputs (arrays of expressions, row-major) and the
-words of its docstring. :func:`prepare` turns its expressions into the form every numeric
+The routines of a generated module (:mod:`derive.codegen.spec`'s :class:`Routine`): the
+kinematics, the dynamics, the identification's (:mod:`derive.codegen.identification_routines`)
+and the parametric twins. :func:`prepare` turns its expressions into the form every numeric
 printer needs: parameters replaced by their default values, numbers as floats, and common
 subexpressions extracted by SymPy's ``cse`` with canonical ordering and numbered symbols
 ``_t0, _t1, …`` so the generated text is byte-stable under any ``PYTHONHASHSEED``.
@@ -22,79 +22,20 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from dataclasses import dataclass
 
 import sympy as sp
 from sympy.simplify.cse_main import tree_cse
 
+from derive.codegen.identification_routines import Identification, identification_routines
+from derive.codegen.spec import Argument, Output, PreparedRoutine, Routine
+from derive.model.robot import Robot
 from derive.symbolic import budget
 from derive.symbolic.dynamics import Dynamics, DynamicsError, Quantity, is_trivial, rate_symbols
 from derive.symbolic.jacobian_dot import jacobian_rate
 from derive.symbolic.kinematics import FLOAT_DIGITS, Kinematics, operation_count, substitute
-from derive.model.robot import Robot
 
 CANONICAL_MAX_OPERATIONS = 2000
 OPT_CSE_MAX_OPERATIONS = 300_000
-
-
-@dataclass(frozen=True)
-class Argument:
-    """A vector input: its name in generated code and its symbols, in order."""
-
-    name: str
-    symbols: tuple[sp.Symbol, ...]
-    description: str
-
-
-@dataclass(frozen=True)
-class Output:
-    """An array output: name, shape and row-major entries."""
-
-    name: str
-    shape: tuple[int, ...]
-    entries: tuple[sp.Expr, ...]
-    description: str
-
-
-@dataclass(frozen=True)
-class Routine:
-    """One generated function: ordered arguments, outputs and its documentation.
-
-    ``definitions`` are intermediate symbols the outputs are written in (symbol, expression
-    in the arguments and earlier symbols), as the dynamics recursions and the recursive form
-    of a long chain's kinematics produce them; a routine without them has its outputs in
-    closed form.
-    """
-
-    name: str
-    summary: str
-    arguments: tuple[Argument, ...]
-    outputs: tuple[Output, ...]
-    definitions: tuple[tuple[sp.Symbol, sp.Expr], ...] = ()
-
-
-@dataclass(frozen=True)
-class PreparedRoutine:
-    """A routine after numeric substitution and CSE; what printers consume.
-
-    ``intermediates`` are (symbol, expression) in evaluation order; ``outputs`` hold entries
-    written in terms of the arguments and the intermediate symbols.
-    """
-
-    routine: Routine
-    intermediates: tuple[tuple[sp.Symbol, sp.Expr], ...]
-    outputs: tuple[Output, ...]
-
-    @property
-    def used_symbols(self) -> frozenset[sp.Symbol]:
-        """Argument symbols that appear in the computation."""
-        used: set[sp.Symbol] = set()
-        for _, expression in self.intermediates:
-            used |= expression.free_symbols
-        for output in self.outputs:
-            for entry in output.entries:
-                used |= entry.free_symbols
-        return frozenset(used)
 
 
 def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
@@ -269,14 +210,19 @@ def parametric_twins(robot: Robot, routines: tuple[Routine, ...]) -> tuple[Routi
     )
 
 
-def prepared_routines(kin: Kinematics, dyn: Dynamics | None = None) -> tuple[PreparedRoutine, ...]:
+def prepared_routines(kin: Kinematics, dyn: Dynamics | None = None,
+                      ident: Identification | None = None) -> tuple[PreparedRoutine, ...]:
     """Every routine a generated module holds, prepared: kinematics, dynamics (when ``dyn``
-    is given), then the parametric twins of both."""
+    is given), the regressor and base parameters (when ``ident`` is), then the parametric
+    twins of all but the base parameters' (whose K is solved at the parameters' defaults).
+    """
     ordinary = (*kinematics_routines(kin), *(dynamics_routines(dyn) if dyn is not None else ()))
+    identifying = identification_routines(ident) if ident is not None else ()
+    twins = (*ordinary, *identifying[:1])  # regressor_parametric: Y is exact in the parameters
     try:
         return (
-            *(prepare(routine, kin.parameter_values) for routine in ordinary),
-            *(prepare(routine, {}) for routine in parametric_twins(kin.robot, ordinary)),
+            *(prepare(routine, kin.parameter_values) for routine in (*ordinary, *identifying)),
+            *(prepare(routine, {}) for routine in parametric_twins(kin.robot, twins)),
         )
     except DynamicsError as error:
         raise DynamicsError(f"{kin.robot.source.path}: {error}") from None

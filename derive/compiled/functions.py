@@ -71,11 +71,13 @@ from derive.compiled.cache import (
 )
 from derive.compiled.routine import MAP_SIZES, CompiledRoutine
 from derive.model.robot import Robot, load_robot
+from derive.symbolic.regressor import BODY_PARAMETERS, DRIVE_PARAMETERS
 
 COMPILER_NAMES = ("cc", "gcc")
 ROUTINES = ("transforms", "forward", "jacobian", "twist", "jacobian_dot", "tool_acceleration")
 DYNAMICS_ROUTINES = ("inverse_dynamics", "mass_matrix", "coriolis", "gravity", "friction",
-                     "forward_dynamics", "kinetic_energy", "potential_energy")
+                     "forward_dynamics", "kinetic_energy", "potential_energy", "regressor",
+                     "base_regressor")
 __all__ = ["CacheError", "CompiledKinematics", "CompilerError", "cache_folder", "compile_casadi_c",
            "compiled_functions", "find_compiler", "load_compiled", "result_shapes", "routine_names"]
 
@@ -169,9 +171,15 @@ def compiled_source(robot: Robot) -> str:
     configurations given as consecutive rows of an (n, DOF) array, for each n in
     ``MAP_SIZES``, into an (n, ...) array.
     """
+    return _source_and_shapes(robot)[0]
+
+
+def _source_and_shapes(robot: Robot) -> tuple[str, dict[str, tuple[int, ...]]]:
+    """:func:`compiled_source` and :func:`result_shapes` from one derivation."""
     from derive.output.render import import_generated
 
     module = import_generated(robot, "casadi")
+    shapes = result_shapes(robot, len(getattr(module, "BASE_PARAMETER_NAMES", ())))
     generator = casadi.CodeGenerator("kinematics_compiled.c", {"prefix": f"{robot.name}_compiled"})
     for name in routine_names(robot):
         function = getattr(module, name)
@@ -185,7 +193,7 @@ def compiled_source(robot: Robot) -> str:
             generator.add(single.map(size, "serial"))  # named map<size>_<name>
     with tempfile.TemporaryDirectory(prefix="derive-compiled-") as folder:
         generator.generate(f"{folder}/")
-        return (Path(folder) / "kinematics_compiled.c").read_text(encoding="utf-8")
+        return (Path(folder) / "kinematics_compiled.c").read_text(encoding="utf-8"), shapes
 
 
 def differentiable_source(robot: Robot) -> str:
@@ -216,8 +224,10 @@ class CompiledKinematics:
     twins: parameters are baked in); see :func:`compiled_functions`. Safe to share between
     threads (each thread calls through its own buffers). A robot with inertial data also
     has ``inverse_dynamics``, ``mass_matrix``, ``coriolis``, ``gravity``, ``friction``,
-    ``forward_dynamics``, ``kinetic_energy`` and ``potential_energy``: units and shapes as the
-    NumPy module's, the joint arrays given by position (only ``out`` by keyword).
+    ``forward_dynamics``, ``kinetic_energy``, ``potential_energy``, ``regressor`` (..., DOF,
+    P) and ``base_regressor`` (..., DOF, b): units and shapes as the NumPy module's, the
+    joint arrays given by position (only ``out`` by keyword); π, β and their names are the
+    NumPy module's constants (``DYNAMIC_PARAMETERS``, ``BASE_PARAMETERS``, …).
 
     Attributes:
         robot: the robot.
@@ -233,7 +243,7 @@ class CompiledKinematics:
         """``loadable``: the path to hand to the loader, by default ``library`` (the caller
         has checked it; :func:`compiled_functions` passes the checked open file)."""
         self.robot, self.library, self.DOF = robot, library, robot.dof
-        dof, shapes = robot.dof, result_shapes(robot)
+        dof, shapes = robot.dof, result_shapes(robot, _base_count(robot, loadable or library))
         self.routines = {name: CompiledRoutine(loadable or library, name, dof, shapes[name])
                          for name in routine_names(robot)}
         self._casadi_functions: dict[str, casadi.Function] | None = None
@@ -298,9 +308,9 @@ def compiled_functions(
     with tempfile.TemporaryDirectory(prefix="derive-compiled-") as work:
         source = Path(work) / "kinematics_compiled.c"
         flags = extension.compile_flags()
-        text = compiled_source(robot)
+        text, shapes = _source_and_shapes(robot)
         if flags is not None:
-            head, tail = extension.wrapper_source(robot.name, result_shapes(robot))
+            head, tail = extension.wrapper_source(robot.name, shapes)
             text = head + text + tail
         source.write_text(text, encoding="utf-8")
         compile_library(compiler, source, library, mode=0o700, extra_flags=flags or ())
@@ -340,15 +350,27 @@ def _differentiable_functions(robot: Robot, library: Path) -> dict[str, casadi.F
     return loaded
 
 
-def result_shapes(robot: Robot) -> dict[str, tuple[int, ...]]:
-    """Shape of one configuration's result, per compiled routine (as the NumPy module's)."""
+def result_shapes(robot: Robot, base_count: int = 0) -> dict[str, tuple[int, ...]]:
+    """Shape of one configuration's result, per compiled routine (as the NumPy module's);
+    ``base_count`` is b, the number of base parameters (the CasADi module's
+    ``len(BASE_PARAMETER_NAMES)``), for ``base_regressor``."""
     dof = robot.dof
     shapes = {"transforms": (len(robot.joints), 4, 4), "forward": (4, 4), "jacobian": (6, dof),
               "twist": (6,), "jacobian_dot": (6, dof), "tool_acceleration": (6,),
               "inverse_dynamics": (dof,), "mass_matrix": (dof, dof),
               "coriolis": (dof, dof), "gravity": (dof,), "friction": (dof,),
-              "forward_dynamics": (dof,), "kinetic_energy": (), "potential_energy": ()}
+              "forward_dynamics": (dof,), "kinetic_energy": (), "potential_energy": (),
+              "regressor": (dof, len(BODY_PARAMETERS + DRIVE_PARAMETERS) * dof),
+              "base_regressor": (dof, base_count)}
     return {name: shapes[name] for name in routine_names(robot)}
+
+
+def _base_count(robot: Robot, library: str | Path) -> int:
+    """b, from the size of the compiled ``base_regressor``'s result (DOF·b), or 0 for a
+    robot without inertial data. ``library`` is the checked path to hand to the loader."""
+    if "base_regressor" not in routine_names(robot):
+        return 0
+    return casadi.external("base_regressor", str(library)).numel_out(0) // robot.dof
 
 
 def _cache_key(robot: Robot) -> str:

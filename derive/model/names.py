@@ -24,7 +24,9 @@ GENERATED_NAMES = frozenset(
     "inverse_dynamics mass_matrix coriolis gravity friction forward_dynamics kinetic_energy "
     "potential_energy M C g tau_f E_kin E_pot "
     "jacobian_dot tool_acceleration jacobian_dot_parametric tool_acceleration_parametric Jd xid "
-    "evaluate_batch position_error orientation_error yaw_error".split()
+    "evaluate_batch position_error orientation_error yaw_error "
+    "regressor base_regressor base_parameters regressor_parametric Y Y_b beta "
+    "DYNAMIC_PARAMETER_NAMES DYNAMIC_PARAMETERS BASE_PARAMETER_NAMES BASE_PARAMETERS".split()
 )
 GREEK_LETTERS = (
     "alpha beta gamma delta epsilon varepsilon zeta eta theta vartheta iota kappa lambda mu "

@@ -28,6 +28,7 @@ from derive._version import __version__
 from derive.codegen import TARGETS, CasadiCTarget, default_targets, header
 from derive.codegen.casadi_c_target import C_STEM
 from derive.codegen.latex import page_width
+from derive.codegen.identification_routines import identification
 from derive.codegen.routine import prepared_routines
 from derive.model.robot import (
     FileKindError,
@@ -128,8 +129,11 @@ def render_robot(
         if robot.has_dynamics:
             say(f"{robot.name}: deriving dynamics")
         dyn = derive_dynamics(kin) if robot.has_dynamics else None
+        if robot.has_dynamics:
+            say(f"{robot.name}: deriving the regressor and the base parameters")
+        ident = identification(kin) if robot.has_dynamics else None
         say(f"{robot.name}: preparing the routines (common subexpressions)")
-        routines = prepared_routines(kin, dyn)
+        routines = prepared_routines(kin, dyn, ident)
         files = {
             f"{robot.name}/__init__.py": environment.get_template(PACKAGE_TEMPLATE).render(
                 header=_regenerating(header(robot, PACKAGE_TEMPLATE, "#"), out_option),
@@ -142,7 +146,7 @@ def render_robot(
             options = {"width": width} if name == "latex" else {}
             regenerate = out_option + ("" if TARGETS[name].default else f" --targets {name}")
             for filename, text in TARGETS[name].render(kin, routines, environment, dyn,
-                                                       **options).items():
+                                                       ident=ident, **options).items():
                 files[f"{robot.name}/{filename}"] = _regenerating(text, regenerate)
     return RenderedRobot(robot=robot, files=files, seconds=time.perf_counter() - started,
                          latex_width=width if "latex" in names else None)

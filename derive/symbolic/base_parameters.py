@@ -89,8 +89,15 @@ class BaseParameters:
     exact: bool
 
 
-def derive_base_parameters(reg: Regressor, *, seed: int = 0) -> BaseParameters:
+def derive_base_parameters(reg: Regressor, *, seed: int = 0,
+                           fixed_parameters: bool = False) -> BaseParameters:
     """The base parameters of ``reg`` (see the module docstring); ``seed`` fixes the samples.
+
+    ``fixed_parameters``: solve K with the robot's ``[parameters]`` at their (rational)
+    defaults instead of as symbols, so that K holds numbers only (what a generated module
+    bakes in). The exact solve over the rational functions of many parameters grows fast
+    (the Puma's five ``--parametric`` lengths: more than five minutes); at the defaults it
+    takes as long as for a robot without parameters.
 
     Raises:
         DynamicsError: an exact relation found at some states fails at others (cannot
@@ -103,7 +110,7 @@ def derive_base_parameters(reg: Regressor, *, seed: int = 0) -> BaseParameters:
     numeric = np.vstack([evaluator.numeric(*state) for state in _random_states(reg, rng, count)])
     kept = sorted(_independent_columns(numeric, preference_order(reg)))
     dropped = [column for column in range(size) if column not in kept]
-    coefficients = _exact_coefficients(reg, evaluator, kept, dropped, rng)
+    coefficients = _exact_coefficients(reg, evaluator, kept, dropped, rng, fixed_parameters)
     exact = coefficients is not None
     if coefficients is None:
         solution = np.linalg.lstsq(numeric[:, kept], numeric[:, dropped], rcond=None)[0]
@@ -296,18 +303,21 @@ def _sign(value: object) -> object:
 
 
 def _exact_coefficients(reg: Regressor, evaluator: _Evaluator, kept: Sequence[int],
-                        dropped: Sequence[int], rng: np.random.Generator) -> sp.Matrix | None:
+                        dropped: Sequence[int], rng: np.random.Generator,
+                        fixed_parameters: bool = False) -> sp.Matrix | None:
     """X (len(kept)×len(dropped)) with Y[:, dropped] = Y[:, kept] X, solved in exact
     arithmetic (over the rationals, or the rational functions of the parameters), or None
     when Y has no exact samples (see :class:`_Evaluator`)."""
     if not evaluator.exact:
         return None
     dof, size = reg.matrix.shape
-    if evaluator.parameters:
+    symbolic = bool(evaluator.parameters) and not fixed_parameters
+    if symbolic:
         ring, *generators = sp.ring(evaluator.parameters, sp.QQ)
         domain = ring.to_domain()
-    else:
-        generators, domain = [], sp.QQ
+    else:  # no parameters, or each at its rational default
+        generators = [Fraction(int(p.value.p), int(p.value.q)) for p in reg.kin.robot.parameters]
+        domain = sp.QQ
     rows: list[list[object]] = []
     for index in range(math.ceil(len(kept) / dof) + EXACT_EXTRA_SAMPLES):
         sample = evaluator.exact_sample(rng, generators, index)
@@ -335,7 +345,7 @@ def _exact_coefficients(reg: Regressor, evaluator: _Evaluator, kept: Sequence[in
                                 (len(selected), len(columns)), domain)
 
         # fraction-free (Bareiss) over QQ or QQ[parameters]: X = numerator / denominator
-        numerator, denominator = block(chosen, kept).solve_den(block(chosen, nonzero))
+        numerator, denominator = _solved(block(chosen, kept), block(chosen, nonzero))
         if others and block(others, kept) * numerator != block(others, nonzero) * denominator:
             raise DynamicsError(
                 f"{reg.kin.robot.source.path}: the regressor's column relations found at some "
@@ -343,8 +353,20 @@ def _exact_coefficients(reg: Regressor, evaluator: _Evaluator, kept: Sequence[in
         solved = numerator.to_Matrix() / domain.to_sympy(denominator)
         for j, column in enumerate(nonzero):
             solution[:, dropped.index(column)] = (solved[:, j].applyfunc(sp.factor)
-                                                  if evaluator.parameters else solved[:, j])
+                                                  if symbolic else solved[:, j])
     return solution
+
+
+def _solved(a: DomainMatrix, b: DomainMatrix) -> tuple[DomainMatrix, object]:
+    """(N, d) with a N = d b, by ``solve_den``; over QQ each row of [a | b] is first scaled to
+    integers (the solution is the same) and the elimination runs over ZZ, which spares
+    the gcd of every rational operation (the Panda's solve: 3.4 s → 2.0 s)."""
+    if a.domain != sp.QQ:
+        return a.solve_den(b)
+    _, joined = a.hstack(b).clear_denoms_rowwise(convert=True)
+    columns = a.shape[1]
+    numerator, denominator = joined[:, :columns].solve_den(joined[:, columns:])
+    return numerator.convert_to(sp.QQ), sp.QQ.convert(denominator, sp.ZZ)
 
 
 def _trigonometric_value(function: sp.Expr, unit: dict[sp.Symbol, tuple[sp.Expr, sp.Expr]]) -> sp.Expr | None:

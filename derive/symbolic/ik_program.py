@@ -2,7 +2,7 @@
 
 The program is a list of definitions ``(symbol, expression)``, each in the pose entries, the
 free joint's value and earlier symbols, in evaluation order (as
-:class:`derive.codegen.routine.Routine` holds them). Every angle comes from one ``atan2`` and
+:class:`derive.codegen.spec.Routine` holds them). Every angle comes from one ``atan2`` and
 every square root of a quantity that may be negative is taken of ``Max(d, 0)``, its
 ``condition`` recorded: a branch is real only where all its conditions are ≥ 0.
 

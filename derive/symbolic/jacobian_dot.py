@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from derive.symbolic.kinematics import Kinematics
 from derive.model.robot import JointType
+from derive.symbolic.kinematics import Kinematics
 
 
 @dataclass(frozen=True)

@@ -36,8 +36,8 @@ from dataclasses import dataclass
 import sympy as sp
 from sympy.simplify.fu import TR10i
 
-from derive.symbolic import budget
 from derive.model.robot import Convention, Joint, JointType, Placement, Robot
+from derive.symbolic import budget
 
 FLOAT_DIGITS = 17  # enough for every double to round-trip
 TIDY_MAX_TERMS = 24  # sums longer than this are not folded (see _tidy_entry)

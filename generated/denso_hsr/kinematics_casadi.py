@@ -19,6 +19,11 @@ JOINT_NAMES order; ``twist`` also joint rates ``qd``) and accepts numbers (retur
   (q, qd, tau) -> qdd; ``kinetic_energy``: (q, qd) -> E_kin; ``potential_energy``: q -> E_pot.
   Torques are SI (N·m, N); M, C, g are those of the SI coordinates s∘q, s = SI_SCALE:
   tau = M (s*qdd) + C (s*qd) + g + friction(qd).
+- ``regressor``: (q, qd, qdd) -> Y, DOFx56, tau = Y pi for the dynamic parameters pi
+  (DYNAMIC_PARAMETER_NAMES, SI; the file's DYNAMIC_PARAMETERS, a NumPy array);
+  ``base_regressor``: (q, qd, qdd) -> Y_b, DOFx23, of full column rank; ``base_parameters``:
+  pi -> beta, 23x1 (BASE_PARAMETER_NAMES; the file's BASE_PARAMETERS), with
+  Y_b beta = Y pi for every pi (the NumPy module's docstring says what pi holds).
 
 Angles are radians, lengths are mm. Frames follow the table: frame 0 is
 the base, frame i sits at the end of row i; the Jacobian's rows are [v; omega] in the base
@@ -52,6 +57,30 @@ SI_SCALE = (1.0, 1.0, 0.001, 1.0)
 JOINT_LIMITS = (None, None, None, None)
 VELOCITY_LIMITS = (7.0, 7.0, 1000.0, 20.0)
 EFFORT_LIMITS = (30.0, 15.0, 150.0, 1.5)
+DYNAMIC_PARAMETER_NAMES = (
+    'm1', 'mx1', 'my1', 'mz1', 'XX1', 'XY1', 'YY1', 'XZ1', 'YZ1', 'ZZ1', 'm2', 'mx2', 'my2',
+    'mz2', 'XX2', 'XY2', 'YY2', 'XZ2', 'YZ2', 'ZZ2', 'm3', 'mx3', 'my3', 'mz3', 'XX3', 'XY3',
+    'YY3', 'XZ3', 'YZ3', 'ZZ3', 'm4', 'mx4', 'my4', 'mz4', 'XX4', 'XY4', 'YY4', 'XZ4', 'YZ4',
+    'ZZ4', 'Ia1', 'fv1', 'fcp1', 'fcn1', 'Ia2', 'fv2', 'fcp2', 'fcn2', 'Ia3', 'fv3', 'fcp3',
+    'fcn3', 'Ia4', 'fv4', 'fcp4', 'fcn4',
+)
+DYNAMIC_PARAMETERS = numpy.array((
+    4.0, -0.41, 0.0, 0.0, 0.0039, 0.0, 0.06405833333333333, 0.0, 0.0, 0.06555833333333333, 3.0,
+    -0.4125, 0.0, -0.06, 0.0044, 0.0, 0.08511875, -0.00825, 0.0, 0.08391875, 0.5, 0.0, 0.0,
+    -0.05, 0.006679166666666667, 0.0, 0.006679166666666667, 0.0, 0.0, 2.5e-05, 0.2, 0.0, 0.0,
+    0.001, 3.791666666666667e-05, 0.0, 3.791666666666667e-05, 0.0, 0.0, 6.25e-05, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+))
+DYNAMIC_PARAMETERS.flags.writeable = False
+BASE_PARAMETER_NAMES = (
+    'ZZ1R', 'mx2R', 'my2R', 'ZZ2R', 'm3R', 'mx4', 'my4', 'ZZ4', 'fv1', 'fcp1', 'fcn1', 'Ia2',
+    'fv2', 'fcp2', 'fcn2', 'Ia3', 'fv3', 'fcp3', 'fcn3', 'Ia4', 'fv4', 'fcp4', 'fcn4',
+)
+BASE_PARAMETERS = numpy.array((
+    0.19163333333333332, 0.4125, 0.0, -0.14293125, 0.7, 0.0, 0.0, 6.25e-05, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+))
+BASE_PARAMETERS.flags.writeable = False
 
 
 def _build_transforms() -> casadi.Function:
@@ -728,6 +757,373 @@ def _build_potential_energy() -> casadi.Function:
     )
 
 
+def _build_regressor() -> casadi.Function:
+    """Build the Function ``regressor(q, qd, qdd) -> Y``.
+
+    Regressor Y(q, q̇, q̈) of the dynamics: τ = Y π = inverse_dynamics(q, qd, qdd) for π = DYNAMIC_PARAMETERS, and linear in π for any other.
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or mm (prismatic).
+        qd: 4x1, joint velocities, rad/s or mm/s.
+        qdd: 4x1, joint accelerations, rad/s² or mm/s².
+
+    Outputs:
+        Y: 4x56, N·m (revolute) and N (prismatic) per unit of each entry of π (DYNAMIC_PARAMETER_NAMES order).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    theta = q[1]
+    psi = q[3]
+    _qd_phi = qd[0]
+    _qd_theta = qd[1]
+    _qd_d1 = qd[2]
+    _qd_psi = qd[3]
+    _qdd_phi = qdd[0]
+    _qdd_theta = qdd[1]
+    _qdd_d1 = qdd[2]
+    _qdd_psi = qdd[3]
+
+    # Intermediate terms (67)
+    _t0 = casadi.cos(theta)
+    _t1 = 0.275*_qd_phi
+    _t2 = _t0*_t1
+    _t3 = 0.205*_qd_phi + _t2
+    _t4 = casadi.sin(theta)
+    _t5 = -_t2*_t4 + _t3*_t4
+    _t6 = -_qd_phi - _qd_theta
+    _t7 = 0.275*_qd_theta
+    _t8 = _t4**2.0
+    _t9 = -_t0*_t3 - _t1*_t8 - _t7
+    _t10 = -_qdd_phi - _qdd_theta
+    _t11 = 0.275*_qdd_phi
+    _t12 = _t0*_t11
+    _t13 = 0.205*_qdd_phi + _t12
+    _t14 = -_qd_theta*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
+    _t15 = _qd_theta*_t5 - 0.275*_qdd_theta - _t0*_t13 - _t11*_t8
+    _t16 = 0.001*_qdd_d1
+    _t17 = _t16 - 9.81
+    _t18 = casadi.cos(psi)
+    _t19 = casadi.sin(psi)
+    _t20 = _t18*_t5 + _t19*_t9
+    _t21 = _t18*_t9 - _t19*_t5
+    _t22 = _qd_psi + _t6
+    _t23 = _qdd_psi + _t10
+    _t24 = _qd_psi*_t21 + _t14*_t18 + _t15*_t19 - _t21*_t22
+    _t25 = -_qd_psi*_t20 - _t14*_t19 + _t15*_t18 + _t20*_t22
+    _t26 = _t14 - _t6*_t9
+    _t27 = _t15 + _t5*_t6
+    _t28 = -_t0*_t27 + _t26*_t4
+    _t29 = -_t6**2.0
+    _t30 = _t0*_t10
+    _t31 = _t29*_t4 - _t30
+    _t32 = _t10*_t4
+    _t33 = -_t0*_t29 - _t32
+    _t34 = -_t0*_t27 + _t26*_t4
+    _t35 = -_t30
+    _t36 = _t29*_t4 + _t35
+    _t37 = -_t0*_t29 - _t32
+    _t38 = _t18*_t24 - _t19*_t25
+    _t39 = _t18*_t25 + _t19*_t24
+    _t40 = -_t22**2.0
+    _t41 = _t19*_t23
+    _t42 = _t18*_t40 - _t41
+    _t43 = _t18*_t23
+    _t44 = _t19*_t40 + _t43
+    _t45 = -_t19*_t40 - _t43
+    _t46 = _t18*_t40 - _t41
+    _t47 = -_t0*_t39 + _t38*_t4
+    _t48 = -_t0*_t44 + _t4*_t42
+    _t49 = -_t0*_t46 + _t4*_t45
+    _t50 = 0.275*_t0
+    _t51 = 0.275*_t4
+    _t52 = -_t10
+    _t53 = -_t23
+    _t54 = casadi.sign(_qd_phi)
+    _t55 = 0.5*_t54**2.0
+    _t56 = 0.5*_t54
+    _t57 = 0.275*_t10
+    _t58 = casadi.sign(_qd_theta)
+    _t59 = 0.5*_t58**2.0
+    _t60 = 0.5*_t58
+    _t61 = casadi.sign(_qd_d1)
+    _t62 = 0.5*_t61**2.0
+    _t63 = 0.5*_t61
+    _t64 = casadi.sign(_qd_psi)
+    _t65 = 0.5*_t64**2.0
+    _t66 = 0.5*_t64
+
+    # Output terms: Y (48 non-zero of 4x56)
+    _Y = casadi.SX(4, 56)
+    _Y[0, 0] = 0.042025*_qdd_phi
+    _Y[0, 1] = 0.41*_qdd_phi
+    _Y[0, 9] = _qdd_phi
+    _Y[0, 10] = _t28*_t50 + 0.205*_t28 - _t51*(_t0*_t26 + _t27*_t4)
+    _Y[0, 11] = -_t27 + _t31*_t50 + 0.205*_t31 - _t51*(_t0*_t29 + _t32)
+    _Y[0, 12] = _t26 + _t33*_t50 + 0.205*_t33 - _t51*(_t29*_t4 - _t30)
+    _Y[0, 19] = _t52
+    _Y[0, 20] = _t34*_t50 + 0.205*_t34 - _t51*(_t0*_t26 + _t27*_t4)
+    _Y[0, 21] = 0.275*_t0*_t36 - _t27 + 0.205*_t36 - _t51*(_t0*_t29 + _t32)
+    _Y[0, 22] = _t26 + _t37*_t50 + 0.205*_t37 - _t51*(_t29*_t4 + _t35)
+    _Y[0, 29] = _t52
+    _Y[0, 30] = _t47*_t50 + 0.205*_t47 - _t51*(_t0*_t38 + _t39*_t4)
+    _Y[0, 31] = 0.275*_t0*_t48 - _t25 + 0.205*_t48 - _t51*(_t0*_t42 + _t4*_t44)
+    _Y[0, 32] = _t24 + _t49*_t50 + 0.205*_t49 - _t51*(_t0*_t45 + _t4*_t46)
+    _Y[0, 39] = _t53
+    _Y[0, 40] = _qdd_phi
+    _Y[0, 41] = _qd_phi
+    _Y[0, 42] = _t55 + _t56
+    _Y[0, 43] = _t55 - _t56
+    _Y[1, 10] = -0.275*_t27
+    _Y[1, 11] = -_t27 - _t57
+    _Y[1, 12] = _t26 - 0.275*_t29
+    _Y[1, 19] = _t52
+    _Y[1, 20] = -0.275*_t27
+    _Y[1, 21] = -_t27 - _t57
+    _Y[1, 22] = _t26 - 0.275*_t29
+    _Y[1, 29] = _t52
+    _Y[1, 30] = -0.275*_t39
+    _Y[1, 31] = -_t25 - 0.275*_t44
+    _Y[1, 32] = _t24 - 0.275*_t46
+    _Y[1, 39] = _t53
+    _Y[1, 44] = _qdd_theta
+    _Y[1, 45] = _qd_theta
+    _Y[1, 46] = _t59 + _t60
+    _Y[1, 47] = _t59 - _t60
+    _Y[2, 20] = _t17
+    _Y[2, 30] = _t17
+    _Y[2, 48] = _t16
+    _Y[2, 49] = 0.001*_qd_d1
+    _Y[2, 50] = _t62 + _t63
+    _Y[2, 51] = _t62 - _t63
+    _Y[3, 31] = _t25
+    _Y[3, 32] = -_t24
+    _Y[3, 39] = _t23
+    _Y[3, 52] = _qdd_psi
+    _Y[3, 53] = _qd_psi
+    _Y[3, 54] = _t65 + _t66
+    _Y[3, 55] = _t65 - _t66
+    return casadi.Function(
+        "regressor",
+        [q, qd, qdd],
+        [_Y],
+        ["q", "qd", "qdd"],
+        ["Y"],
+    )
+
+
+def _build_base_regressor() -> casadi.Function:
+    """Build the Function ``base_regressor(q, qd, qdd) -> Y_b``.
+
+    Base regressor Y_b(q, q̇, q̈), of full column rank: Y_b β = Y π for β = base_parameters(π), so Y_b @ BASE_PARAMETERS = inverse_dynamics(q, qd, qdd).
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or mm (prismatic).
+        qd: 4x1, joint velocities, rad/s or mm/s.
+        qdd: 4x1, joint accelerations, rad/s² or mm/s².
+
+    Outputs:
+        Y_b: 4x23, N·m (revolute) and N (prismatic) per unit of each base parameter (BASE_PARAMETER_NAMES order).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    theta = q[1]
+    psi = q[3]
+    _qd_phi = qd[0]
+    _qd_theta = qd[1]
+    _qd_d1 = qd[2]
+    _qd_psi = qd[3]
+    _qdd_phi = qdd[0]
+    _qdd_theta = qdd[1]
+    _qdd_d1 = qdd[2]
+    _qdd_psi = qdd[3]
+
+    # Intermediate terms (58)
+    _t0 = casadi.cos(theta)
+    _t1 = 0.275*_qd_phi
+    _t2 = _t0*_t1
+    _t3 = 0.205*_qd_phi + _t2
+    _t4 = casadi.sin(theta)
+    _t5 = -_t2*_t4 + _t3*_t4
+    _t6 = -_qd_phi - _qd_theta
+    _t7 = 0.275*_qd_theta
+    _t8 = _t4**2.0
+    _t9 = -_t0*_t3 - _t1*_t8 - _t7
+    _t10 = -_qdd_phi - _qdd_theta
+    _t11 = 0.275*_qdd_phi
+    _t12 = _t0*_t11
+    _t13 = 0.205*_qdd_phi + _t12
+    _t14 = -_qd_theta*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
+    _t15 = _qd_theta*_t5 - 0.275*_qdd_theta - _t0*_t13 - _t11*_t8
+    _t16 = casadi.cos(psi)
+    _t17 = casadi.sin(psi)
+    _t18 = _t16*_t5 + _t17*_t9
+    _t19 = _t16*_t9 - _t17*_t5
+    _t20 = _qd_psi + _t6
+    _t21 = _qdd_psi + _t10
+    _t22 = _qd_psi*_t19 + _t14*_t16 + _t15*_t17 - _t19*_t20
+    _t23 = -_qd_psi*_t18 - _t14*_t17 + _t15*_t16 + _t18*_t20
+    _t24 = -_t6**2.0
+    _t25 = _t0*_t10
+    _t26 = _t24*_t4 - _t25
+    _t27 = _t10*_t4
+    _t28 = -_t0*_t24 - _t27
+    _t29 = _t14 - _t6*_t9
+    _t30 = _t15 + _t5*_t6
+    _t31 = -_t0*_t30 + _t29*_t4
+    _t32 = -_t20**2.0
+    _t33 = _t17*_t21
+    _t34 = _t16*_t32 - _t33
+    _t35 = _t16*_t21
+    _t36 = _t17*_t32 + _t35
+    _t37 = -_t17*_t32 - _t35
+    _t38 = _t16*_t32 - _t33
+    _t39 = -_t0*_t36 + _t34*_t4
+    _t40 = -_t0*_t38 + _t37*_t4
+    _t41 = 0.275*_t0
+    _t42 = 0.275*_t4
+    _t43 = -_t10
+    _t44 = -_t21
+    _t45 = casadi.sign(_qd_phi)
+    _t46 = 0.5*_t45**2.0
+    _t47 = 0.5*_t45
+    _t48 = casadi.sign(_qd_theta)
+    _t49 = 0.5*_t48**2.0
+    _t50 = 0.5*_t48
+    _t51 = 0.001*_qdd_d1
+    _t52 = casadi.sign(_qd_d1)
+    _t53 = 0.5*_t52**2.0
+    _t54 = 0.5*_t52
+    _t55 = casadi.sign(_qd_psi)
+    _t56 = 0.5*_t55**2.0
+    _t57 = 0.5*_t55
+
+    # Output terms: Y_b (34 non-zero of 4x23)
+    _Y_b = casadi.SX(4, 23)
+    _Y_b[0, 0] = _qdd_phi
+    _Y_b[0, 1] = _t26*_t41 + 0.205*_t26 - _t30 - _t42*(_t0*_t24 + _t27)
+    _Y_b[0, 2] = _t28*_t41 + 0.205*_t28 + _t29 - _t42*(_t24*_t4 - _t25)
+    _Y_b[0, 3] = _t43
+    _Y_b[0, 4] = _t31*_t41 + 0.205*_t31 - _t42*(_t0*_t29 + _t30*_t4)
+    _Y_b[0, 5] = 0.275*_t0*_t39 - _t23 + 0.205*_t39 - _t42*(_t0*_t34 + _t36*_t4)
+    _Y_b[0, 6] = _t22 + _t40*_t41 + 0.205*_t40 - _t42*(_t0*_t37 + _t38*_t4)
+    _Y_b[0, 7] = _t44
+    _Y_b[0, 8] = _qd_phi
+    _Y_b[0, 9] = _t46 + _t47
+    _Y_b[0, 10] = _t46 - _t47
+    _Y_b[1, 1] = -0.275*_t10 - _t30
+    _Y_b[1, 2] = -0.275*_t24 + _t29
+    _Y_b[1, 3] = _t43
+    _Y_b[1, 4] = -0.275*_t30
+    _Y_b[1, 5] = -_t23 - 0.275*_t36
+    _Y_b[1, 6] = _t22 - 0.275*_t38
+    _Y_b[1, 7] = _t44
+    _Y_b[1, 11] = _qdd_theta
+    _Y_b[1, 12] = _qd_theta
+    _Y_b[1, 13] = _t49 + _t50
+    _Y_b[1, 14] = _t49 - _t50
+    _Y_b[2, 4] = _t51 - 9.81
+    _Y_b[2, 15] = _t51
+    _Y_b[2, 16] = 0.001*_qd_d1
+    _Y_b[2, 17] = _t53 + _t54
+    _Y_b[2, 18] = _t53 - _t54
+    _Y_b[3, 5] = _t23
+    _Y_b[3, 6] = -_t22
+    _Y_b[3, 7] = _t21
+    _Y_b[3, 19] = _qdd_psi
+    _Y_b[3, 20] = _qd_psi
+    _Y_b[3, 21] = _t56 + _t57
+    _Y_b[3, 22] = _t56 - _t57
+    return casadi.Function(
+        "base_regressor",
+        [q, qd, qdd],
+        [_Y_b],
+        ["q", "qd", "qdd"],
+        ["Y_b"],
+    )
+
+
+def _build_base_parameters() -> casadi.Function:
+    """Build the Function ``base_parameters(pi) -> beta``.
+
+    Base parameters β = K π: the b combinations of π that the dynamics determine (τ = base_regressor @ β = regressor @ π).
+
+    Inputs:
+        pi: 56x1, dynamic parameters π in DYNAMIC_PARAMETER_NAMES order, SI (kg, kg·m, kg·m², drive parameters joint side).
+
+    Outputs:
+        beta: 23x1, base parameters in BASE_PARAMETER_NAMES order, SI.
+    """
+    pi = casadi.SX.sym("pi", 56)
+    _pi_m1 = pi[0]
+    _pi_mx1 = pi[1]
+    _pi_ZZ1 = pi[9]
+    _pi_m2 = pi[10]
+    _pi_mx2 = pi[11]
+    _pi_my2 = pi[12]
+    _pi_ZZ2 = pi[19]
+    _pi_m3 = pi[20]
+    _pi_mx3 = pi[21]
+    _pi_my3 = pi[22]
+    _pi_ZZ3 = pi[29]
+    _pi_m4 = pi[30]
+    _pi_mx4 = pi[31]
+    _pi_my4 = pi[32]
+    _pi_ZZ4 = pi[39]
+    _pi_Ia1 = pi[40]
+    _pi_fv1 = pi[41]
+    _pi_fcp1 = pi[42]
+    _pi_fcn1 = pi[43]
+    _pi_Ia2 = pi[44]
+    _pi_fv2 = pi[45]
+    _pi_fcp2 = pi[46]
+    _pi_fcn2 = pi[47]
+    _pi_Ia3 = pi[48]
+    _pi_fv3 = pi[49]
+    _pi_fcp3 = pi[50]
+    _pi_fcn3 = pi[51]
+    _pi_Ia4 = pi[52]
+    _pi_fv4 = pi[53]
+    _pi_fcp4 = pi[54]
+    _pi_fcn4 = pi[55]
+
+    # Intermediate terms (0)
+
+    # Output terms: beta (23 non-zero of 23x1)
+    _beta = casadi.SX(23, 1)
+    _beta[0] = _pi_Ia1 + _pi_ZZ1 + 0.042025*_pi_m1 + 0.042025*_pi_m2 + 0.41*_pi_mx1
+    _beta[1] = 0.275*_pi_m2 + _pi_mx2 + _pi_mx3
+    _beta[2] = _pi_my2 + _pi_my3
+    _beta[3] = _pi_ZZ2 + _pi_ZZ3 - 0.075625*_pi_m2
+    _beta[4] = _pi_m3 + _pi_m4
+    _beta[5] = _pi_mx4
+    _beta[6] = _pi_my4
+    _beta[7] = _pi_ZZ4
+    _beta[8] = _pi_fv1
+    _beta[9] = _pi_fcp1
+    _beta[10] = _pi_fcn1
+    _beta[11] = _pi_Ia2
+    _beta[12] = _pi_fv2
+    _beta[13] = _pi_fcp2
+    _beta[14] = _pi_fcn2
+    _beta[15] = _pi_Ia3
+    _beta[16] = _pi_fv3
+    _beta[17] = _pi_fcp3
+    _beta[18] = _pi_fcn3
+    _beta[19] = _pi_Ia4
+    _beta[20] = _pi_fv4
+    _beta[21] = _pi_fcp4
+    _beta[22] = _pi_fcn4
+    return casadi.Function(
+        "base_parameters",
+        [pi],
+        [_beta],
+        ["pi"],
+        ["beta"],
+    )
+
+
 transforms = _build_transforms()
 forward = _build_forward()
 jacobian = _build_jacobian()
@@ -742,6 +1138,9 @@ friction = _build_friction()
 forward_dynamics = _build_forward_dynamics()
 kinetic_energy = _build_kinetic_energy()
 potential_energy = _build_potential_energy()
+regressor = _build_regressor()
+base_regressor = _build_base_regressor()
+base_parameters = _build_base_parameters()
 
 
 def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray | tuple[numpy.ndarray, ...]:
@@ -759,19 +1158,23 @@ def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray 
         raise TypeError(f"{function.name()} takes {function.n_in()} arrays ({', '.join(function.name_in())}), "
                         f"got {len(arrays)}")
     rows = [numpy.atleast_2d(numpy.asarray(array, dtype=float)) for array in arrays]
-    count = max(len(array) for array in rows)
+    lengths = [len(array) for array in rows]
+    count = 0 if 0 in lengths else max(lengths)  # a single row broadcasts, also to none
     for index, array in enumerate(rows):
         if array.shape[1] != function.size1_in(index) or len(array) not in (1, count):
             raise ValueError(f"{function.name_in(index)} must have shape (K, {function.size1_in(index)}) "
                              f"or ({function.size1_in(index)},), got {numpy.shape(arrays[index])}")
-    mapped = function.map(count)
-    results = mapped(*(numpy.broadcast_to(array, (count, array.shape[1])).T for array in rows))
-    results = results if isinstance(results, tuple) else (results,)
-    shaped = []
-    for index, result in enumerate(results):
-        height, width = function.size_out(index)
-        block = numpy.asarray(casadi.densify(result)).reshape(height, count, width).transpose(1, 0, 2)
-        shaped.append(block[:, :, 0] if width == 1 and height > 1 else block[:, 0, 0] if width == 1 else block)
+    sizes = [function.size_out(index) for index in range(function.n_out())]
+    if count == 0:  # no rows: CasADi has no map of size 0
+        blocks = [numpy.empty((0, height, width)) for height, width in sizes]
+    else:
+        mapped = function.map(count)
+        results = mapped(*(numpy.broadcast_to(array, (count, array.shape[1])).T for array in rows))
+        results = results if isinstance(results, tuple) else (results,)
+        blocks = [numpy.asarray(casadi.densify(result)).reshape(height, count, width).transpose(1, 0, 2)
+                  for result, (height, width) in zip(results, sizes)]
+    shaped = [block[:, :, 0] if width == 1 and height > 1 else block[:, 0, 0] if width == 1 else block
+              for block, (height, width) in zip(blocks, sizes)]
     if function.name() == "transforms":
         return numpy.stack(shaped, axis=1)
     return shaped[0] if len(shaped) == 1 else tuple(shaped)

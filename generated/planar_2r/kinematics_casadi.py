@@ -19,6 +19,11 @@ JOINT_NAMES order; ``twist`` also joint rates ``qd``) and accepts numbers (retur
   (q, qd, tau) -> qdd; ``kinetic_energy``: (q, qd) -> E_kin; ``potential_energy``: q -> E_pot.
   Torques are SI (N·m, N); M, C, g are those of the SI coordinates s∘q, s = SI_SCALE:
   tau = M (s*qdd) + C (s*qd) + g + friction(qd).
+- ``regressor``: (q, qd, qdd) -> Y, DOFx28, tau = Y pi for the dynamic parameters pi
+  (DYNAMIC_PARAMETER_NAMES, SI; the file's DYNAMIC_PARAMETERS, a NumPy array);
+  ``base_regressor``: (q, qd, qdd) -> Y_b, DOFx13, of full column rank; ``base_parameters``:
+  pi -> beta, 13x1 (BASE_PARAMETER_NAMES; the file's BASE_PARAMETERS), with
+  Y_b beta = Y pi for every pi (the NumPy module's docstring says what pi holds).
 
 Angles are radians, lengths are m. Frames follow the table: frame 0 is
 the base, frame i sits at the end of row i; the Jacobian's rows are [v; omega] in the base
@@ -40,6 +45,7 @@ The robot file's parameters ('a1', 'a2', 'm1', 'm2', 'lc1', 'lc2', 'I1', 'I2') a
 PARAMETER_DEFAULTS; ``<function>_parametric`` (e.g. ``forward_parametric``) takes them as
 one more input, ``params`` (Px1, PARAMETER_NAMES order, the file's units; each one
 independent), so a design study can make link lengths decision variables.
+base_regressor and base_parameters have no such twin: their K is the file's.
 """
 
 from __future__ import annotations
@@ -57,6 +63,26 @@ SI_SCALE = (1.0, 1.0)
 JOINT_LIMITS = (None, None)
 VELOCITY_LIMITS = (None, None)
 EFFORT_LIMITS = (None, None)
+DYNAMIC_PARAMETER_NAMES = (
+    'm1', 'mx1', 'my1', 'mz1', 'XX1', 'XY1', 'YY1', 'XZ1', 'YZ1', 'ZZ1', 'm2', 'mx2', 'my2',
+    'mz2', 'XX2', 'XY2', 'YY2', 'XZ2', 'YZ2', 'ZZ2', 'Ia1', 'fv1', 'fcp1', 'fcn1', 'Ia2', 'fv2',
+    'fcp2', 'fcn2',
+)
+DYNAMIC_PARAMETERS = numpy.array((
+    1.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.3333333333333333, 0.0, 0.0, 0.3333333333333333, 1.0, -0.5,
+    0.0, 0.0, 0.0, 0.0, 0.3333333333333333, 0.0, 0.0, 0.3333333333333333, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+))
+DYNAMIC_PARAMETERS.flags.writeable = False
+BASE_PARAMETER_NAMES = (
+    'mx1R', 'my1', 'ZZ1R', 'mx2R', 'my2', 'ZZ2R', 'fv1', 'fcp1', 'fcn1', 'Ia2', 'fv2', 'fcp2',
+    'fcn2',
+)
+BASE_PARAMETERS = numpy.array((
+    1.5, 0.0, -1.6666666666666667, 0.5, 0.0, -0.6666666666666666, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0,
+))
+BASE_PARAMETERS.flags.writeable = False
 
 
 def _build_transforms() -> casadi.Function:
@@ -639,6 +665,223 @@ def _build_potential_energy() -> casadi.Function:
         [_E_pot],
         ["q"],
         ["E_pot"],
+    )
+
+
+def _build_regressor() -> casadi.Function:
+    """Build the Function ``regressor(q, qd, qdd) -> Y``.
+
+    Regressor Y(q, q̇, q̈) of the dynamics: τ = Y π = inverse_dynamics(q, qd, qdd) for π = DYNAMIC_PARAMETERS, and linear in π for any other.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        qdd: 2x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        Y: 2x28, N·m (revolute) and N (prismatic) per unit of each entry of π (DYNAMIC_PARAMETER_NAMES order).
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    qdd = casadi.SX.sym("qdd", 2)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (27)
+    _t0 = 9.81*casadi.sin(theta1)
+    _t1 = _qdd_theta1 + 9.81*casadi.cos(theta1)
+    _t2 = casadi.cos(theta2)
+    _t3 = _qd_theta1*_t2
+    _t4 = _qd_theta1 + _t3
+    _t5 = casadi.sin(theta2)
+    _t6 = -_t3*_t5 + _t4*_t5
+    _t7 = _qd_theta1 + _qd_theta2
+    _t8 = _qd_theta1*_t5**2.0 + _qd_theta2 + _t2*_t4
+    _t9 = _qdd_theta1 + _qdd_theta2
+    _t10 = -_t0
+    _t11 = -_qdd_theta1*_t5 - _t10
+    _t12 = _qdd_theta1*_t2 + _t1
+    _t13 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t11*_t2 + _t12*_t5 - _t7*_t8
+    _t14 = -_qd_theta2*_t6 + _qdd_theta2 - _t11*_t5 + _t12*_t2 + _t6*_t7
+    _t15 = _t13*_t5 + _t14*_t2
+    _t16 = -_t7**2.0
+    _t17 = _t2*_t9
+    _t18 = _t16*_t5 + _t17
+    _t19 = _t5*_t9
+    _t20 = _t16*_t2 - _t19
+    _t21 = casadi.sign(_qd_theta1)
+    _t22 = 0.5*_t21**2.0
+    _t23 = 0.5*_t21
+    _t24 = casadi.sign(_qd_theta2)
+    _t25 = 0.5*_t24**2.0
+    _t26 = 0.5*_t24
+
+    # Output terms: Y (20 non-zero of 2x28)
+    _Y = casadi.SX(2, 28)
+    _Y[0, 0] = _t1
+    _Y[0, 1] = _qdd_theta1 + _t1
+    _Y[0, 2] = _t10
+    _Y[0, 9] = _qdd_theta1
+    _Y[0, 10] = _t15*_t2 + _t15 - _t5*(_t13*_t2 - _t14*_t5)
+    _Y[0, 11] = _t14 + _t18*_t2 + _t18 - _t5*(_t16*_t2 - _t19)
+    _Y[0, 12] = -_t13 + _t2*_t20 + _t20 - _t5*(-_t16*_t5 - _t17)
+    _Y[0, 19] = _t9
+    _Y[0, 20] = _qdd_theta1
+    _Y[0, 21] = _qd_theta1
+    _Y[0, 22] = _t22 + _t23
+    _Y[0, 23] = _t22 - _t23
+    _Y[1, 10] = _t14
+    _Y[1, 11] = _t14 + _t9
+    _Y[1, 12] = -_t13 + _t16
+    _Y[1, 19] = _t9
+    _Y[1, 24] = _qdd_theta2
+    _Y[1, 25] = _qd_theta2
+    _Y[1, 26] = _t25 + _t26
+    _Y[1, 27] = _t25 - _t26
+    return casadi.Function(
+        "regressor",
+        [q, qd, qdd],
+        [_Y],
+        ["q", "qd", "qdd"],
+        ["Y"],
+    )
+
+
+def _build_base_regressor() -> casadi.Function:
+    """Build the Function ``base_regressor(q, qd, qdd) -> Y_b``.
+
+    Base regressor Y_b(q, q̇, q̈), of full column rank: Y_b β = Y π for β = base_parameters(π), so Y_b @ BASE_PARAMETERS = inverse_dynamics(q, qd, qdd).
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        qdd: 2x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        Y_b: 2x13, N·m (revolute) and N (prismatic) per unit of each base parameter (BASE_PARAMETER_NAMES order).
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    qdd = casadi.SX.sym("qdd", 2)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (26)
+    _t0 = 9.81*casadi.sin(theta1)
+    _t1 = _qdd_theta1 + 9.81*casadi.cos(theta1)
+    _t2 = casadi.cos(theta2)
+    _t3 = _qd_theta1*_t2
+    _t4 = _qd_theta1 + _t3
+    _t5 = casadi.sin(theta2)
+    _t6 = -_t3*_t5 + _t4*_t5
+    _t7 = _qd_theta1 + _qd_theta2
+    _t8 = _qd_theta1*_t5**2.0 + _qd_theta2 + _t2*_t4
+    _t9 = _qdd_theta1 + _qdd_theta2
+    _t10 = -_t0
+    _t11 = -_qdd_theta1*_t5 - _t10
+    _t12 = _qdd_theta1*_t2 + _t1
+    _t13 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t11*_t2 + _t12*_t5 - _t7*_t8
+    _t14 = -_qd_theta2*_t6 + _qdd_theta2 - _t11*_t5 + _t12*_t2 + _t6*_t7
+    _t15 = -_t7**2.0
+    _t16 = _t2*_t9
+    _t17 = _t15*_t5 + _t16
+    _t18 = _t5*_t9
+    _t19 = _t15*_t2 - _t18
+    _t20 = casadi.sign(_qd_theta1)
+    _t21 = 0.5*_t20**2.0
+    _t22 = 0.5*_t20
+    _t23 = casadi.sign(_qd_theta2)
+    _t24 = 0.5*_t23**2.0
+    _t25 = 0.5*_t23
+
+    # Output terms: Y_b (16 non-zero of 2x13)
+    _Y_b = casadi.SX(2, 13)
+    _Y_b[0, 0] = _qdd_theta1 + _t1
+    _Y_b[0, 1] = _t10
+    _Y_b[0, 2] = _qdd_theta1
+    _Y_b[0, 3] = _t14 + _t17*_t2 + _t17 - _t5*(_t15*_t2 - _t18)
+    _Y_b[0, 4] = -_t13 + _t19*_t2 + _t19 - _t5*(-_t15*_t5 - _t16)
+    _Y_b[0, 5] = _t9
+    _Y_b[0, 6] = _qd_theta1
+    _Y_b[0, 7] = _t21 + _t22
+    _Y_b[0, 8] = _t21 - _t22
+    _Y_b[1, 3] = _t14 + _t9
+    _Y_b[1, 4] = -_t13 + _t15
+    _Y_b[1, 5] = _t9
+    _Y_b[1, 9] = _qdd_theta2
+    _Y_b[1, 10] = _qd_theta2
+    _Y_b[1, 11] = _t24 + _t25
+    _Y_b[1, 12] = _t24 - _t25
+    return casadi.Function(
+        "base_regressor",
+        [q, qd, qdd],
+        [_Y_b],
+        ["q", "qd", "qdd"],
+        ["Y_b"],
+    )
+
+
+def _build_base_parameters() -> casadi.Function:
+    """Build the Function ``base_parameters(pi) -> beta``.
+
+    Base parameters β = K π: the b combinations of π that the dynamics determine (τ = base_regressor @ β = regressor @ π).
+
+    Inputs:
+        pi: 28x1, dynamic parameters π in DYNAMIC_PARAMETER_NAMES order, SI (kg, kg·m, kg·m², drive parameters joint side).
+
+    Outputs:
+        beta: 13x1, base parameters in BASE_PARAMETER_NAMES order, SI.
+    """
+    pi = casadi.SX.sym("pi", 28)
+    _pi_m1 = pi[0]
+    _pi_mx1 = pi[1]
+    _pi_my1 = pi[2]
+    _pi_ZZ1 = pi[9]
+    _pi_m2 = pi[10]
+    _pi_mx2 = pi[11]
+    _pi_my2 = pi[12]
+    _pi_ZZ2 = pi[19]
+    _pi_Ia1 = pi[20]
+    _pi_fv1 = pi[21]
+    _pi_fcp1 = pi[22]
+    _pi_fcn1 = pi[23]
+    _pi_Ia2 = pi[24]
+    _pi_fv2 = pi[25]
+    _pi_fcp2 = pi[26]
+    _pi_fcn2 = pi[27]
+
+    # Intermediate terms (1)
+    _t0 = -_pi_m2
+
+    # Output terms: beta (13 non-zero of 13x1)
+    _beta = casadi.SX(13, 1)
+    _beta[0] = _pi_m1 + _pi_m2 + _pi_mx1
+    _beta[1] = _pi_my1
+    _beta[2] = _pi_Ia1 + _pi_ZZ1 - _pi_m1 + _t0
+    _beta[3] = _pi_m2 + _pi_mx2
+    _beta[4] = _pi_my2
+    _beta[5] = _pi_ZZ2 + _t0
+    _beta[6] = _pi_fv1
+    _beta[7] = _pi_fcp1
+    _beta[8] = _pi_fcn1
+    _beta[9] = _pi_Ia2
+    _beta[10] = _pi_fv2
+    _beta[11] = _pi_fcp2
+    _beta[12] = _pi_fcn2
+    return casadi.Function(
+        "base_parameters",
+        [pi],
+        [_beta],
+        ["pi"],
+        ["beta"],
     )
 
 
@@ -1369,6 +1612,101 @@ def _build_potential_energy_parametric() -> casadi.Function:
     )
 
 
+def _build_regressor_parametric() -> casadi.Function:
+    """Build the Function ``regressor_parametric(q, qd, qdd, params) -> Y``.
+
+    Regressor Y(q, q̇, q̈) of the dynamics: τ = Y π = inverse_dynamics(q, qd, qdd) for π = DYNAMIC_PARAMETERS, and linear in π for any other. Parameters from ``params``.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        qdd: 2x1, joint accelerations, rad/s² or m/s².
+        params: 8x1, parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+
+    Outputs:
+        Y: 2x28, N·m (revolute) and N (prismatic) per unit of each entry of π (DYNAMIC_PARAMETER_NAMES order).
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    qdd = casadi.SX.sym("qdd", 2)
+    params = casadi.SX.sym("params", 8)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (35)
+    _t0 = _qd_theta1*a1
+    _t1 = _qd_theta1**2.0*a1
+    _t2 = _qd_theta1*_t0 - _t1 + 9.81*casadi.sin(theta1)
+    _t3 = _qdd_theta1*a1
+    _t4 = _t3 + 9.81*casadi.cos(theta1)
+    _t5 = casadi.cos(theta2)
+    _t6 = _qd_theta1*a2
+    _t7 = _t5*_t6
+    _t8 = _t0 + _t7
+    _t9 = casadi.sin(theta2)
+    _t10 = -_t7*_t9 + _t8*_t9
+    _t11 = _qd_theta1 + _qd_theta2
+    _t12 = _qd_theta2*a2
+    _t13 = _t12 + _t5*_t8 + _t6*_t9**2.0
+    _t14 = _qdd_theta1 + _qdd_theta2
+    _t15 = _qdd_theta1*a2
+    _t16 = _t15*_t5 + _t4
+    _t17 = -_t15*_t9 + _t2
+    _t18 = _qd_theta2*_t13 - _t11*_t12 - _t11*_t13 + _t16*_t9 + _t17*_t5
+    _t19 = -_qd_theta2*_t10 + _qdd_theta2*a2 + _t10*_t11 + _t16*_t5 - _t17*_t9
+    _t20 = _t18*_t9 + _t19*_t5
+    _t21 = -_t11**2.0
+    _t22 = _t14*_t5
+    _t23 = _t21*_t9 + _t22
+    _t24 = _t14*_t9
+    _t25 = _t21*_t5 - _t24
+    _t26 = _t5*a2
+    _t27 = _t9*a2
+    _t28 = -_t18
+    _t29 = casadi.sign(_qd_theta1)
+    _t30 = 0.5*_t29**2.0
+    _t31 = 0.5*_t29
+    _t32 = casadi.sign(_qd_theta2)
+    _t33 = 0.5*_t32**2.0
+    _t34 = 0.5*_t32
+
+    # Output terms: Y (20 non-zero of 2x28)
+    _Y = casadi.SX(2, 28)
+    _Y[0, 0] = _t4*a1
+    _Y[0, 1] = _t3 + _t4
+    _Y[0, 2] = _qd_theta1*_t0 - _t1 - _t2
+    _Y[0, 9] = _qdd_theta1
+    _Y[0, 10] = _t20*_t26 + _t20*a1 - _t27*(_t18*_t5 - _t19*_t9)
+    _Y[0, 11] = _t19 + _t23*_t26 + _t23*a1 - _t27*(_t21*_t5 - _t24)
+    _Y[0, 12] = _t25*_t26 + _t25*a1 - _t27*(-_t21*_t9 - _t22) + _t28
+    _Y[0, 19] = _t14
+    _Y[0, 20] = _qdd_theta1
+    _Y[0, 21] = _qd_theta1
+    _Y[0, 22] = _t30 + _t31
+    _Y[0, 23] = _t30 - _t31
+    _Y[1, 10] = _t19*a2
+    _Y[1, 11] = _t14*a2 + _t19
+    _Y[1, 12] = _t21*a2 + _t28
+    _Y[1, 19] = _t14
+    _Y[1, 24] = _qdd_theta2
+    _Y[1, 25] = _qd_theta2
+    _Y[1, 26] = _t33 + _t34
+    _Y[1, 27] = _t33 - _t34
+    return casadi.Function(
+        "regressor_parametric",
+        [q, qd, qdd, params],
+        [_Y],
+        ["q", "qd", "qdd", "params"],
+        ["Y"],
+    )
+
+
 transforms = _build_transforms()
 forward = _build_forward()
 jacobian = _build_jacobian()
@@ -1383,6 +1721,9 @@ friction = _build_friction()
 forward_dynamics = _build_forward_dynamics()
 kinetic_energy = _build_kinetic_energy()
 potential_energy = _build_potential_energy()
+regressor = _build_regressor()
+base_regressor = _build_base_regressor()
+base_parameters = _build_base_parameters()
 transforms_parametric = _build_transforms_parametric()
 forward_parametric = _build_forward_parametric()
 jacobian_parametric = _build_jacobian_parametric()
@@ -1397,6 +1738,7 @@ friction_parametric = _build_friction_parametric()
 forward_dynamics_parametric = _build_forward_dynamics_parametric()
 kinetic_energy_parametric = _build_kinetic_energy_parametric()
 potential_energy_parametric = _build_potential_energy_parametric()
+regressor_parametric = _build_regressor_parametric()
 
 
 def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray | tuple[numpy.ndarray, ...]:
@@ -1414,19 +1756,23 @@ def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray 
         raise TypeError(f"{function.name()} takes {function.n_in()} arrays ({', '.join(function.name_in())}), "
                         f"got {len(arrays)}")
     rows = [numpy.atleast_2d(numpy.asarray(array, dtype=float)) for array in arrays]
-    count = max(len(array) for array in rows)
+    lengths = [len(array) for array in rows]
+    count = 0 if 0 in lengths else max(lengths)  # a single row broadcasts, also to none
     for index, array in enumerate(rows):
         if array.shape[1] != function.size1_in(index) or len(array) not in (1, count):
             raise ValueError(f"{function.name_in(index)} must have shape (K, {function.size1_in(index)}) "
                              f"or ({function.size1_in(index)},), got {numpy.shape(arrays[index])}")
-    mapped = function.map(count)
-    results = mapped(*(numpy.broadcast_to(array, (count, array.shape[1])).T for array in rows))
-    results = results if isinstance(results, tuple) else (results,)
-    shaped = []
-    for index, result in enumerate(results):
-        height, width = function.size_out(index)
-        block = numpy.asarray(casadi.densify(result)).reshape(height, count, width).transpose(1, 0, 2)
-        shaped.append(block[:, :, 0] if width == 1 and height > 1 else block[:, 0, 0] if width == 1 else block)
+    sizes = [function.size_out(index) for index in range(function.n_out())]
+    if count == 0:  # no rows: CasADi has no map of size 0
+        blocks = [numpy.empty((0, height, width)) for height, width in sizes]
+    else:
+        mapped = function.map(count)
+        results = mapped(*(numpy.broadcast_to(array, (count, array.shape[1])).T for array in rows))
+        results = results if isinstance(results, tuple) else (results,)
+        blocks = [numpy.asarray(casadi.densify(result)).reshape(height, count, width).transpose(1, 0, 2)
+                  for result, (height, width) in zip(results, sizes)]
+    shaped = [block[:, :, 0] if width == 1 and height > 1 else block[:, 0, 0] if width == 1 else block
+              for block, (height, width) in zip(blocks, sizes)]
     if function.name() == "transforms":
         return numpy.stack(shaped, axis=1)
     return shaped[0] if len(shaped) == 1 else tuple(shaped)

@@ -14,12 +14,23 @@ The robot file's parameters ('a1', 'a2', 'm1', 'm2', 'lc1', 'lc2', 'I1', 'I2') a
 PARAMETER_DEFAULTS; ``<function>_parametric(..., params)`` takes other values instead
 (shape (P,) or (..., P) in PARAMETER_NAMES order and the file's units, broadcast with q;
 each parameter is an independent input, even one whose default is written with another).
+base_regressor and base_parameters have no such twin: their K is the file's.
 
 Dynamics (inverse_dynamics, mass_matrix, coriolis, gravity, friction, forward_dynamics,
 kinetic_energy, potential_energy) take q, qd, qdd in the units above and give SI results:
 N·m for revolute joints, N for prismatic ones, J for energies. M, C and g are those of the
 SI coordinates s∘q with s = SI_SCALE (1 for revolute joints, metres per m for
 prismatic ones): tau = M @ (s * qdd) + C @ (s * qd) + g + friction(qd).
+
+The dynamics are linear in the 28 dynamic parameters pi (DYNAMIC_PARAMETER_NAMES, SI;
+the file's values DYNAMIC_PARAMETERS): per moving body m, m·c (mx, my, mz) and the inertia
+about frame i's origin in frame i's axes (XX, XY, YY, XZ, YZ, ZZ), then per joint the drive's
+Ia = G²·Jm, viscous fv and Coulomb fcp (q̇ > 0) and fcn (q̇ < 0), joint side.
+``regressor(q, qd, qdd)`` (..., DOF, 28) gives tau = regressor(q, qd, qdd) @ pi, equal to
+inverse_dynamics for pi = DYNAMIC_PARAMETERS. Its 13 base parameters beta =
+base_parameters(pi) (..., 13; BASE_PARAMETER_NAMES, the file's BASE_PARAMETERS) are the
+combinations of pi the dynamics determine: base_regressor(q, qd, qdd) (..., DOF, 13), of full
+column rank, gives base_regressor @ base_parameters(pi) == regressor @ pi for every pi.
 
 A single configuration (1-D input) is evaluated with Python floats and ``math``; a batch
 with NumPy, block by block, into a fresh array or into ``out``: a C-contiguous float64
@@ -54,6 +65,26 @@ SI_SCALE = (1.0, 1.0)
 JOINT_LIMITS = (None, None)
 VELOCITY_LIMITS = (None, None)
 EFFORT_LIMITS = (None, None)
+DYNAMIC_PARAMETER_NAMES = (
+    'm1', 'mx1', 'my1', 'mz1', 'XX1', 'XY1', 'YY1', 'XZ1', 'YZ1', 'ZZ1', 'm2', 'mx2', 'my2',
+    'mz2', 'XX2', 'XY2', 'YY2', 'XZ2', 'YZ2', 'ZZ2', 'Ia1', 'fv1', 'fcp1', 'fcn1', 'Ia2', 'fv2',
+    'fcp2', 'fcn2',
+)
+DYNAMIC_PARAMETERS = numpy.array((
+    1.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.3333333333333333, 0.0, 0.0, 0.3333333333333333, 1.0, -0.5,
+    0.0, 0.0, 0.0, 0.0, 0.3333333333333333, 0.0, 0.0, 0.3333333333333333, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+))
+DYNAMIC_PARAMETERS.flags.writeable = False
+BASE_PARAMETER_NAMES = (
+    'mx1R', 'my1', 'ZZ1R', 'mx2R', 'my2', 'ZZ2R', 'fv1', 'fcp1', 'fcn1', 'Ia2', 'fv2', 'fcp2',
+    'fcn2',
+)
+BASE_PARAMETERS = numpy.array((
+    1.5, 0.0, -1.6666666666666667, 0.5, 0.0, -0.6666666666666666, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0,
+))
+BASE_PARAMETERS.flags.writeable = False
 _FLOAT64 = numpy.dtype(numpy.float64)
 
 # Constant entries of transforms, zeros included: the start of every result.
@@ -162,6 +193,26 @@ _POTENTIAL_ENERGY_CONSTANTS = numpy.array((
 )).reshape(())
 _POTENTIAL_ENERGY_CONSTANTS.flags.writeable = False
 
+# Constant entries of regressor, zeros included: the start of every result.
+_REGRESSOR_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((2, 28))
+_REGRESSOR_CONSTANTS.flags.writeable = False
+
+# Constant entries of base_regressor, zeros included: the start of every result.
+_BASE_REGRESSOR_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((2, 13))
+_BASE_REGRESSOR_CONSTANTS.flags.writeable = False
+
+# Constant entries of base_parameters, zeros included: the start of every result.
+_BASE_PARAMETERS_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((13,))
+_BASE_PARAMETERS_CONSTANTS.flags.writeable = False
+
 # Constant entries of transforms_parametric, zeros included: the start of every result.
 _TRANSFORMS_PARAMETRIC_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0,
@@ -267,6 +318,13 @@ _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS = numpy.array((
     0.0,
 )).reshape(())
 _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of regressor_parametric, zeros included: the start of every result.
+_REGRESSOR_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((2, 28))
+_REGRESSOR_PARAMETRIC_CONSTANTS.flags.writeable = False
 
 
 def _input_array(name: str, value: ArrayLike, size: int) -> numpy.ndarray:
@@ -1424,6 +1482,431 @@ def _potential_energy_block(E_pot: numpy.ndarray, q: numpy.ndarray) -> None:
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_CONSTANTS
     E_pot[:, ] = -0.5*_t0*numpy.sin(theta2) - 0.5*_t1*numpy.cos(theta2) - 1.5*_t1
+
+
+def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Regressor Y(q, q̇, q̈) of the dynamics: τ = Y π = inverse_dynamics(q, qd, qdd) for π = DYNAMIC_PARAMETERS, and linear in π for any other.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        qdd: shape (2,) or (..., 2), joint accelerations, rad/s² or m/s².
+        out: optional C-contiguous float64 array of shape (..., 2, 28) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2, 28): N·m (revolute) and N (prismatic) per unit of each entry of π (DYNAMIC_PARAMETER_NAMES order);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (2,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        qdd = _input_array("qdd", qdd, 2)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return _regressor_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (2, 28))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    for start in range(0, len(flat_out), 2048):
+        stop = start + 2048
+        _regressor_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def _regressor_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """regressor of one configuration, in Python floats: shape (2, 28)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (27)
+    _t0 = 9.81*math.sin(theta1)
+    _t1 = _qdd_theta1 + 9.81*math.cos(theta1)
+    _t2 = math.cos(theta2)
+    _t3 = _qd_theta1*_t2
+    _t4 = _qd_theta1 + _t3
+    _t5 = math.sin(theta2)
+    _t6 = -_t3*_t5 + _t4*_t5
+    _t7 = _qd_theta1 + _qd_theta2
+    _t8 = _qd_theta1*((_t5)*(_t5)) + _qd_theta2 + _t2*_t4
+    _t9 = _qdd_theta1 + _qdd_theta2
+    _t10 = -_t0
+    _t11 = -_qdd_theta1*_t5 - _t10
+    _t12 = _qdd_theta1*_t2 + _t1
+    _t13 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t11*_t2 + _t12*_t5 - _t7*_t8
+    _t14 = -_qd_theta2*_t6 + _qdd_theta2 - _t11*_t5 + _t12*_t2 + _t6*_t7
+    _t15 = _t13*_t5 + _t14*_t2
+    _t16 = -((_t7)*(_t7))
+    _t17 = _t2*_t9
+    _t18 = _t16*_t5 + _t17
+    _t19 = _t5*_t9
+    _t20 = _t16*_t2 - _t19
+    _t21 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
+    _t22 = 0.5*((_t21)*(_t21))
+    _t23 = 0.5*_t21
+    _t24 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
+    _t25 = 0.5*((_t24)*(_t24))
+    _t26 = 0.5*_t24
+
+    # Output terms (20 variable of 2x28; the rest from _REGRESSOR_CONSTANTS)
+    Y = _REGRESSOR_CONSTANTS.copy()
+    _Y = Y.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _Y[0] = _t1
+    _Y[1] = _qdd_theta1 + _t1
+    _Y[2] = _t10
+    _Y[9] = _qdd_theta1
+    _Y[10] = _t15*_t2 + _t15 - _t5*(_t13*_t2 - _t14*_t5)
+    _Y[11] = _t14 + _t18*_t2 + _t18 - _t5*(_t16*_t2 - _t19)
+    _Y[12] = -_t13 + _t2*_t20 + _t20 - _t5*(-_t16*_t5 - _t17)
+    _Y[19] = _t9
+    _Y[20] = _qdd_theta1
+    _Y[21] = _qd_theta1
+    _Y[22] = _t22 + _t23
+    _Y[23] = _t22 - _t23
+    _Y[38] = _t14
+    _Y[39] = _t14 + _t9
+    _Y[40] = -_t13 + _t16
+    _Y[47] = _t9
+    _Y[52] = _qdd_theta2
+    _Y[53] = _qd_theta2
+    _Y[54] = _t25 + _t26
+    _Y[55] = _t25 - _t26
+    return Y
+
+
+def _regressor_block(Y: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write regressor of n configurations into Y (n, 2, 28)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+
+    # Intermediate terms (27)
+    _t0 = 9.81*numpy.sin(theta1)
+    _t1 = _qdd_theta1 + 9.81*numpy.cos(theta1)
+    _t2 = numpy.cos(theta2)
+    _t3 = _qd_theta1*_t2
+    _t4 = _qd_theta1 + _t3
+    _t5 = numpy.sin(theta2)
+    _t6 = -_t3*_t5 + _t4*_t5
+    _t7 = _qd_theta1 + _qd_theta2
+    _t8 = _qd_theta1*((_t5)*(_t5)) + _qd_theta2 + _t2*_t4
+    _t9 = _qdd_theta1 + _qdd_theta2
+    _t10 = -_t0
+    _t11 = -_qdd_theta1*_t5 - _t10
+    _t12 = _qdd_theta1*_t2 + _t1
+    _t13 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t11*_t2 + _t12*_t5 - _t7*_t8
+    _t14 = -_qd_theta2*_t6 + _qdd_theta2 - _t11*_t5 + _t12*_t2 + _t6*_t7
+    _t15 = _t13*_t5 + _t14*_t2
+    _t16 = -((_t7)*(_t7))
+    _t17 = _t2*_t9
+    _t18 = _t16*_t5 + _t17
+    _t19 = _t5*_t9
+    _t20 = _t16*_t2 - _t19
+    _t21 = numpy.sign(_qd_theta1)
+    _t22 = 0.5*((_t21)*(_t21))
+    _t23 = 0.5*_t21
+    _t24 = numpy.sign(_qd_theta2)
+    _t25 = 0.5*((_t24)*(_t24))
+    _t26 = 0.5*_t24
+
+    # Output terms (20 variable of 2x28; the rest from _REGRESSOR_CONSTANTS)
+    Y[...] = _REGRESSOR_CONSTANTS
+    Y[:, 0, 0] = _t1
+    Y[:, 0, 1] = _qdd_theta1 + _t1
+    Y[:, 0, 2] = _t10
+    Y[:, 0, 9] = _qdd_theta1
+    Y[:, 0, 10] = _t15*_t2 + _t15 - _t5*(_t13*_t2 - _t14*_t5)
+    Y[:, 0, 11] = _t14 + _t18*_t2 + _t18 - _t5*(_t16*_t2 - _t19)
+    Y[:, 0, 12] = -_t13 + _t2*_t20 + _t20 - _t5*(-_t16*_t5 - _t17)
+    Y[:, 0, 19] = _t9
+    Y[:, 0, 20] = _qdd_theta1
+    Y[:, 0, 21] = _qd_theta1
+    Y[:, 0, 22] = _t22 + _t23
+    Y[:, 0, 23] = _t22 - _t23
+    Y[:, 1, 10] = _t14
+    Y[:, 1, 11] = _t14 + _t9
+    Y[:, 1, 12] = -_t13 + _t16
+    Y[:, 1, 19] = _t9
+    Y[:, 1, 24] = _qdd_theta2
+    Y[:, 1, 25] = _qd_theta2
+    Y[:, 1, 26] = _t25 + _t26
+    Y[:, 1, 27] = _t25 - _t26
+
+
+def base_regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Base regressor Y_b(q, q̇, q̈), of full column rank: Y_b β = Y π for β = base_parameters(π), so Y_b @ BASE_PARAMETERS = inverse_dynamics(q, qd, qdd).
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        qdd: shape (2,) or (..., 2), joint accelerations, rad/s² or m/s².
+        out: optional C-contiguous float64 array of shape (..., 2, 13) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2, 13): N·m (revolute) and N (prismatic) per unit of each base parameter (BASE_PARAMETER_NAMES order);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (2,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        qdd = _input_array("qdd", qdd, 2)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return _base_regressor_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (2, 13))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _base_regressor_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def _base_regressor_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """base_regressor of one configuration, in Python floats: shape (2, 13)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (26)
+    _t0 = 9.81*math.sin(theta1)
+    _t1 = _qdd_theta1 + 9.81*math.cos(theta1)
+    _t2 = math.cos(theta2)
+    _t3 = _qd_theta1*_t2
+    _t4 = _qd_theta1 + _t3
+    _t5 = math.sin(theta2)
+    _t6 = -_t3*_t5 + _t4*_t5
+    _t7 = _qd_theta1 + _qd_theta2
+    _t8 = _qd_theta1*((_t5)*(_t5)) + _qd_theta2 + _t2*_t4
+    _t9 = _qdd_theta1 + _qdd_theta2
+    _t10 = -_t0
+    _t11 = -_qdd_theta1*_t5 - _t10
+    _t12 = _qdd_theta1*_t2 + _t1
+    _t13 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t11*_t2 + _t12*_t5 - _t7*_t8
+    _t14 = -_qd_theta2*_t6 + _qdd_theta2 - _t11*_t5 + _t12*_t2 + _t6*_t7
+    _t15 = -((_t7)*(_t7))
+    _t16 = _t2*_t9
+    _t17 = _t15*_t5 + _t16
+    _t18 = _t5*_t9
+    _t19 = _t15*_t2 - _t18
+    _t20 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
+    _t21 = 0.5*((_t20)*(_t20))
+    _t22 = 0.5*_t20
+    _t23 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
+    _t24 = 0.5*((_t23)*(_t23))
+    _t25 = 0.5*_t23
+
+    # Output terms (16 variable of 2x13; the rest from _BASE_REGRESSOR_CONSTANTS)
+    Y_b = _BASE_REGRESSOR_CONSTANTS.copy()
+    _Y_b = Y_b.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _Y_b[0] = _qdd_theta1 + _t1
+    _Y_b[1] = _t10
+    _Y_b[2] = _qdd_theta1
+    _Y_b[3] = _t14 + _t17*_t2 + _t17 - _t5*(_t15*_t2 - _t18)
+    _Y_b[4] = -_t13 + _t19*_t2 + _t19 - _t5*(-_t15*_t5 - _t16)
+    _Y_b[5] = _t9
+    _Y_b[6] = _qd_theta1
+    _Y_b[7] = _t21 + _t22
+    _Y_b[8] = _t21 - _t22
+    _Y_b[16] = _t14 + _t9
+    _Y_b[17] = -_t13 + _t15
+    _Y_b[18] = _t9
+    _Y_b[22] = _qdd_theta2
+    _Y_b[23] = _qd_theta2
+    _Y_b[24] = _t24 + _t25
+    _Y_b[25] = _t24 - _t25
+    return Y_b
+
+
+def _base_regressor_block(Y_b: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write base_regressor of n configurations into Y_b (n, 2, 13)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+
+    # Intermediate terms (26)
+    _t0 = 9.81*numpy.sin(theta1)
+    _t1 = _qdd_theta1 + 9.81*numpy.cos(theta1)
+    _t2 = numpy.cos(theta2)
+    _t3 = _qd_theta1*_t2
+    _t4 = _qd_theta1 + _t3
+    _t5 = numpy.sin(theta2)
+    _t6 = -_t3*_t5 + _t4*_t5
+    _t7 = _qd_theta1 + _qd_theta2
+    _t8 = _qd_theta1*((_t5)*(_t5)) + _qd_theta2 + _t2*_t4
+    _t9 = _qdd_theta1 + _qdd_theta2
+    _t10 = -_t0
+    _t11 = -_qdd_theta1*_t5 - _t10
+    _t12 = _qdd_theta1*_t2 + _t1
+    _t13 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t11*_t2 + _t12*_t5 - _t7*_t8
+    _t14 = -_qd_theta2*_t6 + _qdd_theta2 - _t11*_t5 + _t12*_t2 + _t6*_t7
+    _t15 = -((_t7)*(_t7))
+    _t16 = _t2*_t9
+    _t17 = _t15*_t5 + _t16
+    _t18 = _t5*_t9
+    _t19 = _t15*_t2 - _t18
+    _t20 = numpy.sign(_qd_theta1)
+    _t21 = 0.5*((_t20)*(_t20))
+    _t22 = 0.5*_t20
+    _t23 = numpy.sign(_qd_theta2)
+    _t24 = 0.5*((_t23)*(_t23))
+    _t25 = 0.5*_t23
+
+    # Output terms (16 variable of 2x13; the rest from _BASE_REGRESSOR_CONSTANTS)
+    Y_b[...] = _BASE_REGRESSOR_CONSTANTS
+    Y_b[:, 0, 0] = _qdd_theta1 + _t1
+    Y_b[:, 0, 1] = _t10
+    Y_b[:, 0, 2] = _qdd_theta1
+    Y_b[:, 0, 3] = _t14 + _t17*_t2 + _t17 - _t5*(_t15*_t2 - _t18)
+    Y_b[:, 0, 4] = -_t13 + _t19*_t2 + _t19 - _t5*(-_t15*_t5 - _t16)
+    Y_b[:, 0, 5] = _t9
+    Y_b[:, 0, 6] = _qd_theta1
+    Y_b[:, 0, 7] = _t21 + _t22
+    Y_b[:, 0, 8] = _t21 - _t22
+    Y_b[:, 1, 3] = _t14 + _t9
+    Y_b[:, 1, 4] = -_t13 + _t15
+    Y_b[:, 1, 5] = _t9
+    Y_b[:, 1, 9] = _qdd_theta2
+    Y_b[:, 1, 10] = _qd_theta2
+    Y_b[:, 1, 11] = _t24 + _t25
+    Y_b[:, 1, 12] = _t24 - _t25
+
+
+def base_parameters(pi: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Base parameters β = K π: the b combinations of π that the dynamics determine (τ = base_regressor @ β = regressor @ π).
+
+    Args:
+        pi: shape (28,) or (..., 28), dynamic parameters π in DYNAMIC_PARAMETER_NAMES order, SI (kg, kg·m, kg·m², drive parameters joint side).
+        out: optional C-contiguous float64 array of shape (..., 13) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 13): base parameters in BASE_PARAMETER_NAMES order, SI;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(pi) is numpy.ndarray and pi.dtype is _FLOAT64 and pi.shape == (28,)):
+        pi = _input_array("pi", pi, 28)
+    if out is None and pi.ndim == 1:
+        try:
+            return _base_parameters_one(pi.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = pi.shape[:-1]
+    out = _output(out, batch + (13,))
+    flat_out, flat_pi = _flatten(out, batch, pi)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _base_parameters_block(flat_out[start:stop], flat_pi[start:stop])
+    return out
+
+
+def _base_parameters_one(pi: list[float]) -> numpy.ndarray:
+    """base_parameters of one configuration, in Python floats: shape (13,)."""
+    _pi_m1 = pi[0]
+    _pi_mx1 = pi[1]
+    _pi_my1 = pi[2]
+    _pi_ZZ1 = pi[9]
+    _pi_m2 = pi[10]
+    _pi_mx2 = pi[11]
+    _pi_my2 = pi[12]
+    _pi_ZZ2 = pi[19]
+    _pi_Ia1 = pi[20]
+    _pi_fv1 = pi[21]
+    _pi_fcp1 = pi[22]
+    _pi_fcn1 = pi[23]
+    _pi_Ia2 = pi[24]
+    _pi_fv2 = pi[25]
+    _pi_fcp2 = pi[26]
+    _pi_fcn2 = pi[27]
+
+    # Intermediate terms (1)
+    _t0 = -_pi_m2
+
+    # Output terms (13 variable of 13; the rest from _BASE_PARAMETERS_CONSTANTS)
+    beta = _BASE_PARAMETERS_CONSTANTS.copy()
+    _beta = beta.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _beta[0] = _pi_m1 + _pi_m2 + _pi_mx1
+    _beta[1] = _pi_my1
+    _beta[2] = _pi_Ia1 + _pi_ZZ1 - _pi_m1 + _t0
+    _beta[3] = _pi_m2 + _pi_mx2
+    _beta[4] = _pi_my2
+    _beta[5] = _pi_ZZ2 + _t0
+    _beta[6] = _pi_fv1
+    _beta[7] = _pi_fcp1
+    _beta[8] = _pi_fcn1
+    _beta[9] = _pi_Ia2
+    _beta[10] = _pi_fv2
+    _beta[11] = _pi_fcp2
+    _beta[12] = _pi_fcn2
+    return beta
+
+
+def _base_parameters_block(beta: numpy.ndarray, pi: numpy.ndarray) -> None:
+    """Write base_parameters of n configurations into beta (n, 13)."""
+    _pi_m1 = pi[:, 0]
+    _pi_mx1 = pi[:, 1]
+    _pi_my1 = pi[:, 2]
+    _pi_ZZ1 = pi[:, 9]
+    _pi_m2 = pi[:, 10]
+    _pi_mx2 = pi[:, 11]
+    _pi_my2 = pi[:, 12]
+    _pi_ZZ2 = pi[:, 19]
+    _pi_Ia1 = pi[:, 20]
+    _pi_fv1 = pi[:, 21]
+    _pi_fcp1 = pi[:, 22]
+    _pi_fcn1 = pi[:, 23]
+    _pi_Ia2 = pi[:, 24]
+    _pi_fv2 = pi[:, 25]
+    _pi_fcp2 = pi[:, 26]
+    _pi_fcn2 = pi[:, 27]
+
+    # Intermediate terms (1)
+    _t0 = -_pi_m2
+
+    # Output terms (13 variable of 13; the rest from _BASE_PARAMETERS_CONSTANTS)
+    beta[...] = _BASE_PARAMETERS_CONSTANTS
+    beta[:, 0] = _pi_m1 + _pi_m2 + _pi_mx1
+    beta[:, 1] = _pi_my1
+    beta[:, 2] = _pi_Ia1 + _pi_ZZ1 - _pi_m1 + _t0
+    beta[:, 3] = _pi_m2 + _pi_mx2
+    beta[:, 4] = _pi_my2
+    beta[:, 5] = _pi_ZZ2 + _t0
+    beta[:, 6] = _pi_fv1
+    beta[:, 7] = _pi_fcp1
+    beta[:, 8] = _pi_fcn1
+    beta[:, 9] = _pi_Ia2
+    beta[:, 10] = _pi_fv2
+    beta[:, 11] = _pi_fcp2
+    beta[:, 12] = _pi_fcn2
 
 
 def transforms_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2818,6 +3301,192 @@ def _potential_energy_parametric_block(E_pot: numpy.ndarray, q: numpy.ndarray, p
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS
     E_pot[:, ] = -_t1*m1 - _t2*m1*(-a1 + lc1) - m2*(_t4 + _t5)*(-a2 + lc2) - m2*(_t1 + _t4*a2 + _t5*a2)
+
+
+def regressor_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Regressor Y(q, q̇, q̈) of the dynamics: τ = Y π = inverse_dynamics(q, qd, qdd) for π = DYNAMIC_PARAMETERS, and linear in π for any other. Parameters from ``params``.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        qdd: shape (2,) or (..., 2), joint accelerations, rad/s² or m/s².
+        params: shape (8,) or (..., 8), parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 2, 28) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2, 28): N·m (revolute) and N (prismatic) per unit of each entry of π (DYNAMIC_PARAMETER_NAMES order);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (2,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (8,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        qdd = _input_array("qdd", qdd, 2)
+        params = _input_array("params", params, 8)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and params.ndim == 1:
+        try:
+            return _regressor_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (2, 28))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    for start in range(0, len(flat_out), 2048):
+        stop = start + 2048
+        _regressor_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
+    return out
+
+
+def _regressor_parametric_one(q: list[float], qd: list[float], qdd: list[float], params: list[float]) -> numpy.ndarray:
+    """regressor_parametric of one configuration, in Python floats: shape (2, 28)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (35)
+    _t0 = _qd_theta1*a1
+    _t1 = ((_qd_theta1)*(_qd_theta1))*a1
+    _t2 = _qd_theta1*_t0 - _t1 + 9.81*math.sin(theta1)
+    _t3 = _qdd_theta1*a1
+    _t4 = _t3 + 9.81*math.cos(theta1)
+    _t5 = math.cos(theta2)
+    _t6 = _qd_theta1*a2
+    _t7 = _t5*_t6
+    _t8 = _t0 + _t7
+    _t9 = math.sin(theta2)
+    _t10 = -_t7*_t9 + _t8*_t9
+    _t11 = _qd_theta1 + _qd_theta2
+    _t12 = _qd_theta2*a2
+    _t13 = _t12 + _t5*_t8 + _t6*((_t9)*(_t9))
+    _t14 = _qdd_theta1 + _qdd_theta2
+    _t15 = _qdd_theta1*a2
+    _t16 = _t15*_t5 + _t4
+    _t17 = -_t15*_t9 + _t2
+    _t18 = _qd_theta2*_t13 - _t11*_t12 - _t11*_t13 + _t16*_t9 + _t17*_t5
+    _t19 = -_qd_theta2*_t10 + _qdd_theta2*a2 + _t10*_t11 + _t16*_t5 - _t17*_t9
+    _t20 = _t18*_t9 + _t19*_t5
+    _t21 = -((_t11)*(_t11))
+    _t22 = _t14*_t5
+    _t23 = _t21*_t9 + _t22
+    _t24 = _t14*_t9
+    _t25 = _t21*_t5 - _t24
+    _t26 = _t5*a2
+    _t27 = _t9*a2
+    _t28 = -_t18
+    _t29 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
+    _t30 = 0.5*((_t29)*(_t29))
+    _t31 = 0.5*_t29
+    _t32 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
+    _t33 = 0.5*((_t32)*(_t32))
+    _t34 = 0.5*_t32
+
+    # Output terms (20 variable of 2x28; the rest from _REGRESSOR_PARAMETRIC_CONSTANTS)
+    Y = _REGRESSOR_PARAMETRIC_CONSTANTS.copy()
+    _Y = Y.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _Y[0] = _t4*a1
+    _Y[1] = _t3 + _t4
+    _Y[2] = _qd_theta1*_t0 - _t1 - _t2
+    _Y[9] = _qdd_theta1
+    _Y[10] = _t20*_t26 + _t20*a1 - _t27*(_t18*_t5 - _t19*_t9)
+    _Y[11] = _t19 + _t23*_t26 + _t23*a1 - _t27*(_t21*_t5 - _t24)
+    _Y[12] = _t25*_t26 + _t25*a1 - _t27*(-_t21*_t9 - _t22) + _t28
+    _Y[19] = _t14
+    _Y[20] = _qdd_theta1
+    _Y[21] = _qd_theta1
+    _Y[22] = _t30 + _t31
+    _Y[23] = _t30 - _t31
+    _Y[38] = _t19*a2
+    _Y[39] = _t14*a2 + _t19
+    _Y[40] = _t21*a2 + _t28
+    _Y[47] = _t14
+    _Y[52] = _qdd_theta2
+    _Y[53] = _qd_theta2
+    _Y[54] = _t33 + _t34
+    _Y[55] = _t33 - _t34
+    return Y
+
+
+def _regressor_parametric_block(Y: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write regressor_parametric of n configurations into Y (n, 2, 28)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (35)
+    _t0 = _qd_theta1*a1
+    _t1 = ((_qd_theta1)*(_qd_theta1))*a1
+    _t2 = _qd_theta1*_t0 - _t1 + 9.81*numpy.sin(theta1)
+    _t3 = _qdd_theta1*a1
+    _t4 = _t3 + 9.81*numpy.cos(theta1)
+    _t5 = numpy.cos(theta2)
+    _t6 = _qd_theta1*a2
+    _t7 = _t5*_t6
+    _t8 = _t0 + _t7
+    _t9 = numpy.sin(theta2)
+    _t10 = -_t7*_t9 + _t8*_t9
+    _t11 = _qd_theta1 + _qd_theta2
+    _t12 = _qd_theta2*a2
+    _t13 = _t12 + _t5*_t8 + _t6*((_t9)*(_t9))
+    _t14 = _qdd_theta1 + _qdd_theta2
+    _t15 = _qdd_theta1*a2
+    _t16 = _t15*_t5 + _t4
+    _t17 = -_t15*_t9 + _t2
+    _t18 = _qd_theta2*_t13 - _t11*_t12 - _t11*_t13 + _t16*_t9 + _t17*_t5
+    _t19 = -_qd_theta2*_t10 + _qdd_theta2*a2 + _t10*_t11 + _t16*_t5 - _t17*_t9
+    _t20 = _t18*_t9 + _t19*_t5
+    _t21 = -((_t11)*(_t11))
+    _t22 = _t14*_t5
+    _t23 = _t21*_t9 + _t22
+    _t24 = _t14*_t9
+    _t25 = _t21*_t5 - _t24
+    _t26 = _t5*a2
+    _t27 = _t9*a2
+    _t28 = -_t18
+    _t29 = numpy.sign(_qd_theta1)
+    _t30 = 0.5*((_t29)*(_t29))
+    _t31 = 0.5*_t29
+    _t32 = numpy.sign(_qd_theta2)
+    _t33 = 0.5*((_t32)*(_t32))
+    _t34 = 0.5*_t32
+
+    # Output terms (20 variable of 2x28; the rest from _REGRESSOR_PARAMETRIC_CONSTANTS)
+    Y[...] = _REGRESSOR_PARAMETRIC_CONSTANTS
+    Y[:, 0, 0] = _t4*a1
+    Y[:, 0, 1] = _t3 + _t4
+    Y[:, 0, 2] = _qd_theta1*_t0 - _t1 - _t2
+    Y[:, 0, 9] = _qdd_theta1
+    Y[:, 0, 10] = _t20*_t26 + _t20*a1 - _t27*(_t18*_t5 - _t19*_t9)
+    Y[:, 0, 11] = _t19 + _t23*_t26 + _t23*a1 - _t27*(_t21*_t5 - _t24)
+    Y[:, 0, 12] = _t25*_t26 + _t25*a1 - _t27*(-_t21*_t9 - _t22) + _t28
+    Y[:, 0, 19] = _t14
+    Y[:, 0, 20] = _qdd_theta1
+    Y[:, 0, 21] = _qd_theta1
+    Y[:, 0, 22] = _t30 + _t31
+    Y[:, 0, 23] = _t30 - _t31
+    Y[:, 1, 10] = _t19*a2
+    Y[:, 1, 11] = _t14*a2 + _t19
+    Y[:, 1, 12] = _t21*a2 + _t28
+    Y[:, 1, 19] = _t14
+    Y[:, 1, 24] = _qdd_theta2
+    Y[:, 1, 25] = _qd_theta2
+    Y[:, 1, 26] = _t33 + _t34
+    Y[:, 1, 27] = _t33 - _t34
 
 
 

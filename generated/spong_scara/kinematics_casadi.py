@@ -19,6 +19,11 @@ JOINT_NAMES order; ``twist`` also joint rates ``qd``) and accepts numbers (retur
   (q, qd, tau) -> qdd; ``kinetic_energy``: (q, qd) -> E_kin; ``potential_energy``: q -> E_pot.
   Torques are SI (N·m, N); M, C, g are those of the SI coordinates s∘q, s = SI_SCALE:
   tau = M (s*qdd) + C (s*qd) + g + friction(qd).
+- ``regressor``: (q, qd, qdd) -> Y, DOFx56, tau = Y pi for the dynamic parameters pi
+  (DYNAMIC_PARAMETER_NAMES, SI; the file's DYNAMIC_PARAMETERS, a NumPy array);
+  ``base_regressor``: (q, qd, qdd) -> Y_b, DOFx23, of full column rank; ``base_parameters``:
+  pi -> beta, 23x1 (BASE_PARAMETER_NAMES; the file's BASE_PARAMETERS), with
+  Y_b beta = Y pi for every pi (the NumPy module's docstring says what pi holds).
 
 Angles are radians, lengths are m. Frames follow the table: frame 0 is
 the base, frame i sits at the end of row i; the Jacobian's rows are [v; omega] in the base
@@ -40,6 +45,7 @@ The robot file's parameters ('a1', 'a2', 'd4') are baked in with their values
 PARAMETER_DEFAULTS; ``<function>_parametric`` (e.g. ``forward_parametric``) takes them as
 one more input, ``params`` (Px1, PARAMETER_NAMES order, the file's units; each one
 independent), so a design study can make link lengths decision variables.
+base_regressor and base_parameters have no such twin: their K is the file's.
 """
 
 from __future__ import annotations
@@ -57,6 +63,30 @@ SI_SCALE = (1.0, 1.0, 1.0, 1.0)
 JOINT_LIMITS = (None, None, None, None)
 VELOCITY_LIMITS = (3.0, 3.0, 1.0, 6.0)
 EFFORT_LIMITS = (20.0, 10.0, 50.0, 2.0)
+DYNAMIC_PARAMETER_NAMES = (
+    'm1', 'mx1', 'my1', 'mz1', 'XX1', 'XY1', 'YY1', 'XZ1', 'YZ1', 'ZZ1', 'm2', 'mx2', 'my2',
+    'mz2', 'XX2', 'XY2', 'YY2', 'XZ2', 'YZ2', 'ZZ2', 'm3', 'mx3', 'my3', 'mz3', 'XX3', 'XY3',
+    'YY3', 'XZ3', 'YZ3', 'ZZ3', 'm4', 'mx4', 'my4', 'mz4', 'XX4', 'XY4', 'YY4', 'XZ4', 'YZ4',
+    'ZZ4', 'Ia1', 'fv1', 'fcp1', 'fcn1', 'Ia2', 'fv2', 'fcp2', 'fcn2', 'Ia3', 'fv3', 'fcp3',
+    'fcn3', 'Ia4', 'fv4', 'fcp4', 'fcn4',
+)
+DYNAMIC_PARAMETERS = numpy.array((
+    2.0, -0.4, 0.0, 0.0, 0.0020833333333333333, 0.0, 0.10708333333333334, 0.0, 0.0,
+    0.10833333333333334, 1.5, -0.225, 0.0, 0.0, 0.0011125, 0.0, 0.0453125, 0.0, 0.0, 0.0458,
+    0.5, 0.0, 0.0, -0.075, 0.0150125, 0.0, 0.0150125, 0.0, 0.0, 2.5e-05, 0.3, 0.0, 0.0, -0.015,
+    0.0010675, 0.0, 0.0010675, 0.0, 0.0, 0.000135, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+))
+DYNAMIC_PARAMETERS.flags.writeable = False
+BASE_PARAMETER_NAMES = (
+    'ZZ1R', 'mx2R', 'my2R', 'ZZ2R', 'm3R', 'mx4', 'my4', 'ZZ4', 'fv1', 'fcp1', 'fcn1', 'Ia2',
+    'fv2', 'fcp2', 'fcn2', 'Ia3', 'fv3', 'fcp3', 'fcn3', 'Ia4', 'fv4', 'fcp4', 'fcn4',
+)
+BASE_PARAMETERS = numpy.array((
+    0.34833333333333333, 0.225, 0.0, -0.089175, 0.8, 0.0, 0.0, 0.000135, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+))
+BASE_PARAMETERS.flags.writeable = False
 
 
 def _build_transforms() -> casadi.Function:
@@ -727,6 +757,371 @@ def _build_potential_energy() -> casadi.Function:
         [_E_pot],
         ["q"],
         ["E_pot"],
+    )
+
+
+def _build_regressor() -> casadi.Function:
+    """Build the Function ``regressor(q, qd, qdd) -> Y``.
+
+    Regressor Y(q, q̇, q̈) of the dynamics: τ = Y π = inverse_dynamics(q, qd, qdd) for π = DYNAMIC_PARAMETERS, and linear in π for any other.
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 4x1, joint velocities, rad/s or m/s.
+        qdd: 4x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        Y: 4x56, N·m (revolute) and N (prismatic) per unit of each entry of π (DYNAMIC_PARAMETER_NAMES order).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qd_d3 = qd[2]
+    _qd_theta4 = qd[3]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+
+    # Intermediate terms (66)
+    _t0 = casadi.cos(theta2)
+    _t1 = 0.3*_qd_theta1
+    _t2 = _t0*_t1
+    _t3 = 0.4*_qd_theta1 + _t2
+    _t4 = casadi.sin(theta2)
+    _t5 = -_t2*_t4 + _t3*_t4
+    _t6 = -_qd_theta1 - _qd_theta2
+    _t7 = 0.3*_qd_theta2
+    _t8 = _t4**2.0
+    _t9 = -_t0*_t3 - _t1*_t8 - _t7
+    _t10 = -_qdd_theta1 - _qdd_theta2
+    _t11 = 0.3*_qdd_theta1
+    _t12 = _t0*_t11
+    _t13 = 0.4*_qdd_theta1 + _t12
+    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
+    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
+    _t16 = _qdd_d3 - 9.81
+    _t17 = casadi.cos(theta4)
+    _t18 = casadi.sin(theta4)
+    _t19 = _t17*_t5 + _t18*_t9
+    _t20 = _t17*_t9 - _t18*_t5
+    _t21 = _qd_theta4 + _t6
+    _t22 = _qdd_theta4 + _t10
+    _t23 = _qd_theta4*_t20 + _t14*_t17 + _t15*_t18 - _t20*_t21
+    _t24 = -_qd_theta4*_t19 - _t14*_t18 + _t15*_t17 + _t19*_t21
+    _t25 = _t14 - _t6*_t9
+    _t26 = _t15 + _t5*_t6
+    _t27 = -_t0*_t26 + _t25*_t4
+    _t28 = -_t6**2.0
+    _t29 = _t0*_t10
+    _t30 = _t28*_t4 - _t29
+    _t31 = _t10*_t4
+    _t32 = -_t0*_t28 - _t31
+    _t33 = -_t0*_t26 + _t25*_t4
+    _t34 = -_t29
+    _t35 = _t28*_t4 + _t34
+    _t36 = -_t0*_t28 - _t31
+    _t37 = _t17*_t23 - _t18*_t24
+    _t38 = _t17*_t24 + _t18*_t23
+    _t39 = -_t21**2.0
+    _t40 = _t18*_t22
+    _t41 = _t17*_t39 - _t40
+    _t42 = _t17*_t22
+    _t43 = _t18*_t39 + _t42
+    _t44 = -_t18*_t39 - _t42
+    _t45 = _t17*_t39 - _t40
+    _t46 = -_t0*_t38 + _t37*_t4
+    _t47 = -_t0*_t43 + _t4*_t41
+    _t48 = -_t0*_t45 + _t4*_t44
+    _t49 = 0.3*_t0
+    _t50 = 0.3*_t4
+    _t51 = -_t10
+    _t52 = -_t22
+    _t53 = casadi.sign(_qd_theta1)
+    _t54 = 0.5*_t53**2.0
+    _t55 = 0.5*_t53
+    _t56 = 0.3*_t10
+    _t57 = casadi.sign(_qd_theta2)
+    _t58 = 0.5*_t57**2.0
+    _t59 = 0.5*_t57
+    _t60 = casadi.sign(_qd_d3)
+    _t61 = 0.5*_t60**2.0
+    _t62 = 0.5*_t60
+    _t63 = casadi.sign(_qd_theta4)
+    _t64 = 0.5*_t63**2.0
+    _t65 = 0.5*_t63
+
+    # Output terms: Y (48 non-zero of 4x56)
+    _Y = casadi.SX(4, 56)
+    _Y[0, 0] = 0.16*_qdd_theta1
+    _Y[0, 1] = 0.8*_qdd_theta1
+    _Y[0, 9] = _qdd_theta1
+    _Y[0, 10] = _t27*_t49 + 0.4*_t27 - _t50*(_t0*_t25 + _t26*_t4)
+    _Y[0, 11] = -_t26 + _t30*_t49 + 0.4*_t30 - _t50*(_t0*_t28 + _t31)
+    _Y[0, 12] = _t25 + _t32*_t49 + 0.4*_t32 - _t50*(_t28*_t4 - _t29)
+    _Y[0, 19] = _t51
+    _Y[0, 20] = _t33*_t49 + 0.4*_t33 - _t50*(_t0*_t25 + _t26*_t4)
+    _Y[0, 21] = 0.3*_t0*_t35 - _t26 + 0.4*_t35 - _t50*(_t0*_t28 + _t31)
+    _Y[0, 22] = _t25 + _t36*_t49 + 0.4*_t36 - _t50*(_t28*_t4 + _t34)
+    _Y[0, 29] = _t51
+    _Y[0, 30] = _t46*_t49 + 0.4*_t46 - _t50*(_t0*_t37 + _t38*_t4)
+    _Y[0, 31] = 0.3*_t0*_t47 - _t24 + 0.4*_t47 - _t50*(_t0*_t41 + _t4*_t43)
+    _Y[0, 32] = _t23 + _t48*_t49 + 0.4*_t48 - _t50*(_t0*_t44 + _t4*_t45)
+    _Y[0, 39] = _t52
+    _Y[0, 40] = _qdd_theta1
+    _Y[0, 41] = _qd_theta1
+    _Y[0, 42] = _t54 + _t55
+    _Y[0, 43] = _t54 - _t55
+    _Y[1, 10] = -0.3*_t26
+    _Y[1, 11] = -_t26 - _t56
+    _Y[1, 12] = _t25 - 0.3*_t28
+    _Y[1, 19] = _t51
+    _Y[1, 20] = -0.3*_t26
+    _Y[1, 21] = -_t26 - _t56
+    _Y[1, 22] = _t25 - 0.3*_t28
+    _Y[1, 29] = _t51
+    _Y[1, 30] = -0.3*_t38
+    _Y[1, 31] = -_t24 - 0.3*_t43
+    _Y[1, 32] = _t23 - 0.3*_t45
+    _Y[1, 39] = _t52
+    _Y[1, 44] = _qdd_theta2
+    _Y[1, 45] = _qd_theta2
+    _Y[1, 46] = _t58 + _t59
+    _Y[1, 47] = _t58 - _t59
+    _Y[2, 20] = _t16
+    _Y[2, 30] = _t16
+    _Y[2, 48] = _qdd_d3
+    _Y[2, 49] = _qd_d3
+    _Y[2, 50] = _t61 + _t62
+    _Y[2, 51] = _t61 - _t62
+    _Y[3, 31] = _t24
+    _Y[3, 32] = -_t23
+    _Y[3, 39] = _t22
+    _Y[3, 52] = _qdd_theta4
+    _Y[3, 53] = _qd_theta4
+    _Y[3, 54] = _t64 + _t65
+    _Y[3, 55] = _t64 - _t65
+    return casadi.Function(
+        "regressor",
+        [q, qd, qdd],
+        [_Y],
+        ["q", "qd", "qdd"],
+        ["Y"],
+    )
+
+
+def _build_base_regressor() -> casadi.Function:
+    """Build the Function ``base_regressor(q, qd, qdd) -> Y_b``.
+
+    Base regressor Y_b(q, q̇, q̈), of full column rank: Y_b β = Y π for β = base_parameters(π), so Y_b @ BASE_PARAMETERS = inverse_dynamics(q, qd, qdd).
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 4x1, joint velocities, rad/s or m/s.
+        qdd: 4x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        Y_b: 4x23, N·m (revolute) and N (prismatic) per unit of each base parameter (BASE_PARAMETER_NAMES order).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qd_d3 = qd[2]
+    _qd_theta4 = qd[3]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+
+    # Intermediate terms (57)
+    _t0 = casadi.cos(theta2)
+    _t1 = 0.3*_qd_theta1
+    _t2 = _t0*_t1
+    _t3 = 0.4*_qd_theta1 + _t2
+    _t4 = casadi.sin(theta2)
+    _t5 = -_t2*_t4 + _t3*_t4
+    _t6 = -_qd_theta1 - _qd_theta2
+    _t7 = 0.3*_qd_theta2
+    _t8 = _t4**2.0
+    _t9 = -_t0*_t3 - _t1*_t8 - _t7
+    _t10 = -_qdd_theta1 - _qdd_theta2
+    _t11 = 0.3*_qdd_theta1
+    _t12 = _t0*_t11
+    _t13 = 0.4*_qdd_theta1 + _t12
+    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
+    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
+    _t16 = casadi.cos(theta4)
+    _t17 = casadi.sin(theta4)
+    _t18 = _t16*_t5 + _t17*_t9
+    _t19 = _t16*_t9 - _t17*_t5
+    _t20 = _qd_theta4 + _t6
+    _t21 = _qdd_theta4 + _t10
+    _t22 = _qd_theta4*_t19 + _t14*_t16 + _t15*_t17 - _t19*_t20
+    _t23 = -_qd_theta4*_t18 - _t14*_t17 + _t15*_t16 + _t18*_t20
+    _t24 = -_t6**2.0
+    _t25 = _t0*_t10
+    _t26 = _t24*_t4 - _t25
+    _t27 = _t10*_t4
+    _t28 = -_t0*_t24 - _t27
+    _t29 = _t14 - _t6*_t9
+    _t30 = _t15 + _t5*_t6
+    _t31 = -_t0*_t30 + _t29*_t4
+    _t32 = -_t20**2.0
+    _t33 = _t17*_t21
+    _t34 = _t16*_t32 - _t33
+    _t35 = _t16*_t21
+    _t36 = _t17*_t32 + _t35
+    _t37 = -_t17*_t32 - _t35
+    _t38 = _t16*_t32 - _t33
+    _t39 = -_t0*_t36 + _t34*_t4
+    _t40 = -_t0*_t38 + _t37*_t4
+    _t41 = 0.3*_t0
+    _t42 = 0.3*_t4
+    _t43 = -_t10
+    _t44 = -_t21
+    _t45 = casadi.sign(_qd_theta1)
+    _t46 = 0.5*_t45**2.0
+    _t47 = 0.5*_t45
+    _t48 = casadi.sign(_qd_theta2)
+    _t49 = 0.5*_t48**2.0
+    _t50 = 0.5*_t48
+    _t51 = casadi.sign(_qd_d3)
+    _t52 = 0.5*_t51**2.0
+    _t53 = 0.5*_t51
+    _t54 = casadi.sign(_qd_theta4)
+    _t55 = 0.5*_t54**2.0
+    _t56 = 0.5*_t54
+
+    # Output terms: Y_b (34 non-zero of 4x23)
+    _Y_b = casadi.SX(4, 23)
+    _Y_b[0, 0] = _qdd_theta1
+    _Y_b[0, 1] = _t26*_t41 + 0.4*_t26 - _t30 - _t42*(_t0*_t24 + _t27)
+    _Y_b[0, 2] = _t28*_t41 + 0.4*_t28 + _t29 - _t42*(_t24*_t4 - _t25)
+    _Y_b[0, 3] = _t43
+    _Y_b[0, 4] = _t31*_t41 + 0.4*_t31 - _t42*(_t0*_t29 + _t30*_t4)
+    _Y_b[0, 5] = 0.3*_t0*_t39 - _t23 + 0.4*_t39 - _t42*(_t0*_t34 + _t36*_t4)
+    _Y_b[0, 6] = _t22 + _t40*_t41 + 0.4*_t40 - _t42*(_t0*_t37 + _t38*_t4)
+    _Y_b[0, 7] = _t44
+    _Y_b[0, 8] = _qd_theta1
+    _Y_b[0, 9] = _t46 + _t47
+    _Y_b[0, 10] = _t46 - _t47
+    _Y_b[1, 1] = -0.3*_t10 - _t30
+    _Y_b[1, 2] = -0.3*_t24 + _t29
+    _Y_b[1, 3] = _t43
+    _Y_b[1, 4] = -0.3*_t30
+    _Y_b[1, 5] = -_t23 - 0.3*_t36
+    _Y_b[1, 6] = _t22 - 0.3*_t38
+    _Y_b[1, 7] = _t44
+    _Y_b[1, 11] = _qdd_theta2
+    _Y_b[1, 12] = _qd_theta2
+    _Y_b[1, 13] = _t49 + _t50
+    _Y_b[1, 14] = _t49 - _t50
+    _Y_b[2, 4] = _qdd_d3 - 9.81
+    _Y_b[2, 15] = _qdd_d3
+    _Y_b[2, 16] = _qd_d3
+    _Y_b[2, 17] = _t52 + _t53
+    _Y_b[2, 18] = _t52 - _t53
+    _Y_b[3, 5] = _t23
+    _Y_b[3, 6] = -_t22
+    _Y_b[3, 7] = _t21
+    _Y_b[3, 19] = _qdd_theta4
+    _Y_b[3, 20] = _qd_theta4
+    _Y_b[3, 21] = _t55 + _t56
+    _Y_b[3, 22] = _t55 - _t56
+    return casadi.Function(
+        "base_regressor",
+        [q, qd, qdd],
+        [_Y_b],
+        ["q", "qd", "qdd"],
+        ["Y_b"],
+    )
+
+
+def _build_base_parameters() -> casadi.Function:
+    """Build the Function ``base_parameters(pi) -> beta``.
+
+    Base parameters β = K π: the b combinations of π that the dynamics determine (τ = base_regressor @ β = regressor @ π).
+
+    Inputs:
+        pi: 56x1, dynamic parameters π in DYNAMIC_PARAMETER_NAMES order, SI (kg, kg·m, kg·m², drive parameters joint side).
+
+    Outputs:
+        beta: 23x1, base parameters in BASE_PARAMETER_NAMES order, SI.
+    """
+    pi = casadi.SX.sym("pi", 56)
+    _pi_m1 = pi[0]
+    _pi_mx1 = pi[1]
+    _pi_ZZ1 = pi[9]
+    _pi_m2 = pi[10]
+    _pi_mx2 = pi[11]
+    _pi_my2 = pi[12]
+    _pi_ZZ2 = pi[19]
+    _pi_m3 = pi[20]
+    _pi_mx3 = pi[21]
+    _pi_my3 = pi[22]
+    _pi_ZZ3 = pi[29]
+    _pi_m4 = pi[30]
+    _pi_mx4 = pi[31]
+    _pi_my4 = pi[32]
+    _pi_ZZ4 = pi[39]
+    _pi_Ia1 = pi[40]
+    _pi_fv1 = pi[41]
+    _pi_fcp1 = pi[42]
+    _pi_fcn1 = pi[43]
+    _pi_Ia2 = pi[44]
+    _pi_fv2 = pi[45]
+    _pi_fcp2 = pi[46]
+    _pi_fcn2 = pi[47]
+    _pi_Ia3 = pi[48]
+    _pi_fv3 = pi[49]
+    _pi_fcp3 = pi[50]
+    _pi_fcn3 = pi[51]
+    _pi_Ia4 = pi[52]
+    _pi_fv4 = pi[53]
+    _pi_fcp4 = pi[54]
+    _pi_fcn4 = pi[55]
+
+    # Intermediate terms (0)
+
+    # Output terms: beta (23 non-zero of 23x1)
+    _beta = casadi.SX(23, 1)
+    _beta[0] = _pi_Ia1 + _pi_ZZ1 + 0.16*_pi_m1 + 0.16*_pi_m2 + 0.8*_pi_mx1
+    _beta[1] = 0.3*_pi_m2 + _pi_mx2 + _pi_mx3
+    _beta[2] = _pi_my2 + _pi_my3
+    _beta[3] = _pi_ZZ2 + _pi_ZZ3 - 0.09*_pi_m2
+    _beta[4] = _pi_m3 + _pi_m4
+    _beta[5] = _pi_mx4
+    _beta[6] = _pi_my4
+    _beta[7] = _pi_ZZ4
+    _beta[8] = _pi_fv1
+    _beta[9] = _pi_fcp1
+    _beta[10] = _pi_fcn1
+    _beta[11] = _pi_Ia2
+    _beta[12] = _pi_fv2
+    _beta[13] = _pi_fcp2
+    _beta[14] = _pi_fcn2
+    _beta[15] = _pi_Ia3
+    _beta[16] = _pi_fv3
+    _beta[17] = _pi_fcp3
+    _beta[18] = _pi_fcn3
+    _beta[19] = _pi_Ia4
+    _beta[20] = _pi_fv4
+    _beta[21] = _pi_fcp4
+    _beta[22] = _pi_fcn4
+    return casadi.Function(
+        "base_parameters",
+        [pi],
+        [_beta],
+        ["pi"],
+        ["beta"],
     )
 
 
@@ -1471,6 +1866,167 @@ def _build_potential_energy_parametric() -> casadi.Function:
     )
 
 
+def _build_regressor_parametric() -> casadi.Function:
+    """Build the Function ``regressor_parametric(q, qd, qdd, params) -> Y``.
+
+    Regressor Y(q, q̇, q̈) of the dynamics: τ = Y π = inverse_dynamics(q, qd, qdd) for π = DYNAMIC_PARAMETERS, and linear in π for any other. Parameters from ``params``.
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 4x1, joint velocities, rad/s or m/s.
+        qdd: 4x1, joint accelerations, rad/s² or m/s².
+        params: 3x1, parameter values (a1, a2, d4) in the robot file's units.
+
+    Outputs:
+        Y: 4x56, N·m (revolute) and N (prismatic) per unit of each entry of π (DYNAMIC_PARAMETER_NAMES order).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    params = casadi.SX.sym("params", 3)
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qd_d3 = qd[2]
+    _qd_theta4 = qd[3]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (68)
+    _t0 = _qd_theta1*a1
+    _t1 = _qd_theta1**2.0*a1 - _qd_theta1*_t0
+    _t2 = -_t1
+    _t3 = casadi.cos(theta2)
+    _t4 = _qd_theta1*a2
+    _t5 = _t3*_t4
+    _t6 = _t0 + _t5
+    _t7 = casadi.sin(theta2)
+    _t8 = -_t5*_t7 + _t6*_t7
+    _t9 = -_qd_theta1 - _qd_theta2
+    _t10 = _qd_theta2*a2
+    _t11 = -_t10 - _t3*_t6 - _t4*_t7**2.0
+    _t12 = -_qdd_theta1 - _qdd_theta2
+    _t13 = _qdd_theta1*a1
+    _t14 = _qdd_theta1*a2
+    _t15 = _t13 + _t14*_t3
+    _t16 = -_t14*_t7 + _t2
+    _t17 = -_qd_theta2*_t11 + _t10*_t9 + _t15*_t7 + _t16*_t3
+    _t18 = _qd_theta2*_t8 - _qdd_theta2*a2 - _t15*_t3 + _t16*_t7
+    _t19 = _qdd_d3 - 9.81
+    _t20 = casadi.cos(theta4)
+    _t21 = casadi.sin(theta4)
+    _t22 = _t11*_t21 + _t20*_t8
+    _t23 = _t11*_t20 - _t21*_t8
+    _t24 = _qd_theta4 + _t9
+    _t25 = _qdd_theta4 + _t12
+    _t26 = _qd_theta4*_t23 + _t17*_t20 + _t18*_t21 - _t23*_t24
+    _t27 = -_qd_theta4*_t22 - _t17*_t21 + _t18*_t20 + _t22*_t24
+    _t28 = -_t11*_t9 + _t17
+    _t29 = _t18 + _t8*_t9
+    _t30 = _t28*_t7 - _t29*_t3
+    _t31 = -_t9**2.0
+    _t32 = -_t12*_t3
+    _t33 = _t31*_t7 + _t32
+    _t34 = _t12*_t7
+    _t35 = -_t3*_t31 - _t34
+    _t36 = _t28*_t7 - _t29*_t3
+    _t37 = _t31*_t7 + _t32
+    _t38 = -_t3*_t31 - _t34
+    _t39 = _t20*_t26 - _t21*_t27
+    _t40 = _t20*_t27 + _t21*_t26
+    _t41 = -_t24**2.0
+    _t42 = _t21*_t25
+    _t43 = _t20*_t41 - _t42
+    _t44 = _t20*_t25
+    _t45 = _t21*_t41 + _t44
+    _t46 = -_t21*_t41 - _t44
+    _t47 = _t20*_t41 - _t42
+    _t48 = -_t3*_t40 + _t39*_t7
+    _t49 = -_t3*_t45 + _t43*_t7
+    _t50 = -_t3*_t47 + _t46*_t7
+    _t51 = _t3*a2
+    _t52 = _t7*a2
+    _t53 = -_t12
+    _t54 = -_t25
+    _t55 = casadi.sign(_qd_theta1)
+    _t56 = 0.5*_t55**2.0
+    _t57 = 0.5*_t55
+    _t58 = _t12*a2
+    _t59 = casadi.sign(_qd_theta2)
+    _t60 = 0.5*_t59**2.0
+    _t61 = 0.5*_t59
+    _t62 = casadi.sign(_qd_d3)
+    _t63 = 0.5*_t62**2.0
+    _t64 = 0.5*_t62
+    _t65 = casadi.sign(_qd_theta4)
+    _t66 = 0.5*_t65**2.0
+    _t67 = 0.5*_t65
+
+    # Output terms: Y (49 non-zero of 4x56)
+    _Y = casadi.SX(4, 56)
+    _Y[0, 0] = _t13*a1
+    _Y[0, 1] = 2.0*_t13
+    _Y[0, 2] = -_t1 - _t2
+    _Y[0, 9] = _qdd_theta1
+    _Y[0, 10] = _t30*_t51 + _t30*a1 - _t52*(_t28*_t3 + _t29*_t7)
+    _Y[0, 11] = -_t29 + _t3*_t33*a2 + _t33*a1 - _t52*(_t3*_t31 + _t34)
+    _Y[0, 12] = _t28 + _t35*_t51 + _t35*a1 - _t52*(_t31*_t7 + _t32)
+    _Y[0, 19] = _t53
+    _Y[0, 20] = _t36*_t51 + _t36*a1 - _t52*(_t28*_t3 + _t29*_t7)
+    _Y[0, 21] = -_t29 + _t3*_t37*a2 + _t37*a1 - _t52*(_t3*_t31 + _t34)
+    _Y[0, 22] = _t28 + _t38*_t51 + _t38*a1 - _t52*(_t31*_t7 + _t32)
+    _Y[0, 29] = _t53
+    _Y[0, 30] = _t48*_t51 + _t48*a1 - _t52*(_t3*_t39 + _t40*_t7)
+    _Y[0, 31] = -_t27 + _t3*_t49*a2 + _t49*a1 - _t52*(_t3*_t43 + _t45*_t7)
+    _Y[0, 32] = _t26 + _t50*_t51 + _t50*a1 - _t52*(_t3*_t46 + _t47*_t7)
+    _Y[0, 39] = _t54
+    _Y[0, 40] = _qdd_theta1
+    _Y[0, 41] = _qd_theta1
+    _Y[0, 42] = _t56 + _t57
+    _Y[0, 43] = _t56 - _t57
+    _Y[1, 10] = -_t29*a2
+    _Y[1, 11] = -_t29 - _t58
+    _Y[1, 12] = _t28 - _t31*a2
+    _Y[1, 19] = _t53
+    _Y[1, 20] = -_t29*a2
+    _Y[1, 21] = -_t29 - _t58
+    _Y[1, 22] = _t28 - _t31*a2
+    _Y[1, 29] = _t53
+    _Y[1, 30] = -_t40*a2
+    _Y[1, 31] = -_t27 - _t45*a2
+    _Y[1, 32] = _t26 - _t47*a2
+    _Y[1, 39] = _t54
+    _Y[1, 44] = _qdd_theta2
+    _Y[1, 45] = _qd_theta2
+    _Y[1, 46] = _t60 + _t61
+    _Y[1, 47] = _t60 - _t61
+    _Y[2, 20] = _t19
+    _Y[2, 30] = _t19
+    _Y[2, 48] = _qdd_d3
+    _Y[2, 49] = _qd_d3
+    _Y[2, 50] = _t63 + _t64
+    _Y[2, 51] = _t63 - _t64
+    _Y[3, 31] = _t27
+    _Y[3, 32] = -_t26
+    _Y[3, 39] = _t25
+    _Y[3, 52] = _qdd_theta4
+    _Y[3, 53] = _qd_theta4
+    _Y[3, 54] = _t66 + _t67
+    _Y[3, 55] = _t66 - _t67
+    return casadi.Function(
+        "regressor_parametric",
+        [q, qd, qdd, params],
+        [_Y],
+        ["q", "qd", "qdd", "params"],
+        ["Y"],
+    )
+
+
 transforms = _build_transforms()
 forward = _build_forward()
 jacobian = _build_jacobian()
@@ -1485,6 +2041,9 @@ friction = _build_friction()
 forward_dynamics = _build_forward_dynamics()
 kinetic_energy = _build_kinetic_energy()
 potential_energy = _build_potential_energy()
+regressor = _build_regressor()
+base_regressor = _build_base_regressor()
+base_parameters = _build_base_parameters()
 transforms_parametric = _build_transforms_parametric()
 forward_parametric = _build_forward_parametric()
 jacobian_parametric = _build_jacobian_parametric()
@@ -1499,6 +2058,7 @@ friction_parametric = _build_friction_parametric()
 forward_dynamics_parametric = _build_forward_dynamics_parametric()
 kinetic_energy_parametric = _build_kinetic_energy_parametric()
 potential_energy_parametric = _build_potential_energy_parametric()
+regressor_parametric = _build_regressor_parametric()
 
 
 def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray | tuple[numpy.ndarray, ...]:
@@ -1516,19 +2076,23 @@ def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray 
         raise TypeError(f"{function.name()} takes {function.n_in()} arrays ({', '.join(function.name_in())}), "
                         f"got {len(arrays)}")
     rows = [numpy.atleast_2d(numpy.asarray(array, dtype=float)) for array in arrays]
-    count = max(len(array) for array in rows)
+    lengths = [len(array) for array in rows]
+    count = 0 if 0 in lengths else max(lengths)  # a single row broadcasts, also to none
     for index, array in enumerate(rows):
         if array.shape[1] != function.size1_in(index) or len(array) not in (1, count):
             raise ValueError(f"{function.name_in(index)} must have shape (K, {function.size1_in(index)}) "
                              f"or ({function.size1_in(index)},), got {numpy.shape(arrays[index])}")
-    mapped = function.map(count)
-    results = mapped(*(numpy.broadcast_to(array, (count, array.shape[1])).T for array in rows))
-    results = results if isinstance(results, tuple) else (results,)
-    shaped = []
-    for index, result in enumerate(results):
-        height, width = function.size_out(index)
-        block = numpy.asarray(casadi.densify(result)).reshape(height, count, width).transpose(1, 0, 2)
-        shaped.append(block[:, :, 0] if width == 1 and height > 1 else block[:, 0, 0] if width == 1 else block)
+    sizes = [function.size_out(index) for index in range(function.n_out())]
+    if count == 0:  # no rows: CasADi has no map of size 0
+        blocks = [numpy.empty((0, height, width)) for height, width in sizes]
+    else:
+        mapped = function.map(count)
+        results = mapped(*(numpy.broadcast_to(array, (count, array.shape[1])).T for array in rows))
+        results = results if isinstance(results, tuple) else (results,)
+        blocks = [numpy.asarray(casadi.densify(result)).reshape(height, count, width).transpose(1, 0, 2)
+                  for result, (height, width) in zip(results, sizes)]
+    shaped = [block[:, :, 0] if width == 1 and height > 1 else block[:, 0, 0] if width == 1 else block
+              for block, (height, width) in zip(blocks, sizes)]
     if function.name() == "transforms":
         return numpy.stack(shaped, axis=1)
     return shaped[0] if len(shaped) == 1 else tuple(shaped)

@@ -14,12 +14,23 @@ The robot file's parameters ('a1', 'a2', 'd4') are baked in with their values
 PARAMETER_DEFAULTS; ``<function>_parametric(..., params)`` takes other values instead
 (shape (P,) or (..., P) in PARAMETER_NAMES order and the file's units, broadcast with q;
 each parameter is an independent input, even one whose default is written with another).
+base_regressor and base_parameters have no such twin: their K is the file's.
 
 Dynamics (inverse_dynamics, mass_matrix, coriolis, gravity, friction, forward_dynamics,
 kinetic_energy, potential_energy) take q, qd, qdd in the units above and give SI results:
 N·m for revolute joints, N for prismatic ones, J for energies. M, C and g are those of the
 SI coordinates s∘q with s = SI_SCALE (1 for revolute joints, metres per m for
 prismatic ones): tau = M @ (s * qdd) + C @ (s * qd) + g + friction(qd).
+
+The dynamics are linear in the 56 dynamic parameters pi (DYNAMIC_PARAMETER_NAMES, SI;
+the file's values DYNAMIC_PARAMETERS): per moving body m, m·c (mx, my, mz) and the inertia
+about frame i's origin in frame i's axes (XX, XY, YY, XZ, YZ, ZZ), then per joint the drive's
+Ia = G²·Jm, viscous fv and Coulomb fcp (q̇ > 0) and fcn (q̇ < 0), joint side.
+``regressor(q, qd, qdd)`` (..., DOF, 56) gives tau = regressor(q, qd, qdd) @ pi, equal to
+inverse_dynamics for pi = DYNAMIC_PARAMETERS. Its 23 base parameters beta =
+base_parameters(pi) (..., 23; BASE_PARAMETER_NAMES, the file's BASE_PARAMETERS) are the
+combinations of pi the dynamics determine: base_regressor(q, qd, qdd) (..., DOF, 23), of full
+column rank, gives base_regressor @ base_parameters(pi) == regressor @ pi for every pi.
 
 A single configuration (1-D input) is evaluated with Python floats and ``math``; a batch
 with NumPy, block by block, into a fresh array or into ``out``: a C-contiguous float64
@@ -54,6 +65,30 @@ SI_SCALE = (1.0, 1.0, 1.0, 1.0)
 JOINT_LIMITS = (None, None, None, None)
 VELOCITY_LIMITS = (3.0, 3.0, 1.0, 6.0)
 EFFORT_LIMITS = (20.0, 10.0, 50.0, 2.0)
+DYNAMIC_PARAMETER_NAMES = (
+    'm1', 'mx1', 'my1', 'mz1', 'XX1', 'XY1', 'YY1', 'XZ1', 'YZ1', 'ZZ1', 'm2', 'mx2', 'my2',
+    'mz2', 'XX2', 'XY2', 'YY2', 'XZ2', 'YZ2', 'ZZ2', 'm3', 'mx3', 'my3', 'mz3', 'XX3', 'XY3',
+    'YY3', 'XZ3', 'YZ3', 'ZZ3', 'm4', 'mx4', 'my4', 'mz4', 'XX4', 'XY4', 'YY4', 'XZ4', 'YZ4',
+    'ZZ4', 'Ia1', 'fv1', 'fcp1', 'fcn1', 'Ia2', 'fv2', 'fcp2', 'fcn2', 'Ia3', 'fv3', 'fcp3',
+    'fcn3', 'Ia4', 'fv4', 'fcp4', 'fcn4',
+)
+DYNAMIC_PARAMETERS = numpy.array((
+    2.0, -0.4, 0.0, 0.0, 0.0020833333333333333, 0.0, 0.10708333333333334, 0.0, 0.0,
+    0.10833333333333334, 1.5, -0.225, 0.0, 0.0, 0.0011125, 0.0, 0.0453125, 0.0, 0.0, 0.0458,
+    0.5, 0.0, 0.0, -0.075, 0.0150125, 0.0, 0.0150125, 0.0, 0.0, 2.5e-05, 0.3, 0.0, 0.0, -0.015,
+    0.0010675, 0.0, 0.0010675, 0.0, 0.0, 0.000135, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+))
+DYNAMIC_PARAMETERS.flags.writeable = False
+BASE_PARAMETER_NAMES = (
+    'ZZ1R', 'mx2R', 'my2R', 'ZZ2R', 'm3R', 'mx4', 'my4', 'ZZ4', 'fv1', 'fcp1', 'fcn1', 'Ia2',
+    'fv2', 'fcp2', 'fcn2', 'Ia3', 'fv3', 'fcp3', 'fcn3', 'Ia4', 'fv4', 'fcp4', 'fcn4',
+)
+BASE_PARAMETERS = numpy.array((
+    0.34833333333333333, 0.225, 0.0, -0.089175, 0.8, 0.0, 0.0, 0.000135, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+))
+BASE_PARAMETERS.flags.writeable = False
 _FLOAT64 = numpy.dtype(numpy.float64)
 
 # Constant entries of transforms, zeros included: the start of every result.
@@ -174,6 +209,30 @@ _POTENTIAL_ENERGY_CONSTANTS = numpy.array((
 )).reshape(())
 _POTENTIAL_ENERGY_CONSTANTS.flags.writeable = False
 
+# Constant entries of regressor, zeros included: the start of every result.
+_REGRESSOR_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((4, 56))
+_REGRESSOR_CONSTANTS.flags.writeable = False
+
+# Constant entries of base_regressor, zeros included: the start of every result.
+_BASE_REGRESSOR_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((4, 23))
+_BASE_REGRESSOR_CONSTANTS.flags.writeable = False
+
+# Constant entries of base_parameters, zeros included: the start of every result.
+_BASE_PARAMETERS_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((23,))
+_BASE_PARAMETERS_CONSTANTS.flags.writeable = False
+
 # Constant entries of transforms_parametric, zeros included: the start of every result.
 _TRANSFORMS_PARAMETRIC_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0,
@@ -291,6 +350,15 @@ _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS = numpy.array((
     0.0,
 )).reshape(())
 _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of regressor_parametric, zeros included: the start of every result.
+_REGRESSOR_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+)).reshape((4, 56))
+_REGRESSOR_PARAMETRIC_CONSTANTS.flags.writeable = False
 
 
 def _input_array(name: str, value: ArrayLike, size: int) -> numpy.ndarray:
@@ -1586,6 +1654,727 @@ def _potential_energy_block(E_pot: numpy.ndarray, q: numpy.ndarray) -> None:
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_CONSTANTS
     E_pot[:, ] = 0.5886 - 7.848*d3
+
+
+def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Regressor Y(q, q̇, q̈) of the dynamics: τ = Y π = inverse_dynamics(q, qd, qdd) for π = DYNAMIC_PARAMETERS, and linear in π for any other.
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or m/s².
+        out: optional C-contiguous float64 array of shape (..., 4, 56) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4, 56): N·m (revolute) and N (prismatic) per unit of each entry of π (DYNAMIC_PARAMETER_NAMES order);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return _regressor_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (4, 56))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    for start in range(0, len(flat_out), 512):
+        stop = start + 512
+        _regressor_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def _regressor_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """regressor of one configuration, in Python floats: shape (4, 56)."""
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qd_d3 = qd[2]
+    _qd_theta4 = qd[3]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+
+    # Intermediate terms (66)
+    _t0 = math.cos(theta2)
+    _t1 = 0.3*_qd_theta1
+    _t2 = _t0*_t1
+    _t3 = 0.4*_qd_theta1 + _t2
+    _t4 = math.sin(theta2)
+    _t5 = -_t2*_t4 + _t3*_t4
+    _t6 = -_qd_theta1 - _qd_theta2
+    _t7 = 0.3*_qd_theta2
+    _t8 = ((_t4)*(_t4))
+    _t9 = -_t0*_t3 - _t1*_t8 - _t7
+    _t10 = -_qdd_theta1 - _qdd_theta2
+    _t11 = 0.3*_qdd_theta1
+    _t12 = _t0*_t11
+    _t13 = 0.4*_qdd_theta1 + _t12
+    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
+    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
+    _t16 = _qdd_d3 - 9.81
+    _t17 = math.cos(theta4)
+    _t18 = math.sin(theta4)
+    _t19 = _t17*_t5 + _t18*_t9
+    _t20 = _t17*_t9 - _t18*_t5
+    _t21 = _qd_theta4 + _t6
+    _t22 = _qdd_theta4 + _t10
+    _t23 = _qd_theta4*_t20 + _t14*_t17 + _t15*_t18 - _t20*_t21
+    _t24 = -_qd_theta4*_t19 - _t14*_t18 + _t15*_t17 + _t19*_t21
+    _t25 = _t14 - _t6*_t9
+    _t26 = _t15 + _t5*_t6
+    _t27 = -_t0*_t26 + _t25*_t4
+    _t28 = -((_t6)*(_t6))
+    _t29 = _t0*_t10
+    _t30 = _t28*_t4 - _t29
+    _t31 = _t10*_t4
+    _t32 = -_t0*_t28 - _t31
+    _t33 = -_t0*_t26 + _t25*_t4
+    _t34 = -_t29
+    _t35 = _t28*_t4 + _t34
+    _t36 = -_t0*_t28 - _t31
+    _t37 = _t17*_t23 - _t18*_t24
+    _t38 = _t17*_t24 + _t18*_t23
+    _t39 = -((_t21)*(_t21))
+    _t40 = _t18*_t22
+    _t41 = _t17*_t39 - _t40
+    _t42 = _t17*_t22
+    _t43 = _t18*_t39 + _t42
+    _t44 = -_t18*_t39 - _t42
+    _t45 = _t17*_t39 - _t40
+    _t46 = -_t0*_t38 + _t37*_t4
+    _t47 = -_t0*_t43 + _t4*_t41
+    _t48 = -_t0*_t45 + _t4*_t44
+    _t49 = 0.3*_t0
+    _t50 = 0.3*_t4
+    _t51 = -_t10
+    _t52 = -_t22
+    _t53 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
+    _t54 = 0.5*((_t53)*(_t53))
+    _t55 = 0.5*_t53
+    _t56 = 0.3*_t10
+    _t57 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
+    _t58 = 0.5*((_t57)*(_t57))
+    _t59 = 0.5*_t57
+    _t60 = (0.0 if _qd_d3 == 0 else math.copysign(1, _qd_d3))
+    _t61 = 0.5*((_t60)*(_t60))
+    _t62 = 0.5*_t60
+    _t63 = (0.0 if _qd_theta4 == 0 else math.copysign(1, _qd_theta4))
+    _t64 = 0.5*((_t63)*(_t63))
+    _t65 = 0.5*_t63
+
+    # Output terms (48 variable of 4x56; the rest from _REGRESSOR_CONSTANTS)
+    Y = _REGRESSOR_CONSTANTS.copy()
+    _Y = Y.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _Y[0] = 0.16*_qdd_theta1
+    _Y[1] = 0.8*_qdd_theta1
+    _Y[9] = _qdd_theta1
+    _Y[10] = _t27*_t49 + 0.4*_t27 - _t50*(_t0*_t25 + _t26*_t4)
+    _Y[11] = -_t26 + _t30*_t49 + 0.4*_t30 - _t50*(_t0*_t28 + _t31)
+    _Y[12] = _t25 + _t32*_t49 + 0.4*_t32 - _t50*(_t28*_t4 - _t29)
+    _Y[19] = _t51
+    _Y[20] = _t33*_t49 + 0.4*_t33 - _t50*(_t0*_t25 + _t26*_t4)
+    _Y[21] = 0.3*_t0*_t35 - _t26 + 0.4*_t35 - _t50*(_t0*_t28 + _t31)
+    _Y[22] = _t25 + _t36*_t49 + 0.4*_t36 - _t50*(_t28*_t4 + _t34)
+    _Y[29] = _t51
+    _Y[30] = _t46*_t49 + 0.4*_t46 - _t50*(_t0*_t37 + _t38*_t4)
+    _Y[31] = 0.3*_t0*_t47 - _t24 + 0.4*_t47 - _t50*(_t0*_t41 + _t4*_t43)
+    _Y[32] = _t23 + _t48*_t49 + 0.4*_t48 - _t50*(_t0*_t44 + _t4*_t45)
+    _Y[39] = _t52
+    _Y[40] = _qdd_theta1
+    _Y[41] = _qd_theta1
+    _Y[42] = _t54 + _t55
+    _Y[43] = _t54 - _t55
+    _Y[66] = -0.3*_t26
+    _Y[67] = -_t26 - _t56
+    _Y[68] = _t25 - 0.3*_t28
+    _Y[75] = _t51
+    _Y[76] = -0.3*_t26
+    _Y[77] = -_t26 - _t56
+    _Y[78] = _t25 - 0.3*_t28
+    _Y[85] = _t51
+    _Y[86] = -0.3*_t38
+    _Y[87] = -_t24 - 0.3*_t43
+    _Y[88] = _t23 - 0.3*_t45
+    _Y[95] = _t52
+    _Y[100] = _qdd_theta2
+    _Y[101] = _qd_theta2
+    _Y[102] = _t58 + _t59
+    _Y[103] = _t58 - _t59
+    _Y[132] = _t16
+    _Y[142] = _t16
+    _Y[160] = _qdd_d3
+    _Y[161] = _qd_d3
+    _Y[162] = _t61 + _t62
+    _Y[163] = _t61 - _t62
+    _Y[199] = _t24
+    _Y[200] = -_t23
+    _Y[207] = _t22
+    _Y[220] = _qdd_theta4
+    _Y[221] = _qd_theta4
+    _Y[222] = _t64 + _t65
+    _Y[223] = _t64 - _t65
+    return Y
+
+
+def _regressor_block(Y: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write regressor of n configurations into Y (n, 4, 56)."""
+    theta2 = q[:, 1]
+    theta4 = q[:, 3]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qd_d3 = qd[:, 2]
+    _qd_theta4 = qd[:, 3]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    _qdd_d3 = qdd[:, 2]
+    _qdd_theta4 = qdd[:, 3]
+
+    # Intermediate terms (66)
+    _t0 = numpy.cos(theta2)
+    _t1 = 0.3*_qd_theta1
+    _t2 = _t0*_t1
+    _t3 = 0.4*_qd_theta1 + _t2
+    _t4 = numpy.sin(theta2)
+    _t5 = -_t2*_t4 + _t3*_t4
+    _t6 = -_qd_theta1 - _qd_theta2
+    _t7 = 0.3*_qd_theta2
+    _t8 = ((_t4)*(_t4))
+    _t9 = -_t0*_t3 - _t1*_t8 - _t7
+    _t10 = -_qdd_theta1 - _qdd_theta2
+    _t11 = 0.3*_qdd_theta1
+    _t12 = _t0*_t11
+    _t13 = 0.4*_qdd_theta1 + _t12
+    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
+    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
+    _t16 = _qdd_d3 - 9.81
+    _t17 = numpy.cos(theta4)
+    _t18 = numpy.sin(theta4)
+    _t19 = _t17*_t5 + _t18*_t9
+    _t20 = _t17*_t9 - _t18*_t5
+    _t21 = _qd_theta4 + _t6
+    _t22 = _qdd_theta4 + _t10
+    _t23 = _qd_theta4*_t20 + _t14*_t17 + _t15*_t18 - _t20*_t21
+    _t24 = -_qd_theta4*_t19 - _t14*_t18 + _t15*_t17 + _t19*_t21
+    _t25 = _t14 - _t6*_t9
+    _t26 = _t15 + _t5*_t6
+    _t27 = -_t0*_t26 + _t25*_t4
+    _t28 = -((_t6)*(_t6))
+    _t29 = _t0*_t10
+    _t30 = _t28*_t4 - _t29
+    _t31 = _t10*_t4
+    _t32 = -_t0*_t28 - _t31
+    _t33 = -_t0*_t26 + _t25*_t4
+    _t34 = -_t29
+    _t35 = _t28*_t4 + _t34
+    _t36 = -_t0*_t28 - _t31
+    _t37 = _t17*_t23 - _t18*_t24
+    _t38 = _t17*_t24 + _t18*_t23
+    _t39 = -((_t21)*(_t21))
+    _t40 = _t18*_t22
+    _t41 = _t17*_t39 - _t40
+    _t42 = _t17*_t22
+    _t43 = _t18*_t39 + _t42
+    _t44 = -_t18*_t39 - _t42
+    _t45 = _t17*_t39 - _t40
+    _t46 = -_t0*_t38 + _t37*_t4
+    _t47 = -_t0*_t43 + _t4*_t41
+    _t48 = -_t0*_t45 + _t4*_t44
+    _t49 = 0.3*_t0
+    _t50 = 0.3*_t4
+    _t51 = -_t10
+    _t52 = -_t22
+    _t53 = numpy.sign(_qd_theta1)
+    _t54 = 0.5*((_t53)*(_t53))
+    _t55 = 0.5*_t53
+    _t56 = 0.3*_t10
+    _t57 = numpy.sign(_qd_theta2)
+    _t58 = 0.5*((_t57)*(_t57))
+    _t59 = 0.5*_t57
+    _t60 = numpy.sign(_qd_d3)
+    _t61 = 0.5*((_t60)*(_t60))
+    _t62 = 0.5*_t60
+    _t63 = numpy.sign(_qd_theta4)
+    _t64 = 0.5*((_t63)*(_t63))
+    _t65 = 0.5*_t63
+
+    # Output terms (48 variable of 4x56; the rest from _REGRESSOR_CONSTANTS)
+    Y[...] = _REGRESSOR_CONSTANTS
+    Y[:, 0, 0] = 0.16*_qdd_theta1
+    Y[:, 0, 1] = 0.8*_qdd_theta1
+    Y[:, 0, 9] = _qdd_theta1
+    Y[:, 0, 10] = _t27*_t49 + 0.4*_t27 - _t50*(_t0*_t25 + _t26*_t4)
+    Y[:, 0, 11] = -_t26 + _t30*_t49 + 0.4*_t30 - _t50*(_t0*_t28 + _t31)
+    Y[:, 0, 12] = _t25 + _t32*_t49 + 0.4*_t32 - _t50*(_t28*_t4 - _t29)
+    Y[:, 0, 19] = _t51
+    Y[:, 0, 20] = _t33*_t49 + 0.4*_t33 - _t50*(_t0*_t25 + _t26*_t4)
+    Y[:, 0, 21] = 0.3*_t0*_t35 - _t26 + 0.4*_t35 - _t50*(_t0*_t28 + _t31)
+    Y[:, 0, 22] = _t25 + _t36*_t49 + 0.4*_t36 - _t50*(_t28*_t4 + _t34)
+    Y[:, 0, 29] = _t51
+    Y[:, 0, 30] = _t46*_t49 + 0.4*_t46 - _t50*(_t0*_t37 + _t38*_t4)
+    Y[:, 0, 31] = 0.3*_t0*_t47 - _t24 + 0.4*_t47 - _t50*(_t0*_t41 + _t4*_t43)
+    Y[:, 0, 32] = _t23 + _t48*_t49 + 0.4*_t48 - _t50*(_t0*_t44 + _t4*_t45)
+    Y[:, 0, 39] = _t52
+    Y[:, 0, 40] = _qdd_theta1
+    Y[:, 0, 41] = _qd_theta1
+    Y[:, 0, 42] = _t54 + _t55
+    Y[:, 0, 43] = _t54 - _t55
+    Y[:, 1, 10] = -0.3*_t26
+    Y[:, 1, 11] = -_t26 - _t56
+    Y[:, 1, 12] = _t25 - 0.3*_t28
+    Y[:, 1, 19] = _t51
+    Y[:, 1, 20] = -0.3*_t26
+    Y[:, 1, 21] = -_t26 - _t56
+    Y[:, 1, 22] = _t25 - 0.3*_t28
+    Y[:, 1, 29] = _t51
+    Y[:, 1, 30] = -0.3*_t38
+    Y[:, 1, 31] = -_t24 - 0.3*_t43
+    Y[:, 1, 32] = _t23 - 0.3*_t45
+    Y[:, 1, 39] = _t52
+    Y[:, 1, 44] = _qdd_theta2
+    Y[:, 1, 45] = _qd_theta2
+    Y[:, 1, 46] = _t58 + _t59
+    Y[:, 1, 47] = _t58 - _t59
+    Y[:, 2, 20] = _t16
+    Y[:, 2, 30] = _t16
+    Y[:, 2, 48] = _qdd_d3
+    Y[:, 2, 49] = _qd_d3
+    Y[:, 2, 50] = _t61 + _t62
+    Y[:, 2, 51] = _t61 - _t62
+    Y[:, 3, 31] = _t24
+    Y[:, 3, 32] = -_t23
+    Y[:, 3, 39] = _t22
+    Y[:, 3, 52] = _qdd_theta4
+    Y[:, 3, 53] = _qd_theta4
+    Y[:, 3, 54] = _t64 + _t65
+    Y[:, 3, 55] = _t64 - _t65
+
+
+def base_regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Base regressor Y_b(q, q̇, q̈), of full column rank: Y_b β = Y π for β = base_parameters(π), so Y_b @ BASE_PARAMETERS = inverse_dynamics(q, qd, qdd).
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or m/s².
+        out: optional C-contiguous float64 array of shape (..., 4, 23) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4, 23): N·m (revolute) and N (prismatic) per unit of each base parameter (BASE_PARAMETER_NAMES order);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return _base_regressor_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (4, 23))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    for start in range(0, len(flat_out), 1024):
+        stop = start + 1024
+        _base_regressor_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def _base_regressor_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """base_regressor of one configuration, in Python floats: shape (4, 23)."""
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qd_d3 = qd[2]
+    _qd_theta4 = qd[3]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+
+    # Intermediate terms (57)
+    _t0 = math.cos(theta2)
+    _t1 = 0.3*_qd_theta1
+    _t2 = _t0*_t1
+    _t3 = 0.4*_qd_theta1 + _t2
+    _t4 = math.sin(theta2)
+    _t5 = -_t2*_t4 + _t3*_t4
+    _t6 = -_qd_theta1 - _qd_theta2
+    _t7 = 0.3*_qd_theta2
+    _t8 = ((_t4)*(_t4))
+    _t9 = -_t0*_t3 - _t1*_t8 - _t7
+    _t10 = -_qdd_theta1 - _qdd_theta2
+    _t11 = 0.3*_qdd_theta1
+    _t12 = _t0*_t11
+    _t13 = 0.4*_qdd_theta1 + _t12
+    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
+    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
+    _t16 = math.cos(theta4)
+    _t17 = math.sin(theta4)
+    _t18 = _t16*_t5 + _t17*_t9
+    _t19 = _t16*_t9 - _t17*_t5
+    _t20 = _qd_theta4 + _t6
+    _t21 = _qdd_theta4 + _t10
+    _t22 = _qd_theta4*_t19 + _t14*_t16 + _t15*_t17 - _t19*_t20
+    _t23 = -_qd_theta4*_t18 - _t14*_t17 + _t15*_t16 + _t18*_t20
+    _t24 = -((_t6)*(_t6))
+    _t25 = _t0*_t10
+    _t26 = _t24*_t4 - _t25
+    _t27 = _t10*_t4
+    _t28 = -_t0*_t24 - _t27
+    _t29 = _t14 - _t6*_t9
+    _t30 = _t15 + _t5*_t6
+    _t31 = -_t0*_t30 + _t29*_t4
+    _t32 = -((_t20)*(_t20))
+    _t33 = _t17*_t21
+    _t34 = _t16*_t32 - _t33
+    _t35 = _t16*_t21
+    _t36 = _t17*_t32 + _t35
+    _t37 = -_t17*_t32 - _t35
+    _t38 = _t16*_t32 - _t33
+    _t39 = -_t0*_t36 + _t34*_t4
+    _t40 = -_t0*_t38 + _t37*_t4
+    _t41 = 0.3*_t0
+    _t42 = 0.3*_t4
+    _t43 = -_t10
+    _t44 = -_t21
+    _t45 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
+    _t46 = 0.5*((_t45)*(_t45))
+    _t47 = 0.5*_t45
+    _t48 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
+    _t49 = 0.5*((_t48)*(_t48))
+    _t50 = 0.5*_t48
+    _t51 = (0.0 if _qd_d3 == 0 else math.copysign(1, _qd_d3))
+    _t52 = 0.5*((_t51)*(_t51))
+    _t53 = 0.5*_t51
+    _t54 = (0.0 if _qd_theta4 == 0 else math.copysign(1, _qd_theta4))
+    _t55 = 0.5*((_t54)*(_t54))
+    _t56 = 0.5*_t54
+
+    # Output terms (34 variable of 4x23; the rest from _BASE_REGRESSOR_CONSTANTS)
+    Y_b = _BASE_REGRESSOR_CONSTANTS.copy()
+    _Y_b = Y_b.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _Y_b[0] = _qdd_theta1
+    _Y_b[1] = _t26*_t41 + 0.4*_t26 - _t30 - _t42*(_t0*_t24 + _t27)
+    _Y_b[2] = _t28*_t41 + 0.4*_t28 + _t29 - _t42*(_t24*_t4 - _t25)
+    _Y_b[3] = _t43
+    _Y_b[4] = _t31*_t41 + 0.4*_t31 - _t42*(_t0*_t29 + _t30*_t4)
+    _Y_b[5] = 0.3*_t0*_t39 - _t23 + 0.4*_t39 - _t42*(_t0*_t34 + _t36*_t4)
+    _Y_b[6] = _t22 + _t40*_t41 + 0.4*_t40 - _t42*(_t0*_t37 + _t38*_t4)
+    _Y_b[7] = _t44
+    _Y_b[8] = _qd_theta1
+    _Y_b[9] = _t46 + _t47
+    _Y_b[10] = _t46 - _t47
+    _Y_b[24] = -0.3*_t10 - _t30
+    _Y_b[25] = -0.3*_t24 + _t29
+    _Y_b[26] = _t43
+    _Y_b[27] = -0.3*_t30
+    _Y_b[28] = -_t23 - 0.3*_t36
+    _Y_b[29] = _t22 - 0.3*_t38
+    _Y_b[30] = _t44
+    _Y_b[34] = _qdd_theta2
+    _Y_b[35] = _qd_theta2
+    _Y_b[36] = _t49 + _t50
+    _Y_b[37] = _t49 - _t50
+    _Y_b[50] = _qdd_d3 - 9.81
+    _Y_b[61] = _qdd_d3
+    _Y_b[62] = _qd_d3
+    _Y_b[63] = _t52 + _t53
+    _Y_b[64] = _t52 - _t53
+    _Y_b[74] = _t23
+    _Y_b[75] = -_t22
+    _Y_b[76] = _t21
+    _Y_b[88] = _qdd_theta4
+    _Y_b[89] = _qd_theta4
+    _Y_b[90] = _t55 + _t56
+    _Y_b[91] = _t55 - _t56
+    return Y_b
+
+
+def _base_regressor_block(Y_b: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write base_regressor of n configurations into Y_b (n, 4, 23)."""
+    theta2 = q[:, 1]
+    theta4 = q[:, 3]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qd_d3 = qd[:, 2]
+    _qd_theta4 = qd[:, 3]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    _qdd_d3 = qdd[:, 2]
+    _qdd_theta4 = qdd[:, 3]
+
+    # Intermediate terms (57)
+    _t0 = numpy.cos(theta2)
+    _t1 = 0.3*_qd_theta1
+    _t2 = _t0*_t1
+    _t3 = 0.4*_qd_theta1 + _t2
+    _t4 = numpy.sin(theta2)
+    _t5 = -_t2*_t4 + _t3*_t4
+    _t6 = -_qd_theta1 - _qd_theta2
+    _t7 = 0.3*_qd_theta2
+    _t8 = ((_t4)*(_t4))
+    _t9 = -_t0*_t3 - _t1*_t8 - _t7
+    _t10 = -_qdd_theta1 - _qdd_theta2
+    _t11 = 0.3*_qdd_theta1
+    _t12 = _t0*_t11
+    _t13 = 0.4*_qdd_theta1 + _t12
+    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
+    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
+    _t16 = numpy.cos(theta4)
+    _t17 = numpy.sin(theta4)
+    _t18 = _t16*_t5 + _t17*_t9
+    _t19 = _t16*_t9 - _t17*_t5
+    _t20 = _qd_theta4 + _t6
+    _t21 = _qdd_theta4 + _t10
+    _t22 = _qd_theta4*_t19 + _t14*_t16 + _t15*_t17 - _t19*_t20
+    _t23 = -_qd_theta4*_t18 - _t14*_t17 + _t15*_t16 + _t18*_t20
+    _t24 = -((_t6)*(_t6))
+    _t25 = _t0*_t10
+    _t26 = _t24*_t4 - _t25
+    _t27 = _t10*_t4
+    _t28 = -_t0*_t24 - _t27
+    _t29 = _t14 - _t6*_t9
+    _t30 = _t15 + _t5*_t6
+    _t31 = -_t0*_t30 + _t29*_t4
+    _t32 = -((_t20)*(_t20))
+    _t33 = _t17*_t21
+    _t34 = _t16*_t32 - _t33
+    _t35 = _t16*_t21
+    _t36 = _t17*_t32 + _t35
+    _t37 = -_t17*_t32 - _t35
+    _t38 = _t16*_t32 - _t33
+    _t39 = -_t0*_t36 + _t34*_t4
+    _t40 = -_t0*_t38 + _t37*_t4
+    _t41 = 0.3*_t0
+    _t42 = 0.3*_t4
+    _t43 = -_t10
+    _t44 = -_t21
+    _t45 = numpy.sign(_qd_theta1)
+    _t46 = 0.5*((_t45)*(_t45))
+    _t47 = 0.5*_t45
+    _t48 = numpy.sign(_qd_theta2)
+    _t49 = 0.5*((_t48)*(_t48))
+    _t50 = 0.5*_t48
+    _t51 = numpy.sign(_qd_d3)
+    _t52 = 0.5*((_t51)*(_t51))
+    _t53 = 0.5*_t51
+    _t54 = numpy.sign(_qd_theta4)
+    _t55 = 0.5*((_t54)*(_t54))
+    _t56 = 0.5*_t54
+
+    # Output terms (34 variable of 4x23; the rest from _BASE_REGRESSOR_CONSTANTS)
+    Y_b[...] = _BASE_REGRESSOR_CONSTANTS
+    Y_b[:, 0, 0] = _qdd_theta1
+    Y_b[:, 0, 1] = _t26*_t41 + 0.4*_t26 - _t30 - _t42*(_t0*_t24 + _t27)
+    Y_b[:, 0, 2] = _t28*_t41 + 0.4*_t28 + _t29 - _t42*(_t24*_t4 - _t25)
+    Y_b[:, 0, 3] = _t43
+    Y_b[:, 0, 4] = _t31*_t41 + 0.4*_t31 - _t42*(_t0*_t29 + _t30*_t4)
+    Y_b[:, 0, 5] = 0.3*_t0*_t39 - _t23 + 0.4*_t39 - _t42*(_t0*_t34 + _t36*_t4)
+    Y_b[:, 0, 6] = _t22 + _t40*_t41 + 0.4*_t40 - _t42*(_t0*_t37 + _t38*_t4)
+    Y_b[:, 0, 7] = _t44
+    Y_b[:, 0, 8] = _qd_theta1
+    Y_b[:, 0, 9] = _t46 + _t47
+    Y_b[:, 0, 10] = _t46 - _t47
+    Y_b[:, 1, 1] = -0.3*_t10 - _t30
+    Y_b[:, 1, 2] = -0.3*_t24 + _t29
+    Y_b[:, 1, 3] = _t43
+    Y_b[:, 1, 4] = -0.3*_t30
+    Y_b[:, 1, 5] = -_t23 - 0.3*_t36
+    Y_b[:, 1, 6] = _t22 - 0.3*_t38
+    Y_b[:, 1, 7] = _t44
+    Y_b[:, 1, 11] = _qdd_theta2
+    Y_b[:, 1, 12] = _qd_theta2
+    Y_b[:, 1, 13] = _t49 + _t50
+    Y_b[:, 1, 14] = _t49 - _t50
+    Y_b[:, 2, 4] = _qdd_d3 - 9.81
+    Y_b[:, 2, 15] = _qdd_d3
+    Y_b[:, 2, 16] = _qd_d3
+    Y_b[:, 2, 17] = _t52 + _t53
+    Y_b[:, 2, 18] = _t52 - _t53
+    Y_b[:, 3, 5] = _t23
+    Y_b[:, 3, 6] = -_t22
+    Y_b[:, 3, 7] = _t21
+    Y_b[:, 3, 19] = _qdd_theta4
+    Y_b[:, 3, 20] = _qd_theta4
+    Y_b[:, 3, 21] = _t55 + _t56
+    Y_b[:, 3, 22] = _t55 - _t56
+
+
+def base_parameters(pi: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Base parameters β = K π: the b combinations of π that the dynamics determine (τ = base_regressor @ β = regressor @ π).
+
+    Args:
+        pi: shape (56,) or (..., 56), dynamic parameters π in DYNAMIC_PARAMETER_NAMES order, SI (kg, kg·m, kg·m², drive parameters joint side).
+        out: optional C-contiguous float64 array of shape (..., 23) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 23): base parameters in BASE_PARAMETER_NAMES order, SI;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (type(pi) is numpy.ndarray and pi.dtype is _FLOAT64 and pi.shape == (56,)):
+        pi = _input_array("pi", pi, 56)
+    if out is None and pi.ndim == 1:
+        try:
+            return _base_parameters_one(pi.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = pi.shape[:-1]
+    out = _output(out, batch + (23,))
+    flat_out, flat_pi = _flatten(out, batch, pi)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _base_parameters_block(flat_out[start:stop], flat_pi[start:stop])
+    return out
+
+
+def _base_parameters_one(pi: list[float]) -> numpy.ndarray:
+    """base_parameters of one configuration, in Python floats: shape (23,)."""
+    _pi_m1 = pi[0]
+    _pi_mx1 = pi[1]
+    _pi_ZZ1 = pi[9]
+    _pi_m2 = pi[10]
+    _pi_mx2 = pi[11]
+    _pi_my2 = pi[12]
+    _pi_ZZ2 = pi[19]
+    _pi_m3 = pi[20]
+    _pi_mx3 = pi[21]
+    _pi_my3 = pi[22]
+    _pi_ZZ3 = pi[29]
+    _pi_m4 = pi[30]
+    _pi_mx4 = pi[31]
+    _pi_my4 = pi[32]
+    _pi_ZZ4 = pi[39]
+    _pi_Ia1 = pi[40]
+    _pi_fv1 = pi[41]
+    _pi_fcp1 = pi[42]
+    _pi_fcn1 = pi[43]
+    _pi_Ia2 = pi[44]
+    _pi_fv2 = pi[45]
+    _pi_fcp2 = pi[46]
+    _pi_fcn2 = pi[47]
+    _pi_Ia3 = pi[48]
+    _pi_fv3 = pi[49]
+    _pi_fcp3 = pi[50]
+    _pi_fcn3 = pi[51]
+    _pi_Ia4 = pi[52]
+    _pi_fv4 = pi[53]
+    _pi_fcp4 = pi[54]
+    _pi_fcn4 = pi[55]
+
+    # Intermediate terms (0)
+
+    # Output terms (23 variable of 23; the rest from _BASE_PARAMETERS_CONSTANTS)
+    beta = _BASE_PARAMETERS_CONSTANTS.copy()
+    _beta = beta.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _beta[0] = _pi_Ia1 + _pi_ZZ1 + 0.16*_pi_m1 + 0.16*_pi_m2 + 0.8*_pi_mx1
+    _beta[1] = 0.3*_pi_m2 + _pi_mx2 + _pi_mx3
+    _beta[2] = _pi_my2 + _pi_my3
+    _beta[3] = _pi_ZZ2 + _pi_ZZ3 - 0.09*_pi_m2
+    _beta[4] = _pi_m3 + _pi_m4
+    _beta[5] = _pi_mx4
+    _beta[6] = _pi_my4
+    _beta[7] = _pi_ZZ4
+    _beta[8] = _pi_fv1
+    _beta[9] = _pi_fcp1
+    _beta[10] = _pi_fcn1
+    _beta[11] = _pi_Ia2
+    _beta[12] = _pi_fv2
+    _beta[13] = _pi_fcp2
+    _beta[14] = _pi_fcn2
+    _beta[15] = _pi_Ia3
+    _beta[16] = _pi_fv3
+    _beta[17] = _pi_fcp3
+    _beta[18] = _pi_fcn3
+    _beta[19] = _pi_Ia4
+    _beta[20] = _pi_fv4
+    _beta[21] = _pi_fcp4
+    _beta[22] = _pi_fcn4
+    return beta
+
+
+def _base_parameters_block(beta: numpy.ndarray, pi: numpy.ndarray) -> None:
+    """Write base_parameters of n configurations into beta (n, 23)."""
+    _pi_m1 = pi[:, 0]
+    _pi_mx1 = pi[:, 1]
+    _pi_ZZ1 = pi[:, 9]
+    _pi_m2 = pi[:, 10]
+    _pi_mx2 = pi[:, 11]
+    _pi_my2 = pi[:, 12]
+    _pi_ZZ2 = pi[:, 19]
+    _pi_m3 = pi[:, 20]
+    _pi_mx3 = pi[:, 21]
+    _pi_my3 = pi[:, 22]
+    _pi_ZZ3 = pi[:, 29]
+    _pi_m4 = pi[:, 30]
+    _pi_mx4 = pi[:, 31]
+    _pi_my4 = pi[:, 32]
+    _pi_ZZ4 = pi[:, 39]
+    _pi_Ia1 = pi[:, 40]
+    _pi_fv1 = pi[:, 41]
+    _pi_fcp1 = pi[:, 42]
+    _pi_fcn1 = pi[:, 43]
+    _pi_Ia2 = pi[:, 44]
+    _pi_fv2 = pi[:, 45]
+    _pi_fcp2 = pi[:, 46]
+    _pi_fcn2 = pi[:, 47]
+    _pi_Ia3 = pi[:, 48]
+    _pi_fv3 = pi[:, 49]
+    _pi_fcp3 = pi[:, 50]
+    _pi_fcn3 = pi[:, 51]
+    _pi_Ia4 = pi[:, 52]
+    _pi_fv4 = pi[:, 53]
+    _pi_fcp4 = pi[:, 54]
+    _pi_fcn4 = pi[:, 55]
+
+    # Intermediate terms (0)
+
+    # Output terms (23 variable of 23; the rest from _BASE_PARAMETERS_CONSTANTS)
+    beta[...] = _BASE_PARAMETERS_CONSTANTS
+    beta[:, 0] = _pi_Ia1 + _pi_ZZ1 + 0.16*_pi_m1 + 0.16*_pi_m2 + 0.8*_pi_mx1
+    beta[:, 1] = 0.3*_pi_m2 + _pi_mx2 + _pi_mx3
+    beta[:, 2] = _pi_my2 + _pi_my3
+    beta[:, 3] = _pi_ZZ2 + _pi_ZZ3 - 0.09*_pi_m2
+    beta[:, 4] = _pi_m3 + _pi_m4
+    beta[:, 5] = _pi_mx4
+    beta[:, 6] = _pi_my4
+    beta[:, 7] = _pi_ZZ4
+    beta[:, 8] = _pi_fv1
+    beta[:, 9] = _pi_fcp1
+    beta[:, 10] = _pi_fcn1
+    beta[:, 11] = _pi_Ia2
+    beta[:, 12] = _pi_fv2
+    beta[:, 13] = _pi_fcp2
+    beta[:, 14] = _pi_fcn2
+    beta[:, 15] = _pi_Ia3
+    beta[:, 16] = _pi_fv3
+    beta[:, 17] = _pi_fcp3
+    beta[:, 18] = _pi_fcn3
+    beta[:, 19] = _pi_Ia4
+    beta[:, 20] = _pi_fv4
+    beta[:, 21] = _pi_fcp4
+    beta[:, 22] = _pi_fcn4
 
 
 def transforms_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2970,6 +3759,324 @@ def _potential_energy_parametric_block(E_pot: numpy.ndarray, q: numpy.ndarray, p
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS
     E_pot[:, ] = -7.848*d3 - 1.4715*d4 + 0.73575
+
+
+def regressor_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Regressor Y(q, q̇, q̈) of the dynamics: τ = Y π = inverse_dynamics(q, qd, qdd) for π = DYNAMIC_PARAMETERS, and linear in π for any other. Parameters from ``params``.
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or m/s².
+        params: shape (3,) or (..., 3), parameter values (a1, a2, d4) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 4, 56) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4, 56): N·m (revolute) and N (prismatic) per unit of each entry of π (DYNAMIC_PARAMETER_NAMES order);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+        params = _input_array("params", params, 3)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and params.ndim == 1:
+        try:
+            return _regressor_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (4, 56))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    for start in range(0, len(flat_out), 512):
+        stop = start + 512
+        _regressor_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
+    return out
+
+
+def _regressor_parametric_one(q: list[float], qd: list[float], qdd: list[float], params: list[float]) -> numpy.ndarray:
+    """regressor_parametric of one configuration, in Python floats: shape (4, 56)."""
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qd_d3 = qd[2]
+    _qd_theta4 = qd[3]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (68)
+    _t0 = _qd_theta1*a1
+    _t1 = ((_qd_theta1)*(_qd_theta1))*a1 - _qd_theta1*_t0
+    _t2 = -_t1
+    _t3 = math.cos(theta2)
+    _t4 = _qd_theta1*a2
+    _t5 = _t3*_t4
+    _t6 = _t0 + _t5
+    _t7 = math.sin(theta2)
+    _t8 = -_t5*_t7 + _t6*_t7
+    _t9 = -_qd_theta1 - _qd_theta2
+    _t10 = _qd_theta2*a2
+    _t11 = -_t10 - _t3*_t6 - _t4*((_t7)*(_t7))
+    _t12 = -_qdd_theta1 - _qdd_theta2
+    _t13 = _qdd_theta1*a1
+    _t14 = _qdd_theta1*a2
+    _t15 = _t13 + _t14*_t3
+    _t16 = -_t14*_t7 + _t2
+    _t17 = -_qd_theta2*_t11 + _t10*_t9 + _t15*_t7 + _t16*_t3
+    _t18 = _qd_theta2*_t8 - _qdd_theta2*a2 - _t15*_t3 + _t16*_t7
+    _t19 = _qdd_d3 - 9.81
+    _t20 = math.cos(theta4)
+    _t21 = math.sin(theta4)
+    _t22 = _t11*_t21 + _t20*_t8
+    _t23 = _t11*_t20 - _t21*_t8
+    _t24 = _qd_theta4 + _t9
+    _t25 = _qdd_theta4 + _t12
+    _t26 = _qd_theta4*_t23 + _t17*_t20 + _t18*_t21 - _t23*_t24
+    _t27 = -_qd_theta4*_t22 - _t17*_t21 + _t18*_t20 + _t22*_t24
+    _t28 = -_t11*_t9 + _t17
+    _t29 = _t18 + _t8*_t9
+    _t30 = _t28*_t7 - _t29*_t3
+    _t31 = -((_t9)*(_t9))
+    _t32 = -_t12*_t3
+    _t33 = _t31*_t7 + _t32
+    _t34 = _t12*_t7
+    _t35 = -_t3*_t31 - _t34
+    _t36 = _t28*_t7 - _t29*_t3
+    _t37 = _t31*_t7 + _t32
+    _t38 = -_t3*_t31 - _t34
+    _t39 = _t20*_t26 - _t21*_t27
+    _t40 = _t20*_t27 + _t21*_t26
+    _t41 = -((_t24)*(_t24))
+    _t42 = _t21*_t25
+    _t43 = _t20*_t41 - _t42
+    _t44 = _t20*_t25
+    _t45 = _t21*_t41 + _t44
+    _t46 = -_t21*_t41 - _t44
+    _t47 = _t20*_t41 - _t42
+    _t48 = -_t3*_t40 + _t39*_t7
+    _t49 = -_t3*_t45 + _t43*_t7
+    _t50 = -_t3*_t47 + _t46*_t7
+    _t51 = _t3*a2
+    _t52 = _t7*a2
+    _t53 = -_t12
+    _t54 = -_t25
+    _t55 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
+    _t56 = 0.5*((_t55)*(_t55))
+    _t57 = 0.5*_t55
+    _t58 = _t12*a2
+    _t59 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
+    _t60 = 0.5*((_t59)*(_t59))
+    _t61 = 0.5*_t59
+    _t62 = (0.0 if _qd_d3 == 0 else math.copysign(1, _qd_d3))
+    _t63 = 0.5*((_t62)*(_t62))
+    _t64 = 0.5*_t62
+    _t65 = (0.0 if _qd_theta4 == 0 else math.copysign(1, _qd_theta4))
+    _t66 = 0.5*((_t65)*(_t65))
+    _t67 = 0.5*_t65
+
+    # Output terms (49 variable of 4x56; the rest from _REGRESSOR_PARAMETRIC_CONSTANTS)
+    Y = _REGRESSOR_PARAMETRIC_CONSTANTS.copy()
+    _Y = Y.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _Y[0] = _t13*a1
+    _Y[1] = 2.0*_t13
+    _Y[2] = -_t1 - _t2
+    _Y[9] = _qdd_theta1
+    _Y[10] = _t30*_t51 + _t30*a1 - _t52*(_t28*_t3 + _t29*_t7)
+    _Y[11] = -_t29 + _t3*_t33*a2 + _t33*a1 - _t52*(_t3*_t31 + _t34)
+    _Y[12] = _t28 + _t35*_t51 + _t35*a1 - _t52*(_t31*_t7 + _t32)
+    _Y[19] = _t53
+    _Y[20] = _t36*_t51 + _t36*a1 - _t52*(_t28*_t3 + _t29*_t7)
+    _Y[21] = -_t29 + _t3*_t37*a2 + _t37*a1 - _t52*(_t3*_t31 + _t34)
+    _Y[22] = _t28 + _t38*_t51 + _t38*a1 - _t52*(_t31*_t7 + _t32)
+    _Y[29] = _t53
+    _Y[30] = _t48*_t51 + _t48*a1 - _t52*(_t3*_t39 + _t40*_t7)
+    _Y[31] = -_t27 + _t3*_t49*a2 + _t49*a1 - _t52*(_t3*_t43 + _t45*_t7)
+    _Y[32] = _t26 + _t50*_t51 + _t50*a1 - _t52*(_t3*_t46 + _t47*_t7)
+    _Y[39] = _t54
+    _Y[40] = _qdd_theta1
+    _Y[41] = _qd_theta1
+    _Y[42] = _t56 + _t57
+    _Y[43] = _t56 - _t57
+    _Y[66] = -_t29*a2
+    _Y[67] = -_t29 - _t58
+    _Y[68] = _t28 - _t31*a2
+    _Y[75] = _t53
+    _Y[76] = -_t29*a2
+    _Y[77] = -_t29 - _t58
+    _Y[78] = _t28 - _t31*a2
+    _Y[85] = _t53
+    _Y[86] = -_t40*a2
+    _Y[87] = -_t27 - _t45*a2
+    _Y[88] = _t26 - _t47*a2
+    _Y[95] = _t54
+    _Y[100] = _qdd_theta2
+    _Y[101] = _qd_theta2
+    _Y[102] = _t60 + _t61
+    _Y[103] = _t60 - _t61
+    _Y[132] = _t19
+    _Y[142] = _t19
+    _Y[160] = _qdd_d3
+    _Y[161] = _qd_d3
+    _Y[162] = _t63 + _t64
+    _Y[163] = _t63 - _t64
+    _Y[199] = _t27
+    _Y[200] = -_t26
+    _Y[207] = _t25
+    _Y[220] = _qdd_theta4
+    _Y[221] = _qd_theta4
+    _Y[222] = _t66 + _t67
+    _Y[223] = _t66 - _t67
+    return Y
+
+
+def _regressor_parametric_block(Y: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write regressor_parametric of n configurations into Y (n, 4, 56)."""
+    theta2 = q[:, 1]
+    theta4 = q[:, 3]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qd_d3 = qd[:, 2]
+    _qd_theta4 = qd[:, 3]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    _qdd_d3 = qdd[:, 2]
+    _qdd_theta4 = qdd[:, 3]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (68)
+    _t0 = _qd_theta1*a1
+    _t1 = ((_qd_theta1)*(_qd_theta1))*a1 - _qd_theta1*_t0
+    _t2 = -_t1
+    _t3 = numpy.cos(theta2)
+    _t4 = _qd_theta1*a2
+    _t5 = _t3*_t4
+    _t6 = _t0 + _t5
+    _t7 = numpy.sin(theta2)
+    _t8 = -_t5*_t7 + _t6*_t7
+    _t9 = -_qd_theta1 - _qd_theta2
+    _t10 = _qd_theta2*a2
+    _t11 = -_t10 - _t3*_t6 - _t4*((_t7)*(_t7))
+    _t12 = -_qdd_theta1 - _qdd_theta2
+    _t13 = _qdd_theta1*a1
+    _t14 = _qdd_theta1*a2
+    _t15 = _t13 + _t14*_t3
+    _t16 = -_t14*_t7 + _t2
+    _t17 = -_qd_theta2*_t11 + _t10*_t9 + _t15*_t7 + _t16*_t3
+    _t18 = _qd_theta2*_t8 - _qdd_theta2*a2 - _t15*_t3 + _t16*_t7
+    _t19 = _qdd_d3 - 9.81
+    _t20 = numpy.cos(theta4)
+    _t21 = numpy.sin(theta4)
+    _t22 = _t11*_t21 + _t20*_t8
+    _t23 = _t11*_t20 - _t21*_t8
+    _t24 = _qd_theta4 + _t9
+    _t25 = _qdd_theta4 + _t12
+    _t26 = _qd_theta4*_t23 + _t17*_t20 + _t18*_t21 - _t23*_t24
+    _t27 = -_qd_theta4*_t22 - _t17*_t21 + _t18*_t20 + _t22*_t24
+    _t28 = -_t11*_t9 + _t17
+    _t29 = _t18 + _t8*_t9
+    _t30 = _t28*_t7 - _t29*_t3
+    _t31 = -((_t9)*(_t9))
+    _t32 = -_t12*_t3
+    _t33 = _t31*_t7 + _t32
+    _t34 = _t12*_t7
+    _t35 = -_t3*_t31 - _t34
+    _t36 = _t28*_t7 - _t29*_t3
+    _t37 = _t31*_t7 + _t32
+    _t38 = -_t3*_t31 - _t34
+    _t39 = _t20*_t26 - _t21*_t27
+    _t40 = _t20*_t27 + _t21*_t26
+    _t41 = -((_t24)*(_t24))
+    _t42 = _t21*_t25
+    _t43 = _t20*_t41 - _t42
+    _t44 = _t20*_t25
+    _t45 = _t21*_t41 + _t44
+    _t46 = -_t21*_t41 - _t44
+    _t47 = _t20*_t41 - _t42
+    _t48 = -_t3*_t40 + _t39*_t7
+    _t49 = -_t3*_t45 + _t43*_t7
+    _t50 = -_t3*_t47 + _t46*_t7
+    _t51 = _t3*a2
+    _t52 = _t7*a2
+    _t53 = -_t12
+    _t54 = -_t25
+    _t55 = numpy.sign(_qd_theta1)
+    _t56 = 0.5*((_t55)*(_t55))
+    _t57 = 0.5*_t55
+    _t58 = _t12*a2
+    _t59 = numpy.sign(_qd_theta2)
+    _t60 = 0.5*((_t59)*(_t59))
+    _t61 = 0.5*_t59
+    _t62 = numpy.sign(_qd_d3)
+    _t63 = 0.5*((_t62)*(_t62))
+    _t64 = 0.5*_t62
+    _t65 = numpy.sign(_qd_theta4)
+    _t66 = 0.5*((_t65)*(_t65))
+    _t67 = 0.5*_t65
+
+    # Output terms (49 variable of 4x56; the rest from _REGRESSOR_PARAMETRIC_CONSTANTS)
+    Y[...] = _REGRESSOR_PARAMETRIC_CONSTANTS
+    Y[:, 0, 0] = _t13*a1
+    Y[:, 0, 1] = 2.0*_t13
+    Y[:, 0, 2] = -_t1 - _t2
+    Y[:, 0, 9] = _qdd_theta1
+    Y[:, 0, 10] = _t30*_t51 + _t30*a1 - _t52*(_t28*_t3 + _t29*_t7)
+    Y[:, 0, 11] = -_t29 + _t3*_t33*a2 + _t33*a1 - _t52*(_t3*_t31 + _t34)
+    Y[:, 0, 12] = _t28 + _t35*_t51 + _t35*a1 - _t52*(_t31*_t7 + _t32)
+    Y[:, 0, 19] = _t53
+    Y[:, 0, 20] = _t36*_t51 + _t36*a1 - _t52*(_t28*_t3 + _t29*_t7)
+    Y[:, 0, 21] = -_t29 + _t3*_t37*a2 + _t37*a1 - _t52*(_t3*_t31 + _t34)
+    Y[:, 0, 22] = _t28 + _t38*_t51 + _t38*a1 - _t52*(_t31*_t7 + _t32)
+    Y[:, 0, 29] = _t53
+    Y[:, 0, 30] = _t48*_t51 + _t48*a1 - _t52*(_t3*_t39 + _t40*_t7)
+    Y[:, 0, 31] = -_t27 + _t3*_t49*a2 + _t49*a1 - _t52*(_t3*_t43 + _t45*_t7)
+    Y[:, 0, 32] = _t26 + _t50*_t51 + _t50*a1 - _t52*(_t3*_t46 + _t47*_t7)
+    Y[:, 0, 39] = _t54
+    Y[:, 0, 40] = _qdd_theta1
+    Y[:, 0, 41] = _qd_theta1
+    Y[:, 0, 42] = _t56 + _t57
+    Y[:, 0, 43] = _t56 - _t57
+    Y[:, 1, 10] = -_t29*a2
+    Y[:, 1, 11] = -_t29 - _t58
+    Y[:, 1, 12] = _t28 - _t31*a2
+    Y[:, 1, 19] = _t53
+    Y[:, 1, 20] = -_t29*a2
+    Y[:, 1, 21] = -_t29 - _t58
+    Y[:, 1, 22] = _t28 - _t31*a2
+    Y[:, 1, 29] = _t53
+    Y[:, 1, 30] = -_t40*a2
+    Y[:, 1, 31] = -_t27 - _t45*a2
+    Y[:, 1, 32] = _t26 - _t47*a2
+    Y[:, 1, 39] = _t54
+    Y[:, 1, 44] = _qdd_theta2
+    Y[:, 1, 45] = _qd_theta2
+    Y[:, 1, 46] = _t60 + _t61
+    Y[:, 1, 47] = _t60 - _t61
+    Y[:, 2, 20] = _t19
+    Y[:, 2, 30] = _t19
+    Y[:, 2, 48] = _qdd_d3
+    Y[:, 2, 49] = _qd_d3
+    Y[:, 2, 50] = _t63 + _t64
+    Y[:, 2, 51] = _t63 - _t64
+    Y[:, 3, 31] = _t27
+    Y[:, 3, 32] = -_t26
+    Y[:, 3, 39] = _t25
+    Y[:, 3, 52] = _qdd_theta4
+    Y[:, 3, 53] = _qd_theta4
+    Y[:, 3, 54] = _t66 + _t67
+    Y[:, 3, 55] = _t66 - _t67
 
 
 

@@ -35,7 +35,7 @@ from derive.codegen.latex.notation import (
 )
 from derive.codegen.latex.printer import FLOAT_DIGITS, LatexKinematicsPrinter, latex_text
 from derive.codegen.latex.tables import breakable, dh_table, joint_table
-from derive.codegen.routine import PreparedRoutine
+from derive.codegen.spec import PreparedRoutine
 from derive.model.robot import LATEX_SYMBOL, AngleUnit, Convention, default_latex
 from derive.symbolic.dynamics import Dynamics, rate_symbols
 from derive.symbolic.jacobian_dot import jacobian_rate
