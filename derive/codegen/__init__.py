@@ -22,9 +22,8 @@ from typing import Any
 import jinja2
 
 from derive.codegen.casadi_c_target import casadi_c_files
-from derive.codegen.casadi_target import casadi_context
 from derive.codegen.latex import LATEX_SYNTAX, latex_context, page_width
-from derive.codegen.numpy_target import numpy_context
+from derive.codegen.ik_routines import casadi_module_context, numpy_module_context
 from derive.codegen.identification_routines import Identification
 from derive.codegen.spec import PreparedRoutine
 from derive.symbolic.dynamics import Dynamics
@@ -148,19 +147,19 @@ TARGETS: dict[str, Target] = {
         name="numpy",
         artifacts=(Artifact("numpy/kinematics_numpy.py.jinja", "kinematics_numpy.py"),),
         comment="#",
-        context=numpy_context,
+        context=numpy_module_context,
     ),
     "casadi": Target(
         name="casadi",
         artifacts=(Artifact("casadi/kinematics_casadi.py.jinja", "kinematics_casadi.py"),),
         comment="#",
-        context=casadi_context,
+        context=casadi_module_context,
     ),
     "casadi-c": CasadiCTarget(
         name="casadi-c",
         artifacts=(Artifact("casadi/kinematics_casadi.py.jinja", "kinematics_casadi.py"),),
         comment="#",
-        context=casadi_context,
+        context=casadi_module_context,
         default=False,
     ),
     "latex": LatexTarget(

@@ -26,7 +26,9 @@ GENERATED_NAMES = frozenset(
     "jacobian_dot tool_acceleration jacobian_dot_parametric tool_acceleration_parametric Jd xid "
     "evaluate_batch position_error orientation_error yaw_error "
     "regressor base_regressor base_parameters regressor_parametric Y Y_b beta "
-    "DYNAMIC_PARAMETER_NAMES DYNAMIC_PARAMETERS BASE_PARAMETER_NAMES BASE_PARAMETERS".split()
+    "DYNAMIC_PARAMETER_NAMES DYNAMIC_PARAMETERS BASE_PARAMETER_NAMES BASE_PARAMETERS "
+    "inverse_kinematics inverse_kinematics_branch inverse_kinematics_batch IK_SOLUTIONS "
+    "IK_FREE_JOINT".split()
 )
 GREEK_LETTERS = (
     "alpha beta gamma delta epsilon varepsilon zeta eta theta vartheta iota kappa lambda mu "
