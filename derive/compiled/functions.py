@@ -54,6 +54,7 @@ import sympy
 
 from derive._version import __version__
 from derive.compiled import extension
+from derive.compiled.ik import add_inverse_kinematics, compiled_inverse_kinematics
 from derive.compiled.cache import (
     FLAGS,
     LIBRARY_SUFFIX,
@@ -191,6 +192,7 @@ def _source_and_shapes(robot: Robot) -> tuple[str, dict[str, tuple[int, ...]]]:
         generator.add(single)
         for size in MAP_SIZES:
             generator.add(single.map(size, "serial"))  # named map<size>_<name>
+    add_inverse_kinematics(generator, module)  # a robot with a closed form
     with tempfile.TemporaryDirectory(prefix="derive-compiled-") as folder:
         generator.generate(f"{folder}/")
         return (Path(folder) / "kinematics_compiled.c").read_text(encoding="utf-8"), shapes
@@ -227,7 +229,10 @@ class CompiledKinematics:
     ``forward_dynamics``, ``kinetic_energy``, ``potential_energy``, ``regressor`` (..., DOF,
     P) and ``base_regressor`` (..., DOF, b): units and shapes as the NumPy module's, the
     joint arrays given by position (only ``out`` by keyword); π, β and their names are the
-    NumPy module's constants (``DYNAMIC_PARAMETERS``, ``BASE_PARAMETERS``, …).
+    NumPy module's constants (``DYNAMIC_PARAMETERS``, ``BASE_PARAMETERS``, …). A robot with
+    a closed-form inverse kinematics also has ``inverse_kinematics(pose[, free], out=None)``
+    (..., IK_SOLUTIONS, DOF), the NumPy module's (IK_SOLUTIONS and IK_FREE_JOINT are its
+    constants), from the CasADi module's Function (:mod:`derive.compiled.ik`).
 
     Attributes:
         robot: the robot.
@@ -250,6 +255,9 @@ class CompiledKinematics:
         self._casadi_lock = threading.Lock()  # one build of the differentiable library
         for name, routine in self.routines.items():
             setattr(self, name, routine.entry_point())
+        inverse = compiled_inverse_kinematics(loadable or library)  # None: no closed form
+        if inverse is not None:
+            self.inverse_kinematics = inverse
         # The single-call fast path in C, when the library was built as an extension.
         self.extension = extension.attach(self, loadable or library, robot.name, list(self.routines))
 
