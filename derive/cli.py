@@ -248,7 +248,13 @@ def _positive_float(text: str) -> float:
 
 
 def _run_workspace(arguments: argparse.Namespace) -> int:
-    from derive.studies.workspace import DEFAULT_BLOCK, check_output_folder, workspace_map, write_workspace
+    from derive.studies.workspace import (
+        DEFAULT_BLOCK,
+        check_output_folder,
+        summary_lines,
+        workspace_map,
+        write_workspace,
+    )
 
     robot = _robot(arguments, arguments.robot)
     check_output_folder(arguments.out)
@@ -257,12 +263,7 @@ def _run_workspace(arguments: argparse.Namespace) -> int:
         block=arguments.block or DEFAULT_BLOCK, scheduler=arguments.scheduler,
         workers=arguments.workers, progress=not arguments.quiet,
         report=lambda line: print(line, file=sys.stderr, flush=True))
-    low, high = result.bounding_box
-    unit = result.length_unit
-    print(f"{result.robot}: {result.sampling.samples} samples, voxel {result.voxel:g} {unit}, "
-          f"grid {'x'.join(map(str, result.counts.shape))} from {result.origin.tolist()}")
-    print(f"bounding box {low.tolist()} .. {high.tolist()} {unit}; volume of hit voxels "
-          f"{result.volume:.6g} {unit}^3")
+    print("\n".join(summary_lines(result)))
     written = write_workspace(result, robot, arguments.out)
     print(f"wrote {len(written)} files into {arguments.out}:")
     for path in written:

@@ -62,6 +62,7 @@ from derive.studies.workspace_records import (
     VoxelSummary,
     WorkspaceError,
     WorkspaceMap,
+    summary_lines,
 )
 
 DEFAULT_SAMPLES = 1_000_000
@@ -543,6 +544,7 @@ __all__ = [
     "WorkspaceError",
     "WorkspaceMap",
     "check_output_folder",
+    "summary_lines",
     "workspace_map",
     "write_workspace",
 ]
