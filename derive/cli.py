@@ -1,4 +1,5 @@
-"""The ``derive`` command: ``generate``, ``study``, ``show``, ``list``, ``export-urdf``, ``verify``.
+"""The ``derive`` command: ``generate``, ``study``, ``show``, ``list``, ``export-urdf``, ``verify``,
+``workspace``, ``excite`` and ``identify``.
 
 Every command names robots the same way (:func:`derive.model.robot.load_robot`: a built-in name, a
 robot file or a URDF, with a "did you mean" suggestion), takes ``-o``/``--out`` for where it
@@ -76,7 +77,89 @@ def _parser() -> argparse.ArgumentParser:
     _export_urdf_arguments(commands)
     _verify_arguments(commands)
     _workspace_command(commands)
+    _excite_arguments(commands)
+    _identify_arguments(commands)
     return parser
+
+
+def _excite_arguments(commands: argparse._SubParsersAction) -> None:
+    excite = commands.add_parser(
+        "excite", help="an excitation trajectory for identification (Fourier series, CSV)",
+        description="Choose a periodic Fourier-series trajectory (Swevers) within the joint "
+        "limits and the velocity and acceleration bounds that makes the stacked base regressor "
+        "W well conditioned (IPOPT); write t, q, qd, qdd at --rate and print cond(W) against "
+        "random trajectories of the same bounds.")
+    excite.add_argument("robot", metavar="ROBOT", help="built-in robot, robot file or URDF "
+                        "with inertial data")
+    excite.add_argument("-o", "--out", required=True, metavar="FILE.csv",
+                        help="the trajectory: t, q1…qn, qd1…qdn, qdd1…qddn (file units)")
+    excite.add_argument("--period", type=_positive_float, required=True, metavar="T",
+                        help="period in s")
+    excite.add_argument("--harmonics", type=_positive_int, required=True, metavar="H",
+                        help="harmonics per joint")
+    excite.add_argument("--velocity-limit", type=_positive_float, default=None, metavar="V",
+                        help="|qd| bound for every joint (default: the file's velocity_limit)")
+    excite.add_argument("--acceleration-limit", type=_positive_float, default=None, metavar="A",
+                        help="|qdd| bound for every joint (default: V·2πH/T)")
+    excite.add_argument("--rate", type=_positive_float, default=100.0, metavar="HZ",
+                        help="samples per second in the CSV (default: 100)")
+    excite.add_argument("--seed", type=_non_negative_int, default=0,
+                        help="seed of the random start and comparison trajectories (default: 0)")
+    _chain_options(excite)
+    excite.set_defaults(run=_run_excite)
+
+
+def _identify_arguments(commands: argparse._SubParsersAction) -> None:
+    identify = commands.add_parser(
+        "identify", help="measured joint data -> base parameters -> a consistent robot file",
+        description="Estimate the base parameters from measured positions and torques "
+        "(weighted least squares, each with its relative standard deviation), then a "
+        "physically consistent set of inertial and drive parameters nearest them and the "
+        "file's own, and write it as a robot file that derive generate accepts.")
+    identify.add_argument("robot", metavar="ROBOT", help="built-in robot or robot file (TOML) "
+                          "with inertial data: the geometry and the starting values")
+    identify.add_argument("data", metavar="DATA.csv", help="t, q1…qn, tau1…taun and optionally "
+                          "qd1…qdn, qdd1…qddn; q in the file's units, tau in N·m / N")
+    identify.add_argument("-o", "--out", required=True, metavar="OUT.toml",
+                          help="the identified robot file (new)")
+    identify.add_argument("--plot", default=None, metavar="FILE.png",
+                          help="measured against predicted torques per joint, residuals below")
+    identify.add_argument("--cutoff", type=_positive_float, default=None, metavar="HZ",
+                          help="low-pass cut-off when q is differentiated (default: 10 Hz)")
+    identify.set_defaults(run=_run_identify)
+
+
+def _run_excite(arguments: argparse.Namespace) -> int:
+    from derive.studies.excite import ExcitationError, excite_command
+    from derive.studies.opti_setup import OptimizationError
+
+    try:
+        return excite_command(
+            arguments.robot, arguments.out, period=arguments.period,
+            harmonics=arguments.harmonics, velocity_limit=arguments.velocity_limit,
+            acceleration_limit=arguments.acceleration_limit, rate=arguments.rate,
+            seed=arguments.seed, base=arguments.base, tip=arguments.tip)
+    except ExcitationError as error:
+        print(f"derive: error: {escaped(str(error), limit=None)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OptimizationError as error:
+        print(f"derive: error: {escaped(str(error), limit=None)}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+def _run_identify(arguments: argparse.Namespace) -> int:
+    from derive.studies.identify import IdentificationDataError, identify_command
+    from derive.studies.opti_setup import OptimizationError
+
+    try:
+        return identify_command(arguments.robot, arguments.data, arguments.out,
+                                plot=arguments.plot, cutoff=arguments.cutoff)
+    except IdentificationDataError as error:
+        print(f"derive: error: {escaped(str(error), limit=None)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OptimizationError as error:
+        print(f"derive: error: {escaped(str(error), limit=None)}", file=sys.stderr)
+        return EXIT_FAILED
 
 
 def _generate_arguments(commands: argparse._SubParsersAction) -> None:

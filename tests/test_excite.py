@@ -1,14 +1,11 @@
 """derive excite: Fourier-series excitation within the bounds, cond(W) below random trajectories.
 
-STAND-IN: until the generated CasADi module has ``base_regressor`` (issue 25), the optimiser
-runs on a hand-written base regressor of the planar two-link arm's form (9 columns: inertias,
-first moments with gravity, armature, viscous friction); what is tested is the optimiser, the
-bounds and the file, not that regressor's physics. Its NumPy twin computes cond(W) independently.
+The optimiser runs on the committed CasADi module's ``base_regressor`` of the planar arm,
+cond(W) is checked again with the NumPy module's.
 """
 
 from __future__ import annotations
 
-import casadi
 import numpy as np
 import pytest
 
@@ -21,41 +18,18 @@ from derive.studies.excite import (
     write_excitation_csv,
 )
 from derive.studies.identify_data import read_measurements
-
-GRAVITY = 9.81
-
-
-def _columns(lib, q, qd, qdd):
-    c1, s1, c2, s2 = lib.cos(q[0]), lib.sin(q[0]), lib.cos(q[1]), lib.sin(q[1])
-    c12, s12 = lib.cos(q[0] + q[1]), lib.sin(q[0] + q[1])
-    both = qdd[0] + qdd[1]
-    first = [qdd[0], both,
-             (2 * qdd[0] + qdd[1]) * c2 - (2 * qd[0] * qd[1] + qd[1] ** 2) * s2 + GRAVITY * c12,
-             -(2 * qdd[0] + qdd[1]) * s2 - (2 * qd[0] * qd[1] + qd[1] ** 2) * c2 - GRAVITY * s12,
-             GRAVITY * c1, -GRAVITY * s1, 0 * qdd[0], qd[0], 0 * qd[0]]
-    second = [0 * qdd[0], both, qdd[0] * c2 + qd[0] ** 2 * s2 + GRAVITY * c12,
-              -qdd[0] * s2 + qd[0] ** 2 * c2 - GRAVITY * s12, 0 * qdd[0], 0 * qdd[0], qdd[1],
-              0 * qd[0], qd[1]]
-    return first, second
-
-
-def planar_base_regressor() -> casadi.Function:
-    q, qd, qdd = (casadi.SX.sym(name, 2) for name in ("q", "qd", "qdd"))
-    first, second = _columns(casadi, q, qd, qdd)
-    matrix = casadi.vertcat(casadi.horzcat(*first), casadi.horzcat(*second))
-    return casadi.Function("base_regressor", [q, qd, qdd], [matrix], ["q", "qd", "qdd"], ["Yb"])
+from tests.conftest import committed_module
 
 
 def numpy_condition(q, qd, qdd) -> float:
-    first, second = _columns(np, q.T, qd.T, qdd.T)
-    rows = np.stack([np.stack(np.broadcast_arrays(*first), axis=1),
-                     np.stack(np.broadcast_arrays(*second), axis=1)], axis=1)
-    return float(np.linalg.cond(rows.reshape(-1, 9)))
+    """cond(W) from the NumPy module's base regressor (the optimiser runs on the CasADi one)."""
+    stacked = committed_module("planar_2r").base_regressor(q, qd, qdd)
+    return float(np.linalg.cond(stacked.reshape(-1, stacked.shape[-1])))
 
 
 @pytest.fixture(scope="module")
 def excitation():
-    return excite(planar_base_regressor(), load_robot("planar_2r"), period=10.0, harmonics=3,
+    return excite(committed_module("planar_2r", "casadi").base_regressor, load_robot("planar_2r"), period=10.0, harmonics=3,
                   velocity_limit=[2.0, 3.0], acceleration_limit=[4.0, 6.0], rate_hz=20.0)
 
 

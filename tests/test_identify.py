@@ -3,10 +3,8 @@
 base parameters recovered, the consistent robot file written, loaded and checked against the
 same tools on a held-out trajectory; the data file's errors; the robot file's round trip.
 
-STAND-IN: until the generated modules carry ``regressor``/``base_regressor`` (issue 25), the
-dynamics model is :class:`PinocchioStandIn`, built here from Pinocchio's
-``computeJointTorqueRegressor`` on derive's URDF export, the drive columns, and a numerical
-QR base. It is not derive's code, so the checks stay independent; it goes when the modules land.
+The dynamics model identified is the committed generated NumPy module; the truth's π comes
+from Pinocchio (:func:`pinocchio_parameters`), its torques from the toolbox or Pinocchio.
 """
 
 from __future__ import annotations
@@ -26,7 +24,7 @@ from derive.studies.identify import identify, plot_identification, report
 from derive.studies.identify_data import IdentificationDataError, column_names, read_measurements
 from derive.studies.identify_file import identified_robot_text, toml_text
 from derive.studies.identify_physical import pseudo_inertia
-from tests.conftest import DATA
+from tests.conftest import DATA, committed_module
 
 BODY = ("m", "mx", "my", "mz", "XX", "XY", "YY", "XZ", "YZ", "ZZ")
 INERTIA_ENTRIES = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
@@ -52,80 +50,37 @@ def _parameter_transform(rotation: np.ndarray, origin: np.ndarray) -> np.ndarray
     return result
 
 
-class PinocchioStandIn:
-    """STAND-IN dynamics model (see the module docstring): the generated modules' names from
-    Pinocchio. π in derive's layout (bodies about frame k's origin: Pinocchio's joint-frame
-    parameters mapped by the constant placement of ``link_k``), drive columns
-    [s q̈, s q̇, q̇ > 0, q̇ < 0], and a base from a column-pivoted QR on random samples."""
+def pinocchio_parameters(robot) -> np.ndarray:
+    """π (14·DOF,) of ``robot`` in derive's layout from Pinocchio, not from derive: its
+    joint-frame body parameters (``toDynamicParameters`` on derive's URDF export) mapped by the
+    constant placement of ``link_k`` to bodies about frame k's origin, then the drives
+    [G² Jm, G² B, |G| Tc+, |G| Tc−] from the file."""
+    import pinocchio
 
-    def __init__(self, robot, seed: int = 7) -> None:
-        import pinocchio
+    oracle = PinocchioOracle(robot)
+    model = oracle.model
+    bodies = []
+    for joint, pin_joint in zip(robot.moving_joints, oracle.joints, strict=True):
+        frame = model.frames[model.getFrameId(link_name(joint.index), pinocchio.FrameType.BODY)]
+        assert frame.parentJoint == pin_joint.id
+        transform = _parameter_transform(frame.placement.rotation, frame.placement.translation)
+        bodies.append(np.linalg.solve(transform, model.inertias[pin_joint.id].toDynamicParameters()))
+    drives = []
+    for joint in robot.moving_joints:
+        gear = float(joint.drive.gear_ratio)
+        positive, negative = (float(value) for value in joint.drive.coulomb_friction)
+        drives += [gear**2 * float(joint.drive.motor_inertia),
+                   gear**2 * float(joint.drive.viscous_friction),
+                   abs(gear) * positive, abs(gear) * negative]
+    return np.concatenate([*bodies, drives])
 
-        self.pinocchio = pinocchio
-        self.oracle = oracle = PinocchioOracle(robot)
-        self.DOF = dof = robot.dof
-        self.SI_SCALE = tuple(oracle.scale)
-        model = oracle.model
-        self.blocks = []
-        for joint, pin_joint in zip(robot.moving_joints, oracle.joints, strict=True):
-            frame = model.frames[model.getFrameId(link_name(joint.index), pinocchio.FrameType.BODY)]
-            assert frame.parentJoint == pin_joint.id
-            self.blocks.append((pin_joint.id, _parameter_transform(frame.placement.rotation,
-                                                                   frame.placement.translation)))
-        bodies = [np.linalg.solve(transform, model.inertias[index].toDynamicParameters())
-                  for index, transform in self.blocks]
-        drives = []
-        for joint in robot.moving_joints:
-            gear = float(joint.drive.gear_ratio)
-            positive, negative = (float(value) for value in joint.drive.coulomb_friction)
-            drives += [gear**2 * float(joint.drive.motor_inertia),
-                       gear**2 * float(joint.drive.viscous_friction),
-                       abs(gear) * positive, abs(gear) * negative]
-        self.DYNAMIC_PARAMETERS = tuple(np.concatenate([*bodies, drives]))
-        self.DYNAMIC_PARAMETER_NAMES = tuple(
-            [f"{name}{k}" for k in range(1, dof + 1) for name in BODY]
-            + [f"{name}{k}" for k in range(1, dof + 1) for name in ("Ia", "fv", "fcp", "fcn")])
-        size = len(self.DYNAMIC_PARAMETERS)
-        rng = np.random.default_rng(seed)
-        sampled = self.regressor(*rng.uniform(-2, 2, size=(3, 20 * dof, dof))).reshape(-1, size)
-        norms = np.linalg.norm(sampled, axis=0)
-        sampled[:, norms < 1e-9 * np.median(norms)] = 0  # cos(π/2) ≈ 6e-17 leftovers
-        norms = np.linalg.norm(sampled, axis=0)
-        _, r_factor, pivots = scipy.linalg.qr(sampled / np.where(norms > 0, norms, 1),
-                                              mode="economic", pivoting=True)
-        diagonal = np.abs(np.diag(r_factor))
-        rank = int(np.sum(diagonal > 1e-8 * diagonal[0]))
-        self.independent, dependent = np.sort(pivots[:rank]), pivots[rank:]
-        combination = np.linalg.lstsq(sampled[:, self.independent], sampled[:, dependent], rcond=None)[0]
-        self.base_map = np.zeros((rank, size))
-        self.base_map[np.arange(rank), self.independent] = 1
-        self.base_map[:, dependent] = combination
-        self.BASE_PARAMETER_NAMES = tuple(f"{self.DYNAMIC_PARAMETER_NAMES[i]}R" for i in self.independent)
-        self.BASE_PARAMETERS = tuple(self.base_map @ np.array(self.DYNAMIC_PARAMETERS))
 
-    def regressor(self, q, qd, qdd) -> np.ndarray:
-        """(K, DOF, P) from ``computeJointTorqueRegressor`` and the drive columns."""
-        q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
-        dof, oracle = self.DOF, self.oracle
-        scale = np.asarray(self.SI_SCALE)
-        result = np.zeros((len(q), dof, 14 * dof))
-        for k in range(len(q)):
-            rigid = self.pinocchio.computeJointTorqueRegressor(
-                oracle.model, oracle.data, oracle.configuration(q[k]), oracle.tangent(qd[k]),
-                oracle.tangent(qdd[k]))[oracle.velocity_columns]
-            for body, (index, transform) in enumerate(self.blocks):
-                result[k, :, 10 * body:10 * body + 10] = rigid[:, 10 * (index - 1):10 * index] @ transform
-            velocity = qd[k] * scale
-            for j in range(dof):
-                result[k, j, 10 * dof + 4 * j:10 * dof + 4 * j + 4] = [
-                    qdd[k, j] * scale[j], velocity[j], float(velocity[j] > 0), float(velocity[j] < 0)]
-        return result
-
-    def base_regressor(self, q, qd, qdd) -> np.ndarray:
-        return self.regressor(q, qd, qdd)[..., self.independent]
-
-    def base_parameters(self, pi) -> np.ndarray:
-        return self.base_map @ np.asarray(pi, dtype=float)
+@pytest.mark.parametrize("name", ["puma560", "denso_hsr", "panda"])
+def test_the_modules_dynamic_parameters_are_pinocchios(name):
+    """The committed module's π constant against Pinocchio's parameters of the same file."""
+    expected = pinocchio_parameters(load_robot(name))
+    np.testing.assert_allclose(committed_module(name).DYNAMIC_PARAMETERS, expected, rtol=1e-12,
+                               atol=1e-12 * np.max(np.abs(expected)))
 
 
 # -- data ---------------------------------------------------------------------------------
@@ -218,7 +173,7 @@ def puma_case(tmp_path_factory):
     folder = tmp_path_factory.mktemp("identify-puma")
     t, q, qd, qdd = fourier_trajectory(rng, robot, 10.0, 100.0)
     write_csv(folder / "data.csv", t, q, noisy(rng, torques(oracle, q, qd, qdd)))
-    model = PinocchioStandIn(robot)
+    model = committed_module("puma560")
     result = identify(model, robot, folder / "data.csv")
     out = folder / "identified.toml"
     out.write_text(identified_robot_text(robot, result.pi, "identified in a test"))
@@ -244,7 +199,7 @@ def test_puma_base_parameters_match_the_truth(puma_case):
     base parameter (relative σ below 2 %) within 4 σ, and the fit's residual at the noise level
     (2 % of the RMS, about 1 % after the 10 Hz low-pass)."""
     result, model = puma_case["result"], puma_case["model"]
-    true_beta = model.base_parameters(PinocchioStandIn(puma_case["truth"]).DYNAMIC_PARAMETERS)
+    true_beta = model.base_parameters(pinocchio_parameters(puma_case["truth"]))
     sure = result.relative_std_percent < 2
     assert np.sum(sure) >= 15
     assert np.all(np.abs(result.beta - true_beta)[sure] < 4 * result.beta_std[sure])
@@ -274,7 +229,7 @@ def test_puma_written_file_round_trip(puma_case):
     for before, after in zip(original["joints"], written["joints"], strict=True):
         for key in ("name", "type", "d", "a", "alpha", "limits", "gear_ratio"):
             assert after[key] == before[key]
-    regenerated = np.array(PinocchioStandIn(load_robot(puma_case["out"])).DYNAMIC_PARAMETERS)
+    regenerated = pinocchio_parameters(load_robot(puma_case["out"]))
     np.testing.assert_allclose(regenerated, puma_case["result"].pi, rtol=1e-9,
                                atol=1e-12 * np.max(np.abs(regenerated)))
 
@@ -299,14 +254,18 @@ def test_puma_report_and_plot(puma_case, tmp_path):
 def test_hsr_prismatic_mm_with_friction_added(tmp_path):
     """The HSR (mm, prismatic d1, no drives in the file) against Pinocchio with friction and
     armature added to the truth: identification finds them, and the written file predicts a
-    held-out trajectory within 3 % of the RMS torque of every joint."""
+    held-out trajectory within 3 % of the RMS torque of every joint; d1's gravity and its
+    Coulomb offset are reported as not separable (the prior splits them)."""
     rng = np.random.default_rng(48)
     robot = load_robot("denso_hsr")
     truth = perturbed(robot, rng, add_friction=True)
     oracle = pinocchio_dynamics(truth)
     t, q, qd, qdd = fourier_trajectory(rng, robot, 10.0, 200.0)
     write_csv(tmp_path / "data.csv", t, q, noisy(rng, torques(oracle, q, qd, qdd)))
-    result = identify(PinocchioStandIn(robot), robot, tmp_path / "data.csv")
+    result = identify(committed_module(robot.name), robot, tmp_path / "data.csv")
+    # d1 never rests: its Coulomb pair's constant part and m3 g are one constant force.
+    assert set(result.inseparable) == {"m3R", "fcp3", "fcn3"}
+    assert "not separable on this trajectory" in report(result)
     out = tmp_path / "hsr.toml"
     out.write_text(identified_robot_text(robot, result.pi, "identified"))
     identified = pinocchio_dynamics(load_robot(out))
@@ -324,9 +283,9 @@ def test_exact_derivatives_give_the_exact_base_parameters(tmp_path):
     truth = perturbed(robot, rng)
     t, q, qd, qdd = fourier_trajectory(rng, robot, 4.0, 50.0)
     write_csv(tmp_path / "data.csv", t, q, torques(toolbox_dynamics(truth), q, qd, qdd), qd, qdd)
-    model = PinocchioStandIn(robot)
+    model = committed_module("puma560")
     result = identify(model, robot, tmp_path / "data.csv")
-    expected = model.base_parameters(PinocchioStandIn(truth).DYNAMIC_PARAMETERS)
+    expected = model.base_parameters(pinocchio_parameters(truth))
     scale = np.abs(expected) + result.beta_std.clip(max=np.abs(expected).max())
     np.testing.assert_array_less(np.abs(result.beta - expected), 1e-7 * np.maximum(scale, 1e-6))
     assert result.measurements.cutoff_hz is None
@@ -342,7 +301,7 @@ def test_puma_1000_hz_positions_only(tmp_path):
     oracle = toolbox_dynamics(truth)
     t, q, qd, qdd = fourier_trajectory(rng, robot, 10.0, 1000.0)
     write_csv(tmp_path / "data.csv", t, q, noisy(rng, torques(oracle, q, qd, qdd)))
-    result = identify(PinocchioStandIn(robot), robot, tmp_path / "data.csv")
+    result = identify(committed_module(robot.name), robot, tmp_path / "data.csv")
     out = tmp_path / "puma.toml"
     out.write_text(identified_robot_text(robot, result.pi, "identified"))
     _, q, qd, qdd = fourier_trajectory(np.random.default_rng(3), robot, 10.0, 100.0)
@@ -360,7 +319,7 @@ def test_rewrite_with_the_files_own_parameters(name, tmp_path):
     bodies again (mm, kg·mm², expressions of [parameters] as numbers), and the file loads."""
     path = DATA / "robots" / f"{name}.toml"
     robot = load_robot(path)
-    pi = np.array(PinocchioStandIn(robot).DYNAMIC_PARAMETERS)
+    pi = pinocchio_parameters(robot)
     out = tmp_path / f"{name}.toml"
     out.write_text(identified_robot_text(robot, pi, "round trip"))
     loaded = load_robot(out)
@@ -374,7 +333,7 @@ def test_rewrite_with_the_files_own_parameters(name, tmp_path):
             new = np.array([float(v) for v in np.atleast_1d(new)])
             np.testing.assert_allclose(new, old, rtol=1e-9, atol=1e-9 * np.max(np.abs(old)))
     assert loaded.payload == robot.payload
-    np.testing.assert_allclose(PinocchioStandIn(loaded).DYNAMIC_PARAMETERS, pi, rtol=1e-9,
+    np.testing.assert_allclose(pinocchio_parameters(loaded), pi, rtol=1e-9,
                                atol=1e-12)
 
 
@@ -452,7 +411,7 @@ def test_cutoff_checks(tmp_path):
 def test_rank_deficient_trajectory_is_refused(tmp_path):
     """A trajectory that moves only joint 1 leaves most base parameters unexcited."""
     robot = load_robot("denso_hsr")
-    model = PinocchioStandIn(robot)
+    model = committed_module("denso_hsr")
     t = np.arange(0, 20, 0.01)
     q = np.zeros((len(t), 4))
     q[:, 0] = np.sin(t)

@@ -229,9 +229,11 @@ def excite(base_regressor: Any, robot: Robot, *, period: float, harmonics: int,
 
     q, qd, qdd = series(fit_t)
     blocks = base_regressor.map(fit_samples)(q, qd, qdd)
-    stacked = casadi.vertcat(*casadi.horzsplit(blocks, count))
+    smooth = _smooth_columns(base_regressor, dof, rng)
+    stacked = casadi.vertcat(*casadi.horzsplit(blocks, count))[:, smooth]
     gram = stacked.T @ stacked
-    objective = casadi.log(casadi.trace(gram)) + casadi.log(casadi.trace(casadi.solve(gram, casadi.DM.eye(count))))
+    objective = (casadi.log(casadi.trace(gram))
+                 + casadi.log(casadi.trace(casadi.solve(gram, casadi.DM.eye(len(smooth))))))
     cq, cqd, cqdd = series(check_t)
     constraints = casadi.vertcat(casadi.vec(cq), casadi.vec(cqd), casadi.vec(cqdd))
     samples = len(check_t)
@@ -258,6 +260,24 @@ def excite(base_regressor: Any, robot: Robot, *, period: float, harmonics: int,
                       float(np.median(random_conditions)))
 
 
+def _smooth_columns(base_regressor: Any, dof: int, rng: np.random.Generator) -> list[int]:
+    """The columns of the base regressor that vary smoothly with (q, q̇, q̈): all but the
+    Coulomb friction's [q̇ > 0] and [q̇ < 0], whose derivative is 0 at a few random states.
+    Those are left out of the objective (they would make it jump where a sample's q̇
+    changes sign); any motion both ways excites them."""
+    import casadi
+
+    state = casadi.SX.sym("state", 3 * dof)
+    columns = base_regressor(state[:dof], state[dof:2 * dof], state[2 * dof:])
+    rates = casadi.Function("rates", [state], [casadi.jacobian(casadi.vec(columns), state)])
+    rows, count = base_regressor.size_out(0)
+    moving = np.zeros(count, dtype=bool)
+    for point in rng.uniform(-2, 2, (3, 3 * dof)):
+        derivative = np.asarray(casadi.densify(rates(point)), dtype=float).reshape(count, rows, -1)
+        moving |= np.any(derivative != 0, axis=(1, 2))
+    return [int(j) for j in np.flatnonzero(moving)]
+
+
 def write_excitation_csv(excitation: Excitation, path: str | Path) -> None:
     """CSV ``t, q1…qn, qd1…qdn, qdd1…qddn`` (file units), one row per sample."""
     dof = excitation.q.shape[1]
@@ -268,17 +288,32 @@ def write_excitation_csv(excitation: Excitation, path: str | Path) -> None:
 
 def excite_command(robot: str, out: str, *, period: float, harmonics: int,
                    velocity_limit: float | None = None, acceleration_limit: float | None = None,
-                   rate: float = 100.0, seed: int = 0) -> int:
+                   rate: float = 100.0, seed: int = 0, base: str | None = None,
+                   tip: str | None = None) -> int:
     """``derive excite ROBOT --period T --harmonics H [--velocity-limit V]
     [--acceleration-limit A] [--rate HZ] -o FILE.csv``: writes the CSV, prints cond(W) against
-    random trajectories. Returns 0."""
-    from derive.model.robot import load_robot
+    random trajectories. Returns 0.
+
+    Raises:
+        RobotFileError: the robot cannot be loaded or has no inertial data.
+        ExcitationError, OptimizationError: see :func:`excite`.
+    """
+    from derive.model.robot import RobotFileError, load_robot
     from derive.studies.opti_setup import modules_for
 
-    loaded = load_robot(robot)
+    loaded = load_robot(robot, base=base, tip=tip)
+    if not loaded.has_dynamics:
+        raise RobotFileError(f"{loaded.source.path}: derive excite needs a robot file with "
+                             "inertial data (mass, com, inertia per row): the base regressor "
+                             "comes from them")
+    excitation_bounds(loaded, period=period, harmonics=harmonics, velocity_limit=velocity_limit,
+                      acceleration_limit=acceleration_limit)  # refused before the derivation
     excitation = excite(modules_for(loaded).casadi.base_regressor, loaded, period=period,
                         harmonics=harmonics, velocity_limit=velocity_limit,
                         acceleration_limit=acceleration_limit, rate_hz=rate, seed=seed)
+    if not np.isfinite(excitation.condition_number):
+        raise OptimizationError("the excitation leaves some base parameters unexcited "
+                                "(cond(W) = inf); try more harmonics or a longer period")
     write_excitation_csv(excitation, out)
     print(f"cond(W) = {excitation.condition_number:.4g} over {len(excitation.t)} samples "
           f"({period:g} s at {rate:g} Hz, {harmonics} harmonics); random trajectories of the same "

@@ -62,7 +62,8 @@ class Identification:
         base_names: (b,) ``BASE_PARAMETER_NAMES``.
         beta: (b,) weighted least-squares β̂, SI.
         beta_std: (b,) its standard deviations.
-        condition_number: cond(W) of the stacked base regressor (K·DOF, b), unweighted.
+        condition_number: cond(W) of the stacked base regressor (K·DOF, b), unweighted (over
+            the directions it separates, see ``inseparable``).
         noise: (DOF,) σ_j from the ordinary least-squares residual, N·m / N.
         residual_rms: (DOF,) RMS of τ − W β̂ per joint, N·m / N.
         torque_rms: (DOF,) RMS of the measured τ per joint.
@@ -71,6 +72,9 @@ class Identification:
         consistent_residual_rms: (DOF,) RMS of τ − W K π per joint.
         predicted: (K, DOF) W K π: the torques the consistent π predicts.
         chi2_increase: the weighted residual's increase from β̂ to K π (units of the noise).
+        inseparable: the base parameters that this trajectory cannot separate (a joint that
+            never rests: its Coulomb offset against a constant torque), their σ inf; β̂ is
+            the file's along that direction, and the prior decides π there.
     """
 
     robot: Robot
@@ -88,6 +92,7 @@ class Identification:
     consistent_residual_rms: np.ndarray
     predicted: np.ndarray
     chi2_increase: float
+    inseparable: tuple[str, ...] = ()
 
     @property
     def relative_std_percent(self) -> np.ndarray:
@@ -121,8 +126,9 @@ def identify(model: Any, robot: Robot, data: str | Path, *, cutoff_hz: float | N
     stacked = measured.band(regressor).reshape(samples * dof, count)
     tau = measured.band(measured.tau)
     plain = _triangular_factor(stacked, tau.ravel())
-    _check_excitation(plain[:count, :count], names, measured.path)
-    ordinary = np.linalg.solve(plain[:count, :count], plain[:count, count])
+    inseparable, separable = _check_excitation(plain[:count, :count], names, measured.path)
+    nominal_beta = np.asarray(model.base_parameters(model.DYNAMIC_PARAMETERS), dtype=float)
+    ordinary = _solved(plain, nominal_beta)
     residual = tau - (stacked @ ordinary).reshape(samples, dof)
     torque_rms = np.sqrt(np.mean(tau**2, axis=0))
     noise = np.sqrt(np.sum(residual**2, axis=0) / (samples - count / dof))
@@ -130,8 +136,9 @@ def identify(model: Any, robot: Robot, data: str | Path, *, cutoff_hz: float | N
     weights = np.tile(1.0 / noise, samples)
     weighted = _triangular_factor(stacked * weights[:, None], tau.ravel() * weights)
     r_factor = weighted[:count, :count]
-    beta = np.linalg.solve(r_factor, weighted[:count, count])
-    beta_std = np.sqrt(np.sum(np.linalg.inv(r_factor) ** 2, axis=1))
+    beta = _solved(weighted, nominal_beta)
+    beta_std = np.sqrt(np.sum(np.linalg.pinv(r_factor) ** 2, axis=1))
+    beta_std[list(inseparable)] = np.inf
     residual_rms = np.sqrt(np.mean((tau - (stacked @ beta).reshape(samples, dof)) ** 2, axis=0))
 
     nominal = np.asarray(model.DYNAMIC_PARAMETERS, dtype=float)
@@ -146,10 +153,11 @@ def identify(model: Any, robot: Robot, data: str | Path, *, cutoff_hz: float | N
     predicted = (stacked @ (base_map @ consistent.pi)).reshape(samples, dof)
     return Identification(
         robot=robot, measurements=measured, tau=tau, base_names=names, beta=beta, beta_std=beta_std,
-        condition_number=float(np.linalg.cond(plain[:count, :count])), noise=noise, residual_rms=residual_rms,
+        condition_number=_condition_number(plain[:count, :count], separable), noise=noise, residual_rms=residual_rms,
         torque_rms=torque_rms, pi_names=tuple(model.DYNAMIC_PARAMETER_NAMES), pi=consistent.pi,
         consistent_residual_rms=np.sqrt(np.mean((tau - predicted) ** 2, axis=0)),
-        predicted=predicted, chi2_increase=consistent.chi2_increase)
+        predicted=predicted, chi2_increase=consistent.chi2_increase,
+        inseparable=tuple(names[i] for i in inseparable))
 
 
 def _triangular_factor(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -159,21 +167,54 @@ def _triangular_factor(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     return np.linalg.qr(np.column_stack([matrix, rhs]), mode="r")
 
 
-def _check_excitation(factor: np.ndarray, names: tuple[str, ...], shown: str) -> None:
-    """Raise unless W has full column rank b, judged on its triangular factor (b, b) with
-    the columns scaled to unit norm (the regressor's columns have different units)."""
+def _check_excitation(factor: np.ndarray, names: tuple[str, ...], shown: str
+                      ) -> tuple[tuple[int, ...], int]:
+    """(the base parameters that no trajectory without rests can separate, the rank of W),
+    or raise unless W
+    has full column rank b otherwise; judged on W's triangular factor (b, b) with the columns
+    scaled to unit norm (the regressor's columns have different units).
+
+    A joint that never stops has [q̇ > 0] + [q̇ < 0] = 1: its Coulomb pair (fcp, fcn) then
+    holds a constant torque that W cannot tell from another constant one (the gravity m·g of
+    a vertical prismatic joint). That deficiency is accepted: up to one direction per joint,
+    provided W without the Coulomb columns has full rank; the prior decides along it."""
     norms = np.linalg.norm(factor, axis=0)
     if np.any(norms == 0):
         missing = ", ".join(name for name, norm in zip(names, norms, strict=True) if norm == 0)
         raise IdentificationDataError(f"{shown}: the trajectory does not excite the base "
                                       f"parameter(s) {missing} (their regressor columns are 0)")
     _, singular, right = np.linalg.svd(factor / norms)
-    if singular[-1] <= singular[0] * len(names) * np.finfo(float).eps * 1e3:
-        worst = np.argsort(-np.abs(right[-1]))[:3]
-        raise IdentificationDataError(
-            f"{shown}: the trajectory does not excite the base parameters enough to separate "
-            f"{', '.join(names[i] for i in worst)} (W is rank-deficient); use a richer "
-            "trajectory (derive excite)")
+    deficient = singular <= singular[0] * len(names) * np.finfo(float).eps * 1e3
+    if not np.any(deficient):
+        return (), len(names)
+    coulomb = [i for i, name in enumerate(names) if name.startswith(("fcp", "fcn"))]
+    others = [i for i in range(len(names)) if i not in coulomb]
+    rigid = np.linalg.svd(factor[:, others] / norms[others], compute_uv=False)
+    if (np.sum(deficient) <= len(coulomb) // 2
+            and rigid[-1] > rigid[0] * len(names) * np.finfo(float).eps * 1e3):
+        null = right[deficient]
+        weight = np.max(np.abs(null), axis=0)  # the columns that make up the null directions
+        involved = np.flatnonzero(weight > 0.1 * np.max(weight))
+        return tuple(int(i) for i in involved), len(names) - int(np.sum(deficient))
+    worst = np.argsort(-np.abs(right[-1]))[:3]
+    raise IdentificationDataError(
+        f"{shown}: the trajectory does not excite the base parameters enough to separate "
+        f"{', '.join(names[i] for i in worst)} (W is rank-deficient); use a richer "
+        "trajectory (derive excite)")
+
+
+def _condition_number(factor: np.ndarray, rank: int) -> float:
+    """cond(W) from its triangular factor (b, b): σ_max / σ_rank (over what W separates)."""
+    singular = np.linalg.svd(factor, compute_uv=False)
+    return float(singular[0] / singular[rank - 1])
+
+
+def _solved(factor: np.ndarray, nominal: np.ndarray) -> np.ndarray:
+    """(b,) the least-squares solution R x = r of a triangular factor [R | r] ((b+1, b+1)),
+    and where R is singular the one nearest ``nominal`` (b,) along R's null space."""
+    count = len(nominal)
+    r_factor, rhs = factor[:count, :count], factor[:count, count]
+    return nominal + np.linalg.lstsq(r_factor, rhs - r_factor @ nominal, rcond=1e-12)[0]
 
 
 def _drive_scales(model: Any, measured: Measurements, nominal: np.ndarray) -> np.ndarray:
@@ -224,7 +265,8 @@ def report(identification: Identification) -> str:
              f"{'base parameter':<24} {'estimate (SI)':>15} {'std':>8}"]
     for name, value, relative in zip(result.base_names, result.beta,
                                      result.relative_std_percent, strict=True):
-        shown = f"{relative:7.2f}%" if relative < 1000 else "  >1000%"
+        shown = (f"{relative:7.2f}%" if relative < 1000 else "  >1000%" if np.isfinite(relative)
+                 else "       —")
         lines.append(f"{name:<24} {value:15.6g} {shown}")
     lines += ["", f"{'joint':<12} {'τ RMS':>10} {'residual β̂':>12} {'consistent π':>13}"]
     for joint, rms, fit, consistent in zip(result.robot.moving_joints, result.torque_rms,
@@ -233,6 +275,9 @@ def report(identification: Identification) -> str:
         share = [f" ({100 * value / rms:4.1f}%)" if rms > 0 else "" for value in (fit, consistent)]
         lines.append(f"{joint.name:<12} {rms:10.4g} {fit:10.4g}{share[0]} {consistent:10.4g}{share[1]}")
     lines.append(f"consistent π: the weighted residual grows by χ² = {result.chi2_increase:.3g}")
+    if result.inseparable:
+        lines.append(f"not separable on this trajectory (no joint rests; σ = inf, the file's values "
+                     f"decide): {', '.join(result.inseparable)}")
     return "\n".join(lines)
 
 
@@ -300,6 +345,7 @@ def identify_command(robot: str, data: str, out: str, *, plot: str | None = None
     if not loaded.source.builtin and Path(out).resolve() == Path(loaded.source.path).resolve():
         raise RobotFileError(f"{out}: expected a new file for the identified robot, not the "
                              "robot file itself")
+    read_measurements(data, loaded.dof, cutoff_hz=cutoff)  # bad data refused before the derivation
     result = identify(modules_for(loaded).numpy, loaded, data, cutoff_hz=cutoff)
     header = (f"{loaded.name}, identified by derive identify from {data}\n"
               f"(inertial and drive values; everything else from {loaded.source.path}).")
