@@ -40,6 +40,10 @@ Pose residuals for your own solvers, the same as the CasADi module's:
 the rotation vector (SO(3) logarithm) of R R_targetᵀ in the base frame, and
 ``yaw_error(rotation, target)`` (...), the angle about the base z axis for a SCARA or a
 planar arm.
+
+``inverse_kinematics(pose)`` gives every closed-form solution of forward(q) = pose
+(closed form: all axes parallel (SCARA, planar); 2 solutions (position and yaw)): (..., IK_SOLUTIONS, DOF) for poses (..., 4, 4),
+NaN rows for branches without a real solution.
 """
 
 from __future__ import annotations
@@ -83,6 +87,9 @@ BASE_PARAMETERS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
 ))
 BASE_PARAMETERS.flags.writeable = False
+IK_SOLUTIONS = 2
+IK_FREE_JOINT = None
+_IK_NAN_ROW = (math.nan,) * DOF
 _FLOAT64 = numpy.dtype(numpy.float64)
 
 # Constant entries of transforms, zeros included: the start of every result.
@@ -2248,6 +2255,148 @@ def _base_parameters_block(beta: numpy.ndarray, pi: numpy.ndarray) -> None:
     beta[:, 20] = _pi_fv4
     beta[:, 21] = _pi_fcp4
     beta[:, 22] = _pi_fcn4
+
+
+
+def _pose_array(pose: ArrayLike) -> numpy.ndarray:
+    """``pose`` as a float64 array (..., 4, 4) or (..., 3, 4), or a clear error."""
+    array = _input_array("pose", pose, 4)
+    if array.ndim < 2 or array.shape[-2] not in (3, 4):
+        raise ValueError(f"pose must have shape (4, 4) or (..., 4, 4) (or (..., 3, 4)), got {array.shape}")
+    return array
+
+
+def inverse_kinematics(pose: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Every closed-form solution q of forward(q) = pose (closed form: all axes parallel (SCARA, planar); 2 solutions (position and yaw)).
+
+    Row r is one branch of the solution (the same branch for every pose); where it has no
+    real solution for the pose (out of reach, or a wrist or elbow that cannot bend that way)
+    it is NaN. Revolute angles are in (-pi, pi]; solutions are not filtered by the limits. At a
+    singular pose the rows of the degenerate family are returned (an undetermined angle 0).
+    The arm reaches the pose's position and yaw; the rest of the pose is not read.
+
+    Args:
+        pose: shape (4, 4) or (..., 4, 4), the last frame in the base frame as ``forward``
+            returns it (lengths in mm); only its top three rows are read, so (..., 3, 4)
+            will do.
+        out: optional C-contiguous float64 array of shape (..., IK_SOLUTIONS, DOF) to write
+            the result into.
+
+    Returns:
+        Array of shape (..., 2, 4): joint positions in JOINT_NAMES order, one
+        solution per row; ``out`` itself when given.
+
+    Example: ``q`` is among the rows of ``inverse_kinematics(forward(q))`` (modulo 2 pi).
+    """
+    if not (type(pose) is numpy.ndarray and pose.dtype is _FLOAT64 and pose.shape == (4, 4)):
+        pose = _pose_array(pose)
+    if out is None and pose.ndim == 2:
+        try:
+            return _inverse_kinematics_one(pose.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf: the block path
+    batch = pose.shape[:-2]
+    out = _output(out, batch + (IK_SOLUTIONS, DOF))
+    flat_out = out.reshape(-1, IK_SOLUTIONS, DOF)
+    if numpy.may_share_memory(pose, out):
+        pose = pose.copy()
+    flat_pose = numpy.broadcast_to(pose, (*batch, *pose.shape[-2:])).reshape(-1, *pose.shape[-2:])
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _inverse_kinematics_block(flat_out[start:stop], flat_pose[start:stop])
+    return out
+
+
+def _inverse_kinematics_one(pose: list[list[float]]) -> numpy.ndarray:
+    """inverse_kinematics of one pose, in Python floats: shape (2, 4)."""
+    _pose_01 = pose[0][1]
+    _pose_02 = pose[0][2]
+    _pose_03 = pose[0][3]
+    _pose_11 = pose[1][1]
+    _pose_12 = pose[1][2]
+    _pose_13 = pose[1][3]
+    _pose_22 = pose[2][2]
+    _pose_23 = pose[2][3]
+
+    # Intermediate terms (23)
+    _t0 = 105.0*_pose_02 + _pose_03
+    _t1 = 105.0*_pose_12 + _pose_13
+    _t2 = 105.0*_pose_22 + _pose_23
+    _t3 = -0.5*((_t0)*(_t0)) - 0.5*((_t1)*(_t1)) + 58825.0
+    _t4 = ((_t3)*(_t3))
+    _t5 = math.sqrt(max(0.0, 3178140625.0 - _t4))
+    _t6 = 56375.0*_t5
+    _t7 = -56375.0*_t3
+    _t8 = math.atan2(-_t6, _t7)
+    _t9 = math.atan2(_t6, _t7)
+    _t10 = math.sin(_t8)
+    _t11 = 275.0*math.cos(_t8) + 205.0
+    _t12 = 275.0*_t10
+    _t13 = math.atan2(-_t0*_t12 + 1.0*_t1*_t11, _t0*_t11 + _t1*_t12)
+    _t14 = math.sin(_t9)
+    _t15 = 275.0*math.cos(_t9) + 205.0
+    _t16 = 275.0*_t14
+    _t17 = math.atan2(-_t0*_t16 + 1.0*_t1*_t15, _t0*_t15 + _t1*_t16)
+    _t18 = -1.0*_t2
+    _t19 = math.atan2(1.0*_pose_01, -1.0*_pose_11)
+    _t20 = 0.5 - 0.15915494309189535*_t19
+    _t21 = 6.283185307179586 - _t19
+    _c0 = 3178140625.0031786 - _t4
+
+    # Output terms: 2 rows, NaN where a condition is not >= 0
+    return numpy.array((
+        (_t13, _t8, _t18, _t13 + _t21 + _t8 - 6.283185307179586*math.ceil(0.15915494309189535*_t13 + _t20 + 0.15915494309189535*_t8),) if _c0 >= 0.0 else _IK_NAN_ROW,
+        (_t17, _t9, _t18, _t17 + _t21 + _t9 - 6.283185307179586*math.ceil(0.15915494309189535*_t17 + _t20 + 0.15915494309189535*_t9),) if _c0 >= 0.0 else _IK_NAN_ROW,
+    ))
+
+
+def _inverse_kinematics_block(solutions: numpy.ndarray, pose: numpy.ndarray) -> None:
+    """Write inverse_kinematics of n poses (n, 3 or 4, 4) into solutions (n, 2, 4)."""
+    _pose_01 = pose[:, 0, 1]
+    _pose_02 = pose[:, 0, 2]
+    _pose_03 = pose[:, 0, 3]
+    _pose_11 = pose[:, 1, 1]
+    _pose_12 = pose[:, 1, 2]
+    _pose_13 = pose[:, 1, 3]
+    _pose_22 = pose[:, 2, 2]
+    _pose_23 = pose[:, 2, 3]
+
+    # Intermediate terms (23)
+    _t0 = 105.0*_pose_02 + _pose_03
+    _t1 = 105.0*_pose_12 + _pose_13
+    _t2 = 105.0*_pose_22 + _pose_23
+    _t3 = -0.5*((_t0)*(_t0)) - 0.5*((_t1)*(_t1)) + 58825.0
+    _t4 = ((_t3)*(_t3))
+    _t5 = numpy.sqrt(numpy.maximum(0.0, 3178140625.0 - _t4))
+    _t6 = 56375.0*_t5
+    _t7 = -56375.0*_t3
+    _t8 = numpy.arctan2(-_t6, _t7)
+    _t9 = numpy.arctan2(_t6, _t7)
+    _t10 = numpy.sin(_t8)
+    _t11 = 275.0*numpy.cos(_t8) + 205.0
+    _t12 = 275.0*_t10
+    _t13 = numpy.arctan2(-_t0*_t12 + 1.0*_t1*_t11, _t0*_t11 + _t1*_t12)
+    _t14 = numpy.sin(_t9)
+    _t15 = 275.0*numpy.cos(_t9) + 205.0
+    _t16 = 275.0*_t14
+    _t17 = numpy.arctan2(-_t0*_t16 + 1.0*_t1*_t15, _t0*_t15 + _t1*_t16)
+    _t18 = -1.0*_t2
+    _t19 = numpy.arctan2(1.0*_pose_01, -1.0*_pose_11)
+    _t20 = 0.5 - 0.15915494309189535*_t19
+    _t21 = 6.283185307179586 - _t19
+    _c0 = 3178140625.0031786 - _t4
+
+    # Output terms: 2 rows, NaN where a condition is not >= 0
+    solutions[:, 0, 0] = _t13
+    solutions[:, 0, 1] = _t8
+    solutions[:, 0, 2] = _t18
+    solutions[:, 0, 3] = _t13 + _t21 + _t8 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t13 + _t20 + 0.15915494309189535*_t8)
+    solutions[~((_c0 >= 0.0)), 0] = numpy.nan
+    solutions[:, 1, 0] = _t17
+    solutions[:, 1, 1] = _t9
+    solutions[:, 1, 2] = _t18
+    solutions[:, 1, 3] = _t17 + _t21 + _t9 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t17 + _t20 + 0.15915494309189535*_t9)
+    solutions[~((_c0 >= 0.0)), 1] = numpy.nan
 
 
 

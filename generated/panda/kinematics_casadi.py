@@ -40,6 +40,12 @@ Batches: a Function takes one configuration as a column; ``evaluate_batch(functi
 problems (SX, MX or DM): ``position_error(pose, target)`` 3x1, ``orientation_error(rotation,
 target)`` 3x1, the rotation vector (SO(3) logarithm) of R R_targetᵀ, and
 ``yaw_error(rotation, target)``, the angle about the base z axis for a SCARA or planar arm.
+
+``inverse_kinematics``: (pose, free) -> solutions, IK_SOLUTIONSxDOF, every closed-form
+solution of forward(q) = pose (closed form: spherical wrist (Pieper), solved from the tip, q6 given; 8 solutions (position and orientation)), NaN rows for
+branches without a real solution (free: the value of IK_FREE_JOINT); ``inverse_kinematics_branch``:
+(pose, free, branch) -> q, DOFx1, one row picked by its index (a warm start for ``Opti``);
+``inverse_kinematics_batch(pose, free)``: (K, 4, 4) -> (K, IK_SOLUTIONS, DOF).
 """
 
 from __future__ import annotations
@@ -111,6 +117,8 @@ BASE_PARAMETERS = numpy.array((
     0.0, 0.0, 0.0,
 ))
 BASE_PARAMETERS.flags.writeable = False
+IK_SOLUTIONS = 8
+IK_FREE_JOINT = 'q6'
 
 
 def _build_transforms() -> casadi.Function:
@@ -4760,6 +4768,500 @@ potential_energy = _build_potential_energy()
 regressor = _build_regressor()
 base_regressor = _build_base_regressor()
 base_parameters = _build_base_parameters()
+
+
+_NAN = float("nan")
+
+
+def _build_inverse_kinematics() -> casadi.Function:
+    """Build the Function ``inverse_kinematics(pose, free) -> solutions``.
+
+    Every closed-form solution q of forward(q) = pose (closed form: spherical wrist (Pieper), solved from the tip, q6 given; 8 solutions (position and orientation)): row r is one
+    branch, NaN (``casadi.if_else``) where it has no real solution. Revolute angles in
+    (-pi, pi], except q6 in (-1.27409, 5.00909]; not filtered by the limits.
+
+    Inputs:
+        pose: 4x4, the last frame in the base frame as ``forward`` returns it (lengths in
+            m); only its top three rows are read.
+        free: 1x1, the value of q6 (IK_FREE_JOINT) in rad.
+
+    Outputs:
+        solutions: 8x7, one joint configuration per row (JOINT_NAMES order).
+    """
+    pose = casadi.SX.sym("pose", 4, 4)
+    free = casadi.SX.sym("free")
+    _pose_00 = pose[0, 0]
+    _pose_01 = pose[0, 1]
+    _pose_02 = pose[0, 2]
+    _pose_03 = pose[0, 3]
+    _pose_10 = pose[1, 0]
+    _pose_11 = pose[1, 1]
+    _pose_12 = pose[1, 2]
+    _pose_13 = pose[1, 3]
+    _pose_20 = pose[2, 0]
+    _pose_21 = pose[2, 1]
+    _pose_22 = pose[2, 2]
+    _pose_23 = pose[2, 3]
+    _free = free
+
+    # Intermediate terms (330)
+    _t0 = casadi.cos(_free)
+    _t1 = 1.0*_t0
+    _t2 = casadi.sin(_free)
+    _t3 = 1.0*_t2
+    _t4 = _pose_10*_t1 + _pose_12*_t3
+    _t5 = _pose_20*_t1 + _pose_22*_t3
+    _t6 = _pose_10*_t3 - _pose_12*_t1
+    _t7 = _pose_20*_t3 - _pose_22*_t1
+    _t8 = 0.088*_t0
+    _t9 = -_pose_00*_pose_03 - _pose_10*_pose_13 - _pose_20*_pose_23
+    _t10 = -_pose_02*_pose_03 - _pose_12*_pose_13 - _pose_22*_pose_23
+    _t11 = _t1*_t9 + _t10*_t3 + 0.10699999999999987*_t2 + 0.333*_t5 + _t8
+    _t12 = 1.0*_pose_11
+    _t13 = 1.0*_pose_21
+    _t14 = 1.0*_pose_01*_pose_03 + _pose_13*_t12 - 0.333*_pose_21 + _pose_23*_t13
+    _t15 = -1.033*_t0 - _t1*(-1.033*_t2 - _t8)/_t2 + 0.088*_t2 + 1.033
+    _t16 = -0.10699999999999987*_t0 - _t1*_t10 - _t15 + 0.088*_t2 + _t3*_t9 + 0.333*_t7 + 1.033
+    _t17 = 0.21189025000000003 - 0.316*_t15
+    _t18 = 0.0825*_t15 - 0.027472500000000004
+    _t19 = _t15 - 0.649
+    _t20 = -0.5*_t11**2.0 - 0.5*_t14**2.0 - 0.5*_t16**2.0 + 0.5*_t19**2.0 + 0.05673425
+    _t21 = _t17**2.0 + _t18**2.0
+    _t22 = _t20**2.0
+    _t23 = casadi.sqrt(casadi.fmax(0.0, _t21 - _t22))
+    _t24 = _t18*_t20
+    _t25 = _t17*_t23
+    _t26 = _t17*_t20
+    _t27 = _t18*_t23
+    _t28 = casadi.atan2(_t24 + _t25, _t26 - _t27)
+    _t29 = casadi.atan2(_t24 - _t25, _t26 + _t27)
+    _t30 = casadi.cos(_t28)
+    _t31 = casadi.sin(_t28)
+    _t32 = -_t19 - 0.316*_t30 + 0.0825*_t31
+    _t33 = -0.0825*_t30 - 0.316*_t31 + 0.0825
+    _t34 = -1.0*_t0*(1.0*_t0*_t16 - _t11*_t3)
+    _t35 = 1.0*_t32
+    _t36 = -_t34 - _t35
+    _t37 = 1.0*_t16
+    _t38 = -_t34 - _t37
+    _t39 = _t14*_t3
+    _t40 = -_t39
+    _t41 = _t38**2.0 + _t40**2.0
+    _t42 = _t36**2.0
+    _t43 = casadi.sqrt(casadi.fmax(0.0, _t41 - _t42))
+    _t44 = _t38*_t43
+    _t45 = _t36*_t38
+    _t46 = _t40*_t43
+    _t47 = casadi.atan2(_t36*_t40 + _t44, _t45 - _t46)
+    _t48 = casadi.atan2(_t36*_t40 - _t44, _t45 + _t46)
+    _t49 = casadi.cos(_t47)
+    _t50 = casadi.sin(_t47)
+    _t51 = _t1*_t50
+    _t52 = _t2*_t37
+    _t53 = 1.0*_t33
+    _t54 = 1.0 - _t49
+    _t55 = 1.0*_t54
+    _t56 = _t0**2.0
+    _t57 = _t49 + _t55*_t56
+    _t58 = _t1*_t2
+    _t59 = _t11*_t58
+    _t60 = _t39*_t50 - _t54*_t59
+    _t61 = _t2**2.0
+    _t62 = _t0*_t2*_t37
+    _t63 = casadi.atan2(-_t53*(-_t11*_t51 + _t14*_t49 - _t50*_t52), _t32*(_t16*_t57 + _t60) + _t33*(_t11*(_t49 + _t55*_t61) + _t14*_t51 - _t54*_t62) + _t35*(-_t37*_t57 - _t60))
+    _t64 = casadi.cos(_t48)
+    _t65 = casadi.sin(_t48)
+    _t66 = _t1*_t65
+    _t67 = 1.0 - _t64
+    _t68 = 1.0*_t67
+    _t69 = _t56*_t68 + _t64
+    _t70 = _t39*_t65 - _t59*_t67
+    _t71 = casadi.atan2(-_t53*(-_t11*_t66 + _t14*_t64 - _t52*_t65), _t32*(_t16*_t69 + _t70) + _t33*(_t11*(_t61*_t68 + _t64) + _t14*_t66 - _t62*_t67) + _t35*(-_t37*_t69 - _t70))
+    _t72 = casadi.cos(_t29)
+    _t73 = casadi.sin(_t29)
+    _t74 = -_t19 - 0.316*_t72 + 0.0825*_t73
+    _t75 = -0.0825*_t72 - 0.316*_t73 + 0.0825
+    _t76 = 1.0*_t74
+    _t77 = -_t34 - _t76
+    _t78 = _t38**2.0 + _t40**2.0
+    _t79 = _t77**2.0
+    _t80 = casadi.sqrt(casadi.fmax(0.0, _t78 - _t79))
+    _t81 = _t38*_t80
+    _t82 = _t38*_t77
+    _t83 = _t40*_t80
+    _t84 = casadi.atan2(_t40*_t77 + _t81, _t82 - _t83)
+    _t85 = casadi.atan2(_t40*_t77 - _t81, _t82 + _t83)
+    _t86 = casadi.cos(_t84)
+    _t87 = casadi.sin(_t84)
+    _t88 = _t1*_t87
+    _t89 = 1.0*_t75
+    _t90 = 1.0 - _t86
+    _t91 = 1.0*_t90
+    _t92 = _t56*_t91 + _t86
+    _t93 = _t39*_t87 - _t59*_t90
+    _t94 = casadi.atan2(-_t89*(-_t11*_t88 + _t14*_t86 - _t52*_t87), _t74*(_t16*_t92 + _t93) + _t75*(_t11*(_t61*_t91 + _t86) + _t14*_t88 - _t62*_t90) + _t76*(-_t37*_t92 - _t93))
+    _t95 = casadi.cos(_t85)
+    _t96 = casadi.sin(_t85)
+    _t97 = _t1*_t96
+    _t98 = 1.0 - _t95
+    _t99 = 1.0*_t98
+    _t100 = _t56*_t99 + _t95
+    _t101 = _t39*_t96 - _t59*_t98
+    _t102 = casadi.atan2(-_t89*(-_t11*_t97 + _t14*_t95 - _t52*_t96), _t74*(_t100*_t16 + _t101) + _t75*(_t11*(_t61*_t99 + _t95) + _t14*_t97 - _t62*_t98) + _t76*(-_t100*_t37 - _t101))
+    _t103 = 1.0 - _t49
+    _t104 = 1.0*_t103
+    _t105 = _t104*_t61 + _t49
+    _t106 = _t1*_t50
+    _t107 = -_t106
+    _t108 = _t104*_t56 + _t49
+    _t109 = _t3*_t50
+    _t110 = -_t109
+    _t111 = -_t103*_t58
+    _t112 = casadi.cos(_t63)
+    _t113 = casadi.sin(_t63)
+    _t114 = 1.0*_t113
+    _t115 = _t105*_t112 - _t107*_t114
+    _t116 = _t105*_t114 + _t107*_t112
+    _t117 = _t106*_t112 - _t114*_t49
+    _t118 = _t106*_t114 + _t112*_t49
+    _t119 = -_t110*_t114 + _t111*_t112
+    _t120 = _t110*_t112 + _t111*_t114
+    _t121 = 1.0*_t111
+    _t122 = _t115*_t30 - _t121*_t31
+    _t123 = 1.0*_t31
+    _t124 = _t115*_t123 + _t121*_t30
+    _t125 = -_t109*_t123 + _t117*_t30
+    _t126 = 1.0*_t30
+    _t127 = _t109*_t126 + _t117*_t123
+    _t128 = -_t108*_t123 + _t119*_t30
+    _t129 = _t108*_t126 + _t119*_t123
+    _t130 = -_t12*_t125 + _t122*_t4 + _t128*_t6
+    _t131 = _t122*_t5 - _t125*_t13 + _t128*_t7
+    _t132 = -_t12*_t127 + _t124*_t4 + _t129*_t6
+    _t133 = _t124*_t5 - _t127*_t13 + _t129*_t7
+    _t134 = 1.0*_t116
+    _t135 = 1.0*_t120
+    _t136 = -_t118*_t12 + _t134*_t4 + _t135*_t6
+    _t137 = -_t118*_t13 + _t134*_t5 + _t135*_t7
+    _t138 = 1.0*_t133**2.0
+    _t139 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t138))
+    _t140 = 1.0*_t139
+    _t141 = 1.0*_t133
+    _t142 = casadi.atan2(_t140, _t141)
+    _t143 = casadi.atan2(-_t140, _t141)
+    _t144 = casadi.cos(_t142)
+    _t145 = casadi.sin(_t142)
+    _t146 = 1.0*_t145
+    _t147 = casadi.atan2(_t137*_t146, -_t131*_t146)
+    _t148 = casadi.cos(_t147)
+    _t149 = casadi.sin(_t147)
+    _t150 = casadi.cos(_t143)
+    _t151 = casadi.sin(_t143)
+    _t152 = 1.0*_t151
+    _t153 = casadi.atan2(_t137*_t152, -_t131*_t152)
+    _t154 = casadi.cos(_t153)
+    _t155 = casadi.sin(_t153)
+    _t156 = 1.0 - _t64
+    _t157 = 1.0*_t156
+    _t158 = _t157*_t61 + _t64
+    _t159 = _t1*_t65
+    _t160 = -_t159
+    _t161 = _t157*_t56 + _t64
+    _t162 = _t3*_t65
+    _t163 = -_t162
+    _t164 = -_t156*_t58
+    _t165 = casadi.cos(_t71)
+    _t166 = casadi.sin(_t71)
+    _t167 = 1.0*_t166
+    _t168 = _t158*_t165 - _t160*_t167
+    _t169 = _t158*_t167 + _t160*_t165
+    _t170 = _t159*_t165 - _t167*_t64
+    _t171 = _t159*_t167 + _t165*_t64
+    _t172 = -_t163*_t167 + _t164*_t165
+    _t173 = _t163*_t165 + _t164*_t167
+    _t174 = 1.0*_t31
+    _t175 = -_t164*_t174 + _t168*_t30
+    _t176 = 1.0*_t30
+    _t177 = _t164*_t176 + _t168*_t174
+    _t178 = -_t162*_t174 + _t170*_t30
+    _t179 = _t162*_t176 + _t170*_t174
+    _t180 = -_t161*_t174 + _t172*_t30
+    _t181 = _t161*_t176 + _t172*_t174
+    _t182 = -_t12*_t178 + _t175*_t4 + _t180*_t6
+    _t183 = -_t13*_t178 + _t175*_t5 + _t180*_t7
+    _t184 = -_t12*_t179 + _t177*_t4 + _t181*_t6
+    _t185 = -_t13*_t179 + _t177*_t5 + _t181*_t7
+    _t186 = 1.0*_t169
+    _t187 = 1.0*_t173
+    _t188 = -_t12*_t171 + _t186*_t4 + _t187*_t6
+    _t189 = -_t13*_t171 + _t186*_t5 + _t187*_t7
+    _t190 = 1.0*_t185**2.0
+    _t191 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t190))
+    _t192 = 1.0*_t191
+    _t193 = 1.0*_t185
+    _t194 = casadi.atan2(_t192, _t193)
+    _t195 = casadi.atan2(-_t192, _t193)
+    _t196 = casadi.cos(_t194)
+    _t197 = casadi.sin(_t194)
+    _t198 = 1.0*_t197
+    _t199 = casadi.atan2(_t189*_t198, -_t183*_t198)
+    _t200 = casadi.cos(_t199)
+    _t201 = casadi.sin(_t199)
+    _t202 = casadi.cos(_t195)
+    _t203 = casadi.sin(_t195)
+    _t204 = 1.0*_t203
+    _t205 = casadi.atan2(_t189*_t204, -_t183*_t204)
+    _t206 = casadi.cos(_t205)
+    _t207 = casadi.sin(_t205)
+    _t208 = 1.0 - _t86
+    _t209 = 1.0*_t208
+    _t210 = _t209*_t61 + _t86
+    _t211 = _t1*_t87
+    _t212 = -_t211
+    _t213 = _t209*_t56 + _t86
+    _t214 = _t3*_t87
+    _t215 = -_t214
+    _t216 = -_t208*_t58
+    _t217 = casadi.cos(_t94)
+    _t218 = casadi.sin(_t94)
+    _t219 = 1.0*_t218
+    _t220 = _t210*_t217 - _t212*_t219
+    _t221 = _t210*_t219 + _t212*_t217
+    _t222 = _t211*_t217 - _t219*_t86
+    _t223 = _t211*_t219 + _t217*_t86
+    _t224 = -_t215*_t219 + _t216*_t217
+    _t225 = _t215*_t217 + _t216*_t219
+    _t226 = 1.0*_t216
+    _t227 = _t220*_t72 - _t226*_t73
+    _t228 = 1.0*_t73
+    _t229 = _t220*_t228 + _t226*_t72
+    _t230 = -_t214*_t228 + _t222*_t72
+    _t231 = 1.0*_t72
+    _t232 = _t214*_t231 + _t222*_t228
+    _t233 = -_t213*_t228 + _t224*_t72
+    _t234 = _t213*_t231 + _t224*_t228
+    _t235 = -_t12*_t230 + _t227*_t4 + _t233*_t6
+    _t236 = -_t13*_t230 + _t227*_t5 + _t233*_t7
+    _t237 = -_t12*_t232 + _t229*_t4 + _t234*_t6
+    _t238 = -_t13*_t232 + _t229*_t5 + _t234*_t7
+    _t239 = 1.0*_t221
+    _t240 = 1.0*_t225
+    _t241 = -_t12*_t223 + _t239*_t4 + _t240*_t6
+    _t242 = -_t13*_t223 + _t239*_t5 + _t240*_t7
+    _t243 = 1.0*_t238**2.0
+    _t244 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t243))
+    _t245 = 1.0*_t244
+    _t246 = 1.0*_t238
+    _t247 = casadi.atan2(_t245, _t246)
+    _t248 = casadi.atan2(-_t245, _t246)
+    _t249 = casadi.cos(_t247)
+    _t250 = casadi.sin(_t247)
+    _t251 = 1.0*_t250
+    _t252 = casadi.atan2(_t242*_t251, -_t236*_t251)
+    _t253 = casadi.cos(_t252)
+    _t254 = casadi.sin(_t252)
+    _t255 = casadi.cos(_t248)
+    _t256 = casadi.sin(_t248)
+    _t257 = 1.0*_t256
+    _t258 = casadi.atan2(_t242*_t257, -_t236*_t257)
+    _t259 = casadi.cos(_t258)
+    _t260 = casadi.sin(_t258)
+    _t261 = 1.0 - _t95
+    _t262 = 1.0*_t261
+    _t263 = _t262*_t61 + _t95
+    _t264 = _t1*_t96
+    _t265 = -_t264
+    _t266 = _t262*_t56 + _t95
+    _t267 = _t3*_t96
+    _t268 = -_t267
+    _t269 = -_t261*_t58
+    _t270 = casadi.cos(_t102)
+    _t271 = casadi.sin(_t102)
+    _t272 = 1.0*_t271
+    _t273 = _t263*_t270 - _t265*_t272
+    _t274 = _t263*_t272 + _t265*_t270
+    _t275 = _t264*_t270 - _t272*_t95
+    _t276 = _t264*_t272 + _t270*_t95
+    _t277 = -_t268*_t272 + _t269*_t270
+    _t278 = _t268*_t270 + _t269*_t272
+    _t279 = 1.0*_t269
+    _t280 = _t273*_t72 - _t279*_t73
+    _t281 = 1.0*_t73
+    _t282 = _t273*_t281 + _t279*_t72
+    _t283 = -_t267*_t281 + _t275*_t72
+    _t284 = 1.0*_t72
+    _t285 = _t267*_t284 + _t275*_t281
+    _t286 = -_t266*_t281 + _t277*_t72
+    _t287 = _t266*_t284 + _t277*_t281
+    _t288 = -_t12*_t283 + _t280*_t4 + _t286*_t6
+    _t289 = -_t13*_t283 + _t280*_t5 + _t286*_t7
+    _t290 = -_t12*_t285 + _t282*_t4 + _t287*_t6
+    _t291 = -_t13*_t285 + _t282*_t5 + _t287*_t7
+    _t292 = 1.0*_t274
+    _t293 = 1.0*_t278
+    _t294 = -_t12*_t276 + _t292*_t4 + _t293*_t6
+    _t295 = -_t13*_t276 + _t292*_t5 + _t293*_t7
+    _t296 = 1.0*_t291**2.0
+    _t297 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t296))
+    _t298 = 1.0*_t297
+    _t299 = 1.0*_t291
+    _t300 = casadi.atan2(_t298, _t299)
+    _t301 = casadi.atan2(-_t298, _t299)
+    _t302 = casadi.cos(_t300)
+    _t303 = casadi.sin(_t300)
+    _t304 = 1.0*_t303
+    _t305 = casadi.atan2(_t295*_t304, -_t289*_t304)
+    _t306 = casadi.cos(_t305)
+    _t307 = casadi.sin(_t305)
+    _t308 = casadi.cos(_t301)
+    _t309 = casadi.sin(_t301)
+    _t310 = 1.0*_t309
+    _t311 = casadi.atan2(_t295*_t310, -_t289*_t310)
+    _t312 = casadi.cos(_t311)
+    _t313 = casadi.sin(_t311)
+    _t314 = 1.0*_t130
+    _t315 = 1.0*_t136
+    _t316 = _free - 6.283185307179586*casadi.ceil(0.15915494309189535*_free + 0.20277814377588546) + 6.283185307179586
+    _t317 = 1.0*_t182
+    _t318 = 1.0*_t188
+    _t319 = 1.0*_t235
+    _t320 = 1.0*_t241
+    _t321 = 1.0*_t288
+    _t322 = 1.0*_t294
+    _c0 = 1.000000000001*_t21 - _t22
+    _c1 = 1.000000000001*_t41 - _t42
+    _c2 = 1.000000000001 - _t138
+    _c3 = 1.000000000001 - _t190
+    _c4 = 1.000000000001*_t78 - _t79
+    _c5 = 1.000000000001 - _t243
+    _c6 = 1.000000000001 - _t296
+
+    # Output terms: 8 rows, NaN where a condition is not >= 0
+    _solutions = casadi.SX(8, 7)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c2 >= 0.0)
+    _solutions[0, 0] = casadi.if_else(_real, casadi.atan2(_t132*_t146 + _t144*_t148*_t314 - _t144*_t149*_t315, _t148*_t315 + _t149*_t314), _NAN)
+    _solutions[0, 1] = casadi.if_else(_real, _t142, _NAN)
+    _solutions[0, 2] = casadi.if_else(_real, _t147, _NAN)
+    _solutions[0, 3] = casadi.if_else(_real, _t28, _NAN)
+    _solutions[0, 4] = casadi.if_else(_real, _t63, _NAN)
+    _solutions[0, 5] = casadi.if_else(_real, _t316, _NAN)
+    _solutions[0, 6] = casadi.if_else(_real, _t47, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c2 >= 0.0)
+    _solutions[1, 0] = casadi.if_else(_real, casadi.atan2(_t132*_t152 + _t150*_t154*_t314 - _t150*_t155*_t315, _t154*_t315 + _t155*_t314), _NAN)
+    _solutions[1, 1] = casadi.if_else(_real, _t143, _NAN)
+    _solutions[1, 2] = casadi.if_else(_real, _t153, _NAN)
+    _solutions[1, 3] = casadi.if_else(_real, _t28, _NAN)
+    _solutions[1, 4] = casadi.if_else(_real, _t63, _NAN)
+    _solutions[1, 5] = casadi.if_else(_real, _t316, _NAN)
+    _solutions[1, 6] = casadi.if_else(_real, _t47, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c3 >= 0.0)
+    _solutions[2, 0] = casadi.if_else(_real, casadi.atan2(_t184*_t198 + _t196*_t200*_t317 - _t196*_t201*_t318, _t200*_t318 + _t201*_t317), _NAN)
+    _solutions[2, 1] = casadi.if_else(_real, _t194, _NAN)
+    _solutions[2, 2] = casadi.if_else(_real, _t199, _NAN)
+    _solutions[2, 3] = casadi.if_else(_real, _t28, _NAN)
+    _solutions[2, 4] = casadi.if_else(_real, _t71, _NAN)
+    _solutions[2, 5] = casadi.if_else(_real, _t316, _NAN)
+    _solutions[2, 6] = casadi.if_else(_real, _t48, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c3 >= 0.0)
+    _solutions[3, 0] = casadi.if_else(_real, casadi.atan2(_t184*_t204 + _t202*_t206*_t317 - _t202*_t207*_t318, _t206*_t318 + _t207*_t317), _NAN)
+    _solutions[3, 1] = casadi.if_else(_real, _t195, _NAN)
+    _solutions[3, 2] = casadi.if_else(_real, _t205, _NAN)
+    _solutions[3, 3] = casadi.if_else(_real, _t28, _NAN)
+    _solutions[3, 4] = casadi.if_else(_real, _t71, _NAN)
+    _solutions[3, 5] = casadi.if_else(_real, _t316, _NAN)
+    _solutions[3, 6] = casadi.if_else(_real, _t48, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c5 >= 0.0)
+    _solutions[4, 0] = casadi.if_else(_real, casadi.atan2(_t237*_t251 + _t249*_t253*_t319 - _t249*_t254*_t320, _t253*_t320 + _t254*_t319), _NAN)
+    _solutions[4, 1] = casadi.if_else(_real, _t247, _NAN)
+    _solutions[4, 2] = casadi.if_else(_real, _t252, _NAN)
+    _solutions[4, 3] = casadi.if_else(_real, _t29, _NAN)
+    _solutions[4, 4] = casadi.if_else(_real, _t94, _NAN)
+    _solutions[4, 5] = casadi.if_else(_real, _t316, _NAN)
+    _solutions[4, 6] = casadi.if_else(_real, _t84, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c5 >= 0.0)
+    _solutions[5, 0] = casadi.if_else(_real, casadi.atan2(_t237*_t257 + _t255*_t259*_t319 - _t255*_t260*_t320, _t259*_t320 + _t260*_t319), _NAN)
+    _solutions[5, 1] = casadi.if_else(_real, _t248, _NAN)
+    _solutions[5, 2] = casadi.if_else(_real, _t258, _NAN)
+    _solutions[5, 3] = casadi.if_else(_real, _t29, _NAN)
+    _solutions[5, 4] = casadi.if_else(_real, _t94, _NAN)
+    _solutions[5, 5] = casadi.if_else(_real, _t316, _NAN)
+    _solutions[5, 6] = casadi.if_else(_real, _t84, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c6 >= 0.0)
+    _solutions[6, 0] = casadi.if_else(_real, casadi.atan2(_t290*_t304 + _t302*_t306*_t321 - _t302*_t307*_t322, _t306*_t322 + _t307*_t321), _NAN)
+    _solutions[6, 1] = casadi.if_else(_real, _t300, _NAN)
+    _solutions[6, 2] = casadi.if_else(_real, _t305, _NAN)
+    _solutions[6, 3] = casadi.if_else(_real, _t29, _NAN)
+    _solutions[6, 4] = casadi.if_else(_real, _t102, _NAN)
+    _solutions[6, 5] = casadi.if_else(_real, _t316, _NAN)
+    _solutions[6, 6] = casadi.if_else(_real, _t85, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c6 >= 0.0)
+    _solutions[7, 0] = casadi.if_else(_real, casadi.atan2(_t290*_t310 + _t308*_t312*_t321 - _t308*_t313*_t322, _t312*_t322 + _t313*_t321), _NAN)
+    _solutions[7, 1] = casadi.if_else(_real, _t301, _NAN)
+    _solutions[7, 2] = casadi.if_else(_real, _t311, _NAN)
+    _solutions[7, 3] = casadi.if_else(_real, _t29, _NAN)
+    _solutions[7, 4] = casadi.if_else(_real, _t102, _NAN)
+    _solutions[7, 5] = casadi.if_else(_real, _t316, _NAN)
+    _solutions[7, 6] = casadi.if_else(_real, _t85, _NAN)
+    return casadi.Function(
+        "inverse_kinematics",
+        [pose, free],
+        [_solutions],
+        ["pose", "free"],
+        ["solutions"],
+    )
+
+
+def _build_inverse_kinematics_branch() -> casadi.Function:
+    """Build the Function ``inverse_kinematics_branch(pose, free, branch) -> q``: row ``branch``
+    (0 … IK_SOLUTIONS − 1; any other index gives NaN) of ``inverse_kinematics`` as a
+    7x1 column, e.g. to warm-start an ``Opti`` problem from one branch."""
+    pose = casadi.SX.sym("pose", 4, 4)
+    free = casadi.SX.sym("free")
+    branch = casadi.SX.sym("branch")
+    solutions = inverse_kinematics(pose, free)
+    rows = [solutions[row, :].T for row in range(IK_SOLUTIONS)]
+    return casadi.Function(
+        "inverse_kinematics_branch",
+        [pose, free, branch],
+        [casadi.conditional(branch, rows, casadi.DM.nan(7, 1))],
+        ["pose", "free", "branch"],
+        ["q"],
+    )
+
+
+inverse_kinematics = _build_inverse_kinematics()
+inverse_kinematics_branch = _build_inverse_kinematics_branch()
+
+
+def inverse_kinematics_batch(pose: object, free: object) -> numpy.ndarray:
+    """``inverse_kinematics`` of K poses, with the NumPy module's shape.
+
+    Args:
+        pose: (K, 4, 4) or (4, 4) (e.g. ``evaluate_batch(forward, q)``).
+        free: (K,) or a number, the values of q6.
+
+    Returns:
+        (K, 8, 7) (or (8, 7) for one pose), NaN rows where a branch is not real.
+    """
+    poses = numpy.asarray(pose, dtype=float)
+    single = poses.ndim == 2
+    poses = poses.reshape(-1, *poses.shape[-2:])
+    if poses.shape[1:] != (4, 4):
+        raise ValueError(f"pose must have shape (K, 4, 4) or (4, 4), got {numpy.shape(pose)}")
+    values = numpy.asarray(free, dtype=float).reshape(-1)
+    count = max(len(poses), len(values)) if len(poses) and len(values) else 0
+    if len(values) not in (1, count) or len(poses) not in (1, count):
+        raise ValueError(f"free must have shape (K,) or (), got {numpy.shape(free)}")
+    poses = numpy.broadcast_to(poses, (count, 4, 4))
+    values = numpy.broadcast_to(values, (count,))
+    if count == 0:
+        return numpy.empty((0, IK_SOLUTIONS, DOF))
+    # The mapped Function takes the K poses side by side (4 x 4K) and gives K blocks likewise.
+    arguments = [casadi.DM(numpy.ascontiguousarray(numpy.concatenate(list(poses), axis=1)))]
+    arguments.append(casadi.DM(values.reshape(1, -1)))
+    result = numpy.asarray(inverse_kinematics.map(count)(*arguments))
+    result = result.reshape(IK_SOLUTIONS, count, DOF).transpose(1, 0, 2)
+    return result[0] if single and numpy.ndim(free) == 0 else result
 
 
 def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray | tuple[numpy.ndarray, ...]:

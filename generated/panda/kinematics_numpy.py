@@ -40,6 +40,10 @@ Pose residuals for your own solvers, the same as the CasADi module's:
 the rotation vector (SO(3) logarithm) of R R_targetᵀ in the base frame, and
 ``yaw_error(rotation, target)`` (...), the angle about the base z axis for a SCARA or a
 planar arm.
+
+``inverse_kinematics(pose, free)`` gives every closed-form solution of forward(q) = pose
+(closed form: spherical wrist (Pieper), solved from the tip, q6 given; 8 solutions (position and orientation)): (..., IK_SOLUTIONS, DOF) for poses (..., 4, 4),
+NaN rows for branches without a real solution; ``free`` is the value of IK_FREE_JOINT.
 """
 
 from __future__ import annotations
@@ -113,6 +117,9 @@ BASE_PARAMETERS = numpy.array((
     0.0, 0.0, 0.0,
 ))
 BASE_PARAMETERS.flags.writeable = False
+IK_SOLUTIONS = 8
+IK_FREE_JOINT = 'q6'
+_IK_NAN_ROW = (math.nan,) * DOF
 _FLOAT64 = numpy.dtype(numpy.float64)
 
 # Constant entries of transforms, zeros included: the start of every result.
@@ -9480,6 +9487,846 @@ def _base_parameters_block(beta: numpy.ndarray, pi: numpy.ndarray) -> None:
     beta[:, 66] = _pi_fv7
     beta[:, 67] = _pi_fcp7
     beta[:, 68] = _pi_fcn7
+
+
+
+def _pose_array(pose: ArrayLike) -> numpy.ndarray:
+    """``pose`` as a float64 array (..., 4, 4) or (..., 3, 4), or a clear error."""
+    array = _input_array("pose", pose, 4)
+    if array.ndim < 2 or array.shape[-2] not in (3, 4):
+        raise ValueError(f"pose must have shape (4, 4) or (..., 4, 4) (or (..., 3, 4)), got {array.shape}")
+    return array
+
+
+def _free_array(free: ArrayLike) -> numpy.ndarray:
+    """``free`` as a float64 array () or (...), or a clear error."""
+    if isinstance(free, numpy.ma.MaskedArray | numpy.matrix):
+        raise TypeError(f"free must be a number or a numpy.ndarray, not a {type(free).__module__}.{type(free).__name__}")
+    array = numpy.asarray(free)
+    if array.dtype.kind not in "iuf":
+        raise TypeError(f"free must be real numbers, got dtype {array.dtype}")
+    return array.astype(_FLOAT64, copy=False)
+
+
+def inverse_kinematics(pose: ArrayLike, free: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Every closed-form solution q of forward(q) = pose (closed form: spherical wrist (Pieper), solved from the tip, q6 given; 8 solutions (position and orientation)).
+
+    Row r is one branch of the solution (the same branch for every pose); where it has no
+    real solution for the pose (out of reach, or a wrist or elbow that cannot bend that way)
+    it is NaN. Revolute angles are in (-pi, pi], except q6 in (-1.27409, 5.00909] (windows
+    centred on the joint limits); solutions are not filtered by the limits. At a
+    singular pose the rows of the degenerate family are returned (an undetermined angle 0).
+
+    Args:
+        pose: shape (4, 4) or (..., 4, 4), the last frame in the base frame as ``forward``
+            returns it (lengths in m); only its top three rows are read, so (..., 3, 4)
+            will do.
+        free: shape () or (...), the value of q6 (IK_FREE_JOINT) in rad, broadcast
+            with the pose's leading axes; its column of the result is this value.
+        out: optional C-contiguous float64 array of shape (..., IK_SOLUTIONS, DOF) to write
+            the result into.
+
+    Returns:
+        Array of shape (..., 8, 7): joint positions in JOINT_NAMES order, one
+        solution per row; ``out`` itself when given.
+
+    Example: ``q`` is among the rows of ``inverse_kinematics(forward(q), q[JOINT_NAMES.index(IK_FREE_JOINT)])`` (modulo 2 pi).
+    """
+    if not (type(pose) is numpy.ndarray and pose.dtype is _FLOAT64 and pose.shape == (4, 4)):
+        pose = _pose_array(pose)
+    free = _free_array(free)
+    if out is None and pose.ndim == 2 and free.ndim == 0:
+        try:
+            return _inverse_kinematics_one(pose.tolist(), float(free))
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf: the block path
+    batch = numpy.broadcast_shapes(pose.shape[:-2], free.shape)
+    out = _output(out, batch + (IK_SOLUTIONS, DOF))
+    flat_out = out.reshape(-1, IK_SOLUTIONS, DOF)
+    if numpy.may_share_memory(pose, out):
+        pose = pose.copy()
+    flat_pose = numpy.broadcast_to(pose, (*batch, *pose.shape[-2:])).reshape(-1, *pose.shape[-2:])
+    flat_free = numpy.broadcast_to(free.copy() if numpy.may_share_memory(free, out) else free, batch).reshape(-1)
+    for start in range(0, len(flat_out), 2048):
+        stop = start + 2048
+        _inverse_kinematics_block(flat_out[start:stop], flat_pose[start:stop], flat_free[start:stop])
+    return out
+
+
+def _inverse_kinematics_one(pose: list[list[float]], free: float) -> numpy.ndarray:
+    """inverse_kinematics of one pose, in Python floats: shape (8, 7)."""
+    _pose_00 = pose[0][0]
+    _pose_01 = pose[0][1]
+    _pose_02 = pose[0][2]
+    _pose_03 = pose[0][3]
+    _pose_10 = pose[1][0]
+    _pose_11 = pose[1][1]
+    _pose_12 = pose[1][2]
+    _pose_13 = pose[1][3]
+    _pose_20 = pose[2][0]
+    _pose_21 = pose[2][1]
+    _pose_22 = pose[2][2]
+    _pose_23 = pose[2][3]
+    _free = free
+
+    # Intermediate terms (330)
+    _t0 = math.cos(_free)
+    _t1 = 1.0*_t0
+    _t2 = math.sin(_free)
+    _t3 = 1.0*_t2
+    _t4 = _pose_10*_t1 + _pose_12*_t3
+    _t5 = _pose_20*_t1 + _pose_22*_t3
+    _t6 = _pose_10*_t3 - _pose_12*_t1
+    _t7 = _pose_20*_t3 - _pose_22*_t1
+    _t8 = 0.088*_t0
+    _t9 = -_pose_00*_pose_03 - _pose_10*_pose_13 - _pose_20*_pose_23
+    _t10 = -_pose_02*_pose_03 - _pose_12*_pose_13 - _pose_22*_pose_23
+    _t11 = _t1*_t9 + _t10*_t3 + 0.10699999999999987*_t2 + 0.333*_t5 + _t8
+    _t12 = 1.0*_pose_11
+    _t13 = 1.0*_pose_21
+    _t14 = 1.0*_pose_01*_pose_03 + _pose_13*_t12 - 0.333*_pose_21 + _pose_23*_t13
+    _t15 = -1.033*_t0 - _t1*(-1.033*_t2 - _t8)/_t2 + 0.088*_t2 + 1.033
+    _t16 = -0.10699999999999987*_t0 - _t1*_t10 - _t15 + 0.088*_t2 + _t3*_t9 + 0.333*_t7 + 1.033
+    _t17 = 0.21189025000000003 - 0.316*_t15
+    _t18 = 0.0825*_t15 - 0.027472500000000004
+    _t19 = _t15 - 0.649
+    _t20 = -0.5*((_t11)*(_t11)) - 0.5*((_t14)*(_t14)) - 0.5*((_t16)*(_t16)) + 0.5*((_t19)*(_t19)) + 0.05673425
+    _t21 = ((_t17)*(_t17)) + ((_t18)*(_t18))
+    _t22 = ((_t20)*(_t20))
+    _t23 = math.sqrt(max(0.0, _t21 - _t22))
+    _t24 = _t18*_t20
+    _t25 = _t17*_t23
+    _t26 = _t17*_t20
+    _t27 = _t18*_t23
+    _t28 = math.atan2(_t24 + _t25, _t26 - _t27)
+    _t29 = math.atan2(_t24 - _t25, _t26 + _t27)
+    _t30 = math.cos(_t28)
+    _t31 = math.sin(_t28)
+    _t32 = -_t19 - 0.316*_t30 + 0.0825*_t31
+    _t33 = -0.0825*_t30 - 0.316*_t31 + 0.0825
+    _t34 = -1.0*_t0*(1.0*_t0*_t16 - _t11*_t3)
+    _t35 = 1.0*_t32
+    _t36 = -_t34 - _t35
+    _t37 = 1.0*_t16
+    _t38 = -_t34 - _t37
+    _t39 = _t14*_t3
+    _t40 = -_t39
+    _t41 = ((_t38)*(_t38)) + ((_t40)*(_t40))
+    _t42 = ((_t36)*(_t36))
+    _t43 = math.sqrt(max(0.0, _t41 - _t42))
+    _t44 = _t38*_t43
+    _t45 = _t36*_t38
+    _t46 = _t40*_t43
+    _t47 = math.atan2(_t36*_t40 + _t44, _t45 - _t46)
+    _t48 = math.atan2(_t36*_t40 - _t44, _t45 + _t46)
+    _t49 = math.cos(_t47)
+    _t50 = math.sin(_t47)
+    _t51 = _t1*_t50
+    _t52 = _t2*_t37
+    _t53 = 1.0*_t33
+    _t54 = 1.0 - _t49
+    _t55 = 1.0*_t54
+    _t56 = ((_t0)*(_t0))
+    _t57 = _t49 + _t55*_t56
+    _t58 = _t1*_t2
+    _t59 = _t11*_t58
+    _t60 = _t39*_t50 - _t54*_t59
+    _t61 = ((_t2)*(_t2))
+    _t62 = _t0*_t2*_t37
+    _t63 = math.atan2(-_t53*(-_t11*_t51 + _t14*_t49 - _t50*_t52), _t32*(_t16*_t57 + _t60) + _t33*(_t11*(_t49 + _t55*_t61) + _t14*_t51 - _t54*_t62) + _t35*(-_t37*_t57 - _t60))
+    _t64 = math.cos(_t48)
+    _t65 = math.sin(_t48)
+    _t66 = _t1*_t65
+    _t67 = 1.0 - _t64
+    _t68 = 1.0*_t67
+    _t69 = _t56*_t68 + _t64
+    _t70 = _t39*_t65 - _t59*_t67
+    _t71 = math.atan2(-_t53*(-_t11*_t66 + _t14*_t64 - _t52*_t65), _t32*(_t16*_t69 + _t70) + _t33*(_t11*(_t61*_t68 + _t64) + _t14*_t66 - _t62*_t67) + _t35*(-_t37*_t69 - _t70))
+    _t72 = math.cos(_t29)
+    _t73 = math.sin(_t29)
+    _t74 = -_t19 - 0.316*_t72 + 0.0825*_t73
+    _t75 = -0.0825*_t72 - 0.316*_t73 + 0.0825
+    _t76 = 1.0*_t74
+    _t77 = -_t34 - _t76
+    _t78 = ((_t38)*(_t38)) + ((_t40)*(_t40))
+    _t79 = ((_t77)*(_t77))
+    _t80 = math.sqrt(max(0.0, _t78 - _t79))
+    _t81 = _t38*_t80
+    _t82 = _t38*_t77
+    _t83 = _t40*_t80
+    _t84 = math.atan2(_t40*_t77 + _t81, _t82 - _t83)
+    _t85 = math.atan2(_t40*_t77 - _t81, _t82 + _t83)
+    _t86 = math.cos(_t84)
+    _t87 = math.sin(_t84)
+    _t88 = _t1*_t87
+    _t89 = 1.0*_t75
+    _t90 = 1.0 - _t86
+    _t91 = 1.0*_t90
+    _t92 = _t56*_t91 + _t86
+    _t93 = _t39*_t87 - _t59*_t90
+    _t94 = math.atan2(-_t89*(-_t11*_t88 + _t14*_t86 - _t52*_t87), _t74*(_t16*_t92 + _t93) + _t75*(_t11*(_t61*_t91 + _t86) + _t14*_t88 - _t62*_t90) + _t76*(-_t37*_t92 - _t93))
+    _t95 = math.cos(_t85)
+    _t96 = math.sin(_t85)
+    _t97 = _t1*_t96
+    _t98 = 1.0 - _t95
+    _t99 = 1.0*_t98
+    _t100 = _t56*_t99 + _t95
+    _t101 = _t39*_t96 - _t59*_t98
+    _t102 = math.atan2(-_t89*(-_t11*_t97 + _t14*_t95 - _t52*_t96), _t74*(_t100*_t16 + _t101) + _t75*(_t11*(_t61*_t99 + _t95) + _t14*_t97 - _t62*_t98) + _t76*(-_t100*_t37 - _t101))
+    _t103 = 1.0 - _t49
+    _t104 = 1.0*_t103
+    _t105 = _t104*_t61 + _t49
+    _t106 = _t1*_t50
+    _t107 = -_t106
+    _t108 = _t104*_t56 + _t49
+    _t109 = _t3*_t50
+    _t110 = -_t109
+    _t111 = -_t103*_t58
+    _t112 = math.cos(_t63)
+    _t113 = math.sin(_t63)
+    _t114 = 1.0*_t113
+    _t115 = _t105*_t112 - _t107*_t114
+    _t116 = _t105*_t114 + _t107*_t112
+    _t117 = _t106*_t112 - _t114*_t49
+    _t118 = _t106*_t114 + _t112*_t49
+    _t119 = -_t110*_t114 + _t111*_t112
+    _t120 = _t110*_t112 + _t111*_t114
+    _t121 = 1.0*_t111
+    _t122 = _t115*_t30 - _t121*_t31
+    _t123 = 1.0*_t31
+    _t124 = _t115*_t123 + _t121*_t30
+    _t125 = -_t109*_t123 + _t117*_t30
+    _t126 = 1.0*_t30
+    _t127 = _t109*_t126 + _t117*_t123
+    _t128 = -_t108*_t123 + _t119*_t30
+    _t129 = _t108*_t126 + _t119*_t123
+    _t130 = -_t12*_t125 + _t122*_t4 + _t128*_t6
+    _t131 = _t122*_t5 - _t125*_t13 + _t128*_t7
+    _t132 = -_t12*_t127 + _t124*_t4 + _t129*_t6
+    _t133 = _t124*_t5 - _t127*_t13 + _t129*_t7
+    _t134 = 1.0*_t116
+    _t135 = 1.0*_t120
+    _t136 = -_t118*_t12 + _t134*_t4 + _t135*_t6
+    _t137 = -_t118*_t13 + _t134*_t5 + _t135*_t7
+    _t138 = 1.0*((_t133)*(_t133))
+    _t139 = math.sqrt(max(0.0, 1.0 - _t138))
+    _t140 = 1.0*_t139
+    _t141 = 1.0*_t133
+    _t142 = math.atan2(_t140, _t141)
+    _t143 = math.atan2(-_t140, _t141)
+    _t144 = math.cos(_t142)
+    _t145 = math.sin(_t142)
+    _t146 = 1.0*_t145
+    _t147 = math.atan2(_t137*_t146, -_t131*_t146)
+    _t148 = math.cos(_t147)
+    _t149 = math.sin(_t147)
+    _t150 = math.cos(_t143)
+    _t151 = math.sin(_t143)
+    _t152 = 1.0*_t151
+    _t153 = math.atan2(_t137*_t152, -_t131*_t152)
+    _t154 = math.cos(_t153)
+    _t155 = math.sin(_t153)
+    _t156 = 1.0 - _t64
+    _t157 = 1.0*_t156
+    _t158 = _t157*_t61 + _t64
+    _t159 = _t1*_t65
+    _t160 = -_t159
+    _t161 = _t157*_t56 + _t64
+    _t162 = _t3*_t65
+    _t163 = -_t162
+    _t164 = -_t156*_t58
+    _t165 = math.cos(_t71)
+    _t166 = math.sin(_t71)
+    _t167 = 1.0*_t166
+    _t168 = _t158*_t165 - _t160*_t167
+    _t169 = _t158*_t167 + _t160*_t165
+    _t170 = _t159*_t165 - _t167*_t64
+    _t171 = _t159*_t167 + _t165*_t64
+    _t172 = -_t163*_t167 + _t164*_t165
+    _t173 = _t163*_t165 + _t164*_t167
+    _t174 = 1.0*_t31
+    _t175 = -_t164*_t174 + _t168*_t30
+    _t176 = 1.0*_t30
+    _t177 = _t164*_t176 + _t168*_t174
+    _t178 = -_t162*_t174 + _t170*_t30
+    _t179 = _t162*_t176 + _t170*_t174
+    _t180 = -_t161*_t174 + _t172*_t30
+    _t181 = _t161*_t176 + _t172*_t174
+    _t182 = -_t12*_t178 + _t175*_t4 + _t180*_t6
+    _t183 = -_t13*_t178 + _t175*_t5 + _t180*_t7
+    _t184 = -_t12*_t179 + _t177*_t4 + _t181*_t6
+    _t185 = -_t13*_t179 + _t177*_t5 + _t181*_t7
+    _t186 = 1.0*_t169
+    _t187 = 1.0*_t173
+    _t188 = -_t12*_t171 + _t186*_t4 + _t187*_t6
+    _t189 = -_t13*_t171 + _t186*_t5 + _t187*_t7
+    _t190 = 1.0*((_t185)*(_t185))
+    _t191 = math.sqrt(max(0.0, 1.0 - _t190))
+    _t192 = 1.0*_t191
+    _t193 = 1.0*_t185
+    _t194 = math.atan2(_t192, _t193)
+    _t195 = math.atan2(-_t192, _t193)
+    _t196 = math.cos(_t194)
+    _t197 = math.sin(_t194)
+    _t198 = 1.0*_t197
+    _t199 = math.atan2(_t189*_t198, -_t183*_t198)
+    _t200 = math.cos(_t199)
+    _t201 = math.sin(_t199)
+    _t202 = math.cos(_t195)
+    _t203 = math.sin(_t195)
+    _t204 = 1.0*_t203
+    _t205 = math.atan2(_t189*_t204, -_t183*_t204)
+    _t206 = math.cos(_t205)
+    _t207 = math.sin(_t205)
+    _t208 = 1.0 - _t86
+    _t209 = 1.0*_t208
+    _t210 = _t209*_t61 + _t86
+    _t211 = _t1*_t87
+    _t212 = -_t211
+    _t213 = _t209*_t56 + _t86
+    _t214 = _t3*_t87
+    _t215 = -_t214
+    _t216 = -_t208*_t58
+    _t217 = math.cos(_t94)
+    _t218 = math.sin(_t94)
+    _t219 = 1.0*_t218
+    _t220 = _t210*_t217 - _t212*_t219
+    _t221 = _t210*_t219 + _t212*_t217
+    _t222 = _t211*_t217 - _t219*_t86
+    _t223 = _t211*_t219 + _t217*_t86
+    _t224 = -_t215*_t219 + _t216*_t217
+    _t225 = _t215*_t217 + _t216*_t219
+    _t226 = 1.0*_t216
+    _t227 = _t220*_t72 - _t226*_t73
+    _t228 = 1.0*_t73
+    _t229 = _t220*_t228 + _t226*_t72
+    _t230 = -_t214*_t228 + _t222*_t72
+    _t231 = 1.0*_t72
+    _t232 = _t214*_t231 + _t222*_t228
+    _t233 = -_t213*_t228 + _t224*_t72
+    _t234 = _t213*_t231 + _t224*_t228
+    _t235 = -_t12*_t230 + _t227*_t4 + _t233*_t6
+    _t236 = -_t13*_t230 + _t227*_t5 + _t233*_t7
+    _t237 = -_t12*_t232 + _t229*_t4 + _t234*_t6
+    _t238 = -_t13*_t232 + _t229*_t5 + _t234*_t7
+    _t239 = 1.0*_t221
+    _t240 = 1.0*_t225
+    _t241 = -_t12*_t223 + _t239*_t4 + _t240*_t6
+    _t242 = -_t13*_t223 + _t239*_t5 + _t240*_t7
+    _t243 = 1.0*((_t238)*(_t238))
+    _t244 = math.sqrt(max(0.0, 1.0 - _t243))
+    _t245 = 1.0*_t244
+    _t246 = 1.0*_t238
+    _t247 = math.atan2(_t245, _t246)
+    _t248 = math.atan2(-_t245, _t246)
+    _t249 = math.cos(_t247)
+    _t250 = math.sin(_t247)
+    _t251 = 1.0*_t250
+    _t252 = math.atan2(_t242*_t251, -_t236*_t251)
+    _t253 = math.cos(_t252)
+    _t254 = math.sin(_t252)
+    _t255 = math.cos(_t248)
+    _t256 = math.sin(_t248)
+    _t257 = 1.0*_t256
+    _t258 = math.atan2(_t242*_t257, -_t236*_t257)
+    _t259 = math.cos(_t258)
+    _t260 = math.sin(_t258)
+    _t261 = 1.0 - _t95
+    _t262 = 1.0*_t261
+    _t263 = _t262*_t61 + _t95
+    _t264 = _t1*_t96
+    _t265 = -_t264
+    _t266 = _t262*_t56 + _t95
+    _t267 = _t3*_t96
+    _t268 = -_t267
+    _t269 = -_t261*_t58
+    _t270 = math.cos(_t102)
+    _t271 = math.sin(_t102)
+    _t272 = 1.0*_t271
+    _t273 = _t263*_t270 - _t265*_t272
+    _t274 = _t263*_t272 + _t265*_t270
+    _t275 = _t264*_t270 - _t272*_t95
+    _t276 = _t264*_t272 + _t270*_t95
+    _t277 = -_t268*_t272 + _t269*_t270
+    _t278 = _t268*_t270 + _t269*_t272
+    _t279 = 1.0*_t269
+    _t280 = _t273*_t72 - _t279*_t73
+    _t281 = 1.0*_t73
+    _t282 = _t273*_t281 + _t279*_t72
+    _t283 = -_t267*_t281 + _t275*_t72
+    _t284 = 1.0*_t72
+    _t285 = _t267*_t284 + _t275*_t281
+    _t286 = -_t266*_t281 + _t277*_t72
+    _t287 = _t266*_t284 + _t277*_t281
+    _t288 = -_t12*_t283 + _t280*_t4 + _t286*_t6
+    _t289 = -_t13*_t283 + _t280*_t5 + _t286*_t7
+    _t290 = -_t12*_t285 + _t282*_t4 + _t287*_t6
+    _t291 = -_t13*_t285 + _t282*_t5 + _t287*_t7
+    _t292 = 1.0*_t274
+    _t293 = 1.0*_t278
+    _t294 = -_t12*_t276 + _t292*_t4 + _t293*_t6
+    _t295 = -_t13*_t276 + _t292*_t5 + _t293*_t7
+    _t296 = 1.0*((_t291)*(_t291))
+    _t297 = math.sqrt(max(0.0, 1.0 - _t296))
+    _t298 = 1.0*_t297
+    _t299 = 1.0*_t291
+    _t300 = math.atan2(_t298, _t299)
+    _t301 = math.atan2(-_t298, _t299)
+    _t302 = math.cos(_t300)
+    _t303 = math.sin(_t300)
+    _t304 = 1.0*_t303
+    _t305 = math.atan2(_t295*_t304, -_t289*_t304)
+    _t306 = math.cos(_t305)
+    _t307 = math.sin(_t305)
+    _t308 = math.cos(_t301)
+    _t309 = math.sin(_t301)
+    _t310 = 1.0*_t309
+    _t311 = math.atan2(_t295*_t310, -_t289*_t310)
+    _t312 = math.cos(_t311)
+    _t313 = math.sin(_t311)
+    _t314 = 1.0*_t130
+    _t315 = 1.0*_t136
+    _t316 = _free - 6.283185307179586*math.ceil(0.15915494309189535*_free + 0.20277814377588546) + 6.283185307179586
+    _t317 = 1.0*_t182
+    _t318 = 1.0*_t188
+    _t319 = 1.0*_t235
+    _t320 = 1.0*_t241
+    _t321 = 1.0*_t288
+    _t322 = 1.0*_t294
+    _c0 = 1.000000000001*_t21 - _t22
+    _c1 = 1.000000000001*_t41 - _t42
+    _c2 = 1.000000000001 - _t138
+    _c3 = 1.000000000001 - _t190
+    _c4 = 1.000000000001*_t78 - _t79
+    _c5 = 1.000000000001 - _t243
+    _c6 = 1.000000000001 - _t296
+
+    # Output terms: 8 rows, NaN where a condition is not >= 0
+    return numpy.array((
+        (math.atan2(_t132*_t146 + _t144*_t148*_t314 - _t144*_t149*_t315, _t148*_t315 + _t149*_t314), _t142, _t147, _t28, _t63, _t316, _t47,) if _c0 >= 0.0 and _c1 >= 0.0 and _c2 >= 0.0 else _IK_NAN_ROW,
+        (math.atan2(_t132*_t152 + _t150*_t154*_t314 - _t150*_t155*_t315, _t154*_t315 + _t155*_t314), _t143, _t153, _t28, _t63, _t316, _t47,) if _c0 >= 0.0 and _c1 >= 0.0 and _c2 >= 0.0 else _IK_NAN_ROW,
+        (math.atan2(_t184*_t198 + _t196*_t200*_t317 - _t196*_t201*_t318, _t200*_t318 + _t201*_t317), _t194, _t199, _t28, _t71, _t316, _t48,) if _c0 >= 0.0 and _c1 >= 0.0 and _c3 >= 0.0 else _IK_NAN_ROW,
+        (math.atan2(_t184*_t204 + _t202*_t206*_t317 - _t202*_t207*_t318, _t206*_t318 + _t207*_t317), _t195, _t205, _t28, _t71, _t316, _t48,) if _c0 >= 0.0 and _c1 >= 0.0 and _c3 >= 0.0 else _IK_NAN_ROW,
+        (math.atan2(_t237*_t251 + _t249*_t253*_t319 - _t249*_t254*_t320, _t253*_t320 + _t254*_t319), _t247, _t252, _t29, _t94, _t316, _t84,) if _c0 >= 0.0 and _c4 >= 0.0 and _c5 >= 0.0 else _IK_NAN_ROW,
+        (math.atan2(_t237*_t257 + _t255*_t259*_t319 - _t255*_t260*_t320, _t259*_t320 + _t260*_t319), _t248, _t258, _t29, _t94, _t316, _t84,) if _c0 >= 0.0 and _c4 >= 0.0 and _c5 >= 0.0 else _IK_NAN_ROW,
+        (math.atan2(_t290*_t304 + _t302*_t306*_t321 - _t302*_t307*_t322, _t306*_t322 + _t307*_t321), _t300, _t305, _t29, _t102, _t316, _t85,) if _c0 >= 0.0 and _c4 >= 0.0 and _c6 >= 0.0 else _IK_NAN_ROW,
+        (math.atan2(_t290*_t310 + _t308*_t312*_t321 - _t308*_t313*_t322, _t312*_t322 + _t313*_t321), _t301, _t311, _t29, _t102, _t316, _t85,) if _c0 >= 0.0 and _c4 >= 0.0 and _c6 >= 0.0 else _IK_NAN_ROW,
+    ))
+
+
+def _inverse_kinematics_block(solutions: numpy.ndarray, pose: numpy.ndarray, free: numpy.ndarray) -> None:
+    """Write inverse_kinematics of n poses (n, 3 or 4, 4) into solutions (n, 8, 7)."""
+    _pose_00 = pose[:, 0, 0]
+    _pose_01 = pose[:, 0, 1]
+    _pose_02 = pose[:, 0, 2]
+    _pose_03 = pose[:, 0, 3]
+    _pose_10 = pose[:, 1, 0]
+    _pose_11 = pose[:, 1, 1]
+    _pose_12 = pose[:, 1, 2]
+    _pose_13 = pose[:, 1, 3]
+    _pose_20 = pose[:, 2, 0]
+    _pose_21 = pose[:, 2, 1]
+    _pose_22 = pose[:, 2, 2]
+    _pose_23 = pose[:, 2, 3]
+    _free = free
+
+    # Intermediate terms (330)
+    _t0 = numpy.cos(_free)
+    _t1 = 1.0*_t0
+    _t2 = numpy.sin(_free)
+    _t3 = 1.0*_t2
+    _t4 = _pose_10*_t1 + _pose_12*_t3
+    _t5 = _pose_20*_t1 + _pose_22*_t3
+    _t6 = _pose_10*_t3 - _pose_12*_t1
+    _t7 = _pose_20*_t3 - _pose_22*_t1
+    _t8 = 0.088*_t0
+    _t9 = -_pose_00*_pose_03 - _pose_10*_pose_13 - _pose_20*_pose_23
+    _t10 = -_pose_02*_pose_03 - _pose_12*_pose_13 - _pose_22*_pose_23
+    _t11 = _t1*_t9 + _t10*_t3 + 0.10699999999999987*_t2 + 0.333*_t5 + _t8
+    _t12 = 1.0*_pose_11
+    _t13 = 1.0*_pose_21
+    _t14 = 1.0*_pose_01*_pose_03 + _pose_13*_t12 - 0.333*_pose_21 + _pose_23*_t13
+    _t15 = -1.033*_t0 - _t1*(-1.033*_t2 - _t8)/_t2 + 0.088*_t2 + 1.033
+    _t16 = -0.10699999999999987*_t0 - _t1*_t10 - _t15 + 0.088*_t2 + _t3*_t9 + 0.333*_t7 + 1.033
+    _t17 = 0.21189025000000003 - 0.316*_t15
+    _t18 = 0.0825*_t15 - 0.027472500000000004
+    _t19 = _t15 - 0.649
+    _t20 = -0.5*((_t11)*(_t11)) - 0.5*((_t14)*(_t14)) - 0.5*((_t16)*(_t16)) + 0.5*((_t19)*(_t19)) + 0.05673425
+    _t21 = ((_t17)*(_t17)) + ((_t18)*(_t18))
+    _t22 = ((_t20)*(_t20))
+    _t23 = numpy.sqrt(numpy.maximum(0.0, _t21 - _t22))
+    _t24 = _t18*_t20
+    _t25 = _t17*_t23
+    _t26 = _t17*_t20
+    _t27 = _t18*_t23
+    _t28 = numpy.arctan2(_t24 + _t25, _t26 - _t27)
+    _t29 = numpy.arctan2(_t24 - _t25, _t26 + _t27)
+    _t30 = numpy.cos(_t28)
+    _t31 = numpy.sin(_t28)
+    _t32 = -_t19 - 0.316*_t30 + 0.0825*_t31
+    _t33 = -0.0825*_t30 - 0.316*_t31 + 0.0825
+    _t34 = -1.0*_t0*(1.0*_t0*_t16 - _t11*_t3)
+    _t35 = 1.0*_t32
+    _t36 = -_t34 - _t35
+    _t37 = 1.0*_t16
+    _t38 = -_t34 - _t37
+    _t39 = _t14*_t3
+    _t40 = -_t39
+    _t41 = ((_t38)*(_t38)) + ((_t40)*(_t40))
+    _t42 = ((_t36)*(_t36))
+    _t43 = numpy.sqrt(numpy.maximum(0.0, _t41 - _t42))
+    _t44 = _t38*_t43
+    _t45 = _t36*_t38
+    _t46 = _t40*_t43
+    _t47 = numpy.arctan2(_t36*_t40 + _t44, _t45 - _t46)
+    _t48 = numpy.arctan2(_t36*_t40 - _t44, _t45 + _t46)
+    _t49 = numpy.cos(_t47)
+    _t50 = numpy.sin(_t47)
+    _t51 = _t1*_t50
+    _t52 = _t2*_t37
+    _t53 = 1.0*_t33
+    _t54 = 1.0 - _t49
+    _t55 = 1.0*_t54
+    _t56 = ((_t0)*(_t0))
+    _t57 = _t49 + _t55*_t56
+    _t58 = _t1*_t2
+    _t59 = _t11*_t58
+    _t60 = _t39*_t50 - _t54*_t59
+    _t61 = ((_t2)*(_t2))
+    _t62 = _t0*_t2*_t37
+    _t63 = numpy.arctan2(-_t53*(-_t11*_t51 + _t14*_t49 - _t50*_t52), _t32*(_t16*_t57 + _t60) + _t33*(_t11*(_t49 + _t55*_t61) + _t14*_t51 - _t54*_t62) + _t35*(-_t37*_t57 - _t60))
+    _t64 = numpy.cos(_t48)
+    _t65 = numpy.sin(_t48)
+    _t66 = _t1*_t65
+    _t67 = 1.0 - _t64
+    _t68 = 1.0*_t67
+    _t69 = _t56*_t68 + _t64
+    _t70 = _t39*_t65 - _t59*_t67
+    _t71 = numpy.arctan2(-_t53*(-_t11*_t66 + _t14*_t64 - _t52*_t65), _t32*(_t16*_t69 + _t70) + _t33*(_t11*(_t61*_t68 + _t64) + _t14*_t66 - _t62*_t67) + _t35*(-_t37*_t69 - _t70))
+    _t72 = numpy.cos(_t29)
+    _t73 = numpy.sin(_t29)
+    _t74 = -_t19 - 0.316*_t72 + 0.0825*_t73
+    _t75 = -0.0825*_t72 - 0.316*_t73 + 0.0825
+    _t76 = 1.0*_t74
+    _t77 = -_t34 - _t76
+    _t78 = ((_t38)*(_t38)) + ((_t40)*(_t40))
+    _t79 = ((_t77)*(_t77))
+    _t80 = numpy.sqrt(numpy.maximum(0.0, _t78 - _t79))
+    _t81 = _t38*_t80
+    _t82 = _t38*_t77
+    _t83 = _t40*_t80
+    _t84 = numpy.arctan2(_t40*_t77 + _t81, _t82 - _t83)
+    _t85 = numpy.arctan2(_t40*_t77 - _t81, _t82 + _t83)
+    _t86 = numpy.cos(_t84)
+    _t87 = numpy.sin(_t84)
+    _t88 = _t1*_t87
+    _t89 = 1.0*_t75
+    _t90 = 1.0 - _t86
+    _t91 = 1.0*_t90
+    _t92 = _t56*_t91 + _t86
+    _t93 = _t39*_t87 - _t59*_t90
+    _t94 = numpy.arctan2(-_t89*(-_t11*_t88 + _t14*_t86 - _t52*_t87), _t74*(_t16*_t92 + _t93) + _t75*(_t11*(_t61*_t91 + _t86) + _t14*_t88 - _t62*_t90) + _t76*(-_t37*_t92 - _t93))
+    _t95 = numpy.cos(_t85)
+    _t96 = numpy.sin(_t85)
+    _t97 = _t1*_t96
+    _t98 = 1.0 - _t95
+    _t99 = 1.0*_t98
+    _t100 = _t56*_t99 + _t95
+    _t101 = _t39*_t96 - _t59*_t98
+    _t102 = numpy.arctan2(-_t89*(-_t11*_t97 + _t14*_t95 - _t52*_t96), _t74*(_t100*_t16 + _t101) + _t75*(_t11*(_t61*_t99 + _t95) + _t14*_t97 - _t62*_t98) + _t76*(-_t100*_t37 - _t101))
+    _t103 = 1.0 - _t49
+    _t104 = 1.0*_t103
+    _t105 = _t104*_t61 + _t49
+    _t106 = _t1*_t50
+    _t107 = -_t106
+    _t108 = _t104*_t56 + _t49
+    _t109 = _t3*_t50
+    _t110 = -_t109
+    _t111 = -_t103*_t58
+    _t112 = numpy.cos(_t63)
+    _t113 = numpy.sin(_t63)
+    _t114 = 1.0*_t113
+    _t115 = _t105*_t112 - _t107*_t114
+    _t116 = _t105*_t114 + _t107*_t112
+    _t117 = _t106*_t112 - _t114*_t49
+    _t118 = _t106*_t114 + _t112*_t49
+    _t119 = -_t110*_t114 + _t111*_t112
+    _t120 = _t110*_t112 + _t111*_t114
+    _t121 = 1.0*_t111
+    _t122 = _t115*_t30 - _t121*_t31
+    _t123 = 1.0*_t31
+    _t124 = _t115*_t123 + _t121*_t30
+    _t125 = -_t109*_t123 + _t117*_t30
+    _t126 = 1.0*_t30
+    _t127 = _t109*_t126 + _t117*_t123
+    _t128 = -_t108*_t123 + _t119*_t30
+    _t129 = _t108*_t126 + _t119*_t123
+    _t130 = -_t12*_t125 + _t122*_t4 + _t128*_t6
+    _t131 = _t122*_t5 - _t125*_t13 + _t128*_t7
+    _t132 = -_t12*_t127 + _t124*_t4 + _t129*_t6
+    _t133 = _t124*_t5 - _t127*_t13 + _t129*_t7
+    _t134 = 1.0*_t116
+    _t135 = 1.0*_t120
+    _t136 = -_t118*_t12 + _t134*_t4 + _t135*_t6
+    _t137 = -_t118*_t13 + _t134*_t5 + _t135*_t7
+    _t138 = 1.0*((_t133)*(_t133))
+    _t139 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t138))
+    _t140 = 1.0*_t139
+    _t141 = 1.0*_t133
+    _t142 = numpy.arctan2(_t140, _t141)
+    _t143 = numpy.arctan2(-_t140, _t141)
+    _t144 = numpy.cos(_t142)
+    _t145 = numpy.sin(_t142)
+    _t146 = 1.0*_t145
+    _t147 = numpy.arctan2(_t137*_t146, -_t131*_t146)
+    _t148 = numpy.cos(_t147)
+    _t149 = numpy.sin(_t147)
+    _t150 = numpy.cos(_t143)
+    _t151 = numpy.sin(_t143)
+    _t152 = 1.0*_t151
+    _t153 = numpy.arctan2(_t137*_t152, -_t131*_t152)
+    _t154 = numpy.cos(_t153)
+    _t155 = numpy.sin(_t153)
+    _t156 = 1.0 - _t64
+    _t157 = 1.0*_t156
+    _t158 = _t157*_t61 + _t64
+    _t159 = _t1*_t65
+    _t160 = -_t159
+    _t161 = _t157*_t56 + _t64
+    _t162 = _t3*_t65
+    _t163 = -_t162
+    _t164 = -_t156*_t58
+    _t165 = numpy.cos(_t71)
+    _t166 = numpy.sin(_t71)
+    _t167 = 1.0*_t166
+    _t168 = _t158*_t165 - _t160*_t167
+    _t169 = _t158*_t167 + _t160*_t165
+    _t170 = _t159*_t165 - _t167*_t64
+    _t171 = _t159*_t167 + _t165*_t64
+    _t172 = -_t163*_t167 + _t164*_t165
+    _t173 = _t163*_t165 + _t164*_t167
+    _t174 = 1.0*_t31
+    _t175 = -_t164*_t174 + _t168*_t30
+    _t176 = 1.0*_t30
+    _t177 = _t164*_t176 + _t168*_t174
+    _t178 = -_t162*_t174 + _t170*_t30
+    _t179 = _t162*_t176 + _t170*_t174
+    _t180 = -_t161*_t174 + _t172*_t30
+    _t181 = _t161*_t176 + _t172*_t174
+    _t182 = -_t12*_t178 + _t175*_t4 + _t180*_t6
+    _t183 = -_t13*_t178 + _t175*_t5 + _t180*_t7
+    _t184 = -_t12*_t179 + _t177*_t4 + _t181*_t6
+    _t185 = -_t13*_t179 + _t177*_t5 + _t181*_t7
+    _t186 = 1.0*_t169
+    _t187 = 1.0*_t173
+    _t188 = -_t12*_t171 + _t186*_t4 + _t187*_t6
+    _t189 = -_t13*_t171 + _t186*_t5 + _t187*_t7
+    _t190 = 1.0*((_t185)*(_t185))
+    _t191 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t190))
+    _t192 = 1.0*_t191
+    _t193 = 1.0*_t185
+    _t194 = numpy.arctan2(_t192, _t193)
+    _t195 = numpy.arctan2(-_t192, _t193)
+    _t196 = numpy.cos(_t194)
+    _t197 = numpy.sin(_t194)
+    _t198 = 1.0*_t197
+    _t199 = numpy.arctan2(_t189*_t198, -_t183*_t198)
+    _t200 = numpy.cos(_t199)
+    _t201 = numpy.sin(_t199)
+    _t202 = numpy.cos(_t195)
+    _t203 = numpy.sin(_t195)
+    _t204 = 1.0*_t203
+    _t205 = numpy.arctan2(_t189*_t204, -_t183*_t204)
+    _t206 = numpy.cos(_t205)
+    _t207 = numpy.sin(_t205)
+    _t208 = 1.0 - _t86
+    _t209 = 1.0*_t208
+    _t210 = _t209*_t61 + _t86
+    _t211 = _t1*_t87
+    _t212 = -_t211
+    _t213 = _t209*_t56 + _t86
+    _t214 = _t3*_t87
+    _t215 = -_t214
+    _t216 = -_t208*_t58
+    _t217 = numpy.cos(_t94)
+    _t218 = numpy.sin(_t94)
+    _t219 = 1.0*_t218
+    _t220 = _t210*_t217 - _t212*_t219
+    _t221 = _t210*_t219 + _t212*_t217
+    _t222 = _t211*_t217 - _t219*_t86
+    _t223 = _t211*_t219 + _t217*_t86
+    _t224 = -_t215*_t219 + _t216*_t217
+    _t225 = _t215*_t217 + _t216*_t219
+    _t226 = 1.0*_t216
+    _t227 = _t220*_t72 - _t226*_t73
+    _t228 = 1.0*_t73
+    _t229 = _t220*_t228 + _t226*_t72
+    _t230 = -_t214*_t228 + _t222*_t72
+    _t231 = 1.0*_t72
+    _t232 = _t214*_t231 + _t222*_t228
+    _t233 = -_t213*_t228 + _t224*_t72
+    _t234 = _t213*_t231 + _t224*_t228
+    _t235 = -_t12*_t230 + _t227*_t4 + _t233*_t6
+    _t236 = -_t13*_t230 + _t227*_t5 + _t233*_t7
+    _t237 = -_t12*_t232 + _t229*_t4 + _t234*_t6
+    _t238 = -_t13*_t232 + _t229*_t5 + _t234*_t7
+    _t239 = 1.0*_t221
+    _t240 = 1.0*_t225
+    _t241 = -_t12*_t223 + _t239*_t4 + _t240*_t6
+    _t242 = -_t13*_t223 + _t239*_t5 + _t240*_t7
+    _t243 = 1.0*((_t238)*(_t238))
+    _t244 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t243))
+    _t245 = 1.0*_t244
+    _t246 = 1.0*_t238
+    _t247 = numpy.arctan2(_t245, _t246)
+    _t248 = numpy.arctan2(-_t245, _t246)
+    _t249 = numpy.cos(_t247)
+    _t250 = numpy.sin(_t247)
+    _t251 = 1.0*_t250
+    _t252 = numpy.arctan2(_t242*_t251, -_t236*_t251)
+    _t253 = numpy.cos(_t252)
+    _t254 = numpy.sin(_t252)
+    _t255 = numpy.cos(_t248)
+    _t256 = numpy.sin(_t248)
+    _t257 = 1.0*_t256
+    _t258 = numpy.arctan2(_t242*_t257, -_t236*_t257)
+    _t259 = numpy.cos(_t258)
+    _t260 = numpy.sin(_t258)
+    _t261 = 1.0 - _t95
+    _t262 = 1.0*_t261
+    _t263 = _t262*_t61 + _t95
+    _t264 = _t1*_t96
+    _t265 = -_t264
+    _t266 = _t262*_t56 + _t95
+    _t267 = _t3*_t96
+    _t268 = -_t267
+    _t269 = -_t261*_t58
+    _t270 = numpy.cos(_t102)
+    _t271 = numpy.sin(_t102)
+    _t272 = 1.0*_t271
+    _t273 = _t263*_t270 - _t265*_t272
+    _t274 = _t263*_t272 + _t265*_t270
+    _t275 = _t264*_t270 - _t272*_t95
+    _t276 = _t264*_t272 + _t270*_t95
+    _t277 = -_t268*_t272 + _t269*_t270
+    _t278 = _t268*_t270 + _t269*_t272
+    _t279 = 1.0*_t269
+    _t280 = _t273*_t72 - _t279*_t73
+    _t281 = 1.0*_t73
+    _t282 = _t273*_t281 + _t279*_t72
+    _t283 = -_t267*_t281 + _t275*_t72
+    _t284 = 1.0*_t72
+    _t285 = _t267*_t284 + _t275*_t281
+    _t286 = -_t266*_t281 + _t277*_t72
+    _t287 = _t266*_t284 + _t277*_t281
+    _t288 = -_t12*_t283 + _t280*_t4 + _t286*_t6
+    _t289 = -_t13*_t283 + _t280*_t5 + _t286*_t7
+    _t290 = -_t12*_t285 + _t282*_t4 + _t287*_t6
+    _t291 = -_t13*_t285 + _t282*_t5 + _t287*_t7
+    _t292 = 1.0*_t274
+    _t293 = 1.0*_t278
+    _t294 = -_t12*_t276 + _t292*_t4 + _t293*_t6
+    _t295 = -_t13*_t276 + _t292*_t5 + _t293*_t7
+    _t296 = 1.0*((_t291)*(_t291))
+    _t297 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t296))
+    _t298 = 1.0*_t297
+    _t299 = 1.0*_t291
+    _t300 = numpy.arctan2(_t298, _t299)
+    _t301 = numpy.arctan2(-_t298, _t299)
+    _t302 = numpy.cos(_t300)
+    _t303 = numpy.sin(_t300)
+    _t304 = 1.0*_t303
+    _t305 = numpy.arctan2(_t295*_t304, -_t289*_t304)
+    _t306 = numpy.cos(_t305)
+    _t307 = numpy.sin(_t305)
+    _t308 = numpy.cos(_t301)
+    _t309 = numpy.sin(_t301)
+    _t310 = 1.0*_t309
+    _t311 = numpy.arctan2(_t295*_t310, -_t289*_t310)
+    _t312 = numpy.cos(_t311)
+    _t313 = numpy.sin(_t311)
+    _t314 = 1.0*_t130
+    _t315 = 1.0*_t136
+    _t316 = _free - 6.283185307179586*numpy.ceil(0.15915494309189535*_free + 0.20277814377588546) + 6.283185307179586
+    _t317 = 1.0*_t182
+    _t318 = 1.0*_t188
+    _t319 = 1.0*_t235
+    _t320 = 1.0*_t241
+    _t321 = 1.0*_t288
+    _t322 = 1.0*_t294
+    _c0 = 1.000000000001*_t21 - _t22
+    _c1 = 1.000000000001*_t41 - _t42
+    _c2 = 1.000000000001 - _t138
+    _c3 = 1.000000000001 - _t190
+    _c4 = 1.000000000001*_t78 - _t79
+    _c5 = 1.000000000001 - _t243
+    _c6 = 1.000000000001 - _t296
+
+    # Output terms: 8 rows, NaN where a condition is not >= 0
+    solutions[:, 0, 0] = numpy.arctan2(_t132*_t146 + _t144*_t148*_t314 - _t144*_t149*_t315, _t148*_t315 + _t149*_t314)
+    solutions[:, 0, 1] = _t142
+    solutions[:, 0, 2] = _t147
+    solutions[:, 0, 3] = _t28
+    solutions[:, 0, 4] = _t63
+    solutions[:, 0, 5] = _t316
+    solutions[:, 0, 6] = _t47
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c2 >= 0.0)), 0] = numpy.nan
+    solutions[:, 1, 0] = numpy.arctan2(_t132*_t152 + _t150*_t154*_t314 - _t150*_t155*_t315, _t154*_t315 + _t155*_t314)
+    solutions[:, 1, 1] = _t143
+    solutions[:, 1, 2] = _t153
+    solutions[:, 1, 3] = _t28
+    solutions[:, 1, 4] = _t63
+    solutions[:, 1, 5] = _t316
+    solutions[:, 1, 6] = _t47
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c2 >= 0.0)), 1] = numpy.nan
+    solutions[:, 2, 0] = numpy.arctan2(_t184*_t198 + _t196*_t200*_t317 - _t196*_t201*_t318, _t200*_t318 + _t201*_t317)
+    solutions[:, 2, 1] = _t194
+    solutions[:, 2, 2] = _t199
+    solutions[:, 2, 3] = _t28
+    solutions[:, 2, 4] = _t71
+    solutions[:, 2, 5] = _t316
+    solutions[:, 2, 6] = _t48
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c3 >= 0.0)), 2] = numpy.nan
+    solutions[:, 3, 0] = numpy.arctan2(_t184*_t204 + _t202*_t206*_t317 - _t202*_t207*_t318, _t206*_t318 + _t207*_t317)
+    solutions[:, 3, 1] = _t195
+    solutions[:, 3, 2] = _t205
+    solutions[:, 3, 3] = _t28
+    solutions[:, 3, 4] = _t71
+    solutions[:, 3, 5] = _t316
+    solutions[:, 3, 6] = _t48
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c3 >= 0.0)), 3] = numpy.nan
+    solutions[:, 4, 0] = numpy.arctan2(_t237*_t251 + _t249*_t253*_t319 - _t249*_t254*_t320, _t253*_t320 + _t254*_t319)
+    solutions[:, 4, 1] = _t247
+    solutions[:, 4, 2] = _t252
+    solutions[:, 4, 3] = _t29
+    solutions[:, 4, 4] = _t94
+    solutions[:, 4, 5] = _t316
+    solutions[:, 4, 6] = _t84
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c5 >= 0.0)), 4] = numpy.nan
+    solutions[:, 5, 0] = numpy.arctan2(_t237*_t257 + _t255*_t259*_t319 - _t255*_t260*_t320, _t259*_t320 + _t260*_t319)
+    solutions[:, 5, 1] = _t248
+    solutions[:, 5, 2] = _t258
+    solutions[:, 5, 3] = _t29
+    solutions[:, 5, 4] = _t94
+    solutions[:, 5, 5] = _t316
+    solutions[:, 5, 6] = _t84
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c5 >= 0.0)), 5] = numpy.nan
+    solutions[:, 6, 0] = numpy.arctan2(_t290*_t304 + _t302*_t306*_t321 - _t302*_t307*_t322, _t306*_t322 + _t307*_t321)
+    solutions[:, 6, 1] = _t300
+    solutions[:, 6, 2] = _t305
+    solutions[:, 6, 3] = _t29
+    solutions[:, 6, 4] = _t102
+    solutions[:, 6, 5] = _t316
+    solutions[:, 6, 6] = _t85
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c6 >= 0.0)), 6] = numpy.nan
+    solutions[:, 7, 0] = numpy.arctan2(_t290*_t310 + _t308*_t312*_t321 - _t308*_t313*_t322, _t312*_t322 + _t313*_t321)
+    solutions[:, 7, 1] = _t301
+    solutions[:, 7, 2] = _t311
+    solutions[:, 7, 3] = _t29
+    solutions[:, 7, 4] = _t102
+    solutions[:, 7, 5] = _t316
+    solutions[:, 7, 6] = _t85
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c6 >= 0.0)), 7] = numpy.nan
 
 
 

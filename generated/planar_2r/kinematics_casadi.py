@@ -41,6 +41,12 @@ problems (SX, MX or DM): ``position_error(pose, target)`` 3x1, ``orientation_err
 target)`` 3x1, the rotation vector (SO(3) logarithm) of R R_targetᵀ, and
 ``yaw_error(rotation, target)``, the angle about the base z axis for a SCARA or planar arm.
 
+``inverse_kinematics``: (pose) -> solutions, IK_SOLUTIONSxDOF, every closed-form
+solution of forward(q) = pose (closed form: all axes parallel (SCARA, planar); 2 solutions (position)), NaN rows for
+branches without a real solution; ``inverse_kinematics_branch``:
+(pose, branch) -> q, DOFx1, one row picked by its index (a warm start for ``Opti``);
+``inverse_kinematics_batch(pose)``: (K, 4, 4) -> (K, IK_SOLUTIONS, DOF).
+
 The robot file's parameters ('a1', 'a2', 'm1', 'm2', 'lc1', 'lc2', 'I1', 'I2') are baked in with their values
 PARAMETER_DEFAULTS; ``<function>_parametric`` (e.g. ``forward_parametric``) takes them as
 one more input, ``params`` (Px1, PARAMETER_NAMES order, the file's units; each one
@@ -83,6 +89,8 @@ BASE_PARAMETERS = numpy.array((
     0.0,
 ))
 BASE_PARAMETERS.flags.writeable = False
+IK_SOLUTIONS = 2
+IK_FREE_JOINT = None
 
 
 def _build_transforms() -> casadi.Function:
@@ -1739,6 +1747,105 @@ forward_dynamics_parametric = _build_forward_dynamics_parametric()
 kinetic_energy_parametric = _build_kinetic_energy_parametric()
 potential_energy_parametric = _build_potential_energy_parametric()
 regressor_parametric = _build_regressor_parametric()
+
+
+_NAN = float("nan")
+
+
+def _build_inverse_kinematics() -> casadi.Function:
+    """Build the Function ``inverse_kinematics(pose) -> solutions``.
+
+    Every closed-form solution q of forward(q) = pose (closed form: all axes parallel (SCARA, planar); 2 solutions (position)): row r is one
+    branch, NaN (``casadi.if_else``) where it has no real solution. Revolute angles in
+    (-pi, pi]; not filtered by the limits.
+
+    Inputs:
+        pose: 4x4, the last frame in the base frame as ``forward`` returns it (lengths in
+            m); only its top three rows are read.
+
+    Outputs:
+        solutions: 2x2, one joint configuration per row (JOINT_NAMES order).
+    """
+    pose = casadi.SX.sym("pose", 4, 4)
+    _pose_03 = pose[0, 3]
+    _pose_13 = pose[1, 3]
+
+    # Intermediate terms (14)
+    _t0 = -0.5*_pose_03**2.0 - 0.5*_pose_13**2.0 + 1.0
+    _t1 = _t0**2.0
+    _t2 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t1))
+    _t3 = 1.0*_t2
+    _t4 = -1.0*_t0
+    _t5 = casadi.atan2(-_t3, _t4)
+    _t6 = casadi.atan2(_t3, _t4)
+    _t7 = casadi.sin(_t5)
+    _t8 = 1.0*casadi.cos(_t5) + 1.0
+    _t9 = casadi.sin(_t6)
+    _t10 = 1.0*casadi.cos(_t6) + 1.0
+    _t11 = 1.0*_pose_03
+    _t12 = 1.0*_pose_13
+    _c0 = 1.000000000001 - _t1
+
+    # Output terms: 2 rows, NaN where a condition is not >= 0
+    _solutions = casadi.SX(2, 2)
+    _real = _c0 >= 0.0
+    _solutions[0, 0] = casadi.if_else(_real, casadi.atan2(1.0*_pose_13*_t8 - _t11*_t7, _pose_03*_t8 + _t12*_t7), _NAN)
+    _solutions[0, 1] = casadi.if_else(_real, _t5, _NAN)
+    _real = _c0 >= 0.0
+    _solutions[1, 0] = casadi.if_else(_real, casadi.atan2(1.0*_pose_13*_t10 - _t11*_t9, _pose_03*_t10 + _t12*_t9), _NAN)
+    _solutions[1, 1] = casadi.if_else(_real, _t6, _NAN)
+    return casadi.Function(
+        "inverse_kinematics",
+        [pose],
+        [_solutions],
+        ["pose"],
+        ["solutions"],
+    )
+
+
+def _build_inverse_kinematics_branch() -> casadi.Function:
+    """Build the Function ``inverse_kinematics_branch(pose, branch) -> q``: row ``branch``
+    (0 … IK_SOLUTIONS − 1; any other index gives NaN) of ``inverse_kinematics`` as a
+    2x1 column, e.g. to warm-start an ``Opti`` problem from one branch."""
+    pose = casadi.SX.sym("pose", 4, 4)
+    branch = casadi.SX.sym("branch")
+    solutions = inverse_kinematics(pose)
+    rows = [solutions[row, :].T for row in range(IK_SOLUTIONS)]
+    return casadi.Function(
+        "inverse_kinematics_branch",
+        [pose, branch],
+        [casadi.conditional(branch, rows, casadi.DM.nan(2, 1))],
+        ["pose", "branch"],
+        ["q"],
+    )
+
+
+inverse_kinematics = _build_inverse_kinematics()
+inverse_kinematics_branch = _build_inverse_kinematics_branch()
+
+
+def inverse_kinematics_batch(pose: object) -> numpy.ndarray:
+    """``inverse_kinematics`` of K poses, with the NumPy module's shape.
+
+    Args:
+        pose: (K, 4, 4) or (4, 4) (e.g. ``evaluate_batch(forward, q)``).
+
+    Returns:
+        (K, 2, 2) (or (2, 2) for one pose), NaN rows where a branch is not real.
+    """
+    poses = numpy.asarray(pose, dtype=float)
+    single = poses.ndim == 2
+    poses = poses.reshape(-1, *poses.shape[-2:])
+    if poses.shape[1:] != (4, 4):
+        raise ValueError(f"pose must have shape (K, 4, 4) or (4, 4), got {numpy.shape(pose)}")
+    count = len(poses)
+    if count == 0:
+        return numpy.empty((0, IK_SOLUTIONS, DOF))
+    # The mapped Function takes the K poses side by side (4 x 4K) and gives K blocks likewise.
+    arguments = [casadi.DM(numpy.ascontiguousarray(numpy.concatenate(list(poses), axis=1)))]
+    result = numpy.asarray(inverse_kinematics.map(count)(*arguments))
+    result = result.reshape(IK_SOLUTIONS, count, DOF).transpose(1, 0, 2)
+    return result[0] if single else result
 
 
 def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray | tuple[numpy.ndarray, ...]:

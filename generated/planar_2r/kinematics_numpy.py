@@ -46,6 +46,10 @@ Pose residuals for your own solvers, the same as the CasADi module's:
 the rotation vector (SO(3) logarithm) of R R_targetᵀ in the base frame, and
 ``yaw_error(rotation, target)`` (...), the angle about the base z axis for a SCARA or a
 planar arm.
+
+``inverse_kinematics(pose)`` gives every closed-form solution of forward(q) = pose
+(closed form: all axes parallel (SCARA, planar); 2 solutions (position)): (..., IK_SOLUTIONS, DOF) for poses (..., 4, 4),
+NaN rows for branches without a real solution.
 """
 
 from __future__ import annotations
@@ -85,6 +89,9 @@ BASE_PARAMETERS = numpy.array((
     0.0,
 ))
 BASE_PARAMETERS.flags.writeable = False
+IK_SOLUTIONS = 2
+IK_FREE_JOINT = None
+_IK_NAN_ROW = (math.nan,) * DOF
 _FLOAT64 = numpy.dtype(numpy.float64)
 
 # Constant entries of transforms, zeros included: the start of every result.
@@ -3487,6 +3494,114 @@ def _regressor_parametric_block(Y: numpy.ndarray, q: numpy.ndarray, qd: numpy.nd
     Y[:, 1, 25] = _qd_theta2
     Y[:, 1, 26] = _t33 + _t34
     Y[:, 1, 27] = _t33 - _t34
+
+
+
+def _pose_array(pose: ArrayLike) -> numpy.ndarray:
+    """``pose`` as a float64 array (..., 4, 4) or (..., 3, 4), or a clear error."""
+    array = _input_array("pose", pose, 4)
+    if array.ndim < 2 or array.shape[-2] not in (3, 4):
+        raise ValueError(f"pose must have shape (4, 4) or (..., 4, 4) (or (..., 3, 4)), got {array.shape}")
+    return array
+
+
+def inverse_kinematics(pose: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Every closed-form solution q of forward(q) = pose (closed form: all axes parallel (SCARA, planar); 2 solutions (position)).
+
+    Row r is one branch of the solution (the same branch for every pose); where it has no
+    real solution for the pose (out of reach, or a wrist or elbow that cannot bend that way)
+    it is NaN. Revolute angles are in (-pi, pi]; solutions are not filtered by the limits. At a
+    singular pose the rows of the degenerate family are returned (an undetermined angle 0).
+    The arm reaches the pose's position; the rest of the pose is not read.
+
+    Args:
+        pose: shape (4, 4) or (..., 4, 4), the last frame in the base frame as ``forward``
+            returns it (lengths in m); only its top three rows are read, so (..., 3, 4)
+            will do.
+        out: optional C-contiguous float64 array of shape (..., IK_SOLUTIONS, DOF) to write
+            the result into.
+
+    Returns:
+        Array of shape (..., 2, 2): joint positions in JOINT_NAMES order, one
+        solution per row; ``out`` itself when given.
+
+    Example: ``q`` is among the rows of ``inverse_kinematics(forward(q))`` (modulo 2 pi).
+    """
+    if not (type(pose) is numpy.ndarray and pose.dtype is _FLOAT64 and pose.shape == (4, 4)):
+        pose = _pose_array(pose)
+    if out is None and pose.ndim == 2:
+        try:
+            return _inverse_kinematics_one(pose.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf: the block path
+    batch = pose.shape[:-2]
+    out = _output(out, batch + (IK_SOLUTIONS, DOF))
+    flat_out = out.reshape(-1, IK_SOLUTIONS, DOF)
+    if numpy.may_share_memory(pose, out):
+        pose = pose.copy()
+    flat_pose = numpy.broadcast_to(pose, (*batch, *pose.shape[-2:])).reshape(-1, *pose.shape[-2:])
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _inverse_kinematics_block(flat_out[start:stop], flat_pose[start:stop])
+    return out
+
+
+def _inverse_kinematics_one(pose: list[list[float]]) -> numpy.ndarray:
+    """inverse_kinematics of one pose, in Python floats: shape (2, 2)."""
+    _pose_03 = pose[0][3]
+    _pose_13 = pose[1][3]
+
+    # Intermediate terms (14)
+    _t0 = -0.5*((_pose_03)*(_pose_03)) - 0.5*((_pose_13)*(_pose_13)) + 1.0
+    _t1 = ((_t0)*(_t0))
+    _t2 = math.sqrt(max(0.0, 1.0 - _t1))
+    _t3 = 1.0*_t2
+    _t4 = -1.0*_t0
+    _t5 = math.atan2(-_t3, _t4)
+    _t6 = math.atan2(_t3, _t4)
+    _t7 = math.sin(_t5)
+    _t8 = 1.0*math.cos(_t5) + 1.0
+    _t9 = math.sin(_t6)
+    _t10 = 1.0*math.cos(_t6) + 1.0
+    _t11 = 1.0*_pose_03
+    _t12 = 1.0*_pose_13
+    _c0 = 1.000000000001 - _t1
+
+    # Output terms: 2 rows, NaN where a condition is not >= 0
+    return numpy.array((
+        (math.atan2(1.0*_pose_13*_t8 - _t11*_t7, _pose_03*_t8 + _t12*_t7), _t5,) if _c0 >= 0.0 else _IK_NAN_ROW,
+        (math.atan2(1.0*_pose_13*_t10 - _t11*_t9, _pose_03*_t10 + _t12*_t9), _t6,) if _c0 >= 0.0 else _IK_NAN_ROW,
+    ))
+
+
+def _inverse_kinematics_block(solutions: numpy.ndarray, pose: numpy.ndarray) -> None:
+    """Write inverse_kinematics of n poses (n, 3 or 4, 4) into solutions (n, 2, 2)."""
+    _pose_03 = pose[:, 0, 3]
+    _pose_13 = pose[:, 1, 3]
+
+    # Intermediate terms (14)
+    _t0 = -0.5*((_pose_03)*(_pose_03)) - 0.5*((_pose_13)*(_pose_13)) + 1.0
+    _t1 = ((_t0)*(_t0))
+    _t2 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t1))
+    _t3 = 1.0*_t2
+    _t4 = -1.0*_t0
+    _t5 = numpy.arctan2(-_t3, _t4)
+    _t6 = numpy.arctan2(_t3, _t4)
+    _t7 = numpy.sin(_t5)
+    _t8 = 1.0*numpy.cos(_t5) + 1.0
+    _t9 = numpy.sin(_t6)
+    _t10 = 1.0*numpy.cos(_t6) + 1.0
+    _t11 = 1.0*_pose_03
+    _t12 = 1.0*_pose_13
+    _c0 = 1.000000000001 - _t1
+
+    # Output terms: 2 rows, NaN where a condition is not >= 0
+    solutions[:, 0, 0] = numpy.arctan2(1.0*_pose_13*_t8 - _t11*_t7, _pose_03*_t8 + _t12*_t7)
+    solutions[:, 0, 1] = _t5
+    solutions[~((_c0 >= 0.0)), 0] = numpy.nan
+    solutions[:, 1, 0] = numpy.arctan2(1.0*_pose_13*_t10 - _t11*_t9, _pose_03*_t10 + _t12*_t9)
+    solutions[:, 1, 1] = _t6
+    solutions[~((_c0 >= 0.0)), 1] = numpy.nan
 
 
 

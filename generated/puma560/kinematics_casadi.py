@@ -40,6 +40,12 @@ Batches: a Function takes one configuration as a column; ``evaluate_batch(functi
 problems (SX, MX or DM): ``position_error(pose, target)`` 3x1, ``orientation_error(rotation,
 target)`` 3x1, the rotation vector (SO(3) logarithm) of R R_targetᵀ, and
 ``yaw_error(rotation, target)``, the angle about the base z axis for a SCARA or planar arm.
+
+``inverse_kinematics``: (pose) -> solutions, IK_SOLUTIONSxDOF, every closed-form
+solution of forward(q) = pose (closed form: spherical wrist (Pieper); 8 solutions (position and orientation)), NaN rows for
+branches without a real solution; ``inverse_kinematics_branch``:
+(pose, branch) -> q, DOFx1, one row picked by its index (a warm start for ``Opti``);
+``inverse_kinematics_batch(pose)``: (K, 4, 4) -> (K, IK_SOLUTIONS, DOF).
 """
 
 from __future__ import annotations
@@ -97,6 +103,8 @@ BASE_PARAMETERS = numpy.array((
     -0.805203,
 ))
 BASE_PARAMETERS.flags.writeable = False
+IK_SOLUTIONS = 8
+IK_FREE_JOINT = None
 
 
 def _build_transforms() -> casadi.Function:
@@ -3425,6 +3433,419 @@ potential_energy = _build_potential_energy()
 regressor = _build_regressor()
 base_regressor = _build_base_regressor()
 base_parameters = _build_base_parameters()
+
+
+_NAN = float("nan")
+
+
+def _build_inverse_kinematics() -> casadi.Function:
+    """Build the Function ``inverse_kinematics(pose) -> solutions``.
+
+    Every closed-form solution q of forward(q) = pose (closed form: spherical wrist (Pieper); 8 solutions (position and orientation)): row r is one
+    branch, NaN (``casadi.if_else``) where it has no real solution. Revolute angles in
+    (-pi, pi], except q2 in (-1.5708, 4.71239], q3 in (-4.71239, 1.5708]; not filtered by the limits.
+
+    Inputs:
+        pose: 4x4, the last frame in the base frame as ``forward`` returns it (lengths in
+            m); only its top three rows are read.
+
+    Outputs:
+        solutions: 8x6, one joint configuration per row (JOINT_NAMES order).
+    """
+    pose = casadi.SX.sym("pose", 4, 4)
+    _pose_01 = pose[0, 1]
+    _pose_02 = pose[0, 2]
+    _pose_03 = pose[0, 3]
+    _pose_11 = pose[1, 1]
+    _pose_12 = pose[1, 2]
+    _pose_13 = pose[1, 3]
+    _pose_21 = pose[2, 1]
+    _pose_22 = pose[2, 2]
+    _pose_23 = pose[2, 3]
+
+    # Intermediate terms (271)
+    _t0 = 1.0*_pose_03**2.0 + 1.0*_pose_13**2.0
+    _t1 = casadi.sqrt(casadi.fmax(0.0, _t0 - 0.022515002499999996))
+    _t2 = 0.15005*_pose_03
+    _t3 = 1.0*_t1
+    _t4 = _pose_13*_t3
+    _t5 = 0.15005*_pose_13
+    _t6 = _pose_03*_t3
+    _t7 = casadi.atan2(_t2 - _t4, -_t5 - _t6)
+    _t8 = casadi.atan2(_t2 + _t4, -_t5 + _t6)
+    _t9 = casadi.cos(_t7)
+    _t10 = casadi.sin(_t7)
+    _t11 = 1.0*_t10
+    _t12 = _pose_03*_t9 + _pose_13*_t11
+    _t13 = 1.0*_pose_23 - 0.67183
+    _t14 = 0.5*_t13**2.0 - 0.19791478624999995
+    _t15 = -0.5*_t12**2.0 - _t14 - 0.5*(-_pose_03*_t11 + _pose_13*_t9)**2.0
+    _t16 = _t15**2.0
+    _t17 = casadi.sqrt(casadi.fmax(0.0, 0.034840899589029174 - _t16))
+    _t18 = 0.18645123999999993*_t15
+    _t19 = 0.008765539999999994*_t17
+    _t20 = 0.008765539999999994*_t15
+    _t21 = 0.18645123999999993*_t17
+    _t22 = casadi.atan2(_t18 - _t19, -_t20 - _t21)
+    _t23 = casadi.atan2(_t18 + _t19, -_t20 + _t21)
+    _t24 = casadi.cos(_t22)
+    _t25 = casadi.sin(_t22)
+    _t26 = 0.020299999999999985*_t24 - 0.43179999999999985*_t25 + 0.4318
+    _t27 = 0.43179999999999985*_t24 + 0.020299999999999985*_t25 + 0.67183
+    _t28 = 1.0*_t13
+    _t29 = _t27 - 0.67183
+    _t30 = 1.0*_t12
+    _t31 = casadi.atan2(_t26*_t28 - _t29*_t30, _t12*_t26 + _t13*_t29)
+    _t32 = casadi.cos(_t23)
+    _t33 = casadi.sin(_t23)
+    _t34 = 0.020299999999999985*_t32 - 0.43179999999999985*_t33 + 0.4318
+    _t35 = 0.43179999999999985*_t32 + 0.020299999999999985*_t33 + 0.67183
+    _t36 = _t35 - 0.67183
+    _t37 = casadi.atan2(_t28*_t34 - _t30*_t36, _t12*_t34 + _t13*_t36)
+    _t38 = casadi.cos(_t8)
+    _t39 = casadi.sin(_t8)
+    _t40 = 1.0*_t39
+    _t41 = _pose_03*_t38 + _pose_13*_t40
+    _t42 = -_t14 - 0.5*_t41**2.0 - 0.5*(-_pose_03*_t40 + _pose_13*_t38)**2.0
+    _t43 = _t42**2.0
+    _t44 = casadi.sqrt(casadi.fmax(0.0, 0.034840899589029174 - _t43))
+    _t45 = 0.18645123999999993*_t42
+    _t46 = 0.008765539999999994*_t44
+    _t47 = 0.008765539999999994*_t42
+    _t48 = 0.18645123999999993*_t44
+    _t49 = casadi.atan2(_t45 - _t46, -_t47 - _t48)
+    _t50 = casadi.atan2(_t45 + _t46, -_t47 + _t48)
+    _t51 = casadi.cos(_t49)
+    _t52 = casadi.sin(_t49)
+    _t53 = 0.020299999999999985*_t51 - 0.43179999999999985*_t52 + 0.4318
+    _t54 = 0.43179999999999985*_t51 + 0.020299999999999985*_t52 + 0.67183
+    _t55 = _t54 - 0.67183
+    _t56 = 1.0*_t41
+    _t57 = casadi.atan2(1.0*_t13*_t53 - _t55*_t56, _t13*_t55 + _t41*_t53)
+    _t58 = casadi.cos(_t50)
+    _t59 = casadi.sin(_t50)
+    _t60 = 0.020299999999999985*_t58 - 0.43179999999999985*_t59 + 0.4318
+    _t61 = 0.43179999999999985*_t58 + 0.020299999999999985*_t59 + 0.67183
+    _t62 = _t61 - 0.67183
+    _t63 = casadi.atan2(1.0*_t13*_t60 - _t56*_t62, _t13*_t62 + _t41*_t60)
+    _t64 = casadi.cos(_t31)
+    _t65 = casadi.sin(_t31)
+    _t66 = _t64*_t9
+    _t67 = 1.0*_t65
+    _t68 = -_t67*_t9
+    _t69 = 1.0*_t64
+    _t70 = _t10*_t69
+    _t71 = -_t10*_t67
+    _t72 = 1.0*_t25
+    _t73 = _t24*_t66 + _t68*_t72
+    _t74 = _t24*_t68 - _t66*_t72
+    _t75 = _t24*_t70 + _t71*_t72
+    _t76 = _t24*_t71 - _t70*_t72
+    _t77 = _t24*_t67 + _t25*_t69
+    _t78 = _t24*_t69 - _t25*_t67
+    _t79 = 1.0*_t73
+    _t80 = 1.0*_t75
+    _t81 = 1.0*_t77
+    _t82 = _pose_01*_t79 + _pose_11*_t80 + _pose_21*_t81
+    _t83 = _pose_02*_t79 + _pose_12*_t80 + _pose_22*_t81
+    _t84 = 1.0*_t74
+    _t85 = 1.0*_t76
+    _t86 = 1.0*_t78
+    _t87 = _pose_01*_t84 + _pose_11*_t85 + _pose_21*_t86
+    _t88 = _pose_02*_t84 + _pose_12*_t85 + _pose_22*_t86
+    _t89 = 1.0*_t10
+    _t90 = -_pose_01*_t89 + 1.0*_pose_11*_t9
+    _t91 = -_pose_02*_t89 + 1.0*_pose_12*_t9
+    _t92 = 1.0*_t88**2.0
+    _t93 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t92))
+    _t94 = 1.0*_t93
+    _t95 = 1.0*_t88
+    _t96 = casadi.atan2(_t94, _t95)
+    _t97 = casadi.atan2(-_t94, _t95)
+    _t98 = casadi.cos(_t96)
+    _t99 = casadi.sin(_t96)
+    _t100 = 1.0*_t99
+    _t101 = casadi.atan2(-_t100*_t91, -_t100*_t83)
+    _t102 = casadi.cos(_t101)
+    _t103 = casadi.sin(_t101)
+    _t104 = casadi.cos(_t97)
+    _t105 = casadi.sin(_t97)
+    _t106 = 1.0*_t105
+    _t107 = casadi.atan2(-_t106*_t91, -_t106*_t83)
+    _t108 = casadi.cos(_t107)
+    _t109 = casadi.sin(_t107)
+    _t110 = casadi.cos(_t37)
+    _t111 = casadi.sin(_t37)
+    _t112 = _t110*_t9
+    _t113 = 1.0*_t111
+    _t114 = -_t113*_t9
+    _t115 = 1.0*_t110
+    _t116 = _t10*_t115
+    _t117 = -_t10*_t113
+    _t118 = 1.0*_t33
+    _t119 = _t112*_t32 + _t114*_t118
+    _t120 = -_t112*_t118 + _t114*_t32
+    _t121 = _t116*_t32 + _t117*_t118
+    _t122 = -_t116*_t118 + _t117*_t32
+    _t123 = _t113*_t32 + _t115*_t33
+    _t124 = -_t113*_t33 + _t115*_t32
+    _t125 = 1.0*_t119
+    _t126 = 1.0*_t121
+    _t127 = 1.0*_t123
+    _t128 = _pose_01*_t125 + _pose_11*_t126 + _pose_21*_t127
+    _t129 = _pose_02*_t125 + _pose_12*_t126 + _pose_22*_t127
+    _t130 = 1.0*_t120
+    _t131 = 1.0*_t122
+    _t132 = 1.0*_t124
+    _t133 = _pose_01*_t130 + _pose_11*_t131 + _pose_21*_t132
+    _t134 = _pose_02*_t130 + _pose_12*_t131 + _pose_22*_t132
+    _t135 = 1.0*_t10
+    _t136 = -_pose_01*_t135 + 1.0*_pose_11*_t9
+    _t137 = -_pose_02*_t135 + 1.0*_pose_12*_t9
+    _t138 = 1.0*_t134**2.0
+    _t139 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t138))
+    _t140 = 1.0*_t139
+    _t141 = 1.0*_t134
+    _t142 = casadi.atan2(_t140, _t141)
+    _t143 = casadi.atan2(-_t140, _t141)
+    _t144 = casadi.cos(_t142)
+    _t145 = casadi.sin(_t142)
+    _t146 = 1.0*_t145
+    _t147 = casadi.atan2(-_t137*_t146, -_t129*_t146)
+    _t148 = casadi.cos(_t147)
+    _t149 = casadi.sin(_t147)
+    _t150 = casadi.cos(_t143)
+    _t151 = casadi.sin(_t143)
+    _t152 = 1.0*_t151
+    _t153 = casadi.atan2(-_t137*_t152, -_t129*_t152)
+    _t154 = casadi.cos(_t153)
+    _t155 = casadi.sin(_t153)
+    _t156 = casadi.cos(_t57)
+    _t157 = casadi.sin(_t57)
+    _t158 = _t156*_t38
+    _t159 = 1.0*_t157
+    _t160 = -_t159*_t38
+    _t161 = 1.0*_t156
+    _t162 = _t161*_t39
+    _t163 = -_t159*_t39
+    _t164 = 1.0*_t52
+    _t165 = _t158*_t51 + _t160*_t164
+    _t166 = -_t158*_t164 + _t160*_t51
+    _t167 = _t162*_t51 + _t163*_t164
+    _t168 = -_t162*_t164 + _t163*_t51
+    _t169 = _t159*_t51 + _t161*_t52
+    _t170 = -_t159*_t52 + _t161*_t51
+    _t171 = 1.0*_t165
+    _t172 = 1.0*_t167
+    _t173 = 1.0*_t169
+    _t174 = _pose_01*_t171 + _pose_11*_t172 + _pose_21*_t173
+    _t175 = _pose_02*_t171 + _pose_12*_t172 + _pose_22*_t173
+    _t176 = 1.0*_t166
+    _t177 = 1.0*_t168
+    _t178 = 1.0*_t170
+    _t179 = _pose_01*_t176 + _pose_11*_t177 + _pose_21*_t178
+    _t180 = _pose_02*_t176 + _pose_12*_t177 + _pose_22*_t178
+    _t181 = 1.0*_t39
+    _t182 = -_pose_01*_t181 + 1.0*_pose_11*_t38
+    _t183 = -_pose_02*_t181 + 1.0*_pose_12*_t38
+    _t184 = 1.0*_t180**2.0
+    _t185 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t184))
+    _t186 = 1.0*_t185
+    _t187 = 1.0*_t180
+    _t188 = casadi.atan2(_t186, _t187)
+    _t189 = casadi.atan2(-_t186, _t187)
+    _t190 = casadi.cos(_t188)
+    _t191 = casadi.sin(_t188)
+    _t192 = 1.0*_t191
+    _t193 = casadi.atan2(-_t183*_t192, -_t175*_t192)
+    _t194 = casadi.cos(_t193)
+    _t195 = casadi.sin(_t193)
+    _t196 = casadi.cos(_t189)
+    _t197 = casadi.sin(_t189)
+    _t198 = 1.0*_t197
+    _t199 = casadi.atan2(-_t183*_t198, -_t175*_t198)
+    _t200 = casadi.cos(_t199)
+    _t201 = casadi.sin(_t199)
+    _t202 = casadi.cos(_t63)
+    _t203 = casadi.sin(_t63)
+    _t204 = _t202*_t38
+    _t205 = 1.0*_t203
+    _t206 = -_t205*_t38
+    _t207 = 1.0*_t202
+    _t208 = _t207*_t39
+    _t209 = -_t205*_t39
+    _t210 = 1.0*_t59
+    _t211 = _t204*_t58 + _t206*_t210
+    _t212 = -_t204*_t210 + _t206*_t58
+    _t213 = _t208*_t58 + _t209*_t210
+    _t214 = -_t208*_t210 + _t209*_t58
+    _t215 = _t205*_t58 + _t207*_t59
+    _t216 = -_t205*_t59 + _t207*_t58
+    _t217 = 1.0*_t211
+    _t218 = 1.0*_t213
+    _t219 = 1.0*_t215
+    _t220 = _pose_01*_t217 + _pose_11*_t218 + _pose_21*_t219
+    _t221 = _pose_02*_t217 + _pose_12*_t218 + _pose_22*_t219
+    _t222 = 1.0*_t212
+    _t223 = 1.0*_t214
+    _t224 = 1.0*_t216
+    _t225 = _pose_01*_t222 + _pose_11*_t223 + _pose_21*_t224
+    _t226 = _pose_02*_t222 + _pose_12*_t223 + _pose_22*_t224
+    _t227 = 1.0*_t39
+    _t228 = -_pose_01*_t227 + 1.0*_pose_11*_t38
+    _t229 = -_pose_02*_t227 + 1.0*_pose_12*_t38
+    _t230 = 1.0*_t226**2.0
+    _t231 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t230))
+    _t232 = 1.0*_t231
+    _t233 = 1.0*_t226
+    _t234 = casadi.atan2(_t232, _t233)
+    _t235 = casadi.atan2(-_t232, _t233)
+    _t236 = casadi.cos(_t234)
+    _t237 = casadi.sin(_t234)
+    _t238 = 1.0*_t237
+    _t239 = casadi.atan2(-_t229*_t238, -_t221*_t238)
+    _t240 = casadi.cos(_t239)
+    _t241 = casadi.sin(_t239)
+    _t242 = casadi.cos(_t235)
+    _t243 = casadi.sin(_t235)
+    _t244 = 1.0*_t243
+    _t245 = casadi.atan2(-_t229*_t244, -_t221*_t244)
+    _t246 = casadi.cos(_t245)
+    _t247 = casadi.sin(_t245)
+    _t248 = _t31 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t31 + 0.25) + 6.283185307179586
+    _t249 = _t22 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t22 + 0.75) + 6.283185307179586
+    _t250 = 1.0*_t82
+    _t251 = 1.0*_t90
+    _t252 = _t37 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t37 + 0.25) + 6.283185307179586
+    _t253 = _t23 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t23 + 0.75) + 6.283185307179586
+    _t254 = 1.0*_t128
+    _t255 = 1.0*_t136
+    _t256 = _t57 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t57 + 0.25) + 6.283185307179586
+    _t257 = _t49 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t49 + 0.75) + 6.283185307179586
+    _t258 = 1.0*_t174
+    _t259 = 1.0*_t182
+    _t260 = _t63 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t63 + 0.25) + 6.283185307179586
+    _t261 = _t50 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t50 + 0.75) + 6.283185307179586
+    _t262 = 1.0*_t220
+    _t263 = 1.0*_t228
+    _c0 = 1.000000000001*_t0 - 0.022515002499999996
+    _c1 = 0.03484089958906402 - _t16
+    _c2 = 1.000000000001 - _t92
+    _c3 = 1.000000000001 - _t138
+    _c4 = 0.03484089958906402 - _t43
+    _c5 = 1.000000000001 - _t184
+    _c6 = 1.000000000001 - _t230
+
+    # Output terms: 8 rows, NaN where a condition is not >= 0
+    _solutions = casadi.SX(8, 6)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c2 >= 0.0)
+    _solutions[0, 0] = casadi.if_else(_real, _t7, _NAN)
+    _solutions[0, 1] = casadi.if_else(_real, _t248, _NAN)
+    _solutions[0, 2] = casadi.if_else(_real, _t249, _NAN)
+    _solutions[0, 3] = casadi.if_else(_real, _t101, _NAN)
+    _solutions[0, 4] = casadi.if_else(_real, _t96, _NAN)
+    _solutions[0, 5] = casadi.if_else(_real, casadi.atan2(-_t100*_t87 - _t102*_t250*_t98 - _t103*_t251*_t98, 1.0*_t102*_t90 - _t103*_t250), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c2 >= 0.0)
+    _solutions[1, 0] = casadi.if_else(_real, _t7, _NAN)
+    _solutions[1, 1] = casadi.if_else(_real, _t248, _NAN)
+    _solutions[1, 2] = casadi.if_else(_real, _t249, _NAN)
+    _solutions[1, 3] = casadi.if_else(_real, _t107, _NAN)
+    _solutions[1, 4] = casadi.if_else(_real, _t97, _NAN)
+    _solutions[1, 5] = casadi.if_else(_real, casadi.atan2(-_t104*_t108*_t250 - _t104*_t109*_t251 - _t106*_t87, 1.0*_t108*_t90 - _t109*_t250), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c3 >= 0.0)
+    _solutions[2, 0] = casadi.if_else(_real, _t7, _NAN)
+    _solutions[2, 1] = casadi.if_else(_real, _t252, _NAN)
+    _solutions[2, 2] = casadi.if_else(_real, _t253, _NAN)
+    _solutions[2, 3] = casadi.if_else(_real, _t147, _NAN)
+    _solutions[2, 4] = casadi.if_else(_real, _t142, _NAN)
+    _solutions[2, 5] = casadi.if_else(_real, casadi.atan2(-_t133*_t146 - _t144*_t148*_t254 - _t144*_t149*_t255, _t148*_t255 - _t149*_t254), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c3 >= 0.0)
+    _solutions[3, 0] = casadi.if_else(_real, _t7, _NAN)
+    _solutions[3, 1] = casadi.if_else(_real, _t252, _NAN)
+    _solutions[3, 2] = casadi.if_else(_real, _t253, _NAN)
+    _solutions[3, 3] = casadi.if_else(_real, _t153, _NAN)
+    _solutions[3, 4] = casadi.if_else(_real, _t143, _NAN)
+    _solutions[3, 5] = casadi.if_else(_real, casadi.atan2(-_t133*_t152 - _t150*_t154*_t254 - _t150*_t155*_t255, _t154*_t255 - _t155*_t254), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c5 >= 0.0)
+    _solutions[4, 0] = casadi.if_else(_real, _t8, _NAN)
+    _solutions[4, 1] = casadi.if_else(_real, _t256, _NAN)
+    _solutions[4, 2] = casadi.if_else(_real, _t257, _NAN)
+    _solutions[4, 3] = casadi.if_else(_real, _t193, _NAN)
+    _solutions[4, 4] = casadi.if_else(_real, _t188, _NAN)
+    _solutions[4, 5] = casadi.if_else(_real, casadi.atan2(-_t179*_t192 - _t190*_t194*_t258 - _t190*_t195*_t259, 1.0*_t182*_t194 - _t195*_t258), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c5 >= 0.0)
+    _solutions[5, 0] = casadi.if_else(_real, _t8, _NAN)
+    _solutions[5, 1] = casadi.if_else(_real, _t256, _NAN)
+    _solutions[5, 2] = casadi.if_else(_real, _t257, _NAN)
+    _solutions[5, 3] = casadi.if_else(_real, _t199, _NAN)
+    _solutions[5, 4] = casadi.if_else(_real, _t189, _NAN)
+    _solutions[5, 5] = casadi.if_else(_real, casadi.atan2(-_t179*_t198 - _t196*_t200*_t258 - _t196*_t201*_t259, 1.0*_t182*_t200 - _t201*_t258), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c6 >= 0.0)
+    _solutions[6, 0] = casadi.if_else(_real, _t8, _NAN)
+    _solutions[6, 1] = casadi.if_else(_real, _t260, _NAN)
+    _solutions[6, 2] = casadi.if_else(_real, _t261, _NAN)
+    _solutions[6, 3] = casadi.if_else(_real, _t239, _NAN)
+    _solutions[6, 4] = casadi.if_else(_real, _t234, _NAN)
+    _solutions[6, 5] = casadi.if_else(_real, casadi.atan2(-_t225*_t238 - _t236*_t240*_t262 - _t236*_t241*_t263, 1.0*_t228*_t240 - _t241*_t262), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c6 >= 0.0)
+    _solutions[7, 0] = casadi.if_else(_real, _t8, _NAN)
+    _solutions[7, 1] = casadi.if_else(_real, _t260, _NAN)
+    _solutions[7, 2] = casadi.if_else(_real, _t261, _NAN)
+    _solutions[7, 3] = casadi.if_else(_real, _t245, _NAN)
+    _solutions[7, 4] = casadi.if_else(_real, _t235, _NAN)
+    _solutions[7, 5] = casadi.if_else(_real, casadi.atan2(-_t225*_t244 - _t242*_t246*_t262 - _t242*_t247*_t263, 1.0*_t228*_t246 - _t247*_t262), _NAN)
+    return casadi.Function(
+        "inverse_kinematics",
+        [pose],
+        [_solutions],
+        ["pose"],
+        ["solutions"],
+    )
+
+
+def _build_inverse_kinematics_branch() -> casadi.Function:
+    """Build the Function ``inverse_kinematics_branch(pose, branch) -> q``: row ``branch``
+    (0 … IK_SOLUTIONS − 1; any other index gives NaN) of ``inverse_kinematics`` as a
+    6x1 column, e.g. to warm-start an ``Opti`` problem from one branch."""
+    pose = casadi.SX.sym("pose", 4, 4)
+    branch = casadi.SX.sym("branch")
+    solutions = inverse_kinematics(pose)
+    rows = [solutions[row, :].T for row in range(IK_SOLUTIONS)]
+    return casadi.Function(
+        "inverse_kinematics_branch",
+        [pose, branch],
+        [casadi.conditional(branch, rows, casadi.DM.nan(6, 1))],
+        ["pose", "branch"],
+        ["q"],
+    )
+
+
+inverse_kinematics = _build_inverse_kinematics()
+inverse_kinematics_branch = _build_inverse_kinematics_branch()
+
+
+def inverse_kinematics_batch(pose: object) -> numpy.ndarray:
+    """``inverse_kinematics`` of K poses, with the NumPy module's shape.
+
+    Args:
+        pose: (K, 4, 4) or (4, 4) (e.g. ``evaluate_batch(forward, q)``).
+
+    Returns:
+        (K, 8, 6) (or (8, 6) for one pose), NaN rows where a branch is not real.
+    """
+    poses = numpy.asarray(pose, dtype=float)
+    single = poses.ndim == 2
+    poses = poses.reshape(-1, *poses.shape[-2:])
+    if poses.shape[1:] != (4, 4):
+        raise ValueError(f"pose must have shape (K, 4, 4) or (4, 4), got {numpy.shape(pose)}")
+    count = len(poses)
+    if count == 0:
+        return numpy.empty((0, IK_SOLUTIONS, DOF))
+    # The mapped Function takes the K poses side by side (4 x 4K) and gives K blocks likewise.
+    arguments = [casadi.DM(numpy.ascontiguousarray(numpy.concatenate(list(poses), axis=1)))]
+    result = numpy.asarray(inverse_kinematics.map(count)(*arguments))
+    result = result.reshape(IK_SOLUTIONS, count, DOF).transpose(1, 0, 2)
+    return result[0] if single else result
 
 
 def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray | tuple[numpy.ndarray, ...]:

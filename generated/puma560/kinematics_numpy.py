@@ -40,6 +40,10 @@ Pose residuals for your own solvers, the same as the CasADi module's:
 the rotation vector (SO(3) logarithm) of R R_targetᵀ in the base frame, and
 ``yaw_error(rotation, target)`` (...), the angle about the base z axis for a SCARA or a
 planar arm.
+
+``inverse_kinematics(pose)`` gives every closed-form solution of forward(q) = pose
+(closed form: spherical wrist (Pieper); 8 solutions (position and orientation)): (..., IK_SOLUTIONS, DOF) for poses (..., 4, 4),
+NaN rows for branches without a real solution.
 """
 
 from __future__ import annotations
@@ -99,6 +103,9 @@ BASE_PARAMETERS = numpy.array((
     -0.805203,
 ))
 BASE_PARAMETERS.flags.writeable = False
+IK_SOLUTIONS = 8
+IK_FREE_JOINT = None
+_IK_NAN_ROW = (math.nan,) * DOF
 _FLOAT64 = numpy.dtype(numpy.float64)
 
 # Constant entries of transforms, zeros included: the start of every result.
@@ -6830,6 +6837,698 @@ def _base_parameters_block(beta: numpy.ndarray, pi: numpy.ndarray) -> None:
     beta[:, 55] = _pi_fv6
     beta[:, 56] = _pi_fcp6
     beta[:, 57] = _pi_fcn6
+
+
+
+def _pose_array(pose: ArrayLike) -> numpy.ndarray:
+    """``pose`` as a float64 array (..., 4, 4) or (..., 3, 4), or a clear error."""
+    array = _input_array("pose", pose, 4)
+    if array.ndim < 2 or array.shape[-2] not in (3, 4):
+        raise ValueError(f"pose must have shape (4, 4) or (..., 4, 4) (or (..., 3, 4)), got {array.shape}")
+    return array
+
+
+def inverse_kinematics(pose: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Every closed-form solution q of forward(q) = pose (closed form: spherical wrist (Pieper); 8 solutions (position and orientation)).
+
+    Row r is one branch of the solution (the same branch for every pose); where it has no
+    real solution for the pose (out of reach, or a wrist or elbow that cannot bend that way)
+    it is NaN. Revolute angles are in (-pi, pi], except q2 in (-1.5708, 4.71239], q3 in (-4.71239, 1.5708] (windows
+    centred on the joint limits); solutions are not filtered by the limits. At a
+    singular pose the rows of the degenerate family are returned (an undetermined angle 0).
+
+    Args:
+        pose: shape (4, 4) or (..., 4, 4), the last frame in the base frame as ``forward``
+            returns it (lengths in m); only its top three rows are read, so (..., 3, 4)
+            will do.
+        out: optional C-contiguous float64 array of shape (..., IK_SOLUTIONS, DOF) to write
+            the result into.
+
+    Returns:
+        Array of shape (..., 8, 6): joint positions in JOINT_NAMES order, one
+        solution per row; ``out`` itself when given.
+
+    Example: ``q`` is among the rows of ``inverse_kinematics(forward(q))`` (modulo 2 pi).
+    """
+    if not (type(pose) is numpy.ndarray and pose.dtype is _FLOAT64 and pose.shape == (4, 4)):
+        pose = _pose_array(pose)
+    if out is None and pose.ndim == 2:
+        try:
+            return _inverse_kinematics_one(pose.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf: the block path
+    batch = pose.shape[:-2]
+    out = _output(out, batch + (IK_SOLUTIONS, DOF))
+    flat_out = out.reshape(-1, IK_SOLUTIONS, DOF)
+    if numpy.may_share_memory(pose, out):
+        pose = pose.copy()
+    flat_pose = numpy.broadcast_to(pose, (*batch, *pose.shape[-2:])).reshape(-1, *pose.shape[-2:])
+    for start in range(0, len(flat_out), 2048):
+        stop = start + 2048
+        _inverse_kinematics_block(flat_out[start:stop], flat_pose[start:stop])
+    return out
+
+
+def _inverse_kinematics_one(pose: list[list[float]]) -> numpy.ndarray:
+    """inverse_kinematics of one pose, in Python floats: shape (8, 6)."""
+    _pose_01 = pose[0][1]
+    _pose_02 = pose[0][2]
+    _pose_03 = pose[0][3]
+    _pose_11 = pose[1][1]
+    _pose_12 = pose[1][2]
+    _pose_13 = pose[1][3]
+    _pose_21 = pose[2][1]
+    _pose_22 = pose[2][2]
+    _pose_23 = pose[2][3]
+
+    # Intermediate terms (271)
+    _t0 = 1.0*((_pose_03)*(_pose_03)) + 1.0*((_pose_13)*(_pose_13))
+    _t1 = math.sqrt(max(0.0, _t0 - 0.022515002499999996))
+    _t2 = 0.15005*_pose_03
+    _t3 = 1.0*_t1
+    _t4 = _pose_13*_t3
+    _t5 = 0.15005*_pose_13
+    _t6 = _pose_03*_t3
+    _t7 = math.atan2(_t2 - _t4, -_t5 - _t6)
+    _t8 = math.atan2(_t2 + _t4, -_t5 + _t6)
+    _t9 = math.cos(_t7)
+    _t10 = math.sin(_t7)
+    _t11 = 1.0*_t10
+    _t12 = _pose_03*_t9 + _pose_13*_t11
+    _t13 = 1.0*_pose_23 - 0.67183
+    _t14 = 0.5*((_t13)*(_t13)) - 0.19791478624999995
+    _t15 = -0.5*((_t12)*(_t12)) - _t14 - 0.5*((-_pose_03*_t11 + _pose_13*_t9)*(-_pose_03*_t11 + _pose_13*_t9))
+    _t16 = ((_t15)*(_t15))
+    _t17 = math.sqrt(max(0.0, 0.034840899589029174 - _t16))
+    _t18 = 0.18645123999999993*_t15
+    _t19 = 0.008765539999999994*_t17
+    _t20 = 0.008765539999999994*_t15
+    _t21 = 0.18645123999999993*_t17
+    _t22 = math.atan2(_t18 - _t19, -_t20 - _t21)
+    _t23 = math.atan2(_t18 + _t19, -_t20 + _t21)
+    _t24 = math.cos(_t22)
+    _t25 = math.sin(_t22)
+    _t26 = 0.020299999999999985*_t24 - 0.43179999999999985*_t25 + 0.4318
+    _t27 = 0.43179999999999985*_t24 + 0.020299999999999985*_t25 + 0.67183
+    _t28 = 1.0*_t13
+    _t29 = _t27 - 0.67183
+    _t30 = 1.0*_t12
+    _t31 = math.atan2(_t26*_t28 - _t29*_t30, _t12*_t26 + _t13*_t29)
+    _t32 = math.cos(_t23)
+    _t33 = math.sin(_t23)
+    _t34 = 0.020299999999999985*_t32 - 0.43179999999999985*_t33 + 0.4318
+    _t35 = 0.43179999999999985*_t32 + 0.020299999999999985*_t33 + 0.67183
+    _t36 = _t35 - 0.67183
+    _t37 = math.atan2(_t28*_t34 - _t30*_t36, _t12*_t34 + _t13*_t36)
+    _t38 = math.cos(_t8)
+    _t39 = math.sin(_t8)
+    _t40 = 1.0*_t39
+    _t41 = _pose_03*_t38 + _pose_13*_t40
+    _t42 = -_t14 - 0.5*((_t41)*(_t41)) - 0.5*((-_pose_03*_t40 + _pose_13*_t38)*(-_pose_03*_t40 + _pose_13*_t38))
+    _t43 = ((_t42)*(_t42))
+    _t44 = math.sqrt(max(0.0, 0.034840899589029174 - _t43))
+    _t45 = 0.18645123999999993*_t42
+    _t46 = 0.008765539999999994*_t44
+    _t47 = 0.008765539999999994*_t42
+    _t48 = 0.18645123999999993*_t44
+    _t49 = math.atan2(_t45 - _t46, -_t47 - _t48)
+    _t50 = math.atan2(_t45 + _t46, -_t47 + _t48)
+    _t51 = math.cos(_t49)
+    _t52 = math.sin(_t49)
+    _t53 = 0.020299999999999985*_t51 - 0.43179999999999985*_t52 + 0.4318
+    _t54 = 0.43179999999999985*_t51 + 0.020299999999999985*_t52 + 0.67183
+    _t55 = _t54 - 0.67183
+    _t56 = 1.0*_t41
+    _t57 = math.atan2(1.0*_t13*_t53 - _t55*_t56, _t13*_t55 + _t41*_t53)
+    _t58 = math.cos(_t50)
+    _t59 = math.sin(_t50)
+    _t60 = 0.020299999999999985*_t58 - 0.43179999999999985*_t59 + 0.4318
+    _t61 = 0.43179999999999985*_t58 + 0.020299999999999985*_t59 + 0.67183
+    _t62 = _t61 - 0.67183
+    _t63 = math.atan2(1.0*_t13*_t60 - _t56*_t62, _t13*_t62 + _t41*_t60)
+    _t64 = math.cos(_t31)
+    _t65 = math.sin(_t31)
+    _t66 = _t64*_t9
+    _t67 = 1.0*_t65
+    _t68 = -_t67*_t9
+    _t69 = 1.0*_t64
+    _t70 = _t10*_t69
+    _t71 = -_t10*_t67
+    _t72 = 1.0*_t25
+    _t73 = _t24*_t66 + _t68*_t72
+    _t74 = _t24*_t68 - _t66*_t72
+    _t75 = _t24*_t70 + _t71*_t72
+    _t76 = _t24*_t71 - _t70*_t72
+    _t77 = _t24*_t67 + _t25*_t69
+    _t78 = _t24*_t69 - _t25*_t67
+    _t79 = 1.0*_t73
+    _t80 = 1.0*_t75
+    _t81 = 1.0*_t77
+    _t82 = _pose_01*_t79 + _pose_11*_t80 + _pose_21*_t81
+    _t83 = _pose_02*_t79 + _pose_12*_t80 + _pose_22*_t81
+    _t84 = 1.0*_t74
+    _t85 = 1.0*_t76
+    _t86 = 1.0*_t78
+    _t87 = _pose_01*_t84 + _pose_11*_t85 + _pose_21*_t86
+    _t88 = _pose_02*_t84 + _pose_12*_t85 + _pose_22*_t86
+    _t89 = 1.0*_t10
+    _t90 = -_pose_01*_t89 + 1.0*_pose_11*_t9
+    _t91 = -_pose_02*_t89 + 1.0*_pose_12*_t9
+    _t92 = 1.0*((_t88)*(_t88))
+    _t93 = math.sqrt(max(0.0, 1.0 - _t92))
+    _t94 = 1.0*_t93
+    _t95 = 1.0*_t88
+    _t96 = math.atan2(_t94, _t95)
+    _t97 = math.atan2(-_t94, _t95)
+    _t98 = math.cos(_t96)
+    _t99 = math.sin(_t96)
+    _t100 = 1.0*_t99
+    _t101 = math.atan2(-_t100*_t91, -_t100*_t83)
+    _t102 = math.cos(_t101)
+    _t103 = math.sin(_t101)
+    _t104 = math.cos(_t97)
+    _t105 = math.sin(_t97)
+    _t106 = 1.0*_t105
+    _t107 = math.atan2(-_t106*_t91, -_t106*_t83)
+    _t108 = math.cos(_t107)
+    _t109 = math.sin(_t107)
+    _t110 = math.cos(_t37)
+    _t111 = math.sin(_t37)
+    _t112 = _t110*_t9
+    _t113 = 1.0*_t111
+    _t114 = -_t113*_t9
+    _t115 = 1.0*_t110
+    _t116 = _t10*_t115
+    _t117 = -_t10*_t113
+    _t118 = 1.0*_t33
+    _t119 = _t112*_t32 + _t114*_t118
+    _t120 = -_t112*_t118 + _t114*_t32
+    _t121 = _t116*_t32 + _t117*_t118
+    _t122 = -_t116*_t118 + _t117*_t32
+    _t123 = _t113*_t32 + _t115*_t33
+    _t124 = -_t113*_t33 + _t115*_t32
+    _t125 = 1.0*_t119
+    _t126 = 1.0*_t121
+    _t127 = 1.0*_t123
+    _t128 = _pose_01*_t125 + _pose_11*_t126 + _pose_21*_t127
+    _t129 = _pose_02*_t125 + _pose_12*_t126 + _pose_22*_t127
+    _t130 = 1.0*_t120
+    _t131 = 1.0*_t122
+    _t132 = 1.0*_t124
+    _t133 = _pose_01*_t130 + _pose_11*_t131 + _pose_21*_t132
+    _t134 = _pose_02*_t130 + _pose_12*_t131 + _pose_22*_t132
+    _t135 = 1.0*_t10
+    _t136 = -_pose_01*_t135 + 1.0*_pose_11*_t9
+    _t137 = -_pose_02*_t135 + 1.0*_pose_12*_t9
+    _t138 = 1.0*((_t134)*(_t134))
+    _t139 = math.sqrt(max(0.0, 1.0 - _t138))
+    _t140 = 1.0*_t139
+    _t141 = 1.0*_t134
+    _t142 = math.atan2(_t140, _t141)
+    _t143 = math.atan2(-_t140, _t141)
+    _t144 = math.cos(_t142)
+    _t145 = math.sin(_t142)
+    _t146 = 1.0*_t145
+    _t147 = math.atan2(-_t137*_t146, -_t129*_t146)
+    _t148 = math.cos(_t147)
+    _t149 = math.sin(_t147)
+    _t150 = math.cos(_t143)
+    _t151 = math.sin(_t143)
+    _t152 = 1.0*_t151
+    _t153 = math.atan2(-_t137*_t152, -_t129*_t152)
+    _t154 = math.cos(_t153)
+    _t155 = math.sin(_t153)
+    _t156 = math.cos(_t57)
+    _t157 = math.sin(_t57)
+    _t158 = _t156*_t38
+    _t159 = 1.0*_t157
+    _t160 = -_t159*_t38
+    _t161 = 1.0*_t156
+    _t162 = _t161*_t39
+    _t163 = -_t159*_t39
+    _t164 = 1.0*_t52
+    _t165 = _t158*_t51 + _t160*_t164
+    _t166 = -_t158*_t164 + _t160*_t51
+    _t167 = _t162*_t51 + _t163*_t164
+    _t168 = -_t162*_t164 + _t163*_t51
+    _t169 = _t159*_t51 + _t161*_t52
+    _t170 = -_t159*_t52 + _t161*_t51
+    _t171 = 1.0*_t165
+    _t172 = 1.0*_t167
+    _t173 = 1.0*_t169
+    _t174 = _pose_01*_t171 + _pose_11*_t172 + _pose_21*_t173
+    _t175 = _pose_02*_t171 + _pose_12*_t172 + _pose_22*_t173
+    _t176 = 1.0*_t166
+    _t177 = 1.0*_t168
+    _t178 = 1.0*_t170
+    _t179 = _pose_01*_t176 + _pose_11*_t177 + _pose_21*_t178
+    _t180 = _pose_02*_t176 + _pose_12*_t177 + _pose_22*_t178
+    _t181 = 1.0*_t39
+    _t182 = -_pose_01*_t181 + 1.0*_pose_11*_t38
+    _t183 = -_pose_02*_t181 + 1.0*_pose_12*_t38
+    _t184 = 1.0*((_t180)*(_t180))
+    _t185 = math.sqrt(max(0.0, 1.0 - _t184))
+    _t186 = 1.0*_t185
+    _t187 = 1.0*_t180
+    _t188 = math.atan2(_t186, _t187)
+    _t189 = math.atan2(-_t186, _t187)
+    _t190 = math.cos(_t188)
+    _t191 = math.sin(_t188)
+    _t192 = 1.0*_t191
+    _t193 = math.atan2(-_t183*_t192, -_t175*_t192)
+    _t194 = math.cos(_t193)
+    _t195 = math.sin(_t193)
+    _t196 = math.cos(_t189)
+    _t197 = math.sin(_t189)
+    _t198 = 1.0*_t197
+    _t199 = math.atan2(-_t183*_t198, -_t175*_t198)
+    _t200 = math.cos(_t199)
+    _t201 = math.sin(_t199)
+    _t202 = math.cos(_t63)
+    _t203 = math.sin(_t63)
+    _t204 = _t202*_t38
+    _t205 = 1.0*_t203
+    _t206 = -_t205*_t38
+    _t207 = 1.0*_t202
+    _t208 = _t207*_t39
+    _t209 = -_t205*_t39
+    _t210 = 1.0*_t59
+    _t211 = _t204*_t58 + _t206*_t210
+    _t212 = -_t204*_t210 + _t206*_t58
+    _t213 = _t208*_t58 + _t209*_t210
+    _t214 = -_t208*_t210 + _t209*_t58
+    _t215 = _t205*_t58 + _t207*_t59
+    _t216 = -_t205*_t59 + _t207*_t58
+    _t217 = 1.0*_t211
+    _t218 = 1.0*_t213
+    _t219 = 1.0*_t215
+    _t220 = _pose_01*_t217 + _pose_11*_t218 + _pose_21*_t219
+    _t221 = _pose_02*_t217 + _pose_12*_t218 + _pose_22*_t219
+    _t222 = 1.0*_t212
+    _t223 = 1.0*_t214
+    _t224 = 1.0*_t216
+    _t225 = _pose_01*_t222 + _pose_11*_t223 + _pose_21*_t224
+    _t226 = _pose_02*_t222 + _pose_12*_t223 + _pose_22*_t224
+    _t227 = 1.0*_t39
+    _t228 = -_pose_01*_t227 + 1.0*_pose_11*_t38
+    _t229 = -_pose_02*_t227 + 1.0*_pose_12*_t38
+    _t230 = 1.0*((_t226)*(_t226))
+    _t231 = math.sqrt(max(0.0, 1.0 - _t230))
+    _t232 = 1.0*_t231
+    _t233 = 1.0*_t226
+    _t234 = math.atan2(_t232, _t233)
+    _t235 = math.atan2(-_t232, _t233)
+    _t236 = math.cos(_t234)
+    _t237 = math.sin(_t234)
+    _t238 = 1.0*_t237
+    _t239 = math.atan2(-_t229*_t238, -_t221*_t238)
+    _t240 = math.cos(_t239)
+    _t241 = math.sin(_t239)
+    _t242 = math.cos(_t235)
+    _t243 = math.sin(_t235)
+    _t244 = 1.0*_t243
+    _t245 = math.atan2(-_t229*_t244, -_t221*_t244)
+    _t246 = math.cos(_t245)
+    _t247 = math.sin(_t245)
+    _t248 = _t31 - 6.283185307179586*math.ceil(0.15915494309189535*_t31 + 0.25) + 6.283185307179586
+    _t249 = _t22 - 6.283185307179586*math.ceil(0.15915494309189535*_t22 + 0.75) + 6.283185307179586
+    _t250 = 1.0*_t82
+    _t251 = 1.0*_t90
+    _t252 = _t37 - 6.283185307179586*math.ceil(0.15915494309189535*_t37 + 0.25) + 6.283185307179586
+    _t253 = _t23 - 6.283185307179586*math.ceil(0.15915494309189535*_t23 + 0.75) + 6.283185307179586
+    _t254 = 1.0*_t128
+    _t255 = 1.0*_t136
+    _t256 = _t57 - 6.283185307179586*math.ceil(0.15915494309189535*_t57 + 0.25) + 6.283185307179586
+    _t257 = _t49 - 6.283185307179586*math.ceil(0.15915494309189535*_t49 + 0.75) + 6.283185307179586
+    _t258 = 1.0*_t174
+    _t259 = 1.0*_t182
+    _t260 = _t63 - 6.283185307179586*math.ceil(0.15915494309189535*_t63 + 0.25) + 6.283185307179586
+    _t261 = _t50 - 6.283185307179586*math.ceil(0.15915494309189535*_t50 + 0.75) + 6.283185307179586
+    _t262 = 1.0*_t220
+    _t263 = 1.0*_t228
+    _c0 = 1.000000000001*_t0 - 0.022515002499999996
+    _c1 = 0.03484089958906402 - _t16
+    _c2 = 1.000000000001 - _t92
+    _c3 = 1.000000000001 - _t138
+    _c4 = 0.03484089958906402 - _t43
+    _c5 = 1.000000000001 - _t184
+    _c6 = 1.000000000001 - _t230
+
+    # Output terms: 8 rows, NaN where a condition is not >= 0
+    return numpy.array((
+        (_t7, _t248, _t249, _t101, _t96, math.atan2(-_t100*_t87 - _t102*_t250*_t98 - _t103*_t251*_t98, 1.0*_t102*_t90 - _t103*_t250),) if _c0 >= 0.0 and _c1 >= 0.0 and _c2 >= 0.0 else _IK_NAN_ROW,
+        (_t7, _t248, _t249, _t107, _t97, math.atan2(-_t104*_t108*_t250 - _t104*_t109*_t251 - _t106*_t87, 1.0*_t108*_t90 - _t109*_t250),) if _c0 >= 0.0 and _c1 >= 0.0 and _c2 >= 0.0 else _IK_NAN_ROW,
+        (_t7, _t252, _t253, _t147, _t142, math.atan2(-_t133*_t146 - _t144*_t148*_t254 - _t144*_t149*_t255, _t148*_t255 - _t149*_t254),) if _c0 >= 0.0 and _c1 >= 0.0 and _c3 >= 0.0 else _IK_NAN_ROW,
+        (_t7, _t252, _t253, _t153, _t143, math.atan2(-_t133*_t152 - _t150*_t154*_t254 - _t150*_t155*_t255, _t154*_t255 - _t155*_t254),) if _c0 >= 0.0 and _c1 >= 0.0 and _c3 >= 0.0 else _IK_NAN_ROW,
+        (_t8, _t256, _t257, _t193, _t188, math.atan2(-_t179*_t192 - _t190*_t194*_t258 - _t190*_t195*_t259, 1.0*_t182*_t194 - _t195*_t258),) if _c0 >= 0.0 and _c4 >= 0.0 and _c5 >= 0.0 else _IK_NAN_ROW,
+        (_t8, _t256, _t257, _t199, _t189, math.atan2(-_t179*_t198 - _t196*_t200*_t258 - _t196*_t201*_t259, 1.0*_t182*_t200 - _t201*_t258),) if _c0 >= 0.0 and _c4 >= 0.0 and _c5 >= 0.0 else _IK_NAN_ROW,
+        (_t8, _t260, _t261, _t239, _t234, math.atan2(-_t225*_t238 - _t236*_t240*_t262 - _t236*_t241*_t263, 1.0*_t228*_t240 - _t241*_t262),) if _c0 >= 0.0 and _c4 >= 0.0 and _c6 >= 0.0 else _IK_NAN_ROW,
+        (_t8, _t260, _t261, _t245, _t235, math.atan2(-_t225*_t244 - _t242*_t246*_t262 - _t242*_t247*_t263, 1.0*_t228*_t246 - _t247*_t262),) if _c0 >= 0.0 and _c4 >= 0.0 and _c6 >= 0.0 else _IK_NAN_ROW,
+    ))
+
+
+def _inverse_kinematics_block(solutions: numpy.ndarray, pose: numpy.ndarray) -> None:
+    """Write inverse_kinematics of n poses (n, 3 or 4, 4) into solutions (n, 8, 6)."""
+    _pose_01 = pose[:, 0, 1]
+    _pose_02 = pose[:, 0, 2]
+    _pose_03 = pose[:, 0, 3]
+    _pose_11 = pose[:, 1, 1]
+    _pose_12 = pose[:, 1, 2]
+    _pose_13 = pose[:, 1, 3]
+    _pose_21 = pose[:, 2, 1]
+    _pose_22 = pose[:, 2, 2]
+    _pose_23 = pose[:, 2, 3]
+
+    # Intermediate terms (271)
+    _t0 = 1.0*((_pose_03)*(_pose_03)) + 1.0*((_pose_13)*(_pose_13))
+    _t1 = numpy.sqrt(numpy.maximum(0.0, _t0 - 0.022515002499999996))
+    _t2 = 0.15005*_pose_03
+    _t3 = 1.0*_t1
+    _t4 = _pose_13*_t3
+    _t5 = 0.15005*_pose_13
+    _t6 = _pose_03*_t3
+    _t7 = numpy.arctan2(_t2 - _t4, -_t5 - _t6)
+    _t8 = numpy.arctan2(_t2 + _t4, -_t5 + _t6)
+    _t9 = numpy.cos(_t7)
+    _t10 = numpy.sin(_t7)
+    _t11 = 1.0*_t10
+    _t12 = _pose_03*_t9 + _pose_13*_t11
+    _t13 = 1.0*_pose_23 - 0.67183
+    _t14 = 0.5*((_t13)*(_t13)) - 0.19791478624999995
+    _t15 = -0.5*((_t12)*(_t12)) - _t14 - 0.5*((-_pose_03*_t11 + _pose_13*_t9)*(-_pose_03*_t11 + _pose_13*_t9))
+    _t16 = ((_t15)*(_t15))
+    _t17 = numpy.sqrt(numpy.maximum(0.0, 0.034840899589029174 - _t16))
+    _t18 = 0.18645123999999993*_t15
+    _t19 = 0.008765539999999994*_t17
+    _t20 = 0.008765539999999994*_t15
+    _t21 = 0.18645123999999993*_t17
+    _t22 = numpy.arctan2(_t18 - _t19, -_t20 - _t21)
+    _t23 = numpy.arctan2(_t18 + _t19, -_t20 + _t21)
+    _t24 = numpy.cos(_t22)
+    _t25 = numpy.sin(_t22)
+    _t26 = 0.020299999999999985*_t24 - 0.43179999999999985*_t25 + 0.4318
+    _t27 = 0.43179999999999985*_t24 + 0.020299999999999985*_t25 + 0.67183
+    _t28 = 1.0*_t13
+    _t29 = _t27 - 0.67183
+    _t30 = 1.0*_t12
+    _t31 = numpy.arctan2(_t26*_t28 - _t29*_t30, _t12*_t26 + _t13*_t29)
+    _t32 = numpy.cos(_t23)
+    _t33 = numpy.sin(_t23)
+    _t34 = 0.020299999999999985*_t32 - 0.43179999999999985*_t33 + 0.4318
+    _t35 = 0.43179999999999985*_t32 + 0.020299999999999985*_t33 + 0.67183
+    _t36 = _t35 - 0.67183
+    _t37 = numpy.arctan2(_t28*_t34 - _t30*_t36, _t12*_t34 + _t13*_t36)
+    _t38 = numpy.cos(_t8)
+    _t39 = numpy.sin(_t8)
+    _t40 = 1.0*_t39
+    _t41 = _pose_03*_t38 + _pose_13*_t40
+    _t42 = -_t14 - 0.5*((_t41)*(_t41)) - 0.5*((-_pose_03*_t40 + _pose_13*_t38)*(-_pose_03*_t40 + _pose_13*_t38))
+    _t43 = ((_t42)*(_t42))
+    _t44 = numpy.sqrt(numpy.maximum(0.0, 0.034840899589029174 - _t43))
+    _t45 = 0.18645123999999993*_t42
+    _t46 = 0.008765539999999994*_t44
+    _t47 = 0.008765539999999994*_t42
+    _t48 = 0.18645123999999993*_t44
+    _t49 = numpy.arctan2(_t45 - _t46, -_t47 - _t48)
+    _t50 = numpy.arctan2(_t45 + _t46, -_t47 + _t48)
+    _t51 = numpy.cos(_t49)
+    _t52 = numpy.sin(_t49)
+    _t53 = 0.020299999999999985*_t51 - 0.43179999999999985*_t52 + 0.4318
+    _t54 = 0.43179999999999985*_t51 + 0.020299999999999985*_t52 + 0.67183
+    _t55 = _t54 - 0.67183
+    _t56 = 1.0*_t41
+    _t57 = numpy.arctan2(1.0*_t13*_t53 - _t55*_t56, _t13*_t55 + _t41*_t53)
+    _t58 = numpy.cos(_t50)
+    _t59 = numpy.sin(_t50)
+    _t60 = 0.020299999999999985*_t58 - 0.43179999999999985*_t59 + 0.4318
+    _t61 = 0.43179999999999985*_t58 + 0.020299999999999985*_t59 + 0.67183
+    _t62 = _t61 - 0.67183
+    _t63 = numpy.arctan2(1.0*_t13*_t60 - _t56*_t62, _t13*_t62 + _t41*_t60)
+    _t64 = numpy.cos(_t31)
+    _t65 = numpy.sin(_t31)
+    _t66 = _t64*_t9
+    _t67 = 1.0*_t65
+    _t68 = -_t67*_t9
+    _t69 = 1.0*_t64
+    _t70 = _t10*_t69
+    _t71 = -_t10*_t67
+    _t72 = 1.0*_t25
+    _t73 = _t24*_t66 + _t68*_t72
+    _t74 = _t24*_t68 - _t66*_t72
+    _t75 = _t24*_t70 + _t71*_t72
+    _t76 = _t24*_t71 - _t70*_t72
+    _t77 = _t24*_t67 + _t25*_t69
+    _t78 = _t24*_t69 - _t25*_t67
+    _t79 = 1.0*_t73
+    _t80 = 1.0*_t75
+    _t81 = 1.0*_t77
+    _t82 = _pose_01*_t79 + _pose_11*_t80 + _pose_21*_t81
+    _t83 = _pose_02*_t79 + _pose_12*_t80 + _pose_22*_t81
+    _t84 = 1.0*_t74
+    _t85 = 1.0*_t76
+    _t86 = 1.0*_t78
+    _t87 = _pose_01*_t84 + _pose_11*_t85 + _pose_21*_t86
+    _t88 = _pose_02*_t84 + _pose_12*_t85 + _pose_22*_t86
+    _t89 = 1.0*_t10
+    _t90 = -_pose_01*_t89 + 1.0*_pose_11*_t9
+    _t91 = -_pose_02*_t89 + 1.0*_pose_12*_t9
+    _t92 = 1.0*((_t88)*(_t88))
+    _t93 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t92))
+    _t94 = 1.0*_t93
+    _t95 = 1.0*_t88
+    _t96 = numpy.arctan2(_t94, _t95)
+    _t97 = numpy.arctan2(-_t94, _t95)
+    _t98 = numpy.cos(_t96)
+    _t99 = numpy.sin(_t96)
+    _t100 = 1.0*_t99
+    _t101 = numpy.arctan2(-_t100*_t91, -_t100*_t83)
+    _t102 = numpy.cos(_t101)
+    _t103 = numpy.sin(_t101)
+    _t104 = numpy.cos(_t97)
+    _t105 = numpy.sin(_t97)
+    _t106 = 1.0*_t105
+    _t107 = numpy.arctan2(-_t106*_t91, -_t106*_t83)
+    _t108 = numpy.cos(_t107)
+    _t109 = numpy.sin(_t107)
+    _t110 = numpy.cos(_t37)
+    _t111 = numpy.sin(_t37)
+    _t112 = _t110*_t9
+    _t113 = 1.0*_t111
+    _t114 = -_t113*_t9
+    _t115 = 1.0*_t110
+    _t116 = _t10*_t115
+    _t117 = -_t10*_t113
+    _t118 = 1.0*_t33
+    _t119 = _t112*_t32 + _t114*_t118
+    _t120 = -_t112*_t118 + _t114*_t32
+    _t121 = _t116*_t32 + _t117*_t118
+    _t122 = -_t116*_t118 + _t117*_t32
+    _t123 = _t113*_t32 + _t115*_t33
+    _t124 = -_t113*_t33 + _t115*_t32
+    _t125 = 1.0*_t119
+    _t126 = 1.0*_t121
+    _t127 = 1.0*_t123
+    _t128 = _pose_01*_t125 + _pose_11*_t126 + _pose_21*_t127
+    _t129 = _pose_02*_t125 + _pose_12*_t126 + _pose_22*_t127
+    _t130 = 1.0*_t120
+    _t131 = 1.0*_t122
+    _t132 = 1.0*_t124
+    _t133 = _pose_01*_t130 + _pose_11*_t131 + _pose_21*_t132
+    _t134 = _pose_02*_t130 + _pose_12*_t131 + _pose_22*_t132
+    _t135 = 1.0*_t10
+    _t136 = -_pose_01*_t135 + 1.0*_pose_11*_t9
+    _t137 = -_pose_02*_t135 + 1.0*_pose_12*_t9
+    _t138 = 1.0*((_t134)*(_t134))
+    _t139 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t138))
+    _t140 = 1.0*_t139
+    _t141 = 1.0*_t134
+    _t142 = numpy.arctan2(_t140, _t141)
+    _t143 = numpy.arctan2(-_t140, _t141)
+    _t144 = numpy.cos(_t142)
+    _t145 = numpy.sin(_t142)
+    _t146 = 1.0*_t145
+    _t147 = numpy.arctan2(-_t137*_t146, -_t129*_t146)
+    _t148 = numpy.cos(_t147)
+    _t149 = numpy.sin(_t147)
+    _t150 = numpy.cos(_t143)
+    _t151 = numpy.sin(_t143)
+    _t152 = 1.0*_t151
+    _t153 = numpy.arctan2(-_t137*_t152, -_t129*_t152)
+    _t154 = numpy.cos(_t153)
+    _t155 = numpy.sin(_t153)
+    _t156 = numpy.cos(_t57)
+    _t157 = numpy.sin(_t57)
+    _t158 = _t156*_t38
+    _t159 = 1.0*_t157
+    _t160 = -_t159*_t38
+    _t161 = 1.0*_t156
+    _t162 = _t161*_t39
+    _t163 = -_t159*_t39
+    _t164 = 1.0*_t52
+    _t165 = _t158*_t51 + _t160*_t164
+    _t166 = -_t158*_t164 + _t160*_t51
+    _t167 = _t162*_t51 + _t163*_t164
+    _t168 = -_t162*_t164 + _t163*_t51
+    _t169 = _t159*_t51 + _t161*_t52
+    _t170 = -_t159*_t52 + _t161*_t51
+    _t171 = 1.0*_t165
+    _t172 = 1.0*_t167
+    _t173 = 1.0*_t169
+    _t174 = _pose_01*_t171 + _pose_11*_t172 + _pose_21*_t173
+    _t175 = _pose_02*_t171 + _pose_12*_t172 + _pose_22*_t173
+    _t176 = 1.0*_t166
+    _t177 = 1.0*_t168
+    _t178 = 1.0*_t170
+    _t179 = _pose_01*_t176 + _pose_11*_t177 + _pose_21*_t178
+    _t180 = _pose_02*_t176 + _pose_12*_t177 + _pose_22*_t178
+    _t181 = 1.0*_t39
+    _t182 = -_pose_01*_t181 + 1.0*_pose_11*_t38
+    _t183 = -_pose_02*_t181 + 1.0*_pose_12*_t38
+    _t184 = 1.0*((_t180)*(_t180))
+    _t185 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t184))
+    _t186 = 1.0*_t185
+    _t187 = 1.0*_t180
+    _t188 = numpy.arctan2(_t186, _t187)
+    _t189 = numpy.arctan2(-_t186, _t187)
+    _t190 = numpy.cos(_t188)
+    _t191 = numpy.sin(_t188)
+    _t192 = 1.0*_t191
+    _t193 = numpy.arctan2(-_t183*_t192, -_t175*_t192)
+    _t194 = numpy.cos(_t193)
+    _t195 = numpy.sin(_t193)
+    _t196 = numpy.cos(_t189)
+    _t197 = numpy.sin(_t189)
+    _t198 = 1.0*_t197
+    _t199 = numpy.arctan2(-_t183*_t198, -_t175*_t198)
+    _t200 = numpy.cos(_t199)
+    _t201 = numpy.sin(_t199)
+    _t202 = numpy.cos(_t63)
+    _t203 = numpy.sin(_t63)
+    _t204 = _t202*_t38
+    _t205 = 1.0*_t203
+    _t206 = -_t205*_t38
+    _t207 = 1.0*_t202
+    _t208 = _t207*_t39
+    _t209 = -_t205*_t39
+    _t210 = 1.0*_t59
+    _t211 = _t204*_t58 + _t206*_t210
+    _t212 = -_t204*_t210 + _t206*_t58
+    _t213 = _t208*_t58 + _t209*_t210
+    _t214 = -_t208*_t210 + _t209*_t58
+    _t215 = _t205*_t58 + _t207*_t59
+    _t216 = -_t205*_t59 + _t207*_t58
+    _t217 = 1.0*_t211
+    _t218 = 1.0*_t213
+    _t219 = 1.0*_t215
+    _t220 = _pose_01*_t217 + _pose_11*_t218 + _pose_21*_t219
+    _t221 = _pose_02*_t217 + _pose_12*_t218 + _pose_22*_t219
+    _t222 = 1.0*_t212
+    _t223 = 1.0*_t214
+    _t224 = 1.0*_t216
+    _t225 = _pose_01*_t222 + _pose_11*_t223 + _pose_21*_t224
+    _t226 = _pose_02*_t222 + _pose_12*_t223 + _pose_22*_t224
+    _t227 = 1.0*_t39
+    _t228 = -_pose_01*_t227 + 1.0*_pose_11*_t38
+    _t229 = -_pose_02*_t227 + 1.0*_pose_12*_t38
+    _t230 = 1.0*((_t226)*(_t226))
+    _t231 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t230))
+    _t232 = 1.0*_t231
+    _t233 = 1.0*_t226
+    _t234 = numpy.arctan2(_t232, _t233)
+    _t235 = numpy.arctan2(-_t232, _t233)
+    _t236 = numpy.cos(_t234)
+    _t237 = numpy.sin(_t234)
+    _t238 = 1.0*_t237
+    _t239 = numpy.arctan2(-_t229*_t238, -_t221*_t238)
+    _t240 = numpy.cos(_t239)
+    _t241 = numpy.sin(_t239)
+    _t242 = numpy.cos(_t235)
+    _t243 = numpy.sin(_t235)
+    _t244 = 1.0*_t243
+    _t245 = numpy.arctan2(-_t229*_t244, -_t221*_t244)
+    _t246 = numpy.cos(_t245)
+    _t247 = numpy.sin(_t245)
+    _t248 = _t31 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t31 + 0.25) + 6.283185307179586
+    _t249 = _t22 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t22 + 0.75) + 6.283185307179586
+    _t250 = 1.0*_t82
+    _t251 = 1.0*_t90
+    _t252 = _t37 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t37 + 0.25) + 6.283185307179586
+    _t253 = _t23 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t23 + 0.75) + 6.283185307179586
+    _t254 = 1.0*_t128
+    _t255 = 1.0*_t136
+    _t256 = _t57 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t57 + 0.25) + 6.283185307179586
+    _t257 = _t49 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t49 + 0.75) + 6.283185307179586
+    _t258 = 1.0*_t174
+    _t259 = 1.0*_t182
+    _t260 = _t63 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t63 + 0.25) + 6.283185307179586
+    _t261 = _t50 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t50 + 0.75) + 6.283185307179586
+    _t262 = 1.0*_t220
+    _t263 = 1.0*_t228
+    _c0 = 1.000000000001*_t0 - 0.022515002499999996
+    _c1 = 0.03484089958906402 - _t16
+    _c2 = 1.000000000001 - _t92
+    _c3 = 1.000000000001 - _t138
+    _c4 = 0.03484089958906402 - _t43
+    _c5 = 1.000000000001 - _t184
+    _c6 = 1.000000000001 - _t230
+
+    # Output terms: 8 rows, NaN where a condition is not >= 0
+    solutions[:, 0, 0] = _t7
+    solutions[:, 0, 1] = _t248
+    solutions[:, 0, 2] = _t249
+    solutions[:, 0, 3] = _t101
+    solutions[:, 0, 4] = _t96
+    solutions[:, 0, 5] = numpy.arctan2(-_t100*_t87 - _t102*_t250*_t98 - _t103*_t251*_t98, 1.0*_t102*_t90 - _t103*_t250)
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c2 >= 0.0)), 0] = numpy.nan
+    solutions[:, 1, 0] = _t7
+    solutions[:, 1, 1] = _t248
+    solutions[:, 1, 2] = _t249
+    solutions[:, 1, 3] = _t107
+    solutions[:, 1, 4] = _t97
+    solutions[:, 1, 5] = numpy.arctan2(-_t104*_t108*_t250 - _t104*_t109*_t251 - _t106*_t87, 1.0*_t108*_t90 - _t109*_t250)
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c2 >= 0.0)), 1] = numpy.nan
+    solutions[:, 2, 0] = _t7
+    solutions[:, 2, 1] = _t252
+    solutions[:, 2, 2] = _t253
+    solutions[:, 2, 3] = _t147
+    solutions[:, 2, 4] = _t142
+    solutions[:, 2, 5] = numpy.arctan2(-_t133*_t146 - _t144*_t148*_t254 - _t144*_t149*_t255, _t148*_t255 - _t149*_t254)
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c3 >= 0.0)), 2] = numpy.nan
+    solutions[:, 3, 0] = _t7
+    solutions[:, 3, 1] = _t252
+    solutions[:, 3, 2] = _t253
+    solutions[:, 3, 3] = _t153
+    solutions[:, 3, 4] = _t143
+    solutions[:, 3, 5] = numpy.arctan2(-_t133*_t152 - _t150*_t154*_t254 - _t150*_t155*_t255, _t154*_t255 - _t155*_t254)
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c3 >= 0.0)), 3] = numpy.nan
+    solutions[:, 4, 0] = _t8
+    solutions[:, 4, 1] = _t256
+    solutions[:, 4, 2] = _t257
+    solutions[:, 4, 3] = _t193
+    solutions[:, 4, 4] = _t188
+    solutions[:, 4, 5] = numpy.arctan2(-_t179*_t192 - _t190*_t194*_t258 - _t190*_t195*_t259, 1.0*_t182*_t194 - _t195*_t258)
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c5 >= 0.0)), 4] = numpy.nan
+    solutions[:, 5, 0] = _t8
+    solutions[:, 5, 1] = _t256
+    solutions[:, 5, 2] = _t257
+    solutions[:, 5, 3] = _t199
+    solutions[:, 5, 4] = _t189
+    solutions[:, 5, 5] = numpy.arctan2(-_t179*_t198 - _t196*_t200*_t258 - _t196*_t201*_t259, 1.0*_t182*_t200 - _t201*_t258)
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c5 >= 0.0)), 5] = numpy.nan
+    solutions[:, 6, 0] = _t8
+    solutions[:, 6, 1] = _t260
+    solutions[:, 6, 2] = _t261
+    solutions[:, 6, 3] = _t239
+    solutions[:, 6, 4] = _t234
+    solutions[:, 6, 5] = numpy.arctan2(-_t225*_t238 - _t236*_t240*_t262 - _t236*_t241*_t263, 1.0*_t228*_t240 - _t241*_t262)
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c6 >= 0.0)), 6] = numpy.nan
+    solutions[:, 7, 0] = _t8
+    solutions[:, 7, 1] = _t260
+    solutions[:, 7, 2] = _t261
+    solutions[:, 7, 3] = _t245
+    solutions[:, 7, 4] = _t235
+    solutions[:, 7, 5] = numpy.arctan2(-_t225*_t244 - _t242*_t246*_t262 - _t242*_t247*_t263, 1.0*_t228*_t246 - _t247*_t262)
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c6 >= 0.0)), 7] = numpy.nan
 
 
 

@@ -41,6 +41,12 @@ problems (SX, MX or DM): ``position_error(pose, target)`` 3x1, ``orientation_err
 target)`` 3x1, the rotation vector (SO(3) logarithm) of R R_targetᵀ, and
 ``yaw_error(rotation, target)``, the angle about the base z axis for a SCARA or planar arm.
 
+``inverse_kinematics``: (pose) -> solutions, IK_SOLUTIONSxDOF, every closed-form
+solution of forward(q) = pose (closed form: all axes parallel (SCARA, planar); 2 solutions (position and yaw)), NaN rows for
+branches without a real solution; ``inverse_kinematics_branch``:
+(pose, branch) -> q, DOFx1, one row picked by its index (a warm start for ``Opti``);
+``inverse_kinematics_batch(pose)``: (K, 4, 4) -> (K, IK_SOLUTIONS, DOF).
+
 The robot file's parameters ('a1', 'a2', 'd4') are baked in with their values
 PARAMETER_DEFAULTS; ``<function>_parametric`` (e.g. ``forward_parametric``) takes them as
 one more input, ``params`` (Px1, PARAMETER_NAMES order, the file's units; each one
@@ -87,6 +93,8 @@ BASE_PARAMETERS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
 ))
 BASE_PARAMETERS.flags.writeable = False
+IK_SOLUTIONS = 2
+IK_FREE_JOINT = None
 
 
 def _build_transforms() -> casadi.Function:
@@ -2059,6 +2067,124 @@ forward_dynamics_parametric = _build_forward_dynamics_parametric()
 kinetic_energy_parametric = _build_kinetic_energy_parametric()
 potential_energy_parametric = _build_potential_energy_parametric()
 regressor_parametric = _build_regressor_parametric()
+
+
+_NAN = float("nan")
+
+
+def _build_inverse_kinematics() -> casadi.Function:
+    """Build the Function ``inverse_kinematics(pose) -> solutions``.
+
+    Every closed-form solution q of forward(q) = pose (closed form: all axes parallel (SCARA, planar); 2 solutions (position and yaw)): row r is one
+    branch, NaN (``casadi.if_else``) where it has no real solution. Revolute angles in
+    (-pi, pi]; not filtered by the limits.
+
+    Inputs:
+        pose: 4x4, the last frame in the base frame as ``forward`` returns it (lengths in
+            m); only its top three rows are read.
+
+    Outputs:
+        solutions: 2x4, one joint configuration per row (JOINT_NAMES order).
+    """
+    pose = casadi.SX.sym("pose", 4, 4)
+    _pose_01 = pose[0, 1]
+    _pose_02 = pose[0, 2]
+    _pose_03 = pose[0, 3]
+    _pose_11 = pose[1, 1]
+    _pose_12 = pose[1, 2]
+    _pose_13 = pose[1, 3]
+    _pose_22 = pose[2, 2]
+    _pose_23 = pose[2, 3]
+
+    # Intermediate terms (23)
+    _t0 = -0.1*_pose_02 + _pose_03
+    _t1 = -0.1*_pose_12 + _pose_13
+    _t2 = -0.1*_pose_22 + _pose_23
+    _t3 = -0.5*_t0**2.0 - 0.5*_t1**2.0 + 0.125
+    _t4 = _t3**2.0
+    _t5 = casadi.sqrt(casadi.fmax(0.0, 0.014399999999999996 - _t4))
+    _t6 = 0.11999999999999998*_t5
+    _t7 = -0.11999999999999998*_t3
+    _t8 = casadi.atan2(-_t6, _t7)
+    _t9 = casadi.atan2(_t6, _t7)
+    _t10 = casadi.sin(_t8)
+    _t11 = 0.29999999999999993*casadi.cos(_t8) + 0.4
+    _t12 = 0.29999999999999993*_t10
+    _t13 = casadi.atan2(-_t0*_t12 + 1.0*_t1*_t11, _t0*_t11 + _t1*_t12)
+    _t14 = casadi.sin(_t9)
+    _t15 = 0.29999999999999993*casadi.cos(_t9) + 0.4
+    _t16 = 0.29999999999999993*_t14
+    _t17 = casadi.atan2(-_t0*_t16 + 1.0*_t1*_t15, _t0*_t15 + _t1*_t16)
+    _t18 = -1.0*_t2
+    _t19 = casadi.atan2(1.0*_pose_01, -1.0*_pose_11)
+    _t20 = 0.5 - 0.15915494309189535*_t19
+    _t21 = 6.283185307179586 - _t19
+    _c0 = 0.014400000000014398 - _t4
+
+    # Output terms: 2 rows, NaN where a condition is not >= 0
+    _solutions = casadi.SX(2, 4)
+    _real = _c0 >= 0.0
+    _solutions[0, 0] = casadi.if_else(_real, _t13, _NAN)
+    _solutions[0, 1] = casadi.if_else(_real, _t8, _NAN)
+    _solutions[0, 2] = casadi.if_else(_real, _t18, _NAN)
+    _solutions[0, 3] = casadi.if_else(_real, _t13 + _t21 + _t8 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t13 + _t20 + 0.15915494309189535*_t8), _NAN)
+    _real = _c0 >= 0.0
+    _solutions[1, 0] = casadi.if_else(_real, _t17, _NAN)
+    _solutions[1, 1] = casadi.if_else(_real, _t9, _NAN)
+    _solutions[1, 2] = casadi.if_else(_real, _t18, _NAN)
+    _solutions[1, 3] = casadi.if_else(_real, _t17 + _t21 + _t9 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t17 + _t20 + 0.15915494309189535*_t9), _NAN)
+    return casadi.Function(
+        "inverse_kinematics",
+        [pose],
+        [_solutions],
+        ["pose"],
+        ["solutions"],
+    )
+
+
+def _build_inverse_kinematics_branch() -> casadi.Function:
+    """Build the Function ``inverse_kinematics_branch(pose, branch) -> q``: row ``branch``
+    (0 … IK_SOLUTIONS − 1; any other index gives NaN) of ``inverse_kinematics`` as a
+    4x1 column, e.g. to warm-start an ``Opti`` problem from one branch."""
+    pose = casadi.SX.sym("pose", 4, 4)
+    branch = casadi.SX.sym("branch")
+    solutions = inverse_kinematics(pose)
+    rows = [solutions[row, :].T for row in range(IK_SOLUTIONS)]
+    return casadi.Function(
+        "inverse_kinematics_branch",
+        [pose, branch],
+        [casadi.conditional(branch, rows, casadi.DM.nan(4, 1))],
+        ["pose", "branch"],
+        ["q"],
+    )
+
+
+inverse_kinematics = _build_inverse_kinematics()
+inverse_kinematics_branch = _build_inverse_kinematics_branch()
+
+
+def inverse_kinematics_batch(pose: object) -> numpy.ndarray:
+    """``inverse_kinematics`` of K poses, with the NumPy module's shape.
+
+    Args:
+        pose: (K, 4, 4) or (4, 4) (e.g. ``evaluate_batch(forward, q)``).
+
+    Returns:
+        (K, 2, 4) (or (2, 4) for one pose), NaN rows where a branch is not real.
+    """
+    poses = numpy.asarray(pose, dtype=float)
+    single = poses.ndim == 2
+    poses = poses.reshape(-1, *poses.shape[-2:])
+    if poses.shape[1:] != (4, 4):
+        raise ValueError(f"pose must have shape (K, 4, 4) or (4, 4), got {numpy.shape(pose)}")
+    count = len(poses)
+    if count == 0:
+        return numpy.empty((0, IK_SOLUTIONS, DOF))
+    # The mapped Function takes the K poses side by side (4 x 4K) and gives K blocks likewise.
+    arguments = [casadi.DM(numpy.ascontiguousarray(numpy.concatenate(list(poses), axis=1)))]
+    result = numpy.asarray(inverse_kinematics.map(count)(*arguments))
+    result = result.reshape(IK_SOLUTIONS, count, DOF).transpose(1, 0, 2)
+    return result[0] if single else result
 
 
 def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray | tuple[numpy.ndarray, ...]:

@@ -40,6 +40,12 @@ Batches: a Function takes one configuration as a column; ``evaluate_batch(functi
 problems (SX, MX or DM): ``position_error(pose, target)`` 3x1, ``orientation_error(rotation,
 target)`` 3x1, the rotation vector (SO(3) logarithm) of R R_targetᵀ, and
 ``yaw_error(rotation, target)``, the angle about the base z axis for a SCARA or planar arm.
+
+``inverse_kinematics``: (pose) -> solutions, IK_SOLUTIONSxDOF, every closed-form
+solution of forward(q) = pose (closed form: spherical wrist (Pieper); 8 solutions (position and orientation)), NaN rows for
+branches without a real solution; ``inverse_kinematics_branch``:
+(pose, branch) -> q, DOFx1, one row picked by its index (a warm start for ``Opti``);
+``inverse_kinematics_batch(pose)``: (K, 4, 4) -> (K, IK_SOLUTIONS, DOF).
 """
 
 from __future__ import annotations
@@ -92,6 +98,8 @@ BASE_PARAMETERS = numpy.array((
     0.782, 0.0, 0.0, 0.0, 0.106, 0.0, 0.0, 0.0, 0.097, 0.0, 0.0, 0.0, 0.02, 0.0, 0.0, 0.0,
 ))
 BASE_PARAMETERS.flags.writeable = False
+IK_SOLUTIONS = 8
+IK_FREE_JOINT = None
 
 
 def _build_transforms() -> casadi.Function:
@@ -2675,6 +2683,349 @@ potential_energy = _build_potential_energy()
 regressor = _build_regressor()
 base_regressor = _build_base_regressor()
 base_parameters = _build_base_parameters()
+
+
+_NAN = float("nan")
+
+
+def _build_inverse_kinematics() -> casadi.Function:
+    """Build the Function ``inverse_kinematics(pose) -> solutions``.
+
+    Every closed-form solution q of forward(q) = pose (closed form: spherical wrist (Pieper); 8 solutions (position and orientation)): row r is one
+    branch, NaN (``casadi.if_else``) where it has no real solution. Revolute angles in
+    (-pi, pi]; not filtered by the limits.
+
+    Inputs:
+        pose: 4x4, the last frame in the base frame as ``forward`` returns it (lengths in
+            m); only its top three rows are read.
+
+    Outputs:
+        solutions: 8x6, one joint configuration per row (JOINT_NAMES order).
+    """
+    pose = casadi.SX.sym("pose", 4, 4)
+    _pose_01 = pose[0, 1]
+    _pose_02 = pose[0, 2]
+    _pose_03 = pose[0, 3]
+    _pose_11 = pose[1, 1]
+    _pose_12 = pose[1, 2]
+    _pose_13 = pose[1, 3]
+    _pose_21 = pose[2, 1]
+    _pose_22 = pose[2, 2]
+    _pose_23 = pose[2, 3]
+
+    # Intermediate terms (201)
+    _t0 = _pose_23 - 0.412
+    _t1 = _pose_03**2.0
+    _t2 = _pose_13**2.0
+    _t3 = -_t0**2.0 - _t1 - _t2 + 0.017875689999999996
+    _t4 = -_t3
+    _t5 = casadi.sqrt(casadi.fmax(0.0, _t4))
+    _t6 = 1.0*_t1 + 1.0*_t2
+    _t7 = casadi.sqrt(casadi.fmax(0.0, _t6 - 0.017875689999999996))
+    _t8 = 0.13369999999999999*_pose_03
+    _t9 = 1.0*_t7
+    _t10 = _pose_13*_t9
+    _t11 = 0.13369999999999999*_pose_13
+    _t12 = _pose_03*_t9
+    _t13 = casadi.atan2(_t10 - _t8, _t11 + _t12)
+    _t14 = -0.13369999999999999*_pose_13
+    _t15 = casadi.atan2(-_t10 - _t8, -_t12 - _t14)
+    _t16 = casadi.cos(_t13)
+    _t17 = casadi.sin(_t13)
+    _t18 = 1.0*_pose_13
+    _t19 = 1.0*_t5
+    _t20 = _t0*_t19
+    _t21 = casadi.atan2(_t19*(_pose_03*_t16 + _t17*_t18), _t20)
+    _t22 = casadi.cos(_t15)
+    _t23 = casadi.sin(_t15)
+    _t24 = casadi.atan2(_t19*(_pose_03*_t22 + _t18*_t23), _t20)
+    _t25 = casadi.sqrt(casadi.fmax(0.0, _t6 - 0.017875689999999996))
+    _t26 = _t18*_t25
+    _t27 = 1.0*_pose_03*_t25
+    _t28 = casadi.atan2(_t26 - _t8, _t11 + _t27)
+    _t29 = casadi.atan2(-_t26 - _t8, -_t14 - _t27)
+    _t30 = casadi.cos(_t28)
+    _t31 = casadi.sin(_t28)
+    _t32 = -_t20
+    _t33 = casadi.atan2(-_t19*(_pose_03*_t30 + _t18*_t31), _t32)
+    _t34 = casadi.cos(_t29)
+    _t35 = casadi.sin(_t29)
+    _t36 = casadi.atan2(-_t19*(_pose_03*_t34 + _t18*_t35), _t32)
+    _t37 = casadi.cos(_t21)
+    _t38 = casadi.sin(_t21)
+    _t39 = _t16*_t37
+    _t40 = 1.0*_t38
+    _t41 = _t16*_t40
+    _t42 = 1.0*_t37
+    _t43 = _t17*_t42
+    _t44 = _t17*_t40
+    _t45 = 1.0*_t39
+    _t46 = 1.0*_t43
+    _t47 = _pose_01*_t45 + _pose_11*_t46 - _pose_21*_t40
+    _t48 = _pose_02*_t45 + _pose_12*_t46 - _pose_22*_t40
+    _t49 = 1.0*_t41
+    _t50 = 1.0*_t44
+    _t51 = _pose_01*_t49 + _pose_11*_t50 + _pose_21*_t42
+    _t52 = _pose_02*_t49 + _pose_12*_t50 + _pose_22*_t42
+    _t53 = 1.0*_t17
+    _t54 = -_pose_01*_t53 + 1.0*_pose_11*_t16
+    _t55 = -_pose_02*_t53 + 1.0*_pose_12*_t16
+    _t56 = 1.0*_t52**2.0
+    _t57 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t56))
+    _t58 = 1.0*_t57
+    _t59 = 1.0*_t52
+    _t60 = casadi.atan2(_t58, _t59)
+    _t61 = casadi.atan2(-_t58, _t59)
+    _t62 = casadi.cos(_t60)
+    _t63 = casadi.sin(_t60)
+    _t64 = 1.0*_t63
+    _t65 = casadi.atan2(_t48*_t64, -_t55*_t64)
+    _t66 = casadi.cos(_t65)
+    _t67 = casadi.sin(_t65)
+    _t68 = casadi.cos(_t61)
+    _t69 = casadi.sin(_t61)
+    _t70 = 1.0*_t69
+    _t71 = casadi.atan2(_t48*_t70, -_t55*_t70)
+    _t72 = casadi.cos(_t71)
+    _t73 = casadi.sin(_t71)
+    _t74 = casadi.cos(_t24)
+    _t75 = casadi.sin(_t24)
+    _t76 = _t22*_t74
+    _t77 = 1.0*_t75
+    _t78 = _t22*_t77
+    _t79 = 1.0*_t74
+    _t80 = _t23*_t79
+    _t81 = _t23*_t77
+    _t82 = 1.0*_t76
+    _t83 = 1.0*_t80
+    _t84 = _pose_01*_t82 + _pose_11*_t83 - _pose_21*_t77
+    _t85 = _pose_02*_t82 + _pose_12*_t83 - _pose_22*_t77
+    _t86 = 1.0*_t78
+    _t87 = 1.0*_t81
+    _t88 = _pose_01*_t86 + _pose_11*_t87 + _pose_21*_t79
+    _t89 = _pose_02*_t86 + _pose_12*_t87 + _pose_22*_t79
+    _t90 = 1.0*_t23
+    _t91 = -_pose_01*_t90 + 1.0*_pose_11*_t22
+    _t92 = -_pose_02*_t90 + 1.0*_pose_12*_t22
+    _t93 = 1.0*_t89**2.0
+    _t94 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t93))
+    _t95 = 1.0*_t94
+    _t96 = 1.0*_t89
+    _t97 = casadi.atan2(_t95, _t96)
+    _t98 = casadi.atan2(-_t95, _t96)
+    _t99 = casadi.cos(_t97)
+    _t100 = casadi.sin(_t97)
+    _t101 = 1.0*_t100
+    _t102 = casadi.atan2(_t101*_t85, -_t101*_t92)
+    _t103 = casadi.cos(_t102)
+    _t104 = casadi.sin(_t102)
+    _t105 = casadi.cos(_t98)
+    _t106 = casadi.sin(_t98)
+    _t107 = 1.0*_t106
+    _t108 = casadi.atan2(_t107*_t85, -_t107*_t92)
+    _t109 = casadi.cos(_t108)
+    _t110 = casadi.sin(_t108)
+    _t111 = casadi.cos(_t33)
+    _t112 = casadi.sin(_t33)
+    _t113 = _t111*_t30
+    _t114 = 1.0*_t112
+    _t115 = _t114*_t30
+    _t116 = 1.0*_t111
+    _t117 = _t116*_t31
+    _t118 = _t114*_t31
+    _t119 = 1.0*_t113
+    _t120 = 1.0*_t117
+    _t121 = _pose_01*_t119 + _pose_11*_t120 - _pose_21*_t114
+    _t122 = _pose_02*_t119 + _pose_12*_t120 - _pose_22*_t114
+    _t123 = 1.0*_t115
+    _t124 = 1.0*_t118
+    _t125 = _pose_01*_t123 + _pose_11*_t124 + _pose_21*_t116
+    _t126 = _pose_02*_t123 + _pose_12*_t124 + _pose_22*_t116
+    _t127 = 1.0*_t31
+    _t128 = -_pose_01*_t127 + 1.0*_pose_11*_t30
+    _t129 = -_pose_02*_t127 + 1.0*_pose_12*_t30
+    _t130 = 1.0*_t126**2.0
+    _t131 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t130))
+    _t132 = 1.0*_t131
+    _t133 = 1.0*_t126
+    _t134 = casadi.atan2(_t132, _t133)
+    _t135 = casadi.atan2(-_t132, _t133)
+    _t136 = casadi.cos(_t134)
+    _t137 = casadi.sin(_t134)
+    _t138 = 1.0*_t137
+    _t139 = casadi.atan2(_t122*_t138, -_t129*_t138)
+    _t140 = casadi.cos(_t139)
+    _t141 = casadi.sin(_t139)
+    _t142 = casadi.cos(_t135)
+    _t143 = casadi.sin(_t135)
+    _t144 = 1.0*_t143
+    _t145 = casadi.atan2(_t122*_t144, -_t129*_t144)
+    _t146 = casadi.cos(_t145)
+    _t147 = casadi.sin(_t145)
+    _t148 = casadi.cos(_t36)
+    _t149 = casadi.sin(_t36)
+    _t150 = _t148*_t34
+    _t151 = 1.0*_t149
+    _t152 = _t151*_t34
+    _t153 = 1.0*_t148
+    _t154 = _t153*_t35
+    _t155 = _t151*_t35
+    _t156 = 1.0*_t150
+    _t157 = 1.0*_t154
+    _t158 = _pose_01*_t156 + _pose_11*_t157 - _pose_21*_t151
+    _t159 = _pose_02*_t156 + _pose_12*_t157 - _pose_22*_t151
+    _t160 = 1.0*_t152
+    _t161 = 1.0*_t155
+    _t162 = _pose_01*_t160 + _pose_11*_t161 + _pose_21*_t153
+    _t163 = _pose_02*_t160 + _pose_12*_t161 + _pose_22*_t153
+    _t164 = 1.0*_t35
+    _t165 = -_pose_01*_t164 + 1.0*_pose_11*_t34
+    _t166 = -_pose_02*_t164 + 1.0*_pose_12*_t34
+    _t167 = 1.0*_t163**2.0
+    _t168 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t167))
+    _t169 = 1.0*_t168
+    _t170 = 1.0*_t163
+    _t171 = casadi.atan2(_t169, _t170)
+    _t172 = casadi.atan2(-_t169, _t170)
+    _t173 = casadi.cos(_t171)
+    _t174 = casadi.sin(_t171)
+    _t175 = 1.0*_t174
+    _t176 = casadi.atan2(_t159*_t175, -_t166*_t175)
+    _t177 = casadi.cos(_t176)
+    _t178 = casadi.sin(_t176)
+    _t179 = casadi.cos(_t172)
+    _t180 = casadi.sin(_t172)
+    _t181 = 1.0*_t180
+    _t182 = casadi.atan2(_t159*_t181, -_t166*_t181)
+    _t183 = casadi.cos(_t182)
+    _t184 = casadi.sin(_t182)
+    _t185 = 1.0*_t54
+    _t186 = 1.0*_t47
+    _t187 = 1.0*_t91
+    _t188 = 1.0*_t84
+    _t189 = -_t5
+    _t190 = 1.0*_t128
+    _t191 = 1.0*_t121
+    _t192 = 1.0*_t165
+    _t193 = 1.0*_t158
+    _c0 = _t4
+    _c1 = 1.000000000001*_t6 - 0.017875689999999996
+    _c2 = 1.000000000001 - _t56
+    _c3 = 1.000000000001 - _t93
+    _c4 = 1.000000000001*_t6 - 0.017875689999999996
+    _c5 = 1.000000000001 - _t130
+    _c6 = 1.000000000001 - _t167
+
+    # Output terms: 8 rows, NaN where a condition is not >= 0
+    _solutions = casadi.SX(8, 6)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c2 >= 0.0)
+    _solutions[0, 0] = casadi.if_else(_real, _t13, _NAN)
+    _solutions[0, 1] = casadi.if_else(_real, _t21, _NAN)
+    _solutions[0, 2] = casadi.if_else(_real, _t5, _NAN)
+    _solutions[0, 3] = casadi.if_else(_real, _t65, _NAN)
+    _solutions[0, 4] = casadi.if_else(_real, _t60, _NAN)
+    _solutions[0, 5] = casadi.if_else(_real, casadi.atan2(_t185*_t62*_t66 - _t186*_t62*_t67 + _t51*_t64, _t185*_t67 + _t186*_t66), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c2 >= 0.0)
+    _solutions[1, 0] = casadi.if_else(_real, _t13, _NAN)
+    _solutions[1, 1] = casadi.if_else(_real, _t21, _NAN)
+    _solutions[1, 2] = casadi.if_else(_real, _t5, _NAN)
+    _solutions[1, 3] = casadi.if_else(_real, _t71, _NAN)
+    _solutions[1, 4] = casadi.if_else(_real, _t61, _NAN)
+    _solutions[1, 5] = casadi.if_else(_real, casadi.atan2(_t185*_t68*_t72 - _t186*_t68*_t73 + _t51*_t70, _t185*_t73 + _t186*_t72), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c3 >= 0.0)
+    _solutions[2, 0] = casadi.if_else(_real, _t15, _NAN)
+    _solutions[2, 1] = casadi.if_else(_real, _t24, _NAN)
+    _solutions[2, 2] = casadi.if_else(_real, _t5, _NAN)
+    _solutions[2, 3] = casadi.if_else(_real, _t102, _NAN)
+    _solutions[2, 4] = casadi.if_else(_real, _t97, _NAN)
+    _solutions[2, 5] = casadi.if_else(_real, casadi.atan2(_t101*_t88 + _t103*_t187*_t99 - _t104*_t188*_t99, _t103*_t188 + _t104*_t187), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c3 >= 0.0)
+    _solutions[3, 0] = casadi.if_else(_real, _t15, _NAN)
+    _solutions[3, 1] = casadi.if_else(_real, _t24, _NAN)
+    _solutions[3, 2] = casadi.if_else(_real, _t5, _NAN)
+    _solutions[3, 3] = casadi.if_else(_real, _t108, _NAN)
+    _solutions[3, 4] = casadi.if_else(_real, _t98, _NAN)
+    _solutions[3, 5] = casadi.if_else(_real, casadi.atan2(_t105*_t109*_t187 - _t105*_t110*_t188 + _t107*_t88, _t109*_t188 + _t110*_t187), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c5 >= 0.0)
+    _solutions[4, 0] = casadi.if_else(_real, _t28, _NAN)
+    _solutions[4, 1] = casadi.if_else(_real, _t33, _NAN)
+    _solutions[4, 2] = casadi.if_else(_real, _t189, _NAN)
+    _solutions[4, 3] = casadi.if_else(_real, _t139, _NAN)
+    _solutions[4, 4] = casadi.if_else(_real, _t134, _NAN)
+    _solutions[4, 5] = casadi.if_else(_real, casadi.atan2(_t125*_t138 + _t136*_t140*_t190 - _t136*_t141*_t191, _t140*_t191 + _t141*_t190), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c5 >= 0.0)
+    _solutions[5, 0] = casadi.if_else(_real, _t28, _NAN)
+    _solutions[5, 1] = casadi.if_else(_real, _t33, _NAN)
+    _solutions[5, 2] = casadi.if_else(_real, _t189, _NAN)
+    _solutions[5, 3] = casadi.if_else(_real, _t145, _NAN)
+    _solutions[5, 4] = casadi.if_else(_real, _t135, _NAN)
+    _solutions[5, 5] = casadi.if_else(_real, casadi.atan2(_t125*_t144 + _t142*_t146*_t190 - _t142*_t147*_t191, _t146*_t191 + _t147*_t190), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c6 >= 0.0)
+    _solutions[6, 0] = casadi.if_else(_real, _t29, _NAN)
+    _solutions[6, 1] = casadi.if_else(_real, _t36, _NAN)
+    _solutions[6, 2] = casadi.if_else(_real, _t189, _NAN)
+    _solutions[6, 3] = casadi.if_else(_real, _t176, _NAN)
+    _solutions[6, 4] = casadi.if_else(_real, _t171, _NAN)
+    _solutions[6, 5] = casadi.if_else(_real, casadi.atan2(_t162*_t175 + _t173*_t177*_t192 - _t173*_t178*_t193, _t177*_t193 + _t178*_t192), _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c6 >= 0.0)
+    _solutions[7, 0] = casadi.if_else(_real, _t29, _NAN)
+    _solutions[7, 1] = casadi.if_else(_real, _t36, _NAN)
+    _solutions[7, 2] = casadi.if_else(_real, _t189, _NAN)
+    _solutions[7, 3] = casadi.if_else(_real, _t182, _NAN)
+    _solutions[7, 4] = casadi.if_else(_real, _t172, _NAN)
+    _solutions[7, 5] = casadi.if_else(_real, casadi.atan2(_t162*_t181 + _t179*_t183*_t192 - _t179*_t184*_t193, _t183*_t193 + _t184*_t192), _NAN)
+    return casadi.Function(
+        "inverse_kinematics",
+        [pose],
+        [_solutions],
+        ["pose"],
+        ["solutions"],
+    )
+
+
+def _build_inverse_kinematics_branch() -> casadi.Function:
+    """Build the Function ``inverse_kinematics_branch(pose, branch) -> q``: row ``branch``
+    (0 … IK_SOLUTIONS − 1; any other index gives NaN) of ``inverse_kinematics`` as a
+    6x1 column, e.g. to warm-start an ``Opti`` problem from one branch."""
+    pose = casadi.SX.sym("pose", 4, 4)
+    branch = casadi.SX.sym("branch")
+    solutions = inverse_kinematics(pose)
+    rows = [solutions[row, :].T for row in range(IK_SOLUTIONS)]
+    return casadi.Function(
+        "inverse_kinematics_branch",
+        [pose, branch],
+        [casadi.conditional(branch, rows, casadi.DM.nan(6, 1))],
+        ["pose", "branch"],
+        ["q"],
+    )
+
+
+inverse_kinematics = _build_inverse_kinematics()
+inverse_kinematics_branch = _build_inverse_kinematics_branch()
+
+
+def inverse_kinematics_batch(pose: object) -> numpy.ndarray:
+    """``inverse_kinematics`` of K poses, with the NumPy module's shape.
+
+    Args:
+        pose: (K, 4, 4) or (4, 4) (e.g. ``evaluate_batch(forward, q)``).
+
+    Returns:
+        (K, 8, 6) (or (8, 6) for one pose), NaN rows where a branch is not real.
+    """
+    poses = numpy.asarray(pose, dtype=float)
+    single = poses.ndim == 2
+    poses = poses.reshape(-1, *poses.shape[-2:])
+    if poses.shape[1:] != (4, 4):
+        raise ValueError(f"pose must have shape (K, 4, 4) or (4, 4), got {numpy.shape(pose)}")
+    count = len(poses)
+    if count == 0:
+        return numpy.empty((0, IK_SOLUTIONS, DOF))
+    # The mapped Function takes the K poses side by side (4 x 4K) and gives K blocks likewise.
+    arguments = [casadi.DM(numpy.ascontiguousarray(numpy.concatenate(list(poses), axis=1)))]
+    result = numpy.asarray(inverse_kinematics.map(count)(*arguments))
+    result = result.reshape(IK_SOLUTIONS, count, DOF).transpose(1, 0, 2)
+    return result[0] if single else result
 
 
 def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray | tuple[numpy.ndarray, ...]:

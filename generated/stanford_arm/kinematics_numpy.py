@@ -40,6 +40,10 @@ Pose residuals for your own solvers, the same as the CasADi module's:
 the rotation vector (SO(3) logarithm) of R R_targetᵀ in the base frame, and
 ``yaw_error(rotation, target)`` (...), the angle about the base z axis for a SCARA or a
 planar arm.
+
+``inverse_kinematics(pose)`` gives every closed-form solution of forward(q) = pose
+(closed form: spherical wrist (Pieper); 8 solutions (position and orientation)): (..., IK_SOLUTIONS, DOF) for poses (..., 4, 4),
+NaN rows for branches without a real solution.
 """
 
 from __future__ import annotations
@@ -94,6 +98,9 @@ BASE_PARAMETERS = numpy.array((
     0.782, 0.0, 0.0, 0.0, 0.106, 0.0, 0.0, 0.0, 0.097, 0.0, 0.0, 0.0, 0.02, 0.0, 0.0, 0.0,
 ))
 BASE_PARAMETERS.flags.writeable = False
+IK_SOLUTIONS = 8
+IK_FREE_JOINT = None
+_IK_NAN_ROW = (math.nan,) * DOF
 _FLOAT64 = numpy.dtype(numpy.float64)
 
 # Constant entries of transforms, zeros included: the start of every result.
@@ -5331,6 +5338,557 @@ def _base_parameters_block(beta: numpy.ndarray, pi: numpy.ndarray) -> None:
     beta[:, 52] = _pi_fv6
     beta[:, 53] = _pi_fcp6
     beta[:, 54] = _pi_fcn6
+
+
+
+def _pose_array(pose: ArrayLike) -> numpy.ndarray:
+    """``pose`` as a float64 array (..., 4, 4) or (..., 3, 4), or a clear error."""
+    array = _input_array("pose", pose, 4)
+    if array.ndim < 2 or array.shape[-2] not in (3, 4):
+        raise ValueError(f"pose must have shape (4, 4) or (..., 4, 4) (or (..., 3, 4)), got {array.shape}")
+    return array
+
+
+def inverse_kinematics(pose: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Every closed-form solution q of forward(q) = pose (closed form: spherical wrist (Pieper); 8 solutions (position and orientation)).
+
+    Row r is one branch of the solution (the same branch for every pose); where it has no
+    real solution for the pose (out of reach, or a wrist or elbow that cannot bend that way)
+    it is NaN. Revolute angles are in (-pi, pi]; solutions are not filtered by the limits. At a
+    singular pose the rows of the degenerate family are returned (an undetermined angle 0).
+
+    Args:
+        pose: shape (4, 4) or (..., 4, 4), the last frame in the base frame as ``forward``
+            returns it (lengths in m); only its top three rows are read, so (..., 3, 4)
+            will do.
+        out: optional C-contiguous float64 array of shape (..., IK_SOLUTIONS, DOF) to write
+            the result into.
+
+    Returns:
+        Array of shape (..., 8, 6): joint positions in JOINT_NAMES order, one
+        solution per row; ``out`` itself when given.
+
+    Example: ``q`` is among the rows of ``inverse_kinematics(forward(q))`` (modulo 2 pi).
+    """
+    if not (type(pose) is numpy.ndarray and pose.dtype is _FLOAT64 and pose.shape == (4, 4)):
+        pose = _pose_array(pose)
+    if out is None and pose.ndim == 2:
+        try:
+            return _inverse_kinematics_one(pose.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf: the block path
+    batch = pose.shape[:-2]
+    out = _output(out, batch + (IK_SOLUTIONS, DOF))
+    flat_out = out.reshape(-1, IK_SOLUTIONS, DOF)
+    if numpy.may_share_memory(pose, out):
+        pose = pose.copy()
+    flat_pose = numpy.broadcast_to(pose, (*batch, *pose.shape[-2:])).reshape(-1, *pose.shape[-2:])
+    for start in range(0, len(flat_out), 2048):
+        stop = start + 2048
+        _inverse_kinematics_block(flat_out[start:stop], flat_pose[start:stop])
+    return out
+
+
+def _inverse_kinematics_one(pose: list[list[float]]) -> numpy.ndarray:
+    """inverse_kinematics of one pose, in Python floats: shape (8, 6)."""
+    _pose_01 = pose[0][1]
+    _pose_02 = pose[0][2]
+    _pose_03 = pose[0][3]
+    _pose_11 = pose[1][1]
+    _pose_12 = pose[1][2]
+    _pose_13 = pose[1][3]
+    _pose_21 = pose[2][1]
+    _pose_22 = pose[2][2]
+    _pose_23 = pose[2][3]
+
+    # Intermediate terms (201)
+    _t0 = _pose_23 - 0.412
+    _t1 = ((_pose_03)*(_pose_03))
+    _t2 = ((_pose_13)*(_pose_13))
+    _t3 = -((_t0)*(_t0)) - _t1 - _t2 + 0.017875689999999996
+    _t4 = -_t3
+    _t5 = math.sqrt(max(0.0, _t4))
+    _t6 = 1.0*_t1 + 1.0*_t2
+    _t7 = math.sqrt(max(0.0, _t6 - 0.017875689999999996))
+    _t8 = 0.13369999999999999*_pose_03
+    _t9 = 1.0*_t7
+    _t10 = _pose_13*_t9
+    _t11 = 0.13369999999999999*_pose_13
+    _t12 = _pose_03*_t9
+    _t13 = math.atan2(_t10 - _t8, _t11 + _t12)
+    _t14 = -0.13369999999999999*_pose_13
+    _t15 = math.atan2(-_t10 - _t8, -_t12 - _t14)
+    _t16 = math.cos(_t13)
+    _t17 = math.sin(_t13)
+    _t18 = 1.0*_pose_13
+    _t19 = 1.0*_t5
+    _t20 = _t0*_t19
+    _t21 = math.atan2(_t19*(_pose_03*_t16 + _t17*_t18), _t20)
+    _t22 = math.cos(_t15)
+    _t23 = math.sin(_t15)
+    _t24 = math.atan2(_t19*(_pose_03*_t22 + _t18*_t23), _t20)
+    _t25 = math.sqrt(max(0.0, _t6 - 0.017875689999999996))
+    _t26 = _t18*_t25
+    _t27 = 1.0*_pose_03*_t25
+    _t28 = math.atan2(_t26 - _t8, _t11 + _t27)
+    _t29 = math.atan2(-_t26 - _t8, -_t14 - _t27)
+    _t30 = math.cos(_t28)
+    _t31 = math.sin(_t28)
+    _t32 = -_t20
+    _t33 = math.atan2(-_t19*(_pose_03*_t30 + _t18*_t31), _t32)
+    _t34 = math.cos(_t29)
+    _t35 = math.sin(_t29)
+    _t36 = math.atan2(-_t19*(_pose_03*_t34 + _t18*_t35), _t32)
+    _t37 = math.cos(_t21)
+    _t38 = math.sin(_t21)
+    _t39 = _t16*_t37
+    _t40 = 1.0*_t38
+    _t41 = _t16*_t40
+    _t42 = 1.0*_t37
+    _t43 = _t17*_t42
+    _t44 = _t17*_t40
+    _t45 = 1.0*_t39
+    _t46 = 1.0*_t43
+    _t47 = _pose_01*_t45 + _pose_11*_t46 - _pose_21*_t40
+    _t48 = _pose_02*_t45 + _pose_12*_t46 - _pose_22*_t40
+    _t49 = 1.0*_t41
+    _t50 = 1.0*_t44
+    _t51 = _pose_01*_t49 + _pose_11*_t50 + _pose_21*_t42
+    _t52 = _pose_02*_t49 + _pose_12*_t50 + _pose_22*_t42
+    _t53 = 1.0*_t17
+    _t54 = -_pose_01*_t53 + 1.0*_pose_11*_t16
+    _t55 = -_pose_02*_t53 + 1.0*_pose_12*_t16
+    _t56 = 1.0*((_t52)*(_t52))
+    _t57 = math.sqrt(max(0.0, 1.0 - _t56))
+    _t58 = 1.0*_t57
+    _t59 = 1.0*_t52
+    _t60 = math.atan2(_t58, _t59)
+    _t61 = math.atan2(-_t58, _t59)
+    _t62 = math.cos(_t60)
+    _t63 = math.sin(_t60)
+    _t64 = 1.0*_t63
+    _t65 = math.atan2(_t48*_t64, -_t55*_t64)
+    _t66 = math.cos(_t65)
+    _t67 = math.sin(_t65)
+    _t68 = math.cos(_t61)
+    _t69 = math.sin(_t61)
+    _t70 = 1.0*_t69
+    _t71 = math.atan2(_t48*_t70, -_t55*_t70)
+    _t72 = math.cos(_t71)
+    _t73 = math.sin(_t71)
+    _t74 = math.cos(_t24)
+    _t75 = math.sin(_t24)
+    _t76 = _t22*_t74
+    _t77 = 1.0*_t75
+    _t78 = _t22*_t77
+    _t79 = 1.0*_t74
+    _t80 = _t23*_t79
+    _t81 = _t23*_t77
+    _t82 = 1.0*_t76
+    _t83 = 1.0*_t80
+    _t84 = _pose_01*_t82 + _pose_11*_t83 - _pose_21*_t77
+    _t85 = _pose_02*_t82 + _pose_12*_t83 - _pose_22*_t77
+    _t86 = 1.0*_t78
+    _t87 = 1.0*_t81
+    _t88 = _pose_01*_t86 + _pose_11*_t87 + _pose_21*_t79
+    _t89 = _pose_02*_t86 + _pose_12*_t87 + _pose_22*_t79
+    _t90 = 1.0*_t23
+    _t91 = -_pose_01*_t90 + 1.0*_pose_11*_t22
+    _t92 = -_pose_02*_t90 + 1.0*_pose_12*_t22
+    _t93 = 1.0*((_t89)*(_t89))
+    _t94 = math.sqrt(max(0.0, 1.0 - _t93))
+    _t95 = 1.0*_t94
+    _t96 = 1.0*_t89
+    _t97 = math.atan2(_t95, _t96)
+    _t98 = math.atan2(-_t95, _t96)
+    _t99 = math.cos(_t97)
+    _t100 = math.sin(_t97)
+    _t101 = 1.0*_t100
+    _t102 = math.atan2(_t101*_t85, -_t101*_t92)
+    _t103 = math.cos(_t102)
+    _t104 = math.sin(_t102)
+    _t105 = math.cos(_t98)
+    _t106 = math.sin(_t98)
+    _t107 = 1.0*_t106
+    _t108 = math.atan2(_t107*_t85, -_t107*_t92)
+    _t109 = math.cos(_t108)
+    _t110 = math.sin(_t108)
+    _t111 = math.cos(_t33)
+    _t112 = math.sin(_t33)
+    _t113 = _t111*_t30
+    _t114 = 1.0*_t112
+    _t115 = _t114*_t30
+    _t116 = 1.0*_t111
+    _t117 = _t116*_t31
+    _t118 = _t114*_t31
+    _t119 = 1.0*_t113
+    _t120 = 1.0*_t117
+    _t121 = _pose_01*_t119 + _pose_11*_t120 - _pose_21*_t114
+    _t122 = _pose_02*_t119 + _pose_12*_t120 - _pose_22*_t114
+    _t123 = 1.0*_t115
+    _t124 = 1.0*_t118
+    _t125 = _pose_01*_t123 + _pose_11*_t124 + _pose_21*_t116
+    _t126 = _pose_02*_t123 + _pose_12*_t124 + _pose_22*_t116
+    _t127 = 1.0*_t31
+    _t128 = -_pose_01*_t127 + 1.0*_pose_11*_t30
+    _t129 = -_pose_02*_t127 + 1.0*_pose_12*_t30
+    _t130 = 1.0*((_t126)*(_t126))
+    _t131 = math.sqrt(max(0.0, 1.0 - _t130))
+    _t132 = 1.0*_t131
+    _t133 = 1.0*_t126
+    _t134 = math.atan2(_t132, _t133)
+    _t135 = math.atan2(-_t132, _t133)
+    _t136 = math.cos(_t134)
+    _t137 = math.sin(_t134)
+    _t138 = 1.0*_t137
+    _t139 = math.atan2(_t122*_t138, -_t129*_t138)
+    _t140 = math.cos(_t139)
+    _t141 = math.sin(_t139)
+    _t142 = math.cos(_t135)
+    _t143 = math.sin(_t135)
+    _t144 = 1.0*_t143
+    _t145 = math.atan2(_t122*_t144, -_t129*_t144)
+    _t146 = math.cos(_t145)
+    _t147 = math.sin(_t145)
+    _t148 = math.cos(_t36)
+    _t149 = math.sin(_t36)
+    _t150 = _t148*_t34
+    _t151 = 1.0*_t149
+    _t152 = _t151*_t34
+    _t153 = 1.0*_t148
+    _t154 = _t153*_t35
+    _t155 = _t151*_t35
+    _t156 = 1.0*_t150
+    _t157 = 1.0*_t154
+    _t158 = _pose_01*_t156 + _pose_11*_t157 - _pose_21*_t151
+    _t159 = _pose_02*_t156 + _pose_12*_t157 - _pose_22*_t151
+    _t160 = 1.0*_t152
+    _t161 = 1.0*_t155
+    _t162 = _pose_01*_t160 + _pose_11*_t161 + _pose_21*_t153
+    _t163 = _pose_02*_t160 + _pose_12*_t161 + _pose_22*_t153
+    _t164 = 1.0*_t35
+    _t165 = -_pose_01*_t164 + 1.0*_pose_11*_t34
+    _t166 = -_pose_02*_t164 + 1.0*_pose_12*_t34
+    _t167 = 1.0*((_t163)*(_t163))
+    _t168 = math.sqrt(max(0.0, 1.0 - _t167))
+    _t169 = 1.0*_t168
+    _t170 = 1.0*_t163
+    _t171 = math.atan2(_t169, _t170)
+    _t172 = math.atan2(-_t169, _t170)
+    _t173 = math.cos(_t171)
+    _t174 = math.sin(_t171)
+    _t175 = 1.0*_t174
+    _t176 = math.atan2(_t159*_t175, -_t166*_t175)
+    _t177 = math.cos(_t176)
+    _t178 = math.sin(_t176)
+    _t179 = math.cos(_t172)
+    _t180 = math.sin(_t172)
+    _t181 = 1.0*_t180
+    _t182 = math.atan2(_t159*_t181, -_t166*_t181)
+    _t183 = math.cos(_t182)
+    _t184 = math.sin(_t182)
+    _t185 = 1.0*_t54
+    _t186 = 1.0*_t47
+    _t187 = 1.0*_t91
+    _t188 = 1.0*_t84
+    _t189 = -_t5
+    _t190 = 1.0*_t128
+    _t191 = 1.0*_t121
+    _t192 = 1.0*_t165
+    _t193 = 1.0*_t158
+    _c0 = _t4
+    _c1 = 1.000000000001*_t6 - 0.017875689999999996
+    _c2 = 1.000000000001 - _t56
+    _c3 = 1.000000000001 - _t93
+    _c4 = 1.000000000001*_t6 - 0.017875689999999996
+    _c5 = 1.000000000001 - _t130
+    _c6 = 1.000000000001 - _t167
+
+    # Output terms: 8 rows, NaN where a condition is not >= 0
+    return numpy.array((
+        (_t13, _t21, _t5, _t65, _t60, math.atan2(_t185*_t62*_t66 - _t186*_t62*_t67 + _t51*_t64, _t185*_t67 + _t186*_t66),) if _c0 >= 0.0 and _c1 >= 0.0 and _c2 >= 0.0 else _IK_NAN_ROW,
+        (_t13, _t21, _t5, _t71, _t61, math.atan2(_t185*_t68*_t72 - _t186*_t68*_t73 + _t51*_t70, _t185*_t73 + _t186*_t72),) if _c0 >= 0.0 and _c1 >= 0.0 and _c2 >= 0.0 else _IK_NAN_ROW,
+        (_t15, _t24, _t5, _t102, _t97, math.atan2(_t101*_t88 + _t103*_t187*_t99 - _t104*_t188*_t99, _t103*_t188 + _t104*_t187),) if _c0 >= 0.0 and _c1 >= 0.0 and _c3 >= 0.0 else _IK_NAN_ROW,
+        (_t15, _t24, _t5, _t108, _t98, math.atan2(_t105*_t109*_t187 - _t105*_t110*_t188 + _t107*_t88, _t109*_t188 + _t110*_t187),) if _c0 >= 0.0 and _c1 >= 0.0 and _c3 >= 0.0 else _IK_NAN_ROW,
+        (_t28, _t33, _t189, _t139, _t134, math.atan2(_t125*_t138 + _t136*_t140*_t190 - _t136*_t141*_t191, _t140*_t191 + _t141*_t190),) if _c0 >= 0.0 and _c4 >= 0.0 and _c5 >= 0.0 else _IK_NAN_ROW,
+        (_t28, _t33, _t189, _t145, _t135, math.atan2(_t125*_t144 + _t142*_t146*_t190 - _t142*_t147*_t191, _t146*_t191 + _t147*_t190),) if _c0 >= 0.0 and _c4 >= 0.0 and _c5 >= 0.0 else _IK_NAN_ROW,
+        (_t29, _t36, _t189, _t176, _t171, math.atan2(_t162*_t175 + _t173*_t177*_t192 - _t173*_t178*_t193, _t177*_t193 + _t178*_t192),) if _c0 >= 0.0 and _c4 >= 0.0 and _c6 >= 0.0 else _IK_NAN_ROW,
+        (_t29, _t36, _t189, _t182, _t172, math.atan2(_t162*_t181 + _t179*_t183*_t192 - _t179*_t184*_t193, _t183*_t193 + _t184*_t192),) if _c0 >= 0.0 and _c4 >= 0.0 and _c6 >= 0.0 else _IK_NAN_ROW,
+    ))
+
+
+def _inverse_kinematics_block(solutions: numpy.ndarray, pose: numpy.ndarray) -> None:
+    """Write inverse_kinematics of n poses (n, 3 or 4, 4) into solutions (n, 8, 6)."""
+    _pose_01 = pose[:, 0, 1]
+    _pose_02 = pose[:, 0, 2]
+    _pose_03 = pose[:, 0, 3]
+    _pose_11 = pose[:, 1, 1]
+    _pose_12 = pose[:, 1, 2]
+    _pose_13 = pose[:, 1, 3]
+    _pose_21 = pose[:, 2, 1]
+    _pose_22 = pose[:, 2, 2]
+    _pose_23 = pose[:, 2, 3]
+
+    # Intermediate terms (201)
+    _t0 = _pose_23 - 0.412
+    _t1 = ((_pose_03)*(_pose_03))
+    _t2 = ((_pose_13)*(_pose_13))
+    _t3 = -((_t0)*(_t0)) - _t1 - _t2 + 0.017875689999999996
+    _t4 = -_t3
+    _t5 = numpy.sqrt(numpy.maximum(0.0, _t4))
+    _t6 = 1.0*_t1 + 1.0*_t2
+    _t7 = numpy.sqrt(numpy.maximum(0.0, _t6 - 0.017875689999999996))
+    _t8 = 0.13369999999999999*_pose_03
+    _t9 = 1.0*_t7
+    _t10 = _pose_13*_t9
+    _t11 = 0.13369999999999999*_pose_13
+    _t12 = _pose_03*_t9
+    _t13 = numpy.arctan2(_t10 - _t8, _t11 + _t12)
+    _t14 = -0.13369999999999999*_pose_13
+    _t15 = numpy.arctan2(-_t10 - _t8, -_t12 - _t14)
+    _t16 = numpy.cos(_t13)
+    _t17 = numpy.sin(_t13)
+    _t18 = 1.0*_pose_13
+    _t19 = 1.0*_t5
+    _t20 = _t0*_t19
+    _t21 = numpy.arctan2(_t19*(_pose_03*_t16 + _t17*_t18), _t20)
+    _t22 = numpy.cos(_t15)
+    _t23 = numpy.sin(_t15)
+    _t24 = numpy.arctan2(_t19*(_pose_03*_t22 + _t18*_t23), _t20)
+    _t25 = numpy.sqrt(numpy.maximum(0.0, _t6 - 0.017875689999999996))
+    _t26 = _t18*_t25
+    _t27 = 1.0*_pose_03*_t25
+    _t28 = numpy.arctan2(_t26 - _t8, _t11 + _t27)
+    _t29 = numpy.arctan2(-_t26 - _t8, -_t14 - _t27)
+    _t30 = numpy.cos(_t28)
+    _t31 = numpy.sin(_t28)
+    _t32 = -_t20
+    _t33 = numpy.arctan2(-_t19*(_pose_03*_t30 + _t18*_t31), _t32)
+    _t34 = numpy.cos(_t29)
+    _t35 = numpy.sin(_t29)
+    _t36 = numpy.arctan2(-_t19*(_pose_03*_t34 + _t18*_t35), _t32)
+    _t37 = numpy.cos(_t21)
+    _t38 = numpy.sin(_t21)
+    _t39 = _t16*_t37
+    _t40 = 1.0*_t38
+    _t41 = _t16*_t40
+    _t42 = 1.0*_t37
+    _t43 = _t17*_t42
+    _t44 = _t17*_t40
+    _t45 = 1.0*_t39
+    _t46 = 1.0*_t43
+    _t47 = _pose_01*_t45 + _pose_11*_t46 - _pose_21*_t40
+    _t48 = _pose_02*_t45 + _pose_12*_t46 - _pose_22*_t40
+    _t49 = 1.0*_t41
+    _t50 = 1.0*_t44
+    _t51 = _pose_01*_t49 + _pose_11*_t50 + _pose_21*_t42
+    _t52 = _pose_02*_t49 + _pose_12*_t50 + _pose_22*_t42
+    _t53 = 1.0*_t17
+    _t54 = -_pose_01*_t53 + 1.0*_pose_11*_t16
+    _t55 = -_pose_02*_t53 + 1.0*_pose_12*_t16
+    _t56 = 1.0*((_t52)*(_t52))
+    _t57 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t56))
+    _t58 = 1.0*_t57
+    _t59 = 1.0*_t52
+    _t60 = numpy.arctan2(_t58, _t59)
+    _t61 = numpy.arctan2(-_t58, _t59)
+    _t62 = numpy.cos(_t60)
+    _t63 = numpy.sin(_t60)
+    _t64 = 1.0*_t63
+    _t65 = numpy.arctan2(_t48*_t64, -_t55*_t64)
+    _t66 = numpy.cos(_t65)
+    _t67 = numpy.sin(_t65)
+    _t68 = numpy.cos(_t61)
+    _t69 = numpy.sin(_t61)
+    _t70 = 1.0*_t69
+    _t71 = numpy.arctan2(_t48*_t70, -_t55*_t70)
+    _t72 = numpy.cos(_t71)
+    _t73 = numpy.sin(_t71)
+    _t74 = numpy.cos(_t24)
+    _t75 = numpy.sin(_t24)
+    _t76 = _t22*_t74
+    _t77 = 1.0*_t75
+    _t78 = _t22*_t77
+    _t79 = 1.0*_t74
+    _t80 = _t23*_t79
+    _t81 = _t23*_t77
+    _t82 = 1.0*_t76
+    _t83 = 1.0*_t80
+    _t84 = _pose_01*_t82 + _pose_11*_t83 - _pose_21*_t77
+    _t85 = _pose_02*_t82 + _pose_12*_t83 - _pose_22*_t77
+    _t86 = 1.0*_t78
+    _t87 = 1.0*_t81
+    _t88 = _pose_01*_t86 + _pose_11*_t87 + _pose_21*_t79
+    _t89 = _pose_02*_t86 + _pose_12*_t87 + _pose_22*_t79
+    _t90 = 1.0*_t23
+    _t91 = -_pose_01*_t90 + 1.0*_pose_11*_t22
+    _t92 = -_pose_02*_t90 + 1.0*_pose_12*_t22
+    _t93 = 1.0*((_t89)*(_t89))
+    _t94 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t93))
+    _t95 = 1.0*_t94
+    _t96 = 1.0*_t89
+    _t97 = numpy.arctan2(_t95, _t96)
+    _t98 = numpy.arctan2(-_t95, _t96)
+    _t99 = numpy.cos(_t97)
+    _t100 = numpy.sin(_t97)
+    _t101 = 1.0*_t100
+    _t102 = numpy.arctan2(_t101*_t85, -_t101*_t92)
+    _t103 = numpy.cos(_t102)
+    _t104 = numpy.sin(_t102)
+    _t105 = numpy.cos(_t98)
+    _t106 = numpy.sin(_t98)
+    _t107 = 1.0*_t106
+    _t108 = numpy.arctan2(_t107*_t85, -_t107*_t92)
+    _t109 = numpy.cos(_t108)
+    _t110 = numpy.sin(_t108)
+    _t111 = numpy.cos(_t33)
+    _t112 = numpy.sin(_t33)
+    _t113 = _t111*_t30
+    _t114 = 1.0*_t112
+    _t115 = _t114*_t30
+    _t116 = 1.0*_t111
+    _t117 = _t116*_t31
+    _t118 = _t114*_t31
+    _t119 = 1.0*_t113
+    _t120 = 1.0*_t117
+    _t121 = _pose_01*_t119 + _pose_11*_t120 - _pose_21*_t114
+    _t122 = _pose_02*_t119 + _pose_12*_t120 - _pose_22*_t114
+    _t123 = 1.0*_t115
+    _t124 = 1.0*_t118
+    _t125 = _pose_01*_t123 + _pose_11*_t124 + _pose_21*_t116
+    _t126 = _pose_02*_t123 + _pose_12*_t124 + _pose_22*_t116
+    _t127 = 1.0*_t31
+    _t128 = -_pose_01*_t127 + 1.0*_pose_11*_t30
+    _t129 = -_pose_02*_t127 + 1.0*_pose_12*_t30
+    _t130 = 1.0*((_t126)*(_t126))
+    _t131 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t130))
+    _t132 = 1.0*_t131
+    _t133 = 1.0*_t126
+    _t134 = numpy.arctan2(_t132, _t133)
+    _t135 = numpy.arctan2(-_t132, _t133)
+    _t136 = numpy.cos(_t134)
+    _t137 = numpy.sin(_t134)
+    _t138 = 1.0*_t137
+    _t139 = numpy.arctan2(_t122*_t138, -_t129*_t138)
+    _t140 = numpy.cos(_t139)
+    _t141 = numpy.sin(_t139)
+    _t142 = numpy.cos(_t135)
+    _t143 = numpy.sin(_t135)
+    _t144 = 1.0*_t143
+    _t145 = numpy.arctan2(_t122*_t144, -_t129*_t144)
+    _t146 = numpy.cos(_t145)
+    _t147 = numpy.sin(_t145)
+    _t148 = numpy.cos(_t36)
+    _t149 = numpy.sin(_t36)
+    _t150 = _t148*_t34
+    _t151 = 1.0*_t149
+    _t152 = _t151*_t34
+    _t153 = 1.0*_t148
+    _t154 = _t153*_t35
+    _t155 = _t151*_t35
+    _t156 = 1.0*_t150
+    _t157 = 1.0*_t154
+    _t158 = _pose_01*_t156 + _pose_11*_t157 - _pose_21*_t151
+    _t159 = _pose_02*_t156 + _pose_12*_t157 - _pose_22*_t151
+    _t160 = 1.0*_t152
+    _t161 = 1.0*_t155
+    _t162 = _pose_01*_t160 + _pose_11*_t161 + _pose_21*_t153
+    _t163 = _pose_02*_t160 + _pose_12*_t161 + _pose_22*_t153
+    _t164 = 1.0*_t35
+    _t165 = -_pose_01*_t164 + 1.0*_pose_11*_t34
+    _t166 = -_pose_02*_t164 + 1.0*_pose_12*_t34
+    _t167 = 1.0*((_t163)*(_t163))
+    _t168 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t167))
+    _t169 = 1.0*_t168
+    _t170 = 1.0*_t163
+    _t171 = numpy.arctan2(_t169, _t170)
+    _t172 = numpy.arctan2(-_t169, _t170)
+    _t173 = numpy.cos(_t171)
+    _t174 = numpy.sin(_t171)
+    _t175 = 1.0*_t174
+    _t176 = numpy.arctan2(_t159*_t175, -_t166*_t175)
+    _t177 = numpy.cos(_t176)
+    _t178 = numpy.sin(_t176)
+    _t179 = numpy.cos(_t172)
+    _t180 = numpy.sin(_t172)
+    _t181 = 1.0*_t180
+    _t182 = numpy.arctan2(_t159*_t181, -_t166*_t181)
+    _t183 = numpy.cos(_t182)
+    _t184 = numpy.sin(_t182)
+    _t185 = 1.0*_t54
+    _t186 = 1.0*_t47
+    _t187 = 1.0*_t91
+    _t188 = 1.0*_t84
+    _t189 = -_t5
+    _t190 = 1.0*_t128
+    _t191 = 1.0*_t121
+    _t192 = 1.0*_t165
+    _t193 = 1.0*_t158
+    _c0 = _t4
+    _c1 = 1.000000000001*_t6 - 0.017875689999999996
+    _c2 = 1.000000000001 - _t56
+    _c3 = 1.000000000001 - _t93
+    _c4 = 1.000000000001*_t6 - 0.017875689999999996
+    _c5 = 1.000000000001 - _t130
+    _c6 = 1.000000000001 - _t167
+
+    # Output terms: 8 rows, NaN where a condition is not >= 0
+    solutions[:, 0, 0] = _t13
+    solutions[:, 0, 1] = _t21
+    solutions[:, 0, 2] = _t5
+    solutions[:, 0, 3] = _t65
+    solutions[:, 0, 4] = _t60
+    solutions[:, 0, 5] = numpy.arctan2(_t185*_t62*_t66 - _t186*_t62*_t67 + _t51*_t64, _t185*_t67 + _t186*_t66)
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c2 >= 0.0)), 0] = numpy.nan
+    solutions[:, 1, 0] = _t13
+    solutions[:, 1, 1] = _t21
+    solutions[:, 1, 2] = _t5
+    solutions[:, 1, 3] = _t71
+    solutions[:, 1, 4] = _t61
+    solutions[:, 1, 5] = numpy.arctan2(_t185*_t68*_t72 - _t186*_t68*_t73 + _t51*_t70, _t185*_t73 + _t186*_t72)
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c2 >= 0.0)), 1] = numpy.nan
+    solutions[:, 2, 0] = _t15
+    solutions[:, 2, 1] = _t24
+    solutions[:, 2, 2] = _t5
+    solutions[:, 2, 3] = _t102
+    solutions[:, 2, 4] = _t97
+    solutions[:, 2, 5] = numpy.arctan2(_t101*_t88 + _t103*_t187*_t99 - _t104*_t188*_t99, _t103*_t188 + _t104*_t187)
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c3 >= 0.0)), 2] = numpy.nan
+    solutions[:, 3, 0] = _t15
+    solutions[:, 3, 1] = _t24
+    solutions[:, 3, 2] = _t5
+    solutions[:, 3, 3] = _t108
+    solutions[:, 3, 4] = _t98
+    solutions[:, 3, 5] = numpy.arctan2(_t105*_t109*_t187 - _t105*_t110*_t188 + _t107*_t88, _t109*_t188 + _t110*_t187)
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c3 >= 0.0)), 3] = numpy.nan
+    solutions[:, 4, 0] = _t28
+    solutions[:, 4, 1] = _t33
+    solutions[:, 4, 2] = _t189
+    solutions[:, 4, 3] = _t139
+    solutions[:, 4, 4] = _t134
+    solutions[:, 4, 5] = numpy.arctan2(_t125*_t138 + _t136*_t140*_t190 - _t136*_t141*_t191, _t140*_t191 + _t141*_t190)
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c5 >= 0.0)), 4] = numpy.nan
+    solutions[:, 5, 0] = _t28
+    solutions[:, 5, 1] = _t33
+    solutions[:, 5, 2] = _t189
+    solutions[:, 5, 3] = _t145
+    solutions[:, 5, 4] = _t135
+    solutions[:, 5, 5] = numpy.arctan2(_t125*_t144 + _t142*_t146*_t190 - _t142*_t147*_t191, _t146*_t191 + _t147*_t190)
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c5 >= 0.0)), 5] = numpy.nan
+    solutions[:, 6, 0] = _t29
+    solutions[:, 6, 1] = _t36
+    solutions[:, 6, 2] = _t189
+    solutions[:, 6, 3] = _t176
+    solutions[:, 6, 4] = _t171
+    solutions[:, 6, 5] = numpy.arctan2(_t162*_t175 + _t173*_t177*_t192 - _t173*_t178*_t193, _t177*_t193 + _t178*_t192)
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c6 >= 0.0)), 6] = numpy.nan
+    solutions[:, 7, 0] = _t29
+    solutions[:, 7, 1] = _t36
+    solutions[:, 7, 2] = _t189
+    solutions[:, 7, 3] = _t182
+    solutions[:, 7, 4] = _t172
+    solutions[:, 7, 5] = numpy.arctan2(_t162*_t181 + _t179*_t183*_t192 - _t179*_t184*_t193, _t183*_t193 + _t184*_t192)
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c6 >= 0.0)), 7] = numpy.nan
 
 
 

@@ -40,6 +40,12 @@ Batches: a Function takes one configuration as a column; ``evaluate_batch(functi
 problems (SX, MX or DM): ``position_error(pose, target)`` 3x1, ``orientation_error(rotation,
 target)`` 3x1, the rotation vector (SO(3) logarithm) of R R_targetᵀ, and
 ``yaw_error(rotation, target)``, the angle about the base z axis for a SCARA or planar arm.
+
+``inverse_kinematics``: (pose) -> solutions, IK_SOLUTIONSxDOF, every closed-form
+solution of forward(q) = pose (closed form: three consecutive parallel axes; 8 solutions (position and orientation)), NaN rows for
+branches without a real solution; ``inverse_kinematics_branch``:
+(pose, branch) -> q, DOFx1, one row picked by its index (a warm start for ``Opti``);
+``inverse_kinematics_batch(pose)``: (K, 4, 4) -> (K, IK_SOLUTIONS, DOF).
 """
 
 from __future__ import annotations
@@ -95,6 +101,8 @@ BASE_PARAMETERS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
 ))
 BASE_PARAMETERS.flags.writeable = False
+IK_SOLUTIONS = 8
+IK_FREE_JOINT = None
 
 
 def _build_transforms() -> casadi.Function:
@@ -3490,6 +3498,363 @@ potential_energy = _build_potential_energy()
 regressor = _build_regressor()
 base_regressor = _build_base_regressor()
 base_parameters = _build_base_parameters()
+
+
+_NAN = float("nan")
+
+
+def _build_inverse_kinematics() -> casadi.Function:
+    """Build the Function ``inverse_kinematics(pose) -> solutions``.
+
+    Every closed-form solution q of forward(q) = pose (closed form: three consecutive parallel axes; 8 solutions (position and orientation)): row r is one
+    branch, NaN (``casadi.if_else``) where it has no real solution. Revolute angles in
+    (-pi, pi]; not filtered by the limits.
+
+    Inputs:
+        pose: 4x4, the last frame in the base frame as ``forward`` returns it (lengths in
+            m); only its top three rows are read.
+
+    Outputs:
+        solutions: 8x6, one joint configuration per row (JOINT_NAMES order).
+    """
+    pose = casadi.SX.sym("pose", 4, 4)
+    _pose_00 = pose[0, 0]
+    _pose_01 = pose[0, 1]
+    _pose_02 = pose[0, 2]
+    _pose_03 = pose[0, 3]
+    _pose_10 = pose[1, 0]
+    _pose_11 = pose[1, 1]
+    _pose_12 = pose[1, 2]
+    _pose_13 = pose[1, 3]
+    _pose_20 = pose[2, 0]
+    _pose_21 = pose[2, 1]
+    _pose_22 = pose[2, 2]
+    _pose_23 = pose[2, 3]
+
+    # Intermediate terms (212)
+    _t0 = 0.81725*_pose_00 + 0.005491*_pose_01
+    _t1 = -0.19145*_pose_02 + _pose_03 + _t0
+    _t2 = 0.81725*_pose_10 + 0.005491*_pose_11
+    _t3 = -0.19145*_pose_12 + _pose_13 + _t2
+    _t4 = 0.81725*_pose_20 + 0.005491*_pose_21 - 0.19145*_pose_22 + _pose_23
+    _t5 = 0.10915*_pose_02 - _t0 + _t1
+    _t6 = 0.10915*_pose_12 - _t2 + _t3
+    _t7 = 1.0*_t5**2.0 + 1.0*_t6**2.0
+    _t8 = casadi.sqrt(casadi.fmax(0.0, _t7 - 0.0119137225))
+    _t9 = 0.10915*_t5
+    _t10 = 1.0*_t8
+    _t11 = _t10*_t6
+    _t12 = 0.10915*_t6
+    _t13 = _t10*_t5
+    _t14 = casadi.atan2(-_t11 + _t9, -_t12 - _t13)
+    _t15 = casadi.atan2(_t11 + _t9, -_t12 + _t13)
+    _t16 = casadi.cos(_t14)
+    _t17 = casadi.sin(_t14)
+    _t18 = 1.0*_t17
+    _t19 = 1.0*_t16
+    _t20 = _pose_02*_t18 - _pose_12*_t19
+    _t21 = _t20**2.0
+    _t22 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t21))
+    _t23 = 1.0*_t22
+    _t24 = 1.0*_t20
+    _t25 = casadi.atan2(_t23, _t24)
+    _t26 = casadi.atan2(-_t23, _t24)
+    _t27 = casadi.cos(_t25)
+    _t28 = casadi.sin(_t25)
+    _t29 = _pose_01*_t18 - _pose_11*_t19
+    _t30 = 1.0*_t27
+    _t31 = -_t20
+    _t32 = _pose_00*_t18 - _pose_10*_t19
+    _t33 = casadi.atan2(-1.0*_t28*_t29, -_t20*_t30 + 1.0*_t28*_t32 - _t30*_t31)
+    _t34 = casadi.cos(_t33)
+    _t35 = casadi.sin(_t33)
+    _t36 = _pose_01*_t19 + _pose_11*_t18
+    _t37 = 1.0*_t34
+    _t38 = _pose_00*_t19 + _pose_10*_t18
+    _t39 = 1.0*_t35
+    _t40 = casadi.atan2(-_t36*_t37 - _t38*_t39, _pose_20*_t39 + _pose_21*_t37)
+    _t41 = 0.10915*_t28
+    _t42 = -_t34*_t41 + 0.09465*_t35 - 0.81725
+    _t43 = 0.10915*_t27 - 0.10915
+    _t44 = 0.09465*_t34 + _t35*_t41 - 0.005491
+    _t45 = 1.0*_t42
+    _t46 = 1.0*_t44
+    _t47 = 1.0*_t43
+    _t48 = _pose_00*_t45 + _pose_01*_t46 - _pose_02*_t47 + _t1
+    _t49 = _pose_10*_t45 + _pose_11*_t46 - _pose_12*_t47 + _t3
+    _t50 = _t16*_t48 + _t18*_t49
+    _t51 = 1.0*_t4
+    _t52 = _pose_20*_t45 + _pose_21*_t46 - _pose_22*_t47 + _t51
+    _t53 = _t52 - 0.089159
+    _t54 = -0.5*_t50**2.0 - 0.5*_t53**2.0 - 0.5*(_t16*_t49 - _t18*_t48)**2.0 + 0.16724253125
+    _t55 = _t54**2.0
+    _t56 = casadi.sqrt(casadi.fmax(0.0, 0.0277909737890625 - _t55))
+    _t57 = 0.16670625*_t56
+    _t58 = -0.16670625*_t54
+    _t59 = casadi.atan2(-_t57, _t58)
+    _t60 = casadi.atan2(_t57, _t58)
+    _t61 = -0.39225000000000004*casadi.cos(_t59) - 0.425
+    _t62 = 0.089159 - 0.39225000000000004*casadi.sin(_t59)
+    _t63 = _t62 - 0.089159
+    _t64 = 1.0*_t50
+    _t65 = casadi.atan2(1.0*_t53*_t61 - _t63*_t64, _t50*_t61 + _t53*_t63)
+    _t66 = -0.39225000000000004*casadi.cos(_t60) - 0.425
+    _t67 = 0.089159 - 0.39225000000000004*casadi.sin(_t60)
+    _t68 = _t67 - 0.089159
+    _t69 = casadi.atan2(1.0*_t53*_t66 - _t64*_t68, _t50*_t66 + _t53*_t68)
+    _t70 = casadi.cos(_t26)
+    _t71 = casadi.sin(_t26)
+    _t72 = 1.0*_t70
+    _t73 = casadi.atan2(-1.0*_t29*_t71, -_t20*_t72 - _t31*_t72 + 1.0*_t32*_t71)
+    _t74 = casadi.cos(_t73)
+    _t75 = casadi.sin(_t73)
+    _t76 = 1.0*_t74
+    _t77 = 1.0*_t75
+    _t78 = casadi.atan2(-_t36*_t76 - _t38*_t77, _pose_20*_t77 + _pose_21*_t76)
+    _t79 = 0.10915*_t71
+    _t80 = -_t74*_t79 + 0.09465*_t75 - 0.81725
+    _t81 = 0.10915*_t70 - 0.10915
+    _t82 = 0.09465*_t74 + _t75*_t79 - 0.005491
+    _t83 = 1.0*_t80
+    _t84 = 1.0*_t82
+    _t85 = 1.0*_t81
+    _t86 = _pose_00*_t83 + _pose_01*_t84 - _pose_02*_t85 + _t1
+    _t87 = _pose_10*_t83 + _pose_11*_t84 - _pose_12*_t85 + _t3
+    _t88 = _t16*_t86 + _t18*_t87
+    _t89 = _pose_20*_t83 + _pose_21*_t84 - _pose_22*_t85 + _t51
+    _t90 = _t89 - 0.089159
+    _t91 = -0.5*_t88**2.0 - 0.5*_t90**2.0 - 0.5*(_t16*_t87 - _t18*_t86)**2.0 + 0.16724253125
+    _t92 = _t91**2.0
+    _t93 = casadi.sqrt(casadi.fmax(0.0, 0.0277909737890625 - _t92))
+    _t94 = 0.16670625*_t93
+    _t95 = -0.16670625*_t91
+    _t96 = casadi.atan2(-_t94, _t95)
+    _t97 = casadi.atan2(_t94, _t95)
+    _t98 = -0.39225000000000004*casadi.cos(_t96) - 0.425
+    _t99 = 0.089159 - 0.39225000000000004*casadi.sin(_t96)
+    _t100 = _t99 - 0.089159
+    _t101 = 1.0*_t88
+    _t102 = casadi.atan2(-_t100*_t101 + 1.0*_t90*_t98, _t100*_t90 + _t88*_t98)
+    _t103 = -0.39225000000000004*casadi.cos(_t97) - 0.425
+    _t104 = 0.089159 - 0.39225000000000004*casadi.sin(_t97)
+    _t105 = _t104 - 0.089159
+    _t106 = casadi.atan2(-_t101*_t105 + 1.0*_t103*_t90, _t103*_t88 + _t105*_t90)
+    _t107 = casadi.cos(_t15)
+    _t108 = casadi.sin(_t15)
+    _t109 = 1.0*_t108
+    _t110 = 1.0*_t107
+    _t111 = _pose_02*_t109 - _pose_12*_t110
+    _t112 = _t111**2.0
+    _t113 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t112))
+    _t114 = 1.0*_t113
+    _t115 = 1.0*_t111
+    _t116 = casadi.atan2(_t114, _t115)
+    _t117 = casadi.atan2(-_t114, _t115)
+    _t118 = casadi.cos(_t116)
+    _t119 = casadi.sin(_t116)
+    _t120 = _pose_01*_t109 - _pose_11*_t110
+    _t121 = 1.0*_t118
+    _t122 = -_t111
+    _t123 = _pose_00*_t109 - _pose_10*_t110
+    _t124 = casadi.atan2(-1.0*_t119*_t120, -_t111*_t121 + 1.0*_t119*_t123 - _t121*_t122)
+    _t125 = casadi.cos(_t124)
+    _t126 = casadi.sin(_t124)
+    _t127 = _pose_01*_t110 + _pose_11*_t109
+    _t128 = 1.0*_t125
+    _t129 = _pose_00*_t110 + _pose_10*_t109
+    _t130 = 1.0*_t126
+    _t131 = casadi.atan2(-_t127*_t128 - _t129*_t130, _pose_20*_t130 + _pose_21*_t128)
+    _t132 = 0.10915*_t119
+    _t133 = -_t125*_t132 + 0.09465*_t126 - 0.81725
+    _t134 = 0.10915*_t118 - 0.10915
+    _t135 = 0.09465*_t125 + _t126*_t132 - 0.005491
+    _t136 = 1.0*_t133
+    _t137 = 1.0*_t135
+    _t138 = 1.0*_t134
+    _t139 = _pose_00*_t136 + _pose_01*_t137 - _pose_02*_t138 + _t1
+    _t140 = _pose_10*_t136 + _pose_11*_t137 - _pose_12*_t138 + _t3
+    _t141 = _t107*_t139 + _t109*_t140
+    _t142 = _pose_20*_t136 + _pose_21*_t137 - _pose_22*_t138 + _t51
+    _t143 = _t142 - 0.089159
+    _t144 = -0.5*_t141**2.0 - 0.5*_t143**2.0 - 0.5*(_t107*_t140 - _t109*_t139)**2.0 + 0.16724253125
+    _t145 = _t144**2.0
+    _t146 = casadi.sqrt(casadi.fmax(0.0, 0.0277909737890625 - _t145))
+    _t147 = 0.16670625*_t146
+    _t148 = -0.16670625*_t144
+    _t149 = casadi.atan2(-_t147, _t148)
+    _t150 = casadi.atan2(_t147, _t148)
+    _t151 = -0.39225000000000004*casadi.cos(_t149) - 0.425
+    _t152 = 0.089159 - 0.39225000000000004*casadi.sin(_t149)
+    _t153 = _t152 - 0.089159
+    _t154 = 1.0*_t141
+    _t155 = casadi.atan2(1.0*_t143*_t151 - _t153*_t154, _t141*_t151 + _t143*_t153)
+    _t156 = -0.39225000000000004*casadi.cos(_t150) - 0.425
+    _t157 = 0.089159 - 0.39225000000000004*casadi.sin(_t150)
+    _t158 = _t157 - 0.089159
+    _t159 = casadi.atan2(1.0*_t143*_t156 - _t154*_t158, _t141*_t156 + _t143*_t158)
+    _t160 = casadi.cos(_t117)
+    _t161 = casadi.sin(_t117)
+    _t162 = 1.0*_t160
+    _t163 = casadi.atan2(-1.0*_t120*_t161, -_t111*_t162 - _t122*_t162 + 1.0*_t123*_t161)
+    _t164 = casadi.cos(_t163)
+    _t165 = casadi.sin(_t163)
+    _t166 = 1.0*_t164
+    _t167 = 1.0*_t165
+    _t168 = casadi.atan2(-_t127*_t166 - _t129*_t167, _pose_20*_t167 + _pose_21*_t166)
+    _t169 = 0.10915*_t161
+    _t170 = -_t164*_t169 + 0.09465*_t165 - 0.81725
+    _t171 = 0.10915*_t160 - 0.10915
+    _t172 = 0.09465*_t164 + _t165*_t169 - 0.005491
+    _t173 = 1.0*_t170
+    _t174 = 1.0*_t172
+    _t175 = 1.0*_t171
+    _t176 = _pose_00*_t173 + _pose_01*_t174 - _pose_02*_t175 + _t1
+    _t177 = _pose_10*_t173 + _pose_11*_t174 - _pose_12*_t175 + _t3
+    _t178 = _t107*_t176 + _t109*_t177
+    _t179 = _pose_20*_t173 + _pose_21*_t174 - _pose_22*_t175 + _t51
+    _t180 = _t179 - 0.089159
+    _t181 = -0.5*_t178**2.0 - 0.5*_t180**2.0 - 0.5*(_t107*_t177 - _t109*_t176)**2.0 + 0.16724253125
+    _t182 = _t181**2.0
+    _t183 = casadi.sqrt(casadi.fmax(0.0, 0.0277909737890625 - _t182))
+    _t184 = 0.16670625*_t183
+    _t185 = -0.16670625*_t181
+    _t186 = casadi.atan2(-_t184, _t185)
+    _t187 = casadi.atan2(_t184, _t185)
+    _t188 = -0.39225000000000004*casadi.cos(_t186) - 0.425
+    _t189 = 0.089159 - 0.39225000000000004*casadi.sin(_t186)
+    _t190 = _t189 - 0.089159
+    _t191 = 1.0*_t178
+    _t192 = casadi.atan2(1.0*_t180*_t188 - _t190*_t191, _t178*_t188 + _t180*_t190)
+    _t193 = -0.39225000000000004*casadi.cos(_t187) - 0.425
+    _t194 = 0.089159 - 0.39225000000000004*casadi.sin(_t187)
+    _t195 = _t194 - 0.089159
+    _t196 = casadi.atan2(1.0*_t180*_t193 - _t191*_t195, _t178*_t193 + _t180*_t195)
+    _t197 = 0.15915494309189535*_t40 + 0.5
+    _t198 = -1.0*_t40 - 6.283185307179586
+    _t199 = 0.15915494309189535*_t78 + 0.5
+    _t200 = -1.0*_t78 - 6.283185307179586
+    _t201 = 0.15915494309189535*_t131 + 0.5
+    _t202 = -1.0*_t131 - 6.283185307179586
+    _t203 = -0.15915494309189535*_t168 - 0.5
+    _t204 = -1.0*_t168 - 6.283185307179586
+    _c0 = 1.000000000001*_t7 - 0.0119137225
+    _c1 = 1.000000000001 - _t21
+    _c2 = 0.027790973789090293 - _t55
+    _c3 = 0.027790973789090293 - _t92
+    _c4 = 1.000000000001 - _t112
+    _c5 = 0.027790973789090293 - _t145
+    _c6 = 0.027790973789090293 - _t182
+
+    # Output terms: 8 rows, NaN where a condition is not >= 0
+    _solutions = casadi.SX(8, 6)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c2 >= 0.0)
+    _solutions[0, 0] = casadi.if_else(_real, _t14, _NAN)
+    _solutions[0, 1] = casadi.if_else(_real, _t65, _NAN)
+    _solutions[0, 2] = casadi.if_else(_real, _t59, _NAN)
+    _solutions[0, 3] = casadi.if_else(_real, -_t198 - 1.0*_t59 - 1.0*_t65 - 6.283185307179586*casadi.ceil(_t197 - 0.15915494309189535*_t59 - 0.15915494309189535*_t65), _NAN)
+    _solutions[0, 4] = casadi.if_else(_real, _t25, _NAN)
+    _solutions[0, 5] = casadi.if_else(_real, _t33, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c2 >= 0.0)
+    _solutions[1, 0] = casadi.if_else(_real, _t14, _NAN)
+    _solutions[1, 1] = casadi.if_else(_real, _t69, _NAN)
+    _solutions[1, 2] = casadi.if_else(_real, _t60, _NAN)
+    _solutions[1, 3] = casadi.if_else(_real, -_t198 - 1.0*_t60 - 1.0*_t69 - 6.283185307179586*casadi.ceil(_t197 - 0.15915494309189535*_t60 - 0.15915494309189535*_t69), _NAN)
+    _solutions[1, 4] = casadi.if_else(_real, _t25, _NAN)
+    _solutions[1, 5] = casadi.if_else(_real, _t33, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c3 >= 0.0)
+    _solutions[2, 0] = casadi.if_else(_real, _t14, _NAN)
+    _solutions[2, 1] = casadi.if_else(_real, _t102, _NAN)
+    _solutions[2, 2] = casadi.if_else(_real, _t96, _NAN)
+    _solutions[2, 3] = casadi.if_else(_real, -1.0*_t102 - _t200 - 1.0*_t96 - 6.283185307179586*casadi.ceil(-0.15915494309189535*_t102 + _t199 - 0.15915494309189535*_t96), _NAN)
+    _solutions[2, 4] = casadi.if_else(_real, _t26, _NAN)
+    _solutions[2, 5] = casadi.if_else(_real, _t73, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c1 >= 0.0), _c3 >= 0.0)
+    _solutions[3, 0] = casadi.if_else(_real, _t14, _NAN)
+    _solutions[3, 1] = casadi.if_else(_real, _t106, _NAN)
+    _solutions[3, 2] = casadi.if_else(_real, _t97, _NAN)
+    _solutions[3, 3] = casadi.if_else(_real, -1.0*_t106 - _t200 - 1.0*_t97 - 6.283185307179586*casadi.ceil(-0.15915494309189535*_t106 + _t199 - 0.15915494309189535*_t97), _NAN)
+    _solutions[3, 4] = casadi.if_else(_real, _t26, _NAN)
+    _solutions[3, 5] = casadi.if_else(_real, _t73, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c5 >= 0.0)
+    _solutions[4, 0] = casadi.if_else(_real, _t15, _NAN)
+    _solutions[4, 1] = casadi.if_else(_real, _t155, _NAN)
+    _solutions[4, 2] = casadi.if_else(_real, _t149, _NAN)
+    _solutions[4, 3] = casadi.if_else(_real, -1.0*_t149 - 1.0*_t155 - _t202 - 6.283185307179586*casadi.ceil(-0.15915494309189535*_t149 - 0.15915494309189535*_t155 + _t201), _NAN)
+    _solutions[4, 4] = casadi.if_else(_real, _t116, _NAN)
+    _solutions[4, 5] = casadi.if_else(_real, _t124, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c5 >= 0.0)
+    _solutions[5, 0] = casadi.if_else(_real, _t15, _NAN)
+    _solutions[5, 1] = casadi.if_else(_real, _t159, _NAN)
+    _solutions[5, 2] = casadi.if_else(_real, _t150, _NAN)
+    _solutions[5, 3] = casadi.if_else(_real, -1.0*_t150 - 1.0*_t159 - _t202 - 6.283185307179586*casadi.ceil(-0.15915494309189535*_t150 - 0.15915494309189535*_t159 + _t201), _NAN)
+    _solutions[5, 4] = casadi.if_else(_real, _t116, _NAN)
+    _solutions[5, 5] = casadi.if_else(_real, _t124, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c6 >= 0.0)
+    _solutions[6, 0] = casadi.if_else(_real, _t15, _NAN)
+    _solutions[6, 1] = casadi.if_else(_real, _t192, _NAN)
+    _solutions[6, 2] = casadi.if_else(_real, _t186, _NAN)
+    _solutions[6, 3] = casadi.if_else(_real, -1.0*_t186 - 1.0*_t192 - _t204 - 6.283185307179586*casadi.ceil(-0.15915494309189535*_t186 - 0.15915494309189535*_t192 - _t203), _NAN)
+    _solutions[6, 4] = casadi.if_else(_real, _t117, _NAN)
+    _solutions[6, 5] = casadi.if_else(_real, _t163, _NAN)
+    _real = casadi.logic_and(casadi.logic_and(_c0 >= 0.0, _c4 >= 0.0), _c6 >= 0.0)
+    _solutions[7, 0] = casadi.if_else(_real, _t15, _NAN)
+    _solutions[7, 1] = casadi.if_else(_real, _t196, _NAN)
+    _solutions[7, 2] = casadi.if_else(_real, _t187, _NAN)
+    _solutions[7, 3] = casadi.if_else(_real, -1.0*_t187 - 1.0*_t196 - _t204 - 6.283185307179586*casadi.ceil(-0.15915494309189535*_t187 - 0.15915494309189535*_t196 - _t203), _NAN)
+    _solutions[7, 4] = casadi.if_else(_real, _t117, _NAN)
+    _solutions[7, 5] = casadi.if_else(_real, _t163, _NAN)
+    return casadi.Function(
+        "inverse_kinematics",
+        [pose],
+        [_solutions],
+        ["pose"],
+        ["solutions"],
+    )
+
+
+def _build_inverse_kinematics_branch() -> casadi.Function:
+    """Build the Function ``inverse_kinematics_branch(pose, branch) -> q``: row ``branch``
+    (0 … IK_SOLUTIONS − 1; any other index gives NaN) of ``inverse_kinematics`` as a
+    6x1 column, e.g. to warm-start an ``Opti`` problem from one branch."""
+    pose = casadi.SX.sym("pose", 4, 4)
+    branch = casadi.SX.sym("branch")
+    solutions = inverse_kinematics(pose)
+    rows = [solutions[row, :].T for row in range(IK_SOLUTIONS)]
+    return casadi.Function(
+        "inverse_kinematics_branch",
+        [pose, branch],
+        [casadi.conditional(branch, rows, casadi.DM.nan(6, 1))],
+        ["pose", "branch"],
+        ["q"],
+    )
+
+
+inverse_kinematics = _build_inverse_kinematics()
+inverse_kinematics_branch = _build_inverse_kinematics_branch()
+
+
+def inverse_kinematics_batch(pose: object) -> numpy.ndarray:
+    """``inverse_kinematics`` of K poses, with the NumPy module's shape.
+
+    Args:
+        pose: (K, 4, 4) or (4, 4) (e.g. ``evaluate_batch(forward, q)``).
+
+    Returns:
+        (K, 8, 6) (or (8, 6) for one pose), NaN rows where a branch is not real.
+    """
+    poses = numpy.asarray(pose, dtype=float)
+    single = poses.ndim == 2
+    poses = poses.reshape(-1, *poses.shape[-2:])
+    if poses.shape[1:] != (4, 4):
+        raise ValueError(f"pose must have shape (K, 4, 4) or (4, 4), got {numpy.shape(pose)}")
+    count = len(poses)
+    if count == 0:
+        return numpy.empty((0, IK_SOLUTIONS, DOF))
+    # The mapped Function takes the K poses side by side (4 x 4K) and gives K blocks likewise.
+    arguments = [casadi.DM(numpy.ascontiguousarray(numpy.concatenate(list(poses), axis=1)))]
+    result = numpy.asarray(inverse_kinematics.map(count)(*arguments))
+    result = result.reshape(IK_SOLUTIONS, count, DOF).transpose(1, 0, 2)
+    return result[0] if single else result
 
 
 def evaluate_batch(function: casadi.Function, *arrays: object) -> numpy.ndarray | tuple[numpy.ndarray, ...]:

@@ -40,6 +40,10 @@ Pose residuals for your own solvers, the same as the CasADi module's:
 the rotation vector (SO(3) logarithm) of R R_targetᵀ in the base frame, and
 ``yaw_error(rotation, target)`` (...), the angle about the base z axis for a SCARA or a
 planar arm.
+
+``inverse_kinematics(pose)`` gives every closed-form solution of forward(q) = pose
+(closed form: three consecutive parallel axes; 8 solutions (position and orientation)): (..., IK_SOLUTIONS, DOF) for poses (..., 4, 4),
+NaN rows for branches without a real solution.
 """
 
 from __future__ import annotations
@@ -97,6 +101,9 @@ BASE_PARAMETERS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
 ))
 BASE_PARAMETERS.flags.writeable = False
+IK_SOLUTIONS = 8
+IK_FREE_JOINT = None
+_IK_NAN_ROW = (math.nan,) * DOF
 _FLOAT64 = numpy.dtype(numpy.float64)
 
 # Constant entries of transforms, zeros included: the start of every result.
@@ -6962,6 +6969,585 @@ def _base_parameters_block(beta: numpy.ndarray, pi: numpy.ndarray) -> None:
     beta[:, 55] = _pi_fv6
     beta[:, 56] = _pi_fcp6
     beta[:, 57] = _pi_fcn6
+
+
+
+def _pose_array(pose: ArrayLike) -> numpy.ndarray:
+    """``pose`` as a float64 array (..., 4, 4) or (..., 3, 4), or a clear error."""
+    array = _input_array("pose", pose, 4)
+    if array.ndim < 2 or array.shape[-2] not in (3, 4):
+        raise ValueError(f"pose must have shape (4, 4) or (..., 4, 4) (or (..., 3, 4)), got {array.shape}")
+    return array
+
+
+def inverse_kinematics(pose: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Every closed-form solution q of forward(q) = pose (closed form: three consecutive parallel axes; 8 solutions (position and orientation)).
+
+    Row r is one branch of the solution (the same branch for every pose); where it has no
+    real solution for the pose (out of reach, or a wrist or elbow that cannot bend that way)
+    it is NaN. Revolute angles are in (-pi, pi]; solutions are not filtered by the limits. At a
+    singular pose the rows of the degenerate family are returned (an undetermined angle 0).
+
+    Args:
+        pose: shape (4, 4) or (..., 4, 4), the last frame in the base frame as ``forward``
+            returns it (lengths in m); only its top three rows are read, so (..., 3, 4)
+            will do.
+        out: optional C-contiguous float64 array of shape (..., IK_SOLUTIONS, DOF) to write
+            the result into.
+
+    Returns:
+        Array of shape (..., 8, 6): joint positions in JOINT_NAMES order, one
+        solution per row; ``out`` itself when given.
+
+    Example: ``q`` is among the rows of ``inverse_kinematics(forward(q))`` (modulo 2 pi).
+    """
+    if not (type(pose) is numpy.ndarray and pose.dtype is _FLOAT64 and pose.shape == (4, 4)):
+        pose = _pose_array(pose)
+    if out is None and pose.ndim == 2:
+        try:
+            return _inverse_kinematics_one(pose.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf: the block path
+    batch = pose.shape[:-2]
+    out = _output(out, batch + (IK_SOLUTIONS, DOF))
+    flat_out = out.reshape(-1, IK_SOLUTIONS, DOF)
+    if numpy.may_share_memory(pose, out):
+        pose = pose.copy()
+    flat_pose = numpy.broadcast_to(pose, (*batch, *pose.shape[-2:])).reshape(-1, *pose.shape[-2:])
+    for start in range(0, len(flat_out), 2048):
+        stop = start + 2048
+        _inverse_kinematics_block(flat_out[start:stop], flat_pose[start:stop])
+    return out
+
+
+def _inverse_kinematics_one(pose: list[list[float]]) -> numpy.ndarray:
+    """inverse_kinematics of one pose, in Python floats: shape (8, 6)."""
+    _pose_00 = pose[0][0]
+    _pose_01 = pose[0][1]
+    _pose_02 = pose[0][2]
+    _pose_03 = pose[0][3]
+    _pose_10 = pose[1][0]
+    _pose_11 = pose[1][1]
+    _pose_12 = pose[1][2]
+    _pose_13 = pose[1][3]
+    _pose_20 = pose[2][0]
+    _pose_21 = pose[2][1]
+    _pose_22 = pose[2][2]
+    _pose_23 = pose[2][3]
+
+    # Intermediate terms (212)
+    _t0 = 0.81725*_pose_00 + 0.005491*_pose_01
+    _t1 = -0.19145*_pose_02 + _pose_03 + _t0
+    _t2 = 0.81725*_pose_10 + 0.005491*_pose_11
+    _t3 = -0.19145*_pose_12 + _pose_13 + _t2
+    _t4 = 0.81725*_pose_20 + 0.005491*_pose_21 - 0.19145*_pose_22 + _pose_23
+    _t5 = 0.10915*_pose_02 - _t0 + _t1
+    _t6 = 0.10915*_pose_12 - _t2 + _t3
+    _t7 = 1.0*((_t5)*(_t5)) + 1.0*((_t6)*(_t6))
+    _t8 = math.sqrt(max(0.0, _t7 - 0.0119137225))
+    _t9 = 0.10915*_t5
+    _t10 = 1.0*_t8
+    _t11 = _t10*_t6
+    _t12 = 0.10915*_t6
+    _t13 = _t10*_t5
+    _t14 = math.atan2(-_t11 + _t9, -_t12 - _t13)
+    _t15 = math.atan2(_t11 + _t9, -_t12 + _t13)
+    _t16 = math.cos(_t14)
+    _t17 = math.sin(_t14)
+    _t18 = 1.0*_t17
+    _t19 = 1.0*_t16
+    _t20 = _pose_02*_t18 - _pose_12*_t19
+    _t21 = ((_t20)*(_t20))
+    _t22 = math.sqrt(max(0.0, 1.0 - _t21))
+    _t23 = 1.0*_t22
+    _t24 = 1.0*_t20
+    _t25 = math.atan2(_t23, _t24)
+    _t26 = math.atan2(-_t23, _t24)
+    _t27 = math.cos(_t25)
+    _t28 = math.sin(_t25)
+    _t29 = _pose_01*_t18 - _pose_11*_t19
+    _t30 = 1.0*_t27
+    _t31 = -_t20
+    _t32 = _pose_00*_t18 - _pose_10*_t19
+    _t33 = math.atan2(-1.0*_t28*_t29, -_t20*_t30 + 1.0*_t28*_t32 - _t30*_t31)
+    _t34 = math.cos(_t33)
+    _t35 = math.sin(_t33)
+    _t36 = _pose_01*_t19 + _pose_11*_t18
+    _t37 = 1.0*_t34
+    _t38 = _pose_00*_t19 + _pose_10*_t18
+    _t39 = 1.0*_t35
+    _t40 = math.atan2(-_t36*_t37 - _t38*_t39, _pose_20*_t39 + _pose_21*_t37)
+    _t41 = 0.10915*_t28
+    _t42 = -_t34*_t41 + 0.09465*_t35 - 0.81725
+    _t43 = 0.10915*_t27 - 0.10915
+    _t44 = 0.09465*_t34 + _t35*_t41 - 0.005491
+    _t45 = 1.0*_t42
+    _t46 = 1.0*_t44
+    _t47 = 1.0*_t43
+    _t48 = _pose_00*_t45 + _pose_01*_t46 - _pose_02*_t47 + _t1
+    _t49 = _pose_10*_t45 + _pose_11*_t46 - _pose_12*_t47 + _t3
+    _t50 = _t16*_t48 + _t18*_t49
+    _t51 = 1.0*_t4
+    _t52 = _pose_20*_t45 + _pose_21*_t46 - _pose_22*_t47 + _t51
+    _t53 = _t52 - 0.089159
+    _t54 = -0.5*((_t50)*(_t50)) - 0.5*((_t53)*(_t53)) - 0.5*((_t16*_t49 - _t18*_t48)*(_t16*_t49 - _t18*_t48)) + 0.16724253125
+    _t55 = ((_t54)*(_t54))
+    _t56 = math.sqrt(max(0.0, 0.0277909737890625 - _t55))
+    _t57 = 0.16670625*_t56
+    _t58 = -0.16670625*_t54
+    _t59 = math.atan2(-_t57, _t58)
+    _t60 = math.atan2(_t57, _t58)
+    _t61 = -0.39225000000000004*math.cos(_t59) - 0.425
+    _t62 = 0.089159 - 0.39225000000000004*math.sin(_t59)
+    _t63 = _t62 - 0.089159
+    _t64 = 1.0*_t50
+    _t65 = math.atan2(1.0*_t53*_t61 - _t63*_t64, _t50*_t61 + _t53*_t63)
+    _t66 = -0.39225000000000004*math.cos(_t60) - 0.425
+    _t67 = 0.089159 - 0.39225000000000004*math.sin(_t60)
+    _t68 = _t67 - 0.089159
+    _t69 = math.atan2(1.0*_t53*_t66 - _t64*_t68, _t50*_t66 + _t53*_t68)
+    _t70 = math.cos(_t26)
+    _t71 = math.sin(_t26)
+    _t72 = 1.0*_t70
+    _t73 = math.atan2(-1.0*_t29*_t71, -_t20*_t72 - _t31*_t72 + 1.0*_t32*_t71)
+    _t74 = math.cos(_t73)
+    _t75 = math.sin(_t73)
+    _t76 = 1.0*_t74
+    _t77 = 1.0*_t75
+    _t78 = math.atan2(-_t36*_t76 - _t38*_t77, _pose_20*_t77 + _pose_21*_t76)
+    _t79 = 0.10915*_t71
+    _t80 = -_t74*_t79 + 0.09465*_t75 - 0.81725
+    _t81 = 0.10915*_t70 - 0.10915
+    _t82 = 0.09465*_t74 + _t75*_t79 - 0.005491
+    _t83 = 1.0*_t80
+    _t84 = 1.0*_t82
+    _t85 = 1.0*_t81
+    _t86 = _pose_00*_t83 + _pose_01*_t84 - _pose_02*_t85 + _t1
+    _t87 = _pose_10*_t83 + _pose_11*_t84 - _pose_12*_t85 + _t3
+    _t88 = _t16*_t86 + _t18*_t87
+    _t89 = _pose_20*_t83 + _pose_21*_t84 - _pose_22*_t85 + _t51
+    _t90 = _t89 - 0.089159
+    _t91 = -0.5*((_t88)*(_t88)) - 0.5*((_t90)*(_t90)) - 0.5*((_t16*_t87 - _t18*_t86)*(_t16*_t87 - _t18*_t86)) + 0.16724253125
+    _t92 = ((_t91)*(_t91))
+    _t93 = math.sqrt(max(0.0, 0.0277909737890625 - _t92))
+    _t94 = 0.16670625*_t93
+    _t95 = -0.16670625*_t91
+    _t96 = math.atan2(-_t94, _t95)
+    _t97 = math.atan2(_t94, _t95)
+    _t98 = -0.39225000000000004*math.cos(_t96) - 0.425
+    _t99 = 0.089159 - 0.39225000000000004*math.sin(_t96)
+    _t100 = _t99 - 0.089159
+    _t101 = 1.0*_t88
+    _t102 = math.atan2(-_t100*_t101 + 1.0*_t90*_t98, _t100*_t90 + _t88*_t98)
+    _t103 = -0.39225000000000004*math.cos(_t97) - 0.425
+    _t104 = 0.089159 - 0.39225000000000004*math.sin(_t97)
+    _t105 = _t104 - 0.089159
+    _t106 = math.atan2(-_t101*_t105 + 1.0*_t103*_t90, _t103*_t88 + _t105*_t90)
+    _t107 = math.cos(_t15)
+    _t108 = math.sin(_t15)
+    _t109 = 1.0*_t108
+    _t110 = 1.0*_t107
+    _t111 = _pose_02*_t109 - _pose_12*_t110
+    _t112 = ((_t111)*(_t111))
+    _t113 = math.sqrt(max(0.0, 1.0 - _t112))
+    _t114 = 1.0*_t113
+    _t115 = 1.0*_t111
+    _t116 = math.atan2(_t114, _t115)
+    _t117 = math.atan2(-_t114, _t115)
+    _t118 = math.cos(_t116)
+    _t119 = math.sin(_t116)
+    _t120 = _pose_01*_t109 - _pose_11*_t110
+    _t121 = 1.0*_t118
+    _t122 = -_t111
+    _t123 = _pose_00*_t109 - _pose_10*_t110
+    _t124 = math.atan2(-1.0*_t119*_t120, -_t111*_t121 + 1.0*_t119*_t123 - _t121*_t122)
+    _t125 = math.cos(_t124)
+    _t126 = math.sin(_t124)
+    _t127 = _pose_01*_t110 + _pose_11*_t109
+    _t128 = 1.0*_t125
+    _t129 = _pose_00*_t110 + _pose_10*_t109
+    _t130 = 1.0*_t126
+    _t131 = math.atan2(-_t127*_t128 - _t129*_t130, _pose_20*_t130 + _pose_21*_t128)
+    _t132 = 0.10915*_t119
+    _t133 = -_t125*_t132 + 0.09465*_t126 - 0.81725
+    _t134 = 0.10915*_t118 - 0.10915
+    _t135 = 0.09465*_t125 + _t126*_t132 - 0.005491
+    _t136 = 1.0*_t133
+    _t137 = 1.0*_t135
+    _t138 = 1.0*_t134
+    _t139 = _pose_00*_t136 + _pose_01*_t137 - _pose_02*_t138 + _t1
+    _t140 = _pose_10*_t136 + _pose_11*_t137 - _pose_12*_t138 + _t3
+    _t141 = _t107*_t139 + _t109*_t140
+    _t142 = _pose_20*_t136 + _pose_21*_t137 - _pose_22*_t138 + _t51
+    _t143 = _t142 - 0.089159
+    _t144 = -0.5*((_t141)*(_t141)) - 0.5*((_t143)*(_t143)) - 0.5*((_t107*_t140 - _t109*_t139)*(_t107*_t140 - _t109*_t139)) + 0.16724253125
+    _t145 = ((_t144)*(_t144))
+    _t146 = math.sqrt(max(0.0, 0.0277909737890625 - _t145))
+    _t147 = 0.16670625*_t146
+    _t148 = -0.16670625*_t144
+    _t149 = math.atan2(-_t147, _t148)
+    _t150 = math.atan2(_t147, _t148)
+    _t151 = -0.39225000000000004*math.cos(_t149) - 0.425
+    _t152 = 0.089159 - 0.39225000000000004*math.sin(_t149)
+    _t153 = _t152 - 0.089159
+    _t154 = 1.0*_t141
+    _t155 = math.atan2(1.0*_t143*_t151 - _t153*_t154, _t141*_t151 + _t143*_t153)
+    _t156 = -0.39225000000000004*math.cos(_t150) - 0.425
+    _t157 = 0.089159 - 0.39225000000000004*math.sin(_t150)
+    _t158 = _t157 - 0.089159
+    _t159 = math.atan2(1.0*_t143*_t156 - _t154*_t158, _t141*_t156 + _t143*_t158)
+    _t160 = math.cos(_t117)
+    _t161 = math.sin(_t117)
+    _t162 = 1.0*_t160
+    _t163 = math.atan2(-1.0*_t120*_t161, -_t111*_t162 - _t122*_t162 + 1.0*_t123*_t161)
+    _t164 = math.cos(_t163)
+    _t165 = math.sin(_t163)
+    _t166 = 1.0*_t164
+    _t167 = 1.0*_t165
+    _t168 = math.atan2(-_t127*_t166 - _t129*_t167, _pose_20*_t167 + _pose_21*_t166)
+    _t169 = 0.10915*_t161
+    _t170 = -_t164*_t169 + 0.09465*_t165 - 0.81725
+    _t171 = 0.10915*_t160 - 0.10915
+    _t172 = 0.09465*_t164 + _t165*_t169 - 0.005491
+    _t173 = 1.0*_t170
+    _t174 = 1.0*_t172
+    _t175 = 1.0*_t171
+    _t176 = _pose_00*_t173 + _pose_01*_t174 - _pose_02*_t175 + _t1
+    _t177 = _pose_10*_t173 + _pose_11*_t174 - _pose_12*_t175 + _t3
+    _t178 = _t107*_t176 + _t109*_t177
+    _t179 = _pose_20*_t173 + _pose_21*_t174 - _pose_22*_t175 + _t51
+    _t180 = _t179 - 0.089159
+    _t181 = -0.5*((_t178)*(_t178)) - 0.5*((_t180)*(_t180)) - 0.5*((_t107*_t177 - _t109*_t176)*(_t107*_t177 - _t109*_t176)) + 0.16724253125
+    _t182 = ((_t181)*(_t181))
+    _t183 = math.sqrt(max(0.0, 0.0277909737890625 - _t182))
+    _t184 = 0.16670625*_t183
+    _t185 = -0.16670625*_t181
+    _t186 = math.atan2(-_t184, _t185)
+    _t187 = math.atan2(_t184, _t185)
+    _t188 = -0.39225000000000004*math.cos(_t186) - 0.425
+    _t189 = 0.089159 - 0.39225000000000004*math.sin(_t186)
+    _t190 = _t189 - 0.089159
+    _t191 = 1.0*_t178
+    _t192 = math.atan2(1.0*_t180*_t188 - _t190*_t191, _t178*_t188 + _t180*_t190)
+    _t193 = -0.39225000000000004*math.cos(_t187) - 0.425
+    _t194 = 0.089159 - 0.39225000000000004*math.sin(_t187)
+    _t195 = _t194 - 0.089159
+    _t196 = math.atan2(1.0*_t180*_t193 - _t191*_t195, _t178*_t193 + _t180*_t195)
+    _t197 = 0.15915494309189535*_t40 + 0.5
+    _t198 = -1.0*_t40 - 6.283185307179586
+    _t199 = 0.15915494309189535*_t78 + 0.5
+    _t200 = -1.0*_t78 - 6.283185307179586
+    _t201 = 0.15915494309189535*_t131 + 0.5
+    _t202 = -1.0*_t131 - 6.283185307179586
+    _t203 = -0.15915494309189535*_t168 - 0.5
+    _t204 = -1.0*_t168 - 6.283185307179586
+    _c0 = 1.000000000001*_t7 - 0.0119137225
+    _c1 = 1.000000000001 - _t21
+    _c2 = 0.027790973789090293 - _t55
+    _c3 = 0.027790973789090293 - _t92
+    _c4 = 1.000000000001 - _t112
+    _c5 = 0.027790973789090293 - _t145
+    _c6 = 0.027790973789090293 - _t182
+
+    # Output terms: 8 rows, NaN where a condition is not >= 0
+    return numpy.array((
+        (_t14, _t65, _t59, -_t198 - 1.0*_t59 - 1.0*_t65 - 6.283185307179586*math.ceil(_t197 - 0.15915494309189535*_t59 - 0.15915494309189535*_t65), _t25, _t33,) if _c0 >= 0.0 and _c1 >= 0.0 and _c2 >= 0.0 else _IK_NAN_ROW,
+        (_t14, _t69, _t60, -_t198 - 1.0*_t60 - 1.0*_t69 - 6.283185307179586*math.ceil(_t197 - 0.15915494309189535*_t60 - 0.15915494309189535*_t69), _t25, _t33,) if _c0 >= 0.0 and _c1 >= 0.0 and _c2 >= 0.0 else _IK_NAN_ROW,
+        (_t14, _t102, _t96, -1.0*_t102 - _t200 - 1.0*_t96 - 6.283185307179586*math.ceil(-0.15915494309189535*_t102 + _t199 - 0.15915494309189535*_t96), _t26, _t73,) if _c0 >= 0.0 and _c1 >= 0.0 and _c3 >= 0.0 else _IK_NAN_ROW,
+        (_t14, _t106, _t97, -1.0*_t106 - _t200 - 1.0*_t97 - 6.283185307179586*math.ceil(-0.15915494309189535*_t106 + _t199 - 0.15915494309189535*_t97), _t26, _t73,) if _c0 >= 0.0 and _c1 >= 0.0 and _c3 >= 0.0 else _IK_NAN_ROW,
+        (_t15, _t155, _t149, -1.0*_t149 - 1.0*_t155 - _t202 - 6.283185307179586*math.ceil(-0.15915494309189535*_t149 - 0.15915494309189535*_t155 + _t201), _t116, _t124,) if _c0 >= 0.0 and _c4 >= 0.0 and _c5 >= 0.0 else _IK_NAN_ROW,
+        (_t15, _t159, _t150, -1.0*_t150 - 1.0*_t159 - _t202 - 6.283185307179586*math.ceil(-0.15915494309189535*_t150 - 0.15915494309189535*_t159 + _t201), _t116, _t124,) if _c0 >= 0.0 and _c4 >= 0.0 and _c5 >= 0.0 else _IK_NAN_ROW,
+        (_t15, _t192, _t186, -1.0*_t186 - 1.0*_t192 - _t204 - 6.283185307179586*math.ceil(-0.15915494309189535*_t186 - 0.15915494309189535*_t192 - _t203), _t117, _t163,) if _c0 >= 0.0 and _c4 >= 0.0 and _c6 >= 0.0 else _IK_NAN_ROW,
+        (_t15, _t196, _t187, -1.0*_t187 - 1.0*_t196 - _t204 - 6.283185307179586*math.ceil(-0.15915494309189535*_t187 - 0.15915494309189535*_t196 - _t203), _t117, _t163,) if _c0 >= 0.0 and _c4 >= 0.0 and _c6 >= 0.0 else _IK_NAN_ROW,
+    ))
+
+
+def _inverse_kinematics_block(solutions: numpy.ndarray, pose: numpy.ndarray) -> None:
+    """Write inverse_kinematics of n poses (n, 3 or 4, 4) into solutions (n, 8, 6)."""
+    _pose_00 = pose[:, 0, 0]
+    _pose_01 = pose[:, 0, 1]
+    _pose_02 = pose[:, 0, 2]
+    _pose_03 = pose[:, 0, 3]
+    _pose_10 = pose[:, 1, 0]
+    _pose_11 = pose[:, 1, 1]
+    _pose_12 = pose[:, 1, 2]
+    _pose_13 = pose[:, 1, 3]
+    _pose_20 = pose[:, 2, 0]
+    _pose_21 = pose[:, 2, 1]
+    _pose_22 = pose[:, 2, 2]
+    _pose_23 = pose[:, 2, 3]
+
+    # Intermediate terms (212)
+    _t0 = 0.81725*_pose_00 + 0.005491*_pose_01
+    _t1 = -0.19145*_pose_02 + _pose_03 + _t0
+    _t2 = 0.81725*_pose_10 + 0.005491*_pose_11
+    _t3 = -0.19145*_pose_12 + _pose_13 + _t2
+    _t4 = 0.81725*_pose_20 + 0.005491*_pose_21 - 0.19145*_pose_22 + _pose_23
+    _t5 = 0.10915*_pose_02 - _t0 + _t1
+    _t6 = 0.10915*_pose_12 - _t2 + _t3
+    _t7 = 1.0*((_t5)*(_t5)) + 1.0*((_t6)*(_t6))
+    _t8 = numpy.sqrt(numpy.maximum(0.0, _t7 - 0.0119137225))
+    _t9 = 0.10915*_t5
+    _t10 = 1.0*_t8
+    _t11 = _t10*_t6
+    _t12 = 0.10915*_t6
+    _t13 = _t10*_t5
+    _t14 = numpy.arctan2(-_t11 + _t9, -_t12 - _t13)
+    _t15 = numpy.arctan2(_t11 + _t9, -_t12 + _t13)
+    _t16 = numpy.cos(_t14)
+    _t17 = numpy.sin(_t14)
+    _t18 = 1.0*_t17
+    _t19 = 1.0*_t16
+    _t20 = _pose_02*_t18 - _pose_12*_t19
+    _t21 = ((_t20)*(_t20))
+    _t22 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t21))
+    _t23 = 1.0*_t22
+    _t24 = 1.0*_t20
+    _t25 = numpy.arctan2(_t23, _t24)
+    _t26 = numpy.arctan2(-_t23, _t24)
+    _t27 = numpy.cos(_t25)
+    _t28 = numpy.sin(_t25)
+    _t29 = _pose_01*_t18 - _pose_11*_t19
+    _t30 = 1.0*_t27
+    _t31 = -_t20
+    _t32 = _pose_00*_t18 - _pose_10*_t19
+    _t33 = numpy.arctan2(-1.0*_t28*_t29, -_t20*_t30 + 1.0*_t28*_t32 - _t30*_t31)
+    _t34 = numpy.cos(_t33)
+    _t35 = numpy.sin(_t33)
+    _t36 = _pose_01*_t19 + _pose_11*_t18
+    _t37 = 1.0*_t34
+    _t38 = _pose_00*_t19 + _pose_10*_t18
+    _t39 = 1.0*_t35
+    _t40 = numpy.arctan2(-_t36*_t37 - _t38*_t39, _pose_20*_t39 + _pose_21*_t37)
+    _t41 = 0.10915*_t28
+    _t42 = -_t34*_t41 + 0.09465*_t35 - 0.81725
+    _t43 = 0.10915*_t27 - 0.10915
+    _t44 = 0.09465*_t34 + _t35*_t41 - 0.005491
+    _t45 = 1.0*_t42
+    _t46 = 1.0*_t44
+    _t47 = 1.0*_t43
+    _t48 = _pose_00*_t45 + _pose_01*_t46 - _pose_02*_t47 + _t1
+    _t49 = _pose_10*_t45 + _pose_11*_t46 - _pose_12*_t47 + _t3
+    _t50 = _t16*_t48 + _t18*_t49
+    _t51 = 1.0*_t4
+    _t52 = _pose_20*_t45 + _pose_21*_t46 - _pose_22*_t47 + _t51
+    _t53 = _t52 - 0.089159
+    _t54 = -0.5*((_t50)*(_t50)) - 0.5*((_t53)*(_t53)) - 0.5*((_t16*_t49 - _t18*_t48)*(_t16*_t49 - _t18*_t48)) + 0.16724253125
+    _t55 = ((_t54)*(_t54))
+    _t56 = numpy.sqrt(numpy.maximum(0.0, 0.0277909737890625 - _t55))
+    _t57 = 0.16670625*_t56
+    _t58 = -0.16670625*_t54
+    _t59 = numpy.arctan2(-_t57, _t58)
+    _t60 = numpy.arctan2(_t57, _t58)
+    _t61 = -0.39225000000000004*numpy.cos(_t59) - 0.425
+    _t62 = 0.089159 - 0.39225000000000004*numpy.sin(_t59)
+    _t63 = _t62 - 0.089159
+    _t64 = 1.0*_t50
+    _t65 = numpy.arctan2(1.0*_t53*_t61 - _t63*_t64, _t50*_t61 + _t53*_t63)
+    _t66 = -0.39225000000000004*numpy.cos(_t60) - 0.425
+    _t67 = 0.089159 - 0.39225000000000004*numpy.sin(_t60)
+    _t68 = _t67 - 0.089159
+    _t69 = numpy.arctan2(1.0*_t53*_t66 - _t64*_t68, _t50*_t66 + _t53*_t68)
+    _t70 = numpy.cos(_t26)
+    _t71 = numpy.sin(_t26)
+    _t72 = 1.0*_t70
+    _t73 = numpy.arctan2(-1.0*_t29*_t71, -_t20*_t72 - _t31*_t72 + 1.0*_t32*_t71)
+    _t74 = numpy.cos(_t73)
+    _t75 = numpy.sin(_t73)
+    _t76 = 1.0*_t74
+    _t77 = 1.0*_t75
+    _t78 = numpy.arctan2(-_t36*_t76 - _t38*_t77, _pose_20*_t77 + _pose_21*_t76)
+    _t79 = 0.10915*_t71
+    _t80 = -_t74*_t79 + 0.09465*_t75 - 0.81725
+    _t81 = 0.10915*_t70 - 0.10915
+    _t82 = 0.09465*_t74 + _t75*_t79 - 0.005491
+    _t83 = 1.0*_t80
+    _t84 = 1.0*_t82
+    _t85 = 1.0*_t81
+    _t86 = _pose_00*_t83 + _pose_01*_t84 - _pose_02*_t85 + _t1
+    _t87 = _pose_10*_t83 + _pose_11*_t84 - _pose_12*_t85 + _t3
+    _t88 = _t16*_t86 + _t18*_t87
+    _t89 = _pose_20*_t83 + _pose_21*_t84 - _pose_22*_t85 + _t51
+    _t90 = _t89 - 0.089159
+    _t91 = -0.5*((_t88)*(_t88)) - 0.5*((_t90)*(_t90)) - 0.5*((_t16*_t87 - _t18*_t86)*(_t16*_t87 - _t18*_t86)) + 0.16724253125
+    _t92 = ((_t91)*(_t91))
+    _t93 = numpy.sqrt(numpy.maximum(0.0, 0.0277909737890625 - _t92))
+    _t94 = 0.16670625*_t93
+    _t95 = -0.16670625*_t91
+    _t96 = numpy.arctan2(-_t94, _t95)
+    _t97 = numpy.arctan2(_t94, _t95)
+    _t98 = -0.39225000000000004*numpy.cos(_t96) - 0.425
+    _t99 = 0.089159 - 0.39225000000000004*numpy.sin(_t96)
+    _t100 = _t99 - 0.089159
+    _t101 = 1.0*_t88
+    _t102 = numpy.arctan2(-_t100*_t101 + 1.0*_t90*_t98, _t100*_t90 + _t88*_t98)
+    _t103 = -0.39225000000000004*numpy.cos(_t97) - 0.425
+    _t104 = 0.089159 - 0.39225000000000004*numpy.sin(_t97)
+    _t105 = _t104 - 0.089159
+    _t106 = numpy.arctan2(-_t101*_t105 + 1.0*_t103*_t90, _t103*_t88 + _t105*_t90)
+    _t107 = numpy.cos(_t15)
+    _t108 = numpy.sin(_t15)
+    _t109 = 1.0*_t108
+    _t110 = 1.0*_t107
+    _t111 = _pose_02*_t109 - _pose_12*_t110
+    _t112 = ((_t111)*(_t111))
+    _t113 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t112))
+    _t114 = 1.0*_t113
+    _t115 = 1.0*_t111
+    _t116 = numpy.arctan2(_t114, _t115)
+    _t117 = numpy.arctan2(-_t114, _t115)
+    _t118 = numpy.cos(_t116)
+    _t119 = numpy.sin(_t116)
+    _t120 = _pose_01*_t109 - _pose_11*_t110
+    _t121 = 1.0*_t118
+    _t122 = -_t111
+    _t123 = _pose_00*_t109 - _pose_10*_t110
+    _t124 = numpy.arctan2(-1.0*_t119*_t120, -_t111*_t121 + 1.0*_t119*_t123 - _t121*_t122)
+    _t125 = numpy.cos(_t124)
+    _t126 = numpy.sin(_t124)
+    _t127 = _pose_01*_t110 + _pose_11*_t109
+    _t128 = 1.0*_t125
+    _t129 = _pose_00*_t110 + _pose_10*_t109
+    _t130 = 1.0*_t126
+    _t131 = numpy.arctan2(-_t127*_t128 - _t129*_t130, _pose_20*_t130 + _pose_21*_t128)
+    _t132 = 0.10915*_t119
+    _t133 = -_t125*_t132 + 0.09465*_t126 - 0.81725
+    _t134 = 0.10915*_t118 - 0.10915
+    _t135 = 0.09465*_t125 + _t126*_t132 - 0.005491
+    _t136 = 1.0*_t133
+    _t137 = 1.0*_t135
+    _t138 = 1.0*_t134
+    _t139 = _pose_00*_t136 + _pose_01*_t137 - _pose_02*_t138 + _t1
+    _t140 = _pose_10*_t136 + _pose_11*_t137 - _pose_12*_t138 + _t3
+    _t141 = _t107*_t139 + _t109*_t140
+    _t142 = _pose_20*_t136 + _pose_21*_t137 - _pose_22*_t138 + _t51
+    _t143 = _t142 - 0.089159
+    _t144 = -0.5*((_t141)*(_t141)) - 0.5*((_t143)*(_t143)) - 0.5*((_t107*_t140 - _t109*_t139)*(_t107*_t140 - _t109*_t139)) + 0.16724253125
+    _t145 = ((_t144)*(_t144))
+    _t146 = numpy.sqrt(numpy.maximum(0.0, 0.0277909737890625 - _t145))
+    _t147 = 0.16670625*_t146
+    _t148 = -0.16670625*_t144
+    _t149 = numpy.arctan2(-_t147, _t148)
+    _t150 = numpy.arctan2(_t147, _t148)
+    _t151 = -0.39225000000000004*numpy.cos(_t149) - 0.425
+    _t152 = 0.089159 - 0.39225000000000004*numpy.sin(_t149)
+    _t153 = _t152 - 0.089159
+    _t154 = 1.0*_t141
+    _t155 = numpy.arctan2(1.0*_t143*_t151 - _t153*_t154, _t141*_t151 + _t143*_t153)
+    _t156 = -0.39225000000000004*numpy.cos(_t150) - 0.425
+    _t157 = 0.089159 - 0.39225000000000004*numpy.sin(_t150)
+    _t158 = _t157 - 0.089159
+    _t159 = numpy.arctan2(1.0*_t143*_t156 - _t154*_t158, _t141*_t156 + _t143*_t158)
+    _t160 = numpy.cos(_t117)
+    _t161 = numpy.sin(_t117)
+    _t162 = 1.0*_t160
+    _t163 = numpy.arctan2(-1.0*_t120*_t161, -_t111*_t162 - _t122*_t162 + 1.0*_t123*_t161)
+    _t164 = numpy.cos(_t163)
+    _t165 = numpy.sin(_t163)
+    _t166 = 1.0*_t164
+    _t167 = 1.0*_t165
+    _t168 = numpy.arctan2(-_t127*_t166 - _t129*_t167, _pose_20*_t167 + _pose_21*_t166)
+    _t169 = 0.10915*_t161
+    _t170 = -_t164*_t169 + 0.09465*_t165 - 0.81725
+    _t171 = 0.10915*_t160 - 0.10915
+    _t172 = 0.09465*_t164 + _t165*_t169 - 0.005491
+    _t173 = 1.0*_t170
+    _t174 = 1.0*_t172
+    _t175 = 1.0*_t171
+    _t176 = _pose_00*_t173 + _pose_01*_t174 - _pose_02*_t175 + _t1
+    _t177 = _pose_10*_t173 + _pose_11*_t174 - _pose_12*_t175 + _t3
+    _t178 = _t107*_t176 + _t109*_t177
+    _t179 = _pose_20*_t173 + _pose_21*_t174 - _pose_22*_t175 + _t51
+    _t180 = _t179 - 0.089159
+    _t181 = -0.5*((_t178)*(_t178)) - 0.5*((_t180)*(_t180)) - 0.5*((_t107*_t177 - _t109*_t176)*(_t107*_t177 - _t109*_t176)) + 0.16724253125
+    _t182 = ((_t181)*(_t181))
+    _t183 = numpy.sqrt(numpy.maximum(0.0, 0.0277909737890625 - _t182))
+    _t184 = 0.16670625*_t183
+    _t185 = -0.16670625*_t181
+    _t186 = numpy.arctan2(-_t184, _t185)
+    _t187 = numpy.arctan2(_t184, _t185)
+    _t188 = -0.39225000000000004*numpy.cos(_t186) - 0.425
+    _t189 = 0.089159 - 0.39225000000000004*numpy.sin(_t186)
+    _t190 = _t189 - 0.089159
+    _t191 = 1.0*_t178
+    _t192 = numpy.arctan2(1.0*_t180*_t188 - _t190*_t191, _t178*_t188 + _t180*_t190)
+    _t193 = -0.39225000000000004*numpy.cos(_t187) - 0.425
+    _t194 = 0.089159 - 0.39225000000000004*numpy.sin(_t187)
+    _t195 = _t194 - 0.089159
+    _t196 = numpy.arctan2(1.0*_t180*_t193 - _t191*_t195, _t178*_t193 + _t180*_t195)
+    _t197 = 0.15915494309189535*_t40 + 0.5
+    _t198 = -1.0*_t40 - 6.283185307179586
+    _t199 = 0.15915494309189535*_t78 + 0.5
+    _t200 = -1.0*_t78 - 6.283185307179586
+    _t201 = 0.15915494309189535*_t131 + 0.5
+    _t202 = -1.0*_t131 - 6.283185307179586
+    _t203 = -0.15915494309189535*_t168 - 0.5
+    _t204 = -1.0*_t168 - 6.283185307179586
+    _c0 = 1.000000000001*_t7 - 0.0119137225
+    _c1 = 1.000000000001 - _t21
+    _c2 = 0.027790973789090293 - _t55
+    _c3 = 0.027790973789090293 - _t92
+    _c4 = 1.000000000001 - _t112
+    _c5 = 0.027790973789090293 - _t145
+    _c6 = 0.027790973789090293 - _t182
+
+    # Output terms: 8 rows, NaN where a condition is not >= 0
+    solutions[:, 0, 0] = _t14
+    solutions[:, 0, 1] = _t65
+    solutions[:, 0, 2] = _t59
+    solutions[:, 0, 3] = -_t198 - 1.0*_t59 - 1.0*_t65 - 6.283185307179586*numpy.ceil(_t197 - 0.15915494309189535*_t59 - 0.15915494309189535*_t65)
+    solutions[:, 0, 4] = _t25
+    solutions[:, 0, 5] = _t33
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c2 >= 0.0)), 0] = numpy.nan
+    solutions[:, 1, 0] = _t14
+    solutions[:, 1, 1] = _t69
+    solutions[:, 1, 2] = _t60
+    solutions[:, 1, 3] = -_t198 - 1.0*_t60 - 1.0*_t69 - 6.283185307179586*numpy.ceil(_t197 - 0.15915494309189535*_t60 - 0.15915494309189535*_t69)
+    solutions[:, 1, 4] = _t25
+    solutions[:, 1, 5] = _t33
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c2 >= 0.0)), 1] = numpy.nan
+    solutions[:, 2, 0] = _t14
+    solutions[:, 2, 1] = _t102
+    solutions[:, 2, 2] = _t96
+    solutions[:, 2, 3] = -1.0*_t102 - _t200 - 1.0*_t96 - 6.283185307179586*numpy.ceil(-0.15915494309189535*_t102 + _t199 - 0.15915494309189535*_t96)
+    solutions[:, 2, 4] = _t26
+    solutions[:, 2, 5] = _t73
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c3 >= 0.0)), 2] = numpy.nan
+    solutions[:, 3, 0] = _t14
+    solutions[:, 3, 1] = _t106
+    solutions[:, 3, 2] = _t97
+    solutions[:, 3, 3] = -1.0*_t106 - _t200 - 1.0*_t97 - 6.283185307179586*numpy.ceil(-0.15915494309189535*_t106 + _t199 - 0.15915494309189535*_t97)
+    solutions[:, 3, 4] = _t26
+    solutions[:, 3, 5] = _t73
+    solutions[~((_c0 >= 0.0) & (_c1 >= 0.0) & (_c3 >= 0.0)), 3] = numpy.nan
+    solutions[:, 4, 0] = _t15
+    solutions[:, 4, 1] = _t155
+    solutions[:, 4, 2] = _t149
+    solutions[:, 4, 3] = -1.0*_t149 - 1.0*_t155 - _t202 - 6.283185307179586*numpy.ceil(-0.15915494309189535*_t149 - 0.15915494309189535*_t155 + _t201)
+    solutions[:, 4, 4] = _t116
+    solutions[:, 4, 5] = _t124
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c5 >= 0.0)), 4] = numpy.nan
+    solutions[:, 5, 0] = _t15
+    solutions[:, 5, 1] = _t159
+    solutions[:, 5, 2] = _t150
+    solutions[:, 5, 3] = -1.0*_t150 - 1.0*_t159 - _t202 - 6.283185307179586*numpy.ceil(-0.15915494309189535*_t150 - 0.15915494309189535*_t159 + _t201)
+    solutions[:, 5, 4] = _t116
+    solutions[:, 5, 5] = _t124
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c5 >= 0.0)), 5] = numpy.nan
+    solutions[:, 6, 0] = _t15
+    solutions[:, 6, 1] = _t192
+    solutions[:, 6, 2] = _t186
+    solutions[:, 6, 3] = -1.0*_t186 - 1.0*_t192 - _t204 - 6.283185307179586*numpy.ceil(-0.15915494309189535*_t186 - 0.15915494309189535*_t192 - _t203)
+    solutions[:, 6, 4] = _t117
+    solutions[:, 6, 5] = _t163
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c6 >= 0.0)), 6] = numpy.nan
+    solutions[:, 7, 0] = _t15
+    solutions[:, 7, 1] = _t196
+    solutions[:, 7, 2] = _t187
+    solutions[:, 7, 3] = -1.0*_t187 - 1.0*_t196 - _t204 - 6.283185307179586*numpy.ceil(-0.15915494309189535*_t187 - 0.15915494309189535*_t196 - _t203)
+    solutions[:, 7, 4] = _t117
+    solutions[:, 7, 5] = _t163
+    solutions[~((_c0 >= 0.0) & (_c4 >= 0.0) & (_c6 >= 0.0)), 7] = numpy.nan
 
 
 
