@@ -50,7 +50,9 @@ def arguments(name: str, dof: int, rng: np.random.Generator) -> list[np.ndarray]
 def test_the_single_calls_run_in_the_extension(arm):
     assert arm.extension is not None
     for name in arm.routines:
-        assert type(getattr(arm, name)).__name__ == "builtin_function_or_method", name
+        function = getattr(arm, name)
+        function = getattr(function, "stacked", function)  # the derivatives: tuples of its result
+        assert type(function).__name__ == "builtin_function_or_method", name
 
 
 def test_single_calls_match_the_toolbox(arm, rng):

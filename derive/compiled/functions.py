@@ -46,8 +46,9 @@ import os
 import shutil
 import tempfile
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import casadi
 import sympy
@@ -79,6 +80,8 @@ ROUTINES = ("transforms", "forward", "jacobian", "twist", "jacobian_dot", "tool_
 DYNAMICS_ROUTINES = ("inverse_dynamics", "mass_matrix", "coriolis", "gravity", "friction",
                      "forward_dynamics", "kinetic_energy", "potential_energy", "regressor",
                      "base_regressor")
+# The dynamics' derivatives: stacked results (2 or 3, DOF, DOF), returned as tuples of matrices.
+DERIVATIVE_ROUTINES = ("inverse_dynamics_derivatives", "forward_dynamics_derivatives")
 __all__ = ["CacheError", "CompiledKinematics", "CompilerError", "cache_folder", "compile_casadi_c",
            "compiled_functions", "find_compiler", "load_compiled", "result_shapes", "routine_names"]
 
@@ -159,8 +162,15 @@ def load_compiled(library: str | Path, name: str) -> casadi.Function:
 
 
 def routine_names(robot: Robot) -> tuple[str, ...]:
-    """The routines compiled for ``robot``: the kinematics, and the dynamics if it has them."""
-    return ROUTINES + (DYNAMICS_ROUTINES if robot.has_dynamics else ())
+    """The routines compiled for ``robot``: the kinematics, and the dynamics and their
+    derivatives if it has them."""
+    return ROUTINES + (DYNAMICS_ROUTINES + DERIVATIVE_ROUTINES if robot.has_dynamics else ())
+
+
+def differentiable_names(robot: Robot) -> tuple[str, ...]:
+    """The routines :meth:`CompiledKinematics.casadi_function` offers: all but the
+    derivatives' (whose own second derivatives would be third order)."""
+    return tuple(name for name in routine_names(robot) if name not in DERIVATIVE_ROUTINES)
 
 
 def compiled_source(robot: Robot) -> str:
@@ -207,7 +217,7 @@ def differentiable_source(robot: Robot) -> str:
 
     module = import_generated(robot, "casadi")
     generator = casadi.CodeGenerator("differentiable.c", {"prefix": f"{robot.name}_differentiable"})
-    for name in routine_names(robot):
+    for name in differentiable_names(robot):
         add_with_derivatives(generator, _renamed(getattr(module, name), f"casadi_{name}"))
     with tempfile.TemporaryDirectory(prefix="derive-compiled-") as folder:
         generator.generate(f"{folder}/")
@@ -229,7 +239,10 @@ class CompiledKinematics:
     ``forward_dynamics``, ``kinetic_energy``, ``potential_energy``, ``regressor`` (..., DOF,
     P) and ``base_regressor`` (..., DOF, b): units and shapes as the NumPy module's, the
     joint arrays given by position (only ``out`` by keyword); π, β and their names are the
-    NumPy module's constants (``DYNAMIC_PARAMETERS``, ``BASE_PARAMETERS``, …). A robot with
+    NumPy module's constants (``DYNAMIC_PARAMETERS``, ``BASE_PARAMETERS``, …), and
+    ``inverse_dynamics_derivatives`` (2 matrices) and ``forward_dynamics_derivatives`` (3):
+    tuples of (..., DOF, DOF) views of one compiled result (``out``: a tuple of as many
+    arrays), as the NumPy module's (not offered by :meth:`casadi_function`). A robot with
     a closed-form inverse kinematics also has ``inverse_kinematics(pose[, free], out=None)``
     (..., IK_SOLUTIONS, DOF), the NumPy module's (IK_SOLUTIONS and IK_FREE_JOINT are its
     constants), from the CasADi module's Function (:mod:`derive.compiled.ik`).
@@ -260,6 +273,9 @@ class CompiledKinematics:
             self.inverse_kinematics = inverse
         # The single-call fast path in C, when the library was built as an extension.
         self.extension = extension.attach(self, loadable or library, robot.name, list(self.routines))
+        for name in DERIVATIVE_ROUTINES:
+            if name in self.routines:
+                setattr(self, name, _matrices_of(getattr(self, name), name, self.routines[name].shape))
 
     def casadi_function(self, name: str) -> casadi.Function:
         """The compiled ``name`` (e.g. ``"forward"``) as a ``casadi.Function`` with the CasADi
@@ -341,7 +357,8 @@ def _differentiable_functions(robot: Robot, library: Path) -> dict[str, casadi.F
     name = f"{library.stem}-casadi{LIBRARY_SUFFIX}"
 
     def load(path: str) -> dict[str, casadi.Function]:
-        return {routine: casadi.external(f"casadi_{routine}", path) for routine in routine_names(robot)}
+        return {routine: casadi.external(f"casadi_{routine}", path)
+                for routine in differentiable_names(robot)}
 
     for folder in search_folders(library.parent):
         loaded = load_current(folder / name, load)
@@ -369,8 +386,38 @@ def result_shapes(robot: Robot, base_count: int = 0) -> dict[str, tuple[int, ...
               "coriolis": (dof, dof), "gravity": (dof,), "friction": (dof,),
               "forward_dynamics": (dof,), "kinetic_energy": (), "potential_energy": (),
               "regressor": (dof, len(BODY_PARAMETERS + DRIVE_PARAMETERS) * dof),
-              "base_regressor": (dof, base_count)}
+              "base_regressor": (dof, base_count),
+              "inverse_dynamics_derivatives": (2, dof, dof),
+              "forward_dynamics_derivatives": (3, dof, dof)}
     return {name: shapes[name] for name in routine_names(robot)}
+
+
+def _matrices_of(stacked: Callable[..., Any], name: str,
+                 shape: tuple[int, ...]) -> Callable[..., tuple[Any, ...]]:
+    """``stacked`` (a compiled call returning (..., n, DOF, DOF)) as a function returning the
+    n matrices (views of that result), or writing them into ``out``, a tuple of n arrays
+    (..., DOF, DOF), as the NumPy module's ``inverse_dynamics_derivatives`` and
+    ``forward_dynamics_derivatives`` do."""
+    count = shape[0]
+
+    def call(q: Any, qd: Any, third: Any, out: tuple[Any, ...] | None = None) -> tuple[Any, ...]:
+        result = stacked(q, qd, third)
+        if out is None:
+            if result.ndim == 3:
+                return tuple(result)
+            return tuple(result[..., index, :, :] for index in range(count))
+        if not isinstance(out, tuple) or len(out) != count:
+            raise TypeError(f"out must be a tuple of {count} arrays, got {type(out).__name__}")
+        for index, target in enumerate(out):
+            CompiledRoutine._check_out(target, result.shape[:-3] + shape[1:])[...] = result[..., index, :, :]
+        return out
+
+    call.__name__ = call.__qualname__ = name
+    call.stacked = stacked  # type: ignore[attr-defined]  # the extension's call, for tests
+    third = "qdd" if name.startswith("inverse") else "tau"
+    call.__doc__ = (f"{name}(q, qd, {third}, out=None): compiled; a tuple of {count} arrays "
+                    f"(..., {shape[1]}, {shape[2]}), as the NumPy module's.")
+    return call
 
 
 def _base_count(robot: Robot, library: str | Path) -> int:

@@ -27,6 +27,9 @@ GENERATED_NAMES = frozenset(
     "evaluate_batch position_error orientation_error yaw_error "
     "regressor base_regressor base_parameters regressor_parametric Y Y_b beta "
     "DYNAMIC_PARAMETER_NAMES DYNAMIC_PARAMETERS BASE_PARAMETER_NAMES BASE_PARAMETERS "
+    "inverse_dynamics_derivatives forward_dynamics_derivatives "
+    "inverse_dynamics_derivatives_parametric forward_dynamics_derivatives_parametric "
+    "dtau dtau_dq dtau_dqd dqdd_dq dqdd_dqd dqdd_dtau "
     "inverse_kinematics inverse_kinematics_branch inverse_kinematics_batch IK_SOLUTIONS "
     "IK_FREE_JOINT".split()
 )
