@@ -59,6 +59,7 @@ from benchmarks.kinematics_peers import (  # noqa: E402
     kinematics_markdown,
     kinematics_targets,
 )
+from benchmarks.ik_peers import ik_benchmark, ik_markdown  # noqa: E402
 from benchmarks.scaling import plot_scaling, scaling, scaling_markdown  # noqa: E402
 from benchmarks.timing import QUICK, ROBOTS, TITLES, Settings, machine, table, target_row  # noqa: E402
 from derive.model.robot import load_robot  # noqa: E402
@@ -100,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         for name in DYNAMICS_ROBOTS:
             dynamics_single[name], dynamics_batched[name] = dynamics_benchmark(
                 load_robot(name), compiled.dynamics[name], settings, say)
+        inverse_kinematics = ik_benchmark(settings, cache, say)
 
     say("repeat in one process, raw float angles:")
     repeats = repeat_times(settings, say)
@@ -118,6 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     lines += kinematics_markdown(single, batched, settings)
     lines += compiled_markdown(compiled)
     lines += dynamics_markdown(dynamics_single, dynamics_batched)
+    lines += ik_markdown(inverse_kinematics)
     lines += scaling_markdown(chains, stopped, settings)
     lines += ["", f"## {KINEMATICS_TARGETS_MD}", "",
               "Generation times of the kinematics-only copies (what issue 8 measured).", ""]
