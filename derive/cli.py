@@ -457,6 +457,9 @@ def _run_show(arguments: argparse.Namespace) -> int:
 
     robot = _robot(arguments, arguments.robot)
     print(describe_robot(robot))
+    from derive.codegen.ik_routines import ik_summary
+
+    print(ik_summary(robot))  # closed-form inverse kinematics, or why there is none
     if arguments.dh:
         try:
             text = describe_dh(dh_tables(robot))
