@@ -224,3 +224,5 @@ def test_arm_without_closed_form(tmp_path, compiled_cache, capsys):
     written = (tmp_path / "out" / "craig_arm" / "kinematics_numpy.py").read_text()
     assert "def forward(" in written and "def inverse_kinematics(" not in written
     capsys.readouterr()
+    assert main(["show", name]) == 0
+    assert line in capsys.readouterr().out.splitlines()
