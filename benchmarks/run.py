@@ -1,7 +1,7 @@
 """derive against its peers, in one run: derivation time, single calls, batched Jacobians,
 the compiled path (its C extension beside its Python binding), dynamics (inverse dynamics,
-mass matrix, forward dynamics), repeated generation in one process, raw-float angle files,
-and the scaling of the derivation with the number of joints (beside a SymPy simplify
+mass matrix, forward dynamics, and the compiled derivatives against Pinocchio's), repeated
+generation in one process, raw-float angle files, and the scaling of the derivation with the number of joints (beside a SymPy simplify
 baseline).
 
 Run from the repository root (about 14 minutes on 2 cores; ``--quick``: about 5 minutes, fewer
@@ -43,6 +43,14 @@ from benchmarks.derivation import (  # noqa: E402
     raw_float_times,
     repeat_markdown,
     repeat_times,
+)
+from benchmarks.derivative_peers import (  # noqa: E402
+    DERIVATIVE_ROBOTS,
+    DERIVATIVE_TARGETS_MD,
+    DerivativeSingle,
+    derivative_benchmark,
+    derivative_markdown,
+    derivative_targets,
 )
 from benchmarks.dynamics_peers import (  # noqa: E402
     DYNAMICS_ROBOTS,
@@ -101,6 +109,9 @@ def main(argv: list[str] | None = None) -> int:
         for name in DYNAMICS_ROBOTS:
             dynamics_single[name], dynamics_batched[name] = dynamics_benchmark(
                 load_robot(name), compiled.dynamics[name], settings, say)
+        derivative_single: dict[str, DerivativeSingle] = {
+            name: derivative_benchmark(load_robot(name), compiled.dynamics[name], settings, say)
+            for name in DERIVATIVE_ROBOTS}
         inverse_kinematics = ik_benchmark(settings, cache, say)
 
     say("repeat in one process, raw float angles:")
@@ -120,6 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     lines += kinematics_markdown(single, batched, settings)
     lines += compiled_markdown(compiled)
     lines += dynamics_markdown(dynamics_single, dynamics_batched)
+    lines += derivative_markdown(derivative_single)
     lines += ik_markdown(inverse_kinematics)
     lines += scaling_markdown(chains, stopped, settings)
     lines += ["", f"## {KINEMATICS_TARGETS_MD}", "",
@@ -134,6 +146,8 @@ def main(argv: list[str] | None = None) -> int:
     lines += ["", f"## {DYNAMICS_TARGETS_MD}", ""]
     lines += table(["target", "measured", "met"], dynamics_targets(
         derived.with_dynamics, dynamics_single, dynamics_batched))
+    lines += ["", f"## {DERIVATIVE_TARGETS_MD}", ""]
+    lines += table(["target", "measured", "met"], derivative_targets(derivative_single))
     lines.append("")
     text = "\n".join(lines)
     arguments.out.parent.mkdir(parents=True, exist_ok=True)
