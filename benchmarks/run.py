@@ -1,8 +1,8 @@
 """derive against its peers, in one run: derivation time, single calls, batched Jacobians,
 the compiled path (its C extension beside its Python binding), dynamics (inverse dynamics,
 mass matrix, forward dynamics, and the compiled derivatives against Pinocchio's), repeated
-generation in one process, raw-float angle files, and the scaling of the derivation with the number of joints (beside a SymPy simplify
-baseline).
+generation in one process, raw-float angle files, and the scaling of the derivation with the
+number of joints (beside a SymPy simplify baseline).
 
 Run from the repository root (about 14 minutes on 2 cores; ``--quick``: about 5 minutes, fewer
 repeats, Jacobian batches up to 1e5, chains up to 12 joints):
