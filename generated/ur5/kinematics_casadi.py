@@ -19,6 +19,9 @@ JOINT_NAMES order; ``twist`` also joint rates ``qd``) and accepts numbers (retur
   (q, qd, tau) -> qdd; ``kinetic_energy``: (q, qd) -> E_kin; ``potential_energy``: q -> E_pot.
   Torques are SI (N·m, N); M, C, g are those of the SI coordinates s∘q, s = SI_SCALE:
   tau = M (s*qdd) + C (s*qd) + g + friction(qd).
+- ``inverse_dynamics_derivatives``: (q, qd, qdd) -> (dtau_dq, dtau_dqd); ``forward_dynamics_derivatives``:
+  (q, qd, tau) -> (dqdd_dq, dqdd_dqd, dqdd_dtau), each DOFxDOF, per unit of the inputs
+  (Pinocchio's computeRNEADerivatives and computeABADerivatives).
 - ``regressor``: (q, qd, qdd) -> Y, DOFx84, tau = Y pi for the dynamic parameters pi
   (DYNAMIC_PARAMETER_NAMES, SI; the file's DYNAMIC_PARAMETERS, a NumPy array);
   ``base_regressor``: (q, qd, qdd) -> Y_b, DOFx58, of full column rank; ``base_parameters``:
@@ -3498,6 +3501,41 @@ potential_energy = _build_potential_energy()
 regressor = _build_regressor()
 base_regressor = _build_base_regressor()
 base_parameters = _build_base_parameters()
+
+
+def _build_inverse_dynamics_derivatives() -> casadi.Function:
+    """``inverse_dynamics_derivatives(q, qd, qdd) -> (dtau_dq, dtau_dqd)``, each 6x6.
+
+    Pinocchio's computeRNEADerivatives (friction and armature included), per unit of the
+    inputs in this module's units (see the NumPy module's function of the same name): the
+    forward-mode derivatives of the Newton–Euler recursion, a smaller graph than
+    ``casadi.jacobian`` of inverse_dynamics.
+    """
+    q, qd, qdd = (casadi.SX.sym(name, 6) for name in ("q", "qd", "qdd"))
+    dtau_dq, dtau_dqd = _inverse_dynamics_partials(q, qd, qdd)
+    return casadi.Function("inverse_dynamics_derivatives", [q, qd, qdd], [dtau_dq, dtau_dqd],
+                           ["q", "qd", "qdd"], ["dtau_dq", "dtau_dqd"])
+
+
+def _build_forward_dynamics_derivatives() -> casadi.Function:
+    """``forward_dynamics_derivatives(q, qd, tau) -> (dqdd_dq, dqdd_dqd, dqdd_dtau)``, each 6x6.
+
+    Pinocchio's computeABADerivatives: with qdd = forward_dynamics(q, qd, tau) and
+    A = M diag(SI_SCALE) (∂τ/∂q̈), dqdd_dq = −A⁻¹ dtau_dq and dqdd_dqd = −A⁻¹ dtau_dqd at that qdd,
+    dqdd_dtau = A⁻¹ (M⁻¹ for revolute joints), A⁻¹ from the forward dynamics' own LDLᵀ solve.
+    """
+    q, qd, tau = (casadi.SX.sym(name, 6) for name in ("q", "qd", "tau"))
+    qdd = forward_dynamics(q, qd, tau)
+    inverse = casadi.jacobian(qdd, tau)  # linear in tau: the solve's columns, no derivative of M
+    dtau_dq, dtau_dqd = _inverse_dynamics_partials(q, qd, qdd)
+    return casadi.Function(
+        "forward_dynamics_derivatives", [q, qd, tau],
+        [-casadi.mtimes(inverse, dtau_dq), -casadi.mtimes(inverse, dtau_dqd), inverse],
+        ["q", "qd", "tau"], ["dqdd_dq", "dqdd_dqd", "dqdd_dtau"])
+
+
+inverse_dynamics_derivatives = _build_inverse_dynamics_derivatives()
+forward_dynamics_derivatives = _build_forward_dynamics_derivatives()
 
 
 _NAN = float("nan")

@@ -15,6 +15,9 @@ kinetic_energy, potential_energy) take q, qd, qdd in the units above and give SI
 N·m for revolute joints, N for prismatic ones, J for energies. M, C and g are those of the
 SI coordinates s∘q with s = SI_SCALE (1 for revolute joints, metres per m for
 prismatic ones): tau = M @ (s * qdd) + C @ (s * qd) + g + friction(qd).
+inverse_dynamics_derivatives(q, qd, qdd) -> (∂τ/∂q, ∂τ/∂q̇) and forward_dynamics_derivatives(q,
+qd, tau) -> (∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ), each (..., DOF, DOF) (Pinocchio's computeRNEADerivatives
+and computeABADerivatives), are exact and per unit of the inputs above.
 
 The dynamics are linear in the 84 dynamic parameters pi (DYNAMIC_PARAMETER_NAMES, SI;
 the file's values DYNAMIC_PARAMETERS): per moving body m, m·c (mx, my, mz) and the inertia
@@ -6969,6 +6972,95 @@ def _base_parameters_block(beta: numpy.ndarray, pi: numpy.ndarray) -> None:
     beta[:, 55] = _pi_fv6
     beta[:, 56] = _pi_fcp6
     beta[:, 57] = _pi_fcn6
+
+
+def inverse_dynamics_derivatives(
+    q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+    out: tuple[numpy.ndarray, numpy.ndarray] | None = None,
+) -> tuple[numpy.ndarray, numpy.ndarray]:
+    """Partial derivatives of inverse_dynamics: (∂τ/∂q, ∂τ/∂q̇), each (..., 6, 6).
+
+    Pinocchio's computeRNEADerivatives (dtau_dq, dtau_dv), friction and armature included:
+    entry [i, j] is the derivative of joint i's torque by input j, with respect to the
+    inputs in this module's units: N·m (revolute i) or N (prismatic i) per rad or per
+    m for ∂τ/∂q, per rad/s or m/s for ∂τ/∂q̇ (divide column j
+    by SI_SCALE[j] for the derivative per metre). Coulomb friction's step at q̇ = 0 counts
+    as flat there (its derivative everywhere else); ∂τ/∂q̈ is mass_matrix(q) * SI_SCALE.
+    Exact: forward-mode derivatives of the Newton–Euler recursion, not differences.
+
+    Args:
+        q, qd, qdd: shape (6,) or (..., 6), broadcast together, as inverse_dynamics.
+        out: optional pair of C-contiguous float64 arrays (..., 6, 6) to write into.
+
+    Returns:
+        (dtau_dq, dtau_dqd), two views of one (..., 2, 6, 6) array; ``out`` itself
+        when given.
+
+    Example: column j of dtau_dq is the central difference
+    (inverse_dynamics(q + h e_j, qd, qdd) − inverse_dynamics(q − h e_j, qd, qdd)) / 2h
+    as h → 0, e_j the j-th unit vector.
+    """
+    partials = _inverse_dynamics_partials(q, qd, qdd)
+    return _derivative_results(partials, out)
+
+
+def forward_dynamics_derivatives(
+    q: ArrayLike, qd: ArrayLike, tau: ArrayLike,
+    out: tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray] | None = None,
+) -> tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray]:
+    """Partial derivatives of forward_dynamics: (∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ), each (..., 6, 6).
+
+    Pinocchio's computeABADerivatives (ddq_dq, ddq_dv, Minv): with q̈ = forward_dynamics(q,
+    qd, tau) and A = mass_matrix(q) * SI_SCALE (∂τ/∂q̈ in this module's units),
+    ∂q̈/∂q = −A⁻¹ ∂τ/∂q, ∂q̈/∂q̇ = −A⁻¹ ∂τ/∂q̇ (inverse_dynamics_derivatives at that q̈) and
+    ∂q̈/∂τ = A⁻¹, which is M⁻¹ where every joint is revolute (or the file is in metres).
+    Units: q̈ in rad/s² or m/s² per unit of each input (rad, m, rad/s,
+    m/s, N·m, N). One linear solve with A per configuration, no derivative of
+    the LDLᵀ factorisation.
+
+    Args:
+        q, qd, tau: shape (6,) or (..., 6), broadcast together, as forward_dynamics.
+        out: optional triple of C-contiguous float64 arrays (..., 6, 6) to write into.
+
+    Returns:
+        (dqdd_dq, dqdd_dqd, dqdd_dtau), three views of one (..., 6, 18) array;
+        ``out`` itself when given.
+    """
+    q = _input_array("q", q, 6)
+    qd = _input_array("qd", qd, 6)
+    tau = _input_array("tau", tau, 6)
+    qdd = forward_dynamics(q, qd, tau)
+    partials = _inverse_dynamics_partials(q, qd, qdd)
+    batch = partials.shape[:-3]
+    right = numpy.empty(batch + (6, 18))
+    numpy.negative(partials[..., 0, :, :], out=right[..., :6])
+    numpy.negative(partials[..., 1, :, :], out=right[..., 6:12])
+    right[..., 12:] = _IDENTITY
+    matrix = numpy.broadcast_to(mass_matrix(q) * _SI_SCALE, batch + (6, 6))
+    solution = numpy.linalg.solve(matrix, right)
+    views = (solution[..., :6], solution[..., 6:12], solution[..., 12:])
+    return views if out is None else _written(views, out)
+
+
+_SI_SCALE = numpy.array(SI_SCALE)
+_SI_SCALE.flags.writeable = False
+_IDENTITY = numpy.eye(6)
+_IDENTITY.flags.writeable = False
+
+
+def _derivative_results(partials: numpy.ndarray, out: tuple[numpy.ndarray, ...] | None) -> tuple[numpy.ndarray, ...]:
+    """The matrices of a stacked (..., n, DOF, DOF) result, as views or written into ``out``."""
+    views = tuple(partials[..., index, :, :] for index in range(partials.shape[-3]))
+    return views if out is None else _written(views, out)
+
+
+def _written(views: tuple[numpy.ndarray, ...], out: tuple[numpy.ndarray, ...]) -> tuple[numpy.ndarray, ...]:
+    """``views`` copied into the arrays of ``out`` (a tuple of as many, each checked), ``out``."""
+    if not isinstance(out, tuple) or len(out) != len(views):
+        raise TypeError(f"out must be a tuple of {len(views)} arrays, got {type(out).__name__}")
+    for view, target in zip(views, out):
+        _output(target, view.shape)[...] = view
+    return out
 
 
 
