@@ -171,6 +171,6 @@ def test_drive_fields_are_si_and_the_velocity_limit_is_in_file_units():
     assert joint.drive.motor_inertia == sp.Rational(2, 10000)
     assert joint.drive.viscous_friction == sp.Rational(1, 1000)
     assert joint.velocity_limit == 250 and joint.effort_limit == 80
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
-    assert "`motor_inertia`, `viscous_friction` and `coulomb_friction` are SI in every\nfile" in readme
-    assert "`velocity_limit` is in\nthe file's units" in readme
+    page = (Path(__file__).parents[1] / "docs" / "robot-files.md").read_text()
+    assert "`motor_inertia`, `viscous_friction` and `coulomb_friction` are SI in every\nfile" in page
+    assert "`velocity_limit` is in\nthe file's units" in page
