@@ -165,6 +165,40 @@ def test_batched_single_out_numpy_casadi_and_compiled_agree(name, compiled_cache
                      AGREEMENT)
 
 
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_compiled_single_call_in_c_and_every_other_call_passed_on(name, compiled_cache):
+    """With the C extension built, a plain (4, 4) float64 pose (and a float free value) is
+    solved in C; lists, other layouts, NumPy scalars, batches and a wrong ``out`` go to the
+    Python entry point, with the same rows and errors."""
+    numpy_module = modules(name)["numpy"]
+    fast = compiled(name, compiled_cache)
+    q = configurations(name, 1, seed=3)[0]
+    pose = numpy_module.forward(q)
+    free = tuple(float(value) for value in free_values(numpy_module, q))
+    if fast.extension is not None:
+        assert type(fast.inverse_kinematics).__name__ == "builtin_function_or_method"
+    rows = fast.inverse_kinematics(pose, *free)
+    assert rows.shape == (numpy_module.IK_SOLUTIONS, numpy_module.DOF)
+    assert same_rows(rows, numpy_module.inverse_kinematics(pose, *free), AGREEMENT)
+    out = np.full_like(rows, 7.0)
+    assert fast.inverse_kinematics(pose, *free, out=out) is out
+    assert same_rows(out, rows, 0.0)
+    assert fast.inverse_kinematics(pose, *free, out=None) is not out
+    strided = np.stack([pose, pose], axis=-1)[..., 0]
+    for other in (pose.tolist(), np.asfortranarray(pose), strided):
+        assert same_rows(fast.inverse_kinematics(other, *free), rows, 0.0)
+    assert same_rows(fast.inverse_kinematics(pose[None], *free)[0], rows, AGREEMENT)
+    if free:
+        assert same_rows(fast.inverse_kinematics(pose, np.float64(free[0])), rows, 0.0)
+        assert same_rows(fast.inverse_kinematics(pose, np.array(free[0])), rows, 0.0)
+    with pytest.raises(ValueError):
+        fast.inverse_kinematics(pose, *free, out=np.empty((1, numpy_module.DOF)))
+    with pytest.raises(ValueError, match="pose must have shape"):
+        fast.inverse_kinematics(np.zeros((4, 3)), *free)
+    with pytest.raises(TypeError):
+        fast.inverse_kinematics(pose, *free, result=out)
+
+
 def test_constants_and_free_joint():
     expected = {"puma560": (8, None), "ur5": (8, None), "denso_hsr": (2, None),
                 "planar_2r": (2, None), "panda": (8, "q6")}

@@ -274,10 +274,13 @@ def casadi_ik_view(kin: Kinematics) -> dict[str, Any]:
 
 
 def _square_root(printer: Any, expr: sp.Pow, function: str) -> str | None:
-    """``function(base)`` for a power 0.5 (``prepare`` makes the exponent ½ a float), so
-    that every target takes the same correctly rounded square root."""
+    """``function(base)`` for a power 0.5 and ``(1.0/function(base))`` for −0.5 (``prepare``
+    makes the exponent a float), so that every target takes the same correctly rounded square
+    root (and none a general power)."""
     if expr.exp.is_Float and float(expr.exp) == 0.5:
         return f"{function}({printer.doprint(expr.base)})"
+    if expr.exp.is_Float and float(expr.exp) == -0.5:
+        return f"(1.0/{function}({printer.doprint(expr.base)}))"
     return None
 
 

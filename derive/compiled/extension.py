@@ -12,6 +12,9 @@ C-contiguous, aligned, writeable and not overlapping any input. The result is (*
 float64 (a new array, or ``out``). Every other call (lists, other dtypes, batches, wrong
 shapes, masked arrays, matrices, overlaps, keywords other than ``out``) is passed unchanged
 to the Python entry point, which checks it and raises the same errors as before.
+A closed-form ``inverse_kinematics(pose[, free], out=None)`` is taken likewise when ``pose`` is
+such an ndarray of shape (4, 4), ``free`` (a 7-joint arm's) exactly a Python float and
+``out`` absent, ``None`` or a plain (IK_SOLUTIONS, DOF) array (:data:`INVERSE_KINEMATICS`).
 
 Threads: each call keeps its argument and result pointers on its own stack; the only state
 shared between calls is each function's static work buffer (shared by every object of the
@@ -40,6 +43,7 @@ from typing import Any
 import numpy as np
 
 PREFIX = "derive_extension_"  # module name: PREFIX + robot name (a checked identifier)
+INVERSE_KINEMATICS = "inverse_kinematics"  # the CasADi Function of derive.compiled.ik
 
 
 def compile_flags() -> tuple[str, ...] | None:
@@ -63,7 +67,8 @@ def module_name(robot_name: str) -> str:
     return PREFIX + robot_name
 
 
-def wrapper_source(robot_name: str, shapes: Mapping[str, tuple[int, ...]]) -> tuple[str, str]:
+def wrapper_source(robot_name: str, shapes: Mapping[str, tuple[int, ...]],
+                   inverse_kinematics: bool = False) -> tuple[str, str]:
     """``(head, tail)``: C to put before and after the CasADi source.
 
     Args:
@@ -72,15 +77,22 @@ def wrapper_source(robot_name: str, shapes: Mapping[str, tuple[int, ...]]) -> tu
         shapes: per function name, the shape of its result; the CasADi source must define
             ``name`` (inputs of DOF entries each, the result written densely in C order) and
             its ``name_work``, ``name_n_in`` and ``name_sparsity_in``.
+        inverse_kinematics: whether the source also defines :data:`INVERSE_KINEMATICS`
+            (:func:`derive.compiled.ik.add_inverse_kinematics`: the pose's 16 entries in C
+            order and maybe one value in, (IK_SOLUTIONS, DOF) in C order out), routine
+            ``len(shapes)`` of :func:`attach`.
     """
     head = "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n"
     parts = [_TAIL_HEADER]
     for name, shape in shapes.items():
         dims = ", ".join(str(size) for size in shape) or "0"
         parts.append(_ROUTINE.format(name=name, ndim=len(shape), dims=dims))
-    table = ", ".join(f"&def_{name}" for name in shapes)
-    setup = "\n".join(f"    if (setup_{name}() != 0) return NULL;" for name in shapes)
-    parts.append(_MODULE.format(module=module_name(robot_name), count=len(shapes),
+    names = [*shapes, *([INVERSE_KINEMATICS] if inverse_kinematics else [])]
+    if inverse_kinematics:
+        parts.append(_INVERSE_KINEMATICS.format(name=INVERSE_KINEMATICS))
+    table = ", ".join(f"&def_{name}" for name in names)
+    setup = "\n".join(f"    if (setup_{name}() != 0) return NULL;" for name in names)
+    parts.append(_MODULE.format(module=module_name(robot_name), count=len(names),
                                 table=table, setup=setup))
     return head, "\n".join(parts)
 
@@ -208,6 +220,83 @@ static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargs
         result = out;
     }} else {{
         result = PyArray_SimpleNew({ndim}, (npy_intp *)dims_{name}, NPY_DOUBLE);
+        if (result == NULL) return NULL;
+    }}
+    res[0] = (casadi_real *)PyArray_DATA((PyArrayObject *)result);
+    if ({name}(arg, res, iw_{name}, w_{name}, 0) != 0) {{
+        Py_DECREF(result);
+        PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} failed");
+        return NULL;
+    }}
+    return result;
+}}
+"""
+
+_INVERSE_KINEMATICS = r"""
+/* inverse_kinematics(pose[, free], out=None): pose a plain (4, 4) array, free a float. */
+static npy_intp dims_{name}[2] = {{0, 0}};  /* (IK_SOLUTIONS, DOF), from the sparsity */
+static casadi_int *iw_{name} = NULL;
+static casadi_real *w_{name} = NULL;
+static Py_ssize_t arity_{name} = 0;
+
+static int setup_{name}(void) {{
+    if (w_{name} != NULL) return 0;  /* the library loaded again under another name */
+    casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
+    if ({name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg > 64 || sz_res > 64
+        || {name}_n_in() < 1 || {name}_n_in() > 2) {{
+        PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} has unexpected work sizes");
+        return -1;
+    }}
+    iw_{name} = (casadi_int *)PyMem_Calloc((size_t)sz_iw + 1, sizeof(casadi_int));
+    w_{name} = (casadi_real *)PyMem_Calloc((size_t)sz_w + 1, sizeof(casadi_real));
+    if (iw_{name} == NULL || w_{name} == NULL) {{ PyErr_NoMemory(); return -1; }}
+    const casadi_int *sparsity = {name}_sparsity_out(0);  /* DOF x IK_SOLUTIONS, dense */
+    dims_{name}[0] = (npy_intp)sparsity[1];
+    dims_{name}[1] = (npy_intp)sparsity[0];
+    arity_{name} = (Py_ssize_t){name}_n_in();
+    return 0;
+}}
+
+static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargsf,
+                             PyObject *kwnames);
+static PyMethodDef def_{name} = {{"{name}", (PyCFunction)(void (*)(void))call_{name},
+                                  METH_FASTCALL | METH_KEYWORDS, NULL}};
+
+static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargsf,
+                             PyObject *kwnames) {{
+    Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
+    PyObject *out = NULL;
+    const casadi_real *arg[64] = {{NULL}};  /* this call's own: only the work is shared */
+    casadi_real *res[64] = {{NULL}};
+    casadi_real free_value = 0.0;
+    if (nargs != arity_{name}) return fall_back(self, args, nargsf, kwnames);
+    if (kwnames != NULL && PyTuple_GET_SIZE(kwnames) > 0) {{
+        if (PyTuple_GET_SIZE(kwnames) != 1
+            || PyUnicode_CompareWithASCIIString(PyTuple_GET_ITEM(kwnames, 0), "out") != 0)
+            return fall_back(self, args, nargsf, kwnames);
+        out = args[nargs];
+        if (out == Py_None) out = NULL;
+    }}
+    PyObject *pose = args[0];
+    if (!PyArray_CheckExact(pose)) return fall_back(self, args, nargsf, kwnames);
+    PyArrayObject *array = (PyArrayObject *)pose;
+    if (PyArray_TYPE(array) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(array)
+        || PyArray_NDIM(array) != 2 || PyArray_DIM(array, 0) != 4 || PyArray_DIM(array, 1) != 4
+        || !PyArray_ISCARRAY_RO(array)) return fall_back(self, args, nargsf, kwnames);
+    arg[0] = (const casadi_real *)PyArray_DATA(array);
+    if (nargs == 2) {{
+        if (!PyFloat_CheckExact(args[1])) return fall_back(self, args, nargsf, kwnames);
+        free_value = PyFloat_AS_DOUBLE(args[1]);
+        arg[1] = &free_value;
+    }}
+    PyObject *result;
+    if (out != NULL) {{
+        if (!plain_output(out, 2, dims_{name}) || overlaps(pose, out))
+            return fall_back(self, args, nargsf, kwnames);
+        Py_INCREF(out);
+        result = out;
+    }} else {{
+        result = PyArray_SimpleNew(2, dims_{name}, NPY_DOUBLE);
         if (result == NULL) return NULL;
     }}
     res[0] = (casadi_real *)PyArray_DATA((PyArrayObject *)result);

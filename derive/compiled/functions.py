@@ -185,8 +185,9 @@ def compiled_source(robot: Robot) -> str:
     return _source_and_shapes(robot)[0]
 
 
-def _source_and_shapes(robot: Robot) -> tuple[str, dict[str, tuple[int, ...]]]:
-    """:func:`compiled_source` and :func:`result_shapes` from one derivation."""
+def _source_and_shapes(robot: Robot) -> tuple[str, dict[str, tuple[int, ...]], bool]:
+    """:func:`compiled_source`, :func:`result_shapes` and whether the source has an
+    ``inverse_kinematics``, from one derivation."""
     from derive.output.render import import_generated
 
     module = import_generated(robot, "casadi")
@@ -202,10 +203,11 @@ def _source_and_shapes(robot: Robot) -> tuple[str, dict[str, tuple[int, ...]]]:
         generator.add(single)
         for size in MAP_SIZES:
             generator.add(single.map(size, "serial"))  # named map<size>_<name>
-    add_inverse_kinematics(generator, module)  # a robot with a closed form
+    closed_form = add_inverse_kinematics(generator, module)  # a robot with a closed form
     with tempfile.TemporaryDirectory(prefix="derive-compiled-") as folder:
         generator.generate(f"{folder}/")
-        return (Path(folder) / "kinematics_compiled.c").read_text(encoding="utf-8"), shapes
+        return ((Path(folder) / "kinematics_compiled.c").read_text(encoding="utf-8"), shapes,
+                closed_form)
 
 
 def differentiable_source(robot: Robot) -> str:
@@ -272,7 +274,8 @@ class CompiledKinematics:
         if inverse is not None:
             self.inverse_kinematics = inverse
         # The single-call fast path in C, when the library was built as an extension.
-        self.extension = extension.attach(self, loadable or library, robot.name, list(self.routines))
+        fast = [*self.routines, *(["inverse_kinematics"] if inverse is not None else [])]
+        self.extension = extension.attach(self, loadable or library, robot.name, fast)
         for name in DERIVATIVE_ROUTINES:
             if name in self.routines:
                 setattr(self, name, _matrices_of(getattr(self, name), name, self.routines[name].shape))
@@ -332,9 +335,9 @@ def compiled_functions(
     with tempfile.TemporaryDirectory(prefix="derive-compiled-") as work:
         source = Path(work) / "kinematics_compiled.c"
         flags = extension.compile_flags()
-        text, shapes = _source_and_shapes(robot)
+        text, shapes, closed_form = _source_and_shapes(robot)
         if flags is not None:
-            head, tail = extension.wrapper_source(robot.name, shapes)
+            head, tail = extension.wrapper_source(robot.name, shapes, closed_form)
             text = head + text + tail
         source.write_text(text, encoding="utf-8")
         compile_library(compiler, source, library, mode=0o700, extra_flags=flags or ())
