@@ -19,6 +19,9 @@ JOINT_NAMES order; ``twist`` also joint rates ``qd``) and accepts numbers (retur
   (q, qd, tau) -> qdd; ``kinetic_energy``: (q, qd) -> E_kin; ``potential_energy``: q -> E_pot.
   Torques are SI (N·m, N); M, C, g are those of the SI coordinates s∘q, s = SI_SCALE:
   tau = M (s*qdd) + C (s*qd) + g + friction(qd).
+- ``inverse_dynamics_derivatives``: (q, qd, qdd) -> (dtau_dq, dtau_dqd); ``forward_dynamics_derivatives``:
+  (q, qd, tau) -> (dqdd_dq, dqdd_dqd, dqdd_dtau), each DOFxDOF, per unit of the inputs
+  (Pinocchio's computeRNEADerivatives and computeABADerivatives).
 - ``regressor``: (q, qd, qdd) -> Y, DOFx56, tau = Y pi for the dynamic parameters pi
   (DYNAMIC_PARAMETER_NAMES, SI; the file's DYNAMIC_PARAMETERS, a NumPy array);
   ``base_regressor``: (q, qd, qdd) -> Y_b, DOFx23, of full column rank; ``base_parameters``:
@@ -765,6 +768,152 @@ def _build_potential_energy() -> casadi.Function:
     )
 
 
+def _build__inverse_dynamics_partials() -> casadi.Function:
+    """Build the Function ``_inverse_dynamics_partials(q, qd, qdd) -> (dtau1, …, dtau2)``.
+
+    Partial derivatives [∂τ/∂q, ∂τ/∂q̇] of inverse_dynamics (the building block of inverse_dynamics_derivatives and forward_dynamics_derivatives).
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or mm (prismatic).
+        qd: 4x1, joint velocities, rad/s or mm/s.
+        qdd: 4x1, joint accelerations, rad/s² or mm/s².
+
+    Outputs:
+        dtau1 … dtau2, each: 4x4, [∂τ/∂q, ∂τ/∂q̇]: N·m or N per rad or mm (per rad/s or mm/s), the module's input units.
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    theta = q[1]
+    psi = q[3]
+    _qd_phi = qd[0]
+    _qd_theta = qd[1]
+    _qd_psi = qd[3]
+    _qdd_phi = qdd[0]
+    _qdd_theta = qdd[1]
+
+    # Intermediate terms (98)
+    _t0 = -_qd_phi - _qd_theta
+    _t1 = 0.275*_qd_theta
+    _t2 = casadi.cos(theta)
+    _t3 = 0.275*_t2
+    _t4 = _qd_phi*_t3
+    _t5 = 0.205*_qd_phi + _t4
+    _t6 = _t2*_t5
+    _t7 = casadi.sin(theta)
+    _t8 = 0.275*_t7**2.0
+    _t9 = -_qd_phi*_t8 - _t1 - _t6
+    _t10 = _qdd_phi*_t3
+    _t11 = 0.205*_qdd_phi + _t10
+    _t12 = -_t10*_t7 + _t11*_t7
+    _t13 = -_qd_theta*_t9 + _t0*_t1 + _t12
+    _t14 = _t11*_t2
+    _t15 = -_t4*_t7 + _t5*_t7
+    _t16 = _qd_theta*_t15 - _qdd_phi*_t8 - 0.275*_qdd_theta - _t14
+    _t17 = _qd_psi + _t0
+    _t18 = casadi.cos(psi)
+    _t19 = casadi.sin(psi)
+    _t20 = -_t15*_t19 + _t18*_t9
+    _t21 = 0.2*_t20
+    _t22 = 0.2*_t18
+    _t23 = 0.2*_t19
+    _t24 = _t13*_t22 + _t16*_t23
+    _t25 = _qd_psi*_t21 - _t17*_t21 + _t24
+    _t26 = _t15*_t18 + _t19*_t9
+    _t27 = 0.2*_t26
+    _t28 = _t13*_t23
+    _t29 = -_qd_psi*_t27 + 0.2*_t16*_t18 + 0.2*_t17*_t26 - _t28
+    _t30 = -3.0*_t9
+    _t31 = 0.4125*_t0
+    _t32 = _t19*_t29
+    _t33 = 0.5*_t9
+    _t34 = -_t0*_t33 - _t0*(-_t30 - _t31) + 3.5*_t13 + _t18*_t25 - _t32
+    _t35 = _t19*_t25
+    _t36 = _t18*_t29
+    _t37 = 3.5*_t15
+    _t38 = 0.4125*_qdd_phi + 0.4125*_qdd_theta + _t0*_t37 + 3.5*_t16 + _t35 + _t36
+    _t39 = 0.275*_t2**2.0
+    _t40 = -_qd_phi*_t39 + _t6
+    _t41 = _t3 + 0.205
+    _t42 = -_t3*_t7 + _t41*_t7
+    _t43 = -_t2*_t41 - _t8
+    _t44 = -_qd_theta*_t15 - _qdd_phi*_t39 + _t14
+    _t45 = -_qd_theta*_t43 - _t1
+    _t46 = 0.275*_t0 - _t9
+    _t47 = _qd_theta*_t40 + _t12
+    _t48 = _qd_theta*_t42
+    _t49 = -_t31*_t40 - 0.4125*_t47
+    _t50 = 0.4125*_t15 - _t31*_t42 - 0.4125*_t48
+    _t51 = 0.825*_t0 + _t30
+    _t52 = _t15*_t19 + _t18*_t40
+    _t53 = _t18*_t42 + _t19*_t43
+    _t54 = -_t19
+    _t55 = _t15*_t18 + _t40*_t54
+    _t56 = -_t26
+    _t57 = _t18*_t43 + _t42*_t54
+    _t58 = 0.2*_t55
+    _t59 = 0.2*_t18
+    _t60 = 0.2*_t19
+    _t61 = _qd_psi*_t58 - _t17*_t58 + _t44*_t59 + _t47*_t60
+    _t62 = 0.2*_t56
+    _t63 = _qd_psi*_t62 + _t16*_t22 - _t17*_t62 - _t28
+    _t64 = 0.2*_t57
+    _t65 = _qd_psi*_t64 - _t17*_t64 + _t21 + _t45*_t59 + _t48*_t60
+    _t66 = 0.055*_t18
+    _t67 = -_qd_psi*_t66 + _t15*_t60 + _t17*_t66 + _t21 + _t46*_t59
+    _t68 = 0.2*_t54
+    _t69 = 0.2*_t18
+    _t70 = 0.2*_t52
+    _t71 = -_qd_psi*_t70 + _t17*_t70 + _t44*_t68 + _t47*_t69
+    _t72 = -0.2*_qd_psi*_t20 + 0.2*_t17*_t20 - _t24
+    _t73 = -_t27
+    _t74 = 0.2*_t53
+    _t75 = -_qd_psi*_t74 + _t17*_t74 + _t45*_t68 + _t48*_t69 + _t73
+    _t76 = 0.055*_t19
+    _t77 = _qd_psi*_t76 + _t15*_t69 - _t17*_t76 + _t46*_t68 + _t73
+    _t78 = _t18*_t63 - _t35 - _t36 + _t54*_t72
+    _t79 = _t18*_t25 + _t18*_t72 + _t19*_t63 - _t32
+    _t80 = _t18*_t77 + _t19*_t67
+    _t81 = 3.5*_t0
+    _t82 = -_t15*_t81 + _t18*_t61 + 3.5*_t44 + _t54*_t71
+    _t83 = _t33 - _t51
+    _t84 = _t18*_t65 - _t43*_t81 + 3.5*_t45 + _t54*_t75 + _t83
+    _t85 = 0.9625*_t0 + _t18*_t67 + 3.5*_t46 + _t54*_t77 + _t83
+    _t86 = _t18*_t71 + _t19*_t61 + _t40*_t81 + 3.5*_t47
+    _t87 = _t18*_t75 + _t19*_t65 - _t37 + _t42*_t81 + 3.5*_t48
+    _t88 = -_t2
+    _t89 = _t2*_t34 + _t38*_t7
+    _t90 = _t7*_t82 + _t86*_t88 + _t89
+    _t91 = _t7*_t78 + _t79*_t88
+    _t92 = _t7*_t84 + _t87*_t88
+    _t93 = _t7*_t85 + _t80*_t88
+    _t94 = 0.275*_t7
+    _t95 = -_t94
+    _t96 = _t2*_t38
+    _t97 = _t34*_t7
+
+    # Output terms: dtau1 (4 non-zero of 4x4)
+    _dtau1 = casadi.SX(4, 4)
+    _dtau1[0, 1] = -_t3*_t89 + _t3*_t90 - _t49 + 0.205*_t90 - _t94*(-_t96 + _t97) + _t95*(_t2*_t82 + _t7*_t86 + _t96 - _t97)
+    _dtau1[0, 3] = _t3*_t91 + 0.205*_t91 + _t95*(_t2*_t78 + _t7*_t79)
+    _dtau1[1, 1] = -_t49 - 0.275*_t86
+    _dtau1[1, 3] = -0.275*_t79
+
+    # Output terms: dtau2 (4 non-zero of 4x4)
+    _dtau2 = casadi.SX(4, 4)
+    _dtau2[0, 0] = _t3*_t92 - _t50 + 0.205*_t92 + _t95*(_t2*_t84 + _t7*_t87)
+    _dtau2[0, 1] = _t3*_t93 + 0.205*_t93 + _t95*(_t2*_t85 + _t7*_t80)
+    _dtau2[1, 0] = -_t50 - 0.275*_t87
+    _dtau2[1, 1] = -0.275*_t80
+    return casadi.Function(
+        "inverse_dynamics_partials",
+        [q, qd, qdd],
+        [_dtau1, _dtau2],
+        ["q", "qd", "qdd"],
+        ["dtau1", "dtau2"],
+    )
+
+
 def _build_regressor() -> casadi.Function:
     """Build the Function ``regressor(q, qd, qdd) -> Y``.
 
@@ -1146,9 +1295,45 @@ friction = _build_friction()
 forward_dynamics = _build_forward_dynamics()
 kinetic_energy = _build_kinetic_energy()
 potential_energy = _build_potential_energy()
+_inverse_dynamics_partials = _build__inverse_dynamics_partials()
 regressor = _build_regressor()
 base_regressor = _build_base_regressor()
 base_parameters = _build_base_parameters()
+
+
+def _build_inverse_dynamics_derivatives() -> casadi.Function:
+    """``inverse_dynamics_derivatives(q, qd, qdd) -> (dtau_dq, dtau_dqd)``, each 4x4.
+
+    Pinocchio's computeRNEADerivatives (friction and armature included), per unit of the
+    inputs in this module's units (see the NumPy module's function of the same name): the
+    forward-mode derivatives of the Newton–Euler recursion, a smaller graph than
+    ``casadi.jacobian`` of inverse_dynamics.
+    """
+    q, qd, qdd = (casadi.SX.sym(name, 4) for name in ("q", "qd", "qdd"))
+    dtau_dq, dtau_dqd = _inverse_dynamics_partials(q, qd, qdd)
+    return casadi.Function("inverse_dynamics_derivatives", [q, qd, qdd], [dtau_dq, dtau_dqd],
+                           ["q", "qd", "qdd"], ["dtau_dq", "dtau_dqd"])
+
+
+def _build_forward_dynamics_derivatives() -> casadi.Function:
+    """``forward_dynamics_derivatives(q, qd, tau) -> (dqdd_dq, dqdd_dqd, dqdd_dtau)``, each 4x4.
+
+    Pinocchio's computeABADerivatives: with qdd = forward_dynamics(q, qd, tau) and
+    A = M diag(SI_SCALE) (∂τ/∂q̈), dqdd_dq = −A⁻¹ dtau_dq and dqdd_dqd = −A⁻¹ dtau_dqd at that qdd,
+    dqdd_dtau = A⁻¹ (M⁻¹ for revolute joints), A⁻¹ from the forward dynamics' own LDLᵀ solve.
+    """
+    q, qd, tau = (casadi.SX.sym(name, 4) for name in ("q", "qd", "tau"))
+    qdd = forward_dynamics(q, qd, tau)
+    inverse = casadi.jacobian(qdd, tau)  # linear in tau: the solve's columns, no derivative of M
+    dtau_dq, dtau_dqd = _inverse_dynamics_partials(q, qd, qdd)
+    return casadi.Function(
+        "forward_dynamics_derivatives", [q, qd, tau],
+        [-casadi.mtimes(inverse, dtau_dq), -casadi.mtimes(inverse, dtau_dqd), inverse],
+        ["q", "qd", "tau"], ["dqdd_dq", "dqdd_dqd", "dqdd_dtau"])
+
+
+inverse_dynamics_derivatives = _build_inverse_dynamics_derivatives()
+forward_dynamics_derivatives = _build_forward_dynamics_derivatives()
 
 
 _NAN = float("nan")

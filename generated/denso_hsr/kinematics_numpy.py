@@ -15,6 +15,9 @@ kinetic_energy, potential_energy) take q, qd, qdd in the units above and give SI
 N·m for revolute joints, N for prismatic ones, J for energies. M, C and g are those of the
 SI coordinates s∘q with s = SI_SCALE (1 for revolute joints, metres per mm for
 prismatic ones): tau = M @ (s * qdd) + C @ (s * qd) + g + friction(qd).
+inverse_dynamics_derivatives(q, qd, qdd) -> (∂τ/∂q, ∂τ/∂q̇) and forward_dynamics_derivatives(q,
+qd, tau) -> (∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ), each (..., DOF, DOF) (Pinocchio's computeRNEADerivatives
+and computeABADerivatives), are exact and per unit of the inputs above.
 
 The dynamics are linear in the 56 dynamic parameters pi (DYNAMIC_PARAMETER_NAMES, SI;
 the file's values DYNAMIC_PARAMETERS): per moving body m, m·c (mx, my, mz) and the inertia
@@ -209,6 +212,19 @@ _POTENTIAL_ENERGY_CONSTANTS = numpy.array((
     0.0,
 )).reshape(())
 _POTENTIAL_ENERGY_CONSTANTS.flags.writeable = False
+
+# Constant entries of _inverse_dynamics_partials, zeros included: the start of every result.
+__INVERSE_DYNAMICS_PARTIALS_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((2, 4, 4))
+__INVERSE_DYNAMICS_PARTIALS_CONSTANTS.flags.writeable = False
 
 # Constant entries of regressor, zeros included: the start of every result.
 _REGRESSOR_CONSTANTS = numpy.array((
@@ -1532,6 +1548,289 @@ def _potential_energy_block(E_pot: numpy.ndarray, q: numpy.ndarray) -> None:
     E_pot[:, ] = 10.609515 - 0.006867*d1
 
 
+def _inverse_dynamics_partials(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Partial derivatives [∂τ/∂q, ∂τ/∂q̇] of inverse_dynamics (the building block of inverse_dynamics_derivatives and forward_dynamics_derivatives).
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or mm (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or mm/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or mm/s².
+        out: optional C-contiguous float64 array of shape (..., 2, 4, 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2, 4, 4): [∂τ/∂q, ∂τ/∂q̇]: N·m or N per rad or mm (per rad/s or mm/s), the module's input units;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return __inverse_dynamics_partials_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (2, 4, 4))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        __inverse_dynamics_partials_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def __inverse_dynamics_partials_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """_inverse_dynamics_partials of one configuration, in Python floats: shape (2, 4, 4)."""
+    theta = q[1]
+    psi = q[3]
+    _qd_phi = qd[0]
+    _qd_theta = qd[1]
+    _qd_psi = qd[3]
+    _qdd_phi = qdd[0]
+    _qdd_theta = qdd[1]
+
+    # Intermediate terms (98)
+    _t0 = -_qd_phi - _qd_theta
+    _t1 = 0.275*_qd_theta
+    _t2 = math.cos(theta)
+    _t3 = 0.275*_t2
+    _t4 = _qd_phi*_t3
+    _t5 = 0.205*_qd_phi + _t4
+    _t6 = _t2*_t5
+    _t7 = math.sin(theta)
+    _t8 = 0.275*((_t7)*(_t7))
+    _t9 = -_qd_phi*_t8 - _t1 - _t6
+    _t10 = _qdd_phi*_t3
+    _t11 = 0.205*_qdd_phi + _t10
+    _t12 = -_t10*_t7 + _t11*_t7
+    _t13 = -_qd_theta*_t9 + _t0*_t1 + _t12
+    _t14 = _t11*_t2
+    _t15 = -_t4*_t7 + _t5*_t7
+    _t16 = _qd_theta*_t15 - _qdd_phi*_t8 - 0.275*_qdd_theta - _t14
+    _t17 = _qd_psi + _t0
+    _t18 = math.cos(psi)
+    _t19 = math.sin(psi)
+    _t20 = -_t15*_t19 + _t18*_t9
+    _t21 = 0.2*_t20
+    _t22 = 0.2*_t18
+    _t23 = 0.2*_t19
+    _t24 = _t13*_t22 + _t16*_t23
+    _t25 = _qd_psi*_t21 - _t17*_t21 + _t24
+    _t26 = _t15*_t18 + _t19*_t9
+    _t27 = 0.2*_t26
+    _t28 = _t13*_t23
+    _t29 = -_qd_psi*_t27 + 0.2*_t16*_t18 + 0.2*_t17*_t26 - _t28
+    _t30 = -3.0*_t9
+    _t31 = 0.4125*_t0
+    _t32 = _t19*_t29
+    _t33 = 0.5*_t9
+    _t34 = -_t0*_t33 - _t0*(-_t30 - _t31) + 3.5*_t13 + _t18*_t25 - _t32
+    _t35 = _t19*_t25
+    _t36 = _t18*_t29
+    _t37 = 3.5*_t15
+    _t38 = 0.4125*_qdd_phi + 0.4125*_qdd_theta + _t0*_t37 + 3.5*_t16 + _t35 + _t36
+    _t39 = 0.275*((_t2)*(_t2))
+    _t40 = -_qd_phi*_t39 + _t6
+    _t41 = _t3 + 0.205
+    _t42 = -_t3*_t7 + _t41*_t7
+    _t43 = -_t2*_t41 - _t8
+    _t44 = -_qd_theta*_t15 - _qdd_phi*_t39 + _t14
+    _t45 = -_qd_theta*_t43 - _t1
+    _t46 = 0.275*_t0 - _t9
+    _t47 = _qd_theta*_t40 + _t12
+    _t48 = _qd_theta*_t42
+    _t49 = -_t31*_t40 - 0.4125*_t47
+    _t50 = 0.4125*_t15 - _t31*_t42 - 0.4125*_t48
+    _t51 = 0.825*_t0 + _t30
+    _t52 = _t15*_t19 + _t18*_t40
+    _t53 = _t18*_t42 + _t19*_t43
+    _t54 = -_t19
+    _t55 = _t15*_t18 + _t40*_t54
+    _t56 = -_t26
+    _t57 = _t18*_t43 + _t42*_t54
+    _t58 = 0.2*_t55
+    _t59 = 0.2*_t18
+    _t60 = 0.2*_t19
+    _t61 = _qd_psi*_t58 - _t17*_t58 + _t44*_t59 + _t47*_t60
+    _t62 = 0.2*_t56
+    _t63 = _qd_psi*_t62 + _t16*_t22 - _t17*_t62 - _t28
+    _t64 = 0.2*_t57
+    _t65 = _qd_psi*_t64 - _t17*_t64 + _t21 + _t45*_t59 + _t48*_t60
+    _t66 = 0.055*_t18
+    _t67 = -_qd_psi*_t66 + _t15*_t60 + _t17*_t66 + _t21 + _t46*_t59
+    _t68 = 0.2*_t54
+    _t69 = 0.2*_t18
+    _t70 = 0.2*_t52
+    _t71 = -_qd_psi*_t70 + _t17*_t70 + _t44*_t68 + _t47*_t69
+    _t72 = -0.2*_qd_psi*_t20 + 0.2*_t17*_t20 - _t24
+    _t73 = -_t27
+    _t74 = 0.2*_t53
+    _t75 = -_qd_psi*_t74 + _t17*_t74 + _t45*_t68 + _t48*_t69 + _t73
+    _t76 = 0.055*_t19
+    _t77 = _qd_psi*_t76 + _t15*_t69 - _t17*_t76 + _t46*_t68 + _t73
+    _t78 = _t18*_t63 - _t35 - _t36 + _t54*_t72
+    _t79 = _t18*_t25 + _t18*_t72 + _t19*_t63 - _t32
+    _t80 = _t18*_t77 + _t19*_t67
+    _t81 = 3.5*_t0
+    _t82 = -_t15*_t81 + _t18*_t61 + 3.5*_t44 + _t54*_t71
+    _t83 = _t33 - _t51
+    _t84 = _t18*_t65 - _t43*_t81 + 3.5*_t45 + _t54*_t75 + _t83
+    _t85 = 0.9625*_t0 + _t18*_t67 + 3.5*_t46 + _t54*_t77 + _t83
+    _t86 = _t18*_t71 + _t19*_t61 + _t40*_t81 + 3.5*_t47
+    _t87 = _t18*_t75 + _t19*_t65 - _t37 + _t42*_t81 + 3.5*_t48
+    _t88 = -_t2
+    _t89 = _t2*_t34 + _t38*_t7
+    _t90 = _t7*_t82 + _t86*_t88 + _t89
+    _t91 = _t7*_t78 + _t79*_t88
+    _t92 = _t7*_t84 + _t87*_t88
+    _t93 = _t7*_t85 + _t80*_t88
+    _t94 = 0.275*_t7
+    _t95 = -_t94
+    _t96 = _t2*_t38
+    _t97 = _t34*_t7
+
+    # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
+    dtau = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS.copy()
+    _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _dtau[1] = -_t3*_t89 + _t3*_t90 - _t49 + 0.205*_t90 - _t94*(-_t96 + _t97) + _t95*(_t2*_t82 + _t7*_t86 + _t96 - _t97)
+    _dtau[3] = _t3*_t91 + 0.205*_t91 + _t95*(_t2*_t78 + _t7*_t79)
+    _dtau[5] = -_t49 - 0.275*_t86
+    _dtau[7] = -0.275*_t79
+    _dtau[16] = _t3*_t92 - _t50 + 0.205*_t92 + _t95*(_t2*_t84 + _t7*_t87)
+    _dtau[17] = _t3*_t93 + 0.205*_t93 + _t95*(_t2*_t85 + _t7*_t80)
+    _dtau[20] = -_t50 - 0.275*_t87
+    _dtau[21] = -0.275*_t80
+    return dtau
+
+
+def __inverse_dynamics_partials_block(dtau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write _inverse_dynamics_partials of n configurations into dtau (n, 2, 4, 4)."""
+    theta = q[:, 1]
+    psi = q[:, 3]
+    _qd_phi = qd[:, 0]
+    _qd_theta = qd[:, 1]
+    _qd_psi = qd[:, 3]
+    _qdd_phi = qdd[:, 0]
+    _qdd_theta = qdd[:, 1]
+
+    # Intermediate terms (98)
+    _t0 = -_qd_phi - _qd_theta
+    _t1 = 0.275*_qd_theta
+    _t2 = numpy.cos(theta)
+    _t3 = 0.275*_t2
+    _t4 = _qd_phi*_t3
+    _t5 = 0.205*_qd_phi + _t4
+    _t6 = _t2*_t5
+    _t7 = numpy.sin(theta)
+    _t8 = 0.275*((_t7)*(_t7))
+    _t9 = -_qd_phi*_t8 - _t1 - _t6
+    _t10 = _qdd_phi*_t3
+    _t11 = 0.205*_qdd_phi + _t10
+    _t12 = -_t10*_t7 + _t11*_t7
+    _t13 = -_qd_theta*_t9 + _t0*_t1 + _t12
+    _t14 = _t11*_t2
+    _t15 = -_t4*_t7 + _t5*_t7
+    _t16 = _qd_theta*_t15 - _qdd_phi*_t8 - 0.275*_qdd_theta - _t14
+    _t17 = _qd_psi + _t0
+    _t18 = numpy.cos(psi)
+    _t19 = numpy.sin(psi)
+    _t20 = -_t15*_t19 + _t18*_t9
+    _t21 = 0.2*_t20
+    _t22 = 0.2*_t18
+    _t23 = 0.2*_t19
+    _t24 = _t13*_t22 + _t16*_t23
+    _t25 = _qd_psi*_t21 - _t17*_t21 + _t24
+    _t26 = _t15*_t18 + _t19*_t9
+    _t27 = 0.2*_t26
+    _t28 = _t13*_t23
+    _t29 = -_qd_psi*_t27 + 0.2*_t16*_t18 + 0.2*_t17*_t26 - _t28
+    _t30 = -3.0*_t9
+    _t31 = 0.4125*_t0
+    _t32 = _t19*_t29
+    _t33 = 0.5*_t9
+    _t34 = -_t0*_t33 - _t0*(-_t30 - _t31) + 3.5*_t13 + _t18*_t25 - _t32
+    _t35 = _t19*_t25
+    _t36 = _t18*_t29
+    _t37 = 3.5*_t15
+    _t38 = 0.4125*_qdd_phi + 0.4125*_qdd_theta + _t0*_t37 + 3.5*_t16 + _t35 + _t36
+    _t39 = 0.275*((_t2)*(_t2))
+    _t40 = -_qd_phi*_t39 + _t6
+    _t41 = _t3 + 0.205
+    _t42 = -_t3*_t7 + _t41*_t7
+    _t43 = -_t2*_t41 - _t8
+    _t44 = -_qd_theta*_t15 - _qdd_phi*_t39 + _t14
+    _t45 = -_qd_theta*_t43 - _t1
+    _t46 = 0.275*_t0 - _t9
+    _t47 = _qd_theta*_t40 + _t12
+    _t48 = _qd_theta*_t42
+    _t49 = -_t31*_t40 - 0.4125*_t47
+    _t50 = 0.4125*_t15 - _t31*_t42 - 0.4125*_t48
+    _t51 = 0.825*_t0 + _t30
+    _t52 = _t15*_t19 + _t18*_t40
+    _t53 = _t18*_t42 + _t19*_t43
+    _t54 = -_t19
+    _t55 = _t15*_t18 + _t40*_t54
+    _t56 = -_t26
+    _t57 = _t18*_t43 + _t42*_t54
+    _t58 = 0.2*_t55
+    _t59 = 0.2*_t18
+    _t60 = 0.2*_t19
+    _t61 = _qd_psi*_t58 - _t17*_t58 + _t44*_t59 + _t47*_t60
+    _t62 = 0.2*_t56
+    _t63 = _qd_psi*_t62 + _t16*_t22 - _t17*_t62 - _t28
+    _t64 = 0.2*_t57
+    _t65 = _qd_psi*_t64 - _t17*_t64 + _t21 + _t45*_t59 + _t48*_t60
+    _t66 = 0.055*_t18
+    _t67 = -_qd_psi*_t66 + _t15*_t60 + _t17*_t66 + _t21 + _t46*_t59
+    _t68 = 0.2*_t54
+    _t69 = 0.2*_t18
+    _t70 = 0.2*_t52
+    _t71 = -_qd_psi*_t70 + _t17*_t70 + _t44*_t68 + _t47*_t69
+    _t72 = -0.2*_qd_psi*_t20 + 0.2*_t17*_t20 - _t24
+    _t73 = -_t27
+    _t74 = 0.2*_t53
+    _t75 = -_qd_psi*_t74 + _t17*_t74 + _t45*_t68 + _t48*_t69 + _t73
+    _t76 = 0.055*_t19
+    _t77 = _qd_psi*_t76 + _t15*_t69 - _t17*_t76 + _t46*_t68 + _t73
+    _t78 = _t18*_t63 - _t35 - _t36 + _t54*_t72
+    _t79 = _t18*_t25 + _t18*_t72 + _t19*_t63 - _t32
+    _t80 = _t18*_t77 + _t19*_t67
+    _t81 = 3.5*_t0
+    _t82 = -_t15*_t81 + _t18*_t61 + 3.5*_t44 + _t54*_t71
+    _t83 = _t33 - _t51
+    _t84 = _t18*_t65 - _t43*_t81 + 3.5*_t45 + _t54*_t75 + _t83
+    _t85 = 0.9625*_t0 + _t18*_t67 + 3.5*_t46 + _t54*_t77 + _t83
+    _t86 = _t18*_t71 + _t19*_t61 + _t40*_t81 + 3.5*_t47
+    _t87 = _t18*_t75 + _t19*_t65 - _t37 + _t42*_t81 + 3.5*_t48
+    _t88 = -_t2
+    _t89 = _t2*_t34 + _t38*_t7
+    _t90 = _t7*_t82 + _t86*_t88 + _t89
+    _t91 = _t7*_t78 + _t79*_t88
+    _t92 = _t7*_t84 + _t87*_t88
+    _t93 = _t7*_t85 + _t80*_t88
+    _t94 = 0.275*_t7
+    _t95 = -_t94
+    _t96 = _t2*_t38
+    _t97 = _t34*_t7
+
+    # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
+    dtau[...] = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS
+    dtau[:, 0, 0, 1] = -_t3*_t89 + _t3*_t90 - _t49 + 0.205*_t90 - _t94*(-_t96 + _t97) + _t95*(_t2*_t82 + _t7*_t86 + _t96 - _t97)
+    dtau[:, 0, 0, 3] = _t3*_t91 + 0.205*_t91 + _t95*(_t2*_t78 + _t7*_t79)
+    dtau[:, 0, 1, 1] = -_t49 - 0.275*_t86
+    dtau[:, 0, 1, 3] = -0.275*_t79
+    dtau[:, 1, 0, 0] = _t3*_t92 - _t50 + 0.205*_t92 + _t95*(_t2*_t84 + _t7*_t87)
+    dtau[:, 1, 0, 1] = _t3*_t93 + 0.205*_t93 + _t95*(_t2*_t85 + _t7*_t80)
+    dtau[:, 1, 1, 0] = -_t50 - 0.275*_t87
+    dtau[:, 1, 1, 1] = -0.275*_t80
+
+
 def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Regressor Y(q, q̇, q̈) of the dynamics: τ = Y π = inverse_dynamics(q, qd, qdd) for π = DYNAMIC_PARAMETERS, and linear in π for any other.
 
@@ -2255,6 +2554,95 @@ def _base_parameters_block(beta: numpy.ndarray, pi: numpy.ndarray) -> None:
     beta[:, 20] = _pi_fv4
     beta[:, 21] = _pi_fcp4
     beta[:, 22] = _pi_fcn4
+
+
+def inverse_dynamics_derivatives(
+    q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+    out: tuple[numpy.ndarray, numpy.ndarray] | None = None,
+) -> tuple[numpy.ndarray, numpy.ndarray]:
+    """Partial derivatives of inverse_dynamics: (∂τ/∂q, ∂τ/∂q̇), each (..., 4, 4).
+
+    Pinocchio's computeRNEADerivatives (dtau_dq, dtau_dv), friction and armature included:
+    entry [i, j] is the derivative of joint i's torque by input j, with respect to the
+    inputs in this module's units: N·m (revolute i) or N (prismatic i) per rad or per
+    mm for ∂τ/∂q, per rad/s or mm/s for ∂τ/∂q̇ (divide column j
+    by SI_SCALE[j] for the derivative per metre). Coulomb friction's step at q̇ = 0 counts
+    as flat there (its derivative everywhere else); ∂τ/∂q̈ is mass_matrix(q) * SI_SCALE.
+    Exact: forward-mode derivatives of the Newton–Euler recursion, not differences.
+
+    Args:
+        q, qd, qdd: shape (4,) or (..., 4), broadcast together, as inverse_dynamics.
+        out: optional pair of C-contiguous float64 arrays (..., 4, 4) to write into.
+
+    Returns:
+        (dtau_dq, dtau_dqd), two views of one (..., 2, 4, 4) array; ``out`` itself
+        when given.
+
+    Example: column j of dtau_dq is the central difference
+    (inverse_dynamics(q + h e_j, qd, qdd) − inverse_dynamics(q − h e_j, qd, qdd)) / 2h
+    as h → 0, e_j the j-th unit vector.
+    """
+    partials = _inverse_dynamics_partials(q, qd, qdd)
+    return _derivative_results(partials, out)
+
+
+def forward_dynamics_derivatives(
+    q: ArrayLike, qd: ArrayLike, tau: ArrayLike,
+    out: tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray] | None = None,
+) -> tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray]:
+    """Partial derivatives of forward_dynamics: (∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ), each (..., 4, 4).
+
+    Pinocchio's computeABADerivatives (ddq_dq, ddq_dv, Minv): with q̈ = forward_dynamics(q,
+    qd, tau) and A = mass_matrix(q) * SI_SCALE (∂τ/∂q̈ in this module's units),
+    ∂q̈/∂q = −A⁻¹ ∂τ/∂q, ∂q̈/∂q̇ = −A⁻¹ ∂τ/∂q̇ (inverse_dynamics_derivatives at that q̈) and
+    ∂q̈/∂τ = A⁻¹, which is M⁻¹ where every joint is revolute (or the file is in metres).
+    Units: q̈ in rad/s² or mm/s² per unit of each input (rad, mm, rad/s,
+    mm/s, N·m, N). One linear solve with A per configuration, no derivative of
+    the LDLᵀ factorisation.
+
+    Args:
+        q, qd, tau: shape (4,) or (..., 4), broadcast together, as forward_dynamics.
+        out: optional triple of C-contiguous float64 arrays (..., 4, 4) to write into.
+
+    Returns:
+        (dqdd_dq, dqdd_dqd, dqdd_dtau), three views of one (..., 4, 12) array;
+        ``out`` itself when given.
+    """
+    q = _input_array("q", q, 4)
+    qd = _input_array("qd", qd, 4)
+    tau = _input_array("tau", tau, 4)
+    qdd = forward_dynamics(q, qd, tau)
+    partials = _inverse_dynamics_partials(q, qd, qdd)
+    batch = partials.shape[:-3]
+    right = numpy.empty(batch + (4, 12))
+    numpy.negative(partials[..., 0, :, :], out=right[..., :4])
+    numpy.negative(partials[..., 1, :, :], out=right[..., 4:8])
+    right[..., 8:] = _IDENTITY
+    matrix = numpy.broadcast_to(mass_matrix(q) * _SI_SCALE, batch + (4, 4))
+    solution = numpy.linalg.solve(matrix, right)
+    views = (solution[..., :4], solution[..., 4:8], solution[..., 8:])
+    return views if out is None else _written(views, out)
+
+
+_SI_SCALE = numpy.array(SI_SCALE)
+_SI_SCALE.flags.writeable = False
+_IDENTITY = numpy.eye(4)
+_IDENTITY.flags.writeable = False
+
+
+def _derivative_results(partials: numpy.ndarray, out: tuple[numpy.ndarray, ...] | None) -> tuple[numpy.ndarray, ...]:
+    """The matrices of a stacked (..., n, DOF, DOF) result, as views or written into ``out``."""
+    views = tuple(partials[..., index, :, :] for index in range(partials.shape[-3]))
+    return views if out is None else _written(views, out)
+
+
+def _written(views: tuple[numpy.ndarray, ...], out: tuple[numpy.ndarray, ...]) -> tuple[numpy.ndarray, ...]:
+    """``views`` copied into the arrays of ``out`` (a tuple of as many, each checked), ``out``."""
+    if not isinstance(out, tuple) or len(out) != len(views):
+        raise TypeError(f"out must be a tuple of {len(views)} arrays, got {type(out).__name__}")
+    for view, target in zip(views, out):
+        _output(target, view.shape)[...] = view
+    return out
 
 
 

@@ -19,6 +19,9 @@ JOINT_NAMES order; ``twist`` also joint rates ``qd``) and accepts numbers (retur
   (q, qd, tau) -> qdd; ``kinetic_energy``: (q, qd) -> E_kin; ``potential_energy``: q -> E_pot.
   Torques are SI (N·m, N); M, C, g are those of the SI coordinates s∘q, s = SI_SCALE:
   tau = M (s*qdd) + C (s*qd) + g + friction(qd).
+- ``inverse_dynamics_derivatives``: (q, qd, qdd) -> (dtau_dq, dtau_dqd); ``forward_dynamics_derivatives``:
+  (q, qd, tau) -> (dqdd_dq, dqdd_dqd, dqdd_dtau), each DOFxDOF, per unit of the inputs
+  (Pinocchio's computeRNEADerivatives and computeABADerivatives).
 - ``regressor``: (q, qd, qdd) -> Y, DOFx28, tau = Y pi for the dynamic parameters pi
   (DYNAMIC_PARAMETER_NAMES, SI; the file's DYNAMIC_PARAMETERS, a NumPy array);
   ``base_regressor``: (q, qd, qdd) -> Y_b, DOFx13, of full column rank; ``base_parameters``:
@@ -673,6 +676,97 @@ def _build_potential_energy() -> casadi.Function:
         [_E_pot],
         ["q"],
         ["E_pot"],
+    )
+
+
+def _build__inverse_dynamics_partials() -> casadi.Function:
+    """Build the Function ``_inverse_dynamics_partials(q, qd, qdd) -> (dtau1, …, dtau2)``.
+
+    Partial derivatives [∂τ/∂q, ∂τ/∂q̇] of inverse_dynamics (the building block of inverse_dynamics_derivatives and forward_dynamics_derivatives).
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        qdd: 2x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        dtau1 … dtau2, each: 2x2, [∂τ/∂q, ∂τ/∂q̇]: N·m or N per rad or m (per rad/s or m/s), the module's input units.
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    qdd = casadi.SX.sym("qdd", 2)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (45)
+    _t0 = 9.81*casadi.cos(theta1)
+    _t1 = _qdd_theta1 + _t0
+    _t2 = casadi.cos(theta2)
+    _t3 = _qd_theta1*_t2
+    _t4 = _qd_theta1 + _t3
+    _t5 = casadi.sin(theta2)
+    _t6 = _t3*_t5 - _t4*_t5
+    _t7 = -_t6
+    _t8 = _qd_theta1 + _qd_theta2
+    _t9 = _t5**2.0
+    _t10 = _qd_theta1*_t9 + _qd_theta2 + _t2*_t4
+    _t11 = 9.81*casadi.sin(theta1)
+    _t12 = -_qdd_theta1*_t5 + _t11
+    _t13 = _qdd_theta1*_t2 + _t1
+    _t14 = _t12*_t2 + _t13*_t5
+    _t15 = -_t10
+    _t16 = 0.5*_t8
+    _t17 = _qd_theta2*_t10 - _qd_theta2*_t8 + _t14 - _t8*(-_t15 - _t16)
+    _t18 = _t12*_t5 - _t13*_t2
+    _t19 = -_qd_theta2*_t7 - 0.5*_qdd_theta1 + 0.5*_qdd_theta2 - _t18 + _t7*_t8
+    _t20 = -_t11
+    _t21 = _t2**2.0
+    _t22 = -_qd_theta1*_t21 + _t2*_t4
+    _t23 = _t2 + _t21 + _t9
+    _t24 = _t0*_t2 + _t20*_t5
+    _t25 = -_t0*_t5 + _t2*_t20
+    _t26 = -_qd_theta2*_t22 - _t14
+    _t27 = -_qd_theta2*_t5
+    _t28 = -_t16*_t22 - 0.5*_t26
+    _t29 = -_t16*_t5 - 0.5*_t27 - 0.5*_t7
+    _t30 = _t15 + _t8
+    _t31 = _qd_theta2*_t6 - _qdd_theta1*_t21 - _qdd_theta1*_t9 - _t18 - _t6*_t8
+    _t32 = _qd_theta2*_t23 - _qd_theta2 - _t23*_t8 + _t30
+    _t33 = _t10 + _t30 - 2.0*_t8
+    _t34 = _t22*_t8 + _t26
+    _t35 = _t27 + _t5*_t8 + _t7
+    _t36 = _t2*_t25 + _t24*_t5
+    _t37 = _t17*_t2 - _t19*_t5
+    _t38 = _t2*_t34 + _t31*_t5 + _t37
+    _t39 = _t2*_t35 + _t32*_t5
+    _t40 = _t33*_t5
+    _t41 = -_t5
+    _t42 = 0.5*_t25
+    _t43 = _t17*_t5
+    _t44 = _t19*_t2
+
+    # Output terms: dtau1 (4 non-zero of 2x2)
+    _dtau1 = casadi.SX(2, 2)
+    _dtau1[0, 0] = _t2*_t36 + 0.5*_t20 + _t36 + _t41*(_t2*_t24 + _t25*_t41) - _t42
+    _dtau1[0, 1] = -_t2*_t37 + _t2*_t38 + _t28 + _t38 + _t41*(_t2*_t31 + _t34*_t41 - _t43 - _t44) - _t5*(_t43 + _t44)
+    _dtau1[1, 0] = _t42
+    _dtau1[1, 1] = _t28 + _t34
+
+    # Output terms: dtau2 (3 non-zero of 2x2)
+    _dtau2 = casadi.SX(2, 2)
+    _dtau2[0, 0] = _t2*_t39 + _t29 + _t39 + _t41*(_t2*_t32 + _t35*_t41)
+    _dtau2[0, 1] = _t2*_t33*_t41 + _t2*_t40 + _t40
+    _dtau2[1, 0] = _t29 + _t35
+    return casadi.Function(
+        "inverse_dynamics_partials",
+        [q, qd, qdd],
+        [_dtau1, _dtau2],
+        ["q", "qd", "qdd"],
+        ["dtau1", "dtau2"],
     )
 
 
@@ -1620,6 +1714,123 @@ def _build_potential_energy_parametric() -> casadi.Function:
     )
 
 
+def _build__inverse_dynamics_partials_parametric() -> casadi.Function:
+    """Build the Function ``_inverse_dynamics_partials_parametric(q, qd, qdd, params) -> (dtau1, …, dtau2)``.
+
+    Partial derivatives [∂τ/∂q, ∂τ/∂q̇] of inverse_dynamics (the building block of inverse_dynamics_derivatives and forward_dynamics_derivatives). Parameters from ``params``.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        qdd: 2x1, joint accelerations, rad/s² or m/s².
+        params: 8x1, parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+
+    Outputs:
+        dtau1 … dtau2, each: 2x2, [∂τ/∂q, ∂τ/∂q̇]: N·m or N per rad or m (per rad/s or m/s), the module's input units.
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    qdd = casadi.SX.sym("qdd", 2)
+    params = casadi.SX.sym("params", 8)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    a1 = params[0]
+    a2 = params[1]
+    m1 = params[2]
+    m2 = params[3]
+    lc1 = params[4]
+    lc2 = params[5]
+
+    # Intermediate terms (62)
+    _t0 = _qd_theta1*a1
+    _t1 = 9.81*casadi.sin(theta1)
+    _t2 = -_qd_theta1**2.0*a1 + _qd_theta1*_t0 + _t1
+    _t3 = 9.81*casadi.cos(theta1)
+    _t4 = _qdd_theta1*a1 + _t3
+    _t5 = casadi.cos(theta2)
+    _t6 = _t5*a2
+    _t7 = _qd_theta1*_t6 + _t0
+    _t8 = casadi.sin(theta2)
+    _t9 = _t8*a2
+    _t10 = _qd_theta1*_t5*_t9 - _t7*_t8
+    _t11 = -_t10
+    _t12 = _qd_theta1 + _qd_theta2
+    _t13 = _t8**2.0*a2
+    _t14 = _qd_theta2*a2
+    _t15 = _qd_theta1*_t13 + _t14 + _t5*_t7
+    _t16 = _t15*m2
+    _t17 = m2*(-a2 + lc2)
+    _t18 = _t12*_t17
+    _t19 = -_qdd_theta1*_t9 + _t2
+    _t20 = _qdd_theta1*_t6 + _t4
+    _t21 = _t19*_t5 + _t20*_t8
+    _t22 = -_t12*(_t16 + _t18) + m2*(_qd_theta2*_t15 - _t12*_t14 + _t21)
+    _t23 = _t19*_t8 - _t20*_t5
+    _t24 = _t12*m2
+    _t25 = _t11*_t24 + _t17*(_qdd_theta1 + _qdd_theta2) + m2*(-_qd_theta2*_t11 + _qdd_theta2*a2 - _t23)
+    _t26 = -_t1
+    _t27 = 0.0
+    _t28 = _t5**2.0*a2
+    _t29 = -_qd_theta1*_t28 + _t5*_t7
+    _t30 = _t8*a1
+    _t31 = _t13 + _t28 + _t5*a1
+    _t32 = -_t8
+    _t33 = _t26*_t5 + _t3*_t32
+    _t34 = -_t14
+    _t35 = -_qd_theta2*_t29 - _t21
+    _t36 = -_qd_theta2*_t30 + _t27*_t32
+    _t37 = _t11*_t17
+    _t38 = _t17*_t33
+    _t39 = _t17*_t35 + _t18*_t29
+    _t40 = _t17*_t36 + _t18*_t30 + _t37
+    _t41 = -_t11*_t17 + _t37
+    _t42 = -_t16 - 2.0*_t18
+    _t43 = -_t24
+    _t44 = m2*(_t26*_t8 + _t3*_t5)
+    _t45 = _t10*_t43 + m2*(_qd_theta2*_t10 - _qdd_theta1*_t13 - _qdd_theta1*_t28 - _t23)
+    _t46 = _t31*_t43 + _t42 + m2*(_qd_theta2*_t31 + _t27*_t5 + _t34)
+    _t47 = _t42 + _t43*a2 + m2*(-_t12*a2 + _t14 + _t15 + _t34)
+    _t48 = _t33*m2
+    _t49 = _t24*_t29 + _t35*m2
+    _t50 = _t11*m2
+    _t51 = _t24*_t30 + _t36*m2 + _t50
+    _t52 = 0.0
+    _t53 = _t44*_t8 + _t48*_t5
+    _t54 = _t22*_t5 - _t25*_t8
+    _t55 = _t45*_t8 + _t49*_t5 + _t54
+    _t56 = _t46*_t8 + _t5*_t51
+    _t57 = _t47*_t8 + _t5*_t52
+    _t58 = -_t9
+    _t59 = _t26*m1
+    _t60 = _t22*_t8
+    _t61 = _t25*_t5
+
+    # Output terms: dtau1 (4 non-zero of 2x2)
+    _dtau1 = casadi.SX(2, 2)
+    _dtau1[0, 0] = _t38 + _t53*_t6 + _t58*(_t32*_t48 + _t44*_t5) + _t59*(-a1 + lc1) + a1*(_t53 + _t59)
+    _dtau1[0, 1] = _t39 - _t54*_t6 + _t55*_t6 + _t55*a1 + _t58*(_t32*_t49 + _t45*_t5 - _t60 - _t61) - _t9*(_t60 + _t61)
+    _dtau1[1, 0] = _t38 + _t48*a2
+    _dtau1[1, 1] = _t39 + _t49*a2
+
+    # Output terms: dtau2 (4 non-zero of 2x2)
+    _dtau2 = casadi.SX(2, 2)
+    _dtau2[0, 0] = _t40 + _t56*_t6 + _t56*a1 + _t58*(_t32*_t51 + _t46*_t5)
+    _dtau2[0, 1] = _t41 + _t57*_t6 + _t57*a1 + _t58*(_t32*_t52 + _t47*_t5)
+    _dtau2[1, 0] = _t40 + _t51*a2
+    _dtau2[1, 1] = _t41 + _t52*a2
+    return casadi.Function(
+        "inverse_dynamics_partials_parametric",
+        [q, qd, qdd, params],
+        [_dtau1, _dtau2],
+        ["q", "qd", "qdd", "params"],
+        ["dtau1", "dtau2"],
+    )
+
+
 def _build_regressor_parametric() -> casadi.Function:
     """Build the Function ``regressor_parametric(q, qd, qdd, params) -> Y``.
 
@@ -1729,6 +1940,7 @@ friction = _build_friction()
 forward_dynamics = _build_forward_dynamics()
 kinetic_energy = _build_kinetic_energy()
 potential_energy = _build_potential_energy()
+_inverse_dynamics_partials = _build__inverse_dynamics_partials()
 regressor = _build_regressor()
 base_regressor = _build_base_regressor()
 base_parameters = _build_base_parameters()
@@ -1746,7 +1958,80 @@ friction_parametric = _build_friction_parametric()
 forward_dynamics_parametric = _build_forward_dynamics_parametric()
 kinetic_energy_parametric = _build_kinetic_energy_parametric()
 potential_energy_parametric = _build_potential_energy_parametric()
+_inverse_dynamics_partials_parametric = _build__inverse_dynamics_partials_parametric()
 regressor_parametric = _build_regressor_parametric()
+
+
+def _build_inverse_dynamics_derivatives() -> casadi.Function:
+    """``inverse_dynamics_derivatives(q, qd, qdd) -> (dtau_dq, dtau_dqd)``, each 2x2.
+
+    Pinocchio's computeRNEADerivatives (friction and armature included), per unit of the
+    inputs in this module's units (see the NumPy module's function of the same name): the
+    forward-mode derivatives of the Newton–Euler recursion, a smaller graph than
+    ``casadi.jacobian`` of inverse_dynamics.
+    """
+    q, qd, qdd = (casadi.SX.sym(name, 2) for name in ("q", "qd", "qdd"))
+    dtau_dq, dtau_dqd = _inverse_dynamics_partials(q, qd, qdd)
+    return casadi.Function("inverse_dynamics_derivatives", [q, qd, qdd], [dtau_dq, dtau_dqd],
+                           ["q", "qd", "qdd"], ["dtau_dq", "dtau_dqd"])
+
+
+def _build_forward_dynamics_derivatives() -> casadi.Function:
+    """``forward_dynamics_derivatives(q, qd, tau) -> (dqdd_dq, dqdd_dqd, dqdd_dtau)``, each 2x2.
+
+    Pinocchio's computeABADerivatives: with qdd = forward_dynamics(q, qd, tau) and
+    A = M diag(SI_SCALE) (∂τ/∂q̈), dqdd_dq = −A⁻¹ dtau_dq and dqdd_dqd = −A⁻¹ dtau_dqd at that qdd,
+    dqdd_dtau = A⁻¹ (M⁻¹ for revolute joints), A⁻¹ from the forward dynamics' own LDLᵀ solve.
+    """
+    q, qd, tau = (casadi.SX.sym(name, 2) for name in ("q", "qd", "tau"))
+    qdd = forward_dynamics(q, qd, tau)
+    inverse = casadi.jacobian(qdd, tau)  # linear in tau: the solve's columns, no derivative of M
+    dtau_dq, dtau_dqd = _inverse_dynamics_partials(q, qd, qdd)
+    return casadi.Function(
+        "forward_dynamics_derivatives", [q, qd, tau],
+        [-casadi.mtimes(inverse, dtau_dq), -casadi.mtimes(inverse, dtau_dqd), inverse],
+        ["q", "qd", "tau"], ["dqdd_dq", "dqdd_dqd", "dqdd_dtau"])
+
+
+inverse_dynamics_derivatives = _build_inverse_dynamics_derivatives()
+forward_dynamics_derivatives = _build_forward_dynamics_derivatives()
+
+
+def _build_inverse_dynamics_derivatives_parametric() -> casadi.Function:
+    """``inverse_dynamics_derivatives_parametric(q, qd, qdd, params) -> (dtau_dq, dtau_dqd)``, each 2x2.
+
+    Pinocchio's computeRNEADerivatives (friction and armature included), per unit of the
+    inputs in this module's units (see the NumPy module's function of the same name): the
+    forward-mode derivatives of the Newton–Euler recursion, a smaller graph than
+    ``casadi.jacobian`` of inverse_dynamics_parametric.
+    """
+    q, qd, qdd = (casadi.SX.sym(name, 2) for name in ("q", "qd", "qdd"))
+    params = casadi.SX.sym("params", _inverse_dynamics_partials_parametric.size1_in(3))
+    dtau_dq, dtau_dqd = _inverse_dynamics_partials_parametric(q, qd, qdd, params)
+    return casadi.Function("inverse_dynamics_derivatives_parametric", [q, qd, qdd, params], [dtau_dq, dtau_dqd],
+                           ["q", "qd", "qdd", "params"], ["dtau_dq", "dtau_dqd"])
+
+
+def _build_forward_dynamics_derivatives_parametric() -> casadi.Function:
+    """``forward_dynamics_derivatives_parametric(q, qd, tau, params) -> (dqdd_dq, dqdd_dqd, dqdd_dtau)``, each 2x2.
+
+    Pinocchio's computeABADerivatives: with qdd = forward_dynamics_parametric(q, qd, tau) and
+    A = M diag(SI_SCALE) (∂τ/∂q̈), dqdd_dq = −A⁻¹ dtau_dq and dqdd_dqd = −A⁻¹ dtau_dqd at that qdd,
+    dqdd_dtau = A⁻¹ (M⁻¹ for revolute joints), A⁻¹ from the forward dynamics' own LDLᵀ solve.
+    """
+    q, qd, tau = (casadi.SX.sym(name, 2) for name in ("q", "qd", "tau"))
+    params = casadi.SX.sym("params", _inverse_dynamics_partials_parametric.size1_in(3))
+    qdd = forward_dynamics_parametric(q, qd, tau, params)
+    inverse = casadi.jacobian(qdd, tau)  # linear in tau: the solve's columns, no derivative of M
+    dtau_dq, dtau_dqd = _inverse_dynamics_partials_parametric(q, qd, qdd, params)
+    return casadi.Function(
+        "forward_dynamics_derivatives_parametric", [q, qd, tau, params],
+        [-casadi.mtimes(inverse, dtau_dq), -casadi.mtimes(inverse, dtau_dqd), inverse],
+        ["q", "qd", "tau", "params"], ["dqdd_dq", "dqdd_dqd", "dqdd_dtau"])
+
+
+inverse_dynamics_derivatives_parametric = _build_inverse_dynamics_derivatives_parametric()
+forward_dynamics_derivatives_parametric = _build_forward_dynamics_derivatives_parametric()
 
 
 _NAN = float("nan")

@@ -21,6 +21,9 @@ kinetic_energy, potential_energy) take q, qd, qdd in the units above and give SI
 N·m for revolute joints, N for prismatic ones, J for energies. M, C and g are those of the
 SI coordinates s∘q with s = SI_SCALE (1 for revolute joints, metres per m for
 prismatic ones): tau = M @ (s * qdd) + C @ (s * qd) + g + friction(qd).
+inverse_dynamics_derivatives(q, qd, qdd) -> (∂τ/∂q, ∂τ/∂q̇) and forward_dynamics_derivatives(q,
+qd, tau) -> (∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ), each (..., DOF, DOF) (Pinocchio's computeRNEADerivatives
+and computeABADerivatives), are exact and per unit of the inputs above.
 
 The dynamics are linear in the 28 dynamic parameters pi (DYNAMIC_PARAMETER_NAMES, SI;
 the file's values DYNAMIC_PARAMETERS): per moving body m, m·c (mx, my, mz) and the inertia
@@ -200,6 +203,15 @@ _POTENTIAL_ENERGY_CONSTANTS = numpy.array((
 )).reshape(())
 _POTENTIAL_ENERGY_CONSTANTS.flags.writeable = False
 
+# Constant entries of _inverse_dynamics_partials, zeros included: the start of every result.
+__INVERSE_DYNAMICS_PARTIALS_CONSTANTS = numpy.array((
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+)).reshape((2, 2, 2))
+__INVERSE_DYNAMICS_PARTIALS_CONSTANTS.flags.writeable = False
+
 # Constant entries of regressor, zeros included: the start of every result.
 _REGRESSOR_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -325,6 +337,15 @@ _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS = numpy.array((
     0.0,
 )).reshape(())
 _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of _inverse_dynamics_partials_parametric, zeros included: the start of every result.
+__INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+    0.0, 0.0,
+)).reshape((2, 2, 2))
+__INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS.flags.writeable = False
 
 # Constant entries of regressor_parametric, zeros included: the start of every result.
 _REGRESSOR_PARAMETRIC_CONSTANTS = numpy.array((
@@ -1489,6 +1510,179 @@ def _potential_energy_block(E_pot: numpy.ndarray, q: numpy.ndarray) -> None:
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_CONSTANTS
     E_pot[:, ] = -0.5*_t0*numpy.sin(theta2) - 0.5*_t1*numpy.cos(theta2) - 1.5*_t1
+
+
+def _inverse_dynamics_partials(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Partial derivatives [∂τ/∂q, ∂τ/∂q̇] of inverse_dynamics (the building block of inverse_dynamics_derivatives and forward_dynamics_derivatives).
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        qdd: shape (2,) or (..., 2), joint accelerations, rad/s² or m/s².
+        out: optional C-contiguous float64 array of shape (..., 2, 2, 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2, 2, 2): [∂τ/∂q, ∂τ/∂q̇]: N·m or N per rad or m (per rad/s or m/s), the module's input units;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (2,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        qdd = _input_array("qdd", qdd, 2)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return __inverse_dynamics_partials_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (2, 2, 2))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        __inverse_dynamics_partials_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def __inverse_dynamics_partials_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """_inverse_dynamics_partials of one configuration, in Python floats: shape (2, 2, 2)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (45)
+    _t0 = 9.81*math.cos(theta1)
+    _t1 = _qdd_theta1 + _t0
+    _t2 = math.cos(theta2)
+    _t3 = _qd_theta1*_t2
+    _t4 = _qd_theta1 + _t3
+    _t5 = math.sin(theta2)
+    _t6 = _t3*_t5 - _t4*_t5
+    _t7 = -_t6
+    _t8 = _qd_theta1 + _qd_theta2
+    _t9 = ((_t5)*(_t5))
+    _t10 = _qd_theta1*_t9 + _qd_theta2 + _t2*_t4
+    _t11 = 9.81*math.sin(theta1)
+    _t12 = -_qdd_theta1*_t5 + _t11
+    _t13 = _qdd_theta1*_t2 + _t1
+    _t14 = _t12*_t2 + _t13*_t5
+    _t15 = -_t10
+    _t16 = 0.5*_t8
+    _t17 = _qd_theta2*_t10 - _qd_theta2*_t8 + _t14 - _t8*(-_t15 - _t16)
+    _t18 = _t12*_t5 - _t13*_t2
+    _t19 = -_qd_theta2*_t7 - 0.5*_qdd_theta1 + 0.5*_qdd_theta2 - _t18 + _t7*_t8
+    _t20 = -_t11
+    _t21 = ((_t2)*(_t2))
+    _t22 = -_qd_theta1*_t21 + _t2*_t4
+    _t23 = _t2 + _t21 + _t9
+    _t24 = _t0*_t2 + _t20*_t5
+    _t25 = -_t0*_t5 + _t2*_t20
+    _t26 = -_qd_theta2*_t22 - _t14
+    _t27 = -_qd_theta2*_t5
+    _t28 = -_t16*_t22 - 0.5*_t26
+    _t29 = -_t16*_t5 - 0.5*_t27 - 0.5*_t7
+    _t30 = _t15 + _t8
+    _t31 = _qd_theta2*_t6 - _qdd_theta1*_t21 - _qdd_theta1*_t9 - _t18 - _t6*_t8
+    _t32 = _qd_theta2*_t23 - _qd_theta2 - _t23*_t8 + _t30
+    _t33 = _t10 + _t30 - 2.0*_t8
+    _t34 = _t22*_t8 + _t26
+    _t35 = _t27 + _t5*_t8 + _t7
+    _t36 = _t2*_t25 + _t24*_t5
+    _t37 = _t17*_t2 - _t19*_t5
+    _t38 = _t2*_t34 + _t31*_t5 + _t37
+    _t39 = _t2*_t35 + _t32*_t5
+    _t40 = _t33*_t5
+    _t41 = -_t5
+    _t42 = 0.5*_t25
+    _t43 = _t17*_t5
+    _t44 = _t19*_t2
+
+    # Output terms (7 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
+    dtau = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS.copy()
+    _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _dtau[0] = _t2*_t36 + 0.5*_t20 + _t36 + _t41*(_t2*_t24 + _t25*_t41) - _t42
+    _dtau[1] = -_t2*_t37 + _t2*_t38 + _t28 + _t38 + _t41*(_t2*_t31 + _t34*_t41 - _t43 - _t44) - _t5*(_t43 + _t44)
+    _dtau[2] = _t42
+    _dtau[3] = _t28 + _t34
+    _dtau[4] = _t2*_t39 + _t29 + _t39 + _t41*(_t2*_t32 + _t35*_t41)
+    _dtau[5] = _t2*_t33*_t41 + _t2*_t40 + _t40
+    _dtau[6] = _t29 + _t35
+    return dtau
+
+
+def __inverse_dynamics_partials_block(dtau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write _inverse_dynamics_partials of n configurations into dtau (n, 2, 2, 2)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+
+    # Intermediate terms (45)
+    _t0 = 9.81*numpy.cos(theta1)
+    _t1 = _qdd_theta1 + _t0
+    _t2 = numpy.cos(theta2)
+    _t3 = _qd_theta1*_t2
+    _t4 = _qd_theta1 + _t3
+    _t5 = numpy.sin(theta2)
+    _t6 = _t3*_t5 - _t4*_t5
+    _t7 = -_t6
+    _t8 = _qd_theta1 + _qd_theta2
+    _t9 = ((_t5)*(_t5))
+    _t10 = _qd_theta1*_t9 + _qd_theta2 + _t2*_t4
+    _t11 = 9.81*numpy.sin(theta1)
+    _t12 = -_qdd_theta1*_t5 + _t11
+    _t13 = _qdd_theta1*_t2 + _t1
+    _t14 = _t12*_t2 + _t13*_t5
+    _t15 = -_t10
+    _t16 = 0.5*_t8
+    _t17 = _qd_theta2*_t10 - _qd_theta2*_t8 + _t14 - _t8*(-_t15 - _t16)
+    _t18 = _t12*_t5 - _t13*_t2
+    _t19 = -_qd_theta2*_t7 - 0.5*_qdd_theta1 + 0.5*_qdd_theta2 - _t18 + _t7*_t8
+    _t20 = -_t11
+    _t21 = ((_t2)*(_t2))
+    _t22 = -_qd_theta1*_t21 + _t2*_t4
+    _t23 = _t2 + _t21 + _t9
+    _t24 = _t0*_t2 + _t20*_t5
+    _t25 = -_t0*_t5 + _t2*_t20
+    _t26 = -_qd_theta2*_t22 - _t14
+    _t27 = -_qd_theta2*_t5
+    _t28 = -_t16*_t22 - 0.5*_t26
+    _t29 = -_t16*_t5 - 0.5*_t27 - 0.5*_t7
+    _t30 = _t15 + _t8
+    _t31 = _qd_theta2*_t6 - _qdd_theta1*_t21 - _qdd_theta1*_t9 - _t18 - _t6*_t8
+    _t32 = _qd_theta2*_t23 - _qd_theta2 - _t23*_t8 + _t30
+    _t33 = _t10 + _t30 - 2.0*_t8
+    _t34 = _t22*_t8 + _t26
+    _t35 = _t27 + _t5*_t8 + _t7
+    _t36 = _t2*_t25 + _t24*_t5
+    _t37 = _t17*_t2 - _t19*_t5
+    _t38 = _t2*_t34 + _t31*_t5 + _t37
+    _t39 = _t2*_t35 + _t32*_t5
+    _t40 = _t33*_t5
+    _t41 = -_t5
+    _t42 = 0.5*_t25
+    _t43 = _t17*_t5
+    _t44 = _t19*_t2
+
+    # Output terms (7 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
+    dtau[...] = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS
+    dtau[:, 0, 0, 0] = _t2*_t36 + 0.5*_t20 + _t36 + _t41*(_t2*_t24 + _t25*_t41) - _t42
+    dtau[:, 0, 0, 1] = -_t2*_t37 + _t2*_t38 + _t28 + _t38 + _t41*(_t2*_t31 + _t34*_t41 - _t43 - _t44) - _t5*(_t43 + _t44)
+    dtau[:, 0, 1, 0] = _t42
+    dtau[:, 0, 1, 1] = _t28 + _t34
+    dtau[:, 1, 0, 0] = _t2*_t39 + _t29 + _t39 + _t41*(_t2*_t32 + _t35*_t41)
+    dtau[:, 1, 0, 1] = _t2*_t33*_t41 + _t2*_t40 + _t40
+    dtau[:, 1, 1, 0] = _t29 + _t35
 
 
 def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3310,6 +3504,230 @@ def _potential_energy_parametric_block(E_pot: numpy.ndarray, q: numpy.ndarray, p
     E_pot[:, ] = -_t1*m1 - _t2*m1*(-a1 + lc1) - m2*(_t4 + _t5)*(-a2 + lc2) - m2*(_t1 + _t4*a2 + _t5*a2)
 
 
+def _inverse_dynamics_partials_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Partial derivatives [∂τ/∂q, ∂τ/∂q̇] of inverse_dynamics (the building block of inverse_dynamics_derivatives and forward_dynamics_derivatives). Parameters from ``params``.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        qdd: shape (2,) or (..., 2), joint accelerations, rad/s² or m/s².
+        params: shape (8,) or (..., 8), parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 2, 2, 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2, 2, 2): [∂τ/∂q, ∂τ/∂q̇]: N·m or N per rad or m (per rad/s or m/s), the module's input units;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (2,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (8,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        qdd = _input_array("qdd", qdd, 2)
+        params = _input_array("params", params, 8)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and params.ndim == 1:
+        try:
+            return __inverse_dynamics_partials_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (2, 2, 2))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        __inverse_dynamics_partials_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
+    return out
+
+
+def __inverse_dynamics_partials_parametric_one(q: list[float], qd: list[float], qdd: list[float], params: list[float]) -> numpy.ndarray:
+    """_inverse_dynamics_partials_parametric of one configuration, in Python floats: shape (2, 2, 2)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    a1 = params[0]
+    a2 = params[1]
+    m1 = params[2]
+    m2 = params[3]
+    lc1 = params[4]
+    lc2 = params[5]
+
+    # Intermediate terms (62)
+    _t0 = _qd_theta1*a1
+    _t1 = 9.81*math.sin(theta1)
+    _t2 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t0 + _t1
+    _t3 = 9.81*math.cos(theta1)
+    _t4 = _qdd_theta1*a1 + _t3
+    _t5 = math.cos(theta2)
+    _t6 = _t5*a2
+    _t7 = _qd_theta1*_t6 + _t0
+    _t8 = math.sin(theta2)
+    _t9 = _t8*a2
+    _t10 = _qd_theta1*_t5*_t9 - _t7*_t8
+    _t11 = -_t10
+    _t12 = _qd_theta1 + _qd_theta2
+    _t13 = ((_t8)*(_t8))*a2
+    _t14 = _qd_theta2*a2
+    _t15 = _qd_theta1*_t13 + _t14 + _t5*_t7
+    _t16 = _t15*m2
+    _t17 = m2*(-a2 + lc2)
+    _t18 = _t12*_t17
+    _t19 = -_qdd_theta1*_t9 + _t2
+    _t20 = _qdd_theta1*_t6 + _t4
+    _t21 = _t19*_t5 + _t20*_t8
+    _t22 = -_t12*(_t16 + _t18) + m2*(_qd_theta2*_t15 - _t12*_t14 + _t21)
+    _t23 = _t19*_t8 - _t20*_t5
+    _t24 = _t12*m2
+    _t25 = _t11*_t24 + _t17*(_qdd_theta1 + _qdd_theta2) + m2*(-_qd_theta2*_t11 + _qdd_theta2*a2 - _t23)
+    _t26 = -_t1
+    _t27 = 0.0
+    _t28 = ((_t5)*(_t5))*a2
+    _t29 = -_qd_theta1*_t28 + _t5*_t7
+    _t30 = _t8*a1
+    _t31 = _t13 + _t28 + _t5*a1
+    _t32 = -_t8
+    _t33 = _t26*_t5 + _t3*_t32
+    _t34 = -_t14
+    _t35 = -_qd_theta2*_t29 - _t21
+    _t36 = -_qd_theta2*_t30 + _t27*_t32
+    _t37 = _t11*_t17
+    _t38 = _t17*_t33
+    _t39 = _t17*_t35 + _t18*_t29
+    _t40 = _t17*_t36 + _t18*_t30 + _t37
+    _t41 = -_t11*_t17 + _t37
+    _t42 = -_t16 - 2.0*_t18
+    _t43 = -_t24
+    _t44 = m2*(_t26*_t8 + _t3*_t5)
+    _t45 = _t10*_t43 + m2*(_qd_theta2*_t10 - _qdd_theta1*_t13 - _qdd_theta1*_t28 - _t23)
+    _t46 = _t31*_t43 + _t42 + m2*(_qd_theta2*_t31 + _t27*_t5 + _t34)
+    _t47 = _t42 + _t43*a2 + m2*(-_t12*a2 + _t14 + _t15 + _t34)
+    _t48 = _t33*m2
+    _t49 = _t24*_t29 + _t35*m2
+    _t50 = _t11*m2
+    _t51 = _t24*_t30 + _t36*m2 + _t50
+    _t52 = 0.0
+    _t53 = _t44*_t8 + _t48*_t5
+    _t54 = _t22*_t5 - _t25*_t8
+    _t55 = _t45*_t8 + _t49*_t5 + _t54
+    _t56 = _t46*_t8 + _t5*_t51
+    _t57 = _t47*_t8 + _t5*_t52
+    _t58 = -_t9
+    _t59 = _t26*m1
+    _t60 = _t22*_t8
+    _t61 = _t25*_t5
+
+    # Output terms (8 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
+    dtau = __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS.copy()
+    _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _dtau[0] = _t38 + _t53*_t6 + _t58*(_t32*_t48 + _t44*_t5) + _t59*(-a1 + lc1) + a1*(_t53 + _t59)
+    _dtau[1] = _t39 - _t54*_t6 + _t55*_t6 + _t55*a1 + _t58*(_t32*_t49 + _t45*_t5 - _t60 - _t61) - _t9*(_t60 + _t61)
+    _dtau[2] = _t38 + _t48*a2
+    _dtau[3] = _t39 + _t49*a2
+    _dtau[4] = _t40 + _t56*_t6 + _t56*a1 + _t58*(_t32*_t51 + _t46*_t5)
+    _dtau[5] = _t41 + _t57*_t6 + _t57*a1 + _t58*(_t32*_t52 + _t47*_t5)
+    _dtau[6] = _t40 + _t51*a2
+    _dtau[7] = _t41 + _t52*a2
+    return dtau
+
+
+def __inverse_dynamics_partials_parametric_block(dtau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write _inverse_dynamics_partials_parametric of n configurations into dtau (n, 2, 2, 2)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+    m1 = params[:, 2]
+    m2 = params[:, 3]
+    lc1 = params[:, 4]
+    lc2 = params[:, 5]
+
+    # Intermediate terms (62)
+    _t0 = _qd_theta1*a1
+    _t1 = 9.81*numpy.sin(theta1)
+    _t2 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t0 + _t1
+    _t3 = 9.81*numpy.cos(theta1)
+    _t4 = _qdd_theta1*a1 + _t3
+    _t5 = numpy.cos(theta2)
+    _t6 = _t5*a2
+    _t7 = _qd_theta1*_t6 + _t0
+    _t8 = numpy.sin(theta2)
+    _t9 = _t8*a2
+    _t10 = _qd_theta1*_t5*_t9 - _t7*_t8
+    _t11 = -_t10
+    _t12 = _qd_theta1 + _qd_theta2
+    _t13 = ((_t8)*(_t8))*a2
+    _t14 = _qd_theta2*a2
+    _t15 = _qd_theta1*_t13 + _t14 + _t5*_t7
+    _t16 = _t15*m2
+    _t17 = m2*(-a2 + lc2)
+    _t18 = _t12*_t17
+    _t19 = -_qdd_theta1*_t9 + _t2
+    _t20 = _qdd_theta1*_t6 + _t4
+    _t21 = _t19*_t5 + _t20*_t8
+    _t22 = -_t12*(_t16 + _t18) + m2*(_qd_theta2*_t15 - _t12*_t14 + _t21)
+    _t23 = _t19*_t8 - _t20*_t5
+    _t24 = _t12*m2
+    _t25 = _t11*_t24 + _t17*(_qdd_theta1 + _qdd_theta2) + m2*(-_qd_theta2*_t11 + _qdd_theta2*a2 - _t23)
+    _t26 = -_t1
+    _t27 = 0.0
+    _t28 = ((_t5)*(_t5))*a2
+    _t29 = -_qd_theta1*_t28 + _t5*_t7
+    _t30 = _t8*a1
+    _t31 = _t13 + _t28 + _t5*a1
+    _t32 = -_t8
+    _t33 = _t26*_t5 + _t3*_t32
+    _t34 = -_t14
+    _t35 = -_qd_theta2*_t29 - _t21
+    _t36 = -_qd_theta2*_t30 + _t27*_t32
+    _t37 = _t11*_t17
+    _t38 = _t17*_t33
+    _t39 = _t17*_t35 + _t18*_t29
+    _t40 = _t17*_t36 + _t18*_t30 + _t37
+    _t41 = -_t11*_t17 + _t37
+    _t42 = -_t16 - 2.0*_t18
+    _t43 = -_t24
+    _t44 = m2*(_t26*_t8 + _t3*_t5)
+    _t45 = _t10*_t43 + m2*(_qd_theta2*_t10 - _qdd_theta1*_t13 - _qdd_theta1*_t28 - _t23)
+    _t46 = _t31*_t43 + _t42 + m2*(_qd_theta2*_t31 + _t27*_t5 + _t34)
+    _t47 = _t42 + _t43*a2 + m2*(-_t12*a2 + _t14 + _t15 + _t34)
+    _t48 = _t33*m2
+    _t49 = _t24*_t29 + _t35*m2
+    _t50 = _t11*m2
+    _t51 = _t24*_t30 + _t36*m2 + _t50
+    _t52 = 0.0
+    _t53 = _t44*_t8 + _t48*_t5
+    _t54 = _t22*_t5 - _t25*_t8
+    _t55 = _t45*_t8 + _t49*_t5 + _t54
+    _t56 = _t46*_t8 + _t5*_t51
+    _t57 = _t47*_t8 + _t5*_t52
+    _t58 = -_t9
+    _t59 = _t26*m1
+    _t60 = _t22*_t8
+    _t61 = _t25*_t5
+
+    # Output terms (8 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
+    dtau[...] = __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS
+    dtau[:, 0, 0, 0] = _t38 + _t53*_t6 + _t58*(_t32*_t48 + _t44*_t5) + _t59*(-a1 + lc1) + a1*(_t53 + _t59)
+    dtau[:, 0, 0, 1] = _t39 - _t54*_t6 + _t55*_t6 + _t55*a1 + _t58*(_t32*_t49 + _t45*_t5 - _t60 - _t61) - _t9*(_t60 + _t61)
+    dtau[:, 0, 1, 0] = _t38 + _t48*a2
+    dtau[:, 0, 1, 1] = _t39 + _t49*a2
+    dtau[:, 1, 0, 0] = _t40 + _t56*_t6 + _t56*a1 + _t58*(_t32*_t51 + _t46*_t5)
+    dtau[:, 1, 0, 1] = _t41 + _t57*_t6 + _t57*a1 + _t58*(_t32*_t52 + _t47*_t5)
+    dtau[:, 1, 1, 0] = _t40 + _t51*a2
+    dtau[:, 1, 1, 1] = _t41 + _t52*a2
+
+
 def regressor_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Regressor Y(q, q̇, q̈) of the dynamics: τ = Y π = inverse_dynamics(q, qd, qdd) for π = DYNAMIC_PARAMETERS, and linear in π for any other. Parameters from ``params``.
 
@@ -3494,6 +3912,165 @@ def _regressor_parametric_block(Y: numpy.ndarray, q: numpy.ndarray, qd: numpy.nd
     Y[:, 1, 25] = _qd_theta2
     Y[:, 1, 26] = _t33 + _t34
     Y[:, 1, 27] = _t33 - _t34
+
+
+def inverse_dynamics_derivatives(
+    q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+    out: tuple[numpy.ndarray, numpy.ndarray] | None = None,
+) -> tuple[numpy.ndarray, numpy.ndarray]:
+    """Partial derivatives of inverse_dynamics: (∂τ/∂q, ∂τ/∂q̇), each (..., 2, 2).
+
+    Pinocchio's computeRNEADerivatives (dtau_dq, dtau_dv), friction and armature included:
+    entry [i, j] is the derivative of joint i's torque by input j, with respect to the
+    inputs in this module's units: N·m (revolute i) or N (prismatic i) per rad or per
+    m for ∂τ/∂q, per rad/s or m/s for ∂τ/∂q̇ (divide column j
+    by SI_SCALE[j] for the derivative per metre). Coulomb friction's step at q̇ = 0 counts
+    as flat there (its derivative everywhere else); ∂τ/∂q̈ is mass_matrix(q) * SI_SCALE.
+    Exact: forward-mode derivatives of the Newton–Euler recursion, not differences.
+
+    Args:
+        q, qd, qdd: shape (2,) or (..., 2), broadcast together, as inverse_dynamics.
+        out: optional pair of C-contiguous float64 arrays (..., 2, 2) to write into.
+
+    Returns:
+        (dtau_dq, dtau_dqd), two views of one (..., 2, 2, 2) array; ``out`` itself
+        when given.
+
+    Example: column j of dtau_dq is the central difference
+    (inverse_dynamics(q + h e_j, qd, qdd) − inverse_dynamics(q − h e_j, qd, qdd)) / 2h
+    as h → 0, e_j the j-th unit vector.
+    """
+    partials = _inverse_dynamics_partials(q, qd, qdd)
+    return _derivative_results(partials, out)
+
+
+def forward_dynamics_derivatives(
+    q: ArrayLike, qd: ArrayLike, tau: ArrayLike,
+    out: tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray] | None = None,
+) -> tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray]:
+    """Partial derivatives of forward_dynamics: (∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ), each (..., 2, 2).
+
+    Pinocchio's computeABADerivatives (ddq_dq, ddq_dv, Minv): with q̈ = forward_dynamics(q,
+    qd, tau) and A = mass_matrix(q) * SI_SCALE (∂τ/∂q̈ in this module's units),
+    ∂q̈/∂q = −A⁻¹ ∂τ/∂q, ∂q̈/∂q̇ = −A⁻¹ ∂τ/∂q̇ (inverse_dynamics_derivatives at that q̈) and
+    ∂q̈/∂τ = A⁻¹, which is M⁻¹ where every joint is revolute (or the file is in metres).
+    Units: q̈ in rad/s² or m/s² per unit of each input (rad, m, rad/s,
+    m/s, N·m, N). One linear solve with A per configuration, no derivative of
+    the LDLᵀ factorisation.
+
+    Args:
+        q, qd, tau: shape (2,) or (..., 2), broadcast together, as forward_dynamics.
+        out: optional triple of C-contiguous float64 arrays (..., 2, 2) to write into.
+
+    Returns:
+        (dqdd_dq, dqdd_dqd, dqdd_dtau), three views of one (..., 2, 6) array;
+        ``out`` itself when given.
+    """
+    q = _input_array("q", q, 2)
+    qd = _input_array("qd", qd, 2)
+    tau = _input_array("tau", tau, 2)
+    qdd = forward_dynamics(q, qd, tau)
+    partials = _inverse_dynamics_partials(q, qd, qdd)
+    batch = partials.shape[:-3]
+    right = numpy.empty(batch + (2, 6))
+    numpy.negative(partials[..., 0, :, :], out=right[..., :2])
+    numpy.negative(partials[..., 1, :, :], out=right[..., 2:4])
+    right[..., 4:] = _IDENTITY
+    matrix = numpy.broadcast_to(mass_matrix(q) * _SI_SCALE, batch + (2, 2))
+    solution = numpy.linalg.solve(matrix, right)
+    views = (solution[..., :2], solution[..., 2:4], solution[..., 4:])
+    return views if out is None else _written(views, out)
+
+
+def inverse_dynamics_derivatives_parametric(
+    q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike,
+    out: tuple[numpy.ndarray, numpy.ndarray] | None = None,
+) -> tuple[numpy.ndarray, numpy.ndarray]:
+    """Partial derivatives of inverse_dynamics_parametric: (∂τ/∂q, ∂τ/∂q̇), each (..., 2, 2).
+
+    Pinocchio's computeRNEADerivatives (dtau_dq, dtau_dv), friction and armature included:
+    entry [i, j] is the derivative of joint i's torque by input j, with respect to the
+    inputs in this module's units: N·m (revolute i) or N (prismatic i) per rad or per
+    m for ∂τ/∂q, per rad/s or m/s for ∂τ/∂q̇ (divide column j
+    by SI_SCALE[j] for the derivative per metre). Coulomb friction's step at q̇ = 0 counts
+    as flat there (its derivative everywhere else); ∂τ/∂q̈ is mass_matrix(q) * SI_SCALE.
+    Exact: forward-mode derivatives of the Newton–Euler recursion, not differences.
+
+    Args:
+        q, qd, qdd: shape (2,) or (..., 2), broadcast together, as inverse_dynamics.
+        params: shape (P,) or (..., P), PARAMETER_NAMES order, the file's units.
+        out: optional pair of C-contiguous float64 arrays (..., 2, 2) to write into.
+
+    Returns:
+        (dtau_dq, dtau_dqd), two views of one (..., 2, 2, 2) array; ``out`` itself
+        when given.
+
+    Example: column j of dtau_dq is the central difference
+    (inverse_dynamics(q + h e_j, qd, qdd) − inverse_dynamics(q − h e_j, qd, qdd)) / 2h
+    as h → 0, e_j the j-th unit vector.
+    """
+    partials = _inverse_dynamics_partials_parametric(q, qd, qdd, params)
+    return _derivative_results(partials, out)
+
+
+def forward_dynamics_derivatives_parametric(
+    q: ArrayLike, qd: ArrayLike, tau: ArrayLike, params: ArrayLike,
+    out: tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray] | None = None,
+) -> tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray]:
+    """Partial derivatives of forward_dynamics_parametric: (∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ), each (..., 2, 2).
+
+    Pinocchio's computeABADerivatives (ddq_dq, ddq_dv, Minv): with q̈ = forward_dynamics(q,
+    qd, tau) and A = mass_matrix(q) * SI_SCALE (∂τ/∂q̈ in this module's units),
+    ∂q̈/∂q = −A⁻¹ ∂τ/∂q, ∂q̈/∂q̇ = −A⁻¹ ∂τ/∂q̇ (inverse_dynamics_derivatives at that q̈) and
+    ∂q̈/∂τ = A⁻¹, which is M⁻¹ where every joint is revolute (or the file is in metres).
+    Units: q̈ in rad/s² or m/s² per unit of each input (rad, m, rad/s,
+    m/s, N·m, N). One linear solve with A per configuration, no derivative of
+    the LDLᵀ factorisation.
+
+    Args:
+        q, qd, tau: shape (2,) or (..., 2), broadcast together, as forward_dynamics.
+        params: shape (P,) or (..., P), PARAMETER_NAMES order, the file's units.
+        out: optional triple of C-contiguous float64 arrays (..., 2, 2) to write into.
+
+    Returns:
+        (dqdd_dq, dqdd_dqd, dqdd_dtau), three views of one (..., 2, 6) array;
+        ``out`` itself when given.
+    """
+    q = _input_array("q", q, 2)
+    qd = _input_array("qd", qd, 2)
+    tau = _input_array("tau", tau, 2)
+    qdd = forward_dynamics_parametric(q, qd, tau, params)
+    partials = _inverse_dynamics_partials_parametric(q, qd, qdd, params)
+    batch = partials.shape[:-3]
+    right = numpy.empty(batch + (2, 6))
+    numpy.negative(partials[..., 0, :, :], out=right[..., :2])
+    numpy.negative(partials[..., 1, :, :], out=right[..., 2:4])
+    right[..., 4:] = _IDENTITY
+    matrix = numpy.broadcast_to(mass_matrix_parametric(q, params) * _SI_SCALE, batch + (2, 2))
+    solution = numpy.linalg.solve(matrix, right)
+    views = (solution[..., :2], solution[..., 2:4], solution[..., 4:])
+    return views if out is None else _written(views, out)
+
+
+_SI_SCALE = numpy.array(SI_SCALE)
+_SI_SCALE.flags.writeable = False
+_IDENTITY = numpy.eye(2)
+_IDENTITY.flags.writeable = False
+
+
+def _derivative_results(partials: numpy.ndarray, out: tuple[numpy.ndarray, ...] | None) -> tuple[numpy.ndarray, ...]:
+    """The matrices of a stacked (..., n, DOF, DOF) result, as views or written into ``out``."""
+    views = tuple(partials[..., index, :, :] for index in range(partials.shape[-3]))
+    return views if out is None else _written(views, out)
+
+
+def _written(views: tuple[numpy.ndarray, ...], out: tuple[numpy.ndarray, ...]) -> tuple[numpy.ndarray, ...]:
+    """``views`` copied into the arrays of ``out`` (a tuple of as many, each checked), ``out``."""
+    if not isinstance(out, tuple) or len(out) != len(views):
+        raise TypeError(f"out must be a tuple of {len(views)} arrays, got {type(out).__name__}")
+    for view, target in zip(views, out):
+        _output(target, view.shape)[...] = view
+    return out
 
 
 

@@ -19,6 +19,9 @@ JOINT_NAMES order; ``twist`` also joint rates ``qd``) and accepts numbers (retur
   (q, qd, tau) -> qdd; ``kinetic_energy``: (q, qd) -> E_kin; ``potential_energy``: q -> E_pot.
   Torques are SI (N·m, N); M, C, g are those of the SI coordinates s∘q, s = SI_SCALE:
   tau = M (s*qdd) + C (s*qd) + g + friction(qd).
+- ``inverse_dynamics_derivatives``: (q, qd, qdd) -> (dtau_dq, dtau_dqd); ``forward_dynamics_derivatives``:
+  (q, qd, tau) -> (dqdd_dq, dqdd_dqd, dqdd_dtau), each DOFxDOF, per unit of the inputs
+  (Pinocchio's computeRNEADerivatives and computeABADerivatives).
 - ``regressor``: (q, qd, qdd) -> Y, DOFx56, tau = Y pi for the dynamic parameters pi
   (DYNAMIC_PARAMETER_NAMES, SI; the file's DYNAMIC_PARAMETERS, a NumPy array);
   ``base_regressor``: (q, qd, qdd) -> Y_b, DOFx23, of full column rank; ``base_parameters``:
@@ -765,6 +768,150 @@ def _build_potential_energy() -> casadi.Function:
         [_E_pot],
         ["q"],
         ["E_pot"],
+    )
+
+
+def _build__inverse_dynamics_partials() -> casadi.Function:
+    """Build the Function ``_inverse_dynamics_partials(q, qd, qdd) -> (dtau1, …, dtau2)``.
+
+    Partial derivatives [∂τ/∂q, ∂τ/∂q̇] of inverse_dynamics (the building block of inverse_dynamics_derivatives and forward_dynamics_derivatives).
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 4x1, joint velocities, rad/s or m/s.
+        qdd: 4x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        dtau1 … dtau2, each: 4x4, [∂τ/∂q, ∂τ/∂q̇]: N·m or N per rad or m (per rad/s or m/s), the module's input units.
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qd_theta4 = qd[3]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (96)
+    _t0 = -_qd_theta1 - _qd_theta2
+    _t1 = 0.3*_qd_theta2
+    _t2 = casadi.cos(theta2)
+    _t3 = 0.3*_t2
+    _t4 = _qd_theta1*_t3 + 0.4*_qd_theta1
+    _t5 = _t2*_t4
+    _t6 = casadi.sin(theta2)
+    _t7 = 0.3*_t6**2.0
+    _t8 = -_qd_theta1*_t7 - _t1 - _t5
+    _t9 = _qdd_theta1*_t3 + 0.4*_qdd_theta1
+    _t10 = 0.3*_t6
+    _t11 = _t10*_t2
+    _t12 = -_qdd_theta1*_t11 + _t6*_t9
+    _t13 = -_qd_theta2*_t8 + _t0*_t1 + _t12
+    _t14 = _t2*_t9
+    _t15 = -_qd_theta1*_t11 + _t4*_t6
+    _t16 = _qd_theta2*_t15 - _qdd_theta1*_t7 - 0.3*_qdd_theta2 - _t14
+    _t17 = _qd_theta4 + _t0
+    _t18 = casadi.cos(theta4)
+    _t19 = casadi.sin(theta4)
+    _t20 = -_t15*_t19 + _t18*_t8
+    _t21 = 0.3*_t20
+    _t22 = 0.3*_t18
+    _t23 = 0.3*_t19
+    _t24 = _t13*_t22 + _t16*_t23
+    _t25 = _qd_theta4*_t21 - _t17*_t21 + _t24
+    _t26 = _t15*_t18 + _t19*_t8
+    _t27 = 0.3*_t26
+    _t28 = _t13*_t23
+    _t29 = -_qd_theta4*_t27 + 0.3*_t16*_t18 + 0.3*_t17*_t26 - _t28
+    _t30 = 0.225*_t0
+    _t31 = -1.5*_t8
+    _t32 = _t19*_t29
+    _t33 = 0.5*_t8
+    _t34 = -_t0*_t33 - _t0*(-_t30 - _t31) + 2.0*_t13 + _t18*_t25 - _t32
+    _t35 = _t19*_t25
+    _t36 = _t18*_t29
+    _t37 = 2.0*_t15
+    _t38 = 0.225*_qdd_theta1 + 0.225*_qdd_theta2 + _t0*_t37 + 2.0*_t16 + _t35 + _t36
+    _t39 = 0.3*_t2**2.0
+    _t40 = -_qd_theta1*_t39 + _t5
+    _t41 = 0.4*_t6
+    _t42 = -0.4*_t2 - _t39 - _t7
+    _t43 = -_qd_theta2*_t15 - _qdd_theta1*_t39 + _t14
+    _t44 = -_qd_theta2*_t42 - _t1
+    _t45 = 0.3*_t0 - _t8
+    _t46 = _qd_theta2*_t40 + _t12
+    _t47 = _qd_theta2*_t41
+    _t48 = -_t30*_t40 - 0.225*_t46
+    _t49 = 0.225*_t15 - _t30*_t41 - 0.225*_t47
+    _t50 = 0.45*_t0 + _t31
+    _t51 = _t15*_t19 + _t18*_t40
+    _t52 = _t18*_t41 + _t19*_t42
+    _t53 = -_t19
+    _t54 = _t15*_t18 + _t40*_t53
+    _t55 = -_t26
+    _t56 = _t18*_t42 + _t41*_t53
+    _t57 = 0.3*_t54
+    _t58 = 0.3*_t18
+    _t59 = 0.3*_t19
+    _t60 = _qd_theta4*_t57 - _t17*_t57 + _t43*_t58 + _t46*_t59
+    _t61 = 0.3*_t55
+    _t62 = _qd_theta4*_t61 + _t16*_t22 - _t17*_t61 - _t28
+    _t63 = 0.3*_t56
+    _t64 = _qd_theta4*_t63 - _t17*_t63 + _t21 + _t44*_t58 + _t47*_t59
+    _t65 = 0.09*_t18
+    _t66 = -_qd_theta4*_t65 + _t15*_t59 + _t17*_t65 + _t21 + _t45*_t58
+    _t67 = 0.3*_t53
+    _t68 = 0.3*_t18
+    _t69 = 0.3*_t51
+    _t70 = -_qd_theta4*_t69 + _t17*_t69 + _t43*_t67 + _t46*_t68
+    _t71 = -0.3*_qd_theta4*_t20 + 0.3*_t17*_t20 - _t24
+    _t72 = -_t27
+    _t73 = 0.3*_t52
+    _t74 = -_qd_theta4*_t73 + _t17*_t73 + _t44*_t67 + _t47*_t68 + _t72
+    _t75 = 0.09*_t19
+    _t76 = _qd_theta4*_t75 + _t15*_t68 - _t17*_t75 + _t45*_t67 + _t72
+    _t77 = _t18*_t62 - _t35 - _t36 + _t53*_t71
+    _t78 = _t18*_t25 + _t18*_t71 + _t19*_t62 - _t32
+    _t79 = _t18*_t76 + _t19*_t66
+    _t80 = 2.0*_t0
+    _t81 = -_t15*_t80 + _t18*_t60 + 2.0*_t43 + _t53*_t70
+    _t82 = _t33 - _t50
+    _t83 = _t18*_t64 - _t42*_t80 + 2.0*_t44 + _t53*_t74 + _t82
+    _t84 = 0.6*_t0 + _t18*_t66 + 2.0*_t45 + _t53*_t76 + _t82
+    _t85 = _t18*_t70 + _t19*_t60 + _t40*_t80 + 2.0*_t46
+    _t86 = _t18*_t74 + _t19*_t64 - _t37 + _t41*_t80 + 2.0*_t47
+    _t87 = -_t2
+    _t88 = _t2*_t34 + _t38*_t6
+    _t89 = _t6*_t81 + _t85*_t87 + _t88
+    _t90 = _t6*_t77 + _t78*_t87
+    _t91 = _t6*_t83 + _t86*_t87
+    _t92 = _t6*_t84 + _t79*_t87
+    _t93 = -_t10
+    _t94 = _t2*_t38
+    _t95 = _t34*_t6
+
+    # Output terms: dtau1 (4 non-zero of 4x4)
+    _dtau1 = casadi.SX(4, 4)
+    _dtau1[0, 1] = -_t10*(-_t94 + _t95) - _t3*_t88 + _t3*_t89 - _t48 + 0.4*_t89 + _t93*(_t2*_t81 + _t6*_t85 + _t94 - _t95)
+    _dtau1[0, 3] = _t3*_t90 + 0.4*_t90 + _t93*(_t2*_t77 + _t6*_t78)
+    _dtau1[1, 1] = -_t48 - 0.3*_t85
+    _dtau1[1, 3] = -0.3*_t78
+
+    # Output terms: dtau2 (4 non-zero of 4x4)
+    _dtau2 = casadi.SX(4, 4)
+    _dtau2[0, 0] = _t3*_t91 - _t49 + 0.4*_t91 + _t93*(_t2*_t83 + _t6*_t86)
+    _dtau2[0, 1] = _t3*_t92 + 0.4*_t92 + _t93*(_t2*_t84 + _t6*_t79)
+    _dtau2[1, 0] = -_t49 - 0.3*_t86
+    _dtau2[1, 1] = -0.3*_t79
+    return casadi.Function(
+        "inverse_dynamics_partials",
+        [q, qd, qdd],
+        [_dtau1, _dtau2],
+        ["q", "qd", "qdd"],
+        ["dtau1", "dtau2"],
     )
 
 
@@ -1874,6 +2021,165 @@ def _build_potential_energy_parametric() -> casadi.Function:
     )
 
 
+def _build__inverse_dynamics_partials_parametric() -> casadi.Function:
+    """Build the Function ``_inverse_dynamics_partials_parametric(q, qd, qdd, params) -> (dtau1, …, dtau2)``.
+
+    Partial derivatives [∂τ/∂q, ∂τ/∂q̇] of inverse_dynamics (the building block of inverse_dynamics_derivatives and forward_dynamics_derivatives). Parameters from ``params``.
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 4x1, joint velocities, rad/s or m/s.
+        qdd: 4x1, joint accelerations, rad/s² or m/s².
+        params: 3x1, parameter values (a1, a2, d4) in the robot file's units.
+
+    Outputs:
+        dtau1 … dtau2, each: 4x4, [∂τ/∂q, ∂τ/∂q̇]: N·m or N per rad or m (per rad/s or m/s), the module's input units.
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    params = casadi.SX.sym("params", 3)
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qd_theta4 = qd[3]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (107)
+    _t0 = _qd_theta1*a1
+    _t1 = -_qd_theta1**2.0*a1 + _qd_theta1*_t0
+    _t2 = _qdd_theta1*a1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = _qd_theta2*a2
+    _t5 = casadi.cos(theta2)
+    _t6 = _t5*a2
+    _t7 = _qd_theta1*_t6 + _t0
+    _t8 = _t5*_t7
+    _t9 = casadi.sin(theta2)
+    _t10 = _t9**2.0*a2
+    _t11 = -_qd_theta1*_t10 - _t4 - _t8
+    _t12 = _t9*a2
+    _t13 = -_qdd_theta1*_t12 + _t1
+    _t14 = _qdd_theta1*_t6 + _t2
+    _t15 = _t13*_t5 + _t14*_t9
+    _t16 = -_qd_theta2*_t11 + _t15 + _t3*_t4
+    _t17 = _t13*_t9 - _t14*_t5
+    _t18 = -_qd_theta1*_t12*_t5 + _t7*_t9
+    _t19 = _qd_theta2*_t18 - _qdd_theta2*a2 + _t17
+    _t20 = _qd_theta4 + _t3
+    _t21 = casadi.cos(theta4)
+    _t22 = casadi.sin(theta4)
+    _t23 = _t11*_t21 - _t18*_t22
+    _t24 = 0.3*_t23
+    _t25 = 0.3*_t21
+    _t26 = 0.3*_t22
+    _t27 = _t16*_t25 + _t19*_t26
+    _t28 = _qd_theta4*_t24 - _t20*_t24 + _t27
+    _t29 = _t11*_t22 + _t18*_t21
+    _t30 = 0.3*_t29
+    _t31 = _t16*_t26
+    _t32 = -_qd_theta4*_t30 + 0.3*_t19*_t21 + 0.3*_t20*_t29 - _t31
+    _t33 = _t22*_t32
+    _t34 = -1.5*_t11
+    _t35 = _t3*a2
+    _t36 = 0.75*_t35
+    _t37 = 0.5*_t11
+    _t38 = 2.0*_t16 + _t21*_t28 - _t3*_t37 - _t3*(-_t34 - _t36) - _t33
+    _t39 = 2.0*_t18
+    _t40 = 0.75*a2
+    _t41 = _t21*_t32 + _t22*_t28
+    _t42 = 2.0*_t19 + _t3*_t39 - _t40*(-_qdd_theta1 - _qdd_theta2) + _t41
+    _t43 = 0.0
+    _t44 = _t5**2.0*a2
+    _t45 = -_qd_theta1*_t44 + _t8
+    _t46 = _t9*a1
+    _t47 = -_t10 - _t44 - _t5*a1
+    _t48 = -_qd_theta2*_t18 - _qdd_theta1*_t10 - _qdd_theta1*_t44 - _t17
+    _t49 = -_qd_theta2*_t47 - _t4 + _t43*_t5
+    _t50 = -_t11 + _t35
+    _t51 = _qd_theta2*_t45 + _t15
+    _t52 = _qd_theta2*_t46 + _t43*_t9
+    _t53 = _t18*_t40
+    _t54 = -_t53
+    _t55 = -_t36
+    _t56 = -_t40*_t51 + _t45*_t55
+    _t57 = -_t40*_t52 + _t46*_t55 - _t54
+    _t58 = -_t53 - _t54
+    _t59 = _t34 + 1.5*_t35
+    _t60 = _t18*_t22 + _t21*_t45
+    _t61 = _t21*_t46 + _t22*_t47
+    _t62 = -_t22*a2
+    _t63 = -_t22
+    _t64 = _t18*_t21 + _t45*_t63
+    _t65 = -_t29
+    _t66 = _t21*_t47 + _t46*_t63
+    _t67 = -_t21*a2
+    _t68 = 0.3*_t64
+    _t69 = 0.3*_t21
+    _t70 = 0.3*_t22
+    _t71 = _qd_theta4*_t68 - _t20*_t68 + _t48*_t69 + _t51*_t70
+    _t72 = 0.3*_t65
+    _t73 = _qd_theta4*_t72 + _t19*_t25 - _t20*_t72 - _t31
+    _t74 = 0.3*_t66
+    _t75 = _qd_theta4*_t74 - _t20*_t74 + _t24 + _t49*_t69 + _t52*_t70
+    _t76 = 0.3*_t67
+    _t77 = _qd_theta4*_t76 + _t18*_t70 - _t20*_t76 + _t24 + _t50*_t69
+    _t78 = 0.3*_t60
+    _t79 = 0.3*_t63
+    _t80 = 0.3*_t21
+    _t81 = -_qd_theta4*_t78 + _t20*_t78 + _t48*_t79 + _t51*_t80
+    _t82 = -0.3*_qd_theta4*_t23 + 0.3*_t20*_t23 - _t27
+    _t83 = -_t30
+    _t84 = 0.3*_t61
+    _t85 = -_qd_theta4*_t84 + _t20*_t84 + _t49*_t79 + _t52*_t80 + _t83
+    _t86 = 0.3*_t62
+    _t87 = -_qd_theta4*_t86 + _t18*_t80 + _t20*_t86 + _t50*_t79 + _t83
+    _t88 = _t21*_t73 - _t41 + _t63*_t82
+    _t89 = _t21*_t28 + _t21*_t82 + _t22*_t73 - _t33
+    _t90 = _t21*_t87 + _t22*_t77
+    _t91 = 2.0*_t3
+    _t92 = -_t18*_t91 + _t21*_t71 + 2.0*_t48 + _t63*_t81
+    _t93 = _t37 - _t59
+    _t94 = _t21*_t75 - _t47*_t91 + 2.0*_t49 + _t63*_t85 + _t93
+    _t95 = _t21*_t77 + 2.0*_t35 + 2.0*_t50 + _t63*_t87 + _t93
+    _t96 = _t21*_t81 + _t22*_t71 + _t45*_t91 + 2.0*_t51
+    _t97 = _t21*_t85 + _t22*_t75 - _t39 + _t46*_t91 + 2.0*_t52
+    _t98 = -_t5
+    _t99 = _t38*_t5 + _t42*_t9
+    _t100 = _t9*_t92 + _t96*_t98 + _t99
+    _t101 = _t88*_t9 + _t89*_t98
+    _t102 = _t9*_t94 + _t97*_t98
+    _t103 = _t9*_t95 + _t90*_t98
+    _t104 = -_t12
+    _t105 = _t42*_t5
+    _t106 = _t38*_t9
+
+    # Output terms: dtau1 (4 non-zero of 4x4)
+    _dtau1 = casadi.SX(4, 4)
+    _dtau1[0, 1] = _t100*_t6 + _t100*a1 + _t104*(_t105 - _t106 + _t5*_t92 + _t9*_t96) - _t12*(-_t105 + _t106) - _t56 - _t6*_t99
+    _dtau1[0, 3] = _t101*_t6 + _t101*a1 + _t104*(_t5*_t88 + _t89*_t9)
+    _dtau1[1, 1] = -_t56 - _t96*a2
+    _dtau1[1, 3] = -_t89*a2
+
+    # Output terms: dtau2 (4 non-zero of 4x4)
+    _dtau2 = casadi.SX(4, 4)
+    _dtau2[0, 0] = _t102*_t6 + _t102*a1 + _t104*(_t5*_t94 + _t9*_t97) - _t57
+    _dtau2[0, 1] = _t103*_t6 + _t103*a1 + _t104*(_t5*_t95 + _t9*_t90) - _t58
+    _dtau2[1, 0] = -_t57 - _t97*a2
+    _dtau2[1, 1] = -_t58 - _t90*a2
+    return casadi.Function(
+        "inverse_dynamics_partials_parametric",
+        [q, qd, qdd, params],
+        [_dtau1, _dtau2],
+        ["q", "qd", "qdd", "params"],
+        ["dtau1", "dtau2"],
+    )
+
+
 def _build_regressor_parametric() -> casadi.Function:
     """Build the Function ``regressor_parametric(q, qd, qdd, params) -> Y``.
 
@@ -2049,6 +2355,7 @@ friction = _build_friction()
 forward_dynamics = _build_forward_dynamics()
 kinetic_energy = _build_kinetic_energy()
 potential_energy = _build_potential_energy()
+_inverse_dynamics_partials = _build__inverse_dynamics_partials()
 regressor = _build_regressor()
 base_regressor = _build_base_regressor()
 base_parameters = _build_base_parameters()
@@ -2066,7 +2373,80 @@ friction_parametric = _build_friction_parametric()
 forward_dynamics_parametric = _build_forward_dynamics_parametric()
 kinetic_energy_parametric = _build_kinetic_energy_parametric()
 potential_energy_parametric = _build_potential_energy_parametric()
+_inverse_dynamics_partials_parametric = _build__inverse_dynamics_partials_parametric()
 regressor_parametric = _build_regressor_parametric()
+
+
+def _build_inverse_dynamics_derivatives() -> casadi.Function:
+    """``inverse_dynamics_derivatives(q, qd, qdd) -> (dtau_dq, dtau_dqd)``, each 4x4.
+
+    Pinocchio's computeRNEADerivatives (friction and armature included), per unit of the
+    inputs in this module's units (see the NumPy module's function of the same name): the
+    forward-mode derivatives of the Newton–Euler recursion, a smaller graph than
+    ``casadi.jacobian`` of inverse_dynamics.
+    """
+    q, qd, qdd = (casadi.SX.sym(name, 4) for name in ("q", "qd", "qdd"))
+    dtau_dq, dtau_dqd = _inverse_dynamics_partials(q, qd, qdd)
+    return casadi.Function("inverse_dynamics_derivatives", [q, qd, qdd], [dtau_dq, dtau_dqd],
+                           ["q", "qd", "qdd"], ["dtau_dq", "dtau_dqd"])
+
+
+def _build_forward_dynamics_derivatives() -> casadi.Function:
+    """``forward_dynamics_derivatives(q, qd, tau) -> (dqdd_dq, dqdd_dqd, dqdd_dtau)``, each 4x4.
+
+    Pinocchio's computeABADerivatives: with qdd = forward_dynamics(q, qd, tau) and
+    A = M diag(SI_SCALE) (∂τ/∂q̈), dqdd_dq = −A⁻¹ dtau_dq and dqdd_dqd = −A⁻¹ dtau_dqd at that qdd,
+    dqdd_dtau = A⁻¹ (M⁻¹ for revolute joints), A⁻¹ from the forward dynamics' own LDLᵀ solve.
+    """
+    q, qd, tau = (casadi.SX.sym(name, 4) for name in ("q", "qd", "tau"))
+    qdd = forward_dynamics(q, qd, tau)
+    inverse = casadi.jacobian(qdd, tau)  # linear in tau: the solve's columns, no derivative of M
+    dtau_dq, dtau_dqd = _inverse_dynamics_partials(q, qd, qdd)
+    return casadi.Function(
+        "forward_dynamics_derivatives", [q, qd, tau],
+        [-casadi.mtimes(inverse, dtau_dq), -casadi.mtimes(inverse, dtau_dqd), inverse],
+        ["q", "qd", "tau"], ["dqdd_dq", "dqdd_dqd", "dqdd_dtau"])
+
+
+inverse_dynamics_derivatives = _build_inverse_dynamics_derivatives()
+forward_dynamics_derivatives = _build_forward_dynamics_derivatives()
+
+
+def _build_inverse_dynamics_derivatives_parametric() -> casadi.Function:
+    """``inverse_dynamics_derivatives_parametric(q, qd, qdd, params) -> (dtau_dq, dtau_dqd)``, each 4x4.
+
+    Pinocchio's computeRNEADerivatives (friction and armature included), per unit of the
+    inputs in this module's units (see the NumPy module's function of the same name): the
+    forward-mode derivatives of the Newton–Euler recursion, a smaller graph than
+    ``casadi.jacobian`` of inverse_dynamics_parametric.
+    """
+    q, qd, qdd = (casadi.SX.sym(name, 4) for name in ("q", "qd", "qdd"))
+    params = casadi.SX.sym("params", _inverse_dynamics_partials_parametric.size1_in(3))
+    dtau_dq, dtau_dqd = _inverse_dynamics_partials_parametric(q, qd, qdd, params)
+    return casadi.Function("inverse_dynamics_derivatives_parametric", [q, qd, qdd, params], [dtau_dq, dtau_dqd],
+                           ["q", "qd", "qdd", "params"], ["dtau_dq", "dtau_dqd"])
+
+
+def _build_forward_dynamics_derivatives_parametric() -> casadi.Function:
+    """``forward_dynamics_derivatives_parametric(q, qd, tau, params) -> (dqdd_dq, dqdd_dqd, dqdd_dtau)``, each 4x4.
+
+    Pinocchio's computeABADerivatives: with qdd = forward_dynamics_parametric(q, qd, tau) and
+    A = M diag(SI_SCALE) (∂τ/∂q̈), dqdd_dq = −A⁻¹ dtau_dq and dqdd_dqd = −A⁻¹ dtau_dqd at that qdd,
+    dqdd_dtau = A⁻¹ (M⁻¹ for revolute joints), A⁻¹ from the forward dynamics' own LDLᵀ solve.
+    """
+    q, qd, tau = (casadi.SX.sym(name, 4) for name in ("q", "qd", "tau"))
+    params = casadi.SX.sym("params", _inverse_dynamics_partials_parametric.size1_in(3))
+    qdd = forward_dynamics_parametric(q, qd, tau, params)
+    inverse = casadi.jacobian(qdd, tau)  # linear in tau: the solve's columns, no derivative of M
+    dtau_dq, dtau_dqd = _inverse_dynamics_partials_parametric(q, qd, qdd, params)
+    return casadi.Function(
+        "forward_dynamics_derivatives_parametric", [q, qd, tau, params],
+        [-casadi.mtimes(inverse, dtau_dq), -casadi.mtimes(inverse, dtau_dqd), inverse],
+        ["q", "qd", "tau", "params"], ["dqdd_dq", "dqdd_dqd", "dqdd_dtau"])
+
+
+inverse_dynamics_derivatives_parametric = _build_inverse_dynamics_derivatives_parametric()
+forward_dynamics_derivatives_parametric = _build_forward_dynamics_derivatives_parametric()
 
 
 _NAN = float("nan")

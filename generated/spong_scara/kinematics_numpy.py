@@ -21,6 +21,9 @@ kinetic_energy, potential_energy) take q, qd, qdd in the units above and give SI
 N·m for revolute joints, N for prismatic ones, J for energies. M, C and g are those of the
 SI coordinates s∘q with s = SI_SCALE (1 for revolute joints, metres per m for
 prismatic ones): tau = M @ (s * qdd) + C @ (s * qd) + g + friction(qd).
+inverse_dynamics_derivatives(q, qd, qdd) -> (∂τ/∂q, ∂τ/∂q̇) and forward_dynamics_derivatives(q,
+qd, tau) -> (∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ), each (..., DOF, DOF) (Pinocchio's computeRNEADerivatives
+and computeABADerivatives), are exact and per unit of the inputs above.
 
 The dynamics are linear in the 56 dynamic parameters pi (DYNAMIC_PARAMETER_NAMES, SI;
 the file's values DYNAMIC_PARAMETERS): per moving body m, m·c (mx, my, mz) and the inertia
@@ -216,6 +219,19 @@ _POTENTIAL_ENERGY_CONSTANTS = numpy.array((
 )).reshape(())
 _POTENTIAL_ENERGY_CONSTANTS.flags.writeable = False
 
+# Constant entries of _inverse_dynamics_partials, zeros included: the start of every result.
+__INVERSE_DYNAMICS_PARTIALS_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((2, 4, 4))
+__INVERSE_DYNAMICS_PARTIALS_CONSTANTS.flags.writeable = False
+
 # Constant entries of regressor, zeros included: the start of every result.
 _REGRESSOR_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -357,6 +373,19 @@ _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS = numpy.array((
     0.0,
 )).reshape(())
 _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of _inverse_dynamics_partials_parametric, zeros included: the start of every result.
+__INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((2, 4, 4))
+__INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS.flags.writeable = False
 
 # Constant entries of regressor_parametric, zeros included: the start of every result.
 _REGRESSOR_PARAMETRIC_CONSTANTS = numpy.array((
@@ -1661,6 +1690,285 @@ def _potential_energy_block(E_pot: numpy.ndarray, q: numpy.ndarray) -> None:
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_CONSTANTS
     E_pot[:, ] = 0.5886 - 7.848*d3
+
+
+def _inverse_dynamics_partials(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Partial derivatives [∂τ/∂q, ∂τ/∂q̇] of inverse_dynamics (the building block of inverse_dynamics_derivatives and forward_dynamics_derivatives).
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or m/s².
+        out: optional C-contiguous float64 array of shape (..., 2, 4, 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2, 4, 4): [∂τ/∂q, ∂τ/∂q̇]: N·m or N per rad or m (per rad/s or m/s), the module's input units;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return __inverse_dynamics_partials_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (2, 4, 4))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        __inverse_dynamics_partials_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def __inverse_dynamics_partials_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """_inverse_dynamics_partials of one configuration, in Python floats: shape (2, 4, 4)."""
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qd_theta4 = qd[3]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (96)
+    _t0 = -_qd_theta1 - _qd_theta2
+    _t1 = 0.3*_qd_theta2
+    _t2 = math.cos(theta2)
+    _t3 = 0.3*_t2
+    _t4 = _qd_theta1*_t3 + 0.4*_qd_theta1
+    _t5 = _t2*_t4
+    _t6 = math.sin(theta2)
+    _t7 = 0.3*((_t6)*(_t6))
+    _t8 = -_qd_theta1*_t7 - _t1 - _t5
+    _t9 = _qdd_theta1*_t3 + 0.4*_qdd_theta1
+    _t10 = 0.3*_t6
+    _t11 = _t10*_t2
+    _t12 = -_qdd_theta1*_t11 + _t6*_t9
+    _t13 = -_qd_theta2*_t8 + _t0*_t1 + _t12
+    _t14 = _t2*_t9
+    _t15 = -_qd_theta1*_t11 + _t4*_t6
+    _t16 = _qd_theta2*_t15 - _qdd_theta1*_t7 - 0.3*_qdd_theta2 - _t14
+    _t17 = _qd_theta4 + _t0
+    _t18 = math.cos(theta4)
+    _t19 = math.sin(theta4)
+    _t20 = -_t15*_t19 + _t18*_t8
+    _t21 = 0.3*_t20
+    _t22 = 0.3*_t18
+    _t23 = 0.3*_t19
+    _t24 = _t13*_t22 + _t16*_t23
+    _t25 = _qd_theta4*_t21 - _t17*_t21 + _t24
+    _t26 = _t15*_t18 + _t19*_t8
+    _t27 = 0.3*_t26
+    _t28 = _t13*_t23
+    _t29 = -_qd_theta4*_t27 + 0.3*_t16*_t18 + 0.3*_t17*_t26 - _t28
+    _t30 = 0.225*_t0
+    _t31 = -1.5*_t8
+    _t32 = _t19*_t29
+    _t33 = 0.5*_t8
+    _t34 = -_t0*_t33 - _t0*(-_t30 - _t31) + 2.0*_t13 + _t18*_t25 - _t32
+    _t35 = _t19*_t25
+    _t36 = _t18*_t29
+    _t37 = 2.0*_t15
+    _t38 = 0.225*_qdd_theta1 + 0.225*_qdd_theta2 + _t0*_t37 + 2.0*_t16 + _t35 + _t36
+    _t39 = 0.3*((_t2)*(_t2))
+    _t40 = -_qd_theta1*_t39 + _t5
+    _t41 = 0.4*_t6
+    _t42 = -0.4*_t2 - _t39 - _t7
+    _t43 = -_qd_theta2*_t15 - _qdd_theta1*_t39 + _t14
+    _t44 = -_qd_theta2*_t42 - _t1
+    _t45 = 0.3*_t0 - _t8
+    _t46 = _qd_theta2*_t40 + _t12
+    _t47 = _qd_theta2*_t41
+    _t48 = -_t30*_t40 - 0.225*_t46
+    _t49 = 0.225*_t15 - _t30*_t41 - 0.225*_t47
+    _t50 = 0.45*_t0 + _t31
+    _t51 = _t15*_t19 + _t18*_t40
+    _t52 = _t18*_t41 + _t19*_t42
+    _t53 = -_t19
+    _t54 = _t15*_t18 + _t40*_t53
+    _t55 = -_t26
+    _t56 = _t18*_t42 + _t41*_t53
+    _t57 = 0.3*_t54
+    _t58 = 0.3*_t18
+    _t59 = 0.3*_t19
+    _t60 = _qd_theta4*_t57 - _t17*_t57 + _t43*_t58 + _t46*_t59
+    _t61 = 0.3*_t55
+    _t62 = _qd_theta4*_t61 + _t16*_t22 - _t17*_t61 - _t28
+    _t63 = 0.3*_t56
+    _t64 = _qd_theta4*_t63 - _t17*_t63 + _t21 + _t44*_t58 + _t47*_t59
+    _t65 = 0.09*_t18
+    _t66 = -_qd_theta4*_t65 + _t15*_t59 + _t17*_t65 + _t21 + _t45*_t58
+    _t67 = 0.3*_t53
+    _t68 = 0.3*_t18
+    _t69 = 0.3*_t51
+    _t70 = -_qd_theta4*_t69 + _t17*_t69 + _t43*_t67 + _t46*_t68
+    _t71 = -0.3*_qd_theta4*_t20 + 0.3*_t17*_t20 - _t24
+    _t72 = -_t27
+    _t73 = 0.3*_t52
+    _t74 = -_qd_theta4*_t73 + _t17*_t73 + _t44*_t67 + _t47*_t68 + _t72
+    _t75 = 0.09*_t19
+    _t76 = _qd_theta4*_t75 + _t15*_t68 - _t17*_t75 + _t45*_t67 + _t72
+    _t77 = _t18*_t62 - _t35 - _t36 + _t53*_t71
+    _t78 = _t18*_t25 + _t18*_t71 + _t19*_t62 - _t32
+    _t79 = _t18*_t76 + _t19*_t66
+    _t80 = 2.0*_t0
+    _t81 = -_t15*_t80 + _t18*_t60 + 2.0*_t43 + _t53*_t70
+    _t82 = _t33 - _t50
+    _t83 = _t18*_t64 - _t42*_t80 + 2.0*_t44 + _t53*_t74 + _t82
+    _t84 = 0.6*_t0 + _t18*_t66 + 2.0*_t45 + _t53*_t76 + _t82
+    _t85 = _t18*_t70 + _t19*_t60 + _t40*_t80 + 2.0*_t46
+    _t86 = _t18*_t74 + _t19*_t64 - _t37 + _t41*_t80 + 2.0*_t47
+    _t87 = -_t2
+    _t88 = _t2*_t34 + _t38*_t6
+    _t89 = _t6*_t81 + _t85*_t87 + _t88
+    _t90 = _t6*_t77 + _t78*_t87
+    _t91 = _t6*_t83 + _t86*_t87
+    _t92 = _t6*_t84 + _t79*_t87
+    _t93 = -_t10
+    _t94 = _t2*_t38
+    _t95 = _t34*_t6
+
+    # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
+    dtau = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS.copy()
+    _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _dtau[1] = -_t10*(-_t94 + _t95) - _t3*_t88 + _t3*_t89 - _t48 + 0.4*_t89 + _t93*(_t2*_t81 + _t6*_t85 + _t94 - _t95)
+    _dtau[3] = _t3*_t90 + 0.4*_t90 + _t93*(_t2*_t77 + _t6*_t78)
+    _dtau[5] = -_t48 - 0.3*_t85
+    _dtau[7] = -0.3*_t78
+    _dtau[16] = _t3*_t91 - _t49 + 0.4*_t91 + _t93*(_t2*_t83 + _t6*_t86)
+    _dtau[17] = _t3*_t92 + 0.4*_t92 + _t93*(_t2*_t84 + _t6*_t79)
+    _dtau[20] = -_t49 - 0.3*_t86
+    _dtau[21] = -0.3*_t79
+    return dtau
+
+
+def __inverse_dynamics_partials_block(dtau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write _inverse_dynamics_partials of n configurations into dtau (n, 2, 4, 4)."""
+    theta2 = q[:, 1]
+    theta4 = q[:, 3]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qd_theta4 = qd[:, 3]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+
+    # Intermediate terms (96)
+    _t0 = -_qd_theta1 - _qd_theta2
+    _t1 = 0.3*_qd_theta2
+    _t2 = numpy.cos(theta2)
+    _t3 = 0.3*_t2
+    _t4 = _qd_theta1*_t3 + 0.4*_qd_theta1
+    _t5 = _t2*_t4
+    _t6 = numpy.sin(theta2)
+    _t7 = 0.3*((_t6)*(_t6))
+    _t8 = -_qd_theta1*_t7 - _t1 - _t5
+    _t9 = _qdd_theta1*_t3 + 0.4*_qdd_theta1
+    _t10 = 0.3*_t6
+    _t11 = _t10*_t2
+    _t12 = -_qdd_theta1*_t11 + _t6*_t9
+    _t13 = -_qd_theta2*_t8 + _t0*_t1 + _t12
+    _t14 = _t2*_t9
+    _t15 = -_qd_theta1*_t11 + _t4*_t6
+    _t16 = _qd_theta2*_t15 - _qdd_theta1*_t7 - 0.3*_qdd_theta2 - _t14
+    _t17 = _qd_theta4 + _t0
+    _t18 = numpy.cos(theta4)
+    _t19 = numpy.sin(theta4)
+    _t20 = -_t15*_t19 + _t18*_t8
+    _t21 = 0.3*_t20
+    _t22 = 0.3*_t18
+    _t23 = 0.3*_t19
+    _t24 = _t13*_t22 + _t16*_t23
+    _t25 = _qd_theta4*_t21 - _t17*_t21 + _t24
+    _t26 = _t15*_t18 + _t19*_t8
+    _t27 = 0.3*_t26
+    _t28 = _t13*_t23
+    _t29 = -_qd_theta4*_t27 + 0.3*_t16*_t18 + 0.3*_t17*_t26 - _t28
+    _t30 = 0.225*_t0
+    _t31 = -1.5*_t8
+    _t32 = _t19*_t29
+    _t33 = 0.5*_t8
+    _t34 = -_t0*_t33 - _t0*(-_t30 - _t31) + 2.0*_t13 + _t18*_t25 - _t32
+    _t35 = _t19*_t25
+    _t36 = _t18*_t29
+    _t37 = 2.0*_t15
+    _t38 = 0.225*_qdd_theta1 + 0.225*_qdd_theta2 + _t0*_t37 + 2.0*_t16 + _t35 + _t36
+    _t39 = 0.3*((_t2)*(_t2))
+    _t40 = -_qd_theta1*_t39 + _t5
+    _t41 = 0.4*_t6
+    _t42 = -0.4*_t2 - _t39 - _t7
+    _t43 = -_qd_theta2*_t15 - _qdd_theta1*_t39 + _t14
+    _t44 = -_qd_theta2*_t42 - _t1
+    _t45 = 0.3*_t0 - _t8
+    _t46 = _qd_theta2*_t40 + _t12
+    _t47 = _qd_theta2*_t41
+    _t48 = -_t30*_t40 - 0.225*_t46
+    _t49 = 0.225*_t15 - _t30*_t41 - 0.225*_t47
+    _t50 = 0.45*_t0 + _t31
+    _t51 = _t15*_t19 + _t18*_t40
+    _t52 = _t18*_t41 + _t19*_t42
+    _t53 = -_t19
+    _t54 = _t15*_t18 + _t40*_t53
+    _t55 = -_t26
+    _t56 = _t18*_t42 + _t41*_t53
+    _t57 = 0.3*_t54
+    _t58 = 0.3*_t18
+    _t59 = 0.3*_t19
+    _t60 = _qd_theta4*_t57 - _t17*_t57 + _t43*_t58 + _t46*_t59
+    _t61 = 0.3*_t55
+    _t62 = _qd_theta4*_t61 + _t16*_t22 - _t17*_t61 - _t28
+    _t63 = 0.3*_t56
+    _t64 = _qd_theta4*_t63 - _t17*_t63 + _t21 + _t44*_t58 + _t47*_t59
+    _t65 = 0.09*_t18
+    _t66 = -_qd_theta4*_t65 + _t15*_t59 + _t17*_t65 + _t21 + _t45*_t58
+    _t67 = 0.3*_t53
+    _t68 = 0.3*_t18
+    _t69 = 0.3*_t51
+    _t70 = -_qd_theta4*_t69 + _t17*_t69 + _t43*_t67 + _t46*_t68
+    _t71 = -0.3*_qd_theta4*_t20 + 0.3*_t17*_t20 - _t24
+    _t72 = -_t27
+    _t73 = 0.3*_t52
+    _t74 = -_qd_theta4*_t73 + _t17*_t73 + _t44*_t67 + _t47*_t68 + _t72
+    _t75 = 0.09*_t19
+    _t76 = _qd_theta4*_t75 + _t15*_t68 - _t17*_t75 + _t45*_t67 + _t72
+    _t77 = _t18*_t62 - _t35 - _t36 + _t53*_t71
+    _t78 = _t18*_t25 + _t18*_t71 + _t19*_t62 - _t32
+    _t79 = _t18*_t76 + _t19*_t66
+    _t80 = 2.0*_t0
+    _t81 = -_t15*_t80 + _t18*_t60 + 2.0*_t43 + _t53*_t70
+    _t82 = _t33 - _t50
+    _t83 = _t18*_t64 - _t42*_t80 + 2.0*_t44 + _t53*_t74 + _t82
+    _t84 = 0.6*_t0 + _t18*_t66 + 2.0*_t45 + _t53*_t76 + _t82
+    _t85 = _t18*_t70 + _t19*_t60 + _t40*_t80 + 2.0*_t46
+    _t86 = _t18*_t74 + _t19*_t64 - _t37 + _t41*_t80 + 2.0*_t47
+    _t87 = -_t2
+    _t88 = _t2*_t34 + _t38*_t6
+    _t89 = _t6*_t81 + _t85*_t87 + _t88
+    _t90 = _t6*_t77 + _t78*_t87
+    _t91 = _t6*_t83 + _t86*_t87
+    _t92 = _t6*_t84 + _t79*_t87
+    _t93 = -_t10
+    _t94 = _t2*_t38
+    _t95 = _t34*_t6
+
+    # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
+    dtau[...] = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS
+    dtau[:, 0, 0, 1] = -_t10*(-_t94 + _t95) - _t3*_t88 + _t3*_t89 - _t48 + 0.4*_t89 + _t93*(_t2*_t81 + _t6*_t85 + _t94 - _t95)
+    dtau[:, 0, 0, 3] = _t3*_t90 + 0.4*_t90 + _t93*(_t2*_t77 + _t6*_t78)
+    dtau[:, 0, 1, 1] = -_t48 - 0.3*_t85
+    dtau[:, 0, 1, 3] = -0.3*_t78
+    dtau[:, 1, 0, 0] = _t3*_t91 - _t49 + 0.4*_t91 + _t93*(_t2*_t83 + _t6*_t86)
+    dtau[:, 1, 0, 1] = _t3*_t92 + 0.4*_t92 + _t93*(_t2*_t84 + _t6*_t79)
+    dtau[:, 1, 1, 0] = -_t49 - 0.3*_t86
+    dtau[:, 1, 1, 1] = -0.3*_t79
 
 
 def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3768,6 +4076,314 @@ def _potential_energy_parametric_block(E_pot: numpy.ndarray, q: numpy.ndarray, p
     E_pot[:, ] = -7.848*d3 - 1.4715*d4 + 0.73575
 
 
+def _inverse_dynamics_partials_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Partial derivatives [∂τ/∂q, ∂τ/∂q̇] of inverse_dynamics (the building block of inverse_dynamics_derivatives and forward_dynamics_derivatives). Parameters from ``params``.
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or m/s².
+        params: shape (3,) or (..., 3), parameter values (a1, a2, d4) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 2, 4, 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2, 4, 4): [∂τ/∂q, ∂τ/∂q̇]: N·m or N per rad or m (per rad/s or m/s), the module's input units;
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+        params = _input_array("params", params, 3)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and params.ndim == 1:
+        try:
+            return __inverse_dynamics_partials_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (2, 4, 4))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        __inverse_dynamics_partials_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
+    return out
+
+
+def __inverse_dynamics_partials_parametric_one(q: list[float], qd: list[float], qdd: list[float], params: list[float]) -> numpy.ndarray:
+    """_inverse_dynamics_partials_parametric of one configuration, in Python floats: shape (2, 4, 4)."""
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qd_theta4 = qd[3]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (107)
+    _t0 = _qd_theta1*a1
+    _t1 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t0
+    _t2 = _qdd_theta1*a1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = _qd_theta2*a2
+    _t5 = math.cos(theta2)
+    _t6 = _t5*a2
+    _t7 = _qd_theta1*_t6 + _t0
+    _t8 = _t5*_t7
+    _t9 = math.sin(theta2)
+    _t10 = ((_t9)*(_t9))*a2
+    _t11 = -_qd_theta1*_t10 - _t4 - _t8
+    _t12 = _t9*a2
+    _t13 = -_qdd_theta1*_t12 + _t1
+    _t14 = _qdd_theta1*_t6 + _t2
+    _t15 = _t13*_t5 + _t14*_t9
+    _t16 = -_qd_theta2*_t11 + _t15 + _t3*_t4
+    _t17 = _t13*_t9 - _t14*_t5
+    _t18 = -_qd_theta1*_t12*_t5 + _t7*_t9
+    _t19 = _qd_theta2*_t18 - _qdd_theta2*a2 + _t17
+    _t20 = _qd_theta4 + _t3
+    _t21 = math.cos(theta4)
+    _t22 = math.sin(theta4)
+    _t23 = _t11*_t21 - _t18*_t22
+    _t24 = 0.3*_t23
+    _t25 = 0.3*_t21
+    _t26 = 0.3*_t22
+    _t27 = _t16*_t25 + _t19*_t26
+    _t28 = _qd_theta4*_t24 - _t20*_t24 + _t27
+    _t29 = _t11*_t22 + _t18*_t21
+    _t30 = 0.3*_t29
+    _t31 = _t16*_t26
+    _t32 = -_qd_theta4*_t30 + 0.3*_t19*_t21 + 0.3*_t20*_t29 - _t31
+    _t33 = _t22*_t32
+    _t34 = -1.5*_t11
+    _t35 = _t3*a2
+    _t36 = 0.75*_t35
+    _t37 = 0.5*_t11
+    _t38 = 2.0*_t16 + _t21*_t28 - _t3*_t37 - _t3*(-_t34 - _t36) - _t33
+    _t39 = 2.0*_t18
+    _t40 = 0.75*a2
+    _t41 = _t21*_t32 + _t22*_t28
+    _t42 = 2.0*_t19 + _t3*_t39 - _t40*(-_qdd_theta1 - _qdd_theta2) + _t41
+    _t43 = 0.0
+    _t44 = ((_t5)*(_t5))*a2
+    _t45 = -_qd_theta1*_t44 + _t8
+    _t46 = _t9*a1
+    _t47 = -_t10 - _t44 - _t5*a1
+    _t48 = -_qd_theta2*_t18 - _qdd_theta1*_t10 - _qdd_theta1*_t44 - _t17
+    _t49 = -_qd_theta2*_t47 - _t4 + _t43*_t5
+    _t50 = -_t11 + _t35
+    _t51 = _qd_theta2*_t45 + _t15
+    _t52 = _qd_theta2*_t46 + _t43*_t9
+    _t53 = _t18*_t40
+    _t54 = -_t53
+    _t55 = -_t36
+    _t56 = -_t40*_t51 + _t45*_t55
+    _t57 = -_t40*_t52 + _t46*_t55 - _t54
+    _t58 = -_t53 - _t54
+    _t59 = _t34 + 1.5*_t35
+    _t60 = _t18*_t22 + _t21*_t45
+    _t61 = _t21*_t46 + _t22*_t47
+    _t62 = -_t22*a2
+    _t63 = -_t22
+    _t64 = _t18*_t21 + _t45*_t63
+    _t65 = -_t29
+    _t66 = _t21*_t47 + _t46*_t63
+    _t67 = -_t21*a2
+    _t68 = 0.3*_t64
+    _t69 = 0.3*_t21
+    _t70 = 0.3*_t22
+    _t71 = _qd_theta4*_t68 - _t20*_t68 + _t48*_t69 + _t51*_t70
+    _t72 = 0.3*_t65
+    _t73 = _qd_theta4*_t72 + _t19*_t25 - _t20*_t72 - _t31
+    _t74 = 0.3*_t66
+    _t75 = _qd_theta4*_t74 - _t20*_t74 + _t24 + _t49*_t69 + _t52*_t70
+    _t76 = 0.3*_t67
+    _t77 = _qd_theta4*_t76 + _t18*_t70 - _t20*_t76 + _t24 + _t50*_t69
+    _t78 = 0.3*_t60
+    _t79 = 0.3*_t63
+    _t80 = 0.3*_t21
+    _t81 = -_qd_theta4*_t78 + _t20*_t78 + _t48*_t79 + _t51*_t80
+    _t82 = -0.3*_qd_theta4*_t23 + 0.3*_t20*_t23 - _t27
+    _t83 = -_t30
+    _t84 = 0.3*_t61
+    _t85 = -_qd_theta4*_t84 + _t20*_t84 + _t49*_t79 + _t52*_t80 + _t83
+    _t86 = 0.3*_t62
+    _t87 = -_qd_theta4*_t86 + _t18*_t80 + _t20*_t86 + _t50*_t79 + _t83
+    _t88 = _t21*_t73 - _t41 + _t63*_t82
+    _t89 = _t21*_t28 + _t21*_t82 + _t22*_t73 - _t33
+    _t90 = _t21*_t87 + _t22*_t77
+    _t91 = 2.0*_t3
+    _t92 = -_t18*_t91 + _t21*_t71 + 2.0*_t48 + _t63*_t81
+    _t93 = _t37 - _t59
+    _t94 = _t21*_t75 - _t47*_t91 + 2.0*_t49 + _t63*_t85 + _t93
+    _t95 = _t21*_t77 + 2.0*_t35 + 2.0*_t50 + _t63*_t87 + _t93
+    _t96 = _t21*_t81 + _t22*_t71 + _t45*_t91 + 2.0*_t51
+    _t97 = _t21*_t85 + _t22*_t75 - _t39 + _t46*_t91 + 2.0*_t52
+    _t98 = -_t5
+    _t99 = _t38*_t5 + _t42*_t9
+    _t100 = _t9*_t92 + _t96*_t98 + _t99
+    _t101 = _t88*_t9 + _t89*_t98
+    _t102 = _t9*_t94 + _t97*_t98
+    _t103 = _t9*_t95 + _t90*_t98
+    _t104 = -_t12
+    _t105 = _t42*_t5
+    _t106 = _t38*_t9
+
+    # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
+    dtau = __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS.copy()
+    _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _dtau[1] = _t100*_t6 + _t100*a1 + _t104*(_t105 - _t106 + _t5*_t92 + _t9*_t96) - _t12*(-_t105 + _t106) - _t56 - _t6*_t99
+    _dtau[3] = _t101*_t6 + _t101*a1 + _t104*(_t5*_t88 + _t89*_t9)
+    _dtau[5] = -_t56 - _t96*a2
+    _dtau[7] = -_t89*a2
+    _dtau[16] = _t102*_t6 + _t102*a1 + _t104*(_t5*_t94 + _t9*_t97) - _t57
+    _dtau[17] = _t103*_t6 + _t103*a1 + _t104*(_t5*_t95 + _t9*_t90) - _t58
+    _dtau[20] = -_t57 - _t97*a2
+    _dtau[21] = -_t58 - _t90*a2
+    return dtau
+
+
+def __inverse_dynamics_partials_parametric_block(dtau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write _inverse_dynamics_partials_parametric of n configurations into dtau (n, 2, 4, 4)."""
+    theta2 = q[:, 1]
+    theta4 = q[:, 3]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qd_theta4 = qd[:, 3]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (107)
+    _t0 = _qd_theta1*a1
+    _t1 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t0
+    _t2 = _qdd_theta1*a1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = _qd_theta2*a2
+    _t5 = numpy.cos(theta2)
+    _t6 = _t5*a2
+    _t7 = _qd_theta1*_t6 + _t0
+    _t8 = _t5*_t7
+    _t9 = numpy.sin(theta2)
+    _t10 = ((_t9)*(_t9))*a2
+    _t11 = -_qd_theta1*_t10 - _t4 - _t8
+    _t12 = _t9*a2
+    _t13 = -_qdd_theta1*_t12 + _t1
+    _t14 = _qdd_theta1*_t6 + _t2
+    _t15 = _t13*_t5 + _t14*_t9
+    _t16 = -_qd_theta2*_t11 + _t15 + _t3*_t4
+    _t17 = _t13*_t9 - _t14*_t5
+    _t18 = -_qd_theta1*_t12*_t5 + _t7*_t9
+    _t19 = _qd_theta2*_t18 - _qdd_theta2*a2 + _t17
+    _t20 = _qd_theta4 + _t3
+    _t21 = numpy.cos(theta4)
+    _t22 = numpy.sin(theta4)
+    _t23 = _t11*_t21 - _t18*_t22
+    _t24 = 0.3*_t23
+    _t25 = 0.3*_t21
+    _t26 = 0.3*_t22
+    _t27 = _t16*_t25 + _t19*_t26
+    _t28 = _qd_theta4*_t24 - _t20*_t24 + _t27
+    _t29 = _t11*_t22 + _t18*_t21
+    _t30 = 0.3*_t29
+    _t31 = _t16*_t26
+    _t32 = -_qd_theta4*_t30 + 0.3*_t19*_t21 + 0.3*_t20*_t29 - _t31
+    _t33 = _t22*_t32
+    _t34 = -1.5*_t11
+    _t35 = _t3*a2
+    _t36 = 0.75*_t35
+    _t37 = 0.5*_t11
+    _t38 = 2.0*_t16 + _t21*_t28 - _t3*_t37 - _t3*(-_t34 - _t36) - _t33
+    _t39 = 2.0*_t18
+    _t40 = 0.75*a2
+    _t41 = _t21*_t32 + _t22*_t28
+    _t42 = 2.0*_t19 + _t3*_t39 - _t40*(-_qdd_theta1 - _qdd_theta2) + _t41
+    _t43 = 0.0
+    _t44 = ((_t5)*(_t5))*a2
+    _t45 = -_qd_theta1*_t44 + _t8
+    _t46 = _t9*a1
+    _t47 = -_t10 - _t44 - _t5*a1
+    _t48 = -_qd_theta2*_t18 - _qdd_theta1*_t10 - _qdd_theta1*_t44 - _t17
+    _t49 = -_qd_theta2*_t47 - _t4 + _t43*_t5
+    _t50 = -_t11 + _t35
+    _t51 = _qd_theta2*_t45 + _t15
+    _t52 = _qd_theta2*_t46 + _t43*_t9
+    _t53 = _t18*_t40
+    _t54 = -_t53
+    _t55 = -_t36
+    _t56 = -_t40*_t51 + _t45*_t55
+    _t57 = -_t40*_t52 + _t46*_t55 - _t54
+    _t58 = -_t53 - _t54
+    _t59 = _t34 + 1.5*_t35
+    _t60 = _t18*_t22 + _t21*_t45
+    _t61 = _t21*_t46 + _t22*_t47
+    _t62 = -_t22*a2
+    _t63 = -_t22
+    _t64 = _t18*_t21 + _t45*_t63
+    _t65 = -_t29
+    _t66 = _t21*_t47 + _t46*_t63
+    _t67 = -_t21*a2
+    _t68 = 0.3*_t64
+    _t69 = 0.3*_t21
+    _t70 = 0.3*_t22
+    _t71 = _qd_theta4*_t68 - _t20*_t68 + _t48*_t69 + _t51*_t70
+    _t72 = 0.3*_t65
+    _t73 = _qd_theta4*_t72 + _t19*_t25 - _t20*_t72 - _t31
+    _t74 = 0.3*_t66
+    _t75 = _qd_theta4*_t74 - _t20*_t74 + _t24 + _t49*_t69 + _t52*_t70
+    _t76 = 0.3*_t67
+    _t77 = _qd_theta4*_t76 + _t18*_t70 - _t20*_t76 + _t24 + _t50*_t69
+    _t78 = 0.3*_t60
+    _t79 = 0.3*_t63
+    _t80 = 0.3*_t21
+    _t81 = -_qd_theta4*_t78 + _t20*_t78 + _t48*_t79 + _t51*_t80
+    _t82 = -0.3*_qd_theta4*_t23 + 0.3*_t20*_t23 - _t27
+    _t83 = -_t30
+    _t84 = 0.3*_t61
+    _t85 = -_qd_theta4*_t84 + _t20*_t84 + _t49*_t79 + _t52*_t80 + _t83
+    _t86 = 0.3*_t62
+    _t87 = -_qd_theta4*_t86 + _t18*_t80 + _t20*_t86 + _t50*_t79 + _t83
+    _t88 = _t21*_t73 - _t41 + _t63*_t82
+    _t89 = _t21*_t28 + _t21*_t82 + _t22*_t73 - _t33
+    _t90 = _t21*_t87 + _t22*_t77
+    _t91 = 2.0*_t3
+    _t92 = -_t18*_t91 + _t21*_t71 + 2.0*_t48 + _t63*_t81
+    _t93 = _t37 - _t59
+    _t94 = _t21*_t75 - _t47*_t91 + 2.0*_t49 + _t63*_t85 + _t93
+    _t95 = _t21*_t77 + 2.0*_t35 + 2.0*_t50 + _t63*_t87 + _t93
+    _t96 = _t21*_t81 + _t22*_t71 + _t45*_t91 + 2.0*_t51
+    _t97 = _t21*_t85 + _t22*_t75 - _t39 + _t46*_t91 + 2.0*_t52
+    _t98 = -_t5
+    _t99 = _t38*_t5 + _t42*_t9
+    _t100 = _t9*_t92 + _t96*_t98 + _t99
+    _t101 = _t88*_t9 + _t89*_t98
+    _t102 = _t9*_t94 + _t97*_t98
+    _t103 = _t9*_t95 + _t90*_t98
+    _t104 = -_t12
+    _t105 = _t42*_t5
+    _t106 = _t38*_t9
+
+    # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
+    dtau[...] = __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS
+    dtau[:, 0, 0, 1] = _t100*_t6 + _t100*a1 + _t104*(_t105 - _t106 + _t5*_t92 + _t9*_t96) - _t12*(-_t105 + _t106) - _t56 - _t6*_t99
+    dtau[:, 0, 0, 3] = _t101*_t6 + _t101*a1 + _t104*(_t5*_t88 + _t89*_t9)
+    dtau[:, 0, 1, 1] = -_t56 - _t96*a2
+    dtau[:, 0, 1, 3] = -_t89*a2
+    dtau[:, 1, 0, 0] = _t102*_t6 + _t102*a1 + _t104*(_t5*_t94 + _t9*_t97) - _t57
+    dtau[:, 1, 0, 1] = _t103*_t6 + _t103*a1 + _t104*(_t5*_t95 + _t9*_t90) - _t58
+    dtau[:, 1, 1, 0] = -_t57 - _t97*a2
+    dtau[:, 1, 1, 1] = -_t58 - _t90*a2
+
+
 def regressor_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     """Regressor Y(q, q̇, q̈) of the dynamics: τ = Y π = inverse_dynamics(q, qd, qdd) for π = DYNAMIC_PARAMETERS, and linear in π for any other. Parameters from ``params``.
 
@@ -4084,6 +4700,165 @@ def _regressor_parametric_block(Y: numpy.ndarray, q: numpy.ndarray, qd: numpy.nd
     Y[:, 3, 53] = _qd_theta4
     Y[:, 3, 54] = _t66 + _t67
     Y[:, 3, 55] = _t66 - _t67
+
+
+def inverse_dynamics_derivatives(
+    q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+    out: tuple[numpy.ndarray, numpy.ndarray] | None = None,
+) -> tuple[numpy.ndarray, numpy.ndarray]:
+    """Partial derivatives of inverse_dynamics: (∂τ/∂q, ∂τ/∂q̇), each (..., 4, 4).
+
+    Pinocchio's computeRNEADerivatives (dtau_dq, dtau_dv), friction and armature included:
+    entry [i, j] is the derivative of joint i's torque by input j, with respect to the
+    inputs in this module's units: N·m (revolute i) or N (prismatic i) per rad or per
+    m for ∂τ/∂q, per rad/s or m/s for ∂τ/∂q̇ (divide column j
+    by SI_SCALE[j] for the derivative per metre). Coulomb friction's step at q̇ = 0 counts
+    as flat there (its derivative everywhere else); ∂τ/∂q̈ is mass_matrix(q) * SI_SCALE.
+    Exact: forward-mode derivatives of the Newton–Euler recursion, not differences.
+
+    Args:
+        q, qd, qdd: shape (4,) or (..., 4), broadcast together, as inverse_dynamics.
+        out: optional pair of C-contiguous float64 arrays (..., 4, 4) to write into.
+
+    Returns:
+        (dtau_dq, dtau_dqd), two views of one (..., 2, 4, 4) array; ``out`` itself
+        when given.
+
+    Example: column j of dtau_dq is the central difference
+    (inverse_dynamics(q + h e_j, qd, qdd) − inverse_dynamics(q − h e_j, qd, qdd)) / 2h
+    as h → 0, e_j the j-th unit vector.
+    """
+    partials = _inverse_dynamics_partials(q, qd, qdd)
+    return _derivative_results(partials, out)
+
+
+def forward_dynamics_derivatives(
+    q: ArrayLike, qd: ArrayLike, tau: ArrayLike,
+    out: tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray] | None = None,
+) -> tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray]:
+    """Partial derivatives of forward_dynamics: (∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ), each (..., 4, 4).
+
+    Pinocchio's computeABADerivatives (ddq_dq, ddq_dv, Minv): with q̈ = forward_dynamics(q,
+    qd, tau) and A = mass_matrix(q) * SI_SCALE (∂τ/∂q̈ in this module's units),
+    ∂q̈/∂q = −A⁻¹ ∂τ/∂q, ∂q̈/∂q̇ = −A⁻¹ ∂τ/∂q̇ (inverse_dynamics_derivatives at that q̈) and
+    ∂q̈/∂τ = A⁻¹, which is M⁻¹ where every joint is revolute (or the file is in metres).
+    Units: q̈ in rad/s² or m/s² per unit of each input (rad, m, rad/s,
+    m/s, N·m, N). One linear solve with A per configuration, no derivative of
+    the LDLᵀ factorisation.
+
+    Args:
+        q, qd, tau: shape (4,) or (..., 4), broadcast together, as forward_dynamics.
+        out: optional triple of C-contiguous float64 arrays (..., 4, 4) to write into.
+
+    Returns:
+        (dqdd_dq, dqdd_dqd, dqdd_dtau), three views of one (..., 4, 12) array;
+        ``out`` itself when given.
+    """
+    q = _input_array("q", q, 4)
+    qd = _input_array("qd", qd, 4)
+    tau = _input_array("tau", tau, 4)
+    qdd = forward_dynamics(q, qd, tau)
+    partials = _inverse_dynamics_partials(q, qd, qdd)
+    batch = partials.shape[:-3]
+    right = numpy.empty(batch + (4, 12))
+    numpy.negative(partials[..., 0, :, :], out=right[..., :4])
+    numpy.negative(partials[..., 1, :, :], out=right[..., 4:8])
+    right[..., 8:] = _IDENTITY
+    matrix = numpy.broadcast_to(mass_matrix(q) * _SI_SCALE, batch + (4, 4))
+    solution = numpy.linalg.solve(matrix, right)
+    views = (solution[..., :4], solution[..., 4:8], solution[..., 8:])
+    return views if out is None else _written(views, out)
+
+
+def inverse_dynamics_derivatives_parametric(
+    q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike,
+    out: tuple[numpy.ndarray, numpy.ndarray] | None = None,
+) -> tuple[numpy.ndarray, numpy.ndarray]:
+    """Partial derivatives of inverse_dynamics_parametric: (∂τ/∂q, ∂τ/∂q̇), each (..., 4, 4).
+
+    Pinocchio's computeRNEADerivatives (dtau_dq, dtau_dv), friction and armature included:
+    entry [i, j] is the derivative of joint i's torque by input j, with respect to the
+    inputs in this module's units: N·m (revolute i) or N (prismatic i) per rad or per
+    m for ∂τ/∂q, per rad/s or m/s for ∂τ/∂q̇ (divide column j
+    by SI_SCALE[j] for the derivative per metre). Coulomb friction's step at q̇ = 0 counts
+    as flat there (its derivative everywhere else); ∂τ/∂q̈ is mass_matrix(q) * SI_SCALE.
+    Exact: forward-mode derivatives of the Newton–Euler recursion, not differences.
+
+    Args:
+        q, qd, qdd: shape (4,) or (..., 4), broadcast together, as inverse_dynamics.
+        params: shape (P,) or (..., P), PARAMETER_NAMES order, the file's units.
+        out: optional pair of C-contiguous float64 arrays (..., 4, 4) to write into.
+
+    Returns:
+        (dtau_dq, dtau_dqd), two views of one (..., 2, 4, 4) array; ``out`` itself
+        when given.
+
+    Example: column j of dtau_dq is the central difference
+    (inverse_dynamics(q + h e_j, qd, qdd) − inverse_dynamics(q − h e_j, qd, qdd)) / 2h
+    as h → 0, e_j the j-th unit vector.
+    """
+    partials = _inverse_dynamics_partials_parametric(q, qd, qdd, params)
+    return _derivative_results(partials, out)
+
+
+def forward_dynamics_derivatives_parametric(
+    q: ArrayLike, qd: ArrayLike, tau: ArrayLike, params: ArrayLike,
+    out: tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray] | None = None,
+) -> tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray]:
+    """Partial derivatives of forward_dynamics_parametric: (∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ), each (..., 4, 4).
+
+    Pinocchio's computeABADerivatives (ddq_dq, ddq_dv, Minv): with q̈ = forward_dynamics(q,
+    qd, tau) and A = mass_matrix(q) * SI_SCALE (∂τ/∂q̈ in this module's units),
+    ∂q̈/∂q = −A⁻¹ ∂τ/∂q, ∂q̈/∂q̇ = −A⁻¹ ∂τ/∂q̇ (inverse_dynamics_derivatives at that q̈) and
+    ∂q̈/∂τ = A⁻¹, which is M⁻¹ where every joint is revolute (or the file is in metres).
+    Units: q̈ in rad/s² or m/s² per unit of each input (rad, m, rad/s,
+    m/s, N·m, N). One linear solve with A per configuration, no derivative of
+    the LDLᵀ factorisation.
+
+    Args:
+        q, qd, tau: shape (4,) or (..., 4), broadcast together, as forward_dynamics.
+        params: shape (P,) or (..., P), PARAMETER_NAMES order, the file's units.
+        out: optional triple of C-contiguous float64 arrays (..., 4, 4) to write into.
+
+    Returns:
+        (dqdd_dq, dqdd_dqd, dqdd_dtau), three views of one (..., 4, 12) array;
+        ``out`` itself when given.
+    """
+    q = _input_array("q", q, 4)
+    qd = _input_array("qd", qd, 4)
+    tau = _input_array("tau", tau, 4)
+    qdd = forward_dynamics_parametric(q, qd, tau, params)
+    partials = _inverse_dynamics_partials_parametric(q, qd, qdd, params)
+    batch = partials.shape[:-3]
+    right = numpy.empty(batch + (4, 12))
+    numpy.negative(partials[..., 0, :, :], out=right[..., :4])
+    numpy.negative(partials[..., 1, :, :], out=right[..., 4:8])
+    right[..., 8:] = _IDENTITY
+    matrix = numpy.broadcast_to(mass_matrix_parametric(q, params) * _SI_SCALE, batch + (4, 4))
+    solution = numpy.linalg.solve(matrix, right)
+    views = (solution[..., :4], solution[..., 4:8], solution[..., 8:])
+    return views if out is None else _written(views, out)
+
+
+_SI_SCALE = numpy.array(SI_SCALE)
+_SI_SCALE.flags.writeable = False
+_IDENTITY = numpy.eye(4)
+_IDENTITY.flags.writeable = False
+
+
+def _derivative_results(partials: numpy.ndarray, out: tuple[numpy.ndarray, ...] | None) -> tuple[numpy.ndarray, ...]:
+    """The matrices of a stacked (..., n, DOF, DOF) result, as views or written into ``out``."""
+    views = tuple(partials[..., index, :, :] for index in range(partials.shape[-3]))
+    return views if out is None else _written(views, out)
+
+
+def _written(views: tuple[numpy.ndarray, ...], out: tuple[numpy.ndarray, ...]) -> tuple[numpy.ndarray, ...]:
+    """``views`` copied into the arrays of ``out`` (a tuple of as many, each checked), ``out``."""
+    if not isinstance(out, tuple) or len(out) != len(views):
+        raise TypeError(f"out must be a tuple of {len(views)} arrays, got {type(out).__name__}")
+    for view, target in zip(views, out):
+        _output(target, view.shape)[...] = view
+    return out
 
 
 
