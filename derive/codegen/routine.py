@@ -27,6 +27,7 @@ import sympy as sp
 from sympy.simplify.cse_main import tree_cse
 
 from derive.codegen.derivative_routines import derivative_routines
+from derive.codegen.friction_routines import friction_routines
 from derive.codegen.identification_routines import Identification, identification_routines
 from derive.codegen.spec import Argument, Output, PreparedRoutine, Routine
 from derive.model.robot import Robot
@@ -218,7 +219,8 @@ def prepared_routines(kin: Kinematics, dyn: Dynamics | None = None,
     twins of all but the base parameters' (whose K is solved at the parameters' defaults).
     """
     ordinary = (*kinematics_routines(kin),
-                *((*dynamics_routines(dyn), *derivative_routines(dyn)) if dyn is not None else ()))
+                *((*dynamics_routines(dyn), *derivative_routines(dyn), *friction_routines(dyn))
+                  if dyn is not None else ()))
     identifying = identification_routines(ident) if ident is not None else ()
     twins = (*ordinary, *identifying[:1])  # regressor_parametric: Y is exact in the parameters
     try:

@@ -30,6 +30,9 @@ GENERATED_NAMES = frozenset(
     "inverse_dynamics_derivatives forward_dynamics_derivatives "
     "inverse_dynamics_derivatives_parametric forward_dynamics_derivatives_parametric "
     "dtau dtau_dq dtau_dqd dqdd_dq dqdd_dqd dqdd_dtau "
+    "rigid_body_dynamics nonlinear_effects friction_smooth inverse_dynamics_smooth "
+    "rigid_body_dynamics_parametric nonlinear_effects_parametric friction_smooth_parametric "
+    "inverse_dynamics_smooth_parametric epsilon tau_rb h "
     "inverse_kinematics inverse_kinematics_branch inverse_kinematics_batch IK_SOLUTIONS "
     "IK_FREE_JOINT".split()
 )
