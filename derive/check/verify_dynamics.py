@@ -15,6 +15,8 @@ the file's units), and, where the module has them, kinetic energy = ½ (s∘q̇)
 g = ∂V/∂(s∘q) (central differences). Disagreements are relative to the torque scale: per
 joint τ_j* = the largest |τ_j| of the reference over the samples, q̇_j*, q̈_j* likewise in SI;
 a torque is divided by τ_j*, an entry M_jk by τ_j*/q̈_k*, C_jk by τ_j*/q̇_k*, q̈_j by q̈_j*.
+A robot whose mass matrix is singular (a joint that moves no inertia) has no forward
+dynamics: its checks are skipped, with the reason.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from derive.check.comparison import (
 from derive.check.oracles import NotApplicable, pinocchio_dynamics, toolbox_dynamics
 from derive.check.urdf_export import UrdfError
 from derive.model.robot import JointType, Robot
+from derive.symbolic.inertia_check import forward_dynamics_reason
 
 DYNAMICS_ORACLES = (("roboticstoolbox", toolbox_dynamics), ("pinocchio (URDF)", pinocchio_dynamics))
 DYNAMICS_QUANTITIES = ("inverse_dynamics", "mass_matrix", "coriolis", "gravity", "friction",
@@ -55,7 +58,8 @@ class DynamicsEvaluation:
         coriolis: (K, DOF, DOF) C(q, q̇).
         gravity: (K, DOF) g(q).
         friction: (K, DOF) friction(q̇).
-        forward_dynamics: (K, DOF) q̈ (file units) at the reference path's τ.
+        forward_dynamics: (K, DOF) q̈ (file units) at the reference path's τ; None for a
+            singular mass matrix.
     """
 
     inverse_dynamics: np.ndarray
@@ -63,7 +67,7 @@ class DynamicsEvaluation:
     coriolis: np.ndarray
     gravity: np.ndarray
     friction: np.ndarray
-    forward_dynamics: np.ndarray
+    forward_dynamics: np.ndarray | None
 
 
 @dataclass(frozen=True)
@@ -89,6 +93,10 @@ def verify_dynamics(
     size: float, skipped: list[str], notes: list[str],
 ) -> list[Comparison]:
     """The dynamics comparisons (see the module docstring); appends to ``skipped``/``notes``."""
+    quantities = DYNAMICS_QUANTITIES
+    if (singular := forward_dynamics_reason(robot)) is not None:
+        quantities = tuple(name for name in quantities if name != "forward_dynamics")
+        skipped.append(f"forward_dynamics: {singular}")
     oracles: dict[str, DynamicsPath] = {}
     oracle_scales: dict[str, np.ndarray] = {}
     for label, factory in DYNAMICS_ORACLES:
@@ -99,19 +107,19 @@ def verify_dynamics(
         except UrdfError as error:
             skipped.append(f"{label} dynamics: {error}")
             continue
-        oracles[label] = {name: getattr(oracle, name) for name in DYNAMICS_QUANTITIES}
+        oracles[label] = {name: getattr(oracle, name) for name in quantities}
         oracle_scales[label] = np.asarray(oracle.scale, dtype=float)
     paths: dict[str, DynamicsPath] = {}
     module_scales: dict[str, np.ndarray] = {}
     for label, module in modules.items():
-        missing = [name for name in (*DYNAMICS_QUANTITIES, "SI_SCALE")
+        missing = [name for name in (*quantities, "SI_SCALE")
                    if getattr(module, name, None) is None]
         if missing:
             notes.append(f"dynamics of the {label} module not checked: it defines no "
                          + ", ".join(missing))
             continue
         module_scales[label] = np.asarray(module.SI_SCALE, dtype=float).reshape(-1)
-        paths[label] = _module_path(module, label == "casadi", robot.dof)
+        paths[label] = _module_path(module, label == "casadi", robot.dof, quantities)
     if not paths and not oracles:
         return []
     # The states' units: a module's SI_SCALE, else an oracle's (compared below).
@@ -166,7 +174,8 @@ def _with_scales(states: _States, tau: np.ndarray) -> _States:
                    acceleration=floored(states.qdd * states.scale))
 
 
-def _module_path(module: ModuleType, casadi: bool, dof: int) -> DynamicsPath:
+def _module_path(module: ModuleType, casadi: bool, dof: int,
+                 quantities: tuple[str, ...]) -> DynamicsPath:
     """The module's dynamics functions at one state, as NumPy arrays of the expected shapes."""
 
     def call(name: str, matrix: bool) -> Callable[..., np.ndarray]:
@@ -182,7 +191,7 @@ def _module_path(module: ModuleType, casadi: bool, dof: int) -> DynamicsPath:
 
         return evaluate
 
-    path = {name: call(name, name in ("mass_matrix", "coriolis")) for name in DYNAMICS_QUANTITIES}
+    path = {name: call(name, name in ("mass_matrix", "coriolis")) for name in quantities}
     for name in ("kinetic_energy", "potential_energy"):
         if getattr(module, name, None) is not None:
             vector = call(name, False)
@@ -198,7 +207,8 @@ def _evaluate_dynamics(path: DynamicsPath, states: _States, tau: np.ndarray) -> 
         coriolis=np.array([path["coriolis"](q, qd) for q, qd, *_ in rows]),
         gravity=np.array([path["gravity"](q) for q, *_ in rows]),
         friction=np.array([path["friction"](qd) for _, qd, *_ in rows]),
-        forward_dynamics=np.array([path["forward_dynamics"](q, qd, t) for q, qd, _, t in rows]),
+        forward_dynamics=(np.array([path["forward_dynamics"](q, qd, t) for q, qd, _, t in rows])
+                          if "forward_dynamics" in path else None),
     )
 
 
@@ -237,10 +247,11 @@ def _compare_dynamics(pair: str, path: DynamicsEvaluation, reference: DynamicsEv
         "coriolis": _matrix_error(path.coriolis, reference.coriolis, states, states.velocity),
         "gravity": _torque_error(path.gravity, reference.gravity, states),
         "friction": _torque_error(path.friction, reference.friction, states),
-        "forward_dynamics": _acceleration_error(path.forward_dynamics,
-                                                reference.forward_dynamics, states),
     }
-    return [Comparison(pair, name, errors[name], EXACT_TOLERANCE) for name in DYNAMICS_QUANTITIES]
+    if path.forward_dynamics is not None and reference.forward_dynamics is not None:
+        errors["forward_dynamics"] = _acceleration_error(path.forward_dynamics,
+                                                         reference.forward_dynamics, states)
+    return [Comparison(pair, name, error, EXACT_TOLERANCE) for name, error in errors.items()]
 
 
 def _identities(label: str, path: DynamicsPath, evaluation: DynamicsEvaluation,
@@ -261,10 +272,6 @@ def _identities(label: str, path: DynamicsPath, evaluation: DynamicsEvaluation,
     at_rest = np.array([path["inverse_dynamics"](q, qd, np.zeros(dof)) for q, qd, _ in rows])
     bias = np.einsum("kij,kj->ki", evaluation.coriolis, states.qd * scale) + evaluation.gravity
     split = _torque_error(bias, at_rest - evaluation.friction, states)
-    # forward dynamics inverts inverse dynamics
-    inverted = np.array([path["forward_dynamics"](q, qd, tau) for (q, qd, _), tau
-                         in zip(rows, evaluation.inverse_dynamics, strict=True)])
-    inverse = _acceleration_error(inverted, states.qdd, states)
     # Ṁ − 2C skew: Ṁ = Σ_k ∂M/∂q_k q̇_k (file units) by central differences along q̇
     skew = []
     for q, qd, _ in rows:
@@ -278,9 +285,14 @@ def _identities(label: str, path: DynamicsPath, evaluation: DynamicsEvaluation,
     comparisons = [
         Comparison(pair, "M = d tau / d qdd", linear, EXACT_TOLERANCE),
         Comparison(pair, "C qd + g = tau(q, qd, 0) - friction", split, EXACT_TOLERANCE),
-        Comparison(pair, "forward_dynamics(inverse_dynamics) = qdd", inverse, EXACT_TOLERANCE),
         Comparison(pair, "Mdot - 2C skew-symmetric", skewness, FD_TOLERANCE),
     ]
+    if "forward_dynamics" in path:  # forward dynamics inverts inverse dynamics
+        inverted = np.array([path["forward_dynamics"](q, qd, tau) for (q, qd, _), tau
+                             in zip(rows, evaluation.inverse_dynamics, strict=True)])
+        comparisons.insert(2, Comparison(pair, "forward_dynamics(inverse_dynamics) = qdd",
+                                         _acceleration_error(inverted, states.qdd, states),
+                                         EXACT_TOLERANCE))
     if "kinetic_energy" in path:
         energy = np.array([path["kinetic_energy"](q, qd) for q, qd, _ in rows])
         velocity = states.qd * scale

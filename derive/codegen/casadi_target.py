@@ -111,6 +111,8 @@ def casadi_context(
         **parameter_constants(robot),
         "limit_constants": limit_constants(robot),
         "has_dynamics": robot.has_dynamics,
+        # why there is no forward_dynamics (a singular mass matrix), else ""
+        "no_forward_dynamics": (dyn.no_forward_dynamics or "") if dyn is not None else "",
         **identification_constants(kin, ident),
         "routines": [_routine_view(prepared, printer) for prepared in routines],
     }

@@ -4,7 +4,8 @@
 The public functions are laid out by the templates around it
 (``templates/<target>/_dynamics_derivatives.py.jinja``): ``inverse_dynamics_derivatives``
 returns its two matrices, ``forward_dynamics_derivatives`` applies (M diag(s))⁻¹ to them at
-q̈ = forward_dynamics(q, q̇, τ) (:mod:`derive.symbolic.dynamics_derivatives`). The recorded
+q̈ = forward_dynamics(q, q̇, τ) (:mod:`derive.symbolic.dynamics_derivatives`; neither exists
+for a singular mass matrix, ``Dynamics.no_forward_dynamics``). The recorded
 recursion's forward-mode derivatives are smaller than ``casadi.jacobian`` of the CasADi
 module's ``inverse_dynamics`` (Puma 560: 4,228 against 5,171 instructions), and the implicit
 form of the forward dynamics' derivatives smaller than their Jacobian through the LDLᵀ solve
@@ -28,7 +29,8 @@ def derivative_routines(dyn: Dynamics) -> tuple[Routine, ...]:
         Routine(
             name=PARTIALS,
             summary="Partial derivatives [∂τ/∂q, ∂τ/∂q̇] of inverse_dynamics (the building block "
-            "of inverse_dynamics_derivatives and forward_dynamics_derivatives).",
+            "of inverse_dynamics_derivatives" + (" and forward_dynamics_derivatives)."
+                                                 if dyn.forward_dynamics is not None else ")."),
             arguments=(
                 Argument("q", dyn.q, f"joint positions, rad (revolute) or {unit} (prismatic)"),
                 Argument("qd", dyn.qd, f"joint velocities, rad/s or {unit}/s"),

@@ -141,7 +141,8 @@ def kinematics_routines(kin: Kinematics) -> tuple[Routine, ...]:
 
 
 def dynamics_routines(dyn: Dynamics) -> tuple[Routine, ...]:
-    """The dynamics routines: τ, M, C, g, friction, q̈ and the energies (SI outputs)."""
+    """The dynamics routines: τ, M, C, g, friction, q̈ (not for a singular mass matrix, see
+    ``dyn.no_forward_dynamics``) and the energies (SI outputs)."""
     robot = dyn.kin.robot
     unit = robot.length_unit
     q = Argument("q", dyn.q, f"joint positions, rad (revolute) or {unit} (prismatic)")
@@ -149,6 +150,7 @@ def dynamics_routines(dyn: Dynamics) -> tuple[Routine, ...]:
     qdd = Argument("qdd", dyn.qdd, f"joint accelerations, rad/s² or {unit}/s²")
     tau = Argument("tau", dyn.tau, "joint torques (N·m) or forces (N)")
     coordinates = "SI coordinates (rad, m)"
+    definite = "definite" if dyn.no_forward_dynamics is None else "semidefinite (singular)"
 
     def routine(name: str, summary: str, arguments: tuple[Argument, ...], output: str,
                 quantity: Quantity, description: str) -> Routine:
@@ -158,12 +160,17 @@ def dynamics_routines(dyn: Dynamics) -> tuple[Routine, ...]:
             definitions=quantity.definitions,
         )
 
+    forward = () if dyn.forward_dynamics is None else (
+        routine("forward_dynamics", "Forward dynamics: the joint accelerations q̈ that the "
+                "torques tau produce.", (q, qd, tau), "qdd", dyn.forward_dynamics,
+                f"joint accelerations, rad/s² or {unit}/s²"),
+    )
     return (
         routine("inverse_dynamics", "Inverse dynamics τ = M(q) s∘q̈ + C(q, q̇) s∘q̇ + g(q) + "
                 "friction(q̇): rigid bodies, motor armature and friction.", (q, qd, qdd), "tau",
                 dyn.inverse_dynamics, "joint torques N·m (revolute) and forces N (prismatic)"),
         routine("mass_matrix", "Joint-space mass matrix M(q), motor armature G²·Jm included.",
-                (q,), "M", dyn.mass_matrix, f"symmetric positive definite, {coordinates}"),
+                (q,), "M", dyn.mass_matrix, f"symmetric positive {definite}, {coordinates}"),
         routine("coriolis", "Coriolis and centrifugal matrix C(q, q̇) from the Christoffel "
                 "symbols of M (so Ṁ − 2C is skew-symmetric).", (q, qd), "C", dyn.coriolis,
                 f"{coordinates}; multiply by s∘q̇"),
@@ -172,9 +179,7 @@ def dynamics_routines(dyn: Dynamics) -> tuple[Routine, ...]:
         routine("friction", "The torque friction takes, |G|(B|G| s∘q̇ + Tc(q̇)) per joint "
                 "(roboticstoolbox-python's Link.friction with the opposite sign).", (qd,),
                 "tau_f", dyn.friction, "N·m (revolute) and N (prismatic)"),
-        routine("forward_dynamics", "Forward dynamics: the joint accelerations q̈ that the "
-                "torques tau produce.", (q, qd, tau), "qdd", dyn.forward_dynamics,
-                f"joint accelerations, rad/s² or {unit}/s²"),
+        *forward,
         routine("kinetic_energy", "Kinetic energy ½ (s∘q̇)ᵀ M(q) (s∘q̇), armature included.",
                 (q, qd), "E_kin", dyn.kinetic_energy, "J"),
         routine("potential_energy", "Potential energy −Σ m gᵀc of the bodies in the world frame "

@@ -55,7 +55,7 @@ import sympy
 
 from derive._version import __version__
 from derive.compiled import extension
-from derive.compiled.ik import add_inverse_kinematics, compiled_inverse_kinematics
+from derive.compiled.ik import ATAN2_PRELUDE, add_inverse_kinematics, compiled_inverse_kinematics
 from derive.compiled.cache import (
     FLAGS,
     LIBRARY_SUFFIX,
@@ -73,6 +73,7 @@ from derive.compiled.cache import (
 )
 from derive.compiled.routine import MAP_SIZES, CompiledRoutine
 from derive.model.robot import Robot, load_robot
+from derive.symbolic.inertia_check import forward_dynamics_reason
 from derive.symbolic.regressor import BODY_PARAMETERS, DRIVE_PARAMETERS
 
 COMPILER_NAMES = ("cc", "gcc")
@@ -163,8 +164,14 @@ def load_compiled(library: str | Path, name: str) -> casadi.Function:
 
 def routine_names(robot: Robot) -> tuple[str, ...]:
     """The routines compiled for ``robot``: the kinematics, and the dynamics and their
-    derivatives if it has them."""
-    return ROUTINES + (DYNAMICS_ROUTINES + DERIVATIVE_ROUTINES if robot.has_dynamics else ())
+    derivatives if it has them (without ``forward_dynamics`` and its derivatives for a
+    singular mass matrix, as the generated modules)."""
+    if not robot.has_dynamics:
+        return ROUTINES
+    names = DYNAMICS_ROUTINES + DERIVATIVE_ROUTINES
+    if forward_dynamics_reason(robot) is not None:
+        names = tuple(name for name in names if not name.startswith("forward_dynamics"))
+    return ROUTINES + names
 
 
 def differentiable_names(robot: Robot) -> tuple[str, ...]:
@@ -206,8 +213,8 @@ def _source_and_shapes(robot: Robot) -> tuple[str, dict[str, tuple[int, ...]], b
     closed_form = add_inverse_kinematics(generator, module)  # a robot with a closed form
     with tempfile.TemporaryDirectory(prefix="derive-compiled-") as folder:
         generator.generate(f"{folder}/")
-        return ((Path(folder) / "kinematics_compiled.c").read_text(encoding="utf-8"), shapes,
-                closed_form)
+        text = (Path(folder) / "kinematics_compiled.c").read_text(encoding="utf-8")
+        return (ATAN2_PRELUDE if closed_form else "") + text, shapes, closed_form
 
 
 def differentiable_source(robot: Robot) -> str:

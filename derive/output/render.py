@@ -110,6 +110,7 @@ def render_robot(
     *,
     out_option: str = "",
     progress: Callable[[str], None] | None = None,
+    note: Callable[[str], None] | None = None,
 ) -> RenderedRobot:
     """Derive ``robot`` and render the given targets (default: the default ones) into memory,
     all within one derivation budget (:mod:`derive.symbolic.budget`); the LaTeX laid out for
@@ -117,7 +118,8 @@ def render_robot(
 
     ``out_option`` (e.g. ``" --out /tmp/x"``, see :func:`out_option`) is appended to each
     header's ``Regenerate:`` command, so that the command writes the file where it is going;
-    ``progress`` receives one line per stage (``"panda: deriving dynamics"``).
+    ``progress`` receives one line per stage (``"panda: deriving dynamics"``), ``note`` one
+    line when something is left out (a singular mass matrix: no ``forward_dynamics``).
     """
     width = page_width(latex_width).name
     started = time.perf_counter()
@@ -129,6 +131,9 @@ def render_robot(
         if robot.has_dynamics:
             say(f"{robot.name}: deriving dynamics")
         dyn = derive_dynamics(kin) if robot.has_dynamics else None
+        if dyn is not None and dyn.no_forward_dynamics is not None and note is not None:
+            note(f"{robot.name}: {dyn.no_forward_dynamics}; forward_dynamics and "
+                 "forward_dynamics_derivatives left out")
         if robot.has_dynamics:
             say(f"{robot.name}: deriving the regressor and the base parameters")
         ident = identification(kin) if robot.has_dynamics else None
@@ -303,7 +308,7 @@ def generate(
     check_destination(out, shown, [path for robot in loaded for path in planned_files(robot, targets)],
                       owned=listed)
     option = out_option(shown)
-    rendered = _render_all(loaded, targets, report, progress, option, latex_width, recorded)
+    rendered = _render_all(loaded, targets, report, progress, option, latex_width, recorded, note)
     out.parent.mkdir(parents=True, exist_ok=True)
     with output_lock(out, shown, report=report):
         if progress is not None:
@@ -349,7 +354,7 @@ def check(
     loaded = _loaded_robots(robots, targets, latex_width,
                             lambda: recorded_robots(recorded, shown, note))
     option = out_option(shown)
-    rendered = _render_all(loaded, targets, report, progress, option, latex_width, recorded)
+    rendered = _render_all(loaded, targets, report, progress, option, latex_width, recorded, note)
     problems: dict[str, None] = {}  # ordered, without repeats (one link hides several files)
     with output_lock(out, shown, shared=True) if out.parent.is_dir() else contextlib.nullcontext():
         previous = read_manifest(out, shown)
@@ -429,6 +434,7 @@ def _render_all(
     option: str,
     latex_width: str | None,
     recorded: Mapping[str, dict],
+    note: Callable[[str], None] | None = None,
 ) -> list[RenderedRobot]:
     """Render every robot in memory, its LaTeX at ``latex_width``, else at the width
     ``recorded`` (a manifest's ``robots`` table) gives it."""
@@ -437,7 +443,7 @@ def _render_all(
     for robot in loaded:
         width = latex_width or recorded.get(robot.name, {}).get("latex_width")
         item = render_robot(robot, environment, targets, width, out_option=option,
-                            progress=progress)
+                            progress=progress, note=note)
         if report is not None:
             report(f"{robot.name}: {robot.dof} DOF, derived and rendered in {item.seconds:.2f} s")
         rendered.append(item)

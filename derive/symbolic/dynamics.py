@@ -24,7 +24,8 @@ does), so the expressions stay as large as one step of the recursion and the cod
 linearly with the chain; nothing is simplified as a whole matrix. The algorithms are
 recursive Newton–Euler for τ and g, the composite-rigid-body algorithm for M, forward-mode
 differentiation of M's intermediates for the Christoffel symbols of C, and an LDLᵀ solve of
-M q̈ = τ − C q̇ − g − friction for the forward dynamics.
+M q̈ = τ − C q̇ − g − friction for the forward dynamics — left out (None, with the reason
+in ``no_forward_dynamics``) when a joint moves no inertia and M is singular.
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ METRES_PER_UNIT = {"m": sp.Integer(1), "cm": sp.Rational(1, 100), "mm": sp.Ratio
 
 class DynamicsError(RobotFileError):
     """The robot file's data give no dynamics (no inertial data, a length unit with no SI
-    scale, a singular mass matrix); the message says where and why."""
+    scale); the message says where and why."""
 
 
 @dataclass(frozen=True)
@@ -93,7 +94,9 @@ class Dynamics:
         coriolis: C(q, q̇), DOF×DOF, from Christoffel symbols (Ṁ − 2C skew-symmetric).
         gravity: g(q), DOF, N·m / N.
         friction: the torque friction takes, DOF, N·m / N (toolbox Link.friction negated).
-        forward_dynamics: q̈(q, q̇, τ), DOF, file units per s².
+        forward_dynamics: q̈(q, q̇, τ), DOF, file units per s²; None when M is singular.
+        no_forward_dynamics: why there is no forward dynamics (a joint that moves no
+            inertia, :func:`~derive.symbolic.inertia_check.singular_mass_message`), or None.
         kinetic_energy: ½ (s∘q̇)ᵀ M (s∘q̇), J (shape ()).
         potential_energy: −Σ m gᵀ c over the bodies (world frame), J (shape ()).
     """
@@ -109,9 +112,10 @@ class Dynamics:
     coriolis: Quantity
     gravity: Quantity
     friction: Quantity
-    forward_dynamics: Quantity
+    forward_dynamics: Quantity | None
     kinetic_energy: Quantity
     potential_energy: Quantity
+    no_forward_dynamics: str | None = None
 
 
 def metres_per_unit(robot: Robot) -> sp.Rational:
@@ -133,9 +137,11 @@ def rate_symbols(kin: Kinematics, prefix: str) -> tuple[sp.Symbol, ...]:
 def derive_dynamics(kin: Kinematics) -> Dynamics:
     """Derive τ, M, C, g, friction, q̈ and the energies of ``kin.robot`` (see module docstring).
 
+    A joint that moves no inertia (a singular mass matrix, checked before anything is
+    derived) leaves q̈ out: ``forward_dynamics`` is None and ``no_forward_dynamics`` says why.
+
     Raises:
-        DynamicsError: no inertial data, a length unit with no SI scale, or a joint that moves
-            no inertia (a singular mass matrix, checked before anything is derived).
+        DynamicsError: no inertial data, or a length unit with no SI scale.
 
     Example:
         >>> from derive.symbolic.kinematics import derive_kinematics
@@ -148,8 +154,7 @@ def derive_dynamics(kin: Kinematics) -> Dynamics:
     if not robot.has_dynamics:
         raise DynamicsError(f"{robot.source.path}: no inertial data (mass, com, inertia) in any "
                             "row or in [tool]; dynamics needs them")
-    if (singular := singular_mass_message(kin)) is not None:
-        raise DynamicsError(f"{robot.source.path}: {singular}")
+    singular = singular_mass_message(kin)
     chain = _Chain(kin)
     q, qd, qdd, tau = kin.q, rate_symbols(kin, "qd"), rate_symbols(kin, "qdd"), rate_symbols(kin, "tau")
     si_rates = [scale * rate for scale, rate in zip(chain.si_scale, qd, strict=True)]
@@ -172,11 +177,14 @@ def derive_dynamics(kin: Kinematics) -> Dynamics:
     coriolis = chain.coriolis(coriolis_recorder, mass_recorder.definitions, mass, q, si_rates)
 
     forward_recorder = _Recorder("qdd")
-    forward_mass = chain.mass_matrix(forward_recorder)
-    bias = chain.newton_euler(forward_recorder, si_rates, zeros, with_gravity=True)
-    right_side = [forward_recorder.record(tau[k] - bias[k] - friction_torques[k]) for k in range(robot.dof)]
-    si_solution = _ldl_solve(forward_recorder, forward_mass, right_side)
-    forward = [forward_recorder.record(value / scale) for value, scale in zip(si_solution, chain.si_scale, strict=True)]
+    if singular is None:
+        forward_mass = chain.mass_matrix(forward_recorder)
+        bias = chain.newton_euler(forward_recorder, si_rates, zeros, with_gravity=True)
+        right_side = [forward_recorder.record(tau[k] - bias[k] - friction_torques[k])
+                      for k in range(robot.dof)]
+        si_solution = _ldl_solve(forward_recorder, forward_mass, right_side)
+        forward = [forward_recorder.record(value / scale)
+                   for value, scale in zip(si_solution, chain.si_scale, strict=True)]
 
     kinetic_recorder = _Recorder("T")
     kinetic = chain.kinetic_energy(kinetic_recorder, si_rates)
@@ -199,9 +207,10 @@ def derive_dynamics(kin: Kinematics) -> Dynamics:
         coriolis=quantity(coriolis_recorder, (dof, dof), [entry for row in coriolis for entry in row]),
         gravity=quantity(gravity_recorder, (dof,), gravity),
         friction=Quantity(shape=(dof,), entries=tuple(friction_torques), definitions=()),
-        forward_dynamics=quantity(forward_recorder, (dof,), forward),
+        forward_dynamics=None if singular else quantity(forward_recorder, (dof,), forward),
         kinetic_energy=quantity(kinetic_recorder, (), [kinetic]),
         potential_energy=quantity(potential_recorder, (), [potential]),
+        no_forward_dynamics=singular,
     )
 
 

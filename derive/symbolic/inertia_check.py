@@ -17,11 +17,18 @@ bodies' whole inertia about r (trace I_r), so rounding does not hide a zero.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import sympy as sp
 
-from derive.model.robot import Body, Joint, JointType
-from derive.symbolic.kinematics import Kinematics, joint_axes_in_child_frames, placement_matrix
+from derive.model.robot import Body, Joint, JointType, Robot
+from derive.symbolic.kinematics import (
+    Kinematics,
+    joint_axes_in_child_frames,
+    link_kinematics,
+    placement_matrix,
+)
 
 SAMPLES = 3  # random configurations; an entry of M that is not identically zero is not zero at all three
 RELATIVE_ZERO = 1e-10  # uᵀ I_r u at most this share of trace I_r counts as zero
@@ -57,7 +64,18 @@ def singular_mass_message(kin: Kinematics) -> str | None:
     named = ", ".join(f"{joint.index} ({joint.name})" for joint in joints)
     subject = f"joint {named} moves" if len(joints) == 1 else f"joints {named} move"
     return (f"mass matrix singular: {subject} no inertia (the bodies moved are massless or point "
-            "masses on the axis, and no motor inertia), so there is no forward dynamics")
+            "masses on the axis, and no motor inertia)")
+
+
+@functools.lru_cache(maxsize=64)
+def forward_dynamics_reason(robot: Robot) -> str | None:
+    """:func:`singular_mass_message` of ``robot`` from its link transforms alone (no chain
+    derivation: milliseconds, for those that only need to know whether the generated code has
+    ``forward_dynamics``, e.g. :func:`derive.compiled.functions.routine_names`); None also
+    for a robot without inertial data."""
+    if not robot.has_dynamics:
+        return None
+    return singular_mass_message(link_kinematics(robot))
 
 
 def _moves_nothing(joint: Joint, u: np.ndarray, r: np.ndarray,

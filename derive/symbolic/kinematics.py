@@ -100,6 +100,18 @@ def derive_kinematics(robot: Robot) -> Kinematics:
         return _derived_kinematics(robot)
 
 
+def link_kinematics(robot: Robot) -> Kinematics:
+    """Only ``q`` and the link transforms A_i of ``robot``, the chain not derived: frames,
+    transforms, axes and Jacobian are left empty. For checks that need no more
+    (:func:`joint_axes_in_child_frames`, :mod:`derive.symbolic.inertia_check`)."""
+    symbols = {joint.name: sp.Symbol(joint.name, real=True) for joint in robot.moving_joints}
+    return Kinematics(
+        robot=robot, q=tuple(symbols[joint.name] for joint in robot.moving_joints),
+        link_transforms=tuple(_link_transform(joint, symbols, robot.convention) for joint in robot.joints),
+        frames=(), transforms=(), joint_axes=(), jacobian=sp.zeros(6, robot.dof),
+    )
+
+
 def _derived_kinematics(robot: Robot) -> Kinematics:
     symbols = {joint.name: sp.Symbol(joint.name, real=True) for joint in robot.moving_joints}
     link_transforms = tuple(_link_transform(joint, symbols, robot.convention) for joint in robot.joints)
