@@ -131,30 +131,30 @@ def _identify_arguments(commands: argparse._SubParsersAction) -> None:
 
 def _run_excite(arguments: argparse.Namespace) -> int:
     from derive.studies.excite import ExcitationError, excite_command
-    from derive.studies.opti_setup import OptimizationError
 
-    try:
-        return excite_command(
-            arguments.robot, arguments.out, period=arguments.period,
-            harmonics=arguments.harmonics, velocity_limit=arguments.velocity_limit,
-            acceleration_limit=arguments.acceleration_limit, rate=arguments.rate,
-            seed=arguments.seed, base=arguments.base, tip=arguments.tip)
-    except ExcitationError as error:
-        print(f"derive: error: {escaped(str(error), limit=None)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except OptimizationError as error:
-        print(f"derive: error: {escaped(str(error), limit=None)}", file=sys.stderr)
-        return EXIT_FAILED
+    return _identification_step(lambda: excite_command(
+        arguments.robot, arguments.out, period=arguments.period, harmonics=arguments.harmonics,
+        velocity_limit=arguments.velocity_limit, acceleration_limit=arguments.acceleration_limit,
+        rate=arguments.rate, seed=arguments.seed, base=arguments.base, tip=arguments.tip),
+        ExcitationError)
 
 
 def _run_identify(arguments: argparse.Namespace) -> int:
     from derive.studies.identify import IdentificationDataError, identify_command
+
+    return _identification_step(lambda: identify_command(
+        arguments.robot, arguments.data, arguments.out, plot=arguments.plot,
+        cutoff=arguments.cutoff), IdentificationDataError)
+
+
+def _identification_step(command: Callable[[], int], bad_input: type[Exception]) -> int:
+    """Run ``command``: ``bad_input`` (the data or the bounds) is one line and exit 2, an
+    optimisation that did not converge one line and exit 1."""
     from derive.studies.opti_setup import OptimizationError
 
     try:
-        return identify_command(arguments.robot, arguments.data, arguments.out,
-                                plot=arguments.plot, cutoff=arguments.cutoff)
-    except IdentificationDataError as error:
+        return command()
+    except bad_input as error:
         print(f"derive: error: {escaped(str(error), limit=None)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OptimizationError as error:
