@@ -199,6 +199,34 @@ def test_compiled_single_call_in_c_and_every_other_call_passed_on(name, compiled
         fast.inverse_kinematics(pose, *free, result=out)
 
 
+def test_compiled_atan2_within_2_ulp_of_libm(tmp_path):
+    """The compiled library's atan2 (ATAN2_PRELUDE) against Python's (libm's) on random pairs
+    over 12 decades and on zeros of both signs, infinities, NaN and subnormals."""
+    import ctypes
+
+    from derive.compiled.cache import compile_library
+    from derive.compiled.functions import find_compiler
+    from derive.compiled.ik import ATAN2_PRELUDE
+
+    source = tmp_path / "atan2.c"
+    source.write_text(ATAN2_PRELUDE + "double probe(double y, double x) { return atan2(y, x); }\n")
+    compile_library(find_compiler(), source, tmp_path / "atan2.so")
+    probe = ctypes.CDLL(str(tmp_path / "atan2.so")).probe
+    probe.restype, probe.argtypes = ctypes.c_double, [ctypes.c_double, ctypes.c_double]
+    rng = np.random.default_rng(4)
+    scale = 10.0 ** rng.uniform(-6, 6, (2, 20_000))
+    for y, x in (rng.uniform(-1, 1, (2, 20_000)) * scale).T:
+        expected = math.atan2(y, x)
+        assert abs(probe(y, x) - expected) <= 2 * math.ulp(expected), (y, x)
+    special = [0.0, -0.0, 1.0, -1.0, math.inf, -math.inf, math.nan, 5e-324, -1e-310]
+    for y in special:
+        for x in special:
+            expected, got = math.atan2(y, x), probe(y, x)
+            assert (math.isnan(expected) and math.isnan(got)) or (
+                abs(got - expected) <= 2 * math.ulp(expected)
+                and math.copysign(1, got) == math.copysign(1, expected)), (y, x)
+
+
 def test_constants_and_free_joint():
     expected = {"puma560": (8, None), "ur5": (8, None), "denso_hsr": (2, None),
                 "planar_2r": (2, None), "panda": (8, "q6")}
