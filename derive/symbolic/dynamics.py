@@ -39,6 +39,7 @@ from derive.model.robot import Body, Joint, JointType, Robot, RobotFileError
 from derive.symbolic import budget
 from derive.symbolic.inertia_check import singular_mass_message
 from derive.symbolic.kinematics import Kinematics, joint_axes_in_child_frames, placement_matrix
+from derive.symbolic.newton_euler import body_forces
 from derive.symbolic.vectors import (
     Vector,
     add,
@@ -258,6 +259,9 @@ class _Link:
     first_moment: Vector  # h = m c, kg·m, frame i
     inertia: sp.Matrix  # I_o about frame i's origin, kg·m², frame i axes
     index: int | None  # position among the moving joints
+    # frame i−1 coordinates of a point fixed in frames i−1 and i: on a revolute joint's axis
+    # (constant), else frame i's origin (the classical Newton–Euler pivots about it)
+    pivot: Vector = (sp.Integer(0), sp.Integer(0), sp.Integer(0))
 
 
 class _Chain:
@@ -275,17 +279,22 @@ class _Chain:
                 bodies.append((robot.payload, placement_matrix(robot.tool)))
             mass, first_moment, inertia = _combined_inertia(bodies, scale)
             axis = point = index = None
+            origin = (link[0, 3] * scale, link[1, 3] * scale, link[2, 3] * scale)
+            pivot = origin
             if joint.is_moving:
                 u, r = next(axes)
                 axis = (u[0], u[1], u[2])
                 point = (r[0] * scale, r[1] * scale, r[2] * scale)
+                if joint.type is JointType.REVOLUTE:  # R r + p, the same at every q_i
+                    on_axis = link[:3, :3] * sp.Matrix(point) + sp.Matrix(origin)
+                    x, y, z = (sp.expand(entry.xreplace({kin.q[moving]: 0})) for entry in on_axis)
+                    pivot = (x, y, z)
                 index = moving
                 moving += 1
             self.links.append(_Link(
-                rotation=link[:3, :3],
-                origin=(link[0, 3] * scale, link[1, 3] * scale, link[2, 3] * scale),
+                rotation=link[:3, :3], origin=origin,
                 joint=joint, axis=axis, point=point, mass=mass, first_moment=first_moment,
-                inertia=inertia, index=index,
+                inertia=inertia, index=index, pivot=pivot,
             ))
         self.si_scale = [scale if joint.type is JointType.PRISMATIC else sp.Integer(1)
                          for joint in robot.moving_joints]
@@ -322,31 +331,13 @@ class _Chain:
 
     def newton_euler(self, recorder: _Recorder, rates: Sequence[sp.Expr],
                      accelerations: Sequence[sp.Expr], *, with_gravity: bool) -> list[sp.Expr]:
-        """Recursive Newton–Euler: rigid-body τ for SI rates and accelerations (no drives)."""
-        omega, velocity = zero(), zero()
-        alpha = zero()
-        acceleration = scaled(self.gravity_in_base, -1) if with_gravity else zero()
-        forces = []
-        for link in self.links:
-            budget.check(f"Newton-Euler at {link.joint.name}")
-            omega, velocity = _transform_motion(recorder, link, omega, velocity)
-            alpha, acceleration = _transform_motion(recorder, link, alpha, acceleration)
-            if link.index is not None:
-                joint_omega, joint_velocity = self._motion(link, rates[link.index])
-                joint_alpha, joint_acceleration = self._motion(link, accelerations[link.index])
-                omega = recorder.vector(add(omega, joint_omega))
-                velocity = recorder.vector(add(velocity, joint_velocity))
-                # a += S q̈ + v ×ₘ (S q̇)
-                alpha = recorder.vector(add(alpha, joint_alpha, cross(omega, joint_omega)))
-                acceleration = recorder.vector(add(
-                    acceleration, joint_acceleration, cross(omega, joint_velocity),
-                    cross(velocity, joint_omega)))
-            # f = I a + v ×* (I v)
-            moment, force = _inertia_times(link, alpha, acceleration)
-            momentum_moment, momentum = _inertia_times(link, omega, velocity)
-            moment = add(moment, cross(omega, momentum_moment), cross(velocity, momentum))
-            force = add(force, cross(omega, momentum))
-            forces.append((recorder.vector(moment), recorder.vector(force)))
+        """Recursive Newton–Euler: rigid-body τ for SI rates and accelerations (no drives).
+
+        The outward pass is the classical one of :func:`~derive.symbolic.newton_euler.body_forces`
+        (no linear velocities); the inward pass sums the forces about each frame's origin.
+        """
+        gravity = scaled(self.gravity_in_base, -1) if with_gravity else zero()
+        forces = body_forces(recorder, self.links, rates, accelerations, gravity)
         torques: list[sp.Expr] = [sp.Integer(0)] * len(rates)
         carried = (zero(), zero())
         for position in range(len(self.links) - 1, -1, -1):
