@@ -218,7 +218,9 @@ def _routine_view(
     names = [argument.name for argument in routine.arguments]
     batch = f"{names[0]}.shape[:-1]"
     if len(names) > 1:
-        batch = "numpy.broadcast_shapes(" + ", ".join(f"{n}.shape[:-1]" for n in names) + ")"
+        # equal leading axes (the common batch) skip broadcast_shapes' microseconds
+        batch = (f"{names[0]}.shape[:-1] if " + " == ".join(f"{n}.shape[:-1]" for n in names)
+                 + " else numpy.broadcast_shapes(" + ", ".join(f"{n}.shape[:-1]" for n in names) + ")")
     return {
         "name": routine.name,
         "summary": routine.summary,

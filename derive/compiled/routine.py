@@ -20,7 +20,11 @@ import casadi
 import numpy as np
 from numpy.typing import ArrayLike
 
-MAP_SIZES = (1024, 32)  # configurations per call of the mapped Functions, largest first
+# Configurations per call of the mapped Functions, largest first: a batch takes at most three
+# calls of each (and three single calls), so its Python overhead stays a few calls' worth
+# for any K and the cost per row falls with K (1000 rows took 31 maps of 32 and 8 single
+# calls with (1024, 32); now 3 of 256, 3 of 64, 2 of 16 and 2 of 4).
+MAP_SIZES = (1024, 256, 64, 16, 4)
 _FLOAT64 = np.dtype(np.float64)
 
 
@@ -135,7 +139,8 @@ class CompiledRoutine:
                             f"({', '.join(self.argument_names)}), got {len(arguments)}")
         arrays = [self._joint_array(name, value)
                   for name, value in zip(self.argument_names, arguments, strict=True)]
-        batch = np.broadcast_shapes(*(array.shape[:-1] for array in arrays))
+        leading = [array.shape[:-1] for array in arrays]
+        batch = leading[0] if leading.count(leading[0]) == len(leading) else np.broadcast_shapes(*leading)
         mine = self.buffers()
         if not batch:
             for buffer, array in zip(mine.inputs, arrays, strict=True):
@@ -148,7 +153,9 @@ class CompiledRoutine:
         if out is None:
             out = np.empty(batch + self.shape)
         self._check_out(out, batch + self.shape)
-        flat = [np.ascontiguousarray(np.broadcast_to(a, (*batch, self.dof)).reshape(-1, self.dof))
+        # broadcast_to costs microseconds: only for an argument that needs it
+        flat = [np.ascontiguousarray((a if a.shape[:-1] == batch
+                                      else np.broadcast_to(a, (*batch, self.dof))).reshape(-1, self.dof))
                 for a in arrays]
         # An input that overlaps out (a view of it) is copied first: out is written block by
         # block while the inputs are still being read.
