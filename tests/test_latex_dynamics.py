@@ -31,6 +31,7 @@ from tests.test_latex_target import (
     import_file,
     input_document,
     labels_of,
+    length_values,
 )
 
 SCARA = DATA / "robots" / "dyn_scara_mm.toml"  # mm, a prismatic joint, drives, a payload
@@ -182,11 +183,17 @@ def stated_entries(tex: str, name: str) -> tuple[dict[tuple[int, int], str], set
         row, column = (digits[0], "1") if name == "g" else digits
         return int(row) - 1, int(column) - 1
 
+    for note in re.findall(r"^(Zero|Not written out \(over \d+ operations\)): (.*)\.$", tex,
+                           re.MULTILINE):  # notes are text: "Zero: $M_{13}$, …."
+        names = zero if note[0] == "Zero" else long
+        names |= {cell(m) for m in re.finditer(index, note[1])}
     for _, body in displays:
         body = re.sub(r"\\label\{[^}]*\}|\\notag|\\displaybreak\[0\]|\\(begin|end)\{gathered\}",
-                      "", body)
+                      "", body).replace(r"\\*", r"\\")
         if matrix := re.search(rf"(?:^|\n){name} = \\begin\{{bmatrix\}}(.*?)\\end\{{bmatrix\}}",
                                body, re.DOTALL):
+            if r"\end{bmatrix}^{\mathsf{T}}" in body:
+                continue  # g = [0 g_2 ⋯ g_n]^T: the names of entries not written out
             for r, row in enumerate(matrix.group(1).split(r"\\")):
                 for c, text in enumerate(row.split("&")):
                     written[(r, c)] = text.strip()
@@ -217,7 +224,7 @@ def test_printed_entries_equal_the_numpy_module(fresh, rng, robot):
     for _ in range(3):
         q = rng.uniform(-np.pi, np.pi, module.DOF)
         qd = rng.uniform(-1.0, 1.0, module.DOF)
-        values = {**parameters, **dict(zip(joints, q, strict=True)),
+        values = {**parameters, **length_values(tex), **dict(zip(joints, q, strict=True)),
                   **{dotted(latex, r"\dot"): rate for latex, rate in zip(joints, qd, strict=True)}}
         evaluate = LatexValue(values)
         expected = {"M": module.mass_matrix(q), "g": module.gravity(q)[:, None],

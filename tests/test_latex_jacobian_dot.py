@@ -11,7 +11,14 @@ import pytest
 from derive.codegen.latex.notation import dotted
 from derive.model.robot import default_latex
 from tests.conftest import REPO, committed_module
-from tests.test_latex_target import HSR_SYMBOLS, LatexValue, equations_in, legend_values
+from tests.test_latex_target import (
+    HSR_SYMBOLS,
+    LatexValue,
+    equations_in,
+    legend_values,
+    length_values,
+    zero_names,
+)
 
 COMMITTED = REPO / "generated"
 
@@ -20,9 +27,9 @@ def stated_rate_entries(tex: str) -> dict[tuple[int, int], str]:
     """(row, column) → LaTeX of every J̇ entry ``tex`` writes out; zeros named in a line."""
     stated = {(r, c): text for (name, r, c), text in equations_in(tex).items()
               if name == r"\dot{J}"}
-    for line in re.findall(r"\\text\{zero:\}(.*?)\\end\{gather\*\}", tex, re.DOTALL):
-        for row, column in re.findall(r"\\bigl\(\\dot\{J\}\\bigr\)_\{(\d)(\d)\}", line):
-            stated[(int(row) - 1, int(column) - 1)] = "0"
+    for name in zero_names(tex):  # "Zero: $\bigl(\dot{J}\bigr)_{31}$, …."
+        if match := re.fullmatch(r"\\bigl\(\\dot\{J\}\\bigr\)_\{(\d)(\d)\}", name):
+            stated[(int(match.group(1)) - 1, int(match.group(2)) - 1)] = "0"
     return stated
 
 
@@ -39,6 +46,7 @@ def assert_rate_matches(tex: str, module, symbols: dict[str, int], rng,
         values |= {latex: float(qd[i]) for latex, i in rates.items()}
         values |= {default_latex(name): float(value) for name, value in
                    zip(module.PARAMETER_NAMES, module.PARAMETER_DEFAULTS, strict=True)}
+        values |= length_values(tex)
         if legend:
             values |= legend_values(tex, LatexValue(values))
         expected = module.jacobian_dot(q, qd)

@@ -240,7 +240,8 @@ def test_long_urdf_names_print_as_numbered_symbols(written):
     assert "$q = (q_{1}, q_{2}, q_{3}, q_{4}, q_{5}, q_{6})$" in tex
     names = ", ".join(rf"\texttt{{{breakable(latex_text(j.name))}}}" for j in robot.moving_joints)
     assert f"({names} in the\ngenerated code" in tex
-    assert r"c_{234} &= \cos(q_{2} + q_{3} + q_{4})" in tex
+    assert r"c_{ijk} &= \cos(q_{i} + q_{j} + q_{k})" in tex  # the legend: one rule per kind
+    assert "c_{234}" in tex
 
 
 def test_symbols_set_in_the_file_are_kept():

@@ -208,10 +208,10 @@ def test_hsr_joint_symbols_and_shorthand(hsr_tex):
     assert r"q = (\phi, \theta, d_{1}, \psi)" in hsr_tex
     assert r"c_{\phi+\theta} &= \cos(\phi + \theta)" in hsr_tex
     assert r"c_{\phi+\theta-\psi} &= \cos(\phi + \theta - \psi)" in hsr_tex
-    assert r"205 c_{\phi} + 275 c_{\phi+\theta}" in hsr_tex
-    assert r"105 - d_{1}" in hsr_tex
+    assert r"a_{1} c_{\phi} + a_{2} c_{\phi+\theta}" in hsr_tex  # lengths as symbols
+    assert r"- d_{1} + d_{2} + 146" in hsr_tex  # row 1's d stays 146: d_1 is joint 3
     # equations.tex is in the plain form and needs no legend.
-    assert r"205 \cos \phi + 275 \cos(\phi + \theta)" in equations
+    assert r"a_{1} \cos \phi + a_{2} \cos(\phi + \theta)" in equations
     assert "c_{" not in equations and "s_{" not in equations
 
 
@@ -366,7 +366,7 @@ def equations_in(tex: str) -> dict[tuple[str, int, int], str]:
         body = re.sub(r"(J_\{v,\d+\}) = (?:(?!\\begin)[^=,])*? = ", r"\1 = ", body)  # J_{v,k} = z × (…) = […]
         for name, other in re.findall(rf"({VECTOR}) = ({VECTOR})(?=,|\s*(?:\\\\|$))", body):
             stated[(name, -1, -1)] = other  # o_{5} = o_{4}
-        for name, other in re.findall(r"(J_\{v,\d+\}) = (z_\{\w+\}|0)(?=,|\s*(?:\\\\|$))", body):
+        for name, other in re.findall(r"(J_\{v,\d+\}) = (z_\{\w+\}|\{\}\^\{0\}u_\{\d+\}|0)(?=,|\s*(?:\\\\|$))", body):
             stated[(name, -2, 0)] = other  # a prismatic joint's J_{v,k} = z_{k-1}; zero columns
         match = re.search(r"J_\{\\omega\} = \\begin\{bmatrix\}(.*?)\\end\{bmatrix\}", body)
         if match and r"\\" not in match.group(1):
@@ -501,6 +501,11 @@ def check_against_module(tex: str, module: ModuleType, symbols: dict[str, int],
             evaluate = LatexValue(values)
             values.update(legend_values(tex, evaluate))
         evaluate = LatexValue(values)
+        # The joint form's axes u_i in frame i: the fragments' note, the derivation's table.
+        axes = {int(i): [u.strip() for u in text.split(",")]
+                for i, text in re.findall(r"\$u_\{(\d+)\} = \(([^)]*)\)\$", tex)}
+        for i, text in re.findall(r"^(\d+) & .*\$\(([^)]*)\)\$ \\\\$", tex, re.MULTILINE):
+            axes.setdefault(int(i), [u.strip() for u in text.split(",")])
         transforms, jacobian = module.transforms(q), module.jacobian(q)
         covered: set[tuple[str, int, int]] = set()
         frames = np.concatenate([np.eye(4)[None], transforms])
@@ -516,9 +521,11 @@ def check_against_module(tex: str, module: ModuleType, symbols: dict[str, int],
                 checked += 1
                 continue
             if r == -2:  # a column of J as an axis: J_ω's z_{k-1}, a prismatic J_{v,k}
-                if not (text == "0" or re.fullmatch(r"z_\{\d+\}", text)):
-                    continue  # the joint form's {}^{0}u_i (tests/test_latex_joint_form.py)
-                axis = np.zeros(3) if text == "0" else frames[int(text[3:-1])][:3, 2]
+                if match := re.fullmatch(r"\{\}\^\{0\}u_\{(\d+)\}", text):  # R_0^i u_i
+                    i = int(match.group(1))
+                    axis = frames[i][:3, :3] @ np.array([evaluate(u) for u in axes[i]])
+                else:
+                    axis = np.zeros(3) if text == "0" else frames[int(text[3:-1])][:3, 2]
                 column = c if name == r"J_{\omega}" else int(name[5:-1]) - 1
                 top = 3 if name == r"J_{\omega}" else 0
                 assert jacobian[top:top + 3, column] == pytest.approx(axis, abs=1e-9), name

@@ -182,9 +182,13 @@ def panda_write_ups() -> dict[str, str]:
 def test_long_frames_are_written_by_columns_and_equal_the_module(panda_write_ups, rng):
     tex = panda_write_ups["derivation.tex"]
     assert r"H_{0}^{7} = H_{0}^{6} A_{7} = \begin{bmatrix} x_{7} & y_{7} & z_{7} & o_{7}" in tex
-    assert re.search(r"^o_\{8\} &= o_\{7\} \+ 0\.107 z_\{7\}$", tex, re.MULTILINE)  # the flange
-    assert r"J = \begin{bmatrix} J_{1} & \cdots & J_{7} \end{bmatrix}" in tex
-    assert "every column by the rule above" in tex and r"z_{i} \times (o_{n} - o_{i})" in tex
+    assert re.search(r"^o_\{8\} &= o_\{7\} \+ d_\{8\} z_\{7\}$", tex, re.MULTILINE)  # the flange
+    assert r"J = \begin{bmatrix} J_{v} \\ \hline J_{\omega} \end{bmatrix}" in tex
+    assert r"J_{\omega} = \begin{bmatrix} z_{1} & z_{2} & z_{3}" in tex  # the axes printed
+    assert ": over 40 operations each, not written out" in tex
+    fragment = panda_write_ups["equations.tex"]  # states the rule the derivation's section has
+    assert r"Here $z_{i}$ and $o_{i}$ are the third and fourth columns of $H_{0}^{i}$" in fragment
+    assert r"$[z \times (o_{n} - o);\ z]$ for a revolute joint" in fragment
     module = import_file(Path(derive.__file__).parent.parent / "generated" / "panda"
                          / "kinematics_numpy.py", "panda_numpy_for_latex")
     symbols = {f"q_{{{k}}}": k - 1 for k in range(1, 8)}
@@ -199,12 +203,12 @@ def test_signs_are_pulled_out_of_products():
     q1, q3, q4, q5, x = sp.symbols("q1 q3 q4 q5 x")
     printer = LatexKinematicsPrinter({}, (q1, q3, q4, q5))
     inner = -sp.sin(q1) * sp.sin(q4) + sp.cos(q1) * sp.cos(q3) * sp.cos(q4)
-    assert printer.doprint(-inner * sp.sin(q5)) == (
-        r"\left(\sin q_{1} \sin q_{4} - \cos q_{1} \cos q_{3} \cos q_{4}\right) \sin q_{5}")
-    assert printer.doprint(x - inner * sp.sin(q5)) == (
-        r"x + \left(\sin q_{1} \sin q_{4} - \cos q_{1} \cos q_{3} \cos q_{4}\right) \sin q_{5}")
+    assert printer.doprint(-inner * sp.sin(q5)) == (  # Craig's order: the factor, then the sum
+        r"\sin q_{5} \left(\sin q_{1} \sin q_{4} - \cos q_{1} \cos q_{3} \cos q_{4}\right)")
+    assert printer.doprint(x - inner * sp.sin(q5)) == (  # the factored term first
+        r"\sin q_{5} \left(\sin q_{1} \sin q_{4} - \cos q_{1} \cos q_{3} \cos q_{4}\right) + x")
     assert pieces(printer, x - inner * sp.sin(q5), 3) == [
-        "x", r" + \sin q_{5} \bigl(\sin q_{1} \sin q_{4}", r" - \cos q_{1} \cos q_{3} \cos q_{4}\bigr)"]
+        r"\sin q_{5} \bigl(\sin q_{1} \sin q_{4}", r" - \cos q_{1} \cos q_{3} \cos q_{4}\bigr)", " + x"]
 
 
 @pytest.fixture(scope="module")
@@ -234,7 +238,7 @@ def test_the_shorthand_fragments_and_their_legend(puma):
     assert "c_{23}" in short and "c_{" not in plain
     legend = puma["equations_legend.tex"]
     assert labels_of(legend) == ["derive:puma_like:legend"]
-    assert r"c_{23} &= \cos(\theta_{2} + \theta_{3})" in legend
+    assert r"c_{ij} &= \cos(\theta_{i} + \theta_{j})" in legend  # one rule per kind of angle
 
 
 def test_title_and_hsr_notation():
@@ -285,7 +289,8 @@ def test_two_column_entries_equal_the_module(tmp_path, rng):
     symbols = {rf"\theta_{{{i}}}": i - 1 for i in range(1, 7)}
     tex = (out / "puma_like" / "derivation.tex").read_text()
     assert r"J = \begin{bmatrix} J_{v} \\ \hline J_{\omega} \end{bmatrix}" in tex
-    assert r"\text{zero:}\ J_{" in tex
+    assert r"J_{\omega} = \begin{bmatrix} z_{0} & z_{1}" in tex
+    assert r"J_{v,4} = z_{3} \times (o_{6} - o_{3}) = 0" in tex  # the wrist centre
     for name, legend in (("derivation.tex", True), ("equations.tex", False)):
         tex = (out / "puma_like" / name).read_text()
         assert check_against_module(tex, module, symbols, legend, rng) > 100, name

@@ -156,7 +156,7 @@ def latex_context(
         "uses_tabularx": any("tabularx" in part["begin"] for part in tables),
         "title": latex_text(robot.title),
         "robot_name": latex_text(robot.name),
-        "source": latex_text(robot.source.path).replace("/", r"/\allowbreak{}"),
+        "source": breakable(latex_text(robot.source.path).replace("/", r"/\allowbreak{}")),
         "convention": robot.convention.value,
         "standard": standard,
         "joint_form": not robot.convention.is_dh,

@@ -63,12 +63,14 @@ def recursive_dynamics_matrices(dyn: Dynamics) -> dict[str, sp.Matrix]:
 
 
 def mass_symbols(robot: Robot) -> list[sp.Symbol]:
-    """The parameters the bodies' masses are written in (the planar 2R's m_1, m_2), sorted."""
+    """The parameters the bodies' masses are written in (the planar 2R's m_1, m_2), in the
+    order of the bodies (a body's own symbols sorted), the payload's last."""
     bodies = [joint.body for joint in robot.joints if joint.body is not None]
     if robot.payload is not None:
         bodies.append(robot.payload)
-    return sorted({symbol for body in bodies for symbol in body.mass.free_symbols},
-                  key=sp.default_sort_key)
+    symbols = (symbol for body in bodies
+               for symbol in sorted(body.mass.free_symbols, key=sp.default_sort_key))
+    return list(dict.fromkeys(symbols))
 
 
 class _TrigExpander:

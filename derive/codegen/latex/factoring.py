@@ -7,15 +7,20 @@ from typing import Any
 
 import sympy as sp
 
-from derive.symbolic.kinematics import operation_count
+from derive.symbolic.kinematics import expanded_terms_bound, operation_count
+
+FACTOR_EXPAND_MAX_TERMS = 64  # a sum whose expansion may be longer is factored as it is only
 
 
 def trig_factored(expr: sp.Expr, joint_order: Sequence[sp.Symbol] = ()) -> sp.Expr:
     """``expr`` with the sine or cosine most of a sum's terms share taken out, repeatedly,
     as Craig writes ``p_x = c_1 (a_2 c_2 + a_3 c_{23} - d_4 s_{23}) - d_3 s_1`` and
     ``r_11 = c_1 (c_{23} (c_4 c_5 c_6 - s_4 s_6) - s_{23} s_5 c_6) + s_1 (…)``: of equally
-    shared factors the earliest joint's, a cosine before a sine. Kept only when that is
-    shorter (fewer operations); products and other expressions are factored inside.
+    shared factors the earliest joint's, a cosine before a sine. A sum is factored as it is
+    and, when its expansion has at most ``FACTOR_EXPAND_MAX_TERMS`` terms, from that
+    expansion too (so the UR5's J_21 factors as its J_11 does, whatever grouping the
+    derivation left); the shortest form (fewest operations) is kept, ``expr`` itself on a
+    tie. Products and other expressions are factored inside.
 
     Example:
         >>> q1, q2, a, b = sp.symbols("q1 q2 a b", real=True)
@@ -42,8 +47,10 @@ def trig_factored(expr: sp.Expr, joint_order: Sequence[sp.Symbol] = ()) -> sp.Ex
         memo[expr] = result
         return result
 
-    result = factored(expr)
-    return result if operation_count(result) < operation_count(expr) else expr
+    candidates = [expr, factored(expr)]
+    if expr.is_Add and expanded_terms_bound(expr, FACTOR_EXPAND_MAX_TERMS) <= FACTOR_EXPAND_MAX_TERMS:
+        candidates.append(factored(sp.expand(expr)))  # so that mirrored entries factor alike
+    return min(candidates, key=operation_count)  # the first of the shortest
 
 
 def _factored_sum(expr: sp.Add, key: Any, factored: Any) -> sp.Expr:
@@ -60,4 +67,9 @@ def _factored_sum(expr: sp.Add, key: Any, factored: Any) -> sp.Expr:
     factor = shared[0]
     inside = [term / factor for term in terms if factor in sp.Mul.make_args(term)]
     outside = [term for term in terms if factor not in sp.Mul.make_args(term)]
-    return factor * factored(sp.Add(*inside)) + factored(sp.Add(*outside))
+    # and the symbols all of them share: a_2 c_{12} (q̇_1 + q̇_2), not c_{12} (a_2 q̇_1 + a_2 q̇_2)
+    common = set.intersection(*({f for f in sp.Mul.make_args(term) if f.is_Symbol}
+                                for term in inside))
+    common_factor = sp.Mul(*sorted(common, key=sp.default_sort_key))
+    inner = sp.Add(*(term / common_factor for term in inside))
+    return factor * common_factor * factored(inner) + factored(sp.Add(*outside))

@@ -76,8 +76,10 @@ class LatexKinematicsPrinter(LatexPrinter):
         joint_order: the joint symbols in table order; sums of them print in that order.
         shorthand: subscript of each trig argument printed as ``c_{…}``/``s_{…}``; empty
             for the plain ``\\cos``/``\\sin`` form.
-        leading: symbols written first in a product (the masses: ``m_{2} a_{1}``); sums
-            start with the terms that hold one, then those with a factored sum.
+        leading: symbols written first in a product (the masses: ``m_{2} a_{1}``), in body
+            order; sums start with the terms that hold one, by the earliest body they hold
+            (Spong's ``m_{1} lc_{1}^{2} + m_{2} (…) + I_{1}``), then the others, a term with a
+            factored sum before one without (Craig's ``c_{1} (a_{2} c_{2} + …) - d_{3} s_{1}``).
         trailing: symbols written last in a product, after its sines and cosines (the joint
             rates: ``a_{1} s_{2} \\dot{\\theta}_{1}``); sums take their terms in this order.
     """
@@ -93,7 +95,7 @@ class LatexKinematicsPrinter(LatexPrinter):
         super().__init__({"symbol_names": dict(symbol_names)})
         self.joint_order = {symbol: position for position, symbol in enumerate(joint_order)}
         self.shorthand = dict(shorthand or {})
-        self.leading = frozenset(leading)
+        self.leading = {symbol: position for position, symbol in enumerate(leading)}
         self.trailing = {symbol: position for position, symbol in enumerate(trailing)}
 
     def with_symbols(self, names: Mapping[sp.Symbol, str]) -> LatexKinematicsPrinter:
@@ -104,10 +106,11 @@ class LatexKinematicsPrinter(LatexPrinter):
                                       [*self.trailing, *names])
 
     def _as_ordered_terms(self, expr: sp.Expr, order: str | None = None) -> list[sp.Expr]:
-        def key(term: sp.Expr) -> tuple[bool, int, bool]:
+        def key(term: sp.Expr) -> tuple[bool, int, int, bool]:
             rates = [self.trailing[s] for s in term.free_symbols if s in self.trailing]
+            bodies = [self.leading[s] for s in term.free_symbols if s in self.leading]
             factored = any(factor.is_Add for factor in sp.Mul.make_args(term))
-            return (not term.free_symbols & self.leading, min(rates, default=-1), not factored)
+            return (not bodies, min(rates, default=-1), min(bodies, default=-1), not factored)
 
         return sorted(super()._as_ordered_terms(expr, order=order), key=key)
 

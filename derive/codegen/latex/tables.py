@@ -296,7 +296,7 @@ def _tabular(columns: Sequence[TableColumn], width: PageWidth) -> dict[str, Any]
 
 
 def breakable(text: str) -> str:
-    """LaTeX text (a joint name) that may break after each underscore."""
+    """LaTeX text (a joint name, a file path) that may break after each underscore."""
     return text.replace(r"\_", r"\_\allowbreak{}")
 
 
