@@ -32,9 +32,10 @@ from derive.codegen.identification_routines import Identification, identificatio
 from derive.codegen.spec import Argument, Output, PreparedRoutine, Routine
 from derive.model.robot import Robot
 from derive.symbolic import budget
-from derive.symbolic.dynamics import Dynamics, DynamicsError, Quantity, is_trivial, rate_symbols
+from derive.symbolic.dynamics import Dynamics, DynamicsError, Quantity, rate_symbols
 from derive.symbolic.jacobian_dot import jacobian_rate
 from derive.symbolic.kinematics import FLOAT_DIGITS, Kinematics, operation_count, substitute
+from derive.symbolic.recorder import is_trivial
 
 CANONICAL_MAX_OPERATIONS = 2000
 OPT_CSE_MAX_OPERATIONS = 300_000

@@ -40,6 +40,7 @@ from derive.symbolic import budget
 from derive.symbolic.inertia_check import singular_mass_message
 from derive.symbolic.kinematics import Kinematics, joint_axes_in_child_frames, placement_matrix
 from derive.symbolic.newton_euler import body_forces
+from derive.symbolic.recorder import Definition, Recorder
 from derive.symbolic.vectors import (
     Vector,
     add,
@@ -51,7 +52,6 @@ from derive.symbolic.vectors import (
     zero,
 )
 
-Definition = tuple[sp.Symbol, sp.Expr]
 
 METRES_PER_UNIT = {"m": sp.Integer(1), "cm": sp.Rational(1, 100), "mm": sp.Rational(1, 1000)}
 
@@ -162,22 +162,22 @@ def derive_dynamics(kin: Kinematics) -> Dynamics:
     si_accelerations = [scale * rate for scale, rate in zip(chain.si_scale, qdd, strict=True)]
     zeros = [sp.Integer(0)] * robot.dof
 
-    recorder = _Recorder("tau")
+    recorder = Recorder("tau")
     torques = chain.newton_euler(recorder, si_rates, si_accelerations, with_gravity=True)
     friction_torques = chain.friction(si_rates)
     inverse = [recorder.record(t + chain.armature[k] * si_accelerations[k] + friction_torques[k])
                for k, t in enumerate(torques)]
 
-    gravity_recorder = _Recorder("g")
+    gravity_recorder = Recorder("g")
     gravity = chain.newton_euler(gravity_recorder, zeros, zeros, with_gravity=True)
 
-    mass_recorder = _Recorder("M")
+    mass_recorder = Recorder("M")
     mass = chain.mass_matrix(mass_recorder)
 
-    coriolis_recorder = _Recorder("C")
+    coriolis_recorder = Recorder("C")
     coriolis = chain.coriolis(coriolis_recorder, mass_recorder.definitions, mass, q, si_rates)
 
-    forward_recorder = _Recorder("qdd")
+    forward_recorder = Recorder("qdd")
     if singular is None:
         forward_mass = chain.mass_matrix(forward_recorder)
         bias = chain.newton_euler(forward_recorder, si_rates, zeros, with_gravity=True)
@@ -187,12 +187,12 @@ def derive_dynamics(kin: Kinematics) -> Dynamics:
         forward = [forward_recorder.record(value / scale)
                    for value, scale in zip(si_solution, chain.si_scale, strict=True)]
 
-    kinetic_recorder = _Recorder("T")
+    kinetic_recorder = Recorder("T")
     kinetic = chain.kinetic_energy(kinetic_recorder, si_rates)
-    potential_recorder = _Recorder("V")
+    potential_recorder = Recorder("V")
     potential = chain.potential_energy(potential_recorder)
 
-    def quantity(recorder: _Recorder, shape: tuple[int, ...], entries: Sequence[sp.Expr]) -> Quantity:
+    def quantity(recorder: Recorder, shape: tuple[int, ...], entries: Sequence[sp.Expr]) -> Quantity:
         return Quantity(shape=shape, entries=tuple(entries), definitions=tuple(recorder.definitions))
 
     dof = robot.dof
@@ -213,37 +213,6 @@ def derive_dynamics(kin: Kinematics) -> Dynamics:
         potential_energy=quantity(potential_recorder, (), [potential]),
         no_forward_dynamics=singular,
     )
-
-
-class _Recorder:
-    """Names every non-trivial expression it is given: ``_<prefix>_<k>`` = expression."""
-
-    def __init__(self, prefix: str) -> None:
-        self.prefix = prefix
-        self.definitions: list[Definition] = []
-
-    def record(self, expression: sp.Expr) -> sp.Expr:
-        """``expression`` itself if it is a number, a symbol or ± one; else a new symbol."""
-        expression = sp.sympify(expression)
-        if is_trivial(expression):
-            return expression
-        symbol = sp.Symbol(f"_{self.prefix}_{len(self.definitions)}", real=True)
-        self.definitions.append((symbol, expression))
-        return symbol
-
-    def vector(self, values: Sequence[sp.Expr]) -> Vector:
-        x, y, z = (self.record(value) for value in values)
-        return (x, y, z)
-
-
-def is_trivial(expression: sp.Expr) -> bool:
-    """A number, a symbol, or a number times one of them: not worth an intermediate."""
-    if expression.is_Atom:
-        return True
-    if expression.is_Mul and len(expression.args) == 2:
-        number, other = expression.args
-        return number.is_Number and other.is_Atom
-    return False
 
 
 @dataclass(frozen=True)
@@ -329,7 +298,7 @@ class _Chain:
 
     # -- algorithms --------------------------------------------------------------------
 
-    def newton_euler(self, recorder: _Recorder, rates: Sequence[sp.Expr],
+    def newton_euler(self, recorder: Recorder, rates: Sequence[sp.Expr],
                      accelerations: Sequence[sp.Expr], *, with_gravity: bool) -> list[sp.Expr]:
         """Recursive Newton–Euler: rigid-body τ for SI rates and accelerations (no drives).
 
@@ -350,7 +319,7 @@ class _Chain:
             carried = _transform_force(recorder, link, moment, force)
         return torques
 
-    def mass_matrix(self, recorder: _Recorder) -> list[list[sp.Expr]]:
+    def mass_matrix(self, recorder: Recorder) -> list[list[sp.Expr]]:
         """Composite-rigid-body algorithm: M (DOF×DOF, SI coordinates), armature on the diagonal."""
         count = len(self.links)
         composite = [(link.mass, link.first_moment, link.inertia) for link in self.links]
@@ -377,7 +346,7 @@ class _Chain:
                     matrix[self.links[parent].index][link.index] = entry
         return matrix
 
-    def coriolis(self, recorder: _Recorder, mass_definitions: Sequence[Definition],
+    def coriolis(self, recorder: Recorder, mass_definitions: Sequence[Definition],
                  mass: list[list[sp.Expr]], q: Sequence[sp.Symbol],
                  rates: Sequence[sp.Expr]) -> list[list[sp.Expr]]:
         """C(q, q̇) from the Christoffel symbols of M: C_kj = Σ_i Γ_ijk q̇_i (SI coordinates).
@@ -419,7 +388,7 @@ class _Chain:
             torques.append(sp.expand(gear * (drive.viscous_friction * gear * rate + coulomb)))
         return torques
 
-    def kinetic_energy(self, recorder: _Recorder, rates: Sequence[sp.Expr]) -> sp.Expr:
+    def kinetic_energy(self, recorder: Recorder, rates: Sequence[sp.Expr]) -> sp.Expr:
         """Σ ½ (ω·L + v·p) over the bodies plus ½ G² Jm q̇² per drive, J."""
         omega, velocity = zero(), zero()
         terms = []
@@ -434,7 +403,7 @@ class _Chain:
         terms.extend(armature * rate**2 / 2 for armature, rate in zip(self.armature, rates, strict=True))
         return recorder.record(sp.Add(*terms))
 
-    def potential_energy(self, recorder: _Recorder) -> sp.Expr:
+    def potential_energy(self, recorder: Recorder) -> sp.Expr:
         """−Σ m gᵀ c over the bodies, c the centre of mass in the world frame, J.
 
         Gravity is carried down the chain (g_i = R_iᵀ g_{i−1}) together with the height of
@@ -450,7 +419,7 @@ class _Chain:
         return recorder.record(sp.Add(*terms))
 
 
-def _ldl_solve(recorder: _Recorder, matrix: list[list[sp.Expr]], right_side: list[sp.Expr]) -> list[sp.Expr]:
+def _ldl_solve(recorder: Recorder, matrix: list[list[sp.Expr]], right_side: list[sp.Expr]) -> list[sp.Expr]:
     """Solve M x = b for a symmetric positive definite M by M = L D Lᵀ (no pivoting)."""
     size = len(right_side)
     lower: list[list[sp.Expr]] = [[sp.Integer(0)] * size for _ in range(size)]
@@ -475,7 +444,7 @@ def _ldl_solve(recorder: _Recorder, matrix: list[list[sp.Expr]], right_side: lis
     return solution
 
 
-def _differentiate(recorder: _Recorder, definitions: Sequence[Definition],
+def _differentiate(recorder: Recorder, definitions: Sequence[Definition],
                    entries: list[list[sp.Expr]], variable: sp.Symbol) -> list[list[sp.Expr]]:
     """∂entries/∂variable through ``definitions`` (forward mode), new terms recorded."""
     derivatives: dict[sp.Symbol, sp.Expr] = {variable: sp.Integer(1)}
@@ -501,7 +470,7 @@ def _differentiate(recorder: _Recorder, definitions: Sequence[Definition],
 
 
 
-def _transform_motion(recorder: _Recorder, link: _Link, omega: Vector, velocity: Vector) -> tuple[Vector, Vector]:
+def _transform_motion(recorder: Recorder, link: _Link, omega: Vector, velocity: Vector) -> tuple[Vector, Vector]:
     """A motion (ω, v) of frame i−1 expressed in frame i: (Rᵀω, Rᵀ(v + ω × p))."""
     rotated_omega = recorder.vector(matrix_transpose_times(link.rotation, omega))
     rotated_velocity = recorder.vector(
@@ -509,7 +478,7 @@ def _transform_motion(recorder: _Recorder, link: _Link, omega: Vector, velocity:
     return rotated_omega, rotated_velocity
 
 
-def _transform_force(recorder: _Recorder, link: _Link, moment: Vector, force: Vector) -> tuple[Vector, Vector]:
+def _transform_force(recorder: Recorder, link: _Link, moment: Vector, force: Vector) -> tuple[Vector, Vector]:
     """A force (n, f) of frame i expressed in frame i−1: (R n + p × R f, R f)."""
     rotated_force = recorder.vector(matrix_times(link.rotation, force))
     rotated_moment = recorder.vector(
@@ -530,7 +499,7 @@ def _spatial_inertia_times(inertia: tuple[sp.Expr, Vector, sp.Matrix], omega: Ve
     return moment, linear
 
 
-def _transform_inertia(recorder: _Recorder, link: _Link, mass: sp.Expr, first_moment: Vector,
+def _transform_inertia(recorder: Recorder, link: _Link, mass: sp.Expr, first_moment: Vector,
                        rotational: sp.Matrix) -> tuple[sp.Expr, Vector, sp.Matrix]:
     """An inertia of frame i expressed in frame i−1 (about frame i−1's origin).
 
@@ -551,7 +520,7 @@ def _sum_inertia(first: tuple[sp.Expr, Vector, sp.Matrix],
     return (first[0] + second[0], add(first[1], second[1]), first[2] + second[2])
 
 
-def _record_inertia(recorder: _Recorder, inertia: tuple[sp.Expr, Vector, sp.Matrix]) -> tuple[sp.Expr, Vector, sp.Matrix]:
+def _record_inertia(recorder: Recorder, inertia: tuple[sp.Expr, Vector, sp.Matrix]) -> tuple[sp.Expr, Vector, sp.Matrix]:
     """The inertia with its entries recorded (the tensor's six distinct entries once each)."""
     mass, first_moment, rotational = inertia
     entries = {}

@@ -25,9 +25,9 @@ from collections.abc import Sequence
 import sympy as sp
 
 from derive.symbolic import budget
-from derive.symbolic.dynamics import Dynamics, Quantity, is_trivial
+from derive.symbolic.dynamics import Dynamics, Quantity
+from derive.symbolic.recorder import Definition, is_trivial
 
-Definition = tuple[sp.Symbol, sp.Expr]
 
 
 def inverse_dynamics_partials(dyn: Dynamics) -> Quantity:

@@ -56,11 +56,11 @@ from derive.symbolic import budget
 from derive.symbolic.dynamics import (
     DynamicsError,
     Quantity,
-    is_trivial,
     metres_per_unit,
     rate_symbols,
 )
 from derive.symbolic.kinematics import Kinematics, joint_axes_in_child_frames, placement_matrix
+from derive.symbolic.recorder import Recorder
 from derive.symbolic.vectors import (
     Vector,
     add,
@@ -72,7 +72,6 @@ from derive.symbolic.vectors import (
     zero,
 )
 
-Definition = tuple[sp.Symbol, sp.Expr]
 
 BODY_PARAMETERS = ("m", "mx", "my", "mz", "XX", "XY", "YY", "XZ", "YZ", "ZZ")
 DRIVE_PARAMETERS = ("Ia", "fv", "fcp", "fcn")
@@ -296,25 +295,6 @@ def _lumped_inertia(bodies: Sequence[tuple[Body, sp.Matrix]], scale: sp.Expr) ->
 # -- the recursion ------------------------------------------------------------------------
 
 
-class _Recorder:
-    """Names every non-trivial expression it is given: ``_Y_<k>`` = expression."""
-
-    def __init__(self) -> None:
-        self.definitions: list[Definition] = []
-
-    def record(self, expression: sp.Expr) -> sp.Expr:
-        expression = sp.sympify(expression)
-        if is_trivial(expression):
-            return expression
-        symbol = sp.Symbol(f"_Y_{len(self.definitions)}", real=True)
-        self.definitions.append((symbol, expression))
-        return symbol
-
-    def vector(self, values: Sequence[sp.Expr]) -> Vector:
-        x, y, z = (self.record(value) for value in values)
-        return (x, y, z)
-
-
 @dataclass(frozen=True)
 class _Row:
     """One table row in SI: rotation (frame i−1 ← i), origin (m), and for a moving joint its
@@ -354,7 +334,7 @@ def _derived_regressor(kin: Kinematics, parameters: DynamicParameters) -> Regres
                 for joint in robot.moving_joints]
     rates = [s * rate for s, rate in zip(si_scale, qd, strict=True)]
     accelerations = [s * rate for s, rate in zip(si_scale, qdd, strict=True)]
-    recorder = _Recorder()
+    recorder = Recorder("Y")
 
     base = placement_matrix(robot.base)
     gravity = base[:3, :3].T * sp.Matrix(robot.gravity)
@@ -405,7 +385,7 @@ def _derived_regressor(kin: Kinematics, parameters: DynamicParameters) -> Regres
     )
 
 
-def _body_block(recorder: _Recorder, omega: Vector, velocity: Vector, alpha: Vector,
+def _body_block(recorder: Recorder, omega: Vector, velocity: Vector, alpha: Vector,
                 acceleration: Vector) -> list[tuple[Vector, Vector]]:
     """The spatial force (n, f) at frame i's origin per unit of each of the 10 parameters."""
     classical = recorder.vector(add(acceleration, cross(omega, velocity)))  # ā
@@ -436,14 +416,14 @@ def _joint_force(row: _Row, moment: Vector, force: Vector) -> sp.Expr:
     return dot(row.axis, moment) + dot(cross(row.point, row.axis), force)
 
 
-def _transform_motion(recorder: _Recorder, row: _Row, omega: Vector, velocity: Vector) -> tuple[Vector, Vector]:
+def _transform_motion(recorder: Recorder, row: _Row, omega: Vector, velocity: Vector) -> tuple[Vector, Vector]:
     """A motion (ω, v) of frame i−1 in frame i: (Rᵀω, Rᵀ(v + ω × p))."""
     rotation = row.rotation.T
     return (recorder.vector(matrix_times(rotation, omega)),
             recorder.vector(matrix_times(rotation, add(velocity, cross(omega, row.origin)))))
 
 
-def _transform_force(recorder: _Recorder, row: _Row, moment: Vector, force: Vector) -> tuple[Vector, Vector]:
+def _transform_force(recorder: Recorder, row: _Row, moment: Vector, force: Vector) -> tuple[Vector, Vector]:
     """A force (n, f) at frame i's origin in frame i−1: (R n + p × R f, R f)."""
     rotated = recorder.vector(matrix_times(row.rotation, force))
     return recorder.vector(add(matrix_times(row.rotation, moment), cross(row.origin, rotated))), rotated
