@@ -149,3 +149,22 @@ def test_batches_equal_single_calls(modules, rng):
             np.testing.assert_allclose(batch[k], single, rtol=1e-12, atol=1e-12, err_msg=name)
         rows = symbolic.evaluate_batch(getattr(symbolic, name), *arguments)
         np.testing.assert_allclose(rows, batch, rtol=1e-10, atol=1e-10, err_msg=name)
+
+
+def test_compiled_functions_have_them(modules, rng):
+    """compiled_functions: the four routines (single calls through the extension, batches,
+    epsilon as a fourth joint array) equal the NumPy module's."""
+    from derive.compiled import compiled_functions
+
+    numeric, _ = modules("puma560")
+    arm = compiled_functions(load_robot("puma560"))
+    q, qd, qdd = _states(numeric, rng, count=5)
+    epsilon = np.full(6, 0.02)
+    calls = {"rigid_body_dynamics": (q, qd, qdd), "nonlinear_effects": (q, qd),
+             "friction_smooth": (qd, np.tile(epsilon, (5, 1))),
+             "inverse_dynamics_smooth": (q, qd, qdd, np.tile(epsilon, (5, 1)))}
+    for name, arrays in calls.items():
+        expected = getattr(numeric, name)(*arrays)
+        np.testing.assert_allclose(getattr(arm, name)(*arrays), expected, rtol=1e-12, atol=1e-12)
+        single = getattr(arm, name)(*(array[2] for array in arrays))
+        np.testing.assert_allclose(single, expected[2], rtol=1e-12, atol=1e-12)

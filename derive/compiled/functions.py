@@ -80,7 +80,8 @@ COMPILER_NAMES = ("cc", "gcc")
 ROUTINES = ("transforms", "forward", "jacobian", "twist", "jacobian_dot", "tool_acceleration")
 DYNAMICS_ROUTINES = ("inverse_dynamics", "mass_matrix", "coriolis", "gravity", "friction",
                      "forward_dynamics", "kinetic_energy", "potential_energy", "regressor",
-                     "base_regressor")
+                     "base_regressor", "rigid_body_dynamics", "nonlinear_effects",
+                     "friction_smooth", "inverse_dynamics_smooth")
 # The dynamics' derivatives: stacked results (2 or 3, DOF, DOF), returned as tuples of matrices.
 DERIVATIVE_ROUTINES = ("inverse_dynamics_derivatives", "forward_dynamics_derivatives")
 __all__ = ["CacheError", "CompiledKinematics", "CompilerError", "cache_folder", "compile_casadi_c",
@@ -246,7 +247,8 @@ class CompiledKinematics:
     threads (each thread calls through its own buffers). A robot with inertial data also
     has ``inverse_dynamics``, ``mass_matrix``, ``coriolis``, ``gravity``, ``friction``,
     ``forward_dynamics``, ``kinetic_energy``, ``potential_energy``, ``regressor`` (..., DOF,
-    P) and ``base_regressor`` (..., DOF, b): units and shapes as the NumPy module's, the
+    P), ``base_regressor`` (..., DOF, b), ``rigid_body_dynamics``, ``nonlinear_effects``,
+    ``friction_smooth`` and ``inverse_dynamics_smooth``: units and shapes as the NumPy module's, the
     joint arrays given by position (only ``out`` by keyword); π, β and their names are the
     NumPy module's constants (``DYNAMIC_PARAMETERS``, ``BASE_PARAMETERS``, …), and
     ``inverse_dynamics_derivatives`` (2 matrices) and ``forward_dynamics_derivatives`` (3):
@@ -395,6 +397,8 @@ def result_shapes(robot: Robot, base_count: int = 0) -> dict[str, tuple[int, ...
               "inverse_dynamics": (dof,), "mass_matrix": (dof, dof),
               "coriolis": (dof, dof), "gravity": (dof,), "friction": (dof,),
               "forward_dynamics": (dof,), "kinetic_energy": (), "potential_energy": (),
+              "rigid_body_dynamics": (dof,), "nonlinear_effects": (dof,),
+              "friction_smooth": (dof,), "inverse_dynamics_smooth": (dof,),
               "regressor": (dof, len(BODY_PARAMETERS + DRIVE_PARAMETERS) * dof),
               "base_regressor": (dof, base_count),
               "inverse_dynamics_derivatives": (2, dof, dof),

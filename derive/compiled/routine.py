@@ -111,6 +111,9 @@ class CompiledRoutine:
                     mine.trigger()
                     return mine.output.copy()
                 return evaluate((q, qd), out)
+        elif len(self.argument_names) > 3:  # inverse_dynamics_smooth's epsilon: no fast path
+            def call(*arrays: ArrayLike, out: np.ndarray | None = None) -> np.ndarray:
+                return evaluate(arrays, out)
         else:
             def call(q: ArrayLike, qd: ArrayLike, third: ArrayLike,
                      out: np.ndarray | None = None) -> np.ndarray:
