@@ -416,52 +416,41 @@ def _build_inverse_dynamics() -> casadi.Function:
     psi = q[3]
     _qd_phi = qd[0]
     _qd_theta = qd[1]
-    _qd_psi = qd[3]
     _qdd_phi = qdd[0]
     _qdd_theta = qdd[1]
     _qdd_d1 = qdd[2]
     _qdd_psi = qdd[3]
 
-    # Intermediate terms (32)
-    _t0 = casadi.cos(theta)
-    _t1 = 0.275*_qd_phi
-    _t2 = _t0*_t1
-    _t3 = 0.205*_qd_phi + _t2
-    _t4 = casadi.sin(theta)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_phi - _qd_theta
-    _t7 = 0.275*_qd_theta
-    _t8 = _t4**2.0
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_phi - _qdd_theta
-    _t11 = 0.275*_qdd_phi
-    _t12 = _t0*_t11
-    _t13 = 0.205*_qdd_phi + _t12
-    _t14 = -_qd_theta*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta*_t5 - 0.275*_qdd_theta - _t0*_t13 - _t11*_t8
-    _t16 = casadi.cos(psi)
-    _t17 = casadi.sin(psi)
-    _t18 = _t16*_t5 + _t17*_t9
-    _t19 = _t16*_t9 - _t17*_t5
-    _t20 = _qd_psi + _t6
-    _t21 = _qdd_psi + _t10
-    _t22 = 0.2*_t19
-    _t23 = 0.2*_t17
-    _t24 = _qd_psi*_t22 + 0.2*_t14*_t16 + _t15*_t23 - _t20*_t22
-    _t25 = -0.2*_qd_psi*_t18 - _t14*_t23 + 0.2*_t15*_t16 + 0.2*_t18*_t20
-    _t26 = 6.25e-05*_t21
-    _t27 = -0.4125*_t6 + 3.0*_t9
-    _t28 = 0.08394375*_t10 - 0.4125*_t15 + _t26 + _t27*_t5 - 3.0*_t5*_t9
-    _t29 = 3.5*_t14 + _t16*_t24 - _t17*_t25 - _t27*_t6 - 0.5*_t6*_t9
-    _t30 = -0.4125*_t10 + 3.5*_t15 + _t16*_t25 + _t17*_t24 + 3.5*_t5*_t6
-    _t31 = -_t0*_t30 + _t29*_t4
+    # Intermediate terms (22)
+    _t0 = -0.205*_qd_phi**2.0
+    _t1 = -_qd_phi - _qd_theta
+    _t2 = -_qdd_phi - _qdd_theta
+    _t3 = _t1**2.0
+    _t4 = casadi.cos(theta)
+    _t5 = casadi.sin(theta)
+    _t6 = 0.205*_qdd_phi
+    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
+    _t9 = -0.1375*_t2 + _t8
+    _t10 = casadi.cos(psi)
+    _t11 = casadi.sin(psi)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_psi + _t2
+    _t15 = 6.25e-05*_t14
+    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
+    _t17 = 0.2*_t12
+    _t18 = 0.2*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
+    _t21 = _t19*_t5 - _t20*_t4
 
     # Output terms: tau (4 non-zero of 4x1)
     _tau = casadi.SX(4, 1)
-    _tau[0] = 0.06555833333333333*_qdd_phi + 0.275*_t0*_t31 - _t28 + 0.205*_t31 - 0.275*_t4*(_t0*_t29 + _t30*_t4)
-    _tau[1] = -_t28 - 0.275*_t30
+    _tau[0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
+    _tau[1] = -_t16 - 0.275*_t20
     _tau[2] = 0.0007*_qdd_d1 - 6.867
-    _tau[3] = _t26
+    _tau[3] = _t15
     return casadi.Function(
         "inverse_dynamics",
         [q, qd, qdd],
@@ -630,13 +619,12 @@ def _build_forward_dynamics() -> casadi.Function:
     psi = q[3]
     _qd_phi = qd[0]
     _qd_theta = qd[1]
-    _qd_psi = qd[3]
     _tau_phi = tau[0]
     _tau_theta = tau[1]
     _tau_d1 = tau[2]
     _tau_psi = tau[3]
 
-    # Intermediate terms (42)
+    # Intermediate terms (34)
     _t0 = casadi.cos(theta)
     _t1 = -0.4125*_t0
     _t2 = 1.0175*_t0 + _t1 - 0.41
@@ -644,48 +632,40 @@ def _build_forward_dynamics() -> casadi.Function:
     _t4 = _t3**2.0
     _t5 = 0.2798125*_t0**2.0 + 0.55*_t0*_t1 + 0.41*_t2 + 0.0529375*_t4 + 0.47315708333333334
     _t6 = 0.605*_t0
-    _t7 = 0.275*_qd_phi
-    _t8 = _t0*_t7
-    _t9 = 0.205*_qd_phi + _t8
-    _t10 = -_t3*_t8 + _t3*_t9
-    _t11 = -_qd_phi - _qd_theta
-    _t12 = 0.275*_qd_theta
-    _t13 = -_t0*_t9 - _t12 - _t4*_t7
-    _t14 = -_qd_theta*_t13 + _t11*_t12
-    _t15 = _qd_theta*_t10
-    _t16 = -0.4125*_t11 + 3.0*_t13
-    _t17 = -3.0*_t10*_t13 + _t10*_t16 - 0.4125*_t15
-    _t18 = casadi.cos(psi)
-    _t19 = casadi.sin(psi)
-    _t20 = _t10*_t18 + _t13*_t19
-    _t21 = -_t10*_t19 + _t13*_t18
-    _t22 = _qd_psi + _t11
-    _t23 = 0.2*_t21
-    _t24 = 0.2*_t19
-    _t25 = _qd_psi*_t23 + 0.2*_t14*_t18 + _t15*_t24 - _t22*_t23
-    _t26 = -0.2*_qd_psi*_t20 - _t14*_t24 + 0.2*_t15*_t18 + 0.2*_t20*_t22
-    _t27 = -0.5*_t11*_t13 - _t11*_t16 + 3.5*_t14 + _t18*_t25 - _t19*_t26
-    _t28 = 3.5*_t10*_t11 + 3.5*_t15 + _t18*_t26 + _t19*_t25
-    _t29 = -_t0*_t28 + _t27*_t3
-    _t30 = 0.275*_t0
-    _t31 = _t17 - _t29*_t30 - 0.205*_t29 + 0.275*_t3*(_t0*_t27 + _t28*_t3) + _tau_phi
-    _t32 = 1.0/_t5
-    _t33 = _t32*(_t30*_t6 + 0.166375*_t4 + 0.205*_t6 - 0.02943125)
-    _t34 = -_t33**2.0*_t5 + 0.13694375
-    _t35 = 1.0/_t34
-    _t36 = 6.25e-05*_t32
-    _t37 = _t35*(_t33*_t36*_t5 - 6.25e-05)
-    _t38 = _t17 + 0.275*_t28 - _t31*_t33 + _tau_theta
-    _t39 = _t31*_t32
-    _t40 = (-_t37*_t38 + 6.25e-05*_t39 + _tau_psi)/(-3.90625e-09*_t32**2.0*_t5 - _t34*_t37**2.0 + 6.25e-05)
-    _t41 = _t35*_t38 - _t37*_t40
+    _t7 = -0.205*_qd_phi**2.0
+    _t8 = _t3*_t7
+    _t9 = -_qd_phi - _qd_theta
+    _t10 = _t9**2.0
+    _t11 = _t0*_t7 - 0.275*_t10
+    _t12 = casadi.sin(psi)
+    _t13 = casadi.cos(psi)
+    _t14 = _t11*_t13 + _t12*_t8
+    _t15 = -_t11*_t12 + _t13*_t8
+    _t16 = 0.2*_t14
+    _t17 = 0.2*_t15
+    _t18 = 0.4125*_t10 + 3.5*_t11 - _t12*_t17 + _t13*_t16
+    _t19 = _t12*_t16 + _t13*_t17 + 3.5*_t8
+    _t20 = -_t0*_t19 + _t18*_t3
+    _t21 = 0.4125*_t8
+    _t22 = 0.275*_t0
+    _t23 = -_t20*_t22 - 0.205*_t20 - _t21 + 0.275*_t3*(_t0*_t18 + _t19*_t3) + _tau_phi
+    _t24 = 1.0/_t5
+    _t25 = _t24*(_t22*_t6 + 0.166375*_t4 + 0.205*_t6 - 0.02943125)
+    _t26 = -_t25**2.0*_t5 + 0.13694375
+    _t27 = 1.0/_t26
+    _t28 = 6.25e-05*_t24
+    _t29 = _t27*(_t25*_t28*_t5 - 6.25e-05)
+    _t30 = 0.275*_t19 - _t21 - _t23*_t25 + _tau_theta
+    _t31 = _t23*_t24
+    _t32 = (-_t29*_t30 + 6.25e-05*_t31 + _tau_psi)/(-3.90625e-09*_t24**2.0*_t5 - _t26*_t29**2.0 + 6.25e-05)
+    _t33 = _t27*_t30 - _t29*_t32
 
     # Output terms: qdd (4 non-zero of 4x1)
     _qdd = casadi.SX(4, 1)
-    _qdd[0] = -_t33*_t41 + _t36*_t40 + _t39
-    _qdd[1] = _t41
+    _qdd[0] = -_t25*_t33 + _t28*_t32 + _t31
+    _qdd[1] = _t33
     _qdd[2] = 1428.5714285714287*_tau_d1 + 9810.0
-    _qdd[3] = _t40
+    _qdd[3] = _t32
     return casadi.Function(
         "forward_dynamics",
         [q, qd, tau],
@@ -788,129 +768,298 @@ def _build__inverse_dynamics_partials() -> casadi.Function:
     psi = q[3]
     _qd_phi = qd[0]
     _qd_theta = qd[1]
-    _qd_psi = qd[3]
     _qdd_phi = qdd[0]
     _qdd_theta = qdd[1]
 
-    # Intermediate terms (98)
-    _t0 = -_qd_phi - _qd_theta
-    _t1 = 0.275*_qd_theta
-    _t2 = casadi.cos(theta)
-    _t3 = 0.275*_t2
-    _t4 = _qd_phi*_t3
-    _t5 = 0.205*_qd_phi + _t4
-    _t6 = _t2*_t5
-    _t7 = casadi.sin(theta)
-    _t8 = 0.275*_t7**2.0
-    _t9 = -_qd_phi*_t8 - _t1 - _t6
-    _t10 = _qdd_phi*_t3
-    _t11 = 0.205*_qdd_phi + _t10
-    _t12 = -_t10*_t7 + _t11*_t7
-    _t13 = -_qd_theta*_t9 + _t0*_t1 + _t12
-    _t14 = _t11*_t2
-    _t15 = -_t4*_t7 + _t5*_t7
-    _t16 = _qd_theta*_t15 - _qdd_phi*_t8 - 0.275*_qdd_theta - _t14
-    _t17 = _qd_psi + _t0
-    _t18 = casadi.cos(psi)
-    _t19 = casadi.sin(psi)
-    _t20 = -_t15*_t19 + _t18*_t9
-    _t21 = 0.2*_t20
-    _t22 = 0.2*_t18
-    _t23 = 0.2*_t19
-    _t24 = _t13*_t22 + _t16*_t23
-    _t25 = _qd_psi*_t21 - _t17*_t21 + _t24
-    _t26 = _t15*_t18 + _t19*_t9
-    _t27 = 0.2*_t26
-    _t28 = _t13*_t23
-    _t29 = -_qd_psi*_t27 + 0.2*_t16*_t18 + 0.2*_t17*_t26 - _t28
-    _t30 = -3.0*_t9
-    _t31 = 0.4125*_t0
-    _t32 = _t19*_t29
-    _t33 = 0.5*_t9
-    _t34 = -_t0*_t33 - _t0*(-_t30 - _t31) + 3.5*_t13 + _t18*_t25 - _t32
-    _t35 = _t19*_t25
-    _t36 = _t18*_t29
-    _t37 = 3.5*_t15
-    _t38 = 0.4125*_qdd_phi + 0.4125*_qdd_theta + _t0*_t37 + 3.5*_t16 + _t35 + _t36
-    _t39 = 0.275*_t2**2.0
-    _t40 = -_qd_phi*_t39 + _t6
-    _t41 = _t3 + 0.205
-    _t42 = -_t3*_t7 + _t41*_t7
-    _t43 = -_t2*_t41 - _t8
-    _t44 = -_qd_theta*_t15 - _qdd_phi*_t39 + _t14
-    _t45 = -_qd_theta*_t43 - _t1
-    _t46 = 0.275*_t0 - _t9
-    _t47 = _qd_theta*_t40 + _t12
-    _t48 = _qd_theta*_t42
-    _t49 = -_t31*_t40 - 0.4125*_t47
-    _t50 = 0.4125*_t15 - _t31*_t42 - 0.4125*_t48
-    _t51 = 0.825*_t0 + _t30
-    _t52 = _t15*_t19 + _t18*_t40
-    _t53 = _t18*_t42 + _t19*_t43
-    _t54 = -_t19
-    _t55 = _t15*_t18 + _t40*_t54
-    _t56 = -_t26
-    _t57 = _t18*_t43 + _t42*_t54
-    _t58 = 0.2*_t55
-    _t59 = 0.2*_t18
-    _t60 = 0.2*_t19
-    _t61 = _qd_psi*_t58 - _t17*_t58 + _t44*_t59 + _t47*_t60
-    _t62 = 0.2*_t56
-    _t63 = _qd_psi*_t62 + _t16*_t22 - _t17*_t62 - _t28
-    _t64 = 0.2*_t57
-    _t65 = _qd_psi*_t64 - _t17*_t64 + _t21 + _t45*_t59 + _t48*_t60
-    _t66 = 0.055*_t18
-    _t67 = -_qd_psi*_t66 + _t15*_t60 + _t17*_t66 + _t21 + _t46*_t59
-    _t68 = 0.2*_t54
-    _t69 = 0.2*_t18
-    _t70 = 0.2*_t52
-    _t71 = -_qd_psi*_t70 + _t17*_t70 + _t44*_t68 + _t47*_t69
-    _t72 = -0.2*_qd_psi*_t20 + 0.2*_t17*_t20 - _t24
-    _t73 = -_t27
-    _t74 = 0.2*_t53
-    _t75 = -_qd_psi*_t74 + _t17*_t74 + _t45*_t68 + _t48*_t69 + _t73
-    _t76 = 0.055*_t19
-    _t77 = _qd_psi*_t76 + _t15*_t69 - _t17*_t76 + _t46*_t68 + _t73
-    _t78 = _t18*_t63 - _t35 - _t36 + _t54*_t72
-    _t79 = _t18*_t25 + _t18*_t72 + _t19*_t63 - _t32
-    _t80 = _t18*_t77 + _t19*_t67
-    _t81 = 3.5*_t0
-    _t82 = -_t15*_t81 + _t18*_t61 + 3.5*_t44 + _t54*_t71
-    _t83 = _t33 - _t51
-    _t84 = _t18*_t65 - _t43*_t81 + 3.5*_t45 + _t54*_t75 + _t83
-    _t85 = 0.9625*_t0 + _t18*_t67 + 3.5*_t46 + _t54*_t77 + _t83
-    _t86 = _t18*_t71 + _t19*_t61 + _t40*_t81 + 3.5*_t47
-    _t87 = _t18*_t75 + _t19*_t65 - _t37 + _t42*_t81 + 3.5*_t48
-    _t88 = -_t2
-    _t89 = _t2*_t34 + _t38*_t7
-    _t90 = _t7*_t82 + _t86*_t88 + _t89
-    _t91 = _t7*_t78 + _t79*_t88
-    _t92 = _t7*_t84 + _t87*_t88
-    _t93 = _t7*_t85 + _t80*_t88
-    _t94 = 0.275*_t7
-    _t95 = -_t94
-    _t96 = _t2*_t38
-    _t97 = _t34*_t7
+    # Intermediate terms (58)
+    _t0 = -0.205*_qd_phi**2.0
+    _t1 = -_qd_phi - _qd_theta
+    _t2 = -_qdd_phi - _qdd_theta
+    _t3 = _t1**2.0
+    _t4 = casadi.cos(theta)
+    _t5 = casadi.sin(theta)
+    _t6 = 0.205*_qdd_phi
+    _t7 = _t0*_t4 + _t5*_t6
+    _t8 = -0.275*_t3 + _t7
+    _t9 = _t0*_t5
+    _t10 = _t4*_t6
+    _t11 = -_t10 + 0.275*_t2 + _t9
+    _t12 = casadi.cos(psi)
+    _t13 = casadi.sin(psi)
+    _t14 = _t11*_t12 - _t13*_t8
+    _t15 = 0.2*_t12
+    _t16 = 0.2*_t13
+    _t17 = _t11*_t13 + _t12*_t8
+    _t18 = -_t14*_t16 + _t15*_t17
+    _t19 = _t18 + 0.4125*_t3 + 3.5*_t8
+    _t20 = _t16*_t17
+    _t21 = _t14*_t15
+    _t22 = 3.5*_t11 - 0.4125*_t2 + _t20 + _t21
+    _t23 = _t10 - _t9
+    _t24 = 0.41*_qd_phi
+    _t25 = -_t24*_t5
+    _t26 = 0.55*_t1 - _t24*_t4
+    _t27 = _t12*_t23 + _t13*_t7
+    _t28 = _t12*_t26 + _t13*_t25
+    _t29 = 0.55*_t1
+    _t30 = _t12*_t29
+    _t31 = -_t13
+    _t32 = _t12*_t7 + _t23*_t31
+    _t33 = -_t17
+    _t34 = _t12*_t25 + _t26*_t31
+    _t35 = _t29*_t31
+    _t36 = -_t16
+    _t37 = _t14*_t15 - _t20 - _t21 + _t33*_t36
+    _t38 = _t14*_t16 + _t15*_t33 + _t18
+    _t39 = _t15*_t35 + _t16*_t30
+    _t40 = _t15*_t27 + 3.5*_t23 + _t32*_t36
+    _t41 = -0.825*_t1 + _t15*_t28 + 3.5*_t26 + _t34*_t36
+    _t42 = 1.1*_t1 + _t15*_t30 + _t35*_t36
+    _t43 = _t15*_t32 + _t16*_t27 + 3.5*_t7
+    _t44 = _t15*_t34 + _t16*_t28 + 3.5*_t25
+    _t45 = -_t4
+    _t46 = _t19*_t4 + _t22*_t5
+    _t47 = _t40*_t5 + _t43*_t45 + _t46
+    _t48 = _t37*_t5 + _t38*_t45
+    _t49 = _t41*_t5 + _t44*_t45
+    _t50 = _t39*_t45 + _t42*_t5
+    _t51 = 0.275*_t5
+    _t52 = -_t51
+    _t53 = 0.275*_t4
+    _t54 = 0.4125*_t7
+    _t55 = _t22*_t4
+    _t56 = _t19*_t5
+    _t57 = 0.4125*_t25
 
     # Output terms: dtau1 (4 non-zero of 4x4)
     _dtau1 = casadi.SX(4, 4)
-    _dtau1[0, 1] = -_t3*_t89 + _t3*_t90 - _t49 + 0.205*_t90 - _t94*(-_t96 + _t97) + _t95*(_t2*_t82 + _t7*_t86 + _t96 - _t97)
-    _dtau1[0, 3] = _t3*_t91 + 0.205*_t91 + _t95*(_t2*_t78 + _t7*_t79)
-    _dtau1[1, 1] = -_t49 - 0.275*_t86
-    _dtau1[1, 3] = -0.275*_t79
+    _dtau1[0, 1] = -_t46*_t53 + _t47*_t53 + 0.205*_t47 - _t51*(-_t55 + _t56) + _t52*(_t4*_t40 + _t43*_t5 + _t55 - _t56) + _t54
+    _dtau1[0, 3] = _t48*_t53 + 0.205*_t48 + _t52*(_t37*_t4 + _t38*_t5)
+    _dtau1[1, 1] = -0.275*_t43 + _t54
+    _dtau1[1, 3] = -0.275*_t38
 
     # Output terms: dtau2 (4 non-zero of 4x4)
     _dtau2 = casadi.SX(4, 4)
-    _dtau2[0, 0] = _t3*_t92 - _t50 + 0.205*_t92 + _t95*(_t2*_t84 + _t7*_t87)
-    _dtau2[0, 1] = _t3*_t93 + 0.205*_t93 + _t95*(_t2*_t85 + _t7*_t80)
-    _dtau2[1, 0] = -_t50 - 0.275*_t87
-    _dtau2[1, 1] = -0.275*_t80
+    _dtau2[0, 0] = _t49*_t53 + 0.205*_t49 + _t52*(_t4*_t41 + _t44*_t5) + _t57
+    _dtau2[0, 1] = _t50*_t53 + 0.205*_t50 + _t52*(_t39*_t5 + _t4*_t42)
+    _dtau2[1, 0] = -0.275*_t44 + _t57
+    _dtau2[1, 1] = -0.275*_t39
     return casadi.Function(
         "inverse_dynamics_partials",
         [q, qd, qdd],
         [_dtau1, _dtau2],
         ["q", "qd", "qdd"],
         ["dtau1", "dtau2"],
+    )
+
+
+def _build_rigid_body_dynamics() -> casadi.Function:
+    """Build the Function ``rigid_body_dynamics(q, qd, qdd) -> tau_rb``.
+
+    Rigid-body torques M(q) s∘q̈ + C(q, q̇) s∘q̇ + g(q): inverse_dynamics without the drives' friction, motor armature included (Pinocchio's rnea with model.armature).
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or mm (prismatic).
+        qd: 4x1, joint velocities, rad/s or mm/s.
+        qdd: 4x1, joint accelerations, rad/s² or mm/s².
+
+    Outputs:
+        tau_rb: 4x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    theta = q[1]
+    psi = q[3]
+    _qd_phi = qd[0]
+    _qd_theta = qd[1]
+    _qdd_phi = qdd[0]
+    _qdd_theta = qdd[1]
+    _qdd_d1 = qdd[2]
+    _qdd_psi = qdd[3]
+
+    # Intermediate terms (22)
+    _t0 = -0.205*_qd_phi**2.0
+    _t1 = -_qd_phi - _qd_theta
+    _t2 = -_qdd_phi - _qdd_theta
+    _t3 = _t1**2.0
+    _t4 = casadi.cos(theta)
+    _t5 = casadi.sin(theta)
+    _t6 = 0.205*_qdd_phi
+    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
+    _t9 = -0.1375*_t2 + _t8
+    _t10 = casadi.cos(psi)
+    _t11 = casadi.sin(psi)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_psi + _t2
+    _t15 = 6.25e-05*_t14
+    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
+    _t17 = 0.2*_t12
+    _t18 = 0.2*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
+    _t21 = _t19*_t5 - _t20*_t4
+
+    # Output terms: tau_rb (4 non-zero of 4x1)
+    _tau_rb = casadi.SX(4, 1)
+    _tau_rb[0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
+    _tau_rb[1] = -_t16 - 0.275*_t20
+    _tau_rb[2] = 0.0007*_qdd_d1 - 6.867
+    _tau_rb[3] = _t15
+    return casadi.Function(
+        "rigid_body_dynamics",
+        [q, qd, qdd],
+        [_tau_rb],
+        ["q", "qd", "qdd"],
+        ["tau_rb"],
+    )
+
+
+def _build_nonlinear_effects() -> casadi.Function:
+    """Build the Function ``nonlinear_effects(q, qd) -> h``.
+
+    Bias torques h(q, q̇) = C(q, q̇) s∘q̇ + g(q), no friction (Pinocchio's nonLinearEffects): tau = M s∘q̈ + h + friction(q̇).
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or mm (prismatic).
+        qd: 4x1, joint velocities, rad/s or mm/s.
+
+    Outputs:
+        h: 4x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    theta = q[1]
+    psi = q[3]
+    _qd_phi = qd[0]
+    _qd_theta = qd[1]
+
+    # Intermediate terms (17)
+    _t0 = -0.205*_qd_phi**2.0
+    _t1 = casadi.sin(theta)
+    _t2 = _t0*_t1
+    _t3 = -_qd_phi - _qd_theta
+    _t4 = _t3**2.0
+    _t5 = casadi.cos(theta)
+    _t6 = _t0*_t5 - 0.275*_t4
+    _t7 = casadi.sin(psi)
+    _t8 = casadi.cos(psi)
+    _t9 = _t2*_t7 + _t6*_t8
+    _t10 = _t2*_t8 - _t6*_t7
+    _t11 = 0.2*_t9
+    _t12 = 0.2*_t10
+    _t13 = _t11*_t8 - _t12*_t7 + 0.4125*_t4 + 3.5*_t6
+    _t14 = _t11*_t7 + _t12*_t8 + 3.5*_t2
+    _t15 = _t1*_t13 - _t14*_t5
+    _t16 = 0.4125*_t2
+
+    # Output terms: h (3 non-zero of 4x1)
+    _h = casadi.SX(4, 1)
+    _h[0] = -0.275*_t1*(_t1*_t14 + _t13*_t5) + 0.275*_t15*_t5 + 0.205*_t15 + _t16
+    _h[1] = -0.275*_t14 + _t16
+    _h[2] = -6.867
+    return casadi.Function(
+        "nonlinear_effects",
+        [q, qd],
+        [_h],
+        ["q", "qd"],
+        ["h"],
+    )
+
+
+def _build_friction_smooth() -> casadi.Function:
+    """Build the Function ``friction_smooth(qd, epsilon) -> tau_f``.
+
+    Smooth friction: friction(q̇) with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation.
+
+    Inputs:
+        qd: 4x1, joint velocities, rad/s or mm/s.
+        epsilon: 4x1, velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or mm/s like qd (e.g. 0.01 rad/s).
+
+    Outputs:
+        tau_f: 4x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    qd = casadi.SX.sym("qd", 4)
+    epsilon = casadi.SX.sym("epsilon", 4)
+
+    # Intermediate terms (0)
+
+    # Output terms: tau_f (0 non-zero of 4x1)
+    _tau_f = casadi.SX(4, 1)
+    return casadi.Function(
+        "friction_smooth",
+        [qd, epsilon],
+        [_tau_f],
+        ["qd", "epsilon"],
+        ["tau_f"],
+    )
+
+
+def _build_inverse_dynamics_smooth() -> casadi.Function:
+    """Build the Function ``inverse_dynamics_smooth(q, qd, qdd, epsilon) -> tau``.
+
+    Inverse dynamics with smooth friction, rigid_body_dynamics + friction_smooth: inverse_dynamics with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation.
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or mm (prismatic).
+        qd: 4x1, joint velocities, rad/s or mm/s.
+        qdd: 4x1, joint accelerations, rad/s² or mm/s².
+        epsilon: 4x1, velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or mm/s like qd (e.g. 0.01 rad/s).
+
+    Outputs:
+        tau: 4x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    epsilon = casadi.SX.sym("epsilon", 4)
+    theta = q[1]
+    psi = q[3]
+    _qd_phi = qd[0]
+    _qd_theta = qd[1]
+    _qdd_phi = qdd[0]
+    _qdd_theta = qdd[1]
+    _qdd_d1 = qdd[2]
+    _qdd_psi = qdd[3]
+
+    # Intermediate terms (22)
+    _t0 = -0.205*_qd_phi**2.0
+    _t1 = -_qd_phi - _qd_theta
+    _t2 = -_qdd_phi - _qdd_theta
+    _t3 = _t1**2.0
+    _t4 = casadi.cos(theta)
+    _t5 = casadi.sin(theta)
+    _t6 = 0.205*_qdd_phi
+    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
+    _t9 = -0.1375*_t2 + _t8
+    _t10 = casadi.cos(psi)
+    _t11 = casadi.sin(psi)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_psi + _t2
+    _t15 = 6.25e-05*_t14
+    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
+    _t17 = 0.2*_t12
+    _t18 = 0.2*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
+    _t21 = _t19*_t5 - _t20*_t4
+
+    # Output terms: tau (4 non-zero of 4x1)
+    _tau = casadi.SX(4, 1)
+    _tau[0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
+    _tau[1] = -_t16 - 0.275*_t20
+    _tau[2] = 0.0007*_qdd_d1 - 6.867
+    _tau[3] = _t15
+    return casadi.Function(
+        "inverse_dynamics_smooth",
+        [q, qd, qdd, epsilon],
+        [_tau],
+        ["q", "qd", "qdd", "epsilon"],
+        ["tau"],
     )
 
 
@@ -1296,6 +1445,10 @@ forward_dynamics = _build_forward_dynamics()
 kinetic_energy = _build_kinetic_energy()
 potential_energy = _build_potential_energy()
 _inverse_dynamics_partials = _build__inverse_dynamics_partials()
+rigid_body_dynamics = _build_rigid_body_dynamics()
+nonlinear_effects = _build_nonlinear_effects()
+friction_smooth = _build_friction_smooth()
+inverse_dynamics_smooth = _build_inverse_dynamics_smooth()
 regressor = _build_regressor()
 base_regressor = _build_base_regressor()
 base_parameters = _build_base_parameters()
@@ -1363,43 +1516,48 @@ def _build_inverse_kinematics() -> casadi.Function:
     _pose_22 = pose[2, 2]
     _pose_23 = pose[2, 3]
 
-    # Intermediate terms (23)
+    # Intermediate terms (28)
     _t0 = 105.0*_pose_02 + _pose_03
     _t1 = 105.0*_pose_12 + _pose_13
     _t2 = 105.0*_pose_22 + _pose_23
     _t3 = -0.5*_t0**2.0 - 0.5*_t1**2.0 + 58825.0
     _t4 = _t3**2.0
     _t5 = casadi.sqrt(casadi.fmax(0.0, 3178140625.0 - _t4))
-    _t6 = 56375.0*_t5
-    _t7 = -56375.0*_t3
-    _t8 = casadi.atan2(-_t6, _t7)
-    _t9 = casadi.atan2(_t6, _t7)
-    _t10 = casadi.sin(_t8)
-    _t11 = 275.0*casadi.cos(_t8) + 205.0
-    _t12 = 275.0*_t10
-    _t13 = casadi.atan2(-_t0*_t12 + 1.0*_t1*_t11, _t0*_t11 + _t1*_t12)
-    _t14 = casadi.sin(_t9)
-    _t15 = 275.0*casadi.cos(_t9) + 205.0
-    _t16 = 275.0*_t14
-    _t17 = casadi.atan2(-_t0*_t16 + 1.0*_t1*_t15, _t0*_t15 + _t1*_t16)
-    _t18 = -1.0*_t2
-    _t19 = casadi.atan2(1.0*_pose_01, -1.0*_pose_11)
-    _t20 = 0.5 - 0.15915494309189535*_t19
-    _t21 = 6.283185307179586 - _t19
+    _t6 = casadi.atan2(_t5, _t3)
+    _t7 = _t6 + 3.141592653589793
+    _t8 = 3.141592653589793 - _t6
+    _t9 = (1.0/casadi.sqrt(3178140625.0*_t4 + 3178140625.0*_t5**2.0))
+    _t10 = 56375.0*_t5*_t9
+    _t11 = -_t10
+    _t12 = -15503125.0*_t3*_t9 + 205.0
+    _t13 = 275.0*_t11
+    _t14 = -1.0*_t1*_t12
+    _t15 = _t0*_t12
+    _t16 = casadi.atan2(-_t0*_t13 - _t14, _t1*_t13 + _t15)
+    _t17 = casadi.atan2(1.0*_pose_01, -1.0*_pose_11)
+    _t18 = 275.0*_t10
+    _t19 = casadi.atan2(-_t0*_t18 - _t14, _t1*_t18 + _t15)
+    _t20 = 0.15915494309189535*_t7 + 0.5
+    _t21 = _t7 + 6.283185307179586
+    _t22 = -1.0*_t2
+    _t23 = -0.15915494309189535*_t17
+    _t24 = -_t17
+    _t25 = 0.15915494309189535*_t8 + 0.5
+    _t26 = _t8 + 6.283185307179586
     _c0 = 3178140625.0031786 - _t4
 
     # Output terms: 2 rows, NaN where a condition is not >= 0
     _solutions = casadi.SX(2, 4)
     _real = _c0 >= 0.0
-    _solutions[0, 0] = casadi.if_else(_real, _t13, _NAN)
-    _solutions[0, 1] = casadi.if_else(_real, _t8, _NAN)
-    _solutions[0, 2] = casadi.if_else(_real, _t18, _NAN)
-    _solutions[0, 3] = casadi.if_else(_real, _t13 + _t21 + _t8 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t13 + _t20 + 0.15915494309189535*_t8), _NAN)
+    _solutions[0, 0] = casadi.if_else(_real, _t16, _NAN)
+    _solutions[0, 1] = casadi.if_else(_real, _t21 - 6.283185307179586*casadi.ceil(_t20), _NAN)
+    _solutions[0, 2] = casadi.if_else(_real, _t22, _NAN)
+    _solutions[0, 3] = casadi.if_else(_real, _t16 + _t21 + _t24 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t16 + _t20 + _t23), _NAN)
     _real = _c0 >= 0.0
-    _solutions[1, 0] = casadi.if_else(_real, _t17, _NAN)
-    _solutions[1, 1] = casadi.if_else(_real, _t9, _NAN)
-    _solutions[1, 2] = casadi.if_else(_real, _t18, _NAN)
-    _solutions[1, 3] = casadi.if_else(_real, _t17 + _t21 + _t9 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t17 + _t20 + 0.15915494309189535*_t9), _NAN)
+    _solutions[1, 0] = casadi.if_else(_real, _t19, _NAN)
+    _solutions[1, 1] = casadi.if_else(_real, _t26 - 6.283185307179586*casadi.ceil(_t25), _NAN)
+    _solutions[1, 2] = casadi.if_else(_real, _t22, _NAN)
+    _solutions[1, 3] = casadi.if_else(_real, _t19 + _t24 + _t26 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t19 + _t23 + _t25), _NAN)
     return casadi.Function(
         "inverse_kinematics",
         [pose],

@@ -94,6 +94,10 @@ IK_SOLUTIONS = 2
 IK_FREE_JOINT = None
 _IK_NAN_ROW = (math.nan,) * DOF
 _FLOAT64 = numpy.dtype(numpy.float64)
+# Batches of at most this many configurations are evaluated row by row on the scalar path:
+# a block costs about 1 µs per NumPy call (one per term) whatever its size, more than this
+# many rows of Python floats (benchmarks/small_batches.py).
+_SCALAR_ROWS = 16
 
 # Constant entries of transforms, zeros included: the start of every result.
 _TRANSFORMS_CONSTANTS = numpy.array((
@@ -226,6 +230,30 @@ __INVERSE_DYNAMICS_PARTIALS_CONSTANTS = numpy.array((
 )).reshape((2, 4, 4))
 __INVERSE_DYNAMICS_PARTIALS_CONSTANTS.flags.writeable = False
 
+# Constant entries of rigid_body_dynamics, zeros included: the start of every result.
+_RIGID_BODY_DYNAMICS_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((4,))
+_RIGID_BODY_DYNAMICS_CONSTANTS.flags.writeable = False
+
+# Constant entries of nonlinear_effects, zeros included: the start of every result.
+_NONLINEAR_EFFECTS_CONSTANTS = numpy.array((
+    0.0, 0.0, -6.867, 0.0,
+)).reshape((4,))
+_NONLINEAR_EFFECTS_CONSTANTS.flags.writeable = False
+
+# Constant entries of friction_smooth, zeros included: the start of every result.
+_FRICTION_SMOOTH_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((4,))
+_FRICTION_SMOOTH_CONSTANTS.flags.writeable = False
+
+# Constant entries of inverse_dynamics_smooth, zeros included: the start of every result.
+_INVERSE_DYNAMICS_SMOOTH_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((4,))
+_INVERSE_DYNAMICS_SMOOTH_CONSTANTS.flags.writeable = False
+
 # Constant entries of regressor, zeros included: the start of every result.
 _REGRESSOR_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -296,12 +324,14 @@ def _flatten(
     An argument that may overlap ``out`` is copied first: ``out`` is written block by block
     while the arguments are still being read.
     """
-    return [
-        out.reshape(-1, *out.shape[len(batch):]),
-        *(numpy.broadcast_to(argument.copy() if numpy.may_share_memory(argument, out) else argument,
-                             (*batch, argument.shape[-1])).reshape(-1, argument.shape[-1])
-          for argument in arguments),
-    ]
+    flat = [out.reshape(-1, *out.shape[len(batch):])]
+    for argument in arguments:
+        if numpy.may_share_memory(argument, out):
+            argument = argument.copy()
+        if argument.shape[:-1] != batch:  # broadcast_to costs microseconds: only where needed
+            argument = numpy.broadcast_to(argument, (*batch, argument.shape[-1]))
+        flat.append(argument.reshape(-1, argument.shape[-1]))
+    return flat
 
 
 def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -327,6 +357,13 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = q.shape[:-1]
     out = _output(out, batch + (4, 4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _transforms_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 2048):
         stop = start + 2048
         _transforms_block(flat_out[start:stop], flat_q[start:stop])
@@ -464,6 +501,13 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = q.shape[:-1]
     out = _output(out, batch + (4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _forward_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _forward_block(flat_out[start:stop], flat_q[start:stop])
@@ -543,6 +587,13 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = q.shape[:-1]
     out = _output(out, batch + (6, 4))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _jacobian_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _jacobian_block(flat_out[start:stop], flat_q[start:stop])
@@ -612,9 +663,16 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
             return _twist_one(q.tolist(), qd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _twist_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _twist_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
@@ -692,9 +750,16 @@ def jacobian_dot(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) 
             return _jacobian_dot_one(q.tolist(), qd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + (6, 4))
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _jacobian_dot_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _jacobian_dot_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
@@ -775,9 +840,16 @@ def tool_acceleration(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.nd
             return _tool_acceleration_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _tool_acceleration_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _tool_acceleration_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -870,9 +942,16 @@ def inverse_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.nda
             return _inverse_dynamics_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (4,))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _inverse_dynamics_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _inverse_dynamics_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -885,53 +964,42 @@ def _inverse_dynamics_one(q: list[float], qd: list[float], qdd: list[float]) -> 
     psi = q[3]
     _qd_phi = qd[0]
     _qd_theta = qd[1]
-    _qd_psi = qd[3]
     _qdd_phi = qdd[0]
     _qdd_theta = qdd[1]
     _qdd_d1 = qdd[2]
     _qdd_psi = qdd[3]
 
-    # Intermediate terms (32)
-    _t0 = math.cos(theta)
-    _t1 = 0.275*_qd_phi
-    _t2 = _t0*_t1
-    _t3 = 0.205*_qd_phi + _t2
-    _t4 = math.sin(theta)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_phi - _qd_theta
-    _t7 = 0.275*_qd_theta
-    _t8 = ((_t4)*(_t4))
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_phi - _qdd_theta
-    _t11 = 0.275*_qdd_phi
-    _t12 = _t0*_t11
-    _t13 = 0.205*_qdd_phi + _t12
-    _t14 = -_qd_theta*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta*_t5 - 0.275*_qdd_theta - _t0*_t13 - _t11*_t8
-    _t16 = math.cos(psi)
-    _t17 = math.sin(psi)
-    _t18 = _t16*_t5 + _t17*_t9
-    _t19 = _t16*_t9 - _t17*_t5
-    _t20 = _qd_psi + _t6
-    _t21 = _qdd_psi + _t10
-    _t22 = 0.2*_t19
-    _t23 = 0.2*_t17
-    _t24 = _qd_psi*_t22 + 0.2*_t14*_t16 + _t15*_t23 - _t20*_t22
-    _t25 = -0.2*_qd_psi*_t18 - _t14*_t23 + 0.2*_t15*_t16 + 0.2*_t18*_t20
-    _t26 = 6.25e-05*_t21
-    _t27 = -0.4125*_t6 + 3.0*_t9
-    _t28 = 0.08394375*_t10 - 0.4125*_t15 + _t26 + _t27*_t5 - 3.0*_t5*_t9
-    _t29 = 3.5*_t14 + _t16*_t24 - _t17*_t25 - _t27*_t6 - 0.5*_t6*_t9
-    _t30 = -0.4125*_t10 + 3.5*_t15 + _t16*_t25 + _t17*_t24 + 3.5*_t5*_t6
-    _t31 = -_t0*_t30 + _t29*_t4
+    # Intermediate terms (22)
+    _t0 = -0.205*((_qd_phi)*(_qd_phi))
+    _t1 = -_qd_phi - _qd_theta
+    _t2 = -_qdd_phi - _qdd_theta
+    _t3 = ((_t1)*(_t1))
+    _t4 = math.cos(theta)
+    _t5 = math.sin(theta)
+    _t6 = 0.205*_qdd_phi
+    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
+    _t9 = -0.1375*_t2 + _t8
+    _t10 = math.cos(psi)
+    _t11 = math.sin(psi)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_psi + _t2
+    _t15 = 6.25e-05*_t14
+    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
+    _t17 = 0.2*_t12
+    _t18 = 0.2*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
+    _t21 = _t19*_t5 - _t20*_t4
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_CONSTANTS)
     tau = _INVERSE_DYNAMICS_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = 0.06555833333333333*_qdd_phi + 0.275*_t0*_t31 - _t28 + 0.205*_t31 - 0.275*_t4*(_t0*_t29 + _t30*_t4)
-    _tau[1] = -_t28 - 0.275*_t30
+    _tau[0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
+    _tau[1] = -_t16 - 0.275*_t20
     _tau[2] = 0.0007*_qdd_d1 - 6.867
-    _tau[3] = _t26
+    _tau[3] = _t15
     return tau
 
 
@@ -941,52 +1009,41 @@ def _inverse_dynamics_block(tau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     psi = q[:, 3]
     _qd_phi = qd[:, 0]
     _qd_theta = qd[:, 1]
-    _qd_psi = qd[:, 3]
     _qdd_phi = qdd[:, 0]
     _qdd_theta = qdd[:, 1]
     _qdd_d1 = qdd[:, 2]
     _qdd_psi = qdd[:, 3]
 
-    # Intermediate terms (32)
-    _t0 = numpy.cos(theta)
-    _t1 = 0.275*_qd_phi
-    _t2 = _t0*_t1
-    _t3 = 0.205*_qd_phi + _t2
-    _t4 = numpy.sin(theta)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_phi - _qd_theta
-    _t7 = 0.275*_qd_theta
-    _t8 = ((_t4)*(_t4))
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_phi - _qdd_theta
-    _t11 = 0.275*_qdd_phi
-    _t12 = _t0*_t11
-    _t13 = 0.205*_qdd_phi + _t12
-    _t14 = -_qd_theta*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta*_t5 - 0.275*_qdd_theta - _t0*_t13 - _t11*_t8
-    _t16 = numpy.cos(psi)
-    _t17 = numpy.sin(psi)
-    _t18 = _t16*_t5 + _t17*_t9
-    _t19 = _t16*_t9 - _t17*_t5
-    _t20 = _qd_psi + _t6
-    _t21 = _qdd_psi + _t10
-    _t22 = 0.2*_t19
-    _t23 = 0.2*_t17
-    _t24 = _qd_psi*_t22 + 0.2*_t14*_t16 + _t15*_t23 - _t20*_t22
-    _t25 = -0.2*_qd_psi*_t18 - _t14*_t23 + 0.2*_t15*_t16 + 0.2*_t18*_t20
-    _t26 = 6.25e-05*_t21
-    _t27 = -0.4125*_t6 + 3.0*_t9
-    _t28 = 0.08394375*_t10 - 0.4125*_t15 + _t26 + _t27*_t5 - 3.0*_t5*_t9
-    _t29 = 3.5*_t14 + _t16*_t24 - _t17*_t25 - _t27*_t6 - 0.5*_t6*_t9
-    _t30 = -0.4125*_t10 + 3.5*_t15 + _t16*_t25 + _t17*_t24 + 3.5*_t5*_t6
-    _t31 = -_t0*_t30 + _t29*_t4
+    # Intermediate terms (22)
+    _t0 = -0.205*((_qd_phi)*(_qd_phi))
+    _t1 = -_qd_phi - _qd_theta
+    _t2 = -_qdd_phi - _qdd_theta
+    _t3 = ((_t1)*(_t1))
+    _t4 = numpy.cos(theta)
+    _t5 = numpy.sin(theta)
+    _t6 = 0.205*_qdd_phi
+    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
+    _t9 = -0.1375*_t2 + _t8
+    _t10 = numpy.cos(psi)
+    _t11 = numpy.sin(psi)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_psi + _t2
+    _t15 = 6.25e-05*_t14
+    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
+    _t17 = 0.2*_t12
+    _t18 = 0.2*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
+    _t21 = _t19*_t5 - _t20*_t4
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_CONSTANTS
-    tau[:, 0] = 0.06555833333333333*_qdd_phi + 0.275*_t0*_t31 - _t28 + 0.205*_t31 - 0.275*_t4*(_t0*_t29 + _t30*_t4)
-    tau[:, 1] = -_t28 - 0.275*_t30
+    tau[:, 0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
+    tau[:, 1] = -_t16 - 0.275*_t20
     tau[:, 2] = 0.0007*_qdd_d1 - 6.867
-    tau[:, 3] = _t26
+    tau[:, 3] = _t15
 
 
 def mass_matrix(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1012,6 +1069,13 @@ def mass_matrix(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray
     batch = q.shape[:-1]
     out = _output(out, batch + (4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _mass_matrix_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _mass_matrix_block(flat_out[start:stop], flat_q[start:stop])
@@ -1083,9 +1147,16 @@ def coriolis(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> n
             return _coriolis_one(q.tolist(), qd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + (4, 4))
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _coriolis_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _coriolis_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
@@ -1165,6 +1236,13 @@ def gravity(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = q.shape[:-1]
     out = _output(out, batch + (4,))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _gravity_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _gravity_block(flat_out[start:stop], flat_q[start:stop])
@@ -1214,6 +1292,13 @@ def friction(qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = qd.shape[:-1]
     out = _output(out, batch + (4,))
     flat_out, flat_qd = _flatten(out, batch, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_qd.tolist())):
+                flat_out[row] = _friction_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _friction_block(flat_out[start:stop], flat_qd[start:stop])
@@ -1268,9 +1353,16 @@ def forward_dynamics(q: ArrayLike, qd: ArrayLike, tau: ArrayLike, out: numpy.nda
             return _forward_dynamics_one(q.tolist(), qd.tolist(), tau.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], tau.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == tau.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], tau.shape[:-1])
     out = _output(out, batch + (4,))
     flat_out, flat_q, flat_qd, flat_tau = _flatten(out, batch, q, qd, tau)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_tau.tolist())):
+                flat_out[row] = _forward_dynamics_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _forward_dynamics_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_tau[start:stop])
@@ -1283,13 +1375,12 @@ def _forward_dynamics_one(q: list[float], qd: list[float], tau: list[float]) -> 
     psi = q[3]
     _qd_phi = qd[0]
     _qd_theta = qd[1]
-    _qd_psi = qd[3]
     _tau_phi = tau[0]
     _tau_theta = tau[1]
     _tau_d1 = tau[2]
     _tau_psi = tau[3]
 
-    # Intermediate terms (42)
+    # Intermediate terms (34)
     _t0 = math.cos(theta)
     _t1 = -0.4125*_t0
     _t2 = 1.0175*_t0 + _t1 - 0.41
@@ -1297,49 +1388,41 @@ def _forward_dynamics_one(q: list[float], qd: list[float], tau: list[float]) -> 
     _t4 = ((_t3)*(_t3))
     _t5 = 0.2798125*((_t0)*(_t0)) + 0.55*_t0*_t1 + 0.41*_t2 + 0.0529375*_t4 + 0.47315708333333334
     _t6 = 0.605*_t0
-    _t7 = 0.275*_qd_phi
-    _t8 = _t0*_t7
-    _t9 = 0.205*_qd_phi + _t8
-    _t10 = -_t3*_t8 + _t3*_t9
-    _t11 = -_qd_phi - _qd_theta
-    _t12 = 0.275*_qd_theta
-    _t13 = -_t0*_t9 - _t12 - _t4*_t7
-    _t14 = -_qd_theta*_t13 + _t11*_t12
-    _t15 = _qd_theta*_t10
-    _t16 = -0.4125*_t11 + 3.0*_t13
-    _t17 = -3.0*_t10*_t13 + _t10*_t16 - 0.4125*_t15
-    _t18 = math.cos(psi)
-    _t19 = math.sin(psi)
-    _t20 = _t10*_t18 + _t13*_t19
-    _t21 = -_t10*_t19 + _t13*_t18
-    _t22 = _qd_psi + _t11
-    _t23 = 0.2*_t21
-    _t24 = 0.2*_t19
-    _t25 = _qd_psi*_t23 + 0.2*_t14*_t18 + _t15*_t24 - _t22*_t23
-    _t26 = -0.2*_qd_psi*_t20 - _t14*_t24 + 0.2*_t15*_t18 + 0.2*_t20*_t22
-    _t27 = -0.5*_t11*_t13 - _t11*_t16 + 3.5*_t14 + _t18*_t25 - _t19*_t26
-    _t28 = 3.5*_t10*_t11 + 3.5*_t15 + _t18*_t26 + _t19*_t25
-    _t29 = -_t0*_t28 + _t27*_t3
-    _t30 = 0.275*_t0
-    _t31 = _t17 - _t29*_t30 - 0.205*_t29 + 0.275*_t3*(_t0*_t27 + _t28*_t3) + _tau_phi
-    _t32 = 1.0/(_t5)
-    _t33 = _t32*(_t30*_t6 + 0.166375*_t4 + 0.205*_t6 - 0.02943125)
-    _t34 = -((_t33)*(_t33))*_t5 + 0.13694375
-    _t35 = 1.0/(_t34)
-    _t36 = 6.25e-05*_t32
-    _t37 = _t35*(_t33*_t36*_t5 - 6.25e-05)
-    _t38 = _t17 + 0.275*_t28 - _t31*_t33 + _tau_theta
-    _t39 = _t31*_t32
-    _t40 = (-_t37*_t38 + 6.25e-05*_t39 + _tau_psi)/(-3.90625e-09*((_t32)*(_t32))*_t5 - _t34*((_t37)*(_t37)) + 6.25e-05)
-    _t41 = _t35*_t38 - _t37*_t40
+    _t7 = -0.205*((_qd_phi)*(_qd_phi))
+    _t8 = _t3*_t7
+    _t9 = -_qd_phi - _qd_theta
+    _t10 = ((_t9)*(_t9))
+    _t11 = _t0*_t7 - 0.275*_t10
+    _t12 = math.sin(psi)
+    _t13 = math.cos(psi)
+    _t14 = _t11*_t13 + _t12*_t8
+    _t15 = -_t11*_t12 + _t13*_t8
+    _t16 = 0.2*_t14
+    _t17 = 0.2*_t15
+    _t18 = 0.4125*_t10 + 3.5*_t11 - _t12*_t17 + _t13*_t16
+    _t19 = _t12*_t16 + _t13*_t17 + 3.5*_t8
+    _t20 = -_t0*_t19 + _t18*_t3
+    _t21 = 0.4125*_t8
+    _t22 = 0.275*_t0
+    _t23 = -_t20*_t22 - 0.205*_t20 - _t21 + 0.275*_t3*(_t0*_t18 + _t19*_t3) + _tau_phi
+    _t24 = 1.0/(_t5)
+    _t25 = _t24*(_t22*_t6 + 0.166375*_t4 + 0.205*_t6 - 0.02943125)
+    _t26 = -((_t25)*(_t25))*_t5 + 0.13694375
+    _t27 = 1.0/(_t26)
+    _t28 = 6.25e-05*_t24
+    _t29 = _t27*(_t25*_t28*_t5 - 6.25e-05)
+    _t30 = 0.275*_t19 - _t21 - _t23*_t25 + _tau_theta
+    _t31 = _t23*_t24
+    _t32 = (-_t29*_t30 + 6.25e-05*_t31 + _tau_psi)/(-3.90625e-09*((_t24)*(_t24))*_t5 - _t26*((_t29)*(_t29)) + 6.25e-05)
+    _t33 = _t27*_t30 - _t29*_t32
 
     # Output terms (4 variable of 4; the rest from _FORWARD_DYNAMICS_CONSTANTS)
     qdd = _FORWARD_DYNAMICS_CONSTANTS.copy()
     _qdd = qdd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _qdd[0] = -_t33*_t41 + _t36*_t40 + _t39
-    _qdd[1] = _t41
+    _qdd[0] = -_t25*_t33 + _t28*_t32 + _t31
+    _qdd[1] = _t33
     _qdd[2] = 1428.5714285714287*_tau_d1 + 9810.0
-    _qdd[3] = _t40
+    _qdd[3] = _t32
     return qdd
 
 
@@ -1349,13 +1432,12 @@ def _forward_dynamics_block(qdd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     psi = q[:, 3]
     _qd_phi = qd[:, 0]
     _qd_theta = qd[:, 1]
-    _qd_psi = qd[:, 3]
     _tau_phi = tau[:, 0]
     _tau_theta = tau[:, 1]
     _tau_d1 = tau[:, 2]
     _tau_psi = tau[:, 3]
 
-    # Intermediate terms (42)
+    # Intermediate terms (34)
     _t0 = numpy.cos(theta)
     _t1 = -0.4125*_t0
     _t2 = 1.0175*_t0 + _t1 - 0.41
@@ -1363,48 +1445,40 @@ def _forward_dynamics_block(qdd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     _t4 = ((_t3)*(_t3))
     _t5 = 0.2798125*((_t0)*(_t0)) + 0.55*_t0*_t1 + 0.41*_t2 + 0.0529375*_t4 + 0.47315708333333334
     _t6 = 0.605*_t0
-    _t7 = 0.275*_qd_phi
-    _t8 = _t0*_t7
-    _t9 = 0.205*_qd_phi + _t8
-    _t10 = -_t3*_t8 + _t3*_t9
-    _t11 = -_qd_phi - _qd_theta
-    _t12 = 0.275*_qd_theta
-    _t13 = -_t0*_t9 - _t12 - _t4*_t7
-    _t14 = -_qd_theta*_t13 + _t11*_t12
-    _t15 = _qd_theta*_t10
-    _t16 = -0.4125*_t11 + 3.0*_t13
-    _t17 = -3.0*_t10*_t13 + _t10*_t16 - 0.4125*_t15
-    _t18 = numpy.cos(psi)
-    _t19 = numpy.sin(psi)
-    _t20 = _t10*_t18 + _t13*_t19
-    _t21 = -_t10*_t19 + _t13*_t18
-    _t22 = _qd_psi + _t11
-    _t23 = 0.2*_t21
-    _t24 = 0.2*_t19
-    _t25 = _qd_psi*_t23 + 0.2*_t14*_t18 + _t15*_t24 - _t22*_t23
-    _t26 = -0.2*_qd_psi*_t20 - _t14*_t24 + 0.2*_t15*_t18 + 0.2*_t20*_t22
-    _t27 = -0.5*_t11*_t13 - _t11*_t16 + 3.5*_t14 + _t18*_t25 - _t19*_t26
-    _t28 = 3.5*_t10*_t11 + 3.5*_t15 + _t18*_t26 + _t19*_t25
-    _t29 = -_t0*_t28 + _t27*_t3
-    _t30 = 0.275*_t0
-    _t31 = _t17 - _t29*_t30 - 0.205*_t29 + 0.275*_t3*(_t0*_t27 + _t28*_t3) + _tau_phi
-    _t32 = 1.0/(_t5)
-    _t33 = _t32*(_t30*_t6 + 0.166375*_t4 + 0.205*_t6 - 0.02943125)
-    _t34 = -((_t33)*(_t33))*_t5 + 0.13694375
-    _t35 = 1.0/(_t34)
-    _t36 = 6.25e-05*_t32
-    _t37 = _t35*(_t33*_t36*_t5 - 6.25e-05)
-    _t38 = _t17 + 0.275*_t28 - _t31*_t33 + _tau_theta
-    _t39 = _t31*_t32
-    _t40 = (-_t37*_t38 + 6.25e-05*_t39 + _tau_psi)/(-3.90625e-09*((_t32)*(_t32))*_t5 - _t34*((_t37)*(_t37)) + 6.25e-05)
-    _t41 = _t35*_t38 - _t37*_t40
+    _t7 = -0.205*((_qd_phi)*(_qd_phi))
+    _t8 = _t3*_t7
+    _t9 = -_qd_phi - _qd_theta
+    _t10 = ((_t9)*(_t9))
+    _t11 = _t0*_t7 - 0.275*_t10
+    _t12 = numpy.sin(psi)
+    _t13 = numpy.cos(psi)
+    _t14 = _t11*_t13 + _t12*_t8
+    _t15 = -_t11*_t12 + _t13*_t8
+    _t16 = 0.2*_t14
+    _t17 = 0.2*_t15
+    _t18 = 0.4125*_t10 + 3.5*_t11 - _t12*_t17 + _t13*_t16
+    _t19 = _t12*_t16 + _t13*_t17 + 3.5*_t8
+    _t20 = -_t0*_t19 + _t18*_t3
+    _t21 = 0.4125*_t8
+    _t22 = 0.275*_t0
+    _t23 = -_t20*_t22 - 0.205*_t20 - _t21 + 0.275*_t3*(_t0*_t18 + _t19*_t3) + _tau_phi
+    _t24 = 1.0/(_t5)
+    _t25 = _t24*(_t22*_t6 + 0.166375*_t4 + 0.205*_t6 - 0.02943125)
+    _t26 = -((_t25)*(_t25))*_t5 + 0.13694375
+    _t27 = 1.0/(_t26)
+    _t28 = 6.25e-05*_t24
+    _t29 = _t27*(_t25*_t28*_t5 - 6.25e-05)
+    _t30 = 0.275*_t19 - _t21 - _t23*_t25 + _tau_theta
+    _t31 = _t23*_t24
+    _t32 = (-_t29*_t30 + 6.25e-05*_t31 + _tau_psi)/(-3.90625e-09*((_t24)*(_t24))*_t5 - _t26*((_t29)*(_t29)) + 6.25e-05)
+    _t33 = _t27*_t30 - _t29*_t32
 
     # Output terms (4 variable of 4; the rest from _FORWARD_DYNAMICS_CONSTANTS)
     qdd[...] = _FORWARD_DYNAMICS_CONSTANTS
-    qdd[:, 0] = -_t33*_t41 + _t36*_t40 + _t39
-    qdd[:, 1] = _t41
+    qdd[:, 0] = -_t25*_t33 + _t28*_t32 + _t31
+    qdd[:, 1] = _t33
     qdd[:, 2] = 1428.5714285714287*_tau_d1 + 9810.0
-    qdd[:, 3] = _t40
+    qdd[:, 3] = _t32
 
 
 def kinetic_energy(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1432,9 +1506,16 @@ def kinetic_energy(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None
             return _kinetic_energy_one(q.tolist(), qd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + ())
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _kinetic_energy_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _kinetic_energy_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
@@ -1518,6 +1599,13 @@ def potential_energy(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.nd
     batch = q.shape[:-1]
     out = _output(out, batch + ())
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _potential_energy_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _potential_energy_block(flat_out[start:stop], flat_q[start:stop])
@@ -1576,9 +1664,16 @@ def _inverse_dynamics_partials(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out:
             return __inverse_dynamics_partials_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (2, 4, 4))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = __inverse_dynamics_partials_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         __inverse_dynamics_partials_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -1591,121 +1686,80 @@ def __inverse_dynamics_partials_one(q: list[float], qd: list[float], qdd: list[f
     psi = q[3]
     _qd_phi = qd[0]
     _qd_theta = qd[1]
-    _qd_psi = qd[3]
     _qdd_phi = qdd[0]
     _qdd_theta = qdd[1]
 
-    # Intermediate terms (98)
-    _t0 = -_qd_phi - _qd_theta
-    _t1 = 0.275*_qd_theta
-    _t2 = math.cos(theta)
-    _t3 = 0.275*_t2
-    _t4 = _qd_phi*_t3
-    _t5 = 0.205*_qd_phi + _t4
-    _t6 = _t2*_t5
-    _t7 = math.sin(theta)
-    _t8 = 0.275*((_t7)*(_t7))
-    _t9 = -_qd_phi*_t8 - _t1 - _t6
-    _t10 = _qdd_phi*_t3
-    _t11 = 0.205*_qdd_phi + _t10
-    _t12 = -_t10*_t7 + _t11*_t7
-    _t13 = -_qd_theta*_t9 + _t0*_t1 + _t12
-    _t14 = _t11*_t2
-    _t15 = -_t4*_t7 + _t5*_t7
-    _t16 = _qd_theta*_t15 - _qdd_phi*_t8 - 0.275*_qdd_theta - _t14
-    _t17 = _qd_psi + _t0
-    _t18 = math.cos(psi)
-    _t19 = math.sin(psi)
-    _t20 = -_t15*_t19 + _t18*_t9
-    _t21 = 0.2*_t20
-    _t22 = 0.2*_t18
-    _t23 = 0.2*_t19
-    _t24 = _t13*_t22 + _t16*_t23
-    _t25 = _qd_psi*_t21 - _t17*_t21 + _t24
-    _t26 = _t15*_t18 + _t19*_t9
-    _t27 = 0.2*_t26
-    _t28 = _t13*_t23
-    _t29 = -_qd_psi*_t27 + 0.2*_t16*_t18 + 0.2*_t17*_t26 - _t28
-    _t30 = -3.0*_t9
-    _t31 = 0.4125*_t0
-    _t32 = _t19*_t29
-    _t33 = 0.5*_t9
-    _t34 = -_t0*_t33 - _t0*(-_t30 - _t31) + 3.5*_t13 + _t18*_t25 - _t32
-    _t35 = _t19*_t25
-    _t36 = _t18*_t29
-    _t37 = 3.5*_t15
-    _t38 = 0.4125*_qdd_phi + 0.4125*_qdd_theta + _t0*_t37 + 3.5*_t16 + _t35 + _t36
-    _t39 = 0.275*((_t2)*(_t2))
-    _t40 = -_qd_phi*_t39 + _t6
-    _t41 = _t3 + 0.205
-    _t42 = -_t3*_t7 + _t41*_t7
-    _t43 = -_t2*_t41 - _t8
-    _t44 = -_qd_theta*_t15 - _qdd_phi*_t39 + _t14
-    _t45 = -_qd_theta*_t43 - _t1
-    _t46 = 0.275*_t0 - _t9
-    _t47 = _qd_theta*_t40 + _t12
-    _t48 = _qd_theta*_t42
-    _t49 = -_t31*_t40 - 0.4125*_t47
-    _t50 = 0.4125*_t15 - _t31*_t42 - 0.4125*_t48
-    _t51 = 0.825*_t0 + _t30
-    _t52 = _t15*_t19 + _t18*_t40
-    _t53 = _t18*_t42 + _t19*_t43
-    _t54 = -_t19
-    _t55 = _t15*_t18 + _t40*_t54
-    _t56 = -_t26
-    _t57 = _t18*_t43 + _t42*_t54
-    _t58 = 0.2*_t55
-    _t59 = 0.2*_t18
-    _t60 = 0.2*_t19
-    _t61 = _qd_psi*_t58 - _t17*_t58 + _t44*_t59 + _t47*_t60
-    _t62 = 0.2*_t56
-    _t63 = _qd_psi*_t62 + _t16*_t22 - _t17*_t62 - _t28
-    _t64 = 0.2*_t57
-    _t65 = _qd_psi*_t64 - _t17*_t64 + _t21 + _t45*_t59 + _t48*_t60
-    _t66 = 0.055*_t18
-    _t67 = -_qd_psi*_t66 + _t15*_t60 + _t17*_t66 + _t21 + _t46*_t59
-    _t68 = 0.2*_t54
-    _t69 = 0.2*_t18
-    _t70 = 0.2*_t52
-    _t71 = -_qd_psi*_t70 + _t17*_t70 + _t44*_t68 + _t47*_t69
-    _t72 = -0.2*_qd_psi*_t20 + 0.2*_t17*_t20 - _t24
-    _t73 = -_t27
-    _t74 = 0.2*_t53
-    _t75 = -_qd_psi*_t74 + _t17*_t74 + _t45*_t68 + _t48*_t69 + _t73
-    _t76 = 0.055*_t19
-    _t77 = _qd_psi*_t76 + _t15*_t69 - _t17*_t76 + _t46*_t68 + _t73
-    _t78 = _t18*_t63 - _t35 - _t36 + _t54*_t72
-    _t79 = _t18*_t25 + _t18*_t72 + _t19*_t63 - _t32
-    _t80 = _t18*_t77 + _t19*_t67
-    _t81 = 3.5*_t0
-    _t82 = -_t15*_t81 + _t18*_t61 + 3.5*_t44 + _t54*_t71
-    _t83 = _t33 - _t51
-    _t84 = _t18*_t65 - _t43*_t81 + 3.5*_t45 + _t54*_t75 + _t83
-    _t85 = 0.9625*_t0 + _t18*_t67 + 3.5*_t46 + _t54*_t77 + _t83
-    _t86 = _t18*_t71 + _t19*_t61 + _t40*_t81 + 3.5*_t47
-    _t87 = _t18*_t75 + _t19*_t65 - _t37 + _t42*_t81 + 3.5*_t48
-    _t88 = -_t2
-    _t89 = _t2*_t34 + _t38*_t7
-    _t90 = _t7*_t82 + _t86*_t88 + _t89
-    _t91 = _t7*_t78 + _t79*_t88
-    _t92 = _t7*_t84 + _t87*_t88
-    _t93 = _t7*_t85 + _t80*_t88
-    _t94 = 0.275*_t7
-    _t95 = -_t94
-    _t96 = _t2*_t38
-    _t97 = _t34*_t7
+    # Intermediate terms (58)
+    _t0 = -0.205*((_qd_phi)*(_qd_phi))
+    _t1 = -_qd_phi - _qd_theta
+    _t2 = -_qdd_phi - _qdd_theta
+    _t3 = ((_t1)*(_t1))
+    _t4 = math.cos(theta)
+    _t5 = math.sin(theta)
+    _t6 = 0.205*_qdd_phi
+    _t7 = _t0*_t4 + _t5*_t6
+    _t8 = -0.275*_t3 + _t7
+    _t9 = _t0*_t5
+    _t10 = _t4*_t6
+    _t11 = -_t10 + 0.275*_t2 + _t9
+    _t12 = math.cos(psi)
+    _t13 = math.sin(psi)
+    _t14 = _t11*_t12 - _t13*_t8
+    _t15 = 0.2*_t12
+    _t16 = 0.2*_t13
+    _t17 = _t11*_t13 + _t12*_t8
+    _t18 = -_t14*_t16 + _t15*_t17
+    _t19 = _t18 + 0.4125*_t3 + 3.5*_t8
+    _t20 = _t16*_t17
+    _t21 = _t14*_t15
+    _t22 = 3.5*_t11 - 0.4125*_t2 + _t20 + _t21
+    _t23 = _t10 - _t9
+    _t24 = 0.41*_qd_phi
+    _t25 = -_t24*_t5
+    _t26 = 0.55*_t1 - _t24*_t4
+    _t27 = _t12*_t23 + _t13*_t7
+    _t28 = _t12*_t26 + _t13*_t25
+    _t29 = 0.55*_t1
+    _t30 = _t12*_t29
+    _t31 = -_t13
+    _t32 = _t12*_t7 + _t23*_t31
+    _t33 = -_t17
+    _t34 = _t12*_t25 + _t26*_t31
+    _t35 = _t29*_t31
+    _t36 = -_t16
+    _t37 = _t14*_t15 - _t20 - _t21 + _t33*_t36
+    _t38 = _t14*_t16 + _t15*_t33 + _t18
+    _t39 = _t15*_t35 + _t16*_t30
+    _t40 = _t15*_t27 + 3.5*_t23 + _t32*_t36
+    _t41 = -0.825*_t1 + _t15*_t28 + 3.5*_t26 + _t34*_t36
+    _t42 = 1.1*_t1 + _t15*_t30 + _t35*_t36
+    _t43 = _t15*_t32 + _t16*_t27 + 3.5*_t7
+    _t44 = _t15*_t34 + _t16*_t28 + 3.5*_t25
+    _t45 = -_t4
+    _t46 = _t19*_t4 + _t22*_t5
+    _t47 = _t40*_t5 + _t43*_t45 + _t46
+    _t48 = _t37*_t5 + _t38*_t45
+    _t49 = _t41*_t5 + _t44*_t45
+    _t50 = _t39*_t45 + _t42*_t5
+    _t51 = 0.275*_t5
+    _t52 = -_t51
+    _t53 = 0.275*_t4
+    _t54 = 0.4125*_t7
+    _t55 = _t22*_t4
+    _t56 = _t19*_t5
+    _t57 = 0.4125*_t25
 
     # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
     dtau = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS.copy()
     _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _dtau[1] = -_t3*_t89 + _t3*_t90 - _t49 + 0.205*_t90 - _t94*(-_t96 + _t97) + _t95*(_t2*_t82 + _t7*_t86 + _t96 - _t97)
-    _dtau[3] = _t3*_t91 + 0.205*_t91 + _t95*(_t2*_t78 + _t7*_t79)
-    _dtau[5] = -_t49 - 0.275*_t86
-    _dtau[7] = -0.275*_t79
-    _dtau[16] = _t3*_t92 - _t50 + 0.205*_t92 + _t95*(_t2*_t84 + _t7*_t87)
-    _dtau[17] = _t3*_t93 + 0.205*_t93 + _t95*(_t2*_t85 + _t7*_t80)
-    _dtau[20] = -_t50 - 0.275*_t87
-    _dtau[21] = -0.275*_t80
+    _dtau[1] = -_t46*_t53 + _t47*_t53 + 0.205*_t47 - _t51*(-_t55 + _t56) + _t52*(_t4*_t40 + _t43*_t5 + _t55 - _t56) + _t54
+    _dtau[3] = _t48*_t53 + 0.205*_t48 + _t52*(_t37*_t4 + _t38*_t5)
+    _dtau[5] = -0.275*_t43 + _t54
+    _dtau[7] = -0.275*_t38
+    _dtau[16] = _t49*_t53 + 0.205*_t49 + _t52*(_t4*_t41 + _t44*_t5) + _t57
+    _dtau[17] = _t50*_t53 + 0.205*_t50 + _t52*(_t39*_t5 + _t4*_t42)
+    _dtau[20] = -0.275*_t44 + _t57
+    _dtau[21] = -0.275*_t39
     return dtau
 
 
@@ -1715,120 +1769,514 @@ def __inverse_dynamics_partials_block(dtau: numpy.ndarray, q: numpy.ndarray, qd:
     psi = q[:, 3]
     _qd_phi = qd[:, 0]
     _qd_theta = qd[:, 1]
-    _qd_psi = qd[:, 3]
     _qdd_phi = qdd[:, 0]
     _qdd_theta = qdd[:, 1]
 
-    # Intermediate terms (98)
-    _t0 = -_qd_phi - _qd_theta
-    _t1 = 0.275*_qd_theta
-    _t2 = numpy.cos(theta)
-    _t3 = 0.275*_t2
-    _t4 = _qd_phi*_t3
-    _t5 = 0.205*_qd_phi + _t4
-    _t6 = _t2*_t5
-    _t7 = numpy.sin(theta)
-    _t8 = 0.275*((_t7)*(_t7))
-    _t9 = -_qd_phi*_t8 - _t1 - _t6
-    _t10 = _qdd_phi*_t3
-    _t11 = 0.205*_qdd_phi + _t10
-    _t12 = -_t10*_t7 + _t11*_t7
-    _t13 = -_qd_theta*_t9 + _t0*_t1 + _t12
-    _t14 = _t11*_t2
-    _t15 = -_t4*_t7 + _t5*_t7
-    _t16 = _qd_theta*_t15 - _qdd_phi*_t8 - 0.275*_qdd_theta - _t14
-    _t17 = _qd_psi + _t0
-    _t18 = numpy.cos(psi)
-    _t19 = numpy.sin(psi)
-    _t20 = -_t15*_t19 + _t18*_t9
-    _t21 = 0.2*_t20
-    _t22 = 0.2*_t18
-    _t23 = 0.2*_t19
-    _t24 = _t13*_t22 + _t16*_t23
-    _t25 = _qd_psi*_t21 - _t17*_t21 + _t24
-    _t26 = _t15*_t18 + _t19*_t9
-    _t27 = 0.2*_t26
-    _t28 = _t13*_t23
-    _t29 = -_qd_psi*_t27 + 0.2*_t16*_t18 + 0.2*_t17*_t26 - _t28
-    _t30 = -3.0*_t9
-    _t31 = 0.4125*_t0
-    _t32 = _t19*_t29
-    _t33 = 0.5*_t9
-    _t34 = -_t0*_t33 - _t0*(-_t30 - _t31) + 3.5*_t13 + _t18*_t25 - _t32
-    _t35 = _t19*_t25
-    _t36 = _t18*_t29
-    _t37 = 3.5*_t15
-    _t38 = 0.4125*_qdd_phi + 0.4125*_qdd_theta + _t0*_t37 + 3.5*_t16 + _t35 + _t36
-    _t39 = 0.275*((_t2)*(_t2))
-    _t40 = -_qd_phi*_t39 + _t6
-    _t41 = _t3 + 0.205
-    _t42 = -_t3*_t7 + _t41*_t7
-    _t43 = -_t2*_t41 - _t8
-    _t44 = -_qd_theta*_t15 - _qdd_phi*_t39 + _t14
-    _t45 = -_qd_theta*_t43 - _t1
-    _t46 = 0.275*_t0 - _t9
-    _t47 = _qd_theta*_t40 + _t12
-    _t48 = _qd_theta*_t42
-    _t49 = -_t31*_t40 - 0.4125*_t47
-    _t50 = 0.4125*_t15 - _t31*_t42 - 0.4125*_t48
-    _t51 = 0.825*_t0 + _t30
-    _t52 = _t15*_t19 + _t18*_t40
-    _t53 = _t18*_t42 + _t19*_t43
-    _t54 = -_t19
-    _t55 = _t15*_t18 + _t40*_t54
-    _t56 = -_t26
-    _t57 = _t18*_t43 + _t42*_t54
-    _t58 = 0.2*_t55
-    _t59 = 0.2*_t18
-    _t60 = 0.2*_t19
-    _t61 = _qd_psi*_t58 - _t17*_t58 + _t44*_t59 + _t47*_t60
-    _t62 = 0.2*_t56
-    _t63 = _qd_psi*_t62 + _t16*_t22 - _t17*_t62 - _t28
-    _t64 = 0.2*_t57
-    _t65 = _qd_psi*_t64 - _t17*_t64 + _t21 + _t45*_t59 + _t48*_t60
-    _t66 = 0.055*_t18
-    _t67 = -_qd_psi*_t66 + _t15*_t60 + _t17*_t66 + _t21 + _t46*_t59
-    _t68 = 0.2*_t54
-    _t69 = 0.2*_t18
-    _t70 = 0.2*_t52
-    _t71 = -_qd_psi*_t70 + _t17*_t70 + _t44*_t68 + _t47*_t69
-    _t72 = -0.2*_qd_psi*_t20 + 0.2*_t17*_t20 - _t24
-    _t73 = -_t27
-    _t74 = 0.2*_t53
-    _t75 = -_qd_psi*_t74 + _t17*_t74 + _t45*_t68 + _t48*_t69 + _t73
-    _t76 = 0.055*_t19
-    _t77 = _qd_psi*_t76 + _t15*_t69 - _t17*_t76 + _t46*_t68 + _t73
-    _t78 = _t18*_t63 - _t35 - _t36 + _t54*_t72
-    _t79 = _t18*_t25 + _t18*_t72 + _t19*_t63 - _t32
-    _t80 = _t18*_t77 + _t19*_t67
-    _t81 = 3.5*_t0
-    _t82 = -_t15*_t81 + _t18*_t61 + 3.5*_t44 + _t54*_t71
-    _t83 = _t33 - _t51
-    _t84 = _t18*_t65 - _t43*_t81 + 3.5*_t45 + _t54*_t75 + _t83
-    _t85 = 0.9625*_t0 + _t18*_t67 + 3.5*_t46 + _t54*_t77 + _t83
-    _t86 = _t18*_t71 + _t19*_t61 + _t40*_t81 + 3.5*_t47
-    _t87 = _t18*_t75 + _t19*_t65 - _t37 + _t42*_t81 + 3.5*_t48
-    _t88 = -_t2
-    _t89 = _t2*_t34 + _t38*_t7
-    _t90 = _t7*_t82 + _t86*_t88 + _t89
-    _t91 = _t7*_t78 + _t79*_t88
-    _t92 = _t7*_t84 + _t87*_t88
-    _t93 = _t7*_t85 + _t80*_t88
-    _t94 = 0.275*_t7
-    _t95 = -_t94
-    _t96 = _t2*_t38
-    _t97 = _t34*_t7
+    # Intermediate terms (58)
+    _t0 = -0.205*((_qd_phi)*(_qd_phi))
+    _t1 = -_qd_phi - _qd_theta
+    _t2 = -_qdd_phi - _qdd_theta
+    _t3 = ((_t1)*(_t1))
+    _t4 = numpy.cos(theta)
+    _t5 = numpy.sin(theta)
+    _t6 = 0.205*_qdd_phi
+    _t7 = _t0*_t4 + _t5*_t6
+    _t8 = -0.275*_t3 + _t7
+    _t9 = _t0*_t5
+    _t10 = _t4*_t6
+    _t11 = -_t10 + 0.275*_t2 + _t9
+    _t12 = numpy.cos(psi)
+    _t13 = numpy.sin(psi)
+    _t14 = _t11*_t12 - _t13*_t8
+    _t15 = 0.2*_t12
+    _t16 = 0.2*_t13
+    _t17 = _t11*_t13 + _t12*_t8
+    _t18 = -_t14*_t16 + _t15*_t17
+    _t19 = _t18 + 0.4125*_t3 + 3.5*_t8
+    _t20 = _t16*_t17
+    _t21 = _t14*_t15
+    _t22 = 3.5*_t11 - 0.4125*_t2 + _t20 + _t21
+    _t23 = _t10 - _t9
+    _t24 = 0.41*_qd_phi
+    _t25 = -_t24*_t5
+    _t26 = 0.55*_t1 - _t24*_t4
+    _t27 = _t12*_t23 + _t13*_t7
+    _t28 = _t12*_t26 + _t13*_t25
+    _t29 = 0.55*_t1
+    _t30 = _t12*_t29
+    _t31 = -_t13
+    _t32 = _t12*_t7 + _t23*_t31
+    _t33 = -_t17
+    _t34 = _t12*_t25 + _t26*_t31
+    _t35 = _t29*_t31
+    _t36 = -_t16
+    _t37 = _t14*_t15 - _t20 - _t21 + _t33*_t36
+    _t38 = _t14*_t16 + _t15*_t33 + _t18
+    _t39 = _t15*_t35 + _t16*_t30
+    _t40 = _t15*_t27 + 3.5*_t23 + _t32*_t36
+    _t41 = -0.825*_t1 + _t15*_t28 + 3.5*_t26 + _t34*_t36
+    _t42 = 1.1*_t1 + _t15*_t30 + _t35*_t36
+    _t43 = _t15*_t32 + _t16*_t27 + 3.5*_t7
+    _t44 = _t15*_t34 + _t16*_t28 + 3.5*_t25
+    _t45 = -_t4
+    _t46 = _t19*_t4 + _t22*_t5
+    _t47 = _t40*_t5 + _t43*_t45 + _t46
+    _t48 = _t37*_t5 + _t38*_t45
+    _t49 = _t41*_t5 + _t44*_t45
+    _t50 = _t39*_t45 + _t42*_t5
+    _t51 = 0.275*_t5
+    _t52 = -_t51
+    _t53 = 0.275*_t4
+    _t54 = 0.4125*_t7
+    _t55 = _t22*_t4
+    _t56 = _t19*_t5
+    _t57 = 0.4125*_t25
 
     # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
     dtau[...] = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS
-    dtau[:, 0, 0, 1] = -_t3*_t89 + _t3*_t90 - _t49 + 0.205*_t90 - _t94*(-_t96 + _t97) + _t95*(_t2*_t82 + _t7*_t86 + _t96 - _t97)
-    dtau[:, 0, 0, 3] = _t3*_t91 + 0.205*_t91 + _t95*(_t2*_t78 + _t7*_t79)
-    dtau[:, 0, 1, 1] = -_t49 - 0.275*_t86
-    dtau[:, 0, 1, 3] = -0.275*_t79
-    dtau[:, 1, 0, 0] = _t3*_t92 - _t50 + 0.205*_t92 + _t95*(_t2*_t84 + _t7*_t87)
-    dtau[:, 1, 0, 1] = _t3*_t93 + 0.205*_t93 + _t95*(_t2*_t85 + _t7*_t80)
-    dtau[:, 1, 1, 0] = -_t50 - 0.275*_t87
-    dtau[:, 1, 1, 1] = -0.275*_t80
+    dtau[:, 0, 0, 1] = -_t46*_t53 + _t47*_t53 + 0.205*_t47 - _t51*(-_t55 + _t56) + _t52*(_t4*_t40 + _t43*_t5 + _t55 - _t56) + _t54
+    dtau[:, 0, 0, 3] = _t48*_t53 + 0.205*_t48 + _t52*(_t37*_t4 + _t38*_t5)
+    dtau[:, 0, 1, 1] = -0.275*_t43 + _t54
+    dtau[:, 0, 1, 3] = -0.275*_t38
+    dtau[:, 1, 0, 0] = _t49*_t53 + 0.205*_t49 + _t52*(_t4*_t41 + _t44*_t5) + _t57
+    dtau[:, 1, 0, 1] = _t50*_t53 + 0.205*_t50 + _t52*(_t39*_t5 + _t4*_t42)
+    dtau[:, 1, 1, 0] = -0.275*_t44 + _t57
+    dtau[:, 1, 1, 1] = -0.275*_t39
+
+
+def rigid_body_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Rigid-body torques M(q) s∘q̈ + C(q, q̇) s∘q̇ + g(q): inverse_dynamics without the drives' friction, motor armature included (Pinocchio's rnea with model.armature).
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or mm (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or mm/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or mm/s².
+        out: optional C-contiguous float64 array of shape (..., 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return _rigid_body_dynamics_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (4,))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _rigid_body_dynamics_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _rigid_body_dynamics_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def _rigid_body_dynamics_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """rigid_body_dynamics of one configuration, in Python floats: shape (4,)."""
+    theta = q[1]
+    psi = q[3]
+    _qd_phi = qd[0]
+    _qd_theta = qd[1]
+    _qdd_phi = qdd[0]
+    _qdd_theta = qdd[1]
+    _qdd_d1 = qdd[2]
+    _qdd_psi = qdd[3]
+
+    # Intermediate terms (22)
+    _t0 = -0.205*((_qd_phi)*(_qd_phi))
+    _t1 = -_qd_phi - _qd_theta
+    _t2 = -_qdd_phi - _qdd_theta
+    _t3 = ((_t1)*(_t1))
+    _t4 = math.cos(theta)
+    _t5 = math.sin(theta)
+    _t6 = 0.205*_qdd_phi
+    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
+    _t9 = -0.1375*_t2 + _t8
+    _t10 = math.cos(psi)
+    _t11 = math.sin(psi)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_psi + _t2
+    _t15 = 6.25e-05*_t14
+    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
+    _t17 = 0.2*_t12
+    _t18 = 0.2*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
+    _t21 = _t19*_t5 - _t20*_t4
+
+    # Output terms (4 variable of 4; the rest from _RIGID_BODY_DYNAMICS_CONSTANTS)
+    tau_rb = _RIGID_BODY_DYNAMICS_CONSTANTS.copy()
+    _tau_rb = tau_rb.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _tau_rb[0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
+    _tau_rb[1] = -_t16 - 0.275*_t20
+    _tau_rb[2] = 0.0007*_qdd_d1 - 6.867
+    _tau_rb[3] = _t15
+    return tau_rb
+
+
+def _rigid_body_dynamics_block(tau_rb: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write rigid_body_dynamics of n configurations into tau_rb (n, 4)."""
+    theta = q[:, 1]
+    psi = q[:, 3]
+    _qd_phi = qd[:, 0]
+    _qd_theta = qd[:, 1]
+    _qdd_phi = qdd[:, 0]
+    _qdd_theta = qdd[:, 1]
+    _qdd_d1 = qdd[:, 2]
+    _qdd_psi = qdd[:, 3]
+
+    # Intermediate terms (22)
+    _t0 = -0.205*((_qd_phi)*(_qd_phi))
+    _t1 = -_qd_phi - _qd_theta
+    _t2 = -_qdd_phi - _qdd_theta
+    _t3 = ((_t1)*(_t1))
+    _t4 = numpy.cos(theta)
+    _t5 = numpy.sin(theta)
+    _t6 = 0.205*_qdd_phi
+    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
+    _t9 = -0.1375*_t2 + _t8
+    _t10 = numpy.cos(psi)
+    _t11 = numpy.sin(psi)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_psi + _t2
+    _t15 = 6.25e-05*_t14
+    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
+    _t17 = 0.2*_t12
+    _t18 = 0.2*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
+    _t21 = _t19*_t5 - _t20*_t4
+
+    # Output terms (4 variable of 4; the rest from _RIGID_BODY_DYNAMICS_CONSTANTS)
+    tau_rb[...] = _RIGID_BODY_DYNAMICS_CONSTANTS
+    tau_rb[:, 0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
+    tau_rb[:, 1] = -_t16 - 0.275*_t20
+    tau_rb[:, 2] = 0.0007*_qdd_d1 - 6.867
+    tau_rb[:, 3] = _t15
+
+
+def nonlinear_effects(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Bias torques h(q, q̇) = C(q, q̇) s∘q̇ + g(q), no friction (Pinocchio's nonLinearEffects): tau = M s∘q̈ + h + friction(q̇).
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or mm (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or mm/s.
+        out: optional C-contiguous float64 array of shape (..., 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+    if out is None and q.ndim == 1 and qd.ndim == 1:
+        try:
+            return _nonlinear_effects_one(q.tolist(), qd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    out = _output(out, batch + (4,))
+    flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _nonlinear_effects_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _nonlinear_effects_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
+    return out
+
+
+def _nonlinear_effects_one(q: list[float], qd: list[float]) -> numpy.ndarray:
+    """nonlinear_effects of one configuration, in Python floats: shape (4,)."""
+    theta = q[1]
+    psi = q[3]
+    _qd_phi = qd[0]
+    _qd_theta = qd[1]
+
+    # Intermediate terms (17)
+    _t0 = -0.205*((_qd_phi)*(_qd_phi))
+    _t1 = math.sin(theta)
+    _t2 = _t0*_t1
+    _t3 = -_qd_phi - _qd_theta
+    _t4 = ((_t3)*(_t3))
+    _t5 = math.cos(theta)
+    _t6 = _t0*_t5 - 0.275*_t4
+    _t7 = math.sin(psi)
+    _t8 = math.cos(psi)
+    _t9 = _t2*_t7 + _t6*_t8
+    _t10 = _t2*_t8 - _t6*_t7
+    _t11 = 0.2*_t9
+    _t12 = 0.2*_t10
+    _t13 = _t11*_t8 - _t12*_t7 + 0.4125*_t4 + 3.5*_t6
+    _t14 = _t11*_t7 + _t12*_t8 + 3.5*_t2
+    _t15 = _t1*_t13 - _t14*_t5
+    _t16 = 0.4125*_t2
+
+    # Output terms (2 variable of 4; the rest from _NONLINEAR_EFFECTS_CONSTANTS)
+    h = _NONLINEAR_EFFECTS_CONSTANTS.copy()
+    _h = h.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _h[0] = -0.275*_t1*(_t1*_t14 + _t13*_t5) + 0.275*_t15*_t5 + 0.205*_t15 + _t16
+    _h[1] = -0.275*_t14 + _t16
+    return h
+
+
+def _nonlinear_effects_block(h: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
+    """Write nonlinear_effects of n configurations into h (n, 4)."""
+    theta = q[:, 1]
+    psi = q[:, 3]
+    _qd_phi = qd[:, 0]
+    _qd_theta = qd[:, 1]
+
+    # Intermediate terms (17)
+    _t0 = -0.205*((_qd_phi)*(_qd_phi))
+    _t1 = numpy.sin(theta)
+    _t2 = _t0*_t1
+    _t3 = -_qd_phi - _qd_theta
+    _t4 = ((_t3)*(_t3))
+    _t5 = numpy.cos(theta)
+    _t6 = _t0*_t5 - 0.275*_t4
+    _t7 = numpy.sin(psi)
+    _t8 = numpy.cos(psi)
+    _t9 = _t2*_t7 + _t6*_t8
+    _t10 = _t2*_t8 - _t6*_t7
+    _t11 = 0.2*_t9
+    _t12 = 0.2*_t10
+    _t13 = _t11*_t8 - _t12*_t7 + 0.4125*_t4 + 3.5*_t6
+    _t14 = _t11*_t7 + _t12*_t8 + 3.5*_t2
+    _t15 = _t1*_t13 - _t14*_t5
+    _t16 = 0.4125*_t2
+
+    # Output terms (2 variable of 4; the rest from _NONLINEAR_EFFECTS_CONSTANTS)
+    h[...] = _NONLINEAR_EFFECTS_CONSTANTS
+    h[:, 0] = -0.275*_t1*(_t1*_t14 + _t13*_t5) + 0.275*_t15*_t5 + 0.205*_t15 + _t16
+    h[:, 1] = -0.275*_t14 + _t16
+
+
+def friction_smooth(qd: ArrayLike, epsilon: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Smooth friction: friction(q̇) with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation.
+
+    Args:
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or mm/s.
+        epsilon: shape (4,) or (..., 4), velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or mm/s like qd (e.g. 0.01 rad/s).
+        out: optional C-contiguous float64 array of shape (..., 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(epsilon) is numpy.ndarray and epsilon.dtype is _FLOAT64 and epsilon.shape == (4,)
+    ):
+        qd = _input_array("qd", qd, 4)
+        epsilon = _input_array("epsilon", epsilon, 4)
+    if out is None and qd.ndim == 1 and epsilon.ndim == 1:
+        try:
+            return _friction_smooth_one(qd.tolist(), epsilon.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = qd.shape[:-1] if qd.shape[:-1] == epsilon.shape[:-1] else numpy.broadcast_shapes(qd.shape[:-1], epsilon.shape[:-1])
+    out = _output(out, batch + (4,))
+    flat_out, flat_qd, flat_epsilon = _flatten(out, batch, qd, epsilon)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_qd.tolist(), flat_epsilon.tolist())):
+                flat_out[row] = _friction_smooth_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _friction_smooth_block(flat_out[start:stop], flat_qd[start:stop], flat_epsilon[start:stop])
+    return out
+
+
+def _friction_smooth_one(qd: list[float], epsilon: list[float]) -> numpy.ndarray:
+    """friction_smooth of one configuration, in Python floats: shape (4,)."""
+
+    # Intermediate terms (0)
+
+    # Output terms (0 variable of 4; the rest from _FRICTION_SMOOTH_CONSTANTS)
+    tau_f = _FRICTION_SMOOTH_CONSTANTS.copy()
+    _tau_f = tau_f.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    return tau_f
+
+
+def _friction_smooth_block(tau_f: numpy.ndarray, qd: numpy.ndarray, epsilon: numpy.ndarray) -> None:
+    """Write friction_smooth of n configurations into tau_f (n, 4)."""
+
+    # Intermediate terms (0)
+
+    # Output terms (0 variable of 4; the rest from _FRICTION_SMOOTH_CONSTANTS)
+    tau_f[...] = _FRICTION_SMOOTH_CONSTANTS
+
+
+def inverse_dynamics_smooth(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, epsilon: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Inverse dynamics with smooth friction, rigid_body_dynamics + friction_smooth: inverse_dynamics with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation.
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or mm (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or mm/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or mm/s².
+        epsilon: shape (4,) or (..., 4), velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or mm/s like qd (e.g. 0.01 rad/s).
+        out: optional C-contiguous float64 array of shape (..., 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+        and type(epsilon) is numpy.ndarray and epsilon.dtype is _FLOAT64 and epsilon.shape == (4,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+        epsilon = _input_array("epsilon", epsilon, 4)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and epsilon.ndim == 1:
+        try:
+            return _inverse_dynamics_smooth_one(q.tolist(), qd.tolist(), qdd.tolist(), epsilon.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == epsilon.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], epsilon.shape[:-1])
+    out = _output(out, batch + (4,))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_epsilon = _flatten(out, batch, q, qd, qdd, epsilon)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_epsilon.tolist())):
+                flat_out[row] = _inverse_dynamics_smooth_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _inverse_dynamics_smooth_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_epsilon[start:stop])
+    return out
+
+
+def _inverse_dynamics_smooth_one(q: list[float], qd: list[float], qdd: list[float], epsilon: list[float]) -> numpy.ndarray:
+    """inverse_dynamics_smooth of one configuration, in Python floats: shape (4,)."""
+    theta = q[1]
+    psi = q[3]
+    _qd_phi = qd[0]
+    _qd_theta = qd[1]
+    _qdd_phi = qdd[0]
+    _qdd_theta = qdd[1]
+    _qdd_d1 = qdd[2]
+    _qdd_psi = qdd[3]
+
+    # Intermediate terms (22)
+    _t0 = -0.205*((_qd_phi)*(_qd_phi))
+    _t1 = -_qd_phi - _qd_theta
+    _t2 = -_qdd_phi - _qdd_theta
+    _t3 = ((_t1)*(_t1))
+    _t4 = math.cos(theta)
+    _t5 = math.sin(theta)
+    _t6 = 0.205*_qdd_phi
+    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
+    _t9 = -0.1375*_t2 + _t8
+    _t10 = math.cos(psi)
+    _t11 = math.sin(psi)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_psi + _t2
+    _t15 = 6.25e-05*_t14
+    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
+    _t17 = 0.2*_t12
+    _t18 = 0.2*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
+    _t21 = _t19*_t5 - _t20*_t4
+
+    # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_SMOOTH_CONSTANTS)
+    tau = _INVERSE_DYNAMICS_SMOOTH_CONSTANTS.copy()
+    _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _tau[0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
+    _tau[1] = -_t16 - 0.275*_t20
+    _tau[2] = 0.0007*_qdd_d1 - 6.867
+    _tau[3] = _t15
+    return tau
+
+
+def _inverse_dynamics_smooth_block(tau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, epsilon: numpy.ndarray) -> None:
+    """Write inverse_dynamics_smooth of n configurations into tau (n, 4)."""
+    theta = q[:, 1]
+    psi = q[:, 3]
+    _qd_phi = qd[:, 0]
+    _qd_theta = qd[:, 1]
+    _qdd_phi = qdd[:, 0]
+    _qdd_theta = qdd[:, 1]
+    _qdd_d1 = qdd[:, 2]
+    _qdd_psi = qdd[:, 3]
+
+    # Intermediate terms (22)
+    _t0 = -0.205*((_qd_phi)*(_qd_phi))
+    _t1 = -_qd_phi - _qd_theta
+    _t2 = -_qdd_phi - _qdd_theta
+    _t3 = ((_t1)*(_t1))
+    _t4 = numpy.cos(theta)
+    _t5 = numpy.sin(theta)
+    _t6 = 0.205*_qdd_phi
+    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
+    _t9 = -0.1375*_t2 + _t8
+    _t10 = numpy.cos(psi)
+    _t11 = numpy.sin(psi)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_psi + _t2
+    _t15 = 6.25e-05*_t14
+    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
+    _t17 = 0.2*_t12
+    _t18 = 0.2*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
+    _t21 = _t19*_t5 - _t20*_t4
+
+    # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_SMOOTH_CONSTANTS)
+    tau[...] = _INVERSE_DYNAMICS_SMOOTH_CONSTANTS
+    tau[:, 0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
+    tau[:, 1] = -_t16 - 0.275*_t20
+    tau[:, 2] = 0.0007*_qdd_d1 - 6.867
+    tau[:, 3] = _t15
 
 
 def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1859,9 +2307,16 @@ def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | 
             return _regressor_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (4, 56))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _regressor_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 512):
         stop = start + 512
         _regressor_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -2166,9 +2621,16 @@ def base_regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarr
             return _base_regressor_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (4, 23))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _base_regressor_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 1024):
         stop = start + 1024
         _base_regressor_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -2422,6 +2884,13 @@ def base_parameters(pi: ArrayLike, out: numpy.ndarray | None = None) -> numpy.nd
     batch = pi.shape[:-1]
     out = _output(out, batch + (23,))
     flat_out, flat_pi = _flatten(out, batch, pi)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_pi.tolist())):
+                flat_out[row] = _base_parameters_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _base_parameters_block(flat_out[start:stop], flat_pi[start:stop])
@@ -2706,35 +3175,40 @@ def _inverse_kinematics_one(pose: list[list[float]]) -> numpy.ndarray:
     _pose_22 = pose[2][2]
     _pose_23 = pose[2][3]
 
-    # Intermediate terms (23)
+    # Intermediate terms (28)
     _t0 = 105.0*_pose_02 + _pose_03
     _t1 = 105.0*_pose_12 + _pose_13
     _t2 = 105.0*_pose_22 + _pose_23
     _t3 = -0.5*((_t0)*(_t0)) - 0.5*((_t1)*(_t1)) + 58825.0
     _t4 = ((_t3)*(_t3))
     _t5 = math.sqrt(max(0.0, 3178140625.0 - _t4))
-    _t6 = 56375.0*_t5
-    _t7 = -56375.0*_t3
-    _t8 = math.atan2(-_t6, _t7)
-    _t9 = math.atan2(_t6, _t7)
-    _t10 = math.sin(_t8)
-    _t11 = 275.0*math.cos(_t8) + 205.0
-    _t12 = 275.0*_t10
-    _t13 = math.atan2(-_t0*_t12 + 1.0*_t1*_t11, _t0*_t11 + _t1*_t12)
-    _t14 = math.sin(_t9)
-    _t15 = 275.0*math.cos(_t9) + 205.0
-    _t16 = 275.0*_t14
-    _t17 = math.atan2(-_t0*_t16 + 1.0*_t1*_t15, _t0*_t15 + _t1*_t16)
-    _t18 = -1.0*_t2
-    _t19 = math.atan2(1.0*_pose_01, -1.0*_pose_11)
-    _t20 = 0.5 - 0.15915494309189535*_t19
-    _t21 = 6.283185307179586 - _t19
+    _t6 = math.atan2(_t5, _t3)
+    _t7 = _t6 + 3.141592653589793
+    _t8 = 3.141592653589793 - _t6
+    _t9 = (1.0/math.sqrt(3178140625.0*_t4 + 3178140625.0*((_t5)*(_t5))))
+    _t10 = 56375.0*_t5*_t9
+    _t11 = -_t10
+    _t12 = -15503125.0*_t3*_t9 + 205.0
+    _t13 = 275.0*_t11
+    _t14 = -1.0*_t1*_t12
+    _t15 = _t0*_t12
+    _t16 = math.atan2(-_t0*_t13 - _t14, _t1*_t13 + _t15)
+    _t17 = math.atan2(1.0*_pose_01, -1.0*_pose_11)
+    _t18 = 275.0*_t10
+    _t19 = math.atan2(-_t0*_t18 - _t14, _t1*_t18 + _t15)
+    _t20 = 0.15915494309189535*_t7 + 0.5
+    _t21 = _t7 + 6.283185307179586
+    _t22 = -1.0*_t2
+    _t23 = -0.15915494309189535*_t17
+    _t24 = -_t17
+    _t25 = 0.15915494309189535*_t8 + 0.5
+    _t26 = _t8 + 6.283185307179586
     _c0 = 3178140625.0031786 - _t4
 
     # Output terms: 2 rows, NaN where a condition is not >= 0
     return numpy.array((
-        (_t13, _t8, _t18, _t13 + _t21 + _t8 - 6.283185307179586*math.ceil(0.15915494309189535*_t13 + _t20 + 0.15915494309189535*_t8),) if _c0 >= 0.0 else _IK_NAN_ROW,
-        (_t17, _t9, _t18, _t17 + _t21 + _t9 - 6.283185307179586*math.ceil(0.15915494309189535*_t17 + _t20 + 0.15915494309189535*_t9),) if _c0 >= 0.0 else _IK_NAN_ROW,
+        (_t16, _t21 - 6.283185307179586*math.ceil(_t20), _t22, _t16 + _t21 + _t24 - 6.283185307179586*math.ceil(0.15915494309189535*_t16 + _t20 + _t23),) if _c0 >= 0.0 else _IK_NAN_ROW,
+        (_t19, _t26 - 6.283185307179586*math.ceil(_t25), _t22, _t19 + _t24 + _t26 - 6.283185307179586*math.ceil(0.15915494309189535*_t19 + _t23 + _t25),) if _c0 >= 0.0 else _IK_NAN_ROW,
     ))
 
 
@@ -2749,41 +3223,46 @@ def _inverse_kinematics_block(solutions: numpy.ndarray, pose: numpy.ndarray) -> 
     _pose_22 = pose[:, 2, 2]
     _pose_23 = pose[:, 2, 3]
 
-    # Intermediate terms (23)
+    # Intermediate terms (28)
     _t0 = 105.0*_pose_02 + _pose_03
     _t1 = 105.0*_pose_12 + _pose_13
     _t2 = 105.0*_pose_22 + _pose_23
     _t3 = -0.5*((_t0)*(_t0)) - 0.5*((_t1)*(_t1)) + 58825.0
     _t4 = ((_t3)*(_t3))
     _t5 = numpy.sqrt(numpy.maximum(0.0, 3178140625.0 - _t4))
-    _t6 = 56375.0*_t5
-    _t7 = -56375.0*_t3
-    _t8 = numpy.arctan2(-_t6, _t7)
-    _t9 = numpy.arctan2(_t6, _t7)
-    _t10 = numpy.sin(_t8)
-    _t11 = 275.0*numpy.cos(_t8) + 205.0
-    _t12 = 275.0*_t10
-    _t13 = numpy.arctan2(-_t0*_t12 + 1.0*_t1*_t11, _t0*_t11 + _t1*_t12)
-    _t14 = numpy.sin(_t9)
-    _t15 = 275.0*numpy.cos(_t9) + 205.0
-    _t16 = 275.0*_t14
-    _t17 = numpy.arctan2(-_t0*_t16 + 1.0*_t1*_t15, _t0*_t15 + _t1*_t16)
-    _t18 = -1.0*_t2
-    _t19 = numpy.arctan2(1.0*_pose_01, -1.0*_pose_11)
-    _t20 = 0.5 - 0.15915494309189535*_t19
-    _t21 = 6.283185307179586 - _t19
+    _t6 = numpy.arctan2(_t5, _t3)
+    _t7 = _t6 + 3.141592653589793
+    _t8 = 3.141592653589793 - _t6
+    _t9 = (1.0/numpy.sqrt(3178140625.0*_t4 + 3178140625.0*((_t5)*(_t5))))
+    _t10 = 56375.0*_t5*_t9
+    _t11 = -_t10
+    _t12 = -15503125.0*_t3*_t9 + 205.0
+    _t13 = 275.0*_t11
+    _t14 = -1.0*_t1*_t12
+    _t15 = _t0*_t12
+    _t16 = numpy.arctan2(-_t0*_t13 - _t14, _t1*_t13 + _t15)
+    _t17 = numpy.arctan2(1.0*_pose_01, -1.0*_pose_11)
+    _t18 = 275.0*_t10
+    _t19 = numpy.arctan2(-_t0*_t18 - _t14, _t1*_t18 + _t15)
+    _t20 = 0.15915494309189535*_t7 + 0.5
+    _t21 = _t7 + 6.283185307179586
+    _t22 = -1.0*_t2
+    _t23 = -0.15915494309189535*_t17
+    _t24 = -_t17
+    _t25 = 0.15915494309189535*_t8 + 0.5
+    _t26 = _t8 + 6.283185307179586
     _c0 = 3178140625.0031786 - _t4
 
     # Output terms: 2 rows, NaN where a condition is not >= 0
-    solutions[:, 0, 0] = _t13
-    solutions[:, 0, 1] = _t8
-    solutions[:, 0, 2] = _t18
-    solutions[:, 0, 3] = _t13 + _t21 + _t8 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t13 + _t20 + 0.15915494309189535*_t8)
+    solutions[:, 0, 0] = _t16
+    solutions[:, 0, 1] = _t21 - 6.283185307179586*numpy.ceil(_t20)
+    solutions[:, 0, 2] = _t22
+    solutions[:, 0, 3] = _t16 + _t21 + _t24 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t16 + _t20 + _t23)
     solutions[~((_c0 >= 0.0)), 0] = numpy.nan
-    solutions[:, 1, 0] = _t17
-    solutions[:, 1, 1] = _t9
-    solutions[:, 1, 2] = _t18
-    solutions[:, 1, 3] = _t17 + _t21 + _t9 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t17 + _t20 + 0.15915494309189535*_t9)
+    solutions[:, 1, 0] = _t19
+    solutions[:, 1, 1] = _t26 - 6.283185307179586*numpy.ceil(_t25)
+    solutions[:, 1, 2] = _t22
+    solutions[:, 1, 3] = _t19 + _t24 + _t26 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t19 + _t23 + _t25)
     solutions[~((_c0 >= 0.0)), 1] = numpy.nan
 
 

@@ -372,30 +372,23 @@ def _build_inverse_dynamics() -> casadi.Function:
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (18)
-    _t0 = 9.81*casadi.sin(theta1)
+    # Intermediate terms (11)
+    _t0 = -_qd_theta1**2.0 + 9.81*casadi.sin(theta1)
     _t1 = _qdd_theta1 + 9.81*casadi.cos(theta1)
-    _t2 = casadi.cos(theta2)
-    _t3 = _qd_theta1*_t2
-    _t4 = _qd_theta1 + _t3
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = casadi.cos(theta2)
     _t5 = casadi.sin(theta2)
-    _t6 = -_t3*_t5 + _t4*_t5
-    _t7 = _qd_theta1 + _qd_theta2
-    _t8 = _qd_theta1*_t5**2.0 + _qd_theta2 + _t2*_t4
-    _t9 = _qdd_theta1 + _qdd_theta2
-    _t10 = -_qdd_theta1*_t5 + _t0
-    _t11 = _qdd_theta1*_t2 + _t1
-    _t12 = -_qd_theta2*_t6 + _qdd_theta2 - _t10*_t5 + _t11*_t2
-    _t13 = -0.5*_t7 + _t8
-    _t14 = -0.5*_t12 + _t13*_t6 - _t6*_t8 + 0.3333333333333333*_t9
-    _t15 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t10*_t2 + _t11*_t5 - _t13*_t7
-    _t16 = _t12 + _t6*_t7 - 0.5*_t9
-    _t17 = _t15*_t5 + _t16*_t2
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3
+    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
+    _t8 = _t0*_t4 + _t1*_t5 - 0.5*_t2**2.0
+    _t9 = -0.5*_t3 + _t6
+    _t10 = _t4*_t9 + _t5*_t8
 
     # Output terms: tau (2 non-zero of 2x1)
     _tau = casadi.SX(2, 1)
-    _tau[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t14 + _t17*_t2 + _t17 - _t5*(_t15*_t2 - _t16*_t5)
-    _tau[1] = _t14 + _t16
+    _tau[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    _tau[1] = _t7 + _t9
     return casadi.Function(
         "inverse_dynamics",
         [q, qd, qdd],
@@ -570,36 +563,29 @@ def _build_forward_dynamics() -> casadi.Function:
     _tau_theta1 = tau[0]
     _tau_theta2 = tau[1]
 
-    # Intermediate terms (24)
+    # Intermediate terms (17)
     _t0 = casadi.cos(theta2)
     _t1 = 0.5*_t0
     _t2 = -_t1
     _t3 = _t0 + _t2 - 0.5
     _t4 = _t0**2.0 + 2.0*_t0*_t2 + 2.0*_t3 + 2.6666666666666665
-    _t5 = 9.81*casadi.sin(theta1)
-    _t6 = 9.81*casadi.cos(theta1)
-    _t7 = _qd_theta1*_t0
-    _t8 = _qd_theta1 + _t7
-    _t9 = casadi.sin(theta2)
-    _t10 = -_t7*_t9 + _t8*_t9
-    _t11 = _qd_theta1 + _qd_theta2
-    _t12 = _t9**2.0
-    _t13 = _qd_theta1*_t12 + _qd_theta2 + _t0*_t8
-    _t14 = -_qd_theta2*_t10 + _t0*_t6 - _t5*_t9
-    _t15 = -0.5*_t11 + _t13
-    _t16 = -_t10*_t13 + _t10*_t15 - 0.5*_t14
-    _t17 = -_qd_theta2*_t11 + _qd_theta2*_t13 + _t0*_t5 - _t11*_t15 + _t6*_t9
-    _t18 = _t10*_t11 + _t14
-    _t19 = _t0*_t18 + _t17*_t9
-    _t20 = -_t0*_t19 - _t16 - _t19 - 0.5*_t6 + _t9*(_t0*_t17 - _t18*_t9) + _tau_theta1
-    _t21 = 1.0/_t4
-    _t22 = _t21*(_t0*_t1 + _t1 + 0.5*_t12 - 0.16666666666666666)
-    _t23 = (-_t16 - _t18 - _t20*_t22 + _tau_theta2)/(-_t22**2.0*_t4 + 0.3333333333333333)
+    _t5 = 9.81*casadi.cos(theta1)
+    _t6 = -_qd_theta1**2.0 + 9.81*casadi.sin(theta1)
+    _t7 = casadi.sin(theta2)
+    _t8 = _t0*_t5 - _t6*_t7
+    _t9 = _qd_theta1 + _qd_theta2
+    _t10 = _t0*_t6 + _t5*_t7 - 0.5*_t9**2.0
+    _t11 = _t0*_t8 + _t10*_t7
+    _t12 = 0.5*_t8
+    _t13 = -_t0*_t11 - _t11 + _t12 - 0.5*_t5 + _t7*(_t0*_t10 - _t7*_t8) + _tau_theta1
+    _t14 = 1.0/_t4
+    _t15 = _t14*(_t0*_t1 + _t1 + 0.5*_t7**2.0 - 0.16666666666666666)
+    _t16 = (-_t12 - _t13*_t15 + _tau_theta2)/(-_t15**2.0*_t4 + 0.3333333333333333)
 
     # Output terms: qdd (2 non-zero of 2x1)
     _qdd = casadi.SX(2, 1)
-    _qdd[0] = _t20*_t21 - _t22*_t23
-    _qdd[1] = _t23
+    _qdd[0] = _t13*_t14 - _t15*_t16
+    _qdd[1] = _t16
     return casadi.Function(
         "forward_dynamics",
         [q, qd, tau],
@@ -702,71 +688,228 @@ def _build__inverse_dynamics_partials() -> casadi.Function:
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (45)
-    _t0 = 9.81*casadi.cos(theta1)
-    _t1 = _qdd_theta1 + _t0
-    _t2 = casadi.cos(theta2)
-    _t3 = _qd_theta1*_t2
-    _t4 = _qd_theta1 + _t3
-    _t5 = casadi.sin(theta2)
-    _t6 = _t3*_t5 - _t4*_t5
-    _t7 = -_t6
-    _t8 = _qd_theta1 + _qd_theta2
-    _t9 = _t5**2.0
-    _t10 = _qd_theta1*_t9 + _qd_theta2 + _t2*_t4
-    _t11 = 9.81*casadi.sin(theta1)
-    _t12 = -_qdd_theta1*_t5 + _t11
-    _t13 = _qdd_theta1*_t2 + _t1
-    _t14 = _t12*_t2 + _t13*_t5
-    _t15 = -_t10
-    _t16 = 0.5*_t8
-    _t17 = _qd_theta2*_t10 - _qd_theta2*_t8 + _t14 - _t8*(-_t15 - _t16)
-    _t18 = _t12*_t5 - _t13*_t2
-    _t19 = -_qd_theta2*_t7 - 0.5*_qdd_theta1 + 0.5*_qdd_theta2 - _t18 + _t7*_t8
-    _t20 = -_t11
-    _t21 = _t2**2.0
-    _t22 = -_qd_theta1*_t21 + _t2*_t4
-    _t23 = _t2 + _t21 + _t9
-    _t24 = _t0*_t2 + _t20*_t5
-    _t25 = -_t0*_t5 + _t2*_t20
-    _t26 = -_qd_theta2*_t22 - _t14
-    _t27 = -_qd_theta2*_t5
-    _t28 = -_t16*_t22 - 0.5*_t26
-    _t29 = -_t16*_t5 - 0.5*_t27 - 0.5*_t7
-    _t30 = _t15 + _t8
-    _t31 = _qd_theta2*_t6 - _qdd_theta1*_t21 - _qdd_theta1*_t9 - _t18 - _t6*_t8
-    _t32 = _qd_theta2*_t23 - _qd_theta2 - _t23*_t8 + _t30
-    _t33 = _t10 + _t30 - 2.0*_t8
-    _t34 = _t22*_t8 + _t26
-    _t35 = _t27 + _t5*_t8 + _t7
-    _t36 = _t2*_t25 + _t24*_t5
-    _t37 = _t17*_t2 - _t19*_t5
-    _t38 = _t2*_t34 + _t31*_t5 + _t37
-    _t39 = _t2*_t35 + _t32*_t5
-    _t40 = _t33*_t5
-    _t41 = -_t5
-    _t42 = 0.5*_t25
-    _t43 = _t17*_t5
-    _t44 = _t19*_t2
+    # Intermediate terms (31)
+    _t0 = -9.81*casadi.sin(theta1)
+    _t1 = -_qd_theta1**2.0 - _t0
+    _t2 = 9.81*casadi.cos(theta1)
+    _t3 = _qdd_theta1 + _t2
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = _qdd_theta1 + _qdd_theta2
+    _t6 = casadi.cos(theta2)
+    _t7 = casadi.sin(theta2)
+    _t8 = _t1*_t6 + _t3*_t7
+    _t9 = -0.5*_t4**2.0 + _t8
+    _t10 = _t1*_t7
+    _t11 = -_t10 + _t3*_t6 + 0.5*_t5
+    _t12 = _t0*_t7 + _t2*_t6
+    _t13 = -_t10 + _t3*_t6
+    _t14 = -_t7
+    _t15 = _t0*_t6 + _t14*_t2
+    _t16 = -_t8
+    _t17 = 2.0*_qd_theta1
+    _t18 = -_t14*_t17
+    _t19 = 1.0*_t4
+    _t20 = -_t17*_t6 - _t19
+    _t21 = _t12*_t7 + _t15*_t6
+    _t22 = -_t11*_t7 + _t6*_t9
+    _t23 = _t13*_t7 + _t16*_t6 + _t22
+    _t24 = _t18*_t6 + _t20*_t7
+    _t25 = -_t19*_t7
+    _t26 = 0.5*_t15
+    _t27 = 0.5*_t16
+    _t28 = _t7*_t9
+    _t29 = _t11*_t6
+    _t30 = 0.5*_t18
 
     # Output terms: dtau1 (4 non-zero of 2x2)
     _dtau1 = casadi.SX(2, 2)
-    _dtau1[0, 0] = _t2*_t36 + 0.5*_t20 + _t36 + _t41*(_t2*_t24 + _t25*_t41) - _t42
-    _dtau1[0, 1] = -_t2*_t37 + _t2*_t38 + _t28 + _t38 + _t41*(_t2*_t31 + _t34*_t41 - _t43 - _t44) - _t5*(_t43 + _t44)
-    _dtau1[1, 0] = _t42
-    _dtau1[1, 1] = _t28 + _t34
+    _dtau1[0, 0] = 0.5*_t0 + _t14*(_t12*_t6 + _t14*_t15) + _t21*_t6 + _t21 - _t26
+    _dtau1[0, 1] = _t14*(_t13*_t6 + _t14*_t16 - _t28 - _t29) - _t22*_t6 + _t23*_t6 + _t23 - _t27 - _t7*(_t28 + _t29)
+    _dtau1[1, 0] = _t26
+    _dtau1[1, 1] = _t27
 
     # Output terms: dtau2 (3 non-zero of 2x2)
     _dtau2 = casadi.SX(2, 2)
-    _dtau2[0, 0] = _t2*_t39 + _t29 + _t39 + _t41*(_t2*_t32 + _t35*_t41)
-    _dtau2[0, 1] = _t2*_t33*_t41 + _t2*_t40 + _t40
-    _dtau2[1, 0] = _t29 + _t35
+    _dtau2[0, 0] = _t14*(_t14*_t18 + _t20*_t6) + _t24*_t6 + _t24 - _t30
+    _dtau2[0, 1] = -_t14*_t19*_t6 + _t25*_t6 + _t25
+    _dtau2[1, 0] = _t30
     return casadi.Function(
         "inverse_dynamics_partials",
         [q, qd, qdd],
         [_dtau1, _dtau2],
         ["q", "qd", "qdd"],
         ["dtau1", "dtau2"],
+    )
+
+
+def _build_rigid_body_dynamics() -> casadi.Function:
+    """Build the Function ``rigid_body_dynamics(q, qd, qdd) -> tau_rb``.
+
+    Rigid-body torques M(q) s∘q̈ + C(q, q̇) s∘q̇ + g(q): inverse_dynamics without the drives' friction, motor armature included (Pinocchio's rnea with model.armature).
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        qdd: 2x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        tau_rb: 2x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    qdd = casadi.SX.sym("qdd", 2)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (11)
+    _t0 = -_qd_theta1**2.0 + 9.81*casadi.sin(theta1)
+    _t1 = _qdd_theta1 + 9.81*casadi.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = casadi.cos(theta2)
+    _t5 = casadi.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3
+    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
+    _t8 = _t0*_t4 + _t1*_t5 - 0.5*_t2**2.0
+    _t9 = -0.5*_t3 + _t6
+    _t10 = _t4*_t9 + _t5*_t8
+
+    # Output terms: tau_rb (2 non-zero of 2x1)
+    _tau_rb = casadi.SX(2, 1)
+    _tau_rb[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    _tau_rb[1] = _t7 + _t9
+    return casadi.Function(
+        "rigid_body_dynamics",
+        [q, qd, qdd],
+        [_tau_rb],
+        ["q", "qd", "qdd"],
+        ["tau_rb"],
+    )
+
+
+def _build_nonlinear_effects() -> casadi.Function:
+    """Build the Function ``nonlinear_effects(q, qd) -> h``.
+
+    Bias torques h(q, q̇) = C(q, q̇) s∘q̇ + g(q), no friction (Pinocchio's nonLinearEffects): tau = M s∘q̈ + h + friction(q̇).
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+
+    Outputs:
+        h: 2x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+
+    # Intermediate terms (9)
+    _t0 = 9.81*casadi.cos(theta1)
+    _t1 = -_qd_theta1**2.0 + 9.81*casadi.sin(theta1)
+    _t2 = casadi.cos(theta2)
+    _t3 = casadi.sin(theta2)
+    _t4 = _t0*_t2 - _t1*_t3
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _t0*_t3 + _t1*_t2 - 0.5*_t5**2.0
+    _t7 = _t2*_t4 + _t3*_t6
+    _t8 = 0.5*_t4
+
+    # Output terms: h (2 non-zero of 2x1)
+    _h = casadi.SX(2, 1)
+    _h[0] = 0.5*_t0 + _t2*_t7 - _t3*(_t2*_t6 - _t3*_t4) + _t7 - _t8
+    _h[1] = _t8
+    return casadi.Function(
+        "nonlinear_effects",
+        [q, qd],
+        [_h],
+        ["q", "qd"],
+        ["h"],
+    )
+
+
+def _build_friction_smooth() -> casadi.Function:
+    """Build the Function ``friction_smooth(qd, epsilon) -> tau_f``.
+
+    Smooth friction: friction(q̇) with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation.
+
+    Inputs:
+        qd: 2x1, joint velocities, rad/s or m/s.
+        epsilon: 2x1, velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+
+    Outputs:
+        tau_f: 2x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    qd = casadi.SX.sym("qd", 2)
+    epsilon = casadi.SX.sym("epsilon", 2)
+
+    # Intermediate terms (0)
+
+    # Output terms: tau_f (0 non-zero of 2x1)
+    _tau_f = casadi.SX(2, 1)
+    return casadi.Function(
+        "friction_smooth",
+        [qd, epsilon],
+        [_tau_f],
+        ["qd", "epsilon"],
+        ["tau_f"],
+    )
+
+
+def _build_inverse_dynamics_smooth() -> casadi.Function:
+    """Build the Function ``inverse_dynamics_smooth(q, qd, qdd, epsilon) -> tau``.
+
+    Inverse dynamics with smooth friction, rigid_body_dynamics + friction_smooth: inverse_dynamics with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        qdd: 2x1, joint accelerations, rad/s² or m/s².
+        epsilon: 2x1, velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+
+    Outputs:
+        tau: 2x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    qdd = casadi.SX.sym("qdd", 2)
+    epsilon = casadi.SX.sym("epsilon", 2)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (11)
+    _t0 = -_qd_theta1**2.0 + 9.81*casadi.sin(theta1)
+    _t1 = _qdd_theta1 + 9.81*casadi.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = casadi.cos(theta2)
+    _t5 = casadi.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3
+    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
+    _t8 = _t0*_t4 + _t1*_t5 - 0.5*_t2**2.0
+    _t9 = -0.5*_t3 + _t6
+    _t10 = _t4*_t9 + _t5*_t8
+
+    # Output terms: tau (2 non-zero of 2x1)
+    _tau = casadi.SX(2, 1)
+    _tau[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    _tau[1] = _t7 + _t9
+    return casadi.Function(
+        "inverse_dynamics_smooth",
+        [q, qd, qdd, epsilon],
+        [_tau],
+        ["q", "qd", "qdd", "epsilon"],
+        ["tau"],
     )
 
 
@@ -1299,40 +1442,29 @@ def _build_inverse_dynamics_parametric() -> casadi.Function:
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (28)
-    _t0 = _qd_theta1*a1
-    _t1 = -_qd_theta1**2.0*a1 + _qd_theta1*_t0 + 9.81*casadi.sin(theta1)
-    _t2 = _qdd_theta1*a1 + 9.81*casadi.cos(theta1)
-    _t3 = casadi.cos(theta2)
-    _t4 = _qd_theta1*a2
-    _t5 = _t3*_t4
-    _t6 = _t0 + _t5
-    _t7 = casadi.sin(theta2)
-    _t8 = -_t5*_t7 + _t6*_t7
-    _t9 = _qd_theta1 + _qd_theta2
-    _t10 = _qd_theta2*a2
-    _t11 = _t10 + _t3*_t6 + _t4*_t7**2.0
-    _t12 = _qdd_theta1 + _qdd_theta2
-    _t13 = _qdd_theta1*a2
-    _t14 = _t1 - _t13*_t7
-    _t15 = _t13*_t3 + _t2
-    _t16 = -_qd_theta2*_t8 + _qdd_theta2*a2 - _t14*_t7 + _t15*_t3
-    _t17 = -a2 + lc2
-    _t18 = _t9*m2
-    _t19 = _t11*m2
-    _t20 = _t17*_t18 + _t19
-    _t21 = _t16*m2
-    _t22 = _t12*(I2 + a2**2.0*m2 - 2.0*a2*lc2*m2 + lc2**2.0*m2) + _t17*_t21 - _t19*_t8 + _t20*_t8
-    _t23 = -_t20*_t9 + m2*(_qd_theta2*_t11 - _t10*_t9 + _t14*_t3 + _t15*_t7)
-    _t24 = _t12*_t17*m2 + _t18*_t8 + _t21
-    _t25 = _t23*_t7 + _t24*_t3
-    _t26 = _t2*m1
-    _t27 = -a1 + lc1
+    # Intermediate terms (17)
+    _t0 = -_qd_theta1**2.0*a1 + 9.81*casadi.sin(theta1)
+    _t1 = _qdd_theta1*a1 + 9.81*casadi.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = casadi.cos(theta2)
+    _t5 = casadi.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
+    _t7 = -a2 + lc2
+    _t8 = _t6*m2
+    _t9 = _t3*(I2 + a2**2.0*m2 - 2.0*a2*lc2*m2 + lc2**2.0*m2) + _t7*_t8
+    _t10 = _t2**2.0
+    _t11 = _t7*m2
+    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
+    _t13 = _t11*_t3 + _t8
+    _t14 = _t12*_t5 + _t13*_t4
+    _t15 = _t1*m1
+    _t16 = -a1 + lc1
 
     # Output terms: tau (2 non-zero of 2x1)
     _tau = casadi.SX(2, 1)
-    _tau[0] = _qdd_theta1*(I1 + a1**2.0*m1 - 2.0*a1*lc1*m1 + lc1**2.0*m1) + _t22 + _t25*_t3*a2 + _t26*_t27 - _t7*a2*(_t23*_t3 - _t24*_t7) + a1*(_qdd_theta1*_t27*m1 + _t25 + _t26)
-    _tau[1] = _t22 + _t24*a2
+    _tau[0] = _qdd_theta1*(I1 + a1**2.0*m1 - 2.0*a1*lc1*m1 + lc1**2.0*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
+    _tau[1] = _t13*a2 + _t9
     return casadi.Function(
         "inverse_dynamics_parametric",
         [q, qd, qdd, params],
@@ -1563,7 +1695,7 @@ def _build_forward_dynamics_parametric() -> casadi.Function:
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (39)
+    # Intermediate terms (31)
     _t0 = casadi.cos(theta2)
     _t1 = -a2 + lc2
     _t2 = _t1*m2
@@ -1582,32 +1714,24 @@ def _build_forward_dynamics_parametric() -> casadi.Function:
     _t15 = _t2 + _t5
     _t16 = _t0*_t15
     _t17 = 9.81*casadi.cos(theta1)
-    _t18 = _qd_theta1*a1
-    _t19 = -_qd_theta1**2.0*a1 + _qd_theta1*_t18 + 9.81*casadi.sin(theta1)
-    _t20 = _qd_theta1*a2
-    _t21 = _t0*_t20
-    _t22 = _t18 + _t21
-    _t23 = -_t21*_t9 + _t22*_t9
-    _t24 = _qd_theta1 + _qd_theta2
-    _t25 = _qd_theta2*a2
-    _t26 = _t0*_t22 + _t10*_t20 + _t25
-    _t27 = -_qd_theta2*_t23 + _t0*_t17 - _t19*_t9
-    _t28 = _t26*m2
-    _t29 = _t2*_t24 + _t28
-    _t30 = _t2*_t27 - _t23*_t28 + _t23*_t29
-    _t31 = -_t24*_t29 + m2*(_qd_theta2*_t26 + _t0*_t19 + _t17*_t9 - _t24*_t25)
-    _t32 = _t23*_t24*m2 + _t27*m2
-    _t33 = _t0*_t32 + _t31*_t9
-    _t34 = -_t11*_t33 - _t17*_t4 - _t30 + _t9*a2*(_t0*_t31 - _t32*_t9) + _tau_theta1 - a1*(_t17*m1 + _t33)
-    _t35 = 1.0/_t13
-    _t36 = _t15*a2
-    _t37 = _t35*(_t10*_t36 + _t11*_t16 + _t14 + _t16*a1)
-    _t38 = (-_t30 - _t32*a2 - _t34*_t37 + _tau_theta2)/(-_t13*_t37**2.0 + _t14 + _t36)
+    _t18 = -_qd_theta1**2.0*a1 + 9.81*casadi.sin(theta1)
+    _t19 = _t0*_t17 - _t18*_t9
+    _t20 = _qd_theta1 + _qd_theta2
+    _t21 = _t19*_t2
+    _t22 = _t20**2.0
+    _t23 = -_t2*_t22 + m2*(_t0*_t18 + _t17*_t9 - _t22*a2)
+    _t24 = _t19*m2
+    _t25 = _t0*_t24 + _t23*_t9
+    _t26 = -_t11*_t25 - _t17*_t4 - _t21 + _t9*a2*(_t0*_t23 - _t24*_t9) + _tau_theta1 - a1*(_t17*m1 + _t25)
+    _t27 = 1.0/_t13
+    _t28 = _t15*a2
+    _t29 = _t27*(_t10*_t28 + _t11*_t16 + _t14 + _t16*a1)
+    _t30 = (-_t21 - _t24*a2 - _t26*_t29 + _tau_theta2)/(-_t13*_t29**2.0 + _t14 + _t28)
 
     # Output terms: qdd (2 non-zero of 2x1)
     _qdd = casadi.SX(2, 1)
-    _qdd[0] = _t34*_t35 - _t37*_t38
-    _qdd[1] = _t38
+    _qdd[0] = _t26*_t27 - _t29*_t30
+    _qdd[1] = _t30
     return casadi.Function(
         "forward_dynamics_parametric",
         [q, qd, tau, params],
@@ -1745,89 +1869,287 @@ def _build__inverse_dynamics_partials_parametric() -> casadi.Function:
     lc1 = params[4]
     lc2 = params[5]
 
-    # Intermediate terms (62)
+    # Intermediate terms (44)
     _t0 = _qd_theta1*a1
-    _t1 = 9.81*casadi.sin(theta1)
-    _t2 = -_qd_theta1**2.0*a1 + _qd_theta1*_t0 + _t1
+    _t1 = -9.81*casadi.sin(theta1)
+    _t2 = -_qd_theta1*_t0 - _t1
     _t3 = 9.81*casadi.cos(theta1)
     _t4 = _qdd_theta1*a1 + _t3
-    _t5 = casadi.cos(theta2)
-    _t6 = _t5*a2
-    _t7 = _qd_theta1*_t6 + _t0
-    _t8 = casadi.sin(theta2)
-    _t9 = _t8*a2
-    _t10 = _qd_theta1*_t5*_t9 - _t7*_t8
-    _t11 = -_t10
-    _t12 = _qd_theta1 + _qd_theta2
-    _t13 = _t8**2.0*a2
-    _t14 = _qd_theta2*a2
-    _t15 = _qd_theta1*_t13 + _t14 + _t5*_t7
-    _t16 = _t15*m2
-    _t17 = m2*(-a2 + lc2)
-    _t18 = _t12*_t17
-    _t19 = -_qdd_theta1*_t9 + _t2
-    _t20 = _qdd_theta1*_t6 + _t4
-    _t21 = _t19*_t5 + _t20*_t8
-    _t22 = -_t12*(_t16 + _t18) + m2*(_qd_theta2*_t15 - _t12*_t14 + _t21)
-    _t23 = _t19*_t8 - _t20*_t5
-    _t24 = _t12*m2
-    _t25 = _t11*_t24 + _t17*(_qdd_theta1 + _qdd_theta2) + m2*(-_qd_theta2*_t11 + _qdd_theta2*a2 - _t23)
-    _t26 = -_t1
-    _t27 = 0.0
-    _t28 = _t5**2.0*a2
-    _t29 = -_qd_theta1*_t28 + _t5*_t7
-    _t30 = _t8*a1
-    _t31 = _t13 + _t28 + _t5*a1
-    _t32 = -_t8
-    _t33 = _t26*_t5 + _t3*_t32
-    _t34 = -_t14
-    _t35 = -_qd_theta2*_t29 - _t21
-    _t36 = -_qd_theta2*_t30 + _t27*_t32
-    _t37 = _t11*_t17
-    _t38 = _t17*_t33
-    _t39 = _t17*_t35 + _t18*_t29
-    _t40 = _t17*_t36 + _t18*_t30 + _t37
-    _t41 = -_t11*_t17 + _t37
-    _t42 = -_t16 - 2.0*_t18
-    _t43 = -_t24
-    _t44 = m2*(_t26*_t8 + _t3*_t5)
-    _t45 = _t10*_t43 + m2*(_qd_theta2*_t10 - _qdd_theta1*_t13 - _qdd_theta1*_t28 - _t23)
-    _t46 = _t31*_t43 + _t42 + m2*(_qd_theta2*_t31 + _t27*_t5 + _t34)
-    _t47 = _t42 + _t43*a2 + m2*(-_t12*a2 + _t14 + _t15 + _t34)
-    _t48 = _t33*m2
-    _t49 = _t24*_t29 + _t35*m2
-    _t50 = _t11*m2
-    _t51 = _t24*_t30 + _t36*m2 + _t50
-    _t52 = 0.0
-    _t53 = _t44*_t8 + _t48*_t5
-    _t54 = _t22*_t5 - _t25*_t8
-    _t55 = _t45*_t8 + _t49*_t5 + _t54
-    _t56 = _t46*_t8 + _t5*_t51
-    _t57 = _t47*_t8 + _t5*_t52
-    _t58 = -_t9
-    _t59 = _t26*m1
-    _t60 = _t22*_t8
-    _t61 = _t25*_t5
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _qdd_theta1 + _qdd_theta2
+    _t7 = m2*(-a2 + lc2)
+    _t8 = _t5*_t7
+    _t9 = _t5*a2
+    _t10 = casadi.cos(theta2)
+    _t11 = casadi.sin(theta2)
+    _t12 = _t10*_t2 + _t11*_t4
+    _t13 = -_t5*_t8 + m2*(_t12 - _t5*_t9)
+    _t14 = _t11*_t2
+    _t15 = _t6*_t7 + m2*(_t10*_t4 - _t14 + _t6*a2)
+    _t16 = -2.0*_t0
+    _t17 = -_t11
+    _t18 = _t1*_t10 + _t17*_t3
+    _t19 = -_t12
+    _t20 = _t16*_t17
+    _t21 = _t18*_t7
+    _t22 = _t19*_t7
+    _t23 = _t20*_t7
+    _t24 = m2*(_t1*_t11 + _t10*_t3)
+    _t25 = m2*(_t10*_t4 - _t14)
+    _t26 = 2.0*_t9
+    _t27 = _t5*_t7 + _t8
+    _t28 = -_t27 + m2*(_t10*_t16 - _t26)
+    _t29 = -_t26*m2 - _t27
+    _t30 = _t18*m2
+    _t31 = _t19*m2
+    _t32 = _t20*m2
+    _t33 = _t10*_t30 + _t11*_t24
+    _t34 = _t10*_t13 - _t11*_t15
+    _t35 = _t10*_t31 + _t11*_t25 + _t34
+    _t36 = _t10*_t32 + _t11*_t28
+    _t37 = _t11*_t29
+    _t38 = _t11*a2
+    _t39 = -_t38
+    _t40 = _t10*a2
+    _t41 = _t1*m1
+    _t42 = _t11*_t13
+    _t43 = _t10*_t15
 
     # Output terms: dtau1 (4 non-zero of 2x2)
     _dtau1 = casadi.SX(2, 2)
-    _dtau1[0, 0] = _t38 + _t53*_t6 + _t58*(_t32*_t48 + _t44*_t5) + _t59*(-a1 + lc1) + a1*(_t53 + _t59)
-    _dtau1[0, 1] = _t39 - _t54*_t6 + _t55*_t6 + _t55*a1 + _t58*(_t32*_t49 + _t45*_t5 - _t60 - _t61) - _t9*(_t60 + _t61)
-    _dtau1[1, 0] = _t38 + _t48*a2
-    _dtau1[1, 1] = _t39 + _t49*a2
+    _dtau1[0, 0] = _t21 + _t33*_t40 + _t39*(_t10*_t24 + _t17*_t30) + _t41*(-a1 + lc1) + a1*(_t33 + _t41)
+    _dtau1[0, 1] = _t22 - _t34*_t40 + _t35*_t40 + _t35*a1 - _t38*(_t42 + _t43) + _t39*(_t10*_t25 + _t17*_t31 - _t42 - _t43)
+    _dtau1[1, 0] = _t21 + _t30*a2
+    _dtau1[1, 1] = _t22 + _t31*a2
 
-    # Output terms: dtau2 (4 non-zero of 2x2)
+    # Output terms: dtau2 (3 non-zero of 2x2)
     _dtau2 = casadi.SX(2, 2)
-    _dtau2[0, 0] = _t40 + _t56*_t6 + _t56*a1 + _t58*(_t32*_t51 + _t46*_t5)
-    _dtau2[0, 1] = _t41 + _t57*_t6 + _t57*a1 + _t58*(_t32*_t52 + _t47*_t5)
-    _dtau2[1, 0] = _t40 + _t51*a2
-    _dtau2[1, 1] = _t41 + _t52*a2
+    _dtau2[0, 0] = _t23 + _t36*_t40 + _t36*a1 + _t39*(_t10*_t28 + _t17*_t32)
+    _dtau2[0, 1] = _t10*_t29*_t39 + _t37*_t40 + _t37*a1
+    _dtau2[1, 0] = _t23 + _t32*a2
     return casadi.Function(
         "inverse_dynamics_partials_parametric",
         [q, qd, qdd, params],
         [_dtau1, _dtau2],
         ["q", "qd", "qdd", "params"],
         ["dtau1", "dtau2"],
+    )
+
+
+def _build_rigid_body_dynamics_parametric() -> casadi.Function:
+    """Build the Function ``rigid_body_dynamics_parametric(q, qd, qdd, params) -> tau_rb``.
+
+    Rigid-body torques M(q) s∘q̈ + C(q, q̇) s∘q̇ + g(q): inverse_dynamics without the drives' friction, motor armature included (Pinocchio's rnea with model.armature). Parameters from ``params``.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        qdd: 2x1, joint accelerations, rad/s² or m/s².
+        params: 8x1, parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+
+    Outputs:
+        tau_rb: 2x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    qdd = casadi.SX.sym("qdd", 2)
+    params = casadi.SX.sym("params", 8)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    a1 = params[0]
+    a2 = params[1]
+    m1 = params[2]
+    m2 = params[3]
+    lc1 = params[4]
+    lc2 = params[5]
+    I1 = params[6]
+    I2 = params[7]
+
+    # Intermediate terms (17)
+    _t0 = -_qd_theta1**2.0*a1 + 9.81*casadi.sin(theta1)
+    _t1 = _qdd_theta1*a1 + 9.81*casadi.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = casadi.cos(theta2)
+    _t5 = casadi.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
+    _t7 = -a2 + lc2
+    _t8 = _t6*m2
+    _t9 = _t3*(I2 + a2**2.0*m2 - 2.0*a2*lc2*m2 + lc2**2.0*m2) + _t7*_t8
+    _t10 = _t2**2.0
+    _t11 = _t7*m2
+    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
+    _t13 = _t11*_t3 + _t8
+    _t14 = _t12*_t5 + _t13*_t4
+    _t15 = _t1*m1
+    _t16 = -a1 + lc1
+
+    # Output terms: tau_rb (2 non-zero of 2x1)
+    _tau_rb = casadi.SX(2, 1)
+    _tau_rb[0] = _qdd_theta1*(I1 + a1**2.0*m1 - 2.0*a1*lc1*m1 + lc1**2.0*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
+    _tau_rb[1] = _t13*a2 + _t9
+    return casadi.Function(
+        "rigid_body_dynamics_parametric",
+        [q, qd, qdd, params],
+        [_tau_rb],
+        ["q", "qd", "qdd", "params"],
+        ["tau_rb"],
+    )
+
+
+def _build_nonlinear_effects_parametric() -> casadi.Function:
+    """Build the Function ``nonlinear_effects_parametric(q, qd, params) -> h``.
+
+    Bias torques h(q, q̇) = C(q, q̇) s∘q̇ + g(q), no friction (Pinocchio's nonLinearEffects): tau = M s∘q̈ + h + friction(q̇). Parameters from ``params``.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        params: 8x1, parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+
+    Outputs:
+        h: 2x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    params = casadi.SX.sym("params", 8)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    a1 = params[0]
+    a2 = params[1]
+    m1 = params[2]
+    m2 = params[3]
+    lc1 = params[4]
+    lc2 = params[5]
+
+    # Intermediate terms (13)
+    _t0 = 9.81*casadi.cos(theta1)
+    _t1 = -_qd_theta1**2.0*a1 + 9.81*casadi.sin(theta1)
+    _t2 = casadi.cos(theta2)
+    _t3 = casadi.sin(theta2)
+    _t4 = _t0*_t2 - _t1*_t3
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = -a2 + lc2
+    _t7 = _t4*m2
+    _t8 = _t6*_t7
+    _t9 = _t5**2.0
+    _t10 = -_t6*_t9*m2 + m2*(_t0*_t3 + _t1*_t2 - _t9*a2)
+    _t11 = _t10*_t3 + _t2*_t7
+    _t12 = _t0*m1
+
+    # Output terms: h (2 non-zero of 2x1)
+    _h = casadi.SX(2, 1)
+    _h[0] = _t11*_t2*a2 + _t12*(-a1 + lc1) - _t3*a2*(_t10*_t2 - _t3*_t7) + _t8 + a1*(_t11 + _t12)
+    _h[1] = _t7*a2 + _t8
+    return casadi.Function(
+        "nonlinear_effects_parametric",
+        [q, qd, params],
+        [_h],
+        ["q", "qd", "params"],
+        ["h"],
+    )
+
+
+def _build_friction_smooth_parametric() -> casadi.Function:
+    """Build the Function ``friction_smooth_parametric(qd, epsilon, params) -> tau_f``.
+
+    Smooth friction: friction(q̇) with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation. Parameters from ``params``.
+
+    Inputs:
+        qd: 2x1, joint velocities, rad/s or m/s.
+        epsilon: 2x1, velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+        params: 8x1, parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+
+    Outputs:
+        tau_f: 2x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    qd = casadi.SX.sym("qd", 2)
+    epsilon = casadi.SX.sym("epsilon", 2)
+    params = casadi.SX.sym("params", 8)
+
+    # Intermediate terms (0)
+
+    # Output terms: tau_f (0 non-zero of 2x1)
+    _tau_f = casadi.SX(2, 1)
+    return casadi.Function(
+        "friction_smooth_parametric",
+        [qd, epsilon, params],
+        [_tau_f],
+        ["qd", "epsilon", "params"],
+        ["tau_f"],
+    )
+
+
+def _build_inverse_dynamics_smooth_parametric() -> casadi.Function:
+    """Build the Function ``inverse_dynamics_smooth_parametric(q, qd, qdd, epsilon, params) -> tau``.
+
+    Inverse dynamics with smooth friction, rigid_body_dynamics + friction_smooth: inverse_dynamics with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation. Parameters from ``params``.
+
+    Inputs:
+        q: 2x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 2x1, joint velocities, rad/s or m/s.
+        qdd: 2x1, joint accelerations, rad/s² or m/s².
+        epsilon: 2x1, velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+        params: 8x1, parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+
+    Outputs:
+        tau: 2x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 2)
+    qd = casadi.SX.sym("qd", 2)
+    qdd = casadi.SX.sym("qdd", 2)
+    epsilon = casadi.SX.sym("epsilon", 2)
+    params = casadi.SX.sym("params", 8)
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    a1 = params[0]
+    a2 = params[1]
+    m1 = params[2]
+    m2 = params[3]
+    lc1 = params[4]
+    lc2 = params[5]
+    I1 = params[6]
+    I2 = params[7]
+
+    # Intermediate terms (17)
+    _t0 = -_qd_theta1**2.0*a1 + 9.81*casadi.sin(theta1)
+    _t1 = _qdd_theta1*a1 + 9.81*casadi.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = casadi.cos(theta2)
+    _t5 = casadi.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
+    _t7 = -a2 + lc2
+    _t8 = _t6*m2
+    _t9 = _t3*(I2 + a2**2.0*m2 - 2.0*a2*lc2*m2 + lc2**2.0*m2) + _t7*_t8
+    _t10 = _t2**2.0
+    _t11 = _t7*m2
+    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
+    _t13 = _t11*_t3 + _t8
+    _t14 = _t12*_t5 + _t13*_t4
+    _t15 = _t1*m1
+    _t16 = -a1 + lc1
+
+    # Output terms: tau (2 non-zero of 2x1)
+    _tau = casadi.SX(2, 1)
+    _tau[0] = _qdd_theta1*(I1 + a1**2.0*m1 - 2.0*a1*lc1*m1 + lc1**2.0*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
+    _tau[1] = _t13*a2 + _t9
+    return casadi.Function(
+        "inverse_dynamics_smooth_parametric",
+        [q, qd, qdd, epsilon, params],
+        [_tau],
+        ["q", "qd", "qdd", "epsilon", "params"],
+        ["tau"],
     )
 
 
@@ -1941,6 +2263,10 @@ forward_dynamics = _build_forward_dynamics()
 kinetic_energy = _build_kinetic_energy()
 potential_energy = _build_potential_energy()
 _inverse_dynamics_partials = _build__inverse_dynamics_partials()
+rigid_body_dynamics = _build_rigid_body_dynamics()
+nonlinear_effects = _build_nonlinear_effects()
+friction_smooth = _build_friction_smooth()
+inverse_dynamics_smooth = _build_inverse_dynamics_smooth()
 regressor = _build_regressor()
 base_regressor = _build_base_regressor()
 base_parameters = _build_base_parameters()
@@ -1959,6 +2285,10 @@ forward_dynamics_parametric = _build_forward_dynamics_parametric()
 kinetic_energy_parametric = _build_kinetic_energy_parametric()
 potential_energy_parametric = _build_potential_energy_parametric()
 _inverse_dynamics_partials_parametric = _build__inverse_dynamics_partials_parametric()
+rigid_body_dynamics_parametric = _build_rigid_body_dynamics_parametric()
+nonlinear_effects_parametric = _build_nonlinear_effects_parametric()
+friction_smooth_parametric = _build_friction_smooth_parametric()
+inverse_dynamics_smooth_parametric = _build_inverse_dynamics_smooth_parametric()
 regressor_parametric = _build_regressor_parametric()
 
 
@@ -2055,30 +2385,31 @@ def _build_inverse_kinematics() -> casadi.Function:
     _pose_03 = pose[0, 3]
     _pose_13 = pose[1, 3]
 
-    # Intermediate terms (14)
+    # Intermediate terms (15)
     _t0 = -0.5*_pose_03**2.0 - 0.5*_pose_13**2.0 + 1.0
     _t1 = _t0**2.0
     _t2 = casadi.sqrt(casadi.fmax(0.0, 1.0 - _t1))
-    _t3 = 1.0*_t2
-    _t4 = -1.0*_t0
-    _t5 = casadi.atan2(-_t3, _t4)
-    _t6 = casadi.atan2(_t3, _t4)
-    _t7 = casadi.sin(_t5)
-    _t8 = 1.0*casadi.cos(_t5) + 1.0
-    _t9 = casadi.sin(_t6)
-    _t10 = 1.0*casadi.cos(_t6) + 1.0
-    _t11 = 1.0*_pose_03
+    _t3 = casadi.atan2(_t2, _t0)
+    _t4 = (1.0/casadi.sqrt(1.0*_t1 + 1.0*_t2**2.0))
+    _t5 = 1.0*_t4
+    _t6 = _t2*_t5
+    _t7 = -_t6
+    _t8 = -_t0*_t5 + 1.0
+    _t9 = 1.0*_pose_03
+    _t10 = -1.0*_pose_13*_t8
+    _t11 = _pose_03*_t8
     _t12 = 1.0*_pose_13
+    _t13 = 0.15915494309189535*_t3
     _c0 = 1.000000000001 - _t1
 
     # Output terms: 2 rows, NaN where a condition is not >= 0
     _solutions = casadi.SX(2, 2)
     _real = _c0 >= 0.0
-    _solutions[0, 0] = casadi.if_else(_real, casadi.atan2(1.0*_pose_13*_t8 - _t11*_t7, _pose_03*_t8 + _t12*_t7), _NAN)
-    _solutions[0, 1] = casadi.if_else(_real, _t5, _NAN)
+    _solutions[0, 0] = casadi.if_else(_real, casadi.atan2(-_t10 - _t7*_t9, _t11 + _t12*_t7), _NAN)
+    _solutions[0, 1] = casadi.if_else(_real, _t3 - 6.283185307179586*casadi.ceil(_t13 + 1.0) + 9.42477796076938, _NAN)
     _real = _c0 >= 0.0
-    _solutions[1, 0] = casadi.if_else(_real, casadi.atan2(1.0*_pose_13*_t10 - _t11*_t9, _pose_03*_t10 + _t12*_t9), _NAN)
-    _solutions[1, 1] = casadi.if_else(_real, _t6, _NAN)
+    _solutions[1, 0] = casadi.if_else(_real, casadi.atan2(-_t10 - _t6*_t9, _t11 + _t12*_t6), _NAN)
+    _solutions[1, 1] = casadi.if_else(_real, -_t3 - 6.283185307179586*casadi.ceil(1.0 - _t13) + 9.42477796076938, _NAN)
     return casadi.Function(
         "inverse_kinematics",
         [pose],

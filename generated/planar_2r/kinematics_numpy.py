@@ -96,6 +96,10 @@ IK_SOLUTIONS = 2
 IK_FREE_JOINT = None
 _IK_NAN_ROW = (math.nan,) * DOF
 _FLOAT64 = numpy.dtype(numpy.float64)
+# Batches of at most this many configurations are evaluated row by row on the scalar path:
+# a block costs about 1 µs per NumPy call (one per term) whatever its size, more than this
+# many rows of Python floats (benchmarks/small_batches.py).
+_SCALAR_ROWS = 16
 
 # Constant entries of transforms, zeros included: the start of every result.
 _TRANSFORMS_CONSTANTS = numpy.array((
@@ -211,6 +215,30 @@ __INVERSE_DYNAMICS_PARTIALS_CONSTANTS = numpy.array((
     0.0, 0.0,
 )).reshape((2, 2, 2))
 __INVERSE_DYNAMICS_PARTIALS_CONSTANTS.flags.writeable = False
+
+# Constant entries of rigid_body_dynamics, zeros included: the start of every result.
+_RIGID_BODY_DYNAMICS_CONSTANTS = numpy.array((
+    0.0, 0.0,
+)).reshape((2,))
+_RIGID_BODY_DYNAMICS_CONSTANTS.flags.writeable = False
+
+# Constant entries of nonlinear_effects, zeros included: the start of every result.
+_NONLINEAR_EFFECTS_CONSTANTS = numpy.array((
+    0.0, 0.0,
+)).reshape((2,))
+_NONLINEAR_EFFECTS_CONSTANTS.flags.writeable = False
+
+# Constant entries of friction_smooth, zeros included: the start of every result.
+_FRICTION_SMOOTH_CONSTANTS = numpy.array((
+    0.0, 0.0,
+)).reshape((2,))
+_FRICTION_SMOOTH_CONSTANTS.flags.writeable = False
+
+# Constant entries of inverse_dynamics_smooth, zeros included: the start of every result.
+_INVERSE_DYNAMICS_SMOOTH_CONSTANTS = numpy.array((
+    0.0, 0.0,
+)).reshape((2,))
+_INVERSE_DYNAMICS_SMOOTH_CONSTANTS.flags.writeable = False
 
 # Constant entries of regressor, zeros included: the start of every result.
 _REGRESSOR_CONSTANTS = numpy.array((
@@ -347,6 +375,30 @@ __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS = numpy.array((
 )).reshape((2, 2, 2))
 __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS.flags.writeable = False
 
+# Constant entries of rigid_body_dynamics_parametric, zeros included: the start of every result.
+_RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0,
+)).reshape((2,))
+_RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of nonlinear_effects_parametric, zeros included: the start of every result.
+_NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0,
+)).reshape((2,))
+_NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of friction_smooth_parametric, zeros included: the start of every result.
+_FRICTION_SMOOTH_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0,
+)).reshape((2,))
+_FRICTION_SMOOTH_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of inverse_dynamics_smooth_parametric, zeros included: the start of every result.
+_INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0,
+)).reshape((2,))
+_INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS.flags.writeable = False
+
 # Constant entries of regressor_parametric, zeros included: the start of every result.
 _REGRESSOR_PARAMETRIC_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -400,12 +452,14 @@ def _flatten(
     An argument that may overlap ``out`` is copied first: ``out`` is written block by block
     while the arguments are still being read.
     """
-    return [
-        out.reshape(-1, *out.shape[len(batch):]),
-        *(numpy.broadcast_to(argument.copy() if numpy.may_share_memory(argument, out) else argument,
-                             (*batch, argument.shape[-1])).reshape(-1, argument.shape[-1])
-          for argument in arguments),
-    ]
+    flat = [out.reshape(-1, *out.shape[len(batch):])]
+    for argument in arguments:
+        if numpy.may_share_memory(argument, out):
+            argument = argument.copy()
+        if argument.shape[:-1] != batch:  # broadcast_to costs microseconds: only where needed
+            argument = numpy.broadcast_to(argument, (*batch, argument.shape[-1]))
+        flat.append(argument.reshape(-1, argument.shape[-1]))
+    return flat
 
 
 def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -431,6 +485,13 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = q.shape[:-1]
     out = _output(out, batch + (2, 4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _transforms_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _transforms_block(flat_out[start:stop], flat_q[start:stop])
@@ -518,6 +579,13 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = q.shape[:-1]
     out = _output(out, batch + (4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _forward_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _forward_block(flat_out[start:stop], flat_q[start:stop])
@@ -589,6 +657,13 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = q.shape[:-1]
     out = _output(out, batch + (6, 2))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _jacobian_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _jacobian_block(flat_out[start:stop], flat_q[start:stop])
@@ -658,9 +733,16 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
             return _twist_one(q.tolist(), qd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _twist_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _twist_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
@@ -732,9 +814,16 @@ def jacobian_dot(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) 
             return _jacobian_dot_one(q.tolist(), qd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + (6, 2))
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _jacobian_dot_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _jacobian_dot_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
@@ -815,9 +904,16 @@ def tool_acceleration(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.nd
             return _tool_acceleration_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _tool_acceleration_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _tool_acceleration_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -904,9 +1000,16 @@ def inverse_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.nda
             return _inverse_dynamics_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (2,))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _inverse_dynamics_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _inverse_dynamics_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -922,31 +1025,24 @@ def _inverse_dynamics_one(q: list[float], qd: list[float], qdd: list[float]) -> 
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (18)
-    _t0 = 9.81*math.sin(theta1)
+    # Intermediate terms (11)
+    _t0 = -((_qd_theta1)*(_qd_theta1)) + 9.81*math.sin(theta1)
     _t1 = _qdd_theta1 + 9.81*math.cos(theta1)
-    _t2 = math.cos(theta2)
-    _t3 = _qd_theta1*_t2
-    _t4 = _qd_theta1 + _t3
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = math.cos(theta2)
     _t5 = math.sin(theta2)
-    _t6 = -_t3*_t5 + _t4*_t5
-    _t7 = _qd_theta1 + _qd_theta2
-    _t8 = _qd_theta1*((_t5)*(_t5)) + _qd_theta2 + _t2*_t4
-    _t9 = _qdd_theta1 + _qdd_theta2
-    _t10 = -_qdd_theta1*_t5 + _t0
-    _t11 = _qdd_theta1*_t2 + _t1
-    _t12 = -_qd_theta2*_t6 + _qdd_theta2 - _t10*_t5 + _t11*_t2
-    _t13 = -0.5*_t7 + _t8
-    _t14 = -0.5*_t12 + _t13*_t6 - _t6*_t8 + 0.3333333333333333*_t9
-    _t15 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t10*_t2 + _t11*_t5 - _t13*_t7
-    _t16 = _t12 + _t6*_t7 - 0.5*_t9
-    _t17 = _t15*_t5 + _t16*_t2
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3
+    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
+    _t8 = _t0*_t4 + _t1*_t5 - 0.5*((_t2)*(_t2))
+    _t9 = -0.5*_t3 + _t6
+    _t10 = _t4*_t9 + _t5*_t8
 
     # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_CONSTANTS)
     tau = _INVERSE_DYNAMICS_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t14 + _t17*_t2 + _t17 - _t5*(_t15*_t2 - _t16*_t5)
-    _tau[1] = _t14 + _t16
+    _tau[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    _tau[1] = _t7 + _t9
     return tau
 
 
@@ -959,30 +1055,23 @@ def _inverse_dynamics_block(tau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     _qdd_theta1 = qdd[:, 0]
     _qdd_theta2 = qdd[:, 1]
 
-    # Intermediate terms (18)
-    _t0 = 9.81*numpy.sin(theta1)
+    # Intermediate terms (11)
+    _t0 = -((_qd_theta1)*(_qd_theta1)) + 9.81*numpy.sin(theta1)
     _t1 = _qdd_theta1 + 9.81*numpy.cos(theta1)
-    _t2 = numpy.cos(theta2)
-    _t3 = _qd_theta1*_t2
-    _t4 = _qd_theta1 + _t3
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = numpy.cos(theta2)
     _t5 = numpy.sin(theta2)
-    _t6 = -_t3*_t5 + _t4*_t5
-    _t7 = _qd_theta1 + _qd_theta2
-    _t8 = _qd_theta1*((_t5)*(_t5)) + _qd_theta2 + _t2*_t4
-    _t9 = _qdd_theta1 + _qdd_theta2
-    _t10 = -_qdd_theta1*_t5 + _t0
-    _t11 = _qdd_theta1*_t2 + _t1
-    _t12 = -_qd_theta2*_t6 + _qdd_theta2 - _t10*_t5 + _t11*_t2
-    _t13 = -0.5*_t7 + _t8
-    _t14 = -0.5*_t12 + _t13*_t6 - _t6*_t8 + 0.3333333333333333*_t9
-    _t15 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t10*_t2 + _t11*_t5 - _t13*_t7
-    _t16 = _t12 + _t6*_t7 - 0.5*_t9
-    _t17 = _t15*_t5 + _t16*_t2
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3
+    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
+    _t8 = _t0*_t4 + _t1*_t5 - 0.5*((_t2)*(_t2))
+    _t9 = -0.5*_t3 + _t6
+    _t10 = _t4*_t9 + _t5*_t8
 
     # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_CONSTANTS
-    tau[:, 0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t14 + _t17*_t2 + _t17 - _t5*(_t15*_t2 - _t16*_t5)
-    tau[:, 1] = _t14 + _t16
+    tau[:, 0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    tau[:, 1] = _t7 + _t9
 
 
 def mass_matrix(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1008,6 +1097,13 @@ def mass_matrix(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray
     batch = q.shape[:-1]
     out = _output(out, batch + (2, 2))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _mass_matrix_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _mass_matrix_block(flat_out[start:stop], flat_q[start:stop])
@@ -1077,9 +1173,16 @@ def coriolis(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> n
             return _coriolis_one(q.tolist(), qd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + (2, 2))
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _coriolis_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _coriolis_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
@@ -1157,6 +1260,13 @@ def gravity(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = q.shape[:-1]
     out = _output(out, batch + (2,))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _gravity_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _gravity_block(flat_out[start:stop], flat_q[start:stop])
@@ -1230,6 +1340,13 @@ def friction(qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = qd.shape[:-1]
     out = _output(out, batch + (2,))
     flat_out, flat_qd = _flatten(out, batch, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_qd.tolist())):
+                flat_out[row] = _friction_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _friction_block(flat_out[start:stop], flat_qd[start:stop])
@@ -1284,9 +1401,16 @@ def forward_dynamics(q: ArrayLike, qd: ArrayLike, tau: ArrayLike, out: numpy.nda
             return _forward_dynamics_one(q.tolist(), qd.tolist(), tau.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], tau.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == tau.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], tau.shape[:-1])
     out = _output(out, batch + (2,))
     flat_out, flat_q, flat_qd, flat_tau = _flatten(out, batch, q, qd, tau)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_tau.tolist())):
+                flat_out[row] = _forward_dynamics_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _forward_dynamics_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_tau[start:stop])
@@ -1302,37 +1426,30 @@ def _forward_dynamics_one(q: list[float], qd: list[float], tau: list[float]) -> 
     _tau_theta1 = tau[0]
     _tau_theta2 = tau[1]
 
-    # Intermediate terms (24)
+    # Intermediate terms (17)
     _t0 = math.cos(theta2)
     _t1 = 0.5*_t0
     _t2 = -_t1
     _t3 = _t0 + _t2 - 0.5
     _t4 = ((_t0)*(_t0)) + 2.0*_t0*_t2 + 2.0*_t3 + 2.6666666666666665
-    _t5 = 9.81*math.sin(theta1)
-    _t6 = 9.81*math.cos(theta1)
-    _t7 = _qd_theta1*_t0
-    _t8 = _qd_theta1 + _t7
-    _t9 = math.sin(theta2)
-    _t10 = -_t7*_t9 + _t8*_t9
-    _t11 = _qd_theta1 + _qd_theta2
-    _t12 = ((_t9)*(_t9))
-    _t13 = _qd_theta1*_t12 + _qd_theta2 + _t0*_t8
-    _t14 = -_qd_theta2*_t10 + _t0*_t6 - _t5*_t9
-    _t15 = -0.5*_t11 + _t13
-    _t16 = -_t10*_t13 + _t10*_t15 - 0.5*_t14
-    _t17 = -_qd_theta2*_t11 + _qd_theta2*_t13 + _t0*_t5 - _t11*_t15 + _t6*_t9
-    _t18 = _t10*_t11 + _t14
-    _t19 = _t0*_t18 + _t17*_t9
-    _t20 = -_t0*_t19 - _t16 - _t19 - 0.5*_t6 + _t9*(_t0*_t17 - _t18*_t9) + _tau_theta1
-    _t21 = 1.0/(_t4)
-    _t22 = _t21*(_t0*_t1 + _t1 + 0.5*_t12 - 0.16666666666666666)
-    _t23 = (-_t16 - _t18 - _t20*_t22 + _tau_theta2)/(-((_t22)*(_t22))*_t4 + 0.3333333333333333)
+    _t5 = 9.81*math.cos(theta1)
+    _t6 = -((_qd_theta1)*(_qd_theta1)) + 9.81*math.sin(theta1)
+    _t7 = math.sin(theta2)
+    _t8 = _t0*_t5 - _t6*_t7
+    _t9 = _qd_theta1 + _qd_theta2
+    _t10 = _t0*_t6 + _t5*_t7 - 0.5*((_t9)*(_t9))
+    _t11 = _t0*_t8 + _t10*_t7
+    _t12 = 0.5*_t8
+    _t13 = -_t0*_t11 - _t11 + _t12 - 0.5*_t5 + _t7*(_t0*_t10 - _t7*_t8) + _tau_theta1
+    _t14 = 1.0/(_t4)
+    _t15 = _t14*(_t0*_t1 + _t1 + 0.5*((_t7)*(_t7)) - 0.16666666666666666)
+    _t16 = (-_t12 - _t13*_t15 + _tau_theta2)/(-((_t15)*(_t15))*_t4 + 0.3333333333333333)
 
     # Output terms (2 variable of 2; the rest from _FORWARD_DYNAMICS_CONSTANTS)
     qdd = _FORWARD_DYNAMICS_CONSTANTS.copy()
     _qdd = qdd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _qdd[0] = _t20*_t21 - _t22*_t23
-    _qdd[1] = _t23
+    _qdd[0] = _t13*_t14 - _t15*_t16
+    _qdd[1] = _t16
     return qdd
 
 
@@ -1345,36 +1462,29 @@ def _forward_dynamics_block(qdd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     _tau_theta1 = tau[:, 0]
     _tau_theta2 = tau[:, 1]
 
-    # Intermediate terms (24)
+    # Intermediate terms (17)
     _t0 = numpy.cos(theta2)
     _t1 = 0.5*_t0
     _t2 = -_t1
     _t3 = _t0 + _t2 - 0.5
     _t4 = ((_t0)*(_t0)) + 2.0*_t0*_t2 + 2.0*_t3 + 2.6666666666666665
-    _t5 = 9.81*numpy.sin(theta1)
-    _t6 = 9.81*numpy.cos(theta1)
-    _t7 = _qd_theta1*_t0
-    _t8 = _qd_theta1 + _t7
-    _t9 = numpy.sin(theta2)
-    _t10 = -_t7*_t9 + _t8*_t9
-    _t11 = _qd_theta1 + _qd_theta2
-    _t12 = ((_t9)*(_t9))
-    _t13 = _qd_theta1*_t12 + _qd_theta2 + _t0*_t8
-    _t14 = -_qd_theta2*_t10 + _t0*_t6 - _t5*_t9
-    _t15 = -0.5*_t11 + _t13
-    _t16 = -_t10*_t13 + _t10*_t15 - 0.5*_t14
-    _t17 = -_qd_theta2*_t11 + _qd_theta2*_t13 + _t0*_t5 - _t11*_t15 + _t6*_t9
-    _t18 = _t10*_t11 + _t14
-    _t19 = _t0*_t18 + _t17*_t9
-    _t20 = -_t0*_t19 - _t16 - _t19 - 0.5*_t6 + _t9*(_t0*_t17 - _t18*_t9) + _tau_theta1
-    _t21 = 1.0/(_t4)
-    _t22 = _t21*(_t0*_t1 + _t1 + 0.5*_t12 - 0.16666666666666666)
-    _t23 = (-_t16 - _t18 - _t20*_t22 + _tau_theta2)/(-((_t22)*(_t22))*_t4 + 0.3333333333333333)
+    _t5 = 9.81*numpy.cos(theta1)
+    _t6 = -((_qd_theta1)*(_qd_theta1)) + 9.81*numpy.sin(theta1)
+    _t7 = numpy.sin(theta2)
+    _t8 = _t0*_t5 - _t6*_t7
+    _t9 = _qd_theta1 + _qd_theta2
+    _t10 = _t0*_t6 + _t5*_t7 - 0.5*((_t9)*(_t9))
+    _t11 = _t0*_t8 + _t10*_t7
+    _t12 = 0.5*_t8
+    _t13 = -_t0*_t11 - _t11 + _t12 - 0.5*_t5 + _t7*(_t0*_t10 - _t7*_t8) + _tau_theta1
+    _t14 = 1.0/(_t4)
+    _t15 = _t14*(_t0*_t1 + _t1 + 0.5*((_t7)*(_t7)) - 0.16666666666666666)
+    _t16 = (-_t12 - _t13*_t15 + _tau_theta2)/(-((_t15)*(_t15))*_t4 + 0.3333333333333333)
 
     # Output terms (2 variable of 2; the rest from _FORWARD_DYNAMICS_CONSTANTS)
     qdd[...] = _FORWARD_DYNAMICS_CONSTANTS
-    qdd[:, 0] = _t20*_t21 - _t22*_t23
-    qdd[:, 1] = _t23
+    qdd[:, 0] = _t13*_t14 - _t15*_t16
+    qdd[:, 1] = _t16
 
 
 def kinetic_energy(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1402,9 +1512,16 @@ def kinetic_energy(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None
             return _kinetic_energy_one(q.tolist(), qd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + ())
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _kinetic_energy_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _kinetic_energy_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
@@ -1476,6 +1593,13 @@ def potential_energy(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.nd
     batch = q.shape[:-1]
     out = _output(out, batch + ())
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _potential_energy_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _potential_energy_block(flat_out[start:stop], flat_q[start:stop])
@@ -1540,9 +1664,16 @@ def _inverse_dynamics_partials(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out:
             return __inverse_dynamics_partials_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (2, 2, 2))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = __inverse_dynamics_partials_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         __inverse_dynamics_partials_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -1558,63 +1689,49 @@ def __inverse_dynamics_partials_one(q: list[float], qd: list[float], qdd: list[f
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (45)
-    _t0 = 9.81*math.cos(theta1)
-    _t1 = _qdd_theta1 + _t0
-    _t2 = math.cos(theta2)
-    _t3 = _qd_theta1*_t2
-    _t4 = _qd_theta1 + _t3
-    _t5 = math.sin(theta2)
-    _t6 = _t3*_t5 - _t4*_t5
-    _t7 = -_t6
-    _t8 = _qd_theta1 + _qd_theta2
-    _t9 = ((_t5)*(_t5))
-    _t10 = _qd_theta1*_t9 + _qd_theta2 + _t2*_t4
-    _t11 = 9.81*math.sin(theta1)
-    _t12 = -_qdd_theta1*_t5 + _t11
-    _t13 = _qdd_theta1*_t2 + _t1
-    _t14 = _t12*_t2 + _t13*_t5
-    _t15 = -_t10
-    _t16 = 0.5*_t8
-    _t17 = _qd_theta2*_t10 - _qd_theta2*_t8 + _t14 - _t8*(-_t15 - _t16)
-    _t18 = _t12*_t5 - _t13*_t2
-    _t19 = -_qd_theta2*_t7 - 0.5*_qdd_theta1 + 0.5*_qdd_theta2 - _t18 + _t7*_t8
-    _t20 = -_t11
-    _t21 = ((_t2)*(_t2))
-    _t22 = -_qd_theta1*_t21 + _t2*_t4
-    _t23 = _t2 + _t21 + _t9
-    _t24 = _t0*_t2 + _t20*_t5
-    _t25 = -_t0*_t5 + _t2*_t20
-    _t26 = -_qd_theta2*_t22 - _t14
-    _t27 = -_qd_theta2*_t5
-    _t28 = -_t16*_t22 - 0.5*_t26
-    _t29 = -_t16*_t5 - 0.5*_t27 - 0.5*_t7
-    _t30 = _t15 + _t8
-    _t31 = _qd_theta2*_t6 - _qdd_theta1*_t21 - _qdd_theta1*_t9 - _t18 - _t6*_t8
-    _t32 = _qd_theta2*_t23 - _qd_theta2 - _t23*_t8 + _t30
-    _t33 = _t10 + _t30 - 2.0*_t8
-    _t34 = _t22*_t8 + _t26
-    _t35 = _t27 + _t5*_t8 + _t7
-    _t36 = _t2*_t25 + _t24*_t5
-    _t37 = _t17*_t2 - _t19*_t5
-    _t38 = _t2*_t34 + _t31*_t5 + _t37
-    _t39 = _t2*_t35 + _t32*_t5
-    _t40 = _t33*_t5
-    _t41 = -_t5
-    _t42 = 0.5*_t25
-    _t43 = _t17*_t5
-    _t44 = _t19*_t2
+    # Intermediate terms (31)
+    _t0 = -9.81*math.sin(theta1)
+    _t1 = -((_qd_theta1)*(_qd_theta1)) - _t0
+    _t2 = 9.81*math.cos(theta1)
+    _t3 = _qdd_theta1 + _t2
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = _qdd_theta1 + _qdd_theta2
+    _t6 = math.cos(theta2)
+    _t7 = math.sin(theta2)
+    _t8 = _t1*_t6 + _t3*_t7
+    _t9 = -0.5*((_t4)*(_t4)) + _t8
+    _t10 = _t1*_t7
+    _t11 = -_t10 + _t3*_t6 + 0.5*_t5
+    _t12 = _t0*_t7 + _t2*_t6
+    _t13 = -_t10 + _t3*_t6
+    _t14 = -_t7
+    _t15 = _t0*_t6 + _t14*_t2
+    _t16 = -_t8
+    _t17 = 2.0*_qd_theta1
+    _t18 = -_t14*_t17
+    _t19 = 1.0*_t4
+    _t20 = -_t17*_t6 - _t19
+    _t21 = _t12*_t7 + _t15*_t6
+    _t22 = -_t11*_t7 + _t6*_t9
+    _t23 = _t13*_t7 + _t16*_t6 + _t22
+    _t24 = _t18*_t6 + _t20*_t7
+    _t25 = -_t19*_t7
+    _t26 = 0.5*_t15
+    _t27 = 0.5*_t16
+    _t28 = _t7*_t9
+    _t29 = _t11*_t6
+    _t30 = 0.5*_t18
 
     # Output terms (7 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
     dtau = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS.copy()
     _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _dtau[0] = _t2*_t36 + 0.5*_t20 + _t36 + _t41*(_t2*_t24 + _t25*_t41) - _t42
-    _dtau[1] = -_t2*_t37 + _t2*_t38 + _t28 + _t38 + _t41*(_t2*_t31 + _t34*_t41 - _t43 - _t44) - _t5*(_t43 + _t44)
-    _dtau[2] = _t42
-    _dtau[3] = _t28 + _t34
-    _dtau[4] = _t2*_t39 + _t29 + _t39 + _t41*(_t2*_t32 + _t35*_t41)
-    _dtau[5] = _t2*_t33*_t41 + _t2*_t40 + _t40
-    _dtau[6] = _t29 + _t35
+    _dtau[0] = 0.5*_t0 + _t14*(_t12*_t6 + _t14*_t15) + _t21*_t6 + _t21 - _t26
+    _dtau[1] = _t14*(_t13*_t6 + _t14*_t16 - _t28 - _t29) - _t22*_t6 + _t23*_t6 + _t23 - _t27 - _t7*(_t28 + _t29)
+    _dtau[2] = _t26
+    _dtau[3] = _t27
+    _dtau[4] = _t14*(_t14*_t18 + _t20*_t6) + _t24*_t6 + _t24 - _t30
+    _dtau[5] = -_t14*_t19*_t6 + _t25*_t6 + _t25
+    _dtau[6] = _t30
     return dtau
 
 
@@ -1627,62 +1744,407 @@ def __inverse_dynamics_partials_block(dtau: numpy.ndarray, q: numpy.ndarray, qd:
     _qdd_theta1 = qdd[:, 0]
     _qdd_theta2 = qdd[:, 1]
 
-    # Intermediate terms (45)
-    _t0 = 9.81*numpy.cos(theta1)
-    _t1 = _qdd_theta1 + _t0
-    _t2 = numpy.cos(theta2)
-    _t3 = _qd_theta1*_t2
-    _t4 = _qd_theta1 + _t3
-    _t5 = numpy.sin(theta2)
-    _t6 = _t3*_t5 - _t4*_t5
-    _t7 = -_t6
-    _t8 = _qd_theta1 + _qd_theta2
-    _t9 = ((_t5)*(_t5))
-    _t10 = _qd_theta1*_t9 + _qd_theta2 + _t2*_t4
-    _t11 = 9.81*numpy.sin(theta1)
-    _t12 = -_qdd_theta1*_t5 + _t11
-    _t13 = _qdd_theta1*_t2 + _t1
-    _t14 = _t12*_t2 + _t13*_t5
-    _t15 = -_t10
-    _t16 = 0.5*_t8
-    _t17 = _qd_theta2*_t10 - _qd_theta2*_t8 + _t14 - _t8*(-_t15 - _t16)
-    _t18 = _t12*_t5 - _t13*_t2
-    _t19 = -_qd_theta2*_t7 - 0.5*_qdd_theta1 + 0.5*_qdd_theta2 - _t18 + _t7*_t8
-    _t20 = -_t11
-    _t21 = ((_t2)*(_t2))
-    _t22 = -_qd_theta1*_t21 + _t2*_t4
-    _t23 = _t2 + _t21 + _t9
-    _t24 = _t0*_t2 + _t20*_t5
-    _t25 = -_t0*_t5 + _t2*_t20
-    _t26 = -_qd_theta2*_t22 - _t14
-    _t27 = -_qd_theta2*_t5
-    _t28 = -_t16*_t22 - 0.5*_t26
-    _t29 = -_t16*_t5 - 0.5*_t27 - 0.5*_t7
-    _t30 = _t15 + _t8
-    _t31 = _qd_theta2*_t6 - _qdd_theta1*_t21 - _qdd_theta1*_t9 - _t18 - _t6*_t8
-    _t32 = _qd_theta2*_t23 - _qd_theta2 - _t23*_t8 + _t30
-    _t33 = _t10 + _t30 - 2.0*_t8
-    _t34 = _t22*_t8 + _t26
-    _t35 = _t27 + _t5*_t8 + _t7
-    _t36 = _t2*_t25 + _t24*_t5
-    _t37 = _t17*_t2 - _t19*_t5
-    _t38 = _t2*_t34 + _t31*_t5 + _t37
-    _t39 = _t2*_t35 + _t32*_t5
-    _t40 = _t33*_t5
-    _t41 = -_t5
-    _t42 = 0.5*_t25
-    _t43 = _t17*_t5
-    _t44 = _t19*_t2
+    # Intermediate terms (31)
+    _t0 = -9.81*numpy.sin(theta1)
+    _t1 = -((_qd_theta1)*(_qd_theta1)) - _t0
+    _t2 = 9.81*numpy.cos(theta1)
+    _t3 = _qdd_theta1 + _t2
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = _qdd_theta1 + _qdd_theta2
+    _t6 = numpy.cos(theta2)
+    _t7 = numpy.sin(theta2)
+    _t8 = _t1*_t6 + _t3*_t7
+    _t9 = -0.5*((_t4)*(_t4)) + _t8
+    _t10 = _t1*_t7
+    _t11 = -_t10 + _t3*_t6 + 0.5*_t5
+    _t12 = _t0*_t7 + _t2*_t6
+    _t13 = -_t10 + _t3*_t6
+    _t14 = -_t7
+    _t15 = _t0*_t6 + _t14*_t2
+    _t16 = -_t8
+    _t17 = 2.0*_qd_theta1
+    _t18 = -_t14*_t17
+    _t19 = 1.0*_t4
+    _t20 = -_t17*_t6 - _t19
+    _t21 = _t12*_t7 + _t15*_t6
+    _t22 = -_t11*_t7 + _t6*_t9
+    _t23 = _t13*_t7 + _t16*_t6 + _t22
+    _t24 = _t18*_t6 + _t20*_t7
+    _t25 = -_t19*_t7
+    _t26 = 0.5*_t15
+    _t27 = 0.5*_t16
+    _t28 = _t7*_t9
+    _t29 = _t11*_t6
+    _t30 = 0.5*_t18
 
     # Output terms (7 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
     dtau[...] = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS
-    dtau[:, 0, 0, 0] = _t2*_t36 + 0.5*_t20 + _t36 + _t41*(_t2*_t24 + _t25*_t41) - _t42
-    dtau[:, 0, 0, 1] = -_t2*_t37 + _t2*_t38 + _t28 + _t38 + _t41*(_t2*_t31 + _t34*_t41 - _t43 - _t44) - _t5*(_t43 + _t44)
-    dtau[:, 0, 1, 0] = _t42
-    dtau[:, 0, 1, 1] = _t28 + _t34
-    dtau[:, 1, 0, 0] = _t2*_t39 + _t29 + _t39 + _t41*(_t2*_t32 + _t35*_t41)
-    dtau[:, 1, 0, 1] = _t2*_t33*_t41 + _t2*_t40 + _t40
-    dtau[:, 1, 1, 0] = _t29 + _t35
+    dtau[:, 0, 0, 0] = 0.5*_t0 + _t14*(_t12*_t6 + _t14*_t15) + _t21*_t6 + _t21 - _t26
+    dtau[:, 0, 0, 1] = _t14*(_t13*_t6 + _t14*_t16 - _t28 - _t29) - _t22*_t6 + _t23*_t6 + _t23 - _t27 - _t7*(_t28 + _t29)
+    dtau[:, 0, 1, 0] = _t26
+    dtau[:, 0, 1, 1] = _t27
+    dtau[:, 1, 0, 0] = _t14*(_t14*_t18 + _t20*_t6) + _t24*_t6 + _t24 - _t30
+    dtau[:, 1, 0, 1] = -_t14*_t19*_t6 + _t25*_t6 + _t25
+    dtau[:, 1, 1, 0] = _t30
+
+
+def rigid_body_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Rigid-body torques M(q) s∘q̈ + C(q, q̇) s∘q̇ + g(q): inverse_dynamics without the drives' friction, motor armature included (Pinocchio's rnea with model.armature).
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        qdd: shape (2,) or (..., 2), joint accelerations, rad/s² or m/s².
+        out: optional C-contiguous float64 array of shape (..., 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (2,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        qdd = _input_array("qdd", qdd, 2)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return _rigid_body_dynamics_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (2,))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _rigid_body_dynamics_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _rigid_body_dynamics_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def _rigid_body_dynamics_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """rigid_body_dynamics of one configuration, in Python floats: shape (2,)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (11)
+    _t0 = -((_qd_theta1)*(_qd_theta1)) + 9.81*math.sin(theta1)
+    _t1 = _qdd_theta1 + 9.81*math.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = math.cos(theta2)
+    _t5 = math.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3
+    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
+    _t8 = _t0*_t4 + _t1*_t5 - 0.5*((_t2)*(_t2))
+    _t9 = -0.5*_t3 + _t6
+    _t10 = _t4*_t9 + _t5*_t8
+
+    # Output terms (2 variable of 2; the rest from _RIGID_BODY_DYNAMICS_CONSTANTS)
+    tau_rb = _RIGID_BODY_DYNAMICS_CONSTANTS.copy()
+    _tau_rb = tau_rb.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _tau_rb[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    _tau_rb[1] = _t7 + _t9
+    return tau_rb
+
+
+def _rigid_body_dynamics_block(tau_rb: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write rigid_body_dynamics of n configurations into tau_rb (n, 2)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+
+    # Intermediate terms (11)
+    _t0 = -((_qd_theta1)*(_qd_theta1)) + 9.81*numpy.sin(theta1)
+    _t1 = _qdd_theta1 + 9.81*numpy.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = numpy.cos(theta2)
+    _t5 = numpy.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3
+    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
+    _t8 = _t0*_t4 + _t1*_t5 - 0.5*((_t2)*(_t2))
+    _t9 = -0.5*_t3 + _t6
+    _t10 = _t4*_t9 + _t5*_t8
+
+    # Output terms (2 variable of 2; the rest from _RIGID_BODY_DYNAMICS_CONSTANTS)
+    tau_rb[...] = _RIGID_BODY_DYNAMICS_CONSTANTS
+    tau_rb[:, 0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    tau_rb[:, 1] = _t7 + _t9
+
+
+def nonlinear_effects(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Bias torques h(q, q̇) = C(q, q̇) s∘q̇ + g(q), no friction (Pinocchio's nonLinearEffects): tau = M s∘q̈ + h + friction(q̇).
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        out: optional C-contiguous float64 array of shape (..., 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+    if out is None and q.ndim == 1 and qd.ndim == 1:
+        try:
+            return _nonlinear_effects_one(q.tolist(), qd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    out = _output(out, batch + (2,))
+    flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _nonlinear_effects_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _nonlinear_effects_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
+    return out
+
+
+def _nonlinear_effects_one(q: list[float], qd: list[float]) -> numpy.ndarray:
+    """nonlinear_effects of one configuration, in Python floats: shape (2,)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+
+    # Intermediate terms (9)
+    _t0 = 9.81*math.cos(theta1)
+    _t1 = -((_qd_theta1)*(_qd_theta1)) + 9.81*math.sin(theta1)
+    _t2 = math.cos(theta2)
+    _t3 = math.sin(theta2)
+    _t4 = _t0*_t2 - _t1*_t3
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _t0*_t3 + _t1*_t2 - 0.5*((_t5)*(_t5))
+    _t7 = _t2*_t4 + _t3*_t6
+    _t8 = 0.5*_t4
+
+    # Output terms (2 variable of 2; the rest from _NONLINEAR_EFFECTS_CONSTANTS)
+    h = _NONLINEAR_EFFECTS_CONSTANTS.copy()
+    _h = h.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _h[0] = 0.5*_t0 + _t2*_t7 - _t3*(_t2*_t6 - _t3*_t4) + _t7 - _t8
+    _h[1] = _t8
+    return h
+
+
+def _nonlinear_effects_block(h: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
+    """Write nonlinear_effects of n configurations into h (n, 2)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+
+    # Intermediate terms (9)
+    _t0 = 9.81*numpy.cos(theta1)
+    _t1 = -((_qd_theta1)*(_qd_theta1)) + 9.81*numpy.sin(theta1)
+    _t2 = numpy.cos(theta2)
+    _t3 = numpy.sin(theta2)
+    _t4 = _t0*_t2 - _t1*_t3
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _t0*_t3 + _t1*_t2 - 0.5*((_t5)*(_t5))
+    _t7 = _t2*_t4 + _t3*_t6
+    _t8 = 0.5*_t4
+
+    # Output terms (2 variable of 2; the rest from _NONLINEAR_EFFECTS_CONSTANTS)
+    h[...] = _NONLINEAR_EFFECTS_CONSTANTS
+    h[:, 0] = 0.5*_t0 + _t2*_t7 - _t3*(_t2*_t6 - _t3*_t4) + _t7 - _t8
+    h[:, 1] = _t8
+
+
+def friction_smooth(qd: ArrayLike, epsilon: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Smooth friction: friction(q̇) with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation.
+
+    Args:
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        epsilon: shape (2,) or (..., 2), velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+        out: optional C-contiguous float64 array of shape (..., 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(epsilon) is numpy.ndarray and epsilon.dtype is _FLOAT64 and epsilon.shape == (2,)
+    ):
+        qd = _input_array("qd", qd, 2)
+        epsilon = _input_array("epsilon", epsilon, 2)
+    if out is None and qd.ndim == 1 and epsilon.ndim == 1:
+        try:
+            return _friction_smooth_one(qd.tolist(), epsilon.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = qd.shape[:-1] if qd.shape[:-1] == epsilon.shape[:-1] else numpy.broadcast_shapes(qd.shape[:-1], epsilon.shape[:-1])
+    out = _output(out, batch + (2,))
+    flat_out, flat_qd, flat_epsilon = _flatten(out, batch, qd, epsilon)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_qd.tolist(), flat_epsilon.tolist())):
+                flat_out[row] = _friction_smooth_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _friction_smooth_block(flat_out[start:stop], flat_qd[start:stop], flat_epsilon[start:stop])
+    return out
+
+
+def _friction_smooth_one(qd: list[float], epsilon: list[float]) -> numpy.ndarray:
+    """friction_smooth of one configuration, in Python floats: shape (2,)."""
+
+    # Intermediate terms (0)
+
+    # Output terms (0 variable of 2; the rest from _FRICTION_SMOOTH_CONSTANTS)
+    tau_f = _FRICTION_SMOOTH_CONSTANTS.copy()
+    _tau_f = tau_f.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    return tau_f
+
+
+def _friction_smooth_block(tau_f: numpy.ndarray, qd: numpy.ndarray, epsilon: numpy.ndarray) -> None:
+    """Write friction_smooth of n configurations into tau_f (n, 2)."""
+
+    # Intermediate terms (0)
+
+    # Output terms (0 variable of 2; the rest from _FRICTION_SMOOTH_CONSTANTS)
+    tau_f[...] = _FRICTION_SMOOTH_CONSTANTS
+
+
+def inverse_dynamics_smooth(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, epsilon: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Inverse dynamics with smooth friction, rigid_body_dynamics + friction_smooth: inverse_dynamics with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        qdd: shape (2,) or (..., 2), joint accelerations, rad/s² or m/s².
+        epsilon: shape (2,) or (..., 2), velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+        out: optional C-contiguous float64 array of shape (..., 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (2,)
+        and type(epsilon) is numpy.ndarray and epsilon.dtype is _FLOAT64 and epsilon.shape == (2,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        qdd = _input_array("qdd", qdd, 2)
+        epsilon = _input_array("epsilon", epsilon, 2)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and epsilon.ndim == 1:
+        try:
+            return _inverse_dynamics_smooth_one(q.tolist(), qd.tolist(), qdd.tolist(), epsilon.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == epsilon.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], epsilon.shape[:-1])
+    out = _output(out, batch + (2,))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_epsilon = _flatten(out, batch, q, qd, qdd, epsilon)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_epsilon.tolist())):
+                flat_out[row] = _inverse_dynamics_smooth_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _inverse_dynamics_smooth_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_epsilon[start:stop])
+    return out
+
+
+def _inverse_dynamics_smooth_one(q: list[float], qd: list[float], qdd: list[float], epsilon: list[float]) -> numpy.ndarray:
+    """inverse_dynamics_smooth of one configuration, in Python floats: shape (2,)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+
+    # Intermediate terms (11)
+    _t0 = -((_qd_theta1)*(_qd_theta1)) + 9.81*math.sin(theta1)
+    _t1 = _qdd_theta1 + 9.81*math.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = math.cos(theta2)
+    _t5 = math.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3
+    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
+    _t8 = _t0*_t4 + _t1*_t5 - 0.5*((_t2)*(_t2))
+    _t9 = -0.5*_t3 + _t6
+    _t10 = _t4*_t9 + _t5*_t8
+
+    # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_SMOOTH_CONSTANTS)
+    tau = _INVERSE_DYNAMICS_SMOOTH_CONSTANTS.copy()
+    _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _tau[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    _tau[1] = _t7 + _t9
+    return tau
+
+
+def _inverse_dynamics_smooth_block(tau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, epsilon: numpy.ndarray) -> None:
+    """Write inverse_dynamics_smooth of n configurations into tau (n, 2)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+
+    # Intermediate terms (11)
+    _t0 = -((_qd_theta1)*(_qd_theta1)) + 9.81*numpy.sin(theta1)
+    _t1 = _qdd_theta1 + 9.81*numpy.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = numpy.cos(theta2)
+    _t5 = numpy.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3
+    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
+    _t8 = _t0*_t4 + _t1*_t5 - 0.5*((_t2)*(_t2))
+    _t9 = -0.5*_t3 + _t6
+    _t10 = _t4*_t9 + _t5*_t8
+
+    # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_SMOOTH_CONSTANTS)
+    tau[...] = _INVERSE_DYNAMICS_SMOOTH_CONSTANTS
+    tau[:, 0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    tau[:, 1] = _t7 + _t9
 
 
 def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1713,9 +2175,16 @@ def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | 
             return _regressor_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (2, 28))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _regressor_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 2048):
         stop = start + 2048
         _regressor_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -1876,9 +2345,16 @@ def base_regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarr
             return _base_regressor_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (2, 13))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _base_regressor_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _base_regressor_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -2024,6 +2500,13 @@ def base_parameters(pi: ArrayLike, out: numpy.ndarray | None = None) -> numpy.nd
     batch = pi.shape[:-1]
     out = _output(out, batch + (13,))
     flat_out, flat_pi = _flatten(out, batch, pi)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_pi.tolist())):
+                flat_out[row] = _base_parameters_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _base_parameters_block(flat_out[start:stop], flat_pi[start:stop])
@@ -2135,9 +2618,16 @@ def transforms_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | 
             return _transforms_parametric_one(q.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (2, 4, 4))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_params.tolist())):
+                flat_out[row] = _transforms_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _transforms_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
@@ -2235,9 +2725,16 @@ def forward_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | Non
             return _forward_parametric_one(q.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (4, 4))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_params.tolist())):
+                flat_out[row] = _forward_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _forward_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
@@ -2315,9 +2812,16 @@ def jacobian_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | No
             return _jacobian_parametric_one(q.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (6, 2))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_params.tolist())):
+                flat_out[row] = _jacobian_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _jacobian_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
@@ -2394,9 +2898,16 @@ def twist_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.
             return _twist_parametric_one(q.tolist(), qd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_params.tolist())):
+                flat_out[row] = _twist_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _twist_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
@@ -2475,9 +2986,16 @@ def jacobian_dot_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out:
             return _jacobian_dot_parametric_one(q.tolist(), qd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (6, 2))
     flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_params.tolist())):
+                flat_out[row] = _jacobian_dot_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _jacobian_dot_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
@@ -2565,9 +3083,16 @@ def tool_acceleration_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, pa
             return _tool_acceleration_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_params.tolist())):
+                flat_out[row] = _tool_acceleration_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _tool_acceleration_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
@@ -2661,9 +3186,16 @@ def inverse_dynamics_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, par
             return _inverse_dynamics_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (2,))
     flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_params.tolist())):
+                flat_out[row] = _inverse_dynamics_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _inverse_dynamics_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
@@ -2687,41 +3219,30 @@ def _inverse_dynamics_parametric_one(q: list[float], qd: list[float], qdd: list[
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (28)
-    _t0 = _qd_theta1*a1
-    _t1 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t0 + 9.81*math.sin(theta1)
-    _t2 = _qdd_theta1*a1 + 9.81*math.cos(theta1)
-    _t3 = math.cos(theta2)
-    _t4 = _qd_theta1*a2
-    _t5 = _t3*_t4
-    _t6 = _t0 + _t5
-    _t7 = math.sin(theta2)
-    _t8 = -_t5*_t7 + _t6*_t7
-    _t9 = _qd_theta1 + _qd_theta2
-    _t10 = _qd_theta2*a2
-    _t11 = _t10 + _t3*_t6 + _t4*((_t7)*(_t7))
-    _t12 = _qdd_theta1 + _qdd_theta2
-    _t13 = _qdd_theta1*a2
-    _t14 = _t1 - _t13*_t7
-    _t15 = _t13*_t3 + _t2
-    _t16 = -_qd_theta2*_t8 + _qdd_theta2*a2 - _t14*_t7 + _t15*_t3
-    _t17 = -a2 + lc2
-    _t18 = _t9*m2
-    _t19 = _t11*m2
-    _t20 = _t17*_t18 + _t19
-    _t21 = _t16*m2
-    _t22 = _t12*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t17*_t21 - _t19*_t8 + _t20*_t8
-    _t23 = -_t20*_t9 + m2*(_qd_theta2*_t11 - _t10*_t9 + _t14*_t3 + _t15*_t7)
-    _t24 = _t12*_t17*m2 + _t18*_t8 + _t21
-    _t25 = _t23*_t7 + _t24*_t3
-    _t26 = _t2*m1
-    _t27 = -a1 + lc1
+    # Intermediate terms (17)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*math.sin(theta1)
+    _t1 = _qdd_theta1*a1 + 9.81*math.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = math.cos(theta2)
+    _t5 = math.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
+    _t7 = -a2 + lc2
+    _t8 = _t6*m2
+    _t9 = _t3*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t7*_t8
+    _t10 = ((_t2)*(_t2))
+    _t11 = _t7*m2
+    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
+    _t13 = _t11*_t3 + _t8
+    _t14 = _t12*_t5 + _t13*_t4
+    _t15 = _t1*m1
+    _t16 = -a1 + lc1
 
     # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS)
     tau = _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t22 + _t25*_t3*a2 + _t26*_t27 - _t7*a2*(_t23*_t3 - _t24*_t7) + a1*(_qdd_theta1*_t27*m1 + _t25 + _t26)
-    _tau[1] = _t22 + _t24*a2
+    _tau[0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
+    _tau[1] = _t13*a2 + _t9
     return tau
 
 
@@ -2742,40 +3263,29 @@ def _inverse_dynamics_parametric_block(tau: numpy.ndarray, q: numpy.ndarray, qd:
     I1 = params[:, 6]
     I2 = params[:, 7]
 
-    # Intermediate terms (28)
-    _t0 = _qd_theta1*a1
-    _t1 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t0 + 9.81*numpy.sin(theta1)
-    _t2 = _qdd_theta1*a1 + 9.81*numpy.cos(theta1)
-    _t3 = numpy.cos(theta2)
-    _t4 = _qd_theta1*a2
-    _t5 = _t3*_t4
-    _t6 = _t0 + _t5
-    _t7 = numpy.sin(theta2)
-    _t8 = -_t5*_t7 + _t6*_t7
-    _t9 = _qd_theta1 + _qd_theta2
-    _t10 = _qd_theta2*a2
-    _t11 = _t10 + _t3*_t6 + _t4*((_t7)*(_t7))
-    _t12 = _qdd_theta1 + _qdd_theta2
-    _t13 = _qdd_theta1*a2
-    _t14 = _t1 - _t13*_t7
-    _t15 = _t13*_t3 + _t2
-    _t16 = -_qd_theta2*_t8 + _qdd_theta2*a2 - _t14*_t7 + _t15*_t3
-    _t17 = -a2 + lc2
-    _t18 = _t9*m2
-    _t19 = _t11*m2
-    _t20 = _t17*_t18 + _t19
-    _t21 = _t16*m2
-    _t22 = _t12*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t17*_t21 - _t19*_t8 + _t20*_t8
-    _t23 = -_t20*_t9 + m2*(_qd_theta2*_t11 - _t10*_t9 + _t14*_t3 + _t15*_t7)
-    _t24 = _t12*_t17*m2 + _t18*_t8 + _t21
-    _t25 = _t23*_t7 + _t24*_t3
-    _t26 = _t2*m1
-    _t27 = -a1 + lc1
+    # Intermediate terms (17)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*numpy.sin(theta1)
+    _t1 = _qdd_theta1*a1 + 9.81*numpy.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = numpy.cos(theta2)
+    _t5 = numpy.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
+    _t7 = -a2 + lc2
+    _t8 = _t6*m2
+    _t9 = _t3*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t7*_t8
+    _t10 = ((_t2)*(_t2))
+    _t11 = _t7*m2
+    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
+    _t13 = _t11*_t3 + _t8
+    _t14 = _t12*_t5 + _t13*_t4
+    _t15 = _t1*m1
+    _t16 = -a1 + lc1
 
     # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS
-    tau[:, 0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t22 + _t25*_t3*a2 + _t26*_t27 - _t7*a2*(_t23*_t3 - _t24*_t7) + a1*(_qdd_theta1*_t27*m1 + _t25 + _t26)
-    tau[:, 1] = _t22 + _t24*a2
+    tau[:, 0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
+    tau[:, 1] = _t13*a2 + _t9
 
 
 def mass_matrix_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2803,9 +3313,16 @@ def mass_matrix_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray |
             return _mass_matrix_parametric_one(q.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (2, 2))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_params.tolist())):
+                flat_out[row] = _mass_matrix_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _mass_matrix_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
@@ -2918,9 +3435,16 @@ def coriolis_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: num
             return _coriolis_parametric_one(q.tolist(), qd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (2, 2))
     flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_params.tolist())):
+                flat_out[row] = _coriolis_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _coriolis_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
@@ -3022,9 +3546,16 @@ def gravity_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | Non
             return _gravity_parametric_one(q.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (2,))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_params.tolist())):
+                flat_out[row] = _gravity_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _gravity_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
@@ -3116,9 +3647,16 @@ def friction_parametric(qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | N
             return _friction_parametric_one(qd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(qd.shape[:-1], params.shape[:-1])
+    batch = qd.shape[:-1] if qd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(qd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (2,))
     flat_out, flat_qd, flat_params = _flatten(out, batch, qd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_qd.tolist(), flat_params.tolist())):
+                flat_out[row] = _friction_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _friction_parametric_block(flat_out[start:stop], flat_qd[start:stop], flat_params[start:stop])
@@ -3176,9 +3714,16 @@ def forward_dynamics_parametric(q: ArrayLike, qd: ArrayLike, tau: ArrayLike, par
             return _forward_dynamics_parametric_one(q.tolist(), qd.tolist(), tau.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], tau.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == tau.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], tau.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (2,))
     flat_out, flat_q, flat_qd, flat_tau, flat_params = _flatten(out, batch, q, qd, tau, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_tau.tolist(), flat_params.tolist())):
+                flat_out[row] = _forward_dynamics_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _forward_dynamics_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_tau[start:stop], flat_params[start:stop])
@@ -3202,7 +3747,7 @@ def _forward_dynamics_parametric_one(q: list[float], qd: list[float], tau: list[
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (39)
+    # Intermediate terms (31)
     _t0 = math.cos(theta2)
     _t1 = -a2 + lc2
     _t2 = _t1*m2
@@ -3221,33 +3766,25 @@ def _forward_dynamics_parametric_one(q: list[float], qd: list[float], tau: list[
     _t15 = _t2 + _t5
     _t16 = _t0*_t15
     _t17 = 9.81*math.cos(theta1)
-    _t18 = _qd_theta1*a1
-    _t19 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t18 + 9.81*math.sin(theta1)
-    _t20 = _qd_theta1*a2
-    _t21 = _t0*_t20
-    _t22 = _t18 + _t21
-    _t23 = -_t21*_t9 + _t22*_t9
-    _t24 = _qd_theta1 + _qd_theta2
-    _t25 = _qd_theta2*a2
-    _t26 = _t0*_t22 + _t10*_t20 + _t25
-    _t27 = -_qd_theta2*_t23 + _t0*_t17 - _t19*_t9
-    _t28 = _t26*m2
-    _t29 = _t2*_t24 + _t28
-    _t30 = _t2*_t27 - _t23*_t28 + _t23*_t29
-    _t31 = -_t24*_t29 + m2*(_qd_theta2*_t26 + _t0*_t19 + _t17*_t9 - _t24*_t25)
-    _t32 = _t23*_t24*m2 + _t27*m2
-    _t33 = _t0*_t32 + _t31*_t9
-    _t34 = -_t11*_t33 - _t17*_t4 - _t30 + _t9*a2*(_t0*_t31 - _t32*_t9) + _tau_theta1 - a1*(_t17*m1 + _t33)
-    _t35 = 1.0/(_t13)
-    _t36 = _t15*a2
-    _t37 = _t35*(_t10*_t36 + _t11*_t16 + _t14 + _t16*a1)
-    _t38 = (-_t30 - _t32*a2 - _t34*_t37 + _tau_theta2)/(-_t13*((_t37)*(_t37)) + _t14 + _t36)
+    _t18 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*math.sin(theta1)
+    _t19 = _t0*_t17 - _t18*_t9
+    _t20 = _qd_theta1 + _qd_theta2
+    _t21 = _t19*_t2
+    _t22 = ((_t20)*(_t20))
+    _t23 = -_t2*_t22 + m2*(_t0*_t18 + _t17*_t9 - _t22*a2)
+    _t24 = _t19*m2
+    _t25 = _t0*_t24 + _t23*_t9
+    _t26 = -_t11*_t25 - _t17*_t4 - _t21 + _t9*a2*(_t0*_t23 - _t24*_t9) + _tau_theta1 - a1*(_t17*m1 + _t25)
+    _t27 = 1.0/(_t13)
+    _t28 = _t15*a2
+    _t29 = _t27*(_t10*_t28 + _t11*_t16 + _t14 + _t16*a1)
+    _t30 = (-_t21 - _t24*a2 - _t26*_t29 + _tau_theta2)/(-_t13*((_t29)*(_t29)) + _t14 + _t28)
 
     # Output terms (2 variable of 2; the rest from _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS)
     qdd = _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS.copy()
     _qdd = qdd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _qdd[0] = _t34*_t35 - _t37*_t38
-    _qdd[1] = _t38
+    _qdd[0] = _t26*_t27 - _t29*_t30
+    _qdd[1] = _t30
     return qdd
 
 
@@ -3268,7 +3805,7 @@ def _forward_dynamics_parametric_block(qdd: numpy.ndarray, q: numpy.ndarray, qd:
     I1 = params[:, 6]
     I2 = params[:, 7]
 
-    # Intermediate terms (39)
+    # Intermediate terms (31)
     _t0 = numpy.cos(theta2)
     _t1 = -a2 + lc2
     _t2 = _t1*m2
@@ -3287,32 +3824,24 @@ def _forward_dynamics_parametric_block(qdd: numpy.ndarray, q: numpy.ndarray, qd:
     _t15 = _t2 + _t5
     _t16 = _t0*_t15
     _t17 = 9.81*numpy.cos(theta1)
-    _t18 = _qd_theta1*a1
-    _t19 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t18 + 9.81*numpy.sin(theta1)
-    _t20 = _qd_theta1*a2
-    _t21 = _t0*_t20
-    _t22 = _t18 + _t21
-    _t23 = -_t21*_t9 + _t22*_t9
-    _t24 = _qd_theta1 + _qd_theta2
-    _t25 = _qd_theta2*a2
-    _t26 = _t0*_t22 + _t10*_t20 + _t25
-    _t27 = -_qd_theta2*_t23 + _t0*_t17 - _t19*_t9
-    _t28 = _t26*m2
-    _t29 = _t2*_t24 + _t28
-    _t30 = _t2*_t27 - _t23*_t28 + _t23*_t29
-    _t31 = -_t24*_t29 + m2*(_qd_theta2*_t26 + _t0*_t19 + _t17*_t9 - _t24*_t25)
-    _t32 = _t23*_t24*m2 + _t27*m2
-    _t33 = _t0*_t32 + _t31*_t9
-    _t34 = -_t11*_t33 - _t17*_t4 - _t30 + _t9*a2*(_t0*_t31 - _t32*_t9) + _tau_theta1 - a1*(_t17*m1 + _t33)
-    _t35 = 1.0/(_t13)
-    _t36 = _t15*a2
-    _t37 = _t35*(_t10*_t36 + _t11*_t16 + _t14 + _t16*a1)
-    _t38 = (-_t30 - _t32*a2 - _t34*_t37 + _tau_theta2)/(-_t13*((_t37)*(_t37)) + _t14 + _t36)
+    _t18 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*numpy.sin(theta1)
+    _t19 = _t0*_t17 - _t18*_t9
+    _t20 = _qd_theta1 + _qd_theta2
+    _t21 = _t19*_t2
+    _t22 = ((_t20)*(_t20))
+    _t23 = -_t2*_t22 + m2*(_t0*_t18 + _t17*_t9 - _t22*a2)
+    _t24 = _t19*m2
+    _t25 = _t0*_t24 + _t23*_t9
+    _t26 = -_t11*_t25 - _t17*_t4 - _t21 + _t9*a2*(_t0*_t23 - _t24*_t9) + _tau_theta1 - a1*(_t17*m1 + _t25)
+    _t27 = 1.0/(_t13)
+    _t28 = _t15*a2
+    _t29 = _t27*(_t10*_t28 + _t11*_t16 + _t14 + _t16*a1)
+    _t30 = (-_t21 - _t24*a2 - _t26*_t29 + _tau_theta2)/(-_t13*((_t29)*(_t29)) + _t14 + _t28)
 
     # Output terms (2 variable of 2; the rest from _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS)
     qdd[...] = _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS
-    qdd[:, 0] = _t34*_t35 - _t37*_t38
-    qdd[:, 1] = _t38
+    qdd[:, 0] = _t26*_t27 - _t29*_t30
+    qdd[:, 1] = _t30
 
 
 def kinetic_energy_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3343,9 +3872,16 @@ def kinetic_energy_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, ou
             return _kinetic_energy_parametric_one(q.tolist(), qd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + ())
     flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_params.tolist())):
+                flat_out[row] = _kinetic_energy_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _kinetic_energy_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
@@ -3445,9 +3981,16 @@ def potential_energy_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndar
             return _potential_energy_parametric_one(q.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + ())
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_params.tolist())):
+                flat_out[row] = _potential_energy_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _potential_energy_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
@@ -3535,9 +4078,16 @@ def _inverse_dynamics_partials_parametric(q: ArrayLike, qd: ArrayLike, qdd: Arra
             return __inverse_dynamics_partials_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (2, 2, 2))
     flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_params.tolist())):
+                flat_out[row] = __inverse_dynamics_partials_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         __inverse_dynamics_partials_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
@@ -3559,81 +4109,62 @@ def __inverse_dynamics_partials_parametric_one(q: list[float], qd: list[float], 
     lc1 = params[4]
     lc2 = params[5]
 
-    # Intermediate terms (62)
+    # Intermediate terms (44)
     _t0 = _qd_theta1*a1
-    _t1 = 9.81*math.sin(theta1)
-    _t2 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t0 + _t1
+    _t1 = -9.81*math.sin(theta1)
+    _t2 = -_qd_theta1*_t0 - _t1
     _t3 = 9.81*math.cos(theta1)
     _t4 = _qdd_theta1*a1 + _t3
-    _t5 = math.cos(theta2)
-    _t6 = _t5*a2
-    _t7 = _qd_theta1*_t6 + _t0
-    _t8 = math.sin(theta2)
-    _t9 = _t8*a2
-    _t10 = _qd_theta1*_t5*_t9 - _t7*_t8
-    _t11 = -_t10
-    _t12 = _qd_theta1 + _qd_theta2
-    _t13 = ((_t8)*(_t8))*a2
-    _t14 = _qd_theta2*a2
-    _t15 = _qd_theta1*_t13 + _t14 + _t5*_t7
-    _t16 = _t15*m2
-    _t17 = m2*(-a2 + lc2)
-    _t18 = _t12*_t17
-    _t19 = -_qdd_theta1*_t9 + _t2
-    _t20 = _qdd_theta1*_t6 + _t4
-    _t21 = _t19*_t5 + _t20*_t8
-    _t22 = -_t12*(_t16 + _t18) + m2*(_qd_theta2*_t15 - _t12*_t14 + _t21)
-    _t23 = _t19*_t8 - _t20*_t5
-    _t24 = _t12*m2
-    _t25 = _t11*_t24 + _t17*(_qdd_theta1 + _qdd_theta2) + m2*(-_qd_theta2*_t11 + _qdd_theta2*a2 - _t23)
-    _t26 = -_t1
-    _t27 = 0.0
-    _t28 = ((_t5)*(_t5))*a2
-    _t29 = -_qd_theta1*_t28 + _t5*_t7
-    _t30 = _t8*a1
-    _t31 = _t13 + _t28 + _t5*a1
-    _t32 = -_t8
-    _t33 = _t26*_t5 + _t3*_t32
-    _t34 = -_t14
-    _t35 = -_qd_theta2*_t29 - _t21
-    _t36 = -_qd_theta2*_t30 + _t27*_t32
-    _t37 = _t11*_t17
-    _t38 = _t17*_t33
-    _t39 = _t17*_t35 + _t18*_t29
-    _t40 = _t17*_t36 + _t18*_t30 + _t37
-    _t41 = -_t11*_t17 + _t37
-    _t42 = -_t16 - 2.0*_t18
-    _t43 = -_t24
-    _t44 = m2*(_t26*_t8 + _t3*_t5)
-    _t45 = _t10*_t43 + m2*(_qd_theta2*_t10 - _qdd_theta1*_t13 - _qdd_theta1*_t28 - _t23)
-    _t46 = _t31*_t43 + _t42 + m2*(_qd_theta2*_t31 + _t27*_t5 + _t34)
-    _t47 = _t42 + _t43*a2 + m2*(-_t12*a2 + _t14 + _t15 + _t34)
-    _t48 = _t33*m2
-    _t49 = _t24*_t29 + _t35*m2
-    _t50 = _t11*m2
-    _t51 = _t24*_t30 + _t36*m2 + _t50
-    _t52 = 0.0
-    _t53 = _t44*_t8 + _t48*_t5
-    _t54 = _t22*_t5 - _t25*_t8
-    _t55 = _t45*_t8 + _t49*_t5 + _t54
-    _t56 = _t46*_t8 + _t5*_t51
-    _t57 = _t47*_t8 + _t5*_t52
-    _t58 = -_t9
-    _t59 = _t26*m1
-    _t60 = _t22*_t8
-    _t61 = _t25*_t5
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _qdd_theta1 + _qdd_theta2
+    _t7 = m2*(-a2 + lc2)
+    _t8 = _t5*_t7
+    _t9 = _t5*a2
+    _t10 = math.cos(theta2)
+    _t11 = math.sin(theta2)
+    _t12 = _t10*_t2 + _t11*_t4
+    _t13 = -_t5*_t8 + m2*(_t12 - _t5*_t9)
+    _t14 = _t11*_t2
+    _t15 = _t6*_t7 + m2*(_t10*_t4 - _t14 + _t6*a2)
+    _t16 = -2.0*_t0
+    _t17 = -_t11
+    _t18 = _t1*_t10 + _t17*_t3
+    _t19 = -_t12
+    _t20 = _t16*_t17
+    _t21 = _t18*_t7
+    _t22 = _t19*_t7
+    _t23 = _t20*_t7
+    _t24 = m2*(_t1*_t11 + _t10*_t3)
+    _t25 = m2*(_t10*_t4 - _t14)
+    _t26 = 2.0*_t9
+    _t27 = _t5*_t7 + _t8
+    _t28 = -_t27 + m2*(_t10*_t16 - _t26)
+    _t29 = -_t26*m2 - _t27
+    _t30 = _t18*m2
+    _t31 = _t19*m2
+    _t32 = _t20*m2
+    _t33 = _t10*_t30 + _t11*_t24
+    _t34 = _t10*_t13 - _t11*_t15
+    _t35 = _t10*_t31 + _t11*_t25 + _t34
+    _t36 = _t10*_t32 + _t11*_t28
+    _t37 = _t11*_t29
+    _t38 = _t11*a2
+    _t39 = -_t38
+    _t40 = _t10*a2
+    _t41 = _t1*m1
+    _t42 = _t11*_t13
+    _t43 = _t10*_t15
 
-    # Output terms (8 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
+    # Output terms (7 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
     dtau = __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS.copy()
     _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _dtau[0] = _t38 + _t53*_t6 + _t58*(_t32*_t48 + _t44*_t5) + _t59*(-a1 + lc1) + a1*(_t53 + _t59)
-    _dtau[1] = _t39 - _t54*_t6 + _t55*_t6 + _t55*a1 + _t58*(_t32*_t49 + _t45*_t5 - _t60 - _t61) - _t9*(_t60 + _t61)
-    _dtau[2] = _t38 + _t48*a2
-    _dtau[3] = _t39 + _t49*a2
-    _dtau[4] = _t40 + _t56*_t6 + _t56*a1 + _t58*(_t32*_t51 + _t46*_t5)
-    _dtau[5] = _t41 + _t57*_t6 + _t57*a1 + _t58*(_t32*_t52 + _t47*_t5)
-    _dtau[6] = _t40 + _t51*a2
-    _dtau[7] = _t41 + _t52*a2
+    _dtau[0] = _t21 + _t33*_t40 + _t39*(_t10*_t24 + _t17*_t30) + _t41*(-a1 + lc1) + a1*(_t33 + _t41)
+    _dtau[1] = _t22 - _t34*_t40 + _t35*_t40 + _t35*a1 - _t38*(_t42 + _t43) + _t39*(_t10*_t25 + _t17*_t31 - _t42 - _t43)
+    _dtau[2] = _t21 + _t30*a2
+    _dtau[3] = _t22 + _t31*a2
+    _dtau[4] = _t23 + _t36*_t40 + _t36*a1 + _t39*(_t10*_t28 + _t17*_t32)
+    _dtau[5] = _t10*_t29*_t39 + _t37*_t40 + _t37*a1
+    _dtau[6] = _t23 + _t32*a2
     return dtau
 
 
@@ -3652,80 +4183,508 @@ def __inverse_dynamics_partials_parametric_block(dtau: numpy.ndarray, q: numpy.n
     lc1 = params[:, 4]
     lc2 = params[:, 5]
 
-    # Intermediate terms (62)
+    # Intermediate terms (44)
     _t0 = _qd_theta1*a1
-    _t1 = 9.81*numpy.sin(theta1)
-    _t2 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t0 + _t1
+    _t1 = -9.81*numpy.sin(theta1)
+    _t2 = -_qd_theta1*_t0 - _t1
     _t3 = 9.81*numpy.cos(theta1)
     _t4 = _qdd_theta1*a1 + _t3
-    _t5 = numpy.cos(theta2)
-    _t6 = _t5*a2
-    _t7 = _qd_theta1*_t6 + _t0
-    _t8 = numpy.sin(theta2)
-    _t9 = _t8*a2
-    _t10 = _qd_theta1*_t5*_t9 - _t7*_t8
-    _t11 = -_t10
-    _t12 = _qd_theta1 + _qd_theta2
-    _t13 = ((_t8)*(_t8))*a2
-    _t14 = _qd_theta2*a2
-    _t15 = _qd_theta1*_t13 + _t14 + _t5*_t7
-    _t16 = _t15*m2
-    _t17 = m2*(-a2 + lc2)
-    _t18 = _t12*_t17
-    _t19 = -_qdd_theta1*_t9 + _t2
-    _t20 = _qdd_theta1*_t6 + _t4
-    _t21 = _t19*_t5 + _t20*_t8
-    _t22 = -_t12*(_t16 + _t18) + m2*(_qd_theta2*_t15 - _t12*_t14 + _t21)
-    _t23 = _t19*_t8 - _t20*_t5
-    _t24 = _t12*m2
-    _t25 = _t11*_t24 + _t17*(_qdd_theta1 + _qdd_theta2) + m2*(-_qd_theta2*_t11 + _qdd_theta2*a2 - _t23)
-    _t26 = -_t1
-    _t27 = 0.0
-    _t28 = ((_t5)*(_t5))*a2
-    _t29 = -_qd_theta1*_t28 + _t5*_t7
-    _t30 = _t8*a1
-    _t31 = _t13 + _t28 + _t5*a1
-    _t32 = -_t8
-    _t33 = _t26*_t5 + _t3*_t32
-    _t34 = -_t14
-    _t35 = -_qd_theta2*_t29 - _t21
-    _t36 = -_qd_theta2*_t30 + _t27*_t32
-    _t37 = _t11*_t17
-    _t38 = _t17*_t33
-    _t39 = _t17*_t35 + _t18*_t29
-    _t40 = _t17*_t36 + _t18*_t30 + _t37
-    _t41 = -_t11*_t17 + _t37
-    _t42 = -_t16 - 2.0*_t18
-    _t43 = -_t24
-    _t44 = m2*(_t26*_t8 + _t3*_t5)
-    _t45 = _t10*_t43 + m2*(_qd_theta2*_t10 - _qdd_theta1*_t13 - _qdd_theta1*_t28 - _t23)
-    _t46 = _t31*_t43 + _t42 + m2*(_qd_theta2*_t31 + _t27*_t5 + _t34)
-    _t47 = _t42 + _t43*a2 + m2*(-_t12*a2 + _t14 + _t15 + _t34)
-    _t48 = _t33*m2
-    _t49 = _t24*_t29 + _t35*m2
-    _t50 = _t11*m2
-    _t51 = _t24*_t30 + _t36*m2 + _t50
-    _t52 = 0.0
-    _t53 = _t44*_t8 + _t48*_t5
-    _t54 = _t22*_t5 - _t25*_t8
-    _t55 = _t45*_t8 + _t49*_t5 + _t54
-    _t56 = _t46*_t8 + _t5*_t51
-    _t57 = _t47*_t8 + _t5*_t52
-    _t58 = -_t9
-    _t59 = _t26*m1
-    _t60 = _t22*_t8
-    _t61 = _t25*_t5
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _qdd_theta1 + _qdd_theta2
+    _t7 = m2*(-a2 + lc2)
+    _t8 = _t5*_t7
+    _t9 = _t5*a2
+    _t10 = numpy.cos(theta2)
+    _t11 = numpy.sin(theta2)
+    _t12 = _t10*_t2 + _t11*_t4
+    _t13 = -_t5*_t8 + m2*(_t12 - _t5*_t9)
+    _t14 = _t11*_t2
+    _t15 = _t6*_t7 + m2*(_t10*_t4 - _t14 + _t6*a2)
+    _t16 = -2.0*_t0
+    _t17 = -_t11
+    _t18 = _t1*_t10 + _t17*_t3
+    _t19 = -_t12
+    _t20 = _t16*_t17
+    _t21 = _t18*_t7
+    _t22 = _t19*_t7
+    _t23 = _t20*_t7
+    _t24 = m2*(_t1*_t11 + _t10*_t3)
+    _t25 = m2*(_t10*_t4 - _t14)
+    _t26 = 2.0*_t9
+    _t27 = _t5*_t7 + _t8
+    _t28 = -_t27 + m2*(_t10*_t16 - _t26)
+    _t29 = -_t26*m2 - _t27
+    _t30 = _t18*m2
+    _t31 = _t19*m2
+    _t32 = _t20*m2
+    _t33 = _t10*_t30 + _t11*_t24
+    _t34 = _t10*_t13 - _t11*_t15
+    _t35 = _t10*_t31 + _t11*_t25 + _t34
+    _t36 = _t10*_t32 + _t11*_t28
+    _t37 = _t11*_t29
+    _t38 = _t11*a2
+    _t39 = -_t38
+    _t40 = _t10*a2
+    _t41 = _t1*m1
+    _t42 = _t11*_t13
+    _t43 = _t10*_t15
 
-    # Output terms (8 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
+    # Output terms (7 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
     dtau[...] = __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS
-    dtau[:, 0, 0, 0] = _t38 + _t53*_t6 + _t58*(_t32*_t48 + _t44*_t5) + _t59*(-a1 + lc1) + a1*(_t53 + _t59)
-    dtau[:, 0, 0, 1] = _t39 - _t54*_t6 + _t55*_t6 + _t55*a1 + _t58*(_t32*_t49 + _t45*_t5 - _t60 - _t61) - _t9*(_t60 + _t61)
-    dtau[:, 0, 1, 0] = _t38 + _t48*a2
-    dtau[:, 0, 1, 1] = _t39 + _t49*a2
-    dtau[:, 1, 0, 0] = _t40 + _t56*_t6 + _t56*a1 + _t58*(_t32*_t51 + _t46*_t5)
-    dtau[:, 1, 0, 1] = _t41 + _t57*_t6 + _t57*a1 + _t58*(_t32*_t52 + _t47*_t5)
-    dtau[:, 1, 1, 0] = _t40 + _t51*a2
-    dtau[:, 1, 1, 1] = _t41 + _t52*a2
+    dtau[:, 0, 0, 0] = _t21 + _t33*_t40 + _t39*(_t10*_t24 + _t17*_t30) + _t41*(-a1 + lc1) + a1*(_t33 + _t41)
+    dtau[:, 0, 0, 1] = _t22 - _t34*_t40 + _t35*_t40 + _t35*a1 - _t38*(_t42 + _t43) + _t39*(_t10*_t25 + _t17*_t31 - _t42 - _t43)
+    dtau[:, 0, 1, 0] = _t21 + _t30*a2
+    dtau[:, 0, 1, 1] = _t22 + _t31*a2
+    dtau[:, 1, 0, 0] = _t23 + _t36*_t40 + _t36*a1 + _t39*(_t10*_t28 + _t17*_t32)
+    dtau[:, 1, 0, 1] = _t10*_t29*_t39 + _t37*_t40 + _t37*a1
+    dtau[:, 1, 1, 0] = _t23 + _t32*a2
+
+
+def rigid_body_dynamics_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Rigid-body torques M(q) s∘q̈ + C(q, q̇) s∘q̇ + g(q): inverse_dynamics without the drives' friction, motor armature included (Pinocchio's rnea with model.armature). Parameters from ``params``.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        qdd: shape (2,) or (..., 2), joint accelerations, rad/s² or m/s².
+        params: shape (8,) or (..., 8), parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (2,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (8,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        qdd = _input_array("qdd", qdd, 2)
+        params = _input_array("params", params, 8)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and params.ndim == 1:
+        try:
+            return _rigid_body_dynamics_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (2,))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_params.tolist())):
+                flat_out[row] = _rigid_body_dynamics_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _rigid_body_dynamics_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
+    return out
+
+
+def _rigid_body_dynamics_parametric_one(q: list[float], qd: list[float], qdd: list[float], params: list[float]) -> numpy.ndarray:
+    """rigid_body_dynamics_parametric of one configuration, in Python floats: shape (2,)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    a1 = params[0]
+    a2 = params[1]
+    m1 = params[2]
+    m2 = params[3]
+    lc1 = params[4]
+    lc2 = params[5]
+    I1 = params[6]
+    I2 = params[7]
+
+    # Intermediate terms (17)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*math.sin(theta1)
+    _t1 = _qdd_theta1*a1 + 9.81*math.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = math.cos(theta2)
+    _t5 = math.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
+    _t7 = -a2 + lc2
+    _t8 = _t6*m2
+    _t9 = _t3*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t7*_t8
+    _t10 = ((_t2)*(_t2))
+    _t11 = _t7*m2
+    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
+    _t13 = _t11*_t3 + _t8
+    _t14 = _t12*_t5 + _t13*_t4
+    _t15 = _t1*m1
+    _t16 = -a1 + lc1
+
+    # Output terms (2 variable of 2; the rest from _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS)
+    tau_rb = _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS.copy()
+    _tau_rb = tau_rb.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _tau_rb[0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
+    _tau_rb[1] = _t13*a2 + _t9
+    return tau_rb
+
+
+def _rigid_body_dynamics_parametric_block(tau_rb: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write rigid_body_dynamics_parametric of n configurations into tau_rb (n, 2)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+    m1 = params[:, 2]
+    m2 = params[:, 3]
+    lc1 = params[:, 4]
+    lc2 = params[:, 5]
+    I1 = params[:, 6]
+    I2 = params[:, 7]
+
+    # Intermediate terms (17)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*numpy.sin(theta1)
+    _t1 = _qdd_theta1*a1 + 9.81*numpy.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = numpy.cos(theta2)
+    _t5 = numpy.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
+    _t7 = -a2 + lc2
+    _t8 = _t6*m2
+    _t9 = _t3*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t7*_t8
+    _t10 = ((_t2)*(_t2))
+    _t11 = _t7*m2
+    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
+    _t13 = _t11*_t3 + _t8
+    _t14 = _t12*_t5 + _t13*_t4
+    _t15 = _t1*m1
+    _t16 = -a1 + lc1
+
+    # Output terms (2 variable of 2; the rest from _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS)
+    tau_rb[...] = _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS
+    tau_rb[:, 0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
+    tau_rb[:, 1] = _t13*a2 + _t9
+
+
+def nonlinear_effects_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Bias torques h(q, q̇) = C(q, q̇) s∘q̇ + g(q), no friction (Pinocchio's nonLinearEffects): tau = M s∘q̈ + h + friction(q̇). Parameters from ``params``.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        params: shape (8,) or (..., 8), parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (8,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        params = _input_array("params", params, 8)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and params.ndim == 1:
+        try:
+            return _nonlinear_effects_parametric_one(q.tolist(), qd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (2,))
+    flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_params.tolist())):
+                flat_out[row] = _nonlinear_effects_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _nonlinear_effects_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
+    return out
+
+
+def _nonlinear_effects_parametric_one(q: list[float], qd: list[float], params: list[float]) -> numpy.ndarray:
+    """nonlinear_effects_parametric of one configuration, in Python floats: shape (2,)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    a1 = params[0]
+    a2 = params[1]
+    m1 = params[2]
+    m2 = params[3]
+    lc1 = params[4]
+    lc2 = params[5]
+
+    # Intermediate terms (13)
+    _t0 = 9.81*math.cos(theta1)
+    _t1 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*math.sin(theta1)
+    _t2 = math.cos(theta2)
+    _t3 = math.sin(theta2)
+    _t4 = _t0*_t2 - _t1*_t3
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = -a2 + lc2
+    _t7 = _t4*m2
+    _t8 = _t6*_t7
+    _t9 = ((_t5)*(_t5))
+    _t10 = -_t6*_t9*m2 + m2*(_t0*_t3 + _t1*_t2 - _t9*a2)
+    _t11 = _t10*_t3 + _t2*_t7
+    _t12 = _t0*m1
+
+    # Output terms (2 variable of 2; the rest from _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS)
+    h = _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS.copy()
+    _h = h.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _h[0] = _t11*_t2*a2 + _t12*(-a1 + lc1) - _t3*a2*(_t10*_t2 - _t3*_t7) + _t8 + a1*(_t11 + _t12)
+    _h[1] = _t7*a2 + _t8
+    return h
+
+
+def _nonlinear_effects_parametric_block(h: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write nonlinear_effects_parametric of n configurations into h (n, 2)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+    m1 = params[:, 2]
+    m2 = params[:, 3]
+    lc1 = params[:, 4]
+    lc2 = params[:, 5]
+
+    # Intermediate terms (13)
+    _t0 = 9.81*numpy.cos(theta1)
+    _t1 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*numpy.sin(theta1)
+    _t2 = numpy.cos(theta2)
+    _t3 = numpy.sin(theta2)
+    _t4 = _t0*_t2 - _t1*_t3
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = -a2 + lc2
+    _t7 = _t4*m2
+    _t8 = _t6*_t7
+    _t9 = ((_t5)*(_t5))
+    _t10 = -_t6*_t9*m2 + m2*(_t0*_t3 + _t1*_t2 - _t9*a2)
+    _t11 = _t10*_t3 + _t2*_t7
+    _t12 = _t0*m1
+
+    # Output terms (2 variable of 2; the rest from _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS)
+    h[...] = _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS
+    h[:, 0] = _t11*_t2*a2 + _t12*(-a1 + lc1) - _t3*a2*(_t10*_t2 - _t3*_t7) + _t8 + a1*(_t11 + _t12)
+    h[:, 1] = _t7*a2 + _t8
+
+
+def friction_smooth_parametric(qd: ArrayLike, epsilon: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Smooth friction: friction(q̇) with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation. Parameters from ``params``.
+
+    Args:
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        epsilon: shape (2,) or (..., 2), velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+        params: shape (8,) or (..., 8), parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(epsilon) is numpy.ndarray and epsilon.dtype is _FLOAT64 and epsilon.shape == (2,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (8,)
+    ):
+        qd = _input_array("qd", qd, 2)
+        epsilon = _input_array("epsilon", epsilon, 2)
+        params = _input_array("params", params, 8)
+    if out is None and qd.ndim == 1 and epsilon.ndim == 1 and params.ndim == 1:
+        try:
+            return _friction_smooth_parametric_one(qd.tolist(), epsilon.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = qd.shape[:-1] if qd.shape[:-1] == epsilon.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(qd.shape[:-1], epsilon.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (2,))
+    flat_out, flat_qd, flat_epsilon, flat_params = _flatten(out, batch, qd, epsilon, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_qd.tolist(), flat_epsilon.tolist(), flat_params.tolist())):
+                flat_out[row] = _friction_smooth_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _friction_smooth_parametric_block(flat_out[start:stop], flat_qd[start:stop], flat_epsilon[start:stop], flat_params[start:stop])
+    return out
+
+
+def _friction_smooth_parametric_one(qd: list[float], epsilon: list[float], params: list[float]) -> numpy.ndarray:
+    """friction_smooth_parametric of one configuration, in Python floats: shape (2,)."""
+
+    # Intermediate terms (0)
+
+    # Output terms (0 variable of 2; the rest from _FRICTION_SMOOTH_PARAMETRIC_CONSTANTS)
+    tau_f = _FRICTION_SMOOTH_PARAMETRIC_CONSTANTS.copy()
+    _tau_f = tau_f.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    return tau_f
+
+
+def _friction_smooth_parametric_block(tau_f: numpy.ndarray, qd: numpy.ndarray, epsilon: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write friction_smooth_parametric of n configurations into tau_f (n, 2)."""
+
+    # Intermediate terms (0)
+
+    # Output terms (0 variable of 2; the rest from _FRICTION_SMOOTH_PARAMETRIC_CONSTANTS)
+    tau_f[...] = _FRICTION_SMOOTH_PARAMETRIC_CONSTANTS
+
+
+def inverse_dynamics_smooth_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, epsilon: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Inverse dynamics with smooth friction, rigid_body_dynamics + friction_smooth: inverse_dynamics with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation. Parameters from ``params``.
+
+    Args:
+        q: shape (2,) or (..., 2), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (2,) or (..., 2), joint velocities, rad/s or m/s.
+        qdd: shape (2,) or (..., 2), joint accelerations, rad/s² or m/s².
+        epsilon: shape (2,) or (..., 2), velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+        params: shape (8,) or (..., 8), parameter values (a1, a2, m1, m2, lc1, lc2, I1, I2) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 2) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 2): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (2,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (2,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (2,)
+        and type(epsilon) is numpy.ndarray and epsilon.dtype is _FLOAT64 and epsilon.shape == (2,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (8,)
+    ):
+        q = _input_array("q", q, 2)
+        qd = _input_array("qd", qd, 2)
+        qdd = _input_array("qdd", qdd, 2)
+        epsilon = _input_array("epsilon", epsilon, 2)
+        params = _input_array("params", params, 8)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and epsilon.ndim == 1 and params.ndim == 1:
+        try:
+            return _inverse_dynamics_smooth_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), epsilon.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == epsilon.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], epsilon.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (2,))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_epsilon, flat_params = _flatten(out, batch, q, qd, qdd, epsilon, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_epsilon.tolist(), flat_params.tolist())):
+                flat_out[row] = _inverse_dynamics_smooth_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _inverse_dynamics_smooth_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_epsilon[start:stop], flat_params[start:stop])
+    return out
+
+
+def _inverse_dynamics_smooth_parametric_one(q: list[float], qd: list[float], qdd: list[float], epsilon: list[float], params: list[float]) -> numpy.ndarray:
+    """inverse_dynamics_smooth_parametric of one configuration, in Python floats: shape (2,)."""
+    theta1 = q[0]
+    theta2 = q[1]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    a1 = params[0]
+    a2 = params[1]
+    m1 = params[2]
+    m2 = params[3]
+    lc1 = params[4]
+    lc2 = params[5]
+    I1 = params[6]
+    I2 = params[7]
+
+    # Intermediate terms (17)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*math.sin(theta1)
+    _t1 = _qdd_theta1*a1 + 9.81*math.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = math.cos(theta2)
+    _t5 = math.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
+    _t7 = -a2 + lc2
+    _t8 = _t6*m2
+    _t9 = _t3*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t7*_t8
+    _t10 = ((_t2)*(_t2))
+    _t11 = _t7*m2
+    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
+    _t13 = _t11*_t3 + _t8
+    _t14 = _t12*_t5 + _t13*_t4
+    _t15 = _t1*m1
+    _t16 = -a1 + lc1
+
+    # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS)
+    tau = _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS.copy()
+    _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _tau[0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
+    _tau[1] = _t13*a2 + _t9
+    return tau
+
+
+def _inverse_dynamics_smooth_parametric_block(tau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, epsilon: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write inverse_dynamics_smooth_parametric of n configurations into tau (n, 2)."""
+    theta1 = q[:, 0]
+    theta2 = q[:, 1]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+    m1 = params[:, 2]
+    m2 = params[:, 3]
+    lc1 = params[:, 4]
+    lc2 = params[:, 5]
+    I1 = params[:, 6]
+    I2 = params[:, 7]
+
+    # Intermediate terms (17)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*numpy.sin(theta1)
+    _t1 = _qdd_theta1*a1 + 9.81*numpy.cos(theta1)
+    _t2 = _qd_theta1 + _qd_theta2
+    _t3 = _qdd_theta1 + _qdd_theta2
+    _t4 = numpy.cos(theta2)
+    _t5 = numpy.sin(theta2)
+    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
+    _t7 = -a2 + lc2
+    _t8 = _t6*m2
+    _t9 = _t3*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t7*_t8
+    _t10 = ((_t2)*(_t2))
+    _t11 = _t7*m2
+    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
+    _t13 = _t11*_t3 + _t8
+    _t14 = _t12*_t5 + _t13*_t4
+    _t15 = _t1*m1
+    _t16 = -a1 + lc1
+
+    # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS)
+    tau[...] = _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS
+    tau[:, 0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
+    tau[:, 1] = _t13*a2 + _t9
 
 
 def regressor_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3759,9 +4718,16 @@ def regressor_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: Ar
             return _regressor_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (2, 28))
     flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_params.tolist())):
+                flat_out[row] = _regressor_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 2048):
         stop = start + 2048
         _regressor_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
@@ -4128,26 +5094,27 @@ def _inverse_kinematics_one(pose: list[list[float]]) -> numpy.ndarray:
     _pose_03 = pose[0][3]
     _pose_13 = pose[1][3]
 
-    # Intermediate terms (14)
+    # Intermediate terms (15)
     _t0 = -0.5*((_pose_03)*(_pose_03)) - 0.5*((_pose_13)*(_pose_13)) + 1.0
     _t1 = ((_t0)*(_t0))
     _t2 = math.sqrt(max(0.0, 1.0 - _t1))
-    _t3 = 1.0*_t2
-    _t4 = -1.0*_t0
-    _t5 = math.atan2(-_t3, _t4)
-    _t6 = math.atan2(_t3, _t4)
-    _t7 = math.sin(_t5)
-    _t8 = 1.0*math.cos(_t5) + 1.0
-    _t9 = math.sin(_t6)
-    _t10 = 1.0*math.cos(_t6) + 1.0
-    _t11 = 1.0*_pose_03
+    _t3 = math.atan2(_t2, _t0)
+    _t4 = (1.0/math.sqrt(1.0*_t1 + 1.0*((_t2)*(_t2))))
+    _t5 = 1.0*_t4
+    _t6 = _t2*_t5
+    _t7 = -_t6
+    _t8 = -_t0*_t5 + 1.0
+    _t9 = 1.0*_pose_03
+    _t10 = -1.0*_pose_13*_t8
+    _t11 = _pose_03*_t8
     _t12 = 1.0*_pose_13
+    _t13 = 0.15915494309189535*_t3
     _c0 = 1.000000000001 - _t1
 
     # Output terms: 2 rows, NaN where a condition is not >= 0
     return numpy.array((
-        (math.atan2(1.0*_pose_13*_t8 - _t11*_t7, _pose_03*_t8 + _t12*_t7), _t5,) if _c0 >= 0.0 else _IK_NAN_ROW,
-        (math.atan2(1.0*_pose_13*_t10 - _t11*_t9, _pose_03*_t10 + _t12*_t9), _t6,) if _c0 >= 0.0 else _IK_NAN_ROW,
+        (math.atan2(-_t10 - _t7*_t9, _t11 + _t12*_t7), _t3 - 6.283185307179586*math.ceil(_t13 + 1.0) + 9.42477796076938,) if _c0 >= 0.0 else _IK_NAN_ROW,
+        (math.atan2(-_t10 - _t6*_t9, _t11 + _t12*_t6), -_t3 - 6.283185307179586*math.ceil(1.0 - _t13) + 9.42477796076938,) if _c0 >= 0.0 else _IK_NAN_ROW,
     ))
 
 
@@ -4156,28 +5123,29 @@ def _inverse_kinematics_block(solutions: numpy.ndarray, pose: numpy.ndarray) -> 
     _pose_03 = pose[:, 0, 3]
     _pose_13 = pose[:, 1, 3]
 
-    # Intermediate terms (14)
+    # Intermediate terms (15)
     _t0 = -0.5*((_pose_03)*(_pose_03)) - 0.5*((_pose_13)*(_pose_13)) + 1.0
     _t1 = ((_t0)*(_t0))
     _t2 = numpy.sqrt(numpy.maximum(0.0, 1.0 - _t1))
-    _t3 = 1.0*_t2
-    _t4 = -1.0*_t0
-    _t5 = numpy.arctan2(-_t3, _t4)
-    _t6 = numpy.arctan2(_t3, _t4)
-    _t7 = numpy.sin(_t5)
-    _t8 = 1.0*numpy.cos(_t5) + 1.0
-    _t9 = numpy.sin(_t6)
-    _t10 = 1.0*numpy.cos(_t6) + 1.0
-    _t11 = 1.0*_pose_03
+    _t3 = numpy.arctan2(_t2, _t0)
+    _t4 = (1.0/numpy.sqrt(1.0*_t1 + 1.0*((_t2)*(_t2))))
+    _t5 = 1.0*_t4
+    _t6 = _t2*_t5
+    _t7 = -_t6
+    _t8 = -_t0*_t5 + 1.0
+    _t9 = 1.0*_pose_03
+    _t10 = -1.0*_pose_13*_t8
+    _t11 = _pose_03*_t8
     _t12 = 1.0*_pose_13
+    _t13 = 0.15915494309189535*_t3
     _c0 = 1.000000000001 - _t1
 
     # Output terms: 2 rows, NaN where a condition is not >= 0
-    solutions[:, 0, 0] = numpy.arctan2(1.0*_pose_13*_t8 - _t11*_t7, _pose_03*_t8 + _t12*_t7)
-    solutions[:, 0, 1] = _t5
+    solutions[:, 0, 0] = numpy.arctan2(-_t10 - _t7*_t9, _t11 + _t12*_t7)
+    solutions[:, 0, 1] = _t3 - 6.283185307179586*numpy.ceil(_t13 + 1.0) + 9.42477796076938
     solutions[~((_c0 >= 0.0)), 0] = numpy.nan
-    solutions[:, 1, 0] = numpy.arctan2(1.0*_pose_13*_t10 - _t11*_t9, _pose_03*_t10 + _t12*_t9)
-    solutions[:, 1, 1] = _t6
+    solutions[:, 1, 0] = numpy.arctan2(-_t10 - _t6*_t9, _t11 + _t12*_t6)
+    solutions[:, 1, 1] = -_t3 - 6.283185307179586*numpy.ceil(1.0 - _t13) + 9.42477796076938
     solutions[~((_c0 >= 0.0)), 1] = numpy.nan
 
 

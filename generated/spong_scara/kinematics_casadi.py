@@ -419,52 +419,41 @@ def _build_inverse_dynamics() -> casadi.Function:
     theta4 = q[3]
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
-    _qd_theta4 = qd[3]
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
     _qdd_d3 = qdd[2]
     _qdd_theta4 = qdd[3]
 
-    # Intermediate terms (32)
-    _t0 = casadi.cos(theta2)
-    _t1 = 0.3*_qd_theta1
-    _t2 = _t0*_t1
-    _t3 = 0.4*_qd_theta1 + _t2
-    _t4 = casadi.sin(theta2)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_theta1 - _qd_theta2
-    _t7 = 0.3*_qd_theta2
-    _t8 = _t4**2.0
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_theta1 - _qdd_theta2
-    _t11 = 0.3*_qdd_theta1
-    _t12 = _t0*_t11
-    _t13 = 0.4*_qdd_theta1 + _t12
-    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
-    _t16 = casadi.cos(theta4)
-    _t17 = casadi.sin(theta4)
-    _t18 = _t16*_t5 + _t17*_t9
-    _t19 = _t16*_t9 - _t17*_t5
-    _t20 = _qd_theta4 + _t6
-    _t21 = _qdd_theta4 + _t10
-    _t22 = 0.3*_t19
-    _t23 = 0.3*_t17
-    _t24 = _qd_theta4*_t22 + 0.3*_t14*_t16 + _t15*_t23 - _t20*_t22
-    _t25 = -0.3*_qd_theta4*_t18 - _t14*_t23 + 0.3*_t15*_t16 + 0.3*_t18*_t20
-    _t26 = 0.000135*_t21
-    _t27 = -0.225*_t6 + 1.5*_t9
-    _t28 = 0.045825*_t10 - 0.225*_t15 + _t26 + _t27*_t5 - 1.5*_t5*_t9
-    _t29 = 2.0*_t14 + _t16*_t24 - _t17*_t25 - _t27*_t6 - 0.5*_t6*_t9
-    _t30 = -0.225*_t10 + 2.0*_t15 + _t16*_t25 + _t17*_t24 + 2.0*_t5*_t6
-    _t31 = -_t0*_t30 + _t29*_t4
+    # Intermediate terms (22)
+    _t0 = -0.4*_qd_theta1**2.0
+    _t1 = -_qd_theta1 - _qd_theta2
+    _t2 = -_qdd_theta1 - _qdd_theta2
+    _t3 = _t1**2.0
+    _t4 = casadi.cos(theta2)
+    _t5 = casadi.sin(theta2)
+    _t6 = 0.4*_qdd_theta1
+    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
+    _t9 = -0.15*_t2 + _t8
+    _t10 = casadi.cos(theta4)
+    _t11 = casadi.sin(theta4)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_theta4 + _t2
+    _t15 = 0.000135*_t14
+    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
+    _t17 = 0.3*_t12
+    _t18 = 0.3*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
+    _t21 = _t19*_t5 - _t20*_t4
 
     # Output terms: tau (4 non-zero of 4x1)
     _tau = casadi.SX(4, 1)
-    _tau[0] = 0.10833333333333334*_qdd_theta1 + 0.3*_t0*_t31 - _t28 + 0.4*_t31 - 0.3*_t4*(_t0*_t29 + _t30*_t4)
-    _tau[1] = -_t28 - 0.3*_t30
+    _tau[0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
+    _tau[1] = -_t16 - 0.3*_t20
     _tau[2] = 0.8*_qdd_d3 - 7.848
-    _tau[3] = _t26
+    _tau[3] = _t15
     return casadi.Function(
         "inverse_dynamics",
         [q, qd, qdd],
@@ -633,13 +622,12 @@ def _build_forward_dynamics() -> casadi.Function:
     theta4 = q[3]
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
-    _qd_theta4 = qd[3]
     _tau_theta1 = tau[0]
     _tau_theta2 = tau[1]
     _tau_d3 = tau[2]
     _tau_theta4 = tau[3]
 
-    # Intermediate terms (42)
+    # Intermediate terms (34)
     _t0 = casadi.cos(theta2)
     _t1 = -0.225*_t0
     _t2 = 0.69*_t0 + _t1 - 0.4
@@ -647,48 +635,40 @@ def _build_forward_dynamics() -> casadi.Function:
     _t4 = _t3**2.0
     _t5 = 0.207*_t0**2.0 + 0.6*_t0*_t1 + 0.8*_t2 + 0.072*_t4 + 0.8422933333333333
     _t6 = 0.465*_t0
-    _t7 = 0.3*_qd_theta1
-    _t8 = _t0*_t7
-    _t9 = 0.4*_qd_theta1 + _t8
-    _t10 = -_t3*_t8 + _t3*_t9
-    _t11 = -_qd_theta1 - _qd_theta2
-    _t12 = 0.3*_qd_theta2
-    _t13 = -_t0*_t9 - _t12 - _t4*_t7
-    _t14 = -_qd_theta2*_t13 + _t11*_t12
-    _t15 = _qd_theta2*_t10
-    _t16 = -0.225*_t11 + 1.5*_t13
-    _t17 = -1.5*_t10*_t13 + _t10*_t16 - 0.225*_t15
-    _t18 = casadi.cos(theta4)
-    _t19 = casadi.sin(theta4)
-    _t20 = _t10*_t18 + _t13*_t19
-    _t21 = -_t10*_t19 + _t13*_t18
-    _t22 = _qd_theta4 + _t11
-    _t23 = 0.3*_t21
-    _t24 = 0.3*_t19
-    _t25 = _qd_theta4*_t23 + 0.3*_t14*_t18 + _t15*_t24 - _t22*_t23
-    _t26 = -0.3*_qd_theta4*_t20 - _t14*_t24 + 0.3*_t15*_t18 + 0.3*_t20*_t22
-    _t27 = -0.5*_t11*_t13 - _t11*_t16 + 2.0*_t14 + _t18*_t25 - _t19*_t26
-    _t28 = 2.0*_t10*_t11 + 2.0*_t15 + _t18*_t26 + _t19*_t25
-    _t29 = -_t0*_t28 + _t27*_t3
-    _t30 = 0.3*_t0
-    _t31 = _t17 - _t29*_t30 - 0.4*_t29 + 0.3*_t3*(_t0*_t27 + _t28*_t3) + _tau_theta1
-    _t32 = 1.0/_t5
-    _t33 = _t32*(_t30*_t6 + 0.1395*_t4 + 0.4*_t6 - 0.02154)
-    _t34 = -_t33**2.0*_t5 + 0.11796
-    _t35 = 1.0/_t34
-    _t36 = 0.000135*_t32
-    _t37 = _t35*(_t33*_t36*_t5 - 0.000135)
-    _t38 = _t17 + 0.3*_t28 - _t31*_t33 + _tau_theta2
-    _t39 = _t31*_t32
-    _t40 = (-_t37*_t38 + 0.000135*_t39 + _tau_theta4)/(-1.8225e-08*_t32**2.0*_t5 - _t34*_t37**2.0 + 0.000135)
-    _t41 = _t35*_t38 - _t37*_t40
+    _t7 = -0.4*_qd_theta1**2.0
+    _t8 = _t3*_t7
+    _t9 = -_qd_theta1 - _qd_theta2
+    _t10 = _t9**2.0
+    _t11 = _t0*_t7 - 0.3*_t10
+    _t12 = casadi.sin(theta4)
+    _t13 = casadi.cos(theta4)
+    _t14 = _t11*_t13 + _t12*_t8
+    _t15 = -_t11*_t12 + _t13*_t8
+    _t16 = 0.3*_t14
+    _t17 = 0.3*_t15
+    _t18 = 0.225*_t10 + 2.0*_t11 - _t12*_t17 + _t13*_t16
+    _t19 = _t12*_t16 + _t13*_t17 + 2.0*_t8
+    _t20 = -_t0*_t19 + _t18*_t3
+    _t21 = 0.225*_t8
+    _t22 = 0.3*_t0
+    _t23 = -_t20*_t22 - 0.4*_t20 - _t21 + 0.3*_t3*(_t0*_t18 + _t19*_t3) + _tau_theta1
+    _t24 = 1.0/_t5
+    _t25 = _t24*(_t22*_t6 + 0.1395*_t4 + 0.4*_t6 - 0.02154)
+    _t26 = -_t25**2.0*_t5 + 0.11796
+    _t27 = 1.0/_t26
+    _t28 = 0.000135*_t24
+    _t29 = _t27*(_t25*_t28*_t5 - 0.000135)
+    _t30 = 0.3*_t19 - _t21 - _t23*_t25 + _tau_theta2
+    _t31 = _t23*_t24
+    _t32 = (-_t29*_t30 + 0.000135*_t31 + _tau_theta4)/(-1.8225e-08*_t24**2.0*_t5 - _t26*_t29**2.0 + 0.000135)
+    _t33 = _t27*_t30 - _t29*_t32
 
     # Output terms: qdd (4 non-zero of 4x1)
     _qdd = casadi.SX(4, 1)
-    _qdd[0] = -_t33*_t41 + _t36*_t40 + _t39
-    _qdd[1] = _t41
+    _qdd[0] = -_t25*_t33 + _t28*_t32 + _t31
+    _qdd[1] = _t33
     _qdd[2] = 1.25*_tau_d3 + 9.81
-    _qdd[3] = _t40
+    _qdd[3] = _t32
     return casadi.Function(
         "forward_dynamics",
         [q, qd, tau],
@@ -791,127 +771,298 @@ def _build__inverse_dynamics_partials() -> casadi.Function:
     theta4 = q[3]
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
-    _qd_theta4 = qd[3]
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (96)
-    _t0 = -_qd_theta1 - _qd_theta2
-    _t1 = 0.3*_qd_theta2
-    _t2 = casadi.cos(theta2)
-    _t3 = 0.3*_t2
-    _t4 = _qd_theta1*_t3 + 0.4*_qd_theta1
-    _t5 = _t2*_t4
-    _t6 = casadi.sin(theta2)
-    _t7 = 0.3*_t6**2.0
-    _t8 = -_qd_theta1*_t7 - _t1 - _t5
-    _t9 = _qdd_theta1*_t3 + 0.4*_qdd_theta1
-    _t10 = 0.3*_t6
-    _t11 = _t10*_t2
-    _t12 = -_qdd_theta1*_t11 + _t6*_t9
-    _t13 = -_qd_theta2*_t8 + _t0*_t1 + _t12
-    _t14 = _t2*_t9
-    _t15 = -_qd_theta1*_t11 + _t4*_t6
-    _t16 = _qd_theta2*_t15 - _qdd_theta1*_t7 - 0.3*_qdd_theta2 - _t14
-    _t17 = _qd_theta4 + _t0
-    _t18 = casadi.cos(theta4)
-    _t19 = casadi.sin(theta4)
-    _t20 = -_t15*_t19 + _t18*_t8
-    _t21 = 0.3*_t20
-    _t22 = 0.3*_t18
-    _t23 = 0.3*_t19
-    _t24 = _t13*_t22 + _t16*_t23
-    _t25 = _qd_theta4*_t21 - _t17*_t21 + _t24
-    _t26 = _t15*_t18 + _t19*_t8
-    _t27 = 0.3*_t26
-    _t28 = _t13*_t23
-    _t29 = -_qd_theta4*_t27 + 0.3*_t16*_t18 + 0.3*_t17*_t26 - _t28
-    _t30 = 0.225*_t0
-    _t31 = -1.5*_t8
-    _t32 = _t19*_t29
-    _t33 = 0.5*_t8
-    _t34 = -_t0*_t33 - _t0*(-_t30 - _t31) + 2.0*_t13 + _t18*_t25 - _t32
-    _t35 = _t19*_t25
-    _t36 = _t18*_t29
-    _t37 = 2.0*_t15
-    _t38 = 0.225*_qdd_theta1 + 0.225*_qdd_theta2 + _t0*_t37 + 2.0*_t16 + _t35 + _t36
-    _t39 = 0.3*_t2**2.0
-    _t40 = -_qd_theta1*_t39 + _t5
-    _t41 = 0.4*_t6
-    _t42 = -0.4*_t2 - _t39 - _t7
-    _t43 = -_qd_theta2*_t15 - _qdd_theta1*_t39 + _t14
-    _t44 = -_qd_theta2*_t42 - _t1
-    _t45 = 0.3*_t0 - _t8
-    _t46 = _qd_theta2*_t40 + _t12
-    _t47 = _qd_theta2*_t41
-    _t48 = -_t30*_t40 - 0.225*_t46
-    _t49 = 0.225*_t15 - _t30*_t41 - 0.225*_t47
-    _t50 = 0.45*_t0 + _t31
-    _t51 = _t15*_t19 + _t18*_t40
-    _t52 = _t18*_t41 + _t19*_t42
-    _t53 = -_t19
-    _t54 = _t15*_t18 + _t40*_t53
-    _t55 = -_t26
-    _t56 = _t18*_t42 + _t41*_t53
-    _t57 = 0.3*_t54
-    _t58 = 0.3*_t18
-    _t59 = 0.3*_t19
-    _t60 = _qd_theta4*_t57 - _t17*_t57 + _t43*_t58 + _t46*_t59
-    _t61 = 0.3*_t55
-    _t62 = _qd_theta4*_t61 + _t16*_t22 - _t17*_t61 - _t28
-    _t63 = 0.3*_t56
-    _t64 = _qd_theta4*_t63 - _t17*_t63 + _t21 + _t44*_t58 + _t47*_t59
-    _t65 = 0.09*_t18
-    _t66 = -_qd_theta4*_t65 + _t15*_t59 + _t17*_t65 + _t21 + _t45*_t58
-    _t67 = 0.3*_t53
-    _t68 = 0.3*_t18
-    _t69 = 0.3*_t51
-    _t70 = -_qd_theta4*_t69 + _t17*_t69 + _t43*_t67 + _t46*_t68
-    _t71 = -0.3*_qd_theta4*_t20 + 0.3*_t17*_t20 - _t24
-    _t72 = -_t27
-    _t73 = 0.3*_t52
-    _t74 = -_qd_theta4*_t73 + _t17*_t73 + _t44*_t67 + _t47*_t68 + _t72
-    _t75 = 0.09*_t19
-    _t76 = _qd_theta4*_t75 + _t15*_t68 - _t17*_t75 + _t45*_t67 + _t72
-    _t77 = _t18*_t62 - _t35 - _t36 + _t53*_t71
-    _t78 = _t18*_t25 + _t18*_t71 + _t19*_t62 - _t32
-    _t79 = _t18*_t76 + _t19*_t66
-    _t80 = 2.0*_t0
-    _t81 = -_t15*_t80 + _t18*_t60 + 2.0*_t43 + _t53*_t70
-    _t82 = _t33 - _t50
-    _t83 = _t18*_t64 - _t42*_t80 + 2.0*_t44 + _t53*_t74 + _t82
-    _t84 = 0.6*_t0 + _t18*_t66 + 2.0*_t45 + _t53*_t76 + _t82
-    _t85 = _t18*_t70 + _t19*_t60 + _t40*_t80 + 2.0*_t46
-    _t86 = _t18*_t74 + _t19*_t64 - _t37 + _t41*_t80 + 2.0*_t47
-    _t87 = -_t2
-    _t88 = _t2*_t34 + _t38*_t6
-    _t89 = _t6*_t81 + _t85*_t87 + _t88
-    _t90 = _t6*_t77 + _t78*_t87
-    _t91 = _t6*_t83 + _t86*_t87
-    _t92 = _t6*_t84 + _t79*_t87
-    _t93 = -_t10
-    _t94 = _t2*_t38
-    _t95 = _t34*_t6
+    # Intermediate terms (58)
+    _t0 = -0.4*_qd_theta1**2.0
+    _t1 = -_qd_theta1 - _qd_theta2
+    _t2 = -_qdd_theta1 - _qdd_theta2
+    _t3 = _t1**2.0
+    _t4 = casadi.cos(theta2)
+    _t5 = casadi.sin(theta2)
+    _t6 = 0.4*_qdd_theta1
+    _t7 = _t0*_t4 + _t5*_t6
+    _t8 = -0.3*_t3 + _t7
+    _t9 = _t0*_t5
+    _t10 = _t4*_t6
+    _t11 = -_t10 + 0.3*_t2 + _t9
+    _t12 = casadi.cos(theta4)
+    _t13 = casadi.sin(theta4)
+    _t14 = _t11*_t12 - _t13*_t8
+    _t15 = 0.3*_t12
+    _t16 = 0.3*_t13
+    _t17 = _t11*_t13 + _t12*_t8
+    _t18 = -_t14*_t16 + _t15*_t17
+    _t19 = _t18 + 0.225*_t3 + 2.0*_t8
+    _t20 = _t16*_t17
+    _t21 = _t14*_t15
+    _t22 = 2.0*_t11 - 0.225*_t2 + _t20 + _t21
+    _t23 = _t10 - _t9
+    _t24 = 0.8*_qd_theta1
+    _t25 = -_t24*_t5
+    _t26 = 0.6*_t1 - _t24*_t4
+    _t27 = _t12*_t23 + _t13*_t7
+    _t28 = _t12*_t26 + _t13*_t25
+    _t29 = 0.6*_t1
+    _t30 = _t12*_t29
+    _t31 = -_t13
+    _t32 = _t12*_t7 + _t23*_t31
+    _t33 = -_t17
+    _t34 = _t12*_t25 + _t26*_t31
+    _t35 = _t29*_t31
+    _t36 = -_t16
+    _t37 = _t14*_t15 - _t20 - _t21 + _t33*_t36
+    _t38 = _t14*_t16 + _t15*_t33 + _t18
+    _t39 = _t15*_t35 + _t16*_t30
+    _t40 = _t15*_t27 + 2.0*_t23 + _t32*_t36
+    _t41 = -0.45*_t1 + _t15*_t28 + 2.0*_t26 + _t34*_t36
+    _t42 = 0.75*_t1 + _t15*_t30 + _t35*_t36
+    _t43 = _t15*_t32 + _t16*_t27 + 2.0*_t7
+    _t44 = _t15*_t34 + _t16*_t28 + 2.0*_t25
+    _t45 = -_t4
+    _t46 = _t19*_t4 + _t22*_t5
+    _t47 = _t40*_t5 + _t43*_t45 + _t46
+    _t48 = _t37*_t5 + _t38*_t45
+    _t49 = _t41*_t5 + _t44*_t45
+    _t50 = _t39*_t45 + _t42*_t5
+    _t51 = 0.3*_t5
+    _t52 = -_t51
+    _t53 = 0.3*_t4
+    _t54 = 0.225*_t7
+    _t55 = _t22*_t4
+    _t56 = _t19*_t5
+    _t57 = 0.225*_t25
 
     # Output terms: dtau1 (4 non-zero of 4x4)
     _dtau1 = casadi.SX(4, 4)
-    _dtau1[0, 1] = -_t10*(-_t94 + _t95) - _t3*_t88 + _t3*_t89 - _t48 + 0.4*_t89 + _t93*(_t2*_t81 + _t6*_t85 + _t94 - _t95)
-    _dtau1[0, 3] = _t3*_t90 + 0.4*_t90 + _t93*(_t2*_t77 + _t6*_t78)
-    _dtau1[1, 1] = -_t48 - 0.3*_t85
-    _dtau1[1, 3] = -0.3*_t78
+    _dtau1[0, 1] = -_t46*_t53 + _t47*_t53 + 0.4*_t47 - _t51*(-_t55 + _t56) + _t52*(_t4*_t40 + _t43*_t5 + _t55 - _t56) + _t54
+    _dtau1[0, 3] = _t48*_t53 + 0.4*_t48 + _t52*(_t37*_t4 + _t38*_t5)
+    _dtau1[1, 1] = -0.3*_t43 + _t54
+    _dtau1[1, 3] = -0.3*_t38
 
     # Output terms: dtau2 (4 non-zero of 4x4)
     _dtau2 = casadi.SX(4, 4)
-    _dtau2[0, 0] = _t3*_t91 - _t49 + 0.4*_t91 + _t93*(_t2*_t83 + _t6*_t86)
-    _dtau2[0, 1] = _t3*_t92 + 0.4*_t92 + _t93*(_t2*_t84 + _t6*_t79)
-    _dtau2[1, 0] = -_t49 - 0.3*_t86
-    _dtau2[1, 1] = -0.3*_t79
+    _dtau2[0, 0] = _t49*_t53 + 0.4*_t49 + _t52*(_t4*_t41 + _t44*_t5) + _t57
+    _dtau2[0, 1] = _t50*_t53 + 0.4*_t50 + _t52*(_t39*_t5 + _t4*_t42)
+    _dtau2[1, 0] = -0.3*_t44 + _t57
+    _dtau2[1, 1] = -0.3*_t39
     return casadi.Function(
         "inverse_dynamics_partials",
         [q, qd, qdd],
         [_dtau1, _dtau2],
         ["q", "qd", "qdd"],
         ["dtau1", "dtau2"],
+    )
+
+
+def _build_rigid_body_dynamics() -> casadi.Function:
+    """Build the Function ``rigid_body_dynamics(q, qd, qdd) -> tau_rb``.
+
+    Rigid-body torques M(q) s∘q̈ + C(q, q̇) s∘q̇ + g(q): inverse_dynamics without the drives' friction, motor armature included (Pinocchio's rnea with model.armature).
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 4x1, joint velocities, rad/s or m/s.
+        qdd: 4x1, joint accelerations, rad/s² or m/s².
+
+    Outputs:
+        tau_rb: 4x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+
+    # Intermediate terms (22)
+    _t0 = -0.4*_qd_theta1**2.0
+    _t1 = -_qd_theta1 - _qd_theta2
+    _t2 = -_qdd_theta1 - _qdd_theta2
+    _t3 = _t1**2.0
+    _t4 = casadi.cos(theta2)
+    _t5 = casadi.sin(theta2)
+    _t6 = 0.4*_qdd_theta1
+    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
+    _t9 = -0.15*_t2 + _t8
+    _t10 = casadi.cos(theta4)
+    _t11 = casadi.sin(theta4)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_theta4 + _t2
+    _t15 = 0.000135*_t14
+    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
+    _t17 = 0.3*_t12
+    _t18 = 0.3*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
+    _t21 = _t19*_t5 - _t20*_t4
+
+    # Output terms: tau_rb (4 non-zero of 4x1)
+    _tau_rb = casadi.SX(4, 1)
+    _tau_rb[0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
+    _tau_rb[1] = -_t16 - 0.3*_t20
+    _tau_rb[2] = 0.8*_qdd_d3 - 7.848
+    _tau_rb[3] = _t15
+    return casadi.Function(
+        "rigid_body_dynamics",
+        [q, qd, qdd],
+        [_tau_rb],
+        ["q", "qd", "qdd"],
+        ["tau_rb"],
+    )
+
+
+def _build_nonlinear_effects() -> casadi.Function:
+    """Build the Function ``nonlinear_effects(q, qd) -> h``.
+
+    Bias torques h(q, q̇) = C(q, q̇) s∘q̇ + g(q), no friction (Pinocchio's nonLinearEffects): tau = M s∘q̈ + h + friction(q̇).
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 4x1, joint velocities, rad/s or m/s.
+
+    Outputs:
+        h: 4x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+
+    # Intermediate terms (17)
+    _t0 = -0.4*_qd_theta1**2.0
+    _t1 = casadi.sin(theta2)
+    _t2 = _t0*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = _t3**2.0
+    _t5 = casadi.cos(theta2)
+    _t6 = _t0*_t5 - 0.3*_t4
+    _t7 = casadi.sin(theta4)
+    _t8 = casadi.cos(theta4)
+    _t9 = _t2*_t7 + _t6*_t8
+    _t10 = _t2*_t8 - _t6*_t7
+    _t11 = 0.3*_t9
+    _t12 = 0.3*_t10
+    _t13 = _t11*_t8 - _t12*_t7 + 0.225*_t4 + 2.0*_t6
+    _t14 = _t11*_t7 + _t12*_t8 + 2.0*_t2
+    _t15 = _t1*_t13 - _t14*_t5
+    _t16 = 0.225*_t2
+
+    # Output terms: h (3 non-zero of 4x1)
+    _h = casadi.SX(4, 1)
+    _h[0] = -0.3*_t1*(_t1*_t14 + _t13*_t5) + 0.3*_t15*_t5 + 0.4*_t15 + _t16
+    _h[1] = -0.3*_t14 + _t16
+    _h[2] = -7.848
+    return casadi.Function(
+        "nonlinear_effects",
+        [q, qd],
+        [_h],
+        ["q", "qd"],
+        ["h"],
+    )
+
+
+def _build_friction_smooth() -> casadi.Function:
+    """Build the Function ``friction_smooth(qd, epsilon) -> tau_f``.
+
+    Smooth friction: friction(q̇) with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation.
+
+    Inputs:
+        qd: 4x1, joint velocities, rad/s or m/s.
+        epsilon: 4x1, velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+
+    Outputs:
+        tau_f: 4x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    qd = casadi.SX.sym("qd", 4)
+    epsilon = casadi.SX.sym("epsilon", 4)
+
+    # Intermediate terms (0)
+
+    # Output terms: tau_f (0 non-zero of 4x1)
+    _tau_f = casadi.SX(4, 1)
+    return casadi.Function(
+        "friction_smooth",
+        [qd, epsilon],
+        [_tau_f],
+        ["qd", "epsilon"],
+        ["tau_f"],
+    )
+
+
+def _build_inverse_dynamics_smooth() -> casadi.Function:
+    """Build the Function ``inverse_dynamics_smooth(q, qd, qdd, epsilon) -> tau``.
+
+    Inverse dynamics with smooth friction, rigid_body_dynamics + friction_smooth: inverse_dynamics with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation.
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 4x1, joint velocities, rad/s or m/s.
+        qdd: 4x1, joint accelerations, rad/s² or m/s².
+        epsilon: 4x1, velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+
+    Outputs:
+        tau: 4x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    epsilon = casadi.SX.sym("epsilon", 4)
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+
+    # Intermediate terms (22)
+    _t0 = -0.4*_qd_theta1**2.0
+    _t1 = -_qd_theta1 - _qd_theta2
+    _t2 = -_qdd_theta1 - _qdd_theta2
+    _t3 = _t1**2.0
+    _t4 = casadi.cos(theta2)
+    _t5 = casadi.sin(theta2)
+    _t6 = 0.4*_qdd_theta1
+    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
+    _t9 = -0.15*_t2 + _t8
+    _t10 = casadi.cos(theta4)
+    _t11 = casadi.sin(theta4)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_theta4 + _t2
+    _t15 = 0.000135*_t14
+    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
+    _t17 = 0.3*_t12
+    _t18 = 0.3*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
+    _t21 = _t19*_t5 - _t20*_t4
+
+    # Output terms: tau (4 non-zero of 4x1)
+    _tau = casadi.SX(4, 1)
+    _tau[0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
+    _tau[1] = -_t16 - 0.3*_t20
+    _tau[2] = 0.8*_qdd_d3 - 7.848
+    _tau[3] = _t15
+    return casadi.Function(
+        "inverse_dynamics_smooth",
+        [q, qd, qdd, epsilon],
+        [_tau],
+        ["q", "qd", "qdd", "epsilon"],
+        ["tau"],
     )
 
 
@@ -1627,7 +1778,6 @@ def _build_inverse_dynamics_parametric() -> casadi.Function:
     theta4 = q[3]
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
-    _qd_theta4 = qd[3]
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
     _qdd_d3 = qdd[2]
@@ -1635,49 +1785,38 @@ def _build_inverse_dynamics_parametric() -> casadi.Function:
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (35)
-    _t0 = _qd_theta1*a1
-    _t1 = -_qd_theta1**2.0*a1 + _qd_theta1*_t0
-    _t2 = casadi.cos(theta2)
-    _t3 = _qd_theta1*a2
-    _t4 = _t2*_t3
-    _t5 = _t0 + _t4
+    # Intermediate terms (24)
+    _t0 = -_qd_theta1**2.0*a1
+    _t1 = _qdd_theta1*a1
+    _t2 = 0.5*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = -_qdd_theta1 - _qdd_theta2
+    _t5 = casadi.cos(theta2)
     _t6 = casadi.sin(theta2)
-    _t7 = -_t4*_t6 + _t5*_t6
-    _t8 = -_qd_theta1 - _qd_theta2
-    _t9 = _qd_theta2*a2
-    _t10 = -_t2*_t5 - _t3*_t6**2.0 - _t9
-    _t11 = -_qdd_theta1 - _qdd_theta2
-    _t12 = _qdd_theta1*a2
-    _t13 = _t1 - _t12*_t6
-    _t14 = _qdd_theta1*a1
-    _t15 = _t12*_t2 + _t14
-    _t16 = -_qd_theta2*_t10 + _t13*_t2 + _t15*_t6 + _t8*_t9
-    _t17 = _qd_theta2*_t7 - _qdd_theta2*a2 + _t13*_t6 - _t15*_t2
-    _t18 = casadi.cos(theta4)
-    _t19 = casadi.sin(theta4)
-    _t20 = _t10*_t19 + _t18*_t7
-    _t21 = _t10*_t18 - _t19*_t7
-    _t22 = _qd_theta4 + _t8
-    _t23 = _qdd_theta4 + _t11
-    _t24 = 0.3*_t21
-    _t25 = 0.3*_t19
-    _t26 = _qd_theta4*_t24 + 0.3*_t16*_t18 + _t17*_t25 - _t22*_t24
-    _t27 = -0.3*_qd_theta4*_t20 - _t16*_t25 + 0.3*_t17*_t18 + 0.3*_t20*_t22
-    _t28 = 0.000135*_t23
-    _t29 = 0.75*a2
-    _t30 = 1.5*_t10 - _t29*_t8
-    _t31 = -1.5*_t10*_t7 + _t11*(0.5*a2**2.0 + 0.0008) + 2.5e-05*_t11 - _t17*_t29 + _t28 + _t30*_t7
-    _t32 = -0.5*_t10*_t8 + 2.0*_t16 + _t18*_t26 - _t19*_t27 - _t30*_t8
-    _t33 = -_t11*_t29 + 2.0*_t17 + _t18*_t27 + _t19*_t26 + 2.0*_t7*_t8
-    _t34 = -_t2*_t33 + _t32*_t6
+    _t7 = _t3**2.0*a2
+    _t8 = _t0*_t5 + _t1*_t6 - _t7
+    _t9 = _t4*a2
+    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t11 = _t10 - 0.5*_t9
+    _t12 = casadi.cos(theta4)
+    _t13 = casadi.sin(theta4)
+    _t14 = _t10*_t13 + _t12*_t8
+    _t15 = _t10*_t12 - _t13*_t8
+    _t16 = _qdd_theta4 + _t4
+    _t17 = 0.000135*_t16
+    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*a2**2.0 + 0.0008) + 2.5e-05*_t4
+    _t19 = 0.3*_t14
+    _t20 = 0.3*_t15
+    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
+    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
+    _t23 = _t21*_t6 - _t22*_t5
 
     # Output terms: tau (4 non-zero of 4x1)
     _tau = casadi.SX(4, 1)
-    _tau[0] = _qdd_theta1*(0.6666666666666666*a1**2.0 + 0.0016666666666666668) - _t14*a1 + _t2*_t34*a2 - _t31 - _t6*a2*(_t2*_t32 + _t33*_t6) + a1*(_t14 + _t34)
-    _tau[1] = -_t31 - _t33*a2
+    _tau[0] = _qdd_theta1*(0.16666666666666666*a1**2.0 + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
+    _tau[1] = -_t18 - _t22*a2
     _tau[2] = 0.8*_qdd_d3 - 7.848
-    _tau[3] = _t28
+    _tau[3] = _t17
     return casadi.Function(
         "inverse_dynamics_parametric",
         [q, qd, qdd, params],
@@ -1866,7 +2005,6 @@ def _build_forward_dynamics_parametric() -> casadi.Function:
     theta4 = q[3]
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
-    _qd_theta4 = qd[3]
     _tau_theta1 = tau[0]
     _tau_theta2 = tau[1]
     _tau_d3 = tau[2]
@@ -1874,7 +2012,7 @@ def _build_forward_dynamics_parametric() -> casadi.Function:
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (48)
+    # Intermediate terms (37)
     _t0 = a2**2.0
     _t1 = 0.5*_t0 + 0.00096
     _t2 = casadi.cos(theta2)
@@ -1886,50 +2024,39 @@ def _build_forward_dynamics_parametric() -> casadi.Function:
     _t8 = 2.3*_t0*_t2**2.0 + 0.8*_t0*_t7 + _t1 + 2.0*_t3*_t4 + _t5*a1 + 0.6666666666666666*a1**2.0 + a1*(_t5 + 4.3*a1) + 0.0016666666666666668
     _t9 = 0.75*_t0 - _t1
     _t10 = 1.55*_t3
-    _t11 = _qd_theta1*a1
-    _t12 = -_qd_theta1**2.0*a1 + _qd_theta1*_t11
-    _t13 = _qd_theta1*_t3
-    _t14 = _t11 + _t13
-    _t15 = -_t13*_t6 + _t14*_t6
-    _t16 = -_qd_theta1 - _qd_theta2
-    _t17 = _qd_theta2*a2
-    _t18 = -_qd_theta1*_t7*a2 - _t14*_t2 - _t17
-    _t19 = -_qd_theta2*_t18 + _t12*_t2 + _t16*_t17
-    _t20 = _qd_theta2*_t15 + _t12*_t6
-    _t21 = 1.5*_t18
-    _t22 = 0.75*a2
-    _t23 = -_t16*_t22 + _t21
-    _t24 = -_t15*_t21 + _t15*_t23 - _t20*_t22
-    _t25 = casadi.sin(theta4)
-    _t26 = casadi.cos(theta4)
-    _t27 = _t15*_t26 + _t18*_t25
-    _t28 = -_t15*_t25 + _t18*_t26
-    _t29 = _qd_theta4 + _t16
-    _t30 = 0.3*_t28
-    _t31 = 0.3*_t25
-    _t32 = _qd_theta4*_t30 + 0.3*_t19*_t26 + _t20*_t31 - _t29*_t30
-    _t33 = -0.3*_qd_theta4*_t27 - _t19*_t31 + 0.3*_t20*_t26 + 0.3*_t27*_t29
-    _t34 = -0.5*_t16*_t18 - _t16*_t23 + 2.0*_t19 - _t25*_t33 + _t26*_t32
-    _t35 = 2.0*_t15*_t16 + 2.0*_t20 + _t25*_t32 + _t26*_t33
-    _t36 = -_t2*_t35 + _t34*_t6
-    _t37 = _t24 - _t3*_t36 - _t36*a1 + _t6*a2*(_t2*_t34 + _t35*_t6) + _tau_theta1
-    _t38 = 1.0/_t8
-    _t39 = _t38*(1.55*_t0*_t7 + _t10*_t3 + _t10*a1 - _t9)
-    _t40 = 1.55*_t0 - _t39**2.0*_t8 - _t9
-    _t41 = 1.0/_t40
-    _t42 = 0.000135*_t38
-    _t43 = _t41*(_t39*_t42*_t8 - 0.000135)
-    _t44 = _t24 + _t35*a2 - _t37*_t39 + _tau_theta2
-    _t45 = _t37*_t38
-    _t46 = (-_t43*_t44 + 0.000135*_t45 + _tau_theta4)/(-1.8225e-08*_t38**2.0*_t8 - _t40*_t43**2.0 + 0.000135)
-    _t47 = _t41*_t44 - _t43*_t46
+    _t11 = -_qd_theta1**2.0*a1
+    _t12 = _t11*_t6
+    _t13 = -_qd_theta1 - _qd_theta2
+    _t14 = _t13**2.0*a2
+    _t15 = _t11*_t2 - _t14
+    _t16 = casadi.sin(theta4)
+    _t17 = casadi.cos(theta4)
+    _t18 = _t12*_t16 + _t15*_t17
+    _t19 = _t12*_t17 - _t15*_t16
+    _t20 = -0.75*_t12*a2
+    _t21 = 0.3*_t18
+    _t22 = 0.3*_t19
+    _t23 = 0.75*_t14 + 2.0*_t15 - _t16*_t22 + _t17*_t21
+    _t24 = 2.0*_t12 + _t16*_t21 + _t17*_t22
+    _t25 = -_t2*_t24 + _t23*_t6
+    _t26 = _t20 - _t25*_t3 - _t25*a1 + _t6*a2*(_t2*_t23 + _t24*_t6) + _tau_theta1
+    _t27 = 1.0/_t8
+    _t28 = _t27*(1.55*_t0*_t7 + _t10*_t3 + _t10*a1 - _t9)
+    _t29 = 1.55*_t0 - _t28**2.0*_t8 - _t9
+    _t30 = 1.0/_t29
+    _t31 = 0.000135*_t27
+    _t32 = _t30*(_t28*_t31*_t8 - 0.000135)
+    _t33 = _t20 + _t24*a2 - _t26*_t28 + _tau_theta2
+    _t34 = _t26*_t27
+    _t35 = (-_t32*_t33 + 0.000135*_t34 + _tau_theta4)/(-1.8225e-08*_t27**2.0*_t8 - _t29*_t32**2.0 + 0.000135)
+    _t36 = _t30*_t33 - _t32*_t35
 
     # Output terms: qdd (4 non-zero of 4x1)
     _qdd = casadi.SX(4, 1)
-    _qdd[0] = -_t39*_t47 + _t42*_t46 + _t45
-    _qdd[1] = _t47
+    _qdd[0] = -_t28*_t36 + _t31*_t35 + _t34
+    _qdd[1] = _t36
     _qdd[2] = 1.25*_tau_d3 + 9.81
-    _qdd[3] = _t46
+    _qdd[3] = _t35
     return casadi.Function(
         "forward_dynamics_parametric",
         [q, qd, tau, params],
@@ -2043,140 +2170,322 @@ def _build__inverse_dynamics_partials_parametric() -> casadi.Function:
     theta4 = q[3]
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
-    _qd_theta4 = qd[3]
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (107)
+    # Intermediate terms (62)
     _t0 = _qd_theta1*a1
-    _t1 = -_qd_theta1**2.0*a1 + _qd_theta1*_t0
+    _t1 = -_qd_theta1*_t0
     _t2 = _qdd_theta1*a1
     _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = _qd_theta2*a2
-    _t5 = casadi.cos(theta2)
-    _t6 = _t5*a2
-    _t7 = _qd_theta1*_t6 + _t0
-    _t8 = _t5*_t7
-    _t9 = casadi.sin(theta2)
-    _t10 = _t9**2.0*a2
-    _t11 = -_qd_theta1*_t10 - _t4 - _t8
-    _t12 = _t9*a2
-    _t13 = -_qdd_theta1*_t12 + _t1
-    _t14 = _qdd_theta1*_t6 + _t2
-    _t15 = _t13*_t5 + _t14*_t9
-    _t16 = -_qd_theta2*_t11 + _t15 + _t3*_t4
-    _t17 = _t13*_t9 - _t14*_t5
-    _t18 = -_qd_theta1*_t12*_t5 + _t7*_t9
-    _t19 = _qd_theta2*_t18 - _qdd_theta2*a2 + _t17
-    _t20 = _qd_theta4 + _t3
-    _t21 = casadi.cos(theta4)
-    _t22 = casadi.sin(theta4)
-    _t23 = _t11*_t21 - _t18*_t22
-    _t24 = 0.3*_t23
-    _t25 = 0.3*_t21
-    _t26 = 0.3*_t22
-    _t27 = _t16*_t25 + _t19*_t26
-    _t28 = _qd_theta4*_t24 - _t20*_t24 + _t27
-    _t29 = _t11*_t22 + _t18*_t21
-    _t30 = 0.3*_t29
-    _t31 = _t16*_t26
-    _t32 = -_qd_theta4*_t30 + 0.3*_t19*_t21 + 0.3*_t20*_t29 - _t31
-    _t33 = _t22*_t32
-    _t34 = -1.5*_t11
-    _t35 = _t3*a2
-    _t36 = 0.75*_t35
-    _t37 = 0.5*_t11
-    _t38 = 2.0*_t16 + _t21*_t28 - _t3*_t37 - _t3*(-_t34 - _t36) - _t33
-    _t39 = 2.0*_t18
-    _t40 = 0.75*a2
-    _t41 = _t21*_t32 + _t22*_t28
-    _t42 = 2.0*_t19 + _t3*_t39 - _t40*(-_qdd_theta1 - _qdd_theta2) + _t41
-    _t43 = 0.0
-    _t44 = _t5**2.0*a2
-    _t45 = -_qd_theta1*_t44 + _t8
-    _t46 = _t9*a1
-    _t47 = -_t10 - _t44 - _t5*a1
-    _t48 = -_qd_theta2*_t18 - _qdd_theta1*_t10 - _qdd_theta1*_t44 - _t17
-    _t49 = -_qd_theta2*_t47 - _t4 + _t43*_t5
-    _t50 = -_t11 + _t35
-    _t51 = _qd_theta2*_t45 + _t15
-    _t52 = _qd_theta2*_t46 + _t43*_t9
-    _t53 = _t18*_t40
-    _t54 = -_t53
-    _t55 = -_t36
-    _t56 = -_t40*_t51 + _t45*_t55
-    _t57 = -_t40*_t52 + _t46*_t55 - _t54
-    _t58 = -_t53 - _t54
-    _t59 = _t34 + 1.5*_t35
-    _t60 = _t18*_t22 + _t21*_t45
-    _t61 = _t21*_t46 + _t22*_t47
-    _t62 = -_t22*a2
-    _t63 = -_t22
-    _t64 = _t18*_t21 + _t45*_t63
-    _t65 = -_t29
-    _t66 = _t21*_t47 + _t46*_t63
-    _t67 = -_t21*a2
-    _t68 = 0.3*_t64
-    _t69 = 0.3*_t21
-    _t70 = 0.3*_t22
-    _t71 = _qd_theta4*_t68 - _t20*_t68 + _t48*_t69 + _t51*_t70
-    _t72 = 0.3*_t65
-    _t73 = _qd_theta4*_t72 + _t19*_t25 - _t20*_t72 - _t31
-    _t74 = 0.3*_t66
-    _t75 = _qd_theta4*_t74 - _t20*_t74 + _t24 + _t49*_t69 + _t52*_t70
-    _t76 = 0.3*_t67
-    _t77 = _qd_theta4*_t76 + _t18*_t70 - _t20*_t76 + _t24 + _t50*_t69
-    _t78 = 0.3*_t60
-    _t79 = 0.3*_t63
-    _t80 = 0.3*_t21
-    _t81 = -_qd_theta4*_t78 + _t20*_t78 + _t48*_t79 + _t51*_t80
-    _t82 = -0.3*_qd_theta4*_t23 + 0.3*_t20*_t23 - _t27
-    _t83 = -_t30
-    _t84 = 0.3*_t61
-    _t85 = -_qd_theta4*_t84 + _t20*_t84 + _t49*_t79 + _t52*_t80 + _t83
-    _t86 = 0.3*_t62
-    _t87 = -_qd_theta4*_t86 + _t18*_t80 + _t20*_t86 + _t50*_t79 + _t83
-    _t88 = _t21*_t73 - _t41 + _t63*_t82
-    _t89 = _t21*_t28 + _t21*_t82 + _t22*_t73 - _t33
-    _t90 = _t21*_t87 + _t22*_t77
-    _t91 = 2.0*_t3
-    _t92 = -_t18*_t91 + _t21*_t71 + 2.0*_t48 + _t63*_t81
-    _t93 = _t37 - _t59
-    _t94 = _t21*_t75 - _t47*_t91 + 2.0*_t49 + _t63*_t85 + _t93
-    _t95 = _t21*_t77 + 2.0*_t35 + 2.0*_t50 + _t63*_t87 + _t93
-    _t96 = _t21*_t81 + _t22*_t71 + _t45*_t91 + 2.0*_t51
-    _t97 = _t21*_t85 + _t22*_t75 - _t39 + _t46*_t91 + 2.0*_t52
-    _t98 = -_t5
-    _t99 = _t38*_t5 + _t42*_t9
-    _t100 = _t9*_t92 + _t96*_t98 + _t99
-    _t101 = _t88*_t9 + _t89*_t98
-    _t102 = _t9*_t94 + _t97*_t98
-    _t103 = _t9*_t95 + _t90*_t98
-    _t104 = -_t12
-    _t105 = _t42*_t5
-    _t106 = _t38*_t9
+    _t4 = -_qdd_theta1 - _qdd_theta2
+    _t5 = _t3*a2
+    _t6 = casadi.cos(theta2)
+    _t7 = casadi.sin(theta2)
+    _t8 = _t1*_t6 + _t2*_t7
+    _t9 = -_t3*_t5 + _t8
+    _t10 = _t4*a2
+    _t11 = _t1*_t7 - _t2*_t6
+    _t12 = _t10 + _t11
+    _t13 = -0.5*_t5
+    _t14 = 1.5*_t13
+    _t15 = casadi.cos(theta4)
+    _t16 = casadi.sin(theta4)
+    _t17 = _t12*_t15 - _t16*_t9
+    _t18 = 0.3*_t16
+    _t19 = _t17*_t18
+    _t20 = _t12*_t16 + _t15*_t9
+    _t21 = -_t14*_t3 + 0.3*_t15*_t20 - _t19 + 2.0*_t9
+    _t22 = 0.3*_t15
+    _t23 = _t17*_t22 + _t18*_t20
+    _t24 = -0.75*_t10 + 2.0*_t12 + _t23
+    _t25 = -2.0*_t0
+    _t26 = -_t11
+    _t27 = _t25*_t7
+    _t28 = 2.0*_t5
+    _t29 = _t25*_t6 + _t28
+    _t30 = _t15*_t26 + _t16*_t8
+    _t31 = _t15*_t29 + _t16*_t27
+    _t32 = _t15*_t28
+    _t33 = -_t16
+    _t34 = _t15*_t8 + _t26*_t33
+    _t35 = -_t20
+    _t36 = _t15*_t27 + _t29*_t33
+    _t37 = _t28*_t33
+    _t38 = -_t18
+    _t39 = _t17*_t22 - _t23 + _t35*_t38
+    _t40 = _t17*_t18 - _t19 + _t20*_t22 + _t22*_t35
+    _t41 = _t18*_t32 + _t22*_t37
+    _t42 = 0.75*a2
+    _t43 = -_t42*_t8
+    _t44 = -_t27*_t42
+    _t45 = _t22*_t30 + 2.0*_t26 + _t34*_t38
+    _t46 = _t14 - 0.75*_t5
+    _t47 = _t22*_t31 + 2.0*_t29 + _t36*_t38 + _t46
+    _t48 = _t22*_t32 + 2.0*_t28 + _t37*_t38 + _t46
+    _t49 = _t18*_t30 + _t22*_t34 + 2.0*_t8
+    _t50 = _t18*_t31 + _t22*_t36 + 2.0*_t27
+    _t51 = -_t6
+    _t52 = _t21*_t6 + _t24*_t7
+    _t53 = _t45*_t7 + _t49*_t51 + _t52
+    _t54 = _t39*_t7 + _t40*_t51
+    _t55 = _t47*_t7 + _t50*_t51
+    _t56 = _t41*_t51 + _t48*_t7
+    _t57 = _t7*a2
+    _t58 = -_t57
+    _t59 = _t6*a2
+    _t60 = _t24*_t6
+    _t61 = _t21*_t7
 
     # Output terms: dtau1 (4 non-zero of 4x4)
     _dtau1 = casadi.SX(4, 4)
-    _dtau1[0, 1] = _t100*_t6 + _t100*a1 + _t104*(_t105 - _t106 + _t5*_t92 + _t9*_t96) - _t12*(-_t105 + _t106) - _t56 - _t6*_t99
-    _dtau1[0, 3] = _t101*_t6 + _t101*a1 + _t104*(_t5*_t88 + _t89*_t9)
-    _dtau1[1, 1] = -_t56 - _t96*a2
-    _dtau1[1, 3] = -_t89*a2
+    _dtau1[0, 1] = -_t43 - _t52*_t59 + _t53*_t59 + _t53*a1 - _t57*(-_t60 + _t61) + _t58*(_t45*_t6 + _t49*_t7 + _t60 - _t61)
+    _dtau1[0, 3] = _t54*_t59 + _t54*a1 + _t58*(_t39*_t6 + _t40*_t7)
+    _dtau1[1, 1] = -_t43 - _t49*a2
+    _dtau1[1, 3] = -_t40*a2
 
     # Output terms: dtau2 (4 non-zero of 4x4)
     _dtau2 = casadi.SX(4, 4)
-    _dtau2[0, 0] = _t102*_t6 + _t102*a1 + _t104*(_t5*_t94 + _t9*_t97) - _t57
-    _dtau2[0, 1] = _t103*_t6 + _t103*a1 + _t104*(_t5*_t95 + _t9*_t90) - _t58
-    _dtau2[1, 0] = -_t57 - _t97*a2
-    _dtau2[1, 1] = -_t58 - _t90*a2
+    _dtau2[0, 0] = -_t44 + _t55*_t59 + _t55*a1 + _t58*(_t47*_t6 + _t50*_t7)
+    _dtau2[0, 1] = _t56*_t59 + _t56*a1 + _t58*(_t41*_t7 + _t48*_t6)
+    _dtau2[1, 0] = -_t44 - _t50*a2
+    _dtau2[1, 1] = -_t41*a2
     return casadi.Function(
         "inverse_dynamics_partials_parametric",
         [q, qd, qdd, params],
         [_dtau1, _dtau2],
         ["q", "qd", "qdd", "params"],
         ["dtau1", "dtau2"],
+    )
+
+
+def _build_rigid_body_dynamics_parametric() -> casadi.Function:
+    """Build the Function ``rigid_body_dynamics_parametric(q, qd, qdd, params) -> tau_rb``.
+
+    Rigid-body torques M(q) s∘q̈ + C(q, q̇) s∘q̇ + g(q): inverse_dynamics without the drives' friction, motor armature included (Pinocchio's rnea with model.armature). Parameters from ``params``.
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 4x1, joint velocities, rad/s or m/s.
+        qdd: 4x1, joint accelerations, rad/s² or m/s².
+        params: 3x1, parameter values (a1, a2, d4) in the robot file's units.
+
+    Outputs:
+        tau_rb: 4x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    params = casadi.SX.sym("params", 3)
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (24)
+    _t0 = -_qd_theta1**2.0*a1
+    _t1 = _qdd_theta1*a1
+    _t2 = 0.5*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = -_qdd_theta1 - _qdd_theta2
+    _t5 = casadi.cos(theta2)
+    _t6 = casadi.sin(theta2)
+    _t7 = _t3**2.0*a2
+    _t8 = _t0*_t5 + _t1*_t6 - _t7
+    _t9 = _t4*a2
+    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t11 = _t10 - 0.5*_t9
+    _t12 = casadi.cos(theta4)
+    _t13 = casadi.sin(theta4)
+    _t14 = _t10*_t13 + _t12*_t8
+    _t15 = _t10*_t12 - _t13*_t8
+    _t16 = _qdd_theta4 + _t4
+    _t17 = 0.000135*_t16
+    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*a2**2.0 + 0.0008) + 2.5e-05*_t4
+    _t19 = 0.3*_t14
+    _t20 = 0.3*_t15
+    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
+    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
+    _t23 = _t21*_t6 - _t22*_t5
+
+    # Output terms: tau_rb (4 non-zero of 4x1)
+    _tau_rb = casadi.SX(4, 1)
+    _tau_rb[0] = _qdd_theta1*(0.16666666666666666*a1**2.0 + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
+    _tau_rb[1] = -_t18 - _t22*a2
+    _tau_rb[2] = 0.8*_qdd_d3 - 7.848
+    _tau_rb[3] = _t17
+    return casadi.Function(
+        "rigid_body_dynamics_parametric",
+        [q, qd, qdd, params],
+        [_tau_rb],
+        ["q", "qd", "qdd", "params"],
+        ["tau_rb"],
+    )
+
+
+def _build_nonlinear_effects_parametric() -> casadi.Function:
+    """Build the Function ``nonlinear_effects_parametric(q, qd, params) -> h``.
+
+    Bias torques h(q, q̇) = C(q, q̇) s∘q̇ + g(q), no friction (Pinocchio's nonLinearEffects): tau = M s∘q̈ + h + friction(q̇). Parameters from ``params``.
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 4x1, joint velocities, rad/s or m/s.
+        params: 3x1, parameter values (a1, a2, d4) in the robot file's units.
+
+    Outputs:
+        h: 4x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    params = casadi.SX.sym("params", 3)
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (17)
+    _t0 = -_qd_theta1**2.0*a1
+    _t1 = casadi.sin(theta2)
+    _t2 = _t0*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = casadi.cos(theta2)
+    _t5 = _t3**2.0*a2
+    _t6 = _t0*_t4 - _t5
+    _t7 = casadi.sin(theta4)
+    _t8 = casadi.cos(theta4)
+    _t9 = _t2*_t7 + _t6*_t8
+    _t10 = _t2*_t8 - _t6*_t7
+    _t11 = -0.75*_t2*a2
+    _t12 = 0.3*_t9
+    _t13 = 0.3*_t10
+    _t14 = _t12*_t8 - _t13*_t7 + 0.75*_t5 + 2.0*_t6
+    _t15 = _t12*_t7 + _t13*_t8 + 2.0*_t2
+    _t16 = _t1*_t14 - _t15*_t4
+
+    # Output terms: h (3 non-zero of 4x1)
+    _h = casadi.SX(4, 1)
+    _h[0] = -_t1*a2*(_t1*_t15 + _t14*_t4) - _t11 + _t16*_t4*a2 + _t16*a1
+    _h[1] = -_t11 - _t15*a2
+    _h[2] = -7.848
+    return casadi.Function(
+        "nonlinear_effects_parametric",
+        [q, qd, params],
+        [_h],
+        ["q", "qd", "params"],
+        ["h"],
+    )
+
+
+def _build_friction_smooth_parametric() -> casadi.Function:
+    """Build the Function ``friction_smooth_parametric(qd, epsilon, params) -> tau_f``.
+
+    Smooth friction: friction(q̇) with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation. Parameters from ``params``.
+
+    Inputs:
+        qd: 4x1, joint velocities, rad/s or m/s.
+        epsilon: 4x1, velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+        params: 3x1, parameter values (a1, a2, d4) in the robot file's units.
+
+    Outputs:
+        tau_f: 4x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    qd = casadi.SX.sym("qd", 4)
+    epsilon = casadi.SX.sym("epsilon", 4)
+    params = casadi.SX.sym("params", 3)
+
+    # Intermediate terms (0)
+
+    # Output terms: tau_f (0 non-zero of 4x1)
+    _tau_f = casadi.SX(4, 1)
+    return casadi.Function(
+        "friction_smooth_parametric",
+        [qd, epsilon, params],
+        [_tau_f],
+        ["qd", "epsilon", "params"],
+        ["tau_f"],
+    )
+
+
+def _build_inverse_dynamics_smooth_parametric() -> casadi.Function:
+    """Build the Function ``inverse_dynamics_smooth_parametric(q, qd, qdd, epsilon, params) -> tau``.
+
+    Inverse dynamics with smooth friction, rigid_body_dynamics + friction_smooth: inverse_dynamics with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation. Parameters from ``params``.
+
+    Inputs:
+        q: 4x1, joint positions, rad (revolute) or m (prismatic).
+        qd: 4x1, joint velocities, rad/s or m/s.
+        qdd: 4x1, joint accelerations, rad/s² or m/s².
+        epsilon: 4x1, velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+        params: 3x1, parameter values (a1, a2, d4) in the robot file's units.
+
+    Outputs:
+        tau: 4x1, joint torques N·m (revolute) and forces N (prismatic).
+    """
+    q = casadi.SX.sym("q", 4)
+    qd = casadi.SX.sym("qd", 4)
+    qdd = casadi.SX.sym("qdd", 4)
+    epsilon = casadi.SX.sym("epsilon", 4)
+    params = casadi.SX.sym("params", 3)
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (24)
+    _t0 = -_qd_theta1**2.0*a1
+    _t1 = _qdd_theta1*a1
+    _t2 = 0.5*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = -_qdd_theta1 - _qdd_theta2
+    _t5 = casadi.cos(theta2)
+    _t6 = casadi.sin(theta2)
+    _t7 = _t3**2.0*a2
+    _t8 = _t0*_t5 + _t1*_t6 - _t7
+    _t9 = _t4*a2
+    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t11 = _t10 - 0.5*_t9
+    _t12 = casadi.cos(theta4)
+    _t13 = casadi.sin(theta4)
+    _t14 = _t10*_t13 + _t12*_t8
+    _t15 = _t10*_t12 - _t13*_t8
+    _t16 = _qdd_theta4 + _t4
+    _t17 = 0.000135*_t16
+    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*a2**2.0 + 0.0008) + 2.5e-05*_t4
+    _t19 = 0.3*_t14
+    _t20 = 0.3*_t15
+    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
+    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
+    _t23 = _t21*_t6 - _t22*_t5
+
+    # Output terms: tau (4 non-zero of 4x1)
+    _tau = casadi.SX(4, 1)
+    _tau[0] = _qdd_theta1*(0.16666666666666666*a1**2.0 + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
+    _tau[1] = -_t18 - _t22*a2
+    _tau[2] = 0.8*_qdd_d3 - 7.848
+    _tau[3] = _t17
+    return casadi.Function(
+        "inverse_dynamics_smooth_parametric",
+        [q, qd, qdd, epsilon, params],
+        [_tau],
+        ["q", "qd", "qdd", "epsilon", "params"],
+        ["tau"],
     )
 
 
@@ -2356,6 +2665,10 @@ forward_dynamics = _build_forward_dynamics()
 kinetic_energy = _build_kinetic_energy()
 potential_energy = _build_potential_energy()
 _inverse_dynamics_partials = _build__inverse_dynamics_partials()
+rigid_body_dynamics = _build_rigid_body_dynamics()
+nonlinear_effects = _build_nonlinear_effects()
+friction_smooth = _build_friction_smooth()
+inverse_dynamics_smooth = _build_inverse_dynamics_smooth()
 regressor = _build_regressor()
 base_regressor = _build_base_regressor()
 base_parameters = _build_base_parameters()
@@ -2374,6 +2687,10 @@ forward_dynamics_parametric = _build_forward_dynamics_parametric()
 kinetic_energy_parametric = _build_kinetic_energy_parametric()
 potential_energy_parametric = _build_potential_energy_parametric()
 _inverse_dynamics_partials_parametric = _build__inverse_dynamics_partials_parametric()
+rigid_body_dynamics_parametric = _build_rigid_body_dynamics_parametric()
+nonlinear_effects_parametric = _build_nonlinear_effects_parametric()
+friction_smooth_parametric = _build_friction_smooth_parametric()
+inverse_dynamics_smooth_parametric = _build_inverse_dynamics_smooth_parametric()
 regressor_parametric = _build_regressor_parametric()
 
 
@@ -2476,43 +2793,48 @@ def _build_inverse_kinematics() -> casadi.Function:
     _pose_22 = pose[2, 2]
     _pose_23 = pose[2, 3]
 
-    # Intermediate terms (23)
+    # Intermediate terms (28)
     _t0 = -0.1*_pose_02 + _pose_03
     _t1 = -0.1*_pose_12 + _pose_13
     _t2 = -0.1*_pose_22 + _pose_23
     _t3 = -0.5*_t0**2.0 - 0.5*_t1**2.0 + 0.125
     _t4 = _t3**2.0
     _t5 = casadi.sqrt(casadi.fmax(0.0, 0.014399999999999996 - _t4))
-    _t6 = 0.11999999999999998*_t5
-    _t7 = -0.11999999999999998*_t3
-    _t8 = casadi.atan2(-_t6, _t7)
-    _t9 = casadi.atan2(_t6, _t7)
-    _t10 = casadi.sin(_t8)
-    _t11 = 0.29999999999999993*casadi.cos(_t8) + 0.4
-    _t12 = 0.29999999999999993*_t10
-    _t13 = casadi.atan2(-_t0*_t12 + 1.0*_t1*_t11, _t0*_t11 + _t1*_t12)
-    _t14 = casadi.sin(_t9)
-    _t15 = 0.29999999999999993*casadi.cos(_t9) + 0.4
-    _t16 = 0.29999999999999993*_t14
-    _t17 = casadi.atan2(-_t0*_t16 + 1.0*_t1*_t15, _t0*_t15 + _t1*_t16)
-    _t18 = -1.0*_t2
-    _t19 = casadi.atan2(1.0*_pose_01, -1.0*_pose_11)
-    _t20 = 0.5 - 0.15915494309189535*_t19
-    _t21 = 6.283185307179586 - _t19
+    _t6 = casadi.atan2(_t5, _t3)
+    _t7 = _t6 + 3.141592653589793
+    _t8 = 3.141592653589793 - _t6
+    _t9 = (1.0/casadi.sqrt(0.014399999999999996*_t4 + 0.014399999999999996*_t5**2.0))
+    _t10 = 0.11999999999999998*_t5*_t9
+    _t11 = -_t10
+    _t12 = -0.03599999999999998*_t3*_t9 + 0.4
+    _t13 = 0.29999999999999993*_t11
+    _t14 = -1.0*_t1*_t12
+    _t15 = _t0*_t12
+    _t16 = casadi.atan2(-_t0*_t13 - _t14, _t1*_t13 + _t15)
+    _t17 = casadi.atan2(1.0*_pose_01, -1.0*_pose_11)
+    _t18 = 0.29999999999999993*_t10
+    _t19 = casadi.atan2(-_t0*_t18 - _t14, _t1*_t18 + _t15)
+    _t20 = 0.15915494309189535*_t7 + 0.5
+    _t21 = _t7 + 6.283185307179586
+    _t22 = -1.0*_t2
+    _t23 = -0.15915494309189535*_t17
+    _t24 = -_t17
+    _t25 = 0.15915494309189535*_t8 + 0.5
+    _t26 = _t8 + 6.283185307179586
     _c0 = 0.014400000000014398 - _t4
 
     # Output terms: 2 rows, NaN where a condition is not >= 0
     _solutions = casadi.SX(2, 4)
     _real = _c0 >= 0.0
-    _solutions[0, 0] = casadi.if_else(_real, _t13, _NAN)
-    _solutions[0, 1] = casadi.if_else(_real, _t8, _NAN)
-    _solutions[0, 2] = casadi.if_else(_real, _t18, _NAN)
-    _solutions[0, 3] = casadi.if_else(_real, _t13 + _t21 + _t8 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t13 + _t20 + 0.15915494309189535*_t8), _NAN)
+    _solutions[0, 0] = casadi.if_else(_real, _t16, _NAN)
+    _solutions[0, 1] = casadi.if_else(_real, _t21 - 6.283185307179586*casadi.ceil(_t20), _NAN)
+    _solutions[0, 2] = casadi.if_else(_real, _t22, _NAN)
+    _solutions[0, 3] = casadi.if_else(_real, _t16 + _t21 + _t24 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t16 + _t20 + _t23), _NAN)
     _real = _c0 >= 0.0
-    _solutions[1, 0] = casadi.if_else(_real, _t17, _NAN)
-    _solutions[1, 1] = casadi.if_else(_real, _t9, _NAN)
-    _solutions[1, 2] = casadi.if_else(_real, _t18, _NAN)
-    _solutions[1, 3] = casadi.if_else(_real, _t17 + _t21 + _t9 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t17 + _t20 + 0.15915494309189535*_t9), _NAN)
+    _solutions[1, 0] = casadi.if_else(_real, _t19, _NAN)
+    _solutions[1, 1] = casadi.if_else(_real, _t26 - 6.283185307179586*casadi.ceil(_t25), _NAN)
+    _solutions[1, 2] = casadi.if_else(_real, _t22, _NAN)
+    _solutions[1, 3] = casadi.if_else(_real, _t19 + _t24 + _t26 - 6.283185307179586*casadi.ceil(0.15915494309189535*_t19 + _t23 + _t25), _NAN)
     return casadi.Function(
         "inverse_kinematics",
         [pose],

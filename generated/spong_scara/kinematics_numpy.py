@@ -100,6 +100,10 @@ IK_SOLUTIONS = 2
 IK_FREE_JOINT = None
 _IK_NAN_ROW = (math.nan,) * DOF
 _FLOAT64 = numpy.dtype(numpy.float64)
+# Batches of at most this many configurations are evaluated row by row on the scalar path:
+# a block costs about 1 µs per NumPy call (one per term) whatever its size, more than this
+# many rows of Python floats (benchmarks/small_batches.py).
+_SCALAR_ROWS = 16
 
 # Constant entries of transforms, zeros included: the start of every result.
 _TRANSFORMS_CONSTANTS = numpy.array((
@@ -231,6 +235,30 @@ __INVERSE_DYNAMICS_PARTIALS_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0,
 )).reshape((2, 4, 4))
 __INVERSE_DYNAMICS_PARTIALS_CONSTANTS.flags.writeable = False
+
+# Constant entries of rigid_body_dynamics, zeros included: the start of every result.
+_RIGID_BODY_DYNAMICS_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((4,))
+_RIGID_BODY_DYNAMICS_CONSTANTS.flags.writeable = False
+
+# Constant entries of nonlinear_effects, zeros included: the start of every result.
+_NONLINEAR_EFFECTS_CONSTANTS = numpy.array((
+    0.0, 0.0, -7.848, 0.0,
+)).reshape((4,))
+_NONLINEAR_EFFECTS_CONSTANTS.flags.writeable = False
+
+# Constant entries of friction_smooth, zeros included: the start of every result.
+_FRICTION_SMOOTH_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((4,))
+_FRICTION_SMOOTH_CONSTANTS.flags.writeable = False
+
+# Constant entries of inverse_dynamics_smooth, zeros included: the start of every result.
+_INVERSE_DYNAMICS_SMOOTH_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((4,))
+_INVERSE_DYNAMICS_SMOOTH_CONSTANTS.flags.writeable = False
 
 # Constant entries of regressor, zeros included: the start of every result.
 _REGRESSOR_CONSTANTS = numpy.array((
@@ -387,6 +415,30 @@ __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS = numpy.array((
 )).reshape((2, 4, 4))
 __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS.flags.writeable = False
 
+# Constant entries of rigid_body_dynamics_parametric, zeros included: the start of every result.
+_RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((4,))
+_RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of nonlinear_effects_parametric, zeros included: the start of every result.
+_NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, -7.848, 0.0,
+)).reshape((4,))
+_NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of friction_smooth_parametric, zeros included: the start of every result.
+_FRICTION_SMOOTH_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((4,))
+_FRICTION_SMOOTH_PARAMETRIC_CONSTANTS.flags.writeable = False
+
+# Constant entries of inverse_dynamics_smooth_parametric, zeros included: the start of every result.
+_INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS = numpy.array((
+    0.0, 0.0, 0.0, 0.0,
+)).reshape((4,))
+_INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS.flags.writeable = False
+
 # Constant entries of regressor_parametric, zeros included: the start of every result.
 _REGRESSOR_PARAMETRIC_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -442,12 +494,14 @@ def _flatten(
     An argument that may overlap ``out`` is copied first: ``out`` is written block by block
     while the arguments are still being read.
     """
-    return [
-        out.reshape(-1, *out.shape[len(batch):]),
-        *(numpy.broadcast_to(argument.copy() if numpy.may_share_memory(argument, out) else argument,
-                             (*batch, argument.shape[-1])).reshape(-1, argument.shape[-1])
-          for argument in arguments),
-    ]
+    flat = [out.reshape(-1, *out.shape[len(batch):])]
+    for argument in arguments:
+        if numpy.may_share_memory(argument, out):
+            argument = argument.copy()
+        if argument.shape[:-1] != batch:  # broadcast_to costs microseconds: only where needed
+            argument = numpy.broadcast_to(argument, (*batch, argument.shape[-1]))
+        flat.append(argument.reshape(-1, argument.shape[-1]))
+    return flat
 
 
 def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -473,6 +527,13 @@ def transforms(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = q.shape[:-1]
     out = _output(out, batch + (4, 4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _transforms_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 2048):
         stop = start + 2048
         _transforms_block(flat_out[start:stop], flat_q[start:stop])
@@ -608,6 +669,13 @@ def forward(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = q.shape[:-1]
     out = _output(out, batch + (4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _forward_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _forward_block(flat_out[start:stop], flat_q[start:stop])
@@ -687,6 +755,13 @@ def jacobian(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = q.shape[:-1]
     out = _output(out, batch + (6, 4))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _jacobian_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _jacobian_block(flat_out[start:stop], flat_q[start:stop])
@@ -756,9 +831,16 @@ def twist(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> nump
             return _twist_one(q.tolist(), qd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _twist_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _twist_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
@@ -836,9 +918,16 @@ def jacobian_dot(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) 
             return _jacobian_dot_one(q.tolist(), qd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + (6, 4))
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _jacobian_dot_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _jacobian_dot_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
@@ -919,9 +1008,16 @@ def tool_acceleration(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.nd
             return _tool_acceleration_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _tool_acceleration_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _tool_acceleration_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -1014,9 +1110,16 @@ def inverse_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.nda
             return _inverse_dynamics_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (4,))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _inverse_dynamics_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _inverse_dynamics_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -1029,53 +1132,42 @@ def _inverse_dynamics_one(q: list[float], qd: list[float], qdd: list[float]) -> 
     theta4 = q[3]
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
-    _qd_theta4 = qd[3]
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
     _qdd_d3 = qdd[2]
     _qdd_theta4 = qdd[3]
 
-    # Intermediate terms (32)
-    _t0 = math.cos(theta2)
-    _t1 = 0.3*_qd_theta1
-    _t2 = _t0*_t1
-    _t3 = 0.4*_qd_theta1 + _t2
-    _t4 = math.sin(theta2)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_theta1 - _qd_theta2
-    _t7 = 0.3*_qd_theta2
-    _t8 = ((_t4)*(_t4))
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_theta1 - _qdd_theta2
-    _t11 = 0.3*_qdd_theta1
-    _t12 = _t0*_t11
-    _t13 = 0.4*_qdd_theta1 + _t12
-    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
-    _t16 = math.cos(theta4)
-    _t17 = math.sin(theta4)
-    _t18 = _t16*_t5 + _t17*_t9
-    _t19 = _t16*_t9 - _t17*_t5
-    _t20 = _qd_theta4 + _t6
-    _t21 = _qdd_theta4 + _t10
-    _t22 = 0.3*_t19
-    _t23 = 0.3*_t17
-    _t24 = _qd_theta4*_t22 + 0.3*_t14*_t16 + _t15*_t23 - _t20*_t22
-    _t25 = -0.3*_qd_theta4*_t18 - _t14*_t23 + 0.3*_t15*_t16 + 0.3*_t18*_t20
-    _t26 = 0.000135*_t21
-    _t27 = -0.225*_t6 + 1.5*_t9
-    _t28 = 0.045825*_t10 - 0.225*_t15 + _t26 + _t27*_t5 - 1.5*_t5*_t9
-    _t29 = 2.0*_t14 + _t16*_t24 - _t17*_t25 - _t27*_t6 - 0.5*_t6*_t9
-    _t30 = -0.225*_t10 + 2.0*_t15 + _t16*_t25 + _t17*_t24 + 2.0*_t5*_t6
-    _t31 = -_t0*_t30 + _t29*_t4
+    # Intermediate terms (22)
+    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
+    _t1 = -_qd_theta1 - _qd_theta2
+    _t2 = -_qdd_theta1 - _qdd_theta2
+    _t3 = ((_t1)*(_t1))
+    _t4 = math.cos(theta2)
+    _t5 = math.sin(theta2)
+    _t6 = 0.4*_qdd_theta1
+    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
+    _t9 = -0.15*_t2 + _t8
+    _t10 = math.cos(theta4)
+    _t11 = math.sin(theta4)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_theta4 + _t2
+    _t15 = 0.000135*_t14
+    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
+    _t17 = 0.3*_t12
+    _t18 = 0.3*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
+    _t21 = _t19*_t5 - _t20*_t4
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_CONSTANTS)
     tau = _INVERSE_DYNAMICS_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = 0.10833333333333334*_qdd_theta1 + 0.3*_t0*_t31 - _t28 + 0.4*_t31 - 0.3*_t4*(_t0*_t29 + _t30*_t4)
-    _tau[1] = -_t28 - 0.3*_t30
+    _tau[0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
+    _tau[1] = -_t16 - 0.3*_t20
     _tau[2] = 0.8*_qdd_d3 - 7.848
-    _tau[3] = _t26
+    _tau[3] = _t15
     return tau
 
 
@@ -1085,52 +1177,41 @@ def _inverse_dynamics_block(tau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     theta4 = q[:, 3]
     _qd_theta1 = qd[:, 0]
     _qd_theta2 = qd[:, 1]
-    _qd_theta4 = qd[:, 3]
     _qdd_theta1 = qdd[:, 0]
     _qdd_theta2 = qdd[:, 1]
     _qdd_d3 = qdd[:, 2]
     _qdd_theta4 = qdd[:, 3]
 
-    # Intermediate terms (32)
-    _t0 = numpy.cos(theta2)
-    _t1 = 0.3*_qd_theta1
-    _t2 = _t0*_t1
-    _t3 = 0.4*_qd_theta1 + _t2
-    _t4 = numpy.sin(theta2)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_theta1 - _qd_theta2
-    _t7 = 0.3*_qd_theta2
-    _t8 = ((_t4)*(_t4))
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_theta1 - _qdd_theta2
-    _t11 = 0.3*_qdd_theta1
-    _t12 = _t0*_t11
-    _t13 = 0.4*_qdd_theta1 + _t12
-    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
-    _t16 = numpy.cos(theta4)
-    _t17 = numpy.sin(theta4)
-    _t18 = _t16*_t5 + _t17*_t9
-    _t19 = _t16*_t9 - _t17*_t5
-    _t20 = _qd_theta4 + _t6
-    _t21 = _qdd_theta4 + _t10
-    _t22 = 0.3*_t19
-    _t23 = 0.3*_t17
-    _t24 = _qd_theta4*_t22 + 0.3*_t14*_t16 + _t15*_t23 - _t20*_t22
-    _t25 = -0.3*_qd_theta4*_t18 - _t14*_t23 + 0.3*_t15*_t16 + 0.3*_t18*_t20
-    _t26 = 0.000135*_t21
-    _t27 = -0.225*_t6 + 1.5*_t9
-    _t28 = 0.045825*_t10 - 0.225*_t15 + _t26 + _t27*_t5 - 1.5*_t5*_t9
-    _t29 = 2.0*_t14 + _t16*_t24 - _t17*_t25 - _t27*_t6 - 0.5*_t6*_t9
-    _t30 = -0.225*_t10 + 2.0*_t15 + _t16*_t25 + _t17*_t24 + 2.0*_t5*_t6
-    _t31 = -_t0*_t30 + _t29*_t4
+    # Intermediate terms (22)
+    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
+    _t1 = -_qd_theta1 - _qd_theta2
+    _t2 = -_qdd_theta1 - _qdd_theta2
+    _t3 = ((_t1)*(_t1))
+    _t4 = numpy.cos(theta2)
+    _t5 = numpy.sin(theta2)
+    _t6 = 0.4*_qdd_theta1
+    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
+    _t9 = -0.15*_t2 + _t8
+    _t10 = numpy.cos(theta4)
+    _t11 = numpy.sin(theta4)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_theta4 + _t2
+    _t15 = 0.000135*_t14
+    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
+    _t17 = 0.3*_t12
+    _t18 = 0.3*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
+    _t21 = _t19*_t5 - _t20*_t4
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_CONSTANTS
-    tau[:, 0] = 0.10833333333333334*_qdd_theta1 + 0.3*_t0*_t31 - _t28 + 0.4*_t31 - 0.3*_t4*(_t0*_t29 + _t30*_t4)
-    tau[:, 1] = -_t28 - 0.3*_t30
+    tau[:, 0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
+    tau[:, 1] = -_t16 - 0.3*_t20
     tau[:, 2] = 0.8*_qdd_d3 - 7.848
-    tau[:, 3] = _t26
+    tau[:, 3] = _t15
 
 
 def mass_matrix(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1156,6 +1237,13 @@ def mass_matrix(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray
     batch = q.shape[:-1]
     out = _output(out, batch + (4, 4))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _mass_matrix_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _mass_matrix_block(flat_out[start:stop], flat_q[start:stop])
@@ -1227,9 +1315,16 @@ def coriolis(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> n
             return _coriolis_one(q.tolist(), qd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + (4, 4))
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _coriolis_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _coriolis_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
@@ -1309,6 +1404,13 @@ def gravity(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = q.shape[:-1]
     out = _output(out, batch + (4,))
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _gravity_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _gravity_block(flat_out[start:stop], flat_q[start:stop])
@@ -1358,6 +1460,13 @@ def friction(qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
     batch = qd.shape[:-1]
     out = _output(out, batch + (4,))
     flat_out, flat_qd = _flatten(out, batch, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_qd.tolist())):
+                flat_out[row] = _friction_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _friction_block(flat_out[start:stop], flat_qd[start:stop])
@@ -1412,9 +1521,16 @@ def forward_dynamics(q: ArrayLike, qd: ArrayLike, tau: ArrayLike, out: numpy.nda
             return _forward_dynamics_one(q.tolist(), qd.tolist(), tau.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], tau.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == tau.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], tau.shape[:-1])
     out = _output(out, batch + (4,))
     flat_out, flat_q, flat_qd, flat_tau = _flatten(out, batch, q, qd, tau)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_tau.tolist())):
+                flat_out[row] = _forward_dynamics_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _forward_dynamics_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_tau[start:stop])
@@ -1427,13 +1543,12 @@ def _forward_dynamics_one(q: list[float], qd: list[float], tau: list[float]) -> 
     theta4 = q[3]
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
-    _qd_theta4 = qd[3]
     _tau_theta1 = tau[0]
     _tau_theta2 = tau[1]
     _tau_d3 = tau[2]
     _tau_theta4 = tau[3]
 
-    # Intermediate terms (42)
+    # Intermediate terms (34)
     _t0 = math.cos(theta2)
     _t1 = -0.225*_t0
     _t2 = 0.69*_t0 + _t1 - 0.4
@@ -1441,49 +1556,41 @@ def _forward_dynamics_one(q: list[float], qd: list[float], tau: list[float]) -> 
     _t4 = ((_t3)*(_t3))
     _t5 = 0.207*((_t0)*(_t0)) + 0.6*_t0*_t1 + 0.8*_t2 + 0.072*_t4 + 0.8422933333333333
     _t6 = 0.465*_t0
-    _t7 = 0.3*_qd_theta1
-    _t8 = _t0*_t7
-    _t9 = 0.4*_qd_theta1 + _t8
-    _t10 = -_t3*_t8 + _t3*_t9
-    _t11 = -_qd_theta1 - _qd_theta2
-    _t12 = 0.3*_qd_theta2
-    _t13 = -_t0*_t9 - _t12 - _t4*_t7
-    _t14 = -_qd_theta2*_t13 + _t11*_t12
-    _t15 = _qd_theta2*_t10
-    _t16 = -0.225*_t11 + 1.5*_t13
-    _t17 = -1.5*_t10*_t13 + _t10*_t16 - 0.225*_t15
-    _t18 = math.cos(theta4)
-    _t19 = math.sin(theta4)
-    _t20 = _t10*_t18 + _t13*_t19
-    _t21 = -_t10*_t19 + _t13*_t18
-    _t22 = _qd_theta4 + _t11
-    _t23 = 0.3*_t21
-    _t24 = 0.3*_t19
-    _t25 = _qd_theta4*_t23 + 0.3*_t14*_t18 + _t15*_t24 - _t22*_t23
-    _t26 = -0.3*_qd_theta4*_t20 - _t14*_t24 + 0.3*_t15*_t18 + 0.3*_t20*_t22
-    _t27 = -0.5*_t11*_t13 - _t11*_t16 + 2.0*_t14 + _t18*_t25 - _t19*_t26
-    _t28 = 2.0*_t10*_t11 + 2.0*_t15 + _t18*_t26 + _t19*_t25
-    _t29 = -_t0*_t28 + _t27*_t3
-    _t30 = 0.3*_t0
-    _t31 = _t17 - _t29*_t30 - 0.4*_t29 + 0.3*_t3*(_t0*_t27 + _t28*_t3) + _tau_theta1
-    _t32 = 1.0/(_t5)
-    _t33 = _t32*(_t30*_t6 + 0.1395*_t4 + 0.4*_t6 - 0.02154)
-    _t34 = -((_t33)*(_t33))*_t5 + 0.11796
-    _t35 = 1.0/(_t34)
-    _t36 = 0.000135*_t32
-    _t37 = _t35*(_t33*_t36*_t5 - 0.000135)
-    _t38 = _t17 + 0.3*_t28 - _t31*_t33 + _tau_theta2
-    _t39 = _t31*_t32
-    _t40 = (-_t37*_t38 + 0.000135*_t39 + _tau_theta4)/(-1.8225e-08*((_t32)*(_t32))*_t5 - _t34*((_t37)*(_t37)) + 0.000135)
-    _t41 = _t35*_t38 - _t37*_t40
+    _t7 = -0.4*((_qd_theta1)*(_qd_theta1))
+    _t8 = _t3*_t7
+    _t9 = -_qd_theta1 - _qd_theta2
+    _t10 = ((_t9)*(_t9))
+    _t11 = _t0*_t7 - 0.3*_t10
+    _t12 = math.sin(theta4)
+    _t13 = math.cos(theta4)
+    _t14 = _t11*_t13 + _t12*_t8
+    _t15 = -_t11*_t12 + _t13*_t8
+    _t16 = 0.3*_t14
+    _t17 = 0.3*_t15
+    _t18 = 0.225*_t10 + 2.0*_t11 - _t12*_t17 + _t13*_t16
+    _t19 = _t12*_t16 + _t13*_t17 + 2.0*_t8
+    _t20 = -_t0*_t19 + _t18*_t3
+    _t21 = 0.225*_t8
+    _t22 = 0.3*_t0
+    _t23 = -_t20*_t22 - 0.4*_t20 - _t21 + 0.3*_t3*(_t0*_t18 + _t19*_t3) + _tau_theta1
+    _t24 = 1.0/(_t5)
+    _t25 = _t24*(_t22*_t6 + 0.1395*_t4 + 0.4*_t6 - 0.02154)
+    _t26 = -((_t25)*(_t25))*_t5 + 0.11796
+    _t27 = 1.0/(_t26)
+    _t28 = 0.000135*_t24
+    _t29 = _t27*(_t25*_t28*_t5 - 0.000135)
+    _t30 = 0.3*_t19 - _t21 - _t23*_t25 + _tau_theta2
+    _t31 = _t23*_t24
+    _t32 = (-_t29*_t30 + 0.000135*_t31 + _tau_theta4)/(-1.8225e-08*((_t24)*(_t24))*_t5 - _t26*((_t29)*(_t29)) + 0.000135)
+    _t33 = _t27*_t30 - _t29*_t32
 
     # Output terms (4 variable of 4; the rest from _FORWARD_DYNAMICS_CONSTANTS)
     qdd = _FORWARD_DYNAMICS_CONSTANTS.copy()
     _qdd = qdd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _qdd[0] = -_t33*_t41 + _t36*_t40 + _t39
-    _qdd[1] = _t41
+    _qdd[0] = -_t25*_t33 + _t28*_t32 + _t31
+    _qdd[1] = _t33
     _qdd[2] = 1.25*_tau_d3 + 9.81
-    _qdd[3] = _t40
+    _qdd[3] = _t32
     return qdd
 
 
@@ -1493,13 +1600,12 @@ def _forward_dynamics_block(qdd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     theta4 = q[:, 3]
     _qd_theta1 = qd[:, 0]
     _qd_theta2 = qd[:, 1]
-    _qd_theta4 = qd[:, 3]
     _tau_theta1 = tau[:, 0]
     _tau_theta2 = tau[:, 1]
     _tau_d3 = tau[:, 2]
     _tau_theta4 = tau[:, 3]
 
-    # Intermediate terms (42)
+    # Intermediate terms (34)
     _t0 = numpy.cos(theta2)
     _t1 = -0.225*_t0
     _t2 = 0.69*_t0 + _t1 - 0.4
@@ -1507,48 +1613,40 @@ def _forward_dynamics_block(qdd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     _t4 = ((_t3)*(_t3))
     _t5 = 0.207*((_t0)*(_t0)) + 0.6*_t0*_t1 + 0.8*_t2 + 0.072*_t4 + 0.8422933333333333
     _t6 = 0.465*_t0
-    _t7 = 0.3*_qd_theta1
-    _t8 = _t0*_t7
-    _t9 = 0.4*_qd_theta1 + _t8
-    _t10 = -_t3*_t8 + _t3*_t9
-    _t11 = -_qd_theta1 - _qd_theta2
-    _t12 = 0.3*_qd_theta2
-    _t13 = -_t0*_t9 - _t12 - _t4*_t7
-    _t14 = -_qd_theta2*_t13 + _t11*_t12
-    _t15 = _qd_theta2*_t10
-    _t16 = -0.225*_t11 + 1.5*_t13
-    _t17 = -1.5*_t10*_t13 + _t10*_t16 - 0.225*_t15
-    _t18 = numpy.cos(theta4)
-    _t19 = numpy.sin(theta4)
-    _t20 = _t10*_t18 + _t13*_t19
-    _t21 = -_t10*_t19 + _t13*_t18
-    _t22 = _qd_theta4 + _t11
-    _t23 = 0.3*_t21
-    _t24 = 0.3*_t19
-    _t25 = _qd_theta4*_t23 + 0.3*_t14*_t18 + _t15*_t24 - _t22*_t23
-    _t26 = -0.3*_qd_theta4*_t20 - _t14*_t24 + 0.3*_t15*_t18 + 0.3*_t20*_t22
-    _t27 = -0.5*_t11*_t13 - _t11*_t16 + 2.0*_t14 + _t18*_t25 - _t19*_t26
-    _t28 = 2.0*_t10*_t11 + 2.0*_t15 + _t18*_t26 + _t19*_t25
-    _t29 = -_t0*_t28 + _t27*_t3
-    _t30 = 0.3*_t0
-    _t31 = _t17 - _t29*_t30 - 0.4*_t29 + 0.3*_t3*(_t0*_t27 + _t28*_t3) + _tau_theta1
-    _t32 = 1.0/(_t5)
-    _t33 = _t32*(_t30*_t6 + 0.1395*_t4 + 0.4*_t6 - 0.02154)
-    _t34 = -((_t33)*(_t33))*_t5 + 0.11796
-    _t35 = 1.0/(_t34)
-    _t36 = 0.000135*_t32
-    _t37 = _t35*(_t33*_t36*_t5 - 0.000135)
-    _t38 = _t17 + 0.3*_t28 - _t31*_t33 + _tau_theta2
-    _t39 = _t31*_t32
-    _t40 = (-_t37*_t38 + 0.000135*_t39 + _tau_theta4)/(-1.8225e-08*((_t32)*(_t32))*_t5 - _t34*((_t37)*(_t37)) + 0.000135)
-    _t41 = _t35*_t38 - _t37*_t40
+    _t7 = -0.4*((_qd_theta1)*(_qd_theta1))
+    _t8 = _t3*_t7
+    _t9 = -_qd_theta1 - _qd_theta2
+    _t10 = ((_t9)*(_t9))
+    _t11 = _t0*_t7 - 0.3*_t10
+    _t12 = numpy.sin(theta4)
+    _t13 = numpy.cos(theta4)
+    _t14 = _t11*_t13 + _t12*_t8
+    _t15 = -_t11*_t12 + _t13*_t8
+    _t16 = 0.3*_t14
+    _t17 = 0.3*_t15
+    _t18 = 0.225*_t10 + 2.0*_t11 - _t12*_t17 + _t13*_t16
+    _t19 = _t12*_t16 + _t13*_t17 + 2.0*_t8
+    _t20 = -_t0*_t19 + _t18*_t3
+    _t21 = 0.225*_t8
+    _t22 = 0.3*_t0
+    _t23 = -_t20*_t22 - 0.4*_t20 - _t21 + 0.3*_t3*(_t0*_t18 + _t19*_t3) + _tau_theta1
+    _t24 = 1.0/(_t5)
+    _t25 = _t24*(_t22*_t6 + 0.1395*_t4 + 0.4*_t6 - 0.02154)
+    _t26 = -((_t25)*(_t25))*_t5 + 0.11796
+    _t27 = 1.0/(_t26)
+    _t28 = 0.000135*_t24
+    _t29 = _t27*(_t25*_t28*_t5 - 0.000135)
+    _t30 = 0.3*_t19 - _t21 - _t23*_t25 + _tau_theta2
+    _t31 = _t23*_t24
+    _t32 = (-_t29*_t30 + 0.000135*_t31 + _tau_theta4)/(-1.8225e-08*((_t24)*(_t24))*_t5 - _t26*((_t29)*(_t29)) + 0.000135)
+    _t33 = _t27*_t30 - _t29*_t32
 
     # Output terms (4 variable of 4; the rest from _FORWARD_DYNAMICS_CONSTANTS)
     qdd[...] = _FORWARD_DYNAMICS_CONSTANTS
-    qdd[:, 0] = -_t33*_t41 + _t36*_t40 + _t39
-    qdd[:, 1] = _t41
+    qdd[:, 0] = -_t25*_t33 + _t28*_t32 + _t31
+    qdd[:, 1] = _t33
     qdd[:, 2] = 1.25*_tau_d3 + 9.81
-    qdd[:, 3] = _t40
+    qdd[:, 3] = _t32
 
 
 def kinetic_energy(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1576,9 +1674,16 @@ def kinetic_energy(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None
             return _kinetic_energy_one(q.tolist(), qd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
     out = _output(out, batch + ())
     flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _kinetic_energy_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _kinetic_energy_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
@@ -1662,6 +1767,13 @@ def potential_energy(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.nd
     batch = q.shape[:-1]
     out = _output(out, batch + ())
     flat_out, flat_q = _flatten(out, batch, q)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist())):
+                flat_out[row] = _potential_energy_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _potential_energy_block(flat_out[start:stop], flat_q[start:stop])
@@ -1720,9 +1832,16 @@ def _inverse_dynamics_partials(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out:
             return __inverse_dynamics_partials_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (2, 4, 4))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = __inverse_dynamics_partials_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         __inverse_dynamics_partials_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -1735,119 +1854,80 @@ def __inverse_dynamics_partials_one(q: list[float], qd: list[float], qdd: list[f
     theta4 = q[3]
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
-    _qd_theta4 = qd[3]
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (96)
-    _t0 = -_qd_theta1 - _qd_theta2
-    _t1 = 0.3*_qd_theta2
-    _t2 = math.cos(theta2)
-    _t3 = 0.3*_t2
-    _t4 = _qd_theta1*_t3 + 0.4*_qd_theta1
-    _t5 = _t2*_t4
-    _t6 = math.sin(theta2)
-    _t7 = 0.3*((_t6)*(_t6))
-    _t8 = -_qd_theta1*_t7 - _t1 - _t5
-    _t9 = _qdd_theta1*_t3 + 0.4*_qdd_theta1
-    _t10 = 0.3*_t6
-    _t11 = _t10*_t2
-    _t12 = -_qdd_theta1*_t11 + _t6*_t9
-    _t13 = -_qd_theta2*_t8 + _t0*_t1 + _t12
-    _t14 = _t2*_t9
-    _t15 = -_qd_theta1*_t11 + _t4*_t6
-    _t16 = _qd_theta2*_t15 - _qdd_theta1*_t7 - 0.3*_qdd_theta2 - _t14
-    _t17 = _qd_theta4 + _t0
-    _t18 = math.cos(theta4)
-    _t19 = math.sin(theta4)
-    _t20 = -_t15*_t19 + _t18*_t8
-    _t21 = 0.3*_t20
-    _t22 = 0.3*_t18
-    _t23 = 0.3*_t19
-    _t24 = _t13*_t22 + _t16*_t23
-    _t25 = _qd_theta4*_t21 - _t17*_t21 + _t24
-    _t26 = _t15*_t18 + _t19*_t8
-    _t27 = 0.3*_t26
-    _t28 = _t13*_t23
-    _t29 = -_qd_theta4*_t27 + 0.3*_t16*_t18 + 0.3*_t17*_t26 - _t28
-    _t30 = 0.225*_t0
-    _t31 = -1.5*_t8
-    _t32 = _t19*_t29
-    _t33 = 0.5*_t8
-    _t34 = -_t0*_t33 - _t0*(-_t30 - _t31) + 2.0*_t13 + _t18*_t25 - _t32
-    _t35 = _t19*_t25
-    _t36 = _t18*_t29
-    _t37 = 2.0*_t15
-    _t38 = 0.225*_qdd_theta1 + 0.225*_qdd_theta2 + _t0*_t37 + 2.0*_t16 + _t35 + _t36
-    _t39 = 0.3*((_t2)*(_t2))
-    _t40 = -_qd_theta1*_t39 + _t5
-    _t41 = 0.4*_t6
-    _t42 = -0.4*_t2 - _t39 - _t7
-    _t43 = -_qd_theta2*_t15 - _qdd_theta1*_t39 + _t14
-    _t44 = -_qd_theta2*_t42 - _t1
-    _t45 = 0.3*_t0 - _t8
-    _t46 = _qd_theta2*_t40 + _t12
-    _t47 = _qd_theta2*_t41
-    _t48 = -_t30*_t40 - 0.225*_t46
-    _t49 = 0.225*_t15 - _t30*_t41 - 0.225*_t47
-    _t50 = 0.45*_t0 + _t31
-    _t51 = _t15*_t19 + _t18*_t40
-    _t52 = _t18*_t41 + _t19*_t42
-    _t53 = -_t19
-    _t54 = _t15*_t18 + _t40*_t53
-    _t55 = -_t26
-    _t56 = _t18*_t42 + _t41*_t53
-    _t57 = 0.3*_t54
-    _t58 = 0.3*_t18
-    _t59 = 0.3*_t19
-    _t60 = _qd_theta4*_t57 - _t17*_t57 + _t43*_t58 + _t46*_t59
-    _t61 = 0.3*_t55
-    _t62 = _qd_theta4*_t61 + _t16*_t22 - _t17*_t61 - _t28
-    _t63 = 0.3*_t56
-    _t64 = _qd_theta4*_t63 - _t17*_t63 + _t21 + _t44*_t58 + _t47*_t59
-    _t65 = 0.09*_t18
-    _t66 = -_qd_theta4*_t65 + _t15*_t59 + _t17*_t65 + _t21 + _t45*_t58
-    _t67 = 0.3*_t53
-    _t68 = 0.3*_t18
-    _t69 = 0.3*_t51
-    _t70 = -_qd_theta4*_t69 + _t17*_t69 + _t43*_t67 + _t46*_t68
-    _t71 = -0.3*_qd_theta4*_t20 + 0.3*_t17*_t20 - _t24
-    _t72 = -_t27
-    _t73 = 0.3*_t52
-    _t74 = -_qd_theta4*_t73 + _t17*_t73 + _t44*_t67 + _t47*_t68 + _t72
-    _t75 = 0.09*_t19
-    _t76 = _qd_theta4*_t75 + _t15*_t68 - _t17*_t75 + _t45*_t67 + _t72
-    _t77 = _t18*_t62 - _t35 - _t36 + _t53*_t71
-    _t78 = _t18*_t25 + _t18*_t71 + _t19*_t62 - _t32
-    _t79 = _t18*_t76 + _t19*_t66
-    _t80 = 2.0*_t0
-    _t81 = -_t15*_t80 + _t18*_t60 + 2.0*_t43 + _t53*_t70
-    _t82 = _t33 - _t50
-    _t83 = _t18*_t64 - _t42*_t80 + 2.0*_t44 + _t53*_t74 + _t82
-    _t84 = 0.6*_t0 + _t18*_t66 + 2.0*_t45 + _t53*_t76 + _t82
-    _t85 = _t18*_t70 + _t19*_t60 + _t40*_t80 + 2.0*_t46
-    _t86 = _t18*_t74 + _t19*_t64 - _t37 + _t41*_t80 + 2.0*_t47
-    _t87 = -_t2
-    _t88 = _t2*_t34 + _t38*_t6
-    _t89 = _t6*_t81 + _t85*_t87 + _t88
-    _t90 = _t6*_t77 + _t78*_t87
-    _t91 = _t6*_t83 + _t86*_t87
-    _t92 = _t6*_t84 + _t79*_t87
-    _t93 = -_t10
-    _t94 = _t2*_t38
-    _t95 = _t34*_t6
+    # Intermediate terms (58)
+    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
+    _t1 = -_qd_theta1 - _qd_theta2
+    _t2 = -_qdd_theta1 - _qdd_theta2
+    _t3 = ((_t1)*(_t1))
+    _t4 = math.cos(theta2)
+    _t5 = math.sin(theta2)
+    _t6 = 0.4*_qdd_theta1
+    _t7 = _t0*_t4 + _t5*_t6
+    _t8 = -0.3*_t3 + _t7
+    _t9 = _t0*_t5
+    _t10 = _t4*_t6
+    _t11 = -_t10 + 0.3*_t2 + _t9
+    _t12 = math.cos(theta4)
+    _t13 = math.sin(theta4)
+    _t14 = _t11*_t12 - _t13*_t8
+    _t15 = 0.3*_t12
+    _t16 = 0.3*_t13
+    _t17 = _t11*_t13 + _t12*_t8
+    _t18 = -_t14*_t16 + _t15*_t17
+    _t19 = _t18 + 0.225*_t3 + 2.0*_t8
+    _t20 = _t16*_t17
+    _t21 = _t14*_t15
+    _t22 = 2.0*_t11 - 0.225*_t2 + _t20 + _t21
+    _t23 = _t10 - _t9
+    _t24 = 0.8*_qd_theta1
+    _t25 = -_t24*_t5
+    _t26 = 0.6*_t1 - _t24*_t4
+    _t27 = _t12*_t23 + _t13*_t7
+    _t28 = _t12*_t26 + _t13*_t25
+    _t29 = 0.6*_t1
+    _t30 = _t12*_t29
+    _t31 = -_t13
+    _t32 = _t12*_t7 + _t23*_t31
+    _t33 = -_t17
+    _t34 = _t12*_t25 + _t26*_t31
+    _t35 = _t29*_t31
+    _t36 = -_t16
+    _t37 = _t14*_t15 - _t20 - _t21 + _t33*_t36
+    _t38 = _t14*_t16 + _t15*_t33 + _t18
+    _t39 = _t15*_t35 + _t16*_t30
+    _t40 = _t15*_t27 + 2.0*_t23 + _t32*_t36
+    _t41 = -0.45*_t1 + _t15*_t28 + 2.0*_t26 + _t34*_t36
+    _t42 = 0.75*_t1 + _t15*_t30 + _t35*_t36
+    _t43 = _t15*_t32 + _t16*_t27 + 2.0*_t7
+    _t44 = _t15*_t34 + _t16*_t28 + 2.0*_t25
+    _t45 = -_t4
+    _t46 = _t19*_t4 + _t22*_t5
+    _t47 = _t40*_t5 + _t43*_t45 + _t46
+    _t48 = _t37*_t5 + _t38*_t45
+    _t49 = _t41*_t5 + _t44*_t45
+    _t50 = _t39*_t45 + _t42*_t5
+    _t51 = 0.3*_t5
+    _t52 = -_t51
+    _t53 = 0.3*_t4
+    _t54 = 0.225*_t7
+    _t55 = _t22*_t4
+    _t56 = _t19*_t5
+    _t57 = 0.225*_t25
 
     # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
     dtau = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS.copy()
     _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _dtau[1] = -_t10*(-_t94 + _t95) - _t3*_t88 + _t3*_t89 - _t48 + 0.4*_t89 + _t93*(_t2*_t81 + _t6*_t85 + _t94 - _t95)
-    _dtau[3] = _t3*_t90 + 0.4*_t90 + _t93*(_t2*_t77 + _t6*_t78)
-    _dtau[5] = -_t48 - 0.3*_t85
-    _dtau[7] = -0.3*_t78
-    _dtau[16] = _t3*_t91 - _t49 + 0.4*_t91 + _t93*(_t2*_t83 + _t6*_t86)
-    _dtau[17] = _t3*_t92 + 0.4*_t92 + _t93*(_t2*_t84 + _t6*_t79)
-    _dtau[20] = -_t49 - 0.3*_t86
-    _dtau[21] = -0.3*_t79
+    _dtau[1] = -_t46*_t53 + _t47*_t53 + 0.4*_t47 - _t51*(-_t55 + _t56) + _t52*(_t4*_t40 + _t43*_t5 + _t55 - _t56) + _t54
+    _dtau[3] = _t48*_t53 + 0.4*_t48 + _t52*(_t37*_t4 + _t38*_t5)
+    _dtau[5] = -0.3*_t43 + _t54
+    _dtau[7] = -0.3*_t38
+    _dtau[16] = _t49*_t53 + 0.4*_t49 + _t52*(_t4*_t41 + _t44*_t5) + _t57
+    _dtau[17] = _t50*_t53 + 0.4*_t50 + _t52*(_t39*_t5 + _t4*_t42)
+    _dtau[20] = -0.3*_t44 + _t57
+    _dtau[21] = -0.3*_t39
     return dtau
 
 
@@ -1857,118 +1937,514 @@ def __inverse_dynamics_partials_block(dtau: numpy.ndarray, q: numpy.ndarray, qd:
     theta4 = q[:, 3]
     _qd_theta1 = qd[:, 0]
     _qd_theta2 = qd[:, 1]
-    _qd_theta4 = qd[:, 3]
     _qdd_theta1 = qdd[:, 0]
     _qdd_theta2 = qdd[:, 1]
 
-    # Intermediate terms (96)
-    _t0 = -_qd_theta1 - _qd_theta2
-    _t1 = 0.3*_qd_theta2
-    _t2 = numpy.cos(theta2)
-    _t3 = 0.3*_t2
-    _t4 = _qd_theta1*_t3 + 0.4*_qd_theta1
-    _t5 = _t2*_t4
-    _t6 = numpy.sin(theta2)
-    _t7 = 0.3*((_t6)*(_t6))
-    _t8 = -_qd_theta1*_t7 - _t1 - _t5
-    _t9 = _qdd_theta1*_t3 + 0.4*_qdd_theta1
-    _t10 = 0.3*_t6
-    _t11 = _t10*_t2
-    _t12 = -_qdd_theta1*_t11 + _t6*_t9
-    _t13 = -_qd_theta2*_t8 + _t0*_t1 + _t12
-    _t14 = _t2*_t9
-    _t15 = -_qd_theta1*_t11 + _t4*_t6
-    _t16 = _qd_theta2*_t15 - _qdd_theta1*_t7 - 0.3*_qdd_theta2 - _t14
-    _t17 = _qd_theta4 + _t0
-    _t18 = numpy.cos(theta4)
-    _t19 = numpy.sin(theta4)
-    _t20 = -_t15*_t19 + _t18*_t8
-    _t21 = 0.3*_t20
-    _t22 = 0.3*_t18
-    _t23 = 0.3*_t19
-    _t24 = _t13*_t22 + _t16*_t23
-    _t25 = _qd_theta4*_t21 - _t17*_t21 + _t24
-    _t26 = _t15*_t18 + _t19*_t8
-    _t27 = 0.3*_t26
-    _t28 = _t13*_t23
-    _t29 = -_qd_theta4*_t27 + 0.3*_t16*_t18 + 0.3*_t17*_t26 - _t28
-    _t30 = 0.225*_t0
-    _t31 = -1.5*_t8
-    _t32 = _t19*_t29
-    _t33 = 0.5*_t8
-    _t34 = -_t0*_t33 - _t0*(-_t30 - _t31) + 2.0*_t13 + _t18*_t25 - _t32
-    _t35 = _t19*_t25
-    _t36 = _t18*_t29
-    _t37 = 2.0*_t15
-    _t38 = 0.225*_qdd_theta1 + 0.225*_qdd_theta2 + _t0*_t37 + 2.0*_t16 + _t35 + _t36
-    _t39 = 0.3*((_t2)*(_t2))
-    _t40 = -_qd_theta1*_t39 + _t5
-    _t41 = 0.4*_t6
-    _t42 = -0.4*_t2 - _t39 - _t7
-    _t43 = -_qd_theta2*_t15 - _qdd_theta1*_t39 + _t14
-    _t44 = -_qd_theta2*_t42 - _t1
-    _t45 = 0.3*_t0 - _t8
-    _t46 = _qd_theta2*_t40 + _t12
-    _t47 = _qd_theta2*_t41
-    _t48 = -_t30*_t40 - 0.225*_t46
-    _t49 = 0.225*_t15 - _t30*_t41 - 0.225*_t47
-    _t50 = 0.45*_t0 + _t31
-    _t51 = _t15*_t19 + _t18*_t40
-    _t52 = _t18*_t41 + _t19*_t42
-    _t53 = -_t19
-    _t54 = _t15*_t18 + _t40*_t53
-    _t55 = -_t26
-    _t56 = _t18*_t42 + _t41*_t53
-    _t57 = 0.3*_t54
-    _t58 = 0.3*_t18
-    _t59 = 0.3*_t19
-    _t60 = _qd_theta4*_t57 - _t17*_t57 + _t43*_t58 + _t46*_t59
-    _t61 = 0.3*_t55
-    _t62 = _qd_theta4*_t61 + _t16*_t22 - _t17*_t61 - _t28
-    _t63 = 0.3*_t56
-    _t64 = _qd_theta4*_t63 - _t17*_t63 + _t21 + _t44*_t58 + _t47*_t59
-    _t65 = 0.09*_t18
-    _t66 = -_qd_theta4*_t65 + _t15*_t59 + _t17*_t65 + _t21 + _t45*_t58
-    _t67 = 0.3*_t53
-    _t68 = 0.3*_t18
-    _t69 = 0.3*_t51
-    _t70 = -_qd_theta4*_t69 + _t17*_t69 + _t43*_t67 + _t46*_t68
-    _t71 = -0.3*_qd_theta4*_t20 + 0.3*_t17*_t20 - _t24
-    _t72 = -_t27
-    _t73 = 0.3*_t52
-    _t74 = -_qd_theta4*_t73 + _t17*_t73 + _t44*_t67 + _t47*_t68 + _t72
-    _t75 = 0.09*_t19
-    _t76 = _qd_theta4*_t75 + _t15*_t68 - _t17*_t75 + _t45*_t67 + _t72
-    _t77 = _t18*_t62 - _t35 - _t36 + _t53*_t71
-    _t78 = _t18*_t25 + _t18*_t71 + _t19*_t62 - _t32
-    _t79 = _t18*_t76 + _t19*_t66
-    _t80 = 2.0*_t0
-    _t81 = -_t15*_t80 + _t18*_t60 + 2.0*_t43 + _t53*_t70
-    _t82 = _t33 - _t50
-    _t83 = _t18*_t64 - _t42*_t80 + 2.0*_t44 + _t53*_t74 + _t82
-    _t84 = 0.6*_t0 + _t18*_t66 + 2.0*_t45 + _t53*_t76 + _t82
-    _t85 = _t18*_t70 + _t19*_t60 + _t40*_t80 + 2.0*_t46
-    _t86 = _t18*_t74 + _t19*_t64 - _t37 + _t41*_t80 + 2.0*_t47
-    _t87 = -_t2
-    _t88 = _t2*_t34 + _t38*_t6
-    _t89 = _t6*_t81 + _t85*_t87 + _t88
-    _t90 = _t6*_t77 + _t78*_t87
-    _t91 = _t6*_t83 + _t86*_t87
-    _t92 = _t6*_t84 + _t79*_t87
-    _t93 = -_t10
-    _t94 = _t2*_t38
-    _t95 = _t34*_t6
+    # Intermediate terms (58)
+    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
+    _t1 = -_qd_theta1 - _qd_theta2
+    _t2 = -_qdd_theta1 - _qdd_theta2
+    _t3 = ((_t1)*(_t1))
+    _t4 = numpy.cos(theta2)
+    _t5 = numpy.sin(theta2)
+    _t6 = 0.4*_qdd_theta1
+    _t7 = _t0*_t4 + _t5*_t6
+    _t8 = -0.3*_t3 + _t7
+    _t9 = _t0*_t5
+    _t10 = _t4*_t6
+    _t11 = -_t10 + 0.3*_t2 + _t9
+    _t12 = numpy.cos(theta4)
+    _t13 = numpy.sin(theta4)
+    _t14 = _t11*_t12 - _t13*_t8
+    _t15 = 0.3*_t12
+    _t16 = 0.3*_t13
+    _t17 = _t11*_t13 + _t12*_t8
+    _t18 = -_t14*_t16 + _t15*_t17
+    _t19 = _t18 + 0.225*_t3 + 2.0*_t8
+    _t20 = _t16*_t17
+    _t21 = _t14*_t15
+    _t22 = 2.0*_t11 - 0.225*_t2 + _t20 + _t21
+    _t23 = _t10 - _t9
+    _t24 = 0.8*_qd_theta1
+    _t25 = -_t24*_t5
+    _t26 = 0.6*_t1 - _t24*_t4
+    _t27 = _t12*_t23 + _t13*_t7
+    _t28 = _t12*_t26 + _t13*_t25
+    _t29 = 0.6*_t1
+    _t30 = _t12*_t29
+    _t31 = -_t13
+    _t32 = _t12*_t7 + _t23*_t31
+    _t33 = -_t17
+    _t34 = _t12*_t25 + _t26*_t31
+    _t35 = _t29*_t31
+    _t36 = -_t16
+    _t37 = _t14*_t15 - _t20 - _t21 + _t33*_t36
+    _t38 = _t14*_t16 + _t15*_t33 + _t18
+    _t39 = _t15*_t35 + _t16*_t30
+    _t40 = _t15*_t27 + 2.0*_t23 + _t32*_t36
+    _t41 = -0.45*_t1 + _t15*_t28 + 2.0*_t26 + _t34*_t36
+    _t42 = 0.75*_t1 + _t15*_t30 + _t35*_t36
+    _t43 = _t15*_t32 + _t16*_t27 + 2.0*_t7
+    _t44 = _t15*_t34 + _t16*_t28 + 2.0*_t25
+    _t45 = -_t4
+    _t46 = _t19*_t4 + _t22*_t5
+    _t47 = _t40*_t5 + _t43*_t45 + _t46
+    _t48 = _t37*_t5 + _t38*_t45
+    _t49 = _t41*_t5 + _t44*_t45
+    _t50 = _t39*_t45 + _t42*_t5
+    _t51 = 0.3*_t5
+    _t52 = -_t51
+    _t53 = 0.3*_t4
+    _t54 = 0.225*_t7
+    _t55 = _t22*_t4
+    _t56 = _t19*_t5
+    _t57 = 0.225*_t25
 
     # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
     dtau[...] = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS
-    dtau[:, 0, 0, 1] = -_t10*(-_t94 + _t95) - _t3*_t88 + _t3*_t89 - _t48 + 0.4*_t89 + _t93*(_t2*_t81 + _t6*_t85 + _t94 - _t95)
-    dtau[:, 0, 0, 3] = _t3*_t90 + 0.4*_t90 + _t93*(_t2*_t77 + _t6*_t78)
-    dtau[:, 0, 1, 1] = -_t48 - 0.3*_t85
-    dtau[:, 0, 1, 3] = -0.3*_t78
-    dtau[:, 1, 0, 0] = _t3*_t91 - _t49 + 0.4*_t91 + _t93*(_t2*_t83 + _t6*_t86)
-    dtau[:, 1, 0, 1] = _t3*_t92 + 0.4*_t92 + _t93*(_t2*_t84 + _t6*_t79)
-    dtau[:, 1, 1, 0] = -_t49 - 0.3*_t86
-    dtau[:, 1, 1, 1] = -0.3*_t79
+    dtau[:, 0, 0, 1] = -_t46*_t53 + _t47*_t53 + 0.4*_t47 - _t51*(-_t55 + _t56) + _t52*(_t4*_t40 + _t43*_t5 + _t55 - _t56) + _t54
+    dtau[:, 0, 0, 3] = _t48*_t53 + 0.4*_t48 + _t52*(_t37*_t4 + _t38*_t5)
+    dtau[:, 0, 1, 1] = -0.3*_t43 + _t54
+    dtau[:, 0, 1, 3] = -0.3*_t38
+    dtau[:, 1, 0, 0] = _t49*_t53 + 0.4*_t49 + _t52*(_t4*_t41 + _t44*_t5) + _t57
+    dtau[:, 1, 0, 1] = _t50*_t53 + 0.4*_t50 + _t52*(_t39*_t5 + _t4*_t42)
+    dtau[:, 1, 1, 0] = -0.3*_t44 + _t57
+    dtau[:, 1, 1, 1] = -0.3*_t39
+
+
+def rigid_body_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Rigid-body torques M(q) s∘q̈ + C(q, q̇) s∘q̇ + g(q): inverse_dynamics without the drives' friction, motor armature included (Pinocchio's rnea with model.armature).
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or m/s².
+        out: optional C-contiguous float64 array of shape (..., 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1:
+        try:
+            return _rigid_body_dynamics_one(q.tolist(), qd.tolist(), qdd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    out = _output(out, batch + (4,))
+    flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _rigid_body_dynamics_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _rigid_body_dynamics_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
+    return out
+
+
+def _rigid_body_dynamics_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.ndarray:
+    """rigid_body_dynamics of one configuration, in Python floats: shape (4,)."""
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+
+    # Intermediate terms (22)
+    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
+    _t1 = -_qd_theta1 - _qd_theta2
+    _t2 = -_qdd_theta1 - _qdd_theta2
+    _t3 = ((_t1)*(_t1))
+    _t4 = math.cos(theta2)
+    _t5 = math.sin(theta2)
+    _t6 = 0.4*_qdd_theta1
+    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
+    _t9 = -0.15*_t2 + _t8
+    _t10 = math.cos(theta4)
+    _t11 = math.sin(theta4)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_theta4 + _t2
+    _t15 = 0.000135*_t14
+    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
+    _t17 = 0.3*_t12
+    _t18 = 0.3*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
+    _t21 = _t19*_t5 - _t20*_t4
+
+    # Output terms (4 variable of 4; the rest from _RIGID_BODY_DYNAMICS_CONSTANTS)
+    tau_rb = _RIGID_BODY_DYNAMICS_CONSTANTS.copy()
+    _tau_rb = tau_rb.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _tau_rb[0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
+    _tau_rb[1] = -_t16 - 0.3*_t20
+    _tau_rb[2] = 0.8*_qdd_d3 - 7.848
+    _tau_rb[3] = _t15
+    return tau_rb
+
+
+def _rigid_body_dynamics_block(tau_rb: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray) -> None:
+    """Write rigid_body_dynamics of n configurations into tau_rb (n, 4)."""
+    theta2 = q[:, 1]
+    theta4 = q[:, 3]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    _qdd_d3 = qdd[:, 2]
+    _qdd_theta4 = qdd[:, 3]
+
+    # Intermediate terms (22)
+    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
+    _t1 = -_qd_theta1 - _qd_theta2
+    _t2 = -_qdd_theta1 - _qdd_theta2
+    _t3 = ((_t1)*(_t1))
+    _t4 = numpy.cos(theta2)
+    _t5 = numpy.sin(theta2)
+    _t6 = 0.4*_qdd_theta1
+    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
+    _t9 = -0.15*_t2 + _t8
+    _t10 = numpy.cos(theta4)
+    _t11 = numpy.sin(theta4)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_theta4 + _t2
+    _t15 = 0.000135*_t14
+    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
+    _t17 = 0.3*_t12
+    _t18 = 0.3*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
+    _t21 = _t19*_t5 - _t20*_t4
+
+    # Output terms (4 variable of 4; the rest from _RIGID_BODY_DYNAMICS_CONSTANTS)
+    tau_rb[...] = _RIGID_BODY_DYNAMICS_CONSTANTS
+    tau_rb[:, 0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
+    tau_rb[:, 1] = -_t16 - 0.3*_t20
+    tau_rb[:, 2] = 0.8*_qdd_d3 - 7.848
+    tau_rb[:, 3] = _t15
+
+
+def nonlinear_effects(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Bias torques h(q, q̇) = C(q, q̇) s∘q̇ + g(q), no friction (Pinocchio's nonLinearEffects): tau = M s∘q̈ + h + friction(q̇).
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        out: optional C-contiguous float64 array of shape (..., 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+    if out is None and q.ndim == 1 and qd.ndim == 1:
+        try:
+            return _nonlinear_effects_one(q.tolist(), qd.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1])
+    out = _output(out, batch + (4,))
+    flat_out, flat_q, flat_qd = _flatten(out, batch, q, qd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist())):
+                flat_out[row] = _nonlinear_effects_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _nonlinear_effects_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop])
+    return out
+
+
+def _nonlinear_effects_one(q: list[float], qd: list[float]) -> numpy.ndarray:
+    """nonlinear_effects of one configuration, in Python floats: shape (4,)."""
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+
+    # Intermediate terms (17)
+    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
+    _t1 = math.sin(theta2)
+    _t2 = _t0*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = ((_t3)*(_t3))
+    _t5 = math.cos(theta2)
+    _t6 = _t0*_t5 - 0.3*_t4
+    _t7 = math.sin(theta4)
+    _t8 = math.cos(theta4)
+    _t9 = _t2*_t7 + _t6*_t8
+    _t10 = _t2*_t8 - _t6*_t7
+    _t11 = 0.3*_t9
+    _t12 = 0.3*_t10
+    _t13 = _t11*_t8 - _t12*_t7 + 0.225*_t4 + 2.0*_t6
+    _t14 = _t11*_t7 + _t12*_t8 + 2.0*_t2
+    _t15 = _t1*_t13 - _t14*_t5
+    _t16 = 0.225*_t2
+
+    # Output terms (2 variable of 4; the rest from _NONLINEAR_EFFECTS_CONSTANTS)
+    h = _NONLINEAR_EFFECTS_CONSTANTS.copy()
+    _h = h.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _h[0] = -0.3*_t1*(_t1*_t14 + _t13*_t5) + 0.3*_t15*_t5 + 0.4*_t15 + _t16
+    _h[1] = -0.3*_t14 + _t16
+    return h
+
+
+def _nonlinear_effects_block(h: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> None:
+    """Write nonlinear_effects of n configurations into h (n, 4)."""
+    theta2 = q[:, 1]
+    theta4 = q[:, 3]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+
+    # Intermediate terms (17)
+    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
+    _t1 = numpy.sin(theta2)
+    _t2 = _t0*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = ((_t3)*(_t3))
+    _t5 = numpy.cos(theta2)
+    _t6 = _t0*_t5 - 0.3*_t4
+    _t7 = numpy.sin(theta4)
+    _t8 = numpy.cos(theta4)
+    _t9 = _t2*_t7 + _t6*_t8
+    _t10 = _t2*_t8 - _t6*_t7
+    _t11 = 0.3*_t9
+    _t12 = 0.3*_t10
+    _t13 = _t11*_t8 - _t12*_t7 + 0.225*_t4 + 2.0*_t6
+    _t14 = _t11*_t7 + _t12*_t8 + 2.0*_t2
+    _t15 = _t1*_t13 - _t14*_t5
+    _t16 = 0.225*_t2
+
+    # Output terms (2 variable of 4; the rest from _NONLINEAR_EFFECTS_CONSTANTS)
+    h[...] = _NONLINEAR_EFFECTS_CONSTANTS
+    h[:, 0] = -0.3*_t1*(_t1*_t14 + _t13*_t5) + 0.3*_t15*_t5 + 0.4*_t15 + _t16
+    h[:, 1] = -0.3*_t14 + _t16
+
+
+def friction_smooth(qd: ArrayLike, epsilon: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Smooth friction: friction(q̇) with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation.
+
+    Args:
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        epsilon: shape (4,) or (..., 4), velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+        out: optional C-contiguous float64 array of shape (..., 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(epsilon) is numpy.ndarray and epsilon.dtype is _FLOAT64 and epsilon.shape == (4,)
+    ):
+        qd = _input_array("qd", qd, 4)
+        epsilon = _input_array("epsilon", epsilon, 4)
+    if out is None and qd.ndim == 1 and epsilon.ndim == 1:
+        try:
+            return _friction_smooth_one(qd.tolist(), epsilon.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = qd.shape[:-1] if qd.shape[:-1] == epsilon.shape[:-1] else numpy.broadcast_shapes(qd.shape[:-1], epsilon.shape[:-1])
+    out = _output(out, batch + (4,))
+    flat_out, flat_qd, flat_epsilon = _flatten(out, batch, qd, epsilon)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_qd.tolist(), flat_epsilon.tolist())):
+                flat_out[row] = _friction_smooth_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _friction_smooth_block(flat_out[start:stop], flat_qd[start:stop], flat_epsilon[start:stop])
+    return out
+
+
+def _friction_smooth_one(qd: list[float], epsilon: list[float]) -> numpy.ndarray:
+    """friction_smooth of one configuration, in Python floats: shape (4,)."""
+
+    # Intermediate terms (0)
+
+    # Output terms (0 variable of 4; the rest from _FRICTION_SMOOTH_CONSTANTS)
+    tau_f = _FRICTION_SMOOTH_CONSTANTS.copy()
+    _tau_f = tau_f.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    return tau_f
+
+
+def _friction_smooth_block(tau_f: numpy.ndarray, qd: numpy.ndarray, epsilon: numpy.ndarray) -> None:
+    """Write friction_smooth of n configurations into tau_f (n, 4)."""
+
+    # Intermediate terms (0)
+
+    # Output terms (0 variable of 4; the rest from _FRICTION_SMOOTH_CONSTANTS)
+    tau_f[...] = _FRICTION_SMOOTH_CONSTANTS
+
+
+def inverse_dynamics_smooth(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, epsilon: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Inverse dynamics with smooth friction, rigid_body_dynamics + friction_smooth: inverse_dynamics with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation.
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or m/s².
+        epsilon: shape (4,) or (..., 4), velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+        out: optional C-contiguous float64 array of shape (..., 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+        and type(epsilon) is numpy.ndarray and epsilon.dtype is _FLOAT64 and epsilon.shape == (4,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+        epsilon = _input_array("epsilon", epsilon, 4)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and epsilon.ndim == 1:
+        try:
+            return _inverse_dynamics_smooth_one(q.tolist(), qd.tolist(), qdd.tolist(), epsilon.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == epsilon.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], epsilon.shape[:-1])
+    out = _output(out, batch + (4,))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_epsilon = _flatten(out, batch, q, qd, qdd, epsilon)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_epsilon.tolist())):
+                flat_out[row] = _inverse_dynamics_smooth_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _inverse_dynamics_smooth_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_epsilon[start:stop])
+    return out
+
+
+def _inverse_dynamics_smooth_one(q: list[float], qd: list[float], qdd: list[float], epsilon: list[float]) -> numpy.ndarray:
+    """inverse_dynamics_smooth of one configuration, in Python floats: shape (4,)."""
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+
+    # Intermediate terms (22)
+    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
+    _t1 = -_qd_theta1 - _qd_theta2
+    _t2 = -_qdd_theta1 - _qdd_theta2
+    _t3 = ((_t1)*(_t1))
+    _t4 = math.cos(theta2)
+    _t5 = math.sin(theta2)
+    _t6 = 0.4*_qdd_theta1
+    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
+    _t9 = -0.15*_t2 + _t8
+    _t10 = math.cos(theta4)
+    _t11 = math.sin(theta4)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_theta4 + _t2
+    _t15 = 0.000135*_t14
+    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
+    _t17 = 0.3*_t12
+    _t18 = 0.3*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
+    _t21 = _t19*_t5 - _t20*_t4
+
+    # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_SMOOTH_CONSTANTS)
+    tau = _INVERSE_DYNAMICS_SMOOTH_CONSTANTS.copy()
+    _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _tau[0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
+    _tau[1] = -_t16 - 0.3*_t20
+    _tau[2] = 0.8*_qdd_d3 - 7.848
+    _tau[3] = _t15
+    return tau
+
+
+def _inverse_dynamics_smooth_block(tau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, epsilon: numpy.ndarray) -> None:
+    """Write inverse_dynamics_smooth of n configurations into tau (n, 4)."""
+    theta2 = q[:, 1]
+    theta4 = q[:, 3]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    _qdd_d3 = qdd[:, 2]
+    _qdd_theta4 = qdd[:, 3]
+
+    # Intermediate terms (22)
+    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
+    _t1 = -_qd_theta1 - _qd_theta2
+    _t2 = -_qdd_theta1 - _qdd_theta2
+    _t3 = ((_t1)*(_t1))
+    _t4 = numpy.cos(theta2)
+    _t5 = numpy.sin(theta2)
+    _t6 = 0.4*_qdd_theta1
+    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
+    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
+    _t9 = -0.15*_t2 + _t8
+    _t10 = numpy.cos(theta4)
+    _t11 = numpy.sin(theta4)
+    _t12 = _t10*_t7 + _t11*_t8
+    _t13 = _t10*_t8 - _t11*_t7
+    _t14 = _qdd_theta4 + _t2
+    _t15 = 0.000135*_t14
+    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
+    _t17 = 0.3*_t12
+    _t18 = 0.3*_t13
+    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
+    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
+    _t21 = _t19*_t5 - _t20*_t4
+
+    # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_SMOOTH_CONSTANTS)
+    tau[...] = _INVERSE_DYNAMICS_SMOOTH_CONSTANTS
+    tau[:, 0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
+    tau[:, 1] = -_t16 - 0.3*_t20
+    tau[:, 2] = 0.8*_qdd_d3 - 7.848
+    tau[:, 3] = _t15
 
 
 def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1999,9 +2475,16 @@ def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | 
             return _regressor_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (4, 56))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _regressor_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 512):
         stop = start + 512
         _regressor_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -2304,9 +2787,16 @@ def base_regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarr
             return _base_regressor_one(q.tolist(), qd.tolist(), qdd.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1])
     out = _output(out, batch + (4, 23))
     flat_out, flat_q, flat_qd, flat_qdd = _flatten(out, batch, q, qd, qdd)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist())):
+                flat_out[row] = _base_regressor_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 1024):
         stop = start + 1024
         _base_regressor_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop])
@@ -2558,6 +3048,13 @@ def base_parameters(pi: ArrayLike, out: numpy.ndarray | None = None) -> numpy.nd
     batch = pi.shape[:-1]
     out = _output(out, batch + (23,))
     flat_out, flat_pi = _flatten(out, batch, pi)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_pi.tolist())):
+                flat_out[row] = _base_parameters_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _base_parameters_block(flat_out[start:stop], flat_pi[start:stop])
@@ -2717,9 +3214,16 @@ def transforms_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | 
             return _transforms_parametric_one(q.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (4, 4, 4))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_params.tolist())):
+                flat_out[row] = _transforms_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 2048):
         stop = start + 2048
         _transforms_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
@@ -2863,9 +3367,16 @@ def forward_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | Non
             return _forward_parametric_one(q.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (4, 4))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_params.tolist())):
+                flat_out[row] = _forward_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _forward_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
@@ -2953,9 +3464,16 @@ def jacobian_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | No
             return _jacobian_parametric_one(q.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (6, 4))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_params.tolist())):
+                flat_out[row] = _jacobian_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _jacobian_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
@@ -3032,9 +3550,16 @@ def twist_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.
             return _twist_parametric_one(q.tolist(), qd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_params.tolist())):
+                flat_out[row] = _twist_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _twist_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
@@ -3119,9 +3644,16 @@ def jacobian_dot_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out:
             return _jacobian_dot_parametric_one(q.tolist(), qd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (6, 4))
     flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_params.tolist())):
+                flat_out[row] = _jacobian_dot_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _jacobian_dot_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
@@ -3209,9 +3741,16 @@ def tool_acceleration_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, pa
             return _tool_acceleration_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (6,))
     flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_params.tolist())):
+                flat_out[row] = _tool_acceleration_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _tool_acceleration_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
@@ -3311,9 +3850,16 @@ def inverse_dynamics_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, par
             return _inverse_dynamics_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (4,))
     flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_params.tolist())):
+                flat_out[row] = _inverse_dynamics_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _inverse_dynamics_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
@@ -3326,7 +3872,6 @@ def _inverse_dynamics_parametric_one(q: list[float], qd: list[float], qdd: list[
     theta4 = q[3]
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
-    _qd_theta4 = qd[3]
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
     _qdd_d3 = qdd[2]
@@ -3334,50 +3879,39 @@ def _inverse_dynamics_parametric_one(q: list[float], qd: list[float], qdd: list[
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (35)
-    _t0 = _qd_theta1*a1
-    _t1 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t0
-    _t2 = math.cos(theta2)
-    _t3 = _qd_theta1*a2
-    _t4 = _t2*_t3
-    _t5 = _t0 + _t4
+    # Intermediate terms (24)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    _t1 = _qdd_theta1*a1
+    _t2 = 0.5*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = -_qdd_theta1 - _qdd_theta2
+    _t5 = math.cos(theta2)
     _t6 = math.sin(theta2)
-    _t7 = -_t4*_t6 + _t5*_t6
-    _t8 = -_qd_theta1 - _qd_theta2
-    _t9 = _qd_theta2*a2
-    _t10 = -_t2*_t5 - _t3*((_t6)*(_t6)) - _t9
-    _t11 = -_qdd_theta1 - _qdd_theta2
-    _t12 = _qdd_theta1*a2
-    _t13 = _t1 - _t12*_t6
-    _t14 = _qdd_theta1*a1
-    _t15 = _t12*_t2 + _t14
-    _t16 = -_qd_theta2*_t10 + _t13*_t2 + _t15*_t6 + _t8*_t9
-    _t17 = _qd_theta2*_t7 - _qdd_theta2*a2 + _t13*_t6 - _t15*_t2
-    _t18 = math.cos(theta4)
-    _t19 = math.sin(theta4)
-    _t20 = _t10*_t19 + _t18*_t7
-    _t21 = _t10*_t18 - _t19*_t7
-    _t22 = _qd_theta4 + _t8
-    _t23 = _qdd_theta4 + _t11
-    _t24 = 0.3*_t21
-    _t25 = 0.3*_t19
-    _t26 = _qd_theta4*_t24 + 0.3*_t16*_t18 + _t17*_t25 - _t22*_t24
-    _t27 = -0.3*_qd_theta4*_t20 - _t16*_t25 + 0.3*_t17*_t18 + 0.3*_t20*_t22
-    _t28 = 0.000135*_t23
-    _t29 = 0.75*a2
-    _t30 = 1.5*_t10 - _t29*_t8
-    _t31 = -1.5*_t10*_t7 + _t11*(0.5*((a2)*(a2)) + 0.0008) + 2.5e-05*_t11 - _t17*_t29 + _t28 + _t30*_t7
-    _t32 = -0.5*_t10*_t8 + 2.0*_t16 + _t18*_t26 - _t19*_t27 - _t30*_t8
-    _t33 = -_t11*_t29 + 2.0*_t17 + _t18*_t27 + _t19*_t26 + 2.0*_t7*_t8
-    _t34 = -_t2*_t33 + _t32*_t6
+    _t7 = ((_t3)*(_t3))*a2
+    _t8 = _t0*_t5 + _t1*_t6 - _t7
+    _t9 = _t4*a2
+    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t11 = _t10 - 0.5*_t9
+    _t12 = math.cos(theta4)
+    _t13 = math.sin(theta4)
+    _t14 = _t10*_t13 + _t12*_t8
+    _t15 = _t10*_t12 - _t13*_t8
+    _t16 = _qdd_theta4 + _t4
+    _t17 = 0.000135*_t16
+    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*((a2)*(a2)) + 0.0008) + 2.5e-05*_t4
+    _t19 = 0.3*_t14
+    _t20 = 0.3*_t15
+    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
+    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
+    _t23 = _t21*_t6 - _t22*_t5
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS)
     tau = _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = _qdd_theta1*(0.6666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t14*a1 + _t2*_t34*a2 - _t31 - _t6*a2*(_t2*_t32 + _t33*_t6) + a1*(_t14 + _t34)
-    _tau[1] = -_t31 - _t33*a2
+    _tau[0] = _qdd_theta1*(0.16666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
+    _tau[1] = -_t18 - _t22*a2
     _tau[2] = 0.8*_qdd_d3 - 7.848
-    _tau[3] = _t28
+    _tau[3] = _t17
     return tau
 
 
@@ -3387,7 +3921,6 @@ def _inverse_dynamics_parametric_block(tau: numpy.ndarray, q: numpy.ndarray, qd:
     theta4 = q[:, 3]
     _qd_theta1 = qd[:, 0]
     _qd_theta2 = qd[:, 1]
-    _qd_theta4 = qd[:, 3]
     _qdd_theta1 = qdd[:, 0]
     _qdd_theta2 = qdd[:, 1]
     _qdd_d3 = qdd[:, 2]
@@ -3395,49 +3928,38 @@ def _inverse_dynamics_parametric_block(tau: numpy.ndarray, q: numpy.ndarray, qd:
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (35)
-    _t0 = _qd_theta1*a1
-    _t1 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t0
-    _t2 = numpy.cos(theta2)
-    _t3 = _qd_theta1*a2
-    _t4 = _t2*_t3
-    _t5 = _t0 + _t4
+    # Intermediate terms (24)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    _t1 = _qdd_theta1*a1
+    _t2 = 0.5*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = -_qdd_theta1 - _qdd_theta2
+    _t5 = numpy.cos(theta2)
     _t6 = numpy.sin(theta2)
-    _t7 = -_t4*_t6 + _t5*_t6
-    _t8 = -_qd_theta1 - _qd_theta2
-    _t9 = _qd_theta2*a2
-    _t10 = -_t2*_t5 - _t3*((_t6)*(_t6)) - _t9
-    _t11 = -_qdd_theta1 - _qdd_theta2
-    _t12 = _qdd_theta1*a2
-    _t13 = _t1 - _t12*_t6
-    _t14 = _qdd_theta1*a1
-    _t15 = _t12*_t2 + _t14
-    _t16 = -_qd_theta2*_t10 + _t13*_t2 + _t15*_t6 + _t8*_t9
-    _t17 = _qd_theta2*_t7 - _qdd_theta2*a2 + _t13*_t6 - _t15*_t2
-    _t18 = numpy.cos(theta4)
-    _t19 = numpy.sin(theta4)
-    _t20 = _t10*_t19 + _t18*_t7
-    _t21 = _t10*_t18 - _t19*_t7
-    _t22 = _qd_theta4 + _t8
-    _t23 = _qdd_theta4 + _t11
-    _t24 = 0.3*_t21
-    _t25 = 0.3*_t19
-    _t26 = _qd_theta4*_t24 + 0.3*_t16*_t18 + _t17*_t25 - _t22*_t24
-    _t27 = -0.3*_qd_theta4*_t20 - _t16*_t25 + 0.3*_t17*_t18 + 0.3*_t20*_t22
-    _t28 = 0.000135*_t23
-    _t29 = 0.75*a2
-    _t30 = 1.5*_t10 - _t29*_t8
-    _t31 = -1.5*_t10*_t7 + _t11*(0.5*((a2)*(a2)) + 0.0008) + 2.5e-05*_t11 - _t17*_t29 + _t28 + _t30*_t7
-    _t32 = -0.5*_t10*_t8 + 2.0*_t16 + _t18*_t26 - _t19*_t27 - _t30*_t8
-    _t33 = -_t11*_t29 + 2.0*_t17 + _t18*_t27 + _t19*_t26 + 2.0*_t7*_t8
-    _t34 = -_t2*_t33 + _t32*_t6
+    _t7 = ((_t3)*(_t3))*a2
+    _t8 = _t0*_t5 + _t1*_t6 - _t7
+    _t9 = _t4*a2
+    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t11 = _t10 - 0.5*_t9
+    _t12 = numpy.cos(theta4)
+    _t13 = numpy.sin(theta4)
+    _t14 = _t10*_t13 + _t12*_t8
+    _t15 = _t10*_t12 - _t13*_t8
+    _t16 = _qdd_theta4 + _t4
+    _t17 = 0.000135*_t16
+    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*((a2)*(a2)) + 0.0008) + 2.5e-05*_t4
+    _t19 = 0.3*_t14
+    _t20 = 0.3*_t15
+    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
+    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
+    _t23 = _t21*_t6 - _t22*_t5
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS
-    tau[:, 0] = _qdd_theta1*(0.6666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t14*a1 + _t2*_t34*a2 - _t31 - _t6*a2*(_t2*_t32 + _t33*_t6) + a1*(_t14 + _t34)
-    tau[:, 1] = -_t31 - _t33*a2
+    tau[:, 0] = _qdd_theta1*(0.16666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
+    tau[:, 1] = -_t18 - _t22*a2
     tau[:, 2] = 0.8*_qdd_d3 - 7.848
-    tau[:, 3] = _t28
+    tau[:, 3] = _t17
 
 
 def mass_matrix_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3465,9 +3987,16 @@ def mass_matrix_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray |
             return _mass_matrix_parametric_one(q.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (4, 4))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_params.tolist())):
+                flat_out[row] = _mass_matrix_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _mass_matrix_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
@@ -3556,9 +4085,16 @@ def coriolis_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: num
             return _coriolis_parametric_one(q.tolist(), qd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (4, 4))
     flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_params.tolist())):
+                flat_out[row] = _coriolis_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _coriolis_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
@@ -3648,9 +4184,16 @@ def gravity_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | Non
             return _gravity_parametric_one(q.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (4,))
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_params.tolist())):
+                flat_out[row] = _gravity_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _gravity_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
@@ -3702,9 +4245,16 @@ def friction_parametric(qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | N
             return _friction_parametric_one(qd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(qd.shape[:-1], params.shape[:-1])
+    batch = qd.shape[:-1] if qd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(qd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (4,))
     flat_out, flat_qd, flat_params = _flatten(out, batch, qd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_qd.tolist(), flat_params.tolist())):
+                flat_out[row] = _friction_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _friction_parametric_block(flat_out[start:stop], flat_qd[start:stop], flat_params[start:stop])
@@ -3762,9 +4312,16 @@ def forward_dynamics_parametric(q: ArrayLike, qd: ArrayLike, tau: ArrayLike, par
             return _forward_dynamics_parametric_one(q.tolist(), qd.tolist(), tau.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], tau.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == tau.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], tau.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (4,))
     flat_out, flat_q, flat_qd, flat_tau, flat_params = _flatten(out, batch, q, qd, tau, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_tau.tolist(), flat_params.tolist())):
+                flat_out[row] = _forward_dynamics_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _forward_dynamics_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_tau[start:stop], flat_params[start:stop])
@@ -3777,7 +4334,6 @@ def _forward_dynamics_parametric_one(q: list[float], qd: list[float], tau: list[
     theta4 = q[3]
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
-    _qd_theta4 = qd[3]
     _tau_theta1 = tau[0]
     _tau_theta2 = tau[1]
     _tau_d3 = tau[2]
@@ -3785,7 +4341,7 @@ def _forward_dynamics_parametric_one(q: list[float], qd: list[float], tau: list[
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (48)
+    # Intermediate terms (37)
     _t0 = ((a2)*(a2))
     _t1 = 0.5*_t0 + 0.00096
     _t2 = math.cos(theta2)
@@ -3797,51 +4353,40 @@ def _forward_dynamics_parametric_one(q: list[float], qd: list[float], tau: list[
     _t8 = 2.3*_t0*((_t2)*(_t2)) + 0.8*_t0*_t7 + _t1 + 2.0*_t3*_t4 + _t5*a1 + 0.6666666666666666*((a1)*(a1)) + a1*(_t5 + 4.3*a1) + 0.0016666666666666668
     _t9 = 0.75*_t0 - _t1
     _t10 = 1.55*_t3
-    _t11 = _qd_theta1*a1
-    _t12 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t11
-    _t13 = _qd_theta1*_t3
-    _t14 = _t11 + _t13
-    _t15 = -_t13*_t6 + _t14*_t6
-    _t16 = -_qd_theta1 - _qd_theta2
-    _t17 = _qd_theta2*a2
-    _t18 = -_qd_theta1*_t7*a2 - _t14*_t2 - _t17
-    _t19 = -_qd_theta2*_t18 + _t12*_t2 + _t16*_t17
-    _t20 = _qd_theta2*_t15 + _t12*_t6
-    _t21 = 1.5*_t18
-    _t22 = 0.75*a2
-    _t23 = -_t16*_t22 + _t21
-    _t24 = -_t15*_t21 + _t15*_t23 - _t20*_t22
-    _t25 = math.sin(theta4)
-    _t26 = math.cos(theta4)
-    _t27 = _t15*_t26 + _t18*_t25
-    _t28 = -_t15*_t25 + _t18*_t26
-    _t29 = _qd_theta4 + _t16
-    _t30 = 0.3*_t28
-    _t31 = 0.3*_t25
-    _t32 = _qd_theta4*_t30 + 0.3*_t19*_t26 + _t20*_t31 - _t29*_t30
-    _t33 = -0.3*_qd_theta4*_t27 - _t19*_t31 + 0.3*_t20*_t26 + 0.3*_t27*_t29
-    _t34 = -0.5*_t16*_t18 - _t16*_t23 + 2.0*_t19 - _t25*_t33 + _t26*_t32
-    _t35 = 2.0*_t15*_t16 + 2.0*_t20 + _t25*_t32 + _t26*_t33
-    _t36 = -_t2*_t35 + _t34*_t6
-    _t37 = _t24 - _t3*_t36 - _t36*a1 + _t6*a2*(_t2*_t34 + _t35*_t6) + _tau_theta1
-    _t38 = 1.0/(_t8)
-    _t39 = _t38*(1.55*_t0*_t7 + _t10*_t3 + _t10*a1 - _t9)
-    _t40 = 1.55*_t0 - ((_t39)*(_t39))*_t8 - _t9
-    _t41 = 1.0/(_t40)
-    _t42 = 0.000135*_t38
-    _t43 = _t41*(_t39*_t42*_t8 - 0.000135)
-    _t44 = _t24 + _t35*a2 - _t37*_t39 + _tau_theta2
-    _t45 = _t37*_t38
-    _t46 = (-_t43*_t44 + 0.000135*_t45 + _tau_theta4)/(-1.8225e-08*((_t38)*(_t38))*_t8 - _t40*((_t43)*(_t43)) + 0.000135)
-    _t47 = _t41*_t44 - _t43*_t46
+    _t11 = -((_qd_theta1)*(_qd_theta1))*a1
+    _t12 = _t11*_t6
+    _t13 = -_qd_theta1 - _qd_theta2
+    _t14 = ((_t13)*(_t13))*a2
+    _t15 = _t11*_t2 - _t14
+    _t16 = math.sin(theta4)
+    _t17 = math.cos(theta4)
+    _t18 = _t12*_t16 + _t15*_t17
+    _t19 = _t12*_t17 - _t15*_t16
+    _t20 = -0.75*_t12*a2
+    _t21 = 0.3*_t18
+    _t22 = 0.3*_t19
+    _t23 = 0.75*_t14 + 2.0*_t15 - _t16*_t22 + _t17*_t21
+    _t24 = 2.0*_t12 + _t16*_t21 + _t17*_t22
+    _t25 = -_t2*_t24 + _t23*_t6
+    _t26 = _t20 - _t25*_t3 - _t25*a1 + _t6*a2*(_t2*_t23 + _t24*_t6) + _tau_theta1
+    _t27 = 1.0/(_t8)
+    _t28 = _t27*(1.55*_t0*_t7 + _t10*_t3 + _t10*a1 - _t9)
+    _t29 = 1.55*_t0 - ((_t28)*(_t28))*_t8 - _t9
+    _t30 = 1.0/(_t29)
+    _t31 = 0.000135*_t27
+    _t32 = _t30*(_t28*_t31*_t8 - 0.000135)
+    _t33 = _t20 + _t24*a2 - _t26*_t28 + _tau_theta2
+    _t34 = _t26*_t27
+    _t35 = (-_t32*_t33 + 0.000135*_t34 + _tau_theta4)/(-1.8225e-08*((_t27)*(_t27))*_t8 - _t29*((_t32)*(_t32)) + 0.000135)
+    _t36 = _t30*_t33 - _t32*_t35
 
     # Output terms (4 variable of 4; the rest from _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS)
     qdd = _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS.copy()
     _qdd = qdd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _qdd[0] = -_t39*_t47 + _t42*_t46 + _t45
-    _qdd[1] = _t47
+    _qdd[0] = -_t28*_t36 + _t31*_t35 + _t34
+    _qdd[1] = _t36
     _qdd[2] = 1.25*_tau_d3 + 9.81
-    _qdd[3] = _t46
+    _qdd[3] = _t35
     return qdd
 
 
@@ -3851,7 +4396,6 @@ def _forward_dynamics_parametric_block(qdd: numpy.ndarray, q: numpy.ndarray, qd:
     theta4 = q[:, 3]
     _qd_theta1 = qd[:, 0]
     _qd_theta2 = qd[:, 1]
-    _qd_theta4 = qd[:, 3]
     _tau_theta1 = tau[:, 0]
     _tau_theta2 = tau[:, 1]
     _tau_d3 = tau[:, 2]
@@ -3859,7 +4403,7 @@ def _forward_dynamics_parametric_block(qdd: numpy.ndarray, q: numpy.ndarray, qd:
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (48)
+    # Intermediate terms (37)
     _t0 = ((a2)*(a2))
     _t1 = 0.5*_t0 + 0.00096
     _t2 = numpy.cos(theta2)
@@ -3871,50 +4415,39 @@ def _forward_dynamics_parametric_block(qdd: numpy.ndarray, q: numpy.ndarray, qd:
     _t8 = 2.3*_t0*((_t2)*(_t2)) + 0.8*_t0*_t7 + _t1 + 2.0*_t3*_t4 + _t5*a1 + 0.6666666666666666*((a1)*(a1)) + a1*(_t5 + 4.3*a1) + 0.0016666666666666668
     _t9 = 0.75*_t0 - _t1
     _t10 = 1.55*_t3
-    _t11 = _qd_theta1*a1
-    _t12 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t11
-    _t13 = _qd_theta1*_t3
-    _t14 = _t11 + _t13
-    _t15 = -_t13*_t6 + _t14*_t6
-    _t16 = -_qd_theta1 - _qd_theta2
-    _t17 = _qd_theta2*a2
-    _t18 = -_qd_theta1*_t7*a2 - _t14*_t2 - _t17
-    _t19 = -_qd_theta2*_t18 + _t12*_t2 + _t16*_t17
-    _t20 = _qd_theta2*_t15 + _t12*_t6
-    _t21 = 1.5*_t18
-    _t22 = 0.75*a2
-    _t23 = -_t16*_t22 + _t21
-    _t24 = -_t15*_t21 + _t15*_t23 - _t20*_t22
-    _t25 = numpy.sin(theta4)
-    _t26 = numpy.cos(theta4)
-    _t27 = _t15*_t26 + _t18*_t25
-    _t28 = -_t15*_t25 + _t18*_t26
-    _t29 = _qd_theta4 + _t16
-    _t30 = 0.3*_t28
-    _t31 = 0.3*_t25
-    _t32 = _qd_theta4*_t30 + 0.3*_t19*_t26 + _t20*_t31 - _t29*_t30
-    _t33 = -0.3*_qd_theta4*_t27 - _t19*_t31 + 0.3*_t20*_t26 + 0.3*_t27*_t29
-    _t34 = -0.5*_t16*_t18 - _t16*_t23 + 2.0*_t19 - _t25*_t33 + _t26*_t32
-    _t35 = 2.0*_t15*_t16 + 2.0*_t20 + _t25*_t32 + _t26*_t33
-    _t36 = -_t2*_t35 + _t34*_t6
-    _t37 = _t24 - _t3*_t36 - _t36*a1 + _t6*a2*(_t2*_t34 + _t35*_t6) + _tau_theta1
-    _t38 = 1.0/(_t8)
-    _t39 = _t38*(1.55*_t0*_t7 + _t10*_t3 + _t10*a1 - _t9)
-    _t40 = 1.55*_t0 - ((_t39)*(_t39))*_t8 - _t9
-    _t41 = 1.0/(_t40)
-    _t42 = 0.000135*_t38
-    _t43 = _t41*(_t39*_t42*_t8 - 0.000135)
-    _t44 = _t24 + _t35*a2 - _t37*_t39 + _tau_theta2
-    _t45 = _t37*_t38
-    _t46 = (-_t43*_t44 + 0.000135*_t45 + _tau_theta4)/(-1.8225e-08*((_t38)*(_t38))*_t8 - _t40*((_t43)*(_t43)) + 0.000135)
-    _t47 = _t41*_t44 - _t43*_t46
+    _t11 = -((_qd_theta1)*(_qd_theta1))*a1
+    _t12 = _t11*_t6
+    _t13 = -_qd_theta1 - _qd_theta2
+    _t14 = ((_t13)*(_t13))*a2
+    _t15 = _t11*_t2 - _t14
+    _t16 = numpy.sin(theta4)
+    _t17 = numpy.cos(theta4)
+    _t18 = _t12*_t16 + _t15*_t17
+    _t19 = _t12*_t17 - _t15*_t16
+    _t20 = -0.75*_t12*a2
+    _t21 = 0.3*_t18
+    _t22 = 0.3*_t19
+    _t23 = 0.75*_t14 + 2.0*_t15 - _t16*_t22 + _t17*_t21
+    _t24 = 2.0*_t12 + _t16*_t21 + _t17*_t22
+    _t25 = -_t2*_t24 + _t23*_t6
+    _t26 = _t20 - _t25*_t3 - _t25*a1 + _t6*a2*(_t2*_t23 + _t24*_t6) + _tau_theta1
+    _t27 = 1.0/(_t8)
+    _t28 = _t27*(1.55*_t0*_t7 + _t10*_t3 + _t10*a1 - _t9)
+    _t29 = 1.55*_t0 - ((_t28)*(_t28))*_t8 - _t9
+    _t30 = 1.0/(_t29)
+    _t31 = 0.000135*_t27
+    _t32 = _t30*(_t28*_t31*_t8 - 0.000135)
+    _t33 = _t20 + _t24*a2 - _t26*_t28 + _tau_theta2
+    _t34 = _t26*_t27
+    _t35 = (-_t32*_t33 + 0.000135*_t34 + _tau_theta4)/(-1.8225e-08*((_t27)*(_t27))*_t8 - _t29*((_t32)*(_t32)) + 0.000135)
+    _t36 = _t30*_t33 - _t32*_t35
 
     # Output terms (4 variable of 4; the rest from _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS)
     qdd[...] = _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS
-    qdd[:, 0] = -_t39*_t47 + _t42*_t46 + _t45
-    qdd[:, 1] = _t47
+    qdd[:, 0] = -_t28*_t36 + _t31*_t35 + _t34
+    qdd[:, 1] = _t36
     qdd[:, 2] = 1.25*_tau_d3 + 9.81
-    qdd[:, 3] = _t46
+    qdd[:, 3] = _t35
 
 
 def kinetic_energy_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3945,9 +4478,16 @@ def kinetic_energy_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, ou
             return _kinetic_energy_parametric_one(q.tolist(), qd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + ())
     flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_params.tolist())):
+                flat_out[row] = _kinetic_energy_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _kinetic_energy_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
@@ -4041,9 +4581,16 @@ def potential_energy_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndar
             return _potential_energy_parametric_one(q.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], params.shape[:-1])
     out = _output(out, batch + ())
     flat_out, flat_q, flat_params = _flatten(out, batch, q, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_params.tolist())):
+                flat_out[row] = _potential_energy_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         _potential_energy_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_params[start:stop])
@@ -4107,9 +4654,16 @@ def _inverse_dynamics_partials_parametric(q: ArrayLike, qd: ArrayLike, qdd: Arra
             return __inverse_dynamics_partials_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (2, 4, 4))
     flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_params.tolist())):
+                flat_out[row] = __inverse_dynamics_partials_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 4096):
         stop = start + 4096
         __inverse_dynamics_partials_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
@@ -4122,132 +4676,86 @@ def __inverse_dynamics_partials_parametric_one(q: list[float], qd: list[float], 
     theta4 = q[3]
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
-    _qd_theta4 = qd[3]
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (107)
+    # Intermediate terms (62)
     _t0 = _qd_theta1*a1
-    _t1 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t0
+    _t1 = -_qd_theta1*_t0
     _t2 = _qdd_theta1*a1
     _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = _qd_theta2*a2
-    _t5 = math.cos(theta2)
-    _t6 = _t5*a2
-    _t7 = _qd_theta1*_t6 + _t0
-    _t8 = _t5*_t7
-    _t9 = math.sin(theta2)
-    _t10 = ((_t9)*(_t9))*a2
-    _t11 = -_qd_theta1*_t10 - _t4 - _t8
-    _t12 = _t9*a2
-    _t13 = -_qdd_theta1*_t12 + _t1
-    _t14 = _qdd_theta1*_t6 + _t2
-    _t15 = _t13*_t5 + _t14*_t9
-    _t16 = -_qd_theta2*_t11 + _t15 + _t3*_t4
-    _t17 = _t13*_t9 - _t14*_t5
-    _t18 = -_qd_theta1*_t12*_t5 + _t7*_t9
-    _t19 = _qd_theta2*_t18 - _qdd_theta2*a2 + _t17
-    _t20 = _qd_theta4 + _t3
-    _t21 = math.cos(theta4)
-    _t22 = math.sin(theta4)
-    _t23 = _t11*_t21 - _t18*_t22
-    _t24 = 0.3*_t23
-    _t25 = 0.3*_t21
-    _t26 = 0.3*_t22
-    _t27 = _t16*_t25 + _t19*_t26
-    _t28 = _qd_theta4*_t24 - _t20*_t24 + _t27
-    _t29 = _t11*_t22 + _t18*_t21
-    _t30 = 0.3*_t29
-    _t31 = _t16*_t26
-    _t32 = -_qd_theta4*_t30 + 0.3*_t19*_t21 + 0.3*_t20*_t29 - _t31
-    _t33 = _t22*_t32
-    _t34 = -1.5*_t11
-    _t35 = _t3*a2
-    _t36 = 0.75*_t35
-    _t37 = 0.5*_t11
-    _t38 = 2.0*_t16 + _t21*_t28 - _t3*_t37 - _t3*(-_t34 - _t36) - _t33
-    _t39 = 2.0*_t18
-    _t40 = 0.75*a2
-    _t41 = _t21*_t32 + _t22*_t28
-    _t42 = 2.0*_t19 + _t3*_t39 - _t40*(-_qdd_theta1 - _qdd_theta2) + _t41
-    _t43 = 0.0
-    _t44 = ((_t5)*(_t5))*a2
-    _t45 = -_qd_theta1*_t44 + _t8
-    _t46 = _t9*a1
-    _t47 = -_t10 - _t44 - _t5*a1
-    _t48 = -_qd_theta2*_t18 - _qdd_theta1*_t10 - _qdd_theta1*_t44 - _t17
-    _t49 = -_qd_theta2*_t47 - _t4 + _t43*_t5
-    _t50 = -_t11 + _t35
-    _t51 = _qd_theta2*_t45 + _t15
-    _t52 = _qd_theta2*_t46 + _t43*_t9
-    _t53 = _t18*_t40
-    _t54 = -_t53
-    _t55 = -_t36
-    _t56 = -_t40*_t51 + _t45*_t55
-    _t57 = -_t40*_t52 + _t46*_t55 - _t54
-    _t58 = -_t53 - _t54
-    _t59 = _t34 + 1.5*_t35
-    _t60 = _t18*_t22 + _t21*_t45
-    _t61 = _t21*_t46 + _t22*_t47
-    _t62 = -_t22*a2
-    _t63 = -_t22
-    _t64 = _t18*_t21 + _t45*_t63
-    _t65 = -_t29
-    _t66 = _t21*_t47 + _t46*_t63
-    _t67 = -_t21*a2
-    _t68 = 0.3*_t64
-    _t69 = 0.3*_t21
-    _t70 = 0.3*_t22
-    _t71 = _qd_theta4*_t68 - _t20*_t68 + _t48*_t69 + _t51*_t70
-    _t72 = 0.3*_t65
-    _t73 = _qd_theta4*_t72 + _t19*_t25 - _t20*_t72 - _t31
-    _t74 = 0.3*_t66
-    _t75 = _qd_theta4*_t74 - _t20*_t74 + _t24 + _t49*_t69 + _t52*_t70
-    _t76 = 0.3*_t67
-    _t77 = _qd_theta4*_t76 + _t18*_t70 - _t20*_t76 + _t24 + _t50*_t69
-    _t78 = 0.3*_t60
-    _t79 = 0.3*_t63
-    _t80 = 0.3*_t21
-    _t81 = -_qd_theta4*_t78 + _t20*_t78 + _t48*_t79 + _t51*_t80
-    _t82 = -0.3*_qd_theta4*_t23 + 0.3*_t20*_t23 - _t27
-    _t83 = -_t30
-    _t84 = 0.3*_t61
-    _t85 = -_qd_theta4*_t84 + _t20*_t84 + _t49*_t79 + _t52*_t80 + _t83
-    _t86 = 0.3*_t62
-    _t87 = -_qd_theta4*_t86 + _t18*_t80 + _t20*_t86 + _t50*_t79 + _t83
-    _t88 = _t21*_t73 - _t41 + _t63*_t82
-    _t89 = _t21*_t28 + _t21*_t82 + _t22*_t73 - _t33
-    _t90 = _t21*_t87 + _t22*_t77
-    _t91 = 2.0*_t3
-    _t92 = -_t18*_t91 + _t21*_t71 + 2.0*_t48 + _t63*_t81
-    _t93 = _t37 - _t59
-    _t94 = _t21*_t75 - _t47*_t91 + 2.0*_t49 + _t63*_t85 + _t93
-    _t95 = _t21*_t77 + 2.0*_t35 + 2.0*_t50 + _t63*_t87 + _t93
-    _t96 = _t21*_t81 + _t22*_t71 + _t45*_t91 + 2.0*_t51
-    _t97 = _t21*_t85 + _t22*_t75 - _t39 + _t46*_t91 + 2.0*_t52
-    _t98 = -_t5
-    _t99 = _t38*_t5 + _t42*_t9
-    _t100 = _t9*_t92 + _t96*_t98 + _t99
-    _t101 = _t88*_t9 + _t89*_t98
-    _t102 = _t9*_t94 + _t97*_t98
-    _t103 = _t9*_t95 + _t90*_t98
-    _t104 = -_t12
-    _t105 = _t42*_t5
-    _t106 = _t38*_t9
+    _t4 = -_qdd_theta1 - _qdd_theta2
+    _t5 = _t3*a2
+    _t6 = math.cos(theta2)
+    _t7 = math.sin(theta2)
+    _t8 = _t1*_t6 + _t2*_t7
+    _t9 = -_t3*_t5 + _t8
+    _t10 = _t4*a2
+    _t11 = _t1*_t7 - _t2*_t6
+    _t12 = _t10 + _t11
+    _t13 = -0.5*_t5
+    _t14 = 1.5*_t13
+    _t15 = math.cos(theta4)
+    _t16 = math.sin(theta4)
+    _t17 = _t12*_t15 - _t16*_t9
+    _t18 = 0.3*_t16
+    _t19 = _t17*_t18
+    _t20 = _t12*_t16 + _t15*_t9
+    _t21 = -_t14*_t3 + 0.3*_t15*_t20 - _t19 + 2.0*_t9
+    _t22 = 0.3*_t15
+    _t23 = _t17*_t22 + _t18*_t20
+    _t24 = -0.75*_t10 + 2.0*_t12 + _t23
+    _t25 = -2.0*_t0
+    _t26 = -_t11
+    _t27 = _t25*_t7
+    _t28 = 2.0*_t5
+    _t29 = _t25*_t6 + _t28
+    _t30 = _t15*_t26 + _t16*_t8
+    _t31 = _t15*_t29 + _t16*_t27
+    _t32 = _t15*_t28
+    _t33 = -_t16
+    _t34 = _t15*_t8 + _t26*_t33
+    _t35 = -_t20
+    _t36 = _t15*_t27 + _t29*_t33
+    _t37 = _t28*_t33
+    _t38 = -_t18
+    _t39 = _t17*_t22 - _t23 + _t35*_t38
+    _t40 = _t17*_t18 - _t19 + _t20*_t22 + _t22*_t35
+    _t41 = _t18*_t32 + _t22*_t37
+    _t42 = 0.75*a2
+    _t43 = -_t42*_t8
+    _t44 = -_t27*_t42
+    _t45 = _t22*_t30 + 2.0*_t26 + _t34*_t38
+    _t46 = _t14 - 0.75*_t5
+    _t47 = _t22*_t31 + 2.0*_t29 + _t36*_t38 + _t46
+    _t48 = _t22*_t32 + 2.0*_t28 + _t37*_t38 + _t46
+    _t49 = _t18*_t30 + _t22*_t34 + 2.0*_t8
+    _t50 = _t18*_t31 + _t22*_t36 + 2.0*_t27
+    _t51 = -_t6
+    _t52 = _t21*_t6 + _t24*_t7
+    _t53 = _t45*_t7 + _t49*_t51 + _t52
+    _t54 = _t39*_t7 + _t40*_t51
+    _t55 = _t47*_t7 + _t50*_t51
+    _t56 = _t41*_t51 + _t48*_t7
+    _t57 = _t7*a2
+    _t58 = -_t57
+    _t59 = _t6*a2
+    _t60 = _t24*_t6
+    _t61 = _t21*_t7
 
     # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
     dtau = __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS.copy()
     _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _dtau[1] = _t100*_t6 + _t100*a1 + _t104*(_t105 - _t106 + _t5*_t92 + _t9*_t96) - _t12*(-_t105 + _t106) - _t56 - _t6*_t99
-    _dtau[3] = _t101*_t6 + _t101*a1 + _t104*(_t5*_t88 + _t89*_t9)
-    _dtau[5] = -_t56 - _t96*a2
-    _dtau[7] = -_t89*a2
-    _dtau[16] = _t102*_t6 + _t102*a1 + _t104*(_t5*_t94 + _t9*_t97) - _t57
-    _dtau[17] = _t103*_t6 + _t103*a1 + _t104*(_t5*_t95 + _t9*_t90) - _t58
-    _dtau[20] = -_t57 - _t97*a2
-    _dtau[21] = -_t58 - _t90*a2
+    _dtau[1] = -_t43 - _t52*_t59 + _t53*_t59 + _t53*a1 - _t57*(-_t60 + _t61) + _t58*(_t45*_t6 + _t49*_t7 + _t60 - _t61)
+    _dtau[3] = _t54*_t59 + _t54*a1 + _t58*(_t39*_t6 + _t40*_t7)
+    _dtau[5] = -_t43 - _t49*a2
+    _dtau[7] = -_t40*a2
+    _dtau[16] = -_t44 + _t55*_t59 + _t55*a1 + _t58*(_t47*_t6 + _t50*_t7)
+    _dtau[17] = _t56*_t59 + _t56*a1 + _t58*(_t41*_t7 + _t48*_t6)
+    _dtau[20] = -_t44 - _t50*a2
+    _dtau[21] = -_t41*a2
     return dtau
 
 
@@ -4257,131 +4765,552 @@ def __inverse_dynamics_partials_parametric_block(dtau: numpy.ndarray, q: numpy.n
     theta4 = q[:, 3]
     _qd_theta1 = qd[:, 0]
     _qd_theta2 = qd[:, 1]
-    _qd_theta4 = qd[:, 3]
     _qdd_theta1 = qdd[:, 0]
     _qdd_theta2 = qdd[:, 1]
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (107)
+    # Intermediate terms (62)
     _t0 = _qd_theta1*a1
-    _t1 = -((_qd_theta1)*(_qd_theta1))*a1 + _qd_theta1*_t0
+    _t1 = -_qd_theta1*_t0
     _t2 = _qdd_theta1*a1
     _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = _qd_theta2*a2
-    _t5 = numpy.cos(theta2)
-    _t6 = _t5*a2
-    _t7 = _qd_theta1*_t6 + _t0
-    _t8 = _t5*_t7
-    _t9 = numpy.sin(theta2)
-    _t10 = ((_t9)*(_t9))*a2
-    _t11 = -_qd_theta1*_t10 - _t4 - _t8
-    _t12 = _t9*a2
-    _t13 = -_qdd_theta1*_t12 + _t1
-    _t14 = _qdd_theta1*_t6 + _t2
-    _t15 = _t13*_t5 + _t14*_t9
-    _t16 = -_qd_theta2*_t11 + _t15 + _t3*_t4
-    _t17 = _t13*_t9 - _t14*_t5
-    _t18 = -_qd_theta1*_t12*_t5 + _t7*_t9
-    _t19 = _qd_theta2*_t18 - _qdd_theta2*a2 + _t17
-    _t20 = _qd_theta4 + _t3
-    _t21 = numpy.cos(theta4)
-    _t22 = numpy.sin(theta4)
-    _t23 = _t11*_t21 - _t18*_t22
-    _t24 = 0.3*_t23
-    _t25 = 0.3*_t21
-    _t26 = 0.3*_t22
-    _t27 = _t16*_t25 + _t19*_t26
-    _t28 = _qd_theta4*_t24 - _t20*_t24 + _t27
-    _t29 = _t11*_t22 + _t18*_t21
-    _t30 = 0.3*_t29
-    _t31 = _t16*_t26
-    _t32 = -_qd_theta4*_t30 + 0.3*_t19*_t21 + 0.3*_t20*_t29 - _t31
-    _t33 = _t22*_t32
-    _t34 = -1.5*_t11
-    _t35 = _t3*a2
-    _t36 = 0.75*_t35
-    _t37 = 0.5*_t11
-    _t38 = 2.0*_t16 + _t21*_t28 - _t3*_t37 - _t3*(-_t34 - _t36) - _t33
-    _t39 = 2.0*_t18
-    _t40 = 0.75*a2
-    _t41 = _t21*_t32 + _t22*_t28
-    _t42 = 2.0*_t19 + _t3*_t39 - _t40*(-_qdd_theta1 - _qdd_theta2) + _t41
-    _t43 = 0.0
-    _t44 = ((_t5)*(_t5))*a2
-    _t45 = -_qd_theta1*_t44 + _t8
-    _t46 = _t9*a1
-    _t47 = -_t10 - _t44 - _t5*a1
-    _t48 = -_qd_theta2*_t18 - _qdd_theta1*_t10 - _qdd_theta1*_t44 - _t17
-    _t49 = -_qd_theta2*_t47 - _t4 + _t43*_t5
-    _t50 = -_t11 + _t35
-    _t51 = _qd_theta2*_t45 + _t15
-    _t52 = _qd_theta2*_t46 + _t43*_t9
-    _t53 = _t18*_t40
-    _t54 = -_t53
-    _t55 = -_t36
-    _t56 = -_t40*_t51 + _t45*_t55
-    _t57 = -_t40*_t52 + _t46*_t55 - _t54
-    _t58 = -_t53 - _t54
-    _t59 = _t34 + 1.5*_t35
-    _t60 = _t18*_t22 + _t21*_t45
-    _t61 = _t21*_t46 + _t22*_t47
-    _t62 = -_t22*a2
-    _t63 = -_t22
-    _t64 = _t18*_t21 + _t45*_t63
-    _t65 = -_t29
-    _t66 = _t21*_t47 + _t46*_t63
-    _t67 = -_t21*a2
-    _t68 = 0.3*_t64
-    _t69 = 0.3*_t21
-    _t70 = 0.3*_t22
-    _t71 = _qd_theta4*_t68 - _t20*_t68 + _t48*_t69 + _t51*_t70
-    _t72 = 0.3*_t65
-    _t73 = _qd_theta4*_t72 + _t19*_t25 - _t20*_t72 - _t31
-    _t74 = 0.3*_t66
-    _t75 = _qd_theta4*_t74 - _t20*_t74 + _t24 + _t49*_t69 + _t52*_t70
-    _t76 = 0.3*_t67
-    _t77 = _qd_theta4*_t76 + _t18*_t70 - _t20*_t76 + _t24 + _t50*_t69
-    _t78 = 0.3*_t60
-    _t79 = 0.3*_t63
-    _t80 = 0.3*_t21
-    _t81 = -_qd_theta4*_t78 + _t20*_t78 + _t48*_t79 + _t51*_t80
-    _t82 = -0.3*_qd_theta4*_t23 + 0.3*_t20*_t23 - _t27
-    _t83 = -_t30
-    _t84 = 0.3*_t61
-    _t85 = -_qd_theta4*_t84 + _t20*_t84 + _t49*_t79 + _t52*_t80 + _t83
-    _t86 = 0.3*_t62
-    _t87 = -_qd_theta4*_t86 + _t18*_t80 + _t20*_t86 + _t50*_t79 + _t83
-    _t88 = _t21*_t73 - _t41 + _t63*_t82
-    _t89 = _t21*_t28 + _t21*_t82 + _t22*_t73 - _t33
-    _t90 = _t21*_t87 + _t22*_t77
-    _t91 = 2.0*_t3
-    _t92 = -_t18*_t91 + _t21*_t71 + 2.0*_t48 + _t63*_t81
-    _t93 = _t37 - _t59
-    _t94 = _t21*_t75 - _t47*_t91 + 2.0*_t49 + _t63*_t85 + _t93
-    _t95 = _t21*_t77 + 2.0*_t35 + 2.0*_t50 + _t63*_t87 + _t93
-    _t96 = _t21*_t81 + _t22*_t71 + _t45*_t91 + 2.0*_t51
-    _t97 = _t21*_t85 + _t22*_t75 - _t39 + _t46*_t91 + 2.0*_t52
-    _t98 = -_t5
-    _t99 = _t38*_t5 + _t42*_t9
-    _t100 = _t9*_t92 + _t96*_t98 + _t99
-    _t101 = _t88*_t9 + _t89*_t98
-    _t102 = _t9*_t94 + _t97*_t98
-    _t103 = _t9*_t95 + _t90*_t98
-    _t104 = -_t12
-    _t105 = _t42*_t5
-    _t106 = _t38*_t9
+    _t4 = -_qdd_theta1 - _qdd_theta2
+    _t5 = _t3*a2
+    _t6 = numpy.cos(theta2)
+    _t7 = numpy.sin(theta2)
+    _t8 = _t1*_t6 + _t2*_t7
+    _t9 = -_t3*_t5 + _t8
+    _t10 = _t4*a2
+    _t11 = _t1*_t7 - _t2*_t6
+    _t12 = _t10 + _t11
+    _t13 = -0.5*_t5
+    _t14 = 1.5*_t13
+    _t15 = numpy.cos(theta4)
+    _t16 = numpy.sin(theta4)
+    _t17 = _t12*_t15 - _t16*_t9
+    _t18 = 0.3*_t16
+    _t19 = _t17*_t18
+    _t20 = _t12*_t16 + _t15*_t9
+    _t21 = -_t14*_t3 + 0.3*_t15*_t20 - _t19 + 2.0*_t9
+    _t22 = 0.3*_t15
+    _t23 = _t17*_t22 + _t18*_t20
+    _t24 = -0.75*_t10 + 2.0*_t12 + _t23
+    _t25 = -2.0*_t0
+    _t26 = -_t11
+    _t27 = _t25*_t7
+    _t28 = 2.0*_t5
+    _t29 = _t25*_t6 + _t28
+    _t30 = _t15*_t26 + _t16*_t8
+    _t31 = _t15*_t29 + _t16*_t27
+    _t32 = _t15*_t28
+    _t33 = -_t16
+    _t34 = _t15*_t8 + _t26*_t33
+    _t35 = -_t20
+    _t36 = _t15*_t27 + _t29*_t33
+    _t37 = _t28*_t33
+    _t38 = -_t18
+    _t39 = _t17*_t22 - _t23 + _t35*_t38
+    _t40 = _t17*_t18 - _t19 + _t20*_t22 + _t22*_t35
+    _t41 = _t18*_t32 + _t22*_t37
+    _t42 = 0.75*a2
+    _t43 = -_t42*_t8
+    _t44 = -_t27*_t42
+    _t45 = _t22*_t30 + 2.0*_t26 + _t34*_t38
+    _t46 = _t14 - 0.75*_t5
+    _t47 = _t22*_t31 + 2.0*_t29 + _t36*_t38 + _t46
+    _t48 = _t22*_t32 + 2.0*_t28 + _t37*_t38 + _t46
+    _t49 = _t18*_t30 + _t22*_t34 + 2.0*_t8
+    _t50 = _t18*_t31 + _t22*_t36 + 2.0*_t27
+    _t51 = -_t6
+    _t52 = _t21*_t6 + _t24*_t7
+    _t53 = _t45*_t7 + _t49*_t51 + _t52
+    _t54 = _t39*_t7 + _t40*_t51
+    _t55 = _t47*_t7 + _t50*_t51
+    _t56 = _t41*_t51 + _t48*_t7
+    _t57 = _t7*a2
+    _t58 = -_t57
+    _t59 = _t6*a2
+    _t60 = _t24*_t6
+    _t61 = _t21*_t7
 
     # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
     dtau[...] = __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS
-    dtau[:, 0, 0, 1] = _t100*_t6 + _t100*a1 + _t104*(_t105 - _t106 + _t5*_t92 + _t9*_t96) - _t12*(-_t105 + _t106) - _t56 - _t6*_t99
-    dtau[:, 0, 0, 3] = _t101*_t6 + _t101*a1 + _t104*(_t5*_t88 + _t89*_t9)
-    dtau[:, 0, 1, 1] = -_t56 - _t96*a2
-    dtau[:, 0, 1, 3] = -_t89*a2
-    dtau[:, 1, 0, 0] = _t102*_t6 + _t102*a1 + _t104*(_t5*_t94 + _t9*_t97) - _t57
-    dtau[:, 1, 0, 1] = _t103*_t6 + _t103*a1 + _t104*(_t5*_t95 + _t9*_t90) - _t58
-    dtau[:, 1, 1, 0] = -_t57 - _t97*a2
-    dtau[:, 1, 1, 1] = -_t58 - _t90*a2
+    dtau[:, 0, 0, 1] = -_t43 - _t52*_t59 + _t53*_t59 + _t53*a1 - _t57*(-_t60 + _t61) + _t58*(_t45*_t6 + _t49*_t7 + _t60 - _t61)
+    dtau[:, 0, 0, 3] = _t54*_t59 + _t54*a1 + _t58*(_t39*_t6 + _t40*_t7)
+    dtau[:, 0, 1, 1] = -_t43 - _t49*a2
+    dtau[:, 0, 1, 3] = -_t40*a2
+    dtau[:, 1, 0, 0] = -_t44 + _t55*_t59 + _t55*a1 + _t58*(_t47*_t6 + _t50*_t7)
+    dtau[:, 1, 0, 1] = _t56*_t59 + _t56*a1 + _t58*(_t41*_t7 + _t48*_t6)
+    dtau[:, 1, 1, 0] = -_t44 - _t50*a2
+    dtau[:, 1, 1, 1] = -_t41*a2
+
+
+def rigid_body_dynamics_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Rigid-body torques M(q) s∘q̈ + C(q, q̇) s∘q̇ + g(q): inverse_dynamics without the drives' friction, motor armature included (Pinocchio's rnea with model.armature). Parameters from ``params``.
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or m/s².
+        params: shape (3,) or (..., 3), parameter values (a1, a2, d4) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+        params = _input_array("params", params, 3)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and params.ndim == 1:
+        try:
+            return _rigid_body_dynamics_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (4,))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_params.tolist())):
+                flat_out[row] = _rigid_body_dynamics_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _rigid_body_dynamics_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
+    return out
+
+
+def _rigid_body_dynamics_parametric_one(q: list[float], qd: list[float], qdd: list[float], params: list[float]) -> numpy.ndarray:
+    """rigid_body_dynamics_parametric of one configuration, in Python floats: shape (4,)."""
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (24)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    _t1 = _qdd_theta1*a1
+    _t2 = 0.5*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = -_qdd_theta1 - _qdd_theta2
+    _t5 = math.cos(theta2)
+    _t6 = math.sin(theta2)
+    _t7 = ((_t3)*(_t3))*a2
+    _t8 = _t0*_t5 + _t1*_t6 - _t7
+    _t9 = _t4*a2
+    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t11 = _t10 - 0.5*_t9
+    _t12 = math.cos(theta4)
+    _t13 = math.sin(theta4)
+    _t14 = _t10*_t13 + _t12*_t8
+    _t15 = _t10*_t12 - _t13*_t8
+    _t16 = _qdd_theta4 + _t4
+    _t17 = 0.000135*_t16
+    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*((a2)*(a2)) + 0.0008) + 2.5e-05*_t4
+    _t19 = 0.3*_t14
+    _t20 = 0.3*_t15
+    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
+    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
+    _t23 = _t21*_t6 - _t22*_t5
+
+    # Output terms (4 variable of 4; the rest from _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS)
+    tau_rb = _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS.copy()
+    _tau_rb = tau_rb.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _tau_rb[0] = _qdd_theta1*(0.16666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
+    _tau_rb[1] = -_t18 - _t22*a2
+    _tau_rb[2] = 0.8*_qdd_d3 - 7.848
+    _tau_rb[3] = _t17
+    return tau_rb
+
+
+def _rigid_body_dynamics_parametric_block(tau_rb: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write rigid_body_dynamics_parametric of n configurations into tau_rb (n, 4)."""
+    theta2 = q[:, 1]
+    theta4 = q[:, 3]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    _qdd_d3 = qdd[:, 2]
+    _qdd_theta4 = qdd[:, 3]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (24)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    _t1 = _qdd_theta1*a1
+    _t2 = 0.5*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = -_qdd_theta1 - _qdd_theta2
+    _t5 = numpy.cos(theta2)
+    _t6 = numpy.sin(theta2)
+    _t7 = ((_t3)*(_t3))*a2
+    _t8 = _t0*_t5 + _t1*_t6 - _t7
+    _t9 = _t4*a2
+    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t11 = _t10 - 0.5*_t9
+    _t12 = numpy.cos(theta4)
+    _t13 = numpy.sin(theta4)
+    _t14 = _t10*_t13 + _t12*_t8
+    _t15 = _t10*_t12 - _t13*_t8
+    _t16 = _qdd_theta4 + _t4
+    _t17 = 0.000135*_t16
+    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*((a2)*(a2)) + 0.0008) + 2.5e-05*_t4
+    _t19 = 0.3*_t14
+    _t20 = 0.3*_t15
+    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
+    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
+    _t23 = _t21*_t6 - _t22*_t5
+
+    # Output terms (4 variable of 4; the rest from _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS)
+    tau_rb[...] = _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS
+    tau_rb[:, 0] = _qdd_theta1*(0.16666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
+    tau_rb[:, 1] = -_t18 - _t22*a2
+    tau_rb[:, 2] = 0.8*_qdd_d3 - 7.848
+    tau_rb[:, 3] = _t17
+
+
+def nonlinear_effects_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Bias torques h(q, q̇) = C(q, q̇) s∘q̇ + g(q), no friction (Pinocchio's nonLinearEffects): tau = M s∘q̈ + h + friction(q̇). Parameters from ``params``.
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        params: shape (3,) or (..., 3), parameter values (a1, a2, d4) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        params = _input_array("params", params, 3)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and params.ndim == 1:
+        try:
+            return _nonlinear_effects_parametric_one(q.tolist(), qd.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (4,))
+    flat_out, flat_q, flat_qd, flat_params = _flatten(out, batch, q, qd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_params.tolist())):
+                flat_out[row] = _nonlinear_effects_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _nonlinear_effects_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_params[start:stop])
+    return out
+
+
+def _nonlinear_effects_parametric_one(q: list[float], qd: list[float], params: list[float]) -> numpy.ndarray:
+    """nonlinear_effects_parametric of one configuration, in Python floats: shape (4,)."""
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (17)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    _t1 = math.sin(theta2)
+    _t2 = _t0*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = math.cos(theta2)
+    _t5 = ((_t3)*(_t3))*a2
+    _t6 = _t0*_t4 - _t5
+    _t7 = math.sin(theta4)
+    _t8 = math.cos(theta4)
+    _t9 = _t2*_t7 + _t6*_t8
+    _t10 = _t2*_t8 - _t6*_t7
+    _t11 = -0.75*_t2*a2
+    _t12 = 0.3*_t9
+    _t13 = 0.3*_t10
+    _t14 = _t12*_t8 - _t13*_t7 + 0.75*_t5 + 2.0*_t6
+    _t15 = _t12*_t7 + _t13*_t8 + 2.0*_t2
+    _t16 = _t1*_t14 - _t15*_t4
+
+    # Output terms (2 variable of 4; the rest from _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS)
+    h = _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS.copy()
+    _h = h.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _h[0] = -_t1*a2*(_t1*_t15 + _t14*_t4) - _t11 + _t16*_t4*a2 + _t16*a1
+    _h[1] = -_t11 - _t15*a2
+    return h
+
+
+def _nonlinear_effects_parametric_block(h: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write nonlinear_effects_parametric of n configurations into h (n, 4)."""
+    theta2 = q[:, 1]
+    theta4 = q[:, 3]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (17)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    _t1 = numpy.sin(theta2)
+    _t2 = _t0*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = numpy.cos(theta2)
+    _t5 = ((_t3)*(_t3))*a2
+    _t6 = _t0*_t4 - _t5
+    _t7 = numpy.sin(theta4)
+    _t8 = numpy.cos(theta4)
+    _t9 = _t2*_t7 + _t6*_t8
+    _t10 = _t2*_t8 - _t6*_t7
+    _t11 = -0.75*_t2*a2
+    _t12 = 0.3*_t9
+    _t13 = 0.3*_t10
+    _t14 = _t12*_t8 - _t13*_t7 + 0.75*_t5 + 2.0*_t6
+    _t15 = _t12*_t7 + _t13*_t8 + 2.0*_t2
+    _t16 = _t1*_t14 - _t15*_t4
+
+    # Output terms (2 variable of 4; the rest from _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS)
+    h[...] = _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS
+    h[:, 0] = -_t1*a2*(_t1*_t15 + _t14*_t4) - _t11 + _t16*_t4*a2 + _t16*a1
+    h[:, 1] = -_t11 - _t15*a2
+
+
+def friction_smooth_parametric(qd: ArrayLike, epsilon: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Smooth friction: friction(q̇) with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation. Parameters from ``params``.
+
+    Args:
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        epsilon: shape (4,) or (..., 4), velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+        params: shape (3,) or (..., 3), parameter values (a1, a2, d4) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(epsilon) is numpy.ndarray and epsilon.dtype is _FLOAT64 and epsilon.shape == (4,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)
+    ):
+        qd = _input_array("qd", qd, 4)
+        epsilon = _input_array("epsilon", epsilon, 4)
+        params = _input_array("params", params, 3)
+    if out is None and qd.ndim == 1 and epsilon.ndim == 1 and params.ndim == 1:
+        try:
+            return _friction_smooth_parametric_one(qd.tolist(), epsilon.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = qd.shape[:-1] if qd.shape[:-1] == epsilon.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(qd.shape[:-1], epsilon.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (4,))
+    flat_out, flat_qd, flat_epsilon, flat_params = _flatten(out, batch, qd, epsilon, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_qd.tolist(), flat_epsilon.tolist(), flat_params.tolist())):
+                flat_out[row] = _friction_smooth_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _friction_smooth_parametric_block(flat_out[start:stop], flat_qd[start:stop], flat_epsilon[start:stop], flat_params[start:stop])
+    return out
+
+
+def _friction_smooth_parametric_one(qd: list[float], epsilon: list[float], params: list[float]) -> numpy.ndarray:
+    """friction_smooth_parametric of one configuration, in Python floats: shape (4,)."""
+
+    # Intermediate terms (0)
+
+    # Output terms (0 variable of 4; the rest from _FRICTION_SMOOTH_PARAMETRIC_CONSTANTS)
+    tau_f = _FRICTION_SMOOTH_PARAMETRIC_CONSTANTS.copy()
+    _tau_f = tau_f.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    return tau_f
+
+
+def _friction_smooth_parametric_block(tau_f: numpy.ndarray, qd: numpy.ndarray, epsilon: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write friction_smooth_parametric of n configurations into tau_f (n, 4)."""
+
+    # Intermediate terms (0)
+
+    # Output terms (0 variable of 4; the rest from _FRICTION_SMOOTH_PARAMETRIC_CONSTANTS)
+    tau_f[...] = _FRICTION_SMOOTH_PARAMETRIC_CONSTANTS
+
+
+def inverse_dynamics_smooth_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, epsilon: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
+    """Inverse dynamics with smooth friction, rigid_body_dynamics + friction_smooth: inverse_dynamics with σ = tanh(q̇/ε) in place of sign(q̇) in the Coulomb term (exact as ε → 0; within 1e-9 of |G| Tc for |q̇| ≥ 11 ε); for gradient-based solvers such as IPOPT, the exact function for simulation. Parameters from ``params``.
+
+    Args:
+        q: shape (4,) or (..., 4), joint positions, rad (revolute) or m (prismatic).
+        qd: shape (4,) or (..., 4), joint velocities, rad/s or m/s.
+        qdd: shape (4,) or (..., 4), joint accelerations, rad/s² or m/s².
+        epsilon: shape (4,) or (..., 4), velocity scale ε > 0 of each joint's smooth Coulomb friction, rad/s or m/s like qd (e.g. 0.01 rad/s).
+        params: shape (3,) or (..., 3), parameter values (a1, a2, d4) in the robot file's units.
+        out: optional C-contiguous float64 array of shape (..., 4) to
+            write the result into (the leading axes are those of the input).
+
+    Returns:
+        Array of shape (..., 4): joint torques N·m (revolute) and forces N (prismatic);
+        ``out`` itself when given.
+    """
+    # The common single call (float64 vectors) needs no conversion.
+    if not (
+        type(q) is numpy.ndarray and q.dtype is _FLOAT64 and q.shape == (4,)
+        and type(qd) is numpy.ndarray and qd.dtype is _FLOAT64 and qd.shape == (4,)
+        and type(qdd) is numpy.ndarray and qdd.dtype is _FLOAT64 and qdd.shape == (4,)
+        and type(epsilon) is numpy.ndarray and epsilon.dtype is _FLOAT64 and epsilon.shape == (4,)
+        and type(params) is numpy.ndarray and params.dtype is _FLOAT64 and params.shape == (3,)
+    ):
+        q = _input_array("q", q, 4)
+        qd = _input_array("qd", qd, 4)
+        qdd = _input_array("qdd", qdd, 4)
+        epsilon = _input_array("epsilon", epsilon, 4)
+        params = _input_array("params", params, 3)
+    if out is None and q.ndim == 1 and qd.ndim == 1 and qdd.ndim == 1 and epsilon.ndim == 1 and params.ndim == 1:
+        try:
+            return _inverse_dynamics_smooth_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), epsilon.tolist(), params.tolist())
+        except (ValueError, ArithmeticError):
+            pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == epsilon.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], epsilon.shape[:-1], params.shape[:-1])
+    out = _output(out, batch + (4,))
+    flat_out, flat_q, flat_qd, flat_qdd, flat_epsilon, flat_params = _flatten(out, batch, q, qd, qdd, epsilon, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_epsilon.tolist(), flat_params.tolist())):
+                flat_out[row] = _inverse_dynamics_smooth_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
+    for start in range(0, len(flat_out), 4096):
+        stop = start + 4096
+        _inverse_dynamics_smooth_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_epsilon[start:stop], flat_params[start:stop])
+    return out
+
+
+def _inverse_dynamics_smooth_parametric_one(q: list[float], qd: list[float], qdd: list[float], epsilon: list[float], params: list[float]) -> numpy.ndarray:
+    """inverse_dynamics_smooth_parametric of one configuration, in Python floats: shape (4,)."""
+    theta2 = q[1]
+    theta4 = q[3]
+    _qd_theta1 = qd[0]
+    _qd_theta2 = qd[1]
+    _qdd_theta1 = qdd[0]
+    _qdd_theta2 = qdd[1]
+    _qdd_d3 = qdd[2]
+    _qdd_theta4 = qdd[3]
+    a1 = params[0]
+    a2 = params[1]
+
+    # Intermediate terms (24)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    _t1 = _qdd_theta1*a1
+    _t2 = 0.5*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = -_qdd_theta1 - _qdd_theta2
+    _t5 = math.cos(theta2)
+    _t6 = math.sin(theta2)
+    _t7 = ((_t3)*(_t3))*a2
+    _t8 = _t0*_t5 + _t1*_t6 - _t7
+    _t9 = _t4*a2
+    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t11 = _t10 - 0.5*_t9
+    _t12 = math.cos(theta4)
+    _t13 = math.sin(theta4)
+    _t14 = _t10*_t13 + _t12*_t8
+    _t15 = _t10*_t12 - _t13*_t8
+    _t16 = _qdd_theta4 + _t4
+    _t17 = 0.000135*_t16
+    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*((a2)*(a2)) + 0.0008) + 2.5e-05*_t4
+    _t19 = 0.3*_t14
+    _t20 = 0.3*_t15
+    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
+    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
+    _t23 = _t21*_t6 - _t22*_t5
+
+    # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS)
+    tau = _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS.copy()
+    _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
+    _tau[0] = _qdd_theta1*(0.16666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
+    _tau[1] = -_t18 - _t22*a2
+    _tau[2] = 0.8*_qdd_d3 - 7.848
+    _tau[3] = _t17
+    return tau
+
+
+def _inverse_dynamics_smooth_parametric_block(tau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd: numpy.ndarray, epsilon: numpy.ndarray, params: numpy.ndarray) -> None:
+    """Write inverse_dynamics_smooth_parametric of n configurations into tau (n, 4)."""
+    theta2 = q[:, 1]
+    theta4 = q[:, 3]
+    _qd_theta1 = qd[:, 0]
+    _qd_theta2 = qd[:, 1]
+    _qdd_theta1 = qdd[:, 0]
+    _qdd_theta2 = qdd[:, 1]
+    _qdd_d3 = qdd[:, 2]
+    _qdd_theta4 = qdd[:, 3]
+    a1 = params[:, 0]
+    a2 = params[:, 1]
+
+    # Intermediate terms (24)
+    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    _t1 = _qdd_theta1*a1
+    _t2 = 0.5*_t1
+    _t3 = -_qd_theta1 - _qd_theta2
+    _t4 = -_qdd_theta1 - _qdd_theta2
+    _t5 = numpy.cos(theta2)
+    _t6 = numpy.sin(theta2)
+    _t7 = ((_t3)*(_t3))*a2
+    _t8 = _t0*_t5 + _t1*_t6 - _t7
+    _t9 = _t4*a2
+    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t11 = _t10 - 0.5*_t9
+    _t12 = numpy.cos(theta4)
+    _t13 = numpy.sin(theta4)
+    _t14 = _t10*_t13 + _t12*_t8
+    _t15 = _t10*_t12 - _t13*_t8
+    _t16 = _qdd_theta4 + _t4
+    _t17 = 0.000135*_t16
+    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*((a2)*(a2)) + 0.0008) + 2.5e-05*_t4
+    _t19 = 0.3*_t14
+    _t20 = 0.3*_t15
+    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
+    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
+    _t23 = _t21*_t6 - _t22*_t5
+
+    # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS)
+    tau[...] = _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS
+    tau[:, 0] = _qdd_theta1*(0.16666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
+    tau[:, 1] = -_t18 - _t22*a2
+    tau[:, 2] = 0.8*_qdd_d3 - 7.848
+    tau[:, 3] = _t17
 
 
 def regressor_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4415,9 +5344,16 @@ def regressor_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: Ar
             return _regressor_parametric_one(q.tolist(), qd.tolist(), qdd.tolist(), params.tolist())
         except (ValueError, ArithmeticError):
             pass  # math refuses what NumPy maps to nan or inf (sin(inf), 1/0): the block path
-    batch = numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
+    batch = q.shape[:-1] if q.shape[:-1] == qd.shape[:-1] == qdd.shape[:-1] == params.shape[:-1] else numpy.broadcast_shapes(q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], params.shape[:-1])
     out = _output(out, batch + (4, 56))
     flat_out, flat_q, flat_qd, flat_qdd, flat_params = _flatten(out, batch, q, qd, qdd, params)
+    if len(flat_out) <= _SCALAR_ROWS:  # row by row on the scalar path: see _SCALAR_ROWS
+        try:
+            for row, values in enumerate(zip(flat_q.tolist(), flat_qd.tolist(), flat_qdd.tolist(), flat_params.tolist())):
+                flat_out[row] = _regressor_parametric_one(*values)
+            return out
+        except (ValueError, ArithmeticError):
+            pass  # math refuses a row: the block path writes them all
     for start in range(0, len(flat_out), 512):
         stop = start + 512
         _regressor_parametric_block(flat_out[start:stop], flat_q[start:stop], flat_qd[start:stop], flat_qdd[start:stop], flat_params[start:stop])
@@ -4922,35 +5858,40 @@ def _inverse_kinematics_one(pose: list[list[float]]) -> numpy.ndarray:
     _pose_22 = pose[2][2]
     _pose_23 = pose[2][3]
 
-    # Intermediate terms (23)
+    # Intermediate terms (28)
     _t0 = -0.1*_pose_02 + _pose_03
     _t1 = -0.1*_pose_12 + _pose_13
     _t2 = -0.1*_pose_22 + _pose_23
     _t3 = -0.5*((_t0)*(_t0)) - 0.5*((_t1)*(_t1)) + 0.125
     _t4 = ((_t3)*(_t3))
     _t5 = math.sqrt(max(0.0, 0.014399999999999996 - _t4))
-    _t6 = 0.11999999999999998*_t5
-    _t7 = -0.11999999999999998*_t3
-    _t8 = math.atan2(-_t6, _t7)
-    _t9 = math.atan2(_t6, _t7)
-    _t10 = math.sin(_t8)
-    _t11 = 0.29999999999999993*math.cos(_t8) + 0.4
-    _t12 = 0.29999999999999993*_t10
-    _t13 = math.atan2(-_t0*_t12 + 1.0*_t1*_t11, _t0*_t11 + _t1*_t12)
-    _t14 = math.sin(_t9)
-    _t15 = 0.29999999999999993*math.cos(_t9) + 0.4
-    _t16 = 0.29999999999999993*_t14
-    _t17 = math.atan2(-_t0*_t16 + 1.0*_t1*_t15, _t0*_t15 + _t1*_t16)
-    _t18 = -1.0*_t2
-    _t19 = math.atan2(1.0*_pose_01, -1.0*_pose_11)
-    _t20 = 0.5 - 0.15915494309189535*_t19
-    _t21 = 6.283185307179586 - _t19
+    _t6 = math.atan2(_t5, _t3)
+    _t7 = _t6 + 3.141592653589793
+    _t8 = 3.141592653589793 - _t6
+    _t9 = (1.0/math.sqrt(0.014399999999999996*_t4 + 0.014399999999999996*((_t5)*(_t5))))
+    _t10 = 0.11999999999999998*_t5*_t9
+    _t11 = -_t10
+    _t12 = -0.03599999999999998*_t3*_t9 + 0.4
+    _t13 = 0.29999999999999993*_t11
+    _t14 = -1.0*_t1*_t12
+    _t15 = _t0*_t12
+    _t16 = math.atan2(-_t0*_t13 - _t14, _t1*_t13 + _t15)
+    _t17 = math.atan2(1.0*_pose_01, -1.0*_pose_11)
+    _t18 = 0.29999999999999993*_t10
+    _t19 = math.atan2(-_t0*_t18 - _t14, _t1*_t18 + _t15)
+    _t20 = 0.15915494309189535*_t7 + 0.5
+    _t21 = _t7 + 6.283185307179586
+    _t22 = -1.0*_t2
+    _t23 = -0.15915494309189535*_t17
+    _t24 = -_t17
+    _t25 = 0.15915494309189535*_t8 + 0.5
+    _t26 = _t8 + 6.283185307179586
     _c0 = 0.014400000000014398 - _t4
 
     # Output terms: 2 rows, NaN where a condition is not >= 0
     return numpy.array((
-        (_t13, _t8, _t18, _t13 + _t21 + _t8 - 6.283185307179586*math.ceil(0.15915494309189535*_t13 + _t20 + 0.15915494309189535*_t8),) if _c0 >= 0.0 else _IK_NAN_ROW,
-        (_t17, _t9, _t18, _t17 + _t21 + _t9 - 6.283185307179586*math.ceil(0.15915494309189535*_t17 + _t20 + 0.15915494309189535*_t9),) if _c0 >= 0.0 else _IK_NAN_ROW,
+        (_t16, _t21 - 6.283185307179586*math.ceil(_t20), _t22, _t16 + _t21 + _t24 - 6.283185307179586*math.ceil(0.15915494309189535*_t16 + _t20 + _t23),) if _c0 >= 0.0 else _IK_NAN_ROW,
+        (_t19, _t26 - 6.283185307179586*math.ceil(_t25), _t22, _t19 + _t24 + _t26 - 6.283185307179586*math.ceil(0.15915494309189535*_t19 + _t23 + _t25),) if _c0 >= 0.0 else _IK_NAN_ROW,
     ))
 
 
@@ -4965,41 +5906,46 @@ def _inverse_kinematics_block(solutions: numpy.ndarray, pose: numpy.ndarray) -> 
     _pose_22 = pose[:, 2, 2]
     _pose_23 = pose[:, 2, 3]
 
-    # Intermediate terms (23)
+    # Intermediate terms (28)
     _t0 = -0.1*_pose_02 + _pose_03
     _t1 = -0.1*_pose_12 + _pose_13
     _t2 = -0.1*_pose_22 + _pose_23
     _t3 = -0.5*((_t0)*(_t0)) - 0.5*((_t1)*(_t1)) + 0.125
     _t4 = ((_t3)*(_t3))
     _t5 = numpy.sqrt(numpy.maximum(0.0, 0.014399999999999996 - _t4))
-    _t6 = 0.11999999999999998*_t5
-    _t7 = -0.11999999999999998*_t3
-    _t8 = numpy.arctan2(-_t6, _t7)
-    _t9 = numpy.arctan2(_t6, _t7)
-    _t10 = numpy.sin(_t8)
-    _t11 = 0.29999999999999993*numpy.cos(_t8) + 0.4
-    _t12 = 0.29999999999999993*_t10
-    _t13 = numpy.arctan2(-_t0*_t12 + 1.0*_t1*_t11, _t0*_t11 + _t1*_t12)
-    _t14 = numpy.sin(_t9)
-    _t15 = 0.29999999999999993*numpy.cos(_t9) + 0.4
-    _t16 = 0.29999999999999993*_t14
-    _t17 = numpy.arctan2(-_t0*_t16 + 1.0*_t1*_t15, _t0*_t15 + _t1*_t16)
-    _t18 = -1.0*_t2
-    _t19 = numpy.arctan2(1.0*_pose_01, -1.0*_pose_11)
-    _t20 = 0.5 - 0.15915494309189535*_t19
-    _t21 = 6.283185307179586 - _t19
+    _t6 = numpy.arctan2(_t5, _t3)
+    _t7 = _t6 + 3.141592653589793
+    _t8 = 3.141592653589793 - _t6
+    _t9 = (1.0/numpy.sqrt(0.014399999999999996*_t4 + 0.014399999999999996*((_t5)*(_t5))))
+    _t10 = 0.11999999999999998*_t5*_t9
+    _t11 = -_t10
+    _t12 = -0.03599999999999998*_t3*_t9 + 0.4
+    _t13 = 0.29999999999999993*_t11
+    _t14 = -1.0*_t1*_t12
+    _t15 = _t0*_t12
+    _t16 = numpy.arctan2(-_t0*_t13 - _t14, _t1*_t13 + _t15)
+    _t17 = numpy.arctan2(1.0*_pose_01, -1.0*_pose_11)
+    _t18 = 0.29999999999999993*_t10
+    _t19 = numpy.arctan2(-_t0*_t18 - _t14, _t1*_t18 + _t15)
+    _t20 = 0.15915494309189535*_t7 + 0.5
+    _t21 = _t7 + 6.283185307179586
+    _t22 = -1.0*_t2
+    _t23 = -0.15915494309189535*_t17
+    _t24 = -_t17
+    _t25 = 0.15915494309189535*_t8 + 0.5
+    _t26 = _t8 + 6.283185307179586
     _c0 = 0.014400000000014398 - _t4
 
     # Output terms: 2 rows, NaN where a condition is not >= 0
-    solutions[:, 0, 0] = _t13
-    solutions[:, 0, 1] = _t8
-    solutions[:, 0, 2] = _t18
-    solutions[:, 0, 3] = _t13 + _t21 + _t8 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t13 + _t20 + 0.15915494309189535*_t8)
+    solutions[:, 0, 0] = _t16
+    solutions[:, 0, 1] = _t21 - 6.283185307179586*numpy.ceil(_t20)
+    solutions[:, 0, 2] = _t22
+    solutions[:, 0, 3] = _t16 + _t21 + _t24 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t16 + _t20 + _t23)
     solutions[~((_c0 >= 0.0)), 0] = numpy.nan
-    solutions[:, 1, 0] = _t17
-    solutions[:, 1, 1] = _t9
-    solutions[:, 1, 2] = _t18
-    solutions[:, 1, 3] = _t17 + _t21 + _t9 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t17 + _t20 + 0.15915494309189535*_t9)
+    solutions[:, 1, 0] = _t19
+    solutions[:, 1, 1] = _t26 - 6.283185307179586*numpy.ceil(_t25)
+    solutions[:, 1, 2] = _t22
+    solutions[:, 1, 3] = _t19 + _t24 + _t26 - 6.283185307179586*numpy.ceil(0.15915494309189535*_t19 + _t23 + _t25)
     solutions[~((_c0 >= 0.0)), 1] = numpy.nan
 
 
