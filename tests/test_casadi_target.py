@@ -142,7 +142,11 @@ def test_module_namespace_holds_only_the_api(cas):
                       "gravity", "friction", "forward_dynamics", "kinetic_energy",
                       "potential_energy", "regressor", "base_regressor", "base_parameters",
                       "DYNAMIC_PARAMETER_NAMES", "DYNAMIC_PARAMETERS", "BASE_PARAMETER_NAMES",
-                      "BASE_PARAMETERS"}
+                      "BASE_PARAMETERS", "inverse_dynamics_derivatives",
+                      "forward_dynamics_derivatives", "rigid_body_dynamics", "nonlinear_effects",
+                      "friction_smooth", "inverse_dynamics_smooth", "IK_SOLUTIONS",
+                      "IK_FREE_JOINT", "inverse_kinematics", "inverse_kinematics_branch",
+                      "inverse_kinematics_batch"}
 
 
 def test_import_in_a_fresh_interpreter_loads_neither_derive_nor_sympy():
