@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import sympy as sp
 
+from derive.codegen.latex.base_form import base_parameter_context
 from derive.codegen.latex.dynamics import (
     MAX_DYNAMICS_OPERATIONS,
     dynamics_context,
@@ -41,6 +42,9 @@ from derive.symbolic.dynamics import Dynamics, rate_symbols
 from derive.symbolic.jacobian_dot import jacobian_rate
 from derive.symbolic.kinematics import Kinematics
 
+if TYPE_CHECKING:
+    from derive.codegen.identification_routines import Identification
+
 TIDY_MAX_OPERATIONS = 600  # matrices with longer entries are not tidied (they are not printed)
 # jinja2 syntax of the LaTeX templates: LaTeX's braces, % and # stay literal.
 LATEX_SYNTAX = {
@@ -55,7 +59,7 @@ LATEX_SYNTAX = {
 
 def latex_context(
     kin: Kinematics, routines: tuple[PreparedRoutine, ...], dyn: Dynamics | None = None,
-    width: PageWidth | None = None,
+    width: PageWidth | None = None, ident: Identification | None = None,
 ) -> dict[str, Any]:
     """Everything ``templates/latex/*.tex.jinja`` render, as strings (``routines`` unused),
     every display laid out for ``width`` (default: ``onecolumn``, 345 pt).
@@ -65,7 +69,9 @@ def latex_context(
     (``\\cos\\theta_{1}``, for ``equations.tex``) and ``forms.shorthand`` (``c_{1}``,
     ``s_{23}``, listed in ``legend``; for ``derivation.tex`` and ``equations_shorthand.tex``,
     labels ``derive:<robot>:short:…``). Entries longer than ``MAX_OPERATIONS`` operations
-    (M, g, C: ``MAX_DYNAMICS_OPERATIONS``) are not written out expanded.
+    (M, g, C: ``MAX_DYNAMICS_OPERATIONS``) are not written out expanded. With ``ident`` (the
+    regressor and base parameters of a robot with inertial data), ``base`` holds M and g
+    in the base parameters and their table (:func:`base_parameter_context`).
 
     Raises:
         ValueError: a joint's ``latex`` is neither one symbol nor the default for its name
@@ -185,6 +191,8 @@ def latex_context(
         "label_prefix": prefix,
         "short_label_prefix": f"{prefix}short:",
         "dynamics": equations_of_motion,
+        "base": (base_parameter_context(ident, dyn, short, width, prefix)
+                 if ident is not None and dyn is not None and not kin.definitions else None),
         "forms": {
             name: {**kinematics_form(kin, Layout(printer, budget, width), last, rate_of_jacobian),
                    "dynamics": dynamics_form(dynamics, Layout(printer, budget, width), prefix,

@@ -105,6 +105,13 @@ class LatexKinematicsPrinter(LatexPrinter):
                                       list(self.joint_order), self.shorthand, self.leading,
                                       [*self.trailing, *names])
 
+    def with_parameters(self, names: Mapping[sp.Symbol, str]) -> LatexKinematicsPrinter:
+        r"""This printer also naming ``names`` (the base parameters), which are written first
+        in products and lead sums in the order listed (``\mathrm{ZZ}_{1\mathrm{R}} + …``)."""
+        return LatexKinematicsPrinter({**self._settings["symbol_names"], **names},
+                                      list(self.joint_order), self.shorthand,
+                                      [*names, *self.leading], list(self.trailing))
+
     def _as_ordered_terms(self, expr: sp.Expr, order: str | None = None) -> list[sp.Expr]:
         def key(term: sp.Expr) -> tuple[bool, int, int, bool]:
             rates = [self.trailing[s] for s in term.free_symbols if s in self.trailing]

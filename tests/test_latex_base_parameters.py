@@ -1,0 +1,146 @@
+"""LaTeX target, the equations of motion in the base parameters (issue 25, the write-up):
+every entry of M and g written in β evaluates, with the generated NumPy module's
+``BASE_PARAMETERS``, to its ``mass_matrix`` and ``gravity``; every regrouped β written in the
+standard parameters evaluates, with ``DYNAMIC_PARAMETERS``, to its ``BASE_PARAMETERS`` value,
+and so does every value the text lists; the write-up compiles without overfull boxes at the
+three widths. Needs pdflatex for the compile tests (see tests/test_latex_target.py).
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+import derive
+from derive.codegen import TARGETS
+from derive.codegen.identification_routines import identification
+from derive.codegen.latex import LATEX_SYNTAX, latex_context, page_width
+from derive.codegen.latex.base_form import parameter_latex
+from derive.codegen.latex.measure import WIDTH_PRESETS
+from derive.model.robot import default_latex, load_robot, parse_robot
+from derive.output.render import template_environment
+from derive.symbolic.dynamics import derive_dynamics
+from derive.symbolic.kinematics import derive_kinematics
+from tests.conftest import REPO
+from tests.test_latex_dynamics import SCARA, pdflatex, stated_entries  # noqa: F401
+from tests.test_latex_target import LatexValue, compile_tex, import_file, legend_values
+from tests.test_latex_width import overfull_widths
+
+ROBOTS = {"planar_2r": "planar_2r", "dyn_scara_mm": SCARA, "puma560": "puma560"}
+SECTION = r"\subsection{In the base parameters}"
+
+
+def loaded(robot: str):
+    source = ROBOTS[robot]
+    return load_robot(source) if isinstance(source, str) else parse_robot(
+        source.read_bytes(), str(source))
+
+
+def derivation(robot: str, width: str = "onecolumn") -> str:
+    """derivation.tex of ``robot`` rendered with its regressor and base parameters."""
+    kin = derive_kinematics(loaded(robot))
+    context = latex_context(kin, (), derive_dynamics(kin), page_width(width),
+                            ident=identification(kin))
+    files = TARGETS["latex"].rendered_artifacts(
+        template_environment().overlay(**LATEX_SYNTAX), kin.robot, context, width)
+    return files["derivation.tex"]
+
+
+@pytest.fixture(scope="module")
+def modules(tmp_path_factory):
+    out = tmp_path_factory.mktemp("generated")
+    derive.generate([SCARA], out, targets=["numpy"])
+    paths = {"dyn_scara_mm": out / "dyn_scara_mm" / "kinematics_numpy.py",
+             **{robot: REPO / "generated" / robot / "kinematics_numpy.py"
+                for robot in ("planar_2r", "puma560")}}
+    return {robot: import_file(path, f"{robot}_numpy_for_base") for robot, path in paths.items()}
+
+
+@pytest.fixture(scope="module")
+def write_ups():
+    return {robot: derivation(robot) for robot in ROBOTS}
+
+
+def parameter_values(module) -> dict[str, float]:
+    """LaTeX name → value of every standard (π) and base (β) parameter of ``module``."""
+    values = {parameter_latex(name): float(value) for name, value in
+              zip(module.DYNAMIC_PARAMETER_NAMES, module.DYNAMIC_PARAMETERS, strict=True)}
+    return values | {parameter_latex(name): float(value) for name, value in
+                     zip(module.BASE_PARAMETER_NAMES, module.BASE_PARAMETERS, strict=True)}
+
+
+@pytest.mark.parametrize("robot", list(ROBOTS))
+def test_m_and_g_in_base_parameters_equal_the_numpy_module(write_ups, modules, rng, robot):
+    module, tex = modules[robot], write_ups[robot]
+    section = tex.split(SECTION)[1]
+    robot_file = loaded(robot)
+    joints = [joint.latex for joint in robot_file.moving_joints]
+    known = {default_latex(p.name): float(p.value) for p in robot_file.parameters}
+    checked = 0
+    for _ in range(3):
+        q = rng.uniform(-np.pi, np.pi, module.DOF)
+        values = {**known, **parameter_values(module), **dict(zip(joints, q, strict=True))}
+        values |= legend_values(tex, LatexValue(values))  # the shorthand c_{1}, s_{23}
+        evaluate = LatexValue(values)
+        for name, matrix in (("M", module.mass_matrix(q)), ("g", module.gravity(q)[:, None])):
+            written, zero, long = stated_entries(section, name)
+            if name == "M":
+                written |= {(c, r): text for (r, c), text in written.items()}
+                zero |= {(c, r) for r, c in zero}
+                long |= {(c, r) for r, c in long}
+            cells = {(r, c) for r in range(matrix.shape[0]) for c in range(matrix.shape[1])}
+            assert set(written) | zero | long == cells, name
+            for r, c in zero:
+                assert matrix[r, c] == pytest.approx(0, abs=1e-9), (name, r, c)
+            for (r, c), text in written.items():
+                tolerance = 1e-5 + 1e-4 * abs(matrix[r, c])
+                assert evaluate(text) == pytest.approx(matrix[r, c], abs=tolerance), (name, r, c)
+                checked += 1
+    assert checked >= 3 * 2 * module.DOF
+    if robot != "puma560":  # the Puma's M_11, M_12, M_13 are still over the bound
+        assert not any(stated_entries(section, name)[2] for name in "Mg"), robot
+
+
+@pytest.mark.parametrize("robot", list(ROBOTS))
+def test_the_base_parameters_table(write_ups, modules, robot):
+    """Each regrouped β = K π as printed, with the file's π, is the module's β; the listed
+    values are the module's."""
+    module, section = modules[robot], write_ups[robot].split(SECTION)[1]
+    standard = {parameter_latex(name): float(value) for name, value in
+                zip(module.DYNAMIC_PARAMETER_NAMES, module.DYNAMIC_PARAMETERS, strict=True)}
+    known = {default_latex(p.name): float(p.value) for p in loaded(robot).parameters}
+    evaluate = LatexValue(known | standard)
+    base = {parameter_latex(name): float(value) for name, value in
+            zip(module.BASE_PARAMETER_NAMES, module.BASE_PARAMETERS, strict=True)}
+    regrouped = section.split(r"\begin{align*}")[1].split(r"\end{align*}")[0]
+    entries = re.split(r" \\displaybreak\[0\] \\\\\n", regrouped.strip())
+    assert entries
+    for entry in entries:
+        name, text = entry.replace("\\\\*\n&\\quad ", " ").split(" &= ")
+        assert r"\mathrm{R}" in name
+        assert evaluate(text) == pytest.approx(base[name], rel=1e-5, abs=1e-9), name
+    listed = re.search(r"For this arm \(SI\): (.*?)\.\n", section, re.DOTALL).group(1)
+    for name, value in re.findall(r"\$(.*?) = (-?[\d.]+(?: \\cdot 10\^\{-?\d+\})?)\$", listed):
+        number = float(value.replace(r" \cdot 10^{", "e").rstrip("}"))
+        assert number == pytest.approx(base[name], rel=1e-5), name
+
+
+@pytest.mark.parametrize("width", list(WIDTH_PRESETS))
+@pytest.mark.parametrize("robot", ["dyn_scara_mm", "puma560"])
+def test_the_section_compiles_without_overfull_boxes(pdflatex, tmp_path, robot, width):  # noqa: F811
+    tex = tmp_path / "derivation.tex"
+    tex.write_text(derivation(robot, width))
+    assert not overfull_widths(compile_tex(pdflatex, tex, runs=2))
+
+
+def test_without_the_identification_there_is_no_section():
+    kin = derive_kinematics(load_robot("planar_2r"))
+    assert latex_context(kin, (), derive_dynamics(kin))["base"] is None
+
+
+def test_names():
+    assert parameter_latex("ZZ1R") == r"\mathrm{ZZ}_{1\mathrm{R}}"
+    assert parameter_latex("m12") == "m_{12}"
+    assert parameter_latex("fcp3") == r"\mathrm{fcp}_{3}"
