@@ -1,6 +1,6 @@
 """LaTeX target, the equations of motion in the base parameters (issue 25, the write-up):
-every entry of M and g written in β evaluates, with the generated NumPy module's
-``BASE_PARAMETERS``, to its ``mass_matrix`` and ``gravity``; every regrouped β written in the
+every entry of M, g and C written in β evaluates, with the generated NumPy module's
+``BASE_PARAMETERS``, to its ``mass_matrix``, ``gravity`` and ``coriolis``; every regrouped β written in the
 standard parameters evaluates, with ``DYNAMIC_PARAMETERS``, to its ``BASE_PARAMETERS`` value,
 and so does every value the text lists; the write-up compiles without overfull boxes at the
 three widths. Needs pdflatex for the compile tests (see tests/test_latex_target.py).
@@ -19,6 +19,7 @@ from derive.codegen.identification_routines import identification
 from derive.codegen.latex import LATEX_SYNTAX, latex_context, page_width
 from derive.codegen.latex.base_form import parameter_latex
 from derive.codegen.latex.measure import WIDTH_PRESETS
+from derive.codegen.latex.notation import dotted
 from derive.model.robot import default_latex, load_robot, parse_robot
 from derive.output.render import template_environment
 from derive.symbolic.dynamics import derive_dynamics
@@ -72,7 +73,7 @@ def parameter_values(module) -> dict[str, float]:
 
 
 @pytest.mark.parametrize("robot", list(ROBOTS))
-def test_m_and_g_in_base_parameters_equal_the_numpy_module(write_ups, modules, rng, robot):
+def test_m_g_and_c_in_base_parameters_equal_the_numpy_module(write_ups, modules, rng, robot):
     module, tex = modules[robot], write_ups[robot]
     section = tex.split(SECTION)[1]
     robot_file = loaded(robot)
@@ -81,10 +82,13 @@ def test_m_and_g_in_base_parameters_equal_the_numpy_module(write_ups, modules, r
     checked = 0
     for _ in range(3):
         q = rng.uniform(-np.pi, np.pi, module.DOF)
-        values = {**known, **parameter_values(module), **dict(zip(joints, q, strict=True))}
+        qd = rng.uniform(-1.0, 1.0, module.DOF)
+        values = {**known, **parameter_values(module), **dict(zip(joints, q, strict=True)),
+                  **{dotted(latex, r"\dot"): rate for latex, rate in zip(joints, qd, strict=True)}}
         values |= legend_values(tex, LatexValue(values))  # the shorthand c_{1}, s_{23}
         evaluate = LatexValue(values)
-        for name, matrix in (("M", module.mass_matrix(q)), ("g", module.gravity(q)[:, None])):
+        for name, matrix in (("M", module.mass_matrix(q)), ("g", module.gravity(q)[:, None]),
+                             ("C", module.coriolis(q, qd))):
             written, zero, long = stated_entries(section, name)
             if name == "M":
                 written |= {(c, r): text for (r, c), text in written.items()}
@@ -98,9 +102,11 @@ def test_m_and_g_in_base_parameters_equal_the_numpy_module(write_ups, modules, r
                 tolerance = 1e-5 + 1e-4 * abs(matrix[r, c])
                 assert evaluate(text) == pytest.approx(matrix[r, c], abs=tolerance), (name, r, c)
                 checked += 1
-    assert checked >= 3 * 2 * module.DOF
+    assert checked >= 3 * 3 * module.DOF
     if robot != "puma560":  # the Puma's M_11, M_12, M_13 are still over the bound
         assert not any(stated_entries(section, name)[2] for name in "Mg"), robot
+    if robot == "planar_2r":  # the test SCARA's C_11, C_12, C_14 and many of the Puma's are
+        assert not stated_entries(section, "C")[2]
 
 
 @pytest.mark.parametrize("robot", list(ROBOTS))

@@ -1,4 +1,4 @@
-"""The write-up's M and g in the base parameters β (τ = Y_b β): their entries and β's table."""
+"""The write-up's M, g and C in the base parameters β (τ = Y_b β): their entries, β's table."""
 
 from __future__ import annotations
 
@@ -51,7 +51,8 @@ class BaseForm:
 
     Attributes:
         names: LaTeX of every symbol M and g hold beyond the robot's (β and π's names).
-        matrices: ``"M"`` (DOF×DOF) and ``"g"`` (DOF×1), SI coordinates, in the β symbols.
+        matrices: ``"M"`` (DOF×DOF), ``"g"`` (DOF×1) and ``"C"`` (DOF×DOF, Christoffel),
+            SI coordinates, in the β symbols.
         parameters: per base parameter (LaTeX name, K π in π's symbols, SI value).
         left_out: LaTeX names of the β whose value is 0 (left out of M and g).
         friction: LaTeX names of the friction β (they act through τ_f, not M or g).
@@ -102,10 +103,12 @@ def base_form(ident: Identification, parameter_values: Mapping[sp.Symbol, sp.Exp
         for i in range(dof):
             if not short[j] and short[i]:
                 mass[j, i] = mass[i, j]
+    coriolis = _christoffel(mass, reg.q, reg.qd, reg.si_scale)
     keys = [*(base.symbols[k] for k in used), *masses]
-    matrices = {name: matrix.applyfunc(lambda entry: entry if entry is _LONG else
-                    _tidy_dynamics_entry(expander.expand(sp.expand(entry)), keys, ()))
-                for name, matrix in (("M", mass), ("g", gravity))}
+    matrices = {name: matrix.applyfunc(lambda entry, rates=rates: entry if entry is _LONG else
+                    _tidy_dynamics_entry(expander.expand(sp.expand(entry)), keys, rates))
+                for name, matrix, rates in (("M", mass, ()), ("g", gravity, ()),
+                                            ("C", coriolis, reg.qd))}
     names = {symbol: parameter_latex(name) for symbol, name in zip(base.symbols, base.names,
                                                                   strict=True)}
     # π's names, each β's kept parameter first: ZZ1R = ZZ1 − m1 − m2 + Ia1
@@ -118,6 +121,29 @@ def base_form(ident: Identification, parameter_values: Mapping[sp.Symbol, sp.Exp
     return BaseForm(names=names, matrices=matrices, parameters=parameters,
                     left_out=tuple(names[base.symbols[k]] for k in zero),
                     friction=tuple(names[base.symbols[k]] for k in friction))
+
+
+def _christoffel(mass: sp.Matrix, q: Sequence[sp.Symbol], qd: Sequence[sp.Symbol],
+                 scale: Sequence[sp.Expr]) -> sp.Matrix:
+    """C of ``mass`` as the derivation builds it, C_kj = Σ_i Γ_ijk (s_i q̇_i) with
+    Γ_ijk = ½ (∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k) in the SI coordinates s∘q (``q``, ``qd``
+    in the file's units); an entry that needs an entry of M not expanded is not either."""
+    dof = len(q)
+    derivative = {(r, c, i): sp.expand(mass[r, c].diff(q[i])) / scale[i]
+                  for r in range(dof) for c in range(dof) for i in range(dof)
+                  if mass[r, c] is not _LONG}
+    coriolis = sp.zeros(dof, dof)
+    for k in range(dof):
+        for j in range(dof):
+            needed = [(k, j, i) for i in range(dof)] + [(k, i, j) for i in range(dof)] + [
+                (i, j, k) for i in range(dof)]
+            if any(key not in derivative for key in needed):
+                coriolis[k, j] = _LONG
+                continue
+            coriolis[k, j] = sum(
+                (derivative[k, j, i] + derivative[k, i, j] - derivative[i, j, k])
+                * scale[i] * qd[i] / 2 for i in range(dof))
+    return coriolis
 
 
 def _rounded(expr: sp.Expr) -> sp.Expr:
@@ -151,5 +177,6 @@ def base_parameter_context(ident: Identification, dyn: Dynamics, printer: LatexK
         "M": quantity(layout, "M", form.matrices["M"], f"{prefix}M_base", budget=budget,
                       symmetric=True),
         "g": quantity(layout, "g", form.matrices["g"], f"{prefix}g_base", budget=budget),
+        "C": quantity(layout, "C", form.matrices["C"], f"{prefix}C_base", budget=budget),
         "max_operations": BASE_MAX_OPERATIONS,
     }
