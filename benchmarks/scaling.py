@@ -38,6 +38,31 @@ def random_chain(joints: int, seed: int = 2026) -> str:
     return "\n".join(lines) + "\n"
 
 
+def random_inertial_chain(joints: int, seed: int = 2026) -> str:
+    """:func:`random_chain` with seeded generic inertial data on every row: mass 0.5–3 kg,
+    centre of mass within ±0.1 m, principal moments 0.02–0.05 kg·m² with products of
+    inertia within ±0.003 kg·m² (a valid body), and a motor (inertia, gear ratio, viscous
+    and Coulomb friction) on every joint, so no entry of M, C or g vanishes by symmetry."""
+    rng = random.Random(seed * 1000 + joints + 500)
+    text = random_chain(joints, seed).replace(f'name = "chain_{joints}"',
+                                              f'name = "inertial_{joints}"', 1)
+    rows = text.split("[[joints]]")
+
+    def value(low: float, high: float) -> str:
+        return f"{rng.uniform(low, high):.4f}"
+
+    for row in range(1, len(rows)):
+        com = ", ".join(value(-0.1, 0.1) for _ in range(3))
+        moments = ", ".join(f"{key} = {value(0.02, 0.05)}" for key in ("xx", "yy", "zz"))
+        products = ", ".join(f"{key} = {value(-0.003, 0.003)}" for key in ("xy", "xz", "yz"))
+        rows[row] += (f"mass = {value(0.5, 3.0)}\ncom = [{com}]\n"
+                      f"inertia = {{ {moments}, {products} }}\n"
+                      f"motor_inertia = {rng.uniform(1e-5, 1e-4):.3g}\ngear_ratio = {value(20, 100)}\n"
+                      f"viscous_friction = {rng.uniform(1e-4, 1e-3):.3g}\n"
+                      f"coulomb_friction = [{value(0.001, 0.01)}, -{value(0.001, 0.01)}]\n")
+    return "[[joints]]".join(rows)
+
+
 # argv: a standard-DH robot file. Prints the seconds to multiply its link transforms and
 # sympy.simplify every entry of each H_0^i (link by link): the naive closed form.
 SIMPLIFY_SCRIPT = """

@@ -292,3 +292,23 @@ def test_hsr_prismatic_joint_carries_the_weight_beyond_it_in_newtons():
         step = arm.inverse_dynamics(q, np.zeros(4), qdd) - arm.inverse_dynamics(q, np.zeros(4), np.zeros(4))
         assert step[2] == pytest.approx(carried, rel=1e-12)
         assert arm.mass_matrix(q)[2, 2] == pytest.approx(carried, rel=1e-12)
+
+
+def test_coriolis_from_the_recursion_is_the_christoffel_one(random_arm, monkeypatch):
+    """Long chains take C column by column from the recursion (derive/symbolic/coriolis.py):
+    forced on a short arm (with a base, a payload, fixed and prismatic rows), the same C as
+    the Christoffel symbols of M give."""
+    import derive.symbolic.dynamics as dynamics
+
+    robot, arm, _ = random_arm
+    monkeypatch.setattr(dynamics, "CORIOLIS_RECURSION_MIN_DOF", 1)
+    files = render_robot(robot, targets=["numpy"]).files
+    recursive = ModuleType("recursive_coriolis")
+    exec(compile(files[f"{robot.name}/kinematics_numpy.py"], "recursive", "exec"),
+         recursive.__dict__)
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        q, qd, _ = random_state(arm, rng)
+        expected = arm.coriolis(q, qd)
+        np.testing.assert_allclose(recursive.coriolis(q, qd), expected,
+                                   rtol=1e-12, atol=1e-12 * (1 + np.abs(expected).max()))

@@ -337,6 +337,23 @@ def test_the_wall_time_budget_stops_a_derivation(monkeypatch):
         derive_kinematics(robot)
 
 
+def test_the_wall_time_budget_is_checked_inside_the_common_subexpressions(monkeypatch):
+    """SymPy's cse takes its symbols from a generator that checks the budget (derive/codegen/
+    routine.py), so one routine's CSE stops near the limit instead of after it."""
+    import sympy as sp
+
+    import derive.codegen.routine as routine
+
+    robot = parse_robot(chain_text(2, ODD_TWISTS).encode(), "odd.toml")
+    x, y = sp.symbols("x y")
+    intermediates = [(sp.Symbol(f"_d{k}"), (sp.cos(x) + k) * (sp.sin(y) + 1)) for k in range(3)]
+    with budget.derivation(robot) as active:
+        active.max_seconds = -1.0  # run out after the derivation started
+        with pytest.raises(BudgetError, match=r"odd.toml: .* \(stopped at sharing the terms of "
+                           r"coriolis after"):
+            routine._shared_terms(intermediates, [x * y], "coriolis")
+
+
 @pytest.mark.exhaustive
 def test_a_64_joint_odd_chain_derives_in_the_recursive_form_in_bounded_time():
     """64 joints (the file limit), odd twists, symbolic lengths: the closed forms would grow

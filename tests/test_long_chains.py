@@ -329,3 +329,25 @@ def test_a_long_chain_with_inertial_data(tmp_path, rng, pdflatex):  # noqa: F811
     document = tmp_path / "derivation.tex"
     document.write_text(tex)
     assert_no_overfull_boxes(compile_tex(pdflatex, document))
+
+
+def test_chains_beyond_the_identification_bound_leave_out_the_regressor(tmp_path, monkeypatch):
+    """Above IDENTIFICATION_MAX_DOF joints (lowered here to 2) a chain with inertial data gets
+    no regressor routines, with one note; the rest of its dynamics is there and runs."""
+    import derive.codegen.identification_routines as identification_routines
+
+    monkeypatch.setattr(identification_routines, "IDENTIFICATION_MAX_DOF", 2)
+    text = random_chain_text(3, seed=7).replace(
+        'type = "', 'mass = 1.5\ncom = [0.01, -0.02, 0.03]\n'
+        'inertia = { xx = 0.02, yy = 0.03, zz = 0.04 }\ntype = "')
+    (tmp_path / "random_3.toml").write_text(text)
+    notes: list[str] = []
+    robot = load_robot(tmp_path / "random_3.toml")
+    files = render_robot(robot, targets=["numpy", "casadi"], note=notes.append).files
+    assert notes == ["random_3: regressor, base_regressor and base_parameters left out "
+                     "(3 joints, more than 2)"]
+    module = ModuleType("_random_3_dynamics")
+    exec(compile(files["random_3/kinematics_numpy.py"], module.__name__, "exec"), module.__dict__)
+    assert not hasattr(module, "regressor") and not hasattr(module, "base_parameters")
+    assert module.inverse_dynamics(np.zeros(3), np.zeros(3), np.zeros(3)).shape == (3,)
+    assert "def regressor" not in files["random_3/kinematics_casadi.py"]

@@ -27,6 +27,7 @@ from derive.codegen.numpy_target import (
 )
 from derive.codegen.identification_routines import Identification
 from derive.codegen.spec import Output, PreparedRoutine
+from derive.symbolic import budget
 from derive.symbolic.dynamics import Dynamics
 from derive.symbolic.kinematics import Kinematics
 
@@ -120,6 +121,7 @@ def casadi_context(
 
 def _routine_view(prepared: PreparedRoutine, printer: CasadiPrinter) -> dict[str, Any]:
     routine = prepared.routine
+    budget.check(f"printing {routine.name}")
     used = prepared.used_symbols
     output_docs = []
     outputs = []

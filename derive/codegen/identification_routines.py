@@ -46,6 +46,20 @@ def _floats(values: tuple[sp.Expr, ...], parameter_values: Mapping[sp.Symbol, sp
     return tuple(float(sp.sympify(value).xreplace(substitutions)) for value in values)
 
 
+# Chains beyond this many joints get no regressor, base regressor or base parameters: their
+# derivation and the base parameters' rank search take minutes there (16 joints: over a
+# third of the time of numpy + casadi) for a use rare on such chains; a note says so.
+IDENTIFICATION_MAX_DOF = 12
+
+
+def identification_note(kin: Kinematics) -> str | None:
+    """Why ``kin.robot`` (with inertial data) gets no identification routines, or None."""
+    if kin.robot.dof <= IDENTIFICATION_MAX_DOF:
+        return None
+    return (f"{kin.robot.name}: regressor, base_regressor and base_parameters left out "
+            f"({kin.robot.dof} joints, more than {IDENTIFICATION_MAX_DOF})")
+
+
 def identification(kin: Kinematics) -> Identification:
     """The regressor and base parameters of ``kin.robot`` (which must have inertial data)."""
     reg = derive_regressor(kin)

@@ -24,6 +24,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from derive.codegen.identification_routines import Identification
 from derive.codegen.spec import PreparedRoutine
+from derive.symbolic import budget
 from derive.symbolic.dynamics import Dynamics
 from derive.symbolic.kinematics import Kinematics
 from derive.model.robot import JointType, Robot
@@ -197,6 +198,7 @@ def _routine_view(
     prepared: PreparedRoutine, printer: NumpyKinematicsPrinter, scalar: MathKinematicsPrinter
 ) -> dict[str, Any]:
     routine = prepared.routine
+    budget.check(f"printing {routine.name}")
     used = prepared.used_symbols
     (output,) = prepared.outputs
     inputs = [

@@ -21,7 +21,7 @@ shared: SymPy's extra optimisation pass costs time in proportion to the written-
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 
 import sympy as sp
 from sympy.simplify.cse_main import tree_cse
@@ -38,6 +38,7 @@ from derive.symbolic.kinematics import FLOAT_DIGITS, Kinematics, operation_count
 from derive.symbolic.recorder import is_trivial
 
 CANONICAL_MAX_OPERATIONS = 2000
+CHECK_EVERY = 200  # definitions or shared terms between two budget checks
 OPT_CSE_MAX_OPERATIONS = 300_000
 
 
@@ -253,7 +254,7 @@ def prepare(routine: Routine, parameter_values: Mapping[sp.Symbol, sp.Expr]) -> 
     ]
     sizes: dict[sp.Expr, int] = {}
     largest = max((operation_count(entry, sizes) for entry in entries), default=0)
-    symbols = sp.numbered_symbols("_t", real=True)
+    symbols = _checked_symbols("_t", f"sharing the terms of {routine.name}")
     budget.check(f"sharing the terms of {routine.name}")
     if largest <= CANONICAL_MAX_OPERATIONS:
         intermediates, reduced = _shortest_cse(entries, routine.arguments)
@@ -291,7 +292,9 @@ def _prepare_definitions(
     values: dict[sp.Symbol, sp.Expr] = dict(parameter_values)
     memo: dict[sp.Expr, tuple[sp.Expr, bool]] = {}
     kept: list[tuple[sp.Symbol, sp.Expr]] = []
-    for symbol, expression in routine.definitions:
+    for number, (symbol, expression) in enumerate(routine.definitions):
+        if number % CHECK_EVERY == 0:
+            budget.check(f"preparing {routine.name}")
         value = _numeric(expression.xreplace(values), memo)
         if value.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
             raise DynamicsError(
@@ -331,7 +334,7 @@ def _prepare_definitions(
             intermediates.append((inlined[symbol], expression))
     reduced = [entry.xreplace(inlined) for entry in entries]
     budget.check(f"sharing the terms of {routine.name}")
-    intermediates, reduced = _shared_terms(intermediates, reduced)
+    intermediates, reduced = _shared_terms(intermediates, reduced, routine.name)
     outputs = []
     position = 0
     for output in routine.outputs:
@@ -343,7 +346,7 @@ def _prepare_definitions(
 
 
 def _shared_terms(
-    intermediates: list[tuple[sp.Symbol, sp.Expr]], entries: list[sp.Expr]
+    intermediates: list[tuple[sp.Symbol, sp.Expr]], entries: list[sp.Expr], name: str
 ) -> tuple[list[tuple[sp.Symbol, sp.Expr]], list[sp.Expr]]:
     """CSE across a routine's intermediates and entries (sines and cosines of the joints,
     repeated products of the recursion), merged into one evaluation order numbered
@@ -351,7 +354,7 @@ def _shared_terms(
     count = len(intermediates)
     replacements, reduced = sp.cse(
         [expression for _, expression in intermediates] + entries,
-        symbols=sp.numbered_symbols("_s", real=True), order="none")
+        symbols=_checked_symbols("_s", f"sharing the terms of {name}"), order="none")
     definitions = dict(replacements)
     aliases: dict[sp.Symbol, sp.Expr] = {}  # intermediates that became one shared term
     for (symbol, _), expression in zip(intermediates, reduced[:count], strict=True):
@@ -386,6 +389,16 @@ def _shared_terms(
     return renamed, [entry.xreplace(names) for entry in reduced[count:]]
 
 
+def _checked_symbols(prefix: str, what: str) -> Iterator[sp.Symbol]:
+    """``sp.numbered_symbols(prefix, real=True)`` that checks the derivation budget every
+    ``CHECK_EVERY`` symbols: SymPy's ``cse`` takes one per shared term, so a CSE that runs
+    past the budget stops inside, near the limit, with the budget's one-line message."""
+    for number, symbol in enumerate(sp.numbered_symbols(prefix, real=True)):
+        if number % CHECK_EVERY == 0:
+            budget.check(what)
+        yield symbol
+
+
 def _shortest_cse(
     entries: list[sp.Expr], arguments: tuple[Argument, ...]
 ) -> tuple[list[tuple[sp.Symbol, sp.Expr]], list[sp.Expr]]:
@@ -400,7 +413,7 @@ def _shortest_cse(
     factors = [function(symbol) for argument in arguments for symbol in argument.symbols
                for function in (sp.sin, sp.cos)]
     collected = [_collected(entry, factors) for entry in entries]
-    candidates = [sp.cse(candidate, symbols=sp.numbered_symbols("_t", real=True), order="canonical")
+    candidates = [sp.cse(candidate, symbols=_checked_symbols("_t", "sharing terms"), order="canonical")
                   for candidate in (entries, collected)]
     return min(candidates, key=_cse_operations)
 

@@ -28,7 +28,7 @@ from derive._version import __version__
 from derive.codegen import TARGETS, CasadiCTarget, default_targets, header
 from derive.codegen.casadi_c_target import C_STEM
 from derive.codegen.latex import page_width
-from derive.codegen.identification_routines import identification
+from derive.codegen.identification_routines import identification, identification_note
 from derive.codegen.routine import prepared_routines
 from derive.model.robot import (
     FileKindError,
@@ -134,9 +134,12 @@ def render_robot(
         if dyn is not None and dyn.no_forward_dynamics is not None and note is not None:
             note(f"{robot.name}: {dyn.no_forward_dynamics}; forward_dynamics and "
                  "forward_dynamics_derivatives left out")
-        if robot.has_dynamics:
+        skipped = identification_note(kin) if robot.has_dynamics else None
+        if skipped is not None and note is not None:
+            note(skipped)
+        if robot.has_dynamics and skipped is None:
             say(f"{robot.name}: deriving the regressor and the base parameters")
-        ident = identification(kin) if robot.has_dynamics else None
+        ident = identification(kin) if robot.has_dynamics and skipped is None else None
         say(f"{robot.name}: preparing the routines (common subexpressions)")
         routines = prepared_routines(kin, dyn, ident)
         files = {

@@ -23,7 +23,9 @@ Every non-trivial vector component is recorded as an intermediate symbol (as Sym
 does), so the expressions stay as large as one step of the recursion and the code grows
 linearly with the chain; nothing is simplified as a whole matrix. The algorithms are
 recursive Newton–Euler for τ and g, the composite-rigid-body algorithm for M, forward-mode
-differentiation of M's intermediates for the Christoffel symbols of C, and an LDLᵀ solve of
+differentiation of M's intermediates for the Christoffel symbols of C (from
+``CORIOLIS_RECURSION_MIN_DOF`` joints on, the same C column by column from the recursion,
+:mod:`derive.symbolic.coriolis`, quadratic instead of cubic in N), and an LDLᵀ solve of
 M q̈ = τ − C q̇ − g − friction for the forward dynamics — left out (None, with the reason
 in ``no_forward_dynamics``) when a joint moves no inertia and M is singular.
 """
@@ -37,10 +39,12 @@ import sympy as sp
 
 from derive.model.robot import Body, Joint, JointType, Robot, RobotFileError
 from derive.symbolic import budget
+from derive.symbolic.coriolis import recursive_coriolis
 from derive.symbolic.inertia_check import singular_mass_message
 from derive.symbolic.kinematics import Kinematics, joint_axes_in_child_frames, placement_matrix
 from derive.symbolic.newton_euler import body_forces
 from derive.symbolic.recorder import Definition, Recorder
+from derive.symbolic.spatial import inertia_times, transform_force, transform_motion
 from derive.symbolic.vectors import (
     Vector,
     add,
@@ -52,6 +56,10 @@ from derive.symbolic.vectors import (
     zero,
 )
 
+
+# From this many joints on, C comes from the recursion (:mod:`derive.symbolic.coriolis`, O(N²)
+# terms) instead of the Christoffel symbols of M's intermediates (O(N³)): the same matrix.
+CORIOLIS_RECURSION_MIN_DOF = 8
 
 METRES_PER_UNIT = {"m": sp.Integer(1), "cm": sp.Rational(1, 100), "mm": sp.Rational(1, 1000)}
 
@@ -92,7 +100,7 @@ class Dynamics:
         si_scale: per moving joint, the factor from file units to SI (1 for revolute).
         inverse_dynamics: τ(q, q̇, q̈), DOF, N·m / N (rigid body, armature and friction).
         mass_matrix: M(q), DOF×DOF, armature included, SI coordinates.
-        coriolis: C(q, q̇), DOF×DOF, from Christoffel symbols (Ṁ − 2C skew-symmetric).
+        coriolis: C(q, q̇), DOF×DOF, of the Christoffel symbols (Ṁ − 2C skew-symmetric).
         gravity: g(q), DOF, N·m / N.
         friction: the torque friction takes, DOF, N·m / N (toolbox Link.friction negated).
         forward_dynamics: q̈(q, q̇, τ), DOF, file units per s²; None when M is singular.
@@ -175,7 +183,11 @@ def derive_dynamics(kin: Kinematics) -> Dynamics:
     mass = chain.mass_matrix(mass_recorder)
 
     coriolis_recorder = Recorder("C")
-    coriolis = chain.coriolis(coriolis_recorder, mass_recorder.definitions, mass, q, si_rates)
+    if robot.dof >= CORIOLIS_RECURSION_MIN_DOF:
+        coriolis = recursive_coriolis(coriolis_recorder, chain.links, si_rates, chain._motion,
+                                      chain._joint_force)
+    else:
+        coriolis = chain.coriolis(coriolis_recorder, mass_recorder.definitions, mass, q, si_rates)
 
     forward_recorder = Recorder("qdd")
     if singular is None:
@@ -316,7 +328,7 @@ class _Chain:
             force = recorder.vector(add(force, carried[1]))
             if link.index is not None:
                 torques[link.index] = recorder.record(self._joint_force(link, moment, force))
-            carried = _transform_force(recorder, link, moment, force)
+            carried = transform_force(recorder, link, moment, force)
         return torques
 
     def mass_matrix(self, recorder: Recorder) -> list[list[sp.Expr]]:
@@ -334,12 +346,12 @@ class _Chain:
                 continue
             budget.check(f"the mass matrix at {link.joint.name}")
             omega, velocity = self._motion(link, sp.Integer(1))
-            moment, force = _spatial_inertia_times(composite[position], omega, velocity)
+            moment, force = inertia_times(composite[position], omega, velocity)
             moment, force = recorder.vector(moment), recorder.vector(force)
             matrix[link.index][link.index] = recorder.record(
                 self._joint_force(link, moment, force) + self.armature[link.index])
             for parent in range(position - 1, -1, -1):
-                moment, force = _transform_force(recorder, self.links[parent + 1], moment, force)
+                moment, force = transform_force(recorder, self.links[parent + 1], moment, force)
                 if self.links[parent].index is not None:
                     entry = recorder.record(self._joint_force(self.links[parent], moment, force))
                     matrix[link.index][self.links[parent].index] = entry
@@ -393,7 +405,7 @@ class _Chain:
         omega, velocity = zero(), zero()
         terms = []
         for link in self.links:
-            omega, velocity = _transform_motion(recorder, link, omega, velocity)
+            omega, velocity = transform_motion(recorder, link, omega, velocity)
             if link.index is not None:
                 joint_omega, joint_velocity = self._motion(link, rates[link.index])
                 omega = recorder.vector(add(omega, joint_omega))
@@ -462,41 +474,8 @@ def _differentiate(recorder: Recorder, definitions: Sequence[Definition],
     return [[recorder.record(derivative(entry)) for entry in row] for row in entries]
 
 
-
-
-
-
-
-
-
-
-def _transform_motion(recorder: Recorder, link: _Link, omega: Vector, velocity: Vector) -> tuple[Vector, Vector]:
-    """A motion (ω, v) of frame i−1 expressed in frame i: (Rᵀω, Rᵀ(v + ω × p))."""
-    rotated_omega = recorder.vector(matrix_transpose_times(link.rotation, omega))
-    rotated_velocity = recorder.vector(
-        matrix_transpose_times(link.rotation, add(velocity, cross(omega, link.origin))))
-    return rotated_omega, rotated_velocity
-
-
-def _transform_force(recorder: Recorder, link: _Link, moment: Vector, force: Vector) -> tuple[Vector, Vector]:
-    """A force (n, f) of frame i expressed in frame i−1: (R n + p × R f, R f)."""
-    rotated_force = recorder.vector(matrix_times(link.rotation, force))
-    rotated_moment = recorder.vector(
-        add(matrix_times(link.rotation, moment), cross(link.origin, rotated_force)))
-    return rotated_moment, rotated_force
-
-
 def _inertia_times(link: _Link, omega: Vector, velocity: Vector) -> tuple[Vector, Vector]:
-    return _spatial_inertia_times((link.mass, link.first_moment, link.inertia), omega, velocity)
-
-
-def _spatial_inertia_times(inertia: tuple[sp.Expr, Vector, sp.Matrix], omega: Vector,
-                           velocity: Vector) -> tuple[Vector, Vector]:
-    """Momentum of a motion: (I_o ω + h × v, m v − h × ω)."""
-    mass, first_moment, rotational = inertia
-    moment = add(matrix_times(rotational, omega), cross(first_moment, velocity))
-    linear = add(scaled(velocity, mass), scaled(cross(first_moment, omega), -1))
-    return moment, linear
+    return inertia_times((link.mass, link.first_moment, link.inertia), omega, velocity)
 
 
 def _transform_inertia(recorder: Recorder, link: _Link, mass: sp.Expr, first_moment: Vector,
