@@ -354,6 +354,8 @@ def equations_in(tex: str) -> dict[tuple[str, int, int], str]:
     (``J_{\\omega}`` or ``J_{v,k}``, -2, column) → the axis's name."""
     stated: dict[tuple[str, int, int], str] = {}
     tex = tex.split(r"\section{Equations of motion}")[0]  # tests/test_latex_dynamics.py
+    tex = re.sub(r"\\section\{Inverse kinematics\}.*?(?=\\section)", "", tex,
+                 flags=re.DOTALL)  # tests/test_latex_inverse_kinematics.py
     for name in zero_names(tex):  # J's zero entries, named in a line of text
         if match := re.fullmatch(r"J_\{(\d),?(\d+)\}", name):
             stated[("J", int(match.group(1)) - 1, int(match.group(2)) - 1)] = "0"

@@ -17,6 +17,7 @@ from derive.codegen.latex.dynamics import (
     recursive_dynamics_matrices,
 )
 from derive.codegen.latex.frames import generic_link, kinematics_form, tidy_matrix
+from derive.codegen.latex.inverse_kinematics import inverse_kinematics_context
 from derive.codegen.latex.layout import MAX_OPERATIONS, Layout, OperationBudget
 from derive.codegen.latex.measure import (
     TWO_COLUMN_MAX_WIDTH,
@@ -79,6 +80,7 @@ def latex_context(
     """
     del routines
     width = width or page_width()
+    inverse = inverse_kinematics_context(kin, width, f"derive:{kin.robot.name}:")
     for joint in kin.robot.joints:
         if not (LATEX_SYMBOL.match(joint.latex) or joint.latex == default_latex(joint.name)):
             raise ValueError(
@@ -191,6 +193,7 @@ def latex_context(
         "label_prefix": prefix,
         "short_label_prefix": f"{prefix}short:",
         "dynamics": equations_of_motion,
+        "inverse_kinematics": inverse,
         "base": (base_parameter_context(ident, dyn, short, width, prefix)
                  if ident is not None and dyn is not None and not kin.definitions else None),
         "forms": {
