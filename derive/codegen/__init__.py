@@ -135,9 +135,9 @@ class LatexTarget(Target):
         ident: Identification | None = None,
     ) -> dict[str, str]:
         """File name → text, rendered by an overlay of ``environment`` with ``LATEX_SYNTAX``,
-        laid out for ``width`` (``--latex-width``; default ``onecolumn``); ``ident`` is not
-        written (yet)."""
-        context = latex_context(kin, routines, dyn, page_width(width))
+        laid out for ``width`` (``--latex-width``; default ``onecolumn``); with ``ident`` the
+        equations of motion also in the base parameters."""
+        context = latex_context(kin, routines, dyn, page_width(width), ident=ident)
         return self.rendered_artifacts(environment.overlay(**LATEX_SYNTAX), kin.robot, context,
                                        width)
 
