@@ -20,7 +20,7 @@ import casadi
 import numpy as np
 from numpy.typing import ArrayLike
 
-from derive.compiled.routine import MAP_SIZES, CompiledRoutine, _refuse_subclass
+from derive.compiled.routine import MAP_SIZES, CompiledRoutine, _refuse_subclass, mapped_rows
 
 NAME = "inverse_kinematics"
 _FLOAT64 = np.dtype(np.float64)
@@ -186,16 +186,7 @@ class CompiledInverseKinematics:
     def _evaluate_rows(self, flat: list[np.ndarray], flat_out: np.ndarray) -> None:
         """Poses (n, 4, 4) (and values (n,)) of ``flat`` into ``flat_out`` (n, S, DOF)."""
         mine = self.buffers()
-        count, start = len(flat_out), 0
-        for size, buffer, trigger in mine.maps:
-            while count - start >= size:
-                stop = start + size
-                for index, array in enumerate(flat):
-                    buffer.set_arg(index, memoryview(array[start:stop]))
-                buffer.set_res(0, memoryview(flat_out[start:stop]))
-                trigger()
-                start = stop
-        for row in range(start, count):
+        for row in range(mapped_rows(mine.maps, flat, flat_out), len(flat_out)):
             mine.pose[...] = flat[0][row]
             if len(flat) == 2:
                 mine.free[0] = flat[1][row]

@@ -170,16 +170,7 @@ class CompiledRoutine:
     def _evaluate_batch(mine: ThreadBuffers, flat: list[np.ndarray], flat_out: np.ndarray) -> None:
         """Rows of ``flat`` (each (n, DOF), C order) into ``flat_out`` (n, *shape), with the
         thread's buffers ``mine``."""
-        count, start = len(flat_out), 0
-        for size, buffer, trigger in mine.maps:
-            while count - start >= size:
-                stop = start + size
-                for index, array in enumerate(flat):
-                    buffer.set_arg(index, memoryview(array[start:stop]))
-                buffer.set_res(0, memoryview(flat_out[start:stop]))
-                trigger()
-                start = stop
-        for row in range(start, count):
+        for row in range(mapped_rows(mine.maps, flat, flat_out), len(flat_out)):
             for buffer, array in zip(mine.inputs, flat, strict=True):
                 buffer[...] = array[row]
             mine.trigger()
@@ -224,3 +215,21 @@ def _refuse_subclass(name: str, value: ArrayLike) -> None:
     if isinstance(value, np.matrix):
         raise TypeError(f"{name} is a numpy.matrix, which the functions do not take (its "
                         f"rows are 2-D); pass numpy.asarray({name})")
+
+
+def mapped_rows(maps: Sequence[tuple[int, Any, Callable[[], None]]], flat: Sequence[np.ndarray],
+                flat_out: np.ndarray) -> int:
+    """Evaluate the leading rows of ``flat`` (inputs, each (n, ...), C order) into
+    ``flat_out`` (n, ...) through the mapped Functions ``maps`` ((size, buffer, trigger),
+    largest first, as many full maps of each size as fit); returns the number of rows done,
+    the rest being left to single calls."""
+    count, start = len(flat_out), 0
+    for size, buffer, trigger in maps:
+        while count - start >= size:
+            stop = start + size
+            for index, array in enumerate(flat):
+                buffer.set_arg(index, memoryview(array[start:stop]))
+            buffer.set_res(0, memoryview(flat_out[start:stop]))
+            trigger()
+            start = stop
+    return start
