@@ -109,7 +109,7 @@ def test_panda_matches_pinocchio(panda, rng):
         for label, module in _implementations(numeric, symbolic).items():
             actual = [np.asarray(m) for m in module.inverse_dynamics_derivatives(q, qd, qdd)]
             np.testing.assert_allclose(actual[0], dtau_dq, atol=1e-10 * np.abs(dtau_dq).max(), err_msg=label)
-            np.testing.assert_allclose(actual[1], dtau_dv, atol=1e-10 * np.abs(dtau_dq).max(), err_msg=label)
+            np.testing.assert_allclose(actual[1], dtau_dv, atol=1e-10 * np.abs(dtau_dv).max(), err_msg=label)
             actual = [np.asarray(m) for m in module.forward_dynamics_derivatives(q, qd, tau)]
             for mine, theirs in zip(actual, expected_fd):
                 np.testing.assert_allclose(mine, theirs, atol=1e-10 * np.abs(theirs).max(), err_msg=label)
@@ -150,7 +150,7 @@ def test_compiled_derivatives(compiled_cache, modules, rng):
     tau = numeric.inverse_dynamics(q, qd, qdd)
     for name, third in (("inverse_dynamics_derivatives", qdd), ("forward_dynamics_derivatives", tau)):
         expected = getattr(numeric, name)(q, qd, third)
-        for actual in (getattr(compiled, name)(q, qd, third),  # a map of 32 and 8 single calls
+        for actual in (getattr(compiled, name)(q, qd, third),  # maps of 16, 16, 4 and 4 rows
                        [np.array(matrices) for matrices in zip(*(getattr(compiled, name)(q[k], qd[k], third[k])
                                                                  for k in range(40)))]):
             for mine, theirs in zip(actual, expected):

@@ -23,6 +23,7 @@ import pytest
 
 from derive.cli import main
 from derive.codegen.ik_routines import ik_summary
+from derive.compiled import extension
 from derive.compiled.functions import compiled_functions
 from derive.model.robot import JointType, load_robot, without_inertial_data
 from derive.output.render import import_targets
@@ -175,7 +176,8 @@ def test_compiled_single_call_in_c_and_every_other_call_passed_on(name, compiled
     q = configurations(name, 1, seed=3)[0]
     pose = numpy_module.forward(q)
     free = tuple(float(value) for value in free_values(numpy_module, q))
-    if fast.extension is not None:
+    if extension.compile_flags() is not None:  # the headers are there: the C entry point is built
+        assert fast.extension is not None
         assert type(fast.inverse_kinematics).__name__ == "builtin_function_or_method"
     rows = fast.inverse_kinematics(pose, *free)
     assert rows.shape == (numpy_module.IK_SOLUTIONS, numpy_module.DOF)

@@ -154,7 +154,7 @@ def test_planar_2r_mass_matrix_is_spongs(planar, fresh):
                for entry, expected in zip(matrices["g"], gravity, strict=True))
 
     tex = (fresh / "planar_2r" / "derivation.tex").read_text()
-    (m11,) = re.findall(r"M_\{11\} &= (.*?) \\label", tex)
+    (m11,) = re.findall(r"M_\{11\} &= (.*?) \\label\{derive:planar_2r:M\}", tex)
     # The textbook's grouping, in the file's parameter symbols (no number but the exponents).
     assert m11 == (r"m_{1} \mathrm{lc}_{1}^{2} + m_{2} \left(a_{1}^{2} + 2 a_{1} \mathrm{lc}_{2}"
                    r" c_{2} + \mathrm{lc}_{2}^{2}\right) + I_{1} + I_{2}")

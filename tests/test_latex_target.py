@@ -148,7 +148,8 @@ def test_sections_come_in_the_required_order(hsr_tex):
     sections = [(m.start(), m.group(1)) for m in re.finditer(r"\\section\{([^}]*)\}", hsr_tex)]
     assert [name for _, name in sections] == [
         "Convention", "Denavit--Hartenberg table", "Link transforms",
-        "Frames in the base frame", "Geometric Jacobian", "Equations of motion",
+        "Frames in the base frame", "Inverse kinematics", "Geometric Jacobian",
+        "Equations of motion",
     ]
     assert title < sections[0][0]
     starts = [start for start, _ in sections] + [len(hsr_tex)]

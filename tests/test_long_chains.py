@@ -351,3 +351,10 @@ def test_chains_beyond_the_identification_bound_leave_out_the_regressor(tmp_path
     assert not hasattr(module, "regressor") and not hasattr(module, "base_parameters")
     assert module.inverse_dynamics(np.zeros(3), np.zeros(3), np.zeros(3)).shape == (3,)
     assert "def regressor" not in files["random_3/kinematics_casadi.py"]
+    from derive.compiled import compiled_functions
+
+    arm = compiled_functions(robot)  # the compiled path leaves them out too
+    assert not hasattr(arm, "regressor") and not hasattr(arm, "base_regressor")
+    np.testing.assert_allclose(arm.inverse_dynamics(np.zeros(3), np.zeros(3), np.zeros(3)),
+                               module.inverse_dynamics(np.zeros(3), np.zeros(3), np.zeros(3)),
+                               rtol=1e-12, atol=1e-12)

@@ -12,7 +12,6 @@ import importlib.util
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -86,11 +85,18 @@ REASON = ("mass matrix singular: joint 4 (j4) moves no inertia (the bodies moved
           "or point masses on the axis, and no motor inertia)")
 
 
-def test_a_singular_mass_matrix_is_one_line_found_before_the_derivation():
+def test_a_singular_mass_matrix_is_one_line_found_before_the_derivation(monkeypatch):
     robot = toolbox_robot("IRB140")
-    started = time.perf_counter()
-    reason = forward_dynamics_reason(robot)
-    assert time.perf_counter() - started < 5  # the structure, not the derivation (minutes)
+
+    def refused(*_):
+        raise AssertionError("the structure check derived the chain")
+
+    import derive.symbolic.dynamics
+    import derive.symbolic.kinematics
+
+    monkeypatch.setattr(derive.symbolic.kinematics, "derive_kinematics", refused)
+    monkeypatch.setattr(derive.symbolic.dynamics, "derive_dynamics", refused)
+    reason = forward_dynamics_reason(robot)  # the structure only, not the derivation (minutes)
     assert reason == ("mass matrix singular: joints 4 (q4), 5 (q5), 6 (q6) move no inertia (the "
                       "bodies moved are massless or point masses on the axis, and no motor "
                       "inertia)")

@@ -41,6 +41,7 @@ class Identification:
         """The file's β = K π (b floats, SI), ``[parameters]`` at ``parameter_values``."""
         return _floats(self.base.values, parameter_values)
 
+
 def _floats(values: tuple[sp.Expr, ...], parameter_values: Mapping[sp.Symbol, sp.Expr]) -> tuple[float, ...]:
     substitutions = dict(parameter_values)
     return tuple(float(sp.sympify(value).xreplace(substitutions)) for value in values)

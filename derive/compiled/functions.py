@@ -71,6 +71,7 @@ from derive.compiled.cache import (
     search_folders,
     writable_folder,
 )
+from derive.codegen import identification_routines
 from derive.compiled.routine import MAP_SIZES, CompiledRoutine
 from derive.model.robot import Robot, load_robot
 from derive.symbolic.inertia_check import forward_dynamics_reason
@@ -166,12 +167,15 @@ def load_compiled(library: str | Path, name: str) -> casadi.Function:
 def routine_names(robot: Robot) -> tuple[str, ...]:
     """The routines compiled for ``robot``: the kinematics, and the dynamics and their
     derivatives if it has them (without ``forward_dynamics`` and its derivatives for a
-    singular mass matrix, as the generated modules)."""
+    singular mass matrix, and without the regressors beyond ``IDENTIFICATION_MAX_DOF``
+    joints, as the generated modules)."""
     if not robot.has_dynamics:
         return ROUTINES
     names = DYNAMICS_ROUTINES + DERIVATIVE_ROUTINES
     if forward_dynamics_reason(robot) is not None:
         names = tuple(name for name in names if not name.startswith("forward_dynamics"))
+    if robot.dof > identification_routines.IDENTIFICATION_MAX_DOF:
+        names = tuple(name for name in names if name not in ("regressor", "base_regressor"))
     return ROUTINES + names
 
 

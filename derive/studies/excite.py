@@ -261,10 +261,11 @@ def excite(base_regressor: Any, robot: Robot, *, period: float, harmonics: int,
 
 
 def _smooth_columns(base_regressor: Any, dof: int, rng: np.random.Generator) -> list[int]:
-    """The columns of the base regressor that vary smoothly with (q, q̇, q̈): all but the
-    Coulomb friction's [q̇ > 0] and [q̇ < 0], whose derivative is 0 at a few random states.
-    Those are left out of the objective (they would make it jump where a sample's q̇
-    changes sign); any motion both ways excites them."""
+    """The columns of the base regressor whose derivative in (q, q̇, q̈) is not 0 at a few
+    random states: all but the piecewise constant ones, the Coulomb friction's [q̇ > 0] and
+    [q̇ < 0] and a constant torque (a vertical prismatic joint's m·g). Those are left out of
+    the objective (the Coulomb ones would make it jump where a sample's q̇ changes sign);
+    any motion both ways excites them."""
     import casadi
 
     state = casadi.SX.sym("state", 3 * dof)

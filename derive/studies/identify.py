@@ -137,7 +137,7 @@ def identify(model: Any, robot: Robot, data: str | Path, *, cutoff_hz: float | N
     weighted = _triangular_factor(stacked * weights[:, None], tau.ravel() * weights)
     r_factor = weighted[:count, :count]
     beta = _solved(weighted, nominal_beta)
-    beta_std = np.sqrt(np.sum(np.linalg.pinv(r_factor) ** 2, axis=1))
+    beta_std = _standard_deviations(r_factor)
     beta_std[list(inseparable)] = np.inf
     residual_rms = np.sqrt(np.mean((tau - (stacked @ beta).reshape(samples, dof)) ** 2, axis=0))
 
@@ -169,10 +169,10 @@ def _triangular_factor(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 
 def _check_excitation(factor: np.ndarray, names: tuple[str, ...], shown: str
                       ) -> tuple[tuple[int, ...], int]:
-    """(the base parameters that no trajectory without rests can separate, the rank of W),
-    or raise unless W
-    has full column rank b otherwise; judged on W's triangular factor (b, b) with the columns
-    scaled to unit norm (the regressor's columns have different units).
+    """(the base parameters that no trajectory without rests can separate, the rank of W);
+    raises unless W has full column rank b but for those, judged on W's triangular factor
+    (b, b) with the columns scaled to unit norm (the regressor's columns have different
+    units).
 
     A joint that never stops has [q̇ > 0] + [q̇ < 0] = 1: its Coulomb pair (fcp, fcn) then
     holds a constant torque that W cannot tell from another constant one (the gravity m·g of
@@ -184,14 +184,14 @@ def _check_excitation(factor: np.ndarray, names: tuple[str, ...], shown: str
         raise IdentificationDataError(f"{shown}: the trajectory does not excite the base "
                                       f"parameter(s) {missing} (their regressor columns are 0)")
     _, singular, right = np.linalg.svd(factor / norms)
-    deficient = singular <= singular[0] * len(names) * np.finfo(float).eps * 1e3
+    deficient = singular <= singular[0] * _rank_tolerance(len(names))
     if not np.any(deficient):
         return (), len(names)
     coulomb = [i for i, name in enumerate(names) if name.startswith(("fcp", "fcn"))]
     others = [i for i in range(len(names)) if i not in coulomb]
     rigid = np.linalg.svd(factor[:, others] / norms[others], compute_uv=False)
     if (np.sum(deficient) <= len(coulomb) // 2
-            and rigid[-1] > rigid[0] * len(names) * np.finfo(float).eps * 1e3):
+            and rigid[-1] > rigid[0] * _rank_tolerance(len(names))):
         null = right[deficient]
         weight = np.max(np.abs(null), axis=0)  # the columns that make up the null directions
         involved = np.flatnonzero(weight > 0.1 * np.max(weight))
@@ -209,12 +209,30 @@ def _condition_number(factor: np.ndarray, rank: int) -> float:
     return float(singular[0] / singular[rank - 1])
 
 
+def _rank_tolerance(count: int) -> float:
+    """σ_min / σ_max of the column-scaled W below which a direction counts as unexcited."""
+    return count * np.finfo(float).eps * 1e3
+
+
 def _solved(factor: np.ndarray, nominal: np.ndarray) -> np.ndarray:
     """(b,) the least-squares solution R x = r of a triangular factor [R | r] ((b+1, b+1)),
-    and where R is singular the one nearest ``nominal`` (b,) along R's null space."""
+    and where R is singular the one nearest ``nominal`` (b,) along R's null space; solved
+    with R's columns scaled to unit norm (they have different units), with the tolerance
+    of the rank check."""
     count = len(nominal)
     r_factor, rhs = factor[:count, :count], factor[:count, count]
-    return nominal + np.linalg.lstsq(r_factor, rhs - r_factor @ nominal, rcond=1e-12)[0]
+    norms = np.linalg.norm(r_factor, axis=0)
+    step = np.linalg.lstsq(r_factor / norms, rhs - r_factor @ nominal,
+                           rcond=_rank_tolerance(count))[0]
+    return nominal + step / norms
+
+
+def _standard_deviations(r_factor: np.ndarray) -> np.ndarray:
+    """(b,) √diag((RᵀR)⁺) of the weighted factor R (b, b), through R's column-scaled
+    pseudo-inverse (the rank check's tolerance)."""
+    norms = np.linalg.norm(r_factor, axis=0)
+    inverse = np.linalg.pinv(r_factor / norms, rcond=_rank_tolerance(len(norms)))
+    return np.sqrt(np.sum(inverse**2, axis=1)) / norms
 
 
 def _drive_scales(model: Any, measured: Measurements, nominal: np.ndarray) -> np.ndarray:

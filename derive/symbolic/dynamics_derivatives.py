@@ -1,5 +1,5 @@
 """Partial derivatives of the recorded dynamics: ∂τ/∂q and ∂τ/∂q̇ by forward mode through
-the Newton–Euler definitions, and the rigid-body and smooth-friction variants of τ.
+the Newton–Euler definitions.
 
 :func:`inverse_dynamics_partials` differentiates the definitions of
 :attr:`~derive.symbolic.dynamics.Dynamics.inverse_dynamics` in one forward sweep that carries,
@@ -29,7 +29,6 @@ from derive.symbolic.dynamics import Dynamics, Quantity
 from derive.symbolic.recorder import Definition, is_trivial
 
 
-
 def inverse_dynamics_partials(dyn: Dynamics) -> Quantity:
     """[∂τ/∂q, ∂τ/∂q̇] of ``dyn.inverse_dynamics``, shape (2, DOF, DOF), row-major: entry
     (0, i, j) is ∂τ_i/∂q_j and (1, i, j) is ∂τ_i/∂q̇_j (N·m or N per rad or length unit, per
@@ -42,8 +41,9 @@ def partials(quantity: Quantity, variables: Sequence[sp.Symbol], prefix: str,
              stacks: int = 1) -> Quantity:
     """∂entries/∂variables of a vector ``quantity`` through its definitions, forward mode.
 
-    Returns a Quantity of shape (stacks, n, len(variables) // stacks) — for ``stacks`` = 2,
-    the Jacobian in the first half of ``variables`` then in the second — whose definitions
+    Returns a Quantity of shape (n, len(variables)) for ``stacks`` = 1, else (stacks, n,
+    len(variables) // stacks) — for ``stacks`` = 2, the Jacobian in the first half of
+    ``variables`` then in the second — whose definitions
     are ``quantity``'s followed by the derivatives' (symbols ``_<prefix>_<k>``).
     """
     index = {variable: position for position, variable in enumerate(variables)}

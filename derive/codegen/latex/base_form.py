@@ -55,7 +55,8 @@ class BaseForm:
             SI coordinates, in the β symbols.
         parameters: per base parameter (LaTeX name, K π in π's symbols, SI value).
         left_out: LaTeX names of the β whose value is 0 (left out of M and g).
-        friction: LaTeX names of the friction β (they act through τ_f, not M or g).
+        friction: LaTeX names of the friction β that are not zero (they act through τ_f,
+            not M or g); zero ones are among the zero β.
     """
 
     names: dict[sp.Symbol, str]
@@ -77,7 +78,8 @@ def base_form(ident: Identification, parameter_values: Mapping[sp.Symbol, sp.Exp
     base, reg = ident.base, ident.regressor
     dof, count = len(reg.q), len(base.names)
     values = [sp.sympify(value).xreplace(dict(parameter_values)) for value in base.values]
-    friction = [k for k, name in enumerate(base.names) if name.rstrip("R0123456789") in FRICTION]
+    friction = [k for k, name in enumerate(base.names)
+                if name.rstrip("R0123456789") in FRICTION and values[k] != 0]
     zero = [k for k in range(count) if k not in friction and values[k] == 0]
     used = [k for k in range(count) if k not in friction and k not in zero]
     expander = _TrigExpander()
