@@ -105,8 +105,8 @@ def test_long_chain_write_up_falls_back_to_definitions_and_compiles(
     # Long frames by their columns from the previous frame's: H_0^7 = H_0^6 A_7, x_7 = … x_6 …
     assert re.search(r"H_\{0\}\^\{7\} &?= H_\{0\}\^\{6\} A_\{7\}", tex)
     assert re.search(r"^o_\{7\} &= o_\{6\}", tex, re.M)
-    assert r"J = \begin{bmatrix} J_{1} & \cdots & J_{7} \end{bmatrix}" in tex
-    assert r"\text{columns 3 and 4 of } H_{0}^{i}" in tex
+    assert r"J = \begin{bmatrix} J_{v} \\ \hline J_{\omega} \end{bmatrix}" in tex
+    assert r"$o_{7}$: columns 3 and 4 of $H_{0}^{i}$." in tex  # the axes and origins, as text
     assert r"H_{0}^{2} = \begin{bmatrix}" in tex, "short frames are still written out"
     equations = (generated / "long_chain" / "equations.tex").read_text()
     assert "derive:long_chain:H_0_7" in equations and "derive:long_chain:J" in equations
@@ -324,7 +324,7 @@ def test_a_long_chain_with_inertial_data(tmp_path, rng, pdflatex):  # noqa: F811
                                    oracle.inverse_dynamics(q, qd, qdd), atol=1e-10)
         np.testing.assert_allclose(module.mass_matrix(q), oracle.mass_matrix(q), atol=1e-10)
     tex = files["random_10/derivation.tex"]
-    assert r"\text{not written out (over 60 operations):}\ M_{1,1}" in tex
+    assert "Not written out (over 60 operations): $M_{1,1}$," in tex  # a note is text
     assert not re.search(r"_H\d|_omega|_later|_M_\d|_C_\d|_g_\d", tex)
     document = tmp_path / "derivation.tex"
     document.write_text(tex)
