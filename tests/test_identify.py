@@ -221,6 +221,56 @@ def test_puma_identified_parameters_are_physical(puma_case):
     assert all(float(joint.body.mass) > 0 for joint in loaded.joints)
 
 
+def _fit_objective(pi, case) -> float:
+    """χ² + λ·prior of identify_physical's docstring, written here from its definition."""
+    chi2 = np.sum((case["information_factor"] @ (case["base_map"] @ pi - case["estimate"])) ** 2)
+    count = len(case["attached"])
+    reference = case["reference_mass"] * np.diag([case["reference_length"] ** 2] * 3 + [1.0])
+    prior = np.sum(((pi[10 * count:] - case["nominal"][10 * count:]) / case["drive_scales"]) ** 2)
+    for k in range(count):
+        own = slice(10 * k, 10 * k + 10)
+        target = pseudo_inertia(case["nominal"][own] - case["attached"][k]) + 1e-3 * reference
+        ratio = np.linalg.solve(target, pseudo_inertia(pi[own] - case["attached"][k]))
+        prior += np.trace(ratio) - np.log(np.linalg.det(ratio)) - 4
+    return chi2 + prior
+
+
+def test_consistent_fit_is_the_optimum():
+    """A noisy, unphysical β̂ of two bodies and two drives, one body light and nearly flat:
+    the returned π is physical and no physical perturbation of it (bodies in every direction,
+    drives away from their bounds) lowers the objective, to second order in the step."""
+    from derive.studies.identify_physical import consistent_parameters
+
+    rng = np.random.default_rng(25)
+    bodies = [np.array([2.0, 0.1, 0.0, 0.05, 0.04, 0.0, 0.05, 0.0, 0.0, 0.02]),
+              np.array([0.2, 0.0, 0.0, 0.0, 2e-4, 0.0, 2e-4, 0.0, 0.0, 1e-6])]
+    nominal = np.concatenate([*bodies, [0.1, 0.5, 0.2, -0.2], [0.0, 0.1, 0.0, 0.0]])
+    base_map = rng.normal(size=(20, 28))
+    case = {"base_map": base_map, "information_factor": np.diag(rng.uniform(50, 500, 20)),
+            "estimate": base_map @ (nominal * rng.uniform(0.5, 1.5, 28)) + rng.normal(0, 0.2, 20),
+            "nominal": nominal, "attached": np.zeros((2, 10)),
+            "drive_scales": np.array([0.1, 0.5, 0.2, 0.2, 1.0, 0.1, 1.0, 1.0]),
+            "reference_mass": 1.1, "reference_length": 0.1}
+    result = consistent_parameters(**case)
+    pi = result.pi
+    for k in range(2):
+        assert np.min(np.linalg.eigvalsh(pseudo_inertia(pi[10 * k:10 * k + 10]))) > 0
+    drives = pi[20:].reshape(2, 4)
+    assert np.all(drives[:, :3] >= 0) and np.all(drives[:, 3] <= 0)
+    best = _fit_objective(pi, case)
+    assert best == pytest.approx(result.chi2_increase + result.prior, rel=1e-9)
+    free = np.ones(28, dtype=bool)
+    free[20:] = np.abs(pi[20:]) > 1e-6  # drives on their bounds move one way only
+    for _ in range(200):
+        step = rng.normal(size=28) * free * np.maximum(np.abs(pi), 1e-4) * 1e-5
+        for sign in (1, -1):
+            trial = pi + sign * step
+            physical = all(np.min(np.linalg.eigvalsh(pseudo_inertia(trial[10 * k:10 * k + 10]))) > 0
+                           for k in range(2))
+            if physical:
+                assert _fit_objective(trial, case) >= best - 1e-9 * abs(best)
+
+
 def test_puma_written_file_round_trip(puma_case):
     """The written file keeps the geometry and limits, and its π (Pinocchio's parameters of
     its URDF export, drives from the file) is the identified π."""
@@ -293,9 +343,6 @@ def test_exact_derivatives_give_the_exact_base_parameters(tmp_path):
 
 
 @pytest.mark.exhaustive
-@pytest.mark.xfail(strict=True, reason="known bug (issue 25): with the generated module's base "
-                   "set, the consistent fit on 10,000 samples of the Puma stops at IPOPT's "
-                   "3000-iteration limit (NaN/Inf objective evaluations on the way)")
 def test_puma_1000_hz_positions_only(tmp_path):
     """10 s at 1000 Hz, positions only, 2 % noise: the held-out error stays within 2 %."""
     rng = np.random.default_rng(1000)

@@ -7,22 +7,11 @@ when the 4×4 pseudo-inertia
     J = [[Σ, h], [hᵀ, m]],   Σ = ½ tr(I) 1 − I   (the second moments ∫ x xᵀ dm)
 
 is positive definite (Wensing, Kim & Slotine 2017): m > 0, and the inertia about the centre
-of mass positive with the triangle inequality. The search runs over the log-Cholesky
-parameters θ = (α, d1, d2, d3, s12, s23, s13, t1, t2, t3) of Rucker & Wensing (2022),
+of mass positive with the triangle inequality.
 
-    J = U Uᵀ,   U = e^α [[e^d1, s12, s13, t1], [0, e^d2, s23, t2], [0, 0, e^d3, t3], [0, 0, 0, 1]],
+The objective is
 
-which map all of R¹⁰ one-to-one onto the positive definite J: every iterate is physical, no
-constraint is needed for it, and log det J = 2(4α + d1 + d2 + d3) is linear. The drives'
-parameters are plain bounded variables: Ia ≥ 0, fv ≥ 0, fcp ≥ 0, fcn ≤ 0.
-
-Why this and not an SDP (cvxpy, Wensing et al.): it needs no new dependency (IPOPT comes with
-CasADi), handles the non-quadratic prior below, and is what Rucker & Wensing show converges
-reliably; the problem is smooth and small (14 variables per joint).
-
-The objective (IPOPT, exact Hessians from CasADi) is
-
-    ‖R (K π(θ) − β̂)‖² + λ [Σ_k D(J_k, J0_k) + Σ_j ((x_j − x0_j) / s_j)²]
+    ‖R (K π − β̂)‖² + λ [Σ_k D(J_k, J0_k) + Σ_j ((x_j − x0_j) / s_j)²]
 
 with R the triangular factor of the weighted base regressor (so the first term is the
 increase of the weighted torque residual, in units of the noise: a χ²), β̂ the weighted
@@ -35,7 +24,20 @@ Bregman divergence of the PD cone's barrier, independent of units and of the bod
 only at J0. J0 is the file's body, regularised by ``REGULARISATION`` × a reference body
 (``m_ref diag(ℓ², ℓ², ℓ², 1)``) so that it is positive definite also where the file gives a
 massless or flat body. The drives' prior scales s_j are the file's values or, where those
-are small, the value that would make 1 % of the joint's RMS torque.
+are small, the value that would make 1 % of the joint's RMS torque; their signs (Ia, fv,
+fcp ≥ 0, fcn ≤ 0) are kept by a logarithmic barrier.
+
+How it is solved: π is linear in the entries of the J_k, so in those variables the objective
+is a quadratic plus linear terms plus −log det J_k: convex, and the −log det J_k are
+self-concordant barriers of the PD cone. A path-following interior-point method (Boyd &
+Vandenberghe, ch. 11) adds s·Φ, Φ = −Σ log det J_k − Σ log(±drive), with s falling from the
+objective's scale to ``BARRIER_FINAL``; its damped Newton steps, shortened until every J_k has
+a Cholesky factor, stay physical, and the path keeps them off the cone's boundary where the
+data pull the bodies towards it. An earlier IPOPT search over the log-Cholesky parameters of Rucker & Wensing
+(2022) needed the same 10 variables per body but is not convex in them: on 10,000 samples
+(a χ² of 3·10⁸ at the file's π) it crawled along a curved valley past 3,000 iterations,
+where these Newton steps take a few dozen. An SDP solver (cvxpy, Wensing et al.) would need a
+new dependency and could not take the entropic prior as it stands.
 """
 
 from __future__ import annotations
@@ -44,12 +46,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from derive.studies.opti_setup import IPOPT_QUIET, OptimizationError
+from derive.studies.opti_setup import OptimizationError
 
 BODY_SIZE = 10
 DRIVE_SIZE = 4
+DRIVE_SIGNS = (1.0, 1.0, 1.0, -1.0)  # Ia, fv, fcp ≥ 0; fcn ≤ 0
 REGULARISATION = 1e-3
 INERTIA_ENTRIES = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))  # Ixx Ixy Iyy Ixz Iyz Izz
+PSEUDO_ENTRIES = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2), (0, 3), (1, 3), (2, 3), (3, 3))
+INTERIOR_SHARE = 1e-3     # a drive parameter on its bound starts this share of its scale inside
+BARRIER_FALL, BARRIER_FINAL = 10.0, 1e-9  # the path-following barrier's weight (χ² units)
+NEWTON_TOLERANCE = 1e-12  # half the squared Newton decrement, relative to the objective
+MAX_NEWTON_STEPS = 200    # per barrier weight
 
 
 @dataclass(frozen=True)
@@ -60,7 +68,7 @@ class ConsistentParameters:
         pi: (P,) SI, the full parameter vector (bodies including their ``attached`` parts).
         chi2_increase: ‖R (K π − β̂)‖², the weighted residual's increase over β̂'s.
         prior: the prior's value at π (dimensionless).
-        iterations: IPOPT's iteration count.
+        iterations: Newton steps taken.
     """
 
     pi: np.ndarray
@@ -91,32 +99,130 @@ def body_parameters(pseudo: np.ndarray) -> np.ndarray:
     return np.array([pseudo[3, 3], *pseudo[:3, 3], *(inertia[r, c] for r, c in INERTIA_ENTRIES)])
 
 
-def log_cholesky(pseudo: np.ndarray) -> np.ndarray:
-    """θ (10,) with J = U(θ) U(θ)ᵀ for a positive definite (4, 4) J (see the module docstring)."""
-    flip = np.eye(4)[::-1]
-    upper = flip @ np.linalg.cholesky(flip @ pseudo @ flip) @ flip  # J = U Uᵀ, U upper
-    scale = upper[3, 3]
-    u = upper / scale
-    return np.array([np.log(scale), np.log(u[0, 0]), np.log(u[1, 1]), np.log(u[2, 2]),
-                     u[0, 1], u[1, 2], u[0, 2], u[0, 3], u[1, 3], u[2, 3]])
+def _unit_pseudo_inertias() -> np.ndarray:
+    """(10, 4, 4) the symmetric unit matrices E_a of the free entries of J (PSEUDO_ENTRIES)."""
+    units = np.zeros((len(PSEUDO_ENTRIES), 4, 4))
+    for a, (row, column) in enumerate(PSEUDO_ENTRIES):
+        units[a, row, column] = units[a, column, row] = 1.0
+    return units
 
 
-def _casadi_pseudo_inertia(casadi, theta):
-    alpha, d1, d2, d3, s12, s23, s13, t1, t2, t3 = (theta[i] for i in range(10))
-    zero = casadi.SX(0)
-    upper = casadi.exp(alpha) * casadi.vertcat(
-        casadi.horzcat(casadi.exp(d1), s12, s13, t1),
-        casadi.horzcat(zero, casadi.exp(d2), s23, t2),
-        casadi.horzcat(zero, zero, casadi.exp(d3), t3),
-        casadi.horzcat(zero, zero, zero, 1))
-    return upper @ upper.T
+def _body_map() -> np.ndarray:
+    """(10, 10) B with the 10 standard parameters = B · (the free entries of J)."""
+    return np.column_stack([body_parameters(unit) for unit in _unit_pseudo_inertias()])
 
 
-def _casadi_body(casadi, pseudo):
-    sigma = pseudo[:3, :3]
-    inertia = casadi.trace(sigma) * casadi.SX.eye(3) - sigma
-    return casadi.vertcat(pseudo[3, 3], pseudo[:3, 3],
-                          *(inertia[r, c] for r, c in INERTIA_ENTRIES))
+def _free_entries(pseudo: np.ndarray) -> np.ndarray:
+    return np.array([pseudo[row, column] for row, column in PSEUDO_ENTRIES])
+
+
+def _log_det(pseudo: np.ndarray) -> float | None:
+    """log det J, or None where J is not positive definite."""
+    try:
+        factor = np.linalg.cholesky(pseudo)
+    except np.linalg.LinAlgError:
+        return None
+    return 2.0 * float(np.sum(np.log(np.diag(factor))))
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """The objective of :func:`consistent_parameters` in x = (free entries of J_1…J_n, drives),
+    plus s·Φ(x), Φ = −Σ log det J_k − Σ log(±drive), the path-following barrier of weight s."""
+
+    misfit_map: np.ndarray      # (b, 14n) G: R K π(x) − R β̂ = G x − h
+    misfit_offset: np.ndarray   # (b,) h
+    targets: np.ndarray         # (n, 4, 4) J0_k
+    target_inverses: np.ndarray
+    drives_nominal: np.ndarray  # (4n,)
+    drive_scales: np.ndarray    # (4n,)
+    drive_signs: np.ndarray     # (4n,) +1 for ≥ 0, −1 for ≤ 0
+    prior_weight: float
+
+    @property
+    def barrier_parameter(self) -> int:
+        """ν of Φ: 4 per log det of a 4×4 J, 1 per drive bound."""
+        return 4 * len(self.targets) + len(self.drive_signs)
+
+    def pseudo_inertias(self, x: np.ndarray) -> np.ndarray:
+        count = len(self.targets)
+        return np.einsum("ka,aij->kij", x[:BODY_SIZE * count].reshape(count, BODY_SIZE),
+                         _unit_pseudo_inertias())
+
+    def terms(self, x: np.ndarray, barrier: float) -> tuple[float, float, float] | None:
+        """(χ², prior, χ² + λ·prior + s·Φ), None outside the domain."""
+        count = len(self.targets)
+        drives = x[BODY_SIZE * count:]
+        slack = self.drive_signs * drives
+        if np.any(slack <= 0):
+            return None
+        prior = float(np.sum(((drives - self.drives_nominal) / self.drive_scales) ** 2))
+        log_dets = 0.0
+        for pseudo, target, inverse in zip(self.pseudo_inertias(x), self.targets,
+                                           self.target_inverses, strict=True):
+            log_det = _log_det(pseudo)
+            if log_det is None:
+                return None
+            prior += float(np.sum(inverse * pseudo)) - log_det + _log_det(target) - 4.0
+            log_dets += log_det
+        chi2 = float(np.sum((self.misfit_map @ x - self.misfit_offset) ** 2))
+        barrier_value = -log_dets - float(np.sum(np.log(slack)))
+        return chi2, prior, chi2 + self.prior_weight * prior + barrier * barrier_value
+
+    def newton_step(self, x: np.ndarray, barrier: float) -> tuple[np.ndarray, float]:
+        """The Newton direction of the total at x and the squared Newton decrement."""
+        count = len(self.targets)
+        drives = x[BODY_SIZE * count:]
+        units = _unit_pseudo_inertias()
+        log_det_weight = self.prior_weight + barrier
+        gradient = 2.0 * self.misfit_map.T @ (self.misfit_map @ x - self.misfit_offset)
+        hessian = 2.0 * self.misfit_map.T @ self.misfit_map
+        for k, (pseudo, inverse) in enumerate(zip(self.pseudo_inertias(x), self.target_inverses,
+                                                  strict=True)):
+            block = slice(BODY_SIZE * k, BODY_SIZE * (k + 1))
+            pseudo_inverse = np.linalg.inv(pseudo)
+            gradient[block] += np.einsum("aij,ij->a", units, self.prior_weight * inverse
+                                         - log_det_weight * pseudo_inverse)
+            turned = np.einsum("ij,ajk->aik", pseudo_inverse, units)  # J⁻¹ E_a
+            hessian[block, block] += log_det_weight * np.einsum("aij,bji->ab", turned, turned)
+        tail = slice(BODY_SIZE * count, None)
+        gradient[tail] += (2.0 * self.prior_weight * (drives - self.drives_nominal) / self.drive_scales**2
+                           - barrier / drives)
+        hessian[tail, tail] += np.diag(2.0 * self.prior_weight / self.drive_scales**2
+                                       + barrier / drives**2)
+        direction = -np.linalg.solve(hessian, gradient)
+        return direction, float(-gradient @ direction)
+
+
+def _minimise(problem: _Problem, x: np.ndarray) -> tuple[np.ndarray, int]:
+    """Path following: damped Newton steps (shortened until x stays in the domain) on
+    χ² + λ·prior + s·Φ, s starting at the objective's value over ν and falling by BARRIER_FALL
+    to BARRIER_FINAL; (x, Newton steps taken)."""
+    steps = 0
+    barrier = max(problem.terms(x, 0.0)[2] / problem.barrier_parameter, BARRIER_FINAL)
+    while True:
+        for _ in range(MAX_NEWTON_STEPS):
+            direction, decrement = problem.newton_step(x, barrier)
+            current = problem.terms(x, barrier)[2]
+            if decrement / 2.0 <= NEWTON_TOLERANCE * max(1.0, abs(current)):
+                break
+            length = 1.0
+            while True:
+                trial = problem.terms(x + length * direction, barrier)
+                if trial is not None and trial[2] <= current - 0.25 * length * decrement:
+                    break
+                length *= 0.5
+                if length < 1e-14:
+                    raise OptimizationError("the physically consistent fit stalled (no Newton "
+                                            "step decreases the objective inside the PD cone)")
+            x = x + length * direction
+            steps += 1
+        else:
+            raise OptimizationError(f"the physically consistent fit did not converge in "
+                                    f"{MAX_NEWTON_STEPS} Newton steps")
+        if barrier <= BARRIER_FINAL:
+            return x, steps
+        barrier = max(barrier / BARRIER_FALL, BARRIER_FINAL)
 
 
 def consistent_parameters(
@@ -146,46 +252,29 @@ def consistent_parameters(
         prior_weight: λ.
 
     Raises:
-        OptimizationError: IPOPT did not converge.
+        OptimizationError: the Newton iteration did not converge.
     """
-    import casadi
-
     count = len(attached)
-    drives_nominal = nominal[BODY_SIZE * count:]
     reference = reference_mass * np.diag([reference_length**2] * 3 + [1.0])
-    theta = casadi.SX.sym("theta", BODY_SIZE, count)
-    drives = casadi.SX.sym("drives", DRIVE_SIZE * count)
-    bodies, prior, start = [], casadi.SX(0), []
+    targets = np.array([pseudo_inertia(nominal[BODY_SIZE * k:BODY_SIZE * (k + 1)] - attached[k])
+                        + REGULARISATION * reference for k in range(count)])
+    to_pi = np.zeros((len(nominal), (BODY_SIZE + DRIVE_SIZE) * count))
+    body_map = _body_map()
     for k in range(count):
-        own_nominal = nominal[BODY_SIZE * k:BODY_SIZE * (k + 1)] - attached[k]
-        target = pseudo_inertia(own_nominal) + REGULARISATION * reference
-        target_inverse = np.linalg.inv(target)
-        start.append(log_cholesky(target))
-        pseudo = _casadi_pseudo_inertia(casadi, theta[:, k])
-        log_det = 2 * (4 * theta[0, k] + theta[1, k] + theta[2, k] + theta[3, k])
-        prior += (casadi.trace(casadi.DM(target_inverse) @ pseudo) - log_det
-                  + np.log(np.linalg.det(target)) - 4)
-        bodies.append(_casadi_body(casadi, pseudo) + casadi.DM(attached[k]))
-    prior += casadi.sumsqr((drives - casadi.DM(drives_nominal)) / casadi.DM(drive_scales))
-    pi = casadi.vertcat(*bodies, drives)
-    misfit = casadi.DM(information_factor) @ (casadi.DM(base_map) @ pi - casadi.DM(estimate))
-    chi2 = casadi.sumsqr(misfit)
-    variables = casadi.vertcat(casadi.vec(theta), drives)
-    solver = casadi.nlpsol("consistent", "ipopt", {"x": variables, "f": chi2 + prior_weight * prior},
-                           {**IPOPT_QUIET, "ipopt.max_iter": 3000, "ipopt.tol": 1e-10,
-                            "ipopt.bound_relax_factor": 0.0})
-    lower = np.tile([0.0, 0.0, 0.0, -np.inf], count)  # Ia, fv, fcp ≥ 0; fcn ≤ 0
-    upper = np.tile([np.inf, np.inf, np.inf, 0.0], count)
-    drive_start = np.clip(drives_nominal, lower, upper)
-    result = solver(x0=np.concatenate([np.concatenate(start), drive_start]),
-                    lbx=np.concatenate([np.full(BODY_SIZE * count, -np.inf), lower]),
-                    ubx=np.concatenate([np.full(BODY_SIZE * count, np.inf), upper]))
-    stats = solver.stats()
-    if not stats["success"]:
-        raise OptimizationError(f"the physically consistent fit did not converge "
-                                f"(IPOPT: {stats['return_status']})")
-    evaluate = casadi.Function("evaluate", [variables], [pi, chi2, prior])
-    pi_value, chi2_value, prior_value = evaluate(result["x"])
-    return ConsistentParameters(pi=np.asarray(pi_value, dtype=float).ravel(),
-                                chi2_increase=float(chi2_value), prior=float(prior_value),
-                                iterations=int(stats["iter_count"]))
+        to_pi[BODY_SIZE * k:BODY_SIZE * (k + 1), BODY_SIZE * k:BODY_SIZE * (k + 1)] = body_map
+    to_pi[BODY_SIZE * count:, BODY_SIZE * count:] = np.eye(DRIVE_SIZE * count)
+    offset = np.concatenate([attached.ravel(), np.zeros(DRIVE_SIZE * count)])  # π = A x + offset
+    drives_nominal = nominal[BODY_SIZE * count:]
+    signs = np.tile(DRIVE_SIGNS, count)
+    problem = _Problem(
+        misfit_map=information_factor @ base_map @ to_pi,
+        misfit_offset=information_factor @ (estimate - base_map @ offset),
+        targets=targets, target_inverses=np.linalg.inv(targets),
+        drives_nominal=drives_nominal, drive_scales=drive_scales, drive_signs=signs,
+        prior_weight=prior_weight)
+    interior = signs * np.maximum(signs * drives_nominal, INTERIOR_SHARE * drive_scales)
+    start = np.concatenate([*(_free_entries(target) for target in targets), interior])
+    x, steps = _minimise(problem, start)
+    chi2, prior, _ = problem.terms(x, 0.0)
+    return ConsistentParameters(pi=to_pi @ x + offset, chi2_increase=chi2, prior=prior,
+                                iterations=steps)
