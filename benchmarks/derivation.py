@@ -293,7 +293,7 @@ def compiled_markdown(compiled: BuiltinCompiled) -> list[str]:
     lines = ["## Compiled path: cost of the first call", "",
              "`derive.compiled.functions.compiled_functions(robot)`: first call with an empty cache "
              "(derive, write the C of the dense and mapped Functions, compile with "
-             "`cc -O2`), then a call that finds the library in the cache (keyed by content); "
+             "`cc -O2 -march=native`), then a call that finds the library in the cache (keyed by content); "
              "of the kinematics-only copy (whose library the kinematics tables above use) and "
              "of the file as it is, with the dynamics routines (used below).", ""]
     rows = []

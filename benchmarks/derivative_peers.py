@@ -125,7 +125,10 @@ def derivative_markdown(single: dict[str, DerivativeSingle]) -> list[str]:
             "check adds). derive: `compiled_functions(robot)`, the tuples of "
             "`inverse_dynamics_derivatives` (∂τ/∂q, ∂τ/∂q̇) and `forward_dynamics_derivatives` "
             "(∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ); Pinocchio: its Python bindings on its own q, v, a or τ "
-            "(converted beforehand), returning (∂τ/∂q, ∂τ/∂v, ∂τ/∂a) and (∂q̈/∂q, ∂q̈/∂v, M⁻¹)."]
+            "(converted beforehand), returning (∂τ/∂q, ∂τ/∂v, ∂τ/∂a) and (∂q̈/∂q, ∂q̈/∂v, M⁻¹). "
+            "derive's C is compiled on this machine for its CPU (`-march=native`, "
+            "`derive.compiled.cache.machine_flags`); Pinocchio is the pip wheel, built for any "
+            "x86-64."]
 
 
 def derivative_targets(single: dict[str, DerivativeSingle]) -> list[list[str]]:

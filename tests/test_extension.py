@@ -81,6 +81,31 @@ def test_the_c_path_equals_the_checked_path_bit_for_bit(arm, name, rng):
     np.testing.assert_array_equal(out, fast)
 
 
+@pytest.mark.parametrize("name", ["inverse_dynamics_derivatives", "forward_dynamics_derivatives"])
+def test_the_derivatives_c_path_returns_separate_matrices(arm, name, rng):
+    """The C returns a tuple of fresh (DOF, DOF) arrays, bit for bit the Python path's; an
+    ``out`` tuple is written and returned, also when an input is a row of one of its arrays
+    (the C computes into its own buffer before copying out)."""
+    function = getattr(arm, name)
+    dof = arm.robot.dof
+    values = [rng.uniform(-2, 2, dof) for _ in range(3)]
+    fast = function(*values)
+    through_lists = function(*(value.tolist() for value in values))
+    count = 2 if name.startswith("inverse") else 3
+    assert isinstance(fast, tuple) and len(fast) == count
+    for matrix, expected in zip(fast, through_lists, strict=True):
+        assert matrix.shape == (dof, dof) and matrix.flags.c_contiguous and matrix.flags.owndata
+        np.testing.assert_array_equal(matrix, expected)
+    out = tuple(np.full((dof, dof), np.nan) for _ in range(count))
+    assert function(*values, out=out) is out
+    for matrix, expected in zip(out, fast, strict=True):
+        np.testing.assert_array_equal(matrix, expected)
+    out[0][0] = values[0]
+    written = function(out[0][0], values[1], values[2], out=out)
+    for matrix, expected in zip(written, fast, strict=True):
+        np.testing.assert_array_equal(matrix, expected)
+
+
 def test_two_objects_of_one_robot_keep_their_own_fallbacks(arm, cache, rng):
     """The library (and its C statics) is shared by every object of the robot; each object's
     calls that the C passes on must still reach that object's own checked path, also from two

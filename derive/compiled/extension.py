@@ -35,7 +35,7 @@ import importlib.machinery
 import importlib.util
 import sys
 import sysconfig
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -68,7 +68,8 @@ def module_name(robot_name: str) -> str:
 
 
 def wrapper_source(robot_name: str, shapes: Mapping[str, tuple[int, ...]],
-                   inverse_kinematics: bool = False) -> tuple[str, str]:
+                   inverse_kinematics: bool = False,
+                   matrices: Collection[str] = ()) -> tuple[str, str]:
     """``(head, tail)``: C to put before and after the CasADi source.
 
     Args:
@@ -81,12 +82,16 @@ def wrapper_source(robot_name: str, shapes: Mapping[str, tuple[int, ...]],
             (:func:`derive.compiled.ik.add_inverse_kinematics`: the pose's 16 entries in C
             order and maybe one value in, (IK_SOLUTIONS, DOF) in C order out), routine
             ``len(shapes)`` of :func:`attach`.
+        matrices: the names in ``shapes`` whose result, of shape (n, rows, columns), is
+            returned as a tuple of n (rows, columns) arrays (``out``: a tuple of n arrays),
+            as the dynamics' derivatives are.
     """
     head = "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n"
     parts = [_TAIL_HEADER]
     for name, shape in shapes.items():
         dims = ", ".join(str(size) for size in shape) or "0"
-        parts.append(_ROUTINE.format(name=name, ndim=len(shape), dims=dims))
+        template = _MATRICES if name in matrices else _ROUTINE
+        parts.append(template.format(name=name, ndim=len(shape), dims=dims))
     names = [*shapes, *([INVERSE_KINEMATICS] if inverse_kinematics else [])]
     if inverse_kinematics:
         parts.append(_INVERSE_KINEMATICS.format(name=INVERSE_KINEMATICS))
@@ -228,6 +233,97 @@ static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargs
         PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} failed");
         return NULL;
     }}
+    return result;
+}}
+"""
+
+_MATRICES = r"""
+/* {name}: the (n, rows, columns) result as a tuple of n fresh (rows, columns) arrays, or
+   written into out, a tuple of n plain arrays of that shape. */
+static const npy_intp dims_{name}[] = {{{dims}}};
+static casadi_int *iw_{name} = NULL;
+static casadi_real *w_{name} = NULL;
+static casadi_real *stacked_{name} = NULL;  /* the CasADi result, copied out under the GIL */
+static npy_intp dof_{name} = 0;
+static Py_ssize_t arity_{name} = 0;
+
+static int setup_{name}(void) {{
+    if (w_{name} != NULL) return 0;  /* the library loaded again under another name */
+    casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
+    if ({ndim} != 3 || {name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg > 64
+        || sz_res > 64) {{
+        PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} has unexpected work sizes");
+        return -1;
+    }}
+    iw_{name} = (casadi_int *)PyMem_Calloc((size_t)sz_iw + 1, sizeof(casadi_int));
+    w_{name} = (casadi_real *)PyMem_Calloc((size_t)sz_w + 1, sizeof(casadi_real));
+    stacked_{name} = (casadi_real *)PyMem_Calloc(
+        (size_t)(dims_{name}[0] * dims_{name}[1] * dims_{name}[2]), sizeof(casadi_real));
+    if (iw_{name} == NULL || w_{name} == NULL || stacked_{name} == NULL) {{
+        PyErr_NoMemory();
+        return -1;
+    }}
+    const casadi_int *sparsity = {name}_sparsity_in(0);
+    dof_{name} = (npy_intp)sparsity[0];
+    arity_{name} = (Py_ssize_t){name}_n_in();
+    return 0;
+}}
+
+static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargsf,
+                             PyObject *kwnames);
+static PyMethodDef def_{name} = {{"{name}", (PyCFunction)(void (*)(void))call_{name},
+                                  METH_FASTCALL | METH_KEYWORDS, NULL}};
+
+static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargsf,
+                             PyObject *kwnames) {{
+    Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
+    const npy_intp count = dims_{name}[0], *matrix = dims_{name} + 1;
+    const size_t bytes = (size_t)(matrix[0] * matrix[1]) * sizeof(casadi_real);
+    PyObject *out = NULL;
+    const casadi_real *arg[64] = {{NULL}};
+    casadi_real *res[64] = {{NULL}};
+    if (nargs != arity_{name}) return fall_back(self, args, nargsf, kwnames);
+    if (kwnames != NULL && PyTuple_GET_SIZE(kwnames) > 0) {{
+        if (PyTuple_GET_SIZE(kwnames) != 1
+            || PyUnicode_CompareWithASCIIString(PyTuple_GET_ITEM(kwnames, 0), "out") != 0)
+            return fall_back(self, args, nargsf, kwnames);
+        out = args[nargs];
+        if (out == Py_None) out = NULL;
+    }}
+    if (out != NULL) {{
+        if (!PyTuple_CheckExact(out) || PyTuple_GET_SIZE(out) != count)
+            return fall_back(self, args, nargsf, kwnames);
+        for (npy_intp k = 0; k < count; ++k)
+            if (!plain_output(PyTuple_GET_ITEM(out, k), 2, matrix))
+                return fall_back(self, args, nargsf, kwnames);
+    }}
+    for (Py_ssize_t i = 0; i < nargs; ++i) {{
+        if (!plain_input(args[i], dof_{name})) return fall_back(self, args, nargsf, kwnames);
+        arg[i] = (const casadi_real *)PyArray_DATA((PyArrayObject *)args[i]);
+    }}
+    PyObject *result;
+    if (out != NULL) {{
+        Py_INCREF(out);
+        result = out;
+    }} else {{
+        result = PyTuple_New(count);
+        if (result == NULL) return NULL;
+        for (npy_intp k = 0; k < count; ++k) {{
+            PyObject *array = PyArray_SimpleNew(2, (npy_intp *)matrix, NPY_DOUBLE);
+            if (array == NULL) {{ Py_DECREF(result); return NULL; }}
+            PyTuple_SET_ITEM(result, k, array);
+        }}
+    }}
+    /* Into the stacked buffer first: an out array may overlap an input. */
+    res[0] = stacked_{name};
+    if ({name}(arg, res, iw_{name}, w_{name}, 0) != 0) {{
+        Py_DECREF(result);
+        PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} failed");
+        return NULL;
+    }}
+    for (npy_intp k = 0; k < count; ++k)
+        memcpy(PyArray_DATA((PyArrayObject *)PyTuple_GET_ITEM(result, k)),
+               (const char *)stacked_{name} + (size_t)k * bytes, bytes);
     return result;
 }}
 """

@@ -57,7 +57,6 @@ from derive._version import __version__
 from derive.compiled import extension
 from derive.compiled.ik import ATAN2_PRELUDE, add_inverse_kinematics, compiled_inverse_kinematics
 from derive.compiled.cache import (
-    FLAGS,
     LIBRARY_SUFFIX,
     CacheError,
     CompilerError,
@@ -67,6 +66,8 @@ from derive.compiled.cache import (
     compile_library,
     load_current,
     loadable,
+    machine_flags,
+    native_target,
     open_checked,
     search_folders,
     writable_folder,
@@ -104,7 +105,8 @@ def find_compiler() -> str:
 def compile_casadi_c(c_file: str | Path, out_dir: str | Path) -> Path:
     """Compile a generated C file into a shared library in ``out_dir`` (cached).
 
-    Runs ``<compiler> -O2 -shared -fPIC -o <library> <c_file> -lm``. The library's name is
+    Runs ``<compiler> -O2 -shared -fPIC [-march=native] -o <library> <c_file> -lm``
+    (:func:`~derive.compiled.cache.machine_flags`). The library's name is
     ``<stem>-<hash>.so`` (``.dylib`` on macOS), the hash covering the C source and the
     flags; its sha256 is recorded beside it (``.<name>.sha256``). An existing library of
     that name is returned without compiling (and without needing a compiler) when it is a
@@ -125,7 +127,8 @@ def compile_casadi_c(c_file: str | Path, out_dir: str | Path) -> Path:
     """
     source = Path(c_file)
     key = hashlib.sha256()
-    key.update("\0".join(FLAGS).encode())
+    key.update("\0".join(machine_flags()).encode())
+    key.update(b"\0" + (native_target() or "").encode())
     key.update(b"\0" + source.read_bytes())
     library = absolute(out_dir) / f"{source.stem}-{key.hexdigest()[:16]}{LIBRARY_SUFFIX}"
     opened = open_checked(library)
@@ -287,11 +290,11 @@ class CompiledKinematics:
         if inverse is not None:
             self.inverse_kinematics = inverse
         # The single-call fast path in C, when the library was built as an extension.
-        fast = [*self.routines, *(["inverse_kinematics"] if inverse is not None else [])]
-        self.extension = extension.attach(self, loadable or library, robot.name, fast)
         for name in DERIVATIVE_ROUTINES:
             if name in self.routines:
                 setattr(self, name, _matrices_of(getattr(self, name), name, self.routines[name].shape))
+        fast = [*self.routines, *(["inverse_kinematics"] if inverse is not None else [])]
+        self.extension = extension.attach(self, loadable or library, robot.name, fast)
 
     def casadi_function(self, name: str) -> casadi.Function:
         """The compiled ``name`` (e.g. ``"forward"``) as a ``casadi.Function`` with the CasADi
@@ -350,7 +353,8 @@ def compiled_functions(
         flags = extension.compile_flags()
         text, shapes, closed_form = _source_and_shapes(robot)
         if flags is not None:
-            head, tail = extension.wrapper_source(robot.name, shapes, closed_form)
+            head, tail = extension.wrapper_source(robot.name, shapes, closed_form,
+                                                  matrices=DERIVATIVE_ROUTINES)
             text = head + text + tail
         source.write_text(text, encoding="utf-8")
         compile_library(compiler, source, library, mode=0o700, extra_flags=flags or ())
@@ -455,7 +459,8 @@ def _cache_key(robot: Robot) -> str:
     key = hashlib.sha256()
     fields = [getattr(robot, field.name) for field in dataclasses.fields(robot) if field.name != "source"]
     for part in (robot.source.sha256, repr(fields), __version__, sympy.__version__, casadi.__version__,
-                 *FLAGS, *map(str, MAP_SIZES), extension.cache_tag()):
+                 *machine_flags(), native_target() or "", *map(str, MAP_SIZES),
+                 extension.cache_tag()):
         key.update(part.encode() + b"\0")
     for path in _derive_files():
         key.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
