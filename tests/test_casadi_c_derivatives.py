@@ -125,3 +125,29 @@ def test_compiled_functions_give_differentiable_casadi_functions(compiled_cache,
     np.testing.assert_allclose(actual, expected, rtol=0, atol=1e-8)
     with pytest.raises(KeyError, match="expected one of"):
         compiled_functions("denso_hsr", cache_dir=compiled_cache).casadi_function("nonsense")
+
+
+@requires_compiler
+@pytest.mark.parametrize("name", ["inverse_dynamics", "forward_dynamics"])
+def test_compiled_jacobian_and_hessian_keep_the_sx_sparsity(compiled_cache, name):
+    """The Jacobian of τ (or q̈) in (q, q̇, q̈ or τ) and the Hessian of λᵀτ through the compiled
+    Function have the SX Function's sparsity, and equal values at a random point."""
+    from derive.compiled.functions import compiled_functions
+
+    sx = getattr(committed_module("denso_hsr", "casadi"), name)
+    compiled = compiled_functions("denso_hsr", cache_dir=compiled_cache).casadi_function(name)
+    inputs = [casadi.MX.sym(f"x{i}", 4) for i in range(3)]
+    lam = casadi.MX.sym("lam", 4)
+    x = casadi.vertcat(*inputs)
+    values = np.random.default_rng(26).uniform(-1, 1, 16)
+    derivatives = []
+    for function in (sx, compiled):
+        output = function(*inputs)
+        jacobian = casadi.jacobian(output, x)
+        hessian, _ = casadi.hessian(casadi.dot(lam, output), x)
+        derivatives.append(casadi.Function("d", [x, lam], [jacobian, hessian]))
+    for expected, actual in zip(derivatives[0](values[:12], values[12:]),
+                                derivatives[1](values[:12], values[12:]), strict=True):
+        assert actual.sparsity() == expected.sparsity()
+        assert actual.nnz() < actual.numel()  # structurally sparse: not a dense pattern
+        np.testing.assert_allclose(np.asarray(actual), np.asarray(expected), rtol=1e-10, atol=1e-10)

@@ -64,7 +64,12 @@ def add_with_derivatives(generator: casadi.CodeGenerator, function: casadi.Funct
     Hessians of an external Function from these (several directions by repeated calls).
     Forward over reverse keeps the C a few times the size of the Function's own, where the
     Jacobian of the Jacobian would be about twenty times (6 MB for the Puma 560's dynamics).
+    The Function and its two first-order sensitivities carry their Jacobians' sparsity
+    (``with_jac_sparsity``): that of ``adj1_<name>`` is the Hessian's, so CasADi's Jacobians
+    and Hessians of the loaded Function are as sparse as those of the SX Function (without
+    it, dense: 324 against 178 nonzeros for the Hessian of λᵀτ of the Puma 560).
     """
     reverse = function.reverse(1)
-    for member in (function, function.forward(1), reverse, reverse.forward(1)):
-        generator.add(member)
+    for member, sparsity in ((function, True), (function.forward(1), True), (reverse, True),
+                             (reverse.forward(1), False)):
+        generator.add(member, sparsity)
