@@ -73,7 +73,7 @@ from derive.compiled.cache import (
     writable_folder,
 )
 from derive.codegen import identification_routines
-from derive.compiled.routine import MAP_SIZES, CompiledRoutine
+from derive.compiled.routine import MAP_SIZES, CompiledRoutine, checked_out
 from derive.model.robot import Robot, load_robot
 from derive.symbolic.inertia_check import forward_dynamics_reason
 from derive.symbolic.regressor import BODY_PARAMETERS, DRIVE_PARAMETERS
@@ -431,7 +431,7 @@ def _matrices_of(stacked: Callable[..., Any], name: str,
         if not isinstance(out, tuple) or len(out) != count:
             raise TypeError(f"out must be a tuple of {count} arrays, got {type(out).__name__}")
         for index, target in enumerate(out):
-            CompiledRoutine._check_out(target, result.shape[:-3] + shape[1:])[...] = result[..., index, :, :]
+            checked_out(target, result.shape[:-3] + shape[1:])[...] = result[..., index, :, :]
         return out
 
     call.__name__ = call.__qualname__ = name

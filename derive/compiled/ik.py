@@ -20,7 +20,7 @@ import casadi
 import numpy as np
 from numpy.typing import ArrayLike
 
-from derive.compiled.routine import MAP_SIZES, CompiledRoutine, _refuse_subclass, mapped_rows
+from derive.compiled.routine import MAP_SIZES, checked_out, mapped_rows, refuse_subclass
 
 NAME = "inverse_kinematics"
 _FLOAT64 = np.dtype(np.float64)
@@ -154,7 +154,7 @@ class CompiledInverseKinematics:
                  ) -> np.ndarray:
         """Any call: ``pose`` (..., 4, 4) or (..., 3, 4), ``free`` () or (...) broadcast
         with it (None without a free joint), ``out`` the result's place or None."""
-        _refuse_subclass("pose", pose)
+        refuse_subclass("pose", pose)
         poses = np.asarray(pose)
         if poses.dtype.kind not in "iuf":
             raise TypeError(f"pose must be a real numeric array, got dtype {poses.dtype}")
@@ -167,14 +167,14 @@ class CompiledInverseKinematics:
         values = None
         batch = poses.shape[:-2]
         if self.has_free:
-            _refuse_subclass("free", free)
+            refuse_subclass("free", free)
             values = np.asarray(free)
             if values.dtype.kind not in "iuf":
                 raise TypeError(f"free must be real numbers, got dtype {values.dtype}")
             values = values.astype(np.float64, copy=False)
             batch = np.broadcast_shapes(batch, values.shape)
         shape = (*batch, self.solutions, self.dof)
-        out = np.empty(shape) if out is None else CompiledRoutine._check_out(out, shape)
+        out = np.empty(shape) if out is None else checked_out(out, shape)
         flat_pose = np.ascontiguousarray(np.broadcast_to(poses, (*batch, 4, 4)).reshape(-1, 4, 4))
         flat = [flat_pose.copy() if np.may_share_memory(flat_pose, out) else flat_pose]
         if values is not None:

@@ -151,11 +151,11 @@ class CompiledRoutine:
             mine.trigger()
             if out is None:
                 return mine.output.copy()
-            self._check_out(out, self.shape)[...] = mine.output
+            checked_out(out, self.shape)[...] = mine.output
             return out
         if out is None:
             out = np.empty(batch + self.shape)
-        self._check_out(out, batch + self.shape)
+        checked_out(out, batch + self.shape)
         # broadcast_to costs microseconds: only for an argument that needs it
         flat = [np.ascontiguousarray((a if a.shape[:-1] == batch
                                       else np.broadcast_to(a, (*batch, self.dof))).reshape(-1, self.dof))
@@ -179,7 +179,7 @@ class CompiledRoutine:
     def _joint_array(self, name: str, value: ArrayLike) -> np.ndarray:
         """``value`` as float64 (DOF,) or (..., DOF), as the NumPy module takes it: a
         (DOF, 1) column is one configuration; a masked array or a numpy.matrix is refused."""
-        _refuse_subclass(name, value)
+        refuse_subclass(name, value)
         array = np.asarray(value)
         if array.shape == (self.dof, 1) and self.dof > 1:
             array = array[:, 0]  # a column, such as a casadi.DM: one configuration
@@ -190,22 +190,25 @@ class CompiledRoutine:
                              f"got {array.shape}")
         return array.astype(np.float64, copy=False)
 
-    @staticmethod
-    def _check_out(out: Any, shape: tuple[int, ...]) -> np.ndarray:
-        if isinstance(out, np.matrix | np.ma.MaskedArray):
-            raise TypeError("out must be a float64 numpy.ndarray, not a "
-                            f"{type(out).__module__}.{type(out).__name__}")
-        if not isinstance(out, np.ndarray) or out.dtype != np.float64:
-            kind = f"dtype {out.dtype}" if isinstance(out, np.ndarray) else type(out).__name__
-            raise TypeError(f"out must be a float64 numpy.ndarray, got {kind}")
-        if out.shape != shape:
-            raise ValueError(f"out must have shape {shape}, got {out.shape}")
-        if not (out.flags.c_contiguous and out.flags.writeable):
-            raise ValueError("out must be C-contiguous and writeable")
-        return out
 
 
-def _refuse_subclass(name: str, value: ArrayLike) -> None:
+def checked_out(out: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """``out`` when it is a C-contiguous, writeable float64 ndarray of ``shape``; else the
+    TypeError or ValueError the NumPy module raises for it."""
+    if isinstance(out, np.matrix | np.ma.MaskedArray):
+        raise TypeError("out must be a float64 numpy.ndarray, not a "
+                        f"{type(out).__module__}.{type(out).__name__}")
+    if not isinstance(out, np.ndarray) or out.dtype != np.float64:
+        kind = f"dtype {out.dtype}" if isinstance(out, np.ndarray) else type(out).__name__
+        raise TypeError(f"out must be a float64 numpy.ndarray, got {kind}")
+    if out.shape != shape:
+        raise ValueError(f"out must have shape {shape}, got {out.shape}")
+    if not (out.flags.c_contiguous and out.flags.writeable):
+        raise ValueError("out must be C-contiguous and writeable")
+    return out
+
+
+def refuse_subclass(name: str, value: ArrayLike) -> None:
     """TypeError for a masked array (whose mask would be ignored) or a numpy.matrix (which
     the NumPy module refuses too), as the NumPy module words it."""
     if isinstance(value, np.ma.MaskedArray):

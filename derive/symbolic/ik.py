@@ -146,7 +146,7 @@ def closed_form_ik(kin: Kinematics) -> ClosedFormIk | NoClosedForm:
     start = time.perf_counter()
     robot = kin.robot
     chain = chain_of(kin)
-    plan = _plan(chain)
+    plan = solver_plan(chain)
     if isinstance(plan, str):
         return NoClosedForm(robot.name, plan)
     solver, solved, backwards, free_index = plan
@@ -188,7 +188,7 @@ def closed_form_ik(kin: Kinematics) -> ClosedFormIk | NoClosedForm:
     )
 
 
-def _plan(chain: Chain) -> tuple[Solver, Chain, bool, int | None] | str:
+def solver_plan(chain: Chain) -> tuple[Solver, Chain, bool, int | None] | str:
     """(solver, the chain it solves, whether read from the tip, the free joint's index) or the
     reason there is none."""
     dof = len(chain.lines)

@@ -168,7 +168,7 @@ class Narrative:
 
 def narrative(kin: Kinematics, ik: ClosedFormIk) -> Narrative:
     """Re-run ``ik``'s family solver on ``kin``'s chain with a :class:`_Narrator`."""
-    plan = ik_module._plan(chain_of(kin))  # noqa: SLF001 - the solver ik.py chose
+    plan = ik_module.solver_plan(chain_of(kin))  # the solver closed_form_ik chose
     assert not isinstance(plan, str)
     solver, solved, backwards, free_index = plan
     target = sp.Matrix(3, 4, POSE).col_join(sp.Matrix([[0, 0, 0, 1]]))
