@@ -1,6 +1,8 @@
 """LaTeX target, the equations of motion in the base parameters (issue 25, the write-up):
 every entry of M, g and C written in β evaluates, with the generated NumPy module's
-``BASE_PARAMETERS``, to its ``mass_matrix``, ``gravity`` and ``coriolis``; every regrouped β written in the
+``BASE_PARAMETERS``, the DH lengths as the write-up lists them and its trig sums κ_n
+evaluated from their printed definitions, to its ``mass_matrix``, ``gravity`` and
+``coriolis``; no entry of M or g is left out (the Panda's M_11 too); every regrouped β written in the
 standard parameters evaluates, with ``DYNAMIC_PARAMETERS``, to its ``BASE_PARAMETERS`` value,
 and so does every value the text lists; the write-up compiles without overfull boxes at the
 three widths. Needs pdflatex for the compile tests (see tests/test_latex_target.py).
@@ -26,10 +28,20 @@ from derive.symbolic.dynamics import derive_dynamics
 from derive.symbolic.kinematics import derive_kinematics
 from tests.conftest import REPO
 from tests.test_latex_dynamics import SCARA, pdflatex, stated_entries  # noqa: F401
-from tests.test_latex_target import LatexValue, compile_tex, import_file, legend_values
+from tests.test_latex_target import (
+    LatexValue,
+    compile_tex,
+    import_file,
+    legend_values,
+    length_values,
+)
 from tests.test_latex_width import overfull_widths
 
-ROBOTS = {"planar_2r": "planar_2r", "dyn_scara_mm": SCARA, "puma560": "puma560"}
+ROBOTS = {"planar_2r": "planar_2r", "dyn_scara_mm": SCARA, "puma560": "puma560",
+          "panda": "panda"}
+KAPPA = re.compile(r"^(\\kappa_\{\d+\}) &= ", re.MULTILINE)
+CHRISTOFFEL_NOTE = re.compile(r"^From the entries of \$M\$ above through its Christoffel symbols.*?: "
+                              r"(.*)\.$", re.MULTILINE)
 SECTION = r"\subsection{In the base parameters}"
 
 
@@ -55,13 +67,27 @@ def modules(tmp_path_factory):
     derive.generate([SCARA], out, targets=["numpy"])
     paths = {"dyn_scara_mm": out / "dyn_scara_mm" / "kinematics_numpy.py",
              **{robot: REPO / "generated" / robot / "kinematics_numpy.py"
-                for robot in ("planar_2r", "puma560")}}
+                for robot in ("planar_2r", "puma560", "panda")}}
     return {robot: import_file(path, f"{robot}_numpy_for_base") for robot, path in paths.items()}
 
 
 @pytest.fixture(scope="module")
 def write_ups():
     return {robot: derivation(robot) for robot in ROBOTS}
+
+
+def abbreviation_values(section: str, evaluate: LatexValue) -> dict[str, float]:
+    """The value of every trig sum κ_n the section defines (after "where"), from its printed
+    definition (c_{i}, s_{i} known to ``evaluate``); each κ only in earlier ones."""
+    where = section.split("\nwhere\n")[1].split(r"\end{align*}")[0]
+    body = re.sub(r"\\notag|\\displaybreak\[0\]|\\begin\{align\*\}", "", where)
+    definitions = re.split(r"\\\\\n(?=\\kappa_)", body.strip())
+    values = {}
+    for definition in definitions:
+        name, text = definition.replace("\\\\*\n&\\quad ", " ").split(" &= ")
+        values[name.strip()] = evaluate(text.strip().rstrip("\\").strip())
+    assert len(values) == len(KAPPA.findall(section))
+    return values
 
 
 def parameter_values(module) -> dict[str, float]:
@@ -75,10 +101,14 @@ def parameter_values(module) -> dict[str, float]:
 @pytest.mark.parametrize("robot", list(ROBOTS))
 def test_m_g_and_c_in_base_parameters_equal_the_numpy_module(write_ups, modules, rng, robot):
     module, tex = modules[robot], write_ups[robot]
-    section = tex.split(SECTION)[1]
+    section = tex.split(SECTION)[1].split(r"\subsection{")[0]
     robot_file = loaded(robot)
     joints = [joint.latex for joint in robot_file.moving_joints]
     known = {default_latex(p.name): float(p.value) for p in robot_file.parameters}
+    known |= length_values(tex)
+    if robot in ("puma560", "panda"):  # the lengths as symbols, no decimal in M
+        assert "a_{3}" in section and not re.search(r"M_\{11\} &= [^\n]*\d\.\d", section)
+    christoffel = CHRISTOFFEL_NOTE.search(section)
     checked = 0
     for _ in range(3):
         q = rng.uniform(-np.pi, np.pi, module.DOF)
@@ -86,6 +116,8 @@ def test_m_g_and_c_in_base_parameters_equal_the_numpy_module(write_ups, modules,
         values = {**known, **parameter_values(module), **dict(zip(joints, q, strict=True)),
                   **{dotted(latex, r"\dot"): rate for latex, rate in zip(joints, qd, strict=True)}}
         values |= legend_values(tex, LatexValue(values))  # the shorthand c_{1}, s_{23}
+        if KAPPA.search(section):
+            values |= abbreviation_values(section, LatexValue(values))
         evaluate = LatexValue(values)
         for name, matrix in (("M", module.mass_matrix(q)), ("g", module.gravity(q)[:, None]),
                              ("C", module.coriolis(q, qd))):
@@ -94,6 +126,10 @@ def test_m_g_and_c_in_base_parameters_equal_the_numpy_module(write_ups, modules,
                 written |= {(c, r): text for (r, c), text in written.items()}
                 zero |= {(c, r) for r, c in zero}
                 long |= {(c, r) for r, c in long}
+            assert not long, (name, long)  # nothing "not written out"
+            if name == "C" and christoffel:  # through M's Christoffel symbols (the Panda's)
+                long = {(int(a) - 1, int(b) - 1)
+                        for a, b in re.findall(r"C_\{(\d)(\d)\}", christoffel.group(1))}
             cells = {(r, c) for r in range(matrix.shape[0]) for c in range(matrix.shape[1])}
             assert set(written) | zero | long == cells, name
             for r, c in zero:
@@ -103,10 +139,10 @@ def test_m_g_and_c_in_base_parameters_equal_the_numpy_module(write_ups, modules,
                 assert evaluate(text) == pytest.approx(matrix[r, c], abs=tolerance), (name, r, c)
                 checked += 1
     assert checked >= 3 * 3 * module.DOF
-    if robot != "puma560":  # the Puma's M_11, M_12, M_13 are still over the bound
-        assert not any(stated_entries(section, name)[2] for name in "Mg"), robot
-    if robot == "planar_2r":  # the test SCARA's C_11, C_12, C_14 and many of the Puma's are
-        assert not stated_entries(section, "C")[2]
+    if robot == "panda":
+        assert (0, 0) in stated_entries(section, "M")[0]  # M_11, in β with its κ
+    if robot != "panda":  # every C entry expanded (the Panda's first rows are too long)
+        assert christoffel is None
 
 
 @pytest.mark.parametrize("robot", list(ROBOTS))
@@ -117,6 +153,7 @@ def test_the_base_parameters_table(write_ups, modules, robot):
     standard = {parameter_latex(name): float(value) for name, value in
                 zip(module.DYNAMIC_PARAMETER_NAMES, module.DYNAMIC_PARAMETERS, strict=True)}
     known = {default_latex(p.name): float(p.value) for p in loaded(robot).parameters}
+    known |= length_values(write_ups[robot])
     evaluate = LatexValue(known | standard)
     base = {parameter_latex(name): float(value) for name, value in
             zip(module.BASE_PARAMETER_NAMES, module.BASE_PARAMETERS, strict=True)}

@@ -10,21 +10,23 @@ from typing import TYPE_CHECKING, Any
 import sympy as sp
 
 from derive.codegen.latex.dynamics import _TrigExpander, _tidy_dynamics_entry, mass_symbols
-from derive.codegen.latex.layout import Layout, OperationBudget, math_list, quantity
+from derive.codegen.latex.abbreviations import TrigAbbreviations
+from derive.codegen.latex.layout import Layout, OperationBudget, math_list, quantity, text_note
 from derive.codegen.latex.measure import PageWidth
 from derive.codegen.latex.printer import LatexKinematicsPrinter
-from derive.symbolic.dynamics import Dynamics
+from derive.symbolic.dynamics import Dynamics, metres_per_unit
 from derive.symbolic.kinematics import FLOAT_DIGITS as FLOAT_PRECISION
-from derive.symbolic.kinematics import operation_count
+from derive.symbolic.kinematics import Kinematics, operation_count
+from derive.symbolic.regressor import Regressor, derive_regressor
 
 if TYPE_CHECKING:
     from derive.codegen.identification_routines import Identification
 
 BASE_MAX_OPERATIONS = 150  # an entry of M or g in β with more is not written out
 BASE_WIDTH_FACTOR = 0.9  # of the column, for the displays in β (see base_parameter_context)
-EXPAND_MAX_OPERATIONS = 30000  # a row of Y_b with a longer closed-form entry is not expanded
-# An entry of a row not expanded: a sum longer than any budget, so it is "not written out".
-_LONG = sp.Add(*sp.symbols("_long0:400"))
+CHRISTOFFEL_MAX_OPERATIONS = 12000  # entries of M a C entry in β is expanded from, at most
+# A C entry not expanded: written as its Christoffel symbols of the M above.
+CHRISTOFFEL = sp.Symbol("derive_christoffel")
 FRICTION = ("fv", "fcp", "fcn")  # drive parameters that act through τ_f, never through M or g
 _NAME = re.compile(r"([A-Za-z]+?)(\d+)(R?)")
 
@@ -57,6 +59,7 @@ class BaseForm:
         left_out: LaTeX names of the β whose value is 0 (left out of M and g).
         friction: LaTeX names of the friction β that are not zero (they act through τ_f,
             not M or g); zero ones are among the zero β.
+        symbols: the β symbols M, g and C hold, in β's order.
     """
 
     names: dict[sp.Symbol, str]
@@ -64,18 +67,22 @@ class BaseForm:
     parameters: tuple[tuple[str, sp.Expr, sp.Expr], ...]
     left_out: tuple[str, ...]
     friction: tuple[str, ...]
+    symbols: tuple[sp.Symbol, ...] = ()
 
 
 def base_form(ident: Identification, parameter_values: Mapping[sp.Symbol, sp.Expr],
-              masses: Sequence[sp.Symbol] = ()) -> BaseForm:
-    """M and g of ``ident``'s robot in its base parameters: M_jk = Σ_b (∂Y_b,jb/∂q̈_k) β_b / s_k
+              masses: Sequence[sp.Symbol] = (), reg: Regressor | None = None) -> BaseForm:
+    """M, g and C of ``ident``'s robot in its base parameters: M_jk = Σ_b (∂Y_b,jb/∂q̈_k) β_b / s_k
     and g_j = Σ_b Y_b,jb(q, 0, 0) β_b (``s`` the file-to-SI scale of each joint), each entry
-    expanded and collected by β (:func:`~derive.codegen.latex.dynamics._tidy_dynamics_entry`).
-    ``parameter_values``: the robot's ``[parameters]`` at their defaults, to decide which β
-    are zero. A row of Y_b with a closed-form entry of more than ``EXPAND_MAX_OPERATIONS``
-    operations is not expanded (the Panda's first two): its entries of g, and of M those
-    its symmetric partner does not give, are not written out."""
-    base, reg = ident.base, ident.regressor
+    expanded and collected by β (:func:`~derive.codegen.latex.dynamics._tidy_dynamics_entry`),
+    and C from M's Christoffel symbols. ``parameter_values``: the robot's ``[parameters]`` at
+    their defaults, to decide which β are zero. ``reg``: the regressor of the same robot
+    whose columns ``ident.base.kept`` are read (default ``ident.regressor``); with the
+    kinematics' DH lengths as symbols (:func:`~derive.codegen.latex.notation.with_length_symbols`)
+    the entries hold a_k, d_k. Y_b is closed at q̇ = 0 before it is expanded (M and g need no
+    more), which keeps even the Panda's first rows short enough to expand."""
+    base = ident.base
+    reg = reg or ident.regressor
     dof, count = len(reg.q), len(base.names)
     values = [sp.sympify(value).xreplace(dict(parameter_values)) for value in base.values]
     friction = [k for k, name in enumerate(base.names)
@@ -83,32 +90,24 @@ def base_form(ident: Identification, parameter_values: Mapping[sp.Symbol, sp.Exp
     zero = [k for k in range(count) if k not in friction and values[k] == 0]
     used = [k for k in range(count) if k not in friction and k not in zero]
     expander = _TrigExpander()
-    closed = base.regressor.closed_form()
-    memo: dict[sp.Expr, int] = {}
-    short = [all(operation_count(closed[j * count + k], memo) <= EXPAND_MAX_OPERATIONS
-                 for k in used) for j in range(dof)]
-    rest = {symbol: 0 for symbol in (*reg.qd, *reg.qdd)}
+    closed = _closed_at_rest(reg, [base.kept[k] for k in used])
+    rest = {symbol: sp.S.Zero for symbol in reg.qdd}
     mass = sp.zeros(dof, dof)
     gravity = sp.zeros(dof, 1)
     for j in range(dof):
-        if not short[j]:  # too long to expand: not written out
-            gravity[j] = _LONG
-            mass[j, :] = sp.Matrix([[_LONG] * dof])
-            continue
-        for k in used:
-            entry = expander.expand(closed[j * count + k])
+        for position, k in enumerate(used):
+            entry = expander.expand(closed[j][position])
             gravity[j] += entry.xreplace(rest) * base.symbols[k]
-            for i in range(dof):
-                mass[j, i] += (sp.expand(entry.diff(reg.qdd[i])).xreplace(rest)
+            for i in range(j, dof):  # M is symmetric: the upper triangle from row j
+                mass[j, i] += (sp.expand(entry.diff(reg.qdd[i]))
                                / reg.si_scale[i] * base.symbols[k])
-    for j in range(dof):  # M is symmetric: a long row's entries from the short rows
-        for i in range(dof):
-            if not short[j] and short[i]:
-                mass[j, i] = mass[i, j]
+    for j in range(dof):
+        for i in range(j):
+            mass[j, i] = mass[i, j]
     coriolis = _christoffel(mass, reg.q, reg.qd, reg.si_scale)
     keys = [*(base.symbols[k] for k in used), *masses]
-    matrices = {name: matrix.applyfunc(lambda entry, rates=rates: entry if entry is _LONG else
-                    _tidy_dynamics_entry(expander.expand(sp.expand(entry)), keys, rates))
+    matrices = {name: matrix.applyfunc(lambda entry, rates=rates: entry if entry is CHRISTOFFEL
+                    else _tidy_dynamics_entry(expander.expand(sp.expand(entry)), keys, rates))
                 for name, matrix, rates in (("M", mass, ()), ("g", gravity, ()),
                                             ("C", coriolis, reg.qd))}
     names = {symbol: parameter_latex(name) for symbol, name in zip(base.symbols, base.names,
@@ -122,28 +121,47 @@ def base_form(ident: Identification, parameter_values: Mapping[sp.Symbol, sp.Exp
                        for k in range(count) if k not in friction)
     return BaseForm(names=names, matrices=matrices, parameters=parameters,
                     left_out=tuple(names[base.symbols[k]] for k in zero),
-                    friction=tuple(names[base.symbols[k]] for k in friction))
+                    friction=tuple(names[base.symbols[k]] for k in friction),
+                    symbols=tuple(base.symbols[k] for k in used))
+
+
+def _closed_at_rest(reg: Regressor, columns: Sequence[int]) -> list[list[sp.Expr]]:
+    """Per row of Y, the closed form of its ``columns`` at q̇ = 0 (linear in q̈)."""
+    values: dict[sp.Symbol, sp.Expr] = {symbol: sp.S.Zero for symbol in reg.qd}
+    for symbol, expression in reg.matrix.definitions:
+        values[symbol] = expression.xreplace(values)
+    size = reg.matrix.shape[1]
+    return [[sp.sympify(reg.matrix.entries[j * size + k]).xreplace(values) for k in columns]
+            for j in range(len(reg.q))]
 
 
 def _christoffel(mass: sp.Matrix, q: Sequence[sp.Symbol], qd: Sequence[sp.Symbol],
                  scale: Sequence[sp.Expr]) -> sp.Matrix:
     """C of ``mass`` as the derivation builds it, C_kj = Σ_i Γ_ijk (s_i q̇_i) with
     Γ_ijk = ½ (∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k) in the SI coordinates s∘q (``q``, ``qd``
-    in the file's units); an entry that needs an entry of M not expanded is not either."""
+    in the file's units). An entry whose entries of M have more than
+    ``CHRISTOFFEL_MAX_OPERATIONS`` operations together is ``CHRISTOFFEL`` (not expanded:
+    the Panda's first rows would be hundreds of pages)."""
     dof = len(q)
-    derivative = {(r, c, i): sp.expand(mass[r, c].diff(q[i])) / scale[i]
-                  for r in range(dof) for c in range(dof) for i in range(dof)
-                  if mass[r, c] is not _LONG}
+    memo: dict[sp.Expr, int] = {}
+    size = [[operation_count(mass[r, c], memo) for c in range(dof)] for r in range(dof)]
+    derivatives: dict[tuple[int, int, int], sp.Expr] = {}
+
+    def derivative(r: int, c: int, i: int) -> sp.Expr:
+        key = (min(r, c), max(r, c), i)
+        if key not in derivatives:
+            derivatives[key] = sp.expand(mass[key[0], key[1]].diff(q[i])) / scale[i]
+        return derivatives[key]
+
     coriolis = sp.zeros(dof, dof)
     for k in range(dof):
         for j in range(dof):
-            needed = [(k, j, i) for i in range(dof)] + [(k, i, j) for i in range(dof)] + [
-                (i, j, k) for i in range(dof)]
-            if any(key not in derivative for key in needed):
-                coriolis[k, j] = _LONG
+            if sum(size[k][j] + size[k][i] + size[i][j] for i in range(dof)) > (
+                    CHRISTOFFEL_MAX_OPERATIONS):
+                coriolis[k, j] = CHRISTOFFEL
                 continue
             coriolis[k, j] = sum(
-                (derivative[k, j, i] + derivative[k, i, j] - derivative[i, j, k])
+                (derivative(k, j, i) + derivative(k, i, j) - derivative(i, j, k))
                 * scale[i] * qd[i] / 2 for i in range(dof))
     return coriolis
 
@@ -155,30 +173,72 @@ def _rounded(expr: sp.Expr) -> sp.Expr:
 
 
 def base_parameter_context(ident: Identification, dyn: Dynamics, printer: LatexKinematicsPrinter,
-                           width: PageWidth, prefix: str) -> dict[str, Any]:
+                           width: PageWidth, prefix: str,
+                           length_kin: Kinematics | None = None) -> dict[str, Any]:
     """The write-up's base-parameter part: the regrouped β as equations in the standard
-    parameters, every β's value, and M and g in β, laid out for ``width`` (labels
-    ``<prefix>M_base``, ``<prefix>g_base``)."""
+    parameters, every β's value, and M, g and C in β, laid out for ``width`` (labels
+    ``<prefix>M_base``, ``<prefix>g_base``, ``<prefix>C_base``). ``length_kin``: the
+    kinematics with the DH lengths as symbols, whose regressor the entries are read from
+    (a_k, d_k in M, g and C) when the file's lengths are in metres; else the numbers stay.
+    An entry longer than ``BASE_MAX_OPERATIONS`` is written as Σ β_b · (coefficient) with
+    its trig sums named (:class:`~derive.codegen.latex.abbreviations.TrigAbbreviations`),
+    listed after C."""
     robot = dyn.kin.robot
-    form = base_form(ident, {p.symbol: p.value for p in robot.parameters}, mass_symbols(robot))
+    reg = None
+    if length_kin is not None and metres_per_unit(robot) == 1:
+        reg = derive_regressor(length_kin)
+    form = base_form(ident, {p.symbol: p.value for p in robot.parameters}, mass_symbols(robot),
+                     reg)
     budget = OperationBudget(BASE_MAX_OPERATIONS)
+    abbreviations = TrigAbbreviations()
+    rates = reg.qd if reg is not None else ident.regressor.qd
+    matrices = {name: matrix.applyfunc(
+        lambda entry, name=name: entry if entry is CHRISTOFFEL or budget.entry_fits(entry)
+        else abbreviations.abbreviated(sp.expand(entry), form.symbols,
+                                       rates if name == "C" else ()))
+        for name, matrix in form.matrices.items()}
+    christoffel = [r for r, entry in enumerate(matrices["C"]) if entry is CHRISTOFFEL]
+    matrices["C"] = matrices["C"].applyfunc(lambda entry: 0 if entry is CHRISTOFFEL else entry)
     # The estimate (calibrated on the kinematics) takes m as 0.55 em; cmmi10's is 0.88 and
     # these sums are full of masses and roman capitals: laid out 10 % narrower.
     narrower = PageWidth(BASE_WIDTH_FACTOR * width.points, width.name)
-    layout = Layout(printer.with_parameters(form.names), budget, narrower)
+    named = printer.with_parameters(form.names)  # κ before the rates: a_{2} κ_{19} q̇_{2}
+    named = LatexKinematicsPrinter({**named._settings["symbol_names"], **abbreviations.names},
+                                   list(named.joint_order), named.shorthand, list(named.leading),
+                                   [*abbreviations.names, *named.trailing])
+    layout = Layout(named, budget, narrower)
+    everything = OperationBudget(10**9)
     regrouped = [(name, expression) for name, expression, _ in form.parameters
                  if r"\mathrm{R}" in name]
     values = [f"${name} = {layout.printer.doprint(value)}$"
               for name, _, value in form.parameters if value != 0]
+    dof = len(ident.regressor.q)
+    comma = "," if dof > 9 else ""
+    c_display = quantity(layout, "C", matrices["C"], f"{prefix}C_base", budget=everything)
+    if christoffel:  # not zero: these are named in a note of their own, not as zero
+        zero = [note for note in c_display["displays"] if note["body"].startswith("Zero: ")]
+        names = [f"C_{{{r // dof + 1}{comma}{r % dof + 1}}}" for r in christoffel]
+        for note in zero:
+            kept = [name for name in re.findall(r"\$([^$]*)\$", note["body"]) if name not in names]
+            note["body"] = f"Zero: {math_list(kept)}." if kept else ""
+        c_display["displays"] = [d for d in c_display["displays"] if d["body"]] + [text_note(
+            "From the entries of $M$ above through its Christoffel symbols, $C_{kj} = "
+            r"\sum_{i} \Gamma_{ijk}\, \dot{q}_{i}$ (each of these expands to over "
+            f"{CHRISTOFFEL_MAX_OPERATIONS} operations): {math_list(names)}.")]
     return {
         "count": len(ident.base.names),
         "regrouped": layout.entry_displays(regrouped) if regrouped else [],
         "value_list": ", ".join(values),
         "left_out": math_list(form.left_out),
         "friction": math_list(form.friction),
-        "M": quantity(layout, "M", form.matrices["M"], f"{prefix}M_base", budget=budget,
+        "M": quantity(layout, "M", matrices["M"], f"{prefix}M_base", budget=everything,
                       symmetric=True),
-        "g": quantity(layout, "g", form.matrices["g"], f"{prefix}g_base", budget=budget),
-        "C": quantity(layout, "C", form.matrices["C"], f"{prefix}C_base", budget=budget),
+        "g": quantity(layout, "g", matrices["g"], f"{prefix}g_base", budget=everything),
+        "C": c_display,
+        "abbreviations": layout.entry_displays(
+            [(abbreviations.names[symbol], definition)
+             for symbol, definition in abbreviations.definitions]
+            ) if abbreviations.definitions else [],
+        "symbolic_lengths": reg is not None,
         "max_operations": BASE_MAX_OPERATIONS,
     }

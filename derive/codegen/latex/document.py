@@ -91,8 +91,10 @@ def latex_context(
         kin = dataclasses.replace(kin, robot=robot)
         dyn = dataclasses.replace(dyn, kin=kin) if dyn is not None else None
     lengths: dict[sp.Symbol, tuple[str, sp.Expr]] = {}
+    length_kin = None
     if robot.symbolic_lengths:
         kin, lengths = with_length_symbols(kin)
+        length_kin = kin if lengths else None
     symbol_names = {
         symbol: joint.latex for symbol, joint in zip(kin.q, robot.moving_joints, strict=True)}
     symbol_names.update({symbol: name for symbol, (name, _) in lengths.items()})
@@ -194,7 +196,7 @@ def latex_context(
         "short_label_prefix": f"{prefix}short:",
         "dynamics": equations_of_motion,
         "inverse_kinematics": inverse,
-        "base": (base_parameter_context(ident, dyn, short, width, prefix)
+        "base": (base_parameter_context(ident, dyn, short, width, prefix, length_kin)
                  if ident is not None and dyn is not None and not kin.definitions else None),
         "forms": {
             name: {**kinematics_form(kin, Layout(printer, budget, width), last, rate_of_jacobian),
