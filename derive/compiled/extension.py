@@ -167,6 +167,41 @@ static PyObject *fall_back(PyObject *fallback, PyObject *const *args, size_t nar
                            PyObject *kwnames) {
     return PyObject_Vectorcall(fallback, args, nargsf, kwnames);
 }
+
+typedef int (*work_sizes)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
+
+/* A routine's work vectors, as its _work function sizes them: 0, or -1 with an exception. */
+static int allocate_work(work_sizes sizes, const char *name, casadi_int **iw, casadi_real **w) {
+    casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
+    if (sizes(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg > 64 || sz_res > 64) {
+        PyErr_Format(PyExc_RuntimeError, "derive extension: %s has unexpected work sizes", name);
+        return -1;
+    }
+    *iw = (casadi_int *)PyMem_Calloc((size_t)sz_iw + 1, sizeof(casadi_int));
+    *w = (casadi_real *)PyMem_Calloc((size_t)sz_w + 1, sizeof(casadi_real));
+    if (*iw == NULL || *w == NULL) { PyErr_NoMemory(); return -1; }
+    return 0;
+}
+
+/* Whether the C takes a call of joint arrays: exactly ``arity`` plain inputs of ``dof``
+   (their data into arg) and at most the keyword out (into *out; NULL for None or none). */
+static int plain_call(PyObject *const *args, size_t nargsf, PyObject *kwnames,
+                      Py_ssize_t arity, npy_intp dof, const casadi_real **arg, PyObject **out) {
+    Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
+    *out = NULL;
+    if (nargs != arity) return 0;
+    if (kwnames != NULL && PyTuple_GET_SIZE(kwnames) > 0) {
+        if (PyTuple_GET_SIZE(kwnames) != 1
+            || PyUnicode_CompareWithASCIIString(PyTuple_GET_ITEM(kwnames, 0), "out") != 0)
+            return 0;
+        *out = args[nargs] == Py_None ? NULL : args[nargs];
+    }
+    for (Py_ssize_t i = 0; i < nargs; ++i) {
+        if (!plain_input(args[i], dof)) return 0;
+        arg[i] = (const casadi_real *)PyArray_DATA((PyArrayObject *)args[i]);
+    }
+    return 1;
+}
 """
 
 _ROUTINE = r"""
@@ -179,16 +214,8 @@ static Py_ssize_t arity_{name} = 0;
 
 static int setup_{name}(void) {{
     if (w_{name} != NULL) return 0;  /* the library loaded again under another name */
-    casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
-    if ({name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg > 64 || sz_res > 64) {{
-        PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} has unexpected work sizes");
-        return -1;
-    }}
-    iw_{name} = (casadi_int *)PyMem_Calloc((size_t)sz_iw + 1, sizeof(casadi_int));
-    w_{name} = (casadi_real *)PyMem_Calloc((size_t)sz_w + 1, sizeof(casadi_real));
-    if (iw_{name} == NULL || w_{name} == NULL) {{ PyErr_NoMemory(); return -1; }}
-    const casadi_int *sparsity = {name}_sparsity_in(0);
-    dof_{name} = (npy_intp)sparsity[0];
+    if (allocate_work({name}_work, "{name}", &iw_{name}, &w_{name}) != 0) return -1;
+    dof_{name} = (npy_intp){name}_sparsity_in(0)[0];
     arity_{name} = (Py_ssize_t){name}_n_in();
     return 0;
 }}
@@ -200,24 +227,13 @@ static PyMethodDef def_{name} = {{"{name}", (PyCFunction)(void (*)(void))call_{n
 
 static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargsf,
                              PyObject *kwnames) {{
-    Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
-    PyObject *out = NULL;
+    PyObject *out;
     const casadi_real *arg[64] = {{NULL}};  /* this call's own: only the work is shared */
     casadi_real *res[64] = {{NULL}};
-    if (nargs != arity_{name}) return fall_back(self, args, nargsf, kwnames);
-    if (kwnames != NULL && PyTuple_GET_SIZE(kwnames) > 0) {{
-        if (PyTuple_GET_SIZE(kwnames) != 1
-            || PyUnicode_CompareWithASCIIString(PyTuple_GET_ITEM(kwnames, 0), "out") != 0)
-            return fall_back(self, args, nargsf, kwnames);
-        out = args[nargs];
-        if (out == Py_None) out = NULL;
-    }}
-    for (Py_ssize_t i = 0; i < nargs; ++i) {{
-        if (!plain_input(args[i], dof_{name})) return fall_back(self, args, nargsf, kwnames);
-        if (out != NULL && PyArray_CheckExact(out) && overlaps(args[i], out))
-            return fall_back(self, args, nargsf, kwnames);
-        arg[i] = (const casadi_real *)PyArray_DATA((PyArrayObject *)args[i]);
-    }}
+    if (!plain_call(args, nargsf, kwnames, arity_{name}, dof_{name}, arg, &out))
+        return fall_back(self, args, nargsf, kwnames);
+    for (Py_ssize_t i = 0; out != NULL && PyArray_CheckExact(out) && i < arity_{name}; ++i)
+        if (overlaps(args[i], out)) return fall_back(self, args, nargsf, kwnames);
     PyObject *result;
     if (out != NULL) {{
         if (!plain_output(out, {ndim}, dims_{name})) return fall_back(self, args, nargsf, kwnames);
@@ -249,22 +265,15 @@ static Py_ssize_t arity_{name} = 0;
 
 static int setup_{name}(void) {{
     if (w_{name} != NULL) return 0;  /* the library loaded again under another name */
-    casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
-    if ({ndim} != 3 || {name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg > 64
-        || sz_res > 64) {{
-        PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} has unexpected work sizes");
+    if ({ndim} != 3) {{
+        PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} is not (n, rows, columns)");
         return -1;
     }}
-    iw_{name} = (casadi_int *)PyMem_Calloc((size_t)sz_iw + 1, sizeof(casadi_int));
-    w_{name} = (casadi_real *)PyMem_Calloc((size_t)sz_w + 1, sizeof(casadi_real));
+    if (allocate_work({name}_work, "{name}", &iw_{name}, &w_{name}) != 0) return -1;
     stacked_{name} = (casadi_real *)PyMem_Calloc(
         (size_t)(dims_{name}[0] * dims_{name}[1] * dims_{name}[2]), sizeof(casadi_real));
-    if (iw_{name} == NULL || w_{name} == NULL || stacked_{name} == NULL) {{
-        PyErr_NoMemory();
-        return -1;
-    }}
-    const casadi_int *sparsity = {name}_sparsity_in(0);
-    dof_{name} = (npy_intp)sparsity[0];
+    if (stacked_{name} == NULL) {{ PyErr_NoMemory(); return -1; }}
+    dof_{name} = (npy_intp){name}_sparsity_in(0)[0];
     arity_{name} = (Py_ssize_t){name}_n_in();
     return 0;
 }}
@@ -276,30 +285,19 @@ static PyMethodDef def_{name} = {{"{name}", (PyCFunction)(void (*)(void))call_{n
 
 static PyObject *call_{name}(PyObject *self, PyObject *const *args, size_t nargsf,
                              PyObject *kwnames) {{
-    Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
     const npy_intp count = dims_{name}[0], *matrix = dims_{name} + 1;
     const size_t bytes = (size_t)(matrix[0] * matrix[1]) * sizeof(casadi_real);
-    PyObject *out = NULL;
+    PyObject *out;
     const casadi_real *arg[64] = {{NULL}};
     casadi_real *res[64] = {{NULL}};
-    if (nargs != arity_{name}) return fall_back(self, args, nargsf, kwnames);
-    if (kwnames != NULL && PyTuple_GET_SIZE(kwnames) > 0) {{
-        if (PyTuple_GET_SIZE(kwnames) != 1
-            || PyUnicode_CompareWithASCIIString(PyTuple_GET_ITEM(kwnames, 0), "out") != 0)
-            return fall_back(self, args, nargsf, kwnames);
-        out = args[nargs];
-        if (out == Py_None) out = NULL;
-    }}
+    if (!plain_call(args, nargsf, kwnames, arity_{name}, dof_{name}, arg, &out))
+        return fall_back(self, args, nargsf, kwnames);
     if (out != NULL) {{
         if (!PyTuple_CheckExact(out) || PyTuple_GET_SIZE(out) != count)
             return fall_back(self, args, nargsf, kwnames);
         for (npy_intp k = 0; k < count; ++k)
             if (!plain_output(PyTuple_GET_ITEM(out, k), 2, matrix))
                 return fall_back(self, args, nargsf, kwnames);
-    }}
-    for (Py_ssize_t i = 0; i < nargs; ++i) {{
-        if (!plain_input(args[i], dof_{name})) return fall_back(self, args, nargsf, kwnames);
-        arg[i] = (const casadi_real *)PyArray_DATA((PyArrayObject *)args[i]);
     }}
     PyObject *result;
     if (out != NULL) {{
@@ -337,15 +335,11 @@ static Py_ssize_t arity_{name} = 0;
 
 static int setup_{name}(void) {{
     if (w_{name} != NULL) return 0;  /* the library loaded again under another name */
-    casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
-    if ({name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg > 64 || sz_res > 64
-        || {name}_n_in() < 1 || {name}_n_in() > 2) {{
-        PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} has unexpected work sizes");
+    if ({name}_n_in() < 1 || {name}_n_in() > 2) {{
+        PyErr_SetString(PyExc_RuntimeError, "derive extension: {name} takes 1 or 2 inputs");
         return -1;
     }}
-    iw_{name} = (casadi_int *)PyMem_Calloc((size_t)sz_iw + 1, sizeof(casadi_int));
-    w_{name} = (casadi_real *)PyMem_Calloc((size_t)sz_w + 1, sizeof(casadi_real));
-    if (iw_{name} == NULL || w_{name} == NULL) {{ PyErr_NoMemory(); return -1; }}
+    if (allocate_work({name}_work, "{name}", &iw_{name}, &w_{name}) != 0) return -1;
     const casadi_int *sparsity = {name}_sparsity_out(0);  /* DOF x IK_SOLUTIONS, dense */
     dims_{name}[0] = (npy_intp)sparsity[1];
     dims_{name}[1] = (npy_intp)sparsity[0];
