@@ -30,12 +30,9 @@ ABBREVIATION_LATEX = r"\kappa_{{{index}}}"  # the n-th trig sum of the base-para
 
 
 class TrigAbbreviations:
-    """Named trig sums shared by the entries written through :meth:`abbreviated`.
-
-    Args:
-        trig: the symbols the sums are made of: every ``sin``/``cos`` of a joint angle
-            counts as trig (detected per factor), other symbols are the split's keys.
-    """
+    """Named trig sums shared by the entries written through :meth:`abbreviated`: a factor
+    holding a ``sin`` or ``cos`` (or a number) belongs to the trig sum, every other symbol
+    to the split's keys and monomials."""
 
     def __init__(self) -> None:
         self.symbols: dict[sp.Expr, sp.Symbol] = {}  # normalised trig sum → its κ
