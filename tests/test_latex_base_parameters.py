@@ -71,9 +71,17 @@ def modules(tmp_path_factory):
     return {robot: import_file(path, f"{robot}_numpy_for_base") for robot, path in paths.items()}
 
 
+class _WriteUps(dict):
+    """derivation.tex per robot, rendered when first asked for (the Panda's takes ~80 s)."""
+
+    def __missing__(self, robot: str) -> str:
+        self[robot] = derivation(robot)
+        return self[robot]
+
+
 @pytest.fixture(scope="module")
 def write_ups():
-    return {robot: derivation(robot) for robot in ROBOTS}
+    return _WriteUps()
 
 
 def abbreviation_values(section: str, evaluate: LatexValue) -> dict[str, float]:
