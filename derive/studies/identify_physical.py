@@ -107,9 +107,12 @@ def _unit_pseudo_inertias() -> np.ndarray:
     return units
 
 
+UNIT_PSEUDO_INERTIAS = _unit_pseudo_inertias()
+
+
 def _body_map() -> np.ndarray:
     """(10, 10) B with the 10 standard parameters = B · (the free entries of J)."""
-    return np.column_stack([body_parameters(unit) for unit in _unit_pseudo_inertias()])
+    return np.column_stack([body_parameters(unit) for unit in UNIT_PSEUDO_INERTIAS])
 
 
 def _free_entries(pseudo: np.ndarray) -> np.ndarray:
@@ -132,8 +135,10 @@ class _Problem:
 
     misfit_map: np.ndarray      # (b, 14n) G: R K π(x) − R β̂ = G x − h
     misfit_offset: np.ndarray   # (b,) h
+    misfit_gram: np.ndarray     # (14n, 14n) Gᵀ G
     targets: np.ndarray         # (n, 4, 4) J0_k
     target_inverses: np.ndarray
+    target_log_dets: np.ndarray  # (n,) log det J0_k
     drives_nominal: np.ndarray  # (4n,)
     drive_scales: np.ndarray    # (4n,)
     drive_signs: np.ndarray     # (4n,) +1 for ≥ 0, −1 for ≤ 0
@@ -147,7 +152,7 @@ class _Problem:
     def pseudo_inertias(self, x: np.ndarray) -> np.ndarray:
         count = len(self.targets)
         return np.einsum("ka,aij->kij", x[:BODY_SIZE * count].reshape(count, BODY_SIZE),
-                         _unit_pseudo_inertias())
+                         UNIT_PSEUDO_INERTIAS)
 
     def terms(self, x: np.ndarray, barrier: float) -> tuple[float, float, float] | None:
         """(χ², prior, χ² + λ·prior + s·Φ), None outside the domain."""
@@ -158,12 +163,12 @@ class _Problem:
             return None
         prior = float(np.sum(((drives - self.drives_nominal) / self.drive_scales) ** 2))
         log_dets = 0.0
-        for pseudo, target, inverse in zip(self.pseudo_inertias(x), self.targets,
-                                           self.target_inverses, strict=True):
+        for pseudo, target_log_det, inverse in zip(self.pseudo_inertias(x), self.target_log_dets,
+                                                   self.target_inverses, strict=True):
             log_det = _log_det(pseudo)
             if log_det is None:
                 return None
-            prior += float(np.sum(inverse * pseudo)) - log_det + _log_det(target) - 4.0
+            prior += float(np.sum(inverse * pseudo)) - log_det + target_log_det - 4.0
             log_dets += log_det
         chi2 = float(np.sum((self.misfit_map @ x - self.misfit_offset) ** 2))
         barrier_value = -log_dets - float(np.sum(np.log(slack)))
@@ -173,10 +178,10 @@ class _Problem:
         """The Newton direction of the total at x and the squared Newton decrement."""
         count = len(self.targets)
         drives = x[BODY_SIZE * count:]
-        units = _unit_pseudo_inertias()
+        units = UNIT_PSEUDO_INERTIAS
         log_det_weight = self.prior_weight + barrier
         gradient = 2.0 * self.misfit_map.T @ (self.misfit_map @ x - self.misfit_offset)
-        hessian = 2.0 * self.misfit_map.T @ self.misfit_map
+        hessian = 2.0 * self.misfit_gram
         for k, (pseudo, inverse) in enumerate(zip(self.pseudo_inertias(x), self.target_inverses,
                                                   strict=True)):
             block = slice(BODY_SIZE * k, BODY_SIZE * (k + 1))
@@ -266,10 +271,13 @@ def consistent_parameters(
     offset = np.concatenate([attached.ravel(), np.zeros(DRIVE_SIZE * count)])  # π = A x + offset
     drives_nominal = nominal[BODY_SIZE * count:]
     signs = np.tile(DRIVE_SIGNS, count)
+    misfit_map = information_factor @ base_map @ to_pi
     problem = _Problem(
-        misfit_map=information_factor @ base_map @ to_pi,
+        misfit_map=misfit_map,
         misfit_offset=information_factor @ (estimate - base_map @ offset),
+        misfit_gram=misfit_map.T @ misfit_map,
         targets=targets, target_inverses=np.linalg.inv(targets),
+        target_log_dets=np.array([_log_det(target) for target in targets]),
         drives_nominal=drives_nominal, drive_scales=drive_scales, drive_signs=signs,
         prior_weight=prior_weight)
     interior = signs * np.maximum(signs * drives_nominal, INTERIOR_SHARE * drive_scales)
