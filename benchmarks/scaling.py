@@ -40,8 +40,8 @@ def random_chain(joints: int, seed: int = 2026) -> str:
 
 def random_inertial_chain(joints: int, seed: int = 2026) -> str:
     """:func:`random_chain` with seeded generic inertial data on every row: mass 0.5–3 kg,
-    centre of mass within ±0.1 m, principal moments 0.02–0.05 kg·m² with products of
-    inertia within ±0.003 kg·m² (a valid body), and a motor (inertia, gear ratio, viscous
+    centre of mass within ±0.1 m, moments 0.035–0.05 kg·m² with products of inertia within
+    ±0.003 kg·m² (so the principal moments satisfy the triangle inequality: a valid body), and a motor (inertia, gear ratio, viscous
     and Coulomb friction) on every joint, so no entry of M, C or g vanishes by symmetry."""
     rng = random.Random(seed * 1000 + joints + 500)
     text = random_chain(joints, seed).replace(f'name = "chain_{joints}"',
@@ -53,7 +53,7 @@ def random_inertial_chain(joints: int, seed: int = 2026) -> str:
 
     for row in range(1, len(rows)):
         com = ", ".join(value(-0.1, 0.1) for _ in range(3))
-        moments = ", ".join(f"{key} = {value(0.02, 0.05)}" for key in ("xx", "yy", "zz"))
+        moments = ", ".join(f"{key} = {value(0.035, 0.05)}" for key in ("xx", "yy", "zz"))
         products = ", ".join(f"{key} = {value(-0.003, 0.003)}" for key in ("xy", "xz", "yz"))
         rows[row] += (f"mass = {value(0.5, 3.0)}\ncom = [{com}]\n"
                       f"inertia = {{ {moments}, {products} }}\n"

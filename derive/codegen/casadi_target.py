@@ -10,6 +10,7 @@ Output matrices use ``_``-prefixed local names, which no joint name can take.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -122,11 +123,11 @@ def casadi_context(
 def _routine_view(prepared: PreparedRoutine, printer: CasadiPrinter) -> dict[str, Any]:
     routine = prepared.routine
     budget.check(f"printing {routine.name}")
-    used = prepared.used_symbols
+    printed = prepared.printed(printer)
     output_docs = []
     outputs = []
-    for output in prepared.outputs:
-        matrices = _matrices(output)
+    for output, entries in zip(prepared.outputs, printed.entries, strict=True):
+        matrices = _matrices(dataclasses.replace(output, entries=entries))
         first, last = matrices[0], matrices[-1]
         names = first.name if first is last else f"{first.name} … {last.name}, each"
         output_docs.append(f"{names}: {_shape_text(first.shape)}, {output.description}")
@@ -153,19 +154,17 @@ def _routine_view(prepared: PreparedRoutine, printer: CasadiPrinter) -> dict[str
             f"{printer.doprint(symbol)} = {argument.name}[{position}]"
             for argument in routine.arguments
             for position, symbol in enumerate(argument.symbols)
-            if symbol in used
+            if symbol in printed.inputs
         ],
-        "intermediates": [
-            f"{printer.doprint(symbol)} = {printer.doprint(expression)}"
-            for symbol, expression in prepared.intermediates
-        ],
+        "intermediates": [f"{name} = {text}" for name, text in printed.statements],
         "output_docs": output_docs,
-        "outputs": [_output_view(output, printer) for output in outputs],
+        "outputs": [_output_view(output) for output in outputs],
     }
 
 
 def _matrices(output: Output) -> list[Output]:
-    """``output`` as CasADi matrices: a stack (N, r, c) named ``T_0_i`` becomes T_0_1 … T_0_N."""
+    """``output`` (its entries printed) as CasADi matrices: a stack (N, r, c) named ``T_0_i``
+    becomes T_0_1 … T_0_N."""
     if len(output.shape) < 3:
         return [output]
     count, rows, columns = output.shape
@@ -183,16 +182,18 @@ def _shape_text(shape: tuple[int, ...]) -> str:
     return f"{rows}x{columns}"
 
 
-def _output_view(output: Output, printer: CasadiPrinter) -> dict[str, Any]:
+def _output_view(output: Output) -> dict[str, Any]:
+    """One output matrix, its entries :class:`~derive.codegen.spec.EntryText`: the structural
+    zeros stay out of the sparse matrix."""
     rows, columns = (*output.shape, 1, 1)[:2]
     variable = f"_{output.name}"
     assignments = []
     for flat_index, entry in enumerate(output.entries):
-        if entry == 0:
+        if entry.constant == 0.0:
             continue
         row, column = divmod(flat_index, columns)
         index = str(flat_index) if columns == 1 else f"{row}, {column}"
-        assignments.append(f"{variable}[{index}] = {printer.doprint(entry)}")
+        assignments.append(f"{variable}[{index}] = {entry.text}")
     return {
         "name": output.name,
         "variable": variable,

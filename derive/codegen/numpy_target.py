@@ -199,23 +199,24 @@ def _routine_view(
 ) -> dict[str, Any]:
     routine = prepared.routine
     budget.check(f"printing {routine.name}")
-    used = prepared.used_symbols
+    block, single = prepared.printed(printer), prepared.printed(scalar)
     (output,) = prepared.outputs
     inputs = [
         (printer.doprint(symbol), argument.name, position)
         for argument in routine.arguments
         for position, symbol in enumerate(argument.symbols)
-        if symbol in used
+        if symbol in block.inputs
     ]
     scalar_assignments, block_assignments, constants = [], [], []
-    for flat_index, entry in enumerate(output.entries):
+    for flat_index, (entry, scalar_entry) in enumerate(zip(block.entries[0], single.entries[0],
+                                                         strict=True)):
         index = ", ".join(str(i) for i in _unravel(flat_index, output.shape))
-        if entry.is_number:
-            constants.append(printer.doprint(entry))
+        if entry.constant is not None:
+            constants.append(entry.text)
             continue
         constants.append("0.0")
-        scalar_assignments.append(f"_{output.name}[{flat_index}] = {scalar.doprint(entry)}")
-        block_assignments.append(f"{output.name}[:, {index}] = {printer.doprint(entry)}")
+        scalar_assignments.append(f"_{output.name}[{flat_index}] = {scalar_entry.text}")
+        block_assignments.append(f"{output.name}[:, {index}] = {entry.text}")
     row = output.shape[-1] if output.shape else 1
     names = [argument.name for argument in routine.arguments]
     batch = f"{names[0]}.shape[:-1]"
@@ -243,18 +244,12 @@ def _routine_view(
             for argument in routine.arguments],
         "scalar_arguments": ", ".join(f"{n}.tolist()" for n in names),
         "scalar_unpack": [f"{symbol} = {name}[{position}]" for symbol, name, position in inputs],
-        "scalar_intermediates": [
-            f"{scalar.doprint(symbol)} = {scalar.doprint(expression)}"
-            for symbol, expression in prepared.intermediates
-        ],
+        "scalar_intermediates": [f"{name} = {text}" for name, text in single.statements],
         "scalar_assignments": scalar_assignments,
         "block_unpack": [f"{symbol} = {name}[:, {position}]" for symbol, name, position in inputs],
-        "block_intermediates": [
-            f"{printer.doprint(symbol)} = {printer.doprint(expression)}"
-            for symbol, expression in prepared.intermediates
-        ],
+        "block_intermediates": [f"{name} = {text}" for name, text in block.statements],
         "block_assignments": block_assignments,
-        "block_size": block_size(len(output.entries)),
+        "block_size": block_size(len(constants)),
         "constant_name": f"_{routine.name.upper()}_CONSTANTS",
         "constant_rows": [
             ", ".join(constants[start : start + row]) + ","

@@ -2,10 +2,16 @@
 
 The routines of a generated module (:mod:`derive.codegen.spec`'s :class:`Routine`): the
 kinematics, the dynamics, the identification's (:mod:`derive.codegen.identification_routines`)
-and the parametric twins. :func:`prepare` turns its expressions into the form every numeric
-printer needs: parameters replaced by their default values, numbers as floats, and common
-subexpressions extracted by SymPy's ``cse`` with canonical ordering and numbered symbols
-``_t0, _t1, …`` so the generated text is byte-stable under any ``PYTHONHASHSEED``.
+and the parametric twins. :func:`prepared_routines` turns them into the form every numeric
+printer needs, parameters replaced by their default values and numbers as floats:
+
+- a routine written in recorded definitions (the recursions: dynamics, derivatives,
+  regressor, a long chain's kinematics) becomes a :class:`~derive.codegen.program.Program`
+  (:func:`prepare_recorded`): constants folded and repeated terms shared as the program is
+  read, in time linear in the definitions;
+- a routine in closed form (a short chain's kinematics) gets its common subexpressions from
+  SymPy's ``cse`` (:func:`prepare`) with canonical ordering and numbered symbols
+  ``_t0, _t1, …``, so the generated text is byte-stable under any ``PYTHONHASHSEED``.
 A robot with ``[parameters]`` also gets ``<name>_parametric`` routines that keep the
 parameters as symbols and take their values as one more argument, ``params``.
 
@@ -16,6 +22,8 @@ operations is therefore reduced in the arguments' stored order: SymPy keeps them
 a structural comparison (``Basic.compare``), so the text stays byte-stable. Beyond
 ``OPT_CSE_MAX_OPERATIONS`` (a 12-joint arm without parallel axes) only repeated subtrees are
 shared: SymPy's extra optimisation pass costs time in proportion to the written-out size.
+:func:`prepare` also takes routines with definitions, for the inverse kinematics, whose
+printers work on SymPy expressions.
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ from sympy.simplify.cse_main import tree_cse
 from derive.codegen.derivative_routines import derivative_routines
 from derive.codegen.friction_routines import friction_routines
 from derive.codegen.identification_routines import Identification, identification_routines
+from derive.codegen.program import DivisionByZero, program_of
 from derive.codegen.spec import Argument, Output, PreparedRoutine, Routine
 from derive.model.robot import Robot
 from derive.symbolic import budget
@@ -232,15 +241,44 @@ def prepared_routines(kin: Kinematics, dyn: Dynamics | None = None,
     twins = (*ordinary, *identifying[:1])  # regressor_parametric: Y is exact in the parameters
     try:
         return (
-            *(prepare(routine, kin.parameter_values) for routine in (*ordinary, *identifying)),
-            *(prepare(routine, {}) for routine in parametric_twins(kin.robot, twins)),
+            *(prepare_recorded(routine, kin.parameter_values)
+              for routine in (*ordinary, *identifying)),
+            *(prepare_recorded(routine, {}) for routine in parametric_twins(kin.robot, twins)),
         )
     except DynamicsError as error:
         raise DynamicsError(f"{kin.robot.source.path}: {error}") from None
 
 
+def prepare_recorded(routine: Routine,
+                     parameter_values: Mapping[sp.Symbol, sp.Expr]) -> PreparedRoutine:
+    """:func:`prepare` for the generated modules' routines: a routine written in recorded
+    definitions (the dynamics, the regressor, a long chain's kinematics) becomes a
+    :class:`~derive.codegen.program.Program` — parameters substituted, constants folded,
+    repeated terms shared, without rebuilding SymPy expressions; the rest as :func:`prepare`.
+    """
+    if not routine.definitions:
+        return prepare(routine, parameter_values)
+    budget.check(f"preparing {routine.name}")
+    try:
+        program = program_of(routine.definitions, [output.entries for output in routine.outputs],
+                             parameter_values, f"preparing {routine.name}")
+    except DivisionByZero:
+        raise _division_by_zero(routine.name) from None
+    outputs = tuple(dataclasses.replace(output, entries=()) for output in routine.outputs)
+    return PreparedRoutine(routine=routine, intermediates=(), outputs=outputs, program=program)
+
+
+def _division_by_zero(name: str) -> DynamicsError:
+    return DynamicsError(
+        f"{name}: divides by zero for the robot file's values"
+        + (" (the mass matrix is singular: some joint moves no inertia about its axis, "
+           "e.g. point masses on the axis of the last joint)"
+           if name.startswith("forward_dynamics") else ""))
+
+
 def prepare(routine: Routine, parameter_values: Mapping[sp.Symbol, sp.Expr]) -> PreparedRoutine:
-    """Substitute parameter defaults, evaluate constants to floats and extract common terms."""
+    """Substitute parameter defaults, evaluate constants to floats and extract common terms
+    (SymPy expressions throughout, for printers that work on them: the inverse kinematics')."""
     budget.check(f"preparing {routine.name}")
     if routine.definitions:
         return _prepare_definitions(routine, parameter_values)
@@ -297,11 +335,7 @@ def _prepare_definitions(
             budget.check(f"preparing {routine.name}")
         value = _numeric(expression.xreplace(values), memo)
         if value.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
-            raise DynamicsError(
-                f"{routine.name}: divides by zero for the robot file's values"
-                + (" (the mass matrix is singular: some joint moves no inertia about its axis, "
-                   "e.g. point masses on the axis of the last joint)"
-                   if routine.name.startswith("forward_dynamics") else ""))
+            raise _division_by_zero(routine.name)
         if is_trivial(value):
             values[symbol] = value
         else:

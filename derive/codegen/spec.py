@@ -8,8 +8,13 @@ what :func:`derive.codegen.routine.prepare` makes of it for the printers.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
 
 import sympy as sp
+from sympy.printing.printer import Printer
+
+if TYPE_CHECKING:
+    from derive.codegen.program import Program
 
 
 @dataclass(frozen=True)
@@ -48,21 +53,60 @@ class Routine:
     definitions: tuple[tuple[sp.Symbol, sp.Expr], ...] = ()
 
 
+class EntryText(NamedTuple):
+    """One output entry as printed: its text and, for a constant entry, its value."""
+
+    text: str
+    constant: float | None
+
+
+@dataclass(frozen=True)
+class PrintedRoutine:
+    """A prepared routine as one printer writes it.
+
+    ``statements`` are (name, expression) texts in evaluation order; ``entries`` hold per
+    output its entries, row-major; ``inputs`` are the argument symbols the computation reads.
+    """
+
+    statements: tuple[tuple[str, str], ...]
+    entries: tuple[tuple[EntryText, ...], ...]
+    inputs: frozenset[sp.Symbol]
+
+
 @dataclass(frozen=True)
 class PreparedRoutine:
-    """A routine after numeric substitution and CSE; what printers consume.
+    """A routine after numeric substitution and common terms; what printers consume.
 
-    ``intermediates`` are (symbol, expression) in evaluation order; ``outputs`` hold entries
-    written in terms of the arguments and the intermediate symbols.
+    Either SymPy expressions — ``intermediates`` (symbol, expression) in evaluation order and
+    ``outputs`` whose entries are written in the arguments and those symbols — or, for a
+    routine of recorded definitions, a ``program`` (:mod:`derive.codegen.program`), with
+    ``outputs`` giving only names, shapes and descriptions. :meth:`printed` writes either.
     """
 
     routine: Routine
     intermediates: tuple[tuple[sp.Symbol, sp.Expr], ...]
     outputs: tuple[Output, ...]
+    program: Program | None = None
+
+    def printed(self, printer: Printer) -> PrintedRoutine:
+        """The statements and entries as ``printer`` writes them."""
+        if self.program is not None:
+            return self.program.printed(printer)
+        return PrintedRoutine(
+            statements=tuple((printer.doprint(symbol), printer.doprint(expression))
+                             for symbol, expression in self.intermediates),
+            entries=tuple(
+                tuple(EntryText(printer.doprint(entry), float(entry) if entry.is_number else None)
+                      for entry in output.entries)
+                for output in self.outputs),
+            inputs=self.used_symbols,
+        )
 
     @property
     def used_symbols(self) -> frozenset[sp.Symbol]:
         """Argument symbols that appear in the computation."""
+        if self.program is not None:
+            return self.program.input_symbols()
         used: set[sp.Symbol] = set()
         for _, expression in self.intermediates:
             used |= expression.free_symbols
