@@ -354,6 +354,23 @@ def test_the_wall_time_budget_is_checked_inside_the_common_subexpressions(monkey
             routine._shared_terms(intermediates, [x * y], "coriolis")
 
 
+def test_the_wall_time_budget_is_checked_while_a_recorded_routine_is_read(monkeypatch):
+    """The recursions' routines become programs (derive/codegen/program.py), which check the
+    budget every CHECK_EVERY definitions: a long routine stops inside, not after."""
+    import sympy as sp
+
+    import derive.codegen.program as program
+
+    monkeypatch.setattr(program, "CHECK_EVERY", 2)
+    robot = parse_robot(chain_text(2, ODD_TWISTS).encode(), "odd.toml")
+    x = sp.Symbol("x")
+    definitions = [(sp.Symbol(f"_d{k}"), sp.cos(x) + k) for k in range(6)]
+    with budget.derivation(robot) as active:
+        active.max_seconds = -1.0
+        with pytest.raises(BudgetError, match=r"odd.toml: .* \(stopped at preparing coriolis after"):
+            program.program_of(definitions, [[definitions[-1][0]]], {}, "preparing coriolis")
+
+
 @pytest.mark.exhaustive
 def test_a_64_joint_odd_chain_derives_in_the_recursive_form_in_bounded_time():
     """64 joints (the file limit), odd twists, symbolic lengths: the closed forms would grow
