@@ -21,11 +21,12 @@ nodes or entries use it (or its inlined text would nest deeper than
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import sympy as sp
 from sympy.printing.printer import Printer
 
-from derive.codegen.spec import EntryText, PrintedRoutine
 from derive.symbolic import budget
 from derive.symbolic.kinematics import FLOAT_DIGITS
 
@@ -40,6 +41,26 @@ class UnsupportedExpression(Exception):
 
 class DivisionByZero(Exception):
     """A definition divides by a constant zero for the substituted values."""
+
+
+class EntryText(NamedTuple):
+    """One output entry as printed: its text and, for a constant entry, its value."""
+
+    text: str
+    constant: float | None
+
+
+@dataclass(frozen=True)
+class PrintedRoutine:
+    """A prepared routine as one printer writes it.
+
+    ``statements`` are (name, expression) texts in evaluation order; ``entries`` hold per
+    output its entries, row-major; ``inputs`` are the argument symbols the computation reads.
+    """
+
+    statements: tuple[tuple[str, str], ...]
+    entries: tuple[tuple[EntryText, ...], ...]
+    inputs: frozenset[sp.Symbol]
 
 
 class Program:

@@ -8,13 +8,11 @@ what :func:`derive.codegen.routine.prepare` makes of it for the printers.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
 
 import sympy as sp
 from sympy.printing.printer import Printer
 
-if TYPE_CHECKING:
-    from derive.codegen.program import Program
+from derive.codegen.program import EntryText, PrintedRoutine, Program
 
 
 @dataclass(frozen=True)
@@ -51,26 +49,6 @@ class Routine:
     arguments: tuple[Argument, ...]
     outputs: tuple[Output, ...]
     definitions: tuple[tuple[sp.Symbol, sp.Expr], ...] = ()
-
-
-class EntryText(NamedTuple):
-    """One output entry as printed: its text and, for a constant entry, its value."""
-
-    text: str
-    constant: float | None
-
-
-@dataclass(frozen=True)
-class PrintedRoutine:
-    """A prepared routine as one printer writes it.
-
-    ``statements`` are (name, expression) texts in evaluation order; ``entries`` hold per
-    output its entries, row-major; ``inputs`` are the argument symbols the computation reads.
-    """
-
-    statements: tuple[tuple[str, str], ...]
-    entries: tuple[tuple[EntryText, ...], ...]
-    inputs: frozenset[sp.Symbol]
 
 
 @dataclass(frozen=True)
