@@ -2,8 +2,9 @@
 every entry of M, g and C written in β evaluates, with the generated NumPy module's
 ``BASE_PARAMETERS``, the DH lengths as the write-up lists them and its trig sums κ_n
 evaluated from their printed definitions, to its ``mass_matrix``, ``gravity`` and
-``coriolis``; no entry of M or g is left out (the Panda's M_11 too); every regrouped β written in the
-standard parameters evaluates, with ``DYNAMIC_PARAMETERS``, to its ``BASE_PARAMETERS`` value,
+``coriolis``; no entry of M, g or C is left out (the Panda's M_11 and C_11 too), C's ½ is
+a fraction; every regrouped β written in the standard parameters (the lengths as symbols)
+evaluates, with ``DYNAMIC_PARAMETERS``, to its ``BASE_PARAMETERS`` value,
 and so does every value the text lists; the write-up compiles without overfull boxes at the
 three widths. Needs pdflatex for the compile tests (see tests/test_latex_target.py).
 """
@@ -40,9 +41,8 @@ from tests.test_latex_width import overfull_widths
 ROBOTS = {"planar_2r": "planar_2r", "dyn_scara_mm": SCARA, "puma560": "puma560",
           "panda": "panda"}
 KAPPA = re.compile(r"^(\\kappa_\{\d+\}) &= ", re.MULTILINE)
-CHRISTOFFEL_NOTE = re.compile(r"^From the entries of \$M\$ above through its Christoffel symbols.*?: "
-                              r"(.*)\.$", re.MULTILINE)
 SECTION = r"\subsection{In the base parameters}"
+CONTINUED = re.compile(r" \\\\\*?\n&\\quad ")  # an equation's next line (page break or not)
 
 
 def loaded(robot: str):
@@ -87,12 +87,14 @@ def write_ups():
 def abbreviation_values(section: str, evaluate: LatexValue) -> dict[str, float]:
     """The value of every trig sum κ_n the section defines (after "where"), from its printed
     definition (c_{i}, s_{i} known to ``evaluate``); each κ only in earlier ones."""
-    where = section.split("\nwhere\n")[1].split(r"\end{align*}")[0]
-    body = re.sub(r"\\notag|\\displaybreak\[0\]|\\begin\{align\*\}", "", where)
+    where = section.split("\nwhere\n")[1]
+    body = "\\\\\n".join(re.findall(r"\\begin\{align\*\}\n(.*?)\n\\end\{align\*\}", where,
+                                  re.DOTALL))
+    body = re.sub(r"\\notag|\\displaybreak\[0\]", "", body)
     definitions = re.split(r"\\\\\n(?=\\kappa_)", body.strip())
     values = {}
     for definition in definitions:
-        name, text = definition.replace("\\\\*\n&\\quad ", " ").split(" &= ")
+        name, text = CONTINUED.sub(" ", definition).split(" &= ")
         values[name.strip()] = evaluate(text.strip().rstrip("\\").strip())
     assert len(values) == len(KAPPA.findall(section))
     return values
@@ -116,7 +118,6 @@ def test_m_g_and_c_in_base_parameters_equal_the_numpy_module(write_ups, modules,
     known |= length_values(tex)
     if robot in ("puma560", "panda"):  # the lengths as symbols, no decimal in M
         assert "a_{3}" in section and not re.search(r"M_\{11\} &= [^\n]*\d\.\d", section)
-    christoffel = CHRISTOFFEL_NOTE.search(section)
     checked = 0
     for _ in range(3):
         q = rng.uniform(-np.pi, np.pi, module.DOF)
@@ -135,9 +136,6 @@ def test_m_g_and_c_in_base_parameters_equal_the_numpy_module(write_ups, modules,
                 zero |= {(c, r) for r, c in zero}
                 long |= {(c, r) for r, c in long}
             assert not long, (name, long)  # nothing "not written out"
-            if name == "C" and christoffel:  # through M's Christoffel symbols (the Panda's)
-                long = {(int(a) - 1, int(b) - 1)
-                        for a, b in re.findall(r"C_\{(\d)(\d)\}", christoffel.group(1))}
             cells = {(r, c) for r in range(matrix.shape[0]) for c in range(matrix.shape[1])}
             assert set(written) | zero | long == cells, name
             for r, c in zero:
@@ -149,8 +147,10 @@ def test_m_g_and_c_in_base_parameters_equal_the_numpy_module(write_ups, modules,
     assert checked >= 3 * 3 * module.DOF
     if robot == "panda":
         assert (0, 0) in stated_entries(section, "M")[0]  # M_11, in β with its κ
-    if robot != "panda":  # every C entry expanded (the Panda's first rows are too long)
-        assert christoffel is None
+        assert (0, 0) in stated_entries(section, "C")[0]  # C_11 too
+    assert "Christoffel" not in section
+    equations = section.split("In these parameters")[1]  # M, g, C and their κ
+    assert not re.search(r"(?<![\d.])0\.5(?!\d)", equations)  # ½ as a fraction
 
 
 @pytest.mark.parametrize("robot", list(ROBOTS))
@@ -168,8 +168,10 @@ def test_the_base_parameters_table(write_ups, modules, robot):
     regrouped = section.split(r"\begin{align*}")[1].split(r"\end{align*}")[0]
     entries = re.split(r" \\displaybreak\[0\] \\\\\n", regrouped.strip())
     assert entries
+    if robot in ("puma560", "panda"):  # the coefficients in the DH lengths' symbols
+        assert "a_{3}" in regrouped and not re.search(r"\d\.\d", regrouped)
     for entry in entries:
-        name, text = entry.replace("\\\\*\n&\\quad ", " ").split(" &= ")
+        name, text = CONTINUED.sub(" ", entry).split(" &= ")
         assert r"\mathrm{R}" in name
         assert evaluate(text) == pytest.approx(base[name], rel=1e-5, abs=1e-9), name
     listed = re.search(r"For this arm \(SI\): (.*?)\.\n", section, re.DOTALL).group(1)

@@ -37,7 +37,7 @@ regroups others (``ZZ1R = ZZ1 + Ia1 + …``).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -133,6 +133,104 @@ def derive_base_parameters(reg: Regressor, *, seed: int = 0,
     )
 
 
+def expressions_in_lengths(base: BaseParameters, reg: Regressor,
+                           lengths: Mapping[sp.Symbol, sp.Expr], *,
+                           seed: int = 0) -> tuple[sp.Expr, ...] | None:
+    """``base.expressions`` (β = K π) with K's coefficients as polynomials in the DH lengths
+    (Khalil & Gautier's ``m_3 a_2²``, ``mz_3 d_3``) where they are numbers in ``base``, or None
+    when that cannot be shown exactly (inexact geometry, a relation that is not polynomial).
+
+    ``reg`` is the regressor of the same robot derived with its constant DH lengths as the
+    symbols ``lengths`` (symbol → value); ``base`` was found on the numeric one. Per dropped
+    column c and the kept columns S its relation holds at the file's values (K's non-zero
+    entries), Y[:, c] = Y[:, S] x is solved over the polynomials in the lengths at exact
+    rational states and checked exactly on further states; x at the lengths' values must be
+    K's numbers. A relation that holds only where lengths coincide (the Panda's a_4 = −a_3)
+    is solved again with each length equal to ± an earlier one of the same magnitude.
+    """
+    evaluator = _Evaluator(reg, lengths)
+    if not evaluator.exact or not base.exact:
+        return None
+    ring, *generators = sp.ring(evaluator.parameters, sp.QQ)
+    domain = ring.to_domain()
+    values = {symbol: sp.sympify(value) for symbol, value in zip(evaluator.parameters, (
+        *(p.value for p in reg.kin.robot.parameters), *lengths.values()), strict=True)}
+    defaults = [sp.QQ(int(value.p), int(value.q)) for value in values.values()]
+    dof, size = reg.matrix.shape
+    kept = list(base.kept)
+    dropped = [c for c in range(size) if c not in kept and any(base.map[:, c])]
+    supports = {c: [i for i in range(len(kept)) if base.map[i, c] != 0] for c in dropped}
+    samples = math.ceil(max((len(s) for s in supports.values()), default=0) / dof)
+    samples += EXACT_EXTRA_SAMPLES
+
+    def sampled(inputs: Sequence[object]) -> list[list[object]] | None:
+        """Y's rows at ``samples`` exact states, the parameters and lengths as ``inputs``."""
+        rng = np.random.default_rng(seed)
+        rows: list[list[object]] = []
+        for index in range(samples):
+            sample = evaluator.exact_sample(rng, inputs, index)
+            if sample is None:
+                return None
+            rows.extend([domain.convert(sp.QQ(v.numerator, v.denominator)
+                                        if isinstance(v, (int, Fraction)) else v)
+                         for v in sample[row * size:(row + 1) * size]] for row in range(dof))
+        return rows
+
+    def relation(rows: list[list[object]], column: int) -> list[sp.Expr] | None:
+        """x with Y[:, column] = Y[:, S] x on ``rows`` exactly, or None."""
+        support = [kept[i] for i in supports[column]]
+        floats = np.array([[float(rows[r][c](*defaults)) for c in support]
+                           for r in range(len(rows))])
+        chosen = _independent_columns(floats.T, range(len(rows)))
+        if len(chosen) < len(support):
+            return None
+        others = [row for row in range(len(rows)) if row not in chosen]
+
+        def block(selected: Sequence[int], columns: Sequence[int]) -> DomainMatrix:
+            return DomainMatrix([[rows[r][c] for c in columns] for r in selected],
+                                (len(selected), len(columns)), domain)
+
+        numerator, denominator = block(chosen, support).solve_den(block(chosen, [column]))
+        if others and block(others, support) * numerator != block(others, [column]) * denominator:
+            return None
+        solution = [sp.cancel(value / domain.to_sympy(denominator))
+                    for value in numerator.to_Matrix()]
+        if not all(x.is_polynomial(*evaluator.parameters)
+                   and x.xreplace(values) == base.map[i, column]
+                   for i, x in zip(supports[column], solution, strict=True)):
+            return None
+        return solution
+
+    generic = sampled(generators)
+    coincident: list[list[object]] | None = None
+    mapping = base.map.copy()
+    for column in dropped:
+        solution = relation(generic, column) if generic is not None else None
+        if solution is None:
+            if coincident is None:
+                coincident = sampled(_coincident(generators, [*values.values()],
+                                                 len(reg.kin.robot.parameters))) or []
+            solution = relation(coincident, column) if coincident else None
+        if solution is None:
+            return None
+        for i, x in zip(supports[column], solution, strict=True):
+            mapping[i, column] = x
+    return tuple(sp.expand(entry) for entry in mapping * reg.parameters.vector)
+
+
+def _coincident(generators: Sequence[object], values: Sequence[sp.Expr],
+                first: int) -> list[object]:
+    """``generators`` with each from position ``first`` on (a length) replaced by ± an
+    earlier length's generator whose value has the same magnitude (sign of their ratio)."""
+    inputs = list(generators)
+    for j in range(first, len(values)):
+        for i in range(first, j):
+            if values[i] != 0 and abs(values[j]) == abs(values[i]) and inputs[i] is generators[i]:
+                inputs[j] = generators[i] * int(sp.sign(values[j] / values[i]))
+                break
+    return inputs
+
+
 def preference_order(reg: Regressor) -> list[int]:
     """Positions of π in the order columns are offered to be kept: first what Khalil &
     Gautier's rules keep, body by body from the base (inertia, then first moment, then
@@ -207,18 +305,22 @@ class _Evaluator:
     ``Fraction`` for exact ones, polynomials of QQ[parameters] for exact ones of a robot
     whose geometry has ``[parameters]``.
 
-    The code's inputs are the robot's parameters, the constants of Y other than integers
-    (each maximal numeric subexpression: a rational, a float, a radical), its trigonometric
-    atoms (sin or cos of expressions in the joint angles), the joint positions and the
-    rates q̇, q̈; it returns Y's P·DOF entries row-major. ``exact`` is False when a
+    The code's inputs are the robot's parameters (then ``lengths``' symbols: the DH lengths
+    of a regressor derived with them as symbols, at their values), the constants of Y other
+    than integers (each maximal numeric subexpression: a rational, a float, a radical), its
+    trigonometric atoms (sin or cos of expressions in the joint angles), the joint positions
+    and the rates q̇, q̈; it returns Y's P·DOF entries row-major. ``exact`` is False when a
     constant is not rational or a revolute angle appears outside sin and cos: then no
     exact sample exists.
     """
 
-    def __init__(self, reg: Regressor) -> None:
+    def __init__(self, reg: Regressor,
+                 lengths: Mapping[sp.Symbol, sp.Expr] | None = None) -> None:
         self.reg = reg
-        self.parameters = [parameter.symbol for parameter in reg.kin.robot.parameters]
-        self.defaults = [float(parameter.value) for parameter in reg.kin.robot.parameters]
+        lengths = dict(lengths or {})
+        self.parameters = [*(parameter.symbol for parameter in reg.kin.robot.parameters), *lengths]
+        self.defaults = [*(float(parameter.value) for parameter in reg.kin.robot.parameters),
+                         *(float(value) for value in lengths.values())]
         constants: dict[sp.Expr, sp.Symbol] = {}
         atoms: dict[sp.Expr, sp.Symbol] = {}
         memo: dict[sp.Expr, sp.Expr] = {}
@@ -255,7 +357,8 @@ class _Evaluator:
                     if joint.type is JointType.REVOLUTE}
         outside = free & revolute
         self.exact = (all(constant.is_Rational for constant in constants) and not outside
-                      and all(p.value.is_Rational for p in reg.kin.robot.parameters))
+                      and all(p.value.is_Rational for p in reg.kin.robot.parameters)
+                      and all(sp.sympify(value).is_Rational for value in lengths.values()))
         self.trigonometric = sp.lambdify([*self.parameters, *reg.q], self.atoms, modules="math")
 
     def numeric(self, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float]) -> np.ndarray:

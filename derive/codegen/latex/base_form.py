@@ -9,14 +9,21 @@ from typing import TYPE_CHECKING, Any
 
 import sympy as sp
 
-from derive.codegen.latex.dynamics import _TrigExpander, _tidy_dynamics_entry, mass_symbols
+from derive.codegen.latex.dynamics import (
+    _drop_rounding,
+    _tidy_dynamics_entry,
+    _TrigExpander,
+    mass_symbols,
+)
 from derive.codegen.latex.abbreviations import TrigAbbreviations
-from derive.codegen.latex.layout import Layout, OperationBudget, math_list, quantity, text_note
+from derive.codegen.latex.christoffel import christoffel_coriolis
+from derive.codegen.latex.layout import Layout, OperationBudget, math_list, quantity
 from derive.codegen.latex.measure import PageWidth
-from derive.codegen.latex.printer import LatexKinematicsPrinter
+from derive.codegen.latex.printer import FractionPrinter, LatexKinematicsPrinter
+from derive.symbolic.base_parameters import expressions_in_lengths
 from derive.symbolic.dynamics import Dynamics, metres_per_unit
 from derive.symbolic.kinematics import FLOAT_DIGITS as FLOAT_PRECISION
-from derive.symbolic.kinematics import Kinematics, operation_count
+from derive.symbolic.kinematics import Kinematics
 from derive.symbolic.regressor import Regressor, derive_regressor
 
 if TYPE_CHECKING:
@@ -24,9 +31,6 @@ if TYPE_CHECKING:
 
 BASE_MAX_OPERATIONS = 150  # an entry of M or g in β with more is not written out
 BASE_WIDTH_FACTOR = 0.9  # of the column, for the displays in β (see base_parameter_context)
-CHRISTOFFEL_MAX_OPERATIONS = 12000  # entries of M a C entry in β is expanded from, at most
-# A C entry not expanded: written as its Christoffel symbols of the M above.
-CHRISTOFFEL = sp.Symbol("derive_christoffel")
 FRICTION = ("fv", "fcp", "fcn")  # drive parameters that act through τ_f, never through M or g
 _NAME = re.compile(r"([A-Za-z]+?)(\d+)(R?)")
 
@@ -49,12 +53,14 @@ def parameter_latex(name: str) -> str:
 
 @dataclass(frozen=True)
 class BaseForm:
-    """M and g written in the base parameters that are not zero for this robot.
+    """M, g and C written in the base parameters that are not zero for this robot.
 
     Attributes:
         names: LaTeX of every symbol M and g hold beyond the robot's (β and π's names).
         matrices: ``"M"`` (DOF×DOF), ``"g"`` (DOF×1) and ``"C"`` (DOF×DOF, Christoffel),
-            SI coordinates, in the β symbols.
+            SI coordinates, in the β symbols, each entry tidied (its shortest form).
+        expanded: the same matrices, each entry an expanded polynomial (single-angle sines
+            and cosines, ``sin²`` reduced; exact numbers).
         parameters: per base parameter (LaTeX name, K π in π's symbols, SI value).
         left_out: LaTeX names of the β whose value is 0 (left out of M and g).
         friction: LaTeX names of the friction β that are not zero (they act through τ_f,
@@ -64,6 +70,7 @@ class BaseForm:
 
     names: dict[sp.Symbol, str]
     matrices: dict[str, sp.Matrix]
+    expanded: dict[str, sp.Matrix]
     parameters: tuple[tuple[str, sp.Expr, sp.Expr], ...]
     left_out: tuple[str, ...]
     friction: tuple[str, ...]
@@ -71,7 +78,8 @@ class BaseForm:
 
 
 def base_form(ident: Identification, parameter_values: Mapping[sp.Symbol, sp.Expr],
-              masses: Sequence[sp.Symbol] = (), reg: Regressor | None = None) -> BaseForm:
+              masses: Sequence[sp.Symbol] = (), reg: Regressor | None = None,
+              lengths: Mapping[sp.Symbol, sp.Expr] | None = None) -> BaseForm:
     """M, g and C of ``ident``'s robot in its base parameters: M_jk = Σ_b (∂Y_b,jb/∂q̈_k) β_b / s_k
     and g_j = Σ_b Y_b,jb(q, 0, 0) β_b (``s`` the file-to-SI scale of each joint), each entry
     expanded and collected by β (:func:`~derive.codegen.latex.dynamics._tidy_dynamics_entry`),
@@ -79,8 +87,11 @@ def base_form(ident: Identification, parameter_values: Mapping[sp.Symbol, sp.Exp
     their defaults, to decide which β are zero. ``reg``: the regressor of the same robot
     whose columns ``ident.base.kept`` are read (default ``ident.regressor``); with the
     kinematics' DH lengths as symbols (:func:`~derive.codegen.latex.notation.with_length_symbols`)
-    the entries hold a_k, d_k. Y_b is closed at q̇ = 0 before it is expanded (M and g need no
-    more), which keeps even the Panda's first rows short enough to expand."""
+    the entries hold a_k, d_k, and with ``lengths`` (those symbols → their values) so do the
+    regrouping coefficients of β = K π where they are exact polynomials in them
+    (:func:`~derive.symbolic.base_parameters.expressions_in_lengths`; else decimals). Y_b
+    is closed at q̇ = 0 before it is expanded (M and g need no more), which keeps even the
+    Panda's first rows short enough to expand."""
     base = ident.base
     reg = reg or ident.regressor
     dof, count = len(reg.q), len(base.names)
@@ -104,22 +115,26 @@ def base_form(ident: Identification, parameter_values: Mapping[sp.Symbol, sp.Exp
     for j in range(dof):
         for i in range(j):
             mass[j, i] = mass[i, j]
-    coriolis = _christoffel(mass, reg.q, reg.qd, reg.si_scale)
+    mass, gravity = (matrix.applyfunc(lambda entry: _drop_rounding(
+        expander.expand(sp.expand(entry)))) for matrix in (mass, gravity))
+    coriolis = christoffel_coriolis(mass, reg.q, reg.qd, reg.si_scale).applyfunc(_drop_rounding)
     keys = [*(base.symbols[k] for k in used), *masses]
-    matrices = {name: matrix.applyfunc(lambda entry, rates=rates: entry if entry is CHRISTOFFEL
-                    else _tidy_dynamics_entry(expander.expand(sp.expand(entry)), keys, rates))
-                for name, matrix, rates in (("M", mass, ()), ("g", gravity, ()),
-                                            ("C", coriolis, reg.qd))}
+    expanded = {"M": mass, "g": gravity, "C": coriolis}
+    matrices = {name: matrix.applyfunc(lambda entry, name=name: _tidy_dynamics_entry(
+                    entry, keys, reg.qd if name == "C" else (), exact=True))
+                for name, matrix in expanded.items()}
     names = {symbol: parameter_latex(name) for symbol, name in zip(base.symbols, base.names,
                                                                   strict=True)}
     # π's names, each β's kept parameter first: ZZ1R = ZZ1 − m1 − m2 + Ia1
     standard = [*base.kept, *(k for k in range(len(reg.parameters.names)) if k not in base.kept)]
     names |= {reg.parameters.symbols[k]: parameter_latex(reg.parameters.names[k])
               for k in standard}
-    parameters = tuple((names[base.symbols[k]], _rounded(base.expressions[k]),
+    expressions = (expressions_in_lengths(base, reg, lengths) if lengths else None
+                   ) or base.expressions
+    parameters = tuple((names[base.symbols[k]], _by_lengths(_rounded(expressions[k]), lengths),
                         _rounded(values[k]))
                        for k in range(count) if k not in friction)
-    return BaseForm(names=names, matrices=matrices, parameters=parameters,
+    return BaseForm(names=names, matrices=matrices, expanded=expanded, parameters=parameters,
                     left_out=tuple(names[base.symbols[k]] for k in zero),
                     friction=tuple(names[base.symbols[k]] for k in friction),
                     symbols=tuple(base.symbols[k] for k in used))
@@ -135,35 +150,14 @@ def _closed_at_rest(reg: Regressor, columns: Sequence[int]) -> list[list[sp.Expr
             for j in range(len(reg.q))]
 
 
-def _christoffel(mass: sp.Matrix, q: Sequence[sp.Symbol], qd: Sequence[sp.Symbol],
-                 scale: Sequence[sp.Expr]) -> sp.Matrix:
-    """C of ``mass`` as the derivation builds it, C_kj = Σ_i Γ_ijk (s_i q̇_i) with
-    Γ_ijk = ½ (∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k) in the SI coordinates s∘q (``q``, ``qd``
-    in the file's units). An entry whose entries of M have more than
-    ``CHRISTOFFEL_MAX_OPERATIONS`` operations together is ``CHRISTOFFEL`` (not expanded:
-    the Panda's first rows would be hundreds of pages)."""
-    dof = len(q)
-    memo: dict[sp.Expr, int] = {}
-    size = [[operation_count(mass[r, c], memo) for c in range(dof)] for r in range(dof)]
-    derivatives: dict[tuple[int, int, int], sp.Expr] = {}
-
-    def derivative(r: int, c: int, i: int) -> sp.Expr:
-        key = (min(r, c), max(r, c), i)
-        if key not in derivatives:
-            derivatives[key] = sp.expand(mass[key[0], key[1]].diff(q[i])) / scale[i]
-        return derivatives[key]
-
-    coriolis = sp.zeros(dof, dof)
-    for k in range(dof):
-        for j in range(dof):
-            if sum(size[k][j] + size[k][i] + size[i][j] for i in range(dof)) > (
-                    CHRISTOFFEL_MAX_OPERATIONS):
-                coriolis[k, j] = CHRISTOFFEL
-                continue
-            coriolis[k, j] = sum(
-                (derivative(k, j, i) + derivative(k, i, j) - derivative(i, j, k))
-                * scale[i] * qd[i] / 2 for i in range(dof))
-    return coriolis
+def _by_lengths(expr: sp.Expr, lengths: Mapping[sp.Symbol, sp.Expr] | None) -> sp.Expr:
+    """``expr`` (linear in π) collected by the monomials of the DH ``lengths`` it holds:
+    ``ZZ2 + Ia2 + a_2² (m_2 + m_3)``."""
+    symbols = [symbol for symbol in (lengths or {}) if expr.has(symbol)]
+    if not symbols:
+        return expr
+    return sp.Add(*(monomial * coefficient for monomial, coefficient in
+                    sp.collect(expr, symbols, evaluate=False).items()))
 
 
 def _rounded(expr: sp.Expr) -> sp.Expr:
@@ -174,12 +168,14 @@ def _rounded(expr: sp.Expr) -> sp.Expr:
 
 def base_parameter_context(ident: Identification, dyn: Dynamics, printer: LatexKinematicsPrinter,
                            width: PageWidth, prefix: str,
-                           length_kin: Kinematics | None = None) -> dict[str, Any]:
+                           length_kin: Kinematics | None = None,
+                           lengths: Mapping[sp.Symbol, sp.Expr] | None = None) -> dict[str, Any]:
     """The write-up's base-parameter part: the regrouped β as equations in the standard
     parameters, every β's value, and M, g and C in β, laid out for ``width`` (labels
     ``<prefix>M_base``, ``<prefix>g_base``, ``<prefix>C_base``). ``length_kin``: the
-    kinematics with the DH lengths as symbols, whose regressor the entries are read from
-    (a_k, d_k in M, g and C) when the file's lengths are in metres; else the numbers stay.
+    kinematics with the DH lengths as symbols (``lengths``: symbol → value), whose regressor
+    the entries are read from (a_k, d_k in M, g, C and the regrouping) when the file's
+    lengths are in metres; else the numbers stay.
     An entry longer than ``BASE_MAX_OPERATIONS`` is written as Σ β_b · (coefficient) with
     its trig sums named (:class:`~derive.codegen.latex.abbreviations.TrigAbbreviations`),
     listed after C."""
@@ -188,43 +184,28 @@ def base_parameter_context(ident: Identification, dyn: Dynamics, printer: LatexK
     if length_kin is not None and metres_per_unit(robot) == 1:
         reg = derive_regressor(length_kin)
     form = base_form(ident, {p.symbol: p.value for p in robot.parameters}, mass_symbols(robot),
-                     reg)
+                     reg, lengths if reg is not None else None)
     budget = OperationBudget(BASE_MAX_OPERATIONS)
     abbreviations = TrigAbbreviations()
     rates = reg.qd if reg is not None else ident.regressor.qd
-    matrices = {name: matrix.applyfunc(
-        lambda entry, name=name: entry if entry is CHRISTOFFEL or budget.entry_fits(entry)
-        else abbreviations.abbreviated(sp.expand(entry), form.symbols,
-                                       rates if name == "C" else ()))
+    matrices = {name: sp.Matrix(*matrix.shape, [
+        entry if budget.entry_fits(entry) else abbreviations.abbreviated(
+            expanded, form.symbols, rates if name == "C" else ())
+        for entry, expanded in zip(matrix, form.expanded[name], strict=True)])
         for name, matrix in form.matrices.items()}
-    christoffel = [r for r, entry in enumerate(matrices["C"]) if entry is CHRISTOFFEL]
-    matrices["C"] = matrices["C"].applyfunc(lambda entry: 0 if entry is CHRISTOFFEL else entry)
     # The estimate (calibrated on the kinematics) takes m as 0.55 em; cmmi10's is 0.88 and
     # these sums are full of masses and roman capitals: laid out 10 % narrower.
     narrower = PageWidth(BASE_WIDTH_FACTOR * width.points, width.name)
     named = printer.with_parameters(form.names)  # κ before the rates: a_{2} κ_{19} q̇_{2}
-    named = LatexKinematicsPrinter({**named._settings["symbol_names"], **abbreviations.names},
-                                   list(named.joint_order), named.shorthand, list(named.leading),
-                                   [*abbreviations.names, *named.trailing])
+    named = FractionPrinter({**named._settings["symbol_names"], **abbreviations.names},
+                            list(named.joint_order), named.shorthand, list(named.leading),
+                            [*abbreviations.names, *named.trailing])
     layout = Layout(named, budget, narrower)
     everything = OperationBudget(10**9)
     regrouped = [(name, expression) for name, expression, _ in form.parameters
                  if r"\mathrm{R}" in name]
     values = [f"${name} = {layout.printer.doprint(value)}$"
               for name, _, value in form.parameters if value != 0]
-    dof = len(ident.regressor.q)
-    comma = "," if dof > 9 else ""
-    c_display = quantity(layout, "C", matrices["C"], f"{prefix}C_base", budget=everything)
-    if christoffel:  # not zero: these are named in a note of their own, not as zero
-        zero = [note for note in c_display["displays"] if note["body"].startswith("Zero: ")]
-        names = [f"C_{{{r // dof + 1}{comma}{r % dof + 1}}}" for r in christoffel]
-        for note in zero:
-            kept = [name for name in re.findall(r"\$([^$]*)\$", note["body"]) if name not in names]
-            note["body"] = f"Zero: {math_list(kept)}." if kept else ""
-        c_display["displays"] = [d for d in c_display["displays"] if d["body"]] + [text_note(
-            "From the entries of $M$ above through its Christoffel symbols, $C_{kj} = "
-            r"\sum_{i} \Gamma_{ijk}\, \dot{q}_{i}$ (each of these expands to over "
-            f"{CHRISTOFFEL_MAX_OPERATIONS} operations): {math_list(names)}.")]
     return {
         "count": len(ident.base.names),
         "regrouped": layout.entry_displays(regrouped) if regrouped else [],
@@ -234,7 +215,7 @@ def base_parameter_context(ident: Identification, dyn: Dynamics, printer: LatexK
         "M": quantity(layout, "M", matrices["M"], f"{prefix}M_base", budget=everything,
                       symmetric=True),
         "g": quantity(layout, "g", matrices["g"], f"{prefix}g_base", budget=everything),
-        "C": c_display,
+        "C": quantity(layout, "C", matrices["C"], f"{prefix}C_base", budget=everything),
         "abbreviations": layout.entry_displays(
             [(abbreviations.names[symbol], definition)
              for symbol, definition in abbreviations.definitions]

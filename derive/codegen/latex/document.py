@@ -196,7 +196,8 @@ def latex_context(
         "short_label_prefix": f"{prefix}short:",
         "dynamics": equations_of_motion,
         "inverse_kinematics": inverse,
-        "base": (base_parameter_context(ident, dyn, short, width, prefix, length_kin)
+        "base": (base_parameter_context(ident, dyn, short, width, prefix, length_kin,
+                                        {symbol: value for symbol, (_, value) in lengths.items()})
                  if ident is not None and dyn is not None and not kin.definitions else None),
         "forms": {
             name: {**kinematics_form(kin, Layout(printer, budget, width), last, rate_of_jacobian),

@@ -126,10 +126,10 @@ def _expand(expr: sp.Expr) -> sp.Expr:
 
 
 def _tidy_dynamics_entry(expanded: sp.Expr, masses: Sequence[sp.Symbol],
-                         rates: Sequence[sp.Symbol]) -> sp.Expr:
+                         rates: Sequence[sp.Symbol], exact: bool = False) -> sp.Expr:
     """The shortest of ``expanded``, its angle-sum fold, their collections by ``masses``
     (the textbook's ``m_2 (a_1² + …)``) and by ``rates`` (C's ``h (\\dot{q}_1 + \\dot{q}_2)``);
-    the first of equals."""
+    the first of equals. Its rational constants become decimals unless ``exact``."""
     expanded = _drop_rounding(expanded)
     if operation_count(expanded) > FOLD_MAX_OPERATIONS:
         return expanded  # far too long to be written out
@@ -142,7 +142,8 @@ def _tidy_dynamics_entry(expanded: sp.Expr, masses: Sequence[sp.Symbol],
     if rates:
         candidates += [_collect(candidate, rates, symbols=True) for candidate in sums]
         candidates += [sp.Mul(*_common_factor(candidate, symbols=True)) for candidate in sums]
-    return _decimal_constants(min(candidates, key=operation_count))
+    shortest = min(candidates, key=operation_count)
+    return shortest if exact else _decimal_constants(shortest)
 
 
 def _drop_rounding(expr: sp.Expr) -> sp.Expr:

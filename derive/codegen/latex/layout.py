@@ -16,6 +16,8 @@ from derive.symbolic.kinematics import operation_count
 MAX_OPERATIONS = 40  # an entry of a frame, axis or Jacobian longer than this is not expanded
 EQUALS = 1.34  # em of `` = `` between a name and its value
 BRACKETS = 1.3  # em of a bmatrix's brackets (pdflatex: 13 pt)
+UNBROKEN_LINES = 24  # an entry longer than this may break across pages after every 24th line
+DISPLAY_MAX_LINES = 400  # lines of one align environment (TeX's memory holds it twice)
 
 
 def display(environment: str, body: str) -> dict[str, str]:
@@ -248,14 +250,22 @@ class Layout:
         self, entries: Sequence[tuple[str, sp.Expr]], label: str | None = None
     ) -> list[dict[str, str]]:
         """Equations ``name = entry``, broken between terms; with a ``label``, numbered once.
-        A column or page may break between two entries, never within one (``\\*``)."""
+        A column or page may break between two entries, within one only after every
+        ``UNBROKEN_LINES``-th line (``\\*`` elsewhere); the equations fill as many displays
+        as ``DISPLAY_MAX_LINES`` needs."""
         rows = [self._broken(name, expr, label is not None and n == 0)
                 for n, (name, expr) in enumerate(entries)]
         if label is not None:
             rows = [[line + (f" \\label{{{label}}}" if (n, i) == (0, 0) else " \\notag")
                      for i, line in enumerate(lines)] for n, lines in enumerate(rows)]
-        body = " \\displaybreak[0] \\\\\n".join(" \\\\*\n".join(lines) for lines in rows)
-        return [display("align*" if label is None else "align", body)]
+        groups: list[list[list[str]]] = [[]]
+        for lines in rows:
+            if groups[-1] and sum(map(len, groups[-1])) + len(lines) > DISPLAY_MAX_LINES:
+                groups.append([])
+            groups[-1].append(lines)
+        return [display("align*" if label is None else "align",
+                        " \\displaybreak[0] \\\\\n".join(map(_joined, group)))
+                for group in groups]
 
     def _broken(self, left: str, expr: sp.Expr, numbered: bool = False) -> list[str]:
         """Rows ``left &= …`` then ``&\\quad {}+ …``, each within the line width (the first
@@ -275,6 +285,13 @@ class Layout:
             used += width
         return [f"{left} &= {''.join(lines[0])}",
                 *(f"&\\quad {''.join(line)}" for line in lines[1:])]
+
+
+def _joined(lines: Sequence[str]) -> str:
+    """The lines of one equation, a page break allowed after every ``UNBROKEN_LINES``-th."""
+    return "".join(line + ("" if n == len(lines) - 1 else " \\\\\n"
+                           if (n + 1) % UNBROKEN_LINES == 0 else " \\\\*\n")
+                   for n, line in enumerate(lines))
 
 
 def quantity(layout: Layout, name: str, matrix: sp.Matrix, label: str, *,

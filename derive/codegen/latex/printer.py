@@ -11,6 +11,7 @@ from sympy.printing.latex import LatexPrinter
 from sympy.printing.precedence import PRECEDENCE
 
 FLOAT_DIGITS = 6  # significant digits of a printed float
+FRACTION_MAX_DENOMINATOR = 12  # FractionPrinter: larger denominators print as decimals
 
 _TEXT_ESCAPES = {
     "\\": r"\textbackslash{}",
@@ -253,6 +254,21 @@ class LatexKinematicsPrinter(LatexPrinter):
     def _joint_position(self, term: sp.Expr) -> int:
         symbols = [self.joint_order[s] for s in term.free_symbols if s in self.joint_order]
         return min(symbols) if symbols else len(self.joint_order)
+
+
+class FractionPrinter(LatexKinematicsPrinter):
+    """The printer of the base-parameter write-up, whose numbers are exact: a rational with a
+    denominator of at most ``FRACTION_MAX_DENOMINATOR`` prints as a fraction (the
+    Christoffel symbols' ``\\tfrac{1}{2}``), any other as a ``FLOAT_DIGITS``-digit decimal
+    (gravity's 9.81, a length in mm squared)."""
+
+    def _print_Rational(self, expr: sp.Rational) -> str:
+        if expr.is_Integer:
+            return super()._print_Rational(expr)
+        if expr.q > FRACTION_MAX_DENOMINATOR:
+            return self._print_Float(sp.Float(expr))
+        sign = "- " if expr < 0 else ""
+        return rf"{sign}\tfrac{{{abs(expr.p)}}}{{{expr.q}}}"
 
 
 def exact_decimal(number: sp.Rational) -> str | None:
