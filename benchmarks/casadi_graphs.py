@@ -146,13 +146,13 @@ def derive_pipeline(robot: Robot) -> casadi.Function:
     """derive's ``inverse_dynamics`` from the current code: the CasADi printer's text of the
     prepared routine, executed as the template lays it out (inputs, intermediates, outputs)."""
     from derive.codegen.casadi_target import CasadiPrinter, _routine_view
-    from derive.codegen.routine import dynamics_routines, prepare
+    from derive.codegen.routine import dynamics_routines, prepare_recorded
     from derive.symbolic.dynamics import derive_dynamics
     from derive.symbolic.kinematics import derive_kinematics
 
     kin = derive_kinematics(robot)
     routine = next(r for r in dynamics_routines(derive_dynamics(kin)) if r.name == "inverse_dynamics")
-    view = _routine_view(prepare(routine, kin.parameter_values), CasadiPrinter())
+    view = _routine_view(prepare_recorded(routine, kin.parameter_values), CasadiPrinter())
     (output,) = view["outputs"]
     lines = [argument["declaration"] for argument in view["arguments"]]
     lines += view["unpack"] + view["intermediates"] + [output["declaration"]] + output["assignments"]

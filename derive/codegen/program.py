@@ -118,9 +118,11 @@ class Program:
                 coefficient *= number
         if coefficient == 0.0 or not kept:
             return self.constant(coefficient)
-        if coefficient != 1.0:
-            kept.insert(0, self.constant(coefficient))
-        return kept[0] if len(kept) == 1 else self._intern(("*", *kept))
+        product = kept[0] if len(kept) == 1 else self._intern(("*", *kept))
+        if coefficient == 1.0:
+            return product
+        # c·(x·y) with x·y a node of its own, shared with every other multiple of x·y
+        return self._intern(("*", self.constant(coefficient), product))
 
     def power(self, base: int, exponent: int) -> int:
         """base ** exponent: folded for constants; x**1 is x, x**0 is 1."""
