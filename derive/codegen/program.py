@@ -134,7 +134,10 @@ class Program:
         if base_value is not None and exponent_value is not None:
             if base_value == 0.0 and exponent_value < 0:
                 raise DivisionByZero
-            return self.constant(base_value**exponent_value)
+            result = base_value**exponent_value
+            if isinstance(result, complex):
+                raise UnsupportedExpression(f"({base_value!r})**{exponent_value!r} is not real")
+            return self.constant(result)
         return self._intern(("^", base, exponent))
 
     def call(self, function: type[sp.Function], arguments: Sequence[int]) -> int:
@@ -153,18 +156,6 @@ class Program:
     def input_symbols(self) -> frozenset[sp.Symbol]:
         """The input symbols the outputs read."""
         return frozenset(self.nodes[node][1] for node in self.uses() if self.nodes[node][0] == "x")
-
-    def operation_count(self) -> int:
-        """Arithmetic operations and function calls of the outputs' computation, each shared
-        node once (a sum or product of k operands is k − 1 operations)."""
-        count = 0
-        for node in self.uses():
-            kind = self.nodes[node][0]
-            if kind in ("+", "*"):
-                count += len(self.nodes[node]) - 2
-            elif kind in ("^", "f"):
-                count += 1
-        return count
 
     def uses(self) -> dict[int, int]:
         """Per node the outputs need: how many nodes and entries refer to it."""
