@@ -10,8 +10,9 @@ splitting the expanded entry (an exact polynomial in β, the lengths, the rates 
 trig functions) by those non-trig factors, so the written form is the entry itself, term
 for term — exactly equal, and a test evaluates every κ and every entry against the
 generated module. The same trig sum occurs in many entries (it is a component of a frame's
-axis or origin): it is named by its value up to a numeric factor (``κ`` and ``−2κ`` share
-one name), the first time it occurs, so entries share their abbreviations. Sums of a single
+axis or origin): it is named by its value up to a numeric factor and the sines and cosines
+all its terms share (``κ``, ``−2κ`` and ``c_{2} κ`` share one name), the first time it
+occurs, so entries share their abbreviations. Sums of a single
 term stay in the entry (``c_{2} s_{3}``), as do entries short enough to read whole.
 
 Why not common subexpressions (SymPy's ``cse``) or the recursion's intermediates: both give
@@ -67,13 +68,19 @@ class TrigAbbreviations:
         return sp.Add(*terms)
 
     def _named(self, trig_sum: sp.Expr) -> sp.Expr:
-        """``trig_sum`` itself when it is one term, else ``c · κ_n`` with κ_n its sum
-        divided by the numeric factor ``c`` of its first term (named now if new)."""
-        if len(sp.Add.make_args(trig_sum)) < 2:
+        """``trig_sum`` itself when it is one term, else ``c · t · κ_n`` with ``t`` the
+        sines and cosines every term holds (``c_{2} s_{3}``, to their lowest power) and κ_n
+        the rest divided by the numeric factor ``c`` of its first term (named now if new)."""
+        terms = sp.Add.make_args(trig_sum)
+        if len(terms) < 2:
             return trig_sum
-        first = sorted(sp.Add.make_args(trig_sum), key=sp.default_sort_key)[0]
+        powers = [term.as_powers_dict() for term in terms]
+        common = sp.Mul(*(base ** min(power[base] for power in powers) for base in powers[0]
+                          if not base.is_number and all(base in power for power in powers)))
+        rest = sp.expand(trig_sum / common)
+        first = sorted(sp.Add.make_args(rest), key=sp.default_sort_key)[0]
         factor = first.as_coeff_Mul()[0]
-        normal = sp.expand(trig_sum / factor)
+        normal = sp.expand(rest / factor)
         symbol = self.symbols.get(normal)
         if symbol is None:
             index = len(self.definitions) + 1
@@ -81,4 +88,4 @@ class TrigAbbreviations:
             self.symbols[normal] = symbol
             self.definitions.append((symbol, normal))
             self.names[symbol] = ABBREVIATION_LATEX.format(index=index)
-        return factor * symbol
+        return factor * common * symbol

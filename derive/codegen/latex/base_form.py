@@ -16,7 +16,7 @@ from derive.codegen.latex.dynamics import (
     mass_symbols,
 )
 from derive.codegen.latex.abbreviations import TrigAbbreviations
-from derive.codegen.latex.christoffel import christoffel_coriolis
+from derive.codegen.latex.christoffel import christoffel_coriolis, reduced_trig_polynomials
 from derive.codegen.latex.layout import Layout, OperationBudget, math_list, quantity
 from derive.codegen.latex.measure import PageWidth
 from derive.codegen.latex.printer import FractionPrinter, LatexKinematicsPrinter
@@ -115,8 +115,8 @@ def base_form(ident: Identification, parameter_values: Mapping[sp.Symbol, sp.Exp
     for j in range(dof):
         for i in range(j):
             mass[j, i] = mass[i, j]
-    mass, gravity = (matrix.applyfunc(lambda entry: _drop_rounding(
-        expander.expand(sp.expand(entry)))) for matrix in (mass, gravity))
+    mass, gravity = (reduced_trig_polynomials(matrix, reg.q).applyfunc(_drop_rounding)
+                     for matrix in (mass, gravity))
     coriolis = christoffel_coriolis(mass, reg.q, reg.qd, reg.si_scale).applyfunc(_drop_rounding)
     keys = [*(base.symbols[k] for k in used), *masses]
     expanded = {"M": mass, "g": gravity, "C": coriolis}
