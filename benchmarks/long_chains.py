@@ -11,6 +11,7 @@ asserts a time.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import tempfile
@@ -48,6 +49,7 @@ def generate(joints: int, folder: Path) -> tuple[int, float, float, str]:
 
 def main() -> None:
     rows, targets = [], []
+    load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="derive-long-chains-") as folder:
         for joints in JOINTS:
             code, seconds, mebibytes, error = generate(joints, Path(folder))
@@ -62,7 +64,8 @@ def main() -> None:
                                                            if memory else "")
                 targets.append([goal, f"{seconds:.1f} s, {mebibytes:.0f} MiB",
                                 "yes" if met else "**no**"])
-    lines = ["# Long chains with inertial data", "", *machine(), "",
+    lines = ["# Long chains with inertial data", "", *machine(),
+             f"- Load average (1 min) when the run started: {load:.1f} on {os.cpu_count()} CPUs", "",
              "`derive generate CHAIN --targets numpy,casadi` on seeded random chains with "
              "inertial data (`random_inertial_chain` in `benchmarks/scaling.py`), each in a "
              "fresh interpreter: wall time of the whole command and peak resident memory.", ""]
