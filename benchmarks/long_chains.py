@@ -32,7 +32,8 @@ import resource, sys, time
 started = time.perf_counter()
 from derive.cli import main
 code = main(["generate", sys.argv[1], "--out", sys.argv[2], "--targets", "numpy,casadi", "-q"])
-print(code, time.perf_counter() - started, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(code, time.perf_counter() - started, peak)
 """
 
 
@@ -40,7 +41,8 @@ def generate(joints: int, folder: Path) -> tuple[int, float, float, str]:
     """(exit code, wall s, peak MiB, last line of standard error) of one chain's generation."""
     path = folder / f"inertial_{joints}.toml"
     path.write_text(random_inertial_chain(joints))
-    result = subprocess.run([sys.executable, "-c", RUNNER, str(path), str(folder / f"out_{joints}")],
+    out = folder / f"out_{joints}"
+    result = subprocess.run([sys.executable, "-c", RUNNER, str(path), str(out)],
                             cwd=REPO, capture_output=True, text=True, check=False)
     code, seconds, mebibytes = result.stdout.split()[-3:]
     error = result.stderr.strip().splitlines()[-1] if result.stderr.strip() else ""
@@ -65,7 +67,7 @@ def main() -> None:
                 targets.append([goal, f"{seconds:.1f} s, {mebibytes:.0f} MiB",
                                 "yes" if met else "**no**"])
     lines = ["# Long chains with inertial data", "", *machine(),
-             f"- Load average (1 min) when the run started: {load:.1f} on {os.cpu_count()} CPUs", "",
+             f"- Load average (1 min) at the start: {load:.1f} on {os.cpu_count()} CPUs", "",
              "`derive generate CHAIN --targets numpy,casadi` on seeded random chains with "
              "inertial data (`random_inertial_chain` in `benchmarks/scaling.py`), each in a "
              "fresh interpreter: wall time of the whole command and peak resident memory.", ""]

@@ -33,3 +33,16 @@ def test_puma_torques_equal_the_hand_rnea(puma):
     expected = peer(q, qd, qdd).full().ravel()
     got = puma(q, qd, qdd).full().ravel()
     assert abs(got - expected).max() <= 1e-12 * abs(expected).max()
+
+
+def test_panda_graphs_no_bigger_than_a_hand_rnea():
+    """The Panda has no number in the issue: the peer is benchmarks/casadi_graphs.py's own
+    hand-written SX RNEA of the same file, built in the same CasADi."""
+    robot = without_coulomb(load_robot("panda"))
+    derived, peer = derive_pipeline(robot), hand_rnea(robot, coulomb=False)
+    q, qd = [0.3, -0.7, 1.1, 0.2, -0.4, 0.9, 0.6], [0.5, -1.2, 0.8, 1.5, -0.3, 0.7, -1]
+    qdd = [1, 2, -1, 0.5, -2, 1, 3]
+    expected = peer(q, qd, qdd).full().ravel()
+    assert abs(derived(q, qd, qdd).full().ravel() - expected).max() <= 1e-12 * abs(expected).max()
+    sizes, hand = graph_sizes(derived), graph_sizes(peer)
+    assert all(size <= other for size, other in zip(sizes, hand, strict=True)), (sizes, hand)

@@ -261,7 +261,8 @@ class _ProgramPrinter:
         if coefficient is not None:
             factors = factors[1:]
         negative = coefficient is not None and coefficient < 0
-        numerator = [] if coefficient is None or abs(coefficient) == 1.0 else [repr(abs(coefficient))]
+        numerator = ([] if coefficient is None or abs(coefficient) == 1.0
+                     else [repr(abs(coefficient))])
         denominator = []
         for factor in factors:
             entry = self.program.nodes[factor]
@@ -296,7 +297,8 @@ class _ProgramPrinter:
         """The node's text as an operand: in parentheses where it is an inlined operation of
         ``kinds`` or starts with a minus sign (a negative constant or product)."""
         text = self.texts[node]
-        if (self.program.nodes[node][0] in kinds and node not in self.named) or text.startswith("-"):
+        inlined = self.program.nodes[node][0] in kinds and node not in self.named
+        if inlined or text.startswith("-"):
             return f"({text})"
         return text
 
