@@ -15,18 +15,22 @@ import re
 
 import numpy as np
 import pytest
+import sympy as sp
 
 import derive
 from derive.codegen import TARGETS
 from derive.codegen.identification_routines import identification
 from derive.codegen.latex import LATEX_SYNTAX, latex_context, page_width
 from derive.codegen.latex.base_form import parameter_latex
+from derive.codegen.latex.christoffel import christoffel_coriolis, reduced_trig_polynomials
 from derive.codegen.latex.measure import WIDTH_PRESETS
-from derive.codegen.latex.notation import dotted
+from derive.codegen.latex.notation import dotted, with_length_symbols
 from derive.model.robot import default_latex, load_robot, parse_robot
 from derive.output.render import template_environment
+from derive.symbolic.base_parameters import expressions_in_lengths
 from derive.symbolic.dynamics import derive_dynamics
 from derive.symbolic.kinematics import derive_kinematics
+from derive.symbolic.regressor import derive_regressor
 from tests.conftest import REPO
 from tests.test_latex_dynamics import SCARA, pdflatex, stated_entries  # noqa: F401
 from tests.test_latex_target import (
@@ -197,3 +201,33 @@ def test_names():
     assert parameter_latex("ZZ1R") == r"\mathrm{ZZ}_{1\mathrm{R}}"
     assert parameter_latex("m12") == "m_{12}"
     assert parameter_latex("fcp3") == r"\mathrm{fcp}_{3}"
+
+
+def test_christoffel_symbols_give_the_textbook_planar_2r_coriolis():
+    """Spong's 2R: M_11 = a + 2 h c_2, M_12 = b + h c_2, M_22 = b gives
+    C = h s_2 [[−q̇_2, −(q̇_1 + q̇_2)], [q̇_1, 0]] (h = m_2 a_1 lc_2)."""
+    q, qd = sp.symbols("q1:3", real=True), sp.symbols("qd1:3")
+    a, b, h = sp.symbols("a b h")
+    c2, s2 = sp.cos(q[1]), sp.sin(q[1])
+    mass = sp.Matrix([[a + 2 * h * c2, b + h * c2], [b + h * c2, b]])
+    coriolis = christoffel_coriolis(mass, q, qd, [1, 1])
+    expected = h * s2 * sp.Matrix([[-qd[1], -qd[0] - qd[1]], [qd[0], 0]])
+    assert (coriolis - expected).expand() == sp.zeros(2, 2)
+    assert reduced_trig_polynomials(sp.Matrix([[s2**3 + c2**2 * s2]]), q)[0] == s2
+
+
+def test_the_puma_regrouping_in_its_lengths_is_khalil_and_gautiers():
+    """The regrouped β in the DH lengths' symbols: a body's mass moves with a² and a into
+    its parent's ZZ and mx (Khalil & Dombre's rules), exactly."""
+    kin = derive_kinematics(load_robot("puma560"))
+    ident = identification(kin)
+    symbolic, lengths = with_length_symbols(kin)
+    names = {name: symbol for symbol, (name, _) in lengths.items()}
+    expressions = dict(zip(ident.base.names, expressions_in_lengths(
+        ident.base, derive_regressor(symbolic), {s: v for s, (_, v) in lengths.items()}),
+        strict=True))
+    m = sp.symbols("m2:7")
+    a2 = names["a_{2}"]
+    xx2, yy2, mx2 = sp.symbols("XX2 YY2 mx2")
+    assert sp.expand(expressions["XX2R"] - (xx2 - yy2 + a2**2 * sum(m))) == 0
+    assert sp.expand(expressions["mx2R"] - (mx2 + a2 * sum(m))) == 0
