@@ -137,8 +137,9 @@ def expressions_in_lengths(base: BaseParameters, reg: Regressor,
                            lengths: Mapping[sp.Symbol, sp.Expr], *,
                            seed: int = 0) -> tuple[sp.Expr, ...] | None:
     """``base.expressions`` (β = K π) with K's coefficients as polynomials in the DH lengths
-    (Khalil & Gautier's ``m_3 a_2²``, ``mz_3 d_3``) where they are numbers in ``base``, or None
-    when that cannot be shown exactly (inexact geometry, a relation that is not polynomial).
+    (Khalil & Gautier's ``m_3 a_2²``, ``mz_3 d_3``) and the robot's ``[parameters]`` where they
+    are numbers in ``base``, or None when that cannot be shown exactly (inexact geometry, a
+    relation that is not polynomial) or there are no such symbols.
 
     ``reg`` is the regressor of the same robot derived with its constant DH lengths as the
     symbols ``lengths`` (symbol → value); ``base`` was found on the numeric one. Per dropped
@@ -149,7 +150,7 @@ def expressions_in_lengths(base: BaseParameters, reg: Regressor,
     is solved again with each length equal to ± an earlier one of the same magnitude.
     """
     evaluator = _Evaluator(reg, lengths)
-    if not evaluator.exact or not base.exact:
+    if not evaluator.exact or not base.exact or not evaluator.parameters:
         return None
     ring, *generators = sp.ring(evaluator.parameters, sp.QQ)
     domain = ring.to_domain()

@@ -87,8 +87,9 @@ def base_form(ident: Identification, parameter_values: Mapping[sp.Symbol, sp.Exp
     their defaults, to decide which β are zero. ``reg``: the regressor of the same robot
     whose columns ``ident.base.kept`` are read (default ``ident.regressor``); with the
     kinematics' DH lengths as symbols (:func:`~derive.codegen.latex.notation.with_length_symbols`)
-    the entries hold a_k, d_k, and with ``lengths`` (those symbols → their values) so do the
-    regrouping coefficients of β = K π where they are exact polynomials in them
+    the entries hold a_k, d_k. With ``lengths`` (those symbols → their values; empty when
+    the lengths are numbers or ``[parameters]``), the regrouping coefficients of β = K π
+    are written in them and the robot's ``[parameters]`` where they are exact polynomials
     (:func:`~derive.symbolic.base_parameters.expressions_in_lengths`; else decimals). Y_b
     is closed at q̇ = 0 before it is expanded (M and g need no more), which keeps even the
     Panda's first rows short enough to expand."""
@@ -129,9 +130,10 @@ def base_form(ident: Identification, parameter_values: Mapping[sp.Symbol, sp.Exp
     standard = [*base.kept, *(k for k in range(len(reg.parameters.names)) if k not in base.kept)]
     names |= {reg.parameters.symbols[k]: parameter_latex(reg.parameters.names[k])
               for k in standard}
-    expressions = (expressions_in_lengths(base, reg, lengths) if lengths else None
+    expressions = (expressions_in_lengths(base, reg, lengths) if lengths is not None else None
                    ) or base.expressions
-    parameters = tuple((names[base.symbols[k]], _by_lengths(_rounded(expressions[k]), lengths),
+    geometry = [*(p.symbol for p in reg.kin.robot.parameters), *(lengths or {})]
+    parameters = tuple((names[base.symbols[k]], _by_lengths(_rounded(expressions[k]), geometry),
                         _rounded(values[k]))
                        for k in range(count) if k not in friction)
     return BaseForm(names=names, matrices=matrices, expanded=expanded, parameters=parameters,
@@ -150,10 +152,10 @@ def _closed_at_rest(reg: Regressor, columns: Sequence[int]) -> list[list[sp.Expr
             for j in range(len(reg.q))]
 
 
-def _by_lengths(expr: sp.Expr, lengths: Mapping[sp.Symbol, sp.Expr] | None) -> sp.Expr:
+def _by_lengths(expr: sp.Expr, lengths: Sequence[sp.Symbol]) -> sp.Expr:
     """``expr`` (linear in π) collected by the monomials of the DH ``lengths`` it holds:
     ``ZZ2 + Ia2 + a_2² (m_2 + m_3)``."""
-    symbols = [symbol for symbol in (lengths or {}) if expr.has(symbol)]
+    symbols = [symbol for symbol in lengths if expr.has(symbol)]
     if not symbols:
         return expr
     return sp.Add(*(monomial * coefficient for monomial, coefficient in
@@ -181,10 +183,11 @@ def base_parameter_context(ident: Identification, dyn: Dynamics, printer: LatexK
     listed after C."""
     robot = dyn.kin.robot
     reg = None
-    if length_kin is not None and metres_per_unit(robot) == 1:
+    metres = metres_per_unit(robot) == 1
+    if length_kin is not None and metres:
         reg = derive_regressor(length_kin)
     form = base_form(ident, {p.symbol: p.value for p in robot.parameters}, mass_symbols(robot),
-                     reg, lengths if reg is not None else None)
+                     reg, (lengths or {}) if reg is not None else {} if metres else None)
     budget = OperationBudget(BASE_MAX_OPERATIONS)
     abbreviations = TrigAbbreviations()
     rates = reg.qd if reg is not None else ident.regressor.qd
