@@ -16,7 +16,8 @@ from derive.symbolic.kinematics import operation_count
 MAX_OPERATIONS = 40  # an entry of a frame, axis or Jacobian longer than this is not expanded
 EQUALS = 1.34  # em of `` = `` between a name and its value
 BRACKETS = 1.3  # em of a bmatrix's brackets (pdflatex: 13 pt)
-UNBROKEN_LINES = 24  # an entry longer than this may break across pages after every 24th line
+UNBROKEN_LINES = 24  # an equation of more lines than this (taller than a column can hold)
+BREAK_LINES = 6  # may break across pages after every 6th line
 DISPLAY_MAX_LINES = 400  # lines of one align environment (TeX's memory holds it twice)
 
 
@@ -250,9 +251,9 @@ class Layout:
         self, entries: Sequence[tuple[str, sp.Expr]], label: str | None = None
     ) -> list[dict[str, str]]:
         """Equations ``name = entry``, broken between terms; with a ``label``, numbered once.
-        A column or page may break between two entries, within one only after every
-        ``UNBROKEN_LINES``-th line (``\\*`` elsewhere); the equations fill as many displays
-        as ``DISPLAY_MAX_LINES`` needs."""
+        A column or page may break between two entries, never within one (``\\*``) unless it
+        is longer than ``UNBROKEN_LINES`` lines (then after every ``BREAK_LINES``-th); the
+        equations fill as many displays as ``DISPLAY_MAX_LINES`` needs."""
         rows = [self._broken(name, expr, label is not None and n == 0)
                 for n, (name, expr) in enumerate(entries)]
         if label is not None:
@@ -288,9 +289,11 @@ class Layout:
 
 
 def _joined(lines: Sequence[str]) -> str:
-    """The lines of one equation, a page break allowed after every ``UNBROKEN_LINES``-th."""
+    """The lines of one equation, kept together (``\\*``) unless there are more than
+    ``UNBROKEN_LINES``: then a page break is allowed after every ``BREAK_LINES``-th."""
+    breakable = len(lines) > UNBROKEN_LINES
     return "".join(line + ("" if n == len(lines) - 1 else " \\\\\n"
-                           if (n + 1) % UNBROKEN_LINES == 0 else " \\\\*\n")
+                           if breakable and (n + 1) % BREAK_LINES == 0 else " \\\\*\n")
                    for n, line in enumerate(lines))
 
 
