@@ -969,37 +969,32 @@ def _inverse_dynamics_one(q: list[float], qd: list[float], qdd: list[float]) -> 
     _qdd_d1 = qdd[2]
     _qdd_psi = qdd[3]
 
-    # Intermediate terms (22)
-    _t0 = -0.205*((_qd_phi)*(_qd_phi))
-    _t1 = -_qd_phi - _qd_theta
-    _t2 = -_qdd_phi - _qdd_theta
-    _t3 = ((_t1)*(_t1))
-    _t4 = math.cos(theta)
-    _t5 = math.sin(theta)
-    _t6 = 0.205*_qdd_phi
-    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
-    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
-    _t9 = -0.1375*_t2 + _t8
-    _t10 = math.cos(psi)
-    _t11 = math.sin(psi)
-    _t12 = _t10*_t7 + _t11*_t8
-    _t13 = _t10*_t8 - _t11*_t7
-    _t14 = _qdd_psi + _t2
-    _t15 = 6.25e-05*_t14
-    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
-    _t17 = 0.2*_t12
-    _t18 = 0.2*_t13
-    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
-    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
-    _t21 = _t19*_t5 - _t20*_t4
+    # Intermediate terms (17)
+    _t0 = -0.205*(_qd_phi*_qd_phi)
+    _t1 = math.cos(theta)
+    _t2 = math.sin(theta)
+    _t3 = -_qdd_phi - _qdd_theta
+    _t4 = ((-_qd_phi - _qd_theta)*(-_qd_phi - _qd_theta))
+    _t5 = (_t0*_t1 + 0.205*_qdd_phi*_t2) - 0.275*_t4
+    _t6 = (_t0*_t2 - 0.205*_qdd_phi*_t1) + 0.275*_t3
+    _t7 = _t6 - 0.1375*_t3
+    _t8 = math.cos(psi)
+    _t9 = math.sin(psi)
+    _t10 = _t5*_t8 + _t6*_t9
+    _t11 = _t6*_t8 - _t5*_t9
+    _t12 = 6.25e-05*(_qdd_psi + _t3)
+    _t13 = ((-0.2*_t11*_t9 + 0.2*_t10*_t8) + 0.5*_t5) + 3.0*(_t5 + 0.1375*_t4)
+    _t14 = ((0.2*_t10*_t9 + 0.2*_t11*_t8) + 0.5*_t6) + 3.0*_t7
+    _t15 = -((_t12 + 2.5e-05*_t3) - 0.4125*_t7 + 0.0272*_t3)
+    _t16 = _t13*_t2 - _t14*_t1
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_CONSTANTS)
     tau = _INVERSE_DYNAMICS_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
-    _tau[1] = -_t16 - 0.275*_t20
-    _tau[2] = 0.0007*_qdd_d1 - 6.867
-    _tau[3] = _t15
+    _tau[0] = ((_t15 - 0.275*(_t13*_t1 + _t14*_t2)*_t2 + 0.275*_t16*_t1) - 0.018491666666666667*_qdd_phi) + 0.205*(_t16 + 0.41*_qdd_phi)
+    _tau[1] = _t15 - 0.275*_t14
+    _tau[2] = 0.7*(0.001*_qdd_d1 - 9.81)
+    _tau[3] = _t12
     return tau
 
 
@@ -1014,36 +1009,31 @@ def _inverse_dynamics_block(tau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     _qdd_d1 = qdd[:, 2]
     _qdd_psi = qdd[:, 3]
 
-    # Intermediate terms (22)
-    _t0 = -0.205*((_qd_phi)*(_qd_phi))
-    _t1 = -_qd_phi - _qd_theta
-    _t2 = -_qdd_phi - _qdd_theta
-    _t3 = ((_t1)*(_t1))
-    _t4 = numpy.cos(theta)
-    _t5 = numpy.sin(theta)
-    _t6 = 0.205*_qdd_phi
-    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
-    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
-    _t9 = -0.1375*_t2 + _t8
-    _t10 = numpy.cos(psi)
-    _t11 = numpy.sin(psi)
-    _t12 = _t10*_t7 + _t11*_t8
-    _t13 = _t10*_t8 - _t11*_t7
-    _t14 = _qdd_psi + _t2
-    _t15 = 6.25e-05*_t14
-    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
-    _t17 = 0.2*_t12
-    _t18 = 0.2*_t13
-    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
-    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
-    _t21 = _t19*_t5 - _t20*_t4
+    # Intermediate terms (17)
+    _t0 = -0.205*(_qd_phi*_qd_phi)
+    _t1 = numpy.cos(theta)
+    _t2 = numpy.sin(theta)
+    _t3 = -_qdd_phi - _qdd_theta
+    _t4 = ((-_qd_phi - _qd_theta)*(-_qd_phi - _qd_theta))
+    _t5 = (_t0*_t1 + 0.205*_qdd_phi*_t2) - 0.275*_t4
+    _t6 = (_t0*_t2 - 0.205*_qdd_phi*_t1) + 0.275*_t3
+    _t7 = _t6 - 0.1375*_t3
+    _t8 = numpy.cos(psi)
+    _t9 = numpy.sin(psi)
+    _t10 = _t5*_t8 + _t6*_t9
+    _t11 = _t6*_t8 - _t5*_t9
+    _t12 = 6.25e-05*(_qdd_psi + _t3)
+    _t13 = ((-0.2*_t11*_t9 + 0.2*_t10*_t8) + 0.5*_t5) + 3.0*(_t5 + 0.1375*_t4)
+    _t14 = ((0.2*_t10*_t9 + 0.2*_t11*_t8) + 0.5*_t6) + 3.0*_t7
+    _t15 = -((_t12 + 2.5e-05*_t3) - 0.4125*_t7 + 0.0272*_t3)
+    _t16 = _t13*_t2 - _t14*_t1
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_CONSTANTS
-    tau[:, 0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
-    tau[:, 1] = -_t16 - 0.275*_t20
-    tau[:, 2] = 0.0007*_qdd_d1 - 6.867
-    tau[:, 3] = _t15
+    tau[:, 0] = ((_t15 - 0.275*(_t13*_t1 + _t14*_t2)*_t2 + 0.275*_t16*_t1) - 0.018491666666666667*_qdd_phi) + 0.205*(_t16 + 0.41*_qdd_phi)
+    tau[:, 1] = _t15 - 0.275*_t14
+    tau[:, 2] = 0.7*(0.001*_qdd_d1 - 9.81)
+    tau[:, 3] = _t12
 
 
 def mass_matrix(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1089,15 +1079,15 @@ def _mass_matrix_one(q: list[float]) -> numpy.ndarray:
     # Intermediate terms (6)
     _t0 = math.cos(theta)
     _t1 = -0.4125*_t0
-    _t2 = 1.0175*_t0 + _t1 - 0.41
-    _t3 = 0.605*_t0
-    _t4 = ((math.sin(theta))*(math.sin(theta)))
-    _t5 = 0.275*_t0*_t3 + 0.205*_t3 + 0.166375*_t4 - 0.02943125
+    _t2 = math.sin(theta)
+    _t3 = _t1 + 1.0175*_t0 - 0.41
+    _t4 = 0.605*_t0
+    _t5 = (-0.275*(-0.605*_t2)*_t2 + 0.275*_t4*_t0 - 0.02943125) + 0.205*_t4
 
     # Output terms (3 variable of 4x4; the rest from _MASS_MATRIX_CONSTANTS)
     M = _MASS_MATRIX_CONSTANTS.copy()
     _M = M.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _M[0] = 0.2798125*((_t0)*(_t0)) + 0.55*_t0*_t1 + 0.41*_t2 + 0.0529375*_t4 + 0.47315708333333334
+    _M[0] = ((0.2798125*(_t0*_t0) + 0.2798125*(_t2*_t2) + 0.55*_t1*_t0 + 0.55*(-0.4125*_t2)*_t2 + 0.14956458333333333) + 0.205*_t3) + 0.205*(_t3 + 1.5785)
     _M[1] = _t5
     _M[4] = _t5
     return M
@@ -1110,14 +1100,14 @@ def _mass_matrix_block(M: numpy.ndarray, q: numpy.ndarray) -> None:
     # Intermediate terms (6)
     _t0 = numpy.cos(theta)
     _t1 = -0.4125*_t0
-    _t2 = 1.0175*_t0 + _t1 - 0.41
-    _t3 = 0.605*_t0
-    _t4 = ((numpy.sin(theta))*(numpy.sin(theta)))
-    _t5 = 0.275*_t0*_t3 + 0.205*_t3 + 0.166375*_t4 - 0.02943125
+    _t2 = numpy.sin(theta)
+    _t3 = _t1 + 1.0175*_t0 - 0.41
+    _t4 = 0.605*_t0
+    _t5 = (-0.275*(-0.605*_t2)*_t2 + 0.275*_t4*_t0 - 0.02943125) + 0.205*_t4
 
     # Output terms (3 variable of 4x4; the rest from _MASS_MATRIX_CONSTANTS)
     M[...] = _MASS_MATRIX_CONSTANTS
-    M[:, 0, 0] = 0.2798125*((_t0)*(_t0)) + 0.55*_t0*_t1 + 0.41*_t2 + 0.0529375*_t4 + 0.47315708333333334
+    M[:, 0, 0] = ((0.2798125*(_t0*_t0) + 0.2798125*(_t2*_t2) + 0.55*_t1*_t0 + 0.55*(-0.4125*_t2)*_t2 + 0.14956458333333333) + 0.205*_t3) + 0.205*(_t3 + 1.5785)
     M[:, 0, 1] = _t5
     M[:, 1, 0] = _t5
 
@@ -1170,22 +1160,22 @@ def _coriolis_one(q: list[float], qd: list[float]) -> numpy.ndarray:
     _qd_theta = qd[1]
 
     # Intermediate terms (9)
-    _t0 = math.sin(theta)
-    _t1 = 0.4125*_t0
-    _t2 = -1.0175*_t0 + _t1
-    _t3 = math.cos(theta)
-    _t4 = _t0*_t3
-    _t5 = 0.55*_t1*_t3 + 0.41*_t2 - 0.226875*_t4
-    _t6 = -0.605*_t0
-    _t7 = 0.5*_t5
-    _t8 = _qd_phi*_t7
+    _t0 = math.cos(theta)
+    _t1 = math.sin(theta)
+    _t2 = (-0.4125*_t0)*_t1
+    _t3 = -0.605*_t1
+    _t4 = 0.4125*_t1
+    _t5 = 0.205*(_t4 - 1.0175*_t1)
+    _t6 = ((-0.55*_t2 + 0.55*_t4*_t0 + 0.55*_t2 + 0.55*(-0.4125*_t1)*_t0) + _t5) + _t5
+    _t7 = _t3*_t0
+    _t8 = _t6*_qd_phi
 
     # Output terms (3 variable of 4x4; the rest from _CORIOLIS_CONSTANTS)
     C = _CORIOLIS_CONSTANTS.copy()
     _C = C.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _C[0] = _qd_theta*_t7
-    _C[1] = _qd_theta*(0.275*_t3*_t6 + 0.166375*_t4 + 0.205*_t6) + _t8
-    _C[4] = -_t8
+    _C[0] = 0.5*_t6*_qd_theta
+    _C[1] = ((-0.275*(-0.605*_t0)*_t1 - 0.275*_t7 - 0.275*0.605*_t0*_t1 + 0.275*_t7) + 0.205*_t3)*_qd_theta + 0.5*_t8
+    _C[4] = -0.5*_t8
     return C
 
 
@@ -1196,21 +1186,21 @@ def _coriolis_block(C: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> No
     _qd_theta = qd[:, 1]
 
     # Intermediate terms (9)
-    _t0 = numpy.sin(theta)
-    _t1 = 0.4125*_t0
-    _t2 = -1.0175*_t0 + _t1
-    _t3 = numpy.cos(theta)
-    _t4 = _t0*_t3
-    _t5 = 0.55*_t1*_t3 + 0.41*_t2 - 0.226875*_t4
-    _t6 = -0.605*_t0
-    _t7 = 0.5*_t5
-    _t8 = _qd_phi*_t7
+    _t0 = numpy.cos(theta)
+    _t1 = numpy.sin(theta)
+    _t2 = (-0.4125*_t0)*_t1
+    _t3 = -0.605*_t1
+    _t4 = 0.4125*_t1
+    _t5 = 0.205*(_t4 - 1.0175*_t1)
+    _t6 = ((-0.55*_t2 + 0.55*_t4*_t0 + 0.55*_t2 + 0.55*(-0.4125*_t1)*_t0) + _t5) + _t5
+    _t7 = _t3*_t0
+    _t8 = _t6*_qd_phi
 
     # Output terms (3 variable of 4x4; the rest from _CORIOLIS_CONSTANTS)
     C[...] = _CORIOLIS_CONSTANTS
-    C[:, 0, 0] = _qd_theta*_t7
-    C[:, 0, 1] = _qd_theta*(0.275*_t3*_t6 + 0.166375*_t4 + 0.205*_t6) + _t8
-    C[:, 1, 0] = -_t8
+    C[:, 0, 0] = 0.5*_t6*_qd_theta
+    C[:, 0, 1] = ((-0.275*(-0.605*_t0)*_t1 - 0.275*_t7 - 0.275*0.605*_t0*_t1 + 0.275*_t7) + 0.205*_t3)*_qd_theta + 0.5*_t8
+    C[:, 1, 0] = -0.5*_t8
 
 
 def gravity(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1380,49 +1370,43 @@ def _forward_dynamics_one(q: list[float], qd: list[float], tau: list[float]) -> 
     _tau_d1 = tau[2]
     _tau_psi = tau[3]
 
-    # Intermediate terms (34)
-    _t0 = math.cos(theta)
-    _t1 = -0.4125*_t0
-    _t2 = 1.0175*_t0 + _t1 - 0.41
-    _t3 = math.sin(theta)
-    _t4 = ((_t3)*(_t3))
-    _t5 = 0.2798125*((_t0)*(_t0)) + 0.55*_t0*_t1 + 0.41*_t2 + 0.0529375*_t4 + 0.47315708333333334
-    _t6 = 0.605*_t0
-    _t7 = -0.205*((_qd_phi)*(_qd_phi))
-    _t8 = _t3*_t7
-    _t9 = -_qd_phi - _qd_theta
-    _t10 = ((_t9)*(_t9))
-    _t11 = _t0*_t7 - 0.275*_t10
-    _t12 = math.sin(psi)
-    _t13 = math.cos(psi)
-    _t14 = _t11*_t13 + _t12*_t8
-    _t15 = -_t11*_t12 + _t13*_t8
-    _t16 = 0.2*_t14
-    _t17 = 0.2*_t15
-    _t18 = 0.4125*_t10 + 3.5*_t11 - _t12*_t17 + _t13*_t16
-    _t19 = _t12*_t16 + _t13*_t17 + 3.5*_t8
-    _t20 = -_t0*_t19 + _t18*_t3
-    _t21 = 0.4125*_t8
-    _t22 = 0.275*_t0
-    _t23 = -_t20*_t22 - 0.205*_t20 - _t21 + 0.275*_t3*(_t0*_t18 + _t19*_t3) + _tau_phi
-    _t24 = 1.0/(_t5)
-    _t25 = _t24*(_t22*_t6 + 0.166375*_t4 + 0.205*_t6 - 0.02943125)
-    _t26 = -((_t25)*(_t25))*_t5 + 0.13694375
-    _t27 = 1.0/(_t26)
-    _t28 = 6.25e-05*_t24
-    _t29 = _t27*(_t25*_t28*_t5 - 6.25e-05)
-    _t30 = 0.275*_t19 - _t21 - _t23*_t25 + _tau_theta
-    _t31 = _t23*_t24
-    _t32 = (-_t29*_t30 + 6.25e-05*_t31 + _tau_psi)/(-3.90625e-09*((_t24)*(_t24))*_t5 - _t26*((_t29)*(_t29)) + 6.25e-05)
-    _t33 = _t27*_t30 - _t29*_t32
+    # Intermediate terms (28)
+    _t0 = math.cos(psi)
+    _t1 = math.sin(psi)
+    _t2 = math.cos(theta)
+    _t3 = -0.4125*_t2
+    _t4 = math.sin(theta)
+    _t5 = _t3 + 1.0175*_t2 - 0.41
+    _t6 = ((0.2798125*(_t2*_t2) + 0.2798125*(_t4*_t4) + 0.55*_t3*_t2 + 0.55*(-0.4125*_t4)*_t4 + 0.14956458333333333) + 0.205*_t5) + 0.205*(_t5 + 1.5785)
+    _t7 = 0.605*_t2
+    _t8 = -0.205*(_qd_phi*_qd_phi)
+    _t9 = _t8*_t4
+    _t10 = ((-_qd_phi - _qd_theta)*(-_qd_phi - _qd_theta))
+    _t11 = _t8*_t2 - 0.275*_t10
+    _t12 = _t9*_t1 + _t11*_t0
+    _t13 = _t9*_t0 - _t11*_t1
+    _t14 = ((-0.2*_t13*_t1 + 0.2*_t12*_t0) + 0.5*_t11) + 3.0*(_t11 + 0.1375*_t10)
+    _t15 = ((0.2*_t12*_t1 + 0.2*_t13*_t0) + 0.5*_t9) + 3.0*_t9
+    _t16 = 0.4125*_t9
+    _t17 = _t14*_t4 - _t15*_t2
+    _t18 = _tau_phi - ((_t16 - 0.275*(_t14*_t2 + _t15*_t4)*_t4 + 0.275*_t17*_t2) + 0.205*_t17)
+    _t19 = 1.0/_t6
+    _t20 = ((-0.275*(-0.605*_t4)*_t4 + 0.275*_t7*_t2 - 0.02943125) + 0.205*_t7)*_t19
+    _t21 = -_t6*(_t20*_t20) + 0.13694375
+    _t22 = 1.0/_t21
+    _t23 = _t22*(6.25e-05*_t6*_t19*_t20 - 6.25e-05)
+    _t24 = (_tau_theta - (-0.275*_t15 + _t16)) - _t18*_t20
+    _t25 = _t18*_t19
+    _t26 = (_tau_psi - _t23*_t24 + 6.25e-05*_t25)/(-_t21*(_t23*_t23) - 3.90625e-09*_t6*(_t19*_t19) + 6.25e-05)
+    _t27 = _t22*_t24 - _t23*_t26
 
     # Output terms (4 variable of 4; the rest from _FORWARD_DYNAMICS_CONSTANTS)
     qdd = _FORWARD_DYNAMICS_CONSTANTS.copy()
     _qdd = qdd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _qdd[0] = -_t25*_t33 + _t28*_t32 + _t31
-    _qdd[1] = _t33
-    _qdd[2] = 1428.5714285714287*_tau_d1 + 9810.0
-    _qdd[3] = _t32
+    _qdd[0] = _t25 - _t20*_t27 + 6.25e-05*_t19*_t26
+    _qdd[1] = _t27
+    _qdd[2] = 1428.5714285714287*(_tau_d1 + 6.867)
+    _qdd[3] = _t26
     return qdd
 
 
@@ -1437,48 +1421,42 @@ def _forward_dynamics_block(qdd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     _tau_d1 = tau[:, 2]
     _tau_psi = tau[:, 3]
 
-    # Intermediate terms (34)
-    _t0 = numpy.cos(theta)
-    _t1 = -0.4125*_t0
-    _t2 = 1.0175*_t0 + _t1 - 0.41
-    _t3 = numpy.sin(theta)
-    _t4 = ((_t3)*(_t3))
-    _t5 = 0.2798125*((_t0)*(_t0)) + 0.55*_t0*_t1 + 0.41*_t2 + 0.0529375*_t4 + 0.47315708333333334
-    _t6 = 0.605*_t0
-    _t7 = -0.205*((_qd_phi)*(_qd_phi))
-    _t8 = _t3*_t7
-    _t9 = -_qd_phi - _qd_theta
-    _t10 = ((_t9)*(_t9))
-    _t11 = _t0*_t7 - 0.275*_t10
-    _t12 = numpy.sin(psi)
-    _t13 = numpy.cos(psi)
-    _t14 = _t11*_t13 + _t12*_t8
-    _t15 = -_t11*_t12 + _t13*_t8
-    _t16 = 0.2*_t14
-    _t17 = 0.2*_t15
-    _t18 = 0.4125*_t10 + 3.5*_t11 - _t12*_t17 + _t13*_t16
-    _t19 = _t12*_t16 + _t13*_t17 + 3.5*_t8
-    _t20 = -_t0*_t19 + _t18*_t3
-    _t21 = 0.4125*_t8
-    _t22 = 0.275*_t0
-    _t23 = -_t20*_t22 - 0.205*_t20 - _t21 + 0.275*_t3*(_t0*_t18 + _t19*_t3) + _tau_phi
-    _t24 = 1.0/(_t5)
-    _t25 = _t24*(_t22*_t6 + 0.166375*_t4 + 0.205*_t6 - 0.02943125)
-    _t26 = -((_t25)*(_t25))*_t5 + 0.13694375
-    _t27 = 1.0/(_t26)
-    _t28 = 6.25e-05*_t24
-    _t29 = _t27*(_t25*_t28*_t5 - 6.25e-05)
-    _t30 = 0.275*_t19 - _t21 - _t23*_t25 + _tau_theta
-    _t31 = _t23*_t24
-    _t32 = (-_t29*_t30 + 6.25e-05*_t31 + _tau_psi)/(-3.90625e-09*((_t24)*(_t24))*_t5 - _t26*((_t29)*(_t29)) + 6.25e-05)
-    _t33 = _t27*_t30 - _t29*_t32
+    # Intermediate terms (28)
+    _t0 = numpy.cos(psi)
+    _t1 = numpy.sin(psi)
+    _t2 = numpy.cos(theta)
+    _t3 = -0.4125*_t2
+    _t4 = numpy.sin(theta)
+    _t5 = _t3 + 1.0175*_t2 - 0.41
+    _t6 = ((0.2798125*(_t2*_t2) + 0.2798125*(_t4*_t4) + 0.55*_t3*_t2 + 0.55*(-0.4125*_t4)*_t4 + 0.14956458333333333) + 0.205*_t5) + 0.205*(_t5 + 1.5785)
+    _t7 = 0.605*_t2
+    _t8 = -0.205*(_qd_phi*_qd_phi)
+    _t9 = _t8*_t4
+    _t10 = ((-_qd_phi - _qd_theta)*(-_qd_phi - _qd_theta))
+    _t11 = _t8*_t2 - 0.275*_t10
+    _t12 = _t9*_t1 + _t11*_t0
+    _t13 = _t9*_t0 - _t11*_t1
+    _t14 = ((-0.2*_t13*_t1 + 0.2*_t12*_t0) + 0.5*_t11) + 3.0*(_t11 + 0.1375*_t10)
+    _t15 = ((0.2*_t12*_t1 + 0.2*_t13*_t0) + 0.5*_t9) + 3.0*_t9
+    _t16 = 0.4125*_t9
+    _t17 = _t14*_t4 - _t15*_t2
+    _t18 = _tau_phi - ((_t16 - 0.275*(_t14*_t2 + _t15*_t4)*_t4 + 0.275*_t17*_t2) + 0.205*_t17)
+    _t19 = 1.0/_t6
+    _t20 = ((-0.275*(-0.605*_t4)*_t4 + 0.275*_t7*_t2 - 0.02943125) + 0.205*_t7)*_t19
+    _t21 = -_t6*(_t20*_t20) + 0.13694375
+    _t22 = 1.0/_t21
+    _t23 = _t22*(6.25e-05*_t6*_t19*_t20 - 6.25e-05)
+    _t24 = (_tau_theta - (-0.275*_t15 + _t16)) - _t18*_t20
+    _t25 = _t18*_t19
+    _t26 = (_tau_psi - _t23*_t24 + 6.25e-05*_t25)/(-_t21*(_t23*_t23) - 3.90625e-09*_t6*(_t19*_t19) + 6.25e-05)
+    _t27 = _t22*_t24 - _t23*_t26
 
     # Output terms (4 variable of 4; the rest from _FORWARD_DYNAMICS_CONSTANTS)
     qdd[...] = _FORWARD_DYNAMICS_CONSTANTS
-    qdd[:, 0] = -_t25*_t33 + _t28*_t32 + _t31
-    qdd[:, 1] = _t33
-    qdd[:, 2] = 1428.5714285714287*_tau_d1 + 9810.0
-    qdd[:, 3] = _t32
+    qdd[:, 0] = _t25 - _t20*_t27 + 6.25e-05*_t19*_t26
+    qdd[:, 1] = _t27
+    qdd[:, 2] = 1428.5714285714287*(_tau_d1 + 6.867)
+    qdd[:, 3] = _t26
 
 
 def kinetic_energy(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1533,20 +1511,20 @@ def _kinetic_energy_one(q: list[float], qd: list[float]) -> numpy.ndarray:
 
     # Intermediate terms (10)
     _t0 = math.cos(theta)
-    _t1 = 0.275*_qd_phi
-    _t2 = _t0*_t1
-    _t3 = 0.205*_qd_phi + _t2
-    _t4 = math.sin(theta)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_phi - _qd_theta
-    _t7 = -0.275*_qd_theta - _t0*_t3 - _t1*((_t4)*(_t4))
+    _t1 = 0.205*_qd_phi + 0.275*_qd_phi*_t0
+    _t2 = math.sin(theta)
+    _t3 = _t1*_t2 - 0.275*_qd_phi*_t0*_t2
+    _t4 = -_qd_phi - _qd_theta
+    _t5 = (-_t1*_t0 - 0.275*_qd_phi*(_t2*_t2)) - 0.275*_qd_theta
+    _t6 = (_t3*_t3)
+    _t7 = (_qd_d1*_qd_d1)
     _t8 = math.cos(psi)
     _t9 = math.sin(psi)
 
     # Output terms (1 variable of ; the rest from _KINETIC_ENERGY_CONSTANTS)
     E_kin = _KINETIC_ENERGY_CONSTANTS.copy()
     _E_kin = E_kin.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _E_kin[0] = 3.5e-07*((_qd_d1)*(_qd_d1)) + 0.032779166666666665*((_qd_phi)*(_qd_phi)) + 1.75*((_t5)*(_t5)) + 1.25e-05*((_t6)*(_t6)) + 0.5*_t6*(0.08391875*_t6 - 0.4125*_t7) + 0.25*((_t7)*(_t7)) + 0.5*_t7*(-0.4125*_t6 + 3.0*_t7) + 3.125e-05*((_qd_psi + _t6)*(_qd_psi + _t6)) + 0.1*((_t5*_t8 + _t7*_t9)*(_t5*_t8 + _t7*_t9)) + 0.1*((-_t5*_t9 + _t7*_t8)*(-_t5*_t9 + _t7*_t8))
+    _E_kin[0] = 0.032779166666666665*(_qd_phi*_qd_phi) + (0.1*((_t3*_t8 + _t5*_t9)*(_t3*_t8 + _t5*_t9)) + 0.1*((_t5*_t8 - _t3*_t9)*(_t5*_t8 - _t3*_t9)) + 3.125e-05*((_t4 + _qd_psi)*(_t4 + _qd_psi)) + 1e-07*_t7) + (1.5*_t6 + 0.5*_t4*(-0.4125*_t5 + 0.08391875*_t4) + 0.5*_t5*(3.0*_t5 - 0.4125*_t4)) + (0.25*_t6 + 0.25*(_t5*_t5) + 1.25e-05*(_t4*_t4) + 2.5e-07*_t7)
     return E_kin
 
 
@@ -1561,19 +1539,19 @@ def _kinetic_energy_block(E_kin: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
 
     # Intermediate terms (10)
     _t0 = numpy.cos(theta)
-    _t1 = 0.275*_qd_phi
-    _t2 = _t0*_t1
-    _t3 = 0.205*_qd_phi + _t2
-    _t4 = numpy.sin(theta)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_phi - _qd_theta
-    _t7 = -0.275*_qd_theta - _t0*_t3 - _t1*((_t4)*(_t4))
+    _t1 = 0.205*_qd_phi + 0.275*_qd_phi*_t0
+    _t2 = numpy.sin(theta)
+    _t3 = _t1*_t2 - 0.275*_qd_phi*_t0*_t2
+    _t4 = -_qd_phi - _qd_theta
+    _t5 = (-_t1*_t0 - 0.275*_qd_phi*(_t2*_t2)) - 0.275*_qd_theta
+    _t6 = (_t3*_t3)
+    _t7 = (_qd_d1*_qd_d1)
     _t8 = numpy.cos(psi)
     _t9 = numpy.sin(psi)
 
     # Output terms (1 variable of ; the rest from _KINETIC_ENERGY_CONSTANTS)
     E_kin[...] = _KINETIC_ENERGY_CONSTANTS
-    E_kin[:, ] = 3.5e-07*((_qd_d1)*(_qd_d1)) + 0.032779166666666665*((_qd_phi)*(_qd_phi)) + 1.75*((_t5)*(_t5)) + 1.25e-05*((_t6)*(_t6)) + 0.5*_t6*(0.08391875*_t6 - 0.4125*_t7) + 0.25*((_t7)*(_t7)) + 0.5*_t7*(-0.4125*_t6 + 3.0*_t7) + 3.125e-05*((_qd_psi + _t6)*(_qd_psi + _t6)) + 0.1*((_t5*_t8 + _t7*_t9)*(_t5*_t8 + _t7*_t9)) + 0.1*((-_t5*_t9 + _t7*_t8)*(-_t5*_t9 + _t7*_t8))
+    E_kin[:, ] = 0.032779166666666665*(_qd_phi*_qd_phi) + (0.1*((_t3*_t8 + _t5*_t9)*(_t3*_t8 + _t5*_t9)) + 0.1*((_t5*_t8 - _t3*_t9)*(_t5*_t8 - _t3*_t9)) + 3.125e-05*((_t4 + _qd_psi)*(_t4 + _qd_psi)) + 1e-07*_t7) + (1.5*_t6 + 0.5*_t4*(-0.4125*_t5 + 0.08391875*_t4) + 0.5*_t5*(3.0*_t5 - 0.4125*_t4)) + (0.25*_t6 + 0.25*(_t5*_t5) + 1.25e-05*(_t4*_t4) + 2.5e-07*_t7)
 
 
 def potential_energy(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1621,7 +1599,7 @@ def _potential_energy_one(q: list[float]) -> numpy.ndarray:
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_CONSTANTS)
     E_pot = _POTENTIAL_ENERGY_CONSTANTS.copy()
     _E_pot = E_pot.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _E_pot[0] = 10.609515 - 0.006867*d1
+    _E_pot[0] = -0.7*(0.00981*d1 - 1.03005) + 9.88848
     return E_pot
 
 
@@ -1633,7 +1611,7 @@ def _potential_energy_block(E_pot: numpy.ndarray, q: numpy.ndarray) -> None:
 
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_CONSTANTS
-    E_pot[:, ] = 10.609515 - 0.006867*d1
+    E_pot[:, ] = -0.7*(0.00981*d1 - 1.03005) + 9.88848
 
 
 def _inverse_dynamics_partials(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1690,76 +1668,76 @@ def __inverse_dynamics_partials_one(q: list[float], qd: list[float], qdd: list[f
     _qdd_theta = qdd[1]
 
     # Intermediate terms (58)
-    _t0 = -0.205*((_qd_phi)*(_qd_phi))
-    _t1 = -_qd_phi - _qd_theta
-    _t2 = -_qdd_phi - _qdd_theta
-    _t3 = ((_t1)*(_t1))
-    _t4 = math.cos(theta)
-    _t5 = math.sin(theta)
-    _t6 = 0.205*_qdd_phi
-    _t7 = _t0*_t4 + _t5*_t6
-    _t8 = -0.275*_t3 + _t7
-    _t9 = _t0*_t5
-    _t10 = _t4*_t6
-    _t11 = -_t10 + 0.275*_t2 + _t9
-    _t12 = math.cos(psi)
+    _t0 = -0.205*(_qd_phi*_qd_phi)
+    _t1 = math.cos(theta)
+    _t2 = math.sin(theta)
+    _t3 = _t0*_t1 + 0.205*_qdd_phi*_t2
+    _t4 = _t0*_t2
+    _t5 = _qdd_phi*_t1
+    _t6 = -_qd_phi - _qd_theta
+    _t7 = -_qdd_phi - _qdd_theta
+    _t8 = (_t6*_t6)
+    _t9 = _t3 - 0.275*_t8
+    _t10 = (_t4 - 0.205*_t5) + 0.275*_t7
+    _t11 = math.cos(psi)
+    _t12 = _t9*_t11
     _t13 = math.sin(psi)
-    _t14 = _t11*_t12 - _t13*_t8
-    _t15 = 0.2*_t12
-    _t16 = 0.2*_t13
-    _t17 = _t11*_t13 + _t12*_t8
-    _t18 = -_t14*_t16 + _t15*_t17
-    _t19 = _t18 + 0.4125*_t3 + 3.5*_t8
-    _t20 = _t16*_t17
-    _t21 = _t14*_t15
-    _t22 = 3.5*_t11 - 0.4125*_t2 + _t20 + _t21
-    _t23 = _t10 - _t9
-    _t24 = 0.41*_qd_phi
-    _t25 = -_t24*_t5
-    _t26 = 0.55*_t1 - _t24*_t4
-    _t27 = _t12*_t23 + _t13*_t7
-    _t28 = _t12*_t26 + _t13*_t25
-    _t29 = 0.55*_t1
-    _t30 = _t12*_t29
-    _t31 = -_t13
-    _t32 = _t12*_t7 + _t23*_t31
-    _t33 = -_t17
-    _t34 = _t12*_t25 + _t26*_t31
-    _t35 = _t29*_t31
-    _t36 = -_t16
-    _t37 = _t14*_t15 - _t20 - _t21 + _t33*_t36
-    _t38 = _t14*_t16 + _t15*_t33 + _t18
-    _t39 = _t15*_t35 + _t16*_t30
-    _t40 = _t15*_t27 + 3.5*_t23 + _t32*_t36
-    _t41 = -0.825*_t1 + _t15*_t28 + 3.5*_t26 + _t34*_t36
-    _t42 = 1.1*_t1 + _t15*_t30 + _t35*_t36
-    _t43 = _t15*_t32 + _t16*_t27 + 3.5*_t7
-    _t44 = _t15*_t34 + _t16*_t28 + 3.5*_t25
-    _t45 = -_t4
-    _t46 = _t19*_t4 + _t22*_t5
-    _t47 = _t40*_t5 + _t43*_t45 + _t46
-    _t48 = _t37*_t5 + _t38*_t45
-    _t49 = _t41*_t5 + _t44*_t45
-    _t50 = _t39*_t45 + _t42*_t5
-    _t51 = 0.275*_t5
-    _t52 = -_t51
-    _t53 = 0.275*_t4
-    _t54 = 0.4125*_t7
-    _t55 = _t22*_t4
-    _t56 = _t19*_t5
-    _t57 = 0.4125*_t25
+    _t14 = _t10*_t13
+    _t15 = _t12 + _t14
+    _t16 = _t10*_t11 - _t9*_t13
+    _t17 = -0.2*_t16*_t13
+    _t18 = 0.2*_t15*_t11
+    _t19 = _t15*_t13
+    _t20 = _t16*_t11
+    _t21 = ((_t17 + _t18) + 0.5*_t9) + 3.0*(_t9 + 0.1375*_t8)
+    _t22 = ((0.2*_t19 + 0.2*_t20) + 0.5*_t10) + 3.0*(_t10 - 0.1375*_t7)
+    _t23 = _t21*_t1
+    _t24 = _t22*_t2
+    _t25 = _t21*_t2
+    _t26 = _t22*_t1
+    _t27 = -_t4 + 0.205*_t5
+    _t28 = -0.41*_qd_phi*_t2
+    _t29 = -0.41*_qd_phi*_t1 + 0.55*_t6
+    _t30 = _t27*_t11 + _t3*_t13
+    _t31 = _t28*_t13 + _t29*_t11
+    _t32 = 0.55*_t11*_t6
+    _t33 = -_t13
+    _t34 = _t27*_t33 + _t11*_t3
+    _t35 = -_t12 - _t14
+    _t36 = _t33*_t29 + _t11*_t28
+    _t37 = 0.55*_t33*_t6
+    _t38 = 0.2*_t11
+    _t39 = -0.2*_t13
+    _t40 = _t35*_t39 + _t38*_t16 - 0.2*_t19 - 0.2*_t20
+    _t41 = 0.2*_t13
+    _t42 = _t35*_t38 + _t41*_t16 + _t17 + _t18
+    _t43 = _t32*_t41 + _t37*_t38
+    _t44 = ((_t34*_t39 + _t38*_t30) + 0.5*_t27) + 3.0*_t27
+    _t45 = ((_t31*_t38 + _t36*_t39) + 0.5*_t29) + 3.0*(_t29 - 0.275*_t6)
+    _t46 = ((_t32*_t38 + _t37*_t39) + 0.275*_t6) + 0.825*_t6
+    _t47 = ((_t34*_t38 + _t41*_t30) + 0.5*_t3) + 3.0*_t3
+    _t48 = ((_t31*_t41 + _t36*_t38) + 0.5*_t28) + 3.0*_t28
+    _t49 = 0.4125*_t3
+    _t50 = 0.4125*_t28
+    _t51 = -_t1
+    _t52 = _t44*_t2 + _t47*_t51 + _t23 + _t24
+    _t53 = _t40*_t2 + _t42*_t51
+    _t54 = _t45*_t2 + _t48*_t51
+    _t55 = _t43*_t51 + _t46*_t2
+    _t56 = -0.275*_t2
+    _t57 = 0.275*_t1
 
     # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
     dtau = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS.copy()
     _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _dtau[1] = -_t46*_t53 + _t47*_t53 + 0.205*_t47 - _t51*(-_t55 + _t56) + _t52*(_t4*_t40 + _t43*_t5 + _t55 - _t56) + _t54
-    _dtau[3] = _t48*_t53 + 0.205*_t48 + _t52*(_t37*_t4 + _t38*_t5)
-    _dtau[5] = -0.275*_t43 + _t54
-    _dtau[7] = -0.275*_t38
-    _dtau[16] = _t49*_t53 + 0.205*_t49 + _t52*(_t4*_t41 + _t44*_t5) + _t57
-    _dtau[17] = _t50*_t53 + 0.205*_t50 + _t52*(_t39*_t5 + _t4*_t42)
-    _dtau[20] = -0.275*_t44 + _t57
-    _dtau[21] = -0.275*_t39
+    _dtau[1] = (_t49 + (_t44*_t1 + _t47*_t2 + _t26 - _t25)*_t56 + _t52*_t57 - 0.275*(_t23 + _t24)*_t1 - 0.275*(_t25 - _t26)*_t2) + 0.205*_t52
+    _dtau[3] = ((_t40*_t1 + _t42*_t2)*_t56 + _t53*_t57) + 0.205*_t53
+    _dtau[5] = -0.275*_t47 + _t49
+    _dtau[7] = -0.275*_t42
+    _dtau[16] = (_t50 + (_t45*_t1 + _t48*_t2)*_t56 + _t54*_t57) + 0.205*_t54
+    _dtau[17] = ((_t43*_t2 + _t46*_t1)*_t56 + _t55*_t57) + 0.205*_t55
+    _dtau[20] = -0.275*_t48 + _t50
+    _dtau[21] = -0.275*_t43
     return dtau
 
 
@@ -1773,75 +1751,75 @@ def __inverse_dynamics_partials_block(dtau: numpy.ndarray, q: numpy.ndarray, qd:
     _qdd_theta = qdd[:, 1]
 
     # Intermediate terms (58)
-    _t0 = -0.205*((_qd_phi)*(_qd_phi))
-    _t1 = -_qd_phi - _qd_theta
-    _t2 = -_qdd_phi - _qdd_theta
-    _t3 = ((_t1)*(_t1))
-    _t4 = numpy.cos(theta)
-    _t5 = numpy.sin(theta)
-    _t6 = 0.205*_qdd_phi
-    _t7 = _t0*_t4 + _t5*_t6
-    _t8 = -0.275*_t3 + _t7
-    _t9 = _t0*_t5
-    _t10 = _t4*_t6
-    _t11 = -_t10 + 0.275*_t2 + _t9
-    _t12 = numpy.cos(psi)
+    _t0 = -0.205*(_qd_phi*_qd_phi)
+    _t1 = numpy.cos(theta)
+    _t2 = numpy.sin(theta)
+    _t3 = _t0*_t1 + 0.205*_qdd_phi*_t2
+    _t4 = _t0*_t2
+    _t5 = _qdd_phi*_t1
+    _t6 = -_qd_phi - _qd_theta
+    _t7 = -_qdd_phi - _qdd_theta
+    _t8 = (_t6*_t6)
+    _t9 = _t3 - 0.275*_t8
+    _t10 = (_t4 - 0.205*_t5) + 0.275*_t7
+    _t11 = numpy.cos(psi)
+    _t12 = _t9*_t11
     _t13 = numpy.sin(psi)
-    _t14 = _t11*_t12 - _t13*_t8
-    _t15 = 0.2*_t12
-    _t16 = 0.2*_t13
-    _t17 = _t11*_t13 + _t12*_t8
-    _t18 = -_t14*_t16 + _t15*_t17
-    _t19 = _t18 + 0.4125*_t3 + 3.5*_t8
-    _t20 = _t16*_t17
-    _t21 = _t14*_t15
-    _t22 = 3.5*_t11 - 0.4125*_t2 + _t20 + _t21
-    _t23 = _t10 - _t9
-    _t24 = 0.41*_qd_phi
-    _t25 = -_t24*_t5
-    _t26 = 0.55*_t1 - _t24*_t4
-    _t27 = _t12*_t23 + _t13*_t7
-    _t28 = _t12*_t26 + _t13*_t25
-    _t29 = 0.55*_t1
-    _t30 = _t12*_t29
-    _t31 = -_t13
-    _t32 = _t12*_t7 + _t23*_t31
-    _t33 = -_t17
-    _t34 = _t12*_t25 + _t26*_t31
-    _t35 = _t29*_t31
-    _t36 = -_t16
-    _t37 = _t14*_t15 - _t20 - _t21 + _t33*_t36
-    _t38 = _t14*_t16 + _t15*_t33 + _t18
-    _t39 = _t15*_t35 + _t16*_t30
-    _t40 = _t15*_t27 + 3.5*_t23 + _t32*_t36
-    _t41 = -0.825*_t1 + _t15*_t28 + 3.5*_t26 + _t34*_t36
-    _t42 = 1.1*_t1 + _t15*_t30 + _t35*_t36
-    _t43 = _t15*_t32 + _t16*_t27 + 3.5*_t7
-    _t44 = _t15*_t34 + _t16*_t28 + 3.5*_t25
-    _t45 = -_t4
-    _t46 = _t19*_t4 + _t22*_t5
-    _t47 = _t40*_t5 + _t43*_t45 + _t46
-    _t48 = _t37*_t5 + _t38*_t45
-    _t49 = _t41*_t5 + _t44*_t45
-    _t50 = _t39*_t45 + _t42*_t5
-    _t51 = 0.275*_t5
-    _t52 = -_t51
-    _t53 = 0.275*_t4
-    _t54 = 0.4125*_t7
-    _t55 = _t22*_t4
-    _t56 = _t19*_t5
-    _t57 = 0.4125*_t25
+    _t14 = _t10*_t13
+    _t15 = _t12 + _t14
+    _t16 = _t10*_t11 - _t9*_t13
+    _t17 = -0.2*_t16*_t13
+    _t18 = 0.2*_t15*_t11
+    _t19 = _t15*_t13
+    _t20 = _t16*_t11
+    _t21 = ((_t17 + _t18) + 0.5*_t9) + 3.0*(_t9 + 0.1375*_t8)
+    _t22 = ((0.2*_t19 + 0.2*_t20) + 0.5*_t10) + 3.0*(_t10 - 0.1375*_t7)
+    _t23 = _t21*_t1
+    _t24 = _t22*_t2
+    _t25 = _t21*_t2
+    _t26 = _t22*_t1
+    _t27 = -_t4 + 0.205*_t5
+    _t28 = -0.41*_qd_phi*_t2
+    _t29 = -0.41*_qd_phi*_t1 + 0.55*_t6
+    _t30 = _t27*_t11 + _t3*_t13
+    _t31 = _t28*_t13 + _t29*_t11
+    _t32 = 0.55*_t11*_t6
+    _t33 = -_t13
+    _t34 = _t27*_t33 + _t11*_t3
+    _t35 = -_t12 - _t14
+    _t36 = _t33*_t29 + _t11*_t28
+    _t37 = 0.55*_t33*_t6
+    _t38 = 0.2*_t11
+    _t39 = -0.2*_t13
+    _t40 = _t35*_t39 + _t38*_t16 - 0.2*_t19 - 0.2*_t20
+    _t41 = 0.2*_t13
+    _t42 = _t35*_t38 + _t41*_t16 + _t17 + _t18
+    _t43 = _t32*_t41 + _t37*_t38
+    _t44 = ((_t34*_t39 + _t38*_t30) + 0.5*_t27) + 3.0*_t27
+    _t45 = ((_t31*_t38 + _t36*_t39) + 0.5*_t29) + 3.0*(_t29 - 0.275*_t6)
+    _t46 = ((_t32*_t38 + _t37*_t39) + 0.275*_t6) + 0.825*_t6
+    _t47 = ((_t34*_t38 + _t41*_t30) + 0.5*_t3) + 3.0*_t3
+    _t48 = ((_t31*_t41 + _t36*_t38) + 0.5*_t28) + 3.0*_t28
+    _t49 = 0.4125*_t3
+    _t50 = 0.4125*_t28
+    _t51 = -_t1
+    _t52 = _t44*_t2 + _t47*_t51 + _t23 + _t24
+    _t53 = _t40*_t2 + _t42*_t51
+    _t54 = _t45*_t2 + _t48*_t51
+    _t55 = _t43*_t51 + _t46*_t2
+    _t56 = -0.275*_t2
+    _t57 = 0.275*_t1
 
     # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
     dtau[...] = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS
-    dtau[:, 0, 0, 1] = -_t46*_t53 + _t47*_t53 + 0.205*_t47 - _t51*(-_t55 + _t56) + _t52*(_t4*_t40 + _t43*_t5 + _t55 - _t56) + _t54
-    dtau[:, 0, 0, 3] = _t48*_t53 + 0.205*_t48 + _t52*(_t37*_t4 + _t38*_t5)
-    dtau[:, 0, 1, 1] = -0.275*_t43 + _t54
-    dtau[:, 0, 1, 3] = -0.275*_t38
-    dtau[:, 1, 0, 0] = _t49*_t53 + 0.205*_t49 + _t52*(_t4*_t41 + _t44*_t5) + _t57
-    dtau[:, 1, 0, 1] = _t50*_t53 + 0.205*_t50 + _t52*(_t39*_t5 + _t4*_t42)
-    dtau[:, 1, 1, 0] = -0.275*_t44 + _t57
-    dtau[:, 1, 1, 1] = -0.275*_t39
+    dtau[:, 0, 0, 1] = (_t49 + (_t44*_t1 + _t47*_t2 + _t26 - _t25)*_t56 + _t52*_t57 - 0.275*(_t23 + _t24)*_t1 - 0.275*(_t25 - _t26)*_t2) + 0.205*_t52
+    dtau[:, 0, 0, 3] = ((_t40*_t1 + _t42*_t2)*_t56 + _t53*_t57) + 0.205*_t53
+    dtau[:, 0, 1, 1] = -0.275*_t47 + _t49
+    dtau[:, 0, 1, 3] = -0.275*_t42
+    dtau[:, 1, 0, 0] = (_t50 + (_t45*_t1 + _t48*_t2)*_t56 + _t54*_t57) + 0.205*_t54
+    dtau[:, 1, 0, 1] = ((_t43*_t2 + _t46*_t1)*_t56 + _t55*_t57) + 0.205*_t55
+    dtau[:, 1, 1, 0] = -0.275*_t48 + _t50
+    dtau[:, 1, 1, 1] = -0.275*_t43
 
 
 def rigid_body_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1899,37 +1877,32 @@ def _rigid_body_dynamics_one(q: list[float], qd: list[float], qdd: list[float]) 
     _qdd_d1 = qdd[2]
     _qdd_psi = qdd[3]
 
-    # Intermediate terms (22)
-    _t0 = -0.205*((_qd_phi)*(_qd_phi))
-    _t1 = -_qd_phi - _qd_theta
-    _t2 = -_qdd_phi - _qdd_theta
-    _t3 = ((_t1)*(_t1))
-    _t4 = math.cos(theta)
-    _t5 = math.sin(theta)
-    _t6 = 0.205*_qdd_phi
-    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
-    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
-    _t9 = -0.1375*_t2 + _t8
-    _t10 = math.cos(psi)
-    _t11 = math.sin(psi)
-    _t12 = _t10*_t7 + _t11*_t8
-    _t13 = _t10*_t8 - _t11*_t7
-    _t14 = _qdd_psi + _t2
-    _t15 = 6.25e-05*_t14
-    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
-    _t17 = 0.2*_t12
-    _t18 = 0.2*_t13
-    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
-    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
-    _t21 = _t19*_t5 - _t20*_t4
+    # Intermediate terms (17)
+    _t0 = -0.205*(_qd_phi*_qd_phi)
+    _t1 = math.cos(theta)
+    _t2 = math.sin(theta)
+    _t3 = -_qdd_phi - _qdd_theta
+    _t4 = ((-_qd_phi - _qd_theta)*(-_qd_phi - _qd_theta))
+    _t5 = (_t0*_t1 + 0.205*_qdd_phi*_t2) - 0.275*_t4
+    _t6 = (_t0*_t2 - 0.205*_qdd_phi*_t1) + 0.275*_t3
+    _t7 = _t6 - 0.1375*_t3
+    _t8 = math.cos(psi)
+    _t9 = math.sin(psi)
+    _t10 = _t5*_t8 + _t6*_t9
+    _t11 = _t6*_t8 - _t5*_t9
+    _t12 = 6.25e-05*(_qdd_psi + _t3)
+    _t13 = ((-0.2*_t11*_t9 + 0.2*_t10*_t8) + 0.5*_t5) + 3.0*(_t5 + 0.1375*_t4)
+    _t14 = ((0.2*_t10*_t9 + 0.2*_t11*_t8) + 0.5*_t6) + 3.0*_t7
+    _t15 = -((_t12 + 2.5e-05*_t3) - 0.4125*_t7 + 0.0272*_t3)
+    _t16 = _t13*_t2 - _t14*_t1
 
     # Output terms (4 variable of 4; the rest from _RIGID_BODY_DYNAMICS_CONSTANTS)
     tau_rb = _RIGID_BODY_DYNAMICS_CONSTANTS.copy()
     _tau_rb = tau_rb.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau_rb[0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
-    _tau_rb[1] = -_t16 - 0.275*_t20
-    _tau_rb[2] = 0.0007*_qdd_d1 - 6.867
-    _tau_rb[3] = _t15
+    _tau_rb[0] = ((_t15 - 0.275*(_t13*_t1 + _t14*_t2)*_t2 + 0.275*_t16*_t1) - 0.018491666666666667*_qdd_phi) + 0.205*(_t16 + 0.41*_qdd_phi)
+    _tau_rb[1] = _t15 - 0.275*_t14
+    _tau_rb[2] = 0.7*(0.001*_qdd_d1 - 9.81)
+    _tau_rb[3] = _t12
     return tau_rb
 
 
@@ -1944,36 +1917,31 @@ def _rigid_body_dynamics_block(tau_rb: numpy.ndarray, q: numpy.ndarray, qd: nump
     _qdd_d1 = qdd[:, 2]
     _qdd_psi = qdd[:, 3]
 
-    # Intermediate terms (22)
-    _t0 = -0.205*((_qd_phi)*(_qd_phi))
-    _t1 = -_qd_phi - _qd_theta
-    _t2 = -_qdd_phi - _qdd_theta
-    _t3 = ((_t1)*(_t1))
-    _t4 = numpy.cos(theta)
-    _t5 = numpy.sin(theta)
-    _t6 = 0.205*_qdd_phi
-    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
-    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
-    _t9 = -0.1375*_t2 + _t8
-    _t10 = numpy.cos(psi)
-    _t11 = numpy.sin(psi)
-    _t12 = _t10*_t7 + _t11*_t8
-    _t13 = _t10*_t8 - _t11*_t7
-    _t14 = _qdd_psi + _t2
-    _t15 = 6.25e-05*_t14
-    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
-    _t17 = 0.2*_t12
-    _t18 = 0.2*_t13
-    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
-    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
-    _t21 = _t19*_t5 - _t20*_t4
+    # Intermediate terms (17)
+    _t0 = -0.205*(_qd_phi*_qd_phi)
+    _t1 = numpy.cos(theta)
+    _t2 = numpy.sin(theta)
+    _t3 = -_qdd_phi - _qdd_theta
+    _t4 = ((-_qd_phi - _qd_theta)*(-_qd_phi - _qd_theta))
+    _t5 = (_t0*_t1 + 0.205*_qdd_phi*_t2) - 0.275*_t4
+    _t6 = (_t0*_t2 - 0.205*_qdd_phi*_t1) + 0.275*_t3
+    _t7 = _t6 - 0.1375*_t3
+    _t8 = numpy.cos(psi)
+    _t9 = numpy.sin(psi)
+    _t10 = _t5*_t8 + _t6*_t9
+    _t11 = _t6*_t8 - _t5*_t9
+    _t12 = 6.25e-05*(_qdd_psi + _t3)
+    _t13 = ((-0.2*_t11*_t9 + 0.2*_t10*_t8) + 0.5*_t5) + 3.0*(_t5 + 0.1375*_t4)
+    _t14 = ((0.2*_t10*_t9 + 0.2*_t11*_t8) + 0.5*_t6) + 3.0*_t7
+    _t15 = -((_t12 + 2.5e-05*_t3) - 0.4125*_t7 + 0.0272*_t3)
+    _t16 = _t13*_t2 - _t14*_t1
 
     # Output terms (4 variable of 4; the rest from _RIGID_BODY_DYNAMICS_CONSTANTS)
     tau_rb[...] = _RIGID_BODY_DYNAMICS_CONSTANTS
-    tau_rb[:, 0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
-    tau_rb[:, 1] = -_t16 - 0.275*_t20
-    tau_rb[:, 2] = 0.0007*_qdd_d1 - 6.867
-    tau_rb[:, 3] = _t15
+    tau_rb[:, 0] = ((_t15 - 0.275*(_t13*_t1 + _t14*_t2)*_t2 + 0.275*_t16*_t1) - 0.018491666666666667*_qdd_phi) + 0.205*(_t16 + 0.41*_qdd_phi)
+    tau_rb[:, 1] = _t15 - 0.275*_t14
+    tau_rb[:, 2] = 0.7*(0.001*_qdd_d1 - 9.81)
+    tau_rb[:, 3] = _t12
 
 
 def nonlinear_effects(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2024,30 +1992,27 @@ def _nonlinear_effects_one(q: list[float], qd: list[float]) -> numpy.ndarray:
     _qd_phi = qd[0]
     _qd_theta = qd[1]
 
-    # Intermediate terms (17)
-    _t0 = -0.205*((_qd_phi)*(_qd_phi))
-    _t1 = math.sin(theta)
-    _t2 = _t0*_t1
-    _t3 = -_qd_phi - _qd_theta
-    _t4 = ((_t3)*(_t3))
-    _t5 = math.cos(theta)
-    _t6 = _t0*_t5 - 0.275*_t4
+    # Intermediate terms (14)
+    _t0 = -0.205*(_qd_phi*_qd_phi)
+    _t1 = math.cos(theta)
+    _t2 = math.sin(theta)
+    _t3 = _t0*_t2
+    _t4 = ((-_qd_phi - _qd_theta)*(-_qd_phi - _qd_theta))
+    _t5 = _t0*_t1 - 0.275*_t4
+    _t6 = math.cos(psi)
     _t7 = math.sin(psi)
-    _t8 = math.cos(psi)
-    _t9 = _t2*_t7 + _t6*_t8
-    _t10 = _t2*_t8 - _t6*_t7
-    _t11 = 0.2*_t9
-    _t12 = 0.2*_t10
-    _t13 = _t11*_t8 - _t12*_t7 + 0.4125*_t4 + 3.5*_t6
-    _t14 = _t11*_t7 + _t12*_t8 + 3.5*_t2
-    _t15 = _t1*_t13 - _t14*_t5
-    _t16 = 0.4125*_t2
+    _t8 = _t5*_t6 + _t3*_t7
+    _t9 = _t3*_t6 - _t5*_t7
+    _t10 = ((-0.2*_t9*_t7 + 0.2*_t8*_t6) + 0.5*_t5) + 3.0*(_t5 + 0.1375*_t4)
+    _t11 = ((0.2*_t8*_t7 + 0.2*_t9*_t6) + 0.5*_t3) + 3.0*_t3
+    _t12 = -(-0.4125*_t3)
+    _t13 = _t10*_t2 - _t11*_t1
 
     # Output terms (2 variable of 4; the rest from _NONLINEAR_EFFECTS_CONSTANTS)
     h = _NONLINEAR_EFFECTS_CONSTANTS.copy()
     _h = h.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _h[0] = -0.275*_t1*(_t1*_t14 + _t13*_t5) + 0.275*_t15*_t5 + 0.205*_t15 + _t16
-    _h[1] = -0.275*_t14 + _t16
+    _h[0] = (_t12 - 0.275*(_t10*_t1 + _t11*_t2)*_t2 + 0.275*_t13*_t1) + 0.205*_t13
+    _h[1] = _t12 - 0.275*_t11
     return h
 
 
@@ -2058,29 +2023,26 @@ def _nonlinear_effects_block(h: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarr
     _qd_phi = qd[:, 0]
     _qd_theta = qd[:, 1]
 
-    # Intermediate terms (17)
-    _t0 = -0.205*((_qd_phi)*(_qd_phi))
-    _t1 = numpy.sin(theta)
-    _t2 = _t0*_t1
-    _t3 = -_qd_phi - _qd_theta
-    _t4 = ((_t3)*(_t3))
-    _t5 = numpy.cos(theta)
-    _t6 = _t0*_t5 - 0.275*_t4
+    # Intermediate terms (14)
+    _t0 = -0.205*(_qd_phi*_qd_phi)
+    _t1 = numpy.cos(theta)
+    _t2 = numpy.sin(theta)
+    _t3 = _t0*_t2
+    _t4 = ((-_qd_phi - _qd_theta)*(-_qd_phi - _qd_theta))
+    _t5 = _t0*_t1 - 0.275*_t4
+    _t6 = numpy.cos(psi)
     _t7 = numpy.sin(psi)
-    _t8 = numpy.cos(psi)
-    _t9 = _t2*_t7 + _t6*_t8
-    _t10 = _t2*_t8 - _t6*_t7
-    _t11 = 0.2*_t9
-    _t12 = 0.2*_t10
-    _t13 = _t11*_t8 - _t12*_t7 + 0.4125*_t4 + 3.5*_t6
-    _t14 = _t11*_t7 + _t12*_t8 + 3.5*_t2
-    _t15 = _t1*_t13 - _t14*_t5
-    _t16 = 0.4125*_t2
+    _t8 = _t5*_t6 + _t3*_t7
+    _t9 = _t3*_t6 - _t5*_t7
+    _t10 = ((-0.2*_t9*_t7 + 0.2*_t8*_t6) + 0.5*_t5) + 3.0*(_t5 + 0.1375*_t4)
+    _t11 = ((0.2*_t8*_t7 + 0.2*_t9*_t6) + 0.5*_t3) + 3.0*_t3
+    _t12 = -(-0.4125*_t3)
+    _t13 = _t10*_t2 - _t11*_t1
 
     # Output terms (2 variable of 4; the rest from _NONLINEAR_EFFECTS_CONSTANTS)
     h[...] = _NONLINEAR_EFFECTS_CONSTANTS
-    h[:, 0] = -0.275*_t1*(_t1*_t14 + _t13*_t5) + 0.275*_t15*_t5 + 0.205*_t15 + _t16
-    h[:, 1] = -0.275*_t14 + _t16
+    h[:, 0] = (_t12 - 0.275*(_t10*_t1 + _t11*_t2)*_t2 + 0.275*_t13*_t1) + 0.205*_t13
+    h[:, 1] = _t12 - 0.275*_t11
 
 
 def friction_smooth(qd: ArrayLike, epsilon: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2202,37 +2164,32 @@ def _inverse_dynamics_smooth_one(q: list[float], qd: list[float], qdd: list[floa
     _qdd_d1 = qdd[2]
     _qdd_psi = qdd[3]
 
-    # Intermediate terms (22)
-    _t0 = -0.205*((_qd_phi)*(_qd_phi))
-    _t1 = -_qd_phi - _qd_theta
-    _t2 = -_qdd_phi - _qdd_theta
-    _t3 = ((_t1)*(_t1))
-    _t4 = math.cos(theta)
-    _t5 = math.sin(theta)
-    _t6 = 0.205*_qdd_phi
-    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
-    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
-    _t9 = -0.1375*_t2 + _t8
-    _t10 = math.cos(psi)
-    _t11 = math.sin(psi)
-    _t12 = _t10*_t7 + _t11*_t8
-    _t13 = _t10*_t8 - _t11*_t7
-    _t14 = _qdd_psi + _t2
-    _t15 = 6.25e-05*_t14
-    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
-    _t17 = 0.2*_t12
-    _t18 = 0.2*_t13
-    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
-    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
-    _t21 = _t19*_t5 - _t20*_t4
+    # Intermediate terms (17)
+    _t0 = -0.205*(_qd_phi*_qd_phi)
+    _t1 = math.cos(theta)
+    _t2 = math.sin(theta)
+    _t3 = -_qdd_phi - _qdd_theta
+    _t4 = ((-_qd_phi - _qd_theta)*(-_qd_phi - _qd_theta))
+    _t5 = (_t0*_t1 + 0.205*_qdd_phi*_t2) - 0.275*_t4
+    _t6 = (_t0*_t2 - 0.205*_qdd_phi*_t1) + 0.275*_t3
+    _t7 = _t6 - 0.1375*_t3
+    _t8 = math.cos(psi)
+    _t9 = math.sin(psi)
+    _t10 = _t5*_t8 + _t6*_t9
+    _t11 = _t6*_t8 - _t5*_t9
+    _t12 = 6.25e-05*(_qdd_psi + _t3)
+    _t13 = ((-0.2*_t11*_t9 + 0.2*_t10*_t8) + 0.5*_t5) + 3.0*(_t5 + 0.1375*_t4)
+    _t14 = ((0.2*_t10*_t9 + 0.2*_t11*_t8) + 0.5*_t6) + 3.0*_t7
+    _t15 = -((_t12 + 2.5e-05*_t3) - 0.4125*_t7 + 0.0272*_t3)
+    _t16 = _t13*_t2 - _t14*_t1
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_SMOOTH_CONSTANTS)
     tau = _INVERSE_DYNAMICS_SMOOTH_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
-    _tau[1] = -_t16 - 0.275*_t20
-    _tau[2] = 0.0007*_qdd_d1 - 6.867
-    _tau[3] = _t15
+    _tau[0] = ((_t15 - 0.275*(_t13*_t1 + _t14*_t2)*_t2 + 0.275*_t16*_t1) - 0.018491666666666667*_qdd_phi) + 0.205*(_t16 + 0.41*_qdd_phi)
+    _tau[1] = _t15 - 0.275*_t14
+    _tau[2] = 0.7*(0.001*_qdd_d1 - 9.81)
+    _tau[3] = _t12
     return tau
 
 
@@ -2247,36 +2204,31 @@ def _inverse_dynamics_smooth_block(tau: numpy.ndarray, q: numpy.ndarray, qd: num
     _qdd_d1 = qdd[:, 2]
     _qdd_psi = qdd[:, 3]
 
-    # Intermediate terms (22)
-    _t0 = -0.205*((_qd_phi)*(_qd_phi))
-    _t1 = -_qd_phi - _qd_theta
-    _t2 = -_qdd_phi - _qdd_theta
-    _t3 = ((_t1)*(_t1))
-    _t4 = numpy.cos(theta)
-    _t5 = numpy.sin(theta)
-    _t6 = 0.205*_qdd_phi
-    _t7 = _t0*_t4 - 0.275*_t3 + _t5*_t6
-    _t8 = _t0*_t5 + 0.275*_t2 - _t4*_t6
-    _t9 = -0.1375*_t2 + _t8
-    _t10 = numpy.cos(psi)
-    _t11 = numpy.sin(psi)
-    _t12 = _t10*_t7 + _t11*_t8
-    _t13 = _t10*_t8 - _t11*_t7
-    _t14 = _qdd_psi + _t2
-    _t15 = 6.25e-05*_t14
-    _t16 = _t15 + 0.027225*_t2 - 0.4125*_t9
-    _t17 = 0.2*_t12
-    _t18 = 0.2*_t13
-    _t19 = _t10*_t17 - _t11*_t18 + 0.4125*_t3 + 3.5*_t7
-    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 3.0*_t9
-    _t21 = _t19*_t5 - _t20*_t4
+    # Intermediate terms (17)
+    _t0 = -0.205*(_qd_phi*_qd_phi)
+    _t1 = numpy.cos(theta)
+    _t2 = numpy.sin(theta)
+    _t3 = -_qdd_phi - _qdd_theta
+    _t4 = ((-_qd_phi - _qd_theta)*(-_qd_phi - _qd_theta))
+    _t5 = (_t0*_t1 + 0.205*_qdd_phi*_t2) - 0.275*_t4
+    _t6 = (_t0*_t2 - 0.205*_qdd_phi*_t1) + 0.275*_t3
+    _t7 = _t6 - 0.1375*_t3
+    _t8 = numpy.cos(psi)
+    _t9 = numpy.sin(psi)
+    _t10 = _t5*_t8 + _t6*_t9
+    _t11 = _t6*_t8 - _t5*_t9
+    _t12 = 6.25e-05*(_qdd_psi + _t3)
+    _t13 = ((-0.2*_t11*_t9 + 0.2*_t10*_t8) + 0.5*_t5) + 3.0*(_t5 + 0.1375*_t4)
+    _t14 = ((0.2*_t10*_t9 + 0.2*_t11*_t8) + 0.5*_t6) + 3.0*_t7
+    _t15 = -((_t12 + 2.5e-05*_t3) - 0.4125*_t7 + 0.0272*_t3)
+    _t16 = _t13*_t2 - _t14*_t1
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_SMOOTH_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_SMOOTH_CONSTANTS
-    tau[:, 0] = 0.06555833333333333*_qdd_phi - _t16 + 0.275*_t21*_t4 + 0.205*_t21 - 0.275*_t5*(_t19*_t4 + _t20*_t5)
-    tau[:, 1] = -_t16 - 0.275*_t20
-    tau[:, 2] = 0.0007*_qdd_d1 - 6.867
-    tau[:, 3] = _t15
+    tau[:, 0] = ((_t15 - 0.275*(_t13*_t1 + _t14*_t2)*_t2 + 0.275*_t16*_t1) - 0.018491666666666667*_qdd_phi) + 0.205*(_t16 + 0.41*_qdd_phi)
+    tau[:, 1] = _t15 - 0.275*_t14
+    tau[:, 2] = 0.7*(0.001*_qdd_d1 - 9.81)
+    tau[:, 3] = _t12
 
 
 def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2336,126 +2288,121 @@ def _regressor_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.n
     _qdd_d1 = qdd[2]
     _qdd_psi = qdd[3]
 
-    # Intermediate terms (67)
-    _t0 = math.cos(theta)
-    _t1 = 0.275*_qd_phi
-    _t2 = _t0*_t1
-    _t3 = 0.205*_qd_phi + _t2
-    _t4 = math.sin(theta)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_phi - _qd_theta
-    _t7 = 0.275*_qd_theta
-    _t8 = ((_t4)*(_t4))
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_phi - _qdd_theta
-    _t11 = 0.275*_qdd_phi
-    _t12 = _t0*_t11
-    _t13 = 0.205*_qdd_phi + _t12
-    _t14 = -_qd_theta*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta*_t5 - 0.275*_qdd_theta - _t0*_t13 - _t11*_t8
-    _t16 = 0.001*_qdd_d1
-    _t17 = _t16 - 9.81
+    # Intermediate terms (61)
+    _t0 = (_qd_phi*_qd_phi)
+    _t1 = math.cos(theta)
+    _t2 = 0.205*_qd_phi + 0.275*_qd_phi*_t1
+    _t3 = math.sin(theta)
+    _t4 = _t2*_t3 - 0.275*_qd_phi*_t1*_t3
+    _t5 = (_t3*_t3)
+    _t6 = 0.205*_qdd_phi + 0.275*_qdd_phi*_t1
+    _t7 = -_qd_phi - _qd_theta
+    _t8 = (-_t2*_t1 - 0.275*_qd_phi*_t5) - 0.275*_qd_theta
+    _t9 = -_qdd_phi - _qdd_theta
+    _t10 = (_t6*_t3 - 0.275*_qdd_phi*_t1*_t3) - _t8*_qd_theta + 0.275*_t7*_qd_theta
+    _t11 = (-_t6*_t1 - 0.275*_qdd_phi*_t5) - 0.275*_qdd_theta + _t4*_qd_theta
+    _t12 = _t10 - _t8*_t7
+    _t13 = _t11 + _t4*_t7
+    _t14 = -(_t7*_t7)
+    _t15 = 0.001*_qdd_d1
+    _t16 = _t15 - 9.81
+    _t17 = math.sin(psi)
     _t18 = math.cos(psi)
-    _t19 = math.sin(psi)
-    _t20 = _t18*_t5 + _t19*_t9
-    _t21 = _t18*_t9 - _t19*_t5
-    _t22 = _qd_psi + _t6
-    _t23 = _qdd_psi + _t10
-    _t24 = _qd_psi*_t21 + _t14*_t18 + _t15*_t19 - _t21*_t22
-    _t25 = -_qd_psi*_t20 - _t14*_t19 + _t15*_t18 + _t20*_t22
-    _t26 = _t14 - _t6*_t9
-    _t27 = _t15 + _t5*_t6
-    _t28 = -_t0*_t27 + _t26*_t4
-    _t29 = -((_t6)*(_t6))
-    _t30 = _t0*_t10
-    _t31 = _t29*_t4 - _t30
-    _t32 = _t10*_t4
-    _t33 = -_t0*_t29 - _t32
-    _t34 = -_t0*_t27 + _t26*_t4
-    _t35 = -_t30
-    _t36 = _t29*_t4 + _t35
-    _t37 = -_t0*_t29 - _t32
-    _t38 = _t18*_t24 - _t19*_t25
-    _t39 = _t18*_t25 + _t19*_t24
-    _t40 = -((_t22)*(_t22))
-    _t41 = _t19*_t23
-    _t42 = _t18*_t40 - _t41
-    _t43 = _t18*_t23
-    _t44 = _t19*_t40 + _t43
-    _t45 = -_t19*_t40 - _t43
-    _t46 = _t18*_t40 - _t41
-    _t47 = -_t0*_t39 + _t38*_t4
-    _t48 = -_t0*_t44 + _t4*_t42
-    _t49 = -_t0*_t46 + _t4*_t45
-    _t50 = 0.275*_t0
-    _t51 = 0.275*_t4
-    _t52 = -_t10
-    _t53 = -_t23
-    _t54 = (0.0 if _qd_phi == 0 else math.copysign(1, _qd_phi))
-    _t55 = 0.5*((_t54)*(_t54))
-    _t56 = 0.5*_t54
-    _t57 = 0.275*_t10
-    _t58 = (0.0 if _qd_theta == 0 else math.copysign(1, _qd_theta))
-    _t59 = 0.5*((_t58)*(_t58))
-    _t60 = 0.5*_t58
-    _t61 = (0.0 if _qd_d1 == 0 else math.copysign(1, _qd_d1))
-    _t62 = 0.5*((_t61)*(_t61))
-    _t63 = 0.5*_t61
-    _t64 = (0.0 if _qd_psi == 0 else math.copysign(1, _qd_psi))
-    _t65 = 0.5*((_t64)*(_t64))
-    _t66 = 0.5*_t64
+    _t19 = _t8*_t17 + _t4*_t18
+    _t20 = _t8*_t18 - _t4*_t17
+    _t21 = _t7 + _qd_psi
+    _t22 = _t9 + _qdd_psi
+    _t23 = ((_t10*_t18 + _t11*_t17) + _t20*_qd_psi) - _t20*_t21
+    _t24 = ((_t11*_t18 - _t10*_t17) - _t19*_qd_psi) + _t19*_t21
+    _t25 = -(_t21*_t21)
+    _t26 = -_t13
+    _t27 = _t26 - 0.275*_t9
+    _t28 = _t12 - 0.275*_t14
+    _t29 = _t12*_t3 - _t13*_t1
+    _t30 = _t9*_t3
+    _t31 = _t14*_t1
+    _t32 = _t14*_t3 - _t9*_t1
+    _t33 = -_t30 - _t31
+    _t34 = (-0.275*(_t12*_t1 + _t13*_t3)*_t3 + 0.275*_t29*_t1) + 0.205*_t29
+    _t35 = (_t26 - 0.275*(_t30 + _t31)*_t3 + 0.275*_t32*_t1) + 0.205*_t32
+    _t36 = (_t12 - 0.275*_t32*_t3 + 0.275*_t33*_t1) + 0.205*_t33
+    _t37 = _t23*_t18 - _t24*_t17
+    _t38 = _t23*_t17 + _t24*_t18
+    _t39 = _t25*_t18 - _t22*_t17
+    _t40 = _t22*_t18
+    _t41 = _t25*_t17
+    _t42 = _t40 + _t41
+    _t43 = -_t40 - _t41
+    _t44 = -_t24
+    _t45 = _t37*_t3 - _t38*_t1
+    _t46 = _t39*_t1
+    _t47 = _t39*_t3
+    _t48 = _t47 - _t42*_t1
+    _t49 = _t43*_t3 - _t46
+    _t50 = (0.0 if _qd_phi == 0 else math.copysign(1, _qd_phi))
+    _t51 = 0.5*(_t50*_t50)
+    _t52 = (0.0 if _qd_theta == 0 else math.copysign(1, _qd_theta))
+    _t53 = 0.5*(_t52*_t52)
+    _t54 = (0.0 if _qd_d1 == 0 else math.copysign(1, _qd_d1))
+    _t55 = 0.5*(_t54*_t54)
+    _t56 = (0.0 if _qd_psi == 0 else math.copysign(1, _qd_psi))
+    _t57 = 0.5*(_t56*_t56)
+    _t58 = -_t9
+    _t59 = -_t22
+    _t60 = -0.275*_t13
 
-    # Output terms (48 variable of 4x56; the rest from _REGRESSOR_CONSTANTS)
+    # Output terms (49 variable of 4x56; the rest from _REGRESSOR_CONSTANTS)
     Y = _REGRESSOR_CONSTANTS.copy()
     _Y = Y.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
     _Y[0] = 0.042025*_qdd_phi
     _Y[1] = 0.41*_qdd_phi
+    _Y[2] = -(-0.205*_t0) + 0.205*(-_t0)
     _Y[9] = _qdd_phi
-    _Y[10] = _t28*_t50 + 0.205*_t28 - _t51*(_t0*_t26 + _t27*_t4)
-    _Y[11] = -_t27 + _t31*_t50 + 0.205*_t31 - _t51*(_t0*_t29 + _t32)
-    _Y[12] = _t26 + _t33*_t50 + 0.205*_t33 - _t51*(_t29*_t4 - _t30)
-    _Y[19] = _t52
-    _Y[20] = _t34*_t50 + 0.205*_t34 - _t51*(_t0*_t26 + _t27*_t4)
-    _Y[21] = 0.275*_t0*_t36 - _t27 + 0.205*_t36 - _t51*(_t0*_t29 + _t32)
-    _Y[22] = _t26 + _t37*_t50 + 0.205*_t37 - _t51*(_t29*_t4 + _t35)
-    _Y[29] = _t52
-    _Y[30] = _t47*_t50 + 0.205*_t47 - _t51*(_t0*_t38 + _t39*_t4)
-    _Y[31] = 0.275*_t0*_t48 - _t25 + 0.205*_t48 - _t51*(_t0*_t42 + _t4*_t44)
-    _Y[32] = _t24 + _t49*_t50 + 0.205*_t49 - _t51*(_t0*_t45 + _t4*_t46)
-    _Y[39] = _t53
+    _Y[10] = _t34
+    _Y[11] = _t35
+    _Y[12] = _t36
+    _Y[19] = _t58
+    _Y[20] = _t34
+    _Y[21] = _t35
+    _Y[22] = _t36
+    _Y[29] = _t58
+    _Y[30] = (-0.275*(_t37*_t1 + _t38*_t3)*_t3 + 0.275*_t45*_t1) + 0.205*_t45
+    _Y[31] = (_t44 - 0.275*(_t46 + _t42*_t3)*_t3 + 0.275*_t48*_t1) + 0.205*_t48
+    _Y[32] = (_t23 - 0.275*(_t43*_t1 + _t47)*_t3 + 0.275*_t49*_t1) + 0.205*_t49
+    _Y[39] = _t59
     _Y[40] = _qdd_phi
     _Y[41] = _qd_phi
-    _Y[42] = _t55 + _t56
-    _Y[43] = _t55 - _t56
-    _Y[66] = -0.275*_t27
-    _Y[67] = -_t27 - _t57
-    _Y[68] = _t26 - 0.275*_t29
-    _Y[75] = _t52
-    _Y[76] = -0.275*_t27
-    _Y[77] = -_t27 - _t57
-    _Y[78] = _t26 - 0.275*_t29
-    _Y[85] = _t52
-    _Y[86] = -0.275*_t39
-    _Y[87] = -_t25 - 0.275*_t44
-    _Y[88] = _t24 - 0.275*_t46
-    _Y[95] = _t53
+    _Y[42] = _t51 + 0.5*_t50
+    _Y[43] = _t51 - 0.5*_t50
+    _Y[66] = _t60
+    _Y[67] = _t27
+    _Y[68] = _t28
+    _Y[75] = _t58
+    _Y[76] = _t60
+    _Y[77] = _t27
+    _Y[78] = _t28
+    _Y[85] = _t58
+    _Y[86] = -0.275*_t38
+    _Y[87] = _t44 - 0.275*_t42
+    _Y[88] = _t23 - 0.275*_t39
+    _Y[95] = _t59
     _Y[100] = _qdd_theta
     _Y[101] = _qd_theta
-    _Y[102] = _t59 + _t60
-    _Y[103] = _t59 - _t60
-    _Y[132] = _t17
-    _Y[142] = _t17
-    _Y[160] = _t16
+    _Y[102] = _t53 + 0.5*_t52
+    _Y[103] = _t53 - 0.5*_t52
+    _Y[132] = _t16
+    _Y[142] = _t16
+    _Y[160] = _t15
     _Y[161] = 0.001*_qd_d1
-    _Y[162] = _t62 + _t63
-    _Y[163] = _t62 - _t63
-    _Y[199] = _t25
-    _Y[200] = -_t24
-    _Y[207] = _t23
+    _Y[162] = _t55 + 0.5*_t54
+    _Y[163] = _t55 - 0.5*_t54
+    _Y[199] = _t24
+    _Y[200] = -_t23
+    _Y[207] = _t22
     _Y[220] = _qdd_psi
     _Y[221] = _qd_psi
-    _Y[222] = _t65 + _t66
-    _Y[223] = _t65 - _t66
+    _Y[222] = _t57 + 0.5*_t56
+    _Y[223] = _t57 - 0.5*_t56
     return Y
 
 
@@ -2472,125 +2419,120 @@ def _regressor_block(Y: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd:
     _qdd_d1 = qdd[:, 2]
     _qdd_psi = qdd[:, 3]
 
-    # Intermediate terms (67)
-    _t0 = numpy.cos(theta)
-    _t1 = 0.275*_qd_phi
-    _t2 = _t0*_t1
-    _t3 = 0.205*_qd_phi + _t2
-    _t4 = numpy.sin(theta)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_phi - _qd_theta
-    _t7 = 0.275*_qd_theta
-    _t8 = ((_t4)*(_t4))
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_phi - _qdd_theta
-    _t11 = 0.275*_qdd_phi
-    _t12 = _t0*_t11
-    _t13 = 0.205*_qdd_phi + _t12
-    _t14 = -_qd_theta*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta*_t5 - 0.275*_qdd_theta - _t0*_t13 - _t11*_t8
-    _t16 = 0.001*_qdd_d1
-    _t17 = _t16 - 9.81
+    # Intermediate terms (61)
+    _t0 = (_qd_phi*_qd_phi)
+    _t1 = numpy.cos(theta)
+    _t2 = 0.205*_qd_phi + 0.275*_qd_phi*_t1
+    _t3 = numpy.sin(theta)
+    _t4 = _t2*_t3 - 0.275*_qd_phi*_t1*_t3
+    _t5 = (_t3*_t3)
+    _t6 = 0.205*_qdd_phi + 0.275*_qdd_phi*_t1
+    _t7 = -_qd_phi - _qd_theta
+    _t8 = (-_t2*_t1 - 0.275*_qd_phi*_t5) - 0.275*_qd_theta
+    _t9 = -_qdd_phi - _qdd_theta
+    _t10 = (_t6*_t3 - 0.275*_qdd_phi*_t1*_t3) - _t8*_qd_theta + 0.275*_t7*_qd_theta
+    _t11 = (-_t6*_t1 - 0.275*_qdd_phi*_t5) - 0.275*_qdd_theta + _t4*_qd_theta
+    _t12 = _t10 - _t8*_t7
+    _t13 = _t11 + _t4*_t7
+    _t14 = -(_t7*_t7)
+    _t15 = 0.001*_qdd_d1
+    _t16 = _t15 - 9.81
+    _t17 = numpy.sin(psi)
     _t18 = numpy.cos(psi)
-    _t19 = numpy.sin(psi)
-    _t20 = _t18*_t5 + _t19*_t9
-    _t21 = _t18*_t9 - _t19*_t5
-    _t22 = _qd_psi + _t6
-    _t23 = _qdd_psi + _t10
-    _t24 = _qd_psi*_t21 + _t14*_t18 + _t15*_t19 - _t21*_t22
-    _t25 = -_qd_psi*_t20 - _t14*_t19 + _t15*_t18 + _t20*_t22
-    _t26 = _t14 - _t6*_t9
-    _t27 = _t15 + _t5*_t6
-    _t28 = -_t0*_t27 + _t26*_t4
-    _t29 = -((_t6)*(_t6))
-    _t30 = _t0*_t10
-    _t31 = _t29*_t4 - _t30
-    _t32 = _t10*_t4
-    _t33 = -_t0*_t29 - _t32
-    _t34 = -_t0*_t27 + _t26*_t4
-    _t35 = -_t30
-    _t36 = _t29*_t4 + _t35
-    _t37 = -_t0*_t29 - _t32
-    _t38 = _t18*_t24 - _t19*_t25
-    _t39 = _t18*_t25 + _t19*_t24
-    _t40 = -((_t22)*(_t22))
-    _t41 = _t19*_t23
-    _t42 = _t18*_t40 - _t41
-    _t43 = _t18*_t23
-    _t44 = _t19*_t40 + _t43
-    _t45 = -_t19*_t40 - _t43
-    _t46 = _t18*_t40 - _t41
-    _t47 = -_t0*_t39 + _t38*_t4
-    _t48 = -_t0*_t44 + _t4*_t42
-    _t49 = -_t0*_t46 + _t4*_t45
-    _t50 = 0.275*_t0
-    _t51 = 0.275*_t4
-    _t52 = -_t10
-    _t53 = -_t23
-    _t54 = numpy.sign(_qd_phi)
-    _t55 = 0.5*((_t54)*(_t54))
-    _t56 = 0.5*_t54
-    _t57 = 0.275*_t10
-    _t58 = numpy.sign(_qd_theta)
-    _t59 = 0.5*((_t58)*(_t58))
-    _t60 = 0.5*_t58
-    _t61 = numpy.sign(_qd_d1)
-    _t62 = 0.5*((_t61)*(_t61))
-    _t63 = 0.5*_t61
-    _t64 = numpy.sign(_qd_psi)
-    _t65 = 0.5*((_t64)*(_t64))
-    _t66 = 0.5*_t64
+    _t19 = _t8*_t17 + _t4*_t18
+    _t20 = _t8*_t18 - _t4*_t17
+    _t21 = _t7 + _qd_psi
+    _t22 = _t9 + _qdd_psi
+    _t23 = ((_t10*_t18 + _t11*_t17) + _t20*_qd_psi) - _t20*_t21
+    _t24 = ((_t11*_t18 - _t10*_t17) - _t19*_qd_psi) + _t19*_t21
+    _t25 = -(_t21*_t21)
+    _t26 = -_t13
+    _t27 = _t26 - 0.275*_t9
+    _t28 = _t12 - 0.275*_t14
+    _t29 = _t12*_t3 - _t13*_t1
+    _t30 = _t9*_t3
+    _t31 = _t14*_t1
+    _t32 = _t14*_t3 - _t9*_t1
+    _t33 = -_t30 - _t31
+    _t34 = (-0.275*(_t12*_t1 + _t13*_t3)*_t3 + 0.275*_t29*_t1) + 0.205*_t29
+    _t35 = (_t26 - 0.275*(_t30 + _t31)*_t3 + 0.275*_t32*_t1) + 0.205*_t32
+    _t36 = (_t12 - 0.275*_t32*_t3 + 0.275*_t33*_t1) + 0.205*_t33
+    _t37 = _t23*_t18 - _t24*_t17
+    _t38 = _t23*_t17 + _t24*_t18
+    _t39 = _t25*_t18 - _t22*_t17
+    _t40 = _t22*_t18
+    _t41 = _t25*_t17
+    _t42 = _t40 + _t41
+    _t43 = -_t40 - _t41
+    _t44 = -_t24
+    _t45 = _t37*_t3 - _t38*_t1
+    _t46 = _t39*_t1
+    _t47 = _t39*_t3
+    _t48 = _t47 - _t42*_t1
+    _t49 = _t43*_t3 - _t46
+    _t50 = numpy.sign(_qd_phi)
+    _t51 = 0.5*(_t50*_t50)
+    _t52 = numpy.sign(_qd_theta)
+    _t53 = 0.5*(_t52*_t52)
+    _t54 = numpy.sign(_qd_d1)
+    _t55 = 0.5*(_t54*_t54)
+    _t56 = numpy.sign(_qd_psi)
+    _t57 = 0.5*(_t56*_t56)
+    _t58 = -_t9
+    _t59 = -_t22
+    _t60 = -0.275*_t13
 
-    # Output terms (48 variable of 4x56; the rest from _REGRESSOR_CONSTANTS)
+    # Output terms (49 variable of 4x56; the rest from _REGRESSOR_CONSTANTS)
     Y[...] = _REGRESSOR_CONSTANTS
     Y[:, 0, 0] = 0.042025*_qdd_phi
     Y[:, 0, 1] = 0.41*_qdd_phi
+    Y[:, 0, 2] = -(-0.205*_t0) + 0.205*(-_t0)
     Y[:, 0, 9] = _qdd_phi
-    Y[:, 0, 10] = _t28*_t50 + 0.205*_t28 - _t51*(_t0*_t26 + _t27*_t4)
-    Y[:, 0, 11] = -_t27 + _t31*_t50 + 0.205*_t31 - _t51*(_t0*_t29 + _t32)
-    Y[:, 0, 12] = _t26 + _t33*_t50 + 0.205*_t33 - _t51*(_t29*_t4 - _t30)
-    Y[:, 0, 19] = _t52
-    Y[:, 0, 20] = _t34*_t50 + 0.205*_t34 - _t51*(_t0*_t26 + _t27*_t4)
-    Y[:, 0, 21] = 0.275*_t0*_t36 - _t27 + 0.205*_t36 - _t51*(_t0*_t29 + _t32)
-    Y[:, 0, 22] = _t26 + _t37*_t50 + 0.205*_t37 - _t51*(_t29*_t4 + _t35)
-    Y[:, 0, 29] = _t52
-    Y[:, 0, 30] = _t47*_t50 + 0.205*_t47 - _t51*(_t0*_t38 + _t39*_t4)
-    Y[:, 0, 31] = 0.275*_t0*_t48 - _t25 + 0.205*_t48 - _t51*(_t0*_t42 + _t4*_t44)
-    Y[:, 0, 32] = _t24 + _t49*_t50 + 0.205*_t49 - _t51*(_t0*_t45 + _t4*_t46)
-    Y[:, 0, 39] = _t53
+    Y[:, 0, 10] = _t34
+    Y[:, 0, 11] = _t35
+    Y[:, 0, 12] = _t36
+    Y[:, 0, 19] = _t58
+    Y[:, 0, 20] = _t34
+    Y[:, 0, 21] = _t35
+    Y[:, 0, 22] = _t36
+    Y[:, 0, 29] = _t58
+    Y[:, 0, 30] = (-0.275*(_t37*_t1 + _t38*_t3)*_t3 + 0.275*_t45*_t1) + 0.205*_t45
+    Y[:, 0, 31] = (_t44 - 0.275*(_t46 + _t42*_t3)*_t3 + 0.275*_t48*_t1) + 0.205*_t48
+    Y[:, 0, 32] = (_t23 - 0.275*(_t43*_t1 + _t47)*_t3 + 0.275*_t49*_t1) + 0.205*_t49
+    Y[:, 0, 39] = _t59
     Y[:, 0, 40] = _qdd_phi
     Y[:, 0, 41] = _qd_phi
-    Y[:, 0, 42] = _t55 + _t56
-    Y[:, 0, 43] = _t55 - _t56
-    Y[:, 1, 10] = -0.275*_t27
-    Y[:, 1, 11] = -_t27 - _t57
-    Y[:, 1, 12] = _t26 - 0.275*_t29
-    Y[:, 1, 19] = _t52
-    Y[:, 1, 20] = -0.275*_t27
-    Y[:, 1, 21] = -_t27 - _t57
-    Y[:, 1, 22] = _t26 - 0.275*_t29
-    Y[:, 1, 29] = _t52
-    Y[:, 1, 30] = -0.275*_t39
-    Y[:, 1, 31] = -_t25 - 0.275*_t44
-    Y[:, 1, 32] = _t24 - 0.275*_t46
-    Y[:, 1, 39] = _t53
+    Y[:, 0, 42] = _t51 + 0.5*_t50
+    Y[:, 0, 43] = _t51 - 0.5*_t50
+    Y[:, 1, 10] = _t60
+    Y[:, 1, 11] = _t27
+    Y[:, 1, 12] = _t28
+    Y[:, 1, 19] = _t58
+    Y[:, 1, 20] = _t60
+    Y[:, 1, 21] = _t27
+    Y[:, 1, 22] = _t28
+    Y[:, 1, 29] = _t58
+    Y[:, 1, 30] = -0.275*_t38
+    Y[:, 1, 31] = _t44 - 0.275*_t42
+    Y[:, 1, 32] = _t23 - 0.275*_t39
+    Y[:, 1, 39] = _t59
     Y[:, 1, 44] = _qdd_theta
     Y[:, 1, 45] = _qd_theta
-    Y[:, 1, 46] = _t59 + _t60
-    Y[:, 1, 47] = _t59 - _t60
-    Y[:, 2, 20] = _t17
-    Y[:, 2, 30] = _t17
-    Y[:, 2, 48] = _t16
+    Y[:, 1, 46] = _t53 + 0.5*_t52
+    Y[:, 1, 47] = _t53 - 0.5*_t52
+    Y[:, 2, 20] = _t16
+    Y[:, 2, 30] = _t16
+    Y[:, 2, 48] = _t15
     Y[:, 2, 49] = 0.001*_qd_d1
-    Y[:, 2, 50] = _t62 + _t63
-    Y[:, 2, 51] = _t62 - _t63
-    Y[:, 3, 31] = _t25
-    Y[:, 3, 32] = -_t24
-    Y[:, 3, 39] = _t23
+    Y[:, 2, 50] = _t55 + 0.5*_t54
+    Y[:, 2, 51] = _t55 - 0.5*_t54
+    Y[:, 3, 31] = _t24
+    Y[:, 3, 32] = -_t23
+    Y[:, 3, 39] = _t22
     Y[:, 3, 52] = _qdd_psi
     Y[:, 3, 53] = _qd_psi
-    Y[:, 3, 54] = _t65 + _t66
-    Y[:, 3, 55] = _t65 - _t66
+    Y[:, 3, 54] = _t57 + 0.5*_t56
+    Y[:, 3, 55] = _t57 - 0.5*_t56
 
 
 def base_regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2650,103 +2592,95 @@ def _base_regressor_one(q: list[float], qd: list[float], qdd: list[float]) -> nu
     _qdd_d1 = qdd[2]
     _qdd_psi = qdd[3]
 
-    # Intermediate terms (58)
+    # Intermediate terms (50)
     _t0 = math.cos(theta)
-    _t1 = 0.275*_qd_phi
-    _t2 = _t0*_t1
-    _t3 = 0.205*_qd_phi + _t2
-    _t4 = math.sin(theta)
-    _t5 = -_t2*_t4 + _t3*_t4
+    _t1 = 0.205*_qd_phi + 0.275*_qd_phi*_t0
+    _t2 = math.sin(theta)
+    _t3 = _t1*_t2 - 0.275*_qd_phi*_t0*_t2
+    _t4 = (_t2*_t2)
+    _t5 = 0.205*_qdd_phi + 0.275*_qdd_phi*_t0
     _t6 = -_qd_phi - _qd_theta
-    _t7 = 0.275*_qd_theta
-    _t8 = ((_t4)*(_t4))
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_phi - _qdd_theta
-    _t11 = 0.275*_qdd_phi
-    _t12 = _t0*_t11
-    _t13 = 0.205*_qdd_phi + _t12
-    _t14 = -_qd_theta*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta*_t5 - 0.275*_qdd_theta - _t0*_t13 - _t11*_t8
+    _t7 = (-_t1*_t0 - 0.275*_qd_phi*_t4) - 0.275*_qd_theta
+    _t8 = -_qdd_phi - _qdd_theta
+    _t9 = (_t5*_t2 - 0.275*_qdd_phi*_t0*_t2) - _t7*_qd_theta + 0.275*_t6*_qd_theta
+    _t10 = (-_t5*_t0 - 0.275*_qdd_phi*_t4) - 0.275*_qdd_theta + _t3*_qd_theta
+    _t11 = _t9 - _t7*_t6
+    _t12 = _t10 + _t3*_t6
+    _t13 = -(_t6*_t6)
+    _t14 = 0.001*_qdd_d1
+    _t15 = math.sin(psi)
     _t16 = math.cos(psi)
-    _t17 = math.sin(psi)
-    _t18 = _t16*_t5 + _t17*_t9
-    _t19 = _t16*_t9 - _t17*_t5
-    _t20 = _qd_psi + _t6
-    _t21 = _qdd_psi + _t10
-    _t22 = _qd_psi*_t19 + _t14*_t16 + _t15*_t17 - _t19*_t20
-    _t23 = -_qd_psi*_t18 - _t14*_t17 + _t15*_t16 + _t18*_t20
-    _t24 = -((_t6)*(_t6))
-    _t25 = _t0*_t10
-    _t26 = _t24*_t4 - _t25
-    _t27 = _t10*_t4
-    _t28 = -_t0*_t24 - _t27
-    _t29 = _t14 - _t6*_t9
-    _t30 = _t15 + _t5*_t6
-    _t31 = -_t0*_t30 + _t29*_t4
-    _t32 = -((_t20)*(_t20))
-    _t33 = _t17*_t21
-    _t34 = _t16*_t32 - _t33
-    _t35 = _t16*_t21
-    _t36 = _t17*_t32 + _t35
-    _t37 = -_t17*_t32 - _t35
-    _t38 = _t16*_t32 - _t33
-    _t39 = -_t0*_t36 + _t34*_t4
-    _t40 = -_t0*_t38 + _t37*_t4
-    _t41 = 0.275*_t0
-    _t42 = 0.275*_t4
-    _t43 = -_t10
-    _t44 = -_t21
-    _t45 = (0.0 if _qd_phi == 0 else math.copysign(1, _qd_phi))
-    _t46 = 0.5*((_t45)*(_t45))
-    _t47 = 0.5*_t45
-    _t48 = (0.0 if _qd_theta == 0 else math.copysign(1, _qd_theta))
-    _t49 = 0.5*((_t48)*(_t48))
-    _t50 = 0.5*_t48
-    _t51 = 0.001*_qdd_d1
-    _t52 = (0.0 if _qd_d1 == 0 else math.copysign(1, _qd_d1))
-    _t53 = 0.5*((_t52)*(_t52))
-    _t54 = 0.5*_t52
-    _t55 = (0.0 if _qd_psi == 0 else math.copysign(1, _qd_psi))
-    _t56 = 0.5*((_t55)*(_t55))
-    _t57 = 0.5*_t55
+    _t17 = _t7*_t15 + _t3*_t16
+    _t18 = _t7*_t16 - _t3*_t15
+    _t19 = _t6 + _qd_psi
+    _t20 = _t8 + _qdd_psi
+    _t21 = ((_t9*_t16 + _t10*_t15) + _t18*_qd_psi) - _t18*_t19
+    _t22 = ((_t10*_t16 - _t9*_t15) - _t17*_qd_psi) + _t17*_t19
+    _t23 = -(_t19*_t19)
+    _t24 = -_t12
+    _t25 = _t8*_t2
+    _t26 = _t13*_t0
+    _t27 = _t13*_t2 - _t8*_t0
+    _t28 = -_t25 - _t26
+    _t29 = _t11*_t2 - _t12*_t0
+    _t30 = _t23*_t16 - _t20*_t15
+    _t31 = _t20*_t16
+    _t32 = _t23*_t15
+    _t33 = _t31 + _t32
+    _t34 = -_t31 - _t32
+    _t35 = -_t22
+    _t36 = _t30*_t0
+    _t37 = _t30*_t2
+    _t38 = _t37 - _t33*_t0
+    _t39 = _t34*_t2 - _t36
+    _t40 = (0.0 if _qd_phi == 0 else math.copysign(1, _qd_phi))
+    _t41 = 0.5*(_t40*_t40)
+    _t42 = (0.0 if _qd_theta == 0 else math.copysign(1, _qd_theta))
+    _t43 = 0.5*(_t42*_t42)
+    _t44 = (0.0 if _qd_d1 == 0 else math.copysign(1, _qd_d1))
+    _t45 = 0.5*(_t44*_t44)
+    _t46 = (0.0 if _qd_psi == 0 else math.copysign(1, _qd_psi))
+    _t47 = 0.5*(_t46*_t46)
+    _t48 = -_t8
+    _t49 = -_t20
 
     # Output terms (34 variable of 4x23; the rest from _BASE_REGRESSOR_CONSTANTS)
     Y_b = _BASE_REGRESSOR_CONSTANTS.copy()
     _Y_b = Y_b.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
     _Y_b[0] = _qdd_phi
-    _Y_b[1] = _t26*_t41 + 0.205*_t26 - _t30 - _t42*(_t0*_t24 + _t27)
-    _Y_b[2] = _t28*_t41 + 0.205*_t28 + _t29 - _t42*(_t24*_t4 - _t25)
-    _Y_b[3] = _t43
-    _Y_b[4] = _t31*_t41 + 0.205*_t31 - _t42*(_t0*_t29 + _t30*_t4)
-    _Y_b[5] = 0.275*_t0*_t39 - _t23 + 0.205*_t39 - _t42*(_t0*_t34 + _t36*_t4)
-    _Y_b[6] = _t22 + _t40*_t41 + 0.205*_t40 - _t42*(_t0*_t37 + _t38*_t4)
-    _Y_b[7] = _t44
+    _Y_b[1] = (_t24 - 0.275*(_t25 + _t26)*_t2 + 0.275*_t27*_t0) + 0.205*_t27
+    _Y_b[2] = (_t11 - 0.275*_t27*_t2 + 0.275*_t28*_t0) + 0.205*_t28
+    _Y_b[3] = _t48
+    _Y_b[4] = (-0.275*(_t11*_t0 + _t12*_t2)*_t2 + 0.275*_t29*_t0) + 0.205*_t29
+    _Y_b[5] = (_t35 - 0.275*(_t36 + _t33*_t2)*_t2 + 0.275*_t38*_t0) + 0.205*_t38
+    _Y_b[6] = (_t21 - 0.275*(_t34*_t0 + _t37)*_t2 + 0.275*_t39*_t0) + 0.205*_t39
+    _Y_b[7] = _t49
     _Y_b[8] = _qd_phi
-    _Y_b[9] = _t46 + _t47
-    _Y_b[10] = _t46 - _t47
-    _Y_b[24] = -0.275*_t10 - _t30
-    _Y_b[25] = -0.275*_t24 + _t29
-    _Y_b[26] = _t43
-    _Y_b[27] = -0.275*_t30
-    _Y_b[28] = -_t23 - 0.275*_t36
-    _Y_b[29] = _t22 - 0.275*_t38
-    _Y_b[30] = _t44
+    _Y_b[9] = _t41 + 0.5*_t40
+    _Y_b[10] = _t41 - 0.5*_t40
+    _Y_b[24] = _t24 - 0.275*_t8
+    _Y_b[25] = _t11 - 0.275*_t13
+    _Y_b[26] = _t48
+    _Y_b[27] = -0.275*_t12
+    _Y_b[28] = _t35 - 0.275*_t33
+    _Y_b[29] = _t21 - 0.275*_t30
+    _Y_b[30] = _t49
     _Y_b[34] = _qdd_theta
     _Y_b[35] = _qd_theta
-    _Y_b[36] = _t49 + _t50
-    _Y_b[37] = _t49 - _t50
-    _Y_b[50] = _t51 - 9.81
-    _Y_b[61] = _t51
+    _Y_b[36] = _t43 + 0.5*_t42
+    _Y_b[37] = _t43 - 0.5*_t42
+    _Y_b[50] = _t14 - 9.81
+    _Y_b[61] = _t14
     _Y_b[62] = 0.001*_qd_d1
-    _Y_b[63] = _t53 + _t54
-    _Y_b[64] = _t53 - _t54
-    _Y_b[74] = _t23
-    _Y_b[75] = -_t22
-    _Y_b[76] = _t21
+    _Y_b[63] = _t45 + 0.5*_t44
+    _Y_b[64] = _t45 - 0.5*_t44
+    _Y_b[74] = _t22
+    _Y_b[75] = -_t21
+    _Y_b[76] = _t20
     _Y_b[88] = _qdd_psi
     _Y_b[89] = _qd_psi
-    _Y_b[90] = _t56 + _t57
-    _Y_b[91] = _t56 - _t57
+    _Y_b[90] = _t47 + 0.5*_t46
+    _Y_b[91] = _t47 - 0.5*_t46
     return Y_b
 
 
@@ -2763,102 +2697,94 @@ def _base_regressor_block(Y_b: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarra
     _qdd_d1 = qdd[:, 2]
     _qdd_psi = qdd[:, 3]
 
-    # Intermediate terms (58)
+    # Intermediate terms (50)
     _t0 = numpy.cos(theta)
-    _t1 = 0.275*_qd_phi
-    _t2 = _t0*_t1
-    _t3 = 0.205*_qd_phi + _t2
-    _t4 = numpy.sin(theta)
-    _t5 = -_t2*_t4 + _t3*_t4
+    _t1 = 0.205*_qd_phi + 0.275*_qd_phi*_t0
+    _t2 = numpy.sin(theta)
+    _t3 = _t1*_t2 - 0.275*_qd_phi*_t0*_t2
+    _t4 = (_t2*_t2)
+    _t5 = 0.205*_qdd_phi + 0.275*_qdd_phi*_t0
     _t6 = -_qd_phi - _qd_theta
-    _t7 = 0.275*_qd_theta
-    _t8 = ((_t4)*(_t4))
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_phi - _qdd_theta
-    _t11 = 0.275*_qdd_phi
-    _t12 = _t0*_t11
-    _t13 = 0.205*_qdd_phi + _t12
-    _t14 = -_qd_theta*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta*_t5 - 0.275*_qdd_theta - _t0*_t13 - _t11*_t8
+    _t7 = (-_t1*_t0 - 0.275*_qd_phi*_t4) - 0.275*_qd_theta
+    _t8 = -_qdd_phi - _qdd_theta
+    _t9 = (_t5*_t2 - 0.275*_qdd_phi*_t0*_t2) - _t7*_qd_theta + 0.275*_t6*_qd_theta
+    _t10 = (-_t5*_t0 - 0.275*_qdd_phi*_t4) - 0.275*_qdd_theta + _t3*_qd_theta
+    _t11 = _t9 - _t7*_t6
+    _t12 = _t10 + _t3*_t6
+    _t13 = -(_t6*_t6)
+    _t14 = 0.001*_qdd_d1
+    _t15 = numpy.sin(psi)
     _t16 = numpy.cos(psi)
-    _t17 = numpy.sin(psi)
-    _t18 = _t16*_t5 + _t17*_t9
-    _t19 = _t16*_t9 - _t17*_t5
-    _t20 = _qd_psi + _t6
-    _t21 = _qdd_psi + _t10
-    _t22 = _qd_psi*_t19 + _t14*_t16 + _t15*_t17 - _t19*_t20
-    _t23 = -_qd_psi*_t18 - _t14*_t17 + _t15*_t16 + _t18*_t20
-    _t24 = -((_t6)*(_t6))
-    _t25 = _t0*_t10
-    _t26 = _t24*_t4 - _t25
-    _t27 = _t10*_t4
-    _t28 = -_t0*_t24 - _t27
-    _t29 = _t14 - _t6*_t9
-    _t30 = _t15 + _t5*_t6
-    _t31 = -_t0*_t30 + _t29*_t4
-    _t32 = -((_t20)*(_t20))
-    _t33 = _t17*_t21
-    _t34 = _t16*_t32 - _t33
-    _t35 = _t16*_t21
-    _t36 = _t17*_t32 + _t35
-    _t37 = -_t17*_t32 - _t35
-    _t38 = _t16*_t32 - _t33
-    _t39 = -_t0*_t36 + _t34*_t4
-    _t40 = -_t0*_t38 + _t37*_t4
-    _t41 = 0.275*_t0
-    _t42 = 0.275*_t4
-    _t43 = -_t10
-    _t44 = -_t21
-    _t45 = numpy.sign(_qd_phi)
-    _t46 = 0.5*((_t45)*(_t45))
-    _t47 = 0.5*_t45
-    _t48 = numpy.sign(_qd_theta)
-    _t49 = 0.5*((_t48)*(_t48))
-    _t50 = 0.5*_t48
-    _t51 = 0.001*_qdd_d1
-    _t52 = numpy.sign(_qd_d1)
-    _t53 = 0.5*((_t52)*(_t52))
-    _t54 = 0.5*_t52
-    _t55 = numpy.sign(_qd_psi)
-    _t56 = 0.5*((_t55)*(_t55))
-    _t57 = 0.5*_t55
+    _t17 = _t7*_t15 + _t3*_t16
+    _t18 = _t7*_t16 - _t3*_t15
+    _t19 = _t6 + _qd_psi
+    _t20 = _t8 + _qdd_psi
+    _t21 = ((_t9*_t16 + _t10*_t15) + _t18*_qd_psi) - _t18*_t19
+    _t22 = ((_t10*_t16 - _t9*_t15) - _t17*_qd_psi) + _t17*_t19
+    _t23 = -(_t19*_t19)
+    _t24 = -_t12
+    _t25 = _t8*_t2
+    _t26 = _t13*_t0
+    _t27 = _t13*_t2 - _t8*_t0
+    _t28 = -_t25 - _t26
+    _t29 = _t11*_t2 - _t12*_t0
+    _t30 = _t23*_t16 - _t20*_t15
+    _t31 = _t20*_t16
+    _t32 = _t23*_t15
+    _t33 = _t31 + _t32
+    _t34 = -_t31 - _t32
+    _t35 = -_t22
+    _t36 = _t30*_t0
+    _t37 = _t30*_t2
+    _t38 = _t37 - _t33*_t0
+    _t39 = _t34*_t2 - _t36
+    _t40 = numpy.sign(_qd_phi)
+    _t41 = 0.5*(_t40*_t40)
+    _t42 = numpy.sign(_qd_theta)
+    _t43 = 0.5*(_t42*_t42)
+    _t44 = numpy.sign(_qd_d1)
+    _t45 = 0.5*(_t44*_t44)
+    _t46 = numpy.sign(_qd_psi)
+    _t47 = 0.5*(_t46*_t46)
+    _t48 = -_t8
+    _t49 = -_t20
 
     # Output terms (34 variable of 4x23; the rest from _BASE_REGRESSOR_CONSTANTS)
     Y_b[...] = _BASE_REGRESSOR_CONSTANTS
     Y_b[:, 0, 0] = _qdd_phi
-    Y_b[:, 0, 1] = _t26*_t41 + 0.205*_t26 - _t30 - _t42*(_t0*_t24 + _t27)
-    Y_b[:, 0, 2] = _t28*_t41 + 0.205*_t28 + _t29 - _t42*(_t24*_t4 - _t25)
-    Y_b[:, 0, 3] = _t43
-    Y_b[:, 0, 4] = _t31*_t41 + 0.205*_t31 - _t42*(_t0*_t29 + _t30*_t4)
-    Y_b[:, 0, 5] = 0.275*_t0*_t39 - _t23 + 0.205*_t39 - _t42*(_t0*_t34 + _t36*_t4)
-    Y_b[:, 0, 6] = _t22 + _t40*_t41 + 0.205*_t40 - _t42*(_t0*_t37 + _t38*_t4)
-    Y_b[:, 0, 7] = _t44
+    Y_b[:, 0, 1] = (_t24 - 0.275*(_t25 + _t26)*_t2 + 0.275*_t27*_t0) + 0.205*_t27
+    Y_b[:, 0, 2] = (_t11 - 0.275*_t27*_t2 + 0.275*_t28*_t0) + 0.205*_t28
+    Y_b[:, 0, 3] = _t48
+    Y_b[:, 0, 4] = (-0.275*(_t11*_t0 + _t12*_t2)*_t2 + 0.275*_t29*_t0) + 0.205*_t29
+    Y_b[:, 0, 5] = (_t35 - 0.275*(_t36 + _t33*_t2)*_t2 + 0.275*_t38*_t0) + 0.205*_t38
+    Y_b[:, 0, 6] = (_t21 - 0.275*(_t34*_t0 + _t37)*_t2 + 0.275*_t39*_t0) + 0.205*_t39
+    Y_b[:, 0, 7] = _t49
     Y_b[:, 0, 8] = _qd_phi
-    Y_b[:, 0, 9] = _t46 + _t47
-    Y_b[:, 0, 10] = _t46 - _t47
-    Y_b[:, 1, 1] = -0.275*_t10 - _t30
-    Y_b[:, 1, 2] = -0.275*_t24 + _t29
-    Y_b[:, 1, 3] = _t43
-    Y_b[:, 1, 4] = -0.275*_t30
-    Y_b[:, 1, 5] = -_t23 - 0.275*_t36
-    Y_b[:, 1, 6] = _t22 - 0.275*_t38
-    Y_b[:, 1, 7] = _t44
+    Y_b[:, 0, 9] = _t41 + 0.5*_t40
+    Y_b[:, 0, 10] = _t41 - 0.5*_t40
+    Y_b[:, 1, 1] = _t24 - 0.275*_t8
+    Y_b[:, 1, 2] = _t11 - 0.275*_t13
+    Y_b[:, 1, 3] = _t48
+    Y_b[:, 1, 4] = -0.275*_t12
+    Y_b[:, 1, 5] = _t35 - 0.275*_t33
+    Y_b[:, 1, 6] = _t21 - 0.275*_t30
+    Y_b[:, 1, 7] = _t49
     Y_b[:, 1, 11] = _qdd_theta
     Y_b[:, 1, 12] = _qd_theta
-    Y_b[:, 1, 13] = _t49 + _t50
-    Y_b[:, 1, 14] = _t49 - _t50
-    Y_b[:, 2, 4] = _t51 - 9.81
-    Y_b[:, 2, 15] = _t51
+    Y_b[:, 1, 13] = _t43 + 0.5*_t42
+    Y_b[:, 1, 14] = _t43 - 0.5*_t42
+    Y_b[:, 2, 4] = _t14 - 9.81
+    Y_b[:, 2, 15] = _t14
     Y_b[:, 2, 16] = 0.001*_qd_d1
-    Y_b[:, 2, 17] = _t53 + _t54
-    Y_b[:, 2, 18] = _t53 - _t54
-    Y_b[:, 3, 5] = _t23
-    Y_b[:, 3, 6] = -_t22
-    Y_b[:, 3, 7] = _t21
+    Y_b[:, 2, 17] = _t45 + 0.5*_t44
+    Y_b[:, 2, 18] = _t45 - 0.5*_t44
+    Y_b[:, 3, 5] = _t22
+    Y_b[:, 3, 6] = -_t21
+    Y_b[:, 3, 7] = _t20
     Y_b[:, 3, 19] = _qdd_psi
     Y_b[:, 3, 20] = _qd_psi
-    Y_b[:, 3, 21] = _t56 + _t57
-    Y_b[:, 3, 22] = _t56 - _t57
+    Y_b[:, 3, 21] = _t47 + 0.5*_t46
+    Y_b[:, 3, 22] = _t47 - 0.5*_t46
 
 
 def base_parameters(pi: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:

@@ -373,21 +373,21 @@ def _build_inverse_dynamics() -> casadi.Function:
     _qdd_theta2 = qdd[1]
 
     # Intermediate terms (11)
-    _t0 = -_qd_theta1**2.0 + 9.81*casadi.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*casadi.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = casadi.cos(theta2)
-    _t5 = casadi.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3
-    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
-    _t8 = _t0*_t4 + _t1*_t5 - 0.5*_t2**2.0
-    _t9 = -0.5*_t3 + _t6
-    _t10 = _t4*_t9 + _t5*_t8
+    _t0 = 9.81*casadi.sin(theta1) - _qd_theta1*_qd_theta1
+    _t1 = 9.81*casadi.cos(theta1) + _qdd_theta1
+    _t2 = casadi.cos(theta2)
+    _t3 = casadi.sin(theta2)
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = _qdd_theta1 + _qdd_theta2
+    _t6 = (_t1*_t2 - _t0*_t3) + _t5
+    _t7 = 0.33333333333333326*_t5 - 0.5*_t6
+    _t8 = ((_t0*_t2 + _t1*_t3) - _t4*_t4) - (-0.5*_t4)*_t4
+    _t9 = _t6 - 0.5*_t5
+    _t10 = _t8*_t3 + _t9*_t2
 
     # Output terms: tau (2 non-zero of 2x1)
     _tau = casadi.SX(2, 1)
-    _tau[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    _tau[0] = ((_t7 + _t10*_t2 - (_t8*_t2 - _t9*_t3)*_t3) + 0.33333333333333326*_qdd_theta1 - 0.5*_t1) + (_t10 + _t1 - 0.5*_qdd_theta1)
     _tau[1] = _t7 + _t9
     return casadi.Function(
         "inverse_dynamics",
@@ -412,19 +412,21 @@ def _build_mass_matrix() -> casadi.Function:
     q = casadi.SX.sym("q", 2)
     theta2 = q[1]
 
-    # Intermediate terms (5)
+    # Intermediate terms (7)
     _t0 = casadi.cos(theta2)
-    _t1 = 0.5*_t0
-    _t2 = -_t1
-    _t3 = _t0 + _t2 - 0.5
-    _t4 = _t0*_t1 + _t1 + 0.5*casadi.sin(theta2)**2.0 - 0.16666666666666666
+    _t1 = -0.5*_t0
+    _t2 = casadi.sin(theta2)
+    _t3 = (-0.5*_t2)*_t2
+    _t4 = _t1 + _t0 - 0.5
+    _t5 = 0.5*_t0
+    _t6 = (_t5*_t0 - _t3 - 0.16666666666666674) + _t5
 
     # Output terms: M (4 non-zero of 2x2)
     _M = casadi.SX(2, 2)
-    _M[0, 0] = _t0**2.0 + 2.0*_t0*_t2 + 2.0*_t3 + 2.6666666666666665
-    _M[0, 1] = _t4
-    _M[1, 0] = _t4
-    _M[1, 1] = 0.3333333333333333
+    _M[0, 0] = (((_t0*_t0) + (_t2*_t2) + 2.0*_t1*_t0 + 2.0*_t3 + 0.666666666666667) + _t4) + (_t4 + 2.0)
+    _M[0, 1] = _t6
+    _M[1, 0] = _t6
+    _M[1, 1] = 0.33333333333333326
     return casadi.Function(
         "mass_matrix",
         [q],
@@ -452,21 +454,22 @@ def _build_coriolis() -> casadi.Function:
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
 
-    # Intermediate terms (8)
-    _t0 = casadi.sin(theta2)
-    _t1 = 0.5*_t0
-    _t2 = -_t0 + _t1
-    _t3 = casadi.cos(theta2)
-    _t4 = -1.0*_t0*_t3 + 2.0*_t1*_t3 + 2.0*_t2
-    _t5 = -_t1
-    _t6 = 0.5*_t4
-    _t7 = _qd_theta1*_t6
+    # Intermediate terms (9)
+    _t0 = casadi.cos(theta2)
+    _t1 = casadi.sin(theta2)
+    _t2 = -0.5*_t1
+    _t3 = (-0.5*_t0)*_t1
+    _t4 = _t2*_t0
+    _t5 = 0.5*_t1
+    _t6 = _t5 - _t1
+    _t7 = ((-2.0*_t3 + 2.0*_t5*_t0 + 2.0*_t3 + 2.0*_t4) + _t6) + _t6
+    _t8 = _t7*_qd_theta1
 
     # Output terms: C (3 non-zero of 2x2)
     _C = casadi.SX(2, 2)
-    _C[0, 0] = _qd_theta2*_t6
-    _C[0, 1] = _qd_theta2*(_t1*_t3 + _t3*_t5 + _t5) + _t7
-    _C[1, 0] = -_t7
+    _C[0, 0] = 0.5*_t7*_qd_theta2
+    _C[0, 1] = ((_t4 - _t3 - _t4 - 0.5*_t0*_t1) + _t2)*_qd_theta2 + 0.5*_t8
+    _C[1, 0] = -0.5*_t8
     return casadi.Function(
         "coriolis",
         [q, qd],
@@ -497,14 +500,14 @@ def _build_gravity() -> casadi.Function:
     _t2 = casadi.cos(theta2)
     _t3 = casadi.sin(theta2)
     _t4 = _t0*_t2 + _t1*_t3
-    _t5 = -_t0*_t3 + _t1*_t2
-    _t6 = _t2*_t5 + _t3*_t4
-    _t7 = 0.5*_t5
+    _t5 = _t1*_t2 - _t0*_t3
+    _t6 = -0.5*_t5
+    _t7 = _t4*_t3 + _t5*_t2
 
     # Output terms: g (2 non-zero of 2x1)
     _g = casadi.SX(2, 1)
-    _g[0] = 0.5*_t1 + _t2*_t6 - _t3*(_t2*_t4 - _t3*_t5) + _t6 - _t7
-    _g[1] = _t7
+    _g[0] = ((_t6 + _t7*_t2 - (_t4*_t2 - _t5*_t3)*_t3) - 0.5*_t1) + (_t7 + _t1)
+    _g[1] = _t6 + _t5
     return casadi.Function(
         "gravity",
         [q],
@@ -563,29 +566,30 @@ def _build_forward_dynamics() -> casadi.Function:
     _tau_theta1 = tau[0]
     _tau_theta2 = tau[1]
 
-    # Intermediate terms (17)
+    # Intermediate terms (18)
     _t0 = casadi.cos(theta2)
-    _t1 = 0.5*_t0
-    _t2 = -_t1
-    _t3 = _t0 + _t2 - 0.5
-    _t4 = _t0**2.0 + 2.0*_t0*_t2 + 2.0*_t3 + 2.6666666666666665
-    _t5 = 9.81*casadi.cos(theta1)
-    _t6 = -_qd_theta1**2.0 + 9.81*casadi.sin(theta1)
-    _t7 = casadi.sin(theta2)
-    _t8 = _t0*_t5 - _t6*_t7
-    _t9 = _qd_theta1 + _qd_theta2
-    _t10 = _t0*_t6 + _t5*_t7 - 0.5*_t9**2.0
-    _t11 = _t0*_t8 + _t10*_t7
-    _t12 = 0.5*_t8
-    _t13 = -_t0*_t11 - _t11 + _t12 - 0.5*_t5 + _t7*(_t0*_t10 - _t7*_t8) + _tau_theta1
-    _t14 = 1.0/_t4
-    _t15 = _t14*(_t0*_t1 + _t1 + 0.5*_t7**2.0 - 0.16666666666666666)
-    _t16 = (-_t12 - _t13*_t15 + _tau_theta2)/(-_t15**2.0*_t4 + 0.3333333333333333)
+    _t1 = -0.5*_t0
+    _t2 = casadi.sin(theta2)
+    _t3 = (-0.5*_t2)*_t2
+    _t4 = _t1 + _t0 - 0.5
+    _t5 = (((_t0*_t0) + (_t2*_t2) + 2.0*_t1*_t0 + 2.0*_t3 + 0.666666666666667) + _t4) + (_t4 + 2.0)
+    _t6 = 0.5*_t0
+    _t7 = 9.81*casadi.cos(theta1)
+    _t8 = 9.81*casadi.sin(theta1) - _qd_theta1*_qd_theta1
+    _t9 = _t7*_t0 - _t8*_t2
+    _t10 = _qd_theta1 + _qd_theta2
+    _t11 = -0.5*_t9
+    _t12 = ((_t7*_t2 + _t8*_t0) - _t10*_t10) - _t10*(-0.5*_t10)
+    _t13 = _t12*_t2 + _t9*_t0
+    _t14 = _tau_theta1 - (((_t11 + _t13*_t0 - (_t12*_t0 - _t9*_t2)*_t2) - 0.5*_t7) + (_t13 + _t7))
+    _t15 = 1.0/_t5
+    _t16 = ((_t6*_t0 - _t3 - 0.16666666666666674) + _t6)*_t15
+    _t17 = ((_tau_theta2 - (_t11 + _t9)) - _t14*_t16)/(-_t5*(_t16*_t16) + 0.33333333333333326)
 
     # Output terms: qdd (2 non-zero of 2x1)
     _qdd = casadi.SX(2, 1)
-    _qdd[0] = _t13*_t14 - _t15*_t16
-    _qdd[1] = _t16
+    _qdd[0] = _t14*_t15 - _t16*_t17
+    _qdd[1] = _t17
     return casadi.Function(
         "forward_dynamics",
         [q, qd, tau],
@@ -613,18 +617,17 @@ def _build_kinetic_energy() -> casadi.Function:
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
 
-    # Intermediate terms (7)
-    _t0 = casadi.cos(theta2)
-    _t1 = _qd_theta1*_t0
-    _t2 = _qd_theta1 + _t1
+    # Intermediate terms (6)
+    _t0 = -0.5*_qd_theta1
+    _t1 = casadi.cos(theta2)
+    _t2 = _qd_theta1 + _qd_theta1*_t1
     _t3 = casadi.sin(theta2)
-    _t4 = _qd_theta1*_t3**2.0
-    _t5 = _t0*_t2
-    _t6 = _t4 + _t5
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = (_t2*_t1 + _qd_theta1*(_t3*_t3)) + _qd_theta2
 
     # Output terms: E_kin (1 non-zero of 1x1)
     _E_kin = casadi.SX(1, 1)
-    _E_kin[0] = 0.16666666666666666*_qd_theta1**2.0 + 0.5*(_qd_theta1 + _qd_theta2)*(0.3333333333333333*_qd_theta1 - 0.16666666666666666*_qd_theta2 - 0.5*_t4 - 0.5*_t5) + 0.5*(_qd_theta2 + _t6)*(-0.5*_qd_theta1 + 0.5*_qd_theta2 + _t6) + 0.5*(-_t1*_t3 + _t2*_t3)**2.0
+    _E_kin[0] = (0.5*_qd_theta1*(_qd_theta1 + _t0) + 0.5*_qd_theta1*(0.33333333333333326*_qd_theta1 + _t0)) + (0.5*_t4*(0.33333333333333326*_t4 - 0.5*_t5) + 0.5*_t5*(_t5 - 0.5*_t4) + 0.5*((_t2*_t3 - _qd_theta1*_t1*_t3)*(_t2*_t3 - _qd_theta1*_t1*_t3)))
     return casadi.Function(
         "kinetic_energy",
         [q, qd],
@@ -649,13 +652,14 @@ def _build_potential_energy() -> casadi.Function:
     theta1 = q[0]
     theta2 = q[1]
 
-    # Intermediate terms (2)
-    _t0 = -9.81*casadi.cos(theta1)
-    _t1 = -9.81*casadi.sin(theta1)
+    # Intermediate terms (3)
+    _t0 = -9.81*casadi.sin(theta1)
+    _t1 = _t0*casadi.cos(theta2)
+    _t2 = (-9.81*casadi.cos(theta1))*casadi.sin(theta2)
 
     # Output terms: E_pot (1 non-zero of 1x1)
     _E_pot = casadi.SX(1, 1)
-    _E_pot[0] = -0.5*_t0*casadi.sin(theta2) - 0.5*_t1*casadi.cos(theta2) - 1.5*_t1
+    _E_pot[0] = -_t0 - (_t0 + _t1 + _t2) + 0.5*_t0 + 0.5*(_t1 + _t2)
     return casadi.Function(
         "potential_energy",
         [q],
@@ -688,51 +692,58 @@ def _build__inverse_dynamics_partials() -> casadi.Function:
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (31)
-    _t0 = -9.81*casadi.sin(theta1)
-    _t1 = -_qd_theta1**2.0 - _t0
-    _t2 = 9.81*casadi.cos(theta1)
-    _t3 = _qdd_theta1 + _t2
-    _t4 = _qd_theta1 + _qd_theta2
-    _t5 = _qdd_theta1 + _qdd_theta2
-    _t6 = casadi.cos(theta2)
-    _t7 = casadi.sin(theta2)
-    _t8 = _t1*_t6 + _t3*_t7
-    _t9 = -0.5*_t4**2.0 + _t8
-    _t10 = _t1*_t7
-    _t11 = -_t10 + _t3*_t6 + 0.5*_t5
-    _t12 = _t0*_t7 + _t2*_t6
-    _t13 = -_t10 + _t3*_t6
-    _t14 = -_t7
-    _t15 = _t0*_t6 + _t14*_t2
-    _t16 = -_t8
-    _t17 = 2.0*_qd_theta1
-    _t18 = -_t14*_t17
-    _t19 = 1.0*_t4
-    _t20 = -_t17*_t6 - _t19
-    _t21 = _t12*_t7 + _t15*_t6
-    _t22 = -_t11*_t7 + _t6*_t9
-    _t23 = _t13*_t7 + _t16*_t6 + _t22
-    _t24 = _t18*_t6 + _t20*_t7
-    _t25 = -_t19*_t7
-    _t26 = 0.5*_t15
-    _t27 = 0.5*_t16
-    _t28 = _t7*_t9
-    _t29 = _t11*_t6
-    _t30 = 0.5*_t18
+    # Intermediate terms (38)
+    _t0 = casadi.sin(theta1)
+    _t1 = 9.81*casadi.cos(theta1)
+    _t2 = 9.81*_t0 - _qd_theta1*_qd_theta1
+    _t3 = _t1 + _qdd_theta1
+    _t4 = casadi.cos(theta2)
+    _t5 = _t2*_t4
+    _t6 = casadi.sin(theta2)
+    _t7 = _t3*_t6
+    _t8 = _t3*_t4 - _t2*_t6
+    _t9 = _qd_theta1 + _qd_theta2
+    _t10 = _qdd_theta1 + _qdd_theta2
+    _t11 = -0.5*_t9
+    _t12 = ((_t5 + _t7) - _t9*_t9) - _t11*_t9
+    _t13 = (_t8 + _t10) - 0.5*_t10
+    _t14 = _t12*_t4
+    _t15 = -_t13*_t6
+    _t16 = _t12*_t6
+    _t17 = _t13*_t4
+    _t18 = -9.81*_t0
+    _t19 = -_qd_theta1
+    _t20 = _t19 + _t19
+    _t21 = _t1*_t4 + _t18*_t6
+    _t22 = -_t6
+    _t23 = _t1*_t22 + _t18*_t4
+    _t24 = -_t5 - _t7
+    _t25 = _t20*_t22
+    _t26 = -_t9
+    _t27 = -0.5*_t23
+    _t28 = -0.5*_t24
+    _t29 = -0.5*_t25
+    _t30 = -_t11
+    _t31 = 0.5*_t9
+    _t32 = _t30 + (_t20*_t4 + _t26 + _t26) + _t31
+    _t33 = _t30 + (_t26 + _t26) + _t31
+    _t34 = _t21*_t6 + _t23*_t4
+    _t35 = _t8*_t6 + _t24*_t4 + _t14 + _t15
+    _t36 = _t32*_t6 + _t25*_t4
+    _t37 = _t33*_t6
 
     # Output terms: dtau1 (4 non-zero of 2x2)
     _dtau1 = casadi.SX(2, 2)
-    _dtau1[0, 0] = 0.5*_t0 + _t14*(_t12*_t6 + _t14*_t15) + _t21*_t6 + _t21 - _t26
-    _dtau1[0, 1] = _t14*(_t13*_t6 + _t14*_t16 - _t28 - _t29) - _t22*_t6 + _t23*_t6 + _t23 - _t27 - _t7*(_t28 + _t29)
-    _dtau1[1, 0] = _t26
-    _dtau1[1, 1] = _t27
+    _dtau1[0, 0] = ((_t27 + (_t21*_t4 + _t23*_t22)*_t22 + _t34*_t4) - 0.5*_t18) + (_t34 + _t18)
+    _dtau1[0, 1] = (_t28 + (_t8*_t4 + _t24*_t22 - _t16 - _t17)*_t22 + _t35*_t4 - (_t14 + _t15)*_t4 - (_t16 + _t17)*_t6) + _t35
+    _dtau1[1, 0] = _t27 + _t23
+    _dtau1[1, 1] = _t28 + _t24
 
     # Output terms: dtau2 (3 non-zero of 2x2)
     _dtau2 = casadi.SX(2, 2)
-    _dtau2[0, 0] = _t14*(_t14*_t18 + _t20*_t6) + _t24*_t6 + _t24 - _t30
-    _dtau2[0, 1] = -_t14*_t19*_t6 + _t25*_t6 + _t25
-    _dtau2[1, 0] = _t30
+    _dtau2[0, 0] = (_t29 + (_t32*_t4 + _t25*_t22)*_t22 + _t36*_t4) + _t36
+    _dtau2[0, 1] = (_t33*_t4*_t22 + _t37*_t4) + _t37
+    _dtau2[1, 0] = _t29 + _t25
     return casadi.Function(
         "inverse_dynamics_partials",
         [q, qd, qdd],
@@ -766,21 +777,21 @@ def _build_rigid_body_dynamics() -> casadi.Function:
     _qdd_theta2 = qdd[1]
 
     # Intermediate terms (11)
-    _t0 = -_qd_theta1**2.0 + 9.81*casadi.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*casadi.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = casadi.cos(theta2)
-    _t5 = casadi.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3
-    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
-    _t8 = _t0*_t4 + _t1*_t5 - 0.5*_t2**2.0
-    _t9 = -0.5*_t3 + _t6
-    _t10 = _t4*_t9 + _t5*_t8
+    _t0 = 9.81*casadi.sin(theta1) - _qd_theta1*_qd_theta1
+    _t1 = 9.81*casadi.cos(theta1) + _qdd_theta1
+    _t2 = casadi.cos(theta2)
+    _t3 = casadi.sin(theta2)
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = _qdd_theta1 + _qdd_theta2
+    _t6 = (_t1*_t2 - _t0*_t3) + _t5
+    _t7 = 0.33333333333333326*_t5 - 0.5*_t6
+    _t8 = ((_t0*_t2 + _t1*_t3) - _t4*_t4) - (-0.5*_t4)*_t4
+    _t9 = _t6 - 0.5*_t5
+    _t10 = _t8*_t3 + _t9*_t2
 
     # Output terms: tau_rb (2 non-zero of 2x1)
     _tau_rb = casadi.SX(2, 1)
-    _tau_rb[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    _tau_rb[0] = ((_t7 + _t10*_t2 - (_t8*_t2 - _t9*_t3)*_t3) + 0.33333333333333326*_qdd_theta1 - 0.5*_t1) + (_t10 + _t1 - 0.5*_qdd_theta1)
     _tau_rb[1] = _t7 + _t9
     return casadi.Function(
         "rigid_body_dynamics",
@@ -812,19 +823,19 @@ def _build_nonlinear_effects() -> casadi.Function:
 
     # Intermediate terms (9)
     _t0 = 9.81*casadi.cos(theta1)
-    _t1 = -_qd_theta1**2.0 + 9.81*casadi.sin(theta1)
+    _t1 = 9.81*casadi.sin(theta1) - _qd_theta1*_qd_theta1
     _t2 = casadi.cos(theta2)
     _t3 = casadi.sin(theta2)
     _t4 = _t0*_t2 - _t1*_t3
     _t5 = _qd_theta1 + _qd_theta2
-    _t6 = _t0*_t3 + _t1*_t2 - 0.5*_t5**2.0
-    _t7 = _t2*_t4 + _t3*_t6
-    _t8 = 0.5*_t4
+    _t6 = -0.5*_t4
+    _t7 = ((_t1*_t2 + _t0*_t3) - _t5*_t5) - (-0.5*_t5)*_t5
+    _t8 = _t7*_t3 + _t4*_t2
 
     # Output terms: h (2 non-zero of 2x1)
     _h = casadi.SX(2, 1)
-    _h[0] = 0.5*_t0 + _t2*_t7 - _t3*(_t2*_t6 - _t3*_t4) + _t7 - _t8
-    _h[1] = _t8
+    _h[0] = ((_t6 + _t8*_t2 - (_t7*_t2 - _t4*_t3)*_t3) - 0.5*_t0) + (_t8 + _t0)
+    _h[1] = _t6 + _t4
     return casadi.Function(
         "nonlinear_effects",
         [q, qd],
@@ -888,21 +899,21 @@ def _build_inverse_dynamics_smooth() -> casadi.Function:
     _qdd_theta2 = qdd[1]
 
     # Intermediate terms (11)
-    _t0 = -_qd_theta1**2.0 + 9.81*casadi.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*casadi.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = casadi.cos(theta2)
-    _t5 = casadi.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3
-    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
-    _t8 = _t0*_t4 + _t1*_t5 - 0.5*_t2**2.0
-    _t9 = -0.5*_t3 + _t6
-    _t10 = _t4*_t9 + _t5*_t8
+    _t0 = 9.81*casadi.sin(theta1) - _qd_theta1*_qd_theta1
+    _t1 = 9.81*casadi.cos(theta1) + _qdd_theta1
+    _t2 = casadi.cos(theta2)
+    _t3 = casadi.sin(theta2)
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = _qdd_theta1 + _qdd_theta2
+    _t6 = (_t1*_t2 - _t0*_t3) + _t5
+    _t7 = 0.33333333333333326*_t5 - 0.5*_t6
+    _t8 = ((_t0*_t2 + _t1*_t3) - _t4*_t4) - (-0.5*_t4)*_t4
+    _t9 = _t6 - 0.5*_t5
+    _t10 = _t8*_t3 + _t9*_t2
 
     # Output terms: tau (2 non-zero of 2x1)
     _tau = casadi.SX(2, 1)
-    _tau[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    _tau[0] = ((_t7 + _t10*_t2 - (_t8*_t2 - _t9*_t3)*_t3) + 0.33333333333333326*_qdd_theta1 - 0.5*_t1) + (_t10 + _t1 - 0.5*_qdd_theta1)
     _tau[1] = _t7 + _t9
     return casadi.Function(
         "inverse_dynamics_smooth",
@@ -936,57 +947,56 @@ def _build_regressor() -> casadi.Function:
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (27)
-    _t0 = 9.81*casadi.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*casadi.cos(theta1)
-    _t2 = casadi.cos(theta2)
-    _t3 = _qd_theta1*_t2
-    _t4 = _qd_theta1 + _t3
-    _t5 = casadi.sin(theta2)
-    _t6 = -_t3*_t5 + _t4*_t5
-    _t7 = _qd_theta1 + _qd_theta2
-    _t8 = _qd_theta1*_t5**2.0 + _qd_theta2 + _t2*_t4
-    _t9 = _qdd_theta1 + _qdd_theta2
-    _t10 = -_t0
-    _t11 = -_qdd_theta1*_t5 - _t10
-    _t12 = _qdd_theta1*_t2 + _t1
-    _t13 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t11*_t2 + _t12*_t5 - _t7*_t8
-    _t14 = -_qd_theta2*_t6 + _qdd_theta2 - _t11*_t5 + _t12*_t2 + _t6*_t7
-    _t15 = _t13*_t5 + _t14*_t2
-    _t16 = -_t7**2.0
-    _t17 = _t2*_t9
-    _t18 = _t16*_t5 + _t17
-    _t19 = _t5*_t9
-    _t20 = _t16*_t2 - _t19
-    _t21 = casadi.sign(_qd_theta1)
-    _t22 = 0.5*_t21**2.0
-    _t23 = 0.5*_t21
+    # Intermediate terms (26)
+    _t0 = _qd_theta1*_qd_theta1
+    _t1 = -(_qd_theta1*_qd_theta1)
+    _t2 = 9.81*casadi.sin(theta1) + _t0 + _t1
+    _t3 = 9.81*casadi.cos(theta1) + _qdd_theta1
+    _t4 = casadi.cos(theta2)
+    _t5 = _qd_theta1 + _qd_theta1*_t4
+    _t6 = casadi.sin(theta2)
+    _t7 = _t5*_t6 - _qd_theta1*_t4*_t6
+    _t8 = _t2 - _qdd_theta1*_t6
+    _t9 = _t3 + _qdd_theta1*_t4
+    _t10 = _qd_theta1 + _qd_theta2
+    _t11 = (_t5*_t4 + _qd_theta1*(_t6*_t6)) + _qd_theta2
+    _t12 = _qdd_theta1 + _qdd_theta2
+    _t13 = ((_t8*_t4 + _t9*_t6) + _t11*_qd_theta2 - _t10*_qd_theta2) - _t10*_t11
+    _t14 = ((_t9*_t4 - _t8*_t6) + _qdd_theta2 - _t7*_qd_theta2) + _t7*_t10
+    _t15 = -(_t10*_t10)
+    _t16 = -_t13
+    _t17 = _t13*_t6 + _t14*_t4
+    _t18 = _t15*_t4 - _t12*_t6
+    _t19 = _t12*_t4
+    _t20 = _t15*_t6
+    _t21 = _t19 + _t20
+    _t22 = casadi.sign(_qd_theta1)
+    _t23 = 0.5*(_t22*_t22)
     _t24 = casadi.sign(_qd_theta2)
-    _t25 = 0.5*_t24**2.0
-    _t26 = 0.5*_t24
+    _t25 = 0.5*(_t24*_t24)
 
     # Output terms: Y (20 non-zero of 2x28)
     _Y = casadi.SX(2, 28)
-    _Y[0, 0] = _t1
-    _Y[0, 1] = _qdd_theta1 + _t1
-    _Y[0, 2] = _t10
+    _Y[0, 0] = _t3
+    _Y[0, 1] = _t3 + _qdd_theta1
+    _Y[0, 2] = -(_t2 - _t0) + _t1
     _Y[0, 9] = _qdd_theta1
-    _Y[0, 10] = _t15*_t2 + _t15 - _t5*(_t13*_t2 - _t14*_t5)
-    _Y[0, 11] = _t14 + _t18*_t2 + _t18 - _t5*(_t16*_t2 - _t19)
-    _Y[0, 12] = -_t13 + _t2*_t20 + _t20 - _t5*(-_t16*_t5 - _t17)
-    _Y[0, 19] = _t9
+    _Y[0, 10] = (_t17*_t4 - (_t13*_t4 - _t14*_t6)*_t6) + _t17
+    _Y[0, 11] = (_t14 + _t21*_t4 - _t18*_t6) + _t21
+    _Y[0, 12] = (_t16 + _t18*_t4 - (-_t19 - _t20)*_t6) + _t18
+    _Y[0, 19] = _t12
     _Y[0, 20] = _qdd_theta1
     _Y[0, 21] = _qd_theta1
-    _Y[0, 22] = _t22 + _t23
-    _Y[0, 23] = _t22 - _t23
+    _Y[0, 22] = _t23 + 0.5*_t22
+    _Y[0, 23] = _t23 - 0.5*_t22
     _Y[1, 10] = _t14
-    _Y[1, 11] = _t14 + _t9
-    _Y[1, 12] = -_t13 + _t16
-    _Y[1, 19] = _t9
+    _Y[1, 11] = _t14 + _t12
+    _Y[1, 12] = _t16 + _t15
+    _Y[1, 19] = _t12
     _Y[1, 24] = _qdd_theta2
     _Y[1, 25] = _qd_theta2
-    _Y[1, 26] = _t25 + _t26
-    _Y[1, 27] = _t25 - _t26
+    _Y[1, 26] = _t25 + 0.5*_t24
+    _Y[1, 27] = _t25 - 0.5*_t24
     return casadi.Function(
         "regressor",
         [q, qd, qdd],
@@ -1019,52 +1029,50 @@ def _build_base_regressor() -> casadi.Function:
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (26)
-    _t0 = 9.81*casadi.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*casadi.cos(theta1)
-    _t2 = casadi.cos(theta2)
-    _t3 = _qd_theta1*_t2
-    _t4 = _qd_theta1 + _t3
-    _t5 = casadi.sin(theta2)
-    _t6 = -_t3*_t5 + _t4*_t5
-    _t7 = _qd_theta1 + _qd_theta2
-    _t8 = _qd_theta1*_t5**2.0 + _qd_theta2 + _t2*_t4
-    _t9 = _qdd_theta1 + _qdd_theta2
-    _t10 = -_t0
-    _t11 = -_qdd_theta1*_t5 - _t10
-    _t12 = _qdd_theta1*_t2 + _t1
-    _t13 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t11*_t2 + _t12*_t5 - _t7*_t8
-    _t14 = -_qd_theta2*_t6 + _qdd_theta2 - _t11*_t5 + _t12*_t2 + _t6*_t7
-    _t15 = -_t7**2.0
-    _t16 = _t2*_t9
-    _t17 = _t15*_t5 + _t16
-    _t18 = _t5*_t9
-    _t19 = _t15*_t2 - _t18
+    # Intermediate terms (24)
+    _t0 = _qd_theta1*_qd_theta1
+    _t1 = -(_qd_theta1*_qd_theta1)
+    _t2 = 9.81*casadi.sin(theta1) + _t0 + _t1
+    _t3 = 9.81*casadi.cos(theta1) + _qdd_theta1
+    _t4 = casadi.cos(theta2)
+    _t5 = _qd_theta1 + _qd_theta1*_t4
+    _t6 = casadi.sin(theta2)
+    _t7 = _t5*_t6 - _qd_theta1*_t4*_t6
+    _t8 = _t2 - _qdd_theta1*_t6
+    _t9 = _t3 + _qdd_theta1*_t4
+    _t10 = _qd_theta1 + _qd_theta2
+    _t11 = (_t5*_t4 + _qd_theta1*(_t6*_t6)) + _qd_theta2
+    _t12 = _qdd_theta1 + _qdd_theta2
+    _t13 = ((_t9*_t4 - _t8*_t6) + _qdd_theta2 - _t7*_qd_theta2) + _t7*_t10
+    _t14 = -(_t10*_t10)
+    _t15 = -(((_t8*_t4 + _t9*_t6) + _t11*_qd_theta2 - _t10*_qd_theta2) - _t10*_t11)
+    _t16 = _t14*_t4 - _t12*_t6
+    _t17 = _t12*_t4
+    _t18 = _t14*_t6
+    _t19 = _t17 + _t18
     _t20 = casadi.sign(_qd_theta1)
-    _t21 = 0.5*_t20**2.0
-    _t22 = 0.5*_t20
-    _t23 = casadi.sign(_qd_theta2)
-    _t24 = 0.5*_t23**2.0
-    _t25 = 0.5*_t23
+    _t21 = 0.5*(_t20*_t20)
+    _t22 = casadi.sign(_qd_theta2)
+    _t23 = 0.5*(_t22*_t22)
 
     # Output terms: Y_b (16 non-zero of 2x13)
     _Y_b = casadi.SX(2, 13)
-    _Y_b[0, 0] = _qdd_theta1 + _t1
-    _Y_b[0, 1] = _t10
+    _Y_b[0, 0] = _t3 + _qdd_theta1
+    _Y_b[0, 1] = -(_t2 - _t0) + _t1
     _Y_b[0, 2] = _qdd_theta1
-    _Y_b[0, 3] = _t14 + _t17*_t2 + _t17 - _t5*(_t15*_t2 - _t18)
-    _Y_b[0, 4] = -_t13 + _t19*_t2 + _t19 - _t5*(-_t15*_t5 - _t16)
-    _Y_b[0, 5] = _t9
+    _Y_b[0, 3] = (_t13 + _t19*_t4 - _t16*_t6) + _t19
+    _Y_b[0, 4] = (_t15 + _t16*_t4 - (-_t17 - _t18)*_t6) + _t16
+    _Y_b[0, 5] = _t12
     _Y_b[0, 6] = _qd_theta1
-    _Y_b[0, 7] = _t21 + _t22
-    _Y_b[0, 8] = _t21 - _t22
-    _Y_b[1, 3] = _t14 + _t9
-    _Y_b[1, 4] = -_t13 + _t15
-    _Y_b[1, 5] = _t9
+    _Y_b[0, 7] = _t21 + 0.5*_t20
+    _Y_b[0, 8] = _t21 - 0.5*_t20
+    _Y_b[1, 3] = _t13 + _t12
+    _Y_b[1, 4] = _t15 + _t14
+    _Y_b[1, 5] = _t12
     _Y_b[1, 9] = _qdd_theta2
     _Y_b[1, 10] = _qd_theta2
-    _Y_b[1, 11] = _t24 + _t25
-    _Y_b[1, 12] = _t24 - _t25
+    _Y_b[1, 11] = _t23 + 0.5*_t22
+    _Y_b[1, 12] = _t23 - 0.5*_t22
     return casadi.Function(
         "base_regressor",
         [q, qd, qdd],
@@ -1442,29 +1450,25 @@ def _build_inverse_dynamics_parametric() -> casadi.Function:
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (17)
-    _t0 = -_qd_theta1**2.0*a1 + 9.81*casadi.sin(theta1)
-    _t1 = _qdd_theta1*a1 + 9.81*casadi.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = casadi.cos(theta2)
-    _t5 = casadi.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
-    _t7 = -a2 + lc2
-    _t8 = _t6*m2
-    _t9 = _t3*(I2 + a2**2.0*m2 - 2.0*a2*lc2*m2 + lc2**2.0*m2) + _t7*_t8
-    _t10 = _t2**2.0
-    _t11 = _t7*m2
-    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
-    _t13 = _t11*_t3 + _t8
-    _t14 = _t12*_t5 + _t13*_t4
-    _t15 = _t1*m1
-    _t16 = -a1 + lc1
+    # Intermediate terms (13)
+    _t0 = 9.81*casadi.sin(theta1) - _qd_theta1*_qd_theta1*a1
+    _t1 = 9.81*casadi.cos(theta1) + _qdd_theta1*a1
+    _t2 = lc1 - a1
+    _t3 = casadi.cos(theta2)
+    _t4 = casadi.sin(theta2)
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _qdd_theta1 + _qdd_theta2
+    _t7 = (_t1*_t3 - _t0*_t4) + _t6*a2
+    _t8 = lc2 - a2
+    _t9 = _t6*(I2 + m2*(a2*a2) + m2*(lc2*lc2) - 2.0*a2*lc2*m2) + _t7*m2*_t8
+    _t10 = ((_t0*_t3 + _t1*_t4) - _t5*a2*_t5)*m2 - _t5*m2*_t8*_t5
+    _t11 = _t7*m2 + _t6*m2*_t8
+    _t12 = _t10*_t4 + _t11*_t3
 
     # Output terms: tau (2 non-zero of 2x1)
     _tau = casadi.SX(2, 1)
-    _tau[0] = _qdd_theta1*(I1 + a1**2.0*m1 - 2.0*a1*lc1*m1 + lc1**2.0*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
-    _tau[1] = _t13*a2 + _t9
+    _tau[0] = ((_t9 + _t12*a2*_t3 - (_t10*_t3 - _t11*_t4)*a2*_t4) + _qdd_theta1*(I1 + m1*(a1*a1) + m1*(lc1*lc1) - 2.0*a1*lc1*m1) + _t1*m1*_t2) + (_t12 + _t1*m1 + _qdd_theta1*m1*_t2)*a1
+    _tau[1] = _t9 + _t11*a2
     return casadi.Function(
         "inverse_dynamics_parametric",
         [q, qd, qdd, params],
@@ -1498,30 +1502,27 @@ def _build_mass_matrix_parametric() -> casadi.Function:
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (16)
-    _t0 = casadi.cos(theta2)
-    _t1 = -a2 + lc2
-    _t2 = _t1*m2
-    _t3 = _t0*_t2
-    _t4 = a2*m2
-    _t5 = _t0*_t4 + _t3 + m1*(-a1 + lc1)
-    _t6 = _t1*_t4
-    _t7 = a2**2.0*m2
-    _t8 = I2 - 2.0*_t4*lc2 + _t7 + lc2**2.0*m2
-    _t9 = _t6 + _t8
-    _t10 = _t2 + _t4
-    _t11 = _t0*_t10
-    _t12 = casadi.sin(theta2)**2.0
-    _t13 = _t10*a2
-    _t14 = _t0*a2
-    _t15 = _t11*_t14 + _t11*a1 + _t12*_t13 + _t9
+    # Intermediate terms (13)
+    _t0 = lc2 - a2
+    _t1 = casadi.cos(theta2)
+    _t2 = m2*_t0*_t1
+    _t3 = casadi.sin(theta2)
+    _t4 = (a2*a2)
+    _t5 = m2*_t4
+    _t6 = m2*(lc2*lc2)
+    _t7 = -2.0*a2*lc2*m2
+    _t8 = _t2 + m1*(lc1 - a1) + a2*m2*_t1
+    _t9 = I2 + _t5 + _t6 + a2*m2*_t0 + _t7
+    _t10 = a2*m2 + m2*_t0
+    _t11 = _t10*_t1
+    _t12 = (_t9 + _t11*a2*_t1 - (-_t10*_t3)*a2*_t3) + _t11*a1
 
     # Output terms: M (4 non-zero of 2x2)
     _M = casadi.SX(2, 2)
-    _M[0, 0] = I1 + _t0**2.0*_t7 + 2.0*_t12*_t6 + _t12*_t7 + 2.0*_t14*_t3 + _t5*a1 + _t8 + a1**2.0*m1 - 2.0*a1*lc1*m1 + a1*(_t5 + a1*(m1 + m2)) + lc1**2.0*m1
-    _M[0, 1] = _t15
-    _M[1, 0] = _t15
-    _M[1, 1] = _t13 + _t9
+    _M[0, 0] = ((I1 + I2 + m1*(a1*a1) + m1*(lc1*lc1) + _t5 + _t6 + m2*_t4*(_t1*_t1) + m2*_t4*(_t3*_t3) - 2.0*a1*lc1*m1 + _t7 + 2.0*_t2*a2*_t1 + 2.0*m2*_t0*_t3*a2*_t3) + _t8*a1) + (_t8 + (m1 + m2)*a1)*a1
+    _M[0, 1] = _t12
+    _M[1, 0] = _t12
+    _M[1, 1] = _t9 + _t10*a2
     return casadi.Function(
         "mass_matrix_parametric",
         [q, params],
@@ -1555,28 +1556,26 @@ def _build_coriolis_parametric() -> casadi.Function:
     m2 = params[3]
     lc2 = params[5]
 
-    # Intermediate terms (15)
-    _t0 = a2*m2
-    _t1 = -a2 + lc2
-    _t2 = _t1*m2
-    _t3 = _t0 + _t2
-    _t4 = casadi.sin(theta2)
-    _t5 = -_t2*_t4
-    _t6 = _t0*_t4
-    _t7 = _t5 - _t6
-    _t8 = casadi.cos(theta2)
-    _t9 = _t8*a2
-    _t10 = 2.0*_t1*_t6*_t8 + 2.0*_t5*_t9 + 2.0*_t7*a1
-    _t11 = _t3*_t4
-    _t12 = -_t11
-    _t13 = 0.5*_t10
-    _t14 = _qd_theta1*_t13
+    # Intermediate terms (13)
+    _t0 = lc2 - a2
+    _t1 = casadi.cos(theta2)
+    _t2 = casadi.sin(theta2)
+    _t3 = m2*_t0*_t2
+    _t4 = m2*_t0*_t1*a2*_t2
+    _t5 = a2*m2 + m2*_t0
+    _t6 = -_t5*_t2
+    _t7 = _t5*_t1
+    _t8 = -_t3
+    _t9 = (_t8 - a2*m2*_t2)*a1
+    _t10 = ((-2.0*_t4 + 2.0*_t8*a2*_t1 + 2.0*_t4 + 2.0*_t3*a2*_t1) + _t9) + _t9
+    _t11 = _t6*a2*_t1
+    _t12 = _t10*_qd_theta1
 
     # Output terms: C (3 non-zero of 2x2)
     _C = casadi.SX(2, 2)
-    _C[0, 0] = _qd_theta2*_t13
-    _C[0, 1] = _qd_theta2*(_t11*_t9 + _t12*_t9 + _t12*a1) + _t14
-    _C[1, 0] = -_t14
+    _C[0, 0] = 0.5*_t10*_qd_theta2
+    _C[0, 1] = ((_t11 - (-_t7)*a2*_t2 - _t11 - _t7*a2*_t2) + _t6*a1)*_qd_theta2 + 0.5*_t12
+    _C[1, 0] = -0.5*_t12
     return casadi.Function(
         "coriolis_parametric",
         [q, qd, params],
@@ -1609,22 +1608,21 @@ def _build_gravity_parametric() -> casadi.Function:
     lc1 = params[4]
     lc2 = params[5]
 
-    # Intermediate terms (10)
+    # Intermediate terms (9)
     _t0 = 9.81*casadi.sin(theta1)
     _t1 = 9.81*casadi.cos(theta1)
-    _t2 = casadi.sin(theta2)
-    _t3 = casadi.cos(theta2)
-    _t4 = -_t0*_t2 + _t1*_t3
-    _t5 = _t4*m2
-    _t6 = _t5*(-a2 + lc2)
-    _t7 = m2*(_t0*_t3 + _t1*_t2)
-    _t8 = _t2*_t7 + _t3*_t5
-    _t9 = _t1*m1
+    _t2 = casadi.cos(theta2)
+    _t3 = casadi.sin(theta2)
+    _t4 = _t1*_t2 - _t0*_t3
+    _t5 = _t4*m2*(lc2 - a2)
+    _t6 = (_t0*_t2 + _t1*_t3)*m2
+    _t7 = _t4*m2
+    _t8 = _t6*_t3 + _t7*_t2
 
     # Output terms: g (2 non-zero of 2x1)
     _g = casadi.SX(2, 1)
-    _g[0] = -_t2*a2*(-_t2*_t5 + _t3*_t7) + _t3*_t8*a2 + _t6 + _t9*(-a1 + lc1) + a1*(_t8 + _t9)
-    _g[1] = _t5*a2 + _t6
+    _g[0] = ((_t5 + _t8*a2*_t2 - (_t6*_t2 - _t7*_t3)*a2*_t3) + _t1*m1*(lc1 - a1)) + (_t8 + _t1*m1)*a1
+    _g[1] = _t5 + _t7*a2
     return casadi.Function(
         "gravity_parametric",
         [q, params],
@@ -1695,43 +1693,38 @@ def _build_forward_dynamics_parametric() -> casadi.Function:
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (31)
-    _t0 = casadi.cos(theta2)
-    _t1 = -a2 + lc2
-    _t2 = _t1*m2
-    _t3 = _t0*_t2
-    _t4 = m1*(-a1 + lc1)
-    _t5 = a2*m2
-    _t6 = _t0*_t5 + _t3 + _t4
-    _t7 = a2**2.0*m2
-    _t8 = I2 - 2.0*_t5*lc2 + _t7 + lc2**2.0*m2
-    _t9 = casadi.sin(theta2)
-    _t10 = _t9**2.0
-    _t11 = _t0*a2
-    _t12 = _t1*_t5
-    _t13 = I1 + _t0**2.0*_t7 + 2.0*_t10*_t12 + _t10*_t7 + 2.0*_t11*_t3 + _t6*a1 + _t8 + a1**2.0*m1 - 2.0*a1*lc1*m1 + a1*(_t6 + a1*(m1 + m2)) + lc1**2.0*m1
-    _t14 = _t12 + _t8
-    _t15 = _t2 + _t5
-    _t16 = _t0*_t15
-    _t17 = 9.81*casadi.cos(theta1)
-    _t18 = -_qd_theta1**2.0*a1 + 9.81*casadi.sin(theta1)
-    _t19 = _t0*_t17 - _t18*_t9
-    _t20 = _qd_theta1 + _qd_theta2
-    _t21 = _t19*_t2
-    _t22 = _t20**2.0
-    _t23 = -_t2*_t22 + m2*(_t0*_t18 + _t17*_t9 - _t22*a2)
-    _t24 = _t19*m2
-    _t25 = _t0*_t24 + _t23*_t9
-    _t26 = -_t11*_t25 - _t17*_t4 - _t21 + _t9*a2*(_t0*_t23 - _t24*_t9) + _tau_theta1 - a1*(_t17*m1 + _t25)
-    _t27 = 1.0/_t13
-    _t28 = _t15*a2
-    _t29 = _t27*(_t10*_t28 + _t11*_t16 + _t14 + _t16*a1)
-    _t30 = (-_t21 - _t24*a2 - _t26*_t29 + _tau_theta2)/(-_t13*_t29**2.0 + _t14 + _t28)
+    # Intermediate terms (26)
+    _t0 = lc2 - a2
+    _t1 = casadi.cos(theta2)
+    _t2 = m2*_t0*_t1
+    _t3 = casadi.sin(theta2)
+    _t4 = (a2*a2)
+    _t5 = m2*_t4
+    _t6 = m2*(lc2*lc2)
+    _t7 = -2.0*a2*lc2*m2
+    _t8 = lc1 - a1
+    _t9 = _t2 + m1*_t8 + a2*m2*_t1
+    _t10 = ((I1 + I2 + m1*(a1*a1) + m1*(lc1*lc1) + _t5 + _t6 + m2*_t4*(_t1*_t1) + m2*_t4*(_t3*_t3) - 2.0*a1*lc1*m1 + _t7 + 2.0*_t2*a2*_t1 + 2.0*m2*_t0*_t3*a2*_t3) + _t9*a1) + (_t9 + (m1 + m2)*a1)*a1
+    _t11 = I2 + _t5 + _t6 + a2*m2*_t0 + _t7
+    _t12 = a2*m2 + m2*_t0
+    _t13 = _t12*_t1
+    _t14 = 9.81*casadi.cos(theta1)
+    _t15 = 9.81*casadi.sin(theta1) - _qd_theta1*_qd_theta1*a1
+    _t16 = _t14*_t1 - _t15*_t3
+    _t17 = _qd_theta1 + _qd_theta2
+    _t18 = _t16*m2*_t0
+    _t19 = ((_t14*_t3 + _t15*_t1) - _t17*_t17*a2)*m2 - _t17*_t17*m2*_t0
+    _t20 = _t16*m2
+    _t21 = _t19*_t3 + _t20*_t1
+    _t22 = _tau_theta1 - (((_t18 + _t21*a2*_t1 - (_t19*_t1 - _t20*_t3)*a2*_t3) + _t14*m1*_t8) + (_t21 + _t14*m1)*a1)
+    _t23 = 1.0/_t10
+    _t24 = ((_t11 + _t13*a2*_t1 - (-_t12*_t3)*a2*_t3) + _t13*a1)*_t23
+    _t25 = ((_tau_theta2 - (_t18 + _t20*a2)) - _t22*_t24)/((_t11 + _t12*a2) - _t10*(_t24*_t24))
 
     # Output terms: qdd (2 non-zero of 2x1)
     _qdd = casadi.SX(2, 1)
-    _qdd[0] = _t26*_t27 - _t29*_t30
-    _qdd[1] = _t30
+    _qdd[0] = _t22*_t23 - _t24*_t25
+    _qdd[1] = _t25
     return casadi.Function(
         "forward_dynamics_parametric",
         [q, qd, tau, params],
@@ -1769,23 +1762,19 @@ def _build_kinetic_energy_parametric() -> casadi.Function:
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (12)
+    # Intermediate terms (8)
     _t0 = _qd_theta1*a1
-    _t1 = -a1 + lc1
-    _t2 = _t0*m1
-    _t3 = casadi.cos(theta2)
-    _t4 = _qd_theta1*a2
-    _t5 = _t3*_t4
-    _t6 = _t0 + _t5
-    _t7 = casadi.sin(theta2)
-    _t8 = _qd_theta2*a2 + _t3*_t6 + _t4*_t7**2.0
-    _t9 = _t8*m2
-    _t10 = _qd_theta1 + _qd_theta2
-    _t11 = -a2 + lc2
+    _t1 = lc1 - a1
+    _t2 = casadi.cos(theta2)
+    _t3 = _t0 + _qd_theta1*a2*_t2
+    _t4 = casadi.sin(theta2)
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = (_t3*_t2 + _qd_theta1*a2*(_t4*_t4)) + _qd_theta2*a2
+    _t7 = lc2 - a2
 
     # Output terms: E_kin (1 non-zero of 1x1)
     _E_kin = casadi.SX(1, 1)
-    _E_kin[0] = 0.5*_qd_theta1*(_qd_theta1*(I1 + a1**2.0*m1 - 2.0*a1*lc1*m1 + lc1**2.0*m1) + _t1*_t2) + 0.5*_t0*(_qd_theta1*_t1*m1 + _t2) + 0.5*_t10*(_t10*(I2 + a2**2.0*m2 - 2.0*a2*lc2*m2 + lc2**2.0*m2) + _t11*_t9) + 0.5*_t8*(_t10*_t11*m2 + _t9) + 0.5*m2*(-_t5*_t7 + _t6*_t7)**2.0
+    _E_kin[0] = (0.5*_t0*(_t0*m1 + _qd_theta1*m1*_t1) + 0.5*_qd_theta1*(_qd_theta1*(I1 + m1*(a1*a1) + m1*(lc1*lc1) - 2.0*a1*lc1*m1) + _t0*m1*_t1)) + (0.5*_t5*(_t5*(I2 + m2*(a2*a2) + m2*(lc2*lc2) - 2.0*a2*lc2*m2) + _t6*m2*_t7) + 0.5*_t6*(_t6*m2 + _t5*m2*_t7) + 0.5*m2*((_t3*_t4 - _qd_theta1*a2*_t2*_t4)*(_t3*_t4 - _qd_theta1*a2*_t2*_t4)))
     return casadi.Function(
         "kinetic_energy_parametric",
         [q, qd, params],
@@ -1819,16 +1808,16 @@ def _build_potential_energy_parametric() -> casadi.Function:
     lc2 = params[5]
 
     # Intermediate terms (6)
-    _t0 = 9.81*casadi.sin(theta1)
-    _t1 = -_t0*a1
-    _t2 = -_t0
+    _t0 = casadi.sin(theta1)
+    _t1 = -9.81*a1*_t0
+    _t2 = -9.81*_t0
     _t3 = -9.81*casadi.cos(theta1)
-    _t4 = _t2*casadi.cos(theta2)
-    _t5 = _t3*casadi.sin(theta2)
+    _t4 = casadi.cos(theta2)
+    _t5 = casadi.sin(theta2)
 
     # Output terms: E_pot (1 non-zero of 1x1)
     _E_pot = casadi.SX(1, 1)
-    _E_pot[0] = -_t1*m1 - _t2*m1*(-a1 + lc1) - m2*(_t4 + _t5)*(-a2 + lc2) - m2*(_t1 + _t4*a2 + _t5*a2)
+    _E_pot[0] = -_t1*m1 - (_t1 + _t2*a2*_t4 + _t3*a2*_t5)*m2 - _t2*m1*(lc1 - a1) - (_t2*_t4 + _t3*_t5)*m2*(lc2 - a2)
     return casadi.Function(
         "potential_energy_parametric",
         [q, params],
@@ -1869,64 +1858,68 @@ def _build__inverse_dynamics_partials_parametric() -> casadi.Function:
     lc1 = params[4]
     lc2 = params[5]
 
-    # Intermediate terms (44)
-    _t0 = _qd_theta1*a1
-    _t1 = -9.81*casadi.sin(theta1)
-    _t2 = -_qd_theta1*_t0 - _t1
-    _t3 = 9.81*casadi.cos(theta1)
-    _t4 = _qdd_theta1*a1 + _t3
-    _t5 = _qd_theta1 + _qd_theta2
-    _t6 = _qdd_theta1 + _qdd_theta2
-    _t7 = m2*(-a2 + lc2)
-    _t8 = _t5*_t7
-    _t9 = _t5*a2
-    _t10 = casadi.cos(theta2)
-    _t11 = casadi.sin(theta2)
-    _t12 = _t10*_t2 + _t11*_t4
-    _t13 = -_t5*_t8 + m2*(_t12 - _t5*_t9)
-    _t14 = _t11*_t2
-    _t15 = _t6*_t7 + m2*(_t10*_t4 - _t14 + _t6*a2)
-    _t16 = -2.0*_t0
-    _t17 = -_t11
-    _t18 = _t1*_t10 + _t17*_t3
-    _t19 = -_t12
-    _t20 = _t16*_t17
-    _t21 = _t18*_t7
-    _t22 = _t19*_t7
-    _t23 = _t20*_t7
-    _t24 = m2*(_t1*_t11 + _t10*_t3)
-    _t25 = m2*(_t10*_t4 - _t14)
-    _t26 = 2.0*_t9
-    _t27 = _t5*_t7 + _t8
-    _t28 = -_t27 + m2*(_t10*_t16 - _t26)
-    _t29 = -_t26*m2 - _t27
-    _t30 = _t18*m2
-    _t31 = _t19*m2
-    _t32 = _t20*m2
-    _t33 = _t10*_t30 + _t11*_t24
-    _t34 = _t10*_t13 - _t11*_t15
-    _t35 = _t10*_t31 + _t11*_t25 + _t34
-    _t36 = _t10*_t32 + _t11*_t28
-    _t37 = _t11*_t29
-    _t38 = _t11*a2
-    _t39 = -_t38
-    _t40 = _t10*a2
-    _t41 = _t1*m1
-    _t42 = _t11*_t13
-    _t43 = _t10*_t15
+    # Intermediate terms (48)
+    _t0 = casadi.sin(theta1)
+    _t1 = 9.81*casadi.cos(theta1)
+    _t2 = _qd_theta1*a1
+    _t3 = 9.81*_t0 - _qd_theta1*_t2
+    _t4 = _t1 + _qdd_theta1*a1
+    _t5 = casadi.cos(theta2)
+    _t6 = _t3*_t5
+    _t7 = casadi.sin(theta2)
+    _t8 = _t4*_t7
+    _t9 = _t4*_t5 - _t3*_t7
+    _t10 = _qd_theta1 + _qd_theta2
+    _t11 = _qdd_theta1 + _qdd_theta2
+    _t12 = _t10*a2
+    _t13 = lc2 - a2
+    _t14 = _t10*m2*_t13
+    _t15 = ((_t6 + _t8) - _t12*_t10)*m2 - _t14*_t10
+    _t16 = (_t9 + _t11*a2)*m2 + _t11*m2*_t13
+    _t17 = _t15*_t5
+    _t18 = -_t16*_t7
+    _t19 = _t15*_t7
+    _t20 = _t16*_t5
+    _t21 = -9.81*_t0
+    _t22 = -_t2
+    _t23 = _t22 + _t22
+    _t24 = -_t7
+    _t25 = _t1*_t24 + _t21*_t5
+    _t26 = -_t6 - _t8
+    _t27 = _t23*_t24
+    _t28 = -_t12
+    _t29 = m2*_t13
+    _t30 = _t25*_t29
+    _t31 = _t26*_t29
+    _t32 = _t27*_t29
+    _t33 = (_t1*_t5 + _t21*_t7)*m2
+    _t34 = _t9*m2
+    _t35 = -_t14
+    _t36 = -_t29*_t10
+    _t37 = _t35 + (_t23*_t5 + _t28 + _t28)*m2 + _t36
+    _t38 = _t35 + (_t28 + _t28)*m2 + _t36
+    _t39 = _t25*m2
+    _t40 = _t26*m2
+    _t41 = _t27*m2
+    _t42 = _t33*_t7 + _t39*_t5
+    _t43 = _t34*_t7 + _t40*_t5 + _t17 + _t18
+    _t44 = _t37*_t7 + _t41*_t5
+    _t45 = _t38*_t7
+    _t46 = -a2*_t7
+    _t47 = a2*_t5
 
     # Output terms: dtau1 (4 non-zero of 2x2)
     _dtau1 = casadi.SX(2, 2)
-    _dtau1[0, 0] = _t21 + _t33*_t40 + _t39*(_t10*_t24 + _t17*_t30) + _t41*(-a1 + lc1) + a1*(_t33 + _t41)
-    _dtau1[0, 1] = _t22 - _t34*_t40 + _t35*_t40 + _t35*a1 - _t38*(_t42 + _t43) + _t39*(_t10*_t25 + _t17*_t31 - _t42 - _t43)
-    _dtau1[1, 0] = _t21 + _t30*a2
-    _dtau1[1, 1] = _t22 + _t31*a2
+    _dtau1[0, 0] = ((_t30 + (_t33*_t5 + _t39*_t24)*_t46 + _t42*_t47) + _t21*m1*(lc1 - a1)) + (_t42 + _t21*m1)*a1
+    _dtau1[0, 1] = (_t31 + (_t34*_t5 + _t40*_t24 - _t19 - _t20)*_t46 + _t43*_t47 - (_t17 + _t18)*a2*_t5 - (_t19 + _t20)*a2*_t7) + _t43*a1
+    _dtau1[1, 0] = _t30 + _t39*a2
+    _dtau1[1, 1] = _t31 + _t40*a2
 
     # Output terms: dtau2 (3 non-zero of 2x2)
     _dtau2 = casadi.SX(2, 2)
-    _dtau2[0, 0] = _t23 + _t36*_t40 + _t36*a1 + _t39*(_t10*_t28 + _t17*_t32)
-    _dtau2[0, 1] = _t10*_t29*_t39 + _t37*_t40 + _t37*a1
-    _dtau2[1, 0] = _t23 + _t32*a2
+    _dtau2[0, 0] = (_t32 + (_t37*_t5 + _t41*_t24)*_t46 + _t44*_t47) + _t44*a1
+    _dtau2[0, 1] = (_t38*_t5*_t46 + _t45*_t47) + _t45*a1
+    _dtau2[1, 0] = _t32 + _t41*a2
     return casadi.Function(
         "inverse_dynamics_partials_parametric",
         [q, qd, qdd, params],
@@ -1969,29 +1962,25 @@ def _build_rigid_body_dynamics_parametric() -> casadi.Function:
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (17)
-    _t0 = -_qd_theta1**2.0*a1 + 9.81*casadi.sin(theta1)
-    _t1 = _qdd_theta1*a1 + 9.81*casadi.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = casadi.cos(theta2)
-    _t5 = casadi.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
-    _t7 = -a2 + lc2
-    _t8 = _t6*m2
-    _t9 = _t3*(I2 + a2**2.0*m2 - 2.0*a2*lc2*m2 + lc2**2.0*m2) + _t7*_t8
-    _t10 = _t2**2.0
-    _t11 = _t7*m2
-    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
-    _t13 = _t11*_t3 + _t8
-    _t14 = _t12*_t5 + _t13*_t4
-    _t15 = _t1*m1
-    _t16 = -a1 + lc1
+    # Intermediate terms (13)
+    _t0 = 9.81*casadi.sin(theta1) - _qd_theta1*_qd_theta1*a1
+    _t1 = 9.81*casadi.cos(theta1) + _qdd_theta1*a1
+    _t2 = lc1 - a1
+    _t3 = casadi.cos(theta2)
+    _t4 = casadi.sin(theta2)
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _qdd_theta1 + _qdd_theta2
+    _t7 = (_t1*_t3 - _t0*_t4) + _t6*a2
+    _t8 = lc2 - a2
+    _t9 = _t6*(I2 + m2*(a2*a2) + m2*(lc2*lc2) - 2.0*a2*lc2*m2) + _t7*m2*_t8
+    _t10 = ((_t0*_t3 + _t1*_t4) - _t5*a2*_t5)*m2 - _t5*m2*_t8*_t5
+    _t11 = _t7*m2 + _t6*m2*_t8
+    _t12 = _t10*_t4 + _t11*_t3
 
     # Output terms: tau_rb (2 non-zero of 2x1)
     _tau_rb = casadi.SX(2, 1)
-    _tau_rb[0] = _qdd_theta1*(I1 + a1**2.0*m1 - 2.0*a1*lc1*m1 + lc1**2.0*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
-    _tau_rb[1] = _t13*a2 + _t9
+    _tau_rb[0] = ((_t9 + _t12*a2*_t3 - (_t10*_t3 - _t11*_t4)*a2*_t4) + _qdd_theta1*(I1 + m1*(a1*a1) + m1*(lc1*lc1) - 2.0*a1*lc1*m1) + _t1*m1*_t2) + (_t12 + _t1*m1 + _qdd_theta1*m1*_t2)*a1
+    _tau_rb[1] = _t9 + _t11*a2
     return casadi.Function(
         "rigid_body_dynamics_parametric",
         [q, qd, qdd, params],
@@ -2028,25 +2017,23 @@ def _build_nonlinear_effects_parametric() -> casadi.Function:
     lc1 = params[4]
     lc2 = params[5]
 
-    # Intermediate terms (13)
+    # Intermediate terms (11)
     _t0 = 9.81*casadi.cos(theta1)
-    _t1 = -_qd_theta1**2.0*a1 + 9.81*casadi.sin(theta1)
+    _t1 = 9.81*casadi.sin(theta1) - _qd_theta1*_qd_theta1*a1
     _t2 = casadi.cos(theta2)
     _t3 = casadi.sin(theta2)
     _t4 = _t0*_t2 - _t1*_t3
     _t5 = _qd_theta1 + _qd_theta2
-    _t6 = -a2 + lc2
-    _t7 = _t4*m2
-    _t8 = _t6*_t7
-    _t9 = _t5**2.0
-    _t10 = -_t6*_t9*m2 + m2*(_t0*_t3 + _t1*_t2 - _t9*a2)
-    _t11 = _t10*_t3 + _t2*_t7
-    _t12 = _t0*m1
+    _t6 = lc2 - a2
+    _t7 = _t4*m2*_t6
+    _t8 = ((_t1*_t2 + _t0*_t3) - _t5*a2*_t5)*m2 - _t5*m2*_t6*_t5
+    _t9 = _t4*m2
+    _t10 = _t8*_t3 + _t9*_t2
 
     # Output terms: h (2 non-zero of 2x1)
     _h = casadi.SX(2, 1)
-    _h[0] = _t11*_t2*a2 + _t12*(-a1 + lc1) - _t3*a2*(_t10*_t2 - _t3*_t7) + _t8 + a1*(_t11 + _t12)
-    _h[1] = _t7*a2 + _t8
+    _h[0] = ((_t7 + _t10*a2*_t2 - (_t8*_t2 - _t9*_t3)*a2*_t3) + _t0*m1*(lc1 - a1)) + (_t10 + _t0*m1)*a1
+    _h[1] = _t7 + _t9*a2
     return casadi.Function(
         "nonlinear_effects_parametric",
         [q, qd, params],
@@ -2121,29 +2108,25 @@ def _build_inverse_dynamics_smooth_parametric() -> casadi.Function:
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (17)
-    _t0 = -_qd_theta1**2.0*a1 + 9.81*casadi.sin(theta1)
-    _t1 = _qdd_theta1*a1 + 9.81*casadi.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = casadi.cos(theta2)
-    _t5 = casadi.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
-    _t7 = -a2 + lc2
-    _t8 = _t6*m2
-    _t9 = _t3*(I2 + a2**2.0*m2 - 2.0*a2*lc2*m2 + lc2**2.0*m2) + _t7*_t8
-    _t10 = _t2**2.0
-    _t11 = _t7*m2
-    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
-    _t13 = _t11*_t3 + _t8
-    _t14 = _t12*_t5 + _t13*_t4
-    _t15 = _t1*m1
-    _t16 = -a1 + lc1
+    # Intermediate terms (13)
+    _t0 = 9.81*casadi.sin(theta1) - _qd_theta1*_qd_theta1*a1
+    _t1 = 9.81*casadi.cos(theta1) + _qdd_theta1*a1
+    _t2 = lc1 - a1
+    _t3 = casadi.cos(theta2)
+    _t4 = casadi.sin(theta2)
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _qdd_theta1 + _qdd_theta2
+    _t7 = (_t1*_t3 - _t0*_t4) + _t6*a2
+    _t8 = lc2 - a2
+    _t9 = _t6*(I2 + m2*(a2*a2) + m2*(lc2*lc2) - 2.0*a2*lc2*m2) + _t7*m2*_t8
+    _t10 = ((_t0*_t3 + _t1*_t4) - _t5*a2*_t5)*m2 - _t5*m2*_t8*_t5
+    _t11 = _t7*m2 + _t6*m2*_t8
+    _t12 = _t10*_t4 + _t11*_t3
 
     # Output terms: tau (2 non-zero of 2x1)
     _tau = casadi.SX(2, 1)
-    _tau[0] = _qdd_theta1*(I1 + a1**2.0*m1 - 2.0*a1*lc1*m1 + lc1**2.0*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
-    _tau[1] = _t13*a2 + _t9
+    _tau[0] = ((_t9 + _t12*a2*_t3 - (_t10*_t3 - _t11*_t4)*a2*_t4) + _qdd_theta1*(I1 + m1*(a1*a1) + m1*(lc1*lc1) - 2.0*a1*lc1*m1) + _t1*m1*_t2) + (_t12 + _t1*m1 + _qdd_theta1*m1*_t2)*a1
+    _tau[1] = _t9 + _t11*a2
     return casadi.Function(
         "inverse_dynamics_smooth_parametric",
         [q, qd, qdd, epsilon, params],
@@ -2180,65 +2163,58 @@ def _build_regressor_parametric() -> casadi.Function:
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (35)
+    # Intermediate terms (28)
     _t0 = _qd_theta1*a1
-    _t1 = _qd_theta1**2.0*a1
-    _t2 = _qd_theta1*_t0 - _t1 + 9.81*casadi.sin(theta1)
-    _t3 = _qdd_theta1*a1
-    _t4 = _t3 + 9.81*casadi.cos(theta1)
-    _t5 = casadi.cos(theta2)
-    _t6 = _qd_theta1*a2
-    _t7 = _t5*_t6
-    _t8 = _t0 + _t7
-    _t9 = casadi.sin(theta2)
-    _t10 = -_t7*_t9 + _t8*_t9
-    _t11 = _qd_theta1 + _qd_theta2
-    _t12 = _qd_theta2*a2
-    _t13 = _t12 + _t5*_t8 + _t6*_t9**2.0
+    _t1 = _t0*_qd_theta1
+    _t2 = (_qd_theta1*_qd_theta1)
+    _t3 = 9.81*casadi.sin(theta1) + _t1 - a1*_t2
+    _t4 = _qdd_theta1*a1
+    _t5 = 9.81*casadi.cos(theta1) + _t4
+    _t6 = casadi.cos(theta2)
+    _t7 = _t0 + _qd_theta1*a2*_t6
+    _t8 = casadi.sin(theta2)
+    _t9 = _t7*_t8 - _qd_theta1*a2*_t6*_t8
+    _t10 = _t3 - _qdd_theta1*a2*_t8
+    _t11 = _t5 + _qdd_theta1*a2*_t6
+    _t12 = _qd_theta1 + _qd_theta2
+    _t13 = (_t7*_t6 + _qd_theta1*a2*(_t8*_t8)) + _qd_theta2*a2
     _t14 = _qdd_theta1 + _qdd_theta2
-    _t15 = _qdd_theta1*a2
-    _t16 = _t15*_t5 + _t4
-    _t17 = -_t15*_t9 + _t2
-    _t18 = _qd_theta2*_t13 - _t11*_t12 - _t11*_t13 + _t16*_t9 + _t17*_t5
-    _t19 = -_qd_theta2*_t10 + _qdd_theta2*a2 + _t10*_t11 + _t16*_t5 - _t17*_t9
-    _t20 = _t18*_t9 + _t19*_t5
-    _t21 = -_t11**2.0
-    _t22 = _t14*_t5
-    _t23 = _t21*_t9 + _t22
-    _t24 = _t14*_t9
-    _t25 = _t21*_t5 - _t24
-    _t26 = _t5*a2
-    _t27 = _t9*a2
-    _t28 = -_t18
-    _t29 = casadi.sign(_qd_theta1)
-    _t30 = 0.5*_t29**2.0
-    _t31 = 0.5*_t29
-    _t32 = casadi.sign(_qd_theta2)
-    _t33 = 0.5*_t32**2.0
-    _t34 = 0.5*_t32
+    _t15 = ((_t10*_t6 + _t11*_t8) + _t13*_qd_theta2 - _t12*_qd_theta2*a2) - _t12*_t13
+    _t16 = ((_t11*_t6 - _t10*_t8) + _qdd_theta2*a2 - _t9*_qd_theta2) + _t9*_t12
+    _t17 = -(_t12*_t12)
+    _t18 = -_t15
+    _t19 = _t15*_t8 + _t16*_t6
+    _t20 = _t17*_t6 - _t14*_t8
+    _t21 = _t14*_t6
+    _t22 = _t17*_t8
+    _t23 = _t21 + _t22
+    _t24 = casadi.sign(_qd_theta1)
+    _t25 = 0.5*(_t24*_t24)
+    _t26 = casadi.sign(_qd_theta2)
+    _t27 = 0.5*(_t26*_t26)
 
     # Output terms: Y (20 non-zero of 2x28)
     _Y = casadi.SX(2, 28)
-    _Y[0, 0] = _t4*a1
-    _Y[0, 1] = _t3 + _t4
-    _Y[0, 2] = _qd_theta1*_t0 - _t1 - _t2
+    _Y[0, 0] = _t5*a1
+    _Y[0, 1] = _t5 + _t4
+    _Y[0, 2] = -(_t3 - _t1) + (-_t2)*a1
     _Y[0, 9] = _qdd_theta1
-    _Y[0, 10] = _t20*_t26 + _t20*a1 - _t27*(_t18*_t5 - _t19*_t9)
-    _Y[0, 11] = _t19 + _t23*_t26 + _t23*a1 - _t27*(_t21*_t5 - _t24)
-    _Y[0, 12] = _t25*_t26 + _t25*a1 - _t27*(-_t21*_t9 - _t22) + _t28
+    _Y[0, 10] = (_t19*a2*_t6 - (_t15*_t6 - _t16*_t8)*a2*_t8) + _t19*a1
+    _Y[0, 11] = (_t16 + _t23*a2*_t6 - _t20*a2*_t8) + _t23*a1
+    _Y[0, 12] = (_t18 + _t20*a2*_t6 - (-_t21 - _t22)*a2*_t8) + _t20*a1
     _Y[0, 19] = _t14
     _Y[0, 20] = _qdd_theta1
     _Y[0, 21] = _qd_theta1
-    _Y[0, 22] = _t30 + _t31
-    _Y[0, 23] = _t30 - _t31
-    _Y[1, 10] = _t19*a2
-    _Y[1, 11] = _t14*a2 + _t19
-    _Y[1, 12] = _t21*a2 + _t28
+    _Y[0, 22] = _t25 + 0.5*_t24
+    _Y[0, 23] = _t25 - 0.5*_t24
+    _Y[1, 10] = _t16*a2
+    _Y[1, 11] = _t16 + _t14*a2
+    _Y[1, 12] = _t18 + _t17*a2
     _Y[1, 19] = _t14
     _Y[1, 24] = _qdd_theta2
     _Y[1, 25] = _qd_theta2
-    _Y[1, 26] = _t33 + _t34
-    _Y[1, 27] = _t33 - _t34
+    _Y[1, 26] = _t27 + 0.5*_t26
+    _Y[1, 27] = _t27 - 0.5*_t26
     return casadi.Function(
         "regressor_parametric",
         [q, qd, qdd, params],

@@ -166,7 +166,7 @@ _INVERSE_DYNAMICS_CONSTANTS.flags.writeable = False
 # Constant entries of mass_matrix, zeros included: the start of every result.
 _MASS_MATRIX_CONSTANTS = numpy.array((
     0.0, 0.0,
-    0.0, 0.3333333333333333,
+    0.0, 0.33333333333333326,
 )).reshape((2, 2))
 _MASS_MATRIX_CONSTANTS.flags.writeable = False
 
@@ -1026,22 +1026,22 @@ def _inverse_dynamics_one(q: list[float], qd: list[float], qdd: list[float]) -> 
     _qdd_theta2 = qdd[1]
 
     # Intermediate terms (11)
-    _t0 = -((_qd_theta1)*(_qd_theta1)) + 9.81*math.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*math.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = math.cos(theta2)
-    _t5 = math.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3
-    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
-    _t8 = _t0*_t4 + _t1*_t5 - 0.5*((_t2)*(_t2))
-    _t9 = -0.5*_t3 + _t6
-    _t10 = _t4*_t9 + _t5*_t8
+    _t0 = 9.81*math.sin(theta1) - _qd_theta1*_qd_theta1
+    _t1 = 9.81*math.cos(theta1) + _qdd_theta1
+    _t2 = math.cos(theta2)
+    _t3 = math.sin(theta2)
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = _qdd_theta1 + _qdd_theta2
+    _t6 = (_t1*_t2 - _t0*_t3) + _t5
+    _t7 = 0.33333333333333326*_t5 - 0.5*_t6
+    _t8 = ((_t0*_t2 + _t1*_t3) - _t4*_t4) - (-0.5*_t4)*_t4
+    _t9 = _t6 - 0.5*_t5
+    _t10 = _t8*_t3 + _t9*_t2
 
     # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_CONSTANTS)
     tau = _INVERSE_DYNAMICS_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    _tau[0] = ((_t7 + _t10*_t2 - (_t8*_t2 - _t9*_t3)*_t3) + 0.33333333333333326*_qdd_theta1 - 0.5*_t1) + (_t10 + _t1 - 0.5*_qdd_theta1)
     _tau[1] = _t7 + _t9
     return tau
 
@@ -1056,21 +1056,21 @@ def _inverse_dynamics_block(tau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     _qdd_theta2 = qdd[:, 1]
 
     # Intermediate terms (11)
-    _t0 = -((_qd_theta1)*(_qd_theta1)) + 9.81*numpy.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*numpy.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = numpy.cos(theta2)
-    _t5 = numpy.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3
-    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
-    _t8 = _t0*_t4 + _t1*_t5 - 0.5*((_t2)*(_t2))
-    _t9 = -0.5*_t3 + _t6
-    _t10 = _t4*_t9 + _t5*_t8
+    _t0 = 9.81*numpy.sin(theta1) - _qd_theta1*_qd_theta1
+    _t1 = 9.81*numpy.cos(theta1) + _qdd_theta1
+    _t2 = numpy.cos(theta2)
+    _t3 = numpy.sin(theta2)
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = _qdd_theta1 + _qdd_theta2
+    _t6 = (_t1*_t2 - _t0*_t3) + _t5
+    _t7 = 0.33333333333333326*_t5 - 0.5*_t6
+    _t8 = ((_t0*_t2 + _t1*_t3) - _t4*_t4) - (-0.5*_t4)*_t4
+    _t9 = _t6 - 0.5*_t5
+    _t10 = _t8*_t3 + _t9*_t2
 
     # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_CONSTANTS
-    tau[:, 0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    tau[:, 0] = ((_t7 + _t10*_t2 - (_t8*_t2 - _t9*_t3)*_t3) + 0.33333333333333326*_qdd_theta1 - 0.5*_t1) + (_t10 + _t1 - 0.5*_qdd_theta1)
     tau[:, 1] = _t7 + _t9
 
 
@@ -1114,19 +1114,21 @@ def _mass_matrix_one(q: list[float]) -> numpy.ndarray:
     """mass_matrix of one configuration, in Python floats: shape (2, 2)."""
     theta2 = q[1]
 
-    # Intermediate terms (5)
+    # Intermediate terms (7)
     _t0 = math.cos(theta2)
-    _t1 = 0.5*_t0
-    _t2 = -_t1
-    _t3 = _t0 + _t2 - 0.5
-    _t4 = _t0*_t1 + _t1 + 0.5*((math.sin(theta2))*(math.sin(theta2))) - 0.16666666666666666
+    _t1 = -0.5*_t0
+    _t2 = math.sin(theta2)
+    _t3 = (-0.5*_t2)*_t2
+    _t4 = _t1 + _t0 - 0.5
+    _t5 = 0.5*_t0
+    _t6 = (_t5*_t0 - _t3 - 0.16666666666666674) + _t5
 
     # Output terms (3 variable of 2x2; the rest from _MASS_MATRIX_CONSTANTS)
     M = _MASS_MATRIX_CONSTANTS.copy()
     _M = M.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _M[0] = ((_t0)*(_t0)) + 2.0*_t0*_t2 + 2.0*_t3 + 2.6666666666666665
-    _M[1] = _t4
-    _M[2] = _t4
+    _M[0] = (((_t0*_t0) + (_t2*_t2) + 2.0*_t1*_t0 + 2.0*_t3 + 0.666666666666667) + _t4) + (_t4 + 2.0)
+    _M[1] = _t6
+    _M[2] = _t6
     return M
 
 
@@ -1134,18 +1136,20 @@ def _mass_matrix_block(M: numpy.ndarray, q: numpy.ndarray) -> None:
     """Write mass_matrix of n configurations into M (n, 2, 2)."""
     theta2 = q[:, 1]
 
-    # Intermediate terms (5)
+    # Intermediate terms (7)
     _t0 = numpy.cos(theta2)
-    _t1 = 0.5*_t0
-    _t2 = -_t1
-    _t3 = _t0 + _t2 - 0.5
-    _t4 = _t0*_t1 + _t1 + 0.5*((numpy.sin(theta2))*(numpy.sin(theta2))) - 0.16666666666666666
+    _t1 = -0.5*_t0
+    _t2 = numpy.sin(theta2)
+    _t3 = (-0.5*_t2)*_t2
+    _t4 = _t1 + _t0 - 0.5
+    _t5 = 0.5*_t0
+    _t6 = (_t5*_t0 - _t3 - 0.16666666666666674) + _t5
 
     # Output terms (3 variable of 2x2; the rest from _MASS_MATRIX_CONSTANTS)
     M[...] = _MASS_MATRIX_CONSTANTS
-    M[:, 0, 0] = ((_t0)*(_t0)) + 2.0*_t0*_t2 + 2.0*_t3 + 2.6666666666666665
-    M[:, 0, 1] = _t4
-    M[:, 1, 0] = _t4
+    M[:, 0, 0] = (((_t0*_t0) + (_t2*_t2) + 2.0*_t1*_t0 + 2.0*_t3 + 0.666666666666667) + _t4) + (_t4 + 2.0)
+    M[:, 0, 1] = _t6
+    M[:, 1, 0] = _t6
 
 
 def coriolis(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1195,22 +1199,23 @@ def _coriolis_one(q: list[float], qd: list[float]) -> numpy.ndarray:
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
 
-    # Intermediate terms (8)
-    _t0 = math.sin(theta2)
-    _t1 = 0.5*_t0
-    _t2 = -_t0 + _t1
-    _t3 = math.cos(theta2)
-    _t4 = -1.0*_t0*_t3 + 2.0*_t1*_t3 + 2.0*_t2
-    _t5 = -_t1
-    _t6 = 0.5*_t4
-    _t7 = _qd_theta1*_t6
+    # Intermediate terms (9)
+    _t0 = math.cos(theta2)
+    _t1 = math.sin(theta2)
+    _t2 = -0.5*_t1
+    _t3 = (-0.5*_t0)*_t1
+    _t4 = _t2*_t0
+    _t5 = 0.5*_t1
+    _t6 = _t5 - _t1
+    _t7 = ((-2.0*_t3 + 2.0*_t5*_t0 + 2.0*_t3 + 2.0*_t4) + _t6) + _t6
+    _t8 = _t7*_qd_theta1
 
     # Output terms (3 variable of 2x2; the rest from _CORIOLIS_CONSTANTS)
     C = _CORIOLIS_CONSTANTS.copy()
     _C = C.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _C[0] = _qd_theta2*_t6
-    _C[1] = _qd_theta2*(_t1*_t3 + _t3*_t5 + _t5) + _t7
-    _C[2] = -_t7
+    _C[0] = 0.5*_t7*_qd_theta2
+    _C[1] = ((_t4 - _t3 - _t4 - 0.5*_t0*_t1) + _t2)*_qd_theta2 + 0.5*_t8
+    _C[2] = -0.5*_t8
     return C
 
 
@@ -1220,21 +1225,22 @@ def _coriolis_block(C: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> No
     _qd_theta1 = qd[:, 0]
     _qd_theta2 = qd[:, 1]
 
-    # Intermediate terms (8)
-    _t0 = numpy.sin(theta2)
-    _t1 = 0.5*_t0
-    _t2 = -_t0 + _t1
-    _t3 = numpy.cos(theta2)
-    _t4 = -1.0*_t0*_t3 + 2.0*_t1*_t3 + 2.0*_t2
-    _t5 = -_t1
-    _t6 = 0.5*_t4
-    _t7 = _qd_theta1*_t6
+    # Intermediate terms (9)
+    _t0 = numpy.cos(theta2)
+    _t1 = numpy.sin(theta2)
+    _t2 = -0.5*_t1
+    _t3 = (-0.5*_t0)*_t1
+    _t4 = _t2*_t0
+    _t5 = 0.5*_t1
+    _t6 = _t5 - _t1
+    _t7 = ((-2.0*_t3 + 2.0*_t5*_t0 + 2.0*_t3 + 2.0*_t4) + _t6) + _t6
+    _t8 = _t7*_qd_theta1
 
     # Output terms (3 variable of 2x2; the rest from _CORIOLIS_CONSTANTS)
     C[...] = _CORIOLIS_CONSTANTS
-    C[:, 0, 0] = _qd_theta2*_t6
-    C[:, 0, 1] = _qd_theta2*(_t1*_t3 + _t3*_t5 + _t5) + _t7
-    C[:, 1, 0] = -_t7
+    C[:, 0, 0] = 0.5*_t7*_qd_theta2
+    C[:, 0, 1] = ((_t4 - _t3 - _t4 - 0.5*_t0*_t1) + _t2)*_qd_theta2 + 0.5*_t8
+    C[:, 1, 0] = -0.5*_t8
 
 
 def gravity(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1284,15 +1290,15 @@ def _gravity_one(q: list[float]) -> numpy.ndarray:
     _t2 = math.cos(theta2)
     _t3 = math.sin(theta2)
     _t4 = _t0*_t2 + _t1*_t3
-    _t5 = -_t0*_t3 + _t1*_t2
-    _t6 = _t2*_t5 + _t3*_t4
-    _t7 = 0.5*_t5
+    _t5 = _t1*_t2 - _t0*_t3
+    _t6 = -0.5*_t5
+    _t7 = _t4*_t3 + _t5*_t2
 
     # Output terms (2 variable of 2; the rest from _GRAVITY_CONSTANTS)
     g = _GRAVITY_CONSTANTS.copy()
     _g = g.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _g[0] = 0.5*_t1 + _t2*_t6 - _t3*(_t2*_t4 - _t3*_t5) + _t6 - _t7
-    _g[1] = _t7
+    _g[0] = ((_t6 + _t7*_t2 - (_t4*_t2 - _t5*_t3)*_t3) - 0.5*_t1) + (_t7 + _t1)
+    _g[1] = _t6 + _t5
     return g
 
 
@@ -1307,14 +1313,14 @@ def _gravity_block(g: numpy.ndarray, q: numpy.ndarray) -> None:
     _t2 = numpy.cos(theta2)
     _t3 = numpy.sin(theta2)
     _t4 = _t0*_t2 + _t1*_t3
-    _t5 = -_t0*_t3 + _t1*_t2
-    _t6 = _t2*_t5 + _t3*_t4
-    _t7 = 0.5*_t5
+    _t5 = _t1*_t2 - _t0*_t3
+    _t6 = -0.5*_t5
+    _t7 = _t4*_t3 + _t5*_t2
 
     # Output terms (2 variable of 2; the rest from _GRAVITY_CONSTANTS)
     g[...] = _GRAVITY_CONSTANTS
-    g[:, 0] = 0.5*_t1 + _t2*_t6 - _t3*(_t2*_t4 - _t3*_t5) + _t6 - _t7
-    g[:, 1] = _t7
+    g[:, 0] = ((_t6 + _t7*_t2 - (_t4*_t2 - _t5*_t3)*_t3) - 0.5*_t1) + (_t7 + _t1)
+    g[:, 1] = _t6 + _t5
 
 
 def friction(qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1426,30 +1432,31 @@ def _forward_dynamics_one(q: list[float], qd: list[float], tau: list[float]) -> 
     _tau_theta1 = tau[0]
     _tau_theta2 = tau[1]
 
-    # Intermediate terms (17)
+    # Intermediate terms (18)
     _t0 = math.cos(theta2)
-    _t1 = 0.5*_t0
-    _t2 = -_t1
-    _t3 = _t0 + _t2 - 0.5
-    _t4 = ((_t0)*(_t0)) + 2.0*_t0*_t2 + 2.0*_t3 + 2.6666666666666665
-    _t5 = 9.81*math.cos(theta1)
-    _t6 = -((_qd_theta1)*(_qd_theta1)) + 9.81*math.sin(theta1)
-    _t7 = math.sin(theta2)
-    _t8 = _t0*_t5 - _t6*_t7
-    _t9 = _qd_theta1 + _qd_theta2
-    _t10 = _t0*_t6 + _t5*_t7 - 0.5*((_t9)*(_t9))
-    _t11 = _t0*_t8 + _t10*_t7
-    _t12 = 0.5*_t8
-    _t13 = -_t0*_t11 - _t11 + _t12 - 0.5*_t5 + _t7*(_t0*_t10 - _t7*_t8) + _tau_theta1
-    _t14 = 1.0/(_t4)
-    _t15 = _t14*(_t0*_t1 + _t1 + 0.5*((_t7)*(_t7)) - 0.16666666666666666)
-    _t16 = (-_t12 - _t13*_t15 + _tau_theta2)/(-((_t15)*(_t15))*_t4 + 0.3333333333333333)
+    _t1 = -0.5*_t0
+    _t2 = math.sin(theta2)
+    _t3 = (-0.5*_t2)*_t2
+    _t4 = _t1 + _t0 - 0.5
+    _t5 = (((_t0*_t0) + (_t2*_t2) + 2.0*_t1*_t0 + 2.0*_t3 + 0.666666666666667) + _t4) + (_t4 + 2.0)
+    _t6 = 0.5*_t0
+    _t7 = 9.81*math.cos(theta1)
+    _t8 = 9.81*math.sin(theta1) - _qd_theta1*_qd_theta1
+    _t9 = _t7*_t0 - _t8*_t2
+    _t10 = _qd_theta1 + _qd_theta2
+    _t11 = -0.5*_t9
+    _t12 = ((_t7*_t2 + _t8*_t0) - _t10*_t10) - _t10*(-0.5*_t10)
+    _t13 = _t12*_t2 + _t9*_t0
+    _t14 = _tau_theta1 - (((_t11 + _t13*_t0 - (_t12*_t0 - _t9*_t2)*_t2) - 0.5*_t7) + (_t13 + _t7))
+    _t15 = 1.0/_t5
+    _t16 = ((_t6*_t0 - _t3 - 0.16666666666666674) + _t6)*_t15
+    _t17 = ((_tau_theta2 - (_t11 + _t9)) - _t14*_t16)/(-_t5*(_t16*_t16) + 0.33333333333333326)
 
     # Output terms (2 variable of 2; the rest from _FORWARD_DYNAMICS_CONSTANTS)
     qdd = _FORWARD_DYNAMICS_CONSTANTS.copy()
     _qdd = qdd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _qdd[0] = _t13*_t14 - _t15*_t16
-    _qdd[1] = _t16
+    _qdd[0] = _t14*_t15 - _t16*_t17
+    _qdd[1] = _t17
     return qdd
 
 
@@ -1462,29 +1469,30 @@ def _forward_dynamics_block(qdd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     _tau_theta1 = tau[:, 0]
     _tau_theta2 = tau[:, 1]
 
-    # Intermediate terms (17)
+    # Intermediate terms (18)
     _t0 = numpy.cos(theta2)
-    _t1 = 0.5*_t0
-    _t2 = -_t1
-    _t3 = _t0 + _t2 - 0.5
-    _t4 = ((_t0)*(_t0)) + 2.0*_t0*_t2 + 2.0*_t3 + 2.6666666666666665
-    _t5 = 9.81*numpy.cos(theta1)
-    _t6 = -((_qd_theta1)*(_qd_theta1)) + 9.81*numpy.sin(theta1)
-    _t7 = numpy.sin(theta2)
-    _t8 = _t0*_t5 - _t6*_t7
-    _t9 = _qd_theta1 + _qd_theta2
-    _t10 = _t0*_t6 + _t5*_t7 - 0.5*((_t9)*(_t9))
-    _t11 = _t0*_t8 + _t10*_t7
-    _t12 = 0.5*_t8
-    _t13 = -_t0*_t11 - _t11 + _t12 - 0.5*_t5 + _t7*(_t0*_t10 - _t7*_t8) + _tau_theta1
-    _t14 = 1.0/(_t4)
-    _t15 = _t14*(_t0*_t1 + _t1 + 0.5*((_t7)*(_t7)) - 0.16666666666666666)
-    _t16 = (-_t12 - _t13*_t15 + _tau_theta2)/(-((_t15)*(_t15))*_t4 + 0.3333333333333333)
+    _t1 = -0.5*_t0
+    _t2 = numpy.sin(theta2)
+    _t3 = (-0.5*_t2)*_t2
+    _t4 = _t1 + _t0 - 0.5
+    _t5 = (((_t0*_t0) + (_t2*_t2) + 2.0*_t1*_t0 + 2.0*_t3 + 0.666666666666667) + _t4) + (_t4 + 2.0)
+    _t6 = 0.5*_t0
+    _t7 = 9.81*numpy.cos(theta1)
+    _t8 = 9.81*numpy.sin(theta1) - _qd_theta1*_qd_theta1
+    _t9 = _t7*_t0 - _t8*_t2
+    _t10 = _qd_theta1 + _qd_theta2
+    _t11 = -0.5*_t9
+    _t12 = ((_t7*_t2 + _t8*_t0) - _t10*_t10) - _t10*(-0.5*_t10)
+    _t13 = _t12*_t2 + _t9*_t0
+    _t14 = _tau_theta1 - (((_t11 + _t13*_t0 - (_t12*_t0 - _t9*_t2)*_t2) - 0.5*_t7) + (_t13 + _t7))
+    _t15 = 1.0/_t5
+    _t16 = ((_t6*_t0 - _t3 - 0.16666666666666674) + _t6)*_t15
+    _t17 = ((_tau_theta2 - (_t11 + _t9)) - _t14*_t16)/(-_t5*(_t16*_t16) + 0.33333333333333326)
 
     # Output terms (2 variable of 2; the rest from _FORWARD_DYNAMICS_CONSTANTS)
     qdd[...] = _FORWARD_DYNAMICS_CONSTANTS
-    qdd[:, 0] = _t13*_t14 - _t15*_t16
-    qdd[:, 1] = _t16
+    qdd[:, 0] = _t14*_t15 - _t16*_t17
+    qdd[:, 1] = _t17
 
 
 def kinetic_energy(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1534,19 +1542,18 @@ def _kinetic_energy_one(q: list[float], qd: list[float]) -> numpy.ndarray:
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
 
-    # Intermediate terms (7)
-    _t0 = math.cos(theta2)
-    _t1 = _qd_theta1*_t0
-    _t2 = _qd_theta1 + _t1
+    # Intermediate terms (6)
+    _t0 = -0.5*_qd_theta1
+    _t1 = math.cos(theta2)
+    _t2 = _qd_theta1 + _qd_theta1*_t1
     _t3 = math.sin(theta2)
-    _t4 = _qd_theta1*((_t3)*(_t3))
-    _t5 = _t0*_t2
-    _t6 = _t4 + _t5
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = (_t2*_t1 + _qd_theta1*(_t3*_t3)) + _qd_theta2
 
     # Output terms (1 variable of ; the rest from _KINETIC_ENERGY_CONSTANTS)
     E_kin = _KINETIC_ENERGY_CONSTANTS.copy()
     _E_kin = E_kin.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _E_kin[0] = 0.16666666666666666*((_qd_theta1)*(_qd_theta1)) + 0.5*(_qd_theta1 + _qd_theta2)*(0.3333333333333333*_qd_theta1 - 0.16666666666666666*_qd_theta2 - 0.5*_t4 - 0.5*_t5) + 0.5*(_qd_theta2 + _t6)*(-0.5*_qd_theta1 + 0.5*_qd_theta2 + _t6) + 0.5*((-_t1*_t3 + _t2*_t3)*(-_t1*_t3 + _t2*_t3))
+    _E_kin[0] = (0.5*_qd_theta1*(_qd_theta1 + _t0) + 0.5*_qd_theta1*(0.33333333333333326*_qd_theta1 + _t0)) + (0.5*_t4*(0.33333333333333326*_t4 - 0.5*_t5) + 0.5*_t5*(_t5 - 0.5*_t4) + 0.5*((_t2*_t3 - _qd_theta1*_t1*_t3)*(_t2*_t3 - _qd_theta1*_t1*_t3)))
     return E_kin
 
 
@@ -1556,18 +1563,17 @@ def _kinetic_energy_block(E_kin: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     _qd_theta1 = qd[:, 0]
     _qd_theta2 = qd[:, 1]
 
-    # Intermediate terms (7)
-    _t0 = numpy.cos(theta2)
-    _t1 = _qd_theta1*_t0
-    _t2 = _qd_theta1 + _t1
+    # Intermediate terms (6)
+    _t0 = -0.5*_qd_theta1
+    _t1 = numpy.cos(theta2)
+    _t2 = _qd_theta1 + _qd_theta1*_t1
     _t3 = numpy.sin(theta2)
-    _t4 = _qd_theta1*((_t3)*(_t3))
-    _t5 = _t0*_t2
-    _t6 = _t4 + _t5
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = (_t2*_t1 + _qd_theta1*(_t3*_t3)) + _qd_theta2
 
     # Output terms (1 variable of ; the rest from _KINETIC_ENERGY_CONSTANTS)
     E_kin[...] = _KINETIC_ENERGY_CONSTANTS
-    E_kin[:, ] = 0.16666666666666666*((_qd_theta1)*(_qd_theta1)) + 0.5*(_qd_theta1 + _qd_theta2)*(0.3333333333333333*_qd_theta1 - 0.16666666666666666*_qd_theta2 - 0.5*_t4 - 0.5*_t5) + 0.5*(_qd_theta2 + _t6)*(-0.5*_qd_theta1 + 0.5*_qd_theta2 + _t6) + 0.5*((-_t1*_t3 + _t2*_t3)*(-_t1*_t3 + _t2*_t3))
+    E_kin[:, ] = (0.5*_qd_theta1*(_qd_theta1 + _t0) + 0.5*_qd_theta1*(0.33333333333333326*_qd_theta1 + _t0)) + (0.5*_t4*(0.33333333333333326*_t4 - 0.5*_t5) + 0.5*_t5*(_t5 - 0.5*_t4) + 0.5*((_t2*_t3 - _qd_theta1*_t1*_t3)*(_t2*_t3 - _qd_theta1*_t1*_t3)))
 
 
 def potential_energy(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1611,14 +1617,15 @@ def _potential_energy_one(q: list[float]) -> numpy.ndarray:
     theta1 = q[0]
     theta2 = q[1]
 
-    # Intermediate terms (2)
-    _t0 = -9.81*math.cos(theta1)
-    _t1 = -9.81*math.sin(theta1)
+    # Intermediate terms (3)
+    _t0 = -9.81*math.sin(theta1)
+    _t1 = _t0*math.cos(theta2)
+    _t2 = (-9.81*math.cos(theta1))*math.sin(theta2)
 
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_CONSTANTS)
     E_pot = _POTENTIAL_ENERGY_CONSTANTS.copy()
     _E_pot = E_pot.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _E_pot[0] = -0.5*_t0*math.sin(theta2) - 0.5*_t1*math.cos(theta2) - 1.5*_t1
+    _E_pot[0] = -_t0 - (_t0 + _t1 + _t2) + 0.5*_t0 + 0.5*(_t1 + _t2)
     return E_pot
 
 
@@ -1627,13 +1634,14 @@ def _potential_energy_block(E_pot: numpy.ndarray, q: numpy.ndarray) -> None:
     theta1 = q[:, 0]
     theta2 = q[:, 1]
 
-    # Intermediate terms (2)
-    _t0 = -9.81*numpy.cos(theta1)
-    _t1 = -9.81*numpy.sin(theta1)
+    # Intermediate terms (3)
+    _t0 = -9.81*numpy.sin(theta1)
+    _t1 = _t0*numpy.cos(theta2)
+    _t2 = (-9.81*numpy.cos(theta1))*numpy.sin(theta2)
 
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_CONSTANTS
-    E_pot[:, ] = -0.5*_t0*numpy.sin(theta2) - 0.5*_t1*numpy.cos(theta2) - 1.5*_t1
+    E_pot[:, ] = -_t0 - (_t0 + _t1 + _t2) + 0.5*_t0 + 0.5*(_t1 + _t2)
 
 
 def _inverse_dynamics_partials(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1689,49 +1697,56 @@ def __inverse_dynamics_partials_one(q: list[float], qd: list[float], qdd: list[f
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (31)
-    _t0 = -9.81*math.sin(theta1)
-    _t1 = -((_qd_theta1)*(_qd_theta1)) - _t0
-    _t2 = 9.81*math.cos(theta1)
-    _t3 = _qdd_theta1 + _t2
-    _t4 = _qd_theta1 + _qd_theta2
-    _t5 = _qdd_theta1 + _qdd_theta2
-    _t6 = math.cos(theta2)
-    _t7 = math.sin(theta2)
-    _t8 = _t1*_t6 + _t3*_t7
-    _t9 = -0.5*((_t4)*(_t4)) + _t8
-    _t10 = _t1*_t7
-    _t11 = -_t10 + _t3*_t6 + 0.5*_t5
-    _t12 = _t0*_t7 + _t2*_t6
-    _t13 = -_t10 + _t3*_t6
-    _t14 = -_t7
-    _t15 = _t0*_t6 + _t14*_t2
-    _t16 = -_t8
-    _t17 = 2.0*_qd_theta1
-    _t18 = -_t14*_t17
-    _t19 = 1.0*_t4
-    _t20 = -_t17*_t6 - _t19
-    _t21 = _t12*_t7 + _t15*_t6
-    _t22 = -_t11*_t7 + _t6*_t9
-    _t23 = _t13*_t7 + _t16*_t6 + _t22
-    _t24 = _t18*_t6 + _t20*_t7
-    _t25 = -_t19*_t7
-    _t26 = 0.5*_t15
-    _t27 = 0.5*_t16
-    _t28 = _t7*_t9
-    _t29 = _t11*_t6
-    _t30 = 0.5*_t18
+    # Intermediate terms (38)
+    _t0 = math.sin(theta1)
+    _t1 = 9.81*math.cos(theta1)
+    _t2 = 9.81*_t0 - _qd_theta1*_qd_theta1
+    _t3 = _t1 + _qdd_theta1
+    _t4 = math.cos(theta2)
+    _t5 = _t2*_t4
+    _t6 = math.sin(theta2)
+    _t7 = _t3*_t6
+    _t8 = _t3*_t4 - _t2*_t6
+    _t9 = _qd_theta1 + _qd_theta2
+    _t10 = _qdd_theta1 + _qdd_theta2
+    _t11 = -0.5*_t9
+    _t12 = ((_t5 + _t7) - _t9*_t9) - _t11*_t9
+    _t13 = (_t8 + _t10) - 0.5*_t10
+    _t14 = _t12*_t4
+    _t15 = -_t13*_t6
+    _t16 = _t12*_t6
+    _t17 = _t13*_t4
+    _t18 = -9.81*_t0
+    _t19 = -_qd_theta1
+    _t20 = _t19 + _t19
+    _t21 = _t1*_t4 + _t18*_t6
+    _t22 = -_t6
+    _t23 = _t1*_t22 + _t18*_t4
+    _t24 = -_t5 - _t7
+    _t25 = _t20*_t22
+    _t26 = -_t9
+    _t27 = -0.5*_t23
+    _t28 = -0.5*_t24
+    _t29 = -0.5*_t25
+    _t30 = -_t11
+    _t31 = 0.5*_t9
+    _t32 = _t30 + (_t20*_t4 + _t26 + _t26) + _t31
+    _t33 = _t30 + (_t26 + _t26) + _t31
+    _t34 = _t21*_t6 + _t23*_t4
+    _t35 = _t8*_t6 + _t24*_t4 + _t14 + _t15
+    _t36 = _t32*_t6 + _t25*_t4
+    _t37 = _t33*_t6
 
     # Output terms (7 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
     dtau = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS.copy()
     _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _dtau[0] = 0.5*_t0 + _t14*(_t12*_t6 + _t14*_t15) + _t21*_t6 + _t21 - _t26
-    _dtau[1] = _t14*(_t13*_t6 + _t14*_t16 - _t28 - _t29) - _t22*_t6 + _t23*_t6 + _t23 - _t27 - _t7*(_t28 + _t29)
-    _dtau[2] = _t26
-    _dtau[3] = _t27
-    _dtau[4] = _t14*(_t14*_t18 + _t20*_t6) + _t24*_t6 + _t24 - _t30
-    _dtau[5] = -_t14*_t19*_t6 + _t25*_t6 + _t25
-    _dtau[6] = _t30
+    _dtau[0] = ((_t27 + (_t21*_t4 + _t23*_t22)*_t22 + _t34*_t4) - 0.5*_t18) + (_t34 + _t18)
+    _dtau[1] = (_t28 + (_t8*_t4 + _t24*_t22 - _t16 - _t17)*_t22 + _t35*_t4 - (_t14 + _t15)*_t4 - (_t16 + _t17)*_t6) + _t35
+    _dtau[2] = _t27 + _t23
+    _dtau[3] = _t28 + _t24
+    _dtau[4] = (_t29 + (_t32*_t4 + _t25*_t22)*_t22 + _t36*_t4) + _t36
+    _dtau[5] = (_t33*_t4*_t22 + _t37*_t4) + _t37
+    _dtau[6] = _t29 + _t25
     return dtau
 
 
@@ -1744,48 +1759,55 @@ def __inverse_dynamics_partials_block(dtau: numpy.ndarray, q: numpy.ndarray, qd:
     _qdd_theta1 = qdd[:, 0]
     _qdd_theta2 = qdd[:, 1]
 
-    # Intermediate terms (31)
-    _t0 = -9.81*numpy.sin(theta1)
-    _t1 = -((_qd_theta1)*(_qd_theta1)) - _t0
-    _t2 = 9.81*numpy.cos(theta1)
-    _t3 = _qdd_theta1 + _t2
-    _t4 = _qd_theta1 + _qd_theta2
-    _t5 = _qdd_theta1 + _qdd_theta2
-    _t6 = numpy.cos(theta2)
-    _t7 = numpy.sin(theta2)
-    _t8 = _t1*_t6 + _t3*_t7
-    _t9 = -0.5*((_t4)*(_t4)) + _t8
-    _t10 = _t1*_t7
-    _t11 = -_t10 + _t3*_t6 + 0.5*_t5
-    _t12 = _t0*_t7 + _t2*_t6
-    _t13 = -_t10 + _t3*_t6
-    _t14 = -_t7
-    _t15 = _t0*_t6 + _t14*_t2
-    _t16 = -_t8
-    _t17 = 2.0*_qd_theta1
-    _t18 = -_t14*_t17
-    _t19 = 1.0*_t4
-    _t20 = -_t17*_t6 - _t19
-    _t21 = _t12*_t7 + _t15*_t6
-    _t22 = -_t11*_t7 + _t6*_t9
-    _t23 = _t13*_t7 + _t16*_t6 + _t22
-    _t24 = _t18*_t6 + _t20*_t7
-    _t25 = -_t19*_t7
-    _t26 = 0.5*_t15
-    _t27 = 0.5*_t16
-    _t28 = _t7*_t9
-    _t29 = _t11*_t6
-    _t30 = 0.5*_t18
+    # Intermediate terms (38)
+    _t0 = numpy.sin(theta1)
+    _t1 = 9.81*numpy.cos(theta1)
+    _t2 = 9.81*_t0 - _qd_theta1*_qd_theta1
+    _t3 = _t1 + _qdd_theta1
+    _t4 = numpy.cos(theta2)
+    _t5 = _t2*_t4
+    _t6 = numpy.sin(theta2)
+    _t7 = _t3*_t6
+    _t8 = _t3*_t4 - _t2*_t6
+    _t9 = _qd_theta1 + _qd_theta2
+    _t10 = _qdd_theta1 + _qdd_theta2
+    _t11 = -0.5*_t9
+    _t12 = ((_t5 + _t7) - _t9*_t9) - _t11*_t9
+    _t13 = (_t8 + _t10) - 0.5*_t10
+    _t14 = _t12*_t4
+    _t15 = -_t13*_t6
+    _t16 = _t12*_t6
+    _t17 = _t13*_t4
+    _t18 = -9.81*_t0
+    _t19 = -_qd_theta1
+    _t20 = _t19 + _t19
+    _t21 = _t1*_t4 + _t18*_t6
+    _t22 = -_t6
+    _t23 = _t1*_t22 + _t18*_t4
+    _t24 = -_t5 - _t7
+    _t25 = _t20*_t22
+    _t26 = -_t9
+    _t27 = -0.5*_t23
+    _t28 = -0.5*_t24
+    _t29 = -0.5*_t25
+    _t30 = -_t11
+    _t31 = 0.5*_t9
+    _t32 = _t30 + (_t20*_t4 + _t26 + _t26) + _t31
+    _t33 = _t30 + (_t26 + _t26) + _t31
+    _t34 = _t21*_t6 + _t23*_t4
+    _t35 = _t8*_t6 + _t24*_t4 + _t14 + _t15
+    _t36 = _t32*_t6 + _t25*_t4
+    _t37 = _t33*_t6
 
     # Output terms (7 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
     dtau[...] = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS
-    dtau[:, 0, 0, 0] = 0.5*_t0 + _t14*(_t12*_t6 + _t14*_t15) + _t21*_t6 + _t21 - _t26
-    dtau[:, 0, 0, 1] = _t14*(_t13*_t6 + _t14*_t16 - _t28 - _t29) - _t22*_t6 + _t23*_t6 + _t23 - _t27 - _t7*(_t28 + _t29)
-    dtau[:, 0, 1, 0] = _t26
-    dtau[:, 0, 1, 1] = _t27
-    dtau[:, 1, 0, 0] = _t14*(_t14*_t18 + _t20*_t6) + _t24*_t6 + _t24 - _t30
-    dtau[:, 1, 0, 1] = -_t14*_t19*_t6 + _t25*_t6 + _t25
-    dtau[:, 1, 1, 0] = _t30
+    dtau[:, 0, 0, 0] = ((_t27 + (_t21*_t4 + _t23*_t22)*_t22 + _t34*_t4) - 0.5*_t18) + (_t34 + _t18)
+    dtau[:, 0, 0, 1] = (_t28 + (_t8*_t4 + _t24*_t22 - _t16 - _t17)*_t22 + _t35*_t4 - (_t14 + _t15)*_t4 - (_t16 + _t17)*_t6) + _t35
+    dtau[:, 0, 1, 0] = _t27 + _t23
+    dtau[:, 0, 1, 1] = _t28 + _t24
+    dtau[:, 1, 0, 0] = (_t29 + (_t32*_t4 + _t25*_t22)*_t22 + _t36*_t4) + _t36
+    dtau[:, 1, 0, 1] = (_t33*_t4*_t22 + _t37*_t4) + _t37
+    dtau[:, 1, 1, 0] = _t29 + _t25
 
 
 def rigid_body_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1842,22 +1864,22 @@ def _rigid_body_dynamics_one(q: list[float], qd: list[float], qdd: list[float]) 
     _qdd_theta2 = qdd[1]
 
     # Intermediate terms (11)
-    _t0 = -((_qd_theta1)*(_qd_theta1)) + 9.81*math.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*math.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = math.cos(theta2)
-    _t5 = math.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3
-    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
-    _t8 = _t0*_t4 + _t1*_t5 - 0.5*((_t2)*(_t2))
-    _t9 = -0.5*_t3 + _t6
-    _t10 = _t4*_t9 + _t5*_t8
+    _t0 = 9.81*math.sin(theta1) - _qd_theta1*_qd_theta1
+    _t1 = 9.81*math.cos(theta1) + _qdd_theta1
+    _t2 = math.cos(theta2)
+    _t3 = math.sin(theta2)
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = _qdd_theta1 + _qdd_theta2
+    _t6 = (_t1*_t2 - _t0*_t3) + _t5
+    _t7 = 0.33333333333333326*_t5 - 0.5*_t6
+    _t8 = ((_t0*_t2 + _t1*_t3) - _t4*_t4) - (-0.5*_t4)*_t4
+    _t9 = _t6 - 0.5*_t5
+    _t10 = _t8*_t3 + _t9*_t2
 
     # Output terms (2 variable of 2; the rest from _RIGID_BODY_DYNAMICS_CONSTANTS)
     tau_rb = _RIGID_BODY_DYNAMICS_CONSTANTS.copy()
     _tau_rb = tau_rb.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau_rb[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    _tau_rb[0] = ((_t7 + _t10*_t2 - (_t8*_t2 - _t9*_t3)*_t3) + 0.33333333333333326*_qdd_theta1 - 0.5*_t1) + (_t10 + _t1 - 0.5*_qdd_theta1)
     _tau_rb[1] = _t7 + _t9
     return tau_rb
 
@@ -1872,21 +1894,21 @@ def _rigid_body_dynamics_block(tau_rb: numpy.ndarray, q: numpy.ndarray, qd: nump
     _qdd_theta2 = qdd[:, 1]
 
     # Intermediate terms (11)
-    _t0 = -((_qd_theta1)*(_qd_theta1)) + 9.81*numpy.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*numpy.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = numpy.cos(theta2)
-    _t5 = numpy.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3
-    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
-    _t8 = _t0*_t4 + _t1*_t5 - 0.5*((_t2)*(_t2))
-    _t9 = -0.5*_t3 + _t6
-    _t10 = _t4*_t9 + _t5*_t8
+    _t0 = 9.81*numpy.sin(theta1) - _qd_theta1*_qd_theta1
+    _t1 = 9.81*numpy.cos(theta1) + _qdd_theta1
+    _t2 = numpy.cos(theta2)
+    _t3 = numpy.sin(theta2)
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = _qdd_theta1 + _qdd_theta2
+    _t6 = (_t1*_t2 - _t0*_t3) + _t5
+    _t7 = 0.33333333333333326*_t5 - 0.5*_t6
+    _t8 = ((_t0*_t2 + _t1*_t3) - _t4*_t4) - (-0.5*_t4)*_t4
+    _t9 = _t6 - 0.5*_t5
+    _t10 = _t8*_t3 + _t9*_t2
 
     # Output terms (2 variable of 2; the rest from _RIGID_BODY_DYNAMICS_CONSTANTS)
     tau_rb[...] = _RIGID_BODY_DYNAMICS_CONSTANTS
-    tau_rb[:, 0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    tau_rb[:, 0] = ((_t7 + _t10*_t2 - (_t8*_t2 - _t9*_t3)*_t3) + 0.33333333333333326*_qdd_theta1 - 0.5*_t1) + (_t10 + _t1 - 0.5*_qdd_theta1)
     tau_rb[:, 1] = _t7 + _t9
 
 
@@ -1940,20 +1962,20 @@ def _nonlinear_effects_one(q: list[float], qd: list[float]) -> numpy.ndarray:
 
     # Intermediate terms (9)
     _t0 = 9.81*math.cos(theta1)
-    _t1 = -((_qd_theta1)*(_qd_theta1)) + 9.81*math.sin(theta1)
+    _t1 = 9.81*math.sin(theta1) - _qd_theta1*_qd_theta1
     _t2 = math.cos(theta2)
     _t3 = math.sin(theta2)
     _t4 = _t0*_t2 - _t1*_t3
     _t5 = _qd_theta1 + _qd_theta2
-    _t6 = _t0*_t3 + _t1*_t2 - 0.5*((_t5)*(_t5))
-    _t7 = _t2*_t4 + _t3*_t6
-    _t8 = 0.5*_t4
+    _t6 = -0.5*_t4
+    _t7 = ((_t1*_t2 + _t0*_t3) - _t5*_t5) - (-0.5*_t5)*_t5
+    _t8 = _t7*_t3 + _t4*_t2
 
     # Output terms (2 variable of 2; the rest from _NONLINEAR_EFFECTS_CONSTANTS)
     h = _NONLINEAR_EFFECTS_CONSTANTS.copy()
     _h = h.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _h[0] = 0.5*_t0 + _t2*_t7 - _t3*(_t2*_t6 - _t3*_t4) + _t7 - _t8
-    _h[1] = _t8
+    _h[0] = ((_t6 + _t8*_t2 - (_t7*_t2 - _t4*_t3)*_t3) - 0.5*_t0) + (_t8 + _t0)
+    _h[1] = _t6 + _t4
     return h
 
 
@@ -1966,19 +1988,19 @@ def _nonlinear_effects_block(h: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarr
 
     # Intermediate terms (9)
     _t0 = 9.81*numpy.cos(theta1)
-    _t1 = -((_qd_theta1)*(_qd_theta1)) + 9.81*numpy.sin(theta1)
+    _t1 = 9.81*numpy.sin(theta1) - _qd_theta1*_qd_theta1
     _t2 = numpy.cos(theta2)
     _t3 = numpy.sin(theta2)
     _t4 = _t0*_t2 - _t1*_t3
     _t5 = _qd_theta1 + _qd_theta2
-    _t6 = _t0*_t3 + _t1*_t2 - 0.5*((_t5)*(_t5))
-    _t7 = _t2*_t4 + _t3*_t6
-    _t8 = 0.5*_t4
+    _t6 = -0.5*_t4
+    _t7 = ((_t1*_t2 + _t0*_t3) - _t5*_t5) - (-0.5*_t5)*_t5
+    _t8 = _t7*_t3 + _t4*_t2
 
     # Output terms (2 variable of 2; the rest from _NONLINEAR_EFFECTS_CONSTANTS)
     h[...] = _NONLINEAR_EFFECTS_CONSTANTS
-    h[:, 0] = 0.5*_t0 + _t2*_t7 - _t3*(_t2*_t6 - _t3*_t4) + _t7 - _t8
-    h[:, 1] = _t8
+    h[:, 0] = ((_t6 + _t8*_t2 - (_t7*_t2 - _t4*_t3)*_t3) - 0.5*_t0) + (_t8 + _t0)
+    h[:, 1] = _t6 + _t4
 
 
 def friction_smooth(qd: ArrayLike, epsilon: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2099,22 +2121,22 @@ def _inverse_dynamics_smooth_one(q: list[float], qd: list[float], qdd: list[floa
     _qdd_theta2 = qdd[1]
 
     # Intermediate terms (11)
-    _t0 = -((_qd_theta1)*(_qd_theta1)) + 9.81*math.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*math.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = math.cos(theta2)
-    _t5 = math.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3
-    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
-    _t8 = _t0*_t4 + _t1*_t5 - 0.5*((_t2)*(_t2))
-    _t9 = -0.5*_t3 + _t6
-    _t10 = _t4*_t9 + _t5*_t8
+    _t0 = 9.81*math.sin(theta1) - _qd_theta1*_qd_theta1
+    _t1 = 9.81*math.cos(theta1) + _qdd_theta1
+    _t2 = math.cos(theta2)
+    _t3 = math.sin(theta2)
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = _qdd_theta1 + _qdd_theta2
+    _t6 = (_t1*_t2 - _t0*_t3) + _t5
+    _t7 = 0.33333333333333326*_t5 - 0.5*_t6
+    _t8 = ((_t0*_t2 + _t1*_t3) - _t4*_t4) - (-0.5*_t4)*_t4
+    _t9 = _t6 - 0.5*_t5
+    _t10 = _t8*_t3 + _t9*_t2
 
     # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_SMOOTH_CONSTANTS)
     tau = _INVERSE_DYNAMICS_SMOOTH_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    _tau[0] = ((_t7 + _t10*_t2 - (_t8*_t2 - _t9*_t3)*_t3) + 0.33333333333333326*_qdd_theta1 - 0.5*_t1) + (_t10 + _t1 - 0.5*_qdd_theta1)
     _tau[1] = _t7 + _t9
     return tau
 
@@ -2129,21 +2151,21 @@ def _inverse_dynamics_smooth_block(tau: numpy.ndarray, q: numpy.ndarray, qd: num
     _qdd_theta2 = qdd[:, 1]
 
     # Intermediate terms (11)
-    _t0 = -((_qd_theta1)*(_qd_theta1)) + 9.81*numpy.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*numpy.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = numpy.cos(theta2)
-    _t5 = numpy.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3
-    _t7 = 0.3333333333333333*_t3 - 0.5*_t6
-    _t8 = _t0*_t4 + _t1*_t5 - 0.5*((_t2)*(_t2))
-    _t9 = -0.5*_t3 + _t6
-    _t10 = _t4*_t9 + _t5*_t8
+    _t0 = 9.81*numpy.sin(theta1) - _qd_theta1*_qd_theta1
+    _t1 = 9.81*numpy.cos(theta1) + _qdd_theta1
+    _t2 = numpy.cos(theta2)
+    _t3 = numpy.sin(theta2)
+    _t4 = _qd_theta1 + _qd_theta2
+    _t5 = _qdd_theta1 + _qdd_theta2
+    _t6 = (_t1*_t2 - _t0*_t3) + _t5
+    _t7 = 0.33333333333333326*_t5 - 0.5*_t6
+    _t8 = ((_t0*_t2 + _t1*_t3) - _t4*_t4) - (-0.5*_t4)*_t4
+    _t9 = _t6 - 0.5*_t5
+    _t10 = _t8*_t3 + _t9*_t2
 
     # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_SMOOTH_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_SMOOTH_CONSTANTS
-    tau[:, 0] = -0.16666666666666666*_qdd_theta1 + 0.5*_t1 + _t10*_t4 + _t10 - _t5*(_t4*_t8 - _t5*_t9) + _t7
+    tau[:, 0] = ((_t7 + _t10*_t2 - (_t8*_t2 - _t9*_t3)*_t3) + 0.33333333333333326*_qdd_theta1 - 0.5*_t1) + (_t10 + _t1 - 0.5*_qdd_theta1)
     tau[:, 1] = _t7 + _t9
 
 
@@ -2200,58 +2222,57 @@ def _regressor_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.n
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (27)
-    _t0 = 9.81*math.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*math.cos(theta1)
-    _t2 = math.cos(theta2)
-    _t3 = _qd_theta1*_t2
-    _t4 = _qd_theta1 + _t3
-    _t5 = math.sin(theta2)
-    _t6 = -_t3*_t5 + _t4*_t5
-    _t7 = _qd_theta1 + _qd_theta2
-    _t8 = _qd_theta1*((_t5)*(_t5)) + _qd_theta2 + _t2*_t4
-    _t9 = _qdd_theta1 + _qdd_theta2
-    _t10 = -_t0
-    _t11 = -_qdd_theta1*_t5 - _t10
-    _t12 = _qdd_theta1*_t2 + _t1
-    _t13 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t11*_t2 + _t12*_t5 - _t7*_t8
-    _t14 = -_qd_theta2*_t6 + _qdd_theta2 - _t11*_t5 + _t12*_t2 + _t6*_t7
-    _t15 = _t13*_t5 + _t14*_t2
-    _t16 = -((_t7)*(_t7))
-    _t17 = _t2*_t9
-    _t18 = _t16*_t5 + _t17
-    _t19 = _t5*_t9
-    _t20 = _t16*_t2 - _t19
-    _t21 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
-    _t22 = 0.5*((_t21)*(_t21))
-    _t23 = 0.5*_t21
+    # Intermediate terms (26)
+    _t0 = _qd_theta1*_qd_theta1
+    _t1 = -(_qd_theta1*_qd_theta1)
+    _t2 = 9.81*math.sin(theta1) + _t0 + _t1
+    _t3 = 9.81*math.cos(theta1) + _qdd_theta1
+    _t4 = math.cos(theta2)
+    _t5 = _qd_theta1 + _qd_theta1*_t4
+    _t6 = math.sin(theta2)
+    _t7 = _t5*_t6 - _qd_theta1*_t4*_t6
+    _t8 = _t2 - _qdd_theta1*_t6
+    _t9 = _t3 + _qdd_theta1*_t4
+    _t10 = _qd_theta1 + _qd_theta2
+    _t11 = (_t5*_t4 + _qd_theta1*(_t6*_t6)) + _qd_theta2
+    _t12 = _qdd_theta1 + _qdd_theta2
+    _t13 = ((_t8*_t4 + _t9*_t6) + _t11*_qd_theta2 - _t10*_qd_theta2) - _t10*_t11
+    _t14 = ((_t9*_t4 - _t8*_t6) + _qdd_theta2 - _t7*_qd_theta2) + _t7*_t10
+    _t15 = -(_t10*_t10)
+    _t16 = -_t13
+    _t17 = _t13*_t6 + _t14*_t4
+    _t18 = _t15*_t4 - _t12*_t6
+    _t19 = _t12*_t4
+    _t20 = _t15*_t6
+    _t21 = _t19 + _t20
+    _t22 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
+    _t23 = 0.5*(_t22*_t22)
     _t24 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
-    _t25 = 0.5*((_t24)*(_t24))
-    _t26 = 0.5*_t24
+    _t25 = 0.5*(_t24*_t24)
 
     # Output terms (20 variable of 2x28; the rest from _REGRESSOR_CONSTANTS)
     Y = _REGRESSOR_CONSTANTS.copy()
     _Y = Y.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _Y[0] = _t1
-    _Y[1] = _qdd_theta1 + _t1
-    _Y[2] = _t10
+    _Y[0] = _t3
+    _Y[1] = _t3 + _qdd_theta1
+    _Y[2] = -(_t2 - _t0) + _t1
     _Y[9] = _qdd_theta1
-    _Y[10] = _t15*_t2 + _t15 - _t5*(_t13*_t2 - _t14*_t5)
-    _Y[11] = _t14 + _t18*_t2 + _t18 - _t5*(_t16*_t2 - _t19)
-    _Y[12] = -_t13 + _t2*_t20 + _t20 - _t5*(-_t16*_t5 - _t17)
-    _Y[19] = _t9
+    _Y[10] = (_t17*_t4 - (_t13*_t4 - _t14*_t6)*_t6) + _t17
+    _Y[11] = (_t14 + _t21*_t4 - _t18*_t6) + _t21
+    _Y[12] = (_t16 + _t18*_t4 - (-_t19 - _t20)*_t6) + _t18
+    _Y[19] = _t12
     _Y[20] = _qdd_theta1
     _Y[21] = _qd_theta1
-    _Y[22] = _t22 + _t23
-    _Y[23] = _t22 - _t23
+    _Y[22] = _t23 + 0.5*_t22
+    _Y[23] = _t23 - 0.5*_t22
     _Y[38] = _t14
-    _Y[39] = _t14 + _t9
-    _Y[40] = -_t13 + _t16
-    _Y[47] = _t9
+    _Y[39] = _t14 + _t12
+    _Y[40] = _t16 + _t15
+    _Y[47] = _t12
     _Y[52] = _qdd_theta2
     _Y[53] = _qd_theta2
-    _Y[54] = _t25 + _t26
-    _Y[55] = _t25 - _t26
+    _Y[54] = _t25 + 0.5*_t24
+    _Y[55] = _t25 - 0.5*_t24
     return Y
 
 
@@ -2264,57 +2285,56 @@ def _regressor_block(Y: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd:
     _qdd_theta1 = qdd[:, 0]
     _qdd_theta2 = qdd[:, 1]
 
-    # Intermediate terms (27)
-    _t0 = 9.81*numpy.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*numpy.cos(theta1)
-    _t2 = numpy.cos(theta2)
-    _t3 = _qd_theta1*_t2
-    _t4 = _qd_theta1 + _t3
-    _t5 = numpy.sin(theta2)
-    _t6 = -_t3*_t5 + _t4*_t5
-    _t7 = _qd_theta1 + _qd_theta2
-    _t8 = _qd_theta1*((_t5)*(_t5)) + _qd_theta2 + _t2*_t4
-    _t9 = _qdd_theta1 + _qdd_theta2
-    _t10 = -_t0
-    _t11 = -_qdd_theta1*_t5 - _t10
-    _t12 = _qdd_theta1*_t2 + _t1
-    _t13 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t11*_t2 + _t12*_t5 - _t7*_t8
-    _t14 = -_qd_theta2*_t6 + _qdd_theta2 - _t11*_t5 + _t12*_t2 + _t6*_t7
-    _t15 = _t13*_t5 + _t14*_t2
-    _t16 = -((_t7)*(_t7))
-    _t17 = _t2*_t9
-    _t18 = _t16*_t5 + _t17
-    _t19 = _t5*_t9
-    _t20 = _t16*_t2 - _t19
-    _t21 = numpy.sign(_qd_theta1)
-    _t22 = 0.5*((_t21)*(_t21))
-    _t23 = 0.5*_t21
+    # Intermediate terms (26)
+    _t0 = _qd_theta1*_qd_theta1
+    _t1 = -(_qd_theta1*_qd_theta1)
+    _t2 = 9.81*numpy.sin(theta1) + _t0 + _t1
+    _t3 = 9.81*numpy.cos(theta1) + _qdd_theta1
+    _t4 = numpy.cos(theta2)
+    _t5 = _qd_theta1 + _qd_theta1*_t4
+    _t6 = numpy.sin(theta2)
+    _t7 = _t5*_t6 - _qd_theta1*_t4*_t6
+    _t8 = _t2 - _qdd_theta1*_t6
+    _t9 = _t3 + _qdd_theta1*_t4
+    _t10 = _qd_theta1 + _qd_theta2
+    _t11 = (_t5*_t4 + _qd_theta1*(_t6*_t6)) + _qd_theta2
+    _t12 = _qdd_theta1 + _qdd_theta2
+    _t13 = ((_t8*_t4 + _t9*_t6) + _t11*_qd_theta2 - _t10*_qd_theta2) - _t10*_t11
+    _t14 = ((_t9*_t4 - _t8*_t6) + _qdd_theta2 - _t7*_qd_theta2) + _t7*_t10
+    _t15 = -(_t10*_t10)
+    _t16 = -_t13
+    _t17 = _t13*_t6 + _t14*_t4
+    _t18 = _t15*_t4 - _t12*_t6
+    _t19 = _t12*_t4
+    _t20 = _t15*_t6
+    _t21 = _t19 + _t20
+    _t22 = numpy.sign(_qd_theta1)
+    _t23 = 0.5*(_t22*_t22)
     _t24 = numpy.sign(_qd_theta2)
-    _t25 = 0.5*((_t24)*(_t24))
-    _t26 = 0.5*_t24
+    _t25 = 0.5*(_t24*_t24)
 
     # Output terms (20 variable of 2x28; the rest from _REGRESSOR_CONSTANTS)
     Y[...] = _REGRESSOR_CONSTANTS
-    Y[:, 0, 0] = _t1
-    Y[:, 0, 1] = _qdd_theta1 + _t1
-    Y[:, 0, 2] = _t10
+    Y[:, 0, 0] = _t3
+    Y[:, 0, 1] = _t3 + _qdd_theta1
+    Y[:, 0, 2] = -(_t2 - _t0) + _t1
     Y[:, 0, 9] = _qdd_theta1
-    Y[:, 0, 10] = _t15*_t2 + _t15 - _t5*(_t13*_t2 - _t14*_t5)
-    Y[:, 0, 11] = _t14 + _t18*_t2 + _t18 - _t5*(_t16*_t2 - _t19)
-    Y[:, 0, 12] = -_t13 + _t2*_t20 + _t20 - _t5*(-_t16*_t5 - _t17)
-    Y[:, 0, 19] = _t9
+    Y[:, 0, 10] = (_t17*_t4 - (_t13*_t4 - _t14*_t6)*_t6) + _t17
+    Y[:, 0, 11] = (_t14 + _t21*_t4 - _t18*_t6) + _t21
+    Y[:, 0, 12] = (_t16 + _t18*_t4 - (-_t19 - _t20)*_t6) + _t18
+    Y[:, 0, 19] = _t12
     Y[:, 0, 20] = _qdd_theta1
     Y[:, 0, 21] = _qd_theta1
-    Y[:, 0, 22] = _t22 + _t23
-    Y[:, 0, 23] = _t22 - _t23
+    Y[:, 0, 22] = _t23 + 0.5*_t22
+    Y[:, 0, 23] = _t23 - 0.5*_t22
     Y[:, 1, 10] = _t14
-    Y[:, 1, 11] = _t14 + _t9
-    Y[:, 1, 12] = -_t13 + _t16
-    Y[:, 1, 19] = _t9
+    Y[:, 1, 11] = _t14 + _t12
+    Y[:, 1, 12] = _t16 + _t15
+    Y[:, 1, 19] = _t12
     Y[:, 1, 24] = _qdd_theta2
     Y[:, 1, 25] = _qd_theta2
-    Y[:, 1, 26] = _t25 + _t26
-    Y[:, 1, 27] = _t25 - _t26
+    Y[:, 1, 26] = _t25 + 0.5*_t24
+    Y[:, 1, 27] = _t25 - 0.5*_t24
 
 
 def base_regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2370,53 +2390,51 @@ def _base_regressor_one(q: list[float], qd: list[float], qdd: list[float]) -> nu
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (26)
-    _t0 = 9.81*math.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*math.cos(theta1)
-    _t2 = math.cos(theta2)
-    _t3 = _qd_theta1*_t2
-    _t4 = _qd_theta1 + _t3
-    _t5 = math.sin(theta2)
-    _t6 = -_t3*_t5 + _t4*_t5
-    _t7 = _qd_theta1 + _qd_theta2
-    _t8 = _qd_theta1*((_t5)*(_t5)) + _qd_theta2 + _t2*_t4
-    _t9 = _qdd_theta1 + _qdd_theta2
-    _t10 = -_t0
-    _t11 = -_qdd_theta1*_t5 - _t10
-    _t12 = _qdd_theta1*_t2 + _t1
-    _t13 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t11*_t2 + _t12*_t5 - _t7*_t8
-    _t14 = -_qd_theta2*_t6 + _qdd_theta2 - _t11*_t5 + _t12*_t2 + _t6*_t7
-    _t15 = -((_t7)*(_t7))
-    _t16 = _t2*_t9
-    _t17 = _t15*_t5 + _t16
-    _t18 = _t5*_t9
-    _t19 = _t15*_t2 - _t18
+    # Intermediate terms (24)
+    _t0 = _qd_theta1*_qd_theta1
+    _t1 = -(_qd_theta1*_qd_theta1)
+    _t2 = 9.81*math.sin(theta1) + _t0 + _t1
+    _t3 = 9.81*math.cos(theta1) + _qdd_theta1
+    _t4 = math.cos(theta2)
+    _t5 = _qd_theta1 + _qd_theta1*_t4
+    _t6 = math.sin(theta2)
+    _t7 = _t5*_t6 - _qd_theta1*_t4*_t6
+    _t8 = _t2 - _qdd_theta1*_t6
+    _t9 = _t3 + _qdd_theta1*_t4
+    _t10 = _qd_theta1 + _qd_theta2
+    _t11 = (_t5*_t4 + _qd_theta1*(_t6*_t6)) + _qd_theta2
+    _t12 = _qdd_theta1 + _qdd_theta2
+    _t13 = ((_t9*_t4 - _t8*_t6) + _qdd_theta2 - _t7*_qd_theta2) + _t7*_t10
+    _t14 = -(_t10*_t10)
+    _t15 = -(((_t8*_t4 + _t9*_t6) + _t11*_qd_theta2 - _t10*_qd_theta2) - _t10*_t11)
+    _t16 = _t14*_t4 - _t12*_t6
+    _t17 = _t12*_t4
+    _t18 = _t14*_t6
+    _t19 = _t17 + _t18
     _t20 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
-    _t21 = 0.5*((_t20)*(_t20))
-    _t22 = 0.5*_t20
-    _t23 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
-    _t24 = 0.5*((_t23)*(_t23))
-    _t25 = 0.5*_t23
+    _t21 = 0.5*(_t20*_t20)
+    _t22 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
+    _t23 = 0.5*(_t22*_t22)
 
     # Output terms (16 variable of 2x13; the rest from _BASE_REGRESSOR_CONSTANTS)
     Y_b = _BASE_REGRESSOR_CONSTANTS.copy()
     _Y_b = Y_b.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _Y_b[0] = _qdd_theta1 + _t1
-    _Y_b[1] = _t10
+    _Y_b[0] = _t3 + _qdd_theta1
+    _Y_b[1] = -(_t2 - _t0) + _t1
     _Y_b[2] = _qdd_theta1
-    _Y_b[3] = _t14 + _t17*_t2 + _t17 - _t5*(_t15*_t2 - _t18)
-    _Y_b[4] = -_t13 + _t19*_t2 + _t19 - _t5*(-_t15*_t5 - _t16)
-    _Y_b[5] = _t9
+    _Y_b[3] = (_t13 + _t19*_t4 - _t16*_t6) + _t19
+    _Y_b[4] = (_t15 + _t16*_t4 - (-_t17 - _t18)*_t6) + _t16
+    _Y_b[5] = _t12
     _Y_b[6] = _qd_theta1
-    _Y_b[7] = _t21 + _t22
-    _Y_b[8] = _t21 - _t22
-    _Y_b[16] = _t14 + _t9
-    _Y_b[17] = -_t13 + _t15
-    _Y_b[18] = _t9
+    _Y_b[7] = _t21 + 0.5*_t20
+    _Y_b[8] = _t21 - 0.5*_t20
+    _Y_b[16] = _t13 + _t12
+    _Y_b[17] = _t15 + _t14
+    _Y_b[18] = _t12
     _Y_b[22] = _qdd_theta2
     _Y_b[23] = _qd_theta2
-    _Y_b[24] = _t24 + _t25
-    _Y_b[25] = _t24 - _t25
+    _Y_b[24] = _t23 + 0.5*_t22
+    _Y_b[25] = _t23 - 0.5*_t22
     return Y_b
 
 
@@ -2429,52 +2447,50 @@ def _base_regressor_block(Y_b: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarra
     _qdd_theta1 = qdd[:, 0]
     _qdd_theta2 = qdd[:, 1]
 
-    # Intermediate terms (26)
-    _t0 = 9.81*numpy.sin(theta1)
-    _t1 = _qdd_theta1 + 9.81*numpy.cos(theta1)
-    _t2 = numpy.cos(theta2)
-    _t3 = _qd_theta1*_t2
-    _t4 = _qd_theta1 + _t3
-    _t5 = numpy.sin(theta2)
-    _t6 = -_t3*_t5 + _t4*_t5
-    _t7 = _qd_theta1 + _qd_theta2
-    _t8 = _qd_theta1*((_t5)*(_t5)) + _qd_theta2 + _t2*_t4
-    _t9 = _qdd_theta1 + _qdd_theta2
-    _t10 = -_t0
-    _t11 = -_qdd_theta1*_t5 - _t10
-    _t12 = _qdd_theta1*_t2 + _t1
-    _t13 = -_qd_theta2*_t7 + _qd_theta2*_t8 + _t11*_t2 + _t12*_t5 - _t7*_t8
-    _t14 = -_qd_theta2*_t6 + _qdd_theta2 - _t11*_t5 + _t12*_t2 + _t6*_t7
-    _t15 = -((_t7)*(_t7))
-    _t16 = _t2*_t9
-    _t17 = _t15*_t5 + _t16
-    _t18 = _t5*_t9
-    _t19 = _t15*_t2 - _t18
+    # Intermediate terms (24)
+    _t0 = _qd_theta1*_qd_theta1
+    _t1 = -(_qd_theta1*_qd_theta1)
+    _t2 = 9.81*numpy.sin(theta1) + _t0 + _t1
+    _t3 = 9.81*numpy.cos(theta1) + _qdd_theta1
+    _t4 = numpy.cos(theta2)
+    _t5 = _qd_theta1 + _qd_theta1*_t4
+    _t6 = numpy.sin(theta2)
+    _t7 = _t5*_t6 - _qd_theta1*_t4*_t6
+    _t8 = _t2 - _qdd_theta1*_t6
+    _t9 = _t3 + _qdd_theta1*_t4
+    _t10 = _qd_theta1 + _qd_theta2
+    _t11 = (_t5*_t4 + _qd_theta1*(_t6*_t6)) + _qd_theta2
+    _t12 = _qdd_theta1 + _qdd_theta2
+    _t13 = ((_t9*_t4 - _t8*_t6) + _qdd_theta2 - _t7*_qd_theta2) + _t7*_t10
+    _t14 = -(_t10*_t10)
+    _t15 = -(((_t8*_t4 + _t9*_t6) + _t11*_qd_theta2 - _t10*_qd_theta2) - _t10*_t11)
+    _t16 = _t14*_t4 - _t12*_t6
+    _t17 = _t12*_t4
+    _t18 = _t14*_t6
+    _t19 = _t17 + _t18
     _t20 = numpy.sign(_qd_theta1)
-    _t21 = 0.5*((_t20)*(_t20))
-    _t22 = 0.5*_t20
-    _t23 = numpy.sign(_qd_theta2)
-    _t24 = 0.5*((_t23)*(_t23))
-    _t25 = 0.5*_t23
+    _t21 = 0.5*(_t20*_t20)
+    _t22 = numpy.sign(_qd_theta2)
+    _t23 = 0.5*(_t22*_t22)
 
     # Output terms (16 variable of 2x13; the rest from _BASE_REGRESSOR_CONSTANTS)
     Y_b[...] = _BASE_REGRESSOR_CONSTANTS
-    Y_b[:, 0, 0] = _qdd_theta1 + _t1
-    Y_b[:, 0, 1] = _t10
+    Y_b[:, 0, 0] = _t3 + _qdd_theta1
+    Y_b[:, 0, 1] = -(_t2 - _t0) + _t1
     Y_b[:, 0, 2] = _qdd_theta1
-    Y_b[:, 0, 3] = _t14 + _t17*_t2 + _t17 - _t5*(_t15*_t2 - _t18)
-    Y_b[:, 0, 4] = -_t13 + _t19*_t2 + _t19 - _t5*(-_t15*_t5 - _t16)
-    Y_b[:, 0, 5] = _t9
+    Y_b[:, 0, 3] = (_t13 + _t19*_t4 - _t16*_t6) + _t19
+    Y_b[:, 0, 4] = (_t15 + _t16*_t4 - (-_t17 - _t18)*_t6) + _t16
+    Y_b[:, 0, 5] = _t12
     Y_b[:, 0, 6] = _qd_theta1
-    Y_b[:, 0, 7] = _t21 + _t22
-    Y_b[:, 0, 8] = _t21 - _t22
-    Y_b[:, 1, 3] = _t14 + _t9
-    Y_b[:, 1, 4] = -_t13 + _t15
-    Y_b[:, 1, 5] = _t9
+    Y_b[:, 0, 7] = _t21 + 0.5*_t20
+    Y_b[:, 0, 8] = _t21 - 0.5*_t20
+    Y_b[:, 1, 3] = _t13 + _t12
+    Y_b[:, 1, 4] = _t15 + _t14
+    Y_b[:, 1, 5] = _t12
     Y_b[:, 1, 9] = _qdd_theta2
     Y_b[:, 1, 10] = _qd_theta2
-    Y_b[:, 1, 11] = _t24 + _t25
-    Y_b[:, 1, 12] = _t24 - _t25
+    Y_b[:, 1, 11] = _t23 + 0.5*_t22
+    Y_b[:, 1, 12] = _t23 - 0.5*_t22
 
 
 def base_parameters(pi: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3219,30 +3235,26 @@ def _inverse_dynamics_parametric_one(q: list[float], qd: list[float], qdd: list[
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (17)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*math.sin(theta1)
-    _t1 = _qdd_theta1*a1 + 9.81*math.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = math.cos(theta2)
-    _t5 = math.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
-    _t7 = -a2 + lc2
-    _t8 = _t6*m2
-    _t9 = _t3*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t7*_t8
-    _t10 = ((_t2)*(_t2))
-    _t11 = _t7*m2
-    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
-    _t13 = _t11*_t3 + _t8
-    _t14 = _t12*_t5 + _t13*_t4
-    _t15 = _t1*m1
-    _t16 = -a1 + lc1
+    # Intermediate terms (13)
+    _t0 = 9.81*math.sin(theta1) - _qd_theta1*_qd_theta1*a1
+    _t1 = 9.81*math.cos(theta1) + _qdd_theta1*a1
+    _t2 = lc1 - a1
+    _t3 = math.cos(theta2)
+    _t4 = math.sin(theta2)
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _qdd_theta1 + _qdd_theta2
+    _t7 = (_t1*_t3 - _t0*_t4) + _t6*a2
+    _t8 = lc2 - a2
+    _t9 = _t6*(I2 + m2*(a2*a2) + m2*(lc2*lc2) - 2.0*a2*lc2*m2) + _t7*m2*_t8
+    _t10 = ((_t0*_t3 + _t1*_t4) - _t5*a2*_t5)*m2 - _t5*m2*_t8*_t5
+    _t11 = _t7*m2 + _t6*m2*_t8
+    _t12 = _t10*_t4 + _t11*_t3
 
     # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS)
     tau = _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
-    _tau[1] = _t13*a2 + _t9
+    _tau[0] = ((_t9 + _t12*a2*_t3 - (_t10*_t3 - _t11*_t4)*a2*_t4) + _qdd_theta1*(I1 + m1*(a1*a1) + m1*(lc1*lc1) - 2.0*a1*lc1*m1) + _t1*m1*_t2) + (_t12 + _t1*m1 + _qdd_theta1*m1*_t2)*a1
+    _tau[1] = _t9 + _t11*a2
     return tau
 
 
@@ -3263,29 +3275,25 @@ def _inverse_dynamics_parametric_block(tau: numpy.ndarray, q: numpy.ndarray, qd:
     I1 = params[:, 6]
     I2 = params[:, 7]
 
-    # Intermediate terms (17)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*numpy.sin(theta1)
-    _t1 = _qdd_theta1*a1 + 9.81*numpy.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = numpy.cos(theta2)
-    _t5 = numpy.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
-    _t7 = -a2 + lc2
-    _t8 = _t6*m2
-    _t9 = _t3*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t7*_t8
-    _t10 = ((_t2)*(_t2))
-    _t11 = _t7*m2
-    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
-    _t13 = _t11*_t3 + _t8
-    _t14 = _t12*_t5 + _t13*_t4
-    _t15 = _t1*m1
-    _t16 = -a1 + lc1
+    # Intermediate terms (13)
+    _t0 = 9.81*numpy.sin(theta1) - _qd_theta1*_qd_theta1*a1
+    _t1 = 9.81*numpy.cos(theta1) + _qdd_theta1*a1
+    _t2 = lc1 - a1
+    _t3 = numpy.cos(theta2)
+    _t4 = numpy.sin(theta2)
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _qdd_theta1 + _qdd_theta2
+    _t7 = (_t1*_t3 - _t0*_t4) + _t6*a2
+    _t8 = lc2 - a2
+    _t9 = _t6*(I2 + m2*(a2*a2) + m2*(lc2*lc2) - 2.0*a2*lc2*m2) + _t7*m2*_t8
+    _t10 = ((_t0*_t3 + _t1*_t4) - _t5*a2*_t5)*m2 - _t5*m2*_t8*_t5
+    _t11 = _t7*m2 + _t6*m2*_t8
+    _t12 = _t10*_t4 + _t11*_t3
 
     # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS
-    tau[:, 0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
-    tau[:, 1] = _t13*a2 + _t9
+    tau[:, 0] = ((_t9 + _t12*a2*_t3 - (_t10*_t3 - _t11*_t4)*a2*_t4) + _qdd_theta1*(I1 + m1*(a1*a1) + m1*(lc1*lc1) - 2.0*a1*lc1*m1) + _t1*m1*_t2) + (_t12 + _t1*m1 + _qdd_theta1*m1*_t2)*a1
+    tau[:, 1] = _t9 + _t11*a2
 
 
 def mass_matrix_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3341,31 +3349,28 @@ def _mass_matrix_parametric_one(q: list[float], params: list[float]) -> numpy.nd
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (16)
-    _t0 = math.cos(theta2)
-    _t1 = -a2 + lc2
-    _t2 = _t1*m2
-    _t3 = _t0*_t2
-    _t4 = a2*m2
-    _t5 = _t0*_t4 + _t3 + m1*(-a1 + lc1)
-    _t6 = _t1*_t4
-    _t7 = ((a2)*(a2))*m2
-    _t8 = I2 - 2.0*_t4*lc2 + _t7 + ((lc2)*(lc2))*m2
-    _t9 = _t6 + _t8
-    _t10 = _t2 + _t4
-    _t11 = _t0*_t10
-    _t12 = ((math.sin(theta2))*(math.sin(theta2)))
-    _t13 = _t10*a2
-    _t14 = _t0*a2
-    _t15 = _t11*_t14 + _t11*a1 + _t12*_t13 + _t9
+    # Intermediate terms (13)
+    _t0 = lc2 - a2
+    _t1 = math.cos(theta2)
+    _t2 = m2*_t0*_t1
+    _t3 = math.sin(theta2)
+    _t4 = (a2*a2)
+    _t5 = m2*_t4
+    _t6 = m2*(lc2*lc2)
+    _t7 = -2.0*a2*lc2*m2
+    _t8 = _t2 + m1*(lc1 - a1) + a2*m2*_t1
+    _t9 = I2 + _t5 + _t6 + a2*m2*_t0 + _t7
+    _t10 = a2*m2 + m2*_t0
+    _t11 = _t10*_t1
+    _t12 = (_t9 + _t11*a2*_t1 - (-_t10*_t3)*a2*_t3) + _t11*a1
 
     # Output terms (4 variable of 2x2; the rest from _MASS_MATRIX_PARAMETRIC_CONSTANTS)
     M = _MASS_MATRIX_PARAMETRIC_CONSTANTS.copy()
     _M = M.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _M[0] = I1 + ((_t0)*(_t0))*_t7 + 2.0*_t12*_t6 + _t12*_t7 + 2.0*_t14*_t3 + _t5*a1 + _t8 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + a1*(_t5 + a1*(m1 + m2)) + ((lc1)*(lc1))*m1
-    _M[1] = _t15
-    _M[2] = _t15
-    _M[3] = _t13 + _t9
+    _M[0] = ((I1 + I2 + m1*(a1*a1) + m1*(lc1*lc1) + _t5 + _t6 + m2*_t4*(_t1*_t1) + m2*_t4*(_t3*_t3) - 2.0*a1*lc1*m1 + _t7 + 2.0*_t2*a2*_t1 + 2.0*m2*_t0*_t3*a2*_t3) + _t8*a1) + (_t8 + (m1 + m2)*a1)*a1
+    _M[1] = _t12
+    _M[2] = _t12
+    _M[3] = _t9 + _t10*a2
     return M
 
 
@@ -3381,30 +3386,27 @@ def _mass_matrix_parametric_block(M: numpy.ndarray, q: numpy.ndarray, params: nu
     I1 = params[:, 6]
     I2 = params[:, 7]
 
-    # Intermediate terms (16)
-    _t0 = numpy.cos(theta2)
-    _t1 = -a2 + lc2
-    _t2 = _t1*m2
-    _t3 = _t0*_t2
-    _t4 = a2*m2
-    _t5 = _t0*_t4 + _t3 + m1*(-a1 + lc1)
-    _t6 = _t1*_t4
-    _t7 = ((a2)*(a2))*m2
-    _t8 = I2 - 2.0*_t4*lc2 + _t7 + ((lc2)*(lc2))*m2
-    _t9 = _t6 + _t8
-    _t10 = _t2 + _t4
-    _t11 = _t0*_t10
-    _t12 = ((numpy.sin(theta2))*(numpy.sin(theta2)))
-    _t13 = _t10*a2
-    _t14 = _t0*a2
-    _t15 = _t11*_t14 + _t11*a1 + _t12*_t13 + _t9
+    # Intermediate terms (13)
+    _t0 = lc2 - a2
+    _t1 = numpy.cos(theta2)
+    _t2 = m2*_t0*_t1
+    _t3 = numpy.sin(theta2)
+    _t4 = (a2*a2)
+    _t5 = m2*_t4
+    _t6 = m2*(lc2*lc2)
+    _t7 = -2.0*a2*lc2*m2
+    _t8 = _t2 + m1*(lc1 - a1) + a2*m2*_t1
+    _t9 = I2 + _t5 + _t6 + a2*m2*_t0 + _t7
+    _t10 = a2*m2 + m2*_t0
+    _t11 = _t10*_t1
+    _t12 = (_t9 + _t11*a2*_t1 - (-_t10*_t3)*a2*_t3) + _t11*a1
 
     # Output terms (4 variable of 2x2; the rest from _MASS_MATRIX_PARAMETRIC_CONSTANTS)
     M[...] = _MASS_MATRIX_PARAMETRIC_CONSTANTS
-    M[:, 0, 0] = I1 + ((_t0)*(_t0))*_t7 + 2.0*_t12*_t6 + _t12*_t7 + 2.0*_t14*_t3 + _t5*a1 + _t8 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + a1*(_t5 + a1*(m1 + m2)) + ((lc1)*(lc1))*m1
-    M[:, 0, 1] = _t15
-    M[:, 1, 0] = _t15
-    M[:, 1, 1] = _t13 + _t9
+    M[:, 0, 0] = ((I1 + I2 + m1*(a1*a1) + m1*(lc1*lc1) + _t5 + _t6 + m2*_t4*(_t1*_t1) + m2*_t4*(_t3*_t3) - 2.0*a1*lc1*m1 + _t7 + 2.0*_t2*a2*_t1 + 2.0*m2*_t0*_t3*a2*_t3) + _t8*a1) + (_t8 + (m1 + m2)*a1)*a1
+    M[:, 0, 1] = _t12
+    M[:, 1, 0] = _t12
+    M[:, 1, 1] = _t9 + _t10*a2
 
 
 def coriolis_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3461,29 +3463,27 @@ def _coriolis_parametric_one(q: list[float], qd: list[float], params: list[float
     m2 = params[3]
     lc2 = params[5]
 
-    # Intermediate terms (15)
-    _t0 = a2*m2
-    _t1 = -a2 + lc2
-    _t2 = _t1*m2
-    _t3 = _t0 + _t2
-    _t4 = math.sin(theta2)
-    _t5 = -_t2*_t4
-    _t6 = _t0*_t4
-    _t7 = _t5 - _t6
-    _t8 = math.cos(theta2)
-    _t9 = _t8*a2
-    _t10 = 2.0*_t1*_t6*_t8 + 2.0*_t5*_t9 + 2.0*_t7*a1
-    _t11 = _t3*_t4
-    _t12 = -_t11
-    _t13 = 0.5*_t10
-    _t14 = _qd_theta1*_t13
+    # Intermediate terms (13)
+    _t0 = lc2 - a2
+    _t1 = math.cos(theta2)
+    _t2 = math.sin(theta2)
+    _t3 = m2*_t0*_t2
+    _t4 = m2*_t0*_t1*a2*_t2
+    _t5 = a2*m2 + m2*_t0
+    _t6 = -_t5*_t2
+    _t7 = _t5*_t1
+    _t8 = -_t3
+    _t9 = (_t8 - a2*m2*_t2)*a1
+    _t10 = ((-2.0*_t4 + 2.0*_t8*a2*_t1 + 2.0*_t4 + 2.0*_t3*a2*_t1) + _t9) + _t9
+    _t11 = _t6*a2*_t1
+    _t12 = _t10*_qd_theta1
 
     # Output terms (3 variable of 2x2; the rest from _CORIOLIS_PARAMETRIC_CONSTANTS)
     C = _CORIOLIS_PARAMETRIC_CONSTANTS.copy()
     _C = C.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _C[0] = _qd_theta2*_t13
-    _C[1] = _qd_theta2*(_t11*_t9 + _t12*_t9 + _t12*a1) + _t14
-    _C[2] = -_t14
+    _C[0] = 0.5*_t10*_qd_theta2
+    _C[1] = ((_t11 - (-_t7)*a2*_t2 - _t11 - _t7*a2*_t2) + _t6*a1)*_qd_theta2 + 0.5*_t12
+    _C[2] = -0.5*_t12
     return C
 
 
@@ -3497,28 +3497,26 @@ def _coriolis_parametric_block(C: numpy.ndarray, q: numpy.ndarray, qd: numpy.nda
     m2 = params[:, 3]
     lc2 = params[:, 5]
 
-    # Intermediate terms (15)
-    _t0 = a2*m2
-    _t1 = -a2 + lc2
-    _t2 = _t1*m2
-    _t3 = _t0 + _t2
-    _t4 = numpy.sin(theta2)
-    _t5 = -_t2*_t4
-    _t6 = _t0*_t4
-    _t7 = _t5 - _t6
-    _t8 = numpy.cos(theta2)
-    _t9 = _t8*a2
-    _t10 = 2.0*_t1*_t6*_t8 + 2.0*_t5*_t9 + 2.0*_t7*a1
-    _t11 = _t3*_t4
-    _t12 = -_t11
-    _t13 = 0.5*_t10
-    _t14 = _qd_theta1*_t13
+    # Intermediate terms (13)
+    _t0 = lc2 - a2
+    _t1 = numpy.cos(theta2)
+    _t2 = numpy.sin(theta2)
+    _t3 = m2*_t0*_t2
+    _t4 = m2*_t0*_t1*a2*_t2
+    _t5 = a2*m2 + m2*_t0
+    _t6 = -_t5*_t2
+    _t7 = _t5*_t1
+    _t8 = -_t3
+    _t9 = (_t8 - a2*m2*_t2)*a1
+    _t10 = ((-2.0*_t4 + 2.0*_t8*a2*_t1 + 2.0*_t4 + 2.0*_t3*a2*_t1) + _t9) + _t9
+    _t11 = _t6*a2*_t1
+    _t12 = _t10*_qd_theta1
 
     # Output terms (3 variable of 2x2; the rest from _CORIOLIS_PARAMETRIC_CONSTANTS)
     C[...] = _CORIOLIS_PARAMETRIC_CONSTANTS
-    C[:, 0, 0] = _qd_theta2*_t13
-    C[:, 0, 1] = _qd_theta2*(_t11*_t9 + _t12*_t9 + _t12*a1) + _t14
-    C[:, 1, 0] = -_t14
+    C[:, 0, 0] = 0.5*_t10*_qd_theta2
+    C[:, 0, 1] = ((_t11 - (-_t7)*a2*_t2 - _t11 - _t7*a2*_t2) + _t6*a1)*_qd_theta2 + 0.5*_t12
+    C[:, 1, 0] = -0.5*_t12
 
 
 def gravity_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3573,23 +3571,22 @@ def _gravity_parametric_one(q: list[float], params: list[float]) -> numpy.ndarra
     lc1 = params[4]
     lc2 = params[5]
 
-    # Intermediate terms (10)
+    # Intermediate terms (9)
     _t0 = 9.81*math.sin(theta1)
     _t1 = 9.81*math.cos(theta1)
-    _t2 = math.sin(theta2)
-    _t3 = math.cos(theta2)
-    _t4 = -_t0*_t2 + _t1*_t3
-    _t5 = _t4*m2
-    _t6 = _t5*(-a2 + lc2)
-    _t7 = m2*(_t0*_t3 + _t1*_t2)
-    _t8 = _t2*_t7 + _t3*_t5
-    _t9 = _t1*m1
+    _t2 = math.cos(theta2)
+    _t3 = math.sin(theta2)
+    _t4 = _t1*_t2 - _t0*_t3
+    _t5 = _t4*m2*(lc2 - a2)
+    _t6 = (_t0*_t2 + _t1*_t3)*m2
+    _t7 = _t4*m2
+    _t8 = _t6*_t3 + _t7*_t2
 
     # Output terms (2 variable of 2; the rest from _GRAVITY_PARAMETRIC_CONSTANTS)
     g = _GRAVITY_PARAMETRIC_CONSTANTS.copy()
     _g = g.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _g[0] = -_t2*a2*(-_t2*_t5 + _t3*_t7) + _t3*_t8*a2 + _t6 + _t9*(-a1 + lc1) + a1*(_t8 + _t9)
-    _g[1] = _t5*a2 + _t6
+    _g[0] = ((_t5 + _t8*a2*_t2 - (_t6*_t2 - _t7*_t3)*a2*_t3) + _t1*m1*(lc1 - a1)) + (_t8 + _t1*m1)*a1
+    _g[1] = _t5 + _t7*a2
     return g
 
 
@@ -3604,22 +3601,21 @@ def _gravity_parametric_block(g: numpy.ndarray, q: numpy.ndarray, params: numpy.
     lc1 = params[:, 4]
     lc2 = params[:, 5]
 
-    # Intermediate terms (10)
+    # Intermediate terms (9)
     _t0 = 9.81*numpy.sin(theta1)
     _t1 = 9.81*numpy.cos(theta1)
-    _t2 = numpy.sin(theta2)
-    _t3 = numpy.cos(theta2)
-    _t4 = -_t0*_t2 + _t1*_t3
-    _t5 = _t4*m2
-    _t6 = _t5*(-a2 + lc2)
-    _t7 = m2*(_t0*_t3 + _t1*_t2)
-    _t8 = _t2*_t7 + _t3*_t5
-    _t9 = _t1*m1
+    _t2 = numpy.cos(theta2)
+    _t3 = numpy.sin(theta2)
+    _t4 = _t1*_t2 - _t0*_t3
+    _t5 = _t4*m2*(lc2 - a2)
+    _t6 = (_t0*_t2 + _t1*_t3)*m2
+    _t7 = _t4*m2
+    _t8 = _t6*_t3 + _t7*_t2
 
     # Output terms (2 variable of 2; the rest from _GRAVITY_PARAMETRIC_CONSTANTS)
     g[...] = _GRAVITY_PARAMETRIC_CONSTANTS
-    g[:, 0] = -_t2*a2*(-_t2*_t5 + _t3*_t7) + _t3*_t8*a2 + _t6 + _t9*(-a1 + lc1) + a1*(_t8 + _t9)
-    g[:, 1] = _t5*a2 + _t6
+    g[:, 0] = ((_t5 + _t8*a2*_t2 - (_t6*_t2 - _t7*_t3)*a2*_t3) + _t1*m1*(lc1 - a1)) + (_t8 + _t1*m1)*a1
+    g[:, 1] = _t5 + _t7*a2
 
 
 def friction_parametric(qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3747,44 +3743,39 @@ def _forward_dynamics_parametric_one(q: list[float], qd: list[float], tau: list[
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (31)
-    _t0 = math.cos(theta2)
-    _t1 = -a2 + lc2
-    _t2 = _t1*m2
-    _t3 = _t0*_t2
-    _t4 = m1*(-a1 + lc1)
-    _t5 = a2*m2
-    _t6 = _t0*_t5 + _t3 + _t4
-    _t7 = ((a2)*(a2))*m2
-    _t8 = I2 - 2.0*_t5*lc2 + _t7 + ((lc2)*(lc2))*m2
-    _t9 = math.sin(theta2)
-    _t10 = ((_t9)*(_t9))
-    _t11 = _t0*a2
-    _t12 = _t1*_t5
-    _t13 = I1 + ((_t0)*(_t0))*_t7 + 2.0*_t10*_t12 + _t10*_t7 + 2.0*_t11*_t3 + _t6*a1 + _t8 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + a1*(_t6 + a1*(m1 + m2)) + ((lc1)*(lc1))*m1
-    _t14 = _t12 + _t8
-    _t15 = _t2 + _t5
-    _t16 = _t0*_t15
-    _t17 = 9.81*math.cos(theta1)
-    _t18 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*math.sin(theta1)
-    _t19 = _t0*_t17 - _t18*_t9
-    _t20 = _qd_theta1 + _qd_theta2
-    _t21 = _t19*_t2
-    _t22 = ((_t20)*(_t20))
-    _t23 = -_t2*_t22 + m2*(_t0*_t18 + _t17*_t9 - _t22*a2)
-    _t24 = _t19*m2
-    _t25 = _t0*_t24 + _t23*_t9
-    _t26 = -_t11*_t25 - _t17*_t4 - _t21 + _t9*a2*(_t0*_t23 - _t24*_t9) + _tau_theta1 - a1*(_t17*m1 + _t25)
-    _t27 = 1.0/(_t13)
-    _t28 = _t15*a2
-    _t29 = _t27*(_t10*_t28 + _t11*_t16 + _t14 + _t16*a1)
-    _t30 = (-_t21 - _t24*a2 - _t26*_t29 + _tau_theta2)/(-_t13*((_t29)*(_t29)) + _t14 + _t28)
+    # Intermediate terms (26)
+    _t0 = lc2 - a2
+    _t1 = math.cos(theta2)
+    _t2 = m2*_t0*_t1
+    _t3 = math.sin(theta2)
+    _t4 = (a2*a2)
+    _t5 = m2*_t4
+    _t6 = m2*(lc2*lc2)
+    _t7 = -2.0*a2*lc2*m2
+    _t8 = lc1 - a1
+    _t9 = _t2 + m1*_t8 + a2*m2*_t1
+    _t10 = ((I1 + I2 + m1*(a1*a1) + m1*(lc1*lc1) + _t5 + _t6 + m2*_t4*(_t1*_t1) + m2*_t4*(_t3*_t3) - 2.0*a1*lc1*m1 + _t7 + 2.0*_t2*a2*_t1 + 2.0*m2*_t0*_t3*a2*_t3) + _t9*a1) + (_t9 + (m1 + m2)*a1)*a1
+    _t11 = I2 + _t5 + _t6 + a2*m2*_t0 + _t7
+    _t12 = a2*m2 + m2*_t0
+    _t13 = _t12*_t1
+    _t14 = 9.81*math.cos(theta1)
+    _t15 = 9.81*math.sin(theta1) - _qd_theta1*_qd_theta1*a1
+    _t16 = _t14*_t1 - _t15*_t3
+    _t17 = _qd_theta1 + _qd_theta2
+    _t18 = _t16*m2*_t0
+    _t19 = ((_t14*_t3 + _t15*_t1) - _t17*_t17*a2)*m2 - _t17*_t17*m2*_t0
+    _t20 = _t16*m2
+    _t21 = _t19*_t3 + _t20*_t1
+    _t22 = _tau_theta1 - (((_t18 + _t21*a2*_t1 - (_t19*_t1 - _t20*_t3)*a2*_t3) + _t14*m1*_t8) + (_t21 + _t14*m1)*a1)
+    _t23 = 1.0/_t10
+    _t24 = ((_t11 + _t13*a2*_t1 - (-_t12*_t3)*a2*_t3) + _t13*a1)*_t23
+    _t25 = ((_tau_theta2 - (_t18 + _t20*a2)) - _t22*_t24)/((_t11 + _t12*a2) - _t10*(_t24*_t24))
 
     # Output terms (2 variable of 2; the rest from _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS)
     qdd = _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS.copy()
     _qdd = qdd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _qdd[0] = _t26*_t27 - _t29*_t30
-    _qdd[1] = _t30
+    _qdd[0] = _t22*_t23 - _t24*_t25
+    _qdd[1] = _t25
     return qdd
 
 
@@ -3805,43 +3796,38 @@ def _forward_dynamics_parametric_block(qdd: numpy.ndarray, q: numpy.ndarray, qd:
     I1 = params[:, 6]
     I2 = params[:, 7]
 
-    # Intermediate terms (31)
-    _t0 = numpy.cos(theta2)
-    _t1 = -a2 + lc2
-    _t2 = _t1*m2
-    _t3 = _t0*_t2
-    _t4 = m1*(-a1 + lc1)
-    _t5 = a2*m2
-    _t6 = _t0*_t5 + _t3 + _t4
-    _t7 = ((a2)*(a2))*m2
-    _t8 = I2 - 2.0*_t5*lc2 + _t7 + ((lc2)*(lc2))*m2
-    _t9 = numpy.sin(theta2)
-    _t10 = ((_t9)*(_t9))
-    _t11 = _t0*a2
-    _t12 = _t1*_t5
-    _t13 = I1 + ((_t0)*(_t0))*_t7 + 2.0*_t10*_t12 + _t10*_t7 + 2.0*_t11*_t3 + _t6*a1 + _t8 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + a1*(_t6 + a1*(m1 + m2)) + ((lc1)*(lc1))*m1
-    _t14 = _t12 + _t8
-    _t15 = _t2 + _t5
-    _t16 = _t0*_t15
-    _t17 = 9.81*numpy.cos(theta1)
-    _t18 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*numpy.sin(theta1)
-    _t19 = _t0*_t17 - _t18*_t9
-    _t20 = _qd_theta1 + _qd_theta2
-    _t21 = _t19*_t2
-    _t22 = ((_t20)*(_t20))
-    _t23 = -_t2*_t22 + m2*(_t0*_t18 + _t17*_t9 - _t22*a2)
-    _t24 = _t19*m2
-    _t25 = _t0*_t24 + _t23*_t9
-    _t26 = -_t11*_t25 - _t17*_t4 - _t21 + _t9*a2*(_t0*_t23 - _t24*_t9) + _tau_theta1 - a1*(_t17*m1 + _t25)
-    _t27 = 1.0/(_t13)
-    _t28 = _t15*a2
-    _t29 = _t27*(_t10*_t28 + _t11*_t16 + _t14 + _t16*a1)
-    _t30 = (-_t21 - _t24*a2 - _t26*_t29 + _tau_theta2)/(-_t13*((_t29)*(_t29)) + _t14 + _t28)
+    # Intermediate terms (26)
+    _t0 = lc2 - a2
+    _t1 = numpy.cos(theta2)
+    _t2 = m2*_t0*_t1
+    _t3 = numpy.sin(theta2)
+    _t4 = (a2*a2)
+    _t5 = m2*_t4
+    _t6 = m2*(lc2*lc2)
+    _t7 = -2.0*a2*lc2*m2
+    _t8 = lc1 - a1
+    _t9 = _t2 + m1*_t8 + a2*m2*_t1
+    _t10 = ((I1 + I2 + m1*(a1*a1) + m1*(lc1*lc1) + _t5 + _t6 + m2*_t4*(_t1*_t1) + m2*_t4*(_t3*_t3) - 2.0*a1*lc1*m1 + _t7 + 2.0*_t2*a2*_t1 + 2.0*m2*_t0*_t3*a2*_t3) + _t9*a1) + (_t9 + (m1 + m2)*a1)*a1
+    _t11 = I2 + _t5 + _t6 + a2*m2*_t0 + _t7
+    _t12 = a2*m2 + m2*_t0
+    _t13 = _t12*_t1
+    _t14 = 9.81*numpy.cos(theta1)
+    _t15 = 9.81*numpy.sin(theta1) - _qd_theta1*_qd_theta1*a1
+    _t16 = _t14*_t1 - _t15*_t3
+    _t17 = _qd_theta1 + _qd_theta2
+    _t18 = _t16*m2*_t0
+    _t19 = ((_t14*_t3 + _t15*_t1) - _t17*_t17*a2)*m2 - _t17*_t17*m2*_t0
+    _t20 = _t16*m2
+    _t21 = _t19*_t3 + _t20*_t1
+    _t22 = _tau_theta1 - (((_t18 + _t21*a2*_t1 - (_t19*_t1 - _t20*_t3)*a2*_t3) + _t14*m1*_t8) + (_t21 + _t14*m1)*a1)
+    _t23 = 1.0/_t10
+    _t24 = ((_t11 + _t13*a2*_t1 - (-_t12*_t3)*a2*_t3) + _t13*a1)*_t23
+    _t25 = ((_tau_theta2 - (_t18 + _t20*a2)) - _t22*_t24)/((_t11 + _t12*a2) - _t10*(_t24*_t24))
 
     # Output terms (2 variable of 2; the rest from _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS)
     qdd[...] = _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS
-    qdd[:, 0] = _t26*_t27 - _t29*_t30
-    qdd[:, 1] = _t30
+    qdd[:, 0] = _t22*_t23 - _t24*_t25
+    qdd[:, 1] = _t25
 
 
 def kinetic_energy_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3902,24 +3888,20 @@ def _kinetic_energy_parametric_one(q: list[float], qd: list[float], params: list
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (12)
+    # Intermediate terms (8)
     _t0 = _qd_theta1*a1
-    _t1 = -a1 + lc1
-    _t2 = _t0*m1
-    _t3 = math.cos(theta2)
-    _t4 = _qd_theta1*a2
-    _t5 = _t3*_t4
-    _t6 = _t0 + _t5
-    _t7 = math.sin(theta2)
-    _t8 = _qd_theta2*a2 + _t3*_t6 + _t4*((_t7)*(_t7))
-    _t9 = _t8*m2
-    _t10 = _qd_theta1 + _qd_theta2
-    _t11 = -a2 + lc2
+    _t1 = lc1 - a1
+    _t2 = math.cos(theta2)
+    _t3 = _t0 + _qd_theta1*a2*_t2
+    _t4 = math.sin(theta2)
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = (_t3*_t2 + _qd_theta1*a2*(_t4*_t4)) + _qd_theta2*a2
+    _t7 = lc2 - a2
 
     # Output terms (1 variable of ; the rest from _KINETIC_ENERGY_PARAMETRIC_CONSTANTS)
     E_kin = _KINETIC_ENERGY_PARAMETRIC_CONSTANTS.copy()
     _E_kin = E_kin.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _E_kin[0] = 0.5*_qd_theta1*(_qd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t1*_t2) + 0.5*_t0*(_qd_theta1*_t1*m1 + _t2) + 0.5*_t10*(_t10*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t11*_t9) + 0.5*_t8*(_t10*_t11*m2 + _t9) + 0.5*m2*((-_t5*_t7 + _t6*_t7)*(-_t5*_t7 + _t6*_t7))
+    _E_kin[0] = (0.5*_t0*(_t0*m1 + _qd_theta1*m1*_t1) + 0.5*_qd_theta1*(_qd_theta1*(I1 + m1*(a1*a1) + m1*(lc1*lc1) - 2.0*a1*lc1*m1) + _t0*m1*_t1)) + (0.5*_t5*(_t5*(I2 + m2*(a2*a2) + m2*(lc2*lc2) - 2.0*a2*lc2*m2) + _t6*m2*_t7) + 0.5*_t6*(_t6*m2 + _t5*m2*_t7) + 0.5*m2*((_t3*_t4 - _qd_theta1*a2*_t2*_t4)*(_t3*_t4 - _qd_theta1*a2*_t2*_t4)))
     return E_kin
 
 
@@ -3937,23 +3919,19 @@ def _kinetic_energy_parametric_block(E_kin: numpy.ndarray, q: numpy.ndarray, qd:
     I1 = params[:, 6]
     I2 = params[:, 7]
 
-    # Intermediate terms (12)
+    # Intermediate terms (8)
     _t0 = _qd_theta1*a1
-    _t1 = -a1 + lc1
-    _t2 = _t0*m1
-    _t3 = numpy.cos(theta2)
-    _t4 = _qd_theta1*a2
-    _t5 = _t3*_t4
-    _t6 = _t0 + _t5
-    _t7 = numpy.sin(theta2)
-    _t8 = _qd_theta2*a2 + _t3*_t6 + _t4*((_t7)*(_t7))
-    _t9 = _t8*m2
-    _t10 = _qd_theta1 + _qd_theta2
-    _t11 = -a2 + lc2
+    _t1 = lc1 - a1
+    _t2 = numpy.cos(theta2)
+    _t3 = _t0 + _qd_theta1*a2*_t2
+    _t4 = numpy.sin(theta2)
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = (_t3*_t2 + _qd_theta1*a2*(_t4*_t4)) + _qd_theta2*a2
+    _t7 = lc2 - a2
 
     # Output terms (1 variable of ; the rest from _KINETIC_ENERGY_PARAMETRIC_CONSTANTS)
     E_kin[...] = _KINETIC_ENERGY_PARAMETRIC_CONSTANTS
-    E_kin[:, ] = 0.5*_qd_theta1*(_qd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t1*_t2) + 0.5*_t0*(_qd_theta1*_t1*m1 + _t2) + 0.5*_t10*(_t10*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t11*_t9) + 0.5*_t8*(_t10*_t11*m2 + _t9) + 0.5*m2*((-_t5*_t7 + _t6*_t7)*(-_t5*_t7 + _t6*_t7))
+    E_kin[:, ] = (0.5*_t0*(_t0*m1 + _qd_theta1*m1*_t1) + 0.5*_qd_theta1*(_qd_theta1*(I1 + m1*(a1*a1) + m1*(lc1*lc1) - 2.0*a1*lc1*m1) + _t0*m1*_t1)) + (0.5*_t5*(_t5*(I2 + m2*(a2*a2) + m2*(lc2*lc2) - 2.0*a2*lc2*m2) + _t6*m2*_t7) + 0.5*_t6*(_t6*m2 + _t5*m2*_t7) + 0.5*m2*((_t3*_t4 - _qd_theta1*a2*_t2*_t4)*(_t3*_t4 - _qd_theta1*a2*_t2*_t4)))
 
 
 def potential_energy_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4009,17 +3987,17 @@ def _potential_energy_parametric_one(q: list[float], params: list[float]) -> num
     lc2 = params[5]
 
     # Intermediate terms (6)
-    _t0 = 9.81*math.sin(theta1)
-    _t1 = -_t0*a1
-    _t2 = -_t0
+    _t0 = math.sin(theta1)
+    _t1 = -9.81*a1*_t0
+    _t2 = -9.81*_t0
     _t3 = -9.81*math.cos(theta1)
-    _t4 = _t2*math.cos(theta2)
-    _t5 = _t3*math.sin(theta2)
+    _t4 = math.cos(theta2)
+    _t5 = math.sin(theta2)
 
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS)
     E_pot = _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS.copy()
     _E_pot = E_pot.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _E_pot[0] = -_t1*m1 - _t2*m1*(-a1 + lc1) - m2*(_t4 + _t5)*(-a2 + lc2) - m2*(_t1 + _t4*a2 + _t5*a2)
+    _E_pot[0] = -_t1*m1 - (_t1 + _t2*a2*_t4 + _t3*a2*_t5)*m2 - _t2*m1*(lc1 - a1) - (_t2*_t4 + _t3*_t5)*m2*(lc2 - a2)
     return E_pot
 
 
@@ -4035,16 +4013,16 @@ def _potential_energy_parametric_block(E_pot: numpy.ndarray, q: numpy.ndarray, p
     lc2 = params[:, 5]
 
     # Intermediate terms (6)
-    _t0 = 9.81*numpy.sin(theta1)
-    _t1 = -_t0*a1
-    _t2 = -_t0
+    _t0 = numpy.sin(theta1)
+    _t1 = -9.81*a1*_t0
+    _t2 = -9.81*_t0
     _t3 = -9.81*numpy.cos(theta1)
-    _t4 = _t2*numpy.cos(theta2)
-    _t5 = _t3*numpy.sin(theta2)
+    _t4 = numpy.cos(theta2)
+    _t5 = numpy.sin(theta2)
 
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS
-    E_pot[:, ] = -_t1*m1 - _t2*m1*(-a1 + lc1) - m2*(_t4 + _t5)*(-a2 + lc2) - m2*(_t1 + _t4*a2 + _t5*a2)
+    E_pot[:, ] = -_t1*m1 - (_t1 + _t2*a2*_t4 + _t3*a2*_t5)*m2 - _t2*m1*(lc1 - a1) - (_t2*_t4 + _t3*_t5)*m2*(lc2 - a2)
 
 
 def _inverse_dynamics_partials_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4109,62 +4087,66 @@ def __inverse_dynamics_partials_parametric_one(q: list[float], qd: list[float], 
     lc1 = params[4]
     lc2 = params[5]
 
-    # Intermediate terms (44)
-    _t0 = _qd_theta1*a1
-    _t1 = -9.81*math.sin(theta1)
-    _t2 = -_qd_theta1*_t0 - _t1
-    _t3 = 9.81*math.cos(theta1)
-    _t4 = _qdd_theta1*a1 + _t3
-    _t5 = _qd_theta1 + _qd_theta2
-    _t6 = _qdd_theta1 + _qdd_theta2
-    _t7 = m2*(-a2 + lc2)
-    _t8 = _t5*_t7
-    _t9 = _t5*a2
-    _t10 = math.cos(theta2)
-    _t11 = math.sin(theta2)
-    _t12 = _t10*_t2 + _t11*_t4
-    _t13 = -_t5*_t8 + m2*(_t12 - _t5*_t9)
-    _t14 = _t11*_t2
-    _t15 = _t6*_t7 + m2*(_t10*_t4 - _t14 + _t6*a2)
-    _t16 = -2.0*_t0
-    _t17 = -_t11
-    _t18 = _t1*_t10 + _t17*_t3
-    _t19 = -_t12
-    _t20 = _t16*_t17
-    _t21 = _t18*_t7
-    _t22 = _t19*_t7
-    _t23 = _t20*_t7
-    _t24 = m2*(_t1*_t11 + _t10*_t3)
-    _t25 = m2*(_t10*_t4 - _t14)
-    _t26 = 2.0*_t9
-    _t27 = _t5*_t7 + _t8
-    _t28 = -_t27 + m2*(_t10*_t16 - _t26)
-    _t29 = -_t26*m2 - _t27
-    _t30 = _t18*m2
-    _t31 = _t19*m2
-    _t32 = _t20*m2
-    _t33 = _t10*_t30 + _t11*_t24
-    _t34 = _t10*_t13 - _t11*_t15
-    _t35 = _t10*_t31 + _t11*_t25 + _t34
-    _t36 = _t10*_t32 + _t11*_t28
-    _t37 = _t11*_t29
-    _t38 = _t11*a2
-    _t39 = -_t38
-    _t40 = _t10*a2
-    _t41 = _t1*m1
-    _t42 = _t11*_t13
-    _t43 = _t10*_t15
+    # Intermediate terms (48)
+    _t0 = math.sin(theta1)
+    _t1 = 9.81*math.cos(theta1)
+    _t2 = _qd_theta1*a1
+    _t3 = 9.81*_t0 - _qd_theta1*_t2
+    _t4 = _t1 + _qdd_theta1*a1
+    _t5 = math.cos(theta2)
+    _t6 = _t3*_t5
+    _t7 = math.sin(theta2)
+    _t8 = _t4*_t7
+    _t9 = _t4*_t5 - _t3*_t7
+    _t10 = _qd_theta1 + _qd_theta2
+    _t11 = _qdd_theta1 + _qdd_theta2
+    _t12 = _t10*a2
+    _t13 = lc2 - a2
+    _t14 = _t10*m2*_t13
+    _t15 = ((_t6 + _t8) - _t12*_t10)*m2 - _t14*_t10
+    _t16 = (_t9 + _t11*a2)*m2 + _t11*m2*_t13
+    _t17 = _t15*_t5
+    _t18 = -_t16*_t7
+    _t19 = _t15*_t7
+    _t20 = _t16*_t5
+    _t21 = -9.81*_t0
+    _t22 = -_t2
+    _t23 = _t22 + _t22
+    _t24 = -_t7
+    _t25 = _t1*_t24 + _t21*_t5
+    _t26 = -_t6 - _t8
+    _t27 = _t23*_t24
+    _t28 = -_t12
+    _t29 = m2*_t13
+    _t30 = _t25*_t29
+    _t31 = _t26*_t29
+    _t32 = _t27*_t29
+    _t33 = (_t1*_t5 + _t21*_t7)*m2
+    _t34 = _t9*m2
+    _t35 = -_t14
+    _t36 = -_t29*_t10
+    _t37 = _t35 + (_t23*_t5 + _t28 + _t28)*m2 + _t36
+    _t38 = _t35 + (_t28 + _t28)*m2 + _t36
+    _t39 = _t25*m2
+    _t40 = _t26*m2
+    _t41 = _t27*m2
+    _t42 = _t33*_t7 + _t39*_t5
+    _t43 = _t34*_t7 + _t40*_t5 + _t17 + _t18
+    _t44 = _t37*_t7 + _t41*_t5
+    _t45 = _t38*_t7
+    _t46 = -a2*_t7
+    _t47 = a2*_t5
 
     # Output terms (7 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
     dtau = __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS.copy()
     _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _dtau[0] = _t21 + _t33*_t40 + _t39*(_t10*_t24 + _t17*_t30) + _t41*(-a1 + lc1) + a1*(_t33 + _t41)
-    _dtau[1] = _t22 - _t34*_t40 + _t35*_t40 + _t35*a1 - _t38*(_t42 + _t43) + _t39*(_t10*_t25 + _t17*_t31 - _t42 - _t43)
-    _dtau[2] = _t21 + _t30*a2
-    _dtau[3] = _t22 + _t31*a2
-    _dtau[4] = _t23 + _t36*_t40 + _t36*a1 + _t39*(_t10*_t28 + _t17*_t32)
-    _dtau[5] = _t10*_t29*_t39 + _t37*_t40 + _t37*a1
-    _dtau[6] = _t23 + _t32*a2
+    _dtau[0] = ((_t30 + (_t33*_t5 + _t39*_t24)*_t46 + _t42*_t47) + _t21*m1*(lc1 - a1)) + (_t42 + _t21*m1)*a1
+    _dtau[1] = (_t31 + (_t34*_t5 + _t40*_t24 - _t19 - _t20)*_t46 + _t43*_t47 - (_t17 + _t18)*a2*_t5 - (_t19 + _t20)*a2*_t7) + _t43*a1
+    _dtau[2] = _t30 + _t39*a2
+    _dtau[3] = _t31 + _t40*a2
+    _dtau[4] = (_t32 + (_t37*_t5 + _t41*_t24)*_t46 + _t44*_t47) + _t44*a1
+    _dtau[5] = (_t38*_t5*_t46 + _t45*_t47) + _t45*a1
+    _dtau[6] = _t32 + _t41*a2
     return dtau
 
 
@@ -4183,61 +4165,65 @@ def __inverse_dynamics_partials_parametric_block(dtau: numpy.ndarray, q: numpy.n
     lc1 = params[:, 4]
     lc2 = params[:, 5]
 
-    # Intermediate terms (44)
-    _t0 = _qd_theta1*a1
-    _t1 = -9.81*numpy.sin(theta1)
-    _t2 = -_qd_theta1*_t0 - _t1
-    _t3 = 9.81*numpy.cos(theta1)
-    _t4 = _qdd_theta1*a1 + _t3
-    _t5 = _qd_theta1 + _qd_theta2
-    _t6 = _qdd_theta1 + _qdd_theta2
-    _t7 = m2*(-a2 + lc2)
-    _t8 = _t5*_t7
-    _t9 = _t5*a2
-    _t10 = numpy.cos(theta2)
-    _t11 = numpy.sin(theta2)
-    _t12 = _t10*_t2 + _t11*_t4
-    _t13 = -_t5*_t8 + m2*(_t12 - _t5*_t9)
-    _t14 = _t11*_t2
-    _t15 = _t6*_t7 + m2*(_t10*_t4 - _t14 + _t6*a2)
-    _t16 = -2.0*_t0
-    _t17 = -_t11
-    _t18 = _t1*_t10 + _t17*_t3
-    _t19 = -_t12
-    _t20 = _t16*_t17
-    _t21 = _t18*_t7
-    _t22 = _t19*_t7
-    _t23 = _t20*_t7
-    _t24 = m2*(_t1*_t11 + _t10*_t3)
-    _t25 = m2*(_t10*_t4 - _t14)
-    _t26 = 2.0*_t9
-    _t27 = _t5*_t7 + _t8
-    _t28 = -_t27 + m2*(_t10*_t16 - _t26)
-    _t29 = -_t26*m2 - _t27
-    _t30 = _t18*m2
-    _t31 = _t19*m2
-    _t32 = _t20*m2
-    _t33 = _t10*_t30 + _t11*_t24
-    _t34 = _t10*_t13 - _t11*_t15
-    _t35 = _t10*_t31 + _t11*_t25 + _t34
-    _t36 = _t10*_t32 + _t11*_t28
-    _t37 = _t11*_t29
-    _t38 = _t11*a2
-    _t39 = -_t38
-    _t40 = _t10*a2
-    _t41 = _t1*m1
-    _t42 = _t11*_t13
-    _t43 = _t10*_t15
+    # Intermediate terms (48)
+    _t0 = numpy.sin(theta1)
+    _t1 = 9.81*numpy.cos(theta1)
+    _t2 = _qd_theta1*a1
+    _t3 = 9.81*_t0 - _qd_theta1*_t2
+    _t4 = _t1 + _qdd_theta1*a1
+    _t5 = numpy.cos(theta2)
+    _t6 = _t3*_t5
+    _t7 = numpy.sin(theta2)
+    _t8 = _t4*_t7
+    _t9 = _t4*_t5 - _t3*_t7
+    _t10 = _qd_theta1 + _qd_theta2
+    _t11 = _qdd_theta1 + _qdd_theta2
+    _t12 = _t10*a2
+    _t13 = lc2 - a2
+    _t14 = _t10*m2*_t13
+    _t15 = ((_t6 + _t8) - _t12*_t10)*m2 - _t14*_t10
+    _t16 = (_t9 + _t11*a2)*m2 + _t11*m2*_t13
+    _t17 = _t15*_t5
+    _t18 = -_t16*_t7
+    _t19 = _t15*_t7
+    _t20 = _t16*_t5
+    _t21 = -9.81*_t0
+    _t22 = -_t2
+    _t23 = _t22 + _t22
+    _t24 = -_t7
+    _t25 = _t1*_t24 + _t21*_t5
+    _t26 = -_t6 - _t8
+    _t27 = _t23*_t24
+    _t28 = -_t12
+    _t29 = m2*_t13
+    _t30 = _t25*_t29
+    _t31 = _t26*_t29
+    _t32 = _t27*_t29
+    _t33 = (_t1*_t5 + _t21*_t7)*m2
+    _t34 = _t9*m2
+    _t35 = -_t14
+    _t36 = -_t29*_t10
+    _t37 = _t35 + (_t23*_t5 + _t28 + _t28)*m2 + _t36
+    _t38 = _t35 + (_t28 + _t28)*m2 + _t36
+    _t39 = _t25*m2
+    _t40 = _t26*m2
+    _t41 = _t27*m2
+    _t42 = _t33*_t7 + _t39*_t5
+    _t43 = _t34*_t7 + _t40*_t5 + _t17 + _t18
+    _t44 = _t37*_t7 + _t41*_t5
+    _t45 = _t38*_t7
+    _t46 = -a2*_t7
+    _t47 = a2*_t5
 
     # Output terms (7 variable of 2x2x2; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
     dtau[...] = __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS
-    dtau[:, 0, 0, 0] = _t21 + _t33*_t40 + _t39*(_t10*_t24 + _t17*_t30) + _t41*(-a1 + lc1) + a1*(_t33 + _t41)
-    dtau[:, 0, 0, 1] = _t22 - _t34*_t40 + _t35*_t40 + _t35*a1 - _t38*(_t42 + _t43) + _t39*(_t10*_t25 + _t17*_t31 - _t42 - _t43)
-    dtau[:, 0, 1, 0] = _t21 + _t30*a2
-    dtau[:, 0, 1, 1] = _t22 + _t31*a2
-    dtau[:, 1, 0, 0] = _t23 + _t36*_t40 + _t36*a1 + _t39*(_t10*_t28 + _t17*_t32)
-    dtau[:, 1, 0, 1] = _t10*_t29*_t39 + _t37*_t40 + _t37*a1
-    dtau[:, 1, 1, 0] = _t23 + _t32*a2
+    dtau[:, 0, 0, 0] = ((_t30 + (_t33*_t5 + _t39*_t24)*_t46 + _t42*_t47) + _t21*m1*(lc1 - a1)) + (_t42 + _t21*m1)*a1
+    dtau[:, 0, 0, 1] = (_t31 + (_t34*_t5 + _t40*_t24 - _t19 - _t20)*_t46 + _t43*_t47 - (_t17 + _t18)*a2*_t5 - (_t19 + _t20)*a2*_t7) + _t43*a1
+    dtau[:, 0, 1, 0] = _t30 + _t39*a2
+    dtau[:, 0, 1, 1] = _t31 + _t40*a2
+    dtau[:, 1, 0, 0] = (_t32 + (_t37*_t5 + _t41*_t24)*_t46 + _t44*_t47) + _t44*a1
+    dtau[:, 1, 0, 1] = (_t38*_t5*_t46 + _t45*_t47) + _t45*a1
+    dtau[:, 1, 1, 0] = _t32 + _t41*a2
 
 
 def rigid_body_dynamics_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4304,30 +4290,26 @@ def _rigid_body_dynamics_parametric_one(q: list[float], qd: list[float], qdd: li
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (17)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*math.sin(theta1)
-    _t1 = _qdd_theta1*a1 + 9.81*math.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = math.cos(theta2)
-    _t5 = math.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
-    _t7 = -a2 + lc2
-    _t8 = _t6*m2
-    _t9 = _t3*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t7*_t8
-    _t10 = ((_t2)*(_t2))
-    _t11 = _t7*m2
-    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
-    _t13 = _t11*_t3 + _t8
-    _t14 = _t12*_t5 + _t13*_t4
-    _t15 = _t1*m1
-    _t16 = -a1 + lc1
+    # Intermediate terms (13)
+    _t0 = 9.81*math.sin(theta1) - _qd_theta1*_qd_theta1*a1
+    _t1 = 9.81*math.cos(theta1) + _qdd_theta1*a1
+    _t2 = lc1 - a1
+    _t3 = math.cos(theta2)
+    _t4 = math.sin(theta2)
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _qdd_theta1 + _qdd_theta2
+    _t7 = (_t1*_t3 - _t0*_t4) + _t6*a2
+    _t8 = lc2 - a2
+    _t9 = _t6*(I2 + m2*(a2*a2) + m2*(lc2*lc2) - 2.0*a2*lc2*m2) + _t7*m2*_t8
+    _t10 = ((_t0*_t3 + _t1*_t4) - _t5*a2*_t5)*m2 - _t5*m2*_t8*_t5
+    _t11 = _t7*m2 + _t6*m2*_t8
+    _t12 = _t10*_t4 + _t11*_t3
 
     # Output terms (2 variable of 2; the rest from _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS)
     tau_rb = _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS.copy()
     _tau_rb = tau_rb.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau_rb[0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
-    _tau_rb[1] = _t13*a2 + _t9
+    _tau_rb[0] = ((_t9 + _t12*a2*_t3 - (_t10*_t3 - _t11*_t4)*a2*_t4) + _qdd_theta1*(I1 + m1*(a1*a1) + m1*(lc1*lc1) - 2.0*a1*lc1*m1) + _t1*m1*_t2) + (_t12 + _t1*m1 + _qdd_theta1*m1*_t2)*a1
+    _tau_rb[1] = _t9 + _t11*a2
     return tau_rb
 
 
@@ -4348,29 +4330,25 @@ def _rigid_body_dynamics_parametric_block(tau_rb: numpy.ndarray, q: numpy.ndarra
     I1 = params[:, 6]
     I2 = params[:, 7]
 
-    # Intermediate terms (17)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*numpy.sin(theta1)
-    _t1 = _qdd_theta1*a1 + 9.81*numpy.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = numpy.cos(theta2)
-    _t5 = numpy.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
-    _t7 = -a2 + lc2
-    _t8 = _t6*m2
-    _t9 = _t3*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t7*_t8
-    _t10 = ((_t2)*(_t2))
-    _t11 = _t7*m2
-    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
-    _t13 = _t11*_t3 + _t8
-    _t14 = _t12*_t5 + _t13*_t4
-    _t15 = _t1*m1
-    _t16 = -a1 + lc1
+    # Intermediate terms (13)
+    _t0 = 9.81*numpy.sin(theta1) - _qd_theta1*_qd_theta1*a1
+    _t1 = 9.81*numpy.cos(theta1) + _qdd_theta1*a1
+    _t2 = lc1 - a1
+    _t3 = numpy.cos(theta2)
+    _t4 = numpy.sin(theta2)
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _qdd_theta1 + _qdd_theta2
+    _t7 = (_t1*_t3 - _t0*_t4) + _t6*a2
+    _t8 = lc2 - a2
+    _t9 = _t6*(I2 + m2*(a2*a2) + m2*(lc2*lc2) - 2.0*a2*lc2*m2) + _t7*m2*_t8
+    _t10 = ((_t0*_t3 + _t1*_t4) - _t5*a2*_t5)*m2 - _t5*m2*_t8*_t5
+    _t11 = _t7*m2 + _t6*m2*_t8
+    _t12 = _t10*_t4 + _t11*_t3
 
     # Output terms (2 variable of 2; the rest from _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS)
     tau_rb[...] = _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS
-    tau_rb[:, 0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
-    tau_rb[:, 1] = _t13*a2 + _t9
+    tau_rb[:, 0] = ((_t9 + _t12*a2*_t3 - (_t10*_t3 - _t11*_t4)*a2*_t4) + _qdd_theta1*(I1 + m1*(a1*a1) + m1*(lc1*lc1) - 2.0*a1*lc1*m1) + _t1*m1*_t2) + (_t12 + _t1*m1 + _qdd_theta1*m1*_t2)*a1
+    tau_rb[:, 1] = _t9 + _t11*a2
 
 
 def nonlinear_effects_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4430,26 +4408,24 @@ def _nonlinear_effects_parametric_one(q: list[float], qd: list[float], params: l
     lc1 = params[4]
     lc2 = params[5]
 
-    # Intermediate terms (13)
+    # Intermediate terms (11)
     _t0 = 9.81*math.cos(theta1)
-    _t1 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*math.sin(theta1)
+    _t1 = 9.81*math.sin(theta1) - _qd_theta1*_qd_theta1*a1
     _t2 = math.cos(theta2)
     _t3 = math.sin(theta2)
     _t4 = _t0*_t2 - _t1*_t3
     _t5 = _qd_theta1 + _qd_theta2
-    _t6 = -a2 + lc2
-    _t7 = _t4*m2
-    _t8 = _t6*_t7
-    _t9 = ((_t5)*(_t5))
-    _t10 = -_t6*_t9*m2 + m2*(_t0*_t3 + _t1*_t2 - _t9*a2)
-    _t11 = _t10*_t3 + _t2*_t7
-    _t12 = _t0*m1
+    _t6 = lc2 - a2
+    _t7 = _t4*m2*_t6
+    _t8 = ((_t1*_t2 + _t0*_t3) - _t5*a2*_t5)*m2 - _t5*m2*_t6*_t5
+    _t9 = _t4*m2
+    _t10 = _t8*_t3 + _t9*_t2
 
     # Output terms (2 variable of 2; the rest from _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS)
     h = _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS.copy()
     _h = h.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _h[0] = _t11*_t2*a2 + _t12*(-a1 + lc1) - _t3*a2*(_t10*_t2 - _t3*_t7) + _t8 + a1*(_t11 + _t12)
-    _h[1] = _t7*a2 + _t8
+    _h[0] = ((_t7 + _t10*a2*_t2 - (_t8*_t2 - _t9*_t3)*a2*_t3) + _t0*m1*(lc1 - a1)) + (_t10 + _t0*m1)*a1
+    _h[1] = _t7 + _t9*a2
     return h
 
 
@@ -4466,25 +4442,23 @@ def _nonlinear_effects_parametric_block(h: numpy.ndarray, q: numpy.ndarray, qd: 
     lc1 = params[:, 4]
     lc2 = params[:, 5]
 
-    # Intermediate terms (13)
+    # Intermediate terms (11)
     _t0 = 9.81*numpy.cos(theta1)
-    _t1 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*numpy.sin(theta1)
+    _t1 = 9.81*numpy.sin(theta1) - _qd_theta1*_qd_theta1*a1
     _t2 = numpy.cos(theta2)
     _t3 = numpy.sin(theta2)
     _t4 = _t0*_t2 - _t1*_t3
     _t5 = _qd_theta1 + _qd_theta2
-    _t6 = -a2 + lc2
-    _t7 = _t4*m2
-    _t8 = _t6*_t7
-    _t9 = ((_t5)*(_t5))
-    _t10 = -_t6*_t9*m2 + m2*(_t0*_t3 + _t1*_t2 - _t9*a2)
-    _t11 = _t10*_t3 + _t2*_t7
-    _t12 = _t0*m1
+    _t6 = lc2 - a2
+    _t7 = _t4*m2*_t6
+    _t8 = ((_t1*_t2 + _t0*_t3) - _t5*a2*_t5)*m2 - _t5*m2*_t6*_t5
+    _t9 = _t4*m2
+    _t10 = _t8*_t3 + _t9*_t2
 
     # Output terms (2 variable of 2; the rest from _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS)
     h[...] = _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS
-    h[:, 0] = _t11*_t2*a2 + _t12*(-a1 + lc1) - _t3*a2*(_t10*_t2 - _t3*_t7) + _t8 + a1*(_t11 + _t12)
-    h[:, 1] = _t7*a2 + _t8
+    h[:, 0] = ((_t7 + _t10*a2*_t2 - (_t8*_t2 - _t9*_t3)*a2*_t3) + _t0*m1*(lc1 - a1)) + (_t10 + _t0*m1)*a1
+    h[:, 1] = _t7 + _t9*a2
 
 
 def friction_smooth_parametric(qd: ArrayLike, epsilon: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4618,30 +4592,26 @@ def _inverse_dynamics_smooth_parametric_one(q: list[float], qd: list[float], qdd
     I1 = params[6]
     I2 = params[7]
 
-    # Intermediate terms (17)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*math.sin(theta1)
-    _t1 = _qdd_theta1*a1 + 9.81*math.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = math.cos(theta2)
-    _t5 = math.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
-    _t7 = -a2 + lc2
-    _t8 = _t6*m2
-    _t9 = _t3*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t7*_t8
-    _t10 = ((_t2)*(_t2))
-    _t11 = _t7*m2
-    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
-    _t13 = _t11*_t3 + _t8
-    _t14 = _t12*_t5 + _t13*_t4
-    _t15 = _t1*m1
-    _t16 = -a1 + lc1
+    # Intermediate terms (13)
+    _t0 = 9.81*math.sin(theta1) - _qd_theta1*_qd_theta1*a1
+    _t1 = 9.81*math.cos(theta1) + _qdd_theta1*a1
+    _t2 = lc1 - a1
+    _t3 = math.cos(theta2)
+    _t4 = math.sin(theta2)
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _qdd_theta1 + _qdd_theta2
+    _t7 = (_t1*_t3 - _t0*_t4) + _t6*a2
+    _t8 = lc2 - a2
+    _t9 = _t6*(I2 + m2*(a2*a2) + m2*(lc2*lc2) - 2.0*a2*lc2*m2) + _t7*m2*_t8
+    _t10 = ((_t0*_t3 + _t1*_t4) - _t5*a2*_t5)*m2 - _t5*m2*_t8*_t5
+    _t11 = _t7*m2 + _t6*m2*_t8
+    _t12 = _t10*_t4 + _t11*_t3
 
     # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS)
     tau = _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
-    _tau[1] = _t13*a2 + _t9
+    _tau[0] = ((_t9 + _t12*a2*_t3 - (_t10*_t3 - _t11*_t4)*a2*_t4) + _qdd_theta1*(I1 + m1*(a1*a1) + m1*(lc1*lc1) - 2.0*a1*lc1*m1) + _t1*m1*_t2) + (_t12 + _t1*m1 + _qdd_theta1*m1*_t2)*a1
+    _tau[1] = _t9 + _t11*a2
     return tau
 
 
@@ -4662,29 +4632,25 @@ def _inverse_dynamics_smooth_parametric_block(tau: numpy.ndarray, q: numpy.ndarr
     I1 = params[:, 6]
     I2 = params[:, 7]
 
-    # Intermediate terms (17)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1 + 9.81*numpy.sin(theta1)
-    _t1 = _qdd_theta1*a1 + 9.81*numpy.cos(theta1)
-    _t2 = _qd_theta1 + _qd_theta2
-    _t3 = _qdd_theta1 + _qdd_theta2
-    _t4 = numpy.cos(theta2)
-    _t5 = numpy.sin(theta2)
-    _t6 = -_t0*_t5 + _t1*_t4 + _t3*a2
-    _t7 = -a2 + lc2
-    _t8 = _t6*m2
-    _t9 = _t3*(I2 + ((a2)*(a2))*m2 - 2.0*a2*lc2*m2 + ((lc2)*(lc2))*m2) + _t7*_t8
-    _t10 = ((_t2)*(_t2))
-    _t11 = _t7*m2
-    _t12 = -_t10*_t11 + m2*(_t0*_t4 + _t1*_t5 - _t10*a2)
-    _t13 = _t11*_t3 + _t8
-    _t14 = _t12*_t5 + _t13*_t4
-    _t15 = _t1*m1
-    _t16 = -a1 + lc1
+    # Intermediate terms (13)
+    _t0 = 9.81*numpy.sin(theta1) - _qd_theta1*_qd_theta1*a1
+    _t1 = 9.81*numpy.cos(theta1) + _qdd_theta1*a1
+    _t2 = lc1 - a1
+    _t3 = numpy.cos(theta2)
+    _t4 = numpy.sin(theta2)
+    _t5 = _qd_theta1 + _qd_theta2
+    _t6 = _qdd_theta1 + _qdd_theta2
+    _t7 = (_t1*_t3 - _t0*_t4) + _t6*a2
+    _t8 = lc2 - a2
+    _t9 = _t6*(I2 + m2*(a2*a2) + m2*(lc2*lc2) - 2.0*a2*lc2*m2) + _t7*m2*_t8
+    _t10 = ((_t0*_t3 + _t1*_t4) - _t5*a2*_t5)*m2 - _t5*m2*_t8*_t5
+    _t11 = _t7*m2 + _t6*m2*_t8
+    _t12 = _t10*_t4 + _t11*_t3
 
     # Output terms (2 variable of 2; the rest from _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS
-    tau[:, 0] = _qdd_theta1*(I1 + ((a1)*(a1))*m1 - 2.0*a1*lc1*m1 + ((lc1)*(lc1))*m1) + _t14*_t4*a2 + _t15*_t16 - _t5*a2*(_t12*_t4 - _t13*_t5) + _t9 + a1*(_qdd_theta1*_t16*m1 + _t14 + _t15)
-    tau[:, 1] = _t13*a2 + _t9
+    tau[:, 0] = ((_t9 + _t12*a2*_t3 - (_t10*_t3 - _t11*_t4)*a2*_t4) + _qdd_theta1*(I1 + m1*(a1*a1) + m1*(lc1*lc1) - 2.0*a1*lc1*m1) + _t1*m1*_t2) + (_t12 + _t1*m1 + _qdd_theta1*m1*_t2)*a1
+    tau[:, 1] = _t9 + _t11*a2
 
 
 def regressor_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4745,66 +4711,59 @@ def _regressor_parametric_one(q: list[float], qd: list[float], qdd: list[float],
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (35)
+    # Intermediate terms (28)
     _t0 = _qd_theta1*a1
-    _t1 = ((_qd_theta1)*(_qd_theta1))*a1
-    _t2 = _qd_theta1*_t0 - _t1 + 9.81*math.sin(theta1)
-    _t3 = _qdd_theta1*a1
-    _t4 = _t3 + 9.81*math.cos(theta1)
-    _t5 = math.cos(theta2)
-    _t6 = _qd_theta1*a2
-    _t7 = _t5*_t6
-    _t8 = _t0 + _t7
-    _t9 = math.sin(theta2)
-    _t10 = -_t7*_t9 + _t8*_t9
-    _t11 = _qd_theta1 + _qd_theta2
-    _t12 = _qd_theta2*a2
-    _t13 = _t12 + _t5*_t8 + _t6*((_t9)*(_t9))
+    _t1 = _t0*_qd_theta1
+    _t2 = (_qd_theta1*_qd_theta1)
+    _t3 = 9.81*math.sin(theta1) + _t1 - a1*_t2
+    _t4 = _qdd_theta1*a1
+    _t5 = 9.81*math.cos(theta1) + _t4
+    _t6 = math.cos(theta2)
+    _t7 = _t0 + _qd_theta1*a2*_t6
+    _t8 = math.sin(theta2)
+    _t9 = _t7*_t8 - _qd_theta1*a2*_t6*_t8
+    _t10 = _t3 - _qdd_theta1*a2*_t8
+    _t11 = _t5 + _qdd_theta1*a2*_t6
+    _t12 = _qd_theta1 + _qd_theta2
+    _t13 = (_t7*_t6 + _qd_theta1*a2*(_t8*_t8)) + _qd_theta2*a2
     _t14 = _qdd_theta1 + _qdd_theta2
-    _t15 = _qdd_theta1*a2
-    _t16 = _t15*_t5 + _t4
-    _t17 = -_t15*_t9 + _t2
-    _t18 = _qd_theta2*_t13 - _t11*_t12 - _t11*_t13 + _t16*_t9 + _t17*_t5
-    _t19 = -_qd_theta2*_t10 + _qdd_theta2*a2 + _t10*_t11 + _t16*_t5 - _t17*_t9
-    _t20 = _t18*_t9 + _t19*_t5
-    _t21 = -((_t11)*(_t11))
-    _t22 = _t14*_t5
-    _t23 = _t21*_t9 + _t22
-    _t24 = _t14*_t9
-    _t25 = _t21*_t5 - _t24
-    _t26 = _t5*a2
-    _t27 = _t9*a2
-    _t28 = -_t18
-    _t29 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
-    _t30 = 0.5*((_t29)*(_t29))
-    _t31 = 0.5*_t29
-    _t32 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
-    _t33 = 0.5*((_t32)*(_t32))
-    _t34 = 0.5*_t32
+    _t15 = ((_t10*_t6 + _t11*_t8) + _t13*_qd_theta2 - _t12*_qd_theta2*a2) - _t12*_t13
+    _t16 = ((_t11*_t6 - _t10*_t8) + _qdd_theta2*a2 - _t9*_qd_theta2) + _t9*_t12
+    _t17 = -(_t12*_t12)
+    _t18 = -_t15
+    _t19 = _t15*_t8 + _t16*_t6
+    _t20 = _t17*_t6 - _t14*_t8
+    _t21 = _t14*_t6
+    _t22 = _t17*_t8
+    _t23 = _t21 + _t22
+    _t24 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
+    _t25 = 0.5*(_t24*_t24)
+    _t26 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
+    _t27 = 0.5*(_t26*_t26)
 
     # Output terms (20 variable of 2x28; the rest from _REGRESSOR_PARAMETRIC_CONSTANTS)
     Y = _REGRESSOR_PARAMETRIC_CONSTANTS.copy()
     _Y = Y.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _Y[0] = _t4*a1
-    _Y[1] = _t3 + _t4
-    _Y[2] = _qd_theta1*_t0 - _t1 - _t2
+    _Y[0] = _t5*a1
+    _Y[1] = _t5 + _t4
+    _Y[2] = -(_t3 - _t1) + (-_t2)*a1
     _Y[9] = _qdd_theta1
-    _Y[10] = _t20*_t26 + _t20*a1 - _t27*(_t18*_t5 - _t19*_t9)
-    _Y[11] = _t19 + _t23*_t26 + _t23*a1 - _t27*(_t21*_t5 - _t24)
-    _Y[12] = _t25*_t26 + _t25*a1 - _t27*(-_t21*_t9 - _t22) + _t28
+    _Y[10] = (_t19*a2*_t6 - (_t15*_t6 - _t16*_t8)*a2*_t8) + _t19*a1
+    _Y[11] = (_t16 + _t23*a2*_t6 - _t20*a2*_t8) + _t23*a1
+    _Y[12] = (_t18 + _t20*a2*_t6 - (-_t21 - _t22)*a2*_t8) + _t20*a1
     _Y[19] = _t14
     _Y[20] = _qdd_theta1
     _Y[21] = _qd_theta1
-    _Y[22] = _t30 + _t31
-    _Y[23] = _t30 - _t31
-    _Y[38] = _t19*a2
-    _Y[39] = _t14*a2 + _t19
-    _Y[40] = _t21*a2 + _t28
+    _Y[22] = _t25 + 0.5*_t24
+    _Y[23] = _t25 - 0.5*_t24
+    _Y[38] = _t16*a2
+    _Y[39] = _t16 + _t14*a2
+    _Y[40] = _t18 + _t17*a2
     _Y[47] = _t14
     _Y[52] = _qdd_theta2
     _Y[53] = _qd_theta2
-    _Y[54] = _t33 + _t34
-    _Y[55] = _t33 - _t34
+    _Y[54] = _t27 + 0.5*_t26
+    _Y[55] = _t27 - 0.5*_t26
     return Y
 
 
@@ -4819,65 +4778,58 @@ def _regressor_parametric_block(Y: numpy.ndarray, q: numpy.ndarray, qd: numpy.nd
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (35)
+    # Intermediate terms (28)
     _t0 = _qd_theta1*a1
-    _t1 = ((_qd_theta1)*(_qd_theta1))*a1
-    _t2 = _qd_theta1*_t0 - _t1 + 9.81*numpy.sin(theta1)
-    _t3 = _qdd_theta1*a1
-    _t4 = _t3 + 9.81*numpy.cos(theta1)
-    _t5 = numpy.cos(theta2)
-    _t6 = _qd_theta1*a2
-    _t7 = _t5*_t6
-    _t8 = _t0 + _t7
-    _t9 = numpy.sin(theta2)
-    _t10 = -_t7*_t9 + _t8*_t9
-    _t11 = _qd_theta1 + _qd_theta2
-    _t12 = _qd_theta2*a2
-    _t13 = _t12 + _t5*_t8 + _t6*((_t9)*(_t9))
+    _t1 = _t0*_qd_theta1
+    _t2 = (_qd_theta1*_qd_theta1)
+    _t3 = 9.81*numpy.sin(theta1) + _t1 - a1*_t2
+    _t4 = _qdd_theta1*a1
+    _t5 = 9.81*numpy.cos(theta1) + _t4
+    _t6 = numpy.cos(theta2)
+    _t7 = _t0 + _qd_theta1*a2*_t6
+    _t8 = numpy.sin(theta2)
+    _t9 = _t7*_t8 - _qd_theta1*a2*_t6*_t8
+    _t10 = _t3 - _qdd_theta1*a2*_t8
+    _t11 = _t5 + _qdd_theta1*a2*_t6
+    _t12 = _qd_theta1 + _qd_theta2
+    _t13 = (_t7*_t6 + _qd_theta1*a2*(_t8*_t8)) + _qd_theta2*a2
     _t14 = _qdd_theta1 + _qdd_theta2
-    _t15 = _qdd_theta1*a2
-    _t16 = _t15*_t5 + _t4
-    _t17 = -_t15*_t9 + _t2
-    _t18 = _qd_theta2*_t13 - _t11*_t12 - _t11*_t13 + _t16*_t9 + _t17*_t5
-    _t19 = -_qd_theta2*_t10 + _qdd_theta2*a2 + _t10*_t11 + _t16*_t5 - _t17*_t9
-    _t20 = _t18*_t9 + _t19*_t5
-    _t21 = -((_t11)*(_t11))
-    _t22 = _t14*_t5
-    _t23 = _t21*_t9 + _t22
-    _t24 = _t14*_t9
-    _t25 = _t21*_t5 - _t24
-    _t26 = _t5*a2
-    _t27 = _t9*a2
-    _t28 = -_t18
-    _t29 = numpy.sign(_qd_theta1)
-    _t30 = 0.5*((_t29)*(_t29))
-    _t31 = 0.5*_t29
-    _t32 = numpy.sign(_qd_theta2)
-    _t33 = 0.5*((_t32)*(_t32))
-    _t34 = 0.5*_t32
+    _t15 = ((_t10*_t6 + _t11*_t8) + _t13*_qd_theta2 - _t12*_qd_theta2*a2) - _t12*_t13
+    _t16 = ((_t11*_t6 - _t10*_t8) + _qdd_theta2*a2 - _t9*_qd_theta2) + _t9*_t12
+    _t17 = -(_t12*_t12)
+    _t18 = -_t15
+    _t19 = _t15*_t8 + _t16*_t6
+    _t20 = _t17*_t6 - _t14*_t8
+    _t21 = _t14*_t6
+    _t22 = _t17*_t8
+    _t23 = _t21 + _t22
+    _t24 = numpy.sign(_qd_theta1)
+    _t25 = 0.5*(_t24*_t24)
+    _t26 = numpy.sign(_qd_theta2)
+    _t27 = 0.5*(_t26*_t26)
 
     # Output terms (20 variable of 2x28; the rest from _REGRESSOR_PARAMETRIC_CONSTANTS)
     Y[...] = _REGRESSOR_PARAMETRIC_CONSTANTS
-    Y[:, 0, 0] = _t4*a1
-    Y[:, 0, 1] = _t3 + _t4
-    Y[:, 0, 2] = _qd_theta1*_t0 - _t1 - _t2
+    Y[:, 0, 0] = _t5*a1
+    Y[:, 0, 1] = _t5 + _t4
+    Y[:, 0, 2] = -(_t3 - _t1) + (-_t2)*a1
     Y[:, 0, 9] = _qdd_theta1
-    Y[:, 0, 10] = _t20*_t26 + _t20*a1 - _t27*(_t18*_t5 - _t19*_t9)
-    Y[:, 0, 11] = _t19 + _t23*_t26 + _t23*a1 - _t27*(_t21*_t5 - _t24)
-    Y[:, 0, 12] = _t25*_t26 + _t25*a1 - _t27*(-_t21*_t9 - _t22) + _t28
+    Y[:, 0, 10] = (_t19*a2*_t6 - (_t15*_t6 - _t16*_t8)*a2*_t8) + _t19*a1
+    Y[:, 0, 11] = (_t16 + _t23*a2*_t6 - _t20*a2*_t8) + _t23*a1
+    Y[:, 0, 12] = (_t18 + _t20*a2*_t6 - (-_t21 - _t22)*a2*_t8) + _t20*a1
     Y[:, 0, 19] = _t14
     Y[:, 0, 20] = _qdd_theta1
     Y[:, 0, 21] = _qd_theta1
-    Y[:, 0, 22] = _t30 + _t31
-    Y[:, 0, 23] = _t30 - _t31
-    Y[:, 1, 10] = _t19*a2
-    Y[:, 1, 11] = _t14*a2 + _t19
-    Y[:, 1, 12] = _t21*a2 + _t28
+    Y[:, 0, 22] = _t25 + 0.5*_t24
+    Y[:, 0, 23] = _t25 - 0.5*_t24
+    Y[:, 1, 10] = _t16*a2
+    Y[:, 1, 11] = _t16 + _t14*a2
+    Y[:, 1, 12] = _t18 + _t17*a2
     Y[:, 1, 19] = _t14
     Y[:, 1, 24] = _qdd_theta2
     Y[:, 1, 25] = _qd_theta2
-    Y[:, 1, 26] = _t33 + _t34
-    Y[:, 1, 27] = _t33 - _t34
+    Y[:, 1, 26] = _t27 + 0.5*_t26
+    Y[:, 1, 27] = _t27 - 0.5*_t26
 
 
 def inverse_dynamics_derivatives(

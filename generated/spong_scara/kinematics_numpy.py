@@ -178,7 +178,7 @@ _INVERSE_DYNAMICS_CONSTANTS.flags.writeable = False
 # Constant entries of mass_matrix, zeros included: the start of every result.
 _MASS_MATRIX_CONSTANTS = numpy.array((
     0.0, 0.0, 0.0, -0.000135,
-    0.0, 0.11796, 0.0, -0.000135,
+    0.0, 0.11795999999999998, 0.0, -0.000135,
     0.0, 0.0, 0.8, 0.0,
     -0.000135, -0.000135, 0.0, 0.000135,
 )).reshape((4, 4))
@@ -244,7 +244,7 @@ _RIGID_BODY_DYNAMICS_CONSTANTS.flags.writeable = False
 
 # Constant entries of nonlinear_effects, zeros included: the start of every result.
 _NONLINEAR_EFFECTS_CONSTANTS = numpy.array((
-    0.0, 0.0, -7.848, 0.0,
+    0.0, 0.0, -7.848000000000001, 0.0,
 )).reshape((4,))
 _NONLINEAR_EFFECTS_CONSTANTS.flags.writeable = False
 
@@ -423,7 +423,7 @@ _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS.flags.writeable = False
 
 # Constant entries of nonlinear_effects_parametric, zeros included: the start of every result.
 _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS = numpy.array((
-    0.0, 0.0, -7.848, 0.0,
+    0.0, 0.0, -7.848000000000001, 0.0,
 )).reshape((4,))
 _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS.flags.writeable = False
 
@@ -1137,37 +1137,34 @@ def _inverse_dynamics_one(q: list[float], qd: list[float], qdd: list[float]) -> 
     _qdd_d3 = qdd[2]
     _qdd_theta4 = qdd[3]
 
-    # Intermediate terms (22)
-    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
-    _t1 = -_qd_theta1 - _qd_theta2
-    _t2 = -_qdd_theta1 - _qdd_theta2
-    _t3 = ((_t1)*(_t1))
-    _t4 = math.cos(theta2)
-    _t5 = math.sin(theta2)
-    _t6 = 0.4*_qdd_theta1
-    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
-    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
-    _t9 = -0.15*_t2 + _t8
+    # Intermediate terms (19)
+    _t0 = -_qd_theta1*0.4*_qd_theta1
+    _t1 = 0.4*_qdd_theta1
+    _t2 = _t1 - 0.2*_qdd_theta1
+    _t3 = math.cos(theta2)
+    _t4 = math.sin(theta2)
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = -_qdd_theta1 - _qdd_theta2
+    _t7 = (_t0*_t3 + _t1*_t4) - 0.3*_t5*_t5
+    _t8 = (_t0*_t4 - _t1*_t3) + 0.3*_t6
+    _t9 = _t8 - 0.15*_t6
     _t10 = math.cos(theta4)
     _t11 = math.sin(theta4)
-    _t12 = _t10*_t7 + _t11*_t8
-    _t13 = _t10*_t8 - _t11*_t7
-    _t14 = _qdd_theta4 + _t2
-    _t15 = 0.000135*_t14
-    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
-    _t17 = 0.3*_t12
-    _t18 = 0.3*_t13
-    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
-    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
-    _t21 = _t19*_t5 - _t20*_t4
+    _t12 = _t7*_t10 + _t8*_t11
+    _t13 = _t8*_t10 - _t7*_t11
+    _t14 = 0.000135*(_qdd_theta4 + _t6)
+    _t15 = ((-0.3*_t13*_t11 + 0.3*_t12*_t10) + 0.5*_t7) + 1.5*(_t7 - (-0.15*_t5)*_t5)
+    _t16 = ((0.3*_t12*_t11 + 0.3*_t13*_t10) + 0.5*_t8) + 1.5*_t9
+    _t17 = -((2.5e-05*_t6 + _t14) + 0.01205*_t6 - 0.22499999999999998*_t9)
+    _t18 = _t15*_t4 - _t16*_t3
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_CONSTANTS)
     tau = _INVERSE_DYNAMICS_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
-    _tau[1] = -_t16 - 0.3*_t20
-    _tau[2] = 0.8*_qdd_d3 - 7.848
-    _tau[3] = _t15
+    _tau[0] = ((_t17 + 0.3*_t18*_t3 - 0.3*(_t15*_t3 + _t16*_t4)*_t4) + 0.02833333333333334*_qdd_theta1 - 0.4*_t2) + 0.4*(_t18 + 2.0*_t2)
+    _tau[1] = _t17 - 0.3*_t16
+    _tau[2] = 0.8*(_qdd_d3 - 9.81)
+    _tau[3] = _t14
     return tau
 
 
@@ -1182,36 +1179,33 @@ def _inverse_dynamics_block(tau: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     _qdd_d3 = qdd[:, 2]
     _qdd_theta4 = qdd[:, 3]
 
-    # Intermediate terms (22)
-    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
-    _t1 = -_qd_theta1 - _qd_theta2
-    _t2 = -_qdd_theta1 - _qdd_theta2
-    _t3 = ((_t1)*(_t1))
-    _t4 = numpy.cos(theta2)
-    _t5 = numpy.sin(theta2)
-    _t6 = 0.4*_qdd_theta1
-    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
-    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
-    _t9 = -0.15*_t2 + _t8
+    # Intermediate terms (19)
+    _t0 = -_qd_theta1*0.4*_qd_theta1
+    _t1 = 0.4*_qdd_theta1
+    _t2 = _t1 - 0.2*_qdd_theta1
+    _t3 = numpy.cos(theta2)
+    _t4 = numpy.sin(theta2)
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = -_qdd_theta1 - _qdd_theta2
+    _t7 = (_t0*_t3 + _t1*_t4) - 0.3*_t5*_t5
+    _t8 = (_t0*_t4 - _t1*_t3) + 0.3*_t6
+    _t9 = _t8 - 0.15*_t6
     _t10 = numpy.cos(theta4)
     _t11 = numpy.sin(theta4)
-    _t12 = _t10*_t7 + _t11*_t8
-    _t13 = _t10*_t8 - _t11*_t7
-    _t14 = _qdd_theta4 + _t2
-    _t15 = 0.000135*_t14
-    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
-    _t17 = 0.3*_t12
-    _t18 = 0.3*_t13
-    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
-    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
-    _t21 = _t19*_t5 - _t20*_t4
+    _t12 = _t7*_t10 + _t8*_t11
+    _t13 = _t8*_t10 - _t7*_t11
+    _t14 = 0.000135*(_qdd_theta4 + _t6)
+    _t15 = ((-0.3*_t13*_t11 + 0.3*_t12*_t10) + 0.5*_t7) + 1.5*(_t7 - (-0.15*_t5)*_t5)
+    _t16 = ((0.3*_t12*_t11 + 0.3*_t13*_t10) + 0.5*_t8) + 1.5*_t9
+    _t17 = -((2.5e-05*_t6 + _t14) + 0.01205*_t6 - 0.22499999999999998*_t9)
+    _t18 = _t15*_t4 - _t16*_t3
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_CONSTANTS
-    tau[:, 0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
-    tau[:, 1] = -_t16 - 0.3*_t20
-    tau[:, 2] = 0.8*_qdd_d3 - 7.848
-    tau[:, 3] = _t15
+    tau[:, 0] = ((_t17 + 0.3*_t18*_t3 - 0.3*(_t15*_t3 + _t16*_t4)*_t4) + 0.02833333333333334*_qdd_theta1 - 0.4*_t2) + 0.4*(_t18 + 2.0*_t2)
+    tau[:, 1] = _t17 - 0.3*_t16
+    tau[:, 2] = 0.8*(_qdd_d3 - 9.81)
+    tau[:, 3] = _t14
 
 
 def mass_matrix(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1256,16 +1250,16 @@ def _mass_matrix_one(q: list[float]) -> numpy.ndarray:
 
     # Intermediate terms (6)
     _t0 = math.cos(theta2)
-    _t1 = -0.225*_t0
-    _t2 = 0.69*_t0 + _t1 - 0.4
-    _t3 = 0.465*_t0
-    _t4 = ((math.sin(theta2))*(math.sin(theta2)))
-    _t5 = 0.3*_t0*_t3 + 0.4*_t3 + 0.1395*_t4 - 0.02154
+    _t1 = -0.22499999999999998*_t0
+    _t2 = math.sin(theta2)
+    _t3 = _t1 + 0.69*_t0 - 0.4
+    _t4 = 0.46499999999999997*_t0
+    _t5 = (0.3*_t4*_t0 - 0.3*(-0.46499999999999997*_t2)*_t2 - 0.021540000000000004) + 0.4*_t4
 
     # Output terms (3 variable of 4x4; the rest from _MASS_MATRIX_CONSTANTS)
     M = _MASS_MATRIX_CONSTANTS.copy()
     _M = M.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _M[0] = 0.207*((_t0)*(_t0)) + 0.6*_t0*_t1 + 0.8*_t2 + 0.072*_t4 + 0.8422933333333333
+    _M[0] = ((0.207*(_t0*_t0) + 0.207*(_t2*_t2) + 0.6*_t1*_t0 + 0.6*(-0.22499999999999998*_t2)*_t2 + 0.15429333333333334) + 0.4*_t3) + 0.4*(_t3 + 1.72)
     _M[1] = _t5
     _M[4] = _t5
     return M
@@ -1277,15 +1271,15 @@ def _mass_matrix_block(M: numpy.ndarray, q: numpy.ndarray) -> None:
 
     # Intermediate terms (6)
     _t0 = numpy.cos(theta2)
-    _t1 = -0.225*_t0
-    _t2 = 0.69*_t0 + _t1 - 0.4
-    _t3 = 0.465*_t0
-    _t4 = ((numpy.sin(theta2))*(numpy.sin(theta2)))
-    _t5 = 0.3*_t0*_t3 + 0.4*_t3 + 0.1395*_t4 - 0.02154
+    _t1 = -0.22499999999999998*_t0
+    _t2 = numpy.sin(theta2)
+    _t3 = _t1 + 0.69*_t0 - 0.4
+    _t4 = 0.46499999999999997*_t0
+    _t5 = (0.3*_t4*_t0 - 0.3*(-0.46499999999999997*_t2)*_t2 - 0.021540000000000004) + 0.4*_t4
 
     # Output terms (3 variable of 4x4; the rest from _MASS_MATRIX_CONSTANTS)
     M[...] = _MASS_MATRIX_CONSTANTS
-    M[:, 0, 0] = 0.207*((_t0)*(_t0)) + 0.6*_t0*_t1 + 0.8*_t2 + 0.072*_t4 + 0.8422933333333333
+    M[:, 0, 0] = ((0.207*(_t0*_t0) + 0.207*(_t2*_t2) + 0.6*_t1*_t0 + 0.6*(-0.22499999999999998*_t2)*_t2 + 0.15429333333333334) + 0.4*_t3) + 0.4*(_t3 + 1.72)
     M[:, 0, 1] = _t5
     M[:, 1, 0] = _t5
 
@@ -1338,22 +1332,22 @@ def _coriolis_one(q: list[float], qd: list[float]) -> numpy.ndarray:
     _qd_theta2 = qd[1]
 
     # Intermediate terms (9)
-    _t0 = math.sin(theta2)
-    _t1 = 0.225*_t0
-    _t2 = -0.69*_t0 + _t1
-    _t3 = math.cos(theta2)
-    _t4 = _t0*_t3
-    _t5 = 0.6*_t1*_t3 + 0.8*_t2 - 0.135*_t4
-    _t6 = -0.465*_t0
-    _t7 = 0.5*_t5
-    _t8 = _qd_theta1*_t7
+    _t0 = math.cos(theta2)
+    _t1 = math.sin(theta2)
+    _t2 = (-0.22499999999999998*_t0)*_t1
+    _t3 = -0.46499999999999997*_t1
+    _t4 = 0.22499999999999998*_t1
+    _t5 = 0.4*(_t4 - 0.69*_t1)
+    _t6 = ((-0.6*_t2 + 0.6*_t4*_t0 + 0.6*_t2 + 0.6*(-0.22499999999999998*_t1)*_t0) + _t5) + _t5
+    _t7 = _t3*_t0
+    _t8 = _t6*_qd_theta1
 
     # Output terms (3 variable of 4x4; the rest from _CORIOLIS_CONSTANTS)
     C = _CORIOLIS_CONSTANTS.copy()
     _C = C.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _C[0] = _qd_theta2*_t7
-    _C[1] = _qd_theta2*(0.3*_t3*_t6 + 0.1395*_t4 + 0.4*_t6) + _t8
-    _C[4] = -_t8
+    _C[0] = 0.5*_t6*_qd_theta2
+    _C[1] = ((0.3*_t7 - 0.3*(-0.46499999999999997*_t0)*_t1 - 0.3*_t7 - 0.3*0.46499999999999997*_t0*_t1) + 0.4*_t3)*_qd_theta2 + 0.5*_t8
+    _C[4] = -0.5*_t8
     return C
 
 
@@ -1364,21 +1358,21 @@ def _coriolis_block(C: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray) -> No
     _qd_theta2 = qd[:, 1]
 
     # Intermediate terms (9)
-    _t0 = numpy.sin(theta2)
-    _t1 = 0.225*_t0
-    _t2 = -0.69*_t0 + _t1
-    _t3 = numpy.cos(theta2)
-    _t4 = _t0*_t3
-    _t5 = 0.6*_t1*_t3 + 0.8*_t2 - 0.135*_t4
-    _t6 = -0.465*_t0
-    _t7 = 0.5*_t5
-    _t8 = _qd_theta1*_t7
+    _t0 = numpy.cos(theta2)
+    _t1 = numpy.sin(theta2)
+    _t2 = (-0.22499999999999998*_t0)*_t1
+    _t3 = -0.46499999999999997*_t1
+    _t4 = 0.22499999999999998*_t1
+    _t5 = 0.4*(_t4 - 0.69*_t1)
+    _t6 = ((-0.6*_t2 + 0.6*_t4*_t0 + 0.6*_t2 + 0.6*(-0.22499999999999998*_t1)*_t0) + _t5) + _t5
+    _t7 = _t3*_t0
+    _t8 = _t6*_qd_theta1
 
     # Output terms (3 variable of 4x4; the rest from _CORIOLIS_CONSTANTS)
     C[...] = _CORIOLIS_CONSTANTS
-    C[:, 0, 0] = _qd_theta2*_t7
-    C[:, 0, 1] = _qd_theta2*(0.3*_t3*_t6 + 0.1395*_t4 + 0.4*_t6) + _t8
-    C[:, 1, 0] = -_t8
+    C[:, 0, 0] = 0.5*_t6*_qd_theta2
+    C[:, 0, 1] = ((0.3*_t7 - 0.3*(-0.46499999999999997*_t0)*_t1 - 0.3*_t7 - 0.3*0.46499999999999997*_t0*_t1) + 0.4*_t3)*_qd_theta2 + 0.5*_t8
+    C[:, 1, 0] = -0.5*_t8
 
 
 def gravity(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1548,49 +1542,43 @@ def _forward_dynamics_one(q: list[float], qd: list[float], tau: list[float]) -> 
     _tau_d3 = tau[2]
     _tau_theta4 = tau[3]
 
-    # Intermediate terms (34)
-    _t0 = math.cos(theta2)
-    _t1 = -0.225*_t0
-    _t2 = 0.69*_t0 + _t1 - 0.4
-    _t3 = math.sin(theta2)
-    _t4 = ((_t3)*(_t3))
-    _t5 = 0.207*((_t0)*(_t0)) + 0.6*_t0*_t1 + 0.8*_t2 + 0.072*_t4 + 0.8422933333333333
-    _t6 = 0.465*_t0
-    _t7 = -0.4*((_qd_theta1)*(_qd_theta1))
-    _t8 = _t3*_t7
-    _t9 = -_qd_theta1 - _qd_theta2
-    _t10 = ((_t9)*(_t9))
-    _t11 = _t0*_t7 - 0.3*_t10
-    _t12 = math.sin(theta4)
-    _t13 = math.cos(theta4)
-    _t14 = _t11*_t13 + _t12*_t8
-    _t15 = -_t11*_t12 + _t13*_t8
-    _t16 = 0.3*_t14
-    _t17 = 0.3*_t15
-    _t18 = 0.225*_t10 + 2.0*_t11 - _t12*_t17 + _t13*_t16
-    _t19 = _t12*_t16 + _t13*_t17 + 2.0*_t8
-    _t20 = -_t0*_t19 + _t18*_t3
-    _t21 = 0.225*_t8
-    _t22 = 0.3*_t0
-    _t23 = -_t20*_t22 - 0.4*_t20 - _t21 + 0.3*_t3*(_t0*_t18 + _t19*_t3) + _tau_theta1
-    _t24 = 1.0/(_t5)
-    _t25 = _t24*(_t22*_t6 + 0.1395*_t4 + 0.4*_t6 - 0.02154)
-    _t26 = -((_t25)*(_t25))*_t5 + 0.11796
-    _t27 = 1.0/(_t26)
-    _t28 = 0.000135*_t24
-    _t29 = _t27*(_t25*_t28*_t5 - 0.000135)
-    _t30 = 0.3*_t19 - _t21 - _t23*_t25 + _tau_theta2
-    _t31 = _t23*_t24
-    _t32 = (-_t29*_t30 + 0.000135*_t31 + _tau_theta4)/(-1.8225e-08*((_t24)*(_t24))*_t5 - _t26*((_t29)*(_t29)) + 0.000135)
-    _t33 = _t27*_t30 - _t29*_t32
+    # Intermediate terms (28)
+    _t0 = math.cos(theta4)
+    _t1 = math.sin(theta4)
+    _t2 = math.cos(theta2)
+    _t3 = -0.22499999999999998*_t2
+    _t4 = math.sin(theta2)
+    _t5 = _t3 + 0.69*_t2 - 0.4
+    _t6 = ((0.207*(_t2*_t2) + 0.207*(_t4*_t4) + 0.6*_t3*_t2 + 0.6*(-0.22499999999999998*_t4)*_t4 + 0.15429333333333334) + 0.4*_t5) + 0.4*(_t5 + 1.72)
+    _t7 = 0.46499999999999997*_t2
+    _t8 = -_qd_theta1*0.4*_qd_theta1
+    _t9 = _t8*_t4
+    _t10 = -_qd_theta1 - _qd_theta2
+    _t11 = _t8*_t2 - _t10*0.3*_t10
+    _t12 = _t9*_t1 + _t11*_t0
+    _t13 = _t9*_t0 - _t11*_t1
+    _t14 = ((-0.3*_t13*_t1 + 0.3*_t12*_t0) + 0.5*_t11) + 1.5*(_t11 - _t10*(-0.15*_t10))
+    _t15 = ((0.3*_t12*_t1 + 0.3*_t13*_t0) + 0.5*_t9) + 1.5*_t9
+    _t16 = -(-0.22499999999999998*_t9)
+    _t17 = _t14*_t4 - _t15*_t2
+    _t18 = _tau_theta1 - ((_t16 + 0.3*_t17*_t2 - 0.3*(_t14*_t2 + _t15*_t4)*_t4) + 0.4*_t17)
+    _t19 = 1.0/_t6
+    _t20 = ((0.3*_t7*_t2 - 0.3*(-0.46499999999999997*_t4)*_t4 - 0.021540000000000004) + 0.4*_t7)*_t19
+    _t21 = -_t6*(_t20*_t20) + 0.11795999999999998
+    _t22 = 1.0/_t21
+    _t23 = _t22*(0.000135*_t6*_t19*_t20 - 0.000135)
+    _t24 = (_tau_theta2 - (_t16 - 0.3*_t15)) - _t18*_t20
+    _t25 = _t18*_t19
+    _t26 = (_tau_theta4 - _t23*_t24 + 0.000135*_t25)/(-_t21*(_t23*_t23) - 1.8225e-08*_t6*(_t19*_t19) + 0.000135)
+    _t27 = _t22*_t24 - _t23*_t26
 
     # Output terms (4 variable of 4; the rest from _FORWARD_DYNAMICS_CONSTANTS)
     qdd = _FORWARD_DYNAMICS_CONSTANTS.copy()
     _qdd = qdd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _qdd[0] = -_t25*_t33 + _t28*_t32 + _t31
-    _qdd[1] = _t33
-    _qdd[2] = 1.25*_tau_d3 + 9.81
-    _qdd[3] = _t32
+    _qdd[0] = _t25 - _t20*_t27 + 0.000135*_t19*_t26
+    _qdd[1] = _t27
+    _qdd[2] = 1.25*(_tau_d3 + 7.848)
+    _qdd[3] = _t26
     return qdd
 
 
@@ -1605,48 +1593,42 @@ def _forward_dynamics_block(qdd: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     _tau_d3 = tau[:, 2]
     _tau_theta4 = tau[:, 3]
 
-    # Intermediate terms (34)
-    _t0 = numpy.cos(theta2)
-    _t1 = -0.225*_t0
-    _t2 = 0.69*_t0 + _t1 - 0.4
-    _t3 = numpy.sin(theta2)
-    _t4 = ((_t3)*(_t3))
-    _t5 = 0.207*((_t0)*(_t0)) + 0.6*_t0*_t1 + 0.8*_t2 + 0.072*_t4 + 0.8422933333333333
-    _t6 = 0.465*_t0
-    _t7 = -0.4*((_qd_theta1)*(_qd_theta1))
-    _t8 = _t3*_t7
-    _t9 = -_qd_theta1 - _qd_theta2
-    _t10 = ((_t9)*(_t9))
-    _t11 = _t0*_t7 - 0.3*_t10
-    _t12 = numpy.sin(theta4)
-    _t13 = numpy.cos(theta4)
-    _t14 = _t11*_t13 + _t12*_t8
-    _t15 = -_t11*_t12 + _t13*_t8
-    _t16 = 0.3*_t14
-    _t17 = 0.3*_t15
-    _t18 = 0.225*_t10 + 2.0*_t11 - _t12*_t17 + _t13*_t16
-    _t19 = _t12*_t16 + _t13*_t17 + 2.0*_t8
-    _t20 = -_t0*_t19 + _t18*_t3
-    _t21 = 0.225*_t8
-    _t22 = 0.3*_t0
-    _t23 = -_t20*_t22 - 0.4*_t20 - _t21 + 0.3*_t3*(_t0*_t18 + _t19*_t3) + _tau_theta1
-    _t24 = 1.0/(_t5)
-    _t25 = _t24*(_t22*_t6 + 0.1395*_t4 + 0.4*_t6 - 0.02154)
-    _t26 = -((_t25)*(_t25))*_t5 + 0.11796
-    _t27 = 1.0/(_t26)
-    _t28 = 0.000135*_t24
-    _t29 = _t27*(_t25*_t28*_t5 - 0.000135)
-    _t30 = 0.3*_t19 - _t21 - _t23*_t25 + _tau_theta2
-    _t31 = _t23*_t24
-    _t32 = (-_t29*_t30 + 0.000135*_t31 + _tau_theta4)/(-1.8225e-08*((_t24)*(_t24))*_t5 - _t26*((_t29)*(_t29)) + 0.000135)
-    _t33 = _t27*_t30 - _t29*_t32
+    # Intermediate terms (28)
+    _t0 = numpy.cos(theta4)
+    _t1 = numpy.sin(theta4)
+    _t2 = numpy.cos(theta2)
+    _t3 = -0.22499999999999998*_t2
+    _t4 = numpy.sin(theta2)
+    _t5 = _t3 + 0.69*_t2 - 0.4
+    _t6 = ((0.207*(_t2*_t2) + 0.207*(_t4*_t4) + 0.6*_t3*_t2 + 0.6*(-0.22499999999999998*_t4)*_t4 + 0.15429333333333334) + 0.4*_t5) + 0.4*(_t5 + 1.72)
+    _t7 = 0.46499999999999997*_t2
+    _t8 = -_qd_theta1*0.4*_qd_theta1
+    _t9 = _t8*_t4
+    _t10 = -_qd_theta1 - _qd_theta2
+    _t11 = _t8*_t2 - _t10*0.3*_t10
+    _t12 = _t9*_t1 + _t11*_t0
+    _t13 = _t9*_t0 - _t11*_t1
+    _t14 = ((-0.3*_t13*_t1 + 0.3*_t12*_t0) + 0.5*_t11) + 1.5*(_t11 - _t10*(-0.15*_t10))
+    _t15 = ((0.3*_t12*_t1 + 0.3*_t13*_t0) + 0.5*_t9) + 1.5*_t9
+    _t16 = -(-0.22499999999999998*_t9)
+    _t17 = _t14*_t4 - _t15*_t2
+    _t18 = _tau_theta1 - ((_t16 + 0.3*_t17*_t2 - 0.3*(_t14*_t2 + _t15*_t4)*_t4) + 0.4*_t17)
+    _t19 = 1.0/_t6
+    _t20 = ((0.3*_t7*_t2 - 0.3*(-0.46499999999999997*_t4)*_t4 - 0.021540000000000004) + 0.4*_t7)*_t19
+    _t21 = -_t6*(_t20*_t20) + 0.11795999999999998
+    _t22 = 1.0/_t21
+    _t23 = _t22*(0.000135*_t6*_t19*_t20 - 0.000135)
+    _t24 = (_tau_theta2 - (_t16 - 0.3*_t15)) - _t18*_t20
+    _t25 = _t18*_t19
+    _t26 = (_tau_theta4 - _t23*_t24 + 0.000135*_t25)/(-_t21*(_t23*_t23) - 1.8225e-08*_t6*(_t19*_t19) + 0.000135)
+    _t27 = _t22*_t24 - _t23*_t26
 
     # Output terms (4 variable of 4; the rest from _FORWARD_DYNAMICS_CONSTANTS)
     qdd[...] = _FORWARD_DYNAMICS_CONSTANTS
-    qdd[:, 0] = -_t25*_t33 + _t28*_t32 + _t31
-    qdd[:, 1] = _t33
-    qdd[:, 2] = 1.25*_tau_d3 + 9.81
-    qdd[:, 3] = _t32
+    qdd[:, 0] = _t25 - _t20*_t27 + 0.000135*_t19*_t26
+    qdd[:, 1] = _t27
+    qdd[:, 2] = 1.25*(_tau_d3 + 7.848)
+    qdd[:, 3] = _t26
 
 
 def kinetic_energy(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1699,22 +1681,23 @@ def _kinetic_energy_one(q: list[float], qd: list[float]) -> numpy.ndarray:
     _qd_d3 = qd[2]
     _qd_theta4 = qd[3]
 
-    # Intermediate terms (10)
-    _t0 = math.cos(theta2)
-    _t1 = 0.3*_qd_theta1
-    _t2 = _t0*_t1
-    _t3 = 0.4*_qd_theta1 + _t2
-    _t4 = math.sin(theta2)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_theta1 - _qd_theta2
-    _t7 = -0.3*_qd_theta2 - _t0*_t3 - _t1*((_t4)*(_t4))
-    _t8 = math.cos(theta4)
-    _t9 = math.sin(theta4)
+    # Intermediate terms (11)
+    _t0 = 0.4*_qd_theta1
+    _t1 = math.cos(theta2)
+    _t2 = _t0 + 0.3*_qd_theta1*_t1
+    _t3 = math.sin(theta2)
+    _t4 = _t2*_t3 - 0.3*_qd_theta1*_t1*_t3
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = (-_t2*_t1 - 0.3*_qd_theta1*(_t3*_t3)) - 0.3*_qd_theta2
+    _t7 = (_t4*_t4)
+    _t8 = (_qd_d3*_qd_d3)
+    _t9 = math.cos(theta4)
+    _t10 = math.sin(theta4)
 
     # Output terms (1 variable of ; the rest from _KINETIC_ENERGY_CONSTANTS)
     E_kin = _KINETIC_ENERGY_CONSTANTS.copy()
     _E_kin = E_kin.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _E_kin[0] = 0.4*((_qd_d3)*(_qd_d3)) + 0.05416666666666667*((_qd_theta1)*(_qd_theta1)) + 1.0*((_t5)*(_t5)) + 1.25e-05*((_t6)*(_t6)) + 0.5*_t6*(0.0458*_t6 - 0.225*_t7) + 0.25*((_t7)*(_t7)) + 0.5*_t7*(-0.225*_t6 + 1.5*_t7) + 6.75e-05*((_qd_theta4 + _t6)*(_qd_theta4 + _t6)) + 0.15*((_t5*_t8 + _t7*_t9)*(_t5*_t8 + _t7*_t9)) + 0.15*((-_t5*_t9 + _t7*_t8)*(-_t5*_t9 + _t7*_t8))
+    _E_kin[0] = (0.5*_t0*(2.0*_t0 - 0.4*_qd_theta1) + 0.5*_qd_theta1*(0.10833333333333335*_qd_theta1 - 0.4*_t0)) + (0.15*((_t4*_t9 + _t6*_t10)*(_t4*_t9 + _t6*_t10)) + 0.15*((_t6*_t9 - _t4*_t10)*(_t6*_t9 - _t4*_t10)) + 0.15*_t8 + 6.75e-05*((_t5 + _qd_theta4)*(_t5 + _qd_theta4))) + (0.75*_t7 + 0.5*_t5*(0.0458*_t5 - 0.22499999999999998*_t6) + 0.5*_t6*(1.5*_t6 - 0.22499999999999998*_t5)) + (0.25*_t7 + 0.25*(_t6*_t6) + 0.25*_t8 + 1.25e-05*(_t5*_t5))
     return E_kin
 
 
@@ -1727,21 +1710,22 @@ def _kinetic_energy_block(E_kin: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndar
     _qd_d3 = qd[:, 2]
     _qd_theta4 = qd[:, 3]
 
-    # Intermediate terms (10)
-    _t0 = numpy.cos(theta2)
-    _t1 = 0.3*_qd_theta1
-    _t2 = _t0*_t1
-    _t3 = 0.4*_qd_theta1 + _t2
-    _t4 = numpy.sin(theta2)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_theta1 - _qd_theta2
-    _t7 = -0.3*_qd_theta2 - _t0*_t3 - _t1*((_t4)*(_t4))
-    _t8 = numpy.cos(theta4)
-    _t9 = numpy.sin(theta4)
+    # Intermediate terms (11)
+    _t0 = 0.4*_qd_theta1
+    _t1 = numpy.cos(theta2)
+    _t2 = _t0 + 0.3*_qd_theta1*_t1
+    _t3 = numpy.sin(theta2)
+    _t4 = _t2*_t3 - 0.3*_qd_theta1*_t1*_t3
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = (-_t2*_t1 - 0.3*_qd_theta1*(_t3*_t3)) - 0.3*_qd_theta2
+    _t7 = (_t4*_t4)
+    _t8 = (_qd_d3*_qd_d3)
+    _t9 = numpy.cos(theta4)
+    _t10 = numpy.sin(theta4)
 
     # Output terms (1 variable of ; the rest from _KINETIC_ENERGY_CONSTANTS)
     E_kin[...] = _KINETIC_ENERGY_CONSTANTS
-    E_kin[:, ] = 0.4*((_qd_d3)*(_qd_d3)) + 0.05416666666666667*((_qd_theta1)*(_qd_theta1)) + 1.0*((_t5)*(_t5)) + 1.25e-05*((_t6)*(_t6)) + 0.5*_t6*(0.0458*_t6 - 0.225*_t7) + 0.25*((_t7)*(_t7)) + 0.5*_t7*(-0.225*_t6 + 1.5*_t7) + 6.75e-05*((_qd_theta4 + _t6)*(_qd_theta4 + _t6)) + 0.15*((_t5*_t8 + _t7*_t9)*(_t5*_t8 + _t7*_t9)) + 0.15*((-_t5*_t9 + _t7*_t8)*(-_t5*_t9 + _t7*_t8))
+    E_kin[:, ] = (0.5*_t0*(2.0*_t0 - 0.4*_qd_theta1) + 0.5*_qd_theta1*(0.10833333333333335*_qd_theta1 - 0.4*_t0)) + (0.15*((_t4*_t9 + _t6*_t10)*(_t4*_t9 + _t6*_t10)) + 0.15*((_t6*_t9 - _t4*_t10)*(_t6*_t9 - _t4*_t10)) + 0.15*_t8 + 6.75e-05*((_t5 + _qd_theta4)*(_t5 + _qd_theta4))) + (0.75*_t7 + 0.5*_t5*(0.0458*_t5 - 0.22499999999999998*_t6) + 0.5*_t6*(1.5*_t6 - 0.22499999999999998*_t5)) + (0.25*_t7 + 0.25*(_t6*_t6) + 0.25*_t8 + 1.25e-05*(_t5*_t5))
 
 
 def potential_energy(q: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1789,7 +1773,7 @@ def _potential_energy_one(q: list[float]) -> numpy.ndarray:
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_CONSTANTS)
     E_pot = _POTENTIAL_ENERGY_CONSTANTS.copy()
     _E_pot = E_pot.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _E_pot[0] = 0.5886 - 7.848*d3
+    _E_pot[0] = -4.905*d3 - 0.3*(9.81*d3 + 0.9810000000000001) + 0.8829
     return E_pot
 
 
@@ -1801,7 +1785,7 @@ def _potential_energy_block(E_pot: numpy.ndarray, q: numpy.ndarray) -> None:
 
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_CONSTANTS
-    E_pot[:, ] = 0.5886 - 7.848*d3
+    E_pot[:, ] = -4.905*d3 - 0.3*(9.81*d3 + 0.9810000000000001) + 0.8829
 
 
 def _inverse_dynamics_partials(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -1857,77 +1841,82 @@ def __inverse_dynamics_partials_one(q: list[float], qd: list[float], qdd: list[f
     _qdd_theta1 = qdd[0]
     _qdd_theta2 = qdd[1]
 
-    # Intermediate terms (58)
-    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
-    _t1 = -_qd_theta1 - _qd_theta2
-    _t2 = -_qdd_theta1 - _qdd_theta2
-    _t3 = ((_t1)*(_t1))
-    _t4 = math.cos(theta2)
-    _t5 = math.sin(theta2)
-    _t6 = 0.4*_qdd_theta1
-    _t7 = _t0*_t4 + _t5*_t6
-    _t8 = -0.3*_t3 + _t7
-    _t9 = _t0*_t5
-    _t10 = _t4*_t6
-    _t11 = -_t10 + 0.3*_t2 + _t9
-    _t12 = math.cos(theta4)
-    _t13 = math.sin(theta4)
-    _t14 = _t11*_t12 - _t13*_t8
-    _t15 = 0.3*_t12
-    _t16 = 0.3*_t13
-    _t17 = _t11*_t13 + _t12*_t8
-    _t18 = -_t14*_t16 + _t15*_t17
-    _t19 = _t18 + 0.225*_t3 + 2.0*_t8
-    _t20 = _t16*_t17
-    _t21 = _t14*_t15
-    _t22 = 2.0*_t11 - 0.225*_t2 + _t20 + _t21
-    _t23 = _t10 - _t9
-    _t24 = 0.8*_qd_theta1
-    _t25 = -_t24*_t5
-    _t26 = 0.6*_t1 - _t24*_t4
-    _t27 = _t12*_t23 + _t13*_t7
-    _t28 = _t12*_t26 + _t13*_t25
-    _t29 = 0.6*_t1
-    _t30 = _t12*_t29
-    _t31 = -_t13
-    _t32 = _t12*_t7 + _t23*_t31
-    _t33 = -_t17
-    _t34 = _t12*_t25 + _t26*_t31
-    _t35 = _t29*_t31
-    _t36 = -_t16
-    _t37 = _t14*_t15 - _t20 - _t21 + _t33*_t36
-    _t38 = _t14*_t16 + _t15*_t33 + _t18
-    _t39 = _t15*_t35 + _t16*_t30
-    _t40 = _t15*_t27 + 2.0*_t23 + _t32*_t36
-    _t41 = -0.45*_t1 + _t15*_t28 + 2.0*_t26 + _t34*_t36
-    _t42 = 0.75*_t1 + _t15*_t30 + _t35*_t36
-    _t43 = _t15*_t32 + _t16*_t27 + 2.0*_t7
-    _t44 = _t15*_t34 + _t16*_t28 + 2.0*_t25
-    _t45 = -_t4
-    _t46 = _t19*_t4 + _t22*_t5
-    _t47 = _t40*_t5 + _t43*_t45 + _t46
-    _t48 = _t37*_t5 + _t38*_t45
-    _t49 = _t41*_t5 + _t44*_t45
-    _t50 = _t39*_t45 + _t42*_t5
-    _t51 = 0.3*_t5
-    _t52 = -_t51
-    _t53 = 0.3*_t4
-    _t54 = 0.225*_t7
-    _t55 = _t22*_t4
-    _t56 = _t19*_t5
-    _t57 = 0.225*_t25
+    # Intermediate terms (63)
+    _t0 = 0.4*_qd_theta1
+    _t1 = -_qd_theta1*_t0
+    _t2 = 0.4*_qdd_theta1
+    _t3 = math.cos(theta2)
+    _t4 = math.sin(theta2)
+    _t5 = _t1*_t3 + _t2*_t4
+    _t6 = _t1*_t4
+    _t7 = _t2*_t3
+    _t8 = -_qd_theta1 - _qd_theta2
+    _t9 = -_qdd_theta1 - _qdd_theta2
+    _t10 = 0.3*_t8
+    _t11 = _t5 - _t10*_t8
+    _t12 = (_t6 - _t7) + 0.3*_t9
+    _t13 = -0.15*_t8
+    _t14 = math.cos(theta4)
+    _t15 = _t11*_t14
+    _t16 = math.sin(theta4)
+    _t17 = _t12*_t16
+    _t18 = _t15 + _t17
+    _t19 = _t12*_t14 - _t11*_t16
+    _t20 = -0.3*_t19*_t16
+    _t21 = 0.3*_t18*_t14
+    _t22 = _t18*_t16
+    _t23 = _t19*_t14
+    _t24 = ((_t20 + _t21) + 0.5*_t11) + 1.5*(_t11 - _t13*_t8)
+    _t25 = ((0.3*_t22 + 0.3*_t23) + 0.5*_t12) + 1.5*(_t12 - 0.15*_t9)
+    _t26 = _t24*_t3
+    _t27 = _t25*_t4
+    _t28 = _t24*_t4
+    _t29 = _t25*_t3
+    _t30 = -_t0 - 0.4*_qd_theta1
+    _t31 = _t7 - _t6
+    _t32 = _t30*_t4
+    _t33 = _t30*_t3 + _t10 + _t10
+    _t34 = _t10 + _t10
+    _t35 = _t14*_t31 + _t16*_t5
+    _t36 = _t14*_t33 + _t16*_t32
+    _t37 = _t14*_t34
+    _t38 = -_t16
+    _t39 = _t38*_t31 + _t14*_t5
+    _t40 = -_t15 - _t17
+    _t41 = _t38*_t33 + _t14*_t32
+    _t42 = _t38*_t34
+    _t43 = 0.3*_t14
+    _t44 = -0.3*_t16
+    _t45 = _t19*_t43 + _t40*_t44 - 0.3*_t22 - 0.3*_t23
+    _t46 = 0.3*_t16
+    _t47 = _t19*_t46 + _t40*_t43 + _t20 + _t21
+    _t48 = _t37*_t46 + _t42*_t43
+    _t49 = ((_t35*_t43 + _t39*_t44) + 0.5*_t31) + 1.5*_t31
+    _t50 = ((_t36*_t43 + _t41*_t44) + 0.5*_t33) + 1.5*(_t33 + _t13 + _t13)
+    _t51 = ((_t37*_t43 + _t42*_t44) + 0.5*_t34) + 1.5*(_t34 + _t13 + _t13)
+    _t52 = ((_t35*_t46 + _t39*_t43) + 0.5*_t5) + 1.5*_t5
+    _t53 = ((_t36*_t46 + _t41*_t43) + 0.5*_t32) + 1.5*_t32
+    _t54 = -(-0.22499999999999998*_t5)
+    _t55 = -(-0.22499999999999998*_t32)
+    _t56 = -_t3
+    _t57 = _t49*_t4 + _t52*_t56 + _t26 + _t27
+    _t58 = _t45*_t4 + _t47*_t56
+    _t59 = _t50*_t4 + _t53*_t56
+    _t60 = _t48*_t56 + _t51*_t4
+    _t61 = -0.3*_t4
+    _t62 = 0.3*_t3
 
     # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
     dtau = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS.copy()
     _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _dtau[1] = -_t46*_t53 + _t47*_t53 + 0.4*_t47 - _t51*(-_t55 + _t56) + _t52*(_t4*_t40 + _t43*_t5 + _t55 - _t56) + _t54
-    _dtau[3] = _t48*_t53 + 0.4*_t48 + _t52*(_t37*_t4 + _t38*_t5)
-    _dtau[5] = -0.3*_t43 + _t54
-    _dtau[7] = -0.3*_t38
-    _dtau[16] = _t49*_t53 + 0.4*_t49 + _t52*(_t4*_t41 + _t44*_t5) + _t57
-    _dtau[17] = _t50*_t53 + 0.4*_t50 + _t52*(_t39*_t5 + _t4*_t42)
-    _dtau[20] = -0.3*_t44 + _t57
-    _dtau[21] = -0.3*_t39
+    _dtau[1] = (_t54 + _t61*(_t49*_t3 + _t52*_t4 + _t29 - _t28) + _t62*_t57 - 0.3*(_t26 + _t27)*_t3 - 0.3*(_t28 - _t29)*_t4) + 0.4*_t57
+    _dtau[3] = (_t61*(_t45*_t3 + _t47*_t4) + _t62*_t58) + 0.4*_t58
+    _dtau[5] = _t54 - 0.3*_t52
+    _dtau[7] = -0.3*_t47
+    _dtau[16] = (_t55 + _t61*(_t50*_t3 + _t53*_t4) + _t62*_t59) + 0.4*_t59
+    _dtau[17] = (_t61*(_t48*_t4 + _t51*_t3) + _t62*_t60) + 0.4*_t60
+    _dtau[20] = _t55 - 0.3*_t53
+    _dtau[21] = -0.3*_t48
     return dtau
 
 
@@ -1940,76 +1929,81 @@ def __inverse_dynamics_partials_block(dtau: numpy.ndarray, q: numpy.ndarray, qd:
     _qdd_theta1 = qdd[:, 0]
     _qdd_theta2 = qdd[:, 1]
 
-    # Intermediate terms (58)
-    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
-    _t1 = -_qd_theta1 - _qd_theta2
-    _t2 = -_qdd_theta1 - _qdd_theta2
-    _t3 = ((_t1)*(_t1))
-    _t4 = numpy.cos(theta2)
-    _t5 = numpy.sin(theta2)
-    _t6 = 0.4*_qdd_theta1
-    _t7 = _t0*_t4 + _t5*_t6
-    _t8 = -0.3*_t3 + _t7
-    _t9 = _t0*_t5
-    _t10 = _t4*_t6
-    _t11 = -_t10 + 0.3*_t2 + _t9
-    _t12 = numpy.cos(theta4)
-    _t13 = numpy.sin(theta4)
-    _t14 = _t11*_t12 - _t13*_t8
-    _t15 = 0.3*_t12
-    _t16 = 0.3*_t13
-    _t17 = _t11*_t13 + _t12*_t8
-    _t18 = -_t14*_t16 + _t15*_t17
-    _t19 = _t18 + 0.225*_t3 + 2.0*_t8
-    _t20 = _t16*_t17
-    _t21 = _t14*_t15
-    _t22 = 2.0*_t11 - 0.225*_t2 + _t20 + _t21
-    _t23 = _t10 - _t9
-    _t24 = 0.8*_qd_theta1
-    _t25 = -_t24*_t5
-    _t26 = 0.6*_t1 - _t24*_t4
-    _t27 = _t12*_t23 + _t13*_t7
-    _t28 = _t12*_t26 + _t13*_t25
-    _t29 = 0.6*_t1
-    _t30 = _t12*_t29
-    _t31 = -_t13
-    _t32 = _t12*_t7 + _t23*_t31
-    _t33 = -_t17
-    _t34 = _t12*_t25 + _t26*_t31
-    _t35 = _t29*_t31
-    _t36 = -_t16
-    _t37 = _t14*_t15 - _t20 - _t21 + _t33*_t36
-    _t38 = _t14*_t16 + _t15*_t33 + _t18
-    _t39 = _t15*_t35 + _t16*_t30
-    _t40 = _t15*_t27 + 2.0*_t23 + _t32*_t36
-    _t41 = -0.45*_t1 + _t15*_t28 + 2.0*_t26 + _t34*_t36
-    _t42 = 0.75*_t1 + _t15*_t30 + _t35*_t36
-    _t43 = _t15*_t32 + _t16*_t27 + 2.0*_t7
-    _t44 = _t15*_t34 + _t16*_t28 + 2.0*_t25
-    _t45 = -_t4
-    _t46 = _t19*_t4 + _t22*_t5
-    _t47 = _t40*_t5 + _t43*_t45 + _t46
-    _t48 = _t37*_t5 + _t38*_t45
-    _t49 = _t41*_t5 + _t44*_t45
-    _t50 = _t39*_t45 + _t42*_t5
-    _t51 = 0.3*_t5
-    _t52 = -_t51
-    _t53 = 0.3*_t4
-    _t54 = 0.225*_t7
-    _t55 = _t22*_t4
-    _t56 = _t19*_t5
-    _t57 = 0.225*_t25
+    # Intermediate terms (63)
+    _t0 = 0.4*_qd_theta1
+    _t1 = -_qd_theta1*_t0
+    _t2 = 0.4*_qdd_theta1
+    _t3 = numpy.cos(theta2)
+    _t4 = numpy.sin(theta2)
+    _t5 = _t1*_t3 + _t2*_t4
+    _t6 = _t1*_t4
+    _t7 = _t2*_t3
+    _t8 = -_qd_theta1 - _qd_theta2
+    _t9 = -_qdd_theta1 - _qdd_theta2
+    _t10 = 0.3*_t8
+    _t11 = _t5 - _t10*_t8
+    _t12 = (_t6 - _t7) + 0.3*_t9
+    _t13 = -0.15*_t8
+    _t14 = numpy.cos(theta4)
+    _t15 = _t11*_t14
+    _t16 = numpy.sin(theta4)
+    _t17 = _t12*_t16
+    _t18 = _t15 + _t17
+    _t19 = _t12*_t14 - _t11*_t16
+    _t20 = -0.3*_t19*_t16
+    _t21 = 0.3*_t18*_t14
+    _t22 = _t18*_t16
+    _t23 = _t19*_t14
+    _t24 = ((_t20 + _t21) + 0.5*_t11) + 1.5*(_t11 - _t13*_t8)
+    _t25 = ((0.3*_t22 + 0.3*_t23) + 0.5*_t12) + 1.5*(_t12 - 0.15*_t9)
+    _t26 = _t24*_t3
+    _t27 = _t25*_t4
+    _t28 = _t24*_t4
+    _t29 = _t25*_t3
+    _t30 = -_t0 - 0.4*_qd_theta1
+    _t31 = _t7 - _t6
+    _t32 = _t30*_t4
+    _t33 = _t30*_t3 + _t10 + _t10
+    _t34 = _t10 + _t10
+    _t35 = _t14*_t31 + _t16*_t5
+    _t36 = _t14*_t33 + _t16*_t32
+    _t37 = _t14*_t34
+    _t38 = -_t16
+    _t39 = _t38*_t31 + _t14*_t5
+    _t40 = -_t15 - _t17
+    _t41 = _t38*_t33 + _t14*_t32
+    _t42 = _t38*_t34
+    _t43 = 0.3*_t14
+    _t44 = -0.3*_t16
+    _t45 = _t19*_t43 + _t40*_t44 - 0.3*_t22 - 0.3*_t23
+    _t46 = 0.3*_t16
+    _t47 = _t19*_t46 + _t40*_t43 + _t20 + _t21
+    _t48 = _t37*_t46 + _t42*_t43
+    _t49 = ((_t35*_t43 + _t39*_t44) + 0.5*_t31) + 1.5*_t31
+    _t50 = ((_t36*_t43 + _t41*_t44) + 0.5*_t33) + 1.5*(_t33 + _t13 + _t13)
+    _t51 = ((_t37*_t43 + _t42*_t44) + 0.5*_t34) + 1.5*(_t34 + _t13 + _t13)
+    _t52 = ((_t35*_t46 + _t39*_t43) + 0.5*_t5) + 1.5*_t5
+    _t53 = ((_t36*_t46 + _t41*_t43) + 0.5*_t32) + 1.5*_t32
+    _t54 = -(-0.22499999999999998*_t5)
+    _t55 = -(-0.22499999999999998*_t32)
+    _t56 = -_t3
+    _t57 = _t49*_t4 + _t52*_t56 + _t26 + _t27
+    _t58 = _t45*_t4 + _t47*_t56
+    _t59 = _t50*_t4 + _t53*_t56
+    _t60 = _t48*_t56 + _t51*_t4
+    _t61 = -0.3*_t4
+    _t62 = 0.3*_t3
 
     # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_CONSTANTS)
     dtau[...] = __INVERSE_DYNAMICS_PARTIALS_CONSTANTS
-    dtau[:, 0, 0, 1] = -_t46*_t53 + _t47*_t53 + 0.4*_t47 - _t51*(-_t55 + _t56) + _t52*(_t4*_t40 + _t43*_t5 + _t55 - _t56) + _t54
-    dtau[:, 0, 0, 3] = _t48*_t53 + 0.4*_t48 + _t52*(_t37*_t4 + _t38*_t5)
-    dtau[:, 0, 1, 1] = -0.3*_t43 + _t54
-    dtau[:, 0, 1, 3] = -0.3*_t38
-    dtau[:, 1, 0, 0] = _t49*_t53 + 0.4*_t49 + _t52*(_t4*_t41 + _t44*_t5) + _t57
-    dtau[:, 1, 0, 1] = _t50*_t53 + 0.4*_t50 + _t52*(_t39*_t5 + _t4*_t42)
-    dtau[:, 1, 1, 0] = -0.3*_t44 + _t57
-    dtau[:, 1, 1, 1] = -0.3*_t39
+    dtau[:, 0, 0, 1] = (_t54 + _t61*(_t49*_t3 + _t52*_t4 + _t29 - _t28) + _t62*_t57 - 0.3*(_t26 + _t27)*_t3 - 0.3*(_t28 - _t29)*_t4) + 0.4*_t57
+    dtau[:, 0, 0, 3] = (_t61*(_t45*_t3 + _t47*_t4) + _t62*_t58) + 0.4*_t58
+    dtau[:, 0, 1, 1] = _t54 - 0.3*_t52
+    dtau[:, 0, 1, 3] = -0.3*_t47
+    dtau[:, 1, 0, 0] = (_t55 + _t61*(_t50*_t3 + _t53*_t4) + _t62*_t59) + 0.4*_t59
+    dtau[:, 1, 0, 1] = (_t61*(_t48*_t4 + _t51*_t3) + _t62*_t60) + 0.4*_t60
+    dtau[:, 1, 1, 0] = _t55 - 0.3*_t53
+    dtau[:, 1, 1, 1] = -0.3*_t48
 
 
 def rigid_body_dynamics(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2067,37 +2061,34 @@ def _rigid_body_dynamics_one(q: list[float], qd: list[float], qdd: list[float]) 
     _qdd_d3 = qdd[2]
     _qdd_theta4 = qdd[3]
 
-    # Intermediate terms (22)
-    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
-    _t1 = -_qd_theta1 - _qd_theta2
-    _t2 = -_qdd_theta1 - _qdd_theta2
-    _t3 = ((_t1)*(_t1))
-    _t4 = math.cos(theta2)
-    _t5 = math.sin(theta2)
-    _t6 = 0.4*_qdd_theta1
-    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
-    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
-    _t9 = -0.15*_t2 + _t8
+    # Intermediate terms (19)
+    _t0 = -_qd_theta1*0.4*_qd_theta1
+    _t1 = 0.4*_qdd_theta1
+    _t2 = _t1 - 0.2*_qdd_theta1
+    _t3 = math.cos(theta2)
+    _t4 = math.sin(theta2)
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = -_qdd_theta1 - _qdd_theta2
+    _t7 = (_t0*_t3 + _t1*_t4) - 0.3*_t5*_t5
+    _t8 = (_t0*_t4 - _t1*_t3) + 0.3*_t6
+    _t9 = _t8 - 0.15*_t6
     _t10 = math.cos(theta4)
     _t11 = math.sin(theta4)
-    _t12 = _t10*_t7 + _t11*_t8
-    _t13 = _t10*_t8 - _t11*_t7
-    _t14 = _qdd_theta4 + _t2
-    _t15 = 0.000135*_t14
-    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
-    _t17 = 0.3*_t12
-    _t18 = 0.3*_t13
-    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
-    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
-    _t21 = _t19*_t5 - _t20*_t4
+    _t12 = _t7*_t10 + _t8*_t11
+    _t13 = _t8*_t10 - _t7*_t11
+    _t14 = 0.000135*(_qdd_theta4 + _t6)
+    _t15 = ((-0.3*_t13*_t11 + 0.3*_t12*_t10) + 0.5*_t7) + 1.5*(_t7 - (-0.15*_t5)*_t5)
+    _t16 = ((0.3*_t12*_t11 + 0.3*_t13*_t10) + 0.5*_t8) + 1.5*_t9
+    _t17 = -((2.5e-05*_t6 + _t14) + 0.01205*_t6 - 0.22499999999999998*_t9)
+    _t18 = _t15*_t4 - _t16*_t3
 
     # Output terms (4 variable of 4; the rest from _RIGID_BODY_DYNAMICS_CONSTANTS)
     tau_rb = _RIGID_BODY_DYNAMICS_CONSTANTS.copy()
     _tau_rb = tau_rb.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau_rb[0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
-    _tau_rb[1] = -_t16 - 0.3*_t20
-    _tau_rb[2] = 0.8*_qdd_d3 - 7.848
-    _tau_rb[3] = _t15
+    _tau_rb[0] = ((_t17 + 0.3*_t18*_t3 - 0.3*(_t15*_t3 + _t16*_t4)*_t4) + 0.02833333333333334*_qdd_theta1 - 0.4*_t2) + 0.4*(_t18 + 2.0*_t2)
+    _tau_rb[1] = _t17 - 0.3*_t16
+    _tau_rb[2] = 0.8*(_qdd_d3 - 9.81)
+    _tau_rb[3] = _t14
     return tau_rb
 
 
@@ -2112,36 +2103,33 @@ def _rigid_body_dynamics_block(tau_rb: numpy.ndarray, q: numpy.ndarray, qd: nump
     _qdd_d3 = qdd[:, 2]
     _qdd_theta4 = qdd[:, 3]
 
-    # Intermediate terms (22)
-    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
-    _t1 = -_qd_theta1 - _qd_theta2
-    _t2 = -_qdd_theta1 - _qdd_theta2
-    _t3 = ((_t1)*(_t1))
-    _t4 = numpy.cos(theta2)
-    _t5 = numpy.sin(theta2)
-    _t6 = 0.4*_qdd_theta1
-    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
-    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
-    _t9 = -0.15*_t2 + _t8
+    # Intermediate terms (19)
+    _t0 = -_qd_theta1*0.4*_qd_theta1
+    _t1 = 0.4*_qdd_theta1
+    _t2 = _t1 - 0.2*_qdd_theta1
+    _t3 = numpy.cos(theta2)
+    _t4 = numpy.sin(theta2)
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = -_qdd_theta1 - _qdd_theta2
+    _t7 = (_t0*_t3 + _t1*_t4) - 0.3*_t5*_t5
+    _t8 = (_t0*_t4 - _t1*_t3) + 0.3*_t6
+    _t9 = _t8 - 0.15*_t6
     _t10 = numpy.cos(theta4)
     _t11 = numpy.sin(theta4)
-    _t12 = _t10*_t7 + _t11*_t8
-    _t13 = _t10*_t8 - _t11*_t7
-    _t14 = _qdd_theta4 + _t2
-    _t15 = 0.000135*_t14
-    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
-    _t17 = 0.3*_t12
-    _t18 = 0.3*_t13
-    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
-    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
-    _t21 = _t19*_t5 - _t20*_t4
+    _t12 = _t7*_t10 + _t8*_t11
+    _t13 = _t8*_t10 - _t7*_t11
+    _t14 = 0.000135*(_qdd_theta4 + _t6)
+    _t15 = ((-0.3*_t13*_t11 + 0.3*_t12*_t10) + 0.5*_t7) + 1.5*(_t7 - (-0.15*_t5)*_t5)
+    _t16 = ((0.3*_t12*_t11 + 0.3*_t13*_t10) + 0.5*_t8) + 1.5*_t9
+    _t17 = -((2.5e-05*_t6 + _t14) + 0.01205*_t6 - 0.22499999999999998*_t9)
+    _t18 = _t15*_t4 - _t16*_t3
 
     # Output terms (4 variable of 4; the rest from _RIGID_BODY_DYNAMICS_CONSTANTS)
     tau_rb[...] = _RIGID_BODY_DYNAMICS_CONSTANTS
-    tau_rb[:, 0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
-    tau_rb[:, 1] = -_t16 - 0.3*_t20
-    tau_rb[:, 2] = 0.8*_qdd_d3 - 7.848
-    tau_rb[:, 3] = _t15
+    tau_rb[:, 0] = ((_t17 + 0.3*_t18*_t3 - 0.3*(_t15*_t3 + _t16*_t4)*_t4) + 0.02833333333333334*_qdd_theta1 - 0.4*_t2) + 0.4*(_t18 + 2.0*_t2)
+    tau_rb[:, 1] = _t17 - 0.3*_t16
+    tau_rb[:, 2] = 0.8*(_qdd_d3 - 9.81)
+    tau_rb[:, 3] = _t14
 
 
 def nonlinear_effects(q: ArrayLike, qd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2192,30 +2180,27 @@ def _nonlinear_effects_one(q: list[float], qd: list[float]) -> numpy.ndarray:
     _qd_theta1 = qd[0]
     _qd_theta2 = qd[1]
 
-    # Intermediate terms (17)
-    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
-    _t1 = math.sin(theta2)
-    _t2 = _t0*_t1
-    _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = ((_t3)*(_t3))
-    _t5 = math.cos(theta2)
-    _t6 = _t0*_t5 - 0.3*_t4
+    # Intermediate terms (14)
+    _t0 = -_qd_theta1*0.4*_qd_theta1
+    _t1 = math.cos(theta2)
+    _t2 = math.sin(theta2)
+    _t3 = _t0*_t2
+    _t4 = -_qd_theta1 - _qd_theta2
+    _t5 = _t0*_t1 - 0.3*_t4*_t4
+    _t6 = math.cos(theta4)
     _t7 = math.sin(theta4)
-    _t8 = math.cos(theta4)
-    _t9 = _t2*_t7 + _t6*_t8
-    _t10 = _t2*_t8 - _t6*_t7
-    _t11 = 0.3*_t9
-    _t12 = 0.3*_t10
-    _t13 = _t11*_t8 - _t12*_t7 + 0.225*_t4 + 2.0*_t6
-    _t14 = _t11*_t7 + _t12*_t8 + 2.0*_t2
-    _t15 = _t1*_t13 - _t14*_t5
-    _t16 = 0.225*_t2
+    _t8 = _t5*_t6 + _t3*_t7
+    _t9 = _t3*_t6 - _t5*_t7
+    _t10 = ((-0.3*_t9*_t7 + 0.3*_t8*_t6) + 0.5*_t5) + 1.5*(_t5 - (-0.15*_t4)*_t4)
+    _t11 = ((0.3*_t8*_t7 + 0.3*_t9*_t6) + 0.5*_t3) + 1.5*_t3
+    _t12 = -(-0.22499999999999998*_t3)
+    _t13 = _t10*_t2 - _t11*_t1
 
     # Output terms (2 variable of 4; the rest from _NONLINEAR_EFFECTS_CONSTANTS)
     h = _NONLINEAR_EFFECTS_CONSTANTS.copy()
     _h = h.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _h[0] = -0.3*_t1*(_t1*_t14 + _t13*_t5) + 0.3*_t15*_t5 + 0.4*_t15 + _t16
-    _h[1] = -0.3*_t14 + _t16
+    _h[0] = (_t12 + 0.3*_t13*_t1 - 0.3*(_t10*_t1 + _t11*_t2)*_t2) + 0.4*_t13
+    _h[1] = _t12 - 0.3*_t11
     return h
 
 
@@ -2226,29 +2211,26 @@ def _nonlinear_effects_block(h: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarr
     _qd_theta1 = qd[:, 0]
     _qd_theta2 = qd[:, 1]
 
-    # Intermediate terms (17)
-    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
-    _t1 = numpy.sin(theta2)
-    _t2 = _t0*_t1
-    _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = ((_t3)*(_t3))
-    _t5 = numpy.cos(theta2)
-    _t6 = _t0*_t5 - 0.3*_t4
+    # Intermediate terms (14)
+    _t0 = -_qd_theta1*0.4*_qd_theta1
+    _t1 = numpy.cos(theta2)
+    _t2 = numpy.sin(theta2)
+    _t3 = _t0*_t2
+    _t4 = -_qd_theta1 - _qd_theta2
+    _t5 = _t0*_t1 - 0.3*_t4*_t4
+    _t6 = numpy.cos(theta4)
     _t7 = numpy.sin(theta4)
-    _t8 = numpy.cos(theta4)
-    _t9 = _t2*_t7 + _t6*_t8
-    _t10 = _t2*_t8 - _t6*_t7
-    _t11 = 0.3*_t9
-    _t12 = 0.3*_t10
-    _t13 = _t11*_t8 - _t12*_t7 + 0.225*_t4 + 2.0*_t6
-    _t14 = _t11*_t7 + _t12*_t8 + 2.0*_t2
-    _t15 = _t1*_t13 - _t14*_t5
-    _t16 = 0.225*_t2
+    _t8 = _t5*_t6 + _t3*_t7
+    _t9 = _t3*_t6 - _t5*_t7
+    _t10 = ((-0.3*_t9*_t7 + 0.3*_t8*_t6) + 0.5*_t5) + 1.5*(_t5 - (-0.15*_t4)*_t4)
+    _t11 = ((0.3*_t8*_t7 + 0.3*_t9*_t6) + 0.5*_t3) + 1.5*_t3
+    _t12 = -(-0.22499999999999998*_t3)
+    _t13 = _t10*_t2 - _t11*_t1
 
     # Output terms (2 variable of 4; the rest from _NONLINEAR_EFFECTS_CONSTANTS)
     h[...] = _NONLINEAR_EFFECTS_CONSTANTS
-    h[:, 0] = -0.3*_t1*(_t1*_t14 + _t13*_t5) + 0.3*_t15*_t5 + 0.4*_t15 + _t16
-    h[:, 1] = -0.3*_t14 + _t16
+    h[:, 0] = (_t12 + 0.3*_t13*_t1 - 0.3*(_t10*_t1 + _t11*_t2)*_t2) + 0.4*_t13
+    h[:, 1] = _t12 - 0.3*_t11
 
 
 def friction_smooth(qd: ArrayLike, epsilon: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2370,37 +2352,34 @@ def _inverse_dynamics_smooth_one(q: list[float], qd: list[float], qdd: list[floa
     _qdd_d3 = qdd[2]
     _qdd_theta4 = qdd[3]
 
-    # Intermediate terms (22)
-    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
-    _t1 = -_qd_theta1 - _qd_theta2
-    _t2 = -_qdd_theta1 - _qdd_theta2
-    _t3 = ((_t1)*(_t1))
-    _t4 = math.cos(theta2)
-    _t5 = math.sin(theta2)
-    _t6 = 0.4*_qdd_theta1
-    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
-    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
-    _t9 = -0.15*_t2 + _t8
+    # Intermediate terms (19)
+    _t0 = -_qd_theta1*0.4*_qd_theta1
+    _t1 = 0.4*_qdd_theta1
+    _t2 = _t1 - 0.2*_qdd_theta1
+    _t3 = math.cos(theta2)
+    _t4 = math.sin(theta2)
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = -_qdd_theta1 - _qdd_theta2
+    _t7 = (_t0*_t3 + _t1*_t4) - 0.3*_t5*_t5
+    _t8 = (_t0*_t4 - _t1*_t3) + 0.3*_t6
+    _t9 = _t8 - 0.15*_t6
     _t10 = math.cos(theta4)
     _t11 = math.sin(theta4)
-    _t12 = _t10*_t7 + _t11*_t8
-    _t13 = _t10*_t8 - _t11*_t7
-    _t14 = _qdd_theta4 + _t2
-    _t15 = 0.000135*_t14
-    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
-    _t17 = 0.3*_t12
-    _t18 = 0.3*_t13
-    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
-    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
-    _t21 = _t19*_t5 - _t20*_t4
+    _t12 = _t7*_t10 + _t8*_t11
+    _t13 = _t8*_t10 - _t7*_t11
+    _t14 = 0.000135*(_qdd_theta4 + _t6)
+    _t15 = ((-0.3*_t13*_t11 + 0.3*_t12*_t10) + 0.5*_t7) + 1.5*(_t7 - (-0.15*_t5)*_t5)
+    _t16 = ((0.3*_t12*_t11 + 0.3*_t13*_t10) + 0.5*_t8) + 1.5*_t9
+    _t17 = -((2.5e-05*_t6 + _t14) + 0.01205*_t6 - 0.22499999999999998*_t9)
+    _t18 = _t15*_t4 - _t16*_t3
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_SMOOTH_CONSTANTS)
     tau = _INVERSE_DYNAMICS_SMOOTH_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
-    _tau[1] = -_t16 - 0.3*_t20
-    _tau[2] = 0.8*_qdd_d3 - 7.848
-    _tau[3] = _t15
+    _tau[0] = ((_t17 + 0.3*_t18*_t3 - 0.3*(_t15*_t3 + _t16*_t4)*_t4) + 0.02833333333333334*_qdd_theta1 - 0.4*_t2) + 0.4*(_t18 + 2.0*_t2)
+    _tau[1] = _t17 - 0.3*_t16
+    _tau[2] = 0.8*(_qdd_d3 - 9.81)
+    _tau[3] = _t14
     return tau
 
 
@@ -2415,36 +2394,33 @@ def _inverse_dynamics_smooth_block(tau: numpy.ndarray, q: numpy.ndarray, qd: num
     _qdd_d3 = qdd[:, 2]
     _qdd_theta4 = qdd[:, 3]
 
-    # Intermediate terms (22)
-    _t0 = -0.4*((_qd_theta1)*(_qd_theta1))
-    _t1 = -_qd_theta1 - _qd_theta2
-    _t2 = -_qdd_theta1 - _qdd_theta2
-    _t3 = ((_t1)*(_t1))
-    _t4 = numpy.cos(theta2)
-    _t5 = numpy.sin(theta2)
-    _t6 = 0.4*_qdd_theta1
-    _t7 = _t0*_t4 - 0.3*_t3 + _t5*_t6
-    _t8 = _t0*_t5 + 0.3*_t2 - _t4*_t6
-    _t9 = -0.15*_t2 + _t8
+    # Intermediate terms (19)
+    _t0 = -_qd_theta1*0.4*_qd_theta1
+    _t1 = 0.4*_qdd_theta1
+    _t2 = _t1 - 0.2*_qdd_theta1
+    _t3 = numpy.cos(theta2)
+    _t4 = numpy.sin(theta2)
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = -_qdd_theta1 - _qdd_theta2
+    _t7 = (_t0*_t3 + _t1*_t4) - 0.3*_t5*_t5
+    _t8 = (_t0*_t4 - _t1*_t3) + 0.3*_t6
+    _t9 = _t8 - 0.15*_t6
     _t10 = numpy.cos(theta4)
     _t11 = numpy.sin(theta4)
-    _t12 = _t10*_t7 + _t11*_t8
-    _t13 = _t10*_t8 - _t11*_t7
-    _t14 = _qdd_theta4 + _t2
-    _t15 = 0.000135*_t14
-    _t16 = _t15 + 0.012075*_t2 - 0.225*_t9
-    _t17 = 0.3*_t12
-    _t18 = 0.3*_t13
-    _t19 = _t10*_t17 - _t11*_t18 + 0.225*_t3 + 2.0*_t7
-    _t20 = _t10*_t18 + _t11*_t17 + 0.5*_t8 + 1.5*_t9
-    _t21 = _t19*_t5 - _t20*_t4
+    _t12 = _t7*_t10 + _t8*_t11
+    _t13 = _t8*_t10 - _t7*_t11
+    _t14 = 0.000135*(_qdd_theta4 + _t6)
+    _t15 = ((-0.3*_t13*_t11 + 0.3*_t12*_t10) + 0.5*_t7) + 1.5*(_t7 - (-0.15*_t5)*_t5)
+    _t16 = ((0.3*_t12*_t11 + 0.3*_t13*_t10) + 0.5*_t8) + 1.5*_t9
+    _t17 = -((2.5e-05*_t6 + _t14) + 0.01205*_t6 - 0.22499999999999998*_t9)
+    _t18 = _t15*_t4 - _t16*_t3
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_SMOOTH_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_SMOOTH_CONSTANTS
-    tau[:, 0] = 0.10833333333333334*_qdd_theta1 - _t16 + 0.3*_t21*_t4 + 0.4*_t21 - 0.3*_t5*(_t19*_t4 + _t20*_t5)
-    tau[:, 1] = -_t16 - 0.3*_t20
-    tau[:, 2] = 0.8*_qdd_d3 - 7.848
-    tau[:, 3] = _t15
+    tau[:, 0] = ((_t17 + 0.3*_t18*_t3 - 0.3*(_t15*_t3 + _t16*_t4)*_t4) + 0.02833333333333334*_qdd_theta1 - 0.4*_t2) + 0.4*(_t18 + 2.0*_t2)
+    tau[:, 1] = _t17 - 0.3*_t16
+    tau[:, 2] = 0.8*(_qdd_d3 - 9.81)
+    tau[:, 3] = _t14
 
 
 def regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2504,125 +2480,124 @@ def _regressor_one(q: list[float], qd: list[float], qdd: list[float]) -> numpy.n
     _qdd_d3 = qdd[2]
     _qdd_theta4 = qdd[3]
 
-    # Intermediate terms (66)
-    _t0 = math.cos(theta2)
-    _t1 = 0.3*_qd_theta1
-    _t2 = _t0*_t1
-    _t3 = 0.4*_qd_theta1 + _t2
-    _t4 = math.sin(theta2)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_theta1 - _qd_theta2
-    _t7 = 0.3*_qd_theta2
-    _t8 = ((_t4)*(_t4))
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_theta1 - _qdd_theta2
-    _t11 = 0.3*_qdd_theta1
-    _t12 = _t0*_t11
-    _t13 = 0.4*_qdd_theta1 + _t12
-    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
-    _t16 = _qdd_d3 - 9.81
-    _t17 = math.cos(theta4)
-    _t18 = math.sin(theta4)
-    _t19 = _t17*_t5 + _t18*_t9
-    _t20 = _t17*_t9 - _t18*_t5
-    _t21 = _qd_theta4 + _t6
-    _t22 = _qdd_theta4 + _t10
-    _t23 = _qd_theta4*_t20 + _t14*_t17 + _t15*_t18 - _t20*_t21
-    _t24 = -_qd_theta4*_t19 - _t14*_t18 + _t15*_t17 + _t19*_t21
-    _t25 = _t14 - _t6*_t9
-    _t26 = _t15 + _t5*_t6
-    _t27 = -_t0*_t26 + _t25*_t4
-    _t28 = -((_t6)*(_t6))
-    _t29 = _t0*_t10
-    _t30 = _t28*_t4 - _t29
-    _t31 = _t10*_t4
-    _t32 = -_t0*_t28 - _t31
-    _t33 = -_t0*_t26 + _t25*_t4
-    _t34 = -_t29
-    _t35 = _t28*_t4 + _t34
-    _t36 = -_t0*_t28 - _t31
-    _t37 = _t17*_t23 - _t18*_t24
-    _t38 = _t17*_t24 + _t18*_t23
-    _t39 = -((_t21)*(_t21))
-    _t40 = _t18*_t22
-    _t41 = _t17*_t39 - _t40
-    _t42 = _t17*_t22
-    _t43 = _t18*_t39 + _t42
-    _t44 = -_t18*_t39 - _t42
-    _t45 = _t17*_t39 - _t40
-    _t46 = -_t0*_t38 + _t37*_t4
-    _t47 = -_t0*_t43 + _t4*_t41
-    _t48 = -_t0*_t45 + _t4*_t44
-    _t49 = 0.3*_t0
-    _t50 = 0.3*_t4
-    _t51 = -_t10
-    _t52 = -_t22
-    _t53 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
-    _t54 = 0.5*((_t53)*(_t53))
-    _t55 = 0.5*_t53
-    _t56 = 0.3*_t10
-    _t57 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
-    _t58 = 0.5*((_t57)*(_t57))
-    _t59 = 0.5*_t57
-    _t60 = (0.0 if _qd_d3 == 0 else math.copysign(1, _qd_d3))
-    _t61 = 0.5*((_t60)*(_t60))
-    _t62 = 0.5*_t60
-    _t63 = (0.0 if _qd_theta4 == 0 else math.copysign(1, _qd_theta4))
-    _t64 = 0.5*((_t63)*(_t63))
-    _t65 = 0.5*_t63
+    # Intermediate terms (64)
+    _t0 = 0.4*_qd_theta1
+    _t1 = _t0*_qd_theta1
+    _t2 = (_qd_theta1*_qd_theta1)
+    _t3 = _t1 - 0.4*_t2
+    _t4 = 0.4*_qdd_theta1
+    _t5 = math.cos(theta2)
+    _t6 = _t0 + 0.3*_qd_theta1*_t5
+    _t7 = math.sin(theta2)
+    _t8 = _t6*_t7 - 0.3*_qd_theta1*_t5*_t7
+    _t9 = _t3 - 0.3*_qdd_theta1*_t7
+    _t10 = _t4 + 0.3*_qdd_theta1*_t5
+    _t11 = -_qd_theta1 - _qd_theta2
+    _t12 = (-_t6*_t5 - 0.3*_qd_theta1*(_t7*_t7)) - 0.3*_qd_theta2
+    _t13 = -_qdd_theta1 - _qdd_theta2
+    _t14 = (_t9*_t5 + _t10*_t7) - _t12*_qd_theta2 + 0.3*_t11*_qd_theta2
+    _t15 = (_t9*_t7 - _t10*_t5) + _t8*_qd_theta2 - 0.3*_qdd_theta2
+    _t16 = _t14 - _t11*_t12
+    _t17 = _t15 + _t11*_t8
+    _t18 = -(_t11*_t11)
+    _t19 = _qdd_d3 - 9.81
+    _t20 = math.sin(theta4)
+    _t21 = math.cos(theta4)
+    _t22 = _t12*_t20 + _t8*_t21
+    _t23 = _t12*_t21 - _t8*_t20
+    _t24 = _t11 + _qd_theta4
+    _t25 = _t13 + _qdd_theta4
+    _t26 = ((_t14*_t21 + _t15*_t20) + _t23*_qd_theta4) - _t23*_t24
+    _t27 = ((_t15*_t21 - _t14*_t20) - _t22*_qd_theta4) + _t22*_t24
+    _t28 = -(_t24*_t24)
+    _t29 = -0.3*_t17
+    _t30 = -_t17
+    _t31 = _t30 - 0.3*_t13
+    _t32 = _t16 - 0.3*_t18
+    _t33 = _t16*_t7 - _t17*_t5
+    _t34 = _t13*_t7
+    _t35 = _t18*_t5
+    _t36 = _t18*_t7 - _t13*_t5
+    _t37 = -_t34 - _t35
+    _t38 = (0.3*_t33*_t5 - 0.3*(_t16*_t5 + _t17*_t7)*_t7) + 0.4*_t33
+    _t39 = (_t30 + 0.3*_t36*_t5 - 0.3*(_t34 + _t35)*_t7) + 0.4*_t36
+    _t40 = (_t16 + 0.3*_t37*_t5 - 0.3*_t36*_t7) + 0.4*_t37
+    _t41 = _t26*_t21 - _t27*_t20
+    _t42 = _t26*_t20 + _t27*_t21
+    _t43 = _t28*_t21 - _t25*_t20
+    _t44 = _t25*_t21
+    _t45 = _t28*_t20
+    _t46 = _t44 + _t45
+    _t47 = -_t44 - _t45
+    _t48 = -_t27
+    _t49 = _t41*_t7 - _t42*_t5
+    _t50 = _t43*_t5
+    _t51 = _t43*_t7
+    _t52 = _t51 - _t46*_t5
+    _t53 = _t47*_t7 - _t50
+    _t54 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
+    _t55 = 0.5*(_t54*_t54)
+    _t56 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
+    _t57 = 0.5*(_t56*_t56)
+    _t58 = (0.0 if _qd_d3 == 0 else math.copysign(1, _qd_d3))
+    _t59 = 0.5*(_t58*_t58)
+    _t60 = (0.0 if _qd_theta4 == 0 else math.copysign(1, _qd_theta4))
+    _t61 = 0.5*(_t60*_t60)
+    _t62 = -_t13
+    _t63 = -_t25
 
-    # Output terms (48 variable of 4x56; the rest from _REGRESSOR_CONSTANTS)
+    # Output terms (49 variable of 4x56; the rest from _REGRESSOR_CONSTANTS)
     Y = _REGRESSOR_CONSTANTS.copy()
     _Y = Y.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _Y[0] = 0.16*_qdd_theta1
-    _Y[1] = 0.8*_qdd_theta1
+    _Y[0] = 0.4*_t4
+    _Y[1] = _t4 + _t4
+    _Y[2] = -(_t3 - _t1) + 0.4*(-_t2)
     _Y[9] = _qdd_theta1
-    _Y[10] = _t27*_t49 + 0.4*_t27 - _t50*(_t0*_t25 + _t26*_t4)
-    _Y[11] = -_t26 + _t30*_t49 + 0.4*_t30 - _t50*(_t0*_t28 + _t31)
-    _Y[12] = _t25 + _t32*_t49 + 0.4*_t32 - _t50*(_t28*_t4 - _t29)
-    _Y[19] = _t51
-    _Y[20] = _t33*_t49 + 0.4*_t33 - _t50*(_t0*_t25 + _t26*_t4)
-    _Y[21] = 0.3*_t0*_t35 - _t26 + 0.4*_t35 - _t50*(_t0*_t28 + _t31)
-    _Y[22] = _t25 + _t36*_t49 + 0.4*_t36 - _t50*(_t28*_t4 + _t34)
-    _Y[29] = _t51
-    _Y[30] = _t46*_t49 + 0.4*_t46 - _t50*(_t0*_t37 + _t38*_t4)
-    _Y[31] = 0.3*_t0*_t47 - _t24 + 0.4*_t47 - _t50*(_t0*_t41 + _t4*_t43)
-    _Y[32] = _t23 + _t48*_t49 + 0.4*_t48 - _t50*(_t0*_t44 + _t4*_t45)
-    _Y[39] = _t52
+    _Y[10] = _t38
+    _Y[11] = _t39
+    _Y[12] = _t40
+    _Y[19] = _t62
+    _Y[20] = _t38
+    _Y[21] = _t39
+    _Y[22] = _t40
+    _Y[29] = _t62
+    _Y[30] = (0.3*_t49*_t5 - 0.3*(_t41*_t5 + _t42*_t7)*_t7) + 0.4*_t49
+    _Y[31] = (_t48 + 0.3*_t52*_t5 - 0.3*(_t50 + _t46*_t7)*_t7) + 0.4*_t52
+    _Y[32] = (_t26 + 0.3*_t53*_t5 - 0.3*(_t47*_t5 + _t51)*_t7) + 0.4*_t53
+    _Y[39] = _t63
     _Y[40] = _qdd_theta1
     _Y[41] = _qd_theta1
-    _Y[42] = _t54 + _t55
-    _Y[43] = _t54 - _t55
-    _Y[66] = -0.3*_t26
-    _Y[67] = -_t26 - _t56
-    _Y[68] = _t25 - 0.3*_t28
-    _Y[75] = _t51
-    _Y[76] = -0.3*_t26
-    _Y[77] = -_t26 - _t56
-    _Y[78] = _t25 - 0.3*_t28
-    _Y[85] = _t51
-    _Y[86] = -0.3*_t38
-    _Y[87] = -_t24 - 0.3*_t43
-    _Y[88] = _t23 - 0.3*_t45
-    _Y[95] = _t52
+    _Y[42] = _t55 + 0.5*_t54
+    _Y[43] = _t55 - 0.5*_t54
+    _Y[66] = _t29
+    _Y[67] = _t31
+    _Y[68] = _t32
+    _Y[75] = _t62
+    _Y[76] = _t29
+    _Y[77] = _t31
+    _Y[78] = _t32
+    _Y[85] = _t62
+    _Y[86] = -0.3*_t42
+    _Y[87] = _t48 - 0.3*_t46
+    _Y[88] = _t26 - 0.3*_t43
+    _Y[95] = _t63
     _Y[100] = _qdd_theta2
     _Y[101] = _qd_theta2
-    _Y[102] = _t58 + _t59
-    _Y[103] = _t58 - _t59
-    _Y[132] = _t16
-    _Y[142] = _t16
+    _Y[102] = _t57 + 0.5*_t56
+    _Y[103] = _t57 - 0.5*_t56
+    _Y[132] = _t19
+    _Y[142] = _t19
     _Y[160] = _qdd_d3
     _Y[161] = _qd_d3
-    _Y[162] = _t61 + _t62
-    _Y[163] = _t61 - _t62
-    _Y[199] = _t24
-    _Y[200] = -_t23
-    _Y[207] = _t22
+    _Y[162] = _t59 + 0.5*_t58
+    _Y[163] = _t59 - 0.5*_t58
+    _Y[199] = _t27
+    _Y[200] = -_t26
+    _Y[207] = _t25
     _Y[220] = _qdd_theta4
     _Y[221] = _qd_theta4
-    _Y[222] = _t64 + _t65
-    _Y[223] = _t64 - _t65
+    _Y[222] = _t61 + 0.5*_t60
+    _Y[223] = _t61 - 0.5*_t60
     return Y
 
 
@@ -2639,124 +2614,123 @@ def _regressor_block(Y: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarray, qdd:
     _qdd_d3 = qdd[:, 2]
     _qdd_theta4 = qdd[:, 3]
 
-    # Intermediate terms (66)
-    _t0 = numpy.cos(theta2)
-    _t1 = 0.3*_qd_theta1
-    _t2 = _t0*_t1
-    _t3 = 0.4*_qd_theta1 + _t2
-    _t4 = numpy.sin(theta2)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_theta1 - _qd_theta2
-    _t7 = 0.3*_qd_theta2
-    _t8 = ((_t4)*(_t4))
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_theta1 - _qdd_theta2
-    _t11 = 0.3*_qdd_theta1
-    _t12 = _t0*_t11
-    _t13 = 0.4*_qdd_theta1 + _t12
-    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
-    _t16 = _qdd_d3 - 9.81
-    _t17 = numpy.cos(theta4)
-    _t18 = numpy.sin(theta4)
-    _t19 = _t17*_t5 + _t18*_t9
-    _t20 = _t17*_t9 - _t18*_t5
-    _t21 = _qd_theta4 + _t6
-    _t22 = _qdd_theta4 + _t10
-    _t23 = _qd_theta4*_t20 + _t14*_t17 + _t15*_t18 - _t20*_t21
-    _t24 = -_qd_theta4*_t19 - _t14*_t18 + _t15*_t17 + _t19*_t21
-    _t25 = _t14 - _t6*_t9
-    _t26 = _t15 + _t5*_t6
-    _t27 = -_t0*_t26 + _t25*_t4
-    _t28 = -((_t6)*(_t6))
-    _t29 = _t0*_t10
-    _t30 = _t28*_t4 - _t29
-    _t31 = _t10*_t4
-    _t32 = -_t0*_t28 - _t31
-    _t33 = -_t0*_t26 + _t25*_t4
-    _t34 = -_t29
-    _t35 = _t28*_t4 + _t34
-    _t36 = -_t0*_t28 - _t31
-    _t37 = _t17*_t23 - _t18*_t24
-    _t38 = _t17*_t24 + _t18*_t23
-    _t39 = -((_t21)*(_t21))
-    _t40 = _t18*_t22
-    _t41 = _t17*_t39 - _t40
-    _t42 = _t17*_t22
-    _t43 = _t18*_t39 + _t42
-    _t44 = -_t18*_t39 - _t42
-    _t45 = _t17*_t39 - _t40
-    _t46 = -_t0*_t38 + _t37*_t4
-    _t47 = -_t0*_t43 + _t4*_t41
-    _t48 = -_t0*_t45 + _t4*_t44
-    _t49 = 0.3*_t0
-    _t50 = 0.3*_t4
-    _t51 = -_t10
-    _t52 = -_t22
-    _t53 = numpy.sign(_qd_theta1)
-    _t54 = 0.5*((_t53)*(_t53))
-    _t55 = 0.5*_t53
-    _t56 = 0.3*_t10
-    _t57 = numpy.sign(_qd_theta2)
-    _t58 = 0.5*((_t57)*(_t57))
-    _t59 = 0.5*_t57
-    _t60 = numpy.sign(_qd_d3)
-    _t61 = 0.5*((_t60)*(_t60))
-    _t62 = 0.5*_t60
-    _t63 = numpy.sign(_qd_theta4)
-    _t64 = 0.5*((_t63)*(_t63))
-    _t65 = 0.5*_t63
+    # Intermediate terms (64)
+    _t0 = 0.4*_qd_theta1
+    _t1 = _t0*_qd_theta1
+    _t2 = (_qd_theta1*_qd_theta1)
+    _t3 = _t1 - 0.4*_t2
+    _t4 = 0.4*_qdd_theta1
+    _t5 = numpy.cos(theta2)
+    _t6 = _t0 + 0.3*_qd_theta1*_t5
+    _t7 = numpy.sin(theta2)
+    _t8 = _t6*_t7 - 0.3*_qd_theta1*_t5*_t7
+    _t9 = _t3 - 0.3*_qdd_theta1*_t7
+    _t10 = _t4 + 0.3*_qdd_theta1*_t5
+    _t11 = -_qd_theta1 - _qd_theta2
+    _t12 = (-_t6*_t5 - 0.3*_qd_theta1*(_t7*_t7)) - 0.3*_qd_theta2
+    _t13 = -_qdd_theta1 - _qdd_theta2
+    _t14 = (_t9*_t5 + _t10*_t7) - _t12*_qd_theta2 + 0.3*_t11*_qd_theta2
+    _t15 = (_t9*_t7 - _t10*_t5) + _t8*_qd_theta2 - 0.3*_qdd_theta2
+    _t16 = _t14 - _t11*_t12
+    _t17 = _t15 + _t11*_t8
+    _t18 = -(_t11*_t11)
+    _t19 = _qdd_d3 - 9.81
+    _t20 = numpy.sin(theta4)
+    _t21 = numpy.cos(theta4)
+    _t22 = _t12*_t20 + _t8*_t21
+    _t23 = _t12*_t21 - _t8*_t20
+    _t24 = _t11 + _qd_theta4
+    _t25 = _t13 + _qdd_theta4
+    _t26 = ((_t14*_t21 + _t15*_t20) + _t23*_qd_theta4) - _t23*_t24
+    _t27 = ((_t15*_t21 - _t14*_t20) - _t22*_qd_theta4) + _t22*_t24
+    _t28 = -(_t24*_t24)
+    _t29 = -0.3*_t17
+    _t30 = -_t17
+    _t31 = _t30 - 0.3*_t13
+    _t32 = _t16 - 0.3*_t18
+    _t33 = _t16*_t7 - _t17*_t5
+    _t34 = _t13*_t7
+    _t35 = _t18*_t5
+    _t36 = _t18*_t7 - _t13*_t5
+    _t37 = -_t34 - _t35
+    _t38 = (0.3*_t33*_t5 - 0.3*(_t16*_t5 + _t17*_t7)*_t7) + 0.4*_t33
+    _t39 = (_t30 + 0.3*_t36*_t5 - 0.3*(_t34 + _t35)*_t7) + 0.4*_t36
+    _t40 = (_t16 + 0.3*_t37*_t5 - 0.3*_t36*_t7) + 0.4*_t37
+    _t41 = _t26*_t21 - _t27*_t20
+    _t42 = _t26*_t20 + _t27*_t21
+    _t43 = _t28*_t21 - _t25*_t20
+    _t44 = _t25*_t21
+    _t45 = _t28*_t20
+    _t46 = _t44 + _t45
+    _t47 = -_t44 - _t45
+    _t48 = -_t27
+    _t49 = _t41*_t7 - _t42*_t5
+    _t50 = _t43*_t5
+    _t51 = _t43*_t7
+    _t52 = _t51 - _t46*_t5
+    _t53 = _t47*_t7 - _t50
+    _t54 = numpy.sign(_qd_theta1)
+    _t55 = 0.5*(_t54*_t54)
+    _t56 = numpy.sign(_qd_theta2)
+    _t57 = 0.5*(_t56*_t56)
+    _t58 = numpy.sign(_qd_d3)
+    _t59 = 0.5*(_t58*_t58)
+    _t60 = numpy.sign(_qd_theta4)
+    _t61 = 0.5*(_t60*_t60)
+    _t62 = -_t13
+    _t63 = -_t25
 
-    # Output terms (48 variable of 4x56; the rest from _REGRESSOR_CONSTANTS)
+    # Output terms (49 variable of 4x56; the rest from _REGRESSOR_CONSTANTS)
     Y[...] = _REGRESSOR_CONSTANTS
-    Y[:, 0, 0] = 0.16*_qdd_theta1
-    Y[:, 0, 1] = 0.8*_qdd_theta1
+    Y[:, 0, 0] = 0.4*_t4
+    Y[:, 0, 1] = _t4 + _t4
+    Y[:, 0, 2] = -(_t3 - _t1) + 0.4*(-_t2)
     Y[:, 0, 9] = _qdd_theta1
-    Y[:, 0, 10] = _t27*_t49 + 0.4*_t27 - _t50*(_t0*_t25 + _t26*_t4)
-    Y[:, 0, 11] = -_t26 + _t30*_t49 + 0.4*_t30 - _t50*(_t0*_t28 + _t31)
-    Y[:, 0, 12] = _t25 + _t32*_t49 + 0.4*_t32 - _t50*(_t28*_t4 - _t29)
-    Y[:, 0, 19] = _t51
-    Y[:, 0, 20] = _t33*_t49 + 0.4*_t33 - _t50*(_t0*_t25 + _t26*_t4)
-    Y[:, 0, 21] = 0.3*_t0*_t35 - _t26 + 0.4*_t35 - _t50*(_t0*_t28 + _t31)
-    Y[:, 0, 22] = _t25 + _t36*_t49 + 0.4*_t36 - _t50*(_t28*_t4 + _t34)
-    Y[:, 0, 29] = _t51
-    Y[:, 0, 30] = _t46*_t49 + 0.4*_t46 - _t50*(_t0*_t37 + _t38*_t4)
-    Y[:, 0, 31] = 0.3*_t0*_t47 - _t24 + 0.4*_t47 - _t50*(_t0*_t41 + _t4*_t43)
-    Y[:, 0, 32] = _t23 + _t48*_t49 + 0.4*_t48 - _t50*(_t0*_t44 + _t4*_t45)
-    Y[:, 0, 39] = _t52
+    Y[:, 0, 10] = _t38
+    Y[:, 0, 11] = _t39
+    Y[:, 0, 12] = _t40
+    Y[:, 0, 19] = _t62
+    Y[:, 0, 20] = _t38
+    Y[:, 0, 21] = _t39
+    Y[:, 0, 22] = _t40
+    Y[:, 0, 29] = _t62
+    Y[:, 0, 30] = (0.3*_t49*_t5 - 0.3*(_t41*_t5 + _t42*_t7)*_t7) + 0.4*_t49
+    Y[:, 0, 31] = (_t48 + 0.3*_t52*_t5 - 0.3*(_t50 + _t46*_t7)*_t7) + 0.4*_t52
+    Y[:, 0, 32] = (_t26 + 0.3*_t53*_t5 - 0.3*(_t47*_t5 + _t51)*_t7) + 0.4*_t53
+    Y[:, 0, 39] = _t63
     Y[:, 0, 40] = _qdd_theta1
     Y[:, 0, 41] = _qd_theta1
-    Y[:, 0, 42] = _t54 + _t55
-    Y[:, 0, 43] = _t54 - _t55
-    Y[:, 1, 10] = -0.3*_t26
-    Y[:, 1, 11] = -_t26 - _t56
-    Y[:, 1, 12] = _t25 - 0.3*_t28
-    Y[:, 1, 19] = _t51
-    Y[:, 1, 20] = -0.3*_t26
-    Y[:, 1, 21] = -_t26 - _t56
-    Y[:, 1, 22] = _t25 - 0.3*_t28
-    Y[:, 1, 29] = _t51
-    Y[:, 1, 30] = -0.3*_t38
-    Y[:, 1, 31] = -_t24 - 0.3*_t43
-    Y[:, 1, 32] = _t23 - 0.3*_t45
-    Y[:, 1, 39] = _t52
+    Y[:, 0, 42] = _t55 + 0.5*_t54
+    Y[:, 0, 43] = _t55 - 0.5*_t54
+    Y[:, 1, 10] = _t29
+    Y[:, 1, 11] = _t31
+    Y[:, 1, 12] = _t32
+    Y[:, 1, 19] = _t62
+    Y[:, 1, 20] = _t29
+    Y[:, 1, 21] = _t31
+    Y[:, 1, 22] = _t32
+    Y[:, 1, 29] = _t62
+    Y[:, 1, 30] = -0.3*_t42
+    Y[:, 1, 31] = _t48 - 0.3*_t46
+    Y[:, 1, 32] = _t26 - 0.3*_t43
+    Y[:, 1, 39] = _t63
     Y[:, 1, 44] = _qdd_theta2
     Y[:, 1, 45] = _qd_theta2
-    Y[:, 1, 46] = _t58 + _t59
-    Y[:, 1, 47] = _t58 - _t59
-    Y[:, 2, 20] = _t16
-    Y[:, 2, 30] = _t16
+    Y[:, 1, 46] = _t57 + 0.5*_t56
+    Y[:, 1, 47] = _t57 - 0.5*_t56
+    Y[:, 2, 20] = _t19
+    Y[:, 2, 30] = _t19
     Y[:, 2, 48] = _qdd_d3
     Y[:, 2, 49] = _qd_d3
-    Y[:, 2, 50] = _t61 + _t62
-    Y[:, 2, 51] = _t61 - _t62
-    Y[:, 3, 31] = _t24
-    Y[:, 3, 32] = -_t23
-    Y[:, 3, 39] = _t22
+    Y[:, 2, 50] = _t59 + 0.5*_t58
+    Y[:, 2, 51] = _t59 - 0.5*_t58
+    Y[:, 3, 31] = _t27
+    Y[:, 3, 32] = -_t26
+    Y[:, 3, 39] = _t25
     Y[:, 3, 52] = _qdd_theta4
     Y[:, 3, 53] = _qd_theta4
-    Y[:, 3, 54] = _t64 + _t65
-    Y[:, 3, 55] = _t64 - _t65
+    Y[:, 3, 54] = _t61 + 0.5*_t60
+    Y[:, 3, 55] = _t61 - 0.5*_t60
 
 
 def base_regressor(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -2816,102 +2790,95 @@ def _base_regressor_one(q: list[float], qd: list[float], qdd: list[float]) -> nu
     _qdd_d3 = qdd[2]
     _qdd_theta4 = qdd[3]
 
-    # Intermediate terms (57)
-    _t0 = math.cos(theta2)
-    _t1 = 0.3*_qd_theta1
-    _t2 = _t0*_t1
-    _t3 = 0.4*_qd_theta1 + _t2
-    _t4 = math.sin(theta2)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_theta1 - _qd_theta2
-    _t7 = 0.3*_qd_theta2
-    _t8 = ((_t4)*(_t4))
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_theta1 - _qdd_theta2
-    _t11 = 0.3*_qdd_theta1
-    _t12 = _t0*_t11
-    _t13 = 0.4*_qdd_theta1 + _t12
-    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
+    # Intermediate terms (50)
+    _t0 = 0.4*_qd_theta1
+    _t1 = math.cos(theta2)
+    _t2 = _t0 + 0.3*_qd_theta1*_t1
+    _t3 = math.sin(theta2)
+    _t4 = _t2*_t3 - 0.3*_qd_theta1*_t1*_t3
+    _t5 = (_t0*_qd_theta1 - 0.4*(_qd_theta1*_qd_theta1)) - 0.3*_qdd_theta1*_t3
+    _t6 = 0.4*_qdd_theta1 + 0.3*_qdd_theta1*_t1
+    _t7 = -_qd_theta1 - _qd_theta2
+    _t8 = (-_t2*_t1 - 0.3*_qd_theta1*(_t3*_t3)) - 0.3*_qd_theta2
+    _t9 = -_qdd_theta1 - _qdd_theta2
+    _t10 = (_t5*_t1 + _t6*_t3) - _t8*_qd_theta2 + 0.3*_t7*_qd_theta2
+    _t11 = (_t5*_t3 - _t6*_t1) + _t4*_qd_theta2 - 0.3*_qdd_theta2
+    _t12 = _t10 - _t7*_t8
+    _t13 = _t11 + _t7*_t4
+    _t14 = -(_t7*_t7)
+    _t15 = math.sin(theta4)
     _t16 = math.cos(theta4)
-    _t17 = math.sin(theta4)
-    _t18 = _t16*_t5 + _t17*_t9
-    _t19 = _t16*_t9 - _t17*_t5
-    _t20 = _qd_theta4 + _t6
-    _t21 = _qdd_theta4 + _t10
-    _t22 = _qd_theta4*_t19 + _t14*_t16 + _t15*_t17 - _t19*_t20
-    _t23 = -_qd_theta4*_t18 - _t14*_t17 + _t15*_t16 + _t18*_t20
-    _t24 = -((_t6)*(_t6))
-    _t25 = _t0*_t10
-    _t26 = _t24*_t4 - _t25
-    _t27 = _t10*_t4
-    _t28 = -_t0*_t24 - _t27
-    _t29 = _t14 - _t6*_t9
-    _t30 = _t15 + _t5*_t6
-    _t31 = -_t0*_t30 + _t29*_t4
-    _t32 = -((_t20)*(_t20))
-    _t33 = _t17*_t21
-    _t34 = _t16*_t32 - _t33
-    _t35 = _t16*_t21
-    _t36 = _t17*_t32 + _t35
-    _t37 = -_t17*_t32 - _t35
-    _t38 = _t16*_t32 - _t33
-    _t39 = -_t0*_t36 + _t34*_t4
-    _t40 = -_t0*_t38 + _t37*_t4
-    _t41 = 0.3*_t0
-    _t42 = 0.3*_t4
-    _t43 = -_t10
-    _t44 = -_t21
-    _t45 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
-    _t46 = 0.5*((_t45)*(_t45))
-    _t47 = 0.5*_t45
-    _t48 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
-    _t49 = 0.5*((_t48)*(_t48))
-    _t50 = 0.5*_t48
-    _t51 = (0.0 if _qd_d3 == 0 else math.copysign(1, _qd_d3))
-    _t52 = 0.5*((_t51)*(_t51))
-    _t53 = 0.5*_t51
-    _t54 = (0.0 if _qd_theta4 == 0 else math.copysign(1, _qd_theta4))
-    _t55 = 0.5*((_t54)*(_t54))
-    _t56 = 0.5*_t54
+    _t17 = _t8*_t15 + _t4*_t16
+    _t18 = _t8*_t16 - _t4*_t15
+    _t19 = _t7 + _qd_theta4
+    _t20 = _t9 + _qdd_theta4
+    _t21 = ((_t10*_t16 + _t11*_t15) + _t18*_qd_theta4) - _t18*_t19
+    _t22 = ((_t11*_t16 - _t10*_t15) - _t17*_qd_theta4) + _t17*_t19
+    _t23 = -(_t19*_t19)
+    _t24 = -_t13
+    _t25 = _t9*_t3
+    _t26 = _t14*_t1
+    _t27 = _t14*_t3 - _t9*_t1
+    _t28 = -_t25 - _t26
+    _t29 = _t12*_t3 - _t13*_t1
+    _t30 = _t23*_t16 - _t20*_t15
+    _t31 = _t20*_t16
+    _t32 = _t23*_t15
+    _t33 = _t31 + _t32
+    _t34 = -_t31 - _t32
+    _t35 = -_t22
+    _t36 = _t30*_t1
+    _t37 = _t30*_t3
+    _t38 = _t37 - _t33*_t1
+    _t39 = _t34*_t3 - _t36
+    _t40 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
+    _t41 = 0.5*(_t40*_t40)
+    _t42 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
+    _t43 = 0.5*(_t42*_t42)
+    _t44 = (0.0 if _qd_d3 == 0 else math.copysign(1, _qd_d3))
+    _t45 = 0.5*(_t44*_t44)
+    _t46 = (0.0 if _qd_theta4 == 0 else math.copysign(1, _qd_theta4))
+    _t47 = 0.5*(_t46*_t46)
+    _t48 = -_t9
+    _t49 = -_t20
 
     # Output terms (34 variable of 4x23; the rest from _BASE_REGRESSOR_CONSTANTS)
     Y_b = _BASE_REGRESSOR_CONSTANTS.copy()
     _Y_b = Y_b.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
     _Y_b[0] = _qdd_theta1
-    _Y_b[1] = _t26*_t41 + 0.4*_t26 - _t30 - _t42*(_t0*_t24 + _t27)
-    _Y_b[2] = _t28*_t41 + 0.4*_t28 + _t29 - _t42*(_t24*_t4 - _t25)
-    _Y_b[3] = _t43
-    _Y_b[4] = _t31*_t41 + 0.4*_t31 - _t42*(_t0*_t29 + _t30*_t4)
-    _Y_b[5] = 0.3*_t0*_t39 - _t23 + 0.4*_t39 - _t42*(_t0*_t34 + _t36*_t4)
-    _Y_b[6] = _t22 + _t40*_t41 + 0.4*_t40 - _t42*(_t0*_t37 + _t38*_t4)
-    _Y_b[7] = _t44
+    _Y_b[1] = (_t24 + 0.3*_t27*_t1 - 0.3*(_t25 + _t26)*_t3) + 0.4*_t27
+    _Y_b[2] = (_t12 + 0.3*_t28*_t1 - 0.3*_t27*_t3) + 0.4*_t28
+    _Y_b[3] = _t48
+    _Y_b[4] = (0.3*_t29*_t1 - 0.3*(_t12*_t1 + _t13*_t3)*_t3) + 0.4*_t29
+    _Y_b[5] = (_t35 + 0.3*_t38*_t1 - 0.3*(_t36 + _t33*_t3)*_t3) + 0.4*_t38
+    _Y_b[6] = (_t21 + 0.3*_t39*_t1 - 0.3*(_t34*_t1 + _t37)*_t3) + 0.4*_t39
+    _Y_b[7] = _t49
     _Y_b[8] = _qd_theta1
-    _Y_b[9] = _t46 + _t47
-    _Y_b[10] = _t46 - _t47
-    _Y_b[24] = -0.3*_t10 - _t30
-    _Y_b[25] = -0.3*_t24 + _t29
-    _Y_b[26] = _t43
-    _Y_b[27] = -0.3*_t30
-    _Y_b[28] = -_t23 - 0.3*_t36
-    _Y_b[29] = _t22 - 0.3*_t38
-    _Y_b[30] = _t44
+    _Y_b[9] = _t41 + 0.5*_t40
+    _Y_b[10] = _t41 - 0.5*_t40
+    _Y_b[24] = _t24 - 0.3*_t9
+    _Y_b[25] = _t12 - 0.3*_t14
+    _Y_b[26] = _t48
+    _Y_b[27] = -0.3*_t13
+    _Y_b[28] = _t35 - 0.3*_t33
+    _Y_b[29] = _t21 - 0.3*_t30
+    _Y_b[30] = _t49
     _Y_b[34] = _qdd_theta2
     _Y_b[35] = _qd_theta2
-    _Y_b[36] = _t49 + _t50
-    _Y_b[37] = _t49 - _t50
+    _Y_b[36] = _t43 + 0.5*_t42
+    _Y_b[37] = _t43 - 0.5*_t42
     _Y_b[50] = _qdd_d3 - 9.81
     _Y_b[61] = _qdd_d3
     _Y_b[62] = _qd_d3
-    _Y_b[63] = _t52 + _t53
-    _Y_b[64] = _t52 - _t53
-    _Y_b[74] = _t23
-    _Y_b[75] = -_t22
-    _Y_b[76] = _t21
+    _Y_b[63] = _t45 + 0.5*_t44
+    _Y_b[64] = _t45 - 0.5*_t44
+    _Y_b[74] = _t22
+    _Y_b[75] = -_t21
+    _Y_b[76] = _t20
     _Y_b[88] = _qdd_theta4
     _Y_b[89] = _qd_theta4
-    _Y_b[90] = _t55 + _t56
-    _Y_b[91] = _t55 - _t56
+    _Y_b[90] = _t47 + 0.5*_t46
+    _Y_b[91] = _t47 - 0.5*_t46
     return Y_b
 
 
@@ -2928,101 +2895,94 @@ def _base_regressor_block(Y_b: numpy.ndarray, q: numpy.ndarray, qd: numpy.ndarra
     _qdd_d3 = qdd[:, 2]
     _qdd_theta4 = qdd[:, 3]
 
-    # Intermediate terms (57)
-    _t0 = numpy.cos(theta2)
-    _t1 = 0.3*_qd_theta1
-    _t2 = _t0*_t1
-    _t3 = 0.4*_qd_theta1 + _t2
-    _t4 = numpy.sin(theta2)
-    _t5 = -_t2*_t4 + _t3*_t4
-    _t6 = -_qd_theta1 - _qd_theta2
-    _t7 = 0.3*_qd_theta2
-    _t8 = ((_t4)*(_t4))
-    _t9 = -_t0*_t3 - _t1*_t8 - _t7
-    _t10 = -_qdd_theta1 - _qdd_theta2
-    _t11 = 0.3*_qdd_theta1
-    _t12 = _t0*_t11
-    _t13 = 0.4*_qdd_theta1 + _t12
-    _t14 = -_qd_theta2*_t9 - _t12*_t4 + _t13*_t4 + _t6*_t7
-    _t15 = _qd_theta2*_t5 - 0.3*_qdd_theta2 - _t0*_t13 - _t11*_t8
+    # Intermediate terms (50)
+    _t0 = 0.4*_qd_theta1
+    _t1 = numpy.cos(theta2)
+    _t2 = _t0 + 0.3*_qd_theta1*_t1
+    _t3 = numpy.sin(theta2)
+    _t4 = _t2*_t3 - 0.3*_qd_theta1*_t1*_t3
+    _t5 = (_t0*_qd_theta1 - 0.4*(_qd_theta1*_qd_theta1)) - 0.3*_qdd_theta1*_t3
+    _t6 = 0.4*_qdd_theta1 + 0.3*_qdd_theta1*_t1
+    _t7 = -_qd_theta1 - _qd_theta2
+    _t8 = (-_t2*_t1 - 0.3*_qd_theta1*(_t3*_t3)) - 0.3*_qd_theta2
+    _t9 = -_qdd_theta1 - _qdd_theta2
+    _t10 = (_t5*_t1 + _t6*_t3) - _t8*_qd_theta2 + 0.3*_t7*_qd_theta2
+    _t11 = (_t5*_t3 - _t6*_t1) + _t4*_qd_theta2 - 0.3*_qdd_theta2
+    _t12 = _t10 - _t7*_t8
+    _t13 = _t11 + _t7*_t4
+    _t14 = -(_t7*_t7)
+    _t15 = numpy.sin(theta4)
     _t16 = numpy.cos(theta4)
-    _t17 = numpy.sin(theta4)
-    _t18 = _t16*_t5 + _t17*_t9
-    _t19 = _t16*_t9 - _t17*_t5
-    _t20 = _qd_theta4 + _t6
-    _t21 = _qdd_theta4 + _t10
-    _t22 = _qd_theta4*_t19 + _t14*_t16 + _t15*_t17 - _t19*_t20
-    _t23 = -_qd_theta4*_t18 - _t14*_t17 + _t15*_t16 + _t18*_t20
-    _t24 = -((_t6)*(_t6))
-    _t25 = _t0*_t10
-    _t26 = _t24*_t4 - _t25
-    _t27 = _t10*_t4
-    _t28 = -_t0*_t24 - _t27
-    _t29 = _t14 - _t6*_t9
-    _t30 = _t15 + _t5*_t6
-    _t31 = -_t0*_t30 + _t29*_t4
-    _t32 = -((_t20)*(_t20))
-    _t33 = _t17*_t21
-    _t34 = _t16*_t32 - _t33
-    _t35 = _t16*_t21
-    _t36 = _t17*_t32 + _t35
-    _t37 = -_t17*_t32 - _t35
-    _t38 = _t16*_t32 - _t33
-    _t39 = -_t0*_t36 + _t34*_t4
-    _t40 = -_t0*_t38 + _t37*_t4
-    _t41 = 0.3*_t0
-    _t42 = 0.3*_t4
-    _t43 = -_t10
-    _t44 = -_t21
-    _t45 = numpy.sign(_qd_theta1)
-    _t46 = 0.5*((_t45)*(_t45))
-    _t47 = 0.5*_t45
-    _t48 = numpy.sign(_qd_theta2)
-    _t49 = 0.5*((_t48)*(_t48))
-    _t50 = 0.5*_t48
-    _t51 = numpy.sign(_qd_d3)
-    _t52 = 0.5*((_t51)*(_t51))
-    _t53 = 0.5*_t51
-    _t54 = numpy.sign(_qd_theta4)
-    _t55 = 0.5*((_t54)*(_t54))
-    _t56 = 0.5*_t54
+    _t17 = _t8*_t15 + _t4*_t16
+    _t18 = _t8*_t16 - _t4*_t15
+    _t19 = _t7 + _qd_theta4
+    _t20 = _t9 + _qdd_theta4
+    _t21 = ((_t10*_t16 + _t11*_t15) + _t18*_qd_theta4) - _t18*_t19
+    _t22 = ((_t11*_t16 - _t10*_t15) - _t17*_qd_theta4) + _t17*_t19
+    _t23 = -(_t19*_t19)
+    _t24 = -_t13
+    _t25 = _t9*_t3
+    _t26 = _t14*_t1
+    _t27 = _t14*_t3 - _t9*_t1
+    _t28 = -_t25 - _t26
+    _t29 = _t12*_t3 - _t13*_t1
+    _t30 = _t23*_t16 - _t20*_t15
+    _t31 = _t20*_t16
+    _t32 = _t23*_t15
+    _t33 = _t31 + _t32
+    _t34 = -_t31 - _t32
+    _t35 = -_t22
+    _t36 = _t30*_t1
+    _t37 = _t30*_t3
+    _t38 = _t37 - _t33*_t1
+    _t39 = _t34*_t3 - _t36
+    _t40 = numpy.sign(_qd_theta1)
+    _t41 = 0.5*(_t40*_t40)
+    _t42 = numpy.sign(_qd_theta2)
+    _t43 = 0.5*(_t42*_t42)
+    _t44 = numpy.sign(_qd_d3)
+    _t45 = 0.5*(_t44*_t44)
+    _t46 = numpy.sign(_qd_theta4)
+    _t47 = 0.5*(_t46*_t46)
+    _t48 = -_t9
+    _t49 = -_t20
 
     # Output terms (34 variable of 4x23; the rest from _BASE_REGRESSOR_CONSTANTS)
     Y_b[...] = _BASE_REGRESSOR_CONSTANTS
     Y_b[:, 0, 0] = _qdd_theta1
-    Y_b[:, 0, 1] = _t26*_t41 + 0.4*_t26 - _t30 - _t42*(_t0*_t24 + _t27)
-    Y_b[:, 0, 2] = _t28*_t41 + 0.4*_t28 + _t29 - _t42*(_t24*_t4 - _t25)
-    Y_b[:, 0, 3] = _t43
-    Y_b[:, 0, 4] = _t31*_t41 + 0.4*_t31 - _t42*(_t0*_t29 + _t30*_t4)
-    Y_b[:, 0, 5] = 0.3*_t0*_t39 - _t23 + 0.4*_t39 - _t42*(_t0*_t34 + _t36*_t4)
-    Y_b[:, 0, 6] = _t22 + _t40*_t41 + 0.4*_t40 - _t42*(_t0*_t37 + _t38*_t4)
-    Y_b[:, 0, 7] = _t44
+    Y_b[:, 0, 1] = (_t24 + 0.3*_t27*_t1 - 0.3*(_t25 + _t26)*_t3) + 0.4*_t27
+    Y_b[:, 0, 2] = (_t12 + 0.3*_t28*_t1 - 0.3*_t27*_t3) + 0.4*_t28
+    Y_b[:, 0, 3] = _t48
+    Y_b[:, 0, 4] = (0.3*_t29*_t1 - 0.3*(_t12*_t1 + _t13*_t3)*_t3) + 0.4*_t29
+    Y_b[:, 0, 5] = (_t35 + 0.3*_t38*_t1 - 0.3*(_t36 + _t33*_t3)*_t3) + 0.4*_t38
+    Y_b[:, 0, 6] = (_t21 + 0.3*_t39*_t1 - 0.3*(_t34*_t1 + _t37)*_t3) + 0.4*_t39
+    Y_b[:, 0, 7] = _t49
     Y_b[:, 0, 8] = _qd_theta1
-    Y_b[:, 0, 9] = _t46 + _t47
-    Y_b[:, 0, 10] = _t46 - _t47
-    Y_b[:, 1, 1] = -0.3*_t10 - _t30
-    Y_b[:, 1, 2] = -0.3*_t24 + _t29
-    Y_b[:, 1, 3] = _t43
-    Y_b[:, 1, 4] = -0.3*_t30
-    Y_b[:, 1, 5] = -_t23 - 0.3*_t36
-    Y_b[:, 1, 6] = _t22 - 0.3*_t38
-    Y_b[:, 1, 7] = _t44
+    Y_b[:, 0, 9] = _t41 + 0.5*_t40
+    Y_b[:, 0, 10] = _t41 - 0.5*_t40
+    Y_b[:, 1, 1] = _t24 - 0.3*_t9
+    Y_b[:, 1, 2] = _t12 - 0.3*_t14
+    Y_b[:, 1, 3] = _t48
+    Y_b[:, 1, 4] = -0.3*_t13
+    Y_b[:, 1, 5] = _t35 - 0.3*_t33
+    Y_b[:, 1, 6] = _t21 - 0.3*_t30
+    Y_b[:, 1, 7] = _t49
     Y_b[:, 1, 11] = _qdd_theta2
     Y_b[:, 1, 12] = _qd_theta2
-    Y_b[:, 1, 13] = _t49 + _t50
-    Y_b[:, 1, 14] = _t49 - _t50
+    Y_b[:, 1, 13] = _t43 + 0.5*_t42
+    Y_b[:, 1, 14] = _t43 - 0.5*_t42
     Y_b[:, 2, 4] = _qdd_d3 - 9.81
     Y_b[:, 2, 15] = _qdd_d3
     Y_b[:, 2, 16] = _qd_d3
-    Y_b[:, 2, 17] = _t52 + _t53
-    Y_b[:, 2, 18] = _t52 - _t53
-    Y_b[:, 3, 5] = _t23
-    Y_b[:, 3, 6] = -_t22
-    Y_b[:, 3, 7] = _t21
+    Y_b[:, 2, 17] = _t45 + 0.5*_t44
+    Y_b[:, 2, 18] = _t45 - 0.5*_t44
+    Y_b[:, 3, 5] = _t22
+    Y_b[:, 3, 6] = -_t21
+    Y_b[:, 3, 7] = _t20
     Y_b[:, 3, 19] = _qdd_theta4
     Y_b[:, 3, 20] = _qd_theta4
-    Y_b[:, 3, 21] = _t55 + _t56
-    Y_b[:, 3, 22] = _t55 - _t56
+    Y_b[:, 3, 21] = _t47 + 0.5*_t46
+    Y_b[:, 3, 22] = _t47 - 0.5*_t46
 
 
 def base_parameters(pi: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -3879,39 +3839,36 @@ def _inverse_dynamics_parametric_one(q: list[float], qd: list[float], qdd: list[
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (24)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    # Intermediate terms (21)
+    _t0 = -_qd_theta1*_qd_theta1*a1
     _t1 = _qdd_theta1*a1
-    _t2 = 0.5*_t1
-    _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = -_qdd_theta1 - _qdd_theta2
-    _t5 = math.cos(theta2)
-    _t6 = math.sin(theta2)
-    _t7 = ((_t3)*(_t3))*a2
-    _t8 = _t0*_t5 + _t1*_t6 - _t7
-    _t9 = _t4*a2
-    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t2 = _t1 - 0.5*_t1
+    _t3 = math.cos(theta2)
+    _t4 = math.sin(theta2)
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = -_qdd_theta1 - _qdd_theta2
+    _t7 = _t5*a2
+    _t8 = (_t0*_t3 + _t1*_t4) - _t7*_t5
+    _t9 = _t6*a2
+    _t10 = (_t0*_t4 - _t1*_t3) + _t9
     _t11 = _t10 - 0.5*_t9
     _t12 = math.cos(theta4)
     _t13 = math.sin(theta4)
-    _t14 = _t10*_t13 + _t12*_t8
-    _t15 = _t10*_t12 - _t13*_t8
-    _t16 = _qdd_theta4 + _t4
-    _t17 = 0.000135*_t16
-    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*((a2)*(a2)) + 0.0008) + 2.5e-05*_t4
-    _t19 = 0.3*_t14
-    _t20 = 0.3*_t15
-    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
-    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
-    _t23 = _t21*_t6 - _t22*_t5
+    _t14 = _t8*_t12 + _t10*_t13
+    _t15 = _t10*_t12 - _t8*_t13
+    _t16 = 0.000135*(_qdd_theta4 + _t6)
+    _t17 = ((-0.3*_t15*_t13 + 0.3*_t14*_t12) + 0.5*_t8) + 1.5*(_t8 - (-0.5*_t7)*_t5)
+    _t18 = ((0.3*_t14*_t13 + 0.3*_t15*_t12) + 0.5*_t10) + 1.5*_t11
+    _t19 = -((2.5e-05*_t6 + _t16) + _t6*(0.125*(a2*a2) + 0.0008) - 0.75*_t11*a2)
+    _t20 = _t17*_t4 - _t18*_t3
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS)
     tau = _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = _qdd_theta1*(0.16666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
-    _tau[1] = -_t18 - _t22*a2
-    _tau[2] = 0.8*_qdd_d3 - 7.848
-    _tau[3] = _t17
+    _tau[0] = ((_t19 + _t20*a2*_t3 - (_t17*_t3 + _t18*_t4)*a2*_t4) + _qdd_theta1*(0.16666666666666666*(a1*a1) + 0.0016666666666666668) - _t2*a1) + (_t20 + 2.0*_t2)*a1
+    _tau[1] = _t19 - _t18*a2
+    _tau[2] = 0.8*(_qdd_d3 - 9.81)
+    _tau[3] = _t16
     return tau
 
 
@@ -3928,38 +3885,35 @@ def _inverse_dynamics_parametric_block(tau: numpy.ndarray, q: numpy.ndarray, qd:
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (24)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    # Intermediate terms (21)
+    _t0 = -_qd_theta1*_qd_theta1*a1
     _t1 = _qdd_theta1*a1
-    _t2 = 0.5*_t1
-    _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = -_qdd_theta1 - _qdd_theta2
-    _t5 = numpy.cos(theta2)
-    _t6 = numpy.sin(theta2)
-    _t7 = ((_t3)*(_t3))*a2
-    _t8 = _t0*_t5 + _t1*_t6 - _t7
-    _t9 = _t4*a2
-    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t2 = _t1 - 0.5*_t1
+    _t3 = numpy.cos(theta2)
+    _t4 = numpy.sin(theta2)
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = -_qdd_theta1 - _qdd_theta2
+    _t7 = _t5*a2
+    _t8 = (_t0*_t3 + _t1*_t4) - _t7*_t5
+    _t9 = _t6*a2
+    _t10 = (_t0*_t4 - _t1*_t3) + _t9
     _t11 = _t10 - 0.5*_t9
     _t12 = numpy.cos(theta4)
     _t13 = numpy.sin(theta4)
-    _t14 = _t10*_t13 + _t12*_t8
-    _t15 = _t10*_t12 - _t13*_t8
-    _t16 = _qdd_theta4 + _t4
-    _t17 = 0.000135*_t16
-    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*((a2)*(a2)) + 0.0008) + 2.5e-05*_t4
-    _t19 = 0.3*_t14
-    _t20 = 0.3*_t15
-    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
-    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
-    _t23 = _t21*_t6 - _t22*_t5
+    _t14 = _t8*_t12 + _t10*_t13
+    _t15 = _t10*_t12 - _t8*_t13
+    _t16 = 0.000135*(_qdd_theta4 + _t6)
+    _t17 = ((-0.3*_t15*_t13 + 0.3*_t14*_t12) + 0.5*_t8) + 1.5*(_t8 - (-0.5*_t7)*_t5)
+    _t18 = ((0.3*_t14*_t13 + 0.3*_t15*_t12) + 0.5*_t10) + 1.5*_t11
+    _t19 = -((2.5e-05*_t6 + _t16) + _t6*(0.125*(a2*a2) + 0.0008) - 0.75*_t11*a2)
+    _t20 = _t17*_t4 - _t18*_t3
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_PARAMETRIC_CONSTANTS
-    tau[:, 0] = _qdd_theta1*(0.16666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
-    tau[:, 1] = -_t18 - _t22*a2
-    tau[:, 2] = 0.8*_qdd_d3 - 7.848
-    tau[:, 3] = _t17
+    tau[:, 0] = ((_t19 + _t20*a2*_t3 - (_t17*_t3 + _t18*_t4)*a2*_t4) + _qdd_theta1*(0.16666666666666666*(a1*a1) + 0.0016666666666666668) - _t2*a1) + (_t20 + 2.0*_t2)*a1
+    tau[:, 1] = _t19 - _t18*a2
+    tau[:, 2] = 0.8*(_qdd_d3 - 9.81)
+    tau[:, 3] = _t16
 
 
 def mass_matrix_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4009,25 +3963,26 @@ def _mass_matrix_parametric_one(q: list[float], params: list[float]) -> numpy.nd
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (10)
-    _t0 = ((a2)*(a2))
+    # Intermediate terms (11)
+    _t0 = (a2*a2)
     _t1 = 0.5*_t0 + 0.00096
     _t2 = math.cos(theta2)
-    _t3 = _t2*a2
+    _t3 = a2*_t2
     _t4 = -0.75*_t3
-    _t5 = 2.3*_t3 + _t4 - a1
-    _t6 = 0.75*_t0 - _t1
-    _t7 = 1.55*_t3
-    _t8 = ((math.sin(theta2))*(math.sin(theta2)))
-    _t9 = 1.55*_t0*_t8 + _t3*_t7 - _t6 + _t7*a1
+    _t5 = math.sin(theta2)
+    _t6 = a2*_t5
+    _t7 = _t4 - a1 + 2.3*_t3
+    _t8 = -(-_t1 + 0.75*_t0)
+    _t9 = 1.55*_t3
+    _t10 = (_t8 + _t9*a2*_t2 - (-1.55*_t6)*a2*_t5) + _t9*a1
 
     # Output terms (4 variable of 4x4; the rest from _MASS_MATRIX_PARAMETRIC_CONSTANTS)
     M = _MASS_MATRIX_PARAMETRIC_CONSTANTS.copy()
     _M = M.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _M[0] = 2.3*_t0*((_t2)*(_t2)) + 0.8*_t0*_t8 + _t1 + 2.0*_t3*_t4 + _t5*a1 + 0.6666666666666666*((a1)*(a1)) + a1*(_t5 + 4.3*a1) + 0.0016666666666666668
-    _M[1] = _t9
-    _M[4] = _t9
-    _M[5] = 1.55*_t0 - _t6
+    _M[0] = ((_t1 + 0.6666666666666666*(a1*a1) + 2.3*_t0*(_t2*_t2) + 2.3*_t0*(_t5*_t5) + 2.0*_t4*a2*_t2 + 2.0*(-0.75*_t6)*a2*_t5 + 0.0016666666666666668) + _t7*a1) + (_t7 + 4.3*a1)*a1
+    _M[1] = _t10
+    _M[4] = _t10
+    _M[5] = _t8 + 1.55*_t0
     return M
 
 
@@ -4037,24 +3992,25 @@ def _mass_matrix_parametric_block(M: numpy.ndarray, q: numpy.ndarray, params: nu
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (10)
-    _t0 = ((a2)*(a2))
+    # Intermediate terms (11)
+    _t0 = (a2*a2)
     _t1 = 0.5*_t0 + 0.00096
     _t2 = numpy.cos(theta2)
-    _t3 = _t2*a2
+    _t3 = a2*_t2
     _t4 = -0.75*_t3
-    _t5 = 2.3*_t3 + _t4 - a1
-    _t6 = 0.75*_t0 - _t1
-    _t7 = 1.55*_t3
-    _t8 = ((numpy.sin(theta2))*(numpy.sin(theta2)))
-    _t9 = 1.55*_t0*_t8 + _t3*_t7 - _t6 + _t7*a1
+    _t5 = numpy.sin(theta2)
+    _t6 = a2*_t5
+    _t7 = _t4 - a1 + 2.3*_t3
+    _t8 = -(-_t1 + 0.75*_t0)
+    _t9 = 1.55*_t3
+    _t10 = (_t8 + _t9*a2*_t2 - (-1.55*_t6)*a2*_t5) + _t9*a1
 
     # Output terms (4 variable of 4x4; the rest from _MASS_MATRIX_PARAMETRIC_CONSTANTS)
     M[...] = _MASS_MATRIX_PARAMETRIC_CONSTANTS
-    M[:, 0, 0] = 2.3*_t0*((_t2)*(_t2)) + 0.8*_t0*_t8 + _t1 + 2.0*_t3*_t4 + _t5*a1 + 0.6666666666666666*((a1)*(a1)) + a1*(_t5 + 4.3*a1) + 0.0016666666666666668
-    M[:, 0, 1] = _t9
-    M[:, 1, 0] = _t9
-    M[:, 1, 1] = 1.55*_t0 - _t6
+    M[:, 0, 0] = ((_t1 + 0.6666666666666666*(a1*a1) + 2.3*_t0*(_t2*_t2) + 2.3*_t0*(_t5*_t5) + 2.0*_t4*a2*_t2 + 2.0*(-0.75*_t6)*a2*_t5 + 0.0016666666666666668) + _t7*a1) + (_t7 + 4.3*a1)*a1
+    M[:, 0, 1] = _t10
+    M[:, 1, 0] = _t10
+    M[:, 1, 1] = _t8 + 1.55*_t0
 
 
 def coriolis_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4110,24 +4066,24 @@ def _coriolis_parametric_one(q: list[float], qd: list[float], params: list[float
     a2 = params[1]
 
     # Intermediate terms (11)
-    _t0 = math.sin(theta2)
-    _t1 = _t0*a2
-    _t2 = 0.75*_t1
-    _t3 = -2.3*_t1 + _t2
-    _t4 = math.cos(theta2)
-    _t5 = _t4*a2
-    _t6 = _t0*_t4*((a2)*(a2))
-    _t7 = 2.0*_t2*_t5 + 2.0*_t3*a1 - 1.5*_t6
-    _t8 = -1.55*_t1
-    _t9 = 0.5*_t7
-    _t10 = _qd_theta1*_t9
+    _t0 = math.cos(theta2)
+    _t1 = a2*_t0
+    _t2 = math.sin(theta2)
+    _t3 = a2*_t2
+    _t4 = (-0.75*_t1)*a2*_t2
+    _t5 = -1.55*_t3
+    _t6 = 0.75*_t3
+    _t7 = (_t6 - 2.3*_t3)*a1
+    _t8 = ((-2.0*_t4 + 2.0*_t6*a2*_t0 + 2.0*_t4 + 2.0*(-0.75*_t3)*a2*_t0) + _t7) + _t7
+    _t9 = _t5*a2*_t0
+    _t10 = _t8*_qd_theta1
 
     # Output terms (3 variable of 4x4; the rest from _CORIOLIS_PARAMETRIC_CONSTANTS)
     C = _CORIOLIS_PARAMETRIC_CONSTANTS.copy()
     _C = C.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _C[0] = _qd_theta2*_t9
-    _C[1] = _qd_theta2*(_t5*_t8 + 1.55*_t6 + _t8*a1) + _t10
-    _C[4] = -_t10
+    _C[0] = 0.5*_t8*_qd_theta2
+    _C[1] = ((_t9 - (-1.55*_t1)*a2*_t2 - _t9 - 1.55*_t1*a2*_t2) + _t5*a1)*_qd_theta2 + 0.5*_t10
+    _C[4] = -0.5*_t10
     return C
 
 
@@ -4140,23 +4096,23 @@ def _coriolis_parametric_block(C: numpy.ndarray, q: numpy.ndarray, qd: numpy.nda
     a2 = params[:, 1]
 
     # Intermediate terms (11)
-    _t0 = numpy.sin(theta2)
-    _t1 = _t0*a2
-    _t2 = 0.75*_t1
-    _t3 = -2.3*_t1 + _t2
-    _t4 = numpy.cos(theta2)
-    _t5 = _t4*a2
-    _t6 = _t0*_t4*((a2)*(a2))
-    _t7 = 2.0*_t2*_t5 + 2.0*_t3*a1 - 1.5*_t6
-    _t8 = -1.55*_t1
-    _t9 = 0.5*_t7
-    _t10 = _qd_theta1*_t9
+    _t0 = numpy.cos(theta2)
+    _t1 = a2*_t0
+    _t2 = numpy.sin(theta2)
+    _t3 = a2*_t2
+    _t4 = (-0.75*_t1)*a2*_t2
+    _t5 = -1.55*_t3
+    _t6 = 0.75*_t3
+    _t7 = (_t6 - 2.3*_t3)*a1
+    _t8 = ((-2.0*_t4 + 2.0*_t6*a2*_t0 + 2.0*_t4 + 2.0*(-0.75*_t3)*a2*_t0) + _t7) + _t7
+    _t9 = _t5*a2*_t0
+    _t10 = _t8*_qd_theta1
 
     # Output terms (3 variable of 4x4; the rest from _CORIOLIS_PARAMETRIC_CONSTANTS)
     C[...] = _CORIOLIS_PARAMETRIC_CONSTANTS
-    C[:, 0, 0] = _qd_theta2*_t9
-    C[:, 0, 1] = _qd_theta2*(_t5*_t8 + 1.55*_t6 + _t8*a1) + _t10
-    C[:, 1, 0] = -_t10
+    C[:, 0, 0] = 0.5*_t8*_qd_theta2
+    C[:, 0, 1] = ((_t9 - (-1.55*_t1)*a2*_t2 - _t9 - 1.55*_t1*a2*_t2) + _t5*a1)*_qd_theta2 + 0.5*_t10
+    C[:, 1, 0] = -0.5*_t10
 
 
 def gravity_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4341,52 +4297,49 @@ def _forward_dynamics_parametric_one(q: list[float], qd: list[float], tau: list[
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (37)
-    _t0 = ((a2)*(a2))
-    _t1 = 0.5*_t0 + 0.00096
-    _t2 = math.cos(theta2)
-    _t3 = _t2*a2
-    _t4 = -0.75*_t3
-    _t5 = 2.3*_t3 + _t4 - a1
-    _t6 = math.sin(theta2)
-    _t7 = ((_t6)*(_t6))
-    _t8 = 2.3*_t0*((_t2)*(_t2)) + 0.8*_t0*_t7 + _t1 + 2.0*_t3*_t4 + _t5*a1 + 0.6666666666666666*((a1)*(a1)) + a1*(_t5 + 4.3*a1) + 0.0016666666666666668
-    _t9 = 0.75*_t0 - _t1
-    _t10 = 1.55*_t3
-    _t11 = -((_qd_theta1)*(_qd_theta1))*a1
-    _t12 = _t11*_t6
-    _t13 = -_qd_theta1 - _qd_theta2
-    _t14 = ((_t13)*(_t13))*a2
-    _t15 = _t11*_t2 - _t14
-    _t16 = math.sin(theta4)
-    _t17 = math.cos(theta4)
-    _t18 = _t12*_t16 + _t15*_t17
-    _t19 = _t12*_t17 - _t15*_t16
-    _t20 = -0.75*_t12*a2
-    _t21 = 0.3*_t18
-    _t22 = 0.3*_t19
-    _t23 = 0.75*_t14 + 2.0*_t15 - _t16*_t22 + _t17*_t21
-    _t24 = 2.0*_t12 + _t16*_t21 + _t17*_t22
-    _t25 = -_t2*_t24 + _t23*_t6
-    _t26 = _t20 - _t25*_t3 - _t25*a1 + _t6*a2*(_t2*_t23 + _t24*_t6) + _tau_theta1
-    _t27 = 1.0/(_t8)
-    _t28 = _t27*(1.55*_t0*_t7 + _t10*_t3 + _t10*a1 - _t9)
-    _t29 = 1.55*_t0 - ((_t28)*(_t28))*_t8 - _t9
-    _t30 = 1.0/(_t29)
-    _t31 = 0.000135*_t27
-    _t32 = _t30*(_t28*_t31*_t8 - 0.000135)
-    _t33 = _t20 + _t24*a2 - _t26*_t28 + _tau_theta2
-    _t34 = _t26*_t27
-    _t35 = (-_t32*_t33 + 0.000135*_t34 + _tau_theta4)/(-1.8225e-08*((_t27)*(_t27))*_t8 - _t29*((_t32)*(_t32)) + 0.000135)
-    _t36 = _t30*_t33 - _t32*_t35
+    # Intermediate terms (34)
+    _t0 = math.cos(theta4)
+    _t1 = math.sin(theta4)
+    _t2 = (a2*a2)
+    _t3 = 0.5*_t2 + 0.00096
+    _t4 = math.cos(theta2)
+    _t5 = a2*_t4
+    _t6 = -0.75*_t5
+    _t7 = math.sin(theta2)
+    _t8 = a2*_t7
+    _t9 = _t6 - a1 + 2.3*_t5
+    _t10 = ((_t3 + 0.6666666666666666*(a1*a1) + 2.3*_t2*(_t4*_t4) + 2.3*_t2*(_t7*_t7) + 2.0*_t6*a2*_t4 + 2.0*(-0.75*_t8)*a2*_t7 + 0.0016666666666666668) + _t9*a1) + (_t9 + 4.3*a1)*a1
+    _t11 = -(-_t3 + 0.75*_t2)
+    _t12 = 1.55*_t5
+    _t13 = -_qd_theta1*_qd_theta1*a1
+    _t14 = _t13*_t7
+    _t15 = -_qd_theta1 - _qd_theta2
+    _t16 = _t15*a2
+    _t17 = _t13*_t4 - _t15*_t16
+    _t18 = _t14*_t1 + _t17*_t0
+    _t19 = _t14*_t0 - _t17*_t1
+    _t20 = ((-0.3*_t19*_t1 + 0.3*_t18*_t0) + 0.5*_t17) + 1.5*(_t17 - _t15*(-0.5*_t16))
+    _t21 = ((0.3*_t18*_t1 + 0.3*_t19*_t0) + 0.5*_t14) + 1.5*_t14
+    _t22 = -(-0.75*_t14*a2)
+    _t23 = _t20*_t7 - _t21*_t4
+    _t24 = _tau_theta1 - ((_t22 + _t23*a2*_t4 - (_t20*_t4 + _t21*_t7)*a2*_t7) + _t23*a1)
+    _t25 = 1.0/_t10
+    _t26 = ((_t11 + _t12*a2*_t4 - (-1.55*_t8)*a2*_t7) + _t12*a1)*_t25
+    _t27 = (_t11 + 1.55*_t2) - _t10*(_t26*_t26)
+    _t28 = 1.0/_t27
+    _t29 = _t28*(0.000135*_t10*_t25*_t26 - 0.000135)
+    _t30 = (_tau_theta2 - (_t22 - _t21*a2)) - _t24*_t26
+    _t31 = _t24*_t25
+    _t32 = (_tau_theta4 - _t29*_t30 + 0.000135*_t31)/(-_t27*(_t29*_t29) - 1.8225e-08*_t10*(_t25*_t25) + 0.000135)
+    _t33 = _t28*_t30 - _t29*_t32
 
     # Output terms (4 variable of 4; the rest from _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS)
     qdd = _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS.copy()
     _qdd = qdd.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _qdd[0] = -_t28*_t36 + _t31*_t35 + _t34
-    _qdd[1] = _t36
-    _qdd[2] = 1.25*_tau_d3 + 9.81
-    _qdd[3] = _t35
+    _qdd[0] = _t31 - _t26*_t33 + 0.000135*_t25*_t32
+    _qdd[1] = _t33
+    _qdd[2] = 1.25*(_tau_d3 + 7.848)
+    _qdd[3] = _t32
     return qdd
 
 
@@ -4403,51 +4356,48 @@ def _forward_dynamics_parametric_block(qdd: numpy.ndarray, q: numpy.ndarray, qd:
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (37)
-    _t0 = ((a2)*(a2))
-    _t1 = 0.5*_t0 + 0.00096
-    _t2 = numpy.cos(theta2)
-    _t3 = _t2*a2
-    _t4 = -0.75*_t3
-    _t5 = 2.3*_t3 + _t4 - a1
-    _t6 = numpy.sin(theta2)
-    _t7 = ((_t6)*(_t6))
-    _t8 = 2.3*_t0*((_t2)*(_t2)) + 0.8*_t0*_t7 + _t1 + 2.0*_t3*_t4 + _t5*a1 + 0.6666666666666666*((a1)*(a1)) + a1*(_t5 + 4.3*a1) + 0.0016666666666666668
-    _t9 = 0.75*_t0 - _t1
-    _t10 = 1.55*_t3
-    _t11 = -((_qd_theta1)*(_qd_theta1))*a1
-    _t12 = _t11*_t6
-    _t13 = -_qd_theta1 - _qd_theta2
-    _t14 = ((_t13)*(_t13))*a2
-    _t15 = _t11*_t2 - _t14
-    _t16 = numpy.sin(theta4)
-    _t17 = numpy.cos(theta4)
-    _t18 = _t12*_t16 + _t15*_t17
-    _t19 = _t12*_t17 - _t15*_t16
-    _t20 = -0.75*_t12*a2
-    _t21 = 0.3*_t18
-    _t22 = 0.3*_t19
-    _t23 = 0.75*_t14 + 2.0*_t15 - _t16*_t22 + _t17*_t21
-    _t24 = 2.0*_t12 + _t16*_t21 + _t17*_t22
-    _t25 = -_t2*_t24 + _t23*_t6
-    _t26 = _t20 - _t25*_t3 - _t25*a1 + _t6*a2*(_t2*_t23 + _t24*_t6) + _tau_theta1
-    _t27 = 1.0/(_t8)
-    _t28 = _t27*(1.55*_t0*_t7 + _t10*_t3 + _t10*a1 - _t9)
-    _t29 = 1.55*_t0 - ((_t28)*(_t28))*_t8 - _t9
-    _t30 = 1.0/(_t29)
-    _t31 = 0.000135*_t27
-    _t32 = _t30*(_t28*_t31*_t8 - 0.000135)
-    _t33 = _t20 + _t24*a2 - _t26*_t28 + _tau_theta2
-    _t34 = _t26*_t27
-    _t35 = (-_t32*_t33 + 0.000135*_t34 + _tau_theta4)/(-1.8225e-08*((_t27)*(_t27))*_t8 - _t29*((_t32)*(_t32)) + 0.000135)
-    _t36 = _t30*_t33 - _t32*_t35
+    # Intermediate terms (34)
+    _t0 = numpy.cos(theta4)
+    _t1 = numpy.sin(theta4)
+    _t2 = (a2*a2)
+    _t3 = 0.5*_t2 + 0.00096
+    _t4 = numpy.cos(theta2)
+    _t5 = a2*_t4
+    _t6 = -0.75*_t5
+    _t7 = numpy.sin(theta2)
+    _t8 = a2*_t7
+    _t9 = _t6 - a1 + 2.3*_t5
+    _t10 = ((_t3 + 0.6666666666666666*(a1*a1) + 2.3*_t2*(_t4*_t4) + 2.3*_t2*(_t7*_t7) + 2.0*_t6*a2*_t4 + 2.0*(-0.75*_t8)*a2*_t7 + 0.0016666666666666668) + _t9*a1) + (_t9 + 4.3*a1)*a1
+    _t11 = -(-_t3 + 0.75*_t2)
+    _t12 = 1.55*_t5
+    _t13 = -_qd_theta1*_qd_theta1*a1
+    _t14 = _t13*_t7
+    _t15 = -_qd_theta1 - _qd_theta2
+    _t16 = _t15*a2
+    _t17 = _t13*_t4 - _t15*_t16
+    _t18 = _t14*_t1 + _t17*_t0
+    _t19 = _t14*_t0 - _t17*_t1
+    _t20 = ((-0.3*_t19*_t1 + 0.3*_t18*_t0) + 0.5*_t17) + 1.5*(_t17 - _t15*(-0.5*_t16))
+    _t21 = ((0.3*_t18*_t1 + 0.3*_t19*_t0) + 0.5*_t14) + 1.5*_t14
+    _t22 = -(-0.75*_t14*a2)
+    _t23 = _t20*_t7 - _t21*_t4
+    _t24 = _tau_theta1 - ((_t22 + _t23*a2*_t4 - (_t20*_t4 + _t21*_t7)*a2*_t7) + _t23*a1)
+    _t25 = 1.0/_t10
+    _t26 = ((_t11 + _t12*a2*_t4 - (-1.55*_t8)*a2*_t7) + _t12*a1)*_t25
+    _t27 = (_t11 + 1.55*_t2) - _t10*(_t26*_t26)
+    _t28 = 1.0/_t27
+    _t29 = _t28*(0.000135*_t10*_t25*_t26 - 0.000135)
+    _t30 = (_tau_theta2 - (_t22 - _t21*a2)) - _t24*_t26
+    _t31 = _t24*_t25
+    _t32 = (_tau_theta4 - _t29*_t30 + 0.000135*_t31)/(-_t27*(_t29*_t29) - 1.8225e-08*_t10*(_t25*_t25) + 0.000135)
+    _t33 = _t28*_t30 - _t29*_t32
 
     # Output terms (4 variable of 4; the rest from _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS)
     qdd[...] = _FORWARD_DYNAMICS_PARAMETRIC_CONSTANTS
-    qdd[:, 0] = -_t28*_t36 + _t31*_t35 + _t34
-    qdd[:, 1] = _t36
-    qdd[:, 2] = 1.25*_tau_d3 + 9.81
-    qdd[:, 3] = _t35
+    qdd[:, 0] = _t31 - _t26*_t33 + 0.000135*_t25*_t32
+    qdd[:, 1] = _t33
+    qdd[:, 2] = 1.25*(_tau_d3 + 7.848)
+    qdd[:, 3] = _t32
 
 
 def kinetic_energy_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4505,24 +4455,23 @@ def _kinetic_energy_parametric_one(q: list[float], qd: list[float], params: list
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (12)
-    _t0 = math.cos(theta2)
-    _t1 = _qd_theta1*a2
-    _t2 = _t0*_t1
-    _t3 = _qd_theta1*a1
-    _t4 = _t2 + _t3
-    _t5 = math.sin(theta2)
-    _t6 = -_t2*_t5 + _t4*_t5
-    _t7 = -_qd_theta1 - _qd_theta2
-    _t8 = -_qd_theta2*a2 - _t0*_t4 - _t1*((_t5)*(_t5))
+    # Intermediate terms (11)
+    _t0 = _qd_theta1*a1
+    _t1 = math.cos(theta2)
+    _t2 = _t0 + _qd_theta1*a2*_t1
+    _t3 = math.sin(theta2)
+    _t4 = _t2*_t3 - _qd_theta1*a2*_t1*_t3
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = (-_t2*_t1 - _qd_theta1*a2*(_t3*_t3)) - _qd_theta2*a2
+    _t7 = (_t4*_t4)
+    _t8 = (_qd_d3*_qd_d3)
     _t9 = math.cos(theta4)
     _t10 = math.sin(theta4)
-    _t11 = 0.75*a2
 
     # Output terms (1 variable of ; the rest from _KINETIC_ENERGY_PARAMETRIC_CONSTANTS)
     E_kin = _KINETIC_ENERGY_PARAMETRIC_CONSTANTS.copy()
     _E_kin = E_kin.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _E_kin[0] = 0.4*((_qd_d3)*(_qd_d3)) + 0.5*_qd_theta1*(_qd_theta1*(0.6666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t3*a1) + 0.5*((_t3)*(_t3)) + 1.0*((_t6)*(_t6)) + 1.25e-05*((_t7)*(_t7)) + 0.5*_t7*(-_t11*_t8 + _t7*(0.5*((a2)*(a2)) + 0.0008)) + 0.25*((_t8)*(_t8)) + 0.5*_t8*(-_t11*_t7 + 1.5*_t8) + 6.75e-05*((_qd_theta4 + _t7)*(_qd_theta4 + _t7)) + 0.15*((-_t10*_t6 + _t8*_t9)*(-_t10*_t6 + _t8*_t9)) + 0.15*((_t10*_t8 + _t6*_t9)*(_t10*_t8 + _t6*_t9))
+    _E_kin[0] = (0.5*_t0*(2.0*_t0 - _t0) + 0.5*_qd_theta1*(_qd_theta1*(0.6666666666666666*(a1*a1) + 0.0016666666666666668) - _t0*a1)) + (0.15*((_t4*_t9 + _t6*_t10)*(_t4*_t9 + _t6*_t10)) + 0.15*((_t6*_t9 - _t4*_t10)*(_t6*_t9 - _t4*_t10)) + 0.15*_t8 + 6.75e-05*((_t5 + _qd_theta4)*(_t5 + _qd_theta4))) + (0.75*_t7 + 0.5*_t5*(_t5*(0.5*(a2*a2) + 0.0008) - 0.75*_t6*a2) + 0.5*_t6*(1.5*_t6 - 0.75*_t5*a2)) + (0.25*_t7 + 0.25*(_t6*_t6) + 0.25*_t8 + 1.25e-05*(_t5*_t5))
     return E_kin
 
 
@@ -4537,23 +4486,22 @@ def _kinetic_energy_parametric_block(E_kin: numpy.ndarray, q: numpy.ndarray, qd:
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (12)
-    _t0 = numpy.cos(theta2)
-    _t1 = _qd_theta1*a2
-    _t2 = _t0*_t1
-    _t3 = _qd_theta1*a1
-    _t4 = _t2 + _t3
-    _t5 = numpy.sin(theta2)
-    _t6 = -_t2*_t5 + _t4*_t5
-    _t7 = -_qd_theta1 - _qd_theta2
-    _t8 = -_qd_theta2*a2 - _t0*_t4 - _t1*((_t5)*(_t5))
+    # Intermediate terms (11)
+    _t0 = _qd_theta1*a1
+    _t1 = numpy.cos(theta2)
+    _t2 = _t0 + _qd_theta1*a2*_t1
+    _t3 = numpy.sin(theta2)
+    _t4 = _t2*_t3 - _qd_theta1*a2*_t1*_t3
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = (-_t2*_t1 - _qd_theta1*a2*(_t3*_t3)) - _qd_theta2*a2
+    _t7 = (_t4*_t4)
+    _t8 = (_qd_d3*_qd_d3)
     _t9 = numpy.cos(theta4)
     _t10 = numpy.sin(theta4)
-    _t11 = 0.75*a2
 
     # Output terms (1 variable of ; the rest from _KINETIC_ENERGY_PARAMETRIC_CONSTANTS)
     E_kin[...] = _KINETIC_ENERGY_PARAMETRIC_CONSTANTS
-    E_kin[:, ] = 0.4*((_qd_d3)*(_qd_d3)) + 0.5*_qd_theta1*(_qd_theta1*(0.6666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t3*a1) + 0.5*((_t3)*(_t3)) + 1.0*((_t6)*(_t6)) + 1.25e-05*((_t7)*(_t7)) + 0.5*_t7*(-_t11*_t8 + _t7*(0.5*((a2)*(a2)) + 0.0008)) + 0.25*((_t8)*(_t8)) + 0.5*_t8*(-_t11*_t7 + 1.5*_t8) + 6.75e-05*((_qd_theta4 + _t7)*(_qd_theta4 + _t7)) + 0.15*((-_t10*_t6 + _t8*_t9)*(-_t10*_t6 + _t8*_t9)) + 0.15*((_t10*_t8 + _t6*_t9)*(_t10*_t8 + _t6*_t9))
+    E_kin[:, ] = (0.5*_t0*(2.0*_t0 - _t0) + 0.5*_qd_theta1*(_qd_theta1*(0.6666666666666666*(a1*a1) + 0.0016666666666666668) - _t0*a1)) + (0.15*((_t4*_t9 + _t6*_t10)*(_t4*_t9 + _t6*_t10)) + 0.15*((_t6*_t9 - _t4*_t10)*(_t6*_t9 - _t4*_t10)) + 0.15*_t8 + 6.75e-05*((_t5 + _qd_theta4)*(_t5 + _qd_theta4))) + (0.75*_t7 + 0.5*_t5*(_t5*(0.5*(a2*a2) + 0.0008) - 0.75*_t6*a2) + 0.5*_t6*(1.5*_t6 - 0.75*_t5*a2)) + (0.25*_t7 + 0.25*(_t6*_t6) + 0.25*_t8 + 1.25e-05*(_t5*_t5))
 
 
 def potential_energy_parametric(q: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4607,7 +4555,7 @@ def _potential_energy_parametric_one(q: list[float], params: list[float]) -> num
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS)
     E_pot = _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS.copy()
     _E_pot = E_pot.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _E_pot[0] = -7.848*d3 - 1.4715*d4 + 0.73575
+    _E_pot[0] = -4.905*d3 - 0.3*(9.81*d3 + 9.81*d4) + 1.4715*d4 + 0.73575
     return E_pot
 
 
@@ -4620,7 +4568,7 @@ def _potential_energy_parametric_block(E_pot: numpy.ndarray, q: numpy.ndarray, p
 
     # Output terms (1 variable of ; the rest from _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS)
     E_pot[...] = _POTENTIAL_ENERGY_PARAMETRIC_CONSTANTS
-    E_pot[:, ] = -7.848*d3 - 1.4715*d4 + 0.73575
+    E_pot[:, ] = -4.905*d3 - 0.3*(9.81*d3 + 9.81*d4) + 1.4715*d4 + 0.73575
 
 
 def _inverse_dynamics_partials_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4681,81 +4629,83 @@ def __inverse_dynamics_partials_parametric_one(q: list[float], qd: list[float], 
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (62)
+    # Intermediate terms (64)
     _t0 = _qd_theta1*a1
     _t1 = -_qd_theta1*_t0
     _t2 = _qdd_theta1*a1
-    _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = -_qdd_theta1 - _qdd_theta2
-    _t5 = _t3*a2
-    _t6 = math.cos(theta2)
-    _t7 = math.sin(theta2)
-    _t8 = _t1*_t6 + _t2*_t7
-    _t9 = -_t3*_t5 + _t8
-    _t10 = _t4*a2
-    _t11 = _t1*_t7 - _t2*_t6
-    _t12 = _t10 + _t11
-    _t13 = -0.5*_t5
-    _t14 = 1.5*_t13
-    _t15 = math.cos(theta4)
+    _t3 = math.cos(theta2)
+    _t4 = math.sin(theta2)
+    _t5 = _t1*_t3 + _t2*_t4
+    _t6 = _t1*_t4
+    _t7 = _t2*_t3
+    _t8 = -_qd_theta1 - _qd_theta2
+    _t9 = _t8*a2
+    _t10 = _t5 - _t9*_t8
+    _t11 = (-_qdd_theta1 - _qdd_theta2)*a2
+    _t12 = (_t6 - _t7) + _t11
+    _t13 = -0.5*_t9
+    _t14 = math.cos(theta4)
+    _t15 = _t10*_t14
     _t16 = math.sin(theta4)
-    _t17 = _t12*_t15 - _t16*_t9
-    _t18 = 0.3*_t16
-    _t19 = _t17*_t18
-    _t20 = _t12*_t16 + _t15*_t9
-    _t21 = -_t14*_t3 + 0.3*_t15*_t20 - _t19 + 2.0*_t9
-    _t22 = 0.3*_t15
-    _t23 = _t17*_t22 + _t18*_t20
-    _t24 = -0.75*_t10 + 2.0*_t12 + _t23
-    _t25 = -2.0*_t0
-    _t26 = -_t11
-    _t27 = _t25*_t7
-    _t28 = 2.0*_t5
-    _t29 = _t25*_t6 + _t28
-    _t30 = _t15*_t26 + _t16*_t8
-    _t31 = _t15*_t29 + _t16*_t27
-    _t32 = _t15*_t28
-    _t33 = -_t16
-    _t34 = _t15*_t8 + _t26*_t33
-    _t35 = -_t20
-    _t36 = _t15*_t27 + _t29*_t33
-    _t37 = _t28*_t33
-    _t38 = -_t18
-    _t39 = _t17*_t22 - _t23 + _t35*_t38
-    _t40 = _t17*_t18 - _t19 + _t20*_t22 + _t22*_t35
-    _t41 = _t18*_t32 + _t22*_t37
-    _t42 = 0.75*a2
-    _t43 = -_t42*_t8
-    _t44 = -_t27*_t42
-    _t45 = _t22*_t30 + 2.0*_t26 + _t34*_t38
-    _t46 = _t14 - 0.75*_t5
-    _t47 = _t22*_t31 + 2.0*_t29 + _t36*_t38 + _t46
-    _t48 = _t22*_t32 + 2.0*_t28 + _t37*_t38 + _t46
-    _t49 = _t18*_t30 + _t22*_t34 + 2.0*_t8
-    _t50 = _t18*_t31 + _t22*_t36 + 2.0*_t27
-    _t51 = -_t6
-    _t52 = _t21*_t6 + _t24*_t7
-    _t53 = _t45*_t7 + _t49*_t51 + _t52
-    _t54 = _t39*_t7 + _t40*_t51
-    _t55 = _t47*_t7 + _t50*_t51
-    _t56 = _t41*_t51 + _t48*_t7
-    _t57 = _t7*a2
-    _t58 = -_t57
-    _t59 = _t6*a2
-    _t60 = _t24*_t6
-    _t61 = _t21*_t7
+    _t17 = _t12*_t16
+    _t18 = _t15 + _t17
+    _t19 = _t12*_t14 - _t10*_t16
+    _t20 = -0.3*_t19*_t16
+    _t21 = 0.3*_t18*_t14
+    _t22 = _t18*_t16
+    _t23 = _t19*_t14
+    _t24 = ((_t20 + _t21) + 0.5*_t10) + 1.5*(_t10 - _t13*_t8)
+    _t25 = ((0.3*_t22 + 0.3*_t23) + 0.5*_t12) + 1.5*(_t12 - 0.5*_t11)
+    _t26 = _t24*_t3
+    _t27 = _t25*_t4
+    _t28 = _t24*_t4
+    _t29 = _t25*_t3
+    _t30 = -_t0
+    _t31 = _t30 + _t30
+    _t32 = _t7 - _t6
+    _t33 = _t31*_t4
+    _t34 = _t31*_t3 + _t9 + _t9
+    _t35 = _t9 + _t9
+    _t36 = _t14*_t32 + _t16*_t5
+    _t37 = _t14*_t34 + _t16*_t33
+    _t38 = _t14*_t35
+    _t39 = -_t16
+    _t40 = _t39*_t32 + _t14*_t5
+    _t41 = -_t15 - _t17
+    _t42 = _t39*_t34 + _t14*_t33
+    _t43 = _t39*_t35
+    _t44 = 0.3*_t14
+    _t45 = -0.3*_t16
+    _t46 = _t19*_t44 + _t41*_t45 - 0.3*_t22 - 0.3*_t23
+    _t47 = 0.3*_t16
+    _t48 = _t19*_t47 + _t41*_t44 + _t20 + _t21
+    _t49 = _t38*_t47 + _t43*_t44
+    _t50 = ((_t36*_t44 + _t40*_t45) + 0.5*_t32) + 1.5*_t32
+    _t51 = ((_t37*_t44 + _t42*_t45) + 0.5*_t34) + 1.5*(_t34 + _t13 + _t13)
+    _t52 = ((_t38*_t44 + _t43*_t45) + 0.5*_t35) + 1.5*(_t35 + _t13 + _t13)
+    _t53 = ((_t36*_t47 + _t40*_t44) + 0.5*_t5) + 1.5*_t5
+    _t54 = ((_t37*_t47 + _t42*_t44) + 0.5*_t33) + 1.5*_t33
+    _t55 = -(-0.75*_t5*a2)
+    _t56 = -(-0.75*_t33*a2)
+    _t57 = -_t3
+    _t58 = _t50*_t4 + _t53*_t57 + _t26 + _t27
+    _t59 = _t46*_t4 + _t48*_t57
+    _t60 = _t51*_t4 + _t54*_t57
+    _t61 = _t49*_t57 + _t52*_t4
+    _t62 = -a2*_t4
+    _t63 = a2*_t3
 
     # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
     dtau = __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS.copy()
     _dtau = dtau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _dtau[1] = -_t43 - _t52*_t59 + _t53*_t59 + _t53*a1 - _t57*(-_t60 + _t61) + _t58*(_t45*_t6 + _t49*_t7 + _t60 - _t61)
-    _dtau[3] = _t54*_t59 + _t54*a1 + _t58*(_t39*_t6 + _t40*_t7)
-    _dtau[5] = -_t43 - _t49*a2
-    _dtau[7] = -_t40*a2
-    _dtau[16] = -_t44 + _t55*_t59 + _t55*a1 + _t58*(_t47*_t6 + _t50*_t7)
-    _dtau[17] = _t56*_t59 + _t56*a1 + _t58*(_t41*_t7 + _t48*_t6)
-    _dtau[20] = -_t44 - _t50*a2
-    _dtau[21] = -_t41*a2
+    _dtau[1] = (_t55 + _t62*(_t50*_t3 + _t53*_t4 + _t29 - _t28) + _t63*_t58 - (_t26 + _t27)*a2*_t3 - (_t28 - _t29)*a2*_t4) + _t58*a1
+    _dtau[3] = (_t62*(_t46*_t3 + _t48*_t4) + _t63*_t59) + _t59*a1
+    _dtau[5] = _t55 - _t53*a2
+    _dtau[7] = -_t48*a2
+    _dtau[16] = (_t56 + _t62*(_t51*_t3 + _t54*_t4) + _t63*_t60) + _t60*a1
+    _dtau[17] = (_t62*(_t49*_t4 + _t52*_t3) + _t63*_t61) + _t61*a1
+    _dtau[20] = _t56 - _t54*a2
+    _dtau[21] = -_t49*a2
     return dtau
 
 
@@ -4770,80 +4720,82 @@ def __inverse_dynamics_partials_parametric_block(dtau: numpy.ndarray, q: numpy.n
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (62)
+    # Intermediate terms (64)
     _t0 = _qd_theta1*a1
     _t1 = -_qd_theta1*_t0
     _t2 = _qdd_theta1*a1
-    _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = -_qdd_theta1 - _qdd_theta2
-    _t5 = _t3*a2
-    _t6 = numpy.cos(theta2)
-    _t7 = numpy.sin(theta2)
-    _t8 = _t1*_t6 + _t2*_t7
-    _t9 = -_t3*_t5 + _t8
-    _t10 = _t4*a2
-    _t11 = _t1*_t7 - _t2*_t6
-    _t12 = _t10 + _t11
-    _t13 = -0.5*_t5
-    _t14 = 1.5*_t13
-    _t15 = numpy.cos(theta4)
+    _t3 = numpy.cos(theta2)
+    _t4 = numpy.sin(theta2)
+    _t5 = _t1*_t3 + _t2*_t4
+    _t6 = _t1*_t4
+    _t7 = _t2*_t3
+    _t8 = -_qd_theta1 - _qd_theta2
+    _t9 = _t8*a2
+    _t10 = _t5 - _t9*_t8
+    _t11 = (-_qdd_theta1 - _qdd_theta2)*a2
+    _t12 = (_t6 - _t7) + _t11
+    _t13 = -0.5*_t9
+    _t14 = numpy.cos(theta4)
+    _t15 = _t10*_t14
     _t16 = numpy.sin(theta4)
-    _t17 = _t12*_t15 - _t16*_t9
-    _t18 = 0.3*_t16
-    _t19 = _t17*_t18
-    _t20 = _t12*_t16 + _t15*_t9
-    _t21 = -_t14*_t3 + 0.3*_t15*_t20 - _t19 + 2.0*_t9
-    _t22 = 0.3*_t15
-    _t23 = _t17*_t22 + _t18*_t20
-    _t24 = -0.75*_t10 + 2.0*_t12 + _t23
-    _t25 = -2.0*_t0
-    _t26 = -_t11
-    _t27 = _t25*_t7
-    _t28 = 2.0*_t5
-    _t29 = _t25*_t6 + _t28
-    _t30 = _t15*_t26 + _t16*_t8
-    _t31 = _t15*_t29 + _t16*_t27
-    _t32 = _t15*_t28
-    _t33 = -_t16
-    _t34 = _t15*_t8 + _t26*_t33
-    _t35 = -_t20
-    _t36 = _t15*_t27 + _t29*_t33
-    _t37 = _t28*_t33
-    _t38 = -_t18
-    _t39 = _t17*_t22 - _t23 + _t35*_t38
-    _t40 = _t17*_t18 - _t19 + _t20*_t22 + _t22*_t35
-    _t41 = _t18*_t32 + _t22*_t37
-    _t42 = 0.75*a2
-    _t43 = -_t42*_t8
-    _t44 = -_t27*_t42
-    _t45 = _t22*_t30 + 2.0*_t26 + _t34*_t38
-    _t46 = _t14 - 0.75*_t5
-    _t47 = _t22*_t31 + 2.0*_t29 + _t36*_t38 + _t46
-    _t48 = _t22*_t32 + 2.0*_t28 + _t37*_t38 + _t46
-    _t49 = _t18*_t30 + _t22*_t34 + 2.0*_t8
-    _t50 = _t18*_t31 + _t22*_t36 + 2.0*_t27
-    _t51 = -_t6
-    _t52 = _t21*_t6 + _t24*_t7
-    _t53 = _t45*_t7 + _t49*_t51 + _t52
-    _t54 = _t39*_t7 + _t40*_t51
-    _t55 = _t47*_t7 + _t50*_t51
-    _t56 = _t41*_t51 + _t48*_t7
-    _t57 = _t7*a2
-    _t58 = -_t57
-    _t59 = _t6*a2
-    _t60 = _t24*_t6
-    _t61 = _t21*_t7
+    _t17 = _t12*_t16
+    _t18 = _t15 + _t17
+    _t19 = _t12*_t14 - _t10*_t16
+    _t20 = -0.3*_t19*_t16
+    _t21 = 0.3*_t18*_t14
+    _t22 = _t18*_t16
+    _t23 = _t19*_t14
+    _t24 = ((_t20 + _t21) + 0.5*_t10) + 1.5*(_t10 - _t13*_t8)
+    _t25 = ((0.3*_t22 + 0.3*_t23) + 0.5*_t12) + 1.5*(_t12 - 0.5*_t11)
+    _t26 = _t24*_t3
+    _t27 = _t25*_t4
+    _t28 = _t24*_t4
+    _t29 = _t25*_t3
+    _t30 = -_t0
+    _t31 = _t30 + _t30
+    _t32 = _t7 - _t6
+    _t33 = _t31*_t4
+    _t34 = _t31*_t3 + _t9 + _t9
+    _t35 = _t9 + _t9
+    _t36 = _t14*_t32 + _t16*_t5
+    _t37 = _t14*_t34 + _t16*_t33
+    _t38 = _t14*_t35
+    _t39 = -_t16
+    _t40 = _t39*_t32 + _t14*_t5
+    _t41 = -_t15 - _t17
+    _t42 = _t39*_t34 + _t14*_t33
+    _t43 = _t39*_t35
+    _t44 = 0.3*_t14
+    _t45 = -0.3*_t16
+    _t46 = _t19*_t44 + _t41*_t45 - 0.3*_t22 - 0.3*_t23
+    _t47 = 0.3*_t16
+    _t48 = _t19*_t47 + _t41*_t44 + _t20 + _t21
+    _t49 = _t38*_t47 + _t43*_t44
+    _t50 = ((_t36*_t44 + _t40*_t45) + 0.5*_t32) + 1.5*_t32
+    _t51 = ((_t37*_t44 + _t42*_t45) + 0.5*_t34) + 1.5*(_t34 + _t13 + _t13)
+    _t52 = ((_t38*_t44 + _t43*_t45) + 0.5*_t35) + 1.5*(_t35 + _t13 + _t13)
+    _t53 = ((_t36*_t47 + _t40*_t44) + 0.5*_t5) + 1.5*_t5
+    _t54 = ((_t37*_t47 + _t42*_t44) + 0.5*_t33) + 1.5*_t33
+    _t55 = -(-0.75*_t5*a2)
+    _t56 = -(-0.75*_t33*a2)
+    _t57 = -_t3
+    _t58 = _t50*_t4 + _t53*_t57 + _t26 + _t27
+    _t59 = _t46*_t4 + _t48*_t57
+    _t60 = _t51*_t4 + _t54*_t57
+    _t61 = _t49*_t57 + _t52*_t4
+    _t62 = -a2*_t4
+    _t63 = a2*_t3
 
     # Output terms (8 variable of 2x4x4; the rest from __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS)
     dtau[...] = __INVERSE_DYNAMICS_PARTIALS_PARAMETRIC_CONSTANTS
-    dtau[:, 0, 0, 1] = -_t43 - _t52*_t59 + _t53*_t59 + _t53*a1 - _t57*(-_t60 + _t61) + _t58*(_t45*_t6 + _t49*_t7 + _t60 - _t61)
-    dtau[:, 0, 0, 3] = _t54*_t59 + _t54*a1 + _t58*(_t39*_t6 + _t40*_t7)
-    dtau[:, 0, 1, 1] = -_t43 - _t49*a2
-    dtau[:, 0, 1, 3] = -_t40*a2
-    dtau[:, 1, 0, 0] = -_t44 + _t55*_t59 + _t55*a1 + _t58*(_t47*_t6 + _t50*_t7)
-    dtau[:, 1, 0, 1] = _t56*_t59 + _t56*a1 + _t58*(_t41*_t7 + _t48*_t6)
-    dtau[:, 1, 1, 0] = -_t44 - _t50*a2
-    dtau[:, 1, 1, 1] = -_t41*a2
+    dtau[:, 0, 0, 1] = (_t55 + _t62*(_t50*_t3 + _t53*_t4 + _t29 - _t28) + _t63*_t58 - (_t26 + _t27)*a2*_t3 - (_t28 - _t29)*a2*_t4) + _t58*a1
+    dtau[:, 0, 0, 3] = (_t62*(_t46*_t3 + _t48*_t4) + _t63*_t59) + _t59*a1
+    dtau[:, 0, 1, 1] = _t55 - _t53*a2
+    dtau[:, 0, 1, 3] = -_t48*a2
+    dtau[:, 1, 0, 0] = (_t56 + _t62*(_t51*_t3 + _t54*_t4) + _t63*_t60) + _t60*a1
+    dtau[:, 1, 0, 1] = (_t62*(_t49*_t4 + _t52*_t3) + _t63*_t61) + _t61*a1
+    dtau[:, 1, 1, 0] = _t56 - _t54*a2
+    dtau[:, 1, 1, 1] = -_t49*a2
 
 
 def rigid_body_dynamics_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -4906,39 +4858,36 @@ def _rigid_body_dynamics_parametric_one(q: list[float], qd: list[float], qdd: li
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (24)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    # Intermediate terms (21)
+    _t0 = -_qd_theta1*_qd_theta1*a1
     _t1 = _qdd_theta1*a1
-    _t2 = 0.5*_t1
-    _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = -_qdd_theta1 - _qdd_theta2
-    _t5 = math.cos(theta2)
-    _t6 = math.sin(theta2)
-    _t7 = ((_t3)*(_t3))*a2
-    _t8 = _t0*_t5 + _t1*_t6 - _t7
-    _t9 = _t4*a2
-    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t2 = _t1 - 0.5*_t1
+    _t3 = math.cos(theta2)
+    _t4 = math.sin(theta2)
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = -_qdd_theta1 - _qdd_theta2
+    _t7 = _t5*a2
+    _t8 = (_t0*_t3 + _t1*_t4) - _t7*_t5
+    _t9 = _t6*a2
+    _t10 = (_t0*_t4 - _t1*_t3) + _t9
     _t11 = _t10 - 0.5*_t9
     _t12 = math.cos(theta4)
     _t13 = math.sin(theta4)
-    _t14 = _t10*_t13 + _t12*_t8
-    _t15 = _t10*_t12 - _t13*_t8
-    _t16 = _qdd_theta4 + _t4
-    _t17 = 0.000135*_t16
-    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*((a2)*(a2)) + 0.0008) + 2.5e-05*_t4
-    _t19 = 0.3*_t14
-    _t20 = 0.3*_t15
-    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
-    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
-    _t23 = _t21*_t6 - _t22*_t5
+    _t14 = _t8*_t12 + _t10*_t13
+    _t15 = _t10*_t12 - _t8*_t13
+    _t16 = 0.000135*(_qdd_theta4 + _t6)
+    _t17 = ((-0.3*_t15*_t13 + 0.3*_t14*_t12) + 0.5*_t8) + 1.5*(_t8 - (-0.5*_t7)*_t5)
+    _t18 = ((0.3*_t14*_t13 + 0.3*_t15*_t12) + 0.5*_t10) + 1.5*_t11
+    _t19 = -((2.5e-05*_t6 + _t16) + _t6*(0.125*(a2*a2) + 0.0008) - 0.75*_t11*a2)
+    _t20 = _t17*_t4 - _t18*_t3
 
     # Output terms (4 variable of 4; the rest from _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS)
     tau_rb = _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS.copy()
     _tau_rb = tau_rb.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau_rb[0] = _qdd_theta1*(0.16666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
-    _tau_rb[1] = -_t18 - _t22*a2
-    _tau_rb[2] = 0.8*_qdd_d3 - 7.848
-    _tau_rb[3] = _t17
+    _tau_rb[0] = ((_t19 + _t20*a2*_t3 - (_t17*_t3 + _t18*_t4)*a2*_t4) + _qdd_theta1*(0.16666666666666666*(a1*a1) + 0.0016666666666666668) - _t2*a1) + (_t20 + 2.0*_t2)*a1
+    _tau_rb[1] = _t19 - _t18*a2
+    _tau_rb[2] = 0.8*(_qdd_d3 - 9.81)
+    _tau_rb[3] = _t16
     return tau_rb
 
 
@@ -4955,38 +4904,35 @@ def _rigid_body_dynamics_parametric_block(tau_rb: numpy.ndarray, q: numpy.ndarra
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (24)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    # Intermediate terms (21)
+    _t0 = -_qd_theta1*_qd_theta1*a1
     _t1 = _qdd_theta1*a1
-    _t2 = 0.5*_t1
-    _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = -_qdd_theta1 - _qdd_theta2
-    _t5 = numpy.cos(theta2)
-    _t6 = numpy.sin(theta2)
-    _t7 = ((_t3)*(_t3))*a2
-    _t8 = _t0*_t5 + _t1*_t6 - _t7
-    _t9 = _t4*a2
-    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t2 = _t1 - 0.5*_t1
+    _t3 = numpy.cos(theta2)
+    _t4 = numpy.sin(theta2)
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = -_qdd_theta1 - _qdd_theta2
+    _t7 = _t5*a2
+    _t8 = (_t0*_t3 + _t1*_t4) - _t7*_t5
+    _t9 = _t6*a2
+    _t10 = (_t0*_t4 - _t1*_t3) + _t9
     _t11 = _t10 - 0.5*_t9
     _t12 = numpy.cos(theta4)
     _t13 = numpy.sin(theta4)
-    _t14 = _t10*_t13 + _t12*_t8
-    _t15 = _t10*_t12 - _t13*_t8
-    _t16 = _qdd_theta4 + _t4
-    _t17 = 0.000135*_t16
-    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*((a2)*(a2)) + 0.0008) + 2.5e-05*_t4
-    _t19 = 0.3*_t14
-    _t20 = 0.3*_t15
-    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
-    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
-    _t23 = _t21*_t6 - _t22*_t5
+    _t14 = _t8*_t12 + _t10*_t13
+    _t15 = _t10*_t12 - _t8*_t13
+    _t16 = 0.000135*(_qdd_theta4 + _t6)
+    _t17 = ((-0.3*_t15*_t13 + 0.3*_t14*_t12) + 0.5*_t8) + 1.5*(_t8 - (-0.5*_t7)*_t5)
+    _t18 = ((0.3*_t14*_t13 + 0.3*_t15*_t12) + 0.5*_t10) + 1.5*_t11
+    _t19 = -((2.5e-05*_t6 + _t16) + _t6*(0.125*(a2*a2) + 0.0008) - 0.75*_t11*a2)
+    _t20 = _t17*_t4 - _t18*_t3
 
     # Output terms (4 variable of 4; the rest from _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS)
     tau_rb[...] = _RIGID_BODY_DYNAMICS_PARAMETRIC_CONSTANTS
-    tau_rb[:, 0] = _qdd_theta1*(0.16666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
-    tau_rb[:, 1] = -_t18 - _t22*a2
-    tau_rb[:, 2] = 0.8*_qdd_d3 - 7.848
-    tau_rb[:, 3] = _t17
+    tau_rb[:, 0] = ((_t19 + _t20*a2*_t3 - (_t17*_t3 + _t18*_t4)*a2*_t4) + _qdd_theta1*(0.16666666666666666*(a1*a1) + 0.0016666666666666668) - _t2*a1) + (_t20 + 2.0*_t2)*a1
+    tau_rb[:, 1] = _t19 - _t18*a2
+    tau_rb[:, 2] = 0.8*(_qdd_d3 - 9.81)
+    tau_rb[:, 3] = _t16
 
 
 def nonlinear_effects_parametric(q: ArrayLike, qd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -5042,30 +4988,28 @@ def _nonlinear_effects_parametric_one(q: list[float], qd: list[float], params: l
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (17)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
-    _t1 = math.sin(theta2)
-    _t2 = _t0*_t1
-    _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = math.cos(theta2)
-    _t5 = ((_t3)*(_t3))*a2
-    _t6 = _t0*_t4 - _t5
-    _t7 = math.sin(theta4)
-    _t8 = math.cos(theta4)
-    _t9 = _t2*_t7 + _t6*_t8
-    _t10 = _t2*_t8 - _t6*_t7
-    _t11 = -0.75*_t2*a2
-    _t12 = 0.3*_t9
-    _t13 = 0.3*_t10
-    _t14 = _t12*_t8 - _t13*_t7 + 0.75*_t5 + 2.0*_t6
-    _t15 = _t12*_t7 + _t13*_t8 + 2.0*_t2
-    _t16 = _t1*_t14 - _t15*_t4
+    # Intermediate terms (15)
+    _t0 = -_qd_theta1*_qd_theta1*a1
+    _t1 = math.cos(theta2)
+    _t2 = math.sin(theta2)
+    _t3 = _t0*_t2
+    _t4 = -_qd_theta1 - _qd_theta2
+    _t5 = _t4*a2
+    _t6 = _t0*_t1 - _t5*_t4
+    _t7 = math.cos(theta4)
+    _t8 = math.sin(theta4)
+    _t9 = _t6*_t7 + _t3*_t8
+    _t10 = _t3*_t7 - _t6*_t8
+    _t11 = ((-0.3*_t10*_t8 + 0.3*_t9*_t7) + 0.5*_t6) + 1.5*(_t6 - (-0.5*_t5)*_t4)
+    _t12 = ((0.3*_t9*_t8 + 0.3*_t10*_t7) + 0.5*_t3) + 1.5*_t3
+    _t13 = -(-0.75*_t3*a2)
+    _t14 = _t11*_t2 - _t12*_t1
 
     # Output terms (2 variable of 4; the rest from _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS)
     h = _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS.copy()
     _h = h.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _h[0] = -_t1*a2*(_t1*_t15 + _t14*_t4) - _t11 + _t16*_t4*a2 + _t16*a1
-    _h[1] = -_t11 - _t15*a2
+    _h[0] = (_t13 + _t14*a2*_t1 - (_t11*_t1 + _t12*_t2)*a2*_t2) + _t14*a1
+    _h[1] = _t13 - _t12*a2
     return h
 
 
@@ -5078,29 +5022,27 @@ def _nonlinear_effects_parametric_block(h: numpy.ndarray, q: numpy.ndarray, qd: 
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (17)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
-    _t1 = numpy.sin(theta2)
-    _t2 = _t0*_t1
-    _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = numpy.cos(theta2)
-    _t5 = ((_t3)*(_t3))*a2
-    _t6 = _t0*_t4 - _t5
-    _t7 = numpy.sin(theta4)
-    _t8 = numpy.cos(theta4)
-    _t9 = _t2*_t7 + _t6*_t8
-    _t10 = _t2*_t8 - _t6*_t7
-    _t11 = -0.75*_t2*a2
-    _t12 = 0.3*_t9
-    _t13 = 0.3*_t10
-    _t14 = _t12*_t8 - _t13*_t7 + 0.75*_t5 + 2.0*_t6
-    _t15 = _t12*_t7 + _t13*_t8 + 2.0*_t2
-    _t16 = _t1*_t14 - _t15*_t4
+    # Intermediate terms (15)
+    _t0 = -_qd_theta1*_qd_theta1*a1
+    _t1 = numpy.cos(theta2)
+    _t2 = numpy.sin(theta2)
+    _t3 = _t0*_t2
+    _t4 = -_qd_theta1 - _qd_theta2
+    _t5 = _t4*a2
+    _t6 = _t0*_t1 - _t5*_t4
+    _t7 = numpy.cos(theta4)
+    _t8 = numpy.sin(theta4)
+    _t9 = _t6*_t7 + _t3*_t8
+    _t10 = _t3*_t7 - _t6*_t8
+    _t11 = ((-0.3*_t10*_t8 + 0.3*_t9*_t7) + 0.5*_t6) + 1.5*(_t6 - (-0.5*_t5)*_t4)
+    _t12 = ((0.3*_t9*_t8 + 0.3*_t10*_t7) + 0.5*_t3) + 1.5*_t3
+    _t13 = -(-0.75*_t3*a2)
+    _t14 = _t11*_t2 - _t12*_t1
 
     # Output terms (2 variable of 4; the rest from _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS)
     h[...] = _NONLINEAR_EFFECTS_PARAMETRIC_CONSTANTS
-    h[:, 0] = -_t1*a2*(_t1*_t15 + _t14*_t4) - _t11 + _t16*_t4*a2 + _t16*a1
-    h[:, 1] = -_t11 - _t15*a2
+    h[:, 0] = (_t13 + _t14*a2*_t1 - (_t11*_t1 + _t12*_t2)*a2*_t2) + _t14*a1
+    h[:, 1] = _t13 - _t12*a2
 
 
 def friction_smooth_parametric(qd: ArrayLike, epsilon: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -5230,39 +5172,36 @@ def _inverse_dynamics_smooth_parametric_one(q: list[float], qd: list[float], qdd
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (24)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    # Intermediate terms (21)
+    _t0 = -_qd_theta1*_qd_theta1*a1
     _t1 = _qdd_theta1*a1
-    _t2 = 0.5*_t1
-    _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = -_qdd_theta1 - _qdd_theta2
-    _t5 = math.cos(theta2)
-    _t6 = math.sin(theta2)
-    _t7 = ((_t3)*(_t3))*a2
-    _t8 = _t0*_t5 + _t1*_t6 - _t7
-    _t9 = _t4*a2
-    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t2 = _t1 - 0.5*_t1
+    _t3 = math.cos(theta2)
+    _t4 = math.sin(theta2)
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = -_qdd_theta1 - _qdd_theta2
+    _t7 = _t5*a2
+    _t8 = (_t0*_t3 + _t1*_t4) - _t7*_t5
+    _t9 = _t6*a2
+    _t10 = (_t0*_t4 - _t1*_t3) + _t9
     _t11 = _t10 - 0.5*_t9
     _t12 = math.cos(theta4)
     _t13 = math.sin(theta4)
-    _t14 = _t10*_t13 + _t12*_t8
-    _t15 = _t10*_t12 - _t13*_t8
-    _t16 = _qdd_theta4 + _t4
-    _t17 = 0.000135*_t16
-    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*((a2)*(a2)) + 0.0008) + 2.5e-05*_t4
-    _t19 = 0.3*_t14
-    _t20 = 0.3*_t15
-    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
-    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
-    _t23 = _t21*_t6 - _t22*_t5
+    _t14 = _t8*_t12 + _t10*_t13
+    _t15 = _t10*_t12 - _t8*_t13
+    _t16 = 0.000135*(_qdd_theta4 + _t6)
+    _t17 = ((-0.3*_t15*_t13 + 0.3*_t14*_t12) + 0.5*_t8) + 1.5*(_t8 - (-0.5*_t7)*_t5)
+    _t18 = ((0.3*_t14*_t13 + 0.3*_t15*_t12) + 0.5*_t10) + 1.5*_t11
+    _t19 = -((2.5e-05*_t6 + _t16) + _t6*(0.125*(a2*a2) + 0.0008) - 0.75*_t11*a2)
+    _t20 = _t17*_t4 - _t18*_t3
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS)
     tau = _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS.copy()
     _tau = tau.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _tau[0] = _qdd_theta1*(0.16666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
-    _tau[1] = -_t18 - _t22*a2
-    _tau[2] = 0.8*_qdd_d3 - 7.848
-    _tau[3] = _t17
+    _tau[0] = ((_t19 + _t20*a2*_t3 - (_t17*_t3 + _t18*_t4)*a2*_t4) + _qdd_theta1*(0.16666666666666666*(a1*a1) + 0.0016666666666666668) - _t2*a1) + (_t20 + 2.0*_t2)*a1
+    _tau[1] = _t19 - _t18*a2
+    _tau[2] = 0.8*(_qdd_d3 - 9.81)
+    _tau[3] = _t16
     return tau
 
 
@@ -5279,38 +5218,35 @@ def _inverse_dynamics_smooth_parametric_block(tau: numpy.ndarray, q: numpy.ndarr
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (24)
-    _t0 = -((_qd_theta1)*(_qd_theta1))*a1
+    # Intermediate terms (21)
+    _t0 = -_qd_theta1*_qd_theta1*a1
     _t1 = _qdd_theta1*a1
-    _t2 = 0.5*_t1
-    _t3 = -_qd_theta1 - _qd_theta2
-    _t4 = -_qdd_theta1 - _qdd_theta2
-    _t5 = numpy.cos(theta2)
-    _t6 = numpy.sin(theta2)
-    _t7 = ((_t3)*(_t3))*a2
-    _t8 = _t0*_t5 + _t1*_t6 - _t7
-    _t9 = _t4*a2
-    _t10 = _t0*_t6 - _t1*_t5 + _t9
+    _t2 = _t1 - 0.5*_t1
+    _t3 = numpy.cos(theta2)
+    _t4 = numpy.sin(theta2)
+    _t5 = -_qd_theta1 - _qd_theta2
+    _t6 = -_qdd_theta1 - _qdd_theta2
+    _t7 = _t5*a2
+    _t8 = (_t0*_t3 + _t1*_t4) - _t7*_t5
+    _t9 = _t6*a2
+    _t10 = (_t0*_t4 - _t1*_t3) + _t9
     _t11 = _t10 - 0.5*_t9
     _t12 = numpy.cos(theta4)
     _t13 = numpy.sin(theta4)
-    _t14 = _t10*_t13 + _t12*_t8
-    _t15 = _t10*_t12 - _t13*_t8
-    _t16 = _qdd_theta4 + _t4
-    _t17 = 0.000135*_t16
-    _t18 = -0.75*_t11*a2 + _t17 + _t4*(0.125*((a2)*(a2)) + 0.0008) + 2.5e-05*_t4
-    _t19 = 0.3*_t14
-    _t20 = 0.3*_t15
-    _t21 = _t12*_t19 - _t13*_t20 + 0.75*_t7 + 2.0*_t8
-    _t22 = 0.5*_t10 + 1.5*_t11 + _t12*_t20 + _t13*_t19
-    _t23 = _t21*_t6 - _t22*_t5
+    _t14 = _t8*_t12 + _t10*_t13
+    _t15 = _t10*_t12 - _t8*_t13
+    _t16 = 0.000135*(_qdd_theta4 + _t6)
+    _t17 = ((-0.3*_t15*_t13 + 0.3*_t14*_t12) + 0.5*_t8) + 1.5*(_t8 - (-0.5*_t7)*_t5)
+    _t18 = ((0.3*_t14*_t13 + 0.3*_t15*_t12) + 0.5*_t10) + 1.5*_t11
+    _t19 = -((2.5e-05*_t6 + _t16) + _t6*(0.125*(a2*a2) + 0.0008) - 0.75*_t11*a2)
+    _t20 = _t17*_t4 - _t18*_t3
 
     # Output terms (4 variable of 4; the rest from _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS)
     tau[...] = _INVERSE_DYNAMICS_SMOOTH_PARAMETRIC_CONSTANTS
-    tau[:, 0] = _qdd_theta1*(0.16666666666666666*((a1)*(a1)) + 0.0016666666666666668) - _t18 - _t2*a1 + _t23*_t5*a2 - _t6*a2*(_t21*_t5 + _t22*_t6) + a1*(2.0*_t2 + _t23)
-    tau[:, 1] = -_t18 - _t22*a2
-    tau[:, 2] = 0.8*_qdd_d3 - 7.848
-    tau[:, 3] = _t17
+    tau[:, 0] = ((_t19 + _t20*a2*_t3 - (_t17*_t3 + _t18*_t4)*a2*_t4) + _qdd_theta1*(0.16666666666666666*(a1*a1) + 0.0016666666666666668) - _t2*a1) + (_t20 + 2.0*_t2)*a1
+    tau[:, 1] = _t19 - _t18*a2
+    tau[:, 2] = 0.8*(_qdd_d3 - 9.81)
+    tau[:, 3] = _t16
 
 
 def regressor_parametric(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, params: ArrayLike, out: numpy.ndarray | None = None) -> numpy.ndarray:
@@ -5375,128 +5311,124 @@ def _regressor_parametric_one(q: list[float], qd: list[float], qdd: list[float],
     a1 = params[0]
     a2 = params[1]
 
-    # Intermediate terms (68)
+    # Intermediate terms (64)
     _t0 = _qd_theta1*a1
-    _t1 = ((_qd_theta1)*(_qd_theta1))*a1 - _qd_theta1*_t0
-    _t2 = -_t1
-    _t3 = math.cos(theta2)
-    _t4 = _qd_theta1*a2
-    _t5 = _t3*_t4
-    _t6 = _t0 + _t5
+    _t1 = _t0*_qd_theta1
+    _t2 = (_qd_theta1*_qd_theta1)
+    _t3 = _t1 - a1*_t2
+    _t4 = _qdd_theta1*a1
+    _t5 = math.cos(theta2)
+    _t6 = _t0 + _qd_theta1*a2*_t5
     _t7 = math.sin(theta2)
-    _t8 = -_t5*_t7 + _t6*_t7
-    _t9 = -_qd_theta1 - _qd_theta2
-    _t10 = _qd_theta2*a2
-    _t11 = -_t10 - _t3*_t6 - _t4*((_t7)*(_t7))
-    _t12 = -_qdd_theta1 - _qdd_theta2
-    _t13 = _qdd_theta1*a1
-    _t14 = _qdd_theta1*a2
-    _t15 = _t13 + _t14*_t3
-    _t16 = -_t14*_t7 + _t2
-    _t17 = -_qd_theta2*_t11 + _t10*_t9 + _t15*_t7 + _t16*_t3
-    _t18 = _qd_theta2*_t8 - _qdd_theta2*a2 - _t15*_t3 + _t16*_t7
+    _t8 = _t6*_t7 - _qd_theta1*a2*_t5*_t7
+    _t9 = _t3 - _qdd_theta1*a2*_t7
+    _t10 = _t4 + _qdd_theta1*a2*_t5
+    _t11 = -_qd_theta1 - _qd_theta2
+    _t12 = (-_t6*_t5 - _qd_theta1*a2*(_t7*_t7)) - _qd_theta2*a2
+    _t13 = -_qdd_theta1 - _qdd_theta2
+    _t14 = (_t9*_t5 + _t10*_t7) - _t12*_qd_theta2 + _t11*_qd_theta2*a2
+    _t15 = (_t9*_t7 - _t10*_t5) + _t8*_qd_theta2 - _qdd_theta2*a2
+    _t16 = _t14 - _t11*_t12
+    _t17 = _t15 + _t11*_t8
+    _t18 = -(_t11*_t11)
     _t19 = _qdd_d3 - 9.81
-    _t20 = math.cos(theta4)
-    _t21 = math.sin(theta4)
-    _t22 = _t11*_t21 + _t20*_t8
-    _t23 = _t11*_t20 - _t21*_t8
-    _t24 = _qd_theta4 + _t9
-    _t25 = _qdd_theta4 + _t12
-    _t26 = _qd_theta4*_t23 + _t17*_t20 + _t18*_t21 - _t23*_t24
-    _t27 = -_qd_theta4*_t22 - _t17*_t21 + _t18*_t20 + _t22*_t24
-    _t28 = -_t11*_t9 + _t17
-    _t29 = _t18 + _t8*_t9
-    _t30 = _t28*_t7 - _t29*_t3
-    _t31 = -((_t9)*(_t9))
-    _t32 = -_t12*_t3
-    _t33 = _t31*_t7 + _t32
-    _t34 = _t12*_t7
-    _t35 = -_t3*_t31 - _t34
-    _t36 = _t28*_t7 - _t29*_t3
-    _t37 = _t31*_t7 + _t32
-    _t38 = -_t3*_t31 - _t34
-    _t39 = _t20*_t26 - _t21*_t27
-    _t40 = _t20*_t27 + _t21*_t26
-    _t41 = -((_t24)*(_t24))
-    _t42 = _t21*_t25
-    _t43 = _t20*_t41 - _t42
-    _t44 = _t20*_t25
-    _t45 = _t21*_t41 + _t44
-    _t46 = -_t21*_t41 - _t44
-    _t47 = _t20*_t41 - _t42
-    _t48 = -_t3*_t40 + _t39*_t7
-    _t49 = -_t3*_t45 + _t43*_t7
-    _t50 = -_t3*_t47 + _t46*_t7
-    _t51 = _t3*a2
-    _t52 = _t7*a2
-    _t53 = -_t12
-    _t54 = -_t25
-    _t55 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
-    _t56 = 0.5*((_t55)*(_t55))
-    _t57 = 0.5*_t55
-    _t58 = _t12*a2
-    _t59 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
-    _t60 = 0.5*((_t59)*(_t59))
-    _t61 = 0.5*_t59
-    _t62 = (0.0 if _qd_d3 == 0 else math.copysign(1, _qd_d3))
-    _t63 = 0.5*((_t62)*(_t62))
-    _t64 = 0.5*_t62
-    _t65 = (0.0 if _qd_theta4 == 0 else math.copysign(1, _qd_theta4))
-    _t66 = 0.5*((_t65)*(_t65))
-    _t67 = 0.5*_t65
+    _t20 = math.sin(theta4)
+    _t21 = math.cos(theta4)
+    _t22 = _t12*_t20 + _t8*_t21
+    _t23 = _t12*_t21 - _t8*_t20
+    _t24 = _t11 + _qd_theta4
+    _t25 = _t13 + _qdd_theta4
+    _t26 = ((_t14*_t21 + _t15*_t20) + _t23*_qd_theta4) - _t23*_t24
+    _t27 = ((_t15*_t21 - _t14*_t20) - _t22*_qd_theta4) + _t22*_t24
+    _t28 = -(_t24*_t24)
+    _t29 = -_t17*a2
+    _t30 = -_t17
+    _t31 = _t30 - _t13*a2
+    _t32 = _t16 - _t18*a2
+    _t33 = _t16*_t7 - _t17*_t5
+    _t34 = _t13*_t7
+    _t35 = _t18*_t5
+    _t36 = _t18*_t7 - _t13*_t5
+    _t37 = -_t34 - _t35
+    _t38 = (_t33*a2*_t5 - (_t16*_t5 + _t17*_t7)*a2*_t7) + _t33*a1
+    _t39 = (_t30 + _t36*a2*_t5 - (_t34 + _t35)*a2*_t7) + _t36*a1
+    _t40 = (_t16 + _t37*a2*_t5 - _t36*a2*_t7) + _t37*a1
+    _t41 = _t26*_t21 - _t27*_t20
+    _t42 = _t26*_t20 + _t27*_t21
+    _t43 = _t28*_t21 - _t25*_t20
+    _t44 = _t25*_t21
+    _t45 = _t28*_t20
+    _t46 = _t44 + _t45
+    _t47 = -_t44 - _t45
+    _t48 = -_t27
+    _t49 = _t41*_t7 - _t42*_t5
+    _t50 = _t43*_t5
+    _t51 = _t43*_t7
+    _t52 = _t51 - _t46*_t5
+    _t53 = _t47*_t7 - _t50
+    _t54 = (0.0 if _qd_theta1 == 0 else math.copysign(1, _qd_theta1))
+    _t55 = 0.5*(_t54*_t54)
+    _t56 = (0.0 if _qd_theta2 == 0 else math.copysign(1, _qd_theta2))
+    _t57 = 0.5*(_t56*_t56)
+    _t58 = (0.0 if _qd_d3 == 0 else math.copysign(1, _qd_d3))
+    _t59 = 0.5*(_t58*_t58)
+    _t60 = (0.0 if _qd_theta4 == 0 else math.copysign(1, _qd_theta4))
+    _t61 = 0.5*(_t60*_t60)
+    _t62 = -_t13
+    _t63 = -_t25
 
     # Output terms (49 variable of 4x56; the rest from _REGRESSOR_PARAMETRIC_CONSTANTS)
     Y = _REGRESSOR_PARAMETRIC_CONSTANTS.copy()
     _Y = Y.data.cast("B").cast("d")  # flat memoryview: cheaper item assignment than NumPy's
-    _Y[0] = _t13*a1
-    _Y[1] = 2.0*_t13
-    _Y[2] = -_t1 - _t2
+    _Y[0] = _t4*a1
+    _Y[1] = _t4 + _t4
+    _Y[2] = -(_t3 - _t1) + (-_t2)*a1
     _Y[9] = _qdd_theta1
-    _Y[10] = _t30*_t51 + _t30*a1 - _t52*(_t28*_t3 + _t29*_t7)
-    _Y[11] = -_t29 + _t3*_t33*a2 + _t33*a1 - _t52*(_t3*_t31 + _t34)
-    _Y[12] = _t28 + _t35*_t51 + _t35*a1 - _t52*(_t31*_t7 + _t32)
-    _Y[19] = _t53
-    _Y[20] = _t36*_t51 + _t36*a1 - _t52*(_t28*_t3 + _t29*_t7)
-    _Y[21] = -_t29 + _t3*_t37*a2 + _t37*a1 - _t52*(_t3*_t31 + _t34)
-    _Y[22] = _t28 + _t38*_t51 + _t38*a1 - _t52*(_t31*_t7 + _t32)
-    _Y[29] = _t53
-    _Y[30] = _t48*_t51 + _t48*a1 - _t52*(_t3*_t39 + _t40*_t7)
-    _Y[31] = -_t27 + _t3*_t49*a2 + _t49*a1 - _t52*(_t3*_t43 + _t45*_t7)
-    _Y[32] = _t26 + _t50*_t51 + _t50*a1 - _t52*(_t3*_t46 + _t47*_t7)
-    _Y[39] = _t54
+    _Y[10] = _t38
+    _Y[11] = _t39
+    _Y[12] = _t40
+    _Y[19] = _t62
+    _Y[20] = _t38
+    _Y[21] = _t39
+    _Y[22] = _t40
+    _Y[29] = _t62
+    _Y[30] = (_t49*a2*_t5 - (_t41*_t5 + _t42*_t7)*a2*_t7) + _t49*a1
+    _Y[31] = (_t48 + _t52*a2*_t5 - (_t50 + _t46*_t7)*a2*_t7) + _t52*a1
+    _Y[32] = (_t26 + _t53*a2*_t5 - (_t47*_t5 + _t51)*a2*_t7) + _t53*a1
+    _Y[39] = _t63
     _Y[40] = _qdd_theta1
     _Y[41] = _qd_theta1
-    _Y[42] = _t56 + _t57
-    _Y[43] = _t56 - _t57
-    _Y[66] = -_t29*a2
-    _Y[67] = -_t29 - _t58
-    _Y[68] = _t28 - _t31*a2
-    _Y[75] = _t53
-    _Y[76] = -_t29*a2
-    _Y[77] = -_t29 - _t58
-    _Y[78] = _t28 - _t31*a2
-    _Y[85] = _t53
-    _Y[86] = -_t40*a2
-    _Y[87] = -_t27 - _t45*a2
-    _Y[88] = _t26 - _t47*a2
-    _Y[95] = _t54
+    _Y[42] = _t55 + 0.5*_t54
+    _Y[43] = _t55 - 0.5*_t54
+    _Y[66] = _t29
+    _Y[67] = _t31
+    _Y[68] = _t32
+    _Y[75] = _t62
+    _Y[76] = _t29
+    _Y[77] = _t31
+    _Y[78] = _t32
+    _Y[85] = _t62
+    _Y[86] = -_t42*a2
+    _Y[87] = _t48 - _t46*a2
+    _Y[88] = _t26 - _t43*a2
+    _Y[95] = _t63
     _Y[100] = _qdd_theta2
     _Y[101] = _qd_theta2
-    _Y[102] = _t60 + _t61
-    _Y[103] = _t60 - _t61
+    _Y[102] = _t57 + 0.5*_t56
+    _Y[103] = _t57 - 0.5*_t56
     _Y[132] = _t19
     _Y[142] = _t19
     _Y[160] = _qdd_d3
     _Y[161] = _qd_d3
-    _Y[162] = _t63 + _t64
-    _Y[163] = _t63 - _t64
+    _Y[162] = _t59 + 0.5*_t58
+    _Y[163] = _t59 - 0.5*_t58
     _Y[199] = _t27
     _Y[200] = -_t26
     _Y[207] = _t25
     _Y[220] = _qdd_theta4
     _Y[221] = _qd_theta4
-    _Y[222] = _t66 + _t67
-    _Y[223] = _t66 - _t67
+    _Y[222] = _t61 + 0.5*_t60
+    _Y[223] = _t61 - 0.5*_t60
     return Y
 
 
@@ -5515,127 +5447,123 @@ def _regressor_parametric_block(Y: numpy.ndarray, q: numpy.ndarray, qd: numpy.nd
     a1 = params[:, 0]
     a2 = params[:, 1]
 
-    # Intermediate terms (68)
+    # Intermediate terms (64)
     _t0 = _qd_theta1*a1
-    _t1 = ((_qd_theta1)*(_qd_theta1))*a1 - _qd_theta1*_t0
-    _t2 = -_t1
-    _t3 = numpy.cos(theta2)
-    _t4 = _qd_theta1*a2
-    _t5 = _t3*_t4
-    _t6 = _t0 + _t5
+    _t1 = _t0*_qd_theta1
+    _t2 = (_qd_theta1*_qd_theta1)
+    _t3 = _t1 - a1*_t2
+    _t4 = _qdd_theta1*a1
+    _t5 = numpy.cos(theta2)
+    _t6 = _t0 + _qd_theta1*a2*_t5
     _t7 = numpy.sin(theta2)
-    _t8 = -_t5*_t7 + _t6*_t7
-    _t9 = -_qd_theta1 - _qd_theta2
-    _t10 = _qd_theta2*a2
-    _t11 = -_t10 - _t3*_t6 - _t4*((_t7)*(_t7))
-    _t12 = -_qdd_theta1 - _qdd_theta2
-    _t13 = _qdd_theta1*a1
-    _t14 = _qdd_theta1*a2
-    _t15 = _t13 + _t14*_t3
-    _t16 = -_t14*_t7 + _t2
-    _t17 = -_qd_theta2*_t11 + _t10*_t9 + _t15*_t7 + _t16*_t3
-    _t18 = _qd_theta2*_t8 - _qdd_theta2*a2 - _t15*_t3 + _t16*_t7
+    _t8 = _t6*_t7 - _qd_theta1*a2*_t5*_t7
+    _t9 = _t3 - _qdd_theta1*a2*_t7
+    _t10 = _t4 + _qdd_theta1*a2*_t5
+    _t11 = -_qd_theta1 - _qd_theta2
+    _t12 = (-_t6*_t5 - _qd_theta1*a2*(_t7*_t7)) - _qd_theta2*a2
+    _t13 = -_qdd_theta1 - _qdd_theta2
+    _t14 = (_t9*_t5 + _t10*_t7) - _t12*_qd_theta2 + _t11*_qd_theta2*a2
+    _t15 = (_t9*_t7 - _t10*_t5) + _t8*_qd_theta2 - _qdd_theta2*a2
+    _t16 = _t14 - _t11*_t12
+    _t17 = _t15 + _t11*_t8
+    _t18 = -(_t11*_t11)
     _t19 = _qdd_d3 - 9.81
-    _t20 = numpy.cos(theta4)
-    _t21 = numpy.sin(theta4)
-    _t22 = _t11*_t21 + _t20*_t8
-    _t23 = _t11*_t20 - _t21*_t8
-    _t24 = _qd_theta4 + _t9
-    _t25 = _qdd_theta4 + _t12
-    _t26 = _qd_theta4*_t23 + _t17*_t20 + _t18*_t21 - _t23*_t24
-    _t27 = -_qd_theta4*_t22 - _t17*_t21 + _t18*_t20 + _t22*_t24
-    _t28 = -_t11*_t9 + _t17
-    _t29 = _t18 + _t8*_t9
-    _t30 = _t28*_t7 - _t29*_t3
-    _t31 = -((_t9)*(_t9))
-    _t32 = -_t12*_t3
-    _t33 = _t31*_t7 + _t32
-    _t34 = _t12*_t7
-    _t35 = -_t3*_t31 - _t34
-    _t36 = _t28*_t7 - _t29*_t3
-    _t37 = _t31*_t7 + _t32
-    _t38 = -_t3*_t31 - _t34
-    _t39 = _t20*_t26 - _t21*_t27
-    _t40 = _t20*_t27 + _t21*_t26
-    _t41 = -((_t24)*(_t24))
-    _t42 = _t21*_t25
-    _t43 = _t20*_t41 - _t42
-    _t44 = _t20*_t25
-    _t45 = _t21*_t41 + _t44
-    _t46 = -_t21*_t41 - _t44
-    _t47 = _t20*_t41 - _t42
-    _t48 = -_t3*_t40 + _t39*_t7
-    _t49 = -_t3*_t45 + _t43*_t7
-    _t50 = -_t3*_t47 + _t46*_t7
-    _t51 = _t3*a2
-    _t52 = _t7*a2
-    _t53 = -_t12
-    _t54 = -_t25
-    _t55 = numpy.sign(_qd_theta1)
-    _t56 = 0.5*((_t55)*(_t55))
-    _t57 = 0.5*_t55
-    _t58 = _t12*a2
-    _t59 = numpy.sign(_qd_theta2)
-    _t60 = 0.5*((_t59)*(_t59))
-    _t61 = 0.5*_t59
-    _t62 = numpy.sign(_qd_d3)
-    _t63 = 0.5*((_t62)*(_t62))
-    _t64 = 0.5*_t62
-    _t65 = numpy.sign(_qd_theta4)
-    _t66 = 0.5*((_t65)*(_t65))
-    _t67 = 0.5*_t65
+    _t20 = numpy.sin(theta4)
+    _t21 = numpy.cos(theta4)
+    _t22 = _t12*_t20 + _t8*_t21
+    _t23 = _t12*_t21 - _t8*_t20
+    _t24 = _t11 + _qd_theta4
+    _t25 = _t13 + _qdd_theta4
+    _t26 = ((_t14*_t21 + _t15*_t20) + _t23*_qd_theta4) - _t23*_t24
+    _t27 = ((_t15*_t21 - _t14*_t20) - _t22*_qd_theta4) + _t22*_t24
+    _t28 = -(_t24*_t24)
+    _t29 = -_t17*a2
+    _t30 = -_t17
+    _t31 = _t30 - _t13*a2
+    _t32 = _t16 - _t18*a2
+    _t33 = _t16*_t7 - _t17*_t5
+    _t34 = _t13*_t7
+    _t35 = _t18*_t5
+    _t36 = _t18*_t7 - _t13*_t5
+    _t37 = -_t34 - _t35
+    _t38 = (_t33*a2*_t5 - (_t16*_t5 + _t17*_t7)*a2*_t7) + _t33*a1
+    _t39 = (_t30 + _t36*a2*_t5 - (_t34 + _t35)*a2*_t7) + _t36*a1
+    _t40 = (_t16 + _t37*a2*_t5 - _t36*a2*_t7) + _t37*a1
+    _t41 = _t26*_t21 - _t27*_t20
+    _t42 = _t26*_t20 + _t27*_t21
+    _t43 = _t28*_t21 - _t25*_t20
+    _t44 = _t25*_t21
+    _t45 = _t28*_t20
+    _t46 = _t44 + _t45
+    _t47 = -_t44 - _t45
+    _t48 = -_t27
+    _t49 = _t41*_t7 - _t42*_t5
+    _t50 = _t43*_t5
+    _t51 = _t43*_t7
+    _t52 = _t51 - _t46*_t5
+    _t53 = _t47*_t7 - _t50
+    _t54 = numpy.sign(_qd_theta1)
+    _t55 = 0.5*(_t54*_t54)
+    _t56 = numpy.sign(_qd_theta2)
+    _t57 = 0.5*(_t56*_t56)
+    _t58 = numpy.sign(_qd_d3)
+    _t59 = 0.5*(_t58*_t58)
+    _t60 = numpy.sign(_qd_theta4)
+    _t61 = 0.5*(_t60*_t60)
+    _t62 = -_t13
+    _t63 = -_t25
 
     # Output terms (49 variable of 4x56; the rest from _REGRESSOR_PARAMETRIC_CONSTANTS)
     Y[...] = _REGRESSOR_PARAMETRIC_CONSTANTS
-    Y[:, 0, 0] = _t13*a1
-    Y[:, 0, 1] = 2.0*_t13
-    Y[:, 0, 2] = -_t1 - _t2
+    Y[:, 0, 0] = _t4*a1
+    Y[:, 0, 1] = _t4 + _t4
+    Y[:, 0, 2] = -(_t3 - _t1) + (-_t2)*a1
     Y[:, 0, 9] = _qdd_theta1
-    Y[:, 0, 10] = _t30*_t51 + _t30*a1 - _t52*(_t28*_t3 + _t29*_t7)
-    Y[:, 0, 11] = -_t29 + _t3*_t33*a2 + _t33*a1 - _t52*(_t3*_t31 + _t34)
-    Y[:, 0, 12] = _t28 + _t35*_t51 + _t35*a1 - _t52*(_t31*_t7 + _t32)
-    Y[:, 0, 19] = _t53
-    Y[:, 0, 20] = _t36*_t51 + _t36*a1 - _t52*(_t28*_t3 + _t29*_t7)
-    Y[:, 0, 21] = -_t29 + _t3*_t37*a2 + _t37*a1 - _t52*(_t3*_t31 + _t34)
-    Y[:, 0, 22] = _t28 + _t38*_t51 + _t38*a1 - _t52*(_t31*_t7 + _t32)
-    Y[:, 0, 29] = _t53
-    Y[:, 0, 30] = _t48*_t51 + _t48*a1 - _t52*(_t3*_t39 + _t40*_t7)
-    Y[:, 0, 31] = -_t27 + _t3*_t49*a2 + _t49*a1 - _t52*(_t3*_t43 + _t45*_t7)
-    Y[:, 0, 32] = _t26 + _t50*_t51 + _t50*a1 - _t52*(_t3*_t46 + _t47*_t7)
-    Y[:, 0, 39] = _t54
+    Y[:, 0, 10] = _t38
+    Y[:, 0, 11] = _t39
+    Y[:, 0, 12] = _t40
+    Y[:, 0, 19] = _t62
+    Y[:, 0, 20] = _t38
+    Y[:, 0, 21] = _t39
+    Y[:, 0, 22] = _t40
+    Y[:, 0, 29] = _t62
+    Y[:, 0, 30] = (_t49*a2*_t5 - (_t41*_t5 + _t42*_t7)*a2*_t7) + _t49*a1
+    Y[:, 0, 31] = (_t48 + _t52*a2*_t5 - (_t50 + _t46*_t7)*a2*_t7) + _t52*a1
+    Y[:, 0, 32] = (_t26 + _t53*a2*_t5 - (_t47*_t5 + _t51)*a2*_t7) + _t53*a1
+    Y[:, 0, 39] = _t63
     Y[:, 0, 40] = _qdd_theta1
     Y[:, 0, 41] = _qd_theta1
-    Y[:, 0, 42] = _t56 + _t57
-    Y[:, 0, 43] = _t56 - _t57
-    Y[:, 1, 10] = -_t29*a2
-    Y[:, 1, 11] = -_t29 - _t58
-    Y[:, 1, 12] = _t28 - _t31*a2
-    Y[:, 1, 19] = _t53
-    Y[:, 1, 20] = -_t29*a2
-    Y[:, 1, 21] = -_t29 - _t58
-    Y[:, 1, 22] = _t28 - _t31*a2
-    Y[:, 1, 29] = _t53
-    Y[:, 1, 30] = -_t40*a2
-    Y[:, 1, 31] = -_t27 - _t45*a2
-    Y[:, 1, 32] = _t26 - _t47*a2
-    Y[:, 1, 39] = _t54
+    Y[:, 0, 42] = _t55 + 0.5*_t54
+    Y[:, 0, 43] = _t55 - 0.5*_t54
+    Y[:, 1, 10] = _t29
+    Y[:, 1, 11] = _t31
+    Y[:, 1, 12] = _t32
+    Y[:, 1, 19] = _t62
+    Y[:, 1, 20] = _t29
+    Y[:, 1, 21] = _t31
+    Y[:, 1, 22] = _t32
+    Y[:, 1, 29] = _t62
+    Y[:, 1, 30] = -_t42*a2
+    Y[:, 1, 31] = _t48 - _t46*a2
+    Y[:, 1, 32] = _t26 - _t43*a2
+    Y[:, 1, 39] = _t63
     Y[:, 1, 44] = _qdd_theta2
     Y[:, 1, 45] = _qd_theta2
-    Y[:, 1, 46] = _t60 + _t61
-    Y[:, 1, 47] = _t60 - _t61
+    Y[:, 1, 46] = _t57 + 0.5*_t56
+    Y[:, 1, 47] = _t57 - 0.5*_t56
     Y[:, 2, 20] = _t19
     Y[:, 2, 30] = _t19
     Y[:, 2, 48] = _qdd_d3
     Y[:, 2, 49] = _qd_d3
-    Y[:, 2, 50] = _t63 + _t64
-    Y[:, 2, 51] = _t63 - _t64
+    Y[:, 2, 50] = _t59 + 0.5*_t58
+    Y[:, 2, 51] = _t59 - 0.5*_t58
     Y[:, 3, 31] = _t27
     Y[:, 3, 32] = -_t26
     Y[:, 3, 39] = _t25
     Y[:, 3, 52] = _qdd_theta4
     Y[:, 3, 53] = _qd_theta4
-    Y[:, 3, 54] = _t66 + _t67
-    Y[:, 3, 55] = _t66 - _t67
+    Y[:, 3, 54] = _t61 + 0.5*_t60
+    Y[:, 3, 55] = _t61 - 0.5*_t60
 
 
 def inverse_dynamics_derivatives(
