@@ -2,7 +2,8 @@
 
 A :class:`Routine` is a name, ordered arguments (each a vector of symbols), outputs (arrays
 of expressions, row-major) and the words of its docstring; a :class:`PreparedRoutine` is
-what :func:`derive.codegen.routine.prepare` makes of it for the printers.
+what :func:`derive.codegen.routine.prepare_recorded` (or ``prepare``) makes of it for
+the printers.
 """
 
 from __future__ import annotations

@@ -188,8 +188,7 @@ def expressions_in_lengths(base: BaseParameters, reg: Regressor,
         others = [row for row in range(len(rows)) if row not in chosen]
 
         def block(selected: Sequence[int], columns: Sequence[int]) -> DomainMatrix:
-            return DomainMatrix([[rows[r][c] for c in columns] for r in selected],
-                                (len(selected), len(columns)), domain)
+            return _block(rows, selected, columns, domain)
 
         numerator, denominator = block(chosen, support).solve_den(block(chosen, [column]))
         if others and block(others, support) * numerator != block(others, [column]) * denominator:
@@ -445,8 +444,7 @@ def _exact_coefficients(reg: Regressor, evaluator: _Evaluator, kept: Sequence[in
         others = [row for row in range(len(rows)) if row not in chosen]
 
         def block(selected: Sequence[int], columns: Sequence[int]) -> DomainMatrix:
-            return DomainMatrix([[exact[r][c] for c in columns] for r in selected],
-                                (len(selected), len(columns)), domain)
+            return _block(exact, selected, columns, domain)
 
         # fraction-free (Bareiss) over QQ or QQ[parameters]: X = numerator / denominator
         numerator, denominator = _solved(block(chosen, kept), block(chosen, nonzero))
@@ -512,3 +510,10 @@ def _columns(quantity: Quantity, columns: Sequence[int]) -> Quantity:
             definitions.append((symbol, expression))
             needed |= expression.free_symbols
     return Quantity(shape=(dof, len(columns)), entries=entries, definitions=tuple(reversed(definitions)))
+
+
+def _block(rows: Sequence[Sequence[object]], selected: Sequence[int], columns: Sequence[int],
+           domain: object) -> DomainMatrix:
+    """The sub-matrix of ``rows`` (domain elements) at rows ``selected`` and ``columns``."""
+    return DomainMatrix([[rows[r][c] for c in columns] for r in selected],
+                        (len(selected), len(columns)), domain)
